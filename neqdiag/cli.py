@@ -1,0 +1,150 @@
+"""Command-line interface: ``neqdiag analyze``, ``neqdiag synth``.
+
+A thin layer: each handler parses arguments and calls one public function.
+User errors (:class:`neqdiag.NeqdiagError`, bad options) print one line
+``neqdiag: error: ...`` and return 2, without a traceback.
+"""
+
+import argparse
+import os
+import sys
+import time
+import warnings
+
+from . import __version__
+from .errors import NeqdiagError
+from .stats import CAP, THRESHOLD
+from .units import UNIT_STYLES
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise NeqdiagError(message)
+
+
+def _add_analyze(sub):
+    p = sub.add_parser("analyze", help="bin dumps and evaluate I_s and the Knudsen numbers",
+                       description="Bin particle dumps to cells, evaluate the continuum-validity "
+                                   "criteria of Zhao & Wang and write netCDF + JSON.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT", help="dump files or globs")
+    p.add_argument("--cells", nargs=3, type=int, required=True, metavar=("NX", "NY", "NZ"))
+    p.add_argument("--restitution", type=float, required=True, metavar="E",
+                   help="normal coefficient of restitution")
+    p.add_argument("--units", default="si", choices=sorted(UNIT_STYLES),
+                   help="LAMMPS unit style of the input (default si)")
+    p.add_argument("--criteria", default="I_s,Kn_frac,Kn_gran,Kn_vel",
+                   help="comma-separated subset of I_s,I_s_T,I_s_vel,I_s_e,Kn_frac,Kn_gran,Kn_vel")
+    p.add_argument("--threshold", type=float, default=THRESHOLD)
+    p.add_argument("--cap", type=float, default=CAP)
+    p.add_argument("--closure", default=None, help="g0 closure (default gidaspow_1994, seed eq. 3.7)")
+    p.add_argument("--diameter", type=float, default=None,
+                   help="particle diameter for dumps without radius/diameter (input length unit)")
+    p.add_argument("--bounds", nargs=6, type=float, default=None,
+                   metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
+                   help="grid bounds in metres (default: the first frame's box)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.nc")
+    p.add_argument("--summary", required=True, metavar="OUT.json")
+    p.add_argument("--figures", default=None, metavar="DIR")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.set_defaults(func=_run_analyze)
+
+
+def _run_analyze(args):
+    from .pipeline import analyze, write_netcdf, write_summary
+
+    for path in (args.output, args.summary):
+        if os.path.exists(path) and not args.overwrite:
+            raise NeqdiagError(f"{path}: exists; pass --overwrite to replace it")
+    t0 = time.perf_counter()
+    ds, summary = analyze(args.inputs, cells=tuple(args.cells), restitution=args.restitution,
+                          units=args.units, criteria=args.criteria, threshold=args.threshold,
+                          cap=args.cap, closure=args.closure, diameter=args.diameter,
+                          bounds=args.bounds)
+    summary["wall_time_s"] = time.perf_counter() - t0
+    write_netcdf(ds, args.output, overwrite=args.overwrite)
+    if args.figures:
+        from .plots import save_figures
+
+        summary["figures"] = save_figures(ds, summary, args.figures)
+    write_summary(summary, args.summary, overwrite=args.overwrite)
+    line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
+                     for k, v in summary["criteria"].items())
+    print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
+    return 0
+
+
+def _add_synth(sub):
+    from .synthetic import SCENES
+
+    p = sub.add_parser("synth", help="write a synthetic scene as a LAMMPS dump plus its exact truth",
+                       description="Sample a synthetic scene and write it as a LAMMPS text dump "
+                                   "(SI) with SCENE.truth.nc holding the exact fields and criteria.")
+    p.add_argument("scene", choices=sorted(SCENES))
+    p.add_argument("--cells", nargs=3, type=int, required=True, metavar=("NX", "NY", "NZ"))
+    p.add_argument("--per-cell", type=float, required=True, metavar="N")
+    p.add_argument("--frames", type=int, default=1, help="independent samples, one per frame")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eps-s", type=float, default=0.2)
+    p.add_argument("--theta", type=float, default=1e-2, help="reference granular temperature [m^2/s^2]")
+    p.add_argument("--diameter", type=float, default=1e-3, help="particle diameter [m]")
+    p.add_argument("--restitution", type=float, default=0.9)
+    p.add_argument("-o", "--output", required=True, metavar="SCENE.dump")
+    p.add_argument("--overwrite", action="store_true")
+    p.set_defaults(func=_run_synth)
+
+
+def _run_synth(args):
+    from .synthetic import write_scene
+
+    truth = write_scene(args.scene, args.output, cells=tuple(args.cells), per_cell=args.per_cell,
+                        frames=args.frames, seed=args.seed, overwrite=args.overwrite,
+                        eps_s=args.eps_s, theta=args.theta, d_p=args.diameter,
+                        restitution=args.restitution)
+    print(f"wrote {args.output} and {truth}")
+    return 0
+
+
+def build_parser():
+    parser = _Parser(prog="neqdiag", description="Continuum-validity diagnostics for DEM particle dumps.")
+    parser.add_argument("-V", "--version", action="version",
+                        version=f"neqdiag {__version__} ({os.path.dirname(__file__)}, Python {sys.version.split()[0]})")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    _add_analyze(sub)
+    _add_synth(sub)
+    return parser
+
+
+def _showwarning(message, category, filename, lineno, file=None, line=None):
+    print(f"neqdiag: warning: {message}", file=sys.stderr)
+
+
+def main(argv=None):
+    """Entry point; returns the exit status (0 ok, 2 user error)."""
+    parser = build_parser()
+    debug = argv is not None and "--debug" in argv or argv is None and "--debug" in sys.argv[1:]
+    old = warnings.showwarning
+    warnings.showwarning = _showwarning
+    try:
+        args = parser.parse_args(argv)
+        if args.command is None:
+            parser.print_help(sys.stderr)
+            return 2
+        return args.func(args)
+    except NeqdiagError as exc:
+        if debug:
+            raise
+        print(f"neqdiag: error: {exc}".replace("\n", " "), file=sys.stderr)
+        return 2
+    finally:
+        warnings.showwarning = old
+
+
+def _console():
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    _console()

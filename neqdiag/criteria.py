@@ -1,0 +1,442 @@
+"""The entropy criterion I_s and the Knudsen numbers of seed 002.
+
+Formula functions (numpy in, numpy out) cite their equation; the driver
+:func:`compute_criteria` evaluates the requested criteria on a binned
+Dataset, computes only the gradients they need, and flags every cell where a
+criterion is undefined instead of returning a silent NaN.
+
+All inputs SI: d_p [m], n [1/m^3], theta [m^2/s^2], velocity gradients [1/s].
+The entropy denominator takes the logarithm of a dimensional number, so its
+value depends on the unit system; it is defined here in SI as in the seed.
+"""
+
+import numpy as np
+import xarray as xr
+
+from .closures import g0_limit, radial_distribution
+from .errors import NeqdiagError
+from .flags import FLAGS, flag_attrs
+from .gradients import ORDER_NONE, ORDER_ONESIDED1, gradient
+from .grid import AXES
+
+__all__ = [
+    "CRITERIA",
+    "entropy_denominator",
+    "shear_invariants",
+    "entropy_thermal",
+    "entropy_velocity",
+    "entropy_inelastic",
+    "knudsen",
+    "knudsen_frac",
+    "knudsen_gran",
+    "knudsen_vel",
+    "compute_criteria",
+]
+
+CRITERIA = ("I_s", "I_s_T", "I_s_vel", "I_s_e", "Kn_frac", "Kn_gran", "Kn_vel")
+_SQRT2_6 = 6.0 * np.sqrt(2.0)
+
+
+def entropy_denominator(n, theta):
+    r"""Denominator of the entropy criterion, seed 002 eq. 3.4.
+
+    .. math:: D = 2 \ln\frac{n}{(2 \pi \theta)^{3/2}} - 3
+
+    evaluated as 2 ln n - 3 ln(2 pi theta) - 3 so that extreme n or theta do
+    not overflow the power.
+
+    Parameters
+    ----------
+    n : array_like
+        Number density [1/m^3].
+    theta : array_like
+        Granular temperature [m^2/s^2].
+
+    Returns
+    -------
+    ndarray
+        D [-] in SI; +inf where theta = 0, NaN where n <= 0.
+
+    Examples
+    --------
+    n = 1e9 /m^3 and 2 pi theta = 1 m^2/s^2 give D = 2 ln 1e9 - 3 = 38.45:
+
+    >>> round(float(entropy_denominator(1e9, 1 / (2 * np.pi))), 4)
+    38.4465
+    """
+    n = np.asarray(n, dtype=np.float64)
+    theta = np.asarray(theta, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return 2.0 * np.log(np.where(n > 0, n, np.nan)) - 3.0 * np.log(2.0 * np.pi * theta) - 3.0
+
+
+def shear_invariants(grad_u):
+    r"""The velocity-gradient invariants W1 and W2 of seed 002, eq. 3.5.
+
+    .. math::
+        W_1 = \tfrac12\left[(\partial_x u_x - \partial_y u_y)^2
+              + (\partial_x u_x - \partial_z u_z)^2 + (\partial_y u_y - \partial_z u_z)^2\right]
+
+        W_2 = (\partial_y u_x + \partial_x u_y)^2 + (\partial_z u_x + \partial_x u_z)^2
+              + (\partial_z u_y + \partial_y u_z)^2
+
+    (4/3) W1 + W2 equals 2 S:S, S the traceless symmetric part of grad u.
+
+    Parameters
+    ----------
+    grad_u : array_like, shape (3, 3, ...)
+        grad_u[i, j] = d u_i / d x_j [1/s].
+
+    Returns
+    -------
+    W1, W2 : ndarray
+        [1/s^2].
+
+    Examples
+    --------
+    Simple shear u_x = 2 y: W1 = 0, W2 = 4.
+
+    >>> g = np.zeros((3, 3)); g[0, 1] = 2.0
+    >>> [float(w) for w in shear_invariants(g)]
+    [0.0, 4.0]
+    """
+    g = np.asarray(grad_u, dtype=np.float64)
+    d = [g[0, 0], g[1, 1], g[2, 2]]
+    w1 = 0.5 * ((d[0] - d[1]) ** 2 + (d[0] - d[2]) ** 2 + (d[1] - d[2]) ** 2)
+    w2 = (g[0, 1] + g[1, 0]) ** 2 + (g[0, 2] + g[2, 0]) ** 2 + (g[1, 2] + g[2, 1]) ** 2
+    return w1, w2
+
+
+def _prefactor(d_p, eps_s, g0):
+    """(5 d_p / (64 eps_s g0))^2 [m^2], the common factor of eqs. 4.1-4.2."""
+    return (5.0 * d_p / (64.0 * eps_s * g0)) ** 2
+
+
+def entropy_thermal(d_p, eps_s, g0, grad_ln_theta_sq, denominator):
+    r"""Temperature-gradient part of the entropy criterion, seed 002 eq. 4.1.
+
+    .. math::
+        I_s^T = \left(\frac{5 d_p}{64 \varepsilon_s g_0}\right)^2 \frac{\pi}{\theta}
+                \left(1 + \tfrac{12}{5}\varepsilon_s g_0\right)^2
+                \frac{5\theta}{2} |\nabla \ln\theta|^2 / D
+
+    The theta of pi/theta cancels the theta of the bracket; it is evaluated
+    as (5 pi / 2) |grad theta / theta|^2, so theta -> 0 neither overflows nor
+    gives NaN.
+
+    Parameters
+    ----------
+    d_p : array_like
+        Particle diameter [m].
+    eps_s : array_like
+        Solid fraction [-].
+    g0 : array_like
+        Radial distribution at contact [-].
+    grad_ln_theta_sq : array_like
+        |grad theta / theta|^2 [1/m^2].
+    denominator : array_like
+        D of :func:`entropy_denominator` [-].
+
+    Returns
+    -------
+    ndarray
+        I_s^T [-].
+
+    Examples
+    --------
+    d_p = 1 mm, eps_s g0 = 5/12 with g0 = 2, |grad ln theta| = 100 /m, D = 20:
+
+    >>> v = entropy_thermal(1e-3, 5 / 24, 2.0, 1e4, 20.0)
+    >>> bool(np.isclose(v, (5e-3 / (64 * 5 / 12)) ** 2 * 4 * 2.5 * np.pi * 1e4 / 20))
+    True
+    """
+    a = _prefactor(d_p, eps_s, g0) * (1.0 + 2.4 * eps_s * g0) ** 2
+    return a * 2.5 * np.pi * grad_ln_theta_sq / denominator
+
+
+def entropy_velocity(d_p, eps_s, g0, theta, w, denominator):
+    r"""Velocity-gradient part of the entropy criterion, seed 002 eq. 4.2.
+
+    .. math::
+        I_s^{vel} = \frac49 \left(\frac{5 d_p}{64 \varepsilon_s g_0}\right)^2
+                    \frac{\pi}{\theta} \left(1 + \tfrac85\varepsilon_s g_0\right)^2
+                    \left(\tfrac43 W_1 + W_2\right) / D
+
+    Parameters
+    ----------
+    theta : array_like
+        Granular temperature [m^2/s^2].
+    w : array_like
+        (4/3) W1 + W2 of :func:`shear_invariants` [1/s^2].
+
+    Other parameters as :func:`entropy_thermal`.
+
+    Returns
+    -------
+    ndarray
+        I_s^vel [-].
+    """
+    a = _prefactor(d_p, eps_s, g0) * (1.0 + 1.6 * eps_s * g0) ** 2
+    return (4.0 / 9.0) * a * np.pi * w / (theta * denominator)
+
+
+def entropy_inelastic(restitution, denominator):
+    r"""Inelastic part of the entropy criterion, seed 002 eq. 4.3.
+
+    .. math:: I_s^e = 1.45 (1 - e^2)^2 / D
+
+    Parameters
+    ----------
+    restitution : float
+        Normal coefficient of restitution e [-].
+    denominator : array_like
+        D [-].
+
+    Examples
+    --------
+    e = 0.9 and D = 38.45 give the inelastic floor of about 1.4e-3 that the
+    seed's I_s PDFs peak at:
+
+    >>> round(float(entropy_inelastic(0.9, 38.45)), 6)
+    0.001361
+    """
+    return 1.45 * (1.0 - restitution**2) ** 2 / np.asarray(denominator, dtype=np.float64)
+
+
+def knudsen(d_p, g0, eps_s, length):
+    r"""Knudsen number of seed 002, eq. 3.6.
+
+    .. math:: Kn = \frac{d_p}{6\sqrt2\, g_0 \varepsilon_s L}
+
+    Parameters
+    ----------
+    d_p : array_like
+        Particle diameter [m].
+    g0 : array_like
+        Radial distribution at contact [-].
+    eps_s : array_like
+        Solid fraction [-].
+    length : array_like
+        Macroscopic length scale L [m].
+
+    Examples
+    --------
+    >>> round(float(knudsen(1e-3, 1.0, 0.1, 1e-2)), 6)
+    0.117851
+    """
+    return d_p / (_SQRT2_6 * g0 * eps_s * length)
+
+
+def knudsen_frac(d_p, g0, eps_s, grad_eps_norm):
+    r"""Kn with L = eps_s / |grad eps_s|, seed 002 eq. 3.8 [-].
+
+    .. math:: Kn_{frac} = \frac{d_p |\nabla\varepsilon_s|}{6\sqrt2\, g_0 \varepsilon_s^2}
+
+    ``grad_eps_norm`` is the Euclidean norm of grad eps_s [1/m].
+    """
+    return d_p * grad_eps_norm / (_SQRT2_6 * g0 * eps_s**2)
+
+
+def knudsen_gran(d_p, g0, eps_s, grad_theta_norm, theta):
+    r"""Kn with L = theta / |grad theta|, seed 002 eq. 3.9 [-].
+
+    .. math:: Kn_{gran} = \frac{d_p |\nabla\theta|}{6\sqrt2\, g_0 \varepsilon_s \theta}
+
+    ``grad_theta_norm`` is the Euclidean norm of grad theta [m/s^2], theta
+    in [m^2/s^2].
+    """
+    return d_p * grad_theta_norm / (_SQRT2_6 * g0 * eps_s * theta)
+
+
+def knudsen_vel(d_p, g0, eps_s, grad_u_norm, speed):
+    r"""Kn with L = |u_s| / |grad u_s|, seed 002 eq. 3.10 [-].
+
+    .. math:: Kn_{vel} = \frac{d_p |\nabla u_s|}{6\sqrt2\, g_0 \varepsilon_s |u_s|}
+
+    ``grad_u_norm`` is the Frobenius norm of the velocity-gradient tensor
+    [1/s], ``speed`` the magnitude of the mean velocity [m/s]. Not Galilean
+    invariant: it diverges where the mean velocity vanishes.
+    """
+    return d_p * grad_u_norm / (_SQRT2_6 * g0 * eps_s * speed)
+
+
+# Which gradients each criterion needs.
+_NEEDS = {
+    "I_s": {"theta", "u"},
+    "I_s_T": {"theta"},
+    "I_s_vel": {"u"},
+    "I_s_e": set(),
+    "Kn_frac": {"eps_s"},
+    "Kn_gran": {"theta"},
+    "Kn_vel": {"u"},
+}
+
+_LONG_NAMES = {
+    "I_s": "entropy criterion I_s (seed 002 eq. 3.4)",
+    "I_s_T": "temperature-gradient part of I_s (eq. 4.1)",
+    "I_s_vel": "velocity-gradient part of I_s (eq. 4.2)",
+    "I_s_e": "inelastic part of I_s (eq. 4.3)",
+    "Kn_frac": "Knudsen number, L = eps_s/|grad eps_s| (eq. 3.8)",
+    "Kn_gran": "Knudsen number, L = theta/|grad theta| (eq. 3.9)",
+    "Kn_vel": "Knudsen number, L = |u_s|/|grad u_s| (eq. 3.10)",
+}
+
+
+def parse_criteria(criteria):
+    """Normalise a criteria selection (names or a comma-separated string)."""
+    if criteria is None:
+        return ["I_s", "Kn_frac", "Kn_gran", "Kn_vel"]
+    if isinstance(criteria, str):
+        criteria = [c.strip() for c in criteria.split(",") if c.strip()]
+    out = []
+    for c in criteria:
+        if c not in CRITERIA:
+            raise NeqdiagError(f"unknown criterion {c!r}; expected some of {', '.join(CRITERIA)}")
+        if c not in out:
+            out.append(c)
+    if not out:
+        raise NeqdiagError("no criteria requested")
+    return out
+
+
+def _grad(ds, name, valid, periodic):
+    spacing = ds.attrs["cell_size_m"]
+    return gradient(ds[name].values, spacing, periodic=periodic, valid=valid)
+
+
+def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None):
+    """The requested criteria from cell fields and their gradients (no flags).
+
+    ``grads`` holds ``eps_s`` (3, ...), ``theta`` (3, ...) and ``u``
+    (3, 3, ...) with u[i, j] = d u_i / d x_j, as needed by ``wanted``.
+    Shared by :func:`compute_criteria` (finite differences) and the
+    synthetic scenes (analytic gradients). Cells with D <= 0 get NaN for the
+    I_s parts, never a negative value; |u_s| = 0 gives Kn_vel = inf.
+    """
+    out = {}
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        if any(c.startswith("I_s") for c in wanted):
+            D = entropy_denominator(n, theta)
+            out["D"] = D
+            D_ok = np.where(D > 0, D, np.nan)
+        if "I_s_T" in wanted:
+            gl2 = np.sum(grads["theta"] ** 2, axis=0) / theta**2
+            out["I_s_T"] = entropy_thermal(d_p, eps_s, g0, gl2, D_ok)
+        if "I_s_vel" in wanted:
+            w1, w2 = shear_invariants(grads["u"])
+            out["I_s_vel"] = entropy_velocity(d_p, eps_s, g0, theta, 4.0 / 3.0 * w1 + w2, D_ok)
+        if "I_s_e" in wanted:
+            out["I_s_e"] = entropy_inelastic(restitution, D_ok)
+        if "I_s" in wanted:
+            out["I_s"] = out["I_s_T"] + out["I_s_vel"] + out["I_s_e"]
+        if "Kn_frac" in wanted:
+            out["Kn_frac"] = knudsen_frac(d_p, g0, eps_s, np.sqrt(np.sum(grads["eps_s"] ** 2, axis=0)))
+        if "Kn_gran" in wanted:
+            out["Kn_gran"] = knudsen_gran(d_p, g0, eps_s, np.sqrt(np.sum(grads["theta"] ** 2, axis=0)), theta)
+        if "Kn_vel" in wanted:
+            gnorm = np.sqrt(np.sum(grads["u"] ** 2, axis=(0, 1)))
+            kn = knudsen_vel(d_p, g0, eps_s, gnorm, speed)
+            out["Kn_vel"] = np.where((speed == 0) & np.isfinite(gnorm), np.inf, kn)
+    return out
+
+
+def expand_criteria(criteria):
+    """Requested criteria plus the parts I_s is made of."""
+    wanted = parse_criteria(criteria)
+    if "I_s" in wanted:
+        wanted += [c for c in ("I_s_T", "I_s_vel", "I_s_e") if c not in wanted]
+    return wanted
+
+
+def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kwargs=None):
+    """Evaluate criteria on a binned Dataset (from :func:`neqdiag.bin_particles`).
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        Cell fields with dims (x, y, z) and attrs ``cell_size_m``, ``periodic``.
+    restitution : float
+        Normal restitution coefficient e, 0 <= e <= 1 [-].
+    criteria : sequence of str or str, optional
+        Any of ``I_s, I_s_T, I_s_vel, I_s_e, Kn_frac, Kn_gran, Kn_vel``;
+        default I_s and the three Knudsen numbers. ``I_s`` brings its three
+        parts. Only the gradients the selection needs are computed.
+    closure : str, optional
+        g0 closure name (see :data:`neqdiag.closures.G0_CLOSURES`); default
+        seed eq. 3.7 with eps_max = 0.63.
+    closure_kwargs : dict, optional
+        Extra parameters of the closure (e.g. ``{"eps_max": 0.64}``).
+
+    Returns
+    -------
+    xarray.Dataset
+        The requested criteria [-], plus ``g0``, ``D`` (when an I_s part is
+        requested) and ``flags`` (bit mask, see :data:`neqdiag.flags.FLAGS`).
+        Empty cells are NaN and flagged ``empty``; one-particle cells are +inf
+        and flagged ``single_particle``; every other undefined value is NaN
+        or inf with a flag saying why. No value is negative.
+    """
+    if not 0.0 <= float(restitution) <= 1.0:
+        raise NeqdiagError(f"restitution must lie in [0, 1], got {restitution}")
+    wanted = expand_criteria(criteria)
+    needs = set().union(*(_NEEDS[c] for c in wanted))
+    kw = dict(closure_kwargs or {})
+    periodic = tuple(bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0))))
+
+    count = ds["count"].values
+    eps = ds["eps_s"].values
+    d_p = ds["d_p"].values
+    theta = ds["theta"].values
+    solids = count > 0
+    flags = np.zeros(count.shape, dtype=np.int32)
+    flags[~solids] |= FLAGS["empty"][0]
+    single = solids & (count < 2)
+    flags[single] |= FLAGS["single_particle"][0]
+    flags[(count >= 2) & (theta == 0)] |= FLAGS["zero_theta"][0]
+
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        g0 = radial_distribution(eps, closure, **kw)
+        dense = solids & (eps >= g0_limit(closure, **kw))
+        flags[dense] |= FLAGS["eps_above_max"][0]
+        out = {"g0": g0}
+        grads, bad_stencil, low_order = {}, np.zeros(count.shape, bool), np.zeros(count.shape, bool)
+        valid_for = {"eps_s": np.ones(count.shape, bool), "theta": count >= 2, "u": count >= 1}
+        for field in sorted(needs):
+            names = [f"u_{a}" for a in AXES] if field == "u" else [field]
+            comps = []
+            for name in names:
+                g, order = _grad(ds, name, valid_for[field], periodic)
+                own = valid_for[field]
+                bad_stencil |= own & np.any(order == ORDER_NONE, axis=0)
+                low_order |= own & np.any(order == ORDER_ONESIDED1, axis=0)
+                comps.append(g)
+            grads[field] = np.stack(comps) if field == "u" else comps[0]
+        flags[bad_stencil & solids] |= FLAGS["no_gradient_stencil"][0]
+        flags[low_order & solids] |= FLAGS["low_order_gradient"][0]
+
+        speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
+        out.update(evaluate(wanted, eps_s=eps, n=ds["n"].values, d_p=d_p, theta=theta, g0=g0,
+                            grads=grads, restitution=float(restitution), speed=speed))
+        if "D" in out:
+            flags[solids & ~(out["D"] > 0) & ~single] |= FLAGS["nonpositive_denominator"][0]
+        if "Kn_vel" in wanted:
+            flags[solids & (speed == 0)] |= FLAGS["zero_velocity"][0]
+
+    for c in CRITERIA:
+        if c in out:
+            v = out[c]
+            v = np.where(solids, v, np.nan)
+            v = np.where(single, np.inf, v)  # seed: one particle -> infinite criteria
+            out[c] = v
+    data = {}
+    for name, v in out.items():
+        attrs = {"units": "1", "long_name": _LONG_NAMES.get(name, name)}
+        if name == "g0":
+            attrs["long_name"] = f"radial distribution at contact ({closure or 'gidaspow_1994'})"
+        if name == "D":
+            attrs["long_name"] = "entropy denominator 2 ln(n/(2 pi theta)^1.5) - 3, SI"
+        data[name] = (AXES, v, attrs)
+    data["flags"] = (AXES, flags, flag_attrs())
+    res = xr.Dataset(data, coords={a: ds[a] for a in AXES})
+    res.attrs.update(restitution=float(restitution), g0_closure=closure or "gidaspow_1994")
+    return res

@@ -1,0 +1,30 @@
+"""Exceptions for problems a user can fix (bad files, bad options)."""
+
+__all__ = ["NeqdiagError", "InputError"]
+
+
+class NeqdiagError(Exception):
+    """A problem the user can fix: bad input file, invalid option, missing units.
+
+    The command-line interface prints the message on one line and exits with
+    status 2; it never shows a traceback for these.
+    """
+
+
+class InputError(NeqdiagError):
+    """A file that cannot be read as what it claims to be.
+
+    The message names the file, and where known the frame and line.
+    """
+
+    def __init__(self, message, *, path=None, frame=None, line=None):
+        where = []
+        if path is not None:
+            where.append(str(path))
+        if frame is not None:
+            where.append(f"frame {frame}")
+        if line is not None:
+            where.append(f"line {line}")
+        prefix = ", ".join(where)
+        super().__init__(f"{prefix}: {message}" if prefix else message)
+        self.path, self.frame, self.line = path, frame, line

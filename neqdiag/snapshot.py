@@ -1,0 +1,117 @@
+"""The particle state of one frame, in SI units."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import NeqdiagError
+
+__all__ = ["Snapshot"]
+
+
+def _as_array(name, value, shape):
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.shape != shape:
+        raise NeqdiagError(f"{name} must have shape {shape}, got {arr.shape}")
+    return arr
+
+
+@dataclass
+class Snapshot:
+    """Positions, velocities and diameters of particles at one instant.
+
+    All quantities are SI. Construction validates shapes, finiteness and
+    positive diameters, so everything downstream can trust them.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 3)
+        Particle centres [m].
+    velocities : array_like, shape (N, 3)
+        Translational velocities [m/s].
+    diameters : array_like, shape (N,) or float
+        Particle diameters [m]; a scalar applies to every particle.
+    box : array_like, shape (3, 2)
+        Lower and upper bounds of the orthogonal box along x, y, z [m].
+    periodic : tuple of 3 bool
+        Periodicity of each axis.
+    time : float, optional
+        Simulation time [s]; NaN if unknown.
+    timestep : int, optional
+        Integration step number; -1 if unknown.
+    masses : array_like, shape (N,), optional
+        Particle masses [kg].
+    ids : array_like of int, shape (N,), optional
+        Particle ids.
+    omegas : array_like, shape (N, 3), optional
+        Angular velocities [rad/s].
+    units : str
+        Unit style the data were converted from (recorded for provenance).
+    source : str
+        Where the frame came from (file name and frame index).
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    diameters: np.ndarray
+    box: np.ndarray
+    periodic: tuple = (True, True, True)
+    time: float = float("nan")
+    timestep: int = -1
+    masses: np.ndarray = None
+    ids: np.ndarray = None
+    omegas: np.ndarray = None
+    units: str = "si"
+    source: str = ""
+    attrs: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        pos = np.asarray(self.positions, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[1] != 3:
+            raise NeqdiagError(f"positions must have shape (N, 3), got {pos.shape}")
+        n = pos.shape[0]
+        self.positions = pos
+        self.velocities = _as_array("velocities", self.velocities, (n, 3))
+        d = np.asarray(self.diameters, dtype=np.float64)
+        self.diameters = np.full(n, float(d)) if d.ndim == 0 else _as_array("diameters", d, (n,))
+        self.box = _as_array("box", self.box, (3, 2))
+        self.periodic = tuple(bool(p) for p in self.periodic)
+        if len(self.periodic) != 3:
+            raise NeqdiagError("periodic must have three entries (x, y, z)")
+        if self.masses is not None:
+            self.masses = _as_array("masses", self.masses, (n,))
+        if self.omegas is not None:
+            self.omegas = _as_array("omegas", self.omegas, (n, 3))
+        if self.ids is not None:
+            self.ids = np.asarray(self.ids)
+            if self.ids.shape != (n,):
+                raise NeqdiagError(f"ids must have shape ({n},), got {self.ids.shape}")
+        self._validate()
+
+    def _validate(self):
+        where = f" in {self.source}" if self.source else ""
+        for name in ("positions", "velocities", "diameters", "masses", "omegas"):
+            arr = getattr(self, name)
+            if arr is not None and not np.all(np.isfinite(arr)):
+                bad = int(np.argwhere(~np.isfinite(arr.reshape(len(arr), -1)))[0, 0])
+                raise NeqdiagError(f"non-finite {name}{where} (first at particle index {bad})")
+        if np.any(self.diameters <= 0):
+            bad = int(np.argmax(self.diameters <= 0))
+            raise NeqdiagError(
+                f"diameters must be positive{where}; particle index {bad} has "
+                f"{self.diameters[bad]!r}"
+            )
+        if np.any(self.box[:, 1] <= self.box[:, 0]):
+            raise NeqdiagError(f"box upper bounds must exceed lower bounds{where}: {self.box.tolist()}")
+        if self.masses is not None and np.any(self.masses <= 0):
+            raise NeqdiagError(f"masses must be positive{where}")
+
+    @property
+    def n_particles(self):
+        """Number of particles."""
+        return self.positions.shape[0]
+
+    @property
+    def volumes(self):
+        """Particle volumes pi d^3 / 6 [m^3]."""
+        return np.pi * self.diameters**3 / 6.0

@@ -1,0 +1,127 @@
+"""Validity fraction, category counts and PDFs of a criterion (seed 002, section 4).
+
+Conventions of the seed:
+
+- a cell is valid when its value is <= the threshold (0.1);
+- values above the cap (10) and infinite values are set to the cap for the
+  PDFs; cells with solids whose value is non-finite (undefined) are counted
+  with the capped ones, and how many of them were non-finite is reported;
+- the validity fraction is p = (valid cells) / (cells with solids): capped
+  cells stay in the denominator, empty cells do not;
+- PDFs are pooled over frames on log-spaced bins.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["THRESHOLD", "CAP", "default_edges", "categorize", "validity_fraction", "CriterionStats"]
+
+THRESHOLD = 0.1  # seed 002, section 3.2 [-]
+CAP = 10.0  # seed 002, section 4 [-]
+
+
+def default_edges(cap=CAP, *, decades=8, per_decade=10):
+    """Log-spaced PDF bin edges from cap * 10^-decades up to the cap."""
+    return np.logspace(np.log10(cap) - decades, np.log10(cap), decades * per_decade + 1)
+
+
+def categorize(values, solids, *, threshold=THRESHOLD, cap=CAP):
+    """Count cells by category.
+
+    Parameters
+    ----------
+    values : array_like
+        Criterion per cell [-].
+    solids : array_like of bool
+        Cells with particles.
+
+    Returns
+    -------
+    dict
+        ``valid`` (value <= threshold), ``between`` (threshold < value < cap),
+        ``capped`` (value >= cap or non-finite, with solids), ``nonfinite``
+        (the non-finite part of ``capped``), ``empty`` (no solids).
+    """
+    v = np.asarray(values, dtype=np.float64).ravel()
+    s = np.asarray(solids, dtype=bool).ravel()
+    vs = v[s]
+    finite = np.isfinite(vs)
+    with np.errstate(invalid="ignore"):
+        valid = int(np.count_nonzero(finite & (vs <= threshold)))
+        between = int(np.count_nonzero(finite & (vs > threshold) & (vs < cap)))
+    nonfinite = int(np.count_nonzero(~finite))
+    capped = int(vs.size - valid - between)
+    return {"valid": valid, "between": between, "capped": capped, "nonfinite": nonfinite,
+            "empty": int(v.size - vs.size)}
+
+
+def validity_fraction(counts):
+    r"""Validity fraction p of seed 002, section 4.
+
+    .. math:: p = \frac{N_{valid}}{N_{valid} + N_{between} + N_{capped}}
+
+    Returns NaN when no cell has solids.
+
+    Examples
+    --------
+    The seed's bubbling Geldart A snapshot: 3040 valid, 13 between, 37 capped,
+    2310 empty cells give p = 0.98.
+
+    >>> round(validity_fraction({"valid": 3040, "between": 13, "capped": 37, "empty": 2310}), 2)
+    0.98
+    """
+    solids = counts["valid"] + counts["between"] + counts["capped"]
+    return counts["valid"] / solids if solids else float("nan")
+
+
+@dataclass
+class CriterionStats:
+    """Accumulates one criterion's counts and histogram over frames."""
+
+    threshold: float = THRESHOLD
+    cap: float = CAP
+    edges: np.ndarray = None
+    counts: dict = field(default_factory=lambda: dict.fromkeys(
+        ("valid", "between", "capped", "nonfinite", "empty"), 0))
+    hist: np.ndarray = None
+    underflow: int = 0
+
+    def __post_init__(self):
+        if self.edges is None:
+            self.edges = default_edges(self.cap)
+        self.edges = np.asarray(self.edges, dtype=np.float64)
+        if self.hist is None:
+            self.hist = np.zeros(self.edges.size - 1, dtype=np.int64)
+
+    def add(self, values, solids):
+        """Add one frame's cell values; ``solids`` marks cells with particles."""
+        c = categorize(values, solids, threshold=self.threshold, cap=self.cap)
+        for k in self.counts:
+            self.counts[k] += c[k]
+        v = np.asarray(values, dtype=np.float64).ravel()[np.asarray(solids, bool).ravel()]
+        v = np.where(np.isfinite(v), np.minimum(v, self.cap), self.cap)  # seed: cap at 10
+        self.underflow += int(np.count_nonzero(v < self.edges[0]))
+        self.hist += np.histogram(v, bins=self.edges)[0]
+
+    @property
+    def n_solids(self):
+        return self.counts["valid"] + self.counts["between"] + self.counts["capped"]
+
+    def summary(self):
+        """Dict for the JSON summary: p, counts, PDF."""
+        widths = np.diff(self.edges)
+        n = self.n_solids
+        density = self.hist / (n * widths) if n else np.zeros_like(widths)
+        p = validity_fraction(self.counts)
+        return {
+            "p": None if np.isnan(p) else float(p),
+            "counts": dict(self.counts),
+            "pdf": {
+                "edges": self.edges.tolist(),
+                "density": density.tolist(),
+                "normalisation": "per unit of the criterion, over all cells with solids; "
+                                 "values at or above the cap are in the last bin",
+                "below_range": self.underflow,
+            },
+        }
