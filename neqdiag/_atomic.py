@@ -18,8 +18,10 @@ def atomic_path(path, *, overwrite=True):
     if not overwrite and os.path.exists(path):
         raise NeqdiagError(f"{path}: exists; pass --overwrite (overwrite=True) to replace it")
     directory = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(directory):
-        raise NeqdiagError(f"{path}: directory {directory} does not exist")
+    try:
+        os.makedirs(directory, exist_ok=True)
+    except OSError as exc:
+        raise NeqdiagError(f"{path}: cannot create directory {directory}: {exc.strerror}") from None
     fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".part", dir=directory)
     os.close(fd)
     try:

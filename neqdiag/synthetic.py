@@ -62,15 +62,17 @@ class Scene:
         xc, yc, zc = np.meshgrid(*(self.grid.centres(a) for a in range(3)), indexing="ij")
         return self._fields(xc, yc, zc)
 
-    def fields(self):
+    def fields(self, *, count=None):
         """Exact fields at the cell centres, laid out like :func:`bin_particles`.
 
-        ``count`` is the expected number of particles, n V.
+        ``count`` is the expected number of particles, n V, unless given: a
+        field-level test on fine grids can set it high so that no cell is
+        treated as a one-particle cell.
         """
         f = self._at_centres()
         n = 6.0 * f["eps_s"] / (np.pi * self.d_p**3)
         data = {
-            "count": n * self.grid.cell_volume,
+            "count": n * self.grid.cell_volume if count is None else np.full(self.cells, float(count)),
             "eps_s": f["eps_s"],
             "n": n,
             "d_p": np.full(self.cells, self.d_p),

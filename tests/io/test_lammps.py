@@ -1,0 +1,140 @@
+import gzip
+import warnings
+
+import numpy as np
+import pytest
+
+import neqdiag as nd
+from neqdiag.io import iter_frames, open_dump
+from neqdiag.io.lammps import write_lammps_dump
+
+HEADER = """ITEM: TIMESTEP
+{step}
+ITEM: NUMBER OF ATOMS
+{n}
+ITEM: BOX BOUNDS pp pp ff
+0 0.01
+0 0.02
+-0.005 0.03
+ITEM: ATOMS {cols}
+"""
+
+
+def _write(path, frames, cols="id type x y z vx vy vz radius", rows=None):
+    with open(path, "w") as fh:
+        for k, r in enumerate(frames):
+            fh.write(HEADER.format(step=100 * k, n=len(r), cols=cols))
+            for row in r:
+                fh.write(" ".join(str(v) for v in row) + "\n")
+
+
+def _rows(n, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        out.append([i + 1, 1, *(rng.random(3) * [0.01, 0.02, 0.03]), *rng.normal(size=3), 5e-4])
+    return out
+
+
+def test_reads_frames_columns_any_order(tmp_path):
+    """Columns are found by name; extra columns ignored; N may change between frames."""
+    p = tmp_path / "a.dump"
+    rows = [_rows(5), _rows(7, 1)]
+    reordered = [[r[4], r[6], r[0], r[8], r[2], r[3], 42.0, r[5], r[7], r[1]] for r in rows[0]]
+    _write(p, [reordered], cols="z vy id radius x y fx vx vz type")
+    (s,) = list(iter_frames(p))
+    np.testing.assert_allclose(s.positions[:, 2], [r[4] for r in rows[0]])
+    np.testing.assert_allclose(s.velocities[:, 1], [r[6] for r in rows[0]])
+    np.testing.assert_allclose(s.diameters, 1e-3)
+    assert s.periodic == (True, True, False)
+    p2 = tmp_path / "b.dump"
+    _write(p2, rows)
+    frames = list(iter_frames(p2))
+    assert [f.n_particles for f in frames] == [5, 7] and [f.timestep for f in frames] == [0, 100]
+
+
+def test_gzip_same_as_plain(tmp_path):
+    p = tmp_path / "a.dump"
+    _write(p, [_rows(20)])
+    with open(p, "rb") as src, gzip.open(tmp_path / "a.dump.gz", "wb") as dst:
+        dst.write(src.read())
+    a = next(iter(iter_frames(p)))
+    b = next(iter(iter_frames(tmp_path / "a.dump.gz")))
+    np.testing.assert_array_equal(a.positions, b.positions)
+
+
+def test_units_conversion_cgs(tmp_path):
+    p = tmp_path / "c.dump"
+    _write(p, [[[1, 1, 0.5, 0.5, 0.5, 10.0, 0, 0, 0.05]]])
+    s = next(iter(iter_frames(p, units="cgs")))
+    np.testing.assert_allclose(s.positions, [[5e-3] * 3])
+    np.testing.assert_allclose(s.velocities[0, 0], 0.1)
+    np.testing.assert_allclose(s.diameters, 1e-3)
+
+
+def test_round_trip_writer(tmp_path):
+    """Our writer's dump reads back to the same snapshot (9 significant digits)."""
+    s = nd.Snapshot(positions=np.random.default_rng(1).random((30, 3)), velocities=np.ones((30, 3)),
+                    diameters=1e-3, box=[(0, 1)] * 3, periodic=(True, False, True), timestep=7)
+    write_lammps_dump(tmp_path / "w.dump", [s, s])
+    frames = list(iter_frames(tmp_path / "w.dump"))
+    assert len(frames) == 2 and frames[0].periodic == (True, False, True)
+    np.testing.assert_allclose(frames[1].positions, s.positions, rtol=1e-8)
+
+
+@pytest.mark.parametrize("cols,needle", [
+    ("id type x y z vx vy radius", "missing velocity column(s) vz; the file has: id type x y z vx vy radius"),
+    ("id type vx vy vz radius", "no position columns"),
+    ("id type x y z vx vy vz", "no 'radius' or 'diameter' column"),
+])
+def test_missing_columns_named(tmp_path, cols, needle):
+    p = tmp_path / "m.dump"
+    n = len(cols.split())
+    _write(p, [[[1.0] * n]], cols=cols)
+    with pytest.raises(nd.NeqdiagError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        list(iter_frames(p))
+
+
+def test_non_numeric_value_names_line(tmp_path):
+    p = tmp_path / "t.dump"
+    rows = _rows(3)
+    rows[1][4] = "abc"
+    _write(p, [rows])
+    with pytest.raises(nd.NeqdiagError, match=r"t.dump, frame 0, line 11: non-numeric"):
+        list(iter_frames(p))
+
+
+def test_truncated_last_frame_warns(tmp_path):
+    p = tmp_path / "tr.dump"
+    _write(p, [_rows(4), _rows(4)])
+    text = p.read_text().splitlines(keepends=True)
+    p.write_text("".join(text[:-2]))
+    with pytest.warns(UserWarning, match="frame 1 is truncated"):
+        frames = list(iter_frames(p))
+    assert len(frames) == 1
+
+
+def test_triclinic_refused(tmp_path):
+    p = tmp_path / "tri.dump"
+    p.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS xy xz yz pp pp pp\n"
+                 "0 1 0\n0 1 0\n0 1 0\nITEM: ATOMS id x y z vx vy vz radius\n1 0.5 0.5 0.5 0 0 0 0.1\n")
+    with pytest.raises(nd.NeqdiagError, match="triclinic"):
+        list(iter_frames(p))
+
+
+def test_not_a_dump(tmp_path):
+    p = tmp_path / "x.bin"
+    p.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(nd.NeqdiagError, match="cannot tell the file format"):
+        open_dump(p)
+    with pytest.raises(nd.NeqdiagError, match="not a text dump|expected an 'ITEM:'"):
+        list(iter_frames(p, format="lammps"))
+
+
+def test_nan_value_is_an_error(tmp_path):
+    p = tmp_path / "nan.dump"
+    rows = _rows(3)
+    rows[2][5] = "nan"
+    _write(p, [rows])
+    with pytest.raises(nd.NeqdiagError, match="nan.dump, frame 0: non-finite velocities"):
+        list(iter_frames(p))

@@ -1,0 +1,95 @@
+import numpy as np
+import pytest
+
+import neqdiag as nd
+from neqdiag.grid import Grid
+
+
+def _snap(pos, vel, d=1e-3, box=((0, 1), (0, 1), (0, 1)), periodic=(False,) * 3):
+    return nd.Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=periodic)
+
+
+def test_fields_by_hand():
+    """Two cells along x: eps_s, n, u and theta by the formulas of section 3.2."""
+    pos = np.array([[0.1, 0.5, 0.5], [0.2, 0.5, 0.5], [0.3, 0.5, 0.5], [0.8, 0.5, 0.5]])
+    vel = np.array([[1.0, 0, 0], [2.0, 0, 3.0], [3.0, 0, 0], [5.0, 1.0, 0]])
+    g = Grid(((0, 1), (0, 1), (0, 1)), (2, 1, 1))
+    ds = nd.bin_particles(_snap(pos, vel, d=0.1), g)
+    v = np.pi * 0.1**3 / 6
+    np.testing.assert_allclose(ds["count"].values.ravel(), [3, 1])
+    np.testing.assert_allclose(ds["eps_s"].values.ravel(), [3 * v / 0.5, v / 0.5])
+    np.testing.assert_allclose(ds["n"].values.ravel(), [6, 2])
+    np.testing.assert_allclose(ds["u_x"].values.ravel(), [2.0, 5.0])
+    np.testing.assert_allclose(ds["theta_x"].values.ravel(), [2 / 3, 0.0])
+    np.testing.assert_allclose(ds["theta_z"].values.ravel(), [2.0, 0.0])
+    np.testing.assert_allclose(ds["theta"].values.ravel(), [(2 / 3 + 0 + 2) / 3, 0.0])
+    assert ds["eps_s"].attrs["units"] == "1" and ds["theta"].attrs["units"] == "m2 s-2"
+    assert ds["x"].attrs["units"] == "m"
+
+
+def test_empty_cells():
+    g = Grid(((0, 1), (0, 1), (0, 1)), (4, 1, 1))
+    ds = nd.bin_particles(_snap([[0.1, 0.5, 0.5], [0.15, 0.5, 0.5]], np.zeros((2, 3))), g)
+    assert ds["count"].values.ravel().tolist() == [2, 0, 0, 0]
+    assert ds["eps_s"].values[1, 0, 0] == 0 and np.isnan(ds["theta"].values[1, 0, 0])
+
+
+def test_theta_stable_under_fast_mean_flow():
+    """Mean flow 1e6 times the fluctuations: two-pass theta keeps its digits (float32 input too)."""
+    rng = np.random.default_rng(0)
+    n = 2000
+    pos = rng.random((n, 3))
+    fluct = rng.normal(size=(n, 3)) * 1e-3
+    g = Grid(((0, 1), (0, 1), (0, 1)), (2, 2, 2))
+    ref = nd.bin_particles(_snap(pos, fluct), g)["theta"].values
+    for dtype in (np.float64, np.float32):
+        vel = (fluct + np.array([1e3, -2e3, 5e2])).astype(dtype)
+        th = nd.bin_particles(_snap(pos, vel), g)["theta"].values
+        # float32 holds 1e3 to ~6e-5 absolute: fluctuations of 1e-3 keep ~1e-2 relative
+        tol = 1e-6 if dtype is np.float64 else 0.1
+        np.testing.assert_allclose(th, ref, rtol=tol)
+
+
+def test_periodic_wrap_and_edge_clip():
+    """Periodic axes wrap; a particle exactly on a closed upper edge goes to the edge cell."""
+    g = Grid(((0, 1), (0, 1), (0, 1)), (2, 1, 1), (True, False, False))
+    pos = [[1.25, 0.5, 0.5], [-0.25, 1.0, 0.5]]
+    ds = nd.bin_particles(_snap(pos, np.zeros((2, 3)), periodic=(True, False, False)), g)
+    assert ds["count"].values.ravel().tolist() == [1, 1]
+
+
+def test_outside_nonperiodic_box_is_an_error():
+    g = Grid(((0, 1), (0, 1), (0, 1)), (2, 1, 1))
+    with pytest.raises(nd.NeqdiagError, match="outside the non-periodic y range"):
+        nd.bin_particles(_snap([[0.5, 1.5, 0.5]], np.zeros((1, 3))), g)
+
+
+def test_pseudo_2d_grid():
+    """One cell in depth (like the seed's 180 x 30 x 1)."""
+    rng = np.random.default_rng(2)
+    pos = rng.random((500, 3)) * [0.18, 0.03, 0.006]
+    g = Grid(((0, 0.18), (0, 0.03), (0, 0.006)), (18, 3, 1))
+    ds = nd.bin_particles(_snap(pos, rng.normal(size=(500, 3))), g)
+    assert ds.sizes == {"x": 18, "y": 3, "z": 1}
+    assert ds["count"].sum() == 500
+
+
+def test_snapshot_validation():
+    with pytest.raises(nd.NeqdiagError, match="diameters must be positive"):
+        _snap([[0.5, 0.5, 0.5]], [[0, 0, 0]], d=-1.0)
+    with pytest.raises(nd.NeqdiagError, match="non-finite velocities"):
+        _snap([[0.5, 0.5, 0.5]], [[np.nan, 0, 0]])
+    with pytest.raises(nd.NeqdiagError, match="shape"):
+        _snap([[0.5, 0.5]], [[0, 0, 0]])
+
+
+def test_mass_and_momentum_of_centre_mapping_conserved():
+    """Sum over cells of eps_s V and of count * u equals the particle sums."""
+    rng = np.random.default_rng(3)
+    pos, vel = rng.random((1000, 3)), rng.normal(size=(1000, 3))
+    g = Grid(((0, 1), (0, 1), (0, 1)), (5, 4, 3))
+    s = _snap(pos, vel, d=rng.uniform(1e-3, 2e-3, 1000))
+    ds = nd.bin_particles(s, g)
+    assert float((ds["eps_s"] * g.cell_volume).sum()) == pytest.approx(s.volumes.sum(), rel=1e-12)
+    mom = (ds["count"] * ds["u_x"]).fillna(0).sum()
+    assert float(mom) == pytest.approx(vel[:, 0].sum(), rel=1e-10, abs=1e-12)

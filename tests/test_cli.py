@@ -1,0 +1,99 @@
+import json
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from neqdiag.cli import main
+
+BED = os.path.join(os.path.dirname(__file__), "..", "data", "bed", "dump.bed.liggghts")
+CELLS = ["20", "1", "27"]  # 3 mm cells (3 d_p) in x and z, one cell over the 6 mm depth
+
+
+@pytest.fixture(scope="module")
+def bed_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bed")
+    rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "-o", str(out / "bed.nc"),
+               "--summary", str(out / "bed.json"), "--figures", str(out / "fig")])
+    return rc, out
+
+
+def test_cli_on_bundled_liggghts_dump(bed_run):
+    """Exit 0; netCDF and JSON as specified; p in [0, 1]; counts add up to cells x frames."""
+    rc, out = bed_run
+    assert rc == 0
+    ds = xr.open_dataset(out / "bed.nc")
+    summary = json.loads((out / "bed.json").read_text())
+    frames, cells = summary["frames"], summary["cells_per_frame"]
+    assert frames == ds.sizes["frame"] == 8 and cells == 20 * 27
+    for name in ("count", "eps_s", "n", "d_p", "u_x", "u_y", "u_z", "theta_x", "theta_y", "theta_z",
+                 "theta", "I_s", "I_s_T", "I_s_vel", "I_s_e", "Kn_frac", "Kn_gran", "Kn_vel", "flags"):
+        assert name in ds, name
+        assert ds[name].dims == ("frame", "x", "y", "z")
+    assert ds["theta"].attrs["units"] == "m2 s-2"
+    assert "flag_meanings" in ds["flags"].attrs
+    assert int(ds["count"].sum()) == 3000 * 8
+    for name in ("I_s", "Kn_frac", "Kn_gran", "Kn_vel"):
+        c = summary["criteria"][name]
+        assert 0.0 <= c["p"] <= 1.0
+        n = c["counts"]
+        assert n["valid"] + n["between"] + n["capped"] + n["empty"] == frames * cells
+        assert 0 <= n["nonfinite"] <= n["capped"]
+        assert len(c["pdf"]["edges"]) == len(c["pdf"]["density"]) + 1
+        # p agrees with the netCDF values
+        v = ds[name].values[ds["count"].values > 0]
+        assert c["p"] == pytest.approx(np.count_nonzero(v <= 0.1) / v.size)
+    assert all(os.path.getsize(f) > 0 for f in summary["figures"])
+
+
+def test_cli_refuses_to_overwrite(bed_run, capsys):
+    _, out = bed_run
+    rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "-o", str(out / "bed.nc"),
+               "--summary", str(out / "bed.json")])
+    assert rc == 2
+    assert "exists; pass --overwrite" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["analyze", "nope.dump", "--cells", "2", "2", "2", "--restitution", "0.9", "-o", "a.nc", "--summary", "a.json"],
+     "nope.dump: no such file"),
+    (["analyze", BED, "--cells", "2", "2", "--restitution", "0.9", "-o", "a.nc", "--summary", "a.json"],
+     "--cells"),
+    (["analyze", BED, "--cells", "2", "2", "2", "--restitution", "0.9", "--criteria", "I_q", "-o", "a.nc",
+      "--summary", "a.json"], "unknown criterion"),
+    (["frobnicate"], "invalid choice"),
+])
+def test_cli_user_errors_exit_2_one_line(tmp_path, capsys, monkeypatch, args, needle):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("neqdiag: error:") and needle in err and "\n" not in err
+    assert not os.path.exists(tmp_path / "a.nc")  # no half-written output
+
+
+def test_cli_criteria_subset(tmp_path):
+    """--criteria Kn_frac computes only Kn_frac (no velocity-based criteria in the output)."""
+    rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "--criteria", "Kn_frac",
+               "-o", str(tmp_path / "k.nc"), "--summary", str(tmp_path / "k.json")])
+    assert rc == 0
+    ds = xr.open_dataset(tmp_path / "k.nc")
+    assert "Kn_frac" in ds and "I_s" not in ds and "Kn_vel" not in ds
+    assert list(json.loads((tmp_path / "k.json").read_text())["criteria"]) == ["Kn_frac"]
+
+
+def test_synth_writes_dump_and_truth(tmp_path):
+    """neqdiag synth writes a LAMMPS dump that neqdiag reads, plus the exact truth."""
+    dump = tmp_path / "scene.dump"
+    assert main(["synth", "theta_gradient", "--cells", "8", "4", "4", "--per-cell", "30", "-o", str(dump)]) == 0
+    truth = xr.open_dataset(tmp_path / "scene.truth.nc")
+    assert truth.sizes == {"x": 8, "y": 4, "z": 4}
+    assert {"eps_s", "theta", "I_s", "I_s_T", "Kn_gran"} <= set(truth.data_vars)
+    rc = main(["analyze", str(dump), "--cells", "8", "4", "4", "--restitution", "0.9",
+               "-o", str(tmp_path / "s.nc"), "--summary", str(tmp_path / "s.json")])
+    assert rc == 0
+    ds = xr.open_dataset(tmp_path / "s.nc").isel(frame=0)
+    np.testing.assert_allclose(ds["x"], truth["x"], rtol=1e-9)
+    # same cells, same physics: sampled eps_s agrees with the exact one within Poisson noise (30 per cell)
+    rel = (ds["eps_s"] / truth["eps_s"] - 1).values
+    assert abs(rel.mean()) < 4 / np.sqrt(30 * rel.size) and rel.std() < 2 / np.sqrt(30)

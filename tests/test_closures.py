@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from neqdiag.closures import (carnahan_starling_1969, chialvo_sun_2012, effective_restitution,
+                              gidaspow_1994, radial_distribution, torquato_1995)
+from neqdiag.errors import NeqdiagError
+
+
+def test_gidaspow_analytic_values():
+    """Eq. 3.7: (eps/eps_max)^(1/3) = 1/2 -> 2, = 0.9 -> 10, eps = 0 -> 1."""
+    eps = np.array([0.0, 0.63 / 8, 0.63 * 0.9**3])
+    np.testing.assert_allclose(gidaspow_1994(eps), [1.0, 2.0, 10.0], rtol=1e-12)
+
+
+def test_gidaspow_undefined_at_and_above_max():
+    """g0 is singular at eps_max and negative above: returned as NaN, never negative."""
+    g = gidaspow_1994(np.array([0.63, 0.7, -0.1]))
+    assert np.all(np.isnan(g))
+
+
+def test_gidaspow_diverges_towards_max():
+    """g0 -> infinity as eps_s -> eps_max, like 3 / (1 - eps/eps_max)."""
+    x = 1 - np.logspace(-2, -10, 5)
+    g = gidaspow_1994(0.63 * x)
+    np.testing.assert_allclose(g * (1 - x) / 3, 1.0, rtol=1e-2)
+    assert np.all(np.diff(g) > 0)
+
+
+def test_carnahan_starling_value():
+    """(2 - 0.5) / (2 * 0.5^3) = 6."""
+    assert carnahan_starling_1969(0.5) == pytest.approx(6.0)
+
+
+def test_torquato_dense_branch():
+    """Above freezing: g0(0.49) * (0.64 - 0.49) / (0.64 - eps)."""
+    gf = (2 - 0.49) / (2 * 0.51**3)
+    assert torquato_1995(0.6) == pytest.approx(gf * 0.15 / 0.04)
+
+
+def test_chialvo_sun_dense_limit():
+    """Near eps_c the second term 2 / (eps_c - eps) dominates."""
+    eps = 0.636 - 1e-6
+    assert chialvo_sun_2012(eps) * (0.636 - eps) / 2 == pytest.approx(1.0, rel=1e-3)
+
+
+def test_dispatcher_default_and_unknown():
+    assert radial_distribution(0.63 / 8) == pytest.approx(2.0)
+    with pytest.raises(NeqdiagError, match="unknown g0 closure"):
+        radial_distribution(0.1, "nope")
+
+
+def test_effective_restitution():
+    """e_eff = e_n - pi/2 mu + 9/2 mu^2 (seed 001)."""
+    assert effective_restitution(0.9, 0.1) == pytest.approx(0.9 - np.pi / 20 + 0.045)

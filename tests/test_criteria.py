@@ -1,0 +1,143 @@
+import numpy as np
+import pytest
+import xarray as xr
+
+import neqdiag as nd
+from neqdiag.criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
+                              knudsen, knudsen_frac, knudsen_gran, knudsen_vel, shear_invariants)
+from neqdiag.flags import FLAGS
+from neqdiag.grid import Grid
+
+
+def test_identity_w1_w2_equals_two_s_colon_s():
+    """4/3 W1 + W2 = 2 S:S, S the traceless symmetric part of grad u, on random gradients."""
+    rng = np.random.default_rng(1)
+    g = rng.normal(size=(3, 3, 1000)) * 10 ** rng.uniform(-3, 3, size=1000)
+    w1, w2 = shear_invariants(g)
+    sym = 0.5 * (g + g.transpose(1, 0, 2))
+    tr = np.trace(g) / 3.0
+    s = sym - tr * np.eye(3)[:, :, None]
+    np.testing.assert_allclose(4 / 3 * w1 + w2, 2 * np.sum(s * s, axis=(0, 1)), rtol=1e-12)
+
+
+def test_denominator_value():
+    """D = 2 ln(n / (2 pi theta)^1.5) - 3 against a direct evaluation."""
+    n, th = 3.8e8, 2e-2
+    assert entropy_denominator(n, th) == pytest.approx(2 * np.log(n / (2 * np.pi * th) ** 1.5) - 3)
+
+
+def test_inelastic_part_value():
+    """Eq. 4.3 with e = 0.9: 1.45 * 0.19^2 / D."""
+    assert entropy_inelastic(0.9, 40.0) == pytest.approx(1.45 * 0.19**2 / 40)
+
+
+def test_thermal_equals_seed_form():
+    """Eq. 4.1 as implemented equals the seed's A (pi/theta)(...)(5 theta/2)|grad ln theta|^2 / D."""
+    d, eps, g0, th, glt, D = 1e-3, 0.3, 2.5, 4e-3, 120.0, 30.0
+    A = (5 * d / (64 * eps * g0)) ** 2 * (np.pi / th)
+    seed = A * (1 + 12 / 5 * eps * g0) ** 2 * (5 * th / 2) * glt**2 / D
+    assert entropy_thermal(d, eps, g0, glt**2, D) == pytest.approx(seed, rel=1e-13)
+
+
+def test_velocity_part_seed_form():
+    d, eps, g0, th, w, D = 6e-4, 0.1, 1.3, 1e-3, 25.0, 45.0
+    A = (5 * d / (64 * eps * g0)) ** 2 * (np.pi / th)
+    assert entropy_velocity(d, eps, g0, th, w, D) == pytest.approx(4 / 9 * A * (1 + 8 / 5 * eps * g0) ** 2 * w / D)
+
+
+def test_knudsen_forms_agree():
+    """Eqs. 3.8-3.10 are eq. 3.6 with their length scales."""
+    d, g0, eps = 1e-3, 1.7, 0.2
+    assert knudsen_frac(d, g0, eps, 5.0) == pytest.approx(knudsen(d, g0, eps, eps / 5.0))
+    assert knudsen_gran(d, g0, eps, 0.3, 0.01) == pytest.approx(knudsen(d, g0, eps, 0.01 / 0.3))
+    assert knudsen_vel(d, g0, eps, 7.0, 0.5) == pytest.approx(knudsen(d, g0, eps, 0.5 / 7.0))
+
+
+def test_thermal_stable_as_theta_vanishes():
+    """theta -> 0 at fixed |grad ln theta| stays finite: only D (logarithmic) changes."""
+    th = np.logspace(-2, -20, 10)
+    D = entropy_denominator(1e9, th)
+    v = entropy_thermal(1e-3, 0.2, 1.5, 100.0**2, D)
+    assert np.all(np.isfinite(v)) and np.all(v > 0)
+    np.testing.assert_allclose(v * D, v[0] * D[0], rtol=1e-12)
+
+
+def _col(v, shape):
+    """A value or a list along x, broadcast to the grid."""
+    v = np.asarray(v, float)
+    return np.broadcast_to(v.reshape(-1, 1, 1) if v.ndim == 1 else v, shape).copy()
+
+
+def _fields(count, eps, theta, u=None, shape=(4, 1, 1), h=1e-2, d=1e-3):
+    count = _col(count, shape)
+    grid = Grid(((0, shape[0] * h), (0, shape[1] * h), (0, shape[2] * h)), shape, (False,) * 3)
+    data = {"count": count, "eps_s": _col(eps, shape),
+            "n": count / grid.cell_volume, "d_p": np.full(shape, d),
+            "theta": _col(theta, shape)}
+    u = np.zeros((3,) + shape) if u is None else np.broadcast_to(u, (3,) + shape)
+    for k, a in enumerate("xyz"):
+        data[f"u_{a}"] = u[k]
+    ds = xr.Dataset({k: (("x", "y", "z"), v) for k, v in data.items()}, coords=grid.coords())
+    ds.attrs.update(cell_size_m=grid.spacing.tolist(), periodic=np.zeros(3, np.int8))
+    return ds
+
+
+def _has(flags, name):
+    return (flags & FLAGS[name][0]) != 0
+
+
+def test_flags_empty_single_dense():
+    """Empty cells are NaN, single-particle cells inf, eps >= eps_max undefined; each flagged."""
+    ds = _fields([0, 1, 50, 50], [0.0, 0.001, 0.2, 0.7], [np.nan, 0.0, 1e-2, 1e-2])
+    out = nd.compute_criteria(ds, restitution=0.9, criteria="I_s,Kn_frac")
+    f = out["flags"].values[:, 0, 0]
+    assert _has(f[0], "empty") and np.isnan(out["I_s"].values[0, 0, 0])
+    assert _has(f[1], "single_particle") and np.isinf(out["I_s"].values[1, 0, 0])
+    assert _has(f[3], "eps_above_max") and not np.isfinite(out["Kn_frac"].values[3, 0, 0])
+    assert not np.any(out["I_s"].values[np.isfinite(out["I_s"].values)] < 0)
+
+
+def test_flag_nonpositive_denominator():
+    """Very dilute, hot cells have D <= 0: flagged, I_s undefined, never negative."""
+    ds = _fields(5, 1e-9, 1e4, shape=(3, 1, 1), h=1.0)
+    out = nd.compute_criteria(ds, restitution=0.9, criteria="I_s")
+    assert np.all(out["D"].values <= 0)
+    assert np.all(_has(out["flags"].values, "nonpositive_denominator"))
+    assert np.all(np.isnan(out["I_s"].values))
+
+
+def test_flag_zero_velocity_kn_vel():
+    """|u_s| = 0 makes Kn_vel infinite, flagged."""
+    u = np.zeros((3, 4, 1, 1))
+    u[0, :, 0, 0] = [0.0, 0.1, 0.2, 0.3]
+    ds = _fields(50, 0.2, 1e-2, u=u)
+    out = nd.compute_criteria(ds, restitution=0.9, criteria="Kn_vel")
+    assert np.isinf(out["Kn_vel"].values[0, 0, 0]) and _has(out["flags"].values[0, 0, 0], "zero_velocity")
+    assert np.all(np.isfinite(out["Kn_vel"].values[1:]))
+
+
+def test_flag_no_stencil():
+    """A lone occupied cell between empty ones has no velocity-gradient stencil."""
+    ds = _fields([0, 50, 0, 0], [0.0, 0.2, 0.0, 0.0], [np.nan, 1e-2, np.nan, np.nan])
+    for k in "xyz":
+        ds[f"u_{k}"] = ds[f"u_{k}"].where(ds["count"] > 0)
+    out = nd.compute_criteria(ds, restitution=0.9, criteria="I_s")
+    assert _has(out["flags"].values[1, 0, 0], "no_gradient_stencil")
+    assert np.isnan(out["I_s"].values[1, 0, 0])
+
+
+def test_only_requested_criteria_are_computed():
+    """Kn_frac alone never touches velocities or theta: it works on a Dataset without them."""
+    ds = _fields(50, [0.1, 0.2, 0.3, 0.4], 1e-2)
+    ds = ds.drop_vars(["u_x", "u_y", "u_z", "theta"]).assign(theta=ds["theta"] * np.nan)
+    out = nd.compute_criteria(ds, restitution=0.9, criteria="Kn_frac")
+    assert set(out.data_vars) == {"Kn_frac", "g0", "flags"}
+    assert np.all(np.isfinite(out["Kn_frac"].values))
+
+
+def test_unknown_criterion_and_bad_restitution():
+    ds = _fields(50, 0.2, 1e-2)
+    with pytest.raises(nd.NeqdiagError, match="unknown criterion"):
+        nd.compute_criteria(ds, restitution=0.9, criteria="I_x")
+    with pytest.raises(nd.NeqdiagError, match="restitution"):
+        nd.compute_criteria(ds, restitution=1.5)

@@ -1,0 +1,54 @@
+import numpy as np
+import pytest
+
+from neqdiag.stats import CriterionStats, categorize, validity_fraction
+
+
+def _seed_frame():
+    """The seed's bubbling Geldart A snapshot: 3040 / 13 / 37 / 2310 cells."""
+    v = np.concatenate([np.full(3040, 1e-3), np.full(13, 1.0), np.full(30, 50.0),
+                        np.full(7, np.inf), np.full(2310, np.nan)])
+    solids = np.concatenate([np.ones(3090, bool), np.zeros(2310, bool)])
+    return v, solids
+
+
+def test_seed_worked_example():
+    """3040 valid of 3090 cells with solids: p = 0.98 (seed section 4)."""
+    v, s = _seed_frame()
+    c = categorize(v, s)
+    assert c == {"valid": 3040, "between": 13, "capped": 37, "nonfinite": 7, "empty": 2310}
+    assert round(validity_fraction(c), 2) == 0.98
+    assert validity_fraction(c) == pytest.approx(3040 / 3090)
+
+
+def test_boundaries_of_categories():
+    """<= threshold is valid; exactly the cap counts as capped; NaN with solids is capped."""
+    c = categorize(np.array([0.1, 0.1000001, 9.999, 10.0, np.nan]), np.ones(5, bool))
+    assert c == {"valid": 1, "between": 2, "capped": 2, "nonfinite": 1, "empty": 0}
+
+
+def test_no_solids_gives_nan_p():
+    c = categorize(np.full(4, np.nan), np.zeros(4, bool))
+    assert np.isnan(validity_fraction(c))
+
+
+def test_pdf_pooled_and_normalised():
+    """Pooled histogram integrates to the fraction of solid cells inside the bin range."""
+    st = CriterionStats()
+    v, s = _seed_frame()
+    st.add(v, s)
+    st.add(v, s)
+    out = st.summary()
+    assert out["counts"]["valid"] == 6080
+    edges = np.array(out["pdf"]["edges"])
+    integral = np.sum(np.array(out["pdf"]["density"]) * np.diff(edges))
+    assert integral == pytest.approx(1.0)  # every value lies within [1e-7, 10]
+    # capped and infinite values sit in the last bin: 37 of 3090 per frame
+    last = out["pdf"]["density"][-1] * (edges[-1] - edges[-2])
+    assert last == pytest.approx(37 / 3090)
+
+
+def test_pdf_underflow_reported():
+    st = CriterionStats()
+    st.add(np.array([0.0, 1e-12, 1e-3]), np.ones(3, bool))
+    assert st.summary()["pdf"]["below_range"] == 2
