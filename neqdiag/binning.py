@@ -7,9 +7,22 @@ Implements the particle-to-cell averages of section 3.2 of Zhao & Wang
     u_k = sum(v_k) / N,  theta_k = sum((v_k - u_k)^2) / N,
     theta = (theta_x + theta_y + theta_z) / 3.
 
-theta is accumulated from deviations about the cell mean (two passes), never
-as <v^2> - <v>^2, which cancels catastrophically when the mean flow is much
-faster than the fluctuations.
+Every mapping (registry :data:`METHODS`) is written as shares a_pc >= 0 of
+particle p in cell c with sum_c a_pc = 1, so mass and momentum are conserved
+to round-off. The seed's ``centre`` mapping has a_pc = 1 in the cell of the
+centre; ``volume`` shares the sphere's volume among the cells it overlaps
+(:mod:`neqdiag.overlap`); ``gaussian`` uses a normalised Gaussian kernel
+(:mod:`neqdiag.kernel`). With weights w_pc = a_pc m_p (m_p = 1 for the
+seed's number average, the particle mass for ``weighting='mass'``):
+
+    count = sum_p a_pc,  eps_s = sum_p a_pc pi d_p^3 / 6 / V,  n = count / V,
+    u = sum w v / sum w,  theta_k = sum w (v_k - u_k)^2 / sum w.
+
+theta is accumulated from deviations about the mean (two passes), never as
+<v^2> - <v>^2, which cancels catastrophically when the mean flow is much
+faster than the fluctuations. ``unbiased=True`` divides by
+sum w - sum w^2 / sum w instead of sum w, which is N - 1 for the number
+average (the N / (N - 1) correction) and the Kish effective count otherwise.
 """
 
 import numpy as np
@@ -17,8 +30,10 @@ import xarray as xr
 
 from .errors import NeqdiagError
 from .grid import AXES, Grid
+from .kernel import gaussian_layers
+from .overlap import piece_fractions
 
-__all__ = ["bin_particles", "cell_index", "METHODS"]
+__all__ = ["bin_particles", "cell_index", "METHODS", "WEIGHTINGS"]
 
 # Tolerance for particles a hair outside a non-periodic box: the dump prints
 # positions with finite precision (default %g: 6 significant digits).
@@ -56,19 +71,142 @@ def cell_index(positions, grid, *, source=""):
     return np.ravel_multi_index(idx.T, grid.shape)
 
 
-def _centre_weights(snapshot, grid):
+def _centre(snapshot, grid, *, width=None):
     """Centre mapping: each particle belongs wholly to the cell of its centre."""
-    return cell_index(snapshot.positions, grid, source=snapshot.source)
+    if width is not None:
+        raise NeqdiagError("the centre mapping takes no kernel width; drop --width or use --method gaussian")
+    cell = cell_index(snapshot.positions, grid, source=snapshot.source)
+    return [(cell, np.ones(cell.size), None)], {}
 
 
-METHODS = {"centre": _centre_weights}
+def _volume(snapshot, grid, *, width=None):
+    """Volume mapping: each sphere shared among the cells it overlaps, by overlap volume.
+
+    Needs cells at least one diameter wide along every axis with more than
+    one cell, so that a sphere crosses at most one face per axis (eight
+    pieces at most). Along single-cell axes the overlap is whole. Parts of a
+    sphere beyond a non-periodic edge count in the edge cell (a particle
+    touching a wall); periodic axes wrap.
+    """
+    if width is not None:
+        raise NeqdiagError("the volume mapping takes no kernel width; drop --width or use --method gaussian")
+    pos = snapshot.positions
+    cell = cell_index(pos, grid, source=snapshot.source)
+    idx = np.stack(np.unravel_index(cell, grid.shape), axis=1)
+    radius = 0.5 * snapshot.diameters
+    q = np.full(pos.shape, -1.0)
+    plus = idx.copy()   # cell on the far side of the cutting plane (or the own cell)
+    minus = idx.copy()  # cell on the near side
+    for a in range(3):
+        n, h = grid.shape[a], grid.spacing[a]
+        if n == 1:
+            continue
+        if 2 * radius.max() > h * (1 + 1e-12):
+            raise NeqdiagError(
+                f"{snapshot.source + ': ' if snapshot.source else ''}the volume mapping needs cells at "
+                f"least one particle diameter wide; along {AXES[a]} the cells are {h:.6g} m and the "
+                f"largest diameter is {2 * radius.max():.6g} m (use fewer cells or --method centre/gaussian)")
+        rel = (pos[:, a] - grid.lo[a]) / h
+        if grid.periodic[a]:
+            rel = np.mod(rel, n)
+        off = (rel - idx[:, a]) * h  # distance from the cell's lower face
+        low = off < radius
+        high = (h - off) < radius
+        q[low, a] = -off[low] / radius[low]  # plane below the centre: own cell is the '+' side
+        minus[low, a] = idx[low, a] - 1
+        q[high, a] = (h - off[high]) / radius[high]  # plane above: the next cell is '+'
+        plus[high, a] = idx[high, a] + 1
+        minus[high, a] = idx[high, a]
+        for arr in (plus, minus):
+            arr[:, a] = np.mod(arr[:, a], n) if grid.periodic[a] else np.clip(arr[:, a], 0, n - 1)
+    frac = piece_fractions(q)
+    signs = np.array([[sx, sy, sz] for sx in (1, -1) for sy in (1, -1) for sz in (1, -1)])
+    layers = []
+    for k, s in enumerate(signs):
+        keep = np.flatnonzero(frac[:, k] > 0)  # most spheres lie in one or two cells
+        if keep.size:
+            ijk = np.where(s[None, :] > 0, plus[keep], minus[keep])
+            layers.append((np.ravel_multi_index(ijk.T, grid.shape), frac[keep, k], keep))
+    return layers, {"volume_quadrature": "exact caps; 8-node Gauss-Legendre in slices where a sphere "
+                                         "crosses two or three faces, error < 1e-6 of its volume"}
+
+
+def _gaussian(snapshot, grid, *, width=None):
+    """Gaussian coarse-graining (see :mod:`neqdiag.kernel`)."""
+    w = default_width(grid) if width is None else float(width)
+    if not np.isfinite(w) or w <= 0:
+        raise NeqdiagError(f"the Gaussian kernel width must be a positive length in metres, got {width}")
+    cell_index(snapshot.positions, grid, source=snapshot.source)  # same coverage check as the others
+    layers, cutoff = gaussian_layers(snapshot.positions, grid, w)
+    return layers, {"kernel_width_m": w, "kernel_cutoff_widths": cutoff,
+                    "kernel": "separable Gaussian exp(-x^2/(2 w^2)) per axis, truncated at "
+                              f"{cutoff:g} w, normalised over the grid per particle"}
+
+
+def default_width(grid):
+    """Default Gaussian kernel width: half the smallest cell size over the axes with several cells [m]."""
+    h = [grid.spacing[a] for a in range(3) if grid.shape[a] > 1] or list(grid.spacing)
+    return 0.5 * float(min(h))
+
+
+METHODS = {"centre": _centre, "volume": _volume, "gaussian": _gaussian}
+WEIGHTINGS = ("number", "mass")
 
 
 def _attrs(units, long_name):
     return {"units": units, "long_name": long_name}
 
 
-def bin_particles(snapshot, grid, *, method="centre"):
+def _take(values, pidx):
+    return values if pidx is None else values[pidx]
+
+
+def _accumulate(layers, values, ncell):
+    """sum over layers of bincount(cell, share * values).
+
+    A layer is (cell index, share, particle subset or None for all)."""
+    out = np.zeros(ncell)
+    for cell, share, pidx in layers:
+        out += np.bincount(cell, share * _take(values, pidx), ncell)
+    return out
+
+
+def _moments(layers, snapshot, weight, ncell, *, at_particles, unbiased):
+    """Mean velocity and velocity variances per cell, two passes."""
+    w1 = _accumulate(layers, weight, ncell)
+    w2 = np.zeros(ncell)
+    for cell, share, pidx in layers:
+        w2 += np.bincount(cell, (share * _take(weight, pidx)) ** 2, ncell)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.where(w1 > 0, 1.0 / w1, np.nan)
+        dof = w1 - w2 * inv if unbiased else w1
+        inv_dof = np.where(dof > 0, 1.0 / np.where(dof > 0, dof, 1.0), np.nan)
+    fields = {}
+    for k, name in enumerate(AXES):
+        v = snapshot.velocities[:, k]
+        u = _accumulate(layers, weight * v, ncell) * inv
+        if at_particles:  # the mean flow interpolated to each particle with the same shares
+            u_p = np.zeros(v.size)
+            for cell, share, pidx in layers:
+                contrib = share * np.nan_to_num(u[cell])
+                if pidx is None:
+                    u_p += contrib
+                else:
+                    u_p[pidx] += contrib  # indices are unique within a layer
+            th = _accumulate(layers, weight * (v - u_p) ** 2, ncell)
+        else:  # deviations about each cell's own mean
+            th = np.zeros(ncell)
+            for cell, share, pidx in layers:
+                dev = _take(v, pidx) - u[cell]
+                th += np.bincount(cell, share * _take(weight, pidx) * dev * dev, ncell)
+        th = th * inv_dof
+        th = np.where((w1 > 0) & ~(dof > 0), 0.0, th)  # one particle: theta = 0 (seed)
+        fields[f"u_{name}"] = u
+        fields[f"theta_{name}"] = th
+    return fields, w1, w2
+
+
+def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="number", unbiased=False):
     """Bin one snapshot to cell fields on ``grid``.
 
     Parameters
@@ -78,58 +216,81 @@ def bin_particles(snapshot, grid, *, method="centre"):
     grid : Grid
         Cells to bin to; must cover every particle on non-periodic axes.
     method : str, default 'centre'
-        Particle-to-cell mapping. ``'centre'`` is the seed's: a particle
-        counts wholly in the cell holding its centre.
+        Particle-to-cell mapping (:data:`METHODS`). ``'centre'`` is the
+        seed's: a particle counts wholly in the cell holding its centre.
+        ``'volume'``: shared by overlap volume. ``'gaussian'``: Gaussian
+        kernel coarse-graining of width ``width``.
+    width : float, optional
+        Gaussian kernel width w [m] (``'gaussian'`` only); default half the
+        smallest cell size.
+    weighting : {'number', 'mass'}
+        Average velocities and theta over particles (the seed) or weighted
+        by particle mass (``Snapshot.masses``, or the volume when the dump
+        has no masses: one material density).
+    unbiased : bool, default False
+        Apply the N / (N - 1) bias correction to theta (Kish effective N
+        for fractional or mass weights). The seed's estimator is biased low
+        by the factor (N - 1) / N.
 
     Returns
     -------
     xarray.Dataset
-        Dims (x, y, z) with ``count`` [-], ``eps_s`` [-], ``n`` [1/m^3],
-        ``d_p`` [m] (number-mean diameter), ``u_x, u_y, u_z`` [m/s],
+        Dims (x, y, z) with ``count`` [-] (particles, or sum of shares),
+        ``n_eff`` [-] (Kish effective number (sum w)^2 / sum w^2 of the
+        velocity average), ``eps_s`` [-], ``n`` [1/m^3], ``d_p`` [m]
+        (number-mean diameter), ``u_x, u_y, u_z`` [m/s],
         ``theta_x, theta_y, theta_z, theta`` [m^2/s^2]. Cells without
         particles have eps_s = n = 0 and NaN for the other fields; cells with
-        one particle have theta = 0 (seed definition).
+        one particle have theta = 0 (seed definition). Attrs record the
+        method, weighting, estimator and kernel width.
     """
     if method not in METHODS:
         raise NeqdiagError(f"unknown binning method {method!r}; expected one of {', '.join(METHODS)}")
+    if weighting not in WEIGHTINGS:
+        raise NeqdiagError(f"unknown weighting {weighting!r}; expected one of {', '.join(WEIGHTINGS)}")
     if not isinstance(grid, Grid):
         raise TypeError("grid must be a neqdiag.Grid")
-    cell = METHODS[method](snapshot, grid)
+    layers, extra = METHODS[method](snapshot, grid, width=width)
     ncell, vol = grid.n_cells, grid.cell_volume
-    count = np.bincount(cell, minlength=ncell).astype(np.float64)
+    if weighting == "mass":
+        weight = snapshot.masses if snapshot.masses is not None else snapshot.volumes
+    else:
+        weight = np.ones(snapshot.n_particles)
+    count = _accumulate(layers, np.ones(snapshot.n_particles), ncell)
+    mom, w1, w2 = _moments(layers, snapshot, weight, ncell, at_particles=method == "gaussian",
+                           unbiased=unbiased)
     with np.errstate(invalid="ignore", divide="ignore"):
         inv = np.where(count > 0, 1.0 / count, np.nan)
         fields = {
             "count": count,
-            "eps_s": np.bincount(cell, snapshot.volumes, ncell) / vol,
+            "n_eff": np.where(w2 > 0, w1 * w1 / np.where(w2 > 0, w2, 1.0), 0.0),
+            "eps_s": _accumulate(layers, snapshot.volumes, ncell) / vol,
             "n": count / vol,
-            "d_p": np.bincount(cell, snapshot.diameters, ncell) * inv,
+            "d_p": _accumulate(layers, snapshot.diameters, ncell) * inv,
         }
-        theta = np.zeros(ncell)
-        for k, name in enumerate(AXES):
-            v = snapshot.velocities[:, k]
-            u = np.bincount(cell, v, ncell) * inv
-            dev = v - u[cell]  # second pass: deviations about the cell mean
-            th = np.bincount(cell, dev * dev, ncell) * inv
-            fields[f"u_{name}"] = u
-            fields[f"theta_{name}"] = th
-            theta += th
-        fields["theta"] = theta / 3.0
+    fields.update(mom)
+    fields["theta"] = (fields["theta_x"] + fields["theta_y"] + fields["theta_z"]) / 3.0
+    estimator = ("mass-weighted" if weighting == "mass" else "number average") + (
+        ", N/(N-1) corrected" if unbiased else " (seed 002)")
     meta = {
-        "count": _attrs("1", "number of particle centres in the cell"),
+        "count": _attrs("1", "particles in the cell (sum of the mapping's shares)"),
+        "n_eff": _attrs("1", "effective number of particles of the velocity average, (sum w)^2 / sum w^2"),
         "eps_s": _attrs("1", "solid volume fraction"),
         "n": _attrs("m-3", "particle number density"),
         "d_p": _attrs("m", "number-mean particle diameter"),
-        "theta": _attrs("m2 s-2", "granular temperature (theta_x + theta_y + theta_z) / 3"),
+        "theta": _attrs("m2 s-2", f"granular temperature (theta_x + theta_y + theta_z) / 3, {estimator}"),
     }
     for name in AXES:
         meta[f"u_{name}"] = _attrs("m s-1", f"mean particle velocity, {name} component")
-        meta[f"theta_{name}"] = _attrs("m2 s-2", f"velocity variance about the cell mean, {name}")
+        meta[f"theta_{name}"] = _attrs("m2 s-2", f"velocity variance about the mean, {name}")
     data = {k: (AXES, v.reshape(grid.shape), meta[k]) for k, v in fields.items()}
     ds = xr.Dataset(data, coords=grid.coords())
     ds.attrs.update(
         binning_method=method,
+        weighting=weighting,
+        theta_estimator="unbiased" if unbiased else "biased",
         cell_size_m=grid.spacing.tolist(),
         periodic=np.array(grid.periodic, dtype=np.int8),
+        **extra,
     )
     return ds
