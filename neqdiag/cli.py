@@ -6,6 +6,7 @@ User errors (:class:`neqdiag.NeqdiagError`, bad options) print one line
 """
 
 import argparse
+import inspect
 import os
 import sys
 import time
@@ -13,10 +14,13 @@ import warnings
 
 from . import __version__
 from .errors import NeqdiagError
+from .pipeline import analyze_frames
 from .stats import CAP, THRESHOLD
 from .units import UNIT_STYLES
 
 __all__ = ["main"]
+
+_BOOT = inspect.signature(analyze_frames).parameters["bootstrap"].default
 
 
 class _Parser(argparse.ArgumentParser):
@@ -25,6 +29,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_analyze(sub):
+    from .binning import METHODS, WEIGHTINGS
+
     p = sub.add_parser("analyze", help="bin dumps and evaluate I_s and the Knudsen numbers",
                        description="Bin particle dumps to cells, evaluate the continuum-validity "
                                    "criteria of Zhao & Wang and write netCDF + JSON.")
@@ -44,6 +50,18 @@ def _add_analyze(sub):
     p.add_argument("--bounds", nargs=6, type=float, default=None,
                    metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
                    help="grid bounds in metres (default: the first frame's box)")
+    p.add_argument("--method", default="centre", choices=sorted(METHODS),
+                   help="particle-to-cell mapping: centre (seed, default), volume (overlap), gaussian (kernel)")
+    p.add_argument("--width", type=float, default=None, metavar="W",
+                   help="Gaussian kernel width in metres (--method gaussian; default half the smallest cell)")
+    p.add_argument("--weighting", default="number", choices=WEIGHTINGS,
+                   help="average velocities and theta over particles (seed) or weighted by mass")
+    p.add_argument("--unbiased-theta", action="store_true",
+                   help="apply the N/(N-1) bias correction to theta (seed: off)")
+    p.add_argument("--bootstrap", type=int, default=_BOOT, metavar="B",
+                   help=f"bootstrap replicates for the confidence intervals of p and the PDFs "
+                        f"(default {_BOOT}; 0 skips them)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
     p.add_argument("-o", "--output", required=True, metavar="OUT.nc")
     p.add_argument("--summary", required=True, metavar="OUT.json")
     p.add_argument("--figures", default=None, metavar="DIR")
@@ -61,7 +79,9 @@ def _run_analyze(args):
     ds, summary = analyze(args.inputs, cells=tuple(args.cells), restitution=args.restitution,
                           units=args.units, criteria=args.criteria, threshold=args.threshold,
                           cap=args.cap, closure=args.closure, diameter=args.diameter,
-                          bounds=args.bounds)
+                          bounds=args.bounds, method=args.method, width=args.width,
+                          weighting=args.weighting, unbiased=args.unbiased_theta,
+                          bootstrap=args.bootstrap, seed=args.seed)
     summary["wall_time_s"] = time.perf_counter() - t0
     write_netcdf(ds, args.output, overwrite=args.overwrite)
     if args.figures:

@@ -19,6 +19,8 @@ FLAGS = {
     "no_gradient_stencil": (32, "a required gradient has no usable finite-difference stencil"),
     "zero_theta": (64, "two or more particles with identical velocities: theta = 0"),
     "low_order_gradient": (128, "a gradient fell back to a first-order one-sided stencil"),
+    "below_noise_floor": (256, "a gradient criterion does not exceed what an equilibrium sample with the "
+                               "same cells reads by noise alone (see <criterion>_floor)"),
 }
 
 

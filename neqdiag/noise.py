@@ -1,61 +1,279 @@
-"""Sampling-noise floor of the criteria for centre binning and central differences.
+"""Sampling-noise floor of every criterion, per cell, for every mapping.
 
 On an equilibrium sample (uniform fields, Maxwellian velocities) the true
-I_s_T and I_s_vel vanish, yet a finite sample of N particles per cell
-measures positive values: that is the noise floor. To leading order in 1/N,
-for interior cells (central differences, cell sizes h_j along the axes with
-more than one cell):
+gradients vanish, yet a finite sample measures positive I_s_T, I_s_vel and
+Knudsen numbers: that is the noise floor. For each cell we ask what the
+criterion would read on an equilibrium sample with the same cell counts,
+fields and mapping.
 
-- theta from N particles has relative variance 2 / (3 N), so each component
-  of the central difference of ln theta has variance 1 / (3 N h_j^2);
-- each mean-velocity component has variance theta / N, so d u_i / d x_j has
-  variance v_j = theta / (2 N h_j^2);
-- E[(4/3) W1 + W2] = (4/3) sum_i v_i + sum_{i != j} v_j (from eq. 3.5);
-- the solid fraction of a Poisson cell count has relative variance 1 / N.
+Per-cell variances (Maxwellian velocities, N particles, fixed N):
 
-Inserting these expectations in eqs. 4.1 and 4.2 gives the expected I_s_T
-and I_s_vel of pure noise; the Knudsen numbers get the rms of the noise in
-their gradient norms. Edge cells (one-sided stencils) are noisier than this.
+- theta: 3 N theta / theta_true is chi-square with 3 (N - 1) degrees of
+  freedom, so var(theta) / E[theta]^2 = 2 / (3 (N - 1)) for both the seed's
+  and the N / (N - 1) corrected estimator;
+- each mean-velocity component: var(u_i) = theta_i,true / N;
+- solid fraction of a Poisson cell count: var(eps_s) = eps_s^2 / N.
+
+A finite-difference gradient is a linear stencil sum_k c_k f_(i+k) / h, so
+its variance is sum_k c_k^2 var(f_(i+k)) / h^2 with the neighbours' own
+counts, using the stencil the gradient really used (central: 1/2, 1/2;
+one-sided second order: 9/4, 4, 1/4; first order: 1, 1). For the centre
+mapping the cell values are independent and this is exact to leading order
+in 1/N (tests/test_noise.py checks it against the scatter of equilibrium
+samples). The volume and Gaussian mappings share particles between cells,
+which correlates neighbours; there no formula is used: a factor kappa per
+field (theta, u, eps_s) is measured once per grid shape, kernel width and
+diameter by resampling equilibrium samples through the same mapping and
+gradients (:func:`calibrate`), and multiplies the independent-cell variance.
+
+Each squared gradient norm entering a criterion is a quadratic form in
+near-Gaussian gradient components, Q = g^T A g with diagonal covariance
+diag(v): E[Q] = sum A_kk v_k and var Q = 2 v^T (A o A) v. Its upper quantile
+is taken from the scaled chi-square with the same mean and variance
+(Welch-Satterthwaite). With ``quantile=None`` :func:`noise_floor` returns
+the expected I_s_T, I_s_vel and the rms Knudsen numbers; with
+``quantile=0.95`` the value that noise alone exceeds in 5 % of cells, which
+is the level a cell must exceed to count as resolved (flag
+``below_noise_floor``). I_s_e has no gradient: an equilibrium sample reads
+the same I_s_e, so it has no floor; I_s's floor is I_s_e plus the quantile
+of I_s_T + I_s_vel.
 """
 
+import functools
+
 import numpy as np
+from scipy import stats
 
-from .criteria import entropy_denominator, entropy_thermal, entropy_velocity, knudsen_frac, knudsen_gran
+from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
+                       knudsen_frac, knudsen_gran, knudsen_vel)
+from .gradients import _shifted
+from .grid import AXES
 
-__all__ = ["noise_floor"]
+__all__ = ["noise_floor", "floor_fields", "calibrate", "method_kappa", "FLOOR_QUANTILE", "FLOOR_CRITERIA"]
+
+FLOOR_QUANTILE = 0.95
+FLOOR_CRITERIA = ("I_s", "I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel")
+
+def _shear_form():
+    """2 S:S = (4/3) W1 + W2 (eq. 3.5) as a 9 x 9 quadratic form in g[i, j] = du_i/dx_j."""
+    basis = np.eye(9).reshape(9, 3, 3)
+    sym = 0.5 * (basis + basis.transpose(0, 2, 1))
+    dev = sym - np.trace(basis, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)
+    return 2.0 * np.einsum("kij,mij->km", dev, dev)
 
 
-def noise_floor(ds, g0):
-    """Expected criteria of a pure-noise (equilibrium) sample with the same cells.
+_A_SHEAR = _shear_form()
+
+
+def _stencil_variance(var, valid, axis, h, periodic):
+    """Variance of the finite difference of gradients.py for cell values of variance ``var``."""
+    n = var.shape[axis]
+    if n == 1:
+        return np.zeros(var.shape)
+    s = np.where(valid, var, 0.0)
+    sm1, vm1 = _shifted(s, valid, axis, -1, periodic)
+    sp1, vp1 = _shifted(s, valid, axis, +1, periodic)
+    sm2, vm2 = _shifted(s, valid, axis, -2, periodic)
+    sp2, vp2 = _shifted(s, valid, axis, +2, periodic)
+    central = 0.25 * (sp1 + sm1)
+    fwd2 = 2.25 * s + 4.0 * sp1 + 0.25 * sp2
+    bwd2 = 2.25 * s + 4.0 * sm1 + 0.25 * sm2
+    fwd1, bwd1 = sp1 + s, sm1 + s
+    conds = [valid & vm1 & vp1, valid & vp1 & vp2, valid & vm1 & vm2, valid & vp1, valid & vm1]
+    return np.select(conds, [central, fwd2, bwd2, fwd1, bwd1], np.nan) / h**2
+
+
+def _quantile(mean, var, q):
+    """Upper quantile of a scaled chi-square with the given mean and variance."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nu = np.where(var > 0, 2.0 * mean**2 / np.where(var > 0, var, 1.0), np.inf)
+        scale = np.where(mean > 0, mean / nu, 0.0)
+        out = scale * stats.chi2.ppf(q, np.where(np.isfinite(nu) & (nu > 0), nu, 1.0))
+    return np.where(np.isfinite(nu), out, mean)
+
+
+def _component_variances(ds, kappa):
+    """Per-component gradient variances of ln theta (3), u (9) and eps_s (3)."""
+    h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
+    periodic = [bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0)))]
+    N = ds["count"].values
+    theta = ds["theta"].values
+    unbiased = ds.attrs.get("theta_estimator", "biased") == "unbiased"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nm1 = np.where(N > 1, N - 1.0, np.nan)
+        var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
+        true_factor = 1.0 if unbiased else N / nm1  # theta_true from the estimate
+        var_eps = np.where(N > 0, ds["eps_s"].values ** 2 / np.where(N > 0, N, 1.0), 0.0)
+    ok_t, ok_u = N >= 2, N >= 1
+    shape = N.shape
+    v_t = np.stack([kappa["theta"] * _stencil_variance(np.nan_to_num(var_lnt * theta**2), ok_t, j,
+                                                       h[j], periodic[j]) for j in range(3)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v_t = v_t / theta**2
+    v_u = np.zeros((3, 3) + shape)
+    for i, a in enumerate(AXES):
+        th_i = ds[f"theta_{a}"].values if f"theta_{a}" in ds else theta
+        with np.errstate(divide="ignore", invalid="ignore"):
+            var_u = np.nan_to_num(th_i * true_factor / N)
+        for j in range(3):
+            v_u[i, j] = kappa["u"] * _stencil_variance(var_u, ok_u, j, h[j], periodic[j])
+    v_e = np.stack([kappa["eps_s"] * _stencil_variance(var_eps, np.ones(shape, bool), j, h[j], periodic[j])
+                    for j in range(3)])
+    return v_t, v_u, v_e
+
+
+def _diag_form(v):
+    """Mean and variance of sum_k g_k^2 with var(g_k) = v[k]."""
+    return np.sum(v, axis=0), 2.0 * np.sum(v**2, axis=0)
+
+
+def _shear_moments(v_u):
+    v = v_u.reshape((9,) + v_u.shape[2:])
+    mean = np.tensordot(np.diag(_A_SHEAR), v, axes=1)
+    var = 2.0 * np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
+    return mean, var
+
+
+def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None):
+    """The criteria that an equilibrium sample with the same cells would read.
 
     Parameters
     ----------
     ds : xarray.Dataset
-        Binned fields (``count``, ``eps_s``, ``n``, ``d_p``, ``theta``) with
-        attrs ``cell_size_m``.
+        Binned fields of one frame (``count``, ``eps_s``, ``n``, ``d_p``,
+        ``theta``, optionally ``theta_x..z``, ``u_x..z``) with attrs
+        ``cell_size_m``, ``periodic`` and ``binning_method``.
     g0 : array_like
         Radial distribution at contact per cell [-].
+    quantile : float, optional
+        None: expected I_s_T and I_s_vel, rms Kn_frac, Kn_gran, Kn_vel.
+        A probability (e.g. 0.95): that quantile of each criterion's
+        pure-noise distribution.
+    restitution : float, optional
+        Needed for the I_s floor (I_s_e plus the gradient parts' floor).
+    kappa : dict, optional
+        Neighbour-correlation factors ``theta``, ``u``, ``eps_s``; default 1
+        for ``centre`` (and exact fields), :func:`calibrate` otherwise.
 
     Returns
     -------
     dict of ndarray
-        ``I_s_T`` and ``I_s_vel``: expected values [-]; ``Kn_frac`` and
-        ``Kn_gran``: rms values [-] that noise alone produces.
+        ``I_s_T``, ``I_s_vel``, ``Kn_frac``, ``Kn_gran``, ``Kn_vel`` [-] and
+        ``I_s`` when ``restitution`` is given. NaN where the cell has no
+        particles or fewer than two (theta undefined).
     """
-    shape = ds["count"].shape[-3:]
-    h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
-    active = np.array([s > 1 for s in shape])
-    c = np.where(active, 1.0 / h**2, 0.0)  # 1/h_j^2 on axes that have neighbours
-    N = ds["count"].values
+    if kappa is None:
+        kappa = method_kappa(ds)
+    v_t, v_u, v_e = _component_variances(ds, kappa)
     eps, d_p, theta = ds["eps_s"].values, ds["d_p"].values, ds["theta"].values
-    with np.errstate(divide="ignore", invalid="ignore"):
+    g0 = np.asarray(g0, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         D = entropy_denominator(ds["n"].values, theta)
         D = np.where(D > 0, D, np.nan)
-        gl2 = c.sum() / (3.0 * N)
-        w = theta / (2.0 * N) * (4.0 / 3.0 * c.sum() + 2.0 * c.sum())  # each j pairs with 2 i != j
-        return {
-            "I_s_T": entropy_thermal(d_p, eps, g0, gl2, D),
-            "I_s_vel": entropy_velocity(d_p, eps, g0, theta, w, D),
-            "Kn_frac": knudsen_frac(d_p, g0, eps, eps * np.sqrt(c.sum() / (2.0 * N))),
-            "Kn_gran": knudsen_gran(d_p, g0, eps, theta * np.sqrt(gl2), theta),
+        mT, varT = _diag_form(v_t)
+        mW, varW = _shear_moments(v_u)
+        mE, varE = _diag_form(v_e)
+        mF, varF = _diag_form(v_u.reshape((9,) + v_u.shape[2:]))
+        pick = (lambda m, v: m) if quantile is None else (lambda m, v: _quantile(m, v, quantile))
+        cT = entropy_thermal(d_p, eps, g0, 1.0, D)  # I_s_T per unit |grad ln theta|^2
+        cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
+        speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in AXES)) if "u_x" in ds else np.nan
+        out = {
+            "I_s_T": cT * pick(mT, varT),
+            "I_s_vel": cW * pick(mW, varW),
+            "Kn_frac": knudsen_frac(d_p, g0, eps, np.sqrt(pick(mE, varE))),
+            "Kn_gran": knudsen_gran(d_p, g0, eps, theta * np.sqrt(pick(mT, varT)), theta),
+            "Kn_vel": knudsen_vel(d_p, g0, eps, np.sqrt(pick(mF, varF)), speed),
         }
+        if restitution is not None:
+            both = pick(cT * mT + cW * mW, cT**2 * varT + cW**2 * varW)
+            out["I_s"] = entropy_inelastic(restitution, D) + both
+    return out
+
+
+def method_kappa(ds):
+    """Neighbour-correlation factors for the mapping recorded in ``ds.attrs``."""
+    method = ds.attrs.get("binning_method", "centre")
+    if method in ("centre", "exact"):
+        return {"theta": 1.0, "u": 1.0, "eps_s": 1.0}
+    shape = tuple(int(s) for s in ds["count"].shape[-3:])
+    active = tuple(s > 1 for s in shape)
+    h = tuple(round(float(x), 15) for x in ds.attrs["cell_size_m"])
+    width = ds.attrs.get("kernel_width_m")
+    d = ds["d_p"].values
+    d_p = float(np.nanmedian(d)) if np.any(np.isfinite(d)) else min(h)
+    return calibrate(method, h, active, width=None if width is None else float(width),
+                     d_p=float(f"{d_p:.3g}"))
+
+
+@functools.lru_cache(maxsize=64)
+def calibrate(method, spacing, active, *, width=None, d_p=None, per_cell=40, cells=8, samples=4, seed=12345):
+    """Measure kappa (measured / independent-cell gradient variance) by resampling.
+
+    Equilibrium samples (Poisson positions, unit-variance Maxwellian
+    velocities, ``per_cell`` particles per cell of diameter ``d_p``) on a
+    periodic grid of ``cells`` cells along each active axis with the given
+    spacing are binned with ``method`` and differentiated; the mean squared
+    gradient of theta, u and eps_s over all cells and ``samples`` draws,
+    divided by the independent-cell prediction for the same counts, is
+    kappa. With 8^3 cells and 4 draws each kappa carries a relative
+    sampling error of a few per cent.
+    """
+    from .binning import bin_particles
+    from .gradients import gradient
+    from .grid import Grid
+    from .snapshot import Snapshot
+
+    rng = np.random.default_rng(seed)
+    shape = tuple(cells if a else 1 for a in active)
+    h = np.asarray(spacing, float)
+    grid = Grid(tuple((0.0, float(n * hh)) for n, hh in zip(shape, h)), shape, (True, True, True))
+    length = np.array(shape) * h
+    d_p = float(d_p if d_p is not None else 0.5 * min(h))
+    sums = {"theta": [0.0, 0.0], "u": [0.0, 0.0], "eps_s": [0.0, 0.0]}
+    unit = {"theta": 1.0, "u": 1.0, "eps_s": 1.0}
+    for _ in range(samples):
+        total = rng.poisson(per_cell * np.prod(shape))
+        snap = Snapshot(positions=rng.random((total, 3)) * length, velocities=rng.standard_normal((total, 3)),
+                        diameters=d_p, box=np.column_stack([np.zeros(3), length]), periodic=(True,) * 3)
+        ds = bin_particles(snap, grid, method=method, width=width)
+        v_t, v_u, v_e = _component_variances(ds, unit)
+        ok = ds["count"].values >= 2
+        per = ds.attrs["periodic"]
+        meas = {
+            "theta": np.sum(gradient(ds["theta"].values, h, periodic=per)[0] ** 2, axis=0) / ds["theta"].values ** 2,
+            "u": sum(np.sum(gradient(ds[f"u_{a}"].values, h, periodic=per)[0] ** 2, axis=0) for a in AXES),
+            "eps_s": np.sum(gradient(ds["eps_s"].values, h, periodic=per)[0] ** 2, axis=0),
+        }
+        pred = {"theta": v_t.sum(axis=0), "u": v_u.sum(axis=(0, 1)), "eps_s": v_e.sum(axis=0)}
+        for k in sums:
+            sums[k][0] += float(np.nansum(meas[k][ok]))
+            sums[k][1] += float(np.nansum(pred[k][ok]))
+    return {k: (s[0] / s[1] if s[1] > 0 else 1.0) for k, s in sums.items()}
+
+
+def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE):
+    """Noise-floor variables and 'not above the floor' masks for one frame.
+
+    Returns ``(variables, below)``: ``variables`` maps ``<criterion>_floor``
+    to (dims, values, attrs) for the gradient criteria in ``wanted``;
+    ``below[c]`` marks cells with two or more particles whose finite value
+    does not exceed the floor. Cells with fewer than two particles are left
+    to their own flags.
+    """
+    floors = noise_floor(fields, crit["g0"].values, quantile=quantile, restitution=restitution)
+    count = fields["count"].values
+    variables, below = {}, {}
+    for c in wanted:
+        if c not in FLOOR_CRITERIA:
+            continue
+        f = floors[c]
+        v = crit[c].values
+        with np.errstate(invalid="ignore"):
+            below[c] = (count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)
+        attrs = {"units": "1", "long_name": f"{quantile:.0%} noise level of {c}: what an equilibrium sample "
+                                            "with the same cell counts, fields and mapping exceeds by "
+                                            f"noise alone in {1 - quantile:.0%} of cells",
+                 "quantile": float(quantile)}
+        variables[f"{c}_floor"] = (AXES, np.where(count >= 2, f, np.nan), attrs)
+    return variables, below

@@ -146,7 +146,9 @@ def piece_fractions(q):
     multi = crossed >= 2
     if np.any(multi):
         qm = q[multi]
-        args = qm[:, None, :] * _SIGNS[None, :, :]  # mirrored offsets of each piece
-        v = octant_volume(args[..., 0], args[..., 1], args[..., 2]) / _SPHERE
-        out[multi] = v
+        args = (qm[:, None, :] * _SIGNS[None, :, :]).reshape(-1, 3)  # mirrored offsets of each piece
+        v = np.zeros(args.shape[0])
+        some = np.all(args < 1.0, axis=1)  # a piece beyond an uncut axis' far side is empty
+        v[some] = octant_volume(args[some, 0], args[some, 1], args[some, 2]) / _SPHERE
+        out[multi] = v.reshape(-1, 8)
     return out / out.sum(axis=1, keepdims=True)

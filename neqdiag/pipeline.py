@@ -13,10 +13,12 @@ from ._atomic import atomic_path
 from .binning import bin_particles
 from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
-from .flags import count_flags
+from .flags import FLAGS, count_flags
 from .grid import Grid
 from .io import iter_frames
+from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
+from .uncertainty import CI_METHOD, bootstrap_frame, combine_replicates
 
 __all__ = ["analyze", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
 
@@ -56,7 +58,9 @@ def _check_box(snapshot, grid, frame):
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
-                   method="centre", closure=None, closure_kwargs=None, bounds=None):
+                   method="centre", width=None, weighting="number", unbiased=False, closure=None,
+                   closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, bootstrap=100,
+                   confidence=0.95, seed=0):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -72,8 +76,21 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Criteria to evaluate (default I_s, Kn_frac, Kn_gran, Kn_vel).
     threshold, cap : float
         Validity threshold (0.1) and PDF cap (10) of the seed [-].
-    method : str
-        Binning method (``'centre'``).
+    method, width, weighting, unbiased
+        Particle-to-cell mapping and theta estimator, see
+        :func:`neqdiag.bin_particles` (default: the seed's centre binning
+        and number average).
+    floor_quantile : float
+        Noise level a gradient criterion must exceed not to be flagged
+        ``below_noise_floor`` (see :mod:`neqdiag.noise`).
+    bootstrap : int
+        Bootstrap replicates for the confidence intervals of p and the PDFs
+        (:mod:`neqdiag.uncertainty`); 0 skips them. Each replicate costs one
+        more binning and evaluation of every frame.
+    confidence : float
+        Confidence level of the intervals.
+    seed : int
+        Seed of the bootstrap's random generator.
 
     Returns
     -------
@@ -85,18 +102,32 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     wanted = expand_criteria(criteria)
     stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in wanted}
     frames, grid, times, steps = [], None, [], []
+    bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
+    crit_kw = {"closure": closure, "closure_kwargs": closure_kwargs}
+    below = {c: 0 for c in wanted if c in FLOOR_CRITERIA}
+    rng, replicates = np.random.default_rng(seed), []
     for k, snap in enumerate(snapshots):
         if grid is None:
             grid = _grid_for(snap, cells, bounds)
         else:
             _check_box(snap, grid, k)
-        fields = bin_particles(snap, grid, method=method)
-        crit = compute_criteria(fields, restitution=restitution, criteria=wanted,
-                                closure=closure, closure_kwargs=closure_kwargs)
+        fields = bin_particles(snap, grid, **bin_kw)
+        crit = compute_criteria(fields, restitution=restitution, criteria=wanted, **crit_kw)
         solids = fields["count"].values > 0
         for c in wanted:
             stats[c].add(crit[c].values, solids)
-        ds = xr.merge([fields, crit], combine_attrs="override")
+        floors, low = floor_fields(fields, crit, wanted, restitution=float(restitution), quantile=floor_quantile)
+        for c, mask in low.items():
+            below[c] += int(np.count_nonzero(mask))
+        if low:
+            crit["flags"].values[np.logical_or.reduce(list(low.values()))] |= FLAGS["below_noise_floor"][0]
+        if bootstrap:
+            replicates.append(bootstrap_frame(snap, grid, wanted, n_boot=int(bootstrap), rng=rng,
+                                              restitution=restitution, threshold=threshold, cap=cap,
+                                              edges={c: stats[c].edges for c in wanted},
+                                              bin_kw=bin_kw, crit_kw=crit_kw))
+        ds = xr.merge([fields, crit, xr.Dataset(floors, coords={a: fields[a] for a in ("x", "y", "z")})],
+                      combine_attrs="override")
         frames.append(ds)
         times.append(snap.time)
         steps.append(snap.timestep)
@@ -115,6 +146,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         binning_method=method,
         g0_closure=closure or "gidaspow_1994",
         cells=np.array(grid.shape, dtype=np.int32),
+        noise_floor_quantile=float(floor_quantile),
         references="Zhao & Wang, J. Fluid Mech. (seed 002), eqs. 3.4-3.10, 4.1-4.3",
     )
     summary = {
@@ -131,7 +163,43 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "flags": count_flags(out["flags"].values),
         "neqdiag_version": __version__,
     }
+    summary["mapping"] = {k: frames[0].attrs[k] for k in ("binning_method", "weighting", "theta_estimator",
+                                                          "kernel_width_m", "kernel_cutoff_widths")
+                          if k in frames[0].attrs}
+    summary["noise_floor"] = _floor_summary(out, stats, below, floor_quantile, frames[0])
+    for c in wanted:
+        if c in below:
+            n = stats[c].n_solids
+            summary["criteria"][c]["noise_floor"] = {"below_floor": below[c],
+                                                     "below_floor_fraction": below[c] / n if n else None}
+    if bootstrap:
+        summary["confidence"] = {"level": float(confidence), "replicates": int(bootstrap), "method": CI_METHOD,
+                                 "seed": int(seed)}
+        est = {}
+        for c in wanted:
+            sc = summary["criteria"][c]
+            est[c] = (sc["p"], np.asarray(sc["pdf"]["density"]), np.diff(stats[c].edges))
+        for c, ci in combine_replicates(replicates, est, confidence=confidence, rng=rng).items():
+            summary["criteria"][c]["p_ci"] = ci["p_ci"]
+            summary["criteria"][c]["p_ci_method"] = CI_METHOD
+            summary["criteria"][c]["pdf"]["density_ci"] = ci["pdf_density_ci"]
     return out, summary
+
+
+def _floor_summary(out, stats, below, quantile, first):
+    flagged = int(np.count_nonzero(out["flags"].values & FLAGS["below_noise_floor"][0]))
+    solids = int(np.count_nonzero(out["count"].values > 0))
+    kappa = method_kappa(first)
+    return {
+        "quantile": float(quantile),
+        "method": "analytic, independent cells (leading order in 1/N)" if first.attrs["binning_method"] == "centre"
+                  else "analytic variances x neighbour-correlation factors kappa measured by resampling "
+                       "equilibrium samples through the same mapping",
+        "kappa": kappa,
+        "flagged_cells": flagged,
+        "flagged_fraction": flagged / solids if solids else None,
+        "criteria": [c for c in below],
+    }
 
 
 def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, **kwargs):

@@ -1,0 +1,127 @@
+"""Bootstrap confidence intervals for the validity fraction p and the PDFs.
+
+Two-stage bootstrap:
+
+1. within each frame, the particles of every cell (by centre) are resampled
+   with replacement, keeping each cell's count, and the frame is binned and
+   evaluated again (``n_boot`` replicates per frame);
+2. with several frames, replicate b draws the frames with replacement and
+   pools the replicate-b results of the drawn frames (the j-th copy of a
+   frame drawn more than once uses replicate b + j), so frame-to-frame
+   variation enters the interval.
+
+What it covers: resampling particles reproduces the sampling noise of the
+velocities (theta, u) given the particle positions; it does not redraw
+the cell counts, so the Poisson noise of eps_s (Kn_frac) is not in it.
+The interval reported is the *basic* bootstrap interval
+[2 p - q_hi, 2 p - q_lo], q the percentiles of the replicates: a replicate
+adds the noise of a finite sample a second time, so the replicates sit
+below p by about the noise bias that p itself has; reflecting about p
+removes that shift to first order. It therefore targets the p that the same
+grid, mapping and stencil would give with noise-free cell averages (the
+expected value of the estimator in the limit of many particles per cell),
+not the exact p of the continuous fields at the cell centres, which also
+differs by the O(h^2) discretisation error (see docs/accuracy.md).
+tests/test_uncertainty.py measures the coverage on repeated synthetic draws.
+"""
+
+import numpy as np
+
+from .binning import bin_particles, cell_index
+from .criteria import compute_criteria
+from .snapshot import Snapshot
+from .stats import CriterionStats
+
+__all__ = ["resample_within_cells", "bootstrap_frame", "combine_replicates", "CI_METHOD"]
+
+CI_METHOD = ("basic bootstrap: particles resampled with replacement within each cell (counts kept), "
+             "frames resampled with replacement when there are several")
+
+
+def resample_within_cells(snapshot, grid, rng):
+    """A copy of ``snapshot`` whose particles are drawn with replacement within each centre cell."""
+    cell = cell_index(snapshot.positions, grid, source=snapshot.source)
+    order = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=grid.n_cells)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    c = cell[order]
+    pick = order[start[c] + np.floor(rng.random(c.size) * counts[c]).astype(np.int64)]
+    return Snapshot(positions=snapshot.positions[pick], velocities=snapshot.velocities[pick],
+                    diameters=snapshot.diameters[pick], box=snapshot.box, periodic=snapshot.periodic,
+                    time=snapshot.time, timestep=snapshot.timestep,
+                    masses=None if snapshot.masses is None else snapshot.masses[pick],
+                    source=snapshot.source)
+
+
+def bootstrap_frame(snapshot, grid, wanted, *, n_boot, rng, restitution, threshold, cap, edges,
+                    bin_kw, crit_kw):
+    """Per-replicate category counts and histograms of one frame.
+
+    Returns dict criterion -> (valid (B,), solids (B,), hist (B, bins)).
+    """
+    out = {c: (np.zeros(n_boot), np.zeros(n_boot), np.zeros((n_boot, edges[c].size - 1))) for c in wanted}
+    for b in range(n_boot):
+        snap = resample_within_cells(snapshot, grid, rng)
+        fields = bin_particles(snap, grid, **bin_kw)
+        crit = compute_criteria(fields, restitution=restitution, criteria=wanted, **crit_kw)
+        solids = fields["count"].values > 0
+        for c in wanted:
+            st = CriterionStats(threshold=threshold, cap=cap, edges=edges[c])
+            st.add(crit[c].values, solids)
+            out[c][0][b] = st.counts["valid"]
+            out[c][1][b] = st.n_solids
+            out[c][2][b] = st.hist
+    return out
+
+
+def combine_replicates(per_frame, estimates, *, confidence=0.95, rng):
+    """Confidence intervals from the per-frame replicates.
+
+    Parameters
+    ----------
+    per_frame : list of dict
+        :func:`bootstrap_frame` results, one per frame.
+    estimates : dict
+        criterion -> (p, density, widths) of the real data.
+
+    Returns
+    -------
+    dict
+        criterion -> {"p_ci": [lo, hi], "pdf_density_ci": [lo list, hi list]}.
+    """
+    n_frames = len(per_frame)
+    n_boot = per_frame[0][next(iter(per_frame[0]))][0].size
+    if n_frames > 1:
+        draws = rng.integers(0, n_frames, size=(n_boot, n_frames))
+    else:
+        draws = np.zeros((n_boot, 1), dtype=np.int64)
+    alpha = 0.5 * (1.0 - confidence)
+    result = {}
+    for c, (p, density, widths) in estimates.items():
+        valid = np.zeros(n_boot)
+        solids = np.zeros(n_boot)
+        hist = np.zeros((n_boot, widths.size))
+        for b in range(n_boot):
+            seen = {}
+            for f in draws[b]:
+                j = seen.get(f, 0)
+                seen[f] = j + 1
+                v, s, h = per_frame[f][c]
+                r = (b + j) % n_boot
+                valid[b] += v[r]
+                solids[b] += s[r]
+                hist[b] += h[r]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            p_b = valid / solids
+            dens_b = hist / (solids[:, None] * widths[None, :])
+        if p is None or not np.all(np.isfinite(p_b)):
+            result[c] = {"p_ci": None, "pdf_density_ci": None}
+            continue
+        q_lo, q_hi = np.quantile(p_b, [alpha, 1.0 - alpha])
+        d_lo, d_hi = np.quantile(dens_b, [alpha, 1.0 - alpha], axis=0)
+        result[c] = {
+            "p_ci": [float(np.clip(2 * p - q_hi, 0.0, 1.0)), float(np.clip(2 * p - q_lo, 0.0, 1.0))],
+            "pdf_density_ci": [np.maximum(2 * density - d_hi, 0.0).tolist(),
+                               np.maximum(2 * density - d_lo, 0.0).tolist()],
+        }
+    return result
