@@ -13,15 +13,15 @@ Two-stage bootstrap:
 What it covers: resampling particles reproduces the sampling noise of the
 velocities (theta, u) given the particle positions; it does not redraw
 the cell counts, so the Poisson noise of eps_s (Kn_frac) is not in it.
-The interval reported is the *basic* bootstrap interval
-[2 p - q_hi, 2 p - q_lo], q the percentiles of the replicates: a replicate
-adds the noise of a finite sample a second time, so the replicates sit
-below p by about the noise bias that p itself has; reflecting about p
-removes that shift to first order. It therefore targets the p that the same
-grid, mapping and stencil would give with noise-free cell averages (the
-expected value of the estimator in the limit of many particles per cell),
-not the exact p of the continuous fields at the cell centres, which also
-differs by the O(h^2) discretisation error (see docs/accuracy.md).
+The interval is the percentile interval of the replicates. It covers the
+expected value of the estimator, E[p]: the p that this grid, mapping and
+particle count give on average over samples. That is not the exact p of
+the continuous fields: noise pushes criteria up (see :mod:`neqdiag.noise`)
+and the stencils have an O(h^2) error, so E[p] differs from the exact p by
+the noise bias and the discretisation bias, which an interval from one
+sample cannot see. (The reflected "basic" interval, meant to remove the
+noise bias, covered E[p] in only 53-80 % of draws on the synthetic hole
+scene and the exact p no better; it is available as ``kind='basic'``.)
 tests/test_uncertainty.py measures the coverage on repeated synthetic draws.
 """
 
@@ -34,7 +34,7 @@ from .stats import CriterionStats
 
 __all__ = ["resample_within_cells", "bootstrap_frame", "combine_replicates", "CI_METHOD"]
 
-CI_METHOD = ("basic bootstrap: particles resampled with replacement within each cell (counts kept), "
+CI_METHOD = ("percentile bootstrap: particles resampled with replacement within each cell (counts kept), "
              "frames resampled with replacement when there are several")
 
 
@@ -74,7 +74,7 @@ def bootstrap_frame(snapshot, grid, wanted, *, n_boot, rng, restitution, thresho
     return out
 
 
-def combine_replicates(per_frame, estimates, *, confidence=0.95, rng):
+def combine_replicates(per_frame, estimates, *, confidence=0.95, rng, kind="percentile"):
     """Confidence intervals from the per-frame replicates.
 
     Parameters
@@ -119,6 +119,9 @@ def combine_replicates(per_frame, estimates, *, confidence=0.95, rng):
             continue
         q_lo, q_hi = np.quantile(p_b, [alpha, 1.0 - alpha])
         d_lo, d_hi = np.quantile(dens_b, [alpha, 1.0 - alpha], axis=0)
+        if kind == "percentile":
+            result[c] = {"p_ci": [float(q_lo), float(q_hi)], "pdf_density_ci": [d_lo.tolist(), d_hi.tolist()]}
+            continue
         result[c] = {
             "p_ci": [float(np.clip(2 * p - q_hi, 0.0, 1.0)), float(np.clip(2 * p - q_lo, 0.0, 1.0))],
             "pdf_density_ci": [np.maximum(2 * density - d_hi, 0.0).tolist(),
