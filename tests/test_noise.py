@@ -1,0 +1,117 @@
+"""Noise floor (neqdiag.noise) against the measured scatter of equilibrium samples.
+
+Tolerances: a criterion's pure-noise value is a weighted chi-square with
+3-9 degrees of freedom, relative sd ~0.6-0.8 per cell; neighbouring cells
+share particles through the stencils (effective sample ~ cells / 7). With
+2 draws of 8^3 cells that is ~150 independent values: the mean's relative
+standard error is ~6 %, and the leading-order (1/N) formulas are biased by
+O(1/N) = 2.5 % at N = 40, so means must agree within 20 %. The fraction of
+cells above the 95 % level is binomial with ~150 effective trials:
+sd = sqrt(0.05 * 0.95 / 150) = 0.018; the band 0.05 +- 0.045 is 2.5 sd.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+import neqdiag as nd
+from neqdiag.grid import Grid
+from neqdiag.io import iter_frames
+from neqdiag.noise import _quantile, calibrate, noise_floor
+from neqdiag.pipeline import analyze_frames
+from neqdiag.synthetic import Uniform
+
+HCS = os.path.join(os.path.dirname(__file__), "..", "data", "hcs", "dump.hcs.liggghts.gz")
+GRADIENT = ("I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel")
+
+
+def test_quantile_of_equal_components_is_the_chi_square_quantile():
+    """Three equal variances s: the moment-matched quantile is s * chi2_3 quantile (exact)."""
+    from scipy.stats import chi2
+
+    s = 0.7
+    q = _quantile(np.array(3 * s), np.array(2 * 3 * s**2), 0.95)
+    assert float(q) == pytest.approx(s * chi2.ppf(0.95, 3), rel=1e-12)
+
+
+def test_centre_needs_no_correlation_factor():
+    """Resampling calibration of the centre mapping gives kappa = 1 (cells independent).
+
+    8^3 cells x 4 draws: the mean squared gradient has a relative standard error of ~5 %;
+    |kappa - 1| < 0.15 is 3 standard errors.
+    """
+    kappa = calibrate("centre", (3e-3, 3e-3, 3e-3), (True, True, True), d_p=1e-3)
+    for k, v in kappa.items():
+        assert abs(v - 1) < 0.15, (k, v)
+
+
+@pytest.mark.parametrize("method", ["centre", "volume", "gaussian"])
+def test_floor_matches_equilibrium_scatter(method):
+    """Uniform equilibrium: mean I_s parts and rms Knudsen numbers equal the floor; ~5 % exceed the 95 % level."""
+    sc = Uniform((8, 8, 8), 40, drift=(0.05, 0.0, 0.0))
+    meas = {k: [] for k in GRADIENT}
+    mean = {k: [] for k in GRADIENT}
+    above = {k: [] for k in GRADIENT}
+    for seed in range(2):
+        b = nd.bin_particles(sc.sample(seed=seed), sc.grid, method=method)
+        m = nd.compute_criteria(b, restitution=0.9, criteria="I_s,Kn_frac,Kn_gran,Kn_vel")
+        f = noise_floor(b, m["g0"].values)
+        q = noise_floor(b, m["g0"].values, quantile=0.95)
+        ok = b["count"].values >= 2
+        for k in GRADIENT:
+            meas[k].append(m[k].values[ok])
+            mean[k].append(f[k][ok])
+            above[k].append(m[k].values[ok] > q[k][ok])
+    for k in GRADIENT:
+        r, p = np.concatenate(meas[k]), np.concatenate(mean[k])
+        ratio = r.mean() / p.mean() if k.startswith("I_s") else np.sqrt(np.mean(r**2) / np.mean(p**2))
+        assert abs(ratio - 1) < 0.2, (k, ratio)
+        assert abs(np.mean(np.concatenate(above[k])) - 0.05) < 0.045, k
+
+
+def _hcs_ratio(frames, n):
+    meas, floor = [], []
+    for s in frames:
+        g = Grid.from_box(s.box, (n, n, n), s.periodic)
+        b = nd.bin_particles(s, g)
+        m = nd.compute_criteria(b, restitution=0.9, criteria="I_s")
+        f = noise_floor(b, m["g0"].values)
+        ok = b["count"].values >= 2
+        meas.append(((m["I_s_T"] + m["I_s_vel"]) / m["I_s_e"]).values[ok])
+        floor.append(((f["I_s_T"] + f["I_s_vel"]) / m["I_s_e"]).values[ok])
+    return np.concatenate(meas), np.concatenate(floor)
+
+
+def test_floor_reproduces_real_liggghts_homogeneous_cooling():
+    """Real LIGGGHTS HCS (4000 spheres, eps_s = 0.15, e = 0.9), first 3 frames (before clustering).
+
+    The true gradients vanish, so (I_s_T + I_s_vel) / I_s_e is noise: its mean over cells must
+    equal the floor's. Measured (centre binning, mean over 3 frames): 4^3 cells (62 per cell)
+    median 0.013, mean 0.018 vs floor 0.017; 7^3 cells (11.7 per cell) median 0.29, mean 0.43
+    vs 0.42. 3 x 64 cells (4^3) give a ~12 % standard error of the mean (chi-square-like
+    values with ~6 degrees of freedom, neighbours correlated); 25 % is 2 standard errors.
+    """
+    frames = list(iter_frames([HCS], units="si"))[:3]
+    for n in (4, 7):
+        meas, floor = _hcs_ratio(frames, n)
+        assert abs(meas.mean() / floor.mean() - 1) < 0.25, (n, meas.mean(), floor.mean())
+    # the noise grows as the cells shrink: ~1/N, about 5x from 62 to 11.7 particles per cell
+    assert _hcs_ratio(frames[:1], 7)[0].mean() > 10 * _hcs_ratio(frames[:1], 4)[0].mean()
+
+
+def test_floor_flag_and_summary():
+    """Pure noise: most cells are flagged below_noise_floor and the summary reports the fraction."""
+    sc = Uniform((6, 6, 6), 30, drift=(0.1, 0.0, 0.0))
+    ds, summary = analyze_frames([sc.sample(seed=0)], cells=(6, 6, 6), restitution=0.9, bootstrap=0)
+    bit = nd.FLAGS["below_noise_floor"][0]
+    assert bit == 256 and list(nd.FLAGS)[-1] == "below_noise_floor"
+    nf = summary["noise_floor"]
+    flagged = np.count_nonzero(ds["flags"].values & bit)
+    assert nf["flagged_cells"] == flagged and nf["flagged_fraction"] == pytest.approx(flagged / 216)
+    # each gradient criterion exceeds its 95 % level in ~5 % of pure-noise cells
+    for c in ("I_s", "Kn_frac", "Kn_gran", "Kn_vel"):
+        frac = summary["criteria"][c]["noise_floor"]["below_floor_fraction"]
+        assert 0.85 < frac <= 1.0, (c, frac)
+        assert f"{c}_floor" in ds
+    assert nf["flagged_fraction"] > 0.99  # any of four criteria not above its floor

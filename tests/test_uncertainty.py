@@ -1,0 +1,86 @@
+"""Bootstrap confidence intervals of p (neqdiag.uncertainty) and the summary keys."""
+
+import numpy as np
+import pytest
+
+import neqdiag as nd
+from neqdiag.grid import Grid
+from neqdiag.pipeline import analyze_frames
+from neqdiag.stats import CriterionStats
+from neqdiag.synthetic import Hole
+from neqdiag.uncertainty import bootstrap_frame, combine_replicates, resample_within_cells
+
+
+def test_resampling_keeps_cell_counts_and_draws_from_the_cell():
+    """Every resampled particle comes from its own cell; counts per cell are unchanged."""
+    sc = Hole((6, 6, 1), 20)
+    s = sc.sample(seed=1)
+    r = resample_within_cells(s, sc.grid, np.random.default_rng(0))
+    a = nd.bin_particles(s, sc.grid)["count"].values
+    b = nd.bin_particles(r, sc.grid)["count"].values
+    np.testing.assert_array_equal(a, b)
+    # velocities are a subset of the originals (drawn, not invented)
+    assert np.isin(r.velocities[:, 0], s.velocities[:, 0]).all()
+    assert len(np.unique(r.velocities[:, 0])) < len(s.velocities)  # with replacement
+
+
+def _p_and_ci(scene, crit, thr, seed, n_boot):
+    s = scene.sample(seed=seed)
+    ds = nd.bin_particles(s, scene.grid)
+    m = nd.compute_criteria(ds, restitution=scene.restitution, criteria=[crit])
+    st = CriterionStats(threshold=thr)
+    st.add(m[crit].values, ds["count"].values > 0)
+    p = st.summary()["p"]
+    rng = np.random.default_rng(seed)
+    rep = bootstrap_frame(s, scene.grid, [crit], n_boot=n_boot, rng=rng, restitution=scene.restitution,
+                          threshold=thr, cap=10.0, edges={crit: st.edges}, bin_kw={}, crit_kw={})
+    est = {crit: (p, np.asarray(st.summary()["pdf"]["density"]), np.diff(st.edges))}
+    return p, combine_replicates([rep], est, rng=rng)[crit]["p_ci"]
+
+
+def test_ci_coverage_on_repeated_synthetic_draws():
+    """95 % intervals of p cover E[p] in at least 35 of 40 independent draws.
+
+    Scene: hole (12 x 12 x 1 cells, 100 particles per cell), Kn_gran with the threshold at the
+    80th percentile of its exact values, so that p is neither 0 nor 1 and the cells near the
+    threshold are resolved above the noise floor (Kn_gran's noise rms there is ~1/4 of the
+    threshold). Target: E[p], the mean p over 100 further independent draws (its standard error,
+    sd/10, is a tenth of the interval's half-width). 40 bootstrap replicates per draw. If the
+    coverage were exactly 0.95, the number of covering intervals would be Binomial(40, 0.95) and
+    fewer than 35 would happen with probability 1.4 %; the draws are seeded, so the test is
+    deterministic (measured: 39 of 40, mean width 0.054 against sd(p) = 0.015).
+    """
+    sc = Hole((12, 12, 1), 100, depth=0.9, boost=3.0, width=0.12)
+    crit = "Kn_gran"
+    thr = float(np.quantile(sc.truth([crit])[crit].values, 0.8))
+    target = []
+    for seed in range(2000, 2100):
+        ds = nd.bin_particles(sc.sample(seed=seed), sc.grid)
+        v = nd.compute_criteria(ds, restitution=0.9, criteria=[crit])[crit].values
+        target.append(np.count_nonzero(v <= thr) / v.size)
+    e_p = float(np.mean(target))
+    covered = 0
+    for seed in range(40):
+        p, (lo, hi) = _p_and_ci(sc, crit, thr, 1000 + seed, 40)
+        assert lo <= hi
+        covered += lo <= e_p <= hi
+    assert covered >= 35, covered
+
+
+def test_summary_carries_p_ci_and_method_over_frames():
+    """analyze_frames: p_ci = [lo, hi] around p for every criterion, the method stated, frames resampled."""
+    sc = Hole((8, 8, 1), 30, depth=0.6)
+    snaps = [sc.sample(seed=k) for k in range(3)]
+    _, summary = analyze_frames(snaps, cells=(8, 8, 1), restitution=0.9, criteria="I_s,Kn_gran",
+                                bootstrap=20, seed=1)
+    assert summary["confidence"]["replicates"] == 20
+    assert "frames resampled" in summary["confidence"]["method"]
+    for c in ("I_s", "Kn_gran", "I_s_T", "I_s_vel", "I_s_e"):
+        lo, hi = summary["criteria"][c]["p_ci"]
+        assert 0.0 <= lo <= hi <= 1.0
+        assert summary["criteria"][c]["p_ci_method"].startswith("percentile bootstrap")
+        dlo, dhi = summary["criteria"][c]["pdf"]["density_ci"]
+        assert len(dlo) == len(summary["criteria"][c]["pdf"]["density"])
+        assert np.all(np.asarray(dlo) <= np.asarray(dhi))
+    _, none = analyze_frames(snaps, cells=(8, 8, 1), restitution=0.9, criteria="Kn_gran", bootstrap=0)
+    assert "p_ci" not in none["criteria"]["Kn_gran"]
