@@ -1,4 +1,4 @@
-"""Command-line interface: ``neqdiag analyze``, ``neqdiag synth``.
+"""Command-line interface: ``neqdiag analyze``, ``neqdiag synth``, ``neqdiag accuracy``.
 
 A thin layer: each handler parses arguments and calls one public function.
 User errors (:class:`neqdiag.NeqdiagError`, bad options) print one line
@@ -126,6 +126,30 @@ def _run_synth(args):
     return 0
 
 
+def _add_accuracy(sub):
+    p = sub.add_parser("accuracy", help="error of every criterion and of p against run time, per mapping",
+                       description="Analyse the analytic synthetic scenes over a sweep of cells per axis, "
+                                   "particles per cell, frames and mapping; write CSV + netCDF tables, a "
+                                   "log-log plot of error against wall time and, with --report, the "
+                                   "recommendation (docs/accuracy.md).")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="directory for the tables and the plot")
+    p.add_argument("--report", default=None, metavar="FILE.md", help="write the recommendation here")
+    p.add_argument("--quick", action="store_true", help="a tiny sweep (one scene, two grids) for smoke tests")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=_run_accuracy)
+
+
+def _run_accuracy(args):
+    from .accuracy import accuracy
+
+    cmd = "neqdiag accuracy -o " + args.output + (f" --report {args.report}" if args.report else "") + (
+        " --quick" if args.quick else "")
+    out = accuracy(args.output, quick=args.quick, report=args.report, seed=args.seed, command=cmd,
+                   progress=lambda line: print(line, file=sys.stderr))
+    print(f"{out['rows']} rows; wrote " + ", ".join(out[k] for k in ("csv", "netcdf", "figure", "report") if k in out))
+    return 0
+
+
 def build_parser():
     parser = _Parser(prog="neqdiag", description="Continuum-validity diagnostics for DEM particle dumps.")
     parser.add_argument("-V", "--version", action="version",
@@ -134,6 +158,7 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     _add_analyze(sub)
     _add_synth(sub)
+    _add_accuracy(sub)
     return parser
 
 
