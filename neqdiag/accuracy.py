@@ -2,8 +2,10 @@
 
 For each scene of :mod:`neqdiag.synthetic` with a non-trivial exact answer
 ((b) theta_gradient, (c) shear, (d) hole), a fixed physical box is sampled
-with a fixed number of particles and analysed on grids refined by r = 1, 2,
-4 (cells per axis x r, particles per cell / r^d), with 1 or more frames
+with a fixed number of particles (the pseudo-2D hole: a fixed in-plane box
+one cube-shaped cell deep, so its count falls as 1/r) and analysed on
+grids refined by r = 1, 2,
+3, 4 (cells per axis x r, particles per cell / r^3), with 1 or more frames
 (independent samples) and each mapping. Per run the table holds, per
 criterion:
 
@@ -42,13 +44,13 @@ __all__ = ["SWEEP", "QUICK", "run_sweep", "write_tables", "plot_sweep", "recomme
 
 # scene -> (class, base cells, scene kwargs, criteria whose exact value is non-zero)
 SCENES = {
-    "theta_gradient": (ThetaGradient, (8, 2, 2), {"ratio": np.e**3}, ("I_s", "I_s_T", "Kn_gran")),
-    "shear": (Shear, (2, 8, 2), {}, ("I_s", "I_s_vel", "Kn_vel")),
-    "hole": (Hole, (8, 8, 1), {"depth": 0.6, "boost": 1.0}, ("I_s", "I_s_T", "Kn_frac", "Kn_gran")),
+    "theta_gradient": (ThetaGradient, (4, 2, 2), {"ratio": np.e**3}, ("I_s", "I_s_T", "Kn_gran")),
+    "shear": (Shear, (2, 4, 2), {}, ("I_s", "I_s_vel", "Kn_vel")),
+    "hole": (Hole, (4, 4, 1), {"depth": 0.6, "boost": 1.0}, ("I_s", "I_s_T", "Kn_frac", "Kn_gran")),
 }
-SWEEP = {"scenes": tuple(SCENES), "refine": (1, 2, 4), "per_cell": (400, 3200), "frames": (1, 4),
+SWEEP = {"scenes": tuple(SCENES), "refine": (1, 2, 3, 4), "per_cell": (200, 1600, 12800), "frames": (1, 4),
          "methods": tuple(METHODS)}
-QUICK = {"scenes": ("theta_gradient",), "refine": (1, 2), "per_cell": (200,), "frames": (1,),
+QUICK = {"scenes": ("theta_gradient",), "refine": (1, 2), "per_cell": (400,), "frames": (1,),
          "methods": tuple(METHODS)}
 P_QUANTILE = 0.8
 CAP = 10.0
@@ -57,8 +59,9 @@ CAP = 10.0
 def _scene(name, refine, per_cell):
     cls, base, kw, _ = SCENES[name]
     cells = tuple(c * refine if c > 1 else c for c in base)
-    # same box at every refinement: cell volume / refine^3, hence particles per cell / refine^3,
-    # except that a single-cell axis keeps one cell (its depth shrinks; the fields do not vary along it)
+    # same box at every refinement: cell volume / refine^3, hence particles per cell / refine^3.
+    # Cells are cubes, so a single-cell axis (the pseudo-2D hole) keeps one cell whose depth
+    # shrinks with the cells: there the particle count falls as 1 / refine (see the table).
     pc = per_cell / refine**3
     return cls(cells, pc, **kw)
 
@@ -206,7 +209,7 @@ def plot_sweep(rows, path):
                 if any(r["scene"] == s for r in rows)]
     handles += [plt.Line2D([], [], color="k", ls="--", label="4 frames")]
     axes[0][-1].legend(handles=handles, fontsize=6, loc="upper right")
-    fig.suptitle("Error against run time; lines: median over criteria, refining r = 1, 2, 4 along each line",
+    fig.suptitle("Error against run time; lines: median over criteria, refining r = 1, 2, 3, 4 along each line",
                  fontsize=8)
     fig.tight_layout()
     with atomic_path(path, overwrite=True) as tmp:
@@ -276,7 +279,7 @@ def write_report(rows, path, *, figure, tables, command, machine):
         "The analytic scenes of `neqdiag.synthetic` with a non-zero exact answer: (b) `theta_gradient`",
         "(theta = theta0 exp(a x), bounded in x), (c) `shear` (u_x = gamma_dot y, bounded in y) and (d) `hole`",
         "(a smooth low-eps_s, hot region; pseudo-2D). Each box is fixed and holds a fixed number of",
-        "particles; the grid is refined by r = 1, 2, 4 along the axes with more than one cell, so the",
+        "particles; the grid is refined by r = 1, 2, 3, 4 along the axes with more than one cell, so the",
         "particles per cell fall as r^-3 (column *N/cell*). Each run is analysed with `analyze_frames`",
         "(no bootstrap). *error*: rms over cells and frames of (measured - exact) / rms(exact), values",
         "capped at 10 as in the seed, exact = analytic gradients at the cell centres; the median over the",

@@ -58,6 +58,9 @@ def _add_analyze(sub):
                    help="average velocities and theta over particles (seed) or weighted by mass")
     p.add_argument("--unbiased-theta", action="store_true",
                    help="apply the N/(N-1) bias correction to theta (seed: off)")
+    p.add_argument("--floor-positions", default="poisson", choices=("poisson", "hard_sphere"),
+                   help="count statistics of the Kn_frac noise floor: Poisson (default, errs high on dense "
+                        "real packings) or the hard-sphere S(0) of Carnahan-Starling (large-cell limit)")
     p.add_argument("--bootstrap", type=int, default=_BOOT, metavar="B",
                    help=f"bootstrap replicates for the confidence intervals of p and the PDFs "
                         f"(default {_BOOT}; 0 skips them)")
@@ -81,7 +84,7 @@ def _run_analyze(args):
                           cap=args.cap, closure=args.closure, diameter=args.diameter,
                           bounds=args.bounds, method=args.method, width=args.width,
                           weighting=args.weighting, unbiased=args.unbiased_theta,
-                          bootstrap=args.bootstrap, seed=args.seed)
+                          floor_positions=args.floor_positions, bootstrap=args.bootstrap, seed=args.seed)
     summary["wall_time_s"] = time.perf_counter() - t0
     write_netcdf(ds, args.output, overwrite=args.overwrite)
     if args.figures:

@@ -12,7 +12,14 @@ Per-cell variances (Maxwellian velocities, N particles, fixed N):
   freedom, so var(theta) / E[theta]^2 = 2 / (3 (N - 1)) for both the seed's
   and the N / (N - 1) corrected estimator;
 - each mean-velocity component: var(u_i) = theta_i,true / N;
-- solid fraction of a Poisson cell count: var(eps_s) = eps_s^2 / N.
+- solid fraction of a Poisson cell count: var(eps_s) = eps_s^2 / N
+  (``positions='poisson'``, the default, and exact for the synthetic scenes).
+  Real hard spheres fluctuate less: in a large cell var(N) = N S(0) with the
+  Carnahan-Starling S(0) = (1 - eps)^4 / (1 + 2 eps)^2
+  (``positions='hard_sphere'``). Cells of a few diameters lie in between: on
+  the bundled LIGGGHTS HCS dump (eps_s = 0.15, S(0)^(1/2) = 0.56) the rms
+  Kn_frac is 0.63-0.75 of the Poisson floor. The default therefore errs
+  high for Kn_frac on dense real data (more cells flagged), never low.
 
 A finite-difference gradient is a linear stencil sum_k c_k f_(i+k) / h, so
 its variance is sum_k c_k^2 var(f_(i+k)) / h^2 with the neighbours' own
@@ -46,10 +53,12 @@ from scipy import stats
 
 from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
                        knudsen_frac, knudsen_gran, knudsen_vel)
+from .errors import NeqdiagError
 from .gradients import _shifted
 from .grid import AXES
 
-__all__ = ["noise_floor", "floor_fields", "calibrate", "method_kappa", "FLOOR_QUANTILE", "FLOOR_CRITERIA"]
+__all__ = ["noise_floor", "floor_fields", "structure_factor", "calibrate", "method_kappa", "POSITIONS",
+           "FLOOR_QUANTILE", "FLOOR_CRITERIA"]
 
 FLOOR_QUANTILE = 0.95
 FLOOR_CRITERIA = ("I_s", "I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel")
@@ -92,18 +101,38 @@ def _quantile(mean, var, q):
     return np.where(np.isfinite(nu), out, mean)
 
 
-def _component_variances(ds, kappa):
+POSITIONS = ("poisson", "hard_sphere")
+
+
+def structure_factor(eps_s):
+    """Carnahan-Starling S(0) = (1 - eps)^4 / (1 + 2 eps)^2: var(N) / N of hard spheres in a large volume [-].
+
+    Examples
+    --------
+    >>> round(float(structure_factor(0.15)), 4)
+    0.3089
+    """
+    eps = np.asarray(eps_s, dtype=np.float64)
+    return (1.0 - eps) ** 4 / (1.0 + 2.0 * eps) ** 2
+
+
+def _component_variances(ds, kappa, positions="poisson"):
     """Per-component gradient variances of ln theta (3), u (9) and eps_s (3)."""
     h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
     periodic = [bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0)))]
     N = ds["count"].values
     theta = ds["theta"].values
     unbiased = ds.attrs.get("theta_estimator", "biased") == "unbiased"
+    # mass weights: the velocity averages have the Kish effective count n_eff (centre mapping;
+    # the calibrated kappa of the other mappings assumes number weights)
+    Nv = ds["n_eff"].values if ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
     with np.errstate(divide="ignore", invalid="ignore"):
-        nm1 = np.where(N > 1, N - 1.0, np.nan)
+        nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
         var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
-        true_factor = 1.0 if unbiased else N / nm1  # theta_true from the estimate
+        true_factor = 1.0 if unbiased else Nv / nm1  # theta_true from the estimate
         var_eps = np.where(N > 0, ds["eps_s"].values ** 2 / np.where(N > 0, N, 1.0), 0.0)
+        if positions == "hard_sphere":
+            var_eps = var_eps * structure_factor(ds["eps_s"].values)
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     v_t = np.stack([kappa["theta"] * _stencil_variance(np.nan_to_num(var_lnt * theta**2), ok_t, j,
@@ -114,7 +143,7 @@ def _component_variances(ds, kappa):
     for i, a in enumerate(AXES):
         th_i = ds[f"theta_{a}"].values if f"theta_{a}" in ds else theta
         with np.errstate(divide="ignore", invalid="ignore"):
-            var_u = np.nan_to_num(th_i * true_factor / N)
+            var_u = np.nan_to_num(th_i * true_factor / Nv)
         for j in range(3):
             v_u[i, j] = kappa["u"] * _stencil_variance(var_u, ok_u, j, h[j], periodic[j])
     v_e = np.stack([kappa["eps_s"] * _stencil_variance(var_eps, np.ones(shape, bool), j, h[j], periodic[j])
@@ -134,7 +163,7 @@ def _shear_moments(v_u):
     return mean, var
 
 
-def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None):
+def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, positions="poisson"):
     """The criteria that an equilibrium sample with the same cells would read.
 
     Parameters
@@ -154,6 +183,8 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None):
     kappa : dict, optional
         Neighbour-correlation factors ``theta``, ``u``, ``eps_s``; default 1
         for ``centre`` (and exact fields), :func:`calibrate` otherwise.
+    positions : {'poisson', 'hard_sphere'}
+        Count statistics of the solid fraction (see the module notes).
 
     Returns
     -------
@@ -162,9 +193,11 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None):
         ``I_s`` when ``restitution`` is given. NaN where the cell has no
         particles or fewer than two (theta undefined).
     """
+    if positions not in POSITIONS:
+        raise NeqdiagError(f"unknown positions statistics {positions!r}; expected one of {', '.join(POSITIONS)}")
     if kappa is None:
         kappa = method_kappa(ds)
-    v_t, v_u, v_e = _component_variances(ds, kappa)
+    v_t, v_u, v_e = _component_variances(ds, kappa, positions)
     eps, d_p, theta = ds["eps_s"].values, ds["d_p"].values, ds["theta"].values
     g0 = np.asarray(g0, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -252,7 +285,7 @@ def calibrate(method, spacing, active, *, width=None, d_p=None, per_cell=40, cel
     return {k: (s[0] / s[1] if s[1] > 0 else 1.0) for k, s in sums.items()}
 
 
-def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE):
+def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, positions="poisson"):
     """Noise-floor variables and 'not above the floor' masks for one frame.
 
     Returns ``(variables, below)``: ``variables`` maps ``<criterion>_floor``
@@ -261,7 +294,8 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE):
     does not exceed the floor. Cells with fewer than two particles are left
     to their own flags.
     """
-    floors = noise_floor(fields, crit["g0"].values, quantile=quantile, restitution=restitution)
+    floors = noise_floor(fields, crit["g0"].values, quantile=quantile, restitution=restitution,
+                         positions=positions)
     count = fields["count"].values
     variables, below = {}, {}
     for c in wanted:

@@ -59,7 +59,8 @@ def _check_box(snapshot, grid, frame):
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
                    method="centre", width=None, weighting="number", unbiased=False, closure=None,
-                   closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, bootstrap=100,
+                   closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, floor_positions="poisson",
+                   bootstrap=100,
                    confidence=0.95, seed=0):
     """Analyse an iterable of snapshots on one grid.
 
@@ -83,6 +84,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     floor_quantile : float
         Noise level a gradient criterion must exceed not to be flagged
         ``below_noise_floor`` (see :mod:`neqdiag.noise`).
+    floor_positions : {'poisson', 'hard_sphere'}
+        Count statistics assumed for the solid-fraction noise (Kn_frac).
     bootstrap : int
         Bootstrap replicates for the confidence intervals of p and the PDFs
         (:mod:`neqdiag.uncertainty`); 0 skips them. Each replicate costs one
@@ -116,7 +119,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         solids = fields["count"].values > 0
         for c in wanted:
             stats[c].add(crit[c].values, solids)
-        floors, low = floor_fields(fields, crit, wanted, restitution=float(restitution), quantile=floor_quantile)
+        floors, low = floor_fields(fields, crit, wanted, restitution=float(restitution), quantile=floor_quantile,
+                                   positions=floor_positions)
         for c, mask in low.items():
             below[c] += int(np.count_nonzero(mask))
         if low:
@@ -167,6 +171,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
                                                           "kernel_width_m", "kernel_cutoff_widths")
                           if k in frames[0].attrs}
     summary["noise_floor"] = _floor_summary(out, stats, below, floor_quantile, frames[0])
+    summary["noise_floor"]["positions"] = floor_positions
     for c in wanted:
         if c in below:
             n = stats[c].n_solids

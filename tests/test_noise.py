@@ -115,3 +115,39 @@ def test_floor_flag_and_summary():
         assert 0.85 < frac <= 1.0, (c, frac)
         assert f"{c}_floor" in ds
     assert nf["flagged_fraction"] > 0.99  # any of four criteria not above its floor
+
+
+def test_real_hard_spheres_lie_between_the_poisson_and_hard_sphere_floors():
+    """HCS frame 0 (random non-overlapping insertion): Kn_frac rms below the Poisson floor, above S(0).
+
+    Measured 0.63-0.75 of the Poisson rms for 4-8 cells per axis; the large-cell hard-sphere
+    limit sqrt(S(0)) = 0.56 at eps_s = 0.15 is a lower bound (finite cells fluctuate more).
+    With 64-512 cells the rms estimates carry 5-10 % sampling error, well inside the bracket.
+    """
+    s = next(iter_frames([HCS], units="si"))
+    for n in (4, 6):
+        g = Grid.from_box(s.box, (n, n, n), s.periodic)
+        b = nd.bin_particles(s, g)
+        m = nd.compute_criteria(b, restitution=0.9, criteria="Kn_frac")
+        rms = np.sqrt(np.mean(m["Kn_frac"].values ** 2))
+        poisson = np.sqrt(np.mean(noise_floor(b, m["g0"].values)["Kn_frac"] ** 2))
+        hard = np.sqrt(np.mean(noise_floor(b, m["g0"].values, positions="hard_sphere")["Kn_frac"] ** 2))
+        assert hard < rms < poisson, (n, hard, rms, poisson)
+
+
+def test_mass_weighted_floor_uses_the_effective_count():
+    """Mass-weighted averages of unequal masses are noisier: the floor follows n_eff, not N.
+
+    Log-normal masses (sigma = 1) give n_eff / N = exp(-1) = 0.37: a floor built on N would be
+    2.7 times too low. Tolerance as in test_floor_matches_equilibrium_scatter (20 %).
+    """
+    sc = Uniform((8, 8, 8), 60, drift=(0.05, 0.0, 0.0))
+    s = sc.sample(seed=5)
+    s.masses = np.random.default_rng(6).lognormal(0.0, 1.0, s.n_particles)
+    b = nd.bin_particles(s, sc.grid, weighting="mass")
+    m = nd.compute_criteria(b, restitution=0.9, criteria="I_s_vel")
+    ok = b["count"].values >= 2
+    floor = noise_floor(b, m["g0"].values)["I_s_vel"][ok]
+    ratio = m["I_s_vel"].values[ok].mean() / floor.mean()
+    assert abs(ratio - 1) < 0.2, ratio
+    assert np.mean(b["n_eff"].values[ok] / b["count"].values[ok]) < 0.5

@@ -29,8 +29,9 @@ def test_disc_quadrant_area_against_integration():
         def chord(x):
             s = np.sqrt(max(r * r - x * x, 0.0))
             return max(s - max(b, -s), 0.0)
-        ref = integrate.quad(chord, max(a, -r), r, points=[p for p in (np.sqrt(max(r * r - b * b, 0)),) for p in (p, -p) if max(a, -r) < p < r] or None,
-                             epsabs=1e-13, limit=200)[0] if a < r else 0.0
+        c = np.sqrt(max(r * r - b * b, 0))  # the chord's kinks at x = +-c
+        kinks = [k for k in (c, -c) if max(a, -r) < k < r] or None
+        ref = integrate.quad(chord, max(a, -r), r, points=kinks, epsabs=1e-13, limit=200)[0] if a < r else 0.0
         assert disc_quadrant_area(a, b, r) == pytest.approx(ref, abs=1e-10)
 
 
