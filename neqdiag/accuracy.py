@@ -48,7 +48,7 @@ SCENES = {
     "shear": (Shear, (2, 4, 2), {}, ("I_s", "I_s_vel", "Kn_vel")),
     "hole": (Hole, (4, 4, 1), {"depth": 0.6, "boost": 1.0}, ("I_s", "I_s_T", "Kn_frac", "Kn_gran")),
 }
-SWEEP = {"scenes": tuple(SCENES), "refine": (1, 2, 3, 4), "per_cell": (200, 1600, 12800), "frames": (1, 4),
+SWEEP = {"scenes": tuple(SCENES), "refine": (1, 2, 3, 4), "per_cell": (100, 800, 6400), "frames": (1, 3),
          "methods": tuple(METHODS)}
 QUICK = {"scenes": ("theta_gradient",), "refine": (1, 2), "per_cell": (400,), "frames": (1,),
          "methods": tuple(METHODS)}
@@ -88,6 +88,14 @@ def _errors(ds, truth, names):
     return out
 
 
+def _subset(snap, n):
+    from .snapshot import Snapshot
+
+    k = slice(0, min(n, snap.n_particles))
+    return Snapshot(positions=snap.positions[k], velocities=snap.velocities[k], diameters=snap.diameters[k],
+                    box=snap.box, periodic=snap.periodic)
+
+
 def _timed(fn, *, repeats=3, enough=0.5):
     """Result of fn() and its best wall time over up to ``repeats`` calls (fewer once ``enough`` s pass)."""
     best, spent, out = np.inf, 0.0, None
@@ -116,12 +124,13 @@ def run_sweep(spec=SWEEP, *, seed=0, progress=None):
                     for method in spec["methods"]:
                         kw = dict(cells=sc.cells, restitution=sc.restitution, criteria=list(crits),
                                   method=method, bootstrap=0)
-                        analyze_frames(snaps[:1], **kw)  # warm-up: caches the noise calibration
+                        analyze_frames([_subset(snaps[0], 2000)], **kw)  # warm-up: caches the noise calibration
                         ds, wall = _timed(lambda: analyze_frames(snaps, **kw)[0])
                         for c, (err, perr, p, pex) in _errors(ds, truth, crits).items():
                             rows.append({"scene": name, "method": method, "refine": r,
                                          "cells": "x".join(map(str, sc.cells)), "n_cells": int(np.prod(sc.cells)),
-                                         "per_cell": float(sc.per_cell), "particles": n_part,
+                                         "per_cell": float(sc.per_cell), "per_cell_r1": float(per_cell),
+                                         "particles": n_part,
                                          "frames": frames, "criterion": c, "error": err, "p_error": perr,
                                          "p": p, "p_exact": pex, "wall_s": wall})
                         if progress:
@@ -130,9 +139,10 @@ def run_sweep(spec=SWEEP, *, seed=0, progress=None):
     return rows
 
 
-_COLUMNS = ("scene", "method", "refine", "cells", "n_cells", "per_cell", "particles", "frames", "criterion",
+_COLUMNS = ("scene", "method", "refine", "cells", "n_cells", "per_cell", "per_cell_r1", "particles", "frames",
+            "criterion",
             "error", "p_error", "p", "p_exact", "wall_s")
-_UNITS = {"per_cell": "1", "particles": "1", "error": "1", "p_error": "1", "p": "1", "p_exact": "1",
+_UNITS = {"per_cell": "1", "per_cell_r1": "1", "particles": "1", "error": "1", "p_error": "1", "p": "1", "p_exact": "1",
           "wall_s": "s"}
 
 
@@ -163,8 +173,7 @@ def _median_by_run(rows, key):
     """Median over criteria of ``key`` per (scene, method, per_cell, refine, frames)."""
     groups = {}
     for r in rows:
-        groups.setdefault((r["scene"], r["method"], r["per_cell"] * r["refine"] ** 3, r["refine"], r["frames"]),
-                          []).append(r)
+        groups.setdefault((r["scene"], r["method"], r["per_cell_r1"], r["refine"], r["frames"]), []).append(r)
     out = []
     for (scene, method, pc0, refine, frames), rs in sorted(groups.items()):
         out.append({"scene": scene, "method": method, "per_cell_r1": pc0, "refine": refine, "frames": frames,
@@ -173,8 +182,16 @@ def _median_by_run(rows, key):
     return out
 
 
+YMAX = 10.0  # errors above this (mostly one-particle cells capped at 10) are drawn at the top edge
+
+
 def plot_sweep(rows, path):
-    """Log-log error against wall time, one panel per method; returns the path."""
+    """Log-log error against wall time, one panel per method; returns the path.
+
+    Lines: median over a scene's criteria, one line per scene and particle budget, refining the
+    grid along the line (solid: 1 frame; dashed: the most frames). Errors above ``YMAX`` are drawn
+    at ``YMAX`` with open markers.
+    """
     from .plots import _plt
 
     plt = _plt()
@@ -185,31 +202,39 @@ def plot_sweep(rows, path):
     med = _median_by_run(rows, "error")
     pcs = sorted({m["per_cell_r1"] for m in med})
     colours = {pc: f"C{i}" for i, pc in enumerate(pcs)}
+    frame_set = sorted({m["frames"] for m in med})
     for ax, method in zip(axes[0], methods):
-        for r in rows:
-            if r["method"] == method:
-                ax.loglog(r["wall_s"], max(r["error"], 1e-4), markers.get(r["scene"], "o"), ms=3, alpha=0.25,
-                          color=colours[r["per_cell"] * r["refine"] ** 3], mec="none")
         for scene in markers:
             for pc in pcs:
-                for frames in sorted({m["frames"] for m in med}):
+                for frames in (frame_set[0], frame_set[-1]) if len(frame_set) > 1 else frame_set:
                     pts = [m for m in med if m["method"] == method and m["scene"] == scene
                            and m["per_cell_r1"] == pc and m["frames"] == frames]
-                    if pts:
-                        ax.loglog([m["wall_s"] for m in pts], [max(m["error"], 1e-4) for m in pts],
-                                  marker=markers[scene], color=colours[pc], ms=5, lw=1,
-                                  ls="-" if frames == 1 else "--")
+                    if not pts:
+                        continue
+                    t = np.array([m["wall_s"] for m in pts])
+                    e = np.array([m["error"] for m in pts])
+                    style = dict(color=colours[pc], lw=1, ls="-" if frames == frame_set[0] else "--",
+                                 alpha=1.0 if frames == frame_set[0] else 0.5)
+                    ax.loglog(t, np.minimum(e, YMAX), **style)
+                    ok = e <= YMAX
+                    ax.loglog(t[ok], e[ok], markers[scene], color=colours[pc], ms=5, alpha=style["alpha"])
+                    ax.loglog(t[~ok], np.full((~ok).sum(), YMAX), markers[scene], mfc="none",
+                              color=colours[pc], ms=5, alpha=style["alpha"])
         ax.set_title(f"{method}", fontsize=9)
         ax.set_xlabel("wall time of the analysis [s]")
+        ax.set_ylim(1e-2, YMAX * 1.5)
         ax.grid(True, which="both", lw=0.3, alpha=0.5)
-    axes[0][0].set_ylabel("relative rms error of the criteria [-]")
+    axes[0][0].set_ylabel("relative rms error, median over criteria [-]")
     handles = [plt.Line2D([], [], color=colours[pc], marker="o", ls="-", label=f"{pc:g} particles/cell at r=1")
                for pc in pcs]
     handles += [plt.Line2D([], [], color="k", marker=mk, ls="", label=s) for s, mk in markers.items()
                 if any(r["scene"] == s for r in rows)]
-    handles += [plt.Line2D([], [], color="k", ls="--", label="4 frames")]
-    axes[0][-1].legend(handles=handles, fontsize=6, loc="upper right")
-    fig.suptitle("Error against run time; lines: median over criteria, refining r = 1, 2, 3, 4 along each line",
+    if len(frame_set) > 1:
+        handles += [plt.Line2D([], [], color="k", ls="--", label=f"{frame_set[-1]} frames")]
+    handles += [plt.Line2D([], [], color="k", marker="o", mfc="none", ls="", label=f"error > {YMAX:g}")]
+    axes[0][-1].legend(handles=handles, fontsize=6, loc="lower right")
+    fig.suptitle("Error against run time; along each line the grid is refined r = "
+                 + ", ".join(str(r) for r in sorted({m["refine"] for m in med})) + " at a fixed particle count",
                  fontsize=8)
     fig.tight_layout()
     with atomic_path(path, overwrite=True) as tmp:
@@ -260,6 +285,45 @@ def recommend(rows):
     return lines
 
 
+def _best(med, scene, pc, method):
+    pts = [m for m in med if m["scene"] == scene and m["per_cell_r1"] == pc and m["method"] == method]
+    return min(pts, key=lambda m: m["error"]) if pts else None
+
+
+def budget_table(rows):
+    """Markdown lines: best error and its wall time per method at the two largest particle budgets."""
+    med = [m for m in _median_by_run(rows, "error") if m["frames"] == min(r["frames"] for r in rows)]
+    pcs = sorted({m["per_cell_r1"] for m in med})[-2:]
+    methods = list(dict.fromkeys(m["method"] for m in med))
+    head = "| scene | particles per cell at r=1 | " + " | ".join(f"{mt}: error (grid, s)" for mt in methods) + " |"
+    lines = [head, "|" + "---|" * (2 + len(methods))]
+    for scene in dict.fromkeys(m["scene"] for m in med):
+        for pc in pcs:
+            cells = []
+            for mt in methods:
+                b = _best(med, scene, pc, mt)
+                cells.append(f"{b['error']:.3g} ({b['cells']}, {b['wall_s']:.3g} s)" if b else "-")
+            lines.append(f"| {scene} | {pc:g} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def across_scenes(rows):
+    """Markdown lines: per method, how often it was best and the particles per cell at its best grid."""
+    med = [m for m in _median_by_run(rows, "error") if m["frames"] == min(r["frames"] for r in rows)]
+    keys = sorted({(m["scene"], m["per_cell_r1"]) for m in med})
+    methods = list(dict.fromkeys(m["method"] for m in med))
+    wins = dict.fromkeys(methods, 0)
+    counts = {mt: [] for mt in methods}
+    for scene, pc in keys:
+        best = {mt: _best(med, scene, pc, mt) for mt in methods}
+        wins[min(best, key=lambda mt: best[mt]["error"])] += 1
+        for mt in methods:
+            counts[mt].append(best[mt]["per_cell"])
+    return [f"- `{mt}`: lowest error in {wins[mt]} of {len(keys)} scene x budget cases; its best grid held "
+            f"{min(counts[mt]):.3g}-{max(counts[mt]):.3g} particles per cell (median {np.median(counts[mt]):.3g})."
+            for mt in methods]
+
+
 def write_report(rows, path, *, figure, tables, command, machine):
     """docs/accuracy.md: how it was made, the figure, the table and the recommendation."""
     perr = {}
@@ -295,7 +359,17 @@ def write_report(rows, path, *, figure, tables, command, machine):
         "sampling noise, growing like (cells per axis) / sqrt(particles per cell), outweighs the O(h^2)",
         "stencil and smoothing bias).",
         "",
+        "Across the scenes (1 frame):",
+        "",
+        *across_scenes(rows),
+        "",
+        "Per scene and budget:",
+        "",
         *recommend(rows),
+        "",
+        "## Error and run time at the two largest particle budgets (best grid per method, 1 frame)",
+        "",
+        *budget_table(rows),
         "",
         "How to read it for a DEM run: the noise term depends on the particles per cell, the bias term on the",
         "cell size relative to the length scale of the flow. The mappings differ in how much they average:",
@@ -303,7 +377,11 @@ def write_report(rows, path, *, figure, tables, command, machine):
         "binning) for cubic cells of 3 d_p are " + _kappa_line() + ".",
         "The Gaussian kernel (default width h/2) trades that noise reduction for smoothing over ~h, and the",
         "volume mapping mostly costs time. In a run, check the `below_noise_floor` fraction of the summary:",
-        "where it is large, the cells are too small for the particle count.",
+        "where it is large, the cells are too small for the particle count. Errors above 1 come from cells",
+        "with fewer than two particles (criteria infinite, capped at 10, against exact values of 1e-3-1e-1).",
+        "At free surfaces the volume and Gaussian mappings give fractional counts to cells next to the",
+        "particles, which then count as cells with solids (mostly capped): compare p across mappings with",
+        "that in mind (on the bundled vibrated bed, p of I_s_e is 0.94 centre, 0.88 volume, 0.77 gaussian).",
         "",
         "## Table (median over criteria)",
         "",

@@ -39,13 +39,19 @@ CUTOFF = 3.0  # kernel truncation, in widths
 
 
 def _axis_weights(x, lo, h, n, periodic, w):
-    """Per-axis cell indices and normalised weights, shape (N, 2K+1)."""
+    """Per-axis cell indices and normalised weights, shape (N, m).
+
+    The node centres (j + 0.5) h within the cutoff c = 3 w of x are the m =
+    floor(2 c / h) + 1 consecutive ones from ceil(x / h - 0.5 - c / h): only
+    those are visited (4 per axis for w = h / 2).
+    """
     if n == 1:
         return np.zeros((x.size, 1), np.int64), np.ones((x.size, 1))
     rel = (x - lo) / h
-    i0 = np.floor(rel).astype(np.int64)
-    k = int(np.ceil(CUTOFF * w / h)) + 1
-    idx = i0[:, None] + np.arange(-k, k + 1)[None, :]
+    c = CUTOFF * w / h
+    m = int(np.floor(2 * c)) + 1
+    start = np.ceil(rel - 0.5 - c).astype(np.int64)
+    idx = start[:, None] + np.arange(m)[None, :]
     dist = (idx + 0.5 - rel[:, None]) * h
     g = np.exp(-0.5 * (dist / w) ** 2) * (np.abs(dist) <= CUTOFF * w)
     if periodic:
@@ -54,15 +60,16 @@ def _axis_weights(x, lo, h, n, periodic, w):
         outside = (idx < 0) | (idx >= n)
         g[outside] = 0.0
         idx = np.clip(idx, 0, n - 1)
-    total = g.sum(axis=1, keepdims=True)
-    # a particle farther than 3 w from every node centre (w << h): nearest node
-    lonely = total[:, 0] <= 0
+    total = g.sum(axis=1)
+    # no node within 3 w (w << h, or only nodes beyond a wall): the particle's own cell
+    lonely = total <= 0
     if np.any(lonely):
-        near = np.argmin(np.abs(dist[lonely]), axis=1)
+        own = np.floor(rel[lonely]).astype(np.int64)
+        idx[lonely, 0] = np.mod(own, n) if periodic else np.clip(own, 0, n - 1)
         g[lonely] = 0.0
-        g[lonely, near] = 1.0
-        total = g.sum(axis=1, keepdims=True)
-    return idx, g / total
+        g[lonely, 0] = 1.0
+        total = g.sum(axis=1)
+    return idx, g / total[:, None]
 
 
 def gaussian_layers(positions, grid, width):
