@@ -51,14 +51,25 @@ def _add_analyze(sub):
     p.set_defaults(func=_run_analyze)
 
 
+def _check_outputs(outputs, inputs, overwrite):
+    """Refuse outputs that would replace an input file, or an existing file without --overwrite."""
+    real_inputs = {os.path.realpath(p) for p in inputs}
+    for path in outputs:
+        if os.path.realpath(path) in real_inputs:
+            raise NeqdiagError(f"{path}: is also an input file; inputs are never written to")
+        if os.path.exists(path) and not overwrite:
+            raise NeqdiagError(f"{path}: exists; pass --overwrite to replace it")
+
+
 def _run_analyze(args):
     from .pipeline import analyze, write_netcdf, write_summary
 
-    for path in (args.output, args.summary):
-        if os.path.exists(path) and not args.overwrite:
-            raise NeqdiagError(f"{path}: exists; pass --overwrite to replace it")
+    from .pipeline import expand_inputs
+
+    inputs = expand_inputs(args.inputs)
+    _check_outputs([args.output, args.summary], inputs, args.overwrite)
     t0 = time.perf_counter()
-    ds, summary = analyze(args.inputs, cells=tuple(args.cells), restitution=args.restitution,
+    ds, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
                           units=args.units, criteria=args.criteria, threshold=args.threshold,
                           cap=args.cap, closure=args.closure, diameter=args.diameter,
                           bounds=args.bounds)

@@ -97,3 +97,14 @@ def test_synth_writes_dump_and_truth(tmp_path):
     # same cells, same physics: sampled eps_s agrees with the exact one within Poisson noise (30 per cell)
     rel = (ds["eps_s"] / truth["eps_s"] - 1).values
     assert abs(rel.mean()) < 4 / np.sqrt(30 * rel.size) and rel.std() < 2 / np.sqrt(30)
+
+
+def test_cli_never_writes_an_input(tmp_path, capsys):
+    """-o naming the input is refused even with --overwrite; the input is unchanged."""
+    dump = tmp_path / "in.dump"
+    dump.write_bytes(open(BED, "rb").read())
+    before = dump.read_bytes()
+    rc = main(["analyze", str(dump), "--cells", *CELLS, "--restitution", "0.9", "-o", str(dump),
+               "--summary", str(tmp_path / "s.json"), "--overwrite"])
+    assert rc == 2 and "is also an input file" in capsys.readouterr().err
+    assert dump.read_bytes() == before and not (tmp_path / "s.json").exists()
