@@ -48,6 +48,9 @@ def _add_analyze(sub):
     p.add_argument("--summary", required=True, metavar="OUT.json")
     p.add_argument("--figures", default=None, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run from OUT.nc.part, skipping the frames it holds")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
     p.set_defaults(func=_run_analyze)
 
 
@@ -62,27 +65,38 @@ def _check_outputs(outputs, inputs, overwrite):
 
 
 def _run_analyze(args):
-    from .pipeline import analyze, write_netcdf, write_summary
+    import xarray as xr
 
-    from .pipeline import expand_inputs
+    from .output import NetCDFFrameWriter
+    from .pipeline import analyze, expand_inputs, write_summary
+    from .progress import Progress
 
     inputs = expand_inputs(args.inputs)
-    _check_outputs([args.output, args.summary], inputs, args.overwrite)
+    _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
     t0 = time.perf_counter()
-    ds, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
-                          units=args.units, criteria=args.criteria, threshold=args.threshold,
-                          cap=args.cap, closure=args.closure, diameter=args.diameter,
-                          bounds=args.bounds)
+    writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume)
+    progress = Progress(enabled=False if args.quiet else None)
+    ok = False
+    try:
+        _, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
+                             units=args.units, criteria=args.criteria, threshold=args.threshold,
+                             cap=args.cap, closure=args.closure, diameter=args.diameter,
+                             bounds=args.bounds, writer=writer, progress=progress)
+        ok = True
+    finally:
+        progress.close()
+        writer.close(success=ok)
     summary["wall_time_s"] = time.perf_counter() - t0
-    write_netcdf(ds, args.output, overwrite=args.overwrite)
     if args.figures:
         from .plots import save_figures
 
-        summary["figures"] = save_figures(ds, summary, args.figures)
-    write_summary(summary, args.summary, overwrite=args.overwrite)
-    line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
-                     for k, v in summary["criteria"].items())
-    print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
+        with xr.open_dataset(args.output) as ds:
+            summary["figures"] = save_figures(ds, summary, args.figures)
+    write_summary(summary, args.summary, overwrite=True)
+    if not args.quiet:
+        line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
+                         for k, v in summary["criteria"].items())
+        print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
     return 0
 
 

@@ -18,7 +18,7 @@ from .grid import Grid
 from .io import iter_frames
 from .stats import CAP, THRESHOLD, CriterionStats
 
-__all__ = ["analyze", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
+__all__ = ["analyze", "analyze_frame", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
 
 
 def expand_inputs(inputs):
@@ -55,8 +55,35 @@ def _check_box(snapshot, grid, frame):
             )
 
 
+def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", closure=None,
+                  closure_kwargs=None):
+    """Fields and criteria of one snapshot on ``grid``, as one Dataset (dims x, y, z)."""
+    fields = bin_particles(snapshot, grid, method=method)
+    crit = compute_criteria(fields, restitution=restitution, criteria=criteria,
+                            closure=closure, closure_kwargs=closure_kwargs)
+    return xr.merge([fields, crit], combine_attrs="override")
+
+
+class _Accumulator:
+    """Statistics pooled over frames: per-criterion counts and PDFs, flag counts."""
+
+    def __init__(self, criteria, threshold, cap):
+        self.stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in criteria}
+        self.flags = None
+        self.frames = 0
+
+    def add(self, ds):
+        solids = ds["count"].values > 0
+        for c, st in self.stats.items():
+            st.add(ds[c].values, solids)
+        counts = count_flags(ds["flags"].values)
+        self.flags = counts if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
+        self.frames += 1
+
+
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
-                   method="centre", closure=None, closure_kwargs=None, bounds=None):
+                   method="centre", closure=None, closure_kwargs=None, bounds=None, writer=None,
+                   progress=None):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -74,39 +101,53 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Validity threshold (0.1) and PDF cap (10) of the seed [-].
     method : str
         Binning method (``'centre'``).
+    writer : NetCDFFrameWriter, optional
+        Stream each frame to this writer instead of keeping frames in memory
+        (memory then stays flat in the number of frames). Frames the writer
+        already holds (a resumed run) are skipped and their statistics read
+        back from it.
+    progress : Progress, optional
+        Updated once per frame.
 
     Returns
     -------
-    ds : xarray.Dataset
-        Fields, criteria and flags with dims (frame, x, y, z).
+    ds : xarray.Dataset or None
+        Fields, criteria and flags with dims (frame, x, y, z); None when a
+        writer received them.
     summary : dict
         The JSON summary (see :func:`write_summary`).
     """
     wanted = expand_criteria(criteria)
-    stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in wanted}
+    acc = _Accumulator(wanted, threshold, cap)
+    skip = 0
+    if writer is not None and writer.n_done:
+        done = writer.completed()
+        for k in range(done.sizes["frame"]):
+            acc.add(done.isel(frame=k))
+        skip = writer.n_done
     frames, grid, times, steps = [], None, [], []
+    opts = dict(restitution=restitution, criteria=wanted, method=method, closure=closure,
+                closure_kwargs=closure_kwargs)
     for k, snap in enumerate(snapshots):
         if grid is None:
             grid = _grid_for(snap, cells, bounds)
         else:
             _check_box(snap, grid, k)
-        fields = bin_particles(snap, grid, method=method)
-        crit = compute_criteria(fields, restitution=restitution, criteria=wanted,
-                                closure=closure, closure_kwargs=closure_kwargs)
-        solids = fields["count"].values > 0
-        for c in wanted:
-            stats[c].add(crit[c].values, solids)
-        ds = xr.merge([fields, crit], combine_attrs="override")
-        frames.append(ds)
-        times.append(snap.time)
-        steps.append(snap.timestep)
-    if not frames:
+        if k < skip:
+            continue
+        ds = analyze_frame(snap, grid, **opts)
+        acc.add(ds)
+        if writer is not None:
+            writer.write(ds, time=snap.time, timestep=snap.timestep)
+        else:
+            frames.append(ds)
+            times.append(snap.time)
+            steps.append(snap.timestep)
+        if progress is not None:
+            progress.update()
+    if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
-    out = xr.concat(frames, dim="frame", combine_attrs="override", data_vars="all")
-    out = out.assign_coords(time=("frame", np.array(times, float)), timestep=("frame", np.array(steps, np.int64)))
-    out["time"].attrs.update(units="s", long_name="simulation time")
-    out["timestep"].attrs.update(long_name="integration step")
-    out.attrs.update(
+    attrs = dict(
         title="neqdiag cell fields and continuum-validity criteria",
         neqdiag_version=__version__,
         restitution=float(restitution),
@@ -117,8 +158,17 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         cells=np.array(grid.shape, dtype=np.int32),
         references="Zhao & Wang, J. Fluid Mech. (seed 002), eqs. 3.4-3.10, 4.1-4.3",
     )
+    out = None
+    if writer is None:
+        out = xr.concat(frames, dim="frame", combine_attrs="override", data_vars="all")
+        out = out.assign_coords(time=("frame", np.array(times, float)), timestep=("frame", np.array(steps, np.int64)))
+        out["time"].attrs.update(units="s", long_name="simulation time")
+        out["timestep"].attrs.update(long_name="integration step")
+        out.attrs.update(attrs)
+    else:
+        writer.set_attrs(attrs)
     summary = {
-        "frames": int(out.sizes["frame"]),
+        "frames": acc.frames,
         "cells_per_frame": int(grid.n_cells),
         "grid": {"cells": list(grid.shape), "bounds_m": [list(b) for b in grid.bounds],
                  "periodic": list(grid.periodic), "cell_size_m": grid.spacing.tolist()},
@@ -127,8 +177,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "threshold": float(threshold),
         "cap": float(cap),
         "g0_closure": closure or "gidaspow_1994",
-        "criteria": {c: stats[c].summary() for c in wanted},
-        "flags": count_flags(out["flags"].values),
+        "criteria": {c: acc.stats[c].summary() for c in wanted},
+        "flags": acc.flags,
         "neqdiag_version": __version__,
     }
     return out, summary
@@ -148,8 +198,11 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
         opts["diameter"] = diameter
     ds, summary = analyze_frames(iter_frames(paths, format=format, **opts), cells=cells,
                                  restitution=restitution, **kwargs)
-    ds.attrs["source"] = " ".join(os.path.basename(p) for p in paths)
-    ds.attrs["input_units"] = units
+    provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}
+    if ds is not None:
+        ds.attrs.update(provenance)
+    elif kwargs.get("writer") is not None:
+        kwargs["writer"].set_attrs(provenance)
     summary["inputs"] = paths
     summary["input_units"] = units
     return ds, summary

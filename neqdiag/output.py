@@ -1,0 +1,134 @@
+"""Incremental, atomic netCDF output of per-frame results.
+
+Frames are appended to ``OUT.nc.part`` along an unlimited ``frame``
+dimension and flushed after each frame; a variable ``frame_complete`` is
+written last, so a run killed mid-frame leaves a file whose complete frames
+are known. The finished file is renamed to ``OUT.nc``: a reader never sees a
+half-written output under the final name. ``resume=True`` reopens the
+``.part`` file and continues after its last complete frame.
+"""
+
+import os
+
+import netCDF4
+import numpy as np
+import xarray as xr
+
+from .errors import NeqdiagError
+from .grid import AXES
+
+__all__ = ["NetCDFFrameWriter", "part_path"]
+
+_DIMS = ("frame",) + AXES
+
+
+def part_path(path):
+    """Name of the in-progress file for ``path``."""
+    return os.fspath(path) + ".part"
+
+
+def _nc_attr(v):
+    if isinstance(v, (bool, np.bool_)):
+        return np.int8(v)
+    if isinstance(v, (list, tuple)):
+        return np.asarray(v)
+    return v
+
+
+class NetCDFFrameWriter:
+    """Append per-frame Datasets (dims x, y, z) to a netCDF file.
+
+    Parameters
+    ----------
+    path : str
+        Final output name.
+    overwrite : bool
+        Replace an existing final file.
+    resume : bool
+        Continue an interrupted run from ``path + '.part'``.
+    """
+
+    def __init__(self, path, *, overwrite=False, resume=False):
+        self.path = os.fspath(path)
+        self.part = part_path(self.path)
+        if os.path.exists(self.path) and not overwrite:
+            raise NeqdiagError(f"{self.path}: exists; pass --overwrite to replace it")
+        directory = os.path.dirname(os.path.abspath(self.path))
+        os.makedirs(directory, exist_ok=True)
+        self._nc = None
+        self.n_done = 0
+        if resume and os.path.exists(self.part):
+            self._open_existing()
+        elif os.path.exists(self.part):
+            os.remove(self.part)
+
+    def _open_existing(self):
+        try:
+            nc = netCDF4.Dataset(self.part, "a")
+        except OSError as exc:
+            raise NeqdiagError(f"{self.part}: cannot resume, the partial file is unreadable ({exc})") from None
+        done = nc.variables["frame_complete"][:] if "frame_complete" in nc.variables else []
+        done = np.ma.filled(np.asarray(done), 0)
+        # frames are written in order: the complete ones are a prefix
+        self.n_done = int(np.argmin(done)) if np.any(done == 0) else int(len(done))
+        self._nc = nc
+
+    def completed(self):
+        """The frames already in the file, as an xarray Dataset (for resumed statistics)."""
+        if self.n_done == 0:
+            return None
+        self._nc.sync()
+        with xr.open_dataset(self.part, engine="netcdf4") as ds:
+            return ds.isel(frame=slice(0, self.n_done)).load()
+
+    def _create(self, ds):
+        nc = netCDF4.Dataset(self.part, "w", format="NETCDF4")
+        nc.createDimension("frame", None)
+        for a in AXES:
+            nc.createDimension(a, ds.sizes[a])
+            var = nc.createVariable(a, "f8", (a,))
+            var[:] = ds[a].values
+            var.setncatts({k: _nc_attr(v) for k, v in ds[a].attrs.items()})
+        for name, dtype, attrs in (("time", "f8", {"units": "s", "long_name": "simulation time"}),
+                                   ("timestep", "i8", {"long_name": "integration step"}),
+                                   ("frame_complete", "i1", {"long_name": "1 once the frame is fully written"})):
+            var = nc.createVariable(name, dtype, ("frame",))
+            var.setncatts(attrs)
+        for name, da in ds.data_vars.items():
+            dtype = "i4" if np.issubdtype(da.dtype, np.integer) else "f8"
+            var = nc.createVariable(name, dtype, _DIMS, zlib=True, complevel=1,
+                                    chunksizes=(1,) + tuple(ds.sizes[a] for a in AXES))
+            var.setncatts({k: _nc_attr(v) for k, v in da.attrs.items()})
+            var.setncattr("coordinates", "time timestep")
+        nc.setncatts({k: _nc_attr(v) for k, v in ds.attrs.items()})
+        self._nc = nc
+
+    def write(self, ds, *, time, timestep):
+        """Append one frame."""
+        if self._nc is None:
+            self._create(ds)
+        nc, k = self._nc, self.n_done
+        for name, da in ds.data_vars.items():
+            if name not in nc.variables:
+                raise NeqdiagError(f"{self.part}: variable {name} is not in the file being resumed; "
+                                   "rerun without --resume")
+            nc.variables[name][k] = da.transpose(*AXES).values
+        nc.variables["time"][k] = time
+        nc.variables["timestep"][k] = timestep
+        nc.variables["frame_complete"][k] = 1  # written last: marks the frame complete
+        nc.sync()
+        self.n_done += 1
+
+    def set_attrs(self, attrs):
+        if self._nc is not None:
+            self._nc.setncatts({k: _nc_attr(v) for k, v in attrs.items()})
+
+    def close(self, *, success):
+        """Close; on success rename the partial file to the final name."""
+        if self._nc is not None:
+            self._nc.close()
+            self._nc = None
+        if success:
+            if not os.path.exists(self.part):
+                raise NeqdiagError("no frame was written")
+            os.replace(self.part, self.path)
