@@ -51,6 +51,10 @@ def _add_analyze(sub):
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run from OUT.nc.part, skipping the frames it holds")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes for frames/files (default 1: serial)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
     p.set_defaults(func=_run_analyze)
 
 
@@ -72,6 +76,8 @@ def _run_analyze(args):
     from .progress import Progress
 
     inputs = expand_inputs(args.inputs)
+    if args.workers < 1:
+        raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
     _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
     t0 = time.perf_counter()
     writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume)
@@ -81,7 +87,8 @@ def _run_analyze(args):
         _, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
                              units=args.units, criteria=args.criteria, threshold=args.threshold,
                              cap=args.cap, closure=args.closure, diameter=args.diameter,
-                             bounds=args.bounds, writer=writer, progress=progress)
+                             bounds=args.bounds, writer=writer, progress=progress,
+                             workers=args.workers, scheduler=args.scheduler)
         ok = True
     finally:
         progress.close()

@@ -81,9 +81,21 @@ class _Accumulator:
         self.frames += 1
 
 
+def _serial_results(snapshots, cells, bounds, opts, skip):
+    """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``."""
+    grid = None
+    for k, snap in enumerate(snapshots):
+        if grid is None:
+            grid = _grid_for(snap, cells, bounds)
+        else:
+            _check_box(snap, grid, k)
+        if k >= skip:
+            yield grid, analyze_frame(snap, grid, **opts), snap.time, snap.timestep
+
+
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
                    method="centre", closure=None, closure_kwargs=None, bounds=None, writer=None,
-                   progress=None):
+                   progress=None, results=None):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -108,6 +120,10 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         back from it.
     progress : Progress, optional
         Updated once per frame.
+    results : callable, optional
+        ``results(opts, skip)`` yielding (grid, frame Dataset, time, timestep)
+        in frame order, replacing the serial loop over ``snapshots`` (used
+        by :mod:`neqdiag.parallel`).
 
     Returns
     -------
@@ -128,21 +144,15 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     frames, grid, times, steps = [], None, [], []
     opts = dict(restitution=restitution, criteria=wanted, method=method, closure=closure,
                 closure_kwargs=closure_kwargs)
-    for k, snap in enumerate(snapshots):
-        if grid is None:
-            grid = _grid_for(snap, cells, bounds)
-        else:
-            _check_box(snap, grid, k)
-        if k < skip:
-            continue
-        ds = analyze_frame(snap, grid, **opts)
+    stream = results(opts, skip) if results is not None else _serial_results(snapshots, cells, bounds, opts, skip)
+    for grid, ds, time, timestep in stream:
         acc.add(ds)
         if writer is not None:
-            writer.write(ds, time=snap.time, timestep=snap.timestep)
+            writer.write(ds, time=time, timestep=timestep)
         else:
             frames.append(ds)
-            times.append(snap.time)
-            steps.append(snap.timestep)
+            times.append(time)
+            steps.append(timestep)
         if progress is not None:
             progress.update()
     if grid is None or acc.frames == 0:
@@ -184,18 +194,28 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     return out, summary
 
 
-def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, **kwargs):
+def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, workers=1,
+            scheduler=None, **kwargs):
     """Analyse dump files: read, bin, evaluate criteria, pool statistics.
 
     ``inputs`` is a path, a glob or a list of them; frames are streamed in
     order. Reader options: ``units`` (LAMMPS unit style of the files),
     ``format``, ``diameter`` (for dumps without radius/diameter columns, in
-    the file's length unit). Other keywords go to :func:`analyze_frames`.
+    the file's length unit). ``workers`` > 1 spreads frames (or files) over
+    processes; ``scheduler`` (an address, or a dask.distributed Client) runs
+    them on a dask cluster. Results are identical to the serial run. Other
+    keywords go to :func:`analyze_frames`.
     """
     paths = expand_inputs(inputs)
     opts = {"units": units}
     if diameter is not None:
         opts["diameter"] = diameter
+    if workers > 1 or scheduler is not None:
+        from .parallel import parallel_results
+
+        kwargs["results"] = parallel_results(paths, format=format, reader_options=opts,
+                                             cells=cells, bounds=kwargs.get("bounds"),
+                                             workers=workers, scheduler=scheduler)
     ds, summary = analyze_frames(iter_frames(paths, format=format, **opts), cells=cells,
                                  restitution=restitution, **kwargs)
     provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}

@@ -1,0 +1,93 @@
+"""Frames (or files) spread over worker processes or a dask.distributed cluster.
+
+The parent reads the first frame to fix the grid, cuts the input into tasks
+(chunks of frames of a file whose reader can seek to a frame, otherwise
+whole files), and gathers the per-frame results back in input order, so the
+statistics and the output are identical to a serial run.
+"""
+
+import functools
+from concurrent.futures import ProcessPoolExecutor
+
+from .errors import NeqdiagError
+from .io import get_reader, iter_frames
+
+__all__ = ["parallel_results", "frame_tasks"]
+
+
+def frame_tasks(paths, *, format, reader_options, chunk=4):
+    """Tasks (path, first frame, stop frame or None) covering every frame in order."""
+    tasks = []
+    for path in paths:
+        cls = get_reader(path, format)
+        count = getattr(cls, "count_frames", None)
+        if count is None:
+            tasks.append((path, 0, None))
+            continue
+        n = count(path, **reader_options)
+        tasks.extend((path, k, min(k + chunk, n)) for k in range(0, n, chunk))
+    return tasks
+
+
+def _run_task(task, *, format, reader_options, grid, opts):
+    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)]."""
+    from .pipeline import _check_box, analyze_frame
+
+    path, start, stop = task
+    with get_reader(path, format)(path, **reader_options) as reader:
+        frames = reader.iter_range(start, stop) if hasattr(reader, "iter_range") else iter(reader)
+        out = []
+        for k, snap in enumerate(frames):
+            _check_box(snap, grid, start + k)
+            out.append((analyze_frame(snap, grid, **opts), snap.time, snap.timestep))
+        return out
+
+
+def _client(scheduler):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise NeqdiagError("--scheduler needs dask.distributed: pip install 'neqdiag[dask]'") from None
+    if isinstance(scheduler, Client):
+        return scheduler, False
+    try:
+        return Client(scheduler, timeout="10s"), True
+    except (OSError, TimeoutError) as exc:
+        raise NeqdiagError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
+
+
+def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1, scheduler=None):
+    """A ``results`` callable for :func:`neqdiag.pipeline.analyze_frames`."""
+    from .pipeline import _grid_for
+
+    def results(opts, skip):
+        first = next(iter(iter_frames(paths[:1], format=format, **reader_options)), None)
+        if first is None:
+            raise NeqdiagError("no complete frame to analyse")
+        grid = _grid_for(first, cells, bounds)
+        tasks = frame_tasks(paths, format=format, reader_options=reader_options)
+        run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid, opts=opts)
+        k = 0
+        for chunk in _map(run, tasks, workers, scheduler):
+            for ds, time, timestep in chunk:
+                if k >= skip:
+                    yield grid, ds, time, timestep
+                k += 1
+
+    return results
+
+
+def _map(func, tasks, workers, scheduler):
+    """Ordered map over tasks, on processes or on a dask cluster."""
+    if scheduler is not None:
+        client, own = _client(scheduler)
+        try:
+            futures = client.map(func, tasks, pure=False)
+            for f in futures:
+                yield f.result()
+        finally:
+            if own:
+                client.close()
+        return
+    with ProcessPoolExecutor(max_workers=int(workers)) as ex:
+        yield from ex.map(func, tasks)

@@ -1,0 +1,44 @@
+"""Parallel and distributed runs give the serial result: same numbers, same order."""
+
+import distributed
+import numpy as np
+import pytest
+
+from neqdiag.io.lammps import write_lammps_dump
+from neqdiag.pipeline import analyze
+from neqdiag.synthetic import Hole
+
+KW = dict(cells=(8, 8, 1), restitution=0.9)
+
+
+@pytest.fixture(scope="module")
+def per_step_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("steps")
+    sc = Hole((8, 8, 1), 25)
+    paths = []
+    for k in range(5):
+        s = sc.sample(seed=k)
+        s.timestep = 1000 * k
+        p = d / f"dump.{1000 * k}.liggghts"
+        write_lammps_dump(p, s)
+        paths.append(str(p))
+    return paths
+
+
+def _same(a, b):
+    sa, sb = a[1], b[1]
+    assert sa["criteria"] == sb["criteria"] and sa["flags"] == sb["flags"]
+    assert a[0]["timestep"].values.tolist() == b[0]["timestep"].values.tolist()
+    for name in ("eps_s", "theta", "I_s", "Kn_frac", "Kn_gran", "Kn_vel", "flags"):
+        np.testing.assert_array_equal(a[0][name].values, b[0][name].values)
+
+
+def test_two_workers_equal_serial(per_step_files):
+    _same(analyze(per_step_files, workers=2, **KW), analyze(per_step_files, **KW))
+
+
+def test_dask_local_cluster_equals_serial(per_step_files):
+    """--scheduler ADDRESS: the frames run on a dask.distributed LocalCluster."""
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        _same(analyze(per_step_files, scheduler=cluster.scheduler_address, **KW), analyze(per_step_files, **KW))
