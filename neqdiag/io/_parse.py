@@ -1,0 +1,118 @@
+"""Parse the numeric block of a text dump: C fast path, numpy fallback.
+
+The C parser (neqdiag/_ext/fastparse.c, built at install when a compiler is
+available) converts every number exactly as Python's ``float`` does and
+reports where a block is malformed. Without it, numpy's ``loadtxt`` does the
+same job, slower.
+"""
+
+import io
+import warnings
+
+import numpy as np
+
+try:
+    from .._ext._fastparse import parse_block as _c_parse
+except ImportError:  # no compiler at install time
+    _c_parse = None
+
+__all__ = ["parse_table", "TableError", "HAVE_FAST_PARSER"]
+
+HAVE_FAST_PARSER = _c_parse is not None
+
+_REASONS = {1: "too few values", 2: "too many values", 3: "a value that is not a number",
+            4: "the data end early"}
+
+
+class TableError(ValueError):
+    """A malformed table: ``row`` (0-based) and a ``reason``."""
+
+    def __init__(self, row, col, reason, found=""):
+        self.row, self.col, self.reason, self.found = row, col, reason, found
+        super().__init__(f"row {row}: {reason}")
+
+
+def _line(buf, row):
+    """Text of 0-based line ``row`` of buf, for messages (short)."""
+    start = 0
+    for _ in range(row):
+        start = buf.find(b"\n", start) + 1
+        if start == 0:
+            return ""
+    stop = buf.find(b"\n", start)
+    text = bytes(buf[start: stop if stop >= 0 else len(buf)])
+    return text[:80].decode("ascii", "replace")
+
+
+def parse_table(buf, nrows, ncols, *, fast=None):
+    """Parse ``nrows`` lines of ``ncols`` numbers from the start of ``buf``.
+
+    Parameters
+    ----------
+    buf : bytes-like
+        Text, lines separated by newlines, values by blanks.
+    nrows, ncols : int
+        Expected table shape.
+    fast : bool, optional
+        Force (True) or avoid (False) the C parser; default: use it if built.
+
+    Returns
+    -------
+    table : ndarray, shape (nrows, ncols), float64
+    consumed : int
+        Bytes used, through the newline of the last row.
+
+    Raises
+    ------
+    TableError
+        With the 0-based row, the column and the reason.
+    """
+    use_c = HAVE_FAST_PARSER if fast is None else fast
+    if use_c and not HAVE_FAST_PARSER:
+        raise RuntimeError("the C parser is not built")
+    out = np.empty((nrows, ncols), dtype=np.float64)
+    if nrows == 0:
+        return out, 0
+    if use_c:
+        status, consumed, row, col = _c_parse(buf, out, nrows, ncols)
+        if status:
+            raise TableError(row, col, _REASONS[status], _line(buf, row))
+        return out, consumed
+    return _numpy_parse(buf, nrows, ncols)
+
+
+def _numpy_parse(buf, nrows, ncols):
+    mv = bytes(buf)
+    pos, ends = 0, []
+    for _ in range(nrows):
+        nl = mv.find(b"\n", pos)
+        if nl < 0:
+            if pos < len(mv):
+                ends.append(len(mv))
+                pos = len(mv)
+            break
+        ends.append(nl + 1)
+        pos = nl + 1
+    block = mv[:pos]
+    rows = block.splitlines()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            table = np.loadtxt(io.BytesIO(block), dtype=np.float64, ndmin=2, comments=None)
+        if table.shape == (nrows, ncols):
+            return table, pos
+    except ValueError:
+        pass
+    for k, line in enumerate(rows):
+        parts = line.split()
+        text = line[:80].decode("ascii", "replace")
+        for j, p in enumerate(parts):  # same order of checks as the C parser
+            if j >= ncols:
+                raise TableError(k, j, _REASONS[2], text)
+            try:
+                float(p)
+            except ValueError:
+                raise TableError(k, j, _REASONS[3], text) from None
+        if len(parts) < ncols:
+            raise TableError(k, len(parts), _REASONS[1], text)
+    raise TableError(len(rows), 0, _REASONS[4])

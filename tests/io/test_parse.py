@@ -1,0 +1,79 @@
+"""The block parser: exact conversion, C and numpy paths agree, errors located (fuzzed)."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from neqdiag.io._parse import HAVE_FAST_PARSER, TableError, parse_table
+
+PATHS = [False, True] if HAVE_FAST_PARSER else [False]
+
+
+def test_fast_parser_is_built():
+    """The C parser builds on this project's machines (gcc is part of the platform)."""
+    assert HAVE_FAST_PARSER
+
+
+@pytest.mark.parametrize("fast", PATHS)
+def test_exact_on_mixed_formats(fast):
+    """Every value equals Python's float() of its text: %g, %.9g, %.17e, repr, fixed, huge, tiny."""
+    rng = np.random.default_rng(0)
+    vals = rng.normal(size=4000) * 10 ** rng.uniform(-300, 300, 4000)
+    fmts = [lambda v: repr(float(v)), lambda v: "%g" % v, lambda v: "%.17e" % v, lambda v: "%.9g" % v,
+            lambda v: "%.3f" % v]
+    rows = [" ".join(fmts[(k + j) % 5](v) for j, v in enumerate(r)) for k, r in enumerate(vals.reshape(-1, 4))]
+    buf = ("\n".join(rows) + "\n").encode()
+    table, used = parse_table(buf, 1000, 4, fast=fast)
+    assert used == len(buf)
+    np.testing.assert_array_equal(table, [[float(t) for t in r.split()] for r in rows])
+
+
+@pytest.mark.parametrize("fast", PATHS)
+@pytest.mark.parametrize("text,row,reason", [
+    (b"1 2 3\n4 5\n", 1, "too few values"),
+    (b"1 2 3\n4 5 6 7\n", 1, "too many values"),
+    (b"1 2 3\n4 x 6\n", 1, "not a number"),
+    (b"1 2 3\n", 1, "end early"),
+    (b"1 2 3\n4\x005 6\n", 1, "not a number"),
+])
+def test_errors_located(fast, text, row, reason):
+    with pytest.raises(TableError, match=reason) as exc:
+        parse_table(text, 2, 3, fast=fast)
+    assert exc.value.row == row
+
+
+@pytest.mark.parametrize("fast", PATHS)
+def test_stops_after_block(fast):
+    """Only nrows lines are consumed: the next frame's header is left alone."""
+    buf = b"1 2\r\n3 4  \nITEM: TIMESTEP\n"
+    table, used = parse_table(buf, 2, 2, fast=fast)
+    assert table.tolist() == [[1, 2], [3, 4]] and buf[used:] == b"ITEM: TIMESTEP\n"
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=200), st.integers(1, 4), st.integers(1, 4))
+def test_fuzz_never_crashes_and_paths_agree(data, nrows, ncols):
+    """Arbitrary bytes: either a table or a TableError, the same from both parsers."""
+    results = []
+    for fast in PATHS:
+        try:
+            t, used = parse_table(data, nrows, ncols, fast=fast)
+            results.append(("ok", t.tobytes(), used))
+        except TableError as e:
+            results.append(("err", e.row))
+    if len(results) == 2 and results[0][0] == results[1][0] == "ok":
+        assert results[0][1] == results[1][1]
+    elif len(results) == 2:
+        assert results[0][0] == results[1][0], results
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(st.floats(allow_nan=False, width=64), min_size=3, max_size=3), min_size=1, max_size=20),
+       st.sampled_from(["%r", "%g", "%.9g", "%.17g", "%e"]))
+def test_fuzz_round_trip(rows, fmt):
+    """Printed floats parse back to what float() reads from the same text."""
+    text = "".join(" ".join((repr(v) if fmt == "%r" else fmt % v) for v in r) + "\n" for r in rows)
+    for fast in PATHS:
+        t, _ = parse_table(text.encode(), len(rows), 3, fast=fast)
+        np.testing.assert_array_equal(t, [[float(x) for x in line.split()] for line in text.splitlines()])
