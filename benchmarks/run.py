@@ -1,0 +1,216 @@
+"""neqdiag benchmarks: stages, end to end, against pandas and OVITO, memory, workers.
+
+    python benchmarks/run.py            # full set (a few minutes; writes docs/benchmarks.md)
+    python benchmarks/run.py --quick    # small sizes, for a smoke run
+
+Inputs are generated in a temporary directory (nothing large is committed).
+Speed is reported as ratios against baselines measured in the same run:
+pandas' C parser on the same text, and OVITO's import_file +
+SpatialBinningModifier on the same dumps and grid. Each timing is the best of
+``--repeat`` runs.
+"""
+
+import argparse
+import gzip
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+import neqdiag as nd
+from neqdiag.io import iter_frames
+from neqdiag.io.lammps import write_lammps_dump
+from neqdiag.output import NetCDFFrameWriter
+from neqdiag.pipeline import _Accumulator
+from neqdiag.synthetic import Hole
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+CRITERIA = ["I_s", "Kn_frac", "Kn_gran", "Kn_vel"]
+
+
+def best(func, repeat):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        func()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def make_dump(path, n_particles, frames, cells, *, gz=False):
+    """A bubbling-bed-like scene (hole) sampled ``frames`` times, %.9g text."""
+    per_cell = n_particles / np.prod(cells)
+    sc = Hole(tuple(cells), per_cell, eps_s=0.3, depth=0.8)
+    snaps = []
+    for k in range(frames):
+        s = sc.sample(seed=k)
+        s.timestep = k
+        snaps.append(s)
+    write_lammps_dump(path, snaps)
+    if gz:
+        with open(path, "rb") as src, gzip.open(path + ".gz", "wb", compresslevel=1) as dst:
+            shutil.copyfileobj(src, dst)
+    return sc.grid
+
+
+def stage_times(path, grid, repeat):
+    """Seconds per frame for each stage, measured on the frames of ``path``."""
+    frames = list(iter_frames(path))
+    out = {"read": best(lambda: list(iter_frames(path)), repeat) / len(frames)}
+    out["bin"] = best(lambda: [nd.bin_particles(s, grid) for s in frames], repeat) / len(frames)
+    binned = [nd.bin_particles(s, grid) for s in frames]
+    out["gradients+criteria"] = best(
+        lambda: [nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA) for b in binned], repeat) / len(frames)
+    crit = [nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA) for b in binned]
+    import xarray as xr
+
+    merged = [xr.merge([b, c], combine_attrs="override") for b, c in zip(binned, crit)]
+
+    def stats():
+        acc = _Accumulator(nd.criteria.expand_criteria(CRITERIA), 0.1, 10.0)
+        for m in merged:
+            acc.add(m)
+
+    out["statistics"] = best(stats, repeat) / len(frames)
+
+    def write():
+        target = path + ".bench.nc"
+        w = NetCDFFrameWriter(target, overwrite=True)
+        for m in merged:
+            w.write(m, time=0.0, timestep=0)
+        w.close(success=True)
+        os.remove(target)
+
+    out["write"] = best(write, repeat) / len(frames)
+    return out
+
+
+def end_to_end(path, cells, workers=1):
+    """The CLI job: dump -> four criteria -> PDFs -> netCDF + JSON, in a fresh process."""
+    d = tempfile.mkdtemp()
+    cmd = [sys.executable, "-m", "neqdiag.cli", "analyze", path, "--cells", *map(str, cells), "--restitution",
+           "0.9", "-o", os.path.join(d, "o.nc"), "--summary", os.path.join(d, "o.json"), "--quiet",
+           "--workers", str(workers)]
+    t = time.perf_counter()
+    p = subprocess.Popen(cmd)
+    _, status, usage = os.wait4(p.pid, 0)
+    wall = time.perf_counter() - t
+    if status != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed")
+    shutil.rmtree(d)
+    return wall, usage.ru_maxrss / 1024.0  # MiB
+
+
+def python_startup():
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import neqdiag.cli, neqdiag.pipeline, xarray, netCDF4"], check=True)
+    return time.perf_counter() - t
+
+
+def pandas_read(path, frames_meta):
+    import pandas as pd
+
+    def run():
+        with open(path, "rb") as fh:
+            for n, skip in frames_meta:
+                fh.seek(skip)
+                pd.read_csv(fh, sep=" ", header=None, nrows=n, engine="c").to_numpy()
+    return run
+
+
+def frame_offsets(path):
+    """(n atoms, byte offset of the atom block) per frame, by a plain scan."""
+    meta = []
+    with open(path, "rb") as fh:
+        while True:
+            line = fh.readline()
+            if not line:
+                return meta
+            if line.startswith(b"ITEM: NUMBER OF ATOMS"):
+                n = int(fh.readline())
+            if line.startswith(b"ITEM: ATOMS"):
+                meta.append((n, fh.tell()))
+                for _ in range(n):
+                    fh.readline()
+
+
+def ovito_read_bin(path, cells):
+    from ovito.io import import_file
+    from ovito.modifiers import SpatialBinningModifier
+
+    def run():
+        pipe = import_file(path)
+        for prop in ("Velocity", "Radius"):
+            pipe.modifiers.append(SpatialBinningModifier(
+                property=prop, direction=SpatialBinningModifier.Direction.XYZ, bin_count=tuple(cells),
+                reduction_operation=SpatialBinningModifier.Operation.Mean))
+        for f in range(pipe.source.num_frames):
+            pipe.compute(f).grids["binning"]
+    return run
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--out", default=os.path.join(HERE, "results.json"))
+    args = ap.parse_args(argv)
+    n100k, n1m = (20_000, 100_000) if args.quick else (100_000, 1_000_000)
+    tmp = tempfile.mkdtemp(prefix="neqdiag-bench-")
+    res = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
+                       "fast_parser": nd.io._parse.HAVE_FAST_PARSER if hasattr(nd.io, "_parse") else False},
+           "cases": []}
+    try:
+        from neqdiag.io import _parse  # noqa: F401
+
+        res["machine"]["fast_parser"] = _parse.HAVE_FAST_PARSER
+        res["startup_s"] = python_startup()
+        for label, n, cells, frames in [
+            ("100k, 3D 30x30x30", n100k, (30, 30, 30), 5),
+            ("100k, pseudo-2D 180x30x1", n100k, (180, 30, 1), 5),
+            ("1M, 3D 60x60x60", n1m, (60, 60, 60), 2),
+            ("1M, pseudo-2D 180x30x1", n1m, (180, 30, 1), 2),
+        ]:
+            path = os.path.join(tmp, f"case{len(res['cases'])}.dump")
+            grid = make_dump(path, n, frames, cells, gz=True)
+            size = os.path.getsize(path)
+            case = {"case": label, "particles": n, "frames": frames, "cells": list(cells), "MB": size / 1e6}
+            case["stages_s_per_frame"] = stage_times(path, grid, args.repeat)
+            case["read_gz_s_per_frame"] = best(lambda: list(iter_frames(path + ".gz")), args.repeat) / frames
+            meta = frame_offsets(path)
+            case["pandas_read_s_per_frame"] = best(pandas_read(path, meta), args.repeat) / frames
+            case["ovito_read_bin_s"] = best(ovito_read_bin(path, cells), args.repeat)
+            case["neqdiag_end_to_end_s"] = min(end_to_end(path, cells)[0] for _ in range(args.repeat))
+            res["cases"].append(case)
+            print(json.dumps(case, indent=1), flush=True)
+        # memory and workers: 1 vs 50 frames of the same size
+        p1 = os.path.join(tmp, "one.dump")
+        p50 = os.path.join(tmp, "fifty.dump")
+        cells = (30, 30, 30)
+        make_dump(p1, n100k, 1, cells)
+        make_dump(p50, n100k, 50 if not args.quick else 10, cells)
+        w1, rss1 = end_to_end(p1, cells)
+        w50, rss50 = end_to_end(p50, cells)
+        w50_2, _ = end_to_end(p50, cells, workers=2)
+        res["memory"] = {"rss_MiB_1_frame": rss1, "rss_MiB_50_frames": rss50, "wall_1": w1, "wall_50": w50}
+        res["workers"] = {"wall_1_worker": w50, "wall_2_workers": w50_2, "speedup": w50 / w50_2}
+        res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), 1)
+        print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    with open(args.out, "w") as fh:
+        json.dump(res, fh, indent=1)
+    from report import write_report
+
+    write_report(res, os.path.join(HERE, "..", "docs", "benchmarks.md"), " ".join(["python benchmarks/run.py"] + (argv or sys.argv[1:])))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
