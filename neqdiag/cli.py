@@ -39,6 +39,8 @@ def _add_analyze(sub):
     p.add_argument("--threshold", type=float, default=THRESHOLD)
     p.add_argument("--cap", type=float, default=CAP)
     p.add_argument("--closure", default=None, help="g0 closure (default gidaspow_1994, seed eq. 3.7)")
+    p.add_argument("--eps-max", type=float, default=None,
+                   help="maximum packing of the default closure (seed: 0.63)")
     p.add_argument("--diameter", type=float, default=None,
                    help="particle diameter for dumps without radius/diameter (input length unit)")
     p.add_argument("--bounds", nargs=6, type=float, default=None,
@@ -68,6 +70,16 @@ def _check_outputs(outputs, inputs, overwrite):
             raise NeqdiagError(f"{path}: exists; pass --overwrite to replace it")
 
 
+def _closure_kwargs(args):
+    if args.eps_max is None:
+        return None
+    if not 0 < args.eps_max <= 1:
+        raise NeqdiagError(f"--eps-max must lie in (0, 1], got {args.eps_max}")
+    if args.closure not in (None, "gidaspow_1994"):
+        raise NeqdiagError("--eps-max applies to the default closure gidaspow_1994 only")
+    return {"eps_max": args.eps_max}
+
+
 def _run_analyze(args):
     import xarray as xr
 
@@ -87,6 +99,7 @@ def _run_analyze(args):
         _, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
                              units=args.units, criteria=args.criteria, threshold=args.threshold,
                              cap=args.cap, closure=args.closure, diameter=args.diameter,
+                             closure_kwargs=_closure_kwargs(args),
                              bounds=args.bounds, writer=writer, progress=progress,
                              workers=args.workers, scheduler=args.scheduler)
         ok = True

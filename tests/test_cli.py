@@ -108,3 +108,14 @@ def test_cli_never_writes_an_input(tmp_path, capsys):
                "--summary", str(tmp_path / "s.json"), "--overwrite"])
     assert rc == 2 and "is also an input file" in capsys.readouterr().err
     assert dump.read_bytes() == before and not (tmp_path / "s.json").exists()
+
+
+def test_cli_eps_max_changes_dense_flags(tmp_path):
+    """--eps-max moves the packing limit of eq. 3.7: fewer cells flagged eps_above_max at 0.74."""
+    counts = []
+    for emax in ("0.3", "0.74"):
+        rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "--eps-max", emax, "--quiet",
+                   "-o", str(tmp_path / f"{emax}.nc"), "--summary", str(tmp_path / f"{emax}.json")])
+        assert rc == 0
+        counts.append(json.loads((tmp_path / f"{emax}.json").read_text())["flags"]["eps_above_max"])
+    assert counts[0] > counts[1]
