@@ -6,7 +6,6 @@ User errors (:class:`neqdiag.NeqdiagError`, bad options) print one line
 """
 
 import argparse
-import inspect
 import os
 import sys
 import time
@@ -14,13 +13,13 @@ import warnings
 
 from . import __version__
 from .errors import NeqdiagError
-from .pipeline import analyze_frames
 from .stats import CAP, THRESHOLD
 from .units import UNIT_STYLES
 
 __all__ = ["main"]
 
-_BOOT = inspect.signature(analyze_frames).parameters["bootstrap"].default
+# The library skips the bootstrap by default (speed); the command line reports intervals.
+_BOOT = 100
 
 
 class _Parser(argparse.ArgumentParser):
@@ -45,6 +44,8 @@ def _add_analyze(sub):
     p.add_argument("--threshold", type=float, default=THRESHOLD)
     p.add_argument("--cap", type=float, default=CAP)
     p.add_argument("--closure", default=None, help="g0 closure (default gidaspow_1994, seed eq. 3.7)")
+    p.add_argument("--eps-max", type=float, default=None,
+                   help="maximum packing of the default closure (seed: 0.63)")
     p.add_argument("--diameter", type=float, default=None,
                    help="particle diameter for dumps without radius/diameter (input length unit)")
     p.add_argument("--bounds", nargs=6, type=float, default=None,
@@ -69,32 +70,76 @@ def _add_analyze(sub):
     p.add_argument("--summary", required=True, metavar="OUT.json")
     p.add_argument("--figures", default=None, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run from OUT.nc.part, skipping the frames it holds")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes for frames/files (default 1: serial)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
     p.set_defaults(func=_run_analyze)
 
 
-def _run_analyze(args):
-    from .pipeline import analyze, write_netcdf, write_summary
-
-    for path in (args.output, args.summary):
-        if os.path.exists(path) and not args.overwrite:
+def _check_outputs(outputs, inputs, overwrite):
+    """Refuse outputs that would replace an input file, or an existing file without --overwrite."""
+    real_inputs = {os.path.realpath(p) for p in inputs}
+    for path in outputs:
+        if os.path.realpath(path) in real_inputs:
+            raise NeqdiagError(f"{path}: is also an input file; inputs are never written to")
+        if os.path.exists(path) and not overwrite:
             raise NeqdiagError(f"{path}: exists; pass --overwrite to replace it")
+
+
+def _closure_kwargs(args):
+    if args.eps_max is None:
+        return None
+    if not 0 < args.eps_max <= 1:
+        raise NeqdiagError(f"--eps-max must lie in (0, 1], got {args.eps_max}")
+    if args.closure not in (None, "gidaspow_1994"):
+        raise NeqdiagError("--eps-max applies to the default closure gidaspow_1994 only")
+    return {"eps_max": args.eps_max}
+
+
+def _run_analyze(args):
+    import xarray as xr
+
+    from .output import NetCDFFrameWriter
+    from .pipeline import analyze, expand_inputs, write_summary
+    from .progress import Progress
+
+    inputs = expand_inputs(args.inputs)
+    if args.workers < 1:
+        raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
+    _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
     t0 = time.perf_counter()
-    ds, summary = analyze(args.inputs, cells=tuple(args.cells), restitution=args.restitution,
-                          units=args.units, criteria=args.criteria, threshold=args.threshold,
-                          cap=args.cap, closure=args.closure, diameter=args.diameter,
-                          bounds=args.bounds, method=args.method, width=args.width,
-                          weighting=args.weighting, unbiased=args.unbiased_theta,
-                          floor_positions=args.floor_positions, bootstrap=args.bootstrap, seed=args.seed)
+    writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume)
+    progress = Progress(enabled=False if args.quiet else None)
+    ok = False
+    try:
+        _, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
+                             units=args.units, criteria=args.criteria, threshold=args.threshold,
+                             cap=args.cap, closure=args.closure, diameter=args.diameter,
+                             closure_kwargs=_closure_kwargs(args),
+                             bounds=args.bounds, writer=writer, progress=progress,
+                             workers=args.workers, scheduler=args.scheduler,
+                             method=args.method, width=args.width, weighting=args.weighting,
+                             unbiased=args.unbiased_theta, floor_positions=args.floor_positions,
+                             bootstrap=args.bootstrap, seed=args.seed)
+        ok = True
+    finally:
+        progress.close()
+        writer.close(success=ok)
     summary["wall_time_s"] = time.perf_counter() - t0
-    write_netcdf(ds, args.output, overwrite=args.overwrite)
     if args.figures:
         from .plots import save_figures
 
-        summary["figures"] = save_figures(ds, summary, args.figures)
-    write_summary(summary, args.summary, overwrite=args.overwrite)
-    line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
-                     for k, v in summary["criteria"].items())
-    print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
+        with xr.open_dataset(args.output) as ds:
+            summary["figures"] = save_figures(ds, summary, args.figures)
+    write_summary(summary, args.summary, overwrite=True)
+    if not args.quiet:
+        line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
+                         for k, v in summary["criteria"].items())
+        print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
     return 0
 
 

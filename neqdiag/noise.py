@@ -285,7 +285,7 @@ def calibrate(method, spacing, active, *, width=None, d_p=None, per_cell=40, cel
     return {k: (s[0] / s[1] if s[1] > 0 else 1.0) for k, s in sums.items()}
 
 
-def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, positions="poisson"):
+def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, positions="poisson", kappa=None):
     """Noise-floor variables and 'not above the floor' masks for one frame.
 
     Returns ``(variables, below)``: ``variables`` maps ``<criterion>_floor``
@@ -295,7 +295,7 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, 
     to their own flags.
     """
     floors = noise_floor(fields, crit["g0"].values, quantile=quantile, restitution=restitution,
-                         positions=positions)
+                         positions=positions, kappa=kappa)
     count = fields["count"].values
     variables, below = {}, {}
     for c in wanted:

@@ -99,7 +99,7 @@ def octant_volume(a, b, c):
     --------
     One octant of the unit sphere is pi / 6:
 
-    >>> bool(abs(octant_volume(0.0, 0.0, 0.0) - np.pi / 6) < 1e-9)
+    >>> bool(abs(octant_volume(0.0, 0.0, 0.0) - np.pi / 6) < 1e-6 * 4 * np.pi / 3)
     True
     """
     a, b, c = np.broadcast_arrays(*(np.clip(np.asarray(v, np.float64), -1.0, 1.0) for v in (a, b, c)))

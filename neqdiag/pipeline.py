@@ -20,7 +20,7 @@ from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
 from .uncertainty import CI_METHOD, bootstrap_frame, combine_replicates
 
-__all__ = ["analyze", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
+__all__ = ["analyze", "analyze_frame", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
 
 
 def expand_inputs(inputs):
@@ -57,11 +57,92 @@ def _check_box(snapshot, grid, frame):
             )
 
 
+def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", width=None, weighting="number",
+                  unbiased=False, closure=None, closure_kwargs=None, floor_quantile=FLOOR_QUANTILE,
+                  floor_positions="poisson", bootstrap=0, seed=0, threshold=THRESHOLD, cap=CAP):
+    """Fields, criteria and noise floors of one snapshot on ``grid``, as one Dataset (dims x, y, z).
+
+    Cells whose gradient criteria are not above their floor get the flag
+    ``below_noise_floor``. With ``bootstrap`` > 0 the per-replicate counts
+    and histograms of :func:`neqdiag.uncertainty.bootstrap_frame` ride along
+    in ``ds.attrs['_bootstrap']`` (removed by :func:`analyze_frames`); the
+    replicates of a frame are seeded by (seed, timestep), so serial and
+    parallel runs draw the same ones.
+    """
+    bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
+    crit_kw = {"closure": closure, "closure_kwargs": closure_kwargs}
+    fields = bin_particles(snapshot, grid, **bin_kw)
+    crit = compute_criteria(fields, restitution=restitution, criteria=criteria, **crit_kw)
+    kappa = method_kappa(fields)
+    floors, low = floor_fields(fields, crit, criteria, restitution=float(restitution), quantile=floor_quantile,
+                               positions=floor_positions, kappa=kappa)
+    if low:
+        crit["flags"].values[np.logical_or.reduce(list(low.values()))] |= FLAGS["below_noise_floor"][0]
+    ds = xr.merge([fields, crit, xr.Dataset(floors, coords={a: fields[a] for a in ("x", "y", "z")})],
+                  combine_attrs="override")
+    ds.attrs["noise_floor_kappa"] = np.array([kappa["theta"], kappa["u"], kappa["eps_s"]])
+    if bootstrap:
+        from .stats import default_edges
+
+        rng = np.random.default_rng([int(seed), int(snapshot.timestep) & 0xFFFFFFFF])
+        ds.attrs["_bootstrap"] = bootstrap_frame(
+            snapshot, grid, criteria, n_boot=int(bootstrap), rng=rng, restitution=restitution,
+            threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},
+            bin_kw=bin_kw, crit_kw=crit_kw)
+    return ds
+
+
+class _Accumulator:
+    """Statistics pooled over frames: per-criterion counts and PDFs, flag counts."""
+
+    def __init__(self, criteria, threshold, cap):
+        self.stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in criteria}
+        self.flags = None
+        self.frames = 0
+        self.below = {c: 0 for c in criteria if c in FLOOR_CRITERIA}
+        self.flagged_floor = 0
+        self.solids = 0
+        self.replicates = []
+        self.first_attrs = None
+
+    def add(self, ds):
+        solids = ds["count"].values > 0
+        for c, st in self.stats.items():
+            st.add(ds[c].values, solids)
+        counts = count_flags(ds["flags"].values)
+        self.flags = counts if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
+        self.frames += 1
+        enough = ds["count"].values >= 2
+        for c in self.below:
+            if f"{c}_floor" in ds:
+                with np.errstate(invalid="ignore"):
+                    v, f = ds[c].values, ds[f"{c}_floor"].values
+                    self.below[c] += int(np.count_nonzero(enough & np.isfinite(v) & np.isfinite(f) & (v <= f)))
+        self.flagged_floor += int(np.count_nonzero(ds["flags"].values & FLAGS["below_noise_floor"][0]))
+        self.solids += int(np.count_nonzero(solids))
+        rep = ds.attrs.pop("_bootstrap", None)
+        if rep is not None:
+            self.replicates.append(rep)
+        if self.first_attrs is None:
+            self.first_attrs = dict(ds.attrs)
+
+
+def _serial_results(snapshots, cells, bounds, opts, skip):
+    """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``."""
+    grid = None
+    for k, snap in enumerate(snapshots):
+        if grid is None:
+            grid = _grid_for(snap, cells, bounds)
+        else:
+            _check_box(snap, grid, k)
+        if k >= skip:
+            yield grid, analyze_frame(snap, grid, **opts), snap.time, snap.timestep
+
+
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
                    method="centre", width=None, weighting="number", unbiased=False, closure=None,
                    closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, floor_positions="poisson",
-                   bootstrap=100,
-                   confidence=0.95, seed=0):
+                   bootstrap=0, confidence=0.95, seed=0, writer=None, progress=None, results=None):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -88,60 +169,60 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Count statistics assumed for the solid-fraction noise (Kn_frac).
     bootstrap : int
         Bootstrap replicates for the confidence intervals of p and the PDFs
-        (:mod:`neqdiag.uncertainty`); 0 skips them. Each replicate costs one
-        more binning and evaluation of every frame.
+        (:mod:`neqdiag.uncertainty`); 0 (the default here; ``neqdiag
+        analyze`` uses 100) skips them. Each replicate costs one more binning
+        and evaluation of every frame. A resumed run (``writer`` holding
+        frames) gives no intervals: the replicates are not stored.
     confidence : float
         Confidence level of the intervals.
     seed : int
         Seed of the bootstrap's random generator.
+    writer : NetCDFFrameWriter, optional
+        Stream each frame to this writer instead of keeping frames in memory
+        (memory then stays flat in the number of frames). Frames the writer
+        already holds (a resumed run) are skipped and their statistics read
+        back from it.
+    progress : Progress, optional
+        Updated once per frame.
+    results : callable, optional
+        ``results(opts, skip)`` yielding (grid, frame Dataset, time, timestep)
+        in frame order, replacing the serial loop over ``snapshots`` (used
+        by :mod:`neqdiag.parallel`).
 
     Returns
     -------
-    ds : xarray.Dataset
-        Fields, criteria and flags with dims (frame, x, y, z).
+    ds : xarray.Dataset or None
+        Fields, criteria and flags with dims (frame, x, y, z); None when a
+        writer received them.
     summary : dict
         The JSON summary (see :func:`write_summary`).
     """
     wanted = expand_criteria(criteria)
-    stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in wanted}
+    acc = _Accumulator(wanted, threshold, cap)
+    skip = 0
+    if writer is not None and writer.n_done:
+        done = writer.completed()
+        for k in range(done.sizes["frame"]):
+            acc.add(done.isel(frame=k))
+        skip = writer.n_done
     frames, grid, times, steps = [], None, [], []
-    bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
-    crit_kw = {"closure": closure, "closure_kwargs": closure_kwargs}
-    below = {c: 0 for c in wanted if c in FLOOR_CRITERIA}
-    rng, replicates = np.random.default_rng(seed), []
-    for k, snap in enumerate(snapshots):
-        if grid is None:
-            grid = _grid_for(snap, cells, bounds)
+    opts = dict(restitution=restitution, criteria=wanted, method=method, width=width, weighting=weighting,
+                unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
+                floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
+    stream = results(opts, skip) if results is not None else _serial_results(snapshots, cells, bounds, opts, skip)
+    for grid, ds, time, timestep in stream:
+        acc.add(ds)
+        if writer is not None:
+            writer.write(ds, time=time, timestep=timestep)
         else:
-            _check_box(snap, grid, k)
-        fields = bin_particles(snap, grid, **bin_kw)
-        crit = compute_criteria(fields, restitution=restitution, criteria=wanted, **crit_kw)
-        solids = fields["count"].values > 0
-        for c in wanted:
-            stats[c].add(crit[c].values, solids)
-        floors, low = floor_fields(fields, crit, wanted, restitution=float(restitution), quantile=floor_quantile,
-                                   positions=floor_positions)
-        for c, mask in low.items():
-            below[c] += int(np.count_nonzero(mask))
-        if low:
-            crit["flags"].values[np.logical_or.reduce(list(low.values()))] |= FLAGS["below_noise_floor"][0]
-        if bootstrap:
-            replicates.append(bootstrap_frame(snap, grid, wanted, n_boot=int(bootstrap), rng=rng,
-                                              restitution=restitution, threshold=threshold, cap=cap,
-                                              edges={c: stats[c].edges for c in wanted},
-                                              bin_kw=bin_kw, crit_kw=crit_kw))
-        ds = xr.merge([fields, crit, xr.Dataset(floors, coords={a: fields[a] for a in ("x", "y", "z")})],
-                      combine_attrs="override")
-        frames.append(ds)
-        times.append(snap.time)
-        steps.append(snap.timestep)
-    if not frames:
+            frames.append(ds)
+            times.append(time)
+            steps.append(timestep)
+        if progress is not None:
+            progress.update()
+    if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
-    out = xr.concat(frames, dim="frame", combine_attrs="override", data_vars="all")
-    out = out.assign_coords(time=("frame", np.array(times, float)), timestep=("frame", np.array(steps, np.int64)))
-    out["time"].attrs.update(units="s", long_name="simulation time")
-    out["timestep"].attrs.update(long_name="integration step")
-    out.attrs.update(
+    attrs = dict(
         title="neqdiag cell fields and continuum-validity criteria",
         neqdiag_version=__version__,
         restitution=float(restitution),
@@ -153,8 +234,17 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         noise_floor_quantile=float(floor_quantile),
         references="Zhao & Wang, J. Fluid Mech. (seed 002), eqs. 3.4-3.10, 4.1-4.3",
     )
+    out = None
+    if writer is None:
+        out = xr.concat(frames, dim="frame", combine_attrs="override", data_vars="all")
+        out = out.assign_coords(time=("frame", np.array(times, float)), timestep=("frame", np.array(steps, np.int64)))
+        out["time"].attrs.update(units="s", long_name="simulation time")
+        out["timestep"].attrs.update(long_name="integration step")
+        out.attrs.update(attrs)
+    else:
+        writer.set_attrs(attrs)
     summary = {
-        "frames": int(out.sizes["frame"]),
+        "frames": acc.frames,
         "cells_per_frame": int(grid.n_cells),
         "grid": {"cells": list(grid.shape), "bounds_m": [list(b) for b in grid.bounds],
                  "periodic": list(grid.periodic), "cell_size_m": grid.spacing.tolist()},
@@ -163,66 +253,82 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "threshold": float(threshold),
         "cap": float(cap),
         "g0_closure": closure or "gidaspow_1994",
-        "criteria": {c: stats[c].summary() for c in wanted},
-        "flags": count_flags(out["flags"].values),
+        "criteria": {c: acc.stats[c].summary() for c in wanted},
+        "flags": acc.flags,
         "neqdiag_version": __version__,
     }
-    summary["mapping"] = {k: frames[0].attrs[k] for k in ("binning_method", "weighting", "theta_estimator",
-                                                          "kernel_width_m", "kernel_cutoff_widths")
-                          if k in frames[0].attrs}
-    summary["noise_floor"] = _floor_summary(out, stats, below, floor_quantile, frames[0])
-    summary["noise_floor"]["positions"] = floor_positions
-    for c in wanted:
-        if c in below:
-            n = stats[c].n_solids
-            summary["criteria"][c]["noise_floor"] = {"below_floor": below[c],
-                                                     "below_floor_fraction": below[c] / n if n else None}
-    if bootstrap:
-        summary["confidence"] = {"level": float(confidence), "replicates": int(bootstrap), "method": CI_METHOD,
-                                 "seed": int(seed)}
-        est = {}
-        for c in wanted:
-            sc = summary["criteria"][c]
-            est[c] = (sc["p"], np.asarray(sc["pdf"]["density"]), np.diff(stats[c].edges))
-        for c, ci in combine_replicates(replicates, est, confidence=confidence, rng=rng).items():
-            summary["criteria"][c]["p_ci"] = ci["p_ci"]
-            summary["criteria"][c]["p_ci_method"] = CI_METHOD
-            summary["criteria"][c]["pdf"]["density_ci"] = ci["pdf_density_ci"]
+    _add_accuracy_summary(summary, acc, wanted, floor_quantile=floor_quantile, floor_positions=floor_positions,
+                          bootstrap=bootstrap, confidence=confidence, seed=seed, skipped=skip)
     return out, summary
 
 
-def _floor_summary(out, stats, below, quantile, first):
-    flagged = int(np.count_nonzero(out["flags"].values & FLAGS["below_noise_floor"][0]))
-    solids = int(np.count_nonzero(out["count"].values > 0))
-    kappa = method_kappa(first)
-    return {
-        "quantile": float(quantile),
-        "method": "analytic, independent cells (leading order in 1/N)" if first.attrs["binning_method"] == "centre"
+def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positions, bootstrap, confidence,
+                          seed, skipped):
+    """Mapping, noise-floor fractions and bootstrap intervals in the JSON summary."""
+    first = acc.first_attrs or {}
+    summary["mapping"] = {k: first[k] for k in ("binning_method", "weighting", "theta_estimator",
+                                                "kernel_width_m", "kernel_cutoff_widths") if k in first}
+    method = first.get("binning_method", "centre")
+    summary["noise_floor"] = {
+        "quantile": float(floor_quantile),
+        "positions": floor_positions,
+        "method": "analytic, independent cells (leading order in 1/N)" if method == "centre"
                   else "analytic variances x neighbour-correlation factors kappa measured by resampling "
                        "equilibrium samples through the same mapping",
-        "kappa": kappa,
-        "flagged_cells": flagged,
-        "flagged_fraction": flagged / solids if solids else None,
-        "criteria": [c for c in below],
+        "kappa": dict(zip(("theta", "u", "eps_s"), np.atleast_1d(first.get("noise_floor_kappa", [1.0] * 3))
+                          .astype(float).tolist())),
+        "flagged_cells": acc.flagged_floor,
+        "flagged_fraction": acc.flagged_floor / acc.solids if acc.solids else None,
+        "criteria": list(acc.below),
     }
+    for c, k in acc.below.items():
+        n = acc.stats[c].n_solids
+        summary["criteria"][c]["noise_floor"] = {"below_floor": k, "below_floor_fraction": k / n if n else None}
+    if not bootstrap:
+        return
+    summary["confidence"] = {"level": float(confidence), "replicates": int(bootstrap), "method": CI_METHOD,
+                             "seed": int(seed)}
+    if skipped or len(acc.replicates) != acc.frames:
+        summary["confidence"]["note"] = "no intervals: frames read back from a resumed run carry no replicates"
+        return
+    est = {c: (summary["criteria"][c]["p"], np.asarray(summary["criteria"][c]["pdf"]["density"]),
+               np.diff(acc.stats[c].edges)) for c in wanted}
+    rng = np.random.default_rng([int(seed), 0x5EED])
+    for c, ci in combine_replicates(acc.replicates, est, confidence=confidence, rng=rng).items():
+        summary["criteria"][c]["p_ci"] = ci["p_ci"]
+        summary["criteria"][c]["p_ci_method"] = CI_METHOD
+        summary["criteria"][c]["pdf"]["density_ci"] = ci["pdf_density_ci"]
 
 
-def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, **kwargs):
+def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, workers=1,
+            scheduler=None, **kwargs):
     """Analyse dump files: read, bin, evaluate criteria, pool statistics.
 
     ``inputs`` is a path, a glob or a list of them; frames are streamed in
     order. Reader options: ``units`` (LAMMPS unit style of the files),
     ``format``, ``diameter`` (for dumps without radius/diameter columns, in
-    the file's length unit). Other keywords go to :func:`analyze_frames`.
+    the file's length unit). ``workers`` > 1 spreads frames (or files) over
+    processes; ``scheduler`` (an address, or a dask.distributed Client) runs
+    them on a dask cluster. Results are identical to the serial run. Other
+    keywords go to :func:`analyze_frames`.
     """
     paths = expand_inputs(inputs)
     opts = {"units": units}
     if diameter is not None:
         opts["diameter"] = diameter
+    if workers > 1 or scheduler is not None:
+        from .parallel import parallel_results
+
+        kwargs["results"] = parallel_results(paths, format=format, reader_options=opts,
+                                             cells=cells, bounds=kwargs.get("bounds"),
+                                             workers=workers, scheduler=scheduler)
     ds, summary = analyze_frames(iter_frames(paths, format=format, **opts), cells=cells,
                                  restitution=restitution, **kwargs)
-    ds.attrs["source"] = " ".join(os.path.basename(p) for p in paths)
-    ds.attrs["input_units"] = units
+    provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}
+    if ds is not None:
+        ds.attrs.update(provenance)
+    elif kwargs.get("writer") is not None:
+        kwargs["writer"].set_attrs(provenance)
     summary["inputs"] = paths
     summary["input_units"] = units
     return ds, summary

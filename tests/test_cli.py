@@ -97,3 +97,47 @@ def test_synth_writes_dump_and_truth(tmp_path):
     # same cells, same physics: sampled eps_s agrees with the exact one within Poisson noise (30 per cell)
     rel = (ds["eps_s"] / truth["eps_s"] - 1).values
     assert abs(rel.mean()) < 4 / np.sqrt(30 * rel.size) and rel.std() < 2 / np.sqrt(30)
+
+
+def test_cli_never_writes_an_input(tmp_path, capsys):
+    """-o naming the input is refused even with --overwrite; the input is unchanged."""
+    dump = tmp_path / "in.dump"
+    dump.write_bytes(open(BED, "rb").read())
+    before = dump.read_bytes()
+    rc = main(["analyze", str(dump), "--cells", *CELLS, "--restitution", "0.9", "-o", str(dump),
+               "--summary", str(tmp_path / "s.json"), "--overwrite"])
+    assert rc == 2 and "is also an input file" in capsys.readouterr().err
+    assert dump.read_bytes() == before and not (tmp_path / "s.json").exists()
+
+
+def test_cli_eps_max_changes_dense_flags(tmp_path):
+    """--eps-max moves the packing limit of eq. 3.7: fewer cells flagged eps_above_max at 0.74."""
+    counts = []
+    for emax in ("0.3", "0.74"):
+        rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "--eps-max", emax, "--quiet",
+                   "-o", str(tmp_path / f"{emax}.nc"), "--summary", str(tmp_path / f"{emax}.json")])
+        assert rc == 0
+        counts.append(json.loads((tmp_path / f"{emax}.json").read_text())["flags"]["eps_above_max"])
+    assert counts[0] > counts[1]
+
+
+def test_cli_method_options_reach_the_outputs(tmp_path):
+    """--method gaussian --width: attrs and summary record the mapping; floors and p_ci are written."""
+    out = tmp_path / "g"
+    rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "--method", "gaussian",
+               "--width", "0.002", "--unbiased-theta", "--bootstrap", "5", "-q",
+               "-o", str(out) + ".nc", "--summary", str(out) + ".json"])
+    assert rc == 0
+    summary = json.loads(open(str(out) + ".json").read())
+    assert summary["mapping"]["binning_method"] == "gaussian"
+    assert summary["mapping"]["kernel_width_m"] == 0.002
+    assert summary["mapping"]["theta_estimator"] == "unbiased"
+    assert summary["confidence"]["replicates"] == 5
+    assert 0 <= summary["noise_floor"]["flagged_fraction"] <= 1
+    lo, hi = summary["criteria"]["I_s"]["p_ci"]
+    assert lo <= hi
+    ds = xr.open_dataset(str(out) + ".nc")
+    assert ds.attrs["binning_method"] == "gaussian" and ds.attrs["kernel_width_m"] == 0.002
+    assert "I_s_floor" in ds and "Kn_vel_floor" in ds
+    assert np.all(ds["flags"].values[np.isfinite(ds["I_s"].values)
+                                      & (ds["I_s"].values <= ds["I_s_floor"].values)] & 256)

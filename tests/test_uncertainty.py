@@ -84,3 +84,23 @@ def test_summary_carries_p_ci_and_method_over_frames():
         assert np.all(np.asarray(dlo) <= np.asarray(dhi))
     _, none = analyze_frames(snaps, cells=(8, 8, 1), restitution=0.9, criteria="Kn_gran", bootstrap=0)
     assert "p_ci" not in none["criteria"]["Kn_gran"]
+
+
+def test_parallel_bootstrap_equals_serial(tmp_path):
+    """Replicates are seeded per frame by (seed, timestep): two workers give the serial intervals."""
+    from neqdiag.io.lammps import write_lammps_dump
+    from neqdiag.pipeline import analyze
+
+    sc = Hole((8, 8, 1), 25)
+    paths = []
+    for k in range(3):
+        s = sc.sample(seed=k)
+        s.timestep = 1000 * k
+        paths.append(str(tmp_path / f"dump.{k}.liggghts"))
+        write_lammps_dump(paths[-1], s)
+    kw = dict(cells=(8, 8, 1), restitution=0.9, criteria="I_s,Kn_gran", bootstrap=10, seed=3)
+    _, serial = analyze(paths, **kw)
+    _, par = analyze(paths, workers=2, **kw)
+    for c in ("I_s", "Kn_gran"):
+        assert serial["criteria"][c]["p_ci"] == par["criteria"][c]["p_ci"]
+        assert serial["criteria"][c]["pdf"]["density_ci"] == par["criteria"][c]["pdf"]["density_ci"]
