@@ -164,8 +164,9 @@ def write_tables(rows, directory):
                     p_error=f"|p - p_exact| at the threshold where p_exact = {P_QUANTILE}",
                     wall_s="analyze_frames without bootstrap, after a warm-up run")
     nc_path = os.path.join(directory, "accuracy.nc")
+    enc = {k: {"zlib": True, "complevel": 4} for k in ds.data_vars if ds[k].dtype.kind in "fiu"}
     with atomic_path(nc_path, overwrite=True) as tmp:
-        ds.to_netcdf(tmp, engine="netcdf4")
+        ds.to_netcdf(tmp, engine="netcdf4", encoding=enc)
     return csv_path, nc_path
 
 
@@ -348,7 +349,9 @@ def write_report(rows, path, *, figure, tables, command, machine):
         "(no bootstrap). *error*: rms over cells and frames of (measured - exact) / rms(exact), values",
         "capped at 10 as in the seed, exact = analytic gradients at the cell centres; the median over the",
         "scene's criteria is shown. *p error*: |p - p_exact| at the threshold where p_exact = 0.8 (1.5 times",
-        "the exact value where that is uniform, p_exact = 1).",
+        "the exact value where that is uniform, p_exact = 1). *wall*: best of up to three runs of",
+        "`analyze_frames` on this machine, which other jobs share: differences under about 2x are not",
+        "significant.",
         "",
         f"![error against run time]({rel})",
         "",

@@ -87,16 +87,18 @@ def test_floor_reproduces_real_liggghts_homogeneous_cooling():
     """Real LIGGGHTS HCS (4000 spheres, eps_s = 0.15, e = 0.9), first 3 frames (before clustering).
 
     The true gradients vanish, so (I_s_T + I_s_vel) / I_s_e is noise: its mean over cells must
-    equal the floor's. Measured (centre binning, mean over 3 frames): 4^3 cells (62 per cell)
-    median 0.013, mean 0.018 vs floor 0.017; 7^3 cells (11.7 per cell) median 0.29, mean 0.43
-    vs 0.42. 3 x 64 cells (4^3) give a ~12 % standard error of the mean (chi-square-like
-    values with ~6 degrees of freedom, neighbours correlated); 25 % is 2 standard errors.
+    equal the floor's. Measured (centre binning, cells pooled over 3 frames): 4^3 cells (62 per
+    cell) median 0.016, mean 0.019 vs floor 0.017; 5^3 (32): 0.048, 0.057 vs 0.056; 6^3 (18.5):
+    0.125, 0.171 vs 0.162; 7^3 (11.7): 0.28, 0.43 vs 0.43. 3 x 64 cells (4^3) give a ~12 %
+    standard error of the mean (chi-square-like values with ~6 degrees of freedom, neighbours
+    correlated); 25 % is 2 standard errors. From 62 to 11.7 per cell the ratio grows 24x
+    (1/N alone: 5x; the rest is the smaller cell size h, as the floor scales like 1/(N h^2)).
     """
     frames = list(iter_frames([HCS], units="si"))[:3]
     for n in (4, 7):
         meas, floor = _hcs_ratio(frames, n)
         assert abs(meas.mean() / floor.mean() - 1) < 0.25, (n, meas.mean(), floor.mean())
-    # the noise grows as the cells shrink: ~1/N, about 5x from 62 to 11.7 particles per cell
+    # the noise grows as the cells shrink, like 1/(N h^2) ~ h^-5: (7/4)^5 = 16x (measured 24x)
     assert _hcs_ratio(frames[:1], 7)[0].mean() > 10 * _hcs_ratio(frames[:1], 4)[0].mean()
 
 
