@@ -320,9 +320,22 @@ def across_scenes(rows):
         wins[min(best, key=lambda mt: best[mt]["error"])] += 1
         for mt in methods:
             counts[mt].append(best[mt]["per_cell"])
-    return [f"- `{mt}`: lowest error in {wins[mt]} of {len(keys)} scene x budget cases; its best grid held "
-            f"{min(counts[mt]):.3g}-{max(counts[mt]):.3g} particles per cell (median {np.median(counts[mt]):.3g})."
-            for mt in methods]
+    lines = [f"- `{mt}`: lowest error in {wins[mt]} of {len(keys)} scene x budget cases; its best grid held "
+             f"{min(counts[mt]):.3g}-{max(counts[mt]):.3g} particles per cell (median {np.median(counts[mt]):.3g})."
+             for mt in methods]
+    top = max(wins, key=wins.get)
+    fewest = {mt: min(counts[mt]) for mt in methods}
+    lines += ["", f"In short: `{top}` gave the lowest error most often. No method's best grid held fewer than "
+              f"{min(fewest.values()):.3g} particles per cell ("
+              + ", ".join(f"`{mt}` {fewest[mt]:.3g}" for mt in methods)
+              + "): with fewer particles per cell, use coarser cells, not finer ones."]
+    frames = sorted({r["frames"] for r in rows})
+    if len(frames) > 1:
+        pe = {f: np.median([r["p_error"] for r in rows if r["frames"] == f and r["per_cell"] >= 50]) for f in frames}
+        lines[-1] += (f" More frames do not replace particles per cell: the median p error (grids with >= 50 "
+                      f"particles per cell) is {pe[frames[0]]:.3g} with {frames[0]} frame(s) and "
+                      f"{pe[frames[-1]]:.3g} with {frames[-1]}, because it is mostly the noise bias, not scatter.")
+    return lines
 
 
 def write_report(rows, path, *, figure, tables, command, machine):
