@@ -7,7 +7,8 @@ the axes.
 
 import numpy as np
 
-__all__ = ["plot_map", "plot_pdfs", "plot_criterion_vs_eps", "save_figures"]
+__all__ = ["plot_map", "plot_pdfs", "plot_criterion_vs_eps", "entropy_shares", "plot_share_maps",
+           "plot_shares_vs_I_s", "save_figures"]
 
 _STYLE = {"I_s": "C0", "Kn_frac": "C1", "Kn_gran": "C2", "Kn_vel": "C3",
           "I_s_T": "C4", "I_s_vel": "C5", "I_s_e": "C7"}
@@ -110,6 +111,109 @@ def plot_criterion_vs_eps(ds, name="I_s", *, ax=None, cap=10.0):
     return ax
 
 
+_PARTS = ("I_s_T", "I_s_vel", "I_s_e")
+
+
+def entropy_shares(ds):
+    """Shares I_s_T / I_s, I_s_vel / I_s, I_s_e / I_s of each cell [-] (seed Fig. 2).
+
+    Defined where I_s is finite and positive; NaN elsewhere (empty,
+    one-particle and flagged cells), so the three shares sum to 1 where
+    defined.
+    """
+    total = ds["I_s"]
+    ok = np.isfinite(total) & (total > 0)
+    for part in _PARTS:
+        ok = ok & np.isfinite(ds[part])
+    return {part: (ds[part] / total).where(ok) for part in _PARTS}
+
+
+def plot_share_maps(ds, *, frame=-1, axes=None):
+    """Maps of the shares of I_s_T, I_s_vel and I_s_e in I_s (seed Fig. 2a-c).
+
+    Linear colour scale from 0 to 1 (a share never spans decades); cells
+    where I_s is undefined are left blank. Returns the three axes.
+    """
+    plt = _plt()
+    if axes is None:
+        _, axes = plt.subplots(1, 3, figsize=(10, 4.2), constrained_layout=True)
+    shares = entropy_shares(ds)
+    labels = {"I_s_T": "I_s^T / I_s", "I_s_vel": "I_s^vel / I_s", "I_s_e": "I_s^e / I_s"}
+    for ax, part in zip(axes, _PARTS):
+        da = shares[part]
+        da = da.isel(frame=frame) if "frame" in da.dims else da
+        da = _plane(da)
+        dims = da.dims
+        # show the rows of cells that hold solids, not the empty freeboard
+        rows = np.flatnonzero(np.isfinite(da.values).any(axis=0))
+        if rows.size:
+            da = da.isel({dims[1]: slice(max(rows[0] - 1, 0), rows[-1] + 2)})
+        m = ax.pcolormesh(da[dims[0]].values, da[dims[1]].values, da.values.T, vmin=0.0, vmax=1.0,
+                          shading="nearest", cmap="magma")
+        ax.figure.colorbar(m, ax=ax, shrink=0.8).set_label(f"{labels[part]} [-]")
+        ax.set_xlabel(f"{dims[0]} [m]")
+        ax.set_ylabel(f"{dims[1]} [m]")
+        ax.set_aspect("equal")
+        ax.set_title(f"share of {part}", fontsize=9)
+    return axes
+
+
+def shares_by_I_s(ds, *, bins_per_decade=4, cap=10.0):
+    """Mean share of each part of I_s in log-spaced bins of I_s (seed Fig. 2d).
+
+    Pools every frame. Returns (bin edges [-], dict part -> mean share per
+    bin, cells per bin); bins without cells give NaN.
+    """
+    shares = entropy_shares(ds)
+    total = ds["I_s"].values.ravel()
+    ok = np.isfinite(shares["I_s_e"].values.ravel())
+    v = np.minimum(total[ok], cap)
+    if v.size == 0:
+        return np.array([]), {p: np.array([]) for p in _PARTS}, np.array([], int)
+    lo = np.floor(np.log10(v.min()) * bins_per_decade) / bins_per_decade
+    hi = np.ceil(np.log10(v.max()) * bins_per_decade) / bins_per_decade
+    edges = 10.0 ** np.arange(lo, hi + 0.5 / bins_per_decade, 1.0 / bins_per_decade)
+    if edges.size < 2:
+        edges = np.array([v.min() / 1.5, v.max() * 1.5])
+    idx = np.clip(np.digitize(v, edges) - 1, 0, edges.size - 2)
+    counts = np.bincount(idx, minlength=edges.size - 1)
+    means = {}
+    for part in _PARTS:
+        s = np.bincount(idx, weights=shares[part].values.ravel()[ok], minlength=edges.size - 1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            means[part] = np.where(counts > 0, s / counts, np.nan)
+    return edges, means, counts
+
+
+def plot_shares_vs_I_s(ds, *, ax=None, bins_per_decade=4, cap=10.0):
+    """Proportions of I_s_T, I_s_vel, I_s_e as a function of I_s (seed Fig. 2d).
+
+    Stacked mean shares per log bin of I_s, pooled over frames; the
+    number of cells per bin is written above the bars.
+    """
+    plt = _plt()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5.5, 3.8))
+    edges, means, counts = shares_by_I_s(ds, bins_per_decade=bins_per_decade, cap=cap)
+    if counts.size:
+        left, width = edges[:-1], np.diff(edges)
+        bottom = np.zeros(counts.size)
+        for part in _PARTS:
+            h = np.nan_to_num(means[part])
+            ax.bar(left, h, width=width, bottom=bottom, align="edge", color=_STYLE[part], label=part,
+                   edgecolor="white", linewidth=0.4)
+            bottom += h
+        for x, w, n in zip(left, width, counts):
+            if n:
+                ax.text(x * np.sqrt(1 + w / x), 1.01, str(n), ha="center", va="bottom", fontsize=6, rotation=90)
+    ax.set_xscale("log")
+    ax.set_ylim(0, 1.15)
+    ax.set_xlabel("I_s [-]")
+    ax.set_ylabel("mean share of I_s [-]")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, frameon=False)
+    return ax
+
+
 def save_figures(ds, summary, directory):
     """Write the standard figures of a run as PNG files; return their paths."""
     import os
@@ -137,4 +241,11 @@ def save_figures(ds, summary, directory):
         fig, ax = plt.subplots(figsize=(4.5, 3.6))
         plot_criterion_vs_eps(ds, "I_s", ax=ax)
         save(fig, "I_s_vs_eps_s.png")
+    if all(n in ds for n in ("I_s",) + _PARTS):
+        fig, axes = plt.subplots(1, 3, figsize=(10, 4.2))
+        plot_share_maps(ds, axes=axes)
+        save(fig, "shares_maps.png")
+        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        plot_shares_vs_I_s(ds, ax=ax, cap=summary.get("cap", 10.0))
+        save(fig, "shares_vs_I_s.png")
     return paths
