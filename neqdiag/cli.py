@@ -1,4 +1,4 @@
-"""Command-line interface: ``neqdiag analyze``, ``neqdiag synth``.
+"""Command-line interface: ``neqdiag analyze``, ``neqdiag synth``, ``neqdiag scene``.
 
 A thin layer: each handler parses arguments and calls one public function.
 User errors (:class:`neqdiag.NeqdiagError`, bad options) print one line
@@ -106,6 +106,43 @@ def _run_synth(args):
     return 0
 
 
+def _add_scene(sub):
+    from .scenes.engines import ENGINES
+    from .scenes.presets import PRESETS
+
+    p = sub.add_parser("scene", help="run a DEM scene with known physics (LIGGGHTS or LAMMPS)",
+                       description="Write the input script of a scene, run it on a real DEM engine and "
+                                   "leave the dump, the script and scene.json in DIR. hcs: homogeneous "
+                                   "cooling; shear: Lees-Edwards simple shear (LAMMPS); bed: vibrated bed; "
+                                   "collision: two-particle and wall impacts (restitution check).")
+    p.add_argument("scene", choices=("hcs", "shear", "bed", "collision"))
+    p.add_argument("-o", "--output", required=True, metavar="DIR")
+    p.add_argument("--engine", choices=ENGINES, default=None,
+                   help="DEM engine (default: the first installed, LIGGGHTS first; shear: LAMMPS)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default="geldart_d",
+                   help="particles of seed 002 Table 2 (default geldart_d: 1.2 mm, 1500 kg/m^3, e = 0.9)")
+    p.add_argument("--particles", type=int, default=None, metavar="N", help="number of particles")
+    p.add_argument("--eps-s", type=float, default=None, help="solid fraction (hcs, shear)")
+    p.add_argument("--restitution", type=float, default=None, help="override the preset's e_n")
+    p.add_argument("--friction", type=float, default=None,
+                   help="sliding friction mu (default 0: smooth spheres; > 0 for realistic particles)")
+    p.add_argument("--shear-rate", type=float, default=None, help="shear rate [1/s] (shear)")
+    p.add_argument("--overwrite", action="store_true", help="replace a scene already in DIR")
+    p.set_defaults(func=_run_scene)
+
+
+def _run_scene(args):
+    from .scenes import run_scene
+
+    params = {"preset": args.preset, "n_particles": args.particles, "eps_s": args.eps_s,
+              "restitution": args.restitution, "friction": args.friction, "shear_rate": args.shear_rate}
+    params = {k: v for k, v in params.items() if v is not None}
+    meta = run_scene(args.scene, args.output, engine=args.engine, overwrite=args.overwrite, **params)
+    print(f"{meta['engine_version'] or meta['engine']}: wrote {meta['dump'] or meta['script']} and "
+          f"{os.path.join(args.output, 'scene.json')}")
+    return 0
+
+
 def build_parser():
     parser = _Parser(prog="neqdiag", description="Continuum-validity diagnostics for DEM particle dumps.")
     parser.add_argument("-V", "--version", action="version",
@@ -114,6 +151,7 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     _add_analyze(sub)
     _add_synth(sub)
+    _add_scene(sub)
     return parser
 
 

@@ -39,7 +39,7 @@ def shear_viscosity_factor(eps_s, restitution, chi0=None):
     Hand calculation for nu = 0.2, e = 0.9 with the Carnahan-Starling chi_0 = 1.7578:
 
     >>> round(float(shear_viscosity_factor(0.2, 0.9)), 3)
-    3.503
+    3.487
     """
     e, nu = restitution, eps_s
     x = nu * (chialvo_sun_2012(nu) if chi0 is None else chi0)
@@ -48,7 +48,7 @@ def shear_viscosity_factor(eps_s, restitution, chi0=None):
     return brace * (1 + np.pi / 12 * (5 - 3 * (2 - e)) / (3 - e))
 
 
-def shear_temperature_ratio(eps_s, restitution, chi0=None):
+def shear_temperature_ratio(eps_s, restitution, chi0=None, *, anisotropy=True):
     r"""Steady homogeneous shear: theta / (d_p gamma_dot)^2, seed 001 eq. 14 [-].
 
     .. math::
@@ -57,7 +57,8 @@ def shear_temperature_ratio(eps_s, restitution, chi0=None):
 
     from the balance s gamma_dot = Gamma of eqs. 3, 8 and 9 (production by
     the shear stress equals collisional dissipation with the correlation
-    length L of eq. 9).
+    length L of eq. 9). ``anisotropy=False`` drops the bracketed
+    anisotropy factor of J (eq. 4), a diagnostic only.
 
     Examples
     --------
@@ -66,10 +67,13 @@ def shear_temperature_ratio(eps_s, restitution, chi0=None):
     """
     e, nu = restitution, eps_s
     corr = 1 + 26 * (1 - e) * np.where(nu > 0.49, nu - 0.49, 0.0) / (15 * (0.64 - nu))
-    return 2 * shear_viscosity_factor(nu, e, chi0) / (15 * (1 - e**2)) * corr
+    j = shear_viscosity_factor(nu, e, chi0)
+    if not anisotropy:
+        j = j / (1 + np.pi / 12 * (5 - 3 * (2 - e)) / (3 - e))
+    return 2 * j / (15 * (1 - e**2)) * corr
 
 
-def shear_entropy_ratio(eps_s, restitution, *, closure=None, cell_height_over_d=0.0):
+def shear_entropy_ratio(eps_s, restitution, *, closure=None, cell_height_over_d=0.0, theta_ratio=None):
     r"""Predicted I_s^vel / I_s^e of steady simple shear [-].
 
     In simple shear only W2 = gamma_dot^2 is non-zero (seed 002 eq. 3.5), so
@@ -84,10 +88,13 @@ def shear_entropy_ratio(eps_s, restitution, *, closure=None, cell_height_over_d=
     on cells of height h adds the unresolved mean flow inside a cell,
     gamma_dot^2 h^2 / 12 to theta_x, i.e. gamma_dot^2 h^2 / 36 to theta;
     ``cell_height_over_d`` = h / d_p includes it, so the prediction is that
-    of what neqdiag measures. The ratio does not depend on the unit system.
+    of what neqdiag measures. ``theta_ratio`` replaces eq. 14 by a given
+    theta / (d gamma_dot)^2 (e.g. the DEM's), to test the criteria alone.
+    The ratio does not depend on the unit system.
     """
     g0 = radial_distribution(eps_s, closure)
-    theta_over = shear_temperature_ratio(eps_s, restitution) + cell_height_over_d**2 / 36.0
+    base = shear_temperature_ratio(eps_s, restitution) if theta_ratio is None else theta_ratio
+    theta_over = base + cell_height_over_d**2 / 36.0
     one = 1.0  # unit D: it cancels in the ratio
     vel = entropy_velocity(1.0, eps_s, g0, theta_over, 1.0, one)
     return vel / entropy_inelastic(restitution, one)

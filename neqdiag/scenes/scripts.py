@@ -30,14 +30,18 @@ def _g(x):
     return f"{float(x):.10g}"
 
 
-def _dump_blocks(steps, name, start=0):
+def _dump_blocks(steps, name, start=0, time=False):
+    """Dump blocks. ``time`` would add ITEM: TIME (LAMMPS only), which LAMMPS writes before
+    ITEM: TIMESTEP, where the format sniffer of neqdiag.io does not look yet: off, and the
+    times are in scene.json (step x dt)."""
     lines, now = [], start
+    extra = " time yes" if time else ""
     for s in steps:
         if s < now:
             raise NeqdiagError(f"dump steps must increase, got {steps}")
         if s > now:
             lines.append(f"run {s - now}")
-        lines += [f"dump d all custom 1 {name} {DUMP_COLUMNS}", "dump_modify d sort id append yes",
+        lines += [f"dump d all custom 1 {name} {DUMP_COLUMNS}", f"dump_modify d sort id append yes{extra}",
                   "run 0", "undump d"]
         now = s
     return lines, now
@@ -183,7 +187,9 @@ def _liggghts_head(s, region):
     return [
         f"# neqdiag scene '{s['scene']}' for LIGGGHTS-PUBLIC 3.8.0 (units si); written by neqdiag.scenes",
         "atom_style granular", "atom_modify map array", "boundary f f f", "newton off",
-        "communicate single vel yes", "units si", region, "create_box 1 box",
+        "communicate single vel yes", "units si",
+        "soft_particles yes",  # the scenes choose k_n, so Y can fall below LIGGGHTS's 5e6 Pa guard
+        region, "create_box 1 box",
         f"neighbor {_g(0.3 * p['d_p'])} bin", "neigh_modify delay 0",
         f"fix m1 all property/global youngsModulus peratomtype {_g(y)}",
         f"fix m2 all property/global poissonsRatio peratomtype {POISSON}",
@@ -197,6 +203,13 @@ def _liggghts_head(s, region):
 
 def _liggghts_tangential(p):
     return "history" if p["friction"] > 0 else "no_history tangential_damping off"
+
+
+def _liggghts_wall(p, geometry):
+    """A wall/gran fix body; LIGGGHTS wants the tangential options after the geometry."""
+    if p["friction"] > 0:
+        return f"model hooke tangential history {geometry}"
+    return f"model hooke tangential no_history {geometry} tangential_damping off"
 
 
 def _liggghts_insert(s, region, sigma, boundary):
@@ -222,7 +235,7 @@ def _liggghts_hcs(s):
     lines = _liggghts_head(s, f"region box block 0 {_g(L)} 0 {_g(L)} 0 {_g(L)} units box")
     lines += _liggghts_insert(s, "box", np.sqrt(s["theta0"]), "p p p")
     lines += ["velocity all zero linear", "reset_timestep 0"]
-    lines += _dump_blocks(s["dump_steps"], "dump.hcs")[0]
+    lines += _dump_blocks(s["dump_steps"], "dump.hcs", time=False)[0]
     return lines
 
 
@@ -230,13 +243,12 @@ def _liggghts_bed(s):
     (x0, x1), (y0, y1), (z0, z1) = s["box"]
     p = s["particles"]
     d = p["d_p"]
-    tang = _liggghts_tangential(p)
     lines = _liggghts_head(s, f"region box block {_g(x0)} {_g(x1)} {_g(y0)} {_g(y1)} {_g(z0)} {_g(z1)} units box")
-    lines += [f"fix wx0 all wall/gran model hooke tangential {tang} primitive type 1 xplane {_g(x0)}",
-              f"fix wx1 all wall/gran model hooke tangential {tang} primitive type 1 xplane {_g(x1)}",
-              f"fix wtop all wall/gran model hooke tangential {tang} primitive type 1 zplane {_g(z1)}",
+    lines += [f"fix wx0 all wall/gran {_liggghts_wall(p, f'primitive type 1 xplane {_g(x0)}')}",
+              f"fix wx1 all wall/gran {_liggghts_wall(p, f'primitive type 1 xplane {_g(x1)}')}",
+              f"fix wtop all wall/gran {_liggghts_wall(p, f'primitive type 1 zplane {_g(z1)}')}",
               "fix floor all mesh/surface file floor.stl type 1",
-              f"fix wfl all wall/gran model hooke tangential {tang} mesh n_meshes 1 meshes floor",
+              f"fix wfl all wall/gran {_liggghts_wall(p, 'mesh n_meshes 1 meshes floor')}",
               f"fix grav all gravity {_g(s['gravity'])} vector 0.0 0.0 -1.0",
               f"region ins block {_g(x0 + 0.6 * d)} {_g(x1 - 0.6 * d)} {_g(y0 + 0.1 * d)} {_g(y1 - 0.1 * d)} "
               f"{_g(d)} {_g(z1 - d)} units box"]
@@ -244,7 +256,7 @@ def _liggghts_bed(s):
     lines += [f"run {s['settle_steps'] - 1}",
               f"fix vib all move/mesh mesh floor wiggle amplitude 0. 0. {_g(s['amplitude'])} "
               f"period {_g(1.0 / s['frequency'])}"]
-    lines += _dump_blocks(s["dump_steps"], "dump.bed", start=s["settle_steps"])[0]
+    lines += _dump_blocks(s["dump_steps"], "dump.bed", start=s["settle_steps"], time=False)[0]
     return lines
 
 
@@ -258,8 +270,7 @@ def _liggghts_collision(s):
               f"set atom 1 diameter {_g(d)} density {_g(p['rho_p'])} vx {_g(v)}",
               f"set atom 2 diameter {_g(d)} density {_g(p['rho_p'])} vx {_g(-v)}",
               f"set atom 3 diameter {_g(d)} density {_g(p['rho_p'])} vz {_g(-v)}",
-              f"fix floor all wall/gran model hooke tangential {_liggghts_tangential(p)} primitive type 1 "
-              f"zplane {_g(lo + 0.25 * d)}"]
+              f"fix floor all wall/gran {_liggghts_wall(p, f'primitive type 1 zplane {_g(lo + 0.25 * d)}')}"]
     lines += _collision_tail(s)
     return lines
 
