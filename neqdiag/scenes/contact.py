@@ -41,7 +41,7 @@ def hooke_damping(k_n, m_eff, restitution):
     The LIGGGHTS value of data/bed/README.md (k_n = 1976.5 N/m, m* = m/2 of a
     1 mm glass sphere, e = 0.9) is 2.411e-3 kg/s:
 
-    >>> round(hooke_damping(1976.5, sphere_mass(1e-3, 2500) / 2, 0.9) * 1e3, 3)
+    >>> round(float(hooke_damping(1976.5, sphere_mass(1e-3, 2500) / 2, 0.9)) * 1e3, 3)
     2.411
     """
     le = np.log(restitution)
@@ -51,7 +51,7 @@ def hooke_damping(k_n, m_eff, restitution):
 def contact_time(k_n, m_eff, restitution):
     r"""Duration of a Hooke contact, t_c = pi / sqrt(k_n/m* - (gamma_n / 2 m*)^2) [s].
 
-    >>> round(contact_time(1976.5, sphere_mass(1e-3, 2500) / 2, 0.9) * 1e5, 2)
+    >>> round(float(contact_time(1976.5, sphere_mass(1e-3, 2500) / 2, 0.9)) * 1e5, 2)
     5.72
     """
     g = hooke_damping(k_n, m_eff, restitution)

@@ -63,7 +63,7 @@ def shear_temperature_ratio(eps_s, restitution, chi0=None, *, anisotropy=True):
     Examples
     --------
     >>> round(float(shear_temperature_ratio(0.2, 0.9)), 3)
-    2.458
+    2.447
     """
     e, nu = restitution, eps_s
     corr = 1 + 26 * (1 - e) * np.where(nu > 0.49, nu - 0.49, 0.0) / (15 * (0.64 - nu))

@@ -164,7 +164,7 @@ def liggghts_youngs_modulus(k_n, d_p, mass):
     particle pair (R* = d_p/4, m* = m/2, V = 1 m/s), with
     Y* = Y / (2 (1 - nu^2)), nu = 0.3 (data/bed/README.md).
 
-    >>> round(liggghts_youngs_modulus(1976.5, 1e-3, 1.309e-6) / 1e7, 3)
+    >>> round(float(liggghts_youngs_modulus(1976.5, 1e-3, 1.309e-6)) / 1e7, 3)
     5.0
     """
     r, m = d_p / 4.0, mass / 2.0

@@ -64,7 +64,7 @@ def haff_time_enskog(d_p, eps_s, theta0, restitution):
     The bundled data/hcs run (d_p = 1 mm, eps_s = 0.1515, theta0 = 0.2480,
     e = 0.9) gives the README's 0.0204 s:
 
-    >>> round(haff_time_enskog(1e-3, 0.1515, 0.2480, 0.9), 4)
+    >>> round(float(haff_time_enskog(1e-3, 0.1515, 0.2480, 0.9)), 4)
     0.0204
     """
     from ..closures import carnahan_starling_1969
@@ -135,7 +135,7 @@ def bed_setup(*, preset="geldart_d", n_particles=1000, width=40, depth=6, freque
     c = _contact(p, hardness * p["rho_p"] * d * (amp * w) ** 2)
     period = 1.0 / frequency
     # whole periods, so every frame is at phase 0 of the floor motion
-    n_period = int(round(period / c["dt"]))
+    n_period = int(np.ceil(period / c["dt"]))
     c["dt"] = period / n_period
     Lx, Ly = width * d, depth * d
     height = max(20.0 * d, 4.0 * n_particles * np.pi * d**3 / 6 / (0.6 * Lx * Ly))

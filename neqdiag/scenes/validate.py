@@ -35,7 +35,7 @@ QUICK = {
     "collision": {},
     "hcs": {"n_particles": 2000, "eps_s": 0.15, "frames": 12, "duration": 4.0},
     "shear": [{"n_particles": 1000, "eps_s": 0.2, "strain": 20.0}, {"n_particles": 1000, "eps_s": 0.3, "strain": 20.0}],
-    "bed": {"n_particles": 1000},
+    "bed": {"n_particles": 1500, "width": 30},
 }
 FULL = {
     "collision": {},
@@ -213,7 +213,9 @@ def check_bed(workdir, *, engine="lammps", **params):
     ds, summ = analyze([m["dump"]], cells=(nx, 1, nz), restitution=m["particles"]["restitution"], bounds=bounds)
     rows = []
     prof = ds["eps_s"].mean(("frame", "x", "y")).values
+    # rows with 5 or more particles per cell on average: theta there is not dominated by sampling
     th = ds["theta"].where(ds["count"] >= 2).mean(("frame", "x", "y")).values
+    th = np.where(ds["count"].mean(("frame", "x", "y")).values >= 5, th, np.nan)
     rows.append(_row("bed", "eps_s max row / eps_s top occupied row", prof.max() / prof[prof > 0][-1], 10.0,
                      relative=False, passed=bool(prof.max() / prof[prof > 0][-1] > 10.0),
                      sample=f"{nz} rows x {nx} cells x {summ['frames']} frames", note="heterogeneous: > 10 expected"))
