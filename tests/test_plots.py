@@ -1,0 +1,92 @@
+"""Figures of seed 002 (Figs. 1-3) on real and constructed analyses."""
+
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from neqdiag import plots
+from neqdiag.pipeline import analyze
+
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+
+
+@pytest.fixture(scope="module")
+def bed():
+    """The bundled LIGGGHTS bed, seed-like cells (3 d_p, one over the depth)."""
+    path = os.path.join(DATA, "bed", "dump.bed.liggghts")
+    return analyze(path, cells=(20, 1, 8), restitution=0.9, bounds=(0, 0.06, 0, 0.006, 0, 0.024))
+
+
+def _parts_dataset():
+    """Four cells with known parts: shares (0.5, 0.25, 0.25), (0, 0, 1), (0.8, 0.1, 0.1) and one empty cell."""
+    T = np.array([0.5, 0.0, 0.8, np.nan])
+    V = np.array([0.25, 0.0, 0.1, np.nan])
+    E = np.array([0.25, 0.002, 0.1, np.nan])
+    data = {k: (("x", "y", "z"), v.reshape(4, 1, 1)) for k, v in
+            {"I_s_T": T, "I_s_vel": V, "I_s_e": E, "I_s": T + V + E}.items()}
+    return xr.Dataset(data, coords={"x": np.arange(4.0), "y": [0.0], "z": [0.0]})
+
+
+def test_entropy_shares_exact():
+    """Shares are part / I_s and sum to 1 where I_s is defined; NaN in the empty cell."""
+    sh = plots.entropy_shares(_parts_dataset())
+    assert np.allclose(sh["I_s_T"].values.ravel()[:3], [0.5, 0.0, 0.8])
+    assert np.allclose(sh["I_s_e"].values.ravel()[:3], [0.25, 1.0, 0.1])
+    total = sum(sh[p] for p in sh).values.ravel()
+    assert np.allclose(total[:3], 1.0) and np.isnan(total[3])
+
+
+def test_shares_by_I_s_bins():
+    """Each cell falls in the log bin of its I_s; the bin mean is its share (one cell per bin here)."""
+    edges, means, counts = plots.shares_by_I_s(_parts_dataset(), bins_per_decade=1)
+    assert np.allclose(edges, [1e-3, 1e-2, 1e-1, 1.0])
+    assert counts.tolist() == [1, 0, 2]  # I_s = 0.002; none; the two cells with I_s = 1 (top edge included)
+    assert means["I_s_e"][0] == pytest.approx(1.0)
+    assert np.isnan(means["I_s_T"][1])
+    assert means["I_s_T"][2] == pytest.approx((0.5 + 0.8) / 2)
+
+
+def test_share_figures_on_the_bed(bed, tmp_path):
+    """Fig. 2a-c maps and Fig. 2d bars draw on a real run with labelled axes and units."""
+    ds, _ = bed
+    axes = plots.plot_share_maps(ds)
+    assert [a.get_xlabel() for a in axes] == ["x [m]"] * 3
+    assert all(a.get_ylabel() == "z [m]" for a in axes)
+    ax = plots.plot_shares_vs_I_s(ds)
+    assert ax.get_xscale() == "log" and ax.get_xlabel() == "I_s [-]"
+    heights = [p.get_height() for p in ax.patches]
+    assert max(heights) <= 1.0 + 1e-12
+
+
+def test_seed_dominance_order_on_the_bed(bed):
+    """Seed 002, Fig. 2d: I_s_e dominates the smallest I_s, I_s_T dominates at I_s >= 0.1."""
+    ds, _ = bed
+    edges, means, counts = plots.shares_by_I_s(ds)
+    low = np.flatnonzero(counts)[0]
+    assert means["I_s_e"][low] > 0.5
+    sh = plots.entropy_shares(ds)
+    high = (ds["I_s"] >= 0.1) & np.isfinite(sh["I_s_T"])
+    assert int(high.sum()) > 30  # enough cells for a pooled mean
+    pooled = {p: float(sh[p].where(high).mean()) for p in sh}
+    assert pooled["I_s_T"] > 0.5 and pooled["I_s_T"] == max(pooled.values())
+
+
+def test_save_figures_writes_all(bed, tmp_path):
+    """save_figures (used by --figures) writes Figs. 1a-b, 1c, 2a-c, 2d and 3 as PNG."""
+    ds, summary = bed
+    paths = plots.save_figures(ds, summary, str(tmp_path))
+    names = {os.path.basename(p) for p in paths}
+    assert names == {"pdfs.png", "maps.png", "I_s_vs_eps_s.png", "shares_maps.png", "shares_vs_I_s.png"}
+    assert all(os.path.getsize(p) > 10_000 for p in paths)
+
+
+def test_map_log_scale_when_decades(bed):
+    """plot_map picks a log colour scale for I_s (spans decades) and labels the colour bar with units."""
+    from matplotlib.colors import LogNorm
+
+    ds, _ = bed
+    ax = plots.plot_map(ds, "I_s")
+    assert isinstance(ax.collections[0].norm, LogNorm)
