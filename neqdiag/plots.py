@@ -150,7 +150,7 @@ def plot_share_maps(ds, *, frame=-1, axes=None):
             da = da.isel({dims[1]: slice(max(rows[0] - 1, 0), rows[-1] + 2)})
         m = ax.pcolormesh(da[dims[0]].values, da[dims[1]].values, da.values.T, vmin=0.0, vmax=1.0,
                           shading="nearest", cmap="magma")
-        ax.figure.colorbar(m, ax=ax, shrink=0.8).set_label(f"{labels[part]} [-]")
+        ax.figure.colorbar(m, ax=ax, shrink=0.8, pad=0.04).set_label(f"{labels[part]} [-]")
         ax.set_xlabel(f"{dims[0]} [m]")
         ax.set_ylabel(f"{dims[1]} [m]")
         ax.set_aspect("equal")
@@ -242,7 +242,10 @@ def save_figures(ds, summary, directory):
         plot_criterion_vs_eps(ds, "I_s", ax=ax)
         save(fig, "I_s_vs_eps_s.png")
     if all(n in ds for n in ("I_s",) + _PARTS):
-        fig, axes = plt.subplots(1, 3, figsize=(10, 4.2))
+        plane = _plane(ds["I_s"].isel(frame=-1) if "frame" in ds["I_s"].dims else ds["I_s"])
+        wide = np.ptp(ds[plane.dims[0]].values) > 1.5 * np.ptp(ds[plane.dims[1]].values)
+        # wide domains (a pseudo-2D bed's occupied part) stack the three maps; tall ones sit side by side
+        fig, axes = plt.subplots(3, 1, figsize=(6.5, 7.5)) if wide else plt.subplots(1, 3, figsize=(10, 4.2))
         plot_share_maps(ds, axes=axes)
         save(fig, "shares_maps.png")
         fig, ax = plt.subplots(figsize=(5.5, 3.8))
