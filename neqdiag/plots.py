@@ -15,9 +15,14 @@ _STYLE = {"I_s": "C0", "Kn_frac": "C1", "Kn_gran": "C2", "Kn_vel": "C3",
 
 
 def _plt():
+    import os
+    import sys
+
     import matplotlib
 
-    matplotlib.use("Agg", force=False)
+    # files only (Agg), unless the caller already chose a backend (a notebook's inline one, pyplot in use)
+    if not os.environ.get("MPLBACKEND") and "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     return plt

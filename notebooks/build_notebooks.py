@@ -124,7 +124,9 @@ ds, summary = analyze_frames([sc.sample(seed=k) for k in range(4)], cells=sc.cel
 floor = noise_floor(ds, ds["g0"].values)
 for part in ("I_s_T", "I_s_vel"):
     print(part, "measured", float(ds[part].mean()), "noise floor", float(np.nanmean(floor[part])))
-print("I_s_e", float(ds["I_s_e"].mean()), "exact", float(sc.truth()["I_s_e"].mean()))"""),
+print("I_s_e", float(ds["I_s_e"].mean()), "exact", float(sc.truth()["I_s_e"].mean()))
+from neqdiag import plots
+plots.plot_pdfs(summary, names=("I_s", "Kn_frac", "Kn_gran"));  # Kn_vel is undefined without drift"""),
     ("md", """## 2. A temperature gradient: I_s_T is known cell by cell
 
 theta = theta_0 exp(a x) at uniform eps_s: |grad ln theta| = a everywhere."""),
