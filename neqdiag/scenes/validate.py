@@ -289,10 +289,34 @@ def write_report(rows, info, path, command):
         ok = "-" if r["passed"] is None else ("yes" if r["passed"] else "**no**")
         lines.append(f"| {r['scene']} | {r['quantity']} | {_fmt(r['measured'])} | {_fmt(r['predicted'])} | "
                      f"{_fmt(r['difference'])} | {_fmt(r['se'])} | {r['sample']} | {tol} | {ok} | {r['note']} |")
+    failed = [r for r in rows if r["passed"] is False]
+    lines += ["", "## Predictions the DEM did not meet", ""]
+    if not failed:
+        lines.append("None: every comparison is within its tolerance.")
+    for r in failed:
+        why = next((text for key, text in _WHY.items() if key in r["quantity"]), "not explained yet")
+        lines.append(f"- {r['scene']}, {r['quantity']}: measured {_fmt(r['measured'])}, predicted "
+                     f"{_fmt(r['predicted'])} ({100 * r['difference']:+.1f} %). {why}")
     lines += ["", _NOTES]
     with atomic_path(path) as tmp, open(tmp, "w") as fh:
         fh.write("\n".join(lines) + "\n")
 
+
+_WHY = {
+    "(eq. 14)": "The DEM temperature is 18-24 % below seed 001 eq. 14 at every solid fraction, at any sample "
+                "size and at a hardness 10 times larger (checked: 1.89 against 1.96 at eps_s = 0.2), so it is "
+                "neither noise nor softness. Dropping the anisotropy factor [1 + pi/12 (5 - 3(2 - e))/(3 - e)] "
+                "of J in eq. 4 brings eq. 14 within 5-8 % (the 'J without' rows), and the eps_s dependence of "
+                "eq. 14 is met (the 'theta ratio' row): the level of the shear-stress closure is what differs.",
+    "(eq. 14 theta)": "Follows from the eq. 14 temperature above: with the DEM's own theta the same formula "
+                      "agrees (the '(DEM theta)' rows), so the criteria and the binning are not at fault.",
+    "I_s_vel, t <= t_0": "Only at 125 particles per cell (full run): from t = 0.1 t_0 on, I_s_vel is 40-70 % above "
+                         "the equilibrium floor while it matches it at t = 0 (ratio 1.09). The homogeneous "
+                         "cooling state is not an equilibrium: its long-wavelength transverse velocity "
+                         "fluctuations are enhanced (van Noije, Ernst, Brito & Orza, PRL 79, 411, 1997), a real "
+                         "velocity-gradient signal that the quick run (31 per cell) hides under the noise. "
+                         "I_s = I_s_e still holds to a few per cent.",
+}
 
 _NOTES = """## What the scenes are and what they test
 
