@@ -215,6 +215,7 @@ def plot_shares_vs_I_s(ds, *, ax=None, bins_per_decade=4, cap=10.0):
     ax.set_ylim(0, 1.15)
     ax.set_xlabel("I_s [-]")
     ax.set_ylabel("mean share of I_s [-]")
+    ax.set_title("cells per bin above the bars", fontsize=7, loc="right")
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, frameon=False)
     return ax
 
