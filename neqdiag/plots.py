@@ -99,8 +99,6 @@ def plot_pdfs(summary, *, names=("I_s", "Kn_frac", "Kn_gran", "Kn_vel"), ax=None
 
 def plot_criterion_vs_eps(ds, name="I_s", *, ax=None, cap=10.0):
     """A criterion against the solid fraction, coloured by density (seed Fig. 1c)."""
-    from matplotlib.colors import LogNorm
-
     plt = _plt()
     if ax is None:
         _, ax = plt.subplots(figsize=(4.5, 3.6))

@@ -160,3 +160,23 @@ def test_scene_cli_passes_options(monkeypatch, tmp_path, capsys):
     assert seen == {"name": "shear", "directory": str(tmp_path), "engine": None, "overwrite": False,
                     "preset": "geldart_b", "n_particles": 500, "eps_s": 0.3, "friction": 0.2}
     json.dumps(seen)
+
+
+def test_orthogonal_shear_dump_wraps_tilted_box(tmp_path):
+    """A triclinic frame (tilt xy = 0.3) becomes an orthogonal box [0, 1)^3 with x wrapped, y non-periodic."""
+    from neqdiag.io import iter_frames
+    from neqdiag.scenes.runner import orthogonal_shear_dump
+
+    tri = tmp_path / "d.tri"
+    # LAMMPS bounding box of a prism 0..1 with xy = 0.3: x from min(0, xy) to 1 + max(0, xy)
+    tri.write_text("ITEM: TIMESTEP\n10\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS xy xz yz pp pp pp\n"
+                   "0 1.3 0.3\n0 1 0\n0 1 0\nITEM: ATOMS id type x y z vx vy vz radius mass\n"
+                   "1 1 1.2 0.9 0.5 0.1 0 0 0.01 1\n2 1 0.1 0.1 0.5 -0.1 0 0 0.01 1\n")
+    out = tmp_path / "d.orth"
+    orthogonal_shear_dump(str(tri), str(out), dt=0.5)
+    (s,) = list(iter_frames([str(out)]))
+    assert np.allclose(s.box, [[0, 1], [0, 1], [0, 1]])
+    assert s.periodic == (True, False, True)
+    assert np.allclose(s.positions[:, 0], [0.2, 0.1])  # 1.2 wraps to 0.2
+    assert s.timestep == 10 and s.time == pytest.approx(5.0)
+    assert np.allclose(s.velocities[:, 0], [0.1, -0.1])

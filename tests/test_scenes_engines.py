@@ -171,3 +171,13 @@ def test_full_validation(tmp_path):
     rows, _ = validate.run_validation(str(tmp_path), full=True)
     bad = [r["quantity"] for r in rows if r["passed"] is False]
     assert all("eq. 14" in q for q in bad), bad
+
+
+def test_friction_and_small_preset_run(tmp_path):
+    """LAMMPS accepts the frictional contact (mu = 0.3) and the Geldart A preset (75 um); a head-on
+    collision has no tangential motion, so e stays 0.9 to 1 %."""
+    from neqdiag.scenes import run_scene
+
+    m = run_scene("collision", str(tmp_path / "c"), engine="lammps", preset="geldart_a", friction=0.3)
+    assert m["particles"]["d_p"] == 75e-6 and m["particles"]["friction"] == 0.3
+    assert abs(m["measured"]["restitution_pair"] - 0.9) <= 0.01

@@ -85,7 +85,7 @@ def check_hcs(workdir, *, engine="lammps", cells=(4, 4, 4), **params):
     t = np.array([s.timestep for s in snaps]) * m["contact"]["dt"]  # LIGGGHTS dumps carry no time
     theta = np.array([_global_theta(s) for s in snaps])
     n = m["n_particles"]
-    p, d, e = m["particles"], m["particles"]["d_p"], m["particles"]["restitution"]
+    d, e = m["particles"]["d_p"], m["particles"]["restitution"]
     theta0, t0, t0_se = fit_haff(t, theta, n)
     t0_enskog = haff_time_enskog(d, m["eps_s"], theta[0], e)
     resid = np.max(np.abs(theta / (theta0 / (1 + t / t0) ** 2) - 1))
