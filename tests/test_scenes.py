@@ -180,3 +180,12 @@ def test_orthogonal_shear_dump_wraps_tilted_box(tmp_path):
     assert np.allclose(s.positions[:, 0], [0.2, 0.1])  # 1.2 wraps to 0.2
     assert s.timestep == 10 and s.time == pytest.approx(5.0)
     assert np.allclose(s.velocities[:, 0], [0.1, -0.1])
+
+
+def test_bundled_hcs_row_against_enskog():
+    """The bundled LIGGGHTS run's fitted t_0 is 5.5 % above Enskog's (within the 10 % of validate.py)."""
+    from neqdiag.scenes.validate import check_bundled_hcs
+
+    (r,) = check_bundled_hcs()
+    assert r["predicted"] == pytest.approx(0.02043, abs=5e-5)
+    assert 0.0 < r["difference"] <= r["tolerance"]

@@ -28,7 +28,7 @@ from .kinetic import fit_haff, shear_entropy_ratio, shear_temperature_ratio
 from .runner import run_scene
 from .setup import haff_time_enskog
 
-__all__ = ["QUICK", "FULL", "check_collision", "check_hcs", "check_shear", "check_bed", "run_validation",
+__all__ = ["QUICK", "FULL", "check_collision", "check_hcs", "check_bundled_hcs", "check_shear", "check_bed", "run_validation",
            "write_report"]
 
 QUICK = {
@@ -128,6 +128,23 @@ def check_hcs(workdir, *, engine="lammps", cells=(4, 4, 4), **params):
                      se=se, tol=4 * se / pred + 0.1, sample=f"{n_cells} cells",
                      note="I_s = I_s_e up to the noise of I_s_T + I_s_vel"))
     return rows, {"meta": m, "times": t, "theta": theta, "theta0_fit": theta0, "t0_fit": t0, "ds": ds}
+
+
+BUNDLED_HCS = os.path.join(os.path.dirname(__file__), "..", "..", "data", "hcs", "dump.hcs.liggghts.gz")
+
+
+def check_bundled_hcs(path=BUNDLED_HCS, *, dt=2.5e-6, d_p=1e-3, restitution=0.9):
+    """Haff fit of the bundled LIGGGHTS cooling run (data/hcs, 4000 particles) against Enskog."""
+    snaps = list(iter_frames([path], units="si"))
+    t = np.array([s.timestep for s in snaps]) * dt
+    theta = np.array([_global_theta(s) for s in snaps])
+    n = snaps[0].n_particles
+    L = np.diff(snaps[0].box, axis=1).ravel()
+    eps = n * np.pi * d_p**3 / 6 / np.prod(L)
+    _, t0, se = fit_haff(t, theta, n)
+    return [_row("hcs", "Haff time t_0 [s], bundled data/hcs LIGGGHTS run (fit vs Enskog)", t0,
+                 haff_time_enskog(d_p, eps, theta[0], restitution), se=se, tol=0.10,
+                 sample=f"{n} particles, {len(t)} frames", note="LIGGGHTS-PUBLIC 3.8.0, dt = 2.5e-6 s")]
 
 
 def check_shear(workdir, *, engine="lammps", runs=None, cells_y=7):
@@ -256,6 +273,8 @@ def run_validation(workdir, *, full=False, engine="lammps"):
     rows = []
     rows += check_collision(workdir, engine=engine, **cfg["collision"])[0]
     rows += check_hcs(workdir, engine=engine, **cfg["hcs"])[0]
+    if os.path.exists(BUNDLED_HCS):  # a source checkout; an installed package has no data/
+        rows += check_bundled_hcs()
     rows += check_shear(workdir, runs=cfg["shear"])[0]
     rows += check_bed(workdir, engine=engine, **cfg["bed"])[0]
     return rows, {"wall_s": time.perf_counter() - t0, "mode": "full" if full else "quick", "engine": engine}
