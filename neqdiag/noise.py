@@ -135,7 +135,8 @@ def _component_variances(ds, kappa, positions="poisson"):
             var_eps = var_eps * structure_factor(ds["eps_s"].values)
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
-    v_t = np.stack([kappa["theta"] * _stencil_variance(np.nan_to_num(var_lnt * theta**2), ok_t, j,
+    off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
+    v_t = np.stack([kappa["theta"] * _stencil_variance(np.nan_to_num(var_lnt * theta**2), ok_t, off + j,
                                                        h[j], periodic[j]) for j in range(3)])
     with np.errstate(divide="ignore", invalid="ignore"):
         v_t = v_t / theta**2
@@ -145,9 +146,9 @@ def _component_variances(ds, kappa, positions="poisson"):
         with np.errstate(divide="ignore", invalid="ignore"):
             var_u = np.nan_to_num(th_i * true_factor / Nv)
         for j in range(3):
-            v_u[i, j] = kappa["u"] * _stencil_variance(var_u, ok_u, j, h[j], periodic[j])
-    v_e = np.stack([kappa["eps_s"] * _stencil_variance(var_eps, np.ones(shape, bool), j, h[j], periodic[j])
-                    for j in range(3)])
+            v_u[i, j] = kappa["u"] * _stencil_variance(var_u, ok_u, off + j, h[j], periodic[j])
+    v_e = np.stack([kappa["eps_s"] * _stencil_variance(var_eps, np.ones(shape, bool), off + j, h[j],
+                                                       periodic[j]) for j in range(3)])
     return v_t, v_u, v_e
 
 
@@ -169,9 +170,10 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
     Parameters
     ----------
     ds : xarray.Dataset
-        Binned fields of one frame (``count``, ``eps_s``, ``n``, ``d_p``,
-        ``theta``, optionally ``theta_x..z``, ``u_x..z``) with attrs
-        ``cell_size_m``, ``periodic`` and ``binning_method``.
+        Binned fields (``count``, ``eps_s``, ``n``, ``d_p``, ``theta``,
+        optionally ``theta_x..z``, ``u_x..z``) with dims (x, y, z) or
+        (frame, x, y, z) and attrs ``cell_size_m``, ``periodic`` and
+        ``binning_method``.
     g0 : array_like
         Radial distribution at contact per cell [-].
     quantile : float, optional

@@ -153,3 +153,16 @@ def test_mass_weighted_floor_uses_the_effective_count():
     ratio = m["I_s_vel"].values[ok].mean() / floor.mean()
     assert abs(ratio - 1) < 0.2, ratio
     assert np.mean(b["n_eff"].values[ok] / b["count"].values[ok]) < 0.5
+
+
+def test_floor_of_a_multi_frame_dataset_equals_the_per_frame_floors():
+    """Dims (frame, x, y, z): the stencils run along x, y, z only, frame by frame."""
+    sc = Uniform((6, 5, 4), 20)
+    snaps = [sc.sample(seed=k) for k in range(2)]
+    ds, _ = analyze_frames(snaps, cells=(6, 5, 4), restitution=0.9, criteria="I_s,Kn_frac,Kn_gran,Kn_vel")
+    both = noise_floor(ds, ds["g0"].values)
+    for k in range(2):
+        one = ds.isel(frame=k)
+        single = noise_floor(one, one["g0"].values)
+        for c in GRADIENT:
+            np.testing.assert_allclose(both[c][k], single[c], rtol=1e-12)
