@@ -44,6 +44,14 @@ is the level a cell must exceed to count as resolved (flag
 ``below_noise_floor``). I_s_e has no gradient: an equilibrium sample reads
 the same I_s_e, so it has no floor; I_s's floor is I_s_e plus the quantile
 of I_s_T + I_s_vel.
+
+Limits: the formulas are leading order in 1/N (on equilibrium samples the
+mean I_s_T reads 0.82-0.95 of the floor at 10 particles per cell and
+0.98-1.06 at 40); Kn_vel's floor divides by the measured |u_s|, so where
+the speed is itself noise the flag says that the velocity gradient is not
+resolved; with mass weights the centre mapping uses the Kish effective
+count n_eff, while the calibrated kappa of the other mappings assumes
+number weights.
 """
 
 import functools
@@ -125,7 +133,8 @@ def _component_variances(ds, kappa, positions="poisson"):
     unbiased = ds.attrs.get("theta_estimator", "biased") == "unbiased"
     # mass weights: the velocity averages have the Kish effective count n_eff (centre mapping;
     # the calibrated kappa of the other mappings assumes number weights)
-    Nv = ds["n_eff"].values if ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
+    centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
+    Nv = ds["n_eff"].values if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
     with np.errstate(divide="ignore", invalid="ignore"):
         nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
         var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
