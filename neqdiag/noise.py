@@ -15,8 +15,7 @@ Per-cell variances (Maxwellian velocities, N particles, fixed N):
 - solid fraction of a Poisson cell count: var(eps_s) = eps_s^2 / N
   (``positions='poisson'``, the default, and exact for the synthetic scenes).
   Real hard spheres fluctuate less: in a large cell var(N) = N S(0) with the
-  Carnahan-Starling S(0) = (1 - eps)^4 / (1 + 2 eps)^2
-  (``positions='hard_sphere'``). Cells of a few diameters lie in between: on
+  Carnahan-Starling S(0) (:func:`structure_factor`; ``positions='hard_sphere'``). Cells of a few diameters lie in between: on
   the bundled LIGGGHTS HCS dump (eps_s = 0.15, S(0)^(1/2) = 0.56) the rms
   Kn_frac is 0.63-0.75 of the Poisson floor. The default therefore errs
   high for Kn_frac on dense real data (more cells flagged), never low.
@@ -113,15 +112,22 @@ POSITIONS = ("poisson", "hard_sphere")
 
 
 def structure_factor(eps_s):
-    """Carnahan-Starling S(0) = (1 - eps)^4 / (1 + 2 eps)^2: var(N) / N of hard spheres in a large volume [-].
+    """Hard-sphere S(0) = var(N) / N in a large volume, Carnahan-Starling [-].
+
+    The compressibility route applied to the Carnahan-Starling equation of
+    state Z = (1 + eps + eps^2 - eps^3) / (1 - eps)^3 (Carnahan & Starling,
+    J. Chem. Phys. 51, 635, 1969): S(0) = [d(eps Z)/d eps]^-1
+    = (1 - eps)^4 / (1 + 4 eps + 4 eps^2 - 4 eps^3 + eps^4).
 
     Examples
     --------
+    By hand at eps = 0.15: 0.85^4 / (1 + 0.6 + 0.09 - 0.0135 + 0.0005) = 0.52201 / 1.67701:
+
     >>> round(float(structure_factor(0.15)), 4)
-    0.3089
+    0.3113
     """
     eps = np.asarray(eps_s, dtype=np.float64)
-    return (1.0 - eps) ** 4 / (1.0 + 2.0 * eps) ** 2
+    return (1.0 - eps) ** 4 / (1.0 + 4.0 * eps + 4.0 * eps**2 - 4.0 * eps**3 + eps**4)
 
 
 def _component_variances(ds, kappa, positions="poisson"):

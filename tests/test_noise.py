@@ -166,3 +166,16 @@ def test_floor_of_a_multi_frame_dataset_equals_the_per_frame_floors():
         single = noise_floor(one, one["g0"].values)
         for c in GRADIENT:
             np.testing.assert_allclose(both[c][k], single[c], rtol=1e-12)
+
+
+def test_structure_factor_is_the_carnahan_starling_compressibility():
+    """S(0) = 1 / d(eps Z)/d eps with Z the Carnahan-Starling compressibility factor (numerical derivative)."""
+    from neqdiag.noise import structure_factor
+
+    def z(e):
+        return (1 + e + e * e - e**3) / (1 - e) ** 3
+
+    for e in (0.05, 0.2, 0.4, 0.55):
+        h = 1e-6
+        slope = ((e + h) * z(e + h) - (e - h) * z(e - h)) / (2 * h)  # O(h^2) ~ 1e-12 error
+        assert float(structure_factor(e)) == pytest.approx(1 / slope, rel=1e-8)
