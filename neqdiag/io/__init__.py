@@ -3,14 +3,19 @@
 Each reader class declares ``format`` and ``extensions`` and registers
 itself in :data:`READERS`. Readers stream: iterating yields one
 :class:`neqdiag.Snapshot` (SI units) per frame and never holds a whole
-trajectory.
+trajectory. Every reader also offers ``index()`` (cheap per-frame
+descriptors with ``timestep`` and ``natoms``), ``time_of(info)`` [s] and
+``read(infos)``, so :func:`iter_frames` can select frames by number or time
+without parsing the frames it skips.
 """
 
 import os
+import re
 
 from ..errors import NeqdiagError
 
-__all__ = ["READERS", "register", "get_reader", "iter_frames", "open_dump"]
+__all__ = ["READERS", "register", "get_reader", "iter_frames", "open_dump", "parse_frames",
+           "parse_time_range", "order_by_timestep", "select"]
 
 READERS = {}
 
@@ -48,6 +53,8 @@ def get_reader(path, format=None):
     for cls in READERS.values():
         if any(name.endswith(ext) for ext in cls.extensions):
             return cls
+    if os.path.getsize(path) == 0:
+        raise NeqdiagError(f"{path}: empty file: no frame found")
     raise NeqdiagError(
         f"{path}: cannot tell the file format; known formats: {', '.join(sorted(READERS))} "
         "(pass format=... / --format)"
@@ -60,16 +67,128 @@ def open_dump(path, *, format=None, **options):
         raise NeqdiagError(f"{path}: no such file")
     if os.path.isdir(path):
         raise NeqdiagError(f"{path}: is a directory, expected a dump file")
-    return get_reader(path, format)(path, **options)
+    cls = get_reader(path, format)
+    accepted = getattr(cls, "options", None)
+    if accepted is not None:
+        extra = sorted(k for k, v in options.items() if k not in accepted and v is not None)
+        if extra:
+            raise NeqdiagError(f"{path}: option(s) {', '.join(extra)} do not apply to {cls.format} files")
+        options = {k: v for k, v in options.items() if k in accepted}
+    return cls(path, **options)
 
 
-def iter_frames(paths, *, format=None, **options):
-    """Yield snapshots from one or several files, in the order given."""
+def parse_frames(spec):
+    """``'START:STOP:STEP'`` (any part optional, negatives count from the end) or an int, to a slice.
+
+    >>> parse_frames("10:200:5"), parse_frames("3"), parse_frames("-5:")
+    (slice(10, 200, 5), slice(3, 4, None), slice(-5, None, None))
+    """
+    if spec is None or isinstance(spec, slice):
+        return spec
+    text = str(spec).strip()
+    parts = text.split(":")
+    try:
+        vals = [int(p) if p.strip() else None for p in parts]
+    except ValueError:
+        raise NeqdiagError(f"--frames: expected START:STOP:STEP of integers, found {text!r}") from None
+    if len(vals) == 1 and vals[0] is not None:
+        k = vals[0]
+        return slice(k, k + 1 if k != -1 else None)
+    if not 2 <= len(vals) <= 3 or (len(vals) == 3 and vals[2] is not None and vals[2] <= 0):
+        raise NeqdiagError(f"--frames: expected START:STOP:STEP with a positive STEP, found {text!r}")
+    return slice(*vals)
+
+
+def parse_time_range(spec):
+    """``'T0:T1'`` in seconds (either side optional, inclusive) to (t0, t1)."""
+    if spec is None or isinstance(spec, tuple):
+        return spec
+    text = str(spec).strip()
+    parts = text.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        t0 = float(parts[0]) if parts[0].strip() else float("-inf")
+        t1 = float(parts[1]) if parts[1].strip() else float("inf")
+    except ValueError:
+        raise NeqdiagError(f"--time-range: expected T0:T1 in seconds, found {text!r}") from None
+    if t1 < t0:
+        raise NeqdiagError(f"--time-range: T1 ({t1:g} s) is before T0 ({t0:g} s)")
+    return (t0, t1)
+
+
+def _natural_key(path):
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", os.path.basename(path))]
+
+
+def order_by_timestep(readers):
+    """Order readers of one-frame-per-file dumps by the timestep of their first frame.
+
+    Files whose first frame has no timestep keep a natural name order
+    (``PART_2`` before ``PART_10``).
+    """
+    if len(readers) < 2:
+        return readers
+
+    def key(item):
+        k, r = item
+        step = r.first_timestep()
+        return (step if step is not None and step >= 0 else float("inf"), _natural_key(r.path), k)
+
+    return [r for _, r in sorted(enumerate(readers), key=key)]
+
+
+def select(readers, frames=None, time_range=None):
+    """Yield (reader, [infos]) of the frames selected over all readers, in order."""
+    flat = [(r, info) for r in readers for info in r.index()]
+    chosen = range(len(flat))
+    if frames is not None:
+        chosen = chosen[frames]
+    chosen = list(chosen)
+    if time_range is not None:
+        t0, t1 = time_range
+        keep = []
+        for k in chosen:
+            r, info = flat[k]
+            t = r.time_of(info)
+            if t != t:  # NaN
+                raise NeqdiagError(f"{r.path}: frame {info.index} has no time; --time-range needs "
+                                   "ITEM: TIME in the dump (dump_modify time yes) or --dt")
+            if t0 <= t <= t1:
+                keep.append(k)
+        chosen = keep
+    groups = []
+    for k in chosen:
+        r, info = flat[k]
+        if groups and groups[-1][0] is r:
+            groups[-1][1].append(info)
+        else:
+            groups.append((r, [info]))
+    return groups
+
+
+def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
+    """Yield snapshots from one or several files.
+
+    Several files are ordered by the timestep of their first frame (per-step
+    dumps ``dump.*.liggghts`` are not ordered by name). ``frames``
+    (``'START:STOP:STEP'`` or a slice, over all files together) and
+    ``time_range`` (``'T0:T1'`` in seconds) select frames from a frame index
+    without parsing the skipped ones.
+    """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
-    for path in paths:
-        with open_dump(path, format=format, **options) as reader:
-            yield from reader
+    frames, time_range = parse_frames(frames), parse_time_range(time_range)
+    readers = [open_dump(os.fspath(p), format=format, **options) for p in paths]
+    readers = order_by_timestep(readers)
+    if frames is None and time_range is None:
+        for r in readers:
+            with r:
+                yield from r
+        return
+    for r, infos in select(readers, frames, time_range):
+        with r:
+            yield from r.read(infos)
 
 
-from . import lammps  # noqa: E402,F401  (registers the reader)
+from . import h5md, lammps, table, vtk  # noqa: E402,F401  (register the readers)

@@ -1,19 +1,25 @@
-"""LAMMPS / LIGGGHTS text dumps (``dump custom`` and ``dump atom``).
+"""LAMMPS / LIGGGHTS text dumps (``dump custom``, ``dump atom``), plain or compressed.
 
-Frames are read one at a time. Columns are found by name from the
-``ITEM: ATOMS`` line, in any order, extra columns ignored. Positions may be
-unscaled (``x``), scaled (``xs``), unwrapped (``xu``) or scaled unwrapped
-(``xsu``); unwrapped positions are wrapped back into periodic boxes by the
-binning. The particle count may change between frames. Values are converted
-to SI with the unit style given by the caller or by an ``ITEM: UNITS`` item.
+Frames stream one at a time. A frame is a run of ``ITEM:`` header items
+(``UNITS`` and ``TIME`` before ``TIMESTEP`` as LAMMPS writes them,
+``NUMBER OF ATOMS``, ``BOX BOUNDS`` with boundary flags and optional tilts,
+any other one-line item) ending with ``ITEM: ATOMS`` and its column names,
+then one line per atom. The atom block is read as one ``bytes`` object and
+parsed by a single numpy call; only the columns neqdiag uses are converted,
+so extra columns (even non-numeric ones) cost little. A frame index of byte
+offsets (:func:`scan_index`) lets frame and time selections skip frames
+without parsing their atom lines.
+
+Conversions done here, so that the Snapshot is SI and orthogonal:
+scaled positions to box units, unit style to SI (``ITEM: UNITS`` overrides
+the caller's guess), triclinic bounding boxes to the true box and particles
+into its orthogonal cell (:mod:`neqdiag.io.box`), and the printed precision
+of the velocities to a per-particle quantum (:mod:`neqdiag.io.precision`).
 """
 
-import bz2
-import gzip
 import io
-import itertools
-import lzma
 import warnings
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -21,32 +27,199 @@ from ..errors import InputError, NeqdiagError
 from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
+from ._stream import ByteStream, open_binary
+from .box import orthogonal_cell, triclinic_from_bounds
+from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
+from .precision import detect_digits, velocity_quantum
 
-__all__ = ["LammpsDumpReader", "open_text"]
+__all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump"]
 
-_POSITION_SETS = (("x", "y", "z"), ("xs", "ys", "zs"), ("xu", "yu", "zu"), ("xsu", "ysu", "zsu"))
+_SAMPLE_LINES = 200  # atom lines sampled per frame to detect the printed precision
+_BOUNDARY = {"p", "f", "s", "m"}
 
 
-def open_text(path):
-    """Open a possibly compressed text file for reading, by its magic bytes."""
-    with open(path, "rb") as fh:
-        magic = fh.read(6)
-    if magic[:2] == b"\x1f\x8b":
-        raw = gzip.open(path, "rb")
-    elif magic[:3] == b"BZh":
-        raw = bz2.open(path, "rb")
-    elif magic[:6] == b"\xfd7zXZ\x00":
-        raw = lzma.open(path, "rb")
-    elif magic[:4] == b"\x28\xb5\x2f\xfd":
+@dataclass
+class FrameInfo:
+    """Where a frame starts and what its header says (no atom line parsed)."""
+
+    path: str
+    index: int  # frame number within the file
+    offset: int  # byte offset of its first header line (decompressed stream)
+    line: int  # line number of that first header line (1-based)
+    timestep: int
+    natoms: int
+    time: float = float("nan")  # in the file's time unit; NaN without ITEM: TIME
+    header: dict = field(default_factory=dict, repr=False)
+
+
+class _Truncated(Exception):
+    """The file ends inside a frame."""
+
+
+class _Parser:
+    """Reads headers and atom blocks from a ByteStream, counting lines."""
+
+    def __init__(self, path, stream):
+        self.path, self.s, self.line = path, stream, 0
+        self.units = None  # ITEM: UNITS, written once at the start of a file
+        self._pending = None
+
+    def err(self, msg, frame, line=None):
+        return InputError(msg, path=self.path, frame=frame, line=self.line if line is None else line)
+
+    def readline(self):
+        if self._pending is not None:
+            ln, self._pending = self._pending, None
+        else:
+            ln = self.s.readline()
+        if ln:
+            self.line += 1
+        return ln
+
+    def unread(self, ln):
+        self._pending = ln
+        self.line -= 1
+
+    def text(self, raw, frame):
+        if b"\x00" in raw:
+            raise self.err("not a text dump (binary content)", frame)
         try:
-            import zstandard
-        except ImportError:
-            raise NeqdiagError(f"{path}: zstd-compressed; install the 'zstandard' package to read it") from None
-        raw = zstandard.ZstdDecompressor().stream_reader(open(path, "rb"), closefd=True)
-    else:
-        raw = open(path, "rb")
-    return io.TextIOWrapper(io.BufferedReader(raw) if not hasattr(raw, "peek") else raw,
-                            encoding="ascii", errors="strict", newline=None)
+            return raw.decode("ascii").strip()
+        except UnicodeDecodeError:
+            raise self.err("not a text dump (binary or non-ASCII content)", frame) from None
+
+    def header(self, frame):
+        """Header items up to ITEM: ATOMS: (dict, offset, first line); None at a clean end."""
+        h, offset, first = {}, None, None
+        while True:
+            pos = self.s.tell() if self._pending is None else None
+            raw = self.readline()
+            if not raw:
+                if h:
+                    raise _Truncated(f"file ends inside the header of frame {frame}")
+                return None
+            s = self.text(raw, frame)
+            if not s:
+                continue
+            if offset is None:
+                offset, first = pos, self.line
+            if not s.startswith("ITEM:"):
+                raise self.err(f"expected an 'ITEM:' line, found {s[:60]!r}", frame)
+            item = s[5:].strip()
+            if item.startswith("ATOMS"):
+                h["columns"] = item.split()[1:]
+                h["columns_line"] = self.line
+                return h, offset, first
+            if item.startswith("BOX BOUNDS"):
+                self._box(h, item, frame)
+                continue
+            raw = self.readline()
+            if not raw:
+                raise _Truncated(f"file ends after 'ITEM: {item}' in frame {frame}")
+            v = self.text(raw, frame)
+            if v.startswith("ITEM:"):  # an item without a value line: keep going
+                self.unread(raw)
+                h.setdefault("other", {})[item] = ""
+                continue
+            if item == "TIMESTEP":
+                h["timestep"] = self._int(v, frame, "timestep")
+            elif item in ("NUMBER OF ATOMS", "NUMBER OF ENTRIES"):
+                h["natoms"] = self._int(v, frame, "number of atoms")
+                if h["natoms"] < 0:
+                    raise self.err(f"expected a non-negative number of atoms, found {v!r}", frame)
+            elif item == "UNITS":
+                self.units = h["units"] = v
+            elif item == "TIME":
+                h["time"] = self._float(v, frame, "the time")
+            else:
+                h.setdefault("other", {})[item] = v
+
+    def _box(self, h, item, frame):
+        words = item.split()[2:]
+        if "abc" in words or "origin" in words:
+            raise self.err("general triclinic boxes ('BOX BOUNDS abc origin') are not supported; "
+                           "write the dump with a restricted triclinic box (the LAMMPS default)", frame)
+        tilted = {"xy", "xz", "yz"} <= set(words)
+        flags = [w for w in words if w not in ("xy", "xz", "yz")]
+        if len(flags) != 3 or any(len(f) != 2 or not set(f) <= _BOUNDARY for f in flags):
+            raise self.err(f"expected three boundary flags such as 'pp ff sm' after BOX BOUNDS, "
+                           f"found {' '.join(words)!r}", frame)
+        rows = []
+        for axis in "xyz":
+            raw = self.readline()
+            if not raw:
+                raise _Truncated(f"file ends inside BOX BOUNDS of frame {frame}")
+            rows.append(self._floats(self.text(raw, frame), 3 if tilted else 2, frame, f"the {axis} bounds"))
+        rows = np.array(rows)
+        if tilted:
+            h["box"], h["tilt"] = triclinic_from_bounds(rows)
+        else:
+            h["box"], h["tilt"] = rows, np.zeros(3)
+        h["periodic"] = tuple(f == "pp" for f in flags)
+        h["boundary"] = flags
+
+    def _int(self, s, frame, what):
+        try:
+            return int(s.split()[0])
+        except (ValueError, IndexError):
+            raise self.err(f"expected an integer {what}, found {s[:60]!r}", frame) from None
+
+    def _float(self, s, frame, what):
+        try:
+            return float(s.split()[0])
+        except (ValueError, IndexError):
+            raise self.err(f"expected a number for {what}, found {s[:60]!r}", frame) from None
+
+    def _floats(self, s, n, frame, what):
+        parts = s.split()
+        try:
+            vals = [float(p) for p in parts]
+        except ValueError:
+            vals = []
+        if len(vals) != n:
+            raise self.err(f"expected {n} numbers for {what}, found {s[:60]!r}", frame)
+        return vals
+
+
+def _check_header(p, h, frame, first):
+    for key, item in (("timestep", "TIMESTEP"), ("natoms", "NUMBER OF ATOMS"), ("box", "BOX BOUNDS")):
+        if key not in h:
+            raise p.err(f"header lacks 'ITEM: {item}' (frame header from line {first})", frame)
+
+
+def scan_index(path, *, limit=None):
+    """Index the frames of a dump: byte offsets and headers, atom lines skipped unparsed.
+
+    Returns
+    -------
+    frames : list of FrameInfo
+    truncated : str or None
+        Why the last frame is incomplete, if it is (it is left out).
+    """
+    frames = []
+    with ByteStream(path) as s:
+        p = _Parser(str(path), s)
+        k = 0
+        while limit is None or k < limit:
+            try:
+                got = p.header(k)
+            except _Truncated as exc:
+                return frames, str(exc)
+            if got is None:
+                break
+            h, offset, first = got
+            _check_header(p, h, k, first)
+            n = s.skip_lines(h["natoms"])
+            p.line += n
+            if n < h["natoms"]:
+                return frames, f"frame {k} is truncated ({n} of {h['natoms']} atom lines)"
+            h.setdefault("units", p.units)
+            frames.append(FrameInfo(str(path), k, offset, first, h["timestep"], h["natoms"],
+                                    h.get("time", float("nan")), h))
+            k += 1
+    if not frames and limit is None:
+        raise InputError("empty file: no frame found", path=path)
+    return frames, None
 
 
 @register
@@ -58,244 +231,330 @@ class LammpsDumpReader:
     path : str
         Dump file, plain or compressed (.gz, .bz2, .xz, .zst).
     units : str, default 'si'
-        LAMMPS unit style of the values; an ``ITEM: UNITS`` item in the file
-        overrides it.
-    diameter : float, optional
-        Diameter for every particle [in the dump's length unit], for dumps
-        without a ``radius`` or ``diameter`` column.
+        LAMMPS unit style of the values; an ``ITEM: UNITS`` item overrides it.
     lj_scales : tuple, optional
-        (length, mass, time) in SI for ``lj`` units.
+        (length [m], mass [kg], time [s]) of one reduced unit, for ``lj``.
+    diameter : float, optional
+        Diameter of every particle (file length unit) when the dump has no
+        ``radius``/``diameter`` column.
+    type_diameter, type_density : dict, optional
+        {type: value} in file units, for dumps without diameter / mass columns.
+    columns : dict or str, optional
+        Custom names: {canonical: file column}, e.g. ``{"vx": "c_vel[1]"}``.
+    dt : float, optional
+        Integration time step [s], for times of dumps without ``ITEM: TIME``.
+    need_velocity : bool, default True
+        Whether vx vy vz are required.
     """
 
     format = "lammps"
     extensions = (".dump", ".lammpstrj", ".liggghts", ".lammps")
+    options = ("units", "lj_scales", "diameter", "type_diameter", "type_density", "columns", "dt",
+               "need_velocity")
 
-    def __init__(self, path, *, units="si", diameter=None, lj_scales=None):
+    def __init__(self, path, *, units="si", lj_scales=None, diameter=None, type_diameter=None,
+                 type_density=None, columns=None, dt=None, need_velocity=True):
         self.path = str(path)
         self.units = units
-        self.diameter = diameter
         self.lj_scales = lj_scales
-        self._fh = None
-        self._line = 0
+        self.diameter = diameter
+        self.type_diameter = type_diameter
+        self.type_density = type_density
+        self.columns = columns or {}
+        self.dt = dt
+        self.need_velocity = need_velocity
+        get_units(units, lj_scales=lj_scales)  # refuse a bad style before reading
+        self._prev_tilt = None
+        self._index = None
 
     @staticmethod
     def guess_can_open(path):
         try:
-            with open_text(path) as fh:
-                head = fh.read(200)
-        except (OSError, UnicodeDecodeError, EOFError, NeqdiagError, ValueError):
+            with open_binary(path) as fh:
+                head = fh.read(400)
+        except (OSError, EOFError, NeqdiagError, ValueError):
             return False
-        return head.lstrip().startswith("ITEM: TIMESTEP")
+        return head.lstrip().startswith(b"ITEM:")
 
     def __enter__(self):
         return self
 
     def __exit__(self, *exc):
-        self.close()
+        pass
 
-    def close(self):
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+    def index(self):
+        """Frame index (list of :class:`FrameInfo`); warns about a truncated last frame."""
+        if self._index is None:
+            frames, truncated = scan_index(self.path)
+            if truncated:
+                warnings.warn(f"{self.path}: {truncated}; ignoring the incomplete last frame", stacklevel=2)
+            self._index = frames
+        return self._index
 
-    def _err(self, message, frame=None, line=None):
-        return InputError(message, path=self.path, frame=frame, line=line if line is not None else self._line)
+    def first_timestep(self):
+        """Timestep of the first frame (reads one header only)."""
+        frames, _ = scan_index(self.path, limit=1)
+        if not frames:
+            raise InputError("empty file: no frame found", path=self.path)
+        return frames[0].timestep
 
-    def _readline(self):
-        line = self._fh.readline()
-        if line:
-            self._line += 1
-        return line
+    def time_of(self, info):
+        """Time of an indexed frame [s]; NaN if the dump has no time and no ``dt`` was given."""
+        u = get_units(info.header.get("units") or self.units, lj_scales=self.lj_scales)
+        if np.isfinite(info.time):
+            return info.time * u.time
+        return info.timestep * self.dt if self.dt is not None else float("nan")
 
     def __iter__(self):
-        try:
-            self._fh = open_text(self.path)
-            frame = 0
+        return self.read()
+
+    def read(self, frames=None):
+        """Yield snapshots: every frame, or the indexed ``frames`` (FrameInfo, in file order)."""
+        self._prev_tilt = None
+        with ByteStream(self.path) as s:
+            p = _Parser(self.path, s)
+            if frames is not None:
+                for info in frames:
+                    s.seek(info.offset)
+                    p.line = info.line - 1
+                    p.units = info.header.get("units")
+                    p._pending = None
+                    snap = self._frame(p, info.index, info)
+                    if snap is None:
+                        return
+                    yield snap
+                return
+            k = 0
             while True:
-                try:
-                    snap = self._read_frame(frame)
-                except UnicodeDecodeError:
-                    raise self._err("not a text dump (binary or non-ASCII content)", frame) from None
+                snap = self._frame(p, k, None)
                 if snap is None:
+                    if k == 0:
+                        raise InputError("empty file: no frame found", path=self.path)
                     return
                 yield snap
-                frame += 1
-        finally:
-            self.close()
+                k += 1
 
-    def _read_header(self, frame):
-        """Header items up to ITEM: ATOMS; None at a clean end of file."""
-        header = {}
-        while True:
-            line = self._readline()
-            if not line:
-                if header:
-                    raise _Truncated(f"file ends inside the header of frame {frame}")
-                return None
-            s = line.strip()
-            if not s:
-                continue
-            if not s.startswith("ITEM:"):
-                raise self._err(f"expected an 'ITEM:' line, found {s[:60]!r}", frame)
-            item = s[5:].strip()
-            if item.startswith("ATOMS"):
-                header["columns"] = item.split()[1:]
-                return header
-            if item.startswith("BOX BOUNDS"):
-                words = item.split()[2:]
-                if "abc" in words or "origin" in words:
-                    raise self._err("general triclinic 'abc origin' boxes are not supported", frame)
-                if {"xy", "xz", "yz"} & set(words):
-                    raise self._err("triclinic boxes (BOX BOUNDS xy xz yz) are not supported yet", frame)
-                rows = []
-                for _ in range(3):
-                    ln = self._readline()
-                    if not ln:
-                        raise _Truncated(f"file ends inside BOX BOUNDS of frame {frame}")
-                    rows.append(self._floats(ln, 2, frame, "box bounds"))
-                flags = [w for w in words if w not in ("xy", "xz", "yz")]
-                header["box"] = np.array(rows)
-                header["periodic"] = tuple(f.startswith("pp") for f in flags) if len(flags) == 3 else (True,) * 3
-                continue
-            value = self._readline()
-            if not value:
-                raise _Truncated(f"file ends after 'ITEM: {item}' in frame {frame}")
-            v = value.strip()
-            if item == "TIMESTEP":
-                header["timestep"] = self._int(v, frame, "timestep")
-            elif item == "NUMBER OF ATOMS":
-                header["natoms"] = self._int(v, frame, "number of atoms")
-                if header["natoms"] < 0:
-                    raise self._err(f"negative NUMBER OF ATOMS {v}", frame)
-            elif item == "UNITS":
-                header["units"] = v
-            elif item == "TIME":
-                header["time"] = self._float(v, frame, "time")
-            else:
-                header.setdefault("other", {})[item] = v
-
-    def _int(self, s, frame, what):
+    def _frame(self, p, k, info):
         try:
-            return int(s.split()[0])
-        except (ValueError, IndexError):
-            raise self._err(f"expected an integer {what}, found {s[:60]!r}", frame) from None
-
-    def _float(self, s, frame, what):
-        try:
-            return float(s.split()[0])
-        except (ValueError, IndexError):
-            raise self._err(f"expected a number for {what}, found {s[:60]!r}", frame) from None
-
-    def _floats(self, line, n, frame, what):
-        parts = line.split()
-        try:
-            vals = [float(p) for p in parts[:n]]
-        except ValueError:
-            vals = []
-        if len(vals) != n:
-            raise self._err(f"expected {n} numbers for {what}, found {line.strip()[:60]!r}", frame)
-        return vals
-
-    def _read_frame(self, frame):
-        start_line = self._line + 1
-        try:
-            header = self._read_header(frame)
+            got = p.header(k)
         except _Truncated as exc:
-            warnings.warn(f"{self.path}: {exc}; ignoring the incomplete last frame", stacklevel=3)
+            warnings.warn(f"{self.path}: {exc}; ignoring the incomplete last frame", stacklevel=4)
             return None
-        if header is None:
+        if got is None:
             return None
-        for key, item in (("timestep", "TIMESTEP"), ("natoms", "NUMBER OF ATOMS"), ("box", "BOX BOUNDS")):
-            if key not in header:
-                raise self._err(f"header lacks 'ITEM: {item}' (frame header from line {start_line})", frame)
-        cols = header["columns"]
-        natoms = header["natoms"]
-        first = self._line + 1
-        lines = list(itertools.islice(self._fh, natoms))
-        self._line += len(lines)
-        if len(lines) < natoms:
-            warnings.warn(
-                f"{self.path}: frame {frame} is truncated ({len(lines)} of {natoms} atom lines); "
-                "ignoring the incomplete last frame",
-                stacklevel=3,
-            )
+        h, offset, first = got
+        _check_header(p, h, k, first)
+        n = h["natoms"]
+        start = p.line + 1
+        raw, found = p.s.read_lines(n)
+        p.line += found
+        if found < n:
+            warnings.warn(f"{self.path}: frame {k} is truncated ({found} of {n} atom lines); "
+                          "ignoring the incomplete last frame", stacklevel=4)
             return None
-        if not lines:
-            raise self._err("frame has zero atoms", frame)
-        data = self._parse_atoms(lines, len(cols), frame, first)
-        return self._snapshot(header, cols, data, frame)
+        if n == 0:
+            raise p.err("frame has zero atoms", k, h["columns_line"])
+        h.setdefault("units", p.units)
+        if not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
+            try:
+                return self._snapshot(p, h, raw, k, start)
+            except InputError:
+                warnings.warn(f"{self.path}: frame {k} is truncated (its last atom line is incomplete); "
+                              "ignoring the incomplete last frame", stacklevel=4)
+                return None
+        return self._snapshot(p, h, raw, k, start)
 
-    def _parse_atoms(self, lines, ncols, frame, first):
+    def _columns(self, p, h, k):
+        cols = apply_mapping(h["columns"], self.columns, self.path, k, h["columns_line"])
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                data = np.loadtxt(lines, dtype=np.float64, ndmin=2)
-        except ValueError:
-            data = None
-        if data is None or data.shape[1] != ncols:
-            for k, ln in enumerate(lines):
-                parts = ln.split()
-                if len(parts) != ncols:
-                    raise self._err(f"expected {ncols} columns, found {len(parts)}", frame, first + k)
-                try:
-                    [float(p) for p in parts]
-                except ValueError:
-                    raise self._err(f"non-numeric value in {ln.strip()[:60]!r}", frame, first + k) from None
-            raise self._err("atom lines do not parse", frame, first)
-        return data
+            names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
+        except ValueError as exc:
+            raise p.err(str(exc), k, h["columns_line"]) from None
+        return cols, names, pos_set
 
-    def _snapshot(self, header, cols, data, frame):
+    def _snapshot(self, p, h, raw, k, start):
+        cols, names, pos_set = self._columns(p, h, k)
         index = {c: i for i, c in enumerate(cols)}
-        where = f"{self.path}, frame {frame}"
-        pos_set = next((s for s in _POSITION_SETS if all(c in index for c in s)), None)
-        if pos_set is None:
-            raise self._err(f"no position columns (x y z, xs ys zs, xu yu zu or xsu ysu zsu); "
-                            f"the file has: {' '.join(cols)}", frame)
-        missing = [c for c in ("vx", "vy", "vz") if c not in index]
-        if missing:
-            raise self._err(f"missing velocity column(s) {' '.join(missing)}; the file has: {' '.join(cols)}", frame)
-        style = header.get("units", self.units)
-        u = get_units(style, lj_scales=self.lj_scales)
-        box = header["box"]
-        pos = data[:, [index[c] for c in pos_set]]
+        use = [index[c] for c in names]
+        data = _parse_block(p, raw, len(cols), use, k, start)
+        col = {c: data[:, j] for j, c in enumerate(names)}
+        _check_finite(p, col, k, start)
+        n = len(data)
+        style = h.get("units") or self.units
+        try:
+            u = get_units(style, lj_scales=self.lj_scales)
+        except NeqdiagError as exc:
+            raise p.err(str(exc), k, start - 1) from None
+        box, tilt, periodic = h["box"], h["tilt"], h["periodic"]
+        pos = np.column_stack([col[c] for c in pos_set])
         if pos_set[0].startswith("xs"):
-            pos = box[:, 0] + pos * (box[:, 1] - box[:, 0])
-        if "radius" in index:
-            diam = 2.0 * data[:, index["radius"]]
-        elif "diameter" in index:
-            diam = data[:, index["diameter"]]
-        elif self.diameter is not None:
-            diam = np.full(len(data), float(self.diameter))
-        else:
-            raise self._err(f"no 'radius' or 'diameter' column and no diameter given; "
-                            f"the file has: {' '.join(cols)}", frame)
-        mass = data[:, index["mass"]] * u.mass if "mass" in index else None
-        ids = data[:, index["id"]].astype(np.int64) if "id" in index else None
+            lat = np.array([[box[0, 1] - box[0, 0], 0, 0], [tilt[0], box[1, 1] - box[1, 0], 0],
+                            [tilt[1], tilt[2], box[2, 1] - box[2, 0]]])
+            pos = box[:, 0] + pos @ lat
+        vel = (np.column_stack([col[c] for c in VELOCITY]) if all(c in col for c in VELOCITY)
+               else np.zeros((n, 3)))
+        attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
+        if np.any(tilt):
+            pos, vel = self._unshear(pos, vel, h, k, pos_set, attrs)
+        ids = col["id"].astype(np.int64) if "id" in col else None
+        if ids is not None:
+            _check_unique(p, ids, k, start)
+        try:
+            diam, mass = diameters_and_masses(col, n, diameter=self.diameter, type_diameter=self.type_diameter,
+                                              type_density=self.type_density)
+        except ValueError as exc:
+            raise p.err(f"{exc}; the file has: {' '.join(h['columns'])}", k, h["columns_line"]) from None
+        pos = _check_inside(p, pos, box, periodic, k, start, diam)
         omegas = None
-        if all(c in index for c in ("omegax", "omegay", "omegaz")):
-            omegas = data[:, [index[c] for c in ("omegax", "omegay", "omegaz")]] / u.time
-        time = header.get("time", float("nan")) * u.time
+        if all(c in col for c in ("omegax", "omegay", "omegaz")):
+            omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
+        if all(c in col for c in VELOCITY):
+            fmts = [detect_digits(_column_sample(raw, index[c])) for c in VELOCITY]
+            if all(f is not None for f in fmts):
+                q = np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
+                attrs["velocity_quantum"] = q * u.velocity
+                attrs["printed_precision"] = {c: _fmt_name(f) for c, f in zip(VELOCITY, fmts)}
+        if "type" in col:
+            attrs["types"] = col["type"].astype(np.int64)
+        time = h["time"] * u.time if "time" in h else (
+            h["timestep"] * self.dt if self.dt is not None else float("nan"))
         try:
             return Snapshot(
-                positions=pos * u.length,
-                velocities=data[:, [index[c] for c in ("vx", "vy", "vz")]] * u.velocity,
-                diameters=diam * u.length,
-                box=box * u.length,
-                periodic=header["periodic"],
-                time=time,
-                timestep=header["timestep"],
-                masses=mass,
-                ids=ids,
-                omegas=omegas,
-                units=u.name,
-                source=where,
+                positions=pos * u.length, velocities=vel * u.velocity, diameters=diam * u.length,
+                box=box * u.length, periodic=periodic, time=time, timestep=h["timestep"],
+                masses=None if mass is None else mass * u.mass, ids=ids, omegas=omegas,
+                units=u.name, source=f"{self.path}, frame {k}", attrs=attrs,
             )
         except NeqdiagError as exc:
-            raise InputError(str(exc).replace(f" in {where}", ""), path=self.path, frame=frame) from None
+            raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path,
+                             frame=k) from None
+
+    def _unshear(self, pos, vel, h, k, pos_set, attrs):
+        """Map a sheared box into its orthogonal cell; correct shifted velocities by the tilt rate."""
+        rate = self._tilt_rate(h, k)
+        try:
+            pos2, vel2, shifted = orthogonal_cell(pos, vel, h["box"], h["tilt"], h["periodic"],
+                                                  None if pos_set[0].endswith("u") else rate)
+        except NeqdiagError as exc:
+            raise InputError(str(exc), path=self.path, frame=k) from None
+        u = get_units(h.get("units") or self.units, lj_scales=self.lj_scales)
+        attrs["tilt"] = h["tilt"] * u.length
+        if rate is not None:
+            attrs["tilt_rate"] = np.asarray(rate) * u.velocity
+        attrs["remapped_particles"] = shifted
+        if shifted and rate is None and not pos_set[0].endswith("u"):
+            warnings.warn(f"{self.path}, frame {k}: {shifted} particle(s) lie outside the sheared cell and were "
+                          "shifted by a lattice vector without the velocity change of 'remap v', because the "
+                          "tilt rate is unknown (dump with 'dump_modify time yes' or give dt)", stacklevel=5)
+        return pos2, vel2
+
+    def _tilt_rate(self, h, k):
+        """d(xy, xz, yz)/dt from this frame and its neighbour (file units), or None."""
+        def t_of(hh):
+            if "time" in hh:
+                return hh["time"]
+            return hh["timestep"] * self.dt / get_units(hh.get("units") or self.units,
+                                                        lj_scales=self.lj_scales).time if self.dt else None
+
+        cur = (t_of(h), h["tilt"], h["box"])
+        other = self._prev_tilt
+        self._prev_tilt = cur
+        if other is None:  # first frame read: use the next frame of the file
+            frames, _ = scan_index(self.path, limit=k + 2)
+            nxt = [f for f in frames if f.index == k + 1]
+            if not nxt:
+                return None
+            hh = nxt[0].header
+            other = (t_of(hh), hh["tilt"], hh["box"])
+        if cur[0] is None or other[0] is None or cur[0] == other[0]:
+            return None
+        lengths = (cur[2][:, 1] - cur[2][:, 0])
+        d = np.asarray(cur[1]) - np.asarray(other[1])
+        period = np.array([lengths[0], lengths[0], lengths[1]])  # LAMMPS flips xy, xz by lx, yz by ly
+        d = d - period * np.round(d / period)
+        return d / (cur[0] - other[0])
 
 
-class _Truncated(Exception):
-    """The file ends inside a frame."""
+def _fmt_name(fmt):
+    kind, digits = fmt
+    return f"%.{digits}g" if kind == "relative" else f"%.{digits}f"
+
+
+def _column_sample(raw, j):
+    lines = raw.split(b"\n", _SAMPLE_LINES)[:_SAMPLE_LINES]
+    out = []
+    for ln in lines:
+        parts = ln.split()
+        if len(parts) > j:
+            out.append(parts[j])
+    return out
+
+
+def _parse_block(p, raw, ncols, use, k, start):
+    """Parse the atom lines with one numpy call; on failure find the offending line."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            data = np.loadtxt(io.BytesIO(raw), dtype=np.float64, comments=None, quotechar=None,
+                              usecols=use, ndmin=2)
+        width = len(raw.split(b"\n", 1)[0].split())
+        if width == ncols:
+            return data
+    except ValueError:
+        pass
+    for j, ln in enumerate(raw.split(b"\n")):
+        if not ln.strip() and j == raw.count(b"\n"):
+            continue
+        text = p.text(ln, k) if ln else ""
+        parts = text.split()
+        if len(parts) != ncols:
+            raise p.err(f"expected {ncols} columns, found {len(parts)}", k, start + j)
+        for i in use:
+            try:
+                float(parts[i])
+            except ValueError:
+                raise p.err(f"non-numeric value {parts[i][:30]!r} in column {i + 1}", k, start + j) from None
+    raise p.err("atom lines do not parse", k, start)
+
+
+def _check_finite(p, col, k, start):
+    for name, v in col.items():
+        bad = ~np.isfinite(v)
+        if np.any(bad):
+            j = int(np.argmax(bad))
+            raise p.err(f"non-finite value {float(v[j])} in column {name}", k, start + j)
+
+
+def _check_unique(p, ids, k, start):
+    order = np.argsort(ids, kind="stable")
+    dup = np.flatnonzero(ids[order][1:] == ids[order][:-1])
+    if len(dup):
+        j = int(order[dup[0] + 1])
+        first = int(order[dup[0]])
+        raise p.err(f"duplicated particle id {int(ids[j])} (also on line {start + first})", k, start + j)
+
+
+def _check_inside(p, pos, box, periodic, k, start, d):
+    """Refuse particles outside a non-periodic box; clip those within one diameter (skin drift).
+
+    Between neighbour-list rebuilds LAMMPS does not re-wrap or re-shrink, so
+    a centre may lie up to about half the skin outside an 'ff'/'ss' box;
+    anything beyond one particle diameter is a broken file.
+    """
+    for a in range(3):
+        if periodic[a]:
+            continue
+        lo, hi = box[a]
+        tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d)))
+        out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
+        if np.any(out):
+            j = int(np.argmax(out))
+            raise p.err(f"particle outside the non-periodic box: {'xyz'[a]} = {pos[j, a]:.6g} not in "
+                        f"[{lo:.6g}, {hi:.6g}] ({int(out.sum())} such particle(s))", k, start + j)
+        if np.any((pos[:, a] < lo) | (pos[:, a] > hi)):
+            pos = pos.copy()
+            pos[:, a] = np.clip(pos[:, a], lo, hi)
+    return pos
 
 
 def write_lammps_dump(path, snapshots, *, units="si", precision=9):
@@ -316,15 +575,18 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
         for k, s in enumerate(snapshots):
             flags = " ".join("pp" if p else "ff" for p in s.periodic)
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
-            fh.write(f"ITEM: TIMESTEP\n{s.timestep if s.timestep >= 0 else k}\n")
+            types = s.attrs.get("types", np.ones(s.n_particles, dtype=np.int64))
+            if k == 0:
+                fh.write(f"ITEM: UNITS\n{u.name}\n")
             if np.isfinite(s.time):
                 fh.write(f"ITEM: TIME\n{float(s.time / u.time):.17g}\n")
+            fh.write(f"ITEM: TIMESTEP\n{s.timestep if s.timestep >= 0 else k}\n")
             fh.write(f"ITEM: NUMBER OF ATOMS\n{s.n_particles}\nITEM: BOX BOUNDS {flags}\n")
             for lo, hi in s.box / u.length:
                 fh.write(f"{float(lo):.17g} {float(hi):.17g}\n")
             fh.write("ITEM: ATOMS id type x y z vx vy vz radius\n")
             table = np.column_stack([
-                ids, np.ones(s.n_particles), s.positions / u.length,
+                ids, types, s.positions / u.length,
                 s.velocities / u.velocity, 0.5 * s.diameters / u.length,
             ])
             np.savetxt(fh, table, fmt=["%d", "%d"] + [fmt] * 7)

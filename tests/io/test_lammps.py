@@ -65,9 +65,9 @@ def test_gzip_same_as_plain(tmp_path):
 
 def test_units_conversion_cgs(tmp_path):
     p = tmp_path / "c.dump"
-    _write(p, [[[1, 1, 0.5, 0.5, 0.5, 10.0, 0, 0, 0.05]]])
+    _write(p, [[[1, 1, 0.005, 0.01, 0.02, 10.0, 0, 0, 0.05]]])
     s = next(iter(iter_frames(p, units="cgs")))
-    np.testing.assert_allclose(s.positions, [[5e-3] * 3])
+    np.testing.assert_allclose(s.positions, [[5e-5, 1e-4, 2e-4]])
     np.testing.assert_allclose(s.velocities[0, 0], 0.1)
     np.testing.assert_allclose(s.diameters, 1e-3)
 

@@ -1,0 +1,154 @@
+"""Byte streams over plain or compressed files, with line skipping and forward seeks.
+
+Text dumps are read as bytes: header lines one at a time, atom blocks as
+one ``bytes`` object handed to a single numpy parse. Offsets are byte
+positions in the *decompressed* stream, so a frame index built once works
+for ``.gz``, ``.bz2``, ``.xz`` and ``.zst`` files too (a forward seek in a
+compressed stream decompresses and discards, it never parses).
+"""
+
+import bz2
+import gzip
+import lzma
+
+import numpy as np
+
+from ..errors import NeqdiagError
+
+__all__ = ["open_binary", "compression_of", "ByteStream"]
+
+_CHUNK = 1 << 20
+_MAGIC = ((b"\x1f\x8b", "gz"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zst"))
+
+
+def compression_of(path):
+    """'gz', 'bz2', 'xz', 'zst' or None, from the file's magic bytes."""
+    with open(path, "rb") as fh:
+        magic = fh.read(6)
+    return next((name for m, name in _MAGIC if magic.startswith(m)), None)
+
+
+def open_binary(path):
+    """Open a possibly compressed file as a readable binary stream (by magic bytes)."""
+    kind = compression_of(path)
+    if kind == "gz":
+        return gzip.open(path, "rb")
+    if kind == "bz2":
+        return bz2.open(path, "rb")
+    if kind == "xz":
+        return lzma.open(path, "rb")
+    if kind == "zst":
+        try:
+            import zstandard
+        except ImportError:
+            raise NeqdiagError(f"{path}: zstd-compressed; install the 'zstandard' package to read it") from None
+        return zstandard.ZstdDecompressor().stream_reader(open(path, "rb"), closefd=True)
+    return open(path, "rb", buffering=0)
+
+
+class ByteStream:
+    """Forward-only buffered reader that knows its byte offset.
+
+    Parameters
+    ----------
+    path : str
+        File to read; compression is detected from the magic bytes.
+    """
+
+    def __init__(self, path):
+        self.path = str(path)
+        self.compressed = compression_of(self.path) is not None
+        self._raw = open_binary(self.path)
+        self._buf = b""
+        self._i = 0  # first unread byte of _buf
+        self._pos = 0  # offset of _buf[_i] in the decompressed stream
+
+    def close(self):
+        self._raw.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def tell(self):
+        """Byte offset of the next unread byte."""
+        return self._pos
+
+    def _fill(self):
+        """Append the next chunk to the unread bytes; False at the end of the stream."""
+        data = self._raw.read(_CHUNK)
+        if not data:
+            return False
+        self._buf = self._buf[self._i:] + data
+        self._i = 0
+        return True
+
+    def _take(self, cut, keep):
+        """Consume unread bytes up to buffer index ``cut``."""
+        out = self._buf[self._i:cut] if keep else None
+        self._pos += cut - self._i
+        self._i = cut
+        return out
+
+    def readline(self):
+        """Next line including its newline; b'' at the end of the stream."""
+        while True:
+            k = self._buf.find(b"\n", self._i)
+            if k >= 0:
+                return self._take(k + 1, True)
+            if not self._fill():
+                return self._take(len(self._buf), True)
+
+    def _advance_lines(self, n, keep):
+        """Consume n lines; return them joined if ``keep``, and how many were found."""
+        parts, found = [], 0
+        while found < n:
+            if self._i >= len(self._buf) and not self._fill():
+                break
+            view = np.frombuffer(self._buf, dtype=np.uint8, offset=self._i)
+            nl = np.flatnonzero(view == 10)
+            need = n - found
+            if len(nl) >= need:
+                cut, found = self._i + int(nl[need - 1]) + 1, n
+            elif len(nl):
+                cut, found = self._i + int(nl[-1]) + 1, found + len(nl)
+            elif self._fill():
+                continue
+            else:  # an unterminated last line still counts
+                cut, found = len(self._buf), found + 1
+            part = self._take(cut, keep)
+            if keep:
+                parts.append(part)
+        return (b"".join(parts) if keep else None), found
+
+    def read_lines(self, n):
+        """The next n lines as one bytes object, and the number of lines found (< n at EOF)."""
+        return self._advance_lines(n, True)
+
+    def skip_lines(self, n):
+        """Skip n lines without keeping them; return how many were skipped."""
+        return self._advance_lines(n, False)[1]
+
+    def seek(self, offset):
+        """Move to byte ``offset``: forward moves discard (plain files seek), backward ones reopen."""
+        if offset < self._pos:
+            self._raw.close()
+            self._raw = open_binary(self.path)
+            self._buf, self._i, self._pos = b"", 0, 0
+        ahead = offset - self._pos
+        if ahead <= len(self._buf) - self._i:
+            self._take(self._i + ahead, False)
+            return
+        if not self.compressed:
+            self._raw.seek(offset)
+            self._buf, self._i, self._pos = b"", 0, offset
+            return
+        self._take(len(self._buf), False)
+        while self._pos < offset:
+            data = self._raw.read(min(_CHUNK, offset - self._pos))
+            if not data:
+                raise NeqdiagError(f"{self.path}: cannot seek to byte {offset}: the file is shorter")
+            self._pos += len(data)
+        self._buf, self._i = b"", 0

@@ -1,0 +1,391 @@
+"""H5MD particle files (HDF5 for molecular data, version 1.1): neqdiag's native particle format.
+
+Layout read and written (``<g>`` is the particle group, default ``all``)::
+
+    h5md/                      version = [1, 1]; author/ (name), creator/ (name, version)
+    particles/<g>/box/         dimension = 3, boundary = ["periodic" | "none"] x 3
+        edges/{value, step, time}          box lengths, time-dependent
+        neqdiag_lower/{value, step, time}  lower corner (not defined by H5MD; optional)
+    particles/<g>/position/{value, step, time}     value [frame][N][3], unit attribute
+    particles/<g>/velocity/{value, step, time}
+    particles/<g>/diameter/{value, step, time}     (or radius/...), [frame][N]
+    particles/<g>/mass, id, species                 optional, same layout
+
+Units come from each dataset's ``unit`` attribute (``m``, ``nm``,
+``nm ps-1``, ...), converted to SI here; without one the ``units`` option
+applies. A variable particle count is stored H5MD-style: arrays sized for
+the largest frame, absent slots with ``id`` = -1 (and NaN values).
+Files from other writers (MDAnalysis, LAMMPS ``dump h5md``) need not carry
+a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
+"""
+
+import warnings
+
+import numpy as np
+
+from .. import __version__
+from ..errors import InputError, NeqdiagError
+from ..snapshot import Snapshot
+from ..units import get_units
+from . import register
+from .box import orthogonal_cell
+from .columns import diameters_and_masses
+from .lammps import FrameInfo
+from .precision import float_quantum
+
+__all__ = ["H5mdReader", "write_h5md", "unit_factor"]
+
+_PREFIX = {"": 1.0, "k": 1e3, "c": 1e-2, "m": 1e-3, "u": 1e-6, "µ": 1e-6, "μ": 1e-6, "n": 1e-9,
+           "p": 1e-12, "f": 1e-15}
+_BASE = {"m": 1.0, "s": 1.0, "g": 1e-3, "A": 1e-10, "Angstrom": 1e-10, "angstrom": 1e-10, "Å": 1e-10,
+         "amu": 1.66053906660e-27, "u": 1.66053906660e-27, "Da": 1.66053906660e-27, "micron": 1e-6,
+         "1": 1.0}
+
+
+def _token_factor(tok, unit):
+    base, exp = tok, 1
+    for k in range(len(tok) - 1, -1, -1):  # trailing exponent such as s-1, m2
+        if not (tok[k].isdigit() or tok[k] in "+-"):
+            base, exp = tok[: k + 1], int(tok[k + 1:]) if k + 1 < len(tok) else 1
+            break
+    if base in _BASE:
+        return _BASE[base] ** exp
+    if len(base) > 1 and base[0] in _PREFIX and base[1:] in ("m", "s", "g"):
+        return (_PREFIX[base[0]] * _BASE[base[1:]]) ** exp
+    raise NeqdiagError(f"unknown unit {tok!r} in {unit!r}")
+
+
+def unit_factor(unit):
+    """SI value of one ``unit`` (H5MD/UDUNITS-style string such as ``'nm ps-1'``).
+
+    >>> unit_factor("nm ps-1"), unit_factor("mm"), unit_factor("m/s")
+    (1000.0, 0.001, 1.0)
+    """
+    text = unit.decode() if isinstance(unit, bytes) else str(unit)
+    factor = 1.0
+    num, _, den = text.replace("*", " ").partition("/")
+    for tok in num.split():
+        factor *= _token_factor(tok, text)
+    for tok in den.split():
+        factor /= _token_factor(tok, text)
+    return factor
+
+
+def _element(group, name):
+    """(value dataset, step array or None, time array or None) of an H5MD element, or None."""
+    if name not in group:
+        return None
+    obj = group[name]
+    if hasattr(obj, "shape"):  # a plain dataset: time-independent
+        return obj, None, None
+    if "value" not in obj:
+        return None
+    step = obj["step"][()] if "step" in obj else None
+    time = obj["time"] if "time" in obj else None
+    return obj["value"], step, time
+
+
+@register
+class H5mdReader:
+    """Stream the frames of an H5MD file as SI snapshots.
+
+    Parameters
+    ----------
+    path : str
+    group : str, optional
+        Particle group under ``/particles``; default ``all`` or the only one.
+    units : str, default 'si'
+        LAMMPS unit style for datasets without a ``unit`` attribute.
+    diameter, type_diameter, type_density : optional
+        As for :class:`neqdiag.io.lammps.LammpsDumpReader` (file units).
+    """
+
+    format = "h5md"
+    extensions = (".h5", ".h5md", ".hdf5")
+    options = ("units", "lj_scales", "diameter", "type_diameter", "type_density", "group", "need_velocity")
+
+    def __init__(self, path, *, group=None, units="si", lj_scales=None, diameter=None, type_diameter=None,
+                 type_density=None, need_velocity=True):
+        import h5py
+
+        self.path = str(path)
+        self.units = get_units(units, lj_scales=lj_scales)
+        self.diameter, self.type_diameter, self.type_density = diameter, type_diameter, type_density
+        self.need_velocity = need_velocity
+        try:
+            self._f = h5py.File(self.path, "r")
+        except OSError as exc:
+            raise InputError(f"not an HDF5 file ({exc})", path=self.path) from None
+        if "h5md" not in self._f or "particles" not in self._f:
+            self._f.close()
+            raise InputError("not an H5MD file: no 'h5md' and 'particles' groups", path=self.path)
+        groups = list(self._f["particles"])
+        if group is None:
+            group = "all" if "all" in groups else (groups[0] if len(groups) == 1 else None)
+        if group not in groups:
+            self._f.close()
+            raise InputError(f"particle group {group!r} not found; the file has: {' '.join(groups)} (--group)",
+                             path=self.path)
+        self.group = group
+        self._g = self._f["particles"][group]
+        pos = _element(self._g, "position")
+        if pos is None or pos[1] is None:
+            self._f.close()
+            raise InputError(f"particles/{group} has no time-dependent 'position' element", path=self.path)
+        self._pos = pos
+
+    @staticmethod
+    def guess_can_open(path):
+        with open(path, "rb") as fh:
+            return fh.read(8) == b"\x89HDF\r\n\x1a\n"
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def close(self):
+        if self._f:
+            self._f.close()
+
+    def _scale(self, dataset, dim):
+        """SI factor of a dataset: its unit attribute, else the unit style's."""
+        unit = dataset.attrs.get("unit")
+        if unit is not None:
+            return unit_factor(unit)
+        return {"length": self.units.length, "velocity": self.units.velocity, "mass": self.units.mass,
+                "time": self.units.time}[dim]
+
+    def index(self):
+        value, step, time = self._pos
+        times = np.full(len(step), np.nan) if time is None else np.asarray(time[()], float) * self._scale(time, "time")
+        return [FrameInfo(self.path, k, -1, -1, int(step[k]), int(value.shape[1]), float(times[k]))
+                for k in range(len(step))]
+
+    def first_timestep(self):
+        return int(self._pos[1][0])
+
+    def time_of(self, info):
+        return info.time
+
+    def __iter__(self):
+        return self.read()
+
+    def read(self, frames=None):
+        infos = self.index() if frames is None else frames
+        for info in infos:
+            yield self._frame(info)
+
+    def _at(self, name, step, k_pos):
+        """Value of element ``name`` at ``step`` (frame k_pos of position if steps are shared)."""
+        el = _element(self._g, name)
+        if el is None:
+            return None, None
+        value, steps, _ = el
+        if steps is None:
+            return value[()], value
+        hit = np.flatnonzero(np.asarray(steps) == step)
+        if not len(hit):
+            raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
+                             frame=k_pos)
+        return value[int(hit[0])], value
+
+    def _box(self, step, k):
+        box_g = self._g.get("box")
+        if box_g is None:
+            raise InputError(f"particles/{self.group} has no 'box' group", path=self.path, frame=k)
+        boundary = [b.decode() if isinstance(b, bytes) else str(b) for b in box_g.attrs.get("boundary", [])]
+        if len(boundary) != 3 or any(b not in ("periodic", "none") for b in boundary):
+            raise InputError(f"box boundary attribute must be three of 'periodic'/'none', found {boundary}",
+                             path=self.path, frame=k)
+        edges, ds = self._at_group(box_g, "edges", step, k)
+        scale = self._scale(ds, "length")
+        edges = np.asarray(edges, float) * scale
+        tilt = np.zeros(3)
+        if edges.shape == (3, 3):
+            if np.any(np.triu(edges, 1)):
+                raise InputError("box edges matrix is not in restricted form (a along x, b in the xy plane)",
+                                 path=self.path, frame=k)
+            tilt = np.array([edges[1, 0], edges[2, 0], edges[2, 1]])
+            edges = np.diag(edges).copy()
+        lower = None
+        if "neqdiag_lower" in box_g:
+            lower, ds_l = self._at_group(box_g, "neqdiag_lower", step, k)
+            lower = np.asarray(lower, float) * self._scale(ds_l, "length")
+        return edges, tilt, lower, tuple(b == "periodic" for b in boundary)
+
+    def _at_group(self, parent, name, step, k):
+        el = _element(parent, name)
+        if el is None:
+            raise InputError(f"box has no '{name}'", path=self.path, frame=k)
+        value, steps, _ = el
+        if steps is None:
+            return value[()], value
+        hit = np.flatnonzero(np.asarray(steps) == step)
+        j = int(hit[0]) if len(hit) else int(np.searchsorted(steps, step, side="right") - 1)
+        return value[max(j, 0)], value
+
+    def _frame(self, info):
+        k, step = info.index, info.timestep
+        value = self._pos[0]
+        pos = np.asarray(value[k], dtype=np.float64) * self._scale(value, "length")
+        ids, _ = self._at("id", step, k)
+        present = np.ones(len(pos), bool) if ids is None else np.asarray(ids) >= 0
+        pos = pos[present]
+        vel, vds = self._at("velocity", step, k)
+        if vel is None:
+            if self.need_velocity:
+                raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
+            vel_si, quantum = np.zeros_like(pos), None
+        else:
+            raw_v = np.asarray(vel)[present]
+            vel_si = raw_v.astype(np.float64) * self._scale(vds, "velocity")
+            quantum = float_quantum(raw_v) * self._scale(vds, "velocity") if raw_v.dtype.itemsize < 8 else None
+        col, scales = {}, {}
+        for name in ("diameter", "radius", "mass", "species"):
+            v, ds = self._at(name, step, k)
+            if v is not None:
+                v = np.asarray(v)
+                col["type" if name == "species" else name] = (v[present] if v.ndim else np.full(len(pos), v)).astype(float)
+                if name != "species":
+                    scales[name] = self._scale(ds, "mass" if name == "mass" else "length")
+        try:
+            d, m = diameters_and_masses(col, len(pos), diameter=self.diameter, type_diameter=self.type_diameter,
+                                        type_density=self.type_density)
+        except ValueError as exc:
+            raise InputError(f"{exc}; particles/{self.group} has: {' '.join(self._g)}", path=self.path,
+                             frame=k) from None
+        if "radius" in col or "diameter" in col:
+            d = d * scales["radius" if "radius" in col else "diameter"]
+        else:
+            d = d * self.units.length
+        if m is not None:
+            m = m * (scales["mass"] if "mass" in col else self.units.mass)
+        edges, tilt, lower, periodic = self._box(step, k)
+        lower = self._lower(pos, edges, lower, periodic, k)
+        box = np.column_stack([lower, lower + edges])
+        attrs = {}
+        if np.any(tilt):
+            pos, vel_si, _ = orthogonal_cell(pos, vel_si, box, tilt, periodic)
+            attrs["tilt"] = tilt
+        if quantum is not None:
+            attrs["velocity_quantum"] = quantum
+        extra = self._g.get("neqdiag_velocity_quantum")
+        if extra is not None:
+            attrs["velocity_quantum"] = np.asarray(extra["value"][k])[present]
+        if "type" in col:
+            attrs["types"] = col["type"].astype(np.int64)
+        omegas, _ = self._at("neqdiag_angular_velocity", step, k)
+        try:
+            return Snapshot(positions=pos, velocities=vel_si, diameters=d, box=box, periodic=periodic,
+                            time=info.time, timestep=step, masses=m,
+                            ids=None if ids is None else np.asarray(ids)[present].astype(np.int64),
+                            omegas=None if omegas is None else np.asarray(omegas, float)[present],
+                            units="si", source=f"{self.path}, frame {k}", attrs=attrs)
+        except NeqdiagError as exc:
+            raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path, frame=k) from None
+
+    def _lower(self, pos, edges, lower, periodic, k):
+        """Lower box corner: stored, else 0 if the particles fit [0, L], else the particles' minimum."""
+        if lower is not None:
+            return lower
+        lo = np.zeros(3)
+        tol = 1e-6 * edges
+        pmin, pmax = pos.min(axis=0), pos.max(axis=0)
+        for a in range(3):
+            if pmin[a] >= -tol[a] and pmax[a] <= edges[a] + tol[a]:
+                continue
+            if pmin[a] >= -edges[a] / 2 - tol[a] and pmax[a] <= edges[a] / 2 + tol[a]:
+                lo[a] = -edges[a] / 2
+                continue
+            lo[a] = pmin[a]
+            if not periodic[a]:
+                warnings.warn(f"{self.path}, frame {k}: the file gives no box origin and the particles do not "
+                              f"fit [0, L] along {'xyz'[a]}; taking the box from their minimum", stacklevel=4)
+        return lo
+
+
+def _td(group, name, shape_tail, dtype, unit=None, fill=np.nan):
+    g = group.create_group(name)
+    v = g.create_dataset("value", shape=(0, *shape_tail), maxshape=(None, *[None] * len(shape_tail)),
+                         dtype=dtype, chunks=True, fillvalue=fill)
+    if unit:
+        v.attrs["unit"] = unit
+    g.create_dataset("step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=True)
+    t = g.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=True)
+    t.attrs["unit"] = "s"
+    return g
+
+
+def _append(g, k, value, step, time):
+    v = g["value"]
+    n = value.shape[0] if value.ndim else 0
+    if value.ndim and n > v.shape[1]:
+        v.resize(n, axis=1)
+    v.resize(k + 1, axis=0)
+    if value.ndim:
+        v[k, :n] = value
+    else:
+        v[k] = value
+    for name, x in (("step", step), ("time", time)):
+        g[name].resize(k + 1, axis=0)
+        g[name][k] = x
+
+
+def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite=True):
+    """Write snapshots to an H5MD 1.1 file, SI units, streaming (one frame in memory).
+
+    Positions, velocities, diameters, box (edges, boundary and the lower
+    corner), ids, species, masses and angular velocities are stored, so that
+    reading the file back gives the same snapshots. Written atomically.
+
+    Returns the number of frames written.
+    """
+    import h5py
+
+    from .._atomic import atomic_path
+
+    with atomic_path(path, overwrite=overwrite) as tmp, h5py.File(tmp, "w") as f:
+        h = f.create_group("h5md")
+        h.attrs["version"] = np.array([1, 1], dtype=np.int32)
+        h.create_group("author").attrs["name"] = author
+        c = h.create_group("creator")
+        c.attrs["name"], c.attrs["version"] = "neqdiag", __version__
+        g = f.create_group("particles").create_group(group)
+        box = g.create_group("box")
+        box.attrs["dimension"] = np.int32(3)
+        made, k = {}, 0
+        for k, s in enumerate(snapshots):
+            if k == 0:
+                box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in s.periodic], dtype="S8")
+                made["edges"] = _td(box, "edges", (3,), np.float64, "m")
+                made["lower"] = _td(box, "neqdiag_lower", (3,), np.float64, "m")
+                made["position"] = _td(g, "position", (0, 3), np.float64, "m")
+                made["velocity"] = _td(g, "velocity", (0, 3), np.float64, "m s-1")
+                made["diameter"] = _td(g, "diameter", (0,), np.float64, "m")
+                made["id"] = _td(g, "id", (0,), np.int64, None, fill=-1)
+                if s.masses is not None:
+                    made["mass"] = _td(g, "mass", (0,), np.float64, "kg")
+                if "types" in s.attrs:
+                    made["species"] = _td(g, "species", (0,), np.int32, None, fill=-1)
+                if s.omegas is not None:
+                    made["omega"] = _td(g, "neqdiag_angular_velocity", (0, 3), np.float64, "s-1")
+                if "velocity_quantum" in s.attrs:
+                    made["quantum"] = _td(g, "neqdiag_velocity_quantum", (0, 3), np.float64, "m s-1")
+            elif tuple(s.periodic) != tuple(b == b"periodic" for b in box.attrs["boundary"]):
+                raise NeqdiagError(f"{s.source}: boundary changes between frames; H5MD stores one per group")
+            step, t = (s.timestep if s.timestep >= 0 else k), s.time
+            ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
+            values = {"edges": s.box[:, 1] - s.box[:, 0], "lower": s.box[:, 0], "position": s.positions,
+                      "velocity": s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
+                      "species": s.attrs.get("types"), "omega": s.omegas,
+                      "quantum": s.attrs.get("velocity_quantum")}
+            for name, el in made.items():
+                v = values[name]
+                if v is None:
+                    raise NeqdiagError(f"{s.source}: {name} missing in this frame but present in the first")
+                _append(el, k, np.asarray(v), step, t)
+        if not made:
+            raise NeqdiagError("no frame to write")
+        return k + 1

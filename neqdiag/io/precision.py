@@ -1,0 +1,132 @@
+"""Printed and stored precision of velocities, and the floor it puts on theta.
+
+Text dumps print floats with a finite number of digits (LAMMPS and LIGGGHTS
+default ``%g``: 6 significant digits); VTK files often store float32. A
+value v printed with quantum q (the unit of its last digit) carries a
+rounding error uniform on [-q/2, q/2], of variance q^2 / 12. Independent
+errors add to the velocity variance of a cell, so the measured granular
+temperature of N particles is biased up by
+
+    theta_floor = (1 / N) sum_i (q_ix^2 + q_iy^2 + q_iz^2) / 36
+
+(the mean over particles of the three components' q^2 / 12, divided by 3 as
+theta is). Where theta_floor is not small against theta, theta is mostly
+rounding noise: such cells are flagged ``theta_unresolved``.
+"""
+
+import re
+
+import numpy as np
+
+__all__ = ["detect_digits", "velocity_quantum", "float_quantum", "theta_floor", "UNRESOLVED_FRACTION"]
+
+# A cell is 'unresolved' when rounding supplies more than this fraction of
+# its measured theta (the bias theta_floor / theta exceeds 10 %).
+UNRESOLVED_FRACTION = 0.1
+
+_NUMBER = re.compile(rb"^[+-]?(\d*)(?:\.(\d*))?(?:[eE]([+-]?\d+))?$")
+
+
+def detect_digits(tokens):
+    """How a column of printed numbers was formatted.
+
+    Parameters
+    ----------
+    tokens : iterable of bytes
+        Printed values of one column.
+
+    Returns
+    -------
+    tuple
+        ``('relative', p)``: p significant digits (``%g`` / ``%e``), or
+        ``('fixed', d)``: d digits after the decimal point (``%f``), or
+        None when no token is a number.
+
+    Examples
+    --------
+    >>> detect_digits([b"0.123457", b"-1.5", b"2.5e-07"])
+    ('relative', 6)
+    >>> detect_digits([b"0.100000", b"12.000000"])
+    ('fixed', 6)
+    """
+    sig, decimals, exp = 0, set(), False
+    seen = False
+    for tok in tokens:
+        m = _NUMBER.match(tok.strip())
+        if m is None or not (m.group(1) or m.group(2)):
+            continue
+        seen = True
+        whole, frac, e = m.group(1) or b"", m.group(2), m.group(3)
+        exp |= e is not None
+        decimals.add(len(frac) if frac is not None else 0)
+        digits = (whole + (frac or b"")).lstrip(b"0")
+        sig = max(sig, len(digits))
+    if not seen:
+        return None
+    if not exp and len(decimals) == 1 and next(iter(decimals)) > 0:
+        return ("fixed", next(iter(decimals)))
+    return ("relative", max(sig, 1))
+
+
+def velocity_quantum(values, fmt):
+    """Unit of the last printed digit of each value (0 for an exact zero).
+
+    Parameters
+    ----------
+    values : ndarray
+        Parsed values (units of the file).
+    fmt : tuple
+        From :func:`detect_digits`.
+
+    Examples
+    --------
+    >>> velocity_quantum(np.array([0.123457, -25.0, 0.0]), ("relative", 6)).tolist()
+    [1e-06, 0.0001, 0.0]
+    """
+    v = np.abs(np.asarray(values, dtype=np.float64))
+    kind, digits = fmt
+    if kind == "fixed":
+        return np.where(v > 0, 10.0 ** -digits, 0.0)
+    with np.errstate(divide="ignore"):
+        mag = np.floor(np.log10(np.where(v > 0, v, 1.0)))
+    return np.where(v > 0, 10.0 ** (mag - (digits - 1)), 0.0)
+
+
+def float_quantum(values):
+    """Quantum of values stored in binary floating point: one unit in the last place.
+
+    Rounding to the nearest representable number has an error uniform over
+    one ulp, the spacing returned here (float32: 2^-23 relative).
+    """
+    v = np.asarray(values)
+    return np.abs(np.spacing(v)).astype(np.float64)
+
+
+def theta_floor(quantum, cell, n_cells):
+    """Per-cell floor on theta from per-particle velocity quanta.
+
+    Parameters
+    ----------
+    quantum : ndarray, shape (N, 3)
+        Velocity quantum of each particle and component [m/s].
+    cell : ndarray of int, shape (N,)
+        Flat cell index of each particle.
+    n_cells : int
+
+    Returns
+    -------
+    ndarray, shape (n_cells,)
+        theta_floor [m^2/s^2]; NaN in empty cells.
+
+    Examples
+    --------
+    Two particles with q = 1e-6 m/s in every component: 3 q^2 / 36 = q^2 / 12.
+
+    >>> float(theta_floor(np.full((2, 3), 1e-6), np.array([0, 0]), 1)[0]) * 12e12
+    1.0
+    """
+    q2 = np.sum(np.asarray(quantum, dtype=np.float64) ** 2, axis=1) / 36.0
+    count = np.bincount(cell, minlength=n_cells)
+    total = np.bincount(cell, q2, minlength=n_cells)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(count > 0, total / np.maximum(count, 1), np.nan)

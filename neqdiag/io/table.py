@@ -1,0 +1,258 @@
+"""The simplest formats for in-house codes: column tables (CSV / whitespace) and NumPy ``.npz``.
+
+Tables: one header line naming the columns (the LAMMPS names: ``x y z vx vy
+vz`` plus ``radius`` or ``diameter``, optionally ``id type mass``; a leading
+``#`` is allowed), then one row per particle, comma- or
+whitespace-separated. A ``frame``, ``timestep`` or ``time`` column splits
+the rows into frames (consecutive equal values). ``--columns`` maps other
+names. A table is read whole, so keep multi-frame tables small (H5MD is the
+format for long runs).
+
+``.npz``: arrays ``positions`` (N, 3) or (F, N, 3), ``velocities`` (same),
+``diameters`` (scalar, (N,) or (F, N)), ``box`` (3, 2) or (F, 3, 2),
+optional ``periodic`` (3,) bool, ``time`` (F,) [s], ``timestep`` (F,),
+``ids``, ``masses``; all SI unless a string array ``units`` names a LAMMPS
+unit style.
+
+Neither carries a box unless the npz has one: ``box`` option [m], else the
+particles' bounding box with a warning.
+"""
+
+import warnings
+
+import numpy as np
+
+from ..errors import InputError, NeqdiagError
+from ..snapshot import Snapshot
+from ..units import get_units
+from . import register
+from ._stream import ByteStream
+from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
+from .lammps import FrameInfo
+from .precision import detect_digits, velocity_quantum
+
+__all__ = ["TableReader", "NpzReader"]
+
+_FRAME_KEYS = ("frame", "timestep", "time")
+
+
+def _bounding_box(path, pos, d):
+    r = 0.5 * float(np.max(d))
+    box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
+    warnings.warn(f"{path}: the file carries no box; taking the particles' bounding box "
+                  f"{np.round(box, 6).tolist()} m (give --box XLO XHI YLO YHI ZLO ZHI)", stacklevel=4)
+    return box
+
+
+@register
+class TableReader:
+    """Column-mapped CSV or whitespace tables."""
+
+    format = "table"
+    extensions = (".csv", ".tsv", ".txt", ".dat")
+    options = ("box", "periodic", "units", "lj_scales", "diameter", "type_diameter", "type_density", "columns",
+               "need_velocity")
+
+    def __init__(self, path, *, box=None, periodic=None, units="si", lj_scales=None, diameter=None,
+                 type_diameter=None, type_density=None, columns=None, need_velocity=True):
+        self.path = str(path)
+        self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
+        self.periodic = tuple(periodic) if periodic is not None else (False, False, False)
+        self.units = get_units(units, lj_scales=lj_scales)
+        self.opts = dict(diameter=diameter, type_diameter=type_diameter, type_density=type_density)
+        self.columns = columns or {}
+        self.need_velocity = need_velocity
+        self._frames = None
+
+    @staticmethod
+    def guess_can_open(path):
+        return False  # by extension only: a table has no signature
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        pass
+
+    def _load(self):
+        if self._frames is not None:
+            return self._frames
+        with ByteStream(self.path) as s:
+            raw = s.readline()
+            line = 1
+            while raw and not raw.strip():
+                raw, line = s.readline(), line + 1
+            body = s.read_lines(1 << 62)[0]
+        try:
+            head = raw.decode("ascii").strip().lstrip("#").strip()
+        except UnicodeDecodeError:
+            raise InputError("not a text table (binary or non-ASCII content)", path=self.path, line=line) from None
+        if not head:
+            raise InputError("empty file: no header line naming the columns", path=self.path)
+        sep = "," if "," in head else None
+        cols = [c.strip() for c in head.split(sep)]
+        cols = apply_mapping(cols, self.columns, self.path, None, line)
+        try:
+            names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
+        except ValueError as exc:
+            raise InputError(str(exc), path=self.path, line=line) from None
+        key = next((c for c in _FRAME_KEYS if c in cols), None)
+        use = [cols.index(c) for c in names] + ([cols.index(key)] if key else [])
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                data = np.loadtxt(body.decode("ascii").splitlines(), delimiter=sep, usecols=use, ndmin=2,
+                                  comments="#")
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise InputError(f"rows do not parse as {len(cols)} numeric columns ({exc})", path=self.path) from None
+        if not len(data):
+            raise InputError("no particle rows after the header", path=self.path)
+        bad = ~np.isfinite(data)
+        if bad.any():
+            r, c = np.argwhere(bad)[0]
+            raise InputError(f"non-finite value in column {(names + [key])[c]}", path=self.path, line=line + 1 + r)
+        sample = [ln.replace(b",", b" ").split() for ln in body.split(b"\n", 200)[:200]]
+        fmts = {c: detect_digits([t[cols.index(c)] for t in sample if len(t) > cols.index(c)])
+                for c in VELOCITY if c in cols}
+        if key:
+            cut = np.flatnonzero(np.diff(data[:, -1]) != 0) + 1
+            starts = np.concatenate([[0], cut])
+            ends = np.concatenate([cut, [len(data)]])
+        else:
+            starts, ends = np.array([0]), np.array([len(data)])
+        self._frames = [(data[a:b, : len(names)], data[a, -1] if key else None, line + 1 + a)
+                        for a, b in zip(starts, ends)]
+        self._names, self._pos_set, self._key, self._fmts = names, pos_set, key, fmts
+        return self._frames
+
+    def index(self):
+        frames = self._load()
+        out = []
+        for k, (d, kv, ln) in enumerate(frames):
+            step = int(kv) if self._key in ("frame", "timestep") else -1
+            t = float(kv) * self.units.time if self._key == "time" else float("nan")
+            out.append(FrameInfo(self.path, k, -1, ln, step, len(d), t))
+        return out
+
+    def first_timestep(self):
+        return self.index()[0].timestep
+
+    def time_of(self, info):
+        return info.time
+
+    def __iter__(self):
+        return self.read()
+
+    def read(self, frames=None):
+        infos = self.index() if frames is None else frames
+        for info in infos:
+            yield self._snapshot(info)
+
+    def _snapshot(self, info):
+        data, _, line = self._frames[info.index]
+        col = {c: data[:, j] for j, c in enumerate(self._names)}
+        u, n = self.units, len(data)
+        try:
+            d, m = diameters_and_masses(col, n, **self.opts)
+        except ValueError as exc:
+            raise InputError(str(exc), path=self.path, frame=info.index, line=line - 1) from None
+        pos = np.column_stack([col[c] for c in self._pos_set]) * u.length
+        vel = (np.column_stack([col[c] for c in VELOCITY]) if all(c in col for c in VELOCITY)
+               else np.zeros((n, 3))) * u.velocity
+        d = d * u.length
+        box = self.box if self.box is not None else _bounding_box(self.path, pos, d)
+        attrs = {}
+        if len(self._fmts) == 3 and all(self._fmts.values()):
+            attrs["velocity_quantum"] = np.column_stack(
+                [velocity_quantum(col[c], self._fmts[c]) for c in VELOCITY]) * u.velocity
+        try:
+            return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
+                            time=info.time, timestep=info.timestep, masses=None if m is None else m * u.mass,
+                            ids=col["id"].astype(np.int64) if "id" in col else None, units=u.name,
+                            source=f"{self.path}, frame {info.index}", attrs=attrs)
+        except NeqdiagError as exc:
+            raise InputError(str(exc).replace(f" in {self.path}, frame {info.index}", ""), path=self.path,
+                             frame=info.index) from None
+
+
+@register
+class NpzReader:
+    """NumPy ``.npz`` archives with the arrays listed in the module docstring."""
+
+    format = "npz"
+    extensions = (".npz",)
+    options = ("box", "periodic", "units", "lj_scales", "need_velocity")
+
+    def __init__(self, path, *, box=None, periodic=None, units="si", lj_scales=None, need_velocity=True):
+        self.path = str(path)
+        try:
+            self._z = np.load(self.path, allow_pickle=False)
+        except (ValueError, OSError) as exc:
+            raise InputError(f"not a NumPy .npz archive ({exc})", path=self.path) from None
+        z = self._z
+        if "positions" not in z:
+            raise InputError(f"no 'positions' array; the archive has: {' '.join(z.files)}", path=self.path)
+        if "velocities" not in z and need_velocity:
+            raise InputError(f"no 'velocities' array; the archive has: {' '.join(z.files)}", path=self.path)
+        if "diameters" not in z:
+            raise InputError(f"no 'diameters' array; the archive has: {' '.join(z.files)}", path=self.path)
+        style = str(z["units"]) if "units" in z else units
+        self.units = get_units(style, lj_scales=lj_scales)
+        self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
+        self.periodic = (tuple(bool(p) for p in z["periodic"]) if "periodic" in z
+                         else tuple(periodic) if periodic is not None else (False, False, False))
+        pos = z["positions"]
+        self.nframes = pos.shape[0] if pos.ndim == 3 else 1
+        self.need_velocity = need_velocity
+
+    @staticmethod
+    def guess_can_open(path):
+        return False
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._z.close()
+
+    def _get(self, name, k, frame_ndim):
+        if name not in self._z:
+            return None
+        v = self._z[name]
+        return v[k] if v.ndim == frame_ndim else v
+
+    def index(self):
+        steps = self._z["timestep"] if "timestep" in self._z else np.full(self.nframes, -1)
+        times = self._z["time"] * self.units.time if "time" in self._z else np.full(self.nframes, np.nan)
+        n = self._z["positions"].shape[-2]
+        return [FrameInfo(self.path, k, -1, -1, int(np.atleast_1d(steps)[k]), n, float(np.atleast_1d(times)[k]))
+                for k in range(self.nframes)]
+
+    def first_timestep(self):
+        return self.index()[0].timestep
+
+    def time_of(self, info):
+        return info.time
+
+    def __iter__(self):
+        return self.read()
+
+    def read(self, frames=None):
+        u = self.units
+        for info in self.index() if frames is None else frames:
+            k = info.index
+            pos = self._get("positions", k, 3) * u.length
+            vel = self._get("velocities", k, 3)
+            vel = np.zeros_like(pos) if vel is None else vel * u.velocity
+            d = np.asarray(self._get("diameters", k, 2), float) * u.length
+            box = self._get("box", k, 3)
+            box = (box * u.length if box is not None else self.box if self.box is not None
+                   else _bounding_box(self.path, pos, d))
+            m = self._get("masses", k, 2)
+            try:
+                yield Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
+                               time=info.time, timestep=info.timestep, masses=None if m is None else m * u.mass,
+                               ids=self._get("ids", k, 2), units=u.name, source=f"{self.path}, frame {k}")
+            except NeqdiagError as exc:
+                raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path,
+                                 frame=k) from None

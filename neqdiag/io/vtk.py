@@ -1,0 +1,382 @@
+"""VTK XML PolyData particle files (``.vtp``) and their ``.pvd`` collections.
+
+As written by MFiX-DEM (points named ``coordinates``; point data
+``Diameter``, ``Velocity``, ``Particle_ID``; float32, big-endian, raw
+appended data, the time in an XML comment), by LIGGGHTS ``dump custom/vtk``
+(point data ``v``, ``radius``, ``id``, ``type``) and by the ``vtk`` package
+itself. The XML is parsed with the standard library; data arrays may be
+``ascii``, inline ``binary`` (base64) or ``appended`` raw, little- or
+big-endian, with UInt32 or UInt64 headers, optionally zlib-compressed.
+Only this small, documented subset of VTK is needed, so the 100+ MB ``vtk``
+package is not a dependency (it is used in the tests, to write files).
+
+VTK files carry no box and no units: the box comes from the ``box`` option
+(SI metres) or, with a warning, from the particles' bounding box; values are
+in the ``units`` style (default SI).
+"""
+
+import base64
+import os
+import re
+import warnings
+import xml.etree.ElementTree as ET
+import zlib
+
+import numpy as np
+
+from ..errors import InputError, NeqdiagError
+from ..snapshot import Snapshot
+from ..units import get_units
+from . import register
+from .columns import diameters_and_masses
+from .lammps import FrameInfo
+from .precision import float_quantum
+
+__all__ = ["read_vtp", "VtpReader", "PvdReader"]
+
+_TYPES = {"Float32": "f4", "Float64": "f8", "Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2",
+          "Int32": "i4", "UInt32": "u4", "Int64": "i8", "UInt64": "u8"}
+_TIME_COMMENT = re.compile(rb"<!--[^>]*?[Tt]ime\s*=\s*([-+0-9.eEdD]+)")
+# point-data names that mean the same thing, lower case
+_ALIASES = {
+    "velocity": ("velocity", "v", "vel", "velocities"),
+    "diameter": ("diameter", "diam", "d"),
+    "radius": ("radius", "r"),
+    "id": ("particle_id", "id", "ids", "particleid"),
+    "type": ("type", "particle_type"),
+    "mass": ("mass",),
+    "density": ("density",),
+}
+
+
+class _VtkFile:
+    """One parsed .vtp file: XML tree plus the raw appended block."""
+
+    def __init__(self, path):
+        self.path = path
+        with open(path, "rb") as fh:
+            data = fh.read()
+        if not data.strip():
+            raise InputError("empty file: no VTK data", path=path)
+        cut = data.find(b"<AppendedData")
+        self.appended = None
+        xml = data
+        if cut >= 0:
+            start = data.find(b"_", data.find(b">", cut)) + 1
+            end = data.rfind(b"</AppendedData>")
+            if start <= 0 or end < start:
+                raise InputError("AppendedData section is not terminated: truncated file?", path=path)
+            self.appended = data[start:end]
+            xml = data[:cut] + b"</VTKFile>"
+            enc = re.search(rb'encoding="(\w+)"', data[cut:start])
+            if enc and enc.group(1) != b"raw":
+                raise InputError(f"appended encoding {enc.group(1).decode()!r} is not supported (only raw)",
+                                 path=path)
+        m = _TIME_COMMENT.search(data[:cut if cut >= 0 else 4096])
+        self.time = float(m.group(1).replace(b"D", b"e").replace(b"d", b"e")) if m else float("nan")
+        try:
+            self.root = ET.fromstring(xml)
+        except ET.ParseError as exc:
+            raise InputError(f"not a VTK XML file ({exc})", path=path) from None
+        if self.root.tag != "VTKFile":
+            raise InputError(f"not a VTK XML file (root element {self.root.tag!r})", path=path)
+        a = self.root.attrib
+        self.order = "<" if a.get("byte_order", "LittleEndian") == "LittleEndian" else ">"
+        self.header = np.dtype(self.order + ("u8" if a.get("header_type") == "UInt64" else "u4"))
+        comp = a.get("compressor")
+        if comp not in (None, "vtkZLibDataCompressor"):
+            raise InputError(f"compressor {comp!r} is not supported (only vtkZLibDataCompressor)", path=path)
+        self.compressed = comp is not None
+
+    def array(self, el):
+        """Decode one DataArray element to a numpy array of shape (n,) or (n, components)."""
+        name = el.get("Name", "?")
+        t = el.get("type")
+        if t not in _TYPES:
+            raise InputError(f"DataArray {name!r}: unsupported type {t!r}", path=self.path)
+        dtype = np.dtype(self.order + _TYPES[t])
+        fmt = el.get("format", "ascii")
+        if fmt == "ascii":
+            arr = np.array((el.text or "").split(), dtype=dtype.newbyteorder("="))
+        elif fmt == "binary":
+            arr = np.frombuffer(self._inline(el.text or "", name), dtype=dtype)
+        elif fmt == "appended":
+            if self.appended is None:
+                raise InputError(f"DataArray {name!r} is appended but the file has no AppendedData", path=self.path)
+            arr = np.frombuffer(self._block(self.appended, int(el.get("offset", 0)), name), dtype=dtype)
+        else:
+            raise InputError(f"DataArray {name!r}: unknown format {fmt!r}", path=self.path)
+        nc = int(el.get("NumberOfComponents", 1))
+        if arr.size % nc:
+            raise InputError(f"DataArray {name!r}: {arr.size} values are not a multiple of {nc} components",
+                             path=self.path)
+        return arr.reshape(-1, nc) if nc > 1 else arr
+
+    def _block(self, buf, off, name):
+        """Bytes of one (possibly compressed) data block starting at ``off`` in ``buf``."""
+        hs = self.header.itemsize
+        try:
+            if not self.compressed:
+                (n,) = np.frombuffer(buf, self.header, 1, off)
+                out = buf[off + hs: off + hs + int(n)]
+                if len(out) < n:
+                    raise ValueError
+                return out
+            nblocks, _, _ = (int(v) for v in np.frombuffer(buf, self.header, 3, off))
+            sizes = np.frombuffer(buf, self.header, nblocks, off + 3 * hs).astype(np.int64)
+            pos, parts = off + (3 + nblocks) * hs, []
+            for s in sizes:
+                parts.append(zlib.decompress(buf[pos: pos + s]))
+                pos += s
+            return b"".join(parts)
+        except (ValueError, zlib.error):
+            raise InputError(f"DataArray {name!r}: data block at offset {off} is truncated or corrupt",
+                             path=self.path) from None
+
+    def _inline(self, text, name):
+        text = "".join(text.split())
+        hs = self.header.itemsize
+        try:
+            if not self.compressed:
+                raw = base64.b64decode(text)
+                return raw[hs: hs + int(np.frombuffer(raw, self.header, 1)[0])]
+            # compressed: the header is base64-encoded on its own, then the blocks
+            first = base64.b64decode(text[: 4 * -(-3 * hs // 3)])
+            nblocks = int(np.frombuffer(first, self.header, 1)[0])
+            hlen = 4 * -(-(3 + nblocks) * hs // 3)
+            head = base64.b64decode(text[:hlen])
+            body = base64.b64decode(text[hlen:])
+            return self._block(head + body, 0, name)
+        except (ValueError, TypeError, base64.binascii.Error):
+            raise InputError(f"DataArray {name!r}: bad base64 data", path=self.path) from None
+
+
+def read_vtp(path):
+    """Read a VTK XML PolyData (or UnstructuredGrid) file.
+
+    Returns
+    -------
+    points : ndarray, shape (N, 3)
+    point_data : dict of str -> ndarray
+        Every PointData array, by name.
+    time : float
+        Time from an XML comment ``Time = ...`` (MFiX), NaN if absent.
+    raw_dtypes : dict
+        The stored dtype of each array (float32 limits the resolved theta).
+    """
+    f = _VtkFile(str(path))
+    grid = f.root.find("PolyData")
+    if grid is None:
+        grid = f.root.find("UnstructuredGrid")
+    if grid is None:
+        raise InputError(f"VTK file type {f.root.get('type')!r} is not particle data (PolyData expected)",
+                         path=path)
+    points, data, dtypes = [], {}, {}
+    for piece in grid.findall("Piece"):
+        n = int(piece.get("NumberOfPoints", 0))
+        if n == 0:
+            continue
+        pts = piece.find("Points/DataArray")
+        if pts is None:
+            raise InputError("Piece has no Points", path=path)
+        p = f.array(pts)
+        if p.shape != (n, 3):
+            raise InputError(f"Points have shape {p.shape}, expected ({n}, 3)", path=path)
+        points.append(p)
+        for el in piece.findall("PointData/DataArray"):
+            arr = f.array(el)
+            if len(arr) != n:
+                raise InputError(f"point data {el.get('Name')!r} has {len(arr)} values for {n} points", path=path)
+            data.setdefault(el.get("Name"), []).append(arr)
+            dtypes[el.get("Name")] = arr.dtype
+    if not points:
+        raise InputError("no particles (every Piece has NumberOfPoints = 0)", path=path)
+    return np.concatenate(points), {k: np.concatenate(v) for k, v in data.items()}, f.time, dtypes
+
+
+def _find(point_data, key, mapping):
+    if key in mapping:
+        if mapping[key] not in point_data:
+            raise ValueError(f"--columns {key}={mapping[key]}: no point data named {mapping[key]!r}")
+        return mapping[key]
+    lower = {k.lower(): k for k in point_data}
+    return next((lower[a] for a in _ALIASES[key] if a in lower), None)
+
+
+@register
+class VtpReader:
+    """One particle snapshot per ``.vtp`` file.
+
+    Parameters
+    ----------
+    box : array_like (3, 2), optional
+        Box bounds [m]; default the particles' bounding box (with a warning).
+    periodic : tuple of 3 bool, default no periodic axis
+    units : str, default 'si'
+        Unit style of the values.
+    columns : dict, optional
+        Point-data names for ``velocity``, ``diameter``, ``radius``, ``id``, ``type``, ``mass``.
+    time : float, optional
+        Time of the snapshot [s] (from a ``.pvd``); else the XML comment.
+    """
+
+    format = "vtp"
+    extensions = (".vtp", ".vtu")
+    options = ("box", "periodic", "units", "lj_scales", "diameter", "type_diameter", "type_density", "columns",
+               "time", "need_velocity")
+
+    def __init__(self, path, *, box=None, periodic=None, units="si", lj_scales=None, diameter=None,
+                 type_diameter=None, type_density=None, columns=None, time=None, need_velocity=True):
+        self.path = str(path)
+        self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
+        self.periodic = tuple(periodic) if periodic is not None else (False, False, False)
+        self.units = get_units(units, lj_scales=lj_scales)
+        self.diameter, self.type_diameter, self.type_density = diameter, type_diameter, type_density
+        self.columns = dict(columns or {})
+        self.time = time
+        self.need_velocity = need_velocity
+
+    @staticmethod
+    def guess_can_open(path):
+        if not str(path).lower().endswith((".vtp", ".vtu")):
+            return False
+        with open(path, "rb") as fh:
+            return b"<VTKFile" in fh.read(1024)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        pass
+
+    def index(self):
+        return [FrameInfo(self.path, 0, 0, 1, -1, -1, float("nan"))]
+
+    def first_timestep(self):
+        return None
+
+    def time_of(self, info):
+        if self.time is not None:
+            return self.time
+        return _VtkFile(self.path).time * self.units.time
+
+    def __iter__(self):
+        return self.read()
+
+    def read(self, frames=None):
+        yield self.snapshot()
+
+    def snapshot(self, frame=0):
+        pts, pdata, t_comment, dtypes = read_vtp(self.path)
+        u = self.units
+        try:
+            names = {k: _find(pdata, k, self.columns) for k in _ALIASES}
+        except ValueError as exc:
+            raise InputError(f"{exc}; the file has: {' '.join(pdata)}", path=self.path) from None
+        n = len(pts)
+        have = " ".join(pdata) or "no point data"
+        if names["velocity"] is None:
+            if self.need_velocity:
+                raise InputError(f"no velocity point data (Velocity or v); the file has: {have}", path=self.path)
+            vel, q = np.zeros((n, 3)), None
+        else:
+            raw_v = pdata[names["velocity"]]
+            if raw_v.shape != (n, 3):
+                raise InputError(f"velocity {names['velocity']!r} has shape {raw_v.shape}, expected ({n}, 3)",
+                                 path=self.path)
+            vel = raw_v.astype(np.float64) * u.velocity
+            q = float_quantum(raw_v) * u.velocity if raw_v.dtype.itemsize < 8 else None
+        col = {k: pdata[v].astype(np.float64).reshape(n) for k, v in names.items()
+               if v is not None and k != "velocity"}
+        try:
+            d, m = diameters_and_masses(col, n, diameter=self.diameter, type_diameter=self.type_diameter,
+                                        type_density=self.type_density)
+        except ValueError as exc:
+            raise InputError(f"{exc}; the file has: {have}", path=self.path) from None
+        pos = pts.astype(np.float64) * u.length
+        d = d * u.length
+        box = self.box
+        if box is None:
+            r = 0.5 * float(d.max())
+            box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
+            warnings.warn(f"{self.path}: VTK files carry no box; taking the particles' bounding box "
+                          f"{np.round(box, 6).tolist()} m (give --box XLO XHI YLO YHI ZLO ZHI)", stacklevel=3)
+        attrs = {"point_data": " ".join(pdata)}
+        if q is not None:
+            attrs["velocity_quantum"] = q
+        if "type" in col:
+            attrs["types"] = col["type"].astype(np.int64)
+        time = self.time if self.time is not None else t_comment * u.time
+        ids = col["id"].astype(np.int64) if "id" in col else None
+        try:
+            return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
+                            time=time, masses=None if m is None else m * u.mass, ids=ids, units=u.name,
+                            source=f"{self.path}, frame {frame}", attrs=attrs)
+        except NeqdiagError as exc:
+            raise InputError(str(exc).replace(f" in {self.path}, frame {frame}", ""), path=self.path,
+                             frame=frame) from None
+
+
+@register
+class PvdReader:
+    """A ``.pvd`` collection: its DataSet entries give the ``.vtp`` files and their times."""
+
+    format = "pvd"
+    extensions = (".pvd",)
+    options = VtpReader.options[:-2] + ("need_velocity",)
+
+    def __init__(self, path, **options):
+        self.path = str(path)
+        self.options = options
+        try:
+            root = ET.parse(self.path).getroot()
+        except ET.ParseError as exc:
+            raise InputError(f"not a .pvd collection ({exc})", path=self.path) from None
+        sets = root.findall("Collection/DataSet")
+        if not sets:
+            raise InputError("no DataSet entries in the Collection", path=self.path)
+        base = os.path.dirname(self.path)
+        u = get_units(options.get("units", "si"), lj_scales=options.get("lj_scales"))
+        self.entries = []
+        for k, ds in enumerate(sets):
+            f = ds.get("file")
+            if not f:
+                raise InputError(f"DataSet {k} has no file attribute", path=self.path)
+            try:
+                t = float(ds.get("timestep", "nan")) * u.time
+            except ValueError:
+                raise InputError(f"DataSet {k}: timestep {ds.get('timestep')!r} is not a number",
+                                 path=self.path) from None
+            full = os.path.join(base, f)
+            if not os.path.exists(full):
+                raise InputError(f"DataSet {k}: file {f} not found", path=self.path)
+            self.entries.append((full, t))
+
+    @staticmethod
+    def guess_can_open(path):
+        if not str(path).lower().endswith(".pvd"):
+            return False
+        with open(path, "rb") as fh:
+            return b"Collection" in fh.read(2048)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        pass
+
+    def index(self):
+        return [FrameInfo(f, k, 0, 1, -1, -1, t) for k, (f, t) in enumerate(self.entries)]
+
+    def first_timestep(self):
+        return None
+
+    def time_of(self, info):
+        return info.time
+
+    def __iter__(self):
+        return self.read()
+
+    def read(self, frames=None):
+        for info in self.index() if frames is None else frames:
+            yield VtpReader(info.path, time=info.time, **self.options).snapshot(info.index)
