@@ -348,7 +348,7 @@ def expand_criteria(criteria):
     return wanted
 
 
-def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kwargs=None):
+def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kwargs=None, theta_floor=None):
     """Evaluate criteria on a binned Dataset (from :func:`neqdiag.bin_particles`).
 
     Parameters
@@ -366,6 +366,10 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
         seed eq. 3.7 with eps_max = 0.63.
     closure_kwargs : dict, optional
         Extra parameters of the closure (e.g. ``{"eps_max": 0.64}``).
+    theta_floor : array_like, optional
+        Per-cell bias of theta from the velocities' printed or stored
+        precision [m^2/s^2] (:func:`neqdiag.io.precision.theta_floor`);
+        cells where it exceeds a tenth of theta are flagged ``theta_unresolved``.
 
     Returns
     -------
@@ -393,6 +397,13 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
     single = solids & (count < 2)
     flags[single] |= FLAGS["single_particle"][0]
     flags[(count >= 2) & (theta == 0)] |= FLAGS["zero_theta"][0]
+    if theta_floor is not None:
+        from .io.precision import UNRESOLVED_FRACTION
+
+        floor = np.asarray(theta_floor, dtype=np.float64).reshape(count.shape)
+        with np.errstate(invalid="ignore"):
+            unresolved = (count >= 2) & (floor > UNRESOLVED_FRACTION * theta)
+        flags[unresolved] |= FLAGS["theta_unresolved"][0]
 
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         g0 = radial_distribution(eps, closure, **kw)

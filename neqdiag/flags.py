@@ -19,6 +19,8 @@ FLAGS = {
     "no_gradient_stencil": (32, "a required gradient has no usable finite-difference stencil"),
     "zero_theta": (64, "two or more particles with identical velocities: theta = 0"),
     "low_order_gradient": (128, "a gradient fell back to a first-order one-sided stencil"),
+    "theta_unresolved": (256, "theta not resolved by the printed/stored velocity precision "
+                              "(rounding supplies > 10 % of it)"),
 }
 
 

@@ -15,7 +15,9 @@ from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
 from .flags import count_flags
 from .grid import Grid
+from .grid import AXES
 from .io import iter_frames
+from .io.checks import cell_theta_floor, check_solid_fraction
 from .stats import CAP, THRESHOLD, CriterionStats
 
 __all__ = ["analyze", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
@@ -91,8 +93,13 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         else:
             _check_box(snap, grid, k)
         fields = bin_particles(snap, grid, method=method)
+        check_solid_fraction(fields, snap, grid)
+        floor = cell_theta_floor(snap, grid)
         crit = compute_criteria(fields, restitution=restitution, criteria=wanted,
-                                closure=closure, closure_kwargs=closure_kwargs)
+                                closure=closure, closure_kwargs=closure_kwargs, theta_floor=floor)
+        crit["theta_floor"] = (AXES, np.full(grid.shape, np.nan) if floor is None else floor,
+                               {"units": "m2 s-2", "long_name": "bias of theta from the velocities' "
+                                "printed/stored precision (NaN: not known, e.g. float64 input)"})
         solids = fields["count"].values > 0
         for c in wanted:
             stats[c].add(crit[c].values, solids)
@@ -117,6 +124,10 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         cells=np.array(grid.shape, dtype=np.int32),
         references="Zhao & Wang, J. Fluid Mech. (seed 002), eqs. 3.4-3.10, 4.1-4.3",
     )
+    unresolved = count_flags(out["flags"].values).get("theta_unresolved", 0)
+    if unresolved:
+        warnings.warn(f"theta is not resolved by the velocities' precision in {unresolved} cell(s) "
+                      "(flag theta_unresolved; see the theta_floor variable)", stacklevel=2)
     summary = {
         "frames": int(out.sizes["frame"]),
         "cells_per_frame": int(grid.n_cells),
@@ -134,20 +145,23 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     return out, summary
 
 
-def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, **kwargs):
+def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, frames=None,
+            time_range=None, reader_options=None, **kwargs):
     """Analyse dump files: read, bin, evaluate criteria, pool statistics.
 
     ``inputs`` is a path, a glob or a list of them; frames are streamed in
     order. Reader options: ``units`` (LAMMPS unit style of the files),
     ``format``, ``diameter`` (for dumps without radius/diameter columns, in
-    the file's length unit). Other keywords go to :func:`analyze_frames`.
+    the file's length unit), ``frames`` ('START:STOP:STEP'), ``time_range``
+    ('T0:T1' [s]) and ``reader_options`` (see :mod:`neqdiag.io`: box,
+    columns, type_diameter, ...). Other keywords go to :func:`analyze_frames`.
     """
     paths = expand_inputs(inputs)
-    opts = {"units": units}
+    opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
     if diameter is not None:
         opts["diameter"] = diameter
-    ds, summary = analyze_frames(iter_frames(paths, format=format, **opts), cells=cells,
-                                 restitution=restitution, **kwargs)
+    ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
+                                             **opts), cells=cells, restitution=restitution, **kwargs)
     ds.attrs["source"] = " ".join(os.path.basename(p) for p in paths)
     ds.attrs["input_units"] = units
     summary["inputs"] = paths

@@ -352,8 +352,6 @@ class LammpsDumpReader:
             warnings.warn(f"{self.path}: frame {k} is truncated ({found} of {n} atom lines); "
                           "ignoring the incomplete last frame", stacklevel=4)
             return None
-        if n == 0:
-            raise p.err("frame has zero atoms", k, h["columns_line"])
         h.setdefault("units", p.units)
         if not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
             try:
@@ -492,6 +490,8 @@ def _column_sample(raw, j):
 
 def _parse_block(p, raw, ncols, use, k, start):
     """Parse the atom lines with one numpy call; on failure find the offending line."""
+    if not raw.strip():  # a frame with no atoms (before insertion starts, after all left)
+        return np.empty((0, len(use)))
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -545,7 +545,7 @@ def _check_inside(p, pos, box, periodic, k, start, d):
         if periodic[a]:
             continue
         lo, hi = box[a]
-        tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d)))
+        tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d, initial=0.0)))
         out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
         if np.any(out):
             j = int(np.argmax(out))
