@@ -1,4 +1,4 @@
-"""Command-line interface: ``neqdiag analyze``, ``neqdiag synth``.
+"""Command-line interface: ``neqdiag analyze``, ``convert``, ``info``, ``synth``.
 
 A thin layer: each handler parses arguments and calls one public function.
 User errors (:class:`neqdiag.NeqdiagError`, bad options) print one line
@@ -32,15 +32,12 @@ def _add_analyze(sub):
     p.add_argument("--cells", nargs=3, type=int, required=True, metavar=("NX", "NY", "NZ"))
     p.add_argument("--restitution", type=float, required=True, metavar="E",
                    help="normal coefficient of restitution")
-    p.add_argument("--units", default="si", choices=sorted(UNIT_STYLES),
-                   help="LAMMPS unit style of the input (default si)")
+    _add_reader_options(p)
     p.add_argument("--criteria", default="I_s,Kn_frac,Kn_gran,Kn_vel",
                    help="comma-separated subset of I_s,I_s_T,I_s_vel,I_s_e,Kn_frac,Kn_gran,Kn_vel")
     p.add_argument("--threshold", type=float, default=THRESHOLD)
     p.add_argument("--cap", type=float, default=CAP)
     p.add_argument("--closure", default=None, help="g0 closure (default gidaspow_1994, seed eq. 3.7)")
-    p.add_argument("--diameter", type=float, default=None,
-                   help="particle diameter for dumps without radius/diameter (input length unit)")
     p.add_argument("--bounds", nargs=6, type=float, default=None,
                    metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
                    help="grid bounds in metres (default: the first frame's box)")
@@ -61,7 +58,8 @@ def _run_analyze(args):
     ds, summary = analyze(args.inputs, cells=tuple(args.cells), restitution=args.restitution,
                           units=args.units, criteria=args.criteria, threshold=args.threshold,
                           cap=args.cap, closure=args.closure, diameter=args.diameter,
-                          bounds=args.bounds)
+                          bounds=args.bounds, format=args.format, frames=args.frames,
+                          time_range=args.time_range, reader_options=_reader_options(args))
     summary["wall_time_s"] = time.perf_counter() - t0
     write_netcdf(ds, args.output, overwrite=args.overwrite)
     if args.figures:
@@ -72,6 +70,129 @@ def _run_analyze(args):
     line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
                      for k, v in summary["criteria"].items())
     print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
+    return 0
+
+
+def _add_reader_options(p):
+    """Options that say how to read the inputs (shared by analyze, convert, info)."""
+    g = p.add_argument_group("reading the input")
+    g.add_argument("--format", default=None, help="input format: lammps, h5md, vtp, pvd, table, npz "
+                   "(default: from the content, then the name)")
+    g.add_argument("--units", default="si", choices=sorted(UNIT_STYLES) + ["lj"],
+                   help="LAMMPS unit style of the input (default si; ITEM: UNITS in a dump overrides it)")
+    g.add_argument("--lj-scales", nargs=3, type=float, default=None, metavar=("L", "M", "T"),
+                   help="SI length [m], mass [kg] and time [s] of one reduced unit, for --units lj")
+    g.add_argument("--frames", default=None, metavar="START:STOP:STEP",
+                   help="frames to read, over all inputs together (e.g. 10:200:5, -1 for the last)")
+    g.add_argument("--time-range", default=None, metavar="T0:T1", help="frames with T0 <= time <= T1 [s]")
+    g.add_argument("--dt", type=float, default=None, metavar="DT",
+                   help="time step [s], for the times of dumps without ITEM: TIME (time = step x DT)")
+    g.add_argument("--columns", default=None, metavar="NAME=COLUMN,...",
+                   help="map custom column names, e.g. vx=c_vel[1],vy=c_vel[2],vz=c_vel[3]")
+    g.add_argument("--diameter", type=float, default=None,
+                   help="particle diameter for inputs without radius/diameter (input length unit)")
+    g.add_argument("--type-diameter", action="append", default=None, metavar="TYPE=D",
+                   help="diameter of particle type TYPE (input length unit); repeat per type")
+    g.add_argument("--type-density", action="append", default=None, metavar="TYPE=RHO",
+                   help="material density of particle type TYPE (input units), for masses; repeat per type")
+    g.add_argument("--box", nargs=6, type=float, default=None, metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
+                   help="simulation box [m] for inputs without one (VTK, tables)")
+    g.add_argument("--periodic", default=None, metavar="AXES",
+                   help="periodic axes (e.g. xy) for inputs without boundary information (VTK, tables)")
+
+
+def _per_type(items, what):
+    if not items:
+        return None
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            out[int(key)] = float(value)
+        except ValueError:
+            raise NeqdiagError(f"--{what}: expected TYPE=VALUE with an integer type, found {item!r}") from None
+        if not sep or out[int(key)] <= 0:
+            raise NeqdiagError(f"--{what}: expected TYPE=VALUE with a positive value, found {item!r}")
+    return out
+
+
+def _reader_options(args):
+    """Reader keyword arguments from the parsed options (None where not given)."""
+    from .io.columns import parse_mapping
+
+    periodic = None
+    if args.periodic is not None:
+        bad = set(args.periodic) - set("xyz")
+        if bad:
+            raise NeqdiagError(f"--periodic: expected some of x, y, z, found {args.periodic!r}")
+        periodic = tuple(a in args.periodic for a in "xyz")
+    return {
+        "lj_scales": args.lj_scales,
+        "dt": args.dt,
+        "columns": parse_mapping(args.columns) or None,
+        "type_diameter": _per_type(args.type_diameter, "type-diameter"),
+        "type_density": _per_type(args.type_density, "type-density"),
+        "box": None if args.box is None else [args.box[0:2], args.box[2:4], args.box[4:6]],
+        "periodic": periodic,
+    }
+
+
+def _io_options(args):
+    """All reading options for iter_frames / describe."""
+    opts = {"units": args.units, "diameter": args.diameter, **_reader_options(args)}
+    return {k: v for k, v in opts.items() if v is not None}
+
+
+def _add_convert(sub):
+    p = sub.add_parser("convert", help="convert dumps to H5MD (or a LAMMPS text dump)",
+                       description="Read any supported input and write it as an H5MD file (.h5, .h5md), "
+                                   "with diameters, box, boundary and units, or as a LAMMPS text dump "
+                                   "(.dump, .lammpstrj; SI, 17 digits).")
+    p.add_argument("inputs", nargs="+", metavar="INPUT")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.h5")
+    p.add_argument("--overwrite", action="store_true")
+    _add_reader_options(p)
+    p.set_defaults(func=_run_convert)
+
+
+def _run_convert(args):
+    from .io import iter_frames
+    from .pipeline import expand_inputs
+
+    if os.path.exists(args.output) and not args.overwrite:
+        raise NeqdiagError(f"{args.output}: exists; pass --overwrite to replace it")
+    frames = iter_frames(expand_inputs(args.inputs), format=args.format, frames=args.frames,
+                         time_range=args.time_range, **_io_options(args))
+    out = args.output.lower()
+    if out.endswith((".h5", ".h5md", ".hdf5")):
+        from .io.h5md import write_h5md
+
+        n = write_h5md(args.output, frames, overwrite=True)
+    elif out.endswith((".dump", ".lammpstrj", ".lammps", ".liggghts")):
+        from .io.lammps import write_lammps_dump
+
+        n = write_lammps_dump(args.output, frames, precision=17)
+    else:
+        raise NeqdiagError(f"{args.output}: unknown output format; use .h5/.h5md (H5MD) or .dump (LAMMPS)")
+    print(f"wrote {n} frame(s) to {args.output}")
+    return 0
+
+
+def _add_info(sub):
+    p = sub.add_parser("info", help="say what dumps hold, without analysing them",
+                       description="Print the format, frames, particle counts, columns, box, boundary, "
+                                   "units and printed precision of each input.")
+    p.add_argument("inputs", nargs="+", metavar="INPUT")
+    _add_reader_options(p)
+    p.set_defaults(func=_run_info)
+
+
+def _run_info(args):
+    from .io.info import describe, format_info
+    from .pipeline import expand_inputs
+
+    for path in expand_inputs(args.inputs):
+        print(format_info(describe(path, format=args.format, **_io_options(args))))
     return 0
 
 
@@ -113,6 +234,8 @@ def build_parser():
     parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     _add_analyze(sub)
+    _add_convert(sub)
+    _add_info(sub)
     _add_synth(sub)
     return parser
 

@@ -47,7 +47,10 @@ def check_solid_fraction(fields, snapshot, grid):
     msg = (f"{src}: eps_s > 1 in {over} of {n_solid} cells with particles (largest {eps.max():.3g}): "
            "the radius/diameter values are probably in the wrong unit (a diameter in a 'radius' column, "
            "or mm in an SI dump?); check the file, --units and --diameter")
-    if grid.cell_volume > float(np.mean(snapshot.volumes)) * 2.0:
+    # cells well above the particle volume cannot be overfull by geometry; particles wider than the
+    # whole box cannot be real
+    box_edge = float(np.min(snapshot.box[:, 1] - snapshot.box[:, 0]))
+    if grid.cell_volume > float(np.mean(snapshot.volumes)) * 2.0 or float(np.mean(snapshot.diameters)) > box_edge:
         raise InputError(msg)
     warnings.warn(msg + " (the cells are not much larger than the particles, so this may be real)",
                   stacklevel=3)

@@ -10,6 +10,7 @@ Layout read and written (``<g>`` is the particle group, default ``all``)::
     particles/<g>/velocity/{value, step, time}
     particles/<g>/diameter/{value, step, time}     (or radius/...), [frame][N]
     particles/<g>/mass, id, species                 optional, same layout
+    particles/<g>/neqdiag_velocity_quantum, box/neqdiag_tilt   provenance (optional)
 
 Units come from each dataset's ``unit`` attribute (``m``, ``nm``,
 ``nm ps-1``, ...), converted to SI here; without one the ``units`` option
@@ -274,6 +275,12 @@ class H5mdReader:
         extra = self._g.get("neqdiag_velocity_quantum")
         if extra is not None:
             attrs["velocity_quantum"] = np.asarray(extra["value"][k])[present]
+            prec = self._g.attrs.get("neqdiag_printed_precision")
+            if prec is not None:
+                attrs["printed_precision"] = dict(p.split("=", 1) for p in str(prec).split())
+        tilt_el = self._g["box"].get("neqdiag_tilt")
+        if tilt_el is not None:
+            attrs["tilt"] = np.asarray(tilt_el["value"][k], float)
         if "type" in col:
             attrs["types"] = col["type"].astype(np.int64)
         omegas, _ = self._at("neqdiag_angular_velocity", step, k)
@@ -373,6 +380,11 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
                     made["omega"] = _td(g, "neqdiag_angular_velocity", (0, 3), np.float64, "s-1")
                 if "velocity_quantum" in s.attrs:
                     made["quantum"] = _td(g, "neqdiag_velocity_quantum", (0, 3), np.float64, "m s-1")
+                    if "printed_precision" in s.attrs:
+                        g.attrs["neqdiag_printed_precision"] = " ".join(
+                            f"{c}={f}" for c, f in s.attrs["printed_precision"].items())
+                if "tilt" in s.attrs:
+                    made["tilt"] = _td(box, "neqdiag_tilt", (3,), np.float64, "m")
             elif tuple(s.periodic) != tuple(b == b"periodic" for b in box.attrs["boundary"]):
                 raise NeqdiagError(f"{s.source}: boundary changes between frames; H5MD stores one per group")
             step, t = (s.timestep if s.timestep >= 0 else k), s.time
@@ -380,7 +392,7 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
             values = {"edges": s.box[:, 1] - s.box[:, 0], "lower": s.box[:, 0], "position": s.positions,
                       "velocity": s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
                       "species": s.attrs.get("types"), "omega": s.omegas,
-                      "quantum": s.attrs.get("velocity_quantum")}
+                      "quantum": s.attrs.get("velocity_quantum"), "tilt": s.attrs.get("tilt")}
             for name, el in made.items():
                 v = values[name]
                 if v is None:

@@ -18,6 +18,7 @@ of the velocities to a per-particle quantum (:mod:`neqdiag.io.precision`).
 """
 
 import io
+import re
 import warnings
 from dataclasses import dataclass, field
 
@@ -36,6 +37,7 @@ __all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump"]
 
 _SAMPLE_LINES = 200  # atom lines sampled per frame to detect the printed precision
 _BOUNDARY = {"p", "f", "s", "m"}
+_BINARY = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")  # bytes that never occur in a text dump
 
 
 @dataclass
@@ -81,12 +83,9 @@ class _Parser:
         self.line -= 1
 
     def text(self, raw, frame):
-        if b"\x00" in raw:
-            raise self.err("not a text dump (binary content)", frame)
-        try:
-            return raw.decode("ascii").strip()
-        except UnicodeDecodeError:
-            raise self.err("not a text dump (binary or non-ASCII content)", frame) from None
+        if _BINARY.search(raw):
+            raise self.err("not a text dump (binary or non-ASCII content)", frame)
+        return raw.decode("ascii").strip()
 
     def header(self, frame):
         """Header items up to ITEM: ATOMS: (dict, offset, first line); None at a clean end."""
@@ -562,8 +561,10 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
 
     Columns ``id type x y z vx vy vz radius``; values converted from SI to
     the unit style ``units`` and printed with ``precision`` significant
-    digits. The file is written to a temporary name and renamed when
-    complete, so a failed write leaves no partial dump.
+    digits (17 round-trips float64 exactly). ``snapshots`` may be any
+    iterable (written as it streams). The file is written to a temporary
+    name and renamed when complete, so a failed write leaves no partial
+    dump. Returns the number of frames written.
     """
     from .._atomic import atomic_path
 
@@ -571,6 +572,7 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     if isinstance(snapshots, Snapshot):
         snapshots = [snapshots]
     fmt = f"%.{int(precision)}g"
+    k = -1
     with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii") as fh:
         for k, s in enumerate(snapshots):
             flags = " ".join("pp" if p else "ff" for p in s.periodic)
@@ -590,3 +592,4 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
                 s.velocities / u.velocity, 0.5 * s.diameters / u.length,
             ])
             np.savetxt(fh, table, fmt=["%d", "%d"] + [fmt] * 7)
+    return len(snapshots) if isinstance(snapshots, list) else k + 1

@@ -1,0 +1,68 @@
+"""What a dump holds, without analysing it: ``neqdiag info``.
+
+Frame count, timesteps, times and particle counts come from the reader's
+frame index (headers only); columns, box, boundary, units and printed
+precision from the first frame (the only one parsed).
+"""
+
+import numpy as np
+
+from . import open_dump
+
+__all__ = ["describe", "format_info"]
+
+
+def describe(path, *, format=None, **options):
+    """A dict describing one input file (see :func:`format_info` for the fields)."""
+    with open_dump(path, format=format, **options) as r:
+        infos = r.index()
+        counts = np.array([i.natoms for i in infos])
+        steps = [i.timestep for i in infos]
+        times = [r.time_of(i) for i in infos]
+        first = next(iter(r.read(infos[:1])))
+    out = {
+        "path": str(path),
+        "format": r.format,
+        "frames": len(infos),
+        "timesteps": (steps[0], steps[-1]) if steps else None,
+        "times_s": (times[0], times[-1]) if times and np.isfinite(times[0]) else None,
+        "particles": (int(counts.min()), int(counts.max())) if counts.size and counts.min() >= 0
+        else (first.n_particles, first.n_particles),
+        "columns": first.attrs.get("columns") or first.attrs.get("point_data"),
+        "box_m": first.box.tolist(),
+        "periodic": first.periodic,
+        "boundary": first.attrs.get("boundary"),
+        "tilt_m": None if "tilt" not in first.attrs else [float(t) for t in first.attrs["tilt"]],
+        "tilted_stored": "tilt" in first.attrs,
+        "units": first.units,
+        "precision": first.attrs.get("printed_precision"),
+    }
+    q = first.attrs.get("velocity_quantum")
+    if q is not None and out["precision"] is None:
+        out["precision"] = "float32 (stored)"
+    return out
+
+
+def format_info(d):
+    """Human-readable lines for :func:`describe`'s dict."""
+    lo, hi = d["particles"]
+    lines = [f"{d['path']}: {d['format']}, {d['frames']} frame(s), "
+             f"{lo if lo == hi else f'{lo} to {hi}'} particles"]
+    if d["timesteps"] and d["timesteps"][0] >= 0:
+        lines.append(f"  timesteps {d['timesteps'][0]} to {d['timesteps'][1]}")
+    if d["times_s"]:
+        lines.append(f"  time {d['times_s'][0]:.6g} to {d['times_s'][1]:.6g} s")
+    if d["columns"]:
+        lines.append(f"  columns: {d['columns']}")
+    box = " x ".join(f"[{a:.6g}, {b:.6g}]" for a, b in d["box_m"])
+    per = "".join(a for a, p in zip("xyz", d["periodic"]) if p) or "none"
+    lines.append(f"  box {box} m; periodic: {per}" + (f"; boundary {d['boundary']}" if d["boundary"] else ""))
+    if d["tilt_m"]:
+        lines.append(f"  triclinic tilt xy xz yz = {' '.join(f'{t:.6g}' for t in d['tilt_m'])} m "
+                     "(mapped to the orthogonal cell)")
+    lines.append(f"  units: {d['units']} (converted to SI)")
+    if d["precision"]:
+        prec = d["precision"] if isinstance(d["precision"], str) else \
+            ", ".join(f"{k} {v}" for k, v in d["precision"].items())
+        lines.append(f"  velocity precision: {prec}")
+    return "\n".join(lines)

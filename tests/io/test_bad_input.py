@@ -1,0 +1,206 @@
+"""Every bad-input case of issue 3: one line naming the file, frame and line, never a traceback.
+
+Each test starts from a small valid dump (LAMMPS ``dump custom`` layout, 9 header lines, atoms
+from line 10) and breaks one thing, then checks the whole message.
+"""
+
+import numpy as np
+import pytest
+
+from neqdiag.cli import main
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import iter_frames
+from neqdiag.pipeline import analyze
+
+HEAD = ("ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS pp pp ff\n"
+        "0 0.01\n0 0.01\n0 0.01\nITEM: ATOMS id type x y z vx vy vz radius\n")
+
+
+def _frame(step=0, n=4, seed=0, radius=2.5e-4):
+    rng = np.random.default_rng(seed)
+    rows = [f"{i + 1} 1 {x:.6g} {y:.6g} {z:.6g} {u:.6g} {v:.6g} {w:.6g} {radius:g}\n"
+            for i, (x, y, z, u, v, w) in enumerate(np.column_stack([rng.uniform(0.001, 0.009, (n, 3)),
+                                                                    rng.normal(0, 0.1, (n, 3))]))]
+    return HEAD.format(step=step, n=n) + "".join(rows)
+
+
+def _raises(path, message, **kw):
+    with pytest.raises(NeqdiagError) as info:
+        list(iter_frames(path, **kw))
+    assert str(info.value) == message
+    assert "\n" not in str(info.value)
+
+
+def test_truncated_last_frame_analyses_complete_frames(tmp_path):
+    p = tmp_path / "t.dump"
+    text = _frame(0) + _frame(100, seed=1)
+    p.write_text(text[:-30])  # cut inside the last atom line of frame 1
+    with pytest.warns(UserWarning, match=r"^.*t\.dump: frame 1 is truncated \(its last atom line is "
+                                         r"incomplete\); ignoring the incomplete last frame$"):
+        ds, summary = analyze(str(p), cells=(1, 1, 1), restitution=0.9)
+    assert summary["frames"] == 1
+
+
+def test_truncated_header_warns(tmp_path):
+    p = tmp_path / "t.dump"
+    p.write_text(_frame(0) + "ITEM: TIMESTEP\n100\nITEM: NUMBER OF ATOMS\n")
+    with pytest.warns(UserWarning, match="file ends after 'ITEM: NUMBER OF ATOMS' in frame 1"):
+        assert len(list(iter_frames(p))) == 1
+
+
+def test_missing_column_lists_what_the_file_has(tmp_path):
+    p = tmp_path / "m.dump"
+    p.write_text(_frame().replace("vx vy vz radius", "vx vy radius"))
+    _raises(p, f"{p}, frame 0, line 9: missing velocity column(s) vz; the file has: id type x y z vx vy radius")
+
+
+def test_missing_radius_lists_what_the_file_has(tmp_path):
+    p = tmp_path / "m.dump"
+    p.write_text(_frame().replace(" radius\n", " mass\n"))
+    _raises(p, f"{p}, frame 0, line 9: no 'radius' or 'diameter' column and no diameter given "
+               "(--diameter D or --type-diameter TYPE=D); the file has: id type x y z vx vy vz mass")
+
+
+@pytest.mark.parametrize("bad", ["nan", "inf", "-inf"])
+def test_non_finite_values(tmp_path, bad):
+    p = tmp_path / "n.dump"
+    lines = _frame().splitlines(keepends=True)
+    parts = lines[11].split()
+    parts[6] = bad
+    lines[11] = " ".join(parts) + "\n"
+    p.write_text("".join(lines))
+    _raises(p, f"{p}, frame 0, line 12: non-finite value {float(bad)} in column vy")
+
+
+def test_duplicated_ids(tmp_path):
+    p = tmp_path / "d.dump"
+    lines = _frame().splitlines(keepends=True)
+    lines[12] = "2" + lines[12][1:]  # line 13 repeats the id of line 11
+    p.write_text("".join(lines))
+    _raises(p, f"{p}, frame 0, line 13: duplicated particle id 2 (also on line 11)")
+
+
+def test_header_that_does_not_parse(tmp_path):
+    p = tmp_path / "h.dump"
+    p.write_text(_frame(0) + _frame(100).replace("NUMBER OF ATOMS\n4", "NUMBER OF ATOMS\nfour"))
+    _raises(p, f"{p}, frame 1, line 17: expected an integer number of atoms, found 'four'")
+
+
+def test_box_bounds_that_do_not_parse(tmp_path):
+    p = tmp_path / "b.dump"
+    p.write_text(_frame().replace("0 0.01\n0 0.01\n0 0.01", "0 0.01\n0\n0 0.01"))
+    _raises(p, f"{p}, frame 0, line 7: expected 2 numbers for the y bounds, found '0'")
+
+
+def test_unknown_boundary_flags(tmp_path):
+    p = tmp_path / "b.dump"
+    p.write_text(_frame().replace("pp pp ff", "pp pq ff"))
+    _raises(p, f"{p}, frame 0, line 5: expected three boundary flags such as 'pp ff sm' after BOX BOUNDS, "
+               "found 'pp pq ff'")
+
+
+def test_not_an_item_line(tmp_path):
+    p = tmp_path / "x.dump"
+    p.write_text(_frame().replace("ITEM: NUMBER OF ATOMS", "NUMBER OF ATOMS"))
+    _raises(p, f"{p}, frame 0, line 3: expected an 'ITEM:' line, found 'NUMBER OF ATOMS'", format="lammps")
+
+
+def test_non_numeric_atom_value(tmp_path):
+    p = tmp_path / "t.dump"
+    lines = _frame().splitlines(keepends=True)
+    lines[10] = lines[10].replace(lines[10].split()[3], "abc", 1)
+    p.write_text("".join(lines))
+    _raises(p, f"{p}, frame 0, line 11: non-numeric value 'abc' in column 4")
+
+
+def test_wrong_number_of_columns(tmp_path):
+    p = tmp_path / "t.dump"
+    lines = _frame().splitlines(keepends=True)
+    lines[9] = " ".join(lines[9].split()[:-2]) + "\n"
+    p.write_text("".join(lines))
+    _raises(p, f"{p}, frame 0, line 10: expected 9 columns, found 7")
+
+
+def test_empty_file(tmp_path, capsys):
+    p = tmp_path / "e.dump"
+    p.write_text("")
+    _raises(p, f"{p}: empty file: no frame found", format="lammps")
+    assert main(["info", str(p)]) == 2
+    assert capsys.readouterr().err == f"neqdiag: error: {p}: empty file: no frame found\n"
+
+
+def test_binary_file_given_as_text(tmp_path):
+    p = tmp_path / "b.dump"
+    p.write_bytes(b"ITEM: TIMESTEP\n0\n" + bytes(range(256)) * 4)
+    _raises(p, f"{p}, frame 0, line 3: not a text dump (binary or non-ASCII content)")
+
+
+def test_binary_file_without_item_header(tmp_path):
+    p = tmp_path / "b.lammpstrj"
+    p.write_bytes(bytes(range(1, 256)) * 4)
+    _raises(p, f"{p}, frame 0, line 1: not a text dump (binary or non-ASCII content)")
+
+
+def test_particle_outside_non_periodic_box(tmp_path):
+    p = tmp_path / "o.dump"
+    lines = _frame().splitlines(keepends=True)
+    parts = lines[10].split()
+    parts[4] = "0.0125"  # z, the 'ff' axis [0, 0.01]; more than one diameter (5e-4) outside
+    lines[10] = " ".join(parts) + "\n"
+    p.write_text("".join(lines))
+    _raises(p, f"{p}, frame 0, line 11: particle outside the non-periodic box: z = 0.0125 not in [0, 0.01] "
+               "(1 such particle(s))")
+
+
+def test_particle_within_skin_is_clipped_into_box(tmp_path):
+    """A centre 1e-4 m outside an 'ff' box (less than one diameter) is drift, not an error."""
+    p = tmp_path / "o.dump"
+    lines = _frame().splitlines(keepends=True)
+    parts = lines[10].split()
+    parts[4] = "0.0101"
+    lines[10] = " ".join(parts) + "\n"
+    p.write_text("".join(lines))
+    (s,) = list(iter_frames(p))
+    assert s.positions[1, 2] == 0.01
+
+
+def test_radius_in_wrong_unit(tmp_path):
+    """A radius printed in mm in an SI dump: eps_s of 1000 x the real one in every cell."""
+    p = tmp_path / "r.dump"
+    p.write_text(_frame(n=40, radius=0.25))  # 0.25 'm' radius: meant 0.25 mm
+    with pytest.raises(NeqdiagError) as info:
+        analyze(str(p), cells=(2, 2, 2), restitution=0.9)
+    msg = str(info.value)
+    assert msg.startswith(f"{p}, frame 0: eps_s > 1 in 8 of 8 cells with particles (largest ")
+    assert msg.endswith("the radius/diameter values are probably in the wrong unit (a diameter in a 'radius' "
+                        "column, or mm in an SI dump?); check the file, --units and --diameter")
+
+
+def test_general_triclinic_refused(tmp_path):
+    p = tmp_path / "g.dump"
+    p.write_text(_frame().replace("BOX BOUNDS pp pp ff\n0 0.01\n0 0.01\n0 0.01",
+                                  "BOX BOUNDS abc origin pp pp pp\n0.01 0 0 0\n0 0.01 0 0\n0 0 0.01 0"))
+    _raises(p, f"{p}, frame 0, line 5: general triclinic boxes ('BOX BOUNDS abc origin') are not supported; "
+               "write the dump with a restricted triclinic box (the LAMMPS default)")
+
+
+def test_lj_units_refused_without_scales(tmp_path):
+    p = tmp_path / "lj.dump"
+    p.write_text("ITEM: UNITS\nlj\n" + _frame())
+    _raises(p, f"{p}, frame 0, line 11: reduced 'lj' units have no SI meaning: give the length, mass and time "
+               "scales of one reduced unit (lj_scales / --lj-scales L M T)")
+    (s,) = list(iter_frames(p, lj_scales=(1e-3, 1e-6, 1e-2)))  # with scales it reads, in SI
+    assert s.units == "lj" and s.diameters[0] == pytest.approx(5e-7)
+
+
+def test_cli_error_is_one_line(tmp_path, capsys):
+    p = tmp_path / "d.dump"
+    lines = _frame().splitlines(keepends=True)
+    lines[12] = "2" + lines[12][1:]
+    p.write_text("".join(lines))
+    rc = main(["analyze", str(p), "--cells", "1", "1", "1", "--restitution", "0.9", "-o", str(tmp_path / "a.nc"),
+               "--summary", str(tmp_path / "a.json")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert err == f"neqdiag: error: {p}, frame 0, line 13: duplicated particle id 2 (also on line 11)\n"
+    assert not (tmp_path / "a.nc").exists()
