@@ -167,7 +167,7 @@ def test_particle_within_skin_is_clipped_into_box(tmp_path):
 def test_radius_in_wrong_unit(tmp_path):
     """A radius printed in mm in an SI dump: eps_s of 1000 x the real one in every cell."""
     p = tmp_path / "r.dump"
-    p.write_text(_frame(n=40, radius=0.25))  # 0.25 'm' radius: meant 0.25 mm
+    p.write_text(_frame(n=200, radius=0.25))  # 0.25 "m" radius, meant 0.25 mm; 200 particles fill all 8 cells
     with pytest.raises(NeqdiagError) as info:
         analyze(str(p), cells=(2, 2, 2), restitution=0.9)
     msg = str(info.value)
