@@ -73,6 +73,8 @@ def needed_columns(cols, *, need_velocity=True):
 
 def _per_type(values, types, what):
     table = {int(k): float(v) for k, v in values.items()}
+    if len(types) == 0:
+        return np.zeros(0)
     uniq = np.unique(types)
     missing = [int(t) for t in uniq if int(t) not in table]
     if missing:

@@ -352,7 +352,7 @@ class LammpsDumpReader:
                           "ignoring the incomplete last frame", stacklevel=4)
             return None
         h.setdefault("units", p.units)
-        if not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
+        if n and not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
             try:
                 return self._snapshot(p, h, raw, k, start)
             except InputError:
