@@ -178,8 +178,8 @@ class H5mdReader:
         for info in infos:
             yield self._frame(info)
 
-    def _at(self, name, step, k_pos):
-        """Value of element ``name`` at ``step`` (frame k_pos of position if steps are shared)."""
+    def _at(self, name, step, k_pos, required=False):
+        """Value of element ``name`` at ``step``; (None, None) if absent (an error if ``required``)."""
         el = _element(self._g, name)
         if el is None:
             return None, None
@@ -188,8 +188,10 @@ class H5mdReader:
             return value[()], value
         hit = np.flatnonzero(np.asarray(steps) == step)
         if not len(hit):
-            raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
-                             frame=k_pos)
+            if required:
+                raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
+                                 frame=k_pos)
+            return None, None
         return value[int(hit[0])], value
 
     def _box(self, step, k):
@@ -234,7 +236,7 @@ class H5mdReader:
         ids, _ = self._at("id", step, k)
         present = np.ones(len(pos), bool) if ids is None else np.asarray(ids) >= 0
         pos = pos[present]
-        vel, vds = self._at("velocity", step, k)
+        vel, vds = self._at("velocity", step, k, required=self.need_velocity)
         if vel is None:
             if self.need_velocity:
                 raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
@@ -272,15 +274,14 @@ class H5mdReader:
             attrs["tilt"] = tilt
         if quantum is not None:
             attrs["velocity_quantum"] = quantum
-        extra = self._g.get("neqdiag_velocity_quantum")
+        extra, _ = self._at("neqdiag_velocity_quantum", step, k)
         if extra is not None:
-            attrs["velocity_quantum"] = np.asarray(extra["value"][k])[present]
+            attrs["velocity_quantum"] = np.asarray(extra)[present]
             prec = self._g.attrs.get("neqdiag_printed_precision")
             if prec is not None:
                 attrs["printed_precision"] = dict(p.split("=", 1) for p in str(prec).split())
-        tilt_el = self._g["box"].get("neqdiag_tilt")
-        if tilt_el is not None:
-            attrs["tilt"] = np.asarray(tilt_el["value"][k], float)
+        if "neqdiag_tilt" in self._g["box"]:
+            attrs["tilt"] = np.asarray(self._at_group(self._g["box"], "neqdiag_tilt", step, k)[0], float)
         if "type" in col:
             attrs["types"] = col["type"].astype(np.int64)
         omegas, _ = self._at("neqdiag_angular_velocity", step, k)
@@ -325,8 +326,10 @@ def _td(group, name, shape_tail, dtype, unit=None, fill=np.nan):
     return g
 
 
-def _append(g, k, value, step, time):
+def _append(g, value, step, time):
+    """Append one sample to a time-dependent element (its own step/time: H5MD allows any sampling)."""
     v = g["value"]
+    k = v.shape[0]
     n = value.shape[0] if value.ndim else 0
     if value.ndim and n > v.shape[1]:
         v.resize(n, axis=1)
@@ -338,6 +341,22 @@ def _append(g, k, value, step, time):
     for name, x in (("step", step), ("time", time)):
         g[name].resize(k + 1, axis=0)
         g[name][k] = x
+
+
+# element name -> (parent, H5MD name, per-particle shape tail, dtype, unit, fill)
+_ELEMENTS = {
+    "edges": ("box", "edges", (3,), np.float64, "m", np.nan),
+    "lower": ("box", "neqdiag_lower", (3,), np.float64, "m", np.nan),
+    "tilt": ("box", "neqdiag_tilt", (3,), np.float64, "m", np.nan),
+    "position": ("g", "position", (0, 3), np.float64, "m", np.nan),
+    "velocity": ("g", "velocity", (0, 3), np.float64, "m s-1", np.nan),
+    "diameter": ("g", "diameter", (0,), np.float64, "m", np.nan),
+    "id": ("g", "id", (0,), np.int64, None, -1),
+    "mass": ("g", "mass", (0,), np.float64, "kg", np.nan),
+    "species": ("g", "species", (0,), np.int32, None, -1),
+    "omega": ("g", "neqdiag_angular_velocity", (0, 3), np.float64, "s-1", np.nan),
+    "quantum": ("g", "neqdiag_velocity_quantum", (0, 3), np.float64, "m s-1", np.nan),
+}
 
 
 def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite=True):
@@ -362,42 +381,28 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
         g = f.create_group("particles").create_group(group)
         box = g.create_group("box")
         box.attrs["dimension"] = np.int32(3)
-        made, k = {}, 0
+        made, k = {}, -1
         for k, s in enumerate(snapshots):
             if k == 0:
                 box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in s.periodic], dtype="S8")
-                made["edges"] = _td(box, "edges", (3,), np.float64, "m")
-                made["lower"] = _td(box, "neqdiag_lower", (3,), np.float64, "m")
-                made["position"] = _td(g, "position", (0, 3), np.float64, "m")
-                made["velocity"] = _td(g, "velocity", (0, 3), np.float64, "m s-1")
-                made["diameter"] = _td(g, "diameter", (0,), np.float64, "m")
-                made["id"] = _td(g, "id", (0,), np.int64, None, fill=-1)
-                if s.masses is not None:
-                    made["mass"] = _td(g, "mass", (0,), np.float64, "kg")
-                if "types" in s.attrs:
-                    made["species"] = _td(g, "species", (0,), np.int32, None, fill=-1)
-                if s.omegas is not None:
-                    made["omega"] = _td(g, "neqdiag_angular_velocity", (0, 3), np.float64, "s-1")
-                if "velocity_quantum" in s.attrs:
-                    made["quantum"] = _td(g, "neqdiag_velocity_quantum", (0, 3), np.float64, "m s-1")
-                    if "printed_precision" in s.attrs:
-                        g.attrs["neqdiag_printed_precision"] = " ".join(
-                            f"{c}={f}" for c, f in s.attrs["printed_precision"].items())
-                if "tilt" in s.attrs:
-                    made["tilt"] = _td(box, "neqdiag_tilt", (3,), np.float64, "m")
             elif tuple(s.periodic) != tuple(b == b"periodic" for b in box.attrs["boundary"]):
                 raise NeqdiagError(f"{s.source}: boundary changes between frames; H5MD stores one per group")
+            if "printed_precision" in s.attrs:
+                g.attrs["neqdiag_printed_precision"] = " ".join(
+                    f"{c}={f}" for c, f in s.attrs["printed_precision"].items())
             step, t = (s.timestep if s.timestep >= 0 else k), s.time
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
             values = {"edges": s.box[:, 1] - s.box[:, 0], "lower": s.box[:, 0], "position": s.positions,
                       "velocity": s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
                       "species": s.attrs.get("types"), "omega": s.omegas,
                       "quantum": s.attrs.get("velocity_quantum"), "tilt": s.attrs.get("tilt")}
-            for name, el in made.items():
-                v = values[name]
+            for name, v in values.items():
                 if v is None:
-                    raise NeqdiagError(f"{s.source}: {name} missing in this frame but present in the first")
-                _append(el, k, np.asarray(v), step, t)
+                    continue  # not sampled at this step
+                if name not in made:
+                    parent, h5name, tail, dtype, unit, fill = _ELEMENTS[name]
+                    made[name] = _td(box if parent == "box" else g, h5name, tail, dtype, unit, fill)
+                _append(made[name], np.asarray(v), step, t)
         if not made:
             raise NeqdiagError("no frame to write")
         return k + 1

@@ -1,0 +1,120 @@
+"""H5MD: our writer round-trips every input; a file from MDAnalysis's writer reads correctly."""
+
+import os
+
+import h5py
+import numpy as np
+import pytest
+import xarray as xr
+
+from neqdiag import Grid, bin_particles
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import iter_frames
+from neqdiag.io.h5md import unit_factor, write_h5md
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+SORTED = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
+SHEAR = os.path.join(DATA, "lammps", "dump.shear.lammps")
+GZ = os.path.join(DATA, "lammps", "dump.shear.lammps.gz")
+INSERT = os.path.join(DATA, "liggghts", "dump.insert.liggghts")
+MDA = os.path.join(DATA, "h5md", "shear.mdanalysis.h5md")  # written by MDAnalysis 2.11 (make_mdanalysis_h5md.py)
+
+
+def _same(a, b):
+    for name in ("positions", "velocities", "diameters", "box", "masses", "ids", "omegas"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+    assert a.periodic == b.periodic and a.timestep == b.timestep
+    assert a.time == b.time or (np.isnan(a.time) and np.isnan(b.time))
+
+
+@pytest.mark.parametrize("src", [SORTED, INSERT])
+def test_round_trip_loses_nothing(tmp_path, src):
+    out = tmp_path / "p.h5"
+    ref = list(iter_frames(src))
+    assert write_h5md(out, iter(ref)) == len(ref)
+    got = list(iter_frames(str(out)))
+    assert len(got) == len(ref)
+    for a, b in zip(got, ref):
+        _same(a, b)
+        if b.n_particles:
+            np.testing.assert_array_equal(a.attrs["velocity_quantum"], b.attrs["velocity_quantum"])
+        if "tilt" in b.attrs:
+            np.testing.assert_array_equal(a.attrs["tilt"], b.attrs["tilt"])
+        if "types" in b.attrs:
+            np.testing.assert_array_equal(a.attrs["types"], b.attrs["types"])
+
+
+def test_layout_follows_h5md(tmp_path):
+    out = tmp_path / "p.h5"
+    write_h5md(out, iter_frames(SORTED), author="me")
+    with h5py.File(out) as f:
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["h5md/author"].attrs["name"] == "me" and f["h5md/creator"].attrs["name"] == "neqdiag"
+        g = f["particles/all"]
+        assert [b.decode() for b in g["box"].attrs["boundary"]] == ["periodic"] * 3
+        assert g["box"].attrs["dimension"] == 3
+        assert g["position/value"].shape == (7, 300, 3) and g["position/value"].attrs["unit"] == "m"
+        assert g["velocity/value"].attrs["unit"] == "m s-1" and g["position/time"].attrs["unit"] == "s"
+        assert list(g["position/step"][()]) == list(range(4000, 16001, 2000))
+        assert g["diameter/value"].shape == (7, 300)
+
+
+def test_fields_identical_from_text_gz_and_h5md(tmp_path):
+    """Binning the same particles read from text, compressed text and H5MD gives identical fields.
+
+    dump.shear.lammps and dump.shear.lammps.gz were written by LAMMPS in the same run and atom
+    order (the gzip one by dump custom/gz); the H5MD file is converted from the text dump.
+    """
+    out = tmp_path / "p.h5"
+    write_h5md(out, iter_frames(SHEAR))
+    sources = [iter_frames(SHEAR), iter_frames(GZ), iter_frames(str(out))]
+    for a, b, c in zip(*sources):
+        grid = Grid.from_box(a.box, (2, 5, 2), a.periodic)
+        fa, fb, fc = (bin_particles(s, grid) for s in (a, b, c))
+        xr.testing.assert_identical(fa, fb)
+        xr.testing.assert_identical(fa, fc)
+
+
+def test_mdanalysis_file_reads_in_si():
+    """MDAnalysis wrote nm, nm/ps and ps from the same particles: agree with the text dump to float32."""
+    got = list(iter_frames(MDA, diameter=5e-4))
+    ref = list(iter_frames(SORTED))
+    assert len(got) == 7
+    for g, r in zip(got, ref):
+        o = np.argsort(r.ids)
+        np.testing.assert_array_equal(g.box, [[0, 0.01], [0, 0.01], [0, 0.005]])
+        assert g.periodic == (True, True, True)
+        # float32 in nm: spacing at 1e7 nm is 1 nm -> 0.5e-9 m rounding, plus the wrapped x
+        np.testing.assert_allclose(g.positions, r.positions[o], rtol=0, atol=1.01e-9)
+        # float32 relative spacing 2^-23 = 1.2e-7 of |v| <= 0.6 m/s
+        np.testing.assert_allclose(g.velocities, r.velocities[o], rtol=0, atol=1.2e-7 * 0.6)
+        assert "velocity_quantum" in g.attrs  # float32 velocities carry a precision floor
+    assert [g.time for g in got] == pytest.approx([0.002 * k for k in range(7)])  # 2e9 ps steps
+
+
+def test_mdanalysis_file_needs_a_diameter():
+    with pytest.raises(NeqdiagError, match=r"frame 0: no 'radius' or 'diameter' column and no diameter given .*"
+                                           r"particles/trajectory has: box position velocity"):
+        list(iter_frames(MDA))
+
+
+def test_not_h5md(tmp_path):
+    p = tmp_path / "x.h5"
+    with h5py.File(p, "w") as f:
+        f["a"] = 1
+    with pytest.raises(NeqdiagError, match=r"x.h5: not an H5MD file: no 'h5md' and 'particles' groups"):
+        list(iter_frames(str(p)))
+
+
+@pytest.mark.parametrize("unit,si", [("nm", 1e-9), ("nm ps-1", 1e3), ("Angstrom", 1e-10), ("mm/ms", 1.0),
+                                     ("kg", 1.0), ("g", 1e-3), ("cm s-2", 1e-2), ("fs", 1e-15), ("um", 1e-6)])
+def test_unit_strings(unit, si):
+    assert unit_factor(unit) == pytest.approx(si, rel=1e-15)
+
+
+def test_unknown_unit():
+    with pytest.raises(NeqdiagError, match="unknown unit 'furlong' in 'furlong'"):
+        unit_factor("furlong")
