@@ -1,0 +1,154 @@
+"""VTK particle files: written by the real `vtk` package (PyPI) and by LIGGGHTS dump custom/vtk."""
+
+import glob
+import importlib.util
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from neqdiag.cli import main
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import iter_frames
+from neqdiag.io.vtk import read_vtp
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+MFIX = os.path.join(DATA, "vtk", "mfix")
+INSERT = os.path.join(DATA, "liggghts", "dump.insert.liggghts")
+LIGGGHTS_VTP = os.path.join(DATA, "liggghts", "post", "insert_*.vtp")
+BOX = [(0, 0.02), (0, 0.01), (0, 0.04)]  # in.insert
+
+
+def _make_vtk():
+    spec = importlib.util.spec_from_file_location("make_vtk", os.path.join(DATA, "vtk", "make_vtk.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _text_frames():
+    return {f.timestep: f for f in iter_frames(INSERT)}
+
+
+def test_mfix_style_pvd_times_and_values():
+    """Big-endian float32 raw appended files from vtk: equal to the LIGGGHTS text frames to float32."""
+    frames = list(iter_frames(os.path.join(MFIX, "PART.pvd"), box=BOX))
+    assert [f.time for f in frames] == pytest.approx([0.03, 0.04, 0.05])
+    text = _text_frames()
+    for f, step in zip(frames, (12000, 16000, 20000)):
+        r = text[step]
+        assert f.n_particles == r.n_particles
+        np.testing.assert_array_equal(f.ids, r.ids)
+        # float32 keeps 24 bits: relative rounding 2^-24 = 6e-8
+        np.testing.assert_allclose(f.positions, r.positions, rtol=6e-8)
+        np.testing.assert_allclose(f.velocities, r.velocities, rtol=6e-8, atol=1e-12)
+        np.testing.assert_allclose(f.diameters, r.diameters, rtol=6e-8)
+        np.testing.assert_array_equal(f.box, BOX)
+        q = f.attrs["velocity_quantum"]  # one float32 ulp of each component
+        np.testing.assert_array_equal(q, np.abs(np.spacing(f.velocities.astype(np.float32))))
+
+
+def test_vtp_glob_needs_no_pvd_and_warns_about_the_box():
+    files = sorted(glob.glob(os.path.join(MFIX, "PART_*.vtp")))
+    with pytest.warns(UserWarning, match=r"PART_00001.vtp: VTK files carry no box; taking the particles' "
+                                         r"bounding box .* m \(give --box XLO XHI YLO YHI ZLO ZHI\)"):
+        frames = list(iter_frames(files[::-1]))  # given in reverse: ordered by name number
+    assert [f.n_particles for f in frames] == [180, 240, 300]
+    f = frames[0]
+    r = 0.5 * f.diameters.max()
+    np.testing.assert_allclose(f.box[:, 0], f.positions.min(axis=0) - r)
+
+
+def test_liggghts_custom_vtk_matches_its_text_dump():
+    """LIGGGHTS wrote ascii vtp files in the same run as the text dump (both from in.insert)."""
+    files = sorted(glob.glob(LIGGGHTS_VTP))
+    frames = list(iter_frames(files[1:], box=BOX))  # insert_0.vtp holds no particle
+    text = _text_frames()
+    for f, step in zip(frames, (4000, 8000, 12000, 16000, 20000)):
+        r = text[step]
+        o = np.argsort(f.ids)
+        ro = np.argsort(r.ids)
+        # the text dump prints 6 significant digits, the vtp more: compare at 5e-6 relative
+        np.testing.assert_allclose(f.positions[o], r.positions[ro], rtol=5e-6)
+        np.testing.assert_allclose(f.velocities[o], r.velocities[ro], rtol=5e-6, atol=1e-12)
+        np.testing.assert_allclose(f.diameters[o], r.diameters[ro], rtol=5e-6)
+    with pytest.raises(NeqdiagError, match="no particles"):
+        list(iter_frames(files[0], box=BOX))
+
+
+VARIANTS = [
+    dict(dtype=np.float32, big_endian=True, header64=False, compress=False, mode="appended"),
+    dict(dtype=np.float64, big_endian=False, header64=True, compress=False, mode="appended"),
+    dict(dtype=np.float32, big_endian=False, header64=False, compress=True, mode="appended"),
+    dict(dtype=np.float64, big_endian=True, header64=True, compress=True, mode="appended"),
+    dict(dtype=np.float64, big_endian=False, header64=False, compress=False, mode="binary"),
+    dict(dtype=np.float32, big_endian=True, header64=True, compress=True, mode="binary"),
+    dict(dtype=np.float64, big_endian=False, header64=False, compress=False, mode="ascii"),
+]
+
+
+@pytest.mark.parametrize("variant", VARIANTS, ids=lambda v: "-".join(str(x) for x in v.values()).replace(
+    "<class 'numpy.", "").replace("'>", ""))
+def test_every_vtk_encoding_written_by_vtk(tmp_path, variant):
+    make = _make_vtk()
+    rng = np.random.default_rng(3)
+    n = 500
+    pos = rng.uniform(0, 0.01, (n, 3))
+    vel = rng.normal(0, 0.3, (n, 3))
+    d = rng.uniform(1e-4, 2e-4, n)
+    ids = rng.permutation(n) + 1
+    path = tmp_path / "p.vtp"
+    make.write_vtp(path, pos, vel, d, ids, **variant)
+    pts, data, _, dtypes = read_vtp(path)
+    t = variant["dtype"]
+    np.testing.assert_array_equal(pts, pos.astype(t))
+    np.testing.assert_array_equal(data["Velocity"], vel.astype(t))
+    np.testing.assert_array_equal(data["Diameter"], d.astype(t))
+    np.testing.assert_array_equal(data["Particle_ID"], ids)
+    (s,) = list(iter_frames(str(path), box=[(0, 0.01)] * 3))
+    assert ("velocity_quantum" in s.attrs) == (t == np.float32)
+
+
+def test_truncated_appended_data(tmp_path):
+    src = os.path.join(MFIX, "PART_00001.vtp")
+    data = open(src, "rb").read()
+    cut = data.index(b"_", data.index(b"<AppendedData")) + 200
+    bad = tmp_path / "cut.vtp"
+    bad.write_bytes(data[:cut])
+    with pytest.raises(NeqdiagError, match=r"cut.vtp: AppendedData section is not terminated: truncated file\?"):
+        list(iter_frames(str(bad), box=BOX))
+    bad.write_bytes(data[:cut] + b"\n</AppendedData>\n</VTKFile>\n")
+    with pytest.raises(NeqdiagError, match=r"cut.vtp: DataArray '\w+': data block at offset \d+ is truncated"):
+        list(iter_frames(str(bad), box=BOX))
+
+
+def test_cli_analyze_pvd_and_vtp_glob(tmp_path, capsys):
+    """`neqdiag analyze run/PART.pvd` and `neqdiag analyze 'run/vtp/PART_*.vtp'` both work."""
+    run = tmp_path / "run"
+    shutil.copytree(MFIX, run)
+    (run / "vtp").mkdir()
+    for f in glob.glob(str(run / "PART_*.vtp")):
+        shutil.copy(f, run / "vtp")
+    box = ["--box", "0", "0.02", "0", "0.01", "0", "0.04"]
+    common = ["--cells", "4", "2", "8", "--restitution", "0.9", *box]
+    assert main(["analyze", str(run / "PART.pvd"), *common, "-o", str(tmp_path / "a.nc"),
+                 "--summary", str(tmp_path / "a.json")]) == 0
+    assert main(["analyze", str(run / "vtp" / "PART_*.vtp"), *common, "-o", str(tmp_path / "b.nc"),
+                 "--summary", str(tmp_path / "b.json")]) == 0
+    import xarray as xr
+
+    a, b = xr.open_dataset(tmp_path / "a.nc"), xr.open_dataset(tmp_path / "b.nc")
+    np.testing.assert_array_equal(a["count"].values, b["count"].values)
+    assert a["time"].values.tolist() == pytest.approx([0.03, 0.04, 0.05])  # from the .pvd
+    assert np.all(np.isnan(b["time"].values))  # these vtp files carry no time comment
+
+
+def test_time_from_mfix_xml_comment(tmp_path):
+    """MFiX-DEM writes the time in a comment after the XML declaration."""
+    data = open(os.path.join(MFIX, "PART_00001.vtp"), "rb").read()
+    p = tmp_path / "PART_00001.vtp"
+    p.write_bytes(data.replace(b'<?xml version="1.0"?>\n', b'<?xml version="1.0"?>\n<!-- Time =   0.300000E-01 sec. -->\n', 1)
+                  if data.startswith(b"<?xml") else b"<!-- Time =   0.300000E-01 sec. -->\n" + data)
+    (s,) = list(iter_frames(str(p), box=BOX))
+    assert s.time == pytest.approx(0.03)
