@@ -6,13 +6,19 @@ import ctypes
 import os
 import sys
 
-lib = os.path.join(sys.prefix, "lib", "libmpi.so.12")
-if os.path.exists(lib):
-    ctypes.CDLL(lib, mode=ctypes.RTLD_GLOBAL)
-from lammps import lammps  # noqa: E402
 
-script = sys.argv[1]
-lmp = lammps(cmdargs=["-nocite", "-log", "log." + script[3:] + ".lammps", "-screen", "none"])
-print(lmp.version())
-lmp.file(script)
-lmp.close()
+
+def run(script):
+    lib = os.path.join(sys.prefix, "lib", "libmpi.so.12")
+    if os.path.exists(lib):
+        ctypes.CDLL(lib, mode=ctypes.RTLD_GLOBAL)
+    from lammps import lammps
+
+    lmp = lammps(cmdargs=["-nocite", "-log", "log." + script[3:] + ".lammps", "-screen", "none"])
+    print("LAMMPS", lmp.version())
+    lmp.file(script)
+    lmp.close()
+
+
+if __name__ == "__main__":
+    run(sys.argv[1])

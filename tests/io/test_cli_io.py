@@ -1,0 +1,103 @@
+"""`neqdiag info`, `neqdiag convert` and the reading options of `neqdiag analyze`."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from neqdiag.cli import main
+from neqdiag.io import iter_frames
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+SORTED = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
+GZ = os.path.join(DATA, "lammps", "dump.shear.lammps.gz")
+INSERT = os.path.join(DATA, "liggghts", "dump.insert.liggghts")
+
+
+def test_info_prints_what_the_dump_holds(capsys):
+    assert main(["info", GZ, INSERT]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"{GZ}: lammps, 7 frame(s), 300 particles"
+    assert "  timesteps 4000 to 16000" in out and "  time 0.004 to 0.016 s" in out
+    assert "  columns: id type x y z vx vy vz radius mass" in out
+    assert "  box [0, 0.01] x [0, 0.01] x [0, 0.005] m; periodic: xyz; boundary pp pp pp" in out
+    assert "  triclinic tilt xy xz yz = 0.002 0 0 m (mapped to the orthogonal cell)" in out
+    assert "  units: si (converted to SI)" in out
+    assert "  velocity precision: vx %.6g, vy %.6g, vz %.6g" in out
+    assert f"{INSERT}: lammps, 6 frame(s), 0 to 300 particles" in out
+    assert "  box [0, 0.02] x [0, 0.01] x [0, 0.04] m; periodic: none; boundary ff ff ff" in out
+
+
+def test_convert_to_h5md_then_analyze_gives_the_same_result(tmp_path, capsys):
+    h5 = tmp_path / "particles.h5"
+    assert main(["convert", SORTED, "-o", str(h5)]) == 0
+    assert capsys.readouterr().out.strip() == f"wrote 7 frame(s) to {h5}"
+    args = ["--cells", "2", "5", "1", "--restitution", "0.9"]
+    for src, name in ((SORTED, "a"), (str(h5), "b")):
+        assert main(["analyze", src, *args, "-o", str(tmp_path / f"{name}.nc"),
+                     "--summary", str(tmp_path / f"{name}.json")]) == 0
+    a, b = xr.open_dataset(tmp_path / "a.nc"), xr.open_dataset(tmp_path / "b.nc")
+    for v in ("count", "eps_s", "u_x", "theta", "I_s", "Kn_vel", "flags", "theta_floor"):
+        np.testing.assert_array_equal(a[v].values, b[v].values, err_msg=v)
+    sa = json.loads((tmp_path / "a.json").read_text())
+    sb = json.loads((tmp_path / "b.json").read_text())
+    assert sa["criteria"] == sb["criteria"]
+    assert main(["convert", SORTED, "-o", str(h5)]) == 2  # refuses to overwrite
+
+
+def test_convert_back_to_text_dump(tmp_path):
+    out = tmp_path / "back.dump"
+    assert main(["convert", GZ, "--frames", "0:3", "-o", str(out)]) == 0
+    for a, b in zip(iter_frames(str(out)), iter_frames(GZ)):
+        np.testing.assert_array_equal(a.positions, b.positions)  # 17 digits round-trip float64
+
+
+def test_analyze_reading_options(tmp_path):
+    """--frames, --time-range, --format, --type-diameter, --columns end up in the reader."""
+    nodiam = tmp_path / "nodiam.txt"  # unusual name: needs --format
+    with open(INSERT) as src, open(nodiam, "w") as dst:
+        for line in src:
+            parts = line.split()
+            if line.startswith("ITEM: ATOMS"):
+                line = "ITEM: ATOMS id type x y z u v w\n"
+            elif len(parts) == 10:
+                line = " ".join(parts[:8]) + "\n"
+            dst.write(line)
+    out = tmp_path / "a.nc"
+    rc = main(["analyze", str(nodiam), "--format", "lammps", "--type-diameter", "1=0.001", "--type-diameter",
+               "2=0.0015", "--columns", "vx=u,vy=v,vz=w", "--frames", "1::2", "--cells", "4", "2", "8",
+               "--restitution", "0.9", "-o", str(out), "--summary", str(tmp_path / "a.json")])
+    assert rc == 0
+    ds = xr.open_dataset(out)
+    assert ds["timestep"].values.tolist() == [4000, 12000, 20000]
+    ref = xr.open_dataset(_analyze_ref(tmp_path))
+    np.testing.assert_array_equal(ds["eps_s"].values, ref["eps_s"].values[1::2])
+    rc = main(["analyze", SORTED, "--time-range", "0.0119:0.0141", "--cells", "1", "5", "1", "--restitution",
+               "0.9", "-o", str(tmp_path / "t.nc"), "--summary", str(tmp_path / "t.json")])
+    assert rc == 0
+    assert xr.open_dataset(tmp_path / "t.nc")["timestep"].values.tolist() == [12000, 14000]
+
+
+def _analyze_ref(tmp_path):
+    out = tmp_path / "ref.nc"
+    assert main(["analyze", INSERT, "--cells", "4", "2", "8", "--restitution", "0.9", "-o", str(out),
+                 "--summary", str(tmp_path / "ref.json")]) == 0
+    return out
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--frames", "a:b"], "--frames: expected START:STOP:STEP of integers, found 'a:b'"),
+    (["--time-range", "5"], "--time-range: expected T0:T1 in seconds, found '5'"),
+    (["--type-diameter", "x=1"], "--type-diameter: expected TYPE=VALUE with an integer type, found 'x=1'"),
+    (["--columns", "vx"], "--columns: expected NAME=COLUMN pairs separated by commas, found 'vx'"),
+    (["--units", "lj"], "reduced 'lj' units have no SI meaning: give the length, mass and time scales of one "
+                        "reduced unit (lj_scales / --lj-scales L M T)"),
+    (["--box", "0", "1", "0", "1", "0", "1"], f"{SORTED}: option(s) box do not apply to lammps files"),
+])
+def test_bad_options_one_line(tmp_path, capsys, args, message):
+    rc = main(["analyze", SORTED, *args, "--cells", "1", "1", "1", "--restitution", "0.9", "-o",
+               str(tmp_path / "a.nc"), "--summary", str(tmp_path / "a.json")])
+    assert rc == 2
+    assert capsys.readouterr().err == f"neqdiag: error: {message}\n"

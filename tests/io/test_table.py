@@ -1,0 +1,91 @@
+"""Column tables (CSV / whitespace) and NumPy .npz, the formats for the simplest in-house codes."""
+
+import os
+
+import numpy as np
+import pytest
+
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import iter_frames
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+SORTED = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
+BOX = [(0, 0.01), (0, 0.01), (0, 0.005)]
+
+
+def _ref():
+    return list(iter_frames(SORTED, frames="0:2"))
+
+
+def _rows(s):
+    return np.column_stack([s.ids, s.positions, s.velocities, s.diameters])
+
+
+def test_csv_with_frame_column(tmp_path):
+    ref = _ref()
+    p = tmp_path / "p.csv"
+    with open(p, "w") as fh:
+        fh.write("timestep,id,x,y,z,vx,vy,vz,diameter\n")
+        for s in ref:
+            for r in _rows(s):
+                fh.write(f"{s.timestep}," + ",".join(repr(float(v)) for v in r) + "\n")
+    got = list(iter_frames(str(p), box=BOX, periodic=(True, True, True)))
+    assert [g.timestep for g in got] == [4000, 6000]
+    for g, r in zip(got, ref):
+        np.testing.assert_array_equal(g.positions, r.positions)  # repr() round-trips float64
+        np.testing.assert_array_equal(g.velocities, r.velocities)
+        assert g.periodic == (True, True, True)
+        assert "velocity_quantum" in g.attrs
+
+
+def test_whitespace_table_custom_names_and_units(tmp_path):
+    (ref, _) = _ref()
+    p = tmp_path / "p.txt"
+    rows = _rows(ref)
+    rows[:, 1:4] *= 100.0  # positions in cm
+    rows[:, 4:7] *= 100.0  # velocities in cm/s
+    rows[:, 7] *= 50.0  # radius in cm
+    np.savetxt(p, rows, header="id px py pz ux uy uz r", fmt="%.17g")
+    got = list(iter_frames(str(p), units="cgs", box=BOX,
+                           columns={"x": "px", "y": "py", "z": "pz", "vx": "ux", "vy": "uy", "vz": "uz",
+                                    "radius": "r"}))
+    np.testing.assert_allclose(got[0].positions, ref.positions, rtol=1e-15)
+    np.testing.assert_allclose(got[0].diameters, ref.diameters, rtol=1e-15)
+
+
+def test_table_without_box_warns(tmp_path):
+    p = tmp_path / "p.csv"
+    p.write_text("x,y,z,vx,vy,vz,diameter\n0.001,0.002,0.003,0,0,0,0.001\n0.004,0.005,0.006,1,0,0,0.001\n")
+    with pytest.warns(UserWarning, match=r"p.csv: the file carries no box; taking the particles' bounding box"):
+        (s,) = list(iter_frames(str(p)))
+    np.testing.assert_allclose(s.box, [[0.0005, 0.0045], [0.0015, 0.0055], [0.0025, 0.0065]])
+
+
+def test_table_missing_column(tmp_path):
+    p = tmp_path / "p.csv"
+    p.write_text("x,y,z,vx,vy,diameter\n0.001,0.002,0.003,0,0,0.001\n")
+    with pytest.raises(NeqdiagError) as info:
+        list(iter_frames(str(p), box=BOX))
+    assert str(info.value) == f"{p}, line 1: missing velocity column(s) vz; the file has: x y z vx vy diameter"
+
+
+def test_npz_frames(tmp_path):
+    ref = _ref()
+    p = tmp_path / "p.npz"
+    np.savez(p, positions=np.stack([s.positions for s in ref]), velocities=np.stack([s.velocities for s in ref]),
+             diameters=ref[0].diameters, box=ref[0].box, periodic=np.array([True, True, True]),
+             time=np.array([s.time for s in ref]), timestep=np.array([s.timestep for s in ref]))
+    got = list(iter_frames(str(p)))
+    for g, r in zip(got, ref):
+        np.testing.assert_array_equal(g.positions, r.positions)
+        np.testing.assert_array_equal(g.velocities, r.velocities)
+        assert g.timestep == r.timestep and g.time == r.time and g.periodic == r.periodic
+    assert [g.timestep for g in iter_frames(str(p), frames="1")] == [6000]
+
+
+def test_npz_missing_array(tmp_path):
+    p = tmp_path / "p.npz"
+    np.savez(p, positions=np.zeros((2, 3)), velocities=np.zeros((2, 3)))
+    with pytest.raises(NeqdiagError) as info:
+        list(iter_frames(str(p)))
+    assert str(info.value) == f"{p}: no 'diameters' array; the archive has: positions velocities"
