@@ -17,7 +17,7 @@ from ..errors import NeqdiagError
 
 __all__ = ["open_binary", "compression_of", "ByteStream"]
 
-_CHUNK = 1 << 20
+_CHUNK = 1 << 22
 _MAGIC = ((b"\x1f\x8b", "gz"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zst"))
 
 
@@ -102,18 +102,26 @@ class ByteStream:
                 return self._take(len(self._buf), True)
 
     def _advance_lines(self, n, keep):
-        """Consume n lines; return them joined if ``keep``, and how many were found."""
+        """Consume n lines; return them joined if ``keep``, and how many were found.
+
+        Whole buffered chunks are counted with ``bytes.count`` (memchr speed);
+        only the chunk holding the n-th newline is searched element-wise.
+        """
         parts, found = [], 0
         while found < n:
             if self._i >= len(self._buf) and not self._fill():
                 break
-            view = np.frombuffer(self._buf, dtype=np.uint8, offset=self._i)
-            nl = np.flatnonzero(view == 10)
             need = n - found
-            if len(nl) >= need:
-                cut, found = self._i + int(nl[need - 1]) + 1, n
-            elif len(nl):
-                cut, found = self._i + int(nl[-1]) + 1, found + len(nl)
+            have = self._buf.count(b"\n", self._i)
+            if have >= need:
+                if need == have:
+                    cut = self._buf.rfind(b"\n") + 1
+                else:
+                    view = np.frombuffer(self._buf, dtype=np.uint8, offset=self._i)
+                    cut = self._i + int(np.flatnonzero(view == 10)[need - 1]) + 1
+                found = n
+            elif have:
+                cut, found = self._buf.rfind(b"\n") + 1, found + have
             elif self._fill():
                 continue
             else:  # an unterminated last line still counts

@@ -316,12 +316,16 @@ class H5mdReader:
 
 def _td(group, name, shape_tail, dtype, unit=None, fill=np.nan):
     g = group.create_group(name)
-    v = g.create_dataset("value", shape=(0, *shape_tail), maxshape=(None, *[None] * len(shape_tail)),
-                         dtype=dtype, chunks=True, fillvalue=fill)
+    # one frame per chunk, particles in blocks of 32768: a frame reads as a few contiguous chunks
+    per_particle = len(shape_tail) >= 1 and shape_tail[0] == 0
+    chunks = (1, 32768, *shape_tail[1:]) if per_particle else (256, *shape_tail)
+    maxshape = (None, None, *shape_tail[1:]) if per_particle else (None, *shape_tail)
+    v = g.create_dataset("value", shape=(0, *shape_tail), maxshape=maxshape, dtype=dtype, chunks=chunks,
+                         fillvalue=fill)
     if unit:
         v.attrs["unit"] = unit
-    g.create_dataset("step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=True)
-    t = g.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=True)
+    g.create_dataset("step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(1024,))
+    t = g.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(1024,))
     t.attrs["unit"] = "s"
     return g
 

@@ -375,7 +375,8 @@ class LammpsDumpReader:
         use = [index[c] for c in names]
         data = _parse_block(p, raw, len(cols), use, k, start)
         col = {c: data[:, j] for j, c in enumerate(names)}
-        _check_finite(p, col, k, start)
+        if not np.isfinite(data).all():
+            _check_finite(p, col, k, start)
         n = len(data)
         style = h.get("units") or self.units
         try:
@@ -406,7 +407,8 @@ class LammpsDumpReader:
         if all(c in col for c in ("omegax", "omegay", "omegaz")):
             omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
         if all(c in col for c in VELOCITY):
-            fmts = [detect_digits(_column_sample(raw, index[c])) for c in VELOCITY]
+            rows = _sample_rows(raw)
+            fmts = [detect_digits(_column_sample(rows, index[c])) for c in VELOCITY]
             if all(f is not None for f in fmts):
                 q = np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
                 attrs["velocity_quantum"] = q * u.velocity
@@ -477,14 +479,20 @@ def _fmt_name(fmt):
     return f"%.{digits}g" if kind == "relative" else f"%.{digits}f"
 
 
-def _column_sample(raw, j):
-    lines = raw.split(b"\n", _SAMPLE_LINES)[:_SAMPLE_LINES]
-    out = []
-    for ln in lines:
-        parts = ln.split()
-        if len(parts) > j:
-            out.append(parts[j])
-    return out
+def _sample_rows(raw):
+    """The first atom lines, split into fields (to detect the printed precision)."""
+    end = 0
+    for _ in range(_SAMPLE_LINES):
+        k = raw.find(b"\n", end)
+        if k < 0:
+            end = len(raw)
+            break
+        end = k + 1
+    return [ln.split() for ln in raw[:end].split(b"\n")]
+
+
+def _column_sample(rows, j):
+    return [r[j] for r in rows if len(r) > j]
 
 
 def _parse_block(p, raw, ncols, use, k, start):
@@ -525,6 +533,9 @@ def _check_finite(p, col, k, start):
 
 
 def _check_unique(p, ids, k, start):
+    if len(ids) and 0 <= ids.min() and ids.max() < 8 * len(ids):  # O(N) when ids are compact
+        if np.bincount(ids).max(initial=0) <= 1:
+            return
     order = np.argsort(ids, kind="stable")
     dup = np.flatnonzero(ids[order][1:] == ids[order][:-1])
     if len(dup):

@@ -1,0 +1,146 @@
+"""Read throughput of neqdiag's readers, against pandas' C parser in the same run.
+
+    python benchmarks/bench_io.py [--particles 100000] [--frames 5] [--workdir DIR]
+
+Generates (never commits) a LAMMPS `dump custom` text file of --frames frames with --particles
+particles each (columns id type x y z vx vy vz radius mass, %g as LAMMPS writes), its gzip copy
+and its H5MD conversion, then times:
+
+- neqdiag text reader (headers, one numpy parse per atom block, SI Snapshot with all checks);
+- the bare numpy parse of each atom block (np.loadtxt on the bytes, as the reader calls it);
+- pandas.read_csv(engine="c") on each atom block (pandas is a benchmark-only comparison);
+- neqdiag on the .gz copy and on the H5MD file;
+- peak memory (max RSS of a fresh process) reading 1 frame vs 50 frames of the same size.
+
+Each timing is the best of --repeat runs. MB are 1e6 bytes of (uncompressed) file.
+"""
+
+import argparse
+import gzip
+import io
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+
+def write_dump(path, n, frames, seed=0):
+    rng = np.random.default_rng(seed)
+    with open(path, "w") as fh:
+        for k in range(frames):
+            fh.write(f"ITEM: TIMESTEP\n{1000 * k}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS pp pp ff\n"
+                     "0 0.1\n0 0.1\n0 0.2\nITEM: ATOMS id type x y z vx vy vz radius mass\n")
+            table = np.column_stack([rng.permutation(n) + 1, np.ones(n), rng.random((n, 3)) * [0.1, 0.1, 0.2],
+                                     rng.normal(0, 0.1, (n, 3)), np.full(n, 2.5e-4), np.full(n, 1.63625e-7)])
+            np.savetxt(fh, table, fmt=["%d", "%d"] + ["%g"] * 8)
+
+
+def atom_blocks(path):
+    """The atom lines of every frame as bytes (for the parse-only comparisons)."""
+    from neqdiag.io._stream import ByteStream
+    from neqdiag.io.lammps import scan_index
+
+    frames, _ = scan_index(path)
+    out = []
+    with ByteStream(path) as s:
+        for f in frames:
+            s.seek(f.offset)
+            for _ in range(9):
+                s.readline()
+            out.append(s.read_lines(f.natoms)[0])
+    return out
+
+
+def best(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return min(times)
+
+
+def peak_rss_mb(path):
+    code = ("import resource, sys\nfrom neqdiag.io import iter_frames\nn = 0\n"
+            "for s in iter_frames(sys.argv[1]):\n    n += s.n_particles\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+    out = subprocess.run([sys.executable, "-c", code, path], capture_output=True, text=True, check=True)
+    return float(out.stdout.strip())
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--particles", type=int, default=100_000)
+    ap.add_argument("--frames", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--memory-particles", type=int, default=20_000)
+    ap.add_argument("--workdir", default=None)
+    args = ap.parse_args()
+
+    import pandas as pd
+
+    from neqdiag.io import iter_frames
+    from neqdiag.io.h5md import write_h5md
+
+    work = args.workdir or tempfile.mkdtemp(prefix="neqdiag-bench-")
+    os.makedirs(work, exist_ok=True)
+    txt, gz, h5 = (os.path.join(work, f) for f in ("bench.dump", "bench.dump.gz", "bench.h5"))
+    write_dump(txt, args.particles, args.frames)
+    with open(txt, "rb") as src, gzip.open(gz, "wb", compresslevel=6) as dst:
+        dst.write(src.read())
+    write_h5md(h5, iter_frames(txt))
+    mb = os.path.getsize(txt) / 1e6
+    blocks = atom_blocks(txt)
+    f, n = args.frames, args.particles
+
+    def read_all(p):
+        for s in iter_frames(p):
+            assert s.n_particles == n
+
+    def numpy_parse():
+        for b in blocks:
+            np.loadtxt(io.BytesIO(b), comments=None, quotechar=None, ndmin=2)
+
+    def pandas_parse():
+        for b in blocks:
+            pd.read_csv(io.BytesIO(b), sep=" ", header=None, engine="c").to_numpy()
+
+    rows = []
+    for name, fn, size in (("neqdiag text reader (full Snapshot)", lambda: read_all(txt), mb),
+                           ("numpy parse of the atom blocks only", numpy_parse, mb),
+                           ("pandas read_csv(engine='c') of the atom blocks", pandas_parse, mb),
+                           ("neqdiag text reader, .gz", lambda: read_all(gz), mb),
+                           ("neqdiag H5MD reader", lambda: read_all(h5), os.path.getsize(h5) / 1e6)):
+        t = best(fn, args.repeat)
+        rows.append({"what": name, "seconds": t, "MB": size, "MB_per_s": size / t, "frames_per_s": f / t})
+
+    mem = {}
+    m = args.memory_particles
+    for frames in (1, 50):
+        p = os.path.join(work, f"mem{frames}.dump")
+        write_dump(p, m, frames, seed=frames)
+        mem[frames] = {"file_MB": os.path.getsize(p) / 1e6, "peak_rss_MB": peak_rss_mb(p)}
+        os.remove(p)
+    result = {
+        "command": " ".join([os.path.basename(sys.executable)] + sys.argv),
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+                   f"{platform.system()} {platform.release()}, Python {platform.python_version()}, "
+                   f"numpy {np.__version__}, pandas {pd.__version__}",
+        "particles_per_frame": n, "frames": f, "text_MB": mb, "rows": rows, "memory": mem,
+    }
+    for r in rows:
+        print(f"{r['what']:48s} {r['MB_per_s']:7.1f} MB/s {r['frames_per_s']:7.2f} frames/s")
+    for k, v in mem.items():
+        print(f"peak RSS reading {k:2d} frame(s) of {m} particles ({v['file_MB']:.0f} MB): {v['peak_rss_MB']:.0f} MB")
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
