@@ -373,7 +373,7 @@ class LammpsDumpReader:
         cols, names, pos_set = self._columns(p, h, k)
         index = {c: i for i, c in enumerate(cols)}
         use = [index[c] for c in names]
-        data = _parse_block(p, raw, len(cols), use, k, start)
+        data = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
         col = {c: data[:, j] for j, c in enumerate(names)}
         if not np.isfinite(data).all():
             _check_finite(p, col, k, start)
@@ -495,16 +495,51 @@ def _column_sample(rows, j):
     return [r[j] for r in rows if len(r) > j]
 
 
-def _parse_block(p, raw, ncols, use, k, start):
-    """Parse the atom lines with one numpy call; on failure find the offending line."""
+def _parse_fast(raw, n, ncols, use):
+    """Parse with pandas' C tokenizer (installed with xarray); None if unavailable or in doubt.
+
+    pandas converts the same text to the same float64 values as numpy (tested on the real
+    dumps and on 17-digit values) but tokenizes about twice as fast. Anything unusual (a
+    blank line, a short line, a non-finite value) returns None, and the numpy path below
+    then parses it and names the offending line.
+    """
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover - pandas comes with xarray
+        return None
+    # single spaces between fields (LAMMPS, LIGGGHTS with a trailing space): the faster ' ' separator
+    # is exact; padded formats such as %20.15g need whitespace runs
+    simple = raw.find(b"  ") < 0 and raw.find(b"\t") < 0 and raw.find(b"\n ") < 0 and not raw.startswith(b" ")
+    order = sorted(set(use))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            df = pd.read_csv(io.BytesIO(raw), sep=" " if simple else r"\s+", header=None, usecols=order,
+                             dtype=np.float64, engine="c", quoting=3, na_filter=True, skip_blank_lines=False)
+    except (ValueError, pd.errors.ParserError, IndexError):
+        return None
+    if len(df) != n:
+        return None
+    data = df.to_numpy(dtype=np.float64)
+    if not np.isfinite(data).all():
+        return None
+    return data[:, [order.index(u) for u in use]]
+
+
+def _parse_block(p, raw, ncols, use, k, start, n=None):
+    """Parse the atom lines in one call; on failure find the offending line."""
     if not raw.strip():  # a frame with no atoms (before insertion starts, after all left)
         return np.empty((0, len(use)))
+    width = len(raw[: raw.find(b"\n")].split()) if raw.find(b"\n") >= 0 else len(raw.split())
+    if width == ncols and n is not None:
+        data = _parse_fast(raw, n, ncols, use)
+        if data is not None:
+            return data
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             data = np.loadtxt(io.BytesIO(raw), dtype=np.float64, comments=None, quotechar=None,
                               usecols=use, ndmin=2)
-        width = len(raw.split(b"\n", 1)[0].split())
         if width == ncols:
             return data
     except ValueError:

@@ -118,3 +118,16 @@ def test_unit_strings(unit, si):
 def test_unknown_unit():
     with pytest.raises(NeqdiagError, match="unknown unit 'furlong' in 'furlong'"):
         unit_factor("furlong")
+
+
+def test_recipe_in_formats_md(tmp_path, monkeypatch):
+    """The in-house-code recipe of docs/formats.md writes a file neqdiag reads."""
+    doc = open(os.path.join(os.path.dirname(__file__), "..", "..", "docs", "formats.md")).read()
+    recipe = doc.split("### Recipe")[1].split("```python\n")[1].split("```")[0]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(recipe, "formats.md recipe", "exec"), {})
+    frames = list(iter_frames("particles.h5"))
+    assert [f.timestep for f in frames] == [0, 1000, 2000]
+    assert frames[2].time == pytest.approx(2000 * 2.5e-6)
+    assert frames[0].n_particles == 1000 and frames[0].periodic == (True, True, False)
+    np.testing.assert_array_equal(frames[0].box, [[0, 0.06], [0, 0.006], [0, 0.08]])

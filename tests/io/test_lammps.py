@@ -1,4 +1,5 @@
 import gzip
+import os
 import warnings
 
 import numpy as np
@@ -163,3 +164,55 @@ def test_not_a_dump(tmp_path):
     p.write_bytes(bytes(range(256)) * 4)
     with pytest.raises(nd.NeqdiagError, match="cannot tell the file format"):
         open_dump(p)
+
+
+def _blocks(path):
+    from neqdiag.io._stream import ByteStream
+    from neqdiag.io.lammps import scan_index
+
+    frames, _ = scan_index(path)
+    with ByteStream(path) as s:
+        for f in frames:
+            s.seek(f.offset)
+            while not s.readline().startswith(b"ITEM: ATOMS"):
+                pass
+            yield f, s.read_lines(f.natoms)[0]
+
+
+@pytest.mark.parametrize("fmt", ["%.17g", "%g", "%20.15g", "%.6e"])
+def test_fast_parse_equals_numpy_parse(tmp_path, fmt):
+    """The pandas tokenizer path gives bit-identical values to np.loadtxt (exact float parsing)."""
+    import io as _io
+
+    from neqdiag.io.lammps import _parse_fast
+
+    rng = np.random.default_rng(7)
+    table = np.column_stack([np.arange(1, 20001), rng.normal(0, 1, (20000, 3)) * 10.0 ** rng.integers(-12, 3, (20000, 3))])
+    buf = _io.BytesIO()
+    np.savetxt(buf, table, fmt=["%d"] + [fmt] * 3)
+    raw = buf.getvalue()
+    use = [3, 0, 1]  # any order, a subset
+    ref = np.loadtxt(_io.BytesIO(raw), usecols=use)
+    np.testing.assert_array_equal(_parse_fast(raw, 20000, 4, use), ref)
+
+
+@pytest.mark.parametrize("name", ["lammps/dump.shear.lammps", "liggghts/dump.insert.liggghts"])
+def test_fast_parse_equals_numpy_parse_on_real_dumps(name):
+    import io as _io
+
+    from neqdiag.io.lammps import _parse_fast
+
+    for f, raw in _blocks(os.path.join(os.path.dirname(__file__), "..", "data", name)):
+        if not f.natoms:
+            continue
+        ncols = len(raw.split(b"\n", 1)[0].split())
+        use = list(range(ncols))
+        np.testing.assert_array_equal(_parse_fast(raw, f.natoms, ncols, use),
+                                      np.loadtxt(_io.BytesIO(raw), usecols=use, ndmin=2))
+
+
+def test_fast_parse_declines_short_lines():
+    from neqdiag.io.lammps import _parse_fast
+
+    assert _parse_fast(b"1 2 3\n4 5\n", 2, 3, [0, 1, 2]) is None  # pandas would fill NaN
+    assert _parse_fast(b"1 2 3\n\n4 5 6\n", 2, 3, [0, 1, 2]) is None  # a blank line
