@@ -507,23 +507,23 @@ def _parse_fast(raw, n, ncols, use):
         import pandas as pd
     except ImportError:  # pragma: no cover - pandas comes with xarray
         return None
-    # single spaces between fields (LAMMPS, LIGGGHTS with a trailing space): the faster ' ' separator
-    # is exact; padded formats such as %20.15g need whitespace runs
-    simple = raw.find(b"  ") < 0 and raw.find(b"\t") < 0 and raw.find(b"\n ") < 0 and not raw.startswith(b" ")
+    # With sep=' ' every space separates two fields, so a misaligned line (a double space, a
+    # leading space, a missing value) yields an empty field, i.e. NaN in a used column, or a
+    # different field count: both are declined below. Padded formats (%20.15g) take whitespace runs.
     order = sorted(set(use))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            df = pd.read_csv(io.BytesIO(raw), sep=" " if simple else r"\s+", header=None, usecols=order,
-                             dtype=np.float64, engine="c", quoting=3, na_filter=True, skip_blank_lines=False)
-    except (ValueError, pd.errors.ParserError, IndexError):
-        return None
-    if len(df) != n:
-        return None
-    data = df.to_numpy(dtype=np.float64)
-    if not np.isfinite(data).all():
-        return None
-    return data[:, [order.index(u) for u in use]]
+    for sep in (" ", r"\s+"):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                df = pd.read_csv(io.BytesIO(raw), sep=sep, header=None, usecols=order, dtype=np.float64,
+                                 engine="c", quoting=3, skip_blank_lines=False)
+        except (ValueError, pd.errors.ParserError, IndexError):
+            continue
+        if len(df) == n:
+            data = df.to_numpy(dtype=np.float64)
+            if np.isfinite(data).all():
+                return data[:, [order.index(u) for u in use]]
+    return None
 
 
 def _parse_block(p, raw, ncols, use, k, start, n=None):
