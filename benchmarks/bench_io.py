@@ -7,7 +7,8 @@ particles each (columns id type x y z vx vy vz radius mass, %g as LAMMPS writes)
 and its H5MD conversion, then times:
 
 - neqdiag text reader (headers, one numpy parse per atom block, SI Snapshot with all checks);
-- the bare numpy parse of each atom block (np.loadtxt on the bytes, as the reader calls it);
+- the bare parse of each atom block by the C block parser the reader uses, and by np.loadtxt
+  (the reader's fallback where the C parser is not built);
 - pandas.read_csv(engine="c") on each atom block (pandas is a benchmark-only comparison);
 - neqdiag on the .gz copy and on the H5MD file;
 - peak memory (max RSS of a fresh process) reading 1 frame vs 50 frames of the same size.
@@ -86,6 +87,7 @@ def main():
     import pandas as pd
 
     from neqdiag.io import iter_frames
+    from neqdiag.io._parse import HAVE_FAST_PARSER, parse_table
     from neqdiag.io.h5md import write_h5md
 
     work = args.workdir or tempfile.mkdtemp(prefix="neqdiag-bench-")
@@ -107,13 +109,18 @@ def main():
         for b in blocks:
             np.loadtxt(io.BytesIO(b), comments=None, quotechar=None, ndmin=2)
 
+    def c_parse():
+        for b in blocks:
+            parse_table(b, n, 10)
+
     def pandas_parse():
         for b in blocks:
             pd.read_csv(io.BytesIO(b), sep=" ", header=None, engine="c").to_numpy()
 
     rows = []
     for name, fn, size in (("neqdiag text reader (full Snapshot)", lambda: read_all(txt), mb),
-                           ("numpy parse of the atom blocks only", numpy_parse, mb),
+                           ("C block parser on the atom blocks only", c_parse, mb),
+                           ("np.loadtxt on the atom blocks only", numpy_parse, mb),
                            ("pandas read_csv(engine='c') of the atom blocks", pandas_parse, mb),
                            ("neqdiag text reader, .gz", lambda: read_all(gz), mb),
                            ("neqdiag H5MD reader", lambda: read_all(h5), os.path.getsize(h5) / 1e6)):
@@ -132,7 +139,7 @@ def main():
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
                    f"{platform.system()} {platform.release()}, Python {platform.python_version()}, "
                    f"numpy {np.__version__}, pandas {pd.__version__}",
-        "particles_per_frame": n, "frames": f, "text_MB": mb, "rows": rows, "memory": mem,
+        "fast_parser_built": HAVE_FAST_PARSER, "particles_per_frame": n, "frames": f, "text_MB": mb, "rows": rows, "memory": mem,
     }
     for r in rows:
         print(f"{r['what']:48s} {r['MB_per_s']:7.1f} MB/s {r['frames_per_s']:7.2f} frames/s")

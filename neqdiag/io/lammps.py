@@ -29,6 +29,7 @@ from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
 from ._stream import ByteStream, open_binary
+from ._parse import HAVE_FAST_PARSER, TableError, parse_table
 from .box import orthogonal_cell, triclinic_from_bounds
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .precision import detect_digits, velocity_quantum
@@ -297,6 +298,15 @@ class LammpsDumpReader:
             raise InputError("empty file: no frame found", path=self.path)
         return frames[0].timestep
 
+    @classmethod
+    def count_frames(cls, path, **options):
+        """Number of complete frames (for :mod:`neqdiag.parallel`), from the frame index."""
+        return len(cls(path, **options).index())
+
+    def iter_range(self, start, stop):
+        """Frames start..stop-1 by seeking to them through the frame index."""
+        return self.read(self.index()[start:stop])
+
     def time_of(self, info):
         """Time of an indexed frame [s]; NaN if the dump has no time and no ``dt`` was given."""
         u = get_units(info.header.get("units") or self.units, lj_scales=self.lj_scales)
@@ -496,34 +506,19 @@ def _column_sample(rows, j):
 
 
 def _parse_fast(raw, n, ncols, use):
-    """Parse with pandas' C tokenizer (installed with xarray); None if unavailable or in doubt.
+    """Parse with the C block parser (:mod:`neqdiag.io._parse`); None if it is not built or declines.
 
-    pandas converts the same text to the same float64 values as numpy (tested on the real
-    dumps and on 17-digit values) but tokenizes about twice as fast. Anything unusual (a
-    blank line, a short line, a non-finite value) returns None, and the numpy path below
-    then parses it and names the offending line.
+    It converts every number exactly as Python's ``float`` does; on any malformed line it
+    declines, and the numpy path then names the line. Non-numeric columns (element names)
+    also make it decline, since it converts every column.
     """
-    try:
-        import pandas as pd
-    except ImportError:  # pragma: no cover - pandas comes with xarray
+    if not HAVE_FAST_PARSER:
         return None
-    # With sep=' ' every space separates two fields, so a misaligned line (a double space, a
-    # leading space, a missing value) yields an empty field, i.e. NaN in a used column, or a
-    # different field count: both are declined below. Padded formats (%20.15g) take whitespace runs.
-    order = sorted(set(use))
-    for sep in (" ", r"\s+"):
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                df = pd.read_csv(io.BytesIO(raw), sep=sep, header=None, usecols=order, dtype=np.float64,
-                                 engine="c", quoting=3, skip_blank_lines=False)
-        except (ValueError, pd.errors.ParserError, IndexError):
-            continue
-        if len(df) == n:
-            data = df.to_numpy(dtype=np.float64)
-            if np.isfinite(data).all():
-                return data[:, [order.index(u) for u in use]]
-    return None
+    try:
+        table, _ = parse_table(raw, n, ncols)
+    except TableError:
+        return None
+    return table[:, use] if use != list(range(ncols)) else table
 
 
 def _parse_block(p, raw, ncols, use, k, start, n=None):

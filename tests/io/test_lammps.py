@@ -181,7 +181,7 @@ def _blocks(path):
 
 @pytest.mark.parametrize("fmt", ["%.17g", "%g", "%20.15g", "%.6e"])
 def test_fast_parse_equals_numpy_parse(tmp_path, fmt):
-    """The pandas tokenizer path gives bit-identical values to np.loadtxt (exact float parsing)."""
+    """The C parser path gives bit-identical values to np.loadtxt (exact float parsing)."""
     import io as _io
 
     from neqdiag.io.lammps import _parse_fast
@@ -214,5 +214,6 @@ def test_fast_parse_equals_numpy_parse_on_real_dumps(name):
 def test_fast_parse_declines_short_lines():
     from neqdiag.io.lammps import _parse_fast
 
-    assert _parse_fast(b"1 2 3\n4 5\n", 2, 3, [0, 1, 2]) is None  # pandas would fill NaN
-    assert _parse_fast(b"1 2 3\n\n4 5 6\n", 2, 3, [0, 1, 2]) is None  # a blank line
+    assert _parse_fast(b"1 2 3\n4 5\n", 2, 3, [0, 1, 2]) is None  # a short line
+    assert _parse_fast(b"1 2 3\n4 5 x\n", 2, 3, [0, 1, 2]) is None  # not a number
+    assert _parse_fast(b"1 2 3\n4 5 6\n", 2, 3, [2, 0]).tolist() == [[3, 1], [6, 4]]
