@@ -36,7 +36,7 @@ from .precision import detect_digits, velocity_quantum
 
 __all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump"]
 
-_SAMPLE_LINES = 200  # atom lines sampled per frame to detect the printed precision
+_SAMPLE_LINES = 100  # atom lines sampled per frame to detect the printed precision
 _BOUNDARY = {"p", "f", "s", "m"}
 _BINARY = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")  # bytes that never occur in a text dump
 
@@ -383,8 +383,8 @@ class LammpsDumpReader:
         cols, names, pos_set = self._columns(p, h, k)
         index = {c: i for i, c in enumerate(cols)}
         use = [index[c] for c in names]
-        data = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
-        col = {c: data[:, j] for j, c in enumerate(names)}
+        data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
+        col = {c: data[:, j] for j, c in zip(where, names)}
         if not np.isfinite(data).all():
             _check_finite(p, col, k, start)
         n = len(data)
@@ -515,28 +515,32 @@ def _parse_fast(raw, n, ncols, use):
     if not HAVE_FAST_PARSER:
         return None
     try:
-        table, _ = parse_table(raw, n, ncols)
+        return parse_table(raw, n, ncols)[0]
     except TableError:
         return None
-    return table[:, use] if use != list(range(ncols)) else table
 
 
 def _parse_block(p, raw, ncols, use, k, start, n=None):
-    """Parse the atom lines in one call; on failure find the offending line."""
-    if not raw.strip():  # a frame with no atoms (before insertion starts, after all left)
-        return np.empty((0, len(use)))
-    width = len(raw[: raw.find(b"\n")].split()) if raw.find(b"\n") >= 0 else len(raw.split())
+    """Parse the atom lines in one call; on failure find the offending line.
+
+    Returns the table and, for each of ``use``, its column in the table (no copy of the
+    columns: the C path keeps every file column, the numpy path only those used).
+    """
+    if not raw or raw.isspace():  # a frame with no atoms (before insertion starts, after all left)
+        return np.empty((0, len(use))), list(range(len(use)))
+    nl = raw.find(b"\n")
+    width = len(raw[:nl].split()) if nl >= 0 else len(raw.split())
     if width == ncols and n is not None:
         data = _parse_fast(raw, n, ncols, use)
         if data is not None:
-            return data
+            return data, use
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             data = np.loadtxt(io.BytesIO(raw), dtype=np.float64, comments=None, quotechar=None,
                               usecols=use, ndmin=2)
         if width == ncols:
-            return data
+            return data, list(range(len(use)))
     except ValueError:
         pass
     for j, ln in enumerate(raw.split(b"\n")):

@@ -193,7 +193,7 @@ def test_fast_parse_equals_numpy_parse(tmp_path, fmt):
     raw = buf.getvalue()
     use = [3, 0, 1]  # any order, a subset
     ref = np.loadtxt(_io.BytesIO(raw), usecols=use)
-    np.testing.assert_array_equal(_parse_fast(raw, 20000, 4, use), ref)
+    np.testing.assert_array_equal(_parse_fast(raw, 20000, 4, use)[:, use], ref)
 
 
 @pytest.mark.parametrize("name", ["lammps/dump.shear.lammps", "liggghts/dump.insert.liggghts"])
@@ -207,7 +207,7 @@ def test_fast_parse_equals_numpy_parse_on_real_dumps(name):
             continue
         ncols = len(raw.split(b"\n", 1)[0].split())
         use = list(range(ncols))
-        np.testing.assert_array_equal(_parse_fast(raw, f.natoms, ncols, use),
+        np.testing.assert_array_equal(_parse_fast(raw, f.natoms, ncols, use)[:, use],
                                       np.loadtxt(_io.BytesIO(raw), usecols=use, ndmin=2))
 
 
@@ -216,4 +216,4 @@ def test_fast_parse_declines_short_lines():
 
     assert _parse_fast(b"1 2 3\n4 5\n", 2, 3, [0, 1, 2]) is None  # a short line
     assert _parse_fast(b"1 2 3\n4 5 x\n", 2, 3, [0, 1, 2]) is None  # not a number
-    assert _parse_fast(b"1 2 3\n4 5 6\n", 2, 3, [2, 0]).tolist() == [[3, 1], [6, 4]]
+    assert _parse_fast(b"1 2 3\n4 5 6\n", 2, 3, [2, 0]).tolist() == [[1, 2, 3], [4, 5, 6]]
