@@ -81,7 +81,7 @@ class ByteStream:
         data = self._raw.read(_CHUNK)
         if not data:
             return False
-        self._buf = self._buf[self._i:] + data
+        self._buf = self._buf[self._i:] + data if self._i < len(self._buf) else data
         self._i = 0
         return True
 
@@ -104,31 +104,34 @@ class ByteStream:
     def _advance_lines(self, n, keep):
         """Consume n lines; return them joined if ``keep``, and how many were found.
 
-        Whole buffered chunks are counted with ``bytes.count`` (memchr speed);
-        only the chunk holding the n-th newline is searched element-wise.
+        Whole chunks are counted with ``bytes.count`` and kept as they are (a line split
+        between chunks is joined at the end, with the one copy the join makes); only the
+        chunk holding the n-th newline is searched element-wise.
         """
-        parts, found = [], 0
+        parts, found, partial = [], 0, False
         while found < n:
-            if self._i >= len(self._buf) and not self._fill():
-                break
+            if self._i >= len(self._buf):
+                data = self._raw.read(_CHUNK)
+                if not data:
+                    break
+                self._buf, self._i = data, 0
             need = n - found
             have = self._buf.count(b"\n", self._i)
             if have >= need:
-                if need == have:
+                if have == need:
                     cut = self._buf.rfind(b"\n") + 1
                 else:
                     view = np.frombuffer(self._buf, dtype=np.uint8, offset=self._i)
                     cut = self._i + int(np.flatnonzero(view == 10)[need - 1]) + 1
-                found = n
-            elif have:
-                cut, found = self._buf.rfind(b"\n") + 1, found + have
-            elif self._fill():
-                continue
-            else:  # an unterminated last line still counts
-                cut, found = len(self._buf), found + 1
+                found, partial = n, False
+            else:  # take it all; a partial last line continues in the next chunk
+                cut, found = len(self._buf), found + have
+                partial = self._buf[-1:] != b"\n"
             part = self._take(cut, keep)
             if keep:
                 parts.append(part)
+        if found < n and partial:  # an unterminated last line still counts
+            found += 1
         return (b"".join(parts) if keep else None), found
 
     def read_lines(self, n):
