@@ -34,6 +34,8 @@ class TableError(ValueError):
 
 def _line(buf, row):
     """Text of 0-based line ``row`` of buf, for messages (short)."""
+    if not isinstance(buf, bytes):  # a memoryview or bytearray (error path only: the copy is fine)
+        buf = bytes(buf)
     start = 0
     for _ in range(row):
         start = buf.find(b"\n", start) + 1

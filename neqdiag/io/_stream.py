@@ -134,6 +134,27 @@ class ByteStream:
             found += 1
         return (b"".join(parts) if keep else None), found
 
+    def peek_lines(self, nbytes):
+        """At least ``nbytes`` unread bytes (fewer at the end), cut after a newline; not consumed.
+
+        Returns (view, at_end): a memoryview of whole lines, and whether the stream has no
+        more data (then the view also holds an unterminated last line).
+        """
+        at_end = False
+        while len(self._buf) - self._i < nbytes:
+            data = self._raw.read(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
+            if not data:
+                at_end = True
+                break
+            self._buf = self._buf[self._i:] + data if self._i < len(self._buf) else data
+            self._i = 0
+        end = len(self._buf) if at_end else self._buf.rfind(b"\n") + 1
+        return memoryview(self._buf)[self._i: max(end, self._i)], at_end
+
+    def skip_bytes(self, nbytes):
+        """Consume ``nbytes`` unread bytes (within what :meth:`peek_lines` returned)."""
+        self._take(self._i + nbytes, False)
+
     def read_lines(self, n):
         """The next n lines as one bytes object, and the number of lines found (< n at EOF)."""
         return self._advance_lines(n, True)

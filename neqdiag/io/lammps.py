@@ -355,6 +355,12 @@ class LammpsDumpReader:
         _check_header(p, h, k, first)
         n = h["natoms"]
         start = p.line + 1
+        h.setdefault("units", p.units)
+        fast = _parse_in_place(p.s, n, len(h["columns"]))
+        if fast is not None:
+            table, sample = fast
+            p.line += n
+            return self._snapshot(p, h, sample, k, start, table=table)
         raw, found = p.s.read_lines(n)
         p.line += found
         if found < n:
@@ -379,11 +385,15 @@ class LammpsDumpReader:
             raise p.err(str(exc), k, h["columns_line"]) from None
         return cols, names, pos_set
 
-    def _snapshot(self, p, h, raw, k, start):
+    def _snapshot(self, p, h, raw, k, start, table=None):
+        """Snapshot from the atom lines ``raw`` (or, when ``table`` is parsed already, their first lines)."""
         cols, names, pos_set = self._columns(p, h, k)
         index = {c: i for i, c in enumerate(cols)}
         use = [index[c] for c in names]
-        data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
+        if table is None:
+            data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
+        else:
+            data, where = table, use
         col = {c: data[:, j] for j, c in zip(where, names)}
         if not np.isfinite(data).all():
             _check_finite(p, col, k, start)
@@ -503,6 +513,37 @@ def _sample_rows(raw):
 
 def _column_sample(rows, j):
     return [r[j] for r in rows if len(r) > j]
+
+
+def _parse_in_place(stream, n, ncols):
+    """Parse n atom lines straight from the stream's buffer with the C parser; None to fall back.
+
+    The parser finds the line ends itself, so the lines are neither counted nor copied out
+    first. Only a complete, well-formed block is consumed; anything else (a truncated or
+    malformed block, non-numeric columns, no C parser) leaves the stream untouched for the
+    line-by-line path, which reports what is wrong.
+    """
+    if not HAVE_FAST_PARSER or n == 0:
+        return None
+    first, _ = stream.peek_lines(1)
+    line = bytes(first[: 4096])
+    width = line.find(b"\n") + 1 or len(line)
+    nbytes = int(width * n * 1.1) + 4096
+    while True:
+        view, at_end = stream.peek_lines(nbytes)
+        try:
+            table, used = parse_table(view, n, ncols)
+            break
+        except TableError as exc:
+            if exc.reason == "the data end early" and not at_end:
+                nbytes = int(nbytes * 1.5)
+                continue
+            return None
+    if used and view[used - 1] != 10 and not at_end:
+        return None
+    sample = bytes(view[: min(used, 200 * width)])
+    stream.skip_bytes(used)
+    return table, sample
 
 
 def _parse_fast(raw, n, ncols, use):
