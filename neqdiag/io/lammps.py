@@ -404,12 +404,12 @@ class LammpsDumpReader:
         except NeqdiagError as exc:
             raise p.err(str(exc), k, start - 1) from None
         box, tilt, periodic = h["box"], h["tilt"], h["periodic"]
-        pos = np.column_stack([col[c] for c in pos_set])
+        pos = _columns3(data, [where[names.index(c)] for c in pos_set])
         if pos_set[0].startswith("xs"):
             lat = np.array([[box[0, 1] - box[0, 0], 0, 0], [tilt[0], box[1, 1] - box[1, 0], 0],
                             [tilt[1], tilt[2], box[2, 1] - box[2, 0]]])
             pos = box[:, 0] + pos @ lat
-        vel = (np.column_stack([col[c] for c in VELOCITY]) if all(c in col for c in VELOCITY)
+        vel = (_columns3(data, [where[names.index(c)] for c in VELOCITY]) if all(c in col for c in VELOCITY)
                else np.zeros((n, 3)))
         attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
         if np.any(tilt):
@@ -492,6 +492,14 @@ class LammpsDumpReader:
         period = np.array([lengths[0], lengths[0], lengths[1]])  # LAMMPS flips xy, xz by lx, yz by ly
         d = d - period * np.round(d / period)
         return d / (cur[0] - other[0])
+
+
+def _columns3(table, idx):
+    """Three columns as an (N, 3) array: one strided copy when they are adjacent in the file."""
+    i = idx[0]
+    if idx == [i, i + 1, i + 2]:
+        return np.ascontiguousarray(table[:, i:i + 3])
+    return table[:, idx]
 
 
 def _fmt_name(fmt):

@@ -24,7 +24,8 @@ __all__ = ["detect_digits", "velocity_quantum", "float_quantum", "theta_floor", 
 # its measured theta (the bias theta_floor / theta exceeds 10 %).
 UNRESOLVED_FRACTION = 0.1
 
-_POW10 = np.array([float(f"1e{k}") for k in range(-340, 309)])  # correctly rounded powers of ten
+_OFFSET = 340
+_POW10 = np.array([float(f"1e{k}") for k in range(-_OFFSET, 309)])  # correctly rounded powers of ten
 _NUMBER = re.compile(rb"^[+-]?(\d*)(?:\.(\d*))?(?:[eE]([+-]?\d+))?$")
 
 
@@ -88,11 +89,16 @@ def velocity_quantum(values, fmt):
     kind, digits = fmt
     if kind == "fixed":
         return np.where(v > 0, 10.0 ** -digits, 0.0)
-    # decade of each value by search in a table of powers of ten: exact at the decade edges
-    # (a printed 0.001 parses to the same double as 10.0**-3), unlike floor(log10(v))
-    decade = np.searchsorted(_POW10, v, side="right") - 1
-    q = _POW10[np.clip(decade - (digits - 1), 0, len(_POW10) - 1)]
-    return np.where(v > 0, q, 0.0)
+    # decade of each value: floor(log10 v), corrected at the edges against correctly rounded
+    # powers of ten (a printed 0.001 parses to the same double as 1e-3)
+    pos = v > 0
+    with np.errstate(divide="ignore"):
+        d = np.floor(np.log10(np.where(pos, v, 1.0))).astype(np.int64) + _OFFSET
+    np.clip(d, 1, len(_POW10) - 2, out=d)
+    d -= v < _POW10[d]
+    d += v >= _POW10[d + 1]
+    q = _POW10[np.clip(d - (digits - 1), 0, len(_POW10) - 1)]
+    return np.where(pos, q, 0.0)
 
 
 def float_quantum(values):

@@ -217,3 +217,18 @@ def test_fast_parse_declines_short_lines():
     assert _parse_fast(b"1 2 3\n4 5\n", 2, 3, [0, 1, 2]) is None  # a short line
     assert _parse_fast(b"1 2 3\n4 5 x\n", 2, 3, [0, 1, 2]) is None  # not a number
     assert _parse_fast(b"1 2 3\n4 5 6\n", 2, 3, [2, 0]).tolist() == [[1, 2, 3], [4, 5, 6]]
+
+
+def test_velocity_quantum_matches_the_printed_last_digit():
+    """q = 10^(decimal exponent of the printed value - (digits - 1)), also at decade edges."""
+    from decimal import Decimal
+
+    from neqdiag.io.precision import velocity_quantum
+
+    rng = np.random.default_rng(5)
+    values = np.concatenate([rng.normal(size=2000) * 10.0 ** rng.integers(-300, 300, 2000),
+                             [1e-3, 9.99999e-4, 1.0, 0.999999, 100.0, 99.9999, 1e-300, 1e300]])
+    tokens = ["%g" % v for v in values]
+    parsed = np.array([float(t) for t in tokens])
+    expected = [float(f"1e{Decimal(t).adjusted() - 5}") for t in tokens]
+    np.testing.assert_array_equal(velocity_quantum(parsed, ("relative", 6)), expected)
