@@ -11,7 +11,7 @@ and its H5MD conversion, then times:
   (the reader's fallback where the C parser is not built);
 - pandas.read_csv(engine="c") on each atom block (pandas is a benchmark-only comparison);
 - neqdiag on the .gz copy and on the H5MD file;
-- peak memory (max RSS of a fresh process) reading 1 frame vs 50 frames of the same size.
+- peak memory (VmHWM of a fresh process) reading 1 frame vs 50 frames of the same size.
 
 Each timing is the best of --repeat runs. MB are 1e6 bytes of (uncompressed) file.
 """
@@ -22,7 +22,6 @@ import io
 import json
 import os
 import platform
-import resource
 import subprocess
 import sys
 import tempfile
@@ -67,11 +66,16 @@ def best(fn, repeat):
     return min(times)
 
 
-def peak_rss_mb(path):
-    code = ("import resource, sys\nfrom neqdiag.io import iter_frames\nn = 0\n"
-            "for s in iter_frames(sys.argv[1]):\n    n += s.n_particles\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
-    out = subprocess.run([sys.executable, "-c", code, path], capture_output=True, text=True, check=True)
+def peak_rss_mb(path, passes=1):
+    # VmHWM of the child's own address space: ru_maxrss would carry over the parent's high-water
+    # mark through fork + exec on Linux
+    code = ("import sys\nfrom neqdiag.io import iter_frames\nn = 0\n"
+            "for _ in range(int(sys.argv[2])):\n"
+            "    for s in iter_frames(sys.argv[1]):\n        n += s.n_particles\n"
+            "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]\n"
+            "print(int(hwm.split()[1]) / 1024)")
+    out = subprocess.run([sys.executable, "-c", code, path, str(passes)], capture_output=True, text=True,
+                         check=True)
     return float(out.stdout.strip())
 
 
@@ -129,11 +133,14 @@ def main():
 
     mem = {}
     m = args.memory_particles
-    for frames in (1, 50):
+    for frames, passes in ((1, 1), (50, 1), (50, 4)):
         p = os.path.join(work, f"mem{frames}.dump")
-        write_dump(p, m, frames, seed=frames)
-        mem[frames] = {"file_MB": os.path.getsize(p) / 1e6, "peak_rss_MB": peak_rss_mb(p)}
-        os.remove(p)
+        if not os.path.exists(p):
+            write_dump(p, m, frames, seed=frames)
+        mem[f"{frames}x{passes}"] = {"frames_read": frames * passes, "file_MB": os.path.getsize(p) / 1e6,
+                                     "peak_rss_MB": peak_rss_mb(p, passes)}
+    for frames in (1, 50):
+        os.remove(os.path.join(work, f"mem{frames}.dump"))
     result = {
         "command": " ".join([os.path.basename(sys.executable)] + sys.argv),
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -144,7 +151,8 @@ def main():
     for r in rows:
         print(f"{r['what']:48s} {r['MB_per_s']:7.1f} MB/s {r['frames_per_s']:7.2f} frames/s")
     for k, v in mem.items():
-        print(f"peak RSS reading {k:2d} frame(s) of {m} particles ({v['file_MB']:.0f} MB): {v['peak_rss_MB']:.0f} MB")
+        print(f"peak RSS reading {v['frames_read']:3d} frame(s) of {m} particles (file {v['file_MB']:.0f} MB): "
+              f"{v['peak_rss_MB']:.0f} MB")
     print(json.dumps(result))
     return 0
 
