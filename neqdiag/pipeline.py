@@ -221,6 +221,8 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
     if diameter is not None:
         opts["diameter"] = diameter
+    if not set(expand_criteria(kwargs.get("criteria"))) - {"Kn_frac"}:
+        opts.setdefault("need_velocity", False)  # e.g. a 'dump atom' file: positions only
     if (frames is not None or time_range is not None) and (workers > 1 or scheduler is not None):
         raise NeqdiagError("--frames / --time-range cannot be combined with --workers or --scheduler yet")
     if workers > 1 or scheduler is not None:

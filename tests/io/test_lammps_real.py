@@ -204,3 +204,26 @@ def test_other_compressions_same_as_plain(tmp_path, kind):
 def test_reader_closes_and_is_reusable():
     r = LammpsDumpReader(SORTED)
     assert len(list(r)) == 7 and len(list(r)) == 7
+
+
+def test_dump_atom_positions_only(recwarn):
+    """LAMMPS 'dump atom' (id type xs ys zs ix iy iz): enough for Kn_frac, refused for the rest."""
+    atom = os.path.join(DATA, "lammps", "dump.plug.atom.lammps")
+    ds, summary = analyze(atom, cells=(2, 2, 2), restitution=0.9, criteria="Kn_frac", diameter=5e-4)
+    ref, _ = analyze(PLUG, cells=(2, 2, 2), restitution=0.9, criteria="Kn_frac")
+    np.testing.assert_array_equal(ds["count"].values, ref["count"].values)
+    np.testing.assert_allclose(ds["eps_s"].values, ref["eps_s"].values, rtol=1e-12)
+    with pytest.raises(Exception, match=r"line 9: missing velocity column\(s\) vx vy vz; the file has: "
+                                         r"id type xs ys zs ix iy iz"):
+        analyze(atom, cells=(2, 2, 2), restitution=0.9, diameter=5e-4)
+
+
+def test_header_items_in_any_order(tmp_path):
+    """UNITS, TIME and unknown one-line items (LABEL) anywhere before ITEM: ATOMS."""
+    p = tmp_path / "h.dump"
+    p.write_text("ITEM: LABEL\nrun 7\nITEM: TIMESTEP\n5\nITEM: UNITS\ncgs\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
+                 "ITEM: TIME\n0.25\nITEM: NUMBER OF ATOMS\n1\nITEM: ATOMS id x y z vx vy vz diameter\n"
+                 "1 0.5 0.5 0.5 1 0 0 0.1\n")
+    (s,) = list(iter_frames(str(p)))
+    assert s.timestep == 5 and s.time == 0.25 and s.units == "cgs"
+    np.testing.assert_allclose(s.positions, [[0.005] * 3])
