@@ -1,6 +1,5 @@
 import gzip
 import os
-import warnings
 
 import numpy as np
 import pytest
@@ -184,7 +183,7 @@ def test_fast_parse_equals_numpy_parse(tmp_path, fmt):
     """The C parser path gives bit-identical values to np.loadtxt (exact float parsing)."""
     import io as _io
 
-    from neqdiag.io.lammps import _parse_fast
+    from neqdiag.io.lammps_block import _parse_fast
 
     rng = np.random.default_rng(7)
     table = np.column_stack([np.arange(1, 20001), rng.normal(0, 1, (20000, 3)) * 10.0 ** rng.integers(-12, 3, (20000, 3))])
@@ -200,7 +199,7 @@ def test_fast_parse_equals_numpy_parse(tmp_path, fmt):
 def test_fast_parse_equals_numpy_parse_on_real_dumps(name):
     import io as _io
 
-    from neqdiag.io.lammps import _parse_fast
+    from neqdiag.io.lammps_block import _parse_fast
 
     for f, raw in _blocks(os.path.join(os.path.dirname(__file__), "..", "data", name)):
         if not f.natoms:
@@ -212,7 +211,7 @@ def test_fast_parse_equals_numpy_parse_on_real_dumps(name):
 
 
 def test_fast_parse_declines_short_lines():
-    from neqdiag.io.lammps import _parse_fast
+    from neqdiag.io.lammps_block import _parse_fast
 
     assert _parse_fast(b"1 2 3\n4 5\n", 2, 3, [0, 1, 2]) is None  # a short line
     assert _parse_fast(b"1 2 3\n4 5 x\n", 2, 3, [0, 1, 2]) is None  # not a number

@@ -1,0 +1,171 @@
+"""The atom block of a text dump: parsing, and the checks that name the offending line.
+
+The C block parser (:mod:`neqdiag.io._parse`) converts a well-formed block in
+place in the stream buffer; anything it declines goes to ``np.loadtxt`` and,
+if that fails too, to a line-by-line pass that says which line is wrong.
+"""
+
+import io
+import warnings
+
+import numpy as np
+
+from ._parse import HAVE_FAST_PARSER, TableError, parse_table
+
+_SAMPLE_LINES = 100  # atom lines sampled per frame to detect the printed precision
+
+
+def _columns3(table, idx):
+    """Three columns as an (N, 3) array: one strided copy when they are adjacent in the file."""
+    i = idx[0]
+    if idx == [i, i + 1, i + 2]:
+        return np.ascontiguousarray(table[:, i:i + 3])
+    return table[:, idx]
+
+
+def _fmt_name(fmt):
+    kind, digits = fmt
+    return f"%.{digits}g" if kind == "relative" else f"%.{digits}f"
+
+
+def _sample_rows(raw):
+    """The first atom lines, split into fields (to detect the printed precision)."""
+    end = 0
+    for _ in range(_SAMPLE_LINES):
+        k = raw.find(b"\n", end)
+        if k < 0:
+            end = len(raw)
+            break
+        end = k + 1
+    return [ln.split() for ln in raw[:end].split(b"\n")]
+
+
+def _column_sample(rows, j):
+    return [r[j] for r in rows if len(r) > j]
+
+
+def _parse_in_place(stream, n, ncols):
+    """Parse n atom lines straight from the stream's buffer with the C parser; None to fall back.
+
+    The parser finds the line ends itself, so the lines are neither counted nor copied out
+    first. Only a complete, well-formed block is consumed; anything else (a truncated or
+    malformed block, non-numeric columns, no C parser) leaves the stream untouched for the
+    line-by-line path, which reports what is wrong.
+    """
+    if not HAVE_FAST_PARSER or n == 0:
+        return None
+    first, _ = stream.peek_lines(1)
+    line = bytes(first[: 4096])
+    width = line.find(b"\n") + 1 or len(line)
+    nbytes = int(width * n * 1.1) + 4096
+    while True:
+        view, at_end = stream.peek_lines(nbytes)
+        try:
+            table, used = parse_table(view, n, ncols)
+            break
+        except TableError as exc:
+            if exc.reason == "the data end early" and not at_end:
+                nbytes = int(nbytes * 1.5)
+                continue
+            return None
+    if used and view[used - 1] != 10 and not at_end:
+        return None
+    sample = bytes(view[: min(used, 200 * width)])
+    stream.skip_bytes(used)
+    return table, sample
+
+
+def _parse_fast(raw, n, ncols, use):
+    """Parse with the C block parser (:mod:`neqdiag.io._parse`); None if it is not built or declines.
+
+    It converts every number exactly as Python's ``float`` does; on any malformed line it
+    declines, and the numpy path then names the line. Non-numeric columns (element names)
+    also make it decline, since it converts every column.
+    """
+    if not HAVE_FAST_PARSER:
+        return None
+    try:
+        return parse_table(raw, n, ncols)[0]
+    except TableError:
+        return None
+
+
+def _parse_block(p, raw, ncols, use, k, start, n=None):
+    """Parse the atom lines in one call; on failure find the offending line.
+
+    Returns the table and, for each of ``use``, its column in the table (no copy of the
+    columns: the C path keeps every file column, the numpy path only those used).
+    """
+    if not raw or raw.isspace():  # a frame with no atoms (before insertion starts, after all left)
+        return np.empty((0, len(use))), list(range(len(use)))
+    nl = raw.find(b"\n")
+    width = len(raw[:nl].split()) if nl >= 0 else len(raw.split())
+    if width == ncols and n is not None:
+        data = _parse_fast(raw, n, ncols, use)
+        if data is not None:
+            return data, use
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            data = np.loadtxt(io.BytesIO(raw), dtype=np.float64, comments=None, quotechar=None,
+                              usecols=use, ndmin=2)
+        if width == ncols:
+            return data, list(range(len(use)))
+    except ValueError:
+        pass
+    for j, ln in enumerate(raw.split(b"\n")):
+        if not ln.strip() and j == raw.count(b"\n"):
+            continue
+        text = p.text(ln, k) if ln else ""
+        parts = text.split()
+        if len(parts) != ncols:
+            raise p.err(f"expected {ncols} columns, found {len(parts)}", k, start + j)
+        for i in use:
+            try:
+                float(parts[i])
+            except ValueError:
+                raise p.err(f"non-numeric value {parts[i][:30]!r} in column {i + 1}", k, start + j) from None
+    raise p.err("atom lines do not parse", k, start)
+
+
+def _check_finite(p, col, k, start):
+    for name, v in col.items():
+        bad = ~np.isfinite(v)
+        if np.any(bad):
+            j = int(np.argmax(bad))
+            raise p.err(f"non-finite value {float(v[j])} in column {name}", k, start + j)
+
+
+def _check_unique(p, ids, k, start):
+    if len(ids) and 0 <= ids.min() and ids.max() < 8 * len(ids):  # O(N) when ids are compact
+        if np.bincount(ids).max(initial=0) <= 1:
+            return
+    order = np.argsort(ids, kind="stable")
+    dup = np.flatnonzero(ids[order][1:] == ids[order][:-1])
+    if len(dup):
+        j = int(order[dup[0] + 1])
+        first = int(order[dup[0]])
+        raise p.err(f"duplicated particle id {int(ids[j])} (also on line {start + first})", k, start + j)
+
+
+def _check_inside(p, pos, box, periodic, k, start, d):
+    """Refuse particles outside a non-periodic box; clip those within one diameter (skin drift).
+
+    Between neighbour-list rebuilds LAMMPS does not re-wrap or re-shrink, so
+    a centre may lie up to about half the skin outside an 'ff'/'ss' box;
+    anything beyond one particle diameter is a broken file.
+    """
+    for a in range(3):
+        if periodic[a]:
+            continue
+        lo, hi = box[a]
+        tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d, initial=0.0)))
+        out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
+        if np.any(out):
+            j = int(np.argmax(out))
+            raise p.err(f"particle outside the non-periodic box: {'xyz'[a]} = {pos[j, a]:.6g} not in "
+                        f"[{lo:.6g}, {hi:.6g}] ({int(out.sum())} such particle(s))", k, start + j)
+        if np.any((pos[:, a] < lo) | (pos[:, a] > hi)):
+            pos = pos.copy()
+            pos[:, a] = np.clip(pos[:, a], lo, hi)
+    return pos
