@@ -29,7 +29,7 @@ from ._stream import ByteStream, open_binary
 from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_unique, _column_sample, _columns3, _fmt_name,
-                           _parse_block, _parse_fast, _parse_in_place, _sample_rows)
+                           _parse_block, _parse_in_place, _sample_rows)
 from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, scan_index
 from .precision import detect_digits, velocity_quantum
 
