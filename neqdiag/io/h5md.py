@@ -268,7 +268,7 @@ class H5mdReader:
         edges, tilt, lower, periodic = self._box(step, k)
         lower = self._lower(pos, edges, lower, periodic, k)
         box = np.column_stack([lower, lower + edges])
-        attrs = {}
+        attrs = {"file_units": self._file_units()}
         if np.any(tilt):
             pos, vel_si, _ = orthogonal_cell(pos, vel_si, box, tilt, periodic)
             attrs["tilt"] = tilt
@@ -293,6 +293,19 @@ class H5mdReader:
                             units="si", source=f"{self.path}, frame {k}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path, frame=k) from None
+
+    def _file_units(self):
+        """The unit attributes found, e.g. 'position nm, velocity nm ps-1, time ps'."""
+        out = []
+        for name in ("position", "velocity", "diameter", "radius", "mass"):
+            el = _element(self._g, name)
+            if el is not None:
+                unit = el[0].attrs.get("unit")
+                out.append(f"{name} {unit if unit is not None else '(none: --units ' + self.units.name + ')'}")
+        t = self._pos[2]
+        if t is not None and t.attrs.get("unit") is not None:
+            out.append(f"time {t.attrs.get('unit')}")
+        return ", ".join(out)
 
     def _lower(self, pos, edges, lower, periodic, k):
         """Lower box corner: stored, else 0 if the particles fit [0, L], else the particles' minimum."""

@@ -7,19 +7,29 @@ precision from the first frame (the only one parsed).
 
 import numpy as np
 
+from ..errors import InputError
 from . import open_dump
 
 __all__ = ["describe", "format_info"]
 
 
 def describe(path, *, format=None, **options):
-    """A dict describing one input file (see :func:`format_info` for the fields)."""
-    with open_dump(path, format=format, **options) as r:
-        infos = r.index()
-        counts = np.array([i.natoms for i in infos])
-        steps = [i.timestep for i in infos]
-        times = [r.time_of(i) for i in infos]
-        first = next(iter(r.read(infos[:1])))
+    """A dict describing one input file (see :func:`format_info` for the fields).
+
+    Needs neither velocities nor diameters: a file without them is described, and says so.
+    """
+    options.setdefault("need_velocity", False)
+    sizes = "in the file"
+    try:
+        first, r, infos = _first(path, format, options)
+    except InputError as exc:
+        if "no 'radius' or 'diameter'" not in str(exc):
+            raise
+        first, r, infos = _first(path, format, {**options, "diameter": 1.0})
+        sizes = "not in the file (give --diameter or --type-diameter)"
+    counts = np.array([i.natoms for i in infos])
+    steps = [i.timestep for i in infos]
+    times = [r.time_of(i) for i in infos]
     out = {
         "path": str(path),
         "format": r.format,
@@ -34,13 +44,20 @@ def describe(path, *, format=None, **options):
         "boundary": first.attrs.get("boundary"),
         "tilt_m": None if "tilt" not in first.attrs else [float(t) for t in first.attrs["tilt"]],
         "tilted_stored": "tilt" in first.attrs,
-        "units": first.units,
+        "units": first.attrs.get("file_units") or first.units,
         "precision": first.attrs.get("printed_precision"),
+        "diameters": sizes,
     }
     q = first.attrs.get("velocity_quantum")
     if q is not None and out["precision"] is None:
         out["precision"] = "float32 (stored)"
     return out
+
+
+def _first(path, format, options):
+    with open_dump(path, format=format, **options) as r:
+        infos = r.index()
+        return next(iter(r.read(infos[:1]))), r, infos
 
 
 def format_info(d):
@@ -61,6 +78,8 @@ def format_info(d):
         lines.append(f"  triclinic tilt xy xz yz = {' '.join(f'{t:.6g}' for t in d['tilt_m'])} m "
                      "(mapped to the orthogonal cell)")
     lines.append(f"  units: {d['units']} (converted to SI)")
+    if d["diameters"] != "in the file":
+        lines.append(f"  particle diameters: {d['diameters']}")
     if d["precision"]:
         prec = d["precision"] if isinstance(d["precision"], str) else \
             ", ".join(f"{k} {v}" for k, v in d["precision"].items())

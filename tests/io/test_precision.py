@@ -1,0 +1,47 @@
+"""The precision floor reaches compute_criteria as the theta_unresolved flag, and info reports it."""
+
+import os
+
+import numpy as np
+
+from neqdiag import Grid, Snapshot, bin_particles, compute_criteria
+from neqdiag.cli import main
+from neqdiag.flags import FLAGS
+from neqdiag.io.checks import cell_theta_floor
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+BIT = FLAGS["theta_unresolved"][0]
+
+
+def _snap(quantum):
+    rng = np.random.default_rng(0)
+    n = 400
+    s = Snapshot(positions=rng.random((n, 3)), velocities=rng.normal(0, 1e-3, (n, 3)), diameters=1e-3,
+                 box=[(0, 1)] * 3, periodic=(True, True, True))
+    s.attrs["velocity_quantum"] = np.full((n, 3), quantum)
+    return s
+
+
+def test_flag_set_exactly_where_floor_exceeds_a_tenth_of_theta():
+    assert BIT == 256 and FLAGS["low_order_gradient"][0] == 128  # appended, nothing renumbered
+    grid = Grid.from_box([(0, 1)] * 3, (2, 2, 2), (True, True, True))
+    # theta = 1e-6 m^2/s^2 within +-30 % (50 particles a cell: relative sd sqrt(2/(3*50)) = 0.12);
+    # q = 5e-4 m/s gives floor = 3 q^2 / 36 = 2.1e-8, 5x under 0.1 theta (resolved everywhere);
+    # q = 4e-3 m/s gives 1.3e-6, 13x over it (unresolved everywhere)
+    for q, expect in ((5e-4, False), (4e-3, True)):
+        s = _snap(q)
+        fields = bin_particles(s, grid)
+        floor = cell_theta_floor(s, grid)
+        np.testing.assert_allclose(floor, 3 * q**2 / 36)
+        flags = compute_criteria(fields, restitution=0.9, theta_floor=floor)["flags"].values
+        want = floor > 0.1 * fields["theta"].values
+        assert want.all() == expect and (~want).all() == (not expect)
+        np.testing.assert_array_equal((flags & BIT) != 0, want)
+    assert not np.any(compute_criteria(fields, restitution=0.9)["flags"].values & BIT)  # no floor, no flag
+
+
+def test_info_without_velocities_or_sizes(capsys):
+    assert main(["info", os.path.join(DATA, "h5md", "shear.mdanalysis.h5md")]) == 0
+    out = capsys.readouterr().out
+    assert "  units: position nm, velocity nm ps-1, time ps" in out
+    assert "  particle diameters: not in the file (give --diameter or --type-diameter)" in out
