@@ -131,3 +131,21 @@ def test_recipe_in_formats_md(tmp_path, monkeypatch):
     assert frames[2].time == pytest.approx(2000 * 2.5e-6)
     assert frames[0].n_particles == 1000 and frames[0].periodic == (True, True, False)
     np.testing.assert_array_equal(frames[0].box, [[0, 0.06], [0, 0.006], [0, 0.08]])
+
+
+def test_vtk_to_h5md_keeps_float32_precision_floor(tmp_path):
+    """convert from VTK (float32) to H5MD: the quanta travel along, the values are the same."""
+    from neqdiag.cli import main
+
+    pvd = os.path.join(DATA, "vtk", "mfix", "PART.pvd")
+    out = tmp_path / "p.h5"
+    box = ["--box", "0", "0.02", "0", "0.01", "0", "0.04"]
+    assert main(["convert", pvd, *box, "-o", str(out)]) == 0
+    ref = list(iter_frames(pvd, box=[(0, 0.02), (0, 0.01), (0, 0.04)]))
+    got = list(iter_frames(str(out)))
+    # VTK has no timesteps (-1): H5MD needs steps, so they are numbered by frame; the times come along
+    assert [a.timestep for a in got] == [0, 1, 2] and [b.timestep for b in ref] == [-1, -1, -1]
+    for a, b in zip(got, ref):
+        a.timestep = b.timestep
+        _same(a, b)
+        np.testing.assert_array_equal(a.attrs["velocity_quantum"], b.attrs["velocity_quantum"])
