@@ -11,8 +11,9 @@ Only this small, documented subset of VTK is needed, so the 100+ MB ``vtk``
 package is not a dependency (it is used in the tests, to write files).
 
 VTK files carry no box and no units: the box comes from the ``box`` option
-(SI metres) or, with a warning, from the particles' bounding box; values are
-in the ``units`` style (default SI).
+(SI metres), else from the ``<name>_boundingBox_<step>.vtr`` file LIGGGHTS
+writes beside each ``<name>_<step>.vtp``, else, with a warning, from the
+particles' bounding box; values are in the ``units`` style (default SI).
 """
 
 import base64
@@ -189,9 +190,28 @@ def read_vtp(path):
                 raise InputError(f"point data {el.get('Name')!r} has {len(arr)} values for {n} points", path=path)
             data.setdefault(el.get("Name"), []).append(arr)
             dtypes[el.get("Name")] = arr.dtype
-    if not points:
-        raise InputError("no particles (every Piece has NumberOfPoints = 0)", path=path)
+    if not points:  # a snapshot before the first insertion
+        return np.empty((0, 3)), {}, f.time, {}
     return np.concatenate(points), {k: np.concatenate(v) for k, v in data.items()}, f.time, dtypes
+
+
+def liggghts_box(path):
+    """Box (3, 2) from the ``<name>_boundingBox_<step>.vtr`` LIGGGHTS writes beside ``<name>_<step>.vtp``.
+
+    None when there is no such file.
+    """
+    m = re.match(r"^(.*)_(\d+)\.vtp$", os.path.basename(path))
+    if m is None:
+        return None
+    vtr = os.path.join(os.path.dirname(path), f"{m.group(1)}_boundingBox_{m.group(2)}.vtr")
+    if not os.path.exists(vtr):
+        return None
+    f = _VtkFile(vtr)
+    arrays = f.root.findall("RectilinearGrid/Piece/Coordinates/DataArray")
+    if len(arrays) != 3:
+        raise InputError("expected three Coordinates arrays (x, y, z) in the LIGGGHTS bounding box", path=vtr)
+    box = np.array([[float(np.min(f.array(a))), float(np.max(f.array(a)))] for a in arrays])
+    return box
 
 
 def _find(point_data, key, mapping):
@@ -269,6 +289,8 @@ class VtpReader:
     def snapshot(self, frame=0):
         pts, pdata, t_comment, dtypes = read_vtp(self.path)
         u = self.units
+        if len(pts) == 0:
+            return self._empty(t_comment, frame)
         try:
             names = {k: _find(pdata, k, self.columns) for k in _ALIASES}
         except ValueError as exc:
@@ -296,12 +318,17 @@ class VtpReader:
         pos = pts.astype(np.float64) * u.length
         d = d * u.length
         box = self.box
+        if box is None and (box := liggghts_box(self.path)) is not None:
+            box = box * u.length
+            attrs_box = "LIGGGHTS boundingBox file"
+        else:
+            attrs_box = "--box" if box is not None else "particles' bounding box"
         if box is None:
             r = 0.5 * float(d.max())
             box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
             warnings.warn(f"{self.path}: VTK files carry no box; taking the particles' bounding box "
                           f"{np.round(box, 6).tolist()} m (give --box XLO XHI YLO YHI ZLO ZHI)", stacklevel=3)
-        attrs = {"point_data": " ".join(pdata)}
+        attrs = {"point_data": " ".join(pdata), "box_from": attrs_box}
         if q is not None:
             attrs["velocity_quantum"] = q
         if "type" in col:
@@ -315,6 +342,20 @@ class VtpReader:
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {frame}", ""), path=self.path,
                              frame=frame) from None
+
+
+    def _empty(self, t_comment, frame):
+        """A frame without particles: fine with a known box (insertion not started yet)."""
+        box = self.box if self.box is not None else liggghts_box(self.path)
+        if box is None:
+            raise InputError("no particles (every Piece has NumberOfPoints = 0) and no box (give --box)",
+                             path=self.path)
+        if self.box is None:
+            box = box * self.units.length
+        time = self.time if self.time is not None else t_comment * self.units.time
+        return Snapshot(positions=np.empty((0, 3)), velocities=np.empty((0, 3)), diameters=np.empty(0), box=box,
+                        periodic=self.periodic, time=time, units=self.units.name,
+                        source=f"{self.path}, frame {frame}")
 
 
 @register

@@ -12,6 +12,7 @@ from neqdiag.cli import main
 from neqdiag.errors import NeqdiagError
 from neqdiag.io import iter_frames
 from neqdiag.io.vtk import read_vtp
+from neqdiag.pipeline import analyze
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 MFIX = os.path.join(DATA, "vtk", "mfix")
@@ -73,8 +74,20 @@ def test_liggghts_custom_vtk_matches_its_text_dump():
         np.testing.assert_allclose(f.positions[o], r.positions[ro], rtol=5e-6)
         np.testing.assert_allclose(f.velocities[o], r.velocities[ro], rtol=5e-6, atol=1e-12)
         np.testing.assert_allclose(f.diameters[o], r.diameters[ro], rtol=5e-6)
-    with pytest.raises(NeqdiagError, match="no particles"):
-        list(iter_frames(files[0], box=BOX))
+    (empty,) = list(iter_frames(files[0], box=BOX))  # insert_0.vtp: before the first insertion
+    assert empty.n_particles == 0
+
+
+def test_liggghts_box_from_its_bounding_box_file(recwarn):
+    """LIGGGHTS writes insert_boundingBox_<step>.vtr beside insert_<step>.vtp: the box, no warning."""
+    frames = list(iter_frames(sorted(glob.glob(LIGGGHTS_VTP))))
+    assert [f.n_particles for f in frames] == [0, 60, 120, 180, 240, 300]
+    for f in frames:
+        np.testing.assert_array_equal(f.box, BOX)
+    assert not [w for w in recwarn if "carry no box" in str(w.message)]
+    ds, _ = analyze(sorted(glob.glob(LIGGGHTS_VTP)), cells=(4, 2, 8), restitution=0.9)
+    text, _ = analyze(INSERT, cells=(4, 2, 8), restitution=0.9)  # same run, text dump
+    np.testing.assert_array_equal(ds["count"].values, text["count"].values)
 
 
 VARIANTS = [
