@@ -33,7 +33,16 @@ from .lammps_block import (_check_finite, _check_inside, _check_unique, _column_
 from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, scan_index
 from .precision import detect_digits, velocity_quantum
 
-__all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump"]
+__all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump", "open_text"]
+
+
+def open_text(path):
+    """Open a possibly compressed text file for reading as ASCII text (by its magic bytes)."""
+    import io
+
+    raw = open_binary(path)
+    return io.TextIOWrapper(raw if hasattr(raw, "peek") else io.BufferedReader(raw), encoding="ascii",
+                            errors="strict", newline=None)
 
 
 @register
