@@ -14,8 +14,9 @@ from .binning import bin_particles
 from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
-from .grid import Grid
+from .grid import AXES, Grid
 from .io import iter_frames
+from .io.checks import cell_theta_floor, check_solid_fraction
 from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
 from .uncertainty import CI_METHOD, bootstrap_frame, combine_replicates
@@ -72,7 +73,12 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
     crit_kw = {"closure": closure, "closure_kwargs": closure_kwargs}
     fields = bin_particles(snapshot, grid, **bin_kw)
-    crit = compute_criteria(fields, restitution=restitution, criteria=criteria, **crit_kw)
+    check_solid_fraction(fields, snapshot, grid)  # a radius in the wrong unit shows here
+    precision = cell_theta_floor(snapshot, grid)  # from the printed/stored velocity precision
+    crit = compute_criteria(fields, restitution=restitution, criteria=criteria, theta_floor=precision, **crit_kw)
+    crit["theta_floor"] = (AXES, np.full(grid.shape, np.nan) if precision is None else precision,
+                           {"units": "m2 s-2", "long_name": "bias of theta from the velocities' "
+                            "printed/stored precision (NaN: not known, e.g. float64 input)"})
     kappa = method_kappa(fields)
     floors, low = floor_fields(fields, crit, criteria, restitution=float(restitution), quantile=floor_quantile,
                                positions=floor_positions, kappa=kappa)
@@ -222,6 +228,9 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
             progress.update()
     if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
+    if acc.flags.get("theta_unresolved"):
+        warnings.warn(f"theta is not resolved by the velocities' precision in {acc.flags['theta_unresolved']} "
+                      "cell(s) (flag theta_unresolved; see the theta_floor variable)", stacklevel=2)
     attrs = dict(
         title="neqdiag cell fields and continuum-validity criteria",
         neqdiag_version=__version__,
@@ -300,30 +309,36 @@ def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positio
         summary["criteria"][c]["pdf"]["density_ci"] = ci["pdf_density_ci"]
 
 
-def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, workers=1,
-            scheduler=None, **kwargs):
+def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, frames=None,
+            time_range=None, reader_options=None, workers=1, scheduler=None, **kwargs):
     """Analyse dump files: read, bin, evaluate criteria, pool statistics.
 
     ``inputs`` is a path, a glob or a list of them; frames are streamed in
     order. Reader options: ``units`` (LAMMPS unit style of the files),
     ``format``, ``diameter`` (for dumps without radius/diameter columns, in
-    the file's length unit). ``workers`` > 1 spreads frames (or files) over
+    the file's length unit), ``frames`` ('START:STOP:STEP'), ``time_range``
+    ('T0:T1' [s]) and ``reader_options`` (see :mod:`neqdiag.io`: box,
+    columns, type_diameter, ...). ``workers`` > 1 spreads frames (or files) over
     processes; ``scheduler`` (an address, or a dask.distributed Client) runs
     them on a dask cluster. Results are identical to the serial run. Other
     keywords go to :func:`analyze_frames`.
     """
     paths = expand_inputs(inputs)
-    opts = {"units": units}
+    opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
     if diameter is not None:
         opts["diameter"] = diameter
+    if not set(expand_criteria(kwargs.get("criteria"))) - {"Kn_frac"}:
+        opts.setdefault("need_velocity", False)  # e.g. a 'dump atom' file: positions only
+    if (frames is not None or time_range is not None) and (workers > 1 or scheduler is not None):
+        raise NeqdiagError("--frames / --time-range cannot be combined with --workers or --scheduler yet")
     if workers > 1 or scheduler is not None:
         from .parallel import parallel_results
 
         kwargs["results"] = parallel_results(paths, format=format, reader_options=opts,
                                              cells=cells, bounds=kwargs.get("bounds"),
                                              workers=workers, scheduler=scheduler)
-    ds, summary = analyze_frames(iter_frames(paths, format=format, **opts), cells=cells,
-                                 restitution=restitution, **kwargs)
+    ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
+                                             **opts), cells=cells, restitution=restitution, **kwargs)
     provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}
     if ds is not None:
         ds.attrs.update(provenance)

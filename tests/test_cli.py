@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+import neqdiag as nd
 from neqdiag.cli import main
 
 BED = os.path.join(os.path.dirname(__file__), "..", "data", "bed", "dump.bed.liggghts")
@@ -140,4 +141,4 @@ def test_cli_method_options_reach_the_outputs(tmp_path):
     assert ds.attrs["binning_method"] == "gaussian" and ds.attrs["kernel_width_m"] == 0.002
     assert "I_s_floor" in ds and "Kn_vel_floor" in ds
     assert np.all(ds["flags"].values[np.isfinite(ds["I_s"].values)
-                                      & (ds["I_s"].values <= ds["I_s_floor"].values)] & 256)
+                                      & (ds["I_s"].values <= ds["I_s_floor"].values)] & nd.FLAGS["below_noise_floor"][0])

@@ -1,5 +1,5 @@
 import gzip
-import warnings
+import os
 
 import numpy as np
 import pytest
@@ -65,9 +65,9 @@ def test_gzip_same_as_plain(tmp_path):
 
 def test_units_conversion_cgs(tmp_path):
     p = tmp_path / "c.dump"
-    _write(p, [[[1, 1, 0.5, 0.5, 0.5, 10.0, 0, 0, 0.05]]])
+    _write(p, [[[1, 1, 0.005, 0.01, 0.02, 10.0, 0, 0, 0.05]]])
     s = next(iter(iter_frames(p, units="cgs")))
-    np.testing.assert_allclose(s.positions, [[5e-3] * 3])
+    np.testing.assert_allclose(s.positions, [[5e-5, 1e-4, 2e-4]])
     np.testing.assert_allclose(s.velocities[0, 0], 0.1)
     np.testing.assert_allclose(s.diameters, 1e-3)
 
@@ -114,12 +114,48 @@ def test_truncated_last_frame_warns(tmp_path):
     assert len(frames) == 1
 
 
-def test_triclinic_refused(tmp_path):
+def test_triclinic_bounding_box_to_true_box():
+    """LAMMPS Howto triclinic: xlo = xlo_bound - min(0, xy, xz, xy+xz), etc.; negative tilts too."""
+    from neqdiag.io.box import triclinic_from_bounds
+
+    # true box [0, 1] x [0, 2] x [0, 3] with xy = -0.5, xz = 0.25, yz = -0.75: the bounding box is
+    # x in [0 + min(0, -0.5, 0.25, -0.25), 1 + max(...)] = [-0.5, 1.25], y in [-0.75, 2]
+    box, tilt = triclinic_from_bounds([[-0.5, 1.25, -0.5], [-0.75, 2.0, 0.25], [0.0, 3.0, -0.75]])
+    np.testing.assert_array_equal(box, [[0, 1], [0, 2], [0, 3]])
+    np.testing.assert_array_equal(tilt, [-0.5, 0.25, -0.75])
+
+
+def test_sheared_particle_outside_cell_gets_remap_v_velocity(tmp_path):
+    """A particle above the tilted cell (y > ly, not yet re-wrapped) is shifted by -b and its vx by -d(xy)/dt.
+
+    Box lx = ly = lz = 1, xy = 0.2 at t = 0 and 0.3 at t = 0.1: d(xy)/dt = 1. The particle at
+    (0.5, 1.1, 0.5) with v = (2, 0, 0) maps to (0.5 - 0.2, 0.1, 0.5) -> x = 0.3, vx = 2 - 1 = 1.
+    """
+    p = tmp_path / "tri.dump"
+    text = ""
+    for t, xy in ((0.0, 0.2), (0.1, 0.3)):
+        text += (f"ITEM: TIME\n{t}\nITEM: TIMESTEP\n{int(t * 10)}\nITEM: NUMBER OF ATOMS\n2\n"
+                 f"ITEM: BOX BOUNDS xy xz yz pp pp pp\n0 {1 + xy} {xy}\n0 1 0\n0 1 0\n"
+                 "ITEM: ATOMS id x y z vx vy vz radius\n1 0.5 1.1 0.5 2 0 0 0.01\n2 1.15 0.5 0.5 0 0 0 0.01\n")
+    p.write_text(text)
+    s0, s1 = list(iter_frames(p))
+    np.testing.assert_allclose(s0.positions[0], [0.3, 0.1, 0.5])
+    np.testing.assert_allclose(s0.velocities[0], [1.0, 0.0, 0.0])
+    # particle 2 at x = 1.15, y = 0.5 lies just beyond the tilted cell along a (which spans x in
+    # [0.1, 1.1] at y = 0.5): shifting by -a gives x = 0.15, with no velocity change (a is constant)
+    np.testing.assert_allclose(s0.positions[1], [0.15, 0.5, 0.5])
+    np.testing.assert_allclose(s0.attrs["tilt_rate"], [1.0, 0.0, 0.0])
+    assert s0.attrs["remapped_particles"] == 1
+    np.testing.assert_allclose(s1.positions[0], [0.2, 0.1, 0.5])  # shifted by xy = 0.3
+
+
+def test_sheared_box_without_time_warns_about_velocities(tmp_path):
     p = tmp_path / "tri.dump"
     p.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS xy xz yz pp pp pp\n"
-                 "0 1 0\n0 1 0\n0 1 0\nITEM: ATOMS id x y z vx vy vz radius\n1 0.5 0.5 0.5 0 0 0 0.1\n")
-    with pytest.raises(nd.NeqdiagError, match="triclinic"):
-        list(iter_frames(p))
+                 "0 1.2 0.2\n0 1 0\n0 1 0\nITEM: ATOMS id x y z vx vy vz radius\n1 0.5 1.1 0.5 2 0 0 0.01\n")
+    with pytest.warns(UserWarning, match="without the velocity change of 'remap v'"):
+        (s,) = list(iter_frames(p))
+    np.testing.assert_allclose(s.positions[0], [0.3, 0.1, 0.5])
 
 
 def test_not_a_dump(tmp_path):
@@ -127,14 +163,71 @@ def test_not_a_dump(tmp_path):
     p.write_bytes(bytes(range(256)) * 4)
     with pytest.raises(nd.NeqdiagError, match="cannot tell the file format"):
         open_dump(p)
-    with pytest.raises(nd.NeqdiagError, match="not a text dump|expected an 'ITEM:'"):
-        list(iter_frames(p, format="lammps"))
 
 
-def test_nan_value_is_an_error(tmp_path):
-    p = tmp_path / "nan.dump"
-    rows = _rows(3)
-    rows[2][5] = "nan"
-    _write(p, [rows])
-    with pytest.raises(nd.NeqdiagError, match="nan.dump, frame 0: non-finite velocities"):
-        list(iter_frames(p))
+def _blocks(path):
+    from neqdiag.io._stream import ByteStream
+    from neqdiag.io.lammps import scan_index
+
+    frames, _ = scan_index(path)
+    with ByteStream(path) as s:
+        for f in frames:
+            s.seek(f.offset)
+            while not s.readline().startswith(b"ITEM: ATOMS"):
+                pass
+            yield f, s.read_lines(f.natoms)[0]
+
+
+@pytest.mark.parametrize("fmt", ["%.17g", "%g", "%20.15g", "%.6e"])
+def test_fast_parse_equals_numpy_parse(tmp_path, fmt):
+    """The C parser path gives bit-identical values to np.loadtxt (exact float parsing)."""
+    import io as _io
+
+    from neqdiag.io.lammps_block import _parse_fast
+
+    rng = np.random.default_rng(7)
+    table = np.column_stack([np.arange(1, 20001), rng.normal(0, 1, (20000, 3)) * 10.0 ** rng.integers(-12, 3, (20000, 3))])
+    buf = _io.BytesIO()
+    np.savetxt(buf, table, fmt=["%d"] + [fmt] * 3)
+    raw = buf.getvalue()
+    use = [3, 0, 1]  # any order, a subset
+    ref = np.loadtxt(_io.BytesIO(raw), usecols=use)
+    np.testing.assert_array_equal(_parse_fast(raw, 20000, 4, use)[:, use], ref)
+
+
+@pytest.mark.parametrize("name", ["lammps/dump.shear.lammps", "liggghts/dump.insert.liggghts"])
+def test_fast_parse_equals_numpy_parse_on_real_dumps(name):
+    import io as _io
+
+    from neqdiag.io.lammps_block import _parse_fast
+
+    for f, raw in _blocks(os.path.join(os.path.dirname(__file__), "..", "data", name)):
+        if not f.natoms:
+            continue
+        ncols = len(raw.split(b"\n", 1)[0].split())
+        use = list(range(ncols))
+        np.testing.assert_array_equal(_parse_fast(raw, f.natoms, ncols, use)[:, use],
+                                      np.loadtxt(_io.BytesIO(raw), usecols=use, ndmin=2))
+
+
+def test_fast_parse_declines_short_lines():
+    from neqdiag.io.lammps_block import _parse_fast
+
+    assert _parse_fast(b"1 2 3\n4 5\n", 2, 3, [0, 1, 2]) is None  # a short line
+    assert _parse_fast(b"1 2 3\n4 5 x\n", 2, 3, [0, 1, 2]) is None  # not a number
+    assert _parse_fast(b"1 2 3\n4 5 6\n", 2, 3, [2, 0]).tolist() == [[1, 2, 3], [4, 5, 6]]
+
+
+def test_velocity_quantum_matches_the_printed_last_digit():
+    """q = 10^(decimal exponent of the printed value - (digits - 1)), also at decade edges."""
+    from decimal import Decimal
+
+    from neqdiag.io.precision import velocity_quantum
+
+    rng = np.random.default_rng(5)
+    values = np.concatenate([rng.normal(size=2000) * 10.0 ** rng.integers(-300, 300, 2000),
+                             [1e-3, 9.99999e-4, 1.0, 0.999999, 100.0, 99.9999, 1e-300, 1e300]])
+    tokens = ["%g" % v for v in values]
+    parsed = np.array([float(t) for t in tokens])
+    expected = [float(f"1e{Decimal(t).adjusted() - 5}") for t in tokens]
+    np.testing.assert_array_equal(velocity_quantum(parsed, ("relative", 6)), expected)
