@@ -44,6 +44,13 @@ def _add_analyze(sub):
     p.add_argument("--bounds", nargs=6, type=float, default=None,
                    metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
                    help="grid bounds in metres (default: the first frame's box)")
+    p.add_argument("--structures", default=None, choices=["bubbles"],
+                   help="classify cells (bubble interior/edge, emulsion, freeboard, empty), find bubbles "
+                        "and split the statistics by class (off by default)")
+    p.add_argument("--bubble-threshold", type=float, default=None, metavar="EPS_G",
+                   help="gas fraction above which a cell belongs to a bubble (default 0.8)")
+    p.add_argument("--height-axis", default=None, choices=["x", "y", "z"],
+                   help="axis opposite gravity, for --structures (default z)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.nc")
     p.add_argument("--summary", required=True, metavar="OUT.json")
     p.add_argument("--figures", default=None, metavar="DIR")
@@ -61,7 +68,7 @@ def _run_analyze(args):
     ds, summary = analyze(args.inputs, cells=tuple(args.cells), restitution=args.restitution,
                           units=args.units, criteria=args.criteria, threshold=args.threshold,
                           cap=args.cap, closure=args.closure, diameter=args.diameter,
-                          bounds=args.bounds)
+                          bounds=args.bounds, **_structure_options(args))
     summary["wall_time_s"] = time.perf_counter() - t0
     write_netcdf(ds, args.output, overwrite=args.overwrite)
     if args.figures:
@@ -72,7 +79,22 @@ def _run_analyze(args):
     line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
                      for k, v in summary["criteria"].items())
     print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
+    if "structures" in summary:
+        first = next(iter(summary["criteria"]))
+        by = summary["criteria"][first]["by_class"]
+        per = ", ".join(f"{k} {v['p']:.3f}" for k, v in by.items() if v["p"] is not None)
+        print(f"{summary['structures']['bubbles']['count']} bubble(s); {first} p by class: {per}")
     return 0
+
+
+def _structure_options(args):
+    if args.structures is None:
+        for opt, val in (("--bubble-threshold", args.bubble_threshold), ("--height-axis", args.height_axis)):
+            if val is not None:
+                raise NeqdiagError(f"{opt} needs --structures bubbles")
+        return {}
+    return {"structures": args.structures, "bubble_threshold": args.bubble_threshold,
+            "height_axis": args.height_axis}
 
 
 def _add_synth(sub):

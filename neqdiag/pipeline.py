@@ -56,7 +56,8 @@ def _check_box(snapshot, grid, frame):
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
-                   method="centre", closure=None, closure_kwargs=None, bounds=None):
+                   method="centre", closure=None, closure_kwargs=None, bounds=None,
+                   structures=None, bubble_threshold=None, height_axis=None):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -74,6 +75,14 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Validity threshold (0.1) and PDF cap (10) of the seed [-].
     method : str
         Binning method (``'centre'``).
+    structures : {None, 'bubbles'}
+        ``'bubbles'`` classifies cells (bubble interior and edge, emulsion,
+        freeboard, empty), finds bubbles and splits the statistics by class
+        (:mod:`neqdiag.structures`); off by default, and then costs nothing.
+    bubble_threshold : float, optional
+        Gas fraction above which a cell is dilute (default 0.8) [-].
+    height_axis : {'x', 'y', 'z'}, optional
+        Axis opposite gravity (default ``'z'``).
 
     Returns
     -------
@@ -84,6 +93,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     """
     wanted = expand_criteria(criteria)
     stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in wanted}
+    per_class = _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis)
     frames, grid, times, steps = [], None, [], []
     for k, snap in enumerate(snapshots):
         if grid is None:
@@ -97,6 +107,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         for c in wanted:
             stats[c].add(crit[c].values, solids)
         ds = xr.merge([fields, crit], combine_attrs="override")
+        if per_class is not None:
+            ds = xr.merge([ds, per_class.add(fields, crit)], combine_attrs="override")
         frames.append(ds)
         times.append(snap.time)
         steps.append(snap.timestep)
@@ -131,7 +143,23 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "flags": count_flags(out["flags"].values),
         "neqdiag_version": __version__,
     }
+    if per_class is not None:
+        out = per_class.finish(out)
+        for c in wanted:
+            summary["criteria"][c]["by_class"] = per_class.by_class(c)
+        summary["structures"] = per_class.summary()
     return out, summary
+
+
+def _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis):
+    if structures is None:
+        return None
+    from .structures import BUBBLE_THRESHOLD, STRUCTURE_KINDS, StructureStats
+
+    if structures not in STRUCTURE_KINDS:
+        raise NeqdiagError(f"unknown structures {structures!r}; expected one of {', '.join(STRUCTURE_KINDS)}")
+    return StructureStats(wanted, threshold=threshold, cap=cap, height_axis=height_axis,
+                          bubble_threshold=BUBBLE_THRESHOLD if bubble_threshold is None else bubble_threshold)
 
 
 def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, **kwargs):

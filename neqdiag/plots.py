@@ -137,4 +137,8 @@ def save_figures(ds, summary, directory):
         fig, ax = plt.subplots(figsize=(4.5, 3.6))
         plot_criterion_vs_eps(ds, "I_s", ax=ax)
         save(fig, "I_s_vs_eps_s.png")
+    if "cell_class" in ds and "structures" in summary:
+        from .plots_structures import save_structure_figures  # structure figures (issue 8)
+
+        save_structure_figures(ds, summary, directory, save)
     return paths
