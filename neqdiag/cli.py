@@ -55,39 +55,72 @@ def _add_analyze(sub):
     p.add_argument("--summary", required=True, metavar="OUT.json")
     p.add_argument("--figures", default=None, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted run from OUT.nc.part, skipping the frames it holds")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="worker processes for frames/files (default 1: serial)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
     p.set_defaults(func=_run_analyze)
 
 
-def _run_analyze(args):
-    from .pipeline import analyze, write_netcdf, write_summary
-
-    for path in (args.output, args.summary):
-        if os.path.exists(path) and not args.overwrite:
+def _check_outputs(outputs, inputs, overwrite):
+    """Refuse outputs that would replace an input file, or an existing file without --overwrite."""
+    real_inputs = {os.path.realpath(p) for p in inputs}
+    for path in outputs:
+        if os.path.realpath(path) in real_inputs:
+            raise NeqdiagError(f"{path}: is also an input file; inputs are never written to")
+        if os.path.exists(path) and not overwrite:
             raise NeqdiagError(f"{path}: exists; pass --overwrite to replace it")
+
+
+def _run_analyze(args):
+    import xarray as xr
+
+    from .output import NetCDFFrameWriter
+    from .pipeline import analyze, expand_inputs, write_summary
+    from .progress import Progress
+
+    inputs = expand_inputs(args.inputs)
+    if args.workers < 1:
+        raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
+    _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
     t0 = time.perf_counter()
-    ds, summary = analyze(args.inputs, cells=tuple(args.cells), restitution=args.restitution,
-                          units=args.units, criteria=args.criteria, threshold=args.threshold,
-                          cap=args.cap, closure=args.closure, diameter=args.diameter,
-                          bounds=args.bounds, **_structure_options(args))
+    writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume)
+    progress = Progress(enabled=False if args.quiet else None)
+    ok = False
+    try:
+        _, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
+                             units=args.units, criteria=args.criteria, threshold=args.threshold,
+                             cap=args.cap, closure=args.closure, diameter=args.diameter,
+                             bounds=args.bounds, writer=writer, progress=progress,
+                             workers=args.workers, scheduler=args.scheduler, **_structure_options(args))
+        ok = True
+    finally:
+        progress.close()
+        writer.close(success=ok)
     summary["wall_time_s"] = time.perf_counter() - t0
-    write_netcdf(ds, args.output, overwrite=args.overwrite)
     if args.figures:
         from .plots import save_figures
 
-        summary["figures"] = save_figures(ds, summary, args.figures)
-    write_summary(summary, args.summary, overwrite=args.overwrite)
-    line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
-                     for k, v in summary["criteria"].items())
-    print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
-    if "structures" in summary:
-        first = next(iter(summary["criteria"]))
-        by = summary["criteria"][first]["by_class"]
-        per = ", ".join(f"{k} {v['p']:.3f}" for k, v in by.items() if v["p"] is not None)
-        print(f"{summary['structures']['bubbles']['count']} bubble(s); {first} p by class: {per}")
+        with xr.open_dataset(args.output) as ds:
+            summary["figures"] = save_figures(ds, summary, args.figures)
+    write_summary(summary, args.summary, overwrite=True)
+    if not args.quiet:
+        line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
+                         for k, v in summary["criteria"].items())
+        print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
+        if "structures" in summary:
+            first = next(iter(summary["criteria"]))
+            by = summary["criteria"][first]["by_class"]
+            per = ", ".join(f"{k} {v['p']:.3f}" for k, v in by.items() if v["p"] is not None)
+            print(f"{summary['structures']['bubbles']['count']} bubble(s); {first} p by class: {per}")
     return 0
 
 
 def _structure_options(args):
+    """Keywords of ``analyze`` for --structures; its sub-options alone are a usage error."""
     if args.structures is None:
         for opt, val in (("--bubble-threshold", args.bubble_threshold), ("--height-axis", args.height_axis)):
             if val is not None:

@@ -18,7 +18,7 @@ from .grid import Grid
 from .io import iter_frames
 from .stats import CAP, THRESHOLD, CriterionStats
 
-__all__ = ["analyze", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
+__all__ = ["analyze", "analyze_frame", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
 
 
 def expand_inputs(inputs):
@@ -55,9 +55,48 @@ def _check_box(snapshot, grid, frame):
             )
 
 
+def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", closure=None,
+                  closure_kwargs=None):
+    """Fields and criteria of one snapshot on ``grid``, as one Dataset (dims x, y, z)."""
+    fields = bin_particles(snapshot, grid, method=method)
+    crit = compute_criteria(fields, restitution=restitution, criteria=criteria,
+                            closure=closure, closure_kwargs=closure_kwargs)
+    return xr.merge([fields, crit], combine_attrs="override")
+
+
+class _Accumulator:
+    """Statistics pooled over frames: per-criterion counts and PDFs, flag counts."""
+
+    def __init__(self, criteria, threshold, cap):
+        self.stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in criteria}
+        self.flags = None
+        self.frames = 0
+
+    def add(self, ds):
+        solids = ds["count"].values > 0
+        for c, st in self.stats.items():
+            st.add(ds[c].values, solids)
+        counts = count_flags(ds["flags"].values)
+        self.flags = counts if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
+        self.frames += 1
+
+
+def _serial_results(snapshots, cells, bounds, opts, skip):
+    """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``."""
+    grid = None
+    for k, snap in enumerate(snapshots):
+        if grid is None:
+            grid = _grid_for(snap, cells, bounds)
+        else:
+            _check_box(snap, grid, k)
+        if k >= skip:
+            yield grid, analyze_frame(snap, grid, **opts), snap.time, snap.timestep
+
+
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
-                   method="centre", closure=None, closure_kwargs=None, bounds=None,
-                   structures=None, bubble_threshold=None, height_axis=None):
+                   method="centre", closure=None, closure_kwargs=None, bounds=None, writer=None,
+                   progress=None, results=None, structures=None, bubble_threshold=None,
+                   height_axis=None):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -75,10 +114,22 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Validity threshold (0.1) and PDF cap (10) of the seed [-].
     method : str
         Binning method (``'centre'``).
+    writer : NetCDFFrameWriter, optional
+        Stream each frame to this writer instead of keeping frames in memory
+        (memory then stays flat in the number of frames). Frames the writer
+        already holds (a resumed run) are skipped and their statistics read
+        back from it.
+    progress : Progress, optional
+        Updated once per frame.
+    results : callable, optional
+        ``results(opts, skip)`` yielding (grid, frame Dataset, time, timestep)
+        in frame order, replacing the serial loop over ``snapshots`` (used
+        by :mod:`neqdiag.parallel`).
     structures : {None, 'bubbles'}
-        ``'bubbles'`` classifies cells (bubble interior and edge, emulsion,
-        freeboard, empty), finds bubbles and splits the statistics by class
-        (:mod:`neqdiag.structures`); off by default, and then costs nothing.
+        ``'bubbles'`` classifies the cells of each frame (bubble interior and
+        edge, emulsion, freeboard, empty), finds bubbles and splits the
+        statistics by class (:mod:`neqdiag.structures`). Off by default, and
+        then it costs nothing.
     bubble_threshold : float, optional
         Gas fraction above which a cell is dilute (default 0.8) [-].
     height_axis : {'x', 'y', 'z'}, optional
@@ -86,39 +137,42 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
 
     Returns
     -------
-    ds : xarray.Dataset
-        Fields, criteria and flags with dims (frame, x, y, z).
+    ds : xarray.Dataset or None
+        Fields, criteria and flags with dims (frame, x, y, z); None when a
+        writer received them.
     summary : dict
         The JSON summary (see :func:`write_summary`).
     """
     wanted = expand_criteria(criteria)
-    stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in wanted}
+    acc = _Accumulator(wanted, threshold, cap)
     per_class = _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis)
+    skip = 0
+    if writer is not None and writer.n_done:
+        done = writer.completed()
+        for k in range(done.sizes["frame"]):
+            acc.add(done.isel(frame=k))
+            if per_class is not None:
+                per_class.add(done.isel(frame=k))
+        skip = writer.n_done
     frames, grid, times, steps = [], None, [], []
-    for k, snap in enumerate(snapshots):
-        if grid is None:
-            grid = _grid_for(snap, cells, bounds)
-        else:
-            _check_box(snap, grid, k)
-        fields = bin_particles(snap, grid, method=method)
-        crit = compute_criteria(fields, restitution=restitution, criteria=wanted,
-                                closure=closure, closure_kwargs=closure_kwargs)
-        solids = fields["count"].values > 0
-        for c in wanted:
-            stats[c].add(crit[c].values, solids)
-        ds = xr.merge([fields, crit], combine_attrs="override")
+    opts = dict(restitution=restitution, criteria=wanted, method=method, closure=closure,
+                closure_kwargs=closure_kwargs)
+    stream = results(opts, skip) if results is not None else _serial_results(snapshots, cells, bounds, opts, skip)
+    for grid, ds, time, timestep in stream:
         if per_class is not None:
-            ds = xr.merge([ds, per_class.add(fields, crit)], combine_attrs="override")
-        frames.append(ds)
-        times.append(snap.time)
-        steps.append(snap.timestep)
-    if not frames:
+            ds = ds.merge(per_class.add(ds), combine_attrs="override")
+        acc.add(ds)
+        if writer is not None:
+            writer.write(ds, time=time, timestep=timestep)
+        else:
+            frames.append(ds)
+            times.append(time)
+            steps.append(timestep)
+        if progress is not None:
+            progress.update()
+    if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
-    out = xr.concat(frames, dim="frame", combine_attrs="override", data_vars="all")
-    out = out.assign_coords(time=("frame", np.array(times, float)), timestep=("frame", np.array(steps, np.int64)))
-    out["time"].attrs.update(units="s", long_name="simulation time")
-    out["timestep"].attrs.update(long_name="integration step")
-    out.attrs.update(
+    attrs = dict(
         title="neqdiag cell fields and continuum-validity criteria",
         neqdiag_version=__version__,
         restitution=float(restitution),
@@ -129,8 +183,23 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         cells=np.array(grid.shape, dtype=np.int32),
         references="Zhao & Wang, J. Fluid Mech. (seed 002), eqs. 3.4-3.10, 4.1-4.3",
     )
+    if per_class is not None:
+        attrs.update(per_class.attrs())
+    out = None
+    if writer is None:
+        out = xr.concat(frames, dim="frame", combine_attrs="override", data_vars="all")
+        out = out.assign_coords(time=("frame", np.array(times, float)), timestep=("frame", np.array(steps, np.int64)))
+        out["time"].attrs.update(units="s", long_name="simulation time")
+        out["timestep"].attrs.update(long_name="integration step")
+        out.attrs.update(attrs)
+        if per_class is not None:
+            out = out.merge(per_class.bubble_table())
+    else:
+        writer.set_attrs(attrs)
+        if per_class is not None:
+            writer.write_static(per_class.bubble_table())
     summary = {
-        "frames": int(out.sizes["frame"]),
+        "frames": acc.frames,
         "cells_per_frame": int(grid.n_cells),
         "grid": {"cells": list(grid.shape), "bounds_m": [list(b) for b in grid.bounds],
                  "periodic": list(grid.periodic), "cell_size_m": grid.spacing.tolist()},
@@ -139,12 +208,11 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "threshold": float(threshold),
         "cap": float(cap),
         "g0_closure": closure or "gidaspow_1994",
-        "criteria": {c: stats[c].summary() for c in wanted},
-        "flags": count_flags(out["flags"].values),
+        "criteria": {c: acc.stats[c].summary() for c in wanted},
+        "flags": acc.flags,
         "neqdiag_version": __version__,
     }
     if per_class is not None:
-        out = per_class.finish(out)
         for c in wanted:
             summary["criteria"][c]["by_class"] = per_class.by_class(c)
         summary["structures"] = per_class.summary()
@@ -152,6 +220,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
 
 
 def _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis):
+    """The per-class accumulator of :mod:`neqdiag.structures`, or None when structures are off."""
     if structures is None:
         return None
     from .structures import BUBBLE_THRESHOLD, STRUCTURE_KINDS, StructureStats
@@ -162,22 +231,35 @@ def _structure_stats(structures, wanted, threshold, cap, bubble_threshold, heigh
                           bubble_threshold=BUBBLE_THRESHOLD if bubble_threshold is None else bubble_threshold)
 
 
-def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, **kwargs):
+def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, workers=1,
+            scheduler=None, **kwargs):
     """Analyse dump files: read, bin, evaluate criteria, pool statistics.
 
     ``inputs`` is a path, a glob or a list of them; frames are streamed in
     order. Reader options: ``units`` (LAMMPS unit style of the files),
     ``format``, ``diameter`` (for dumps without radius/diameter columns, in
-    the file's length unit). Other keywords go to :func:`analyze_frames`.
+    the file's length unit). ``workers`` > 1 spreads frames (or files) over
+    processes; ``scheduler`` (an address, or a dask.distributed Client) runs
+    them on a dask cluster. Results are identical to the serial run. Other
+    keywords go to :func:`analyze_frames`.
     """
     paths = expand_inputs(inputs)
     opts = {"units": units}
     if diameter is not None:
         opts["diameter"] = diameter
+    if workers > 1 or scheduler is not None:
+        from .parallel import parallel_results
+
+        kwargs["results"] = parallel_results(paths, format=format, reader_options=opts,
+                                             cells=cells, bounds=kwargs.get("bounds"),
+                                             workers=workers, scheduler=scheduler)
     ds, summary = analyze_frames(iter_frames(paths, format=format, **opts), cells=cells,
                                  restitution=restitution, **kwargs)
-    ds.attrs["source"] = " ".join(os.path.basename(p) for p in paths)
-    ds.attrs["input_units"] = units
+    provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}
+    if ds is not None:
+        ds.attrs.update(provenance)
+    elif kwargs.get("writer") is not None:
+        kwargs["writer"].set_attrs(provenance)
     summary["inputs"] = paths
     summary["input_units"] = units
     return ds, summary

@@ -79,7 +79,7 @@ def class_attrs(threshold=BUBBLE_THRESHOLD):
     names = list(CLASSES)
     return {
         "long_name": "structure class of the cell",
-        "flag_values": np.array([CLASSES[n][0] for n in names], dtype=np.int8),
+        "flag_values": np.array([CLASSES[n][0] for n in names], dtype=np.int32),
         "flag_meanings": " ".join(names),
         "flag_descriptions": "; ".join(f"{n}: {CLASSES[n][1]}" for n in names),
         "bubble_threshold": float(threshold),
@@ -110,7 +110,7 @@ def equivalent_diameter(size, ndim):
 class Structures:
     """Structures of one frame, on the full (x, y, z) grid.
 
-    ``cell_class`` (int8), ``bubble_label`` (int32; 0 outside bubbles, 1..n
+    ``cell_class`` (int32), ``bubble_label`` (int32; 0 outside bubbles, 1..n
     inside, in the order of ``bubbles``), ``surface`` (height of the bed
     surface per column [m], the height axis dropped), ``bubbles`` (list of
     dicts), ``layers`` (number of voids that cut every column), ``ndim``
@@ -239,7 +239,7 @@ def find_structures(eps_s, count, spacing, *, lo=(0.0, 0.0, 0.0), periodic=(Fals
     void = (void_lab > 0) & ~freeboard
     emulsion = ~void & ~freeboard
     edge = (void & _dilate(emulsion, full, wrap)) | (emulsion & _dilate(void, full, wrap))
-    cls = np.full(red.shape, CLASSES["emulsion"][0], dtype=np.int8)
+    cls = np.full(red.shape, CLASSES["emulsion"][0], dtype=np.int32)
     cls[void] = CLASSES["bubble_interior"][0]
     cls[edge] = CLASSES["bubble_edge"][0]
     cls[freeboard] = CLASSES["freeboard"][0]
@@ -363,8 +363,15 @@ class StructureStats:
         self.bubbles, self.per_frame, self.max_surface = [], [], -np.inf
         self.frames, self.ndim, self.plane, self.bottom = 0, None, None, None
 
-    def add(self, fields, crit):
-        """Add one frame (binned fields and its criteria); return its structure variables."""
+    def add(self, fields, crit=None):
+        """Add one frame; return its structure variables (``cell_class``, ``bubble_label``,
+        ``bed_surface``) as a Dataset.
+
+        ``fields`` is the frame's binned Dataset (from :func:`neqdiag.bin_particles`,
+        with attrs ``cell_size_m`` and ``periodic``); ``crit`` holds its criteria,
+        by default ``fields`` itself (the merged frame of the pipeline).
+        """
+        crit = fields if crit is None else crit
         sp, lo, per = _grid_of(fields)
         count = fields["count"].values
         s = find_structures(fields["eps_s"].values, count, sp, lo=lo, periodic=per,
@@ -426,30 +433,33 @@ class StructureStats:
             coords={a: fields[a] for a in AXES},
         )
 
-    def finish(self, ds):
-        """Add the table of bubbles (dimension ``bubble``) to the pooled Dataset."""
+    def attrs(self):
+        """Global attributes recording the structure options."""
+        return {"structures": "bubbles", "bubble_threshold": self.bubble_threshold,
+                "height_axis": self.height_axis}
+
+    def bubble_table(self):
+        """The bubbles of all frames as a Dataset along the dimension ``bubble``."""
         b = self.bubbles
-        size_name = "bubble_area" if self.ndim == 2 else "bubble_volume"
-        size_key = "area_m2" if self.ndim == 2 else "volume_m3"
+        two = self.ndim == 2
+        size_name, size_key = ("bubble_area", "area_m2") if two else ("bubble_volume", "volume_m3")
+        plane = "".join(self.plane or ())
         table = {
             "bubble_frame": (np.array([x["frame"] for x in b], np.int32),
                              {"long_name": "frame index of the bubble", "units": "1"}),
             size_name: (np.array([x[size_key] for x in b], float),
-                        {"long_name": f"bubble {'area in the ' + ''.join(self.plane) + ' plane' if self.ndim == 2 else 'volume'}",
-                         "units": "m2" if self.ndim == 2 else "m3"}),
+                        {"long_name": f"bubble area in the {plane} plane" if two else "bubble volume",
+                         "units": "m2" if two else "m3"}),
             "bubble_d_eq": (np.array([x["d_eq_m"] for x in b], float),
                             {"long_name": "equivalent bubble diameter "
-                                          + ("sqrt(4 A / pi)" if self.ndim == 2 else "(6 V / pi)^(1/3)"),
+                                          + ("sqrt(4 A / pi)" if two else "(6 V / pi)^(1/3)"),
                              "units": "m"}),
             "bubble_height": (np.array([x["centroid_height_m"] for x in b], float),
                               {"long_name": f"bubble centroid height ({self.height_axis})", "units": "m"}),
             "bubble_cells": (np.array([x["cells"] for x in b], np.int32),
                              {"long_name": "cells in the bubble", "units": "1"}),
         }
-        ds = ds.assign({k: ("bubble", v, a) for k, (v, a) in table.items()})
-        ds.attrs.update(structures="bubbles", bubble_threshold=self.bubble_threshold,
-                        height_axis=self.height_axis)
-        return ds
+        return xr.Dataset({k: ("bubble", v, a) for k, (v, a) in table.items()})
 
     def by_class(self, name):
         """Per-class p, counts and PDF of one criterion (for ``criteria.<name>.by_class``)."""
