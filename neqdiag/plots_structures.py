@@ -53,7 +53,7 @@ def plot_class_map(ds, *, frame=-1, ax=None, surface=True):
     height = ds.attrs.get("height_axis", "z")
     if surface and "bed_surface" in ds and height == d1:
         surf = ds["bed_surface"].isel(frame=frame)
-        surf = surf.isel({d: 0 for d in surf.dims if d != d0}) if surf.ndim > 1 else surf
+        surf = surf.isel({d: surf.sizes[d] // 2 for d in surf.dims if d != d0})  # the slice shown
         ax.step(xs, surf.values, where="mid", color="k", lw=0.8, label="bed surface")
     k = ds["frame"].size + frame if frame < 0 else frame
     if "bubble_frame" in ds and height == d1:

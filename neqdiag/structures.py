@@ -94,9 +94,9 @@ def equivalent_diameter(size, ndim):
     (seed 003, section on Fig. 6), or its volume V [m^3] when ``ndim`` is 3,
     D_e = (6 V / pi)^(1/3).
 
-    >>> round(equivalent_diameter(np.pi * 0.01**2 / 4, 2), 6)
+    >>> round(float(equivalent_diameter(np.pi * 0.01**2 / 4, 2)), 6)
     0.01
-    >>> round(equivalent_diameter(np.pi * 0.01**3 / 6, 3), 6)
+    >>> round(float(equivalent_diameter(np.pi * 0.01**3 / 6, 3)), 6)
     0.01
     """
     if ndim == 2:

@@ -1,11 +1,14 @@
 """Tests for neqdiag.structures: bubbles, bed surface, cell classes, per-class statistics."""
 
 import itertools
+import json
+import os
 
 import numpy as np
 import pytest
 import xarray as xr
 
+from neqdiag.cli import main
 from neqdiag.errors import NeqdiagError
 from neqdiag.pipeline import analyze_frames
 from neqdiag.snapshot import Snapshot
@@ -272,3 +275,67 @@ def test_grid_must_have_a_bed_direction():
     s.periodic = (True, True, True)
     with pytest.raises(NeqdiagError, match="periodic"):
         analyze_frames([s], cells=(20, 1, 30), restitution=0.9, structures="bubbles")
+
+
+# -- the real bubbling bed, end to end through the command line ---------------------------------
+
+BUBBLING = os.path.join(os.path.dirname(__file__), "..", "data", "bubbling", "dump.bubbling.liggghts.gz")
+HCS = os.path.join(os.path.dirname(__file__), "..", "data", "hcs", "dump.hcs.liggghts.gz")
+FIGURES = ("class_map.png", "pdfs_by_class.png", "bubbles_vs_height.png", "I_s_shares_by_class.png")
+
+
+@pytest.fixture(scope="module")
+def bubbling_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bubbling")
+    rc = main(["analyze", BUBBLING, "--cells", "40", "1", "52", "--restitution", "0.9", "--structures",
+               "bubbles", "-o", str(out / "b.nc"), "--summary", str(out / "b.json"),
+               "--figures", str(out / "fig"), "-q"])
+    return rc, out
+
+
+def test_cli_structures_on_a_real_bubbling_bed(bubbling_run):
+    """LIGGGHTS bed: exit 0, class map with CF flags in the netCDF, per-class statistics whose counts
+    add up to the overall ones, a bubble table equal to the JSON list, and the four figures."""
+    rc, out = bubbling_run
+    assert rc == 0
+    summary = json.loads((out / "b.json").read_text())
+    with xr.open_dataset(out / "b.nc") as ds:
+        cls = ds["cell_class"]
+        assert cls.dims == ("frame", "x", "y", "z")
+        assert cls.attrs["flag_meanings"].split() == list(CLASSES)
+        assert list(cls.attrs["flag_values"]) == [v for v, _ in CLASSES.values()]
+        assert np.array_equal(cls.values == CLASSES["empty"][0], ds["count"].values == 0)
+        assert ds["bed_surface"].dims == ("frame", "x", "y")
+        b = summary["structures"]["bubbles"]
+        assert ds.sizes["bubble"] == b["count"] > 0
+        assert np.allclose(ds["bubble_d_eq"].values, [x["d_eq_m"] for x in b["list"]])
+        assert ds.attrs["height_axis"] == "z"
+        # every counted bubble's cells carry its label in its frame
+        for i, item in enumerate(b["list"]):
+            lab = ds["bubble_label"].isel(frame=item["frame"]).values
+            j = 1 + sum(1 for x in b["list"][:i] if x["frame"] == item["frame"])
+            assert np.count_nonzero(lab == j) == item["cells"]
+    for name, c in summary["criteria"].items():
+        for cat in ("valid", "between", "capped", "nonfinite", "empty"):
+            assert sum(v["counts"][cat] for v in c["by_class"].values()) == c["counts"][cat], (name, cat)
+        for k, v in c["by_class"].items():
+            assert v["p"] is None if k == "empty" else 0.0 <= v["p"] <= 1.0
+    for f in FIGURES:
+        assert (out / "fig" / f).stat().st_size > 0
+
+
+def test_cli_structure_options_need_structures(tmp_path, capsys):
+    """--bubble-threshold without --structures is a usage error (exit 2, one line)."""
+    rc = main(["analyze", BUBBLING, "--cells", "40", "1", "52", "--restitution", "0.9",
+               "--bubble-threshold", "0.7", "-o", str(tmp_path / "a.nc"), "--summary", str(tmp_path / "a.json")])
+    assert rc == 2
+    assert "needs --structures bubbles" in capsys.readouterr().err
+
+
+def test_cli_structures_refused_without_a_bed(tmp_path, capsys):
+    """Homogeneous cooling in a periodic box has no bed: --structures is refused with a clear message."""
+    rc = main(["analyze", HCS, "--cells", "4", "4", "4", "--restitution", "0.9", "--structures", "bubbles",
+               "-o", str(tmp_path / "h.nc"), "--summary", str(tmp_path / "h.json"), "-q"])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "height axis z is periodic" in err and not (tmp_path / "h.nc").exists()
