@@ -15,6 +15,7 @@ from .gradients import gradient
 from .grid import Grid
 from .snapshot import Snapshot
 from .stats import CriterionStats, categorize, validity_fraction
+from .structures import find_structures
 from .units import get_units
 
 __version__ = "0.1.0"
@@ -34,5 +35,6 @@ __all__ = [
     "CriterionStats",
     "categorize",
     "validity_fraction",
+    "find_structures",
     "get_units",
 ]

@@ -339,3 +339,37 @@ def test_cli_structures_refused_without_a_bed(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err
     assert "height axis z is periodic" in err and not (tmp_path / "h.nc").exists()
+
+
+def _bed_frames(n, crash_after=None):
+    for k in range(n):
+        if crash_after is not None and k == crash_after:
+            raise KeyboardInterrupt("killed")
+        s = _sampled_bed(k)
+        s.timestep = k
+        yield s
+
+
+def test_streamed_and_resumed_structures_equal_in_memory(tmp_path):
+    """Streaming to netCDF and resuming a killed run give the in-memory class map, bubble table
+    and per-class statistics."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    kw = dict(cells=(20, 1, 30), restitution=0.9, structures="bubbles")
+    mem, ref = analyze_frames(_bed_frames(3), **kw)
+    out = tmp_path / "s.nc"
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            analyze_frames(_bed_frames(3, crash_after=2), writer=w, **kw)
+        finally:
+            w.close(success=False)
+    w = NetCDFFrameWriter(out, resume=True)
+    assert w.n_done == 2
+    _, summary = analyze_frames(_bed_frames(3), writer=w, **kw)
+    w.close(success=True)
+    assert summary["criteria"] == ref["criteria"] and summary["structures"] == ref["structures"]
+    with xr.open_dataset(out) as disk:
+        for name in ("cell_class", "bubble_label", "bed_surface", "bubble_d_eq", "bubble_frame"):
+            np.testing.assert_array_equal(disk[name].values, mem[name].values)
+        assert disk["bed_surface"].dims == mem["bed_surface"].dims == ("frame", "x", "y")
