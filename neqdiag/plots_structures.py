@@ -18,9 +18,16 @@ PART_COLOURS = {"I_s_T": "tab:red", "I_s_vel": "tab:blue", "I_s_e": "tab:grey"} 
 
 
 def _plt():
-    from .plots import _plt as plt
+    """pyplot; Agg only when pyplot is not loaded yet, so that a notebook's inline backend stays."""
+    import sys
 
-    return plt()
+    import matplotlib
+
+    if "matplotlib.pyplot" not in sys.modules:
+        matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def _class_plane(da):

@@ -285,25 +285,32 @@ def _freeboard_above(dense, wrap, min_bed_fraction):
 def _bubbles(void_lab, void, top, heights, cell_size, ndim):
     """Relabel enclosed voids as bubbles 1..n; voids that cut every bed column are layers."""
     lab = np.where(void, void_lab, 0)
-    ids = np.unique(lab[lab > 0])
-    columns = top > 0  # columns that hold bed cells
+    n_lab = int(lab.max(initial=0))
     out = np.zeros(lab.shape, dtype=np.int32)
-    bubbles, layers = [], 0
-    hgrid = np.broadcast_to(heights, lab.shape)
-    for i in ids:
-        m = lab == i
-        if np.all(m.any(axis=-1)[columns]):
-            layers += 1
+    if n_lab == 0:
+        return out, [], 0
+    cells = np.bincount(lab.ravel(), minlength=n_lab + 1)
+    hsum = np.bincount(lab.ravel(), np.broadcast_to(heights, lab.shape).ravel(), minlength=n_lab + 1)
+    # number of distinct columns each void reaches; bed columns are those with top > 0
+    col = np.broadcast_to(np.arange(top.size).reshape(top.shape)[..., None], lab.shape)
+    inside = lab > 0
+    pairs = np.unique(np.stack([lab[inside], col[inside]]), axis=1)
+    reach = np.bincount(pairs[0], minlength=n_lab + 1)
+    is_layer = reach >= np.count_nonzero(top > 0)
+    bubbles, new = [], np.zeros(n_lab + 1, dtype=np.int32)
+    for i in np.flatnonzero(cells[1:]) + 1:
+        if is_layer[i]:
             continue
-        n = int(np.count_nonzero(m))
-        size = n * cell_size
-        out[m] = len(bubbles) + 1
+        size = int(cells[i]) * cell_size
+        new[i] = len(bubbles) + 1
         bubbles.append({
-            "cells": n,
+            "cells": int(cells[i]),
             ("area_m2" if ndim == 2 else "volume_m3"): size,
             "d_eq_m": float(equivalent_diameter(size, ndim)),
-            "centroid_height_m": float(hgrid[m].mean()),
+            "centroid_height_m": float(hsum[i] / cells[i]),
         })
+    out[...] = new[lab]
+    layers = int(np.count_nonzero(is_layer[1:] & (cells[1:] > 0)))
     return out, bubbles, layers
 
 
@@ -359,7 +366,7 @@ class StructureStats:
                            "nonfinite": 0} for k in CLASSES}
         self.cells = dict.fromkeys(CLASSES, 0)
         self.empty_in = {"void": 0, "freeboard": 0, "emulsion": 0}
-        self.freeboard_particles, self.particles, self.layers = 0, 0, 0
+        self.freeboard_particles, self.freeboard_solid_cells, self.particles, self.layers = 0, 0, 0, 0
         self.bubbles, self.per_frame, self.max_surface = [], [], -np.inf
         self.frames, self.ndim, self.plane, self.bottom = 0, None, None, None
 
@@ -380,11 +387,11 @@ class StructureStats:
         h = _axis_index(self.height_axis)
         self.ndim, self.plane, self.bottom = s.ndim, s.plane, float(lo[h])
         solids = count > 0
+        masks = {k: s.cell_class == v for k, (v, _) in CLASSES.items()}
         for name, per_class in self.stats.items():
             vals = crit[name].values
             for k, st in per_class.items():
-                m = s.cell_class == CLASSES[k][0]
-                st.add(vals[m], solids[m])
+                st.add(vals[masks[k]], solids[masks[k]])
         if all(p in crit for p in ("I_s",) + _PARTS):
             self._add_shares(crit, s.cell_class, solids)
         for k, (v, _) in CLASSES.items():
@@ -394,6 +401,7 @@ class StructureStats:
         self.empty_in["freeboard"] += int(np.count_nonzero(empty & s.freeboard))
         self.empty_in["emulsion"] += int(np.count_nonzero(empty & ~s.void & ~s.freeboard))
         self.freeboard_particles += int(count[s.freeboard].sum())
+        self.freeboard_solid_cells += int(np.count_nonzero(solids & s.freeboard))
         self.particles += int(count.sum())
         self.layers += s.layers
         self.max_surface = max(self.max_surface, float(s.surface.max()))
@@ -482,8 +490,7 @@ class StructureStats:
             "empty_cells_in": dict(self.empty_in),
             "freeboard": {"particles": self.freeboard_particles,
                           "particle_share": self.freeboard_particles / self.particles if self.particles else None,
-                          "cells_with_solids": self.stats[self.criteria[0]]["freeboard"].n_solids
-                          if self.criteria else None},
+                          "cells_with_solids": self.freeboard_solid_cells},
             "layers": self.layers,
             "bubbles": self._bubble_summary(),
             "I_s_shares": self._share_summary(),
