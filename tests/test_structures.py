@@ -287,7 +287,7 @@ FIGURES = ("class_map.png", "pdfs_by_class.png", "bubbles_vs_height.png", "I_s_s
 @pytest.fixture(scope="module")
 def bubbling_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bubbling")
-    rc = main(["analyze", BUBBLING, "--cells", "40", "1", "52", "--restitution", "0.9", "--structures",
+    rc = main(["analyze", BUBBLING, "--cells", "20", "1", "52", "--restitution", "0.9", "--structures",
                "bubbles", "-o", str(out / "b.nc"), "--summary", str(out / "b.json"),
                "--figures", str(out / "fig"), "-q"])
     return rc, out
@@ -326,7 +326,7 @@ def test_cli_structures_on_a_real_bubbling_bed(bubbling_run):
 
 def test_cli_structure_options_need_structures(tmp_path, capsys):
     """--bubble-threshold without --structures is a usage error (exit 2, one line)."""
-    rc = main(["analyze", BUBBLING, "--cells", "40", "1", "52", "--restitution", "0.9",
+    rc = main(["analyze", BUBBLING, "--cells", "20", "1", "52", "--restitution", "0.9",
                "--bubble-threshold", "0.7", "-o", str(tmp_path / "a.nc"), "--summary", str(tmp_path / "a.json")])
     assert rc == 2
     assert "needs --structures bubbles" in capsys.readouterr().err
