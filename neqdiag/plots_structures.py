@@ -146,7 +146,8 @@ def plot_shares_by_class(summary, cls, *, ax=None):
                      colors=list(PART_COLOURS.values()), step="mid")
         ax.legend(fontsize=6, loc="lower left")
     ax.set_xscale("log")
-    ax.set_xlim(edges[0], edges[-1])
+    lo = edges[np.argmax(have)] if have.any() else edges[0]
+    ax.set_xlim(lo / 3, edges[-1])
     ax.set_ylim(0, 1)
     ax.set_xlabel("I_s [-]")
     ax.set_ylabel("share of I_s [-]")
