@@ -373,3 +373,15 @@ def test_streamed_and_resumed_structures_equal_in_memory(tmp_path):
         for name in ("cell_class", "bubble_label", "bed_surface", "bubble_d_eq", "bubble_frame"):
             np.testing.assert_array_equal(disk[name].values, mem[name].values)
         assert disk["bed_surface"].dims == mem["bed_surface"].dims == ("frame", "x", "y")
+
+
+def test_cli_structures_with_workers_equal_serial(bubbling_run, tmp_path):
+    """Frames computed by two worker processes give the serial run's per-class statistics and bubbles."""
+    _, out = bubbling_run
+    rc = main(["analyze", BUBBLING, "--cells", "20", "1", "52", "--restitution", "0.9", "--structures",
+               "bubbles", "--workers", "2", "-o", str(tmp_path / "w.nc"), "--summary", str(tmp_path / "w.json"),
+               "-q"])
+    assert rc == 0
+    serial = json.loads((out / "b.json").read_text())
+    par = json.loads((tmp_path / "w.json").read_text())
+    assert par["criteria"] == serial["criteria"] and par["structures"] == serial["structures"]
