@@ -114,7 +114,9 @@ class Structures:
     inside, in the order of ``bubbles``), ``surface`` (height of the bed
     surface per column [m], the height axis dropped), ``bubbles`` (list of
     dicts), ``layers`` (number of voids that cut every column), ``ndim``
-    (2 or 3, the labelling dimension) and ``plane`` (the labelled axes).
+    (2 or 3, the labelling dimension), ``plane`` (the labelled axes), and the
+    boolean masks ``void`` (bubbles and layers, empty cells included) and
+    ``freeboard``.
     """
 
     cell_class: np.ndarray
@@ -214,6 +216,9 @@ def find_structures(eps_s, count, spacing, *, lo=(0.0, 0.0, 0.0), periodic=(Fals
     """
     eps = np.asarray(eps_s, dtype=np.float64)
     cnt = np.asarray(count)
+    if eps.ndim != 3 or cnt.shape != eps.shape:
+        raise NeqdiagError(f"eps_s and count must be (nx, ny, nz) arrays of one shape, got "
+                           f"{eps.shape} and {cnt.shape}")
     if not 0.0 < threshold < 1.0:
         raise NeqdiagError(f"bubble threshold (gas fraction) must lie in (0, 1), got {threshold}")
     h = _axis_index(height_axis)
