@@ -7,7 +7,7 @@ import pytest
 from nbclient import NotebookClient
 
 NB_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "notebooks")
-NOTEBOOKS = ["quickstart.ipynb", "criteria_walkthrough.ipynb", "validation_scenes.ipynb"]
+NOTEBOOKS = ["quickstart.ipynb", "criteria_walkthrough.ipynb", "validation_scenes.ipynb", "structures.ipynb"]
 
 
 def test_notebooks_are_listed():
