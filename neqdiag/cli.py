@@ -43,6 +43,13 @@ def _add_analyze(sub):
     p.add_argument("--bounds", nargs=6, type=float, default=None,
                    metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
                    help="grid bounds in metres (default: the first frame's box)")
+    p.add_argument("--structures", default=None, choices=["bubbles"],
+                   help="classify cells (bubble interior/edge, emulsion, freeboard, empty), find bubbles "
+                        "and split the statistics by class (off by default)")
+    p.add_argument("--bubble-threshold", type=float, default=None, metavar="EPS_G",
+                   help="gas fraction above which a cell belongs to a bubble (default 0.8)")
+    p.add_argument("--height-axis", default=None, choices=["x", "y", "z"],
+                   help="axis opposite gravity, for --structures (default z)")
     p.add_argument("-o", "--output", required=True, metavar="OUT.nc")
     p.add_argument("--summary", required=True, metavar="OUT.json")
     p.add_argument("--figures", default=None, metavar="DIR")
@@ -100,7 +107,7 @@ def _run_analyze(args):
                              bounds=args.bounds, writer=writer, progress=progress,
                              workers=args.workers, scheduler=args.scheduler, format=args.format,
                              frames=args.frames, time_range=args.time_range,
-                             reader_options=_reader_options(args))
+                             reader_options=_reader_options(args), **_structure_options(args))
         ok = True
     finally:
         progress.close()
@@ -116,6 +123,11 @@ def _run_analyze(args):
         line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
                          for k, v in summary["criteria"].items())
         print(f"{summary['frames']} frame(s) x {summary['cells_per_frame']} cells; {line}")
+        if "structures" in summary:
+            first = next(iter(summary["criteria"]))
+            by = summary["criteria"][first]["by_class"]
+            per = ", ".join(f"{k} {v['p']:.3f}" for k, v in by.items() if v["p"] is not None)
+            print(f"{summary['structures']['bubbles']['count']} bubble(s); {first} p by class: {per}")
     return 0
 
 
@@ -240,6 +252,17 @@ def _run_info(args):
     for path in expand_inputs(args.inputs):
         print(format_info(describe(path, format=args.format, **_io_options(args))))
     return 0
+
+
+def _structure_options(args):
+    """Keywords of ``analyze`` for --structures; its sub-options alone are a usage error."""
+    if args.structures is None:
+        for opt, val in (("--bubble-threshold", args.bubble_threshold), ("--height-axis", args.height_axis)):
+            if val is not None:
+                raise NeqdiagError(f"{opt} needs --structures bubbles")
+        return {}
+    return {"structures": args.structures, "bubble_threshold": args.bubble_threshold,
+            "height_axis": args.height_axis}
 
 
 def _add_synth(sub):

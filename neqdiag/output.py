@@ -96,8 +96,9 @@ class NetCDFFrameWriter:
             var.setncatts(attrs)
         for name, da in ds.data_vars.items():
             dtype = "i4" if np.issubdtype(da.dtype, np.integer) else "f8"
-            var = nc.createVariable(name, dtype, _DIMS, zlib=True, complevel=1,
-                                    chunksizes=(1,) + tuple(ds.sizes[a] for a in AXES))
+            dims = ("frame",) + tuple(a for a in AXES if a in da.dims)  # e.g. a per-column bed surface
+            var = nc.createVariable(name, dtype, dims, zlib=True, complevel=1,
+                                    chunksizes=(1,) + tuple(ds.sizes[a] for a in dims[1:]))
             var.setncatts({k: _nc_attr(v) for k, v in da.attrs.items()})
             var.setncattr("coordinates", "time timestep")
         nc.setncatts({k: _nc_attr(v) for k, v in ds.attrs.items()})
@@ -112,12 +113,28 @@ class NetCDFFrameWriter:
             if name not in nc.variables:
                 raise NeqdiagError(f"{self.part}: variable {name} is not in the file being resumed; "
                                    "rerun without --resume")
-            nc.variables[name][k] = da.transpose(*AXES).values
+            nc.variables[name][k] = da.transpose(*(a for a in AXES if a in da.dims)).values
         nc.variables["time"][k] = time
         nc.variables["timestep"][k] = timestep
         nc.variables["frame_complete"][k] = 1  # written last: marks the frame complete
         nc.sync()
         self.n_done += 1
+
+    def write_static(self, ds):
+        """Add variables without a frame dimension (e.g. a table of bubbles) once, at the end."""
+        nc = self._nc
+        for dim, n in ds.sizes.items():
+            if dim not in nc.dimensions:
+                nc.createDimension(dim, n)
+        for name, da in ds.data_vars.items():
+            if name in nc.variables:  # a resumed file written before the end keeps none; be safe
+                continue
+            dtype = "i4" if np.issubdtype(da.dtype, np.integer) else "f8"
+            var = nc.createVariable(name, dtype, da.dims)
+            var.setncatts({k: _nc_attr(v) for k, v in da.attrs.items()})
+            if da.size:
+                var[:] = da.values
+        nc.sync()
 
     def set_attrs(self, attrs):
         if self._nc is not None:

@@ -101,7 +101,8 @@ def _serial_results(snapshots, cells, bounds, opts, skip):
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
                    method="centre", closure=None, closure_kwargs=None, bounds=None, writer=None,
-                   progress=None, results=None):
+                   progress=None, results=None, structures=None, bubble_threshold=None,
+                   height_axis=None):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -130,6 +131,15 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         ``results(opts, skip)`` yielding (grid, frame Dataset, time, timestep)
         in frame order, replacing the serial loop over ``snapshots`` (used
         by :mod:`neqdiag.parallel`).
+    structures : {None, 'bubbles'}
+        ``'bubbles'`` classifies the cells of each frame (bubble interior and
+        edge, emulsion, freeboard, empty), finds bubbles and splits the
+        statistics by class (:mod:`neqdiag.structures`). Off by default, and
+        then it costs nothing.
+    bubble_threshold : float, optional
+        Gas fraction above which a cell is dilute (default 0.8) [-].
+    height_axis : {'x', 'y', 'z'}, optional
+        Axis opposite gravity (default ``'z'``).
 
     Returns
     -------
@@ -141,17 +151,22 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     """
     wanted = expand_criteria(criteria)
     acc = _Accumulator(wanted, threshold, cap)
+    per_class = _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis)
     skip = 0
     if writer is not None and writer.n_done:
         done = writer.completed()
         for k in range(done.sizes["frame"]):
             acc.add(done.isel(frame=k))
+            if per_class is not None:
+                per_class.add(done.isel(frame=k))
         skip = writer.n_done
     frames, grid, times, steps = [], None, [], []
     opts = dict(restitution=restitution, criteria=wanted, method=method, closure=closure,
                 closure_kwargs=closure_kwargs)
     stream = results(opts, skip) if results is not None else _serial_results(snapshots, cells, bounds, opts, skip)
     for grid, ds, time, timestep in stream:
+        if per_class is not None:
+            ds = ds.merge(per_class.add(ds), combine_attrs="override")
         acc.add(ds)
         if writer is not None:
             writer.write(ds, time=time, timestep=timestep)
@@ -177,6 +192,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         cells=np.array(grid.shape, dtype=np.int32),
         references="Zhao & Wang, J. Fluid Mech. (seed 002), eqs. 3.4-3.10, 4.1-4.3",
     )
+    if per_class is not None:
+        attrs.update(per_class.attrs())
     out = None
     if writer is None:
         out = xr.concat(frames, dim="frame", combine_attrs="override", data_vars="all")
@@ -184,8 +201,12 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         out["time"].attrs.update(units="s", long_name="simulation time")
         out["timestep"].attrs.update(long_name="integration step")
         out.attrs.update(attrs)
+        if per_class is not None:
+            out = out.merge(per_class.bubble_table())
     else:
         writer.set_attrs(attrs)
+        if per_class is not None:
+            writer.write_static(per_class.bubble_table())
     summary = {
         "frames": acc.frames,
         "cells_per_frame": int(grid.n_cells),
@@ -200,7 +221,23 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "flags": acc.flags,
         "neqdiag_version": __version__,
     }
+    if per_class is not None:
+        for c in wanted:
+            summary["criteria"][c]["by_class"] = per_class.by_class(c)
+        summary["structures"] = per_class.summary()
     return out, summary
+
+
+def _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis):
+    """The per-class accumulator of :mod:`neqdiag.structures`, or None when structures are off."""
+    if structures is None:
+        return None
+    from .structures import BUBBLE_THRESHOLD, STRUCTURE_KINDS, StructureStats
+
+    if structures not in STRUCTURE_KINDS:
+        raise NeqdiagError(f"unknown structures {structures!r}; expected one of {', '.join(STRUCTURE_KINDS)}")
+    return StructureStats(wanted, threshold=threshold, cap=cap, height_axis=height_axis,
+                          bubble_threshold=BUBBLE_THRESHOLD if bubble_threshold is None else bubble_threshold)
 
 
 def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, frames=None,
