@@ -15,17 +15,24 @@ from .io import get_reader, iter_frames
 __all__ = ["parallel_results", "frame_tasks"]
 
 
-def frame_tasks(paths, *, format, reader_options, chunk=4):
-    """Tasks (path, first frame, stop frame or None) covering every frame in order."""
+def frame_tasks(paths, *, format, reader_options, workers=2):
+    """Tasks (path, first frame number, frame index entries or None) covering every frame in order.
+
+    A reader with a frame index (``index()`` and ``read(entries)``) is
+    indexed once here and cut into chunks of about a quarter of a worker's
+    share, so that workers seek straight to their frames; other files are
+    one task each.
+    """
     tasks = []
     for path in paths:
         cls = get_reader(path, format)
-        count = getattr(cls, "count_frames", None)
-        if count is None:
+        reader = cls(path, **reader_options)
+        if not (hasattr(reader, "index") and hasattr(reader, "read")):
             tasks.append((path, 0, None))
             continue
-        n = count(path, **reader_options)
-        tasks.extend((path, k, min(k + chunk, n)) for k in range(0, n, chunk))
+        index = reader.index()
+        chunk = max(1, len(index) // (4 * max(1, workers)))
+        tasks.extend((path, k, index[k:k + chunk]) for k in range(0, len(index), chunk))
     return tasks
 
 
@@ -33,9 +40,9 @@ def _run_task(task, *, format, reader_options, grid, opts):
     """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)]."""
     from .pipeline import _check_box, analyze_frame
 
-    path, start, stop = task
+    path, start, entries = task
     with get_reader(path, format)(path, **reader_options) as reader:
-        frames = reader.iter_range(start, stop) if hasattr(reader, "iter_range") else iter(reader)
+        frames = iter(reader) if entries is None else reader.read(entries)
         out = []
         for k, snap in enumerate(frames):
             _check_box(snap, grid, start + k)
@@ -65,7 +72,8 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         if first is None:
             raise NeqdiagError("no complete frame to analyse")
         grid = _grid_for(first, cells, bounds)
-        tasks = frame_tasks(paths, format=format, reader_options=reader_options)
+        tasks = frame_tasks(paths, format=format, reader_options=reader_options,
+                            workers=64 if scheduler is not None else workers)
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid, opts=opts)
         k = 0
         for chunk in _map(run, tasks, workers, scheduler):

@@ -42,3 +42,20 @@ def test_dask_local_cluster_equals_serial(per_step_files):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         _same(analyze(per_step_files, scheduler=cluster.scheduler_address, **KW), analyze(per_step_files, **KW))
+
+
+def test_single_file_frames_spread_over_workers(tmp_path):
+    """One multi-frame dump: workers seek to their frames through the frame index; same result."""
+    sc = Hole((8, 8, 1), 25)
+    snaps = []
+    for k in range(9):
+        s = sc.sample(seed=k)
+        s.timestep = k
+        snaps.append(s)
+    path = tmp_path / "multi.dump"
+    write_lammps_dump(path, snaps)
+    from neqdiag.parallel import frame_tasks
+
+    tasks = frame_tasks([str(path)], format=None, reader_options={}, workers=2)
+    assert len(tasks) > 1 and [t[1] for t in tasks] == sorted(t[1] for t in tasks)
+    _same(analyze(path, workers=2, **KW), analyze(path, **KW))

@@ -121,15 +121,6 @@ class LammpsDumpReader:
             raise InputError("empty file: no frame found", path=self.path)
         return frames[0].timestep
 
-    @classmethod
-    def count_frames(cls, path, **options):
-        """Number of complete frames (for :mod:`neqdiag.parallel`), from the frame index."""
-        return len(cls(path, **options).index())
-
-    def iter_range(self, start, stop):
-        """Frames start..stop-1 by seeking to them through the frame index."""
-        return self.read(self.index()[start:stop])
-
     def time_of(self, info):
         """Time of an indexed frame [s]; NaN if the dump has no time and no ``dt`` was given."""
         u = get_units(info.header.get("units") or self.units, lj_scales=self.lj_scales)
