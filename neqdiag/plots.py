@@ -255,4 +255,8 @@ def save_figures(ds, summary, directory):
         fig, ax = plt.subplots(figsize=(5.5, 3.8))
         plot_shares_vs_I_s(ds, ax=ax, cap=summary.get("cap", 10.0))
         save(fig, "shares_vs_I_s.png")
+    if "cell_class" in ds and "structures" in summary:
+        from .plots_structures import save_structure_figures  # structure figures (issue 8)
+
+        save_structure_figures(ds, summary, directory, save)
     return paths
