@@ -118,7 +118,7 @@ def _run_analyze(args):
     t0 = time.perf_counter()
     writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume)
     progress = Progress(enabled=False if args.quiet else None)
-    ok = False
+    ok, failed = False, False
     try:
         _, summary = analyze(inputs, cells=tuple(args.cells), restitution=args.restitution,
                              units=args.units, criteria=args.criteria, threshold=args.threshold,
@@ -132,9 +132,13 @@ def _run_analyze(args):
                              unbiased=args.unbiased_theta, floor_positions=args.floor_positions,
                              bootstrap=args.bootstrap, seed=args.seed)
         ok = True
+    except NeqdiagError:
+        # bad input or options: leave no partial output, except a resumed run's earlier frames
+        failed = not args.resume
+        raise
     finally:
         progress.close()
-        writer.close(success=ok)
+        writer.close(success=ok, discard=failed)
     summary["wall_time_s"] = time.perf_counter() - t0
     if args.figures:
         from .plots import save_figures

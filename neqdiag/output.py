@@ -140,11 +140,17 @@ class NetCDFFrameWriter:
         if self._nc is not None:
             self._nc.setncatts({k: _nc_attr(v) for k, v in attrs.items()})
 
-    def close(self, *, success):
-        """Close; on success rename the partial file to the final name."""
+    def close(self, *, success, discard=False):
+        """Close; on success rename the partial file to the final name.
+
+        ``discard`` (a run stopped by bad input, not interrupted) removes the partial file,
+        so that a failed run leaves no output behind; an interrupted run keeps it for --resume.
+        """
         if self._nc is not None:
             self._nc.close()
             self._nc = None
+        if not success and discard and os.path.exists(self.part):
+            os.remove(self.part)
         if success:
             if not os.path.exists(self.part):
                 raise NeqdiagError("no frame was written")

@@ -87,6 +87,7 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     ds = xr.merge([fields, crit, xr.Dataset(floors, coords={a: fields[a] for a in ("x", "y", "z")})],
                   combine_attrs="override")
     ds.attrs["noise_floor_kappa"] = np.array([kappa["theta"], kappa["u"], kappa["eps_s"]])
+    ds.attrs["_source"] = snapshot.source  # for messages; removed by the accumulator
     if bootstrap:
         from .stats import default_edges
 
@@ -108,6 +109,8 @@ class _Accumulator:
         self.below = {c: 0 for c in criteria if c in FLOOR_CRITERIA}
         self.flagged_floor = 0
         self.solids = 0
+        self.no_particles = 0  # frames without a particle (before insertion, after all left)
+        self.first_empty = ""
         self.replicates = []
         self.first_attrs = None
 
@@ -126,6 +129,10 @@ class _Accumulator:
                     self.below[c] += int(np.count_nonzero(enough & np.isfinite(v) & np.isfinite(f) & (v <= f)))
         self.flagged_floor += int(np.count_nonzero(ds["flags"].values & FLAGS["below_noise_floor"][0]))
         self.solids += int(np.count_nonzero(solids))
+        source = ds.attrs.pop("_source", "")
+        if not solids.any():
+            self.no_particles += 1
+            self.first_empty = self.first_empty or source
         rep = ds.attrs.pop("_bootstrap", None)
         if rep is not None:
             self.replicates.append(rep)
@@ -243,6 +250,10 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
             progress.update()
     if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
+    if acc.no_particles:
+        first = f" (the first: {acc.first_empty})" if acc.first_empty else ""
+        warnings.warn(f"{acc.no_particles} of {acc.frames} frame(s) hold no particle in the grid{first}: all "
+                      "their cells are flagged 'empty'", stacklevel=2)
     if acc.flags.get("theta_unresolved"):
         warnings.warn(f"theta is not resolved by the velocities' precision in {acc.flags['theta_unresolved']} "
                       "cell(s) (flag theta_unresolved; see the theta_floor variable)", stacklevel=2)

@@ -6,7 +6,12 @@ import numpy as np
 
 from .errors import NeqdiagError
 
-__all__ = ["Snapshot"]
+__all__ = ["Snapshot", "MAX_PERIODIC_IMAGES"]
+
+# Periodic coordinates (unwrapped xu, or drifted x) farther than this many box lengths from
+# the box are refused: wrapping a coordinate |x| ~ 1e9 L keeps about 1e-7 L of its
+# float64 precision (2^-52 x 1e9 L), a coordinate of 1e308 m keeps none.
+MAX_PERIODIC_IMAGES = 1e9
 
 
 def _as_array(name, value, shape):
@@ -99,10 +104,30 @@ class Snapshot:
             bad = int(np.argmax(self.diameters <= 0))
             raise NeqdiagError(
                 f"diameters must be positive{where}; particle index {bad} has "
-                f"{self.diameters[bad]!r}"
+                f"{float(self.diameters[bad])!r}"
             )
+        if not np.all(np.isfinite(self.box)):
+            raise NeqdiagError(f"non-finite box bounds{where}: {self.box.tolist()}")
         if np.any(self.box[:, 1] <= self.box[:, 0]):
             raise NeqdiagError(f"box upper bounds must exceed lower bounds{where}: {self.box.tolist()}")
+        with np.errstate(over="ignore"):
+            length = self.box[:, 1] - self.box[:, 0]
+        if not np.all(np.isfinite(length)):
+            raise NeqdiagError(f"box edge lengths overflow double precision{where}: {self.box.tolist()}")
+        self._validate_periodic(where, length)
+
+    def _validate_periodic(self, where, length):
+        """Refuse periodic coordinates so far out that wrapping them into the box loses every digit."""
+        for a in range(3):
+            if not self.periodic[a] or self.n_particles == 0:
+                continue
+            with np.errstate(over="ignore"):
+                far = np.abs(self.positions[:, a] - self.box[a, 0]) > MAX_PERIODIC_IMAGES * length[a]
+            if np.any(far):
+                bad = int(np.argmax(far))
+                raise NeqdiagError(
+                    f"{'xyz'[a]} = {float(self.positions[bad, a]):.6g} m (particle index {bad}{where}) lies more "
+                    f"than {MAX_PERIODIC_IMAGES:.0e} box lengths from the periodic box: not a position")
         if self.masses is not None and np.any(self.masses <= 0):
             raise NeqdiagError(f"masses must be positive{where}")
 

@@ -10,6 +10,7 @@ compressed stream decompresses and discards, it never parses).
 import bz2
 import gzip
 import lzma
+import zlib
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from ..errors import NeqdiagError
 __all__ = ["open_binary", "compression_of", "ByteStream"]
 
 _CHUNK = 1 << 22
+_MAX_READ = 1 << 30  # one read never asks for more (a wrong NUMBER OF ATOMS must not allocate it)
 _MAGIC = ((b"\x1f\x8b", "gz"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zst"))
 
 
@@ -62,6 +64,40 @@ class ByteStream:
         self._buf = b""
         self._i = 0  # first unread byte of _buf
         self._pos = 0  # offset of _buf[_i] in the decompressed stream
+        self.cut_short = False  # a compressed stream that ended before its end marker
+
+    def _read(self, n):
+        """Next bytes of the (decompressed) stream; b'' at its end.
+
+        A compressed file cut short (a job killed while writing ``dump custom/gz``) ends the
+        stream where its data end, with ``cut_short`` set, so the frames before the cut
+        are read like those of a truncated text file; corrupt compressed data is an error.
+        """
+        if self.cut_short:
+            return b""
+        n, parts = min(n, _MAX_READ), []
+        read1 = getattr(self._raw, "read1", None) if self.compressed else None
+        try:
+            if read1 is None:
+                return self._raw.read(n)
+            # read1 in a loop: a plain read() that meets the cut would drop what it decoded first
+            parts, got = [], 0
+            while got < n:
+                part = read1(n - got)
+                if not part:
+                    break
+                parts.append(part)
+                got += len(part)
+            return b"".join(parts)
+        except EOFError:
+            self.cut_short = True
+            return b"".join(parts)
+        except (OSError, zlib.error, lzma.LZMAError, ValueError) as exc:
+            if not self.compressed:
+                raise NeqdiagError(f"{self.path}: cannot read ({exc})") from None
+            at = self._pos + (len(self._buf) - self._i) + sum(map(len, parts))
+            raise NeqdiagError(f"{self.path}: corrupt compressed data near byte {at} of the decompressed "
+                               f"stream ({exc})") from None
 
     def close(self):
         self._raw.close()
@@ -72,13 +108,25 @@ class ByteStream:
     def __exit__(self, *exc):
         self.close()
 
+    def max_lines(self, ncols):
+        """Most lines of ``ncols`` numbers the rest of a plain file can hold (None if compressed).
+
+        Each number takes at least one digit and one blank or newline, so a line at least
+        2 ncols bytes: a NUMBER OF ATOMS beyond this is wrong, found without reading on.
+        """
+        if self.compressed:
+            return None
+        import os
+
+        return max(os.path.getsize(self.path) - self._pos, 0) // (2 * max(ncols, 1))
+
     def tell(self):
         """Byte offset of the next unread byte."""
         return self._pos
 
     def _fill(self):
         """Append the next chunk to the unread bytes; False at the end of the stream."""
-        data = self._raw.read(_CHUNK)
+        data = self._read(_CHUNK)
         if not data:
             return False
         self._buf = self._buf[self._i:] + data if self._i < len(self._buf) else data
@@ -111,7 +159,7 @@ class ByteStream:
         parts, found, partial = [], 0, False
         while found < n:
             if self._i >= len(self._buf):
-                data = self._raw.read(_CHUNK)
+                data = self._read(_CHUNK)
                 if not data:
                     break
                 self._buf, self._i = data, 0
@@ -142,7 +190,7 @@ class ByteStream:
         """
         at_end = False
         while len(self._buf) - self._i < nbytes:
-            data = self._raw.read(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
+            data = self._read(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
             if not data:
                 at_end = True
                 break
@@ -168,7 +216,7 @@ class ByteStream:
         if offset < self._pos:
             self._raw.close()
             self._raw = open_binary(self.path)
-            self._buf, self._i, self._pos = b"", 0, 0
+            self._buf, self._i, self._pos, self.cut_short = b"", 0, 0, False
         ahead = offset - self._pos
         if ahead <= len(self._buf) - self._i:
             self._take(self._i + ahead, False)
@@ -179,7 +227,7 @@ class ByteStream:
             return
         self._take(len(self._buf), False)
         while self._pos < offset:
-            data = self._raw.read(min(_CHUNK, offset - self._pos))
+            data = self._read(min(_CHUNK, offset - self._pos))
             if not data:
                 raise NeqdiagError(f"{self.path}: cannot seek to byte {offset}: the file is shorter")
             self._pos += len(data)

@@ -118,8 +118,10 @@ class H5mdReader:
         except OSError as exc:
             raise InputError(f"not an HDF5 file ({exc})", path=self.path) from None
         if "h5md" not in self._f or "particles" not in self._f:
+            missing = [repr(n) for n in ("h5md", "particles") if n not in self._f]
             self._f.close()
-            raise InputError("not an H5MD file: no 'h5md' and 'particles' groups", path=self.path)
+            raise InputError(f"not an H5MD file: no {' and '.join(missing)} group{'s' * (len(missing) > 1)}",
+                             path=self.path)
         groups = list(self._f["particles"])
         if group is None:
             group = "all" if "all" in groups else (groups[0] if len(groups) == 1 else None)
@@ -129,11 +131,45 @@ class H5mdReader:
                              path=self.path)
         self.group = group
         self._g = self._f["particles"][group]
-        pos = _element(self._g, "position")
-        if pos is None or pos[1] is None:
+        try:
+            self._pos = self._check_position()
+        except InputError:
             self._f.close()
-            raise InputError(f"particles/{group} has no time-dependent 'position' element", path=self.path)
-        self._pos = pos
+            raise
+
+    def _check_position(self):
+        """The position element (value, step, time), its layout checked: value [frame][N][3], numeric."""
+        where = f"particles/{self.group}/position"
+        obj = self._g.get("position")
+        if obj is None:
+            raise InputError(f"particles/{self.group} has no 'position' element; it has: {' '.join(self._g)}",
+                             path=self.path)
+        if hasattr(obj, "shape") or "value" not in obj or "step" not in obj:
+            missing = "a group with 'value' and 'step'" if hasattr(obj, "shape") else " and ".join(
+                repr(n) for n in ("value", "step") if n not in obj) + " missing"
+            raise InputError(f"{where} is not a time-dependent H5MD element ({missing})", path=self.path)
+        value, step, time = _element(self._g, "position")
+        _check_numeric(value, f"{where}/value", self.path)
+        if value.ndim != 3 or value.shape[2] != 3:
+            raise InputError(f"{where}/value has shape {value.shape}; expected (frames, particles, 3)",
+                             path=self.path)
+        if np.ndim(step) != 1 or len(step) != value.shape[0]:
+            raise InputError(f"{where}/step has shape {np.shape(step)}; expected ({value.shape[0]},), one step "
+                             "per frame of value", path=self.path)
+        if time is not None and time.shape != (value.shape[0],):
+            raise InputError(f"{where}/time has shape {time.shape}; expected ({value.shape[0]},)", path=self.path)
+        return value, step, time
+
+    def _per_particle(self, name, v, n_slots, k, tail=()):
+        """A per-particle array read for frame k, its shape checked against the position's."""
+        v = np.asarray(v)
+        if v.ndim and v.shape != (n_slots, *tail):
+            raise InputError(f"particles/{self.group}/{name} has {v.shape} values in this frame; position has "
+                             f"{n_slots} particles, so expected {(n_slots, *tail)}", path=self.path, frame=k)
+        if v.dtype.kind not in "biuf":
+            raise InputError(f"particles/{self.group}/{name} holds {v.dtype} values; expected numbers",
+                             path=self.path, frame=k)
+        return v
 
     @staticmethod
     def guess_can_open(path):
@@ -203,8 +239,12 @@ class H5mdReader:
             raise InputError(f"box boundary attribute must be three of 'periodic'/'none', found {boundary}",
                              path=self.path, frame=k)
         edges, ds = self._at_group(box_g, "edges", step, k)
+        edges = np.asarray(edges)
+        if edges.dtype.kind not in "biuf" or edges.shape not in ((3,), (3, 3)):
+            raise InputError(f"particles/{self.group}/box/edges is {edges.dtype} of shape {edges.shape} in this "
+                             "frame; expected 3 numbers (or a 3 x 3 matrix)", path=self.path, frame=k)
         scale = self._scale(ds, "length")
-        edges = np.asarray(edges, float) * scale
+        edges = edges.astype(float) * scale
         tilt = np.zeros(3)
         if edges.shape == (3, 3):
             if np.any(np.triu(edges, 1)):
@@ -221,7 +261,7 @@ class H5mdReader:
     def _at_group(self, parent, name, step, k):
         el = _element(parent, name)
         if el is None:
-            raise InputError(f"box has no '{name}'", path=self.path, frame=k)
+            raise InputError(f"particles/{self.group}/box has no '{name}'", path=self.path, frame=k)
         value, steps, _ = el
         if steps is None:
             return value[()], value
@@ -233,8 +273,11 @@ class H5mdReader:
         k, step = info.index, info.timestep
         value = self._pos[0]
         pos = np.asarray(value[k], dtype=np.float64) * self._scale(value, "length")
+        n_slots = len(pos)
         ids, _ = self._at("id", step, k)
-        present = np.ones(len(pos), bool) if ids is None else np.asarray(ids) >= 0
+        if ids is not None:
+            ids = self._per_particle("id", ids, n_slots, k)
+        present = np.ones(n_slots, bool) if ids is None else ids >= 0
         pos = pos[present]
         vel, vds = self._at("velocity", step, k, required=self.need_velocity)
         if vel is None:
@@ -242,14 +285,14 @@ class H5mdReader:
                 raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
             vel_si, quantum = np.zeros_like(pos), None
         else:
-            raw_v = np.asarray(vel)[present]
+            raw_v = self._per_particle("velocity", vel, n_slots, k, (3,))[present]
             vel_si = raw_v.astype(np.float64) * self._scale(vds, "velocity")
             quantum = float_quantum(raw_v) * self._scale(vds, "velocity") if raw_v.dtype.itemsize < 8 else None
         col, scales = {}, {}
         for name in ("diameter", "radius", "mass", "species"):
             v, ds = self._at(name, step, k)
             if v is not None:
-                v = np.asarray(v)
+                v = self._per_particle(name, v, n_slots, k)
                 col["type" if name == "species" else name] = (v[present] if v.ndim else np.full(len(pos), v)).astype(float)
                 if name != "species":
                     scales[name] = self._scale(ds, "mass" if name == "mass" else "length")
@@ -276,7 +319,8 @@ class H5mdReader:
             attrs["velocity_quantum"] = quantum
         extra, _ = self._at("neqdiag_velocity_quantum", step, k)
         if extra is not None:
-            attrs["velocity_quantum"] = np.asarray(extra)[present]
+            attrs["velocity_quantum"] = self._per_particle("neqdiag_velocity_quantum", extra, n_slots, k,
+                                                           (3,))[present]
             prec = self._g.attrs.get("neqdiag_printed_precision")
             if prec is not None:
                 attrs["printed_precision"] = dict(p.split("=", 1) for p in str(prec).split())
@@ -289,7 +333,8 @@ class H5mdReader:
             return Snapshot(positions=pos, velocities=vel_si, diameters=d, box=box, periodic=periodic,
                             time=info.time, timestep=step, masses=m,
                             ids=None if ids is None else np.asarray(ids)[present].astype(np.int64),
-                            omegas=None if omegas is None else np.asarray(omegas, float)[present],
+                            omegas=None if omegas is None else self._per_particle(
+                                "neqdiag_angular_velocity", omegas, n_slots, k, (3,))[present].astype(float),
                             units="si", source=f"{self.path}, frame {k}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path, frame=k) from None
@@ -325,6 +370,11 @@ class H5mdReader:
                 warnings.warn(f"{self.path}, frame {k}: the file gives no box origin and the particles do not "
                               f"fit [0, L] along {'xyz'[a]}; taking the box from their minimum", stacklevel=4)
         return lo
+
+
+def _check_numeric(dataset, where, path):
+    if dataset.dtype.kind not in "biuf":
+        raise InputError(f"{where} holds {dataset.dtype} values; expected numbers", path=path)
 
 
 def _td(group, name, shape_tail, dtype, unit=None, fill=np.nan):

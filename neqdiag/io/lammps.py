@@ -28,7 +28,7 @@ from . import register
 from ._stream import ByteStream, open_binary
 from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
-from .lammps_block import (_check_finite, _check_inside, _check_unique, _column_sample, _columns3, _fmt_name,
+from .lammps_block import (_check_finite, _check_inside, _check_positive, _check_unique, _column_sample, _columns3, _fmt_name,
                            _parse_block, _parse_in_place, _sample_rows)
 from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, scan_index
 from .precision import detect_digits, velocity_quantum
@@ -133,7 +133,7 @@ class LammpsDumpReader:
 
     def read(self, frames=None):
         """Yield snapshots: every frame, or the indexed ``frames`` (FrameInfo, in file order)."""
-        self._prev_tilt = None
+        self._prev_tilt, self._cut_warned = None, False
         with ByteStream(self.path) as s:
             p = _Parser(self.path, s)
             if frames is not None:
@@ -153,16 +153,30 @@ class LammpsDumpReader:
                 if snap is None:
                     if k == 0:
                         raise InputError("empty file: no frame found", path=self.path)
+                    if s.cut_short and not self._cut_warned:
+                        self._warn_cut(k)
                     return
                 yield snap
                 k += 1
+
+    def _warn_cut(self, k):
+        warnings.warn(f"{self.path}: the compressed stream ends early (file cut short) after frame {k - 1}; "
+                      "analysing the frames before the cut", stacklevel=4)
+
+    def _truncated(self, p, k, why):
+        """A frame cut off by the end of the file: the end of the dump, or an error if it is the first."""
+        cut = " (the compressed stream ends early: file cut short)" if p.s.cut_short else ""
+        if k == 0:
+            raise InputError(f"{why}{cut}: the file holds no complete frame", path=self.path)
+        self._cut_warned = True
+        warnings.warn(f"{self.path}: {why}{cut}; ignoring the incomplete last frame", stacklevel=5)
+        return None
 
     def _frame(self, p, k, info):
         try:
             got = p.header(k)
         except _Truncated as exc:
-            warnings.warn(f"{self.path}: {exc}; ignoring the incomplete last frame", stacklevel=4)
-            return None
+            return self._truncated(p, k, str(exc))
         if got is None:
             return None
         h, offset, first = got
@@ -170,6 +184,10 @@ class LammpsDumpReader:
         n = h["natoms"]
         start = p.line + 1
         h.setdefault("units", p.units)
+        room = p.s.max_lines(len(h["columns"]))
+        if room is not None and n > room:  # NUMBER OF ATOMS beyond what the rest of the file can hold
+            found = p.s.skip_lines(n)
+            return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
         fast = _parse_in_place(p.s, n, len(h["columns"]))
         if fast is not None:
             table, sample = fast
@@ -178,17 +196,12 @@ class LammpsDumpReader:
         raw, found = p.s.read_lines(n)
         p.line += found
         if found < n:
-            warnings.warn(f"{self.path}: frame {k} is truncated ({found} of {n} atom lines); "
-                          "ignoring the incomplete last frame", stacklevel=4)
-            return None
-        h.setdefault("units", p.units)
+            return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
         if n and not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
             try:
                 return self._snapshot(p, h, raw, k, start)
             except InputError:
-                warnings.warn(f"{self.path}: frame {k} is truncated (its last atom line is incomplete); "
-                              "ignoring the incomplete last frame", stacklevel=4)
-                return None
+                return self._truncated(p, k, f"frame {k} is truncated (its last atom line is incomplete)")
         return self._snapshot(p, h, raw, k, start)
 
     def _columns(self, p, h, k):
@@ -236,6 +249,7 @@ class LammpsDumpReader:
                                               type_density=self.type_density)
         except ValueError as exc:
             raise p.err(f"{exc}; the file has: {' '.join(h['columns'])}", k, h["columns_line"]) from None
+        _check_positive(p, col, k, start)
         pos = _check_inside(p, pos, box, periodic, k, start, diam)
         omegas = None
         if all(c in col for c in ("omegax", "omegay", "omegaz")):

@@ -10,9 +10,11 @@ import warnings
 
 import numpy as np
 
+from ..snapshot import MAX_PERIODIC_IMAGES
 from ._parse import HAVE_FAST_PARSER, TableError, parse_table
 
 _SAMPLE_LINES = 100  # atom lines sampled per frame to detect the printed precision
+_FIRST_PEEK = 1 << 26  # bytes first looked at for a block; grown by half while the block goes on
 
 
 def _columns3(table, idx):
@@ -57,9 +59,14 @@ def _parse_in_place(stream, n, ncols):
     first, _ = stream.peek_lines(1)
     line = bytes(first[: 4096])
     width = line.find(b"\n") + 1 or len(line)
-    nbytes = int(width * n * 1.1) + 4096
+    nbytes = min(int(width * n * 1.1) + 4096, _FIRST_PEEK)
     while True:
         view, at_end = stream.peek_lines(nbytes)
+        if n * 2 * ncols > len(view):  # cannot hold n lines: read on, or give up (never allocate n rows)
+            if at_end:
+                return None
+            nbytes = int(max(nbytes, len(view)) * 1.5)
+            continue
         try:
             table, used = parse_table(view, n, ncols)
             break
@@ -109,7 +116,8 @@ def _parse_block(p, raw, ncols, use, k, start, n=None):
             warnings.simplefilter("ignore")
             data = np.loadtxt(io.BytesIO(raw), dtype=np.float64, comments=None, quotechar=None,
                               usecols=use, ndmin=2)
-        if width == ncols:
+        # usecols accepts lines with extra fields: the number of fields must match too
+        if width == ncols and len(raw.split()) == len(data) * ncols:
             return data, list(range(len(use)))
     except ValueError:
         pass
@@ -118,6 +126,9 @@ def _parse_block(p, raw, ncols, use, k, start, n=None):
             continue
         text = p.text(ln, k) if ln else ""
         parts = text.split()
+        if text.startswith("ITEM:") and n is not None:
+            raise p.err(f"fewer atom lines than NUMBER OF ATOMS ({n}) announced: found {text[:40]!r} after "
+                        f"{j} atom line(s)", k, start + j)
         if len(parts) != ncols:
             raise p.err(f"expected {ncols} columns, found {len(parts)}", k, start + j)
         for i in use:
@@ -134,6 +145,14 @@ def _check_finite(p, col, k, start):
         if np.any(bad):
             j = int(np.argmax(bad))
             raise p.err(f"non-finite value {float(v[j])} in column {name}", k, start + j)
+
+
+def _check_positive(p, col, k, start):
+    """Sizes and masses must be positive: name the first line that is not."""
+    for name in ("radius", "diameter", "mass", "density"):
+        if name in col and not np.all(col[name] > 0):
+            j = int(np.argmax(~(col[name] > 0)))
+            raise p.err(f"{name} must be positive, found {float(col[name][j])!r}", k, start + j)
 
 
 def _check_unique(p, ids, k, start):
@@ -156,9 +175,14 @@ def _check_inside(p, pos, box, periodic, k, start, d):
     anything beyond one particle diameter is a broken file.
     """
     for a in range(3):
-        if periodic[a]:
-            continue
         lo, hi = box[a]
+        if periodic[a]:
+            far = np.abs(pos[:, a] - lo) > MAX_PERIODIC_IMAGES * (hi - lo)
+            if np.any(far):
+                j = int(np.argmax(far))
+                raise p.err(f"{'xyz'[a]} = {pos[j, a]:.6g} lies more than {MAX_PERIODIC_IMAGES:.0e} box lengths "
+                            "from the periodic box: not a position", k, start + j)
+            continue
         tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d, initial=0.0)))
         out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
         if np.any(out):

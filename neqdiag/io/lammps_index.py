@@ -85,11 +85,12 @@ class _Parser:
             if offset is None:
                 offset, first = pos, self.line
             if not s.startswith("ITEM:"):
-                raise self.err(f"expected an 'ITEM:' line, found {s[:60]!r}", frame)
+                raise self._not_item(s, h, frame, first)
             item = s[5:].strip()
             if item.startswith("ATOMS"):
                 h["columns"] = item.split()[1:]
                 h["columns_line"] = self.line
+                self.last_natoms = h.get("natoms")
                 return h, offset, first
             if item.startswith("BOX BOUNDS"):
                 self._box(h, item, frame)
@@ -115,6 +116,18 @@ class _Parser:
             else:
                 h.setdefault("other", {})[item] = v
 
+    def _not_item(self, s, h, frame, first):
+        """The error for a line that should have been an ITEM: line, saying what probably went wrong."""
+        numeric = s[:1].isdigit() or s[:1] in "+-."
+        if h and numeric:
+            return self.err(f"header lacks 'ITEM: ATOMS' (frame header from line {first}): found the "
+                            f"number line {s[:60]!r} where an 'ITEM:' line was expected", frame)
+        prev = getattr(self, "last_natoms", None)
+        if not h and frame > 0 and numeric and prev is not None:
+            return self.err(f"more atom lines than NUMBER OF ATOMS ({prev}) announced: expected the "
+                            f"'ITEM:' header of frame {frame}, found {s[:60]!r}", frame - 1)
+        return self.err(f"expected an 'ITEM:' line, found {s[:60]!r}", frame)
+
     def _box(self, h, item, frame):
         words = item.split()[2:]
         if "abc" in words or "origin" in words:
@@ -130,7 +143,13 @@ class _Parser:
             raw = self.readline()
             if not raw:
                 raise _Truncated(f"file ends inside BOX BOUNDS of frame {frame}")
-            rows.append(self._floats(self.text(raw, frame), 3 if tilted else 2, frame, f"the {axis} bounds"))
+            row = self._floats(self.text(raw, frame), 3 if tilted else 2, frame, f"the {axis} bounds")
+            with np.errstate(over="ignore"):
+                length = row[1] - row[0]
+            if not np.isfinite(length) or not length > 0:
+                raise self.err(f"the {axis} bounds {row[0]:g} {row[1]:g} do not give a finite, positive box "
+                               "length", frame)
+            rows.append(row)
         rows = np.array(rows)
         if tilted:
             h["box"], h["tilt"] = triclinic_from_bounds(rows)
@@ -185,7 +204,7 @@ def scan_index(path, *, limit=None):
             try:
                 got = p.header(k)
             except _Truncated as exc:
-                return frames, str(exc)
+                return _incomplete(path, frames, str(exc), limit, s)
             if got is None:
                 break
             h, offset, first = got
@@ -193,11 +212,23 @@ def scan_index(path, *, limit=None):
             n = s.skip_lines(h["natoms"])
             p.line += n
             if n < h["natoms"]:
-                return frames, f"frame {k} is truncated ({n} of {h['natoms']} atom lines)"
+                return _incomplete(path, frames, f"frame {k} is truncated ({n} of {h['natoms']} atom lines)",
+                                   limit, s)
             h.setdefault("units", p.units)
             frames.append(FrameInfo(str(path), k, offset, first, h["timestep"], h["natoms"],
                                     h.get("time", float("nan")), h))
             k += 1
+        cut = s.cut_short
     if not frames and limit is None:
         raise InputError("empty file: no frame found", path=path)
+    if cut:
+        return frames, f"the compressed stream ends early (file cut short) after frame {len(frames) - 1}"
     return frames, None
+
+
+def _incomplete(path, frames, why, limit, stream):
+    """(frames, why) for a file that ends inside a frame; an error when no frame is complete."""
+    if not frames and limit is None:
+        cut = " (the compressed stream ends early)" if stream.cut_short else ""
+        raise InputError(f"{why}{cut}: the file holds no complete frame", path=path)
+    return frames, why
