@@ -12,6 +12,7 @@ import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
 from ._parse import HAVE_FAST_PARSER, TableError, parse_table
+from .lammps_index import _BINARY
 
 _SAMPLE_LINES = 100  # atom lines sampled per frame to detect the printed precision
 _FIRST_PEEK = 1 << 26  # bytes first looked at for a block; grown by half while the block goes on
@@ -124,7 +125,9 @@ def _parse_block(p, raw, ncols, use, k, start, n=None):
     for j, ln in enumerate(raw.split(b"\n")):
         if not ln.strip() and j == raw.count(b"\n"):
             continue
-        text = p.text(ln, k) if ln else ""
+        if _BINARY.search(ln):
+            raise p.err("not a text dump (binary or non-ASCII content)", k, start + j)
+        text = ln.decode("ascii").strip()
         parts = text.split()
         if text.startswith("ITEM:") and n is not None:
             raise p.err(f"fewer atom lines than NUMBER OF ATOMS ({n}) announced: found {text[:40]!r} after "
