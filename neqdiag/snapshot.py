@@ -6,12 +6,15 @@ import numpy as np
 
 from .errors import NeqdiagError
 
-__all__ = ["Snapshot", "MAX_PERIODIC_IMAGES"]
+__all__ = ["Snapshot", "MAX_PERIODIC_IMAGES", "SPEED_OF_LIGHT"]
 
 # Periodic coordinates (unwrapped xu, or drifted x) farther than this many box lengths from
 # the box are refused: wrapping a coordinate |x| ~ 1e9 L keeps about 1e-7 L of its
 # float64 precision (2^-52 x 1e9 L), a coordinate of 1e308 m keeps none.
 MAX_PERIODIC_IMAGES = 1e9
+# Velocities at or above the speed of light [m/s] are no particle velocities (and their squares,
+# summed in theta, could overflow): such values are a unit or column mistake.
+SPEED_OF_LIGHT = 299792458.0
 
 
 def _as_array(name, value, shape):
@@ -106,6 +109,19 @@ class Snapshot:
                 f"diameters must be positive{where}; particle index {bad} has "
                 f"{float(self.diameters[bad])!r}"
             )
+        with np.errstate(over="ignore"):
+            speed2 = np.einsum("ij,ij->i", self.velocities, self.velocities) if len(self.velocities) else np.zeros(0)
+        if np.any(~(speed2 < SPEED_OF_LIGHT**2)):
+            bad = int(np.argmax(~(speed2 < SPEED_OF_LIGHT**2)))
+            raise NeqdiagError(
+                f"velocity of particle index {bad}{where} is {self.velocities[bad].tolist()} m/s, at or above the "
+                "speed of light: not a velocity (wrong units?)")
+        with np.errstate(over="ignore"):
+            finite_volume = np.isfinite(self.volumes)
+        if not np.all(finite_volume):
+            bad = int(np.argmax(~finite_volume))
+            raise NeqdiagError(f"diameter of particle index {bad}{where} is {float(self.diameters[bad]):.6g} m: "
+                               "its volume overflows double precision")
         if not np.all(np.isfinite(self.box)):
             raise NeqdiagError(f"non-finite box bounds{where}: {self.box.tolist()}")
         if np.any(self.box[:, 1] <= self.box[:, 0]):
@@ -114,6 +130,10 @@ class Snapshot:
             length = self.box[:, 1] - self.box[:, 0]
         if not np.all(np.isfinite(length)):
             raise NeqdiagError(f"box edge lengths overflow double precision{where}: {self.box.tolist()}")
+        with np.errstate(over="ignore"):
+            volume = float(np.prod(length))
+        if not np.isfinite(volume):
+            raise NeqdiagError(f"box volume overflows double precision{where}: {self.box.tolist()}")
         self._validate_periodic(where, length)
 
     def _validate_periodic(self, where, length):

@@ -96,6 +96,11 @@ def diameters_and_masses(col, n, *, diameter=None, type_diameter=None, type_dens
     column or per-type density times pi d^3 / 6, else None.
     Raises ValueError with the reason.
     """
+    with np.errstate(over="ignore"):  # an overflowing size becomes inf, refused with its line by the caller
+        return _diameters_and_masses(col, n, diameter, type_diameter, type_density)
+
+
+def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
     if "radius" in col:
         d = 2.0 * col["radius"]
     elif "diameter" in col:

@@ -28,8 +28,8 @@ from . import register
 from ._stream import ByteStream, open_binary
 from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
-from .lammps_block import (_check_finite, _check_inside, _check_positive, _check_unique, _column_sample, _columns3, _fmt_name,
-                           _parse_block, _parse_in_place, _sample_rows)
+from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
+                           _column_sample, _columns3, _fmt_name, _parse_block, _parse_in_place, _sample_rows)
 from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, scan_index
 from .precision import detect_digits, velocity_quantum
 
@@ -241,6 +241,7 @@ class LammpsDumpReader:
         attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
         if np.any(tilt):
             pos, vel = self._unshear(pos, vel, h, k, pos_set, attrs)
+        _check_integers(p, col, k, start)
         ids = col["id"].astype(np.int64) if "id" in col else None
         if ids is not None:
             _check_unique(p, ids, k, start)

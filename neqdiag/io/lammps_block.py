@@ -158,6 +158,21 @@ def _check_positive(p, col, k, start):
             raise p.err(f"{name} must be positive, found {float(col[name][j])!r}", k, start + j)
 
 
+def _check_integers(p, col, k, start):
+    """id and type columns must hold integers that fit int64 (a float id of 1e308 is no id)."""
+    for name in ("id", "type"):
+        v = col.get(name)
+        if v is None:
+            continue
+        ok = (np.abs(v) < 2.0**63) & (v == np.round(v))
+        if name == "type":
+            ok &= v >= 0
+        if not np.all(ok):
+            j = int(np.argmax(~ok))
+            kind = "a non-negative integer" if name == "type" else "an integer"
+            raise p.err(f"{name} must be {kind}, found {float(v[j])!r}", k, start + j)
+
+
 def _check_unique(p, ids, k, start):
     if len(ids) and 0 <= ids.min() and ids.max() < 8 * len(ids):  # O(N) when ids are compact
         if np.bincount(ids).max(initial=0) <= 1:
@@ -180,7 +195,8 @@ def _check_inside(p, pos, box, periodic, k, start, d):
     for a in range(3):
         lo, hi = box[a]
         if periodic[a]:
-            far = np.abs(pos[:, a] - lo) > MAX_PERIODIC_IMAGES * (hi - lo)
+            with np.errstate(over="ignore"):
+                far = np.abs(pos[:, a] - lo) > MAX_PERIODIC_IMAGES * (hi - lo)
             if np.any(far):
                 j = int(np.argmax(far))
                 raise p.err(f"{'xyz'[a]} = {pos[j, a]:.6g} lies more than {MAX_PERIODIC_IMAGES:.0e} box lengths "

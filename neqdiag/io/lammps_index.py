@@ -160,9 +160,12 @@ class _Parser:
 
     def _int(self, s, frame, what):
         try:
-            return int(s.split()[0])
+            v = int(s.split()[0])
         except (ValueError, IndexError):
             raise self.err(f"expected an integer {what}, found {s[:60]!r}", frame) from None
+        if not -2**63 <= v < 2**63:  # LAMMPS steps and counts are 64-bit (bigint)
+            raise self.err(f"expected a 64-bit integer {what}, found {s[:60]!r}", frame)
+        return v
 
     def _float(self, s, frame, what):
         try:
