@@ -18,8 +18,9 @@ from .units import UNIT_STYLES
 
 __all__ = ["main"]
 
-# The library skips the bootstrap by default (speed); the command line reports intervals.
-_BOOT = 100
+# The bootstrap re-bins every frame once per replicate (B replicates cost about B times the
+# analysis), so it is opt-in, like everything a scene may not need.
+_BOOT = 0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -74,6 +75,8 @@ def _add_analyze(sub):
     p.add_argument("--summary", required=True, metavar="OUT.json")
     p.add_argument("--figures", default=None, metavar="DIR")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("--compress", action="store_true",
+                   help="zlib-compress the netCDF variables (about 1.4x smaller, several times slower to write)")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run from OUT.nc.part, skipping the frames it holds")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
@@ -116,7 +119,8 @@ def _run_analyze(args):
         raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
     _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
     t0 = time.perf_counter()
-    writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume)
+    writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume,
+                               compress=args.compress)
     progress = Progress(enabled=False if args.quiet else None)
     ok = False
     try:

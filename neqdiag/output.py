@@ -46,10 +46,15 @@ class NetCDFFrameWriter:
         Replace an existing final file.
     resume : bool
         Continue an interrupted run from ``path + '.part'``.
+    compress : bool
+        zlib-compress the variables (level 1).
     """
 
-    def __init__(self, path, *, overwrite=False, resume=False):
+    def __init__(self, path, *, overwrite=False, resume=False, compress=False):
         self.path = os.fspath(path)
+        # zlib costs ~7x the write time of a frame for ~1.4x smaller files
+        # (float fields compress poorly): off unless asked for.
+        self.compress = bool(compress)
         self.part = part_path(self.path)
         if os.path.exists(self.path) and not overwrite:
             raise NeqdiagError(f"{self.path}: exists; pass --overwrite to replace it")
@@ -97,7 +102,7 @@ class NetCDFFrameWriter:
         for name, da in ds.data_vars.items():
             dtype = "i4" if np.issubdtype(da.dtype, np.integer) else "f8"
             dims = ("frame",) + tuple(a for a in AXES if a in da.dims)  # e.g. a per-column bed surface
-            var = nc.createVariable(name, dtype, dims, zlib=True, complevel=1,
+            var = nc.createVariable(name, dtype, dims, zlib=self.compress, complevel=1,
                                     chunksizes=(1,) + tuple(ds.sizes[a] for a in dims[1:]))
             var.setncatts({k: _nc_attr(v) for k, v in da.attrs.items()})
             var.setncattr("coordinates", "time timestep")

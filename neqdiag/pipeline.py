@@ -331,6 +331,8 @@ def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positio
         n = acc.stats[c].n_solids
         summary["criteria"][c]["noise_floor"] = {"below_floor": k, "below_floor_fraction": k / n if n else None}
     if not bootstrap:
+        summary["confidence"] = {"replicates": 0, "note": "no intervals: pass bootstrap=B (--bootstrap B); "
+                                 "each replicate re-bins every frame, so B replicates cost about B times the analysis"}
         return
     summary["confidence"] = {"level": float(confidence), "replicates": int(bootstrap), "method": CI_METHOD,
                              "seed": int(seed)}

@@ -32,7 +32,8 @@ def test_quantile_of_equal_components_is_the_chi_square_quantile():
 
     s = 0.7
     q = _quantile(np.array(3 * s), np.array(2 * 3 * s**2), 0.95)
-    assert float(q) == pytest.approx(s * chi2.ppf(0.95, 3), rel=1e-12)
+    # the quantile is interpolated from a table accurate to 1e-7 (noise._chi2_table)
+    assert float(q) == pytest.approx(s * chi2.ppf(0.95, 3), rel=1e-7)
 
 
 def test_centre_needs_no_correlation_factor():
@@ -179,3 +180,14 @@ def test_structure_factor_is_the_carnahan_starling_compressibility():
         h = 1e-6
         slope = ((e + h) * z(e + h) - (e - h) * z(e - h)) / (2 * h)  # O(h^2) ~ 1e-12 error
         assert float(structure_factor(e)) == pytest.approx(1 / slope, rel=1e-8)
+
+
+def test_fast_chi2_quantile_matches_scipy():
+    """The interpolated chi-square quantile equals scipy's to 1e-7 over nu in [0.1, 1e7]."""
+    from scipy import stats
+
+    from neqdiag.noise import chi2_ppf_fast
+
+    nu = np.logspace(-1, 7, 5001)
+    for q in (0.9, 0.95, 0.99):
+        np.testing.assert_allclose(chi2_ppf_fast(q, nu), stats.chi2.ppf(q, nu), rtol=1e-7)
