@@ -79,7 +79,12 @@ class Snapshot:
             raise NeqdiagError(f"positions must have shape (N, 3), got {pos.shape}")
         n = pos.shape[0]
         self.positions = pos
-        self.velocities = _as_array("velocities", self.velocities, (n, 3))
+        raw_v = np.asarray(self.velocities)
+        if raw_v.dtype.kind == "f" and raw_v.dtype.itemsize < 8 and "velocity_quantum" not in self.attrs:
+            # velocities given in float32 (or float16) carry one ulp of rounding: record it as the
+            # readers do (neqdiag.io.precision.float_quantum), so that theta gets its precision floor
+            self.attrs = {**self.attrs, "velocity_quantum": np.abs(np.spacing(raw_v)).astype(np.float64)}
+        self.velocities = _as_array("velocities", raw_v, (n, 3))
         d = np.asarray(self.diameters, dtype=np.float64)
         self.diameters = np.full(n, float(d)) if d.ndim == 0 else _as_array("diameters", d, (n,))
         self.box = _as_array("box", self.box, (3, 2))
