@@ -152,3 +152,22 @@ def test_failed_frame_after_good_ones_leaves_no_part_file(tmp_path, capsys):
     assert run_analyze(path, tmp_path) == 2
     assert os.listdir(tmp_path) == []
     capsys.readouterr()
+
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+
+
+@pytest.mark.parametrize("rel,extra", [
+    ("lammps/dump.plug.lammps", ()),
+    ("lammps/dump.shear.lammps.gz", ()),
+    ("liggghts/dump.insert.liggghts", ("--structures", "bubbles")),
+    ("h5md/shear.mdanalysis.h5md", ("--diameter", "5e-4")),
+])
+def test_bundled_data_through_the_cli_is_quiet(rel, extra, tmp_path, capsys):
+    """The real dumps give exit 0 and no RuntimeWarning (an error under pytest, so it would show as a
+    traceback here); the only stderr lines are the documented 'neqdiag: warning:' ones."""
+    rc = run_analyze(os.path.join(DATA, rel), tmp_path, extra)
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert all(line.startswith("neqdiag: warning: ") for line in err.splitlines()), err
+    assert "RuntimeWarning" not in err
