@@ -6,12 +6,15 @@ import numpy as np
 
 from .errors import NeqdiagError
 
-__all__ = ["Snapshot", "MAX_PERIODIC_IMAGES", "SPEED_OF_LIGHT"]
+__all__ = ["Snapshot", "MAX_PERIODIC_IMAGES", "MAX_LENGTH", "SPEED_OF_LIGHT"]
 
 # Periodic coordinates (unwrapped xu, or drifted x) farther than this many box lengths from
 # the box are refused: wrapping a coordinate |x| ~ 1e9 L keeps about 1e-7 L of its
 # float64 precision (2^-52 x 1e9 L), a coordinate of 1e308 m keeps none.
 MAX_PERIODIC_IMAGES = 1e9
+# Box bounds beyond this [m] are refused: squares and cubes of cell sizes (volumes, the noise
+# floor's 1 / h^2) must stay finite, and nothing simulated is 1e100 m (1e74 light years) wide.
+MAX_LENGTH = 1e100
 # Velocities at or above the speed of light [m/s] are no particle velocities (and their squares,
 # summed in theta, could overflow): such values are a unit or column mistake.
 SPEED_OF_LIGHT = 299792458.0
@@ -129,6 +132,8 @@ class Snapshot:
                                "its volume overflows double precision")
         if not np.all(np.isfinite(self.box)):
             raise NeqdiagError(f"non-finite box bounds{where}: {self.box.tolist()}")
+        if np.any(np.abs(self.box) > MAX_LENGTH):
+            raise NeqdiagError(f"box bounds beyond {MAX_LENGTH:.0e} m{where}: {self.box.tolist()} (wrong units?)")
         if np.any(self.box[:, 1] <= self.box[:, 0]):
             raise NeqdiagError(f"box upper bounds must exceed lower bounds{where}: {self.box.tolist()}")
         with np.errstate(over="ignore"):

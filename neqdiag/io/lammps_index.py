@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..snapshot import MAX_LENGTH
 from ._stream import ByteStream
 from .box import triclinic_from_bounds
 
@@ -149,6 +150,9 @@ class _Parser:
             if not np.isfinite(length) or not length > 0:
                 raise self.err(f"the {axis} bounds {row[0]:g} {row[1]:g} do not give a finite, positive box "
                                "length", frame)
+            if max(abs(row[0]), abs(row[1])) > MAX_LENGTH:
+                raise self.err(f"the {axis} bounds {row[0]:g} {row[1]:g} lie beyond {MAX_LENGTH:.0e} "
+                               "(wrong units?)", frame)
             rows.append(row)
         rows = np.array(rows)
         if tilted:

@@ -50,6 +50,7 @@ CASES = {
     "huge_positions_1e308.dump": (2, 0, "line 11: x = 1e+308 lies more than 1e+09 box lengths from the periodic "
                                         "box: not a position"),
     "huge_box_1e308.dump": (2, 0, "line 6: the x bounds -1e+308 1e+308 do not give a finite, positive box length"),
+    "huge_box_edge_1e308.dump": (2, 0, "line 6: the x bounds 0 1e+308 lie beyond 1e+100 (wrong units?)"),
     "nan_position.dump": (2, 0, "line 13: non-finite value nan in column y"),
     "negative_radius.dump": (2, 0, "line 12: radius must be positive, found -0.00025"),
     "zero_radius.dump": (2, 0, "line 12: radius must be positive, found 0.0"),

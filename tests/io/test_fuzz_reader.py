@@ -149,5 +149,10 @@ def check_reader(data, kind="plain", cut=0):
 @example((BASES[0].replace(b"NUMBER OF ATOMS\n4", b"NUMBER OF ATOMS\n1000000000000000"), "plain", 0))  # MemoryError
 @example((BASES[0].replace(b"0 0.01\n0 0.01\n0 0.01", b"-1e308 1e308\n0 0.01\n0 0.01"), "plain", 0))  # overflow
 @example((BASES[0].replace(b"1 1 0.00", b"1 1 1e308 0.00"), "plain", 0))  # RuntimeWarning in binning
+@example((BASES[0].replace(b"0 0.01\n0 0.01\n0 0.01", b"0 1e308\n0 0.01\n0 0.01"), "plain", 0))  # h**2 overflow
+@example((BASES[0].replace(b"1 1 0.00", b"1.5 1 0.00", 1), "plain", 0))  # a float id
+@example((BASES[0].replace(b"1 1 0.00", b"1 -1 0.00", 1), "plain", 0))  # a negative type
+@example((BASES[0].replace(b"TIMESTEP\n0", b"TIMESTEP\n9999999999999999999999"), "plain", 0))  # int64
+@example((BASES[0].replace(b" 0.00025\n", b" 1e200\n", 1), "plain", 0))  # the volume d^3 overflows
 def test_fuzz_text_reader(case):
     check_reader(*case)

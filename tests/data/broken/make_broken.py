@@ -60,6 +60,7 @@ def text_cases():
     yield "huge_velocity_inf.dump", frame(0, lines=edit(r, 1, 5, "1e400"))
     yield "huge_positions_1e308.dump", frame(0, lines=edit(r, 1, 2, "1e308"))
     yield "huge_box_1e308.dump", frame(0).replace("0 0.01\n0 0.01\n0 0.01", "-1e308 1e308\n0 0.01\n0 0.01")
+    yield "huge_box_edge_1e308.dump", frame(0).replace("0 0.01\n0 0.01\n0 0.01", "0 1e308\n0 0.01\n0 0.01")
     yield "nan_position.dump", frame(0, lines=edit(r, 3, 3, "nan"))
     yield "negative_radius.dump", frame(0, lines=edit(r, 2, 8, "-0.00025"))
     yield "zero_radius.dump", frame(0, lines=edit(r, 2, 8, "0"))
