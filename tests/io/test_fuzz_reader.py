@@ -7,7 +7,7 @@ documented UserWarnings; what reads must analyse without a crash or a RuntimeWar
 turns those into errors). Any other exception is a crasher: the ones found are kept as
 regression files in tests/data/broken/ and as the explicit examples below.
 
-The CI budget is about 20 s (``max_examples`` below). A longer session outside CI::
+The CI budget is about 15 s (``max_examples`` below). A longer session outside CI::
 
     NEQDIAG_FUZZ_EXAMPLES=20000 python -m pytest tests/io/test_fuzz_reader.py -p no:cacheprovider
 """
@@ -25,7 +25,7 @@ from neqdiag.errors import NeqdiagError
 from neqdiag.io import iter_frames
 from neqdiag.pipeline import analyze
 
-N_EXAMPLES = int(os.environ.get("NEQDIAG_FUZZ_EXAMPLES", "250"))
+N_EXAMPLES = int(os.environ.get("NEQDIAG_FUZZ_EXAMPLES", "2500"))  # about 15 s on one core
 
 HEAD = ("ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS {flags}\n"
         "0 0.01\n0 0.01\n0 0.01\nITEM: ATOMS id type x y z vx vy vz radius\n")
