@@ -192,6 +192,12 @@ class H5mdReader:
                 raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
                                  frame=k_pos)
             return None, None
+        if len(hit) > 1:
+            # the same step written more than once (a rerun appended to a file): take the
+            # occurrence with the rank of this position frame among the position frames of that step
+            pos_steps = self._pos[1]
+            rank = int(np.count_nonzero(np.asarray(pos_steps[:k_pos]) == step)) if pos_steps is not None else 0
+            return value[int(hit[min(rank, len(hit) - 1)])], value
         return value[int(hit[0])], value
 
     def _box(self, step, k):
@@ -234,7 +240,9 @@ class H5mdReader:
         value = self._pos[0]
         pos = np.asarray(value[k], dtype=np.float64) * self._scale(value, "length")
         ids, _ = self._at("id", step, k)
-        present = np.ones(len(pos), bool) if ids is None else np.asarray(ids) >= 0
+        present = slice(None) if ids is None else np.asarray(ids) >= 0
+        if not isinstance(present, slice) and present.all():
+            present = slice(None)  # every slot filled: views, not copies
         pos = pos[present]
         vel, vds = self._at("velocity", step, k, required=self.need_velocity)
         if vel is None:

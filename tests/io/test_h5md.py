@@ -149,3 +149,21 @@ def test_vtk_to_h5md_keeps_float32_precision_floor(tmp_path):
         a.timestep = b.timestep
         _same(a, b)
         np.testing.assert_array_equal(a.attrs["velocity_quantum"], b.attrs["velocity_quantum"])
+
+
+def test_round_trip_with_repeated_timesteps_and_changing_count(tmp_path):
+    """Frames that share a timestep (a rerun appended to a dump) keep their own particles."""
+    from neqdiag.io import iter_frames
+    from neqdiag.io.h5md import write_h5md
+    from neqdiag.io.lammps import write_lammps_dump
+    from neqdiag.synthetic import Hole
+
+    sc = Hole((6, 6, 1), 20)
+    snaps = [sc.sample(seed=k) for k in range(3)]  # all at timestep 0, different particle counts
+    assert len({s.n_particles for s in snaps}) > 1
+    write_lammps_dump(tmp_path / "d.dump", snaps)
+    write_h5md(tmp_path / "d.h5", iter_frames(tmp_path / "d.dump"))
+    for a, b in zip(iter_frames(tmp_path / "d.dump"), iter_frames(tmp_path / "d.h5")):
+        assert a.n_particles == b.n_particles
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.velocities, b.velocities)
