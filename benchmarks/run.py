@@ -91,20 +91,37 @@ def stage_times(path, grid, repeat):
     return out
 
 
+def end_to_end_inprocess(path, cells, workers=1):
+    """dump -> four criteria -> PDFs -> netCDF + JSON through the public API, in this process."""
+    from neqdiag.pipeline import analyze, write_summary
+
+    d = tempfile.mkdtemp()
+
+    def run():
+        w = NetCDFFrameWriter(os.path.join(d, "o.nc"), overwrite=True)
+        _, summary = analyze(path, cells=tuple(cells), restitution=0.9, criteria=CRITERIA, writer=w,
+                             workers=workers)
+        w.close(success=True)
+        write_summary(summary, os.path.join(d, "o.json"), overwrite=True)
+    return run, d
+
+
 def end_to_end(path, cells, workers=1):
     """The CLI job: dump -> four criteria -> PDFs -> netCDF + JSON, in a fresh process."""
     d = tempfile.mkdtemp()
     cmd = [sys.executable, "-m", "neqdiag.cli", "analyze", path, "--cells", *map(str, cells), "--restitution",
            "0.9", "-o", os.path.join(d, "o.nc"), "--summary", os.path.join(d, "o.json"), "--quiet",
            "--workers", str(workers)]
+    # GNU time reports the peak RSS of its own (small) child; wait4 on a child forked from this
+    # large benchmark process would count pages inherited from it.
+    timer = shutil.which("time") or "/usr/bin/time"
     t = time.perf_counter()
-    p = subprocess.Popen(cmd)
-    _, status, usage = os.wait4(p.pid, 0)
+    p = subprocess.run([timer, "-f", "%M", *cmd], capture_output=True, text=True)
     wall = time.perf_counter() - t
-    if status != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed")
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed: {p.stderr[-500:]}")
     shutil.rmtree(d)
-    return wall, usage.ru_maxrss / 1024.0  # MiB
+    return wall, int(p.stderr.strip().splitlines()[-1]) / 1024.0  # MiB
 
 
 def python_startup():
@@ -162,6 +179,7 @@ def main(argv=None):
     ap.add_argument("--out", default=os.path.join(HERE, "results.json"))
     args = ap.parse_args(argv)
     n100k, n1m = (20_000, 100_000) if args.quick else (100_000, 1_000_000)
+    nframes50 = 10 if args.quick else 50
     tmp = tempfile.mkdtemp(prefix="neqdiag-bench-")
     res = {"machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version(),
                        "fast_parser": nd.io._parse.HAVE_FAST_PARSER if hasattr(nd.io, "_parse") else False},
@@ -186,7 +204,21 @@ def main(argv=None):
             meta = frame_offsets(path)
             case["pandas_read_s_per_frame"] = best(pandas_read(path, meta), args.repeat) / frames
             case["ovito_read_bin_s"] = best(ovito_read_bin(path, cells), args.repeat)
-            case["neqdiag_end_to_end_s"] = min(end_to_end(path, cells)[0] for _ in range(args.repeat))
+            run, d = end_to_end_inprocess(path, cells)
+            run()  # warm: imports (xarray probes dask on first use), page cache
+            case["neqdiag_end_to_end_s"] = best(run, args.repeat)
+            shutil.rmtree(d)
+            case["neqdiag_cli_fresh_process_s"] = min(end_to_end(path, cells)[0] for _ in range(args.repeat))
+            from neqdiag.io.h5md import write_h5md
+
+            h5 = path + ".h5"
+            write_h5md(h5, iter_frames(path))
+            case["h5md_MB"] = os.path.getsize(h5) / 1e6
+            case["read_h5md_s_per_frame"] = best(lambda: list(iter_frames(h5)), args.repeat) / frames
+            run, d = end_to_end_inprocess(h5, cells)
+            run()
+            case["neqdiag_end_to_end_h5md_s"] = best(run, args.repeat)
+            shutil.rmtree(d)
             res["cases"].append(case)
             print(json.dumps(case, indent=1), flush=True)
         # memory and workers: 1 vs 50 frames of the same size
@@ -194,13 +226,19 @@ def main(argv=None):
         p50 = os.path.join(tmp, "fifty.dump")
         cells = (30, 30, 30)
         make_dump(p1, n100k, 1, cells)
-        make_dump(p50, n100k, 50 if not args.quick else 10, cells)
+        make_dump(p50, n100k, nframes50, cells)
         w1, rss1 = end_to_end(p1, cells)
         w50, rss50 = end_to_end(p50, cells)
-        w50_2, _ = end_to_end(p50, cells, workers=2)
         res["memory"] = {"rss_MiB_1_frame": rss1, "rss_MiB_50_frames": rss50, "wall_1": w1, "wall_50": w50}
-        res["workers"] = {"wall_1_worker": w50, "wall_2_workers": w50_2, "speedup": w50 / w50_2}
-        res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), 1)
+        one, d1 = end_to_end_inprocess(p50, cells, workers=1)
+        two, d2 = end_to_end_inprocess(p50, cells, workers=2)
+        one()
+        t1, t2 = best(one, args.repeat), best(two, args.repeat)
+        shutil.rmtree(d1)
+        shutil.rmtree(d2)
+        res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2}
+        res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), args.repeat)
+        res["frames_in_multi_frame_case"] = nframes50
         print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
