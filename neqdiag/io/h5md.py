@@ -228,6 +228,12 @@ class H5mdReader:
                 raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
                                  frame=k_pos)
             return None, None
+        if len(hit) > 1:
+            # the same step written more than once (a rerun appended to a file): take the
+            # occurrence with the rank of this position frame among the position frames of that step
+            pos_steps = self._pos[1]
+            rank = int(np.count_nonzero(np.asarray(pos_steps[:k_pos]) == step)) if pos_steps is not None else 0
+            return value[int(hit[min(rank, len(hit) - 1)])], value
         return value[int(hit[0])], value
 
     def _box(self, step, k):
@@ -277,7 +283,9 @@ class H5mdReader:
         ids, _ = self._at("id", step, k)
         if ids is not None:
             ids = self._per_particle("id", ids, n_slots, k)
-        present = np.ones(n_slots, bool) if ids is None else ids >= 0
+        present = slice(None) if ids is None else ids >= 0
+        if not isinstance(present, slice) and present.all():
+            present = slice(None)  # every slot filled: views, not copies
         pos = pos[present]
         vel, vds = self._at("velocity", step, k, required=self.need_velocity)
         if vel is None:
