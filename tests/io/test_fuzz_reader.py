@@ -138,7 +138,8 @@ def check_reader(data, kind="plain", cut=0):
             assert (s.diameters > 0).all()
 
 
-# Crashers the fuzzer found (each also kept as a file in tests/data/broken/): see README there
+# Crashers the fuzzers found, kept as explicit examples (the corpus files show the same cases; see
+# tests/data/broken/README.md for when each was found)
 @settings(max_examples=N_EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow],
           database=None)
 @given(mutated())
