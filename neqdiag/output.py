@@ -22,6 +22,18 @@ __all__ = ["NetCDFFrameWriter", "part_path"]
 _DIMS = ("frame",) + AXES
 
 
+def _one_chunk_cache(var):
+    """Cache one chunk per variable: each frame's chunk is written once and never reread.
+
+    netCDF's default per-variable chunk cache (tens of MB) would otherwise keep
+    every written frame of every variable in memory, so peak memory would
+    grow with the number of frames.
+    """
+    chunks = var.chunking()
+    if isinstance(chunks, (list, tuple)):
+        var.set_var_chunk_cache(size=int(np.prod(chunks)) * var.dtype.itemsize, nelems=1, preemption=1.0)
+
+
 def part_path(path):
     """Name of the in-progress file for ``path``."""
     return os.fspath(path) + ".part"
@@ -76,6 +88,8 @@ class NetCDFFrameWriter:
         done = np.ma.filled(np.asarray(done), 0)
         # frames are written in order: the complete ones are a prefix
         self.n_done = int(np.argmin(done)) if np.any(done == 0) else int(len(done))
+        for var in nc.variables.values():
+            _one_chunk_cache(var)
         self._nc = nc
 
     def completed(self):
@@ -102,8 +116,9 @@ class NetCDFFrameWriter:
         for name, da in ds.data_vars.items():
             dtype = "i4" if np.issubdtype(da.dtype, np.integer) else "f8"
             dims = ("frame",) + tuple(a for a in AXES if a in da.dims)  # e.g. a per-column bed surface
-            var = nc.createVariable(name, dtype, dims, zlib=self.compress, complevel=1,
-                                    chunksizes=(1,) + tuple(ds.sizes[a] for a in dims[1:]))
+            chunks = (1,) + tuple(ds.sizes[a] for a in dims[1:])
+            var = nc.createVariable(name, dtype, dims, zlib=self.compress, complevel=1, chunksizes=chunks)
+            _one_chunk_cache(var)
             var.setncatts({k: _nc_attr(v) for k, v in da.attrs.items()})
             var.setncattr("coordinates", "time timestep")
         nc.setncatts({k: _nc_attr(v) for k, v in ds.attrs.items()})

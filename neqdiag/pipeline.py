@@ -142,7 +142,10 @@ def _serial_results(snapshots, cells, bounds, opts, skip):
         else:
             _check_box(snap, grid, k)
         if k >= skip:
-            yield grid, analyze_frame(snap, grid, **opts), snap.time, snap.timestep
+            ds, time, timestep = analyze_frame(snap, grid, **opts), snap.time, snap.timestep
+            del snap  # release this frame's particles before the reader parses the next
+            yield grid, ds, time, timestep
+            del ds
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
@@ -241,6 +244,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
             steps.append(timestep)
         if progress is not None:
             progress.update()
+        del ds  # streamed: keep nothing of this frame while the next one is read
     if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
     if acc.flags.get("theta_unresolved"):
