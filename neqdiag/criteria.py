@@ -432,6 +432,10 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
             flags[solids & ~(out["D"] > 0) & ~single] |= FLAGS["nonpositive_denominator"][0]
         if "Kn_vel" in wanted:
             flags[solids & (speed == 0)] |= FLAGS["zero_velocity"][0]
+            # the mean of N velocities scatters by sqrt(theta / N) per component: a speed
+            # below twice sqrt(3 theta / N) is not distinguishable from zero
+            noise = 2.0 * np.sqrt(3.0 * np.where(count >= 2, theta, np.nan) / np.where(count > 0, count, np.nan))
+            flags[solids & (count >= 2) & (speed < noise)] |= FLAGS["speed_within_noise"][0]
 
     for c in CRITERIA:
         if c in out:

@@ -23,6 +23,8 @@ FLAGS = {
                               "(rounding supplies > 10 % of it)"),
     "below_noise_floor": (512, "a gradient criterion does not exceed what an equilibrium sample with the "
                                "same cells reads by noise alone (see <criterion>_floor)"),
+    "speed_within_noise": (1024, "|u_s| below twice its sampling error sqrt(3 theta / N): Kn_vel is "
+                                 "dominated by the noise of its denominator (near a zero-velocity plane)"),
 }
 
 

@@ -141,3 +141,17 @@ def test_unknown_criterion_and_bad_restitution():
         nd.compute_criteria(ds, restitution=0.9, criteria="I_x")
     with pytest.raises(nd.NeqdiagError, match="restitution"):
         nd.compute_criteria(ds, restitution=1.5)
+
+
+def test_flag_speed_within_noise_near_the_zero_velocity_plane():
+    """Sampled shear: cells next to u_x = 0 have |u_s| within noise and are flagged; the walls are not."""
+    from neqdiag.synthetic import Shear
+
+    sc = Shear((6, 10, 6), 60)
+    b = nd.bin_particles(sc.sample(seed=3), sc.grid)
+    f = nd.compute_criteria(b, restitution=0.9, criteria="Kn_vel")["flags"].values
+    hit = (f & FLAGS["speed_within_noise"][0]) != 0
+    # |u| = gamma |y| against 2 sqrt(3 theta / 60) = 0.45 sqrt(theta); gamma L_y / 2 = sqrt(theta):
+    # the two middle rows (|u| = 0.1 sqrt(theta)) are within noise, the outer rows (0.9 sqrt(theta)) are not
+    assert hit[:, 4:6, :].mean() > 0.7
+    assert not hit[:, [0, 9], :].any()
