@@ -108,7 +108,8 @@ def test_floor_flag_and_summary():
     sc = Uniform((6, 6, 6), 30, drift=(0.1, 0.0, 0.0))
     ds, summary = analyze_frames([sc.sample(seed=0)], cells=(6, 6, 6), restitution=0.9, bootstrap=0)
     bit = nd.FLAGS["below_noise_floor"][0]
-    assert bit == 512 and list(nd.FLAGS)[-1] == "below_noise_floor"  # appended after theta_unresolved (256)
+    names = list(nd.FLAGS)
+    assert bit == 512 and names.index("below_noise_floor") == names.index("theta_unresolved") + 1  # after 256
     nf = summary["noise_floor"]
     flagged = np.count_nonzero(ds["flags"].values & bit)
     assert nf["flagged_cells"] == flagged and nf["flagged_fraction"] == pytest.approx(flagged / 216)
