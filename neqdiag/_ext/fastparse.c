@@ -21,6 +21,31 @@
 static const double POW10[23] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
                                  1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
 
+/* Whether a token has the form Python's float() accepts without help: [sign] digits, '.', exponent,
+ * or inf / infinity / nan in any case. strtod alone would also take leading whitespace (vertical
+ * tab, form feed), hexadecimal "0x10" and "nan(...)", which float() refuses. */
+static int plain_token(const char *b, size_t len) {
+    size_t i = 0;
+    if (i < len && (b[i] == '+' || b[i] == '-')) i++;
+    if (i == len) return 0;
+    if ((b[i] | 32) == 'i' || (b[i] | 32) == 'n') {
+        static const char *words[3] = {"inf", "infinity", "nan"};
+        for (int w = 0; w < 3; w++) {
+            size_t n = strlen(words[w]);
+            if (len - i != n) continue;
+            size_t k = 0;
+            while (k < n && (b[i + k] | 32) == words[w][k]) k++;
+            if (k == n) return 1;
+        }
+        return 0;
+    }
+    for (; i < len; i++) {
+        char c = b[i];
+        if (!((c >= '0' && c <= '9') || c == '.' || c == 'e' || c == 'E' || c == '+' || c == '-')) return 0;
+    }
+    return 1;
+}
+
 /* Parse one number starting at p (no leading blanks), ending before end.
  * On success store it in *val and return the pointer past it; NULL if not a number. */
 static const char *parse_number(const char *p, const char *end, double *val) {
@@ -71,7 +96,7 @@ slow: {
         buf[len] = 0;
         char *stop;
         double d = strtod(buf, &stop);
-        int ok = (stop == buf + len) && memchr(buf, 0, len) == NULL;
+        int ok = (stop == buf + len) && memchr(buf, 0, len) == NULL && plain_token(buf, len);
         if (buf != small) free(buf);
         if (!ok) return NULL;
         *val = d;

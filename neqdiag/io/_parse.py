@@ -7,6 +7,7 @@ same job, slower.
 """
 
 import io
+import re
 import warnings
 
 import numpy as np
@@ -19,6 +20,9 @@ except ImportError:  # no compiler at install time
 __all__ = ["parse_table", "TableError", "HAVE_FAST_PARSER"]
 
 HAVE_FAST_PARSER = _c_parse is not None
+
+_BLANKS = re.compile(rb"[ \t\r]+")  # the separators of the C parser
+_ODD_BLANKS = re.compile(rb"[^\x20-\x7e\t\n\r]")  # control or non-ASCII bytes: numpy/Python may take some as blanks
 
 _REASONS = {1: "too few values", 2: "too many values", 3: "a value that is not a number",
             4: "the data end early"}
@@ -97,7 +101,10 @@ def _numpy_parse(buf, nrows, ncols):
         pos = nl + 1
     block = mv[:pos]
     rows = block.splitlines()
+    odd = _ODD_BLANKS.search(block) is not None  # numpy and Python split on these, the C parser does not
     try:
+        if odd:
+            raise ValueError
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             table = np.loadtxt(io.BytesIO(block), dtype=np.float64, ndmin=2, comments=None)
@@ -106,12 +113,14 @@ def _numpy_parse(buf, nrows, ncols):
     except ValueError:
         pass
     for k, line in enumerate(rows):
-        parts = line.split()
+        parts = [t for t in _BLANKS.split(line) if t] if odd else line.split()
         text = line[:80].decode("ascii", "replace")
         for j, p in enumerate(parts):  # same order of checks as the C parser
             if j >= ncols:
                 raise TableError(k, j, _REASONS[2], text)
             try:
+                if (odd and _ODD_BLANKS.search(p)) or b"_" in p:
+                    raise ValueError  # float() strips a vertical tab, NBSP, ... and reads '1_0'; C does not
                 float(p)
             except ValueError:
                 raise TableError(k, j, _REASONS[3], text) from None

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from neqdiag.io._parse import HAVE_FAST_PARSER, TableError, parse_table
@@ -53,6 +53,12 @@ def test_stops_after_block(fast):
 
 @settings(max_examples=300, deadline=None)
 @given(st.binary(max_size=200), st.integers(1, 4), st.integers(1, 4))
+@example(b"0\x0b", 1, 1)  # a vertical tab: numpy split on it, the C parser does not (found by this test)
+@example(b"\x0b0", 1, 1)  # strtod skipped a leading vertical tab
+@example(b"0x10", 1, 1)  # strtod read hexadecimal, float() does not
+@example(b"1_0", 1, 1)  # float() reads digit separators, the C parser does not
+@example(b"nan(1)", 1, 1)
+@example(b"0\xa0", 1, 1)  # a non-breaking space: numpy took it as a blank
 def test_fuzz_never_crashes_and_paths_agree(data, nrows, ncols):
     """Arbitrary bytes: either a table or a TableError, the same from both parsers."""
     results = []
