@@ -177,6 +177,8 @@ def main(argv=None):
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--out", default=os.path.join(HERE, "results.json"))
+    ap.add_argument("--only-batch", action="store_true",
+                    help="rerun only the memory and workers measurements, keeping the cases of --out")
     args = ap.parse_args(argv)
     n100k, n1m = (20_000, 100_000) if args.quick else (100_000, 1_000_000)
     nframes50 = 10 if args.quick else 50
@@ -189,7 +191,11 @@ def main(argv=None):
 
         res["machine"]["fast_parser"] = _parse.HAVE_FAST_PARSER
         res["startup_s"] = python_startup()
-        for label, n, cells, frames in [
+        if args.only_batch:
+            with open(args.out) as fh:
+                old = json.load(fh)
+            res["cases"], res["startup_s"] = old["cases"], old["startup_s"]
+        for label, n, cells, frames in [] if args.only_batch else [
             ("100k, 3D 30x30x30", n100k, (30, 30, 30), 5),
             ("100k, pseudo-2D 180x30x1", n100k, (180, 30, 1), 5),
             ("1M, 3D 60x60x60", n1m, (60, 60, 60), 2),
