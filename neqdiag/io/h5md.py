@@ -29,6 +29,7 @@ from ..errors import InputError, NeqdiagError
 from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
+from ._base import IndexedReader
 from .box import orthogonal_cell
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
@@ -87,7 +88,7 @@ def _element(group, name):
 
 
 @register
-class H5mdReader:
+class H5mdReader(IndexedReader):
     """Stream the frames of an H5MD file as SI snapshots.
 
     Parameters
@@ -176,12 +177,6 @@ class H5mdReader:
         with open(path, "rb") as fh:
             return fh.read(8) == b"\x89HDF\r\n\x1a\n"
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
     def close(self):
         if self._f:
             self._f.close()
@@ -202,17 +197,6 @@ class H5mdReader:
 
     def first_timestep(self):
         return int(self._pos[1][0])
-
-    def time_of(self, info):
-        return info.time
-
-    def __iter__(self):
-        return self.read()
-
-    def read(self, frames=None):
-        infos = self.index() if frames is None else frames
-        for info in infos:
-            yield self._frame(info)
 
     def _at(self, name, step, k_pos, required=False):
         """Value of element ``name`` at ``step``; (None, None) if absent (an error if ``required``)."""

@@ -26,6 +26,7 @@ from ..errors import InputError, NeqdiagError
 from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
+from ._base import IndexedReader
 from ._stream import ByteStream
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps import FrameInfo
@@ -45,7 +46,7 @@ def _bounding_box(path, pos, d):
 
 
 @register
-class TableReader:
+class TableReader(IndexedReader):
     """Column-mapped CSV or whitespace tables."""
 
     format = "table"
@@ -67,12 +68,6 @@ class TableReader:
     @staticmethod
     def guess_can_open(path):
         return False  # by extension only: a table has no signature
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
 
     def _load(self):
         if self._frames is not None:
@@ -134,21 +129,7 @@ class TableReader:
             out.append(FrameInfo(self.path, k, -1, ln, step, len(d), t))
         return out
 
-    def first_timestep(self):
-        return self.index()[0].timestep
-
-    def time_of(self, info):
-        return info.time
-
-    def __iter__(self):
-        return self.read()
-
-    def read(self, frames=None):
-        infos = self.index() if frames is None else frames
-        for info in infos:
-            yield self._snapshot(info)
-
-    def _snapshot(self, info):
+    def _frame(self, info):
         data, _, line = self._frames[info.index]
         col = {c: data[:, j] for j, c in enumerate(self._names)}
         u, n = self.units, len(data)
@@ -176,7 +157,7 @@ class TableReader:
 
 
 @register
-class NpzReader:
+class NpzReader(IndexedReader):
     """NumPy ``.npz`` archives with the arrays listed in the module docstring."""
 
     format = "npz"
@@ -209,10 +190,7 @@ class NpzReader:
     def guess_can_open(path):
         return False
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
+    def close(self):
         self._z.close()
 
     def _get(self, name, k, frame_ndim):
@@ -227,15 +205,6 @@ class NpzReader:
         n = self._z["positions"].shape[-2]
         return [FrameInfo(self.path, k, -1, -1, int(np.atleast_1d(steps)[k]), n, float(np.atleast_1d(times)[k]))
                 for k in range(self.nframes)]
-
-    def first_timestep(self):
-        return self.index()[0].timestep
-
-    def time_of(self, info):
-        return info.time
-
-    def __iter__(self):
-        return self.read()
 
     def read(self, frames=None):
         u = self.units

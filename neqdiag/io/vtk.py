@@ -29,6 +29,7 @@ from ..errors import InputError, NeqdiagError
 from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
+from ._base import IndexedReader
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
 from .precision import float_quantum
@@ -224,7 +225,7 @@ def _find(point_data, key, mapping):
 
 
 @register
-class VtpReader:
+class VtpReader(IndexedReader):
     """One particle snapshot per ``.vtp`` file.
 
     Parameters
@@ -263,12 +264,6 @@ class VtpReader:
         with open(path, "rb") as fh:
             return b"<VTKFile" in fh.read(1024)
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
-
     def index(self):
         return [FrameInfo(self.path, 0, 0, 1, -1, -1, float("nan"))]
 
@@ -279,9 +274,6 @@ class VtpReader:
         if self.time is not None:
             return self.time
         return _VtkFile(self.path).time * self.units.time
-
-    def __iter__(self):
-        return self.read()
 
     def read(self, frames=None):
         yield self.snapshot()
@@ -359,7 +351,7 @@ class VtpReader:
 
 
 @register
-class PvdReader:
+class PvdReader(IndexedReader):
     """A ``.pvd`` collection: its DataSet entries give the ``.vtp`` files and their times."""
 
     format = "pvd"
@@ -400,23 +392,11 @@ class PvdReader:
         with open(path, "rb") as fh:
             return b"Collection" in fh.read(2048)
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        pass
-
     def index(self):
         return [FrameInfo(f, k, 0, 1, -1, -1, t) for k, (f, t) in enumerate(self.entries)]
 
     def first_timestep(self):
         return None
-
-    def time_of(self, info):
-        return info.time
-
-    def __iter__(self):
-        return self.read()
 
     def read(self, frames=None):
         for info in self.index() if frames is None else frames:
