@@ -15,8 +15,8 @@ import numpy as np
 
 from .._atomic import atomic_path
 from ..errors import NeqdiagError
-from ..io.lammps import open_text, write_lammps_dump
-from ..snapshot import Snapshot
+from ..io import iter_frames
+from ..io.lammps import write_lammps_dump
 from .engines import engine_version, find_engine, run_engine
 from .scripts import floor_stl, lammps_script, liggghts_script, liggghts_wall_stiffness, liggghts_youngs_modulus
 from .setup import SETUPS
@@ -103,47 +103,20 @@ def run_scene(name, directory, *, engine=None, overwrite=False, timeout=None, **
     return _jsonable(meta)
 
 
-def _triclinic_frames(path):
-    """Frames of a LAMMPS dump with a (possibly) triclinic box: (step, bounds, tilt, columns, table)."""
-    with open_text(path) as fh:
-        lines = fh.read().splitlines()
-    k = 0
-    while k < len(lines):
-        if lines[k] != "ITEM: TIMESTEP":
-            raise NeqdiagError(f"{path}: line {k + 1}: expected 'ITEM: TIMESTEP', found {lines[k]!r}")
-        step = int(lines[k + 1])
-        n = int(lines[k + 3])
-        bounds = np.array([[float(v) for v in lines[k + 5 + a].split()] for a in range(3)])
-        cols = lines[k + 8].split()[2:]
-        table = np.array([ln.split() for ln in lines[k + 9:k + 9 + n]], dtype=float).reshape(n, len(cols))
-        yield step, bounds, cols, table
-        k += 9 + n
-
-
 def orthogonal_shear_dump(tri_path, out_path, *, dt):
     """Rewrite the sheared (triclinic) dump as an orthogonal one.
 
-    With Lees-Edwards boundaries along y and shear along x, the periodic image
-    of a particle along x is x + L_x at the same y, so wrapping x into
-    [x_lo, x_lo + L_x) gives an orthogonal view of the same particles; y is
-    declared non-periodic (``ff``) because the images across y move at
-    +-gamma_dot L_y, and a periodic gradient across that boundary would be
-    wrong. Velocities are the lab-frame ones the engine integrates.
+    The LAMMPS reader already maps a sheared box into the orthogonal cell
+    along its first lattice vector (x wrapped at the same y, the ``remap v``
+    velocity change applied to particles the engine has not re-wrapped yet;
+    see :mod:`neqdiag.io.box`). Here y is declared non-periodic (``ff``):
+    with Lees-Edwards boundaries its images move at +-gamma_dot L_y, and a
+    periodic gradient across that boundary would be wrong.
     """
     snaps = []
-    for step, b, cols, t in _triclinic_frames(tri_path):
-        c = {name: t[:, i] for i, name in enumerate(cols)}
-        xy = b[0, 2] if b.shape[1] > 2 else 0.0
-        xlo = b[0, 0] - min(0.0, xy)
-        xhi = b[0, 1] - max(0.0, xy)
-        box = np.array([[xlo, xhi], b[1, :2], b[2, :2]])
-        pos = np.column_stack([c["x"], c["y"], c["z"]])
-        for a in range(3):  # positions drift slightly out of the box between neighbour-list rebuilds
-            lo, hi = box[a]
-            pos[:, a] = lo + np.mod(pos[:, a] - lo, hi - lo)
-        snaps.append(Snapshot(pos, np.column_stack([c["vx"], c["vy"], c["vz"]]), 2.0 * c["radius"], box,
-                              periodic=(True, False, True), time=step * dt, timestep=step,
-                              ids=c["id"].astype(np.int64)))
+    for snap in iter_frames(tri_path, format="lammps", dt=dt):
+        snap.periodic = (True, False, True)
+        snaps.append(snap)
     if not snaps:
         raise NeqdiagError(f"{tri_path}: no frames")
     write_lammps_dump(out_path, snaps)
