@@ -30,17 +30,10 @@ from neqdiag.output import NetCDFFrameWriter
 from neqdiag.pipeline import _Accumulator
 from neqdiag.synthetic import Hole
 
+from bench_io import best  # noqa: E402  (benchmarks/ is on sys.path when this script runs)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 CRITERIA = ["I_s", "Kn_frac", "Kn_gran", "Kn_vel"]
-
-
-def best(func, repeat):
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def make_dump(path, n_particles, frames, cells, *, gz=False):
