@@ -73,18 +73,98 @@ def unit_factor(unit):
     return factor
 
 
+class _Element:
+    """An H5MD element opened once per file: its value dataset, and which samples hold a step.
+
+    ``steps`` is None for a time-independent element (a plain dataset).
+    """
+
+    __slots__ = ("value", "steps", "time", "_where", "_small")
+
+    def __init__(self, value, steps, time):
+        self.value, self.steps, self.time = value, steps, time
+        self._where, self._small = None, None
+
+    def hits(self, step):
+        """Indices of the samples taken at ``step`` (in file order)."""
+        steps = np.asarray(self.steps)
+        if steps.ndim != 1 or steps.dtype.kind not in "iu":
+            return np.flatnonzero(steps == step).tolist()
+        if self._where is None:  # built once: a lookup per frame instead of a scan of every step
+            where = {}
+            for j, s in enumerate(steps.tolist()):
+                where.setdefault(s, []).append(j)
+            self._where = where
+        return self._where.get(step, ())
+
+    def sample(self, j):
+        """``value[j]`` (a fresh array); a small dataset (box edges, corners) is read once per file."""
+        value = self.value
+        if self._small is None:
+            self._small = value[()] if value.ndim and 0 < value.shape[0] and value.size <= _SMALL else False
+        if self._small is False or j >= len(self._small):  # out of range: h5py's own error
+            return value[j]
+        return self._small[j].copy()
+
+
+# datasets of at most this many values (box elements: 3 or 9 per frame) are read whole, once per file
+_SMALL = 1 << 16
+
+
 def _element(group, name):
-    """(value dataset, step array or None, time array or None) of an H5MD element, or None."""
+    """The H5MD element ``name`` of ``group`` as an :class:`_Element`, or None."""
     if name not in group:
         return None
     obj = group[name]
     if hasattr(obj, "shape"):  # a plain dataset: time-independent
-        return obj, None, None
+        return _Element(obj, None, None)
     if "value" not in obj:
         return None
     step = obj["step"][()] if "step" in obj else None
     time = obj["time"] if "time" in obj else None
-    return obj["value"], step, time
+    return _Element(_frame_cached(obj, "value"), step, time)
+
+
+# largest chunk cache given to one per-particle dataset whose chunks span several frames
+_CACHE_MAX = 64 << 20
+
+
+def _frame_cached(group, name):
+    """Dataset ``group[name]`` with a chunk cache fit for reading it one frame after the next.
+
+    HDF5's default cache (1 MiB per dataset) holds the chunks a frame touches if they are
+    small, and then copies each twice (file -> cache -> array). A chunk of one frame is
+    read once: no cache, straight into the array. Chunks of several frames are kept while
+    the next frames read them, if one frame's chunks fit in ``_CACHE_MAX``.
+    """
+    import h5py
+
+    ds = group[name]
+    chunks = ds.chunks
+    if chunks is None or ds.ndim < 2:
+        return ds
+    if chunks[0] == 1:
+        nbytes, nslots = 0, 1
+    else:
+        n_chunks = int(np.prod([-(-n // c) for n, c in zip(ds.shape[1:], chunks[1:])]))
+        nbytes = n_chunks * int(np.prod(chunks)) * ds.dtype.itemsize
+        if nbytes <= 1 << 20 or nbytes > _CACHE_MAX:
+            return ds
+        nslots = 10 * n_chunks + 1
+    dapl = h5py.h5p.create(h5py.h5p.DATASET_ACCESS)
+    dapl.set_chunk_cache(nslots, nbytes, 0.75)
+    return h5py.Dataset(h5py.h5d.open(group.id, name.encode(), dapl))
+
+
+def _read_rows(value, j, rows):
+    """``value[j, :rows]`` of a per-particle dataset [frame][slot](...) into a fresh array.
+
+    A hyperslab read straight into the output (no h5py fancy indexing, no copy after).
+    """
+    out = np.empty((rows, *value.shape[2:]), value.dtype)
+    if out.size:
+        value.read_direct(out, np.s_[j, :rows])
+    return out
 
 
 @register
@@ -105,6 +185,9 @@ class H5mdReader(IndexedReader):
     format = "h5md"
     extensions = (".h5", ".h5md", ".hdf5")
     options = ("units", "lj_scales", "diameter", "type_diameter", "type_density", "group", "need_velocity")
+    # read per-particle samples as hyperslabs of the present slots only; False reads each sample whole
+    # and selects the present slots in numpy (the plain reference the fast path is tested against)
+    fast = True
 
     def __init__(self, path, *, group=None, units="si", lj_scales=None, diameter=None, type_diameter=None,
                  type_density=None, need_velocity=True):
@@ -132,6 +215,9 @@ class H5mdReader(IndexedReader):
                              path=self.path)
         self.group = group
         self._g = self._f["particles"][group]
+        self._elements, self._scales, self._units_text = {}, {}, None
+        self._box_g = self._boundary = None
+        self._box_has = {}
         try:
             self._pos = self._check_position()
         except InputError:
@@ -139,7 +225,7 @@ class H5mdReader(IndexedReader):
             raise
 
     def _check_position(self):
-        """The position element (value, step, time), its layout checked: value [frame][N][3], numeric."""
+        """The position element, its layout checked: value [frame][N][3], numeric, one step per frame."""
         where = f"particles/{self.group}/position"
         obj = self._g.get("position")
         if obj is None:
@@ -149,7 +235,8 @@ class H5mdReader(IndexedReader):
             missing = "a group with 'value' and 'step'" if hasattr(obj, "shape") else " and ".join(
                 repr(n) for n in ("value", "step") if n not in obj) + " missing"
             raise InputError(f"{where} is not a time-dependent H5MD element ({missing})", path=self.path)
-        value, step, time = _element(self._g, "position")
+        el = self._open_element("position")
+        value, step, time = el.value, el.steps, el.time
         _check_numeric(value, f"{where}/value", self.path)
         if value.ndim != 3 or value.shape[2] != 3:
             raise InputError(f"{where}/value has shape {value.shape}; expected (frames, particles, 3)",
@@ -159,7 +246,14 @@ class H5mdReader(IndexedReader):
                              "per frame of value", path=self.path)
         if time is not None and time.shape != (value.shape[0],):
             raise InputError(f"{where}/time has shape {time.shape}; expected ({value.shape[0]},)", path=self.path)
-        return value, step, time
+        return el
+
+    def _open_element(self, name, parent=None):
+        """Element ``name`` of the particle group (or of ``parent``), opened once per file."""
+        key = (name, parent is None)
+        if key not in self._elements:
+            self._elements[key] = _element(self._g if parent is None else parent, name)
+        return self._elements[key]
 
     def _per_particle(self, name, v, n_slots, k, tail=()):
         """A per-particle array read for frame k, its shape checked against the position's."""
@@ -182,52 +276,108 @@ class H5mdReader(IndexedReader):
             self._f.close()
 
     def _scale(self, dataset, dim):
-        """SI factor of a dataset: its unit attribute, else the unit style's."""
-        unit = dataset.attrs.get("unit")
-        if unit is not None:
-            return unit_factor(unit)
-        return {"length": self.units.length, "velocity": self.units.velocity, "mass": self.units.mass,
+        """SI factor of a dataset: its unit attribute, else the unit style's (looked up once per file)."""
+        key = (id(dataset), dim)
+        if key not in self._scales:  # keeps the dataset alive, so that its id stays its own
+            unit = dataset.attrs.get("unit")
+            self._scales[key] = dataset, unit_factor(unit) if unit is not None else {
+                "length": self.units.length, "velocity": self.units.velocity, "mass": self.units.mass,
                 "time": self.units.time}[dim]
+        return self._scales[key][1]
 
     def index(self):
-        value, step, time = self._pos
+        value, step, time = self._pos.value, self._pos.steps, self._pos.time
         times = np.full(len(step), np.nan) if time is None else np.asarray(time[()], float) * self._scale(time, "time")
         return [FrameInfo(self.path, k, -1, -1, int(step[k]), int(value.shape[1]), float(times[k]))
                 for k in range(len(step))]
 
     def first_timestep(self):
-        return int(self._pos[1][0])
+        return int(self._pos.steps[0])
 
     def _at(self, name, step, k_pos, required=False):
-        """Value of element ``name`` at ``step``; (None, None) if absent (an error if ``required``)."""
-        el = _element(self._g, name)
+        """(element, sample index) of ``name`` at ``step``; index None if time-independent; None if absent.
+
+        Absent at ``step`` is an error if ``required``.
+        """
+        el = self._open_element(name)
         if el is None:
-            return None, None
-        value, steps, _ = el
-        if steps is None:
-            return value[()], value
-        hit = np.flatnonzero(np.asarray(steps) == step)
+            return None
+        if el.steps is None:
+            return el, None
+        hit = el.hits(step)
         if not len(hit):
             if required:
                 raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
                                  frame=k_pos)
-            return None, None
+            return None
         if len(hit) > 1:
             # the same step written more than once (a rerun appended to a file): take the
             # occurrence with the rank of this position frame among the position frames of that step
-            pos_steps = self._pos[1]
-            rank = int(np.count_nonzero(np.asarray(pos_steps[:k_pos]) == step)) if pos_steps is not None else 0
-            return value[int(hit[min(rank, len(hit) - 1)])], value
-        return value[int(hit[0])], value
+            pos_steps = self._pos.steps
+            rank = int(np.count_nonzero(np.asarray(pos_steps[:k_pos]) == step))
+            return el, int(hit[min(rank, len(hit) - 1)])
+        return el, int(hit[0])
 
-    def _box(self, step, k):
-        box_g = self._g.get("box")
-        if box_g is None:
+    def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False):
+        """Values of element ``name`` (located by ``_at``) in the present slots, shape and type checked.
+
+        ``present`` is a slice of slots or a boolean mask. A time-dependent sample of the expected
+        shape is read as a hyperslab of those slots; anything else is read whole, checked
+        (``_per_particle`` names what is wrong) and masked. A single value (0-d) is returned as
+        such if ``scalar``.
+        """
+        el, j = at
+        value = el.value
+        if (self.fast and j is not None and isinstance(present, slice) and value.dtype.kind in "biuf"
+                and value.shape[1:] == (n_slots, *tail) and j < value.shape[0]):
+            return _read_rows(value, j, n_slots if present.stop is None else present.stop)
+        v = self._per_particle(name, value[()] if j is None else value[j], n_slots, k, tail)
+        if scalar and not v.ndim:
+            return v
+        if v.ndim and isinstance(present, np.ndarray) and present.dtype.kind == "i":
+            return v.take(present, axis=0)  # the same values as a boolean mask gives, faster
+        return v[present]
+
+    def _present(self, ids):
+        """The slots holding a particle (id >= 0).
+
+        A slice where they lead (H5MD pads a frame at the end), else their indices; the
+        boolean mask itself where ``fast`` is off.
+        """
+        if ids is None or (self.fast and ids.size and ids.min() >= 0):  # one pass, no mask (NaN fails)
+            return slice(None)
+        present = ids >= 0
+        if present.all():
+            return slice(None)  # every slot filled: views, not copies
+        if self.fast and present.ndim == 1:
+            n = int(np.count_nonzero(present))
+            return slice(0, n) if present[:n].all() else np.flatnonzero(present)
+        return present
+
+    def _box_group(self, k):
+        """The box group and its boundary (looked up once per file; errors name the frame)."""
+        if self._box_g is None:
+            self._box_g = self._g.get("box", False)
+            if self._box_g is not False:
+                self._boundary = [b.decode() if isinstance(b, bytes) else str(b)
+                                  for b in self._box_g.attrs.get("boundary", [])]
+
+        if self._box_g is False:
             raise InputError(f"particles/{self.group} has no 'box' group", path=self.path, frame=k)
-        boundary = [b.decode() if isinstance(b, bytes) else str(b) for b in box_g.attrs.get("boundary", [])]
+        boundary = self._boundary
         if len(boundary) != 3 or any(b not in ("periodic", "none") for b in boundary):
             raise InputError(f"box boundary attribute must be three of 'periodic'/'none', found {boundary}",
                              path=self.path, frame=k)
+        return self._box_g, boundary
+
+    def _in_box(self, name):
+        """Whether the box group holds ``name`` (asked once per file)."""
+        if name not in self._box_has:
+            self._box_has[name] = name in self._box_g
+        return self._box_has[name]
+
+    def _box(self, step, k):
+        box_g, boundary = self._box_group(k)
         edges, ds = self._at_group(box_g, "edges", step, k)
         edges = np.asarray(edges)
         if edges.dtype.kind not in "biuf" or edges.shape not in ((3,), (3, 3)):
@@ -243,63 +393,64 @@ class H5mdReader(IndexedReader):
             tilt = np.array([edges[1, 0], edges[2, 0], edges[2, 1]])
             edges = np.diag(edges).copy()
         lower = None
-        if "neqdiag_lower" in box_g:
+        if self._in_box("neqdiag_lower"):
             lower, ds_l = self._at_group(box_g, "neqdiag_lower", step, k)
             lower = np.asarray(lower, float) * self._scale(ds_l, "length")
         return edges, tilt, lower, tuple(b == "periodic" for b in boundary)
 
     def _at_group(self, parent, name, step, k):
-        el = _element(parent, name)
+        el = self._open_element(name, parent)
         if el is None:
             raise InputError(f"particles/{self.group}/box has no '{name}'", path=self.path, frame=k)
-        value, steps, _ = el
+        value, steps = el.value, el.steps
         if steps is None:
             return value[()], value
-        hit = np.flatnonzero(np.asarray(steps) == step)
+        hit = el.hits(step)
         j = int(hit[0]) if len(hit) else int(np.searchsorted(steps, step, side="right") - 1)
-        return value[max(j, 0)], value
+        return el.sample(max(j, 0)), value
+
 
     def _frame(self, info):
         k, step = info.index, info.timestep
-        value = self._pos[0]
-        pos = np.asarray(value[k], dtype=np.float64) * self._scale(value, "length")
-        n_slots = len(pos)
-        ids, _ = self._at("id", step, k)
-        if ids is not None:
-            ids = self._per_particle("id", ids, n_slots, k)
-        present = slice(None) if ids is None else ids >= 0
-        if not isinstance(present, slice) and present.all():
-            present = slice(None)  # every slot filled: views, not copies
-        pos = pos[present]
-        vel, vds = self._at("velocity", step, k, required=self.need_velocity)
-        if vel is None:
+        value = self._pos.value
+        n_slots = value.shape[1]
+        at = self._at("id", step, k)
+        ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True)
+        present = self._present(ids)
+        pos = _si(self._slots("position", (self._pos, k), n_slots, k, present, (3,)), self._scale(value, "length"))
+        at = self._at("velocity", step, k, required=self.need_velocity)
+        if at is None:
             if self.need_velocity:
                 raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
             vel_si, quantum = np.zeros_like(pos), None
         else:
-            raw_v = self._per_particle("velocity", vel, n_slots, k, (3,))[present]
-            vel_si = raw_v.astype(np.float64) * self._scale(vds, "velocity")
-            quantum = float_quantum(raw_v) * self._scale(vds, "velocity") if raw_v.dtype.itemsize < 8 else None
-        col, scales = {}, {}
+            raw_v = self._slots("velocity", at, n_slots, k, present, (3,))
+            scale = self._scale(at[0].value, "velocity")
+            quantum = float_quantum(raw_v) * scale if raw_v.dtype.itemsize < 8 else None
+            vel_si = _si(raw_v, scale)
+        col, scales, species = {}, {}, None
         for name in ("diameter", "radius", "mass", "species"):
-            v, ds = self._at(name, step, k)
-            if v is not None:
-                v = self._per_particle(name, v, n_slots, k)
-                col["type" if name == "species" else name] = (v[present] if v.ndim else np.full(len(pos), v)).astype(float)
-                if name != "species":
-                    scales[name] = self._scale(ds, "mass" if name == "mass" else "length")
+            at = self._at(name, step, k)
+            if at is not None:
+                v = self._slots(name, at, n_slots, k, present, scalar=True)
+                v = v if v.ndim else np.full(len(pos), v)
+                if name == "species":
+                    # as numbers only for per-type sizes and densities: the only use of col['type']
+                    species = v
+                    col["type"] = v.astype(float) if self.type_diameter or self.type_density else v
+                    continue
+                col[name] = v.astype(float, copy=False)
+                scales[name] = self._scale(at[0].value, "mass" if name == "mass" else "length")
         try:
             d, m = diameters_and_masses(col, len(pos), diameter=self.diameter, type_diameter=self.type_diameter,
                                         type_density=self.type_density)
         except ValueError as exc:
             raise InputError(f"{exc}; particles/{self.group} has: {' '.join(self._g)}", path=self.path,
                              frame=k) from None
-        if "radius" in col or "diameter" in col:
-            d = d * scales["radius" if "radius" in col else "diameter"]
-        else:
-            d = d * self.units.length
+        d = _si(d, scales["radius" if "radius" in col else "diameter"] if "radius" in col or "diameter" in col
+                else self.units.length)
         if m is not None:
-            m = m * (scales["mass"] if "mass" in col else self.units.mass)
+            m = _si(m, scales["mass"] if "mass" in col else self.units.mass)
         edges, tilt, lower, periodic = self._box(step, k)
         lower = self._lower(pos, edges, lower, periodic, k)
         box = np.column_stack([lower, lower + edges])
@@ -309,40 +460,47 @@ class H5mdReader(IndexedReader):
             attrs["tilt"] = tilt
         if quantum is not None:
             attrs["velocity_quantum"] = quantum
-        extra, _ = self._at("neqdiag_velocity_quantum", step, k)
-        if extra is not None:
-            attrs["velocity_quantum"] = self._per_particle("neqdiag_velocity_quantum", extra, n_slots, k,
-                                                           (3,))[present]
-            prec = self._g.attrs.get("neqdiag_printed_precision")
+        at = self._at("neqdiag_velocity_quantum", step, k)
+        if at is not None:
+            attrs["velocity_quantum"] = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,))
+            prec = self._precision()
             if prec is not None:
                 attrs["printed_precision"] = dict(p.split("=", 1) for p in str(prec).split())
-        if "neqdiag_tilt" in self._g["box"]:
-            attrs["tilt"] = np.asarray(self._at_group(self._g["box"], "neqdiag_tilt", step, k)[0], float)
-        if "type" in col:
-            attrs["types"] = col["type"].astype(np.int64)
-        omegas, _ = self._at("neqdiag_angular_velocity", step, k)
+        if self._in_box("neqdiag_tilt"):
+            attrs["tilt"] = np.asarray(self._at_group(self._box_g, "neqdiag_tilt", step, k)[0], float)
+        if species is not None:
+            attrs["types"] = _types(species)
+        at = self._at("neqdiag_angular_velocity", step, k)
+        omegas = None if at is None else self._slots("neqdiag_angular_velocity", at, n_slots, k, present,
+                                                     (3,)).astype(float, copy=False)
         try:
             return Snapshot(positions=pos, velocities=vel_si, diameters=d, box=box, periodic=periodic,
                             time=info.time, timestep=step, masses=m,
-                            ids=None if ids is None else np.asarray(ids)[present].astype(np.int64),
-                            omegas=None if omegas is None else self._per_particle(
-                                "neqdiag_angular_velocity", omegas, n_slots, k, (3,))[present].astype(float),
-                            units="si", source=f"{self.path}, frame {k}", attrs=attrs)
+                            ids=None if ids is None else _ids(ids, present),
+                            omegas=omegas, units="si", source=f"{self.path}, frame {k}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path, frame=k) from None
 
+    def _precision(self):
+        """The group's neqdiag_printed_precision attribute (read once per file), or None."""
+        if not hasattr(self, "_prec"):
+            self._prec = self._g.attrs.get("neqdiag_printed_precision")
+        return self._prec
+
     def _file_units(self):
-        """The unit attributes found, e.g. 'position nm, velocity nm ps-1, time ps'."""
-        out = []
-        for name in ("position", "velocity", "diameter", "radius", "mass"):
-            el = _element(self._g, name)
-            if el is not None:
-                unit = el[0].attrs.get("unit")
-                out.append(f"{name} {unit if unit is not None else '(none: --units ' + self.units.name + ')'}")
-        t = self._pos[2]
-        if t is not None and t.attrs.get("unit") is not None:
-            out.append(f"time {t.attrs.get('unit')}")
-        return ", ".join(out)
+        """The unit attributes found, e.g. 'position nm, velocity nm ps-1, time ps' (once per file)."""
+        if self._units_text is None:
+            out = []
+            for name in ("position", "velocity", "diameter", "radius", "mass"):
+                el = self._open_element(name)
+                if el is not None:
+                    unit = el.value.attrs.get("unit")
+                    out.append(f"{name} {unit if unit is not None else '(none: --units ' + self.units.name + ')'}")
+            t = self._pos.time
+            if t is not None and t.attrs.get("unit") is not None:
+                out.append(f"time {t.attrs.get('unit')}")
+            self._units_text = ", ".join(out)
+        return self._units_text
 
     def _lower(self, pos, edges, lower, periodic, k):
         """Lower box corner: stored, else 0 if the particles fit [0, L], else the particles' minimum."""
@@ -364,16 +522,49 @@ class H5mdReader(IndexedReader):
         return lo
 
 
+def _si(x, scale):
+    """``x`` as float64 times an SI factor; ``x`` is a fresh array, so it is scaled in place."""
+    x = x.astype(np.float64, copy=False)
+    if scale != 1.0:  # x * 1.0 is x, bit for bit
+        x *= scale
+    return x
+
+
+def _ids(ids, present):
+    """Particle ids of the present slots as int64."""
+    ids = np.asarray(ids)
+    out = ids.take(present) if isinstance(present, np.ndarray) and present.dtype.kind == "i" else ids[present]
+    return out.astype(np.int64, copy=False)  # read afresh for each frame: nothing else holds them
+
+
+def _types(species):
+    """Species numbers as int64, as if through float64 (what the per-type lookups use)."""
+    if species.dtype.kind in "biu" and species.dtype.itemsize <= 4:
+        return species.astype(np.int64)  # float64 holds every such integer exactly: the same numbers
+    return species.astype(float).astype(np.int64)
+
+
 def _check_numeric(dataset, where, path):
     if dataset.dtype.kind not in "biuf":
         raise InputError(f"{where} holds {dataset.dtype} values; expected numbers", path=path)
 
 
-def _td(group, name, shape_tail, dtype, unit=None, fill=np.nan):
+def _chunk_rows(n):
+    """Particles per chunk of a per-particle dataset whose first frame holds ``n``.
+
+    A chunk holds one frame, so that a frame reads as a few whole chunks straight into its
+    array (HDF5 costs about 2.5 us per chunk read). The count may grow (insertion starts from
+    0 particles): an eighth of the first frame per chunk keeps the space left empty in a
+    frame's last chunk to about 1/8; at least 4096 (so that a count grown from a few
+    particles to 10^5 still reads in tens of chunks), at most 65536 (1.5 MB for 3 float64).
+    """
+    return int(min(max(-(-n // 8), 4096), 65536))
+
+
+def _td(group, name, shape_tail, dtype, unit=None, fill=np.nan, n=0):
     g = group.create_group(name)
-    # one frame per chunk, particles in blocks of 32768: a frame reads as a few contiguous chunks
     per_particle = len(shape_tail) >= 1 and shape_tail[0] == 0
-    chunks = (1, 32768, *shape_tail[1:]) if per_particle else (256, *shape_tail)
+    chunks = (1, _chunk_rows(n), *shape_tail[1:]) if per_particle else (256, *shape_tail)
     maxshape = (None, None, *shape_tail[1:]) if per_particle else (None, *shape_tail)
     v = g.create_dataset("value", shape=(0, *shape_tail), maxshape=maxshape, dtype=dtype, chunks=chunks,
                          fillvalue=fill)
@@ -460,7 +651,9 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
                     continue  # not sampled at this step
                 if name not in made:
                     parent, h5name, tail, dtype, unit, fill = _ELEMENTS[name]
-                    made[name] = _td(box if parent == "box" else g, h5name, tail, dtype, unit, fill)
+                    v = np.asarray(v)
+                    made[name] = _td(box if parent == "box" else g, h5name, tail, dtype, unit, fill,
+                                     v.shape[0] if v.ndim else 0)
                 _append(made[name], np.asarray(v), step, t)
         if not made:
             raise NeqdiagError("no frame to write")
