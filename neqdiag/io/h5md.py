@@ -79,11 +79,28 @@ class _Element:
     ``steps`` is None for a time-independent element (a plain dataset).
     """
 
-    __slots__ = ("value", "steps", "time", "_where", "_small")
+    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small")
 
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
+        self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
         self._where, self._small = None, None
+
+    def rows(self, j, rows):
+        """``value[j, :rows]`` of a per-particle dataset [frame][slot](...) into a fresh array.
+
+        A hyperslab read straight into the output through the low-level API: no h5py
+        selection objects, no copy after.
+        """
+        import h5py
+
+        out = np.empty((rows, *self.shape[2:]), self.dtype)
+        if out.size:
+            dsid = self.value.id
+            space = dsid.get_space()
+            space.select_hyperslab((j,) + (0,) * (len(self.shape) - 1), (1, *out.shape))
+            dsid.read(h5py.h5s.create_simple(out.shape), space, out)
+        return out
 
     def hits(self, step):
         """Indices of the samples taken at ``step`` (in file order)."""
@@ -122,49 +139,7 @@ def _element(group, name):
         return None
     step = obj["step"][()] if "step" in obj else None
     time = obj["time"] if "time" in obj else None
-    return _Element(_frame_cached(obj, "value"), step, time)
-
-
-# largest chunk cache given to one per-particle dataset whose chunks span several frames
-_CACHE_MAX = 64 << 20
-
-
-def _frame_cached(group, name):
-    """Dataset ``group[name]`` with a chunk cache fit for reading it one frame after the next.
-
-    HDF5's default cache (1 MiB per dataset) holds the chunks a frame touches if they are
-    small, and then copies each twice (file -> cache -> array). A chunk of one frame is
-    read once: no cache, straight into the array. Chunks of several frames are kept while
-    the next frames read them, if one frame's chunks fit in ``_CACHE_MAX``.
-    """
-    import h5py
-
-    ds = group[name]
-    chunks = ds.chunks
-    if chunks is None or ds.ndim < 2:
-        return ds
-    if chunks[0] == 1:
-        nbytes, nslots = 0, 1
-    else:
-        n_chunks = int(np.prod([-(-n // c) for n, c in zip(ds.shape[1:], chunks[1:])]))
-        nbytes = n_chunks * int(np.prod(chunks)) * ds.dtype.itemsize
-        if nbytes <= 1 << 20 or nbytes > _CACHE_MAX:
-            return ds
-        nslots = 10 * n_chunks + 1
-    dapl = h5py.h5p.create(h5py.h5p.DATASET_ACCESS)
-    dapl.set_chunk_cache(nslots, nbytes, 0.75)
-    return h5py.Dataset(h5py.h5d.open(group.id, name.encode(), dapl))
-
-
-def _read_rows(value, j, rows):
-    """``value[j, :rows]`` of a per-particle dataset [frame][slot](...) into a fresh array.
-
-    A hyperslab read straight into the output (no h5py fancy indexing, no copy after).
-    """
-    out = np.empty((rows, *value.shape[2:]), value.dtype)
-    if out.size:
-        value.read_direct(out, np.s_[j, :rows])
-    return out
+    return _Element(obj["value"], step, time)
 
 
 @register
@@ -328,9 +303,9 @@ class H5mdReader(IndexedReader):
         """
         el, j = at
         value = el.value
-        if (self.fast and j is not None and isinstance(present, slice) and value.dtype.kind in "biuf"
-                and value.shape[1:] == (n_slots, *tail) and j < value.shape[0]):
-            return _read_rows(value, j, n_slots if present.stop is None else present.stop)
+        if (self.fast and j is not None and isinstance(present, slice) and el.dtype.kind in "biuf"
+                and el.shape[1:] == (n_slots, *tail) and j < el.shape[0]):
+            return el.rows(j, n_slots if present.stop is None else present.stop)
         v = self._per_particle(name, value[()] if j is None else value[j], n_slots, k, tail)
         if scalar and not v.ndim:
             return v
@@ -413,7 +388,7 @@ class H5mdReader(IndexedReader):
     def _frame(self, info):
         k, step = info.index, info.timestep
         value = self._pos.value
-        n_slots = value.shape[1]
+        n_slots = self._pos.shape[1]
         at = self._at("id", step, k)
         ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True)
         present = self._present(ids)
