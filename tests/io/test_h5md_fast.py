@@ -1,0 +1,271 @@
+"""The H5MD reader's fast path (hyperslabs of the present slots, no chunk cache) against its plain path.
+
+``H5mdReader.fast = False`` reads every sample whole and selects the present slots with a
+boolean mask, as the reader did before it was made fast. Both must give the same snapshots,
+bit for bit and dtype for dtype, or the same error, on files laid out every way H5MD allows:
+padded and gapped frames, float32 and big-endian data, unit attributes, time-independent and
+separately sampled elements, repeated steps, triclinic boxes, other chunkings.
+"""
+
+import os
+import warnings
+
+import h5py
+import numpy as np
+import pytest
+
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import iter_frames
+from neqdiag.io.h5md import H5mdReader, _chunk_rows, write_h5md
+from neqdiag.snapshot import Snapshot
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+MDA = os.path.join(DATA, "h5md", "shear.mdanalysis.h5md")
+F, N = 3, 50
+FIELDS = ("positions", "velocities", "diameters", "box", "masses", "ids", "omegas", "periodic", "time",
+          "timestep", "units", "source")
+
+
+def _td(g, name, value, steps=None, unit=None, **kw):
+    e = g.create_group(name)
+    e.create_dataset("value", data=value, **kw)
+    e["step"] = np.arange(len(value)) * 10 if steps is None else steps
+    if unit:
+        e["value"].attrs["unit"] = unit
+    return e
+
+
+def _file(path, *, ids=None, pos_dtype="f8", vel_dtype="f8", unit="m", edges=None, boundary=("periodic",) * 3,
+          lower=True, chunks=None, edit=None):
+    """An H5MD file of F frames x N slots, positions inside [0, 1] x [0, 2] x [0, 3]."""
+    rng = np.random.default_rng(7)
+    with h5py.File(path, "w") as f:
+        f.create_group("h5md").attrs["version"] = [1, 1]
+        g = f.create_group("particles/all")
+        box = g.create_group("box")
+        box.attrs["boundary"] = np.array(boundary, dtype="S8")
+        box.attrs["dimension"] = 3
+        _td(box, "edges", np.tile([1.0, 2.0, 3.0], (F, 1)) if edges is None else edges)
+        if lower:
+            _td(box, "neqdiag_lower", np.zeros((F, 3)))
+        pos = _td(g, "position", (rng.random((F, N, 3)) * [1, 2, 3]).astype(pos_dtype), unit=unit, chunks=chunks)
+        pos["time"] = np.arange(F) * 0.5
+        _td(g, "velocity", rng.normal(0, 1, (F, N, 3)).astype(vel_dtype), unit="m s-1", chunks=chunks)
+        _td(g, "diameter", rng.uniform(0.01, 0.02, (F, N)), chunks=chunks)
+        if ids is not None:
+            _td(g, "id", ids, chunks=chunks)
+        if edit:
+            edit(g, rng)
+    return str(path)
+
+
+def _read(path, fast, **options):
+    """(snapshots, warnings, error) of reading every frame with the fast path on or off."""
+    frames, error = [], None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        old = H5mdReader.fast
+        H5mdReader.fast = fast
+        try:
+            with H5mdReader(path, **options) as r:
+                frames.extend(r)
+        except (NeqdiagError, IndexError, ValueError) as exc:
+            error = (type(exc), str(exc))
+        finally:
+            H5mdReader.fast = old
+    return frames, [str(w.message) for w in caught], error
+
+
+def _identical(a, b, what):
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), what
+        for k in a:
+            _identical(a[k], b[k], f"{what}[{k!r}]")
+    elif a is None or isinstance(a, (str, tuple, int, float)):
+        assert type(a) is type(b) and (a == b or a != a and b != b), (what, a, b)
+    else:
+        assert a.dtype == b.dtype and a.shape == b.shape, (what, a.dtype, b.dtype, a.shape, b.shape)
+        assert a.tobytes() == b.tobytes(), what
+
+
+def _same_both_ways(path, **options):
+    fast, plain = _read(path, True, **options), _read(path, False, **options)
+    assert fast[1:] == plain[1:]  # warnings and error
+    assert len(fast[0]) == len(plain[0])
+    for a, b in zip(fast[0], plain[0]):
+        for name in FIELDS:
+            _identical(getattr(a, name), getattr(b, name), name)
+        _identical(a.attrs, b.attrs, "attrs")
+    return fast
+
+
+IDS = np.tile(np.arange(1, N + 1), (F, 1))
+PADDED = IDS.copy()
+PADDED[1, 40:] = -1  # frame 1: 40 particles, H5MD-padded at the end
+PADDED[2, 10:20] = -1  # frame 2: a gap in the middle
+
+
+def _radius_mass_species(g, rng):
+    del g["diameter"]
+    _td(g, "radius", np.full((F, N), 4.0), unit="mm")
+    g["mass"] = np.full(N, 2.5)  # time-independent
+    g["mass"].attrs["unit"] = "g"
+    _td(g, "species", rng.integers(1, 3, (F, N)).astype(np.int64))
+    _td(g, "neqdiag_angular_velocity", rng.normal(0, 1, (F, N, 3)).astype("f4"))
+    _td(g, "neqdiag_velocity_quantum", np.full((F, N, 3), 1e-9, "f4"))
+    g.attrs["neqdiag_printed_precision"] = "vx=%g vy=%g vz=%g"
+
+
+def _own_sampling(g, rng):
+    for name in ("position", "velocity"):  # step 10 written twice (a rerun appended to the file)
+        del g[f"{name}/step"]
+        g[f"{name}/step"] = [0, 10, 10]
+    _td(g, "species", rng.integers(1, 4, (2, N)).astype(np.int32), steps=[0, 10])
+    _td(g, "mass", np.full(F, 3.0))  # one value per frame for every particle
+    del g["box/edges"]
+    _td(g["box"], "edges", [[1.0, 2.0, 3.0]], steps=[0])  # sampled once: holds for later steps
+    del g["box/neqdiag_lower"]
+    _td(g["box"], "neqdiag_lower", [[0.0, 0.0, 0.0], [0.0, 0.0, -0.1]], steps=[0, 5])
+    _td(g["box"], "neqdiag_tilt", np.zeros((F, 3)))
+
+
+def _velocity_other_n(g, rng):
+    del g["velocity"]
+    _td(g, "velocity", np.zeros((F, N + 1, 3)))
+
+
+def _velocity_short(g, rng):
+    del g["velocity"]
+    _td(g, "velocity", np.zeros((1, N, 3)), steps=np.arange(F) * 10)  # steps for 3 samples, 1 stored
+
+
+def _diameter_text(g, rng):
+    del g["diameter"]
+    _td(g, "diameter", np.full((F, N), b"x"))
+
+
+def _nan_position(g, rng):
+    g["position/value"][1, 7, 0] = np.nan
+
+
+def _outside(g, rng):
+    g["position/value"][...] -= 5.0  # no stored lower corner: the particles' minimum, with a warning
+
+
+CASES = {
+    "full": dict(ids=IDS),
+    "no ids": dict(),
+    "padded and gapped": dict(ids=PADDED),
+    "ids as floats": dict(ids=np.where(PADDED > 0, PADDED, -1).astype(float)),
+    "every slot empty": dict(ids=np.full((F, N), -1)),
+    "float32 in nm": dict(ids=PADDED, pos_dtype="f4", vel_dtype="f4", unit="nm"),
+    "float16 velocities, no units": dict(vel_dtype="f2", unit=None),
+    "big-endian": dict(ids=PADDED, pos_dtype=">f8", vel_dtype=">f4"),
+    "radius, mass, species, omega, quanta": dict(ids=PADDED, edit=_radius_mass_species),
+    "own sampling, repeated step": dict(edit=_own_sampling),
+    "triclinic": dict(edges=np.tile([[1.0, 0, 0], [0.3, 2.0, 0], [0, 0, 3.0]], (F, 1, 1))),
+    "non-periodic, no lower": dict(boundary=("periodic", "none", "none"), lower=False, edit=_outside),
+    "chunks of 7 slots, gzip": dict(ids=PADDED, chunks=(1, 7, 3)),
+    "chunks of 2 frames, gzip": dict(ids=PADDED, chunks=(2, 16, 3)),
+    "velocity of another N": dict(edit=_velocity_other_n),
+    "velocity samples missing": dict(edit=_velocity_short),
+    "diameter as text": dict(edit=_diameter_text),
+    "NaN position": dict(ids=PADDED, edit=_nan_position),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_fast_path_gives_what_the_plain_path_gives(tmp_path, case):
+    kw = dict(CASES[case])
+    if kw.get("chunks") is not None:  # 3-axis chunks for 3-axis data; the (F, N) datasets get theirs
+        chunks = kw.pop("chunks")
+        path = _file(tmp_path / "p.h5", **kw)
+        _rechunk(path, chunks)
+    else:
+        path = _file(tmp_path / "p.h5", **kw)
+    frames, _, error = _same_both_ways(path)
+    assert frames or error
+
+
+def _rechunk(path, chunks):
+    """Rewrite every per-particle dataset with ``chunks`` (gzip-compressed, as other tools may)."""
+    with h5py.File(path, "r+") as f:
+        g = f["particles/all"]
+        for name in ("position", "velocity", "diameter", "id"):
+            if name not in g:
+                continue
+            v = g[name]["value"]
+            data, attrs = v[()], dict(v.attrs)
+            del g[name]["value"]
+            new = g[name].create_dataset("value", data=data, chunks=chunks[:data.ndim], compression="gzip")
+            new.attrs.update(attrs)
+
+
+def test_cases_read_as_written(tmp_path):
+    """The fast path is not only self-consistent: slots, units and errors come out as the files say."""
+    got, _, _ = _read(_file(tmp_path / "a.h5", ids=PADDED), True)
+    assert [s.n_particles for s in got] == [N, 40, N - 10]
+    np.testing.assert_array_equal(got[2].ids, np.r_[1:11, 21:N + 1])
+    with h5py.File(tmp_path / "a.h5") as f:
+        np.testing.assert_array_equal(got[2].positions, f["particles/all/position/value"][2][PADDED[2] > 0])
+    got, _, _ = _read(_file(tmp_path / "b.h5", ids=PADDED, pos_dtype="f4", unit="nm"), True)
+    with h5py.File(tmp_path / "b.h5") as f:
+        raw = f["particles/all/position/value"][1, :40]
+    np.testing.assert_array_equal(got[1].positions, raw.astype(np.float64) * 1e-9)
+    _, _, error = _read(_file(tmp_path / "c.h5", edit=_velocity_other_n), True)
+    assert error[1].endswith(f"frame 0: particles/all/velocity has ({N + 1}, 3) values in this frame; "
+                             f"position has {N} particles, so expected ({N}, 3)")
+    got, _, _ = _read(_file(tmp_path / "d.h5", edit=_own_sampling), True)
+    with h5py.File(tmp_path / "d.h5") as f:
+        g = f["particles/all"]
+        vel, species = g["velocity/value"][()], g["species/value"][()]
+    for k, (s, sample) in enumerate(zip(got, [0, 1, 1])):
+        np.testing.assert_array_equal(s.velocities, vel[k])  # the second step-10 frame takes the second
+        np.testing.assert_array_equal(s.attrs["types"], species[sample].astype(np.int64))
+        assert s.attrs["types"].dtype == np.int64
+        np.testing.assert_array_equal(s.masses, np.full(N, 3.0))
+    np.testing.assert_array_equal(got[2].box[:, 0], [0, 0, -0.1])  # lower corner of step 5 holds at 10
+
+
+@pytest.mark.parametrize("options", [{"diameter": 5e-4}, {"diameter": 5e-4, "need_velocity": False}])
+def test_mdanalysis_file_same_both_ways(options):
+    frames, _, error = _same_both_ways(MDA, **options)
+    assert error is None and len(frames) == 7
+
+
+def test_per_type_sizes_same_both_ways(tmp_path):
+    path = _file(tmp_path / "p.h5", ids=PADDED, edit=_radius_mass_species)
+    with h5py.File(path, "r+") as f:
+        del f["particles/all/radius"]
+    frames, _, error = _same_both_ways(path, type_diameter={1: 0.1, 2: 0.2}, type_density={1: 2.0, 2: 3.0})
+    assert error is None and frames[0].masses is not None
+
+
+def test_our_files_same_both_ways_and_as_the_text(tmp_path):
+    """A LIGGGHTS insertion dump (0, 60, ... 300 particles) through write_h5md: padded frames."""
+    src = os.path.join(DATA, "liggghts", "dump.insert.liggghts")
+    write_h5md(tmp_path / "p.h5", iter_frames(src))
+    frames, _, _ = _same_both_ways(str(tmp_path / "p.h5"))
+    for a, b in zip(frames, iter_frames(src)):
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.ids, b.ids)
+
+
+def test_writer_chunks_hold_frames_without_bloat(tmp_path):
+    """Chunks of (1, rows, ...): a frame in few whole chunks; a small file stays small."""
+    assert [_chunk_rows(n) for n in (0, 100, 32768, 100_000, 10**6, 10**7)] == [4096, 4096, 4096, 12500,
+                                                                                 65536, 65536]
+    rng = np.random.default_rng(0)
+    n, frames = 100, 40
+    snaps = [Snapshot(positions=rng.random((n, 3)), velocities=rng.normal(size=(n, 3)), diameters=0.01,
+                      box=[[0, 1]] * 3, timestep=k) for k in range(frames)]
+    write_h5md(tmp_path / "s.h5", iter(snaps))
+    with h5py.File(tmp_path / "s.h5") as f:
+        assert f["particles/all/position/value"].chunks == (1, 4096, 3)
+        assert f["particles/all/diameter/value"].chunks == (1, 4096)
+    # per frame: position, velocity (3 float64) + diameter, id (1 x 8 bytes) in 4096-slot chunks
+    # = 4096 * 64 B = 262 kB; 32768-slot chunks made this 8x larger
+    assert os.path.getsize(tmp_path / "s.h5") < frames * 4096 * 64 * 1.1
+    got = list(iter_frames(str(tmp_path / "s.h5")))
+    for a, b in zip(got, snaps):
+        np.testing.assert_array_equal(a.positions, b.positions)
