@@ -12,6 +12,10 @@ Layout read and written (``<g>`` is the particle group, default ``all``)::
     particles/<g>/mass, id, species                 optional, same layout
     particles/<g>/neqdiag_velocity_quantum, box/neqdiag_tilt   provenance (optional)
 
+Per-particle values are written in chunks of one frame and a few thousand to 65536
+particles (``_chunk_rows``); the reader takes a frame as a hyperslab of the slots
+that hold particles, read straight into its array, whatever the chunking.
+
 Units come from each dataset's ``unit`` attribute (``m``, ``nm``,
 ``nm ps-1``, ...), converted to SI here; without one the ``units`` option
 applies. A variable particle count is stored H5MD-style: arrays sized for
