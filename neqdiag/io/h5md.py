@@ -197,6 +197,7 @@ class H5mdReader(IndexedReader):
         self._elements, self._scales, self._units_text = {}, {}, None
         self._box_g = self._boundary = None
         self._box_has = {}
+        self._prec = self._g.attrs.get("neqdiag_printed_precision")
         try:
             self._pos = self._check_position()
         except InputError:
@@ -300,10 +301,10 @@ class H5mdReader(IndexedReader):
     def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False):
         """Values of element ``name`` (located by ``_at``) in the present slots, shape and type checked.
 
-        ``present`` is a slice of slots or a boolean mask. A time-dependent sample of the expected
-        shape is read as a hyperslab of those slots; anything else is read whole, checked
-        (``_per_particle`` names what is wrong) and masked. A single value (0-d) is returned as
-        such if ``scalar``.
+        ``present`` (from ``_present``) is a slice of slots, their indices or a boolean mask. A
+        time-dependent sample of the expected shape is read as a hyperslab of the sliced slots;
+        anything else is read whole, checked (``_per_particle`` names what is wrong) and then
+        selected. A single value (0-d) is returned as such if ``scalar``.
         """
         el, j = at
         value = el.value
@@ -340,7 +341,6 @@ class H5mdReader(IndexedReader):
             if self._box_g is not False:
                 self._boundary = [b.decode() if isinstance(b, bytes) else str(b)
                                   for b in self._box_g.attrs.get("boundary", [])]
-
         if self._box_g is False:
             raise InputError(f"particles/{self.group} has no 'box' group", path=self.path, frame=k)
         boundary = self._boundary
@@ -387,7 +387,6 @@ class H5mdReader(IndexedReader):
         hit = el.hits(step)
         j = int(hit[0]) if len(hit) else int(np.searchsorted(steps, step, side="right") - 1)
         return el.sample(max(j, 0)), value
-
 
     def _frame(self, info):
         k, step = info.index, info.timestep
@@ -442,7 +441,7 @@ class H5mdReader(IndexedReader):
         at = self._at("neqdiag_velocity_quantum", step, k)
         if at is not None:
             attrs["velocity_quantum"] = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,))
-            prec = self._precision()
+            prec = self._prec
             if prec is not None:
                 attrs["printed_precision"] = dict(p.split("=", 1) for p in str(prec).split())
         if self._in_box("neqdiag_tilt"):
@@ -459,12 +458,6 @@ class H5mdReader(IndexedReader):
                             omegas=omegas, units="si", source=f"{self.path}, frame {k}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path, frame=k) from None
-
-    def _precision(self):
-        """The group's neqdiag_printed_precision attribute (read once per file), or None."""
-        if not hasattr(self, "_prec"):
-            self._prec = self._g.attrs.get("neqdiag_printed_precision")
-        return self._prec
 
     def _file_units(self):
         """The unit attributes found, e.g. 'position nm, velocity nm ps-1, time ps' (once per file)."""
@@ -531,11 +524,13 @@ def _check_numeric(dataset, where, path):
 def _chunk_rows(n):
     """Particles per chunk of a per-particle dataset whose first frame holds ``n``.
 
-    A chunk holds one frame, so that a frame reads as a few whole chunks straight into its
-    array (HDF5 costs about 2.5 us per chunk read). The count may grow (insertion starts from
-    0 particles): an eighth of the first frame per chunk keeps the space left empty in a
-    frame's last chunk to about 1/8; at least 4096 (so that a count grown from a few
-    particles to 10^5 still reads in tens of chunks), at most 65536 (1.5 MB for 3 float64).
+    A chunk holds slots of one frame only, so that a frame reads as a few whole chunks
+    straight into its array (HDF5 costs about 2.5 us per chunk read here). The count may
+    grow (insertion starts from 0 particles) and chunks are allocated whole: an eighth of
+    the first frame per chunk keeps the space left empty in a frame's last chunk to about
+    1/8 of the frame; at least 4096 slots (a count grown from a few particles to 10^5 still
+    reads in tens of chunks; a frame of 100 particles takes 4096 slots), at most 65536
+    (1.5 MB for 3 float64).
     """
     return int(min(max(-(-n // 8), 4096), 65536))
 
