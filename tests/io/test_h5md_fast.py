@@ -37,7 +37,10 @@ def _td(g, name, value, steps=None, unit=None, **kw):
 
 def _file(path, *, ids=None, pos_dtype="f8", vel_dtype="f8", unit="m", edges=None, boundary=("periodic",) * 3,
           lower=True, chunks=None, edit=None):
-    """An H5MD file of F frames x N slots, positions inside [0, 1] x [0, 2] x [0, 3]."""
+    """An H5MD file of F frames x N slots, positions inside [0, 1] x [0, 2] x [0, 3].
+
+    Datasets are contiguous (h5py's default for fixed-size data), or rechunked with ``chunks``.
+    """
     rng = np.random.default_rng(7)
     with h5py.File(path, "w") as f:
         f.create_group("h5md").attrs["version"] = [1, 1]
@@ -48,14 +51,16 @@ def _file(path, *, ids=None, pos_dtype="f8", vel_dtype="f8", unit="m", edges=Non
         _td(box, "edges", np.tile([1.0, 2.0, 3.0], (F, 1)) if edges is None else edges)
         if lower:
             _td(box, "neqdiag_lower", np.zeros((F, 3)))
-        pos = _td(g, "position", (rng.random((F, N, 3)) * [1, 2, 3]).astype(pos_dtype), unit=unit, chunks=chunks)
+        pos = _td(g, "position", (rng.random((F, N, 3)) * [1, 2, 3]).astype(pos_dtype), unit=unit)
         pos["time"] = np.arange(F) * 0.5
-        _td(g, "velocity", rng.normal(0, 1, (F, N, 3)).astype(vel_dtype), unit="m s-1", chunks=chunks)
-        _td(g, "diameter", rng.uniform(0.01, 0.02, (F, N)), chunks=chunks)
+        _td(g, "velocity", rng.normal(0, 1, (F, N, 3)).astype(vel_dtype), unit="m s-1")
+        _td(g, "diameter", rng.uniform(0.01, 0.02, (F, N)))
         if ids is not None:
-            _td(g, "id", ids, chunks=chunks)
+            _td(g, "id", ids)
         if edit:
             edit(g, rng)
+    if chunks is not None:
+        _rechunk(path, chunks)
     return str(path)
 
 
@@ -176,19 +181,15 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_fast_path_gives_what_the_plain_path_gives(tmp_path, case):
-    kw = dict(CASES[case])
-    if kw.get("chunks") is not None:  # 3-axis chunks for 3-axis data; the (F, N) datasets get theirs
-        chunks = kw.pop("chunks")
-        path = _file(tmp_path / "p.h5", **kw)
-        _rechunk(path, chunks)
-    else:
-        path = _file(tmp_path / "p.h5", **kw)
-    frames, _, error = _same_both_ways(path)
+    frames, _, error = _same_both_ways(_file(tmp_path / "p.h5", **CASES[case]))
     assert frames or error
 
 
 def _rechunk(path, chunks):
-    """Rewrite every per-particle dataset with ``chunks`` (gzip-compressed, as other tools may)."""
+    """Rewrite every per-particle dataset with ``chunks`` (gzip-compressed, as other tools may).
+
+    (F, N) datasets take the first two chunk sizes.
+    """
     with h5py.File(path, "r+") as f:
         g = f["particles/all"]
         for name in ("position", "velocity", "diameter", "id"):
