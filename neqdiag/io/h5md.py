@@ -480,7 +480,9 @@ class H5mdReader(IndexedReader):
             return lower
         lo = np.zeros(3)
         tol = 1e-6 * edges
-        pmin, pmax = pos.min(axis=0), pos.max(axis=0)
+        # column by column: a reduction over a strided column is several times faster than over axis 0
+        pmin = np.array([pos[:, a].min() for a in range(3)])
+        pmax = np.array([pos[:, a].max() for a in range(3)])
         for a in range(3):
             if pmin[a] >= -tol[a] and pmax[a] <= edges[a] + tol[a]:
                 continue
