@@ -20,6 +20,14 @@ MAX_LENGTH = 1e100
 SPEED_OF_LIGHT = 299792458.0
 
 
+def _all_finite(arr):
+    """Whether every value is finite: one sum (NaN and inf propagate), element-wise if it overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        if np.isfinite(np.sum(arr)):
+            return True
+    return bool(np.isfinite(arr).all())
+
+
 def _as_array(name, value, shape):
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != shape:
@@ -105,31 +113,30 @@ class Snapshot:
         self._validate()
 
     def _validate(self):
+        # Each check first runs as one reduction (a sum is finite only if every term is; a bound on
+        # the extremes bounds every value) and only on failure as the element-wise test that
+        # finds the first offending particle: valid frames, the usual case, cost a few passes.
         where = f" in {self.source}" if self.source else ""
         for name in ("positions", "velocities", "diameters", "masses", "omegas"):
             arr = getattr(self, name)
-            if arr is not None and not np.all(np.isfinite(arr)):
+            if arr is not None and not _all_finite(arr):
                 bad = int(np.argwhere(~np.isfinite(arr.reshape(len(arr), -1)))[0, 0])
                 raise NeqdiagError(f"non-finite {name}{where} (first at particle index {bad})")
-        if np.any(self.diameters <= 0):
+        if len(self.diameters) and not self.diameters.min() > 0:
             bad = int(np.argmax(self.diameters <= 0))
             raise NeqdiagError(
                 f"diameters must be positive{where}; particle index {bad} has "
                 f"{float(self.diameters[bad])!r}"
             )
-        with np.errstate(over="ignore"):
-            speed2 = np.einsum("ij,ij->i", self.velocities, self.velocities) if len(self.velocities) else np.zeros(0)
-        if np.any(~(speed2 < SPEED_OF_LIGHT**2)):
-            bad = int(np.argmax(~(speed2 < SPEED_OF_LIGHT**2)))
-            raise NeqdiagError(
-                f"velocity of particle index {bad}{where} is {self.velocities[bad].tolist()} m/s, at or above the "
-                "speed of light: not a velocity (wrong units?)")
-        with np.errstate(over="ignore"):
-            finite_volume = np.isfinite(self.volumes)
-        if not np.all(finite_volume):
-            bad = int(np.argmax(~finite_volume))
-            raise NeqdiagError(f"diameter of particle index {bad}{where} is {float(self.diameters[bad]):.6g} m: "
-                               "its volume overflows double precision")
+        self._validate_speed(where)
+        # pi d^3 / 6 is finite for every d below 1e100 m (the cube is 1e300): test the largest only
+        if len(self.diameters) and not self.diameters.max() < 1e100:
+            with np.errstate(over="ignore"):
+                finite_volume = np.isfinite(self.volumes)
+            if not np.all(finite_volume):
+                bad = int(np.argmax(~finite_volume))
+                raise NeqdiagError(f"diameter of particle index {bad}{where} is {float(self.diameters[bad]):.6g} m: "
+                                   "its volume overflows double precision")
         if not np.all(np.isfinite(self.box)):
             raise NeqdiagError(f"non-finite box bounds{where}: {self.box.tolist()}")
         if np.any(np.abs(self.box) > MAX_LENGTH):
@@ -146,19 +153,39 @@ class Snapshot:
             raise NeqdiagError(f"box volume overflows double precision{where}: {self.box.tolist()}")
         self._validate_periodic(where, length)
 
+    def _validate_speed(self, where):
+        """Refuse speeds at or above the speed of light (a unit or column mistake)."""
+        v = self.velocities
+        if not len(v):
+            return
+        # |v| <= sqrt(3) max|v_i|: below c / 2 for the largest component, every speed is below c
+        if max(-float(v.min()), float(v.max())) < 0.5 * SPEED_OF_LIGHT:
+            return
+        with np.errstate(over="ignore"):
+            speed2 = np.einsum("ij,ij->i", v, v)
+        if np.any(~(speed2 < SPEED_OF_LIGHT**2)):
+            bad = int(np.argmax(~(speed2 < SPEED_OF_LIGHT**2)))
+            raise NeqdiagError(
+                f"velocity of particle index {bad}{where} is {v[bad].tolist()} m/s, at or above the "
+                "speed of light: not a velocity (wrong units?)")
+
     def _validate_periodic(self, where, length):
         """Refuse periodic coordinates so far out that wrapping them into the box loses every digit."""
         for a in range(3):
             if not self.periodic[a] or self.n_particles == 0:
                 continue
+            col = self.positions[:, a]
+            lo, reach = self.box[a, 0], MAX_PERIODIC_IMAGES * length[a]
             with np.errstate(over="ignore"):
-                far = np.abs(self.positions[:, a] - self.box[a, 0]) > MAX_PERIODIC_IMAGES * length[a]
+                if max(abs(float(col.min()) - lo), abs(float(col.max()) - lo)) <= reach:
+                    continue  # the extremes are within reach, so is every coordinate
+                far = np.abs(col - lo) > reach
             if np.any(far):
                 bad = int(np.argmax(far))
                 raise NeqdiagError(
                     f"{'xyz'[a]} = {float(self.positions[bad, a]):.6g} m (particle index {bad}{where}) lies more "
                     f"than {MAX_PERIODIC_IMAGES:.0e} box lengths from the periodic box: not a position")
-        if self.masses is not None and np.any(self.masses <= 0):
+        if self.masses is not None and len(self.masses) and not self.masses.min() > 0:
             raise NeqdiagError(f"masses must be positive{where}")
 
     @property
