@@ -132,8 +132,11 @@ class _Element:
 _SMALL = 1 << 16
 
 
-def _element(group, name):
-    """The H5MD element ``name`` of ``group`` as an :class:`_Element`, or None."""
+def _element(group, name, with_time=False):
+    """The H5MD element ``name`` of ``group`` as an :class:`_Element`, or None.
+
+    Its ``time`` dataset is opened only ``with_time``: the frame times are the position's.
+    """
     if name not in group:
         return None
     obj = group[name]
@@ -142,7 +145,7 @@ def _element(group, name):
     if "value" not in obj:
         return None
     step = obj["step"][()] if "step" in obj else None
-    time = obj["time"] if "time" in obj else None
+    time = obj["time"] if with_time and "time" in obj else None
     return _Element(obj["value"], step, time)
 
 
@@ -194,7 +197,7 @@ class H5mdReader(IndexedReader):
                              path=self.path)
         self.group = group
         self._g = self._f["particles"][group]
-        self._elements, self._scales, self._units_text = {}, {}, None
+        self._elements, self._scales, self._units_of, self._units_text = {}, {}, {}, None
         self._box_g = self._boundary = None
         self._box_has = {}
         self._prec = self._g.attrs.get("neqdiag_printed_precision")
@@ -232,7 +235,7 @@ class H5mdReader(IndexedReader):
         """Element ``name`` of the particle group (or of ``parent``), opened once per file."""
         key = (name, parent is None)
         if key not in self._elements:
-            self._elements[key] = _element(self._g if parent is None else parent, name)
+            self._elements[key] = _element(self._g if parent is None else parent, name, name == "position")
         return self._elements[key]
 
     def _per_particle(self, name, v, n_slots, k, tail=()):
@@ -258,12 +261,18 @@ class H5mdReader(IndexedReader):
     def _scale(self, dataset, dim):
         """SI factor of a dataset: its unit attribute, else the unit style's (looked up once per file)."""
         key = (id(dataset), dim)
-        if key not in self._scales:  # keeps the dataset alive, so that its id stays its own
-            unit = dataset.attrs.get("unit")
-            self._scales[key] = dataset, unit_factor(unit) if unit is not None else {
+        if key not in self._scales:
+            unit = self._unit(dataset)
+            self._scales[key] = unit_factor(unit) if unit is not None else {
                 "length": self.units.length, "velocity": self.units.velocity, "mass": self.units.mass,
                 "time": self.units.time}[dim]
-        return self._scales[key][1]
+        return self._scales[key]
+
+    def _unit(self, dataset):
+        """The ``unit`` attribute of a dataset, or None (read once per file)."""
+        if id(dataset) not in self._units_of:  # keeps the dataset alive, so that its id stays its own
+            self._units_of[id(dataset)] = dataset, dataset.attrs.get("unit")
+        return self._units_of[id(dataset)][1]
 
     def index(self):
         value, step, time = self._pos.value, self._pos.steps, self._pos.time
@@ -466,11 +475,11 @@ class H5mdReader(IndexedReader):
             for name in ("position", "velocity", "diameter", "radius", "mass"):
                 el = self._open_element(name)
                 if el is not None:
-                    unit = el.value.attrs.get("unit")
+                    unit = self._unit(el.value)
                     out.append(f"{name} {unit if unit is not None else '(none: --units ' + self.units.name + ')'}")
             t = self._pos.time
-            if t is not None and t.attrs.get("unit") is not None:
-                out.append(f"time {t.attrs.get('unit')}")
+            if t is not None and self._unit(t) is not None:
+                out.append(f"time {self._unit(t)}")
             self._units_text = ", ".join(out)
         return self._units_text
 
