@@ -1,6 +1,10 @@
-"""Build the optional C parser; neqdiag falls back to numpy if it cannot be compiled."""
+"""Build the optional C extensions; neqdiag falls back to numpy for any that cannot be compiled."""
 
 from setuptools import Extension, setup
 
-setup(ext_modules=[Extension("neqdiag._ext._fastparse", ["neqdiag/_ext/fastparse.c"],
-                             extra_compile_args=["-O3"], optional=True)])
+setup(ext_modules=[
+    Extension("neqdiag._ext._fastparse", ["neqdiag/_ext/fastparse.c"], extra_compile_args=["-O3"], optional=True),
+    # -ffp-contract=off: no fused multiply-add, so the sums match numpy's bincount path bit for bit
+    Extension("neqdiag._ext._fastbin", ["neqdiag/_ext/fastbin.c"],
+              extra_compile_args=["-O3", "-ffp-contract=off"], optional=True),
+])

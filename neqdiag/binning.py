@@ -23,6 +23,12 @@ theta is accumulated from deviations about the mean (two passes), never as
 faster than the fluctuations. ``unbiased=True`` divides by
 sum w - sum w^2 / sum w instead of sum w, which is N - 1 for the number
 average (the N / (N - 1) correction) and the Kish effective count otherwise.
+
+The centre mapping has a C fast path (neqdiag/_ext/fastbin.c, built at
+install when a compiler is available): one pass for the cell index and every
+sum, a second for the deviations about the cell means, with the same
+floating-point operations in the same order as the numpy path here, so the
+results are bit-identical; without it the numpy path runs.
 """
 
 import numpy as np
@@ -33,11 +39,23 @@ from .grid import AXES, Grid
 from .kernel import gaussian_layers
 from .overlap import piece_fractions
 
-__all__ = ["bin_particles", "cell_index", "METHODS", "WEIGHTINGS"]
+try:
+    from ._ext._fastbin import cell_index as _c_cell_index, centre_sums as _c_centre_sums
+except ImportError:  # no compiler at install time
+    _c_cell_index = _c_centre_sums = None
+
+__all__ = ["bin_particles", "cell_index", "METHODS", "WEIGHTINGS", "HAVE_FAST_BINNING"]
+
+HAVE_FAST_BINNING = _c_centre_sums is not None
 
 # Tolerance for particles a hair outside a non-periodic box: the dump prints
 # positions with finite precision (default %g: 6 significant digits).
 _EDGE_TOL = 1e-5
+
+
+def _geometry(grid):
+    """The grid as the C kernels take it: lo, spacing, shape, periodic, edge tolerance."""
+    return (tuple(grid.lo.tolist()), tuple(grid.spacing.tolist()), grid.shape, grid.periodic, _EDGE_TOL)
 
 
 def cell_index(positions, grid, *, source=""):
@@ -48,6 +66,16 @@ def cell_index(positions, grid, *, source=""):
     out is an error (the grid must cover every particle).
     """
     pos = np.asarray(positions, dtype=np.float64)
+    if _c_cell_index is not None and pos.ndim == 2 and pos.shape[1] == 3:
+        out = np.empty(pos.shape[0], dtype=np.int64)
+        if _c_cell_index(pos, *_geometry(grid), out)[0] == 0:
+            return out
+        # a particle outside the grid or a non-finite position: numpy's path reports it
+    return _cell_index_numpy(pos, grid, source=source)
+
+
+def _cell_index_numpy(pos, grid, *, source=""):
+    """cell_index in numpy (the fallback and the reference of the C kernel)."""
     lo, hi, h = grid.lo, grid.hi, grid.spacing
     idx = np.empty(pos.shape, dtype=np.int64)
     for a in range(3):
@@ -171,39 +199,74 @@ def _accumulate(layers, values, ncell):
     return out
 
 
-def _moments(layers, snapshot, weight, ncell, *, at_particles, unbiased):
-    """Mean velocity and velocity variances per cell, two passes."""
+def _sums_numpy(layers, snapshot, weight, volumes, ncell, *, at_particles):
+    """Per-cell sums of any mapping's layers, two passes (numpy).
+
+    Returns count, sum of volumes, sum of diameters, w1 = sum w, w2 = sum w^2,
+    the means u_k = sum w v_k / w1 (NaN where w1 = 0) and t_k = sum w (v_k - u_k)^2.
+    """
+    count = _accumulate(layers, np.ones(snapshot.n_particles), ncell)
+    vol_sum = _accumulate(layers, volumes, ncell)
+    d_sum = _accumulate(layers, snapshot.diameters, ncell)
     w1 = _accumulate(layers, weight, ncell)
     w2 = np.zeros(ncell)
     for cell, share, pidx in layers:
         w2 += np.bincount(cell, (share * _take(weight, pidx)) ** 2, ncell)
     with np.errstate(invalid="ignore", divide="ignore"):
         inv = np.where(w1 > 0, 1.0 / w1, np.nan)
-        dof = w1 - w2 * inv if unbiased else w1
-        inv_dof = np.where(dof > 0, 1.0 / np.where(dof > 0, dof, 1.0), np.nan)
-    fields = {}
-    for k, name in enumerate(AXES):
+    u, t = [], []
+    for k in range(3):
         v = snapshot.velocities[:, k]
-        u = _accumulate(layers, weight * v, ncell) * inv
+        u_k = _accumulate(layers, weight * v, ncell) * inv
         if at_particles:  # the mean flow interpolated to each particle with the same shares
             u_p = np.zeros(v.size)
             for cell, share, pidx in layers:
-                contrib = share * np.nan_to_num(u[cell])
+                contrib = share * np.nan_to_num(u_k[cell])
                 if pidx is None:
                     u_p += contrib
                 else:
                     u_p[pidx] += contrib  # indices are unique within a layer
-            th = _accumulate(layers, weight * (v - u_p) ** 2, ncell)
+            t_k = _accumulate(layers, weight * (v - u_p) ** 2, ncell)
         else:  # deviations about each cell's own mean
-            th = np.zeros(ncell)
+            t_k = np.zeros(ncell)
             for cell, share, pidx in layers:
-                dev = _take(v, pidx) - u[cell]
-                th += np.bincount(cell, share * _take(weight, pidx) * dev * dev, ncell)
-        th = th * inv_dof
-        th = np.where((w1 > 0) & ~(dof > 0), 0.0, th)  # one particle: theta = 0 (seed)
-        fields[f"u_{name}"] = u
-        fields[f"theta_{name}"] = th
-    return fields, w1, w2
+                dev = _take(v, pidx) - u_k[cell]
+                t_k += np.bincount(cell, share * _take(weight, pidx) * dev * dev, ncell)
+        u.append(u_k)
+        t.append(t_k)
+    return count, vol_sum, d_sum, w1, w2, u, t
+
+
+def _sums_fast(snapshot, grid, weight, volumes):
+    """The sums of :func:`_sums_numpy` for the centre mapping from the C kernel.
+
+    ``weight`` None is the number average (w = 1). Returns None where the
+    kernel declines (a particle outside the grid, a non-finite position):
+    the numpy path then reports it.
+    """
+    out = np.empty((11, grid.n_cells))
+    f64 = lambda a: np.asarray(a, dtype=np.float64)  # noqa: E731 (Snapshot holds float64 already)
+    status = _c_centre_sums(f64(snapshot.positions), f64(snapshot.velocities), f64(snapshot.diameters),
+                            f64(volumes), None if weight is None else f64(weight), *_geometry(grid),
+                            out.reshape(-1))[0]
+    if status:
+        return None
+    count, vol_sum, d_sum, w1, w2 = out[:5]
+    return count, vol_sum, d_sum, w1, w2, list(out[5:8]), list(out[8:11])
+
+
+def _moments(w1, w2, u, t, *, unbiased):
+    """Mean velocities and velocity variances per cell from the sums."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv = np.where(w1 > 0, 1.0 / w1, np.nan)
+        dof = w1 - w2 * inv if unbiased else w1
+        inv_dof = np.where(dof > 0, 1.0 / np.where(dof > 0, dof, 1.0), np.nan)
+    single = (w1 > 0) & ~(dof > 0)  # one particle: theta = 0 (seed)
+    fields = {}
+    for k, name in enumerate(AXES):
+        fields[f"u_{name}"] = u[k]
+        fields[f"theta_{name}"] = np.where(single, 0.0, t[k] * inv_dof)
+    return fields
 
 
 def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="number", unbiased=False):
@@ -250,25 +313,29 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
         raise NeqdiagError(f"unknown weighting {weighting!r}; expected one of {', '.join(WEIGHTINGS)}")
     if not isinstance(grid, Grid):
         raise TypeError("grid must be a neqdiag.Grid")
-    layers, extra = METHODS[method](snapshot, grid, width=width)
-    ncell, vol = grid.n_cells, grid.cell_volume
+    volumes = snapshot.volumes
+    weight = None  # number average
     if weighting == "mass":
-        weight = snapshot.masses if snapshot.masses is not None else snapshot.volumes
-    else:
-        weight = np.ones(snapshot.n_particles)
-    count = _accumulate(layers, np.ones(snapshot.n_particles), ncell)
-    mom, w1, w2 = _moments(layers, snapshot, weight, ncell, at_particles=method == "gaussian",
-                           unbiased=unbiased)
+        weight = snapshot.masses if snapshot.masses is not None else volumes
+    sums, extra = None, {}
+    if method == "centre" and width is None and _c_centre_sums is not None:
+        sums = _sums_fast(snapshot, grid, weight, volumes)
+    if sums is None:
+        layers, extra = METHODS[method](snapshot, grid, width=width)
+        sums = _sums_numpy(layers, snapshot, np.ones(snapshot.n_particles) if weight is None else weight,
+                           volumes, grid.n_cells, at_particles=method == "gaussian")
+    count, vol_sum, d_sum, w1, w2, u, t = sums
+    vol = grid.cell_volume
     with np.errstate(invalid="ignore", divide="ignore"):
         inv = np.where(count > 0, 1.0 / count, np.nan)
         fields = {
             "count": count,
             "n_eff": np.where(w2 > 0, w1 * w1 / np.where(w2 > 0, w2, 1.0), 0.0),
-            "eps_s": _accumulate(layers, snapshot.volumes, ncell) / vol,
+            "eps_s": vol_sum / vol,
             "n": count / vol,
-            "d_p": _accumulate(layers, snapshot.diameters, ncell) * inv,
+            "d_p": d_sum * inv,
         }
-    fields.update(mom)
+    fields.update(_moments(w1, w2, u, t, unbiased=unbiased))
     fields["theta"] = (fields["theta_x"] + fields["theta_y"] + fields["theta_z"]) / 3.0
     estimator = ("mass-weighted" if weighting == "mass" else "number average") + (
         ", N/(N-1) corrected" if unbiased else " (seed 002)")

@@ -1,0 +1,318 @@
+/* Centre-mapping binning in two passes over the particles (neqdiag.binning's fast path).
+ *
+ * cell_index(pos, lo, h, shape, periodic, edge_tol, out) -> (status, particle, axis)
+ *     Flat C-order cell index of each particle's centre into the writable int64
+ *     buffer out (N values), as neqdiag.binning.cell_index computes it: rel =
+ *     (x - lo) / h, floor, wrap on periodic axes (Python's %), clip on the others,
+ *     where rel may lie edge_tol * n cells beyond the edges.
+ *
+ * centre_sums(pos, vel, diam, vol, weight, lo, h, shape, periodic, edge_tol, out) -> (status, particle, axis)
+ *     The per-cell sums of the centre mapping into the writable float64 buffer
+ *     out, 11 rows of n_cells values:
+ *       0 count      number of particles
+ *       1 sum vol    particle volumes
+ *       2 sum d      diameters
+ *       3 w1, 4 w2   sum w, sum w^2 (weight None: w = 1, so both equal the count)
+ *       5-7 u_k      sum w v_k * (1 / w1), NaN in empty cells
+ *       8-10 t_k     sum w (v_k - u_k)^2 about the cell's own mean (second pass)
+ *
+ * status 0: ok; 1: a particle outside a non-periodic axis beyond the tolerance (particle, axis:
+ * the first); 2: a non-finite coordinate. On status != 0 nothing in out is meaningful:
+ * 3: more than 2^31 - 1 cells. The caller then falls back to numpy, which raises its message.
+ *
+ * Every sum runs over the particles in input order with the same IEEE operations as
+ * numpy's bincount path in binning.py (w v, ((1 w) dev) dev, w w), so the results are
+ * bit-identical to it; setup.py compiles with -ffp-contract=off so that no multiply-add
+ * is fused. pos and vel are (N, 3) float64 with any strides; diam, vol and weight (N,).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Per-cell accumulators of 8 doubles (one 64-byte cache line), one array per pass so that
+ * each pass works on half the memory (at 30^3 cells, 1.7 MB: it stays in a 2 MB L2):
+ * pass 1 count, volume, diameter, w1, w2, sum w v; pass 2 u, sum w (v - u)^2. */
+enum { R_COUNT, R_VOL, R_DIAM, R_W1, R_W2, R_S0 };
+enum { R_U0, R_T0 = 3 };
+enum { R_LEN = 8, OUT_ROWS = 11 };
+
+/* Work memory (the two accumulators and the cell of each particle) is kept between calls:
+ * fresh megabytes cost a page fault per 4 kB on first touch, about as much as the binning
+ * itself; memory reused from the last frame is mapped already. It is taken and given back
+ * with the GIL held; a thread that finds it taken gets a block of its own. */
+static char *cached_mem = NULL;
+static size_t cached_size = 0;
+static int cached_busy = 0;
+
+static char *work_take(size_t size, int *own) {
+    if (!cached_busy) {
+        if (cached_size < size) {
+            free(cached_mem);
+            cached_mem = malloc(size);
+            cached_size = cached_mem ? size : 0;
+        }
+        if (!cached_mem) return NULL;
+        cached_busy = 1;
+        *own = 0;
+        return cached_mem;
+    }
+    *own = 1;
+    return malloc(size);
+}
+
+static void work_give(char *mem, int own) {
+    if (own) free(mem);
+    else cached_busy = 0;
+}
+
+static double *align_line(char *p) { return (double *)(((uintptr_t)p + 63) & ~(uintptr_t)63); }
+
+/* floor(x) as an integer for |x| < 2^62 without a libm call (SSE2 has no rounding instruction):
+ * the truncation, one less where it rounded up (negative non-integers). Exact. */
+static inline Py_ssize_t ifloor(double x) {
+    Py_ssize_t k = (Py_ssize_t)x;
+    return (double)k > x ? k - 1 : k;
+}
+
+typedef struct {
+    double lo[3], h[3], tol[3];  /* tol: edge tolerance in cells, edge_tol * n as binning.py has it */
+    Py_ssize_t n[3];
+    int periodic[3];
+} Geometry;
+
+/* A strided float64 view (Py_buffer with strides) */
+typedef struct {
+    Py_buffer buf;
+    int held;
+} View;
+
+static void release(View *v, int count) {
+    for (int i = 0; i < count; i++)
+        if (v[i].held) { PyBuffer_Release(&v[i].buf); v[i].held = 0; }
+}
+
+/* Acquire a float64 (or int64 when want_int) buffer of ndim dims, first dim N, second cols (if 2-D). */
+static int get_view(PyObject *obj, View *v, int ndim, Py_ssize_t n, Py_ssize_t cols, int writable,
+                    int want_int, const char *name) {
+    int flags = PyBUF_STRIDES | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, &v->buf, flags) < 0) return -1;
+    v->held = 1;
+    const char *fmt = v->buf.format ? v->buf.format : "B";
+    if (*fmt == '<' || *fmt == '=' || *fmt == '@') fmt++;
+    int ok_fmt = want_int ? (v->buf.itemsize == 8 && (*fmt == 'q' || *fmt == 'l') && fmt[1] == 0)
+                          : (v->buf.itemsize == 8 && *fmt == 'd' && fmt[1] == 0);
+    if (!ok_fmt || v->buf.ndim != ndim || (n >= 0 && v->buf.shape[0] != n) ||
+        (ndim == 2 && v->buf.shape[1] != cols)) {
+        PyErr_Format(PyExc_ValueError, "%s: expected a %s buffer of %d dims", name,
+                     want_int ? "int64" : "float64", ndim);
+        return -1;
+    }
+    return 0;
+}
+
+#define AT(v, i) (*(const double *)((const char *)(v).buf.buf + (i) * (v).buf.strides[0]))
+#define AT2(v, i, k) \
+    (*(const double *)((const char *)(v).buf.buf + (i) * (v).buf.strides[0] + (k) * (v).buf.strides[1]))
+
+static int parse_geometry(PyObject *lo, PyObject *h, PyObject *shape, PyObject *periodic, double tol,
+                          Geometry *g) {
+    if (!PyArg_ParseTuple(lo, "ddd", &g->lo[0], &g->lo[1], &g->lo[2])) return -1;
+    if (!PyArg_ParseTuple(h, "ddd", &g->h[0], &g->h[1], &g->h[2])) return -1;
+    if (!PyArg_ParseTuple(shape, "nnn", &g->n[0], &g->n[1], &g->n[2])) return -1;
+    if (!PyArg_ParseTuple(periodic, "ppp", &g->periodic[0], &g->periodic[1], &g->periodic[2])) return -1;
+    for (int a = 0; a < 3; a++)
+        if (g->n[a] < 1) { PyErr_SetString(PyExc_ValueError, "shape must be positive"); return -1; }
+    for (int a = 0; a < 3; a++) g->tol[a] = tol * (double)g->n[a];
+    return 0;
+}
+
+/* Flat index of particle i, or -1 (outside: *status 1) / -2 (non-finite: *status 2). */
+static inline Py_ssize_t flat_index(const View *pos, Py_ssize_t i, const Geometry *g, int *axis) {
+    Py_ssize_t flat = 0;
+    for (int a = 0; a < 3; a++) {
+        const Py_ssize_t n = g->n[a];
+        const double rel = (AT2(*pos, i, a) - g->lo[a]) / g->h[a];
+        if (!isfinite(rel)) { *axis = a; return -2; }
+        Py_ssize_t k;
+        if (g->periodic[a]) {
+            /* |rel| is bounded by Snapshot's MAX_PERIODIC_IMAGES; guard the cast anyway */
+            if (!(fabs(rel) < 9.0e15)) { *axis = a; return -2; }
+            k = ifloor(rel);
+            if (k < 0 || k >= n) {  /* wrap (rare: most positions lie in the box) */
+                k %= n;
+                if (k < 0) k += n;
+            }
+        } else {
+            if (rel < -g->tol[a] || rel > (double)n + g->tol[a]) { *axis = a; return -1; }
+            k = ifloor(rel);  /* |rel| <= n (1 + tol): in range */
+            k = k < 0 ? 0 : (k > n - 1 ? n - 1 : k);
+        }
+        flat = flat * n + k;
+    }
+    return flat;
+}
+
+static PyObject *status_tuple(int status, Py_ssize_t particle, int axis) {
+    return Py_BuildValue("(ini)", status, particle, axis);
+}
+
+static PyObject *py_cell_index(PyObject *self, PyObject *args) {
+    PyObject *pos_o, *lo, *h, *shape, *periodic, *out_o;
+    double tol;
+    if (!PyArg_ParseTuple(args, "OOOOOdO", &pos_o, &lo, &h, &shape, &periodic, &tol, &out_o)) return NULL;
+    Geometry g;
+    if (parse_geometry(lo, h, shape, periodic, tol, &g) < 0) return NULL;
+    View v[2];
+    memset(v, 0, sizeof v);
+    if (get_view(pos_o, &v[0], 2, -1, 3, 0, 0, "pos") < 0) { release(v, 2); return NULL; }
+    const Py_ssize_t np_ = v[0].buf.shape[0];
+    if (get_view(out_o, &v[1], 1, np_, 0, 1, 1, "out") < 0) { release(v, 2); return NULL; }
+    int status = 0, axis = 0;
+    Py_ssize_t bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < np_; i++) {
+        const Py_ssize_t c = flat_index(&v[0], i, &g, &axis);
+        if (c < 0) { status = c == -1 ? 1 : 2; bad = i; break; }
+        *(int64_t *)((char *)v[1].buf.buf + i * v[1].buf.strides[0]) = (int64_t)c;
+    }
+    Py_END_ALLOW_THREADS
+    release(v, 2);
+    return status_tuple(status, bad, axis);
+}
+
+/* The accumulators are scattered over megabytes in particle order: fetch the record of the
+ * particle PREFETCH ahead while this one is added (the cell indices are known by then). */
+#if defined(__GNUC__) || defined(__clang__)
+#define PREFETCH_W(p) __builtin_prefetch((p), 1, 3)
+#else
+#define PREFETCH_W(p) ((void)0)
+#endif
+#ifndef PREFETCH
+#define PREFETCH 64
+#endif
+
+/* The cell of every particle; status 1 / 2 as flat_index reports, with the first such particle. */
+static int index_pass(const View *pos, const Geometry *g, Py_ssize_t np_, int32_t *cell, Py_ssize_t *bad,
+                      int *axis) {
+    for (Py_ssize_t i = 0; i < np_; i++) {
+        const Py_ssize_t c = flat_index(pos, i, g, axis);
+        if (c < 0) { *bad = i; return c == -1 ? 1 : 2; }
+        cell[i] = (int32_t)c;
+    }
+    return 0;
+}
+
+/* First pass: the sums of count, volume, diameter, w, w^2, w v. */
+static void first_pass(const View *vel, const View *diam, const View *vol, const View *wt, Py_ssize_t np_,
+                       double *acc, const int32_t *cell) {
+    for (Py_ssize_t i = 0; i < np_; i++) {
+        if (i + PREFETCH < np_) PREFETCH_W(acc + (Py_ssize_t)cell[i + PREFETCH] * R_LEN);
+        double *r = acc + (Py_ssize_t)cell[i] * R_LEN;
+        r[R_COUNT] += 1.0;
+        r[R_VOL] += AT(*vol, i);
+        r[R_DIAM] += AT(*diam, i);
+        if (wt) {
+            const double w = AT(*wt, i);
+            r[R_W1] += w;
+            r[R_W2] += w * w;
+            for (int k = 0; k < 3; k++) r[R_S0 + k] += w * AT2(*vel, i, k);
+        } else {
+            for (int k = 0; k < 3; k++) r[R_S0 + k] += AT2(*vel, i, k);
+        }
+    }
+}
+
+/* Between the passes: w1, w2 for number weighting, and the means u = (sum w v) * (1 / w1). */
+static void cell_means(double *acc, double *acc2, Py_ssize_t ncell, int weighted) {
+    for (Py_ssize_t c = 0; c < ncell; c++) {
+        double *r = acc + c * R_LEN;
+        if (!weighted) r[R_W1] = r[R_W2] = r[R_COUNT];
+        const double inv = r[R_W1] > 0 ? 1.0 / r[R_W1] : NAN;
+        for (int k = 0; k < 3; k++) acc2[c * R_LEN + R_U0 + k] = r[R_S0 + k] * inv;
+    }
+}
+
+/* Second pass: sum w (v - u)^2 about each cell's own mean. */
+static void second_pass(const View *vel, const View *wt, Py_ssize_t np_, double *acc2, const int32_t *cell) {
+    for (Py_ssize_t i = 0; i < np_; i++) {
+        if (i + PREFETCH < np_) PREFETCH_W(acc2 + (Py_ssize_t)cell[i + PREFETCH] * R_LEN);
+        double *r = acc2 + (Py_ssize_t)cell[i] * R_LEN;
+        const double w = wt ? AT(*wt, i) : 1.0;
+        for (int k = 0; k < 3; k++) {
+            const double dev = AT2(*vel, i, k) - r[R_U0 + k];
+            r[R_T0 + k] += w * dev * dev;  /* (1 w) dev dev as numpy's share * weight * dev * dev */
+        }
+    }
+}
+
+static PyObject *py_centre_sums(PyObject *self, PyObject *args) {
+    PyObject *pos_o, *vel_o, *diam_o, *vol_o, *wt_o, *lo, *h, *shape, *periodic, *out_o;
+    double tol;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOdO", &pos_o, &vel_o, &diam_o, &vol_o, &wt_o, &lo, &h, &shape,
+                          &periodic, &tol, &out_o))
+        return NULL;
+    Geometry g;
+    if (parse_geometry(lo, h, shape, periodic, tol, &g) < 0) return NULL;
+    const Py_ssize_t ncell = g.n[0] * g.n[1] * g.n[2];
+    View v[6];
+    memset(v, 0, sizeof v);
+    if (get_view(pos_o, &v[0], 2, -1, 3, 0, 0, "pos") < 0) goto fail;
+    const Py_ssize_t np_ = v[0].buf.shape[0];
+    if (get_view(vel_o, &v[1], 2, np_, 3, 0, 0, "vel") < 0 || get_view(diam_o, &v[2], 1, np_, 0, 0, 0, "diam") < 0 ||
+        get_view(vol_o, &v[3], 1, np_, 0, 0, 0, "vol") < 0 ||
+        (wt_o != Py_None && get_view(wt_o, &v[4], 1, np_, 0, 0, 0, "weight") < 0) ||
+        get_view(out_o, &v[5], 1, OUT_ROWS * ncell, 0, 1, 0, "out") < 0)
+        goto fail;
+    if (!PyBuffer_IsContiguous(&v[5].buf, 'C')) {
+        PyErr_SetString(PyExc_ValueError, "out must be contiguous");
+        goto fail;
+    }
+    if (ncell > INT32_MAX) {  /* 2^31 cells would need 128 GB of accumulators: leave it to numpy */
+        release(v, 6);
+        return status_tuple(3, 0, 0);
+    }
+    const size_t acc_bytes = (size_t)ncell * R_LEN * sizeof(double);
+    int own;
+    char *mem = work_take(2 * acc_bytes + 64 + (size_t)np_ * sizeof(int32_t), &own);
+    if (!mem) { release(v, 6); return PyErr_NoMemory(); }
+    double *acc = align_line(mem), *acc2 = acc + (size_t)ncell * R_LEN;
+    int32_t *cell = (int32_t *)(acc2 + (size_t)ncell * R_LEN);
+    const View *wt = wt_o != Py_None ? &v[4] : NULL;
+    int status, axis = 0;
+    Py_ssize_t bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    memset(acc, 0, 2 * acc_bytes);
+    status = index_pass(&v[0], &g, np_, cell, &bad, &axis);
+    if (status == 0) {
+        first_pass(&v[1], &v[2], &v[3], wt, np_, acc, cell);
+        cell_means(acc, acc2, ncell, wt != NULL);
+        second_pass(&v[1], wt, np_, acc2, cell);
+        double *out = (double *)v[5].buf.buf;
+        for (Py_ssize_t c = 0; c < ncell; c++) {  /* read the records once, in order; write 11 rows */
+            const double *r = acc + c * R_LEN, *r2 = acc2 + c * R_LEN;
+            for (int row = 0; row < 5; row++) out[row * ncell + c] = r[row];
+            for (int row = 0; row < 6; row++) out[(5 + row) * ncell + c] = r2[row];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    work_give(mem, own);
+    release(v, 6);
+    return status_tuple(status, bad, axis);
+fail:
+    release(v, 6);
+    return NULL;
+}
+
+static PyMethodDef methods[] = {
+    {"cell_index", py_cell_index, METH_VARARGS, "Flat centre cell index of each particle."},
+    {"centre_sums", py_centre_sums, METH_VARARGS, "Per-cell sums of the centre mapping, two passes."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_fastbin", "Centre-mapping binning kernels.", -1,
+                                    methods};
+
+PyMODINIT_FUNC PyInit__fastbin(void) { return PyModule_Create(&module); }
