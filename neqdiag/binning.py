@@ -40,13 +40,13 @@ from .kernel import gaussian_layers
 from .overlap import piece_fractions
 
 try:
-    from ._ext._fastbin import cell_index as _c_cell_index, centre_sums as _c_centre_sums
+    from ._ext._fastbin import cell_index as _c_cell_index, centre_fields as _c_centre_fields
 except ImportError:  # no compiler at install time
-    _c_cell_index = _c_centre_sums = None
+    _c_cell_index = _c_centre_fields = None
 
 __all__ = ["bin_particles", "cell_index", "METHODS", "WEIGHTINGS", "HAVE_FAST_BINNING"]
 
-HAVE_FAST_BINNING = _c_centre_sums is not None
+HAVE_FAST_BINNING = _c_centre_fields is not None
 
 # Tolerance for particles a hair outside a non-periodic box: the dump prints
 # positions with finite precision (default %g: 6 significant digits).
@@ -237,36 +237,44 @@ def _sums_numpy(layers, snapshot, weight, volumes, ncell, *, at_particles):
     return count, vol_sum, d_sum, w1, w2, u, t
 
 
-def _sums_fast(snapshot, grid, weight, volumes):
-    """The sums of :func:`_sums_numpy` for the centre mapping from the C kernel.
+FIELDS = ("count", "n_eff", "eps_s", "n", "d_p", "u_x", "theta_x", "u_y", "theta_y", "u_z", "theta_z", "theta")
+
+
+def _finish(count, vol_sum, d_sum, w1, w2, u, t, cell_volume, *, unbiased):
+    """The cell fields (:data:`FIELDS`) from the sums of :func:`_sums_numpy`."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        inv_count = np.where(count > 0, 1.0 / count, np.nan)
+        inv = np.where(w1 > 0, 1.0 / w1, np.nan)
+        dof = w1 - w2 * inv if unbiased else w1
+        inv_dof = np.where(dof > 0, 1.0 / np.where(dof > 0, dof, 1.0), np.nan)
+        fields = {
+            "count": count,
+            "n_eff": np.where(w2 > 0, w1 * w1 / np.where(w2 > 0, w2, 1.0), 0.0),
+            "eps_s": vol_sum / cell_volume,
+            "n": count / cell_volume,
+            "d_p": d_sum * inv_count,
+        }
+    single = (w1 > 0) & ~(dof > 0)  # one particle: theta = 0 (seed)
+    for k, name in enumerate(AXES):
+        fields[f"u_{name}"] = u[k]
+        fields[f"theta_{name}"] = np.where(single, 0.0, t[k] * inv_dof)
+    fields["theta"] = (fields["theta_x"] + fields["theta_y"] + fields["theta_z"]) / 3.0
+    return fields
+
+
+def _fields_fast(snapshot, grid, weight, volumes, *, unbiased):
+    """The fields of :func:`_finish` for the centre mapping from the C kernel, in one call.
 
     ``weight`` None is the number average (w = 1). Returns None where the
     kernel declines (a particle outside the grid, a non-finite position):
     the numpy path then reports it.
     """
-    out = np.empty((11, grid.n_cells))
+    out = np.empty((len(FIELDS), grid.n_cells))
     f64 = lambda a: np.asarray(a, dtype=np.float64)  # noqa: E731 (Snapshot holds float64 already)
-    status = _c_centre_sums(f64(snapshot.positions), f64(snapshot.velocities), f64(snapshot.diameters),
-                            f64(volumes), None if weight is None else f64(weight), *_geometry(grid),
-                            out.reshape(-1))[0]
-    if status:
-        return None
-    count, vol_sum, d_sum, w1, w2 = out[:5]
-    return count, vol_sum, d_sum, w1, w2, list(out[5:8]), list(out[8:11])
-
-
-def _moments(w1, w2, u, t, *, unbiased):
-    """Mean velocities and velocity variances per cell from the sums."""
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.where(w1 > 0, 1.0 / w1, np.nan)
-        dof = w1 - w2 * inv if unbiased else w1
-        inv_dof = np.where(dof > 0, 1.0 / np.where(dof > 0, dof, 1.0), np.nan)
-    single = (w1 > 0) & ~(dof > 0)  # one particle: theta = 0 (seed)
-    fields = {}
-    for k, name in enumerate(AXES):
-        fields[f"u_{name}"] = u[k]
-        fields[f"theta_{name}"] = np.where(single, 0.0, t[k] * inv_dof)
-    return fields
+    status = _c_centre_fields(f64(snapshot.positions), f64(snapshot.velocities), f64(snapshot.diameters),
+                              f64(volumes), None if weight is None else f64(weight), *_geometry(grid),
+                              grid.cell_volume, bool(unbiased), out.reshape(-1))[0]
+    return None if status else dict(zip(FIELDS, out))
 
 
 def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="number", unbiased=False):
@@ -317,26 +325,14 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
     weight = None  # number average
     if weighting == "mass":
         weight = snapshot.masses if snapshot.masses is not None else volumes
-    sums, extra = None, {}
-    if method == "centre" and width is None and _c_centre_sums is not None:
-        sums = _sums_fast(snapshot, grid, weight, volumes)
-    if sums is None:
+    fields, extra = None, {}
+    if method == "centre" and width is None and _c_centre_fields is not None:
+        fields = _fields_fast(snapshot, grid, weight, volumes, unbiased=unbiased)
+    if fields is None:
         layers, extra = METHODS[method](snapshot, grid, width=width)
         sums = _sums_numpy(layers, snapshot, np.ones(snapshot.n_particles) if weight is None else weight,
                            volumes, grid.n_cells, at_particles=method == "gaussian")
-    count, vol_sum, d_sum, w1, w2, u, t = sums
-    vol = grid.cell_volume
-    with np.errstate(invalid="ignore", divide="ignore"):
-        inv = np.where(count > 0, 1.0 / count, np.nan)
-        fields = {
-            "count": count,
-            "n_eff": np.where(w2 > 0, w1 * w1 / np.where(w2 > 0, w2, 1.0), 0.0),
-            "eps_s": vol_sum / vol,
-            "n": count / vol,
-            "d_p": d_sum * inv,
-        }
-    fields.update(_moments(w1, w2, u, t, unbiased=unbiased))
-    fields["theta"] = (fields["theta_x"] + fields["theta_y"] + fields["theta_z"]) / 3.0
+        fields = _finish(*sums, grid.cell_volume, unbiased=unbiased)
     estimator = ("mass-weighted" if weighting == "mass" else "number average") + (
         ", N/(N-1) corrected" if unbiased else " (seed 002)")
     meta = {

@@ -6,23 +6,23 @@
  *     (x - lo) / h, floor, wrap on periodic axes (Python's %), clip on the others,
  *     where rel may lie edge_tol * n cells beyond the edges.
  *
- * centre_sums(pos, vel, diam, vol, weight, lo, h, shape, periodic, edge_tol, out) -> (status, particle, axis)
- *     The per-cell sums of the centre mapping into the writable float64 buffer
- *     out, 11 rows of n_cells values:
- *       0 count      number of particles
- *       1 sum vol    particle volumes
- *       2 sum d      diameters
- *       3 w1, 4 w2   sum w, sum w^2 (weight None: w = 1, so both equal the count)
- *       5-7 u_k      sum w v_k * (1 / w1), NaN in empty cells
- *       8-10 t_k     sum w (v_k - u_k)^2 about the cell's own mean (second pass)
+ * centre_fields(pos, vel, diam, vol, weight, lo, h, shape, periodic, edge_tol, cell_volume, unbiased, out)
+ *     -> (status, particle, axis)
+ *     The cell fields of the centre mapping (binning.bin_particles) into the writable
+ *     float64 buffer out, 12 rows of n_cells values in the order of FIELDS in binning.py:
+ *     count, n_eff, eps_s, n, d_p, u_x, theta_x, u_y, theta_y, u_z, theta_z, theta.
+ *     weight None is the number average (w = 1). Sums per cell: count, volumes,
+ *     diameters, w1 = sum w, w2 = sum w^2, u_k = sum w v_k * (1 / w1) (first pass) and
+ *     t_k = sum w (v_k - u_k)^2 about the cell's own mean (second pass); then the fields
+ *     from them as binning._finish computes them.
  *
  * status 0: ok; 1: a particle outside a non-periodic axis beyond the tolerance (particle, axis:
- * the first); 2: a non-finite coordinate. On status != 0 nothing in out is meaningful:
- * 3: more than 2^31 - 1 cells. The caller then falls back to numpy, which raises its message.
+ * the first); 2: a non-finite coordinate; 3: more than 2^31 - 1 cells. On status != 0 nothing
+ * in out is meaningful: the caller falls back to numpy, which raises its message.
  *
  * Every sum runs over the particles in input order with the same IEEE operations as
- * numpy's bincount path in binning.py (w v, ((1 w) dev) dev, w w), so the results are
- * bit-identical to it; setup.py compiles with -ffp-contract=off so that no multiply-add
+ * numpy's bincount path in binning.py (w v, ((1 w) dev) dev, w w), and every field is the
+ * same operations as numpy's on the sums, so the results are bit-identical to it; setup.py compiles with -ffp-contract=off so that no multiply-add
  * is fused. pos and vel are (N, 3) float64 with any strides; diam, vol and weight (N,).
  */
 #define PY_SSIZE_T_CLEAN
@@ -37,7 +37,7 @@
  * pass 1 count, volume, diameter, w1, w2, sum w v; pass 2 u, sum w (v - u)^2. */
 enum { R_COUNT, R_VOL, R_DIAM, R_W1, R_W2, R_S0 };
 enum { R_U0, R_T0 = 3 };
-enum { R_LEN = 8, OUT_ROWS = 11 };
+enum { R_LEN = 8, OUT_ROWS = 12 };
 
 /* Work memory (the two accumulators and the cell of each particle) is kept between calls:
  * fresh megabytes cost a page fault per 4 kB on first touch, about as much as the binning
@@ -129,79 +129,73 @@ static int parse_geometry(PyObject *lo, PyObject *h, PyObject *shape, PyObject *
     return 0;
 }
 
-/* Flat index of particle i, or -1 (outside: *status 1) / -2 (non-finite: *status 2). */
-static inline Py_ssize_t flat_index(const View *pos, Py_ssize_t i, const Geometry *g, int *axis) {
-    Py_ssize_t flat = 0;
-    for (int a = 0; a < 3; a++) {
-        const Py_ssize_t n = g->n[a];
-        const double rel = (AT2(*pos, i, a) - g->lo[a]) / g->h[a];
-        if (!isfinite(rel)) { *axis = a; return -2; }
-        Py_ssize_t k;
-        if (g->periodic[a]) {
-            /* |rel| is bounded by Snapshot's MAX_PERIODIC_IMAGES; guard the cast anyway */
-            if (!(fabs(rel) < 9.0e15)) { *axis = a; return -2; }
-            k = ifloor(rel);
-            if (k < 0 || k >= n) {  /* wrap (rare: most positions lie in the box) */
-                k %= n;
-                if (k < 0) k += n;
-            }
-        } else {
-            if (rel < -g->tol[a] || rel > (double)n + g->tol[a]) { *axis = a; return -1; }
-            k = ifloor(rel);  /* |rel| <= n (1 + tol): in range */
-            k = k < 0 ? 0 : (k > n - 1 ? n - 1 : k);
-        }
-        flat = flat * n + k;
-    }
-    return flat;
-}
-
 static PyObject *status_tuple(int status, Py_ssize_t particle, int axis) {
     return Py_BuildValue("(ini)", status, particle, axis);
 }
 
-static PyObject *py_cell_index(PyObject *self, PyObject *args) {
-    PyObject *pos_o, *lo, *h, *shape, *periodic, *out_o;
-    double tol;
-    if (!PyArg_ParseTuple(args, "OOOOOdO", &pos_o, &lo, &h, &shape, &periodic, &tol, &out_o)) return NULL;
-    Geometry g;
-    if (parse_geometry(lo, h, shape, periodic, tol, &g) < 0) return NULL;
-    View v[2];
-    memset(v, 0, sizeof v);
-    if (get_view(pos_o, &v[0], 2, -1, 3, 0, 0, "pos") < 0) { release(v, 2); return NULL; }
-    const Py_ssize_t np_ = v[0].buf.shape[0];
-    if (get_view(out_o, &v[1], 1, np_, 0, 1, 1, "out") < 0) { release(v, 2); return NULL; }
-    int status = 0, axis = 0;
-    Py_ssize_t bad = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < np_; i++) {
-        const Py_ssize_t c = flat_index(&v[0], i, &g, &axis);
-        if (c < 0) { status = c == -1 ? 1 : 2; bad = i; break; }
-        *(int64_t *)((char *)v[1].buf.buf + i * v[1].buf.strides[0]) = (int64_t)c;
-    }
-    Py_END_ALLOW_THREADS
-    release(v, 2);
-    return status_tuple(status, bad, axis);
-}
-
-/* The accumulators are scattered over megabytes in particle order: fetch the record of the
- * particle PREFETCH ahead while this one is added (the cell indices are known by then). */
+/* Software prefetch, PREFETCH particles ahead: the accumulators are scattered over megabytes in
+ * particle order (the cell indices are known ahead after the index pass); in the index pass, of
+ * the positions (measured on a 2-core VM, the pass ran 2.5x faster with it). */
 #if defined(__GNUC__) || defined(__clang__)
 #define PREFETCH_W(p) __builtin_prefetch((p), 1, 3)
+#define PREFETCH_R(p) __builtin_prefetch((p), 0, 0)
 #else
 #define PREFETCH_W(p) ((void)0)
+#define PREFETCH_R(p) ((void)0)
 #endif
 #ifndef PREFETCH
 #define PREFETCH 64
 #endif
 
-/* The cell of every particle; status 1 / 2 as flat_index reports, with the first such particle. */
-static int index_pass(const View *pos, const Geometry *g, Py_ssize_t np_, int32_t *cell, Py_ssize_t *bad,
-                      int *axis) {
-    for (Py_ssize_t i = 0; i < np_; i++) {
-        const Py_ssize_t c = flat_index(pos, i, g, axis);
-        if (c < 0) { *bad = i; return c == -1 ? 1 : 2; }
-        cell[i] = (int32_t)c;
+/* Cell along one axis of coordinate x, or -1 (outside a non-periodic axis) / -2 (non-finite). */
+static inline Py_ssize_t axis_cell(double x, double lo, double h, double tol, double top, Py_ssize_t n, int per) {
+    const double rel = (x - lo) / h;
+    Py_ssize_t k;
+    if (per) {
+        /* |rel| is bounded by Snapshot's MAX_PERIODIC_IMAGES; the test also catches NaN */
+        if (!(fabs(rel) < 9.0e15)) return -2;
+        k = ifloor(rel);
+        if ((size_t)k >= (size_t)n) {  /* wrap (rare: most positions lie in the box) */
+            k %= n;
+            if (k < 0) k += n;
+        }
+    } else {
+        if (!(rel >= tol && rel <= top)) return rel == rel ? -1 : -2;
+        k = ifloor(rel);  /* |rel| <= n (1 + tol): in range */
+        k = k < 0 ? 0 : (k > n - 1 ? n - 1 : k);
     }
+    return k;
+}
+
+/* The cell of every particle into cell32 (or cell64 where cell32 is NULL); status 1 (outside
+ * a non-periodic axis) or 2 (non-finite coordinate) with the first such particle and axis.
+ * The geometry is copied to locals and the axes written out so that it stays in registers. */
+static int index_pass(const View *pos, const Geometry *g, Py_ssize_t np_, int32_t *cell32, int64_t *cell64,
+                      Py_ssize_t *bad, int *axis) {
+    const char *base = (const char *)pos->buf.buf;
+    const Py_ssize_t s0 = pos->buf.strides[0], s1 = pos->buf.strides[1];
+    double lo[3], h[3], tol[3], top[3];
+    Py_ssize_t n[3];
+    int per[3];
+    for (int a = 0; a < 3; a++) {
+        lo[a] = g->lo[a], h[a] = g->h[a], tol[a] = -g->tol[a], top[a] = (double)g->n[a] + g->tol[a];
+        n[a] = g->n[a], per[a] = g->periodic[a];
+    }
+#define AXIS_CELL(a) axis_cell(*(const double *)(p + (a) * s1), lo[a], h[a], tol[a], top[a], n[a], per[a])
+    for (Py_ssize_t i = 0; i < np_; i++) {
+        const char *p = base + i * s0;
+        if (i + PREFETCH < np_) PREFETCH_R(p + PREFETCH * s0);
+        const Py_ssize_t kx = AXIS_CELL(0), ky = AXIS_CELL(1), kz = AXIS_CELL(2);
+        if ((kx | ky | kz) < 0) {
+            *bad = i;
+            *axis = kx < 0 ? 0 : (ky < 0 ? 1 : 2);
+            return (kx < 0 ? kx : (ky < 0 ? ky : kz)) == -1 ? 1 : 2;
+        }
+        const Py_ssize_t flat = (kx * n[1] + ky) * n[2] + kz;
+        if (cell32) cell32[i] = (int32_t)flat;
+        else cell64[i] = (int64_t)flat;
+    }
+#undef AXIS_CELL
     return 0;
 }
 
@@ -248,11 +242,64 @@ static void second_pass(const View *vel, const View *wt, Py_ssize_t np_, double 
     }
 }
 
-static PyObject *py_centre_sums(PyObject *self, PyObject *args) {
-    PyObject *pos_o, *vel_o, *diam_o, *vol_o, *wt_o, *lo, *h, *shape, *periodic, *out_o;
+static PyObject *py_cell_index(PyObject *self, PyObject *args) {
+    PyObject *pos_o, *lo, *h, *shape, *periodic, *out_o;
     double tol;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOdO", &pos_o, &vel_o, &diam_o, &vol_o, &wt_o, &lo, &h, &shape,
-                          &periodic, &tol, &out_o))
+    if (!PyArg_ParseTuple(args, "OOOOOdO", &pos_o, &lo, &h, &shape, &periodic, &tol, &out_o)) return NULL;
+    Geometry g;
+    if (parse_geometry(lo, h, shape, periodic, tol, &g) < 0) return NULL;
+    View v[2];
+    memset(v, 0, sizeof v);
+    if (get_view(pos_o, &v[0], 2, -1, 3, 0, 0, "pos") < 0) { release(v, 2); return NULL; }
+    const Py_ssize_t np_ = v[0].buf.shape[0];
+    if (get_view(out_o, &v[1], 1, np_, 0, 1, 1, "out") < 0) { release(v, 2); return NULL; }
+    if (!PyBuffer_IsContiguous(&v[1].buf, 'C')) {
+        PyErr_SetString(PyExc_ValueError, "out must be contiguous");
+        release(v, 2);
+        return NULL;
+    }
+    int status, axis = 0;
+    Py_ssize_t bad = 0;
+    Py_BEGIN_ALLOW_THREADS
+    status = index_pass(&v[0], &g, np_, NULL, (int64_t *)v[1].buf.buf, &bad, &axis);
+    Py_END_ALLOW_THREADS
+    release(v, 2);
+    return status_tuple(status, bad, axis);
+}
+
+/* The fields from the sums, one cell at a time, with numpy's operations in binning._finish. */
+static void finish(const double *acc, const double *acc2, Py_ssize_t ncell, double cell_volume, int unbiased,
+                   double *out) {
+    double *count = out, *n_eff = out + ncell, *eps_s = out + 2 * ncell, *n = out + 3 * ncell,
+           *d_p = out + 4 * ncell;
+    for (Py_ssize_t c = 0; c < ncell; c++) {
+        const double *r = acc + c * R_LEN, *r2 = acc2 + c * R_LEN;
+        const double cnt = r[R_COUNT], w1 = r[R_W1], w2 = r[R_W2];
+        count[c] = cnt;
+        n_eff[c] = w2 > 0 ? w1 * w1 / w2 : 0.0;
+        eps_s[c] = r[R_VOL] / cell_volume;
+        n[c] = cnt / cell_volume;
+        d_p[c] = r[R_DIAM] * (cnt > 0 ? 1.0 / cnt : NAN);
+        const double inv = w1 > 0 ? 1.0 / w1 : NAN;
+        const double dof = unbiased ? w1 - w2 * inv : w1;
+        const double inv_dof = dof > 0 ? 1.0 / dof : NAN;
+        const int single = w1 > 0 && !(dof > 0);  /* one particle: theta = 0 (seed) */
+        double th[3];
+        for (int k = 0; k < 3; k++) {
+            th[k] = single ? 0.0 : r2[R_T0 + k] * inv_dof;
+            out[(5 + 2 * k) * ncell + c] = r2[R_U0 + k];
+            out[(6 + 2 * k) * ncell + c] = th[k];
+        }
+        out[11 * ncell + c] = (th[0] + th[1] + th[2]) / 3.0;
+    }
+}
+
+static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
+    PyObject *pos_o, *vel_o, *diam_o, *vol_o, *wt_o, *lo, *h, *shape, *periodic, *out_o;
+    double tol, cell_volume;
+    int unbiased;
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOddpO", &pos_o, &vel_o, &diam_o, &vol_o, &wt_o, &lo, &h, &shape,
+                          &periodic, &tol, &cell_volume, &unbiased, &out_o))
         return NULL;
     Geometry g;
     if (parse_geometry(lo, h, shape, periodic, tol, &g) < 0) return NULL;
@@ -285,17 +332,12 @@ static PyObject *py_centre_sums(PyObject *self, PyObject *args) {
     Py_ssize_t bad = 0;
     Py_BEGIN_ALLOW_THREADS
     memset(acc, 0, 2 * acc_bytes);
-    status = index_pass(&v[0], &g, np_, cell, &bad, &axis);
+    status = index_pass(&v[0], &g, np_, cell, NULL, &bad, &axis);
     if (status == 0) {
         first_pass(&v[1], &v[2], &v[3], wt, np_, acc, cell);
         cell_means(acc, acc2, ncell, wt != NULL);
         second_pass(&v[1], wt, np_, acc2, cell);
-        double *out = (double *)v[5].buf.buf;
-        for (Py_ssize_t c = 0; c < ncell; c++) {  /* read the records once, in order; write 11 rows */
-            const double *r = acc + c * R_LEN, *r2 = acc2 + c * R_LEN;
-            for (int row = 0; row < 5; row++) out[row * ncell + c] = r[row];
-            for (int row = 0; row < 6; row++) out[(5 + row) * ncell + c] = r2[row];
-        }
+        finish(acc, acc2, ncell, cell_volume, unbiased, (double *)v[5].buf.buf);
     }
     Py_END_ALLOW_THREADS
     work_give(mem, own);
@@ -308,7 +350,7 @@ fail:
 
 static PyMethodDef methods[] = {
     {"cell_index", py_cell_index, METH_VARARGS, "Flat centre cell index of each particle."},
-    {"centre_sums", py_centre_sums, METH_VARARGS, "Per-cell sums of the centre mapping, two passes."},
+    {"centre_fields", py_centre_fields, METH_VARARGS, "Cell fields of the centre mapping, two passes."},
     {NULL, NULL, 0, NULL},
 };
 
