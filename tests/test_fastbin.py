@@ -1,0 +1,169 @@
+"""The C centre-mapping kernel (neqdiag/_ext/fastbin.c) against the numpy path it stands in for.
+
+The kernel adds the particles into each cell in input order with the same IEEE operations
+as numpy's bincount path (w v, ((1 w) dev) dev, w w), computes every field from the sums
+with numpy's operations, and is compiled without fused multiply-add (-ffp-contract=off).
+Each field must therefore agree bit for bit, NaN in the same cells: the comparisons are
+exact (assert_array_equal), not within a tolerance.
+"""
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import neqdiag as nd
+from neqdiag import binning
+from neqdiag.grid import Grid
+
+BOX = np.array([[0.0, 0.05], [-0.02, 0.02], [0.1, 0.13]])
+
+
+def test_fast_kernel_is_built():
+    """The C kernel builds on this project's machines (gcc is part of the platform)."""
+    assert binning.HAVE_FAST_BINNING
+
+
+def _both(monkeypatch, snap, grid, **kw):
+    fast = nd.bin_particles(snap, grid, **kw)
+    with monkeypatch.context() as m:
+        m.setattr(binning, "_c_centre_fields", None)
+        m.setattr(binning, "_c_cell_index", None)
+        ref = nd.bin_particles(snap, grid, **kw)
+    return fast, ref
+
+
+def _assert_same(fast, ref):
+    assert list(fast.data_vars) == list(ref.data_vars)
+    for name in ref.data_vars:
+        assert fast[name].dtype == ref[name].dtype == np.float64
+        np.testing.assert_array_equal(fast[name].values, ref[name].values, err_msg=name)
+    assert fast.identical(ref)  # attrs and coordinates as well
+
+
+def _scene(seed, n, shape, periodic, *, masses=False, strided=False, float32=False):
+    """n particles, about one per cell: a mix of empty, one-particle and crowded cells.
+
+    Periodic axes get images up to two box lengths out (wrapped); non-periodic axes get
+    particles exactly on both edges and a hair (within the edge tolerance) beyond them.
+    The velocities have a fast mean flow along x (1e3 times the fluctuations) and none
+    along z in part of the particles, so that some cells have theta_z = 0 exactly.
+    """
+    rng = np.random.default_rng(seed)
+    lo, length = BOX[:, 0], BOX[:, 1] - BOX[:, 0]
+    rel = rng.random((n, 3))
+    if n:
+        rel[: n // 4] = rel[0] + 0.01 * rng.random((n // 4, 3))  # a crowded corner
+    for a in range(3):
+        k = rng.integers(0, n, size=min(n, 6))
+        if periodic[a]:
+            rel[k, a] += rng.integers(-2, 3, size=k.size)
+        elif n:
+            rel[k[:3], a] = [0.0, 1.0, 1.0 + 0.5e-5 / shape[a]][: k[:3].size]
+            rel[k[3:], a] = [-0.5e-5 / shape[a], 1.0, 0.0][: k[3:].size]
+    pos = lo + rel * length
+    vel = rng.normal(size=(n, 3)) * [1e-3, 1.0, 0.5] + [1e0, -2.0, 0.0]
+    vel[: n // 2, 2] = 0.0
+    d = rng.uniform(1e-4, 3e-4, n)
+    if strided:  # columns of one wide table, as a reader may hand them over
+        table = np.empty((n, 9))
+        table[:, 2:5], table[:, 5:8], table[:, 8] = pos, vel, d
+        pos, vel, d = table[:, 2:5], table[:, 5:8], table[:, 8]
+    if float32:
+        vel = vel.astype(np.float32)
+    m = rng.uniform(1.0, 3.0, n) * 1e-8 if masses else None
+    snap = nd.Snapshot(positions=pos, velocities=vel, diameters=d, box=BOX, periodic=periodic, masses=m)
+    return snap, Grid(tuple(map(tuple, BOX)), shape, periodic)
+
+
+@pytest.mark.parametrize("shape,periodic", [((6, 5, 4), (False, False, False)), ((6, 5, 4), (True, True, True)),
+                                            ((7, 1, 3), (True, False, True)), ((1, 1, 1), (False, True, False)),
+                                            ((9, 8, 1), (False, True, False))])
+@pytest.mark.parametrize("weighting,masses", [("number", False), ("mass", True), ("mass", False)])
+@pytest.mark.parametrize("unbiased", [False, True])
+def test_fields_identical_to_numpy(monkeypatch, shape, periodic, weighting, masses, unbiased):
+    """Every field, dtype, NaN pattern and attribute as the numpy path gives them."""
+    snap, grid = _scene(1, int(np.prod(shape)) + 40, shape, periodic, masses=masses)
+    fast, ref = _both(monkeypatch, snap, grid, weighting=weighting, unbiased=unbiased)
+    _assert_same(fast, ref)
+    count = ref["count"].values
+    # the scene covers what it claims: empty, single-particle and crowded cells, theta_z = 0 exactly
+    if count.size > 1:
+        assert (count == 0).any() and (count == 1).any() and (count > 5).any()
+        assert (ref["theta_z"].values[count > 1] == 0).any()
+
+
+@pytest.mark.parametrize("strided,float32", [(True, False), (False, True), (True, True)])
+def test_strided_and_float32_inputs(monkeypatch, strided, float32):
+    """Columns of a wider table (strided views) and float32 velocities bin as the numpy path does."""
+    snap, grid = _scene(2, 500, (5, 4, 3), (True, False, True), strided=strided, float32=float32)
+    if strided:
+        assert not snap.positions.flags.c_contiguous
+    _assert_same(*_both(monkeypatch, snap, grid, weighting="mass"))
+
+
+@pytest.mark.parametrize("n", [0, 1, 2])
+def test_no_one_or_two_particles(monkeypatch, n):
+    """Tiny snapshots: every cell empty, one particle (theta = 0), two particles."""
+    snap, grid = _scene(3, n, (3, 2, 2), (False, True, False))
+    for unbiased in (False, True):
+        _assert_same(*_both(monkeypatch, snap, grid, unbiased=unbiased))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(0, 300),
+       shape=st.tuples(*[st.integers(1, 6)] * 3), periodic=st.tuples(*[st.booleans()] * 3),
+       weighting=st.sampled_from(["number", "mass"]), unbiased=st.booleans())
+def test_fields_identical_fuzzed(seed, n, shape, periodic, weighting, unbiased):
+    """Random scenes, grids and options: the kernel and numpy agree bit for bit."""
+    snap, grid = _scene(seed, n, shape, periodic, masses=seed % 2 == 1)
+    fast = nd.bin_particles(snap, grid, weighting=weighting, unbiased=unbiased)
+    c_fields, c_index = binning._c_centre_fields, binning._c_cell_index
+    try:  # (hypothesis and the monkeypatch fixture do not mix: patch by hand)
+        binning._c_centre_fields = binning._c_cell_index = None
+        ref = nd.bin_particles(snap, grid, weighting=weighting, unbiased=unbiased)
+    finally:
+        binning._c_centre_fields, binning._c_cell_index = c_fields, c_index
+    _assert_same(fast, ref)
+
+
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True)])
+def test_cell_index_identical_to_numpy(periodic):
+    """The C cell index: same cells (edges, wrapped images) and dtype as numpy's ravel_multi_index."""
+    snap, grid = _scene(4, 3000, (7, 5, 3), periodic)
+    fast = binning.cell_index(snap.positions, grid)
+    ref = binning._cell_index_numpy(snap.positions, grid)
+    assert fast.dtype == ref.dtype
+    np.testing.assert_array_equal(fast, ref)
+
+
+def test_outside_grid_same_error(monkeypatch):
+    """A particle beyond a non-periodic edge: the same error with or without the kernel."""
+    snap, _ = _scene(5, 200, (4, 4, 4), (False, False, False))
+    small = Grid(((0.0, 0.05), (-0.02, 0.01), (0.1, 0.13)), (4, 4, 4))  # y ends short of the particles
+    messages = []
+    for fast in (True, False):
+        with monkeypatch.context() as m:
+            if not fast:
+                m.setattr(binning, "_c_centre_fields", None)
+                m.setattr(binning, "_c_cell_index", None)
+            with pytest.raises(nd.NeqdiagError, match="outside the non-periodic y range") as err:
+                nd.bin_particles(snap, small)
+            with pytest.raises(nd.NeqdiagError, match="outside the non-periodic y range"):
+                binning.cell_index(snap.positions, small, source="f.dump")
+        messages.append(str(err.value))
+    assert messages[0] == messages[1]
+
+
+def test_threads_share_the_kernel(monkeypatch):
+    """Concurrent calls (the kernel releases the GIL and reuses its work memory) stay correct."""
+    scenes = [_scene(10 + k, 20000, (12, 10, 8), (True, True, False), masses=True) for k in range(4)]
+    with ThreadPoolExecutor(4) as pool:
+        fast = list(pool.map(lambda sg: nd.bin_particles(*sg, weighting="mass"), scenes * 3))
+    with monkeypatch.context() as m:
+        m.setattr(binning, "_c_centre_fields", None)
+        ref = [nd.bin_particles(*sg, weighting="mass") for sg in scenes]
+    for k, ds in enumerate(fast):
+        _assert_same(ds, ref[k % len(scenes)])
