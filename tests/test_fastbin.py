@@ -167,3 +167,11 @@ def test_threads_share_the_kernel(monkeypatch):
         ref = [nd.bin_particles(*sg, weighting="mass") for sg in scenes]
     for k, ds in enumerate(fast):
         _assert_same(ds, ref[k % len(scenes)])
+
+
+def test_grid_beyond_the_kept_work_memory(monkeypatch):
+    """A grid whose accumulators exceed the 64 MiB the kernel keeps between calls (90 x 90 x 70 cells,
+    72 MB) takes a block of its own: same fields."""
+    snap, grid = _scene(6, 5000, (90, 90, 70), (True, False, True), masses=True)
+    for _ in range(2):
+        _assert_same(*_both(monkeypatch, snap, grid, weighting="mass"))

@@ -41,23 +41,27 @@ enum { R_LEN = 8, OUT_ROWS = 12 };
 
 /* Work memory (the two accumulators and the cell of each particle) is kept between calls:
  * fresh megabytes cost a page fault per 4 kB on first touch, about as much as the binning
- * itself; memory reused from the last frame is mapped already. It is taken and given back
- * with the GIL held; a thread that finds it taken gets a block of its own. */
+ * itself; memory reused from the last frame is mapped already. Up to CACHE_MAX bytes are kept
+ * (1M particles on 60^3 cells need 32 MB), so that a large grid does not hold its memory
+ * through the later stages. It is taken and given back with the GIL held; a thread that finds
+ * it taken, or a call that needs more, gets a block of its own. */
+#define CACHE_MAX ((size_t)64 << 20)
 static char *cached_mem = NULL;
 static size_t cached_size = 0;
 static int cached_busy = 0;
 
 static char *work_take(size_t size, int *own) {
-    if (!cached_busy) {
+    if (!cached_busy && size <= CACHE_MAX) {
         if (cached_size < size) {
             free(cached_mem);
             cached_mem = malloc(size);
             cached_size = cached_mem ? size : 0;
         }
-        if (!cached_mem) return NULL;
-        cached_busy = 1;
-        *own = 0;
-        return cached_mem;
+        if (cached_mem) {
+            cached_busy = 1;
+            *own = 0;
+            return cached_mem;
+        }
     }
     *own = 1;
     return malloc(size);
