@@ -55,7 +55,7 @@ def _scene(seed, n, shape, periodic, *, masses=False, strided=False, float32=Fal
     lo, length = BOX[:, 0], BOX[:, 1] - BOX[:, 0]
     rel = rng.random((n, 3))
     if n:
-        rel[: n // 4] = rel[0] + 0.01 * rng.random((n // 4, 3))  # a crowded corner
+        rel[: n // 4] = 0.99 * rel[0] + 0.01 * rng.random((n // 4, 3))  # a crowded corner
     for a in range(3):
         k = rng.integers(0, n, size=min(n, 6))
         if periodic[a]:
