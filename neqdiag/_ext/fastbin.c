@@ -171,43 +171,69 @@ static inline Py_ssize_t axis_cell(double x, double lo, double h, double tol, do
     return k;
 }
 
-/* The cell of every particle into cell32 (or cell64 where cell32 is NULL); status 1 (outside
- * a non-periodic axis) or 2 (non-finite coordinate) with the first such particle and axis.
- * The geometry is copied to locals and the axes written out so that it stays in registers. */
-static int index_pass(const View *pos, const Geometry *g, Py_ssize_t np_, int32_t *cell32, int64_t *cell64,
-                      Py_ssize_t *bad, int *axis) {
-    const char *base = (const char *)pos->buf.buf;
-    const Py_ssize_t s0 = pos->buf.strides[0], s1 = pos->buf.strides[1];
+/* The geometry as locals of the loops below (a struct on the stack: kept in registers). */
+typedef struct {
     double lo[3], h[3], tol[3], top[3];
     Py_ssize_t n[3];
     int per[3];
+    const char *base;
+    Py_ssize_t s0, s1;
+} Locator;
+
+static Locator locator(const View *pos, const Geometry *g) {
+    Locator L;
     for (int a = 0; a < 3; a++) {
-        lo[a] = g->lo[a], h[a] = g->h[a], tol[a] = -g->tol[a], top[a] = (double)g->n[a] + g->tol[a];
-        n[a] = g->n[a], per[a] = g->periodic[a];
+        L.lo[a] = g->lo[a], L.h[a] = g->h[a], L.tol[a] = -g->tol[a], L.top[a] = (double)g->n[a] + g->tol[a];
+        L.n[a] = g->n[a], L.per[a] = g->periodic[a];
     }
-#define AXIS_CELL(a) axis_cell(*(const double *)(p + (a) * s1), lo[a], h[a], tol[a], top[a], n[a], per[a])
-    for (Py_ssize_t i = 0; i < np_; i++) {
-        const char *p = base + i * s0;
-        if (i + PREFETCH < np_) PREFETCH_R(p + PREFETCH * s0);
-        const Py_ssize_t kx = AXIS_CELL(0), ky = AXIS_CELL(1), kz = AXIS_CELL(2);
-        if ((kx | ky | kz) < 0) {
-            *bad = i;
-            *axis = kx < 0 ? 0 : (ky < 0 ? 1 : 2);
-            return (kx < 0 ? kx : (ky < 0 ? ky : kz)) == -1 ? 1 : 2;
-        }
-        const Py_ssize_t flat = (kx * n[1] + ky) * n[2] + kz;
-        if (cell32) cell32[i] = (int32_t)flat;
-        else cell64[i] = (int64_t)flat;
-    }
+    L.base = (const char *)pos->buf.buf, L.s0 = pos->buf.strides[0], L.s1 = pos->buf.strides[1];
+    return L;
+}
+
+/* Flat cell of particle i, or -1 (outside a non-periodic axis) / -2 (non-finite), *axis the axis. */
+static inline Py_ssize_t particle_cell(const Locator *L, Py_ssize_t i, int *axis) {
+    const char *p = L->base + i * L->s0;
+#define AXIS_CELL(a) \
+    axis_cell(*(const double *)(p + (a) * L->s1), L->lo[a], L->h[a], L->tol[a], L->top[a], L->n[a], L->per[a])
+    const Py_ssize_t kx = AXIS_CELL(0), ky = AXIS_CELL(1), kz = AXIS_CELL(2);
 #undef AXIS_CELL
+    if ((kx | ky | kz) < 0) {
+        *axis = kx < 0 ? 0 : (ky < 0 ? 1 : 2);
+        return kx < 0 ? kx : (ky < 0 ? ky : kz);
+    }
+    return (kx * L->n[1] + ky) * L->n[2] + kz;
+}
+
+/* The cell of every particle into cell64 (cell_index); status 1 (outside a non-periodic axis)
+ * or 2 (non-finite coordinate) with the first such particle and axis. */
+static int index_pass(const View *pos, const Geometry *g, Py_ssize_t np_, int64_t *cell64, Py_ssize_t *bad,
+                      int *axis) {
+    const Locator L = locator(pos, g);
+    for (Py_ssize_t i = 0; i < np_; i++) {
+        if (i + PREFETCH < np_) PREFETCH_R(L.base + (i + PREFETCH) * L.s0);
+        const Py_ssize_t c = particle_cell(&L, i, axis);
+        if (c < 0) { *bad = i; return c == -1 ? 1 : 2; }
+        cell64[i] = (int64_t)c;
+    }
     return 0;
 }
 
-/* First pass: the sums of count, volume, diameter, w, w^2, w v. */
-static void first_pass(const View *vel, const View *diam, const View *vol, const View *wt, Py_ssize_t np_,
-                       double *acc, const int32_t *cell) {
-    for (Py_ssize_t i = 0; i < np_; i++) {
-        if (i + PREFETCH < np_) PREFETCH_W(acc + (Py_ssize_t)cell[i + PREFETCH] * R_LEN);
+/* First pass: the cell of each particle, and the sums of count, volume, diameter, w, w^2, w v.
+ * Software-pipelined: the cell of particle i + PREFETCH is found (and its record fetched) while
+ * particle i is added. Status as index_pass; on status != 0 the sums are incomplete. */
+static int first_pass(const View *pos, const Geometry *g, const View *vel, const View *diam, const View *vol,
+                      const View *wt, Py_ssize_t np_, double *acc, int32_t *cell, Py_ssize_t *bad, int *axis) {
+    const Locator L = locator(pos, g);
+    for (Py_ssize_t j = 0; j < np_ + PREFETCH; j++) {
+        if (j < np_) {  /* look ahead */
+            if (j + PREFETCH < np_) PREFETCH_R(L.base + (j + PREFETCH) * L.s0);
+            const Py_ssize_t c = particle_cell(&L, j, axis);
+            if (c < 0) { *bad = j; return c == -1 ? 1 : 2; }
+            cell[j] = (int32_t)c;
+            PREFETCH_W(acc + c * R_LEN);
+        }
+        const Py_ssize_t i = j - PREFETCH;
+        if (i < 0) continue;
         double *r = acc + (Py_ssize_t)cell[i] * R_LEN;
         r[R_COUNT] += 1.0;
         r[R_VOL] += AT(*vol, i);
@@ -221,6 +247,7 @@ static void first_pass(const View *vel, const View *diam, const View *vol, const
             for (int k = 0; k < 3; k++) r[R_S0 + k] += AT2(*vel, i, k);
         }
     }
+    return 0;
 }
 
 /* Between the passes: w1, w2 for number weighting, and the means u = (sum w v) * (1 / w1). */
@@ -265,7 +292,7 @@ static PyObject *py_cell_index(PyObject *self, PyObject *args) {
     int status, axis = 0;
     Py_ssize_t bad = 0;
     Py_BEGIN_ALLOW_THREADS
-    status = index_pass(&v[0], &g, np_, NULL, (int64_t *)v[1].buf.buf, &bad, &axis);
+    status = index_pass(&v[0], &g, np_, (int64_t *)v[1].buf.buf, &bad, &axis);
     Py_END_ALLOW_THREADS
     release(v, 2);
     return status_tuple(status, bad, axis);
@@ -336,9 +363,8 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
     Py_ssize_t bad = 0;
     Py_BEGIN_ALLOW_THREADS
     memset(acc, 0, 2 * acc_bytes);
-    status = index_pass(&v[0], &g, np_, cell, NULL, &bad, &axis);
+    status = first_pass(&v[0], &g, &v[1], &v[2], &v[3], wt, np_, acc, cell, &bad, &axis);
     if (status == 0) {
-        first_pass(&v[1], &v[2], &v[3], wt, np_, acc, cell);
         cell_means(acc, acc2, ncell, wt != NULL);
         second_pass(&v[1], wt, np_, acc2, cell);
         finish(acc, acc2, ncell, cell_volume, unbiased, (double *)v[5].buf.buf);
