@@ -237,11 +237,11 @@ def _sums_numpy(layers, snapshot, weight, volumes, ncell, *, at_particles):
     return count, vol_sum, d_sum, w1, w2, u, t
 
 
-FIELDS = ("count", "n_eff", "eps_s", "n", "d_p", "u_x", "theta_x", "u_y", "theta_y", "u_z", "theta_z", "theta")
+_FIELDS = ("count", "n_eff", "eps_s", "n", "d_p", "u_x", "theta_x", "u_y", "theta_y", "u_z", "theta_z", "theta")
 
 
 def _finish(count, vol_sum, d_sum, w1, w2, u, t, cell_volume, *, unbiased):
-    """The cell fields (:data:`FIELDS`) from the sums of :func:`_sums_numpy`."""
+    """The cell fields (:data:`_FIELDS`) from the sums of :func:`_sums_numpy`."""
     with np.errstate(invalid="ignore", divide="ignore"):
         inv_count = np.where(count > 0, 1.0 / count, np.nan)
         inv = np.where(w1 > 0, 1.0 / w1, np.nan)
@@ -269,12 +269,12 @@ def _fields_fast(snapshot, grid, weight, volumes, *, unbiased):
     kernel declines (a particle outside the grid, a non-finite position):
     the numpy path then reports it.
     """
-    out = np.empty((len(FIELDS), grid.n_cells))
+    out = np.empty((len(_FIELDS), grid.n_cells))
     f64 = lambda a: np.asarray(a, dtype=np.float64)  # noqa: E731 (Snapshot holds float64 already)
     status = _c_centre_fields(f64(snapshot.positions), f64(snapshot.velocities), f64(snapshot.diameters),
                               f64(volumes), None if weight is None else f64(weight), *_geometry(grid),
                               grid.cell_volume, bool(unbiased), out.reshape(-1))[0]
-    return None if status else dict(zip(FIELDS, out))
+    return None if status else dict(zip(_FIELDS, out))
 
 
 def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="number", unbiased=False):

@@ -9,7 +9,7 @@
  * centre_fields(pos, vel, diam, vol, weight, lo, h, shape, periodic, edge_tol, cell_volume, unbiased, out)
  *     -> (status, particle, axis)
  *     The cell fields of the centre mapping (binning.bin_particles) into the writable
- *     float64 buffer out, 12 rows of n_cells values in the order of FIELDS in binning.py:
+ *     float64 buffer out, 12 rows of n_cells values in the order of _FIELDS in binning.py:
  *     count, n_eff, eps_s, n, d_p, u_x, theta_x, u_y, theta_y, u_z, theta_z, theta.
  *     weight None is the number average (w = 1). Sums per cell: count, volumes,
  *     diameters, w1 = sum w, w2 = sum w^2, u_k = sum w v_k * (1 / w1) (first pass) and
@@ -21,9 +21,10 @@
  * in out is meaningful: the caller falls back to numpy, which raises its message.
  *
  * Every sum runs over the particles in input order with the same IEEE operations as
- * numpy's bincount path in binning.py (w v, ((1 w) dev) dev, w w), and every field is the
- * same operations as numpy's on the sums, so the results are bit-identical to it; setup.py compiles with -ffp-contract=off so that no multiply-add
- * is fused. pos and vel are (N, 3) float64 with any strides; diam, vol and weight (N,).
+ * numpy's bincount path in binning.py (w v, ((1 w) dev) dev, w w), and every field comes
+ * from the sums by the same operations as numpy's, so the results are bit-identical to the
+ * numpy path; setup.py compiles with -ffp-contract=off so that no multiply-add is fused.
+ * pos and vel are (N, 3) float64 with any strides; diam, vol and weight (N,).
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -137,9 +138,9 @@ static PyObject *status_tuple(int status, Py_ssize_t particle, int axis) {
     return Py_BuildValue("(ini)", status, particle, axis);
 }
 
-/* Software prefetch, PREFETCH particles ahead: the accumulators are scattered over megabytes in
- * particle order (the cell indices are known ahead after the index pass); in the index pass, of
- * the positions (measured on a 2-core VM, the pass ran 2.5x faster with it). */
+/* Software prefetch, PREFETCH particles ahead: of the accumulator records, scattered over
+ * megabytes in particle order, and of the positions (streamed, but on the 2-core VM this was
+ * measured on the cell index ran 2.5x faster with it). */
 #if defined(__GNUC__) || defined(__clang__)
 #define PREFETCH_W(p) __builtin_prefetch((p), 1, 3)
 #define PREFETCH_R(p) __builtin_prefetch((p), 0, 0)
