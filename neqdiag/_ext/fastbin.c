@@ -222,8 +222,9 @@ static int index_pass(const View *pos, const Geometry *g, Py_ssize_t np_, int64_
 /* First pass: the cell of each particle, and the sums of count, volume, diameter, w, w^2, w v.
  * Software-pipelined: the cell of particle i + PREFETCH is found (and its record fetched) while
  * particle i is added. Status as index_pass; on status != 0 the sums are incomplete. */
-static int first_pass(const View *pos, const Geometry *g, const View *vel, const View *diam, const View *vol,
-                      const View *wt, Py_ssize_t np_, double *acc, int32_t *cell, Py_ssize_t *bad, int *axis) {
+static inline int first_pass_impl(const View *pos, const Geometry *g, const View *vel, const View *diam,
+                                  const View *vol, const View *wt, Py_ssize_t np_, double *acc, int32_t *cell,
+                                  Py_ssize_t *bad, int *axis, const int weighted) {
     const Locator L = locator(pos, g);
     for (Py_ssize_t j = 0; j < np_ + PREFETCH; j++) {
         if (j < np_) {  /* look ahead */
@@ -239,7 +240,7 @@ static int first_pass(const View *pos, const Geometry *g, const View *vel, const
         r[R_COUNT] += 1.0;
         r[R_VOL] += AT(*vol, i);
         r[R_DIAM] += AT(*diam, i);
-        if (wt) {
+        if (weighted) {
             const double w = AT(*wt, i);
             r[R_W1] += w;
             r[R_W2] += w * w;
@@ -251,13 +252,24 @@ static int first_pass(const View *pos, const Geometry *g, const View *vel, const
     return 0;
 }
 
-/* Between the passes: w1, w2 for number weighting, and the means u = (sum w v) * (1 / w1). */
+/* first_pass_impl compiled once per weighting */
+static int first_pass(const View *pos, const Geometry *g, const View *vel, const View *diam, const View *vol,
+                      const View *wt, Py_ssize_t np_, double *acc, int32_t *cell, Py_ssize_t *bad, int *axis) {
+    if (wt) return first_pass_impl(pos, g, vel, diam, vol, wt, np_, acc, cell, bad, axis, 1);
+    return first_pass_impl(pos, g, vel, diam, vol, wt, np_, acc, cell, bad, axis, 0);
+}
+
+/* Between the passes: w1, w2 for number weighting, the means u = (sum w v) * (1 / w1), and the
+ * second accumulator zeroed. */
 static void cell_means(double *acc, double *acc2, Py_ssize_t ncell, int weighted) {
     for (Py_ssize_t c = 0; c < ncell; c++) {
         double *r = acc + c * R_LEN;
         if (!weighted) r[R_W1] = r[R_W2] = r[R_COUNT];
         const double inv = r[R_W1] > 0 ? 1.0 / r[R_W1] : NAN;
-        for (int k = 0; k < 3; k++) acc2[c * R_LEN + R_U0 + k] = r[R_S0 + k] * inv;
+        for (int k = 0; k < 3; k++) {
+            acc2[c * R_LEN + R_U0 + k] = r[R_S0 + k] * inv;
+            acc2[c * R_LEN + R_T0 + k] = 0.0;
+        }
     }
 }
 
@@ -363,7 +375,7 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
     int status, axis = 0;
     Py_ssize_t bad = 0;
     Py_BEGIN_ALLOW_THREADS
-    memset(acc, 0, 2 * acc_bytes);
+    memset(acc, 0, acc_bytes);
     status = first_pass(&v[0], &g, &v[1], &v[2], &v[3], wt, np_, acc, cell, &bad, &axis);
     if (status == 0) {
         cell_means(acc, acc2, ncell, wt != NULL);
