@@ -16,7 +16,7 @@ import xarray as xr
 from .closures import g0_limit, radial_distribution
 from .errors import NeqdiagError
 from .flags import FLAGS, flag_attrs
-from .gradients import ORDER_NONE, ORDER_ONESIDED1, gradient
+from .gradients import Stencils
 from .grid import AXES
 
 __all__ = [
@@ -299,9 +299,45 @@ def parse_criteria(criteria):
     return out
 
 
-def _grad(ds, name, valid, periodic):
+def _gradients(ds, needs, count, periodic):
+    """Gradients of the fields ``needs`` asks for, with the cells lacking a stencil.
+
+    The stencil choice depends only on the validity mask: it is built once per
+    distinct mask (eps_s, theta and the velocity components usually have three)
+    and applied to every field sharing it.
+
+    Returns
+    -------
+    grads : dict
+        ``eps_s``, ``theta`` (3, ...) and ``u`` (3, 3, ...), u[i, j] = d u_i / d x_j.
+    bad_stencil, low_order : ndarray of bool
+        Cells (valid for the field) with no stencil, or a first-order one, on
+        some axis of some needed gradient.
+    """
     spacing = ds.attrs["cell_size_m"]
-    return gradient(ds[name].values, spacing, periodic=periodic, valid=valid)
+    shape = count.shape
+    valid_for = {"eps_s": None, "theta": count >= 2, "u": count >= 1}
+    grads, bad_stencil, low_order = {}, np.zeros(shape, bool), np.zeros(shape, bool)
+    built, flagged = [], set()  # Stencils per distinct mask; (mask, field) pairs already flagged
+    for field in sorted(needs):
+        names = [f"u_{a}" for a in AXES] if field == "u" else [field]
+        out = np.empty((len(names), 3) + shape)
+        own = valid_for[field]
+        for k, name in enumerate(names):
+            f = np.asarray(ds.variables[name].values, dtype=np.float64)
+            ok = np.isfinite(f) if own is None else own & np.isfinite(f)
+            i = next((i for i, st in enumerate(built) if np.array_equal(st.ok, ok)), None)
+            if i is None:
+                i = len(built)
+                built.append(Stencils(ok, periodic))
+            st = built[i]
+            if (i, field) not in flagged:  # the flags count cells valid for the field (all, for eps_s)
+                flagged.add((i, field))
+                bad_stencil |= st.no_stencil if own is None else own & st.no_stencil
+                low_order |= st.first_order if own is None else own & st.first_order
+            st.gradient(f, spacing, out=out[k])
+        grads[field] = out if field == "u" else out[0]
+    return grads, bad_stencil, low_order
 
 
 def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None):
@@ -410,18 +446,7 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
         dense = solids & (eps >= g0_limit(closure, **kw))
         flags[dense] |= FLAGS["eps_above_max"][0]
         out = {"g0": g0}
-        grads, bad_stencil, low_order = {}, np.zeros(count.shape, bool), np.zeros(count.shape, bool)
-        valid_for = {"eps_s": np.ones(count.shape, bool), "theta": count >= 2, "u": count >= 1}
-        for field in sorted(needs):
-            names = [f"u_{a}" for a in AXES] if field == "u" else [field]
-            comps = []
-            for name in names:
-                g, order = _grad(ds, name, valid_for[field], periodic)
-                own = valid_for[field]
-                bad_stencil |= own & np.any(order == ORDER_NONE, axis=0)
-                low_order |= own & np.any(order == ORDER_ONESIDED1, axis=0)
-                comps.append(g)
-            grads[field] = np.stack(comps) if field == "u" else comps[0]
+        grads, bad_stencil, low_order = _gradients(ds, needs, count, periodic)
         flags[bad_stencil & solids] |= FLAGS["no_gradient_stencil"][0]
         flags[low_order & solids] |= FLAGS["low_order_gradient"][0]
 
