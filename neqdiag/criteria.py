@@ -299,6 +299,11 @@ def parse_criteria(criteria):
     return out
 
 
+def _flag(flags, mask, name):
+    """Set flag ``name`` on the cells of ``mask`` (in place)."""
+    np.bitwise_or(flags, mask * np.int32(FLAGS[name][0]), out=flags)
+
+
 def _gradients(ds, needs, count, periodic):
     """Gradients of the fields ``needs`` asks for, with the cells lacking a stencil.
 
@@ -423,51 +428,52 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
     kw = dict(closure_kwargs or {})
     periodic = tuple(bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0))))
 
-    count = ds["count"].values
-    eps = ds["eps_s"].values
-    d_p = ds["d_p"].values
-    theta = ds["theta"].values
+    var = ds.variables  # Variables, not DataArrays: no coordinate bookkeeping per access
+    count = var["count"].values
+    eps = var["eps_s"].values
+    d_p = var["d_p"].values
+    theta = var["theta"].values
     solids = count > 0
+    several = count >= 2
     flags = np.zeros(count.shape, dtype=np.int32)
-    flags[~solids] |= FLAGS["empty"][0]
-    single = solids & (count < 2)
-    flags[single] |= FLAGS["single_particle"][0]
-    flags[(count >= 2) & (theta == 0)] |= FLAGS["zero_theta"][0]
+    _flag(flags, ~solids, "empty")
+    single = solids & ~several
+    _flag(flags, single, "single_particle")
+    _flag(flags, several & (theta == 0), "zero_theta")
     if theta_floor is not None:
         from .io.precision import UNRESOLVED_FRACTION
 
         floor = np.asarray(theta_floor, dtype=np.float64).reshape(count.shape)
         with np.errstate(invalid="ignore"):
-            unresolved = (count >= 2) & (floor > UNRESOLVED_FRACTION * theta)
-        flags[unresolved] |= FLAGS["theta_unresolved"][0]
+            unresolved = several & (floor > UNRESOLVED_FRACTION * theta)
+        _flag(flags, unresolved, "theta_unresolved")
 
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         g0 = radial_distribution(eps, closure, **kw)
         dense = solids & (eps >= g0_limit(closure, **kw))
-        flags[dense] |= FLAGS["eps_above_max"][0]
+        _flag(flags, dense, "eps_above_max")
         out = {"g0": g0}
         grads, bad_stencil, low_order = _gradients(ds, needs, count, periodic)
-        flags[bad_stencil & solids] |= FLAGS["no_gradient_stencil"][0]
-        flags[low_order & solids] |= FLAGS["low_order_gradient"][0]
+        _flag(flags, bad_stencil & solids, "no_gradient_stencil")
+        _flag(flags, low_order & solids, "low_order_gradient")
 
-        speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
-        out.update(evaluate(wanted, eps_s=eps, n=ds["n"].values, d_p=d_p, theta=theta, g0=g0,
+        speed = np.sqrt(sum(var[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
+        out.update(evaluate(wanted, eps_s=eps, n=var["n"].values, d_p=d_p, theta=theta, g0=g0,
                             grads=grads, restitution=float(restitution), speed=speed))
         if "D" in out:
-            flags[solids & ~(out["D"] > 0) & ~single] |= FLAGS["nonpositive_denominator"][0]
+            _flag(flags, several & ~(out["D"] > 0), "nonpositive_denominator")
         if "Kn_vel" in wanted:
-            flags[solids & (speed == 0)] |= FLAGS["zero_velocity"][0]
+            _flag(flags, solids & (speed == 0), "zero_velocity")
             # the mean of N velocities scatters by sqrt(theta / N) per component: a speed
             # below twice sqrt(3 theta / N) is not distinguishable from zero
-            noise = 2.0 * np.sqrt(3.0 * np.where(count >= 2, theta, np.nan) / np.where(count > 0, count, np.nan))
-            flags[solids & (count >= 2) & (speed < noise)] |= FLAGS["speed_within_noise"][0]
+            noise = 2.0 * np.sqrt(3.0 * np.where(several, theta, np.nan) / np.where(solids, count, np.nan))
+            _flag(flags, several & (speed < noise), "speed_within_noise")
 
+    # empty cells NaN; seed: one particle -> infinite criteria
+    fill = np.where(single, np.inf, np.nan)
     for c in CRITERIA:
         if c in out:
-            v = out[c]
-            v = np.where(solids, v, np.nan)
-            v = np.where(single, np.inf, v)  # seed: one particle -> infinite criteria
-            out[c] = v
+            out[c] = np.where(several, out[c], fill)
     data = {}
     for name, v in out.items():
         attrs = {"units": "1", "long_name": _LONG_NAMES.get(name, name)}

@@ -60,48 +60,66 @@ def _mask_at(ok, axis, k, periodic):
     return out
 
 
+# Stencil category of a cell from the 5-bit code ok | vp1 << 1 | vm1 << 2 | vp2 << 3 | vm2 << 4
+# (v*k: the cell at i + k is usable), in the module docstring's order of preference.
+_CENTRAL, _FWD2, _BWD2, _FWD1, _BWD1, _NONE = range(6)
+
+
+def _category(code):
+    ok, vp1, vm1, vp2, vm2 = (bool(code >> b & 1) for b in range(5))
+    if not ok:
+        return _NONE
+    for cat, usable in ((_CENTRAL, vm1 and vp1), (_FWD2, vp1 and vp2), (_BWD2, vm1 and vm2),
+                        (_FWD1, vp1), (_BWD1, vm1)):
+        if usable:
+            return cat
+    return _NONE
+
+
+_CATEGORY = np.array([_category(c) for c in range(32)], dtype=np.uint8)
+_ORDER_OF = np.array([ORDER_CENTRAL, ORDER_ONESIDED2, ORDER_ONESIDED2, ORDER_ONESIDED1, ORDER_ONESIDED1,
+                      ORDER_NONE], dtype=np.uint8)
+
+
 class _AxisStencil:
     """Stencil per cell along one axis for one validity mask.
 
-    Cells that are not central are split, in the order of preference of the
-    module docstring, into forward/backward second-order, forward/backward
-    first-order and none; each keeps its flat cell indices and those of the
-    neighbours its stencil touches.
+    Cells are sorted into the categories central, forward/backward second
+    order, forward/backward first order and none; every non-central category
+    keeps its flat cell indices and those of the neighbours its stencil
+    touches, so applying it to a field is a few gathers.
     """
 
     def __init__(self, ok, axis, periodic):
         shape = ok.shape
         n = shape[axis]
         self.axis, self.n, self.periodic = axis, n, periodic
-        empty = np.zeros(0, np.intp)
-        self.f2 = self.b2 = self.f1 = self.b1 = empty
         if n == 1:
-            self.rest = self.none = np.flatnonzero(~ok)
-            self.rest_order = np.full(self.rest.size, ORDER_NONE, np.int_)
-            self.first = empty
+            self.cells = {_NONE: np.flatnonzero(~ok)}
+            self.order = np.where(ok, ORDER_CENTRAL, ORDER_NONE).astype(np.uint8)
             return
-        vm1, vp1, vm2, vp2 = (_mask_at(ok, axis, k, periodic) for k in (-1, 1, -2, 2))
-        rest = np.flatnonzero(~(ok & vm1 & vp1))
-        o, m1, p1, m2, p2 = (m.reshape(-1)[rest] for m in (ok, vm1, vp1, vm2, vp2))
-        f2 = o & p1 & p2
-        b2 = o & m1 & m2 & ~f2
-        f1 = o & p1 & ~(f2 | b2)
-        b1 = o & m1 & ~(f2 | b2 | f1)
-        none = ~(f2 | b2 | f1 | b1)
+        shifted = {k: _mask_at(ok, axis, k, periodic) for k in (1, -1, 2, -2)}
+        # most cells are central: classify only the others
+        rest = np.flatnonzero(~(ok & shifted[1] & shifted[-1]))
+        code = ok.reshape(-1)[rest].view(np.uint8)
+        for bit, k in ((1, 1), (2, -1), (3, 2), (4, -2)):
+            code = code | (shifted[k].reshape(-1)[rest].view(np.uint8) << np.uint8(bit))
+        cat = np.take(_CATEGORY, code)
+        self.order = np.zeros(shape, np.uint8)
+        self.order.reshape(-1)[rest] = np.take(_ORDER_OF, cat)
+        # group the cells by category, keeping their order (sorted flat indices gather fastest)
+        by_cat = rest[np.argsort(cat, kind="stable")]
+        ends = np.cumsum(np.bincount(cat, minlength=len(_ORDER_OF)))
         stride = int(np.prod(shape[axis + 1:], dtype=np.int64))
-        coord = (rest // stride) % n
-
-        def nb(sel, k):  # flat index of the neighbour at i + k of the selected cells
-            return rest[sel] + ((coord[sel] + k) % n - coord[sel]) * stride
-
-        self.rest = rest
-        self.f2, self.f2_p1, self.f2_p2 = rest[f2], nb(f2, 1), nb(f2, 2)
-        self.b2, self.b2_m1, self.b2_m2 = rest[b2], nb(b2, -1), nb(b2, -2)
-        self.f1, self.f1_p1 = rest[f1], nb(f1, 1)
-        self.b1, self.b1_m1 = rest[b1], nb(b1, -1)
-        self.none = rest[none]
-        self.first = rest[f1 | b1]
-        self.rest_order = np.where(f2 | b2, ORDER_ONESIDED2, np.where(f1 | b1, ORDER_ONESIDED1, ORDER_NONE))
+        self.cells, self.neighbours = {}, {}
+        for c, steps in ((_FWD2, (1, 2)), (_BWD2, (-1, -2)), (_FWD1, (1,)), (_BWD1, (-1,)), (_NONE, ())):
+            idx = by_cat[ends[c - 1]:ends[c]]
+            self.cells[c] = idx
+            if steps and periodic:
+                coord = (idx // stride) % n
+                self.neighbours[c] = [idx + ((coord + k) % n - coord) * stride for k in steps]
+            elif steps:  # a usable stencil never reaches beyond a non-periodic edge
+                self.neighbours[c] = [idx + k * stride for k in steps]
 
     def derivative(self, f, h, out):
         """Write d f / d x_axis into ``out`` (C-contiguous, shape of f).
@@ -126,18 +144,17 @@ class _AxisStencil:
                 out[hi] = 0.0
             out /= 2 * h
             ff = f.reshape(-1)
-            flat_out[self.f2] = (-3 * ff[self.f2] + 4 * ff[self.f2_p1] - ff[self.f2_p2]) / (2 * h)
-            flat_out[self.b2] = (3 * ff[self.b2] - 4 * ff[self.b2_m1] + ff[self.b2_m2]) / (2 * h)
-            flat_out[self.f1] = (ff[self.f1_p1] - ff[self.f1]) / h
-            flat_out[self.b1] = (ff[self.b1] - ff[self.b1_m1]) / h
-        flat_out[self.none] = np.nan
+            cells, nb = self.cells, self.neighbours
+            i, (p1, p2) = cells[_FWD2], nb[_FWD2]
+            flat_out[i] = (-3 * ff[i] + 4 * ff[p1] - ff[p2]) / (2 * h)
+            i, (m1, m2) = cells[_BWD2], nb[_BWD2]
+            flat_out[i] = (3 * ff[i] - 4 * ff[m1] + ff[m2]) / (2 * h)
+            i, (p1,) = cells[_FWD1], nb[_FWD1]
+            flat_out[i] = (ff[p1] - ff[i]) / h
+            i, (m1,) = cells[_BWD1], nb[_BWD1]
+            flat_out[i] = (ff[i] - ff[m1]) / h
+        flat_out[self.cells[_NONE]] = np.nan
         return out
-
-    def order(self, shape):
-        """Stencil order per cell (ORDER_* codes)."""
-        order = np.zeros(shape, np.int_)
-        order.reshape(-1)[self.rest] = self.rest_order
-        return order
 
 
 class Stencils:
@@ -169,8 +186,8 @@ class Stencils:
         self.no_stencil = np.zeros(self.ok.shape, bool)
         self.first_order = np.zeros(self.ok.shape, bool)
         for ax in self.axes:
-            self.no_stencil.reshape(-1)[ax.none] = True
-            self.first_order.reshape(-1)[ax.first] = True
+            self.no_stencil |= ax.order == ORDER_NONE
+            self.first_order |= ax.order == ORDER_ONESIDED1
 
     def gradient(self, field, spacing, out=None):
         """Gradient of ``field`` [unit / m], shape (3, nx, ny, nz); NaN where no stencil.
@@ -191,7 +208,7 @@ class Stencils:
 
     def order(self):
         """Stencil order per axis and cell, shape (3, nx, ny, nz) (ORDER_* codes)."""
-        return np.stack([ax.order(self.ok.shape) for ax in self.axes])
+        return np.stack([ax.order for ax in self.axes]).astype(np.int_)
 
 
 def _derivative(f, valid, axis, h, periodic):
@@ -204,7 +221,7 @@ def _derivative(f, valid, axis, h, periodic):
     f0 = np.ascontiguousarray(np.where(ok, f, 0.0), dtype=np.float64)
     with np.errstate(invalid="ignore"):
         out = ax.derivative(f0, float(h), np.empty(f0.shape))
-    return out, ax.order(ok.shape)
+    return out, ax.order.astype(np.int_)
 
 
 def gradient(field, spacing, *, periodic=(False, False, False), valid=None):
