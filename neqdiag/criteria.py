@@ -309,7 +309,7 @@ def _gradients(ds, needs, count, periodic):
 
     The stencil choice depends only on the validity mask: it is built once per
     distinct mask (eps_s, theta and the velocity components usually have three)
-    and applied to every field sharing it.
+    and applied to every field sharing it, the three velocity components at once.
 
     Returns
     -------
@@ -323,24 +323,28 @@ def _gradients(ds, needs, count, periodic):
     shape = count.shape
     valid_for = {"eps_s": None, "theta": count >= 2, "u": count >= 1}
     grads, bad_stencil, low_order = {}, np.zeros(shape, bool), np.zeros(shape, bool)
-    built, flagged = [], set()  # Stencils per distinct mask; (mask, field) pairs already flagged
+    built = []  # Stencils per distinct mask
     for field in sorted(needs):
         names = [f"u_{a}" for a in AXES] if field == "u" else [field]
-        out = np.empty((len(names), 3) + shape)
+        values = np.stack([np.asarray(ds.variables[name].values, dtype=np.float64) for name in names])
         own = valid_for[field]
-        for k, name in enumerate(names):
-            f = np.asarray(ds.variables[name].values, dtype=np.float64)
-            ok = np.isfinite(f) if own is None else own & np.isfinite(f)
-            i = next((i for i, st in enumerate(built) if np.array_equal(st.ok, ok)), None)
-            if i is None:
-                i = len(built)
-                built.append(Stencils(ok, periodic))
-            st = built[i]
-            if (i, field) not in flagged:  # the flags count cells valid for the field (all, for eps_s)
-                flagged.add((i, field))
-                bad_stencil |= st.no_stencil if own is None else own & st.no_stencil
-                low_order |= st.first_order if own is None else own & st.first_order
-            st.gradient(f, spacing, out=out[k])
+        ok = np.isfinite(values) if own is None else own & np.isfinite(values)
+        out = np.empty((len(names), 3) + shape)
+        # components with the same mask share one pass
+        same = all(np.array_equal(ok[0], o) for o in ok[1:])
+        groups = [list(range(len(names)))] if same else [[k] for k in range(len(names))]
+        for ks in groups:
+            st = next((st for st in built if np.array_equal(st.ok, ok[ks[0]])), None)
+            if st is None:
+                st = Stencils(ok[ks[0]], spacing, periodic)
+                built.append(st)
+            # the flags count cells valid for the field (all cells, for eps_s)
+            bad_stencil |= st.no_stencil if own is None else own & st.no_stencil
+            low_order |= st.first_order if own is None else own & st.first_order
+            if len(ks) == len(names):
+                st.gradient(values, out=out)
+            else:
+                st.gradient(values[ks[0]], out=out[ks[0]])
         grads[field] = out if field == "u" else out[0]
     return grads, bad_stencil, low_order
 
