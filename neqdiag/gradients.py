@@ -54,7 +54,6 @@ def _along(axis, s, ndim=3):
 # Stencil category of a cell from the 5-bit code ok | vp1 << 1 | vm1 << 2 | vp2 << 3 | vm2 << 4
 # (vk: the cell at i + k is usable), in the module docstring's order of preference.
 _CENTRAL, _FWD2, _BWD2, _FWD1, _BWD1, _NONE = range(6)
-_STEPS = (1, -1, 2, -2)  # the neighbours i + k behind bits 1..4
 
 
 def _category(code):
@@ -73,49 +72,41 @@ _ORDER_OF = np.array([ORDER_CENTRAL, ORDER_ONESIDED2, ORDER_ONESIDED2, ORDER_ONE
                       ORDER_NONE], dtype=np.uint8)
 
 
-def _classify(flat_ok, shape, axis, periodic):
-    """Cells along ``axis`` that the flat central shift gets wrong, with their stencil.
+def _pad(a, width, periodic, out):
+    """Copy ``a`` (..., nx, ny, nz) into the middle of ``out``, ``width[k]`` cells more on each side of axis k.
 
-    Returns
-    -------
-    rest : ndarray of intp
-        Flat indices of the cells that are not central, or central across a
-        periodic edge, or on an edge plane (all others are central).
-    cat : ndarray of uint8
-        Their category (_CENTRAL ... _NONE).
-    nbs : ndarray of intp, shape (4, len(rest))
-        Flat indices of their neighbours i + 1, i - 1, i + 2, i - 2 (wrapped
-        on a periodic axis; the cell itself where beyond an edge).
+    The pad cells of a periodic axis repeat the opposite end of the grid
+    (wrap-around); the others are left as ``out`` holds them.
     """
-    n = shape[axis]
-    if n == 1:
-        rest = np.flatnonzero(~flat_ok)
-        return rest, np.full(rest.size, _NONE, np.uint8), np.broadcast_to(rest, (4, rest.size))
-    s = int(np.prod(shape[axis + 1:], dtype=np.int64))
-    central = np.zeros(flat_ok.size, bool)
-    np.logical_and(flat_ok[s:-s], flat_ok[2 * s:], out=central[s:-s])
-    central[s:-s] &= flat_ok[:-2 * s]
-    central = central.reshape(shape)
-    central[_along(axis, 0)] = False  # edge planes: their flat neighbour is on another grid line
-    central[_along(axis, n - 1)] = False
-    rest = np.flatnonzero(~central)
-    coord = (rest // s) % n
-    there = coord + np.array(_STEPS)[:, None]
-    if periodic:
-        there %= n
-        usable = np.ones(there.shape, bool)
-    else:
-        usable = (there >= 0) & (there < n)
-        there = np.where(usable, there, coord)
-    nbs = rest + (there - coord) * s
-    usable &= flat_ok[nbs]
-    code = flat_ok[rest].view(np.uint8) + np.sum(usable * np.array([2, 4, 8, 16], np.uint8)[:, None], axis=0,
-                                                  dtype=np.uint8)
-    return rest, np.take(_CATEGORY, code), nbs
+    nd = a.ndim
+    mid = tuple(slice(w, w + n) for w, n in zip(width, a.shape[-3:]))
+    out[(Ellipsis,) + mid] = a
+    for k in range(3):
+        w, n = width[k], a.shape[nd - 3 + k]
+        if w and periodic[k]:
+            lo = (Ellipsis,) + (slice(None),) * k + (slice(0, w),) + (slice(None),) * (2 - k)
+            hi = (Ellipsis,) + (slice(None),) * k + (slice(n + w, n + 2 * w),) + (slice(None),) * (2 - k)
+            src_lo = (Ellipsis,) + (slice(None),) * k + (slice(n, n + w),) + (slice(None),) * (2 - k)
+            src_hi = (Ellipsis,) + (slice(None),) * k + (slice(w, 2 * w),) + (slice(None),) * (2 - k)
+            out[lo] = out[src_lo]
+            out[hi] = out[src_hi]
+    return out
 
 
 class Stencils:
     """Stencil choice on all three axes for one validity mask and grid.
+
+    Central differences are taken for the whole grid at once, as shifts of
+    the flattened field by the axis' stride. That is right for every cell
+    except those whose central stencil is not usable and, on a periodic
+    axis, those on the first and last plane (their flat neighbour lies on
+    another grid line). These are overwritten through precomputed flat
+    indices, grouped by kind of stencil.
+
+    The stencil choice is read off the mask padded by two cells on each side
+    of every axis with more than one cell (wrap-around copies on a periodic
+    axis, invalid otherwise), where every neighbour lies at a fixed flat
+    offset.
 
     Parameters
     ----------
@@ -154,58 +145,91 @@ class Stencils:
             raise ValueError(f"mask must be 3-D (x, y, z), got shape {self.ok.shape}")
         shape, size = self.ok.shape, self.ok.size
         self.h = tuple(float(h) for h in spacing)
-        self._stride = [int(np.prod(shape[a + 1:], dtype=np.int64)) for a in range(3)]
-        flat_ok = self.ok.reshape(-1)
-        per_axis = [_classify(flat_ok, shape, a, bool(periodic[a])) for a in range(3)]
-        self._order = []
-        for rest, cat, _ in per_axis:
-            order = np.zeros(size, np.uint8)
-            order[rest] = np.take(_ORDER_OF, cat)
-            self._order.append(order.reshape(shape))
+        periodic = tuple(bool(p) for p in periodic)
+        self.stride = [int(np.prod(shape[a + 1:], dtype=np.int64)) for a in range(3)]
+        width = tuple(2 if n > 1 else 0 for n in shape)
+        padded = tuple(n + 2 * w for n, w in zip(shape, width))
+        mid = tuple(slice(w, w + n) for w, n in zip(width, shape))
+        pstride = [int(np.prod(padded[a + 1:], dtype=np.int64)) for a in range(3)]
+        okp = _pad(self.ok.view(np.uint8), width, periodic, np.zeros(padded, np.uint8)).reshape(-1)
+        # the cell (flat index) each padded cell holds; pads of a non-periodic axis are never read
+        cell_of = _pad(np.arange(size).reshape(shape), width, periodic, np.zeros(padded, np.intp)).reshape(-1)
+        inside = np.zeros(padded, bool)
+        inside[mid] = True
+        inside = inside.reshape(-1)
+        cells = np.arange(size).reshape(shape)
+        self._order = [np.zeros(size, np.uint8) for _ in range(3)]
+        groups = {"cw": [], "o2": [], "o1": [], "none": []}
+        for a in range(3):
+            n, s, ps = shape[a], self.stride[a], pstride[a]
+            if n == 1:  # no neighbours: zero derivative, NaN at invalid cells
+                rest = np.flatnonzero(~self.ok.reshape(-1))
+                self._order[a][rest] = ORDER_NONE
+                groups["none"].append((a, rest))
+                continue
+            code = okp.copy()  # bits: ok, i+1, i-1, i+2, i-2 usable (meaningless on pad cells)
+            code[:-ps] += okp[ps:] * np.uint8(2)
+            code[ps:] += okp[:-ps] * np.uint8(4)
+            code[:-2 * ps] += okp[2 * ps:] * np.uint8(8)
+            code[2 * ps:] += okp[:-2 * ps] * np.uint8(16)
+            rest = np.flatnonzero(((code & np.uint8(7)) != 7) & inside)  # not central (padded index)
+            cat = np.take(_CATEGORY, code[rest])
+            self._order[a][cell_of[rest]] = np.take(_ORDER_OF, cat)
+            if periodic[a]:  # central cells on the edge planes: the flat shift wrapped wrongly
+                lo = cells[_along(a, 0)].reshape(-1)
+                hi = cells[_along(a, n - 1)].reshape(-1)
+                lo, hi = lo[self.ok.reshape(-1)[lo]], hi[self.ok.reshape(-1)[hi]]
+                edge = np.concatenate([lo, hi])
+                central = self._order[a][edge] == ORDER_CENTRAL
+                plus = np.concatenate([lo + s, hi - (n - 1) * s])
+                minus = np.concatenate([lo + (n - 1) * s, hi - s])
+                groups["cw"].append((a, edge[central], plus[central], minus[central]))
+            for name, which in (("o2", cat <= _BWD2), ("o1", (cat == _FWD1) | (cat == _BWD1))):
+                sel = np.flatnonzero(which)
+                fwd = (cat[sel] == _FWD2) | (cat[sel] == _FWD1)
+                ip = rest[sel]
+                step = np.where(fwd, ps, -ps)
+                groups[name].append((a, cell_of[ip], cell_of[ip + step], cell_of[ip + 2 * step], fwd))
+            groups["none"].append((a, cell_of[rest[cat == _NONE]]))
+        self._order = [o.reshape(shape) for o in self._order]
         self.no_stencil = (self._order[0] == ORDER_NONE) | (self._order[1] == ORDER_NONE) | \
             (self._order[2] == ORDER_NONE)
         self.first_order = (self._order[0] == ORDER_ONESIDED1) | (self._order[1] == ORDER_ONESIDED1) | \
             (self._order[2] == ORDER_ONESIDED1)
-        self._groups(per_axis, size)
+        self._merge(groups, size)
 
-    def _groups(self, per_axis, size):
-        """Merge the three axes' fix-up cells into one list per kind of stencil.
+    def _merge(self, groups, size):
+        """One list per kind of fix-up over the three axes.
 
-        Entries index the flattened (3, nx, ny, nz) output (``dst``) and the
-        flattened field (``i`` the cell, ``j1``, ``j2`` its neighbours). The
-        two directions of a one-sided stencil share one list with per-entry
+        ``dst`` indexes the flattened (3, nx, ny, nz) output; ``i``, ``j1``,
+        ``j2`` the flattened field (the cell and its neighbours i + 1, i + 2
+        for a forward stencil, i - 1, i - 2 for a backward one). The two
+        directions of a one-sided stencil share one list with per-entry
         coefficients (-3, 4, -1 forward, 3, -4, 1 backward; -1, 1 and 1, -1 at
         first order): c0 f_i + c1 f_j1 + c2 f_j2 rounds exactly as the
         docstring's formula, since multiplying by +-1, +-3, +-4 commutes with
         negation and x + (-y) is x - y in IEEE arithmetic.
         """
-        rest = np.concatenate([r for r, _, _ in per_axis])
-        cat = np.concatenate([c for _, c, _ in per_axis])
-        nbs = np.concatenate([nb for _, _, nb in per_axis], axis=1)
-        axis = np.repeat(np.arange(3), [r.size for r, _, _ in per_axis])
-        perm = np.argsort(cat, kind="stable")
-        bounds = np.searchsorted(cat[perm], np.arange(len(_ORDER_OF) + 1))
-
-        def take(c0, c1):
-            sel = perm[bounds[c0]:bounds[c1]]
-            return sel, rest[sel], axis[sel] * size + rest[sel]
-
         h = np.array(self.h)
-        sel, _, self._c_dst = take(_CENTRAL, _CENTRAL + 1)  # central across a periodic edge
-        self._c_j1, self._c_j2 = nbs[0, sel], nbs[1, sel]
-        self._c_div = (2 * h)[axis[sel]]
-        sel, self._o2_i, self._o2_dst = take(_FWD2, _BWD2 + 1)
-        fwd = cat[sel] == _FWD2
-        self._o2_j1 = np.where(fwd, nbs[0, sel], nbs[1, sel])
-        self._o2_j2 = np.where(fwd, nbs[2, sel], nbs[3, sel])
-        self._o2_c = np.where(fwd, np.array([[-3.0], [4.0], [-1.0]]), np.array([[3.0], [-4.0], [1.0]]))
-        self._o2_div = (2 * h)[axis[sel]]
-        sel, self._o1_i, self._o1_dst = take(_FWD1, _BWD1 + 1)
-        fwd = cat[sel] == _FWD1
-        self._o1_j1 = np.where(fwd, nbs[0, sel], nbs[1, sel])
-        self._o1_c = np.where(fwd, np.array([[-1.0], [1.0]]), np.array([[1.0], [-1.0]]))
-        self._o1_div = h[axis[sel]]
-        _, _, self._none_dst = take(_NONE, _NONE + 1)
+        cat = lambda parts: np.concatenate(parts) if parts else np.zeros(0, np.intp)
+
+        def dst(g):  # axis a, cell i -> index in the flattened (3, nx, ny, nz) output
+            return cat([p[0] * size + p[1] for p in g])
+
+        cw = groups["cw"]
+        self._cw = (dst(cw), cat([p[2] for p in cw]), cat([p[3] for p in cw]),
+                    cat([np.full(p[1].size, 2 * h[p[0]]) for p in cw]))
+        o2 = groups["o2"]
+        fwd = cat([p[4] for p in o2]).astype(bool)
+        self._o2 = (dst(o2), cat([p[1] for p in o2]), cat([p[2] for p in o2]), cat([p[3] for p in o2]),
+                    np.where(fwd, np.array([[-3.0], [4.0], [-1.0]]), np.array([[3.0], [-4.0], [1.0]])),
+                    cat([np.full(p[1].size, 2 * h[p[0]]) for p in o2]))
+        o1 = groups["o1"]
+        fwd = cat([p[4] for p in o1]).astype(bool)
+        self._o1 = (dst(o1), cat([p[1] for p in o1]), cat([p[2] for p in o1]),
+                    np.where(fwd, np.array([[-1.0], [1.0]]), np.array([[1.0], [-1.0]])),
+                    cat([np.full(p[1].size, h[p[0]]) for p in o1]))
+        self._none = dst(groups["none"])
 
     def gradient(self, field, out=None):
         """Gradient of one field or a stack of fields sharing the mask.
@@ -231,33 +255,36 @@ class Stencils:
         elif out.shape != lead + (3,) + shape or out.dtype != np.float64 or not out.flags.c_contiguous:
             raise ValueError(f"out must be C-contiguous float64 of shape {lead + (3,) + shape}")
         m = int(np.prod(lead, dtype=np.int64))
-        # invalid cells zeroed: the flat central shift reads them (results there are overwritten)
+        # invalid cells zeroed: central differences are taken everywhere, then overwritten there
         ff = np.where(self.ok, f, 0.0).reshape(m, -1)
         o = out.reshape(m, 3, -1)
         with np.errstate(invalid="ignore"):
             for a in range(3):
-                oa = o[:, a]
+                oa, s = o[:, a], self.stride[a]
                 if shape[a] == 1:  # pseudo-2D: no variation along this axis
                     oa.fill(0.0)
                     continue
-                s = self._stride[a]
-                oa[:, :s] = 0.0  # edge planes, overwritten below
+                oa[:, :s] = 0.0  # no flat neighbour: edge cells, overwritten below
                 oa[:, -s:] = 0.0
                 np.subtract(ff[:, 2 * s:], ff[:, :-2 * s], out=oa[:, s:-s])
                 oa /= 2 * self.h[a]
-            flat = o.reshape(m, -1)
-            if self._c_dst.size:
-                flat[:, self._c_dst] = (ff[:, self._c_j1] - ff[:, self._c_j2]) / self._c_div
-            if self._o2_dst.size:
-                c = self._o2_c
-                flat[:, self._o2_dst] = (c[0] * ff[:, self._o2_i] + c[1] * ff[:, self._o2_j1]
-                                         + c[2] * ff[:, self._o2_j2]) / self._o2_div
-            if self._o1_dst.size:
-                c = self._o1_c
-                flat[:, self._o1_dst] = (c[0] * ff[:, self._o1_i] + c[1] * ff[:, self._o1_j1]) / self._o1_div
-            if self._none_dst.size:
-                flat[:, self._none_dst] = np.nan
+            for fr, flat in zip(ff, o.reshape(m, -1)):
+                self._fix(fr, flat)
         return out
+
+    def _fix(self, f, out):
+        """Overwrite the cells of one flat field's flat gradient that need a non-central stencil."""
+        dst, j1, j2, div = self._cw
+        if dst.size:
+            out[dst] = (f[j1] - f[j2]) / div
+        dst, i, j1, j2, c, div = self._o2
+        if dst.size:
+            out[dst] = (c[0] * f[i] + c[1] * f[j1] + c[2] * f[j2]) / div
+        dst, i, j1, c, div = self._o1
+        if dst.size:
+            out[dst] = (c[0] * f[i] + c[1] * f[j1]) / div
+        if self._none.size:
+            out[self._none] = np.nan
 
     def order(self):
         """Stencil order per axis and cell, shape (3, nx, ny, nz) (ORDER_* codes)."""
