@@ -22,6 +22,8 @@ flat indices. Each cell's arithmetic is the formula above, in the same
 order, so the result does not depend on how the cells were grouped.
 """
 
+import functools
+
 import numpy as np
 
 __all__ = ["gradient", "Stencils", "ORDER_CENTRAL", "ORDER_ONESIDED2", "ORDER_ONESIDED1", "ORDER_NONE"]
@@ -93,6 +95,37 @@ def _pad(a, width, periodic, out):
     return out
 
 
+@functools.lru_cache(maxsize=8)
+def _layout(shape, periodic):
+    """Index bookkeeping shared by every mask on one grid (read-only arrays).
+
+    Returns the pad width and padded shape, the padded strides, the cell
+    (flat index) each padded cell holds (pads of a non-periodic axis: 0,
+    never read), the padded cells that are grid cells, and per periodic axis
+    the cells of the first and last plane with their neighbours i + 1 and
+    i - 1 across the wrap.
+    """
+    size = int(np.prod(shape, dtype=np.int64))
+    width = tuple(2 if n > 1 else 0 for n in shape)
+    padded = tuple(n + 2 * w for n, w in zip(shape, width))
+    pstride = [int(np.prod(padded[a + 1:], dtype=np.int64)) for a in range(3)]
+    cells = np.arange(size).reshape(shape)
+    cell_of = _pad(cells, width, periodic, np.zeros(padded, np.intp)).reshape(-1)
+    inside = np.zeros(padded, bool)
+    inside[tuple(slice(w, w + n) for w, n in zip(width, shape))] = True
+    inside = inside.reshape(-1)
+    edges = {}
+    for a, n in enumerate(shape):
+        if periodic[a] and n > 1:
+            s = int(np.prod(shape[a + 1:], dtype=np.int64))
+            lo, hi = cells[_along(a, 0)].reshape(-1), cells[_along(a, n - 1)].reshape(-1)
+            edges[a] = (np.concatenate([lo, hi]), np.concatenate([lo + s, hi - (n - 1) * s]),
+                        np.concatenate([lo + (n - 1) * s, hi - s]))
+    for arr in (cell_of, inside, *(x for e in edges.values() for x in e)):
+        arr.flags.writeable = False
+    return width, padded, pstride, cell_of, inside, edges
+
+
 class Stencils:
     """Stencil choice on all three axes for one validity mask and grid.
 
@@ -147,17 +180,8 @@ class Stencils:
         self.h = tuple(float(h) for h in spacing)
         periodic = tuple(bool(p) for p in periodic)
         self.stride = [int(np.prod(shape[a + 1:], dtype=np.int64)) for a in range(3)]
-        width = tuple(2 if n > 1 else 0 for n in shape)
-        padded = tuple(n + 2 * w for n, w in zip(shape, width))
-        mid = tuple(slice(w, w + n) for w, n in zip(width, shape))
-        pstride = [int(np.prod(padded[a + 1:], dtype=np.int64)) for a in range(3)]
+        width, padded, pstride, cell_of, inside, edges = _layout(shape, periodic)
         okp = _pad(self.ok.view(np.uint8), width, periodic, np.zeros(padded, np.uint8)).reshape(-1)
-        # the cell (flat index) each padded cell holds; pads of a non-periodic axis are never read
-        cell_of = _pad(np.arange(size).reshape(shape), width, periodic, np.zeros(padded, np.intp)).reshape(-1)
-        inside = np.zeros(padded, bool)
-        inside[mid] = True
-        inside = inside.reshape(-1)
-        cells = np.arange(size).reshape(shape)
         self._order = [np.zeros(size, np.uint8) for _ in range(3)]
         groups = {"cw": [], "o2": [], "o1": [], "none": []}
         for a in range(3):
@@ -176,13 +200,8 @@ class Stencils:
             cat = np.take(_CATEGORY, code[rest])
             self._order[a][cell_of[rest]] = np.take(_ORDER_OF, cat)
             if periodic[a]:  # central cells on the edge planes: the flat shift wrapped wrongly
-                lo = cells[_along(a, 0)].reshape(-1)
-                hi = cells[_along(a, n - 1)].reshape(-1)
-                lo, hi = lo[self.ok.reshape(-1)[lo]], hi[self.ok.reshape(-1)[hi]]
-                edge = np.concatenate([lo, hi])
-                central = self._order[a][edge] == ORDER_CENTRAL
-                plus = np.concatenate([lo + s, hi - (n - 1) * s])
-                minus = np.concatenate([lo + (n - 1) * s, hi - s])
+                edge, plus, minus = edges[a]
+                central = self.ok.reshape(-1)[edge] & (self._order[a][edge] == ORDER_CENTRAL)
                 groups["cw"].append((a, edge[central], plus[central], minus[central]))
             for name, which in (("o2", cat <= _BWD2), ("o1", (cat == _FWD1) | (cat == _BWD1))):
                 sel = np.flatnonzero(which)
