@@ -336,7 +336,8 @@ def _gradients(ds, needs, count, periodic):
         for ks in groups:
             st = next((st for st in built if np.array_equal(st.ok, ok[ks[0]])), None)
             if st is None:
-                st = Stencils(ok[ks[0]], spacing, periodic)
+                st = Stencils.all_valid(shape, spacing, periodic) if ok[ks[0]].all() else \
+                    Stencils(ok[ks[0]], spacing, periodic)
                 built.append(st)
             # the flags count cells valid for the field (all cells, for eps_s)
             bad_stencil |= st.no_stencil if own is None else own & st.no_stencil

@@ -217,6 +217,12 @@ class Stencils:
             (self._order[2] == ORDER_ONESIDED1)
         self._merge(groups, size)
 
+    @classmethod
+    def all_valid(cls, shape, spacing, periodic):
+        """Stencils for a mask without invalid cells (shared, read-only: built once per grid)."""
+        return _all_valid(tuple(int(n) for n in shape), tuple(float(h) for h in spacing),
+                          tuple(bool(p) for p in periodic))
+
     def _merge(self, groups, size):
         """One list per kind of fix-up over the three axes.
 
@@ -308,6 +314,16 @@ class Stencils:
     def order(self):
         """Stencil order per axis and cell, shape (3, nx, ny, nz) (ORDER_* codes)."""
         return np.stack(self._order).astype(np.int_)
+
+
+@functools.lru_cache(maxsize=8)
+def _all_valid(shape, spacing, periodic):
+    st = Stencils(np.ones(shape, bool), spacing, periodic)
+    for arr in vars(st).values():
+        for a in arr if isinstance(arr, (list, tuple)) else [arr]:
+            if isinstance(a, np.ndarray):
+                a.flags.writeable = False
+    return st
 
 
 def _derivative(f, valid, axis, h, periodic):
