@@ -53,77 +53,39 @@ def _along(axis, s, ndim=3):
     return (slice(None),) * axis + (s,) + (slice(None),) * (ndim - axis - 1)
 
 
-# Stencil category of a cell from the 5-bit code ok | vp1 << 1 | vm1 << 2 | vp2 << 3 | vm2 << 4
-# (vk: the cell at i + k is usable), in the module docstring's order of preference.
-_CENTRAL, _FWD2, _BWD2, _FWD1, _BWD1, _NONE = range(6)
-
-
-def _category(code):
-    ok, vp1, vm1, vp2, vm2 = (bool(code >> b & 1) for b in range(5))
-    if not ok:
-        return _NONE
-    for cat, usable in ((_CENTRAL, vm1 and vp1), (_FWD2, vp1 and vp2), (_BWD2, vm1 and vm2),
-                        (_FWD1, vp1), (_BWD1, vm1)):
-        if usable:
-            return cat
-    return _NONE
-
-
-_CATEGORY = np.array([_category(c) for c in range(32)], dtype=np.uint8)
-_ORDER_OF = np.array([ORDER_CENTRAL, ORDER_ONESIDED2, ORDER_ONESIDED2, ORDER_ONESIDED1, ORDER_ONESIDED1,
-                      ORDER_NONE], dtype=np.uint8)
-
-
-def _pad(a, width, periodic, out):
-    """Copy ``a`` (..., nx, ny, nz) into the middle of ``out``, ``width[k]`` cells more on each side of axis k.
-
-    The pad cells of a periodic axis repeat the opposite end of the grid
-    (wrap-around); the others are left as ``out`` holds them.
-    """
-    nd = a.ndim
-    mid = tuple(slice(w, w + n) for w, n in zip(width, a.shape[-3:]))
-    out[(Ellipsis,) + mid] = a
-    for k in range(3):
-        w, n = width[k], a.shape[nd - 3 + k]
-        if w and periodic[k]:
-            lo = (Ellipsis,) + (slice(None),) * k + (slice(0, w),) + (slice(None),) * (2 - k)
-            hi = (Ellipsis,) + (slice(None),) * k + (slice(n + w, n + 2 * w),) + (slice(None),) * (2 - k)
-            src_lo = (Ellipsis,) + (slice(None),) * k + (slice(n, n + w),) + (slice(None),) * (2 - k)
-            src_hi = (Ellipsis,) + (slice(None),) * k + (slice(w, 2 * w),) + (slice(None),) * (2 - k)
-            out[lo] = out[src_lo]
-            out[hi] = out[src_hi]
-    return out
+_STEPS = (1, -1, 2, -2)  # neighbours i + k a stencil may read
 
 
 @functools.lru_cache(maxsize=8)
 def _layout(shape, periodic):
     """Index bookkeeping shared by every mask on one grid (read-only arrays).
 
-    Returns the pad width and padded shape, the padded strides, the cell
-    (flat index) each padded cell holds (pads of a non-periodic axis: 0,
-    never read), the padded cells that are grid cells, and per periodic axis
-    the cells of the first and last plane with their neighbours i + 1 and
-    i - 1 across the wrap.
+    Per axis with more than one cell (None otherwise): its flat ``stride``
+    and, on a periodic axis, ``coord`` (every cell's index along the axis),
+    ``offset[k]`` (flat offset of the neighbour i + k, wrapped, per index)
+    and ``wrap``: the cells of the first and last plane with their
+    neighbours i + 1 and i - 1 across the wrap.
     """
     size = int(np.prod(shape, dtype=np.int64))
-    width = tuple(2 if n > 1 else 0 for n in shape)
-    padded = tuple(n + 2 * w for n, w in zip(shape, width))
-    pstride = [int(np.prod(padded[a + 1:], dtype=np.int64)) for a in range(3)]
     cells = np.arange(size).reshape(shape)
-    cell_of = _pad(cells, width, periodic, np.zeros(padded, np.intp)).reshape(-1)
-    inside = np.zeros(padded, bool)
-    inside[tuple(slice(w, w + n) for w, n in zip(width, shape))] = True
-    inside = inside.reshape(-1)
-    edges = {}
+    out = []
     for a, n in enumerate(shape):
-        if periodic[a] and n > 1:
-            s = int(np.prod(shape[a + 1:], dtype=np.int64))
+        if n == 1:
+            out.append(None)
+            continue
+        s = int(np.prod(shape[a + 1:], dtype=np.int64))
+        ax = {"stride": s}
+        if periodic[a]:
+            line = np.arange(n, dtype=np.min_scalar_type(n)).reshape((1,) * a + (n,) + (1,) * (2 - a))
+            ax["coord"] = np.broadcast_to(line, shape).reshape(-1)
+            ax["offset"] = {k: ((np.arange(n) + k) % n - np.arange(n)) * s for k in _STEPS}
             lo, hi = cells[_along(a, 0)].reshape(-1), cells[_along(a, n - 1)].reshape(-1)
-            edges[a] = (np.concatenate([lo, hi]), np.concatenate([lo + s, hi - (n - 1) * s]),
-                        np.concatenate([lo + (n - 1) * s, hi - s]))
-    for arr in (cell_of, inside, *(x for e in edges.values() for x in e)):
-        arr.flags.writeable = False
-    return width, padded, pstride, cell_of, inside, edges
+            ax["wrap"] = (np.concatenate([lo, hi]), np.concatenate([lo + s, hi - (n - 1) * s]),
+                          np.concatenate([lo + (n - 1) * s, hi - s]))
+            for arr in (ax["coord"], *ax["offset"].values(), *ax["wrap"]):
+                arr.flags.writeable = False
+        out.append(ax)
+    return out
 
 
 class Stencils:
@@ -180,41 +142,71 @@ class Stencils:
         self.h = tuple(float(h) for h in spacing)
         periodic = tuple(bool(p) for p in periodic)
         self.stride = [int(np.prod(shape[a + 1:], dtype=np.int64)) for a in range(3)]
-        width, padded, pstride, cell_of, inside, edges = _layout(shape, periodic)
-        okp = _pad(self.ok.view(np.uint8), width, periodic, np.zeros(padded, np.uint8)).reshape(-1)
-        self._order = [np.zeros(size, np.uint8) for _ in range(3)]
+        flat_ok = self.ok.reshape(-1)
+        self._order = []
+        self.no_stencil = np.zeros(size, bool)
+        self.first_order = np.zeros(size, bool)
         groups = {"cw": [], "o2": [], "o1": [], "none": []}
-        for a in range(3):
-            n, s, ps = shape[a], self.stride[a], pstride[a]
-            if n == 1:  # no neighbours: zero derivative, NaN at invalid cells
-                rest = np.flatnonzero(~self.ok.reshape(-1))
-                self._order[a][rest] = ORDER_NONE
-                groups["none"].append((a, rest))
+        for a, lay in enumerate(_layout(shape, periodic)):
+            if lay is None:  # one cell: zero derivative, NaN at invalid cells
+                none = ~flat_ok
+                self._order.append((none.view(np.uint8) * np.uint8(ORDER_NONE)).reshape(shape))
+                self.no_stencil |= none
+                groups["none"].append((a, np.flatnonzero(none)))
                 continue
-            code = okp.copy()  # bits: ok, i+1, i-1, i+2, i-2 usable (meaningless on pad cells)
-            code[:-ps] += okp[ps:] * np.uint8(2)
-            code[ps:] += okp[:-ps] * np.uint8(4)
-            code[:-2 * ps] += okp[2 * ps:] * np.uint8(8)
-            code[2 * ps:] += okp[:-2 * ps] * np.uint8(16)
-            rest = np.flatnonzero(((code & np.uint8(7)) != 7) & inside)  # not central (padded index)
-            cat = np.take(_CATEGORY, code[rest])
-            self._order[a][cell_of[rest]] = np.take(_ORDER_OF, cat)
-            if periodic[a]:  # central cells on the edge planes: the flat shift wrapped wrongly
-                edge, plus, minus = edges[a]
-                central = self.ok.reshape(-1)[edge] & (self._order[a][edge] == ORDER_CENTRAL)
-                groups["cw"].append((a, edge[central], plus[central], minus[central]))
-            for name, which in (("o2", cat <= _BWD2), ("o1", (cat == _FWD1) | (cat == _BWD1))):
-                sel = np.flatnonzero(which)
-                fwd = (cat[sel] == _FWD2) | (cat[sel] == _FWD1)
-                ip = rest[sel]
-                step = np.where(fwd, ps, -ps)
-                groups[name].append((a, cell_of[ip], cell_of[ip + step], cell_of[ip + 2 * step], fwd))
-            groups["none"].append((a, cell_of[rest[cat == _NONE]]))
-        self._order = [o.reshape(shape) for o in self._order]
-        self.no_stencil = (self._order[0] == ORDER_NONE) | (self._order[1] == ORDER_NONE) | \
-            (self._order[2] == ORDER_NONE)
-        self.first_order = (self._order[0] == ORDER_ONESIDED1) | (self._order[1] == ORDER_ONESIDED1) | \
-            (self._order[2] == ORDER_ONESIDED1)
+            s, n = lay["stride"], shape[a]
+            v = {}  # v[k]: the neighbour i + k exists and is valid
+            for k in _STEPS:
+                vk = np.empty(size, bool)
+                if abs(k) * s < size:  # flat shift; wrong on the |k| planes it pushes across the end
+                    if k > 0:
+                        vk[:-k * s] = flat_ok[k * s:]
+                    else:
+                        vk[-k * s:] = flat_ok[:k * s]
+                # the planes whose i + k lies beyond the end: wrapped around or absent
+                lo, hi = (n - min(k, n), n) if k > 0 else (0, min(-k, n))
+                v3 = vk.reshape(shape)
+                if periodic[a]:
+                    v3[_along(a, slice(lo, hi))] = np.take(self.ok, (np.arange(lo, hi) + k) % n, axis=a)
+                else:
+                    v3[_along(a, slice(lo, hi))] = False
+                v[k] = vk
+            # the module docstring's order of preference
+            central = flat_ok & v[1] & v[-1]
+            left = flat_ok & ~central
+            fwd2 = left & v[1] & v[2]
+            left &= ~fwd2
+            bwd2 = left & v[-1] & v[-2]
+            left &= ~bwd2
+            fwd1 = left & v[1]
+            left &= ~fwd1
+            bwd1 = left & v[-1]
+            none = ~(flat_ok & (v[1] | v[-1]))
+            first = fwd1 | bwd1
+            self._order.append(((fwd2 | bwd2).view(np.uint8) * np.uint8(ORDER_ONESIDED2)
+                                + first.view(np.uint8) * np.uint8(ORDER_ONESIDED1)
+                                + none.view(np.uint8) * np.uint8(ORDER_NONE)).reshape(shape))
+            self.no_stencil |= none
+            self.first_order |= first
+            if periodic[a]:  # central cells on the end planes: the flat shift took the wrong neighbour
+                cells, plus, minus = lay["wrap"]
+                sel = central[cells]
+                groups["cw"].append((a, cells[sel], plus[sel], minus[sel]))
+
+            def neighbours(i, k):
+                if periodic[a]:
+                    return i + np.take(lay["offset"][k], lay["coord"][i])
+                return i + k * s  # a usable stencil never reaches beyond a non-periodic edge
+
+            for name, (fwd, bwd), steps in (("o2", (fwd2, bwd2), 2), ("o1", (fwd1, bwd1), 1)):
+                i_f, i_b = np.flatnonzero(fwd), np.flatnonzero(bwd)
+                groups[name].append((a, np.concatenate([i_f, i_b]),
+                                     *[np.concatenate([neighbours(i_f, k), neighbours(i_b, -k)])
+                                       for k in range(1, steps + 1)],
+                                     np.repeat([True, False], [i_f.size, i_b.size])))
+            groups["none"].append((a, np.flatnonzero(none)))
+        self.no_stencil = self.no_stencil.reshape(shape)
+        self.first_order = self.first_order.reshape(shape)
         self._merge(groups, size)
 
     @classmethod
@@ -250,7 +242,7 @@ class Stencils:
                     np.where(fwd, np.array([[-3.0], [4.0], [-1.0]]), np.array([[3.0], [-4.0], [1.0]])),
                     cat([np.full(p[1].size, 2 * h[p[0]]) for p in o2]))
         o1 = groups["o1"]
-        fwd = cat([p[4] for p in o1]).astype(bool)
+        fwd = cat([p[3] for p in o1]).astype(bool)
         self._o1 = (dst(o1), cat([p[1] for p in o1]), cat([p[2] for p in o1]),
                     np.where(fwd, np.array([[-1.0], [1.0]]), np.array([[1.0], [-1.0]])),
                     cat([np.full(p[1].size, h[p[0]]) for p in o1]))
