@@ -342,10 +342,11 @@ def _gradients(ds, needs, count, periodic):
             # the flags count cells valid for the field (all cells, for eps_s)
             bad_stencil |= st.no_stencil if own is None else own & st.no_stencil
             low_order |= st.first_order if own is None else own & st.first_order
+            # invalid cells need no zeroing: the caller silences floating-point warnings
             if len(ks) == len(names):
-                st.gradient(values, out=out)
+                st.gradient(values, out=out, zero_invalid=False)
             else:
-                st.gradient(values[ks[0]], out=out[ks[0]])
+                st.gradient(values[ks[0]], out=out[ks[0]], zero_invalid=False)
         grads[field] = out if field == "u" else out[0]
     return grads, bad_stencil, low_order
 
@@ -365,8 +366,10 @@ def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None
             D = entropy_denominator(n, theta)
             out["D"] = D
             D_ok = np.where(D > 0, D, np.nan)
+        if "I_s_T" in wanted or "Kn_gran" in wanted:
+            grad_theta_sq = np.sum(grads["theta"] ** 2, axis=0)
         if "I_s_T" in wanted:
-            gl2 = np.sum(grads["theta"] ** 2, axis=0) / theta**2
+            gl2 = grad_theta_sq / theta**2
             out["I_s_T"] = entropy_thermal(d_p, eps_s, g0, gl2, D_ok)
         if "I_s_vel" in wanted:
             w1, w2 = shear_invariants(grads["u"])
@@ -378,12 +381,37 @@ def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None
         if "Kn_frac" in wanted:
             out["Kn_frac"] = knudsen_frac(d_p, g0, eps_s, np.sqrt(np.sum(grads["eps_s"] ** 2, axis=0)))
         if "Kn_gran" in wanted:
-            out["Kn_gran"] = knudsen_gran(d_p, g0, eps_s, np.sqrt(np.sum(grads["theta"] ** 2, axis=0)), theta)
+            out["Kn_gran"] = knudsen_gran(d_p, g0, eps_s, np.sqrt(grad_theta_sq), theta)
         if "Kn_vel" in wanted:
             gnorm = np.sqrt(np.sum(grads["u"] ** 2, axis=(0, 1)))
             kn = knudsen_vel(d_p, g0, eps_s, gnorm, speed)
             out["Kn_vel"] = np.where((speed == 0) & np.isfinite(gnorm), np.inf, kn)
     return out
+
+
+_BLOCK = 1 << 15  # cells per block of the element-wise evaluation: its temporaries stay in cache
+
+
+def _evaluate_blocks(wanted, fields, grads, restitution):
+    """:func:`evaluate` on blocks of cells (element-wise, so the same numbers as in one go).
+
+    Large grids gain from it: each block's dozens of temporaries fit in the
+    processor cache instead of streaming through memory.
+    """
+    shape = fields["eps_s"].shape
+    size = fields["eps_s"].size
+    if size <= _BLOCK:
+        return evaluate(wanted, grads=grads, restitution=restitution, **fields)
+    flat = {k: None if v is None else np.reshape(v, -1) for k, v in fields.items()}
+    gflat = {k: v.reshape(v.shape[:-3] + (-1,)) for k, v in grads.items()}
+    out = {}
+    for lo in range(0, size, _BLOCK):
+        sl = slice(lo, lo + _BLOCK)
+        part = evaluate(wanted, grads={k: v[..., sl] for k, v in gflat.items()}, restitution=restitution,
+                        **{k: None if v is None else v[sl] for k, v in flat.items()})
+        for k, v in part.items():
+            out.setdefault(k, np.empty(size, v.dtype))[sl] = v
+    return {k: v.reshape(shape) for k, v in out.items()}
 
 
 def expand_criteria(criteria):
@@ -463,8 +491,8 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
         _flag(flags, low_order & solids, "low_order_gradient")
 
         speed = np.sqrt(sum(var[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
-        out.update(evaluate(wanted, eps_s=eps, n=var["n"].values, d_p=d_p, theta=theta, g0=g0,
-                            grads=grads, restitution=float(restitution), speed=speed))
+        out.update(_evaluate_blocks(wanted, dict(eps_s=eps, n=var["n"].values, d_p=d_p, theta=theta, g0=g0,
+                                                 speed=speed), grads, float(restitution)))
         if "D" in out:
             _flag(flags, several & ~(out["D"] > 0), "nonpositive_denominator")
         if "Kn_vel" in wanted:

@@ -248,7 +248,7 @@ class Stencils:
                     cat([np.full(p[1].size, h[p[0]]) for p in o1]))
         self._none = dst(groups["none"])
 
-    def gradient(self, field, out=None):
+    def gradient(self, field, out=None, *, zero_invalid=True):
         """Gradient of one field or a stack of fields sharing the mask.
 
         Parameters
@@ -257,6 +257,12 @@ class Stencils:
             Cell values [any unit]; only the cells of the mask are read.
         out : ndarray, optional
             C-contiguous float64 array of shape (..., 3, nx, ny, nz) to fill.
+        zero_invalid : bool, default True
+            Zero the invalid cells of a copy first. Central differences are
+            taken everywhere and overwritten where a stencil would touch an
+            invalid cell, so the result is the same either way; without the
+            copy, NaN, inf or huge values there may raise floating-point
+            warnings (callers that silence them can skip it).
 
         Returns
         -------
@@ -272,8 +278,7 @@ class Stencils:
         elif out.shape != lead + (3,) + shape or out.dtype != np.float64 or not out.flags.c_contiguous:
             raise ValueError(f"out must be C-contiguous float64 of shape {lead + (3,) + shape}")
         m = int(np.prod(lead, dtype=np.int64))
-        # invalid cells zeroed: central differences are taken everywhere, then overwritten there
-        ff = np.where(self.ok, f, 0.0).reshape(m, -1)
+        ff = (np.where(self.ok, f, 0.0) if zero_invalid else f).reshape(m, -1)
         o = out.reshape(m, 3, -1)
         with np.errstate(invalid="ignore"):
             for a in range(3):
