@@ -16,10 +16,11 @@ The choice depends only on the validity mask, not on the values: a
 :class:`Stencils` is built once per mask and applied to every field that
 shares it (theta; the three velocity components at once). Central
 differences are taken for the whole grid as shifts of the flattened array;
-the cells that need another stencil (or sit on an edge plane, where the flat
-shift reaches into the next grid line) are overwritten through precomputed
-flat indices. Each cell's arithmetic is the formula above, in the same
-order, so the result does not depend on how the cells were grouped.
+the cells that need another stencil (or sit on an end plane of a periodic
+axis, where the flat shift reaches into the next grid line) are overwritten
+through precomputed flat indices. Each cell's arithmetic is the formula
+above, in the same order, so the result does not depend on how the cells
+were grouped: it is bit for bit that of a cell-by-cell evaluation.
 """
 
 import functools
@@ -98,10 +99,9 @@ class Stencils:
     another grid line). These are overwritten through precomputed flat
     indices, grouped by kind of stencil.
 
-    The stencil choice is read off the mask padded by two cells on each side
-    of every axis with more than one cell (wrap-around copies on a periodic
-    axis, invalid otherwise), where every neighbour lies at a fixed flat
-    offset.
+    The stencil choice is read off the mask shifted the same way (by +-1 and
+    +-2 strides), with the planes that a shift pushes across an end set from
+    the wrapped-around planes (periodic axis) or to invalid.
 
     Parameters
     ----------
@@ -124,14 +124,16 @@ class Stencils:
 
     Examples
     --------
-    One mask, several fields:
+    One mask, several fields. A hole at (1, 1) on a 4 x 3 grid (x walled,
+    y periodic): its four neighbours fall back to first order; the hole and
+    the wall cell (0, 1) cut off by it have no x stencil.
 
     >>> ok = np.ones((4, 3, 1), bool); ok[1, 1, 0] = False
     >>> st = Stencils(ok, (0.1, 0.1, 0.1), (False, True, False))
     >>> st.gradient(np.ones((2, 4, 3, 1))).shape
     (2, 3, 4, 3, 1)
-    >>> int(st.first_order.sum()), int(st.no_stencil.sum())
-    (2, 1)
+    >>> np.argwhere(st.first_order[..., 0]).tolist(), np.argwhere(st.no_stencil[..., 0]).tolist()
+    ([[1, 0], [1, 2], [2, 1], [3, 1]], [[0, 1], [1, 1]])
     """
 
     def __init__(self, ok, spacing, periodic):
