@@ -404,9 +404,12 @@ def _evaluate_blocks(wanted, fields, grads, restitution):
         return evaluate(wanted, grads=grads, restitution=restitution, **fields)
     flat = {k: None if v is None else np.reshape(v, -1) for k, v in fields.items()}
     gflat = {k: v.reshape(v.shape[:-3] + (-1,)) for k, v in grads.items()}
+    # equal blocks, so none holds a single cell: numpy sums the nine squares of one cell's
+    # velocity gradient pairwise, those of a run of cells one after the other
+    bounds = np.linspace(0, size, -(-size // _BLOCK) + 1).astype(np.int64)
     out = {}
-    for lo in range(0, size, _BLOCK):
-        sl = slice(lo, lo + _BLOCK)
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        sl = slice(int(lo), int(hi))
         part = evaluate(wanted, grads={k: v[..., sl] for k, v in gflat.items()}, restitution=restitution,
                         **{k: None if v is None else v[sl] for k, v in flat.items()})
         for k, v in part.items():

@@ -155,3 +155,106 @@ def test_flag_speed_within_noise_near_the_zero_velocity_plane():
     # the two middle rows (|u| = 0.1 sqrt(theta)) are within noise, the outer rows (0.9 sqrt(theta)) are not
     assert hit[:, 4:6, :].mean() > 0.7
     assert not hit[:, [0, 9], :].any()
+
+
+# --- the orchestration against a straightforward reference ----------------------------------------------------
+
+def _reference_criteria(ds, restitution, criteria):
+    """compute_criteria spelled out: one gradient() per field, formula functions applied once to the whole grid."""
+    from neqdiag.closures import g0_limit, radial_distribution
+    from neqdiag.criteria import expand_criteria
+
+    wanted = expand_criteria(criteria)
+    periodic = tuple(bool(p) for p in ds.attrs["periodic"])
+    spacing = ds.attrs["cell_size_m"]
+    count, eps, d_p, theta, n = (ds[k].values for k in ("count", "eps_s", "d_p", "theta", "n"))
+    bit = {k: v[0] for k, v in FLAGS.items()}
+    solids, single = count > 0, (count > 0) & (count < 2)
+    flags = np.zeros(count.shape, np.int32)
+    flags[~solids] |= bit["empty"]
+    flags[single] |= bit["single_particle"]
+    flags[(count >= 2) & (theta == 0)] |= bit["zero_theta"]
+    with np.errstate(all="ignore"):
+        g0 = radial_distribution(eps)
+        flags[solids & (eps >= g0_limit())] |= bit["eps_above_max"]
+        own = {"eps_s": np.ones(count.shape, bool), "theta": count >= 2, "u": count >= 1}
+        names = {"eps_s": ["eps_s"], "theta": ["theta"], "u": ["u_x", "u_y", "u_z"]}
+        grads, bad, low = {}, np.zeros(count.shape, bool), np.zeros(count.shape, bool)
+        for field in ("eps_s", "theta", "u"):
+            comps = []
+            for name in names[field]:
+                g, order = nd.gradient(ds[name].values, spacing, periodic=periodic, valid=own[field])
+                bad |= own[field] & np.any(order == 3, axis=0)
+                low |= own[field] & np.any(order == 2, axis=0)
+                comps.append(g)
+            grads[field] = np.stack(comps) if field == "u" else comps[0]
+        flags[bad & solids] |= bit["no_gradient_stencil"]
+        flags[low & solids] |= bit["low_order_gradient"]
+        speed = np.sqrt(ds["u_x"].values ** 2 + ds["u_y"].values ** 2 + ds["u_z"].values ** 2)
+        D = entropy_denominator(n, theta)
+        D_ok = np.where(D > 0, D, np.nan)
+        t2 = np.sum(grads["theta"] ** 2, axis=0)
+        w1, w2 = shear_invariants(grads["u"])
+        gnorm = np.sqrt(np.sum(grads["u"] ** 2, axis=(0, 1)))
+        out = {"g0": g0, "D": D,
+               "I_s_T": entropy_thermal(d_p, eps, g0, t2 / theta**2, D_ok),
+               "I_s_vel": entropy_velocity(d_p, eps, g0, theta, 4.0 / 3.0 * w1 + w2, D_ok),
+               "I_s_e": entropy_inelastic(restitution, D_ok)}
+        out["I_s"] = out["I_s_T"] + out["I_s_vel"] + out["I_s_e"]
+        out["Kn_frac"] = knudsen_frac(d_p, g0, eps, np.sqrt(np.sum(grads["eps_s"] ** 2, axis=0)))
+        out["Kn_gran"] = knudsen_gran(d_p, g0, eps, np.sqrt(t2), theta)
+        out["Kn_vel"] = np.where((speed == 0) & np.isfinite(gnorm), np.inf, knudsen_vel(d_p, g0, eps, gnorm, speed))
+        flags[solids & ~(D > 0) & ~single] |= bit["nonpositive_denominator"]
+        flags[solids & (speed == 0)] |= bit["zero_velocity"]
+        noise = 2.0 * np.sqrt(3.0 * np.where(count >= 2, theta, np.nan) / np.where(count > 0, count, np.nan))
+        flags[solids & (count >= 2) & (speed < noise)] |= bit["speed_within_noise"]
+    for c in nd.CRITERIA:
+        out[c] = np.where(single, np.inf, np.where(solids, out[c], np.nan))
+    return out, flags
+
+
+def _random_binned(rng, shape, periodic):
+    """Cell fields as binning leaves them: NaN where empty, theta = 0 for one particle, plus oddities."""
+    h = 1e-3 * rng.uniform(0.5, 2, 3)
+    grid = Grid(tuple((0.0, n * s) for n, s in zip(shape, h)), shape, periodic)
+    count = rng.choice([0, 0, 1, 1, 2, 3, 5, 20], size=shape).astype(float)
+    empty = count == 0
+    eps = np.where(empty, 0.0, rng.uniform(0.001, 0.66, shape))  # some above eps_max
+    theta = np.where(empty, np.nan, np.where(count == 1, 0.0, 10.0 ** rng.uniform(-6, 1, shape)))
+    theta[(count >= 2) & (rng.random(shape) < 0.03)] = 0.0  # identical velocities
+    theta[(count >= 2) & (rng.random(shape) < 0.02)] = 1e7  # hot enough for D <= 0
+    data = {"count": count, "eps_s": eps, "n": count / grid.cell_volume,
+            "d_p": np.where(empty, np.nan, 1e-3), "theta": theta}
+    for k, a in enumerate("xyz"):
+        u = np.where(empty, np.nan, rng.normal(size=shape) * 0.1)
+        u[rng.random(shape) < 0.05] = 0.0
+        data[f"u_{a}"] = u
+    if rng.random() < 0.5:  # one velocity component missing in a cell: the components' masks differ
+        data["u_y"][np.unravel_index(int(rng.integers(count.size)), shape)] = np.nan
+    ds = xr.Dataset({k: (("x", "y", "z"), v) for k, v in data.items()}, coords=grid.coords())
+    ds.attrs.update(cell_size_m=grid.spacing.tolist(), periodic=np.array(periodic, np.int8))
+    return ds
+
+
+@pytest.mark.parametrize("block", [None, 7])
+def test_compute_criteria_matches_reference_bit_for_bit(block, monkeypatch):
+    """Shared stencils, flags by bit arithmetic and block-wise evaluation change no bit, flag, NaN or dtype."""
+    from neqdiag import criteria as crit
+
+    if block:  # several blocks even on small grids
+        monkeypatch.setattr(crit, "_BLOCK", block)
+    rng = np.random.default_rng(11 if block else 12)
+    for shape in [(6, 5, 4), (9, 4, 1), (1, 7, 3), (2, 2, 2), (8, 1, 1)]:
+        for periodic in [(True, True, True), (False, False, False), (True, False, True)]:
+            ds = _random_binned(rng, shape, periodic)
+            res = nd.compute_criteria(ds, restitution=0.9, criteria=list(nd.CRITERIA))
+            ref, flags = _reference_criteria(ds, 0.9, list(nd.CRITERIA))
+            assert list(res.data_vars) == ["g0", "D", "I_s_T", "I_s_vel", "I_s_e", "I_s", "Kn_frac", "Kn_gran",
+                                           "Kn_vel", "flags"]
+            assert res["flags"].dtype == np.int32 and np.array_equal(res["flags"].values, flags), (shape, periodic)
+            for name, v in ref.items():
+                got = res[name].values
+                assert got.dtype == np.float64 and res[name].dims == ("x", "y", "z")
+                nan = np.isnan(v)
+                assert np.array_equal(np.isnan(got), nan), (name, shape, periodic)
+                assert np.array_equal(got[~nan].view(np.uint64), v[~nan].view(np.uint64)), (name, shape, periodic)
