@@ -89,6 +89,48 @@ def _layout(shape, periodic):
     return out
 
 
+def _neighbour_masks(ok, axis, stride, periodic):
+    """v[k] (flat, k = +-1, +-2): the cell at i + k along ``axis`` exists and is valid.
+
+    A flat shift by k strides, then the |k| end planes it pushed across the
+    end: wrapped around on a periodic axis, invalid otherwise.
+    """
+    shape, size = ok.shape, ok.size
+    n, flat_ok = shape[axis], ok.reshape(-1)
+    v = {}
+    for k in _STEPS:
+        vk = np.empty(size, bool)
+        if abs(k) * stride < size:
+            if k > 0:
+                vk[:-k * stride] = flat_ok[k * stride:]
+            else:
+                vk[-k * stride:] = flat_ok[:k * stride]
+        lo, hi = (n - min(k, n), n) if k > 0 else (0, min(-k, n))
+        ends = vk.reshape(shape)[_along(axis, slice(lo, hi))]
+        ends[...] = np.take(ok, (np.arange(lo, hi) + k) % n, axis=axis) if periodic else False
+        v[k] = vk
+    return v
+
+
+def _categories(ok, v):
+    """Each cell's stencil along one axis (boolean masks), in the module docstring's order of preference.
+
+    Returns central, forward and backward second order, forward and backward
+    first order, none (invalid cells included).
+    """
+    central = ok & v[1] & v[-1]
+    left = ok & ~central
+    fwd2 = left & v[1] & v[2]
+    left &= ~fwd2
+    bwd2 = left & v[-1] & v[-2]
+    left &= ~bwd2
+    fwd1 = left & v[1]
+    left &= ~fwd1
+    bwd1 = left & v[-1]
+    none = ~(ok & (v[1] | v[-1]))
+    return central, fwd2, bwd2, fwd1, bwd1, none
+
+
 class Stencils:
     """Stencil choice on all three axes for one validity mask and grid.
 
@@ -156,34 +198,8 @@ class Stencils:
                 self.no_stencil |= none
                 groups["none"].append((a, np.flatnonzero(none)))
                 continue
-            s, n = lay["stride"], shape[a]
-            v = {}  # v[k]: the neighbour i + k exists and is valid
-            for k in _STEPS:
-                vk = np.empty(size, bool)
-                if abs(k) * s < size:  # flat shift; wrong on the |k| planes it pushes across the end
-                    if k > 0:
-                        vk[:-k * s] = flat_ok[k * s:]
-                    else:
-                        vk[-k * s:] = flat_ok[:k * s]
-                # the planes whose i + k lies beyond the end: wrapped around or absent
-                lo, hi = (n - min(k, n), n) if k > 0 else (0, min(-k, n))
-                v3 = vk.reshape(shape)
-                if periodic[a]:
-                    v3[_along(a, slice(lo, hi))] = np.take(self.ok, (np.arange(lo, hi) + k) % n, axis=a)
-                else:
-                    v3[_along(a, slice(lo, hi))] = False
-                v[k] = vk
-            # the module docstring's order of preference
-            central = flat_ok & v[1] & v[-1]
-            left = flat_ok & ~central
-            fwd2 = left & v[1] & v[2]
-            left &= ~fwd2
-            bwd2 = left & v[-1] & v[-2]
-            left &= ~bwd2
-            fwd1 = left & v[1]
-            left &= ~fwd1
-            bwd1 = left & v[-1]
-            none = ~(flat_ok & (v[1] | v[-1]))
+            v = _neighbour_masks(self.ok, a, lay["stride"], periodic[a])
+            central, fwd2, bwd2, fwd1, bwd1, none = _categories(flat_ok, v)
             first = fwd1 | bwd1
             self._order.append(((fwd2 | bwd2).view(np.uint8) * np.uint8(ORDER_ONESIDED2)
                                 + first.view(np.uint8) * np.uint8(ORDER_ONESIDED1)
@@ -198,7 +214,7 @@ class Stencils:
             def neighbours(i, k):
                 if periodic[a]:
                     return i + np.take(lay["offset"][k], lay["coord"][i])
-                return i + k * s  # a usable stencil never reaches beyond a non-periodic edge
+                return i + k * lay["stride"]  # a usable stencil never reaches beyond a non-periodic edge
 
             for name, (fwd, bwd), steps in (("o2", (fwd2, bwd2), 2), ("o1", (fwd1, bwd1), 1)):
                 i_f, i_b = np.flatnonzero(fwd), np.flatnonzero(bwd)
