@@ -9,14 +9,24 @@
  *   status 3: a token is not a number
  *   status 4: the input ends before nrows lines (row = lines read)
  *
- * Numbers are converted exactly: a decimal mantissa of at most 15 digits times
- * a power of ten of at most 22 is one correctly rounded IEEE operation (Clinger's
- * fast path); every other token goes to strtod, which rounds correctly too.
+ * parse_columns(src, nrows, ncols, targets) makes the same pass but stores only the
+ * columns asked for, each where the caller wants it (a column of an (N, 3) array, a
+ * 1-D array), and skips the others (any printable token). On request it checks that a
+ * column holds integers and records, per value, the decade of its leading printed
+ * digit (turned into the velocity quantum by finish_quanta), and, over the first
+ * SAMPLE_ROWS rows, how the column was printed (what precision.detect_digits reads).
+ *
+ * Numbers are converted exactly: a decimal mantissa m <= 2^53 times a power of ten of
+ * at most 22 is one correctly rounded IEEE operation (Clinger's fast path); every
+ * other token goes to strtod, which rounds correctly too.
  */
+#define _GNU_SOURCE  /* memrchr */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 #include <stdlib.h>
 #include <string.h>
+#include <math.h>
+#include <stdint.h>
 
 static const double POW10[23] = {1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
                                  1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
@@ -104,47 +114,382 @@ slow: {
     }
 }
 
+
+/* ---- parse_columns ---------------------------------------------------------------- */
+
+#define SAMPLE_ROWS 100   /* rows whose printed form is read (lammps_block._SAMPLE_LINES) */
+#define P10_OFFSET 340    /* precision._OFFSET: P10[k] is the double nearest 10^(k - 340) */
+#define P10_LEN 649
+static double P10[P10_LEN];
+static int have_p10 = 0;
+
+static const unsigned long long U10[21] = {1ULL, 10ULL, 100ULL, 1000ULL, 10000ULL, 100000ULL, 1000000ULL,
+    10000000ULL, 100000000ULL, 1000000000ULL, 10000000000ULL, 100000000000ULL, 1000000000000ULL,
+    10000000000000ULL, 100000000000000ULL, 1000000000000000ULL, 10000000000000000ULL,
+    100000000000000000ULL, 1000000000000000000ULL, 10000000000000000000ULL, 0xFFFFFFFFFFFFFFFFULL};
+
+#define IS_DIGIT(c) ((unsigned char)((c) - '0') < 10)
+
+/* Eight digits at once (SWAR, as in Lemire's fast_float): the digit loop's chain of
+ * multiply-adds, one per digit, was the parser's bottleneck. */
+static inline uint64_t load8(const char *p) {
+    uint64_t v;
+    memcpy(&v, p, 8);
+    return v;
+}
+
+static inline int all_digits8(uint64_t v) {
+    return ((v & 0xF0F0F0F0F0F0F0F0ULL) | (((v + 0x0606060606060606ULL) & 0xF0F0F0F0F0F0F0F0ULL) >> 4)) ==
+           0x3333333333333333ULL;
+}
+
+static inline uint64_t value8(uint64_t v) {  /* the 8 digits of v, first digit in the lowest byte */
+    v -= 0x3030303030303030ULL;
+    v = (v * 10) + (v >> 8);
+    return (((v & 0x000000FF000000FFULL) * 0x000F424000000064ULL) +
+            (((v >> 16) & 0x000000FF000000FFULL) * 0x0000271000000001ULL)) >> 32;
+}
+
+/* Digits of m > 0 (floor(log10 m) + 1). */
+static inline int ndigits(unsigned long long m) {
+    int t = ((64 - __builtin_clzll(m)) * 1233) >> 12;
+    return t + (m >= U10[t]);
+}
+#define IS_BLANK(c) ((c) == ' ' || (c) == '\t' || (c) == '\r')
+#define ENDS_TOKEN(c) (IS_BLANK(c) || (c) == '\n')
+
+typedef struct {
+    double *out;            /* where the column goes (NULL: skip it) */
+    Py_ssize_t stride;      /* doubles between rows */
+    int check;              /* 1: integer, 2: non-negative integer */
+    double *dec;            /* decade index of each value (NaN for zero), or NULL */
+    Py_ssize_t dstride;
+    Py_ssize_t bad;         /* first row failing the integer check, -1 if none */
+    int seen, sig, dmin, dmax, anyexp;  /* printed form over the first SAMPLE_ROWS rows */
+} target_t;
+
+/* Decade index of a nonzero finite |v| exactly as precision.velocity_quantum finds it:
+ * floor(log10 v) + offset, clipped, then corrected against the correctly rounded powers. */
+static double decade_of_value(double v) {
+    v = fabs(v);
+    if (v == 0 || !isfinite(v)) return NAN;
+    double f = floor(log10(v)) + P10_OFFSET;
+    long d = f < 1 ? 1 : f > P10_LEN - 2 ? P10_LEN - 2 : (long)f;
+    d -= v < P10[d];
+    d += v >= P10[d + 1];
+    return (double)d;
+}
+
+/* The printed form of one token, as detect_digits' regular expression reads it:
+ * [+-]? digits* (. digits*)? ([eE] [+-]? digits+)?, with at least one mantissa digit. */
+static void token_stats(const char *s, const char *e, target_t *t) {
+    const char *p = s;
+    if (p < e && (*p == '+' || *p == '-')) p++;
+    int sig = 0, dec = 0, nd = 0, exp = 0;
+    for (; p < e && IS_DIGIT(*p); p++, nd++) if (sig || *p != '0') sig++;
+    if (p < e && *p == '.') {
+        p++;
+        for (; p < e && IS_DIGIT(*p); p++, nd++, dec++) if (sig || *p != '0') sig++;
+    }
+    if (p < e && (*p == 'e' || *p == 'E')) {
+        const char *q = p + 1;
+        if (q < e && (*q == '+' || *q == '-')) q++;
+        const char *q0 = q;
+        while (q < e && IS_DIGIT(*q)) q++;
+        if (q == q0) return;
+        p = q;
+        exp = 1;
+    }
+    if (p != e || nd == 0) return;
+    if (!t->seen || dec < t->dmin) t->dmin = dec;
+    if (!t->seen || dec > t->dmax) t->dmax = dec;
+    if (sig > t->sig) t->sig = sig;
+    t->anyexp |= exp;
+    t->seen = 1;
+}
+
+/* One number at p, which the caller knows is followed, at the latest, by a newline before
+ * end. Returns the pointer past it (NULL: not a number); *dec gets its decade index. */
+static inline const char *number(const char *p, const char *end, double *val, double *dec, int want_dec) {
+    const char *s = p;
+    int neg = 0;
+    if (*p == '-') { neg = 1; p++; }
+    else if (*p == '+') p++;
+    unsigned long long m = 0;  /* wraps past 19 digits: such tokens go the slow way below */
+    const char *d0 = p;
+    while (end - p >= 8 && all_digits8(load8(p))) { m = m * 100000000ULL + value8(load8(p)); p += 8; }
+    while (IS_DIGIT(*p)) { m = m * 10 + (unsigned)(*p - '0'); p++; }
+    int nint = (int)(p - d0), nfrac = 0;
+    if (*p == '.') {
+        const char *f0 = ++p;
+        while (end - p >= 8 && all_digits8(load8(p))) { m = m * 100000000ULL + value8(load8(p)); p += 8; }
+        while (IS_DIGIT(*p)) { m = m * 10 + (unsigned)(*p - '0'); p++; }
+        nfrac = (int)(p - f0);
+    }
+    int nd = nint + nfrac, ex = 0;
+    if (nd == 0 || nd > 19) goto slow;  /* 19 digits always fit 64 bits */
+    if (*p == 'e' || *p == 'E') {
+        const char *q = p + 1;
+        int eneg = 0;
+        if (*q == '-' || *q == '+') { eneg = (*q == '-'); q++; }
+        const char *e0 = q;
+        while (IS_DIGIT(*q) && q - e0 < 5) { ex = ex * 10 + (*q - '0'); q++; }
+        if (q == e0 || IS_DIGIT(*q)) goto slow;
+        if (eneg) ex = -ex;
+        p = q;
+    }
+    if (!ENDS_TOKEN(*p)) goto slow;
+    ex -= nfrac;
+    if (m > (1ULL << 53) || ex < -22 || ex > 22) goto slow;
+    {
+        double d = (double)m;  /* exact: m <= 2^53 */
+        d = ex < 0 ? d / POW10[-ex] : d * POW10[ex];
+        *val = neg ? -d : d;
+        if (want_dec) {
+            if (m == 0) *dec = NAN;
+            else {
+                int k = ndigits(m);
+                /* up to 15 digits the double lies in the decade of its text (the gap to the next
+                 * power of ten, >= 1e-15 relative, is wider than the rounding); else ask the value */
+                *dec = k <= 15 ? (double)(k - 1 + ex + P10_OFFSET) : decade_of_value(*val);
+            }
+        }
+        return p;
+    }
+slow:
+    p = parse_number(s, end, val);
+    if (p && want_dec) *dec = decade_of_value(*val);
+    return p;
+}
+
+typedef struct {
+    int status;
+    Py_ssize_t row, col, consumed;
+    int nonfinite;
+} result_t;
+
+/* Rows [row0, nrows) from [p, lim), where lim - 1 holds a newline (so no scan passes it).
+ * Returns the pointer after the last row read; sets r->status on error. */
+static const char *rows(const char *p, const char *lim, Py_ssize_t row0, Py_ssize_t nrows, Py_ssize_t ncols,
+                        target_t *t, result_t *r) {
+    Py_ssize_t row, col = 0;
+    for (row = row0; row < nrows && p < lim; row++) {
+        for (col = 0;; col++) {
+            while (IS_BLANK(*p)) p++;
+            if (*p == '\n') break;
+            if (col >= ncols) { r->status = 2; goto done; }
+            target_t *tg = &t[col];
+            if (!tg->out) {  /* skipped column: any printable token */
+                while ((unsigned char)(*p - 0x21) < 0x5e) p++;
+                if (!ENDS_TOKEN(*p)) { r->status = 3; goto done; }
+                continue;
+            }
+            double v, d = 0;
+            const char *s = p;
+            p = number(p, lim, &v, &d, tg->dec != NULL);
+            if (!p) { r->status = 3; goto done; }
+            if (!isfinite(v)) r->nonfinite = 1;
+            tg->out[row * tg->stride] = v;
+            if (tg->dec) {
+                tg->dec[row * tg->dstride] = d;
+                if (row < SAMPLE_ROWS) token_stats(s, p, tg);
+            }
+            if (tg->check && tg->bad < 0) {
+                int ok = fabs(v) < 9223372036854775808.0 && (double)(long long)v == v && (tg->check == 1 || v >= 0);
+                if (!ok) tg->bad = row;
+            }
+        }
+        if (col < ncols) { r->status = 1; goto done; }
+        p++;  /* the newline */
+    }
+done:
+    r->row = row;
+    r->col = col;
+    return p;
+}
+
+static void parse_all(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssize_t ncols, target_t *t,
+                      result_t *r) {
+    r->status = 0;
+    r->nonfinite = 0;
+    const char *end = base + len;
+    const char *nl = len ? memrchr(base, '\n', (size_t)len) : NULL;
+    const char *lim = nl ? nl + 1 : base;
+    const char *p = rows(base, lim, 0, nrows, ncols, t, r);
+    r->consumed = (Py_ssize_t)(p - base);
+    if (r->status || r->row >= nrows) return;
+    if (lim == end) { r->status = 4; return; }
+    /* an unterminated last line: parse a copy that ends with a newline */
+    size_t tail = (size_t)(end - lim);
+    char *tmp = (char *)malloc(tail + 1);
+    if (!tmp) { r->status = 3; return; }
+    memcpy(tmp, lim, tail);
+    tmp[tail] = '\n';
+    Py_ssize_t row0 = r->row;
+    const char *q = rows(tmp, tmp + tail + 1, row0, nrows, ncols, t, r);
+    r->consumed = (Py_ssize_t)(lim - base) + (Py_ssize_t)(q - tmp);
+    free(tmp);
+    if (r->consumed > len) r->consumed = len;  /* the newline added above */
+    if (r->status) return;
+    if (r->row < nrows) { r->status = 4; r->row = row0 + 1; }
+}
+
 static PyObject *parse_block(PyObject *self, PyObject *args) {
     Py_buffer src, out;
     Py_ssize_t nrows, ncols;
     if (!PyArg_ParseTuple(args, "y*w*nn", &src, &out, &nrows, &ncols)) return NULL;
-    if (out.len < (Py_ssize_t)sizeof(double) * nrows * ncols) {
+    if (nrows < 0 || ncols < 1 || out.len / (Py_ssize_t)sizeof(double) / ncols < nrows) {
         PyBuffer_Release(&src); PyBuffer_Release(&out);
         PyErr_SetString(PyExc_ValueError, "output buffer too small");
         return NULL;
     }
-    const char *p = (const char *)src.buf, *end = p + src.len;
-    double *dst = (double *)out.buf;
-    int status = 0;
-    Py_ssize_t row = 0, col = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (row = 0; row < nrows; row++) {
-        if (p >= end) { status = 4; break; }
-        for (col = 0;; ) {
-            while (p < end && (*p == ' ' || *p == '\t' || *p == '\r')) p++;
-            if (p >= end || *p == '\n') break;
-            if (col >= ncols) { status = 2; break; }
-            double v;
-            const char *q = parse_number(p, end, &v);
-            if (!q) { status = 3; break; }
-            dst[row * ncols + col] = v;
-            col++;
-            p = q;
-        }
-        if (status) break;
-        if (col < ncols) { status = 1; break; }
-        if (p < end) p++;  /* the newline */
-        else if (row + 1 < nrows) { row++; status = 4; break; }
+    target_t *t = (target_t *)calloc((size_t)ncols, sizeof(target_t));
+    if (!t) { PyBuffer_Release(&src); PyBuffer_Release(&out); return PyErr_NoMemory(); }
+    for (Py_ssize_t j = 0; j < ncols; j++) {
+        t[j].out = (double *)out.buf + j;
+        t[j].stride = ncols;
+        t[j].bad = -1;
     }
+    result_t r;
+    Py_BEGIN_ALLOW_THREADS
+    parse_all((const char *)src.buf, src.len, nrows, ncols, t, &r);
     Py_END_ALLOW_THREADS
-    Py_ssize_t consumed = (Py_ssize_t)(p - (const char *)src.buf);
+    free(t);
     PyBuffer_Release(&src);
     PyBuffer_Release(&out);
-    return Py_BuildValue("innn", status, consumed, row, col);
+    return Py_BuildValue("innn", r.status, r.consumed, r.row, r.col);
+}
+
+/* A writable float64 buffer with room for nrows values from offset, stride apart. */
+static double *target_buffer(PyObject *obj, Py_ssize_t off, Py_ssize_t stride, Py_ssize_t nrows, Py_buffer *view) {
+    if (PyObject_GetBuffer(obj, view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    Py_ssize_t n = view->len / (Py_ssize_t)sizeof(double);
+    if (off < 0 || stride < 1 || (nrows > 0 && (off >= n || (n - 1 - off) / stride < nrows - 1))) {
+        PyBuffer_Release(view);
+        PyErr_SetString(PyExc_ValueError, "target buffer too small");
+        return NULL;
+    }
+    return (double *)view->buf + off;
+}
+
+static PyObject *parse_columns(PyObject *self, PyObject *args) {
+    Py_buffer src;
+    Py_ssize_t nrows, ncols;
+    PyObject *spec;
+    if (!PyArg_ParseTuple(args, "y*nnO", &src, &nrows, &ncols, &spec)) return NULL;
+    PyObject *seq = PySequence_Fast(spec, "targets must be a sequence");
+    target_t *t = NULL;
+    Py_buffer *views = NULL;
+    int nviews = 0;
+    PyObject *res = NULL;
+    if (!seq) goto out;
+    if (nrows < 0 || ncols < 1 || PySequence_Fast_GET_SIZE(seq) != ncols) {
+        PyErr_SetString(PyExc_ValueError, "one target (or None) per column");
+        goto out;
+    }
+    t = (target_t *)calloc((size_t)ncols, sizeof(target_t));
+    views = (Py_buffer *)calloc((size_t)(2 * ncols), sizeof(Py_buffer));
+    if (!t || !views) { PyErr_NoMemory(); goto out; }
+    if (!have_p10) { PyErr_SetString(PyExc_RuntimeError, "set_pow10 not called"); goto out; }
+    for (Py_ssize_t j = 0; j < ncols; j++) {
+        PyObject *it = PySequence_Fast_GET_ITEM(seq, j);
+        t[j].bad = -1;
+        if (it == Py_None) continue;
+        PyObject *arr, *darr;
+        Py_ssize_t off, stride, doff, dstride;
+        int check;
+        if (!PyArg_ParseTuple(it, "OnniOnn", &arr, &off, &stride, &check, &darr, &doff, &dstride)) goto out;
+        t[j].out = target_buffer(arr, off, stride, nrows, &views[nviews]);
+        if (!t[j].out) goto out;
+        nviews++;
+        t[j].stride = stride;
+        t[j].check = check;
+        if (darr != Py_None) {
+            t[j].dec = target_buffer(darr, doff, dstride, nrows, &views[nviews]);
+            if (!t[j].dec) goto out;
+            nviews++;
+            t[j].dstride = dstride;
+        }
+    }
+    result_t r;
+    Py_BEGIN_ALLOW_THREADS
+    parse_all((const char *)src.buf, src.len, nrows, ncols, t, &r);
+    Py_END_ALLOW_THREADS
+    PyObject *bad = PyTuple_New(ncols), *stats = PyTuple_New(ncols);
+    if (!bad || !stats) { Py_XDECREF(bad); Py_XDECREF(stats); goto out; }
+    for (Py_ssize_t j = 0; j < ncols; j++) {
+        PyTuple_SET_ITEM(bad, j, PyLong_FromSsize_t(t[j].bad));
+        PyObject *st = t[j].dec ? Py_BuildValue("(iiiii)", t[j].seen, t[j].sig, t[j].dmin, t[j].dmax,
+                                                t[j].anyexp) : Py_NewRef(Py_None);
+        PyTuple_SET_ITEM(stats, j, st);
+    }
+    res = Py_BuildValue("(innniNN)", r.status, r.consumed, r.row, r.col, r.nonfinite, bad, stats);
+out:
+    for (int i = 0; i < nviews; i++) PyBuffer_Release(&views[i]);
+    free(views);
+    free(t);
+    Py_XDECREF(seq);
+    PyBuffer_Release(&src);
+    return res;
+}
+
+/* finish_quanta(q, digits, fixed): turn the decade indices of an (N, k) array into quanta in
+ * place. Column j: fixed[j] >= 0 is the quantum of a '%f' column (for every nonzero value);
+ * a negative fixed[j] means the unit of the digits[j]-th significant digit. Zeros (NaN) get 0. */
+static PyObject *finish_quanta(PyObject *self, PyObject *args) {
+    Py_buffer q;
+    PyObject *digits, *fixed;
+    if (!PyArg_ParseTuple(args, "w*OO", &q, &digits, &fixed)) return NULL;
+    Py_ssize_t k = PySequence_Size(digits);
+    if (k < 1 || k > 16 || PySequence_Size(fixed) != k || q.len % (Py_ssize_t)(k * sizeof(double))) {
+        PyBuffer_Release(&q);
+        PyErr_SetString(PyExc_ValueError, "finish_quanta: bad shapes");
+        return NULL;
+    }
+    long dg[16];
+    double fx[16];
+    for (Py_ssize_t j = 0; j < k; j++) {
+        PyObject *a = PySequence_GetItem(digits, j), *b = PySequence_GetItem(fixed, j);
+        dg[j] = a ? PyLong_AsLong(a) : -1;
+        fx[j] = b ? PyFloat_AsDouble(b) : -1;
+        Py_XDECREF(a); Py_XDECREF(b);
+    }
+    if (PyErr_Occurred()) { PyBuffer_Release(&q); return NULL; }
+    double *v = (double *)q.buf;
+    Py_ssize_t n = q.len / (Py_ssize_t)(k * sizeof(double));
+    for (Py_ssize_t i = 0; i < n; i++, v += k)
+        for (Py_ssize_t j = 0; j < k; j++) {
+            double d = v[j];
+            if (isnan(d)) { v[j] = 0.0; continue; }
+            if (fx[j] >= 0) { v[j] = fx[j]; continue; }
+            long idx = (long)d - (dg[j] - 1);
+            v[j] = P10[idx < 0 ? 0 : idx > P10_LEN - 1 ? P10_LEN - 1 : idx];
+        }
+    PyBuffer_Release(&q);
+    Py_RETURN_NONE;
+}
+
+/* set_pow10(table): the correctly rounded powers of ten of precision.py (10^-340 .. 10^308). */
+static PyObject *set_pow10(PyObject *self, PyObject *args) {
+    Py_buffer b;
+    if (!PyArg_ParseTuple(args, "y*", &b)) return NULL;
+    if (b.len != (Py_ssize_t)sizeof P10) {
+        PyBuffer_Release(&b);
+        PyErr_SetString(PyExc_ValueError, "set_pow10: expected 649 float64 values");
+        return NULL;
+    }
+    memcpy(P10, b.buf, sizeof P10);
+    have_p10 = 1;
+    PyBuffer_Release(&b);
+    Py_RETURN_NONE;
 }
 
 static PyMethodDef methods[] = {
     {"parse_block", parse_block, METH_VARARGS, "parse_block(src, out, nrows, ncols) -> (status, consumed, row, col)"},
+    {"parse_columns", parse_columns, METH_VARARGS,
+     "parse_columns(src, nrows, ncols, targets) -> (status, consumed, row, col, nonfinite, bad, stats)"},
+    {"finish_quanta", finish_quanta, METH_VARARGS, "finish_quanta(q, digits, fixed): decades to quanta, in place"},
+    {"set_pow10", set_pow10, METH_VARARGS, "set_pow10(table): powers of ten used for decades"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_fastparse", "Fast numeric table parser.", -1, methods};

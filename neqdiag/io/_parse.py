@@ -12,12 +12,21 @@ import warnings
 
 import numpy as np
 
-try:
-    from .._ext._fastparse import parse_block as _c_parse
-except ImportError:  # no compiler at install time
-    _c_parse = None
+from .precision import _POW10
 
-__all__ = ["parse_table", "TableError", "HAVE_FAST_PARSER"]
+try:
+    from .._ext import _fastparse
+except ImportError:  # no compiler at install time
+    _fastparse = None
+    _c_parse = None
+else:
+    if not hasattr(_fastparse, "parse_columns"):  # an extension built from older sources
+        _fastparse = _c_parse = None
+    else:
+        _c_parse = _fastparse.parse_block
+        _fastparse.set_pow10(_POW10.tobytes())  # decades come out exactly as velocity_quantum finds them
+
+__all__ = ["parse_table", "parse_columns", "finish_quanta", "TableError", "HAVE_FAST_PARSER"]
 
 HAVE_FAST_PARSER = _c_parse is not None
 
@@ -127,3 +136,53 @@ def _numpy_parse(buf, nrows, ncols):
         if len(parts) < ncols:
             raise TableError(k, len(parts), _REASONS[1], text)
     raise TableError(len(rows), 0, _REASONS[4])
+
+
+def parse_columns(buf, nrows, ncols, targets):
+    """Parse ``nrows`` lines of ``ncols`` fields with the C parser, storing only some columns.
+
+    Parameters
+    ----------
+    buf : bytes-like
+    nrows, ncols : int
+    targets : list, one entry per column
+        None (skip the field: any printable token) or a tuple
+        ``(array, offset, stride, check, dec_array, dec_offset, dec_stride)``: the column goes
+        to ``array.flat[offset + row * stride]`` (a C-contiguous float64 array); ``check`` 1
+        asks for integers, 2 for non-negative integers; ``dec_array`` (or None) receives the
+        decade index of each value for :func:`finish_quanta`.
+
+    Returns
+    -------
+    consumed : int
+        Bytes used, through the newline of the last row.
+    nonfinite : bool
+        Whether a stored value is inf or NaN.
+    bad : tuple
+        Per column, the first row failing its integer check (-1: none).
+    stats : tuple
+        Per column with a dec_array, (seen, significant digits, fewest / most decimals,
+        exponent) over its first 100 rows (see :func:`neqdiag.io.precision.fmt_from_stats`).
+
+    Raises
+    ------
+    TableError
+        As :func:`parse_table` (the reason only: the caller re-reads a broken block).
+    """
+    if not HAVE_FAST_PARSER:
+        raise RuntimeError("the C parser is not built")
+    status, consumed, row, col, nonfinite, bad, stats = _fastparse.parse_columns(buf, nrows, ncols, targets)
+    if status:
+        raise TableError(row, col, _REASONS[status])
+    return consumed, bool(nonfinite), bad, stats
+
+
+def finish_quanta(dec, fmts):
+    """Turn the decade indices from :func:`parse_columns` ((N, k) array) into quanta, in place.
+
+    Same values as :func:`neqdiag.io.precision.velocity_quantum` with the formats ``fmts``.
+    """
+    digits = [d for _, d in fmts]
+    fixed = [10.0 ** -d if kind == "fixed" else -1.0 for kind, d in fmts]
+    _fastparse.finish_quanta(dec, digits, fixed)
+    return dec

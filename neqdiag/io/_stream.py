@@ -1,7 +1,11 @@
 """Byte streams over plain or compressed files, with line skipping and forward seeks.
 
 Text dumps are read as bytes: header lines one at a time, atom blocks as
-one ``bytes`` object handed to a single numpy parse. Offsets are byte
+one buffer handed to a single parse. A plain file is memory-mapped, so a
+block is parsed where the page cache holds it (no copy; pages already read
+are handed back to the OS as the stream moves on, so the resident memory
+stays that of a frame); compressed files are decompressed chunk by chunk.
+Offsets are byte
 positions in the *decompressed* stream, so a frame index built once works
 for ``.gz``, ``.bz2``, ``.xz`` and ``.zst`` files too (a forward seek in a
 compressed stream decompresses and discards, it never parses).
@@ -10,6 +14,8 @@ compressed stream decompresses and discards, it never parses).
 import bz2
 import gzip
 import lzma
+import mmap
+import os
 import zlib
 
 import numpy as np
@@ -20,6 +26,7 @@ __all__ = ["open_binary", "compression_of", "ByteStream"]
 
 _CHUNK = 1 << 22
 _MAX_READ = 1 << 30  # one read never asks for more (a wrong NUMBER OF ATOMS must not allocate it)
+_RELEASE = 1 << 25  # mapped bytes left behind before their pages are handed back (MADV_DONTNEED)
 _MAGIC = ((b"\x1f\x8b", "gz"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zst"))
 
 
@@ -65,6 +72,43 @@ class ByteStream:
         self._i = 0  # first unread byte of _buf
         self._pos = 0  # offset of _buf[_i] in the decompressed stream
         self.cut_short = False  # a compressed stream that ended before its end marker
+        self._mapped = False  # _buf is an mmap of the whole plain file (then _i == _pos)
+        self._released = 0  # mapped bytes before this were handed back to the OS
+        if not self.compressed:
+            self._remap()
+
+    def _remap(self):
+        """Map the plain file, or map it again if it grew; False when there is nothing new."""
+        if self.compressed or (not self._mapped and self._pos):
+            return False
+        try:
+            size = os.fstat(self._raw.fileno()).st_size
+            if size <= len(self._buf):
+                return False
+            new = mmap.mmap(self._raw.fileno(), 0, access=mmap.ACCESS_READ)
+        except (OSError, ValueError):  # not mappable (a pipe, an empty file): read it instead
+            return False
+        self._unmap()
+        self._buf, self._mapped = new, True
+        return True
+
+    def _unmap(self):
+        if self._mapped:
+            try:
+                self._buf.close()
+            except BufferError:  # a view handed out is still alive: it keeps the map until it goes
+                pass
+        self._buf, self._mapped, self._released = b"", False, 0
+
+    def _release(self):
+        """Hand the pages of mapped bytes already consumed back to the OS (they stay in the page cache)."""
+        done = self._i - self._i % mmap.PAGESIZE
+        if done - self._released >= _RELEASE and hasattr(mmap, "MADV_DONTNEED"):
+            try:
+                self._buf.madvise(mmap.MADV_DONTNEED, self._released, done - self._released)
+            except (OSError, ValueError):
+                pass
+            self._released = done
 
     def _read(self, n):
         """Next bytes of the (decompressed) stream; b'' at its end.
@@ -100,6 +144,7 @@ class ByteStream:
                                f"stream ({exc})") from None
 
     def close(self):
+        self._unmap()
         self._raw.close()
 
     def __enter__(self):
@@ -126,6 +171,8 @@ class ByteStream:
 
     def _fill(self):
         """Append the next chunk to the unread bytes; False at the end of the stream."""
+        if self._mapped:
+            return self._remap()
         data = self._read(_CHUNK)
         if not data:
             return False
@@ -138,6 +185,8 @@ class ByteStream:
         out = self._buf[self._i:cut] if keep else None
         self._pos += cut - self._i
         self._i = cut
+        if self._mapped:
+            self._release()
         return out
 
     def readline(self):
@@ -156,6 +205,8 @@ class ByteStream:
         between chunks is joined at the end, with the one copy the join makes); only the
         chunk holding the n-th newline is searched element-wise.
         """
+        if self._mapped:
+            return self._advance_mapped(n, keep)
         parts, found, partial = [], 0, False
         while found < n:
             if self._i >= len(self._buf):
@@ -182,6 +233,26 @@ class ByteStream:
             found += 1
         return (b"".join(parts) if keep else None), found
 
+    def _advance_mapped(self, n, keep):
+        """:meth:`_advance_lines` on a mapped file: newlines counted chunk by chunk, in place."""
+        start = i = self._i
+        found = 0
+        while found < n:
+            if i >= len(self._buf) and not self._remap():
+                break
+            chunk = self._buf[i: i + _CHUNK]  # a bounded copy: count never scans the whole map at once
+            have = chunk.count(b"\n")
+            if have >= n - found:
+                view = np.frombuffer(chunk, dtype=np.uint8)
+                i += int(np.flatnonzero(view == 10)[n - found - 1]) + 1
+                found = n
+            else:
+                i += len(chunk)
+                found += have
+        if found < n and i > start and self._buf[i - 1: i] != b"\n":  # an unterminated last line still counts
+            found += 1
+        return self._take(i, keep), found
+
     def peek_lines(self, nbytes):
         """At least ``nbytes`` unread bytes (fewer at the end), cut after a newline; not consumed.
 
@@ -190,6 +261,11 @@ class ByteStream:
         """
         at_end = False
         while len(self._buf) - self._i < nbytes:
+            if self._mapped:
+                if not self._remap():
+                    at_end = True
+                    break
+                continue
             data = self._read(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
             if not data:
                 at_end = True
@@ -213,6 +289,15 @@ class ByteStream:
 
     def seek(self, offset):
         """Move to byte ``offset``: forward moves discard (plain files seek), backward ones reopen."""
+        if self._mapped and (offset <= len(self._buf) or (self._remap() and offset <= len(self._buf))):
+            self._i = self._pos = offset
+            self._released = min(self._released, offset - offset % mmap.PAGESIZE)
+            return
+        if self._mapped:  # beyond the end of the file: read on without the map, as before
+            self._unmap()
+            self._raw.seek(offset)
+            self._i, self._pos = 0, offset
+            return
         if offset < self._pos:
             self._raw.close()
             self._raw = open_binary(self.path)

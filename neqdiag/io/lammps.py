@@ -188,11 +188,10 @@ class LammpsDumpReader:
         if room is not None and n > room:  # NUMBER OF ATOMS beyond what the rest of the file can hold
             found = p.s.skip_lines(n)
             return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
-        fast = _parse_in_place(p.s, n, len(h["columns"]))
+        fast = _parse_in_place(p.s, n, len(h["columns"]), self._plan(p, h, k))
         if fast is not None:
-            table, sample = fast
             p.line += n
-            return self._snapshot(p, h, sample, k, start, table=table)
+            return self._snapshot(p, h, None, k, start, block=fast)
         raw, found = p.s.read_lines(n)
         p.line += found
         if found < n:
@@ -212,36 +211,47 @@ class LammpsDumpReader:
             raise p.err(str(exc), k, h["columns_line"]) from None
         return cols, names, pos_set
 
-    def _snapshot(self, p, h, raw, k, start, table=None):
-        """Snapshot from the atom lines ``raw`` (or, when ``table`` is parsed already, their first lines)."""
+    def _plan(self, p, h, k):
+        """(file columns, names to parse, position set) for the in-place parse; None if the columns
+        are wrong (the line-by-line path then reports it, after what it checks first)."""
+        try:
+            return self._columns(p, h, k)
+        except InputError:
+            return None
+
+    def _snapshot(self, p, h, raw, k, start, block=None):
+        """Snapshot from the atom lines ``raw``, or from the ``block`` parsed in place."""
         cols, names, pos_set = self._columns(p, h, k)
         index = {c: i for i, c in enumerate(cols)}
-        use = [index[c] for c in names]
-        if table is None:
+        if block is None:
+            use = [index[c] for c in names]
             data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
+            col = {c: data[:, j] for j, c in zip(where, names)}
+            finite = np.isfinite(data).all()
+            n = len(data)
+            pos = _columns3(data, [where[names.index(c)] for c in pos_set])
+            vel = (_columns3(data, [where[names.index(c)] for c in VELOCITY])
+                   if all(c in col for c in VELOCITY) else None)
         else:
-            data, where = table, use
-        col = {c: data[:, j] for j, c in zip(where, names)}
-        if not np.isfinite(data).all():
+            col, n, pos, vel, finite = block.col, block.n, block.pos, block.vel, not block.nonfinite
+        if not finite:
             _check_finite(p, col, k, start)
-        n = len(data)
         style = h.get("units") or self.units
         try:
             u = get_units(style, lj_scales=self.lj_scales)
         except NeqdiagError as exc:
             raise p.err(str(exc), k, start - 1) from None
         box, tilt, periodic = h["box"], h["tilt"], h["periodic"]
-        pos = _columns3(data, [where[names.index(c)] for c in pos_set])
         if pos_set[0].startswith("xs"):
             lat = np.array([[box[0, 1] - box[0, 0], 0, 0], [tilt[0], box[1, 1] - box[1, 0], 0],
                             [tilt[1], tilt[2], box[2, 1] - box[2, 0]]])
             pos = box[:, 0] + pos @ lat
-        vel = (_columns3(data, [where[names.index(c)] for c in VELOCITY]) if all(c in col for c in VELOCITY)
-               else np.zeros((n, 3)))
+        if vel is None:
+            vel = np.zeros((n, 3))
         attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
         if np.any(tilt):
             pos, vel = self._unshear(pos, vel, h, k, pos_set, attrs)
-        _check_integers(p, col, k, start)
+        _check_integers(p, col, k, start, None if block is None else block.bad)
         ids = col["id"].astype(np.int64) if "id" in col else None
         if ids is not None:
             _check_unique(p, ids, k, start)
@@ -256,11 +266,15 @@ class LammpsDumpReader:
         if all(c in col for c in ("omegax", "omegay", "omegaz")):
             omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
         if all(c in col for c in VELOCITY):
-            rows = _sample_rows(raw)
-            fmts = [detect_digits(_column_sample(rows, index[c])) for c in VELOCITY]
-            if all(f is not None for f in fmts):
-                q = np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
-                attrs["velocity_quantum"] = q * u.velocity
+            if block is None:
+                rows = _sample_rows(raw)
+                fmts = [detect_digits(_column_sample(rows, index[c])) for c in VELOCITY]
+                q = (np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
+                     if all(f is not None for f in fmts) else None)
+            else:
+                fmts, q = block.fmts, block.quanta()
+            if q is not None:
+                attrs["velocity_quantum"] = _scaled(q, u.velocity)
                 attrs["printed_precision"] = {c: _fmt_name(f) for c, f in zip(VELOCITY, fmts)}
         if "type" in col:
             attrs["types"] = col["type"].astype(np.int64)
@@ -268,9 +282,9 @@ class LammpsDumpReader:
             h["timestep"] * self.dt if self.dt is not None else float("nan"))
         try:
             return Snapshot(
-                positions=pos * u.length, velocities=vel * u.velocity, diameters=diam * u.length,
-                box=box * u.length, periodic=periodic, time=time, timestep=h["timestep"],
-                masses=None if mass is None else mass * u.mass, ids=ids, omegas=omegas,
+                positions=_scaled(pos, u.length), velocities=_scaled(vel, u.velocity),
+                diameters=_scaled(diam, u.length), box=box * u.length, periodic=periodic, time=time,
+                timestep=h["timestep"], masses=None if mass is None else _scaled(mass, u.mass), ids=ids, omegas=omegas,
                 units=u.name, source=f"{self.path}, frame {k}", attrs=attrs,
             )
         except NeqdiagError as exc:
@@ -321,6 +335,14 @@ class LammpsDumpReader:
         period = np.array([lengths[0], lengths[0], lengths[1]])  # LAMMPS flips xy, xz by lx, yz by ly
         d = d - period * np.round(d / period)
         return d / (cur[0] - other[0])
+
+
+def _scaled(values, factor):
+    """values * factor as a new contiguous array; no arithmetic when the factor is 1 (x * 1.0 is x in IEEE
+    arithmetic), no copy either when ``values`` is a contiguous array of its own."""
+    if factor != 1.0:
+        return values * factor
+    return values.copy() if values.base is not None or not values.flags.c_contiguous else values
 
 
 def write_lammps_dump(path, snapshots, *, units="si", precision=9):

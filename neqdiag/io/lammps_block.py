@@ -11,7 +11,9 @@ import warnings
 import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
-from ._parse import HAVE_FAST_PARSER, TableError, parse_table
+from ._parse import HAVE_FAST_PARSER, TableError, finish_quanta, parse_columns, parse_table
+from .columns import VELOCITY
+from .precision import fmt_from_stats
 from .lammps_index import _BINARY
 
 _SAMPLE_LINES = 100  # atom lines sampled per frame to detect the printed precision
@@ -47,40 +49,95 @@ def _column_sample(rows, j):
     return [r[j] for r in rows if len(r) > j]
 
 
-def _parse_in_place(stream, n, ncols):
+class Block:
+    """An atom block parsed in place: the columns used, where the Snapshot wants them.
+
+    ``col`` maps canonical names to 1-D arrays (views into ``pos`` / ``vel`` for
+    those); after :meth:`parse`, ``bad`` holds the first row failing the integer check
+    of id / type (-1: none), ``nonfinite`` whether any stored value is inf or NaN, and
+    ``fmts`` the printed format of vx vy vz (from the first 100 lines, as
+    :func:`~neqdiag.io.precision.detect_digits` reads it).
+    """
+
+    def __init__(self, n, cols, names, pos_set):
+        index = {c: i for i, c in enumerate(cols)}  # a repeated name: its last column, as before
+        self.n = n
+        self.pos = np.empty((n, 3))
+        has_vel = all(c in names for c in VELOCITY)
+        self.vel = np.empty((n, 3)) if has_vel else None
+        self.dec = np.empty((n, 3)) if has_vel else None  # decade of each velocity value
+        self.col, self.targets = {}, [None] * len(cols)
+        self._int_cols, self._vel_cols = {}, [index[c] for c in VELOCITY] if has_vel else []
+        for c in names:
+            j = index[c]
+            if c in pos_set:
+                arr, off, dec = self.pos, pos_set.index(c), None
+            elif has_vel and c in VELOCITY:
+                arr, off, dec = self.vel, VELOCITY.index(c), self.dec
+            else:
+                arr, off, dec = np.empty(n), None, None
+            self.col[c] = arr if off is None else arr[:, off]
+            check = {"id": 1, "type": 2}.get(c, 0)
+            if check:
+                self._int_cols[c] = j
+            self.targets[j] = (arr, off or 0, 1 if off is None else 3, check, dec, off or 0, 3)
+        self.fmts, self.bad, self.nonfinite = None, {}, False
+
+    def parse(self, view):
+        """Parse the block from ``view``; returns the bytes used (raises TableError)."""
+        used, self.nonfinite, bad, stats = parse_columns(view, self.n, len(self.targets), self.targets)
+        self.bad = {c: bad[j] for c, j in self._int_cols.items()}
+        fmts = [fmt_from_stats(stats[j]) for j in self._vel_cols]
+        self.fmts = fmts if fmts and all(f is not None for f in fmts) else None
+        return used
+
+    def quanta(self):
+        """Velocity quanta (N, 3) in file units (replacing the decades), or None if the format is unknown."""
+        return None if self.fmts is None else finish_quanta(self.dec, self.fmts)
+
+
+def _parse_in_place(stream, n, ncols, plan):
     """Parse n atom lines straight from the stream's buffer with the C parser; None to fall back.
 
-    The parser finds the line ends itself, so the lines are neither counted nor copied out
-    first. Only a complete, well-formed block is consumed; anything else (a truncated or
-    malformed block, non-numeric columns, no C parser) leaves the stream untouched for the
-    line-by-line path, which reports what is wrong.
+    ``plan`` is (file columns, canonical names to keep, position set). The parser finds
+    the line ends itself, so the lines are neither counted nor copied out first (a plain
+    file is parsed in its memory map). Only a complete, well-formed block is consumed;
+    anything else (a truncated or malformed block, no C parser) leaves the stream
+    untouched for the line-by-line path, which reports what is wrong.
     """
-    if not HAVE_FAST_PARSER or n == 0:
+    if not HAVE_FAST_PARSER or n == 0 or plan is None:
         return None
     first, _ = stream.peek_lines(1)
     line = bytes(first[: 4096])
+    first.release()
     width = line.find(b"\n") + 1 or len(line)
     nbytes = min(int(width * n * 1.1) + 4096, _FIRST_PEEK)
+    block = None
     while True:
         view, at_end = stream.peek_lines(nbytes)
-        if n * 2 * ncols > len(view):  # cannot hold n lines: read on, or give up (never allocate n rows)
+        have = len(view)
+        if n * 2 * ncols > have:  # cannot hold n lines: read on, or give up (never allocate n rows)
+            view.release()
             if at_end:
                 return None
-            nbytes = int(max(nbytes, len(view)) * 1.5)
+            nbytes = int(max(nbytes, have) * 1.5)
             continue
+        if block is None:
+            block = Block(n, *plan)
         try:
-            table, used = parse_table(view, n, ncols)
-            break
+            used = block.parse(view)
         except TableError as exc:
+            view.release()
             if exc.reason == "the data end early" and not at_end:
                 nbytes = int(nbytes * 1.5)
                 continue
             return None
-    if used and view[used - 1] != 10 and not at_end:
-        return None
-    sample = bytes(view[: min(used, 200 * width)])
-    stream.skip_bytes(used)
-    return table, sample
+        last = view[used - 1] if used else 10
+        view.release()
+        if last != 10 and not at_end:
+            return None
+        stream.skip_bytes(used)
+        return block
 
 
 def _parse_fast(raw, n, ncols, use):
@@ -158,19 +215,26 @@ def _check_positive(p, col, k, start):
             raise p.err(f"{name} must be positive, found {float(col[name][j])!r}", k, start + j)
 
 
-def _check_integers(p, col, k, start):
-    """id and type columns must hold integers that fit int64 (a float id of 1e308 is no id)."""
+def _check_integers(p, col, k, start, bad=None):
+    """id and type columns must hold integers that fit int64 (a float id of 1e308 is no id).
+
+    ``bad`` ({name: first failing row or -1}) is what the C parser found with the same test.
+    """
     for name in ("id", "type"):
         v = col.get(name)
         if v is None:
             continue
-        ok = (np.abs(v) < 2.0**63) & (v == np.round(v))
-        if name == "type":
-            ok &= v >= 0
-        if not np.all(ok):
-            j = int(np.argmax(~ok))
+        j = _first_non_integer(v, name == "type") if bad is None else bad[name]
+        if j >= 0:
             kind = "a non-negative integer" if name == "type" else "an integer"
             raise p.err(f"{name} must be {kind}, found {float(v[j])!r}", k, start + j)
+
+
+def _first_non_integer(v, nonnegative):
+    ok = (np.abs(v) < 2.0**63) & (v == np.round(v))
+    if nonnegative:
+        ok &= v >= 0
+    return -1 if np.all(ok) else int(np.argmax(~ok))
 
 
 def _check_unique(p, ids, k, start):
@@ -192,16 +256,26 @@ def _check_inside(p, pos, box, periodic, k, start, d):
     a centre may lie up to about half the skin outside an 'ff'/'ss' box;
     anything beyond one particle diameter is a broken file.
     """
+    if not len(pos):
+        return pos
+    # Each test below is monotone in the coordinate (rounding is), so the extremes decide it:
+    # the per-particle pass runs only to name the line of a failure or to clip.
+    low, high = pos.min(axis=0), pos.max(axis=0)
     for a in range(3):
         lo, hi = box[a]
+        ends = np.array([low[a], high[a]])
         if periodic[a]:
             with np.errstate(over="ignore"):
+                if not np.any(np.abs(ends - lo) > MAX_PERIODIC_IMAGES * (hi - lo)):
+                    continue
                 far = np.abs(pos[:, a] - lo) > MAX_PERIODIC_IMAGES * (hi - lo)
             if np.any(far):
                 j = int(np.argmax(far))
                 raise p.err(f"{'xyz'[a]} = {pos[j, a]:.6g} lies more than {MAX_PERIODIC_IMAGES:.0e} box lengths "
                             "from the periodic box: not a position", k, start + j)
             continue
+        if lo <= low[a] and high[a] <= hi:
+            continue  # inside: nothing to refuse or clip
         tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d, initial=0.0)))
         out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
         if np.any(out):

@@ -18,7 +18,7 @@ import re
 
 import numpy as np
 
-__all__ = ["detect_digits", "velocity_quantum", "float_quantum", "theta_floor", "UNRESOLVED_FRACTION"]
+__all__ = ["detect_digits", "fmt_from_stats", "velocity_quantum", "float_quantum", "theta_floor", "UNRESOLVED_FRACTION"]
 
 # A cell is 'unresolved' when rounding supplies more than this fraction of
 # its measured theta (the bias theta_floor / theta exceeds 10 %).
@@ -51,22 +51,35 @@ def detect_digits(tokens):
     >>> detect_digits([b"0.100000", b"12.000000"])
     ('fixed', 6)
     """
-    sig, decimals, exp = 0, set(), False
-    seen = False
+    stats = [False, 0, None, None, False]  # seen, significant digits, fewest / most decimals, exponent
     for tok in tokens:
         m = _NUMBER.match(tok.strip())
         if m is None or not (m.group(1) or m.group(2)):
             continue
-        seen = True
         whole, frac, e = m.group(1) or b"", m.group(2), m.group(3)
-        exp |= e is not None
-        decimals.add(len(frac) if frac is not None else 0)
+        dec = len(frac) if frac is not None else 0
         digits = (whole + (frac or b"")).lstrip(b"0")
-        sig = max(sig, len(digits))
+        stats = [True, max(stats[1], len(digits)), dec if stats[2] is None else min(stats[2], dec),
+                 dec if stats[3] is None else max(stats[3], dec), stats[4] or e is not None]
+    return fmt_from_stats(stats)
+
+
+def fmt_from_stats(stats):
+    """The format of a column from its summary (the C parser's and :func:`detect_digits`' decision).
+
+    ``stats`` is (any number seen, most significant digits, fewest and most digits after the
+    point, any exponent): one number of decimals, never an exponent -> ``'fixed'``.
+
+    >>> fmt_from_stats((True, 7, 6, 6, False))
+    ('fixed', 6)
+    >>> fmt_from_stats((True, 9, 2, 10, True))
+    ('relative', 9)
+    """
+    seen, sig, dmin, dmax, exp = stats
     if not seen:
         return None
-    if not exp and len(decimals) == 1 and next(iter(decimals)) > 0:
-        return ("fixed", next(iter(decimals)))
+    if not exp and dmin == dmax and dmin > 0:
+        return ("fixed", dmin)
     return ("relative", max(sig, 1))
 
 
