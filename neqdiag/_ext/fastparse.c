@@ -262,17 +262,120 @@ slow:
     return p;
 }
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#define HAVE_SIMD 1
+
+/* KEEP[k]: the k highest bytes of a little-endian word (the last k bytes in memory). */
+static const uint64_t KEEP[9] = {0, 0xFF00000000000000ULL, 0xFFFF000000000000ULL, 0xFFFFFF0000000000ULL,
+    0xFFFFFFFF00000000ULL, 0xFFFFFFFFFF000000ULL, 0xFFFFFFFFFFFF0000ULL, 0xFFFFFFFFFFFFFF00ULL, ~0ULL};
+
+/* The k <= 16 digits at ptr as an integer, without a branch on k: the two words that end at
+ * ptr + k are loaded, the bytes before ptr replaced by '0'. Reads ptr + k - 16 .. ptr + k - 1. */
+static inline uint64_t digits16(const char *ptr, int k) {
+    int kl = k < 8 ? k : 8, kh = k - kl;
+    uint64_t lo = load8(ptr + k - 8), hi = load8(ptr + k - 16);
+    lo = (lo & KEEP[kl]) | (0x3030303030303030ULL & ~KEEP[kl]);
+    hi = (hi & KEEP[kh]) | (0x3030303030303030ULL & ~KEEP[kh]);
+    return value8(hi) * 100000000ULL + value8(lo);
+}
+
+/* A token of at most 15 characters, classified 16 bytes at a time (the scalar loops' exits
+ * on every digit, dot and blank were mispredicted branches). Needs p - 16 and p + 15 inside
+ * the buffer. Returns NULL to let the scalar parser decide (long, odd or inexact tokens). */
+static inline const char *number_simd(const char *p, double *val, double *dec, int want_dec) {
+    __m128i x = _mm_loadu_si128((const __m128i *)p);
+    unsigned mend = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_min_epu8(x, _mm_set1_epi8(0x20)), x));
+    if (!mend) return NULL;
+    int len = __builtin_ctz(mend);
+    char c = p[len];
+    if (!ENDS_TOKEN(c)) return NULL;
+    unsigned in = (1u << len) - 1;
+    unsigned me = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_or_si128(x, _mm_set1_epi8(0x20)),
+                                                             _mm_set1_epi8('e'))) & in;
+    __m128i d = _mm_sub_epi8(x, _mm_set1_epi8('0'));
+    unsigned mdig = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_min_epu8(d, _mm_set1_epi8(9)), d));
+    unsigned mdot = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(x, _mm_set1_epi8('.')));
+    int neg = p[0] == '-', sgn = neg | (p[0] == '+');
+    int mant_end = me ? __builtin_ctz(me) : len;
+    unsigned mant = ((1u << mant_end) - 1) & ~((1u << sgn) - 1);
+    mdot &= mant;
+    unsigned dot = mdot & (0u - mdot);
+    if (mant & ~mdig & ~dot) return NULL;
+    int dpos = dot ? __builtin_ctz(dot) : mant_end;
+    int ni = dpos - sgn, nf = dot ? mant_end - dpos - 1 : 0;
+    if (ni + nf == 0) return NULL;
+    int ex = 0;
+    if (me) {  /* [eE][+-]?digits up to the end of the token */
+        const char *q = p + mant_end + 1, *e = p + len;
+        int eneg = 0;
+        if (q < e && (*q == '-' || *q == '+')) { eneg = *q == '-'; q++; }
+        if (q == e || e - q > 5) return NULL;
+        for (; q < e; q++) {
+            if (!IS_DIGIT(*q)) return NULL;
+            ex = ex * 10 + (*q - '0');
+        }
+        if (eneg) ex = -ex;
+    }
+    /* the common shapes (one digit before the point; an integer) skip their empty halves:
+     * these branches follow the column, so they are predicted; the length of a part is not */
+    uint64_t m = ni <= 1 ? (ni ? (uint64_t)(p[sgn] - '0') : 0) : digits16(p + sgn, ni);
+    if (nf) m = m * U10[nf] + digits16(p + dpos + 1, nf);
+    ex -= nf;
+    if (m > (1ULL << 53) || ex < -22 || ex > 22) return NULL;
+    double v = (double)m;  /* exact: m <= 2^53 */
+    v = ex < 0 ? v / POW10[-ex] : v * POW10[ex];
+    *val = neg ? -v : v;
+    if (want_dec) {
+        if (m == 0) *dec = NAN;
+        else {
+            int k = ndigits(m);
+            *dec = k <= 15 ? (double)(k - 1 + ex + P10_OFFSET) : decade_of_value(*val);
+        }
+    }
+    return p + len;
+}
+
+/* Skip a printable token (a column not stored); NULL if it holds another byte. */
+static inline const char *skip_simd(const char *p) {
+    __m128i x = _mm_loadu_si128((const __m128i *)p);
+    unsigned mend = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_min_epu8(x, _mm_set1_epi8(0x20)), x));
+    if (!mend) return NULL;
+    int len = __builtin_ctz(mend);
+    unsigned odd = (unsigned)_mm_movemask_epi8(_mm_or_si128(x, _mm_cmpeq_epi8(x, _mm_set1_epi8(0x7f))));
+    if ((odd & ((1u << len) - 1)) || !ENDS_TOKEN(p[len])) return NULL;
+    return p + len;
+}
+#else
+#define HAVE_SIMD 0
+#endif
+
 typedef struct {
     int status;
     Py_ssize_t row, col, consumed;
     int nonfinite;
 } result_t;
 
+/* One parsed value (from the token [s, e)) into its target. */
+static inline void store(target_t *tg, result_t *r, Py_ssize_t row, double v, double d, const char *s, const char *e) {
+    if (!isfinite(v)) r->nonfinite = 1;
+    tg->out[row * tg->stride] = v;
+    if (tg->dec) {
+        tg->dec[row * tg->dstride] = d;
+        if (row < SAMPLE_ROWS) token_stats(s, e, tg);
+    }
+    if (tg->check && tg->bad < 0) {
+        int ok = fabs(v) < 9223372036854775808.0 && (double)(long long)v == v && (tg->check == 1 || v >= 0);
+        if (!ok) tg->bad = row;
+    }
+}
+
 /* Rows [row0, nrows) from [p, lim), where lim - 1 holds a newline (so no scan passes it).
  * Returns the pointer after the last row read; sets r->status on error. */
 static const char *rows(const char *p, const char *lim, Py_ssize_t row0, Py_ssize_t nrows, Py_ssize_t ncols,
                         target_t *t, result_t *r) {
     Py_ssize_t row, col = 0;
+    const char *simd_lo = p + 16, *simd_hi = lim - 16;  /* 16 bytes either side stay inside */
     for (row = row0; row < nrows && p < lim; row++) {
         for (col = 0;; col++) {
             while (IS_BLANK(*p)) p++;
@@ -280,24 +383,24 @@ static const char *rows(const char *p, const char *lim, Py_ssize_t row0, Py_ssiz
             if (col >= ncols) { r->status = 2; goto done; }
             target_t *tg = &t[col];
             if (!tg->out) {  /* skipped column: any printable token */
+#if HAVE_SIMD
+                if (p >= simd_lo && p <= simd_hi) {
+                    const char *q = skip_simd(p);
+                    if (q) { p = q; continue; }
+                }
+#endif
                 while ((unsigned char)(*p - 0x21) < 0x5e) p++;
                 if (!ENDS_TOKEN(*p)) { r->status = 3; goto done; }
                 continue;
             }
             double v, d = 0;
-            const char *s = p;
-            p = number(p, lim, &v, &d, tg->dec != NULL);
+            const char *s = p, *q = NULL;
+#if HAVE_SIMD
+            if (p >= simd_lo && p <= simd_hi) q = number_simd(p, &v, &d, tg->dec != NULL);
+#endif
+            p = q ? q : number(p, lim, &v, &d, tg->dec != NULL);
             if (!p) { r->status = 3; goto done; }
-            if (!isfinite(v)) r->nonfinite = 1;
-            tg->out[row * tg->stride] = v;
-            if (tg->dec) {
-                tg->dec[row * tg->dstride] = d;
-                if (row < SAMPLE_ROWS) token_stats(s, p, tg);
-            }
-            if (tg->check && tg->bad < 0) {
-                int ok = fabs(v) < 9223372036854775808.0 && (double)(long long)v == v && (tg->check == 1 || v >= 0);
-                if (!ok) tg->bad = row;
-            }
+            store(tg, r, row, v, d, s, p);
         }
         if (col < ncols) { r->status = 1; goto done; }
         p++;  /* the newline */
@@ -307,6 +410,7 @@ done:
     r->col = col;
     return p;
 }
+
 
 static void parse_all(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssize_t ncols, target_t *t,
                       result_t *r) {

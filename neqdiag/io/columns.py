@@ -100,6 +100,11 @@ def diameters_and_masses(col, n, *, diameter=None, type_diameter=None, type_dens
         return _diameters_and_masses(col, n, diameter, type_diameter, type_density)
 
 
+def _volume(d):
+    """pi d^3 / 6 (only where a density needs it: the cube is the costly part of this module)."""
+    return np.pi * d**3 / 6.0
+
+
 def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
     if "radius" in col:
         d = 2.0 * col["radius"]
@@ -114,15 +119,14 @@ def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
     else:
         raise ValueError("no 'radius' or 'diameter' column and no diameter given "
                          "(--diameter D or --type-diameter TYPE=D)")
-    vol = np.pi * d**3 / 6.0
     if "mass" in col:
         m = col["mass"]
     elif "density" in col:
-        m = col["density"] * vol
+        m = col["density"] * _volume(d)
     elif type_density:
         if "type" not in col:
             raise ValueError("per-type densities given but the file has no 'type' column")
-        m = _per_type(type_density, col["type"], "density") * vol
+        m = _per_type(type_density, col["type"], "density") * _volume(d)
     else:
         m = None
     return d, m

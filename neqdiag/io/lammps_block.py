@@ -260,10 +260,10 @@ def _check_inside(p, pos, box, periodic, k, start, d):
         return pos
     # Each test below is monotone in the coordinate (rounding is), so the extremes decide it:
     # the per-particle pass runs only to name the line of a failure or to clip.
-    low, high = pos.min(axis=0), pos.max(axis=0)
     for a in range(3):
         lo, hi = box[a]
-        ends = np.array([low[a], high[a]])
+        low, high = pos[:, a].min(), pos[:, a].max()  # per column: numpy's axis-0 reduce of (N, 3) is slow
+        ends = np.array([low, high])
         if periodic[a]:
             with np.errstate(over="ignore"):
                 if not np.any(np.abs(ends - lo) > MAX_PERIODIC_IMAGES * (hi - lo)):
@@ -274,7 +274,7 @@ def _check_inside(p, pos, box, periodic, k, start, d):
                 raise p.err(f"{'xyz'[a]} = {pos[j, a]:.6g} lies more than {MAX_PERIODIC_IMAGES:.0e} box lengths "
                             "from the periodic box: not a position", k, start + j)
             continue
-        if lo <= low[a] and high[a] <= hi:
+        if lo <= low and high <= hi:
             continue  # inside: nothing to refuse or clip
         tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d, initial=0.0)))
         out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
