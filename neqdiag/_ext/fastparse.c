@@ -12,9 +12,10 @@
  * parse_columns(src, nrows, ncols, targets) makes the same pass but stores only the
  * columns asked for, each where the caller wants it (a column of an (N, 3) array, a
  * 1-D array), and skips the others (any printable token). On request it checks that a
- * column holds integers and records, per value, the decade of its leading printed
- * digit (turned into the velocity quantum by finish_quanta), and, over the first
- * SAMPLE_ROWS rows, how the column was printed (what precision.detect_digits reads).
+ * column holds integers (and writes them as int64 too), tracks a column's smallest and
+ * largest value, and writes the velocity quantum of each value: the unit of its last
+ * printed digit, from the decade of its leading digit and the column's format, which
+ * it reads, as precision.detect_digits does, from the first SAMPLE_ROWS rows.
  *
  * Numbers are converted exactly: a decimal mantissa m <= 2^53 times a power of ten of
  * at most 22 is one correctly rounded IEEE operation (Clinger's fast path); every
@@ -120,7 +121,9 @@ slow: {
 #define SAMPLE_ROWS 100   /* rows whose printed form is read (lammps_block._SAMPLE_LINES) */
 #define P10_OFFSET 340    /* precision._OFFSET: P10[k] is the double nearest 10^(k - 340) */
 #define P10_LEN 649
+#define FIXQ_LEN 401
 static double P10[P10_LEN];
+static double FIXQ[FIXQ_LEN];  /* Python's 10.0 ** -d: the quantum of a '%.<d>f' column */
 static int have_p10 = 0;
 
 static const unsigned long long U10[21] = {1ULL, 10ULL, 100ULL, 1000ULL, 10000ULL, 100000ULL, 1000000ULL,
@@ -162,8 +165,13 @@ typedef struct {
     double *out;            /* where the column goes (NULL: skip it) */
     Py_ssize_t stride;      /* doubles between rows */
     int check;              /* 1: integer, 2: non-negative integer */
-    double *dec;            /* decade index of each value (NaN for zero), or NULL */
+    double *dec;            /* the velocity quantum of each value, or NULL (see settle) */
     Py_ssize_t dstride;
+    long long *ints;        /* the value as an integer too (id, type), or NULL */
+    int minmax;             /* track the smallest and largest value */
+    double mn, mx;
+    int settled, qdigits;   /* the printed format is known (after SAMPLE_ROWS rows) */
+    double qfixed;          /* >= 0: the quantum of a fixed-point column */
     Py_ssize_t bad;         /* first row failing the integer check, -1 if none */
     int seen, sig, dmin, dmax, anyexp;  /* printed form over the first SAMPLE_ROWS rows */
 } target_t;
@@ -356,14 +364,48 @@ typedef struct {
     int nonfinite;
 } result_t;
 
+/* The quantum of a value of decade index d (NaN: zero), as precision.velocity_quantum gives it. */
+static inline double quantum_of(const target_t *tg, double d) {
+    if (isnan(d)) return 0.0;
+    if (tg->qfixed >= 0) return tg->qfixed;
+    long idx = (long)d - (tg->qdigits - 1);
+    return P10[idx < 0 ? 0 : idx > P10_LEN - 1 ? P10_LEN - 1 : idx];
+}
+
+/* The format of each quantum column from its first rows (precision.fmt_from_stats' rule);
+ * the decades stored so far become quanta, the next values are written as quanta. */
+static void settle(target_t *t, Py_ssize_t ncols, Py_ssize_t nrows) {
+    for (Py_ssize_t j = 0; j < ncols; j++) {
+        target_t *tg = &t[j];
+        if (!tg->dec || tg->settled) continue;
+        if (tg->seen && !tg->anyexp && tg->dmin == tg->dmax && tg->dmin > 0) {
+            tg->qfixed = tg->dmin < FIXQ_LEN ? FIXQ[tg->dmin] : 0.0;
+            tg->qdigits = tg->dmin;
+        } else {
+            tg->qfixed = -1;
+            tg->qdigits = tg->sig > 1 ? tg->sig : 1;
+        }
+        for (Py_ssize_t i = 0; i < nrows; i++) tg->dec[i * tg->dstride] = quantum_of(tg, tg->dec[i * tg->dstride]);
+        tg->settled = 1;
+    }
+}
+
 /* One parsed value (from the token [s, e)) into its target. */
 static inline void store(target_t *tg, result_t *r, Py_ssize_t row, double v, double d, const char *s, const char *e) {
     if (!isfinite(v)) r->nonfinite = 1;
     tg->out[row * tg->stride] = v;
     if (tg->dec) {
-        tg->dec[row * tg->dstride] = d;
-        if (row < SAMPLE_ROWS) token_stats(s, e, tg);
+        if (tg->settled) tg->dec[row * tg->dstride] = quantum_of(tg, d);
+        else {
+            tg->dec[row * tg->dstride] = d;
+            token_stats(s, e, tg);
+        }
     }
+    if (tg->minmax) {
+        tg->mn = v < tg->mn ? v : tg->mn;
+        tg->mx = v > tg->mx ? v : tg->mx;
+    }
+    if (tg->ints) tg->ints[row] = fabs(v) < 9223372036854775808.0 ? (long long)v : 0;
     if (tg->check && tg->bad < 0) {
         int ok = fabs(v) < 9223372036854775808.0 && (double)(long long)v == v && (tg->check == 1 || v >= 0);
         if (!ok) tg->bad = row;
@@ -404,6 +446,7 @@ static const char *rows(const char *p, const char *lim, Py_ssize_t row0, Py_ssiz
         }
         if (col < ncols) { r->status = 1; goto done; }
         p++;  /* the newline */
+        if (row == SAMPLE_ROWS - 1) settle(t, ncols, SAMPLE_ROWS);
     }
 done:
     r->row = row;
@@ -436,6 +479,12 @@ static void parse_all(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssi
     if (r->consumed > len) r->consumed = len;  /* the newline added above */
     if (r->status) return;
     if (r->row < nrows) { r->status = 4; r->row = row0 + 1; }
+}
+
+static void parse_settled(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssize_t ncols, target_t *t,
+                          result_t *r) {
+    parse_all(base, len, nrows, ncols, t, r);
+    if (!r->status) settle(t, ncols, nrows < SAMPLE_ROWS ? nrows : SAMPLE_ROWS);
 }
 
 static PyObject *parse_block(PyObject *self, PyObject *args) {
@@ -492,17 +541,21 @@ static PyObject *parse_columns(PyObject *self, PyObject *args) {
         goto out;
     }
     t = (target_t *)calloc((size_t)ncols, sizeof(target_t));
-    views = (Py_buffer *)calloc((size_t)(2 * ncols), sizeof(Py_buffer));
+    views = (Py_buffer *)calloc((size_t)(3 * ncols), sizeof(Py_buffer));
     if (!t || !views) { PyErr_NoMemory(); goto out; }
     if (!have_p10) { PyErr_SetString(PyExc_RuntimeError, "set_pow10 not called"); goto out; }
     for (Py_ssize_t j = 0; j < ncols; j++) {
         PyObject *it = PySequence_Fast_GET_ITEM(seq, j);
         t[j].bad = -1;
         if (it == Py_None) continue;
-        PyObject *arr, *darr;
+        PyObject *arr, *darr, *iarr;
         Py_ssize_t off, stride, doff, dstride;
-        int check;
-        if (!PyArg_ParseTuple(it, "OnniOnn", &arr, &off, &stride, &check, &darr, &doff, &dstride)) goto out;
+        int check, minmax;
+        if (!PyArg_ParseTuple(it, "OnniOnnOi", &arr, &off, &stride, &check, &darr, &doff, &dstride, &iarr, &minmax))
+            goto out;
+        t[j].minmax = minmax;
+        t[j].mn = INFINITY;
+        t[j].mx = -INFINITY;
         t[j].out = target_buffer(arr, off, stride, nrows, &views[nviews]);
         if (!t[j].out) goto out;
         nviews++;
@@ -514,20 +567,26 @@ static PyObject *parse_columns(PyObject *self, PyObject *args) {
             nviews++;
             t[j].dstride = dstride;
         }
+        if (iarr != Py_None) {
+            t[j].ints = (long long *)target_buffer(iarr, 0, 1, nrows, &views[nviews]);
+            if (!t[j].ints) goto out;
+            nviews++;
+        }
     }
     result_t r;
     Py_BEGIN_ALLOW_THREADS
-    parse_all((const char *)src.buf, src.len, nrows, ncols, t, &r);
+    parse_settled((const char *)src.buf, src.len, nrows, ncols, t, &r);
     Py_END_ALLOW_THREADS
-    PyObject *bad = PyTuple_New(ncols), *stats = PyTuple_New(ncols);
-    if (!bad || !stats) { Py_XDECREF(bad); Py_XDECREF(stats); goto out; }
+    PyObject *bad = PyTuple_New(ncols), *stats = PyTuple_New(ncols), *ext = PyTuple_New(ncols);
+    if (!bad || !stats || !ext) { Py_XDECREF(bad); Py_XDECREF(stats); Py_XDECREF(ext); goto out; }
     for (Py_ssize_t j = 0; j < ncols; j++) {
         PyTuple_SET_ITEM(bad, j, PyLong_FromSsize_t(t[j].bad));
+        PyTuple_SET_ITEM(ext, j, t[j].minmax ? Py_BuildValue("(dd)", t[j].mn, t[j].mx) : Py_NewRef(Py_None));
         PyObject *st = t[j].dec ? Py_BuildValue("(iiiii)", t[j].seen, t[j].sig, t[j].dmin, t[j].dmax,
                                                 t[j].anyexp) : Py_NewRef(Py_None);
         PyTuple_SET_ITEM(stats, j, st);
     }
-    res = Py_BuildValue("(innniNN)", r.status, r.consumed, r.row, r.col, r.nonfinite, bad, stats);
+    res = Py_BuildValue("(innniNNN)", r.status, r.consumed, r.row, r.col, r.nonfinite, bad, stats, ext);
 out:
     for (int i = 0; i < nviews; i++) PyBuffer_Release(&views[i]);
     free(views);
@@ -537,63 +596,30 @@ out:
     return res;
 }
 
-/* finish_quanta(q, digits, fixed): turn the decade indices of an (N, k) array into quanta in
- * place. Column j: fixed[j] >= 0 is the quantum of a '%f' column (for every nonzero value);
- * a negative fixed[j] means the unit of the digits[j]-th significant digit. Zeros (NaN) get 0. */
-static PyObject *finish_quanta(PyObject *self, PyObject *args) {
-    Py_buffer q;
-    PyObject *digits, *fixed;
-    if (!PyArg_ParseTuple(args, "w*OO", &q, &digits, &fixed)) return NULL;
-    Py_ssize_t k = PySequence_Size(digits);
-    if (k < 1 || k > 16 || PySequence_Size(fixed) != k || q.len % (Py_ssize_t)(k * sizeof(double))) {
-        PyBuffer_Release(&q);
-        PyErr_SetString(PyExc_ValueError, "finish_quanta: bad shapes");
-        return NULL;
-    }
-    long dg[16];
-    double fx[16];
-    for (Py_ssize_t j = 0; j < k; j++) {
-        PyObject *a = PySequence_GetItem(digits, j), *b = PySequence_GetItem(fixed, j);
-        dg[j] = a ? PyLong_AsLong(a) : -1;
-        fx[j] = b ? PyFloat_AsDouble(b) : -1;
-        Py_XDECREF(a); Py_XDECREF(b);
-    }
-    if (PyErr_Occurred()) { PyBuffer_Release(&q); return NULL; }
-    double *v = (double *)q.buf;
-    Py_ssize_t n = q.len / (Py_ssize_t)(k * sizeof(double));
-    for (Py_ssize_t i = 0; i < n; i++, v += k)
-        for (Py_ssize_t j = 0; j < k; j++) {
-            double d = v[j];
-            if (isnan(d)) { v[j] = 0.0; continue; }
-            if (fx[j] >= 0) { v[j] = fx[j]; continue; }
-            long idx = (long)d - (dg[j] - 1);
-            v[j] = P10[idx < 0 ? 0 : idx > P10_LEN - 1 ? P10_LEN - 1 : idx];
-        }
-    PyBuffer_Release(&q);
-    Py_RETURN_NONE;
-}
-
-/* set_pow10(table): the correctly rounded powers of ten of precision.py (10^-340 .. 10^308). */
+/* set_pow10(table, fixed): the correctly rounded powers of ten of precision.py (10^-340 .. 10^308)
+ * and Python's 10.0 ** -d for d = 0 .. 400 (the quanta of fixed-point columns). */
 static PyObject *set_pow10(PyObject *self, PyObject *args) {
-    Py_buffer b;
-    if (!PyArg_ParseTuple(args, "y*", &b)) return NULL;
-    if (b.len != (Py_ssize_t)sizeof P10) {
+    Py_buffer b, f;
+    if (!PyArg_ParseTuple(args, "y*y*", &b, &f)) return NULL;
+    if (b.len != (Py_ssize_t)sizeof P10 || f.len != (Py_ssize_t)sizeof FIXQ) {
         PyBuffer_Release(&b);
-        PyErr_SetString(PyExc_ValueError, "set_pow10: expected 649 float64 values");
+        PyBuffer_Release(&f);
+        PyErr_SetString(PyExc_ValueError, "set_pow10: expected 649 and 401 float64 values");
         return NULL;
     }
     memcpy(P10, b.buf, sizeof P10);
+    memcpy(FIXQ, f.buf, sizeof FIXQ);
     have_p10 = 1;
     PyBuffer_Release(&b);
+    PyBuffer_Release(&f);
     Py_RETURN_NONE;
 }
 
 static PyMethodDef methods[] = {
     {"parse_block", parse_block, METH_VARARGS, "parse_block(src, out, nrows, ncols) -> (status, consumed, row, col)"},
     {"parse_columns", parse_columns, METH_VARARGS,
-     "parse_columns(src, nrows, ncols, targets) -> (status, consumed, row, col, nonfinite, bad, stats)"},
-    {"finish_quanta", finish_quanta, METH_VARARGS, "finish_quanta(q, digits, fixed): decades to quanta, in place"},
-    {"set_pow10", set_pow10, METH_VARARGS, "set_pow10(table): powers of ten used for decades"},
+     "parse_columns(src, nrows, ncols, targets) -> (status, consumed, row, col, nonfinite, bad, stats, extremes)"},
+    {"set_pow10", set_pow10, METH_VARARGS, "set_pow10(table, fixed): powers of ten used for quanta"},
     {NULL, NULL, 0, NULL}};
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_fastparse", "Fast numeric table parser.", -1, methods};

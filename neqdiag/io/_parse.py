@@ -24,9 +24,10 @@ else:
         _fastparse = _c_parse = None
     else:
         _c_parse = _fastparse.parse_block
-        _fastparse.set_pow10(_POW10.tobytes())  # decades come out exactly as velocity_quantum finds them
+        # quanta come out exactly as velocity_quantum finds them: the same powers of ten
+        _fastparse.set_pow10(_POW10.tobytes(), np.array([10.0 ** -d for d in range(401)]).tobytes())
 
-__all__ = ["parse_table", "parse_columns", "finish_quanta", "TableError", "HAVE_FAST_PARSER"]
+__all__ = ["parse_table", "parse_columns", "TableError", "HAVE_FAST_PARSER"]
 
 HAVE_FAST_PARSER = _c_parse is not None
 
@@ -147,10 +148,13 @@ def parse_columns(buf, nrows, ncols, targets):
     nrows, ncols : int
     targets : list, one entry per column
         None (skip the field: any printable token) or a tuple
-        ``(array, offset, stride, check, dec_array, dec_offset, dec_stride)``: the column goes
-        to ``array.flat[offset + row * stride]`` (a C-contiguous float64 array); ``check`` 1
-        asks for integers, 2 for non-negative integers; ``dec_array`` (or None) receives the
-        decade index of each value for :func:`finish_quanta`.
+        ``(array, offset, stride, check, quanta, q_offset, q_stride, ints, extremes)``: the
+        column goes to ``array.flat[offset + row * stride]`` (C-contiguous float64 arrays);
+        ``check`` 1 asks for integers, 2 for non-negative integers; ``quanta`` (or None)
+        receives the velocity quantum of each value (file units; as
+        :func:`neqdiag.io.precision.velocity_quantum` with the format read from the first 100
+        rows); ``ints`` (or None) an int64 copy of an integer column; ``extremes`` (bool)
+        asks for the column's smallest and largest value.
 
     Returns
     -------
@@ -161,8 +165,10 @@ def parse_columns(buf, nrows, ncols, targets):
     bad : tuple
         Per column, the first row failing its integer check (-1: none).
     stats : tuple
-        Per column with a dec_array, (seen, significant digits, fewest / most decimals,
+        Per column with quanta, (seen, significant digits, fewest / most decimals,
         exponent) over its first 100 rows (see :func:`neqdiag.io.precision.fmt_from_stats`).
+    extremes : tuple
+        Per column asked, (min, max); None for the others.
 
     Raises
     ------
@@ -171,18 +177,7 @@ def parse_columns(buf, nrows, ncols, targets):
     """
     if not HAVE_FAST_PARSER:
         raise RuntimeError("the C parser is not built")
-    status, consumed, row, col, nonfinite, bad, stats = _fastparse.parse_columns(buf, nrows, ncols, targets)
+    status, consumed, row, col, nonfinite, bad, stats, ext = _fastparse.parse_columns(buf, nrows, ncols, targets)
     if status:
         raise TableError(row, col, _REASONS[status])
-    return consumed, bool(nonfinite), bad, stats
-
-
-def finish_quanta(dec, fmts):
-    """Turn the decade indices from :func:`parse_columns` ((N, k) array) into quanta, in place.
-
-    Same values as :func:`neqdiag.io.precision.velocity_quantum` with the formats ``fmts``.
-    """
-    digits = [d for _, d in fmts]
-    fixed = [10.0 ** -d if kind == "fixed" else -1.0 for kind, d in fmts]
-    _fastparse.finish_quanta(dec, digits, fixed)
-    return dec
+    return consumed, bool(nonfinite), bad, stats, ext

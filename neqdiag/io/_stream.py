@@ -37,6 +37,66 @@ def compression_of(path):
     return next((name for m, name in _MAGIC if magic.startswith(m)), None)
 
 
+class _GzipChunks(gzip._GzipReader if hasattr(gzip, "_GzipReader") else object):
+    """gzip's own member reader (header, CRC and length checks, zero padding, several members,
+    EOFError when cut short), fed 1 MiB of compressed input per inflate call instead of 8 KiB:
+    a 9 MB atom block then takes a few calls, not hundreds, and no BufferedReader copies."""
+
+    _IN = 1 << 20
+
+    def read(self, size=-1):  # gzip._GzipReader.read (CPython 3.11-3.13) with a larger input chunk
+        if size < 0:
+            return self.readall()
+        if not size:
+            return b""
+        while True:
+            if self._decompressor.eof:
+                self._read_eof()
+                self._new_member = True
+                self._decompressor = self._decomp_factory(**self._decomp_args)
+            if self._new_member:
+                self._init_read()
+                if not self._read_gzip_header():
+                    self._size = self._pos
+                    return b""
+                self._new_member = False
+            buf = self._fp.read(self._IN)
+            uncompress = self._decompressor.decompress(buf, size)
+            if self._decompressor.unconsumed_tail != b"":
+                self._fp.prepend(self._decompressor.unconsumed_tail)
+            elif self._decompressor.unused_data != b"":
+                self._fp.prepend(self._decompressor.unused_data)
+            if uncompress != b"":
+                break
+            if buf == b"":
+                raise EOFError("Compressed file ended before the end-of-stream marker was reached")
+        self._add_read_data(uncompress)
+        self._pos += len(uncompress)
+        return uncompress
+
+    read1 = read
+
+    def close(self):
+        super().close()
+        self._fp.file.close()
+
+
+def _gzip_chunks_work():
+    """Whether gzip's private reader has the shape _GzipChunks relies on (else gzip.open is used)."""
+    need = ("_read_eof", "_init_read", "_read_gzip_header", "_add_read_data")
+    return hasattr(gzip, "_GzipReader") and all(hasattr(gzip._GzipReader, a) for a in need)
+
+
+def _open_stream(path):
+    """open_binary, but gzip files through _GzipChunks where it can."""
+    if compression_of(path) == "gz" and _gzip_chunks_work():
+        reader = _GzipChunks(open(path, "rb"))
+        if all(hasattr(reader, a) for a in ("_fp", "_decompressor", "_new_member", "_decomp_factory")):
+            return reader
+        reader._fp.file.close()
+    return open_binary(path)
+
+
 def open_binary(path):
     """Open a possibly compressed file as a readable binary stream (by magic bytes)."""
     kind = compression_of(path)
@@ -67,7 +127,7 @@ class ByteStream:
     def __init__(self, path):
         self.path = str(path)
         self.compressed = compression_of(self.path) is not None
-        self._raw = open_binary(self.path)
+        self._raw = _open_stream(self.path)
         self._buf = b""
         self._i = 0  # first unread byte of _buf
         self._pos = 0  # offset of _buf[_i] in the decompressed stream
@@ -111,19 +171,24 @@ class ByteStream:
             self._released = done
 
     def _read(self, n):
-        """Next bytes of the (decompressed) stream; b'' at its end.
+        """Next bytes of the (decompressed) stream; b'' at its end."""
+        return b"".join(self._read_parts(n))
+
+    def _read_parts(self, n):
+        """Next bytes of the (decompressed) stream, as a list of parts; [] at its end.
 
         A compressed file cut short (a job killed while writing ``dump custom/gz``) ends the
         stream where its data end, with ``cut_short`` set, so the frames before the cut
         are read like those of a truncated text file; corrupt compressed data is an error.
         """
         if self.cut_short:
-            return b""
+            return []
         n, parts = min(n, _MAX_READ), []
         read1 = getattr(self._raw, "read1", None) if self.compressed else None
         try:
             if read1 is None:
-                return self._raw.read(n)
+                data = self._raw.read(n)
+                return [data] if data else []
             # read1 in a loop: a plain read() that meets the cut would drop what it decoded first
             parts, got = [], 0
             while got < n:
@@ -132,10 +197,10 @@ class ByteStream:
                     break
                 parts.append(part)
                 got += len(part)
-            return b"".join(parts)
+            return parts
         except EOFError:
             self.cut_short = True
-            return b"".join(parts)
+            return parts
         except (OSError, zlib.error, lzma.LZMAError, ValueError) as exc:
             if not self.compressed:
                 raise NeqdiagError(f"{self.path}: cannot read ({exc})") from None
@@ -266,11 +331,13 @@ class ByteStream:
                     at_end = True
                     break
                 continue
-            data = self._read(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
-            if not data:
+            parts = self._read_parts(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
+            if not parts:
                 at_end = True
                 break
-            self._buf = self._buf[self._i:] + data if self._i < len(self._buf) else data
+            if self._i < len(self._buf):  # one copy of the unread bytes and the new ones together
+                parts.insert(0, memoryview(self._buf)[self._i:])
+            self._buf = parts[0] if len(parts) == 1 else b"".join(parts)
             self._i = 0
         end = len(self._buf) if at_end else self._buf.rfind(b"\n") + 1
         return memoryview(self._buf)[self._i: max(end, self._i)], at_end
@@ -300,7 +367,7 @@ class ByteStream:
             return
         if offset < self._pos:
             self._raw.close()
-            self._raw = open_binary(self.path)
+            self._raw = _open_stream(self.path)
             self._buf, self._i, self._pos, self.cut_short = b"", 0, 0, False
         ahead = offset - self._pos
         if ahead <= len(self._buf) - self._i:

@@ -234,6 +234,7 @@ class LammpsDumpReader:
                    if all(c in col for c in VELOCITY) else None)
         else:
             col, n, pos, vel, finite = block.col, block.n, block.pos, block.vel, not block.nonfinite
+        extremes = block.extremes if block is not None else None
         if not finite:
             _check_finite(p, col, k, start)
         style = h.get("units") or self.units
@@ -246,13 +247,16 @@ class LammpsDumpReader:
             lat = np.array([[box[0, 1] - box[0, 0], 0, 0], [tilt[0], box[1, 1] - box[1, 0], 0],
                             [tilt[1], tilt[2], box[2, 1] - box[2, 0]]])
             pos = box[:, 0] + pos @ lat
+            extremes = None
         if vel is None:
             vel = np.zeros((n, 3))
         attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
         if np.any(tilt):
             pos, vel = self._unshear(pos, vel, h, k, pos_set, attrs)
+            extremes = None
         _check_integers(p, col, k, start, None if block is None else block.bad)
-        ids = col["id"].astype(np.int64) if "id" in col else None
+        ints = block.ints if block is not None else {c: col[c].astype(np.int64) for c in ("id", "type") if c in col}
+        ids = ints.get("id")
         if ids is not None:
             _check_unique(p, ids, k, start)
         try:
@@ -261,7 +265,7 @@ class LammpsDumpReader:
         except ValueError as exc:
             raise p.err(f"{exc}; the file has: {' '.join(h['columns'])}", k, h["columns_line"]) from None
         _check_positive(p, col, k, start)
-        pos = _check_inside(p, pos, box, periodic, k, start, diam)
+        pos = _check_inside(p, pos, box, periodic, k, start, diam, extremes)
         omegas = None
         if all(c in col for c in ("omegax", "omegay", "omegaz")):
             omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
@@ -272,12 +276,12 @@ class LammpsDumpReader:
                 q = (np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
                      if all(f is not None for f in fmts) else None)
             else:
-                fmts, q = block.fmts, block.quanta()
+                fmts, q = block.fmts, block.quanta
             if q is not None:
                 attrs["velocity_quantum"] = _scaled(q, u.velocity)
                 attrs["printed_precision"] = {c: _fmt_name(f) for c, f in zip(VELOCITY, fmts)}
         if "type" in col:
-            attrs["types"] = col["type"].astype(np.int64)
+            attrs["types"] = ints["type"]
         time = h["time"] * u.time if "time" in h else (
             h["timestep"] * self.dt if self.dt is not None else float("nan"))
         try:

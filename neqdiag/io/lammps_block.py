@@ -11,7 +11,7 @@ import warnings
 import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
-from ._parse import HAVE_FAST_PARSER, TableError, finish_quanta, parse_columns, parse_table
+from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table
 from .columns import VELOCITY
 from .precision import fmt_from_stats
 from .lammps_index import _BINARY
@@ -52,11 +52,13 @@ def _column_sample(rows, j):
 class Block:
     """An atom block parsed in place: the columns used, where the Snapshot wants them.
 
-    ``col`` maps canonical names to 1-D arrays (views into ``pos`` / ``vel`` for
-    those); after :meth:`parse`, ``bad`` holds the first row failing the integer check
-    of id / type (-1: none), ``nonfinite`` whether any stored value is inf or NaN, and
-    ``fmts`` the printed format of vx vy vz (from the first 100 lines, as
-    :func:`~neqdiag.io.precision.detect_digits` reads it).
+    ``col`` maps canonical names to 1-D float arrays (views into ``pos`` / ``vel`` for
+    those), ``ints`` id / type as int64. After :meth:`parse`: ``bad``, the first row
+    failing the integer check of id / type (-1: none); ``nonfinite``, whether any stored
+    value is inf or NaN; ``extremes``, the (min, max) of each position column; ``fmts``,
+    the printed format of vx vy vz (from the first 100 lines, as
+    :func:`~neqdiag.io.precision.detect_digits` reads it) and ``quanta`` the velocity
+    quantum of each value (file units), or None when the format is unknown.
     """
 
     def __init__(self, n, cols, names, pos_set):
@@ -65,35 +67,37 @@ class Block:
         self.pos = np.empty((n, 3))
         has_vel = all(c in names for c in VELOCITY)
         self.vel = np.empty((n, 3)) if has_vel else None
-        self.dec = np.empty((n, 3)) if has_vel else None  # decade of each velocity value
-        self.col, self.targets = {}, [None] * len(cols)
+        self._q = np.empty((n, 3)) if has_vel else None
+        self.col, self.ints, self.targets = {}, {}, [None] * len(cols)
         self._int_cols, self._vel_cols = {}, [index[c] for c in VELOCITY] if has_vel else []
+        self._pos_cols = [index[c] for c in pos_set]
         for c in names:
             j = index[c]
             if c in pos_set:
-                arr, off, dec = self.pos, pos_set.index(c), None
+                arr, off, q = self.pos, pos_set.index(c), None
             elif has_vel and c in VELOCITY:
-                arr, off, dec = self.vel, VELOCITY.index(c), self.dec
+                arr, off, q = self.vel, VELOCITY.index(c), self._q
             else:
-                arr, off, dec = np.empty(n), None, None
+                arr, off, q = np.empty(n), None, None
             self.col[c] = arr if off is None else arr[:, off]
             check = {"id": 1, "type": 2}.get(c, 0)
             if check:
                 self._int_cols[c] = j
-            self.targets[j] = (arr, off or 0, 1 if off is None else 3, check, dec, off or 0, 3)
-        self.fmts, self.bad, self.nonfinite = None, {}, False
+                self.ints[c] = np.empty(n, dtype=np.int64)
+            self.targets[j] = (arr, off or 0, 1 if off is None else 3, check, q, off or 0, 3, self.ints.get(c),
+                               c in pos_set)
+        self.fmts = self.quanta = self.extremes = None
+        self.bad, self.nonfinite = {}, False
 
     def parse(self, view):
         """Parse the block from ``view``; returns the bytes used (raises TableError)."""
-        used, self.nonfinite, bad, stats = parse_columns(view, self.n, len(self.targets), self.targets)
+        used, self.nonfinite, bad, stats, ext = parse_columns(view, self.n, len(self.targets), self.targets)
         self.bad = {c: bad[j] for c, j in self._int_cols.items()}
+        self.extremes = [ext[j] for j in self._pos_cols]
         fmts = [fmt_from_stats(stats[j]) for j in self._vel_cols]
-        self.fmts = fmts if fmts and all(f is not None for f in fmts) else None
+        if fmts and all(f is not None for f in fmts):
+            self.fmts, self.quanta = fmts, self._q
         return used
-
-    def quanta(self):
-        """Velocity quanta (N, 3) in file units (replacing the decades), or None if the format is unknown."""
-        return None if self.fmts is None else finish_quanta(self.dec, self.fmts)
 
 
 def _parse_in_place(stream, n, ncols, plan):
@@ -249,12 +253,13 @@ def _check_unique(p, ids, k, start):
         raise p.err(f"duplicated particle id {int(ids[j])} (also on line {start + first})", k, start + j)
 
 
-def _check_inside(p, pos, box, periodic, k, start, d):
+def _check_inside(p, pos, box, periodic, k, start, d, extremes=None):
     """Refuse particles outside a non-periodic box; clip those within one diameter (skin drift).
 
     Between neighbour-list rebuilds LAMMPS does not re-wrap or re-shrink, so
     a centre may lie up to about half the skin outside an 'ff'/'ss' box;
-    anything beyond one particle diameter is a broken file.
+    anything beyond one particle diameter is a broken file. ``extremes``: the (min, max)
+    of each coordinate when the parser has them.
     """
     if not len(pos):
         return pos
@@ -262,7 +267,8 @@ def _check_inside(p, pos, box, periodic, k, start, d):
     # the per-particle pass runs only to name the line of a failure or to clip.
     for a in range(3):
         lo, hi = box[a]
-        low, high = pos[:, a].min(), pos[:, a].max()  # per column: numpy's axis-0 reduce of (N, 3) is slow
+        # per column: numpy's axis-0 reduce of an (N, 3) array is slow
+        low, high = extremes[a] if extremes is not None else (pos[:, a].min(), pos[:, a].max())
         ends = np.array([low, high])
         if periodic[a]:
             with np.errstate(over="ignore"):
