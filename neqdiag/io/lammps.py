@@ -4,9 +4,13 @@ Frames stream one at a time. A frame is a run of ``ITEM:`` header items
 (``UNITS`` and ``TIME`` before ``TIMESTEP`` as LAMMPS writes them,
 ``NUMBER OF ATOMS``, ``BOX BOUNDS`` with boundary flags and optional tilts,
 any other one-line item) ending with ``ITEM: ATOMS`` and its column names,
-then one line per atom. The atom block is read as one ``bytes`` object and
-parsed by a single numpy call; only the columns neqdiag uses are converted,
-so extra columns (even non-numeric ones) cost little. A frame index of byte
+then one line per atom. The atom block is parsed in place by the C parser
+(in the memory map of a plain file, in the decompressed buffer of a
+compressed one), which writes only the columns neqdiag uses, straight into
+the arrays of the Snapshot, and checks integers, finiteness and the printed
+velocity precision as it goes; extra columns (even non-numeric ones) are
+skipped. Without the C parser, or for a block it declines, numpy parses the
+block and a line-by-line pass names the offending line. A frame index of byte
 offsets (:func:`scan_index`) lets frame and time selections skip frames
 without parsing their atom lines.
 

@@ -1,8 +1,9 @@
 """The atom block of a text dump: parsing, and the checks that name the offending line.
 
 The C block parser (:mod:`neqdiag.io._parse`) converts a well-formed block in
-place in the stream buffer; anything it declines goes to ``np.loadtxt`` and,
-if that fails too, to a line-by-line pass that says which line is wrong.
+place in the stream buffer into a :class:`Block` (the used columns, where the
+Snapshot wants them); anything it declines goes to ``np.loadtxt`` and, if that
+fails too, to a line-by-line pass that says which line is wrong.
 """
 
 import io

@@ -1,0 +1,120 @@
+"""The in-place column parser (fastparse.parse_columns) against straightforward references.
+
+References: Python's float() of each token, neqdiag.io.precision (detect_digits on the first
+100 tokens, velocity_quantum), numpy's astype / min / max, and the whole-table parser.
+"""
+
+import numpy as np
+import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+
+from neqdiag.io._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table
+from neqdiag.io.precision import detect_digits, fmt_from_stats, velocity_quantum
+
+pytestmark = pytest.mark.skipif(not HAVE_FAST_PARSER, reason="the C parser is not built")
+
+FORMATS = {
+    "%g": lambda v: "%g" % v, "%.9g": lambda v: "%.9g" % v, "%.17g": lambda v: "%.17g" % v,
+    "%e": lambda v: "%e" % v, "%.3e": lambda v: "%.3E" % v, "repr": lambda v: repr(float(v)), "%.6f": lambda v: "%.6f" % v,
+    "%+.4f": lambda v: "%+.4f" % v,
+}
+
+
+def _values(rng, n):
+    """Velocity-like values, with zeros, -0, exact powers of ten and their neighbours."""
+    v = rng.normal(size=n) * 10.0 ** rng.integers(-8, 4, n)
+    special = [0.0, -0.0, 1e-3, 0.001, 100.0, -1e-5, 9.999999999e-4, 1.0000000001e-2, 1e22, 1e-22, 5e-324]
+    v[: len(special)] = special
+    return v
+
+
+def _targets(n, ncols, keep, vel=()):
+    arrays = {j: np.full(n, np.nan) for j in keep}
+    quanta = {j: np.full(n, np.nan) for j in vel}
+    targets = [None] * ncols
+    for j in keep:
+        targets[j] = (arrays[j], 0, 1, 0, quanta.get(j), 0, 1, None, True)
+    return targets, arrays, quanta
+
+
+@pytest.mark.parametrize("fmt", sorted(FORMATS))
+def test_values_quanta_and_format_as_the_references(fmt):
+    """Stored columns equal float(); quanta equal velocity_quantum with detect_digits of 100 lines."""
+    rng = np.random.default_rng(len(fmt))
+    n = 700
+    vals = _values(rng, n)
+    toks = [FORMATS[fmt](v) for v in vals]
+    names = [f"name{k}" for k in range(n)]  # a text column, skipped
+    text = "".join(f"{k + 1} {nm} {t}\t{t}  \r\n" for k, (nm, t) in enumerate(zip(names, toks))).encode()
+    targets, arrays, quanta = _targets(n, 4, keep=[0, 2, 3], vel=[2])
+    used, nonfinite, bad, stats, ext = parse_columns(text, n, 4, targets)
+    assert used == len(text) and not nonfinite and bad == (-1,) * 4
+    floats = np.array([float(t) for t in toks])
+    np.testing.assert_array_equal(arrays[2], floats)
+    np.testing.assert_array_equal(arrays[3], floats)
+    np.testing.assert_array_equal(arrays[0], np.arange(1, n + 1))
+    want = detect_digits([t.encode() for t in toks[:100]])
+    assert fmt_from_stats(stats[2]) == want
+    np.testing.assert_array_equal(quanta[2], velocity_quantum(floats, want))
+    assert ext[2] == (floats.min(), floats.max()) and ext[1] is None
+
+
+def test_format_read_from_the_first_100_lines_only():
+    """Lines after the sample do not change the format (as before: a 100-line sample)."""
+    toks = ["0.5"] * 100 + ["0.123456789"] * 50
+    text = "".join(t + "\n" for t in toks).encode()
+    targets, arrays, quanta = _targets(150, 1, keep=[0], vel=[0])
+    _, _, _, stats, _ = parse_columns(text, 150, 1, targets)
+    assert fmt_from_stats(stats[0]) == ("fixed", 1)
+    np.testing.assert_array_equal(quanta[0], velocity_quantum(arrays[0], ("fixed", 1)))
+
+
+def test_integer_checks_ints_and_nonfinite():
+    text = b"1 0\n2 3\n3.5 1\n4 -1\n1e19 2\n6 inf\n"
+    ids, types = np.empty(6), np.empty(6)
+    ii, ti = np.empty(6, np.int64), np.empty(6, np.int64)
+    targets = [(ids, 0, 1, 1, None, 0, 1, ii, False), (types, 0, 1, 2, None, 0, 1, ti, False)]
+    _, nonfinite, bad, _, _ = parse_columns(text, 6, 2, targets)
+    assert bad == (2, 3) and nonfinite  # 3.5 is no id; -1 no type; inf flagged
+    np.testing.assert_array_equal(ii[:2], [1, 2])
+    np.testing.assert_array_equal(ti[:4], [0, 3, 1, -1])
+
+
+def test_strided_targets_fill_an_n_by_3_array():
+    text = b"".join(b"%d %d.25 %d.5 %d.75\n" % (k, k, k, k) for k in range(50))
+    pos = np.empty((50, 3))
+    targets = [None] + [(pos, a, 3, 0, None, 0, 3, None, False) for a in range(3)]
+    parse_columns(text, 50, 4, targets)
+    np.testing.assert_array_equal(pos, np.arange(50)[:, None] + [0.25, 0.5, 0.75])
+
+
+def test_skipped_columns_refuse_control_and_non_ascii_bytes():
+    """A skipped token may be any printable text, not a byte that numpy or Python would split on."""
+    targets, _, _ = _targets(1, 2, keep=[1])
+    parse_columns(b"Cu 1\n", 1, 2, targets)
+    for odd in (b"C\x0bu 1\n", b"C\xa0u 1\n", b"C\x00u 1\n"):
+        with pytest.raises(TableError, match="not a number"):
+            parse_columns(odd, 1, 2, targets)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.binary(max_size=300), st.integers(1, 4), st.integers(1, 3))
+@example(b"1 2\n3 4", 2, 2)  # unterminated last line
+@example(b"0.1234567890123456 1\n" * 3, 3, 2)  # 16 digits: past the one-operation path
+@example(b"  +.5e-3\t-7.\r\n1E+22 -0\n", 2, 2)
+def test_fuzz_same_as_the_whole_table_parser(data, nrows, ncols):
+    """With every column stored, parse_columns accepts and refuses exactly what parse_table does."""
+    try:
+        want, used_want = parse_table(data, nrows, ncols, fast=True)
+    except TableError as e:
+        want = e
+    table = np.empty((nrows, ncols))
+    targets = [(table, j, ncols, 0, None, 0, 1, None, False) for j in range(ncols)]
+    try:
+        used, *_ = parse_columns(data, nrows, ncols, targets)
+    except TableError as e:
+        assert isinstance(want, TableError) and (e.row, e.col, e.reason) == (want.row, want.col, want.reason)
+        return
+    assert not isinstance(want, TableError) and used == used_want
+    assert table.tobytes() == want.tobytes()

@@ -1,0 +1,174 @@
+"""The text dump reader's fast paths give what its plain paths give.
+
+In-place C parse of a memory-mapped file vs the numpy path (no C parser); the mapped
+stream vs a read() stream; gzip through gzip's member reader with large inflate calls vs
+gzip.open. The references are the slower paths that existed before (and still run
+without a compiler).
+"""
+
+import glob
+import gzip
+import os
+import warnings
+import zlib
+
+import numpy as np
+import pytest
+
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import _stream, iter_frames, lammps_block
+from neqdiag.io._stream import ByteStream, _GzipChunks
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+REAL = sorted(p for p in glob.glob(os.path.join(DATA, "lammps", "dump.*.lammps")) +
+              glob.glob(os.path.join(DATA, "liggghts", "dump*.liggghts")) if ".atom." not in p)  # 'dump atom': no v
+FIELDS = ("positions", "velocities", "diameters", "masses", "ids", "omegas", "box", "time", "timestep")
+
+
+def _read(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return list(iter_frames(path))
+
+
+def _same(a, b):
+    assert len(a) == len(b)
+    for s, t in zip(a, b):
+        for f in FIELDS:
+            x, y = getattr(s, f), getattr(t, f)
+            if x is None or y is None:
+                assert x is y, f
+                continue
+            x, y = np.asarray(x), np.asarray(y)
+            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), f
+        assert s.attrs.keys() == t.attrs.keys()
+        for k, v in s.attrs.items():
+            if isinstance(v, np.ndarray):
+                assert v.dtype == t.attrs[k].dtype and v.tobytes() == t.attrs[k].tobytes(), k
+            else:
+                assert v == t.attrs[k], k
+
+
+def _dump(path, n=300, fmt="%.9g", seed=0, frames=2, box="pp pp ff"):
+    rng = np.random.default_rng(seed)
+    with open(path, "w") as fh:
+        for k in range(frames):
+            fh.write(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS {box}\n0 1\n0 1\n0 1\n")
+            fh.write("ITEM: ATOMS id type x y z vx vy vz radius\n")
+            v = rng.normal(size=(n, 3)) * 10.0 ** rng.integers(-6, 2, (n, 1))
+            v[:3] = [[0.0, 1e-3, -100.0], [0.001, 0.5, 9.99999999e-4], [-0.0, 1e7, 2.5e-7]]
+            x = rng.random((n, 3))
+            for i in range(n):
+                vals = " ".join(fmt % c for c in (*x[i], *v[i]))
+                fh.write(f"{i + 1} {1 + i % 3} {vals} 0.001\n")
+
+
+@pytest.mark.parametrize("fmt", ["%.9g", "%g", "%.17g", "%.6f", "%.4e"])
+def test_in_place_parse_equals_the_numpy_path(tmp_path, monkeypatch, fmt):
+    """Snapshots, quanta and printed precision are the same with and without the C parser."""
+    p = tmp_path / "a.dump"
+    _dump(p, fmt=fmt)
+    fast = _read(p)
+    assert "velocity_quantum" in fast[0].attrs
+    monkeypatch.setattr(lammps_block, "HAVE_FAST_PARSER", False)
+    _same(fast, _read(p))
+
+
+@pytest.mark.parametrize("path", REAL, ids=os.path.basename)
+def test_real_dumps_same_without_the_c_parser(monkeypatch, path):
+    fast = _read(path)
+    monkeypatch.setattr(lammps_block, "HAVE_FAST_PARSER", False)
+    _same(fast, _read(path))
+
+
+def test_mapped_stream_equals_read_stream(tmp_path, monkeypatch):
+    """A plain file is mapped; pages handed back as it goes (tiny threshold here) change nothing."""
+    p = tmp_path / "a.dump"
+    _dump(p, n=2000, frames=4)
+    with ByteStream(p) as s:
+        assert s._mapped
+    mapped = _read(p)
+    monkeypatch.setattr(_stream, "_RELEASE", 1)
+    _same(mapped, _read(p))
+    monkeypatch.setattr(ByteStream, "_remap", lambda self: False)  # the read() stream of before
+    _same(mapped, _read(p))
+
+
+def test_mapped_stream_reads_what_is_appended(tmp_path):
+    """A dump still being written: lines appended after opening are read, as with read()."""
+    p = tmp_path / "t.txt"
+    p.write_bytes(b"a\nb\n")
+    s = ByteStream(p)
+    assert s.readline() == b"a\n" and s.readline() == b"b\n" and s.readline() == b""
+    with open(p, "ab") as fh:
+        fh.write(b"c\nd\n")
+    assert s.readline() == b"c\n" and s.read_lines(5) == (b"d\n", 1)
+    s.seek(10**6)  # beyond the end (a stale index): reads nothing, as before
+    assert s.readline() == b"" and s.tell() == 10**6
+    s.seek(0)
+    assert s.readline() == b"a\n"
+    s.close()
+
+
+def test_empty_plain_file_is_not_mapped(tmp_path):
+    p = tmp_path / "e.txt"
+    p.write_bytes(b"")
+    with ByteStream(p) as s:
+        assert not s._mapped and s.readline() == b""
+
+
+def _gz_reader_data(path, size):
+    r = _GzipChunks(open(path, "rb"))
+    parts = []
+    try:
+        while True:
+            b = r.read(size)
+            if not b:
+                return b"".join(parts), None
+            parts.append(b)
+    except (EOFError, OSError) as exc:
+        return b"".join(parts), f"{type(exc).__name__}: {exc}"
+    finally:
+        r.close()
+
+
+def _gzip_data(path, size):
+    parts = []
+    with gzip.open(path, "rb") as g:
+        try:
+            while True:
+                b = g.read1(size)
+                if not b:
+                    return b"".join(parts), None
+                parts.append(b)
+        except (EOFError, OSError) as exc:
+            return b"".join(parts), f"{type(exc).__name__}: {exc}"
+
+
+@pytest.mark.parametrize("case", ["one", "members", "padded", "cut", "bad_crc", "bad_length", "garbage_after"])
+def test_gzip_chunks_as_gzip_module(tmp_path, case):
+    """Same bytes and the same error (EOFError when cut, CRC / length checks) as gzip.open."""
+    rng = np.random.default_rng(1)
+    text = b"".join(b"%d %.9g\n" % (i, v) for i, v in enumerate(rng.normal(size=60000)))
+    one = gzip.compress(text, mtime=0)
+    data = {"one": one, "members": one + gzip.compress(b"tail\n", mtime=0), "padded": one + b"\0" * 100,
+            "cut": one[: len(one) // 2], "bad_crc": one[:-8] + bytes([one[-8] ^ 1]) + one[-7:],
+            "bad_length": one[:-4] + bytes([one[-4] ^ 1]) + one[-3:], "garbage_after": one + b"xy"}[case]
+    p = tmp_path / "t.gz"
+    p.write_bytes(data)
+    got = _gz_reader_data(p, 1 << 16)
+    want = _gzip_data(p, 1 << 16)
+    assert got == want
+    assert (got[1] is None) == (case in ("one", "members", "padded"))
+    with ByteStream(p) as s:
+        assert isinstance(s._raw, _GzipChunks)
+
+
+def test_gzip_stream_errors_name_the_byte(tmp_path):
+    """A corrupt member: the same message through the stream (byte of the decompressed stream)."""
+    one = gzip.compress(b"x" * 5000, mtime=0)
+    p = tmp_path / "t.gz"
+    p.write_bytes(one[:-8] + bytes([one[-8] ^ 1]) + one[-7:])
+    with ByteStream(p) as s, pytest.raises(NeqdiagError, match="near byte 5000 .*CRC check failed"):
+        s.skip_lines(10)
+    assert zlib  # the corrupt-data path also catches zlib.error (see ByteStream._read_parts)
