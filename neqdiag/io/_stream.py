@@ -1,7 +1,11 @@
 """Byte streams over plain or compressed files, with line skipping and forward seeks.
 
 Text dumps are read as bytes: header lines one at a time, atom blocks as
-one ``bytes`` object handed to a single numpy parse. Offsets are byte
+one buffer handed to a single parse. A plain file is memory-mapped, so a
+block is parsed where the page cache holds it (no copy; pages already read
+are handed back to the OS as the stream moves on, so the resident memory
+stays that of a frame); compressed files are decompressed chunk by chunk.
+Offsets are byte
 positions in the *decompressed* stream, so a frame index built once works
 for ``.gz``, ``.bz2``, ``.xz`` and ``.zst`` files too (a forward seek in a
 compressed stream decompresses and discards, it never parses).
@@ -10,6 +14,8 @@ compressed stream decompresses and discards, it never parses).
 import bz2
 import gzip
 import lzma
+import mmap
+import os
 import zlib
 
 import numpy as np
@@ -20,6 +26,7 @@ __all__ = ["open_binary", "compression_of", "ByteStream"]
 
 _CHUNK = 1 << 22
 _MAX_READ = 1 << 30  # one read never asks for more (a wrong NUMBER OF ATOMS must not allocate it)
+_RELEASE = 1 << 25  # mapped bytes left behind before their pages are handed back (MADV_DONTNEED)
 _MAGIC = ((b"\x1f\x8b", "gz"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zst"))
 
 
@@ -28,6 +35,66 @@ def compression_of(path):
     with open(path, "rb") as fh:
         magic = fh.read(6)
     return next((name for m, name in _MAGIC if magic.startswith(m)), None)
+
+
+class _GzipChunks(gzip._GzipReader if hasattr(gzip, "_GzipReader") else object):
+    """gzip's own member reader (header, CRC and length checks, zero padding, several members,
+    EOFError when cut short), fed 1 MiB of compressed input per inflate call instead of 8 KiB:
+    a 9 MB atom block then takes a few calls, not hundreds, and no BufferedReader copies."""
+
+    _IN = 1 << 20
+
+    def read(self, size=-1):  # gzip._GzipReader.read (CPython 3.11-3.13) with a larger input chunk
+        if size < 0:
+            return self.readall()
+        if not size:
+            return b""
+        while True:
+            if self._decompressor.eof:
+                self._read_eof()
+                self._new_member = True
+                self._decompressor = self._decomp_factory(**self._decomp_args)
+            if self._new_member:
+                self._init_read()
+                if not self._read_gzip_header():
+                    self._size = self._pos
+                    return b""
+                self._new_member = False
+            buf = self._fp.read(self._IN)
+            uncompress = self._decompressor.decompress(buf, size)
+            if self._decompressor.unconsumed_tail != b"":
+                self._fp.prepend(self._decompressor.unconsumed_tail)
+            elif self._decompressor.unused_data != b"":
+                self._fp.prepend(self._decompressor.unused_data)
+            if uncompress != b"":
+                break
+            if buf == b"":
+                raise EOFError("Compressed file ended before the end-of-stream marker was reached")
+        self._add_read_data(uncompress)
+        self._pos += len(uncompress)
+        return uncompress
+
+    read1 = read
+
+    def close(self):
+        super().close()
+        self._fp.file.close()
+
+
+def _gzip_chunks_work():
+    """Whether gzip's private reader has the shape _GzipChunks relies on (else gzip.open is used)."""
+    need = ("_read_eof", "_init_read", "_read_gzip_header", "_add_read_data")
+    return hasattr(gzip, "_GzipReader") and all(hasattr(gzip._GzipReader, a) for a in need)
+
+
+def _open_stream(path):
+    """open_binary, but gzip files through _GzipChunks where it can."""
+    if compression_of(path) == "gz" and _gzip_chunks_work():
+        reader = _GzipChunks(open(path, "rb"))
+        if all(hasattr(reader, a) for a in ("_fp", "_decompressor", "_new_member", "_decomp_factory")):
+            return reader
+        reader._fp.file.close()
+    return open_binary(path)
 
 
 def open_binary(path):
@@ -60,26 +127,68 @@ class ByteStream:
     def __init__(self, path):
         self.path = str(path)
         self.compressed = compression_of(self.path) is not None
-        self._raw = open_binary(self.path)
+        self._raw = _open_stream(self.path)
         self._buf = b""
         self._i = 0  # first unread byte of _buf
         self._pos = 0  # offset of _buf[_i] in the decompressed stream
         self.cut_short = False  # a compressed stream that ended before its end marker
+        self._mapped = False  # _buf is an mmap of the whole plain file (then _i == _pos)
+        self._released = 0  # mapped bytes before this were handed back to the OS
+        if not self.compressed:
+            self._remap()
+
+    def _remap(self):
+        """Map the plain file, or map it again if it grew; False when there is nothing new."""
+        if self.compressed or (not self._mapped and self._pos):
+            return False
+        try:
+            size = os.fstat(self._raw.fileno()).st_size
+            if size <= len(self._buf):
+                return False
+            new = mmap.mmap(self._raw.fileno(), 0, access=mmap.ACCESS_READ)
+        except (OSError, ValueError):  # not mappable (a pipe, an empty file): read it instead
+            return False
+        self._unmap()
+        self._buf, self._mapped = new, True
+        return True
+
+    def _unmap(self):
+        if self._mapped:
+            try:
+                self._buf.close()
+            except BufferError:  # a view handed out is still alive: it keeps the map until it goes
+                pass
+        self._buf, self._mapped, self._released = b"", False, 0
+
+    def _release(self):
+        """Hand the pages of mapped bytes already consumed back to the OS (they stay in the page cache)."""
+        done = self._i - self._i % mmap.PAGESIZE
+        if done - self._released >= _RELEASE and hasattr(mmap, "MADV_DONTNEED"):
+            try:
+                self._buf.madvise(mmap.MADV_DONTNEED, self._released, done - self._released)
+            except (OSError, ValueError):
+                pass
+            self._released = done
 
     def _read(self, n):
-        """Next bytes of the (decompressed) stream; b'' at its end.
+        """Next bytes of the (decompressed) stream; b'' at its end."""
+        return b"".join(self._read_parts(n))
+
+    def _read_parts(self, n):
+        """Next bytes of the (decompressed) stream, as a list of parts; [] at its end.
 
         A compressed file cut short (a job killed while writing ``dump custom/gz``) ends the
         stream where its data end, with ``cut_short`` set, so the frames before the cut
         are read like those of a truncated text file; corrupt compressed data is an error.
         """
         if self.cut_short:
-            return b""
+            return []
         n, parts = min(n, _MAX_READ), []
         read1 = getattr(self._raw, "read1", None) if self.compressed else None
         try:
             if read1 is None:
-                return self._raw.read(n)
+                data = self._raw.read(n)
+                return [data] if data else []
             # read1 in a loop: a plain read() that meets the cut would drop what it decoded first
             parts, got = [], 0
             while got < n:
@@ -88,10 +197,10 @@ class ByteStream:
                     break
                 parts.append(part)
                 got += len(part)
-            return b"".join(parts)
+            return parts
         except EOFError:
             self.cut_short = True
-            return b"".join(parts)
+            return parts
         except (OSError, zlib.error, lzma.LZMAError, ValueError) as exc:
             if not self.compressed:
                 raise NeqdiagError(f"{self.path}: cannot read ({exc})") from None
@@ -100,6 +209,7 @@ class ByteStream:
                                f"stream ({exc})") from None
 
     def close(self):
+        self._unmap()
         self._raw.close()
 
     def __enter__(self):
@@ -126,6 +236,8 @@ class ByteStream:
 
     def _fill(self):
         """Append the next chunk to the unread bytes; False at the end of the stream."""
+        if self._mapped:
+            return self._remap()
         data = self._read(_CHUNK)
         if not data:
             return False
@@ -138,6 +250,8 @@ class ByteStream:
         out = self._buf[self._i:cut] if keep else None
         self._pos += cut - self._i
         self._i = cut
+        if self._mapped:
+            self._release()
         return out
 
     def readline(self):
@@ -156,6 +270,8 @@ class ByteStream:
         between chunks is joined at the end, with the one copy the join makes); only the
         chunk holding the n-th newline is searched element-wise.
         """
+        if self._mapped:
+            return self._advance_mapped(n, keep)
         parts, found, partial = [], 0, False
         while found < n:
             if self._i >= len(self._buf):
@@ -182,6 +298,26 @@ class ByteStream:
             found += 1
         return (b"".join(parts) if keep else None), found
 
+    def _advance_mapped(self, n, keep):
+        """:meth:`_advance_lines` on a mapped file: newlines counted chunk by chunk, in place."""
+        start = i = self._i
+        found = 0
+        while found < n:
+            if i >= len(self._buf) and not self._remap():
+                break
+            chunk = self._buf[i: i + _CHUNK]  # a bounded copy: count never scans the whole map at once
+            have = chunk.count(b"\n")
+            if have >= n - found:
+                view = np.frombuffer(chunk, dtype=np.uint8)
+                i += int(np.flatnonzero(view == 10)[n - found - 1]) + 1
+                found = n
+            else:
+                i += len(chunk)
+                found += have
+        if found < n and i > start and self._buf[i - 1: i] != b"\n":  # an unterminated last line still counts
+            found += 1
+        return self._take(i, keep), found
+
     def peek_lines(self, nbytes):
         """At least ``nbytes`` unread bytes (fewer at the end), cut after a newline; not consumed.
 
@@ -190,11 +326,18 @@ class ByteStream:
         """
         at_end = False
         while len(self._buf) - self._i < nbytes:
-            data = self._read(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
-            if not data:
+            if self._mapped:
+                if not self._remap():
+                    at_end = True
+                    break
+                continue
+            parts = self._read_parts(max(_CHUNK, nbytes - (len(self._buf) - self._i)))
+            if not parts:
                 at_end = True
                 break
-            self._buf = self._buf[self._i:] + data if self._i < len(self._buf) else data
+            if self._i < len(self._buf):  # one copy of the unread bytes and the new ones together
+                parts.insert(0, memoryview(self._buf)[self._i:])
+            self._buf = parts[0] if len(parts) == 1 else b"".join(parts)
             self._i = 0
         end = len(self._buf) if at_end else self._buf.rfind(b"\n") + 1
         return memoryview(self._buf)[self._i: max(end, self._i)], at_end
@@ -213,9 +356,18 @@ class ByteStream:
 
     def seek(self, offset):
         """Move to byte ``offset``: forward moves discard (plain files seek), backward ones reopen."""
+        if self._mapped and (offset <= len(self._buf) or (self._remap() and offset <= len(self._buf))):
+            self._i = self._pos = offset
+            self._released = min(self._released, offset - offset % mmap.PAGESIZE)
+            return
+        if self._mapped:  # beyond the end of the file: read on without the map, as before
+            self._unmap()
+            self._raw.seek(offset)
+            self._i, self._pos = 0, offset
+            return
         if offset < self._pos:
             self._raw.close()
-            self._raw = open_binary(self.path)
+            self._raw = _open_stream(self.path)
             self._buf, self._i, self._pos, self.cut_short = b"", 0, 0, False
         ahead = offset - self._pos
         if ahead <= len(self._buf) - self._i:
