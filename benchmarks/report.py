@@ -19,13 +19,15 @@ def render(res, command):
              f"Command: `{command}`. Machine: {m['cpus']} cores, {m['platform']}, Python {m['python']}, "
              f"C parser built: {m['fast_parser']}. Times are the best of the repeats; ratios compare "
              "runs made in the same invocation.", ""]
-    lines += ["| case | MB | read | bin | gradients+criteria | statistics | write | s/frame total |",
-              "|---|---|---|---|---|---|---|---|"]
+    stages = ("read", "bin", "precision floor", "gradients+criteria", "noise floors", "statistics", "write")
+    lines += ["| case | MB | " + " | ".join(stages) + " | s/frame total |", "|---" * (len(stages) + 3) + "|"]
     for c in res["cases"]:
         st = c["stages_s_per_frame"]
-        lines.append(f"| {c['case']} | {_fmt(c['MB'])} | " + " | ".join(_fmt(st[k]) for k in
-                     ("read", "bin", "gradients+criteria", "statistics", "write")) + f" | {_fmt(sum(st.values()))} |")
-    lines += ["", "Seconds per frame for each stage (one process).", "",
+        lines.append(f"| {c['case']} | {_fmt(c['MB'])} | " + " | ".join(_fmt(st[k]) if k in st else "-" for k in
+                     stages) + f" | {_fmt(sum(st.values()))} |")
+    lines += ["", "Seconds per frame for each stage (one process): precision floor = theta's floor from the "
+              "printed velocity digits per cell; noise floors = the equilibrium-noise level of every criterion "
+              "(both part of every analysis).", "",
               "| case | text MB/s (neqdiag) | pandas C parser MB/s | neqdiag / pandas | .gz read s/frame "
               "| H5MD read s/frame | text / H5MD read time |",
               "|---|---|---|---|---|---|---|"]
@@ -39,16 +41,20 @@ def render(res, command):
     lines += ["", "End to end = dump -> I_s (three parts) and the three Kn -> PDFs -> netCDF + JSON, in one process "
               "through the public API (imports warmed), against OVITO's `import_file` + `SpatialBinningModifier` "
               "(mean Velocity and Radius on the same grid) over the same frames, also in-process:", "",
-              "| case | neqdiag end to end s (text) | neqdiag end to end s (H5MD) | OVITO read+bin s "
-              "| OVITO / neqdiag (text) | neqdiag CLI, fresh process s |",
-              "|---|---|---|---|---|---|"]
+              "| case | frames | neqdiag end to end s (text) | neqdiag end to end s (H5MD) | OVITO read+bin s "
+              "| OVITO / neqdiag (text) | neqdiag, 2 workers s | OVITO / neqdiag 2 workers "
+              "| neqdiag CLI, fresh process s |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for c in res["cases"]:
-        lines.append(f"| {c['case']} | {_fmt(c['neqdiag_end_to_end_s'])} | {_fmt(c['neqdiag_end_to_end_h5md_s'])} | "
+        w2 = c.get("neqdiag_end_to_end_2_workers_s")
+        lines.append(f"| {c['case']} | {c['frames']} | {_fmt(c['neqdiag_end_to_end_s'])} | "
+                     f"{_fmt(c['neqdiag_end_to_end_h5md_s'])} | "
                      f"{_fmt(c['ovito_read_bin_s'])} | {_fmt(c['ovito_read_bin_s'] / c['neqdiag_end_to_end_s'])} | "
-                     f"{_fmt(c['neqdiag_cli_fresh_process_s'])} |")
+                     + (f"{_fmt(w2)} | {_fmt(c['ovito_read_bin_s'] / w2)} | " if w2 else "- | - | ")
+                     + f"{_fmt(c['neqdiag_cli_fresh_process_s'])} |")
     mem, wk = res["memory"], res["workers"]
     lines += ["", f"Python start-up and imports of a fresh process: {_fmt(res['startup_s'])} s "
-              "(included in every end-to-end time).", "",
+              "(included in the fresh-process CLI times only; the in-process end-to-end times start with imports warmed).", "",
               "| memory and workers | value |", "|---|---|",
               f"| peak RSS, 1 frame | {_fmt(mem['rss_MiB_1_frame'])} MiB |",
               f"| peak RSS, {res['frames_in_multi_frame_case']} frames | {_fmt(mem['rss_MiB_50_frames'])} MiB "
@@ -57,8 +63,37 @@ def render(res, command):
               f"| same, 2 workers | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])}) |",
               f"| same, OVITO read + bin | {_fmt(res['ovito_50_frames_s'])} s "
               f"(OVITO / neqdiag 2 workers: {_fmt(res['ovito_50_frames_s'] / wk['wall_2_workers'])}) |",
-              "", END]
+              ""]
+    lines += _targets(res) + ["", END]
     return "\n".join(lines) + "\n"
+
+
+def _targets(res):
+    """Issue 6's targets against this run's numbers: the worst case decides."""
+    cases = res["cases"]
+    ovito = [c["ovito_read_bin_s"] / c["neqdiag_end_to_end_s"] for c in cases]
+    ovito2 = [c["ovito_read_bin_s"] / c["neqdiag_end_to_end_2_workers_s"] for c in cases
+              if c.get("neqdiag_end_to_end_2_workers_s")]
+    pandas = [c["pandas_read_s_per_frame"] / c["stages_s_per_frame"]["read"] for c in cases]
+    h5 = [c["stages_s_per_frame"]["read"] / c["read_h5md_s_per_frame"] for c in cases]
+    mem = res["memory"]["rss_MiB_50_frames"] / res["memory"]["rss_MiB_1_frame"]
+    wk = res["workers"]["speedup"]
+
+    def row(name, goal, values, ok):
+        lo, hi = min(values), max(values)
+        span = _fmt(lo) if lo == hi else f"{_fmt(lo)} to {_fmt(hi)}"
+        return f"| {name} | {goal} | {span} | {'met' if ok(lo) else 'not met'} |"
+
+    out = ["Targets of issue 6 in this run (the worst case decides):", "",
+           "| target | goal | measured | |", "|---|---|---|---|",
+           row("end to end vs OVITO read + bin, one process", ">= 2", ovito, lambda v: v >= 2)]
+    if ovito2:
+        out.append(row("end to end vs OVITO read + bin, 2 workers (5-frame files)", ">= 2", ovito2, lambda v: v >= 2))
+    out += [row("text ingest vs pandas C parser (time ratio)", ">= 1", pandas, lambda v: v >= 1),
+            row("H5MD ingest vs text (time ratio)", ">= 5", h5, lambda v: v >= 5),
+            row("peak RSS 50 frames / 1 frame", "<= 1.10", [mem], lambda v: v <= 1.10),
+            row("2 workers vs 1 on 50 frames", ">= 1.7", [wk], lambda v: v >= 1.7)]
+    return out
 
 
 def write_report(res, path, command):

@@ -61,6 +61,12 @@ def stage_times(path, grid, repeat):
     out["gradients+criteria"] = best(
         lambda: [nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA) for b in binned], repeat) / len(frames)
     crit = [nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA) for b in binned]
+    from neqdiag.io.checks import cell_theta_floor
+    from neqdiag.noise import floor_fields
+
+    out["precision floor"] = best(lambda: [cell_theta_floor(s, grid) for s in frames], repeat) / len(frames)
+    out["noise floors"] = best(lambda: [floor_fields(b, c, CRITERIA, restitution=0.9)
+                                        for b, c in zip(binned, crit)], repeat) / len(frames)
     import xarray as xr
 
     merged = [xr.merge([b, c], combine_attrs="override") for b, c in zip(binned, crit)]
@@ -207,6 +213,10 @@ def main(argv=None):
             run()  # warm: imports (xarray probes dask on first use), page cache
             case["neqdiag_end_to_end_s"] = best(run, args.repeat)
             shutil.rmtree(d)
+            if frames > 2:
+                run, d = end_to_end_inprocess(path, cells, workers=2)
+                case["neqdiag_end_to_end_2_workers_s"] = best(run, args.repeat)
+                shutil.rmtree(d)
             case["neqdiag_cli_fresh_process_s"] = min(end_to_end(path, cells)[0] for _ in range(args.repeat))
             from neqdiag.io.h5md import write_h5md
 
