@@ -16,7 +16,7 @@ import xarray as xr
 from .closures import g0_limit, radial_distribution
 from .errors import NeqdiagError
 from .flags import FLAGS, flag_attrs
-from .gradients import ORDER_NONE, ORDER_ONESIDED1, gradient
+from .gradients import Stencils
 from .grid import AXES
 
 __all__ = [
@@ -299,9 +299,56 @@ def parse_criteria(criteria):
     return out
 
 
-def _grad(ds, name, valid, periodic):
+def _flag(flags, mask, name):
+    """Set flag ``name`` on the cells of ``mask`` (in place)."""
+    np.bitwise_or(flags, mask * np.int32(FLAGS[name][0]), out=flags)
+
+
+def _gradients(ds, needs, count, periodic):
+    """Gradients of the fields ``needs`` asks for, with the cells lacking a stencil.
+
+    The stencil choice depends only on the validity mask: it is built once per
+    distinct mask (eps_s, theta and the velocity components usually have three)
+    and applied to every field sharing it, the three velocity components at once.
+
+    Returns
+    -------
+    grads : dict
+        ``eps_s``, ``theta`` (3, ...) and ``u`` (3, 3, ...), u[i, j] = d u_i / d x_j.
+    bad_stencil, low_order : ndarray of bool
+        Cells (valid for the field) with no stencil, or a first-order one, on
+        some axis of some needed gradient.
+    """
     spacing = ds.attrs["cell_size_m"]
-    return gradient(ds[name].values, spacing, periodic=periodic, valid=valid)
+    shape = count.shape
+    valid_for = {"eps_s": None, "theta": count >= 2, "u": count >= 1}
+    grads, bad_stencil, low_order = {}, np.zeros(shape, bool), np.zeros(shape, bool)
+    built = []  # Stencils per distinct mask
+    for field in sorted(needs):
+        names = [f"u_{a}" for a in AXES] if field == "u" else [field]
+        values = np.stack([np.asarray(ds.variables[name].values, dtype=np.float64) for name in names])
+        own = valid_for[field]
+        ok = np.isfinite(values) if own is None else own & np.isfinite(values)
+        out = np.empty((len(names), 3) + shape)
+        # components with the same mask share one pass
+        same = all(np.array_equal(ok[0], o) for o in ok[1:])
+        groups = [list(range(len(names)))] if same else [[k] for k in range(len(names))]
+        for ks in groups:
+            st = next((st for st in built if np.array_equal(st.ok, ok[ks[0]])), None)
+            if st is None:
+                st = Stencils.all_valid(shape, spacing, periodic) if ok[ks[0]].all() else \
+                    Stencils(ok[ks[0]], spacing, periodic)
+                built.append(st)
+            # the flags count cells valid for the field (all cells, for eps_s)
+            bad_stencil |= st.no_stencil if own is None else own & st.no_stencil
+            low_order |= st.first_order if own is None else own & st.first_order
+            # invalid cells need no zeroing: the caller silences floating-point warnings
+            if len(ks) == len(names):
+                st.gradient(values, out=out, zero_invalid=False)
+            else:
+                st.gradient(values[ks[0]], out=out[ks[0]], zero_invalid=False)
+        grads[field] = out if field == "u" else out[0]
+    return grads, bad_stencil, low_order
 
 
 def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None):
@@ -319,8 +366,10 @@ def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None
             D = entropy_denominator(n, theta)
             out["D"] = D
             D_ok = np.where(D > 0, D, np.nan)
+        if "I_s_T" in wanted or "Kn_gran" in wanted:
+            grad_theta_sq = np.sum(grads["theta"] ** 2, axis=0)
         if "I_s_T" in wanted:
-            gl2 = np.sum(grads["theta"] ** 2, axis=0) / theta**2
+            gl2 = grad_theta_sq / theta**2
             out["I_s_T"] = entropy_thermal(d_p, eps_s, g0, gl2, D_ok)
         if "I_s_vel" in wanted:
             w1, w2 = shear_invariants(grads["u"])
@@ -332,12 +381,40 @@ def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None
         if "Kn_frac" in wanted:
             out["Kn_frac"] = knudsen_frac(d_p, g0, eps_s, np.sqrt(np.sum(grads["eps_s"] ** 2, axis=0)))
         if "Kn_gran" in wanted:
-            out["Kn_gran"] = knudsen_gran(d_p, g0, eps_s, np.sqrt(np.sum(grads["theta"] ** 2, axis=0)), theta)
+            out["Kn_gran"] = knudsen_gran(d_p, g0, eps_s, np.sqrt(grad_theta_sq), theta)
         if "Kn_vel" in wanted:
             gnorm = np.sqrt(np.sum(grads["u"] ** 2, axis=(0, 1)))
             kn = knudsen_vel(d_p, g0, eps_s, gnorm, speed)
             out["Kn_vel"] = np.where((speed == 0) & np.isfinite(gnorm), np.inf, kn)
     return out
+
+
+_BLOCK = 1 << 15  # cells per block of the element-wise evaluation: its temporaries stay in cache
+
+
+def _evaluate_blocks(wanted, fields, grads, restitution):
+    """:func:`evaluate` on blocks of cells (element-wise, so the same numbers as in one go).
+
+    Large grids gain from it: each block's dozens of temporaries fit in the
+    processor cache instead of streaming through memory.
+    """
+    shape = fields["eps_s"].shape
+    size = fields["eps_s"].size
+    if size <= _BLOCK:
+        return evaluate(wanted, grads=grads, restitution=restitution, **fields)
+    flat = {k: None if v is None else np.reshape(v, -1) for k, v in fields.items()}
+    gflat = {k: v.reshape(v.shape[:-3] + (-1,)) for k, v in grads.items()}
+    # equal blocks, so none holds a single cell: numpy sums the nine squares of one cell's
+    # velocity gradient pairwise, those of a run of cells one after the other
+    bounds = np.linspace(0, size, -(-size // _BLOCK) + 1).astype(np.int64)
+    out = {}
+    for lo, hi in zip(bounds[:-1], bounds[1:]):
+        sl = slice(int(lo), int(hi))
+        part = evaluate(wanted, grads={k: v[..., sl] for k, v in gflat.items()}, restitution=restitution,
+                        **{k: None if v is None else v[sl] for k, v in flat.items()})
+        for k, v in part.items():
+            out.setdefault(k, np.empty(size, v.dtype))[sl] = v
+    return {k: v.reshape(shape) for k, v in out.items()}
 
 
 def expand_criteria(criteria):
@@ -387,62 +464,52 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
     kw = dict(closure_kwargs or {})
     periodic = tuple(bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0))))
 
-    count = ds["count"].values
-    eps = ds["eps_s"].values
-    d_p = ds["d_p"].values
-    theta = ds["theta"].values
+    var = ds.variables  # Variables, not DataArrays: no coordinate bookkeeping per access
+    count = var["count"].values
+    eps = var["eps_s"].values
+    d_p = var["d_p"].values
+    theta = var["theta"].values
     solids = count > 0
+    several = count >= 2
     flags = np.zeros(count.shape, dtype=np.int32)
-    flags[~solids] |= FLAGS["empty"][0]
-    single = solids & (count < 2)
-    flags[single] |= FLAGS["single_particle"][0]
-    flags[(count >= 2) & (theta == 0)] |= FLAGS["zero_theta"][0]
+    _flag(flags, ~solids, "empty")
+    single = solids & ~several
+    _flag(flags, single, "single_particle")
+    _flag(flags, several & (theta == 0), "zero_theta")
     if theta_floor is not None:
         from .io.precision import UNRESOLVED_FRACTION
 
         floor = np.asarray(theta_floor, dtype=np.float64).reshape(count.shape)
         with np.errstate(invalid="ignore"):
-            unresolved = (count >= 2) & (floor > UNRESOLVED_FRACTION * theta)
-        flags[unresolved] |= FLAGS["theta_unresolved"][0]
+            unresolved = several & (floor > UNRESOLVED_FRACTION * theta)
+        _flag(flags, unresolved, "theta_unresolved")
 
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         g0 = radial_distribution(eps, closure, **kw)
         dense = solids & (eps >= g0_limit(closure, **kw))
-        flags[dense] |= FLAGS["eps_above_max"][0]
+        _flag(flags, dense, "eps_above_max")
         out = {"g0": g0}
-        grads, bad_stencil, low_order = {}, np.zeros(count.shape, bool), np.zeros(count.shape, bool)
-        valid_for = {"eps_s": np.ones(count.shape, bool), "theta": count >= 2, "u": count >= 1}
-        for field in sorted(needs):
-            names = [f"u_{a}" for a in AXES] if field == "u" else [field]
-            comps = []
-            for name in names:
-                g, order = _grad(ds, name, valid_for[field], periodic)
-                own = valid_for[field]
-                bad_stencil |= own & np.any(order == ORDER_NONE, axis=0)
-                low_order |= own & np.any(order == ORDER_ONESIDED1, axis=0)
-                comps.append(g)
-            grads[field] = np.stack(comps) if field == "u" else comps[0]
-        flags[bad_stencil & solids] |= FLAGS["no_gradient_stencil"][0]
-        flags[low_order & solids] |= FLAGS["low_order_gradient"][0]
+        grads, bad_stencil, low_order = _gradients(ds, needs, count, periodic)
+        _flag(flags, bad_stencil & solids, "no_gradient_stencil")
+        _flag(flags, low_order & solids, "low_order_gradient")
 
-        speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
-        out.update(evaluate(wanted, eps_s=eps, n=ds["n"].values, d_p=d_p, theta=theta, g0=g0,
-                            grads=grads, restitution=float(restitution), speed=speed))
+        speed = np.sqrt(sum(var[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
+        out.update(_evaluate_blocks(wanted, dict(eps_s=eps, n=var["n"].values, d_p=d_p, theta=theta, g0=g0,
+                                                 speed=speed), grads, float(restitution)))
         if "D" in out:
-            flags[solids & ~(out["D"] > 0) & ~single] |= FLAGS["nonpositive_denominator"][0]
+            _flag(flags, several & ~(out["D"] > 0), "nonpositive_denominator")
         if "Kn_vel" in wanted:
-            flags[solids & (speed == 0)] |= FLAGS["zero_velocity"][0]
+            _flag(flags, solids & (speed == 0), "zero_velocity")
             # the mean of N velocities scatters by sqrt(theta / N) per component: a speed
             # below twice sqrt(3 theta / N) is not distinguishable from zero
-            noise = 2.0 * np.sqrt(3.0 * np.where(count >= 2, theta, np.nan) / np.where(count > 0, count, np.nan))
-            flags[solids & (count >= 2) & (speed < noise)] |= FLAGS["speed_within_noise"][0]
+            noise = 2.0 * np.sqrt(3.0 * np.where(several, theta, np.nan) / np.where(solids, count, np.nan))
+            _flag(flags, several & (speed < noise), "speed_within_noise")
 
+    # empty cells NaN; seed: one particle -> infinite criteria
+    fill = np.where(single, np.inf, np.nan)
     for c in CRITERIA:
         if c in out:
-            v = out[c]
-            v = np.where(solids, v, np.nan)
-            v = np.where(single, np.inf, v)  # seed: one particle -> infinite criteria
-            out[c] = v
+            out[c] = np.where(several, out[c], fill)
     data = {}
     for name, v in out.items():
         attrs = {"units": "1", "long_name": _LONG_NAMES.get(name, name)}

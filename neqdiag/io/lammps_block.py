@@ -1,8 +1,9 @@
 """The atom block of a text dump: parsing, and the checks that name the offending line.
 
 The C block parser (:mod:`neqdiag.io._parse`) converts a well-formed block in
-place in the stream buffer; anything it declines goes to ``np.loadtxt`` and,
-if that fails too, to a line-by-line pass that says which line is wrong.
+place in the stream buffer into a :class:`Block` (the used columns, where the
+Snapshot wants them); anything it declines goes to ``np.loadtxt`` and, if that
+fails too, to a line-by-line pass that says which line is wrong.
 """
 
 import io
@@ -11,7 +12,9 @@ import warnings
 import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
-from ._parse import HAVE_FAST_PARSER, TableError, parse_table
+from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table
+from .columns import VELOCITY
+from .precision import fmt_from_stats
 from .lammps_index import _BINARY
 
 _SAMPLE_LINES = 100  # atom lines sampled per frame to detect the printed precision
@@ -47,40 +50,99 @@ def _column_sample(rows, j):
     return [r[j] for r in rows if len(r) > j]
 
 
-def _parse_in_place(stream, n, ncols):
+class Block:
+    """An atom block parsed in place: the columns used, where the Snapshot wants them.
+
+    ``col`` maps canonical names to 1-D float arrays (views into ``pos`` / ``vel`` for
+    those), ``ints`` id / type as int64. After :meth:`parse`: ``bad``, the first row
+    failing the integer check of id / type (-1: none); ``nonfinite``, whether any stored
+    value is inf or NaN; ``extremes``, the (min, max) of each position column; ``fmts``,
+    the printed format of vx vy vz (from the first 100 lines, as
+    :func:`~neqdiag.io.precision.detect_digits` reads it) and ``quanta`` the velocity
+    quantum of each value (file units), or None when the format is unknown.
+    """
+
+    def __init__(self, n, cols, names, pos_set):
+        index = {c: i for i, c in enumerate(cols)}  # a repeated name: its last column, as before
+        self.n = n
+        self.pos = np.empty((n, 3))
+        has_vel = all(c in names for c in VELOCITY)
+        self.vel = np.empty((n, 3)) if has_vel else None
+        self._q = np.empty((n, 3)) if has_vel else None
+        self.col, self.ints, self.targets = {}, {}, [None] * len(cols)
+        self._int_cols, self._vel_cols = {}, [index[c] for c in VELOCITY] if has_vel else []
+        self._pos_cols = [index[c] for c in pos_set]
+        for c in names:
+            j = index[c]
+            if c in pos_set:
+                arr, off, q = self.pos, pos_set.index(c), None
+            elif has_vel and c in VELOCITY:
+                arr, off, q = self.vel, VELOCITY.index(c), self._q
+            else:
+                arr, off, q = np.empty(n), None, None
+            self.col[c] = arr if off is None else arr[:, off]
+            check = {"id": 1, "type": 2}.get(c, 0)
+            if check:
+                self._int_cols[c] = j
+                self.ints[c] = np.empty(n, dtype=np.int64)
+            self.targets[j] = (arr, off or 0, 1 if off is None else 3, check, q, off or 0, 3, self.ints.get(c),
+                               c in pos_set)
+        self.fmts = self.quanta = self.extremes = None
+        self.bad, self.nonfinite = {}, False
+
+    def parse(self, view):
+        """Parse the block from ``view``; returns the bytes used (raises TableError)."""
+        used, self.nonfinite, bad, stats, ext = parse_columns(view, self.n, len(self.targets), self.targets)
+        self.bad = {c: bad[j] for c, j in self._int_cols.items()}
+        self.extremes = [ext[j] for j in self._pos_cols]
+        fmts = [fmt_from_stats(stats[j]) for j in self._vel_cols]
+        if fmts and all(f is not None for f in fmts):
+            self.fmts, self.quanta = fmts, self._q
+        return used
+
+
+def _parse_in_place(stream, n, ncols, plan):
     """Parse n atom lines straight from the stream's buffer with the C parser; None to fall back.
 
-    The parser finds the line ends itself, so the lines are neither counted nor copied out
-    first. Only a complete, well-formed block is consumed; anything else (a truncated or
-    malformed block, non-numeric columns, no C parser) leaves the stream untouched for the
-    line-by-line path, which reports what is wrong.
+    ``plan`` is (file columns, canonical names to keep, position set). The parser finds
+    the line ends itself, so the lines are neither counted nor copied out first (a plain
+    file is parsed in its memory map). Only a complete, well-formed block is consumed;
+    anything else (a truncated or malformed block, no C parser) leaves the stream
+    untouched for the line-by-line path, which reports what is wrong.
     """
-    if not HAVE_FAST_PARSER or n == 0:
+    if not HAVE_FAST_PARSER or n == 0 or plan is None:
         return None
     first, _ = stream.peek_lines(1)
     line = bytes(first[: 4096])
+    first.release()
     width = line.find(b"\n") + 1 or len(line)
     nbytes = min(int(width * n * 1.1) + 4096, _FIRST_PEEK)
+    block = None
     while True:
         view, at_end = stream.peek_lines(nbytes)
-        if n * 2 * ncols > len(view):  # cannot hold n lines: read on, or give up (never allocate n rows)
+        have = len(view)
+        if n * 2 * ncols > have:  # cannot hold n lines: read on, or give up (never allocate n rows)
+            view.release()
             if at_end:
                 return None
-            nbytes = int(max(nbytes, len(view)) * 1.5)
+            nbytes = int(max(nbytes, have) * 1.5)
             continue
+        if block is None:
+            block = Block(n, *plan)
         try:
-            table, used = parse_table(view, n, ncols)
-            break
+            used = block.parse(view)
         except TableError as exc:
+            view.release()
             if exc.reason == "the data end early" and not at_end:
                 nbytes = int(nbytes * 1.5)
                 continue
             return None
-    if used and view[used - 1] != 10 and not at_end:
-        return None
-    sample = bytes(view[: min(used, 200 * width)])
-    stream.skip_bytes(used)
-    return table, sample
+        last = view[used - 1] if used else 10
+        view.release()
+        if last != 10 and not at_end:
+            return None
+        stream.skip_bytes(used)
+        return block
 
 
 def _parse_fast(raw, n, ncols, use):
@@ -158,19 +220,26 @@ def _check_positive(p, col, k, start):
             raise p.err(f"{name} must be positive, found {float(col[name][j])!r}", k, start + j)
 
 
-def _check_integers(p, col, k, start):
-    """id and type columns must hold integers that fit int64 (a float id of 1e308 is no id)."""
+def _check_integers(p, col, k, start, bad=None):
+    """id and type columns must hold integers that fit int64 (a float id of 1e308 is no id).
+
+    ``bad`` ({name: first failing row or -1}) is what the C parser found with the same test.
+    """
     for name in ("id", "type"):
         v = col.get(name)
         if v is None:
             continue
-        ok = (np.abs(v) < 2.0**63) & (v == np.round(v))
-        if name == "type":
-            ok &= v >= 0
-        if not np.all(ok):
-            j = int(np.argmax(~ok))
+        j = _first_non_integer(v, name == "type") if bad is None else bad[name]
+        if j >= 0:
             kind = "a non-negative integer" if name == "type" else "an integer"
             raise p.err(f"{name} must be {kind}, found {float(v[j])!r}", k, start + j)
+
+
+def _first_non_integer(v, nonnegative):
+    ok = (np.abs(v) < 2.0**63) & (v == np.round(v))
+    if nonnegative:
+        ok &= v >= 0
+    return -1 if np.all(ok) else int(np.argmax(~ok))
 
 
 def _check_unique(p, ids, k, start):
@@ -185,23 +254,35 @@ def _check_unique(p, ids, k, start):
         raise p.err(f"duplicated particle id {int(ids[j])} (also on line {start + first})", k, start + j)
 
 
-def _check_inside(p, pos, box, periodic, k, start, d):
+def _check_inside(p, pos, box, periodic, k, start, d, extremes=None):
     """Refuse particles outside a non-periodic box; clip those within one diameter (skin drift).
 
     Between neighbour-list rebuilds LAMMPS does not re-wrap or re-shrink, so
     a centre may lie up to about half the skin outside an 'ff'/'ss' box;
-    anything beyond one particle diameter is a broken file.
+    anything beyond one particle diameter is a broken file. ``extremes``: the (min, max)
+    of each coordinate when the parser has them.
     """
+    if not len(pos):
+        return pos
+    # Each test below is monotone in the coordinate (rounding is), so the extremes decide it:
+    # the per-particle pass runs only to name the line of a failure or to clip.
     for a in range(3):
         lo, hi = box[a]
+        # per column: numpy's axis-0 reduce of an (N, 3) array is slow
+        low, high = extremes[a] if extremes is not None else (pos[:, a].min(), pos[:, a].max())
+        ends = np.array([low, high])
         if periodic[a]:
             with np.errstate(over="ignore"):
+                if not np.any(np.abs(ends - lo) > MAX_PERIODIC_IMAGES * (hi - lo)):
+                    continue
                 far = np.abs(pos[:, a] - lo) > MAX_PERIODIC_IMAGES * (hi - lo)
             if np.any(far):
                 j = int(np.argmax(far))
                 raise p.err(f"{'xyz'[a]} = {pos[j, a]:.6g} lies more than {MAX_PERIODIC_IMAGES:.0e} box lengths "
                             "from the periodic box: not a position", k, start + j)
             continue
+        if lo <= low and high <= hi:
+            continue  # inside: nothing to refuse or clip
         tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d, initial=0.0)))
         out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
         if np.any(out):
