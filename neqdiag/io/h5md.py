@@ -83,28 +83,69 @@ class _Element:
     ``steps`` is None for a time-independent element (a plain dataset).
     """
 
-    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small")
+    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw")
 
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
         self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
-        self._where, self._small = None, None
+        self._where, self._small, self._raw = None, None, None
 
-    def rows(self, j, rows):
+    def rows(self, j, rows, raw=None):
         """``value[j, :rows]`` of a per-particle dataset [frame][slot](...) into a fresh array.
 
-        A hyperslab read straight into the output through the low-level API: no h5py
-        selection objects, no copy after.
+        Uncompressed data are copied from a map of the file where they lie (``raw``: the
+        file's descriptor and HDF5 name); anything else is a hyperslab read straight into the
+        output through the low-level API (no h5py selection objects, no copy after).
         """
         import h5py
 
         out = np.empty((rows, *self.shape[2:]), self.dtype)
-        if out.size:
+        if out.size and not (raw is not None and self._copy_raw(raw, j, out)):
             dsid = self.value.id
             space = dsid.get_space()
             space.select_hyperslab((j,) + (0,) * (len(self.shape) - 1), (1, *out.shape))
             dsid.read(h5py.h5s.create_simple(out.shape), space, out)
         return out
+
+    def _copy_raw(self, raw, j, out):
+        """Copy the rows of sample ``j`` from the file's bytes into ``out``; False where HDF5 must read.
+
+        A frame of uncompressed values is a run of bytes in the file (contiguous layout) or
+        one run per chunk; copying them from a map of the file skips HDF5's read path, which
+        costs about twice as long for the same bytes. The bytes are the values HDF5 would
+        return, since the array has the dataset's own type (byte order included).
+        """
+        import mmap
+
+        fd, home = raw
+        if self._raw is None:
+            self._raw = _raw_layout(self.value, home)
+        if not self._raw:
+            return False
+        kind, where = self._raw
+        rowbytes = out.nbytes // len(out)
+        if kind == "contiguous":
+            runs = [(where + j * self.shape[1] * rowbytes, 0, out.nbytes)]
+        else:
+            c0, c1 = where[0], where[1]
+            runs, tail = [], (0,) * (len(self.shape) - 2)
+            for r0 in range(0, len(out), c1):
+                info = self.value.id.get_chunk_info_by_coord((j - j % c0, r0, *tail))
+                if info.byte_offset is None or info.size != int(np.prod(where)) * self.dtype.itemsize:
+                    return False  # not written (HDF5 gives the fill value) or not stored as is
+                runs.append((info.byte_offset + (j % c0) * c1 * rowbytes, r0 * rowbytes,
+                             min(c1, len(out) - r0) * rowbytes))
+        lo = min(r[0] for r in runs)
+        base = lo - lo % mmap.ALLOCATIONGRANULARITY
+        # map only this frame's bytes, unmapped at once: the file's pages never count as held memory
+        with mmap.mmap(fd, max(r[0] + r[2] for r in runs) - base, offset=base, access=mmap.ACCESS_READ) as m:
+            src, dst = np.frombuffer(m, np.uint8), out.reshape(-1).view(np.uint8)
+            try:
+                for at, to, n in runs:
+                    dst[to:to + n] = src[at - base:at - base + n]
+            finally:
+                del src  # the map cannot close while a view of it exists
+        return True
 
     def hits(self, step):
         """Indices of the samples taken at ``step`` (in file order)."""
@@ -126,6 +167,30 @@ class _Element:
         if self._small is False or j >= len(self._small):  # out of range: h5py's own error
             return value[j]
         return self._small[j].copy()
+
+
+def _raw_layout(value, home):
+    """('contiguous', byte offset) or ('chunked', chunk shape) where a frame's bytes can be copied, else False.
+
+    Only for data stored as is: no filter (compression, shuffle, checksums), a type that is
+    exactly the array's, the whole of the trailing axes in each chunk, and the dataset in the
+    file named ``home`` (not behind an external link).
+    """
+    import h5py
+
+    dsid = value.id
+    if (value.ndim < 2 or value.dtype.kind not in "biuf" or h5py.h5f.get_name(dsid) != home
+            or not dsid.get_type().equal(h5py.h5t.py_create(value.dtype))):
+        return False
+    dcpl = dsid.get_create_plist()
+    layout = dcpl.get_layout()
+    if layout == h5py.h5d.CONTIGUOUS:
+        offset = dsid.get_offset()
+        return ("contiguous", offset) if offset is not None else False
+    if layout == h5py.h5d.CHUNKED and dcpl.get_nfilters() == 0:
+        chunks = dcpl.get_chunk()
+        return ("chunked", chunks) if tuple(chunks[2:]) == tuple(value.shape[2:]) else False
+    return False
 
 
 # datasets of at most this many values (box elements: 3 or 9 per frame) are read whole, once per file
@@ -206,6 +271,11 @@ class H5mdReader(IndexedReader):
         except InputError:
             self._f.close()
             raise
+        # HDF5's own descriptor of the file, for copying uncompressed frames from a map of it: with
+        # the plain POSIX driver and no user block, HDF5's addresses are offsets in that file
+        self._raw = None
+        if self._f.driver == "sec2" and not self._f.userblock_size:
+            self._raw = (self._f.id.get_vfd_handle(), self._f.id.name)
 
     def _check_position(self):
         """The position element, its layout checked: value [frame][N][3], numeric, one step per frame."""
@@ -319,7 +389,7 @@ class H5mdReader(IndexedReader):
         value = el.value
         if (self.fast and j is not None and isinstance(present, slice) and el.dtype.kind in "biuf"
                 and el.shape[1:] == (n_slots, *tail) and j < el.shape[0]):
-            return el.rows(j, n_slots if present.stop is None else present.stop)
+            return el.rows(j, n_slots if present.stop is None else present.stop, self._raw)
         v = self._per_particle(name, value[()] if j is None else value[j], n_slots, k, tail)
         if scalar and not v.ndim:
             return v

@@ -36,13 +36,13 @@ def _td(g, name, value, steps=None, unit=None, **kw):
 
 
 def _file(path, *, ids=None, pos_dtype="f8", vel_dtype="f8", unit="m", edges=None, boundary=("periodic",) * 3,
-          lower=True, chunks=None, edit=None):
+          lower=True, chunks=None, gzip=True, userblock=0, edit=None):
     """An H5MD file of F frames x N slots, positions inside [0, 1] x [0, 2] x [0, 3].
 
     Datasets are contiguous (h5py's default for fixed-size data), or rechunked with ``chunks``.
     """
     rng = np.random.default_rng(7)
-    with h5py.File(path, "w") as f:
+    with h5py.File(path, "w", userblock_size=userblock) as f:
         f.create_group("h5md").attrs["version"] = [1, 1]
         g = f.create_group("particles/all")
         box = g.create_group("box")
@@ -60,7 +60,7 @@ def _file(path, *, ids=None, pos_dtype="f8", vel_dtype="f8", unit="m", edges=Non
         if edit:
             edit(g, rng)
     if chunks is not None:
-        _rechunk(path, chunks)
+        _rechunk(path, chunks, gzip)
     return str(path)
 
 
@@ -157,6 +157,23 @@ def _outside(g, rng):
     g["position/value"][...] -= 5.0  # no stored lower corner: the particles' minimum, with a warning
 
 
+def _unwritten(g):
+    """Velocity chunks of frame 1 never written: HDF5 gives the fill value (0) there."""
+    data = g["velocity/value"][()]
+    del g["velocity/value"]
+    v = g["velocity"].create_dataset("value", shape=data.shape, dtype=data.dtype, chunks=(1, N, 3))
+    v[0], v[2] = data[0], data[2]
+
+
+def _external(g):
+    """Velocity values in another file, reached by an external link."""
+    other = g.file.filename + ".vel.h5"
+    with h5py.File(other, "w") as f:
+        f["v"] = g["velocity/value"][()]
+    del g["velocity/value"]
+    g["velocity/value"] = h5py.ExternalLink(other, "/v")
+
+
 CASES = {
     "full": dict(ids=IDS),
     "no ids": dict(),
@@ -172,6 +189,12 @@ CASES = {
     "non-periodic, no lower": dict(boundary=("periodic", "none", "none"), lower=False, edit=_outside),
     "chunks of 7 slots, gzip": dict(ids=PADDED, chunks=(1, 7, 3)),
     "chunks of 2 frames, gzip": dict(ids=PADDED, chunks=(2, 16, 3)),
+    "chunks of 7 slots": dict(ids=PADDED, chunks=(1, 7, 3), gzip=False),
+    "chunks of 2 frames": dict(ids=PADDED, chunks=(2, 16, 3), gzip=False),
+    "chunk wider than a frame": dict(ids=PADDED, chunks=(1, 64, 3), gzip=False),
+    "frame not written": dict(edit=lambda g, rng: _unwritten(g)),
+    "user block": dict(ids=PADDED, userblock=512),
+    "behind an external link": dict(ids=PADDED, edit=lambda g, rng: _external(g)),
     "velocity of another N": dict(edit=_velocity_other_n),
     "velocity samples missing": dict(edit=_velocity_short),
     "diameter as text": dict(edit=_diameter_text),
@@ -185,7 +208,7 @@ def test_fast_path_gives_what_the_plain_path_gives(tmp_path, case):
     assert frames or error
 
 
-def _rechunk(path, chunks):
+def _rechunk(path, chunks, gzip=True):
     """Rewrite every per-particle dataset with ``chunks`` (gzip-compressed, as other tools may).
 
     (F, N) datasets take the first two chunk sizes.
@@ -198,7 +221,8 @@ def _rechunk(path, chunks):
             v = g[name]["value"]
             data, attrs = v[()], dict(v.attrs)
             del g[name]["value"]
-            new = g[name].create_dataset("value", data=data, chunks=chunks[:data.ndim], compression="gzip")
+            new = g[name].create_dataset("value", data=data, chunks=chunks[:data.ndim], maxshape=(None,) * data.ndim,
+                                         compression="gzip" if gzip else None)
             new.attrs.update(attrs)
 
 
@@ -279,3 +303,39 @@ def test_writer_chunks_hold_frames_without_bloat(tmp_path):
     got = list(iter_frames(str(tmp_path / "s.h5")))
     for a, b in zip(got, snaps):
         np.testing.assert_array_equal(a.positions, b.positions)
+
+
+def _copies(path, **options):
+    """How many per-particle samples were copied from the file's bytes, and how many read by HDF5."""
+    from neqdiag.io import h5md
+
+    counts = {True: 0, False: 0}
+    orig = h5md._Element._copy_raw
+
+    def counted(self, *a):
+        copied = orig(self, *a)
+        counts[copied] += 1
+        return copied
+
+    h5md._Element._copy_raw = counted
+    try:
+        _read(path, True, **options)
+    finally:
+        h5md._Element._copy_raw = orig
+    return counts
+
+
+def test_uncompressed_frames_are_copied_from_the_file(tmp_path):
+    """Our writer's files, contiguous and uncompressed chunked data take the copy; the rest HDF5."""
+    src = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
+    write_h5md(tmp_path / "w.h5", iter_frames(src))
+    # 7 frames of id, position, velocity, diameter, mass, species and velocity quanta
+    assert _copies(str(tmp_path / "w.h5")) == {True: 7 * 7, False: 0}
+    # ids of 3 frames, position, velocity and diameter of frames 0 and 1 (frame 2 has a gap: read whole)
+    assert _copies(_file(tmp_path / "c.h5", ids=PADDED)) == {True: 3 + 2 * 3, False: 0}
+    assert _copies(_file(tmp_path / "k.h5", ids=PADDED, chunks=(2, 16, 3), gzip=False)) == {True: 9, False: 0}
+    assert _copies(_file(tmp_path / "z.h5", ids=PADDED, chunks=(1, 7, 3))) == {True: 0, False: 9}  # gzip
+    assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g)))[False] == 1  # frame 1
+    assert _copies(_file(tmp_path / "x.h5", edit=lambda g, rng: _external(g))) == {True: 6, False: 3}
+    assert _copies(_file(tmp_path / "b.h5", userblock=512)) == {True: 0, False: 0}  # no copy offered
+    assert _copies(MDA, diameter=5e-4) == {True: 14, False: 0}
