@@ -82,7 +82,11 @@ _A_SHEAR = _shear_form()
 
 
 def _stencil_variance(var, valid, axis, h, periodic):
-    """Variance of the finite difference of gradients.py for cell values of variance ``var``."""
+    """Variance of the finite difference of gradients.py for cell values of variance ``var``.
+
+    The straightforward form, one field at a time; :func:`_stencil_variances`
+    gives the same values faster and falls back to this one.
+    """
     n = var.shape[axis]
     if n == 1:
         return np.zeros(var.shape)
@@ -97,6 +101,118 @@ def _stencil_variance(var, valid, axis, h, periodic):
     fwd1, bwd1 = sp1 + s, sm1 + s
     conds = [valid & vm1 & vp1, valid & vp1 & vp2, valid & vm1 & vm2, valid & vp1, valid & vm1]
     return np.select(conds, [central, fwd2, bwd2, fwd1, bwd1], np.nan) / h**2
+
+
+# Squared stencil coefficients per stencil case, as weights of s[i], s[i+1], s[i-1], s[i+2], s[i-2]
+# and a factor applied to their sum. Summed in this order, (((w0 s + w1 s+1) + w2 s-1) + w3 s+2) + w4 s-2,
+# every case performs exactly the operations of _stencil_variance (a zero weight adds an exact 0):
+# central 0.25 (s+1 + s-1); second order (2.25 s + 4 s+-1) + 0.25 s+-2; first order s+-1 + s.
+_CASES = np.array([
+    [0.0, 1.0, 1.0, 0.0, 0.0, 0.25],      # central
+    [2.25, 4.0, 0.0, 0.25, 0.0, 1.0],     # one-sided second order, forward
+    [2.25, 0.0, 4.0, 0.0, 0.25, 1.0],     # one-sided second order, backward
+    [1.0, 1.0, 0.0, 0.0, 0.0, 1.0],       # one-sided first order, forward
+    [1.0, 0.0, 1.0, 0.0, 0.0, 1.0],       # one-sided first order, backward
+    [0.0, 0.0, 0.0, 0.0, 0.0, np.nan],    # no stencil
+])
+_OFFSETS = (0, 1, -1, 2, -2)
+
+
+def _case_of_code():
+    """Stencil case for each validity pattern code = 16 v[i] + 8 v[i+1] + 4 v[i-1] + 2 v[i+2] + v[i-2]."""
+    case = np.full(32, 5, dtype=np.intp)
+    for code in range(32):
+        v0, vp1, vm1, vp2, vm2 = ((code >> b) & 1 for b in (4, 3, 2, 1, 0))
+        tests = [v0 and vm1 and vp1, v0 and vp1 and vp2, v0 and vm1 and vm2, v0 and vp1, v0 and vm1]
+        case[code] = next((k for k, t in enumerate(tests) if t), 5)
+    return case
+
+
+_WEIGHTS_OF_CODE = np.ascontiguousarray(_CASES[_case_of_code()].T)  # (6, 32)
+
+
+def _shift(a, axis, k, periodic):
+    """Contiguous a[i + k] along axis; beyond a non-periodic edge: 0 (False)."""
+    n = a.shape[axis]
+    out = np.empty_like(a)
+
+    def sl(start, stop):
+        idx = [slice(None)] * a.ndim
+        idx[axis] = slice(start, stop)
+        return tuple(idx)
+
+    if periodic:
+        k %= n
+        out[sl(0, n - k)] = a[sl(k, n)]
+        out[sl(n - k, n)] = a[sl(0, k)]
+    elif k >= 0:
+        k = min(k, n)
+        out[sl(0, n - k)] = a[sl(k, n)]
+        out[sl(n - k, n)] = 0
+    else:
+        k = min(-k, n)
+        out[sl(k, n)] = a[sl(0, n - k)]
+        out[sl(0, k)] = 0
+    return out
+
+
+def _stencil_weights(valid, axis, periodic):
+    """Per-cell weights (w0, w+1, w-1, w+2, w-2, factor) of the stencils gradients.py uses with ``valid``.
+
+    Each weight is None (zero everywhere), 1.0 (one everywhere) or an array
+    broadcasting against ``valid``.
+    """
+    code = valid.astype(np.uint8) << 4
+    for bit, k in ((3, 1), (2, -1), (1, 2), (0, -2)):
+        code |= _shift(valid, axis, k, periodic).view(np.uint8) << bit
+    weights = []
+    for w in np.take(_WEIGHTS_OF_CODE, code, axis=1):
+        if not np.any(w):
+            weights.append(None)
+        elif np.all(w == 1.0):
+            weights.append(1.0)
+        else:
+            weights.append(w)
+    return weights
+
+
+def _stencil_variances(var, valid, axis, h, periodic, weights=None):
+    """:func:`_stencil_variance` of one or more stacked fields (leading axes) sharing the mask ``valid``.
+
+    The variance is linear in ``var`` for a fixed mask, so the per-cell
+    stencil weights are computed once per mask (pass ``weights`` from
+    :func:`_stencil_weights` to reuse them) and applied to every field.
+    Non-finite ``var`` (where a zero weight would turn into NaN) goes the
+    straightforward way.
+    """
+    lead = var.ndim - valid.ndim
+    if var.shape[axis + lead] == 1:
+        return np.zeros(var.shape)
+    s = np.where(valid, var, 0.0)
+    if not np.isfinite(s).all():
+        full = np.broadcast_to(valid, s.shape[lead:])
+        flat = s.reshape((-1,) + full.shape)
+        return np.stack([_stencil_variance(f, full, axis, h, periodic) for f in flat]).reshape(var.shape)
+    if weights is None:
+        weights = _stencil_weights(valid, axis, periodic)
+    *terms, factor = weights
+    out = None
+    for w, k in zip(terms, _OFFSETS):
+        if w is None:
+            continue
+        if k:
+            t = _shift(s, axis + lead, k, periodic)
+            if isinstance(w, np.ndarray):
+                t *= w
+        else:
+            t = w * s if isinstance(w, np.ndarray) else s.copy()  # s itself is still to be shifted
+        out = t if out is None else np.add(out, t, out=out)
+    if out is None:  # no cell has a stencil: the factor is NaN everywhere
+        out = np.zeros(var.shape)
+    if isinstance(factor, np.ndarray):
+        out *= factor
+    out /= h**2
+    return out
 
 
 @functools.lru_cache(maxsize=8)
@@ -114,20 +230,47 @@ def _chi2_table(q):
     return lognu, np.log(stats.chi2.ppf(q, nu) / nu)
 
 
+@functools.lru_cache(maxsize=8)
+def _chi2_interp(q):
+    """Nodes, values, slopes (0 after the last node) and 1 / spacing of :func:`_chi2_table`."""
+    lognu, table = _chi2_table(q)
+    slopes = np.append((table[1:] - table[:-1]) / (lognu[1:] - lognu[:-1]), 0.0)
+    return lognu, table, slopes, (len(lognu) - 1) / (lognu[-1] - lognu[0])
+
+
+def _interp_uniform(x, xp, fp, slopes, inv_step):
+    """np.interp(x, xp, fp) for x in [xp[0], xp[-1]] (or NaN) on near-uniform nodes, by index arithmetic.
+
+    The node left of x comes from (x - xp[0]) / step and is corrected by one
+    comparison either way (linspace nodes deviate from i * step by a few
+    ulp); then the value is np.interp's own slope[j] (x - xp[j]) + fp[j], so
+    the result is the same to the bit. At x = xp[-1] the zero last slope
+    gives fp[-1], as np.interp does.
+    """
+    t = (x - xp[0]) * inv_step
+    j = np.fmin(np.fmax(t, 0.0), len(xp) - 2).astype(np.intp)  # fmax/fmin map NaN to 0
+    j -= x < xp[j]
+    j += x >= xp[j + 1]
+    return slopes[j] * (x - xp[j]) + fp[j]
+
+
 def chi2_ppf_fast(q, nu):
     """chi2.ppf(q, nu) by interpolation in log nu (nu clipped to [0.1, 1e7])."""
-    lognu, table = _chi2_table(float(q))
+    lognu, table, slopes, inv_step = _chi2_interp(float(q))
     nu = np.clip(nu, 0.1, 1e7)
-    return np.exp(np.interp(np.log(nu), lognu, table)) * nu
+    x = np.clip(np.log(nu), lognu[0], lognu[-1])  # a no-op unless log rounds across the end nodes
+    return np.exp(_interp_uniform(x, lognu, table, slopes, inv_step)) * nu
 
 
 def _quantile(mean, var, q):
     """Upper quantile of a scaled chi-square with the given mean and variance."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        nu = np.where(var > 0, 2.0 * mean**2 / np.where(var > 0, var, 1.0), np.inf)
+        pos = var > 0
+        nu = np.where(pos, 2.0 * mean**2 / np.where(pos, var, 1.0), np.inf)
+        finite = np.isfinite(nu)
         scale = np.where(mean > 0, mean / nu, 0.0)
-        out = scale * chi2_ppf_fast(q, np.where(np.isfinite(nu) & (nu > 0), nu, 1.0))
-    return np.where(np.isfinite(nu), out, mean)
+        out = scale * chi2_ppf_fast(q, np.where(finite & (nu > 0), nu, 1.0))
+    return np.where(finite, out, mean)
 
 
 POSITIONS = ("poisson", "hard_sphere")
@@ -173,19 +316,34 @@ def _component_variances(ds, kappa, positions="poisson"):
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
-    v_t = np.stack([kappa["theta"] * _stencil_variance(np.nan_to_num(var_lnt * theta**2), ok_t, off + j,
-                                                       h[j], periodic[j]) for j in range(3)])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        v_t = v_t / theta**2
-    v_u = np.zeros((3, 3) + shape)
+    with np.errstate(invalid="ignore", over="ignore"):
+        var_t = np.nan_to_num(var_lnt * theta**2)
+    var_u = np.empty((3,) + shape)
     for i, a in enumerate(AXES):
         th_i = ds[f"theta_{a}"].values if f"theta_{a}" in ds else theta
-        with np.errstate(divide="ignore", invalid="ignore"):
-            var_u = np.nan_to_num(th_i * true_factor / Nv)
-        for j in range(3):
-            v_u[i, j] = kappa["u"] * _stencil_variance(var_u, ok_u, off + j, h[j], periodic[j])
-    v_e = np.stack([kappa["eps_s"] * _stencil_variance(var_eps, np.ones(shape, bool), off + j, h[j],
-                                                       periodic[j]) for j in range(3)])
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            np.divide(th_i * true_factor, Nv, out=var_u[i])
+    np.nan_to_num(var_u, copy=False)
+    v_t = np.empty((3,) + shape)
+    v_u = np.empty((3, 3) + shape)
+    v_e = np.empty((3,) + shape)
+    for j in range(3):
+        ax = off + j
+        line = [1] * N.ndim
+        line[ax] = shape[ax]  # every cell holds an eps_s: the stencils depend on the position only
+        every = np.ones(line, bool)
+        if shape[ax] > 1:
+            w_t, w_u = (_stencil_weights(ok, ax, periodic[j]) for ok in (ok_t, ok_u))
+        else:
+            w_t = w_u = None
+        sv = _stencil_variances(var_t, ok_t, ax, h[j], periodic[j], w_t)
+        np.multiply(kappa["theta"], sv, out=v_t[j])
+        sv = _stencil_variances(var_u, ok_u, ax, h[j], periodic[j], w_u)
+        np.multiply(kappa["u"], sv, out=v_u[:, j])
+        sv = _stencil_variances(var_eps, every, ax, h[j], periodic[j])
+        np.multiply(kappa["eps_s"], sv, out=v_e[j])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v_t /= theta**2
     return v_t, v_u, v_e
 
 
@@ -194,11 +352,34 @@ def _diag_form(v):
     return np.sum(v, axis=0), 2.0 * np.sum(v**2, axis=0)
 
 
+def _shear_terms():
+    """The non-zero (k, l, A_kl^2) of the shear form, k outer and l inner (einsum's order)."""
+    a2 = _A_SHEAR**2
+    return tuple((k, l, float(a2[k, l])) for k in range(9) for l in range(9) if a2[k, l] != 0)
+
+
+_SHEAR_TERMS = _shear_terms()
+
+
 def _shear_moments(v_u):
+    """Mean and variance of 2 S:S (eq. 3.5) for independent components of variances v_u[i, j].
+
+    The variance 2 v^T (A o A) v is summed term by term over the 21 non-zero
+    entries of A o A, each (v_k A_kl^2) v_l added in the order einsum adds all
+    81 (k outer, l inner), so it is einsum's value at a quarter of the cost.
+    Where an infinite v makes einsum's 0 * inf terms NaN, einsum decides.
+    """
     v = v_u.reshape((9,) + v_u.shape[2:])
     mean = np.tensordot(np.diag(_A_SHEAR), v, axes=1)
-    var = 2.0 * np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
-    return mean, var
+    acc = np.zeros(v.shape[1:])
+    t = np.empty_like(acc)
+    for k, l, a2 in _SHEAR_TERMS:
+        np.multiply(v[k], a2, out=t)
+        t *= v[l]
+        acc += t
+    if not np.isfinite(acc).all():
+        acc = np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
+    return mean, 2.0 * acc
 
 
 def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, positions="poisson"):
@@ -246,19 +427,23 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
         mW, varW = _shear_moments(v_u)
         mE, varE = _diag_form(v_e)
         mF, varF = _diag_form(v_u.reshape((9,) + v_u.shape[2:]))
-        pick = (lambda m, v: m) if quantile is None else (lambda m, v: _quantile(m, v, quantile))
+        if quantile is None:
+            qT, qW, qE, qF = mT, mW, mE, mF
+        else:
+            qT, qW, qE, qF = (_quantile(m, v, quantile) for m, v in ((mT, varT), (mW, varW), (mE, varE), (mF, varF)))
         cT = entropy_thermal(d_p, eps, g0, 1.0, D)  # I_s_T per unit |grad ln theta|^2
         cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
         speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in AXES)) if "u_x" in ds else np.nan
         out = {
-            "I_s_T": cT * pick(mT, varT),
-            "I_s_vel": cW * pick(mW, varW),
-            "Kn_frac": knudsen_frac(d_p, g0, eps, np.sqrt(pick(mE, varE))),
-            "Kn_gran": knudsen_gran(d_p, g0, eps, theta * np.sqrt(pick(mT, varT)), theta),
-            "Kn_vel": knudsen_vel(d_p, g0, eps, np.sqrt(pick(mF, varF)), speed),
+            "I_s_T": cT * qT,
+            "I_s_vel": cW * qW,
+            "Kn_frac": knudsen_frac(d_p, g0, eps, np.sqrt(qE)),
+            "Kn_gran": knudsen_gran(d_p, g0, eps, theta * np.sqrt(qT), theta),
+            "Kn_vel": knudsen_vel(d_p, g0, eps, np.sqrt(qF), speed),
         }
         if restitution is not None:
-            both = pick(cT * mT + cW * mW, cT**2 * varT + cW**2 * varW)
+            mI, varI = cT * mT + cW * mW, cT**2 * varT + cW**2 * varW
+            both = mI if quantile is None else _quantile(mI, varI, quantile)
             out["I_s"] = entropy_inelastic(restitution, D) + both
     return out
 
