@@ -103,19 +103,20 @@ def _stencil_variance(var, valid, axis, h, periodic):
     return np.select(conds, [central, fwd2, bwd2, fwd1, bwd1], np.nan) / h**2
 
 
-# Squared stencil coefficients per stencil case, as weights of s[i], s[i+1], s[i-1], s[i+2], s[i-2]
-# and a factor applied to their sum. Summed in this order, (((w0 s + w1 s+1) + w2 s-1) + w3 s+2) + w4 s-2,
-# every case performs exactly the operations of _stencil_variance (a zero weight adds an exact 0):
-# central 0.25 (s+1 + s-1); second order (2.25 s + 4 s+-1) + 0.25 s+-2; first order s+-1 + s.
+# Squared stencil coefficients per stencil case as weights w0 of s[i], w1 of s[i+1] + s[i-1], w2+ of
+# s[i+2] and w2- of s[i-2], where s is zero in invalid cells and beyond a non-periodic edge, so that
+# the one neighbour at distance 1 that a one-sided stencil leaves out adds an exact zero. Summed as
+# ((w0 s + w1 (s+1 + s-1)) + w2+ s+2) + w2- s-2, every case performs exactly the operations of
+# _stencil_variance: central 0.25 (s+1 + s-1); second order (2.25 s + 4 s+-1) + 0.25 s+-2; first
+# order s + s+-1; no stencil NaN (from w0; the other weights are then irrelevant).
 _CASES = np.array([
-    [0.0, 1.0, 1.0, 0.0, 0.0, 0.25],      # central
-    [2.25, 4.0, 0.0, 0.25, 0.0, 1.0],     # one-sided second order, forward
-    [2.25, 0.0, 4.0, 0.0, 0.25, 1.0],     # one-sided second order, backward
-    [1.0, 1.0, 0.0, 0.0, 0.0, 1.0],       # one-sided first order, forward
-    [1.0, 0.0, 1.0, 0.0, 0.0, 1.0],       # one-sided first order, backward
-    [0.0, 0.0, 0.0, 0.0, 0.0, np.nan],    # no stencil
+    [0.0, 0.25, 0.0, 0.0],     # central
+    [2.25, 4.0, 0.25, 0.0],    # one-sided second order, forward
+    [2.25, 4.0, 0.0, 0.25],    # one-sided second order, backward
+    [1.0, 1.0, 0.0, 0.0],      # one-sided first order, forward
+    [1.0, 1.0, 0.0, 0.0],      # one-sided first order, backward
+    [np.nan, 0.0, 0.0, 0.0],   # no stencil
 ])
-_OFFSETS = (0, 1, -1, 2, -2)
 
 
 def _case_of_code():
@@ -128,89 +129,127 @@ def _case_of_code():
     return case
 
 
-_WEIGHTS_OF_CODE = np.ascontiguousarray(_CASES[_case_of_code()].T)  # (6, 32)
+_WEIGHTS_OF_CODE = np.ascontiguousarray(_CASES[_case_of_code()].T)  # (4, 32)
 
 
-def _shift(a, axis, k, periodic):
-    """Contiguous a[i + k] along axis; beyond a non-periodic edge: 0 (False)."""
+def _slab(ndim, axis, start, stop):
+    idx = [slice(None)] * ndim
+    idx[axis] = slice(start, stop)
+    return tuple(idx)
+
+
+def _shift(a, axis, k, periodic, out=None):
+    """Contiguous a[i + k] along axis; beyond a non-periodic edge: 0 (False).
+
+    One flat copy moves every element by k rows of the axis; the slab that
+    wrapped into the wrong row (or off the end) is then overwritten.
+    """
+    a = np.ascontiguousarray(a)
     n = a.shape[axis]
-    out = np.empty_like(a)
-
-    def sl(start, stop):
-        idx = [slice(None)] * a.ndim
-        idx[axis] = slice(start, stop)
-        return tuple(idx)
-
+    out = np.empty_like(a) if out is None else out
+    assert out.flags.c_contiguous and out.shape == a.shape
     if periodic:
         k %= n
-        out[sl(0, n - k)] = a[sl(k, n)]
-        out[sl(n - k, n)] = a[sl(0, k)]
-    elif k >= 0:
-        k = min(k, n)
-        out[sl(0, n - k)] = a[sl(k, n)]
-        out[sl(n - k, n)] = 0
+    elif abs(k) >= n:
+        out[...] = 0
+        return out
+    flat, dst = a.reshape(-1), out.reshape(-1)
+    step = abs(k) * int(np.prod(a.shape[axis + 1:]))  # k rows of the axis in the flat array
+    if k > 0:
+        dst[:flat.size - step] = flat[step:]
+        out[_slab(a.ndim, axis, n - k, n)] = a[_slab(a.ndim, axis, 0, k)] if periodic else 0
+    elif k < 0:
+        dst[step:] = flat[:flat.size - step]
+        out[_slab(a.ndim, axis, 0, -k)] = 0
     else:
-        k = min(-k, n)
-        out[sl(k, n)] = a[sl(0, n - k)]
-        out[sl(0, k)] = 0
+        dst[:] = flat
     return out
 
 
 def _stencil_weights(valid, axis, periodic):
-    """Per-cell weights (w0, w+1, w-1, w+2, w-2, factor) of the stencils gradients.py uses with ``valid``.
+    """Per-cell weights (w0, w1, w2+, w2-) of the stencils gradients.py uses with ``valid`` (see _CASES).
 
-    Each weight is None (zero everywhere), 1.0 (one everywhere) or an array
-    broadcasting against ``valid``.
+    Each weight is None (zero in every cell), a float (the same in every
+    cell) or an array that broadcasts against ``valid``. Where every cell is
+    valid the weights depend on the position along the axis only.
     """
+    if valid.all():
+        line = [1] * valid.ndim
+        line[axis] = valid.shape[axis]
+        return _stencil_weights_of(np.ones(line, bool), axis, periodic, constants=True)
+    return _stencil_weights_of(valid, axis, periodic, constants=False)
+
+
+def _stencil_weights_of(valid, axis, periodic, constants):
     code = valid.astype(np.uint8) << 4
     for bit, k in ((3, 1), (2, -1), (1, 2), (0, -2)):
-        code |= _shift(valid, axis, k, periodic).view(np.uint8) << bit
-    weights = []
-    for w in np.take(_WEIGHTS_OF_CODE, code, axis=1):
-        if not np.any(w):
-            weights.append(None)
-        elif np.all(w == 1.0):
-            weights.append(1.0)
-        else:
-            weights.append(w)
+        shifted = _shift(valid, axis, k, periodic).view(np.uint8)
+        shifted <<= bit
+        code |= shifted
+    index = code.astype(np.intp)
+    weights = [np.take(row, index) for row in _WEIGHTS_OF_CODE]
+    if constants:  # cheap on a line: drop the terms that are zero everywhere, fold constants
+        weights = [None if not w.any() else float(w.flat[0]) if (w == w.flat[0]).all() else w for w in weights]
     return weights
 
 
-def _stencil_variances(var, valid, axis, h, periodic, weights=None):
-    """:func:`_stencil_variance` of one or more stacked fields (leading axes) sharing the mask ``valid``.
+def _is_one(w):
+    return isinstance(w, float) and w == 1.0
 
-    The variance is linear in ``var`` for a fixed mask, so the per-cell
-    stencil weights are computed once per mask (pass ``weights`` from
-    :func:`_stencil_weights` to reuse them) and applied to every field.
-    Non-finite ``var`` (where a zero weight would turn into NaN) goes the
-    straightforward way.
-    """
-    lead = var.ndim - valid.ndim
-    if var.shape[axis + lead] == 1:
+
+def _stencil_variances(var, valid, axis, h, periodic, weights=None):
+    """:func:`_stencil_variance` of one or more stacked fields (leading axes) sharing the mask ``valid``."""
+    if var.shape[axis + var.ndim - valid.ndim] == 1:
         return np.zeros(var.shape)
     s = np.where(valid, var, 0.0)
-    if not np.isfinite(s).all():
-        full = np.broadcast_to(valid, s.shape[lead:])
-        flat = s.reshape((-1,) + full.shape)
-        return np.stack([_stencil_variance(f, full, axis, h, periodic) for f in flat]).reshape(var.shape)
     if weights is None:
         weights = _stencil_weights(valid, axis, periodic)
-    *terms, factor = weights
-    out = None
-    for w, k in zip(terms, _OFFSETS):
-        if w is None:
-            continue
-        if k:
-            t = _shift(s, axis + lead, k, periodic)
-            if isinstance(w, np.ndarray):
+    return _apply_stencil(s, valid, weights, axis, h, periodic)
+
+
+def _apply_stencil(s, valid, weights, axis, h, periodic, out=None):
+    """Stencil variance of the masked values ``s`` (zero where not ``valid``), one or more stacked fields.
+
+    The variance is linear in ``s`` for a fixed mask, so the per-cell
+    stencil weights (:func:`_stencil_weights`) are computed once per mask
+    and applied to every field. A non-finite value (where a zero weight
+    would turn into NaN) goes the straightforward way. ``out``, if given,
+    must be C-contiguous.
+    """
+    lead = s.ndim - valid.ndim
+    if s.shape[axis + lead] == 1:
+        res = np.zeros(s.shape)
+    elif not np.isfinite(s).all():
+        full = np.broadcast_to(valid, s.shape[lead:])
+        flat = s.reshape((-1,) + full.shape)
+        res = np.stack([_stencil_variance(f, full, axis, h, periodic) for f in flat]).reshape(s.shape)
+    else:
+        return _weighted_sum(s, weights, axis + lead, h, periodic, out)
+    if out is None:
+        return res
+    out[...] = res
+    return out
+
+
+def _weighted_sum(s, weights, axis, h, periodic, out):
+    """((w0 s + w1 (s+1 + s-1)) + w2+ s+2) + w2- s-2, divided by h^2, in place (see _CASES)."""
+    w0, w1, w2p, w2m = weights
+    out = _shift(s, axis, 1, periodic, out=out)
+    scratch = _shift(s, axis, -1, periodic)
+    if w1 is None:  # no cell has a stencil (w0 is NaN)
+        out[...] = 0.0
+    else:
+        out += scratch
+        if not _is_one(w1):
+            out *= w1
+    if w0 is not None:
+        out += np.multiply(s, w0, out=scratch) if not _is_one(w0) else s
+    for w, k in ((w2p, 2), (w2m, -2)):
+        if w is not None:
+            t = _shift(s, axis, k, periodic, out=scratch)
+            if not _is_one(w):
                 t *= w
-        else:
-            t = w * s if isinstance(w, np.ndarray) else s.copy()  # s itself is still to be shifted
-        out = t if out is None else np.add(out, t, out=out)
-    if out is None:  # no cell has a stencil: the factor is NaN everywhere
-        out = np.zeros(var.shape)
-    if isinstance(factor, np.ndarray):
-        out *= factor
+            out += t
     out /= h**2
     return out
 
@@ -241,36 +280,83 @@ def _chi2_interp(q):
 def _interp_uniform(x, xp, fp, slopes, inv_step):
     """np.interp(x, xp, fp) for x in [xp[0], xp[-1]] (or NaN) on near-uniform nodes, by index arithmetic.
 
-    The node left of x comes from (x - xp[0]) / step and is corrected by one
-    comparison either way (linspace nodes deviate from i * step by a few
-    ulp); then the value is np.interp's own slope[j] (x - xp[j]) + fp[j], so
-    the result is the same to the bit. At x = xp[-1] the zero last slope
-    gives fp[-1], as np.interp does.
+    The node left of x is floor(t), t = (x - xp[0]) / step. Linspace nodes
+    and t carry rounding errors below 1e-10 in units of the step (a few ulp
+    of |x| <= 20, times 1 / step ~ 1e3), so floor(t) is np.interp's node
+    wherever t lies more than 1e-6 from an integer; the few other cells are
+    settled by comparing x with the nodes themselves. The value is then
+    np.interp's own slope[j] (x - xp[j]) + fp[j], the same to the bit; at
+    x = xp[-1] the zero last slope gives fp[-1], as np.interp does.
     """
-    t = (x - xp[0]) * inv_step
-    j = np.fmin(np.fmax(t, 0.0), len(xp) - 2).astype(np.intp)  # fmax/fmin map NaN to 0
-    j -= x < xp[j]
-    j += x >= xp[j + 1]
-    return slopes[j] * (x - xp[j]) + fp[j]
+    t = np.subtract(x, xp[0])
+    t *= inv_step
+    np.fmax(t, 0.0, out=t)  # fmax/fmin map NaN to 0: no invalid cast below (the value stays NaN)
+    np.fmin(t, len(xp) - 2, out=t)
+    node = np.floor(t)
+    t -= node  # the fractional part
+    j = node.astype(np.intp)
+    near = np.flatnonzero((t < 1e-6) | (t > 1.0 - 1e-6))
+    if near.size:
+        jn, xn = j.reshape(-1)[near], x.reshape(-1)[near]
+        jn -= xn < xp[jn]
+        jn += xn >= xp[jn + 1]
+        j.reshape(-1)[near] = jn
+    np.take(xp, j, out=node)
+    np.subtract(x, node, out=t)
+    out = np.take(slopes, j)
+    out *= t
+    out += np.take(fp, j, out=node)
+    return out
 
 
 def chi2_ppf_fast(q, nu):
     """chi2.ppf(q, nu) by interpolation in log nu (nu clipped to [0.1, 1e7])."""
     lognu, table, slopes, inv_step = _chi2_interp(float(q))
     nu = np.clip(nu, 0.1, 1e7)
-    x = np.clip(np.log(nu), lognu[0], lognu[-1])  # a no-op unless log rounds across the end nodes
-    return np.exp(_interp_uniform(x, lognu, table, slopes, inv_step)) * nu
+    x = np.log(nu)
+    np.clip(x, lognu[0], lognu[-1], out=x)  # a no-op unless log rounds across the end nodes
+    out = _interp_uniform(x, lognu, table, slopes, inv_step)
+    np.exp(out, out=out)
+    out *= nu
+    return out
+
+
+def _quantile_reference(mean, var, q):
+    """Upper quantile of a scaled chi-square with the given mean and variance, cell by cell.
+
+    nu = 2 mean^2 / var and scale = mean / nu; where var is not positive or
+    nu not finite the distribution is a point mass at the mean.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nu = np.where(var > 0, 2.0 * mean**2 / np.where(var > 0, var, 1.0), np.inf)
+        scale = np.where(mean > 0, mean / nu, 0.0)
+        out = scale * chi2_ppf_fast(q, np.where(np.isfinite(nu) & (nu > 0), nu, 1.0))
+    return np.where(np.isfinite(nu), out, mean)
 
 
 def _quantile(mean, var, q):
-    """Upper quantile of a scaled chi-square with the given mean and variance."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        pos = var > 0
-        nu = np.where(pos, 2.0 * mean**2 / np.where(pos, var, 1.0), np.inf)
-        finite = np.isfinite(nu)
-        scale = np.where(mean > 0, mean / nu, 0.0)
-        out = scale * chi2_ppf_fast(q, np.where(finite & (nu > 0), nu, 1.0))
-    return np.where(finite, out, mean)
+    """:func:`_quantile_reference`, evaluated without its guards where they do not apply.
+
+    Where mean > 0 and nu is positive and finite (so var > 0), the guards of
+    the reference pass the values through: the same operations give the
+    same bits. The other cells (NaN, zero variance, underflow) are handed
+    to the reference.
+    """
+    mean, var = np.broadcast_arrays(np.asarray(mean, dtype=float), np.asarray(var, dtype=float))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+        nu = np.multiply(mean, mean)
+        nu *= 2.0
+        nu /= var
+        plain = mean > 0
+        plain &= nu > 0
+        plain &= nu < np.inf
+        other = np.flatnonzero(~plain)
+        nu.reshape(-1)[other] = 1.0  # their value comes from the reference; log(NaN) is slow
+        out = chi2_ppf_fast(q, nu)
+        out *= np.divide(mean, nu, out=nu)
+    if other.size:
+        out.reshape(-1)[other] = _quantile_reference(mean.reshape(-1)[other], var.reshape(-1)[other], q)
+    return out
 
 
 POSITIONS = ("poisson", "hard_sphere")
@@ -295,6 +381,12 @@ def structure_factor(eps_s):
     return (1.0 - eps) ** 4 / (1.0 + 4.0 * eps + 4.0 * eps**2 - 4.0 * eps**3 + eps**4)
 
 
+def _masked(var, valid):
+    """np.where(valid, np.nan_to_num(var), 0.0), skipping nan_to_num where the valid cells are finite."""
+    s = np.where(valid, var, 0.0)
+    return s if np.isfinite(s).all() else np.where(valid, np.nan_to_num(var), 0.0)
+
+
 def _component_variances(ds, kappa, positions="poisson"):
     """Per-component gradient variances of ln theta (3), u (9) and eps_s (3)."""
     h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
@@ -306,24 +398,23 @@ def _component_variances(ds, kappa, positions="poisson"):
     # the calibrated kappa of the other mappings assumes number weights)
     centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
     Nv = ds["n_eff"].values if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
-    with np.errstate(divide="ignore", invalid="ignore"):
-        nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
-        var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
-        true_factor = 1.0 if unbiased else Nv / nm1  # theta_true from the estimate
-        var_eps = np.where(N > 0, ds["eps_s"].values ** 2 / np.where(N > 0, N, 1.0), 0.0)
-        if positions == "hard_sphere":
-            var_eps = var_eps * structure_factor(ds["eps_s"].values)
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
-    with np.errstate(invalid="ignore", over="ignore"):
-        var_t = np.nan_to_num(var_lnt * theta**2)
-    var_u = np.empty((3,) + shape)
-    for i, a in enumerate(AXES):
-        th_i = ds[f"theta_{a}"].values if f"theta_{a}" in ds else theta
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
+        var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
+        true_factor = 1.0 if unbiased else Nv / nm1  # theta_true from the estimate
+        var_eps = np.where(N > 0, ds["eps_s"].values ** 2 / N, 0.0)
+        if positions == "hard_sphere":
+            var_eps = var_eps * structure_factor(ds["eps_s"].values)
+        # the stencils read the variances of valid cells only, with NaN -> 0 and inf -> max float
+        s_t = _masked(var_lnt * theta**2, ok_t)
+        var_u = np.empty((3,) + shape)
+        for i, a in enumerate(AXES):
+            th_i = ds[f"theta_{a}"].values if f"theta_{a}" in ds else theta
             np.divide(th_i * true_factor, Nv, out=var_u[i])
-    np.nan_to_num(var_u, copy=False)
+        s_u = _masked(var_u, ok_u)
     v_t = np.empty((3,) + shape)
     v_u = np.empty((3, 3) + shape)
     v_e = np.empty((3,) + shape)
@@ -332,16 +423,13 @@ def _component_variances(ds, kappa, positions="poisson"):
         line = [1] * N.ndim
         line[ax] = shape[ax]  # every cell holds an eps_s: the stencils depend on the position only
         every = np.ones(line, bool)
-        if shape[ax] > 1:
-            w_t, w_u = (_stencil_weights(ok, ax, periodic[j]) for ok in (ok_t, ok_u))
-        else:
-            w_t = w_u = None
-        sv = _stencil_variances(var_t, ok_t, ax, h[j], periodic[j], w_t)
-        np.multiply(kappa["theta"], sv, out=v_t[j])
-        sv = _stencil_variances(var_u, ok_u, ax, h[j], periodic[j], w_u)
-        np.multiply(kappa["u"], sv, out=v_u[:, j])
-        sv = _stencil_variances(var_eps, every, ax, h[j], periodic[j])
-        np.multiply(kappa["eps_s"], sv, out=v_e[j])
+        for s, ok, k, v in ((s_t, ok_t, "theta", v_t[j]), (s_u, ok_u, "u", v_u[:, j]), (var_eps, every, "eps_s", v_e[j])):
+            w = _stencil_weights(ok, ax, periodic[j]) if shape[ax] > 1 else None
+            sv = _apply_stencil(s, ok, w, ax, h[j], periodic[j])
+            if kappa[k] == 1.0:
+                v[...] = sv
+            else:
+                np.multiply(kappa[k], sv, out=v)
     with np.errstate(divide="ignore", invalid="ignore"):
         v_t /= theta**2
     return v_t, v_u, v_e
@@ -367,7 +455,8 @@ def _shear_moments(v_u):
     The variance 2 v^T (A o A) v is summed term by term over the 21 non-zero
     entries of A o A, each (v_k A_kl^2) v_l added in the order einsum adds all
     81 (k outer, l inner), so it is einsum's value at a quarter of the cost.
-    Where an infinite v makes einsum's 0 * inf terms NaN, einsum decides.
+    An infinite v would make einsum's 0 * inf terms NaN: where the sum is
+    infinite, einsum decides.
     """
     v = v_u.reshape((9,) + v_u.shape[2:])
     mean = np.tensordot(np.diag(_A_SHEAR), v, axes=1)
@@ -377,7 +466,7 @@ def _shear_moments(v_u):
         np.multiply(v[k], a2, out=t)
         t *= v[l]
         acc += t
-    if not np.isfinite(acc).all():
+    if np.isinf(acc).any():
         acc = np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
     return mean, 2.0 * acc
 
