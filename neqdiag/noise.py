@@ -54,6 +54,7 @@ number weights.
 """
 
 import functools
+import math
 
 import numpy as np
 from scipy import stats
@@ -154,7 +155,7 @@ def _shift(a, axis, k, periodic, out=None):
         out[...] = 0
         return out
     flat, dst = a.reshape(-1), out.reshape(-1)
-    step = abs(k) * int(np.prod(a.shape[axis + 1:]))  # k rows of the axis in the flat array
+    step = abs(k) * math.prod(a.shape[axis + 1:])  # k rows of the axis in the flat array
     if k > 0:
         dst[:flat.size - step] = flat[step:]
         out[_slab(a.ndim, axis, n - k, n)] = a[_slab(a.ndim, axis, 0, k)] if periodic else 0
@@ -339,8 +340,8 @@ def _quantile(mean, var, q):
 
     Where mean > 0 and nu is positive and finite (so var > 0), the guards of
     the reference pass the values through: the same operations give the
-    same bits. The other cells (NaN, zero variance, underflow) are handed
-    to the reference.
+    same bits. Where mean is NaN both give NaN. The other cells (zero
+    variance, underflow, infinities) are handed to the reference.
     """
     mean, var = np.broadcast_arrays(np.asarray(mean, dtype=float), np.asarray(var, dtype=float))
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
@@ -350,10 +351,12 @@ def _quantile(mean, var, q):
         plain = mean > 0
         plain &= nu > 0
         plain &= nu < np.inf
-        other = np.flatnonzero(~plain)
-        nu.reshape(-1)[other] = 1.0  # their value comes from the reference; log(NaN) is slow
+        np.logical_not(plain, out=plain)
+        np.copyto(nu, 1.0, where=plain)  # not used there (NaN, or from the reference); log(NaN) is slow
         out = chi2_ppf_fast(q, nu)
         out *= np.divide(mean, nu, out=nu)
+        plain &= mean == mean  # not plain and not NaN
+    other = np.flatnonzero(plain)
     if other.size:
         out.reshape(-1)[other] = _quantile_reference(mean.reshape(-1)[other], var.reshape(-1)[other], q)
     return out
@@ -381,23 +384,31 @@ def structure_factor(eps_s):
     return (1.0 - eps) ** 4 / (1.0 + 4.0 * eps + 4.0 * eps**2 - 4.0 * eps**3 + eps**4)
 
 
+def _values(ds, name):
+    """ds[name].values without building a DataArray (a tenth of the time)."""
+    return ds.variables[name].values
+
+
 def _masked(var, valid):
-    """np.where(valid, np.nan_to_num(var), 0.0), skipping nan_to_num where the valid cells are finite."""
+    """np.where(valid, np.nan_to_num(var), 0.0), with nan_to_num on the non-finite cells only."""
     s = np.where(valid, var, 0.0)
-    return s if np.isfinite(s).all() else np.where(valid, np.nan_to_num(var), 0.0)
+    bad = np.flatnonzero(~np.isfinite(s))
+    if bad.size:
+        s.reshape(-1)[bad] = np.nan_to_num(s.reshape(-1)[bad])
+    return s
 
 
 def _component_variances(ds, kappa, positions="poisson"):
     """Per-component gradient variances of ln theta (3), u (9) and eps_s (3)."""
     h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
     periodic = [bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0)))]
-    N = ds["count"].values
-    theta = ds["theta"].values
+    N = _values(ds, "count")
+    theta = _values(ds, "theta")
     unbiased = ds.attrs.get("theta_estimator", "biased") == "unbiased"
     # mass weights: the velocity averages have the Kish effective count n_eff (centre mapping;
     # the calibrated kappa of the other mappings assumes number weights)
     centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
-    Nv = ds["n_eff"].values if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
+    Nv = _values(ds, "n_eff") if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
@@ -405,14 +416,14 @@ def _component_variances(ds, kappa, positions="poisson"):
         nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
         var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
         true_factor = 1.0 if unbiased else Nv / nm1  # theta_true from the estimate
-        var_eps = np.where(N > 0, ds["eps_s"].values ** 2 / N, 0.0)
+        var_eps = np.where(N > 0, _values(ds, "eps_s") ** 2 / N, 0.0)
         if positions == "hard_sphere":
-            var_eps = var_eps * structure_factor(ds["eps_s"].values)
+            var_eps = var_eps * structure_factor(_values(ds, "eps_s"))
         # the stencils read the variances of valid cells only, with NaN -> 0 and inf -> max float
         s_t = _masked(var_lnt * theta**2, ok_t)
         var_u = np.empty((3,) + shape)
         for i, a in enumerate(AXES):
-            th_i = ds[f"theta_{a}"].values if f"theta_{a}" in ds else theta
+            th_i = _values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta
             np.divide(th_i * true_factor, Nv, out=var_u[i])
         s_u = _masked(var_u, ok_u)
     v_t = np.empty((3,) + shape)
@@ -507,10 +518,10 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
     if kappa is None:
         kappa = method_kappa(ds)
     v_t, v_u, v_e = _component_variances(ds, kappa, positions)
-    eps, d_p, theta = ds["eps_s"].values, ds["d_p"].values, ds["theta"].values
+    eps, d_p, theta = _values(ds, "eps_s"), _values(ds, "d_p"), _values(ds, "theta")
     g0 = np.asarray(g0, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        D = entropy_denominator(ds["n"].values, theta)
+        D = entropy_denominator(_values(ds, "n"), theta)
         D = np.where(D > 0, D, np.nan)
         mT, varT = _diag_form(v_t)
         mW, varW = _shear_moments(v_u)
@@ -522,7 +533,7 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
             qT, qW, qE, qF = (_quantile(m, v, quantile) for m, v in ((mT, varT), (mW, varW), (mE, varE), (mF, varF)))
         cT = entropy_thermal(d_p, eps, g0, 1.0, D)  # I_s_T per unit |grad ln theta|^2
         cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
-        speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in AXES)) if "u_x" in ds else np.nan
+        speed = np.sqrt(sum(_values(ds, f"u_{a}") ** 2 for a in AXES)) if "u_x" in ds else np.nan
         out = {
             "I_s_T": cT * qT,
             "I_s_vel": cW * qW,
@@ -546,7 +557,7 @@ def method_kappa(ds):
     active = tuple(s > 1 for s in shape)
     h = tuple(round(float(x), 15) for x in ds.attrs["cell_size_m"])
     width = ds.attrs.get("kernel_width_m")
-    d = ds["d_p"].values
+    d = _values(ds, "d_p")
     d_p = float(np.nanmedian(d)) if np.any(np.isfinite(d)) else min(h)
     return calibrate(method, h, active, width=None if width is None else float(width),
                      d_p=float(f"{d_p:.3g}"))
@@ -607,15 +618,15 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, 
     does not exceed the floor. Cells with fewer than two particles are left
     to their own flags.
     """
-    floors = noise_floor(fields, crit["g0"].values, quantile=quantile, restitution=restitution,
+    floors = noise_floor(fields, _values(crit, "g0"), quantile=quantile, restitution=restitution,
                          positions=positions, kappa=kappa)
-    count = fields["count"].values
+    count = _values(fields, "count")
     variables, below = {}, {}
     for c in wanted:
         if c not in FLOOR_CRITERIA:
             continue
         f = floors[c]
-        v = crit[c].values
+        v = _values(crit, c)
         with np.errstate(invalid="ignore"):
             below[c] = (count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)
         attrs = {"units": "1", "long_name": f"{quantile:.0%} noise level of {c}: what an equilibrium sample "
