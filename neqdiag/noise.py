@@ -460,17 +460,15 @@ def _shear_terms():
 _SHEAR_TERMS = _shear_terms()
 
 
-def _shear_moments(v_u):
-    """Mean and variance of 2 S:S (eq. 3.5) for independent components of variances v_u[i, j].
+def _shear_variance(v):
+    """2 v^T (A o A) v for the 9 component variances v[k] (k = 3 i + j) of the shear form.
 
-    The variance 2 v^T (A o A) v is summed term by term over the 21 non-zero
-    entries of A o A, each (v_k A_kl^2) v_l added in the order einsum adds all
-    81 (k outer, l inner), so it is einsum's value at a quarter of the cost.
-    An infinite v would make einsum's 0 * inf terms NaN: where the sum is
-    infinite, einsum decides.
+    Summed term by term over the 21 non-zero entries of A o A, each
+    (v_k A_kl^2) v_l added in the order einsum adds all 81 (k outer, l
+    inner), so it is einsum's value at a quarter of the cost. An infinite v
+    would make einsum's 0 * inf terms NaN: where the sum is infinite, einsum
+    decides.
     """
-    v = v_u.reshape((9,) + v_u.shape[2:])
-    mean = np.tensordot(np.diag(_A_SHEAR), v, axes=1)
     acc = np.zeros(v.shape[1:])
     t = np.empty_like(acc)
     for k, l, a2 in _SHEAR_TERMS:
@@ -479,7 +477,17 @@ def _shear_moments(v_u):
         acc += t
     if np.isinf(acc).any():
         acc = np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
-    return mean, 2.0 * acc
+    return 2.0 * acc
+
+
+def _shear_moments(v_u):
+    """Mean and variance of 2 S:S (eq. 3.5) for independent components of variances v_u[i, j]."""
+    v = v_u.reshape((9,) + v_u.shape[2:])
+    return np.tensordot(np.diag(_A_SHEAR), v, axes=1), _shear_variance(v)
+
+
+# Cells per block of the cell-by-cell part of noise_floor: some twenty arrays of 64 kB stay in cache.
+_BLOCK = 8192
 
 
 def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, positions="poisson"):
@@ -518,22 +526,49 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
     if kappa is None:
         kappa = method_kappa(ds)
     v_t, v_u, v_e = _component_variances(ds, kappa, positions)
-    eps, d_p, theta = _values(ds, "eps_s"), _values(ds, "d_p"), _values(ds, "theta")
-    g0 = np.asarray(g0, dtype=float)
+    shape = v_t.shape[1:]
+    size = math.prod(shape)
+    v_u = v_u.reshape((9, size))
+    cells = {
+        "v_t": v_t.reshape((3, size)), "v_u": v_u, "v_e": v_e.reshape((3, size)),
+        "mW": np.tensordot(np.diag(_A_SHEAR), v_u, axes=1),  # BLAS, on the whole grid as always
+        "eps": _values(ds, "eps_s"), "d_p": _values(ds, "d_p"), "theta": _values(ds, "theta"),
+        "n": _values(ds, "n"), "g0": np.asarray(g0, dtype=float),
+    }
+    if "u_x" in ds:
+        cells.update({f"u_{a}": _values(ds, f"u_{a}") for a in AXES})
+    flat = ("v_t", "v_u", "v_e", "mW")  # already (components, cells) or (cells,)
+    cells = {k: (v if k in flat else np.broadcast_to(v, shape).reshape(-1)) for k, v in cells.items()}
+    out = {}
+    for start in range(0, size, _BLOCK):
+        block = slice(start, start + _BLOCK)
+        part = _floor_cells({k: v[..., block] for k, v in cells.items()}, quantile, restitution)
+        for k, v in part.items():
+            if k not in out:
+                out[k] = np.empty(size, dtype=v.dtype)
+            out[k][block] = v
+    if not out:  # no cells
+        out = _floor_cells(cells, quantile, restitution)
+    return {k: v.reshape(shape) for k, v in out.items()}
+
+
+def _floor_cells(c, quantile, restitution):
+    """noise_floor cell by cell, on flat blocks of cells ``c`` (a dict of arrays)."""
+    eps, d_p, theta, g0 = c["eps"], c["d_p"], c["theta"], c["g0"]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        D = entropy_denominator(_values(ds, "n"), theta)
+        D = entropy_denominator(c["n"], theta)
         D = np.where(D > 0, D, np.nan)
-        mT, varT = _diag_form(v_t)
-        mW, varW = _shear_moments(v_u)
-        mE, varE = _diag_form(v_e)
-        mF, varF = _diag_form(v_u.reshape((9,) + v_u.shape[2:]))
+        mT, varT = _diag_form(c["v_t"])
+        mW, varW = c["mW"], _shear_variance(c["v_u"])
+        mE, varE = _diag_form(c["v_e"])
+        mF, varF = _diag_form(c["v_u"])
         if quantile is None:
             qT, qW, qE, qF = mT, mW, mE, mF
         else:
             qT, qW, qE, qF = (_quantile(m, v, quantile) for m, v in ((mT, varT), (mW, varW), (mE, varE), (mF, varF)))
         cT = entropy_thermal(d_p, eps, g0, 1.0, D)  # I_s_T per unit |grad ln theta|^2
         cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
-        speed = np.sqrt(sum(_values(ds, f"u_{a}") ** 2 for a in AXES)) if "u_x" in ds else np.nan
+        speed = np.sqrt(sum(c[f"u_{a}"] ** 2 for a in AXES)) if "u_x" in c else np.nan
         out = {
             "I_s_T": cT * qT,
             "I_s_vel": cW * qW,
