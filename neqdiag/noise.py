@@ -104,33 +104,26 @@ def _stencil_variance(var, valid, axis, h, periodic):
     return np.select(conds, [central, fwd2, bwd2, fwd1, bwd1], np.nan) / h**2
 
 
-# Squared stencil coefficients per stencil case as weights w0 of s[i], w1 of s[i+1] + s[i-1], w2+ of
-# s[i+2] and w2- of s[i-2], where s is zero in invalid cells and beyond a non-periodic edge, so that
-# the one neighbour at distance 1 that a one-sided stencil leaves out adds an exact zero. Summed as
-# ((w0 s + w1 (s+1 + s-1)) + w2+ s+2) + w2- s-2, every case performs exactly the operations of
-# _stencil_variance: central 0.25 (s+1 + s-1); second order (2.25 s + 4 s+-1) + 0.25 s+-2; first
-# order s + s+-1; no stencil NaN (from w0; the other weights are then irrelevant).
-_CASES = np.array([
-    [0.0, 0.25, 0.0, 0.0],     # central
-    [2.25, 4.0, 0.25, 0.0],    # one-sided second order, forward
-    [2.25, 4.0, 0.0, 0.25],    # one-sided second order, backward
-    [1.0, 1.0, 0.0, 0.0],      # one-sided first order, forward
-    [1.0, 1.0, 0.0, 0.0],      # one-sided first order, backward
-    [np.nan, 0.0, 0.0, 0.0],   # no stencil
-])
+# The stencils of gradients.py in order of preference (see _stencil_variance) and their squared
+# coefficients as weights w0 of s[i] and w1 of s[i+1] + s[i-1]; the one-sided second-order stencils
+# add 0.25 s[i+-2]. s is zero in invalid cells and beyond a non-periodic edge, so in s[i+1] + s[i-1]
+# the neighbour that a one-sided stencil leaves out adds an exact zero.
+CENTRAL, FORWARD2, BACKWARD2, FORWARD1, BACKWARD1, NO_STENCIL = range(6)
+_W0 = np.array([0.0, 2.25, 2.25, 1.0, 1.0, np.nan])
+_W1 = np.array([0.25, 4.0, 4.0, 1.0, 1.0, 0.0])
 
 
 def _case_of_code():
     """Stencil case for each validity pattern code = 16 v[i] + 8 v[i+1] + 4 v[i-1] + 2 v[i+2] + v[i-2]."""
-    case = np.full(32, 5, dtype=np.intp)
+    case = np.full(32, NO_STENCIL, dtype=np.int8)
     for code in range(32):
         v0, vp1, vm1, vp2, vm2 = ((code >> b) & 1 for b in (4, 3, 2, 1, 0))
         tests = [v0 and vm1 and vp1, v0 and vp1 and vp2, v0 and vm1 and vm2, v0 and vp1, v0 and vm1]
-        case[code] = next((k for k, t in enumerate(tests) if t), 5)
+        case[code] = next((k for k, t in enumerate(tests) if t), NO_STENCIL)
     return case
 
 
-_WEIGHTS_OF_CODE = np.ascontiguousarray(_CASES[_case_of_code()].T)  # (4, 32)
+_CASE_OF_CODE = _case_of_code()
 
 
 def _slab(ndim, axis, start, stop):
@@ -167,90 +160,90 @@ def _shift(a, axis, k, periodic, out=None):
     return out
 
 
-def _stencil_weights(valid, axis, periodic):
-    """Per-cell weights (w0, w1, w2+, w2-) of the stencils gradients.py uses with ``valid`` (see _CASES).
-
-    Each weight is None (zero in every cell), a float (the same in every
-    cell) or an array that broadcasts against ``valid``. Where every cell is
-    valid the weights depend on the position along the axis only.
-    """
-    if valid.all():
-        line = [1] * valid.ndim
-        line[axis] = valid.shape[axis]
-        return _stencil_weights_of(np.ones(line, bool), axis, periodic, constants=True)
-    return _stencil_weights_of(valid, axis, periodic, constants=False)
-
-
-def _stencil_weights_of(valid, axis, periodic, constants):
+def _stencil_cases(valid, axis, periodic):
+    """Stencil case (CENTRAL ... NO_STENCIL) that gradients.py uses in every cell for the mask ``valid``."""
     code = valid.astype(np.uint8) << 4
     for bit, k in ((3, 1), (2, -1), (1, 2), (0, -2)):
         shifted = _shift(valid, axis, k, periodic).view(np.uint8)
         shifted <<= bit
         code |= shifted
-    index = code.astype(np.intp)
-    weights = [np.take(row, index) for row in _WEIGHTS_OF_CODE]
-    if constants:  # cheap on a line: drop the terms that are zero everywhere, fold constants
-        weights = [None if not w.any() else float(w.flat[0]) if (w == w.flat[0]).all() else w for w in weights]
-    return weights
+    return np.take(_CASE_OF_CODE, code.astype(np.intp))
 
 
-def _is_one(w):
-    return isinstance(w, float) and w == 1.0
+class _Plan:
+    """Where a mask's stencils along one axis are not central, and what they add there.
 
-
-def _stencil_variances(var, valid, axis, h, periodic, weights=None):
-    """:func:`_stencil_variance` of one or more stacked fields (leading axes) sharing the mask ``valid``."""
-    if var.shape[axis + var.ndim - valid.ndim] == 1:
-        return np.zeros(var.shape)
-    s = np.where(valid, var, 0.0)
-    if weights is None:
-        weights = _stencil_weights(valid, axis, periodic)
-    return _apply_stencil(s, valid, weights, axis, h, periodic)
-
-
-def _apply_stencil(s, valid, weights, axis, h, periodic, out=None):
-    """Stencil variance of the masked values ``s`` (zero where not ``valid``), one or more stacked fields.
-
-    The variance is linear in ``s`` for a fixed mask, so the per-cell
-    stencil weights (:func:`_stencil_weights`) are computed once per mask
-    and applied to every field. A non-finite value (where a zero weight
-    would turn into NaN) goes the straightforward way. ``out``, if given,
-    must be C-contiguous.
+    Central cells, the bulk, take 0.25 (s[i+1] + s[i-1]) from whole-array
+    operations; the other cells (``cells``, flat indices) are evaluated on
+    their own from the weights, and the one-sided second-order ones add
+    0.25 s at their neighbour at distance 2 (``far``: positions in ``cells``,
+    ``far_at``: flat index of that neighbour).
     """
-    lead = s.ndim - valid.ndim
-    if s.shape[axis + lead] == 1:
-        res = np.zeros(s.shape)
-    elif not np.isfinite(s).all():
-        full = np.broadcast_to(valid, s.shape[lead:])
-        flat = s.reshape((-1,) + full.shape)
-        res = np.stack([_stencil_variance(f, full, axis, h, periodic) for f in flat]).reshape(s.shape)
-    else:
-        return _weighted_sum(s, weights, axis + lead, h, periodic, out)
-    if out is None:
-        return res
-    out[...] = res
-    return out
+
+    def __init__(self, valid, axis, periodic):
+        case = _stencil_cases(valid, axis, periodic).reshape(-1)
+        self.none = np.flatnonzero(case == NO_STENCIL)
+        self.cells = np.flatnonzero((case != CENTRAL) & (case != NO_STENCIL))
+        sub = case[self.cells]
+        self.w0, self.w1 = _W0[sub], _W1[sub]
+        n, row = valid.shape[axis], math.prod(valid.shape[axis + 1:])
+        self.far, self.far_at = [], []
+        for which, k in ((FORWARD2, 2), (BACKWARD2, -2)):
+            pos = np.flatnonzero(sub == which)
+            at = self.cells[pos]
+            line = at // row % n + k  # position of the neighbour along the axis (wraps only if periodic)
+            self.far.append(pos)
+            self.far_at.append(at + k * row - n * row * (line >= n) + n * row * (line < 0))
 
 
-def _weighted_sum(s, weights, axis, h, periodic, out):
-    """((w0 s + w1 (s+1 + s-1)) + w2+ s+2) + w2- s-2, divided by h^2, in place (see _CASES)."""
-    w0, w1, w2p, w2m = weights
-    out = _shift(s, axis, 1, periodic, out=out)
-    scratch = _shift(s, axis, -1, periodic)
-    if w1 is None:  # no cell has a stencil (w0 is NaN)
+@functools.lru_cache(maxsize=16)
+def _full_plan(shape, axis, periodic):
+    """The plan of a mask valid everywhere (it depends on the grid only)."""
+    return _Plan(np.ones(shape, bool), axis, periodic)
+
+
+def _stencil_plan(valid, axis, periodic):
+    if valid.all():
+        return _full_plan(valid.shape, axis, periodic)
+    return _Plan(valid, axis, periodic)
+
+
+def _stencil_variances(var, valid, axis, h, periodic, plan=None):
+    """:func:`_stencil_variance` of one or more stacked fields (leading axes) sharing the mask ``valid``."""
+    s = np.where(valid, var, 0.0)
+    if s.shape[axis + s.ndim - valid.ndim] == 1:
+        return np.zeros(s.shape)
+    plan = _stencil_plan(valid, axis, periodic) if plan is None else plan
+    flat = s.reshape((-1,) + valid.shape)
+    return np.stack([_apply_stencil(f, plan, axis, h, periodic) for f in flat]).reshape(s.shape)
+
+
+def _apply_stencil(s, plan, axis, h, periodic, out=None):
+    """Stencil variance of masked values ``s`` (zero where not valid; shaped like the mask of ``plan``).
+
+    The variance is linear in ``s`` for a fixed mask, so the cases are found
+    once per mask (:class:`_Plan`) and applied to every field. Each cell
+    performs exactly the operations of :func:`_stencil_variance`. ``out``,
+    if given, must be C-contiguous.
+    """
+    if s.shape[axis] == 1:
+        if out is None:
+            return np.zeros(s.shape)
         out[...] = 0.0
-    else:
-        out += scratch
-        if not _is_one(w1):
-            out *= w1
-    if w0 is not None:
-        out += np.multiply(s, w0, out=scratch) if not _is_one(w0) else s
-    for w, k in ((w2p, 2), (w2m, -2)):
-        if w is not None:
-            t = _shift(s, axis, k, periodic, out=scratch)
-            if not _is_one(w):
-                t *= w
-            out += t
+        return out
+    out = _shift(s, axis, 1, periodic, out=out)
+    out += _shift(s, axis, -1, periodic)
+    flat, res = s.reshape(-1), out.reshape(-1)
+    if plan.cells.size:
+        part = plan.w1 * res[plan.cells]
+        part += plan.w0 * flat[plan.cells]  # w0 s + w1 (s[i+1] + s[i-1])
+        for pos, at in zip(plan.far, plan.far_at):
+            if pos.size:
+                part[pos] += 0.25 * flat[at]
+    out *= 0.25
+    if plan.cells.size:
+        res[plan.cells] = part
+    res[plan.none] = np.nan
     out /= h**2
     return out
 
@@ -429,18 +422,17 @@ def _component_variances(ds, kappa, positions="poisson"):
     v_t = np.empty((3,) + shape)
     v_u = np.empty((3, 3) + shape)
     v_e = np.empty((3,) + shape)
+    every = np.ones(shape, bool)  # every cell holds an eps_s
     for j in range(3):
         ax = off + j
-        line = [1] * N.ndim
-        line[ax] = shape[ax]  # every cell holds an eps_s: the stencils depend on the position only
-        every = np.ones(line, bool)
-        for s, ok, k, v in ((s_t, ok_t, "theta", v_t[j]), (s_u, ok_u, "u", v_u[:, j]), (var_eps, every, "eps_s", v_e[j])):
-            w = _stencil_weights(ok, ax, periodic[j]) if shape[ax] > 1 else None
-            sv = _apply_stencil(s, ok, w, ax, h[j], periodic[j])
-            if kappa[k] == 1.0:
-                v[...] = sv
-            else:
-                np.multiply(kappa[k], sv, out=v)
+        fields = (("theta", ok_t, [(s_t, v_t[j])]), ("u", ok_u, [(s_u[i], v_u[i, j]) for i in range(3)]),
+                  ("eps_s", every, [(var_eps, v_e[j])]))
+        for k, ok, pairs in fields:
+            plan = _stencil_plan(ok, ax, periodic[j]) if shape[ax] > 1 else None
+            for s, v in pairs:
+                _apply_stencil(s, plan, ax, h[j], periodic[j], out=v)
+                if kappa[k] != 1.0:
+                    v *= kappa[k]
     with np.errstate(divide="ignore", invalid="ignore"):
         v_t /= theta**2
     return v_t, v_u, v_e
@@ -472,8 +464,11 @@ def _shear_variance(v):
     acc = np.zeros(v.shape[1:])
     t = np.empty_like(acc)
     for k, l, a2 in _SHEAR_TERMS:
-        np.multiply(v[k], a2, out=t)
-        t *= v[l]
+        if a2 == 1.0:  # v_k * 1.0 is v_k
+            np.multiply(v[k], v[l], out=t)
+        else:
+            np.multiply(v[k], a2, out=t)
+            t *= v[l]
         acc += t
     if np.isinf(acc).any():
         acc = np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
@@ -521,10 +516,16 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
         ``I_s`` when ``restitution`` is given. NaN where the cell has no
         particles or fewer than two (theta undefined).
     """
+    return _noise_floor(ds, g0, quantile, restitution, kappa, positions, FLOOR_CRITERIA)
+
+
+def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted):
+    """:func:`noise_floor` of the criteria in ``wanted`` only (I_s only with ``restitution``)."""
     if positions not in POSITIONS:
         raise NeqdiagError(f"unknown positions statistics {positions!r}; expected one of {', '.join(POSITIONS)}")
     if kappa is None:
         kappa = method_kappa(ds)
+    wanted = tuple(c for c in FLOOR_CRITERIA if c in wanted and (c != "I_s" or restitution is not None))
     v_t, v_u, v_e = _component_variances(ds, kappa, positions)
     shape = v_t.shape[1:]
     size = math.prod(shape)
@@ -542,44 +543,48 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
     out = {}
     for start in range(0, size, _BLOCK):
         block = slice(start, start + _BLOCK)
-        part = _floor_cells({k: v[..., block] for k, v in cells.items()}, quantile, restitution)
+        part = _floor_cells({k: v[..., block] for k, v in cells.items()}, quantile, restitution, wanted)
         for k, v in part.items():
             if k not in out:
                 out[k] = np.empty(size, dtype=v.dtype)
             out[k][block] = v
     if not out:  # no cells
-        out = _floor_cells(cells, quantile, restitution)
+        out = _floor_cells(cells, quantile, restitution, wanted)
     return {k: v.reshape(shape) for k, v in out.items()}
 
 
-def _floor_cells(c, quantile, restitution):
+def _floor_cells(c, quantile, restitution, wanted):
     """noise_floor cell by cell, on flat blocks of cells ``c`` (a dict of arrays)."""
     eps, d_p, theta, g0 = c["eps"], c["d_p"], c["theta"], c["g0"]
+
+    def pick(m, v):
+        return m if quantile is None else _quantile(m, v, quantile)
+
+    out = {}
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         D = entropy_denominator(c["n"], theta)
         D = np.where(D > 0, D, np.nan)
         mT, varT = _diag_form(c["v_t"])
-        mW, varW = c["mW"], _shear_variance(c["v_u"])
-        mE, varE = _diag_form(c["v_e"])
-        mF, varF = _diag_form(c["v_u"])
-        if quantile is None:
-            qT, qW, qE, qF = mT, mW, mE, mF
-        else:
-            qT, qW, qE, qF = (_quantile(m, v, quantile) for m, v in ((mT, varT), (mW, varW), (mE, varE), (mF, varF)))
+        if {"I_s_T", "Kn_gran"} & set(wanted):
+            qT = pick(mT, varT)
+        if {"I_s", "I_s_vel"} & set(wanted):
+            mW, varW = c["mW"], _shear_variance(c["v_u"])
+            cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
         cT = entropy_thermal(d_p, eps, g0, 1.0, D)  # I_s_T per unit |grad ln theta|^2
-        cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
-        speed = np.sqrt(sum(c[f"u_{a}"] ** 2 for a in AXES)) if "u_x" in c else np.nan
-        out = {
-            "I_s_T": cT * qT,
-            "I_s_vel": cW * qW,
-            "Kn_frac": knudsen_frac(d_p, g0, eps, np.sqrt(qE)),
-            "Kn_gran": knudsen_gran(d_p, g0, eps, theta * np.sqrt(qT), theta),
-            "Kn_vel": knudsen_vel(d_p, g0, eps, np.sqrt(qF), speed),
-        }
-        if restitution is not None:
+        if "I_s_T" in wanted:
+            out["I_s_T"] = cT * qT
+        if "I_s_vel" in wanted:
+            out["I_s_vel"] = cW * pick(mW, varW)
+        if "Kn_frac" in wanted:
+            out["Kn_frac"] = knudsen_frac(d_p, g0, eps, np.sqrt(pick(*_diag_form(c["v_e"]))))
+        if "Kn_gran" in wanted:
+            out["Kn_gran"] = knudsen_gran(d_p, g0, eps, theta * np.sqrt(qT), theta)
+        if "Kn_vel" in wanted:
+            speed = np.sqrt(sum(c[f"u_{a}"] ** 2 for a in AXES)) if "u_x" in c else np.nan
+            out["Kn_vel"] = knudsen_vel(d_p, g0, eps, np.sqrt(pick(*_diag_form(c["v_u"]))), speed)
+        if "I_s" in wanted:
             mI, varI = cT * mT + cW * mW, cT**2 * varT + cW**2 * varW
-            both = mI if quantile is None else _quantile(mI, varI, quantile)
-            out["I_s"] = entropy_inelastic(restitution, D) + both
+            out["I_s"] = entropy_inelastic(restitution, D) + pick(mI, varI)
     return out
 
 
@@ -653,8 +658,7 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, 
     does not exceed the floor. Cells with fewer than two particles are left
     to their own flags.
     """
-    floors = noise_floor(fields, _values(crit, "g0"), quantile=quantile, restitution=restitution,
-                         positions=positions, kappa=kappa)
+    floors = _noise_floor(fields, _values(crit, "g0"), quantile, restitution, kappa, positions, wanted)
     count = _values(fields, "count")
     variables, below = {}, {}
     for c in wanted:
