@@ -62,7 +62,6 @@ from scipy import stats
 from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
                        knudsen_frac, knudsen_gran, knudsen_vel)
 from .errors import NeqdiagError
-from .gradients import _shifted
 from .grid import AXES
 
 __all__ = ["noise_floor", "floor_fields", "structure_factor", "calibrate", "method_kappa", "POSITIONS",
@@ -82,32 +81,12 @@ def _shear_form():
 _A_SHEAR = _shear_form()
 
 
-def _stencil_variance(var, valid, axis, h, periodic):
-    """Variance of the finite difference of gradients.py for cell values of variance ``var``.
-
-    The straightforward form, one field at a time; :func:`_stencil_variances`
-    gives the same values faster and falls back to this one.
-    """
-    n = var.shape[axis]
-    if n == 1:
-        return np.zeros(var.shape)
-    s = np.where(valid, var, 0.0)
-    sm1, vm1 = _shifted(s, valid, axis, -1, periodic)
-    sp1, vp1 = _shifted(s, valid, axis, +1, periodic)
-    sm2, vm2 = _shifted(s, valid, axis, -2, periodic)
-    sp2, vp2 = _shifted(s, valid, axis, +2, periodic)
-    central = 0.25 * (sp1 + sm1)
-    fwd2 = 2.25 * s + 4.0 * sp1 + 0.25 * sp2
-    bwd2 = 2.25 * s + 4.0 * sm1 + 0.25 * sm2
-    fwd1, bwd1 = sp1 + s, sm1 + s
-    conds = [valid & vm1 & vp1, valid & vp1 & vp2, valid & vm1 & vm2, valid & vp1, valid & vm1]
-    return np.select(conds, [central, fwd2, bwd2, fwd1, bwd1], np.nan) / h**2
-
-
-# The stencils of gradients.py in order of preference (see _stencil_variance) and their squared
-# coefficients as weights w0 of s[i] and w1 of s[i+1] + s[i-1]; the one-sided second-order stencils
-# add 0.25 s[i+-2]. s is zero in invalid cells and beyond a non-periodic edge, so in s[i+1] + s[i-1]
-# the neighbour that a one-sided stencil leaves out adds an exact zero.
+# The stencils of gradients.py in order of preference and their squared coefficients, as weights w0
+# of s[i] and w1 of s[i+1] + s[i-1]; the one-sided second-order stencils add 0.25 s[i+-2]. s is zero
+# in invalid cells and beyond a non-periodic edge, so in s[i+1] + s[i-1] the neighbour that a
+# one-sided stencil leaves out adds an exact zero. Each case thus performs the operations of the
+# straightforward form (tests/test_noise.py): central 0.25 (s[i+1] + s[i-1]); second order
+# (2.25 s[i] + 4 s[i+-1]) + 0.25 s[i+-2]; first order s[i+-1] + s[i]; all divided by h^2.
 CENTRAL, FORWARD2, BACKWARD2, FORWARD1, BACKWARD1, NO_STENCIL = range(6)
 _W0 = np.array([0.0, 2.25, 2.25, 1.0, 1.0, np.nan])
 _W1 = np.array([0.25, 4.0, 4.0, 1.0, 1.0, 0.0])
@@ -208,14 +187,11 @@ def _stencil_plan(valid, axis, periodic):
     return _Plan(valid, axis, periodic)
 
 
-def _stencil_variances(var, valid, axis, h, periodic, plan=None):
-    """:func:`_stencil_variance` of one or more stacked fields (leading axes) sharing the mask ``valid``."""
+def _stencil_variance(var, valid, axis, h, periodic):
+    """Variance of the finite difference of gradients.py for cell values of variance ``var``."""
     s = np.where(valid, var, 0.0)
-    if s.shape[axis + s.ndim - valid.ndim] == 1:
-        return np.zeros(s.shape)
-    plan = _stencil_plan(valid, axis, periodic) if plan is None else plan
-    flat = s.reshape((-1,) + valid.shape)
-    return np.stack([_apply_stencil(f, plan, axis, h, periodic) for f in flat]).reshape(s.shape)
+    plan = _stencil_plan(valid, axis, periodic) if var.shape[axis] > 1 else None
+    return _apply_stencil(s, plan, axis, h, periodic)
 
 
 def _apply_stencil(s, plan, axis, h, periodic, out=None):
@@ -223,8 +199,8 @@ def _apply_stencil(s, plan, axis, h, periodic, out=None):
 
     The variance is linear in ``s`` for a fixed mask, so the cases are found
     once per mask (:class:`_Plan`) and applied to every field. Each cell
-    performs exactly the operations of :func:`_stencil_variance`. ``out``,
-    if given, must be C-contiguous.
+    performs exactly the operations of the straightforward form (see
+    _W0). ``out``, if given, must be C-contiguous.
     """
     if s.shape[axis] == 1:
         if out is None:
@@ -306,13 +282,15 @@ def _interp_uniform(x, xp, fp, slopes, inv_step):
 def chi2_ppf_fast(q, nu):
     """chi2.ppf(q, nu) by interpolation in log nu (nu clipped to [0.1, 1e7])."""
     lognu, table, slopes, inv_step = _chi2_interp(float(q))
-    nu = np.clip(nu, 0.1, 1e7)
+    nu = np.asarray(nu, dtype=float)
+    shape = nu.shape
+    nu = np.clip(nu.reshape(-1), 0.1, 1e7)
     x = np.log(nu)
     np.clip(x, lognu[0], lognu[-1], out=x)  # a no-op unless log rounds across the end nodes
     out = _interp_uniform(x, lognu, table, slopes, inv_step)
     np.exp(out, out=out)
     out *= nu
-    return out
+    return out.reshape(shape) if shape else out[0]
 
 
 def _quantile_reference(mean, var, q):
@@ -337,6 +315,8 @@ def _quantile(mean, var, q):
     variance, underflow, infinities) are handed to the reference.
     """
     mean, var = np.broadcast_arrays(np.asarray(mean, dtype=float), np.asarray(var, dtype=float))
+    shape = mean.shape
+    mean, var = mean.reshape(-1), var.reshape(-1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
         nu = np.multiply(mean, mean)
         nu *= 2.0
@@ -351,8 +331,8 @@ def _quantile(mean, var, q):
         plain &= mean == mean  # not plain and not NaN
     other = np.flatnonzero(plain)
     if other.size:
-        out.reshape(-1)[other] = _quantile_reference(mean.reshape(-1)[other], var.reshape(-1)[other], q)
-    return out
+        out[other] = _quantile_reference(mean[other], var[other], q)
+    return out.reshape(shape)
 
 
 POSITIONS = ("poisson", "hard_sphere")
@@ -481,8 +461,9 @@ def _shear_moments(v_u):
     return np.tensordot(np.diag(_A_SHEAR), v, axes=1), _shear_variance(v)
 
 
-# Cells per block of the cell-by-cell part of noise_floor: some twenty arrays of 64 kB stay in cache.
-_BLOCK = 8192
+# Cells per block of the cell-by-cell part of noise_floor: its twenty-odd arrays of 96 kB stay in the
+# L2 cache and below malloc's mmap threshold (128 kB).
+_BLOCK = 12288
 
 
 def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, positions="poisson"):

@@ -192,3 +192,244 @@ def test_fast_chi2_quantile_matches_scipy():
     nu = np.logspace(-1, 7, 5001)
     for q in (0.9, 0.95, 0.99):
         np.testing.assert_allclose(chi2_ppf_fast(q, nu), stats.chi2.ppf(q, nu), rtol=1e-7)
+
+
+# --- the fast paths of neqdiag.noise against the straightforward forms they replace ---------------
+# Every fast path performs, cell by cell, the same floating-point operations in the same order as
+# the forms below (the stencil weights add exact zeros, the table lookup is np.interp's own formula,
+# the shear variance adds einsum's non-zero terms in einsum's order), so results must be identical
+# to the bit, NaN for NaN; only the shear variance is compared with a tolerance (einsum's internal
+# summation order is numpy's to change: 21 non-negative terms, at most 21 roundings of 1.1e-16).
+
+
+def _ref_shifted(f, valid, axis, k, periodic):
+    n = f.shape[axis]
+    idx = np.arange(n) + k
+    inside = np.ones(n, bool) if periodic else (idx >= 0) & (idx < n)
+    idx = idx % n if periodic else np.clip(idx, 0, n - 1)
+    shape = [1] * f.ndim
+    shape[axis] = n
+    return np.take(f, idx, axis=axis), np.take(valid, idx, axis=axis) & inside.reshape(shape)
+
+
+def _ref_stencil_variance(var, valid, axis, h, periodic):
+    """The variance of gradients.py's finite difference, case by case with np.select."""
+    if var.shape[axis] == 1:
+        return np.zeros(var.shape)
+    s = np.where(valid, var, 0.0)
+    sm1, vm1 = _ref_shifted(s, valid, axis, -1, periodic)
+    sp1, vp1 = _ref_shifted(s, valid, axis, +1, periodic)
+    sm2, vm2 = _ref_shifted(s, valid, axis, -2, periodic)
+    sp2, vp2 = _ref_shifted(s, valid, axis, +2, periodic)
+    cases = [0.25 * (sp1 + sm1), 2.25 * s + 4.0 * sp1 + 0.25 * sp2, 2.25 * s + 4.0 * sm1 + 0.25 * sm2,
+             sp1 + s, sm1 + s]
+    conds = [valid & vm1 & vp1, valid & vp1 & vp2, valid & vm1 & vm2, valid & vp1, valid & vm1]
+    return np.select(conds, cases, np.nan) / h**2
+
+
+def _ref_quantile(mean, var, q):
+    from neqdiag.noise import _chi2_table
+
+    lognu, table = _chi2_table(q)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nu = np.where(var > 0, 2.0 * mean**2 / np.where(var > 0, var, 1.0), np.inf)
+        scale = np.where(mean > 0, mean / nu, 0.0)
+        arg = np.clip(np.where(np.isfinite(nu) & (nu > 0), nu, 1.0), 0.1, 1e7)
+        out = scale * (np.exp(np.interp(np.log(arg), lognu, table)) * arg)
+    return np.where(np.isfinite(nu), out, mean)
+
+
+def _ref_noise_floor(ds, g0, quantile, restitution, kappa, positions="poisson"):
+    """noise_floor as first written: whole arrays, np.select stencils, np.interp, einsum."""
+    from neqdiag.criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
+                                  knudsen_frac, knudsen_gran, knudsen_vel)
+    from neqdiag.noise import _A_SHEAR, structure_factor
+
+    h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
+    periodic = [bool(p) for p in np.atleast_1d(ds.attrs["periodic"])]
+    N, theta, eps = ds["count"].values, ds["theta"].values, ds["eps_s"].values
+    mass = ds.attrs.get("weighting") == "mass" and "n_eff" in ds
+    Nv = ds["n_eff"].values if mass and ds.attrs.get("binning_method") in ("centre", "exact") else N
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
+        var_lnt = 2.0 / (3.0 * nm1)
+        true_factor = 1.0 if ds.attrs.get("theta_estimator") == "unbiased" else Nv / nm1
+        var_eps = np.where(N > 0, eps**2 / np.where(N > 0, N, 1.0), 0.0)
+        if positions == "hard_sphere":
+            var_eps = var_eps * structure_factor(eps)
+    off = N.ndim - 3
+    sv = _ref_stencil_variance
+    v_t = np.stack([kappa["theta"] * sv(np.nan_to_num(var_lnt * theta**2), N >= 2, off + j, h[j], periodic[j])
+                    for j in range(3)])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v_t = v_t / theta**2
+    v_u = np.zeros((3, 3) + N.shape)
+    for i, a in enumerate("xyz"):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            var_u = np.nan_to_num(ds[f"theta_{a}"].values * true_factor / Nv)
+        for j in range(3):
+            v_u[i, j] = kappa["u"] * sv(var_u, N >= 1, off + j, h[j], periodic[j])
+    v_e = np.stack([kappa["eps_s"] * sv(var_eps, np.ones(N.shape, bool), off + j, h[j], periodic[j])
+                    for j in range(3)])
+    v9 = v_u.reshape((9,) + N.shape)
+    d_p, g0 = ds["d_p"].values, np.asarray(g0, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        D = entropy_denominator(ds["n"].values, theta)
+        D = np.where(D > 0, D, np.nan)
+        mT, varT = np.sum(v_t, axis=0), 2.0 * np.sum(v_t**2, axis=0)
+        mW = np.tensordot(np.diag(_A_SHEAR), v9, axes=1)
+        varW = 2.0 * np.einsum("k...,kl,l...->...", v9, _A_SHEAR**2, v9)
+        mE, varE = np.sum(v_e, axis=0), 2.0 * np.sum(v_e**2, axis=0)
+        mF, varF = np.sum(v9, axis=0), 2.0 * np.sum(v9**2, axis=0)
+        pick = (lambda m, v: m) if quantile is None else (lambda m, v: _ref_quantile(m, v, quantile))
+        cT = entropy_thermal(d_p, eps, g0, 1.0, D)
+        cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)
+        speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in "xyz"))
+        return {
+            "I_s_T": cT * pick(mT, varT),
+            "I_s_vel": cW * pick(mW, varW),
+            "Kn_frac": knudsen_frac(d_p, g0, eps, np.sqrt(pick(mE, varE))),
+            "Kn_gran": knudsen_gran(d_p, g0, eps, theta * np.sqrt(pick(mT, varT)), theta),
+            "Kn_vel": knudsen_vel(d_p, g0, eps, np.sqrt(pick(mF, varF)), speed),
+            "I_s": entropy_inelastic(restitution, D) + pick(cT * mT + cW * mW, cT**2 * varT + cW**2 * varW),
+        }
+
+
+def _random_masks(rng, shape):
+    yield np.ones(shape, bool)
+    yield np.zeros(shape, bool)
+    for p in (0.97, 0.85, 0.5, 0.15):
+        yield rng.random(shape) < p
+
+
+@pytest.mark.parametrize("shape", [(9, 7, 6), (5, 1, 4), (2, 3, 4), (1, 1, 8), (2, 4, 5, 3)])
+def test_stencil_variance_is_the_straightforward_form(shape):
+    """Per-mask plans give np.select's values to the bit: every mask density, periodic or not, 1-2 cell axes."""
+    from neqdiag.noise import _stencil_variance
+
+    rng = np.random.default_rng(sum(shape))
+    var = rng.random(shape) * 10.0 ** rng.integers(-6, 6, shape)
+    var[rng.random(shape) < 0.1] = 0.0
+    for valid in _random_masks(rng, shape):
+        for axis in range(len(shape) - 3, len(shape)):
+            for periodic in (False, True):
+                fast = _stencil_variance(var, valid, axis, 0.3, periodic)
+                np.testing.assert_array_equal(fast, _ref_stencil_variance(var, valid, axis, 0.3, periodic))
+
+
+def test_stencil_variance_propagates_infinities_like_the_straightforward_form():
+    """A huge (inf) variance reaches exactly the cells whose stencil reads it; invalid cells read 0."""
+    from neqdiag.noise import _stencil_variance
+
+    rng = np.random.default_rng(3)
+    var = rng.random((8, 6, 5))
+    var[2, 3, 1] = np.inf
+    for valid in _random_masks(rng, var.shape):
+        for axis, periodic in ((0, False), (1, True), (2, False)):
+            np.testing.assert_array_equal(_stencil_variance(var, valid, axis, 1.0, periodic),
+                                          _ref_stencil_variance(var, valid, axis, 1.0, periodic))
+
+
+def test_table_lookup_is_np_interp():
+    """Index arithmetic on the uniform log-nu table returns np.interp's value, also at and next to nodes."""
+    from neqdiag.noise import _chi2_table, chi2_ppf_fast
+
+    lognu, table = _chi2_table(0.95)
+    rng = np.random.default_rng(0)
+    nodes = np.exp(lognu[rng.integers(0, len(lognu), 2000)])
+    nu = np.concatenate([
+        np.logspace(-3, 9, 20001), rng.uniform(0.05, 2e7, 5000), nodes, np.nextafter(nodes, 0), np.nextafter(nodes, 1e9),
+        [0.0, -1.0, 0.1, 1e7, np.nextafter(0.1, 1), np.nextafter(1e7, 0), np.inf, 1.0, 0.5, 3.0, np.nan]])
+    arg = np.clip(nu, 0.1, 1e7)
+    expected = np.exp(np.interp(np.log(arg), lognu, table)) * arg
+    np.testing.assert_array_equal(chi2_ppf_fast(0.95, nu), expected)
+    assert chi2_ppf_fast(0.95, 3.0) == expected[-2] and np.ndim(chi2_ppf_fast(0.95, 3.0)) == 0
+    # in log nu itself: exactly at every node, one ulp either side, the ends, NaN
+    from neqdiag.noise import _chi2_interp, _interp_uniform
+
+    xp, fp, slopes, inv_step = _chi2_interp(0.95)
+    x = np.concatenate([xp, np.nextafter(xp[1:], -np.inf), np.nextafter(xp[:-1], np.inf),
+                        rng.uniform(xp[0], xp[-1], 5000), [np.nan]])
+    np.testing.assert_array_equal(_interp_uniform(x, xp, fp, slopes, inv_step), np.interp(x, xp, fp))
+
+
+def test_quantile_is_the_guarded_form():
+    """The unguarded fast path plus the reference on special cells equals the fully guarded form to the bit."""
+    rng = np.random.default_rng(1)
+    mean = rng.random(4000) * 10.0 ** rng.integers(-8, 4, 4000)
+    var = 2 * mean**2 / rng.uniform(0.3, 50.0, 4000)
+    mean[:40], var[40:80], var[80:90], mean[90:100] = np.nan, 0.0, np.nan, 0.0
+    mean[100:110], var[110:120], mean[120:130], var[130:140] = 1e-200, 1e-300, np.inf, np.inf
+    mean[140:150], var[150:160] = -1.0, -1.0
+    np.testing.assert_array_equal(_quantile(mean, var, 0.95), _ref_quantile(mean, var, 0.95))
+    np.testing.assert_array_equal(_quantile(mean.reshape(40, 100), var.reshape(40, 100), 0.9),
+                                  _ref_quantile(mean, var, 0.9).reshape(40, 100))
+
+
+def test_shear_variance_is_the_einsum():
+    """2 v^T (A o A) v from its 21 non-zero terms equals the 81-term einsum (rtol: 21 roundings, see above)."""
+    from neqdiag.noise import _A_SHEAR, _shear_variance
+
+    rng = np.random.default_rng(2)
+    v = rng.random((9, 500)) * 10.0 ** rng.integers(-5, 5, (9, 500))
+    v[:, :10] = 0.0
+    v[3, 10:20] = np.nan
+    v[4, 20:30] = np.inf  # einsum's 0 * inf terms make these NaN
+    with np.errstate(invalid="ignore"):
+        ref = 2.0 * np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
+        np.testing.assert_allclose(_shear_variance(v), ref, rtol=21 * 1.2e-16, atol=0)
+
+
+def _frames_with_sparse_cells():
+    """Real LIGGGHTS HCS frames on grids from 62 to 2 particles per cell, and a non-periodic scene with holes."""
+    frames = list(iter_frames([HCS], units="si"))[:2]
+    for n in (4, 12):
+        for s in frames:
+            yield s, Grid.from_box(s.box, (n, n, n), s.periodic)
+    sc = Uniform((9, 7, 1), 3, drift=(0.05, 0.0, 0.0))
+    s = sc.sample(seed=4)
+    box = np.asarray(s.box, float)
+    yield s, Grid(tuple(map(tuple, box)), (9, 7, 1), (False, False, False))
+
+
+@pytest.mark.parametrize("quantile", [None, 0.95])
+def test_floor_is_the_straightforward_floor_on_real_data(quantile):
+    """noise_floor and floor_fields equal the whole-array form to the bit; the below masks are identical."""
+    from neqdiag.noise import floor_fields
+
+    kappa = {"theta": 1.0, "u": 1.0, "eps_s": 1.0}
+    for s, grid in _frames_with_sparse_cells():
+        b = nd.bin_particles(s, grid)
+        m = nd.compute_criteria(b, restitution=0.9, criteria="I_s,Kn_frac,Kn_gran,Kn_vel")
+        ref = _ref_noise_floor(b, m["g0"].values, quantile, 0.9, kappa)
+        got = noise_floor(b, m["g0"].values, quantile=quantile, restitution=0.9, kappa=kappa)
+        assert list(got) == ["I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel", "I_s"]
+        for c in got:
+            np.testing.assert_array_equal(got[c], ref[c], err_msg=c)
+        if quantile is None:
+            continue
+        wanted = ["I_s", "Kn_frac", "Kn_gran", "Kn_vel"]
+        variables, below = floor_fields(b, m, wanted, restitution=0.9, quantile=quantile, kappa=kappa)
+        count = b["count"].values
+        for c in wanted:
+            v = m[c].values
+            with np.errstate(invalid="ignore"):
+                mask = (count >= 2) & np.isfinite(v) & np.isfinite(ref[c]) & (v <= ref[c])
+            np.testing.assert_array_equal(below[c], mask, err_msg=c)
+            np.testing.assert_array_equal(variables[f"{c}_floor"][1], np.where(count >= 2, ref[c], np.nan))
+
+
+def test_floor_of_calibrated_mappings_and_hard_spheres_is_the_straightforward_floor():
+    """kappa != 1 (gaussian mapping), mass weights (n_eff) and hard-sphere counts: identical to the bit."""
+    sc = Uniform((6, 5, 4), 6, drift=(0.05, 0.0, 0.0))
+    s = sc.sample(seed=7)
+    s.masses = np.random.default_rng(8).lognormal(0.0, 0.5, s.n_particles)
+    for method, weighting in (("gaussian", "number"), ("centre", "mass")):
+        b = nd.bin_particles(s, sc.grid, method=method, weighting=weighting)
+        m = nd.compute_criteria(b, restitution=0.9, criteria="I_s,Kn_frac,Kn_gran,Kn_vel")
+        kappa = nd.noise.method_kappa(b)
+        for positions in ("poisson", "hard_sphere"):
+            ref = _ref_noise_floor(b, m["g0"].values, 0.95, 0.9, kappa, positions)
+            got = noise_floor(b, m["g0"].values, quantile=0.95, restitution=0.9, positions=positions)
+            for c in got:
+                np.testing.assert_array_equal(got[c], ref[c], err_msg=(method, weighting, positions, c))
