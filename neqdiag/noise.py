@@ -419,8 +419,17 @@ def _component_variances(ds, kappa, positions="poisson"):
 
 
 def _diag_form(v):
-    """Mean and variance of sum_k g_k^2 with var(g_k) = v[k]."""
-    return np.sum(v, axis=0), 2.0 * np.sum(v**2, axis=0)
+    """Mean and variance of sum_k g_k^2 with var(g_k) = v[k].
+
+    The squares are summed in place in np.sum's order along the first axis
+    (one after the other), without the (k, cells) array of squares.
+    """
+    var = np.multiply(v[0], v[0])
+    sq = np.empty_like(var)
+    for vk in v[1:]:
+        var += np.multiply(vk, vk, out=sq)
+    var *= 2.0
+    return np.sum(v, axis=0), var
 
 
 def _shear_terms():
@@ -461,9 +470,9 @@ def _shear_moments(v_u):
     return np.tensordot(np.diag(_A_SHEAR), v, axes=1), _shear_variance(v)
 
 
-# Cells per block of the cell-by-cell part of noise_floor: its twenty-odd arrays of 96 kB stay in the
-# L2 cache and below malloc's mmap threshold (128 kB).
-_BLOCK = 12288
+# Most cells per block of the cell-by-cell part of noise_floor: its twenty-odd arrays of at most
+# 128 kB stay in the L2 cache.
+_BLOCK = 16384
 
 
 def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, positions="poisson"):
@@ -522,8 +531,9 @@ def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted):
     flat = ("v_t", "v_u", "v_e", "mW")  # already (components, cells) or (cells,)
     cells = {k: (v if k in flat else np.broadcast_to(v, shape).reshape(-1)) for k, v in cells.items()}
     out = {}
-    for start in range(0, size, _BLOCK):
-        block = slice(start, start + _BLOCK)
+    step = -(-size // -(-size // _BLOCK)) if size else 1  # equal blocks of at most _BLOCK cells
+    for start in range(0, size, step):
+        block = slice(start, start + step)
         part = _floor_cells({k: v[..., block] for k, v in cells.items()}, quantile, restitution, wanted)
         for k, v in part.items():
             if k not in out:

@@ -433,3 +433,16 @@ def test_floor_of_calibrated_mappings_and_hard_spheres_is_the_straightforward_fl
             got = noise_floor(b, m["g0"].values, quantile=0.95, restitution=0.9, positions=positions)
             for c in got:
                 np.testing.assert_array_equal(got[c], ref[c], err_msg=(method, weighting, positions, c))
+
+
+def test_floor_of_a_frame_stack_is_the_straightforward_floor():
+    """Dims (frame, x, y, z), a non-periodic grid with empty cells: identical to the bit."""
+    sc = Uniform((7, 5, 4), 2)
+    snaps = [sc.sample(seed=k) for k in range(2)]
+    ds, _ = analyze_frames(snaps, cells=(7, 5, 4), restitution=0.9, criteria="I_s,Kn_frac,Kn_gran,Kn_vel")
+    assert ds["count"].ndim == 4 and np.any(ds["count"].values < 2)
+    kappa = {"theta": 1.0, "u": 1.0, "eps_s": 1.0}
+    ref = _ref_noise_floor(ds, ds["g0"].values, 0.95, 0.9, kappa)
+    got = noise_floor(ds, ds["g0"].values, quantile=0.95, restitution=0.9, kappa=kappa)
+    for c in got:
+        np.testing.assert_array_equal(got[c], ref[c], err_msg=c)
