@@ -139,6 +139,29 @@ def _shift(a, axis, k, periodic, out=None):
     return out
 
 
+def _neighbour_sum(s, axis, periodic, out=None):
+    """s[i+1] + s[i-1] along axis (in this order; zero beyond a non-periodic edge), contiguous.
+
+    One flat addition gives every cell off the axis ends; the two end slabs,
+    whose flat neighbours lie in other rows, are then redone.
+    """
+    s = np.ascontiguousarray(s)
+    out = np.empty_like(s) if out is None else out
+    assert out.flags.c_contiguous and out.shape == s.shape
+    n, row = s.shape[axis], math.prod(s.shape[axis + 1:])
+    flat, dst = s.reshape(-1), out.reshape(-1)
+    np.add(flat[2 * row:], flat[:flat.size - 2 * row], out=dst[row:flat.size - row])
+    first, last = _slab(s.ndim, axis, 0, 1), _slab(s.ndim, axis, n - 1, n)
+    second, before_last = _slab(s.ndim, axis, 1, 2), _slab(s.ndim, axis, n - 2, n - 1)
+    if periodic:
+        np.add(s[second], s[last], out=out[first])
+        np.add(s[first], s[before_last], out=out[last])
+    else:
+        out[first] = s[second]  # s[1] + 0
+        out[last] = s[before_last]  # 0 + s[n - 2]
+    return out
+
+
 def _stencil_cases(valid, axis, periodic):
     """Stencil case (CENTRAL ... NO_STENCIL) that gradients.py uses in every cell for the mask ``valid``."""
     code = valid.astype(np.uint8) << 4
@@ -207,8 +230,7 @@ def _apply_stencil(s, plan, axis, h, periodic, out=None):
             return np.zeros(s.shape)
         out[...] = 0.0
         return out
-    out = _shift(s, axis, 1, periodic, out=out)
-    out += _shift(s, axis, -1, periodic)
+    out = _neighbour_sum(s, axis, periodic, out)
     flat, res = s.reshape(-1), out.reshape(-1)
     if plan.cells.size:
         part = plan.w1 * res[plan.cells]
