@@ -425,16 +425,15 @@ def _component_variances(ds, kappa, positions="poisson"):
     v_u = np.empty((3, 3) + shape)
     v_e = np.empty((3,) + shape)
     every = np.ones(shape, bool)  # every cell holds an eps_s
-    for j in range(3):
-        ax = off + j
-        fields = (("theta", ok_t, [(s_t, v_t[j])]), ("u", ok_u, [(s_u[i], v_u[i, j]) for i in range(3)]),
-                  ("eps_s", every, [(var_eps, v_e[j])]))
-        for k, ok, pairs in fields:
-            plan = _stencil_plan(ok, ax, periodic[j]) if shape[ax] > 1 else None
-            for s, v in pairs:
-                _apply_stencil(s, plan, ax, h[j], periodic[j], out=v)
+    fields = (("theta", ok_t, [(s_t, v_t)]), ("u", ok_u, [(s_u[i], v_u[i]) for i in range(3)]),
+              ("eps_s", every, [(var_eps, v_e)]))
+    for k, ok, pairs in fields:
+        plans = [_stencil_plan(ok, off + j, periodic[j]) if shape[off + j] > 1 else None for j in range(3)]
+        for s, v in pairs:  # field by field, all three axes while s is in cache
+            for j, plan in enumerate(plans):
+                _apply_stencil(s, plan, off + j, h[j], periodic[j], out=v[j])
                 if kappa[k] != 1.0:
-                    v *= kappa[k]
+                    v[j] *= kappa[k]
     with np.errstate(divide="ignore", invalid="ignore"):
         v_t /= theta**2
     return v_t, v_u, v_e
