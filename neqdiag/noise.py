@@ -485,12 +485,6 @@ def _shear_variance(v):
     return 2.0 * acc
 
 
-def _shear_moments(v_u):
-    """Mean and variance of 2 S:S (eq. 3.5) for independent components of variances v_u[i, j]."""
-    v = v_u.reshape((9,) + v_u.shape[2:])
-    return np.tensordot(np.diag(_A_SHEAR), v, axes=1), _shear_variance(v)
-
-
 # Most cells per block of the cell-by-cell part of noise_floor: its twenty-odd arrays of at most
 # 128 kB stay in the L2 cache.
 _BLOCK = 16384
