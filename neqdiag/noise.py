@@ -57,7 +57,7 @@ import functools
 import math
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
                        knudsen_frac, knudsen_gran, knudsen_vel)
@@ -258,7 +258,8 @@ def _chi2_table(q):
     """
     lognu = np.linspace(np.log(0.1), np.log(1e7), 20000)
     nu = np.exp(lognu)
-    return lognu, np.log(stats.chi2.ppf(q, nu) / nu)
+    # chi2.ppf(q, nu) is 2 P^-1(nu / 2, q) (what scipy.stats computes, without importing scipy.stats)
+    return lognu, np.log(2.0 * special.gammaincinv(0.5 * nu, q) / nu)
 
 
 @functools.lru_cache(maxsize=8)

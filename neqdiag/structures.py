@@ -50,9 +50,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
-from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from .errors import NeqdiagError
 from .grid import AXES
@@ -155,6 +152,10 @@ def _label(mask, wrap):
     scipy.ndimage.label does not wrap, so labels that meet across a periodic
     face are merged with a connected-components pass over the label graph.
     """
+    from scipy import ndimage  # here, not at import: scipy.ndimage costs ~0.2 s of every start-up
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     face = ndimage.generate_binary_structure(mask.ndim, 1)
     lab, n = ndimage.label(mask, structure=face)
     if n == 0 or not wrap:
@@ -177,6 +178,8 @@ def _label(mask, wrap):
 
 def _dilate(mask, structure, wrap):
     """Binary dilation; axes in ``wrap`` wrap around, others see False outside."""
+    from scipy import ndimage
+
     if not wrap:
         return ndimage.binary_dilation(mask, structure=structure)
     pad = [(1, 1) if a in wrap else (0, 0) for a in range(mask.ndim)]
@@ -236,6 +239,8 @@ def find_structures(eps_s, count, spacing, *, lo=(0.0, 0.0, 0.0), periodic=(Fals
     above = _freeboard_above(~dilute, wrap, min_bed_fraction)
     top = above.shape[-1] - np.count_nonzero(above, axis=-1)  # cells below the surface per column
     void_lab, n_void = _label(dilute & ~above, wrap)
+    from scipy import ndimage
+
     full = ndimage.generate_binary_structure(red.ndim, red.ndim)
     face = ndimage.generate_binary_structure(red.ndim, 1)
     near_free = _dilate(above, face, wrap)
