@@ -369,13 +369,15 @@ class H5mdReader(IndexedReader):
                 raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
                                  frame=k_pos)
             return None
+        j = int(hit[0])
         if len(hit) > 1:
             # the same step written more than once (a rerun appended to a file): take the
             # occurrence with the rank of this position frame among the position frames of that step
             pos_steps = self._pos.steps
             rank = int(np.count_nonzero(np.asarray(pos_steps[:k_pos]) == step))
-            return el, int(hit[min(rank, len(hit) - 1)])
-        return el, int(hit[0])
+            j = int(hit[min(rank, len(hit) - 1)])
+        _check_sample(el, j, f"particles/{self.group}/{name}", self.path, k_pos)
+        return el, j
 
     def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False):
         """Values of element ``name`` (located by ``_at``) in the present slots, shape and type checked.
@@ -464,8 +466,9 @@ class H5mdReader(IndexedReader):
         if steps is None:
             return value[()], value
         hit = el.hits(step)
-        j = int(hit[0]) if len(hit) else int(np.searchsorted(steps, step, side="right") - 1)
-        return el.sample(max(j, 0)), value
+        j = max(int(hit[0]) if len(hit) else int(np.searchsorted(steps, step, side="right") - 1), 0)
+        _check_sample(el, j, f"particles/{self.group}/box/{name}", self.path, k)
+        return el.sample(j), value
 
     def _frame(self, info):
         k, step = info.index, info.timestep
@@ -558,6 +561,8 @@ class H5mdReader(IndexedReader):
         if lower is not None:
             return lower
         lo = np.zeros(3)
+        if not len(pos):  # no particle to place the box by: the H5MD default origin
+            return lo
         tol = 1e-6 * edges
         # column by column: a reduction over a strided column is several times faster than over axis 0
         pmin = np.array([pos[:, a].min() for a in range(3)])
@@ -595,6 +600,14 @@ def _types(species):
     if species.dtype.kind in "biu" and species.dtype.itemsize <= 4:
         return species.astype(np.int64)  # float64 holds every such integer exactly: the same numbers
     return species.astype(float).astype(np.int64)
+
+
+def _check_sample(el, j, where, path, k):
+    """Refuse a step list longer than the values it indexes (sample ``j`` beyond ``value``)."""
+    n = el.value.shape[0] if el.value.ndim else 0
+    if j >= n:
+        raise InputError(f"{where}/step lists sample {j + 1} for this frame but {where}/value holds {n} "
+                         "sample(s): the file is cut short or inconsistent", path=path, frame=k)
 
 
 def _check_numeric(dataset, where, path):

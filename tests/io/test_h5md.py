@@ -167,3 +167,39 @@ def test_round_trip_with_repeated_timesteps_and_changing_count(tmp_path):
         assert a.n_particles == b.n_particles
         np.testing.assert_array_equal(a.positions, b.positions)
         np.testing.assert_array_equal(a.velocities, b.velocities)
+
+
+def _two_frames(tmp_path):
+    out = tmp_path / "two.h5"
+    write_h5md(out, list(iter_frames(SORTED))[:2])
+    return out
+
+
+def test_step_listing_more_samples_than_value_is_a_clear_error(tmp_path):
+    """velocity/step names two samples, velocity/value holds one: an InputError naming both, not an IndexError."""
+    out = _two_frames(tmp_path)
+    with h5py.File(out, "r+") as f:
+        el = f["particles/all/velocity"] if "all" in f["particles"] else next(iter(f["particles"].values()))["velocity"]
+        first = el["value"][:1]
+        del el["value"]
+        el.create_dataset("value", data=first)
+    frames = iter_frames(str(out))
+    next(frames)
+    with pytest.raises(NeqdiagError, match=r"velocity/step lists sample 2 .* holds 1 sample"):
+        next(frames)
+
+
+def test_frame_with_no_particle_and_no_stored_corner(tmp_path):
+    """Every slot empty (id -1) and no neqdiag_lower: the frame reads as empty at the H5MD origin."""
+    out = _two_frames(tmp_path)
+    with h5py.File(out, "r+") as f:
+        g = next(iter(f["particles"].values()))
+        ids = g["id/value"][()]
+        ids[1] = -1
+        del g["id/value"]
+        g["id"].create_dataset("value", data=ids)
+        if "neqdiag_lower" in g["box"]:
+            del g["box/neqdiag_lower"]
+    snaps = list(iter_frames(str(out)))
+    assert snaps[1].n_particles == 0
+    np.testing.assert_array_equal(snaps[1].box[:, 0], 0.0)
