@@ -15,7 +15,8 @@
  * column holds integers (and writes them as int64 too), tracks a column's smallest and
  * largest value, and writes the velocity quantum of each value: the unit of its last
  * printed digit, from the decade of its leading digit and the column's format, which
- * it reads, as precision.detect_digits does, from the first SAMPLE_ROWS rows.
+ * it reads, as precision.detect_digits does, from the column's first SAMPLE_ROWS tokens
+ * that are not an exact zero (a printed 0 tells nothing of the format) and the zeros before.
  *
  * Numbers are converted exactly: a decimal mantissa m <= 2^53 times a power of ten of
  * at most 22 is one correctly rounded IEEE operation (Clinger's fast path); every
@@ -170,10 +171,11 @@ typedef struct {
     long long *ints;        /* the value as an integer too (id, type), or NULL */
     int minmax;             /* track the smallest and largest value */
     double mn, mx;
-    int settled, qdigits;   /* the printed format is known (after SAMPLE_ROWS rows) */
+    int settled, qdigits;   /* the printed format is known (after SAMPLE_ROWS nonzero tokens) */
+    Py_ssize_t nsample;     /* nonzero tokens read into the format so far */
     double qfixed;          /* >= 0: the quantum of a fixed-point column */
     Py_ssize_t bad;         /* first row failing the integer check, -1 if none */
-    int seen, sig, dmin, dmax, anyexp;  /* printed form over the first SAMPLE_ROWS rows */
+    int seen, sig, dmin, dmax, anyexp;  /* printed form over the sample */
 } target_t;
 
 /* Decade index of a nonzero finite |v| exactly as precision.velocity_quantum finds it:
@@ -190,7 +192,7 @@ static double decade_of_value(double v) {
 
 /* The printed form of one token, as detect_digits' regular expression reads it:
  * [+-]? digits* (. digits*)? ([eE] [+-]? digits+)?, with at least one mantissa digit. */
-static void token_stats(const char *s, const char *e, target_t *t) {
+static int token_stats(const char *s, const char *e, target_t *t) {
     const char *p = s;
     if (p < e && (*p == '+' || *p == '-')) p++;
     int sig = 0, dec = 0, nd = 0, exp = 0;
@@ -204,16 +206,17 @@ static void token_stats(const char *s, const char *e, target_t *t) {
         if (q < e && (*q == '+' || *q == '-')) q++;
         const char *q0 = q;
         while (q < e && IS_DIGIT(*q)) q++;
-        if (q == q0) return;
+        if (q == q0) return -1;
         p = q;
         exp = 1;
     }
-    if (p != e || nd == 0) return;
+    if (p != e || nd == 0) return -1;
     if (!t->seen || dec < t->dmin) t->dmin = dec;
     if (!t->seen || dec > t->dmax) t->dmax = dec;
     if (sig > t->sig) t->sig = sig;
     t->anyexp |= exp;
     t->seen = 1;
+    return sig;
 }
 
 /* One number at p, which the caller knows is followed, at the latest, by a newline before
@@ -372,12 +375,11 @@ static inline double quantum_of(const target_t *tg, double d) {
     return P10[idx < 0 ? 0 : idx > P10_LEN - 1 ? P10_LEN - 1 : idx];
 }
 
-/* The format of each quantum column from its first rows (precision.fmt_from_stats' rule);
- * the decades stored so far become quanta, the next values are written as quanta. */
-static void settle(target_t *t, Py_ssize_t ncols, Py_ssize_t nrows) {
-    for (Py_ssize_t j = 0; j < ncols; j++) {
-        target_t *tg = &t[j];
-        if (!tg->dec || tg->settled) continue;
+/* The format of a quantum column from its sample (precision.fmt_from_stats' rule); the
+ * decades stored in its first nrows rows become quanta, the next values are written as quanta. */
+static void settle_one(target_t *tg, Py_ssize_t nrows) {
+    {
+        if (!tg->dec || tg->settled) return;
         if (tg->seen && !tg->anyexp && tg->dmin == tg->dmax && tg->dmin > 0) {
             tg->qfixed = tg->dmin < FIXQ_LEN ? FIXQ[tg->dmin] : 0.0;
             tg->qdigits = tg->dmin;
@@ -390,6 +392,10 @@ static void settle(target_t *t, Py_ssize_t ncols, Py_ssize_t nrows) {
     }
 }
 
+static void settle(target_t *t, Py_ssize_t ncols, Py_ssize_t nrows) {
+    for (Py_ssize_t j = 0; j < ncols; j++) settle_one(&t[j], nrows);
+}
+
 /* One parsed value (from the token [s, e)) into its target. */
 static inline void store(target_t *tg, result_t *r, Py_ssize_t row, double v, double d, const char *s, const char *e) {
     if (!isfinite(v)) r->nonfinite = 1;
@@ -398,7 +404,7 @@ static inline void store(target_t *tg, result_t *r, Py_ssize_t row, double v, do
         if (tg->settled) tg->dec[row * tg->dstride] = quantum_of(tg, d);
         else {
             tg->dec[row * tg->dstride] = d;
-            token_stats(s, e, tg);
+            if (token_stats(s, e, tg) > 0 && ++tg->nsample == SAMPLE_ROWS) settle_one(tg, row + 1);
         }
     }
     if (tg->minmax) {
@@ -446,7 +452,6 @@ static const char *rows(const char *p, const char *lim, Py_ssize_t row0, Py_ssiz
         }
         if (col < ncols) { r->status = 1; goto done; }
         p++;  /* the newline */
-        if (row == SAMPLE_ROWS - 1) settle(t, ncols, SAMPLE_ROWS);
     }
 done:
     r->row = row;
@@ -484,7 +489,7 @@ static void parse_all(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssi
 static void parse_settled(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssize_t ncols, target_t *t,
                           result_t *r) {
     parse_all(base, len, nrows, ncols, t, r);
-    if (!r->status) settle(t, ncols, nrows < SAMPLE_ROWS ? nrows : SAMPLE_ROWS);
+    if (!r->status) settle(t, ncols, nrows);  /* columns with fewer nonzero tokens than the sample */
 }
 
 static PyObject *parse_block(PyObject *self, PyObject *args) {

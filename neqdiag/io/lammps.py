@@ -33,7 +33,7 @@ from ._stream import ByteStream, open_binary
 from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
-                           _column_sample, _columns3, _fmt_name, _parse_block, _parse_in_place, _sample_rows)
+                           _column_sample, _columns3, _fmt_name, _parse_block, _parse_in_place)
 from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, scan_index
 from .precision import detect_digits, velocity_quantum
 
@@ -275,8 +275,7 @@ class LammpsDumpReader:
             omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
         if all(c in col for c in VELOCITY):
             if block is None:
-                rows = _sample_rows(raw)
-                fmts = [detect_digits(_column_sample(rows, index[c])) for c in VELOCITY]
+                fmts = [detect_digits(_column_sample(raw, index[c])) for c in VELOCITY]
                 q = (np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
                      if all(f is not None for f in fmts) else None)
             else:

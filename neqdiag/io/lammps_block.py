@@ -7,6 +7,7 @@ fails too, to a line-by-line pass that says which line is wrong.
 """
 
 import io
+import re
 import warnings
 
 import numpy as np
@@ -17,7 +18,7 @@ from .columns import VELOCITY
 from .precision import fmt_from_stats
 from .lammps_index import _BINARY
 
-_SAMPLE_LINES = 100  # atom lines sampled per frame to detect the printed precision
+_SAMPLE_LINES = 100  # nonzero tokens per velocity column sampled to detect the printed precision
 _FIRST_PEEK = 1 << 26  # bytes first looked at for a block; grown by half while the block goes on
 
 
@@ -34,20 +35,23 @@ def _fmt_name(fmt):
     return f"%.{digits}g" if kind == "relative" else f"%.{digits}f"
 
 
-def _sample_rows(raw):
-    """The first atom lines, split into fields (to detect the printed precision)."""
-    end = 0
-    for _ in range(_SAMPLE_LINES):
-        k = raw.find(b"\n", end)
-        if k < 0:
-            end = len(raw)
-            break
-        end = k + 1
-    return [ln.split() for ln in raw[:end].split(b"\n")]
+_NONZERO = re.compile(rb"^[^eE]*[1-9]")  # a mantissa digit other than 0: the token is not an exact zero
 
 
-def _column_sample(rows, j):
-    return [r[j] for r in rows if len(r) > j]
+def _column_sample(raw, j):
+    """Printed tokens of column ``j`` to detect its precision from: the first _SAMPLE_LINES that are
+    not an exact zero, and the zeros before them (a printed 0 tells nothing of the format, and
+    particles at rest, e.g. frozen wall particles, often come first). The C parser samples alike."""
+    out, nonzero, start = [], 0, 0
+    while nonzero < _SAMPLE_LINES and start < len(raw):
+        stop = raw.find(b"\n", start)
+        stop = len(raw) if stop < 0 else stop
+        fields = raw[start:stop].split()
+        start = stop + 1
+        if len(fields) > j:
+            out.append(fields[j])
+            nonzero += _NONZERO.match(fields[j]) is not None
+    return out
 
 
 class Block:
@@ -57,7 +61,7 @@ class Block:
     those), ``ints`` id / type as int64. After :meth:`parse`: ``bad``, the first row
     failing the integer check of id / type (-1: none); ``nonfinite``, whether any stored
     value is inf or NaN; ``extremes``, the (min, max) of each position column; ``fmts``,
-    the printed format of vx vy vz (from the first 100 lines, as
+    the printed format of vx vy vz (from the first 100 nonzero tokens of each, as
     :func:`~neqdiag.io.precision.detect_digits` reads it) and ``quanta`` the velocity
     quantum of each value (file units), or None when the format is unknown.
     """

@@ -172,3 +172,32 @@ def test_gzip_stream_errors_name_the_byte(tmp_path):
     with ByteStream(p) as s, pytest.raises(NeqdiagError, match="near byte 5000 .*CRC check failed"):
         s.skip_lines(10)
     assert zlib  # the corrupt-data path also catches zlib.error (see ByteStream._read_parts)
+
+
+@pytest.mark.parametrize("fast", [True, False])
+@pytest.mark.parametrize("rest", [0, 99, 100, 150, 300])
+def test_particles_at_rest_first_do_not_set_the_printed_precision(tmp_path, monkeypatch, fast, rest):
+    """Frozen or settled particles listed first print their velocity as 0: a 0 says nothing of the
+    format, so the precision comes from the first 100 values that are not exact zeros.
+
+    Expected by hand: the moving particles are printed %.9g, so each nonzero value v has the
+    quantum 10^(floor(log10|v|) - 8) and every 0 has quantum 0; with every particle at rest the
+    column holds exact zeros only (quantum 0 everywhere).
+    """
+    rng = np.random.default_rng(3)
+    n = 300
+    v = rng.uniform(0.1, 0.9, (n, 3)) * rng.choice([-1, 1], (n, 3))
+    v[:rest] = 0.0
+    p = tmp_path / "rest.dump"
+    with open(p, "w") as fh:
+        fh.write(f"ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
+                 "ITEM: ATOMS id x y z vx vy vz radius\n")
+        for i in range(n):
+            fh.write(f"{i + 1} 0.5 0.5 0.5 " + " ".join("%.9g" % c for c in v[i]) + " 0.001\n")
+    monkeypatch.setattr(lammps_block, "HAVE_FAST_PARSER", fast)
+    s = _read(str(p))[0]
+    q = s.attrs["velocity_quantum"]
+    expected = np.where(v != 0, 10.0 ** (np.floor(np.log10(np.abs(np.where(v != 0, v, 1.0)))) - 8), 0.0)
+    np.testing.assert_allclose(q, expected, rtol=1e-12)  # powers of ten: equal up to the rounding of 10.0**k
+    if rest < n:
+        assert s.attrs["printed_precision"] == {"vx": "%.9g", "vy": "%.9g", "vz": "%.9g"}
