@@ -34,6 +34,36 @@ def _one_chunk_cache(var):
         var.set_var_chunk_cache(size=int(np.prod(chunks)) * var.dtype.itemsize, nelems=1, preemption=1.0)
 
 
+def _in_file_order(var):
+    """The values of an xarray Variable with its axes in the file's (x, y, z) order."""
+    dims = var.dims
+    order = tuple(a for a in AXES if a in dims)
+    if dims == order:
+        return var.values
+    if len(order) != len(dims):  # a dimension the file does not have: xarray's own error
+        return var.transpose(*order).values
+    return np.transpose(var.values, [dims.index(a) for a in order])
+
+
+def _put_frame(ncvar, k, values):
+    """``ncvar[k] = values``, for plain arrays of the file's dtype, without netCDF4's per-call indexing work.
+
+    ``Variable.__setitem__`` re-derives start/count/stride from the index and
+    copies the array on every call (~0.1 ms a variable, most of a frame's
+    write). ``_put`` is the method it ends in (present since netCDF4 1.0);
+    used with the same start/count the file receives the same bytes (see
+    tests/test_output.py). Without it, fall back to the public indexing.
+    """
+    put = getattr(ncvar, "_put", None)
+    data = np.ascontiguousarray(values, dtype=ncvar.dtype).reshape((1,) + np.shape(values))
+    if put is None or data.shape[1:] != ncvar.shape[1:]:
+        ncvar[k] = values
+        return
+    start = np.zeros(data.ndim, dtype=np.intp)
+    start[0] = k
+    put(data, start, np.array(data.shape, dtype=np.intp), np.ones(data.ndim, dtype=np.intp))
+
+
 def part_path(path):
     """Name of the in-progress file for ``path``."""
     return os.fspath(path) + ".part"
@@ -129,14 +159,14 @@ class NetCDFFrameWriter:
         if self._nc is None:
             self._create(ds)
         nc, k = self._nc, self.n_done
-        for name, da in ds.data_vars.items():
+        for name, var in ds.data_vars.variables.items():  # Variables: no DataArray per field
             if name not in nc.variables:
                 raise NeqdiagError(f"{self.part}: variable {name} is not in the file being resumed; "
                                    "rerun without --resume")
-            nc.variables[name][k] = da.transpose(*(a for a in AXES if a in da.dims)).values
-        nc.variables["time"][k] = time
-        nc.variables["timestep"][k] = timestep
-        nc.variables["frame_complete"][k] = 1  # written last: marks the frame complete
+            _put_frame(nc.variables[name], k, _in_file_order(var))
+        _put_frame(nc.variables["time"], k, np.float64(time))
+        _put_frame(nc.variables["timestep"], k, np.int64(timestep))
+        _put_frame(nc.variables["frame_complete"], k, np.int8(1))  # written last: marks the frame complete
         nc.sync()
         self.n_done += 1
 

@@ -84,8 +84,7 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
                                positions=floor_positions, kappa=kappa)
     if low:
         crit["flags"].values[np.logical_or.reduce(list(low.values()))] |= FLAGS["below_noise_floor"][0]
-    ds = xr.merge([fields, crit, xr.Dataset(floors, coords={a: fields[a] for a in ("x", "y", "z")})],
-                  combine_attrs="override")
+    ds = _frame_dataset(fields, crit, floors)
     ds.attrs["noise_floor_kappa"] = np.array([kappa["theta"], kappa["u"], kappa["eps_s"]])
     ds.attrs["_source"] = snapshot.source  # for messages; removed by the accumulator
     if bootstrap:
@@ -97,6 +96,29 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
             threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},
             bin_kw=bin_kw, crit_kw=crit_kw)
     return ds
+
+
+def _frame_dataset(fields, crit, floors):
+    """``xr.merge([fields, crit, floors], combine_attrs='override')``, built directly when nothing can conflict.
+
+    The three parts share the grid's coordinates and have disjoint names, so
+    the merge only concatenates their variables (in this order) under the
+    fields' attributes; skipping its alignment and conflict checks saves ~1 ms
+    a frame. Anything else goes through the merge.
+    """
+    names = set(fields.data_vars)
+    disjoint = not (names & set(crit.data_vars) or (names | set(crit.data_vars)) & set(floors))
+    plain = all(isinstance(spec, (tuple, xr.Variable)) for spec in floors.values())
+    same_coords = set(crit.coords) == set(fields.coords) and all(
+        crit.variables[c].identical(fields.variables[c]) for c in crit.coords)
+    if not (disjoint and same_coords and plain):
+        coords = {a: fields[a] for a in AXES}
+        return xr.merge([fields, crit, xr.Dataset(floors, coords=coords)], combine_attrs="override")
+    variables = dict(fields.variables)
+    variables.update(crit.data_vars.variables)
+    variables.update((name, spec if isinstance(spec, xr.Variable) else xr.Variable(*spec))
+                     for name, spec in floors.items())
+    return xr.Dataset(variables, attrs=dict(fields.attrs))
 
 
 class _Accumulator:
@@ -115,19 +137,21 @@ class _Accumulator:
         self.first_attrs = None
 
     def add(self, ds):
-        solids = ds["count"].values > 0
+        var = ds.variables  # plain arrays: no DataArray (coordinates, indexes) per lookup
+        count, flags = var["count"].values, var["flags"].values
+        solids = count > 0
         for c, st in self.stats.items():
-            st.add(ds[c].values, solids)
-        counts = count_flags(ds["flags"].values)
+            st.add(var[c].values, solids)
+        counts = count_flags(flags)
         self.flags = counts if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
         self.frames += 1
-        enough = ds["count"].values >= 2
+        enough = count >= 2
         for c in self.below:
-            if f"{c}_floor" in ds:
+            if f"{c}_floor" in var:
                 with np.errstate(invalid="ignore"):
-                    v, f = ds[c].values, ds[f"{c}_floor"].values
+                    v, f = var[c].values, var[f"{c}_floor"].values
                     self.below[c] += int(np.count_nonzero(enough & np.isfinite(v) & np.isfinite(f) & (v <= f)))
-        self.flagged_floor += int(np.count_nonzero(ds["flags"].values & FLAGS["below_noise_floor"][0]))
+        self.flagged_floor += int(np.count_nonzero(flags & FLAGS["below_noise_floor"][0]))
         self.solids += int(np.count_nonzero(solids))
         source = ds.attrs.pop("_source", "")
         if not solids.any():

@@ -45,7 +45,11 @@ def categorize(values, solids, *, threshold=THRESHOLD, cap=CAP):
     """
     v = np.asarray(values, dtype=np.float64).ravel()
     s = np.asarray(solids, dtype=bool).ravel()
-    vs = v[s]
+    return _counts(v[s], v.size, threshold, cap)
+
+
+def _counts(vs, n_cells, threshold, cap):
+    """:func:`categorize` of the values ``vs`` of the cells with solids, out of ``n_cells``."""
     finite = np.isfinite(vs)
     with np.errstate(invalid="ignore"):
         valid = int(np.count_nonzero(finite & (vs <= threshold)))
@@ -53,7 +57,7 @@ def categorize(values, solids, *, threshold=THRESHOLD, cap=CAP):
     nonfinite = int(np.count_nonzero(~finite))
     capped = int(vs.size - valid - between)
     return {"valid": valid, "between": between, "capped": capped, "nonfinite": nonfinite,
-            "empty": int(v.size - vs.size)}
+            "empty": int(n_cells - vs.size)}
 
 
 def validity_fraction(counts):
@@ -96,13 +100,14 @@ class CriterionStats:
 
     def add(self, values, solids):
         """Add one frame's cell values; ``solids`` marks cells with particles."""
-        c = categorize(values, solids, threshold=self.threshold, cap=self.cap)
+        v = np.asarray(values, dtype=np.float64).ravel()
+        vs = v[np.asarray(solids, bool).ravel()]
+        c = _counts(vs, v.size, self.threshold, self.cap)
         for k in self.counts:
             self.counts[k] += c[k]
-        v = np.asarray(values, dtype=np.float64).ravel()[np.asarray(solids, bool).ravel()]
-        v = np.where(np.isfinite(v), np.minimum(v, self.cap), self.cap)  # seed: cap at 10
-        self.underflow += int(np.count_nonzero(v < self.edges[0]))
-        self.hist += np.histogram(v, bins=self.edges)[0]
+        vs = np.where(np.isfinite(vs), np.minimum(vs, self.cap), self.cap)  # seed: cap at 10
+        self.underflow += int(np.count_nonzero(vs < self.edges[0]))
+        self.hist += np.histogram(vs, bins=self.edges)[0]
 
     @property
     def n_solids(self):

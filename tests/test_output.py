@@ -62,3 +62,60 @@ def test_existing_output_needs_overwrite(tmp_path):
     with pytest.raises(nd.NeqdiagError, match="exists; pass --overwrite"):
         NetCDFFrameWriter(tmp_path / "x.nc")
     assert (tmp_path / "x.nc").read_text() == "keep me"
+
+
+class _IndexingWriter(NetCDFFrameWriter):
+    """The writer as it was before the fast path: netCDF4's public indexing and xarray's transpose."""
+
+    def write(self, ds, *, time, timestep):
+        if self._nc is None:
+            self._create(ds)
+        nc, k = self._nc, self.n_done
+        for name, da in ds.data_vars.items():
+            nc.variables[name][k] = da.transpose(*(a for a in ("x", "y", "z") if a in da.dims)).values
+        nc.variables["time"][k] = time
+        nc.variables["timestep"][k] = timestep
+        nc.variables["frame_complete"][k] = 1
+        nc.sync()
+        self.n_done += 1
+
+
+def _odd_frames(n):
+    """Frames with NaN, inf, negative zero, an int mask, a (z, y, x)-ordered and a 2-D (x, y) variable."""
+    rng = np.random.default_rng(3)
+    coords = {"x": np.arange(4.0), "y": np.arange(3.0), "z": np.arange(2.0)}
+    for k in range(n):
+        a = rng.normal(size=(4, 3, 2))
+        a[0, 0, 0], a[1, 0, 0], a[2, 0, 0] = np.nan, np.inf, -0.0
+        yield xr.Dataset({"a": (("x", "y", "z"), a, {"units": "m", "long_name": "field a"}),
+                          "zyx": (("z", "y", "x"), rng.normal(size=(2, 3, 4)), {"units": "1"}),
+                          "surface": (("x", "y"), rng.normal(size=(4, 3)), {"units": "m"}),
+                          "flags": (("x", "y", "z"), rng.integers(0, 2**20, size=(4, 3, 2)).astype(np.int32),
+                                    {"flag_masks": np.array([1, 2], np.int32), "flag_meanings": "p q"})},
+                         coords=coords, attrs={"binning_method": "centre", "periodic": np.array([1, 0, 1], np.int8)})
+
+
+@pytest.mark.parametrize("compress", [False, True])
+def test_fast_write_gives_the_same_file_as_indexing(tmp_path, compress):
+    """The direct put writes what netCDF4's indexing writes: values, dtypes, attributes, chunks, filters."""
+    import h5py
+
+    paths = []
+    for cls, name in ((NetCDFFrameWriter, "fast.nc"), (_IndexingWriter, "ref.nc")):
+        w = cls(tmp_path / name, compress=compress)
+        for k, ds in enumerate(_odd_frames(3)):
+            w.write(ds, time=0.5 * k if k != 1 else np.nan, timestep=-1 if k == 0 else 10 * k)
+        w.set_attrs({"title": "t"})
+        w.close(success=True)
+        paths.append(tmp_path / name)
+    with xr.open_dataset(paths[0]) as fast, xr.open_dataset(paths[1]) as ref:
+        assert fast.identical(ref)
+        assert fast["zyx"].dims == ("frame", "x", "y", "z")  # stored in the file's axis order
+        np.testing.assert_array_equal(fast["zyx"].values[2], list(_odd_frames(3))[2]["zyx"].values.transpose(2, 1, 0))
+    with h5py.File(paths[0]) as fast, h5py.File(paths[1]) as ref:
+        for name in ref:
+            f, r = fast[name], ref[name]
+            assert (f.dtype, f.shape, f.chunks, f.compression, f.compression_opts, f.fillvalue) == \
+                   (r.dtype, r.shape, r.chunks, r.compression, r.compression_opts, r.fillvalue), name
+            assert f[()].tobytes() == r[()].tobytes(), name  # bit for bit, NaN payloads and -0.0 included
+            assert dict(f.attrs).keys() == dict(r.attrs).keys(), name
