@@ -7,12 +7,88 @@ statistics and the output are identical to a serial run.
 """
 
 import functools
+import threading
 from concurrent.futures import ProcessPoolExecutor
 
 from .errors import NeqdiagError
 from .io import get_reader, iter_frames
 
-__all__ = ["parallel_results", "frame_tasks"]
+__all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
+
+
+class ReadAhead:
+    """Iterate ``iterable`` one item ahead: the next item is produced in a thread while this one is used.
+
+    For a reader this parses frame k+1 while frame k is analysed (the C
+    parser and numpy release the GIL). At most one item is pending, so at
+    most two frames are alive. An exception from the iterable, warnings
+    turned into errors included, is raised unchanged by the ``next()`` that
+    asks for that item, as without read-ahead. ``close()`` never waits: a
+    pending read finishes in its (daemon) thread, which then closes the
+    iterable, so an interrupted run stops at once.
+    """
+
+    def __init__(self, iterable):
+        self._it = iter(iterable)
+        self._lock = threading.Lock()
+        self._closed = False
+        self._pending = False
+        self._thread = None
+        self._box = {}
+        self._fetch()
+
+    def _fetch(self):
+        box = self._box = {}
+        self._pending = True
+
+        def work():
+            try:
+                box["item"] = next(self._it)
+            except StopIteration:
+                pass
+            except BaseException as exc:  # re-raised in the consumer's thread
+                box["error"] = exc
+            with self._lock:
+                self._pending = False
+                orphaned = self._closed
+            if orphaned:  # the consumer has gone: drop the item, close the reader here
+                box.clear()
+                self._close_iterable()
+
+        self._thread = threading.Thread(target=work, name="neqdiag-read-ahead", daemon=True)
+        self._thread.start()
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        if self._thread is None:
+            raise StopIteration
+        self._thread.join()
+        box, self._thread = self._box, None
+        if "error" in box:
+            raise box.pop("error")
+        if "item" not in box:
+            raise StopIteration
+        item = box.pop("item")
+        self._fetch()
+        return item
+
+    def _close_iterable(self):
+        close = getattr(self._it, "close", None)
+        if close is not None:
+            close()
+
+    def close(self):
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            pending = self._pending
+        self._box = {}
+        self._thread = None
+        if not pending:
+            self._close_iterable()
 
 
 def frame_tasks(paths, *, format, reader_options, workers=2):

@@ -164,26 +164,39 @@ class _Accumulator:
             self.first_attrs = dict(ds.attrs)
 
 
-def _serial_results(snapshots, cells, bounds, opts, skip):
-    """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``."""
-    grid = None
-    for k, snap in enumerate(snapshots):
-        if grid is None:
-            grid = _grid_for(snap, cells, bounds)
-        else:
-            _check_box(snap, grid, k)
-        if k >= skip:
-            ds, time, timestep = analyze_frame(snap, grid, **opts), snap.time, snap.timestep
-            del snap  # release this frame's particles before the reader parses the next
-            yield grid, ds, time, timestep
-            del ds
+def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True):
+    """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``.
+
+    With ``read_ahead`` the next snapshot is read in a thread while this one
+    is analysed (:class:`neqdiag.parallel.ReadAhead`).
+    """
+    from .parallel import ReadAhead
+
+    source = ReadAhead(snapshots) if read_ahead else iter(snapshots)
+    try:
+        grid = None
+        for k, snap in enumerate(source):
+            if grid is None:
+                grid = _grid_for(snap, cells, bounds)
+            else:
+                _check_box(snap, grid, k)
+            if k >= skip:
+                ds, time, timestep = analyze_frame(snap, grid, **opts), snap.time, snap.timestep
+                del snap  # release this frame's particles: at most this one and the next are alive
+                yield grid, ds, time, timestep
+                del ds
+            else:
+                del snap
+    finally:
+        if read_ahead:
+            source.close()
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
                    method="centre", width=None, weighting="number", unbiased=False, closure=None,
                    closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, floor_positions="poisson",
                    bootstrap=0, confidence=0.95, seed=0, writer=None, progress=None, results=None,
-                   structures=None, bubble_threshold=None, height_axis=None):
+                   structures=None, bubble_threshold=None, height_axis=None, read_ahead=True):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -238,6 +251,9 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Gas fraction above which a cell is dilute (default 0.8) [-].
     height_axis : {'x', 'y', 'z'}, optional
         Axis opposite gravity (default ``'z'``).
+    read_ahead : bool
+        Read the next snapshot in a thread while this one is analysed (at
+        most two frames in memory). Off, frames are read one at a time.
 
     Returns
     -------
@@ -262,20 +278,25 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     opts = dict(restitution=restitution, criteria=wanted, method=method, width=width, weighting=weighting,
                 unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
                 floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
-    stream = results(opts, skip) if results is not None else _serial_results(snapshots, cells, bounds, opts, skip)
-    for grid, ds, time, timestep in stream:
-        if per_class is not None:
-            ds = ds.merge(per_class.add(ds), combine_attrs="override")
-        acc.add(ds)
-        if writer is not None:
-            writer.write(ds, time=time, timestep=timestep)
-        else:
-            frames.append(ds)
-            times.append(time)
-            steps.append(timestep)
-        if progress is not None:
-            progress.update()
-        del ds  # streamed: keep nothing of this frame while the next one is read
+    stream = (results(opts, skip) if results is not None
+              else _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=read_ahead))
+    try:
+        for grid, ds, time, timestep in stream:
+            if per_class is not None:
+                ds = ds.merge(per_class.add(ds), combine_attrs="override")
+            acc.add(ds)
+            if writer is not None:
+                writer.write(ds, time=time, timestep=timestep)
+            else:
+                frames.append(ds)
+                times.append(time)
+                steps.append(timestep)
+            if progress is not None:
+                progress.update()
+            del ds  # streamed: keep nothing of this frame while the next one is read
+    finally:
+        if hasattr(stream, "close"):
+            stream.close()  # stop reading ahead and close the input now, also on an error
     if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
     if acc.no_particles:

@@ -7,7 +7,7 @@ import xarray as xr
 import neqdiag as nd
 from neqdiag.criteria import compute_criteria
 from neqdiag.noise import floor_fields, method_kappa
-from neqdiag.pipeline import _frame_dataset
+from neqdiag.pipeline import _frame_dataset, analyze_frames
 from neqdiag.synthetic import Hole
 
 CRITERIA = ["I_s", "Kn_frac", "Kn_gran", "Kn_vel"]
@@ -38,3 +38,95 @@ def test_frame_dataset_conflicts_still_go_through_the_merge():
     crit["theta"] = fields["theta"] * 2.0
     with pytest.raises(xr.MergeError):
         _frame_dataset(fields, crit, floors)
+
+
+KW = dict(cells=(6, 5, 1), restitution=0.9)
+
+
+def _frames(n, fail_at=None, exc=None):
+    sc = Hole((6, 5, 1), 20)
+    for k in range(n):
+        if k == fail_at:
+            raise exc
+        s = sc.sample(seed=k)
+        s.timestep = k
+        yield s
+
+
+def test_read_ahead_gives_the_serial_results():
+    on, s_on = analyze_frames(_frames(4), **KW)
+    off, s_off = analyze_frames(_frames(4), read_ahead=False, **KW)
+    assert on.identical(off) and s_on == s_off
+
+
+@pytest.mark.parametrize("read_ahead", [True, False])
+def test_reader_error_surfaces_after_the_frames_before_it(tmp_path, read_ahead):
+    """A bad frame 2 stops the run with the reader's message once frames 0 and 1 are written."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    w = NetCDFFrameWriter(tmp_path / "o.nc")
+    bad = nd.NeqdiagError("dump.txt: frame 2, line 77: expected 9 columns, found 8")
+    with pytest.raises(nd.NeqdiagError) as info:
+        analyze_frames(_frames(5, fail_at=2, exc=bad), writer=w, read_ahead=read_ahead, **KW)
+    assert info.value is bad and w.n_done == 2
+    w.close(success=False)
+
+
+def test_bad_line_in_a_real_dump_same_message(tmp_path):
+    """A short atom line in frame 2 of a LAMMPS dump: the reader's message, after frames 0 and 1, with or
+    without read-ahead."""
+    from neqdiag.io.lammps import write_lammps_dump
+    from neqdiag.output import NetCDFFrameWriter
+    from neqdiag.pipeline import analyze
+
+    path = tmp_path / "d.dump"
+    write_lammps_dump(path, list(_frames(3)))
+    lines = path.read_text().splitlines()
+    starts = [k for k, line in enumerate(lines) if line.startswith("ITEM: ATOMS")]
+    lines[starts[2] + 3] = " ".join(lines[starts[2] + 3].split()[:-1])
+    path.write_text("\n".join(lines) + "\n")
+    messages = []
+    for read_ahead in (True, False):
+        w = NetCDFFrameWriter(tmp_path / f"o{read_ahead}.nc")
+        with pytest.raises(nd.NeqdiagError) as info:
+            analyze(path, writer=w, read_ahead=read_ahead, **KW)
+        assert w.n_done == 2, read_ahead
+        w.close(success=False)
+        messages.append(str(info.value))
+    assert messages[0] == messages[1] and str(path) in messages[0], messages
+
+
+class _Blocking:
+    """Frame 0 at once, then a read that blocks until released; records when it is closed."""
+
+    def __init__(self):
+        import threading
+
+        self.release, self.closed, self.reading = threading.Event(), threading.Event(), threading.Event()
+
+    def __iter__(self):
+        try:
+            yield from _frames(1)
+            self.reading.set()
+            self.release.wait(30)
+            yield from _frames(1)
+        finally:
+            self.closed.set()
+
+
+def test_interrupt_does_not_wait_for_the_pending_read():
+    """Ctrl-C while the next frame is being read returns at once; the reader is closed once its read ends."""
+    import time
+
+    class Interrupt:
+        def update(self):
+            raise KeyboardInterrupt
+
+    src = _Blocking()
+    t0 = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        analyze_frames(iter(src), progress=Interrupt(), **KW)
+    assert time.perf_counter() - t0 < 20  # the pending read blocks for 30 s
+    assert src.reading.wait(10) and not src.closed.is_set()
+    src.release.set()
+    assert src.closed.wait(10)
