@@ -2,16 +2,21 @@
 
 The parent reads the first frame to fix the grid, cuts the input into tasks
 (chunks of frames of a file whose reader can seek to a frame, otherwise
-whole files), and gathers the per-frame results back in input order, so the
-statistics and the output are identical to a serial run.
+whole files), and gathers the per-frame results back in the serial order, so
+the statistics and the output are identical to a serial run. The first
+worker starts on the first frames while the parent indexes the file.
 """
 
+import collections
 import functools
+import itertools
+import os
 import threading
 from concurrent.futures import ProcessPoolExecutor
 
 from .errors import NeqdiagError
-from .io import get_reader, iter_frames
+from .io import _COMPRESSED as COMPRESSED
+from .io import get_reader, iter_frames, open_dump, order_by_timestep
 
 __all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
 
@@ -91,24 +96,42 @@ class ReadAhead:
             self._close_iterable()
 
 
-def frame_tasks(paths, *, format, reader_options, workers=2):
-    """Tasks (path, first frame number, frame index entries or None) covering every frame in order.
+# Frames the first worker streams from the start of the first file while the parent builds the
+# frame index (a scan of the whole file): that scan then runs beside a worker instead of before all.
+HEAD_FRAMES = 8
+
+
+def _indexable(reader):
+    return hasattr(reader, "index") and hasattr(reader, "read")
+
+
+def _chunk(n_frames, workers, path):
+    """Frames per task: small tasks balance the workers; compressed files, where every seek decompresses
+    from the start, get a few long ones."""
+    name = os.path.basename(path).lower()
+    per_worker = 4 if name.endswith(COMPRESSED) else 32
+    return max(1, n_frames // (per_worker * max(1, workers)))
+
+
+def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
+    """Tasks (path, first frame number, frame index entries or None, count) covering every frame in order.
 
     A reader with a frame index (``index()`` and ``read(entries)``) is
-    indexed once here and cut into chunks of about a quarter of a worker's
-    share, so that workers seek straight to their frames; other files are
-    one task each.
+    indexed once here and cut into chunks (about 32 per worker, 4 for a
+    compressed file), so that workers seek straight to their frames; other
+    files are one task each. The first ``head`` frames of the first file are
+    left out (a head task streams them, see :func:`parallel_results`).
     """
     tasks = []
-    for path in paths:
-        cls = get_reader(path, format)
-        reader = cls(path, **reader_options)
-        if not (hasattr(reader, "index") and hasattr(reader, "read")):
-            tasks.append((path, 0, None))
+    for j, path in enumerate(paths):
+        reader = get_reader(path, format)(path, **reader_options)
+        if not _indexable(reader):
+            tasks.append((path, 0, None, None))
             continue
         index = reader.index()
-        chunk = max(1, len(index) // (4 * max(1, workers)))
-        tasks.extend((path, k, index[k:k + chunk]) for k in range(0, len(index), chunk))
+        skip = head if j == 0 else 0
+        chunk = _chunk(len(index) - skip, workers, path)
+        tasks.extend((path, k, index[k:k + chunk], None) for k in range(skip, len(index), chunk))
     return tasks
 
 
@@ -116,13 +139,16 @@ def _run_task(task, *, format, reader_options, grid, opts):
     """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)]."""
     from .pipeline import _check_box, analyze_frame
 
-    path, start, entries = task
+    path, start, entries, count = task
     with get_reader(path, format)(path, **reader_options) as reader:
         frames = iter(reader) if entries is None else reader.read(entries)
+        if count is not None:
+            frames = itertools.islice(frames, count)
         out = []
         for k, snap in enumerate(frames):
             _check_box(snap, grid, start + k)
             out.append((analyze_frame(snap, grid, **opts), snap.time, snap.timestep))
+            del snap
         return out
 
 
@@ -144,15 +170,25 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
     from .pipeline import _grid_for
 
     def results(opts, skip):
-        first = next(iter(iter_frames(paths[:1], format=format, **reader_options)), None)
+        readers = order_by_timestep([open_dump(p, format=format, **reader_options) for p in paths])
+        ordered = [r.path for r in readers]  # the serial order (per-step files by timestep)
+        first = next(iter(iter_frames(ordered[:1], format=format, **reader_options)), None)
         if first is None:
             raise NeqdiagError("no complete frame to analyse")
         grid = _grid_for(first, cells, bounds)
-        tasks = frame_tasks(paths, format=format, reader_options=reader_options,
-                            workers=64 if scheduler is not None else workers)
+        del first
+        head = HEAD_FRAMES if scheduler is None and _indexable(readers[0]) else 0
+        del readers
+
+        def tasks():
+            if head:
+                yield (ordered[0], 0, None, head)
+            yield from frame_tasks(ordered, format=format, reader_options=reader_options,
+                                   workers=64 if scheduler is not None else workers, head=head)
+
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid, opts=opts)
         k = 0
-        for chunk in _map(run, tasks, workers, scheduler):
+        for chunk in _map(run, tasks(), workers, scheduler):
             for ds, time, timestep in chunk:
                 if k >= skip:
                     yield grid, ds, time, timestep
@@ -162,16 +198,29 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
 
 
 def _map(func, tasks, workers, scheduler):
-    """Ordered map over tasks, on processes or on a dask cluster."""
+    """Ordered map over tasks, on processes or on a dask cluster.
+
+    On processes at most two tasks per worker are queued: tasks are made
+    (the frame index built) while the first ones run, and finished results
+    wait in the parent for at most that many tasks.
+    """
     if scheduler is not None:
         client, own = _client(scheduler)
         try:
-            futures = client.map(func, tasks, pure=False)
+            futures = client.map(func, list(tasks), pure=False)
             for f in futures:
                 yield f.result()
         finally:
             if own:
                 client.close()
         return
-    with ProcessPoolExecutor(max_workers=int(workers)) as ex:
-        yield from ex.map(func, tasks)
+    ex = ProcessPoolExecutor(max_workers=int(workers))
+    try:
+        tasks = iter(tasks)
+        queued = collections.deque(ex.submit(func, t) for t in itertools.islice(tasks, 1))
+        while queued:
+            for t in itertools.islice(tasks, 2 * int(workers) - len(queued)):
+                queued.append(ex.submit(func, t))
+            yield queued.popleft().result()
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
