@@ -59,3 +59,38 @@ def test_single_file_frames_spread_over_workers(tmp_path):
     tasks = frame_tasks([str(path)], format=None, reader_options={}, workers=2)
     assert len(tasks) > 1 and [t[1] for t in tasks] == sorted(t[1] for t in tasks)
     _same(analyze(path, workers=2, **KW), analyze(path, **KW))
+
+
+def test_head_task_then_index_tasks_cover_every_frame_once(tmp_path):
+    """The first worker streams the first frames; the index tasks start after them: every frame once, in
+    order, and the result is the serial one."""
+    from neqdiag.parallel import HEAD_FRAMES, frame_tasks
+
+    sc = Hole((8, 8, 1), 25)
+    n = HEAD_FRAMES + 5
+    snaps = []
+    for k in range(n):
+        s = sc.sample(seed=k)
+        s.timestep = k
+        snaps.append(s)
+    path = tmp_path / "multi.dump"
+    write_lammps_dump(path, snaps)
+    tasks = frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=HEAD_FRAMES)
+    frames = [info.index for t in tasks for info in t[2]]
+    assert frames == list(range(HEAD_FRAMES, n)) and [t[1] for t in tasks] == [t[2][0].index for t in tasks]
+    _same(analyze(str(path), workers=2, **KW), analyze(str(path), **KW))
+
+
+def test_per_step_files_in_timestep_order(tmp_path):
+    """dump.2000 sorts after dump.10000 by name; workers take the serial (timestep) order."""
+    sc = Hole((8, 8, 1), 25)
+    paths = []
+    for step in (10000, 2000, 500):
+        s = sc.sample(seed=step)
+        s.timestep = step
+        p = tmp_path / f"dump.{step}.liggghts"
+        write_lammps_dump(p, s)
+        paths.append(str(p))
+    par, serial = analyze(sorted(paths), workers=2, **KW), analyze(sorted(paths), **KW)
+    assert serial[0]["timestep"].values.tolist() == [500, 2000, 10000]
+    _same(par, serial)
