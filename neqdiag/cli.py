@@ -107,27 +107,6 @@ def _closure_kwargs(args):
     return {"eps_max": args.eps_max}
 
 
-_M_ARENA_MAX = -8  # glibc's mallopt parameter number
-
-
-def _one_malloc_arena():
-    """Make every thread of this process allocate from glibc's main malloc arena.
-
-    The read-ahead thread (:class:`neqdiag.parallel.ReadAhead`) would parse
-    each frame into an arena of its own, freed from the main thread; free
-    space of two arenas does not mix, which cost ~20 MiB of peak memory over
-    50 frames of 100k particles. The thread makes few allocations besides the
-    frame's arrays, so sharing one arena's lock costs nothing measurable.
-    No-op without glibc.
-    """
-    import ctypes
-
-    try:
-        ctypes.CDLL("libc.so.6").mallopt(_M_ARENA_MAX, 1)
-    except (OSError, AttributeError):
-        pass
-
-
 def _run_analyze(args):
     import xarray as xr
 
@@ -135,7 +114,6 @@ def _run_analyze(args):
     from .pipeline import analyze, expand_inputs, write_summary
     from .progress import Progress
 
-    _one_malloc_arena()
     inputs = expand_inputs(args.inputs)
     if args.workers < 1:
         raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
