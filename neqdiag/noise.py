@@ -54,14 +54,14 @@ number weights.
 """
 
 import functools
+import math
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
                        knudsen_frac, knudsen_gran, knudsen_vel)
 from .errors import NeqdiagError
-from .gradients import _shifted
 from .grid import AXES
 
 __all__ = ["noise_floor", "floor_fields", "structure_factor", "calibrate", "method_kappa", "POSITIONS",
@@ -81,22 +81,169 @@ def _shear_form():
 _A_SHEAR = _shear_form()
 
 
+# The stencils of gradients.py in order of preference and their squared coefficients, as weights w0
+# of s[i] and w1 of s[i+1] + s[i-1]; the one-sided second-order stencils add 0.25 s[i+-2]. s is zero
+# in invalid cells and beyond a non-periodic edge, so in s[i+1] + s[i-1] the neighbour that a
+# one-sided stencil leaves out adds an exact zero. Each case thus performs the operations of the
+# straightforward form (tests/test_noise.py): central 0.25 (s[i+1] + s[i-1]); second order
+# (2.25 s[i] + 4 s[i+-1]) + 0.25 s[i+-2]; first order s[i+-1] + s[i]; all divided by h^2.
+CENTRAL, FORWARD2, BACKWARD2, FORWARD1, BACKWARD1, NO_STENCIL = range(6)
+_W0 = np.array([0.0, 2.25, 2.25, 1.0, 1.0, np.nan])
+_W1 = np.array([0.25, 4.0, 4.0, 1.0, 1.0, 0.0])
+
+
+def _case_of_code():
+    """Stencil case for each validity pattern code = 16 v[i] + 8 v[i+1] + 4 v[i-1] + 2 v[i+2] + v[i-2]."""
+    case = np.full(32, NO_STENCIL, dtype=np.int8)
+    for code in range(32):
+        v0, vp1, vm1, vp2, vm2 = ((code >> b) & 1 for b in (4, 3, 2, 1, 0))
+        tests = [v0 and vm1 and vp1, v0 and vp1 and vp2, v0 and vm1 and vm2, v0 and vp1, v0 and vm1]
+        case[code] = next((k for k, t in enumerate(tests) if t), NO_STENCIL)
+    return case
+
+
+_CASE_OF_CODE = _case_of_code()
+
+
+def _slab(ndim, axis, start, stop):
+    idx = [slice(None)] * ndim
+    idx[axis] = slice(start, stop)
+    return tuple(idx)
+
+
+def _shift(a, axis, k, periodic, out=None):
+    """Contiguous a[i + k] along axis; beyond a non-periodic edge: 0 (False).
+
+    One flat copy moves every element by k rows of the axis; the slab that
+    wrapped into the wrong row (or off the end) is then overwritten.
+    """
+    a = np.ascontiguousarray(a)
+    n = a.shape[axis]
+    out = np.empty_like(a) if out is None else out
+    assert out.flags.c_contiguous and out.shape == a.shape
+    if periodic:
+        k %= n
+    elif abs(k) >= n:
+        out[...] = 0
+        return out
+    flat, dst = a.reshape(-1), out.reshape(-1)
+    step = abs(k) * math.prod(a.shape[axis + 1:])  # k rows of the axis in the flat array
+    if k > 0:
+        dst[:flat.size - step] = flat[step:]
+        out[_slab(a.ndim, axis, n - k, n)] = a[_slab(a.ndim, axis, 0, k)] if periodic else 0
+    elif k < 0:
+        dst[step:] = flat[:flat.size - step]
+        out[_slab(a.ndim, axis, 0, -k)] = 0
+    else:
+        dst[:] = flat
+    return out
+
+
+def _neighbour_sum(s, axis, periodic, out=None):
+    """s[i+1] + s[i-1] along axis (in this order; zero beyond a non-periodic edge), contiguous.
+
+    One flat addition gives every cell off the axis ends; the two end slabs,
+    whose flat neighbours lie in other rows, are then redone.
+    """
+    s = np.ascontiguousarray(s)
+    out = np.empty_like(s) if out is None else out
+    assert out.flags.c_contiguous and out.shape == s.shape
+    n, row = s.shape[axis], math.prod(s.shape[axis + 1:])
+    flat, dst = s.reshape(-1), out.reshape(-1)
+    np.add(flat[2 * row:], flat[:flat.size - 2 * row], out=dst[row:flat.size - row])
+    first, last = _slab(s.ndim, axis, 0, 1), _slab(s.ndim, axis, n - 1, n)
+    second, before_last = _slab(s.ndim, axis, 1, 2), _slab(s.ndim, axis, n - 2, n - 1)
+    if periodic:
+        np.add(s[second], s[last], out=out[first])
+        np.add(s[first], s[before_last], out=out[last])
+    else:
+        out[first] = s[second]  # s[1] + 0
+        out[last] = s[before_last]  # 0 + s[n - 2]
+    return out
+
+
+def _stencil_cases(valid, axis, periodic):
+    """Stencil case (CENTRAL ... NO_STENCIL) that gradients.py uses in every cell for the mask ``valid``."""
+    code = valid.astype(np.uint8) << 4
+    for bit, k in ((3, 1), (2, -1), (1, 2), (0, -2)):
+        shifted = _shift(valid, axis, k, periodic).view(np.uint8)
+        shifted <<= bit
+        code |= shifted
+    return np.take(_CASE_OF_CODE, code.astype(np.intp))
+
+
+class _Plan:
+    """Where a mask's stencils along one axis are not central, and what they add there.
+
+    Central cells, the bulk, take 0.25 (s[i+1] + s[i-1]) from whole-array
+    operations; the other cells (``cells``, flat indices) are evaluated on
+    their own from the weights, and the one-sided second-order ones add
+    0.25 s at their neighbour at distance 2 (``far``: positions in ``cells``,
+    ``far_at``: flat index of that neighbour).
+    """
+
+    def __init__(self, valid, axis, periodic):
+        case = _stencil_cases(valid, axis, periodic).reshape(-1)
+        self.none = np.flatnonzero(case == NO_STENCIL)
+        self.cells = np.flatnonzero((case != CENTRAL) & (case != NO_STENCIL))
+        sub = case[self.cells]
+        self.w0, self.w1 = _W0[sub], _W1[sub]
+        n, row = valid.shape[axis], math.prod(valid.shape[axis + 1:])
+        self.far, self.far_at = [], []
+        for which, k in ((FORWARD2, 2), (BACKWARD2, -2)):
+            pos = np.flatnonzero(sub == which)
+            at = self.cells[pos]
+            line = at // row % n + k  # position of the neighbour along the axis (wraps only if periodic)
+            self.far.append(pos)
+            self.far_at.append(at + k * row - n * row * (line >= n) + n * row * (line < 0))
+
+
+@functools.lru_cache(maxsize=16)
+def _full_plan(shape, axis, periodic):
+    """The plan of a mask valid everywhere (it depends on the grid only)."""
+    return _Plan(np.ones(shape, bool), axis, periodic)
+
+
+def _stencil_plan(valid, axis, periodic):
+    if valid.all():
+        return _full_plan(valid.shape, axis, periodic)
+    return _Plan(valid, axis, periodic)
+
+
 def _stencil_variance(var, valid, axis, h, periodic):
     """Variance of the finite difference of gradients.py for cell values of variance ``var``."""
-    n = var.shape[axis]
-    if n == 1:
-        return np.zeros(var.shape)
     s = np.where(valid, var, 0.0)
-    sm1, vm1 = _shifted(s, valid, axis, -1, periodic)
-    sp1, vp1 = _shifted(s, valid, axis, +1, periodic)
-    sm2, vm2 = _shifted(s, valid, axis, -2, periodic)
-    sp2, vp2 = _shifted(s, valid, axis, +2, periodic)
-    central = 0.25 * (sp1 + sm1)
-    fwd2 = 2.25 * s + 4.0 * sp1 + 0.25 * sp2
-    bwd2 = 2.25 * s + 4.0 * sm1 + 0.25 * sm2
-    fwd1, bwd1 = sp1 + s, sm1 + s
-    conds = [valid & vm1 & vp1, valid & vp1 & vp2, valid & vm1 & vm2, valid & vp1, valid & vm1]
-    return np.select(conds, [central, fwd2, bwd2, fwd1, bwd1], np.nan) / h**2
+    plan = _stencil_plan(valid, axis, periodic) if var.shape[axis] > 1 else None
+    return _apply_stencil(s, plan, axis, h, periodic)
+
+
+def _apply_stencil(s, plan, axis, h, periodic, out=None):
+    """Stencil variance of masked values ``s`` (zero where not valid; shaped like the mask of ``plan``).
+
+    The variance is linear in ``s`` for a fixed mask, so the cases are found
+    once per mask (:class:`_Plan`) and applied to every field. Each cell
+    performs exactly the operations of the straightforward form (see
+    _W0). ``out``, if given, must be C-contiguous.
+    """
+    if s.shape[axis] == 1:
+        if out is None:
+            return np.zeros(s.shape)
+        out[...] = 0.0
+        return out
+    out = _neighbour_sum(s, axis, periodic, out)
+    flat, res = s.reshape(-1), out.reshape(-1)
+    if plan.cells.size:
+        part = plan.w1 * res[plan.cells]
+        part += plan.w0 * flat[plan.cells]  # w0 s + w1 (s[i+1] + s[i-1])
+        for pos, at in zip(plan.far, plan.far_at):
+            if pos.size:
+                part[pos] += 0.25 * flat[at]
+    out *= 0.25
+    if plan.cells.size:
+        res[plan.cells] = part
+    res[plan.none] = np.nan
+    out /= h**2
+    return out
 
 
 @functools.lru_cache(maxsize=8)
@@ -111,23 +258,104 @@ def _chi2_table(q):
     """
     lognu = np.linspace(np.log(0.1), np.log(1e7), 20000)
     nu = np.exp(lognu)
-    return lognu, np.log(stats.chi2.ppf(q, nu) / nu)
+    # chi2.ppf(q, nu) is 2 P^-1(nu / 2, q) (what scipy.stats computes, without importing scipy.stats)
+    return lognu, np.log(2.0 * special.gammaincinv(0.5 * nu, q) / nu)
+
+
+@functools.lru_cache(maxsize=8)
+def _chi2_interp(q):
+    """Nodes, values, slopes (0 after the last node) and 1 / spacing of :func:`_chi2_table`."""
+    lognu, table = _chi2_table(q)
+    slopes = np.append((table[1:] - table[:-1]) / (lognu[1:] - lognu[:-1]), 0.0)
+    return lognu, table, slopes, (len(lognu) - 1) / (lognu[-1] - lognu[0])
+
+
+def _interp_uniform(x, xp, fp, slopes, inv_step):
+    """np.interp(x, xp, fp) for x in [xp[0], xp[-1]] (or NaN) on near-uniform nodes, by index arithmetic.
+
+    The node left of x is floor(t), t = (x - xp[0]) / step. Linspace nodes
+    and t carry rounding errors below 1e-10 in units of the step (a few ulp
+    of |x| <= 20, times 1 / step ~ 1e3), so floor(t) is np.interp's node
+    wherever t lies more than 1e-6 from an integer; the few other cells are
+    settled by comparing x with the nodes themselves. The value is then
+    np.interp's own slope[j] (x - xp[j]) + fp[j], the same to the bit; at
+    x = xp[-1] the zero last slope gives fp[-1], as np.interp does.
+    """
+    t = np.subtract(x, xp[0])
+    t *= inv_step
+    np.fmax(t, 0.0, out=t)  # fmax/fmin map NaN to 0: no invalid cast below (the value stays NaN)
+    np.fmin(t, len(xp) - 2, out=t)
+    node = np.floor(t)
+    t -= node  # the fractional part
+    j = node.astype(np.intp)
+    near = np.flatnonzero((t < 1e-6) | (t > 1.0 - 1e-6))
+    if near.size:
+        jn, xn = j.reshape(-1)[near], x.reshape(-1)[near]
+        jn -= xn < xp[jn]
+        jn += xn >= xp[jn + 1]
+        j.reshape(-1)[near] = jn
+    np.take(xp, j, out=node)
+    np.subtract(x, node, out=t)
+    out = np.take(slopes, j)
+    out *= t
+    out += np.take(fp, j, out=node)
+    return out
 
 
 def chi2_ppf_fast(q, nu):
     """chi2.ppf(q, nu) by interpolation in log nu (nu clipped to [0.1, 1e7])."""
-    lognu, table = _chi2_table(float(q))
-    nu = np.clip(nu, 0.1, 1e7)
-    return np.exp(np.interp(np.log(nu), lognu, table)) * nu
+    lognu, table, slopes, inv_step = _chi2_interp(float(q))
+    nu = np.asarray(nu, dtype=float)
+    shape = nu.shape
+    nu = np.clip(nu.reshape(-1), 0.1, 1e7)
+    x = np.log(nu)
+    np.clip(x, lognu[0], lognu[-1], out=x)  # a no-op unless log rounds across the end nodes
+    out = _interp_uniform(x, lognu, table, slopes, inv_step)
+    np.exp(out, out=out)
+    out *= nu
+    return out.reshape(shape) if shape else out[0]
 
 
-def _quantile(mean, var, q):
-    """Upper quantile of a scaled chi-square with the given mean and variance."""
+def _quantile_reference(mean, var, q):
+    """Upper quantile of a scaled chi-square with the given mean and variance, cell by cell.
+
+    nu = 2 mean^2 / var and scale = mean / nu; where var is not positive or
+    nu not finite the distribution is a point mass at the mean.
+    """
     with np.errstate(divide="ignore", invalid="ignore"):
         nu = np.where(var > 0, 2.0 * mean**2 / np.where(var > 0, var, 1.0), np.inf)
         scale = np.where(mean > 0, mean / nu, 0.0)
         out = scale * chi2_ppf_fast(q, np.where(np.isfinite(nu) & (nu > 0), nu, 1.0))
     return np.where(np.isfinite(nu), out, mean)
+
+
+def _quantile(mean, var, q):
+    """:func:`_quantile_reference`, evaluated without its guards where they do not apply.
+
+    Where mean > 0 and nu is positive and finite (so var > 0), the guards of
+    the reference pass the values through: the same operations give the
+    same bits. Where mean is NaN both give NaN. The other cells (zero
+    variance, underflow, infinities) are handed to the reference.
+    """
+    mean, var = np.broadcast_arrays(np.asarray(mean, dtype=float), np.asarray(var, dtype=float))
+    shape = mean.shape
+    mean, var = mean.reshape(-1), var.reshape(-1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+        nu = np.multiply(mean, mean)
+        nu *= 2.0
+        nu /= var
+        plain = mean > 0
+        plain &= nu > 0
+        plain &= nu < np.inf
+        np.logical_not(plain, out=plain)
+        np.copyto(nu, 1.0, where=plain)  # not used there (NaN, or from the reference); log(NaN) is slow
+        out = chi2_ppf_fast(q, nu)
+        out *= np.divide(mean, nu, out=nu)
+        plain &= mean == mean  # not plain and not NaN
+    other = np.flatnonzero(plain)
+    if other.size:
+        out[other] = _quantile_reference(mean[other], var[other], q)
+    return out.reshape(shape)
 
 
 POSITIONS = ("poisson", "hard_sphere")
@@ -152,53 +380,115 @@ def structure_factor(eps_s):
     return (1.0 - eps) ** 4 / (1.0 + 4.0 * eps + 4.0 * eps**2 - 4.0 * eps**3 + eps**4)
 
 
+def _values(ds, name):
+    """ds[name].values without building a DataArray (a tenth of the time)."""
+    return ds.variables[name].values
+
+
+def _masked(var, valid):
+    """np.where(valid, np.nan_to_num(var), 0.0), with nan_to_num on the non-finite cells only."""
+    s = np.where(valid, var, 0.0)
+    bad = np.flatnonzero(~np.isfinite(s))
+    if bad.size:
+        s.reshape(-1)[bad] = np.nan_to_num(s.reshape(-1)[bad])
+    return s
+
+
 def _component_variances(ds, kappa, positions="poisson"):
     """Per-component gradient variances of ln theta (3), u (9) and eps_s (3)."""
     h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
     periodic = [bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0)))]
-    N = ds["count"].values
-    theta = ds["theta"].values
+    N = _values(ds, "count")
+    theta = _values(ds, "theta")
     unbiased = ds.attrs.get("theta_estimator", "biased") == "unbiased"
     # mass weights: the velocity averages have the Kish effective count n_eff (centre mapping;
     # the calibrated kappa of the other mappings assumes number weights)
     centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
-    Nv = ds["n_eff"].values if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
-    with np.errstate(divide="ignore", invalid="ignore"):
-        nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
-        var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
-        true_factor = 1.0 if unbiased else Nv / nm1  # theta_true from the estimate
-        var_eps = np.where(N > 0, ds["eps_s"].values ** 2 / np.where(N > 0, N, 1.0), 0.0)
-        if positions == "hard_sphere":
-            var_eps = var_eps * structure_factor(ds["eps_s"].values)
+    Nv = _values(ds, "n_eff") if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
-    v_t = np.stack([kappa["theta"] * _stencil_variance(np.nan_to_num(var_lnt * theta**2), ok_t, off + j,
-                                                       h[j], periodic[j]) for j in range(3)])
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        nm1 = np.where(Nv > 1, Nv - 1.0, np.nan)
+        var_lnt = 2.0 / (3.0 * nm1)  # relative variance of theta, exact for fixed N
+        true_factor = 1.0 if unbiased else Nv / nm1  # theta_true from the estimate
+        var_eps = np.where(N > 0, _values(ds, "eps_s") ** 2 / N, 0.0)
+        if positions == "hard_sphere":
+            var_eps = var_eps * structure_factor(_values(ds, "eps_s"))
+        # the stencils read the variances of valid cells only, with NaN -> 0 and inf -> max float
+        s_t = _masked(var_lnt * theta**2, ok_t)
+        var_u = np.empty((3,) + shape)
+        for i, a in enumerate(AXES):
+            th_i = _values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta
+            np.divide(th_i * true_factor, Nv, out=var_u[i])
+        s_u = _masked(var_u, ok_u)
+    v_t = np.empty((3,) + shape)
+    v_u = np.empty((3, 3) + shape)
+    v_e = np.empty((3,) + shape)
+    every = np.ones(shape, bool)  # every cell holds an eps_s
+    fields = (("theta", ok_t, [(s_t, v_t)]), ("u", ok_u, [(s_u[i], v_u[i]) for i in range(3)]),
+              ("eps_s", every, [(var_eps, v_e)]))
+    for k, ok, pairs in fields:
+        plans = [_stencil_plan(ok, off + j, periodic[j]) if shape[off + j] > 1 else None for j in range(3)]
+        for s, v in pairs:  # field by field, all three axes while s is in cache
+            for j, plan in enumerate(plans):
+                _apply_stencil(s, plan, off + j, h[j], periodic[j], out=v[j])
+                if kappa[k] != 1.0:
+                    v[j] *= kappa[k]
     with np.errstate(divide="ignore", invalid="ignore"):
-        v_t = v_t / theta**2
-    v_u = np.zeros((3, 3) + shape)
-    for i, a in enumerate(AXES):
-        th_i = ds[f"theta_{a}"].values if f"theta_{a}" in ds else theta
-        with np.errstate(divide="ignore", invalid="ignore"):
-            var_u = np.nan_to_num(th_i * true_factor / Nv)
-        for j in range(3):
-            v_u[i, j] = kappa["u"] * _stencil_variance(var_u, ok_u, off + j, h[j], periodic[j])
-    v_e = np.stack([kappa["eps_s"] * _stencil_variance(var_eps, np.ones(shape, bool), off + j, h[j],
-                                                       periodic[j]) for j in range(3)])
+        v_t /= theta**2
     return v_t, v_u, v_e
 
 
 def _diag_form(v):
-    """Mean and variance of sum_k g_k^2 with var(g_k) = v[k]."""
-    return np.sum(v, axis=0), 2.0 * np.sum(v**2, axis=0)
+    """Mean and variance of sum_k g_k^2 with var(g_k) = v[k].
+
+    The squares are summed in place in np.sum's order along the first axis
+    (one after the other), without the (k, cells) array of squares.
+    """
+    var = np.multiply(v[0], v[0])
+    sq = np.empty_like(var)
+    for vk in v[1:]:
+        var += np.multiply(vk, vk, out=sq)
+    var *= 2.0
+    return np.sum(v, axis=0), var
 
 
-def _shear_moments(v_u):
-    v = v_u.reshape((9,) + v_u.shape[2:])
-    mean = np.tensordot(np.diag(_A_SHEAR), v, axes=1)
-    var = 2.0 * np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
-    return mean, var
+def _shear_terms():
+    """The non-zero (k, l, A_kl^2) of the shear form, k outer and l inner (einsum's order)."""
+    a2 = _A_SHEAR**2
+    return tuple((k, l, float(a2[k, l])) for k in range(9) for l in range(9) if a2[k, l] != 0)
+
+
+_SHEAR_TERMS = _shear_terms()
+
+
+def _shear_variance(v):
+    """2 v^T (A o A) v for the 9 component variances v[k] (k = 3 i + j) of the shear form.
+
+    Summed term by term over the 21 non-zero entries of A o A, each
+    (v_k A_kl^2) v_l added in the order einsum adds all 81 (k outer, l
+    inner), so it is einsum's value at a quarter of the cost. An infinite v
+    would make einsum's 0 * inf terms NaN: where the sum is infinite, einsum
+    decides.
+    """
+    acc = np.zeros(v.shape[1:])
+    t = np.empty_like(acc)
+    for k, l, a2 in _SHEAR_TERMS:
+        if a2 == 1.0:  # v_k * 1.0 is v_k
+            np.multiply(v[k], v[l], out=t)
+        else:
+            np.multiply(v[k], a2, out=t)
+            t *= v[l]
+        acc += t
+    if np.isinf(acc).any():
+        acc = np.einsum("k...,kl,l...->...", v, _A_SHEAR**2, v)
+    return 2.0 * acc
+
+
+# Most cells per block of the cell-by-cell part of noise_floor: its twenty-odd arrays of at most
+# 128 kB stay in the L2 cache.
+_BLOCK = 16384
 
 
 def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, positions="poisson"):
@@ -232,34 +522,76 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
         ``I_s`` when ``restitution`` is given. NaN where the cell has no
         particles or fewer than two (theta undefined).
     """
+    return _noise_floor(ds, g0, quantile, restitution, kappa, positions, FLOOR_CRITERIA)
+
+
+def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted):
+    """:func:`noise_floor` of the criteria in ``wanted`` only (I_s only with ``restitution``)."""
     if positions not in POSITIONS:
         raise NeqdiagError(f"unknown positions statistics {positions!r}; expected one of {', '.join(POSITIONS)}")
     if kappa is None:
         kappa = method_kappa(ds)
+    wanted = tuple(c for c in FLOOR_CRITERIA if c in wanted and (c != "I_s" or restitution is not None))
     v_t, v_u, v_e = _component_variances(ds, kappa, positions)
-    eps, d_p, theta = ds["eps_s"].values, ds["d_p"].values, ds["theta"].values
-    g0 = np.asarray(g0, dtype=float)
+    shape = v_t.shape[1:]
+    size = math.prod(shape)
+    v_u = v_u.reshape((9, size))
+    cells = {
+        "v_t": v_t.reshape((3, size)), "v_u": v_u, "v_e": v_e.reshape((3, size)),
+        "mW": np.tensordot(np.diag(_A_SHEAR), v_u, axes=1),  # BLAS, on the whole grid as always
+        "eps": _values(ds, "eps_s"), "d_p": _values(ds, "d_p"), "theta": _values(ds, "theta"),
+        "n": _values(ds, "n"), "g0": np.asarray(g0, dtype=float),
+    }
+    if "u_x" in ds:
+        cells.update({f"u_{a}": _values(ds, f"u_{a}") for a in AXES})
+    flat = ("v_t", "v_u", "v_e", "mW")  # already (components, cells) or (cells,)
+    cells = {k: (v if k in flat else np.broadcast_to(v, shape).reshape(-1)) for k, v in cells.items()}
+    out = {}
+    step = -(-size // -(-size // _BLOCK)) if size else 1  # equal blocks of at most _BLOCK cells
+    for start in range(0, size, step):
+        block = slice(start, start + step)
+        part = _floor_cells({k: v[..., block] for k, v in cells.items()}, quantile, restitution, wanted)
+        for k, v in part.items():
+            if k not in out:
+                out[k] = np.empty(size, dtype=v.dtype)
+            out[k][block] = v
+    if not out:  # no cells
+        out = _floor_cells(cells, quantile, restitution, wanted)
+    return {k: v.reshape(shape) for k, v in out.items()}
+
+
+def _floor_cells(c, quantile, restitution, wanted):
+    """noise_floor cell by cell, on flat blocks of cells ``c`` (a dict of arrays)."""
+    eps, d_p, theta, g0 = c["eps"], c["d_p"], c["theta"], c["g0"]
+
+    def pick(m, v):
+        return m if quantile is None else _quantile(m, v, quantile)
+
+    out = {}
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        D = entropy_denominator(ds["n"].values, theta)
+        D = entropy_denominator(c["n"], theta)
         D = np.where(D > 0, D, np.nan)
-        mT, varT = _diag_form(v_t)
-        mW, varW = _shear_moments(v_u)
-        mE, varE = _diag_form(v_e)
-        mF, varF = _diag_form(v_u.reshape((9,) + v_u.shape[2:]))
-        pick = (lambda m, v: m) if quantile is None else (lambda m, v: _quantile(m, v, quantile))
+        mT, varT = _diag_form(c["v_t"])
+        if {"I_s_T", "Kn_gran"} & set(wanted):
+            qT = pick(mT, varT)
+        if {"I_s", "I_s_vel"} & set(wanted):
+            mW, varW = c["mW"], _shear_variance(c["v_u"])
+            cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
         cT = entropy_thermal(d_p, eps, g0, 1.0, D)  # I_s_T per unit |grad ln theta|^2
-        cW = entropy_velocity(d_p, eps, g0, theta, 1.0, D)  # I_s_vel per unit (4/3 W1 + W2)
-        speed = np.sqrt(sum(ds[f"u_{a}"].values ** 2 for a in AXES)) if "u_x" in ds else np.nan
-        out = {
-            "I_s_T": cT * pick(mT, varT),
-            "I_s_vel": cW * pick(mW, varW),
-            "Kn_frac": knudsen_frac(d_p, g0, eps, np.sqrt(pick(mE, varE))),
-            "Kn_gran": knudsen_gran(d_p, g0, eps, theta * np.sqrt(pick(mT, varT)), theta),
-            "Kn_vel": knudsen_vel(d_p, g0, eps, np.sqrt(pick(mF, varF)), speed),
-        }
-        if restitution is not None:
-            both = pick(cT * mT + cW * mW, cT**2 * varT + cW**2 * varW)
-            out["I_s"] = entropy_inelastic(restitution, D) + both
+        if "I_s_T" in wanted:
+            out["I_s_T"] = cT * qT
+        if "I_s_vel" in wanted:
+            out["I_s_vel"] = cW * pick(mW, varW)
+        if "Kn_frac" in wanted:
+            out["Kn_frac"] = knudsen_frac(d_p, g0, eps, np.sqrt(pick(*_diag_form(c["v_e"]))))
+        if "Kn_gran" in wanted:
+            out["Kn_gran"] = knudsen_gran(d_p, g0, eps, theta * np.sqrt(qT), theta)
+        if "Kn_vel" in wanted:
+            speed = np.sqrt(sum(c[f"u_{a}"] ** 2 for a in AXES)) if "u_x" in c else np.nan
+            out["Kn_vel"] = knudsen_vel(d_p, g0, eps, np.sqrt(pick(*_diag_form(c["v_u"]))), speed)
+        if "I_s" in wanted:
+            mI, varI = cT * mT + cW * mW, cT**2 * varT + cW**2 * varW
+            out["I_s"] = entropy_inelastic(restitution, D) + pick(mI, varI)
     return out
 
 
@@ -272,7 +604,7 @@ def method_kappa(ds):
     active = tuple(s > 1 for s in shape)
     h = tuple(round(float(x), 15) for x in ds.attrs["cell_size_m"])
     width = ds.attrs.get("kernel_width_m")
-    d = ds["d_p"].values
+    d = _values(ds, "d_p")
     d_p = float(np.nanmedian(d)) if np.any(np.isfinite(d)) else min(h)
     return calibrate(method, h, active, width=None if width is None else float(width),
                      d_p=float(f"{d_p:.3g}"))
@@ -333,15 +665,14 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, 
     does not exceed the floor. Cells with fewer than two particles are left
     to their own flags.
     """
-    floors = noise_floor(fields, crit["g0"].values, quantile=quantile, restitution=restitution,
-                         positions=positions, kappa=kappa)
-    count = fields["count"].values
+    floors = _noise_floor(fields, _values(crit, "g0"), quantile, restitution, kappa, positions, wanted)
+    count = _values(fields, "count")
     variables, below = {}, {}
     for c in wanted:
         if c not in FLOOR_CRITERIA:
             continue
         f = floors[c]
-        v = crit[c].values
+        v = _values(crit, c)
         with np.errstate(invalid="ignore"):
             below[c] = (count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)
         attrs = {"units": "1", "long_name": f"{quantile:.0%} noise level of {c}: what an equilibrium sample "
