@@ -84,8 +84,7 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
                                positions=floor_positions, kappa=kappa)
     if low:
         crit["flags"].values[np.logical_or.reduce(list(low.values()))] |= FLAGS["below_noise_floor"][0]
-    ds = xr.merge([fields, crit, xr.Dataset(floors, coords={a: fields[a] for a in ("x", "y", "z")})],
-                  combine_attrs="override")
+    ds = _frame_dataset(fields, crit, floors)
     ds.attrs["noise_floor_kappa"] = np.array([kappa["theta"], kappa["u"], kappa["eps_s"]])
     ds.attrs["_source"] = snapshot.source  # for messages; removed by the accumulator
     if bootstrap:
@@ -97,6 +96,29 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
             threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},
             bin_kw=bin_kw, crit_kw=crit_kw)
     return ds
+
+
+def _frame_dataset(fields, crit, floors):
+    """``xr.merge([fields, crit, floors], combine_attrs='override')``, built directly when nothing can conflict.
+
+    The three parts share the grid's coordinates and have disjoint names, so
+    the merge only concatenates their variables (in this order) under the
+    fields' attributes; skipping its alignment and conflict checks saves ~1 ms
+    a frame. Anything else goes through the merge.
+    """
+    names = set(fields.data_vars)
+    disjoint = not (names & set(crit.data_vars) or (names | set(crit.data_vars)) & set(floors))
+    plain = all(isinstance(spec, (tuple, xr.Variable)) for spec in floors.values())
+    same_coords = set(crit.coords) == set(fields.coords) and all(
+        crit.variables[c].identical(fields.variables[c]) for c in crit.coords)
+    if not (disjoint and same_coords and plain):
+        coords = {a: fields[a] for a in AXES}
+        return xr.merge([fields, crit, xr.Dataset(floors, coords=coords)], combine_attrs="override")
+    variables = dict(fields.variables)
+    variables.update(crit.data_vars.variables)
+    variables.update((name, spec if isinstance(spec, xr.Variable) else xr.Variable(*spec))
+                     for name, spec in floors.items())
+    return xr.Dataset(variables, attrs=dict(fields.attrs))
 
 
 class _Accumulator:
@@ -115,19 +137,21 @@ class _Accumulator:
         self.first_attrs = None
 
     def add(self, ds):
-        solids = ds["count"].values > 0
+        var = ds.variables  # plain arrays: no DataArray (coordinates, indexes) per lookup
+        count, flags = var["count"].values, var["flags"].values
+        solids = count > 0
         for c, st in self.stats.items():
-            st.add(ds[c].values, solids)
-        counts = count_flags(ds["flags"].values)
+            st.add(var[c].values, solids)
+        counts = count_flags(flags)
         self.flags = counts if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
         self.frames += 1
-        enough = ds["count"].values >= 2
+        enough = count >= 2
         for c in self.below:
-            if f"{c}_floor" in ds:
+            if f"{c}_floor" in var:
                 with np.errstate(invalid="ignore"):
-                    v, f = ds[c].values, ds[f"{c}_floor"].values
+                    v, f = var[c].values, var[f"{c}_floor"].values
                     self.below[c] += int(np.count_nonzero(enough & np.isfinite(v) & np.isfinite(f) & (v <= f)))
-        self.flagged_floor += int(np.count_nonzero(ds["flags"].values & FLAGS["below_noise_floor"][0]))
+        self.flagged_floor += int(np.count_nonzero(flags & FLAGS["below_noise_floor"][0]))
         self.solids += int(np.count_nonzero(solids))
         source = ds.attrs.pop("_source", "")
         if not solids.any():
@@ -140,26 +164,39 @@ class _Accumulator:
             self.first_attrs = dict(ds.attrs)
 
 
-def _serial_results(snapshots, cells, bounds, opts, skip):
-    """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``."""
-    grid = None
-    for k, snap in enumerate(snapshots):
-        if grid is None:
-            grid = _grid_for(snap, cells, bounds)
-        else:
-            _check_box(snap, grid, k)
-        if k >= skip:
-            ds, time, timestep = analyze_frame(snap, grid, **opts), snap.time, snap.timestep
-            del snap  # release this frame's particles before the reader parses the next
-            yield grid, ds, time, timestep
-            del ds
+def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True):
+    """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``.
+
+    With ``read_ahead`` the next snapshot is read in a thread while this one
+    is analysed (:class:`neqdiag.parallel.ReadAhead`).
+    """
+    from .parallel import ReadAhead
+
+    source = ReadAhead(snapshots) if read_ahead else iter(snapshots)
+    try:
+        grid = None
+        for k, snap in enumerate(source):
+            if grid is None:
+                grid = _grid_for(snap, cells, bounds)
+            else:
+                _check_box(snap, grid, k)
+            if k >= skip:
+                ds, time, timestep = analyze_frame(snap, grid, **opts), snap.time, snap.timestep
+                del snap  # release this frame's particles: at most this one and the next are alive
+                yield grid, ds, time, timestep
+                del ds
+            else:
+                del snap
+    finally:
+        if read_ahead:
+            source.close()
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
                    method="centre", width=None, weighting="number", unbiased=False, closure=None,
                    closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, floor_positions="poisson",
                    bootstrap=0, confidence=0.95, seed=0, writer=None, progress=None, results=None,
-                   structures=None, bubble_threshold=None, height_axis=None):
+                   structures=None, bubble_threshold=None, height_axis=None, read_ahead=True):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -214,6 +251,9 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Gas fraction above which a cell is dilute (default 0.8) [-].
     height_axis : {'x', 'y', 'z'}, optional
         Axis opposite gravity (default ``'z'``).
+    read_ahead : bool
+        Read the next snapshot in a thread while this one is analysed (at
+        most two frames in memory). Off, frames are read one at a time.
 
     Returns
     -------
@@ -238,20 +278,25 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     opts = dict(restitution=restitution, criteria=wanted, method=method, width=width, weighting=weighting,
                 unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
                 floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
-    stream = results(opts, skip) if results is not None else _serial_results(snapshots, cells, bounds, opts, skip)
-    for grid, ds, time, timestep in stream:
-        if per_class is not None:
-            ds = ds.merge(per_class.add(ds), combine_attrs="override")
-        acc.add(ds)
-        if writer is not None:
-            writer.write(ds, time=time, timestep=timestep)
-        else:
-            frames.append(ds)
-            times.append(time)
-            steps.append(timestep)
-        if progress is not None:
-            progress.update()
-        del ds  # streamed: keep nothing of this frame while the next one is read
+    stream = (results(opts, skip) if results is not None
+              else _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=read_ahead))
+    try:
+        for grid, ds, time, timestep in stream:
+            if per_class is not None:
+                ds = ds.merge(per_class.add(ds), combine_attrs="override")
+            acc.add(ds)
+            if writer is not None:
+                writer.write(ds, time=time, timestep=timestep)
+            else:
+                frames.append(ds)
+                times.append(time)
+                steps.append(timestep)
+            if progress is not None:
+                progress.update()
+            del ds  # streamed: keep nothing of this frame while the next one is read
+    finally:
+        if hasattr(stream, "close"):
+            stream.close()  # stop reading ahead and close the input now, also on an error
     if grid is None or acc.frames == 0:
         raise NeqdiagError("no complete frame to analyse")
     if acc.no_particles:
