@@ -152,8 +152,8 @@ def parse_columns(buf, nrows, ncols, targets):
         column goes to ``array.flat[offset + row * stride]`` (C-contiguous float64 arrays);
         ``check`` 1 asks for integers, 2 for non-negative integers; ``quanta`` (or None)
         receives the velocity quantum of each value (file units; as
-        :func:`neqdiag.io.precision.velocity_quantum` with the format read from the first 100
-        rows); ``ints`` (or None) an int64 copy of an integer column; ``extremes`` (bool)
+        :func:`neqdiag.io.precision.velocity_quantum` with the format read from the first 100 nonzero
+        values); ``ints`` (or None) an int64 copy of an integer column; ``extremes`` (bool)
         asks for the column's smallest and largest value.
 
     Returns
@@ -166,7 +166,7 @@ def parse_columns(buf, nrows, ncols, targets):
         Per column, the first row failing its integer check (-1: none).
     stats : tuple
         Per column with quanta, (seen, significant digits, fewest / most decimals,
-        exponent) over its first 100 rows (see :func:`neqdiag.io.precision.fmt_from_stats`).
+        exponent) over its first 100 nonzero values (and the zeros before) (see :func:`neqdiag.io.precision.fmt_from_stats`).
     extremes : tuple
         Per column asked, (min, max); None for the others.
 
