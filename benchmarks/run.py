@@ -97,11 +97,14 @@ def end_to_end_inprocess(path, cells, workers=1):
     d = tempfile.mkdtemp()
 
     def run():
-        w = NetCDFFrameWriter(os.path.join(d, "o.nc"), overwrite=True)
+        # a fresh folder each time, as a user's run writes new files (replacing the previous
+        # run's 30 MB output would add the file system's cost of freeing it)
+        out = tempfile.mkdtemp(dir=d)
+        w = NetCDFFrameWriter(os.path.join(out, "o.nc"))
         _, summary = analyze(path, cells=tuple(cells), restitution=0.9, criteria=CRITERIA, writer=w,
                              workers=workers)
         w.close(success=True)
-        write_summary(summary, os.path.join(d, "o.json"), overwrite=True)
+        write_summary(summary, os.path.join(out, "o.json"))
     return run, d
 
 
