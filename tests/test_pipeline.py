@@ -130,3 +130,22 @@ def test_interrupt_does_not_wait_for_the_pending_read():
     assert src.reading.wait(10) and not src.closed.is_set()
     src.release.set()
     assert src.closed.wait(10)
+
+
+@pytest.mark.parametrize("closure,kw", [(None, None), ("carnahan_starling_1969", None), ("gidaspow_1994", {"eps_max": 0.6})])
+def test_frame_floors_equal_those_of_the_public_steps(closure, kw):
+    """analyze_frame's noise floors and below_noise_floor flags equal those of compute_criteria
+    followed by floor_fields, bit for bit, for every closure."""
+    from neqdiag.pipeline import analyze_frame
+
+    sc = Hole((6, 5, 4), 12)
+    snap = sc.sample(seed=2)
+    ds = analyze_frame(snap, sc.grid, restitution=0.9, criteria=CRITERIA, closure=closure, closure_kwargs=kw)
+    fields = nd.bin_particles(snap, sc.grid)
+    crit = compute_criteria(fields, restitution=0.9, criteria=CRITERIA, closure=closure, closure_kwargs=kw)
+    floors, low = floor_fields(fields, crit, CRITERIA, restitution=0.9, kappa=method_kappa(fields))
+    for name, (_, values, _) in floors.items():
+        np.testing.assert_array_equal(ds[name].values, values)
+    below = np.logical_or.reduce(list(low.values()))
+    assert np.array_equal(ds["flags"].values & nd.FLAGS["below_noise_floor"][0] > 0, below)
+    assert any(m.any() and not m.all() for m in low.values())  # the floors split cells: a real comparison
