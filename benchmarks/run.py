@@ -90,7 +90,7 @@ def stage_times(path, grid, repeat):
     return out
 
 
-def end_to_end_inprocess(path, cells, workers=1):
+def end_to_end_inprocess(path, cells, workers=1, read_ahead=True):
     """dump -> four criteria -> PDFs -> netCDF + JSON through the public API, in this process."""
     from neqdiag.pipeline import analyze, write_summary
 
@@ -102,18 +102,18 @@ def end_to_end_inprocess(path, cells, workers=1):
         out = tempfile.mkdtemp(dir=d)
         w = NetCDFFrameWriter(os.path.join(out, "o.nc"))
         _, summary = analyze(path, cells=tuple(cells), restitution=0.9, criteria=CRITERIA, writer=w,
-                             workers=workers)
+                             workers=workers, read_ahead=read_ahead)
         w.close(success=True)
         write_summary(summary, os.path.join(out, "o.json"))
     return run, d
 
 
-def end_to_end(path, cells, workers=1):
+def end_to_end(path, cells, workers=1, extra=()):
     """The CLI job: dump -> four criteria -> PDFs -> netCDF + JSON, in a fresh process."""
     d = tempfile.mkdtemp()
     cmd = [sys.executable, "-m", "neqdiag.cli", "analyze", path, "--cells", *map(str, cells), "--restitution",
            "0.9", "-o", os.path.join(d, "o.nc"), "--summary", os.path.join(d, "o.json"), "--quiet",
-           "--workers", str(workers)]
+           "--workers", str(workers), *extra]
     # GNU time reports the peak RSS of its own (small) child; wait4 on a child forked from this
     # large benchmark process would count pages inherited from it.
     timer = shutil.which("time") or "/usr/bin/time"
@@ -241,14 +241,19 @@ def main(argv=None):
         make_dump(p50, n100k, nframes50, cells)
         w1, rss1 = end_to_end(p1, cells)
         w50, rss50 = end_to_end(p50, cells)
-        res["memory"] = {"rss_MiB_1_frame": rss1, "rss_MiB_50_frames": rss50, "wall_1": w1, "wall_50": w50}
+        _, rss1_plain = end_to_end(p1, cells, extra=["--no-read-ahead"])
+        _, rss50_plain = end_to_end(p50, cells, extra=["--no-read-ahead"])
+        res["memory"] = {"rss_MiB_1_frame": rss1, "rss_MiB_50_frames": rss50, "wall_1": w1, "wall_50": w50,
+                         "rss_MiB_1_frame_no_read_ahead": rss1_plain, "rss_MiB_50_frames_no_read_ahead": rss50_plain}
         one, d1 = end_to_end_inprocess(p50, cells, workers=1)
+        plain, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=False)
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
         one()
-        t1, t2 = best(one, args.repeat), best(two, args.repeat)
-        shutil.rmtree(d1)
-        shutil.rmtree(d2)
-        res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2}
+        t1, t0, t2 = best(one, args.repeat), best(plain, args.repeat), best(two, args.repeat)
+        for d in (d0, d1, d2):
+            shutil.rmtree(d)
+        res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
+                          "wall_1_worker_no_read_ahead": t0, "speedup_vs_one_thread": t0 / t2}
         res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), args.repeat)
         res["frames_in_multi_frame_case"] = nframes50
         print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))

@@ -82,6 +82,9 @@ def _add_analyze(sub):
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes for frames/files (default 1: serial)")
+    p.add_argument("--no-read-ahead", dest="read_ahead", action="store_false",
+                   help="serial runs: do not parse the next frame while this one is analysed (one frame in "
+                        "memory instead of two; slower where a second core is free)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
     p.set_defaults(func=_run_analyze)
@@ -134,7 +137,7 @@ def _run_analyze(args):
                              reader_options=_reader_options(args), **_structure_options(args),
                              method=args.method, width=args.width, weighting=args.weighting,
                              unbiased=args.unbiased_theta, floor_positions=args.floor_positions,
-                             bootstrap=args.bootstrap, seed=args.seed)
+                             bootstrap=args.bootstrap, seed=args.seed, read_ahead=args.read_ahead)
         ok = True
     except NeqdiagError:
         # bad input or options: leave no partial output, except a resumed run's earlier frames
