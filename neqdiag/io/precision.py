@@ -147,7 +147,13 @@ def theta_floor(quantum, cell, n_cells):
     >>> float(theta_floor(np.full((2, 3), 1e-6), np.array([0, 0]), 1)[0]) * 12e12
     1.0
     """
-    q2 = np.sum(np.asarray(quantum, dtype=np.float64) ** 2, axis=1) / 36.0
+    q = np.asarray(quantum, dtype=np.float64)
+    # q_x^2 + q_y^2 + q_z^2 added left to right, as a sum over axis 1 does, without its slow
+    # reduction over rows of three
+    q2 = q[:, 0] ** 2
+    q2 += q[:, 1] ** 2
+    q2 += q[:, 2] ** 2
+    q2 /= 36.0
     count = np.bincount(cell, minlength=n_cells)
     total = np.bincount(cell, q2, minlength=n_cells)
     with np.errstate(invalid="ignore", divide="ignore"):

@@ -45,3 +45,20 @@ def test_info_without_velocities_or_sizes(capsys):
     out = capsys.readouterr().out
     assert "  units: position nm, velocity nm ps-1, time ps" in out
     assert "  particle diameters: not in the file (give --diameter or --type-diameter)" in out
+
+
+def test_theta_floor_equals_the_plain_sum():
+    """theta_floor adds q_x^2 + q_y^2 + q_z^2 left to right: equal, bit for bit, to the plain per-cell
+    mean of sum(q^2, axis=1) / 36 (empty cells NaN)."""
+    from neqdiag.io.precision import theta_floor
+
+    rng = np.random.default_rng(5)
+    q = 10.0 ** rng.uniform(-9, -1, (5000, 3))
+    cell = rng.integers(0, 700, 5000)
+    got = theta_floor(q, cell, 800)
+    q2 = np.sum(q**2, axis=1) / 36.0
+    for c in (0, 17, 699):
+        sel = cell == c
+        assert got[c] == np.bincount(np.zeros(sel.sum(), int), q2[sel])[0] / sel.sum()
+    assert np.all(np.isnan(got[700:]))
+    np.testing.assert_array_equal(got[:700], np.bincount(cell, q2, 700) / np.bincount(cell, minlength=700))
