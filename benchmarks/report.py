@@ -59,15 +59,14 @@ def render(res, command):
               f"| peak RSS, 1 frame | {_fmt(mem['rss_MiB_1_frame'])} MiB |",
               f"| peak RSS, {res['frames_in_multi_frame_case']} frames | {_fmt(mem['rss_MiB_50_frames'])} MiB "
               f"({_fmt(100 * (mem['rss_MiB_50_frames'] / mem['rss_MiB_1_frame'] - 1), 2)} % more) |",
-              f"| peak RSS without read-ahead (`--no-read-ahead`), 1 / {res['frames_in_multi_frame_case']} frames | "
-              f"{_fmt(mem['rss_MiB_1_frame_no_read_ahead'])} / {_fmt(mem['rss_MiB_50_frames_no_read_ahead'])} MiB "
-              f"({_fmt(100 * (mem['rss_MiB_50_frames_no_read_ahead'] / mem['rss_MiB_1_frame_no_read_ahead'] - 1), 2)}"
+              f"| peak RSS with `--read-ahead`, 1 / {res['frames_in_multi_frame_case']} frames | "
+              f"{_fmt(mem['rss_MiB_1_frame_read_ahead'])} / {_fmt(mem['rss_MiB_50_frames_read_ahead'])} MiB "
+              f"({_fmt(100 * (mem['rss_MiB_50_frames_read_ahead'] / mem['rss_MiB_1_frame_read_ahead'] - 1), 2)}"
               " % more) |",
-              f"| {res['frames_in_multi_frame_case']} frames, 1 process, no read-ahead (one core) | "
-              f"{_fmt(wk['wall_1_worker_no_read_ahead'])} s |",
-              f"| same, 1 process with read-ahead (the default) | {_fmt(wk['wall_1_worker'])} s |",
-              f"| same, 2 workers | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup_vs_one_thread'])} over "
-              f"one core, {_fmt(wk['speedup'])} over the default) |",
+              f"| {res['frames_in_multi_frame_case']} frames, 1 process (the default, one core) | "
+              f"{_fmt(wk['wall_1_worker'])} s |",
+              f"| same, 1 process with `--read-ahead` | {_fmt(wk['wall_1_worker_read_ahead'])} s |",
+              f"| same, 2 workers | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])}) |",
               f"| same, OVITO read + bin | {_fmt(res['ovito_50_frames_s'])} s "
               f"(OVITO / neqdiag 2 workers: {_fmt(res['ovito_50_frames_s'] / wk['wall_2_workers'])}) |",
               ""]
@@ -84,9 +83,8 @@ def _targets(res):
     pandas = [c["pandas_read_s_per_frame"] / c["stages_s_per_frame"]["read"] for c in cases]
     h5 = [c["stages_s_per_frame"]["read"] / c["read_h5md_s_per_frame"] for c in cases]
     m = res["memory"]
-    mem = [m["rss_MiB_50_frames"] / m["rss_MiB_1_frame"],
-           m["rss_MiB_50_frames_no_read_ahead"] / m["rss_MiB_1_frame_no_read_ahead"]]
-    wk = [res["workers"]["speedup_vs_one_thread"], res["workers"]["speedup"]]
+    mem = m["rss_MiB_50_frames"] / m["rss_MiB_1_frame"]
+    wk = res["workers"]["speedup"]
 
     def row(name, goal, values, ok):
         lo, hi = min(values), max(values)
@@ -100,10 +98,8 @@ def _targets(res):
         out.append(row("end to end vs OVITO read + bin, 2 workers (5-frame files)", ">= 2", ovito2, lambda v: v >= 2))
     out += [row("text ingest vs pandas C parser (time ratio)", ">= 1", pandas, lambda v: v >= 1),
             row("H5MD ingest vs text (time ratio)", ">= 5", h5, lambda v: v >= 5),
-            row("peak RSS 50 frames / 1 frame (with, without read-ahead)", "<= 1.10", mem,
-                lambda v: max(mem) <= 1.10),
-            row("2 workers vs 1 on 50 frames (vs one core, vs the read-ahead default)", ">= 1.7", wk,
-                lambda v: min(wk) >= 1.7)]
+            row("peak RSS 50 frames / 1 frame", "<= 1.10", [mem], lambda v: v <= 1.10),
+            row("2 workers vs 1 on 50 frames", ">= 1.7", [wk], lambda v: v >= 1.7)]
     return out
 
 

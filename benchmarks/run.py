@@ -90,7 +90,7 @@ def stage_times(path, grid, repeat):
     return out
 
 
-def end_to_end_inprocess(path, cells, workers=1, read_ahead=True):
+def end_to_end_inprocess(path, cells, workers=1, read_ahead=False):
     """dump -> four criteria -> PDFs -> netCDF + JSON through the public API, in this process."""
     from neqdiag.pipeline import analyze, write_summary
 
@@ -241,19 +241,19 @@ def main(argv=None):
         make_dump(p50, n100k, nframes50, cells)
         w1, rss1 = end_to_end(p1, cells)
         w50, rss50 = end_to_end(p50, cells)
-        _, rss1_plain = end_to_end(p1, cells, extra=["--no-read-ahead"])
-        _, rss50_plain = end_to_end(p50, cells, extra=["--no-read-ahead"])
+        _, rss1_ra = end_to_end(p1, cells, extra=["--read-ahead"])
+        _, rss50_ra = end_to_end(p50, cells, extra=["--read-ahead"])
         res["memory"] = {"rss_MiB_1_frame": rss1, "rss_MiB_50_frames": rss50, "wall_1": w1, "wall_50": w50,
-                         "rss_MiB_1_frame_no_read_ahead": rss1_plain, "rss_MiB_50_frames_no_read_ahead": rss50_plain}
+                         "rss_MiB_1_frame_read_ahead": rss1_ra, "rss_MiB_50_frames_read_ahead": rss50_ra}
         one, d1 = end_to_end_inprocess(p50, cells, workers=1)
-        plain, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=False)
+        ahead, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=True)
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
         one()
-        t1, t0, t2 = best(one, args.repeat), best(plain, args.repeat), best(two, args.repeat)
+        t1, t0, t2 = best(one, args.repeat), best(ahead, args.repeat), best(two, args.repeat)
         for d in (d0, d1, d2):
             shutil.rmtree(d)
         res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
-                          "wall_1_worker_no_read_ahead": t0, "speedup_vs_one_thread": t0 / t2}
+                          "wall_1_worker_read_ahead": t0}
         res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), args.repeat)
         res["frames_in_multi_frame_case"] = nframes50
         print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))

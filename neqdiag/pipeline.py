@@ -196,7 +196,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
                    method="centre", width=None, weighting="number", unbiased=False, closure=None,
                    closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, floor_positions="poisson",
                    bootstrap=0, confidence=0.95, seed=0, writer=None, progress=None, results=None,
-                   structures=None, bubble_threshold=None, height_axis=None, read_ahead=True):
+                   structures=None, bubble_threshold=None, height_axis=None, read_ahead=False):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -253,7 +253,10 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Axis opposite gravity (default ``'z'``).
     read_ahead : bool
         Read the next snapshot in a thread while this one is analysed (at
-        most two frames in memory). Off, frames are read one at a time.
+        most two frames in memory). Off (the default), frames are read one
+        at a time: with the C parser reading is a third of a frame's time,
+        and the thread's overlap measured no faster end to end (GIL and
+        memory traffic), while it held a second frame in memory.
 
     Returns
     -------

@@ -54,7 +54,7 @@ def _frames(n, fail_at=None, exc=None):
 
 
 def test_read_ahead_gives_the_serial_results():
-    on, s_on = analyze_frames(_frames(4), **KW)
+    on, s_on = analyze_frames(_frames(4), read_ahead=True, **KW)
     off, s_off = analyze_frames(_frames(4), read_ahead=False, **KW)
     assert on.identical(off) and s_on == s_off
 
@@ -115,7 +115,8 @@ class _Blocking:
 
 
 def test_interrupt_does_not_wait_for_the_pending_read():
-    """Ctrl-C while the next frame is being read returns at once; the reader is closed once its read ends."""
+    """With read-ahead, Ctrl-C while the next frame is being read returns at once; the reader is closed
+    once its read ends."""
     import time
 
     class Interrupt:
@@ -125,7 +126,7 @@ def test_interrupt_does_not_wait_for_the_pending_read():
     src = _Blocking()
     t0 = time.perf_counter()
     with pytest.raises(KeyboardInterrupt):
-        analyze_frames(iter(src), progress=Interrupt(), **KW)
+        analyze_frames(iter(src), progress=Interrupt(), read_ahead=True, **KW)
     assert time.perf_counter() - t0 < 20  # the pending read blocks for 30 s
     assert src.reading.wait(10) and not src.closed.is_set()
     src.release.set()
