@@ -620,7 +620,60 @@ static PyObject *set_pow10(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
+/* skip_lines(src, start, n) -> (end, found): the offset just past the n-th newline at or after
+ * src[start] (or len(src) when the data hold fewer), and how many newlines were passed. Whole
+ * 16-byte blocks are counted at once; the block holding the n-th newline is searched byte by byte. */
+static PyObject *skip_lines(PyObject *self, PyObject *args) {
+    Py_buffer src;
+    Py_ssize_t start, n;
+    if (!PyArg_ParseTuple(args, "y*nn", &src, &start, &n)) return NULL;
+    if (start < 0 || start > src.len) {
+        PyBuffer_Release(&src);
+        PyErr_SetString(PyExc_ValueError, "start outside the data");
+        return NULL;
+    }
+    const unsigned char *base = (const unsigned char *)src.buf;
+    const unsigned char *p = base + start, *end = base + src.len;
+    Py_ssize_t found = 0;
+    Py_BEGIN_ALLOW_THREADS
+#if HAVE_SIMD
+    const __m128i nl = _mm_set1_epi8('\n');
+    /* 4080-byte spans counted in byte lanes (255 steps cannot overflow them), summed by SAD; a
+     * span holds at most 4080 newlines, so one is skipped whole only while more are needed */
+    while (n - found > 4080 && end - p >= 4080) {
+        __m128i acc = _mm_setzero_si128();
+        for (int k = 0; k < 255; k++)
+            acc = _mm_sub_epi8(acc, _mm_cmpeq_epi8(_mm_loadu_si128((const __m128i *)(p + 16 * k)), nl));
+        __m128i sad = _mm_sad_epu8(acc, _mm_setzero_si128());
+        found += _mm_cvtsi128_si32(sad) + _mm_extract_epi16(sad, 4);
+        p += 4080;
+    }
+    while (found < n && end - p >= 16) {
+        unsigned m = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_loadu_si128((const __m128i *)p), nl));
+        int c = __builtin_popcount(m);
+        if (found + c < n) { found += c; p += 16; continue; }
+        while (found < n) {  /* the n-th newline is in this block */
+            int k = __builtin_ctz(m);
+            m &= m - 1;
+            found++;
+            if (found == n) { p += k + 1; break; }
+        }
+    }
+#endif
+    while (found < n && p < end) {
+        const unsigned char *q = memchr(p, '\n', (size_t)(end - p));
+        if (!q) { p = end; break; }
+        p = q + 1;
+        found++;
+    }
+    Py_END_ALLOW_THREADS
+    Py_ssize_t at = (Py_ssize_t)(p - base);
+    PyBuffer_Release(&src);
+    return Py_BuildValue("nn", at, found);
+}
+
 static PyMethodDef methods[] = {
+    {"skip_lines", skip_lines, METH_VARARGS, "skip_lines(src, start, n) -> (end, found)"},
     {"parse_block", parse_block, METH_VARARGS, "parse_block(src, out, nrows, ncols) -> (status, consumed, row, col)"},
     {"parse_columns", parse_columns, METH_VARARGS,
      "parse_columns(src, nrows, ncols, targets) -> (status, consumed, row, col, nonfinite, bad, stats, extremes)"},

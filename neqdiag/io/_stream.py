@@ -22,6 +22,11 @@ import numpy as np
 
 from ..errors import NeqdiagError
 
+try:
+    from .._ext._fastparse import skip_lines as _skip_lines
+except ImportError:  # no compiler at install time: bytes.count below
+    _skip_lines = None
+
 __all__ = ["open_binary", "compression_of", "ByteStream"]
 
 _CHUNK = 1 << 22
@@ -305,6 +310,10 @@ class ByteStream:
         while found < n:
             if i >= len(self._buf) and not self._remap():
                 break
+            if _skip_lines is not None:  # the C counter reads the map in place, 16 bytes a step
+                i, have = _skip_lines(self._buf, i, n - found)
+                found += have
+                continue
             chunk = self._buf[i: i + _CHUNK]  # a bounded copy: count never scans the whole map at once
             have = chunk.count(b"\n")
             if have >= n - found:

@@ -83,3 +83,27 @@ def test_fuzz_round_trip(rows, fmt):
     for fast in PATHS:
         t, _ = parse_table(text.encode(), len(rows), 3, fast=fast)
         np.testing.assert_array_equal(t, [[float(x) for x in line.split()] for line in text.splitlines()])
+
+
+@pytest.mark.skipif(not HAVE_FAST_PARSER, reason="the C parser is not built (numpy path only)")
+def test_skip_lines_counts_as_bytes_find():
+    """skip_lines(src, start, n) lands where n successive finds of a newline land (fuzzed: blocks of 16
+    bytes with 0-16 newlines, the n-th newline at every position of a block, data ending without one)."""
+    from neqdiag._ext._fastparse import skip_lines
+
+    rng = np.random.default_rng(11)
+    for case in range(400):
+        # short data (the 16-byte steps and the byte tail), then long runs where whole 4080-byte spans
+        # are counted at once, with n around the number of newlines held
+        size = int(rng.integers(0, 200)) if case < 300 else int(rng.integers(4000, 30000))
+        data = bytes(np.where(rng.random(size) < rng.random(), 10, 65).astype(np.uint8))
+        start = int(rng.integers(0, size + 1))
+        n = int(rng.integers(0, 60)) if case < 300 else int(data.count(b"\n", start) + rng.integers(-5000, 3))
+        at, found = start, 0
+        while found < n:
+            k = data.find(b"\n", at)
+            if k < 0:
+                at = len(data)
+                break
+            at, found = k + 1, found + 1
+        assert skip_lines(data, start, n) == (at, found)

@@ -90,6 +90,12 @@ def test_mapped_stream_equals_read_stream(tmp_path, monkeypatch):
     mapped = _read(p)
     monkeypatch.setattr(_stream, "_RELEASE", 1)
     _same(mapped, _read(p))
+    with ByteStream(p) as s:  # lines skipped by the C counter and by bytes.count land alike
+        fast = [s.skip_lines(k) for k in (3, 2500, 1, 7000)] + [s.tell()]
+    monkeypatch.setattr(_stream, "_skip_lines", None)
+    with ByteStream(p) as s:
+        assert [s.skip_lines(k) for k in (3, 2500, 1, 7000)] + [s.tell()] == fast
+    _same(mapped, _read(p))  # the frame index and any skipped lines without the C counter
     monkeypatch.setattr(ByteStream, "_remap", lambda self: False)  # the read() stream of before
     _same(mapped, _read(p))
 
