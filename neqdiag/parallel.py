@@ -98,7 +98,8 @@ class ReadAhead:
 
 # Frames the first worker streams from the start of the first file while the parent builds the
 # frame index (a scan of the whole file): that scan then runs beside a worker instead of before all.
-HEAD_FRAMES = 8
+# Few: the parent hands out no new task while it writes the frames of a finished one.
+HEAD_FRAMES = 2
 
 
 def _indexable(reader):
@@ -197,6 +198,19 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
     return results
 
 
+def _warm_xarray():
+    """Make one xarray Variable in the parent before forking workers.
+
+    xarray probes for duck-array libraries (dask, when installed, costs ~0.5 s to import) on the first
+    Variable a process makes; done once here, every forked worker inherits the result instead of
+    paying it on its first frame.
+    """
+    import numpy as np
+    import xarray as xr
+
+    xr.Variable(("x",), np.zeros(1))
+
+
 def _map(func, tasks, workers, scheduler):
     """Ordered map over tasks, on processes or on a dask cluster.
 
@@ -214,6 +228,7 @@ def _map(func, tasks, workers, scheduler):
             if own:
                 client.close()
         return
+    _warm_xarray()  # forked workers inherit it
     ex = ProcessPoolExecutor(max_workers=int(workers))
     try:
         tasks = iter(tasks)
