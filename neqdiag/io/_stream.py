@@ -31,7 +31,8 @@ __all__ = ["open_binary", "compression_of", "ByteStream"]
 
 _CHUNK = 1 << 22
 _MAX_READ = 1 << 30  # one read never asks for more (a wrong NUMBER OF ATOMS must not allocate it)
-_RELEASE = 1 << 25  # mapped bytes left behind before their pages are handed back (MADV_DONTNEED)
+_RELEASE = 1 << 22  # mapped bytes left behind before their pages are handed back (MADV_DONTNEED): they
+# count in the resident size, so a few MiB, not a frame of them
 _MAGIC = ((b"\x1f\x8b", "gz"), (b"BZh", "bz2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zst"))
 
 

@@ -150,6 +150,7 @@ class LammpsDumpReader:
                     if snap is None:
                         return
                     yield snap
+                    del snap  # the caller's frame must not stay alive here while the next is parsed
                 return
             k = 0
             while True:
@@ -161,6 +162,7 @@ class LammpsDumpReader:
                         self._warn_cut(k)
                     return
                 yield snap
+                del snap  # the caller's frame must not stay alive here while the next is parsed
                 k += 1
 
     def _warn_cut(self, k):
