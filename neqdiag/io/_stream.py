@@ -50,7 +50,7 @@ class _GzipChunks(gzip._GzipReader if hasattr(gzip, "_GzipReader") else object):
 
     _IN = 1 << 20
 
-    def read(self, size=-1):  # gzip._GzipReader.read (CPython 3.11-3.13) with a larger input chunk
+    def read(self, size=-1):  # gzip._GzipReader.read (CPython 3.11) with a larger input chunk
         if size < 0:
             return self.readall()
         if not size:
@@ -88,16 +88,24 @@ class _GzipChunks(gzip._GzipReader if hasattr(gzip, "_GzipReader") else object):
 
 
 def _gzip_chunks_work():
-    """Whether gzip's private reader has the shape _GzipChunks relies on (else gzip.open is used)."""
+    """Whether gzip's private reader has the shape _GzipChunks relies on (else gzip.open is used).
+
+    Its read() is CPython 3.11's, whose decompressor is a zlib.decompressobj (with
+    ``unconsumed_tail``); from 3.12 gzip uses zlib._ZlibDecompressor, which keeps unread
+    input itself: there gzip.open reads.
+    """
     need = ("_read_eof", "_init_read", "_read_gzip_header", "_add_read_data")
-    return hasattr(gzip, "_GzipReader") and all(hasattr(gzip._GzipReader, a) for a in need)
+    if not (hasattr(gzip, "_GzipReader") and all(hasattr(gzip._GzipReader, a) for a in need)):
+        return False
+    return getattr(zlib, "_ZlibDecompressor", None) is None and hasattr(zlib.decompressobj(), "unconsumed_tail")
 
 
 def _open_stream(path):
     """open_binary, but gzip files through _GzipChunks where it can."""
     if compression_of(path) == "gz" and _gzip_chunks_work():
         reader = _GzipChunks(open(path, "rb"))
-        if all(hasattr(reader, a) for a in ("_fp", "_decompressor", "_new_member", "_decomp_factory")):
+        if (all(hasattr(reader, a) for a in ("_fp", "_decompressor", "_new_member", "_decomp_factory"))
+                and hasattr(reader._decompressor, "unconsumed_tail")):
             return reader
         reader._fp.file.close()
     return open_binary(path)
@@ -157,6 +165,26 @@ class ByteStream:
         self._unmap()
         self._buf, self._mapped = new, True
         return True
+
+    def _check_map(self):
+        """Leave the map for plain reads if the file shrank since it was mapped.
+
+        A mapped page past the new end of a file kills the process (SIGBUS) when touched (a
+        dump truncated by a restarted run while it is read); read() meets the new end as a
+        truncated file. Checked before the map is read, so only a shrink during one call is
+        not caught.
+        """
+        if not self._mapped:
+            return
+        try:
+            size = os.fstat(self._raw.fileno()).st_size
+        except OSError:
+            return
+        if size >= len(self._buf):
+            return
+        self._unmap()
+        self._raw.seek(self._pos)
+        self._i = 0
 
     def _unmap(self):
         if self._mapped:
@@ -262,6 +290,7 @@ class ByteStream:
 
     def readline(self):
         """Next line including its newline; b'' at the end of the stream."""
+        self._check_map()
         while True:
             k = self._buf.find(b"\n", self._i)
             if k >= 0:
@@ -276,6 +305,7 @@ class ByteStream:
         between chunks is joined at the end, with the one copy the join makes); only the
         chunk holding the n-th newline is searched element-wise.
         """
+        self._check_map()
         if self._mapped:
             return self._advance_mapped(n, keep)
         parts, found, partial = [], 0, False
@@ -334,6 +364,7 @@ class ByteStream:
         Returns (view, at_end): a memoryview of whole lines, and whether the stream has no
         more data (then the view also holds an unterminated last line).
         """
+        self._check_map()
         at_end = False
         while len(self._buf) - self._i < nbytes:
             if self._mapped:
@@ -366,6 +397,7 @@ class ByteStream:
 
     def seek(self, offset):
         """Move to byte ``offset``: forward moves discard (plain files seek), backward ones reopen."""
+        self._check_map()
         if self._mapped and (offset <= len(self._buf) or (self._remap() and offset <= len(self._buf))):
             self._i = self._pos = offset
             self._released = min(self._released, offset - offset % mmap.PAGESIZE)

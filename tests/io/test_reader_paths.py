@@ -207,3 +207,45 @@ def test_particles_at_rest_first_do_not_set_the_printed_precision(tmp_path, monk
     np.testing.assert_allclose(q, expected, rtol=1e-12)  # powers of ten: equal up to the rounding of 10.0**k
     if rest < n:
         assert s.attrs["printed_precision"] == {"vx": "%.9g", "vy": "%.9g", "vz": "%.9g"}
+
+
+def test_dump_truncated_while_read_is_a_truncated_file_not_a_crash(tmp_path):
+    """A run restarted under the same dump name truncates the file while neqdiag reads it: the mapped
+    reader leaves the map (touching a page past the new end would kill the process with SIGBUS)
+    and meets the new end as a truncated file, as the plain reader does. In a child process, so
+    a crash fails this test instead of the whole run."""
+    import subprocess
+    import sys
+
+    p = tmp_path / "shrink.dump"
+    _dump(p, n=20000, frames=3)
+    code = (
+        "import os, sys, warnings\n"
+        "from neqdiag.io import iter_frames\n"
+        "p = sys.argv[1]\n"
+        "it = iter_frames(p)\n"
+        "next(it)\n"
+        "os.truncate(p, os.path.getsize(p) // 2)\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always')\n"
+        "    rest = list(it)\n"
+        "print(len(rest), '|'.join(str(x.message) for x in w))\n")
+    out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr[-2000:]
+    n, messages = out.stdout.strip().split(" ", 1)
+    assert int(n) <= 1 and "truncated" in messages
+
+
+def test_gzip_reader_of_newer_pythons_falls_back_to_gzip_open(tmp_path, monkeypatch):
+    """_GzipChunks copies CPython 3.11's member reader (a zlib.decompressobj with unconsumed_tail);
+    where gzip decompresses with zlib._ZlibDecompressor (3.12 on) the stream is gzip.open's, same frames."""
+    p = tmp_path / "a.dump"
+    _dump(p, n=500, frames=3)
+    with open(p, "rb") as src, gzip.open(str(p) + ".gz", "wb") as dst:
+        dst.write(src.read())
+    ref = _read(str(p) + ".gz")
+    monkeypatch.setattr(zlib, "_ZlibDecompressor", object, raising=False)
+    assert not _stream._gzip_chunks_work()
+    with ByteStream(str(p) + ".gz") as s:
+        assert not isinstance(s._raw, _GzipChunks)
+    _same(ref, _read(str(p) + ".gz"))
