@@ -70,7 +70,8 @@ def cell_index(positions, grid, *, source=""):
         out = np.empty(pos.shape[0], dtype=np.int64)
         if _c_cell_index(pos, *_geometry(grid), out)[0] == 0:
             return out
-        # a particle outside the grid or a non-finite position: numpy's path reports it
+        # a particle outside the grid (or a non-finite position, which Snapshot refuses before):
+        # numpy's path names it
     return _cell_index_numpy(pos, grid, source=source)
 
 

@@ -175,3 +175,14 @@ def test_grid_beyond_the_kept_work_memory(monkeypatch):
     snap, grid = _scene(6, 5000, (90, 90, 70), (True, False, True), masses=True)
     for _ in range(2):
         _assert_same(*_both(monkeypatch, snap, grid, weighting="mass"))
+
+
+def test_kernel_refuses_a_grid_whose_cell_count_overflows():
+    """2^31 cells per axis: the product wraps in 64 bits (2^93); the kernel refuses it instead of
+    checking a wrapped size (bin_particles itself never gets there: numpy cannot allocate the fields)."""
+    from neqdiag._ext import _fastbin
+
+    pos, vel, d = np.zeros((2, 3)), np.zeros((2, 3)), np.ones(2)
+    with pytest.raises(OverflowError, match="grid too large"):
+        _fastbin.centre_fields(pos, vel, d, d, None, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (2**31, 2**31, 2**31),
+                               (True, True, True), 1e-9, 1.0, False, np.zeros(12))

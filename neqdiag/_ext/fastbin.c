@@ -347,7 +347,12 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
         return NULL;
     Geometry g;
     if (parse_geometry(lo, h, shape, periodic, tol, &g) < 0) return NULL;
-    const Py_ssize_t ncell = g.n[0] * g.n[1] * g.n[2];
+    Py_ssize_t ncell, nout;
+    if (__builtin_mul_overflow(g.n[0], g.n[1], &ncell) || __builtin_mul_overflow(ncell, g.n[2], &ncell) ||
+        __builtin_mul_overflow(ncell, (Py_ssize_t)OUT_ROWS, &nout)) {
+        PyErr_SetString(PyExc_OverflowError, "grid too large");  /* a wrapped product would pass the size check */
+        return NULL;
+    }
     View v[6];
     memset(v, 0, sizeof v);
     if (get_view(pos_o, &v[0], 2, -1, 3, 0, 0, "pos") < 0) goto fail;
@@ -355,7 +360,7 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
     if (get_view(vel_o, &v[1], 2, np_, 3, 0, 0, "vel") < 0 || get_view(diam_o, &v[2], 1, np_, 0, 0, 0, "diam") < 0 ||
         get_view(vol_o, &v[3], 1, np_, 0, 0, 0, "vol") < 0 ||
         (wt_o != Py_None && get_view(wt_o, &v[4], 1, np_, 0, 0, 0, "weight") < 0) ||
-        get_view(out_o, &v[5], 1, OUT_ROWS * ncell, 0, 1, 0, "out") < 0)
+        get_view(out_o, &v[5], 1, nout, 0, 1, 0, "out") < 0)
         goto fail;
     if (!PyBuffer_IsContiguous(&v[5].buf, 'C')) {
         PyErr_SetString(PyExc_ValueError, "out must be contiguous");
