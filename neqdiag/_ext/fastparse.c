@@ -221,6 +221,23 @@ static int token_stats(const char *s, const char *e, target_t *t) {
 
 /* One number at p, which the caller knows is followed, at the latest, by a newline before
  * end. Returns the pointer past it (NULL: not a number); *dec gets its decade index. */
+/* The value m 10^ex (m <= 2^53, |ex| <= 22: one correctly rounded operation) and, if asked, the
+ * decade index of its leading digit; shared by the scalar and the SIMD token parsers. */
+static inline void fast_value(uint64_t m, int ex, int neg, double *val, double *dec, int want_dec) {
+    double d = (double)m;  /* exact: m <= 2^53 */
+    d = ex < 0 ? d / POW10[-ex] : d * POW10[ex];
+    *val = neg ? -d : d;
+    if (!want_dec) return;
+    if (m == 0) {
+        *dec = NAN;
+        return;
+    }
+    int k = ndigits(m);
+    /* up to 15 digits the double lies in the decade of its text (the gap to the next power of ten,
+     * >= 1e-15 relative, is wider than the rounding); else ask the value */
+    *dec = k <= 15 ? (double)(k - 1 + ex + P10_OFFSET) : decade_of_value(*val);
+}
+
 static inline const char *number(const char *p, const char *end, double *val, double *dec, int want_dec) {
     const char *s = p;
     int neg = 0;
@@ -252,21 +269,8 @@ static inline const char *number(const char *p, const char *end, double *val, do
     if (!ENDS_TOKEN(*p)) goto slow;
     ex -= nfrac;
     if (m > (1ULL << 53) || ex < -22 || ex > 22) goto slow;
-    {
-        double d = (double)m;  /* exact: m <= 2^53 */
-        d = ex < 0 ? d / POW10[-ex] : d * POW10[ex];
-        *val = neg ? -d : d;
-        if (want_dec) {
-            if (m == 0) *dec = NAN;
-            else {
-                int k = ndigits(m);
-                /* up to 15 digits the double lies in the decade of its text (the gap to the next
-                 * power of ten, >= 1e-15 relative, is wider than the rounding); else ask the value */
-                *dec = k <= 15 ? (double)(k - 1 + ex + P10_OFFSET) : decade_of_value(*val);
-            }
-        }
-        return p;
-    }
+    fast_value(m, ex, neg, val, dec, want_dec);
+    return p;
 slow:
     p = parse_number(s, end, val);
     if (p && want_dec) *dec = decade_of_value(*val);
@@ -334,16 +338,7 @@ static inline const char *number_simd(const char *p, double *val, double *dec, i
     if (nf) m = m * U10[nf] + digits16(p + dpos + 1, nf);
     ex -= nf;
     if (m > (1ULL << 53) || ex < -22 || ex > 22) return NULL;
-    double v = (double)m;  /* exact: m <= 2^53 */
-    v = ex < 0 ? v / POW10[-ex] : v * POW10[ex];
-    *val = neg ? -v : v;
-    if (want_dec) {
-        if (m == 0) *dec = NAN;
-        else {
-            int k = ndigits(m);
-            *dec = k <= 15 ? (double)(k - 1 + ex + P10_OFFSET) : decade_of_value(*val);
-        }
-    }
+    fast_value(m, ex, neg, val, dec, want_dec);
     return p + len;
 }
 
