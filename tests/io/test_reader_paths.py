@@ -123,32 +123,30 @@ def test_empty_plain_file_is_not_mapped(tmp_path):
         assert not s._mapped and s.readline() == b""
 
 
-def _gz_reader_data(path, size):
-    r = _GzipChunks(open(path, "rb"))
+def _drain(read, size):
+    """Every byte ``read(size)`` gives until b'', and the error that stopped it (None at a clean end)."""
     parts = []
     try:
         while True:
-            b = r.read(size)
+            b = read(size)
             if not b:
                 return b"".join(parts), None
             parts.append(b)
     except (EOFError, OSError) as exc:
         return b"".join(parts), f"{type(exc).__name__}: {exc}"
+
+
+def _gz_reader_data(path, size):
+    r = _GzipChunks(open(path, "rb"))
+    try:
+        return _drain(r.read, size)
     finally:
         r.close()
 
 
 def _gzip_data(path, size):
-    parts = []
     with gzip.open(path, "rb") as g:
-        try:
-            while True:
-                b = g.read1(size)
-                if not b:
-                    return b"".join(parts), None
-                parts.append(b)
-        except (EOFError, OSError) as exc:
-            return b"".join(parts), f"{type(exc).__name__}: {exc}"
+        return _drain(g.read1, size)
 
 
 @pytest.mark.parametrize("case", ["one", "members", "padded", "cut", "bad_crc", "bad_length", "garbage_after"])
