@@ -22,16 +22,34 @@ __all__ = ["NetCDFFrameWriter", "part_path"]
 _DIMS = ("frame",) + AXES
 
 
-def _one_chunk_cache(var):
-    """Cache one chunk per variable: each frame's chunk is written once and never reread.
+def _frame_chunks(var):
+    """Whether ``var`` is stored in one chunk per frame (the layout :meth:`NetCDFFrameWriter._create` gives
+    every per-frame field)."""
+    chunks = var.chunking()
+    return (isinstance(chunks, (list, tuple)) and len(chunks) == len(var.shape) > 1 and chunks[0] == 1
+            and var.dimensions[0] == "frame" and tuple(chunks[1:]) == tuple(var.shape[1:]))
 
-    netCDF's default per-variable chunk cache (tens of MB) would otherwise keep
-    every written frame of every variable in memory, so peak memory would
-    grow with the number of frames.
+
+def _no_chunk_cache(var):
+    """Keep no chunk of a per-frame field in memory; other variables cache one chunk.
+
+    Each frame's chunk is written once, whole, and never reread. A chunk cache
+    smaller than one chunk makes HDF5 write it straight from the array (a
+    compressed chunk is filtered, written and freed at once) instead of copying
+    it into the cache and holding the copy until the next frame's chunk
+    evicts it. Those held copies (one frame of every field, ~6 MB at 30^3
+    cells) sat in the heap through the next frame's reading and analysis,
+    where they raised the peak memory and pinned freed space that the heap
+    then could not hand back. A cache of size 0 would not do: netCDF then
+    uses its default (tens of MB a variable), which keeps every frame
+    written, so memory would grow with the number of frames.
     """
     chunks = var.chunking()
-    if isinstance(chunks, (list, tuple)):
-        var.set_var_chunk_cache(size=int(np.prod(chunks)) * var.dtype.itemsize, nelems=1, preemption=1.0)
+    if not isinstance(chunks, (list, tuple)):
+        return
+    one = int(np.prod(chunks)) * var.dtype.itemsize
+    size = one - 1 if _frame_chunks(var) else one
+    var.set_var_chunk_cache(size=max(size, 1), nelems=1, preemption=1.0)
 
 
 def _in_file_order(var):
@@ -119,7 +137,7 @@ class NetCDFFrameWriter:
         # frames are written in order: the complete ones are a prefix
         self.n_done = int(np.argmin(done)) if np.any(done == 0) else int(len(done))
         for var in nc.variables.values():
-            _one_chunk_cache(var)
+            _no_chunk_cache(var)
         self._nc = nc
 
     def completed(self):
@@ -148,7 +166,7 @@ class NetCDFFrameWriter:
             dims = ("frame",) + tuple(a for a in AXES if a in da.dims)  # e.g. a per-column bed surface
             chunks = (1,) + tuple(ds.sizes[a] for a in dims[1:])
             var = nc.createVariable(name, dtype, dims, zlib=self.compress, complevel=1, chunksizes=chunks)
-            _one_chunk_cache(var)
+            _no_chunk_cache(var)
             var.setncatts({k: _nc_attr(v) for k, v in da.attrs.items()})
             var.setncattr("coordinates", "time timestep")
         nc.setncatts({k: _nc_attr(v) for k, v in ds.attrs.items()})
