@@ -204,6 +204,28 @@ class ByteStream:
                 pass
             self._released = done
 
+    @property
+    def mapped(self):
+        """Whether the unread bytes lie in a memory map of the file (a plain file)."""
+        return self._mapped
+
+    def release_ahead(self, nbytes):
+        """Hand back the pages of the first ``nbytes`` unread bytes (already parsed in place) now.
+
+        They stay readable (the map remains; a page touched again is found in the
+        page cache), and the position does not move.
+        """
+        if not self._mapped or not hasattr(mmap, "MADV_DONTNEED"):
+            return
+        end = self._i + nbytes
+        end -= end % mmap.PAGESIZE
+        if end > self._released:
+            try:
+                self._buf.madvise(mmap.MADV_DONTNEED, self._released, end - self._released)
+            except (OSError, ValueError):
+                return
+            self._released = end
+
     def _read(self, n):
         """Next bytes of the (decompressed) stream; b'' at its end."""
         return b"".join(self._read_parts(n))

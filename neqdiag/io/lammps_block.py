@@ -20,6 +20,7 @@ from .lammps_index import _BINARY
 
 _SAMPLE_LINES = 100  # nonzero tokens per velocity column sampled to detect the printed precision
 _FIRST_PEEK = 1 << 26  # bytes first looked at for a block; grown by half while the block goes on
+_PIECE = 1 << 21  # bytes of a mapped block parsed at a time (their pages are then handed back)
 
 
 def _columns3(table, idx):
@@ -94,15 +95,78 @@ class Block:
         self.fmts = self.quanta = self.extremes = None
         self.bad, self.nonfinite = {}, False
 
-    def parse(self, view):
-        """Parse the block from ``view``; returns the bytes used (raises TableError)."""
-        used, self.nonfinite, bad, stats, ext = parse_columns(view, self.n, len(self.targets), self.targets)
+    def parse(self, view, release=None):
+        """Parse the block from ``view``; returns the bytes used (raises TableError).
+
+        With ``release`` (a mapped file: ``release(nbytes)`` hands back the pages of the
+        first ``nbytes`` of ``view``), a large block is parsed in pieces of about _PIECE
+        bytes and each piece's pages are handed back once parsed, so a frame's text is
+        never resident all at once (a 100k-particle block is 9 MB). The result is the
+        same as one pass: see :meth:`_parse_pieces`.
+        """
+        if release is None or len(view) < 2 * _PIECE or self.n < 2 * _SAMPLE_LINES:
+            return self._store(*parse_columns(view, self.n, len(self.targets), self.targets))
+        got = self._parse_pieces(view, release)
+        if got is None:  # the pieces could differ from one pass (see _parse_pieces): one pass
+            got = parse_columns(view, self.n, len(self.targets), self.targets)
+        return self._store(*got)
+
+    def _store(self, used, nonfinite, bad, stats, ext):
+        self.nonfinite = nonfinite
         self.bad = {c: bad[j] for c, j in self._int_cols.items()}
         self.extremes = [ext[j] for j in self._pos_cols]
         fmts = [fmt_from_stats(stats[j]) for j in self._vel_cols]
         if fmts and all(f is not None for f in fmts):
             self.fmts, self.quanta = fmts, self._q
         return used
+
+    def _targets_from(self, row):
+        """The parser's targets for the rows from ``row`` on (offsets moved down, int columns sliced)."""
+        return [None if t is None else
+                (t[0], t[1] + row * t[2], t[2], t[3], t[4], t[5] + row * t[6] if t[4] is not None else t[5], t[6],
+                 None if t[7] is None else t[7][row:], t[8]) for t in self.targets]
+
+    def _parse_pieces(self, view, release):
+        """:func:`parse_columns` of the block in pieces of rows, combined as one pass gives them.
+
+        Positions, ids, the integer checks (first bad row), the non-finite flag and the
+        extremes combine exactly. The velocity quanta depend on the printed format the
+        parser reads from a column's first 100 nonzero values: the pieces give the quanta
+        of one pass when the first piece holds those 100 values (its format is the
+        block's) and every later piece reads the same format. Otherwise None: the caller
+        parses the block again in one pass.
+        """
+        ncols = len(self.targets)
+        rows = max(_SAMPLE_LINES, int(self.n * _PIECE / len(view)))
+        used = row = 0
+        nonfinite, bad, ext, stats = False, [-1] * ncols, [None] * ncols, None
+        while row < self.n:
+            k = min(rows, self.n - row)
+            try:
+                c, nf, b, st, ex = parse_columns(view[used:], k, ncols, self._targets_from(row))
+            except TableError as exc:
+                raise TableError(exc.row + row, exc.col, exc.reason) from None
+            if stats is None:
+                stats = st
+                if not self._sampled_in(k):
+                    return None
+            elif any(fmt_from_stats(st[j]) != fmt_from_stats(stats[j]) for j in self._vel_cols):
+                return None
+            nonfinite |= nf
+            bad = [b0 if b0 >= 0 else (b1 + row if b1 >= 0 else -1) for b0, b1 in zip(bad, b)]
+            ext = [e1 if e0 is None else (min(e0[0], e1[0]), max(e0[1], e1[1])) if e1 is not None else e0
+                   for e0, e1 in zip(ext, ex)]
+            used, row = used + c, row + k
+            release(used)
+        return used, nonfinite, tuple(bad), stats, tuple(ext)
+
+    def _sampled_in(self, k):
+        """Whether each velocity column's first ``k`` rows hold the 100 nonzero values its format is read
+        from (a finite nonzero value is printed with a nonzero digit, so it is one of them)."""
+        if self.vel is None or not self._vel_cols:
+            return True
+        v = self.vel[:k]
+        return bool(np.all(np.count_nonzero(np.isfinite(v) & (v != 0), axis=0) >= _SAMPLE_LINES))
 
 
 def _parse_in_place(stream, n, ncols, plan):
@@ -134,7 +198,7 @@ def _parse_in_place(stream, n, ncols, plan):
         if block is None:
             block = Block(n, *plan)
         try:
-            used = block.parse(view)
+            used = block.parse(view, stream.release_ahead if stream.mapped else None)
         except TableError as exc:
             view.release()
             if exc.reason == "the data end early" and not at_end:
