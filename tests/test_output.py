@@ -119,3 +119,52 @@ def test_fast_write_gives_the_same_file_as_indexing(tmp_path, compress):
                    (r.dtype, r.shape, r.chunks, r.compression, r.compression_opts, r.fillvalue), name
             assert f[()].tobytes() == r[()].tobytes(), name  # bit for bit, NaN payloads and -0.0 included
             assert dict(f.attrs).keys() == dict(r.attrs).keys(), name
+
+
+class _CachingWriter(NetCDFFrameWriter):
+    """The writer as it was before: every variable caches one chunk (the last frame's copy stays in memory)."""
+
+    def _create(self, ds):
+        super()._create(ds)
+        for var in self._nc.variables.values():
+            chunks = var.chunking()
+            if isinstance(chunks, (list, tuple)):
+                var.set_var_chunk_cache(size=int(np.prod(chunks)) * var.dtype.itemsize, nelems=1, preemption=1.0)
+
+
+@pytest.mark.parametrize("compress", [False, True])
+def test_fields_written_without_a_cached_chunk(tmp_path, compress):
+    """Per-frame fields get a chunk cache below one chunk (HDF5 then keeps no copy of the frame), the
+    1-D frame variables one chunk; the file holds what the one-chunk cache wrote, bit for bit,
+    also after a resume (whose reopened variables get the same caches)."""
+    import h5py
+
+    frames = list(_odd_frames(4))
+    paths = []
+    for cls, name in ((NetCDFFrameWriter, "direct.nc"), (_CachingWriter, "cached.nc")):
+        w = cls(tmp_path / name, compress=compress)
+        for k, ds in enumerate(frames[:2]):
+            w.write(ds, time=0.5 * k, timestep=10 * k)
+        if cls is NetCDFFrameWriter:
+            for var in w._nc.variables.values():
+                if var.chunking() == "contiguous":  # the coordinates
+                    continue
+                chunk = int(np.prod(var.chunking())) * var.dtype.itemsize
+                size = var.get_var_chunk_cache()[0]
+                assert size < chunk if var.name in frames[0].data_vars else size >= chunk, var.name
+            w.close(success=False)  # interrupted: resumed below
+            w = cls(tmp_path / name, resume=True, compress=compress)
+            assert w.n_done == 2
+            for var in w._nc.variables.values():
+                if var.name in frames[0].data_vars:
+                    assert var.get_var_chunk_cache()[0] < int(np.prod(var.chunking())) * var.dtype.itemsize
+        for k, ds in enumerate(frames[2:], start=2):
+            w.write(ds, time=0.5 * k, timestep=10 * k)
+        w.close(success=True)
+        paths.append(tmp_path / name)
+    with h5py.File(paths[0]) as a, h5py.File(paths[1]) as b:
+        assert sorted(a) == sorted(b)
+        for name in b:
+            assert (a[name].dtype, a[name].shape, a[name].chunks, a[name].compression) == \
+                   (b[name].dtype, b[name].shape, b[name].chunks, b[name].compression), name
+            assert a[name][()].tobytes() == b[name][()].tobytes(), name

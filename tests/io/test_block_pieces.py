@@ -1,0 +1,243 @@
+"""A mapped atom block parsed in pieces (lammps_block.Block._parse_pieces) gives what one pass gives.
+
+The reference is the one-pass parse of the same block (``_PIECE`` larger than the file), which
+tests/io/test_parse_columns.py checks against float(), detect_digits and velocity_quantum. The
+pieces are made tiny here (a few kB) so that a small dump is cut into many of them.
+"""
+
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import iter_frames, lammps_block
+from neqdiag.io._parse import HAVE_FAST_PARSER, parse_columns
+from neqdiag.io._stream import ByteStream
+from neqdiag.io.columns import needed_columns
+
+pytestmark = pytest.mark.skipif(not HAVE_FAST_PARSER, reason="the C parser is not built")
+
+FIELDS = ("positions", "velocities", "diameters", "masses", "ids", "omegas", "box", "time", "timestep")
+N = 3000  # rows: ~70 bytes each, so ~50 pieces of 4 kB
+COLS = "id type x y z vx vy vz radius"
+
+
+def _write(path, rows, frames=2):
+    with open(path, "w") as fh:
+        for k in range(frames):
+            fh.write(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n{len(rows)}\nITEM: BOX BOUNDS pp pp ff\n"
+                     f"0 1\n0 1\n0 1\nITEM: ATOMS {COLS}\n")
+            fh.writelines(rows)
+
+
+def _rows(fmt="%.9g", seed=0, rest=0, fmt_from=None, fmt2="%.4f"):
+    """Rows of a dump; the first ``rest`` particles at rest; from row ``fmt_from`` on printed with ``fmt2``."""
+    rng = np.random.default_rng(seed)
+    x = rng.random((N, 3))
+    v = rng.normal(size=(N, 3)) * 10.0 ** rng.integers(-4, 2, (N, 1))
+    v[:rest] = 0.0
+    out = []
+    for i in range(N):
+        f = fmt2 if fmt_from is not None and i >= fmt_from else fmt
+        out.append(f"{i + 1} {1 + i % 3} " + " ".join(fmt % c for c in x[i]) + " " +
+                   " ".join(f % c for c in v[i]) + " 0.001\n")
+    return out
+
+
+def _read(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return list(iter_frames(str(path)))
+
+
+def _same(a, b):
+    assert len(a) == len(b)
+    for s, t in zip(a, b):
+        for f in FIELDS:
+            x, y = getattr(s, f), getattr(t, f)
+            if x is None or y is None:
+                assert x is y, f
+                continue
+            x, y = np.asarray(x), np.asarray(y)
+            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), f
+        assert s.attrs.keys() == t.attrs.keys()
+        for k, v in s.attrs.items():
+            if isinstance(v, np.ndarray):
+                assert v.dtype == t.attrs[k].dtype and v.tobytes() == t.attrs[k].tobytes(), k
+            else:
+                assert v == t.attrs[k], k
+
+
+def _pieces_and_one_pass(path, monkeypatch, outcome):
+    """Read ``path`` in pieces of 4 kB (recording whether each block's pieces stood) and in one pass."""
+    real = lammps_block.Block._parse_pieces
+
+    def spy(self, view, release):
+        got = real(self, view, release)
+        outcome.append(got is not None)
+        return got
+
+    monkeypatch.setattr(lammps_block.Block, "_parse_pieces", spy)
+    monkeypatch.setattr(lammps_block, "_PIECE", 4096)
+    pieces = _read(path)
+    monkeypatch.setattr(lammps_block, "_PIECE", 1 << 40)
+    return pieces, _read(path)
+
+
+@pytest.mark.parametrize("fmt", ["%.9g", "%g", "%.17g", "%.6f", "%.4e"])
+def test_pieces_equal_one_pass(tmp_path, monkeypatch, fmt):
+    p = tmp_path / "a.dump"
+    _write(p, _rows(fmt))
+    outcome = []
+    pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
+    assert outcome == [True, True]  # both blocks went through the pieces
+    assert "velocity_quantum" in pieces[0].attrs
+    _same(pieces, one)
+
+
+@pytest.mark.parametrize("rest", [N // 2, N])
+def test_first_piece_without_100_nonzero_velocities_is_parsed_in_one_pass(tmp_path, monkeypatch, rest):
+    """Particles at rest listed first: the format comes from values past the first piece, which the
+    first piece's parse cannot see, so the block is parsed again in one pass."""
+    p = tmp_path / "rest.dump"
+    _write(p, _rows(rest=rest))
+    outcome = []
+    pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
+    assert outcome == [False, False]
+    _same(pieces, one)
+
+
+def test_a_later_piece_printed_otherwise_is_parsed_in_one_pass(tmp_path, monkeypatch):
+    """The second half printed %.4f: that piece would read its own format; one pass reads the block's."""
+    p = tmp_path / "mixed.dump"
+    _write(p, _rows(fmt_from=N // 2))
+    outcome = []
+    pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
+    assert outcome == [False, False]
+    _same(pieces, one)
+    assert pieces[0].attrs["printed_precision"]["vx"] == "%.9g"
+
+
+def _error(path):
+    with pytest.raises(NeqdiagError) as exc:
+        _read(path)
+    return str(exc.value)
+
+
+@pytest.mark.parametrize("row, bad", [(2500, "3.5 1"), (2500, "7 -2"), (2999, "7 nan"), (1800, "7 1 0.5 0.5")])
+def test_errors_in_a_later_piece_name_the_same_line(tmp_path, monkeypatch, row, bad):
+    """A non-integer id, a negative type, a NaN position and a short line, far past the first piece:
+    the messages (line numbers included) are those of one pass."""
+    rows = _rows()
+    fields = rows[row].split()
+    repl = bad.split()
+    rows[row] = " ".join(repl + fields[len(repl):]) + "\n" if len(repl) < 4 else " ".join(repl) + "\n"
+    p = tmp_path / "bad.dump"
+    _write(p, rows, frames=1)
+    monkeypatch.setattr(lammps_block, "_PIECE", 4096)
+    pieces = _error(p)
+    monkeypatch.setattr(lammps_block, "_PIECE", 1 << 40)
+    assert pieces == _error(p)
+    assert f"line {row + 10}" in pieces  # 9 header lines, then row 0 on line 10
+
+
+def test_positions_outside_the_box_in_a_later_piece_as_in_one_pass(tmp_path, monkeypatch):
+    """The extremes of each position column combine over the pieces: a centre just past the fixed z
+    side (within a diameter) in the last piece is clipped, one far past it refused, as in one pass."""
+    rows = _rows()
+    rows[N - 5] = f"{N - 4} 1 1.25 -0.5 1.0005 0.1 0.2 0.3 0.001\n"
+    p = tmp_path / "out.dump"
+    _write(p, rows)
+    outcome = []
+    pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
+    assert outcome == [True, True]
+    _same(pieces, one)
+    assert pieces[0].positions[N - 5].tolist() == [1.25, -0.5, 1.0]  # periodic x, y kept; z clipped
+    rows[N - 5] = f"{N - 4} 1 0.5 0.5 1.5 0.1 0.2 0.3 0.001\n"
+    _write(p, rows)
+    monkeypatch.setattr(lammps_block, "_PIECE", 4096)
+    err = _error(p)
+    monkeypatch.setattr(lammps_block, "_PIECE", 1 << 40)
+    assert err == _error(p) and "outside the non-periodic box" in err
+
+
+def _mapped_rss_kib(path):
+    """Resident KiB of this process's mappings of ``path`` (/proc/self/smaps)."""
+    total, inside = 0, False
+    with open("/proc/self/smaps") as fh:
+        for line in fh:
+            head = line.split()
+            if head and "-" in head[0] and len(head) >= 5:  # a mapping's first line
+                inside = line.rstrip("\n").endswith(os.fspath(path))
+            elif inside and head and head[0] == "Rss:":
+                total += int(head[1])
+    return total
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/smaps"), reason="needs Linux's /proc/self/smaps")
+def test_pieces_hand_back_their_pages_while_parsing(tmp_path, monkeypatch):
+    """At most about one piece of the mapped block is resident at any time during the parse (the
+    pages of the parsed pieces are handed back), against the whole block in one pass; same values."""
+    piece = 1 << 16
+    monkeypatch.setattr(lammps_block, "_PIECE", piece)
+    p = tmp_path / "big.dump"
+    rows = _rows() * 8  # ~1.7 MB block (ids repeat: the parse itself does not check them)
+    with open(p, "w") as fh:
+        fh.writelines(rows)
+    cols = COLS.split()
+    plan = (cols, *needed_columns(cols, need_velocity=True))
+    size = os.path.getsize(p)
+    seen, results = [], []
+    for release in (True, False):
+        with ByteStream(p) as s:
+            view, _ = s.peek_lines(size)
+            block = lammps_block.Block(len(rows), *plan)
+
+            def spy(nbytes):
+                seen.append(_mapped_rss_kib(p))  # before the pages of the piece just parsed go back
+                s.release_ahead(nbytes)
+
+            used = block.parse(view, spy if release else None)
+            after = _mapped_rss_kib(p)
+            results.append((used, block.pos.copy(), block.vel.copy(), block._q.copy(), block.ints["id"].copy()))
+            view.release()
+        if release:
+            # a piece, the fault-around of the kernel (64 kB) and a page either side
+            assert len(seen) > 10 and max(seen) <= (piece + (64 << 10) + 2 * 4096) // 1024 * 2, seen
+            assert after <= 2 * piece // 1024
+        else:
+            assert after >= 0.9 * size / 1024  # one pass: the whole block is resident
+    (u1, *a1), (u2, *a2) = results
+    assert u1 == u2 == size
+    for x, y in zip(a1, a2):
+        assert x.tobytes() == y.tobytes()
+
+
+def test_pieces_combine_as_parse_columns_in_one_call():
+    """_parse_pieces against one parse_columns call: the bad row of an int column (offset by its
+    piece), the non-finite flag, the extremes and the format statistics."""
+    rows = _rows()
+    rows[2222] = "2223 1 0.5 0.5 0.5 inf 0.2 0.3 0.001\n"
+    rows[2600] = "2601.5 1 0.5 0.5 0.5 0.1 0.2 0.3 0.001\n"
+    rows[1500] = "1501 1 -0.25 7 0.5 0.1 0.2 0.3 0.001\n"
+    buf = "".join(rows).encode()
+    cols = COLS.split()
+    plan = (cols, *needed_columns(cols, need_velocity=True))
+    ref = lammps_block.Block(N, *plan)
+    want = parse_columns(buf, N, len(cols), ref.targets)
+    blk = lammps_block.Block(N, *plan)
+    released = []
+    old = lammps_block._PIECE
+    try:
+        lammps_block._PIECE = 4096
+        got = blk._parse_pieces(memoryview(buf), released.append)
+    finally:
+        lammps_block._PIECE = old
+    assert got == want
+    assert released == sorted(released) and released[-1] == len(buf) and len(released) > 10
+    assert got[2][cols.index("id")] == 2600 and got[1] is True
+    assert got[4][cols.index("x")][0] == -0.25 and got[4][cols.index("y")][1] == 7.0
+    for a, b in ((blk.pos, ref.pos), (blk.vel, ref.vel), (blk._q, ref._q), (blk.ints["id"], ref.ints["id"])):
+        assert a.tobytes() == b.tobytes()
