@@ -5,12 +5,21 @@ The parent reads the first frame to fix the grid, cuts the input into tasks
 whole files), and gathers the per-frame results back in the serial order, so
 the statistics and the output are identical to a serial run. The first
 worker starts on the first frames while the parent indexes the file.
+
+A worker hands its frames' arrays to the parent through a file in shared
+memory (``/dev/shm``) instead of the result pipe: the pipe would copy each
+frame's ~6 MB three times (pickle, pipe, unpickle) in two processes.
 """
 
 import collections
+import contextlib
 import functools
 import itertools
+import mmap
 import os
+import pickle
+import shutil
+import tempfile
 import threading
 from concurrent.futures import ProcessPoolExecutor
 
@@ -136,8 +145,12 @@ def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
     return tasks
 
 
-def _run_task(task, *, format, reader_options, grid, opts):
-    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)]."""
+def _run_task(task, *, format, reader_options, grid, opts, shared=None):
+    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)].
+
+    With ``shared`` (a directory in shared memory) the list comes back
+    packed by :func:`_pack` where that directory has room.
+    """
     from .pipeline import _check_box, analyze_frame
 
     path, start, entries, count = task
@@ -150,7 +163,64 @@ def _run_task(task, *, format, reader_options, grid, opts):
             _check_box(snap, grid, start + k)
             out.append((analyze_frame(snap, grid, **opts), snap.time, snap.timestep))
             del snap
-        return out
+    return out if shared is None else _pack(out, shared)
+
+
+def _shared_dir():
+    """A private directory in shared memory for the workers' results, or None where there is none."""
+    if not (os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK | os.X_OK)):
+        return None
+    try:
+        return tempfile.mkdtemp(prefix="neqdiag-", dir="/dev/shm")
+    except OSError:
+        return None
+
+
+_Packed = collections.namedtuple("_Packed", "head name spans")
+
+
+def _pack(obj, directory):
+    """``obj`` pickled with its arrays' data in a file of ``directory`` (a :class:`_Packed`), or ``obj``
+    itself when the file cannot be written (a full or small /dev/shm, as in many containers).
+
+    Pickle protocol 5 hands the arrays' buffers out of band; they are
+    written back to back to the file (one copy, into shared-memory pages
+    the parent then maps) and the pickle left is a few kB.
+    """
+    buffers = []
+    head = pickle.dumps(obj, protocol=5, buffer_callback=buffers.append)
+    name = None
+    try:
+        fd, name = tempfile.mkstemp(dir=directory, suffix=".frames")
+        spans, offset = [], 0
+        with os.fdopen(fd, "wb", buffering=0) as fh:
+            for buf in buffers:
+                raw = buf.raw()
+                fh.write(raw)
+                spans.append((offset, raw.nbytes))
+                offset += raw.nbytes
+    except OSError:
+        if name is not None:
+            with contextlib.suppress(OSError):
+                os.remove(name)
+        return obj
+    return _Packed(head, name, spans)
+
+
+def _unpack(result):
+    """A task's result; a :class:`_Packed` one's arrays become views of a private map of its file,
+    which is removed at once (the map keeps the pages until the last array goes)."""
+    if not isinstance(result, _Packed):
+        return result
+    try:
+        with open(result.name, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            # private (copy-on-write): the arrays are writable, as unpickled ones are
+            view = memoryview(mmap.mmap(fh.fileno(), size, access=mmap.ACCESS_COPY)) if size else memoryview(b"")
+    finally:
+        with contextlib.suppress(OSError):
+            os.remove(result.name)
+    return pickle.loads(result.head, buffers=[view[a:a + n] for a, n in result.spans])
 
 
 def _client(scheduler):
@@ -187,13 +257,21 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
             yield from frame_tasks(ordered, format=format, reader_options=reader_options,
                                    workers=64 if scheduler is not None else workers, head=head)
 
-        run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid, opts=opts)
-        k = 0
-        for chunk in _map(run, tasks(), workers, scheduler):
-            for ds, time, timestep in chunk:
-                if k >= skip:
-                    yield grid, ds, time, timestep
-                k += 1
+        shared = _shared_dir() if scheduler is None else None
+        run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
+                                opts=opts, shared=shared)
+        chunks = _map(run, tasks(), workers, scheduler)
+        try:
+            k = 0
+            for chunk in chunks:
+                for ds, time, timestep in _unpack(chunk):
+                    if k >= skip:
+                        yield grid, ds, time, timestep
+                    k += 1
+        finally:
+            chunks.close()  # the workers stop (running tasks finish) before their folder goes
+            if shared is not None:
+                shutil.rmtree(shared, ignore_errors=True)  # results of tasks never collected
 
     return results
 

@@ -94,3 +94,70 @@ def test_per_step_files_in_timestep_order(tmp_path):
     par, serial = analyze(sorted(paths), workers=2, **KW), analyze(sorted(paths), **KW)
     assert serial[0]["timestep"].values.tolist() == [500, 2000, 10000]
     _same(par, serial)
+
+
+def _frames(per_step_files):
+    ds, _ = analyze(per_step_files[:1], **KW)
+    return [(ds.isel(frame=0).drop_vars(["time", "timestep"]), 0.5, 1000)]
+
+
+def test_packed_result_is_the_same_dataset_and_leaves_no_file(per_step_files, tmp_path):
+    """A task's result through the shared-memory file: equal Dataset, writable arrays, file removed."""
+    from neqdiag.parallel import _Packed, _pack, _unpack
+
+    out = _frames(per_step_files)
+    packed = _pack(out, str(tmp_path))
+    assert isinstance(packed, _Packed) and len(packed.head) < 100_000  # the arrays went to the file
+    back = _unpack(packed)
+    assert list(tmp_path.iterdir()) == []
+    (ds, time, timestep), = back
+    assert (time, timestep) == (0.5, 1000)
+    xr_ds = out[0][0]
+    assert list(ds.variables) == list(xr_ds.variables) and ds.attrs.keys() == xr_ds.attrs.keys()
+    for name, var in xr_ds.variables.items():
+        np.testing.assert_array_equal(ds[name].values, var.values)
+        assert ds[name].dtype == var.dtype
+        assert ds[name].attrs.keys() == var.attrs.keys()  # values: some are arrays (flag_masks)
+        for key, value in var.attrs.items():
+            np.testing.assert_array_equal(ds[name].attrs[key], value)
+    ds["flags"].values[0, 0, 0] |= 1  # writable, like an unpickled array
+
+
+def test_pack_falls_back_to_the_plain_result_when_the_folder_cannot_take_it(per_step_files, tmp_path):
+    """No room (a missing folder stands for a full or tiny /dev/shm): the list itself comes back."""
+    from neqdiag.parallel import _pack, _unpack
+
+    out = _frames(per_step_files)
+    assert _pack(out, str(tmp_path / "gone")) is out
+    assert _unpack(out) is out
+
+
+def test_workers_without_shared_memory_equal_serial(per_step_files, monkeypatch):
+    """Where /dev/shm is missing results come through the pipe; same numbers, same order."""
+    import neqdiag.parallel as parallel
+
+    monkeypatch.setattr(parallel, "_shared_dir", lambda: None)
+    _same(analyze(per_step_files, workers=2, **KW), analyze(per_step_files, **KW))
+
+
+def test_workers_leave_no_shared_memory_behind(per_step_files, monkeypatch, tmp_path):
+    """The run's shared-memory folder is gone after a complete run and after a stopped one."""
+    import neqdiag.parallel as parallel
+
+    made = []
+
+    def folder():
+        made.append(tmp_path / f"shm{len(made)}")
+        made[-1].mkdir()
+        return str(made[-1])
+
+    monkeypatch.setattr(parallel, "_shared_dir", folder)
+    analyze(per_step_files, workers=2, **KW)
+    results = parallel.parallel_results(per_step_files, format=None, reader_options={}, cells=KW["cells"],
+                                        bounds=None, workers=2)
+    from neqdiag.pipeline import analyze_frame  # noqa: F401  (the workers' import, done here once)
+
+    stream = results(dict(restitution=0.9, criteria=["I_s"]), 0)
+    next(stream)
+    stream.close()  # a consumer that stops early (an error in the writer, Ctrl-C)
+    assert len(made) == 2 and not any(p.exists() for p in made)
