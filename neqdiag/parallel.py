@@ -127,22 +127,50 @@ def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
     """Tasks (path, first frame number, frame index entries or None, count) covering every frame in order.
 
     A reader with a frame index (``index()`` and ``read(entries)``) is
-    indexed once here and cut into chunks (about 32 per worker, 4 for a
+    indexed here and cut into chunks (about 32 per worker, 4 for a
     compressed file), so that workers seek straight to their frames; other
     files are one task each. The first ``head`` frames of the first file are
     left out (a head task streams them, see :func:`parallel_results`).
+
+    A generator: where the reader can index as it scans (``iter_index``) and
+    the file is not compressed, each task is made as soon as the scan has
+    passed its frames, so the workers start while the rest of the file is
+    still being indexed; the frames a task takes are then estimated from the
+    file's size and its first frame's.
     """
-    tasks = []
     for j, path in enumerate(paths):
         reader = get_reader(path, format)(path, **reader_options)
         if not _indexable(reader):
-            tasks.append((path, 0, None, None))
+            yield (path, 0, None, None)
+            continue
+        skip = head if j == 0 else 0
+        if hasattr(reader, "iter_index") and not os.path.basename(path).lower().endswith(COMPRESSED):
+            yield from _streamed_tasks(path, reader.iter_index(), skip, workers)
             continue
         index = reader.index()
-        skip = head if j == 0 else 0
         chunk = _chunk(len(index) - skip, workers, path)
-        tasks.extend((path, k, index[k:k + chunk], None) for k in range(skip, len(index), chunk))
-    return tasks
+        yield from ((path, k, index[k:k + chunk], None) for k in range(skip, len(index), chunk))
+
+
+def _streamed_tasks(path, entries, skip, workers):
+    """Tasks cut from an index that is still being scanned (see :func:`frame_tasks`)."""
+    first = next(entries, None)
+    if first is None:
+        return
+    second = next(entries, None)
+    size = os.path.getsize(path)
+    per_frame = (second.offset - first.offset) if second is not None else size
+    chunk = _chunk(max(1, size // max(1, per_frame)) - skip, workers, path)
+    pending = []
+    for info in itertools.chain([first], [second] if second is not None else [], entries):
+        if info.index < skip:
+            continue
+        pending.append(info)
+        if len(pending) == chunk:
+            yield (path, pending[0].index, pending, None)
+            pending = []
+    if pending:
+        yield (path, pending[0].index, pending, None)
 
 
 def _run_task(task, *, format, reader_options, grid, opts, shared=None):

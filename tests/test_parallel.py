@@ -56,7 +56,7 @@ def test_single_file_frames_spread_over_workers(tmp_path):
     write_lammps_dump(path, snaps)
     from neqdiag.parallel import frame_tasks
 
-    tasks = frame_tasks([str(path)], format=None, reader_options={}, workers=2)
+    tasks = list(frame_tasks([str(path)], format=None, reader_options={}, workers=2))
     assert len(tasks) > 1 and [t[1] for t in tasks] == sorted(t[1] for t in tasks)
     _same(analyze(path, workers=2, **KW), analyze(path, **KW))
 
@@ -75,7 +75,7 @@ def test_head_task_then_index_tasks_cover_every_frame_once(tmp_path):
         snaps.append(s)
     path = tmp_path / "multi.dump"
     write_lammps_dump(path, snaps)
-    tasks = frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=HEAD_FRAMES)
+    tasks = list(frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=HEAD_FRAMES))
     frames = [info.index for t in tasks for info in t[2]]
     assert frames == list(range(HEAD_FRAMES, n)) and [t[1] for t in tasks] == [t[2][0].index for t in tasks]
     _same(analyze(str(path), workers=2, **KW), analyze(str(path), **KW))
@@ -161,3 +161,46 @@ def test_workers_leave_no_shared_memory_behind(per_step_files, monkeypatch, tmp_
     next(stream)
     stream.close()  # a consumer that stops early (an error in the writer, Ctrl-C)
     assert len(made) == 2 and not any(p.exists() for p in made)
+
+
+@pytest.mark.parametrize("gz", [False, True])
+@pytest.mark.parametrize("chunk", [1, 3])
+def test_tasks_of_a_file_being_indexed_cover_every_frame_once(tmp_path, monkeypatch, gz, chunk):
+    """Tasks are made while the index is scanned (plain text) or from the whole index (gzip), with frames of
+    very different sizes (the chunk estimate from the first frames is then off): every frame once, in order,
+    and the result is the serial one. A truncated last frame is left out with one warning."""
+    import gzip
+
+    import dataclasses
+
+    import neqdiag.parallel as parallel
+
+    monkeypatch.setattr(parallel, "_chunk", lambda n, workers, path: chunk)  # real files need > 64 frames
+
+    snaps = []
+    for k, n in enumerate([40, 40, 400, 5, 90, 2000, 40, 40, 60, 40, 40, 40]):
+        s = Hole((8, 8, 1), 40).sample(seed=k)  # 40 per cell: 2560 particles; keep the first 64 n of them
+        keep = slice(0, min(64 * n, len(s.positions)))
+        s = dataclasses.replace(s, positions=s.positions[keep], velocities=s.velocities[keep],
+                                diameters=s.diameters[keep], masses=None if s.masses is None else s.masses[keep],
+                                ids=None if s.ids is None else s.ids[keep], omegas=None)
+        s.timestep = k
+        snaps.append(s)
+    path = tmp_path / "multi.dump"
+    write_lammps_dump(path, snaps)
+    with open(path, "ab") as fh:  # a frame cut short by a crash of the run that wrote it
+        fh.write(b"ITEM: TIMESTEP\n99\nITEM: NUMBER OF ATOMS\n10\n")
+    if gz:
+        with open(path, "rb") as src, gzip.open(str(path) + ".gz", "wb") as dst:
+            dst.write(src.read())
+        path = tmp_path / "multi.dump.gz"
+    with pytest.warns(UserWarning, match="incomplete last frame"):
+        tasks = list(parallel.frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=1))
+    assert [info.index for t in tasks for info in t[2]] == list(range(1, len(snaps)))
+    assert [len(t[2]) for t in tasks] == [chunk] * (11 // chunk) + ([11 % chunk] if 11 % chunk else [])
+    assert [t[1] for t in tasks] == [t[2][0].index for t in tasks]
+    with pytest.warns(UserWarning, match="incomplete last frame"):
+        par = analyze(str(path), workers=2, **KW)
+    with pytest.warns(UserWarning, match="incomplete last frame"):
+        serial = analyze(str(path), **KW)
+    _same(par, serial)

@@ -34,7 +34,7 @@ from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
                            _column_sample, _columns3, _fmt_name, _parse_block, _parse_in_place)
-from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, scan_index
+from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, iter_index, scan_index
 from .precision import detect_digits, velocity_quantum
 
 __all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump", "open_text"]
@@ -112,11 +112,22 @@ class LammpsDumpReader:
     def index(self):
         """Frame index (list of :class:`FrameInfo`); warns about a truncated last frame."""
         if self._index is None:
-            frames, truncated = scan_index(self.path)
-            if truncated:
-                warnings.warn(f"{self.path}: {truncated}; ignoring the incomplete last frame", stacklevel=2)
-            self._index = frames
+            self._index = list(self.iter_index())
         return self._index
+
+    def iter_index(self):
+        """The frame index as the scan goes (each :class:`FrameInfo` as soon as its frame is passed),
+        for work that can start on the first frames; warns about a truncated last frame at the end."""
+        if self._index is not None:
+            yield from self._index
+            return
+        status, frames = {}, []
+        for info in iter_index(self.path, status=status):
+            frames.append(info)
+            yield info
+        if status["truncated"]:
+            warnings.warn(f"{self.path}: {status['truncated']}; ignoring the incomplete last frame", stacklevel=2)
+        self._index = frames
 
     def first_timestep(self):
         """Timestep of the first frame (reads one header only)."""

@@ -17,7 +17,7 @@ from ..snapshot import MAX_LENGTH
 from ._stream import ByteStream
 from .box import triclinic_from_bounds
 
-__all__ = ["FrameInfo", "scan_index"]
+__all__ = ["FrameInfo", "scan_index", "iter_index"]
 
 _BOUNDARY = {"p", "f", "s", "m"}
 _BINARY = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")  # bytes that never occur in a text dump
@@ -203,7 +203,20 @@ def scan_index(path, *, limit=None):
     truncated : str or None
         Why the last frame is incomplete, if it is (it is left out).
     """
-    frames = []
+    status = {}
+    frames = list(iter_index(path, limit=limit, status=status))
+    return frames, status["truncated"]
+
+
+def iter_index(path, *, limit=None, status=None):
+    """Yield the :class:`FrameInfo` of each frame as the scan reaches it (see :func:`scan_index`).
+
+    When the generator is exhausted ``status['truncated']`` holds why the
+    last frame is incomplete, or None. A file without a complete frame
+    raises :class:`InputError` (when ``limit`` is None).
+    """
+    status = {} if status is None else status
+    status["truncated"] = None
     with ByteStream(path) as s:
         p = _Parser(str(path), s)
         k = 0
@@ -211,7 +224,8 @@ def scan_index(path, *, limit=None):
             try:
                 got = p.header(k)
             except _Truncated as exc:
-                return _incomplete(path, frames, str(exc), limit, s)
+                status["truncated"] = _incomplete(path, k, str(exc), limit, s)
+                return
             if got is None:
                 break
             h, offset, first = got
@@ -219,23 +233,23 @@ def scan_index(path, *, limit=None):
             n = s.skip_lines(h["natoms"])
             p.line += n
             if n < h["natoms"]:
-                return _incomplete(path, frames, f"frame {k} is truncated ({n} of {h['natoms']} atom lines)",
-                                   limit, s)
+                status["truncated"] = _incomplete(
+                    path, k, f"frame {k} is truncated ({n} of {h['natoms']} atom lines)", limit, s)
+                return
             h.setdefault("units", p.units)
-            frames.append(FrameInfo(str(path), k, offset, first, h["timestep"], h["natoms"],
-                                    h.get("time", float("nan")), h))
+            yield FrameInfo(str(path), k, offset, first, h["timestep"], h["natoms"],
+                            h.get("time", float("nan")), h)
             k += 1
         cut = s.cut_short
-    if not frames and limit is None:
+    if not k and limit is None:
         raise InputError("empty file: no frame found", path=path)
     if cut:
-        return frames, f"the compressed stream ends early (file cut short) after frame {len(frames) - 1}"
-    return frames, None
+        status["truncated"] = f"the compressed stream ends early (file cut short) after frame {k - 1}"
 
 
-def _incomplete(path, frames, why, limit, stream):
-    """(frames, why) for a file that ends inside a frame; an error when no frame is complete."""
-    if not frames and limit is None:
+def _incomplete(path, n_frames, why, limit, stream):
+    """Why the file ends inside a frame; an error when no frame before it is complete."""
+    if not n_frames and limit is None:
         cut = " (the compressed stream ends early)" if stream.cut_short else ""
         raise InputError(f"{why}{cut}: the file holds no complete frame", path=path)
-    return frames, why
+    return why
