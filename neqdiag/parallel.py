@@ -21,6 +21,7 @@ import pickle
 import shutil
 import tempfile
 import threading
+import weakref
 from concurrent.futures import ProcessPoolExecutor
 
 from .errors import NeqdiagError
@@ -199,29 +200,42 @@ def _shared_dir():
     if not (os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK | os.X_OK)):
         return None
     try:
-        return tempfile.mkdtemp(prefix="neqdiag-", dir="/dev/shm")
+        directory = tempfile.mkdtemp(prefix="neqdiag-", dir="/dev/shm")
+        os.mkdir(os.path.join(directory, "free"))  # files the parent is done with (see _claim)
     except OSError:
         return None
+    return directory
 
 
-_Packed = collections.namedtuple("_Packed", "head name spans")
+_Packed = collections.namedtuple("_Packed", "head attrs name spans")
 
 
-def _pack(obj, directory):
-    """``obj`` pickled with its arrays' data in a file of ``directory`` (a :class:`_Packed`), or ``obj``
-    itself when the file cannot be written (a full or small /dev/shm, as in many containers).
+def _pack(frames, directory):
+    """A task's frames pickled with their variables' data in a file of ``directory`` (a :class:`_Packed`),
+    or ``frames`` themselves when the file cannot be written (a full or small /dev/shm, as in many
+    containers).
 
     Pickle protocol 5 hands the arrays' buffers out of band; they are
     written back to back to the file (one copy, into shared-memory pages
-    the parent then maps) and the pickle left is a few kB.
+    the parent then maps) and the pickle left is a few kB. The Datasets'
+    own attributes travel in a pickle of their own: some outlive the frame
+    in the parent (the first frame's, bootstrap replicates) and must not
+    keep the file's pages.
     """
+    attrs = [ds.attrs for ds, _, _ in frames]
     buffers = []
-    head = pickle.dumps(obj, protocol=5, buffer_callback=buffers.append)
+    try:
+        for ds, _, _ in frames:
+            ds.attrs = {}
+        head = pickle.dumps(frames, protocol=5, buffer_callback=buffers.append)
+    finally:
+        for (ds, _, _), a in zip(frames, attrs):
+            ds.attrs = a
     name = None
     try:
-        fd, name = tempfile.mkstemp(dir=directory, suffix=".frames")
+        name = _claim(directory)
         spans, offset = [], 0
-        with os.fdopen(fd, "wb", buffering=0) as fh:
+        with open(name, "r+b", buffering=0) as fh:
             for buf in buffers:
                 raw = buf.raw()
                 fh.write(raw)
@@ -231,24 +245,53 @@ def _pack(obj, directory):
         if name is not None:
             with contextlib.suppress(OSError):
                 os.remove(name)
-        return obj
-    return _Packed(head, name, spans)
+        return frames
+    return _Packed(head, pickle.dumps(attrs, protocol=5), name, spans)
+
+
+def _claim(directory):
+    """A file for a task's arrays: one the parent is done with (its pages already allocated, so writing
+    is a plain copy) or a new one."""
+    free = os.path.join(directory, "free")
+    with contextlib.suppress(OSError):
+        for entry in os.listdir(free):
+            name = os.path.join(directory, entry)
+            try:
+                os.rename(os.path.join(free, entry), name)  # atomic: one worker gets each file
+            except OSError:
+                continue
+            return name
+    fd, name = tempfile.mkstemp(dir=directory, suffix=".frames")
+    os.close(fd)
+    return name
+
+
+def _release(name):
+    """The parent is done with a task's file (no array maps it any more): hand it back for reuse."""
+    directory, entry = os.path.split(name)
+    with contextlib.suppress(OSError):  # the run's folder may be gone already
+        os.rename(name, os.path.join(directory, "free", entry))
 
 
 def _unpack(result):
     """A task's result; a :class:`_Packed` one's arrays become views of a private map of its file,
-    which is removed at once (the map keeps the pages until the last array goes)."""
+    which goes back for reuse when the last of them does."""
     if not isinstance(result, _Packed):
         return result
-    try:
-        with open(result.name, "rb") as fh:
-            size = os.fstat(fh.fileno()).st_size
-            # private (copy-on-write): the arrays are writable, as unpickled ones are
-            view = memoryview(mmap.mmap(fh.fileno(), size, access=mmap.ACCESS_COPY)) if size else memoryview(b"")
-    finally:
-        with contextlib.suppress(OSError):
-            os.remove(result.name)
-    return pickle.loads(result.head, buffers=[view[a:a + n] for a, n in result.spans])
+    with open(result.name, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        # private (copy-on-write): the arrays are writable, as unpickled ones are
+        mm = mmap.mmap(fh.fileno(), size, access=mmap.ACCESS_COPY) if size else None
+    if mm is None:
+        view = memoryview(b"")
+        _release(result.name)
+    else:
+        weakref.finalize(mm, _release, result.name).atexit = False
+        view = memoryview(mm)
+    frames = pickle.loads(result.head, buffers=[view[a:a + n] for a, n in result.spans])
+    for (ds, _, _), attrs in zip(frames, pickle.loads(result.attrs)):
+        ds.attrs = attrs
+    return frames
 
 
 def _client(scheduler):

@@ -101,26 +101,43 @@ def _frames(per_step_files):
     return [(ds.isel(frame=0).drop_vars(["time", "timestep"]), 0.5, 1000)]
 
 
-def test_packed_result_is_the_same_dataset_and_leaves_no_file(per_step_files, tmp_path):
-    """A task's result through the shared-memory file: equal Dataset, writable arrays, file removed."""
+def test_packed_result_is_the_same_dataset_and_its_file_is_reused(per_step_files, tmp_path):
+    """A task's result through the shared-memory file: an equal Dataset with writable arrays; once its
+    variables are gone the file goes back for reuse (the frame's attrs, kept longer by the parent, do not
+    hold it), and the next task's result written over it reads back right."""
+    import gc
+
     from neqdiag.parallel import _Packed, _pack, _unpack
 
     out = _frames(per_step_files)
+    (tmp_path / "free").mkdir()  # as parallel._shared_dir makes it
     packed = _pack(out, str(tmp_path))
     assert isinstance(packed, _Packed) and len(packed.head) < 100_000  # the arrays went to the file
     back = _unpack(packed)
-    assert list(tmp_path.iterdir()) == []
     (ds, time, timestep), = back
     assert (time, timestep) == (0.5, 1000)
-    xr_ds = out[0][0]
-    assert list(ds.variables) == list(xr_ds.variables) and ds.attrs.keys() == xr_ds.attrs.keys()
-    for name, var in xr_ds.variables.items():
+    ref = out[0][0]
+    assert list(ds.variables) == list(ref.variables) and ds.attrs.keys() == ref.attrs.keys()
+    for name, var in ref.variables.items():
         np.testing.assert_array_equal(ds[name].values, var.values)
         assert ds[name].dtype == var.dtype
         assert ds[name].attrs.keys() == var.attrs.keys()  # values: some are arrays (flag_masks)
         for key, value in var.attrs.items():
             np.testing.assert_array_equal(ds[name].attrs[key], value)
     ds["flags"].values[0, 0, 0] |= 1  # writable, like an unpickled array
+    kept_attrs = ds.attrs
+    del back, ds
+    gc.collect()
+    assert [p.name for p in (tmp_path / "free").iterdir()] == [packed.name.split("/")[-1]]
+    np.testing.assert_array_equal(kept_attrs["noise_floor_kappa"], ref.attrs["noise_floor_kappa"])
+
+    smaller = [(ref[["eps_s", "flags"]], 1.5, 2000)]
+    again = _pack(smaller, str(tmp_path))
+    assert again.name == packed.name and list((tmp_path / "free").iterdir()) == []
+    (ds2, time2, _), = _unpack(again)
+    assert time2 == 1.5 and list(ds2.data_vars) == ["eps_s", "flags"]
+    np.testing.assert_array_equal(ds2["eps_s"].values, ref["eps_s"].values)
+    np.testing.assert_array_equal(ds2["flags"].values, ref["flags"].values)
 
 
 def test_pack_falls_back_to_the_plain_result_when_the_folder_cannot_take_it(per_step_files, tmp_path):
@@ -148,7 +165,7 @@ def test_workers_leave_no_shared_memory_behind(per_step_files, monkeypatch, tmp_
 
     def folder():
         made.append(tmp_path / f"shm{len(made)}")
-        made[-1].mkdir()
+        (made[-1] / "free").mkdir(parents=True)
         return str(made[-1])
 
     monkeypatch.setattr(parallel, "_shared_dir", folder)
@@ -204,3 +221,13 @@ def test_tasks_of_a_file_being_indexed_cover_every_frame_once(tmp_path, monkeypa
     with pytest.warns(UserWarning, match="incomplete last frame"):
         serial = analyze(str(path), **KW)
     _same(par, serial)
+
+
+def test_bootstrap_with_workers_equals_serial(per_step_files):
+    """The bootstrap replicates ride in the frames' attrs, which travel apart from the arrays: the
+    intervals of a parallel run are the serial run's."""
+    par = analyze(per_step_files, workers=2, bootstrap=20, **KW)
+    serial = analyze(per_step_files, bootstrap=20, **KW)
+    _same(par, serial)
+    assert par[1]["confidence"] == serial[1]["confidence"]
+    assert par[1]["confidence"]["replicates"] == 20
