@@ -68,8 +68,11 @@ def render(res, command):
               f"| same, 1 process with `--read-ahead` | {_fmt(wk['wall_1_worker_read_ahead'])} s |",
               f"| same, 2 workers | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])}) |",
               f"| same, OVITO read + bin | {_fmt(res['ovito_50_frames_s'])} s "
-              f"(OVITO / neqdiag 2 workers: {_fmt(res['ovito_50_frames_s'] / wk['wall_2_workers'])}) |",
-              ""]
+              f"(OVITO / neqdiag 2 workers: {_fmt(res['ovito_50_frames_s'] / wk['wall_2_workers'])}) |"]
+    if "cpu_1_worker_s" in wk:
+        lines.append(f"| CPU time: 1 process / 2 workers (parent + workers) | {_fmt(wk['cpu_1_worker_s'])} s / "
+                     f"{_fmt(wk['cpu_2_workers_parent_s'])} + {_fmt(wk['cpu_2_workers_workers_s'])} s |")
+    lines.append("")
     lines += _targets(res) + ["", END]
     return "\n".join(lines) + "\n"
 
@@ -96,6 +99,9 @@ def _targets(res):
            row("end to end vs OVITO read + bin, one process", ">= 2", ovito, lambda v: v >= 2)]
     if ovito2:
         out.append(row("end to end vs OVITO read + bin, 2 workers (5-frame files)", ">= 2", ovito2, lambda v: v >= 2))
+    if "ovito_50_frames_s" in res:
+        out.append(row("end to end vs OVITO read + bin, 2 workers (50-frame file)", ">= 2",
+                       [res["ovito_50_frames_s"] / res["workers"]["wall_2_workers"]], lambda v: v >= 2))
     out += [row("text ingest vs pandas C parser (time ratio)", ">= 1", pandas, lambda v: v >= 1),
             row("H5MD ingest vs text (time ratio)", ">= 5", h5, lambda v: v >= 5),
             row("peak RSS 50 frames / 1 frame", "<= 1.10", [mem], lambda v: v <= 1.10),

@@ -126,6 +126,17 @@ def end_to_end(path, cells, workers=1, extra=()):
     return wall, int(p.stderr.strip().splitlines()[-1]) / 1024.0  # MiB
 
 
+def cpu_of(run):
+    """(this process's, its finished children's) CPU seconds for one call of ``run``."""
+    import resource
+
+    r0, c0 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    run()
+    r1, c1 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return (r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime,
+            c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
+
+
 def python_startup():
     t = time.perf_counter()
     subprocess.run([sys.executable, "-c", "import neqdiag.cli, neqdiag.pipeline, xarray, netCDF4"], check=True)
@@ -250,10 +261,11 @@ def main(argv=None):
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
         one()
         t1, t0, t2 = best(one, args.repeat), best(ahead, args.repeat), best(two, args.repeat)
+        res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
+                          "wall_1_worker_read_ahead": t0, "cpu_1_worker_s": cpu_of(one)[0]}
+        res["workers"]["cpu_2_workers_parent_s"], res["workers"]["cpu_2_workers_workers_s"] = cpu_of(two)
         for d in (d0, d1, d2):
             shutil.rmtree(d)
-        res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
-                          "wall_1_worker_read_ahead": t0}
         res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), args.repeat)
         res["frames_in_multi_frame_case"] = nframes50
         print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))
