@@ -20,7 +20,7 @@ from .lammps_index import _BINARY
 
 _SAMPLE_LINES = 100  # nonzero tokens per velocity column sampled to detect the printed precision
 _FIRST_PEEK = 1 << 26  # bytes first looked at for a block; grown by half while the block goes on
-_PIECE = 1 << 21  # bytes of a mapped block parsed at a time (their pages are then handed back)
+_PIECE = 1 << 20  # bytes of a mapped block parsed at a time (their pages are then handed back)
 
 
 def _columns3(table, idx):
