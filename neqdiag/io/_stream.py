@@ -209,22 +209,23 @@ class ByteStream:
         """Whether the unread bytes lie in a memory map of the file (a plain file)."""
         return self._mapped
 
-    def release_ahead(self, nbytes):
-        """Hand back the pages of the first ``nbytes`` unread bytes (already parsed in place) now.
+    def release_ahead(self, stop, start=0):
+        """Hand back the pages of unread bytes ``start:stop`` (already parsed in place) now.
 
-        They stay readable (the map remains; a page touched again is found in the
-        page cache), and the position does not move.
+        Only whole pages go (the page holding byte ``start`` too: the bytes before it are
+        consumed or parsed). They stay readable (the map remains; a page touched again is
+        found in the page cache), and the position does not move.
         """
         if not self._mapped or not hasattr(mmap, "MADV_DONTNEED"):
             return
-        end = self._i + nbytes
-        end -= end % mmap.PAGESIZE
-        if end > self._released:
+        lo, hi = self._i + start, self._i + stop
+        lo, hi = lo - lo % mmap.PAGESIZE, hi - hi % mmap.PAGESIZE
+        if hi > lo:
             try:
-                self._buf.madvise(mmap.MADV_DONTNEED, self._released, end - self._released)
+                self._buf.madvise(mmap.MADV_DONTNEED, lo, hi - lo)
             except (OSError, ValueError):
                 return
-            self._released = end
+            self._released = max(self._released, hi)
 
     def _read(self, n):
         """Next bytes of the (decompressed) stream; b'' at its end."""

@@ -98,8 +98,8 @@ class Block:
     def parse(self, view, release=None):
         """Parse the block from ``view``; returns the bytes used (raises TableError).
 
-        With ``release`` (a mapped file: ``release(nbytes)`` hands back the pages of the
-        first ``nbytes`` of ``view``), a large block is parsed in pieces of about _PIECE
+        With ``release`` (a mapped file: ``release(stop, start)`` hands back the pages of
+        bytes ``start:stop`` of ``view``), a large block is parsed in pieces of about _PIECE
         bytes and each piece's pages are handed back once parsed, so a frame's text is
         never resident all at once (a 100k-particle block is 9 MB). The result is the
         same as one pass: see :meth:`_parse_pieces`.
@@ -109,6 +109,7 @@ class Block:
         got = self._parse_pieces(view, release)
         if got is None:  # the pieces could differ from one pass (see _parse_pieces): one pass
             got = parse_columns(view, self.n, len(self.targets), self.targets)
+            release(got[0], 0)  # its pages too, also those the pieces had handed back and it read again
         return self._store(*got)
 
     def _store(self, used, nonfinite, bad, stats, ext):
@@ -137,7 +138,8 @@ class Block:
         parses the block again in one pass.
         """
         ncols = len(self.targets)
-        rows = max(_SAMPLE_LINES, int(self.n * _PIECE / len(view)))
+        head = bytes(view[:4096])  # the view runs on past the block (to the end of a mapped file)
+        rows = max(_SAMPLE_LINES, _PIECE // (head.find(b"\n") + 1 or len(head)))  # rows of the first line's width
         used = row = 0
         nonfinite, bad, ext, stats = False, [-1] * ncols, [None] * ncols, None
         while row < self.n:
@@ -156,8 +158,9 @@ class Block:
             bad = [b0 if b0 >= 0 else (b1 + row if b1 >= 0 else -1) for b0, b1 in zip(bad, b)]
             ext = [e1 if e0 is None else (min(e0[0], e1[0]), max(e0[1], e1[1])) if e1 is not None else e0
                    for e0, e1 in zip(ext, ex)]
+            release(used + c, used)
             used, row = used + c, row + k
-            release(used)
+            rows = max(_SAMPLE_LINES, int(_PIECE * row / used))  # rows of the mean width so far
         return used, nonfinite, tuple(bad), stats, tuple(ext)
 
     def _sampled_in(self, k):

@@ -177,36 +177,44 @@ def _mapped_rss_kib(path):
 
 
 @pytest.mark.skipif(not os.path.exists("/proc/self/smaps"), reason="needs Linux's /proc/self/smaps")
-def test_pieces_hand_back_their_pages_while_parsing(tmp_path, monkeypatch):
+@pytest.mark.parametrize("rest", [0, N // 2])
+def test_pieces_hand_back_their_pages_while_parsing(tmp_path, monkeypatch, rest):
     """At most about one piece of the mapped block is resident at any time during the parse (the
-    pages of the parsed pieces are handed back), against the whole block in one pass; same values."""
+    pages of the parsed pieces are handed back), against the whole block in one pass; same values.
+    Particles at rest first (``rest``): the block is parsed again in one pass, whose pages go too.
+    The file runs on past the block (a next frame), as a dump's map does."""
     piece = 1 << 16
     monkeypatch.setattr(lammps_block, "_PIECE", piece)
     p = tmp_path / "big.dump"
-    rows = _rows() * 8  # ~1.7 MB block (ids repeat: the parse itself does not check them)
+    rows = _rows(rest=rest) * 8  # ~1.7 MB block (ids repeat: the parse itself does not check them)
     with open(p, "w") as fh:
+        fh.writelines(rows)
         fh.writelines(rows)
     cols = COLS.split()
     plan = (cols, *needed_columns(cols, need_velocity=True))
-    size = os.path.getsize(p)
-    seen, results = [], []
+    size = os.path.getsize(p) // 2
+    results = []
     for release in (True, False):
+        seen = []
         with ByteStream(p) as s:
             view, _ = s.peek_lines(size)
+            assert len(view) == 2 * size
             block = lammps_block.Block(len(rows), *plan)
 
-            def spy(nbytes):
+            def spy(stop, start=0):
                 seen.append(_mapped_rss_kib(p))  # before the pages of the piece just parsed go back
-                s.release_ahead(nbytes)
+                s.release_ahead(stop, start)
 
             used = block.parse(view, spy if release else None)
             after = _mapped_rss_kib(p)
             results.append((used, block.pos.copy(), block.vel.copy(), block._q.copy(), block.ints["id"].copy()))
             view.release()
-        if release:
-            # a piece, the fault-around of the kernel (64 kB) and a page either side
-            assert len(seen) > 10 and max(seen) <= (piece + (64 << 10) + 2 * 4096) // 1024 * 2, seen
+        if release and not rest:
+            # the pieces: a piece, the kernel's fault-around (64 kB) and a page either side at a time
+            assert len(seen) > 10 and max(seen) <= 2 * (piece + (64 << 10) + 2 * 4096) // 1024, seen
             assert after <= 2 * piece // 1024
+        elif release:  # the first piece cannot tell the format: one pass, then its pages go
+            assert len(seen) == 1 and seen[0] >= 0.9 * size / 1024 and after <= 2 * piece // 1024
         else:
             assert after >= 0.9 * size / 1024  # one pass: the whole block is resident
     (u1, *a1), (u2, *a2) = results
@@ -232,11 +240,14 @@ def test_pieces_combine_as_parse_columns_in_one_call():
     old = lammps_block._PIECE
     try:
         lammps_block._PIECE = 4096
-        got = blk._parse_pieces(memoryview(buf), released.append)
+        got = blk._parse_pieces(memoryview(buf + b"1 1 0.5 0.5 0.5 0 0 0 0.001\n" * 500),  # a next frame's lines
+                                lambda stop, start: released.append((start, stop)))
     finally:
         lammps_block._PIECE = old
     assert got == want
-    assert released == sorted(released) and released[-1] == len(buf) and len(released) > 10
+    # consecutive byte ranges, the pieces of ~4 kB (not sized from the view, which runs on)
+    assert [a for a, _ in released] == [0] + [b for _, b in released[:-1]] and released[-1][1] == len(buf)
+    assert len(released) > 10 and max(b - a for a, b in released) < 3 * 4096
     assert got[2][cols.index("id")] == 2600 and got[1] is True
     assert got[4][cols.index("x")][0] == -0.25 and got[4][cols.index("y")][1] == 7.0
     for a, b in ((blk.pos, ref.pos), (blk.vel, ref.vel), (blk._q, ref._q), (blk.ints["id"], ref.ints["id"])):
