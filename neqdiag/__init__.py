@@ -6,7 +6,11 @@ Pipeline: read particle dumps (:mod:`neqdiag.io`) -> bin to cell fields
 CFD-DEM analysis (seed 002).
 """
 
-from .binning import bin_particles
+from ._lazy_dask import install as _lazy_dask
+
+_lazy_dask()  # xarray would import dask (~0.4 s) to check that numpy arrays are not dask arrays
+
+from .binning import bin_particles  # noqa: E402
 from .closures import G0_CLOSURES, radial_distribution
 from .criteria import CRITERIA, compute_criteria
 from .errors import InputError, NeqdiagError

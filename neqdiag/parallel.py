@@ -350,9 +350,9 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
 def _warm_xarray():
     """Make one xarray Variable in the parent before forking workers.
 
-    xarray probes for duck-array libraries (dask, when installed, costs ~0.5 s to import) on the first
-    Variable a process makes; done once here, every forked worker inherits the result instead of
-    paying it on its first frame.
+    xarray probes for duck-array libraries on the first Variable a process makes (dask, when installed,
+    costs ~0.5 s to import where :mod:`neqdiag._lazy_dask` could not make that check lazy); done once
+    here, every forked worker inherits the result instead of paying it on its first frame.
     """
     import numpy as np
     import xarray as xr
