@@ -383,7 +383,8 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     fmt = f"%.{int(precision)}g"
     k = -1
     with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii") as fh:
-        for k, s in enumerate(snapshots):
+        for s in snapshots:  # not enumerate: its reused result tuple would keep the last snapshot
+            k += 1  # alive while the next one is read
             flags = " ".join("pp" if p else "ff" for p in s.periodic)
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
             types = s.attrs.get("types", np.ones(s.n_particles, dtype=np.int64))
@@ -401,4 +402,5 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
                 s.velocities / u.velocity, 0.5 * s.diameters / u.length,
             ])
             np.savetxt(fh, table, fmt=["%d", "%d"] + [fmt] * 7)
+            del s, ids, types, table  # this frame is done: not alive while the next one is read
     return len(snapshots) if isinstance(snapshots, list) else k + 1
