@@ -214,7 +214,9 @@ class ByteStream:
 
         Only whole pages go (the page holding byte ``start`` too: the bytes before it are
         consumed or parsed). They stay readable (the map remains; a page touched again is
-        found in the page cache), and the position does not move.
+        found in the page cache), and the position does not move. The mark of
+        :meth:`_release` stays: should these bytes be read again (another parse of the
+        block), the release as the stream moves on covers them once more.
         """
         if not self._mapped or not hasattr(mmap, "MADV_DONTNEED"):
             return
@@ -224,8 +226,7 @@ class ByteStream:
             try:
                 self._buf.madvise(mmap.MADV_DONTNEED, lo, hi - lo)
             except (OSError, ValueError):
-                return
-            self._released = max(self._released, hi)
+                pass
 
     def _read(self, n):
         """Next bytes of the (decompressed) stream; b'' at its end."""
