@@ -16,7 +16,12 @@ import xarray as xr
 from .closures import g0_limit, radial_distribution
 from .errors import NeqdiagError
 from .flags import FLAGS, flag_attrs
-from .gradients import Stencils
+from .gradients import masked_gradient
+
+try:
+    from ._ext._fastcrit import criteria as _c_criteria
+except ImportError:  # no compiler at install time: numpy does it
+    _c_criteria = None
 from .grid import AXES
 
 __all__ = [
@@ -307,9 +312,9 @@ def _flag(flags, mask, name):
 def _gradients(ds, needs, count, periodic):
     """Gradients of the fields ``needs`` asks for, with the cells lacking a stencil.
 
-    The stencil choice depends only on the validity mask: it is built once per
-    distinct mask (eps_s, theta and the velocity components usually have three)
-    and applied to every field sharing it, the three velocity components at once.
+    The stencil choice depends only on the validity mask: the fields sharing
+    one (the three velocity components, usually) are differentiated in one
+    pass (:func:`neqdiag.gradients.masked_gradient`).
 
     Returns
     -------
@@ -323,7 +328,6 @@ def _gradients(ds, needs, count, periodic):
     shape = count.shape
     valid_for = {"eps_s": None, "theta": count >= 2, "u": count >= 1}
     grads, bad_stencil, low_order = {}, np.zeros(shape, bool), np.zeros(shape, bool)
-    built = []  # Stencils per distinct mask
     for field in sorted(needs):
         names = [f"u_{a}" for a in AXES] if field == "u" else [field]
         values = np.stack([np.asarray(ds.variables[name].values, dtype=np.float64) for name in names])
@@ -334,19 +338,11 @@ def _gradients(ds, needs, count, periodic):
         same = all(np.array_equal(ok[0], o) for o in ok[1:])
         groups = [list(range(len(names)))] if same else [[k] for k in range(len(names))]
         for ks in groups:
-            st = next((st for st in built if np.array_equal(st.ok, ok[ks[0]])), None)
-            if st is None:
-                st = Stencils.all_valid(shape, spacing, periodic) if ok[ks[0]].all() else \
-                    Stencils(ok[ks[0]], spacing, periodic)
-                built.append(st)
+            sel = slice(None) if len(ks) == len(names) else slice(ks[0], ks[0] + 1)
+            no_stencil, first_order = masked_gradient(ok[ks[0]], values[sel], spacing, periodic, out[sel])
             # the flags count cells valid for the field (all cells, for eps_s)
-            bad_stencil |= st.no_stencil if own is None else own & st.no_stencil
-            low_order |= st.first_order if own is None else own & st.first_order
-            # invalid cells need no zeroing: the caller silences floating-point warnings
-            if len(ks) == len(names):
-                st.gradient(values, out=out, zero_invalid=False)
-            else:
-                st.gradient(values[ks[0]], out=out[ks[0]], zero_invalid=False)
+            bad_stencil |= no_stencil if own is None else own & no_stencil
+            low_order |= first_order if own is None else own & first_order
         grads[field] = out if field == "u" else out[0]
     return grads, bad_stencil, low_order
 
@@ -417,6 +413,100 @@ def _evaluate_blocks(wanted, fields, grads, restitution):
     return {k: v.reshape(shape) for k, v in out.items()}
 
 
+def _cells_numpy(wanted, var, g0, eps_max, grads, bad_stencil, low_order, floor, restitution):
+    """The per-cell part of :func:`compute_criteria` in numpy: criteria (filled) and flags.
+
+    The reference of :func:`_cells_c`, and the path without the C extension.
+    """
+    count = var["count"].values
+    eps = var["eps_s"].values
+    d_p = var["d_p"].values
+    theta = var["theta"].values
+    solids = count > 0
+    several = count >= 2
+    flags = np.zeros(count.shape, dtype=np.int32)
+    _flag(flags, ~solids, "empty")
+    single = solids & ~several
+    _flag(flags, single, "single_particle")
+    _flag(flags, several & (theta == 0), "zero_theta")
+    if floor is not None:
+        from .io.precision import UNRESOLVED_FRACTION
+
+        with np.errstate(invalid="ignore"):
+            unresolved = several & (floor > UNRESOLVED_FRACTION * theta)
+        _flag(flags, unresolved, "theta_unresolved")
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        dense = solids & (eps >= eps_max)
+        _flag(flags, dense, "eps_above_max")
+        out = {"g0": g0}
+        _flag(flags, bad_stencil & solids, "no_gradient_stencil")
+        _flag(flags, low_order & solids, "low_order_gradient")
+
+        speed = np.sqrt(sum(var[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
+        out.update(_evaluate_blocks(wanted, dict(eps_s=eps, n=var["n"].values, d_p=d_p, theta=theta, g0=g0,
+                                                 speed=speed), grads, restitution))
+        if "D" in out:
+            _flag(flags, several & ~(out["D"] > 0), "nonpositive_denominator")
+        if "Kn_vel" in wanted:
+            _flag(flags, solids & (speed == 0), "zero_velocity")
+            # the mean of N velocities scatters by sqrt(theta / N) per component: a speed
+            # below twice sqrt(3 theta / N) is not distinguishable from zero
+            noise = 2.0 * np.sqrt(3.0 * np.where(several, theta, np.nan) / np.where(solids, count, np.nan))
+            _flag(flags, several & (speed < noise), "speed_within_noise")
+
+    # empty cells NaN; seed: one particle -> infinite criteria
+    fill = np.where(single, np.inf, np.nan)
+    for c in CRITERIA:
+        if c in out:
+            out[c] = np.where(several, out[c], fill)
+    return out, flags
+
+
+# the selection as the C kernel's bit mask, and the flags it sets in the order it takes them
+_WANT_BITS = {"I_s": 1, "I_s_T": 2, "I_s_vel": 4, "I_s_e": 8, "Kn_frac": 16, "Kn_gran": 32, "Kn_vel": 64}
+_C_FLAGS = tuple(FLAGS[f][0] for f in ("empty", "single_particle", "zero_theta", "theta_unresolved",
+                                       "eps_above_max", "no_gradient_stencil", "low_order_gradient",
+                                       "nonpositive_denominator", "zero_velocity", "speed_within_noise"))
+
+
+def _cells_c(wanted, var, g0, eps_max, grads, bad_stencil, low_order, floor, restitution):
+    """:func:`_cells_numpy` in one pass of the C kernel (neqdiag/_ext/fastcrit.c).
+
+    The kernel performs the operations of :func:`evaluate` and of the flags
+    in the same order; only the two logarithms of the entropy denominator
+    are taken here, with numpy, whose SIMD logarithm rounds differently from
+    the C library's. The results are bit-identical (tests/test_fastcrit.py).
+    """
+    from .io.precision import UNRESOLVED_FRACTION
+
+    flat = lambda a: np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+    count = flat(var["count"].values)
+    theta = flat(var["theta"].values)
+    shape, size = var["count"].shape, count.size
+    out = {"g0": g0}
+    any_is = any(c.startswith("I_s") for c in wanted)
+    logn = logt = theta  # placeholders the kernel does not read without an I_s part
+    if any_is:
+        n = flat(var["n"].values)
+        logn = np.log(np.where(n > 0, n, np.nan))
+        logt = np.log(2.0 * np.pi * theta)
+        out["D"] = np.empty(shape)
+    for c in ("I_s_T", "I_s_vel", "I_s_e", "I_s", "Kn_frac", "Kn_gran", "Kn_vel"):  # evaluate's order
+        if c in wanted:
+            out[c] = np.empty(shape)
+    flags = np.empty(shape, dtype=np.int32)
+    g = {k: np.ascontiguousarray(grads[k]) if k in grads else None for k in ("theta", "u", "eps_s")}
+    u = np.stack([flat(var[f"u_{a}"].values) for a in AXES]) if "Kn_vel" in wanted else None
+    c_e = 1.45 * (1.0 - restitution**2) ** 2  # entropy_inelastic's numerator, as Python computes it
+    _c_criteria(size, sum(_WANT_BITS[c] for c in wanted), _C_FLAGS, float(eps_max), c_e,
+                float(UNRESOLVED_FRACTION), count, flat(var["eps_s"].values), flat(var["d_p"].values), theta,
+                flat(g0), logn, logt, None if floor is None else flat(floor),
+                np.ascontiguousarray(bad_stencil).view(np.uint8), np.ascontiguousarray(low_order).view(np.uint8),
+                g["theta"], g["u"], g["eps_s"], u, *(out.get(k) for k in ("D", "I_s_T", "I_s_vel", "I_s_e", "I_s",
+                                                                         "Kn_frac", "Kn_gran", "Kn_vel")), flags)
+    return out, flags
+
+
 def expand_criteria(criteria):
     """Requested criteria plus the parts I_s is made of."""
     wanted = parse_criteria(criteria)
@@ -466,50 +556,15 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
 
     var = ds.variables  # Variables, not DataArrays: no coordinate bookkeeping per access
     count = var["count"].values
-    eps = var["eps_s"].values
-    d_p = var["d_p"].values
-    theta = var["theta"].values
-    solids = count > 0
-    several = count >= 2
-    flags = np.zeros(count.shape, dtype=np.int32)
-    _flag(flags, ~solids, "empty")
-    single = solids & ~several
-    _flag(flags, single, "single_particle")
-    _flag(flags, several & (theta == 0), "zero_theta")
+    floor = None
     if theta_floor is not None:
-        from .io.precision import UNRESOLVED_FRACTION
-
         floor = np.asarray(theta_floor, dtype=np.float64).reshape(count.shape)
-        with np.errstate(invalid="ignore"):
-            unresolved = several & (floor > UNRESOLVED_FRACTION * theta)
-        _flag(flags, unresolved, "theta_unresolved")
-
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        g0 = radial_distribution(eps, closure, **kw)
-        dense = solids & (eps >= g0_limit(closure, **kw))
-        _flag(flags, dense, "eps_above_max")
-        out = {"g0": g0}
+        g0 = radial_distribution(var["eps_s"].values, closure, **kw)
         grads, bad_stencil, low_order = _gradients(ds, needs, count, periodic)
-        _flag(flags, bad_stencil & solids, "no_gradient_stencil")
-        _flag(flags, low_order & solids, "low_order_gradient")
-
-        speed = np.sqrt(sum(var[f"u_{a}"].values ** 2 for a in AXES)) if "Kn_vel" in wanted else None
-        out.update(_evaluate_blocks(wanted, dict(eps_s=eps, n=var["n"].values, d_p=d_p, theta=theta, g0=g0,
-                                                 speed=speed), grads, float(restitution)))
-        if "D" in out:
-            _flag(flags, several & ~(out["D"] > 0), "nonpositive_denominator")
-        if "Kn_vel" in wanted:
-            _flag(flags, solids & (speed == 0), "zero_velocity")
-            # the mean of N velocities scatters by sqrt(theta / N) per component: a speed
-            # below twice sqrt(3 theta / N) is not distinguishable from zero
-            noise = 2.0 * np.sqrt(3.0 * np.where(several, theta, np.nan) / np.where(solids, count, np.nan))
-            _flag(flags, several & (speed < noise), "speed_within_noise")
-
-    # empty cells NaN; seed: one particle -> infinite criteria
-    fill = np.where(single, np.inf, np.nan)
-    for c in CRITERIA:
-        if c in out:
-            out[c] = np.where(several, out[c], fill)
+        cells = _cells_c if _c_criteria is not None else _cells_numpy
+        out, flags = cells(wanted, var, g0, g0_limit(closure, **kw), grads, bad_stencil, low_order, floor,
+                           float(restitution))
     data = {}
     for name, v in out.items():
         attrs = {"units": "1", "long_name": _LONG_NAMES.get(name, name)}

@@ -27,6 +27,11 @@ import functools
 
 import numpy as np
 
+try:
+    from ._ext._fastcrit import grad as _c_grad
+except ImportError:  # no compiler at install time: Stencils does it
+    _c_grad = None
+
 __all__ = ["gradient", "Stencils", "ORDER_CENTRAL", "ORDER_ONESIDED2", "ORDER_ONESIDED1", "ORDER_NONE"]
 
 ORDER_CENTRAL, ORDER_ONESIDED2, ORDER_ONESIDED1, ORDER_NONE = 0, 1, 2, 3
@@ -339,6 +344,43 @@ def _all_valid(shape, spacing, periodic):
             if isinstance(a, np.ndarray):
                 a.flags.writeable = False
     return st
+
+
+def masked_gradient(ok, values, spacing, periodic, out):
+    """Gradients of fields sharing one validity mask, and the mask's stencil flags.
+
+    The same numbers as ``Stencils(ok, spacing, periodic).gradient(values,
+    out=out, zero_invalid=False)``: the C kernel (neqdiag/_ext/fastcrit.c)
+    chooses each cell's stencil from the mask as it goes and evaluates the
+    module docstring's formula with the same operations, so it skips the
+    index bookkeeping that pays off only when a mask serves many calls.
+
+    Parameters
+    ----------
+    ok : ndarray of bool, shape (nx, ny, nz)
+    values : ndarray of float64, shape (m, nx, ny, nz)
+    spacing, periodic : sequences of 3
+        As :class:`Stencils`.
+    out : ndarray of float64, shape (m, 3, nx, ny, nz), C-contiguous
+
+    Returns
+    -------
+    no_stencil, first_order : ndarray of bool, shape (nx, ny, nz)
+        As the attributes of :class:`Stencils`.
+    """
+    ok = np.ascontiguousarray(ok, dtype=bool)
+    if _c_grad is None or ok.ndim != 3:
+        st = Stencils.all_valid(ok.shape, spacing, periodic) if ok.all() else Stencils(ok, spacing, periodic)
+        st.gradient(values, out=out, zero_invalid=False)
+        return st.no_stencil, st.first_order
+    values = np.ascontiguousarray(values, dtype=np.float64)
+    m = values.shape[0]
+    if values.shape[1:] != ok.shape or out.shape != (m, 3) + ok.shape or not out.flags.c_contiguous:
+        raise ValueError(f"values {values.shape} and out {out.shape} do not match the mask {ok.shape}")
+    no_stencil, first_order = np.empty(ok.shape, bool), np.empty(ok.shape, bool)
+    _c_grad(ok.view(np.uint8), values, m, ok.shape, tuple(float(h) for h in spacing),
+            tuple(bool(p) for p in periodic), out, no_stencil.view(np.uint8), first_order.view(np.uint8))
+    return no_stencil, first_order
 
 
 def _derivative(f, valid, axis, h, periodic):

@@ -1,0 +1,703 @@
+/* Cell-level kernels of the criteria and the noise floor (fast paths of neqdiag.gradients,
+ * neqdiag.criteria, neqdiag.noise and neqdiag.io.precision).
+ *
+ * Each kernel does, cell by cell, the IEEE operations of the numpy code it stands in for, in the
+ * same order, and setup.py compiles it with -ffp-contract=off (no fused multiply-add): the results
+ * are bit-identical to the numpy path. Logarithms and exponentials are not computed here: numpy's
+ * SIMD log/exp round differently from libm's, so the Python side takes them with numpy between the
+ * kernels. Every array is C-contiguous (the Python side makes sure); cells are flat C-order
+ * indices of the (nx, ny, nz) grid.
+ *
+ * grad(ok, f, m, shape, h, periodic, out, no_stencil, first_order)
+ *     The finite differences of gradients.Stencils for the validity mask ok (uint8, N cells) on
+ *     the m fields f (m x N float64) into out (m x 3 x N); no_stencil and first_order (uint8, N)
+ *     are set to the mask's Stencils.no_stencil and .first_order.
+ * stencil_var(ok, s, m, shape, hsq, periodic, kappa, out)
+ *     noise._apply_stencil on the masked variances s (m x N) for every axis (out m x 3 x N),
+ *     times kappa where kappa != 1.
+ * criteria(...)
+ *     criteria.evaluate and the per-cell part of compute_criteria (flags, fill of cells with
+ *     fewer than two particles) from the logarithms of the entropy denominator.
+ * floor_nu(...), interp(...), floor_finish(...)
+ *     The cell-by-cell part of noise._floor_cells around numpy's log and exp.
+ * theta_floor(q, cell, n_cells, out)
+ *     io.precision.theta_floor: one pass over the particles.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+/* ---- buffers ---------------------------------------------------------------------------- */
+
+typedef struct {
+    Py_buffer b;
+    int held;
+} Buf;
+
+#define MAXBUF 40
+typedef struct {
+    Buf v[MAXBUF];
+    int n;
+} Bufs;
+
+static void release_all(Bufs *bs) {
+    for (int i = 0; i < bs->n; i++)
+        if (bs->v[i].held) PyBuffer_Release(&bs->v[i].b);
+    bs->n = 0;
+}
+
+/* A C-contiguous buffer of `count` items of `itemsize` bytes (None allowed when `optional`). */
+static void *get(Bufs *bs, PyObject *o, Py_ssize_t count, Py_ssize_t itemsize, int writable, int optional,
+                 const char *name) {
+    if (o == Py_None && optional) return NULL;
+    if (o == Py_None) {
+        PyErr_Format(PyExc_ValueError, "%s: an array is required", name);
+        return (void *)-1;
+    }
+    Buf *v = &bs->v[bs->n];
+    if (PyObject_GetBuffer(o, &v->b, PyBUF_C_CONTIGUOUS | (writable ? PyBUF_WRITABLE : 0)) < 0)
+        return (void *)-1;
+    v->held = 1;
+    bs->n++;
+    if (v->b.itemsize != itemsize || v->b.len != count * itemsize) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd items of %zd bytes, got %zd bytes", name, count,
+                     itemsize, v->b.len);
+        return (void *)-1;
+    }
+    return v->b.buf;
+}
+
+#define BAD(p) ((void *)(p) == (void *)-1)
+
+typedef struct {
+    Py_ssize_t n[3], stride[3], size;
+    int periodic[3];
+} Grid;
+
+static int parse_grid(PyObject *shape, PyObject *periodic, Grid *g) {
+    if (!PyArg_ParseTuple(shape, "nnn", &g->n[0], &g->n[1], &g->n[2])) return -1;
+    if (!PyArg_ParseTuple(periodic, "ppp", &g->periodic[0], &g->periodic[1], &g->periodic[2])) return -1;
+    for (int a = 0; a < 3; a++)
+        if (g->n[a] < 1) {
+            PyErr_SetString(PyExc_ValueError, "shape must be positive");
+            return -1;
+        }
+    g->stride[2] = 1;
+    g->stride[1] = g->n[2];
+    g->stride[0] = g->n[1] * g->n[2];
+    g->size = g->n[0] * g->stride[0];
+    return 0;
+}
+
+/* ---- stencil choice (gradients._categories) ---------------------------------------------- */
+
+enum { CENTRAL, FORWARD2, BACKWARD2, FORWARD1, BACKWARD1, NO_STENCIL };
+
+/* Flat offset of the cell at coordinate c + k along an axis of n cells and stride s, or
+ * PY_SSIZE_T_MIN when it lies beyond a non-periodic edge. */
+static inline Py_ssize_t step(Py_ssize_t c, int k, Py_ssize_t n, Py_ssize_t s, int periodic) {
+    Py_ssize_t p = c + k;
+    if (p < 0 || p >= n) {
+        if (!periodic) return PY_SSIZE_T_MIN;
+        p = ((p % n) + n) % n;
+    }
+    return (p - c) * s;
+}
+
+/* The stencil case of cell i (coordinate c along the axis), in gradients' order of preference,
+ * and the flat offsets of its neighbours i + 1, i - 1, i + 2, i - 2 (off[0..3]). */
+static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, Py_ssize_t c, Py_ssize_t n, Py_ssize_t s,
+                               int periodic, Py_ssize_t off[4]) {
+    static const int ks[4] = {1, -1, 2, -2};
+    int v[4];
+    for (int q = 0; q < 4; q++) {
+        off[q] = step(c, ks[q], n, s, periodic);
+        v[q] = off[q] != PY_SSIZE_T_MIN && ok[i + off[q]];
+    }
+    if (!ok[i]) return NO_STENCIL;
+    if (v[0] && v[1]) return CENTRAL;
+    if (v[0] && v[2]) return FORWARD2;
+    if (v[1] && v[3]) return BACKWARD2;
+    if (v[0]) return FORWARD1;
+    if (v[1]) return BACKWARD1;
+    return NO_STENCIL;
+}
+
+/* ---- gradients --------------------------------------------------------------------------- */
+
+static void grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const double *f, Py_ssize_t m,
+                      double *out, uint8_t *no_stencil, uint8_t *first_order) {
+    const Py_ssize_t N = g->size, n = g->n[a], s = g->stride[a];
+    const double h2 = 2.0 * h;
+    if (n == 1) { /* pseudo-2D: zero derivative, NaN at invalid cells */
+        for (Py_ssize_t i = 0; i < N; i++) {
+            if (!ok[i]) no_stencil[i] = 1;
+            for (Py_ssize_t j = 0; j < m; j++) out[j * 3 * N + a * N + i] = ok[i] ? 0.0 : NAN;
+        }
+        return;
+    }
+    for (Py_ssize_t i = 0; i < N; i++) {
+        const Py_ssize_t c = (i / s) % n;
+        Py_ssize_t off[4];
+        const int kind = stencil_case(ok, i, c, n, s, g->periodic[a], off);
+        if (kind == NO_STENCIL) no_stencil[i] = 1;
+        if (kind == FORWARD1 || kind == BACKWARD1) first_order[i] = 1;
+        for (Py_ssize_t j = 0; j < m; j++) {
+            const double *fj = f + j * N;
+            double r;
+            switch (kind) {
+            case CENTRAL: r = (fj[i + off[0]] - fj[i + off[1]]) / h2; break;
+            /* c0 f_i + c1 f_j1 + c2 f_j2 with the coefficients of Stencils._merge */
+            case FORWARD2: r = (-3.0 * fj[i] + 4.0 * fj[i + off[0]] + -1.0 * fj[i + off[2]]) / h2; break;
+            case BACKWARD2: r = (3.0 * fj[i] + -4.0 * fj[i + off[1]] + 1.0 * fj[i + off[3]]) / h2; break;
+            case FORWARD1: r = (-1.0 * fj[i] + 1.0 * fj[i + off[0]]) / h; break;
+            case BACKWARD1: r = (1.0 * fj[i] + -1.0 * fj[i + off[1]]) / h; break;
+            default: r = NAN;
+            }
+            out[j * 3 * N + a * N + i] = r;
+        }
+    }
+}
+
+static PyObject *py_grad(PyObject *self, PyObject *args) {
+    PyObject *ok_o, *f_o, *shape, *periodic, *out_o, *ns_o, *fo_o;
+    Py_ssize_t m;
+    double h[3];
+    if (!PyArg_ParseTuple(args, "OOnO(ddd)OOOO", &ok_o, &f_o, &m, &shape, &h[0], &h[1], &h[2], &periodic, &out_o,
+                          &ns_o, &fo_o))
+        return NULL;
+    Grid g;
+    if (parse_grid(shape, periodic, &g) < 0) return NULL;
+    Bufs bs = {.n = 0};
+    const uint8_t *ok = get(&bs, ok_o, g.size, 1, 0, 0, "ok");
+    const double *f = BAD(ok) ? (void *)-1 : get(&bs, f_o, m * g.size, 8, 0, 0, "f");
+    double *out = BAD(f) ? (void *)-1 : get(&bs, out_o, m * 3 * g.size, 8, 1, 0, "out");
+    uint8_t *ns = BAD(out) ? (void *)-1 : get(&bs, ns_o, g.size, 1, 1, 0, "no_stencil");
+    uint8_t *fo = BAD(ns) ? (void *)-1 : get(&bs, fo_o, g.size, 1, 1, 0, "first_order");
+    if (BAD(fo)) { release_all(&bs); return NULL; }
+    Py_BEGIN_ALLOW_THREADS
+    memset(ns, 0, g.size);
+    memset(fo, 0, g.size);
+    for (int a = 0; a < 3; a++) grad_axis(&g, a, h[a], ok, f, m, out, ns, fo);
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    Py_RETURN_NONE;
+}
+
+/* ---- stencil variances (noise._apply_stencil) -------------------------------------------- */
+
+/* Weights of s[i] and of s[i+1] + s[i-1] per case (noise._W0, _W1). */
+static const double W0[5] = {0.0, 2.25, 2.25, 1.0, 1.0};
+static const double W1[5] = {0.25, 4.0, 4.0, 1.0, 1.0};
+
+static void var_axis(const Grid *g, int a, double hsq, double kappa, const uint8_t *ok, const double *s,
+                     Py_ssize_t m, double *out) {
+    const Py_ssize_t N = g->size, n = g->n[a], st = g->stride[a];
+    const int per = g->periodic[a];
+    if (n == 1) {
+        for (Py_ssize_t j = 0; j < m; j++)
+            for (Py_ssize_t i = 0; i < N; i++) out[j * 3 * N + a * N + i] = kappa != 1.0 ? 0.0 * kappa : 0.0;
+        return;
+    }
+    for (Py_ssize_t i = 0; i < N; i++) {
+        const Py_ssize_t c = (i / st) % n;
+        Py_ssize_t off[4];
+        const int kind = stencil_case(ok, i, c, n, st, per, off);
+        for (Py_ssize_t j = 0; j < m; j++) {
+            const double *sj = s + j * N;
+            /* s[i+1] + s[i-1] as noise._neighbour_sum takes it: on a non-periodic end plane the one
+             * neighbour alone (no addition of a zero) */
+            double ns;
+            if (!per && c == 0) ns = sj[i + st];
+            else if (!per && c == n - 1) ns = sj[i - st];
+            else ns = sj[i + off[0]] + sj[i + off[1]];
+            double r;
+            if (kind == CENTRAL) r = ns * 0.25;
+            else if (kind == NO_STENCIL) r = NAN;
+            else {
+                r = W1[kind] * ns;
+                r += W0[kind] * sj[i];
+                if (kind == FORWARD2) r += 0.25 * sj[i + off[2]];
+                else if (kind == BACKWARD2) r += 0.25 * sj[i + off[3]];
+            }
+            r /= hsq;
+            if (kappa != 1.0) r *= kappa;
+            out[j * 3 * N + a * N + i] = r;
+        }
+    }
+}
+
+static PyObject *py_stencil_var(PyObject *self, PyObject *args) {
+    PyObject *ok_o, *s_o, *shape, *periodic, *out_o;
+    Py_ssize_t m;
+    double hsq[3], kappa;
+    if (!PyArg_ParseTuple(args, "OOnO(ddd)OdO", &ok_o, &s_o, &m, &shape, &hsq[0], &hsq[1], &hsq[2], &periodic,
+                          &kappa, &out_o))
+        return NULL;
+    Grid g;
+    if (parse_grid(shape, periodic, &g) < 0) return NULL;
+    Bufs bs = {.n = 0};
+    const uint8_t *ok = get(&bs, ok_o, g.size, 1, 0, 0, "ok");
+    const double *s = BAD(ok) ? (void *)-1 : get(&bs, s_o, m * g.size, 8, 0, 0, "s");
+    double *out = BAD(s) ? (void *)-1 : get(&bs, out_o, m * 3 * g.size, 8, 1, 0, "out");
+    if (BAD(out)) { release_all(&bs); return NULL; }
+    Py_BEGIN_ALLOW_THREADS
+    for (int a = 0; a < 3; a++) var_axis(&g, a, hsq[a], kappa, ok, s, m, out);
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    Py_RETURN_NONE;
+}
+
+/* ---- criteria ------------------------------------------------------------------------------ */
+
+/* Bits of `want` */
+enum { W_IS = 1, W_IST = 2, W_ISV = 4, W_ISE = 8, W_KNF = 16, W_KNG = 32, W_KNV = 64, W_FLOOR = 128 };
+/* Flag bits, in the order of the tuple the Python side passes (neqdiag.flags.FLAGS values) */
+enum { F_EMPTY, F_SINGLE, F_ZERO_THETA, F_UNRESOLVED, F_DENSE, F_NO_STENCIL, F_LOW_ORDER, F_NONPOS_D,
+       F_ZERO_VEL, F_SPEED_NOISE, F_COUNT };
+
+#define SQRT2_6 (6.0 * 1.4142135623730951)
+
+static PyObject *py_criteria(PyObject *self, PyObject *args) {
+    /* inputs (N): count, eps, d_p, theta, g0, logn, logt, floor|None, bad_stencil, low_order;
+     * grad_theta (3N)|None, grad_u (9N)|None, grad_eps (3N)|None, u (3N)|None;
+     * outputs (N): D, I_s_T, I_s_vel, I_s_e, I_s, Kn_frac, Kn_gran, Kn_vel (each |None), flags (int32) */
+    PyObject *o[23], *bits_o;
+    Py_ssize_t N;
+    int want;
+    double eps_lim, c_e, unresolved;
+    if (!PyArg_ParseTuple(args, "niOdddOOOOOOOOOOOOOOOOOOOOOOO", &N, &want, &bits_o, &eps_lim, &c_e, &unresolved,
+                          &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11],
+                          &o[12], &o[13], &o[14], &o[15], &o[16], &o[17], &o[18], &o[19], &o[20], &o[21], &o[22]))
+        return NULL;
+    int bit[F_COUNT];
+    if (!PyArg_ParseTuple(bits_o, "iiiiiiiiii", &bit[0], &bit[1], &bit[2], &bit[3], &bit[4], &bit[5], &bit[6],
+                          &bit[7], &bit[8], &bit[9]))
+        return NULL;
+    Bufs bs = {.n = 0};
+    static const char *names[23] = {"count", "eps", "d_p", "theta", "g0", "logn", "logt", "floor",
+                                    "bad_stencil", "low_order", "grad_theta", "grad_u", "grad_eps", "u", "D",
+                                    "I_s_T", "I_s_vel", "I_s_e", "I_s", "Kn_frac", "Kn_gran", "Kn_vel", "flags"};
+    static const Py_ssize_t items[23] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 3, 9, 3, 3, 1, 1, 1, 1, 1, 1, 1, 1, 1};
+    void *p[23];
+    for (int k = 0; k < 23; k++) {
+        const Py_ssize_t isz = (k == 8 || k == 9) ? 1 : (k == 22 ? 4 : 8);
+        const int optional = k == 7 || (k >= 10 && k <= 21);
+        p[k] = get(&bs, o[k], items[k] * N, isz, k >= 14, optional, names[k]);
+        if (BAD(p[k])) { release_all(&bs); return NULL; }
+    }
+    const double *count = p[0], *eps = p[1], *d_p = p[2], *theta = p[3], *g0 = p[4], *logn = p[5], *logt = p[6],
+                 *floor_ = p[7], *gT = p[10], *gU = p[11], *gE = p[12], *u = p[13];
+    const uint8_t *bad = p[8], *low = p[9];
+    double *D = p[14], *IsT = p[15], *IsV = p[16], *IsE = p[17], *Is = p[18], *KnF = p[19], *KnG = p[20],
+           *KnV = p[21];
+    int32_t *flags = p[22];
+    const int any_is = want & (W_IS | W_IST | W_ISV | W_ISE);
+    if ((any_is && !D) || ((want & (W_IS | W_IST)) && (!IsT || !gT)) || ((want & (W_IS | W_ISV)) && (!IsV || !gU)) ||
+        ((want & (W_IS | W_ISE)) && !IsE) || ((want & W_IS) && !Is) || ((want & W_KNF) && (!KnF || !gE)) ||
+        ((want & W_KNG) && (!KnG || !gT)) || ((want & W_KNV) && (!KnV || !gU || !u))) {
+        release_all(&bs);
+        PyErr_SetString(PyExc_ValueError, "criteria: an array the selection needs is missing");
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < N; i++) {
+        const double cnt = count[i], th = theta[i], e = eps[i], d = d_p[i], g = g0[i];
+        const int solids = cnt > 0, several = cnt >= 2, single = solids && !several;
+        int32_t fl = 0;
+        if (!solids) fl |= bit[F_EMPTY];
+        if (single) fl |= bit[F_SINGLE];
+        if (several && th == 0) fl |= bit[F_ZERO_THETA];
+        if (floor_ && several && floor_[i] > unresolved * th) fl |= bit[F_UNRESOLVED];
+        if (solids && e >= eps_lim) fl |= bit[F_DENSE];
+        if (bad[i] && solids) fl |= bit[F_NO_STENCIL];
+        if (low[i] && solids) fl |= bit[F_LOW_ORDER];
+        const double fill = single ? INFINITY : NAN;
+        /* criteria.evaluate, operation for operation */
+        double Dv = 0, Dok = 0, gts = 0, pre = 0;
+        if (any_is) {
+            Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0;
+            D[i] = Dv;
+            Dok = Dv > 0 ? Dv : NAN;
+            if (several && !(Dv > 0)) fl |= bit[F_NONPOS_D];
+            const double r = 5.0 * d / (64.0 * e * g);
+            pre = r * r;
+        }
+        if (want & (W_IST | W_KNG)) {
+            const double *gt = gT + i;
+            gts = gt[0] * gt[0];
+            gts += gt[N] * gt[N];
+            gts += gt[2 * N] * gt[2 * N];
+        }
+        double ist = 0, isv = 0, ise = 0;
+        if (want & W_IST) {
+            const double gl2 = gts / (th * th);
+            const double b = 1.0 + 2.4 * e * g;
+            const double a = pre * (b * b);
+            ist = a * 2.5 * M_PI * gl2 / Dok;
+            IsT[i] = several ? ist : fill;
+        }
+        if (want & W_ISV) {
+            const double *gu = gU + i;
+#define GU(r, c) gu[(3 * (r) + (c)) * N]
+            const double d0 = GU(0, 0), d1 = GU(1, 1), d2 = GU(2, 2);
+            const double x01 = d0 - d1, x02 = d0 - d2, x12 = d1 - d2;
+            const double w1 = 0.5 * (x01 * x01 + x02 * x02 + x12 * x12);
+            const double y01 = GU(0, 1) + GU(1, 0), y02 = GU(0, 2) + GU(2, 0), y12 = GU(1, 2) + GU(2, 1);
+            const double w2 = y01 * y01 + y02 * y02 + y12 * y12;
+            const double w = (4.0 / 3.0) * w1 + w2;
+            const double b = 1.0 + 1.6 * e * g;
+            const double a = pre * (b * b);
+            isv = (4.0 / 9.0) * a * M_PI * w / (th * Dok);
+            IsV[i] = several ? isv : fill;
+        }
+        if (want & W_ISE) {
+            ise = c_e / Dok;
+            IsE[i] = several ? ise : fill;
+        }
+        if (want & W_IS) Is[i] = several ? ist + isv + ise : fill;
+        if (want & W_KNF) {
+            const double *ge = gE + i;
+            double q = ge[0] * ge[0];
+            q += ge[N] * ge[N];
+            q += ge[2 * N] * ge[2 * N];
+            const double v = d * sqrt(q) / (SQRT2_6 * g * (e * e));
+            KnF[i] = several ? v : fill;
+        }
+        if (want & W_KNG) {
+            const double v = d * sqrt(gts) / (SQRT2_6 * g * e * th);
+            KnG[i] = several ? v : fill;
+        }
+        if (want & W_KNV) {
+            const double *gu = gU + i;
+            double q = gu[0] * gu[0];
+            for (int k = 1; k < 9; k++) q += gu[k * N] * gu[k * N];
+            const double gnorm = sqrt(q);
+            const double ux = u[i], uy = u[N + i], uz = u[2 * N + i];
+            const double speed = sqrt(ux * ux + uy * uy + uz * uz);
+            double kn = d * gnorm / (SQRT2_6 * g * e * speed);
+            if (speed == 0 && isfinite(gnorm)) kn = INFINITY;
+            KnV[i] = several ? kn : fill;
+            if (solids && speed == 0) fl |= bit[F_ZERO_VEL];
+            if (several && speed < 2.0 * sqrt(3.0 * th / cnt)) fl |= bit[F_SPEED_NOISE];
+        }
+        flags[i] = fl;
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    Py_RETURN_NONE;
+}
+
+/* ---- noise floor ----------------------------------------------------------------------------- */
+
+/* Quantile inputs (mean, variance) of noise._floor_cells, one row of N each, in this order. */
+enum { Q_T, Q_W, Q_E, Q_U, Q_I, Q_COUNT };
+
+/* The shear-form terms (k, l, A_kl^2) of noise._SHEAR_TERMS, passed in by the Python side. */
+#define MAX_TERMS 81
+
+/* floor_nu: per cell the means and variances of the quadratic forms (rows of `mean`, `var`),
+ * cT, cW, D, and the clipped nu of chi2_ppf_fast (nu1: nu where noise._quantile takes it, else 1;
+ * nuc: nu1 clipped to [0.1, 1e7]) for the rows in `rows` (a bit per Q_*). */
+static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
+    PyObject *o[13], *terms_o;
+    Py_ssize_t N;
+    int rows, quantile;
+    if (!PyArg_ParseTuple(args, "niiOOOOOOOOOOOOOO", &N, &rows, &quantile, &terms_o, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12]))
+        return NULL;
+    /* o: v_t (3N), v_u (9N), v_e (3N), mW, eps, d_p, theta, g0, logn, logt; out: mean (5N), var (5N),
+     * coef (3N: cT, cW, D), and nu (2 x 5N: nu1, nuc) -- 14 arrays, the last given as one */
+    PyObject *seq = PySequence_Fast(terms_o, "terms must be a sequence");
+    if (!seq) return NULL;
+    Py_ssize_t nt = PySequence_Fast_GET_SIZE(seq);
+    if (nt > MAX_TERMS) { Py_DECREF(seq); PyErr_SetString(PyExc_ValueError, "too many terms"); return NULL; }
+    int tk[MAX_TERMS], tl[MAX_TERMS];
+    double ta[MAX_TERMS];
+    for (Py_ssize_t t = 0; t < nt; t++)
+        if (!PyArg_ParseTuple(PySequence_Fast_GET_ITEM(seq, t), "iid", &tk[t], &tl[t], &ta[t])) {
+            Py_DECREF(seq);
+            return NULL;
+        }
+    Py_DECREF(seq);
+    static const char *names[13] = {"v_t", "v_u", "v_e", "mW", "eps", "d_p", "theta", "g0", "logn", "logt",
+                                    "mean", "var", "coef"};
+    static const Py_ssize_t items[13] = {3, 9, 3, 1, 1, 1, 1, 1, 1, 1, Q_COUNT, Q_COUNT, 3};
+    Bufs bs = {.n = 0};
+    void *p[14];
+    for (int k = 0; k < 13; k++) {
+        p[k] = get(&bs, o[k], items[k] * N, 8, k >= 10, 0, names[k]);
+        if (BAD(p[k])) { release_all(&bs); return NULL; }
+    }
+    const double *vt = p[0], *vu = p[1], *ve = p[2], *mWa = p[3], *eps = p[4], *d_p = p[5], *theta = p[6],
+                 *g0 = p[7], *logn = p[8], *logt = p[9];
+    double *mean = p[10], *var = p[11], *coef = p[12];
+    int inf_w = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < N; i++) {
+        double Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0;
+        Dv = Dv > 0 ? Dv : NAN;
+        const double e = eps[i], g = g0[i], th = theta[i];
+        const double r = 5.0 * d_p[i] / (64.0 * e * g);
+        const double pre = r * r;
+        const double bT = 1.0 + 2.4 * e * g, bW = 1.0 + 1.6 * e * g;
+        const double cT = pre * (bT * bT) * 2.5 * M_PI * 1.0 / Dv;
+        const double cW = (4.0 / 9.0) * (pre * (bW * bW)) * M_PI * 1.0 / (th * Dv);
+        coef[i] = cT;
+        coef[N + i] = cW;
+        coef[2 * N + i] = Dv;
+        /* _diag_form: the mean summed along the components one after the other (np.sum), the
+         * variance 2 sum v_k^2 */
+        double m, v;
+        m = vt[i] + vt[N + i];
+        m += vt[2 * N + i];
+        v = vt[i] * vt[i];
+        v += vt[N + i] * vt[N + i];
+        v += vt[2 * N + i] * vt[2 * N + i];
+        v *= 2.0;
+        mean[Q_T * N + i] = m;
+        var[Q_T * N + i] = v;
+        const double mT = m, varT = v;
+        double varW = 0.0;
+        if (rows & ((1 << Q_W) | (1 << Q_I))) {
+            double acc = 0.0;
+            for (Py_ssize_t t = 0; t < nt; t++) {
+                const double a2 = ta[t];
+                acc += a2 == 1.0 ? vu[tk[t] * N + i] * vu[tl[t] * N + i] : vu[tk[t] * N + i] * a2 * vu[tl[t] * N + i];
+            }
+            if (isinf(acc)) inf_w = 1;
+            varW = 2.0 * acc;
+            mean[Q_W * N + i] = mWa[i];
+            var[Q_W * N + i] = varW;
+        }
+        if (rows & (1 << Q_E)) {
+            m = ve[i] + ve[N + i];
+            m += ve[2 * N + i];
+            v = ve[i] * ve[i];
+            v += ve[N + i] * ve[N + i];
+            v += ve[2 * N + i] * ve[2 * N + i];
+            mean[Q_E * N + i] = m;
+            var[Q_E * N + i] = 2.0 * v;
+        }
+        if (rows & (1 << Q_U)) {
+            m = vu[i];
+            v = vu[i] * vu[i];
+            for (int k = 1; k < 9; k++) {
+                m += vu[k * N + i];
+                v += vu[k * N + i] * vu[k * N + i];
+            }
+            mean[Q_U * N + i] = m;
+            var[Q_U * N + i] = 2.0 * v;
+        }
+        if (rows & (1 << Q_I)) {
+            mean[Q_I * N + i] = cT * mT + cW * mWa[i];
+            var[Q_I * N + i] = (cT * cT) * varT + (cW * cW) * varW;
+        }
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    (void)quantile;
+    return PyBool_FromLong(inf_w);
+}
+
+/* nu of noise._quantile for one row: nu1 (nu where plain, else 1), nuc (nu1 clipped to [0.1, 1e7]);
+ * returns whether any cell is neither plain nor NaN (handed to the reference). */
+static PyObject *py_quantile_nu(PyObject *self, PyObject *args) {
+    PyObject *m_o, *v_o, *nu1_o, *nuc_o, *other_o;
+    Py_ssize_t N;
+    if (!PyArg_ParseTuple(args, "nOOOOO", &N, &m_o, &v_o, &nu1_o, &nuc_o, &other_o)) return NULL;
+    Bufs bs = {.n = 0};
+    const double *m = get(&bs, m_o, N, 8, 0, 0, "mean");
+    const double *v = BAD(m) ? (void *)-1 : get(&bs, v_o, N, 8, 0, 0, "var");
+    double *nu1 = BAD(v) ? (void *)-1 : get(&bs, nu1_o, N, 8, 1, 0, "nu1");
+    double *nuc = BAD(nu1) ? (void *)-1 : get(&bs, nuc_o, N, 8, 1, 0, "nuc");
+    uint8_t *other = BAD(nuc) ? (void *)-1 : get(&bs, other_o, N, 1, 1, 0, "other");
+    if (BAD(other)) { release_all(&bs); return NULL; }
+    int any = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < N; i++) {
+        double nu = m[i] * m[i];
+        nu *= 2.0;
+        nu /= v[i];
+        const int plain = m[i] > 0 && nu > 0 && nu < INFINITY;
+        const double x = plain ? nu : 1.0;
+        nu1[i] = x;
+        nuc[i] = x < 0.1 ? 0.1 : (x > 1e7 ? 1e7 : x); /* np.clip; x is never NaN here */
+        other[i] = !plain && m[i] == m[i];
+        any |= other[i];
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    return PyBool_FromLong(any);
+}
+
+/* noise._interp_uniform on x (in place: x becomes the interpolated value), after the clip of
+ * chi2_ppf_fast to [xp[0], xp[-1]]. */
+static PyObject *py_interp(PyObject *self, PyObject *args) {
+    PyObject *x_o, *xp_o, *fp_o, *sl_o;
+    double inv_step, lo, hi;
+    if (!PyArg_ParseTuple(args, "OOOOddd", &x_o, &xp_o, &fp_o, &sl_o, &inv_step, &lo, &hi)) return NULL;
+    Bufs bs = {.n = 0};
+    Py_buffer probe;
+    if (PyObject_GetBuffer(x_o, &probe, PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0) return NULL;
+    const Py_ssize_t N = probe.len / 8;
+    PyBuffer_Release(&probe);
+    if (PyObject_GetBuffer(xp_o, &probe, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    const Py_ssize_t L = probe.len / 8;
+    PyBuffer_Release(&probe);
+    double *x = get(&bs, x_o, N, 8, 1, 0, "x");
+    const double *xp = BAD(x) ? (void *)-1 : get(&bs, xp_o, L, 8, 0, 0, "xp");
+    const double *fp = BAD(xp) ? (void *)-1 : get(&bs, fp_o, L, 8, 0, 0, "fp");
+    const double *sl = BAD(fp) ? (void *)-1 : get(&bs, sl_o, L, 8, 0, 0, "slopes");
+    if (BAD(sl)) { release_all(&bs); return NULL; }
+    if (L < 2) { release_all(&bs); PyErr_SetString(PyExc_ValueError, "interp: two nodes at least"); return NULL; }
+    Py_BEGIN_ALLOW_THREADS
+    const double x0 = xp[0], last = (double)(L - 2);
+    for (Py_ssize_t i = 0; i < N; i++) {
+        double xi = x[i];
+        xi = xi < lo ? lo : (xi > hi ? hi : xi); /* np.clip: NaN stays NaN */
+        double t = (xi - x0) * inv_step;
+        t = fmax(t, 0.0);
+        t = fmin(t, last);
+        const double node = floor(t);
+        t -= node;
+        Py_ssize_t j = (Py_ssize_t)node;
+        if (t < 1e-6 || t > 1.0 - 1e-6) {
+            j -= xi < xp[j];
+            j += xi >= xp[j + 1];
+        }
+        double r = sl[j];
+        r *= xi - xp[j];
+        r += fp[j];
+        x[i] = r;
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    Py_RETURN_NONE;
+}
+
+/* floor_finish: the floors of noise._floor_cells from the picked quantiles (rows of `pick`, as
+ * floor_nu's), the coefficients and the fields, and floor_fields' masking: out[c] = the floor where
+ * count >= 2, else NaN; below[c] (uint8) where the criterion's finite value does not exceed it. */
+static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
+    PyObject *o[16];
+    Py_ssize_t N;
+    int want, has_u;
+    double c_e;
+    if (!PyArg_ParseTuple(args, "niidOOOOOOOOOOOOOOOO", &N, &want, &has_u, &c_e, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14],
+                          &o[15]))
+        return NULL;
+    /* o: pick (5N), coef (3N), count, eps, d_p, theta, g0, u (3N)|None,
+     * crit values: I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel (|None); out: floors (6N), below (6N uint8) */
+    static const char *names[16] = {"pick", "coef", "count", "eps", "d_p", "theta", "g0", "u", "I_s", "I_s_T",
+                                    "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel", "floors", "below"};
+    static const Py_ssize_t items[16] = {Q_COUNT, 3, 1, 1, 1, 1, 1, 3, 1, 1, 1, 1, 1, 1, 6, 6};
+    Bufs bs = {.n = 0};
+    void *p[16];
+    for (int k = 0; k < 16; k++) {
+        const int optional = k == 7 || (k >= 8 && k <= 13) || k == 15;
+        p[k] = get(&bs, o[k], items[k] * N, k == 15 ? 1 : 8, k >= 14, optional, names[k]);
+        if (BAD(p[k])) { release_all(&bs); return NULL; }
+    }
+    const double *pick = p[0], *coef = p[1], *count = p[2], *eps = p[3], *d_p = p[4], *theta = p[5], *g0 = p[6],
+                 *u = p[7];
+    const double *crit[6] = {p[8], p[9], p[10], p[11], p[12], p[13]};
+    double *floors = p[14];
+    uint8_t *below = p[15];
+    /* order of the six rows: I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel (noise.FLOOR_CRITERIA) */
+    for (int c = 0; c < 6; c++)
+        if (below && (want >> c & 1) && !crit[c]) {
+            release_all(&bs);
+            PyErr_SetString(PyExc_ValueError, "floor_finish: a criterion's values are missing");
+            return NULL;
+        }
+    if ((want & 32) && has_u && !u) {
+        release_all(&bs);
+        PyErr_SetString(PyExc_ValueError, "floor_finish: the velocities are missing");
+        return NULL;
+    }
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < N; i++) {
+        const double cT = coef[i], cW = coef[N + i], Dv = coef[2 * N + i];
+        const double e = eps[i], d = d_p[i], g = g0[i], th = theta[i];
+        const double qT = pick[Q_T * N + i];
+        double f[6];
+        f[0] = c_e / Dv + pick[Q_I * N + i];
+        f[1] = cT * qT;
+        f[2] = cW * pick[Q_W * N + i];
+        f[3] = d * sqrt(pick[Q_E * N + i]) / (SQRT2_6 * g * (e * e));
+        f[4] = d * (th * sqrt(qT)) / (SQRT2_6 * g * e * th);
+        double speed = NAN;
+        if (has_u) {
+            const double ux = u[i], uy = u[N + i], uz = u[2 * N + i];
+            speed = sqrt(ux * ux + uy * uy + uz * uz);
+        }
+        f[5] = d * sqrt(pick[Q_U * N + i]) / (SQRT2_6 * g * e * speed);
+        const int several = count[i] >= 2;
+        for (int c = 0; c < 6; c++) {
+            if (!(want >> c & 1)) continue;
+            if (below) {
+                below[c * N + i] = several && isfinite(crit[c][i]) && isfinite(f[c]) && crit[c][i] <= f[c];
+                floors[c * N + i] = several ? f[c] : NAN;
+            } else
+                floors[c * N + i] = f[c];
+        }
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    Py_RETURN_NONE;
+}
+
+/* ---- precision floor ------------------------------------------------------------------------- */
+
+static PyObject *py_theta_floor(PyObject *self, PyObject *args) {
+    PyObject *q_o, *cell_o, *out_o, *cnt_o;
+    Py_ssize_t n, ncell;
+    if (!PyArg_ParseTuple(args, "nOOnOO", &n, &q_o, &cell_o, &ncell, &cnt_o, &out_o)) return NULL;
+    Bufs bs = {.n = 0};
+    const double *q = get(&bs, q_o, 3 * n, 8, 0, 0, "quantum");
+    const int64_t *cell = BAD(q) ? (void *)-1 : get(&bs, cell_o, n, 8, 0, 0, "cell");
+    int64_t *cnt = BAD(cell) ? (void *)-1 : get(&bs, cnt_o, ncell, 8, 1, 0, "count");
+    double *out = BAD(cnt) ? (void *)-1 : get(&bs, out_o, ncell, 8, 1, 0, "out");
+    if (BAD(out)) { release_all(&bs); return NULL; }
+    Py_ssize_t bad = -1;
+    Py_BEGIN_ALLOW_THREADS
+    memset(cnt, 0, ncell * sizeof *cnt);
+    for (Py_ssize_t c = 0; c < ncell; c++) out[c] = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const int64_t c = cell[i];
+        if (c < 0 || c >= ncell) { bad = i; break; }
+        const double *qi = q + 3 * i;
+        double q2 = qi[0] * qi[0];
+        q2 += qi[1] * qi[1];
+        q2 += qi[2] * qi[2];
+        q2 /= 36.0;
+        cnt[c] += 1;
+        out[c] += q2;
+    }
+    if (bad < 0)
+        for (Py_ssize_t c = 0; c < ncell; c++) out[c] = cnt[c] > 0 ? out[c] / (double)cnt[c] : NAN;
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    return PyLong_FromSsize_t(bad);
+}
+
+static PyMethodDef methods[] = {
+    {"grad", py_grad, METH_VARARGS, "Finite-difference gradients of fields sharing a validity mask."},
+    {"stencil_var", py_stencil_var, METH_VARARGS, "Stencil variances of masked cell variances."},
+    {"criteria", py_criteria, METH_VARARGS, "Criteria and flags cell by cell."},
+    {"floor_nu", py_floor_nu, METH_VARARGS, "Means and variances of the noise floor's quadratic forms."},
+    {"quantile_nu", py_quantile_nu, METH_VARARGS, "Degrees of freedom of the scaled chi-square."},
+    {"interp", py_interp, METH_VARARGS, "Interpolation on uniform nodes (in place)."},
+    {"floor_finish", py_floor_finish, METH_VARARGS, "Noise floors and below-floor masks."},
+    {"theta_floor", py_theta_floor, METH_VARARGS, "Precision floor of theta per cell."},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_fastcrit", "Cell-level criteria kernels.", -1,
+                                    methods};
+
+PyMODINIT_FUNC PyInit__fastcrit(void) { return PyModule_Create(&module); }
