@@ -64,6 +64,11 @@ from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, 
 from .errors import NeqdiagError
 from .grid import AXES
 
+try:
+    from ._ext import _fastcrit
+except ImportError:  # no compiler at install time: numpy does it
+    _fastcrit = None
+
 __all__ = ["noise_floor", "floor_fields", "structure_factor", "calibrate", "method_kappa", "POSITIONS",
            "FLOOR_QUANTILE", "FLOOR_CRITERIA"]
 
@@ -426,18 +431,47 @@ def _component_variances(ds, kappa, positions="poisson"):
     v_u = np.empty((3, 3) + shape)
     v_e = np.empty((3,) + shape)
     every = np.ones(shape, bool)  # every cell holds an eps_s
-    fields = (("theta", ok_t, [(s_t, v_t)]), ("u", ok_u, [(s_u[i], v_u[i]) for i in range(3)]),
-              ("eps_s", every, [(var_eps, v_e)]))
-    for k, ok, pairs in fields:
-        plans = [_stencil_plan(ok, off + j, periodic[j]) if shape[off + j] > 1 else None for j in range(3)]
-        for s, v in pairs:  # field by field, all three axes while s is in cache
-            for j, plan in enumerate(plans):
-                _apply_stencil(s, plan, off + j, h[j], periodic[j], out=v[j])
-                if kappa[k] != 1.0:
-                    v[j] *= kappa[k]
+    if _fastcrit is not None:
+        for k, ok, s, v in (("theta", ok_t, s_t[None], v_t[None]), ("u", ok_u, s_u, v_u),
+                            ("eps_s", every, var_eps[None], v_e[None])):
+            _stencil_variances_c(ok, np.ascontiguousarray(s, dtype=np.float64), v, kappa[k], h, periodic)
+    else:
+        fields = (("theta", ok_t, [(s_t, v_t)]), ("u", ok_u, [(s_u[i], v_u[i]) for i in range(3)]),
+                  ("eps_s", every, [(var_eps, v_e)]))
+        for k, ok, pairs in fields:
+            plans = [_stencil_plan(ok, off + j, periodic[j]) if shape[off + j] > 1 else None for j in range(3)]
+            for s, v in pairs:  # field by field, all three axes while s is in cache
+                for j, plan in enumerate(plans):
+                    _apply_stencil(s, plan, off + j, h[j], periodic[j], out=v[j])
+                    if kappa[k] != 1.0:
+                        v[j] *= kappa[k]
     with np.errstate(divide="ignore", invalid="ignore"):
         v_t /= theta**2
     return v_t, v_u, v_e
+
+
+def _stencil_variances_c(ok, s, v, kappa, h, periodic):
+    """The stencil loop of :func:`_component_variances` in the C kernel, frame by frame.
+
+    ``s`` (m, ...) are masked variances of m fields sharing the mask ``ok``
+    (...), ``v`` (m, 3, ...) receives their stencil variances along the
+    three spatial axes (the last three), times ``kappa``. The kernel performs
+    the operations of :func:`_apply_stencil` cell by cell, reading the
+    stencil case of each cell off the mask as it goes.
+    """
+    grid = ok.shape[-3:]
+    hsq = tuple(float(h[j] ** 2) for j in range(3))  # as _apply_stencil takes h**2
+    per = tuple(bool(p) for p in periodic)
+    m = s.shape[0]
+    okf = np.ascontiguousarray(ok, dtype=bool).reshape((-1,) + grid)
+    if okf.shape[0] == 1 and s.flags.c_contiguous and v.flags.c_contiguous:
+        _fastcrit.stencil_var(okf[0].view(np.uint8), s, m, grid, hsq, per, float(kappa), v)
+        return
+    sf = np.ascontiguousarray(np.moveaxis(s.reshape((m, -1) + grid), 1, 0))
+    vf = np.empty((okf.shape[0], m, 3) + grid)
+    for f in range(okf.shape[0]):
+        _fastcrit.stencil_var(okf[f].view(np.uint8), sf[f], m, grid, hsq, per, float(kappa), vf[f])
+    v[...] = np.moveaxis(vf, 0, 2).reshape(v.shape)
 
 
 def _diag_form(v):

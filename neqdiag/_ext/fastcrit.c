@@ -95,28 +95,26 @@ static int parse_grid(PyObject *shape, PyObject *periodic, Grid *g) {
 
 enum { CENTRAL, FORWARD2, BACKWARD2, FORWARD1, BACKWARD1, NO_STENCIL };
 
-/* Flat offset of the cell at coordinate c + k along an axis of n cells and stride s, or
- * PY_SSIZE_T_MIN when it lies beyond a non-periodic edge. */
-static inline Py_ssize_t step(Py_ssize_t c, int k, Py_ssize_t n, Py_ssize_t s, int periodic) {
-    Py_ssize_t p = c + k;
-    if (p < 0 || p >= n) {
-        if (!periodic) return PY_SSIZE_T_MIN;
-        p = ((p % n) + n) % n;
+/* Flat offsets of the neighbours i + 1, i - 1, i + 2, i - 2 of a cell at coordinate c along an
+ * axis of n cells and stride s (wrapped on a periodic axis), or PY_SSIZE_T_MIN beyond a
+ * non-periodic edge. */
+static inline void offsets(Py_ssize_t c, Py_ssize_t n, Py_ssize_t s, int periodic, Py_ssize_t off[4]) {
+    static const int ks[4] = {1, -1, 2, -2};
+    for (int q = 0; q < 4; q++) {
+        Py_ssize_t p = c + ks[q];
+        if (p < 0 || p >= n) {
+            if (!periodic) { off[q] = PY_SSIZE_T_MIN; continue; }
+            p = ((p % n) + n) % n;
+        }
+        off[q] = (p - c) * s;
     }
-    return (p - c) * s;
 }
 
-/* The stencil case of cell i (coordinate c along the axis), in gradients' order of preference,
- * and the flat offsets of its neighbours i + 1, i - 1, i + 2, i - 2 (off[0..3]). */
-static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, Py_ssize_t c, Py_ssize_t n, Py_ssize_t s,
-                               int periodic, Py_ssize_t off[4]) {
-    static const int ks[4] = {1, -1, 2, -2};
-    int v[4];
-    for (int q = 0; q < 4; q++) {
-        off[q] = step(c, ks[q], n, s, periodic);
-        v[q] = off[q] != PY_SSIZE_T_MIN && ok[i + off[q]];
-    }
+/* The stencil case of cell i in gradients' order of preference (its neighbours at off). */
+static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, const Py_ssize_t off[4]) {
     if (!ok[i]) return NO_STENCIL;
+    int v[4];
+    for (int q = 0; q < 4; q++) v[q] = off[q] != PY_SSIZE_T_MIN && ok[i + off[q]];
     if (v[0] && v[1]) return CENTRAL;
     if (v[0] && v[2]) return FORWARD2;
     if (v[1] && v[3]) return BACKWARD2;
@@ -138,10 +136,14 @@ static void grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const d
         }
         return;
     }
-    for (Py_ssize_t i = 0; i < N; i++) {
-        const Py_ssize_t c = (i / s) % n;
+    /* the cells as (before, c, after) along the axis: c the coordinate, the neighbours' offsets
+     * computed once per plane */
+    for (Py_ssize_t row = 0; row < N; row += s) {
+        const Py_ssize_t c = row / s % n;
         Py_ssize_t off[4];
-        const int kind = stencil_case(ok, i, c, n, s, g->periodic[a], off);
+        offsets(c, n, s, g->periodic[a], off);
+        for (Py_ssize_t i = row; i < row + s; i++) {
+        const int kind = stencil_case(ok, i, off);
         if (kind == NO_STENCIL) no_stencil[i] = 1;
         if (kind == FORWARD1 || kind == BACKWARD1) first_order[i] = 1;
         for (Py_ssize_t j = 0; j < m; j++) {
@@ -157,6 +159,7 @@ static void grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const d
             default: r = NAN;
             }
             out[j * 3 * N + a * N + i] = r;
+        }
         }
     }
 }
@@ -201,10 +204,12 @@ static void var_axis(const Grid *g, int a, double hsq, double kappa, const uint8
             for (Py_ssize_t i = 0; i < N; i++) out[j * 3 * N + a * N + i] = kappa != 1.0 ? 0.0 * kappa : 0.0;
         return;
     }
-    for (Py_ssize_t i = 0; i < N; i++) {
-        const Py_ssize_t c = (i / st) % n;
+    for (Py_ssize_t row = 0; row < N; row += st) { /* as in grad_axis */
+        const Py_ssize_t c = row / st % n;
         Py_ssize_t off[4];
-        const int kind = stencil_case(ok, i, c, n, st, per, off);
+        offsets(c, n, st, per, off);
+        for (Py_ssize_t i = row; i < row + st; i++) {
+        const int kind = stencil_case(ok, i, off);
         for (Py_ssize_t j = 0; j < m; j++) {
             const double *sj = s + j * N;
             /* s[i+1] + s[i-1] as noise._neighbour_sum takes it: on a non-periodic end plane the one
@@ -225,6 +230,7 @@ static void var_axis(const Grid *g, int a, double hsq, double kappa, const uint8
             r /= hsq;
             if (kappa != 1.0) r *= kappa;
             out[j * 3 * N + a * N + i] = r;
+        }
         }
     }
 }
