@@ -559,14 +559,23 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
     return _noise_floor(ds, g0, quantile, restitution, kappa, positions, FLOOR_CRITERIA)
 
 
-def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted):
-    """:func:`noise_floor` of the criteria in ``wanted`` only (I_s only with ``restitution``)."""
+def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=None):
+    """:func:`noise_floor` of the criteria in ``wanted`` only (I_s only with ``restitution``).
+
+    With ``crit`` (the criteria Dataset), the C path returns (floors, below)
+    as :func:`floor_fields` needs them, floors NaN where fewer than two
+    particles; without the C extension the result is the plain dict.
+    """
     if positions not in POSITIONS:
         raise NeqdiagError(f"unknown positions statistics {positions!r}; expected one of {', '.join(POSITIONS)}")
     if kappa is None:
         kappa = method_kappa(ds)
     wanted = tuple(c for c in FLOOR_CRITERIA if c in wanted and (c != "I_s" or restitution is not None))
     v_t, v_u, v_e = _component_variances(ds, kappa, positions)
+    if _fastcrit is not None:
+        fast = _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit)
+        if fast is not None:
+            return fast
     shape = v_t.shape[1:]
     size = math.prod(shape)
     v_u = v_u.reshape((9, size))
@@ -627,6 +636,76 @@ def _floor_cells(c, quantile, restitution, wanted):
             mI, varI = cT * mT + cW * mW, cT**2 * varT + cW**2 * varW
             out["I_s"] = entropy_inelastic(restitution, D) + pick(mI, varI)
     return out
+
+
+# rows of the C kernel's (mean, variance) pairs (fastcrit.c Q_*), and which criterion picks each
+_Q_ROWS = ("T", "W", "E", "U", "I")
+_Q_OF = {"I_s_T": "T", "Kn_gran": "T", "I_s_vel": "W", "Kn_frac": "E", "Kn_vel": "U", "I_s": "I"}
+
+
+def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
+    """:func:`_floor_cells` on the whole grid in the C kernels (None: leave it to numpy).
+
+    The kernels perform _floor_cells' operations cell by cell in the same
+    order; the logarithms and exponentials (of the denominator and of
+    :func:`chi2_ppf_fast`) are numpy's, taken between the kernels, and cells
+    that :func:`_quantile` hands to its reference get the reference here too.
+    Numpy keeps the rare grids where a shear variance is infinite (there
+    :func:`_shear_variance` asks einsum). With ``crit`` the floors come back
+    masked (NaN where fewer than two particles) with the below-floor masks,
+    as :func:`floor_fields` returns them.
+    """
+    shape = v_t.shape[1:]
+    size = math.prod(shape)
+    flat = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), shape)).reshape(-1)
+    v_u = v_u.reshape((9, size))
+    mW = np.tensordot(np.diag(_A_SHEAR), v_u, axes=1)  # BLAS, as _noise_floor takes it
+    eps, d_p, theta, n = (flat(_values(ds, k)) for k in ("eps_s", "d_p", "theta", "n"))
+    g = flat(g0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logn, logt = np.log(np.where(n > 0, n, np.nan)), np.log(2.0 * np.pi * theta)  # entropy_denominator's
+    need = {_Q_OF[c] for c in wanted}  # the rows a criterion picks a quantile of
+    rows = need | {"T"} | ({"W"} if {"I_s", "I_s_vel"} & set(wanted) else set())
+    mean, var, coef = np.empty((5, size)), np.empty((5, size)), np.empty((3, size))
+    if _fastcrit.floor_nu(size, sum(1 << _Q_ROWS.index(r) for r in rows), 0, _SHEAR_TERMS, v_t.reshape((3, size)),
+                          v_u, v_e.reshape((3, size)), np.ascontiguousarray(mW), eps, d_p, theta, g, logn, logt,
+                          mean, var, coef):
+        return None  # an infinite shear variance
+    pick = mean if quantile is None else _pick_c(mean, var, [_Q_ROWS.index(r) for r in sorted(need)], quantile)
+    has_u = "u_x" in ds
+    u = np.stack([flat(_values(ds, f"u_{a}")) for a in AXES]) if has_u and "Kn_vel" in wanted else None
+    floors = np.empty((6, size))
+    below = np.empty((6, size), dtype=bool) if crit is not None else None
+    values = [flat(_values(crit, c)) if crit is not None and c in wanted else None for c in FLOOR_CRITERIA]
+    c_e = 1.45 * (1.0 - restitution**2) ** 2 if restitution is not None else 0.0  # entropy_inelastic's numerator
+    want = sum(1 << k for k, c in enumerate(FLOOR_CRITERIA) if c in wanted)
+    _fastcrit.floor_finish(size, want, bool(has_u and "Kn_vel" in wanted), c_e, pick, coef,
+                           flat(_values(ds, "count")) if crit is not None else theta, eps, d_p, theta, g, u,
+                           *values, floors, None if below is None else below.view(np.uint8))
+    out = {c: floors[k].reshape(shape) for k, c in enumerate(FLOOR_CRITERIA) if c in wanted}
+    if crit is None:
+        return out
+    return out, {c: below[k].reshape(shape) for k, c in enumerate(FLOOR_CRITERIA) if c in wanted}
+
+
+def _pick_c(mean, var, rows, q):
+    """:func:`_quantile` of the given rows of (mean, var), the C kernels around numpy's log and exp."""
+    m, v = mean[rows], var[rows]
+    nu1, nuc, other = np.empty_like(m), np.empty_like(m), np.empty(m.shape, dtype=np.uint8)
+    any_other = _fastcrit.quantile_nu(m.size, m, v, nu1, nuc, other)
+    lognu, table, slopes, inv_step = _chi2_interp(float(q))
+    x = np.log(nuc)
+    _fastcrit.interp(x, lognu, table, slopes, inv_step, lognu[0], lognu[-1])  # in place
+    np.exp(x, out=x)
+    x *= nuc
+    x *= np.divide(m, nu1, out=nu1)
+    if any_other:
+        at = np.flatnonzero(other)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+            x.reshape(-1)[at] = _quantile_reference(m.reshape(-1)[at], v.reshape(-1)[at], q)
+    pick = np.empty_like(mean)
+    pick[rows] = x
+    return pick
 
 
 def method_kappa(ds):
@@ -699,19 +778,21 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, 
     does not exceed the floor. Cells with fewer than two particles are left
     to their own flags.
     """
-    floors = _noise_floor(fields, _values(crit, "g0"), quantile, restitution, kappa, positions, wanted)
+    floors = _noise_floor(fields, _values(crit, "g0"), quantile, restitution, kappa, positions, wanted, crit)
     count = _values(fields, "count")
-    variables, below = {}, {}
+    masked, below = floors if isinstance(floors, tuple) else (None, {})  # the C path did the masking
+    variables = {}
     for c in wanted:
         if c not in FLOOR_CRITERIA:
             continue
-        f = floors[c]
-        v = _values(crit, c)
-        with np.errstate(invalid="ignore"):
-            below[c] = (count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)
+        if masked is None:
+            f = floors[c]
+            v = _values(crit, c)
+            with np.errstate(invalid="ignore"):
+                below[c] = (count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)
         attrs = {"units": "1", "long_name": f"{quantile:.0%} noise level of {c}: what an equilibrium sample "
                                             "with the same cell counts, fields and mapping exceeds by "
                                             f"noise alone in {1 - quantile:.0%} of cells",
                  "quantile": float(quantile)}
-        variables[f"{c}_floor"] = (AXES, np.where(count >= 2, f, np.nan), attrs)
+        variables[f"{c}_floor"] = (AXES, np.where(count >= 2, f, np.nan) if masked is None else masked[c], attrs)
     return variables, below
