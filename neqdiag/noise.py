@@ -410,6 +410,8 @@ def _component_variances(ds, kappa, positions="poisson"):
     # the calibrated kappa of the other mappings assumes number weights)
     centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
     Nv = _values(ds, "n_eff") if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
+    if _fastcrit is not None:
+        return _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased)
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
@@ -431,46 +433,71 @@ def _component_variances(ds, kappa, positions="poisson"):
     v_u = np.empty((3, 3) + shape)
     v_e = np.empty((3,) + shape)
     every = np.ones(shape, bool)  # every cell holds an eps_s
-    if _fastcrit is not None:
-        for k, ok, s, v in (("theta", ok_t, s_t[None], v_t[None]), ("u", ok_u, s_u, v_u),
-                            ("eps_s", every, var_eps[None], v_e[None])):
-            _stencil_variances_c(ok, np.ascontiguousarray(s, dtype=np.float64), v, kappa[k], h, periodic)
-    else:
-        fields = (("theta", ok_t, [(s_t, v_t)]), ("u", ok_u, [(s_u[i], v_u[i]) for i in range(3)]),
-                  ("eps_s", every, [(var_eps, v_e)]))
-        for k, ok, pairs in fields:
-            plans = [_stencil_plan(ok, off + j, periodic[j]) if shape[off + j] > 1 else None for j in range(3)]
-            for s, v in pairs:  # field by field, all three axes while s is in cache
-                for j, plan in enumerate(plans):
-                    _apply_stencil(s, plan, off + j, h[j], periodic[j], out=v[j])
-                    if kappa[k] != 1.0:
-                        v[j] *= kappa[k]
+    fields = (("theta", ok_t, [(s_t, v_t)]), ("u", ok_u, [(s_u[i], v_u[i]) for i in range(3)]),
+              ("eps_s", every, [(var_eps, v_e)]))
+    for k, ok, pairs in fields:
+        plans = [_stencil_plan(ok, off + j, periodic[j]) if shape[off + j] > 1 else None for j in range(3)]
+        for s, v in pairs:  # field by field, all three axes while s is in cache
+            for j, plan in enumerate(plans):
+                _apply_stencil(s, plan, off + j, h[j], periodic[j], out=v[j])
+                if kappa[k] != 1.0:
+                    v[j] *= kappa[k]
     with np.errstate(divide="ignore", invalid="ignore"):
         v_t /= theta**2
     return v_t, v_u, v_e
 
 
-def _stencil_variances_c(ok, s, v, kappa, h, periodic):
-    """The stencil loop of :func:`_component_variances` in the C kernel, frame by frame.
+def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased):
+    """:func:`_component_variances` in the C kernels: the same operations cell by cell.
 
-    ``s`` (m, ...) are masked variances of m fields sharing the mask ``ok``
-    (...), ``v`` (m, 3, ...) receives their stencil variances along the
-    three spatial axes (the last three), times ``kappa``. The kernel performs
-    the operations of :func:`_apply_stencil` cell by cell, reading the
-    stencil case of each cell off the mask as it goes.
+    One pass makes the masked cell variances and the masks, then one pass
+    per field (all its components) the stencil variances of the three axes,
+    times kappa (and over theta^2 for ln theta).
+    """
+    shape = N.shape
+    flat = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), shape)).reshape(-1)
+    size = math.prod(shape)
+    th = [flat(_values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta) for a in AXES]
+    theta, eps = flat(theta), flat(_values(ds, "eps_s"))
+    ok_t, ok_u = np.empty(shape, bool), np.empty(shape, bool)
+    s_t, s_u, var_eps = np.empty(shape), np.empty((3,) + shape), np.empty(shape)
+    _fastcrit.var_inputs(size, bool(unbiased), flat(N), flat(Nv), theta, *th, eps, ok_t.view(np.uint8),
+                         ok_u.view(np.uint8), s_t, s_u, var_eps)
+    if positions == "hard_sphere":
+        with np.errstate(invalid="ignore", over="ignore"):
+            var_eps = var_eps * structure_factor(eps.reshape(shape))
+    v_t, v_u, v_e = np.empty((3,) + shape), np.empty((3, 3) + shape), np.empty((3,) + shape)
+    every = np.ones(shape, bool)  # every cell holds an eps_s
+    for k, ok, s, v, div in (("theta", ok_t, s_t[None], v_t[None], theta), ("u", ok_u, s_u, v_u, None),
+                             ("eps_s", every, var_eps[None], v_e[None], None)):
+        _stencil_variances_c(ok, s, v, kappa[k], h, periodic, div)
+    return v_t, v_u, v_e
+
+
+def _stencil_variances_c(ok, s, v, kappa, h, periodic, div=None):
+    """Stencil variances of the masked variances ``s`` (m, ...) of m fields sharing the mask ``ok``.
+
+    ``v`` (m, 3, ...) receives them along the three spatial axes (the last
+    three of ``ok``), times ``kappa``, divided by ``div``^2 if given. The
+    kernel performs the operations of :func:`_apply_stencil` cell by cell,
+    reading the stencil case of each cell off the mask as it goes; a leading
+    frame axis is done frame by frame.
     """
     grid = ok.shape[-3:]
     hsq = tuple(float(h[j] ** 2) for j in range(3))  # as _apply_stencil takes h**2
     per = tuple(bool(p) for p in periodic)
     m = s.shape[0]
     okf = np.ascontiguousarray(ok, dtype=bool).reshape((-1,) + grid)
-    if okf.shape[0] == 1 and s.flags.c_contiguous and v.flags.c_contiguous:
-        _fastcrit.stencil_var(okf[0].view(np.uint8), s, m, grid, hsq, per, float(kappa), v)
+    frames = okf.shape[0]
+    if frames == 1:
+        _fastcrit.stencil_var(okf[0].view(np.uint8), s, m, grid, hsq, per, float(kappa), div, v)
         return
-    sf = np.ascontiguousarray(np.moveaxis(s.reshape((m, -1) + grid), 1, 0))
-    vf = np.empty((okf.shape[0], m, 3) + grid)
-    for f in range(okf.shape[0]):
-        _fastcrit.stencil_var(okf[f].view(np.uint8), sf[f], m, grid, hsq, per, float(kappa), vf[f])
+    sf = np.ascontiguousarray(np.moveaxis(s.reshape((m, frames) + grid), 1, 0))
+    df = None if div is None else div.reshape((frames, -1))
+    vf = np.empty((frames, m, 3) + grid)
+    for f in range(frames):
+        _fastcrit.stencil_var(okf[f].view(np.uint8), sf[f], m, grid, hsq, per, float(kappa),
+                              None if df is None else df[f], vf[f])
     v[...] = np.moveaxis(vf, 0, 2).reshape(v.shape)
 
 

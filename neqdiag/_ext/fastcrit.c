@@ -25,6 +25,7 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <float.h>
 #include <math.h>
 #include <stdint.h>
 #include <string.h>
@@ -129,37 +130,37 @@ static void grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const d
                       double *out, uint8_t *no_stencil, uint8_t *first_order) {
     const Py_ssize_t N = g->size, n = g->n[a], s = g->stride[a];
     const double h2 = 2.0 * h;
+    out += a * N;
     if (n == 1) { /* pseudo-2D: zero derivative, NaN at invalid cells */
         for (Py_ssize_t i = 0; i < N; i++) {
             if (!ok[i]) no_stencil[i] = 1;
-            for (Py_ssize_t j = 0; j < m; j++) out[j * 3 * N + a * N + i] = ok[i] ? 0.0 : NAN;
+            for (Py_ssize_t j = 0; j < m; j++) out[j * 3 * N + i] = ok[i] ? 0.0 : NAN;
         }
         return;
     }
-    /* the cells as (before, c, after) along the axis: c the coordinate, the neighbours' offsets
+    /* the cells plane by plane along the axis (c: the coordinate), the neighbours' offsets
      * computed once per plane */
     for (Py_ssize_t row = 0; row < N; row += s) {
-        const Py_ssize_t c = row / s % n;
         Py_ssize_t off[4];
-        offsets(c, n, s, g->periodic[a], off);
+        offsets(row / s % n, n, s, g->periodic[a], off);
         for (Py_ssize_t i = row; i < row + s; i++) {
-        const int kind = stencil_case(ok, i, off);
-        if (kind == NO_STENCIL) no_stencil[i] = 1;
-        if (kind == FORWARD1 || kind == BACKWARD1) first_order[i] = 1;
-        for (Py_ssize_t j = 0; j < m; j++) {
-            const double *fj = f + j * N;
-            double r;
-            switch (kind) {
-            case CENTRAL: r = (fj[i + off[0]] - fj[i + off[1]]) / h2; break;
-            /* c0 f_i + c1 f_j1 + c2 f_j2 with the coefficients of Stencils._merge */
-            case FORWARD2: r = (-3.0 * fj[i] + 4.0 * fj[i + off[0]] + -1.0 * fj[i + off[2]]) / h2; break;
-            case BACKWARD2: r = (3.0 * fj[i] + -4.0 * fj[i + off[1]] + 1.0 * fj[i + off[3]]) / h2; break;
-            case FORWARD1: r = (-1.0 * fj[i] + 1.0 * fj[i + off[0]]) / h; break;
-            case BACKWARD1: r = (1.0 * fj[i] + -1.0 * fj[i + off[1]]) / h; break;
-            default: r = NAN;
+            const int kind = stencil_case(ok, i, off);
+            if (kind == NO_STENCIL) no_stencil[i] = 1;
+            if (kind == FORWARD1 || kind == BACKWARD1) first_order[i] = 1;
+            for (Py_ssize_t j = 0; j < m; j++) {
+                const double *fj = f + j * N;
+                double r;
+                switch (kind) {
+                case CENTRAL: r = (fj[i + off[0]] - fj[i + off[1]]) / h2; break;
+                /* c0 f_i + c1 f_j1 + c2 f_j2 with the coefficients of Stencils._merge */
+                case FORWARD2: r = (-3.0 * fj[i] + 4.0 * fj[i + off[0]] + -1.0 * fj[i + off[2]]) / h2; break;
+                case BACKWARD2: r = (3.0 * fj[i] + -4.0 * fj[i + off[1]] + 1.0 * fj[i + off[3]]) / h2; break;
+                case FORWARD1: r = (-1.0 * fj[i] + 1.0 * fj[i + off[0]]) / h; break;
+                case BACKWARD1: r = (1.0 * fj[i] + -1.0 * fj[i + off[1]]) / h; break;
+                default: r = NAN;
+                }
+                out[j * 3 * N + i] = r;
             }
-            out[j * 3 * N + a * N + i] = r;
-        }
         }
     }
 }
@@ -195,62 +196,118 @@ static PyObject *py_grad(PyObject *self, PyObject *args) {
 static const double W0[5] = {0.0, 2.25, 2.25, 1.0, 1.0};
 static const double W1[5] = {0.25, 4.0, 4.0, 1.0, 1.0};
 
+/* Stencil variance of one axis; div (N or NULL): divide by div^2 at the end (v_t /= theta**2). */
 static void var_axis(const Grid *g, int a, double hsq, double kappa, const uint8_t *ok, const double *s,
-                     Py_ssize_t m, double *out) {
+                     const double *div, Py_ssize_t m, double *out) {
     const Py_ssize_t N = g->size, n = g->n[a], st = g->stride[a];
     const int per = g->periodic[a];
-    if (n == 1) {
+    out += a * N;
+    if (n == 1) { /* no variation along the axis: 0 (times kappa, over div^2) */
         for (Py_ssize_t j = 0; j < m; j++)
-            for (Py_ssize_t i = 0; i < N; i++) out[j * 3 * N + a * N + i] = kappa != 1.0 ? 0.0 * kappa : 0.0;
+            for (Py_ssize_t i = 0; i < N; i++) {
+                double r = 0.0;
+                if (kappa != 1.0) r *= kappa;
+                if (div) r /= div[i] * div[i];
+                out[j * 3 * N + i] = r;
+            }
         return;
     }
-    for (Py_ssize_t row = 0; row < N; row += st) { /* as in grad_axis */
+    for (Py_ssize_t row = 0; row < N; row += st) { /* plane by plane, as in grad_axis */
         const Py_ssize_t c = row / st % n;
         Py_ssize_t off[4];
         offsets(c, n, st, per, off);
         for (Py_ssize_t i = row; i < row + st; i++) {
-        const int kind = stencil_case(ok, i, off);
-        for (Py_ssize_t j = 0; j < m; j++) {
-            const double *sj = s + j * N;
-            /* s[i+1] + s[i-1] as noise._neighbour_sum takes it: on a non-periodic end plane the one
-             * neighbour alone (no addition of a zero) */
-            double ns;
-            if (!per && c == 0) ns = sj[i + st];
-            else if (!per && c == n - 1) ns = sj[i - st];
-            else ns = sj[i + off[0]] + sj[i + off[1]];
-            double r;
-            if (kind == CENTRAL) r = ns * 0.25;
-            else if (kind == NO_STENCIL) r = NAN;
-            else {
-                r = W1[kind] * ns;
-                r += W0[kind] * sj[i];
-                if (kind == FORWARD2) r += 0.25 * sj[i + off[2]];
-                else if (kind == BACKWARD2) r += 0.25 * sj[i + off[3]];
+            const int kind = stencil_case(ok, i, off);
+            for (Py_ssize_t j = 0; j < m; j++) {
+                const double *sj = s + j * N;
+                /* s[i+1] + s[i-1] as noise._neighbour_sum takes it: on a non-periodic end plane the
+                 * one neighbour alone (no addition of a zero) */
+                double ns;
+                if (!per && c == 0) ns = sj[i + st];
+                else if (!per && c == n - 1) ns = sj[i - st];
+                else ns = sj[i + off[0]] + sj[i + off[1]];
+                double r;
+                if (kind == CENTRAL) r = ns * 0.25;
+                else if (kind == NO_STENCIL) r = NAN;
+                else {
+                    r = W1[kind] * ns;
+                    r += W0[kind] * sj[i];
+                    if (kind == FORWARD2) r += 0.25 * sj[i + off[2]];
+                    else if (kind == BACKWARD2) r += 0.25 * sj[i + off[3]];
+                }
+                r /= hsq;
+                if (kappa != 1.0) r *= kappa;
+                if (div) r /= div[i] * div[i];
+                out[j * 3 * N + i] = r;
             }
-            r /= hsq;
-            if (kappa != 1.0) r *= kappa;
-            out[j * 3 * N + a * N + i] = r;
-        }
         }
     }
 }
 
 static PyObject *py_stencil_var(PyObject *self, PyObject *args) {
-    PyObject *ok_o, *s_o, *shape, *periodic, *out_o;
+    PyObject *ok_o, *s_o, *shape, *periodic, *div_o, *out_o;
     Py_ssize_t m;
     double hsq[3], kappa;
-    if (!PyArg_ParseTuple(args, "OOnO(ddd)OdO", &ok_o, &s_o, &m, &shape, &hsq[0], &hsq[1], &hsq[2], &periodic,
-                          &kappa, &out_o))
+    if (!PyArg_ParseTuple(args, "OOnO(ddd)OdOO", &ok_o, &s_o, &m, &shape, &hsq[0], &hsq[1], &hsq[2], &periodic,
+                          &kappa, &div_o, &out_o))
         return NULL;
     Grid g;
     if (parse_grid(shape, periodic, &g) < 0) return NULL;
     Bufs bs = {.n = 0};
     const uint8_t *ok = get(&bs, ok_o, g.size, 1, 0, 0, "ok");
     const double *s = BAD(ok) ? (void *)-1 : get(&bs, s_o, m * g.size, 8, 0, 0, "s");
-    double *out = BAD(s) ? (void *)-1 : get(&bs, out_o, m * 3 * g.size, 8, 1, 0, "out");
+    const double *div = BAD(s) ? (void *)-1 : get(&bs, div_o, g.size, 8, 0, 1, "div");
+    double *out = BAD(div) ? (void *)-1 : get(&bs, out_o, m * 3 * g.size, 8, 1, 0, "out");
     if (BAD(out)) { release_all(&bs); return NULL; }
     Py_BEGIN_ALLOW_THREADS
-    for (int a = 0; a < 3; a++) var_axis(&g, a, hsq[a], kappa, ok, s, m, out);
+    for (int a = 0; a < 3; a++) var_axis(&g, a, hsq[a], kappa, ok, s, div, m, out);
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    Py_RETURN_NONE;
+}
+
+/* nan_to_num: NaN -> 0, +-inf -> +-largest double */
+static inline double to_num(double x) {
+    if (isfinite(x)) return x;
+    if (isnan(x)) return 0.0;
+    return x > 0 ? DBL_MAX : -DBL_MAX;
+}
+
+/* var_inputs(N, unbiased, count, n_v, theta, theta_x, theta_y, theta_z, eps, ok_t, ok_u, s_t, s_u, var_eps)
+ * The masked cell variances of noise._component_variances: s_t of theta (cells with two
+ * particles), s_u (3 x N) of the mean velocity (cells with one), var_eps of eps_s (every cell), and
+ * the two masks (uint8). n_v: the count of the velocity averages (n_eff or count). */
+static PyObject *py_var_inputs(PyObject *self, PyObject *args) {
+    PyObject *o[12];
+    Py_ssize_t N;
+    int unbiased;
+    if (!PyArg_ParseTuple(args, "npOOOOOOOOOOOO", &N, &unbiased, &o[0], &o[1], &o[2], &o[3], &o[4], &o[5], &o[6],
+                          &o[7], &o[8], &o[9], &o[10], &o[11]))
+        return NULL;
+    static const char *names[12] = {"count", "n_v", "theta", "theta_x", "theta_y", "theta_z", "eps", "ok_t",
+                                    "ok_u", "s_t", "s_u", "var_eps"};
+    static const Py_ssize_t items[12] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 3, 1};
+    Bufs bs = {.n = 0};
+    void *p[12];
+    for (int k = 0; k < 12; k++) {
+        p[k] = get(&bs, o[k], items[k] * N, (k == 7 || k == 8) ? 1 : 8, k >= 7, 0, names[k]);
+        if (BAD(p[k])) { release_all(&bs); return NULL; }
+    }
+    const double *cnt = p[0], *nv = p[1], *theta = p[2], *th[3] = {p[3], p[4], p[5]}, *eps = p[6];
+    uint8_t *ok_t = p[7], *ok_u = p[8];
+    double *s_t = p[9], *s_u = p[10], *var_eps = p[11];
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < N; i++) {
+        const double c = cnt[i], v = nv[i];
+        const double nm1 = v > 1 ? v - 1.0 : NAN;
+        const double var_lnt = 2.0 / (3.0 * nm1); /* relative variance of theta */
+        const double tf = unbiased ? 1.0 : v / nm1;
+        ok_t[i] = c >= 2;
+        ok_u[i] = c >= 1;
+        var_eps[i] = c > 0 ? eps[i] * eps[i] / c : 0.0;
+        s_t[i] = ok_t[i] ? to_num(var_lnt * (theta[i] * theta[i])) : 0.0;
+        for (int k = 0; k < 3; k++) s_u[k * N + i] = ok_u[i] ? to_num(th[k][i] * tf / v) : 0.0;
+    }
     Py_END_ALLOW_THREADS
     release_all(&bs);
     Py_RETURN_NONE;
@@ -694,6 +751,7 @@ static PyObject *py_theta_floor(PyObject *self, PyObject *args) {
 static PyMethodDef methods[] = {
     {"grad", py_grad, METH_VARARGS, "Finite-difference gradients of fields sharing a validity mask."},
     {"stencil_var", py_stencil_var, METH_VARARGS, "Stencil variances of masked cell variances."},
+    {"var_inputs", py_var_inputs, METH_VARARGS, "Masked cell variances of theta, u and eps_s."},
     {"criteria", py_criteria, METH_VARARGS, "Criteria and flags cell by cell."},
     {"floor_nu", py_floor_nu, METH_VARARGS, "Means and variances of the noise floor's quadratic forms."},
     {"quantile_nu", py_quantile_nu, METH_VARARGS, "Degrees of freedom of the scaled chi-square."},
