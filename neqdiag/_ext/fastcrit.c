@@ -28,6 +28,7 @@
 #include <float.h>
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 /* ---- buffers ---------------------------------------------------------------------------- */
@@ -111,8 +112,16 @@ static inline void offsets(Py_ssize_t c, Py_ssize_t n, Py_ssize_t s, int periodi
     }
 }
 
+/* offsets() of every coordinate 0 .. n - 1 (4 per coordinate), or NULL without memory */
+static Py_ssize_t *offset_table(Py_ssize_t n, Py_ssize_t s, int periodic) {
+    Py_ssize_t *t = malloc(4 * n * sizeof *t);
+    if (t)
+        for (Py_ssize_t c = 0; c < n; c++) offsets(c, n, s, periodic, t + 4 * c);
+    return t;
+}
+
 /* The stencil case of cell i in gradients' order of preference (its neighbours at off). */
-static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, const Py_ssize_t off[4]) {
+static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, const Py_ssize_t *off) {
     if (!ok[i]) return NO_STENCIL;
     int v[4];
     for (int q = 0; q < 4; q++) v[q] = off[q] != PY_SSIZE_T_MIN && ok[i + off[q]];
@@ -126,8 +135,8 @@ static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, const Py_ssize_t
 
 /* ---- gradients --------------------------------------------------------------------------- */
 
-static void grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const double *f, Py_ssize_t m,
-                      double *out, uint8_t *no_stencil, uint8_t *first_order) {
+static int grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const double *f, Py_ssize_t m,
+                     double *out, uint8_t *no_stencil, uint8_t *first_order) {
     const Py_ssize_t N = g->size, n = g->n[a], s = g->stride[a];
     const double h2 = 2.0 * h;
     out += a * N;
@@ -136,13 +145,14 @@ static void grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const d
             if (!ok[i]) no_stencil[i] = 1;
             for (Py_ssize_t j = 0; j < m; j++) out[j * 3 * N + i] = ok[i] ? 0.0 : NAN;
         }
-        return;
+        return 0;
     }
-    /* the cells plane by plane along the axis (c: the coordinate), the neighbours' offsets
-     * computed once per plane */
-    for (Py_ssize_t row = 0; row < N; row += s) {
-        Py_ssize_t off[4];
-        offsets(row / s % n, n, s, g->periodic[a], off);
+    /* the cells as (before, c, after) along the axis, c the coordinate: the neighbours' offsets
+     * are those of c (a table per axis), without an integer division per cell */
+    Py_ssize_t *table = offset_table(n, s, g->periodic[a]);
+    if (!table) return -1;
+    for (Py_ssize_t row = 0, c = 0; row < N; row += s, c = c + 1 < n ? c + 1 : 0) {
+        const Py_ssize_t *off = table + 4 * c;
         for (Py_ssize_t i = row; i < row + s; i++) {
             const int kind = stencil_case(ok, i, off);
             if (kind == NO_STENCIL) no_stencil[i] = 1;
@@ -163,6 +173,8 @@ static void grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const d
             }
         }
     }
+    free(table);
+    return 0;
 }
 
 static PyObject *py_grad(PyObject *self, PyObject *args) {
@@ -181,12 +193,14 @@ static PyObject *py_grad(PyObject *self, PyObject *args) {
     uint8_t *ns = BAD(out) ? (void *)-1 : get(&bs, ns_o, g.size, 1, 1, 0, "no_stencil");
     uint8_t *fo = BAD(ns) ? (void *)-1 : get(&bs, fo_o, g.size, 1, 1, 0, "first_order");
     if (BAD(fo)) { release_all(&bs); return NULL; }
+    int status = 0;
     Py_BEGIN_ALLOW_THREADS
     memset(ns, 0, g.size);
     memset(fo, 0, g.size);
-    for (int a = 0; a < 3; a++) grad_axis(&g, a, h[a], ok, f, m, out, ns, fo);
+    for (int a = 0; a < 3 && status == 0; a++) status = grad_axis(&g, a, h[a], ok, f, m, out, ns, fo);
     Py_END_ALLOW_THREADS
     release_all(&bs);
+    if (status) return PyErr_NoMemory();
     Py_RETURN_NONE;
 }
 
@@ -197,8 +211,8 @@ static const double W0[5] = {0.0, 2.25, 2.25, 1.0, 1.0};
 static const double W1[5] = {0.25, 4.0, 4.0, 1.0, 1.0};
 
 /* Stencil variance of one axis; div (N or NULL): divide by div^2 at the end (v_t /= theta**2). */
-static void var_axis(const Grid *g, int a, double hsq, double kappa, const uint8_t *ok, const double *s,
-                     const double *div, Py_ssize_t m, double *out) {
+static int var_axis(const Grid *g, int a, double hsq, double kappa, const uint8_t *ok, const double *s,
+                    const double *div, Py_ssize_t m, double *out) {
     const Py_ssize_t N = g->size, n = g->n[a], st = g->stride[a];
     const int per = g->periodic[a];
     out += a * N;
@@ -210,12 +224,12 @@ static void var_axis(const Grid *g, int a, double hsq, double kappa, const uint8
                 if (div) r /= div[i] * div[i];
                 out[j * 3 * N + i] = r;
             }
-        return;
+        return 0;
     }
-    for (Py_ssize_t row = 0; row < N; row += st) { /* plane by plane, as in grad_axis */
-        const Py_ssize_t c = row / st % n;
-        Py_ssize_t off[4];
-        offsets(c, n, st, per, off);
+    Py_ssize_t *table = offset_table(n, st, per);
+    if (!table) return -1;
+    for (Py_ssize_t row = 0, c = 0; row < N; row += st, c = c + 1 < n ? c + 1 : 0) { /* as in grad_axis */
+        const Py_ssize_t *off = table + 4 * c;
         for (Py_ssize_t i = row; i < row + st; i++) {
             const int kind = stencil_case(ok, i, off);
             for (Py_ssize_t j = 0; j < m; j++) {
@@ -242,6 +256,8 @@ static void var_axis(const Grid *g, int a, double hsq, double kappa, const uint8
             }
         }
     }
+    free(table);
+    return 0;
 }
 
 static PyObject *py_stencil_var(PyObject *self, PyObject *args) {
@@ -259,10 +275,12 @@ static PyObject *py_stencil_var(PyObject *self, PyObject *args) {
     const double *div = BAD(s) ? (void *)-1 : get(&bs, div_o, g.size, 8, 0, 1, "div");
     double *out = BAD(div) ? (void *)-1 : get(&bs, out_o, m * 3 * g.size, 8, 1, 0, "out");
     if (BAD(out)) { release_all(&bs); return NULL; }
+    int status = 0;
     Py_BEGIN_ALLOW_THREADS
-    for (int a = 0; a < 3; a++) var_axis(&g, a, hsq[a], kappa, ok, s, div, m, out);
+    for (int a = 0; a < 3 && status == 0; a++) status = var_axis(&g, a, hsq[a], kappa, ok, s, div, m, out);
     Py_END_ALLOW_THREADS
     release_all(&bs);
+    if (status) return PyErr_NoMemory();
     Py_RETURN_NONE;
 }
 

@@ -18,6 +18,11 @@ import re
 
 import numpy as np
 
+try:
+    from .._ext._fastcrit import theta_floor as _c_theta_floor
+except ImportError:  # no compiler at install time: numpy does it
+    _c_theta_floor = None
+
 __all__ = ["detect_digits", "fmt_from_stats", "velocity_quantum", "float_quantum", "theta_floor", "UNRESOLVED_FRACTION"]
 
 # A cell is 'unresolved' when rounding supplies more than this fraction of
@@ -146,7 +151,19 @@ def theta_floor(quantum, cell, n_cells):
 
     >>> float(theta_floor(np.full((2, 3), 1e-6), np.array([0, 0]), 1)[0]) * 12e12
     1.0
+
+    The C kernel (neqdiag/_ext/fastcrit.c) makes the sums in one pass over
+    the particles, in their order and with the operations below, so both
+    paths give the same bits.
     """
+    if _c_theta_floor is not None:
+        q = np.ascontiguousarray(quantum, dtype=np.float64)
+        c = np.ascontiguousarray(cell, dtype=np.int64)
+        if q.ndim == 2 and q.shape[1] == 3 and c.shape == (q.shape[0],):
+            out, count = np.empty(int(n_cells)), np.empty(int(n_cells), dtype=np.int64)
+            if _c_theta_floor(q.shape[0], q, c, int(n_cells), count, out) < 0:
+                return out
+            # a cell index out of range: numpy's bincount says so
     q = np.asarray(quantum, dtype=np.float64)
     # q_x^2 + q_y^2 + q_z^2 added left to right, as a sum over axis 1 does, without its slow
     # reduction over rows of three
