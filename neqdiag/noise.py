@@ -665,7 +665,7 @@ def _floor_cells(c, quantile, restitution, wanted):
     return out
 
 
-# rows of the C kernel's (mean, variance) pairs (fastcrit.c Q_*), and which criterion picks each
+# the quadratic forms of the C kernels (fastcrit.c Q_*), and the one each criterion takes the quantile of
 _Q_ROWS = ("T", "W", "E", "U", "I")
 _Q_OF = {"I_s_T": "T", "Kn_gran": "T", "I_s_vel": "W", "Kn_frac": "E", "Kn_vel": "U", "I_s": "I"}
 
@@ -675,12 +675,12 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
 
     The kernels perform _floor_cells' operations cell by cell in the same
     order; the logarithms and exponentials (of the denominator and of
-    :func:`chi2_ppf_fast`) are numpy's, taken between the kernels, and cells
-    that :func:`_quantile` hands to its reference get the reference here too.
-    Numpy keeps the rare grids where a shear variance is infinite (there
-    :func:`_shear_variance` asks einsum). With ``crit`` the floors come back
-    masked (NaN where fewer than two particles) with the below-floor masks,
-    as :func:`floor_fields` returns them.
+    :func:`chi2_ppf_fast`) are numpy's, taken between the kernels, and the
+    cells that :func:`_quantile` hands to its reference get the reference
+    here too. Numpy keeps the rare grids where a shear variance is infinite
+    (there :func:`_shear_variance` asks einsum). With ``crit`` the floors
+    come back masked (NaN where fewer than two particles) with the
+    below-floor masks, as :func:`floor_fields` returns them.
     """
     shape = v_t.shape[1:]
     size = math.prod(shape)
@@ -688,51 +688,41 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
     v_u = v_u.reshape((9, size))
     mW = np.tensordot(np.diag(_A_SHEAR), v_u, axes=1)  # BLAS, as _noise_floor takes it
     eps, d_p, theta, n = (flat(_values(ds, k)) for k in ("eps_s", "d_p", "theta", "n"))
-    g = flat(g0)
     with np.errstate(divide="ignore", invalid="ignore"):
         logn, logt = np.log(np.where(n > 0, n, np.nan)), np.log(2.0 * np.pi * theta)  # entropy_denominator's
-    need = {_Q_OF[c] for c in wanted}  # the rows a criterion picks a quantile of
-    rows = need | {"T"} | ({"W"} if {"I_s", "I_s_vel"} & set(wanted) else set())
-    mean, var, coef = np.empty((5, size)), np.empty((5, size)), np.empty((3, size))
-    if _fastcrit.floor_nu(size, sum(1 << _Q_ROWS.index(r) for r in rows), 0, _SHEAR_TERMS, v_t.reshape((3, size)),
-                          v_u, v_e.reshape((3, size)), np.ascontiguousarray(mW), eps, d_p, theta, g, logn, logt,
-                          mean, var, coef):
+    rows = sorted({_Q_ROWS.index(_Q_OF[c]) for c in wanted})
+    k = len(rows)
+    coef, mean, var = np.empty((3, size)), np.empty((k, size)), np.empty((k, size))
+    nu1, nuc, other = (None,) * 3 if quantile is None else (np.empty((k, size)), np.empty((k, size)),
+                                                            np.empty((k, size), dtype=np.uint8))
+    if _fastcrit.floor_nu(size, rows, _SHEAR_TERMS, v_t.reshape((3, size)), v_u, v_e.reshape((3, size)),
+                          np.ascontiguousarray(mW), eps, d_p, theta, flat(g0), logn, logt, coef, mean, var, nu1, nuc,
+                          other):
         return None  # an infinite shear variance
-    pick = mean if quantile is None else _pick_c(mean, var, [_Q_ROWS.index(r) for r in sorted(need)], quantile)
-    has_u = "u_x" in ds
-    u = np.stack([flat(_values(ds, f"u_{a}")) for a in AXES]) if has_u and "Kn_vel" in wanted else None
-    floors = np.empty((6, size))
-    below = np.empty((6, size), dtype=bool) if crit is not None else None
+    x = None
+    if quantile is not None:  # chi2_ppf_fast: numpy's log and exp around the interpolation
+        lognu, table, slopes, inv_step = _chi2_interp(float(quantile))
+        x = np.log(nuc)
+        _fastcrit.interp(x, lognu, table, slopes, inv_step, lognu[0], lognu[-1])  # in place
+        np.exp(x, out=x)
+        at = np.flatnonzero(other)
+        if at.size:
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+                x.reshape(-1)[at] = _quantile_reference(mean.reshape(-1)[at], var.reshape(-1)[at], quantile)
+    present = [c for c in FLOOR_CRITERIA if c in wanted]
+    has_u = "u_x" in ds and "Kn_vel" in wanted
+    u = np.stack([flat(_values(ds, f"u_{a}")) for a in AXES]) if has_u else None
+    floors = np.empty((len(present), size))
+    below = np.empty((len(present), size), dtype=bool) if crit is not None else None
     values = [flat(_values(crit, c)) if crit is not None and c in wanted else None for c in FLOOR_CRITERIA]
     c_e = 1.45 * (1.0 - restitution**2) ** 2 if restitution is not None else 0.0  # entropy_inelastic's numerator
-    want = sum(1 << k for k, c in enumerate(FLOOR_CRITERIA) if c in wanted)
-    _fastcrit.floor_finish(size, want, bool(has_u and "Kn_vel" in wanted), c_e, pick, coef,
-                           flat(_values(ds, "count")) if crit is not None else theta, eps, d_p, theta, g, u,
-                           *values, floors, None if below is None else below.view(np.uint8))
-    out = {c: floors[k].reshape(shape) for k, c in enumerate(FLOOR_CRITERIA) if c in wanted}
+    _fastcrit.floor_finish(size, sum(1 << j for j, c in enumerate(FLOOR_CRITERIA) if c in wanted), has_u, c_e,
+                           rows, x, nuc, nu1, mean, other, coef, flat(_values(ds, "count")), eps, d_p, theta,
+                           flat(g0), u, *values, floors, None if below is None else below.view(np.uint8))
+    out = {c: floors[j].reshape(shape) for j, c in enumerate(present)}
     if crit is None:
         return out
-    return out, {c: below[k].reshape(shape) for k, c in enumerate(FLOOR_CRITERIA) if c in wanted}
-
-
-def _pick_c(mean, var, rows, q):
-    """:func:`_quantile` of the given rows of (mean, var), the C kernels around numpy's log and exp."""
-    m, v = mean[rows], var[rows]
-    nu1, nuc, other = np.empty_like(m), np.empty_like(m), np.empty(m.shape, dtype=np.uint8)
-    any_other = _fastcrit.quantile_nu(m.size, m, v, nu1, nuc, other)
-    lognu, table, slopes, inv_step = _chi2_interp(float(q))
-    x = np.log(nuc)
-    _fastcrit.interp(x, lognu, table, slopes, inv_step, lognu[0], lognu[-1])  # in place
-    np.exp(x, out=x)
-    x *= nuc
-    x *= np.divide(m, nu1, out=nu1)
-    if any_other:
-        at = np.flatnonzero(other)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-            x.reshape(-1)[at] = _quantile_reference(m.reshape(-1)[at], v.reshape(-1)[at], q)
-    pick = np.empty_like(mean)
-    pick[rows] = x
-    return pick
+    return out, {c: below[j].reshape(shape) for j, c in enumerate(present)}
 
 
 def method_kappa(ds):

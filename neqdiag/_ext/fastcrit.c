@@ -473,145 +473,157 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
 
 /* ---- noise floor ----------------------------------------------------------------------------- */
 
-/* Quantile inputs (mean, variance) of noise._floor_cells, one row of N each, in this order. */
+/* The quadratic forms of noise._floor_cells whose quantile a criterion takes (mean, variance):
+ * |grad ln theta|^2, 2 S:S, |grad eps_s|^2, |grad u|^2 and the I_s sum. */
 enum { Q_T, Q_W, Q_E, Q_U, Q_I, Q_COUNT };
 
 /* The shear-form terms (k, l, A_kl^2) of noise._SHEAR_TERMS, passed in by the Python side. */
 #define MAX_TERMS 81
 
-/* floor_nu: per cell the means and variances of the quadratic forms (rows of `mean`, `var`),
- * cT, cW, D, and the clipped nu of chi2_ppf_fast (nu1: nu where noise._quantile takes it, else 1;
- * nuc: nu1 clipped to [0.1, 1e7]) for the rows in `rows` (a bit per Q_*). */
+/* A sequence of at most `most` ints in [0, limit) into out; its length, or -1 (exception set). */
+static Py_ssize_t int_list(PyObject *obj, int *out, Py_ssize_t most, int limit, const char *name) {
+    PyObject *seq = PySequence_Fast(obj, name);
+    if (!seq) return -1;
+    const Py_ssize_t k = PySequence_Fast_GET_SIZE(seq);
+    int fail = k > most;
+    for (Py_ssize_t r = 0; r < k && !fail; r++) {
+        const long q = PyLong_AsLong(PySequence_Fast_GET_ITEM(seq, r));
+        fail = q < 0 || q >= limit;
+        out[r] = (int)q;
+    }
+    Py_DECREF(seq);
+    if (fail) {
+        if (!PyErr_Occurred()) PyErr_Format(PyExc_ValueError, "%s: out of range", name);
+        return -1;
+    }
+    return k;
+}
+
+/* floor_nu(N, rows, terms, v_t, v_u, v_e, mW, eps, d_p, theta, g0, logn, logt, coef, mean, var, nu1, nuc, other)
+ *     -> whether a shear variance is infinite (then numpy's einsum decides: the caller redoes it).
+ * Per cell the coefficients cT, cW and D (coef, 3 x N), and for the k forms listed in `rows` (a
+ * sequence of Q_*) their mean and variance (k x N each, noise._diag_form and _shear_variance) and,
+ * unless nu1 is None, what noise._quantile takes from them: nu1 = nu where it is positive and finite
+ * and the mean positive ("plain"), else 1; nuc = nu1 clipped to [0.1, 1e7] (chi2_ppf_fast);
+ * other = neither plain nor NaN (those cells go to noise._quantile_reference). */
 static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
-    PyObject *o[13], *terms_o;
+    PyObject *o[16], *terms_o, *rows_o;
     Py_ssize_t N;
-    int rows, quantile;
-    if (!PyArg_ParseTuple(args, "niiOOOOOOOOOOOOOO", &N, &rows, &quantile, &terms_o, &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12]))
+    if (!PyArg_ParseTuple(args, "nOOOOOOOOOOOOOOOOOO", &N, &rows_o, &terms_o, &o[0], &o[1], &o[2], &o[3], &o[4],
+                          &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14], &o[15]))
         return NULL;
-    /* o: v_t (3N), v_u (9N), v_e (3N), mW, eps, d_p, theta, g0, logn, logt; out: mean (5N), var (5N),
-     * coef (3N: cT, cW, D), and nu (2 x 5N: nu1, nuc) -- 14 arrays, the last given as one */
+    int tk[MAX_TERMS], tl[MAX_TERMS], rows[Q_COUNT];
+    double ta[MAX_TERMS];
     PyObject *seq = PySequence_Fast(terms_o, "terms must be a sequence");
     if (!seq) return NULL;
-    Py_ssize_t nt = PySequence_Fast_GET_SIZE(seq);
-    if (nt > MAX_TERMS) { Py_DECREF(seq); PyErr_SetString(PyExc_ValueError, "too many terms"); return NULL; }
-    int tk[MAX_TERMS], tl[MAX_TERMS];
-    double ta[MAX_TERMS];
-    for (Py_ssize_t t = 0; t < nt; t++)
-        if (!PyArg_ParseTuple(PySequence_Fast_GET_ITEM(seq, t), "iid", &tk[t], &tl[t], &ta[t])) {
-            Py_DECREF(seq);
-            return NULL;
-        }
+    const Py_ssize_t nt = PySequence_Fast_GET_SIZE(seq);
+    int fail = nt > MAX_TERMS;
+    for (Py_ssize_t t = 0; t < nt && !fail; t++)
+        fail = !PyArg_ParseTuple(PySequence_Fast_GET_ITEM(seq, t), "iid", &tk[t], &tl[t], &ta[t]);
     Py_DECREF(seq);
-    static const char *names[13] = {"v_t", "v_u", "v_e", "mW", "eps", "d_p", "theta", "g0", "logn", "logt",
-                                    "mean", "var", "coef"};
-    static const Py_ssize_t items[13] = {3, 9, 3, 1, 1, 1, 1, 1, 1, 1, Q_COUNT, Q_COUNT, 3};
+    for (Py_ssize_t t = 0; t < nt && !fail; t++) fail = tk[t] < 0 || tk[t] > 8 || tl[t] < 0 || tl[t] > 8;
+    if (fail) {
+        if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "floor_nu: bad terms");
+        return NULL;
+    }
+    const Py_ssize_t k = int_list(rows_o, rows, Q_COUNT, Q_COUNT, "floor_nu rows");
+    if (k < 0) return NULL;
+    static const char *names[16] = {"v_t", "v_u", "v_e", "mW", "eps", "d_p", "theta", "g0", "logn", "logt",
+                                    "coef", "mean", "var", "nu1", "nuc", "other"};
+    static const Py_ssize_t items[10] = {3, 9, 3, 1, 1, 1, 1, 1, 1, 1};
     Bufs bs = {.n = 0};
-    void *p[14];
-    for (int k = 0; k < 13; k++) {
-        p[k] = get(&bs, o[k], items[k] * N, 8, k >= 10, 0, names[k]);
-        if (BAD(p[k])) { release_all(&bs); return NULL; }
+    void *p[16];
+    for (int q = 0; q < 16; q++) {
+        const Py_ssize_t count = q < 10 ? items[q] : (q == 10 ? 3 : k);
+        p[q] = get(&bs, o[q], count * N, q == 15 ? 1 : 8, q >= 10, q >= 13, names[q]);
+        if (BAD(p[q])) { release_all(&bs); return NULL; }
     }
     const double *vt = p[0], *vu = p[1], *ve = p[2], *mWa = p[3], *eps = p[4], *d_p = p[5], *theta = p[6],
                  *g0 = p[7], *logn = p[8], *logt = p[9];
-    double *mean = p[10], *var = p[11], *coef = p[12];
+    double *coef = p[10], *mean = p[11], *var = p[12], *nu1 = p[13], *nuc = p[14];
+    uint8_t *other = p[15];
+    if (nu1 && (!nuc || !other)) {
+        release_all(&bs);
+        PyErr_SetString(PyExc_ValueError, "floor_nu: nu1, nuc and other go together");
+        return NULL;
+    }
+    int need[Q_COUNT] = {0};
+    for (Py_ssize_t r = 0; r < k; r++) need[rows[r]] = 1;
+    const int shear = need[Q_W] || need[Q_I];
     int inf_w = 0;
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < N; i++) {
-        double Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0;
+        double Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0; /* entropy_denominator */
         Dv = Dv > 0 ? Dv : NAN;
         const double e = eps[i], g = g0[i], th = theta[i];
-        const double r = 5.0 * d_p[i] / (64.0 * e * g);
-        const double pre = r * r;
+        const double r0 = 5.0 * d_p[i] / (64.0 * e * g);
+        const double pre = r0 * r0;
         const double bT = 1.0 + 2.4 * e * g, bW = 1.0 + 1.6 * e * g;
-        const double cT = pre * (bT * bT) * 2.5 * M_PI * 1.0 / Dv;
-        const double cW = (4.0 / 9.0) * (pre * (bW * bW)) * M_PI * 1.0 / (th * Dv);
+        const double cT = pre * (bT * bT) * 2.5 * M_PI * 1.0 / Dv;                  /* entropy_thermal */
+        const double cW = (4.0 / 9.0) * (pre * (bW * bW)) * M_PI * 1.0 / (th * Dv); /* entropy_velocity */
         coef[i] = cT;
         coef[N + i] = cW;
         coef[2 * N + i] = Dv;
-        /* _diag_form: the mean summed along the components one after the other (np.sum), the
-         * variance 2 sum v_k^2 */
-        double m, v;
-        m = vt[i] + vt[N + i];
-        m += vt[2 * N + i];
-        v = vt[i] * vt[i];
-        v += vt[N + i] * vt[N + i];
-        v += vt[2 * N + i] * vt[2 * N + i];
-        v *= 2.0;
-        mean[Q_T * N + i] = m;
-        var[Q_T * N + i] = v;
-        const double mT = m, varT = v;
-        double varW = 0.0;
-        if (rows & ((1 << Q_W) | (1 << Q_I))) {
+        double m[Q_COUNT] = {0}, v[Q_COUNT] = {0};
+        /* _diag_form: the mean summed over the components one after the other (np.sum along
+         * the first axis), the variance 2 sum v_k^2 likewise */
+        m[Q_T] = vt[i] + vt[N + i];
+        m[Q_T] += vt[2 * N + i];
+        v[Q_T] = vt[i] * vt[i];
+        v[Q_T] += vt[N + i] * vt[N + i];
+        v[Q_T] += vt[2 * N + i] * vt[2 * N + i];
+        v[Q_T] *= 2.0;
+        if (shear) { /* _shear_variance, term by term */
             double acc = 0.0;
             for (Py_ssize_t t = 0; t < nt; t++) {
-                const double a2 = ta[t];
-                acc += a2 == 1.0 ? vu[tk[t] * N + i] * vu[tl[t] * N + i] : vu[tk[t] * N + i] * a2 * vu[tl[t] * N + i];
+                const double vk = vu[tk[t] * N + i], vl = vu[tl[t] * N + i];
+                acc += ta[t] == 1.0 ? vk * vl : vk * ta[t] * vl;
             }
             if (isinf(acc)) inf_w = 1;
-            varW = 2.0 * acc;
-            mean[Q_W * N + i] = mWa[i];
-            var[Q_W * N + i] = varW;
+            m[Q_W] = mWa[i];
+            v[Q_W] = 2.0 * acc;
         }
-        if (rows & (1 << Q_E)) {
-            m = ve[i] + ve[N + i];
-            m += ve[2 * N + i];
-            v = ve[i] * ve[i];
-            v += ve[N + i] * ve[N + i];
-            v += ve[2 * N + i] * ve[2 * N + i];
-            mean[Q_E * N + i] = m;
-            var[Q_E * N + i] = 2.0 * v;
+        if (need[Q_E]) {
+            m[Q_E] = ve[i] + ve[N + i];
+            m[Q_E] += ve[2 * N + i];
+            double q = ve[i] * ve[i];
+            q += ve[N + i] * ve[N + i];
+            q += ve[2 * N + i] * ve[2 * N + i];
+            v[Q_E] = 2.0 * q;
         }
-        if (rows & (1 << Q_U)) {
-            m = vu[i];
-            v = vu[i] * vu[i];
-            for (int k = 1; k < 9; k++) {
-                m += vu[k * N + i];
-                v += vu[k * N + i] * vu[k * N + i];
+        if (need[Q_U]) {
+            double a = vu[i], q = vu[i] * vu[i];
+            for (int c = 1; c < 9; c++) {
+                a += vu[c * N + i];
+                q += vu[c * N + i] * vu[c * N + i];
             }
-            mean[Q_U * N + i] = m;
-            var[Q_U * N + i] = 2.0 * v;
+            m[Q_U] = a;
+            v[Q_U] = 2.0 * q;
         }
-        if (rows & (1 << Q_I)) {
-            mean[Q_I * N + i] = cT * mT + cW * mWa[i];
-            var[Q_I * N + i] = (cT * cT) * varT + (cW * cW) * varW;
+        if (need[Q_I]) {
+            m[Q_I] = cT * m[Q_T] + cW * m[Q_W];
+            v[Q_I] = (cT * cT) * v[Q_T] + (cW * cW) * v[Q_W];
+        }
+        for (Py_ssize_t r = 0; r < k; r++) {
+            const double mr = m[rows[r]], vr = v[rows[r]];
+            const Py_ssize_t at = r * N + i;
+            mean[at] = mr;
+            var[at] = vr;
+            if (!nu1) continue;
+            /* noise._quantile */
+            double nu = mr * mr;
+            nu *= 2.0;
+            nu /= vr;
+            const int plain = mr > 0 && nu > 0 && nu < INFINITY;
+            const double x = plain ? nu : 1.0;
+            nu1[at] = x;
+            nuc[at] = x < 0.1 ? 0.1 : (x > 1e7 ? 1e7 : x); /* np.clip; x is never NaN */
+            other[at] = !plain && mr == mr;
         }
     }
     Py_END_ALLOW_THREADS
     release_all(&bs);
-    (void)quantile;
     return PyBool_FromLong(inf_w);
-}
-
-/* nu of noise._quantile for one row: nu1 (nu where plain, else 1), nuc (nu1 clipped to [0.1, 1e7]);
- * returns whether any cell is neither plain nor NaN (handed to the reference). */
-static PyObject *py_quantile_nu(PyObject *self, PyObject *args) {
-    PyObject *m_o, *v_o, *nu1_o, *nuc_o, *other_o;
-    Py_ssize_t N;
-    if (!PyArg_ParseTuple(args, "nOOOOO", &N, &m_o, &v_o, &nu1_o, &nuc_o, &other_o)) return NULL;
-    Bufs bs = {.n = 0};
-    const double *m = get(&bs, m_o, N, 8, 0, 0, "mean");
-    const double *v = BAD(m) ? (void *)-1 : get(&bs, v_o, N, 8, 0, 0, "var");
-    double *nu1 = BAD(v) ? (void *)-1 : get(&bs, nu1_o, N, 8, 1, 0, "nu1");
-    double *nuc = BAD(nu1) ? (void *)-1 : get(&bs, nuc_o, N, 8, 1, 0, "nuc");
-    uint8_t *other = BAD(nuc) ? (void *)-1 : get(&bs, other_o, N, 1, 1, 0, "other");
-    if (BAD(other)) { release_all(&bs); return NULL; }
-    int any = 0;
-    Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < N; i++) {
-        double nu = m[i] * m[i];
-        nu *= 2.0;
-        nu /= v[i];
-        const int plain = m[i] > 0 && nu > 0 && nu < INFINITY;
-        const double x = plain ? nu : 1.0;
-        nu1[i] = x;
-        nuc[i] = x < 0.1 ? 0.1 : (x > 1e7 ? 1e7 : x); /* np.clip; x is never NaN here */
-        other[i] = !plain && m[i] == m[i];
-        any |= other[i];
-    }
-    Py_END_ALLOW_THREADS
-    release_all(&bs);
-    return PyBool_FromLong(any);
 }
 
 /* noise._interp_uniform on x (in place: x becomes the interpolated value), after the clip of
@@ -640,9 +652,9 @@ static PyObject *py_interp(PyObject *self, PyObject *args) {
         double xi = x[i];
         xi = xi < lo ? lo : (xi > hi ? hi : xi); /* np.clip: NaN stays NaN */
         double t = (xi - x0) * inv_step;
-        t = fmax(t, 0.0);
-        t = fmin(t, last);
-        const double node = floor(t);
+        t = t > 0.0 ? t : 0.0; /* np.fmax(t, 0): NaN -> 0 */
+        t = t < last ? t : last;
+        const double node = (double)(int64_t)t; /* floor, as t >= 0 */
         t -= node;
         Py_ssize_t j = (Py_ssize_t)node;
         if (t < 1e-6 || t > 1.0 - 1e-6) {
@@ -659,72 +671,104 @@ static PyObject *py_interp(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
-/* floor_finish: the floors of noise._floor_cells from the picked quantiles (rows of `pick`, as
- * floor_nu's), the coefficients and the fields, and floor_fields' masking: out[c] = the floor where
- * count >= 2, else NaN; below[c] (uint8) where the criterion's finite value does not exceed it. */
+/* floor_finish(N, want, has_u, c_e, rows, x, nuc, nu1, mean, other, coef, count, eps, d_p, theta, g0, u,
+ *              I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel, floors, below)
+ * The floors of noise._floor_cells for the criteria in `want` (bits in the order of
+ * noise.FLOOR_CRITERIA; floors holds one row per wanted criterion, in that order). The quantile
+ * of each form in `rows` (floor_nu's rows) is noise._quantile's (x nuc) (mean / nu1), x being
+ * exp of the interpolated log chi-square quantile, or x itself where `other` (the reference's
+ * value, put there by the caller); with x None the quantile is the mean (quantile=None).
+ * With `below` (one uint8 row per wanted criterion), floor_fields' masking as well: the floor
+ * NaN where fewer than two particles, below where the criterion's finite value does not exceed
+ * the floor. */
 static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
-    PyObject *o[16];
+    PyObject *o[20], *rows_o;
     Py_ssize_t N;
     int want, has_u;
     double c_e;
-    if (!PyArg_ParseTuple(args, "niidOOOOOOOOOOOOOOOO", &N, &want, &has_u, &c_e, &o[0], &o[1], &o[2], &o[3],
-                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14],
-                          &o[15]))
+    if (!PyArg_ParseTuple(args, "nipdOOOOOOOOOOOOOOOOOOOOO", &N, &want, &has_u, &c_e, &rows_o, &o[0], &o[1], &o[2],
+                          &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14],
+                          &o[15], &o[16], &o[17], &o[18], &o[19]))
         return NULL;
-    /* o: pick (5N), coef (3N), count, eps, d_p, theta, g0, u (3N)|None,
-     * crit values: I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel (|None); out: floors (6N), below (6N uint8) */
-    static const char *names[16] = {"pick", "coef", "count", "eps", "d_p", "theta", "g0", "u", "I_s", "I_s_T",
-                                    "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel", "floors", "below"};
-    static const Py_ssize_t items[16] = {Q_COUNT, 3, 1, 1, 1, 1, 1, 3, 1, 1, 1, 1, 1, 1, 6, 6};
+    int rows[Q_COUNT], row_of[Q_COUNT] = {-1, -1, -1, -1, -1};
+    const Py_ssize_t k = int_list(rows_o, rows, Q_COUNT, Q_COUNT, "floor_finish rows");
+    if (k < 0) return NULL;
+    for (Py_ssize_t r = 0; r < k; r++) row_of[rows[r]] = (int)r;
+    int nwant = 0;
+    for (int c = 0; c < 6; c++) nwant += want >> c & 1;
+    static const char *names[20] = {"x", "nuc", "nu1", "mean", "other", "coef", "count", "eps", "d_p", "theta",
+                                    "g0", "u", "I_s", "I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel",
+                                    "floors", "below"};
     Bufs bs = {.n = 0};
-    void *p[16];
-    for (int k = 0; k < 16; k++) {
-        const int optional = k == 7 || (k >= 8 && k <= 13) || k == 15;
-        p[k] = get(&bs, o[k], items[k] * N, k == 15 ? 1 : 8, k >= 14, optional, names[k]);
-        if (BAD(p[k])) { release_all(&bs); return NULL; }
+    void *p[20];
+    for (int q = 0; q < 20; q++) {
+        const Py_ssize_t count = q <= 4 ? k : (q == 5 || q == 11 ? 3 : (q >= 18 ? nwant : 1));
+        const int optional = q <= 2 || q == 4 || q == 11 || (q >= 12 && q <= 17) || q == 19;
+        p[q] = get(&bs, o[q], count * N, (q == 4 || q == 19) ? 1 : 8, q >= 18, optional, names[q]);
+        if (BAD(p[q])) { release_all(&bs); return NULL; }
     }
-    const double *pick = p[0], *coef = p[1], *count = p[2], *eps = p[3], *d_p = p[4], *theta = p[5], *g0 = p[6],
-                 *u = p[7];
-    const double *crit[6] = {p[8], p[9], p[10], p[11], p[12], p[13]};
-    double *floors = p[14];
-    uint8_t *below = p[15];
-    /* order of the six rows: I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel (noise.FLOOR_CRITERIA) */
+    const double *x = p[0], *nuc = p[1], *nu1 = p[2], *mean = p[3], *coef = p[5], *count = p[6], *eps = p[7],
+                 *d_p = p[8], *theta = p[9], *g0 = p[10], *u = p[11];
+    const uint8_t *other = p[4];
+    const double *crit[6] = {p[12], p[13], p[14], p[15], p[16], p[17]};
+    double *floors = p[18];
+    uint8_t *below = p[19];
+    /* the form each criterion of noise.FLOOR_CRITERIA (I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel)
+     * takes the quantile of */
+    static const int form[6] = {Q_I, Q_T, Q_W, Q_E, Q_T, Q_U};
+    int fail = x && (!nuc || !nu1 || !other);
     for (int c = 0; c < 6; c++)
-        if (below && (want >> c & 1) && !crit[c]) {
-            release_all(&bs);
-            PyErr_SetString(PyExc_ValueError, "floor_finish: a criterion's values are missing");
-            return NULL;
-        }
-    if ((want & 32) && has_u && !u) {
+        if (want >> c & 1) fail |= row_of[form[c]] < 0 || (below && !crit[c]);
+    fail |= (want & 32) && has_u && !u;
+    if (fail) {
         release_all(&bs);
-        PyErr_SetString(PyExc_ValueError, "floor_finish: the velocities are missing");
+        PyErr_SetString(PyExc_ValueError, "floor_finish: an input the selection needs is missing");
         return NULL;
     }
     Py_BEGIN_ALLOW_THREADS
     for (Py_ssize_t i = 0; i < N; i++) {
+        double pick[Q_COUNT] = {0};
+        for (Py_ssize_t r = 0; r < k; r++) { /* noise._quantile's value, or the mean */
+            const Py_ssize_t at = r * N + i;
+            double q = mean[at];
+            if (x) {
+                q = x[at];
+                if (!other[at]) {
+                    q *= nuc[at];
+                    q *= mean[at] / nu1[at];
+                }
+            }
+            pick[rows[r]] = q;
+        }
         const double cT = coef[i], cW = coef[N + i], Dv = coef[2 * N + i];
         const double e = eps[i], d = d_p[i], g = g0[i], th = theta[i];
-        const double qT = pick[Q_T * N + i];
-        double f[6];
-        f[0] = c_e / Dv + pick[Q_I * N + i];
-        f[1] = cT * qT;
-        f[2] = cW * pick[Q_W * N + i];
-        f[3] = d * sqrt(pick[Q_E * N + i]) / (SQRT2_6 * g * (e * e));
-        f[4] = d * (th * sqrt(qT)) / (SQRT2_6 * g * e * th);
-        double speed = NAN;
-        if (has_u) {
-            const double ux = u[i], uy = u[N + i], uz = u[2 * N + i];
-            speed = sqrt(ux * ux + uy * uy + uz * uz);
-        }
-        f[5] = d * sqrt(pick[Q_U * N + i]) / (SQRT2_6 * g * e * speed);
         const int several = count[i] >= 2;
+        Py_ssize_t slot = 0;
         for (int c = 0; c < 6; c++) {
             if (!(want >> c & 1)) continue;
+            const double qf = pick[form[c]];
+            double f;
+            switch (c) {
+            case 0: f = c_e / Dv + qf; break; /* entropy_inelastic + the quantile of I_s_T + I_s_vel */
+            case 1: f = cT * qf; break;
+            case 2: f = cW * qf; break;
+            case 3: f = d * sqrt(qf) / (SQRT2_6 * g * (e * e)); break;     /* knudsen_frac */
+            case 4: f = d * (th * sqrt(qf)) / (SQRT2_6 * g * e * th); break; /* knudsen_gran */
+            default: {                                                       /* knudsen_vel */
+                double speed = NAN;
+                if (has_u) {
+                    const double ux = u[i], uy = u[N + i], uz = u[2 * N + i];
+                    speed = sqrt(ux * ux + uy * uy + uz * uz);
+                }
+                f = d * sqrt(qf) / (SQRT2_6 * g * e * speed);
+            }
+            }
+            const Py_ssize_t at = slot++ * N + i;
             if (below) {
-                below[c * N + i] = several && isfinite(crit[c][i]) && isfinite(f[c]) && crit[c][i] <= f[c];
-                floors[c * N + i] = several ? f[c] : NAN;
+                below[at] = several && isfinite(crit[c][i]) && isfinite(f) && crit[c][i] <= f;
+                floors[at] = several ? f : NAN;
             } else
-                floors[c * N + i] = f[c];
+                floors[at] = f;
         }
     }
     Py_END_ALLOW_THREADS
@@ -772,7 +816,6 @@ static PyMethodDef methods[] = {
     {"var_inputs", py_var_inputs, METH_VARARGS, "Masked cell variances of theta, u and eps_s."},
     {"criteria", py_criteria, METH_VARARGS, "Criteria and flags cell by cell."},
     {"floor_nu", py_floor_nu, METH_VARARGS, "Means and variances of the noise floor's quadratic forms."},
-    {"quantile_nu", py_quantile_nu, METH_VARARGS, "Degrees of freedom of the scaled chi-square."},
     {"interp", py_interp, METH_VARARGS, "Interpolation on uniform nodes (in place)."},
     {"floor_finish", py_floor_finish, METH_VARARGS, "Noise floors and below-floor masks."},
     {"theta_floor", py_theta_floor, METH_VARARGS, "Precision floor of theta per cell."},
