@@ -667,6 +667,7 @@ def _floor_cells(c, quantile, restitution, wanted):
 
 # the quadratic forms of the C kernels (fastcrit.c Q_*), and the one each criterion takes the quantile of
 _Q_ROWS = ("T", "W", "E", "U", "I")
+_FLOOR_ORDER = ("I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel", "I_s")
 _Q_OF = {"I_s_T": "T", "Kn_gran": "T", "I_s_vel": "W", "Kn_frac": "E", "Kn_vel": "U", "I_s": "I"}
 
 
@@ -719,10 +720,11 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
     _fastcrit.floor_finish(size, sum(1 << j for j, c in enumerate(FLOOR_CRITERIA) if c in wanted), has_u, c_e,
                            rows, x, nuc, nu1, mean, other, coef, flat(_values(ds, "count")), eps, d_p, theta,
                            flat(g0), u, *values, floors, None if below is None else below.view(np.uint8))
-    out = {c: floors[j].reshape(shape) for j, c in enumerate(present)}
+    order = [c for c in _FLOOR_ORDER if c in present]  # the order of _floor_cells' dict
+    out = {c: floors[present.index(c)].reshape(shape) for c in order}
     if crit is None:
         return out
-    return out, {c: below[j].reshape(shape) for j, c in enumerate(present)}
+    return out, {c: below[present.index(c)].reshape(shape) for c in order}
 
 
 def method_kappa(ds):
@@ -797,12 +799,14 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, 
     """
     floors = _noise_floor(fields, _values(crit, "g0"), quantile, restitution, kappa, positions, wanted, crit)
     count = _values(fields, "count")
-    masked, below = floors if isinstance(floors, tuple) else (None, {})  # the C path did the masking
-    variables = {}
+    masked, masks = floors if isinstance(floors, tuple) else (None, None)  # the C path did the masking
+    variables, below = {}, {}
     for c in wanted:
         if c not in FLOOR_CRITERIA:
             continue
-        if masked is None:
+        if masked is not None:
+            below[c] = masks[c]
+        else:
             f = floors[c]
             v = _values(crit, c)
             with np.errstate(invalid="ignore"):

@@ -1,0 +1,294 @@
+"""The C kernels of the cell-level stages (neqdiag/_ext/fastcrit.c) against the numpy code they stand in for.
+
+Each kernel performs, cell by cell, the IEEE operations of the numpy path in the same order
+(setup.py compiles it with -ffp-contract=off, so no multiply-add is fused), and the logarithms and
+exponentials stay numpy's. The results must therefore be the same bits, signed zeros included, NaN
+in the same cells: every comparison here is exact, none within a tolerance. The numpy path is the
+reference (the C module switched off with monkeypatch), so these tests also run the fallback that
+an install without a compiler uses.
+
+The inputs are synthetic cell fields with the edge cases the kernels branch on: empty cells,
+one-particle cells (theta = 0), theta = 0 with several particles, eps_s at or above the closure's
+maximum, a non-positive entropy denominator, zero and tiny mean velocities, NaN and infinite
+variances, periodic and walled axes, one-cell axes (pseudo-2D), holes next to walls (one-sided and
+first-order stencils), and a leading frame axis where the function takes one.
+"""
+
+import numpy as np
+import pytest
+import xarray as xr
+
+import neqdiag as nd
+from neqdiag import criteria, gradients, noise
+from neqdiag.io import precision
+from neqdiag.noise import FLOOR_CRITERIA
+
+SHAPES = [((6, 5, 4), (True, False, True)), ((7, 5, 1), (False, True, False)), ((9, 4, 1), (True, True, True)),
+          ((2, 3, 5), (False, False, False)), ((1, 1, 1), (True, True, True)), ((3, 1, 6), (True, False, False)),
+          ((2, 2, 2), (True, True, True))]
+CRITERIA = ["I_s", "I_s_T", "I_s_vel", "I_s_e", "Kn_frac", "Kn_gran", "Kn_vel"]
+
+
+def test_kernels_are_built():
+    """The C kernels build on this project's machines (gcc is part of the platform)."""
+    from neqdiag._ext import _fastcrit  # noqa: F401
+
+    assert gradients._c_grad is not None and criteria._c_criteria is not None and noise._fastcrit is not None
+    assert precision._c_theta_floor is not None
+
+
+def _same_bits(fast, ref, what=""):
+    """Same dtype and shape, NaN in the same places, every other value the same bits (signed zeros too)."""
+    fast, ref = np.asarray(fast), np.asarray(ref)
+    assert fast.dtype == ref.dtype and fast.shape == ref.shape, what
+    if fast.dtype.kind != "f":
+        np.testing.assert_array_equal(fast, ref, err_msg=what)
+        return
+    nan = np.isnan(ref)
+    np.testing.assert_array_equal(np.isnan(fast), nan, err_msg=f"{what}: NaN pattern")
+    bits = np.uint64 if fast.dtype.itemsize == 8 else np.uint32
+    np.testing.assert_array_equal(fast[~nan].view(bits), ref[~nan].view(bits), err_msg=what)
+
+
+def _fields(seed, shape, periodic, *, frames=None, mass=False, unbiased=False):
+    """Binned-looking cell fields with every edge case the kernels branch on.
+
+    Empty cells hold what the binning writes there (eps_s = n = 0, NaN
+    elsewhere), one-particle cells theta = 0; among the others some have
+    theta = 0, eps_s above 0.63, a temperature so high that D <= 0, a mean
+    velocity of exactly zero or far below its noise.
+    """
+    rng = np.random.default_rng(seed)
+    full = shape if frames is None else (frames,) + shape
+    h = (1e-3 * (1 + seed % 3), 2e-3, 1.5e-3)
+    volume = h[0] * h[1] * h[2]
+    count = rng.choice([0, 1, 2, 3, 7, 40], size=full, p=[0.2, 0.15, 0.15, 0.2, 0.2, 0.1]).astype(float)
+    solids, several = count > 0, count >= 2
+    pick = lambda p: rng.random(full) < p
+    eps = np.where(solids, rng.uniform(0.01, 0.7, full), 0.0)
+    d_p = np.where(solids, rng.uniform(1e-3, 2e-3, full), np.nan)
+    n = count / volume
+    u = rng.normal(0.0, 1.0, (3,) + full) * 10.0 ** rng.integers(-3, 2, (3,) + full)
+    u[:, pick(0.1)] = 0.0
+    u[:, pick(0.1)] *= 1e-9
+    u[:, ~solids] = np.nan
+    th = rng.uniform(0.0, 1.0, (3,) + full) * 10.0 ** rng.integers(-6, 1, (3,) + full)
+    th[:, pick(0.05) & several] = 0.0
+    th[:, pick(0.05) & several] = 1e12  # D <= 0
+    th[:, count == 1] = 0.0
+    th[:, ~solids] = np.nan
+    theta = (th[0] + th[1] + th[2]) / 3.0
+    n_eff = np.where(solids, count * rng.uniform(0.3, 1.0, full), 0.0)
+    dims = ("x", "y", "z") if frames is None else ("frame", "x", "y", "z")
+    data = {"count": count, "n_eff": n_eff, "eps_s": eps, "n": n, "d_p": d_p, "theta": theta}
+    for i, a in enumerate("xyz"):
+        data[f"u_{a}"], data[f"theta_{a}"] = u[i], th[i]
+    coords = {a: (np.arange(k) + 0.5) * hh for a, k, hh in zip("xyz", shape, h)}
+    ds = xr.Dataset({k: (dims, v) for k, v in data.items()}, coords=coords)
+    ds.attrs.update(binning_method="centre", weighting="mass" if mass else "number",
+                    theta_estimator="unbiased" if unbiased else "biased", cell_size_m=list(h),
+                    periodic=np.array(periodic, dtype=np.int8))
+    return ds
+
+
+@pytest.fixture
+def numpy_only(monkeypatch):
+    """A context in which every cell-level stage takes its numpy path."""
+
+    def off():
+        ctx = monkeypatch.context()
+        m = ctx.__enter__()
+        m.setattr(gradients, "_c_grad", None)
+        m.setattr(criteria, "_c_criteria", None)
+        m.setattr(noise, "_fastcrit", None)
+        m.setattr(precision, "_c_theta_floor", None)
+        return ctx
+
+    return off
+
+
+def _both(numpy_only, fn):
+    fast = fn()
+    ctx = numpy_only()
+    try:
+        ref = fn()
+    finally:
+        ctx.__exit__(None, None, None)
+    return fast, ref
+
+
+# ---- gradients -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("shape,periodic", SHAPES)
+@pytest.mark.parametrize("density", [1.0, 0.8, 0.4])
+def test_masked_gradient_matches_stencils(numpy_only, shape, periodic, density):
+    """Gradients and stencil flags of the kernel equal Stencils' for masks with holes, walls and 1-cell axes.
+
+    Invalid cells hold NaN and inf: neither may leak into a valid cell's stencil.
+    """
+    rng = np.random.default_rng(int(density * 10) + len(shape))
+    for m in (1, 3):
+        ok = rng.random(shape) < density
+        values = rng.normal(size=(m,) + shape) * 10.0 ** rng.integers(-5, 5, (m,) + shape)
+        values[:, ~ok] = np.where(rng.random((~ok).sum()) < 0.5, np.nan, np.inf)
+        values[:, ok & (rng.random(shape) < 0.1)] = -0.0  # signed zeros go through unchanged
+
+        def run():
+            out = np.empty((m, 3) + shape)
+            ns, fo = gradients.masked_gradient(ok, values, (0.1, 0.25, 3e-3), periodic, out)
+            return out, ns, fo
+
+        (g, ns, fo), (g_ref, ns_ref, fo_ref) = _both(numpy_only, run)
+        _same_bits(g, g_ref, "gradient")
+        _same_bits(ns, ns_ref, "no_stencil")
+        _same_bits(fo, fo_ref, "first_order")
+
+
+# ---- criteria ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("shape,periodic", SHAPES)
+@pytest.mark.parametrize("wanted", [CRITERIA, ["I_s", "Kn_frac", "Kn_gran", "Kn_vel"], ["Kn_vel"], ["I_s_e"],
+                                    ["I_s_vel", "Kn_frac"]])
+def test_compute_criteria_matches_numpy(numpy_only, shape, periodic, wanted):
+    """compute_criteria (gradients, criteria, fill and flags) is the numpy path's Dataset, bit for bit."""
+    seed = len(wanted) + shape[0]
+    ds = _fields(seed, shape, periodic)
+    rng = np.random.default_rng(seed)
+    floor = np.where(rng.random(shape) < 0.5, ds["theta"].values * rng.uniform(0, 0.3, shape), np.nan)
+    fast, ref = _both(numpy_only, lambda: nd.compute_criteria(ds, restitution=0.9, criteria=wanted, theta_floor=floor))
+    assert list(fast.data_vars) == list(ref.data_vars)
+    assert fast.identical(ref)
+    for name in ref.data_vars:
+        _same_bits(fast[name].values, ref[name].values, name)
+
+
+def test_inputs_hold_the_edge_cases():
+    """The synthetic fields of these tests reach every flag the kernels set (else the tests above prove less)."""
+    flags = np.concatenate([nd.compute_criteria(_fields(seed, shape, periodic), restitution=0.9, criteria=CRITERIA,
+                                                theta_floor=np.full(shape, 1e-4))["flags"].values.ravel()
+                            for seed, (shape, periodic) in enumerate(SHAPES)])
+    for name in ("empty", "single_particle", "zero_theta", "eps_above_max", "theta_unresolved", "zero_velocity",
+                 "speed_within_noise", "nonpositive_denominator", "no_gradient_stencil", "low_order_gradient"):
+        assert np.any(flags & nd.flags.FLAGS[name][0]), f"no cell flagged {name}"
+
+
+def test_compute_criteria_closures_and_restitution(numpy_only):
+    """Other closures (another eps limit) and e = 0 or 1 go through the kernel the same way."""
+    ds = _fields(3, (6, 5, 4), (True, False, True))
+    for closure, kw, e in ((None, {"eps_max": 0.5}, 1.0), ("torquato_1995", None, 0.0), ("carnahan_starling_1969", None, 0.5)):
+        fast, ref = _both(numpy_only, lambda: nd.compute_criteria(ds, restitution=e, criteria=CRITERIA, closure=closure,
+                                                                  closure_kwargs=kw))
+        assert fast.identical(ref)
+        for name in ref.data_vars:
+            _same_bits(fast[name].values, ref[name].values, name)
+
+
+def test_compute_criteria_large_grid_blocks(numpy_only):
+    """Above the numpy path's block size (2^15 cells) the kernel's one pass still matches it."""
+    ds = _fields(5, (40, 30, 30), (True, True, False))
+    fast, ref = _both(numpy_only, lambda: nd.compute_criteria(ds, restitution=0.8, criteria=CRITERIA))
+    assert fast.identical(ref)
+    for name in ref.data_vars:
+        _same_bits(fast[name].values, ref[name].values, name)
+
+
+# ---- noise floors --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("shape,periodic", SHAPES)
+@pytest.mark.parametrize("mass,unbiased,positions", [(False, False, "poisson"), (True, True, "hard_sphere")])
+def test_component_variances_match_numpy(numpy_only, shape, periodic, mass, unbiased, positions):
+    """Stencil variances of ln theta, u and eps_s, with kappa != 1 on one field."""
+    ds = _fields(7, shape, periodic, mass=mass, unbiased=unbiased)
+    kappa = {"theta": 1.0, "u": 0.7, "eps_s": 1.3}
+    fast, ref = _both(numpy_only, lambda: noise._component_variances(ds, kappa, positions))
+    for f, r, name in zip(fast, ref, ("v_t", "v_u", "v_e")):
+        _same_bits(f, r, name)
+
+
+@pytest.mark.parametrize("shape,periodic", SHAPES)
+@pytest.mark.parametrize("quantile", [None, 0.95, 0.5])
+def test_floor_fields_match_numpy(numpy_only, shape, periodic, quantile):
+    """floor_fields' variables (names, attrs, values) and below-floor masks equal the numpy path's."""
+    ds = _fields(11, shape, periodic)
+    crit = nd.compute_criteria(ds, restitution=0.9, criteria=CRITERIA)
+    for wanted in (CRITERIA, ["Kn_vel"], ["I_s", "Kn_gran"]):
+        (var, below), (var_ref, below_ref) = _both(
+            numpy_only, lambda: noise.floor_fields(ds, crit, wanted, restitution=0.9,
+                                                   quantile=0.95 if quantile is None else quantile))
+        assert list(var) == list(var_ref) and list(below) == list(below_ref)
+        for k in var_ref:
+            assert var[k][0] == var_ref[k][0] and var[k][2] == var_ref[k][2]
+            _same_bits(var[k][1], var_ref[k][1], k)
+        for k in below_ref:
+            _same_bits(below[k], below_ref[k], k)
+    # the expected floors (quantile=None) and I_s without a restitution, through noise_floor
+    for restitution in (None, 0.7):
+        fast, ref = _both(numpy_only, lambda: noise.noise_floor(ds, crit["g0"].values, quantile=quantile,
+                                                                restitution=restitution))
+        assert list(fast) == list(ref)
+        for k in ref:
+            _same_bits(fast[k], ref[k], k)
+
+
+def test_noise_floor_frame_axis_and_positions(numpy_only):
+    """A leading frame axis, mass weights, the unbiased estimator and hard-sphere counts."""
+    ds = _fields(13, (5, 4, 3), (True, False, True), frames=3, mass=True, unbiased=True)
+    g0 = nd.closures.radial_distribution(ds["eps_s"].values)
+    for positions in noise.POSITIONS:
+        fast, ref = _both(numpy_only, lambda: noise.noise_floor(ds, g0, quantile=0.95, restitution=0.9,
+                                                                positions=positions))
+        for k in ref:
+            _same_bits(fast[k], ref[k], k)
+
+
+def test_noise_floor_reference_cells(numpy_only):
+    """Cells whose quantile the numpy path hands to its reference (zero variance, mean 0) and infinite
+    variances (einsum decides there: the C path gives the grid back to numpy)."""
+    ds = _fields(17, (6, 5, 4), (False, True, False))
+    count = ds["count"].values
+    sparse = ds.copy(deep=True)
+    sparse["count"].values[...] = np.where(np.arange(count.size).reshape(count.shape) % 5 == 0, count, 0.0)
+    huge = ds.copy(deep=True)
+    huge["theta_x"].values[count >= 2] = 1e300  # var(u_x) overflows to inf
+    for case in (sparse, huge):
+        crit = nd.compute_criteria(case, restitution=0.9, criteria=CRITERIA)
+        fast, ref = _both(numpy_only, lambda: noise.floor_fields(case, crit, CRITERIA, restitution=0.9))
+        for k in ref[0]:
+            _same_bits(fast[0][k][1], ref[0][k][1], k)
+        for k in ref[1]:
+            _same_bits(fast[1][k], ref[1][k], k)
+
+
+def test_interp_matches_numpy_at_nodes():
+    """The kernel's interpolation equals _interp_uniform at and a hair beside nodes, beyond the ends and at NaN."""
+    from neqdiag._ext import _fastcrit
+
+    lognu, table, slopes, inv_step = noise._chi2_interp(0.95)
+    rng = np.random.default_rng(3)
+    x = np.concatenate([lognu[::97], np.nextafter(lognu[::89], np.inf), np.nextafter(lognu[::83], -np.inf),
+                        rng.uniform(lognu[0], lognu[-1], 5000), [lognu[0], lognu[-1], np.nan]])
+    # chi2_ppf_fast clips to the nodes before it interpolates; the kernel clips itself
+    ref = noise._interp_uniform(np.clip(x, lognu[0], lognu[-1]), lognu, table, slopes, inv_step)
+    fast = x.copy()
+    _fastcrit.interp(fast, lognu, table, slopes, inv_step, lognu[0], lognu[-1])
+    _same_bits(fast, ref)
+
+
+# ---- precision floor -----------------------------------------------------------------------
+
+
+def test_theta_floor_matches_numpy(numpy_only):
+    """Per-cell precision floor: the same sums in particle order; empty cells NaN; a bad index is numpy's error."""
+    rng = np.random.default_rng(2)
+    q = 10.0 ** rng.integers(-9, -2, (5000, 3)) * rng.choice([0.0, 1.0], (5000, 3), p=[0.1, 0.9])
+    cell = rng.integers(0, 700, 5000)  # 1000 cells: some empty
+    fast, ref = _both(numpy_only, lambda: precision.theta_floor(q, cell, 1000))
+    _same_bits(fast, ref)
+    assert np.isnan(fast).any()
+    with pytest.raises(ValueError):
+        precision.theta_floor(q[:3], np.array([0, -1, 2]), 4)
+    empty = precision.theta_floor(np.zeros((0, 3)), np.zeros(0, dtype=np.int64), 3)
+    assert np.isnan(empty).all() and empty.shape == (3,)
