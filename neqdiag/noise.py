@@ -665,6 +665,8 @@ def _floor_cells(c, quantile, restitution, wanted):
     return out
 
 
+_FLOOR_BLOCK = 8192  # cells per block of the C floor kernels: their temporaries (64 kB a row) stay in cache
+
 # the quadratic forms of the C kernels (fastcrit.c Q_*), and the one each criterion takes the quantile of
 _Q_ROWS = ("T", "W", "E", "U", "I")
 _FLOOR_ORDER = ("I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel", "I_s")
@@ -693,23 +695,6 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
         logn, logt = np.log(np.where(n > 0, n, np.nan)), np.log(2.0 * np.pi * theta)  # entropy_denominator's
     rows = sorted({_Q_ROWS.index(_Q_OF[c]) for c in wanted})
     k = len(rows)
-    coef, mean, var = np.empty((3, size)), np.empty((k, size)), np.empty((k, size))
-    nu1, nuc, other = (None,) * 3 if quantile is None else (np.empty((k, size)), np.empty((k, size)),
-                                                            np.empty((k, size), dtype=np.uint8))
-    if _fastcrit.floor_nu(size, rows, _SHEAR_TERMS, v_t.reshape((3, size)), v_u, v_e.reshape((3, size)),
-                          np.ascontiguousarray(mW), eps, d_p, theta, flat(g0), logn, logt, coef, mean, var, nu1, nuc,
-                          other):
-        return None  # an infinite shear variance
-    x = None
-    if quantile is not None:  # chi2_ppf_fast: numpy's log and exp around the interpolation
-        lognu, table, slopes, inv_step = _chi2_interp(float(quantile))
-        x = np.log(nuc)
-        _fastcrit.interp(x, lognu, table, slopes, inv_step, lognu[0], lognu[-1])  # in place
-        np.exp(x, out=x)
-        at = np.flatnonzero(other)
-        if at.size:
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
-                x.reshape(-1)[at] = _quantile_reference(mean.reshape(-1)[at], var.reshape(-1)[at], quantile)
     present = [c for c in FLOOR_CRITERIA if c in wanted]
     has_u = "u_x" in ds and "Kn_vel" in wanted
     u = np.stack([flat(_values(ds, f"u_{a}")) for a in AXES]) if has_u else None
@@ -717,9 +702,36 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
     below = np.empty((len(present), size), dtype=bool) if crit is not None else None
     values = [flat(_values(crit, c)) if crit is not None and c in wanted else None for c in FLOOR_CRITERIA]
     c_e = 1.45 * (1.0 - restitution**2) ** 2 if restitution is not None else 0.0  # entropy_inelastic's numerator
-    _fastcrit.floor_finish(size, sum(1 << j for j, c in enumerate(FLOOR_CRITERIA) if c in wanted), has_u, c_e,
-                           rows, x, nuc, nu1, mean, other, coef, flat(_values(ds, "count")), eps, d_p, theta,
-                           flat(g0), u, *values, floors, None if below is None else below.view(np.uint8))
+    want = sum(1 << j for j, c in enumerate(FLOOR_CRITERIA) if c in wanted)
+    fixed = (v_t.reshape((3, size)), v_u, v_e.reshape((3, size)), np.ascontiguousarray(mW), eps, d_p, theta,
+             flat(g0), logn, logt)
+    count = flat(_values(ds, "count")) if crit is not None else theta  # finish reads it only with crit
+    # block by block: the temporaries stay in cache, and come from the same memory block after block
+    step = min(size, _FLOOR_BLOCK) or 1
+    work = {name: np.empty(rows_ * step, dtype=dt) for name, rows_, dt in
+            (("coef", 3, float), ("mean", k, float), ("var", k, float), ("nu1", k, float), ("nuc", k, float),
+             ("x", k, float), ("other", k, np.uint8))}
+    for lo in range(0, size, step):
+        hi = min(lo + step, size)
+        blk = {name: w[: w.size // step * (hi - lo)].reshape((-1, hi - lo)) for name, w in work.items()}
+        nu1, nuc, other = (None,) * 3 if quantile is None else (blk["nu1"], blk["nuc"], blk["other"])
+        if _fastcrit.floor_nu(size, lo, hi, rows, _SHEAR_TERMS, *fixed, blk["coef"], blk["mean"], blk["var"], nu1, nuc,
+                              other):
+            return None  # an infinite shear variance
+        x = None
+        if quantile is not None:  # chi2_ppf_fast: numpy's log and exp around the interpolation
+            lognu, table, slopes, inv_step = _chi2_interp(float(quantile))
+            x = np.log(nuc, out=blk["x"])
+            _fastcrit.interp(x, lognu, table, slopes, inv_step, lognu[0], lognu[-1])  # in place
+            np.exp(x, out=x)
+            at = np.flatnonzero(other)
+            if at.size:
+                with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+                    x.reshape(-1)[at] = _quantile_reference(blk["mean"].reshape(-1)[at], blk["var"].reshape(-1)[at],
+                                                            quantile)
+        _fastcrit.floor_finish(size, lo, hi, want, has_u, c_e, rows, x, nuc, nu1, blk["mean"], other, blk["coef"],
+                               count, eps, d_p, theta, fixed[7], u, *values, floors,
+                               None if below is None else below.view(np.uint8))
     order = [c for c in _FLOOR_ORDER if c in present]  # the order of _floor_cells' dict
     out = {c: floors[present.index(c)].reshape(shape) for c in order}
     if crit is None:

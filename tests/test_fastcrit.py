@@ -233,6 +233,18 @@ def test_floor_fields_match_numpy(numpy_only, shape, periodic, quantile):
             _same_bits(fast[k], ref[k], k)
 
 
+def test_floor_fields_large_grid_blocks(numpy_only):
+    """More cells than a block of the C floor kernels (8192) and of the numpy path (16384): the same bits."""
+    ds = _fields(19, (30, 30, 25), (True, False, True))
+    crit = nd.compute_criteria(ds, restitution=0.9, criteria=CRITERIA)
+    (var, below), (var_ref, below_ref) = _both(numpy_only, lambda: noise.floor_fields(ds, crit, CRITERIA,
+                                                                                        restitution=0.9))
+    for k in var_ref:
+        _same_bits(var[k][1], var_ref[k][1], k)
+    for k in below_ref:
+        _same_bits(below[k], below_ref[k], k)
+
+
 def test_noise_floor_frame_axis_and_positions(numpy_only):
     """A leading frame axis, mass weights, the unbiased estimator and hard-sphere counts."""
     ds = _fields(13, (5, 4, 3), (True, False, True), frames=3, mass=True, unbiased=True)

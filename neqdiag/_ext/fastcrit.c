@@ -499,19 +499,26 @@ static Py_ssize_t int_list(PyObject *obj, int *out, Py_ssize_t most, int limit, 
     return k;
 }
 
-/* floor_nu(N, rows, terms, v_t, v_u, v_e, mW, eps, d_p, theta, g0, logn, logt, coef, mean, var, nu1, nuc, other)
+/* floor_nu(N, lo, hi, rows, terms, v_t, v_u, v_e, mW, eps, d_p, theta, g0, logn, logt, coef, mean, var, nu1,
+ *          nuc, other)
  *     -> whether a shear variance is infinite (then numpy's einsum decides: the caller redoes it).
- * Per cell the coefficients cT, cW and D (coef, 3 x N), and for the k forms listed in `rows` (a
+ * For the cells lo .. hi - 1 of the N (the inputs hold all N per row, the outputs the block's
+ * hi - lo cells per row, so that they stay small and in cache) the coefficients cT, cW and D (coef, 3 x N), and for the k forms listed in `rows` (a
  * sequence of Q_*) their mean and variance (k x N each, noise._diag_form and _shear_variance) and,
  * unless nu1 is None, what noise._quantile takes from them: nu1 = nu where it is positive and finite
  * and the mean positive ("plain"), else 1; nuc = nu1 clipped to [0.1, 1e7] (chi2_ppf_fast);
  * other = neither plain nor NaN (those cells go to noise._quantile_reference). */
 static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
     PyObject *o[16], *terms_o, *rows_o;
-    Py_ssize_t N;
-    if (!PyArg_ParseTuple(args, "nOOOOOOOOOOOOOOOOOO", &N, &rows_o, &terms_o, &o[0], &o[1], &o[2], &o[3], &o[4],
-                          &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14], &o[15]))
+    Py_ssize_t N, lo, hi;
+    if (!PyArg_ParseTuple(args, "nnnOOOOOOOOOOOOOOOOOO", &N, &lo, &hi, &rows_o, &terms_o, &o[0], &o[1], &o[2], &o[3],
+                          &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14], &o[15]))
         return NULL;
+    if (lo < 0 || hi < lo || hi > N) {
+        PyErr_SetString(PyExc_ValueError, "floor_nu: cells lo:hi out of range");
+        return NULL;
+    }
+    const Py_ssize_t B = hi - lo; /* the block's temporaries hold B cells per row */
     int tk[MAX_TERMS], tl[MAX_TERMS], rows[Q_COUNT];
     double ta[MAX_TERMS];
     PyObject *seq = PySequence_Fast(terms_o, "terms must be a sequence");
@@ -534,8 +541,8 @@ static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
     Bufs bs = {.n = 0};
     void *p[16];
     for (int q = 0; q < 16; q++) {
-        const Py_ssize_t count = q < 10 ? items[q] : (q == 10 ? 3 : k);
-        p[q] = get(&bs, o[q], count * N, q == 15 ? 1 : 8, q >= 10, q >= 13, names[q]);
+        const Py_ssize_t count = q < 10 ? items[q] * N : (q == 10 ? 3 : k) * B;
+        p[q] = get(&bs, o[q], count, q == 15 ? 1 : 8, q >= 10, q >= 13, names[q]);
         if (BAD(p[q])) { release_all(&bs); return NULL; }
     }
     const double *vt = p[0], *vu = p[1], *ve = p[2], *mWa = p[3], *eps = p[4], *d_p = p[5], *theta = p[6],
@@ -552,7 +559,8 @@ static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
     const int shear = need[Q_W] || need[Q_I];
     int inf_w = 0;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < N; i++) {
+    for (Py_ssize_t i = lo; i < hi; i++) {
+        const Py_ssize_t b = i - lo; /* index in the block */
         double Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0; /* entropy_denominator */
         Dv = Dv > 0 ? Dv : NAN;
         const double e = eps[i], g = g0[i], th = theta[i];
@@ -561,9 +569,9 @@ static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
         const double bT = 1.0 + 2.4 * e * g, bW = 1.0 + 1.6 * e * g;
         const double cT = pre * (bT * bT) * 2.5 * M_PI * 1.0 / Dv;                  /* entropy_thermal */
         const double cW = (4.0 / 9.0) * (pre * (bW * bW)) * M_PI * 1.0 / (th * Dv); /* entropy_velocity */
-        coef[i] = cT;
-        coef[N + i] = cW;
-        coef[2 * N + i] = Dv;
+        coef[b] = cT;
+        coef[B + b] = cW;
+        coef[2 * B + b] = Dv;
         double m[Q_COUNT] = {0}, v[Q_COUNT] = {0};
         /* _diag_form: the mean summed over the components one after the other (np.sum along
          * the first axis), the variance 2 sum v_k^2 likewise */
@@ -606,7 +614,7 @@ static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
         }
         for (Py_ssize_t r = 0; r < k; r++) {
             const double mr = m[rows[r]], vr = v[rows[r]];
-            const Py_ssize_t at = r * N + i;
+            const Py_ssize_t at = r * B + b;
             mean[at] = mr;
             var[at] = vr;
             if (!nu1) continue;
@@ -671,9 +679,10 @@ static PyObject *py_interp(PyObject *self, PyObject *args) {
     Py_RETURN_NONE;
 }
 
-/* floor_finish(N, want, has_u, c_e, rows, x, nuc, nu1, mean, other, coef, count, eps, d_p, theta, g0, u,
- *              I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel, floors, below)
- * The floors of noise._floor_cells for the criteria in `want` (bits in the order of
+/* floor_finish(N, lo, hi, want, has_u, c_e, rows, x, nuc, nu1, mean, other, coef, count, eps, d_p, theta, g0,
+ *              u, I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel, floors, below)
+ * For the cells lo .. hi - 1 (x .. coef: floor_nu's block, the rest all N cells per row), the floors
+ * of noise._floor_cells for the criteria in `want` (bits in the order of
  * noise.FLOOR_CRITERIA; floors holds one row per wanted criterion, in that order). The quantile
  * of each form in `rows` (floor_nu's rows) is noise._quantile's (x nuc) (mean / nu1), x being
  * exp of the interpolated log chi-square quantile, or x itself where `other` (the reference's
@@ -683,13 +692,18 @@ static PyObject *py_interp(PyObject *self, PyObject *args) {
  * the floor. */
 static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
     PyObject *o[20], *rows_o;
-    Py_ssize_t N;
+    Py_ssize_t N, lo, hi;
     int want, has_u;
     double c_e;
-    if (!PyArg_ParseTuple(args, "nipdOOOOOOOOOOOOOOOOOOOOO", &N, &want, &has_u, &c_e, &rows_o, &o[0], &o[1], &o[2],
-                          &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13], &o[14],
-                          &o[15], &o[16], &o[17], &o[18], &o[19]))
+    if (!PyArg_ParseTuple(args, "nnnipdOOOOOOOOOOOOOOOOOOOOO", &N, &lo, &hi, &want, &has_u, &c_e, &rows_o, &o[0],
+                          &o[1], &o[2], &o[3], &o[4], &o[5], &o[6], &o[7], &o[8], &o[9], &o[10], &o[11], &o[12], &o[13],
+                          &o[14], &o[15], &o[16], &o[17], &o[18], &o[19]))
         return NULL;
+    if (lo < 0 || hi < lo || hi > N) {
+        PyErr_SetString(PyExc_ValueError, "floor_finish: cells lo:hi out of range");
+        return NULL;
+    }
+    const Py_ssize_t B = hi - lo; /* cells per row of floor_nu's block */
     int rows[Q_COUNT], row_of[Q_COUNT] = {-1, -1, -1, -1, -1};
     const Py_ssize_t k = int_list(rows_o, rows, Q_COUNT, Q_COUNT, "floor_finish rows");
     if (k < 0) return NULL;
@@ -702,9 +716,9 @@ static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
     Bufs bs = {.n = 0};
     void *p[20];
     for (int q = 0; q < 20; q++) {
-        const Py_ssize_t count = q <= 4 ? k : (q == 5 || q == 11 ? 3 : (q >= 18 ? nwant : 1));
+        const Py_ssize_t count = q <= 5 ? (q == 5 ? 3 : k) * B : (q == 11 ? 3 : (q >= 18 ? nwant : 1)) * N;
         const int optional = q <= 2 || q == 4 || q == 11 || (q >= 12 && q <= 17) || q == 19;
-        p[q] = get(&bs, o[q], count * N, (q == 4 || q == 19) ? 1 : 8, q >= 18, optional, names[q]);
+        p[q] = get(&bs, o[q], count, (q == 4 || q == 19) ? 1 : 8, q >= 18, optional, names[q]);
         if (BAD(p[q])) { release_all(&bs); return NULL; }
     }
     const double *x = p[0], *nuc = p[1], *nu1 = p[2], *mean = p[3], *coef = p[5], *count = p[6], *eps = p[7],
@@ -726,10 +740,11 @@ static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
         return NULL;
     }
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = 0; i < N; i++) {
+    for (Py_ssize_t i = lo; i < hi; i++) {
+        const Py_ssize_t b = i - lo;
         double pick[Q_COUNT] = {0};
         for (Py_ssize_t r = 0; r < k; r++) { /* noise._quantile's value, or the mean */
-            const Py_ssize_t at = r * N + i;
+            const Py_ssize_t at = r * B + b;
             double q = mean[at];
             if (x) {
                 q = x[at];
@@ -740,7 +755,7 @@ static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
             }
             pick[rows[r]] = q;
         }
-        const double cT = coef[i], cW = coef[N + i], Dv = coef[2 * N + i];
+        const double cT = coef[b], cW = coef[B + b], Dv = coef[2 * B + b];
         const double e = eps[i], d = d_p[i], g = g0[i], th = theta[i];
         const int several = count[i] >= 2;
         Py_ssize_t slot = 0;
