@@ -135,6 +135,36 @@ static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, const Py_ssize_t
 
 /* ---- gradients --------------------------------------------------------------------------- */
 
+/* One cell's derivative along an axis for the m fields (the stencil from the mask; off: the
+ * offsets of its neighbours), with the flags of gradients.Stencils. */
+static inline void grad_cell(const uint8_t *ok, const double *f, Py_ssize_t m, Py_ssize_t N, Py_ssize_t i,
+                             const Py_ssize_t *off, double h, double *out, uint8_t *no_stencil,
+                             uint8_t *first_order) {
+    const double h2 = 2.0 * h;
+    const int kind = stencil_case(ok, i, off);
+    if (kind == NO_STENCIL) no_stencil[i] = 1;
+    if (kind == FORWARD1 || kind == BACKWARD1) first_order[i] = 1;
+    for (Py_ssize_t j = 0; j < m; j++) {
+        const double *fj = f + j * N;
+        double r;
+        switch (kind) {
+        case CENTRAL: r = (fj[i + off[0]] - fj[i + off[1]]) / h2; break;
+        /* c0 f_i + c1 f_j1 + c2 f_j2 with the coefficients of Stencils._merge */
+        case FORWARD2: r = (-3.0 * fj[i] + 4.0 * fj[i + off[0]] + -1.0 * fj[i + off[2]]) / h2; break;
+        case BACKWARD2: r = (3.0 * fj[i] + -4.0 * fj[i + off[1]] + 1.0 * fj[i + off[3]]) / h2; break;
+        case FORWARD1: r = (-1.0 * fj[i] + 1.0 * fj[i + off[0]]) / h; break;
+        case BACKWARD1: r = (1.0 * fj[i] + -1.0 * fj[i + off[1]]) / h; break;
+        default: r = NAN;
+        }
+        out[j * 3 * N + i] = r;
+    }
+}
+
+/* The grid seen along axis a as blocks of n planes of s cells: in a block the cells of the planes
+ * 1 .. n - 2 lie at [first + s, first + (n - 1) s), and there both neighbours i +- 1 are i +- s (no
+ * wrap, no edge). The central difference is taken over that whole range first (one loop the
+ * compiler vectorises), then the cells whose central stencil is not usable, and the two end
+ * planes, are redone cell by cell. */
 static int grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const double *f, Py_ssize_t m,
                      double *out, uint8_t *no_stencil, uint8_t *first_order) {
     const Py_ssize_t N = g->size, n = g->n[a], s = g->stride[a];
@@ -147,31 +177,21 @@ static int grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const do
         }
         return 0;
     }
-    /* the cells as (before, c, after) along the axis, c the coordinate: the neighbours' offsets
-     * are those of c (a table per axis), without an integer division per cell */
     Py_ssize_t *table = offset_table(n, s, g->periodic[a]);
     if (!table) return -1;
-    for (Py_ssize_t row = 0, c = 0; row < N; row += s, c = c + 1 < n ? c + 1 : 0) {
-        const Py_ssize_t *off = table + 4 * c;
-        for (Py_ssize_t i = row; i < row + s; i++) {
-            const int kind = stencil_case(ok, i, off);
-            if (kind == NO_STENCIL) no_stencil[i] = 1;
-            if (kind == FORWARD1 || kind == BACKWARD1) first_order[i] = 1;
-            for (Py_ssize_t j = 0; j < m; j++) {
-                const double *fj = f + j * N;
-                double r;
-                switch (kind) {
-                case CENTRAL: r = (fj[i + off[0]] - fj[i + off[1]]) / h2; break;
-                /* c0 f_i + c1 f_j1 + c2 f_j2 with the coefficients of Stencils._merge */
-                case FORWARD2: r = (-3.0 * fj[i] + 4.0 * fj[i + off[0]] + -1.0 * fj[i + off[2]]) / h2; break;
-                case BACKWARD2: r = (3.0 * fj[i] + -4.0 * fj[i + off[1]] + 1.0 * fj[i + off[3]]) / h2; break;
-                case FORWARD1: r = (-1.0 * fj[i] + 1.0 * fj[i + off[0]]) / h; break;
-                case BACKWARD1: r = (1.0 * fj[i] + -1.0 * fj[i + off[1]]) / h; break;
-                default: r = NAN;
-                }
-                out[j * 3 * N + i] = r;
-            }
+    for (Py_ssize_t first = 0; first < N; first += n * s) {
+        const Py_ssize_t lo = first + s, hi = first + (n - 1) * s;
+        for (Py_ssize_t j = 0; j < m; j++) {
+            const double *fj = f + j * N;
+            double *oj = out + j * 3 * N;
+            for (Py_ssize_t i = lo; i < hi; i++) oj[i] = (fj[i + s] - fj[i - s]) / h2;
         }
+        for (Py_ssize_t i = lo; i < hi; i++)
+            if (!(ok[i] & ok[i + s] & ok[i - s]))
+                grad_cell(ok, f, m, N, i, table + 4 * ((i - first) / s), h, out, no_stencil, first_order);
+        for (Py_ssize_t i = first; i < lo; i++) grad_cell(ok, f, m, N, i, table, h, out, no_stencil, first_order);
+        for (Py_ssize_t i = hi; i < first + n * s; i++)
+            grad_cell(ok, f, m, N, i, table + 4 * (n - 1), h, out, no_stencil, first_order);
     }
     free(table);
     return 0;
@@ -210,7 +230,38 @@ static PyObject *py_grad(PyObject *self, PyObject *args) {
 static const double W0[5] = {0.0, 2.25, 2.25, 1.0, 1.0};
 static const double W1[5] = {0.25, 4.0, 4.0, 1.0, 1.0};
 
-/* Stencil variance of one axis; div (N or NULL): divide by div^2 at the end (v_t /= theta**2). */
+/* One cell's stencil variance along an axis for the m fields (off: its neighbours' offsets; c: its
+ * coordinate on the axis of n cells). */
+static inline void var_cell(const uint8_t *ok, const double *s, Py_ssize_t m, Py_ssize_t N, Py_ssize_t i,
+                            const Py_ssize_t *off, Py_ssize_t c, Py_ssize_t n, Py_ssize_t st, int per, double hsq,
+                            double kappa, const double *div, double *out) {
+    const int kind = stencil_case(ok, i, off);
+    for (Py_ssize_t j = 0; j < m; j++) {
+        const double *sj = s + j * N;
+        /* s[i+1] + s[i-1] as noise._neighbour_sum takes it: on a non-periodic end plane the one
+         * neighbour alone (no addition of a zero) */
+        double ns;
+        if (!per && c == 0) ns = sj[i + st];
+        else if (!per && c == n - 1) ns = sj[i - st];
+        else ns = sj[i + off[0]] + sj[i + off[1]];
+        double r;
+        if (kind == CENTRAL) r = ns * 0.25;
+        else if (kind == NO_STENCIL) r = NAN;
+        else {
+            r = W1[kind] * ns;
+            r += W0[kind] * sj[i];
+            if (kind == FORWARD2) r += 0.25 * sj[i + off[2]];
+            else if (kind == BACKWARD2) r += 0.25 * sj[i + off[3]];
+        }
+        r /= hsq;
+        if (kappa != 1.0) r *= kappa;
+        if (div) r /= div[i] * div[i];
+        out[j * 3 * N + i] = r;
+    }
+}
+
+/* Stencil variance of one axis; div (N or NULL): divide by div^2 at the end (v_t /= theta**2).
+ * The planes as in grad_axis: the central case over the inner planes first, then the others. */
 static int var_axis(const Grid *g, int a, double hsq, double kappa, const uint8_t *ok, const double *s,
                     const double *div, Py_ssize_t m, double *out) {
     const Py_ssize_t N = g->size, n = g->n[a], st = g->stride[a];
@@ -228,33 +279,25 @@ static int var_axis(const Grid *g, int a, double hsq, double kappa, const uint8_
     }
     Py_ssize_t *table = offset_table(n, st, per);
     if (!table) return -1;
-    for (Py_ssize_t row = 0, c = 0; row < N; row += st, c = c + 1 < n ? c + 1 : 0) { /* as in grad_axis */
-        const Py_ssize_t *off = table + 4 * c;
-        for (Py_ssize_t i = row; i < row + st; i++) {
-            const int kind = stencil_case(ok, i, off);
-            for (Py_ssize_t j = 0; j < m; j++) {
-                const double *sj = s + j * N;
-                /* s[i+1] + s[i-1] as noise._neighbour_sum takes it: on a non-periodic end plane the
-                 * one neighbour alone (no addition of a zero) */
-                double ns;
-                if (!per && c == 0) ns = sj[i + st];
-                else if (!per && c == n - 1) ns = sj[i - st];
-                else ns = sj[i + off[0]] + sj[i + off[1]];
-                double r;
-                if (kind == CENTRAL) r = ns * 0.25;
-                else if (kind == NO_STENCIL) r = NAN;
-                else {
-                    r = W1[kind] * ns;
-                    r += W0[kind] * sj[i];
-                    if (kind == FORWARD2) r += 0.25 * sj[i + off[2]];
-                    else if (kind == BACKWARD2) r += 0.25 * sj[i + off[3]];
-                }
-                r /= hsq;
-                if (kappa != 1.0) r *= kappa;
-                if (div) r /= div[i] * div[i];
-                out[j * 3 * N + i] = r;
-            }
+    for (Py_ssize_t first = 0; first < N; first += n * st) {
+        const Py_ssize_t lo = first + st, hi = first + (n - 1) * st;
+        for (Py_ssize_t j = 0; j < m; j++) {
+            const double *sj = s + j * N;
+            double *oj = out + j * 3 * N;
+            for (Py_ssize_t i = lo; i < hi; i++) oj[i] = (sj[i + st] + sj[i - st]) * 0.25 / hsq;
+            if (kappa != 1.0)
+                for (Py_ssize_t i = lo; i < hi; i++) oj[i] *= kappa;
+            if (div)
+                for (Py_ssize_t i = lo; i < hi; i++) oj[i] /= div[i] * div[i];
         }
+        for (Py_ssize_t i = lo; i < hi; i++)
+            if (!(ok[i] & ok[i + st] & ok[i - st])) {
+                const Py_ssize_t c = (i - first) / st;
+                var_cell(ok, s, m, N, i, table + 4 * c, c, n, st, per, hsq, kappa, div, out);
+            }
+        for (Py_ssize_t i = first; i < lo; i++) var_cell(ok, s, m, N, i, table, 0, n, st, per, hsq, kappa, div, out);
+        for (Py_ssize_t i = hi; i < first + n * st; i++)
+            var_cell(ok, s, m, N, i, table + 4 * (n - 1), n - 1, n, st, per, hsq, kappa, div, out);
     }
     free(table);
     return 0;
