@@ -602,74 +602,102 @@ static PyObject *py_floor_nu(PyObject *self, PyObject *args) {
     const int shear = need[Q_W] || need[Q_I];
     int inf_w = 0;
     Py_BEGIN_ALLOW_THREADS
-    for (Py_ssize_t i = lo; i < hi; i++) {
-        const Py_ssize_t b = i - lo; /* index in the block */
-        double Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0; /* entropy_denominator */
-        Dv = Dv > 0 ? Dv : NAN;
-        const double e = eps[i], g = g0[i], th = theta[i];
-        const double r0 = 5.0 * d_p[i] / (64.0 * e * g);
-        const double pre = r0 * r0;
-        const double bT = 1.0 + 2.4 * e * g, bW = 1.0 + 1.6 * e * g;
-        const double cT = pre * (bT * bT) * 2.5 * M_PI * 1.0 / Dv;                  /* entropy_thermal */
-        const double cW = (4.0 / 9.0) * (pre * (bW * bW)) * M_PI * 1.0 / (th * Dv); /* entropy_velocity */
-        coef[b] = cT;
-        coef[B + b] = cW;
-        coef[2 * B + b] = Dv;
-        double m[Q_COUNT] = {0}, v[Q_COUNT] = {0};
+    /* Chunks of CHUNK cells, each sum over components or terms taken for the whole chunk at once
+     * (component by component, in the numpy path's order per cell): the additions of one cell
+     * then do not wait on each other, and the loops over the chunk vectorise. */
+    enum { CHUNK = 256 };
+    double m[Q_COUNT][CHUNK], v[Q_COUNT][CHUNK], acc[CHUNK];
+    for (Py_ssize_t c0 = lo; c0 < hi; c0 += CHUNK) {
+        const Py_ssize_t nc = hi - c0 < CHUNK ? hi - c0 : CHUNK;
         /* _diag_form: the mean summed over the components one after the other (np.sum along
          * the first axis), the variance 2 sum v_k^2 likewise */
-        m[Q_T] = vt[i] + vt[N + i];
-        m[Q_T] += vt[2 * N + i];
-        v[Q_T] = vt[i] * vt[i];
-        v[Q_T] += vt[N + i] * vt[N + i];
-        v[Q_T] += vt[2 * N + i] * vt[2 * N + i];
-        v[Q_T] *= 2.0;
+        const double *t0 = vt + c0, *t1 = vt + N + c0, *t2 = vt + 2 * N + c0;
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            m[Q_T][j] = t0[j] + t1[j];
+            m[Q_T][j] += t2[j];
+            v[Q_T][j] = t0[j] * t0[j];
+            v[Q_T][j] += t1[j] * t1[j];
+            v[Q_T][j] += t2[j] * t2[j];
+            v[Q_T][j] *= 2.0;
+        }
         if (shear) { /* _shear_variance, term by term */
-            double acc = 0.0;
+            for (Py_ssize_t j = 0; j < nc; j++) acc[j] = 0.0;
             for (Py_ssize_t t = 0; t < nt; t++) {
-                const double vk = vu[tk[t] * N + i], vl = vu[tl[t] * N + i];
-                acc += ta[t] == 1.0 ? vk * vl : vk * ta[t] * vl;
+                const double *vk = vu + tk[t] * N + c0, *vl = vu + tl[t] * N + c0, a2 = ta[t];
+                if (a2 == 1.0)
+                    for (Py_ssize_t j = 0; j < nc; j++) acc[j] += vk[j] * vl[j];
+                else
+                    for (Py_ssize_t j = 0; j < nc; j++) acc[j] += vk[j] * a2 * vl[j];
             }
-            if (isinf(acc)) inf_w = 1;
-            m[Q_W] = mWa[i];
-            v[Q_W] = 2.0 * acc;
+            for (Py_ssize_t j = 0; j < nc; j++) {
+                if (isinf(acc[j])) inf_w = 1;
+                m[Q_W][j] = mWa[c0 + j];
+                v[Q_W][j] = 2.0 * acc[j];
+            }
         }
         if (need[Q_E]) {
-            m[Q_E] = ve[i] + ve[N + i];
-            m[Q_E] += ve[2 * N + i];
-            double q = ve[i] * ve[i];
-            q += ve[N + i] * ve[N + i];
-            q += ve[2 * N + i] * ve[2 * N + i];
-            v[Q_E] = 2.0 * q;
+            const double *e0 = ve + c0, *e1 = ve + N + c0, *e2 = ve + 2 * N + c0;
+            for (Py_ssize_t j = 0; j < nc; j++) {
+                m[Q_E][j] = e0[j] + e1[j];
+                m[Q_E][j] += e2[j];
+                double q = e0[j] * e0[j];
+                q += e1[j] * e1[j];
+                q += e2[j] * e2[j];
+                v[Q_E][j] = 2.0 * q;
+            }
         }
         if (need[Q_U]) {
-            double a = vu[i], q = vu[i] * vu[i];
-            for (int c = 1; c < 9; c++) {
-                a += vu[c * N + i];
-                q += vu[c * N + i] * vu[c * N + i];
+            for (Py_ssize_t j = 0; j < nc; j++) {
+                m[Q_U][j] = vu[c0 + j];
+                v[Q_U][j] = vu[c0 + j] * vu[c0 + j];
             }
-            m[Q_U] = a;
-            v[Q_U] = 2.0 * q;
+            for (int c = 1; c < 9; c++) {
+                const double *uc = vu + c * N + c0;
+                for (Py_ssize_t j = 0; j < nc; j++) {
+                    m[Q_U][j] += uc[j];
+                    v[Q_U][j] += uc[j] * uc[j];
+                }
+            }
+            for (Py_ssize_t j = 0; j < nc; j++) v[Q_U][j] *= 2.0;
         }
-        if (need[Q_I]) {
-            m[Q_I] = cT * m[Q_T] + cW * m[Q_W];
-            v[Q_I] = (cT * cT) * v[Q_T] + (cW * cW) * v[Q_W];
+        for (Py_ssize_t j = 0; j < nc; j++) {
+            const Py_ssize_t i = c0 + j, b = i - lo; /* b: the index in the block */
+            double Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0; /* entropy_denominator */
+            Dv = Dv > 0 ? Dv : NAN;
+            const double e = eps[i], g = g0[i], th = theta[i];
+            const double r0 = 5.0 * d_p[i] / (64.0 * e * g);
+            const double pre = r0 * r0;
+            const double bT = 1.0 + 2.4 * e * g, bW = 1.0 + 1.6 * e * g;
+            const double cT = pre * (bT * bT) * 2.5 * M_PI * 1.0 / Dv;                  /* entropy_thermal */
+            const double cW = (4.0 / 9.0) * (pre * (bW * bW)) * M_PI * 1.0 / (th * Dv); /* entropy_velocity */
+            coef[b] = cT;
+            coef[B + b] = cW;
+            coef[2 * B + b] = Dv;
+            if (need[Q_I]) {
+                m[Q_I][j] = cT * m[Q_T][j] + cW * m[Q_W][j];
+                v[Q_I][j] = (cT * cT) * v[Q_T][j] + (cW * cW) * v[Q_W][j];
+            }
         }
         for (Py_ssize_t r = 0; r < k; r++) {
-            const double mr = m[rows[r]], vr = v[rows[r]];
-            const Py_ssize_t at = r * B + b;
-            mean[at] = mr;
-            var[at] = vr;
+            const double *mr = m[rows[r]], *vr = v[rows[r]];
+            double *mo = mean + r * B + (c0 - lo), *vo = var + r * B + (c0 - lo);
+            for (Py_ssize_t j = 0; j < nc; j++) {
+                mo[j] = mr[j];
+                vo[j] = vr[j];
+            }
             if (!nu1) continue;
-            /* noise._quantile */
-            double nu = mr * mr;
-            nu *= 2.0;
-            nu /= vr;
-            const int plain = mr > 0 && nu > 0 && nu < INFINITY;
-            const double x = plain ? nu : 1.0;
-            nu1[at] = x;
-            nuc[at] = x < 0.1 ? 0.1 : (x > 1e7 ? 1e7 : x); /* np.clip; x is never NaN */
-            other[at] = !plain && mr == mr;
+            double *n1 = nu1 + r * B + (c0 - lo), *nc_ = nuc + r * B + (c0 - lo);
+            uint8_t *ot = other + r * B + (c0 - lo);
+            for (Py_ssize_t j = 0; j < nc; j++) { /* noise._quantile */
+                double nu = mr[j] * mr[j];
+                nu *= 2.0;
+                nu /= vr[j];
+                const int plain = mr[j] > 0 && nu > 0 && nu < INFINITY;
+                const double x = plain ? nu : 1.0;
+                n1[j] = x;
+                nc_[j] = x < 0.1 ? 0.1 : (x > 1e7 ? 1e7 : x); /* np.clip; x is never NaN */
+                ot[j] = !plain && mr[j] == mr[j];
+            }
         }
     }
     Py_END_ALLOW_THREADS
