@@ -3,25 +3,31 @@
  *
  * Each kernel does, cell by cell, the IEEE operations of the numpy code it stands in for, in the
  * same order, and setup.py compiles it with -ffp-contract=off (no fused multiply-add): the results
- * are bit-identical to the numpy path. Logarithms and exponentials are not computed here: numpy's
- * SIMD log/exp round differently from libm's, so the Python side takes them with numpy between the
- * kernels. Every array is C-contiguous (the Python side makes sure); cells are flat C-order
- * indices of the (nx, ny, nz) grid.
+ * are bit-identical to the numpy path (tests/test_fastcrit.py compares the bits). Logarithms and
+ * exponentials are not computed here: numpy's SIMD log/exp round differently from libm's, so the
+ * Python side takes them with numpy between the kernels. Every array is C-contiguous (the Python
+ * side makes sure); cells are flat C-order indices of the (nx, ny, nz) grid, N of them.
  *
  * grad(ok, f, m, shape, h, periodic, out, no_stencil, first_order)
  *     The finite differences of gradients.Stencils for the validity mask ok (uint8, N cells) on
  *     the m fields f (m x N float64) into out (m x 3 x N); no_stencil and first_order (uint8, N)
  *     are set to the mask's Stencils.no_stencil and .first_order.
- * stencil_var(ok, s, m, shape, hsq, periodic, kappa, out)
+ * stencil_var(ok, s, m, shape, hsq, periodic, kappa, div, out)
  *     noise._apply_stencil on the masked variances s (m x N) for every axis (out m x 3 x N),
- *     times kappa where kappa != 1.
- * criteria(...)
- *     criteria.evaluate and the per-cell part of compute_criteria (flags, fill of cells with
- *     fewer than two particles) from the logarithms of the entropy denominator.
- * floor_nu(...), interp(...), floor_finish(...)
- *     The cell-by-cell part of noise._floor_cells around numpy's log and exp.
- * theta_floor(q, cell, n_cells, out)
+ *     times kappa where kappa != 1, over div^2 where div (N) is given.
+ * var_inputs(N, unbiased, count, n_v, theta, theta_x, theta_y, theta_z, eps, ok_t, ok_u, s_t, s_u, var_eps)
+ *     The masked cell variances and masks of noise._component_variances.
+ * criteria(N, want, flag_bits, eps_max, c_e, unresolved, ...)
+ *     criteria.evaluate and the per-cell part of compute_criteria (flags, fill of the cells with
+ *     fewer than two particles), from numpy's logarithms of the entropy denominator.
+ * floor_nu(N, lo, hi, ...), interp(x, xp, fp, slopes, inv_step, lo, hi), floor_finish(N, lo, hi, ...)
+ *     The cell-by-cell part of noise._floor_cells, a block of cells at a time, around numpy's
+ *     log and exp.
+ * theta_floor(n, q, cell, n_cells, count, out) -> -1, or the first particle with a bad cell index
  *     io.precision.theta_floor: one pass over the particles.
+ *
+ * The comment above each kernel says which numpy code it follows; the physics (equations, units)
+ * is documented there, with the formula functions.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
