@@ -17,12 +17,12 @@ from .closures import g0_limit, radial_distribution
 from .errors import NeqdiagError
 from .flags import FLAGS, flag_attrs
 from .gradients import masked_gradient
+from .grid import AXES
 
 try:
     from ._ext._fastcrit import criteria as _c_criteria
 except ImportError:  # no compiler at install time: numpy does it
     _c_criteria = None
-from .grid import AXES
 
 __all__ = [
     "CRITERIA",

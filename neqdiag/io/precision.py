@@ -151,12 +151,10 @@ def theta_floor(quantum, cell, n_cells):
 
     >>> float(theta_floor(np.full((2, 3), 1e-6), np.array([0, 0]), 1)[0]) * 12e12
     1.0
-
-    The C kernel (neqdiag/_ext/fastcrit.c) makes the sums in one pass over
-    the particles, in their order and with the operations below, so both
-    paths give the same bits.
     """
-    if _c_theta_floor is not None:
+    # the C kernel (neqdiag/_ext/fastcrit.c) makes the sums below in one pass over the particles,
+    # in their order and with the same operations: the same bits
+    if _c_theta_floor is not None and np.issubdtype(np.asarray(cell).dtype, np.integer):
         q = np.ascontiguousarray(quantum, dtype=np.float64)
         c = np.ascontiguousarray(cell, dtype=np.int64)
         if q.ndim == 2 and q.shape[1] == 3 and c.shape == (q.shape[0],):
