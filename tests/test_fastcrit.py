@@ -224,6 +224,8 @@ def test_floor_fields_match_numpy(numpy_only, shape, periodic, quantile):
             _same_bits(var[k][1], var_ref[k][1], k)
         for k in below_ref:
             _same_bits(below[k], below_ref[k], k)
+    # no gradient criterion asked for: no floor
+    assert _both(numpy_only, lambda: noise.floor_fields(ds, crit, ["I_s_e"], restitution=0.9)) == (({}, {}),) * 2
     # the expected floors (quantile=None) and I_s without a restitution, through noise_floor
     for restitution in (None, 0.7):
         fast, ref = _both(numpy_only, lambda: noise.noise_floor(ds, crit["g0"].values, quantile=quantile,
@@ -304,3 +306,56 @@ def test_theta_floor_matches_numpy(numpy_only):
         precision.theta_floor(q[:3], np.array([0, -1, 2]), 4)
     empty = precision.theta_floor(np.zeros((0, 3)), np.zeros(0, dtype=np.int64), 3)
     assert np.isnan(empty).all() and empty.shape == (3,)
+
+
+_WITHOUT_EXTENSION = r"""
+import sys, importlib.abc, pickle
+
+
+class Block(importlib.abc.MetaPathFinder):  # an install where the extension did not compile
+    def find_spec(self, name, path=None, target=None):
+        if name == "neqdiag._ext._fastcrit":
+            raise ImportError("blocked")
+
+
+sys.meta_path.insert(0, Block())
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import test_fastcrit as t
+from neqdiag import criteria, gradients, noise
+from neqdiag.io import precision
+
+assert gradients._c_grad is None and criteria._c_criteria is None and noise._fastcrit is None
+assert precision._c_theta_floor is None
+ds = t._fields(23, (6, 5, 4), (True, False, True))
+crit = t.nd.compute_criteria(ds, restitution=0.9, criteria=t.CRITERIA)
+floors = noise.floor_fields(ds, crit, t.CRITERIA, restitution=0.9)
+q = np.full((4, 3), 1e-6)
+prec = precision.theta_floor(q, np.array([0, 0, 2, 2]), 3)
+sys.stdout.buffer.write(pickle.dumps((crit, floors, prec)))
+"""
+
+
+def test_without_the_extension(tmp_path):
+    """With the extension missing (no compiler at install time) the package imports and gives the same bits."""
+    import os
+    import pickle
+    import subprocess
+    import sys
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(here)] + sys.path))
+    done = subprocess.run([sys.executable, "-c", _WITHOUT_EXTENSION, here], capture_output=True, env=env, check=True,
+                          timeout=120)
+    crit_ref, (var_ref, below_ref), prec_ref = pickle.loads(done.stdout)
+    ds = _fields(23, (6, 5, 4), (True, False, True))
+    crit = nd.compute_criteria(ds, restitution=0.9, criteria=CRITERIA)
+    var, below = noise.floor_fields(ds, crit, CRITERIA, restitution=0.9)
+    assert crit.identical(crit_ref)
+    for name in crit_ref.data_vars:
+        _same_bits(crit[name].values, crit_ref[name].values, name)
+    for k in var_ref:
+        _same_bits(var[k][1], var_ref[k][1], k)
+    for k in below_ref:
+        _same_bits(below[k], below_ref[k], k)
+    _same_bits(precision.theta_floor(np.full((4, 3), 1e-6), np.array([0, 0, 2, 2]), 3), prec_ref)
