@@ -330,15 +330,15 @@ def _gradients(ds, needs, count, periodic):
     grads, bad_stencil, low_order = {}, np.zeros(shape, bool), np.zeros(shape, bool)
     for field in sorted(needs):
         names = [f"u_{a}" for a in AXES] if field == "u" else [field]
-        values = np.stack([np.asarray(ds.variables[name].values, dtype=np.float64) for name in names])
+        values = [np.asarray(ds.variables[name].values, dtype=np.float64) for name in names]
         own = valid_for[field]
-        ok = np.isfinite(values) if own is None else own & np.isfinite(values)
+        ok = [np.isfinite(v) if own is None else own & np.isfinite(v) for v in values]
         out = np.empty((len(names), 3) + shape)
         # components with the same mask share one pass
         same = all(np.array_equal(ok[0], o) for o in ok[1:])
         groups = [list(range(len(names)))] if same else [[k] for k in range(len(names))]
         for ks in groups:
-            sel = slice(None) if len(ks) == len(names) else slice(ks[0], ks[0] + 1)
+            sel = slice(ks[0], ks[-1] + 1)
             no_stencil, first_order = masked_gradient(ok[ks[0]], values[sel], spacing, periodic, out[sel])
             # the flags count cells valid for the field (all cells, for eps_s)
             bad_stencil |= no_stencil if own is None else own & no_stencil
@@ -496,7 +496,7 @@ def _cells_c(wanted, var, g0, eps_max, grads, bad_stencil, low_order, floor, res
             out[c] = np.empty(shape)
     flags = np.empty(shape, dtype=np.int32)
     g = {k: np.ascontiguousarray(grads[k]) if k in grads else None for k in ("theta", "u", "eps_s")}
-    u = np.stack([flat(var[f"u_{a}"].values) for a in AXES]) if "Kn_vel" in wanted else None
+    u = [flat(var[f"u_{a}"].values) for a in AXES] if "Kn_vel" in wanted else None
     c_e = 1.45 * (1.0 - restitution**2) ** 2  # entropy_inelastic's numerator, as Python computes it
     _c_criteria(size, sum(_WANT_BITS[c] for c in wanted), _C_FLAGS, float(eps_max), c_e,
                 float(UNRESOLVED_FRACTION), count, flat(var["eps_s"].values), flat(var["d_p"].values), theta,

@@ -358,7 +358,7 @@ def masked_gradient(ok, values, spacing, periodic, out):
     Parameters
     ----------
     ok : ndarray of bool, shape (nx, ny, nz)
-    values : ndarray of float64, shape (m, nx, ny, nz)
+    values : ndarray of float64, shape (m, nx, ny, nz), or a sequence of m such fields
     spacing, periodic : sequences of 3
         As :class:`Stencils`.
     out : ndarray of float64, shape (m, 3, nx, ny, nz), C-contiguous
@@ -371,14 +371,14 @@ def masked_gradient(ok, values, spacing, periodic, out):
     ok = np.ascontiguousarray(ok, dtype=bool)
     if _c_grad is None or ok.ndim != 3:
         st = Stencils.all_valid(ok.shape, spacing, periodic) if ok.all() else Stencils(ok, spacing, periodic)
-        st.gradient(values, out=out, zero_invalid=False)
+        st.gradient(np.asarray(values), out=out, zero_invalid=False)
         return st.no_stencil, st.first_order
-    values = np.ascontiguousarray(values, dtype=np.float64)
-    m = values.shape[0]
-    if values.shape[1:] != ok.shape or out.shape != (m, 3) + ok.shape or not out.flags.c_contiguous:
-        raise ValueError(f"values {values.shape} and out {out.shape} do not match the mask {ok.shape}")
+    fields = [np.ascontiguousarray(v, dtype=np.float64) for v in values]  # no copy of contiguous fields
+    m = len(fields)
+    if any(f.shape != ok.shape for f in fields) or out.shape != (m, 3) + ok.shape or not out.flags.c_contiguous:
+        raise ValueError(f"values {[f.shape for f in fields]} and out {out.shape} do not match the mask {ok.shape}")
     no_stencil, first_order = np.empty(ok.shape, bool), np.empty(ok.shape, bool)
-    _c_grad(ok.view(np.uint8), values, m, ok.shape, tuple(float(h) for h in spacing),
+    _c_grad(ok.view(np.uint8), fields, m, ok.shape, tuple(float(h) for h in spacing),
             tuple(bool(p) for p in periodic), out, no_stencil.view(np.uint8), first_order.view(np.uint8))
     return no_stencil, first_order
 

@@ -697,7 +697,7 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
     k = len(rows)
     present = [c for c in FLOOR_CRITERIA if c in wanted]
     has_u = "u_x" in ds and "Kn_vel" in wanted
-    u = np.stack([flat(_values(ds, f"u_{a}")) for a in AXES]) if has_u else None
+    u = [flat(_values(ds, f"u_{a}")) for a in AXES] if has_u else None
     floors = np.empty((len(present), size))
     below = np.empty((len(present), size), dtype=bool) if crit is not None else None
     values = [flat(_values(crit, c)) if crit is not None and c in wanted else None for c in FLOOR_CRITERIA]

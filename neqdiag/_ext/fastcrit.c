@@ -10,7 +10,8 @@
  *
  * grad(ok, f, m, shape, h, periodic, out, no_stencil, first_order)
  *     The finite differences of gradients.Stencils for the validity mask ok (uint8, N cells) on
- *     the m fields f (m x N float64) into out (m x 3 x N); no_stencil and first_order (uint8, N)
+ *     the m fields f (a sequence of m arrays of N float64) into out (m x 3 x N); no_stencil and
+ *     first_order (uint8, N)
  *     are set to the mask's Stencils.no_stencil and .first_order.
  * stencil_var(ok, s, m, shape, hsq, periodic, kappa, div, out)
  *     noise._apply_stencil on the masked variances s (m x N) for every axis (out m x 3 x N),
@@ -79,6 +80,31 @@ static void *get(Bufs *bs, PyObject *o, Py_ssize_t count, Py_ssize_t itemsize, i
 
 #define BAD(p) ((void *)(p) == (void *)-1)
 
+/* A sequence of m arrays of N float64 each into ptr[0 .. m-1] (None allowed when `optional`:
+ * then ptr[0] = NULL); 0, or -1 with an exception set. */
+static int get_seq(Bufs *bs, PyObject *o, Py_ssize_t m, Py_ssize_t N, int optional, const double **ptr,
+                   const char *name) {
+    ptr[0] = NULL;
+    if (o == Py_None && optional) return 0;
+    PyObject *seq = PySequence_Fast(o, name);
+    if (!seq) return -1;
+    if (PySequence_Fast_GET_SIZE(seq) != m) {
+        Py_DECREF(seq);
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd arrays", name, m);
+        return -1;
+    }
+    for (Py_ssize_t j = 0; j < m; j++) {
+        const double *p = get(bs, PySequence_Fast_GET_ITEM(seq, j), N, 8, 0, 0, name);
+        if (BAD(p)) {
+            Py_DECREF(seq);
+            return -1;
+        }
+        ptr[j] = p;
+    }
+    Py_DECREF(seq); /* the buffers held in bs keep the arrays alive */
+    return 0;
+}
+
 typedef struct {
     Py_ssize_t n[3], stride[3], size;
     int periodic[3];
@@ -139,11 +165,13 @@ static inline int stencil_case(const uint8_t *ok, Py_ssize_t i, const Py_ssize_t
     return NO_STENCIL;
 }
 
+#define MAX_FIELDS 16
+
 /* ---- gradients --------------------------------------------------------------------------- */
 
 /* One cell's derivative along an axis for the m fields (the stencil from the mask; off: the
  * offsets of its neighbours), with the flags of gradients.Stencils. */
-static inline void grad_cell(const uint8_t *ok, const double *f, Py_ssize_t m, Py_ssize_t N, Py_ssize_t i,
+static inline void grad_cell(const uint8_t *ok, const double *const *f, Py_ssize_t m, Py_ssize_t N, Py_ssize_t i,
                              const Py_ssize_t *off, double h, double *out, uint8_t *no_stencil,
                              uint8_t *first_order) {
     const double h2 = 2.0 * h;
@@ -151,7 +179,7 @@ static inline void grad_cell(const uint8_t *ok, const double *f, Py_ssize_t m, P
     if (kind == NO_STENCIL) no_stencil[i] = 1;
     if (kind == FORWARD1 || kind == BACKWARD1) first_order[i] = 1;
     for (Py_ssize_t j = 0; j < m; j++) {
-        const double *fj = f + j * N;
+        const double *fj = f[j];
         double r;
         switch (kind) {
         case CENTRAL: r = (fj[i + off[0]] - fj[i + off[1]]) / h2; break;
@@ -171,7 +199,7 @@ static inline void grad_cell(const uint8_t *ok, const double *f, Py_ssize_t m, P
  * wrap, no edge). The central difference is taken over that whole range first (one loop the
  * compiler vectorises), then the cells whose central stencil is not usable, and the two end
  * planes, are redone cell by cell. */
-static int grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const double *f, Py_ssize_t m,
+static int grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const double *const *f, Py_ssize_t m,
                      double *out, uint8_t *no_stencil, uint8_t *first_order) {
     const Py_ssize_t N = g->size, n = g->n[a], s = g->stride[a];
     const double h2 = 2.0 * h;
@@ -188,7 +216,7 @@ static int grad_axis(const Grid *g, int a, double h, const uint8_t *ok, const do
     for (Py_ssize_t first = 0; first < N; first += n * s) {
         const Py_ssize_t lo = first + s, hi = first + (n - 1) * s;
         for (Py_ssize_t j = 0; j < m; j++) {
-            const double *fj = f + j * N;
+            const double *fj = f[j];
             double *oj = out + j * 3 * N;
             for (Py_ssize_t i = lo; i < hi; i++) oj[i] = (fj[i + s] - fj[i - s]) / h2;
         }
@@ -212,10 +240,15 @@ static PyObject *py_grad(PyObject *self, PyObject *args) {
         return NULL;
     Grid g;
     if (parse_grid(shape, periodic, &g) < 0) return NULL;
+    if (m < 1 || m > MAX_FIELDS) {
+        PyErr_SetString(PyExc_ValueError, "grad: 1 to 16 fields");
+        return NULL;
+    }
     Bufs bs = {.n = 0};
     const uint8_t *ok = get(&bs, ok_o, g.size, 1, 0, 0, "ok");
-    const double *f = BAD(ok) ? (void *)-1 : get(&bs, f_o, m * g.size, 8, 0, 0, "f");
-    double *out = BAD(f) ? (void *)-1 : get(&bs, out_o, m * 3 * g.size, 8, 1, 0, "out");
+    const double *f[MAX_FIELDS];
+    double *out = BAD(ok) || get_seq(&bs, f_o, m, g.size, 0, f, "f") < 0
+                      ? (void *)-1 : get(&bs, out_o, m * 3 * g.size, 8, 1, 0, "out");
     uint8_t *ns = BAD(out) ? (void *)-1 : get(&bs, ns_o, g.size, 1, 1, 0, "no_stencil");
     uint8_t *fo = BAD(ns) ? (void *)-1 : get(&bs, fo_o, g.size, 1, 1, 0, "first_order");
     if (BAD(fo)) { release_all(&bs); return NULL; }
@@ -392,7 +425,7 @@ enum { F_EMPTY, F_SINGLE, F_ZERO_THETA, F_UNRESOLVED, F_DENSE, F_NO_STENCIL, F_L
 
 static PyObject *py_criteria(PyObject *self, PyObject *args) {
     /* inputs (N): count, eps, d_p, theta, g0, logn, logt, floor|None, bad_stencil, low_order;
-     * grad_theta (3N)|None, grad_u (9N)|None, grad_eps (3N)|None, u (3N)|None;
+     * grad_theta (3N)|None, grad_u (9N)|None, grad_eps (3N)|None, u (three arrays of N)|None;
      * outputs (N): D, I_s_T, I_s_vel, I_s_e, I_s, Kn_frac, Kn_gran, Kn_vel (each |None), flags (int32) */
     PyObject *o[23], *bits_o;
     Py_ssize_t N;
@@ -412,14 +445,18 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
                                     "I_s_T", "I_s_vel", "I_s_e", "I_s", "Kn_frac", "Kn_gran", "Kn_vel", "flags"};
     static const Py_ssize_t items[23] = {1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 3, 9, 3, 3, 1, 1, 1, 1, 1, 1, 1, 1, 1};
     void *p[23];
+    const double *u[3]; /* the mean velocity: a sequence of three arrays */
     for (int k = 0; k < 23; k++) {
         const Py_ssize_t isz = (k == 8 || k == 9) ? 1 : (k == 22 ? 4 : 8);
         const int optional = k == 7 || (k >= 10 && k <= 21);
-        p[k] = get(&bs, o[k], items[k] * N, isz, k >= 14, optional, names[k]);
+        if (k == 13)
+            p[k] = get_seq(&bs, o[k], 3, N, 1, u, names[k]) < 0 ? (void *)-1 : NULL;
+        else
+            p[k] = get(&bs, o[k], items[k] * N, isz, k >= 14, optional, names[k]);
         if (BAD(p[k])) { release_all(&bs); return NULL; }
     }
     const double *count = p[0], *eps = p[1], *d_p = p[2], *theta = p[3], *g0 = p[4], *logn = p[5], *logt = p[6],
-                 *floor_ = p[7], *gT = p[10], *gU = p[11], *gE = p[12], *u = p[13];
+                 *floor_ = p[7], *gT = p[10], *gU = p[11], *gE = p[12];
     const uint8_t *bad = p[8], *low = p[9];
     double *D = p[14], *IsT = p[15], *IsV = p[16], *IsE = p[17], *Is = p[18], *KnF = p[19], *KnG = p[20],
            *KnV = p[21];
@@ -427,7 +464,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
     const int any_is = want & (W_IS | W_IST | W_ISV | W_ISE);
     if ((any_is && !D) || ((want & (W_IS | W_IST)) && (!IsT || !gT)) || ((want & (W_IS | W_ISV)) && (!IsV || !gU)) ||
         ((want & (W_IS | W_ISE)) && !IsE) || ((want & W_IS) && !Is) || ((want & W_KNF) && (!KnF || !gE)) ||
-        ((want & W_KNG) && (!KnG || !gT)) || ((want & W_KNV) && (!KnV || !gU || !u))) {
+        ((want & W_KNG) && (!KnG || !gT)) || ((want & W_KNV) && (!KnV || !gU || !u[0]))) {
         release_all(&bs);
         PyErr_SetString(PyExc_ValueError, "criteria: an array the selection needs is missing");
         return NULL;
@@ -505,7 +542,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
             double q = gu[0] * gu[0];
             for (int k = 1; k < 9; k++) q += gu[k * N] * gu[k * N];
             const double gnorm = sqrt(q);
-            const double ux = u[i], uy = u[N + i], uz = u[2 * N + i];
+            const double ux = u[0][i], uy = u[1][i], uz = u[2][i];
             const double speed = sqrt(ux * ux + uy * uy + uz * uz);
             double kn = d * gnorm / (SQRT2_6 * g * e * speed);
             if (speed == 0 && isfinite(gnorm)) kn = INFINITY;
@@ -792,14 +829,18 @@ static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
                                     "floors", "below"};
     Bufs bs = {.n = 0};
     void *p[20];
+    const double *u[3];
     for (int q = 0; q < 20; q++) {
         const Py_ssize_t count = q <= 5 ? (q == 5 ? 3 : k) * B : (q == 11 ? 3 : (q >= 18 ? nwant : 1)) * N;
         const int optional = q <= 2 || q == 4 || q == 11 || (q >= 12 && q <= 17) || q == 19;
-        p[q] = get(&bs, o[q], count, (q == 4 || q == 19) ? 1 : 8, q >= 18, optional, names[q]);
+        if (q == 11) /* the mean velocity: a sequence of three arrays */
+            p[q] = get_seq(&bs, o[q], 3, N, 1, u, names[q]) < 0 ? (void *)-1 : NULL;
+        else
+            p[q] = get(&bs, o[q], count, (q == 4 || q == 19) ? 1 : 8, q >= 18, optional, names[q]);
         if (BAD(p[q])) { release_all(&bs); return NULL; }
     }
     const double *x = p[0], *nuc = p[1], *nu1 = p[2], *mean = p[3], *coef = p[5], *count = p[6], *eps = p[7],
-                 *d_p = p[8], *theta = p[9], *g0 = p[10], *u = p[11];
+                 *d_p = p[8], *theta = p[9], *g0 = p[10];
     const uint8_t *other = p[4];
     const double *crit[6] = {p[12], p[13], p[14], p[15], p[16], p[17]};
     double *floors = p[18];
@@ -810,7 +851,7 @@ static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
     int fail = x && (!nuc || !nu1 || !other);
     for (int c = 0; c < 6; c++)
         if (want >> c & 1) fail |= row_of[form[c]] < 0 || (below && !crit[c]);
-    fail |= (want & 32) && has_u && !u;
+    fail |= (want & 32) && has_u && !u[0];
     if (fail) {
         release_all(&bs);
         PyErr_SetString(PyExc_ValueError, "floor_finish: an input the selection needs is missing");
@@ -849,7 +890,7 @@ static PyObject *py_floor_finish(PyObject *self, PyObject *args) {
             default: {                                                       /* knudsen_vel */
                 double speed = NAN;
                 if (has_u) {
-                    const double ux = u[i], uy = u[N + i], uz = u[2 * N + i];
+                    const double ux = u[0][i], uy = u[1][i], uz = u[2][i];
                     speed = sqrt(ux * ux + uy * uy + uz * uz);
                 }
                 f = d * sqrt(qf) / (SQRT2_6 * g * e * speed);
