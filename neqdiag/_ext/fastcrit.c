@@ -795,7 +795,8 @@ static PyObject *py_interp(PyObject *self, PyObject *args) {
 
 /* floor_finish(N, lo, hi, want, has_u, c_e, rows, x, nuc, nu1, mean, other, coef, count, eps, d_p, theta, g0,
  *              u, I_s, I_s_T, I_s_vel, Kn_frac, Kn_gran, Kn_vel, floors, below)
- * For the cells lo .. hi - 1 (x .. coef: floor_nu's block, the rest all N cells per row), the floors
+ * For the cells lo .. hi - 1 (x .. coef: floor_nu's block, the rest all N cells per row; u: three
+ * arrays or None, without velocities), the floors
  * of noise._floor_cells for the criteria in `want` (bits in the order of
  * noise.FLOOR_CRITERIA; floors holds one row per wanted criterion, in that order). The quantile
  * of each form in `rows` (floor_nu's rows) is noise._quantile's (x nuc) (mean / nu1), x being
