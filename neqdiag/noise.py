@@ -589,9 +589,10 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
 def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=None):
     """:func:`noise_floor` of the criteria in ``wanted`` only (I_s only with ``restitution``).
 
-    With ``crit`` (the criteria Dataset), the C path returns (floors, below)
+    With ``crit`` (the criteria Dataset) the C path returns (floors, below)
     as :func:`floor_fields` needs them, floors NaN where fewer than two
-    particles; without the C extension the result is the plain dict.
+    particles; the numpy path (no C extension, or an infinite shear
+    variance) always returns the plain dict.
     """
     if positions not in POSITIONS:
         raise NeqdiagError(f"unknown positions statistics {positions!r}; expected one of {', '.join(POSITIONS)}")
