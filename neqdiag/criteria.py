@@ -13,6 +13,7 @@ value depends on the unit system; it is defined here in SI as in the seed.
 import numpy as np
 import xarray as xr
 
+from ._ext import scratch
 from .closures import g0_limit, radial_distribution
 from .errors import NeqdiagError
 from .flags import FLAGS, flag_attrs
@@ -333,7 +334,7 @@ def _gradients(ds, needs, count, periodic):
         values = [np.asarray(ds.variables[name].values, dtype=np.float64) for name in names]
         own = valid_for[field]
         ok = [np.isfinite(v) if own is None else own & np.isfinite(v) for v in values]
-        out = np.empty((len(names), 3) + shape)
+        out = scratch(f"grad_{field}", (len(names), 3) + shape)  # used inside compute_criteria only
         # components with the same mask share one pass
         same = all(np.array_equal(ok[0], o) for o in ok[1:])
         groups = [list(range(len(names)))] if same else [[k] for k in range(len(names))]

@@ -61,6 +61,7 @@ from scipy import special
 
 from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
                        knudsen_frac, knudsen_gran, knudsen_vel)
+from ._ext import scratch
 from .errors import NeqdiagError
 from .grid import AXES
 
@@ -399,8 +400,12 @@ def _masked(var, valid):
     return s
 
 
-def _component_variances(ds, kappa, positions="poisson"):
-    """Per-component gradient variances of ln theta (3), u (9) and eps_s (3)."""
+def _component_variances(ds, kappa, positions="poisson", work=False):
+    """Per-component gradient variances of ln theta (3), u (9) and eps_s (3).
+
+    ``work``: the C path may return work arrays (:func:`neqdiag._ext.scratch`)
+    that the next call overwrites, for a caller that drops them before.
+    """
     h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
     periodic = [bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0)))]
     N = _values(ds, "count")
@@ -411,7 +416,7 @@ def _component_variances(ds, kappa, positions="poisson"):
     centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
     Nv = _values(ds, "n_eff") if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
     if _fastcrit is not None:
-        return _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased)
+        return _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work)
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
@@ -447,7 +452,7 @@ def _component_variances(ds, kappa, positions="poisson"):
     return v_t, v_u, v_e
 
 
-def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased):
+def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work=False):
     """:func:`_component_variances` in the C kernels: the same operations cell by cell.
 
     One pass makes the masked cell variances and the masks, then one pass
@@ -459,14 +464,15 @@ def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbi
     size = math.prod(shape)
     th = [flat(_values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta) for a in AXES]
     theta, eps = flat(theta), flat(_values(ds, "eps_s"))
-    ok_t, ok_u = np.empty(shape, bool), np.empty(shape, bool)
-    s_t, s_u, var_eps = np.empty(shape), np.empty((3,) + shape), np.empty(shape)
+    ok_t, ok_u = scratch("noise_ok_t", shape, bool), scratch("noise_ok_u", shape, bool)
+    s_t, s_u, var_eps = scratch("noise_s_t", shape), scratch("noise_s_u", (3,) + shape), scratch("noise_s_e", shape)
     _fastcrit.var_inputs(size, bool(unbiased), flat(N), flat(Nv), theta, *th, eps, ok_t.view(np.uint8),
                          ok_u.view(np.uint8), s_t, s_u, var_eps)
     if positions == "hard_sphere":
         with np.errstate(invalid="ignore", over="ignore"):
             var_eps = var_eps * structure_factor(eps.reshape(shape))
-    v_t, v_u, v_e = np.empty((3,) + shape), np.empty((3, 3) + shape), np.empty((3,) + shape)
+    new = scratch if work else (lambda name, shp: np.empty(shp))
+    v_t, v_u, v_e = new("noise_v_t", (3,) + shape), new("noise_v_u", (3, 3) + shape), new("noise_v_e", (3,) + shape)
     every = np.ones(shape, bool)  # every cell holds an eps_s
     for k, ok, s, v, div in (("theta", ok_t, s_t[None], v_t[None], theta), ("u", ok_u, s_u, v_u, None),
                              ("eps_s", every, var_eps[None], v_e[None], None)):
@@ -599,7 +605,7 @@ def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=N
     if kappa is None:
         kappa = method_kappa(ds)
     wanted = tuple(c for c in FLOOR_CRITERIA if c in wanted and (c != "I_s" or restitution is not None))
-    v_t, v_u, v_e = _component_variances(ds, kappa, positions)
+    v_t, v_u, v_e = _component_variances(ds, kappa, positions, work=True)  # dropped before the next call
     if _fastcrit is not None:
         fast = _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit)
         if fast is not None:
