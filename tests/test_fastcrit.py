@@ -359,3 +359,33 @@ def test_without_the_extension(tmp_path):
     for k in below_ref:
         _same_bits(below[k], below_ref[k], k)
     _same_bits(precision.theta_floor(np.full((4, 3), 1e-6), np.array([0, 0, 2, 2]), 3), prec_ref)
+
+
+def test_results_do_not_share_work_memory():
+    """The work arrays kept between frames never leak into results: a second frame leaves the first's alone."""
+    a, b = _fields(29, (6, 5, 4), (True, False, True)), _fields(31, (6, 5, 4), (True, False, True))
+    crit = nd.compute_criteria(a, restitution=0.9, criteria=CRITERIA)
+    var, below = noise.floor_fields(a, crit, CRITERIA, restitution=0.9)
+    floors = noise.noise_floor(a, crit["g0"].values, quantile=0.95, restitution=0.9)
+    kept = ({k: crit[k].values.copy() for k in crit.data_vars}, {k: v[1].copy() for k, v in var.items()},
+            {k: v.copy() for k, v in below.items()}, {k: v.copy() for k, v in floors.items()})
+    crit_b = nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA)
+    noise.floor_fields(b, crit_b, CRITERIA, restitution=0.9)
+    noise.noise_floor(b, crit_b["g0"].values, quantile=0.95, restitution=0.9)
+    now = ({k: crit[k].values for k in crit.data_vars}, {k: v[1] for k, v in var.items()}, below, floors)
+    for before, after in zip(kept, now):
+        for k in before:
+            _same_bits(after[k], before[k], k)
+
+
+def test_scratch_is_kept_per_name_and_bounded(monkeypatch):
+    """The same name and shape give the same array back; another shape, or past the limit, a fresh one."""
+    from neqdiag import _ext
+
+    first = _ext.scratch("test_a", (4, 5))
+    assert _ext.scratch("test_a", (4, 5)) is first
+    assert _ext.scratch("test_a", (5, 4)) is not first
+    assert _ext.scratch("test_a", (4, 5), np.int32).dtype == np.int32
+    monkeypatch.setattr(_ext, "SCRATCH_MAX", 0)
+    big = _ext.scratch("test_b", (1000,))
+    assert _ext.scratch("test_b", (1000,)) is not big  # not kept: over the limit
