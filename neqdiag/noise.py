@@ -61,8 +61,14 @@ from scipy import special
 
 from .criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
                        knudsen_frac, knudsen_gran, knudsen_vel)
+from ._ext import scratch
 from .errors import NeqdiagError
 from .grid import AXES
+
+try:
+    from ._ext import _fastcrit
+except ImportError:  # no compiler at install time: numpy does it
+    _fastcrit = None
 
 __all__ = ["noise_floor", "floor_fields", "structure_factor", "calibrate", "method_kappa", "POSITIONS",
            "FLOOR_QUANTILE", "FLOOR_CRITERIA"]
@@ -394,8 +400,12 @@ def _masked(var, valid):
     return s
 
 
-def _component_variances(ds, kappa, positions="poisson"):
-    """Per-component gradient variances of ln theta (3), u (9) and eps_s (3)."""
+def _component_variances(ds, kappa, positions="poisson", work=False):
+    """Per-component gradient variances of ln theta (3), u (9) and eps_s (3).
+
+    ``work``: the C path may return work arrays (:func:`neqdiag._ext.scratch`)
+    that the next call overwrites, for a caller that drops them before.
+    """
     h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
     periodic = [bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0)))]
     N = _values(ds, "count")
@@ -405,6 +415,8 @@ def _component_variances(ds, kappa, positions="poisson"):
     # the calibrated kappa of the other mappings assumes number weights)
     centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
     Nv = _values(ds, "n_eff") if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
+    if _fastcrit is not None:
+        return _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work)
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
@@ -438,6 +450,61 @@ def _component_variances(ds, kappa, positions="poisson"):
     with np.errstate(divide="ignore", invalid="ignore"):
         v_t /= theta**2
     return v_t, v_u, v_e
+
+
+def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work=False):
+    """:func:`_component_variances` in the C kernels: the same operations cell by cell.
+
+    One pass makes the masked cell variances and the masks, then one pass
+    per field (all its components) the stencil variances of the three axes,
+    times kappa (and over theta^2 for ln theta).
+    """
+    shape = N.shape
+    flat = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), shape)).reshape(-1)
+    size = math.prod(shape)
+    th = [flat(_values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta) for a in AXES]
+    theta, eps = flat(theta), flat(_values(ds, "eps_s"))
+    ok_t, ok_u = scratch("noise_ok_t", shape, bool), scratch("noise_ok_u", shape, bool)
+    s_t, s_u, var_eps = scratch("noise_s_t", shape), scratch("noise_s_u", (3,) + shape), scratch("noise_s_e", shape)
+    _fastcrit.var_inputs(size, bool(unbiased), flat(N), flat(Nv), theta, *th, eps, ok_t.view(np.uint8),
+                         ok_u.view(np.uint8), s_t, s_u, var_eps)
+    if positions == "hard_sphere":
+        with np.errstate(invalid="ignore", over="ignore"):
+            var_eps = var_eps * structure_factor(eps.reshape(shape))
+    new = scratch if work else (lambda name, shp: np.empty(shp))
+    v_t, v_u, v_e = new("noise_v_t", (3,) + shape), new("noise_v_u", (3, 3) + shape), new("noise_v_e", (3,) + shape)
+    every = np.ones(shape, bool)  # every cell holds an eps_s
+    for k, ok, s, v, div in (("theta", ok_t, s_t[None], v_t[None], theta), ("u", ok_u, s_u, v_u, None),
+                             ("eps_s", every, var_eps[None], v_e[None], None)):
+        _stencil_variances_c(ok, s, v, kappa[k], h, periodic, div)
+    return v_t, v_u, v_e
+
+
+def _stencil_variances_c(ok, s, v, kappa, h, periodic, div=None):
+    """Stencil variances of the masked variances ``s`` (m, ...) of m fields sharing the mask ``ok``.
+
+    ``v`` (m, 3, ...) receives them along the three spatial axes (the last
+    three of ``ok``), times ``kappa``, divided by ``div``^2 if given. The
+    kernel performs the operations of :func:`_apply_stencil` cell by cell,
+    reading the stencil case of each cell off the mask as it goes; a leading
+    frame axis is done frame by frame.
+    """
+    grid = ok.shape[-3:]
+    hsq = tuple(float(h[j] ** 2) for j in range(3))  # as _apply_stencil takes h**2
+    per = tuple(bool(p) for p in periodic)
+    m = s.shape[0]
+    okf = np.ascontiguousarray(ok, dtype=bool).reshape((-1,) + grid)
+    frames = okf.shape[0]
+    if frames == 1:
+        _fastcrit.stencil_var(okf[0].view(np.uint8), s, m, grid, hsq, per, float(kappa), div, v)
+        return
+    sf = np.ascontiguousarray(np.moveaxis(s.reshape((m, frames) + grid), 1, 0))
+    df = None if div is None else div.reshape((frames, -1))
+    vf = np.empty((frames, m, 3) + grid)
+    for f in range(frames):
+        _fastcrit.stencil_var(okf[f].view(np.uint8), sf[f], m, grid, hsq, per, float(kappa),
+                              None if df is None else df[f], vf[f])
+    v[...] = np.moveaxis(vf, 0, 2).reshape(v.shape)
 
 
 def _diag_form(v):
@@ -525,14 +592,24 @@ def noise_floor(ds, g0, *, quantile=None, restitution=None, kappa=None, position
     return _noise_floor(ds, g0, quantile, restitution, kappa, positions, FLOOR_CRITERIA)
 
 
-def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted):
-    """:func:`noise_floor` of the criteria in ``wanted`` only (I_s only with ``restitution``)."""
+def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=None):
+    """:func:`noise_floor` of the criteria in ``wanted`` only (I_s only with ``restitution``).
+
+    With ``crit`` (the criteria Dataset) the C path returns (floors, below)
+    as :func:`floor_fields` needs them, floors NaN where fewer than two
+    particles; the numpy path (no C extension, or an infinite shear
+    variance) always returns the plain dict.
+    """
     if positions not in POSITIONS:
         raise NeqdiagError(f"unknown positions statistics {positions!r}; expected one of {', '.join(POSITIONS)}")
     if kappa is None:
         kappa = method_kappa(ds)
     wanted = tuple(c for c in FLOOR_CRITERIA if c in wanted and (c != "I_s" or restitution is not None))
-    v_t, v_u, v_e = _component_variances(ds, kappa, positions)
+    v_t, v_u, v_e = _component_variances(ds, kappa, positions, work=True)  # dropped before the next call
+    if _fastcrit is not None:
+        fast = _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit)
+        if fast is not None:
+            return fast
     shape = v_t.shape[1:]
     size = math.prod(shape)
     v_u = v_u.reshape((9, size))
@@ -593,6 +670,80 @@ def _floor_cells(c, quantile, restitution, wanted):
             mI, varI = cT * mT + cW * mW, cT**2 * varT + cW**2 * varW
             out["I_s"] = entropy_inelastic(restitution, D) + pick(mI, varI)
     return out
+
+
+_FLOOR_BLOCK = 8192  # cells per block of the C floor kernels: their temporaries (64 kB a row) stay in cache
+
+# the quadratic forms of the C kernels (fastcrit.c Q_*), and the one each criterion takes the quantile of
+_Q_ROWS = ("T", "W", "E", "U", "I")
+_FLOOR_ORDER = ("I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel", "I_s")
+_Q_OF = {"I_s_T": "T", "Kn_gran": "T", "I_s_vel": "W", "Kn_frac": "E", "Kn_vel": "U", "I_s": "I"}
+
+
+def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
+    """:func:`_floor_cells` on the whole grid in the C kernels (None: leave it to numpy).
+
+    The kernels perform _floor_cells' operations cell by cell in the same
+    order; the logarithms and exponentials (of the denominator and of
+    :func:`chi2_ppf_fast`) are numpy's, taken between the kernels, and the
+    cells that :func:`_quantile` hands to its reference get the reference
+    here too. Numpy keeps the rare grids where a shear variance is infinite
+    (there :func:`_shear_variance` asks einsum). With ``crit`` the floors
+    come back masked (NaN where fewer than two particles) with the
+    below-floor masks, as :func:`floor_fields` returns them.
+    """
+    shape = v_t.shape[1:]
+    size = math.prod(shape)
+    flat = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), shape)).reshape(-1)
+    v_u = v_u.reshape((9, size))
+    mW = np.tensordot(np.diag(_A_SHEAR), v_u, axes=1)  # BLAS, as _noise_floor takes it
+    eps, d_p, theta, n = (flat(_values(ds, k)) for k in ("eps_s", "d_p", "theta", "n"))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logn, logt = np.log(np.where(n > 0, n, np.nan)), np.log(2.0 * np.pi * theta)  # entropy_denominator's
+    rows = sorted({_Q_ROWS.index(_Q_OF[c]) for c in wanted})
+    k = len(rows)
+    present = [c for c in FLOOR_CRITERIA if c in wanted]
+    has_u = "u_x" in ds and "Kn_vel" in wanted
+    u = [flat(_values(ds, f"u_{a}")) for a in AXES] if has_u else None
+    floors = np.empty((len(present), size))
+    below = np.empty((len(present), size), dtype=bool) if crit is not None else None
+    values = [flat(_values(crit, c)) if crit is not None and c in wanted else None for c in FLOOR_CRITERIA]
+    c_e = 1.45 * (1.0 - restitution**2) ** 2 if restitution is not None else 0.0  # entropy_inelastic's numerator
+    want = sum(1 << j for j, c in enumerate(FLOOR_CRITERIA) if c in wanted)
+    fixed = (v_t.reshape((3, size)), v_u, v_e.reshape((3, size)), np.ascontiguousarray(mW), eps, d_p, theta,
+             flat(g0), logn, logt)
+    count = flat(_values(ds, "count")) if crit is not None else theta  # finish reads it only with crit
+    # block by block: the temporaries stay in cache, and come from the same memory block after block
+    step = min(size, _FLOOR_BLOCK) or 1
+    work = {name: np.empty(rows_ * step, dtype=dt) for name, rows_, dt in
+            (("coef", 3, float), ("mean", k, float), ("var", k, float), ("nu1", k, float), ("nuc", k, float),
+             ("x", k, float), ("other", k, np.uint8))}
+    for lo in range(0, size, step):
+        hi = min(lo + step, size)
+        blk = {name: w[: w.size // step * (hi - lo)].reshape((-1, hi - lo)) for name, w in work.items()}
+        nu1, nuc, other = (None,) * 3 if quantile is None else (blk["nu1"], blk["nuc"], blk["other"])
+        if _fastcrit.floor_nu(size, lo, hi, rows, _SHEAR_TERMS, *fixed, blk["coef"], blk["mean"], blk["var"], nu1, nuc,
+                              other):
+            return None  # an infinite shear variance
+        x = None
+        if quantile is not None:  # chi2_ppf_fast: numpy's log and exp around the interpolation
+            lognu, table, slopes, inv_step = _chi2_interp(float(quantile))
+            x = np.log(nuc, out=blk["x"])
+            _fastcrit.interp(x, lognu, table, slopes, inv_step, lognu[0], lognu[-1])  # in place
+            np.exp(x, out=x)
+            at = np.flatnonzero(other)
+            if at.size:
+                with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+                    x.reshape(-1)[at] = _quantile_reference(blk["mean"].reshape(-1)[at], blk["var"].reshape(-1)[at],
+                                                            quantile)
+        _fastcrit.floor_finish(size, lo, hi, want, has_u, c_e, rows, x, nuc, nu1, blk["mean"], other, blk["coef"],
+                               count, eps, d_p, theta, fixed[7], u, *values, floors,
+                               None if below is None else below.view(np.uint8))
+    order = [c for c in _FLOOR_ORDER if c in present]  # the order of _floor_cells' dict
+    out = {c: floors[present.index(c)].reshape(shape) for c in order}
+    if crit is None:
+        return out
+    return out, {c: below[present.index(c)].reshape(shape) for c in order}
 
 
 def method_kappa(ds):
@@ -665,19 +816,23 @@ def floor_fields(fields, crit, wanted, *, restitution, quantile=FLOOR_QUANTILE, 
     does not exceed the floor. Cells with fewer than two particles are left
     to their own flags.
     """
-    floors = _noise_floor(fields, _values(crit, "g0"), quantile, restitution, kappa, positions, wanted)
+    floors = _noise_floor(fields, _values(crit, "g0"), quantile, restitution, kappa, positions, wanted, crit)
     count = _values(fields, "count")
+    masked, masks = floors if isinstance(floors, tuple) else (None, None)  # the C path did the masking
     variables, below = {}, {}
     for c in wanted:
         if c not in FLOOR_CRITERIA:
             continue
-        f = floors[c]
-        v = _values(crit, c)
-        with np.errstate(invalid="ignore"):
-            below[c] = (count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)
+        if masked is not None:
+            below[c] = masks[c]
+        else:
+            f = floors[c]
+            v = _values(crit, c)
+            with np.errstate(invalid="ignore"):
+                below[c] = (count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)
         attrs = {"units": "1", "long_name": f"{quantile:.0%} noise level of {c}: what an equilibrium sample "
                                             "with the same cell counts, fields and mapping exceeds by "
                                             f"noise alone in {1 - quantile:.0%} of cells",
                  "quantile": float(quantile)}
-        variables[f"{c}_floor"] = (AXES, np.where(count >= 2, f, np.nan), attrs)
+        variables[f"{c}_floor"] = (AXES, np.where(count >= 2, f, np.nan) if masked is None else masked[c], attrs)
     return variables, below
