@@ -188,7 +188,9 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None):
         if count is not None:
             frames = itertools.islice(frames, count)
         out = []
-        for k, snap in enumerate(frames):
+        k = -1
+        for snap in frames:  # not enumerate: its result tuple would keep the last snapshot alive
+            k += 1  # while the next one is read
             _check_box(snap, grid, start + k)
             out.append((analyze_frame(snap, grid, **opts), snap.time, snap.timestep))
             del snap

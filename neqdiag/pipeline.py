@@ -175,7 +175,9 @@ def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True):
     source = ReadAhead(snapshots) if read_ahead else iter(snapshots)
     try:
         grid = None
-        for k, snap in enumerate(source):
+        k = -1
+        for snap in source:  # not enumerate: its reused result tuple keeps the previous snapshot
+            k += 1  # alive while the next one is read (two frames of particles in memory at once)
             if grid is None:
                 grid = _grid_for(snap, cells, bounds)
             else:
