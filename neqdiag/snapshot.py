@@ -1,5 +1,6 @@
 """The particle state of one frame, in SI units."""
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +27,19 @@ def _all_finite(arr):
         if np.isfinite(np.sum(arr)):
             return True
     return bool(np.isfinite(arr).all())
+
+
+def _extremes(arr):
+    """(smallest, largest) value of a non-empty array, both finite only if every value is.
+
+    numpy's min and max propagate NaN, and an infinity is an extreme: two passes give both
+    the finiteness test and the bounds the other checks need.
+    """
+    return float(arr.min()), float(arr.max())
+
+
+def _finite_pair(lo_hi):
+    return math.isfinite(lo_hi[0]) and math.isfinite(lo_hi[1])
 
 
 def _as_array(name, value, shape):
@@ -113,24 +127,34 @@ class Snapshot:
         self._validate()
 
     def _validate(self):
-        # Each check first runs as one reduction (a sum is finite only if every term is; a bound on
-        # the extremes bounds every value) and only on failure as the element-wise test that
-        # finds the first offending particle: valid frames, the usual case, cost a few passes.
+        # Each check first runs on the extremes of the arrays (two reductions each: min and max
+        # are finite only if every value is, and they bound every value) or one sum, and only on
+        # failure as the element-wise test that finds the first offending particle: valid
+        # frames, the usual case, cost a few passes. The checks and their order (which error a
+        # frame with several faults gets) are those of the element-wise tests.
         where = f" in {self.source}" if self.source else ""
+        ext = {}
         for name in ("positions", "velocities", "diameters", "masses", "omegas"):
             arr = getattr(self, name)
-            if arr is not None and not _all_finite(arr):
+            if arr is None or not arr.size:
+                continue
+            if name == "omegas":  # no bound needed: one sum
+                ok = _all_finite(arr)
+            else:
+                ext[name] = _extremes(arr)
+                ok = _finite_pair(ext[name])
+            if not ok:
                 bad = int(np.argwhere(~np.isfinite(arr.reshape(len(arr), -1)))[0, 0])
                 raise NeqdiagError(f"non-finite {name}{where} (first at particle index {bad})")
-        if len(self.diameters) and not self.diameters.min() > 0:
+        if "diameters" in ext and not ext["diameters"][0] > 0:
             bad = int(np.argmax(self.diameters <= 0))
             raise NeqdiagError(
                 f"diameters must be positive{where}; particle index {bad} has "
                 f"{float(self.diameters[bad])!r}"
             )
-        self._validate_speed(where)
+        self._validate_speed(where, ext.get("velocities"))
         # pi d^3 / 6 is finite for every d below 1e100 m (the cube is 1e300): test the largest only
-        if len(self.diameters) and not self.diameters.max() < 1e100:
+        if "diameters" in ext and not ext["diameters"][1] < 1e100:
             with np.errstate(over="ignore"):
                 finite_volume = np.isfinite(self.volumes)
             if not np.all(finite_volume):
@@ -151,15 +175,18 @@ class Snapshot:
             volume = float(np.prod(length))
         if not np.isfinite(volume):
             raise NeqdiagError(f"box volume overflows double precision{where}: {self.box.tolist()}")
-        self._validate_periodic(where, length)
+        self._validate_periodic(where, length, ext.get("positions"))
+        if "masses" in ext and not ext["masses"][0] > 0:
+            raise NeqdiagError(f"masses must be positive{where}")
 
-    def _validate_speed(self, where):
+    def _validate_speed(self, where, extremes=None):
         """Refuse speeds at or above the speed of light (a unit or column mistake)."""
         v = self.velocities
         if not len(v):
             return
+        lo, hi = extremes if extremes is not None else _extremes(v)
         # |v| <= sqrt(3) max|v_i|: below c / 2 for the largest component, every speed is below c
-        if max(-float(v.min()), float(v.max())) < 0.5 * SPEED_OF_LIGHT:
+        if max(-lo, hi) < 0.5 * SPEED_OF_LIGHT:
             return
         with np.errstate(over="ignore"):
             speed2 = np.einsum("ij,ij->i", v, v)
@@ -169,10 +196,20 @@ class Snapshot:
                 f"velocity of particle index {bad}{where} is {v[bad].tolist()} m/s, at or above the "
                 "speed of light: not a velocity (wrong units?)")
 
-    def _validate_periodic(self, where, length):
+    def _validate_periodic(self, where, length, extremes=None):
         """Refuse periodic coordinates so far out that wrapping them into the box loses every digit."""
+        if self.n_particles == 0 or not any(self.periodic):
+            return
+        if extremes is not None:
+            # every coordinate lies within the extremes of all three columns: where those are within
+            # reach of a periodic axis's lower bound, so is each coordinate along it
+            lo_all, hi_all = extremes
+            with np.errstate(over="ignore"):
+                if all(max(abs(lo_all - self.box[a, 0]), abs(hi_all - self.box[a, 0]))
+                       <= MAX_PERIODIC_IMAGES * length[a] for a in range(3) if self.periodic[a]):
+                    return
         for a in range(3):
-            if not self.periodic[a] or self.n_particles == 0:
+            if not self.periodic[a]:
                 continue
             col = self.positions[:, a]
             lo, reach = self.box[a, 0], MAX_PERIODIC_IMAGES * length[a]
@@ -185,8 +222,6 @@ class Snapshot:
                 raise NeqdiagError(
                     f"{'xyz'[a]} = {float(self.positions[bad, a]):.6g} m (particle index {bad}{where}) lies more "
                     f"than {MAX_PERIODIC_IMAGES:.0e} box lengths from the periodic box: not a position")
-        if self.masses is not None and len(self.masses) and not self.masses.min() > 0:
-            raise NeqdiagError(f"masses must be positive{where}")
 
     @property
     def n_particles(self):

@@ -24,6 +24,7 @@ Files from other writers (MDAnalysis, LAMMPS ``dump h5md``) need not carry
 a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
 """
 
+import os
 import warnings
 
 import numpy as np
@@ -83,69 +84,94 @@ class _Element:
     ``steps`` is None for a time-independent element (a plain dataset).
     """
 
-    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw")
+    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_chunks")
 
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
         self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
-        self._where, self._small, self._raw = None, None, None
+        self._where, self._small, self._raw, self._chunks = None, None, None, None
 
-    def rows(self, j, rows, raw=None):
-        """``value[j, :rows]`` of a per-particle dataset [frame][slot](...) into a fresh array.
+    def rows(self, j, rows, raw=None, out=None):
+        """``value[j, :rows]`` of a per-particle dataset [frame][slot](...), into ``out`` or a fresh array.
 
-        Uncompressed data are copied from a map of the file where they lie (``raw``: the
-        file's descriptor and HDF5 name); anything else is a hyperslab read straight into the
+        Uncompressed data are read from the file where they lie (``raw``: the file's
+        descriptor and HDF5 name); anything else is a hyperslab read straight into the
         output through the low-level API (no h5py selection objects, no copy after).
         """
         import h5py
 
-        out = np.empty((rows, *self.shape[2:]), self.dtype)
-        if out.size and not (raw is not None and self._copy_raw(raw, j, out)):
+        if out is None:
+            out = np.empty((rows, *self.shape[2:]), self.dtype)
+        if out.size and not (raw is not None and self._read_raw(raw, j, out)):
             dsid = self.value.id
             space = dsid.get_space()
             space.select_hyperslab((j,) + (0,) * (len(self.shape) - 1), (1, *out.shape))
             dsid.read(h5py.h5s.create_simple(out.shape), space, out)
         return out
 
-    def _copy_raw(self, raw, j, out):
-        """Copy the rows of sample ``j`` from the file's bytes into ``out``; False where HDF5 must read.
+    def _read_raw(self, raw, j, out):
+        """Read the rows of sample ``j`` from the file's bytes into ``out``; False where HDF5 must read.
 
         A frame of uncompressed values is a run of bytes in the file (contiguous layout) or
-        one run per chunk; copying them from a map of the file skips HDF5's read path, which
-        costs about twice as long for the same bytes. The bytes are the values HDF5 would
-        return, since the array has the dataset's own type (byte order included).
+        one run per chunk; reading them with ``pread`` skips HDF5's read path, which costs
+        about twice as long for the same bytes, and a map's page faults. The bytes are the
+        values HDF5 would return, since the array has the dataset's own type (byte order
+        included). A file that ends before them (cut short, or rewritten, while read) raises
+        :class:`_CutShort`: a read, unlike a map, meets the end of the file without a signal.
         """
-        import mmap
-
         fd, home = raw
         if self._raw is None:
             self._raw = _raw_layout(self.value, home)
         if not self._raw:
             return False
+        runs = self._runs(j, out)
+        if runs is None:
+            return False
+        dst = out.reshape(-1).view(np.uint8)
+        for at, to, n in runs:
+            if not _pread_into(fd, dst[to:to + n], at):
+                raise _CutShort
+        return True
+
+    def _runs(self, j, out):
+        """(file offset, offset in ``out``, bytes) of sample ``j``'s rows, adjacent runs merged; None if
+        a chunk is not stored as is (not written: HDF5 gives the fill value)."""
         kind, where = self._raw
         rowbytes = out.nbytes // len(out)
         if kind == "contiguous":
-            runs = [(where + j * self.shape[1] * rowbytes, 0, out.nbytes)]
-        else:
-            c0, c1 = where[0], where[1]
-            runs, tail = [], (0,) * (len(self.shape) - 2)
-            for r0 in range(0, len(out), c1):
-                info = self.value.id.get_chunk_info_by_coord((j - j % c0, r0, *tail))
-                if info.byte_offset is None or info.size != int(np.prod(where)) * self.dtype.itemsize:
-                    return False  # not written (HDF5 gives the fill value) or not stored as is
-                runs.append((info.byte_offset + (j % c0) * c1 * rowbytes, r0 * rowbytes,
-                             min(c1, len(out) - r0) * rowbytes))
-        lo = min(r[0] for r in runs)
-        base = lo - lo % mmap.ALLOCATIONGRANULARITY
-        # map only this frame's bytes, unmapped at once: the file's pages never count as held memory
-        with mmap.mmap(fd, max(r[0] + r[2] for r in runs) - base, offset=base, access=mmap.ACCESS_READ) as m:
-            src, dst = np.frombuffer(m, np.uint8), out.reshape(-1).view(np.uint8)
-            try:
-                for at, to, n in runs:
-                    dst[to:to + n] = src[at - base:at - base + n]
-            finally:
-                del src  # the map cannot close while a view of it exists
-        return True
+            return [(where + j * self.shape[1] * rowbytes, 0, out.nbytes)]
+        c0, c1 = where[0], where[1]
+        chunk_bytes = int(np.prod(where)) * self.dtype.itemsize
+        runs, tail = [], (0,) * (len(self.shape) - 2)
+        for r0 in range(0, len(out), c1):
+            at = self._chunk_offset((j - j % c0, r0, *tail), chunk_bytes)
+            if at is None:
+                return None
+            at, to, n = at + (j % c0) * c1 * rowbytes, r0 * rowbytes, min(c1, len(out) - r0) * rowbytes
+            if runs and runs[-1][0] + runs[-1][2] == at and runs[-1][1] + runs[-1][2] == to:
+                runs[-1] = (runs[-1][0], runs[-1][1], runs[-1][2] + n)  # the next chunk follows in file
+            else:
+                runs.append((at, to, n))
+        return runs
+
+    def _chunk_offset(self, coord, nbytes):
+        """File offset of the chunk at ``coord`` if it is stored whole and unfiltered, else None.
+
+        Every chunk's place is listed once per file (one pass over HDF5's chunk index), so that
+        a frame costs dictionary look-ups, not index searches.
+        """
+        if self._chunks is None:
+            dsid, chunks = self.value.id, {}
+            if hasattr(dsid, "chunk_iter"):  # HDF5 >= 1.14
+                dsid.chunk_iter(lambda c: chunks.__setitem__(tuple(c.chunk_offset), c))
+                self._chunks = chunks
+            else:
+                self._chunks = False
+        info = self._chunks.get(coord) if self._chunks is not False else \
+            self.value.id.get_chunk_info_by_coord(coord)
+        if info is None or info.byte_offset is None or info.size != nbytes or info.filter_mask:
+            return None
+        return info.byte_offset
 
     def hits(self, step):
         """Indices of the samples taken at ``step`` (in file order)."""
@@ -167,6 +193,65 @@ class _Element:
         if self._small is False or j >= len(self._small):  # out of range: h5py's own error
             return value[j]
         return self._small[j].copy()
+
+
+class _Arena:
+    """One fresh buffer for the per-particle arrays a frame's snapshot keeps, carved into regions.
+
+    A frame's arrays (positions, velocities, diameters, ids, ...) are read into one allocation
+    instead of one each: at 10^5 particles that is one 9 MB block, which numpy backs with huge
+    pages (it asks for them from 4 MB on), where separate 2 MB arrays take four times as long to
+    fault in. The arrays are views of the block, so it is freed when the last of them goes;
+    each region is handed out once per frame.
+    """
+
+    __slots__ = ("buf", "regions", "taken")
+
+    def __init__(self, regions, nbytes):
+        self.buf, self.regions, self.taken = np.empty(nbytes, np.uint8), regions, set()
+
+    def take(self, name, dtype, shape):
+        """An uninitialised array for ``name`` in its region, or a fresh one where it has none."""
+        region = self.regions.get(name)
+        nbytes = dtype.itemsize * int(np.prod(shape))
+        if region is None or nbytes > region[1] or name in self.taken:
+            return np.empty(shape, dtype)
+        self.taken.add(name)
+        return self.buf[region[0]:region[0] + nbytes].view(dtype).reshape(shape)
+
+
+# per-particle elements a snapshot keeps as read, given the type it keeps them in (None: any number)
+_KEPT = {"id": np.dtype(np.int64), "position": np.dtype(np.float64), "velocity": np.dtype(np.float64),
+         "diameter": np.dtype(np.float64), "mass": np.dtype(np.float64),
+         "neqdiag_angular_velocity": np.dtype(np.float64), "neqdiag_velocity_quantum": None}
+
+
+class _CutShort(Exception):
+    """The file ends before bytes its HDF5 layout places (cut short, or rewritten, while read)."""
+
+
+def _pread_into(fd, dst, at):
+    """Fill the bytes ``dst`` from offset ``at`` of the file ``fd``; False if the file ends first.
+
+    ``os.preadv`` reads into the array itself (``os.pread`` returns bytes, copied once more);
+    neither moves the descriptor's offset, which HDF5 shares.
+    """
+    done, n = 0, len(dst)
+    while done < n:
+        if _PREADV:
+            got = os.preadv(fd, [dst[done:]], at + done)
+        else:
+            data = os.pread(fd, n - done, at + done)
+            got = len(data)
+            dst[done:done + got] = np.frombuffer(data, np.uint8)
+        if got <= 0:
+            return False
+        done += got
+    return True
+
+
+_PREADV = hasattr(os, "preadv")
+_PREAD = _PREADV or hasattr(os, "pread")
 
 
 def _raw_layout(value, home):
@@ -265,6 +350,7 @@ class H5mdReader(IndexedReader):
         self._elements, self._scales, self._units_of, self._units_text = {}, {}, {}, None
         self._box_g = self._boundary = None
         self._box_has = {}
+        self._regions = None
         self._prec = self._g.attrs.get("neqdiag_printed_precision")
         try:
             self._pos = self._check_position()
@@ -274,7 +360,7 @@ class H5mdReader(IndexedReader):
         # HDF5's own descriptor of the file, for copying uncompressed frames from a map of it: with
         # the plain POSIX driver and no user block, HDF5's addresses are offsets in that file
         self._raw = None
-        if self._f.driver == "sec2" and not self._f.userblock_size:
+        if self._f.driver == "sec2" and not self._f.userblock_size and _PREAD:
             self._raw = (self._f.id.get_vfd_handle(), self._f.id.name)
 
     def _check_position(self):
@@ -379,7 +465,7 @@ class H5mdReader(IndexedReader):
         _check_sample(el, j, f"particles/{self.group}/{name}", self.path, k_pos)
         return el, j
 
-    def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False):
+    def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False, arena=None):
         """Values of element ``name`` (located by ``_at``) in the present slots, shape and type checked.
 
         ``present`` (from ``_present``) is a slice of slots, their indices or a boolean mask. A
@@ -391,7 +477,13 @@ class H5mdReader(IndexedReader):
         value = el.value
         if (self.fast and j is not None and isinstance(present, slice) and el.dtype.kind in "biuf"
                 and el.shape[1:] == (n_slots, *tail) and j < el.shape[0]):
-            return el.rows(j, n_slots if present.stop is None else present.stop, self._raw)
+            rows = n_slots if present.stop is None else present.stop
+            out = None if arena is None else arena.take(name, el.dtype, (rows, *tail))
+            try:
+                return el.rows(j, rows, self._raw, out)
+            except _CutShort:
+                raise InputError(f"the file ends inside particles/{self.group}/{name}: cut short or rewritten "
+                                 "while read", path=self.path, frame=k) from None
         v = self._per_particle(name, value[()] if j is None else value[j], n_slots, k, tail)
         if scalar and not v.ndim:
             return v
@@ -414,6 +506,26 @@ class H5mdReader(IndexedReader):
             n = int(np.count_nonzero(present))
             return slice(0, n) if present[:n].all() else np.flatnonzero(present)
         return present
+
+    def _arena(self):
+        """A fresh :class:`_Arena` for one frame (its regions laid out once per file), or None."""
+        if self._regions is None:
+            n, regions, end = self._pos.shape[1], {}, 0
+            sizes = []
+            for name, kept in _KEPT.items():
+                el = self._open_element(name)
+                if (el is not None and el.steps is not None and len(el.shape) >= 2 and el.shape[1] == n
+                        and el.dtype.kind in "biuf" and (kept is None or el.dtype == kept)):
+                    sizes.append((name, n * el.dtype.itemsize * int(np.prod(el.shape[2:], dtype=np.int64))))
+            sp = self._open_element("species")
+            if sp is not None and sp.dtype.kind in "biu" and sp.dtype.itemsize <= 4:
+                sizes.append(("types", 8 * n))  # the species as int64 (_types)
+            for name, size in sizes:
+                regions[name] = (end, size)
+                end += -(-size // 64) * 64  # each array aligned to a cache line
+            self._regions = regions, end
+        regions, end = self._regions
+        return _Arena(regions, end) if end else None
 
     def _box_group(self, k):
         """The box group and its boundary (looked up once per file; errors name the frame)."""
@@ -474,17 +586,19 @@ class H5mdReader(IndexedReader):
         k, step = info.index, info.timestep
         value = self._pos.value
         n_slots = self._pos.shape[1]
+        arena = self._arena() if self.fast else None
         at = self._at("id", step, k)
-        ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True)
+        ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True, arena=arena)
         present = self._present(ids)
-        pos = _si(self._slots("position", (self._pos, k), n_slots, k, present, (3,)), self._scale(value, "length"))
+        pos = _si(self._slots("position", (self._pos, k), n_slots, k, present, (3,), arena=arena),
+                  self._scale(value, "length"))
         at = self._at("velocity", step, k, required=self.need_velocity)
         if at is None:
             if self.need_velocity:
                 raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
             vel_si, quantum = np.zeros_like(pos), None
         else:
-            raw_v = self._slots("velocity", at, n_slots, k, present, (3,))
+            raw_v = self._slots("velocity", at, n_slots, k, present, (3,), arena=arena)
             scale = self._scale(at[0].value, "velocity")
             quantum = float_quantum(raw_v) * scale if raw_v.dtype.itemsize < 8 else None
             vel_si = _si(raw_v, scale)
@@ -492,7 +606,7 @@ class H5mdReader(IndexedReader):
         for name in ("diameter", "radius", "mass", "species"):
             at = self._at(name, step, k)
             if at is not None:
-                v = self._slots(name, at, n_slots, k, present, scalar=True)
+                v = self._slots(name, at, n_slots, k, present, scalar=True, arena=arena)
                 v = v if v.ndim else np.full(len(pos), v)
                 if name == "species":
                     # as numbers only for per-type sizes and densities: the only use of col['type']
@@ -522,17 +636,18 @@ class H5mdReader(IndexedReader):
             attrs["velocity_quantum"] = quantum
         at = self._at("neqdiag_velocity_quantum", step, k)
         if at is not None:
-            attrs["velocity_quantum"] = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,))
+            attrs["velocity_quantum"] = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,),
+                                                    arena=arena)
             prec = self._prec
             if prec is not None:
                 attrs["printed_precision"] = dict(p.split("=", 1) for p in str(prec).split())
         if self._in_box("neqdiag_tilt"):
             attrs["tilt"] = np.asarray(self._at_group(self._box_g, "neqdiag_tilt", step, k)[0], float)
         if species is not None:
-            attrs["types"] = _types(species)
+            attrs["types"] = _types(species, arena)
         at = self._at("neqdiag_angular_velocity", step, k)
         omegas = None if at is None else self._slots("neqdiag_angular_velocity", at, n_slots, k, present,
-                                                     (3,)).astype(float, copy=False)
+                                                     (3,), arena=arena).astype(float, copy=False)
         try:
             return Snapshot(positions=pos, velocities=vel_si, diameters=d, box=box, periodic=periodic,
                             time=info.time, timestep=step, masses=m,
@@ -595,10 +710,15 @@ def _ids(ids, present):
     return out.astype(np.int64, copy=False)  # read afresh for each frame: nothing else holds them
 
 
-def _types(species):
+def _types(species, arena=None):
     """Species numbers as int64, as if through float64 (what the per-type lookups use)."""
     if species.dtype.kind in "biu" and species.dtype.itemsize <= 4:
-        return species.astype(np.int64)  # float64 holds every such integer exactly: the same numbers
+        # float64 holds every such integer exactly: the same numbers
+        if arena is None:
+            return species.astype(np.int64)
+        out = arena.take("types", np.dtype(np.int64), species.shape)
+        np.copyto(out, species)
+        return out
     return species.astype(float).astype(np.int64)
 
 

@@ -310,18 +310,18 @@ def _copies(path, **options):
     from neqdiag.io import h5md
 
     counts = {True: 0, False: 0}
-    orig = h5md._Element._copy_raw
+    orig = h5md._Element._read_raw
 
     def counted(self, *a):
         copied = orig(self, *a)
         counts[copied] += 1
         return copied
 
-    h5md._Element._copy_raw = counted
+    h5md._Element._read_raw = counted
     try:
         _read(path, True, **options)
     finally:
-        h5md._Element._copy_raw = orig
+        h5md._Element._read_raw = orig
     return counts
 
 
