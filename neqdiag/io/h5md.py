@@ -24,6 +24,7 @@ Files from other writers (MDAnalysis, LAMMPS ``dump h5md``) need not carry
 a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
 """
 
+import math
 import os
 import warnings
 
@@ -84,12 +85,12 @@ class _Element:
     ``steps`` is None for a time-independent element (a plain dataset).
     """
 
-    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_chunks")
+    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_chunks", "_fill")
 
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
         self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
-        self._where, self._small, self._raw, self._chunks = None, None, None, None
+        self._where, self._small, self._raw, self._chunks, self._fill = None, None, None, None, None
 
     def rows(self, j, rows, raw=None, out=None):
         """``value[j, :rows]`` of a per-particle dataset [frame][slot](...), into ``out`` or a fresh array.
@@ -128,31 +129,57 @@ class _Element:
         if runs is None:
             return False
         dst = out.reshape(-1).view(np.uint8)
+        rowbytes = out.nbytes // len(out)
         for at, to, n in runs:
-            if not _pread_into(fd, dst[to:to + n], at):
+            if at is None:  # a chunk never written: HDF5 gives the fill value there
+                out[to // rowbytes:(to + n) // rowbytes] = self._fill
+            elif not _pread_into(fd, dst[to:to + n], at):
                 raise _CutShort
         return True
 
     def _runs(self, j, out):
-        """(file offset, offset in ``out``, bytes) of sample ``j``'s rows, adjacent runs merged; None if
-        a chunk is not stored as is (not written: HDF5 gives the fill value)."""
+        """(file offset, offset in ``out``, bytes) of sample ``j``'s rows, adjacent runs merged; offset
+        None for a chunk never written (where the fill value is defined); None if HDF5 must read."""
         kind, where = self._raw
         rowbytes = out.nbytes // len(out)
         if kind == "contiguous":
             return [(where + j * self.shape[1] * rowbytes, 0, out.nbytes)]
         c0, c1 = where[0], where[1]
-        chunk_bytes = int(np.prod(where)) * self.dtype.itemsize
+        chunk_bytes = math.prod(where) * self.dtype.itemsize
         runs, tail = [], (0,) * (len(self.shape) - 2)
         for r0 in range(0, len(out), c1):
             at = self._chunk_offset((j - j % c0, r0, *tail), chunk_bytes)
+            to, n = r0 * rowbytes, min(c1, len(out) - r0) * rowbytes
             if at is None:
-                return None
-            at, to, n = at + (j % c0) * c1 * rowbytes, r0 * rowbytes, min(c1, len(out) - r0) * rowbytes
-            if runs and runs[-1][0] + runs[-1][2] == at and runs[-1][1] + runs[-1][2] == to:
-                runs[-1] = (runs[-1][0], runs[-1][1], runs[-1][2] + n)  # the next chunk follows in file
+                if self._fill_value() is None:
+                    return None
+                runs.append((None, to, n))
+                continue
+            at += (j % c0) * c1 * rowbytes
+            last = runs[-1] if runs else None
+            if last is not None and last[0] is not None and last[0] + last[2] == at and last[1] + last[2] == to:
+                runs[-1] = (last[0], last[1], last[2] + n)  # the next chunk follows in the file
             else:
                 runs.append((at, to, n))
         return runs
+
+    def _fill_value(self):
+        """The value HDF5 gives where a chunk was never written, or None where that is not defined.
+
+        With a fill value defined (HDF5's default 0 or the writer's) and fill time other than
+        never, HDF5 fills the unwritten chunks it reads with it.
+        """
+        if self._fill is None:
+            import h5py
+
+            dcpl = self.value.id.get_create_plist()
+            self._fill = False
+            if (dcpl.fill_value_defined() != h5py.h5d.FILL_VALUE_UNDEFINED
+                    and dcpl.get_fill_time() != h5py.h5d.FILL_TIME_NEVER):
+                fill = np.zeros((1,), self.dtype)
+                dcpl.get_fill_value(fill)
+                self._fill = fill[0]
+        return None if self._fill is False else self._fill
 
     def _chunk_offset(self, coord, nbytes):
         """File offset of the chunk at ``coord`` if it is stored whole and unfiltered, else None.
@@ -213,7 +240,7 @@ class _Arena:
     def take(self, name, dtype, shape):
         """An uninitialised array for ``name`` in its region, or a fresh one where it has none."""
         region = self.regions.get(name)
-        nbytes = dtype.itemsize * int(np.prod(shape))
+        nbytes = dtype.itemsize * math.prod(shape)
         if region is None or nbytes > region[1] or name in self.taken:
             return np.empty(shape, dtype)
         self.taken.add(name)
@@ -724,7 +751,7 @@ def _types(species, arena=None):
 
 def _check_sample(el, j, where, path, k):
     """Refuse a step list longer than the values it indexes (sample ``j`` beyond ``value``)."""
-    n = el.value.shape[0] if el.value.ndim else 0
+    n = el.shape[0] if el.shape else 0  # the shape read at open: h5py properties cost microseconds
     if j >= n:
         raise InputError(f"{where}/step lists sample {j + 1} for this frame but {where}/value holds {n} "
                          "sample(s): the file is cut short or inconsistent", path=path, frame=k)

@@ -157,12 +157,38 @@ def _outside(g, rng):
     g["position/value"][...] -= 5.0  # no stored lower corner: the particles' minimum, with a warning
 
 
-def _unwritten(g):
-    """Velocity chunks of frame 1 never written: HDF5 gives the fill value (0) there."""
+def _unwritten(g, fill=None, fill_time=None):
+    """Velocity chunks of frame 1 never written: HDF5 gives the fill value (0, or ``fill``) there.
+
+    ``fill_time='never'``: HDF5 defines no value there (the reader leaves such chunks to HDF5).
+    """
+    import h5py
+
     data = g["velocity/value"][()]
     del g["velocity/value"]
-    v = g["velocity"].create_dataset("value", shape=data.shape, dtype=data.dtype, chunks=(1, N, 3))
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_chunk((1, N, 3))
+    if fill is not None:
+        dcpl.set_fill_value(np.array(fill, data.dtype))
+    if fill_time == "never":
+        dcpl.set_fill_time(h5py.h5d.FILL_TIME_NEVER)
+    dsid = h5py.h5d.create(g["velocity"].id, b"value", h5py.h5t.py_create(data.dtype),
+                           h5py.h5s.create_simple(data.shape), dcpl=dcpl)
+    v = h5py.Dataset(dsid)
     v[0], v[2] = data[0], data[2]
+
+
+def _unwritten_ids(g, rng):
+    """Ids in chunks of 16 slots with the last chunk of frame 0 never written (the file grew from 40
+    slots to 50 after it, as our writer's files grow): HDF5 gives the fill value -1 there."""
+    del g["id"]
+    e = g.create_group("id")
+    e["step"] = np.arange(F) * 10
+    v = e.create_dataset("value", shape=(F, 40), maxshape=(None, None), chunks=(1, 16), dtype=np.int64,
+                         fillvalue=-1)
+    v[0] = np.arange(1, 41)
+    v.resize(N, axis=1)
+    v[1:] = IDS[1:]
 
 
 def _external(g):
@@ -193,6 +219,10 @@ CASES = {
     "chunks of 2 frames": dict(ids=PADDED, chunks=(2, 16, 3), gzip=False),
     "chunk wider than a frame": dict(ids=PADDED, chunks=(1, 64, 3), gzip=False),
     "frame not written": dict(edit=lambda g, rng: _unwritten(g)),
+    "frame not written, fill value 2.5": dict(edit=lambda g, rng: _unwritten(g, fill=2.5)),
+    "frame not written, fill time never": dict(edit=lambda g, rng: _unwritten(g, fill_time="never")),
+    "frame not written, no fill value": dict(edit=lambda g, rng: _unwritten(g, fill=2.5, fill_time="never")),
+    "ids: a chunk not written": dict(ids=IDS, edit=_unwritten_ids),
     "user block": dict(ids=PADDED, userblock=512),
     "behind an external link": dict(ids=PADDED, edit=lambda g, rng: _external(g)),
     "velocity of another N": dict(edit=_velocity_other_n),
@@ -335,7 +365,12 @@ def test_uncompressed_frames_are_copied_from_the_file(tmp_path):
     assert _copies(_file(tmp_path / "c.h5", ids=PADDED)) == {True: 3 + 2 * 3, False: 0}
     assert _copies(_file(tmp_path / "k.h5", ids=PADDED, chunks=(2, 16, 3), gzip=False)) == {True: 9, False: 0}
     assert _copies(_file(tmp_path / "z.h5", ids=PADDED, chunks=(1, 7, 3))) == {True: 0, False: 9}  # gzip
-    assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g)))[False] == 1  # frame 1
+    # a chunk never written is filled with the dataset's fill value, as HDF5 fills it, unless that is
+    # undefined (fill time never): then HDF5 reads that frame
+    assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g))) == {True: 9, False: 0}
+    assert _copies(_file(tmp_path / "n.h5", edit=lambda g, rng: _unwritten(g, fill_time="never"))) == {
+        True: 8, False: 1}
+    assert _copies(_file(tmp_path / "i.h5", ids=IDS, edit=_unwritten_ids)) == {True: 12, False: 0}
     assert _copies(_file(tmp_path / "x.h5", edit=lambda g, rng: _external(g))) == {True: 6, False: 3}
     assert _copies(_file(tmp_path / "b.h5", userblock=512)) == {True: 0, False: 0}  # no copy offered
     assert _copies(MDA, diameter=5e-4) == {True: 14, False: 0}
