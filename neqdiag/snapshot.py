@@ -21,26 +21,25 @@ MAX_LENGTH = 1e100
 SPEED_OF_LIGHT = 299792458.0
 
 
-def _bound(arr):
-    """A bound on |value| over a non-empty array, or None if some value is not finite.
+def _all_finite(arr):
+    """Whether every value is finite: one sum (NaN and inf propagate), element-wise if it overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        if np.isfinite(np.sum(arr)):
+            return True
+    return bool(np.isfinite(arr).all())
 
-    For a contiguous array, from one dot product x . x (a BLAS pass, several times faster
-    than a min or max): it is finite only if every value is (NaN and inf propagate; x^2 is
-    never -inf), and rounding to nearest never takes a sum of non-negative terms below its
-    largest term, fl(x^2) >= x^2 (1 - 2^-53), so sqrt(x . x) (1 + 1e-12) bounds every |x|.
-    Where the sum overflows (finite values beyond 1e154) or the array is strided, from the
-    extremes (min and max propagate NaN; an infinity is an extreme).
+
+def _extremes(arr):
+    """(smallest, largest) value of a non-empty array, both finite only if every value is.
+
+    numpy's min and max propagate NaN, and an infinity is an extreme: two passes give both
+    the finiteness test and the bounds the other checks need.
     """
-    if arr.flags.c_contiguous:
-        flat = arr.reshape(-1)
-        with np.errstate(over="ignore", invalid="ignore"):
-            s = float(np.dot(flat, flat))
-        if math.isfinite(s):
-            return math.sqrt(s) * (1 + 1e-12)
-    lo, hi = float(arr.min()), float(arr.max())
-    if not (math.isfinite(lo) and math.isfinite(hi)):
-        return None
-    return max(-lo, hi)
+    return float(arr.min()), float(arr.max())
+
+
+def _finite_pair(lo_hi):
+    return math.isfinite(lo_hi[0]) and math.isfinite(lo_hi[1])
 
 
 def _as_array(name, value, shape):
@@ -128,30 +127,34 @@ class Snapshot:
         self._validate()
 
     def _validate(self):
-        # Each check first runs on a bound of |value| per array (one BLAS pass: _bound) and the
-        # smallest diameter and mass, and only where that does not settle it as the
-        # element-wise test that finds the first offending particle: valid frames, the usual
-        # case, cost a few passes. The checks and their order (which error a frame with several
-        # faults gets) are those of the element-wise tests.
+        # Each check first runs on the extremes of the arrays (two reductions each: min and max
+        # are finite only if every value is, and they bound every value) or one sum, and only on
+        # failure as the element-wise test that finds the first offending particle: valid
+        # frames, the usual case, cost a few passes. The checks and their order (which error a
+        # frame with several faults gets) are those of the element-wise tests.
         where = f" in {self.source}" if self.source else ""
-        bound = {}
+        ext = {}
         for name in ("positions", "velocities", "diameters", "masses", "omegas"):
             arr = getattr(self, name)
             if arr is None or not arr.size:
                 continue
-            bound[name] = _bound(arr)
-            if bound[name] is None:
+            if name == "omegas":  # no bound needed: one sum
+                ok = _all_finite(arr)
+            else:
+                ext[name] = _extremes(arr)
+                ok = _finite_pair(ext[name])
+            if not ok:
                 bad = int(np.argwhere(~np.isfinite(arr.reshape(len(arr), -1)))[0, 0])
                 raise NeqdiagError(f"non-finite {name}{where} (first at particle index {bad})")
-        if "diameters" in bound and not self.diameters.min() > 0:
+        if "diameters" in ext and not ext["diameters"][0] > 0:
             bad = int(np.argmax(self.diameters <= 0))
             raise NeqdiagError(
                 f"diameters must be positive{where}; particle index {bad} has "
                 f"{float(self.diameters[bad])!r}"
             )
-        self._validate_speed(where, bound.get("velocities"))
+        self._validate_speed(where, ext.get("velocities"))
         # pi d^3 / 6 is finite for every d below 1e100 m (the cube is 1e300): test the largest only
-        if "diameters" in bound and not (bound["diameters"] < 1e100 or self.diameters.max() < 1e100):
+        if "diameters" in ext and not ext["diameters"][1] < 1e100:
             with np.errstate(over="ignore"):
                 finite_volume = np.isfinite(self.volumes)
             if not np.all(finite_volume):
@@ -172,17 +175,18 @@ class Snapshot:
             volume = float(np.prod(length))
         if not np.isfinite(volume):
             raise NeqdiagError(f"box volume overflows double precision{where}: {self.box.tolist()}")
-        self._validate_periodic(where, length, bound.get("positions"))
-        if "masses" in bound and not self.masses.min() > 0:
+        self._validate_periodic(where, length, ext.get("positions"))
+        if "masses" in ext and not ext["masses"][0] > 0:
             raise NeqdiagError(f"masses must be positive{where}")
 
-    def _validate_speed(self, where, bound=None):
+    def _validate_speed(self, where, extremes=None):
         """Refuse speeds at or above the speed of light (a unit or column mistake)."""
         v = self.velocities
         if not len(v):
             return
+        lo, hi = extremes if extremes is not None else _extremes(v)
         # |v| <= sqrt(3) max|v_i|: below c / 2 for the largest component, every speed is below c
-        if (bound if bound is not None else np.abs(v).max()) < 0.5 * SPEED_OF_LIGHT:
+        if max(-lo, hi) < 0.5 * SPEED_OF_LIGHT:
             return
         with np.errstate(over="ignore"):
             speed2 = np.einsum("ij,ij->i", v, v)
@@ -192,16 +196,18 @@ class Snapshot:
                 f"velocity of particle index {bad}{where} is {v[bad].tolist()} m/s, at or above the "
                 "speed of light: not a velocity (wrong units?)")
 
-    def _validate_periodic(self, where, length, bound=None):
+    def _validate_periodic(self, where, length, extremes=None):
         """Refuse periodic coordinates so far out that wrapping them into the box loses every digit."""
         if self.n_particles == 0 or not any(self.periodic):
             return
-        if bound is not None:
-            # |x - lo| <= |x| + |lo| for every coordinate: within reach of every periodic axis's lower
-            # bound when |x| is bounded so (the factor covers the rounding of this sum)
-            if all((bound + abs(float(self.box[a, 0]))) * (1 + 1e-12) <= MAX_PERIODIC_IMAGES * float(length[a])
-                   for a in range(3) if self.periodic[a]):
-                return
+        if extremes is not None:
+            # every coordinate lies within the extremes of all three columns: where those are within
+            # reach of a periodic axis's lower bound, so is each coordinate along it
+            lo_all, hi_all = extremes
+            with np.errstate(over="ignore"):
+                if all(max(abs(lo_all - self.box[a, 0]), abs(hi_all - self.box[a, 0]))
+                       <= MAX_PERIODIC_IMAGES * length[a] for a in range(3) if self.periodic[a]):
+                    return
         for a in range(3):
             if not self.periodic[a]:
                 continue
