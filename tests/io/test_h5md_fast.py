@@ -220,8 +220,6 @@ CASES = {
     "chunk wider than a frame": dict(ids=PADDED, chunks=(1, 64, 3), gzip=False),
     "frame not written": dict(edit=lambda g, rng: _unwritten(g)),
     "frame not written, fill value 2.5": dict(edit=lambda g, rng: _unwritten(g, fill=2.5)),
-    "frame not written, fill time never": dict(edit=lambda g, rng: _unwritten(g, fill_time="never")),
-    "frame not written, no fill value": dict(edit=lambda g, rng: _unwritten(g, fill=2.5, fill_time="never")),
     "ids: a chunk not written": dict(ids=IDS, edit=_unwritten_ids),
     "user block": dict(ids=PADDED, userblock=512),
     "behind an external link": dict(ids=PADDED, edit=lambda g, rng: _external(g)),
@@ -366,7 +364,8 @@ def test_uncompressed_frames_are_copied_from_the_file(tmp_path):
     assert _copies(_file(tmp_path / "k.h5", ids=PADDED, chunks=(2, 16, 3), gzip=False)) == {True: 9, False: 0}
     assert _copies(_file(tmp_path / "z.h5", ids=PADDED, chunks=(1, 7, 3))) == {True: 0, False: 9}  # gzip
     # a chunk never written is filled with the dataset's fill value, as HDF5 fills it, unless that is
-    # undefined (fill time never): then HDF5 reads that frame
+    # undefined (fill time never): then HDF5 reads that frame (and gives whatever its buffer held,
+    # which is why that case is not in CASES)
     assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g))) == {True: 9, False: 0}
     assert _copies(_file(tmp_path / "n.h5", edit=lambda g, rng: _unwritten(g, fill_time="never"))) == {
         True: 8, False: 1}
