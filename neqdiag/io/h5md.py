@@ -90,6 +90,10 @@ class _Element:
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
         self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
+        if self.dtype.kind in "iuf" and self.dtype.metadata is None:
+            # numpy's own instance of the type: arrays of h5py's equal instance come out of
+            # np.asarray(a, float64) as new views, where the snapshot's checks look for `a` itself
+            self.dtype = np.dtype(self.dtype.str)
         self._where, self._small, self._raw, self._chunks, self._fill = None, None, None, None, None
 
     def rows(self, j, rows, raw=None, out=None, bounds=None):
