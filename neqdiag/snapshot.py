@@ -1,7 +1,7 @@
 """The particle state of one frame, in SI units."""
 
 import math
-from dataclasses import InitVar, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -82,11 +82,6 @@ class Snapshot:
         Unit style the data were converted from (recorded for provenance).
     source : str
         Where the frame came from (file name and frame index).
-    known_extremes : dict, optional
-        For readers: ``{name: (array, min, max)}`` of arrays whose extremes they computed while
-        reading them (where the data were still in cache); the checks use them for the array
-        that is that very object (float64 positions, velocities, diameters, masses) instead of
-        two more passes over it. Not stored.
     """
 
     positions: np.ndarray
@@ -102,9 +97,8 @@ class Snapshot:
     units: str = "si"
     source: str = ""
     attrs: dict = field(default_factory=dict)
-    known_extremes: InitVar[dict] = None
 
-    def __post_init__(self, known_extremes=None):
+    def __post_init__(self):
         pos = np.asarray(self.positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3:
             raise NeqdiagError(f"positions must have shape (N, 3), got {pos.shape}")
@@ -130,9 +124,9 @@ class Snapshot:
             self.ids = np.asarray(self.ids)
             if self.ids.shape != (n,):
                 raise NeqdiagError(f"ids must have shape ({n},), got {self.ids.shape}")
-        self._validate(known_extremes)
+        self._validate()
 
-    def _validate(self, known=None):
+    def _validate(self):
         # Each check first runs on the extremes of the arrays (two reductions each: min and max
         # are finite only if every value is, and they bound every value) or one sum, and only on
         # failure as the element-wise test that finds the first offending particle: valid
@@ -147,8 +141,7 @@ class Snapshot:
             if name == "omegas":  # no bound needed: one sum
                 ok = _all_finite(arr)
             else:
-                hint = known.get(name) if known else None
-                ext[name] = (float(hint[1]), float(hint[2])) if hint is not None and hint[0] is arr else _extremes(arr)
+                ext[name] = _extremes(arr)
                 ok = _finite_pair(ext[name])
             if not ok:
                 bad = int(np.argwhere(~np.isfinite(arr.reshape(len(arr), -1)))[0, 0])

@@ -90,33 +90,27 @@ class _Element:
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
         self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
-        if self.dtype.kind in "iuf" and self.dtype.metadata is None:
-            # numpy's own instance of the type: arrays of h5py's equal instance come out of
-            # np.asarray(a, float64) as new views, where the snapshot's checks look for `a` itself
-            self.dtype = np.dtype(self.dtype.str)
         self._where, self._small, self._raw, self._chunks, self._fill = None, None, None, None, None
 
-    def rows(self, j, rows, raw=None, out=None, bounds=None):
+    def rows(self, j, rows, raw=None, out=None):
         """``value[j, :rows]`` of a per-particle dataset [frame][slot](...), into ``out`` or a fresh array.
 
         Uncompressed data are read from the file where they lie (``raw``: the file's
         descriptor and HDF5 name); anything else is a hyperslab read straight into the
         output through the low-level API (no h5py selection objects, no copy after).
-        ``bounds`` (a list) gets the (min, max) of the values read from the file's bytes, taken
-        while each block is in cache.
         """
         import h5py
 
         if out is None:
             out = np.empty((rows, *self.shape[2:]), self.dtype)
-        if out.size and not (raw is not None and self._read_raw(raw, j, out, bounds)):
+        if out.size and not (raw is not None and self._read_raw(raw, j, out)):
             dsid = self.value.id
             space = dsid.get_space()
             space.select_hyperslab((j,) + (0,) * (len(self.shape) - 1), (1, *out.shape))
             dsid.read(h5py.h5s.create_simple(out.shape), space, out)
         return out
 
-    def _read_raw(self, raw, j, out, bounds=None):
+    def _read_raw(self, raw, j, out):
         """Read the rows of sample ``j`` from the file's bytes into ``out``; False where HDF5 must read.
 
         A frame of uncompressed values is a run of bytes in the file (contiguous layout) or
@@ -136,22 +130,11 @@ class _Element:
             return False
         dst = out.reshape(-1).view(np.uint8)
         rowbytes = out.nbytes // len(out)
-        los, his = [], []
         for at, to, n in runs:
-            # in blocks of about 1 MiB, so that the extremes are taken while the block is in cache
-            step = n if bounds is None else max(_BLOCK // rowbytes, 1) * rowbytes
-            for b in range(to, to + n, step):
-                m = min(step, to + n - b)
-                if at is None:  # a chunk never written: HDF5 gives the fill value there
-                    out[b // rowbytes:(b + m) // rowbytes] = self._fill
-                elif not _pread_into(fd, dst[b:b + m], at + b - to):
-                    raise _CutShort
-                if bounds is not None:
-                    block = out[b // rowbytes:(b + m) // rowbytes]
-                    los.append(block.min())
-                    his.append(block.max())
-        if bounds is not None:
-            bounds.append((np.min(los), np.max(his)))  # numpy's min and max: NaN propagates
+            if at is None:  # a chunk never written: HDF5 gives the fill value there
+                out[to // rowbytes:(to + n) // rowbytes] = self._fill
+            elif not _pread_into(fd, dst[to:to + n], at):
+                raise _CutShort
         return True
 
     def _runs(self, j, out):
@@ -321,9 +304,6 @@ def _raw_layout(value, home):
         return ("chunked", chunks) if tuple(chunks[2:]) == tuple(value.shape[2:]) else False
     return False
 
-
-# bytes read per pread where the extremes of the values are taken as they are read (fits in L2)
-_BLOCK = 1 << 20
 
 # datasets of at most this many values (box elements: 3 or 9 per frame) are read whole, once per file
 _SMALL = 1 << 16
@@ -512,7 +492,7 @@ class H5mdReader(IndexedReader):
         _check_sample(el, j, f"particles/{self.group}/{name}", self.path, k_pos)
         return el, j
 
-    def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False, arena=None, known=None):
+    def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False, arena=None):
         """Values of element ``name`` (located by ``_at``) in the present slots, shape and type checked.
 
         ``present`` (from ``_present``) is a slice of slots, their indices or a boolean mask. A
@@ -526,12 +506,8 @@ class H5mdReader(IndexedReader):
                 and el.shape[1:] == (n_slots, *tail) and j < el.shape[0]):
             rows = n_slots if present.stop is None else present.stop
             out = None if arena is None else arena.take(name, el.dtype, (rows, *tail))
-            bounds = [] if known is not None and el.dtype == np.float64 else None
             try:
-                v = el.rows(j, rows, self._raw, out, bounds)
-                if bounds:
-                    known[name] = (v, *bounds[0])
-                return v
+                return el.rows(j, rows, self._raw, out)
             except _CutShort:
                 raise InputError(f"the file ends inside particles/{self.group}/{name}: cut short or rewritten "
                                  "while read", path=self.path, frame=k) from None
@@ -638,30 +614,26 @@ class H5mdReader(IndexedReader):
         value = self._pos.value
         n_slots = self._pos.shape[1]
         arena = self._arena() if self.fast else None
-        known = {} if self.fast else None  # extremes taken while reading, for the snapshot's checks
         at = self._at("id", step, k)
         ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True, arena=arena)
         present = self._present(ids)
-        pos = _si(self._slots("position", (self._pos, k), n_slots, k, present, (3,), arena=arena, known=known),
+        pos = _si(self._slots("position", (self._pos, k), n_slots, k, present, (3,), arena=arena),
                   self._scale(value, "length"))
-        hints = {"positions": _hint(known, "position", pos, self._scale(value, "length"))}
         at = self._at("velocity", step, k, required=self.need_velocity)
         if at is None:
             if self.need_velocity:
                 raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
             vel_si, quantum = np.zeros_like(pos), None
         else:
-            raw_v = self._slots("velocity", at, n_slots, k, present, (3,), arena=arena, known=known)
+            raw_v = self._slots("velocity", at, n_slots, k, present, (3,), arena=arena)
             scale = self._scale(at[0].value, "velocity")
             quantum = float_quantum(raw_v) * scale if raw_v.dtype.itemsize < 8 else None
             vel_si = _si(raw_v, scale)
-            hints["velocities"] = _hint(known, "velocity", vel_si, scale)
         col, scales, species = {}, {}, None
         for name in ("diameter", "radius", "mass", "species"):
             at = self._at(name, step, k)
             if at is not None:
-                v = self._slots(name, at, n_slots, k, present, scalar=True, arena=arena,
-                                known=known if name in ("diameter", "mass") else None)
+                v = self._slots(name, at, n_slots, k, present, scalar=True, arena=arena)
                 v = v if v.ndim else np.full(len(pos), v)
                 if name == "species":
                     # as numbers only for per-type sizes and densities: the only use of col['type']
@@ -678,10 +650,8 @@ class H5mdReader(IndexedReader):
                              frame=k) from None
         d = _si(d, scales["radius" if "radius" in col else "diameter"] if "radius" in col or "diameter" in col
                 else self.units.length)
-        hints["diameters"] = _hint(known, "diameter", d, scales.get("diameter"))
         if m is not None:
             m = _si(m, scales["mass"] if "mass" in col else self.units.mass)
-            hints["masses"] = _hint(known, "mass", m, scales.get("mass"))
         edges, tilt, lower, periodic = self._box(step, k)
         lower = self._lower(pos, edges, lower, periodic, k)
         box = np.column_stack([lower, lower + edges])
@@ -709,8 +679,7 @@ class H5mdReader(IndexedReader):
             return Snapshot(positions=pos, velocities=vel_si, diameters=d, box=box, periodic=periodic,
                             time=info.time, timestep=step, masses=m,
                             ids=None if ids is None else _ids(ids, present),
-                            omegas=omegas, units="si", source=f"{self.path}, frame {k}", attrs=attrs,
-                            known_extremes={n: h for n, h in hints.items() if h is not None})
+                            omegas=omegas, units="si", source=f"{self.path}, frame {k}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path, frame=k) from None
 
@@ -759,19 +728,6 @@ def _si(x, scale):
     if scale != 1.0:  # x * 1.0 is x, bit for bit
         x *= scale
     return x
-
-
-def _hint(known, name, arr, scale):
-    """(arr, min, max) for the snapshot's checks, where the extremes read with ``name`` are ``arr``'s.
-
-    ``arr`` was scaled in place by ``scale`` after they were taken: rounding is monotonic, so for
-    a positive factor min(x * s) is min(x) * s exactly (and NaN, inf stay NaN, inf; a product
-    that overflows is inf either way).
-    """
-    h = known.get(name) if known else None
-    if h is None or h[0] is not arr or scale is None or not scale > 0:
-        return None
-    return arr, float(h[1]) * scale, float(h[2]) * scale
 
 
 def _ids(ids, present):
