@@ -200,8 +200,38 @@ def _external(g):
     g["velocity/value"] = h5py.ExternalLink(other, "/v")
 
 
+EMPTY_FRAME = IDS.copy()
+EMPTY_FRAME[1] = -1  # frame 1 holds no particle
+
+
+def _box_in_time(g, rng):
+    """Box edges and lower corner changing from frame to frame (a compressed, sheared run)."""
+    for name, value in (("edges", [[1.0, 2.0, 3.0], [1.5, 2.5, 3.5], [2.0, 3.0, 4.0]]),
+                        ("neqdiag_lower", [[0.0, 0.0, 0.0], [-0.25, -0.25, -0.25], [-0.5, -0.5, -0.5]])):
+        del g[f"box/{name}"]
+        _td(g["box"], name, np.array(value))
+
+
+def _fixed_diameter(g, rng):
+    del g["diameter"]
+    g["diameter"] = rng.uniform(0.01, 0.02, N)  # time-independent: one value per slot for every frame
+
+
+def _no_slots(g, rng):
+    """Position, velocity and diameter of 0 slots in every frame."""
+    for name, tail in (("position", (3,)), ("velocity", (3,)), ("diameter", ())):
+        del g[f"{name}/value"]
+        g[name].create_dataset("value", shape=(F, 0, *tail), dtype="f8", chunks=(1, 1, *tail), maxshape=(None,) * (2 + len(tail)))
+
+
 CASES = {
     "full": dict(ids=IDS),
+    "a frame with no particle": dict(ids=EMPTY_FRAME),
+    "no slots at all": dict(edit=_no_slots),
+    "box changing in time": dict(ids=PADDED, edit=_box_in_time),
+    "time-independent diameter": dict(ids=PADDED, edit=_fixed_diameter),
+    "float32 in chunks of 7 slots": dict(ids=PADDED, pos_dtype="f4", vel_dtype="f4", chunks=(1, 7, 3), gzip=False),
+    "float32, gzip": dict(ids=PADDED, pos_dtype="f4", vel_dtype="f4", chunks=(1, 16, 3)),
     "no ids": dict(),
     "padded and gapped": dict(ids=PADDED),
     "ids as floats": dict(ids=np.where(PADDED > 0, PADDED, -1).astype(float)),
