@@ -88,3 +88,34 @@ def test_periodic_reach():
 def test_empty_snapshot():
     s = snap(n=0, positions=np.zeros((0, 3)), velocities=np.zeros((0, 3)), masses=np.zeros(0))
     assert s.n_particles == 0
+
+
+def test_several_faults_give_the_first_check_s_error():
+    """The checks run on extremes first; which error a frame with several faults gets is unchanged:
+    non-finite (positions, velocities, diameters, masses, omegas in turn), diameter sign, speed,
+    volume, box, periodic reach, mass sign."""
+    v = np.zeros((4, 3))
+    v[1, 2] = np.nan
+    with pytest.raises(NeqdiagError, match="non-finite velocities"):
+        snap(velocities=v, diameters=np.array([0.01, -1, 0.01, 0.01]))
+    with pytest.raises(NeqdiagError, match=r"non-finite diameters .*index 3\)"):
+        snap(diameters=np.array([0.01, 0.0, 0.01, np.inf]))
+    fast = np.zeros((4, 3))
+    fast[2, 0] = SPEED_OF_LIGHT
+    with pytest.raises(NeqdiagError, match="velocity of particle index 2"):
+        snap(velocities=fast, diameters=np.array([0.01, 1e103, 0.01, 0.01]), box=[[0, 1], [0, 1], [1, 0]])
+    far = np.full((4, 3), 0.5)
+    far[1, 1] = 3e9
+    with pytest.raises(NeqdiagError, match=r"y = 3e\+09 m \(particle index 1"):
+        snap(positions=far, masses=np.array([1.0, 0.0, 1.0, 1.0]))
+
+
+def test_periodic_reach_on_a_thin_axis():
+    """The extremes of all coordinates do not settle a thin periodic axis: the axis itself decides."""
+    box = [[0, 1], [0, 1e-10], [0, 1]]  # reach along y: 1e9 x 1e-10 m = 0.1 m
+    pos = np.column_stack([np.full(4, 0.9), np.full(4, 5e-11), np.full(4, 0.5)])
+    snap(positions=pos, box=box, periodic=(True, True, True))  # x = 0.9 m is far for y, not for x
+    pos[2, 1] = 0.2  # 2e9 box lengths along y
+    with pytest.raises(NeqdiagError, match=r"y = 0.2 m \(particle index 2"):
+        snap(positions=pos, box=box, periodic=(True, True, True))
+    snap(positions=pos, box=box, periodic=(True, False, True))  # y not periodic: no reach to keep
