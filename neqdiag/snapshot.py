@@ -42,6 +42,35 @@ def _finite_pair(lo_hi):
     return math.isfinite(lo_hi[0]) and math.isfinite(lo_hi[1])
 
 
+# values per dot product in _magnitude_bound: below the size (10^4) from which OpenBLAS spreads
+# one dot product over threads (which spin on the cores the reader needs)
+_BLOCK = 8192
+_vecdot = getattr(np, "vecdot", None)  # numpy >= 2
+
+
+def _magnitude_bound(arr):
+    """A bound on |value| over a non-empty array, or None if some value is not finite.
+
+    From the sum of squares, dot products of blocks of the array with themselves (one pass,
+    about twice as fast as a min and a max): finite only if every value is (NaN and inf
+    propagate; a square is never -inf). Rounding to nearest never takes a sum of non-negative
+    terms below its largest term, and fl(x^2) >= x^2 (1 - 2^-53) unless x^2 underflows
+    (|x| < 1.5e-154), so sqrt(sum) (1 + 1e-12) + 1e-150 bounds every |x|. Where the sum
+    overflows (values beyond 1e154), the array is strided or small, or numpy has no vecdot:
+    from the extremes.
+    """
+    flat = arr.reshape(-1) if arr.flags.c_contiguous else None
+    if flat is not None and _vecdot is not None and flat.size >= _BLOCK:
+        m = flat.size // _BLOCK * _BLOCK
+        blocks, rest = flat[:m].reshape(-1, _BLOCK), flat[m:]
+        with np.errstate(over="ignore", invalid="ignore"):
+            s = float(_vecdot(blocks, blocks).sum()) + float(np.dot(rest, rest))
+        if math.isfinite(s):
+            return math.sqrt(s) * (1 + 1e-12) + 1e-150
+    lo, hi = _extremes(arr)
+    return max(-lo, hi) if math.isfinite(lo) and math.isfinite(hi) else None
+
+
 def _as_array(name, value, shape):
     arr = np.asarray(value, dtype=np.float64)
     if arr.shape != shape:
@@ -140,6 +169,9 @@ class Snapshot:
                 continue
             if name == "omegas":  # no bound needed: one sum
                 ok = _all_finite(arr)
+            elif name in ("positions", "velocities"):  # a bound on |x| and |v| is what the checks need
+                ext[name] = _magnitude_bound(arr)
+                ok = ext[name] is not None
             else:
                 ext[name] = _extremes(arr)
                 ok = _finite_pair(ext[name])
@@ -179,14 +211,16 @@ class Snapshot:
         if "masses" in ext and not ext["masses"][0] > 0:
             raise NeqdiagError(f"masses must be positive{where}")
 
-    def _validate_speed(self, where, extremes=None):
-        """Refuse speeds at or above the speed of light (a unit or column mistake)."""
+    def _validate_speed(self, where, bound=None):
+        """Refuse speeds at or above the speed of light (a unit or column mistake).
+
+        ``bound``: a bound on every |v_i| (``_magnitude_bound``), computed here if not given.
+        """
         v = self.velocities
         if not len(v):
             return
-        lo, hi = extremes if extremes is not None else _extremes(v)
         # |v| <= sqrt(3) max|v_i|: below c / 2 for the largest component, every speed is below c
-        if max(-lo, hi) < 0.5 * SPEED_OF_LIGHT:
+        if (bound if bound is not None else float(np.abs(v).max())) < 0.5 * SPEED_OF_LIGHT:
             return
         with np.errstate(over="ignore"):
             speed2 = np.einsum("ij,ij->i", v, v)
@@ -196,18 +230,19 @@ class Snapshot:
                 f"velocity of particle index {bad}{where} is {v[bad].tolist()} m/s, at or above the "
                 "speed of light: not a velocity (wrong units?)")
 
-    def _validate_periodic(self, where, length, extremes=None):
-        """Refuse periodic coordinates so far out that wrapping them into the box loses every digit."""
+    def _validate_periodic(self, where, length, bound=None):
+        """Refuse periodic coordinates so far out that wrapping them into the box loses every digit.
+
+        ``bound``: a bound on every |x| (``_magnitude_bound``) that settles the usual case.
+        """
         if self.n_particles == 0 or not any(self.periodic):
             return
-        if extremes is not None:
-            # every coordinate lies within the extremes of all three columns: where those are within
-            # reach of a periodic axis's lower bound, so is each coordinate along it
-            lo_all, hi_all = extremes
-            with np.errstate(over="ignore"):
-                if all(max(abs(lo_all - self.box[a, 0]), abs(hi_all - self.box[a, 0]))
-                       <= MAX_PERIODIC_IMAGES * length[a] for a in range(3) if self.periodic[a]):
-                    return
+        if bound is not None:
+            # |x - lo| <= |x| + |lo|: every coordinate within reach of each periodic axis's lower bound
+            # when that sum is (the factor covers its rounding)
+            if all((bound + abs(float(self.box[a, 0]))) * (1 + 1e-12) <= MAX_PERIODIC_IMAGES * float(length[a])
+                   for a in range(3) if self.periodic[a]):
+                return
         for a in range(3):
             if not self.periodic[a]:
                 continue

@@ -119,3 +119,31 @@ def test_periodic_reach_on_a_thin_axis():
     with pytest.raises(NeqdiagError, match=r"y = 0.2 m \(particle index 2"):
         snap(positions=pos, box=box, periodic=(True, True, True))
     snap(positions=pos, box=box, periodic=(True, False, True))  # y not periodic: no reach to keep
+
+
+@pytest.mark.parametrize("where", [10, 2730, 4999])  # in the first block, where a block ends, in the rest
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_large_arrays_non_finite_and_extremes(where, bad):
+    """5000 x 3 values: the checks of positions and velocities run on sums of squares of 8192-value
+    blocks (and the 2808 left over); each fault is still found, each extreme still passes."""
+    n = 5000
+    for name in ("positions", "velocities"):
+        arr = np.random.default_rng(1).random((n, 3))
+        arr[where, 1] = bad
+        with pytest.raises(NeqdiagError, match=rf"non-finite {name} .*\(first at particle index {where}\)"):
+            snap(n=n, **{name: arr})
+    v = np.zeros((n, 3))
+    v[where] = [0.6 * SPEED_OF_LIGHT] * 3  # each component below c, the speed is not
+    with pytest.raises(NeqdiagError, match=f"velocity of particle index {where} in"):
+        snap(n=n, velocities=v)
+    v[where] = [0.55 * SPEED_OF_LIGHT, 0, 0]  # a speed of 0.55 c: its square alone is above (c/2)^2, accepted
+    snap(n=n, velocities=v)
+    pos = np.full((n, 3), 0.5)
+    pos[where, 2] = 1e200  # finite, its square overflows: z is not periodic, accepted here
+    snap(n=n, positions=pos)
+    pos[where, 0] = -1e200
+    with pytest.raises(NeqdiagError, match=rf"x = -1e\+200 m \(particle index {where}"):
+        snap(n=n, positions=pos)
+    pos = np.full((n, 3), 0.5)
+    pos[where, 0] = 1e-170  # its square underflows to 0: still a position inside the box
+    snap(n=n, positions=pos)
