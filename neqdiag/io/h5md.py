@@ -309,21 +309,34 @@ def _raw_layout(value, home):
 _SMALL = 1 << 16
 
 
-def _element(group, name, with_time=False):
+def _element(group, name, with_time=False, names=None):
     """The H5MD element ``name`` of ``group`` as an :class:`_Element`, or None.
 
     Its ``time`` dataset is opened only ``with_time``: the frame times are the position's.
+    ``names``: the names in ``group``, listed once (a lookup per name costs as much as a listing).
     """
-    if name not in group:
+    if name not in (group if names is None else names):
         return None
     obj = group[name]
     if hasattr(obj, "shape"):  # a plain dataset: time-independent
         return _Element(obj, None, None)
-    if "value" not in obj:
+    members = set(obj)
+    if "value" not in members:
         return None
-    step = obj["step"][()] if "step" in obj else None
-    time = obj["time"] if with_time and "time" in obj else None
+    step = _whole(obj["step"]) if "step" in members else None
+    time = obj["time"] if with_time and "time" in members else None
     return _Element(obj["value"], step, time)
+
+
+def _whole(dataset):
+    """All values of a dataset (numbers through the low-level read: a fraction of ``dataset[()]``'s cost)."""
+    import h5py
+
+    if dataset.dtype.kind not in "iuf" or not dataset.size or dataset.dtype.metadata is not None:
+        return dataset[()]
+    out = np.empty(dataset.shape, np.dtype(dataset.dtype.str))
+    dataset.id.read(h5py.h5s.ALL, h5py.h5s.ALL, out)
+    return out
 
 
 @register
@@ -375,6 +388,7 @@ class H5mdReader(IndexedReader):
         self.group = group
         self._g = self._f["particles"][group]
         self._elements, self._scales, self._units_of, self._units_text = {}, {}, {}, None
+        self._names = {}  # names in the particle group (True) and in the box group (False), listed once
         self._box_g = self._boundary = None
         self._box_has = {}
         self._regions = None
@@ -418,7 +432,10 @@ class H5mdReader(IndexedReader):
         """Element ``name`` of the particle group (or of ``parent``), opened once per file."""
         key = (name, parent is None)
         if key not in self._elements:
-            self._elements[key] = _element(self._g if parent is None else parent, name, name == "position")
+            group, own = (self._g, True) if parent is None else (parent, False)
+            if own not in self._names:
+                self._names[own] = set(group)
+            self._elements[key] = _element(group, name, name == "position", self._names[own])
         return self._elements[key]
 
     def _per_particle(self, name, v, n_slots, k, tail=()):
