@@ -13,8 +13,10 @@ Layout read and written (``<g>`` is the particle group, default ``all``)::
     particles/<g>/neqdiag_velocity_quantum, box/neqdiag_tilt   provenance (optional)
 
 Per-particle values are written in chunks of one frame and a few thousand to 65536
-particles (``_chunk_rows``); the reader takes a frame as a hyperslab of the slots
-that hold particles, read straight into its array, whatever the chunking.
+particles (``_chunk_rows``); the reader takes a frame's slots that hold particles into one
+buffer per frame (``_Arena``): uncompressed data with ``pread`` from where HDF5 placed them
+(chunk places listed once per file; a file that shrinks meanwhile is a clean error, not a
+signal), anything else (compressed, filtered, converted, external) as an HDF5 hyperslab.
 
 Units come from each dataset's ``unit`` attribute (``m``, ``nm``,
 ``nm ps-1``, ...), converted to SI here; without one the ``units`` option
@@ -398,8 +400,8 @@ class H5mdReader(IndexedReader):
         except InputError:
             self._f.close()
             raise
-        # HDF5's own descriptor of the file, for copying uncompressed frames from a map of it: with
-        # the plain POSIX driver and no user block, HDF5's addresses are offsets in that file
+        # HDF5's own descriptor of the file, for reading uncompressed frames with pread: with the
+        # plain POSIX driver and no user block, HDF5's addresses are offsets in that file
         self._raw = None
         if self._f.driver == "sec2" and not self._f.userblock_size and _PREAD:
             self._raw = (self._f.id.get_vfd_handle(), self._f.id.name)
