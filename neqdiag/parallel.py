@@ -5,13 +5,23 @@ The parent reads the first frame to fix the grid, cuts the input into tasks
 whole files), and gathers the per-frame results back in the serial order, so
 the statistics and the output are identical to a serial run. The first
 worker starts on the first frames while the parent indexes the file.
+
+A worker hands its frames' arrays to the parent through a file in shared
+memory (``/dev/shm``) instead of the result pipe: the pipe would copy each
+frame's ~6 MB three times (pickle, pipe, unpickle) in two processes.
 """
 
 import collections
+import contextlib
 import functools
 import itertools
+import mmap
 import os
+import pickle
+import shutil
+import tempfile
 import threading
+import weakref
 from concurrent.futures import ProcessPoolExecutor
 
 from .errors import NeqdiagError
@@ -118,26 +128,58 @@ def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
     """Tasks (path, first frame number, frame index entries or None, count) covering every frame in order.
 
     A reader with a frame index (``index()`` and ``read(entries)``) is
-    indexed once here and cut into chunks (about 32 per worker, 4 for a
+    indexed here and cut into chunks (about 32 per worker, 4 for a
     compressed file), so that workers seek straight to their frames; other
     files are one task each. The first ``head`` frames of the first file are
     left out (a head task streams them, see :func:`parallel_results`).
+
+    A generator: where the reader can index as it scans (``iter_index``) and
+    the file is not compressed, each task is made as soon as the scan has
+    passed its frames, so the workers start while the rest of the file is
+    still being indexed; the frames a task takes are then estimated from the
+    file's size and its first frame's.
     """
-    tasks = []
     for j, path in enumerate(paths):
         reader = get_reader(path, format)(path, **reader_options)
         if not _indexable(reader):
-            tasks.append((path, 0, None, None))
+            yield (path, 0, None, None)
+            continue
+        skip = head if j == 0 else 0
+        if hasattr(reader, "iter_index") and not os.path.basename(path).lower().endswith(COMPRESSED):
+            yield from _streamed_tasks(path, reader.iter_index(), skip, workers)
             continue
         index = reader.index()
-        skip = head if j == 0 else 0
         chunk = _chunk(len(index) - skip, workers, path)
-        tasks.extend((path, k, index[k:k + chunk], None) for k in range(skip, len(index), chunk))
-    return tasks
+        yield from ((path, k, index[k:k + chunk], None) for k in range(skip, len(index), chunk))
 
 
-def _run_task(task, *, format, reader_options, grid, opts):
-    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)]."""
+def _streamed_tasks(path, entries, skip, workers):
+    """Tasks cut from an index that is still being scanned (see :func:`frame_tasks`)."""
+    first = next(entries, None)
+    if first is None:
+        return
+    second = next(entries, None)
+    size = os.path.getsize(path)
+    per_frame = (second.offset - first.offset) if second is not None else size
+    chunk = _chunk(max(1, size // max(1, per_frame)) - skip, workers, path)
+    pending = []
+    for info in itertools.chain([first], [second] if second is not None else [], entries):
+        if info.index < skip:
+            continue
+        pending.append(info)
+        if len(pending) == chunk:
+            yield (path, pending[0].index, pending, None)
+            pending = []
+    if pending:
+        yield (path, pending[0].index, pending, None)
+
+
+def _run_task(task, *, format, reader_options, grid, opts, shared=None):
+    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)].
+
+    With ``shared`` (a directory in shared memory) the list comes back
+    packed by :func:`_pack` where that directory has room.
+    """
     from .pipeline import _check_box, analyze_frame
 
     path, start, entries, count = task
@@ -150,7 +192,106 @@ def _run_task(task, *, format, reader_options, grid, opts):
             _check_box(snap, grid, start + k)
             out.append((analyze_frame(snap, grid, **opts), snap.time, snap.timestep))
             del snap
-        return out
+    return out if shared is None else _pack(out, shared)
+
+
+def _shared_dir():
+    """A private directory in shared memory for the workers' results, or None where there is none."""
+    if not (os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK | os.X_OK)):
+        return None
+    try:
+        directory = tempfile.mkdtemp(prefix="neqdiag-", dir="/dev/shm")
+        os.mkdir(os.path.join(directory, "free"))  # files the parent is done with (see _claim)
+    except OSError:
+        return None
+    return directory
+
+
+_Packed = collections.namedtuple("_Packed", "head attrs name spans")
+
+
+def _pack(frames, directory):
+    """A task's frames pickled with their variables' data in a file of ``directory`` (a :class:`_Packed`),
+    or ``frames`` themselves when the file cannot be written (a full or small /dev/shm, as in many
+    containers).
+
+    Pickle protocol 5 hands the arrays' buffers out of band; they are
+    written back to back to the file (one copy, into shared-memory pages
+    the parent then maps) and the pickle left is a few kB. The Datasets'
+    own attributes travel in a pickle of their own: some outlive the frame
+    in the parent (the first frame's, bootstrap replicates) and must not
+    keep the file's pages.
+    """
+    attrs = [ds.attrs for ds, _, _ in frames]
+    buffers = []
+    try:
+        for ds, _, _ in frames:
+            ds.attrs = {}
+        head = pickle.dumps(frames, protocol=5, buffer_callback=buffers.append)
+    finally:
+        for (ds, _, _), a in zip(frames, attrs):
+            ds.attrs = a
+    name = None
+    try:
+        name = _claim(directory)
+        spans, offset = [], 0
+        with open(name, "r+b", buffering=0) as fh:
+            for buf in buffers:
+                raw = buf.raw()
+                fh.write(raw)
+                spans.append((offset, raw.nbytes))
+                offset += raw.nbytes
+    except OSError:
+        if name is not None:
+            with contextlib.suppress(OSError):
+                os.remove(name)
+        return frames
+    return _Packed(head, pickle.dumps(attrs, protocol=5), name, spans)
+
+
+def _claim(directory):
+    """A file for a task's arrays: one the parent is done with (its pages already allocated, so writing
+    is a plain copy) or a new one."""
+    free = os.path.join(directory, "free")
+    with contextlib.suppress(OSError):
+        for entry in os.listdir(free):
+            name = os.path.join(directory, entry)
+            try:
+                os.rename(os.path.join(free, entry), name)  # atomic: one worker gets each file
+            except OSError:
+                continue
+            return name
+    fd, name = tempfile.mkstemp(dir=directory, suffix=".frames")
+    os.close(fd)
+    return name
+
+
+def _release(name):
+    """The parent is done with a task's file (no array maps it any more): hand it back for reuse."""
+    directory, entry = os.path.split(name)
+    with contextlib.suppress(OSError):  # the run's folder may be gone already
+        os.rename(name, os.path.join(directory, "free", entry))
+
+
+def _unpack(result):
+    """A task's result; a :class:`_Packed` one's arrays become views of a private map of its file,
+    which goes back for reuse when the last of them does."""
+    if not isinstance(result, _Packed):
+        return result
+    with open(result.name, "rb") as fh:
+        size = os.fstat(fh.fileno()).st_size
+        # private (copy-on-write): the arrays are writable, as unpickled ones are
+        mm = mmap.mmap(fh.fileno(), size, access=mmap.ACCESS_COPY) if size else None
+    if mm is None:
+        view = memoryview(b"")
+        _release(result.name)
+    else:
+        weakref.finalize(mm, _release, result.name).atexit = False
+        view = memoryview(mm)
+    frames = pickle.loads(result.head, buffers=[view[a:a + n] for a, n in result.spans])
+    for (ds, _, _), attrs in zip(frames, pickle.loads(result.attrs)):
+        ds.attrs = attrs
+    return frames
 
 
 def _client(scheduler):
@@ -187,13 +328,21 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
             yield from frame_tasks(ordered, format=format, reader_options=reader_options,
                                    workers=64 if scheduler is not None else workers, head=head)
 
-        run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid, opts=opts)
-        k = 0
-        for chunk in _map(run, tasks(), workers, scheduler):
-            for ds, time, timestep in chunk:
-                if k >= skip:
-                    yield grid, ds, time, timestep
-                k += 1
+        shared = _shared_dir() if scheduler is None else None
+        run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
+                                opts=opts, shared=shared)
+        chunks = _map(run, tasks(), workers, scheduler)
+        try:
+            k = 0
+            for chunk in chunks:
+                for ds, time, timestep in _unpack(chunk):
+                    if k >= skip:
+                        yield grid, ds, time, timestep
+                    k += 1
+        finally:
+            chunks.close()  # the workers stop (running tasks finish) before their folder goes
+            if shared is not None:
+                shutil.rmtree(shared, ignore_errors=True)  # results of tasks never collected
 
     return results
 
@@ -201,9 +350,9 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
 def _warm_xarray():
     """Make one xarray Variable in the parent before forking workers.
 
-    xarray probes for duck-array libraries (dask, when installed, costs ~0.5 s to import) on the first
-    Variable a process makes; done once here, every forked worker inherits the result instead of
-    paying it on its first frame.
+    xarray probes for duck-array libraries on the first Variable a process makes (dask, when installed,
+    costs ~0.5 s to import where :mod:`neqdiag._lazy_dask` could not make that check lazy); done once
+    here, every forked worker inherits the result instead of paying it on its first frame.
     """
     import numpy as np
     import xarray as xr

@@ -56,7 +56,7 @@ def test_single_file_frames_spread_over_workers(tmp_path):
     write_lammps_dump(path, snaps)
     from neqdiag.parallel import frame_tasks
 
-    tasks = frame_tasks([str(path)], format=None, reader_options={}, workers=2)
+    tasks = list(frame_tasks([str(path)], format=None, reader_options={}, workers=2))
     assert len(tasks) > 1 and [t[1] for t in tasks] == sorted(t[1] for t in tasks)
     _same(analyze(path, workers=2, **KW), analyze(path, **KW))
 
@@ -75,7 +75,7 @@ def test_head_task_then_index_tasks_cover_every_frame_once(tmp_path):
         snaps.append(s)
     path = tmp_path / "multi.dump"
     write_lammps_dump(path, snaps)
-    tasks = frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=HEAD_FRAMES)
+    tasks = list(frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=HEAD_FRAMES))
     frames = [info.index for t in tasks for info in t[2]]
     assert frames == list(range(HEAD_FRAMES, n)) and [t[1] for t in tasks] == [t[2][0].index for t in tasks]
     _same(analyze(str(path), workers=2, **KW), analyze(str(path), **KW))
@@ -94,3 +94,140 @@ def test_per_step_files_in_timestep_order(tmp_path):
     par, serial = analyze(sorted(paths), workers=2, **KW), analyze(sorted(paths), **KW)
     assert serial[0]["timestep"].values.tolist() == [500, 2000, 10000]
     _same(par, serial)
+
+
+def _frames(per_step_files):
+    ds, _ = analyze(per_step_files[:1], **KW)
+    return [(ds.isel(frame=0).drop_vars(["time", "timestep"]), 0.5, 1000)]
+
+
+def test_packed_result_is_the_same_dataset_and_its_file_is_reused(per_step_files, tmp_path):
+    """A task's result through the shared-memory file: an equal Dataset with writable arrays; once its
+    variables are gone the file goes back for reuse (the frame's attrs, kept longer by the parent, do not
+    hold it), and the next task's result written over it reads back right."""
+    import gc
+
+    from neqdiag.parallel import _Packed, _pack, _unpack
+
+    out = _frames(per_step_files)
+    (tmp_path / "free").mkdir()  # as parallel._shared_dir makes it
+    packed = _pack(out, str(tmp_path))
+    assert isinstance(packed, _Packed) and len(packed.head) < 100_000  # the arrays went to the file
+    back = _unpack(packed)
+    (ds, time, timestep), = back
+    assert (time, timestep) == (0.5, 1000)
+    ref = out[0][0]
+    assert list(ds.variables) == list(ref.variables) and ds.attrs.keys() == ref.attrs.keys()
+    for name, var in ref.variables.items():
+        np.testing.assert_array_equal(ds[name].values, var.values)
+        assert ds[name].dtype == var.dtype
+        assert ds[name].attrs.keys() == var.attrs.keys()  # values: some are arrays (flag_masks)
+        for key, value in var.attrs.items():
+            np.testing.assert_array_equal(ds[name].attrs[key], value)
+    ds["flags"].values[0, 0, 0] |= 1  # writable, like an unpickled array
+    kept_attrs = ds.attrs
+    del back, ds
+    gc.collect()
+    assert [p.name for p in (tmp_path / "free").iterdir()] == [packed.name.split("/")[-1]]
+    np.testing.assert_array_equal(kept_attrs["noise_floor_kappa"], ref.attrs["noise_floor_kappa"])
+
+    smaller = [(ref[["eps_s", "flags"]], 1.5, 2000)]
+    again = _pack(smaller, str(tmp_path))
+    assert again.name == packed.name and list((tmp_path / "free").iterdir()) == []
+    (ds2, time2, _), = _unpack(again)
+    assert time2 == 1.5 and list(ds2.data_vars) == ["eps_s", "flags"]
+    np.testing.assert_array_equal(ds2["eps_s"].values, ref["eps_s"].values)
+    np.testing.assert_array_equal(ds2["flags"].values, ref["flags"].values)
+
+
+def test_pack_falls_back_to_the_plain_result_when_the_folder_cannot_take_it(per_step_files, tmp_path):
+    """No room (a missing folder stands for a full or tiny /dev/shm): the list itself comes back."""
+    from neqdiag.parallel import _pack, _unpack
+
+    out = _frames(per_step_files)
+    assert _pack(out, str(tmp_path / "gone")) is out
+    assert _unpack(out) is out
+
+
+def test_workers_without_shared_memory_equal_serial(per_step_files, monkeypatch):
+    """Where /dev/shm is missing results come through the pipe; same numbers, same order."""
+    import neqdiag.parallel as parallel
+
+    monkeypatch.setattr(parallel, "_shared_dir", lambda: None)
+    _same(analyze(per_step_files, workers=2, **KW), analyze(per_step_files, **KW))
+
+
+def test_workers_leave_no_shared_memory_behind(per_step_files, monkeypatch, tmp_path):
+    """The run's shared-memory folder is gone after a complete run and after a stopped one."""
+    import neqdiag.parallel as parallel
+
+    made = []
+
+    def folder():
+        made.append(tmp_path / f"shm{len(made)}")
+        (made[-1] / "free").mkdir(parents=True)
+        return str(made[-1])
+
+    monkeypatch.setattr(parallel, "_shared_dir", folder)
+    analyze(per_step_files, workers=2, **KW)
+    results = parallel.parallel_results(per_step_files, format=None, reader_options={}, cells=KW["cells"],
+                                        bounds=None, workers=2)
+    from neqdiag.pipeline import analyze_frame  # noqa: F401  (the workers' import, done here once)
+
+    stream = results(dict(restitution=0.9, criteria=["I_s"]), 0)
+    next(stream)
+    stream.close()  # a consumer that stops early (an error in the writer, Ctrl-C)
+    assert len(made) == 2 and not any(p.exists() for p in made)
+
+
+@pytest.mark.parametrize("gz", [False, True])
+@pytest.mark.parametrize("chunk", [1, 3])
+def test_tasks_of_a_file_being_indexed_cover_every_frame_once(tmp_path, monkeypatch, gz, chunk):
+    """Tasks are made while the index is scanned (plain text) or from the whole index (gzip), with frames of
+    very different sizes (the chunk estimate from the first frames is then off): every frame once, in order,
+    and the result is the serial one. A truncated last frame is left out with one warning."""
+    import gzip
+
+    import dataclasses
+
+    import neqdiag.parallel as parallel
+
+    monkeypatch.setattr(parallel, "_chunk", lambda n, workers, path: chunk)  # real files need > 64 frames
+
+    snaps = []
+    for k, n in enumerate([40, 40, 400, 5, 90, 2000, 40, 40, 60, 40, 40, 40]):
+        s = Hole((8, 8, 1), 40).sample(seed=k)  # 40 per cell: 2560 particles; keep the first 64 n of them
+        keep = slice(0, min(64 * n, len(s.positions)))
+        s = dataclasses.replace(s, positions=s.positions[keep], velocities=s.velocities[keep],
+                                diameters=s.diameters[keep], masses=None if s.masses is None else s.masses[keep],
+                                ids=None if s.ids is None else s.ids[keep], omegas=None)
+        s.timestep = k
+        snaps.append(s)
+    path = tmp_path / "multi.dump"
+    write_lammps_dump(path, snaps)
+    with open(path, "ab") as fh:  # a frame cut short by a crash of the run that wrote it
+        fh.write(b"ITEM: TIMESTEP\n99\nITEM: NUMBER OF ATOMS\n10\n")
+    if gz:
+        with open(path, "rb") as src, gzip.open(str(path) + ".gz", "wb") as dst:
+            dst.write(src.read())
+        path = tmp_path / "multi.dump.gz"
+    with pytest.warns(UserWarning, match="incomplete last frame"):
+        tasks = list(parallel.frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=1))
+    assert [info.index for t in tasks for info in t[2]] == list(range(1, len(snaps)))
+    assert [len(t[2]) for t in tasks] == [chunk] * (11 // chunk) + ([11 % chunk] if 11 % chunk else [])
+    assert [t[1] for t in tasks] == [t[2][0].index for t in tasks]
+    with pytest.warns(UserWarning, match="incomplete last frame"):
+        par = analyze(str(path), workers=2, **KW)
+    with pytest.warns(UserWarning, match="incomplete last frame"):
+        serial = analyze(str(path), **KW)
+    _same(par, serial)
+
+
+def test_bootstrap_with_workers_equals_serial(per_step_files):
+    """The bootstrap replicates ride in the frames' attrs, which travel apart from the arrays: the
+    intervals of a parallel run are the serial run's."""
+    par = analyze(per_step_files, workers=2, bootstrap=20, **KW)
+    serial = analyze(per_step_files, bootstrap=20, **KW)
+    _same(par, serial)
+    assert par[1]["confidence"] == serial[1]["confidence"]
+    assert par[1]["confidence"]["replicates"] == 20
