@@ -15,8 +15,8 @@ Layout read and written (``<g>`` is the particle group, default ``all``)::
 Per-particle values are written in chunks of one frame and a few thousand to 65536
 particles (``_chunk_rows``); the reader takes a frame's slots that hold particles into one
 buffer per frame (``_Arena``): uncompressed data with ``pread`` from where HDF5 placed them
-(chunk places listed once per file; a file that shrinks meanwhile is a clean error, not a
-signal), anything else (compressed, filtered, converted, external) as an HDF5 hyperslab.
+(a file that shrinks meanwhile is a clean error, not a signal), anything else (compressed,
+filtered, of another type, behind a link) as an HDF5 hyperslab.
 
 Units come from each dataset's ``unit`` attribute (``m``, ``nm``,
 ``nm ps-1``, ...), converted to SI here; without one the ``units`` option
@@ -87,12 +87,12 @@ class _Element:
     ``steps`` is None for a time-independent element (a plain dataset).
     """
 
-    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_chunks", "_fill")
+    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_fill")
 
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
         self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
-        self._where, self._small, self._raw, self._chunks, self._fill = None, None, None, None, None
+        self._where, self._small, self._raw, self._fill = None, None, None, None
 
     def rows(self, j, rows, raw=None, out=None):
         """``value[j, :rows]`` of a per-particle dataset [frame][slot](...), into ``out`` or a fresh array.
@@ -186,19 +186,11 @@ class _Element:
     def _chunk_offset(self, coord, nbytes):
         """File offset of the chunk at ``coord`` if it is stored whole and unfiltered, else None.
 
-        Every chunk's place is listed once per file (one pass over HDF5's chunk index), so that
-        a frame costs dictionary look-ups, not index searches.
+        One look-up in HDF5's chunk index (about 2 us): a list of every chunk made once per
+        file would cost as much at 10^5 particles and grow with the file's length.
         """
-        if self._chunks is None:
-            dsid, chunks = self.value.id, {}
-            if hasattr(dsid, "chunk_iter"):  # HDF5 >= 1.14
-                dsid.chunk_iter(lambda c: chunks.__setitem__(tuple(c.chunk_offset), c))
-                self._chunks = chunks
-            else:
-                self._chunks = False
-        info = self._chunks.get(coord) if self._chunks is not False else \
-            self.value.id.get_chunk_info_by_coord(coord)
-        if info is None or info.byte_offset is None or info.size != nbytes or info.filter_mask:
+        info = self.value.id.get_chunk_info_by_coord(coord)
+        if info.byte_offset is None or info.size != nbytes or info.filter_mask:
             return None
         return info.byte_offset
 
