@@ -156,9 +156,10 @@ class Snapshot:
         self._validate()
 
     def _validate(self):
-        # Each check first runs on the extremes of the arrays (two reductions each: min and max
-        # are finite only if every value is, and they bound every value) or one sum, and only on
-        # failure as the element-wise test that finds the first offending particle: valid
+        # Each check first runs on one or two passes per array (positions and velocities: a bound
+        # on |value| from their sum of squares; diameters and masses: min and max; omegas: a sum),
+        # each finite only if every value is and bounding every value, and only where that does
+        # not settle it as the element-wise test that finds the first offending particle: valid
         # frames, the usual case, cost a few passes. The checks and their order (which error a
         # frame with several faults gets) are those of the element-wise tests.
         where = f" in {self.source}" if self.source else ""
