@@ -87,12 +87,12 @@ class _Element:
     ``steps`` is None for a time-independent element (a plain dataset).
     """
 
-    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_fill")
+    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_fill", "_chunks")
 
     def __init__(self, value, steps, time):
         self.value, self.steps, self.time = value, steps, time
         self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
-        self._where, self._small, self._raw, self._fill = None, None, None, None
+        self._where, self._small, self._raw, self._fill, self._chunks = None, None, None, None, None
 
     def rows(self, j, rows, raw=None, out=None):
         """``value[j, :rows]`` of a per-particle dataset [frame][slot](...), into ``out`` or a fresh array.
@@ -152,6 +152,8 @@ class _Element:
         for r0 in range(0, len(out), c1):
             at = self._chunk_offset((j - j % c0, r0, *tail), chunk_bytes)
             to, n = r0 * rowbytes, min(c1, len(out) - r0) * rowbytes
+            if at is False:  # stored other than as is: HDF5 reads the sample
+                return None
             if at is None:
                 if self._fill_value() is None:
                     return None
@@ -184,15 +186,21 @@ class _Element:
         return None if self._fill is False else self._fill
 
     def _chunk_offset(self, coord, nbytes):
-        """File offset of the chunk at ``coord`` if it is stored whole and unfiltered, else None.
+        """File offset of the chunk at ``coord``: None if never written, False if not stored as is.
 
-        One look-up in HDF5's chunk index (about 2 us): a list of every chunk made once per
-        file would cost as much at 10^5 particles and grow with the file's length.
+        The places of a dataset's chunks are listed once per file where they are few enough
+        (one pass over HDF5's chunk index; a frame is then dictionary look-ups), else looked
+        up one by one (about 2 us each), so that the list never grows with a long file.
         """
-        info = self.value.id.get_chunk_info_by_coord(coord)
-        if info.byte_offset is None or info.size != nbytes or info.filter_mask:
-            return None
-        return info.byte_offset
+        if self._chunks is None:
+            dsid, chunks = self.value.id, {}
+            self._chunks = False
+            if hasattr(dsid, "chunk_iter") and dsid.get_num_chunks() <= _LISTED_CHUNKS:  # HDF5 >= 1.14
+                dsid.chunk_iter(lambda c: chunks.__setitem__(tuple(c.chunk_offset), _stored_as_is(c, nbytes)))
+                self._chunks = chunks
+        if self._chunks is False:
+            return _stored_as_is(self.value.id.get_chunk_info_by_coord(coord), nbytes)
+        return self._chunks.get(coord)
 
     def hits(self, step):
         """Indices of the samples taken at ``step`` (in file order)."""
@@ -245,6 +253,17 @@ class _Arena:
 _KEPT = {"id": np.dtype(np.int64), "position": np.dtype(np.float64), "velocity": np.dtype(np.float64),
          "diameter": np.dtype(np.float64), "mass": np.dtype(np.float64),
          "neqdiag_angular_velocity": np.dtype(np.float64), "neqdiag_velocity_quantum": None}
+
+
+def _stored_as_is(info, nbytes):
+    """A chunk's file offset (HDF5 StoreInfo): None if never written, False if filtered or resized."""
+    if info.byte_offset is None:
+        return None
+    return info.byte_offset if info.size == nbytes and not info.filter_mask else False
+
+
+# chunks per dataset listed at once (about 160 bytes each in the list); more are looked up one by one
+_LISTED_CHUNKS = 1 << 14
 
 
 class _CutShort(Exception):

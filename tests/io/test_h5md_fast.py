@@ -403,3 +403,17 @@ def test_uncompressed_frames_are_copied_from_the_file(tmp_path):
     assert _copies(_file(tmp_path / "x.h5", edit=lambda g, rng: _external(g))) == {True: 6, False: 3}
     assert _copies(_file(tmp_path / "b.h5", userblock=512)) == {True: 0, False: 0}  # no copy offered
     assert _copies(MDA, diameter=5e-4) == {True: 14, False: 0}
+
+
+@pytest.mark.parametrize("case", ["chunks of 7 slots", "chunks of 2 frames", "frame not written",
+                                  "ids: a chunk not written", "float32 in chunks of 7 slots"])
+def test_chunks_looked_up_one_by_one_read_the_same(tmp_path, monkeypatch, case):
+    """A dataset with more chunks than are listed at once (_LISTED_CHUNKS) finds each chunk in
+    HDF5's index instead: the same snapshots, by the same path."""
+    from neqdiag.io import h5md
+
+    path = _file(tmp_path / "p.h5", **CASES[case])
+    listed = _copies(path)
+    monkeypatch.setattr(h5md, "_LISTED_CHUNKS", 0)
+    _same_both_ways(path)
+    assert _copies(path) == listed
