@@ -363,16 +363,21 @@ def test_writer_chunks_hold_frames_without_bloat(tmp_path):
         np.testing.assert_array_equal(a.positions, b.positions)
 
 
-def _copies(path, **options):
-    """How many per-particle samples were copied from the file's bytes, and how many read by HDF5."""
+def _copies(path, log=None, **options):
+    """How many per-particle samples were copied from the file's bytes, and how many read by HDF5.
+
+    ``log`` (a list) gets (dataset name, sample, copied) of each read.
+    """
     from neqdiag.io import h5md
 
     counts = {True: 0, False: 0}
     orig = h5md._Element._read_raw
 
-    def counted(self, *a):
-        copied = orig(self, *a)
+    def counted(self, raw, j, *a):
+        copied = orig(self, raw, j, *a)
         counts[copied] += 1
+        if log is not None:
+            log.append((self.value.name, j, copied))
         return copied
 
     h5md._Element._read_raw = counted
@@ -397,8 +402,11 @@ def test_uncompressed_frames_are_copied_from_the_file(tmp_path):
     # undefined (fill time never): then HDF5 reads that frame (and gives whatever its buffer held,
     # which is why that case is not in CASES)
     assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g))) == {True: 9, False: 0}
-    assert _copies(_file(tmp_path / "n.h5", edit=lambda g, rng: _unwritten(g, fill_time="never"))) == {
-        True: 8, False: 1}
+    # (HDF5 gives whatever its buffer held there: the snapshot may refuse it, so only frames 0 and 1 count)
+    log = []
+    _copies(_file(tmp_path / "n.h5", edit=lambda g, rng: _unwritten(g, fill_time="never")), log)
+    assert [(name, j) for name, j, copied in log if not copied] == [("/particles/all/velocity/value", 1)]
+    assert sum(copied for _, j, copied in log if j <= 1) == 5  # position, diameter of 0, 1; velocity of 0
     assert _copies(_file(tmp_path / "i.h5", ids=IDS, edit=_unwritten_ids)) == {True: 12, False: 0}
     assert _copies(_file(tmp_path / "x.h5", edit=lambda g, rng: _external(g))) == {True: 6, False: 3}
     assert _copies(_file(tmp_path / "b.h5", userblock=512)) == {True: 0, False: 0}  # no copy offered
