@@ -1,5 +1,6 @@
 """The particle state of one frame, in SI units."""
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,6 +27,48 @@ def _all_finite(arr):
         if np.isfinite(np.sum(arr)):
             return True
     return bool(np.isfinite(arr).all())
+
+
+def _extremes(arr):
+    """(smallest, largest) value of a non-empty array, both finite only if every value is.
+
+    numpy's min and max propagate NaN, and an infinity is an extreme: two passes give both
+    the finiteness test and the bounds the other checks need.
+    """
+    return float(arr.min()), float(arr.max())
+
+
+def _finite_pair(lo_hi):
+    return math.isfinite(lo_hi[0]) and math.isfinite(lo_hi[1])
+
+
+# values per dot product in _magnitude_bound: below the size (10^4) from which OpenBLAS spreads
+# one dot product over threads (which spin on the cores the reader needs)
+_BLOCK = 8192
+_vecdot = getattr(np, "vecdot", None)  # numpy >= 2
+
+
+def _magnitude_bound(arr):
+    """A bound on |value| over a non-empty array, or None if some value is not finite.
+
+    From the sum of squares, dot products of blocks of the array with themselves (one pass,
+    about twice as fast as a min and a max): finite only if every value is (NaN and inf
+    propagate; a square is never -inf). Rounding to nearest never takes a sum of non-negative
+    terms below its largest term, and fl(x^2) >= x^2 (1 - 2^-53) unless x^2 underflows
+    (|x| < 1.5e-154), so sqrt(sum) (1 + 1e-12) + 1e-150 bounds every |x|. Where the sum
+    overflows (values beyond 1e154), the array is strided or small, or numpy has no vecdot:
+    from the extremes.
+    """
+    flat = arr.reshape(-1) if arr.flags.c_contiguous else None
+    if flat is not None and _vecdot is not None and flat.size >= _BLOCK:
+        m = flat.size // _BLOCK * _BLOCK
+        blocks, rest = flat[:m].reshape(-1, _BLOCK), flat[m:]
+        with np.errstate(over="ignore", invalid="ignore"):
+            s = float(_vecdot(blocks, blocks).sum()) + float(np.dot(rest, rest))
+        if math.isfinite(s):
+            return math.sqrt(s) * (1 + 1e-12) + 1e-150
+    lo, hi = _extremes(arr)
+    return max(-lo, hi) if math.isfinite(lo) and math.isfinite(hi) else None
 
 
 def _as_array(name, value, shape):
@@ -113,24 +156,38 @@ class Snapshot:
         self._validate()
 
     def _validate(self):
-        # Each check first runs as one reduction (a sum is finite only if every term is; a bound on
-        # the extremes bounds every value) and only on failure as the element-wise test that
-        # finds the first offending particle: valid frames, the usual case, cost a few passes.
+        # Each check first runs on one or two passes per array (positions and velocities: a bound
+        # on |value| from their sum of squares; diameters and masses: min and max; omegas: a sum),
+        # each finite only if every value is and bounding every value, and only where that does
+        # not settle it as the element-wise test that finds the first offending particle: valid
+        # frames, the usual case, cost a few passes. The checks and their order (which error a
+        # frame with several faults gets) are those of the element-wise tests.
         where = f" in {self.source}" if self.source else ""
+        ext = {}
         for name in ("positions", "velocities", "diameters", "masses", "omegas"):
             arr = getattr(self, name)
-            if arr is not None and not _all_finite(arr):
+            if arr is None or not arr.size:
+                continue
+            if name == "omegas":  # no bound needed: one sum
+                ok = _all_finite(arr)
+            elif name in ("positions", "velocities"):  # a bound on |x| and |v| is what the checks need
+                ext[name] = _magnitude_bound(arr)
+                ok = ext[name] is not None
+            else:
+                ext[name] = _extremes(arr)
+                ok = _finite_pair(ext[name])
+            if not ok:
                 bad = int(np.argwhere(~np.isfinite(arr.reshape(len(arr), -1)))[0, 0])
                 raise NeqdiagError(f"non-finite {name}{where} (first at particle index {bad})")
-        if len(self.diameters) and not self.diameters.min() > 0:
+        if "diameters" in ext and not ext["diameters"][0] > 0:
             bad = int(np.argmax(self.diameters <= 0))
             raise NeqdiagError(
                 f"diameters must be positive{where}; particle index {bad} has "
                 f"{float(self.diameters[bad])!r}"
             )
-        self._validate_speed(where)
+        self._validate_speed(where, ext.get("velocities"))
         # pi d^3 / 6 is finite for every d below 1e100 m (the cube is 1e300): test the largest only
-        if len(self.diameters) and not self.diameters.max() < 1e100:
+        if "diameters" in ext and not ext["diameters"][1] < 1e100:
             with np.errstate(over="ignore"):
                 finite_volume = np.isfinite(self.volumes)
             if not np.all(finite_volume):
@@ -151,15 +208,20 @@ class Snapshot:
             volume = float(np.prod(length))
         if not np.isfinite(volume):
             raise NeqdiagError(f"box volume overflows double precision{where}: {self.box.tolist()}")
-        self._validate_periodic(where, length)
+        self._validate_periodic(where, length, ext.get("positions"))
+        if "masses" in ext and not ext["masses"][0] > 0:
+            raise NeqdiagError(f"masses must be positive{where}")
 
-    def _validate_speed(self, where):
-        """Refuse speeds at or above the speed of light (a unit or column mistake)."""
+    def _validate_speed(self, where, bound=None):
+        """Refuse speeds at or above the speed of light (a unit or column mistake).
+
+        ``bound``: a bound on every |v_i| (``_magnitude_bound``), computed here if not given.
+        """
         v = self.velocities
         if not len(v):
             return
         # |v| <= sqrt(3) max|v_i|: below c / 2 for the largest component, every speed is below c
-        if max(-float(v.min()), float(v.max())) < 0.5 * SPEED_OF_LIGHT:
+        if (bound if bound is not None else float(np.abs(v).max())) < 0.5 * SPEED_OF_LIGHT:
             return
         with np.errstate(over="ignore"):
             speed2 = np.einsum("ij,ij->i", v, v)
@@ -169,10 +231,21 @@ class Snapshot:
                 f"velocity of particle index {bad}{where} is {v[bad].tolist()} m/s, at or above the "
                 "speed of light: not a velocity (wrong units?)")
 
-    def _validate_periodic(self, where, length):
-        """Refuse periodic coordinates so far out that wrapping them into the box loses every digit."""
+    def _validate_periodic(self, where, length, bound=None):
+        """Refuse periodic coordinates so far out that wrapping them into the box loses every digit.
+
+        ``bound``: a bound on every |x| (``_magnitude_bound``) that settles the usual case.
+        """
+        if self.n_particles == 0 or not any(self.periodic):
+            return
+        if bound is not None:
+            # |x - lo| <= |x| + |lo|: every coordinate within reach of each periodic axis's lower bound
+            # when that sum is (the factor covers its rounding)
+            if all((bound + abs(float(self.box[a, 0]))) * (1 + 1e-12) <= MAX_PERIODIC_IMAGES * float(length[a])
+                   for a in range(3) if self.periodic[a]):
+                return
         for a in range(3):
-            if not self.periodic[a] or self.n_particles == 0:
+            if not self.periodic[a]:
                 continue
             col = self.positions[:, a]
             lo, reach = self.box[a, 0], MAX_PERIODIC_IMAGES * length[a]
@@ -185,8 +258,6 @@ class Snapshot:
                 raise NeqdiagError(
                     f"{'xyz'[a]} = {float(self.positions[bad, a]):.6g} m (particle index {bad}{where}) lies more "
                     f"than {MAX_PERIODIC_IMAGES:.0e} box lengths from the periodic box: not a position")
-        if self.masses is not None and len(self.masses) and not self.masses.min() > 0:
-            raise NeqdiagError(f"masses must be positive{where}")
 
     @property
     def n_particles(self):

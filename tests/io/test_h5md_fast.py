@@ -157,12 +157,38 @@ def _outside(g, rng):
     g["position/value"][...] -= 5.0  # no stored lower corner: the particles' minimum, with a warning
 
 
-def _unwritten(g):
-    """Velocity chunks of frame 1 never written: HDF5 gives the fill value (0) there."""
+def _unwritten(g, fill=None, fill_time=None):
+    """Velocity chunks of frame 1 never written: HDF5 gives the fill value (0, or ``fill``) there.
+
+    ``fill_time='never'``: HDF5 defines no value there (the reader leaves such chunks to HDF5).
+    """
+    import h5py
+
     data = g["velocity/value"][()]
     del g["velocity/value"]
-    v = g["velocity"].create_dataset("value", shape=data.shape, dtype=data.dtype, chunks=(1, N, 3))
+    dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+    dcpl.set_chunk((1, N, 3))
+    if fill is not None:
+        dcpl.set_fill_value(np.array(fill, data.dtype))
+    if fill_time == "never":
+        dcpl.set_fill_time(h5py.h5d.FILL_TIME_NEVER)
+    dsid = h5py.h5d.create(g["velocity"].id, b"value", h5py.h5t.py_create(data.dtype),
+                           h5py.h5s.create_simple(data.shape), dcpl=dcpl)
+    v = h5py.Dataset(dsid)
     v[0], v[2] = data[0], data[2]
+
+
+def _unwritten_ids(g, rng):
+    """Ids in chunks of 16 slots with the last chunk of frame 0 never written (the file grew from 40
+    slots to 50 after it, as our writer's files grow): HDF5 gives the fill value -1 there."""
+    del g["id"]
+    e = g.create_group("id")
+    e["step"] = np.arange(F) * 10
+    v = e.create_dataset("value", shape=(F, 40), maxshape=(None, None), chunks=(1, 16), dtype=np.int64,
+                         fillvalue=-1)
+    v[0] = np.arange(1, 41)
+    v.resize(N, axis=1)
+    v[1:] = IDS[1:]
 
 
 def _external(g):
@@ -174,8 +200,38 @@ def _external(g):
     g["velocity/value"] = h5py.ExternalLink(other, "/v")
 
 
+EMPTY_FRAME = IDS.copy()
+EMPTY_FRAME[1] = -1  # frame 1 holds no particle
+
+
+def _box_in_time(g, rng):
+    """Box edges and lower corner changing from frame to frame (a compressed, sheared run)."""
+    for name, value in (("edges", [[1.0, 2.0, 3.0], [1.5, 2.5, 3.5], [2.0, 3.0, 4.0]]),
+                        ("neqdiag_lower", [[0.0, 0.0, 0.0], [-0.25, -0.25, -0.25], [-0.5, -0.5, -0.5]])):
+        del g[f"box/{name}"]
+        _td(g["box"], name, np.array(value))
+
+
+def _fixed_diameter(g, rng):
+    del g["diameter"]
+    g["diameter"] = rng.uniform(0.01, 0.02, N)  # time-independent: one value per slot for every frame
+
+
+def _no_slots(g, rng):
+    """Position, velocity and diameter of 0 slots in every frame."""
+    for name, tail in (("position", (3,)), ("velocity", (3,)), ("diameter", ())):
+        del g[f"{name}/value"]
+        g[name].create_dataset("value", shape=(F, 0, *tail), dtype="f8", chunks=(1, 1, *tail), maxshape=(None,) * (2 + len(tail)))
+
+
 CASES = {
     "full": dict(ids=IDS),
+    "a frame with no particle": dict(ids=EMPTY_FRAME),
+    "no slots at all": dict(edit=_no_slots),
+    "box changing in time": dict(ids=PADDED, edit=_box_in_time),
+    "time-independent diameter": dict(ids=PADDED, edit=_fixed_diameter),
+    "float32 in chunks of 7 slots": dict(ids=PADDED, pos_dtype="f4", vel_dtype="f4", chunks=(1, 7, 3), gzip=False),
+    "float32, gzip": dict(ids=PADDED, pos_dtype="f4", vel_dtype="f4", chunks=(1, 16, 3)),
     "no ids": dict(),
     "padded and gapped": dict(ids=PADDED),
     "ids as floats": dict(ids=np.where(PADDED > 0, PADDED, -1).astype(float)),
@@ -193,6 +249,8 @@ CASES = {
     "chunks of 2 frames": dict(ids=PADDED, chunks=(2, 16, 3), gzip=False),
     "chunk wider than a frame": dict(ids=PADDED, chunks=(1, 64, 3), gzip=False),
     "frame not written": dict(edit=lambda g, rng: _unwritten(g)),
+    "frame not written, fill value 2.5": dict(edit=lambda g, rng: _unwritten(g, fill=2.5)),
+    "ids: a chunk not written": dict(ids=IDS, edit=_unwritten_ids),
     "user block": dict(ids=PADDED, userblock=512),
     "behind an external link": dict(ids=PADDED, edit=lambda g, rng: _external(g)),
     "velocity of another N": dict(edit=_velocity_other_n),
@@ -305,23 +363,28 @@ def test_writer_chunks_hold_frames_without_bloat(tmp_path):
         np.testing.assert_array_equal(a.positions, b.positions)
 
 
-def _copies(path, **options):
-    """How many per-particle samples were copied from the file's bytes, and how many read by HDF5."""
+def _copies(path, log=None, **options):
+    """How many per-particle samples were copied from the file's bytes, and how many read by HDF5.
+
+    ``log`` (a list) gets (dataset name, sample, copied) of each read.
+    """
     from neqdiag.io import h5md
 
     counts = {True: 0, False: 0}
-    orig = h5md._Element._copy_raw
+    orig = h5md._Element._read_raw
 
-    def counted(self, *a):
-        copied = orig(self, *a)
+    def counted(self, raw, j, *a):
+        copied = orig(self, raw, j, *a)
         counts[copied] += 1
+        if log is not None:
+            log.append((self.value.name, j, copied))
         return copied
 
-    h5md._Element._copy_raw = counted
+    h5md._Element._read_raw = counted
     try:
         _read(path, True, **options)
     finally:
-        h5md._Element._copy_raw = orig
+        h5md._Element._read_raw = orig
     return counts
 
 
@@ -335,7 +398,30 @@ def test_uncompressed_frames_are_copied_from_the_file(tmp_path):
     assert _copies(_file(tmp_path / "c.h5", ids=PADDED)) == {True: 3 + 2 * 3, False: 0}
     assert _copies(_file(tmp_path / "k.h5", ids=PADDED, chunks=(2, 16, 3), gzip=False)) == {True: 9, False: 0}
     assert _copies(_file(tmp_path / "z.h5", ids=PADDED, chunks=(1, 7, 3))) == {True: 0, False: 9}  # gzip
-    assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g)))[False] == 1  # frame 1
+    # a chunk never written is filled with the dataset's fill value, as HDF5 fills it, unless that is
+    # undefined (fill time never): then HDF5 reads that frame (and gives whatever its buffer held,
+    # which is why that case is not in CASES)
+    assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g))) == {True: 9, False: 0}
+    # (HDF5 gives whatever its buffer held there: the snapshot may refuse it, so only frames 0 and 1 count)
+    log = []
+    _copies(_file(tmp_path / "n.h5", edit=lambda g, rng: _unwritten(g, fill_time="never")), log)
+    assert [(name, j) for name, j, copied in log if not copied] == [("/particles/all/velocity/value", 1)]
+    assert sum(copied for _, j, copied in log if j <= 1) == 5  # position, diameter of 0, 1; velocity of 0
+    assert _copies(_file(tmp_path / "i.h5", ids=IDS, edit=_unwritten_ids)) == {True: 12, False: 0}
     assert _copies(_file(tmp_path / "x.h5", edit=lambda g, rng: _external(g))) == {True: 6, False: 3}
     assert _copies(_file(tmp_path / "b.h5", userblock=512)) == {True: 0, False: 0}  # no copy offered
     assert _copies(MDA, diameter=5e-4) == {True: 14, False: 0}
+
+
+@pytest.mark.parametrize("case", ["chunks of 7 slots", "chunks of 2 frames", "frame not written",
+                                  "ids: a chunk not written", "float32 in chunks of 7 slots"])
+def test_chunks_looked_up_one_by_one_read_the_same(tmp_path, monkeypatch, case):
+    """A dataset with more chunks than are listed at once (_LISTED_CHUNKS) finds each chunk in
+    HDF5's index instead: the same snapshots, by the same path."""
+    from neqdiag.io import h5md
+
+    path = _file(tmp_path / "p.h5", **CASES[case])
+    listed = _copies(path)
+    monkeypatch.setattr(h5md, "_LISTED_CHUNKS", 0)
+    _same_both_ways(path)
+    assert _copies(path) == listed
