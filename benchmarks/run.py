@@ -260,7 +260,9 @@ def main(argv=None):
         ahead, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=True)
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
         one()
-        t1, t0, t2 = best(one, args.repeat), best(ahead, args.repeat), best(two, args.repeat)
+        # interleaved (one, read-ahead, two; repeat), best of each: this shared VM's speed drifts over
+        # minutes, and three blocks of runs would compare different machine states
+        t1, t0, t2 = (min(v) for v in zip(*[[best(f, 1) for f in (one, ahead, two)] for _ in range(args.repeat)]))
         res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
                           "wall_1_worker_read_ahead": t0, "cpu_1_worker_s": cpu_of(one)[0]}
         res["workers"]["cpu_2_workers_parent_s"], res["workers"]["cpu_2_workers_workers_s"] = cpu_of(two)
