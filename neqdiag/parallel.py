@@ -197,16 +197,48 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None):
     return out if shared is None else _pack(out, shared)
 
 
+SHM = "/dev/shm"
+
+
 def _shared_dir():
-    """A private directory in shared memory for the workers' results, or None where there is none."""
-    if not (os.path.isdir("/dev/shm") and os.access("/dev/shm", os.W_OK | os.X_OK)):
+    """A private directory in shared memory for the workers' results, or None where there is none.
+
+    Named after this process (``neqdiag-PID-...``) so that a later run can remove the folder of a run
+    that was killed before it could (:func:`_remove_orphans`).
+    """
+    if not (os.path.isdir(SHM) and os.access(SHM, os.W_OK | os.X_OK)):
         return None
+    _remove_orphans()
     try:
-        directory = tempfile.mkdtemp(prefix="neqdiag-", dir="/dev/shm")
+        directory = tempfile.mkdtemp(prefix=f"neqdiag-{os.getpid()}-", dir=SHM)
         os.mkdir(os.path.join(directory, "free"))  # files the parent is done with (see _claim)
     except OSError:
         return None
     return directory
+
+
+def _remove_orphans():
+    """Remove this user's result folders of runs whose process is gone (killed by a signal or for memory)."""
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(SHM):
+            parts = entry.name.split("-")
+            if parts[0] != "neqdiag" or len(parts) < 3 or not parts[1].isdigit():
+                continue
+            pid = int(parts[1])
+            with contextlib.suppress(OSError):
+                if (entry.is_dir(follow_symlinks=False) and entry.stat(follow_symlinks=False).st_uid == os.getuid()
+                        and pid != os.getpid() and not _alive(pid)):
+                    shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
 
 
 _Packed = collections.namedtuple("_Packed", "head attrs name spans")

@@ -1,5 +1,7 @@
 """Parallel and distributed runs give the serial result: same numbers, same order."""
 
+import os
+
 import distributed
 import numpy as np
 import pytest
@@ -231,3 +233,26 @@ def test_bootstrap_with_workers_equals_serial(per_step_files):
     _same(par, serial)
     assert par[1]["confidence"] == serial[1]["confidence"]
     assert par[1]["confidence"]["replicates"] == 20
+
+
+def test_result_folders_of_killed_runs_are_removed(tmp_path, monkeypatch):
+    """A run killed before its cleanup (SIGKILL, out of memory) leaves neqdiag-PID-... behind; the next run's
+    setup removes it, and keeps the folders of live processes and anything not named so."""
+    import subprocess
+    import sys
+
+    import neqdiag.parallel as parallel
+
+    monkeypatch.setattr(parallel, "SHM", str(tmp_path))
+    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True, check=True)
+    dead = tmp_path / f"neqdiag-{int(gone.stdout)}-abc"
+    (dead / "free").mkdir(parents=True)
+    (dead / "x.frames").write_bytes(b"0" * 10)
+    live = tmp_path / f"neqdiag-{os.getppid()}-def"
+    live.mkdir()
+    other = tmp_path / "neqdiag-notapid-ghi"
+    other.mkdir()
+    mine = parallel._shared_dir()
+    assert not dead.exists() and live.exists() and other.exists()
+    assert os.path.basename(mine).startswith(f"neqdiag-{os.getpid()}-") and os.path.isdir(os.path.join(mine, "free"))
