@@ -94,7 +94,7 @@ def end_to_end_inprocess(path, cells, workers=1, read_ahead=False):
     """dump -> four criteria -> PDFs -> netCDF + JSON through the public API, in this process."""
     from neqdiag.pipeline import analyze, write_summary
 
-    d = tempfile.mkdtemp()
+    d = tempfile.mkdtemp(dir=os.path.dirname(os.path.abspath(path)))  # beside the input: removed with it
 
     def run():
         # a fresh folder each time, as a user's run writes new files (replacing the previous
@@ -118,11 +118,13 @@ def end_to_end(path, cells, workers=1, extra=()):
     # large benchmark process would count pages inherited from it.
     timer = shutil.which("time") or "/usr/bin/time"
     t = time.perf_counter()
-    p = subprocess.run([timer, "-f", "%M", *cmd], capture_output=True, text=True)
-    wall = time.perf_counter() - t
+    try:
+        p = subprocess.run([timer, "-f", "%M", *cmd], capture_output=True, text=True)
+        wall = time.perf_counter() - t
+    finally:
+        shutil.rmtree(d, ignore_errors=True)  # a 50-frame output is ~300 MB
     if p.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed: {p.stderr[-500:]}")
-    shutil.rmtree(d)
     return wall, int(p.stderr.strip().splitlines()[-1]) / 1024.0  # MiB
 
 
