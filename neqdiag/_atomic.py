@@ -27,6 +27,10 @@ def atomic_path(path, *, overwrite=True):
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as exc:  # writing the output failed (a full disk, no permission): no traceback
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise NeqdiagError(f"{path}: cannot write it: {exc.strerror or exc}") from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.remove(tmp)

@@ -8,6 +8,7 @@ half-written output under the final name. ``resume=True`` reopens the
 ``.part`` file and continues after its last complete frame.
 """
 
+import contextlib
 import os
 
 import netCDF4
@@ -174,6 +175,12 @@ class NetCDFFrameWriter:
 
     def write(self, ds, *, time, timestep):
         """Append one frame."""
+        try:
+            self._write(ds, time, timestep)
+        except (RuntimeError, OSError) as exc:  # netCDF/HDF5's errors: a full disk, a file system gone
+            raise NeqdiagError(f"{self.part}: cannot write frame {self.n_done}: {exc} (is the disk full?)") from None
+
+    def _write(self, ds, time, timestep):
         if self._nc is None:
             self._create(ds)
         nc, k = self._nc, self.n_done
@@ -215,11 +222,20 @@ class NetCDFFrameWriter:
         so that a failed run leaves no output behind; an interrupted run keeps it for --resume.
         """
         if self._nc is not None:
-            self._nc.close()
-            self._nc = None
+            nc, self._nc = self._nc, None
+            try:
+                nc.close()  # flushes what is left: can fail like a write
+            except (RuntimeError, OSError) as exc:
+                if success:  # the file is not complete: leave nothing behind
+                    with contextlib.suppress(OSError):
+                        os.remove(self.part)
+                    raise NeqdiagError(f"{self.part}: cannot finish the file: {exc} (is the disk full?)") from None
         if not success and discard and os.path.exists(self.part):
             os.remove(self.part)
         if success:
             if not os.path.exists(self.part):
                 raise NeqdiagError("no frame was written")
-            os.replace(self.part, self.path)
+            try:
+                os.replace(self.part, self.path)
+            except OSError as exc:
+                raise NeqdiagError(f"{self.part}: cannot rename it to {self.path}: {exc.strerror or exc}") from None

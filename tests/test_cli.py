@@ -152,3 +152,43 @@ def test_read_ahead_gives_the_same_file(bed_run, tmp_path):
     assert rc == 0
     with xr.open_dataset(out) as a, xr.open_dataset(bed_run[1] / "bed.nc") as b:
         xr.testing.assert_identical(a.drop_attrs(deep=False), b.drop_attrs(deep=False))
+
+
+def test_a_full_disk_while_writing_gives_one_line_and_no_output(tmp_path, monkeypatch, capsys):
+    """netCDF/HDF5 report a failed write (ENOSPC) as RuntimeError('NetCDF: HDF error'): one line naming the
+    file and frame, exit 2, no output left; the same for the JSON summary (OSError from the file system)."""
+    import errno
+    import json
+
+    import netCDF4
+
+    from neqdiag.cli import main
+    from neqdiag.io.lammps import write_lammps_dump
+    from neqdiag.synthetic import Hole
+
+    dump = tmp_path / "d.dump"
+    write_lammps_dump(dump, [Hole((6, 6, 1), 20).sample(seed=k) for k in range(3)])
+    argv = ["analyze", str(dump), "--cells", "6", "6", "1", "--restitution", "0.9", "-o", str(tmp_path / "o.nc"),
+            "--summary", str(tmp_path / "o.json"), "--quiet"]
+    put = netCDF4.Variable._put
+
+    def failing_put(self, data, start, *a, **k):
+        if start[0] == 1:  # the second frame
+            raise RuntimeError("NetCDF: HDF error")
+        return put(self, data, start, *a, **k)
+
+    monkeypatch.setattr(netCDF4.Variable, "_put", failing_put)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "o.nc.part: cannot write frame 1: NetCDF: HDF error" in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.dump"]
+    monkeypatch.setattr(netCDF4.Variable, "_put", put)
+
+    def no_space(*a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(json, "dump", no_space)
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "o.json: cannot write it: No space left on device" in err[0], err
+    assert not (tmp_path / "o.json").exists() and not list(tmp_path.glob(".o.json.*"))
