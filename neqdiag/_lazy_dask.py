@@ -23,12 +23,12 @@ __all__ = ["install"]
 
 class _LazyArrayMeta(type):
     def __instancecheck__(cls, obj):
-        mod = sys.modules.get("dask.array")
-        return mod is not None and isinstance(obj, mod.Array)
+        array = getattr(sys.modules.get("dask.array"), "Array", None)  # None while dask.array imports
+        return array is not None and isinstance(obj, array)
 
     def __subclasscheck__(cls, sub):
-        mod = sys.modules.get("dask.array")
-        return mod is not None and issubclass(sub, mod.Array)
+        array = getattr(sys.modules.get("dask.array"), "Array", None)
+        return array is not None and issubclass(sub, array)
 
 
 class _LazyDaskArray(metaclass=_LazyArrayMeta):

@@ -13,20 +13,25 @@ frame's ~6 MB three times (pickle, pipe, unpickle) in two processes.
 
 import collections
 import contextlib
+import errno
 import functools
 import itertools
-import mmap
 import os
 import pickle
 import shutil
 import tempfile
 import threading
-import weakref
 from concurrent.futures import ProcessPoolExecutor
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: results come through the pipe
+    fcntl = None
 
 from .errors import NeqdiagError
 from .io import _COMPRESSED as COMPRESSED
 from .io import get_reader, iter_frames, open_dump, order_by_timestep
+from .io._stream import compression_of
 
 __all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
 
@@ -116,11 +121,18 @@ def _indexable(reader):
     return hasattr(reader, "index") and hasattr(reader, "read")
 
 
+def _compressed(path):
+    """Whether ``path`` is compressed, from its magic bytes as the readers decide (any name)."""
+    try:
+        return compression_of(path) is not None
+    except OSError:
+        return os.path.basename(path).lower().endswith(COMPRESSED)
+
+
 def _chunk(n_frames, workers, path):
     """Frames per task: small tasks balance the workers; compressed files, where every seek decompresses
     from the start, get a few long ones."""
-    name = os.path.basename(path).lower()
-    per_worker = 4 if name.endswith(COMPRESSED) else 32
+    per_worker = 4 if _compressed(path) else 32
     return max(1, n_frames // (per_worker * max(1, workers)))
 
 
@@ -145,7 +157,7 @@ def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
             yield (path, 0, None, None)
             continue
         skip = head if j == 0 else 0
-        if hasattr(reader, "iter_index") and not os.path.basename(path).lower().endswith(COMPRESSED):
+        if hasattr(reader, "iter_index") and not _compressed(path):
             yield from _streamed_tasks(path, reader.iter_index(), skip, workers)
             continue
         index = reader.index()
@@ -198,47 +210,57 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None):
 
 
 SHM = "/dev/shm"
+_LOCKS = {}  # run folder -> the descriptor holding its lock (see _shared_dir)
 
 
 def _shared_dir():
     """A private directory in shared memory for the workers' results, or None where there is none.
 
-    Named after this process (``neqdiag-PID-...``) so that a later run can remove the folder of a run
-    that was killed before it could (:func:`_remove_orphans`).
+    The run holds an exclusive ``flock`` on ``DIR/lock`` until :func:`_drop_shared`; the kernel
+    drops it when the process dies (a signal, out of memory), so a later run can tell a dead run's
+    folder from a live one (:func:`_remove_orphans`), across containers that share /dev/shm too,
+    where process ids do not tell.
     """
-    if not (os.path.isdir(SHM) and os.access(SHM, os.W_OK | os.X_OK)):
+    if fcntl is None or not (os.path.isdir(SHM) and os.access(SHM, os.W_OK | os.X_OK)):
         return None
     _remove_orphans()
     try:
-        directory = tempfile.mkdtemp(prefix=f"neqdiag-{os.getpid()}-", dir=SHM)
+        directory = tempfile.mkdtemp(prefix="neqdiag-", dir=SHM)
         os.mkdir(os.path.join(directory, "free"))  # files the parent is done with (see _claim)
+        fd, tmp = tempfile.mkstemp(dir=directory, suffix=".lock")
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        os.rename(tmp, os.path.join(directory, "lock"))  # appears already locked
     except OSError:
         return None
+    _LOCKS[directory] = fd
     return directory
 
 
+def _drop_shared(directory):
+    """Remove the run's folder (results never collected included) and release its lock."""
+    shutil.rmtree(directory, ignore_errors=True)
+    fd = _LOCKS.pop(directory, None)
+    if fd is not None:
+        os.close(fd)
+
+
 def _remove_orphans():
-    """Remove this user's result folders of runs whose process is gone (killed by a signal or for memory)."""
+    """Remove the result folders of runs that were killed before they could (their lock is free)."""
     with contextlib.suppress(OSError):
         for entry in os.scandir(SHM):
-            parts = entry.name.split("-")
-            if parts[0] != "neqdiag" or len(parts) < 3 or not parts[1].isdigit():
+            if not entry.name.startswith("neqdiag-") or entry.path in _LOCKS:
                 continue
-            pid = int(parts[1])
-            with contextlib.suppress(OSError):
-                if (entry.is_dir(follow_symlinks=False) and entry.stat(follow_symlinks=False).st_uid == os.getuid()
-                        and pid != os.getpid() and not _alive(pid)):
-                    shutil.rmtree(entry.path, ignore_errors=True)
-
-
-def _alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # another user's process
-        return True
-    return True
+            try:
+                fd = os.open(os.path.join(entry.path, "lock"), os.O_RDONLY)
+            except OSError:  # no lock (being set up, or not ours): leave it
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:  # held: a live run
+                os.close(fd)
+                continue
+            shutil.rmtree(entry.path, ignore_errors=True)
+            os.close(fd)
 
 
 _Packed = collections.namedtuple("_Packed", "head attrs name spans")
@@ -250,11 +272,10 @@ def _pack(frames, directory):
     containers).
 
     Pickle protocol 5 hands the arrays' buffers out of band; they are
-    written back to back to the file (one copy, into shared-memory pages
-    the parent then maps) and the pickle left is a few kB. The Datasets'
-    own attributes travel in a pickle of their own: some outlive the frame
-    in the parent (the first frame's, bootstrap replicates) and must not
-    keep the file's pages.
+    written back to back to the file (one copy, into shared-memory pages)
+    and the pickle left is a few kB. The Datasets' own attributes travel in
+    a pickle of their own: some outlive the frame in the parent (the first
+    frame's, bootstrap replicates).
     """
     attrs = [ds.attrs for ds, _, _ in frames]
     buffers = []
@@ -265,14 +286,17 @@ def _pack(frames, directory):
     finally:
         for (ds, _, _), a in zip(frames, attrs):
             ds.attrs = a
+    raws = [buf.raw() for buf in buffers]
+    total = sum(r.nbytes for r in raws)
     name = None
     try:
         name = _claim(directory)
-        spans, offset = [], 0
         with open(name, "r+b", buffering=0) as fh:
-            for buf in buffers:
-                raw = buf.raw()
-                fh.write(raw)
+            if total and hasattr(os, "posix_fallocate"):
+                os.posix_fallocate(fh.fileno(), 0, total)  # no room: ENOSPC here, not a short write later
+            spans, offset = [], 0
+            for raw in raws:
+                _write_all(fh, raw)
                 spans.append((offset, raw.nbytes))
                 offset += raw.nbytes
     except OSError:
@@ -281,6 +305,16 @@ def _pack(frames, directory):
                 os.remove(name)
         return frames
     return _Packed(head, pickle.dumps(attrs, protocol=5), name, spans)
+
+
+def _write_all(fh, raw):
+    """Write all of ``raw`` (an unbuffered write may write part of it and say so)."""
+    view = memoryview(raw).cast("B")
+    while view.nbytes:
+        n = fh.write(view)
+        if not n:
+            raise OSError(errno.ENOSPC, "short write")
+        view = view[n:]
 
 
 def _claim(directory):
@@ -301,27 +335,29 @@ def _claim(directory):
 
 
 def _release(name):
-    """The parent is done with a task's file (no array maps it any more): hand it back for reuse."""
+    """The parent has read a task's file: hand it back for reuse."""
     directory, entry = os.path.split(name)
     with contextlib.suppress(OSError):  # the run's folder may be gone already
         os.rename(name, os.path.join(directory, "free", entry))
 
 
 def _unpack(result):
-    """A task's result; a :class:`_Packed` one's arrays become views of a private map of its file,
-    which goes back for reuse when the last of them does."""
+    """A task's result; a :class:`_Packed` one is read back (one copy into memory of its own: the
+    arrays are views of it and writable, as unpickled ones are) and its file goes back for reuse."""
     if not isinstance(result, _Packed):
         return result
-    with open(result.name, "rb") as fh:
-        size = os.fstat(fh.fileno()).st_size
-        # private (copy-on-write): the arrays are writable, as unpickled ones are
-        mm = mmap.mmap(fh.fileno(), size, access=mmap.ACCESS_COPY) if size else None
-    if mm is None:
-        view = memoryview(b"")
-        _release(result.name)
-    else:
-        weakref.finalize(mm, _release, result.name).atexit = False
-        view = memoryview(mm)
+    need = max((a + n for a, n in result.spans), default=0)
+    try:
+        with open(result.name, "rb", buffering=0) as fh:
+            data = bytearray(need)
+            got = fh.readinto(data) if need else 0
+    except OSError as exc:
+        raise NeqdiagError(f"{result.name}: a worker's results are gone ({exc.strerror}); was "
+                           f"{SHM} cleaned while the run was going on?") from None
+    if got != need:
+        raise NeqdiagError(f"{result.name}: a worker's results are cut short ({got} of {need} bytes)")
+    _release(result.name)
+    view = memoryview(data)
     frames = pickle.loads(result.head, buffers=[view[a:a + n] for a, n in result.spans])
     for (ds, _, _), attrs in zip(frames, pickle.loads(result.attrs)):
         ds.attrs = attrs
@@ -376,7 +412,7 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         finally:
             chunks.close()  # the workers stop (running tasks finish) before their folder goes
             if shared is not None:
-                shutil.rmtree(shared, ignore_errors=True)  # results of tasks never collected
+                _drop_shared(shared)
 
     return results
 

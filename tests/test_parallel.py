@@ -104,19 +104,22 @@ def _frames(per_step_files):
 
 
 def test_packed_result_is_the_same_dataset_and_its_file_is_reused(per_step_files, tmp_path):
-    """A task's result through the shared-memory file: an equal Dataset with writable arrays; once its
-    variables are gone the file goes back for reuse (the frame's attrs, kept longer by the parent, do not
-    hold it), and the next task's result written over it reads back right."""
-    import gc
-
+    """A task's result through the shared-memory file: an equal Dataset with writable arrays that hold no
+    file or descriptor (the parent may keep thousands of frames); the file goes back for reuse at once,
+    and the next task's result written over it reads back right."""
     from neqdiag.parallel import _Packed, _pack, _unpack
 
     out = _frames(per_step_files)
     (tmp_path / "free").mkdir()  # as parallel._shared_dir makes it
+    fds = len(os.listdir("/proc/self/fd"))
     packed = _pack(out, str(tmp_path))
     assert isinstance(packed, _Packed) and len(packed.head) < 100_000  # the arrays went to the file
-    back = _unpack(packed)
-    (ds, time, timestep), = back
+    back = [_unpack(packed)]
+    assert [p.name for p in (tmp_path / "free").iterdir()] == [os.path.basename(packed.name)]
+    for _ in range(20):  # results kept, as analyze() without a writer keeps every frame
+        back.append(_unpack(_pack(out, str(tmp_path))))
+    assert len(os.listdir("/proc/self/fd")) == fds and len(list((tmp_path / "free").iterdir())) == 1
+    (ds, time, timestep), = back[0]
     assert (time, timestep) == (0.5, 1000)
     ref = out[0][0]
     assert list(ds.variables) == list(ref.variables) and ds.attrs.keys() == ref.attrs.keys()
@@ -126,12 +129,9 @@ def test_packed_result_is_the_same_dataset_and_its_file_is_reused(per_step_files
         assert ds[name].attrs.keys() == var.attrs.keys()  # values: some are arrays (flag_masks)
         for key, value in var.attrs.items():
             np.testing.assert_array_equal(ds[name].attrs[key], value)
+    np.testing.assert_array_equal(ds.attrs["noise_floor_kappa"], ref.attrs["noise_floor_kappa"])
     ds["flags"].values[0, 0, 0] |= 1  # writable, like an unpickled array
-    kept_attrs = ds.attrs
-    del back, ds
-    gc.collect()
-    assert [p.name for p in (tmp_path / "free").iterdir()] == [packed.name.split("/")[-1]]
-    np.testing.assert_array_equal(kept_attrs["noise_floor_kappa"], ref.attrs["noise_floor_kappa"])
+    assert back[1][0][0]["flags"].values[0, 0, 0] == ref["flags"].values[0, 0, 0]  # its own memory
 
     smaller = [(ref[["eps_s", "flags"]], 1.5, 2000)]
     again = _pack(smaller, str(tmp_path))
@@ -140,6 +140,56 @@ def test_packed_result_is_the_same_dataset_and_its_file_is_reused(per_step_files
     assert time2 == 1.5 and list(ds2.data_vars) == ["eps_s", "flags"]
     np.testing.assert_array_equal(ds2["eps_s"].values, ref["eps_s"].values)
     np.testing.assert_array_equal(ds2["flags"].values, ref["flags"].values)
+
+
+def test_a_full_shared_memory_sends_results_through_the_pipe(per_step_files, tmp_path, monkeypatch):
+    """No room for a task's arrays (tmpfs answers fallocate with ENOSPC, or a write comes back short): the
+    task's frames themselves come back and the file is gone."""
+    import errno
+
+    from neqdiag.parallel import _pack, _write_all
+
+    out = _frames(per_step_files)
+    (tmp_path / "free").mkdir()
+
+    def no_room(fd, offset, length):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "posix_fallocate", no_room)
+    assert _pack(out, str(tmp_path)) is out
+    assert [p.name for p in tmp_path.iterdir()] == ["free"]
+
+    class Short:  # an unbuffered file that takes at most 1000 bytes a call, then none
+        def __init__(self, room):
+            self.got, self.room = bytearray(), room
+
+        def write(self, view):
+            n = min(1000, len(view), self.room - len(self.got))
+            self.got += view[:n]
+            return n
+
+    data = np.arange(1000, dtype=np.float64)
+    sink = Short(room=10_000)
+    _write_all(sink, memoryview(data))
+    assert bytes(sink.got) == data.tobytes()
+    with pytest.raises(OSError):
+        _write_all(Short(room=5000), memoryview(data))
+
+
+def test_results_gone_or_cut_short_give_one_clear_error(per_step_files, tmp_path):
+    from neqdiag.errors import NeqdiagError
+    from neqdiag.parallel import _pack, _unpack
+
+    out = _frames(per_step_files)
+    (tmp_path / "free").mkdir()
+    packed = _pack(out, str(tmp_path))
+    with open(packed.name, "r+b") as fh:
+        fh.truncate(100)
+    with pytest.raises(NeqdiagError, match="cut short"):
+        _unpack(packed)
+    os.remove(packed.name)
+    with pytest.raises(NeqdiagError, match="results are gone"):
+        _unpack(packed)
 
 
 def test_pack_falls_back_to_the_plain_result_when_the_folder_cannot_take_it(per_step_files, tmp_path):
@@ -236,23 +286,67 @@ def test_bootstrap_with_workers_equals_serial(per_step_files):
 
 
 def test_result_folders_of_killed_runs_are_removed(tmp_path, monkeypatch):
-    """A run killed before its cleanup (SIGKILL, out of memory) leaves neqdiag-PID-... behind; the next run's
-    setup removes it, and keeps the folders of live processes and anything not named so."""
+    """A run killed before its cleanup (SIGKILL, out of memory) leaves its folder behind with its lock
+    released; the next run's setup removes it, and keeps folders whose lock a live process holds (process
+    ids would not tell across containers sharing /dev/shm) and folders without a lock."""
     import subprocess
     import sys
 
     import neqdiag.parallel as parallel
 
     monkeypatch.setattr(parallel, "SHM", str(tmp_path))
-    gone = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
-                          text=True, check=True)
-    dead = tmp_path / f"neqdiag-{int(gone.stdout)}-abc"
+    dead = tmp_path / "neqdiag-dead"
     (dead / "free").mkdir(parents=True)
+    (dead / "lock").write_bytes(b"")
     (dead / "x.frames").write_bytes(b"0" * 10)
-    live = tmp_path / f"neqdiag-{os.getppid()}-def"
+    live = tmp_path / "neqdiag-live"
     live.mkdir()
-    other = tmp_path / "neqdiag-notapid-ghi"
-    other.mkdir()
-    mine = parallel._shared_dir()
-    assert not dead.exists() and live.exists() and other.exists()
-    assert os.path.basename(mine).startswith(f"neqdiag-{os.getpid()}-") and os.path.isdir(os.path.join(mine, "free"))
+    (live / "lock").write_bytes(b"")
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys, time\n"
+                               f"fd = os.open({str(live / 'lock')!r}, os.O_RDONLY)\n"
+                               "fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); time.sleep(60)"],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        unlocked = tmp_path / "neqdiag-setting-up"
+        unlocked.mkdir()
+        mine = parallel._shared_dir()
+        try:
+            assert not dead.exists() and live.exists() and unlocked.exists()
+            assert os.path.isdir(os.path.join(mine, "free")) and os.path.exists(os.path.join(mine, "lock"))
+            parallel._remove_orphans()  # another run's sweep: this run's own folder is locked
+            assert os.path.isdir(mine)
+        finally:
+            parallel._drop_shared(mine)
+        assert not os.path.exists(mine)
+    finally:
+        holder.kill()
+        holder.wait()
+    parallel._remove_orphans()
+    assert not live.exists()  # its holder is gone
+
+
+def test_compression_is_told_by_content_not_name(tmp_path):
+    """A gzip dump without .gz in its name is cut into tasks as a compressed file (each seek decompresses
+    from the start), like the same file named .gz."""
+    import gzip
+
+    from neqdiag.parallel import _compressed, frame_tasks
+
+    snaps = []
+    for k in range(6):
+        s = Hole((4, 4, 1), 20).sample(seed=k)
+        s.timestep = k
+        snaps.append(s)
+    write_lammps_dump(tmp_path / "plain.dump", snaps)
+    raw = (tmp_path / "plain.dump").read_bytes()
+    for name in ("named.dump.gz", "unnamed.dump"):
+        with gzip.open(tmp_path / name, "wb") as fh:
+            fh.write(raw)
+    assert _compressed(str(tmp_path / "unnamed.dump")) and not _compressed(str(tmp_path / "plain.dump"))
+
+    def tasks(name):
+        return [(t[1], [i.index for i in t[2]]) for t in
+                frame_tasks([str(tmp_path / name)], format=None, reader_options={}, workers=2)]
+
+    assert tasks("unnamed.dump") == tasks("named.dump.gz")
