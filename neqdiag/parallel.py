@@ -7,8 +7,9 @@ the statistics and the output are identical to a serial run. The first
 worker starts on the first frames while the parent indexes the file.
 
 A worker hands its frames' arrays to the parent through a file in shared
-memory (``/dev/shm``) instead of the result pipe: the pipe would copy each
-frame's ~6 MB three times (pickle, pipe, unpickle) in two processes.
+memory (``/dev/shm``) instead of the result pipe, which would copy each
+frame's ~6 MB three times (pickle, pipe, unpickle) in two processes; the
+parent reads the file back in one copy and hands it back for reuse.
 """
 
 import collections
