@@ -227,11 +227,18 @@ def _shared_dir():
     _remove_orphans()
     try:
         directory = tempfile.mkdtemp(prefix="neqdiag-", dir=SHM)
+    except OSError:
+        return None
+    fd = None
+    try:
         os.mkdir(os.path.join(directory, "free"))  # files the parent is done with (see _claim)
         fd, tmp = tempfile.mkstemp(dir=directory, suffix=".lock")
         fcntl.flock(fd, fcntl.LOCK_EX)
         os.rename(tmp, os.path.join(directory, "lock"))  # appears already locked
     except OSError:
+        shutil.rmtree(directory, ignore_errors=True)
+        if fd is not None:
+            os.close(fd)
         return None
     _LOCKS[directory] = fd
     return directory
