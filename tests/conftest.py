@@ -1,5 +1,8 @@
+import gc
 import os
+import weakref
 
+import numpy as np
 import pytest
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
@@ -13,3 +16,52 @@ def data_dir():
 # tests/data holds the scripts that made the data (LAMMPS runs, vtk and MDAnalysis writers):
 # not tests, and not to be imported by --doctest-modules
 collect_ignore_glob = ["data/*"]
+
+
+SNAPSHOT_FIELDS = ("positions", "velocities", "diameters", "masses", "ids", "omegas", "box", "time", "timestep")
+
+
+def _same_snapshots(a, b):
+    """Two lists of Snapshots hold the same bytes: every array field (dtype and bytes), scalars, attrs."""
+    assert len(a) == len(b)
+    for s, t in zip(a, b):
+        for f in SNAPSHOT_FIELDS:
+            x, y = getattr(s, f), getattr(t, f)
+            if x is None or y is None:
+                assert x is y, f
+                continue
+            x, y = np.asarray(x), np.asarray(y)
+            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), f
+        assert s.attrs.keys() == t.attrs.keys()
+        for k, v in s.attrs.items():
+            if isinstance(v, np.ndarray):
+                assert v.dtype == t.attrs[k].dtype and v.tobytes() == t.attrs[k].tobytes(), k
+            else:
+                assert v == t.attrs[k], k
+
+
+@pytest.fixture
+def same_snapshots():
+    """:func:`_same_snapshots`, for tests that compare two reading paths bit for bit."""
+    return _same_snapshots
+
+
+def _tracked_frames(n, alive):
+    """Synthetic snapshots; before making each one, record how many earlier ones are still alive."""
+    from neqdiag.synthetic import Hole
+
+    refs = []
+    for k in range(n):
+        gc.collect()  # only reference counts should matter; a cycle would not keep a frame here
+        alive.append(sum(r() is not None for r in refs))
+        s = Hole((4, 4, 1), 20).sample(seed=k)
+        s.timestep = k
+        refs.append(weakref.ref(s))
+        yield s
+        del s
+
+
+@pytest.fixture
+def tracked_frames():
+    """:func:`_tracked_frames`, for tests that a loop keeps one frame alive at a time."""
+    return _tracked_frames

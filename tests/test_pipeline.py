@@ -152,29 +152,13 @@ def test_frame_floors_equal_those_of_the_public_steps(closure, kw):
     assert any(m.any() and not m.all() for m in low.values())  # the floors split cells: a real comparison
 
 
-def _tracked_frames(n, alive):
-    """Synthetic snapshots; before making each, record how many earlier ones are still alive."""
-    import gc
-    import weakref
-
-    refs = []
-    for k in range(n):
-        gc.collect()  # only reference counts should matter
-        alive.append(sum(r() is not None for r in refs))
-        s = Hole((4, 4, 1), 20).sample(seed=k)
-        s.timestep = k
-        refs.append(weakref.ref(s))
-        yield s
-        del s
-
-
-def test_previous_snapshot_freed_before_the_next_is_read(tmp_path):
+def test_previous_snapshot_freed_before_the_next_is_read(tmp_path, tracked_frames):
     """One frame of particles in memory at a time (enumerate's reused tuple used to keep the last one
     alive while the next was read: two frames at once, the peak memory of a run)."""
     from neqdiag.output import NetCDFFrameWriter
 
     alive = []
     w = NetCDFFrameWriter(tmp_path / "o.nc")
-    analyze_frames(_tracked_frames(4, alive), cells=(4, 4, 1), restitution=0.9, writer=w)
+    analyze_frames(tracked_frames(4, alive), cells=(4, 4, 1), restitution=0.9, writer=w)
     w.close(success=True)
     assert alive == [0, 0, 0, 0]

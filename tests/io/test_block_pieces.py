@@ -19,7 +19,6 @@ from neqdiag.io.columns import needed_columns
 
 pytestmark = pytest.mark.skipif(not HAVE_FAST_PARSER, reason="the C parser is not built")
 
-FIELDS = ("positions", "velocities", "diameters", "masses", "ids", "omegas", "box", "time", "timestep")
 N = 3000  # rows: ~70 bytes each, so ~50 pieces of 4 kB
 COLS = "id type x y z vx vy vz radius"
 
@@ -52,24 +51,6 @@ def _read(path):
         return list(iter_frames(str(path)))
 
 
-def _same(a, b):
-    assert len(a) == len(b)
-    for s, t in zip(a, b):
-        for f in FIELDS:
-            x, y = getattr(s, f), getattr(t, f)
-            if x is None or y is None:
-                assert x is y, f
-                continue
-            x, y = np.asarray(x), np.asarray(y)
-            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), f
-        assert s.attrs.keys() == t.attrs.keys()
-        for k, v in s.attrs.items():
-            if isinstance(v, np.ndarray):
-                assert v.dtype == t.attrs[k].dtype and v.tobytes() == t.attrs[k].tobytes(), k
-            else:
-                assert v == t.attrs[k], k
-
-
 def _pieces_and_one_pass(path, monkeypatch, outcome):
     """Read ``path`` in pieces of 4 kB (recording whether each block's pieces stood) and in one pass."""
     real = lammps_block.Block._parse_pieces
@@ -87,18 +68,19 @@ def _pieces_and_one_pass(path, monkeypatch, outcome):
 
 
 @pytest.mark.parametrize("fmt", ["%.9g", "%g", "%.17g", "%.6f", "%.4e"])
-def test_pieces_equal_one_pass(tmp_path, monkeypatch, fmt):
+def test_pieces_equal_one_pass(tmp_path, monkeypatch, fmt, same_snapshots):
     p = tmp_path / "a.dump"
     _write(p, _rows(fmt))
     outcome = []
     pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
     assert outcome == [True, True]  # both blocks went through the pieces
     assert "velocity_quantum" in pieces[0].attrs
-    _same(pieces, one)
+    same_snapshots(pieces, one)
 
 
 @pytest.mark.parametrize("rest", [N // 2, N])
-def test_first_piece_without_100_nonzero_velocities_is_parsed_in_one_pass(tmp_path, monkeypatch, rest):
+def test_first_piece_without_100_nonzero_velocities_is_parsed_in_one_pass(tmp_path, monkeypatch, rest,
+                                                                        same_snapshots):
     """Particles at rest listed first: the format comes from values past the first piece, which the
     first piece's parse cannot see, so the block is parsed again in one pass."""
     p = tmp_path / "rest.dump"
@@ -106,17 +88,17 @@ def test_first_piece_without_100_nonzero_velocities_is_parsed_in_one_pass(tmp_pa
     outcome = []
     pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
     assert outcome == [False, False]
-    _same(pieces, one)
+    same_snapshots(pieces, one)
 
 
-def test_a_later_piece_printed_otherwise_is_parsed_in_one_pass(tmp_path, monkeypatch):
+def test_a_later_piece_printed_otherwise_is_parsed_in_one_pass(tmp_path, monkeypatch, same_snapshots):
     """The second half printed %.4f: that piece would read its own format; one pass reads the block's."""
     p = tmp_path / "mixed.dump"
     _write(p, _rows(fmt_from=N // 2))
     outcome = []
     pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
     assert outcome == [False, False]
-    _same(pieces, one)
+    same_snapshots(pieces, one)
     assert pieces[0].attrs["printed_precision"]["vx"] == "%.9g"
 
 
@@ -143,7 +125,7 @@ def test_errors_in_a_later_piece_name_the_same_line(tmp_path, monkeypatch, row, 
     assert f"line {row + 10}" in pieces  # 9 header lines, then row 0 on line 10
 
 
-def test_positions_outside_the_box_in_a_later_piece_as_in_one_pass(tmp_path, monkeypatch):
+def test_positions_outside_the_box_in_a_later_piece_as_in_one_pass(tmp_path, monkeypatch, same_snapshots):
     """The extremes of each position column combine over the pieces: a centre just past the fixed z
     side (within a diameter) in the last piece is clipped, one far past it refused, as in one pass."""
     rows = _rows()
@@ -153,7 +135,7 @@ def test_positions_outside_the_box_in_a_later_piece_as_in_one_pass(tmp_path, mon
     outcome = []
     pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
     assert outcome == [True, True]
-    _same(pieces, one)
+    same_snapshots(pieces, one)
     assert pieces[0].positions[N - 5].tolist() == [1.25, -0.5, 1.0]  # periodic x, y kept; z clipped
     rows[N - 5] = f"{N - 4} 1 0.5 0.5 1.5 0.1 0.2 0.3 0.001\n"
     _write(p, rows)

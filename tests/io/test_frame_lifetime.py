@@ -5,28 +5,11 @@
 frames would be in memory at once.
 """
 
-import gc
-import weakref
-
 from neqdiag.io.lammps import write_lammps_dump
-from neqdiag.synthetic import Hole
 
 
-def _frames(n, alive):
-    """Snapshots; before making each one, record which earlier ones are still alive."""
-    refs = []
-    for k in range(n):
-        gc.collect()  # only reference counts should matter; a cycle would not keep a frame here
-        alive.append(sum(r() is not None for r in refs))
-        s = Hole((4, 4, 1), 20).sample(seed=k)
-        s.timestep = k
-        refs.append(weakref.ref(s))
-        yield s
-        del s
-
-
-def test_write_lammps_dump_frees_each_frame_before_the_next(tmp_path):
+def test_write_lammps_dump_frees_each_frame_before_the_next(tmp_path, tracked_frames):
     alive = []
-    write_lammps_dump(tmp_path / "a.dump", _frames(4, alive))
+    write_lammps_dump(tmp_path / "a.dump", tracked_frames(4, alive))
     assert alive == [0, 0, 0, 0]
     assert (tmp_path / "a.dump").read_text().count("ITEM: TIMESTEP") == 4

@@ -22,31 +22,12 @@ from neqdiag.io._stream import ByteStream, _GzipChunks
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 REAL = sorted(p for p in glob.glob(os.path.join(DATA, "lammps", "dump.*.lammps")) +
               glob.glob(os.path.join(DATA, "liggghts", "dump*.liggghts")) if ".atom." not in p)  # 'dump atom': no v
-FIELDS = ("positions", "velocities", "diameters", "masses", "ids", "omegas", "box", "time", "timestep")
 
 
 def _read(path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return list(iter_frames(path))
-
-
-def _same(a, b):
-    assert len(a) == len(b)
-    for s, t in zip(a, b):
-        for f in FIELDS:
-            x, y = getattr(s, f), getattr(t, f)
-            if x is None or y is None:
-                assert x is y, f
-                continue
-            x, y = np.asarray(x), np.asarray(y)
-            assert x.dtype == y.dtype and x.tobytes() == y.tobytes(), f
-        assert s.attrs.keys() == t.attrs.keys()
-        for k, v in s.attrs.items():
-            if isinstance(v, np.ndarray):
-                assert v.dtype == t.attrs[k].dtype and v.tobytes() == t.attrs[k].tobytes(), k
-            else:
-                assert v == t.attrs[k], k
 
 
 def _dump(path, n=300, fmt="%.9g", seed=0, frames=2, box="pp pp ff"):
@@ -64,24 +45,24 @@ def _dump(path, n=300, fmt="%.9g", seed=0, frames=2, box="pp pp ff"):
 
 
 @pytest.mark.parametrize("fmt", ["%.9g", "%g", "%.17g", "%.6f", "%.4e"])
-def test_in_place_parse_equals_the_numpy_path(tmp_path, monkeypatch, fmt):
+def test_in_place_parse_equals_the_numpy_path(tmp_path, monkeypatch, fmt, same_snapshots):
     """Snapshots, quanta and printed precision are the same with and without the C parser."""
     p = tmp_path / "a.dump"
     _dump(p, fmt=fmt)
     fast = _read(p)
     assert "velocity_quantum" in fast[0].attrs
     monkeypatch.setattr(lammps_block, "HAVE_FAST_PARSER", False)
-    _same(fast, _read(p))
+    same_snapshots(fast, _read(p))
 
 
 @pytest.mark.parametrize("path", REAL, ids=os.path.basename)
-def test_real_dumps_same_without_the_c_parser(monkeypatch, path):
+def test_real_dumps_same_without_the_c_parser(monkeypatch, path, same_snapshots):
     fast = _read(path)
     monkeypatch.setattr(lammps_block, "HAVE_FAST_PARSER", False)
-    _same(fast, _read(path))
+    same_snapshots(fast, _read(path))
 
 
-def test_mapped_stream_equals_read_stream(tmp_path, monkeypatch):
+def test_mapped_stream_equals_read_stream(tmp_path, monkeypatch, same_snapshots):
     """A plain file is mapped; pages handed back as it goes (tiny threshold here) change nothing."""
     p = tmp_path / "a.dump"
     _dump(p, n=2000, frames=4)
@@ -89,15 +70,15 @@ def test_mapped_stream_equals_read_stream(tmp_path, monkeypatch):
         assert s._mapped
     mapped = _read(p)
     monkeypatch.setattr(_stream, "_RELEASE", 1)
-    _same(mapped, _read(p))
+    same_snapshots(mapped, _read(p))
     with ByteStream(p) as s:  # lines skipped by the C counter and by bytes.count land alike
         fast = [s.skip_lines(k) for k in (3, 2500, 1, 7000)] + [s.tell()]
     monkeypatch.setattr(_stream, "_skip_lines", None)
     with ByteStream(p) as s:
         assert [s.skip_lines(k) for k in (3, 2500, 1, 7000)] + [s.tell()] == fast
-    _same(mapped, _read(p))  # the frame index and any skipped lines without the C counter
+    same_snapshots(mapped, _read(p))  # the frame index and any skipped lines without the C counter
     monkeypatch.setattr(ByteStream, "_remap", lambda self: False)  # the read() stream of before
-    _same(mapped, _read(p))
+    same_snapshots(mapped, _read(p))
 
 
 def test_mapped_stream_reads_what_is_appended(tmp_path):
@@ -234,7 +215,7 @@ def test_dump_truncated_while_read_is_a_truncated_file_not_a_crash(tmp_path):
     assert int(n) <= 1 and "truncated" in messages
 
 
-def test_gzip_reader_of_newer_pythons_falls_back_to_gzip_open(tmp_path, monkeypatch):
+def test_gzip_reader_of_newer_pythons_falls_back_to_gzip_open(tmp_path, monkeypatch, same_snapshots):
     """_GzipChunks copies CPython 3.11's member reader (a zlib.decompressobj with unconsumed_tail);
     where gzip decompresses with zlib._ZlibDecompressor (3.12 on) the stream is gzip.open's, same frames."""
     p = tmp_path / "a.dump"
@@ -246,4 +227,4 @@ def test_gzip_reader_of_newer_pythons_falls_back_to_gzip_open(tmp_path, monkeypa
     assert not _stream._gzip_chunks_work()
     with ByteStream(str(p) + ".gz") as s:
         assert not isinstance(s._raw, _GzipChunks)
-    _same(ref, _read(str(p) + ".gz"))
+    same_snapshots(ref, _read(str(p) + ".gz"))
