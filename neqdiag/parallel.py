@@ -130,10 +130,10 @@ def _compressed(path):
         return os.path.basename(path).lower().endswith(COMPRESSED)
 
 
-def _chunk(n_frames, workers, path):
+def _chunk(n_frames, workers, compressed):
     """Frames per task: small tasks balance the workers; compressed files, where every seek decompresses
     from the start, get a few long ones."""
-    per_worker = 4 if _compressed(path) else 32
+    per_worker = 4 if compressed else 32
     return max(1, n_frames // (per_worker * max(1, workers)))
 
 
@@ -158,11 +158,12 @@ def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
             yield (path, 0, None, None)
             continue
         skip = head if j == 0 else 0
-        if hasattr(reader, "iter_index") and not _compressed(path):
+        compressed = _compressed(path)
+        if hasattr(reader, "iter_index") and not compressed:
             yield from _streamed_tasks(path, reader.iter_index(), skip, workers)
             continue
         index = reader.index()
-        chunk = _chunk(len(index) - skip, workers, path)
+        chunk = _chunk(len(index) - skip, workers, compressed)
         yield from ((path, k, index[k:k + chunk], None) for k in range(skip, len(index), chunk))
 
 
@@ -174,7 +175,7 @@ def _streamed_tasks(path, entries, skip, workers):
     second = next(entries, None)
     size = os.path.getsize(path)
     per_frame = (second.offset - first.offset) if second is not None else size
-    chunk = _chunk(max(1, size // max(1, per_frame)) - skip, workers, path)
+    chunk = _chunk(max(1, size // max(1, per_frame)) - skip, workers, False)  # plain text only
     pending = []
     for info in itertools.chain([first], [second] if second is not None else [], entries):
         if info.index < skip:

@@ -244,7 +244,7 @@ def test_tasks_of_a_file_being_indexed_cover_every_frame_once(tmp_path, monkeypa
 
     import neqdiag.parallel as parallel
 
-    monkeypatch.setattr(parallel, "_chunk", lambda n, workers, path: chunk)  # real files need > 64 frames
+    monkeypatch.setattr(parallel, "_chunk", lambda n, workers, compressed: chunk)  # real files need > 64 frames
 
     snaps = []
     for k, n in enumerate([40, 40, 400, 5, 90, 2000, 40, 40, 60, 40, 40, 40]):
