@@ -31,7 +31,7 @@ except ImportError:  # not POSIX: results come through the pipe
 
 from .errors import NeqdiagError
 from .io import _COMPRESSED as COMPRESSED
-from .io import get_reader, iter_frames, open_dump, order_by_timestep
+from .io import get_reader, grouped, iter_frames, open_dump, order_by_timestep, parse_frames, parse_time_range, selected
 from .io._stream import compression_of
 
 __all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
@@ -386,33 +386,67 @@ def _client(scheduler):
         raise NeqdiagError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
 
 
-def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1, scheduler=None):
-    """A ``results`` callable for :func:`neqdiag.pipeline.analyze_frames`."""
+def _selection_tasks(flat, skip, workers):
+    """Tasks (path, frame number, index entries, None) for the selected frames ``flat`` ((reader, FrameInfo)
+    pairs, see :func:`neqdiag.io.selected`) from number ``skip`` on, cut as :func:`frame_tasks` cuts a file."""
+    k = skip
+    for reader, infos in grouped(flat[skip:]):
+        chunk = _chunk(len(infos), workers, _compressed(reader.path))
+        for i in range(0, len(infos), chunk):
+            yield (reader.path, k + i, infos[i:i + chunk], None)
+        k += len(infos)
+
+
+def _read_one(reader, info):
+    """The Snapshot of one index entry."""
+    with reader:
+        return next(iter(reader.read([info])), None)
+
+
+def _file_tasks(paths, format, reader_options, workers, head):
+    """Every frame of ``paths``: a head task streaming the first ``head`` frames (the first worker starts
+    at once), then :func:`frame_tasks`."""
+    if head:
+        yield (paths[0], 0, None, head)
+    yield from frame_tasks(paths, format=format, reader_options=reader_options, workers=workers, head=head)
+
+
+def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1, scheduler=None, frames=None,
+                     time_range=None):
+    """A ``results`` callable for :func:`neqdiag.pipeline.analyze_frames`.
+
+    ``frames`` and ``time_range`` select frames over all inputs together, as
+    :func:`neqdiag.io.iter_frames` does; then, and in a resumed run (``skip``
+    frames already written), every input is indexed first and the workers
+    take only the frames still to analyse.
+    """
     from .pipeline import _grid_for
+
+    frames, time_range = parse_frames(frames), parse_time_range(time_range)
+    many = 64 if scheduler is not None else workers  # a cluster's workers: tasks to balance them
 
     def results(opts, skip):
         readers = order_by_timestep([open_dump(p, format=format, **reader_options) for p in paths])
-        ordered = [r.path for r in readers]  # the serial order (per-step files by timestep)
-        first = next(iter(iter_frames(ordered[:1], format=format, **reader_options)), None)
+        if frames is not None or time_range is not None or skip:
+            flat = selected(readers, frames, time_range)
+            first = _read_one(*flat[0]) if flat else None
+            tasks, start = functools.partial(_selection_tasks, flat, skip, many), skip
+        else:
+            ordered = [r.path for r in readers]  # the serial order (per-step files by timestep)
+            first = next(iter(iter_frames(ordered[:1], format=format, **reader_options)), None)
+            head = HEAD_FRAMES if scheduler is None and _indexable(readers[0]) else 0
+            tasks, start = functools.partial(_file_tasks, ordered, format, reader_options, many, head), 0
         if first is None:
             raise NeqdiagError("no complete frame to analyse")
         grid = _grid_for(first, cells, bounds)
-        del first
-        head = HEAD_FRAMES if scheduler is None and _indexable(readers[0]) else 0
-        del readers
-
-        def tasks():
-            if head:
-                yield (ordered[0], 0, None, head)
-            yield from frame_tasks(ordered, format=format, reader_options=reader_options,
-                                   workers=64 if scheduler is not None else workers, head=head)
+        del first, readers
 
         shared = _shared_dir() if scheduler is None else None
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
                                 opts=opts, shared=shared)
         chunks = _map(run, tasks(), workers, scheduler)
         try:
-            k = 0
+            k = start
             for chunk in chunks:
                 for ds, time, timestep in _unpack(chunk):
                     if k >= skip:

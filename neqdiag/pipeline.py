@@ -15,7 +15,7 @@ from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
 from .grid import AXES, Grid
-from .io import iter_frames
+from .io import iter_frames, iter_resumed
 from .io.checks import cell_theta_floor, check_solid_fraction
 from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
@@ -164,11 +164,14 @@ class _Accumulator:
             self.first_attrs = dict(ds.attrs)
 
 
-def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True):
+def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True, skipped=0):
     """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``.
 
     With ``read_ahead`` the next snapshot is read in a thread while this one
-    is analysed (:class:`neqdiag.parallel.ReadAhead`).
+    is analysed (:class:`neqdiag.parallel.ReadAhead`). ``skipped`` frames
+    are already left out of ``snapshots`` after its first (see
+    :func:`neqdiag.io.iter_resumed`): the frames after the first are
+    numbered from ``skipped + 1``.
     """
     from .parallel import ReadAhead
 
@@ -177,7 +180,8 @@ def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True):
         grid = None
         k = -1
         for snap in source:  # not enumerate: its reused result tuple keeps the previous snapshot
-            k += 1  # alive while the next one is read (two frames of particles in memory at once)
+            # alive while the next one is read (two frames of particles in memory at once)
+            k = skipped + 1 if k == 0 else k + 1  # after the first, the frames may start later
             if grid is None:
                 grid = _grid_for(snap, cells, bounds)
             else:
@@ -433,14 +437,23 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
         opts["diameter"] = diameter
     if not set(expand_criteria(kwargs.get("criteria"))) - {"Kn_frac"}:
         opts.setdefault("need_velocity", False)  # e.g. a 'dump atom' file: positions only
-    if (frames is not None or time_range is not None) and (workers > 1 or scheduler is not None):
-        raise NeqdiagError("--frames / --time-range cannot be combined with --workers or --scheduler yet")
+    writer = kwargs.get("writer")
     if workers > 1 or scheduler is not None:
         from .parallel import parallel_results
 
         kwargs["results"] = parallel_results(paths, format=format, reader_options=opts,
                                              cells=cells, bounds=kwargs.get("bounds"),
-                                             workers=workers, scheduler=scheduler)
+                                             workers=workers, scheduler=scheduler, frames=frames,
+                                             time_range=time_range)
+    elif writer is not None and writer.n_done > 1:  # resumed: the frames written are not parsed again
+        read_ahead = kwargs.pop("read_ahead", False)
+
+        def resumed(opts_, skip):
+            frames_ = iter_resumed(paths, skip, format=format, frames=frames, time_range=time_range, **opts)
+            return _serial_results(frames_, cells, kwargs.get("bounds"), opts_, skip, read_ahead=read_ahead,
+                                   skipped=skip - 1)
+
+        kwargs["results"] = resumed
     ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
                                              **opts), cells=cells, restitution=restitution, **kwargs)
     provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}

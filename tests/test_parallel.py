@@ -350,3 +350,109 @@ def test_compression_is_told_by_content_not_name(tmp_path):
                 frame_tasks([str(tmp_path / name)], format=None, reader_options={}, workers=2)]
 
     assert tasks("unnamed.dump") == tasks("named.dump.gz")
+
+
+@pytest.fixture(scope="module")
+def timed_dump(tmp_path_factory):
+    """One dump of 9 frames with ITEM: TIME (dt 0.5 s): frames and times to select."""
+    sc = Hole((8, 8, 1), 25)
+    snaps = []
+    for k in range(9):
+        s = sc.sample(seed=k)
+        s.timestep, s.time = k, 0.5 * k
+        snaps.append(s)
+    path = tmp_path_factory.mktemp("timed") / "multi.dump"
+    write_lammps_dump(path, snaps)
+    return str(path)
+
+
+@pytest.mark.parametrize("select", [{"frames": "1:8:3"}, {"frames": "-2"}, {"time_range": "1.2:3.0"}])
+def test_selected_frames_with_workers_equal_serial(timed_dump, select):
+    """--frames / --time-range with --workers: the workers take the selected frames only, in order."""
+    par, serial = analyze(timed_dump, workers=2, **select, **KW), analyze(timed_dump, **select, **KW)
+    expect = {"1:8:3": [1, 4, 7], "-2": [7], None: [3, 4, 5, 6]}[select.get("frames")]
+    assert serial[0]["timestep"].values.tolist() == expect
+    _same(par, serial)
+
+
+def test_frames_selected_over_several_files_with_workers(per_step_files):
+    """The selection runs over all inputs together (per-step files in timestep order)."""
+    par, serial = analyze(per_step_files, frames="1:", workers=2, **KW), analyze(per_step_files, frames="1:", **KW)
+    assert serial[0]["timestep"].values.tolist() == [1000, 2000, 3000, 4000]
+    _same(par, serial)
+
+
+def test_selection_tasks_start_after_the_frames_written():
+    """A resumed run: tasks cover the selected frames from number ``skip`` on, numbered as in the whole run."""
+    from types import SimpleNamespace
+
+    from neqdiag.parallel import _selection_tasks
+
+    a, b = SimpleNamespace(path="a.dump"), SimpleNamespace(path="b.dump")
+    flat = [(a, 0), (a, 1), (a, 2), (b, 0), (b, 1)]
+    tasks = list(_selection_tasks(flat, 2, workers=2))
+    assert [(t[0], t[1], list(t[2])) for t in tasks] == [("a.dump", 2, [2]), ("b.dump", 3, [0]), ("b.dump", 4, [1])]
+    assert list(_selection_tasks(flat, 5, workers=2)) == []
+
+
+class _Killed:
+    """A progress display whose run is interrupted (Ctrl-C) after ``n`` frames."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def update(self):
+        self.n -= 1
+        if self.n == 0:
+            raise KeyboardInterrupt("killed")
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("select", [{}, {"frames": "1:"}])
+def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dump, tmp_path, monkeypatch,
+                                                                       workers, select):
+    """--resume: the frames already in the file are neither analysed nor (serial) parsed again; the
+    finished file and the statistics are those of an uninterrupted run."""
+    import xarray as xr
+
+    from neqdiag.io.lammps import LammpsDumpReader
+    from neqdiag.output import NetCDFFrameWriter
+
+    out = tmp_path / "r.nc"
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            analyze(timed_dump, writer=w, progress=_Killed(4), workers=workers, **select, **KW)
+        finally:
+            w.close(success=False)
+    log = tmp_path / "parsed"
+    frame = LammpsDumpReader._frame
+
+    def counted(self, p, k, info):  # forked workers inherit it, and append to the same file
+        with open(log, "a") as fh:
+            fh.write(f"{k if info is None else info.index}\n")
+        return frame(self, p, k, info)
+
+    monkeypatch.setattr(LammpsDumpReader, "_frame", counted)
+    w = NetCDFFrameWriter(out, resume=True)
+    assert w.n_done == 4
+    _, summary = analyze(timed_dump, writer=w, workers=workers, **select, **KW)
+    w.close(success=True)
+    first = 1 if select else 0
+    # the first frame again (the grid comes from it), then only the frames not yet written
+    assert sorted(int(k) for k in log.read_text().split()) == [first] + list(range(first + 4, 9))
+    monkeypatch.setattr(LammpsDumpReader, "_frame", frame)
+    ref, ref_summary = analyze(timed_dump, **select, **KW)
+    assert summary["frames"] == ref_summary["frames"] == 9 - first
+    assert summary["criteria"] == ref_summary["criteria"]
+    with xr.open_dataset(out) as disk:
+        assert disk["timestep"].values.tolist() == list(range(first, 9))
+        for name in ("eps_s", "theta", "I_s", "Kn_vel", "flags"):
+            np.testing.assert_array_equal(disk[name].values, ref[name].values)
+
+
+def test_dask_with_selected_frames_equals_serial(timed_dump):
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        _same(analyze(timed_dump, frames="::2", scheduler=cluster.scheduler_address, **KW),
+              analyze(timed_dump, frames="::2", **KW))

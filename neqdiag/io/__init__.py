@@ -15,7 +15,7 @@ import re
 from ..errors import NeqdiagError
 
 __all__ = ["READERS", "register", "get_reader", "iter_frames", "open_dump", "parse_frames",
-           "parse_time_range", "order_by_timestep", "select"]
+           "parse_time_range", "order_by_timestep", "select", "selected", "iter_resumed"]
 
 READERS = {}
 
@@ -138,9 +138,11 @@ def order_by_timestep(readers):
     return [r for _, r in sorted(enumerate(readers), key=key)]
 
 
-def select(readers, frames=None, time_range=None):
-    """Yield (reader, [infos]) of the frames selected over all readers, in order."""
+def selected(readers, frames=None, time_range=None):
+    """(reader, FrameInfo) of each frame selected over all readers, in order (every frame by default)."""
     flat = [(r, info) for r in readers for info in r.index()]
+    if frames is None and time_range is None:
+        return flat
     chosen = range(len(flat))
     if frames is not None:
         chosen = chosen[frames]
@@ -157,9 +159,22 @@ def select(readers, frames=None, time_range=None):
             if t0 <= t <= t1:
                 keep.append(k)
         chosen = keep
+    if flat and not chosen:  # a user's selection beyond the inputs: say so, not "no frame to analyse"
+        asked = [f"--frames {_slice_text(frames)}" if frames is not None else "",
+                 f"--time-range {time_range[0]:g}:{time_range[1]:g} s" if time_range is not None else ""]
+        raise NeqdiagError(f"{' with '.join(a for a in asked if a)} selects none of the {len(flat)} frame(s) "
+                           f"of the input(s)")
+    return [flat[k] for k in chosen]
+
+
+def _slice_text(s):
+    return ":".join("" if v is None else str(v) for v in (s.start, s.stop, s.step))
+
+
+def grouped(flat):
+    """(reader, [infos]) runs of consecutive entries of one reader, from (reader, info) pairs."""
     groups = []
-    for k in chosen:
-        r, info = flat[k]
+    for r, info in flat:
         if groups and groups[-1][0] is r:
             groups[-1][1].append(info)
         else:
@@ -187,6 +202,28 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
                 yield from r
         return
     for r, infos in select(readers, frames, time_range):
+        with r:
+            yield from r.read(infos)
+
+
+def select(readers, frames=None, time_range=None):
+    """Yield (reader, [infos]) of the frames selected over all readers, in order."""
+    return grouped(selected(readers, frames, time_range))
+
+
+def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, **options):
+    """The first selected frame, then the selected frames from number ``skip`` on.
+
+    For a resumed run: frames 1 .. skip - 1 are already analysed, and are
+    left out through the frame index without being parsed; the first is
+    read again because the grid comes from it.
+    """
+    if isinstance(paths, (str, os.PathLike)):
+        paths = [paths]
+    frames, time_range = parse_frames(frames), parse_time_range(time_range)
+    readers = order_by_timestep([open_dump(os.fspath(p), format=format, **options) for p in paths])
+    flat = selected(readers, frames, time_range)
+    for r, infos in grouped(flat[:1] + flat[max(skip, 1):]):
         with r:
             yield from r.read(infos)
 

@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from neqdiag import Grid, bin_particles
+from neqdiag import Grid, NeqdiagError, bin_particles
 from neqdiag.io import iter_frames
 from neqdiag.io.lammps import LammpsDumpReader, scan_index
 from neqdiag.pipeline import analyze
@@ -176,6 +176,14 @@ def test_selection_skips_frames_without_parsing_them(tmp_path):
     assert [f.timestep for f in iter_frames(str(bad), frames="0:7:2")] == [4000, 8000, 12000, 16000]
     with pytest.raises(Exception, match=r"frame 1, line \d+: expected 10 columns, found 6"):
         list(iter_frames(str(bad)))
+
+
+def test_a_selection_beyond_the_inputs_says_so():
+    """7 frames, 0.004 to 0.016 s: a selection past them names itself and the frames there are."""
+    with pytest.raises(NeqdiagError, match=r"^--frames 50:: selects none of the 7 frame\(s\) of the input"):
+        list(iter_frames(SORTED, frames="50:"))
+    with pytest.raises(NeqdiagError, match=r"^--time-range 1:2 s selects none of the 7 frame"):
+        list(iter_frames(SORTED, time_range="1:2"))
 
 
 def test_time_range_needs_times():
