@@ -27,6 +27,14 @@ FLAGS = {
                                  "dominated by the noise of its denominator (near a zero-velocity plane)"),
 }
 
+_BITS = [bit.bit_length() - 1 for bit, _ in FLAGS.values()]  # each flag is one bit
+assert all(bit == 1 << b for (bit, _), b in zip(FLAGS.values(), _BITS))
+
+try:  # count_flags in one pass (built by setup.py where a compiler exists)
+    from ._ext import _fastcrit
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _fastcrit = None
+
 
 def flag_attrs():
     """CF attributes for the ``flags`` variable."""
@@ -42,5 +50,8 @@ def flag_attrs():
 
 def count_flags(flags):
     """Number of cells carrying each flag, as a dict of int."""
-    f = np.asarray(flags).astype(np.int64)
+    f = np.asarray(flags)
+    if _fastcrit is not None and f.dtype == np.int32:  # one pass in C instead of one per flag
+        return dict(zip(FLAGS, _fastcrit.flag_counts(np.ascontiguousarray(f), _BITS)))
+    f = f.astype(np.int64)
     return {name: int(np.count_nonzero(f & bit)) for name, (bit, _) in FLAGS.items()}

@@ -21,6 +21,11 @@ from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
 from .uncertainty import CI_METHOD, bootstrap_frame, combine_replicates
 
+try:  # the statistics' count of cells below the noise floor in one pass (built where a compiler exists)
+    from ._ext._fastcrit import below_count as _below_count
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _below_count = None
+
 __all__ = ["analyze", "analyze_frame", "analyze_frames", "write_netcdf", "write_summary", "expand_inputs"]
 
 
@@ -145,11 +150,16 @@ class _Accumulator:
         counts = count_flags(flags)
         self.flags = counts if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
         self.frames += 1
-        enough = count >= 2
+        enough = None
         for c in self.below:
             if f"{c}_floor" in var:
+                v, f = var[c].values, var[f"{c}_floor"].values
+                if _below_count is not None and v.dtype == f.dtype == count.dtype == np.float64:
+                    self.below[c] += _below_count(np.ascontiguousarray(v), np.ascontiguousarray(f),
+                                                  np.ascontiguousarray(count))  # one pass in C
+                    continue
+                enough = count >= 2 if enough is None else enough
                 with np.errstate(invalid="ignore"):
-                    v, f = var[c].values, var[f"{c}_floor"].values
                     self.below[c] += int(np.count_nonzero(enough & np.isfinite(v) & np.isfinite(f) & (v <= f)))
         self.flagged_floor += int(np.count_nonzero(flags & FLAGS["below_noise_floor"][0]))
         self.solids += int(np.count_nonzero(solids))

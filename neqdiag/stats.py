@@ -15,6 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+try:  # the one-pass kernel of CriterionStats.add (built by setup.py where a compiler exists)
+    from ._ext import _fastcrit
+except ImportError:  # pragma: no cover - exercised where the extension is not built
+    _fastcrit = None
+
 __all__ = ["THRESHOLD", "CAP", "default_edges", "categorize", "validity_fraction", "CriterionStats"]
 
 THRESHOLD = 0.1  # seed 002, section 3.2 [-]
@@ -79,6 +84,33 @@ def validity_fraction(counts):
     return counts["valid"] / solids if solids else float("nan")
 
 
+_SHIFT = 46  # buckets of _bin_table: a double's exponent and its 6 leading mantissa bits (1.1 % wide)
+_TABLE_MAX = 1 << 20
+
+
+def _bin_table(edges):
+    """For the C kernel: the histogram bin of the smallest value of each bucket of doubles from edges[0]
+    to edges[-1] (buckets: positive doubles of equal bits >> _SHIFT), or None (a first edge <= 0, or
+    more than _TABLE_MAX buckets: the kernel searches instead). A bucket is narrower than the bins of
+    the seed's edges (10 a decade: 26 % wide), so the kernel's bin is the table's or the next."""
+    key = (edges.tobytes(), _SHIFT)
+    if _TABLES.get("key") == key:
+        return _TABLES["table"]
+    table = None
+    if edges[0] > 0:
+        first, last = (edges[[0, -1]].view(np.int64) >> _SHIFT).tolist()
+        if last - first < _TABLE_MAX:
+            low = (np.arange(first, last + 1, dtype=np.int64) << _SHIFT).view(np.float64)
+            low = np.maximum(low, edges[0])  # the first bucket starts below edges[0]
+            bins = np.searchsorted(edges, low, side="right") - 1
+            table = np.clip(bins, 0, edges.size - 2).astype(np.int32)
+    _TABLES.update(key=key, table=table)
+    return table
+
+
+_TABLES = {}  # the last edges' table (every criterion of a run shares the default edges)
+
+
 @dataclass
 class CriterionStats:
     """Accumulates one criterion's counts and histogram over frames."""
@@ -100,6 +132,8 @@ class CriterionStats:
 
     def add(self, values, solids):
         """Add one frame's cell values; ``solids`` marks cells with particles."""
+        if self._add_c(values, solids):
+            return
         v = np.asarray(values, dtype=np.float64).ravel()
         vs = v[np.asarray(solids, bool).ravel()]
         c = _counts(vs, v.size, self.threshold, self.cap)
@@ -108,6 +142,29 @@ class CriterionStats:
         vs = np.where(np.isfinite(vs), np.minimum(vs, self.cap), self.cap)  # seed: cap at 10
         self.underflow += int(np.count_nonzero(vs < self.edges[0]))
         self.hist += np.histogram(vs, bins=self.edges)[0]
+
+    def _add_c(self, values, solids):
+        """:meth:`add` in one pass of the C kernel (the same counts and histogram); False to leave it to
+        numpy (no extension, edges not strictly increasing, a histogram of another type)."""
+        e, h = self.edges, self.hist
+        if (_fastcrit is None or e.ndim != 1 or e.size < 2 or not np.all(np.diff(e) > 0)
+                or h.dtype != np.int64 or h.shape != (e.size - 1,) or not h.flags.c_contiguous):
+            return False
+        v = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+        s = np.ascontiguousarray(solids, dtype=bool).reshape(-1)
+        if v.shape != s.shape:
+            return False  # numpy's error
+        e = np.ascontiguousarray(e)
+        valid, between, capped, nonfinite, solid, below = _fastcrit.stats_add(
+            v, s.view(np.uint8), float(self.threshold), float(self.cap), e, h, _bin_table(e), _SHIFT)
+        c = self.counts
+        c["valid"] += valid
+        c["between"] += between
+        c["capped"] += capped
+        c["nonfinite"] += nonfinite
+        c["empty"] += v.size - solid
+        self.underflow += below
+        return True
 
     @property
     def n_solids(self):

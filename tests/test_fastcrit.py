@@ -389,3 +389,50 @@ def test_scratch_is_kept_per_name_and_bounded(monkeypatch):
     monkeypatch.setattr(_ext, "SCRATCH_MAX", 0)
     big = _ext.scratch("test_b", (1000,))
     assert _ext.scratch("test_b", (1000,)) is not big  # not kept: over the limit
+
+
+def test_flag_counts_equal_numpy(monkeypatch):
+    """count_flags in one C pass gives numpy's count per flag (integers: exact), every bit exercised."""
+    from neqdiag import flags
+
+    rng = np.random.default_rng(5)
+    f = rng.integers(0, 1 << len(flags.FLAGS), size=(9, 7, 5)).astype(np.int32)
+    f[0, 0, 0], f[0, 0, 1] = 0, (1 << len(flags.FLAGS)) - 1
+    fast = flags.count_flags(f)
+    monkeypatch.setattr(flags, "_fastcrit", None)
+    ref = flags.count_flags(f)
+    assert fast == ref and list(fast) == list(flags.FLAGS) and all(0 < c < f.size for c in ref.values())
+
+
+def test_below_floor_count_equals_numpy(monkeypatch):
+    """The accumulator's count of cells below their noise floor: the C pass gives numpy's count, with
+    NaN and infinite values and floors, equal values, and cells of 0, 1 and 2 particles."""
+    from neqdiag import pipeline
+
+    rng = np.random.default_rng(6)
+    n = 4000
+    v, f = rng.random(n), rng.random(n)
+    v[::7], f[::11], v[::13], f[::17] = np.nan, np.nan, np.inf, np.inf
+    f[::5] = v[::5]  # equal: below
+    count = rng.integers(0, 4, n).astype(float)
+    fast = pipeline._below_count(v, f, count)
+    with np.errstate(invalid="ignore"):
+        ref = int(np.count_nonzero((count >= 2) & np.isfinite(v) & np.isfinite(f) & (v <= f)))
+    assert fast == ref and 0 < ref < n
+
+
+def test_summary_the_same_without_the_statistics_kernels(monkeypatch):
+    """A whole analysis: the JSON summary (counts, p, PDFs, flag and below-floor counts) is the same with
+    the statistics' C passes and with numpy's."""
+    from neqdiag import flags, pipeline, stats
+    from neqdiag.synthetic import Hole
+
+    sc = Hole((10, 8, 6), 12)
+    snaps = [sc.sample(seed=k) for k in range(3)]
+    kw = dict(cells=(10, 8, 6), restitution=0.9)
+    _, fast = pipeline.analyze_frames(snaps, **kw)
+    for module, name in ((pipeline, "_below_count"), (stats, "_fastcrit"), (flags, "_fastcrit")):
+        monkeypatch.setattr(module, name, None)
+    _, ref = pipeline.analyze_frames(snaps, **kw)
+    assert fast["criteria"] == ref["criteria"] and fast["flags"] == ref["flags"]
+    assert fast == ref

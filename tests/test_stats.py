@@ -52,3 +52,40 @@ def test_pdf_underflow_reported():
     st = CriterionStats()
     st.add(np.array([0.0, 1e-12, 1e-3]), np.ones(3, bool))
     assert st.summary()["pdf"]["below_range"] == 2
+
+
+def _adversarial(rng, n, edges, threshold, cap):
+    """Values on and beside every edge, the threshold and the cap, non-finite ones, zeros, negatives,
+    values under the first edge and over the cap, in random order, with random empty cells."""
+    near = np.concatenate([edges, [threshold, cap]])
+    special = np.concatenate([near, np.nextafter(near, 0), np.nextafter(near, np.inf),
+                              [np.nan, np.inf, -np.inf, 0.0, -0.0, -1.0, 1e-300, 5e-324, 1e300]])
+    v = np.concatenate([special, np.exp(rng.normal(-4, 6, n))])
+    rng.shuffle(v)
+    return v, rng.random(v.size) < 0.8
+
+
+@pytest.mark.parametrize("edges", [None, np.linspace(0.0, 12.0, 25), np.array([1e-3, 0.05, 0.1, 2.0, 10.0])])
+def test_one_pass_kernel_equals_numpy(monkeypatch, edges):
+    """The C kernel of CriterionStats.add gives numpy's counts, histogram and underflow, exactly (counts
+    of integers: no tolerance), on the default log-spaced edges and on others."""
+    import neqdiag.stats as st
+
+    assert st._fastcrit is not None  # built by the project's install (setup.py)
+    rng = np.random.default_rng(3)
+    c_stats, np_stats = CriterionStats(edges=edges), CriterionStats(edges=edges)
+    for frame in range(3):
+        v, solids = _adversarial(rng, 5000, c_stats.edges, c_stats.threshold, c_stats.cap)
+        assert c_stats._add_c(v, solids)
+        with monkeypatch.context() as m:
+            m.setattr(st, "_fastcrit", None)
+            np_stats.add(v, solids)
+    assert c_stats.counts == np_stats.counts and c_stats.underflow == np_stats.underflow
+    np.testing.assert_array_equal(c_stats.hist, np_stats.hist)
+    at_cap = min(np.searchsorted(c_stats.edges, c_stats.cap, side="right") - 1, c_stats.hist.size - 1)
+    assert c_stats.counts["nonfinite"] > 0 and c_stats.underflow > 0 and c_stats.hist[at_cap] > 0  # exercised
+
+
+def test_edges_not_increasing_leave_it_to_numpy():
+    s = CriterionStats(edges=np.array([1.0, 1.0, 2.0]))
+    assert not s._add_c(np.array([1.0, 1.5]), np.array([True, True]))

@@ -26,6 +26,10 @@
  *     log and exp.
  * theta_floor(n, q, cell, n_cells, count, out) -> -1, or the first particle with a bad cell index
  *     io.precision.theta_floor: one pass over the particles.
+ * stats_add(values, solids, threshold, cap, edges, hist, table, shift) -> counts
+ *     stats.CriterionStats.add: counts and histogram in one pass over the cells.
+ * flag_counts(flags, bits), below_count(values, floors, count)
+ *     flags.count_flags and the below-floor count of pipeline._Accumulator.add, one pass each.
  *
  * The comment above each kernel says which numpy code it follows; the physics (equations, units)
  * is documented there, with the formula functions.
@@ -944,6 +948,164 @@ static PyObject *py_theta_floor(PyObject *self, PyObject *args) {
     return PyLong_FromSsize_t(bad);
 }
 
+
+/* ---- statistics ----------------------------------------------------------------------------- */
+
+/* stats_add(values, solids, threshold, cap, edges, hist, table, shift) -> (valid, between, capped, nonfinite,
+ *           solid, below)
+ * stats.CriterionStats.add in one pass over the cells: of the cells with solids (uint8 solids != 0),
+ * the counts of stats._counts; each value capped as the PDF takes it (non-finite or >= cap: the cap)
+ * is added to hist (int64, one per bin) as np.histogram(values, bins=edges) bins it: bin i holds
+ * edges[i] <= v < edges[i + 1], the last bin its right edge too, values outside the edges none;
+ * `below` counts the capped values under edges[0]. The edges must increase strictly (the caller
+ * checks).
+ * The bin is found without a search where edges[0] > 0: the bits of a positive double, read as an
+ * integer, grow with its value, so (bits >> shift) - (bits of edges[0] >> shift) numbers buckets of
+ * values in order, and table[bucket] (int32) is the bin of the bucket's smallest value >= edges[0]
+ * (made by the caller); the bin of x is that one or, past the edges inside its bucket, a later one.
+ * table None: a binary search. */
+static inline uint64_t bits_of(double x) {
+    uint64_t u;
+    memcpy(&u, &x, 8);
+    return u;
+}
+
+static PyObject *py_stats_add(PyObject *self, PyObject *args) {
+    PyObject *v_o, *s_o, *e_o, *h_o, *t_o;
+    double thr, cap;
+    int shift;
+    if (!PyArg_ParseTuple(args, "OOddOOOi", &v_o, &s_o, &thr, &cap, &e_o, &h_o, &t_o, &shift)) return NULL;
+    Bufs bs = {.n = 0};
+    Py_buffer vb, eb, tb;
+    if (PyObject_GetBuffer(v_o, &vb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    const Py_ssize_t n = vb.len / 8;
+    PyBuffer_Release(&vb);
+    if (PyObject_GetBuffer(e_o, &eb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    const Py_ssize_t ne = eb.len / 8;
+    PyBuffer_Release(&eb);
+    Py_ssize_t nt = 0;
+    if (t_o != Py_None) {
+        if (PyObject_GetBuffer(t_o, &tb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+        nt = tb.len / 4;
+        PyBuffer_Release(&tb);
+    }
+    if (ne < 2 || shift < 0 || shift > 52) {
+        PyErr_SetString(PyExc_ValueError, "stats_add: at least two edges and a shift of 0 to 52 are needed");
+        return NULL;
+    }
+    const double *v = get(&bs, v_o, n, 8, 0, 0, "values");
+    const uint8_t *sol = BAD(v) ? (void *)-1 : get(&bs, s_o, n, 1, 0, 0, "solids");
+    const double *e = BAD(sol) ? (void *)-1 : get(&bs, e_o, ne, 8, 0, 0, "edges");
+    int64_t *hist = BAD(e) ? (void *)-1 : get(&bs, h_o, ne - 1, 8, 1, 0, "hist");
+    const int32_t *table = BAD(hist) ? (void *)-1 : get(&bs, t_o, nt, 4, 0, 1, "table");
+    if (BAD(table)) { release_all(&bs); return NULL; }
+    const Py_ssize_t nb = ne - 1;
+    const double lo = e[0], hi = e[nb];
+    if (table && !(lo > 0 && nt == (Py_ssize_t)((bits_of(hi) >> shift) - (bits_of(lo) >> shift)) + 1)) {
+        release_all(&bs);
+        PyErr_SetString(PyExc_ValueError, "stats_add: the table does not fit the edges");
+        return NULL;
+    }
+    for (Py_ssize_t t = 0; t < nt; t++)
+        if (table[t] < 0 || table[t] >= nb) {
+            release_all(&bs);
+            PyErr_SetString(PyExc_ValueError, "stats_add: a table entry is not a bin");
+            return NULL;
+        }
+    long long valid = 0, between = 0, capped = 0, nonfinite = 0, solid = 0, below = 0;
+    Py_BEGIN_ALLOW_THREADS
+    const uint64_t b0 = table ? bits_of(lo) >> shift : 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        if (!sol[i]) continue;
+        solid++;
+        double x = v[i];
+        /* without branches: the categories of neighbouring cells follow no pattern */
+        const int fin = isfinite(x) != 0, ok = fin & (x <= thr), mid = fin & (x > thr) & (x < cap);
+        valid += ok;
+        between += mid;
+        nonfinite += !fin;
+        capped += !(ok | mid);
+        x = fin && x < cap ? x : cap; /* np.minimum(v, cap), the cap where not finite */
+        if (x < lo) { below++; continue; }
+        if (!(x <= hi)) continue;
+        Py_ssize_t a;
+        if (table) { /* lo <= x <= hi, lo > 0: x's bucket is inside the table */
+            a = table[(bits_of(x) >> shift) - b0];
+            while (a < nb - 1 && x >= e[a + 1]) a++;
+        } else { /* the last of e[0 .. nb - 1] that is <= x */
+            const double *base = e;
+            Py_ssize_t len = nb;
+            while (len > 1) {
+                const Py_ssize_t half = len >> 1;
+                base = base[half] <= x ? base + half : base;
+                len -= half;
+            }
+            a = base - e;
+        }
+        hist[a]++;
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    return Py_BuildValue("LLLLLL", valid, between, capped, nonfinite, solid, below);
+}
+
+/* flag_counts(flags, bits) -> tuple: flags.count_flags, for int32 flags: how many cells carry each of
+ * the bits (bit numbers 0 .. 31), in one pass. */
+static PyObject *py_flag_counts(PyObject *self, PyObject *args) {
+    PyObject *f_o, *b_o;
+    if (!PyArg_ParseTuple(args, "OO", &f_o, &b_o)) return NULL;
+    Py_buffer fb;
+    if (PyObject_GetBuffer(f_o, &fb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    const Py_ssize_t n = fb.len / 4;
+    PyBuffer_Release(&fb);
+    int bits[32];
+    const Py_ssize_t nbits = int_list(b_o, bits, 32, 32, "flag_counts bits");
+    if (nbits < 0) return NULL;
+    Bufs bs = {.n = 0};
+    const int32_t *f = get(&bs, f_o, n, 4, 0, 0, "flags");
+    if (BAD(f)) { release_all(&bs); return NULL; }
+    long long per[32] = {0};
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t k = 0; k < nbits; k++) { /* one pass per bit over a grid in cache: vectorized */
+        const int j = bits[k];
+        long long c = 0;
+        for (Py_ssize_t i = 0; i < n; i++) c += ((uint32_t)f[i] >> j) & 1u;
+        per[k] = c;
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    PyObject *out = PyTuple_New(nbits);
+    for (Py_ssize_t k = 0; out && k < nbits; k++) {
+        PyObject *c = PyLong_FromLongLong(per[k]);
+        if (!c) { Py_DECREF(out); return NULL; }
+        PyTuple_SET_ITEM(out, k, c);
+    }
+    return out;
+}
+
+/* below_count(values, floors, count) -> int: the cells with two or more particles whose finite value
+ * does not exceed its finite floor (pipeline._Accumulator.add's count of cells below the noise floor). */
+static PyObject *py_below_count(PyObject *self, PyObject *args) {
+    PyObject *v_o, *f_o, *c_o;
+    if (!PyArg_ParseTuple(args, "OOO", &v_o, &f_o, &c_o)) return NULL;
+    Py_buffer vb;
+    if (PyObject_GetBuffer(v_o, &vb, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    const Py_ssize_t n = vb.len / 8;
+    PyBuffer_Release(&vb);
+    Bufs bs = {.n = 0};
+    const double *v = get(&bs, v_o, n, 8, 0, 0, "values");
+    const double *fl = BAD(v) ? (void *)-1 : get(&bs, f_o, n, 8, 0, 0, "floors");
+    const double *cnt = BAD(fl) ? (void *)-1 : get(&bs, c_o, n, 8, 0, 0, "count");
+    if (BAD(cnt)) { release_all(&bs); return NULL; }
+    long long below = 0;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < n; i++)
+        below += (cnt[i] >= 2) & (isfinite(v[i]) != 0) & (isfinite(fl[i]) != 0) & (v[i] <= fl[i]);
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    return PyLong_FromLongLong(below);
+}
+
 static PyMethodDef methods[] = {
     {"grad", py_grad, METH_VARARGS, "Finite-difference gradients of fields sharing a validity mask."},
     {"stencil_var", py_stencil_var, METH_VARARGS, "Stencil variances of masked cell variances."},
@@ -953,6 +1115,9 @@ static PyMethodDef methods[] = {
     {"interp", py_interp, METH_VARARGS, "Interpolation on uniform nodes (in place)."},
     {"floor_finish", py_floor_finish, METH_VARARGS, "Noise floors and below-floor masks."},
     {"theta_floor", py_theta_floor, METH_VARARGS, "Precision floor of theta per cell."},
+    {"stats_add", py_stats_add, METH_VARARGS, "Counts and histogram of one criterion's cells."},
+    {"flag_counts", py_flag_counts, METH_VARARGS, "Cells carrying each flag bit."},
+    {"below_count", py_below_count, METH_VARARGS, "Cells below their noise floor."},
     {NULL, NULL, 0, NULL},
 };
 
