@@ -167,6 +167,19 @@ class _Element:
                 runs.append((at, to, n))
         return runs
 
+    def unwritten(self, j):
+        """Whether sample ``j`` of a chunked dataset lies (in part) in a chunk never written where HDF5
+        defines no fill value: HDF5 then returns whatever its buffer held, not data."""
+        if self._fill_value() is not None or len(self.shape) < 2:  # the usual case: a fill value (cached)
+            return False
+        chunks = self.value.chunks
+        if chunks is None or not hasattr(self.value.id, "get_chunk_info_by_coord"):
+            return False
+        nbytes = math.prod(chunks) * self.dtype.itemsize
+        tail = (0,) * (len(self.shape) - 2)
+        return any(self._chunk_offset((j - j % chunks[0], r0, *tail), nbytes) is None
+                   for r0 in range(0, self.shape[1], chunks[1]))
+
     def _fill_value(self):
         """The value HDF5 gives where a chunk was never written, or None where that is not defined.
 
@@ -780,11 +793,16 @@ def _types(species, arena=None):
 
 
 def _check_sample(el, j, where, path, k):
-    """Refuse a step list longer than the values it indexes (sample ``j`` beyond ``value``)."""
+    """Refuse a step list longer than the values it indexes (sample ``j`` beyond ``value``), and a sample
+    whose values were never written where the file defines none in their place."""
     n = el.shape[0] if el.shape else 0  # the shape read at open: h5py properties cost microseconds
     if j >= n:
         raise InputError(f"{where}/step lists sample {j + 1} for this frame but {where}/value holds {n} "
                          "sample(s): the file is cut short or inconsistent", path=path, frame=k)
+    if el.unwritten(j):
+        raise InputError(f"{where}/value: sample {j} lies (in part) in a chunk that was never written, and "
+                         "the dataset defines no fill value (fill time 'never'): its values are undefined "
+                         "(a writer stopped before this frame's data?)", path=path, frame=k)
 
 
 def _check_numeric(dataset, where, path):

@@ -203,3 +203,30 @@ def test_frame_with_no_particle_and_no_stored_corner(tmp_path):
     snaps = list(iter_frames(str(out)))
     assert snaps[1].n_particles == 0
     np.testing.assert_array_equal(snaps[1].box[:, 0], 0.0)
+
+
+@pytest.mark.parametrize("compressed", [False, True])
+def test_a_frame_never_written_without_fill_value_is_refused(tmp_path, compressed):
+    """velocity/value re-made with fill time 'never' (HDF5 then returns whatever its buffer held where
+    nothing was written) and only frame 0's chunk written: frame 0 reads as before, frame 1 is refused
+    by name, never handed on as undefined numbers; with compression (HDF5 reads) and without (pread)."""
+    out = _two_frames(tmp_path)
+    with h5py.File(out, "r+") as f:
+        el = f["particles/all/velocity"] if "all" in f["particles"] else next(iter(f["particles"].values()))["velocity"]
+        data = el["value"][()]
+        del el["value"]
+        dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+        dcpl.set_chunk((1, *data.shape[1:]))
+        dcpl.set_fill_time(h5py.h5d.FILL_TIME_NEVER)
+        if compressed:
+            dcpl.set_deflate(1)
+        space = h5py.h5s.create_simple(data.shape, (h5py.h5s.UNLIMITED, *data.shape[1:]))
+        h5py.h5d.create(el.id, b"value", h5py.h5t.py_create(data.dtype), space, dcpl=dcpl)
+        el["value"][0] = data[0]  # frame 1's chunk is never written
+    ref = next(iter_frames(SORTED))
+    frames = iter_frames(str(out))
+    first = next(frames)
+    np.testing.assert_array_equal(first.velocities, ref.velocities)
+    with pytest.raises(NeqdiagError, match=r"velocity/value: sample 1 lies \(in part\) in a chunk that was never "
+                                           r"written.*fill time 'never'"):
+        next(frames)
