@@ -399,14 +399,16 @@ def test_uncompressed_frames_are_copied_from_the_file(tmp_path):
     assert _copies(_file(tmp_path / "k.h5", ids=PADDED, chunks=(2, 16, 3), gzip=False)) == {True: 9, False: 0}
     assert _copies(_file(tmp_path / "z.h5", ids=PADDED, chunks=(1, 7, 3))) == {True: 0, False: 9}  # gzip
     # a chunk never written is filled with the dataset's fill value, as HDF5 fills it, unless that is
-    # undefined (fill time never): then HDF5 reads that frame (and gives whatever its buffer held,
-    # which is why that case is not in CASES)
+    # undefined (fill time never): then the frame is refused before that element is read (HDF5 would
+    # give whatever its buffer held; which is why that case is not in CASES)
     assert _copies(_file(tmp_path / "u.h5", edit=lambda g, rng: _unwritten(g))) == {True: 9, False: 0}
-    # (HDF5 gives whatever its buffer held there: the snapshot may refuse it, so only frames 0 and 1 count)
-    log = []
-    _copies(_file(tmp_path / "n.h5", edit=lambda g, rng: _unwritten(g, fill_time="never")), log)
-    assert [(name, j) for name, j, copied in log if not copied] == [("/particles/all/velocity/value", 1)]
-    assert sum(copied for _, j, copied in log if j <= 1) == 5  # position, diameter of 0, 1; velocity of 0
+    log, never = [], _file(tmp_path / "n.h5", edit=lambda g, rng: _unwritten(g, fill_time="never"))
+    _copies(never, log)
+    velocity = [(j, copied) for name, j, copied in log if name == "/particles/all/velocity/value"]
+    assert all(copied for _, _, copied in log) and velocity == [(0, True)]  # frame 1's velocity: never read
+    frames, _, error = _read(never, True)
+    assert len(frames) == 1 and issubclass(error[0], NeqdiagError) and "velocity/value: sample 1" in error[1]
+    assert _read(never, False)[2] == error  # the same refusal without the fast path
     assert _copies(_file(tmp_path / "i.h5", ids=IDS, edit=_unwritten_ids)) == {True: 12, False: 0}
     assert _copies(_file(tmp_path / "x.h5", edit=lambda g, rng: _external(g))) == {True: 6, False: 3}
     assert _copies(_file(tmp_path / "b.h5", userblock=512)) == {True: 0, False: 0}  # no copy offered
