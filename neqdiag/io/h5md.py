@@ -106,6 +106,8 @@ class _Element:
         if out is None:
             out = np.empty((rows, *self.shape[2:]), self.dtype)
         if out.size and not (raw is not None and self._read_raw(raw, j, out)):
+            if self.unwritten(j):  # HDF5 would give whatever its buffer held
+                raise _Unwritten
             dsid = self.value.id
             space = dsid.get_space()
             space.select_hyperslab((j,) + (0,) * (len(self.shape) - 1), (1, *out.shape))
@@ -155,8 +157,8 @@ class _Element:
             if at is False:  # stored other than as is: HDF5 reads the sample
                 return None
             if at is None:
-                if self._fill_value() is None:
-                    return None
+                if self._fill_value() is None:  # HDF5 would give whatever its buffer held
+                    raise _Unwritten
                 runs.append((None, to, n))
                 continue
             at += (j % c0) * c1 * rowbytes
@@ -277,6 +279,10 @@ def _stored_as_is(info, nbytes):
 
 # chunks per dataset listed at once (about 160 bytes each in the list); more are looked up one by one
 _LISTED_CHUNKS = 1 << 14
+
+
+class _Unwritten(Exception):
+    """A sample lies in a chunk never written, where the dataset defines no fill value."""
 
 
 class _CutShort(Exception):
@@ -554,6 +560,10 @@ class H5mdReader(IndexedReader):
             except _CutShort:
                 raise InputError(f"the file ends inside particles/{self.group}/{name}: cut short or rewritten "
                                  "while read", path=self.path, frame=k) from None
+            except _Unwritten:
+                raise _unwritten_error(f"particles/{self.group}/{name}", j, self.path, k) from None
+        if j is not None and el.unwritten(j):
+            raise _unwritten_error(f"particles/{self.group}/{name}", j, self.path, k)
         v = self._per_particle(name, value[()] if j is None else value[j], n_slots, k, tail)
         if scalar and not v.ndim:
             return v
@@ -793,16 +803,17 @@ def _types(species, arena=None):
 
 
 def _check_sample(el, j, where, path, k):
-    """Refuse a step list longer than the values it indexes (sample ``j`` beyond ``value``), and a sample
-    whose values were never written where the file defines none in their place."""
+    """Refuse a step list longer than the values it indexes (sample ``j`` beyond ``value``)."""
     n = el.shape[0] if el.shape else 0  # the shape read at open: h5py properties cost microseconds
     if j >= n:
         raise InputError(f"{where}/step lists sample {j + 1} for this frame but {where}/value holds {n} "
                          "sample(s): the file is cut short or inconsistent", path=path, frame=k)
-    if el.unwritten(j):
-        raise InputError(f"{where}/value: sample {j} lies (in part) in a chunk that was never written, and "
-                         "the dataset defines no fill value (fill time 'never'): its values are undefined "
-                         "(a writer stopped before this frame's data?)", path=path, frame=k)
+
+
+def _unwritten_error(where, j, path, k):
+    return InputError(f"{where}/value: sample {j} lies (in part) in a chunk that was never written, and the "
+                      "dataset defines no fill value (fill time 'never'): its values are undefined (a writer "
+                      "stopped before this frame's data?)", path=path, frame=k)
 
 
 def _check_numeric(dataset, where, path):
