@@ -83,6 +83,9 @@ def _put_frame(ncvar, k, values):
     put(data, start, np.array(data.shape, dtype=np.intp), np.ones(data.ndim, dtype=np.intp))
 
 
+_REPLICATE_PARTS = ("valid", "solids", "hist")  # bootstrap_frame's arrays per criterion, in its order
+
+
 def part_path(path):
     """Name of the in-progress file for ``path``."""
     return os.fspath(path) + ".part"
@@ -149,7 +152,50 @@ class NetCDFFrameWriter:
         with xr.open_dataset(self.part, engine="netcdf4") as ds:
             return ds.isel(frame=slice(0, self.n_done)).load()
 
-    def _create(self, ds):
+    def iter_completed(self):
+        """The frames already in the file, one Dataset (dims x, y, z) at a time: a resumed run's memory
+        does not grow with the frames it reads back."""
+        if self.n_done == 0:
+            return
+        self._nc.sync()
+        with xr.open_dataset(self.part, engine="netcdf4", cache=False) as ds:
+            for k in range(self.n_done):
+                yield ds.isel(frame=k).load()
+
+    def stored_replicates(self, frame, criteria):
+        """The bootstrap replicates written with a frame read back by :meth:`iter_completed`, as
+        :func:`neqdiag.uncertainty.bootstrap_frame` gave them; None where the file holds none."""
+        names = [f"bootstrap_{part}_{c}" for c in criteria for part in _REPLICATE_PARTS]
+        if not criteria or not all(n in frame.variables for n in names):
+            return None
+        return {c: tuple(frame.variables[f"bootstrap_{part}_{c}"].values.astype(np.float64)
+                         for part in _REPLICATE_PARTS) for c in criteria}
+
+    def replicates_stored(self):
+        """Bootstrap replicates per frame in the file (0: none)."""
+        if self._nc is None or "replicate" not in self._nc.dimensions:
+            return 0
+        return len(self._nc.dimensions["replicate"])
+
+    def _create_replicates(self, nc, replicates):
+        """Variables for a frame's bootstrap replicates (read back by a resumed run: its intervals are
+        then those of an uninterrupted run)."""
+        sizes = {h.shape for _, _, h in replicates.values()}
+        if len(sizes) != 1:  # criteria binned differently: not stored (a resumed run then gives no intervals)
+            return
+        n_boot, n_bins = sizes.pop()
+        nc.createDimension("replicate", n_boot)
+        nc.createDimension("pdf_bin", n_bins)
+        what = {"valid": "valid cells", "solids": "cells with solids", "hist": "PDF histogram counts"}
+        for c in replicates:
+            for part in _REPLICATE_PARTS:
+                dims = ("frame", "replicate") + (("pdf_bin",) if part == "hist" else ())
+                var = nc.createVariable(f"bootstrap_{part}_{c}", "i4", dims, zlib=self.compress, complevel=1,
+                                        chunksizes=(1, n_boot) + ((n_bins,) if part == "hist" else ()))
+                var.setncatts({"long_name": f"{c}: {what[part]} of each bootstrap replicate of the frame "
+                                            "(kept so that a resumed run gives the same confidence intervals)"})
+
+    def _create(self, ds, replicates=None):
         nc = netCDF4.Dataset(self.part, "w", format="NETCDF4")
         nc.createDimension("frame", None)
         for a in AXES:
@@ -171,24 +217,31 @@ class NetCDFFrameWriter:
             var.setncatts({k: _nc_attr(v) for k, v in da.attrs.items()})
             var.setncattr("coordinates", "time timestep")
         nc.setncatts({k: _nc_attr(v) for k, v in ds.attrs.items()})
+        if replicates:
+            self._create_replicates(nc, replicates)
         self._nc = nc
 
-    def write(self, ds, *, time, timestep):
-        """Append one frame."""
+    def write(self, ds, *, time, timestep, replicates=None):
+        """Append one frame; ``replicates`` (:func:`neqdiag.uncertainty.bootstrap_frame`'s result) go with it."""
         try:
-            self._write(ds, time, timestep)
+            self._write(ds, time, timestep, replicates)
         except (RuntimeError, OSError) as exc:  # netCDF/HDF5's errors: a full disk, a file system gone
             raise NeqdiagError(f"{self.part}: cannot write frame {self.n_done}: {exc} (is the disk full?)") from None
 
-    def _write(self, ds, time, timestep):
+    def _write(self, ds, time, timestep, replicates=None):
         if self._nc is None:
-            self._create(ds)
+            self._create(ds, replicates)
         nc, k = self._nc, self.n_done
         for name, var in ds.data_vars.variables.items():  # Variables: no DataArray per field
             if name not in nc.variables:
                 raise NeqdiagError(f"{self.part}: variable {name} is not in the file being resumed; "
                                    "rerun without --resume")
             _put_frame(nc.variables[name], k, _in_file_order(var))
+        for c, parts in (replicates or {}).items():  # a file begun without them (resumed) takes none
+            for part, values in zip(_REPLICATE_PARTS, parts):
+                var = nc.variables.get(f"bootstrap_{part}_{c}")
+                if var is not None and var.shape[1:] == np.shape(values):
+                    _put_frame(var, k, np.asarray(values))
         _put_frame(nc.variables["time"], k, np.float64(time))
         _put_frame(nc.variables["timestep"], k, np.int64(timestep))
         _put_frame(nc.variables["frame_complete"], k, np.int8(1))  # written last: marks the frame complete

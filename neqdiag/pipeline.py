@@ -241,8 +241,9 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Bootstrap replicates for the confidence intervals of p and the PDFs
         (:mod:`neqdiag.uncertainty`); 0 (the default here; ``neqdiag
         analyze`` uses 100) skips them. Each replicate costs one more binning
-        and evaluation of every frame. A resumed run (``writer`` holding
-        frames) gives no intervals: the replicates are not stored.
+        and evaluation of every frame. The writer stores each frame's
+        replicates with it, so that a resumed run gives the intervals of an
+        uninterrupted one (it must ask for the same B).
     confidence : float
         Confidence level of the intervals.
     seed : int
@@ -287,11 +288,19 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     per_class = _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis)
     skip = 0
     if writer is not None and writer.n_done:
-        done = writer.completed()
-        for k in range(done.sizes["frame"]):
-            acc.add(done.isel(frame=k))
+        stored = writer.replicates_stored()
+        if bootstrap and stored and stored != bootstrap:
+            raise NeqdiagError(f"{writer.part}: its frames carry {stored} bootstrap replicates; resume with "
+                               f"--bootstrap {stored}, or start again without --resume")
+        for frame in writer.iter_completed():  # one frame at a time: memory stays flat
+            acc.add(frame)
+            if bootstrap:
+                rep = writer.stored_replicates(frame, wanted)
+                if rep is not None:
+                    acc.replicates.append(rep)
             if per_class is not None:
-                per_class.add(done.isel(frame=k))
+                per_class.add(frame)
+            del frame
         skip = writer.n_done
     frames, grid, times, steps = [], None, [], []
     opts = dict(restitution=restitution, criteria=wanted, method=method, width=width, weighting=weighting,
@@ -303,13 +312,15 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         for grid, ds, time, timestep in stream:
             if per_class is not None:
                 ds = ds.merge(per_class.add(ds), combine_attrs="override")
+            rep = ds.attrs.get("_bootstrap")  # acc.add takes it out of the attrs
             acc.add(ds)
             if writer is not None:
-                writer.write(ds, time=time, timestep=timestep)
+                writer.write(ds, time=time, timestep=timestep, replicates=rep)
             else:
                 frames.append(ds)
                 times.append(time)
                 steps.append(timestep)
+            del rep
             if progress is not None:
                 progress.update()
             del ds  # streamed: keep nothing of this frame while the next one is read
@@ -371,7 +382,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
             summary["criteria"][c]["by_class"] = per_class.by_class(c)
         summary["structures"] = per_class.summary()
     _add_accuracy_summary(summary, acc, wanted, floor_quantile=floor_quantile, floor_positions=floor_positions,
-                          bootstrap=bootstrap, confidence=confidence, seed=seed, skipped=skip)
+                          bootstrap=bootstrap, confidence=confidence, seed=seed)
     return out, summary
 
 
@@ -388,7 +399,7 @@ def _structure_stats(structures, wanted, threshold, cap, bubble_threshold, heigh
 
 
 def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positions, bootstrap, confidence,
-                          seed, skipped):
+                          seed):
     """Mapping, noise-floor fractions and bootstrap intervals in the JSON summary."""
     first = acc.first_attrs or {}
     summary["mapping"] = {k: first[k] for k in ("binning_method", "weighting", "theta_estimator",
@@ -415,8 +426,9 @@ def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positio
         return
     summary["confidence"] = {"level": float(confidence), "replicates": int(bootstrap), "method": CI_METHOD,
                              "seed": int(seed)}
-    if skipped or len(acc.replicates) != acc.frames:
-        summary["confidence"]["note"] = "no intervals: frames read back from a resumed run carry no replicates"
+    if len(acc.replicates) != acc.frames:
+        summary["confidence"]["note"] = ("no intervals: frames read back from a resumed run carry no replicates "
+                                         "(the run was begun without --bootstrap, or by an older version)")
         return
     est = {c: (summary["criteria"][c]["p"], np.asarray(summary["criteria"][c]["pdf"]["density"]),
                np.diff(acc.stats[c].edges)) for c in wanted}

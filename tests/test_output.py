@@ -124,8 +124,8 @@ def test_fast_write_gives_the_same_file_as_indexing(tmp_path, compress):
 class _CachingWriter(NetCDFFrameWriter):
     """The writer as it was before: every variable caches one chunk (the last frame's copy stays in memory)."""
 
-    def _create(self, ds):
-        super()._create(ds)
+    def _create(self, ds, replicates=None):
+        super()._create(ds, replicates)
         for var in self._nc.variables.values():
             chunks = var.chunking()
             if isinstance(chunks, (list, tuple)):
@@ -168,3 +168,37 @@ def test_fields_written_without_a_cached_chunk(tmp_path, compress):
             assert (a[name].dtype, a[name].shape, a[name].chunks, a[name].compression) == \
                    (b[name].dtype, b[name].shape, b[name].chunks, b[name].compression), name
             assert a[name][()].tobytes() == b[name][()].tobytes(), name
+
+
+def test_resumed_run_with_bootstrap_gives_the_intervals_of_an_uninterrupted_one(tmp_path):
+    """Each frame's bootstrap replicates are written with it; --resume reads them back, so the confidence
+    intervals (p_ci, PDF bands) of a killed and resumed run equal those of a run never killed."""
+    kw = dict(KW, bootstrap=4, seed=7)
+    out = tmp_path / "b.nc"
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            analyze_frames(_frames(5, crash_after=3), writer=w, **kw)
+        finally:
+            w.close(success=False)
+    w2 = NetCDFFrameWriter(out, resume=True)
+    assert (w2.n_done, w2.replicates_stored()) == (3, 4)
+    _, resumed = analyze_frames(_frames(5), writer=w2, **kw)
+    w2.close(success=True)
+    _, whole = analyze_frames(_frames(5), **kw)
+    assert "note" not in resumed["confidence"] and resumed["criteria"]["I_s"]["p_ci"] is not None
+    assert resumed == whole
+    with xr.open_dataset(out) as disk:  # the replicates in the file are the integers counted
+        assert disk["bootstrap_hist_I_s"].shape == (5, 4, 80) and disk["bootstrap_hist_I_s"].dtype == np.int32
+
+
+def test_resume_with_another_bootstrap_is_refused(tmp_path):
+    out = tmp_path / "b.nc"
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            analyze_frames(_frames(4, crash_after=2), writer=w, bootstrap=3, **KW)
+        finally:
+            w.close(success=False)
+    with pytest.raises(nd.NeqdiagError, match=r"carry 3 bootstrap replicates; resume with --bootstrap 3"):
+        analyze_frames(_frames(4), writer=NetCDFFrameWriter(out, resume=True), bootstrap=5, **KW)

@@ -456,3 +456,24 @@ def test_dask_with_selected_frames_equals_serial(timed_dump):
                                   dashboard_address=None) as cluster:
         _same(analyze(timed_dump, frames="::2", scheduler=cluster.scheduler_address, **KW),
               analyze(timed_dump, frames="::2", **KW))
+
+
+def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump, tmp_path):
+    """Workers send each frame's replicates with it; the writer stores them; the resumed run's intervals
+    are the uninterrupted run's."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    kw = dict(KW, bootstrap=3)
+    out = tmp_path / "b.nc"
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            analyze(timed_dump, writer=w, progress=_Killed(5), workers=2, **kw)
+        finally:
+            w.close(success=False)
+    w = NetCDFFrameWriter(out, resume=True)
+    _, resumed = analyze(timed_dump, writer=w, workers=2, **kw)
+    w.close(success=True)
+    _, whole = analyze(timed_dump, **kw)
+    assert resumed["confidence"] == whole["confidence"] and "note" not in whole["confidence"]
+    assert resumed["criteria"] == whole["criteria"]
