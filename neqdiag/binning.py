@@ -32,8 +32,8 @@ results are bit-identical; without it the numpy path runs.
 """
 
 import numpy as np
-import xarray as xr
 
+from ._xr import grid_axes, on_axes
 from .errors import NeqdiagError
 from .grid import AXES, Grid
 from .kernel import gaussian_layers
@@ -348,7 +348,7 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
         meta[f"u_{name}"] = _attrs("m s-1", f"mean particle velocity, {name} component")
         meta[f"theta_{name}"] = _attrs("m2 s-2", f"velocity variance about the mean, {name}")
     data = {k: (AXES, v.reshape(grid.shape), meta[k]) for k, v in fields.items()}
-    ds = xr.Dataset(data, coords=grid.coords())
+    ds = on_axes(data, grid_axes(grid))
     ds.attrs.update(
         binning_method=method,
         weighting=weighting,

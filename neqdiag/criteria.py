@@ -11,9 +11,9 @@ value depends on the unit system; it is defined here in SI as in the seed.
 """
 
 import numpy as np
-import xarray as xr
 
 from ._ext import scratch
+from ._xr import on_axes
 from .closures import g0_limit, radial_distribution
 from .errors import NeqdiagError
 from .flags import FLAGS, flag_attrs
@@ -575,6 +575,6 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
             attrs["long_name"] = "entropy denominator 2 ln(n/(2 pi theta)^1.5) - 3, SI"
         data[name] = (AXES, v, attrs)
     data["flags"] = (AXES, flags, flag_attrs())
-    res = xr.Dataset(data, coords={a: ds[a] for a in AXES})
+    res = on_axes(data, ds)
     res.attrs.update(restitution=float(restitution), g0_closure=closure or "gidaspow_1994")
     return res

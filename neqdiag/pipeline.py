@@ -10,6 +10,7 @@ import xarray as xr
 
 from . import __version__
 from ._atomic import atomic_path
+from ._xr import on_axes
 from .binning import bin_particles
 from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
@@ -81,15 +82,15 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     check_solid_fraction(fields, snapshot, grid)  # a radius in the wrong unit shows here
     precision = cell_theta_floor(snapshot, grid)  # from the printed/stored velocity precision
     crit = compute_criteria(fields, restitution=restitution, criteria=criteria, theta_floor=precision, **crit_kw)
-    crit["theta_floor"] = (AXES, np.full(grid.shape, np.nan) if precision is None else precision,
-                           {"units": "m2 s-2", "long_name": "bias of theta from the velocities' "
-                            "printed/stored precision (NaN: not known, e.g. float64 input)"})
+    theta_floor = xr.Variable(AXES, np.full(grid.shape, np.nan) if precision is None else precision,
+                              {"units": "m2 s-2", "long_name": "bias of theta from the velocities' "
+                               "printed/stored precision (NaN: not known, e.g. float64 input)"})
     kappa = method_kappa(fields)
     floors, low = floor_fields(fields, crit, criteria, restitution=float(restitution), quantile=floor_quantile,
                                positions=floor_positions, kappa=kappa)
     if low:
         crit["flags"].values[np.logical_or.reduce(list(low.values()))] |= FLAGS["below_noise_floor"][0]
-    ds = _frame_dataset(fields, crit, floors)
+    ds = _frame_dataset(fields, crit, floors, theta_floor)
     ds.attrs["noise_floor_kappa"] = np.array([kappa["theta"], kappa["u"], kappa["eps_s"]])
     ds.attrs["_source"] = snapshot.source  # for messages; removed by the accumulator
     if bootstrap:
@@ -103,27 +104,31 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     return ds
 
 
-def _frame_dataset(fields, crit, floors):
-    """``xr.merge([fields, crit, floors], combine_attrs='override')``, built directly when nothing can conflict.
+def _frame_dataset(fields, crit, floors, theta_floor):
+    """``xr.merge([fields, crit + theta_floor, floors], combine_attrs='override')``, built directly when
+    nothing can conflict.
 
-    The three parts share the grid's coordinates and have disjoint names, so
-    the merge only concatenates their variables (in this order) under the
-    fields' attributes; skipping its alignment and conflict checks saves ~1 ms
-    a frame. Anything else goes through the merge.
+    The parts share the grid's coordinates and have disjoint names, so the
+    merge only concatenates their variables (in this order) under the
+    fields' attributes; skipping its alignment and conflict checks (see
+    :mod:`neqdiag._xr`) saves ~1.5 ms a frame. Anything else goes through the
+    merge.
     """
     names = set(fields.data_vars)
-    disjoint = not (names & set(crit.data_vars) or (names | set(crit.data_vars)) & set(floors))
+    disjoint = not (names & set(crit.data_vars) or (names | set(crit.data_vars)) & (set(floors) | {"theta_floor"}))
     plain = all(isinstance(spec, (tuple, xr.Variable)) for spec in floors.values())
     same_coords = set(crit.coords) == set(fields.coords) and all(
-        crit.variables[c].identical(fields.variables[c]) for c in crit.coords)
+        crit.variables[c] is fields.variables[c] or crit.variables[c].identical(fields.variables[c])
+        for c in crit.coords)
     if not (disjoint and same_coords and plain):
+        crit = crit.assign(theta_floor=theta_floor)
         coords = {a: fields[a] for a in AXES}
         return xr.merge([fields, crit, xr.Dataset(floors, coords=coords)], combine_attrs="override")
-    variables = dict(fields.variables)
+    variables = dict(fields.variables)  # the merge's order: the fields' variables (coordinates among them) first
     variables.update(crit.data_vars.variables)
-    variables.update((name, spec if isinstance(spec, xr.Variable) else xr.Variable(*spec))
-                     for name, spec in floors.items())
-    return xr.Dataset(variables, attrs=dict(fields.attrs))
+    variables["theta_floor"] = theta_floor
+    variables.update(floors)
+    return on_axes(variables, fields, attrs=fields.attrs)
 
 
 class _Accumulator:

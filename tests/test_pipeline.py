@@ -18,26 +18,31 @@ def _parts():
     fields = nd.bin_particles(sc.sample(seed=1), sc.grid)
     crit = compute_criteria(fields, restitution=0.9, criteria=CRITERIA)
     floors, _ = floor_fields(fields, crit, CRITERIA, restitution=0.9, kappa=method_kappa(fields))
-    return fields, crit, floors
+    theta_floor = xr.Variable(("x", "y", "z"), np.full(sc.grid.shape, 1e-9), {"units": "m2 s-2"})
+    return fields, crit, floors, theta_floor
 
 
 def test_frame_dataset_is_the_merge():
-    """Built directly, the frame's Dataset is the merge: same variables in the same order, attrs, coords."""
-    fields, crit, floors = _parts()
-    ref = xr.merge([fields, crit, xr.Dataset(floors, coords={a: fields[a] for a in "xyz"})],
-                   combine_attrs="override")
-    ds = _frame_dataset(fields, crit, floors)
+    """Built directly, the frame's Dataset is the merge: same variables in the same order, attrs, coords,
+    indexes."""
+    fields, crit, floors, theta_floor = _parts()
+    ref = xr.merge([fields, crit.assign(theta_floor=theta_floor),
+                    xr.Dataset(floors, coords={a: fields[a] for a in "xyz"})], combine_attrs="override")
+    ds = _frame_dataset(fields, crit, floors, theta_floor)
     assert ds.identical(ref)
     assert list(ds.variables) == list(ref.variables) and list(ds.coords) == list(ref.coords)
-    assert ds.attrs == fields.attrs
+    assert ds.attrs == fields.attrs and list(ds.xindexes) == list(ref.xindexes) == ["x", "y", "z"]
+    assert all(ds.xindexes[a].equals(ref.xindexes[a]) for a in "xyz") and dict(ds.sizes) == dict(ref.sizes)
+    ds["x"].attrs["changed"] = 1  # the frame's coordinates are its own: the parts keep theirs
+    assert "changed" not in fields["x"].attrs and "changed" not in crit["x"].attrs
 
 
 def test_frame_dataset_conflicts_still_go_through_the_merge():
     """A name in two parts with different values is the merge's conflict error, not a silent overwrite."""
-    fields, crit, floors = _parts()
+    fields, crit, floors, theta_floor = _parts()
     crit["theta"] = fields["theta"] * 2.0
     with pytest.raises(xr.MergeError):
-        _frame_dataset(fields, crit, floors)
+        _frame_dataset(fields, crit, floors, theta_floor)
 
 
 KW = dict(cells=(6, 5, 1), restitution=0.9)
