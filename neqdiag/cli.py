@@ -82,9 +82,9 @@ def _add_analyze(sub):
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes for frames/files (default 1: serial)")
-    p.add_argument("--read-ahead", action="store_true",
-                   help="serial runs: parse the next frame in a thread while this one is analysed (two frames "
-                        "in memory; may help where reading is slow, e.g. compressed files)")
+    p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=None,
+                   help="serial runs: parse the next frame in a thread while this one's cells are analysed "
+                        "(default: on where the C parser is built; --no-read-ahead: one thread)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
     p.set_defaults(func=_run_analyze)

@@ -17,6 +17,7 @@ from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
 from .grid import AXES, Grid
 from .io import iter_frames, iter_resumed
+from .io._parse import HAVE_FAST_PARSER
 from .io.checks import cell_theta_floor, check_solid_fraction
 from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
@@ -76,12 +77,38 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     replicates of a frame are seeded by (seed, timestep), so serial and
     parallel runs draw the same ones.
     """
+    opts = dict(restitution=restitution, criteria=criteria, method=method, width=width, weighting=weighting,
+                unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
+                floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
+    return _cell_part(_particle_part(snapshot, grid, **opts), grid, **opts)
+
+
+def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weighting, unbiased, closure,
+                   closure_kwargs, bootstrap, seed, threshold, cap, **_):
+    """What :func:`analyze_frame` needs of the particles: the binned fields, the precision floor, the
+    bootstrap replicates and the source; after it the snapshot can go (the next one may be read)."""
     bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
-    crit_kw = {"closure": closure, "closure_kwargs": closure_kwargs}
     fields = bin_particles(snapshot, grid, **bin_kw)
     check_solid_fraction(fields, snapshot, grid)  # a radius in the wrong unit shows here
     precision = cell_theta_floor(snapshot, grid)  # from the printed/stored velocity precision
-    crit = compute_criteria(fields, restitution=restitution, criteria=criteria, theta_floor=precision, **crit_kw)
+    replicates = None
+    if bootstrap:  # its own generator, seeded by (seed, timestep): independent of the rest of the frame
+        from .stats import default_edges
+
+        rng = np.random.default_rng([int(seed), int(snapshot.timestep) & 0xFFFFFFFF])
+        replicates = bootstrap_frame(
+            snapshot, grid, criteria, n_boot=int(bootstrap), rng=rng, restitution=restitution,
+            threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},
+            bin_kw=bin_kw, crit_kw={"closure": closure, "closure_kwargs": closure_kwargs})
+    return fields, precision, replicates, snapshot.source
+
+
+def _cell_part(part, grid, *, restitution, criteria, closure, closure_kwargs, floor_quantile, floor_positions,
+               **_):
+    """The rest of :func:`analyze_frame`, on the cells: criteria, noise floors, the frame's Dataset."""
+    fields, precision, replicates, source = part
+    crit = compute_criteria(fields, restitution=restitution, criteria=criteria, theta_floor=precision,
+                            closure=closure, closure_kwargs=closure_kwargs)
     theta_floor = xr.Variable(AXES, np.full(grid.shape, np.nan) if precision is None else precision,
                               {"units": "m2 s-2", "long_name": "bias of theta from the velocities' "
                                "printed/stored precision (NaN: not known, e.g. float64 input)"})
@@ -92,15 +119,9 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
         crit["flags"].values[np.logical_or.reduce(list(low.values()))] |= FLAGS["below_noise_floor"][0]
     ds = _frame_dataset(fields, crit, floors, theta_floor)
     ds.attrs["noise_floor_kappa"] = np.array([kappa["theta"], kappa["u"], kappa["eps_s"]])
-    ds.attrs["_source"] = snapshot.source  # for messages; removed by the accumulator
-    if bootstrap:
-        from .stats import default_edges
-
-        rng = np.random.default_rng([int(seed), int(snapshot.timestep) & 0xFFFFFFFF])
-        ds.attrs["_bootstrap"] = bootstrap_frame(
-            snapshot, grid, criteria, n_boot=int(bootstrap), rng=rng, restitution=restitution,
-            threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},
-            bin_kw=bin_kw, crit_kw=crit_kw)
+    ds.attrs["_source"] = source  # for messages; removed by the accumulator
+    if replicates is not None:
+        ds.attrs["_bootstrap"] = replicates
     return ds
 
 
@@ -182,15 +203,18 @@ class _Accumulator:
 def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True, skipped=0):
     """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``.
 
-    With ``read_ahead`` the next snapshot is read in a thread while this one
-    is analysed (:class:`neqdiag.parallel.ReadAhead`). ``skipped`` frames
+    With ``read_ahead`` the next snapshot is read in a thread while this one's
+    cells are analysed (:class:`neqdiag.parallel.ReadAhead`, gated: the
+    read starts once this snapshot is binned and dropped, so that the
+    particles of two frames are never in memory at once). ``skipped`` frames
     are already left out of ``snapshots`` after its first (see
     :func:`neqdiag.io.iter_resumed`): the frames after the first are
     numbered from ``skipped + 1``.
     """
     from .parallel import ReadAhead
 
-    source = ReadAhead(snapshots) if read_ahead else iter(snapshots)
+    source = ReadAhead(snapshots, gated=True) if read_ahead else iter(snapshots)
+    go = source.go if read_ahead else (lambda: None)
     try:
         grid = None
         k = -1
@@ -202,12 +226,18 @@ def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True, skipp
             else:
                 _check_box(snap, grid, k)
             if k >= skip:
-                ds, time, timestep = analyze_frame(snap, grid, **opts), snap.time, snap.timestep
-                del snap  # release this frame's particles: at most this one and the next are alive
+                part, time, timestep = _particle_part(snap, grid, **opts), snap.time, snap.timestep
+                del snap  # this frame's particles are done with: the next frame is read from here on
+                go()
+                ds = _cell_part(part, grid, **opts)
+                del part
                 yield grid, ds, time, timestep
                 del ds
             else:
                 del snap
+                go()
+        if grid is not None and k < skip:  # every frame was written already (a resumed run): the grid only
+            yield grid, None, None, None
     finally:
         if read_ahead:
             source.close()
@@ -263,7 +293,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     results : callable, optional
         ``results(opts, skip)`` yielding (grid, frame Dataset, time, timestep)
         in frame order, replacing the serial loop over ``snapshots`` (used
-        by :mod:`neqdiag.parallel`).
+        by :mod:`neqdiag.parallel`); (grid, None, None, None) where no frame
+        is left after the ``skip`` already written.
     structures : {None, 'bubbles'}
         ``'bubbles'`` classifies the cells of each frame (bubble interior and
         edge, emulsion, freeboard, empty), finds bubbles and splits the
@@ -274,11 +305,11 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     height_axis : {'x', 'y', 'z'}, optional
         Axis opposite gravity (default ``'z'``).
     read_ahead : bool
-        Read the next snapshot in a thread while this one is analysed (at
-        most two frames in memory). Off (the default), frames are read one
-        at a time: with the C parser reading is a third of a frame's time,
-        and the thread's overlap measured no faster end to end (GIL and
-        memory traffic), while it held a second frame in memory.
+        Read the next snapshot in a thread while this one's cells are
+        analysed: the read starts once this snapshot is binned and dropped,
+        so the particles of two frames are never in memory at once. Off by
+        default here (``snapshots`` may be any iterable, which then runs in
+        that thread); :func:`analyze` turns it on for the files it reads.
 
     Returns
     -------
@@ -315,6 +346,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
               else _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=read_ahead))
     try:
         for grid, ds, time, timestep in stream:
+            if ds is None:  # nothing left to analyse (a resumed run): the stream gives the grid only
+                continue
             if per_class is not None:
                 ds = ds.merge(per_class.add(ds), combine_attrs="override")
             rep = ds.attrs.get("_bootstrap")  # acc.add takes it out of the attrs
@@ -455,9 +488,13 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     ('T0:T1' [s]) and ``reader_options`` (see :mod:`neqdiag.io`: box,
     columns, type_diameter, ...). ``workers`` > 1 spreads frames (or files) over
     processes; ``scheduler`` (an address, or a dask.distributed Client) runs
-    them on a dask cluster. Results are identical to the serial run. Other
+    them on a dask cluster. Results are identical to the serial run. A
+    serial run reads ahead (``read_ahead``, see :func:`analyze_frames`)
+    unless ``read_ahead=False``, or where the C parser is not built. Other
     keywords go to :func:`analyze_frames`.
     """
+    if kwargs.get("read_ahead") is None:
+        kwargs["read_ahead"] = HAVE_FAST_PARSER  # the numpy fallback holds the GIL while it parses
     paths = expand_inputs(inputs)
     opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
     if diameter is not None:

@@ -144,11 +144,12 @@ def test_cli_method_options_reach_the_outputs(tmp_path):
                                       & (ds["I_s"].values <= ds["I_s_floor"].values)] & nd.FLAGS["below_noise_floor"][0])
 
 
-def test_read_ahead_gives_the_same_file(bed_run, tmp_path):
-    """--read-ahead (the next frame parsed in a thread) writes the same numbers as the default run."""
+@pytest.mark.parametrize("flag", ["--read-ahead", "--no-read-ahead"])
+def test_read_ahead_gives_the_same_file(bed_run, tmp_path, flag):
+    """With and without read-ahead (the next frame parsed in a thread; the default) the same numbers."""
     out = tmp_path / "plain.nc"
     rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "-o", str(out), "--quiet",
-               "--summary", str(tmp_path / "plain.json"), "--read-ahead"])
+               "--summary", str(tmp_path / "plain.json"), flag])
     assert rc == 0
     with xr.open_dataset(out) as a, xr.open_dataset(bed_run[1] / "bed.nc") as b:
         xr.testing.assert_identical(a.drop_attrs(deep=False), b.drop_attrs(deep=False))

@@ -477,3 +477,24 @@ def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump,
     _, whole = analyze(timed_dump, **kw)
     assert resumed["confidence"] == whole["confidence"] and "note" not in whole["confidence"]
     assert resumed["criteria"] == whole["criteria"]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path, workers):
+    """A run killed after its last frame, before the rename: --resume has nothing left to analyse and
+    finishes the file with the whole run's summary (not 'no complete frame')."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    out = tmp_path / "all.nc"
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            analyze(timed_dump, writer=w, progress=_Killed(9), workers=workers, **KW)
+        finally:
+            w.close(success=False)
+    w = NetCDFFrameWriter(out, resume=True)
+    assert w.n_done == 9
+    _, resumed = analyze(timed_dump, writer=w, workers=workers, **KW)
+    w.close(success=True)
+    _, whole = analyze(timed_dump, **KW)
+    assert resumed["criteria"] == whole["criteria"] and resumed["frames"] == 9 and out.exists()

@@ -157,13 +157,79 @@ def test_frame_floors_equal_those_of_the_public_steps(closure, kw):
     assert any(m.any() and not m.all() for m in low.values())  # the floors split cells: a real comparison
 
 
-def test_previous_snapshot_freed_before_the_next_is_read(tmp_path, tracked_frames):
+@pytest.mark.parametrize("read_ahead", [False, True])
+def test_previous_snapshot_freed_before_the_next_is_read(tmp_path, tracked_frames, read_ahead, monkeypatch):
     """One frame of particles in memory at a time (enumerate's reused tuple used to keep the last one
-    alive while the next was read: two frames at once, the peak memory of a run)."""
+    alive while the next was read: two frames at once, the peak memory of a run), also when reading
+    ahead: the next read starts once the last snapshot is binned and dropped. (Binning is slowed down
+    here, so that a read started earlier would find the snapshot being binned still alive.)"""
+    import time
+
+    from neqdiag import pipeline
     from neqdiag.output import NetCDFFrameWriter
 
+    binning = pipeline.bin_particles
+    monkeypatch.setattr(pipeline, "bin_particles", lambda *a, **k: (time.sleep(0.2), binning(*a, **k))[1])
     alive = []
     w = NetCDFFrameWriter(tmp_path / "o.nc")
-    analyze_frames(tracked_frames(4, alive), cells=(4, 4, 1), restitution=0.9, writer=w)
+    analyze_frames(tracked_frames(4, alive), cells=(4, 4, 1), restitution=0.9, writer=w, read_ahead=read_ahead)
     w.close(success=True)
     assert alive == [0, 0, 0, 0]
+
+
+def test_read_ahead_reads_the_next_frame_while_this_one_is_written(tmp_path):
+    """The overlap itself: writing frame 0 waits (at most 20 s) until frame 1 is being read; with
+    read-ahead the reader thread gets there while the main thread is still in frame 0's write."""
+    import threading
+
+    from neqdiag.output import NetCDFFrameWriter
+
+    reading = threading.Event()
+
+    def frames():
+        for k, s in enumerate(_frames(3)):
+            if k == 1:
+                reading.set()
+            yield s
+
+    class Waiting(NetCDFFrameWriter):
+        waited = []
+
+        def write(self, ds, **kw):
+            if not self.n_done:
+                self.waited.append(reading.wait(20))
+            super().write(ds, **kw)
+
+    w = Waiting(tmp_path / "o.nc")
+    analyze_frames(frames(), writer=w, read_ahead=True, **KW)
+    w.close(success=True)
+    assert Waiting.waited == [True]
+
+
+def test_gated_read_ahead_reads_the_next_item_on_go_only():
+    """ReadAhead(gated=True): after an item is handed out the iterable is not advanced until go() (the
+    consumer has dropped that item); without go() the next next() reads it then."""
+    import time
+
+    from neqdiag.parallel import ReadAhead
+
+    produced = []
+
+    def items():
+        for k in range(3):
+            produced.append(k)
+            yield k
+
+    ra = ReadAhead(items(), gated=True)
+    assert next(ra) == 0
+    time.sleep(0.2)
+    assert produced == [0]  # an ungated ReadAhead would be reading item 1 by now
+    ra.go()
+    deadline = time.monotonic() + 10
+    while produced != [0, 1] and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert produced == [0, 1] and next(ra) == 1
+    assert next(ra) == 2 and produced == [0, 1, 2]  # no go(): read at next()
+    with pytest.raises(StopIteration):
+        next(ra)
+    ra.close()

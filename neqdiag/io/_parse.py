@@ -6,8 +6,10 @@ reports where a block is malformed. Without it, numpy's ``loadtxt`` does the
 same job, slower.
 """
 
+import contextlib
 import io
 import re
+import threading
 import warnings
 
 import numpy as np
@@ -30,6 +32,23 @@ else:
 __all__ = ["parse_table", "parse_columns", "TableError", "HAVE_FAST_PARSER"]
 
 HAVE_FAST_PARSER = _c_parse is not None
+
+
+@contextlib.contextmanager
+def quiet():
+    """``warnings.catch_warnings()`` ignoring everything, in the main thread only.
+
+    catch_warnings swaps the process's warning filters: in a reader thread
+    (read-ahead) it could silence, or leave silenced, the main thread's
+    warnings. There numpy's warnings (none are expected where this is used)
+    are left to the default filters instead.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        yield
 
 _BLANKS = re.compile(rb"[ \t\r]+")  # the separators of the C parser
 _ODD_BLANKS = re.compile(rb"[^\x20-\x7e\t\n\r]")  # control or non-ASCII bytes: numpy/Python may take some as blanks
@@ -115,8 +134,7 @@ def _numpy_parse(buf, nrows, ncols):
     try:
         if odd:
             raise ValueError
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        with quiet():
             table = np.loadtxt(io.BytesIO(block), dtype=np.float64, ndmin=2, comments=None)
         if table.shape == (nrows, ncols):
             return table, pos

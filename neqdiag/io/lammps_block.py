@@ -8,12 +8,11 @@ fails too, to a line-by-line pass that says which line is wrong.
 
 import io
 import re
-import warnings
 
 import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
-from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table
+from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table, quiet
 from .columns import VELOCITY
 from .precision import fmt_from_stats
 from .lammps_index import _BINARY
@@ -246,8 +245,7 @@ def _parse_block(p, raw, ncols, use, k, start, n=None):
         if data is not None:
             return data, use
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        with quiet():
             data = np.loadtxt(io.BytesIO(raw), dtype=np.float64, comments=None, quotechar=None,
                               usecols=use, ndmin=2)
         # usecols accepts lines with extra fields: the number of fields must match too

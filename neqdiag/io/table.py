@@ -27,6 +27,7 @@ from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
+from ._parse import quiet
 from ._stream import ByteStream
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps import FrameInfo
@@ -94,8 +95,7 @@ class TableReader(IndexedReader):
         key = next((c for c in _FRAME_KEYS if c in cols), None)
         use = [cols.index(c) for c in names] + ([cols.index(key)] if key else [])
         try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
+            with quiet():
                 data = np.loadtxt(body.decode("ascii").splitlines(), delimiter=sep, usecols=use, ndmin=2,
                                   comments="#")
         except (ValueError, UnicodeDecodeError) as exc:
