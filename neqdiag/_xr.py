@@ -30,7 +30,10 @@ def _variable(spec):
 
 @functools.lru_cache(maxsize=16)
 def grid_axes(grid):
-    """A Dataset holding only the cell-centre coordinates of ``grid`` (made once per grid)."""
+    """A Dataset holding only the cell-centre coordinates of ``grid`` (made once per grid).
+
+    Every frame's Dataset shares these coordinates' values and indexes (their attrs are copied): like
+    xarray's own indexes, they are not to be changed in place."""
     return xr.Dataset(coords=grid.coords())
 
 

@@ -171,6 +171,13 @@ class NetCDFFrameWriter:
         return {c: tuple(frame.variables[f"bootstrap_{part}_{c}"].values.astype(np.float64)
                          for part in _REPLICATE_PARTS) for c in criteria}
 
+    def written_timesteps(self):
+        """The timesteps of the frames already in the file (a resumed run checks that its inputs give the
+        same first frames)."""
+        if self._nc is None or not self.n_done:
+            return []
+        return [int(t) for t in np.ma.filled(self._nc.variables["timestep"][: self.n_done], -1)]
+
     def replicates_stored(self):
         """Bootstrap replicates per frame in the file (0: none)."""
         if self._nc is None or "replicate" not in self._nc.dimensions:

@@ -31,7 +31,8 @@ except ImportError:  # not POSIX: results come through the pipe
 
 from .errors import NeqdiagError
 from .io import _COMPRESSED as COMPRESSED
-from .io import get_reader, grouped, iter_frames, open_dump, order_by_timestep, parse_frames, parse_time_range, selected
+from .io import (check_resumed, get_reader, grouped, iter_frames, open_dump, order_by_timestep, parse_frames,
+                 parse_time_range, selected)
 from .io._stream import compression_of
 
 __all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
@@ -427,13 +428,14 @@ def _file_tasks(paths, format, reader_options, workers, head):
 
 
 def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1, scheduler=None, frames=None,
-                     time_range=None):
+                     time_range=None, written=None, part=""):
     """A ``results`` callable for :func:`neqdiag.pipeline.analyze_frames`.
 
     ``frames`` and ``time_range`` select frames over all inputs together, as
     :func:`neqdiag.io.iter_frames` does; then, and in a resumed run (``skip``
     frames already written), every input is indexed first and the workers
-    take only the frames still to analyse.
+    take only the frames still to analyse; ``written`` (the timesteps in
+    the file being resumed, ``part``) must be the first frames selected.
     """
     from .pipeline import _grid_for
 
@@ -444,6 +446,7 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         readers = order_by_timestep([open_dump(p, format=format, **reader_options) for p in paths])
         if frames is not None or time_range is not None or skip:
             flat = selected(readers, frames, time_range)
+            check_resumed(flat, written if skip else None, part)
             first = _read_one(*flat[0]) if flat else None
             tasks, start = functools.partial(_selection_tasks, flat, skip, many), skip
         else:

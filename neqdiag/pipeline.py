@@ -16,7 +16,7 @@ from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
 from .grid import AXES, Grid
-from .io import iter_frames, iter_resumed
+from .io import get_reader, iter_frames, iter_resumed
 from .io._parse import HAVE_FAST_PARSER
 from .io.checks import cell_theta_floor, check_solid_fraction
 from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
@@ -325,7 +325,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     skip = 0
     if writer is not None and writer.n_done:
         stored = writer.replicates_stored()
-        if bootstrap and stored and stored != bootstrap:
+        if stored and stored != bootstrap:  # a frame without them would keep netCDF's fill value as counts
             raise NeqdiagError(f"{writer.part}: its frames carry {stored} bootstrap replicates; resume with "
                                f"--bootstrap {stored}, or start again without --resume")
         for frame in writer.iter_completed():  # one frame at a time: memory stays flat
@@ -490,30 +490,34 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     processes; ``scheduler`` (an address, or a dask.distributed Client) runs
     them on a dask cluster. Results are identical to the serial run. A
     serial run reads ahead (``read_ahead``, see :func:`analyze_frames`)
-    unless ``read_ahead=False``, or where the C parser is not built. Other
-    keywords go to :func:`analyze_frames`.
+    unless ``read_ahead=False``, where the C parser is not built, or for
+    H5MD input (HDF5 in two threads). Other keywords go to
+    :func:`analyze_frames`.
     """
-    if kwargs.get("read_ahead") is None:
-        kwargs["read_ahead"] = HAVE_FAST_PARSER  # the numpy fallback holds the GIL while it parses
     paths = expand_inputs(inputs)
+    if kwargs.get("read_ahead") is None:  # the numpy fallback holds the GIL while it parses
+        kwargs["read_ahead"] = HAVE_FAST_PARSER and _reads_ahead(paths, format)
     opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
     if diameter is not None:
         opts["diameter"] = diameter
     if not set(expand_criteria(kwargs.get("criteria"))) - {"Kn_frac"}:
         opts.setdefault("need_velocity", False)  # e.g. a 'dump atom' file: positions only
     writer = kwargs.get("writer")
+    written = writer.written_timesteps() if writer is not None and writer.n_done else None
     if workers > 1 or scheduler is not None:
         from .parallel import parallel_results
 
         kwargs["results"] = parallel_results(paths, format=format, reader_options=opts,
                                              cells=cells, bounds=kwargs.get("bounds"),
                                              workers=workers, scheduler=scheduler, frames=frames,
-                                             time_range=time_range)
-    elif writer is not None and writer.n_done > 1:  # resumed: the frames written are not parsed again
+                                             time_range=time_range, written=written,
+                                             part=writer.part if writer is not None else "")
+    elif written:  # resumed: the frames written are checked against the inputs, not parsed again
         read_ahead = kwargs.pop("read_ahead", False)
 
         def resumed(opts_, skip):
-            frames_ = iter_resumed(paths, skip, format=format, frames=frames, time_range=time_range, **opts)
+            frames_ = iter_resumed(paths, skip, format=format, frames=frames, time_range=time_range,
+                                   written=written, part=writer.part, **opts)
             return _serial_results(frames_, cells, kwargs.get("bounds"), opts_, skip, read_ahead=read_ahead,
                                    skipped=skip - 1)
 
@@ -528,6 +532,20 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     summary["inputs"] = paths
     summary["input_units"] = units
     return ds, summary
+
+
+def _reads_ahead(paths, format):
+    """Whether the readers of ``paths`` read ahead by default (their ``read_ahead``; the first file's
+    format stands for all of the same extension)."""
+    seen = {}
+    for p in paths:
+        ext = os.path.splitext(p)[1].lower()
+        if ext not in seen:
+            try:
+                seen[ext] = getattr(get_reader(p, format), "read_ahead", True)
+            except (NeqdiagError, OSError):
+                seen[ext] = True  # the reader reports it when the file is opened
+    return all(seen.values())
 
 
 def write_netcdf(ds, path, *, overwrite=False):

@@ -94,8 +94,9 @@ def _bin_table(edges):
     more than _TABLE_MAX buckets: the kernel searches instead). A bucket is narrower than the bins of
     the seed's edges (10 a decade: 26 % wide), so the kernel's bin is the table's or the next."""
     key = (edges.tobytes(), _SHIFT)
-    if _TABLES.get("key") == key:
-        return _TABLES["table"]
+    last = _TABLES.get("last")  # one (key, table) pair, read once: threads may replace it meanwhile
+    if last is not None and last[0] == key:
+        return last[1]
     table = None
     if edges[0] > 0:
         first, last = (edges[[0, -1]].view(np.int64) >> _SHIFT).tolist()
@@ -104,7 +105,7 @@ def _bin_table(edges):
             low = np.maximum(low, edges[0])  # the first bucket starts below edges[0]
             bins = np.searchsorted(edges, low, side="right") - 1
             table = np.clip(bins, 0, edges.size - 2).astype(np.int32)
-    _TABLES.update(key=key, table=table)
+    _TABLES["last"] = (key, table)
     return table
 
 

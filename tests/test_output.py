@@ -192,7 +192,10 @@ def test_resumed_run_with_bootstrap_gives_the_intervals_of_an_uninterrupted_one(
         assert disk["bootstrap_hist_I_s"].shape == (5, 4, 80) and disk["bootstrap_hist_I_s"].dtype == np.int32
 
 
-def test_resume_with_another_bootstrap_is_refused(tmp_path):
+@pytest.mark.parametrize("other", [5, 0])
+def test_resume_with_another_bootstrap_is_refused(tmp_path, other):
+    """Also without replicates (0): frames written without them would leave netCDF's fill value where a
+    later resume reads counts."""
     out = tmp_path / "b.nc"
     w = NetCDFFrameWriter(out)
     with pytest.raises(KeyboardInterrupt):
@@ -201,4 +204,4 @@ def test_resume_with_another_bootstrap_is_refused(tmp_path):
         finally:
             w.close(success=False)
     with pytest.raises(nd.NeqdiagError, match=r"carry 3 bootstrap replicates; resume with --bootstrap 3"):
-        analyze_frames(_frames(4), writer=NetCDFFrameWriter(out, resume=True), bootstrap=5, **KW)
+        analyze_frames(_frames(4), writer=NetCDFFrameWriter(out, resume=True), bootstrap=other, **KW)

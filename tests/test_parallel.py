@@ -6,6 +6,7 @@ import distributed
 import numpy as np
 import pytest
 
+from neqdiag.errors import NeqdiagError
 from neqdiag.io.lammps import write_lammps_dump
 from neqdiag.pipeline import analyze
 from neqdiag.synthetic import Hole
@@ -498,3 +499,25 @@ def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path
     w.close(success=True)
     _, whole = analyze(timed_dump, **KW)
     assert resumed["criteria"] == whole["criteria"] and resumed["frames"] == 9 and out.exists()
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("first, then", [({"frames": "::2"}, {}), ({}, {"frames": "1:"}),
+                                         ({"time_range": "0:2"}, {"time_range": "1:4"})])
+def test_resume_with_another_selection_is_refused(timed_dump, tmp_path, workers, first, then):
+    """The frames in the partial file must be the first of those selected now: a resume with other
+    --frames / --time-range would mix two series (a frame twice, out of order); it names both."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    out = tmp_path / "s.nc"
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            analyze(timed_dump, writer=w, progress=_Killed(3), workers=workers, **first, **KW)
+        finally:
+            w.close(success=False)
+    w = NetCDFFrameWriter(out, resume=True)
+    with pytest.raises(NeqdiagError, match=r"s\.nc\.part: its 3 frame\(s\) \(timesteps .*\) are not the first "
+                                           r"frames selected now .*resume with the inputs, --frames"):
+        analyze(timed_dump, writer=w, workers=workers, **then, **KW)
+    w.close(success=False)

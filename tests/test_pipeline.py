@@ -7,7 +7,7 @@ import xarray as xr
 import neqdiag as nd
 from neqdiag.criteria import compute_criteria
 from neqdiag.noise import floor_fields, method_kappa
-from neqdiag.pipeline import _frame_dataset, analyze_frames
+from neqdiag.pipeline import _frame_dataset, analyze, analyze_frames
 from neqdiag.synthetic import Hole
 
 CRITERIA = ["I_s", "Kn_frac", "Kn_gran", "Kn_vel"]
@@ -233,3 +233,23 @@ def test_gated_read_ahead_reads_the_next_item_on_go_only():
     with pytest.raises(StopIteration):
         next(ra)
     ra.close()
+
+
+def test_files_are_read_ahead_by_default_except_h5md(tmp_path, monkeypatch):
+    """analyze() reads text dumps ahead by default; H5MD input not (HDF5 in two threads), unless asked."""
+    from neqdiag import parallel
+    from neqdiag.io.h5md import write_h5md
+    from neqdiag.io.lammps import write_lammps_dump
+
+    snaps = list(_frames(2))
+    write_lammps_dump(tmp_path / "a.dump", snaps)
+    write_h5md(tmp_path / "a.h5", snaps)
+    made = []
+    real = parallel.ReadAhead
+    monkeypatch.setattr(parallel, "ReadAhead", lambda *a, **k: made.append(1) or real(*a, **k))
+    analyze(str(tmp_path / "a.dump"), **KW)
+    assert made == [1]
+    analyze(str(tmp_path / "a.h5"), **KW)
+    assert made == [1]
+    analyze(str(tmp_path / "a.h5"), read_ahead=True, **KW)
+    assert made == [1, 1]

@@ -15,7 +15,7 @@ import re
 from ..errors import NeqdiagError
 
 __all__ = ["READERS", "register", "get_reader", "iter_frames", "open_dump", "parse_frames",
-           "parse_time_range", "order_by_timestep", "select", "selected", "iter_resumed"]
+           "parse_time_range", "order_by_timestep", "select", "selected", "iter_resumed", "check_resumed"]
 
 READERS = {}
 
@@ -168,7 +168,8 @@ def selected(readers, frames=None, time_range=None):
 
 
 def _slice_text(s):
-    return ":".join("" if v is None else str(v) for v in (s.start, s.stop, s.step))
+    text = ("" if s.start is None else str(s.start)) + ":" + ("" if s.stop is None else str(s.stop))
+    return text if s.step is None else f"{text}:{s.step}"
 
 
 def grouped(flat):
@@ -211,18 +212,35 @@ def select(readers, frames=None, time_range=None):
     return grouped(selected(readers, frames, time_range))
 
 
-def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, **options):
+def check_resumed(flat, written, part):
+    """Refuse to resume ``part`` when its frames (timesteps ``written``) are not the first of the frames
+    selected now (``flat``, from :func:`selected`): other inputs, or another --frames / --time-range."""
+    if not written:
+        return
+    now = [info.timestep for _, info in flat[:len(written)]]
+    same = len(now) == len(written) and all(a is None or b is None or int(a) == int(b) for a, b in zip(now, written))
+    if not same:
+        show = lambda steps: ", ".join(str(t) for t in steps[:4]) + (", ..." if len(steps) > 4 else "")
+        raise NeqdiagError(f"{part}: its {len(written)} frame(s) (timesteps {show(written)}) are not the first "
+                           f"frames selected now (timesteps {show(now) or 'none'}): resume with the inputs, "
+                           "--frames and --time-range of the run that wrote it, or start again without --resume")
+
+
+def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, written=None, part="", **options):
     """The first selected frame, then the selected frames from number ``skip`` on.
 
     For a resumed run: frames 1 .. skip - 1 are already analysed, and are
     left out through the frame index without being parsed; the first is
-    read again because the grid comes from it.
+    read again because the grid comes from it. ``written``: the timesteps
+    of the frames in the file being resumed (``part``), checked against the
+    selection (:func:`check_resumed`).
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     frames, time_range = parse_frames(frames), parse_time_range(time_range)
     readers = order_by_timestep([open_dump(os.fspath(p), format=format, **options) for p in paths])
     flat = selected(readers, frames, time_range)
+    check_resumed(flat, written, part)
     for r, infos in grouped(flat[:1] + flat[max(skip, 1):]):
         with r:
             yield from r.read(infos)

@@ -26,6 +26,7 @@ Files from other writers (MDAnalysis, LAMMPS ``dump h5md``) need not carry
 a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
 """
 
+import itertools
 import math
 import os
 import warnings
@@ -106,7 +107,7 @@ class _Element:
         if out is None:
             out = np.empty((rows, *self.shape[2:]), self.dtype)
         if out.size and not (raw is not None and self._read_raw(raw, j, out)):
-            if self.unwritten(j):  # HDF5 would give whatever its buffer held
+            if self.unwritten(j, rows):  # HDF5 would give whatever its buffer held
                 raise _Unwritten
             dsid = self.value.id
             space = dsid.get_space()
@@ -169,18 +170,20 @@ class _Element:
                 runs.append((at, to, n))
         return runs
 
-    def unwritten(self, j):
-        """Whether sample ``j`` of a chunked dataset lies (in part) in a chunk never written where HDF5
-        defines no fill value: HDF5 then returns whatever its buffer held, not data."""
+    def unwritten(self, j, rows=None):
+        """Whether slots ``0 .. rows - 1`` (default: all) of sample ``j`` of a chunked dataset lie (in part)
+        in a chunk never written where HDF5 defines no fill value: HDF5 then returns whatever its buffer
+        held there, not data."""
         if self._fill_value() is not None or len(self.shape) < 2:  # the usual case: a fill value (cached)
             return False
         chunks = self.value.chunks
         if chunks is None or not hasattr(self.value.id, "get_chunk_info_by_coord"):
             return False
+        rows = self.shape[1] if rows is None else min(int(rows), self.shape[1])
         nbytes = math.prod(chunks) * self.dtype.itemsize
-        tail = (0,) * (len(self.shape) - 2)
-        return any(self._chunk_offset((j - j % chunks[0], r0, *tail), nbytes) is None
-                   for r0 in range(0, self.shape[1], chunks[1]))
+        tails = list(itertools.product(*(range(0, n, c) for n, c in zip(self.shape[2:], chunks[2:]))))
+        return any(self._chunk_offset((j - j % chunks[0], r0, *t), nbytes) is None
+                   for r0 in range(0, rows, chunks[1]) for t in tails)
 
     def _fill_value(self):
         """The value HDF5 gives where a chunk was never written, or None where that is not defined.
@@ -392,6 +395,10 @@ class H5mdReader(IndexedReader):
     # read per-particle samples as hyperslabs of the present slots only; False reads each sample whole
     # and selects the present slots in numpy (the plain reference the fast path is tested against)
     fast = True
+    # not read ahead by default: where h5py and netCDF4 share one libhdf5 (a conda environment), HDF5
+    # built without thread safety would be called from the reader thread and from the netCDF writer
+    # at once (pip's wheels each bring their own); an H5MD frame reads in a few ms anyway
+    read_ahead = False
 
     def __init__(self, path, *, group=None, units="si", lj_scales=None, diameter=None, type_diameter=None,
                  type_density=None, need_velocity=True):
@@ -562,7 +569,7 @@ class H5mdReader(IndexedReader):
                                  "while read", path=self.path, frame=k) from None
             except _Unwritten:
                 raise _unwritten_error(f"particles/{self.group}/{name}", j, self.path, k) from None
-        if j is not None and el.unwritten(j):
+        if j is not None and el.unwritten(j, _rows_needed(present, n_slots)):
             raise _unwritten_error(f"particles/{self.group}/{name}", j, self.path, k)
         v = self._per_particle(name, value[()] if j is None else value[j], n_slots, k, tail)
         if scalar and not v.ndim:
@@ -808,6 +815,17 @@ def _check_sample(el, j, where, path, k):
     if j >= n:
         raise InputError(f"{where}/step lists sample {j + 1} for this frame but {where}/value holds {n} "
                          "sample(s): the file is cut short or inconsistent", path=path, frame=k)
+
+
+def _rows_needed(present, n_slots):
+    """Slots 0 .. n - 1 hold every present particle (``present`` as :meth:`H5mdReader._present` gives it)."""
+    if isinstance(present, slice):
+        return n_slots if present.stop is None else present.stop
+    present = np.asarray(present)
+    if present.dtype == bool:
+        at = np.flatnonzero(present)
+        return int(at[-1]) + 1 if at.size else 0
+    return int(present.max()) + 1 if present.size else 0
 
 
 def _unwritten_error(where, j, path, k):

@@ -95,9 +95,13 @@ class TableReader(IndexedReader):
         key = next((c for c in _FRAME_KEYS if c in cols), None)
         use = [cols.index(c) for c in names] + ([cols.index(key)] if key else [])
         try:
+            rows = body.decode("ascii").splitlines()
+            if not any(r.strip() and not r.lstrip().startswith("#") for r in rows):
+                # said here, not by loadtxt's "input contained no data" warning (which a reader thread's
+                # quiet() could not silence)
+                raise InputError("no particle rows after the header", path=self.path)
             with quiet():
-                data = np.loadtxt(body.decode("ascii").splitlines(), delimiter=sep, usecols=use, ndmin=2,
-                                  comments="#")
+                data = np.loadtxt(rows, delimiter=sep, usecols=use, ndmin=2, comments="#")
         except (ValueError, UnicodeDecodeError) as exc:
             raise InputError(f"rows do not parse as {len(cols)} numeric columns ({exc})", path=self.path) from None
         if not len(data):

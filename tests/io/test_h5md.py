@@ -230,3 +230,34 @@ def test_a_frame_never_written_without_fill_value_is_refused(tmp_path, compresse
     with pytest.raises(NeqdiagError, match=r"velocity/value: sample 1 lies \(in part\) in a chunk that was never "
                                            r"written.*fill time 'never'"):
         next(frames)
+
+
+@pytest.mark.parametrize("compressed", [False, True])
+def test_padding_slots_never_written_are_not_refused(tmp_path, compressed):
+    """Frame 1 holds half the particles (ids -1 in the other slots) and only the live slots' velocity
+    chunk was written (fill time 'never'): the slots read are all written, so the frame reads, the same
+    with compression (HDF5 reads) as without (pread); only a chunk the frame needs is refused."""
+    out = tmp_path / "pad.h5"
+    write_h5md(out, list(iter_frames(SORTED))[:2])
+    with h5py.File(out, "r+") as f:
+        g = next(iter(f["particles"].values()))
+        ids = g["id/value"][()]
+        half = ids.shape[1] // 2
+        ids[1, half:] = -1
+        del g["id/value"]
+        g["id"].create_dataset("value", data=ids)
+        el = g["velocity"]
+        data = el["value"][()]
+        del el["value"]
+        dcpl = h5py.h5p.create(h5py.h5p.DATASET_CREATE)
+        dcpl.set_chunk((1, half, *data.shape[2:]))
+        dcpl.set_fill_time(h5py.h5d.FILL_TIME_NEVER)
+        if compressed:
+            dcpl.set_deflate(1)
+        space = h5py.h5s.create_simple(data.shape, (h5py.h5s.UNLIMITED, *data.shape[1:]))
+        h5py.h5d.create(el.id, b"value", h5py.h5t.py_create(data.dtype), space, dcpl=dcpl)
+        el["value"][0] = data[0]
+        el["value"][1, :half] = data[1, :half]  # the live particles' slots; the padding's never
+    snaps = list(iter_frames(str(out)))
+    assert [s.n_particles for s in snaps] == [ids.shape[1], half]
+    np.testing.assert_array_equal(snaps[1].velocities, next(iter(iter_frames(SORTED, frames="1"))).velocities[:half])

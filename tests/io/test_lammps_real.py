@@ -180,7 +180,7 @@ def test_selection_skips_frames_without_parsing_them(tmp_path):
 
 def test_a_selection_beyond_the_inputs_says_so():
     """7 frames, 0.004 to 0.016 s: a selection past them names itself and the frames there are."""
-    with pytest.raises(NeqdiagError, match=r"^--frames 50:: selects none of the 7 frame\(s\) of the input"):
+    with pytest.raises(NeqdiagError, match=r"^--frames 50: selects none of the 7 frame\(s\) of the input"):
         list(iter_frames(SORTED, frames="50:"))
     with pytest.raises(NeqdiagError, match=r"^--time-range 1:2 s selects none of the 7 frame"):
         list(iter_frames(SORTED, time_range="1:2"))

@@ -89,3 +89,20 @@ def test_npz_missing_array(tmp_path):
     with pytest.raises(NeqdiagError) as info:
         list(iter_frames(str(p)))
     assert str(info.value) == f"{p}: no 'diameters' array; the archive has: positions velocities"
+
+
+@pytest.mark.parametrize("read_ahead", [False, True])
+def test_header_only_table_is_one_clear_error_also_read_ahead(tmp_path, read_ahead):
+    """No rows after the header: the reader's own message, also when the reader runs in the read-ahead
+    thread and warnings are errors (no numpy 'input contained no data' warning escapes)."""
+    import warnings
+
+    from neqdiag.errors import InputError
+    from neqdiag.pipeline import analyze
+
+    p = tmp_path / "empty.csv"
+    p.write_text("x,y,z,vx,vy,vz,radius\n# a comment\n\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InputError, match="no particle rows after the header"):
+            analyze(str(p), cells=(2, 2, 1), restitution=0.9, read_ahead=read_ahead)
