@@ -174,13 +174,18 @@ class NpzReader(IndexedReader):
             self._z = np.load(self.path, allow_pickle=False)
         except (ValueError, OSError) as exc:
             raise InputError(f"not a NumPy .npz archive ({exc})", path=self.path) from None
+        try:
+            self._check(box, periodic, units, lj_scales, need_velocity)
+        except BaseException:
+            self._z.close()  # refused: the archive's file is not left open
+            raise
+
+    def _check(self, box, periodic, units, lj_scales, need_velocity):
         z = self._z
-        if "positions" not in z:
-            raise InputError(f"no 'positions' array; the archive has: {' '.join(z.files)}", path=self.path)
-        if "velocities" not in z and need_velocity:
-            raise InputError(f"no 'velocities' array; the archive has: {' '.join(z.files)}", path=self.path)
-        if "diameters" not in z:
-            raise InputError(f"no 'diameters' array; the archive has: {' '.join(z.files)}", path=self.path)
+        missing = [a for a in ("positions", "velocities", "diameters")
+                   if a not in z and (a != "velocities" or need_velocity)]
+        if missing:
+            raise InputError(f"no '{missing[0]}' array; the archive has: {' '.join(z.files)}", path=self.path)
         style = str(z["units"]) if "units" in z else units
         self.units = get_units(style, lj_scales=lj_scales)
         self.box = None if box is None else np.asarray(box, float).reshape(3, 2)

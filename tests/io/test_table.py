@@ -83,12 +83,19 @@ def test_npz_frames(tmp_path):
     assert [g.timestep for g in iter_frames(str(p), frames="1")] == [6000]
 
 
-def test_npz_missing_array(tmp_path):
+def test_npz_missing_array(tmp_path, monkeypatch):
+    """Refused with the array named, and the archive closed (its file was left open to the collector)."""
+    from neqdiag.io import table
+
+    opened = []
+    load = np.load
+    monkeypatch.setattr(table.np, "load", lambda *a, **k: opened.append(load(*a, **k)) or opened[-1])
     p = tmp_path / "p.npz"
     np.savez(p, positions=np.zeros((2, 3)), velocities=np.zeros((2, 3)))
     with pytest.raises(NeqdiagError) as info:
         list(iter_frames(str(p)))
     assert str(info.value) == f"{p}: no 'diameters' array; the archive has: positions velocities"
+    assert len(opened) == 1 and opened[0].zip is None and opened[0].fid is None  # NpzFile.close() ran
 
 
 @pytest.mark.parametrize("read_ahead", [False, True])
