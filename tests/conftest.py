@@ -65,3 +65,23 @@ def _tracked_frames(n, alive):
 def tracked_frames():
     """:func:`_tracked_frames`, for tests that a loop keeps one frame alive at a time."""
     return _tracked_frames
+
+
+def _killed_run(out, run):
+    """Call ``run(writer)`` with a writer to ``out`` and expect it interrupted (KeyboardInterrupt): the
+    writer is closed as a killed run's is, leaving ``out``.part for --resume."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    w = NetCDFFrameWriter(out)
+    with pytest.raises(KeyboardInterrupt):
+        try:
+            run(w)
+        finally:
+            w.close(success=False)
+    return out
+
+
+@pytest.fixture
+def killed_run():
+    """:func:`_killed_run`, for the tests of --resume."""
+    return _killed_run

@@ -36,15 +36,10 @@ def test_streamed_file_equals_in_memory(tmp_path):
         np.testing.assert_array_equal(disk[name].values, mem[name].values)
 
 
-def test_killed_run_then_resume(tmp_path):
+def test_killed_run_then_resume(tmp_path, killed_run):
     """A run killed after 3 frames leaves only OUT.nc.part (no OUT.nc); --resume completes it."""
     out = tmp_path / "r.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze_frames(_frames(6, crash_after=3), writer=w, **KW)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze_frames(_frames(6, crash_after=3), writer=w_, **KW))
     assert not out.exists() and os.path.exists(part_path(out))
     w2 = NetCDFFrameWriter(out, resume=True)
     assert w2.n_done == 3
@@ -170,17 +165,12 @@ def test_fields_written_without_a_cached_chunk(tmp_path, compress):
             assert a[name][()].tobytes() == b[name][()].tobytes(), name
 
 
-def test_resumed_run_with_bootstrap_gives_the_intervals_of_an_uninterrupted_one(tmp_path):
+def test_resumed_run_with_bootstrap_gives_the_intervals_of_an_uninterrupted_one(tmp_path, killed_run):
     """Each frame's bootstrap replicates are written with it; --resume reads them back, so the confidence
     intervals (p_ci, PDF bands) of a killed and resumed run equal those of a run never killed."""
     kw = dict(KW, bootstrap=4, seed=7)
     out = tmp_path / "b.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze_frames(_frames(5, crash_after=3), writer=w, **kw)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze_frames(_frames(5, crash_after=3), writer=w_, **kw))
     w2 = NetCDFFrameWriter(out, resume=True)
     assert (w2.n_done, w2.replicates_stored()) == (3, 4)
     _, resumed = analyze_frames(_frames(5), writer=w2, **kw)
@@ -193,15 +183,10 @@ def test_resumed_run_with_bootstrap_gives_the_intervals_of_an_uninterrupted_one(
 
 
 @pytest.mark.parametrize("other", [5, 0])
-def test_resume_with_another_bootstrap_is_refused(tmp_path, other):
+def test_resume_with_another_bootstrap_is_refused(tmp_path, other, killed_run):
     """Also without replicates (0): frames written without them would leave netCDF's fill value where a
     later resume reads counts."""
     out = tmp_path / "b.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze_frames(_frames(4, crash_after=2), writer=w, bootstrap=3, **KW)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze_frames(_frames(4, crash_after=2), writer=w_, bootstrap=3, **KW))
     with pytest.raises(nd.NeqdiagError, match=r"carry 3 bootstrap replicates; resume with --bootstrap 3"):
         analyze_frames(_frames(4), writer=NetCDFFrameWriter(out, resume=True), bootstrap=other, **KW)

@@ -411,7 +411,7 @@ class _Killed:
 @pytest.mark.parametrize("workers", [1, 2])
 @pytest.mark.parametrize("select", [{}, {"frames": "1:"}])
 def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dump, tmp_path, monkeypatch,
-                                                                       workers, select):
+                                                                       workers, select, killed_run):
     """--resume: the frames already in the file are neither analysed nor (serial) parsed again; the
     finished file and the statistics are those of an uninterrupted run."""
     import xarray as xr
@@ -420,12 +420,7 @@ def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dum
     from neqdiag.output import NetCDFFrameWriter
 
     out = tmp_path / "r.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze(timed_dump, writer=w, progress=_Killed(4), workers=workers, **select, **KW)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(4), workers=workers, **select, **KW))
     log = tmp_path / "parsed"
     frame = LammpsDumpReader._frame
 
@@ -459,19 +454,14 @@ def test_dask_with_selected_frames_equals_serial(timed_dump):
               analyze(timed_dump, frames="::2", **KW))
 
 
-def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump, tmp_path):
+def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump, tmp_path, killed_run):
     """Workers send each frame's replicates with it; the writer stores them; the resumed run's intervals
     are the uninterrupted run's."""
     from neqdiag.output import NetCDFFrameWriter
 
     kw = dict(KW, bootstrap=3)
     out = tmp_path / "b.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze(timed_dump, writer=w, progress=_Killed(5), workers=2, **kw)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(5), workers=2, **kw))
     w = NetCDFFrameWriter(out, resume=True)
     _, resumed = analyze(timed_dump, writer=w, workers=2, **kw)
     w.close(success=True)
@@ -481,18 +471,13 @@ def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump,
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path, workers):
+def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path, workers, killed_run):
     """A run killed after its last frame, before the rename: --resume has nothing left to analyse and
     finishes the file with the whole run's summary (not 'no complete frame')."""
     from neqdiag.output import NetCDFFrameWriter
 
     out = tmp_path / "all.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze(timed_dump, writer=w, progress=_Killed(9), workers=workers, **KW)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(9), workers=workers, **KW))
     w = NetCDFFrameWriter(out, resume=True)
     assert w.n_done == 9
     _, resumed = analyze(timed_dump, writer=w, workers=workers, **KW)
@@ -504,18 +489,13 @@ def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path
 @pytest.mark.parametrize("workers", [1, 2])
 @pytest.mark.parametrize("first, then", [({"frames": "::2"}, {}), ({}, {"frames": "1:"}),
                                          ({"time_range": "0:2"}, {"time_range": "1:4"})])
-def test_resume_with_another_selection_is_refused(timed_dump, tmp_path, workers, first, then):
+def test_resume_with_another_selection_is_refused(timed_dump, tmp_path, workers, first, then, killed_run):
     """The frames in the partial file must be the first of those selected now: a resume with other
     --frames / --time-range would mix two series (a frame twice, out of order); it names both."""
     from neqdiag.output import NetCDFFrameWriter
 
     out = tmp_path / "s.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze(timed_dump, writer=w, progress=_Killed(3), workers=workers, **first, **KW)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(3), workers=workers, **first, **KW))
     w = NetCDFFrameWriter(out, resume=True)
     with pytest.raises(NeqdiagError, match=r"s\.nc\.part: its 3 frame\(s\) \(timesteps .*\) are not the first "
                                            r"frames selected now .*resume with the inputs, --frames"):

@@ -350,7 +350,7 @@ def _bed_frames(n, crash_after=None):
         yield s
 
 
-def test_streamed_and_resumed_structures_equal_in_memory(tmp_path):
+def test_streamed_and_resumed_structures_equal_in_memory(tmp_path, killed_run):
     """Streaming to netCDF and resuming a killed run give the in-memory class map, bubble table
     and per-class statistics."""
     from neqdiag.output import NetCDFFrameWriter
@@ -358,12 +358,7 @@ def test_streamed_and_resumed_structures_equal_in_memory(tmp_path):
     kw = dict(cells=(20, 1, 30), restitution=0.9, structures="bubbles")
     mem, ref = analyze_frames(_bed_frames(3), **kw)
     out = tmp_path / "s.nc"
-    w = NetCDFFrameWriter(out)
-    with pytest.raises(KeyboardInterrupt):
-        try:
-            analyze_frames(_bed_frames(3, crash_after=2), writer=w, **kw)
-        finally:
-            w.close(success=False)
+    killed_run(out, lambda w_: analyze_frames(_bed_frames(3, crash_after=2), writer=w_, **kw))
     w = NetCDFFrameWriter(out, resume=True)
     assert w.n_done == 2
     _, summary = analyze_frames(_bed_frames(3), writer=w, **kw)
