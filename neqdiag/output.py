@@ -144,14 +144,6 @@ class NetCDFFrameWriter:
             _no_chunk_cache(var)
         self._nc = nc
 
-    def completed(self):
-        """The frames already in the file, as an xarray Dataset (for resumed statistics)."""
-        if self.n_done == 0:
-            return None
-        self._nc.sync()
-        with xr.open_dataset(self.part, engine="netcdf4") as ds:
-            return ds.isel(frame=slice(0, self.n_done)).load()
-
     def iter_completed(self):
         """The frames already in the file, one Dataset (dims x, y, z) at a time: a resumed run's memory
         does not grow with the frames it reads back."""

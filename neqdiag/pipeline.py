@@ -274,8 +274,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         Count statistics assumed for the solid-fraction noise (Kn_frac).
     bootstrap : int
         Bootstrap replicates for the confidence intervals of p and the PDFs
-        (:mod:`neqdiag.uncertainty`); 0 (the default here; ``neqdiag
-        analyze`` uses 100) skips them. Each replicate costs one more binning
+        (:mod:`neqdiag.uncertainty`); 0 (the default, also of ``neqdiag
+        analyze --bootstrap B``) skips them. Each replicate costs one more binning
         and evaluation of every frame. The writer stores each frame's
         replicates with it, so that a resumed run gives the intervals of an
         uninterrupted one (it must ask for the same B).
