@@ -84,7 +84,8 @@ def _add_analyze(sub):
                    help="worker processes for frames/files (default 1: serial)")
     p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=None,
                    help="serial runs: parse the next frame in a thread while this one's cells are analysed "
-                        "(default: on where the C parser is built; --no-read-ahead: one thread)")
+                        "(default: on where the C parser is built, except for H5MD input; --no-read-ahead: "
+                        "one thread)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
     p.set_defaults(func=_run_analyze)
