@@ -118,9 +118,11 @@ def _drain(read, size):
 
 
 def _gz_reader_data(path, size):
-    r = _GzipChunks(open(path, "rb"))
+    """What the dump reader's gzip stream gives: _GzipChunks where gzip's private reader has the shape it
+    relies on (CPython 3.11), gzip.open's reader elsewhere (3.12 on)."""
+    r = _stream._open_stream(path)
     try:
-        return _drain(r.read, size)
+        return _drain(getattr(r, "read1", r.read), size)
     finally:
         r.close()
 
@@ -145,8 +147,9 @@ def test_gzip_chunks_as_gzip_module(tmp_path, case):
     want = _gzip_data(p, 1 << 16)
     assert got == want
     assert (got[1] is None) == (case in ("one", "members", "padded"))
-    with ByteStream(p) as s:
-        assert isinstance(s._raw, _GzipChunks)
+    with ByteStream(p) as s:  # the reader's own choice, which _gz_reader_data followed
+        assert isinstance(s._raw, _GzipChunks) == _stream._gzip_chunks_work()
+    assert _stream._gzip_chunks_work() == (getattr(zlib, "_ZlibDecompressor", None) is None)  # 3.11 / 3.12+
 
 
 def test_gzip_stream_errors_name_the_byte(tmp_path):
@@ -223,7 +226,8 @@ def test_gzip_reader_of_newer_pythons_falls_back_to_gzip_open(tmp_path, monkeypa
     with open(p, "rb") as src, gzip.open(str(p) + ".gz", "wb") as dst:
         dst.write(src.read())
     ref = _read(str(p) + ".gz")
-    monkeypatch.setattr(zlib, "_ZlibDecompressor", object, raising=False)
+    if getattr(zlib, "_ZlibDecompressor", None) is None:  # 3.11: made to look like 3.12 (whose gzip needs
+        monkeypatch.setattr(zlib, "_ZlibDecompressor", object, raising=False)  # the real one: left as is)
     assert not _stream._gzip_chunks_work()
     with ByteStream(str(p) + ".gz") as s:
         assert not isinstance(s._raw, _GzipChunks)
