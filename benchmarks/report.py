@@ -41,7 +41,7 @@ def render(res, command):
     lines += ["", "End to end = dump -> I_s (three parts) and the three Kn -> PDFs -> netCDF + JSON, in one process "
               "through the public API (imports warmed), against OVITO's `import_file` + `SpatialBinningModifier` "
               "(mean Velocity and Radius on the same grid) over the same frames, also in-process:", "",
-              "| case | frames | neqdiag end to end s (text) | same, one thread (`--no-read-ahead`) "
+              "| case | frames | neqdiag end to end s (text) | same, `--read-ahead` "
               "| neqdiag end to end s (H5MD) | OVITO read+bin s "
               "| OVITO / neqdiag (text) | neqdiag, 2 workers s | OVITO / neqdiag 2 workers "
               "| neqdiag CLI, fresh process s |",
@@ -49,7 +49,7 @@ def render(res, command):
     for c in res["cases"]:
         w2 = c.get("neqdiag_end_to_end_2_workers_s")
         lines.append(f"| {c['case']} | {c['frames']} | {_fmt(c['neqdiag_end_to_end_s'])} | "
-                     f"{_fmt(c.get('neqdiag_end_to_end_one_thread_s', float('nan')))} | "
+                     f"{_fmt(c.get('neqdiag_end_to_end_read_ahead_s', float('nan')))} | "
                      f"{_fmt(c['neqdiag_end_to_end_h5md_s'])} | "
                      f"{_fmt(c['ovito_read_bin_s'])} | {_fmt(c['ovito_read_bin_s'] / c['neqdiag_end_to_end_s'])} | "
                      + (f"{_fmt(w2)} | {_fmt(c['ovito_read_bin_s'] / w2)} | " if w2 else "- | - | ")
@@ -61,21 +61,22 @@ def render(res, command):
               f"| peak RSS, 1 frame | {_fmt(mem['rss_MiB_1_frame'])} MiB |",
               f"| peak RSS, {res['frames_in_multi_frame_case']} frames | {_fmt(mem['rss_MiB_50_frames'])} MiB "
               f"({_fmt(100 * (mem['rss_MiB_50_frames'] / mem['rss_MiB_1_frame'] - 1), 2)} % more) |",
-              f"| peak RSS with `--no-read-ahead`, 1 / {res['frames_in_multi_frame_case']} frames | "
-              f"{_fmt(mem['rss_MiB_1_frame_one_thread'])} / {_fmt(mem['rss_MiB_50_frames_one_thread'])} MiB "
-              f"({_fmt(100 * (mem['rss_MiB_50_frames_one_thread'] / mem['rss_MiB_1_frame_one_thread'] - 1), 2)}"
+              f"| peak RSS with `--read-ahead`, 1 / {res['frames_in_multi_frame_case']} frames | "
+              f"{_fmt(mem['rss_MiB_1_frame_read_ahead'])} / {_fmt(mem['rss_MiB_50_frames_read_ahead'])} MiB "
+              f"({_fmt(100 * (mem['rss_MiB_50_frames_read_ahead'] / mem['rss_MiB_1_frame_read_ahead'] - 1), 2)}"
               " % more) |",
-              f"| {res['frames_in_multi_frame_case']} frames, 1 process (the default: reads ahead in a second "
-              f"thread) | {_fmt(wk['wall_1_process_default'])} s |",
-              f"| same, 1 process, one thread (`--no-read-ahead`) | {_fmt(wk['wall_1_worker'])} s |",
+              f"| {res['frames_in_multi_frame_case']} frames, 1 process (the default: one thread) | "
+              f"{_fmt(wk['wall_1_worker'])} s |",
+              f"| same, 1 process with `--read-ahead` (a second thread) | {_fmt(wk['wall_1_process_read_ahead'])} s |",
               f"| same, 2 workers | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])} over one "
-              f"thread, {_fmt(wk['speedup_vs_default'])} over the default) |",
+              f"process, {_fmt(wk['speedup_vs_read_ahead'])} over `--read-ahead`) |",
               f"| same, OVITO read + bin | {_fmt(res['ovito_50_frames_s'])} s (OVITO / neqdiag: "
-              f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_process_default'])} default, "
+              f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_worker'])} one process, "
+              f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_process_read_ahead'])} `--read-ahead`, "
               f"{_fmt(res['ovito_50_frames_s'] / wk['wall_2_workers'])} 2 workers) |"]
     if "cpu_1_worker_s" in wk:
-        lines.append(f"| CPU time: 1 process, one thread / default / 2 workers (parent + workers) | "
-                     f"{_fmt(wk['cpu_1_worker_s'])} s / {_fmt(wk['cpu_1_process_default_s'])} s / "
+        lines.append(f"| CPU time: 1 process / `--read-ahead` / 2 workers (parent + workers) | "
+                     f"{_fmt(wk['cpu_1_worker_s'])} s / {_fmt(wk['cpu_1_process_read_ahead_s'])} s / "
                      f"{_fmt(wk['cpu_2_workers_parent_s'])} + {_fmt(wk['cpu_2_workers_workers_s'])} s |")
     lines.append("")
     lines += _targets(res) + ["", END]
@@ -106,13 +107,13 @@ def _targets(res):
         out.append(row("end to end vs OVITO read + bin, 2 workers (5-frame files)", ">= 2", ovito2, lambda v: v >= 2))
     if "ovito_50_frames_s" in res:
         out.append(row("end to end vs OVITO read + bin, one process (50-frame file)", ">= 2",
-                       [res["ovito_50_frames_s"] / res["workers"]["wall_1_process_default"]], lambda v: v >= 2))
+                       [res["ovito_50_frames_s"] / res["workers"]["wall_1_worker"]], lambda v: v >= 2))
         out.append(row("end to end vs OVITO read + bin, 2 workers (50-frame file)", ">= 2",
                        [res["ovito_50_frames_s"] / res["workers"]["wall_2_workers"]], lambda v: v >= 2))
     out += [row("text ingest vs pandas C parser (time ratio)", ">= 1", pandas, lambda v: v >= 1),
             row("H5MD ingest vs text (time ratio)", ">= 5", h5, lambda v: v >= 5),
             row("peak RSS 50 frames / 1 frame", "<= 1.10", [mem], lambda v: v <= 1.10),
-            row("2 workers vs 1 process in one thread on 50 frames", ">= 1.7", [wk], lambda v: v >= 1.7)]
+            row("2 workers vs 1 process on 50 frames", ">= 1.7", [wk], lambda v: v >= 1.7)]
     return out
 
 

@@ -90,9 +90,9 @@ def stage_times(path, grid, repeat):
     return out
 
 
-def end_to_end_inprocess(path, cells, workers=1, read_ahead=None):
+def end_to_end_inprocess(path, cells, workers=1, read_ahead=False):
     """dump -> four criteria -> PDFs -> netCDF + JSON through the public API, in this process
-    (``read_ahead`` None: the default, on; False: one thread)."""
+    (``read_ahead``: the next frame parsed in a second thread; off by default)."""
     from neqdiag.pipeline import analyze, write_summary
 
     d = tempfile.mkdtemp(dir=os.path.dirname(os.path.abspath(path)))  # beside the input: removed with it
@@ -230,8 +230,8 @@ def main(argv=None):
             run()  # warm: imports (xarray probes dask on first use), page cache
             case["neqdiag_end_to_end_s"] = best(run, args.repeat)
             shutil.rmtree(d)
-            run, d = end_to_end_inprocess(path, cells, read_ahead=False)
-            case["neqdiag_end_to_end_one_thread_s"] = best(run, args.repeat)
+            run, d = end_to_end_inprocess(path, cells, read_ahead=True)
+            case["neqdiag_end_to_end_read_ahead_s"] = best(run, args.repeat)
             shutil.rmtree(d)
             if frames > 2:
                 run, d = end_to_end_inprocess(path, cells, workers=2)
@@ -256,22 +256,22 @@ def main(argv=None):
         cells = (30, 30, 30)
         make_dump(p1, n100k, 1, cells)
         make_dump(p50, n100k, nframes50, cells)
-        w1, rss1 = end_to_end(p1, cells)  # the default: read-ahead
+        w1, rss1 = end_to_end(p1, cells)  # the default: one thread
         w50, rss50 = end_to_end(p50, cells)
-        _, rss1_1t = end_to_end(p1, cells, extra=["--no-read-ahead"])
-        _, rss50_1t = end_to_end(p50, cells, extra=["--no-read-ahead"])
+        _, rss1_ra = end_to_end(p1, cells, extra=["--read-ahead"])
+        _, rss50_ra = end_to_end(p50, cells, extra=["--read-ahead"])
         res["memory"] = {"rss_MiB_1_frame": rss1, "rss_MiB_50_frames": rss50, "wall_1": w1, "wall_50": w50,
-                         "rss_MiB_1_frame_one_thread": rss1_1t, "rss_MiB_50_frames_one_thread": rss50_1t}
-        one, d1 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=False)
-        ahead, d0 = end_to_end_inprocess(p50, cells, workers=1)
+                         "rss_MiB_1_frame_read_ahead": rss1_ra, "rss_MiB_50_frames_read_ahead": rss50_ra}
+        one, d1 = end_to_end_inprocess(p50, cells, workers=1)
+        ahead, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=True)
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
         one()
-        # interleaved (one thread, default, two workers; repeat), best of each: this shared VM's speed drifts
-        # over minutes, and three blocks of runs would compare different machine states
+        # interleaved (one process, read-ahead, two workers; repeat), best of each: this shared VM's speed
+        # drifts over minutes, and three blocks of runs would compare different machine states
         t1, t0, t2 = (min(v) for v in zip(*[[best(f, 1) for f in (one, ahead, two)] for _ in range(args.repeat)]))
         res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
-                          "wall_1_process_default": t0, "speedup_vs_default": t0 / t2,
-                          "cpu_1_worker_s": cpu_of(one)[0], "cpu_1_process_default_s": cpu_of(ahead)[0]}
+                          "wall_1_process_read_ahead": t0, "speedup_vs_read_ahead": t0 / t2,
+                          "cpu_1_worker_s": cpu_of(one)[0], "cpu_1_process_read_ahead_s": cpu_of(ahead)[0]}
         res["workers"]["cpu_2_workers_parent_s"], res["workers"]["cpu_2_workers_workers_s"] = cpu_of(two)
         for d in (d0, d1, d2):
             shutil.rmtree(d)

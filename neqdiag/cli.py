@@ -82,10 +82,9 @@ def _add_analyze(sub):
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes for frames/files (default 1: serial)")
-    p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=None,
+    p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=False,
                    help="serial runs: parse the next frame in a thread while this one's cells are analysed "
-                        "(default: on where the C parser is built, except for H5MD input; --no-read-ahead: "
-                        "one thread)")
+                        "(1.0-1.4x faster on two cores, ~10 %% more peak memory; default: off)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
     p.set_defaults(func=_run_analyze)

@@ -16,8 +16,7 @@ from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
 from .grid import AXES, Grid
-from .io import get_reader, iter_frames, iter_resumed
-from .io._parse import HAVE_FAST_PARSER
+from .io import iter_frames, iter_resumed
 from .io.checks import cell_theta_floor, check_solid_fraction
 from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
@@ -307,9 +306,13 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     read_ahead : bool
         Read the next snapshot in a thread while this one's cells are
         analysed: the read starts once this snapshot is binned and dropped,
-        so the particles of two frames are never in memory at once. Off by
-        default here (``snapshots`` may be any iterable, which then runs in
-        that thread); :func:`analyze` turns it on for the files it reads.
+        so the particles of two frames are never in memory at once, but the
+        next frame's (being parsed) are there beside this frame's cells: about
+        10 % more peak memory at 100k particles on 30^3 cells, for 1.0-1.4x
+        the speed on two cores (docs/benchmarks.md). Off by default.
+        ``snapshots`` is then iterated in that thread; for H5MD input, h5py
+        there and netCDF4 in the writer share HDF5 where both use one
+        libhdf5 (a conda environment), which may not be thread-safe.
 
     Returns
     -------
@@ -488,15 +491,11 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     ('T0:T1' [s]) and ``reader_options`` (see :mod:`neqdiag.io`: box,
     columns, type_diameter, ...). ``workers`` > 1 spreads frames (or files) over
     processes; ``scheduler`` (an address, or a dask.distributed Client) runs
-    them on a dask cluster. Results are identical to the serial run. A
-    serial run reads ahead (``read_ahead``, see :func:`analyze_frames`)
-    unless ``read_ahead=False``, where the C parser is not built, or for
-    H5MD input (HDF5 in two threads). Other keywords go to
-    :func:`analyze_frames`.
+    them on a dask cluster. Results are identical to the serial run. Other
+    keywords go to :func:`analyze_frames` (``read_ahead=True``: parse the
+    next frame in a thread, see there).
     """
     paths = expand_inputs(inputs)
-    if kwargs.get("read_ahead") is None:  # the numpy fallback holds the GIL while it parses
-        kwargs["read_ahead"] = HAVE_FAST_PARSER and _reads_ahead(paths, format)
     opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
     if diameter is not None:
         opts["diameter"] = diameter
@@ -532,20 +531,6 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     summary["inputs"] = paths
     summary["input_units"] = units
     return ds, summary
-
-
-def _reads_ahead(paths, format):
-    """Whether the readers of ``paths`` read ahead by default (their ``read_ahead``; the first file's
-    format stands for all of the same extension)."""
-    seen = {}
-    for p in paths:
-        ext = os.path.splitext(p)[1].lower()
-        if ext not in seen:
-            try:
-                seen[ext] = getattr(get_reader(p, format), "read_ahead", True)
-            except (NeqdiagError, OSError):
-                seen[ext] = True  # the reader reports it when the file is opened
-    return all(seen.values())
 
 
 def write_netcdf(ds, path, *, overwrite=False):

@@ -146,7 +146,7 @@ def test_cli_method_options_reach_the_outputs(tmp_path):
 
 @pytest.mark.parametrize("flag", ["--read-ahead", "--no-read-ahead"])
 def test_read_ahead_gives_the_same_file(bed_run, tmp_path, flag):
-    """With and without read-ahead (the next frame parsed in a thread; the default) the same numbers."""
+    """With and without read-ahead (the next frame parsed in a thread; off by default) the same numbers."""
     out = tmp_path / "plain.nc"
     rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "-o", str(out), "--quiet",
                "--summary", str(tmp_path / "plain.json"), flag])

@@ -235,8 +235,9 @@ def test_gated_read_ahead_reads_the_next_item_on_go_only():
     ra.close()
 
 
-def test_files_are_read_ahead_by_default_except_h5md(tmp_path, monkeypatch):
-    """analyze() reads text dumps ahead by default; H5MD input not (HDF5 in two threads), unless asked."""
+def test_read_ahead_only_when_asked(tmp_path, monkeypatch):
+    """analyze() reads in one thread by default (reading ahead costs a frame of particles beside the
+    cells: the memory target); read_ahead=True reads ahead, text and H5MD alike."""
     from neqdiag import parallel
     from neqdiag.io.h5md import write_h5md
     from neqdiag.io.lammps import write_lammps_dump
@@ -248,8 +249,39 @@ def test_files_are_read_ahead_by_default_except_h5md(tmp_path, monkeypatch):
     real = parallel.ReadAhead
     monkeypatch.setattr(parallel, "ReadAhead", lambda *a, **k: made.append(1) or real(*a, **k))
     analyze(str(tmp_path / "a.dump"), **KW)
-    assert made == [1]
     analyze(str(tmp_path / "a.h5"), **KW)
-    assert made == [1]
+    assert made == []
+    analyze(str(tmp_path / "a.dump"), read_ahead=True, **KW)
     analyze(str(tmp_path / "a.h5"), read_ahead=True, **KW)
     assert made == [1, 1]
+
+
+@pytest.mark.parametrize("read_ahead", [False, True])
+def test_a_dump_frame_is_freed_before_its_cells_are_analysed(tmp_path, monkeypatch, read_ahead):
+    """Once binned, a frame's particles are gone while its cells are analysed: the reader (a generator
+    waiting for the next request) does not keep the snapshot it handed over (it used to, ~10 MB per 100k
+    particles through all of the cell stages and the write)."""
+    import gc
+    import weakref
+
+    from neqdiag import pipeline
+    from neqdiag.io.lammps import write_lammps_dump
+
+    path = tmp_path / "d.dump"
+    write_lammps_dump(path, list(_frames(3)))
+    refs, alive = [], []
+    particles, cells = pipeline._particle_part, pipeline._cell_part
+
+    def particle_part(snap, *a, **k):
+        refs.append(weakref.ref(snap))
+        return particles(snap, *a, **k)
+
+    def cell_part(*a, **k):
+        gc.collect()  # only references count
+        alive.append(refs[-1]() is not None)
+        return cells(*a, **k)
+
+    monkeypatch.setattr(pipeline, "_particle_part", particle_part)
+    monkeypatch.setattr(pipeline, "_cell_part", cell_part)
+    analyze(str(path), read_ahead=read_ahead, **KW)
+    assert alive == [False, False, False]

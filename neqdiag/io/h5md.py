@@ -395,10 +395,6 @@ class H5mdReader(IndexedReader):
     # read per-particle samples as hyperslabs of the present slots only; False reads each sample whole
     # and selects the present slots in numpy (the plain reference the fast path is tested against)
     fast = True
-    # not read ahead by default: where h5py and netCDF4 share one libhdf5 (a conda environment), HDF5
-    # built without thread safety would be called from the reader thread and from the netCDF writer
-    # at once (pip's wheels each bring their own); an H5MD frame reads in a few ms anyway
-    read_ahead = False
 
     def __init__(self, path, *, group=None, units="si", lj_scales=None, diameter=None, type_diameter=None,
                  type_density=None, need_velocity=True):

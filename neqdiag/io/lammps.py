@@ -157,23 +157,24 @@ class LammpsDumpReader:
                     p.line = info.line - 1
                     p.units = info.header.get("units")
                     p._pending = None
-                    snap = self._frame(p, info.index, info)
-                    if snap is None:
+                    held = [self._frame(p, info.index, info)]
+                    if held[0] is None:
                         return
-                    yield snap
-                    del snap  # the caller's frame must not stay alive here while the next is parsed
+                    yield held.pop()  # not held here while the caller uses it (see below)
                 return
             k = 0
             while True:
-                snap = self._frame(p, k, None)
-                if snap is None:
+                held = [self._frame(p, k, None)]
+                if held[0] is None:
                     if k == 0:
                         raise InputError("empty file: no frame found", path=self.path)
                     if s.cut_short and not self._cut_warned:
                         self._warn_cut(k)
                     return
-                yield snap
-                del snap  # the caller's frame must not stay alive here while the next is parsed
+                # handed over, not kept: a local name would hold the frame while this generator waits
+                # for the next request, i.e. through all of the caller's work on it (~10 MB per 100k
+                # particles alive after the caller has dropped it, for as long as it analyses the cells)
+                yield held.pop()
                 k += 1
 
     def _warn_cut(self, k):
