@@ -556,7 +556,7 @@ class H5mdReader(IndexedReader):
         value = el.value
         if (self.fast and j is not None and isinstance(present, slice) and el.dtype.kind in "biuf"
                 and el.shape[1:] == (n_slots, *tail) and j < el.shape[0]):
-            rows = n_slots if present.stop is None else present.stop
+            rows = _rows_needed(present, n_slots)
             out = None if arena is None else arena.take(name, el.dtype, (rows, *tail))
             try:
                 return el.rows(j, rows, self._raw, out)
