@@ -27,7 +27,8 @@ def render(res, command):
                      stages) + f" | {_fmt(sum(st.values()))} |")
     lines += ["", "Seconds per frame for each stage (one process): precision floor = theta's floor from the "
               "printed velocity digits per cell; noise floors = the equilibrium-noise level of every criterion "
-              "(both part of every analysis).", "",
+              "(both part of every analysis). Reading (here and below) streams the frames, each dropped "
+              "before the next is read, as the pipeline does and as the pandas baseline drops each table.", "",
               "| case | text MB/s (neqdiag) | pandas C parser MB/s | neqdiag / pandas | .gz read s/frame "
               "| H5MD read s/frame | text / H5MD read time |",
               "|---|---|---|---|---|---|---|"]
@@ -78,6 +79,10 @@ def render(res, command):
         lines.append(f"| CPU time: 1 process / `--read-ahead` / 2 workers (parent + workers) | "
                      f"{_fmt(wk['cpu_1_worker_s'])} s / {_fmt(wk['cpu_1_process_read_ahead_s'])} s / "
                      f"{_fmt(wk['cpu_2_workers_parent_s'])} + {_fmt(wk['cpu_2_workers_workers_s'])} s |")
+    if "read_50_frames_s" in res:
+        r50 = res["read_50_frames_s"]
+        lines.append(f"| reading the {res['frames_in_multi_frame_case']} frames, text / H5MD (streamed) | "
+                     f"{_fmt(r50['text'])} s / {_fmt(r50['h5md'])} s ({_fmt(r50['text'] / r50['h5md'])}x) |")
     lines.append("")
     lines += _targets(res) + ["", END]
     return "\n".join(lines) + "\n"
@@ -111,8 +116,12 @@ def _targets(res):
         out.append(row("end to end vs OVITO read + bin, 2 workers (50-frame file)", ">= 2",
                        [res["ovito_50_frames_s"] / res["workers"]["wall_2_workers"]], lambda v: v >= 2))
     out += [row("text ingest vs pandas C parser (time ratio)", ">= 1", pandas, lambda v: v >= 1),
-            row("H5MD ingest vs text (time ratio)", ">= 5", h5, lambda v: v >= 5),
-            row("peak RSS 50 frames / 1 frame", "<= 1.10", [mem], lambda v: v <= 1.10),
+            row("H5MD ingest vs text (time ratio)", ">= 5", h5, lambda v: v >= 5)]
+    if "read_50_frames_s" in res:
+        r50 = res["read_50_frames_s"]
+        out.append(row(f"H5MD ingest vs text, {res['frames_in_multi_frame_case']}-frame file", ">= 5",
+                       [r50["text"] / r50["h5md"]], lambda v: v >= 5))
+    out += [row("peak RSS 50 frames / 1 frame", "<= 1.10", [mem], lambda v: v <= 1.10),
             row("2 workers vs 1 process on 50 frames", ">= 1.7", [wk], lambda v: v >= 1.7)]
     return out
 

@@ -11,6 +11,7 @@ SpatialBinningModifier on the same dumps and grid. Each timing is the best of
 """
 
 import argparse
+import collections
 import gzip
 import json
 import os
@@ -52,10 +53,16 @@ def make_dump(path, n_particles, frames, cells, *, gz=False):
     return sc.grid
 
 
+def drain(frames):
+    """Read every frame, each dropped before the next is read: as the pipeline streams them (and as
+    the pandas baseline drops each frame's table); a list would keep every frame alive."""
+    collections.deque(frames, maxlen=0)
+
+
 def stage_times(path, grid, repeat):
     """Seconds per frame for each stage, measured on the frames of ``path``."""
     frames = list(iter_frames(path))
-    out = {"read": best(lambda: list(iter_frames(path)), repeat) / len(frames)}
+    out = {"read": best(lambda: drain(iter_frames(path)), repeat) / len(frames)}
     out["bin"] = best(lambda: [nd.bin_particles(s, grid) for s in frames], repeat) / len(frames)
     binned = [nd.bin_particles(s, grid) for s in frames]
     out["gradients+criteria"] = best(
@@ -222,7 +229,7 @@ def main(argv=None):
             size = os.path.getsize(path)
             case = {"case": label, "particles": n, "frames": frames, "cells": list(cells), "MB": size / 1e6}
             case["stages_s_per_frame"] = stage_times(path, grid, args.repeat)
-            case["read_gz_s_per_frame"] = best(lambda: list(iter_frames(path + ".gz")), args.repeat) / frames
+            case["read_gz_s_per_frame"] = best(lambda: drain(iter_frames(path + ".gz")), args.repeat) / frames
             meta = frame_offsets(path)
             case["pandas_read_s_per_frame"] = best(pandas_read(path, meta), args.repeat) / frames
             case["ovito_read_bin_s"] = best(ovito_read_bin(path, cells), args.repeat)
@@ -243,7 +250,7 @@ def main(argv=None):
             h5 = path + ".h5"
             write_h5md(h5, iter_frames(path))
             case["h5md_MB"] = os.path.getsize(h5) / 1e6
-            case["read_h5md_s_per_frame"] = best(lambda: list(iter_frames(h5)), args.repeat) / frames
+            case["read_h5md_s_per_frame"] = best(lambda: drain(iter_frames(h5)), args.repeat) / frames
             run, d = end_to_end_inprocess(h5, cells)
             run()
             case["neqdiag_end_to_end_h5md_s"] = best(run, args.repeat)
@@ -276,6 +283,12 @@ def main(argv=None):
         for d in (d0, d1, d2):
             shutil.rmtree(d)
         res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), args.repeat)
+        from neqdiag.io.h5md import write_h5md
+
+        write_h5md(p50 + ".h5", iter_frames(p50))
+        res["read_50_frames_s"] = {"text": best(lambda: drain(iter_frames(p50)), args.repeat),
+                                   "h5md": best(lambda: drain(iter_frames(p50 + ".h5")), args.repeat)}
+        os.remove(p50 + ".h5")
         res["frames_in_multi_frame_case"] = nframes50
         print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))
     finally:

@@ -29,6 +29,7 @@ a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
 import itertools
 import math
 import os
+import sys
 import warnings
 
 import numpy as np
@@ -243,19 +244,21 @@ class _Element:
 
 
 class _Arena:
-    """One fresh buffer for the per-particle arrays a frame's snapshot keeps, carved into regions.
+    """One buffer for the per-particle arrays a frame's snapshot keeps, carved into regions.
 
     A frame's arrays (positions, velocities, diameters, ids, ...) are read into one allocation
     instead of one each: at 10^5 particles that is one 9 MB block, which numpy backs with huge
     pages (it asks for them from 4 MB on), where separate 2 MB arrays take four times as long to
     fault in. The arrays are views of the block, so it is freed when the last of them goes;
-    each region is handed out once per frame.
+    each region is handed out once per frame. ``buf``: the previous frame's block, to be
+    filled again (see :meth:`H5mdReader._arena`), else a fresh one.
     """
 
     __slots__ = ("buf", "regions", "taken")
 
-    def __init__(self, regions, nbytes):
-        self.buf, self.regions, self.taken = np.empty(nbytes, np.uint8), regions, set()
+    def __init__(self, regions, nbytes, buf=None):
+        self.buf = np.empty(nbytes, np.uint8) if buf is None else buf
+        self.regions, self.taken = regions, set()
 
     def take(self, name, dtype, shape):
         """An uninitialised array for ``name`` in its region, or a fresh one where it has none."""
@@ -279,6 +282,10 @@ def _stored_as_is(info, nbytes):
         return None
     return info.byte_offset if info.size == nbytes and not info.filter_mask else False
 
+
+# sys.getrefcount of a block that only the reader holds: its ``_spare``, the local name in ``_arena``
+# and the call's own argument
+_UNHELD = 3
 
 # chunks per dataset listed at once (about 160 bytes each in the list); more are looked up one by one
 _LISTED_CHUNKS = 1 << 14
@@ -426,7 +433,7 @@ class H5mdReader(IndexedReader):
         self._names = {}  # names in the particle group (True) and in the box group (False), listed once
         self._box_g = self._boundary = None
         self._box_has = {}
-        self._regions = None
+        self._regions = self._spare = None
         self._prec = self._g.attrs.get("neqdiag_printed_precision")
         try:
             self._pos = self._check_position()
@@ -608,7 +615,18 @@ class H5mdReader(IndexedReader):
                 end += -(-size // 64) * 64  # each array aligned to a cache line
             self._regions = regions, end
         regions, end = self._regions
-        return _Arena(regions, end) if end else None
+        if not end:
+            return None
+        # the previous frame's block again where nothing but this reader holds it any more (the
+        # caller dropped that snapshot and every view of its arrays: each view refers to the block):
+        # a block above glibc's largest mmap threshold (32 MB: from about 3.5 * 10^5 particles) is
+        # otherwise mapped afresh for every frame, and faulting in and zeroing its pages costs a
+        # third of the frame's read
+        spare = self._spare
+        buf = spare if spare is not None and sys.getrefcount(spare) == _UNHELD else None
+        arena = _Arena(regions, end, buf)
+        self._spare = arena.buf
+        return arena
 
     def _box_group(self, k):
         """The box group and its boundary (looked up once per file; errors name the frame)."""

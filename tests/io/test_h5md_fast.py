@@ -427,3 +427,39 @@ def test_chunks_looked_up_one_by_one_read_the_same(tmp_path, monkeypatch, case):
     monkeypatch.setattr(h5md, "_LISTED_CHUNKS", 0)
     _same_both_ways(path)
     assert _copies(path) == listed
+
+
+def _address(a):
+    return a.__array_interface__["data"][0]
+
+
+def test_frame_block_reused_only_once_nothing_holds_it(tmp_path):
+    """A frame is read into the previous frame's block only when no snapshot, array or view of it is
+    left: a kept frame keeps its values, and a streamed file reads as the plain path reads it."""
+    src = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
+    path = str(tmp_path / "w.h5")
+    write_h5md(path, iter_frames(src))  # 7 frames, every array in the frame's block
+    plain = _read(path, False)[0]
+    with H5mdReader(path) as r:
+        it = iter(r)
+        s0 = next(it)
+        kept = s0.positions.copy()
+        s1 = next(it)  # s0 alive: a fresh block
+        assert not np.shares_memory(s0.positions, s1.positions)
+        view, view_values = s1.velocities[::2, 1], s1.velocities[::2, 1].copy()
+        del s0, s1
+        s2 = next(it)  # s1's block (the reader's spare) is held by a view of one column: a fresh one
+        assert not np.shares_memory(view, s2.velocities) and not np.shares_memory(view, s2.positions)
+        assert np.array_equal(kept, plain[0].positions) and np.array_equal(view, view_values)
+        del view, s2
+        streamed, addresses = [], set()
+        for k in range(3, len(plain)):
+            s = next(it)
+            addresses.add(_address(s.positions))
+            streamed.append((k, {name: getattr(s, name).copy() for name in ("positions", "velocities", "diameters",
+                                                                          "masses", "ids")}))
+            del s  # dropped before the next is read: one block for all of them
+        assert len(addresses) == 1
+    for k, arrays in streamed:
+        for name, value in arrays.items():
+            _identical(value, getattr(plain[k], name), name)
