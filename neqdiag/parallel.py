@@ -210,7 +210,8 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None):
     With ``shared`` (a directory in shared memory) the list comes back
     packed by :func:`_pack` where that directory has room.
     """
-    from .pipeline import _check_box, analyze_frame
+    from .pipeline import _check_box, analyze_frame, frame_numbers
+    from .stats import CAP, THRESHOLD
 
     path, start, entries, count = task
     with get_reader(path, format)(path, **reader_options) as reader:
@@ -222,8 +223,13 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None):
         for snap in frames:  # not enumerate: its result tuple would keep the last snapshot alive
             k += 1  # while the next one is read
             _check_box(snap, grid, start + k)
-            out.append((analyze_frame(snap, grid, **opts), snap.time, snap.timestep))
-            del snap
+            ds = analyze_frame(snap, grid, **opts)
+            # the frame's statistics counted here, on data still in this core's cache: the parent,
+            # which writes every frame, only adds them
+            ds.attrs["_numbers"] = frame_numbers(ds, opts["criteria"], opts.get("threshold", THRESHOLD),
+                                                 opts.get("cap", CAP))
+            out.append((ds, snap.time, snap.timestep))
+            del snap, ds
     return out if shared is None else _pack(out, shared)
 
 

@@ -151,30 +151,26 @@ def _frame_dataset(fields, crit, floors, theta_floor):
     return on_axes(variables, fields, attrs=fields.attrs)
 
 
-class _Accumulator:
-    """Statistics pooled over frames: per-criterion counts and PDFs, flag counts."""
+class _Numbers:
+    """The additive statistics of one or more frames: per-criterion counts and PDFs, flag counts, cells
+    below their noise floor, cells with solids. Sums of integers, so the frames' order and grouping do
+    not change them: a worker counts its frames (:func:`frame_numbers`), the parent adds the counts."""
 
     def __init__(self, criteria, threshold, cap):
         self.stats = {c: CriterionStats(threshold=threshold, cap=cap) for c in criteria}
         self.flags = None
-        self.frames = 0
         self.below = {c: 0 for c in criteria if c in FLOOR_CRITERIA}
         self.flagged_floor = 0
         self.solids = 0
-        self.no_particles = 0  # frames without a particle (before insertion, after all left)
-        self.first_empty = ""
-        self.replicates = []
-        self.first_attrs = None
 
-    def add(self, ds):
+    def count(self, ds):
+        """Add one frame's cells; returns how many of them hold solids."""
         var = ds.variables  # plain arrays: no DataArray (coordinates, indexes) per lookup
         count, flags = var["count"].values, var["flags"].values
         solids = count > 0
         for c, st in self.stats.items():
             st.add(var[c].values, solids)
-        counts = count_flags(flags)
-        self.flags = counts if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
-        self.frames += 1
+        self._add_flags(count_flags(flags))
         enough = None
         for c in self.below:
             if f"{c}_floor" in var:
@@ -187,9 +183,59 @@ class _Accumulator:
                 with np.errstate(invalid="ignore"):
                     self.below[c] += int(np.count_nonzero(enough & np.isfinite(v) & np.isfinite(f) & (v <= f)))
         self.flagged_floor += int(np.count_nonzero(flags & FLAGS["below_noise_floor"][0]))
-        self.solids += int(np.count_nonzero(solids))
+        n = int(np.count_nonzero(solids))
+        self.solids += n
+        return n
+
+    def adds(self, other):
+        """Whether ``other`` counts what this counts: the same criteria, threshold, cap and PDF bins."""
+        return (isinstance(other, _Numbers) and other.stats.keys() == self.stats.keys()
+                and other.below.keys() == self.below.keys()
+                and all(st.adds(other.stats[c]) for c, st in self.stats.items()))
+
+    def merge(self, other):
+        """Add the counts of ``other`` (see :meth:`adds`); returns its cells with solids."""
+        if not self.adds(other):
+            raise ValueError("statistics of other criteria, threshold, cap or PDF bins")
+        for c, st in self.stats.items():
+            st.merge(other.stats[c])
+        if other.flags is not None:
+            self._add_flags(other.flags)
+        for c, k in other.below.items():
+            self.below[c] += k
+        self.flagged_floor += other.flagged_floor
+        self.solids += other.solids
+        return other.solids
+
+    def _add_flags(self, counts):
+        self.flags = dict(counts) if self.flags is None else {k: self.flags[k] + v for k, v in counts.items()}
+
+
+def frame_numbers(ds, criteria, threshold, cap):
+    """One frame's :class:`_Numbers`, to travel with it from a worker (``ds.attrs['_numbers']``)."""
+    part = _Numbers(criteria, threshold, cap)
+    part.count(ds)
+    return part
+
+
+class _Accumulator(_Numbers):
+    """Statistics pooled over frames: the :class:`_Numbers`, and what the summary says of the frames."""
+
+    def __init__(self, criteria, threshold, cap):
+        super().__init__(criteria, threshold, cap)
+        self.frames = 0
+        self.no_particles = 0  # frames without a particle (before insertion, after all left)
+        self.first_empty = ""
+        self.replicates = []
+        self.first_attrs = None
+
+    def add(self, ds):
+        """Add one frame: its counts as a worker made them (``ds.attrs['_numbers']``), else counted here."""
+        part = ds.attrs.pop("_numbers", None)
+        solids = self.merge(part) if part is not None and self.adds(part) else self.count(ds)
+        self.frames += 1
         source = ds.attrs.pop("_source", "")
-        if not solids.any():
+        if not solids:
             self.no_particles += 1
             self.first_empty = self.first_empty or source
         rep = ds.attrs.pop("_bootstrap", None)

@@ -167,6 +167,20 @@ class CriterionStats:
         self.underflow += below
         return True
 
+    def adds(self, other):
+        """Whether ``other`` counts as this does: the same threshold, cap and histogram edges."""
+        return (other.threshold == self.threshold and other.cap == self.cap
+                and np.array_equal(other.edges, self.edges))
+
+    def merge(self, other):
+        """Add the counts and histogram of ``other`` (see :meth:`adds`)."""
+        if not self.adds(other):
+            raise ValueError("statistics with another threshold, cap or histogram edges")
+        for k in self.counts:
+            self.counts[k] += other.counts[k]
+        self.hist += other.hist
+        self.underflow += other.underflow
+
     @property
     def n_solids(self):
         return self.counts["valid"] + self.counts["between"] + self.counts["capped"]

@@ -501,3 +501,23 @@ def test_resume_with_another_selection_is_refused(timed_dump, tmp_path, workers,
                                            r"frames selected now .*resume with the inputs, --frames"):
         analyze(timed_dump, writer=w, workers=workers, **then, **KW)
     w.close(success=False)
+
+
+def test_workers_count_the_statistics_of_their_frames(per_step_files, monkeypatch):
+    """The workers count each frame's statistics; the parent only adds them (it counts none itself), and
+    the summary is the serial one."""
+    import neqdiag.pipeline as pipeline
+
+    counted = []
+    real = pipeline._Numbers.count
+
+    def parent_count(self, ds):
+        counted.append(1)
+        return real(self, ds)
+
+    serial = analyze(per_step_files, **KW)
+    monkeypatch.setattr(pipeline._Accumulator, "count", parent_count)  # the parent's accumulator only
+    two = analyze(per_step_files, workers=2, **KW)
+    assert counted == []
+    _same(two, serial)
+    assert two[1] == serial[1]

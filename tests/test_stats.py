@@ -89,3 +89,23 @@ def test_one_pass_kernel_equals_numpy(monkeypatch, edges):
 def test_edges_not_increasing_leave_it_to_numpy():
     s = CriterionStats(edges=np.array([1.0, 1.0, 2.0]))
     assert not s._add_c(np.array([1.0, 1.5]), np.array([True, True]))
+
+
+def test_merged_frames_count_as_one_accumulator():
+    """Frames counted apart (as workers count them) and merged give the counts, histogram and underflow of
+    one accumulator that saw every frame: integer sums."""
+    rng = np.random.default_rng(3)
+    frames = [(10.0 ** rng.uniform(-9, 1.5, 500), rng.random(500) < 0.8) for _ in range(4)]
+    frames[1][0][:7] = np.nan
+    whole = CriterionStats()
+    for v, s in frames:
+        whole.add(v, s)
+    merged = CriterionStats()
+    for v, s in frames:
+        part = CriterionStats()
+        part.add(v, s)
+        merged.merge(part)
+    assert merged.counts == whole.counts and merged.underflow == whole.underflow > 0
+    np.testing.assert_array_equal(merged.hist, whole.hist)
+    with pytest.raises(ValueError, match="another threshold"):
+        merged.merge(CriterionStats(threshold=0.2))
