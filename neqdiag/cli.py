@@ -432,6 +432,9 @@ def main(argv=None):
 
 
 def _console():
+    from ._alloc import fixed_mmap_threshold
+
+    fixed_mmap_threshold()  # a long run's peak memory stays that of one frame (see neqdiag._alloc)
     sys.exit(main())
 
 

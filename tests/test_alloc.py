@@ -1,0 +1,66 @@
+"""The command line fixes glibc's mmap threshold: a freed large array leaves the resident set."""
+
+import os
+import platform
+import subprocess
+import sys
+
+import pytest
+
+# In a fresh process: free one 8 MB array (glibc then raises its threshold to 8 MB), allocate, touch and
+# free another, and print how much of it stayed resident (kB of VmRSS above the level before it).
+PROBE = """
+import sys
+import numpy as np
+if sys.argv[1] == "fixed":
+    from neqdiag._alloc import fixed_mmap_threshold
+    assert fixed_mmap_threshold()
+def rss():
+    return int([l for l in open("/proc/self/status") if l.startswith("VmRSS")][0].split()[1])
+a = np.ones(1 << 20); del a
+base = rss()
+b = np.ones(1 << 20); del b
+print(rss() - base)
+"""
+
+GLIBC = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+
+
+def _stays(mode):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    out = subprocess.run([sys.executable, "-c", PROBE, mode], capture_output=True, text=True, env=env, check=True)
+    return int(out.stdout)
+
+
+def test_fixed_threshold_returns_a_frames_arrays():
+    if not GLIBC:  # no such setting elsewhere: nothing is set
+        from neqdiag._alloc import fixed_mmap_threshold
+
+        assert fixed_mmap_threshold() is False
+        return
+    # dynamic threshold: the second 8 MB block comes from the heap and stays (nearly all its 8192 kB);
+    # fixed at 1 MiB: it is mapped and unmapped, nothing of it stays (a few kB of other allocations)
+    assert _stays("dynamic") > 6000
+    assert _stays("fixed") < 1000
+
+
+def test_user_setting_and_other_platforms_left_alone(monkeypatch):
+    from neqdiag import _alloc
+
+    monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "65536")
+    assert _alloc.fixed_mmap_threshold() is False
+    monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_")
+    monkeypatch.setattr(_alloc.sys, "platform", "darwin")
+    assert _alloc.fixed_mmap_threshold() is False
+
+
+def test_console_entry_sets_it(monkeypatch):
+    """``neqdiag`` (the console script) sets it before running the command."""
+    from neqdiag import _alloc, cli
+
+    calls = []
+    monkeypatch.setattr(_alloc, "fixed_mmap_threshold", lambda: calls.append(1) or True)
+    monkeypatch.setattr(sys, "argv", ["neqdiag"])
+    with pytest.raises(SystemExit):
+        cli._console()
+    assert calls == [1]
