@@ -285,3 +285,27 @@ def test_a_dump_frame_is_freed_before_its_cells_are_analysed(tmp_path, monkeypat
     monkeypatch.setattr(pipeline, "_cell_part", cell_part)
     analyze(str(path), read_ahead=read_ahead, **KW)
     assert alive == [False, False, False]
+
+
+def test_counts_sent_with_a_frame_equal_counting_it_and_others_are_recounted():
+    """A frame's statistics counted apart (``frame_numbers``, as a worker does) and added give what counting
+    the frame gives; a count of other criteria, threshold or bins is not added but redone."""
+    from neqdiag.criteria import expand_criteria
+    from neqdiag.pipeline import _Accumulator, analyze_frame, frame_numbers
+
+    sc = Hole((8, 8, 4), 30)
+    wanted = expand_criteria(None)
+    frames = [analyze_frame(sc.sample(seed=k), sc.grid, restitution=0.9, criteria=wanted) for k in range(3)]
+    counted, sent = _Accumulator(wanted, 0.1, 10.0), _Accumulator(wanted, 0.1, 10.0)
+    for k, ds in enumerate(frames):
+        counted.add(ds.copy())
+        other = ds.copy()
+        other.attrs["_numbers"] = (frame_numbers(ds, wanted, 0.1, 10.0) if k != 1
+                                   else frame_numbers(ds, wanted, 0.2, 10.0))  # another threshold: recounted
+        sent.add(other)
+    for c in wanted:
+        assert sent.stats[c].counts == counted.stats[c].counts
+        np.testing.assert_array_equal(sent.stats[c].hist, counted.stats[c].hist)
+    assert (sent.flags, sent.below, sent.flagged_floor, sent.solids, sent.frames) == (
+        counted.flags, counted.below, counted.flagged_floor, counted.solids, counted.frames)
+    assert sent.stats["I_s"].n_solids > 0 and "_numbers" not in sent.first_attrs

@@ -619,9 +619,9 @@ class H5mdReader(IndexedReader):
             return None
         # the previous frame's block again where nothing but this reader holds it any more (the
         # caller dropped that snapshot and every view of its arrays: each view refers to the block):
-        # a block above glibc's largest mmap threshold (32 MB: from about 3.5 * 10^5 particles) is
-        # otherwise mapped afresh for every frame, and faulting in and zeroing its pages costs a
-        # third of the frame's read
+        # a block above glibc's mmap threshold (at most 32 MB, from about 3.5 * 10^5 particles; 1 MiB
+        # under the command line, see neqdiag._alloc) is otherwise mapped afresh for every frame, and
+        # faulting in and zeroing its pages costs up to a third of the frame's read
         spare = self._spare
         buf = spare if spare is not None and sys.getrefcount(spare) == _UNHELD else None
         arena = _Arena(regions, end, buf)
