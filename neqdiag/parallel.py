@@ -233,6 +233,11 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None):
     return out if shared is None else _pack(out, shared)
 
 
+# how the worker processes start: None is Python's default (fork on Linux before Python 3.14, forkserver
+# from 3.14, spawn on macOS and Windows); the workers need nothing a fork would give them beyond speed
+# (tests run them under spawn too)
+MP_CONTEXT = None
+
 SHM = "/dev/shm"
 _LOCKS = {}  # run folder -> the descriptor holding its lock (see _shared_dir)
 
@@ -517,7 +522,7 @@ def _map(func, tasks, workers, scheduler):
                 client.close()
         return
     _warm_xarray()  # forked workers inherit it
-    ex = ProcessPoolExecutor(max_workers=int(workers))
+    ex = ProcessPoolExecutor(max_workers=int(workers), mp_context=MP_CONTEXT)
     try:
         tasks = iter(tasks)
         queued = collections.deque(ex.submit(func, t) for t in itertools.islice(tasks, 1))

@@ -1,11 +1,13 @@
 """Parallel and distributed runs give the serial result: same numbers, same order."""
 
+import multiprocessing
 import os
 
 import distributed
 import numpy as np
 import pytest
 
+from neqdiag import parallel
 from neqdiag.errors import NeqdiagError
 from neqdiag.io.lammps import write_lammps_dump
 from neqdiag.pipeline import analyze
@@ -37,6 +39,14 @@ def _same(a, b):
 
 
 def test_two_workers_equal_serial(per_step_files):
+    _same(analyze(per_step_files, workers=2, **KW), analyze(per_step_files, **KW))
+
+
+@pytest.mark.parametrize("start", ["spawn", "forkserver"])
+def test_workers_started_afresh_equal_serial(per_step_files, monkeypatch, start):
+    """Workers that inherit nothing from the parent (macOS's and Windows' spawn, Python 3.14's forkserver)
+    give the serial result too."""
+    monkeypatch.setattr(parallel, "MP_CONTEXT", multiprocessing.get_context(start))
     _same(analyze(per_step_files, workers=2, **KW), analyze(per_step_files, **KW))
 
 
@@ -430,6 +440,9 @@ def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dum
         return frame(self, p, k, info)
 
     monkeypatch.setattr(LammpsDumpReader, "_frame", counted)
+    # the count is a patched method: workers forked from this process have it (Python 3.14's default,
+    # forkserver, would start them without it)
+    monkeypatch.setattr(parallel, "MP_CONTEXT", multiprocessing.get_context("fork"))
     w = NetCDFFrameWriter(out, resume=True)
     assert w.n_done == 4
     _, summary = analyze(timed_dump, writer=w, workers=workers, **select, **KW)
