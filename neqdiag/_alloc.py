@@ -9,26 +9,33 @@ higher than a run of one (docs/benchmarks.md). A fixed threshold keeps every fra
 arrays mapped and returned when dropped; the speed measured the same.
 """
 
-import ctypes
 import os
 import sys
 
 M_MMAP_THRESHOLD = -3  # glibc's malloc.h
 THRESHOLD = 1 << 20  # bytes: above the cell arrays of small grids, below a frame's particle arrays
+applied = False  # set in this process (worker processes started afresh set it again: neqdiag.parallel)
 
 
 def fixed_mmap_threshold(nbytes=THRESHOLD):
     """Fix glibc's mmap threshold at ``nbytes`` (no dynamic raise); True if set.
 
-    Left alone where the user sets ``MALLOC_MMAP_THRESHOLD_`` (glibc reads
-    it at start-up), off Linux, and where the C library has no ``mallopt``
-    or refuses the value (musl's returns 0).
+    Left alone where the user sets it (``MALLOC_MMAP_THRESHOLD_``, or
+    ``glibc.malloc.mmap_threshold`` in ``GLIBC_TUNABLES``: glibc reads them
+    at start-up), off Linux, and where the C library has no ``mallopt`` or
+    refuses the value (musl's returns 0), or Python has no ctypes.
     """
-    if not sys.platform.startswith("linux") or "MALLOC_MMAP_THRESHOLD_" in os.environ:
+    global applied
+    tunables = os.environ.get("GLIBC_TUNABLES", "")
+    if (not sys.platform.startswith("linux") or "MALLOC_MMAP_THRESHOLD_" in os.environ
+            or "glibc.malloc.mmap_threshold" in tunables):
         return False
     try:
+        import ctypes
+
         mallopt = ctypes.CDLL(None).mallopt  # the process's own C library
-    except (OSError, AttributeError):
+    except (ImportError, OSError, AttributeError):
         return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
-    return bool(mallopt(M_MMAP_THRESHOLD, int(nbytes)))
+    applied = bool(mallopt(M_MMAP_THRESHOLD, int(nbytes)))
+    return applied

@@ -522,7 +522,11 @@ def _map(func, tasks, workers, scheduler):
                 client.close()
         return
     _warm_xarray()  # forked workers inherit it
-    ex = ProcessPoolExecutor(max_workers=int(workers), mp_context=MP_CONTEXT)
+    from . import _alloc
+
+    # workers started afresh (spawn, forkserver) do not inherit the command line's allocator setting
+    init = _alloc.fixed_mmap_threshold if _alloc.applied else None
+    ex = ProcessPoolExecutor(max_workers=int(workers), mp_context=MP_CONTEXT, initializer=init)
     try:
         tasks = iter(tasks)
         queued = collections.deque(ex.submit(func, t) for t in itertools.islice(tasks, 1))

@@ -27,7 +27,7 @@ GLIBC = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
 
 
 def _stays(mode):
-    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_")}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_") and k != "GLIBC_TUNABLES"}
     out = subprocess.run([sys.executable, "-c", PROBE, mode], capture_output=True, text=True, env=env, check=True)
     return int(out.stdout)
 
@@ -47,9 +47,13 @@ def test_fixed_threshold_returns_a_frames_arrays():
 def test_user_setting_and_other_platforms_left_alone(monkeypatch):
     from neqdiag import _alloc
 
+    monkeypatch.delenv("GLIBC_TUNABLES", raising=False)
     monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "65536")
     assert _alloc.fixed_mmap_threshold() is False
     monkeypatch.delenv("MALLOC_MMAP_THRESHOLD_")
+    monkeypatch.setenv("GLIBC_TUNABLES", "glibc.malloc.check=0:glibc.malloc.mmap_threshold=65536")
+    assert _alloc.fixed_mmap_threshold() is False
+    monkeypatch.delenv("GLIBC_TUNABLES")
     monkeypatch.setattr(_alloc.sys, "platform", "darwin")
     assert _alloc.fixed_mmap_threshold() is False
 
@@ -64,3 +68,23 @@ def test_console_entry_sets_it(monkeypatch):
     with pytest.raises(SystemExit):
         cli._console()
     assert calls == [1]
+
+
+@pytest.mark.parametrize("start", ["spawn", "forkserver"])
+def test_workers_started_afresh_set_it_too(tmp_path, monkeypatch, start):
+    """Workers that do not inherit the parent's allocator (spawn, forkserver) set it themselves when the
+    command line set it in the parent."""
+    import multiprocessing
+
+    from neqdiag import _alloc, parallel
+
+    monkeypatch.setattr(_alloc, "applied", True)
+    monkeypatch.setattr(parallel, "MP_CONTEXT", multiprocessing.get_context(start))
+    out = list(parallel._map(_applied_here, range(2), 2, None))
+    assert out == [GLIBC, GLIBC]
+
+
+def _applied_here(_):
+    from neqdiag import _alloc
+
+    return _alloc.applied

@@ -309,3 +309,11 @@ def test_counts_sent_with_a_frame_equal_counting_it_and_others_are_recounted():
     assert (sent.flags, sent.below, sent.flagged_floor, sent.solids, sent.frames) == (
         counted.flags, counted.below, counted.flagged_floor, counted.solids, counted.frames)
     assert sent.stats["I_s"].n_solids > 0 and "_numbers" not in sent.first_attrs
+    # the counts sent are the ones added: frame 0 sent with frame 2's counts adds frame 2's histogram
+    hist = [frame_numbers(frames[k], wanted, 0.1, 10.0).stats["I_s"].hist for k in (0, 2)]
+    assert not np.array_equal(*hist)  # two samples of the scene: their PDFs differ
+    swapped = _Accumulator(wanted, 0.1, 10.0)
+    ds = frames[0].copy()
+    ds.attrs["_numbers"] = frame_numbers(frames[2], wanted, 0.1, 10.0)
+    swapped.add(ds)
+    np.testing.assert_array_equal(swapped.stats["I_s"].hist, hist[1])

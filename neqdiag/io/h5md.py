@@ -29,8 +29,8 @@ a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
 import itertools
 import math
 import os
-import sys
 import warnings
+import weakref
 
 import numpy as np
 
@@ -249,15 +249,21 @@ class _Arena:
     A frame's arrays (positions, velocities, diameters, ids, ...) are read into one allocation
     instead of one each: at 10^5 particles that is one 9 MB block, which numpy backs with huge
     pages (it asks for them from 4 MB on), where separate 2 MB arrays take four times as long to
-    fault in. The arrays are views of the block, so it is freed when the last of them goes;
-    each region is handed out once per frame. ``buf``: the previous frame's block, to be
+    fault in. Each region is handed out once per frame. ``buf``: the previous frame's block, to be
     filled again (see :meth:`H5mdReader._arena`), else a fresh one.
+
+    The arrays are views of ``top``, an array over ``buf`` through a memoryview: numpy refers
+    every view, and every view of a view, to the nearest array up the chain that does not get its
+    memory from another array, here ``top``, so ``top`` lives exactly as long as some array of this
+    frame does (and keeps ``buf`` alive meanwhile). A weak reference to it tells the reader when
+    the block is free again, with no assumption about reference counts.
     """
 
-    __slots__ = ("buf", "regions", "taken")
+    __slots__ = ("buf", "top", "regions", "taken")
 
     def __init__(self, regions, nbytes, buf=None):
         self.buf = np.empty(nbytes, np.uint8) if buf is None else buf
+        self.top = np.frombuffer(memoryview(self.buf), np.uint8)
         self.regions, self.taken = regions, set()
 
     def take(self, name, dtype, shape):
@@ -267,7 +273,7 @@ class _Arena:
         if region is None or nbytes > region[1] or name in self.taken:
             return np.empty(shape, dtype)
         self.taken.add(name)
-        return self.buf[region[0]:region[0] + nbytes].view(dtype).reshape(shape)
+        return self.top[region[0]:region[0] + nbytes].view(dtype).reshape(shape)
 
 
 # per-particle elements a snapshot keeps as read, given the type it keeps them in (None: any number)
@@ -282,10 +288,6 @@ def _stored_as_is(info, nbytes):
         return None
     return info.byte_offset if info.size == nbytes and not info.filter_mask else False
 
-
-# sys.getrefcount of a block that only the reader holds: its ``_spare``, the local name in ``_arena``
-# and the call's own argument
-_UNHELD = 3
 
 # chunks per dataset listed at once (about 160 bytes each in the list); more are looked up one by one
 _LISTED_CHUNKS = 1 << 14
@@ -622,10 +624,12 @@ class H5mdReader(IndexedReader):
         # a block above glibc's mmap threshold (at most 32 MB, from about 3.5 * 10^5 particles; 1 MiB
         # under the command line, see neqdiag._alloc) is otherwise mapped afresh for every frame, and
         # faulting in and zeroing its pages costs up to a third of the frame's read
-        spare = self._spare
-        buf = spare if spare is not None and sys.getrefcount(spare) == _UNHELD else None
+        buf = None
+        if self._spare is not None:
+            spare, top = self._spare
+            buf = spare if top() is None else None
         arena = _Arena(regions, end, buf)
-        self._spare = arena.buf
+        self._spare = arena.buf, weakref.ref(arena.top)
         return arena
 
     def _box_group(self, k):

@@ -435,7 +435,8 @@ def _address(a):
 
 def test_frame_block_reused_only_once_nothing_holds_it(tmp_path):
     """A frame is read into the previous frame's block only when no snapshot, array or view of it is
-    left: a kept frame keeps its values, and a streamed file reads as the plain path reads it."""
+    left: a kept frame, or one array of it, keeps its values, and a streamed file reads as the plain path
+    reads it."""
     src = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
     path = str(tmp_path / "w.h5")
     write_h5md(path, iter_frames(src))  # 7 frames, every array in the frame's block
@@ -460,6 +461,15 @@ def test_frame_block_reused_only_once_nothing_holds_it(tmp_path):
                                                                           "masses", "ids")}))
             del s  # dropped before the next is read: one block for all of them
         assert len(addresses) == 1
+    with H5mdReader(path) as r:  # one array kept across frames (a displacement from the previous frame)
+        it, prev = iter(r), None
+        for k in range(len(plain)):
+            s = next(it)  # only ``prev`` holds the previous frame's block here
+            if prev is not None:
+                assert not np.shares_memory(prev, s.positions)
+                np.testing.assert_array_equal(prev, plain[k - 1].positions)
+            prev = s.positions
+            del s
     for k, arrays in streamed:
         for name, value in arrays.items():
             _identical(value, getattr(plain[k], name), name)
