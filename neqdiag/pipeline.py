@@ -4,6 +4,7 @@ import glob
 import json
 import os
 import warnings
+import zlib
 
 import numpy as np
 import xarray as xr
@@ -73,13 +74,29 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     ``below_noise_floor``. With ``bootstrap`` > 0 the per-replicate counts
     and histograms of :func:`neqdiag.uncertainty.bootstrap_frame` ride along
     in ``ds.attrs['_bootstrap']`` (removed by :func:`analyze_frames`); the
-    replicates of a frame are seeded by (seed, timestep), so serial and
-    parallel runs draw the same ones.
+    replicates of a frame are seeded by (seed, timestep), or by (seed, its file
+    name and frame number) where it has no timestep (``_bootstrap_seed``), so
+    serial, parallel and resumed runs draw the same ones.
     """
     opts = dict(restitution=restitution, criteria=criteria, method=method, width=width, weighting=weighting,
                 unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
                 floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
     return _cell_part(_particle_part(snapshot, grid, **opts), grid, **opts)
+
+
+def _bootstrap_seed(seed, snapshot):
+    """Entropy for a frame's bootstrap generator: (seed, timestep) where the frame has a timestep, else
+    (seed, 2^32 - 1, a CRC-32 of the frame's source without its folder: file name and frame number).
+
+    The same in serial, parallel and resumed runs. Frames without a timestep (VTK series, tables) must
+    not share one generator: identical draws for every frame would correlate their replicates, and
+    the intervals of p would not narrow with more frames as they should.
+    """
+    step = int(snapshot.timestep)
+    if step >= 0:
+        return [int(seed), step & 0xFFFFFFFF]
+    name = os.path.basename(str(snapshot.source or ""))
+    return [int(seed), 0xFFFFFFFF, zlib.crc32(name.encode("utf-8", "surrogateescape"))]
 
 
 def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weighting, unbiased, closure,
@@ -91,10 +108,10 @@ def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weig
     check_solid_fraction(fields, snapshot, grid)  # a radius in the wrong unit shows here
     precision = cell_theta_floor(snapshot, grid)  # from the printed/stored velocity precision
     replicates = None
-    if bootstrap:  # its own generator, seeded by (seed, timestep): independent of the rest of the frame
+    if bootstrap:  # its own generator, seeded by (seed, frame): independent of the rest of the frame
         from .stats import default_edges
 
-        rng = np.random.default_rng([int(seed), int(snapshot.timestep) & 0xFFFFFFFF])
+        rng = np.random.default_rng(_bootstrap_seed(seed, snapshot))
         replicates = bootstrap_frame(
             snapshot, grid, criteria, n_boot=int(bootstrap), rng=rng, restitution=restitution,
             threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},

@@ -104,3 +104,28 @@ def test_parallel_bootstrap_equals_serial(tmp_path):
     for c in ("I_s", "Kn_gran"):
         assert serial["criteria"][c]["p_ci"] == par["criteria"][c]["p_ci"]
         assert serial["criteria"][c]["pdf"]["density_ci"] == par["criteria"][c]["pdf"]["density_ci"]
+
+
+def test_frames_without_a_timestep_draw_their_own_replicates():
+    """Frames without a timestep (VTK series, tables: timestep -1) are seeded by their source (file name and
+    frame number), not all alike: the same particles in two frames get different draws; the same frame
+    gets the same draws again; frames with a timestep are seeded by it as before, whatever their source."""
+    import copy
+
+    from neqdiag.criteria import expand_criteria
+    from neqdiag.pipeline import analyze_frame
+
+    sc = Hole((8, 8, 1), 25)
+    wanted = expand_criteria("I_s")
+
+    def replicates(timestep, source):
+        s = copy.deepcopy(sc.sample(seed=1))
+        s.timestep, s.source = timestep, source
+        ds = analyze_frame(s, sc.grid, restitution=0.9, criteria=wanted, bootstrap=8, seed=3)
+        return ds.attrs["_bootstrap"]["I_s"][2]  # the replicates' histograms (valid, solids, hist)
+
+    a = replicates(-1, "/runs/a/particles_100.vtp, frame 0")
+    assert not np.array_equal(a, replicates(-1, "/runs/a/particles_200.vtp, frame 0"))
+    assert not np.array_equal(a, replicates(-1, "/runs/a/series.pvd, frame 1"))
+    np.testing.assert_array_equal(a, replicates(-1, "/elsewhere/particles_100.vtp, frame 0"))  # folder: no
+    np.testing.assert_array_equal(replicates(500, "x.dump, frame 0"), replicates(500, "y.dump, frame 3"))
