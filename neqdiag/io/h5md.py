@@ -619,8 +619,8 @@ class H5mdReader(IndexedReader):
         regions, end = self._regions
         if not end:
             return None
-        # the previous frame's block again where nothing but this reader holds it any more (the
-        # caller dropped that snapshot and every view of its arrays: each view refers to the block):
+        # the previous frame's block again where no array of that frame is left (the caller dropped
+        # that snapshot and every view of its arrays: each refers to the frame's ``top``, see _Arena):
         # a block above glibc's mmap threshold (at most 32 MB, from about 3.5 * 10^5 particles; 1 MiB
         # under the command line, see neqdiag._alloc) is otherwise mapped afresh for every frame, and
         # faulting in and zeroing its pages costs up to a third of the frame's read
