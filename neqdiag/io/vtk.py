@@ -13,7 +13,9 @@ package is not a dependency (it is used in the tests, to write files).
 VTK files carry no box and no units: the box comes from the ``box`` option
 (SI metres), else from the ``<name>_boundingBox_<step>.vtr`` file LIGGGHTS
 writes beside each ``<name>_<step>.vtp``, else, with a warning, from the
-particles' bounding box; values are in the ``units`` style (default SI).
+particles' bounding box; values are in the ``units`` style (default SI). Nor
+do they carry a timestep: a LIGGGHTS ``<name>_<step>.vtp`` with its bounding-box
+file beside it gets the step in its name; other files none (-1).
 """
 
 import base64
@@ -196,17 +198,36 @@ def read_vtp(path):
     return np.concatenate(points), {k: np.concatenate(v) for k, v in data.items()}, f.time, dtypes
 
 
+def _liggghts_vtr(path):
+    """(the ``<name>_boundingBox_<step>.vtr`` LIGGGHTS writes beside ``<name>_<step>.vtp``, step), or None
+    when there is no such file."""
+    m = re.match(r"^(.*)_(\d+)\.vtp$", os.path.basename(path))
+    if m is None:
+        return None
+    vtr = os.path.join(os.path.dirname(path), f"{m.group(1)}_boundingBox_{m.group(2)}.vtr")
+    return (vtr, int(m.group(2))) if os.path.exists(vtr) else None
+
+
+def liggghts_step(path):
+    """The timestep in a LIGGGHTS ``<name>_<step>.vtp`` name, or None.
+
+    Only where its bounding-box file lies beside it: that marks the number
+    as LIGGGHTS's step (``dump custom/vtk`` puts the step in the name), not
+    a file counter such as MFiX's ``PART_00001.vtp``.
+    """
+    found = _liggghts_vtr(path)
+    return None if found is None else found[1]
+
+
 def liggghts_box(path):
     """Box (3, 2) from the ``<name>_boundingBox_<step>.vtr`` LIGGGHTS writes beside ``<name>_<step>.vtp``.
 
     None when there is no such file.
     """
-    m = re.match(r"^(.*)_(\d+)\.vtp$", os.path.basename(path))
-    if m is None:
+    found = _liggghts_vtr(path)
+    if found is None:
         return None
-    vtr = os.path.join(os.path.dirname(path), f"{m.group(1)}_boundingBox_{m.group(2)}.vtr")
-    if not os.path.exists(vtr):
-        return None
+    vtr = found[0]
     f = _VtkFile(vtr)
     arrays = f.root.findall("RectilinearGrid/Piece/Coordinates/DataArray")
     if len(arrays) != 3:
@@ -265,10 +286,16 @@ class VtpReader(IndexedReader):
             return b"<VTKFile" in fh.read(1024)
 
     def index(self):
-        return [FrameInfo(self.path, 0, 0, 1, -1, -1, float("nan"))]
+        return [FrameInfo(self.path, 0, 0, 1, self._step(), -1, float("nan"))]
 
     def first_timestep(self):
-        return None
+        step = self._step()
+        return None if step < 0 else step
+
+    def _step(self):
+        """The LIGGGHTS timestep in the file name (:func:`liggghts_step`), else -1 (not known)."""
+        step = liggghts_step(self.path)
+        return -1 if step is None else step
 
     def time_of(self, info):
         if self.time is not None:
@@ -329,8 +356,8 @@ class VtpReader(IndexedReader):
         ids = col["id"].astype(np.int64) if "id" in col else None
         try:
             return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
-                            time=time, masses=None if m is None else m * u.mass, ids=ids, units=u.name,
-                            source=f"{self.path}, frame {frame}", attrs=attrs)
+                            time=time, timestep=self._step(), masses=None if m is None else m * u.mass,
+                            ids=ids, units=u.name, source=f"{self.path}, frame {frame}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {frame}", ""), path=self.path,
                              frame=frame) from None
@@ -346,7 +373,7 @@ class VtpReader(IndexedReader):
             box = box * self.units.length
         time = self.time if self.time is not None else t_comment * self.units.time
         return Snapshot(positions=np.empty((0, 3)), velocities=np.empty((0, 3)), diameters=np.empty(0), box=box,
-                        periodic=self.periodic, time=time, units=self.units.name,
+                        periodic=self.periodic, time=time, timestep=self._step(), units=self.units.name,
                         source=f"{self.path}, frame {frame}")
 
 

@@ -88,6 +88,16 @@ def test_liggghts_box_from_its_bounding_box_file(recwarn):
     ds, _ = analyze(sorted(glob.glob(LIGGGHTS_VTP)), cells=(4, 2, 8), restitution=0.9)
     text, _ = analyze(INSERT, cells=(4, 2, 8), restitution=0.9)  # same run, text dump
     np.testing.assert_array_equal(ds["count"].values, text["count"].values)
+    # the step in each name (LIGGGHTS's, as the bounding-box file beside it shows) is the frame's timestep
+    assert [f.timestep for f in frames] == [0, 4000, 8000, 12000, 16000, 20000]
+    np.testing.assert_array_equal(ds["timestep"].values, text["timestep"].values)
+
+
+def test_a_number_in_a_name_without_the_bounding_box_is_no_timestep():
+    """MFiX's PART_00001.vtp counts files: no timestep (-1) and no step to order by (natural name order)."""
+    with pytest.warns(UserWarning, match="carry no box"):
+        frames = list(iter_frames(sorted(glob.glob(os.path.join(DATA, "vtk", "mfix", "PART_*.vtp")))))
+    assert [f.timestep for f in frames] == [-1, -1, -1]
 
 
 VARIANTS = [
