@@ -219,6 +219,12 @@ def liggghts_step(path):
     return None if found is None else found[1]
 
 
+def _step_or_unknown(path):
+    """The LIGGGHTS timestep in the file name (:func:`liggghts_step`), else -1 (not known)."""
+    step = liggghts_step(path)
+    return -1 if step is None else step
+
+
 def liggghts_box(path):
     """Box (3, 2) from the ``<name>_boundingBox_<step>.vtr`` LIGGGHTS writes beside ``<name>_<step>.vtp``.
 
@@ -293,9 +299,7 @@ class VtpReader(IndexedReader):
         return None if step < 0 else step
 
     def _step(self):
-        """The LIGGGHTS timestep in the file name (:func:`liggghts_step`), else -1 (not known)."""
-        step = liggghts_step(self.path)
-        return -1 if step is None else step
+        return _step_or_unknown(self.path)
 
     def time_of(self, info):
         if self.time is not None:
@@ -420,10 +424,11 @@ class PvdReader(IndexedReader):
             return b"Collection" in fh.read(2048)
 
     def index(self):
-        return [FrameInfo(f, k, 0, 1, -1, -1, t) for k, (f, t) in enumerate(self.entries)]
+        return [FrameInfo(f, k, 0, 1, _step_or_unknown(f), -1, t) for k, (f, t) in enumerate(self.entries)]
 
     def first_timestep(self):
-        return None
+        step = _step_or_unknown(self.entries[0][0])
+        return None if step < 0 else step
 
     def read(self, frames=None):
         for info in self.index() if frames is None else frames:

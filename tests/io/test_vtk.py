@@ -6,6 +6,7 @@ import os
 import shutil
 
 import numpy as np
+import xarray as xr
 import pytest
 
 from neqdiag.cli import main
@@ -175,3 +176,37 @@ def test_time_from_mfix_xml_comment(tmp_path):
                   if data.startswith(b"<?xml") else b"<!-- Time =   0.300000E-01 sec. -->\n" + data)
     (s,) = list(iter_frames(str(p), box=BOX))
     assert s.time == pytest.approx(0.03)
+
+
+def test_pvd_of_liggghts_files_has_their_steps_and_resumes(tmp_path, killed_run):
+    """A .pvd listing LIGGGHTS's insert_<step>.vtp: the index and the frames carry the steps of the names, and
+    a run stopped after three frames resumes from the index (its timesteps agree with those written)."""
+    from neqdiag.io.vtk import PvdReader
+    from neqdiag.output import NetCDFFrameWriter
+
+    files = sorted(glob.glob(LIGGGHTS_VTP), key=lambda f: int(f.rsplit("_", 1)[1][:-4]))
+    pvd = tmp_path / "insert.pvd"
+    pvd.write_text('<VTKFile type="Collection"><Collection>' + "".join(
+        f'<DataSet timestep="{0.1 * k}" file="{f}"/>' for k, f in enumerate(files)) + "</Collection></VTKFile>")
+    steps = [0, 4000, 8000, 12000, 16000, 20000]
+    assert [info.timestep for info in PvdReader(str(pvd)).index()] == steps
+    assert [f.timestep for f in iter_frames(str(pvd))] == steps
+
+    class Stop:  # a progress display whose run is interrupted (Ctrl-C) after three frames
+        n = 3
+
+        def update(self):
+            self.n -= 1
+            if self.n == 0:
+                raise KeyboardInterrupt("killed")
+
+    kw = dict(cells=(4, 2, 8), restitution=0.9)
+    out = killed_run(tmp_path / "r.nc", lambda w: analyze(str(pvd), writer=w, progress=Stop(), **kw))
+    w = NetCDFFrameWriter(out, resume=True)
+    assert w.n_done == 3
+    analyze(str(pvd), writer=w, **kw)
+    w.close(success=True)
+    ref, _ = analyze(str(pvd), **kw)
+    with xr.open_dataset(out) as disk:
+        assert disk["timestep"].values.tolist() == steps
+        np.testing.assert_array_equal(disk["count"].values, ref["count"].values)
