@@ -1,10 +1,10 @@
 """The whole analysis: dumps -> cell fields -> criteria -> statistics -> files."""
 
 import glob
+import hashlib
 import json
 import os
 import warnings
-import zlib
 
 import numpy as np
 import xarray as xr
@@ -74,9 +74,9 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     ``below_noise_floor``. With ``bootstrap`` > 0 the per-replicate counts
     and histograms of :func:`neqdiag.uncertainty.bootstrap_frame` ride along
     in ``ds.attrs['_bootstrap']`` (removed by :func:`analyze_frames`); the
-    replicates of a frame are seeded by (seed, timestep), or by (seed, its file
-    name and frame number) where it has no timestep (``_bootstrap_seed``), so
-    serial, parallel and resumed runs draw the same ones.
+    replicates of a frame are seeded by (seed, its timestep and source: file and
+    frame number, see ``_bootstrap_seed``), so serial, parallel and resumed runs
+    draw the same ones.
     """
     opts = dict(restitution=restitution, criteria=criteria, method=method, width=width, weighting=weighting,
                 unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
@@ -85,18 +85,17 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
 
 
 def _bootstrap_seed(seed, snapshot):
-    """Entropy for a frame's bootstrap generator: (seed, timestep) where the frame has a timestep, else
-    (seed, 2^32 - 1, a CRC-32 of the frame's source without its folder: file name and frame number).
+    """Entropy for a frame's bootstrap generator: ``seed`` and a 128-bit BLAKE2 digest of the frame's
+    timestep and source (its file, as given, and its frame number there).
 
-    The same in serial, parallel and resumed runs. Frames without a timestep (VTK series, tables) must
-    not share one generator: identical draws for every frame would correlate their replicates, and
-    the intervals of p would not narrow with more frames as they should.
+    The same in serial, parallel and resumed runs of the same inputs. No two frames of a run share a
+    generator: identical draws in two frames would correlate their replicates, and the intervals of
+    p would not narrow with more frames as they should. The timestep alone repeats (files without
+    timesteps: -1; replicate runs, restarts; one file name in several folders), the source alone
+    repeats where a collection lists one file twice.
     """
-    step = int(snapshot.timestep)
-    if step >= 0:
-        return [int(seed), step & 0xFFFFFFFF]
-    name = os.path.basename(str(snapshot.source or ""))
-    return [int(seed), 0xFFFFFFFF, zlib.crc32(name.encode("utf-8", "surrogateescape"))]
+    key = f"{int(snapshot.timestep)}\n{snapshot.source or ''}".encode("utf-8", "surrogateescape")
+    return [int(seed), int.from_bytes(hashlib.blake2b(key, digest_size=16).digest(), "little")]
 
 
 def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weighting, unbiased, closure,

@@ -106,10 +106,11 @@ def test_parallel_bootstrap_equals_serial(tmp_path):
         assert serial["criteria"][c]["pdf"]["density_ci"] == par["criteria"][c]["pdf"]["density_ci"]
 
 
-def test_frames_without_a_timestep_draw_their_own_replicates():
-    """Frames without a timestep (VTK series, tables: timestep -1) are seeded by their source (file name and
-    frame number), not all alike: the same particles in two frames get different draws; the same frame
-    gets the same draws again; frames with a timestep are seeded by it as before, whatever their source."""
+def test_no_two_frames_of_a_run_share_their_draws():
+    """Each frame's replicates are seeded by its timestep and source (file and frame number), so the same
+    particles draw differently under another source or timestep: files without timesteps (VTK, tables:
+    -1), one file name in two folders, the same timestep in two files (replicate runs, restarts); and the
+    same frame draws the same again (serial, parallel and resumed runs agree)."""
     import copy
 
     from neqdiag.criteria import expand_criteria
@@ -124,8 +125,11 @@ def test_frames_without_a_timestep_draw_their_own_replicates():
         ds = analyze_frame(s, sc.grid, restitution=0.9, criteria=wanted, bootstrap=8, seed=3)
         return ds.attrs["_bootstrap"]["I_s"][2]  # the replicates' histograms (valid, solids, hist)
 
-    a = replicates(-1, "/runs/a/particles_100.vtp, frame 0")
-    assert not np.array_equal(a, replicates(-1, "/runs/a/particles_200.vtp, frame 0"))
-    assert not np.array_equal(a, replicates(-1, "/runs/a/series.pvd, frame 1"))
-    np.testing.assert_array_equal(a, replicates(-1, "/elsewhere/particles_100.vtp, frame 0"))  # folder: no
-    np.testing.assert_array_equal(replicates(500, "x.dump, frame 0"), replicates(500, "y.dump, frame 3"))
+    a = replicates(-1, "run/post/particles_100.vtp, frame 0")
+    others = [(-1, "run/post/particles_200.vtp, frame 0"), (-1, "run/post/particles_100.vtp, frame 1"),
+              (-1, "other/post/particles_100.vtp, frame 0"), (0, "run/post/particles_100.vtp, frame 0")]
+    for step, source in others:
+        assert not np.array_equal(a, replicates(step, source)), (step, source)
+    np.testing.assert_array_equal(a, replicates(-1, "run/post/particles_100.vtp, frame 0"))
+    b = replicates(4000, "rep1/dump.liggghts, frame 1")
+    assert not np.array_equal(b, replicates(4000, "rep2/dump.liggghts, frame 1"))

@@ -11,6 +11,7 @@ without parsing the frames it skips.
 
 import os
 import re
+import warnings
 
 from ..errors import NeqdiagError
 
@@ -125,17 +126,24 @@ def order_by_timestep(readers):
     """Order readers of one-frame-per-file dumps by the timestep of their first frame.
 
     Files whose first frame has no timestep keep a natural name order
-    (``PART_2`` before ``PART_10``).
+    (``PART_2`` before ``PART_10``); where only some have one, all are
+    ordered by name, with a warning (sorting those with a timestep first
+    would move the others to the end: a LIGGGHTS VTK series with one
+    bounding-box file missing, say).
     """
     if len(readers) < 2:
         return readers
-
-    def key(item):
-        k, r = item
-        step = r.first_timestep()
-        return (step if step is not None and step >= 0 else float("inf"), _natural_key(r.path), k)
-
-    return [r for _, r in sorted(enumerate(readers), key=key)]
+    steps = [r.first_timestep() for r in readers]
+    known = [s is not None and s >= 0 for s in steps]
+    if all(known):
+        order = sorted(range(len(readers)), key=lambda k: (steps[k], _natural_key(readers[k].path), k))
+    else:
+        if any(known):
+            missing = [readers[k].path for k in range(len(readers)) if not known[k]]
+            warnings.warn(f"{len(missing)} of {len(readers)} inputs have no timestep (the first: {missing[0]}): "
+                          "all are ordered by their names", stacklevel=3)
+        order = sorted(range(len(readers)), key=lambda k: (_natural_key(readers[k].path), k))
+    return [readers[k] for k in order]
 
 
 def selected(readers, frames=None, time_range=None):

@@ -210,3 +210,15 @@ def test_pvd_of_liggghts_files_has_their_steps_and_resumes(tmp_path, killed_run)
     with xr.open_dataset(out) as disk:
         assert disk["timestep"].values.tolist() == steps
         np.testing.assert_array_equal(disk["count"].values, ref["count"].values)
+
+
+def test_a_series_with_one_bounding_box_missing_keeps_its_name_order(tmp_path):
+    """One insert_boundingBox_<step>.vtr missing: that file has no timestep; the series is ordered by name
+    (not the others by step and that one last), with a warning that says so."""
+    for f in glob.glob(os.path.join(DATA, "liggghts", "post", "insert_*")):
+        if not f.endswith("insert_boundingBox_8000.vtr"):
+            shutil.copy(f, tmp_path)
+    with pytest.warns(UserWarning, match=r"1 of 6 inputs have no timestep \(the first: .*insert_8000.vtp\)"):
+        frames = list(iter_frames(glob.glob(str(tmp_path / "insert_*.vtp")), box=BOX))
+    assert [f.n_particles for f in frames] == [0, 60, 120, 180, 240, 300]
+    assert [f.timestep for f in frames] == [0, 4000, -1, 12000, 16000, 20000]
