@@ -167,6 +167,10 @@ def _frame_dataset(fields, crit, floors, theta_floor):
     return on_axes(variables, fields, attrs=fields.attrs)
 
 
+class _OtherCounts(ValueError):
+    """Counts of other criteria, threshold, cap or PDF bins: not added."""
+
+
 class _Numbers:
     """The additive statistics of one or more frames: per-criterion counts and PDFs, flag counts, cells
     below their noise floor, cells with solids. Sums of integers, so the frames' order and grouping do
@@ -212,7 +216,7 @@ class _Numbers:
     def merge(self, other):
         """Add the counts of ``other`` (see :meth:`adds`); returns its cells with solids."""
         if not self.adds(other):
-            raise ValueError("statistics of other criteria, threshold, cap or PDF bins")
+            raise _OtherCounts("statistics of other criteria, threshold, cap or PDF bins")
         for c, st in self.stats.items():
             st.merge(other.stats[c])
         if other.flags is not None:
@@ -248,7 +252,10 @@ class _Accumulator(_Numbers):
     def add(self, ds):
         """Add one frame: its counts as a worker made them (``ds.attrs['_numbers']``), else counted here."""
         part = ds.attrs.pop("_numbers", None)
-        solids = self.merge(part) if part is not None and self.adds(part) else self.count(ds)
+        try:
+            solids = self.count(ds) if part is None else self.merge(part)
+        except _OtherCounts:  # counted for other criteria, threshold or bins (merge checks before it adds)
+            solids = self.count(ds)
         self.frames += 1
         source = ds.attrs.pop("_source", "")
         if not solids:

@@ -292,14 +292,10 @@ class VtpReader(IndexedReader):
             return b"<VTKFile" in fh.read(1024)
 
     def index(self):
-        return [FrameInfo(self.path, 0, 0, 1, self._step(), -1, float("nan"))]
+        return [FrameInfo(self.path, 0, 0, 1, _step_or_unknown(self.path), -1, float("nan"))]
 
     def first_timestep(self):
-        step = self._step()
-        return None if step < 0 else step
-
-    def _step(self):
-        return _step_or_unknown(self.path)
+        return liggghts_step(self.path)
 
     def time_of(self, info):
         if self.time is not None:
@@ -360,7 +356,7 @@ class VtpReader(IndexedReader):
         ids = col["id"].astype(np.int64) if "id" in col else None
         try:
             return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
-                            time=time, timestep=self._step(), masses=None if m is None else m * u.mass,
+                            time=time, timestep=_step_or_unknown(self.path), masses=None if m is None else m * u.mass,
                             ids=ids, units=u.name, source=f"{self.path}, frame {frame}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {frame}", ""), path=self.path,
@@ -377,7 +373,7 @@ class VtpReader(IndexedReader):
             box = box * self.units.length
         time = self.time if self.time is not None else t_comment * self.units.time
         return Snapshot(positions=np.empty((0, 3)), velocities=np.empty((0, 3)), diameters=np.empty(0), box=box,
-                        periodic=self.periodic, time=time, timestep=self._step(), units=self.units.name,
+                        periodic=self.periodic, time=time, timestep=_step_or_unknown(self.path), units=self.units.name,
                         source=f"{self.path}, frame {frame}")
 
 
@@ -427,8 +423,7 @@ class PvdReader(IndexedReader):
         return [FrameInfo(f, k, 0, 1, _step_or_unknown(f), -1, t) for k, (f, t) in enumerate(self.entries)]
 
     def first_timestep(self):
-        step = _step_or_unknown(self.entries[0][0])
-        return None if step < 0 else step
+        return liggghts_step(self.entries[0][0])
 
     def read(self, frames=None):
         for info in self.index() if frames is None else frames:
