@@ -82,6 +82,9 @@ def _add_analyze(sub):
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes for frames/files (default 1: serial)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads parsing each frame of a text dump (default: the usable CPUs, at most 4, "
+                        "or NEQDIAG_THREADS; 1 in each worker with --workers or --scheduler)")
     p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=False,
                    help="serial runs: parse the next frame in a thread while this one's cells are analysed "
                         "(1.0-1.4x faster on two cores, ~10 %% more peak memory; default: off)")
@@ -120,6 +123,8 @@ def _run_analyze(args):
     inputs = expand_inputs(args.inputs)
     if args.workers < 1:
         raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
+    if args.threads is not None and args.threads < 1:
+        raise NeqdiagError(f"--threads must be at least 1, got {args.threads}")
     _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
     t0 = time.perf_counter()
     writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume,
@@ -132,7 +137,8 @@ def _run_analyze(args):
                              cap=args.cap, closure=args.closure, diameter=args.diameter,
                              closure_kwargs=_closure_kwargs(args),
                              bounds=args.bounds, writer=writer, progress=progress,
-                             workers=args.workers, scheduler=args.scheduler, format=args.format,
+                             workers=args.workers, scheduler=args.scheduler, threads=args.threads,
+                             format=args.format,
                              frames=args.frames, time_range=args.time_range,
                              reader_options=_reader_options(args), **_structure_options(args),
                              method=args.method, width=args.width, weighting=args.weighting,

@@ -34,6 +34,7 @@ from .io import _COMPRESSED as COMPRESSED
 from .io import (check_resumed, get_reader, grouped, iter_frames, open_dump, order_by_timestep, parse_frames,
                  parse_time_range, selected)
 from .io._stream import compression_of
+from .threads import limited
 
 __all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
 
@@ -204,17 +205,19 @@ def _streamed_tasks(path, entries, skip, workers):
         yield (path, pending[0].index, pending, None)
 
 
-def _run_task(task, *, format, reader_options, grid, opts, shared=None):
+def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=1):
     """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)].
 
     With ``shared`` (a directory in shared memory) the list comes back
-    packed by :func:`_pack` where that directory has room.
+    packed by :func:`_pack` where that directory has room. ``threads``: the
+    reader's threads per frame in this worker (:mod:`neqdiag.threads`; one by
+    default, the workers themselves share the cores).
     """
     from .pipeline import _check_box, analyze_frame, frame_numbers
     from .stats import CAP, THRESHOLD
 
     path, start, entries, count = task
-    with get_reader(path, format)(path, **reader_options) as reader:
+    with limited(threads), get_reader(path, format)(path, **reader_options) as reader:
         frames = iter(reader) if entries is None else reader.read(entries)
         if count is not None:
             frames = itertools.islice(frames, count)
@@ -439,7 +442,7 @@ def _file_tasks(paths, format, reader_options, workers, head):
 
 
 def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1, scheduler=None, frames=None,
-                     time_range=None, written=None, part=""):
+                     time_range=None, written=None, part="", threads=None):
     """A ``results`` callable for :func:`neqdiag.pipeline.analyze_frames`.
 
     ``frames`` and ``time_range`` select frames over all inputs together, as
@@ -447,6 +450,7 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
     frames already written), every input is indexed first and the workers
     take only the frames still to analyse; ``written`` (the timesteps in
     the file being resumed, ``part``) must be the first frames selected.
+    ``threads``: the reader's threads per frame in each worker (default 1).
     """
     from .pipeline import _grid_for
 
@@ -472,7 +476,7 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
 
         shared = _shared_dir() if scheduler is None else None
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
-                                opts=opts, shared=shared)
+                                opts=opts, shared=shared, threads=threads or 1)
         chunks = _map(run, tasks(), workers, scheduler)
         try:
             k = start

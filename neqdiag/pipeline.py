@@ -21,6 +21,7 @@ from .io import iter_frames, iter_resumed
 from .io.checks import cell_theta_floor, check_solid_fraction
 from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
+from .threads import limited
 from .uncertainty import CI_METHOD, bootstrap_frame, combine_replicates
 
 try:  # the statistics' count of cells below the noise floor in one pass (built where a compiler exists)
@@ -550,7 +551,7 @@ def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positio
 
 
 def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, frames=None,
-            time_range=None, reader_options=None, workers=1, scheduler=None, **kwargs):
+            time_range=None, reader_options=None, workers=1, scheduler=None, threads=None, **kwargs):
     """Analyse dump files: read, bin, evaluate criteria, pool statistics.
 
     ``inputs`` is a path, a glob or a list of them; frames are streamed in
@@ -560,9 +561,11 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     ('T0:T1' [s]) and ``reader_options`` (see :mod:`neqdiag.io`: box,
     columns, type_diameter, ...). ``workers`` > 1 spreads frames (or files) over
     processes; ``scheduler`` (an address, or a dask.distributed Client) runs
-    them on a dask cluster. Results are identical to the serial run. Other
-    keywords go to :func:`analyze_frames` (``read_ahead=True``: parse the
-    next frame in a thread, see there).
+    them on a dask cluster. Results are identical to the serial run.
+    ``threads``: the text reader's threads per frame (:mod:`neqdiag.threads`;
+    default: the process's setting, usable CPUs up to 4, in a serial run, and
+    1 in each worker). Other keywords go to :func:`analyze_frames`
+    (``read_ahead=True``: parse the next frame in a thread, see there).
     """
     paths = expand_inputs(inputs)
     opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
@@ -579,7 +582,7 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
                                              cells=cells, bounds=kwargs.get("bounds"),
                                              workers=workers, scheduler=scheduler, frames=frames,
                                              time_range=time_range, written=written,
-                                             part=writer.part if writer is not None else "")
+                                             part=writer.part if writer is not None else "", threads=threads)
     elif written:  # resumed: the frames written are checked against the inputs, not parsed again
         read_ahead = kwargs.pop("read_ahead", False)
 
@@ -590,8 +593,9 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
                                    skipped=skip - 1)
 
         kwargs["results"] = resumed
-    ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
-                                             **opts), cells=cells, restitution=restitution, **kwargs)
+    with limited(threads):
+        ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
+                                                 **opts), cells=cells, restitution=restitution, **kwargs)
     provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}
     if ds is not None:
         ds.attrs.update(provenance)

@@ -199,3 +199,11 @@ def parse_columns(buf, nrows, ncols, targets):
     if status:
         raise TableError(row, col, _REASONS[status])
     return consumed, bool(nonfinite), bad, stats, ext
+
+
+def skip_lines(buf, start, n):
+    """(offset just past the ``n``-th newline at or after ``buf[start]``, newlines passed): the C
+    counter (16 bytes a step); fewer than ``n`` found when the data end first."""
+    if not HAVE_FAST_PARSER:
+        raise RuntimeError("the C parser is not built")
+    return _fastparse.skip_lines(buf, start, n)

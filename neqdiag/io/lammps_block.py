@@ -8,11 +8,13 @@ fails too, to a line-by-line pass that says which line is wrong.
 
 import io
 import re
+import threading
 
 import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
-from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table, quiet
+from ..threads import get_threads
+from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table, quiet, skip_lines
 from .columns import VELOCITY
 from .precision import fmt_from_stats
 from .lammps_index import _BINARY
@@ -20,6 +22,7 @@ from .lammps_index import _BINARY
 _SAMPLE_LINES = 100  # nonzero tokens per velocity column sampled to detect the printed precision
 _FIRST_PEEK = 1 << 26  # bytes first looked at for a block; grown by half while the block goes on
 _PIECE = 1 << 20  # bytes of a mapped block parsed at a time (their pages are then handed back)
+_SPLIT_ROWS = 20000  # rows per thread at least (~1.8 MB of a 10-column dump) before a block is split
 
 
 def _columns3(table, idx):
@@ -52,6 +55,12 @@ def _column_sample(raw, j):
             out.append(fields[j])
             nonzero += _NONZERO.match(fields[j]) is not None
     return out
+
+
+def _merge_extremes(pairs):
+    """(min, max) over (min, max) pairs, None where a column has none."""
+    pairs = [p for p in pairs if p is not None]
+    return (min(p[0] for p in pairs), max(p[1] for p in pairs)) if pairs else None
 
 
 class Block:
@@ -94,22 +103,81 @@ class Block:
         self.fmts = self.quanta = self.extremes = None
         self.bad, self.nonfinite = {}, False
 
-    def parse(self, view, release=None):
+    def parse(self, view, release=None, threads=1):
         """Parse the block from ``view``; returns the bytes used (raises TableError).
 
         With ``release`` (a mapped file: ``release(stop, start)`` hands back the pages of
         bytes ``start:stop`` of ``view``), a large block is parsed in pieces of about _PIECE
         bytes and each piece's pages are handed back once parsed, so a frame's text is
-        never resident all at once (a 100k-particle block is 9 MB). The result is the
-        same as one pass: see :meth:`_parse_pieces`.
+        never resident all at once (a 100k-particle block is 9 MB). With ``threads`` > 1
+        a large block is cut into that many ranges of rows parsed at once (see
+        :meth:`_parse_split`). The result is the same as one pass: see :meth:`_parse_pieces`.
         """
-        if release is None or len(view) < 2 * _PIECE or self.n < 2 * _SAMPLE_LINES:
+        got = None
+        if threads > 1 and self.n >= threads * _SPLIT_ROWS:
+            got = self._parse_split(view, release, threads)
+        elif release is not None and len(view) >= 2 * _PIECE and self.n >= 2 * _SAMPLE_LINES:
+            got = self._parse_pieces(view, release)
+        else:
             return self._store(*parse_columns(view, self.n, len(self.targets), self.targets))
-        got = self._parse_pieces(view, release)
         if got is None:  # the pieces could differ from one pass (see _parse_pieces): one pass
             got = parse_columns(view, self.n, len(self.targets), self.targets)
-            release(got[0], 0)  # its pages too, also those the pieces had handed back and it read again
+            if release is not None:
+                release(got[0], 0)  # its pages too, also those the pieces had handed back and it read again
         return self._store(*got)
+
+    def _parse_split(self, view, release, threads):
+        """The block in ``threads`` ranges of rows, parsed at once (each in pieces with ``release``).
+
+        The rows where the ranges start are found by counting newlines (the C parser's
+        ``skip_lines``, ~15 GB/s); the first range is parsed in this thread, the others in
+        threads of their own, all without the GIL. Ranges combine as pieces do; a block whose
+        ranges could differ from one pass (the velocity format read anew in a range) or that
+        is broken or ends early is left to one pass (None), which then names what is wrong.
+        """
+        starts = [self.n * j // threads for j in range(threads)] + [self.n]
+        offsets, at = [0], 0
+        for j in range(1, threads):
+            at, found = skip_lines(view, at, starts[j] - starts[j - 1])
+            if found < starts[j] - starts[j - 1]:
+                return None
+            offsets.append(at)
+        out = [None] * threads
+
+        def work(j):
+            try:
+                out[j] = self._parse_pieces(view[offsets[j]:], release, starts[j], starts[j + 1] - starts[j],
+                                            offsets[j])
+            except TableError:
+                out[j] = None
+            except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
+                out[j] = exc
+
+        helpers = [threading.Thread(target=work, args=(j,), daemon=True) for j in range(1, threads)]
+        for t in helpers:
+            t.start()
+        work(0)
+        for t in helpers:
+            t.join()
+        for got in out:
+            if isinstance(got, BaseException):
+                raise got
+        return self._combine(out, offsets)
+
+    def _combine(self, parts, offsets):
+        """One pass's (used, nonfinite, bad, stats, extremes) from those of consecutive ranges; None if
+        a range failed, ends before the next starts, or read another velocity format than the first."""
+        if any(p is None for p in parts):
+            return None
+        first = parts[0][3]
+        for j, p in enumerate(parts[1:], 1):
+            if offsets[j - 1] + parts[j - 1][0] != offsets[j]:
+                return None
+            if any(fmt_from_stats(p[3][c]) != fmt_from_stats(first[c]) for c in self._vel_cols):
+                return None
+        bad = [next((b[c] for _, _, b, _, _ in parts if b[c] >= 0), -1) for c in range(len(self.targets))]
+        ext = [_merge_extremes([p[4][c] for p in parts]) for c in range(len(self.targets))]
+        return (offsets[-1] + parts[-1][0], any(p[1] for p in parts), tuple(bad), first, tuple(ext))
 
     def _store(self, used, nonfinite, bad, stats, ext):
         self.nonfinite = nonfinite
@@ -126,38 +194,45 @@ class Block:
                 (t[0], t[1] + row * t[2], t[2], t[3], t[4], t[5] + row * t[6] if t[4] is not None else t[5], t[6],
                  None if t[7] is None else t[7][row:], t[8]) for t in self.targets]
 
-    def _parse_pieces(self, view, release):
-        """:func:`parse_columns` of the block in pieces of rows, combined as one pass gives them.
+    def _parse_pieces(self, view, release, row0=0, nrows=None, base=0):
+        """:func:`parse_columns` of rows ``row0 .. row0 + nrows`` (default: to the end) from ``view``
+        (which starts with row ``row0``, at byte ``base`` of the block) in pieces of rows, combined as
+        one pass gives them; one piece without ``release``. Rows and bytes returned count from the
+        block's start and from ``view``'s.
 
         Positions, ids, the integer checks (first bad row), the non-finite flag and the
         extremes combine exactly. The velocity quanta depend on the printed format the
         parser reads from a column's first 100 nonzero values: the pieces give the quanta
-        of one pass when the first piece holds those 100 values (its format is the
+        of one pass when the block's first piece holds those 100 values (its format is the
         block's) and every later piece reads the same format. Otherwise None: the caller
         parses the block again in one pass.
         """
         ncols = len(self.targets)
-        head = bytes(view[:4096])  # the view runs on past the block (to the end of a mapped file)
-        rows = max(_SAMPLE_LINES, _PIECE // (head.find(b"\n") + 1 or len(head)))  # rows of the first line's width
+        nrows = self.n - row0 if nrows is None else nrows
+        if release is None:
+            rows = nrows
+        else:
+            head = bytes(view[:4096])  # the view runs on past the block (to the end of a mapped file)
+            rows = max(_SAMPLE_LINES, _PIECE // (head.find(b"\n") + 1 or len(head)))  # rows of the first line's width
         used = row = 0
         nonfinite, bad, ext, stats = False, [-1] * ncols, [None] * ncols, None
-        while row < self.n:
-            k = min(rows, self.n - row)
+        while row < nrows:
+            k = min(rows, nrows - row)
             try:
-                c, nf, b, st, ex = parse_columns(view[used:], k, ncols, self._targets_from(row))
+                c, nf, b, st, ex = parse_columns(view[used:], k, ncols, self._targets_from(row0 + row))
             except TableError as exc:
-                raise TableError(exc.row + row, exc.col, exc.reason) from None
+                raise TableError(exc.row + row0 + row, exc.col, exc.reason) from None
             if stats is None:
                 stats = st
-                if not self._sampled_in(k):
+                if row0 == 0 and not self._sampled_in(k):
                     return None
             elif any(fmt_from_stats(st[j]) != fmt_from_stats(stats[j]) for j in self._vel_cols):
                 return None
             nonfinite |= nf
-            bad = [b0 if b0 >= 0 else (b1 + row if b1 >= 0 else -1) for b0, b1 in zip(bad, b)]
-            ext = [e1 if e0 is None else (min(e0[0], e1[0]), max(e0[1], e1[1])) if e1 is not None else e0
-                   for e0, e1 in zip(ext, ex)]
-            release(used + c, used)
+            bad = [b0 if b0 >= 0 else (b1 + row0 + row if b1 >= 0 else -1) for b0, b1 in zip(bad, b)]
+            ext = [_merge_extremes([e0, e1]) for e0, e1 in zip(ext, ex)]
+            if release is not None:
+                release(base + used + c, base + used)
             used, row = used + c, row + k
             rows = max(_SAMPLE_LINES, int(_PIECE * row / used))  # rows of the mean width so far
         return used, nonfinite, tuple(bad), stats, tuple(ext)
@@ -200,7 +275,7 @@ def _parse_in_place(stream, n, ncols, plan):
         if block is None:
             block = Block(n, *plan)
         try:
-            used = block.parse(view, stream.release_ahead if stream.mapped else None)
+            used = block.parse(view, stream.release_ahead if stream.mapped else None, threads=get_threads())
         except TableError as exc:
             view.release()
             if exc.reason == "the data end early" and not at_end:
@@ -248,8 +323,9 @@ def _parse_block(p, raw, ncols, use, k, start, n=None):
         with quiet():
             data = np.loadtxt(io.BytesIO(raw), dtype=np.float64, comments=None, quotechar=None,
                               usecols=use, ndmin=2)
-        # usecols accepts lines with extra fields: the number of fields must match too
-        if width == ncols and len(raw.split()) == len(data) * ncols:
+        # usecols accepts lines with extra fields: the number of fields must match too; loadtxt skips
+        # blank lines, which a dump's block never holds: the rows must be the lines read
+        if width == ncols and len(raw.split()) == len(data) * ncols and (n is None or len(data) == n):
             return data, list(range(len(use)))
     except ValueError:
         pass

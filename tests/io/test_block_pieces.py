@@ -234,3 +234,156 @@ def test_pieces_combine_as_parse_columns_in_one_call():
     assert got[4][cols.index("x")][0] == -0.25 and got[4][cols.index("y")][1] == 7.0
     for a, b in ((blk.pos, ref.pos), (blk.vel, ref.vel), (blk._q, ref._q), (blk.ints["id"], ref.ints["id"])):
         assert a.tobytes() == b.tobytes()
+
+
+# ---- a block split into ranges of rows parsed by several threads (Block._parse_split) ----------------
+
+@pytest.fixture
+def split(monkeypatch):
+    """``split(threads)``: blocks of this module's size are cut into ``threads`` ranges (the real
+    minimum is 20000 rows per thread); records per block whether the ranges stood (not None)."""
+    from neqdiag import threads as th
+
+    outcome = []
+    real = lammps_block.Block._combine
+
+    def spy(self, parts, offsets):
+        got = real(self, parts, offsets)
+        outcome.append(got is not None)
+        return got
+
+    monkeypatch.setattr(lammps_block.Block, "_combine", spy)
+    monkeypatch.setattr(lammps_block, "_SPLIT_ROWS", 200)
+
+    def use(n):
+        th.set_threads(n)
+        return outcome
+
+    yield use
+    th.set_threads(None)
+
+
+def _one_pass(path, monkeypatch):
+    from neqdiag import threads as th
+
+    n, piece = th.get_threads(), lammps_block._PIECE
+    th.set_threads(1)
+    monkeypatch.setattr(lammps_block, "_PIECE", 1 << 40)
+    try:
+        return _read(path)
+    finally:
+        th.set_threads(n)
+        monkeypatch.setattr(lammps_block, "_PIECE", piece)
+
+
+@pytest.mark.parametrize("threads", [2, 3, 4])
+@pytest.mark.parametrize("piece", [4096, 1 << 40])
+@pytest.mark.parametrize("fmt", ["%.9g", "%g", "%.6f"])
+def test_ranges_in_threads_equal_one_pass(tmp_path, monkeypatch, split, threads, piece, fmt, same_snapshots):
+    """Every value, quantum, id and check of a block parsed in 2-4 ranges at once (each range in pieces
+    of 4 kB, or whole) is that of one pass in one thread."""
+    p = tmp_path / "a.dump"
+    _write(p, _rows(fmt))
+    outcome = split(threads)
+    monkeypatch.setattr(lammps_block, "_PIECE", piece)
+    got = _read(p)
+    assert outcome == [True, True]  # both blocks were split, and their ranges stood
+    one = _one_pass(p, monkeypatch)
+    same_snapshots(got, one)
+    assert got[0].attrs["velocity_quantum"].tobytes() == one[0].attrs["velocity_quantum"].tobytes()
+
+
+def test_ranges_when_the_first_lacks_100_nonzero_velocities(tmp_path, monkeypatch, split, same_snapshots):
+    """The first range's particles at rest: the format comes from rows another range holds, so the block
+    is parsed again in one pass; same values."""
+    p = tmp_path / "rest.dump"
+    _write(p, _rows(rest=N // 2 + 10))
+    outcome = split(2)
+    got = _read(p)
+    assert outcome == [False, False]  # the first range gave None
+    same_snapshots(got, _one_pass(p, monkeypatch))
+
+
+def test_a_later_range_printed_otherwise_is_parsed_in_one_pass(tmp_path, monkeypatch, split, same_snapshots):
+    """The second half printed %.4f: its range reads its own format, one pass the block's (%.9g)."""
+    p = tmp_path / "mixed.dump"
+    _write(p, _rows(fmt_from=N // 2))
+    outcome = split(2)
+    got = _read(p)
+    assert outcome == [False, False]
+    same_snapshots(got, _one_pass(p, monkeypatch))
+    assert got[0].attrs["printed_precision"]["vx"] == "%.9g"
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+@pytest.mark.parametrize("row, bad", [(2500, "3.5 1"), (2999, "7 nan"), (1800, "7 1 0.5 0.5"), (1500, "")])
+def test_errors_in_a_later_range_name_the_same_line(tmp_path, monkeypatch, split, threads, row, bad):
+    """A non-integer id, a NaN position, a short line and an empty line in a later range: the messages
+    (line numbers included) are those of one pass."""
+    rows = _rows()
+    fields = rows[row].split()
+    repl = bad.split()
+    rows[row] = " ".join(repl + fields[len(repl):]) + "\n" if 0 < len(repl) < 4 else " ".join(repl) + "\n"
+    p = tmp_path / "bad.dump"
+    _write(p, rows, frames=1)
+    split(threads)
+    got = _error(p)
+    from neqdiag import threads as th
+
+    th.set_threads(1)
+    assert got == _error(p)
+    assert f"line {row + 10}" in got
+
+
+def test_a_block_cut_short_in_its_last_range(tmp_path, split):
+    """NUMBER OF ATOMS larger than the lines there (the file ends in the last range): the frame is the
+    truncated last frame of the file, as in one pass."""
+    rows = _rows()
+    p = tmp_path / "cut.dump"
+    _write(p, rows, frames=2)
+    with open(p, "rb+") as fh:
+        fh.truncate(os.path.getsize(p) - 40 * 70)  # the second frame loses its last ~40 rows
+    split(2)
+    with pytest.warns(UserWarning, match="frame 1 is truncated"):
+        got = list(iter_frames(str(p)))
+    assert len(got) == 1 and len(got[0].positions) == N
+
+
+def test_ranges_combine_as_parse_columns_in_one_call():
+    """_parse_split against one parse_columns call: the first bad row of an int column in a later range
+    (counted from the block's start), the non-finite flag, the extremes, the bytes used (the view runs
+    on into a next frame) and every stored array."""
+    rows = _rows()
+    rows[2222] = "2223 1 0.5 0.5 0.5 inf 0.2 0.3 0.001\n"
+    rows[2600] = "2601.5 1 0.5 0.5 0.5 0.1 0.2 0.3 0.001\n"
+    rows[1500] = "1501 1 -0.25 7 0.5 0.1 0.2 0.3 0.001\n"
+    buf = "".join(rows).encode()
+    cols = COLS.split()
+    plan = (cols, *needed_columns(cols, need_velocity=True))
+    ref = lammps_block.Block(N, *plan)
+    want = parse_columns(buf, N, len(cols), ref.targets)
+    for threads in (2, 3, 5):
+        blk = lammps_block.Block(N, *plan)
+        got = blk._parse_split(memoryview(buf + b"1 1 0.5 0.5 0.5 0 0 0 0.001\n" * 500), None, threads)
+        assert got == want
+        assert got[2][cols.index("id")] == 2600 and got[1] is True and got[0] == len(buf)
+        assert got[4][cols.index("x")][0] == -0.25 and got[4][cols.index("y")][1] == 7.0
+        for a, b in ((blk.pos, ref.pos), (blk.vel, ref.vel), (blk._q, ref._q), (blk.ints["id"], ref.ints["id"])):
+            assert a.tobytes() == b.tobytes()
+
+
+def test_an_error_in_a_helper_thread_reaches_the_caller(monkeypatch):
+    """Anything but a parse error (here a MemoryError) in another range's thread is raised by the parse."""
+    buf = "".join(_rows()).encode()
+    cols = COLS.split()
+    blk = lammps_block.Block(N, cols, *needed_columns(cols, need_velocity=True))
+    real = lammps_block.parse_columns
+
+    def failing(view, nrows, ncols, targets):
+        if targets[2][1] != 0:  # x's offset: a range after the first
+            raise MemoryError("no room")
+        return real(view, nrows, ncols, targets)
+
+    monkeypatch.setattr(lammps_block, "parse_columns", failing)
+    with pytest.raises(MemoryError, match="no room"):
+        blk._parse_split(memoryview(buf), None, 2)
