@@ -235,13 +235,30 @@ def _sums_numpy(layers, snapshot, weight, volumes, ncell, *, at_particles):
                 t_k += np.bincount(cell, share * _take(weight, pidx) * dev * dev, ncell)
         u.append(u_k)
         t.append(t_k)
-    return count, vol_sum, d_sum, w1, w2, u, t
+    return count, vol_sum, d_sum, w1, w2, u, t, *_identical(layers, snapshot.velocities, ncell)
+
+
+def _identical(layers, vel, ncell):
+    """(ref, same): per cell the velocity of one of its particles, and whether every particle the
+    layers put in the cell has that very velocity vector.
+
+    In such a cell theta is 0 and u that velocity exactly; the mean's rounding (sum v / N need
+    not be v) would otherwise leave theta ~ (1e-17 |v|)^2 and hide the cell from ``zero_theta``.
+    Which particle gives ``ref`` does not matter: any of them decides the test alike.
+    """
+    ref = np.full((ncell, 3), np.nan)
+    for cell, _, pidx in layers:
+        ref[cell] = _take(vel, pidx)  # a repeated cell keeps one of its particles' velocities
+    differs = np.zeros(ncell)
+    for cell, _, pidx in layers:
+        differs += np.bincount(cell, np.any(_take(vel, pidx) != ref[cell], axis=1), ncell)
+    return ref, differs == 0
 
 
 _FIELDS = ("count", "n_eff", "eps_s", "n", "d_p", "u_x", "theta_x", "u_y", "theta_y", "u_z", "theta_z", "theta")
 
 
-def _finish(count, vol_sum, d_sum, w1, w2, u, t, cell_volume, *, unbiased):
+def _finish(count, vol_sum, d_sum, w1, w2, u, t, ref, same, cell_volume, *, unbiased):
     """The cell fields (:data:`_FIELDS`) from the sums of :func:`_sums_numpy`."""
     with np.errstate(invalid="ignore", divide="ignore"):
         inv_count = np.where(count > 0, 1.0 / count, np.nan)
@@ -256,9 +273,10 @@ def _finish(count, vol_sum, d_sum, w1, w2, u, t, cell_volume, *, unbiased):
             "d_p": d_sum * inv_count,
         }
     single = (w1 > 0) & ~(dof > 0)  # one particle: theta = 0 (seed)
+    same = same & (w1 > 0)  # particles all with one velocity: u is it, theta 0, exactly
     for k, name in enumerate(AXES):
-        fields[f"u_{name}"] = u[k]
-        fields[f"theta_{name}"] = np.where(single, 0.0, t[k] * inv_dof)
+        fields[f"u_{name}"] = np.where(same, ref[:, k], u[k])
+        fields[f"theta_{name}"] = np.where(single | same, 0.0, t[k] * inv_dof)
     fields["theta"] = (fields["theta_x"] + fields["theta_y"] + fields["theta_z"]) / 3.0
     return fields
 

@@ -40,6 +40,7 @@ __all__ = [
 ]
 
 CRITERIA = ("I_s", "I_s_T", "I_s_vel", "I_s_e", "Kn_frac", "Kn_gran", "Kn_vel")
+THETA_CRITERIA = ("I_s", "I_s_T", "I_s_vel", "I_s_e", "Kn_gran")  # infinite where theta = 0 (zero_theta)
 _SQRT2_6 = 6.0 * np.sqrt(2.0)
 
 
@@ -455,11 +456,16 @@ def _cells_numpy(wanted, var, g0, eps_max, grads, bad_stencil, low_order, floor,
             noise = 2.0 * np.sqrt(3.0 * np.where(several, theta, np.nan) / np.where(solids, count, np.nan))
             _flag(flags, several & (speed < noise), "speed_within_noise")
 
-    # empty cells NaN; seed: one particle -> infinite criteria
+    # empty cells NaN; seed: one particle -> infinite criteria; and theta = 0 in a cell of several
+    # (one velocity: a rigid or frozen group) -> infinite criteria of theta (the seed's rule for
+    # theta = 0; I_s_e's limit would be 0, counting a cell without thermal motion as valid)
     fill = np.where(single, np.inf, np.nan)
+    still = several & (theta == 0)
     for c in CRITERIA:
         if c in out:
             out[c] = np.where(several, out[c], fill)
+            if c in THETA_CRITERIA:
+                out[c] = np.where(still, np.inf, out[c])
     return out, flags
 
 
@@ -545,8 +551,10 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
         The requested criteria [-], plus ``g0``, ``D`` (when an I_s part is
         requested) and ``flags`` (bit mask, see :data:`neqdiag.flags.FLAGS`).
         Empty cells are NaN and flagged ``empty``; one-particle cells are +inf
-        and flagged ``single_particle``; every other undefined value is NaN
-        or inf with a flag saying why. No value is negative.
+        and flagged ``single_particle``; cells of several particles with theta
+        = 0 (one velocity) have +inf for the criteria of theta
+        (:data:`THETA_CRITERIA`) and are flagged ``zero_theta``; every other
+        undefined value is NaN or inf with a flag saying why. No value is negative.
     """
     if not 0.0 <= float(restitution) <= 1.0:
         raise NeqdiagError(f"restitution must lie in [0, 1], got {restitution}")

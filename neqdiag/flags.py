@@ -17,7 +17,7 @@ FLAGS = {
     "nonpositive_denominator": (8, "entropy denominator D <= 0: I_s undefined"),
     "zero_velocity": (16, "|u_s| = 0: Kn_vel infinite (not Galilean invariant)"),
     "no_gradient_stencil": (32, "a required gradient has no usable finite-difference stencil"),
-    "zero_theta": (64, "two or more particles with identical velocities: theta = 0"),
+    "zero_theta": (64, "two or more particles with identical velocities: theta = 0, criteria of theta infinite"),
     "low_order_gradient": (128, "a gradient fell back to a first-order one-sided stencil"),
     "theta_unresolved": (256, "theta not resolved by the printed/stored velocity precision "
                               "(rounding supplies > 10 % of it)"),

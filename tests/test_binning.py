@@ -93,3 +93,69 @@ def test_mass_and_momentum_of_centre_mapping_conserved():
     assert float((ds["eps_s"] * g.cell_volume).sum()) == pytest.approx(s.volumes.sum(), rel=1e-12)
     mom = (ds["count"] * ds["u_x"]).fillna(0).sum()
     assert float(mom) == pytest.approx(vel[:, 0].sum(), rel=1e-10, abs=1e-12)
+
+
+def _one_velocity_per_cell(seed, cells=60, per=(2, 30)):
+    """``cells`` cells along x, each holding 2-29 particles that all move with one random velocity
+    (values like 0.1 that no double holds exactly, so the mean sum(v) / N is often not v itself: in
+    about 40 % of such cells its rounding left theta ~ (1e-17 |v|)^2 instead of 0)."""
+    rng = np.random.default_rng(seed)
+    pos, vel, want = [], [], []
+    for c in range(cells):
+        k = int(rng.integers(*per))
+        v = np.round(rng.uniform(-2, 2, 3), 3)
+        pos.append(np.column_stack([(c + 0.1 + 0.8 * rng.random(k)) / cells, rng.random(k), rng.random(k)]))
+        vel.append(np.tile(v, (k, 1)))
+        want.append(v)
+    return np.vstack(pos), np.vstack(vel), np.array(want)
+
+
+@pytest.mark.parametrize("fast", [True, False])
+@pytest.mark.parametrize("weighting", ["number", "mass"])
+def test_particles_with_one_velocity_have_theta_zero_exactly(monkeypatch, fast, weighting):
+    """Every particle of a cell with the same velocity vector: theta = 0 and u = that velocity, exactly
+    (then flagged zero_theta), in the C kernel and the numpy path, number or mass weighted."""
+    from neqdiag import binning
+
+    if not fast:
+        monkeypatch.setattr(binning, "_c_centre_fields", None)
+    pos, vel, want = _one_velocity_per_cell(1)
+    masses = np.random.default_rng(2).uniform(1, 3, len(pos))
+    snap = nd.Snapshot(positions=pos, velocities=vel, diameters=1e-3, masses=masses, box=((0, 1),) * 3)
+    ds = nd.bin_particles(snap, Grid(((0, 1),) * 3, (len(want), 1, 1)), weighting=weighting)
+    assert np.all(ds["theta"].values == 0.0)
+    for k, a in enumerate("xyz"):
+        assert np.array_equal(ds[f"u_{a}"].values.ravel(), want[:, k])
+        assert np.all(ds[f"theta_{a}"].values == 0.0)
+    crit = nd.compute_criteria(ds, restitution=0.9)
+    assert np.all(crit["flags"].values & nd.FLAGS["zero_theta"][0])
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_one_particle_a_hair_off_is_not_one_velocity(monkeypatch, fast):
+    """One particle of a cell one unit in the last place faster: theta > 0 (no zero_theta), the
+    other cells unchanged."""
+    from neqdiag import binning
+
+    if not fast:
+        monkeypatch.setattr(binning, "_c_centre_fields", None)
+    pos, vel, want = _one_velocity_per_cell(3, cells=8)
+    vel[5, 2] = np.nextafter(vel[5, 2], np.inf)  # particle 5 lies in the first cell (>= 2 per cell)
+    snap = nd.Snapshot(positions=pos, velocities=vel, diameters=1e-3, box=((0, 1),) * 3)
+    ds = nd.bin_particles(snap, Grid(((0, 1),) * 3, (8, 1, 1)))
+    theta = ds["theta"].values.ravel()
+    assert theta[0] > 0 and np.all(theta[1:] == 0)
+
+
+@pytest.mark.parametrize("method", ["volume", "gaussian"])
+def test_one_velocity_in_the_other_mappings(method):
+    """Volume and Gaussian mappings: a scene moving as one rigid body (every particle one velocity)
+    has theta = 0 in every cell and u that velocity."""
+    rng = np.random.default_rng(4)
+    pos = rng.random((3000, 3))
+    v = np.array([0.1, -0.7, 0.3])
+    snap = nd.Snapshot(positions=pos, velocities=np.tile(v, (3000, 1)), diameters=0.02, box=((0, 1),) * 3)
+    ds = nd.bin_particles(snap, Grid(((0, 1),) * 3, (5, 5, 5)), method=method)
+    assert np.all(ds["theta"].values == 0.0)
+    for k, a in enumerate("xyz"):
+        assert np.all(ds[f"u_{a}"].values == v[k])

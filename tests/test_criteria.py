@@ -210,6 +210,8 @@ def _reference_criteria(ds, restitution, criteria):
         flags[solids & (count >= 2) & (speed < noise)] |= bit["speed_within_noise"]
     for c in nd.CRITERIA:
         out[c] = np.where(single, np.inf, np.where(solids, out[c], np.nan))
+    for c in ("I_s", "I_s_T", "I_s_vel", "I_s_e", "Kn_gran"):  # theta = 0 in a cell of several: infinite
+        out[c] = np.where((count >= 2) & (theta == 0), np.inf, out[c])
     return out, flags
 
 
@@ -258,3 +260,27 @@ def test_compute_criteria_matches_reference_bit_for_bit(block, monkeypatch):
                 nan = np.isnan(v)
                 assert np.array_equal(np.isnan(got), nan), (name, shape, periodic)
                 assert np.array_equal(got[~nan].view(np.uint64), v[~nan].view(np.uint64)), (name, shape, periodic)
+
+
+def test_theta_zero_in_a_cell_of_several_gives_infinite_criteria_of_theta():
+    """A cell whose particles all move with one velocity (theta = 0, flagged zero_theta): the criteria
+    that involve theta are +inf, as for one particle (seed: theta = 0 -> infinite), so the cell is
+    capped, not valid (I_s_e's limit 2 * 1.45 (1 - e^2)^2 / inf = 0 would call it valid); Kn_frac and
+    Kn_vel, which do not involve theta, keep their values."""
+    rng = np.random.default_rng(5)
+    pos = np.column_stack([rng.random(400), rng.random(400), rng.random(400)])
+    vel = rng.normal(size=(400, 3)) * 0.1
+    grid = Grid(((0, 1),) * 3, (4, 1, 1))
+    still = pos[:, 0] < 0.25  # the first cell moves as one
+    vel[still] = [0.1, 0.2, 0.3]
+    ds = nd.bin_particles(nd.Snapshot(positions=pos, velocities=vel, diameters=0.02, box=((0, 1),) * 3), grid)
+    res = nd.compute_criteria(ds, restitution=0.9, criteria=list(nd.CRITERIA))
+    assert res["flags"].values[0, 0, 0] & nd.FLAGS["zero_theta"][0]
+    for c in ("I_s", "I_s_T", "I_s_vel", "I_s_e", "Kn_gran"):
+        assert res[c].values[0, 0, 0] == np.inf, c
+        assert np.all(np.isfinite(res[c].values[1:])), c
+    for c in ("Kn_frac", "Kn_vel"):
+        assert np.isfinite(res[c].values[0, 0, 0]) and res[c].values[0, 0, 0] > 0, c
+    st = nd.CriterionStats()
+    st.add(res["I_s_e"].values, ds["count"].values > 0)
+    assert st.counts["capped"] >= 1 and st.counts["valid"] <= 3

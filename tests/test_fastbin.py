@@ -186,3 +186,25 @@ def test_kernel_refuses_a_grid_whose_cell_count_overflows():
     with pytest.raises(OverflowError, match="grid too large"):
         _fastbin.centre_fields(pos, vel, d, d, None, (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (2**31, 2**31, 2**31),
                                (True, True, True), 1e-9, 1.0, False, np.zeros(12))
+
+
+@pytest.mark.parametrize("weighted", [False, True])
+def test_cells_of_one_velocity_bit_identical(monkeypatch, weighted):
+    """Cells whose particles all share a velocity (u set to it, theta to 0) beside cells where one
+    particle differs in the last place, and ordinary cells: the kernel equals numpy bit for bit."""
+    rng = np.random.default_rng(7)
+    n = 4000
+    pos = rng.random((n, 3)) * (BOX[:, 1] - BOX[:, 0]) + BOX[:, 0]
+    vel = rng.normal(size=(n, 3))
+    grid = Grid(tuple(map(tuple, BOX)), (10, 8, 4))
+    cell = binning.cell_index(pos, grid)
+    for c in np.unique(cell)[::2]:  # every other occupied cell moves as one
+        vel[cell == c] = np.round(rng.uniform(-1, 1, 3), 2)
+    for c in np.unique(cell)[::8]:  # and in some of them one particle is a hair off
+        i = np.flatnonzero(cell == c)[-1]
+        vel[i, 1] = np.nextafter(vel[i, 1], -np.inf)
+    masses = rng.uniform(1, 2, n) if weighted else None
+    snap = nd.Snapshot(positions=pos, velocities=vel, diameters=1e-3, masses=masses, box=BOX)
+    fast, ref = _both(monkeypatch, snap, grid, weighting="mass" if weighted else "number")
+    _assert_same(fast, ref)
+    assert np.count_nonzero(fast["theta"].values == 0) > 100  # the cells of one velocity are there

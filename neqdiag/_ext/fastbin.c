@@ -13,8 +13,9 @@
  *     count, n_eff, eps_s, n, d_p, u_x, theta_x, u_y, theta_y, u_z, theta_z, theta.
  *     weight None is the number average (w = 1). Sums per cell: count, volumes,
  *     diameters, w1 = sum w, w2 = sum w^2, u_k = sum w v_k * (1 / w1) (first pass) and
- *     t_k = sum w (v_k - u_k)^2 about the cell's own mean (second pass); then the fields
- *     from them as binning._finish computes them.
+ *     t_k = sum w (v_k - u_k)^2 about the cell's own mean (second pass), which also notes
+ *     the cells whose particles all have one velocity (theta 0, u that velocity); then the
+ *     fields from them as binning._finish computes them.
  *
  * status 0: ok; 1: a particle outside a non-periodic axis beyond the tolerance (particle, axis:
  * the first); 2: a non-finite coordinate; 3: more than 2^31 - 1 cells. On status != 0 nothing
@@ -39,6 +40,7 @@
 enum { R_COUNT, R_VOL, R_DIAM, R_W1, R_W2, R_S0 };
 enum { R_U0, R_T0 = 3 };
 enum { R_LEN = 8, OUT_ROWS = 12 };
+enum { REF_STATE = 3, REF_LEN = 4 };  /* per cell: a particle's velocity, and whether all share it */
 
 /* Work memory (the two accumulators and the cell of each particle) is kept between calls:
  * fresh megabytes cost a page fault per 4 kB on first touch, about as much as the binning
@@ -260,9 +262,10 @@ static int first_pass(const View *pos, const Geometry *g, const View *vel, const
 }
 
 /* Between the passes: w1, w2 for number weighting, the means u = (sum w v) * (1 / w1), and the
- * second accumulator zeroed. */
-static void cell_means(double *acc, double *acc2, Py_ssize_t ncell, int weighted) {
+ * second accumulator zeroed; every cell's reference velocity unset (see second_pass). */
+static void cell_means(double *acc, double *acc2, double *ref, Py_ssize_t ncell, int weighted) {
     for (Py_ssize_t c = 0; c < ncell; c++) {
+        ref[c * REF_LEN + REF_STATE] = -1.0;
         double *r = acc + c * R_LEN;
         if (!weighted) r[R_W1] = r[R_W2] = r[R_COUNT];
         const double inv = r[R_W1] > 0 ? 1.0 / r[R_W1] : NAN;
@@ -273,12 +276,25 @@ static void cell_means(double *acc, double *acc2, Py_ssize_t ncell, int weighted
     }
 }
 
-/* Second pass: sum w (v - u)^2 about each cell's own mean. */
-static void second_pass(const View *vel, const View *wt, Py_ssize_t np_, double *acc2, const int32_t *cell) {
+/* Second pass: sum w (v - u)^2 about each cell's own mean; and whether every particle of a cell
+ * has the velocity of its first (ref: that velocity and a state, -1 none seen, 0 all alike so far,
+ * 1 not): such a cell's theta is 0 and its u that velocity, exactly (binning._identical). */
+static void second_pass(const View *vel, const View *wt, Py_ssize_t np_, double *acc2, double *ref,
+                        const int32_t *cell) {
     for (Py_ssize_t i = 0; i < np_; i++) {
-        if (i + PREFETCH < np_) PREFETCH_W(acc2 + (Py_ssize_t)cell[i + PREFETCH] * R_LEN);
-        double *r = acc2 + (Py_ssize_t)cell[i] * R_LEN;
+        if (i + PREFETCH < np_) {
+            PREFETCH_W(acc2 + (Py_ssize_t)cell[i + PREFETCH] * R_LEN);
+            PREFETCH_W(ref + (Py_ssize_t)cell[i + PREFETCH] * REF_LEN);
+        }
+        double *r = acc2 + (Py_ssize_t)cell[i] * R_LEN, *q = ref + (Py_ssize_t)cell[i] * REF_LEN;
         const double w = wt ? AT(*wt, i) : 1.0;
+        const double v0 = AT2(*vel, i, 0), v1 = AT2(*vel, i, 1), v2 = AT2(*vel, i, 2);
+        if (q[REF_STATE] < 0) {
+            q[0] = v0, q[1] = v1, q[2] = v2;
+            q[REF_STATE] = 0.0;
+        } else if (v0 != q[0] || v1 != q[1] || v2 != q[2]) {
+            q[REF_STATE] = 1.0;
+        }
         for (int k = 0; k < 3; k++) {
             const double dev = AT2(*vel, i, k) - r[R_U0 + k];
             r[R_T0 + k] += w * dev * dev;  /* (1 w) dev dev as numpy's share * weight * dev * dev */
@@ -312,8 +328,8 @@ static PyObject *py_cell_index(PyObject *self, PyObject *args) {
 }
 
 /* The fields from the sums, one cell at a time, with numpy's operations in binning._finish. */
-static void finish(const double *acc, const double *acc2, Py_ssize_t ncell, double cell_volume, int unbiased,
-                   double *out) {
+static void finish(const double *acc, const double *acc2, const double *ref, Py_ssize_t ncell, double cell_volume,
+                   int unbiased, double *out) {
     double *count = out, *n_eff = out + ncell, *eps_s = out + 2 * ncell, *n = out + 3 * ncell,
            *d_p = out + 4 * ncell;
     for (Py_ssize_t c = 0; c < ncell; c++) {
@@ -328,10 +344,12 @@ static void finish(const double *acc, const double *acc2, Py_ssize_t ncell, doub
         const double dof = unbiased ? w1 - w2 * inv : w1;
         const double inv_dof = dof > 0 ? 1.0 / dof : NAN;
         const int single = w1 > 0 && !(dof > 0);  /* one particle: theta = 0 (seed) */
+        const double *q = ref + c * REF_LEN;
+        const int same = w1 > 0 && q[REF_STATE] == 0.0;  /* one velocity: u is it, theta 0, exactly */
         double th[3];
         for (int k = 0; k < 3; k++) {
-            th[k] = single ? 0.0 : r2[R_T0 + k] * inv_dof;
-            out[(5 + 2 * k) * ncell + c] = r2[R_U0 + k];
+            th[k] = single || same ? 0.0 : r2[R_T0 + k] * inv_dof;
+            out[(5 + 2 * k) * ncell + c] = same ? q[k] : r2[R_U0 + k];
             out[(6 + 2 * k) * ncell + c] = th[k];
         }
         out[11 * ncell + c] = (th[0] + th[1] + th[2]) / 3.0;
@@ -371,11 +389,13 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
         return status_tuple(3, 0, 0);
     }
     const size_t acc_bytes = (size_t)ncell * R_LEN * sizeof(double);
+    const size_t ref_bytes = (size_t)ncell * REF_LEN * sizeof(double);
     int own;
-    char *mem = work_take(2 * acc_bytes + 64 + (size_t)np_ * sizeof(int32_t), &own);
+    char *mem = work_take(2 * acc_bytes + ref_bytes + 64 + (size_t)np_ * sizeof(int32_t), &own);
     if (!mem) { release(v, 6); return PyErr_NoMemory(); }
     double *acc = align_line(mem), *acc2 = acc + (size_t)ncell * R_LEN;
-    int32_t *cell = (int32_t *)(acc2 + (size_t)ncell * R_LEN);
+    double *ref = acc2 + (size_t)ncell * R_LEN;
+    int32_t *cell = (int32_t *)(ref + (size_t)ncell * REF_LEN);
     const View *wt = wt_o != Py_None ? &v[4] : NULL;
     int status, axis = 0;
     Py_ssize_t bad = 0;
@@ -383,9 +403,9 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
     memset(acc, 0, acc_bytes);
     status = first_pass(&v[0], &g, &v[1], &v[2], &v[3], wt, np_, acc, cell, &bad, &axis);
     if (status == 0) {
-        cell_means(acc, acc2, ncell, wt != NULL);
-        second_pass(&v[1], wt, np_, acc2, cell);
-        finish(acc, acc2, ncell, cell_volume, unbiased, (double *)v[5].buf.buf);
+        cell_means(acc, acc2, ref, ncell, wt != NULL);
+        second_pass(&v[1], wt, np_, acc2, ref, cell);
+        finish(acc, acc2, ref, ncell, cell_volume, unbiased, (double *)v[5].buf.buf);
     }
     Py_END_ALLOW_THREADS
     work_give(mem, own);

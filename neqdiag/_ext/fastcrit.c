@@ -486,6 +486,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
         if (bad[i] && solids) fl |= bit[F_NO_STENCIL];
         if (low[i] && solids) fl |= bit[F_LOW_ORDER];
         const double fill = single ? INFINITY : NAN;
+        const int still = several && th == 0;  /* theta = 0: the criteria of theta infinite (THETA_CRITERIA) */
         /* criteria.evaluate, operation for operation */
         double Dv = 0, Dok = 0, gts = 0, pre = 0;
         if (any_is) {
@@ -508,7 +509,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
             const double b = 1.0 + 2.4 * e * g;
             const double a = pre * (b * b);
             ist = a * 2.5 * M_PI * gl2 / Dok;
-            IsT[i] = several ? ist : fill;
+            IsT[i] = still ? INFINITY : several ? ist : fill;
         }
         if (want & W_ISV) {
             const double *gu = gU + i;
@@ -522,13 +523,13 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
             const double b = 1.0 + 1.6 * e * g;
             const double a = pre * (b * b);
             isv = (4.0 / 9.0) * a * M_PI * w / (th * Dok);
-            IsV[i] = several ? isv : fill;
+            IsV[i] = still ? INFINITY : several ? isv : fill;
         }
         if (want & W_ISE) {
             ise = c_e / Dok;
-            IsE[i] = several ? ise : fill;
+            IsE[i] = still ? INFINITY : several ? ise : fill;
         }
-        if (want & W_IS) Is[i] = several ? ist + isv + ise : fill;
+        if (want & W_IS) Is[i] = still ? INFINITY : several ? ist + isv + ise : fill;
         if (want & W_KNF) {
             const double *ge = gE + i;
             double q = ge[0] * ge[0];
@@ -539,7 +540,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
         }
         if (want & W_KNG) {
             const double v = d * sqrt(gts) / (SQRT2_6 * g * e * th);
-            KnG[i] = several ? v : fill;
+            KnG[i] = still ? INFINITY : several ? v : fill;
         }
         if (want & W_KNV) {
             const double *gu = gU + i;
