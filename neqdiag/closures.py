@@ -1,9 +1,11 @@
 """Radial distribution functions at contact, g0(eps_s), and friction corrections.
 
 Each closure is a small pure function of the solid fraction. ``G0_CLOSURES``
-maps a name to (function, lowest valid eps_s, highest valid eps_s); the
+maps a name to (function, lowest eps_s, the eps_s where it diverges); the
 dispatcher :func:`radial_distribution` uses the seed's eq. 3.7 by default.
-Outside the valid range a closure returns NaN; callers flag those cells.
+From that solid fraction on a closure returns NaN; callers flag those cells
+(``eps_above_max``). Where a closure was fitted (Carnahan-Starling: the
+hard-sphere fluid, below about 0.5) is said in its docstring, not enforced.
 """
 
 import numpy as np
@@ -66,8 +68,10 @@ def carnahan_starling_1969(eps_s):
 
     .. math:: g_0 = \frac{2 - \varepsilon_s}{2 (1 - \varepsilon_s)^3}
 
-    Valid for a hard-sphere fluid, 0 <= eps_s < about 0.5 [-]; NaN for
-    eps_s < 0 or eps_s >= 1.
+    Fitted to the hard-sphere fluid, 0 <= eps_s < about 0.5 [-] (above the
+    freezing point it does not diverge at random close packing, 0.64, but
+    at 1); NaN for eps_s < 0 or eps_s >= 1, where the cell is flagged
+    ``eps_above_max``.
 
     Examples
     --------
@@ -137,7 +141,7 @@ def chialvo_sun_2012(eps_s, eps_c=0.636):
 
 G0_CLOSURES = {
     "gidaspow_1994": (gidaspow_1994, 0.0, EPS_MAX),
-    "carnahan_starling_1969": (carnahan_starling_1969, 0.0, 0.5),
+    "carnahan_starling_1969": (carnahan_starling_1969, 0.0, 1.0),
     "torquato_1995": (torquato_1995, 0.0, 0.64),
     "chialvo_sun_2012": (chialvo_sun_2012, 0.0, 0.636),
 }
@@ -164,7 +168,7 @@ def g0_limit(method=None, **kwargs):
         return kwargs.get("eps_max", EPS_MAX)
     if name == "torquato_1995" or name == "chialvo_sun_2012":
         return kwargs.get("eps_c", G0_CLOSURES[name][2])
-    return 1.0
+    return G0_CLOSURES[name][2]
 
 
 def effective_restitution(e_n, mu):

@@ -10,6 +10,8 @@ The entropy denominator takes the logarithm of a dimensional number, so its
 value depends on the unit system; it is defined here in SI as in the seed.
 """
 
+import warnings
+
 import numpy as np
 
 from ._ext import scratch
@@ -514,6 +516,18 @@ def _cells_c(wanted, var, g0, eps_max, grads, bad_stencil, low_order, floor, res
     return out, flags
 
 
+def _check_periodic_cells(shape, periodic, needs):
+    """Warn about a periodic axis of two cells where gradients are needed: both neighbours of a cell
+    are the other cell, so every central difference along it is 0, as along a one-cell axis; a
+    variation of the fields along it is not resolved (fine for a statistically uniform direction)."""
+    for a in range(3):
+        if needs and periodic[a] and shape[a] == 2:
+            warnings.warn(
+                f"the grid has 2 cells along the periodic axis {AXES[a]}: a central difference there takes "
+                f"the same cell on both sides, so every gradient along {AXES[a]} is 0 (as for one cell); "
+                f"use at least 3 cells along {AXES[a]} to resolve a variation along it", stacklevel=3)
+
+
 def expand_criteria(criteria):
     """Requested criteria plus the parts I_s is made of."""
     wanted = parse_criteria(criteria)
@@ -565,6 +579,7 @@ def compute_criteria(ds, *, restitution, criteria=None, closure=None, closure_kw
 
     var = ds.variables  # Variables, not DataArrays: no coordinate bookkeeping per access
     count = var["count"].values
+    _check_periodic_cells(count.shape, periodic, needs)
     floor = None
     if theta_floor is not None:
         floor = np.asarray(theta_floor, dtype=np.float64).reshape(count.shape)

@@ -51,6 +51,14 @@ def expand_inputs(inputs):
 def _grid_for(snapshot, cells, bounds):
     if bounds is not None:
         b = np.asarray(bounds, dtype=float).reshape(3, 2)
+        for a in range(3):
+            # a periodic axis wraps particles by the grid's length: the grid must be the period itself
+            # (narrower bounds folded every particle into them, as if the box were that short)
+            if snapshot.periodic[a] and not np.allclose(b[a], snapshot.box[a], rtol=1e-6, atol=0):
+                raise NeqdiagError(
+                    f"{snapshot.source}: --bounds along {AXES[a]} [{b[a][0]:.6g}, {b[a][1]:.6g}] m differ from "
+                    f"the periodic box [{snapshot.box[a][0]:.6g}, {snapshot.box[a][1]:.6g}] m: along a periodic "
+                    "axis the grid must span the box (bounds select no sub-region); give the box's bounds there")
         return Grid(tuple(map(tuple, b.tolist())), cells, snapshot.periodic)
     return Grid.from_box(snapshot.box, cells, snapshot.periodic)
 

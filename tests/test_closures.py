@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from neqdiag.closures import (carnahan_starling_1969, chialvo_sun_2012, effective_restitution,
-                              gidaspow_1994, radial_distribution, torquato_1995)
+from neqdiag.closures import (G0_CLOSURES, carnahan_starling_1969, chialvo_sun_2012, effective_restitution,
+                              g0_limit, gidaspow_1994, radial_distribution, torquato_1995)
 from neqdiag.errors import NeqdiagError
 
 
@@ -52,3 +52,17 @@ def test_dispatcher_default_and_unknown():
 def test_effective_restitution():
     """e_eff = e_n - pi/2 mu + 9/2 mu^2 (seed 001)."""
     assert effective_restitution(0.9, 0.1) == pytest.approx(0.9 - np.pi / 20 + 0.045)
+
+
+@pytest.mark.parametrize("name", sorted(G0_CLOSURES))
+def test_table_limit_is_where_each_closure_stops(name):
+    """G0_CLOSURES' upper value, g0_limit (where cells are flagged eps_above_max) and the closure's
+    own NaN agree: finite and positive just below, NaN at and above (Carnahan-Starling: 1, where
+    (2 - e) / (2 (1 - e)^3) diverges, not the 0.5 of its fitted range)."""
+    func, lo, hi = G0_CLOSURES[name]
+    assert g0_limit(name) == hi
+    below = np.nextafter(hi, 0.0) if name != "gidaspow_1994" else hi * (1 - 1e-12)
+    assert np.isfinite(func(below)) and func(below) > 0
+    assert np.isnan(func(hi)) and np.isnan(func(min(hi + 0.01, 1.5)))
+    if name == "carnahan_starling_1969":
+        assert hi == 1.0 and func(0.9) == pytest.approx(1.1 / (2 * 0.1**3))

@@ -284,3 +284,28 @@ def test_theta_zero_in_a_cell_of_several_gives_infinite_criteria_of_theta():
     st = nd.CriterionStats()
     st.add(res["I_s_e"].values, ds["count"].values > 0)
     assert st.counts["capped"] >= 1 and st.counts["valid"] <= 3
+
+
+@pytest.mark.parametrize("criteria", [None, "Kn_frac", "I_s_T"])
+def test_two_cells_along_a_periodic_axis_warn(criteria):
+    """Two cells on a periodic axis: each cell's two neighbours are the other cell, a central difference
+    is 0 whatever the fields (as along a one-cell axis), which is said; not for I_s_e alone (no
+    gradient), non-periodic or one-cell periodic axes."""
+    import warnings
+
+    rng = np.random.default_rng(3)
+    ds = _random_binned(rng, (4, 3, 2), (False, True, True))
+    with pytest.warns(UserWarning, match="2 cells along the periodic axis z: .* every gradient along z is 0"):
+        res = nd.compute_criteria(ds, restitution=0.9, criteria=criteria)
+    wanted = nd.criteria.expand_criteria(criteria)
+    if "I_s_T" in wanted:  # the derivative along z is zero: |grad theta| comes from x and y only
+        one = ds.isel(z=[0]).assign_attrs(ds.attrs)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            ref = nd.compute_criteria(one, restitution=0.9, criteria="I_s_T")
+        np.testing.assert_array_equal(res["I_s_T"].values[:, :, :1], ref["I_s_T"].values)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        nd.compute_criteria(ds, restitution=0.9, criteria="I_s_e")
+        for shape, periodic in (((4, 3, 2), (True, True, False)), ((4, 3, 1), (True, True, True))):
+            nd.compute_criteria(_random_binned(rng, shape, periodic), restitution=0.9)

@@ -317,3 +317,25 @@ def test_counts_sent_with_a_frame_equal_counting_it_and_others_are_recounted():
     ds.attrs["_numbers"] = frame_numbers(frames[2], wanted, 0.1, 10.0)
     swapped.add(ds)
     np.testing.assert_array_equal(swapped.stats["I_s"].hist, hist[1])
+
+
+def _periodic_frames(k=2):
+    rng = np.random.default_rng(9)
+    for t in range(k):
+        pos = rng.random((600, 3)) * [0.03, 0.01, 0.01]
+        yield nd.Snapshot(positions=pos, velocities=rng.normal(size=(600, 3)) * 0.1, diameters=1e-3,
+                          box=((0, 0.03), (0, 0.01), (0, 0.01)), periodic=(True, False, False), timestep=t,
+                          source="periodic.dump")
+
+
+def test_bounds_on_a_periodic_axis_must_be_the_box():
+    """--bounds narrower than a periodic box would fold every particle into them by the grid's length
+    (eps_s doubled, the mean flow of the other half added): refused by axis. The box's own bounds, and
+    wider bounds on a non-periodic axis, are fine."""
+    with pytest.raises(nd.NeqdiagError, match=r"--bounds along x \[0, 0.015\] m differ from the periodic box "
+                                              r"\[0, 0.03\] m"):
+        analyze_frames(_periodic_frames(), cells=(3, 2, 2), restitution=0.9,
+                       bounds=((0, 0.015), (0, 0.01), (0, 0.01)))
+    ds, _ = analyze_frames(_periodic_frames(), cells=(3, 2, 2), restitution=0.9,
+                           bounds=((0, 0.03), (-0.001, 0.011), (0, 0.01)))
+    assert float(ds["count"].sum()) == 2 * 600

@@ -15,7 +15,7 @@ from ..binning import cell_index
 from ..errors import InputError
 from .precision import theta_floor
 
-__all__ = ["cell_theta_floor", "check_solid_fraction", "MAX_OVERFULL_FRACTION"]
+__all__ = ["cell_theta_floor", "check_solid_fraction", "geometric_eps_bound", "MAX_OVERFULL_FRACTION"]
 
 # More than this fraction of the cells with particles at eps_s > 1 cannot be
 # soft-sphere overlap or cells smaller than the particles: the sizes are wrong.
@@ -35,7 +35,14 @@ def cell_theta_floor(snapshot, grid):
 
 
 def check_solid_fraction(fields, snapshot, grid):
-    """Refuse (or, for cells smaller than the particles, warn about) many cells with eps_s > 1."""
+    """Refuse (or, where the geometry allows it, warn about) many cells with eps_s > 1.
+
+    Counting particles by their centres, a cell can hold more sphere volume than its own: the
+    spheres whose centres lie in it stay inside the cell grown by a diameter on each axis, so
+    eps_s <= 0.7405 (the densest packing) * prod(1 + d / h) for cells h wide, which exceeds 1
+    below about 9 diameters. A cell beyond that bound (with a 10 % margin for soft-sphere
+    overlap) cannot hold non-overlapping spheres of these sizes: the sizes are in the wrong unit.
+    """
     count = fields["count"].values
     eps = fields["eps_s"].values
     solids = count > 0
@@ -44,13 +51,29 @@ def check_solid_fraction(fields, snapshot, grid):
     if n_solid == 0 or over <= MAX_OVERFULL_FRACTION * n_solid:
         return
     src = snapshot.source or "input"
-    msg = (f"{src}: eps_s > 1 in {over} of {n_solid} cells with particles (largest {eps.max():.3g}): "
+    largest = float(eps[solids].max())
+    msg = (f"{src}: eps_s > 1 in {over} of {n_solid} cells with particles (largest {largest:.3g}): "
            "the radius/diameter values are probably in the wrong unit (a diameter in a 'radius' column, "
            "or mm in an SI dump?); check the file, --units and --diameter")
-    # cells well above the particle volume cannot be overfull by geometry; particles wider than the
-    # whole box cannot be real
+    # particles wider than the whole box cannot be real either
     box_edge = float(np.min(snapshot.box[:, 1] - snapshot.box[:, 0]))
-    if grid.cell_volume > float(np.mean(snapshot.volumes)) * 2.0 or float(np.mean(snapshot.diameters)) > box_edge:
+    if largest > geometric_eps_bound(snapshot.diameters, grid) or float(np.mean(snapshot.diameters)) > box_edge:
         raise InputError(msg)
     warnings.warn(msg + " (the cells are not much larger than the particles, so this may be real)",
                   stacklevel=3)
+
+
+def geometric_eps_bound(diameters, grid, *, overlap_margin=1.1):
+    """The largest centre-binned eps_s that spheres of these ``diameters`` can give on ``grid`` [-].
+
+    0.7405 (pi / sqrt(18), the densest packing of equal spheres) times the volume of a cell grown by
+    the largest diameter along each axis over its own volume, times ``overlap_margin`` (soft spheres
+    overlap by a few per cent of their volume).
+
+    >>> from neqdiag import Grid
+    >>> round(geometric_eps_bound([1.0], Grid(((0, 30), (0, 30), (0, 30)), (10, 10, 10))), 3)
+    1.93
+    """
+    d = float(np.max(diameters)) if np.size(diameters) else 0.0
+    grow = np.prod(1.0 + d / np.asarray(grid.spacing, dtype=float))
+    return float(np.pi / np.sqrt(18.0) * grow * overlap_margin)

@@ -1,0 +1,70 @@
+"""neqdiag.io.checks: signs in the binned fields that the input's sizes are wrong."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import neqdiag as nd
+from neqdiag.errors import InputError
+from neqdiag.io.checks import check_solid_fraction, geometric_eps_bound
+
+
+def _fcc(d, reps, rng):
+    """Touching spheres of diameter d on a face-centred cubic lattice (the densest packing, 0.7405),
+    ``reps`` conventional cells a side, shifted by a random offset; the box is the lattice's."""
+    a = d * np.sqrt(2.0)
+    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]])
+    idx = np.stack(np.meshgrid(*[np.arange(reps)] * 3, indexing="ij"), -1).reshape(-1, 1, 3)
+    pos = ((idx + base) * a).reshape(-1, 3)
+    side = reps * a
+    pos = (pos + rng.random(3) * a) % side
+    return pos, side
+
+
+def _snapshot(pos, side, d):
+    return nd.Snapshot(positions=pos, velocities=np.zeros_like(pos), diameters=d, box=((0, side),) * 3,
+                       periodic=(True, True, True))
+
+
+@pytest.mark.parametrize("cell_d", [1.0, 1.13, 1.26, 1.6, 2.0, 3.0, 5.0])
+def test_densest_packing_stays_below_the_bound_and_is_not_refused(cell_d):
+    """Non-overlapping spheres in the densest packing, binned by centre on cells 1 to 5 diameters
+    wide: cells overfull by geometry alone (eps_s > 1 below ~1.8 d) are not refused as a unit error,
+    and no cell exceeds geometric_eps_bound (a bound, so it must hold in every cell and offset)."""
+    rng = np.random.default_rng(int(cell_d * 100))
+    d = 1e-3
+    for _ in range(5):
+        pos, side = _fcc(d, 8, rng)
+        n = max(1, int(round(side / (cell_d * d))))
+        grid = nd.Grid(((0, side),) * 3, (n,) * 3, (True, True, True))
+        snap = _snapshot(pos, side, d)
+        fields = nd.bin_particles(snap, grid)
+        assert float(fields["eps_s"].max()) <= geometric_eps_bound(snap.diameters, grid) / 1.1
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the "may be real" warning where many cells are overfull
+            check_solid_fraction(fields, snap, grid)
+
+
+def test_overfull_cells_of_a_real_packing_warn():
+    """Cells of 1.2 d on the densest packing: many cells above eps_s = 1, said as possibly real."""
+    rng = np.random.default_rng(1)
+    pos, side = _fcc(1e-3, 8, rng)
+    grid = nd.Grid(((0, side),) * 3, (9,) * 3, (True, True, True))
+    snap = _snapshot(pos, side, 1e-3)
+    fields = nd.bin_particles(snap, grid)
+    assert np.count_nonzero(fields["eps_s"].values > 1) > 0.1 * np.count_nonzero(fields["count"].values)
+    with pytest.warns(UserWarning, match="so this may be real"):
+        check_solid_fraction(fields, snap, grid)
+
+
+def test_diameter_given_as_radius_is_refused():
+    """The densest packing with its diameters doubled (a diameter in a radius column: 8 x the volume) on
+    cells 3 d wide: eps_s up to ~6, beyond what any packing of spheres that size gives: refused."""
+    rng = np.random.default_rng(2)
+    pos, side = _fcc(1e-3, 8, rng)
+    snap = _snapshot(pos, side, 2e-3)
+    grid = nd.Grid(((0, side),) * 3, (4,) * 3, (True, True, True))
+    fields = nd.bin_particles(snap, grid)
+    with pytest.raises(InputError, match="probably in the wrong unit"):
+        check_solid_fraction(fields, snap, grid)
