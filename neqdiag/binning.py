@@ -31,6 +31,8 @@ floating-point operations in the same order as the numpy path here, so the
 results are bit-identical; without it the numpy path runs.
 """
 
+import warnings
+
 import numpy as np
 
 from ._xr import grid_axes, on_axes
@@ -342,8 +344,14 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
         raise TypeError("grid must be a neqdiag.Grid")
     volumes = snapshot.volumes
     weight = None  # number average
+    weighting_attr = weighting
     if weighting == "mass":
         weight = snapshot.masses if snapshot.masses is not None else volumes
+        if snapshot.masses is None:  # right for one material only: say so, in the output too
+            weighting_attr = "mass (by particle volume: the input has no masses; one material density)"
+            warnings.warn(f"{snapshot.source or 'input'}: mass weighting without particle masses in the input: "
+                          "weighted by particle volume, right for one material density only; give masses "
+                          "(a mass column, --type-density TYPE=RHO) for a mixture", stacklevel=2)
     fields, extra = None, {}
     if method == "centre" and width is None and _c_centre_fields is not None:
         fields = _fields_fast(snapshot, grid, weight, volumes, unbiased=unbiased)
@@ -369,7 +377,7 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
     ds = on_axes(data, grid_axes(grid))
     ds.attrs.update(
         binning_method=method,
-        weighting=weighting,
+        weighting=weighting_attr,
         theta_estimator="unbiased" if unbiased else "biased",
         cell_size_m=grid.spacing.tolist(),
         periodic=np.array(grid.periodic, dtype=np.int8),

@@ -48,7 +48,8 @@ def _add_analyze(sub):
                    help="maximum packing of the default closure (seed: 0.63)")
     p.add_argument("--bounds", nargs=6, type=float, default=None,
                    metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
-                   help="grid bounds in metres (default: the first frame's box; on a periodic axis they must be the box's)")
+                   help="grid bounds in metres (default: the first frame's box; on a periodic axis they must "
+                        "be the box's)")
     p.add_argument("--method", default="centre", choices=sorted(METHODS),
                    help="particle-to-cell mapping: centre (seed, default), volume (overlap), gaussian (kernel)")
     p.add_argument("--width", type=float, default=None, metavar="W",

@@ -124,13 +124,13 @@ def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weig
             snapshot, grid, criteria, n_boot=int(bootstrap), rng=rng, restitution=restitution,
             threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},
             bin_kw=bin_kw, crit_kw={"closure": closure, "closure_kwargs": closure_kwargs})
-    return fields, precision, replicates, snapshot.source
+    return fields, precision, replicates, snapshot.source, snapshot.units
 
 
 def _cell_part(part, grid, *, restitution, criteria, closure, closure_kwargs, floor_quantile, floor_positions,
                **_):
     """The rest of :func:`analyze_frame`, on the cells: criteria, noise floors, the frame's Dataset."""
-    fields, precision, replicates, source = part
+    fields, precision, replicates, source, units = part
     crit = compute_criteria(fields, restitution=restitution, criteria=criteria, theta_floor=precision,
                             closure=closure, closure_kwargs=closure_kwargs)
     theta_floor = xr.Variable(AXES, np.full(grid.shape, np.nan) if precision is None else precision,
@@ -144,6 +144,7 @@ def _cell_part(part, grid, *, restitution, criteria, closure, closure_kwargs, fl
     ds = _frame_dataset(fields, crit, floors, theta_floor)
     ds.attrs["noise_floor_kappa"] = np.array([kappa["theta"], kappa["u"], kappa["eps_s"]])
     ds.attrs["_source"] = source  # for messages; removed by the accumulator
+    ds.attrs["_units"] = units  # the unit style the frame was read in (its ITEM: UNITS may override --units)
     if replicates is not None:
         ds.attrs["_bootstrap"] = replicates
     return ds
@@ -257,6 +258,7 @@ class _Accumulator(_Numbers):
         self.first_empty = ""
         self.replicates = []
         self.first_attrs = None
+        self.units = set()  # unit styles the frames were read in
 
     def add(self, ds):
         """Add one frame: its counts as a worker made them (``ds.attrs['_numbers']``), else counted here."""
@@ -267,6 +269,9 @@ class _Accumulator(_Numbers):
             solids = self.count(ds)
         self.frames += 1
         source = ds.attrs.pop("_source", "")
+        units = ds.attrs.pop("_units", None)
+        if units:
+            self.units.add(units)
         if not solids:
             self.no_particles += 1
             self.first_empty = self.first_empty or source
@@ -496,6 +501,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "flags": acc.flags,
         "neqdiag_version": __version__,
     }
+    if acc.units:  # the frames analysed here (not those a resumed run read back) were in these styles
+        summary["input_units"] = ", ".join(sorted(acc.units))
     if per_class is not None:
         for c in wanted:
             summary["criteria"][c]["by_class"] = per_class.by_class(c)
@@ -604,13 +611,17 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     with limited(threads):
         ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
                                                  **opts), cells=cells, restitution=restitution, **kwargs)
-    provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": units}
+    read = summary.get("input_units", units)  # the styles used: a file's ITEM: UNITS overrides --units
+    if read != units and units != "si":
+        warnings.warn(f"the inputs were read in {read} units (their ITEM: UNITS), not the {units} of --units",
+                      stacklevel=2)
+    provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": read}
     if ds is not None:
         ds.attrs.update(provenance)
     elif kwargs.get("writer") is not None:
         kwargs["writer"].set_attrs(provenance)
     summary["inputs"] = paths
-    summary["input_units"] = units
+    summary["input_units"] = read
     return ds, summary
 
 

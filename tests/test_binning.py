@@ -159,3 +159,25 @@ def test_one_velocity_in_the_other_mappings(method):
     assert np.all(ds["theta"].values == 0.0)
     for k, a in enumerate("xyz"):
         assert np.all(ds[f"u_{a}"].values == v[k])
+
+
+def test_mass_weighting_without_masses_says_it_weights_by_volume():
+    """No masses in the input: mass weighting falls back to particle volume (right for one material
+    only), with a warning and an attribute that say so; with masses neither."""
+    import warnings
+
+    rng = np.random.default_rng(0)
+    pos, vel, d = rng.random((50, 3)), rng.normal(size=(50, 3)), rng.uniform(1e-3, 2e-3, 50)
+    g = Grid(((0, 1), (0, 1), (0, 1)), (2, 1, 1))
+    with pytest.warns(UserWarning, match="mass weighting without particle masses"):
+        ds = nd.bin_particles(_snap(pos, vel, d=d), g, weighting="mass")
+    assert ds.attrs["weighting"].startswith("mass (by particle volume")
+    by_volume = nd.bin_particles(nd.Snapshot(positions=pos, velocities=vel, diameters=d, masses=d**3,
+                                             box=((0, 1),) * 3), g, weighting="mass")
+    np.testing.assert_allclose(ds["u_x"].values, by_volume["u_x"].values, rtol=1e-12)  # volume ~ d^3
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with_masses = nd.bin_particles(nd.Snapshot(positions=pos, velocities=vel, diameters=d,
+                                                   masses=rng.uniform(1, 2, 50), box=((0, 1),) * 3), g,
+                                       weighting="mass")
+    assert with_masses.attrs["weighting"] == "mass"

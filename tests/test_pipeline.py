@@ -339,3 +339,17 @@ def test_bounds_on_a_periodic_axis_must_be_the_box():
     ds, _ = analyze_frames(_periodic_frames(), cells=(3, 2, 2), restitution=0.9,
                            bounds=((0, 0.03), (-0.001, 0.011), (0, 0.01)))
     assert float(ds["count"].sum()) == 2 * 600
+
+
+def test_input_units_are_those_the_frames_were_read_in(tmp_path):
+    """A dump whose ITEM: UNITS says cgs is read in cgs whatever --units says: the outputs record cgs
+    (not the option), and a --units other than the default that the file overrode is warned about."""
+    from neqdiag.io.lammps import write_lammps_dump
+
+    p = tmp_path / "cgs.dump"
+    write_lammps_dump(p, list(_periodic_frames(1)), units="cgs")
+    ds, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9)
+    assert summary["input_units"] == "cgs" and ds.attrs["input_units"] == "cgs"
+    with pytest.warns(UserWarning, match="read in cgs units .* not the micro of --units"):
+        _, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9, units="micro")
+    assert summary["input_units"] == "cgs"
