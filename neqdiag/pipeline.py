@@ -63,6 +63,47 @@ def _grid_for(snapshot, cells, bounds):
     return Grid.from_box(snapshot.box, cells, snapshot.periodic)
 
 
+def _covering_bounds(paths, format, frames, time_range, opts):
+    """Grid bounds [m] covering every selected frame's box along the axes a LAMMPS dump shrink-wraps
+    (boundary ``s`` or ``m``), the first frame's box along the others; None for other inputs.
+
+    A shrink-wrapped box follows the particles from frame to frame: a grid on the first frame's
+    box would miss them later. The frame index (headers only, no atom line parsed) gives every
+    frame's box; it is built only where the first frame's header shows such an axis.
+    """
+    from .io import open_dump, order_by_timestep, selected
+    from .io.lammps import LammpsDumpReader
+    from .io.lammps_index import scan_index
+    from .units import get_units
+
+    readers = [open_dump(p, format=format, **opts) for p in paths]
+    if not readers or not all(isinstance(r, LammpsDumpReader) for r in readers):
+        return None
+    first, _ = scan_index(readers[0].path, limit=1)
+    if not first or not _wrapped_axes(first[0].header):
+        return None
+    boxes = []
+    for reader, info in selected(order_by_timestep(readers), frames, time_range):
+        h = info.header
+        if np.any(h["tilt"]) or h["periodic"] != first[0].header["periodic"]:
+            return None  # a sheared or changing box: left to the frames' own checks
+        boxes.append(np.asarray(h["box"], float) * get_units(h.get("units") or reader.units,
+                                                              lj_scales=reader.lj_scales).length)
+    if not boxes:
+        return None
+    boxes = np.array(boxes)
+    out = boxes[0].copy()
+    for a in _wrapped_axes(first[0].header):
+        out[a] = boxes[:, a, 0].min(), boxes[:, a, 1].max()
+    return out
+
+
+def _wrapped_axes(header):
+    """Axes of a LAMMPS dump header whose box is shrink-wrapped (``s`` or ``m`` at either end)."""
+    flags = header.get("boundary") or ()
+    return [a for a, f in enumerate(flags) if not header["periodic"][a] and any(c in "sm" for c in f)]
+
+
 def _check_box(snapshot, grid, frame):
     box = snapshot.box
     for a in range(3):
@@ -590,6 +631,8 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
         opts.setdefault("need_velocity", False)  # e.g. a 'dump atom' file: positions only
     writer = kwargs.get("writer")
     written = writer.written_timesteps() if writer is not None and writer.n_done else None
+    if kwargs.get("bounds") is None:
+        kwargs["bounds"] = _covering_bounds(paths, format, frames, time_range, opts)
     if workers > 1 or scheduler is not None:
         from .parallel import parallel_results
 

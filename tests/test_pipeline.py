@@ -353,3 +353,50 @@ def test_input_units_are_those_the_frames_were_read_in(tmp_path):
     with pytest.warns(UserWarning, match="read in cgs units .* not the micro of --units"):
         _, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9, units="micro")
     assert summary["input_units"] == "cgs"
+
+
+def _wrapped_dump(path, flags="mm mm mm"):
+    """Three frames of a spreading cloud in a LAMMPS dump whose box follows the particles (``boundary m``
+    or ``s`` shrink-wraps it each frame): every frame's particles lie inside its own box only."""
+    rng = np.random.default_rng(4)
+    frames = []
+    with open(path, "w") as fh:
+        for k, spread in enumerate((1.0, 1.6, 2.5)):
+            pos = 0.01 + (rng.random((300, 3)) - 0.5) * 0.01 * spread
+            lo, hi = pos.min(axis=0) - 1e-4, pos.max(axis=0) + 1e-4
+            fh.write(f"ITEM: TIMESTEP\n{100 * k}\nITEM: NUMBER OF ATOMS\n300\nITEM: BOX BOUNDS {flags}\n")
+            fh.writelines(f"{lo[a]:.17g} {hi[a]:.17g}\n" for a in range(3))
+            fh.write("ITEM: ATOMS id type x y z vx vy vz radius\n")
+            vel = rng.normal(size=(300, 3))
+            fh.writelines(f"{i + 1} 1 " + " ".join(f"{c:.17g}" for c in (*p, *v)) + " 0.0002\n"
+                          for i, (p, v) in enumerate(zip(pos, vel)))
+            frames.append((pos, lo, hi))
+    return frames
+
+
+@pytest.mark.parametrize("flags", ["mm mm mm", "ss ss fs"])
+def test_shrink_wrapped_box_grid_covers_every_frame(tmp_path, flags):
+    """A shrink-wrapped box grows with the particles: the grid spans the union of all frames' boxes
+    (from the frame index) along those axes, so every frame is binned, each particle in the cell of
+    its centre on that grid; serial and 2 workers alike."""
+    p = tmp_path / "wrapped.dump"
+    truth = _wrapped_dump(p, flags)
+    lo = np.min([f[1] for f in truth], axis=0)
+    hi = np.max([f[2] for f in truth], axis=0)
+    ds, summary = analyze(str(p), cells=(4, 4, 4), restitution=0.9)
+    np.testing.assert_allclose(summary["grid"]["bounds_m"], np.column_stack([lo, hi]), rtol=1e-15)
+    grid = nd.Grid(tuple(zip(lo, hi)), (4, 4, 4))
+    for k, (pos, _, _) in enumerate(truth):
+        idx = nd.binning.cell_index(pos, grid)
+        np.testing.assert_array_equal(ds["count"].values[k].ravel(), np.bincount(idx, minlength=64))
+    ds2, _ = analyze(str(p), cells=(4, 4, 4), restitution=0.9, workers=2)
+    np.testing.assert_array_equal(ds2["count"].values, ds["count"].values)
+
+
+def test_fixed_box_that_particles_leave_is_still_refused(tmp_path):
+    """Boundaries f (a fixed box): a later frame's particles outside the first frame's box are an
+    error as before (the union is for shrink-wrapped axes only)."""
+    p = tmp_path / "fixed.dump"
+    _wrapped_dump(p, "ff ff ff")
+    with pytest.raises(nd.NeqdiagError, match="outside"):
+        analyze(str(p), cells=(4, 4, 4), restitution=0.9)
