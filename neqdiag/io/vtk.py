@@ -16,6 +16,9 @@ writes beside each ``<name>_<step>.vtp``, else, with a warning, from the
 particles' bounding box; values are in the ``units`` style (default SI). Nor
 do they carry a timestep: a LIGGGHTS ``<name>_<step>.vtp`` with its bounding-box
 file beside it gets the step in its name; other files none (-1).
+
+Legacy ``.vtk`` files (LIGGGHTS ``dump custom/vtk`` to ``*.vtk``) are read by
+:mod:`neqdiag.io.vtk_legacy`, through :class:`VtpReader`'s snapshot assembly.
 """
 
 import base64
@@ -62,6 +65,9 @@ class _VtkFile:
             data = fh.read()
         if not data.strip():
             raise InputError("empty file: no VTK data", path=path)
+        if data.startswith(b"# vtk DataFile Version"):
+            raise InputError("a legacy VTK file ('# vtk DataFile Version' on line 1), not VTK XML: read it as "
+                             "format vtk (--format vtk)", path=path)
         cut = data.find(b"<AppendedData")
         self.appended = None
         xml = data
@@ -291,22 +297,45 @@ class VtpReader(IndexedReader):
         with open(path, "rb") as fh:
             return b"<VTKFile" in fh.read(1024)
 
+    # what the legacy reader (neqdiag.io.vtk_legacy) does its own way: the file's step, box, contents
+    _no_points = "every Piece has NumberOfPoints = 0"
+
+    def _step(self):
+        """The timestep in a LIGGGHTS name (:func:`liggghts_step`), else -1 (not known)."""
+        return _step_or_unknown(self.path)
+
+    def _file_box(self):
+        """The box (3, 2) [file units] from a LIGGGHTS bounding-box file beside this one, or None."""
+        return liggghts_box(self.path)
+
+    def _file_time(self):
+        return _VtkFile(self.path).time
+
+    def _load(self):
+        """(points, point data by name, time in the file or NaN, stored dtypes): :func:`read_vtp`."""
+        return read_vtp(self.path)
+
+    def _velocity_quantum(self, name, raw):
+        """(quantum of each stored velocity value [file units] or None, printed precision or None)."""
+        return (float_quantum(raw) if raw.dtype.itemsize < 8 else None), None
+
     def index(self):
-        return [FrameInfo(self.path, 0, 0, 1, _step_or_unknown(self.path), -1, float("nan"))]
+        return [FrameInfo(self.path, 0, 0, 1, self._step(), -1, float("nan"))]
 
     def first_timestep(self):
-        return liggghts_step(self.path)
+        step = self._step()
+        return None if step < 0 else step
 
     def time_of(self, info):
         if self.time is not None:
             return self.time
-        return _VtkFile(self.path).time * self.units.time
+        return self._file_time() * self.units.time
 
     def read(self, frames=None):
         yield self.snapshot()
 
     def snapshot(self, frame=0):
-        pts, pdata, t_comment, dtypes = read_vtp(self.path)
+        pts, pdata, t_comment, dtypes = self._load()
         u = self.units
         if len(pts) == 0:
             return self._empty(t_comment, frame)
@@ -319,16 +348,19 @@ class VtpReader(IndexedReader):
         if names["velocity"] is None:
             if self.need_velocity:
                 raise InputError(f"no velocity point data (Velocity or v); the file has: {have}", path=self.path)
-            vel, q = np.zeros((n, 3)), None
+            vel, q, printed = np.zeros((n, 3)), None, None
         else:
             raw_v = pdata[names["velocity"]]
             if raw_v.shape != (n, 3):
                 raise InputError(f"velocity {names['velocity']!r} has shape {raw_v.shape}, expected ({n}, 3)",
                                  path=self.path)
             vel = raw_v.astype(np.float64) * u.velocity
-            q = float_quantum(raw_v) * u.velocity if raw_v.dtype.itemsize < 8 else None
-        col = {k: pdata[v].astype(np.float64).reshape(n) for k, v in names.items()
-               if v is not None and k != "velocity"}
+            q, printed = self._velocity_quantum(names["velocity"], raw_v)
+            q = None if q is None else q * u.velocity
+        for k, v in names.items():
+            if v is not None and k != "velocity" and pdata[v].shape != (n,):
+                raise InputError(f"{k} {v!r} has shape {pdata[v].shape}, expected ({n},)", path=self.path)
+        col = {k: pdata[v].astype(np.float64) for k, v in names.items() if v is not None and k != "velocity"}
         try:
             d, m = diameters_and_masses(col, n, diameter=self.diameter, type_diameter=self.type_diameter,
                                         type_density=self.type_density)
@@ -337,7 +369,7 @@ class VtpReader(IndexedReader):
         pos = pts.astype(np.float64) * u.length
         d = d * u.length
         box = self.box
-        if box is None and (box := liggghts_box(self.path)) is not None:
+        if box is None and (box := self._file_box()) is not None:
             box = box * u.length
             attrs_box = "LIGGGHTS boundingBox file"
         else:
@@ -350,13 +382,15 @@ class VtpReader(IndexedReader):
         attrs = {"point_data": " ".join(pdata), "box_from": attrs_box}
         if q is not None:
             attrs["velocity_quantum"] = q
+        if names["velocity"] is not None and printed:
+            attrs["printed_precision"] = printed
         if "type" in col:
             attrs["types"] = col["type"].astype(np.int64)
         time = self.time if self.time is not None else t_comment * u.time
         ids = col["id"].astype(np.int64) if "id" in col else None
         try:
             return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
-                            time=time, timestep=_step_or_unknown(self.path), masses=None if m is None else m * u.mass,
+                            time=time, timestep=self._step(), masses=None if m is None else m * u.mass,
                             ids=ids, units=u.name, source=f"{self.path}, frame {frame}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {frame}", ""), path=self.path,
@@ -365,15 +399,15 @@ class VtpReader(IndexedReader):
 
     def _empty(self, t_comment, frame):
         """A frame without particles: fine with a known box (insertion not started yet)."""
-        box = self.box if self.box is not None else liggghts_box(self.path)
+        box = self.box if self.box is not None else self._file_box()
         if box is None:
-            raise InputError("no particles (every Piece has NumberOfPoints = 0) and no box (give --box)",
+            raise InputError(f"no particles ({self._no_points}) and no box (give --box)",
                              path=self.path)
         if self.box is None:
             box = box * self.units.length
         time = self.time if self.time is not None else t_comment * self.units.time
         return Snapshot(positions=np.empty((0, 3)), velocities=np.empty((0, 3)), diameters=np.empty(0), box=box,
-                        periodic=self.periodic, time=time, timestep=_step_or_unknown(self.path), units=self.units.name,
+                        periodic=self.periodic, time=time, timestep=self._step(), units=self.units.name,
                         source=f"{self.path}, frame {frame}")
 
 
@@ -410,6 +444,9 @@ class PvdReader(IndexedReader):
             full = os.path.join(base, f)
             if not os.path.exists(full):
                 raise InputError(f"DataSet {k}: file {f} not found", path=self.path)
+            if f.lower().endswith(".vtk"):  # ParaView's .pvd reader, too, opens only the XML formats
+                raise InputError(f"DataSet {k}: file {f} is legacy VTK, which a .pvd collection does not index "
+                                 "(expected .vtp or .vtu files): give the .vtk files themselves", path=self.path)
             self.entries.append((full, t))
 
     @staticmethod
@@ -428,3 +465,6 @@ class PvdReader(IndexedReader):
     def read(self, frames=None):
         for info in self.index() if frames is None else frames:
             yield VtpReader(info.path, time=info.time, **self.options).snapshot(info.index)
+
+
+from . import vtk_legacy  # noqa: E402,F401  (registers the legacy .vtk reader, which builds on VtpReader)
