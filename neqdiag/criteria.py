@@ -525,7 +525,7 @@ def _check_periodic_cells(shape, periodic, needs):
             warnings.warn(
                 f"the grid has 2 cells along the periodic axis {AXES[a]}: a central difference there takes "
                 f"the same cell on both sides, so every gradient along {AXES[a]} is 0 (as for one cell); "
-                f"use at least 3 cells along {AXES[a]} to resolve a variation along it", stacklevel=3)
+                f"use at least 3 cells along {AXES[a]} to resolve a variation along it", stacklevel=2)
 
 
 def expand_criteria(criteria):

@@ -31,8 +31,8 @@ except ImportError:  # not POSIX: results come through the pipe
 
 from .errors import NeqdiagError
 from .io import _COMPRESSED as COMPRESSED
-from .io import (check_resumed, get_reader, grouped, iter_frames, open_dump, order_by_timestep, parse_frames,
-                 parse_time_range, selected)
+from .io import (Repeats, check_resumed, get_reader, grouped, iter_frames, open_dump, order_by_timestep,
+                 parse_frames, parse_time_range, selected)
 from .io._stream import compression_of
 from .threads import limited
 
@@ -464,11 +464,13 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
             check_resumed(flat, written if skip else None, part)
             first = _read_one(*flat[0]) if flat else None
             tasks, start = functools.partial(_selection_tasks, flat, skip, many), skip
+            repeats = None  # selected() has told the repeated timesteps
         else:
             ordered = [r.path for r in readers]  # the serial order (per-step files by timestep)
             first = next(iter(iter_frames(ordered[:1], format=format, **reader_options)), None)
             head = HEAD_FRAMES if scheduler is None and _indexable(readers[0]) else 0
             tasks, start = functools.partial(_file_tasks, ordered, format, reader_options, many, head), 0
+            repeats = Repeats()  # told once every frame is back, as a serial streamed run tells them
         if first is None:
             raise NeqdiagError("no complete frame to analyse")
         grid = _grid_for(first, cells, bounds)
@@ -482,9 +484,13 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
             k = start
             for chunk in chunks:
                 for ds, time, timestep in _unpack(chunk):
+                    if repeats is not None:
+                        repeats.add_source(ds.attrs.get("_source", ""), timestep)
                     if k >= skip:
                         yield grid, ds, time, timestep
                     k += 1
+            if repeats is not None:
+                repeats.warn()
             if k <= skip:  # every frame was written already (a resumed run): the grid only
                 yield grid, None, None, None
         finally:

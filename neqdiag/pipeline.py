@@ -83,7 +83,10 @@ def _covering_bounds(paths, format, frames, time_range, opts):
     if not first or not _wrapped_axes(first[0].header):
         return None
     boxes = []
-    for reader, info in selected(order_by_timestep(readers), frames, time_range):
+    with warnings.catch_warnings():  # the analysis itself says what reading these inputs warns about
+        warnings.simplefilter("ignore")
+        flat = selected(order_by_timestep(readers), frames, time_range)
+    for reader, info in flat:
         h = info.header
         if np.any(h["tilt"]) or h["periodic"] != first[0].header["periodic"]:
             return None  # a sheared or changing box: left to the frames' own checks

@@ -39,7 +39,13 @@ def _strip_compression(path):
 
 
 def get_reader(path, format=None):
-    """The reader class for ``path``: by explicit format, content, then name."""
+    """The reader class for ``path``: by explicit format, content, then name.
+
+    A :class:`~neqdiag.io.series.SeriesPath` (the pieces of one dump, see
+    :func:`order_by_timestep`) is read by :class:`~neqdiag.io.series.SeriesReader`.
+    """
+    if isinstance(path, SeriesPath):
+        return SeriesReader
     if format is not None:
         try:
             return READERS[format.lower()]
@@ -64,6 +70,8 @@ def get_reader(path, format=None):
 
 def open_dump(path, *, format=None, **options):
     """Open a dump file with the matching reader; returns the reader object."""
+    if isinstance(path, SeriesPath):  # pieces of one dump: each opened with its own reader
+        return SeriesReader(path, **options)
     if not os.path.exists(path):
         raise NeqdiagError(f"{path}: no such file")
     if os.path.isdir(path):
@@ -130,10 +138,22 @@ def order_by_timestep(readers):
     ordered by name, with a warning (sorting those with a timestep first
     would move the others to the end: a LIGGGHTS VTK series with one
     bounding-box file missing, say).
+
+    Files that are pieces of one dump (one file per MPI rank: the same first
+    timestep and box, no particle id in common in their first frames; see
+    :mod:`neqdiag.io.series`) are replaced by one reader that merges each
+    frame from its pieces, with a warning that names them; replicate runs
+    (the same timesteps and ids) stay separate readers.
     """
+    return _arranged(readers)[0]
+
+
+def _arranged(readers):
+    """(readers in order, pieces of one dump merged; the first timestep of each, or None for one input)."""
     if len(readers) < 2:
-        return readers
+        return readers, [None] * len(readers)
     steps = [r.first_timestep() for r in readers]
+    readers, steps = merge_pieces(readers, steps)
     known = [s is not None and s >= 0 for s in steps]
     if all(known):
         order = sorted(range(len(readers)), key=lambda k: (steps[k], _natural_key(readers[k].path), k))
@@ -141,15 +161,21 @@ def order_by_timestep(readers):
         if any(known):
             missing = [readers[k].path for k in range(len(readers)) if not known[k]]
             warnings.warn(f"{len(missing)} of {len(readers)} inputs have no timestep (the first: {missing[0]}): "
-                          "all are ordered by their names", stacklevel=3)
+                          "all are ordered by their names", stacklevel=4)
         order = sorted(range(len(readers)), key=lambda k: (_natural_key(readers[k].path), k))
-    return [readers[k] for k in order]
+    return [readers[k] for k in order], [steps[k] for k in order]
 
 
 def selected(readers, frames=None, time_range=None):
-    """(reader, FrameInfo) of each frame selected over all readers, in order (every frame by default)."""
+    """(reader, FrameInfo) of each frame selected over all readers, in order (every frame by default).
+
+    ``frames`` and ``time_range`` as :func:`iter_frames` takes them (text, or already parsed). Warns once
+    if the selected frames repeat a timestep (:class:`~neqdiag.io.series.Repeats`).
+    """
+    frames, time_range = parse_frames(frames), parse_time_range(time_range)
     flat = [(r, info) for r in readers for info in r.index()]
     if frames is None and time_range is None:
+        _warn_repeats(flat, flat)
         return flat
     chosen = range(len(flat))
     if frames is not None:
@@ -172,7 +198,21 @@ def selected(readers, frames=None, time_range=None):
                  f"--time-range {time_range[0]:g}:{time_range[1]:g} s" if time_range is not None else ""]
         raise NeqdiagError(f"{' with '.join(a for a in asked if a)} selects none of the {len(flat)} frame(s) "
                            f"of the input(s)")
-    return [flat[k] for k in chosen]
+    chosen = [flat[k] for k in chosen]
+    _warn_repeats(flat, chosen)
+    return chosen
+
+
+def _warn_repeats(flat, chosen):
+    """Warn once about the timesteps that the ``chosen`` frames repeat (``flat``: every frame, from which each
+    reader's first timestep comes)."""
+    first = {}
+    for r, info in flat:
+        first.setdefault(id(r), info.timestep)
+    repeats = Repeats()
+    for r, info in chosen:
+        repeats.add(r.path, info.index, info.timestep, first[id(r)])
+    repeats.warn(stacklevel=4)
 
 
 def _slice_text(s):
@@ -199,20 +239,48 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
     (``'START:STOP:STEP'`` or a slice, over all files together) and
     ``time_range`` (``'T0:T1'`` in seconds) select frames from a frame index
     without parsing the skipped ones.
+
+    Per-rank pieces of one dump are read as one dump (see
+    :func:`order_by_timestep`), and frames that repeat a timestep (a run
+    continued from a restart) are all yielded, with one warning that names
+    them (at the end when every frame is streamed, before the first frame
+    when frames are selected).
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     frames, time_range = parse_frames(frames), parse_time_range(time_range)
     readers = [open_dump(os.fspath(p), format=format, **options) for p in paths]
-    readers = order_by_timestep(readers)
-    if frames is None and time_range is None:
-        for r in readers:
+    readers, firsts = _arranged(readers)
+    if frames is None and time_range is None:  # streamed: the repeated timesteps are told at the end
+        repeats = Repeats()
+        for r, first in zip(readers, firsts):
             with r:
-                yield from r
+                k = -1
+                for held in _handed(r):
+                    k += 1
+                    repeats.add(r.path, k, held[0].timestep, first)
+                    yield held.pop()
+        repeats.warn(stacklevel=3)
         return
     for r, infos in select(readers, frames, time_range):
         with r:
             yield from r.read(infos)
+
+
+def _handed(reader):
+    """Each frame of ``reader`` in a one-item list, to be popped: no name here keeps the frame alive
+    while the caller works on it and the next one is read."""
+    it = iter(reader)
+    try:
+        while True:
+            held = [next(it, None)]
+            if held[0] is None:
+                return
+            yield held
+    finally:
+        close = getattr(it, "close", None)
+        if close is not None:
+            close()
 
 
 def select(readers, frames=None, time_range=None):
@@ -255,3 +323,4 @@ def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, writ
 
 
 from . import h5md, lammps, table, vtk  # noqa: E402,F401  (register the readers)
+from .series import Repeats, SeriesPath, SeriesReader, merge_pieces  # noqa: E402

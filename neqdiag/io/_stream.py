@@ -312,13 +312,21 @@ class ByteStream:
             self._release()
         return out
 
-    def readline(self):
-        """Next line including its newline; b'' at the end of the stream."""
+    def readline(self, limit=None):
+        """Next line including its newline; b'' at the end of the stream.
+
+        With ``limit``, at most that many bytes: a longer line comes back cut, without its
+        newline (the rest stays unread). A file without LF line ends (CR only) is then not
+        read whole into one line, however large it is.
+        """
         self._check_map()
         while True:
-            k = self._buf.find(b"\n", self._i)
+            stop = len(self._buf) if limit is None else min(len(self._buf), self._i + limit)
+            k = self._buf.find(b"\n", self._i, stop)
             if k >= 0:
                 return self._take(k + 1, True)
+            if limit is not None and stop - self._i >= limit:
+                return self._take(stop, True)
             if not self._fill():
                 return self._take(len(self._buf), True)
 

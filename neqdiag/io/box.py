@@ -16,13 +16,22 @@ mean velocity. Shifting by b or c changes the particle's velocity by the
 rate of change of that vector (``remap v``): LAMMPS does the same when it
 re-wraps an atom, so the velocity of every particle shifted here gets the
 same correction.
+
+LAMMPS 2024+ can also write a *general* triclinic box (``BOX BOUNDS abc
+origin``, and OVITO's LAMMPS dump export always does): the rows are the edge
+vectors a, b, c, each followed by one component of the origin, and the
+coordinates are in the frame of those vectors. In LAMMPS's restricted
+orientation (a along +x, b in the xy plane with b_y > 0, c_z > 0) that is
+the restricted box above (:func:`restricted_from_general`); a box rotated out
+of it is refused rather than rotated, because the analysis grid would then
+be axis-aligned in another frame than the one the user knows.
 """
 
 import numpy as np
 
 from ..errors import NeqdiagError
 
-__all__ = ["triclinic_from_bounds", "orthogonal_cell"]
+__all__ = ["triclinic_from_bounds", "restricted_from_general", "GeneralBoxError", "orthogonal_cell"]
 
 
 def triclinic_from_bounds(bounds):
@@ -50,6 +59,74 @@ def triclinic_from_bounds(bounds):
         [b[2, 0], b[2, 1]],
     ])
     return box, np.array([xy, xz, yz])
+
+
+# Off-axis components of a, b (a_y, a_z, b_z) up to this fraction of the longest edge count as zero:
+# reading such a box as restricted leaves out a rotation by at most ~1e-12 rad, which moves no point by
+# more than 1e-12 box lengths: a millionth of the 6-digit precision LAMMPS prints by default, and below
+# anything a particle-scale analysis resolves. Writers that compute the vectors by a rotation of the
+# restricted box leave residues of a few ulps (~1e-16 relative) there; LAMMPS and OVITO write exact zeros.
+RESTRICTED_TOLERANCE = 1e-12
+
+
+class GeneralBoxError(NeqdiagError):
+    """A general triclinic box that is not in LAMMPS's restricted orientation; ``row`` is the edge
+    vector at fault (0, 1, 2 for a, b, c)."""
+
+    def __init__(self, message, row):
+        super().__init__(message)
+        self.row = row
+
+
+def restricted_from_general(vectors, origin):
+    """True box (3, 2) and tilts (xy, xz, yz) of a general triclinic box in restricted orientation.
+
+    Parameters
+    ----------
+    vectors : array_like, shape (3, 3)
+        Edge vectors a, b, c as rows, as ``ITEM: BOX BOUNDS abc origin`` prints them
+        (the first three numbers of its three lines).
+    origin : array_like of 3 float
+        The lower corner (the last number of each line).
+
+    Returns
+    -------
+    box, tilt : ndarray
+        ``[[ox, ox + a_x], [oy, oy + b_y], [oz, oz + c_z]]`` and ``(b_x, c_x, c_y)``: the
+        restricted box with lattice vectors a, b, c (see :func:`triclinic_from_bounds`).
+
+    Raises
+    ------
+    GeneralBoxError
+        If a is not along +x, b not in the xy plane with b_y > 0, or c_z <= 0 (a rotated or
+        left-handed box), or a value is not finite.
+
+    Examples
+    --------
+    >>> box, tilt = restricted_from_general([[1, 0, 0], [0.25, 2, 0], [0, -0.5, 3]], [-1, 0, 0.5])
+    >>> box.tolist(), tilt.tolist()
+    ([[-1.0, 0.0], [0.0, 2.0], [0.5, 3.5]], [0.25, 0.0, -0.5])
+    """
+    v = np.asarray(vectors, dtype=np.float64)
+    o = np.asarray(origin, dtype=np.float64)
+    if not (np.all(np.isfinite(v)) and np.all(np.isfinite(o))):
+        row = int(np.argmax(~(np.isfinite(v).all(axis=1) & np.isfinite(o))))
+        raise GeneralBoxError(f"the general triclinic box has a value that is not finite in edge vector "
+                              f"{'abc'[row]} or the origin", row)
+    tol = RESTRICTED_TOLERANCE * float(np.max(np.abs(v)))
+    (ax, ay, az), (bx, by, bz), (cx, cy, cz) = v
+    bad = [not (ax > 0 and abs(ay) <= tol and abs(az) <= tol), not (by > 0 and abs(bz) <= tol), not cz > 0]
+    if any(bad):
+        row = bad.index(True)
+        raise GeneralBoxError(
+            f"general triclinic box ('BOX BOUNDS abc origin') not in LAMMPS's restricted orientation (a along +x, "
+            f"b in the xy plane with b_y > 0, c_z > 0): found {'abc'[row]} = ({v[row, 0]:g}, {v[row, 1]:g}, "
+            f"{v[row, 2]:g}); neqdiag bins in axis-aligned cells and does not rotate particles: write the dump "
+            "without 'dump_modify triclinic/general yes' (LAMMPS then writes the restricted box, 'BOX BOUNDS xy "
+            "xz yz', and coordinates in it), or rotate the system into that orientation before exporting it", row)
+    with np.errstate(over="ignore"):  # an overflowing upper bound is refused by the caller's bounds check
+        box = np.array([[o[0], o[0] + ax], [o[1], o[1] + by], [o[2], o[2] + cz]])
+    return box, np.array([bx, cx, cy])
 
 
 def _lattice(box, tilt):

@@ -16,8 +16,9 @@ without parsing their atom lines.
 
 Conversions done here, so that the Snapshot is SI and orthogonal:
 scaled positions to box units, unit style to SI (``ITEM: UNITS`` overrides
-the caller's guess), triclinic bounding boxes to the true box and particles
-into its orthogonal cell (:mod:`neqdiag.io.box`), and the printed precision
+the caller's guess), triclinic bounding boxes and general ``abc origin`` boxes
+in LAMMPS's restricted orientation to the true box and particles into its
+orthogonal cell (:mod:`neqdiag.io.box`), and the printed precision
 of the velocities to a per-particle quantum (:mod:`neqdiag.io.precision`).
 """
 
@@ -34,7 +35,8 @@ from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
                            _column_sample, _columns3, _fmt_name, _parse_block, _parse_in_place)
-from .lammps_index import FrameInfo, _check_header, _Parser, _Truncated, iter_index, scan_index
+from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated, iter_index,
+                            scan_index)
 from .precision import detect_digits, velocity_quantum
 
 __all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump", "open_text"]
@@ -101,6 +103,8 @@ class LammpsDumpReader:
                 head = fh.read(400)
         except (OSError, EOFError, NeqdiagError, ValueError):
             return False
+        if head.startswith(_BOM):  # a UTF-8 byte-order mark, as some Windows editors write
+            head = head[len(_BOM):]
         return head.lstrip().startswith(b"ITEM:")
 
     def __enter__(self):
@@ -131,14 +135,18 @@ class LammpsDumpReader:
 
     def first_timestep(self):
         """Timestep of the first frame (reads one header only)."""
-        frames, _ = scan_index(self.path, limit=1)
+        frames, truncated = scan_index(self.path, limit=1)
         if not frames:
-            raise InputError("empty file: no frame found", path=self.path)
+            raise InputError(f"{truncated}: the file holds no complete frame" if truncated else
+                             "empty file: no frame found", path=self.path)
         return frames[0].timestep
 
     def time_of(self, info):
         """Time of an indexed frame [s]; NaN if the dump has no time and no ``dt`` was given."""
-        u = get_units(info.header.get("units") or self.units, lj_scales=self.lj_scales)
+        try:
+            u = get_units(info.header.get("units") or self.units, lj_scales=self.lj_scales)
+        except NeqdiagError as exc:
+            raise InputError(str(exc), path=self.path, frame=info.index, line=info.header.get("units_line")) from None
         if np.isfinite(info.time):
             return info.time * u.time
         return info.timestep * self.dt if self.dt is not None else float("nan")
@@ -155,7 +163,7 @@ class LammpsDumpReader:
                 for info in frames:
                     s.seek(info.offset)
                     p.line = info.line - 1
-                    p.units = info.header.get("units")
+                    p.units, p.units_line = info.header.get("units"), info.header.get("units_line")
                     p._pending = None
                     held = [self._frame(p, info.index, info)]
                     if held[0] is None:
@@ -167,7 +175,8 @@ class LammpsDumpReader:
                 held = [self._frame(p, k, None)]
                 if held[0] is None:
                     if k == 0:
-                        raise InputError("empty file: no frame found", path=self.path)
+                        raise InputError(_no_frame("file ends before its first frame", s) if s.cut_short else
+                                         "empty file: no frame found", path=self.path)
                     if s.cut_short and not self._cut_warned:
                         self._warn_cut(k)
                     return
@@ -183,10 +192,10 @@ class LammpsDumpReader:
 
     def _truncated(self, p, k, why):
         """A frame cut off by the end of the file: the end of the dump, or an error if it is the first."""
-        cut = " (the compressed stream ends early: file cut short)" if p.s.cut_short else ""
         if k == 0:
-            raise InputError(f"{why}{cut}: the file holds no complete frame", path=self.path)
+            raise InputError(_no_frame(why, p.s), path=self.path)
         self._cut_warned = True
+        cut = _CUT if p.s.cut_short else ""
         warnings.warn(f"{self.path}: {why}{cut}; ignoring the incomplete last frame", stacklevel=5)
         return None
 
@@ -202,6 +211,7 @@ class LammpsDumpReader:
         n = h["natoms"]
         start = p.line + 1
         h.setdefault("units", p.units)
+        h.setdefault("units_line", p.units_line)
         room = p.s.max_lines(len(h["columns"]))
         if room is not None and n > room:  # NUMBER OF ATOMS beyond what the rest of the file can hold
             found = p.s.skip_lines(n)
@@ -222,11 +232,12 @@ class LammpsDumpReader:
         return self._snapshot(p, h, raw, k, start)
 
     def _columns(self, p, h, k):
-        cols = apply_mapping(h["columns"], self.columns, self.path, k, h["columns_line"])
-        try:
+        cols = h["columns"]
+        try:  # their messages list the file's columns (renamed or not): keep that list short
+            cols = apply_mapping(cols, self.columns)
             names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
-        except ValueError as exc:
-            raise p.err(str(exc), k, h["columns_line"]) from None
+        except (InputError, ValueError) as exc:
+            raise p.err(_short_listing(str(exc), cols), k, h["columns_line"]) from None
         return cols, names, pos_set
 
     def _plan(self, p, h, k):
@@ -258,8 +269,8 @@ class LammpsDumpReader:
         style = h.get("units") or self.units
         try:
             u = get_units(style, lj_scales=self.lj_scales)
-        except NeqdiagError as exc:
-            raise p.err(str(exc), k, start - 1) from None
+        except NeqdiagError as exc:  # a unit style from ITEM: UNITS: name its line, quote it short
+            raise p.err(str(exc).replace(repr(style), _quote(style)), k, h.get("units_line") or start - 1) from None
         box, tilt, periodic = h["box"], h["tilt"], h["periodic"]
         if pos_set[0].startswith("xs"):
             lat = np.array([[box[0, 1] - box[0, 0], 0, 0], [tilt[0], box[1, 1] - box[1, 0], 0],
@@ -281,7 +292,7 @@ class LammpsDumpReader:
             diam, mass = diameters_and_masses(col, n, diameter=self.diameter, type_diameter=self.type_diameter,
                                               type_density=self.type_density)
         except ValueError as exc:
-            raise p.err(f"{exc}; the file has: {' '.join(h['columns'])}", k, h["columns_line"]) from None
+            raise p.err(f"{exc}; the file has: {_listing(h['columns'])}", k, h["columns_line"]) from None
         _check_positive(p, col, k, start)
         pos = _check_inside(p, pos, box, periodic, k, start, diam, extremes)
         omegas = None
@@ -356,6 +367,20 @@ class LammpsDumpReader:
         period = np.array([lengths[0], lengths[0], lengths[1]])  # LAMMPS flips xy, xz by lx, yz by ly
         d = d - period * np.round(d / period)
         return d / (cur[0] - other[0])
+
+
+_LISTING = 200  # characters of the file's column names a message lists (a LIGGGHTS dump's are ~90)
+
+
+def _listing(cols):
+    """The column names, space-separated, cut after about _LISTING characters."""
+    text = " ".join(cols)
+    return text if len(text) <= _LISTING else f"{text[:_LISTING]}... ({len(cols)} columns)"
+
+
+def _short_listing(msg, cols):
+    """``msg`` with its list of the columns ``cols`` (as the file names them, or renamed) shortened."""
+    return msg.replace(" ".join(cols), _listing(cols)) if len(" ".join(cols)) > _LISTING else msg
 
 
 def _scaled(values, factor):

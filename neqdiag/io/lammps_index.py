@@ -4,7 +4,10 @@
 messages); :func:`scan_index` walks a whole file, header by header, skipping
 the atom lines by counting newlines, and returns the byte offset of every
 frame (:class:`FrameInfo`) so that selections can seek to a frame without
-parsing the ones before it.
+parsing the ones before it. A file may end anywhere (a killed run): a header
+line cut by the end of the file makes its frame incomplete (:class:`_Truncated`),
+whatever byte the cut fell on; the same line with more of the file after it is
+malformed, an error that names it.
 """
 
 import re
@@ -15,12 +18,21 @@ import numpy as np
 from ..errors import InputError
 from ..snapshot import MAX_LENGTH
 from ._stream import ByteStream
-from .box import triclinic_from_bounds
+from .box import GeneralBoxError, restricted_from_general, triclinic_from_bounds
 
 __all__ = ["FrameInfo", "scan_index", "iter_index"]
 
 _BOUNDARY = {"p", "f", "s", "m"}
 _BINARY = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")  # bytes that never occur in a text dump
+_BOM = b"\xef\xbb\xbf"  # a UTF-8 byte-order mark (editors on Windows put one at the start of a file)
+_LINE_MAX = 1 << 20  # bytes of a header line read at most: real ones are < 1 kB (an ATOMS line of 100
+# columns); past this the file is not a dump, or its lines are not ended by LF (CR only)
+_QUOTE = 80  # characters of an offending line quoted in a message at most
+
+
+def _quote(s, n=_QUOTE):
+    """``repr`` of at most ``n`` characters of ``s``, saying how long it was when cut."""
+    return repr(s) if len(s) <= n else f"{s[:n]!r}... ({len(s)} characters)"
 
 
 @dataclass
@@ -41,12 +53,21 @@ class _Truncated(Exception):
     """The file ends inside a frame."""
 
 
+_CUT = " (the compressed stream ends early: file cut short)"
+
+
+def _no_frame(why, stream):
+    """The message for a file that ends (``why``) before its first frame is complete."""
+    return f"{why}{_CUT if stream.cut_short else ''}: the file holds no complete frame"
+
+
 class _Parser:
     """Reads headers and atom blocks from a ByteStream, counting lines."""
 
     def __init__(self, path, stream):
         self.path, self.s, self.line = path, stream, 0
         self.units = None  # ITEM: UNITS, written once at the start of a file
+        self.units_line = None  # the line of its value, for a message about it
         self._pending = None
 
     def err(self, msg, frame, line=None):
@@ -56,7 +77,12 @@ class _Parser:
         if self._pending is not None:
             ln, self._pending = self._pending, None
         else:
-            ln = self.s.readline()
+            at_start = self.s.tell() == 0
+            ln = self.s.readline(_LINE_MAX)
+            if at_start and ln.startswith(_BOM):
+                if len(ln) == _LINE_MAX and not ln.endswith(b"\n"):  # the mark took part of the limit
+                    ln += self.s.readline(len(_BOM))
+                ln = ln[len(_BOM):]
         if ln:
             self.line += 1
         return ln
@@ -65,13 +91,34 @@ class _Parser:
         self._pending = ln
         self.line -= 1
 
+    @staticmethod
+    def at_end(raw):
+        """Whether ``raw`` is the last line of the stream and has no line end: the file is cut inside it."""
+        return not raw.endswith(b"\n") and len(raw) < _LINE_MAX
+
+    def cut(self, frame, s):
+        """The frame is cut off inside its header line ``s`` (the last line of the file)."""
+        return _Truncated(f"file ends inside the header of frame {frame}, in line {self.line} ({_quote(s)})")
+
     def text(self, raw, frame):
         if _BINARY.search(raw):
             raise self.err("not a text dump (binary or non-ASCII content)", frame)
+        if b"\r" in raw.rstrip(b"\r\n"):
+            raise self.err("the lines of this file end with a carriage return (CR) only, not a line feed (LF or "
+                           "CR LF): convert its line ends first, e.g. tr '\\r' '\\n' < FILE > NEW", frame)
+        if not self.at_end(raw) and not raw.endswith(b"\n"):
+            raise self.err(f"expected a header line, found {len(raw)} bytes without a line end: not a text dump",
+                           frame)
         return raw.decode("ascii").strip()
 
     def header(self, frame):
-        """Header items up to ITEM: ATOMS: (dict, offset, first line); None at a clean end."""
+        """Header items up to ITEM: ATOMS: (dict, offset, first line); None at a clean end.
+
+        The file may end anywhere in a frame (a killed run): a header line that is the last of
+        the file and lacks its line end is such a cut (:class:`_Truncated`) where it does not
+        parse, so that the result does not depend on where in the line the cut fell; the same
+        line followed by more of the file is an error.
+        """
         h, offset, first = {}, None, None
         while True:
             pos = self.s.tell() if self._pending is None else None
@@ -86,96 +133,143 @@ class _Parser:
             if offset is None:
                 offset, first = pos, self.line
             if not s.startswith("ITEM:"):
+                if self.at_end(raw) and "ITEM:".startswith(s):  # the next item, cut inside its first word
+                    raise self.cut(frame, s)
                 raise self._not_item(s, h, frame, first)
             item = s[5:].strip()
             if item.startswith("ATOMS"):
+                if self.at_end(raw):  # LAMMPS ends every line: the column names may be cut short
+                    raise self.cut(frame, s)
                 h["columns"] = item.split()[1:]
                 h["columns_line"] = self.line
                 self.last_natoms = h.get("natoms")
                 return h, offset, first
             if item.startswith("BOX BOUNDS"):
-                self._box(h, item, frame)
+                self._box(h, item, frame, self.at_end(raw))
                 continue
             raw = self.readline()
             if not raw:
-                raise _Truncated(f"file ends after 'ITEM: {item}' in frame {frame}")
+                raise _Truncated(f"file ends after {_quote('ITEM: ' + item)} in frame {frame}")
             v = self.text(raw, frame)
             if v.startswith("ITEM:"):  # an item without a value line: keep going
                 self.unread(raw)
                 h.setdefault("other", {})[item] = ""
                 continue
-            if item == "TIMESTEP":
-                h["timestep"] = self._int(v, frame, "timestep")
-            elif item in ("NUMBER OF ATOMS", "NUMBER OF ENTRIES"):
-                h["natoms"] = self._int(v, frame, "number of atoms")
-                if h["natoms"] < 0:
-                    raise self.err(f"expected a non-negative number of atoms, found {v!r}", frame)
-            elif item == "UNITS":
-                self.units = h["units"] = v
-            elif item == "TIME":
-                h["time"] = self._float(v, frame, "the time")
-            else:
-                h.setdefault("other", {})[item] = v
+            try:
+                self._value(h, item, v, frame)
+            except InputError:
+                if self.at_end(raw):
+                    raise self.cut(frame, v) from None
+                raise
+
+    def _value(self, h, item, v, frame):
+        """Store the value line ``v`` of header item ``item``."""
+        if item == "TIMESTEP":
+            h["timestep"] = self._int(v, frame, "timestep")
+        elif item in ("NUMBER OF ATOMS", "NUMBER OF ENTRIES"):
+            h["natoms"] = self._int(v, frame, "number of atoms")
+            if h["natoms"] < 0:
+                raise self.err(f"expected a non-negative number of atoms, found {_quote(v)}", frame)
+        elif item == "UNITS":
+            self.units = h["units"] = v
+            self.units_line = h["units_line"] = self.line
+        elif item == "TIME":
+            h["time"] = self._float(v, frame, "the time")
+        else:
+            h.setdefault("other", {})[item] = v
 
     def _not_item(self, s, h, frame, first):
         """The error for a line that should have been an ITEM: line, saying what probably went wrong."""
         numeric = s[:1].isdigit() or s[:1] in "+-."
         if h and numeric:
             return self.err(f"header lacks 'ITEM: ATOMS' (frame header from line {first}): found the "
-                            f"number line {s[:60]!r} where an 'ITEM:' line was expected", frame)
+                            f"number line {_quote(s)} where an 'ITEM:' line was expected", frame)
         prev = getattr(self, "last_natoms", None)
         if not h and frame > 0 and numeric and prev is not None:
             return self.err(f"more atom lines than NUMBER OF ATOMS ({prev}) announced: expected the "
-                            f"'ITEM:' header of frame {frame}, found {s[:60]!r}", frame - 1)
-        return self.err(f"expected an 'ITEM:' line, found {s[:60]!r}", frame)
+                            f"'ITEM:' header of frame {frame}, found {_quote(s)}", frame - 1)
+        return self.err(f"expected an 'ITEM:' line, found {_quote(s)}", frame)
 
-    def _box(self, h, item, frame):
+    def _box(self, h, item, frame, cut):
+        """BOX BOUNDS: orthogonal (``lo hi`` rows), restricted triclinic (bounding box and tilt,
+        ``xy xz yz``) or general triclinic (``abc origin``: edge vector and origin component rows),
+        all stored as the true box, its tilts, the flags and the periodic axes."""
         words = item.split()[2:]
-        if "abc" in words or "origin" in words:
-            raise self.err("general triclinic boxes ('BOX BOUNDS abc origin') are not supported; "
-                           "write the dump with a restricted triclinic box (the LAMMPS default)", frame)
-        tilted = {"xy", "xz", "yz"} <= set(words)
-        flags = [w for w in words if w not in ("xy", "xz", "yz")]
+        general = words[:2] == ["abc", "origin"]
+        flags = words[2:] if general else [w for w in words if w not in ("xy", "xz", "yz")]
+        tilted = not general and {"xy", "xz", "yz"} <= set(words)
         if len(flags) != 3 or any(len(f) != 2 or not set(f) <= _BOUNDARY for f in flags):
+            if cut:
+                raise self.cut(frame, "ITEM: " + item)
             raise self.err(f"expected three boundary flags such as 'pp ff sm' after BOX BOUNDS, "
-                           f"found {' '.join(words)!r}", frame)
-        rows = []
-        for axis in "xyz":
+                           f"found {_quote(' '.join(words))}", frame)
+        rows, lines = [], []
+        for i, axis in enumerate("xyz"):
             raw = self.readline()
             if not raw:
                 raise _Truncated(f"file ends inside BOX BOUNDS of frame {frame}")
-            row = self._floats(self.text(raw, frame), 3 if tilted else 2, frame, f"the {axis} bounds")
-            with np.errstate(over="ignore"):
-                length = row[1] - row[0]
-            if not np.isfinite(length) or not length > 0:
-                raise self.err(f"the {axis} bounds {row[0]:g} {row[1]:g} do not give a finite, positive box "
-                               "length", frame)
-            if max(abs(row[0]), abs(row[1])) > MAX_LENGTH:
-                raise self.err(f"the {axis} bounds {row[0]:g} {row[1]:g} lie beyond {MAX_LENGTH:.0e} "
-                               "(wrong units?)", frame)
+            s = self.text(raw, frame)
+            try:
+                if general:
+                    row = self._floats(s, 4, frame, f"edge vector {'abc'[i]} and the origin's {axis}")
+                else:
+                    row = self._floats(s, 3 if tilted else 2, frame, f"the {axis} bounds")
+                    self._check_bounds(row[0], row[1], axis, frame)
+            except InputError:
+                if self.at_end(raw):  # cut inside the row: '0.0' of '0.0 0.02', '0 0.0' of '0 0.01'
+                    raise self.cut(frame, s) from None
+                raise
             rows.append(row)
+            lines.append(self.line)
         rows = np.array(rows)
-        if tilted:
+        tilt_lines = (lines[1], lines[2], lines[2]) if general else lines  # where b_x, c_x, c_y / xy, xz, yz are
+        tilts = rows[[1, 2, 2], [0, 0, 1]] if general else rows[:, 2] if tilted else np.zeros(3)
+        for t, name, line in zip(tilts, ("xy", "xz", "yz"), tilt_lines):
+            if not abs(t) <= MAX_LENGTH:
+                raise self.err(f"the tilt factor {name} = {t:g} is not finite or lies beyond {MAX_LENGTH:.0e} "
+                               "(wrong units?)", frame, line)
+        if general:
+            try:
+                h["box"], h["tilt"] = restricted_from_general(rows[:, :3], rows[:, 3])
+            except GeneralBoxError as exc:
+                raise self.err(str(exc), frame, lines[exc.row]) from None
+            for (lo, hi), axis, line in zip(h["box"], "xyz", lines):
+                self._check_bounds(lo, hi, axis, frame, line)
+        elif tilted:
             h["box"], h["tilt"] = triclinic_from_bounds(rows)
         else:
             h["box"], h["tilt"] = rows, np.zeros(3)
         h["periodic"] = tuple(f == "pp" for f in flags)
         h["boundary"] = flags
 
+    def _check_bounds(self, lo, hi, axis, frame, line=None):
+        with np.errstate(over="ignore", invalid="ignore"):
+            length = hi - lo
+        if not np.isfinite(length) or not length > 0:
+            raise self.err(f"the {axis} bounds {lo:g} {hi:g} do not give a finite, positive box length", frame, line)
+        if max(abs(lo), abs(hi)) > MAX_LENGTH:
+            raise self.err(f"the {axis} bounds {lo:g} {hi:g} lie beyond {MAX_LENGTH:.0e} (wrong units?)", frame, line)
+
     def _int(self, s, frame, what):
+        parts = s.split()
+        if len(parts) > 1:  # '1500 atoms': LAMMPS writes the number alone, and a second number is no count
+            raise self.err(f"expected an integer {what} alone on its line, found {_quote(s)}", frame)
         try:
-            v = int(s.split()[0])
+            v = int(parts[0])
         except (ValueError, IndexError):
-            raise self.err(f"expected an integer {what}, found {s[:60]!r}", frame) from None
+            raise self.err(f"expected an integer {what}, found {_quote(s)}", frame) from None
         if not -2**63 <= v < 2**63:  # LAMMPS steps and counts are 64-bit (bigint)
-            raise self.err(f"expected a 64-bit integer {what}, found {s[:60]!r}", frame)
+            raise self.err(f"expected a 64-bit integer {what}, found {_quote(s)}", frame)
         return v
 
     def _float(self, s, frame, what):
+        parts = s.split()
+        if len(parts) > 1:
+            raise self.err(f"expected a number for {what} alone on its line, found {_quote(s)}", frame)
         try:
-            return float(s.split()[0])
+            return float(parts[0])
         except (ValueError, IndexError):
-            raise self.err(f"expected a number for {what}, found {s[:60]!r}", frame) from None
+            raise self.err(f"expected a number for {what}, found {_quote(s)}", frame) from None
 
     def _floats(self, s, n, frame, what):
         parts = s.split()
@@ -184,7 +278,7 @@ class _Parser:
         except ValueError:
             vals = []
         if len(vals) != n:
-            raise self.err(f"expected {n} numbers for {what}, found {s[:60]!r}", frame)
+            raise self.err(f"expected {n} numbers for {what}, found {_quote(s)}", frame)
         return vals
 
 
@@ -237,19 +331,24 @@ def iter_index(path, *, limit=None, status=None):
                     path, k, f"frame {k} is truncated ({n} of {h['natoms']} atom lines)", limit, s)
                 return
             h.setdefault("units", p.units)
+            h.setdefault("units_line", p.units_line)
             yield FrameInfo(str(path), k, offset, first, h["timestep"], h["natoms"],
                             h.get("time", float("nan")), h)
             k += 1
+        if limit is not None and k >= limit:
+            return
         cut = s.cut_short
-    if not k and limit is None:
-        raise InputError("empty file: no frame found", path=path)
-    if cut:
+    if cut and k:  # the stream ended between two frames
         status["truncated"] = f"the compressed stream ends early (file cut short) after frame {k - 1}"
+    elif cut:  # before any text came out of it (a gzip header cut short, a bz2 stream cut in its first block)
+        status["truncated"] = _incomplete(path, k, "file ends before its first frame", limit, s)
+    elif not k and limit is None:
+        raise InputError("empty file: no frame found", path=path)
 
 
 def _incomplete(path, n_frames, why, limit, stream):
-    """Why the file ends inside a frame; an error when no frame before it is complete."""
+    """Why the file ends inside a frame, with the cut of a compressed stream; an error when no frame
+    before it is complete."""
     if not n_frames and limit is None:
-        cut = " (the compressed stream ends early)" if stream.cut_short else ""
-        raise InputError(f"{why}{cut}: the file holds no complete frame", path=path)
-    return why
+        raise InputError(_no_frame(why, stream), path=path)
+    return why + (_CUT if stream.cut_short else "")

@@ -176,18 +176,23 @@ def test_radius_in_wrong_unit(tmp_path):
                         "column, or mm in an SI dump?); check the file, --units and --diameter")
 
 
-def test_general_triclinic_refused(tmp_path):
+def test_general_triclinic_box_rotated_out_of_the_restricted_orientation(tmp_path):
+    """The same box with a along +y: refused at the line of a (real LAMMPS and OVITO general boxes, read
+    and refused, are in test_lammps_general_box.py)."""
     p = tmp_path / "g.dump"
     p.write_text(_frame().replace("BOX BOUNDS pp pp ff\n0 0.01\n0 0.01\n0 0.01",
-                                  "BOX BOUNDS abc origin pp pp pp\n0.01 0 0 0\n0 0.01 0 0\n0 0 0.01 0"))
-    _raises(p, f"{p}, frame 0, line 5: general triclinic boxes ('BOX BOUNDS abc origin') are not supported; "
-               "write the dump with a restricted triclinic box (the LAMMPS default)")
+                                  "BOX BOUNDS abc origin pp pp ff\n0 0.01 0 0\n-0.01 0 0 0\n0 0 0.01 0"))
+    _raises(p, f"{p}, frame 0, line 6: general triclinic box ('BOX BOUNDS abc origin') not in LAMMPS's restricted "
+               "orientation (a along +x, b in the xy plane with b_y > 0, c_z > 0): found a = (0, 0.01, 0); neqdiag "
+               "bins in axis-aligned cells and does not rotate particles: write the dump without 'dump_modify "
+               "triclinic/general yes' (LAMMPS then writes the restricted box, 'BOX BOUNDS xy xz yz', and coordinates "
+               "in it), or rotate the system into that orientation before exporting it")
 
 
 def test_lj_units_refused_without_scales(tmp_path):
     p = tmp_path / "lj.dump"
     p.write_text("ITEM: UNITS\nlj\n" + _frame())
-    _raises(p, f"{p}, frame 0, line 11: reduced 'lj' units have no SI meaning: give the length, mass and time "
+    _raises(p, f"{p}, frame 0, line 2: reduced 'lj' units have no SI meaning: give the length, mass and time "
                "scales of one reduced unit (lj_scales / --lj-scales L M T)")
     (s,) = list(iter_frames(p, lj_scales=(1e-3, 1e-6, 1e-2)))  # with scales it reads, in SI
     assert s.units == "lj" and s.diameters[0] == pytest.approx(5e-7)

@@ -122,7 +122,7 @@ def test_readme_lists_every_file():
 
 
 def run_analyze(path, out_dir, extra=()):
-    argv = ["analyze", path, "--cells", "2", "2", "2", "--restitution", "0.9", "-o", str(out_dir / "o.nc"),
+    argv = ["analyze", path, "--cells", "3", "3", "2", "--restitution", "0.9", "-o", str(out_dir / "o.nc"),
             "--summary", str(out_dir / "o.json"), "-q", "--bootstrap", "5", *extra]
     with guarded():
         return main(argv)
