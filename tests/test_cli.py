@@ -173,7 +173,10 @@ def test_a_full_disk_while_writing_gives_one_line_and_no_output(tmp_path, monkey
     from neqdiag.synthetic import Hole
 
     dump = tmp_path / "d.dump"
-    write_lammps_dump(dump, [Hole((6, 6, 1), 20).sample(seed=k) for k in range(3)])
+    frames = [Hole((6, 6, 1), 20).sample(seed=k) for k in range(3)]
+    for k, s in enumerate(frames):
+        s.timestep = 100 * k  # distinct steps: a repeated one would add its warning line
+    write_lammps_dump(dump, frames)
     argv = ["analyze", str(dump), "--cells", "6", "6", "1", "--restitution", "0.9", "-o", str(tmp_path / "o.nc"),
             "--summary", str(tmp_path / "o.json"), "--quiet"]
     put = netCDF4.Variable._put
