@@ -246,11 +246,16 @@ def _identical(layers, vel, ncell):
 
     In such a cell theta is 0 and u that velocity exactly; the mean's rounding (sum v / N need
     not be v) would otherwise leave theta ~ (1e-17 |v|)^2 and hide the cell from ``zero_theta``.
-    Which particle gives ``ref`` does not matter: any of them decides the test alike.
+    ``ref`` is the first particle's (in the layers' order), as the C kernel takes it: any of them
+    decides the test alike, but +0.0 and -0.0 are one velocity with two signs.
     """
     ref = np.full((ncell, 3), np.nan)
+    unset = np.ones(ncell, dtype=bool)
     for cell, _, pidx in layers:
-        ref[cell] = _take(vel, pidx)  # a repeated cell keeps one of its particles' velocities
+        cells, first = np.unique(cell, return_index=True)
+        new = unset[cells]
+        ref[cells[new]] = _take(vel, pidx)[first[new]]
+        unset[cells] = False
     differs = np.zeros(ncell)
     for cell, _, pidx in layers:
         differs += np.bincount(cell, np.any(_take(vel, pidx) != ref[cell], axis=1), ncell)

@@ -34,7 +34,7 @@ from .io import _COMPRESSED as COMPRESSED
 from .io import (Repeats, check_resumed, get_reader, grouped, iter_frames, open_dump, order_by_timestep,
                  parse_frames, parse_time_range, selected)
 from .io._stream import compression_of
-from .threads import limited
+from .threads import get_threads, limited
 
 __all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
 
@@ -64,6 +64,7 @@ class ReadAhead:
         self._pending = False
         self._thread = None
         self._box = {}
+        self._threads = get_threads()  # the consumer's parsing threads, for reads in the other thread
         self._fetch()
 
     def _fetch(self):
@@ -72,7 +73,8 @@ class ReadAhead:
 
         def work():
             try:
-                box["item"] = next(self._it)
+                with limited(self._threads):
+                    box["item"] = next(self._it)
             except StopIteration:
                 pass
             except BaseException as exc:  # re-raised in the consumer's thread

@@ -101,6 +101,19 @@ def _covering_bounds(paths, format, frames, time_range, opts):
     return out
 
 
+def _first_units(paths, format, opts):
+    """The unit style of the first input's first frame where its header names one (LAMMPS ``ITEM:
+    UNITS``), else None."""
+    from .io import open_dump
+    from .io.lammps import LammpsDumpReader
+    from .io.lammps_index import scan_index
+
+    if not paths or not isinstance(open_dump(paths[0], format=format, **opts), LammpsDumpReader):
+        return None
+    first, _ = scan_index(paths[0], limit=1)
+    return first[0].header.get("units") if first else None
+
+
 def _wrapped_axes(header):
     """Axes of a LAMMPS dump header whose box is shrink-wrapped (``s`` or ``m`` at either end)."""
     flags = header.get("boundary") or ()
@@ -657,7 +670,9 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     with limited(threads):
         ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
                                                  **opts), cells=cells, restitution=restitution, **kwargs)
-    read = summary.get("input_units", units)  # the styles used: a file's ITEM: UNITS overrides --units
+    # the styles used: a file's ITEM: UNITS overrides --units (a resumed run that found every frame
+    # written analysed none: the first input's header says)
+    read = summary.get("input_units") or _first_units(paths, format, opts) or units
     if read != units and units != "si":
         warnings.warn(f"the inputs were read in {read} units (their ITEM: UNITS), not the {units} of --units",
                       stacklevel=2)

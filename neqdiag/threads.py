@@ -10,11 +10,13 @@ workers and threads do not compete for the same cores.
 
 import contextlib
 import os
+import threading
 
 from .errors import NeqdiagError
 
 MAX_DEFAULT = 4
-_threads = None  # None: the default above
+_threads = None  # None: the default above (set_threads: the whole process)
+_local = threading.local()  # limited(): this thread only (two analyses in two threads keep theirs)
 
 
 def _usable_cpus():
@@ -54,18 +56,24 @@ def set_threads(n):
 
 
 def get_threads():
-    """The threads a reader may use within one frame now."""
+    """The threads a reader may use within one frame now, in this thread."""
+    n = getattr(_local, "n", None)
+    if n is not None:
+        return n
     return _threads if _threads is not None else default_threads()
 
 
 @contextlib.contextmanager
 def limited(n):
-    """Use ``n`` threads per frame inside the ``with`` block (None: leave the setting as it is)."""
-    global _threads
-    before = _threads
+    """Use ``n`` threads per frame inside the ``with`` block, in this thread (None: leave the setting
+    as it is). Other threads keep theirs: a thread that reads for this one takes ``get_threads()``
+    along (:class:`neqdiag.parallel.ReadAhead`)."""
+    before = getattr(_local, "n", None)
     if n is not None:
-        set_threads(n)
+        if isinstance(n, bool) or int(n) != n or n < 1:
+            raise ValueError(f"threads: expected a positive integer, found {n!r}")
+        _local.n = int(n)
     try:
         yield
     finally:
-        _threads = before
+        _local.n = before

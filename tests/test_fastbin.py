@@ -208,3 +208,17 @@ def test_cells_of_one_velocity_bit_identical(monkeypatch, weighted):
     fast, ref = _both(monkeypatch, snap, grid, weighting="mass" if weighted else "number")
     _assert_same(fast, ref)
     assert np.count_nonzero(fast["theta"].values == 0) > 100  # the cells of one velocity are there
+
+
+def test_one_velocity_with_signed_zeros_bit_identical(monkeypatch):
+    """+0.0 and -0.0 (LAMMPS prints '-0') are one velocity: u is the first particle's, in the kernel and
+    in numpy alike, sign of the zero included."""
+    pos = np.array([[0.01, 0.0, 0.11], [0.02, 0.0, 0.12], [0.03, 0.0, 0.115], [0.04, 0.0, 0.12]])
+    vel = np.array([[0.0, 1.0, -0.0], [-0.0, 1.0, 0.0], [-0.0, 1.0, 0.0], [-0.0, 1.0, 0.0]])
+    snap = nd.Snapshot(positions=pos, velocities=vel, diameters=1e-3, box=BOX)
+    grid = Grid(tuple(map(tuple, BOX)), (1, 1, 1))
+    fast, ref = _both(monkeypatch, snap, grid)
+    _assert_same(fast, ref)
+    for out in (fast, ref):  # assert_array_equal takes -0.0 for 0.0: the signs, each
+        assert not np.signbit(out["u_x"].values).any() and np.signbit(out["u_z"].values).all()
+    assert fast["theta"].values.ravel().tolist() == [0.0]

@@ -102,3 +102,33 @@ def test_workers_use_one_thread_unless_asked(dumps, monkeypatch, asked, in_worke
     # the parent reads the first frame for the grid (its own setting), the tasks every frame
     assert in_tasks[0] == (asked or 2) and in_tasks[1:] and set(in_tasks[1:]) == {in_workers}
     assert threads.get_threads() == 2
+
+
+def test_limited_is_per_thread():
+    """Two analyses in two threads of one process (a threaded dask worker, a library user) each keep
+    the setting of their own ``limited``, and leave the process's as it was."""
+    import threading
+
+    threads.set_threads(3)
+    inside, step = {}, threading.Barrier(2)
+
+    def run(name, n):
+        with threads.limited(n):
+            step.wait()  # both are inside their block now
+            inside[name] = threads.get_threads()
+            step.wait()
+
+    ts = [threading.Thread(target=run, args=(k, n)) for k, n in (("a", 1), ("b", 2))]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert inside == {"a": 1, "b": 2} and threads.get_threads() == 3
+
+
+def test_read_ahead_thread_parses_with_the_consumers_setting(dumps, monkeypatch):
+    """--read-ahead reads in another thread: it takes the threads of the run that started it."""
+    seen = _parses(monkeypatch)
+    threads.set_threads(2)
+    analyze(dumps, cells=(6, 6, 1), restitution=0.9, threads=1, read_ahead=True)
+    assert seen and set(seen) == {1}

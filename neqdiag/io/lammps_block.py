@@ -127,16 +127,28 @@ class Block:
         return self._store(*got)
 
     def _parse_split(self, view, release, threads):
-        """The block in ``threads`` ranges of rows, parsed at once (each in pieces with ``release``).
+        """The block's first piece, then the rows after it in ``threads`` ranges parsed at once.
 
-        The rows where the ranges start are found by counting newlines (the C parser's
-        ``skip_lines``, ~15 GB/s); the first range is parsed in this thread, the others in
-        threads of their own, all without the GIL. Ranges combine as pieces do; a block whose
-        ranges could differ from one pass (the velocity format read anew in a range) or that
-        is broken or ends early is left to one pass (None), which then names what is wrong.
+        The first piece (about _PIECE bytes) is parsed alone, in this thread: the velocity
+        format is read from it, and a block whose first piece cannot tell it (fewer than 100
+        nonzero values there: particles at rest listed first, a 2-D run's vz) goes to one pass
+        having cost that piece only, as without threads. The rows where the ranges start are
+        found by counting newlines (the C parser's ``skip_lines``, ~15 GB/s); the first range
+        is parsed in this thread, the others in threads of their own, all without the GIL,
+        each in pieces with ``release``. Ranges combine as pieces do; a block whose ranges
+        could differ from one pass (the velocity format read anew in a range) or that is broken
+        or ends early is left to one pass (None), which then names what is wrong.
         """
-        starts = [self.n * j // threads for j in range(threads)] + [self.n]
-        offsets, at = [0], 0
+        first = min(self.n, self._piece_rows(view))
+        try:
+            head = self._parse_pieces(view, release, 0, first, 0)
+        except TableError:
+            return None
+        if head is None or first == self.n:  # the piece could not tell the format, or was the block
+            return head
+        threads = min(threads, self.n - first)  # no empty range
+        starts = [first + (self.n - first) * j // threads for j in range(threads)] + [self.n]
+        offsets, at = [head[0]], head[0]
         for j in range(1, threads):
             at, found = skip_lines(view, at, starts[j] - starts[j - 1])
             if found < starts[j] - starts[j - 1]:
@@ -162,7 +174,13 @@ class Block:
         for got in out:
             if isinstance(got, BaseException):
                 raise got
-        return self._combine(out, offsets)
+        return self._combine([head] + out, [0] + offsets)
+
+    @staticmethod
+    def _piece_rows(view):
+        """Rows of a first piece: about _PIECE bytes of lines as wide as the first (at least the sample)."""
+        head = bytes(view[:4096])  # the view runs on past the block (to the end of a mapped file)
+        return max(_SAMPLE_LINES, _PIECE // (head.find(b"\n") + 1 or len(head)))
 
     def _combine(self, parts, offsets):
         """One pass's (used, nonfinite, bad, stats, extremes) from those of consecutive ranges; None if
@@ -209,11 +227,7 @@ class Block:
         """
         ncols = len(self.targets)
         nrows = self.n - row0 if nrows is None else nrows
-        if release is None:
-            rows = nrows
-        else:
-            head = bytes(view[:4096])  # the view runs on past the block (to the end of a mapped file)
-            rows = max(_SAMPLE_LINES, _PIECE // (head.find(b"\n") + 1 or len(head)))  # rows of the first line's width
+        rows = nrows if release is None else self._piece_rows(view)
         used = row = 0
         nonfinite, bad, ext, stats = False, [-1] * ncols, [None] * ncols, None
         while row < nrows:

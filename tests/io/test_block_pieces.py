@@ -240,8 +240,9 @@ def test_pieces_combine_as_parse_columns_in_one_call():
 
 @pytest.fixture
 def split(monkeypatch):
-    """``split(threads)``: blocks of this module's size are cut into ``threads`` ranges (the real
-    minimum is 20000 rows per thread); records per block whether the ranges stood (not None)."""
+    """``split(threads)``: blocks of this module's size are cut into ``threads`` ranges after a first
+    piece of 16 kB (the real minimum is 20000 rows per thread, the real piece 1 MiB); records per block
+    whether the ranges stood (not None)."""
     from neqdiag import threads as th
 
     outcome = []
@@ -254,6 +255,7 @@ def split(monkeypatch):
 
     monkeypatch.setattr(lammps_block.Block, "_combine", spy)
     monkeypatch.setattr(lammps_block, "_SPLIT_ROWS", 200)
+    monkeypatch.setattr(lammps_block, "_PIECE", 1 << 14)
 
     def use(n):
         th.set_threads(n)
@@ -277,11 +279,11 @@ def _one_pass(path, monkeypatch):
 
 
 @pytest.mark.parametrize("threads", [2, 3, 4])
-@pytest.mark.parametrize("piece", [4096, 1 << 40])
+@pytest.mark.parametrize("piece", [4096, 1 << 14])
 @pytest.mark.parametrize("fmt", ["%.9g", "%g", "%.6f"])
 def test_ranges_in_threads_equal_one_pass(tmp_path, monkeypatch, split, threads, piece, fmt, same_snapshots):
-    """Every value, quantum, id and check of a block parsed in 2-4 ranges at once (each range in pieces
-    of 4 kB, or whole) is that of one pass in one thread."""
+    """Every value, quantum, id and check of a block parsed in 2-4 ranges at once (after a first piece,
+    each range in pieces of 4 or 16 kB) is that of one pass in one thread."""
     p = tmp_path / "a.dump"
     _write(p, _rows(fmt))
     outcome = split(threads)
@@ -293,14 +295,37 @@ def test_ranges_in_threads_equal_one_pass(tmp_path, monkeypatch, split, threads,
     assert got[0].attrs["velocity_quantum"].tobytes() == one[0].attrs["velocity_quantum"].tobytes()
 
 
-def test_ranges_when_the_first_lacks_100_nonzero_velocities(tmp_path, monkeypatch, split, same_snapshots):
-    """The first range's particles at rest: the format comes from rows another range holds, so the block
-    is parsed again in one pass; same values."""
+def test_block_as_one_piece_is_not_split(tmp_path, monkeypatch, split, same_snapshots):
+    """A block no larger than one piece: parsed in one call, no ranges; same values."""
+    p = tmp_path / "a.dump"
+    _write(p, _rows())
+    outcome = split(2)
+    monkeypatch.setattr(lammps_block, "_PIECE", 1 << 40)
+    got = _read(p)
+    assert outcome == []
+    same_snapshots(got, _one_pass(p, monkeypatch))
+
+
+@pytest.mark.parametrize("threads", [2, 4])
+def test_ranges_when_the_first_piece_lacks_100_nonzero_velocities(tmp_path, monkeypatch, split, threads,
+                                                                   same_snapshots):
+    """Particles at rest first: the first piece cannot tell the velocity format, so the block is parsed
+    again in one pass, before any range is started: the rows parsed are one piece more than the
+    block's (not the block twice, as when every range was parsed first); same values."""
     p = tmp_path / "rest.dump"
     _write(p, _rows(rest=N // 2 + 10))
-    outcome = split(2)
+    outcome = split(threads)
+    rows, real = [], lammps_block.parse_columns
+
+    def counted(view, nrows, ncols, targets):
+        rows.append(nrows)
+        return real(view, nrows, ncols, targets)
+
+    monkeypatch.setattr(lammps_block, "parse_columns", counted)
     got = _read(p)
-    assert outcome == [False, False]  # the first range gave None
+    assert outcome == []  # no range was parsed, so none was combined
+    k = rows[0]  # the first piece: 16 kB of lines as wide as the first
+    assert rows == [k, N, k, N] and k < N / 5  # two frames: a first piece each, then one pass each
     same_snapshots(got, _one_pass(p, monkeypatch))
 
 
@@ -362,6 +387,8 @@ def test_ranges_combine_as_parse_columns_in_one_call():
     plan = (cols, *needed_columns(cols, need_velocity=True))
     ref = lammps_block.Block(N, *plan)
     want = parse_columns(buf, N, len(cols), ref.targets)
+    old = lammps_block._PIECE
+    lammps_block._PIECE = 4096  # a first piece of ~60 rows, then the ranges
     for threads in (2, 3, 5):
         blk = lammps_block.Block(N, *plan)
         got = blk._parse_split(memoryview(buf + b"1 1 0.5 0.5 0.5 0 0 0 0.001\n" * 500), None, threads)
@@ -370,6 +397,7 @@ def test_ranges_combine_as_parse_columns_in_one_call():
         assert got[4][cols.index("x")][0] == -0.25 and got[4][cols.index("y")][1] == 7.0
         for a, b in ((blk.pos, ref.pos), (blk.vel, ref.vel), (blk._q, ref._q), (blk.ints["id"], ref.ints["id"])):
             assert a.tobytes() == b.tobytes()
+    lammps_block._PIECE = old
 
 
 def test_an_error_in_a_helper_thread_reaches_the_caller(monkeypatch):
@@ -380,10 +408,11 @@ def test_an_error_in_a_helper_thread_reaches_the_caller(monkeypatch):
     real = lammps_block.parse_columns
 
     def failing(view, nrows, ncols, targets):
-        if targets[2][1] != 0:  # x's offset: a range after the first
+        if targets[2][1] > 3 * (N // 2):  # x's offset: the last range (a helper thread's)
             raise MemoryError("no room")
         return real(view, nrows, ncols, targets)
 
     monkeypatch.setattr(lammps_block, "parse_columns", failing)
+    monkeypatch.setattr(lammps_block, "_PIECE", 4096)
     with pytest.raises(MemoryError, match="no room"):
         blk._parse_split(memoryview(buf), None, 2)
