@@ -15,7 +15,7 @@ def _fmt(x, digits=3):
 
 def render(res, command):
     m = res["machine"]
-    threads = res.get("workers", {}).get("default_threads", 1)
+    threads = res.get("workers", {}).get("threads", 2)
     lines = [START, "## Pipeline: stages, end to end, baselines", "",
              f"Command: `{command}`. Machine: {m['cpus']} cores, {m['platform']}, Python {m['python']}, "
              f"C parser built: {m['fast_parser']}. Times are the best of the repeats; ratios compare "
@@ -30,16 +30,16 @@ def render(res, command):
               "printed velocity digits per cell; noise floors = the equilibrium-noise level of every criterion "
               "(both part of every analysis). Reading (here and below) streams the frames, each dropped "
               "before the next is read, as the pipeline does and as the pandas baseline drops each table.", "",
-              f"The text reader parses a large frame with {threads} threads by default (`neqdiag.threads`); "
-              "the one-core columns read with one (`threads=1`), as pandas' parser does.", "",
-              "| case | text MB/s, one thread | pandas C parser MB/s | neqdiag / pandas (one core) "
-              f"| text MB/s, {threads} threads | .gz read s/frame "
-              "| H5MD read s/frame | text / H5MD read time (one thread, default threads) |",
+              "The text reader parses with one thread by default, as pandas' parser does; "
+              f"`--threads {threads}` (`neqdiag.threads`) parses a large frame in {threads} ranges at once.", "",
+              "| case | text MB/s (one thread, the default) | pandas C parser MB/s | neqdiag / pandas (one core) "
+              f"| text MB/s, --threads {threads} | .gz read s/frame "
+              f"| H5MD read s/frame | text / H5MD read time (one thread; --threads {threads}) |",
               "|---|---|---|---|---|---|---|---|"]
     for c in res["cases"]:
         mb = c["MB"] / c["frames"]
-        one = c.get("read_1_thread_s_per_frame", c["stages_s_per_frame"]["read"])
-        auto = c["stages_s_per_frame"]["read"]
+        one = c["stages_s_per_frame"]["read"]
+        auto = c.get("read_threads_s_per_frame", float("nan"))
         pandas = mb / c["pandas_read_s_per_frame"]
         h5 = c["read_h5md_s_per_frame"]
         lines.append(f"| {c['case']} | {_fmt(mb / one)} | {_fmt(pandas)} | {_fmt(mb / one / pandas)} | "
@@ -48,15 +48,15 @@ def render(res, command):
     lines += ["", "End to end = dump -> I_s (three parts) and the three Kn -> PDFs -> netCDF + JSON, in one process "
               "through the public API (imports warmed), against OVITO's `import_file` + `SpatialBinningModifier` "
               "(mean Velocity and Radius on the same grid) over the same frames, also in-process:", "",
-              f"| case | frames | neqdiag end to end s (text, {threads} threads) | same, one thread "
+              f"| case | frames | neqdiag end to end s (text) | same, --threads {threads} "
               "| same, `--read-ahead` "
               "| neqdiag end to end s (H5MD) | OVITO read+bin s "
-              "| OVITO / neqdiag (text; one thread) | neqdiag, 2 workers s | OVITO / neqdiag 2 workers "
+              f"| OVITO / neqdiag (text; --threads {threads}) | neqdiag, 2 workers s | OVITO / neqdiag 2 workers "
               "| neqdiag CLI, fresh process s |",
               "|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in res["cases"]:
         w2 = c.get("neqdiag_end_to_end_2_workers_s")
-        one = c.get("neqdiag_end_to_end_1_thread_s", float("nan"))
+        one = c.get("neqdiag_end_to_end_threads_s", float("nan"))
         lines.append(f"| {c['case']} | {c['frames']} | {_fmt(c['neqdiag_end_to_end_s'])} | {_fmt(one)} | "
                      f"{_fmt(c.get('neqdiag_end_to_end_read_ahead_s', float('nan')))} | "
                      f"{_fmt(c['neqdiag_end_to_end_h5md_s'])} | "
@@ -75,27 +75,25 @@ def render(res, command):
               f"{_fmt(mem['rss_MiB_1_frame_read_ahead'])} / {_fmt(mem['rss_MiB_50_frames_read_ahead'])} MiB "
               f"({_fmt(100 * (mem['rss_MiB_50_frames_read_ahead'] / mem['rss_MiB_1_frame_read_ahead'] - 1), 2)}"
               " % more) |",
-              f"| {res['frames_in_multi_frame_case']} frames, 1 process, one thread (`--threads 1`) | "
+              f"| {res['frames_in_multi_frame_case']} frames, 1 process (the default: one thread) | "
               f"{_fmt(wk['wall_1_worker'])} s |"]
-    if "wall_1_process_default_threads" in wk:
-        lines.append(f"| same, 1 process, its default {wk['default_threads']} parsing threads | "
-                     f"{_fmt(wk['wall_1_process_default_threads'])} s |")
+    if "wall_1_process_threads" in wk:
+        lines.append(f"| same, 1 process, `--threads {wk['threads']}` | {_fmt(wk['wall_1_process_threads'])} s |")
     lines += [f"| same, 1 process with `--read-ahead` (a second thread) | {_fmt(wk['wall_1_process_read_ahead'])} s |",
               f"| same, 2 workers | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])} over one "
               f"process with one thread"
-              + (f", {_fmt(wk['speedup_vs_default_threads'])} over one with {wk['default_threads']} threads"
-                 if "speedup_vs_default_threads" in wk else "")
+              + (f", {_fmt(wk['speedup_vs_threads'])} over one with `--threads {wk['threads']}`"
+                 if "speedup_vs_threads" in wk else "")
               + f", {_fmt(wk['speedup_vs_read_ahead'])} over `--read-ahead`) |",
               f"| same, OVITO read + bin | {_fmt(res['ovito_50_frames_s'])} s (OVITO / neqdiag: "
               f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_worker'])} one process, one thread, "
-              + (f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_process_default_threads'])} its default threads, "
-                 if "wall_1_process_default_threads" in wk else "")
+              + (f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_process_threads'])} `--threads {wk['threads']}`, "
+                 if "wall_1_process_threads" in wk else "")
               + f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_process_read_ahead'])} `--read-ahead`, "
               f"{_fmt(res['ovito_50_frames_s'] / wk['wall_2_workers'])} 2 workers) |"]
     if "cpu_1_worker_s" in wk:
-        default = (f" / {_fmt(wk['cpu_1_process_default_threads_s'])} s" if "cpu_1_process_default_threads_s" in wk
-                   else "")
-        lines.append(f"| CPU time: 1 process, one thread{' / default threads' if default else ''} / `--read-ahead` "
+        default = (f" / {_fmt(wk['cpu_1_process_threads_s'])} s" if "cpu_1_process_threads_s" in wk else "")
+        lines.append(f"| CPU time: 1 process{' / `--threads ' + str(wk['threads']) + '`' if default else ''} / `--read-ahead` "
                      f"/ 2 workers (parent + workers) | {_fmt(wk['cpu_1_worker_s'])} s{default} / "
                      f"{_fmt(wk['cpu_1_process_read_ahead_s'])} s / "
                      f"{_fmt(wk['cpu_2_workers_parent_s'])} + {_fmt(wk['cpu_2_workers_workers_s'])} s |")
@@ -103,8 +101,8 @@ def render(res, command):
         r50 = res["read_50_frames_s"]
         lines.append(f"| reading the {res['frames_in_multi_frame_case']} frames, text / H5MD (streamed) | "
                      f"{_fmt(r50['text'])} s / {_fmt(r50['h5md'])} s ({_fmt(r50['text'] / r50['h5md'])}x)"
-                     + (f"; text with one thread {_fmt(r50['text_1_thread'])} s "
-                        f"({_fmt(r50['text_1_thread'] / r50['h5md'])}x)" if "text_1_thread" in r50 else "")
+                     + (f"; text with `--threads {threads}` {_fmt(r50['text_threads'])} s "
+                        f"({_fmt(r50['text_threads'] / r50['h5md'])}x)" if "text_threads" in r50 else "")
                      + " |")
     lines.append("")
     lines += _targets(res) + ["", END]
@@ -115,16 +113,16 @@ def _targets(res):
     """Issue 6's targets against this run's numbers: the worst case decides."""
     cases = res["cases"]
     wk = res["workers"]
-    threads = wk.get("default_threads", 1)
+    threads = wk.get("threads", 2)
     ovito = [c["ovito_read_bin_s"] / c["neqdiag_end_to_end_s"] for c in cases]
-    ovito1 = [c["ovito_read_bin_s"] / c["neqdiag_end_to_end_1_thread_s"] for c in cases
-              if "neqdiag_end_to_end_1_thread_s" in c]
+    ovito_t = [c["ovito_read_bin_s"] / c["neqdiag_end_to_end_threads_s"] for c in cases
+               if "neqdiag_end_to_end_threads_s" in c]
     ovito2 = [c["ovito_read_bin_s"] / c["neqdiag_end_to_end_2_workers_s"] for c in cases
               if c.get("neqdiag_end_to_end_2_workers_s")]
-    one = [c.get("read_1_thread_s_per_frame", c["stages_s_per_frame"]["read"]) for c in cases]
+    one = [c["stages_s_per_frame"]["read"] for c in cases]
     pandas = [c["pandas_read_s_per_frame"] / r for c, r in zip(cases, one)]
     h5 = [r / c["read_h5md_s_per_frame"] for c, r in zip(cases, one)]
-    h5auto = [c["stages_s_per_frame"]["read"] / c["read_h5md_s_per_frame"] for c in cases]
+    h5t = [c["read_threads_s_per_frame"] / c["read_h5md_s_per_frame"] for c in cases if "read_threads_s_per_frame" in c]
     m = res["memory"]
     mem = m["rss_MiB_50_frames"] / m["rss_MiB_1_frame"]
 
@@ -135,36 +133,37 @@ def _targets(res):
 
     out = ["Targets of issue 6 in this run (the worst case decides):", "",
            "| target | goal | measured | |", "|---|---|---|---|",
-           row(f"end to end vs OVITO read + bin, one process ({threads} parsing threads, the default)", ">= 2",
-               ovito, lambda v: v >= 2)]
-    if ovito1:
-        out.append(row("end to end vs OVITO read + bin, one process, one thread", ">= 2", ovito1, lambda v: v >= 2))
+           row("end to end vs OVITO read + bin, one process (the default)", ">= 2", ovito, lambda v: v >= 2)]
+    if ovito_t:
+        out.append(row(f"end to end vs OVITO read + bin, one process, `--threads {threads}`", ">= 2", ovito_t,
+                       lambda v: v >= 2))
     if ovito2:
         out.append(row("end to end vs OVITO read + bin, 2 workers (5-frame files)", ">= 2", ovito2, lambda v: v >= 2))
     if "ovito_50_frames_s" in res:
         n = res["frames_in_multi_frame_case"]
-        if "wall_1_process_default_threads" in wk:
-            out.append(row(f"end to end vs OVITO read + bin, one process, default threads ({n}-frame file)", ">= 2",
-                           [res["ovito_50_frames_s"] / wk["wall_1_process_default_threads"]], lambda v: v >= 2))
-        out.append(row(f"end to end vs OVITO read + bin, one process, one thread ({n}-frame file)", ">= 2",
+        out.append(row(f"end to end vs OVITO read + bin, one process ({n}-frame file)", ">= 2",
                        [res["ovito_50_frames_s"] / wk["wall_1_worker"]], lambda v: v >= 2))
+        if "wall_1_process_threads" in wk:
+            out.append(row(f"end to end vs OVITO read + bin, one process, `--threads {threads}` ({n}-frame file)",
+                           ">= 2", [res["ovito_50_frames_s"] / wk["wall_1_process_threads"]], lambda v: v >= 2))
         out.append(row(f"end to end vs OVITO read + bin, 2 workers ({n}-frame file)", ">= 2",
                        [res["ovito_50_frames_s"] / wk["wall_2_workers"]], lambda v: v >= 2))
     out += [row("text ingest vs pandas C parser, one core (time ratio)", ">= 1", pandas, lambda v: v >= 1),
-            row("H5MD ingest vs text, one thread each (time ratio)", ">= 5", h5, lambda v: v >= 5),
-            row(f"H5MD ingest vs text with its {threads} threads (time ratio)", ">= 5", h5auto, lambda v: v >= 5)]
+            row("H5MD ingest vs text (time ratio)", ">= 5", h5, lambda v: v >= 5)]
+    if h5t:
+        out.append(row(f"H5MD ingest vs text with `--threads {threads}` (time ratio)", ">= 5", h5t, lambda v: v >= 5))
     if "read_50_frames_s" in res:
         r50 = res["read_50_frames_s"]
-        if "text_1_thread" in r50:
-            out.append(row(f"H5MD ingest vs text, one thread each, {res['frames_in_multi_frame_case']}-frame file",
-                           ">= 5", [r50["text_1_thread"] / r50["h5md"]], lambda v: v >= 5))
-        out.append(row(f"H5MD ingest vs text, default threads, {res['frames_in_multi_frame_case']}-frame file",
-                       ">= 5", [r50["text"] / r50["h5md"]], lambda v: v >= 5))
+        out.append(row(f"H5MD ingest vs text, {res['frames_in_multi_frame_case']}-frame file", ">= 5",
+                       [r50["text"] / r50["h5md"]], lambda v: v >= 5))
+        if "text_threads" in r50:
+            out.append(row(f"H5MD ingest vs text with `--threads {threads}`, {res['frames_in_multi_frame_case']}-frame "
+                           "file", ">= 5", [r50["text_threads"] / r50["h5md"]], lambda v: v >= 5))
     out += [row("peak RSS 50 frames / 1 frame", "<= 1.10", [mem], lambda v: v <= 1.10),
-            row("2 workers vs 1 process (one thread) on 50 frames", ">= 1.7", [wk["speedup"]], lambda v: v >= 1.7)]
-    if "speedup_vs_default_threads" in wk:
-        out.append(row(f"2 workers vs 1 process ({threads} threads) on 50 frames", ">= 1.7",
-                       [wk["speedup_vs_default_threads"]], lambda v: v >= 1.7))
+            row("2 workers vs 1 process on 50 frames", ">= 1.7", [wk["speedup"]], lambda v: v >= 1.7)]
+    if "speedup_vs_threads" in wk:
+        out.append(row(f"2 workers vs 1 process with `--threads {threads}` on 50 frames", ">= 1.7",
+                       [wk["speedup_vs_threads"]], lambda v: v >= 1.7))
     return out
 
 

@@ -63,7 +63,7 @@ def drain(frames):
 def stage_times(path, grid, repeat):
     """Seconds per frame for each stage, measured on the frames of ``path``."""
     frames = list(iter_frames(path))
-    out = {"read": best(lambda: drain(iter_frames(path)), repeat) / len(frames)}  # the default threads
+    out = {"read": best(lambda: drain(iter_frames(path)), repeat) / len(frames)}  # the default: one thread
     out["bin"] = best(lambda: [nd.bin_particles(s, grid) for s in frames], repeat) / len(frames)
     binned = [nd.bin_particles(s, grid) for s in frames]
     out["gradients+criteria"] = best(
@@ -98,9 +98,12 @@ def stage_times(path, grid, repeat):
     return out
 
 
-def read_one_thread(path, frames, repeat):
-    """Seconds per frame reading ``path`` (``frames`` frames) streamed with one parsing thread."""
-    with limited(1):
+MULTI = max(2, min(4, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 2))  # --threads N
+
+
+def read_threads(path, frames, repeat, n=MULTI):
+    """Seconds per frame reading ``path`` (``frames`` frames) streamed with ``n`` parsing threads."""
+    with limited(n):
         return best(lambda: drain(iter_frames(path)), repeat) / frames
 
 
@@ -237,7 +240,7 @@ def main(argv=None):
             size = os.path.getsize(path)
             case = {"case": label, "particles": n, "frames": frames, "cells": list(cells), "MB": size / 1e6}
             case["stages_s_per_frame"] = stage_times(path, grid, args.repeat)
-            case["read_1_thread_s_per_frame"] = read_one_thread(path, frames, args.repeat)
+            case["read_threads_s_per_frame"] = read_threads(path, frames, args.repeat)
             case["read_gz_s_per_frame"] = best(lambda: drain(iter_frames(path + ".gz")), args.repeat) / frames
             meta = frame_offsets(path)
             case["pandas_read_s_per_frame"] = best(pandas_read(path, meta), args.repeat) / frames
@@ -246,8 +249,8 @@ def main(argv=None):
             run()  # warm: imports (xarray probes dask on first use), page cache
             case["neqdiag_end_to_end_s"] = best(run, args.repeat)
             shutil.rmtree(d)
-            run, d = end_to_end_inprocess(path, cells, threads=1)
-            case["neqdiag_end_to_end_1_thread_s"] = best(run, args.repeat)
+            run, d = end_to_end_inprocess(path, cells, threads=MULTI)
+            case["neqdiag_end_to_end_threads_s"] = best(run, args.repeat)
             shutil.rmtree(d)
             run, d = end_to_end_inprocess(path, cells, read_ahead=True)
             case["neqdiag_end_to_end_read_ahead_s"] = best(run, args.repeat)
@@ -281,20 +284,20 @@ def main(argv=None):
         _, rss50_ra = end_to_end(p50, cells, extra=["--read-ahead"])
         res["memory"] = {"rss_MiB_1_frame": rss1, "rss_MiB_50_frames": rss50, "wall_1": w1, "wall_50": w50,
                          "rss_MiB_1_frame_read_ahead": rss1_ra, "rss_MiB_50_frames_read_ahead": rss50_ra}
-        one, d1 = end_to_end_inprocess(p50, cells, workers=1, threads=1)
-        auto, d3 = end_to_end_inprocess(p50, cells, workers=1)
-        ahead, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=True, threads=1)
+        one, d1 = end_to_end_inprocess(p50, cells, workers=1)
+        auto, d3 = end_to_end_inprocess(p50, cells, workers=1, threads=MULTI)
+        ahead, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=True)
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
         one()
-        # interleaved (one process, its default threads, read-ahead, two workers; repeat), best of each: this
+        # interleaved (one process, with --threads N, read-ahead, two workers; repeat), best of each: this
         # shared VM's speed drifts over minutes, and blocks of runs would compare different machine states
         t1, ta, t0, t2 = (min(v) for v in zip(*[[best(f, 1) for f in (one, auto, ahead, two)]
                                                  for _ in range(args.repeat)]))
         res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
-                          "wall_1_process_default_threads": ta, "speedup_vs_default_threads": ta / t2,
+                          "wall_1_process_threads": ta, "speedup_vs_threads": ta / t2, "threads": MULTI,
                           "default_threads": get_threads(),
                           "wall_1_process_read_ahead": t0, "speedup_vs_read_ahead": t0 / t2,
-                          "cpu_1_worker_s": cpu_of(one)[0], "cpu_1_process_default_threads_s": cpu_of(auto)[0],
+                          "cpu_1_worker_s": cpu_of(one)[0], "cpu_1_process_threads_s": cpu_of(auto)[0],
                           "cpu_1_process_read_ahead_s": cpu_of(ahead)[0]}
         res["workers"]["cpu_2_workers_parent_s"], res["workers"]["cpu_2_workers_workers_s"] = cpu_of(two)
         for d in (d0, d1, d2, d3):
@@ -305,8 +308,8 @@ def main(argv=None):
         write_h5md(p50 + ".h5", iter_frames(p50))
         res["read_50_frames_s"] = {"text": best(lambda: drain(iter_frames(p50)), args.repeat),
                                    "h5md": best(lambda: drain(iter_frames(p50 + ".h5")), args.repeat)}
-        with limited(1):
-            res["read_50_frames_s"]["text_1_thread"] = best(lambda: drain(iter_frames(p50)), args.repeat)
+        with limited(MULTI):
+            res["read_50_frames_s"]["text_threads"] = best(lambda: drain(iter_frames(p50)), args.repeat)
         os.remove(p50 + ".h5")
         res["frames_in_multi_frame_case"] = nframes50
         print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))

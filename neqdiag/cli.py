@@ -84,8 +84,8 @@ def _add_analyze(sub):
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="worker processes for frames/files (default 1: serial)")
     p.add_argument("--threads", type=int, default=None, metavar="N",
-                   help="threads parsing each frame of a text dump (default: the usable CPUs, at most 4, "
-                        "or NEQDIAG_THREADS; 1 in each worker with --workers or --scheduler)")
+                   help="threads parsing each large frame of a text dump (default 1, or NEQDIAG_THREADS; "
+                        "0: the usable CPUs, at most 4; with --workers/--scheduler: per worker)")
     p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=False,
                    help="serial runs: parse the next frame in a thread while this one's cells are analysed "
                         "(1.0-1.4x faster on two cores, ~10 %% more peak memory; default: off)")
@@ -124,8 +124,8 @@ def _run_analyze(args):
     inputs = expand_inputs(args.inputs)
     if args.workers < 1:
         raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
-    if args.threads is not None and args.threads < 1:
-        raise NeqdiagError(f"--threads must be at least 1, got {args.threads}")
+    if args.threads is not None and args.threads < 0:
+        raise NeqdiagError(f"--threads must be at least 0 (the usable CPUs), got {args.threads}")
     _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
     t0 = time.perf_counter()
     writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume,

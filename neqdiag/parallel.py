@@ -480,7 +480,7 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
 
         shared = _shared_dir() if scheduler is None else None
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
-                                opts=opts, shared=shared, threads=threads or 1)
+                                opts=opts, shared=shared, threads=1 if threads is None else threads)
         chunks = _map(run, tasks(), workers, scheduler)
         try:
             k = start

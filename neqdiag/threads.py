@@ -1,11 +1,12 @@
 """How many threads a reader may use within one frame.
 
-The text-dump reader splits a large atom block into that many row ranges and parses
+The text-dump reader can split a large atom block into that many row ranges and parse
 them at once (the C parser runs without the GIL); the result is the same as one pass,
-number for number. Default: the CPUs this process may run on, at most 4 (beyond that
-the parse is a small share of a frame's work), or the environment variable
-``NEQDIAG_THREADS``. Worker processes (``--workers``, dask) use one each, so that
-workers and threads do not compete for the same cores.
+number for number. Default: one thread, or the environment variable ``NEQDIAG_THREADS``
+(``0``: the CPUs this process may run on, at most 4). On this project's 2-vCPU machine two
+threads read a 100k-particle frame 1.1-1.7x as fast for 30-40 % more CPU time, but the
+run end to end gained nothing in most measurements (docs/benchmarks.md): so it is opt-in
+(``--threads N``). Worker processes (``--workers``, dask) use one each unless asked.
 """
 
 import contextlib
@@ -14,8 +15,8 @@ import threading
 
 from .errors import NeqdiagError
 
-MAX_DEFAULT = 4
-_threads = None  # None: the default above (set_threads: the whole process)
+MAX_DEFAULT = 4  # threads of --threads 0 at most
+_threads = None  # None: the default (set_threads: the whole process)
 _local = threading.local()  # limited(): this thread only (two analyses in two threads keep theirs)
 
 
@@ -27,32 +28,40 @@ def _usable_cpus():
 
 
 def default_threads():
-    """``NEQDIAG_THREADS`` if set (a positive integer), else min(usable CPUs, 4)."""
+    """``NEQDIAG_THREADS`` if set (a positive integer; 0: the usable CPUs, at most 4), else 1."""
     env = os.environ.get("NEQDIAG_THREADS", "").strip()
-    if env:
-        try:
-            n = int(env)
-        except ValueError:
-            n = 0
-        if n < 1:
-            raise NeqdiagError(f"NEQDIAG_THREADS: expected a positive integer, found {env!r}")
-        return n
+    if not env:
+        return 1
+    try:
+        n = int(env)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise NeqdiagError(f"NEQDIAG_THREADS: expected a positive integer or 0 (the usable CPUs), found {env!r}")
+    return auto_threads() if n == 0 else n
+
+
+def auto_threads():
+    """The CPUs this process may run on, at most MAX_DEFAULT (``--threads 0``)."""
     return max(1, min(_usable_cpus(), MAX_DEFAULT))
 
 
 def set_threads(n):
-    """Set the threads per frame (a positive integer; None: back to the default).
+    """Set the threads per frame (a positive integer, 0: the usable CPUs up to 4; None: back to the
+    default).
 
     >>> set_threads(1); get_threads()
     1
     >>> set_threads(None)
     """
     global _threads
-    if n is not None:
-        if isinstance(n, bool) or int(n) != n or n < 1:
-            raise ValueError(f"threads: expected a positive integer, found {n!r}")
-        n = int(n)
-    _threads = n
+    _threads = None if n is None else _checked(n)
+
+
+def _checked(n):
+    if isinstance(n, bool) or int(n) != n or n < 0:
+        raise ValueError(f"threads: expected a positive integer or 0 (the usable CPUs), found {n!r}")
+    return auto_threads() if n == 0 else int(n)
 
 
 def get_threads():
@@ -70,9 +79,7 @@ def limited(n):
     along (:class:`neqdiag.parallel.ReadAhead`)."""
     before = getattr(_local, "n", None)
     if n is not None:
-        if isinstance(n, bool) or int(n) != n or n < 1:
-            raise ValueError(f"threads: expected a positive integer, found {n!r}")
-        _local.n = int(n)
+        _local.n = _checked(n)
     try:
         yield
     finally:

@@ -63,10 +63,10 @@ def test_cli_refuses_to_overwrite(bed_run, capsys):
      "--cells"),
     (["analyze", BED, "--cells", "2", "2", "2", "--restitution", "0.9", "--criteria", "I_q", "-o", "a.nc",
       "--summary", "a.json"], "unknown criterion"),
-    (["analyze", BED, "--cells", "2", "2", "2", "--restitution", "0.9", "--threads", "0", "-o", "a.nc",
-      "--summary", "a.json"], "--threads must be at least 1, got 0"),
+    (["analyze", BED, "--cells", "2", "2", "2", "--restitution", "0.9", "--threads", "-1", "-o", "a.nc",
+      "--summary", "a.json"], "--threads must be at least 0 (the usable CPUs), got -1"),
     (["analyze", BED, "--cells", "2", "2", "2", "--restitution", "0.9", "-o", "a.nc", "--summary", "a.json"],
-     "NEQDIAG_THREADS: expected a positive integer, found 'many'"),
+     "NEQDIAG_THREADS: expected a positive integer or 0 (the usable CPUs), found 'many'"),
     (["frobnicate"], "invalid choice"),
 ])
 def test_cli_user_errors_exit_2_one_line(tmp_path, capsys, monkeypatch, args, needle):

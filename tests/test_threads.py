@@ -19,10 +19,14 @@ def reset(monkeypatch):
     threads.set_threads(None)
 
 
-def test_default_is_the_usable_cpus_up_to_four(monkeypatch):
+def test_default_is_one_and_zero_the_usable_cpus_up_to_four(monkeypatch):
+    assert threads.get_threads() == 1
     for cpus, want in ((1, 1), (2, 2), (4, 4), (64, 4)):
         monkeypatch.setattr(threads, "_usable_cpus", lambda: cpus)
+        threads.set_threads(0)
         assert threads.get_threads() == want
+        with threads.limited(0):
+            assert threads.get_threads() == want
     if hasattr(os, "sched_getaffinity"):  # the real count, as this process may run
         monkeypatch.undo()
         assert threads._usable_cpus() == len(os.sched_getaffinity(0))
@@ -31,9 +35,12 @@ def test_default_is_the_usable_cpus_up_to_four(monkeypatch):
 def test_environment_variable_and_its_errors(monkeypatch):
     monkeypatch.setenv("NEQDIAG_THREADS", "3")
     assert threads.get_threads() == 3
-    for bad in ("0", "-2", "two", "1.5"):
+    monkeypatch.setenv("NEQDIAG_THREADS", "0")
+    monkeypatch.setattr(threads, "_usable_cpus", lambda: 2)
+    assert threads.get_threads() == 2
+    for bad in ("-2", "two", "1.5"):
         monkeypatch.setenv("NEQDIAG_THREADS", bad)
-        with pytest.raises(NeqdiagError, match=f"NEQDIAG_THREADS: expected a positive integer, found '{bad}'"):
+        with pytest.raises(NeqdiagError, match=f"NEQDIAG_THREADS: expected a positive integer or 0 .*, found '{bad}'"):
             threads.get_threads()
     threads.set_threads(2)  # an explicit setting wins over the variable
     assert threads.get_threads() == 2
@@ -49,7 +56,7 @@ def test_set_and_limited():
     with pytest.raises(RuntimeError), threads.limited(2):
         raise RuntimeError
     assert threads.get_threads() == 3
-    for bad in (0, -1, 1.5, True, "2"):
+    for bad in (-1, 1.5, True, "2"):
         with pytest.raises((ValueError, TypeError)):
             threads.set_threads(bad)
 
