@@ -121,16 +121,15 @@ def main():
         for b in blocks:
             pd.read_csv(io.BytesIO(b), sep=" ", header=None, engine="c").to_numpy()
 
-    from neqdiag.threads import get_threads, limited
+    from neqdiag.threads import limited
 
-    def one_thread(p):
-        with limited(1):
+    def two_threads(p):
+        with limited(2):
             read_all(p)
 
     rows = []
-    for name, fn, size in (("neqdiag text reader (full Snapshot), one thread", lambda: one_thread(txt), mb),
-                           (f"neqdiag text reader (full Snapshot), {get_threads()} threads (default)",
-                            lambda: read_all(txt), mb),
+    for name, fn, size in (("neqdiag text reader (full Snapshot)", lambda: read_all(txt), mb),
+                           ("neqdiag text reader (full Snapshot), --threads 2", lambda: two_threads(txt), mb),
                            ("C block parser on the atom blocks only", c_parse, mb),
                            ("np.loadtxt on the atom blocks only", numpy_parse, mb),
                            ("pandas read_csv(engine='c') of the atom blocks", pandas_parse, mb),
