@@ -85,3 +85,21 @@ def _killed_run(out, run):
 def killed_run():
     """:func:`_killed_run`, for the tests of --resume."""
     return _killed_run
+
+
+class _StopAfter:
+    """A progress display whose run is interrupted (Ctrl-C) once ``n`` frames are done (written)."""
+
+    def __init__(self, n):
+        self.n = n
+
+    def update(self):
+        self.n -= 1
+        if self.n == 0:
+            raise KeyboardInterrupt("killed")
+
+
+@pytest.fixture
+def stop_after():
+    """:class:`_StopAfter`: ``progress=stop_after(n)`` kills a run after its n-th frame (with killed_run)."""
+    return _StopAfter

@@ -406,22 +406,10 @@ def test_selection_tasks_start_after_the_frames_written():
     assert list(_selection_tasks(flat, 5, workers=2)) == []
 
 
-class _Killed:
-    """A progress display whose run is interrupted (Ctrl-C) after ``n`` frames."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def update(self):
-        self.n -= 1
-        if self.n == 0:
-            raise KeyboardInterrupt("killed")
-
-
 @pytest.mark.parametrize("workers", [1, 2])
 @pytest.mark.parametrize("select", [{}, {"frames": "1:"}])
 def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dump, tmp_path, monkeypatch,
-                                                                       workers, select, killed_run):
+                                                                       workers, select, killed_run, stop_after):
     """--resume: the frames already in the file are neither analysed nor (serial) parsed again; the
     finished file and the statistics are those of an uninterrupted run."""
     import xarray as xr
@@ -430,7 +418,7 @@ def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dum
     from neqdiag.output import NetCDFFrameWriter
 
     out = tmp_path / "r.nc"
-    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(4), workers=workers, **select, **KW))
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(4), workers=workers, **select, **KW))
     log = tmp_path / "parsed"
     frame = LammpsDumpReader._frame
 
@@ -467,14 +455,14 @@ def test_dask_with_selected_frames_equals_serial(timed_dump):
               analyze(timed_dump, frames="::2", **KW))
 
 
-def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump, tmp_path, killed_run):
+def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump, tmp_path, killed_run, stop_after):
     """Workers send each frame's replicates with it; the writer stores them; the resumed run's intervals
     are the uninterrupted run's."""
     from neqdiag.output import NetCDFFrameWriter
 
     kw = dict(KW, bootstrap=3)
     out = tmp_path / "b.nc"
-    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(5), workers=2, **kw))
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(5), workers=2, **kw))
     w = NetCDFFrameWriter(out, resume=True)
     _, resumed = analyze(timed_dump, writer=w, workers=2, **kw)
     w.close(success=True)
@@ -484,13 +472,13 @@ def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump,
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path, workers, killed_run):
+def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path, workers, killed_run, stop_after):
     """A run killed after its last frame, before the rename: --resume has nothing left to analyse and
     finishes the file with the whole run's summary (not 'no complete frame')."""
     from neqdiag.output import NetCDFFrameWriter
 
     out = tmp_path / "all.nc"
-    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(9), workers=workers, **KW))
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(9), workers=workers, **KW))
     w = NetCDFFrameWriter(out, resume=True)
     assert w.n_done == 9
     _, resumed = analyze(timed_dump, writer=w, workers=workers, **KW)
@@ -502,13 +490,13 @@ def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path
 @pytest.mark.parametrize("workers", [1, 2])
 @pytest.mark.parametrize("first, then", [({"frames": "::2"}, {}), ({}, {"frames": "1:"}),
                                          ({"time_range": "0:2"}, {"time_range": "1:4"})])
-def test_resume_with_another_selection_is_refused(timed_dump, tmp_path, workers, first, then, killed_run):
+def test_resume_with_another_selection_is_refused(timed_dump, tmp_path, workers, first, then, killed_run, stop_after):
     """The frames in the partial file must be the first of those selected now: a resume with other
     --frames / --time-range would mix two series (a frame twice, out of order); it names both."""
     from neqdiag.output import NetCDFFrameWriter
 
     out = tmp_path / "s.nc"
-    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=_Killed(3), workers=workers, **first, **KW))
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(3), workers=workers, **first, **KW))
     w = NetCDFFrameWriter(out, resume=True)
     with pytest.raises(NeqdiagError, match=r"s\.nc\.part: its 3 frame\(s\) \(timesteps .*\) are not the first "
                                            r"frames selected now .*resume with the inputs, --frames"):

@@ -402,7 +402,7 @@ def test_fixed_box_that_particles_leave_is_still_refused(tmp_path):
         analyze(str(p), cells=(4, 4, 4), restitution=0.9)
 
 
-def test_resumed_run_with_every_frame_written_records_the_files_units(tmp_path, killed_run):
+def test_resumed_run_with_every_frame_written_records_the_files_units(tmp_path, killed_run, stop_after):
     """Killed after its last frame was written, then resumed: no frame is analysed again, and the
     units recorded are still the file's (cgs), read from its header, not --units' default."""
     from neqdiag.io.lammps import write_lammps_dump
@@ -412,16 +412,7 @@ def test_resumed_run_with_every_frame_written_records_the_files_units(tmp_path, 
     write_lammps_dump(p, list(_periodic_frames(2)), units="cgs")
     out = tmp_path / "o.nc"
 
-    class Killed:  # a progress display that stops the run once both frames are written
-        def __init__(self):
-            self.n = 0
-
-        def update(self):
-            self.n += 1
-            if self.n == 2:
-                raise KeyboardInterrupt
-
-    killed_run(out, lambda w: analyze(str(p), cells=(3, 2, 2), restitution=0.9, writer=w, progress=Killed()))
+    killed_run(out, lambda w: analyze(str(p), cells=(3, 2, 2), restitution=0.9, writer=w, progress=stop_after(2)))
     w = NetCDFFrameWriter(out, resume=True)
     assert w.n_done == 2
     _, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9, writer=w)

@@ -1,8 +1,8 @@
 """``ITEM: BOX BOUNDS abc origin`` (LAMMPS 2024+ general triclinic; OVITO's LAMMPS dump export).
 
 Real writers only: OVITO 3.x's exports of the bundled LIGGGHTS and LAMMPS dumps (every box, even a
-rectangular one, in the ``abc origin`` form; committed in tests/data/ovito/ with their script), and LAMMPS itself writes one run twice, with and
-without ``dump_modify triclinic/general yes``. Reading the ``abc origin`` file must give the
+rectangular one, in the ``abc origin`` form; committed in tests/data/ovito/ with their script), and
+LAMMPS itself writes one run twice, with and without ``dump_modify triclinic/general yes``. Reading the ``abc origin`` file must give the
 snapshots of the file in the other form; a box rotated out of LAMMPS's restricted orientation is
 refused with the reason.
 """

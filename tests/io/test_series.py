@@ -192,25 +192,13 @@ def test_series_path_survives_pickling_and_reopens():
         assert [i.natoms for i in r.index()] == [N_ATOMS] * 4
 
 
-class _Killed:
-    """A progress display whose run is interrupted (Ctrl-C) after ``n`` frames."""
-
-    def __init__(self, n):
-        self.n = n
-
-    def update(self):
-        self.n -= 1
-        if self.n == 0:
-            raise KeyboardInterrupt("killed")
-
-
 @pytest.mark.parametrize("workers", [1, 2])
-def test_resumed_run_on_pieces_equals_the_whole_run(tmp_path, workers, killed_run):
+def test_resumed_run_on_pieces_equals_the_whole_run(tmp_path, workers, killed_run, stop_after):
     from neqdiag.output import NetCDFFrameWriter
 
     out = tmp_path / "r.nc"
     paths = LAYOUTS["rank"]
-    killed_run(out, lambda w_: analyze(paths, writer=w_, progress=_Killed(2), workers=workers, **KW))
+    killed_run(out, lambda w_: analyze(paths, writer=w_, progress=stop_after(2), workers=workers, **KW))
     w = NetCDFFrameWriter(out, resume=True)
     assert w.n_done == 2
     _, resumed = analyze(paths, writer=w, workers=workers, **KW)
