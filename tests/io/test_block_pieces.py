@@ -51,16 +51,21 @@ def _read(path):
         return list(iter_frames(str(path)))
 
 
-def _pieces_and_one_pass(path, monkeypatch, outcome):
-    """Read ``path`` in pieces of 4 kB (recording whether each block's pieces stood) and in one pass."""
-    real = lammps_block.Block._parse_pieces
+def _record_outcomes(monkeypatch, name, outcome):
+    """Append to ``outcome``, at each call of ``Block.<name>``, whether it gave a result (not None)."""
+    real = getattr(lammps_block.Block, name)
 
-    def spy(self, view, release):
-        got = real(self, view, release)
+    def spy(self, *args):
+        got = real(self, *args)
         outcome.append(got is not None)
         return got
 
-    monkeypatch.setattr(lammps_block.Block, "_parse_pieces", spy)
+    monkeypatch.setattr(lammps_block.Block, name, spy)
+
+
+def _pieces_and_one_pass(path, monkeypatch, outcome):
+    """Read ``path`` in pieces of 4 kB (recording whether each block's pieces stood) and in one pass."""
+    _record_outcomes(monkeypatch, "_parse_pieces", outcome)
     monkeypatch.setattr(lammps_block, "_PIECE", 4096)
     pieces = _read(path)
     monkeypatch.setattr(lammps_block, "_PIECE", 1 << 40)
@@ -246,14 +251,7 @@ def split(monkeypatch):
     from neqdiag import threads as th
 
     outcome = []
-    real = lammps_block.Block._combine
-
-    def spy(self, parts, offsets):
-        got = real(self, parts, offsets)
-        outcome.append(got is not None)
-        return got
-
-    monkeypatch.setattr(lammps_block.Block, "_combine", spy)
+    _record_outcomes(monkeypatch, "_combine", outcome)
     monkeypatch.setattr(lammps_block, "_SPLIT_ROWS", 200)
     monkeypatch.setattr(lammps_block, "_PIECE", 1 << 14)
 
