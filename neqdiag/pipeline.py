@@ -69,18 +69,17 @@ def _covering_bounds(paths, format, frames, time_range, opts):
 
     A shrink-wrapped box follows the particles from frame to frame: a grid on the first frame's
     box would miss them later. The frame index (headers only, no atom line parsed) gives every
-    frame's box; it is built only where the first frame's header shows such an axis.
+    frame's box; it is built only where the first input's first header shows such an axis.
     """
     from .io import open_dump, order_by_timestep, selected
     from .io.lammps import LammpsDumpReader
-    from .io.lammps_index import scan_index
     from .units import get_units
 
-    readers = [open_dump(p, format=format, **opts) for p in paths]
-    if not readers or not all(isinstance(r, LammpsDumpReader) for r in readers):
+    head = _first_header(paths, format, opts)
+    if head is None or not _wrapped_axes(head):
         return None
-    first, _ = scan_index(readers[0].path, limit=1)
-    if not first or not _wrapped_axes(first[0].header):
+    readers = [open_dump(p, format=format, **opts) for p in paths]
+    if not all(isinstance(r, LammpsDumpReader) for r in readers):
         return None
     boxes = []
     with warnings.catch_warnings():  # the analysis itself says what reading these inputs warns about
@@ -88,7 +87,7 @@ def _covering_bounds(paths, format, frames, time_range, opts):
         flat = selected(order_by_timestep(readers), frames, time_range)
     for reader, info in flat:
         h = info.header
-        if np.any(h["tilt"]) or h["periodic"] != first[0].header["periodic"]:
+        if np.any(h["tilt"]) or h["periodic"] != head["periodic"]:
             return None  # a sheared or changing box: left to the frames' own checks
         boxes.append(np.asarray(h["box"], float) * get_units(h.get("units") or reader.units,
                                                               lj_scales=reader.lj_scales).length)
@@ -96,14 +95,13 @@ def _covering_bounds(paths, format, frames, time_range, opts):
         return None
     boxes = np.array(boxes)
     out = boxes[0].copy()
-    for a in _wrapped_axes(first[0].header):
+    for a in _wrapped_axes(head):
         out[a] = boxes[:, a, 0].min(), boxes[:, a, 1].max()
     return out
 
 
-def _first_units(paths, format, opts):
-    """The unit style of the first input's first frame where its header names one (LAMMPS ``ITEM:
-    UNITS``), else None."""
+def _first_header(paths, format, opts):
+    """The header of the first input's first frame when it is a LAMMPS text dump, else None."""
     from .io import open_dump
     from .io.lammps import LammpsDumpReader
     from .io.lammps_index import scan_index
@@ -111,7 +109,7 @@ def _first_units(paths, format, opts):
     if not paths or not isinstance(open_dump(paths[0], format=format, **opts), LammpsDumpReader):
         return None
     first, _ = scan_index(paths[0], limit=1)
-    return first[0].header.get("units") if first else None
+    return first[0].header if first else None
 
 
 def _wrapped_axes(header):
@@ -635,8 +633,8 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     processes; ``scheduler`` (an address, or a dask.distributed Client) runs
     them on a dask cluster. Results are identical to the serial run.
     ``threads``: the text reader's threads per frame (:mod:`neqdiag.threads`;
-    default: the process's setting, usable CPUs up to 4, in a serial run, and
-    1 in each worker). Other keywords go to :func:`analyze_frames`
+    None: the process's setting, 1 by default, in a serial run; 1 in each
+    worker; 0: the usable CPUs up to 4). Other keywords go to :func:`analyze_frames`
     (``read_ahead=True``: parse the next frame in a thread, see there).
     """
     paths = expand_inputs(inputs)
@@ -672,7 +670,7 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
                                                  **opts), cells=cells, restitution=restitution, **kwargs)
     # the styles used: a file's ITEM: UNITS overrides --units (a resumed run that found every frame
     # written analysed none: the first input's header says)
-    read = summary.get("input_units") or _first_units(paths, format, opts) or units
+    read = summary.get("input_units") or (_first_header(paths, format, opts) or {}).get("units") or units
     if read != units and units != "si":
         warnings.warn(f"the inputs were read in {read} units (their ITEM: UNITS), not the {units} of --units",
                       stacklevel=2)
