@@ -22,6 +22,8 @@ def describe(path, *, format=None, **options):
     sizes = "in the file"
     try:
         first, r, infos = _first(path, format, options)
+    except _NoFrame as none:
+        return {"path": str(path), "format": str(none), "frames": 0}
     except InputError as exc:
         if "no 'radius' or 'diameter'" not in str(exc):
             raise
@@ -57,11 +59,20 @@ def describe(path, *, format=None, **options):
 def _first(path, format, options):
     with open_dump(path, format=format, **options) as r:
         infos = r.index()
+        if not infos:  # a LIGGGHTS bounding-box file: the box of its particle file, no frame of its own
+            raise _NoFrame(r.format)
         return next(iter(r.read(infos[:1]))), r, infos
+
+
+class _NoFrame(Exception):
+    """An input that holds no frame of particles (its reader gives an empty index)."""
 
 
 def format_info(d):
     """Human-readable lines for :func:`describe`'s dict."""
+    if not d["frames"]:
+        why = " (a LIGGGHTS bounding-box file: the box of its particle file)" if d["format"] == "vtk" else ""
+        return f"{d['path']}: {d['format']}, no frame of particles{why}"
     lo, hi = d["particles"]
     lines = [f"{d['path']}: {d['format']}, {d['frames']} frame(s), "
              f"{lo if lo == hi else f'{lo} to {hi}'} particles"]

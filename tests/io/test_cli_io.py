@@ -101,3 +101,23 @@ def test_bad_options_one_line(tmp_path, capsys, args, message):
                str(tmp_path / "a.nc"), "--summary", str(tmp_path / "a.json")])
     assert rc == 2
     assert capsys.readouterr().err == f"neqdiag: error: {message}\n"
+
+
+def test_info_merges_per_rank_pieces_and_names_bounding_box_files(capsys):
+    """The per-rank pieces of one dump are described as the one dump analyze reads (the gathered file's
+    frames and particles); LIGGGHTS bounding-box files, which a glob also matches, as files without
+    particles, not an error."""
+    pieces = os.path.join(DATA, "lammps", "pieces")
+    assert main(["info", os.path.join(pieces, "dump.proc.*.lammps"), os.path.join(pieces, "dump.all.lammps")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    heads = [line for line in out if not line.startswith("  ")]
+    assert heads == [f"{os.path.join(pieces, 'dump.proc.{0,1,2}.lammps')}: pieces, 4 frame(s), 100 particles",
+                     f"{os.path.join(pieces, 'dump.all.lammps')}: lammps, 4 frame(s), 100 particles"]
+    post = os.path.join(DATA, "liggghts", "post")
+    assert main(["info", os.path.join(post, "insert_4000.vtk"), os.path.join(post, "insert_boundingBox_4000.vtk")]) == 0
+    got = capsys.readouterr()
+    assert "bounding-box files hold no particles" in got.err
+    out = got.out.splitlines()
+    assert f"{os.path.join(post, 'insert_4000.vtk')}: vtk, 1 frame(s), 60 particles" in out
+    assert (f"{os.path.join(post, 'insert_boundingBox_4000.vtk')}: vtk, no frame of particles (a LIGGGHTS "
+            "bounding-box file: the box of its particle file)") in out
