@@ -4,9 +4,8 @@ The text-dump reader can split a large atom block into that many row ranges and 
 them at once (the C parser runs without the GIL); the result is the same as one pass,
 number for number. Default: one thread, or the environment variable ``NEQDIAG_THREADS``
 (``0``: the CPUs this process may run on, at most 4). On this project's 2-vCPU machine two
-threads read a 100k-particle frame 1.1-1.7x as fast for 30-40 % more CPU time, but the
-run end to end gained nothing in most measurements (docs/benchmarks.md): so it is opt-in
-(``--threads N``). Worker processes (``--workers``, dask) use one each unless asked.
+threads read a text dump 0.9-1.5x as fast as one for 25-40 % more CPU time, and runs end to
+end gained little or lost (docs/benchmarks.md): so it is opt-in (``--threads N``). Worker processes (``--workers``, dask) use one each unless asked.
 """
 
 import contextlib
