@@ -306,12 +306,11 @@ def test_a_bounding_box_file_is_no_particle_file(tmp_path, capsys):
                                          r"RECTILINEAR_GRID\), not particle data, and the particle file "
                                          r"insert_4000.vtk is not beside it"):
         list(iter_frames(alone))
-    # with its particle file beside it, `neqdiag info` on it says what it is, on one line
-    assert main(["info", os.path.join(POST, "insert_boundingBox_4000.vtk")]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1] == (f"neqdiag: error: {os.path.join(POST, 'insert_boundingBox_4000.vtk')}: a LIGGGHTS "
-                       "bounding-box file (DATASET RECTILINEAR_GRID): no particles; its box is read with "
-                       "insert_4000.vtk")
+    # with its particle file beside it, `neqdiag info` on it says what it is, on one line, and goes on
+    assert main(["info", os.path.join(POST, "insert_boundingBox_4000.vtk")]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    assert out == [f"{os.path.join(POST, 'insert_boundingBox_4000.vtk')}: vtk, no frame of particles (a LIGGGHTS "
+                   "bounding-box file: the box of its particle file)"]
 
 
 def test_a_broken_bounding_box_file_is_named(tmp_path):
