@@ -420,8 +420,18 @@ def build_parser():
     return parser
 
 
-def _showwarning(message, category, filename, lineno, file=None, line=None):
-    print(f"neqdiag: warning: {message}", file=sys.stderr)
+def _warning_printer():
+    """``warnings.showwarning`` for one command: each message once (the same warning reached from two
+    places, e.g. the frame index and the read, or the planner of --workers, would print twice)."""
+    shown = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = f"neqdiag: warning: {message}"
+        if text not in shown:
+            shown.add(text)
+            print(text, file=sys.stderr)
+
+    return show
 
 
 def main(argv=None):
@@ -429,7 +439,7 @@ def main(argv=None):
     parser = build_parser()
     debug = argv is not None and "--debug" in argv or argv is None and "--debug" in sys.argv[1:]
     old = warnings.showwarning
-    warnings.showwarning = _showwarning
+    warnings.showwarning = _warning_printer()
     try:
         args = parser.parse_args(argv)
         if args.command is None:

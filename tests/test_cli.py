@@ -201,3 +201,17 @@ def test_a_full_disk_while_writing_gives_one_line_and_no_output(tmp_path, monkey
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "o.json: cannot write it: No space left on device" in err[0], err
     assert not (tmp_path / "o.json").exists() and not list(tmp_path.glob(".o.json.*"))
+
+
+def test_a_warning_reached_twice_prints_once(tmp_path, capsys):
+    """The same warning from two places of one run (here the old-style box, met by the frame index and by
+    the read) is one line on stderr."""
+    p = tmp_path / "old.dump"
+    p.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS\n0 1\n0 1\n0 1\n"
+                 "ITEM: ATOMS id type x y z vx vy vz radius\n1 1 0.1 0.1 0.1 0 0 0 0.01\n2 1 0.5 0.5 0.5 1 0 0 0.01\n")
+    assert main(["analyze", str(p), "--cells", "2", "1", "1", "--restitution", "0.9", "-o", str(tmp_path / "o.nc"),
+                 "--summary", str(tmp_path / "o.json"), "-q"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert [line for line in err if "without boundary flags" in line] == [
+        f"neqdiag: warning: {p}: 'ITEM: BOX BOUNDS' without boundary flags (an old LAMMPS dump): the box is taken "
+        "as non-periodic, 'ff ff ff'"]

@@ -11,6 +11,7 @@ malformed, an error that names it.
 """
 
 import re
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -195,6 +196,10 @@ class _Parser:
         ``xy xz yz``) or general triclinic (``abc origin``: edge vector and origin component rows),
         all stored as the true box, its tilts, the flags and the periodic axes."""
         words = item.split()[2:]
+        if not words:  # LAMMPS before its dumps named the boundary (about 2010): say what is assumed
+            words = ["ff", "ff", "ff"]
+            warnings.warn(f"{self.path}: 'ITEM: BOX BOUNDS' without boundary flags (an old LAMMPS dump): the box "
+                          "is taken as non-periodic, 'ff ff ff'", stacklevel=2)
         general = words[:2] == ["abc", "origin"]
         flags = words[2:] if general else [w for w in words if w not in ("xy", "xz", "yz")]
         tilted = not general and {"xy", "xz", "yz"} <= set(words)

@@ -231,3 +231,23 @@ def test_velocity_quantum_matches_the_printed_last_digit():
     parsed = np.array([float(t) for t in tokens])
     expected = [float(f"1e{Decimal(t).adjusted() - 5}") for t in tokens]
     np.testing.assert_array_equal(velocity_quantum(parsed, ("relative", 6)), expected)
+
+
+def test_box_bounds_without_flags_of_old_lammps_dumps(tmp_path):
+    """Old LAMMPS dumps write 'ITEM: BOX BOUNDS' with no boundary flags: read as a fixed box ('ff ff ff'),
+    said once; the numbers are those of the same frame with explicit 'ff ff ff' flags."""
+    import warnings
+
+    frame = ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS{}\n0 1\n0 2\n0 1\n"
+             "ITEM: ATOMS id type x y z vx vy vz radius\n1 1 0.1 0.2 0.3 0.5 0 0 0.01\n2 1 0.5 1.5 0.5 1 0 0 0.01\n")
+    old, new = tmp_path / "old.dump", tmp_path / "new.dump"
+    old.write_text(frame.format(""))
+    new.write_text(frame.format(" ff ff ff"))
+    with pytest.warns(UserWarning, match="without boundary flags .* taken as non-periodic, 'ff ff ff'"):
+        (a,) = list(iter_frames(str(old)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (b,) = list(iter_frames(str(new)))
+    assert a.periodic == b.periodic == (False, False, False) and a.attrs["boundary"] == "ff ff ff"
+    np.testing.assert_array_equal(a.positions, b.positions)
+    np.testing.assert_array_equal(a.box, b.box)
