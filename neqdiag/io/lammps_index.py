@@ -196,7 +196,7 @@ class _Parser:
         ``xy xz yz``) or general triclinic (``abc origin``: edge vector and origin component rows),
         all stored as the true box, its tilts, the flags and the periodic axes."""
         words = item.split()[2:]
-        if not words:  # LAMMPS before its dumps named the boundary (about 2010): say what is assumed
+        if not words and not cut:  # LAMMPS before its dumps named the boundary (about 2010): say what is assumed
             words = ["ff", "ff", "ff"]
             warnings.warn(f"{self.path}: 'ITEM: BOX BOUNDS' without boundary flags (an old LAMMPS dump): the box "
                           "is taken as non-periodic, 'ff ff ff'", stacklevel=2)
