@@ -210,9 +210,12 @@ def test_pieces_hand_back_their_pages_while_parsing(tmp_path, monkeypatch, rest)
         assert x.tobytes() == y.tobytes()
 
 
-def test_pieces_combine_as_parse_columns_in_one_call():
-    """_parse_pieces against one parse_columns call: the bad row of an int column (offset by its
-    piece), the non-finite flag, the extremes and the format statistics."""
+NEXT_FRAME = b"1 1 0.5 0.5 0.5 0 0 0 0.001\n" * 500  # lines after the block: a mapped view runs on
+
+
+def _odd_block():
+    """A block with a non-finite velocity (row 2222), a non-integer id (row 2600) and the extremes of x
+    and y (row 1500), and one parse_columns call of it: (text, columns, plan, reference Block, result)."""
     rows = _rows()
     rows[2222] = "2223 1 0.5 0.5 0.5 inf 0.2 0.3 0.001\n"
     rows[2600] = "2601.5 1 0.5 0.5 0.5 0.1 0.2 0.3 0.001\n"
@@ -221,24 +224,30 @@ def test_pieces_combine_as_parse_columns_in_one_call():
     cols = COLS.split()
     plan = (cols, *needed_columns(cols, need_velocity=True))
     ref = lammps_block.Block(N, *plan)
-    want = parse_columns(buf, N, len(cols), ref.targets)
-    blk = lammps_block.Block(N, *plan)
-    released = []
-    old = lammps_block._PIECE
-    try:
-        lammps_block._PIECE = 4096
-        got = blk._parse_pieces(memoryview(buf + b"1 1 0.5 0.5 0.5 0 0 0 0.001\n" * 500),  # a next frame's lines
-                                lambda stop, start: released.append((start, stop)))
-    finally:
-        lammps_block._PIECE = old
-    assert got == want
-    # consecutive byte ranges, the pieces of ~4 kB (not sized from the view, which runs on)
-    assert [a for a, _ in released] == [0] + [b for _, b in released[:-1]] and released[-1][1] == len(buf)
-    assert len(released) > 10 and max(b - a for a, b in released) < 3 * 4096
+    return buf, cols, plan, ref, parse_columns(buf, N, len(cols), ref.targets)
+
+
+def _assert_odd_block(got, blk, ref, cols):
+    """What _odd_block's rows give, and the stored arrays of ``blk`` equal to one call's, bit for bit."""
     assert got[2][cols.index("id")] == 2600 and got[1] is True
     assert got[4][cols.index("x")][0] == -0.25 and got[4][cols.index("y")][1] == 7.0
     for a, b in ((blk.pos, ref.pos), (blk.vel, ref.vel), (blk._q, ref._q), (blk.ints["id"], ref.ints["id"])):
         assert a.tobytes() == b.tobytes()
+
+
+def test_pieces_combine_as_parse_columns_in_one_call(monkeypatch):
+    """_parse_pieces against one parse_columns call: the bad row of an int column (offset by its
+    piece), the non-finite flag, the extremes and the format statistics."""
+    buf, cols, plan, ref, want = _odd_block()
+    blk = lammps_block.Block(N, *plan)
+    released = []
+    monkeypatch.setattr(lammps_block, "_PIECE", 4096)
+    got = blk._parse_pieces(memoryview(buf + NEXT_FRAME), lambda stop, start: released.append((start, stop)))
+    assert got == want
+    # consecutive byte ranges, the pieces of ~4 kB (not sized from the view, which runs on)
+    assert [a for a, _ in released] == [0] + [b for _, b in released[:-1]] and released[-1][1] == len(buf)
+    assert len(released) > 10 and max(b - a for a, b in released) < 3 * 4096
+    _assert_odd_block(got, blk, ref, cols)
 
 
 # ---- a block split into ranges of rows parsed by several threads (Block._parse_split) ----------------
@@ -372,30 +381,17 @@ def test_a_block_cut_short_in_its_last_range(tmp_path, split):
     assert len(got) == 1 and len(got[0].positions) == N
 
 
-def test_ranges_combine_as_parse_columns_in_one_call():
+def test_ranges_combine_as_parse_columns_in_one_call(monkeypatch):
     """_parse_split against one parse_columns call: the first bad row of an int column in a later range
     (counted from the block's start), the non-finite flag, the extremes, the bytes used (the view runs
     on into a next frame) and every stored array."""
-    rows = _rows()
-    rows[2222] = "2223 1 0.5 0.5 0.5 inf 0.2 0.3 0.001\n"
-    rows[2600] = "2601.5 1 0.5 0.5 0.5 0.1 0.2 0.3 0.001\n"
-    rows[1500] = "1501 1 -0.25 7 0.5 0.1 0.2 0.3 0.001\n"
-    buf = "".join(rows).encode()
-    cols = COLS.split()
-    plan = (cols, *needed_columns(cols, need_velocity=True))
-    ref = lammps_block.Block(N, *plan)
-    want = parse_columns(buf, N, len(cols), ref.targets)
-    old = lammps_block._PIECE
-    lammps_block._PIECE = 4096  # a first piece of ~60 rows, then the ranges
+    buf, cols, plan, ref, want = _odd_block()
+    monkeypatch.setattr(lammps_block, "_PIECE", 4096)  # a first piece of ~60 rows, then the ranges
     for threads in (2, 3, 5):
         blk = lammps_block.Block(N, *plan)
-        got = blk._parse_split(memoryview(buf + b"1 1 0.5 0.5 0.5 0 0 0 0.001\n" * 500), None, threads)
-        assert got == want
-        assert got[2][cols.index("id")] == 2600 and got[1] is True and got[0] == len(buf)
-        assert got[4][cols.index("x")][0] == -0.25 and got[4][cols.index("y")][1] == 7.0
-        for a, b in ((blk.pos, ref.pos), (blk.vel, ref.vel), (blk._q, ref._q), (blk.ints["id"], ref.ints["id"])):
-            assert a.tobytes() == b.tobytes()
-    lammps_block._PIECE = old
+        got = blk._parse_split(memoryview(buf + NEXT_FRAME), None, threads)
+        assert got == want and got[0] == len(buf)
+        _assert_odd_block(got, blk, ref, cols)
 
 
 def test_an_error_in_a_helper_thread_reaches_the_caller(monkeypatch):
