@@ -57,12 +57,15 @@ def atom_blocks(path):
     return out
 
 
-def best(fn, repeat):
+def best(fn, repeat, after=None):
+    """Best wall time of ``repeat`` calls of ``fn``; ``after`` (untimed) runs after each call."""
     times = []
     for _ in range(repeat):
         t = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t)
+        if after is not None:
+            after()
     return min(times)
 
 

@@ -124,6 +124,15 @@ def end_to_end_inprocess(path, cells, workers=1, read_ahead=False, threads=None)
                              workers=workers, read_ahead=read_ahead, threads=threads)
         w.close(success=True)
         write_summary(summary, os.path.join(out, "o.json"))
+
+    def clean():
+        # Called between timed runs, untimed. Outputs left in place pile up as dirty pages (a 50-frame
+        # run writes ~300 MB): after a few GB the kernel throttles every writer to the disk's speed, and
+        # the later runs of this benchmark measured 1.5x the time of the first (2.8-3.0 s instead of
+        # 1.8 s on the 50-frame file), a backlog one user's run does not meet.
+        for name in os.listdir(d):
+            shutil.rmtree(os.path.join(d, name), ignore_errors=True)
+    run.clean = clean
     return run, d
 
 
@@ -154,6 +163,7 @@ def cpu_of(run):
     r0, c0 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
     run()
     r1, c1 = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    getattr(run, "clean", lambda: None)()
     return (r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime,
             c1.ru_utime + c1.ru_stime - c0.ru_utime - c0.ru_stime)
 
@@ -247,17 +257,18 @@ def main(argv=None):
             case["ovito_read_bin_s"] = best(ovito_read_bin(path, cells), args.repeat)
             run, d = end_to_end_inprocess(path, cells)
             run()  # warm: imports (xarray probes dask on first use), page cache
-            case["neqdiag_end_to_end_s"] = best(run, args.repeat)
+            run.clean()
+            case["neqdiag_end_to_end_s"] = best(run, args.repeat, after=run.clean)
             shutil.rmtree(d)
             run, d = end_to_end_inprocess(path, cells, threads=MULTI)
-            case["neqdiag_end_to_end_threads_s"] = best(run, args.repeat)
+            case["neqdiag_end_to_end_threads_s"] = best(run, args.repeat, after=run.clean)
             shutil.rmtree(d)
             run, d = end_to_end_inprocess(path, cells, read_ahead=True)
-            case["neqdiag_end_to_end_read_ahead_s"] = best(run, args.repeat)
+            case["neqdiag_end_to_end_read_ahead_s"] = best(run, args.repeat, after=run.clean)
             shutil.rmtree(d)
             if frames > 2:
                 run, d = end_to_end_inprocess(path, cells, workers=2)
-                case["neqdiag_end_to_end_2_workers_s"] = best(run, args.repeat)
+                case["neqdiag_end_to_end_2_workers_s"] = best(run, args.repeat, after=run.clean)
                 shutil.rmtree(d)
             case["neqdiag_cli_fresh_process_s"] = min(end_to_end(path, cells)[0] for _ in range(args.repeat))
             from neqdiag.io.h5md import write_h5md
@@ -268,7 +279,8 @@ def main(argv=None):
             case["read_h5md_s_per_frame"] = best(lambda: drain(iter_frames(h5)), args.repeat) / frames
             run, d = end_to_end_inprocess(h5, cells)
             run()
-            case["neqdiag_end_to_end_h5md_s"] = best(run, args.repeat)
+            run.clean()
+            case["neqdiag_end_to_end_h5md_s"] = best(run, args.repeat, after=run.clean)
             shutil.rmtree(d)
             res["cases"].append(case)
             print(json.dumps(case, indent=1), flush=True)
@@ -289,9 +301,10 @@ def main(argv=None):
         ahead, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=True)
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
         one()
+        one.clean()
         # interleaved (one process, with --threads N, read-ahead, two workers; repeat), best of each: this
         # shared VM's speed drifts over minutes, and blocks of runs would compare different machine states
-        t1, ta, t0, t2 = (min(v) for v in zip(*[[best(f, 1) for f in (one, auto, ahead, two)]
+        t1, ta, t0, t2 = (min(v) for v in zip(*[[best(f, 1, after=f.clean) for f in (one, auto, ahead, two)]
                                                  for _ in range(args.repeat)]))
         res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
                           "wall_1_process_threads": ta, "speedup_vs_threads": ta / t2, "threads": MULTI,
