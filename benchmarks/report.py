@@ -80,12 +80,16 @@ def render(res, command):
     if "wall_1_process_threads" in wk:
         lines.append(f"| same, 1 process, `--threads {wk['threads']}` | {_fmt(wk['wall_1_process_threads'])} s |")
     lines += [f"| same, 1 process with `--read-ahead` (a second thread) | {_fmt(wk['wall_1_process_read_ahead'])} s |",
-              f"| same, 2 workers | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])} over one "
+              f"| same, `--workers 2` (the parent and one worker process) | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])} over one "
               f"process with one thread"
               + (f", {_fmt(wk['speedup_vs_threads'])} over one with `--threads {wk['threads']}`"
                  if "speedup_vs_threads" in wk else "")
-              + f", {_fmt(wk['speedup_vs_read_ahead'])} over `--read-ahead`) |",
-              f"| same, OVITO read + bin | {_fmt(res['ovito_50_frames_s'])} s (OVITO / neqdiag: "
+              + f", {_fmt(wk['speedup_vs_read_ahead'])} over `--read-ahead`) |"]
+    if "wall_2_workers_parent_only_writes" in wk:
+        t = wk["wall_2_workers_parent_only_writes"]
+        lines.append(f"| same, 2 worker processes beside a parent that only writes (the design before the parent "
+                     f"took a share) | {_fmt(t)} s (speed-up {_fmt(wk['wall_1_worker'] / t)}) |")
+    lines += [f"| same, OVITO read + bin | {_fmt(res['ovito_50_frames_s'])} s (OVITO / neqdiag: "
               f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_worker'])} one process, one thread, "
               + (f"{_fmt(res['ovito_50_frames_s'] / wk['wall_1_process_threads'])} `--threads {wk['threads']}`, "
                  if "wall_1_process_threads" in wk else "")

@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 import neqdiag as nd
+from neqdiag import parallel
 from neqdiag.io import iter_frames
 from neqdiag.io.lammps import write_lammps_dump
 from neqdiag.output import NetCDFFrameWriter
@@ -107,10 +108,11 @@ def read_threads(path, frames, repeat, n=MULTI):
         return best(lambda: drain(iter_frames(path)), repeat) / frames
 
 
-def end_to_end_inprocess(path, cells, workers=1, read_ahead=False, threads=None):
+def end_to_end_inprocess(path, cells, workers=1, read_ahead=False, threads=None, parent_helps=True):
     """dump -> four criteria -> PDFs -> netCDF + JSON through the public API, in this process
     (``read_ahead``: the next frame parsed in a second thread; off by default; ``threads``: the
-    parsing threads per frame, None: the default)."""
+    parsing threads per frame, None: the default; ``parent_helps=False``: ``workers`` worker processes
+    beside a parent that only gathers and writes, the design before the parent took a share)."""
     from neqdiag.pipeline import analyze, write_summary
 
     d = tempfile.mkdtemp(dir=os.path.dirname(os.path.abspath(path)))  # beside the input: removed with it
@@ -120,8 +122,12 @@ def end_to_end_inprocess(path, cells, workers=1, read_ahead=False, threads=None)
         # run's 30 MB output would add the file system's cost of freeing it)
         out = tempfile.mkdtemp(dir=d)
         w = NetCDFFrameWriter(os.path.join(out, "o.nc"))
-        _, summary = analyze(path, cells=tuple(cells), restitution=0.9, criteria=CRITERIA, writer=w,
-                             workers=workers, read_ahead=read_ahead, threads=threads)
+        parallel.PARENT_HELPS = parent_helps
+        try:
+            _, summary = analyze(path, cells=tuple(cells), restitution=0.9, criteria=CRITERIA, writer=w,
+                                 workers=workers, read_ahead=read_ahead, threads=threads)
+        finally:
+            parallel.PARENT_HELPS = True
         w.close(success=True)
         write_summary(summary, os.path.join(out, "o.json"))
 
@@ -300,20 +306,23 @@ def main(argv=None):
         auto, d3 = end_to_end_inprocess(p50, cells, workers=1, threads=MULTI)
         ahead, d0 = end_to_end_inprocess(p50, cells, workers=1, read_ahead=True)
         two, d2 = end_to_end_inprocess(p50, cells, workers=2)
+        two_before, d4 = end_to_end_inprocess(p50, cells, workers=2, parent_helps=False)
         one()
         one.clean()
         # interleaved (one process, with --threads N, read-ahead, two workers; repeat), best of each: this
         # shared VM's speed drifts over minutes, and blocks of runs would compare different machine states
-        t1, ta, t0, t2 = (min(v) for v in zip(*[[best(f, 1, after=f.clean) for f in (one, auto, ahead, two)]
+        t1, ta, t0, t2, t2b = (min(v) for v in zip(*[[best(f, 1, after=f.clean)
+                                                      for f in (one, auto, ahead, two, two_before)]
                                                  for _ in range(args.repeat)]))
         res["workers"] = {"wall_1_worker": t1, "wall_2_workers": t2, "speedup": t1 / t2,
+                          "wall_2_workers_parent_only_writes": t2b,
                           "wall_1_process_threads": ta, "speedup_vs_threads": ta / t2, "threads": MULTI,
                           "default_threads": get_threads(),
                           "wall_1_process_read_ahead": t0, "speedup_vs_read_ahead": t0 / t2,
                           "cpu_1_worker_s": cpu_of(one)[0], "cpu_1_process_threads_s": cpu_of(auto)[0],
                           "cpu_1_process_read_ahead_s": cpu_of(ahead)[0]}
         res["workers"]["cpu_2_workers_parent_s"], res["workers"]["cpu_2_workers_workers_s"] = cpu_of(two)
-        for d in (d0, d1, d2, d3):
+        for d in (d0, d1, d2, d3, d4):
             shutil.rmtree(d)
         res["ovito_50_frames_s"] = best(ovito_read_bin(p50, cells), args.repeat)
         from neqdiag.io.h5md import write_h5md

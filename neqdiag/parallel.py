@@ -6,6 +6,11 @@ whole files), and gathers the per-frame results back in the serial order, so
 the statistics and the output are identical to a serial run. The first
 worker starts on the first frames while the parent indexes the file.
 
+With N processes asked for, N - 1 are workers and the parent is the N-th: whenever the next
+result in order is not back yet, it analyses frames of a later task itself (a few at most) instead of
+waiting, besides writing every frame: no core idles while the parent waits, and the frames it
+analyses are not copied through shared memory (docs/benchmarks.md has the comparison).
+
 A worker hands its frames' arrays to the parent through a file in shared
 memory (``/dev/shm``) instead of the result pipe, which would copy each
 frame's ~6 MB three times (pickle, pipe, unpickle) in two processes; the
@@ -150,10 +155,18 @@ def _compressed(path):
 
 
 def _chunk(n_frames, workers, compressed):
-    """Frames per task: small tasks balance the workers; compressed files, where every seek decompresses
-    from the start, get a few long ones."""
-    per_worker = 4 if compressed else 32
-    return max(1, n_frames // (per_worker * max(1, workers)))
+    """Frames per task: small tasks balance the workers (and at most :data:`TASK_FRAMES` of a plain
+    file); compressed files, where every seek decompresses from the start, get a few long ones."""
+    if compressed:
+        return max(1, n_frames // (4 * max(1, workers)))
+    return max(1, min(TASK_FRAMES, n_frames // (32 * max(1, workers))))
+
+
+# Frames per task of a plain file at most. A task's results wait whole in shared memory (and are read
+# back whole by the parent) until the parent takes them, ~6 MB a frame at 30^3 cells: 32 tasks per
+# worker of a 10^4-frame file were 156 frames, about 1 GB a task. Opening the reader for a task costs
+# well under a millisecond.
+TASK_FRAMES = 4
 
 
 def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
@@ -207,23 +220,20 @@ def _streamed_tasks(path, entries, skip, workers):
         yield (path, pending[0].index, pending, None)
 
 
-def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=1):
-    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)].
+def _task_frames(task, *, format, reader_options, grid, opts):
+    """The frames of one task analysed one at a time: (frame Dataset, time, timestep) each.
 
-    With ``shared`` (a directory in shared memory) the list comes back
-    packed by :func:`_pack` where that directory has room. ``threads``: the
-    reader's threads per frame in this worker (:mod:`neqdiag.threads`; one by
-    default, the workers themselves share the cores).
+    A generator over an open reader: the parent runs it a frame at a time
+    (:class:`_Own`), a worker to the end (:func:`_run_task`).
     """
     from .pipeline import _check_box, analyze_frame, frame_numbers
     from .stats import CAP, THRESHOLD
 
     path, start, entries, count = task
-    with limited(threads), get_reader(path, format)(path, **reader_options) as reader:
+    with get_reader(path, format)(path, **reader_options) as reader:
         frames = iter(reader) if entries is None else reader.read(entries)
         if count is not None:
             frames = itertools.islice(frames, count)
-        out = []
         k = -1
         for snap in frames:  # not enumerate: its result tuple would keep the last snapshot alive
             k += 1  # while the next one is read
@@ -233,9 +243,52 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=
             # which writes every frame, only adds them
             ds.attrs["_numbers"] = frame_numbers(ds, opts["criteria"], opts.get("threshold", THRESHOLD),
                                                  opts.get("cap", CAP))
-            out.append((ds, snap.time, snap.timestep))
-            del snap, ds
+            item = (ds, snap.time, snap.timestep)
+            del snap, ds  # the particles go before the frame is handed on
+            yield item
+            del item
+
+
+def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=1):
+    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)].
+
+    With ``shared`` (a directory in shared memory) the list comes back
+    packed by :func:`_pack` where that directory has room. ``threads``: the
+    reader's threads per frame in this worker (:mod:`neqdiag.threads`; one by
+    default, the workers themselves share the cores).
+    """
+    with limited(threads):
+        out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts))
     return out if shared is None else _pack(out, shared)
+
+
+class _Own:
+    """A task the parent analyses itself, a frame at a time, while a worker still has the result due
+    before it (see :func:`_map`); iterating it gives the frames analysed so far, then the rest."""
+
+    __slots__ = ("frames", "threads", "ready", "done")
+
+    def __init__(self, frames, threads):
+        self.frames, self.threads = frames, threads
+        self.ready, self.done = collections.deque(), False
+
+    def step(self):
+        """Analyse the next frame into :attr:`ready`; False once there is none."""
+        if not self.done:
+            with limited(self.threads):  # entered per frame: a suspended generator must not hold it
+                item = next(self.frames, None)
+            if item is None:
+                self.done = True
+            else:
+                self.ready.append(item)
+        return not self.done
+
+    def __iter__(self):
+        while self.ready or self.step():
+            yield self.ready.popleft()
+
+    def close(self):
+        self.frames.close()
 
 
 # how the worker processes start: None is Python's default (fork on Linux before Python 3.14, forkserver
@@ -479,9 +532,14 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         del first, readers
 
         shared = _shared_dir() if scheduler is None else None
+        per_frame = 1 if threads is None else threads
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
-                                opts=opts, shared=shared, threads=1 if threads is None else threads)
-        chunks = _map(run, tasks(), workers, scheduler)
+                                opts=opts, shared=shared, threads=per_frame)
+        frames_of = functools.partial(_task_frames, format=format, reader_options=reader_options, grid=grid,
+                                      opts=opts)
+        helps = scheduler is None and PARENT_HELPS
+        own = (lambda task: _Own(frames_of(task), per_frame)) if helps else None
+        chunks = _map(run, tasks(), workers, scheduler, own=own)
         try:
             k = start
             for chunk in chunks:
@@ -516,21 +574,26 @@ def _warm_xarray():
     xr.Variable(("x",), np.zeros(1))
 
 
-def _map(func, tasks, workers, scheduler):
+def _map(func, tasks, workers, scheduler, own=None):
     """Ordered map over tasks, on processes or on a dask cluster.
 
-    On processes at most two tasks per worker are queued: tasks are made
-    (the frame index built) while the first ones run, and finished results
-    wait in the parent for at most that many tasks.
+    On processes at most two tasks per worker process are queued: tasks are
+    made (the frame index built) while the first ones run, and finished
+    results wait in the parent for at most that many tasks. With ``own``
+    (``own(task)``: the task's frames as a generator, see :func:`_task_frames`)
+    the parent is one of the ``workers``: ``workers - 1`` processes, and
+    whenever the next result in order is not back yet the parent analyses
+    frames of a later task itself (at most :data:`OWN_AHEAD` of them waiting),
+    instead of waiting. Results come in task order either way.
     """
     if scheduler is not None:
-        client, own = _client(scheduler)
+        client, own_client = _client(scheduler)
         try:
             futures = client.map(func, list(tasks), pure=False)
             for f in futures:
                 yield f.result()
         finally:
-            if own:
+            if own_client:
                 client.close()
         return
     _warm_xarray()  # forked workers inherit it
@@ -538,13 +601,59 @@ def _map(func, tasks, workers, scheduler):
 
     # workers started afresh (spawn, forkserver) do not inherit the command line's allocator setting
     init = _alloc.fixed_mmap_threshold if _alloc.applied else None
-    ex = ProcessPoolExecutor(max_workers=int(workers), mp_context=MP_CONTEXT, initializer=init)
+    procs = int(workers) - (own is not None)
+    ex = ProcessPoolExecutor(max_workers=procs, mp_context=MP_CONTEXT, initializer=init) if procs else None
+    queued = collections.deque()  # Futures of the pool and _Own tasks of the parent, in task order
+    tasks = iter(tasks)
     try:
-        tasks = iter(tasks)
-        queued = collections.deque(ex.submit(func, t) for t in itertools.islice(tasks, 1))
-        while queued:
-            for t in itertools.islice(tasks, 2 * int(workers) - len(queued)):
-                queued.append(ex.submit(func, t))
-            yield queued.popleft().result()
+        while True:
+            pooled = len(queued) - sum(isinstance(q, _Own) for q in queued)
+            if ex is not None and pooled < (1 if not queued else 2 * procs):
+                task = next(tasks, None)
+                if task is not None:
+                    queued.append(ex.submit(func, task))
+                    continue
+            elif ex is None and not queued:  # no worker process: the parent takes the tasks in turn
+                task = next(tasks, None)
+                if task is not None:
+                    queued.append(own(task))
+                    continue
+            if not queued:
+                return
+            head = queued[0]
+            if own is not None and not isinstance(head, _Own) and not head.done() and _help(queued, tasks, own):
+                continue
+            queued.popleft()
+            yield head if isinstance(head, _Own) else head.result()
     finally:
-        ex.shutdown(wait=True, cancel_futures=True)
+        for q in queued:
+            if isinstance(q, _Own):
+                q.close()
+        if ex is not None:
+            ex.shutdown(wait=True, cancel_futures=True)
+
+
+# whether the parent is one of the local workers (see the module's docstring); False: ``workers``
+# worker processes beside a parent that only gathers and writes (kept for the benchmarks' comparison)
+PARENT_HELPS = True
+
+# frames the parent analyses ahead, at most, while a worker is still at the result due before them
+OWN_AHEAD = 4
+
+
+def _help(queued, tasks, own):
+    """While a worker is still at the next result: analyse the next frame of the parent's earliest
+    unfinished task, or start the next task as the parent's own (appended to ``queued``); False when
+    :data:`OWN_AHEAD` frames wait already or no task is left (the parent then waits for the worker)."""
+    mine = [q for q in queued if isinstance(q, _Own)]
+    if sum(len(q.ready) for q in mine) >= OWN_AHEAD:
+        return False
+    for q in mine:
+        if not q.done:
+            q.step()
+            return True
+    task = next(tasks, None)
+    if task is None:
+        return False
+    queued.append(own(task))
+    return True

@@ -522,3 +522,71 @@ def test_workers_count_the_statistics_of_their_frames(per_step_files, monkeypatc
     assert counted == []
     _same(two, serial)
     assert two[1] == serial[1]
+
+
+def _slow_task(t):
+    """A worker's task that takes long enough that the parent certainly runs later tasks meanwhile."""
+    import time
+
+    time.sleep(0.15)
+    return [("worker", t, k) for k in range(3)]
+
+
+def test_parent_analyses_later_tasks_while_a_worker_is_busy(monkeypatch):
+    """With ``own`` the parent is one of the workers: while the worker is still at the next result it runs
+    later tasks itself, a frame at a time and never more than OWN_AHEAD frames ahead of what it has handed
+    on; the results still come in task order, every frame once."""
+    made = {"now": 0, "most": 0}
+
+    def frames(t):
+        for k in range(3):
+            made["now"] += 1  # frames made and not yet handed on
+            made["most"] = max(made["most"], made["now"])
+            yield ("parent", t, k)
+
+    got = []
+    for chunk in parallel._map(_slow_task, range(12), 2, None,
+                               own=lambda t: parallel._Own(frames(t), 1)):
+        for item in chunk:
+            if item[0] == "parent":
+                made["now"] -= 1
+            got.append(item)
+    assert [(t, k) for _, t, k in got] == [(t, k) for t in range(12) for k in range(3)]
+    by = {who for who, _, _ in got}
+    assert by == {"worker", "parent"}  # a 0.15 s task against frames made at once: both took tasks
+    assert made["most"] <= parallel.OWN_AHEAD and made["now"] == 0
+
+
+def test_parent_alone_takes_every_task_in_turn():
+    """``workers`` = 1 with ``own``: no worker process, the parent runs the tasks in order."""
+    out = parallel._map(None, range(4), 1, None, own=lambda t: parallel._Own(iter([t, t]), 1))
+    assert [x for chunk in out for x in chunk] == [0, 0, 1, 1, 2, 2, 3, 3]
+
+
+def test_an_error_in_the_parents_own_task_stops_the_run_and_the_workers(monkeypatch):
+    """A bad frame in a task the parent runs itself raises as a worker's would, and the pool is shut down."""
+    def frames(t):
+        raise NeqdiagError(f"task {t}: bad frame")
+        yield  # a generator
+
+    shut = []
+    real = parallel.ProcessPoolExecutor
+
+    class Pool(real):
+        def shutdown(self, *a, **kw):
+            shut.append(1)
+            return super().shutdown(*a, **kw)
+
+    monkeypatch.setattr(parallel, "ProcessPoolExecutor", Pool)
+    with pytest.raises(NeqdiagError, match="bad frame"):
+        for chunk in parallel._map(_slow_task, range(6), 2, None, own=lambda t: parallel._Own(frames(t), 1)):
+            list(chunk)
+    assert shut == [1]
+
+
+def test_tasks_of_a_long_plain_file_stay_small():
+    """A task's results wait whole in shared memory: a plain file's tasks take at most TASK_FRAMES frames
+    however long the file (a compressed one, where each task decompresses from the start, a few long ones)."""
+    assert parallel._chunk(10_000, 2, False) == parallel.TASK_FRAMES
+    assert parallel._chunk(50, 2, False) == 1
+    assert parallel._chunk(10_000, 2, True) == 10_000 // 8

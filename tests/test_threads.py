@@ -96,10 +96,19 @@ def test_serial_run_uses_the_threads_asked_for_then_restores(dumps, monkeypatch)
     assert set(seen) == {2}
 
 
+@pytest.mark.parametrize("who", ["worker", "parent"])
 @pytest.mark.parametrize("asked, in_workers", [(None, 1), (3, 3)])
-def test_workers_use_one_thread_unless_asked(dumps, monkeypatch, asked, in_workers):
-    """The tasks run in this process here (``_map`` made serial) so that their parses are seen."""
-    monkeypatch.setattr(parallel, "_map", lambda func, tasks, workers, scheduler: (func(t) for t in tasks))
+def test_workers_use_one_thread_unless_asked(dumps, monkeypatch, asked, in_workers, who):
+    """The tasks run in this process here so that their parses are seen: as a worker runs them
+    (``_map`` made serial over the workers' function), and as the parent runs its own share (``_map``
+    with no worker process: the parent takes every task)."""
+    original = parallel._map
+    if who == "worker":
+        monkeypatch.setattr(parallel, "_map", lambda func, tasks, workers, scheduler, own=None:
+                            (func(t) for t in tasks))
+    else:
+        monkeypatch.setattr(parallel, "_map", lambda func, tasks, workers, scheduler, own=None:
+                            original(func, tasks, 1, scheduler, own=own))
     monkeypatch.setattr(parallel, "_shared_dir", lambda: None)
     seen = _parses(monkeypatch)
     threads.set_threads(2)
