@@ -264,19 +264,27 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=
 
 class _Own:
     """A task the parent analyses itself, a frame at a time, while a worker still has the result due
-    before it (see :func:`_map`); iterating it gives the frames analysed so far, then the rest."""
+    before it (see :func:`_map`); iterating it gives the frames analysed so far, then the rest.
 
-    __slots__ = ("frames", "threads", "ready", "done")
+    An error (a bad frame) is kept and raised where the iteration reaches it: in the serial order,
+    after every frame before it, as a worker's error is raised when its result is reached (and so the
+    error of a serial run when two tasks fail). An interrupt is not kept.
+    """
+
+    __slots__ = ("frames", "threads", "ready", "done", "error")
 
     def __init__(self, frames, threads):
         self.frames, self.threads = frames, threads
-        self.ready, self.done = collections.deque(), False
+        self.ready, self.done, self.error = collections.deque(), False, None
 
     def step(self):
-        """Analyse the next frame into :attr:`ready`; False once there is none."""
+        """Analyse the next frame into :attr:`ready`; False once there is none (or it failed)."""
         if not self.done:
-            with limited(self.threads):  # entered per frame: a suspended generator must not hold it
-                item = next(self.frames, None)
+            try:
+                with limited(self.threads):  # entered per frame: a suspended generator must not hold it
+                    item = next(self.frames, None)
+            except Exception as exc:
+                self.error, self.done, item = exc, True, None
             if item is None:
                 self.done = True
             else:
@@ -286,6 +294,9 @@ class _Own:
     def __iter__(self):
         while self.ready or self.step():
             yield self.ready.popleft()
+        if self.error is not None:
+            error, self.error = self.error, None
+            raise error
 
     def close(self):
         self.frames.close()

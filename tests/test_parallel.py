@@ -563,11 +563,19 @@ def test_parent_alone_takes_every_task_in_turn():
     assert [x for chunk in out for x in chunk] == [0, 0, 1, 1, 2, 2, 3, 3]
 
 
-def test_an_error_in_the_parents_own_task_stops_the_run_and_the_workers(monkeypatch):
-    """A bad frame in a task the parent runs itself raises as a worker's would, and the pool is shut down."""
+def _slow_task_bad_3(t):
+    if t == 3:
+        raise NeqdiagError("task 3: bad frame (worker)")
+    return _slow_task(t)
+
+
+def test_an_error_in_a_task_comes_after_the_frames_before_it(monkeypatch):
+    """A bad frame raises where the serial run would: after every frame of the tasks before it, whether
+    the parent (which may reach it early) or the worker ran that task; the pool is then shut down."""
     def frames(t):
-        raise NeqdiagError(f"task {t}: bad frame")
-        yield  # a generator
+        if t == 3:
+            raise NeqdiagError("task 3: bad frame (parent)")
+        yield from (("parent", t, k) for k in range(3))
 
     shut = []
     real = parallel.ProcessPoolExecutor
@@ -578,9 +586,12 @@ def test_an_error_in_the_parents_own_task_stops_the_run_and_the_workers(monkeypa
             return super().shutdown(*a, **kw)
 
     monkeypatch.setattr(parallel, "ProcessPoolExecutor", Pool)
-    with pytest.raises(NeqdiagError, match="bad frame"):
-        for chunk in parallel._map(_slow_task, range(6), 2, None, own=lambda t: parallel._Own(frames(t), 1)):
-            list(chunk)
+    got = []
+    with pytest.raises(NeqdiagError, match="task 3: bad frame"):
+        for chunk in parallel._map(_slow_task_bad_3, range(8), 2, None,
+                                   own=lambda t: parallel._Own(frames(t), 1)):
+            got.extend((t, k) for _, t, k in chunk)
+    assert got == [(t, k) for t in range(3) for k in range(3)]
     assert shut == [1]
 
 
