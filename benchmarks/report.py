@@ -80,7 +80,8 @@ def render(res, command):
     if "wall_1_process_threads" in wk:
         lines.append(f"| same, 1 process, `--threads {wk['threads']}` | {_fmt(wk['wall_1_process_threads'])} s |")
     lines += [f"| same, 1 process with `--read-ahead` (a second thread) | {_fmt(wk['wall_1_process_read_ahead'])} s |",
-              f"| same, `--workers 2` (the parent and one worker process) | {_fmt(wk['wall_2_workers'])} s (speed-up {_fmt(wk['speedup'])} over one "
+              f"| same, `--workers 2` (the parent and one worker process) | {_fmt(wk['wall_2_workers'])} s "
+              f"(speed-up {_fmt(wk['speedup'])} over one "
               f"process with one thread"
               + (f", {_fmt(wk['speedup_vs_threads'])} over one with `--threads {wk['threads']}`"
                  if "speedup_vs_threads" in wk else "")

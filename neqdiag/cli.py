@@ -82,7 +82,8 @@ def _add_analyze(sub):
                    help="continue an interrupted run from OUT.nc.part, skipping the frames it holds")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress display or result line")
     p.add_argument("--workers", type=int, default=1, metavar="N",
-                   help="processes analysing frames/files, this one included: N - 1 workers beside it (default 1: serial)")
+                   help="processes analysing frames/files, this one included: N - 1 workers beside it "
+                        "(default 1: serial)")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="threads parsing each large frame of a text dump (default 1, or NEQDIAG_THREADS; "
                         "0: the usable CPUs, at most 4; with --workers/--scheduler: per worker)")

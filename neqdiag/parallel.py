@@ -591,7 +591,7 @@ def _map(func, tasks, workers, scheduler, own=None):
     On processes at most two tasks per worker process are queued: tasks are
     made (the frame index built) while the first ones run, and finished
     results wait in the parent for at most that many tasks. With ``own``
-    (``own(task)``: the task's frames as a generator, see :func:`_task_frames`)
+    (``own(task)``: an :class:`_Own` over the task's frames, see :func:`_task_frames`)
     the parent is one of the ``workers``: ``workers - 1`` processes, and
     whenever the next result in order is not back yet the parent analyses
     frames of a later task itself (at most :data:`OWN_AHEAD` of them waiting),

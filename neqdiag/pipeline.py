@@ -631,8 +631,9 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     ('T0:T1' [s]) and ``reader_options`` (see :mod:`neqdiag.io`: box,
     columns, type_diameter, ...). ``workers`` > 1 spreads frames (or files) over
     that many processes, this one included (``workers - 1`` worker processes;
-    this one analyses frames too while the next result is not back); ``scheduler`` (an address, or a dask.distributed Client) runs
-    them on a dask cluster. Results are identical to the serial run.
+    this one analyses frames too while the next result is not back);
+    ``scheduler`` (an address, or a dask.distributed Client) runs them on a
+    dask cluster. Results are identical to the serial run.
     ``threads``: the text reader's threads per frame (:mod:`neqdiag.threads`;
     None: the process's setting, 1 by default, in a serial run; 1 in each
     worker; 0: the usable CPUs up to 4). Other keywords go to :func:`analyze_frames`
