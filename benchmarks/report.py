@@ -20,14 +20,16 @@ def render(res, command):
              f"Command: `{command}`. Machine: {m['cpus']} cores, {m['platform']}, Python {m['python']}, "
              f"C parser built: {m['fast_parser']}. Times are the best of the repeats; ratios compare "
              "runs made in the same invocation.", ""]
-    stages = ("read", "bin", "precision floor", "gradients+criteria", "noise floors", "statistics", "write")
+    stages = ("read", "bin", "precision floor", "gradients", "criteria", "noise floors", "statistics", "write")
     lines += ["| case | MB | " + " | ".join(stages) + " | s/frame total |", "|---" * (len(stages) + 3) + "|"]
     for c in res["cases"]:
         st = c["stages_s_per_frame"]
         lines.append(f"| {c['case']} | {_fmt(c['MB'])} | " + " | ".join(_fmt(st[k]) if k in st else "-" for k in
                      stages) + f" | {_fmt(sum(st.values()))} |")
     lines += ["", "Seconds per frame for each stage (one process): precision floor = theta's floor from the "
-              "printed velocity digits per cell; noise floors = the equilibrium-noise level of every criterion "
+              "printed velocity digits per cell; gradients = those of eps_s, theta and u that the four criteria "
+              "need; criteria = g0, I_s with its parts, the three Kn and their flags, given the gradients; "
+              "noise floors = the equilibrium-noise level of every criterion "
               "(both part of every analysis). Reading (here and below) streams the frames, each dropped "
               "before the next is read, as the pipeline does and as the pandas baseline drops each table.", "",
               "The text reader parses with one thread by default, as pandas' parser does; "

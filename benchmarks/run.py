@@ -61,14 +61,40 @@ def drain(frames):
     collections.deque(frames, maxlen=0)
 
 
+def gradients_and_criteria(binned, repeat):
+    """Seconds per frame of the two halves of :func:`neqdiag.compute_criteria`: the gradients of the fields
+    the four criteria need (``criteria._gradients``, as compute_criteria calls it), and the rest (g0, the
+    criteria and their flags), timed with the gradients handed in already made."""
+    from neqdiag import criteria as cr
+
+    needs = set().union(*(cr._NEEDS[c] for c in cr.expand_criteria(CRITERIA)))
+
+    def grads(b):
+        periodic = tuple(bool(p) for p in np.atleast_1d(b.attrs.get("periodic", (0, 0, 0))))
+        return cr._gradients(b, needs, b.variables["count"].values, periodic)
+
+    t_grad = best(lambda: [grads(b) for b in binned], repeat) / len(binned)
+    made = {}
+    for b in binned:  # copies: the gradients live in scratch buffers that the next call reuses
+        g, bad, low = grads(b)
+        made[id(b)] = ({k: v.copy() for k, v in g.items()}, bad.copy(), low.copy())
+    real = cr._gradients
+    cr._gradients = lambda ds, needs, count, periodic: made[id(ds)]
+    try:
+        t_crit = best(lambda: [nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA) for b in binned],
+                      repeat) / len(binned)
+    finally:
+        cr._gradients = real
+    return t_grad, t_crit
+
+
 def stage_times(path, grid, repeat):
     """Seconds per frame for each stage, measured on the frames of ``path``."""
     frames = list(iter_frames(path))
     out = {"read": best(lambda: drain(iter_frames(path)), repeat) / len(frames)}  # the default: one thread
     out["bin"] = best(lambda: [nd.bin_particles(s, grid) for s in frames], repeat) / len(frames)
     binned = [nd.bin_particles(s, grid) for s in frames]
-    out["gradients+criteria"] = best(
-        lambda: [nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA) for b in binned], repeat) / len(frames)
+    out["gradients"], out["criteria"] = gradients_and_criteria(binned, repeat)
     crit = [nd.compute_criteria(b, restitution=0.9, criteria=CRITERIA) for b in binned]
     from neqdiag.io.checks import cell_theta_floor
     from neqdiag.noise import floor_fields
