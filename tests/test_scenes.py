@@ -13,7 +13,7 @@ from neqdiag.scenes.contact import contact_time, hooke_damping, restitution_from
 from neqdiag.scenes.kinetic import fit_haff, haff_theta, shear_entropy_ratio, shear_temperature_ratio
 from neqdiag.scenes.kinetic import shear_viscosity_factor
 from neqdiag.scenes.scripts import lammps_script, liggghts_script, liggghts_wall_stiffness, liggghts_youngs_modulus
-from neqdiag.scenes.setup import haff_time_enskog
+from neqdiag.scenes.setup import haff_time_enskog, vortex_critical_length
 
 
 def test_presets_match_seed_table_2():
@@ -50,6 +50,44 @@ def test_liggghts_modulus_round_trip():
 def test_haff_time_enskog_bundled_run():
     """data/hcs/README.md: tau = 0.02043 s for d = 1 mm, eps_s = 0.1515, theta0 = 0.2480, e = 0.9."""
     assert haff_time_enskog(1e-3, 0.1515, 0.2480, 0.9) == pytest.approx(0.02043, abs=5e-5)
+
+
+def test_vortex_critical_length_by_hand():
+    """k_c^2 = zeta_0 / (2 nu) worked out step by step at eps_s = 0.15, e = 0.9, d_p = 1 mm, rho_p = 1500,
+    theta = 0.01 (any theta: it cancels), from Haff's rate and Enskog's elastic shear viscosity."""
+    d, eps, e, rho, theta = 1e-3, 0.15, 0.9, 1500.0, 0.01
+    g0 = (1 - eps / 2) / (1 - eps) ** 3  # Carnahan-Starling: 1.50621
+    zeta0 = 2.0 * 4.0 * (1 - e**2) * eps * g0 * np.sqrt(theta / np.pi) / d  # 2 / t_0
+    m = rho * np.pi * d**3 / 6
+    eta0 = 5.0 / 16.0 * m / d**2 * np.sqrt(theta / np.pi)
+    eta = eta0 * (1 / g0 + 0.8 * 4 * eps + 0.7614 * (4 * eps) ** 2 * g0)
+    nu = eta / (rho * eps)
+    L_c = 2 * np.pi / np.sqrt(zeta0 / (2 * nu))
+    assert vortex_critical_length(d, eps, e) == pytest.approx(L_c, rel=1e-12)
+    assert L_c / d == pytest.approx(19.76, abs=0.01)
+    assert zeta0 == pytest.approx(2 / haff_time_enskog(d, eps, theta, e), rel=1e-12)
+
+
+def test_vortex_critical_length_scales_with_the_energy_loss():
+    """L_c is proportional to d_p and to (1 - e^2)^-1/2 (the cooling rate), and infinite for elastic spheres."""
+    a, b = vortex_critical_length(1e-3, 0.2, 0.9), vortex_critical_length(1e-3, 0.2, 0.98)
+    assert b / a == pytest.approx(np.sqrt((1 - 0.9**2) / (1 - 0.98**2)), rel=1e-12)
+    assert vortex_critical_length(2e-3, 0.2, 0.9) == pytest.approx(2 * a, rel=1e-12)
+    assert vortex_critical_length(1e-3, 0.2, 1.0) == float("inf")
+
+
+def test_hcs_setup_warns_beyond_the_vortex_critical_length():
+    """8000 particles at eps_s = 0.15: a 30 d_p cube, 1.5 L_c at e = 0.9 (warned), 0.7 L_c at e = 0.98."""
+    with pytest.warns(UserWarning, match="vortex critical length"):
+        s = hcs_setup(n_particles=8000, eps_s=0.15, restitution=0.9)
+    L = s["box"][0][1]
+    assert L / s["vortex_critical_length"] == pytest.approx(1.53, abs=0.01)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        s = hcs_setup(n_particles=8000, eps_s=0.15, restitution=0.98)
+    assert s["box"][0][1] / s["vortex_critical_length"] == pytest.approx(0.70, abs=0.01)
 
 
 def test_bundled_hcs_dump_haff_fit(data_dir):

@@ -10,8 +10,10 @@ from .contact import contact_time, hooke_damping, restitution_from_damping, sphe
 from .engines import ENGINES, find_engine
 from .presets import PRESETS, get_preset
 from .runner import SCENE_NAMES, run_scene, write_scene_script
-from .setup import SETUPS, bed_setup, collision_setup, haff_time_enskog, hcs_setup, shear_setup
+from .setup import (SETUPS, bed_setup, collision_setup, haff_time_enskog, hcs_setup, shear_setup,
+                    vortex_critical_length)
 
 __all__ = ["run_scene", "write_scene_script", "SCENE_NAMES", "ENGINES", "find_engine", "PRESETS", "get_preset",
            "SETUPS", "hcs_setup", "shear_setup", "bed_setup", "collision_setup", "haff_time_enskog",
+           "vortex_critical_length",
            "hooke_damping", "contact_time", "restitution_from_damping", "sphere_mass"]

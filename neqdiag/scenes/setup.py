@@ -8,13 +8,15 @@ peak floor speed in the bed), so contacts stay short compared with the
 free flight whatever the particle size.
 """
 
+import warnings
+
 import numpy as np
 
 from ..errors import NeqdiagError
 from .contact import contact_time, hooke_damping, sphere_mass
 from .presets import get_preset
 
-__all__ = ["hcs_setup", "shear_setup", "bed_setup", "collision_setup", "SETUPS"]
+__all__ = ["hcs_setup", "shear_setup", "bed_setup", "collision_setup", "SETUPS", "vortex_critical_length"]
 
 STEPS_PER_CONTACT = 20  # dt = t_c / 20: e within 1 % of its target (data/calib/README.md)
 
@@ -73,24 +75,92 @@ def haff_time_enskog(d_p, eps_s, theta0, restitution):
     return d_p / (4.0 * (1.0 - restitution**2) * eps_s * g0 * np.sqrt(theta0 / np.pi))
 
 
+def vortex_critical_length(d_p, eps_s, restitution):
+    r"""Side of the periodic cube above which the homogeneous cooling state forms vortices [m].
+
+    Linearised Navier-Stokes hydrodynamics about the cooling state: a
+    transverse (shear) velocity mode of wavenumber k, measured against the
+    cooling velocity scale, grows at the rate zeta_0 / 2 - nu k^2, so the
+    modes with k < k_c grow from the start (Brey, Ruiz-Montero & Cubero,
+    PRE 54, 3664, 1996; Garzo, PRE 72, 021106, 2005, k_perp* = (zeta*/2 eta*)^1/2;
+    seed 002 cites Mitrano et al. 2011 for NS theory predicting this onset):
+
+    .. math:: k_c^2 = \frac{\zeta_0}{2 \nu}, \qquad L_c = \frac{2 \pi}{k_c}
+
+    with zeta_0 = 2 / t_0 the cooling rate of theta at Haff's time t_0
+    (:func:`haff_time_enskog`) and nu = eta / (rho_p eps_s) the kinematic
+    shear viscosity, Enskog's for elastic hard spheres (Chapman & Cowling,
+    1970): eta = eta_0 [1/g0 + (4/5) 4 eps_s + 0.7614 (4 eps_s)^2 g0],
+    eta_0 = (5/16) rho_p (pi/6) d_p sqrt(theta / pi), Carnahan-Starling g0.
+    theta cancels:
+
+    .. math:: L_c = 2 \pi d_p \sqrt{\frac{5 \pi F}{384 (1 - e^2) \varepsilon_s^2 g_0}},
+              \qquad F = \frac{1}{g_0} + \frac{16}{5} \varepsilon_s + 12.18 \varepsilon_s^2 g_0
+
+    The elastic viscosity and the Maxwellian cooling rate make it an estimate
+    to about 10 % at e = 0.9 (the inelastic corrections to eta and zeta are of
+    that order there), better as e approaches 1. Infinite for e = 1.
+
+    Parameters
+    ----------
+    d_p : float
+        Particle diameter [m].
+    eps_s : float
+        Solid fraction [-].
+    restitution : float
+        Normal restitution coefficient e [-].
+
+    Returns
+    -------
+    float
+        L_c [m].
+
+    Examples
+    --------
+    At eps_s = 0.15 and e = 0.9 a cube wider than about 20 diameters (8000
+    particles make 30) cools into vortices:
+
+    >>> round(float(vortex_critical_length(1.0, 0.15, 0.9)), 2)
+    19.76
+    """
+    from ..closures import carnahan_starling_1969
+
+    g0 = carnahan_starling_1969(eps_s)
+    f = 1.0 / g0 + 0.8 * 4.0 * eps_s + 0.7614 * (4.0 * eps_s) ** 2 * g0
+    loss = 1.0 - restitution**2
+    if loss <= 0.0:
+        return float("inf")
+    return float(2.0 * np.pi * d_p * np.sqrt(5.0 * np.pi * f / (384.0 * loss * eps_s**2 * g0)))
+
+
 def hcs_setup(*, preset="geldart_d", n_particles=1000, eps_s=0.15, theta0=1e-2, hardness=2e3,
               frames=12, duration=4.0, seed=12345, restitution=None, friction=None, d_p=None, rho_p=None):
     """Homogeneous cooling: a fully periodic cube, no gravity, no walls.
 
     ``duration`` is in Enskog Haff times; ``frames`` dumps are spaced
     geometrically in 1 + t/t_0 (equal steps in the log of Haff's law), the
-    first at t = 0. ``hardness`` = k_n / (rho_p d_p theta0).
+    first at t = 0. ``hardness`` = k_n / (rho_p d_p theta0). A cube wider
+    than :func:`vortex_critical_length` warns: its cooling state is not
+    homogeneous (shear modes grow from the start, clusters follow).
     """
     p = _particles(preset, restitution, friction, d_p, rho_p)
     d = p["d_p"]
     c = _contact(p, hardness * p["rho_p"] * d * theta0)
     L = _cube(n_particles, d, eps_s)
-    t0 = haff_time_enskog(d, n_particles * np.pi * d**3 / 6 / L**3, theta0, p["restitution"])
+    eps = n_particles * np.pi * d**3 / 6 / L**3
+    t0 = haff_time_enskog(d, eps, theta0, p["restitution"])
+    L_c = vortex_critical_length(d, eps, p["restitution"])
+    if L >= L_c:
+        warnings.warn(f"hcs: the cube's side ({L / d:.1f} d_p) is {L / L_c:.2f} times the vortex critical length "
+                      f"({L_c / d:.1f} d_p at eps_s = {eps:.3f}, e = {p['restitution']:g}): the cooling state forms "
+                      "vortices from the start, not a homogeneous state (fewer particles or e closer to 1 keep it "
+                      "homogeneous)", UserWarning, stacklevel=2)
     times = t0 * (np.geomspace(1.0, 1.0 + duration, frames) - 1.0)
     steps = np.unique(np.round(times / c["dt"]).astype(int))
     return {"scene": "hcs", "particles": p, "contact": c, "n_particles": int(n_particles),
             "box": [[0.0, L]] * 3, "periodic": [True, True, True], "gravity": 0.0,
-            "theta0": float(theta0), "haff_time_enskog": float(t0), "dump_steps": steps.tolist(),
+            "theta0": float(theta0), "haff_time_enskog": float(t0), "vortex_critical_length": L_c,
+            "dump_steps": steps.tolist(),
             "seed": int(seed), "hardness": float(hardness), "eps_s": float(n_particles * np.pi * d**3 / 6 / L**3)}
 
 

@@ -33,13 +33,14 @@ __all__ = ["QUICK", "FULL", "check_collision", "check_hcs", "check_bundled_hcs",
 
 QUICK = {
     "collision": {},
-    "hcs": {"n_particles": 2000, "eps_s": 0.15, "frames": 12, "duration": 4.0},
+    # e = 0.95 and 0.98 keep each cube below the vortex critical length (L/L_c = 0.69 and 0.70, see check_hcs)
+    "hcs": {"n_particles": 2000, "eps_s": 0.15, "frames": 12, "duration": 4.0, "restitution": 0.95},
     "shear": [{"n_particles": 1000, "eps_s": 0.2, "strain": 20.0}, {"n_particles": 1000, "eps_s": 0.3, "strain": 20.0}],
     "bed": {"n_particles": 1500, "width": 30},
 }
 FULL = {
     "collision": {},
-    "hcs": {"n_particles": 8000, "eps_s": 0.15, "frames": 16, "duration": 6.0},
+    "hcs": {"n_particles": 8000, "eps_s": 0.15, "frames": 16, "duration": 6.0, "restitution": 0.98},
     "shear": [{"n_particles": 4000, "eps_s": e, "strain": 40.0, "frames": 20} for e in (0.1, 0.2, 0.3)],
     "bed": {"n_particles": 3000, "width": 60, "warmup": 0.6, "frames": 16},
 }
@@ -89,6 +90,7 @@ def check_hcs(workdir, *, engine="lammps", cells=(4, 4, 4), **params):
     theta0, t0, t0_se = fit_haff(t, theta, n)
     t0_enskog = haff_time_enskog(d, m["eps_s"], theta[0], e)
     resid = np.max(np.abs(theta / (theta0 / (1 + t / t0) ** 2) - 1))
+    side, L_c = m["box"][0][1] - m["box"][0][0], m["vortex_critical_length"]
     rows = [
         # Enskog's molecular chaos and Maxwellian closure are accurate to a few per cent at eps_s = 0.15
         # (data/hcs: 5 %); with the fit's sampling error on top, 10 % is the tolerance.
@@ -96,6 +98,13 @@ def check_hcs(workdir, *, engine="lammps", cells=(4, 4, 4), **params):
              sample=f"{n} particles, {len(t)} frames over {t[-1] / t0_enskog:.1f} t_0",
              note=f"{engine}; max |theta/Haff - 1| = {resid:.3f}"),
     ]
+    # The premise of the noise-floor rows below: a homogeneous cooling state. Beyond L_c its shear modes
+    # grow from t = 0 and the 4-cell central differences see exactly the longest ones; measured with 8000
+    # particles at eps_s = 0.15, I_s_vel over t <= t_0 was +4 % (L/L_c = 0.70, e = 0.98), +26 % (1.10,
+    # e = 0.95) and +42 % (1.53, e = 0.9) above the floor.
+    rows.append(_row("hcs", "cube side / vortex critical length L_c (NS, Enskog viscosity)", side / L_c, 1.0,
+                     passed=bool(side < L_c), sample=f"L = {side / d:.1f} d_p, L_c = {L_c / d:.1f} d_p",
+                     note="below 1: the cooling state stays homogeneous (linear stability)"))
     # before clusters form: the early frames, t < t_0
     early = [s for s, ts in zip(snaps, t) if ts <= t0_enskog]
     ds, _ = analyze_frames(early, cells=cells, restitution=e, criteria="I_s")
@@ -329,12 +338,12 @@ _WHY = {
                 "eq. 14 is met (the 'theta ratio' row): the level of the shear-stress closure is what differs.",
     "(eq. 14 theta)": "Follows from the eq. 14 temperature above: with the DEM's own theta the same formula "
                       "agrees (the '(DEM theta)' rows), so the criteria and the binning are not at fault.",
-    "I_s_vel, t <= t_0": "Only at 125 particles per cell (full run): from t = 0.1 t_0 on, I_s_vel is 40-70 % above "
-                         "the equilibrium floor while it matches it at t = 0 (ratio 1.09). The homogeneous "
-                         "cooling state is not an equilibrium: its long-wavelength transverse velocity "
-                         "fluctuations are enhanced (van Noije, Ernst, Brito & Orza, PRL 79, 411, 1997), a real "
-                         "velocity-gradient signal that the quick run (31 per cell) hides under the noise. "
-                         "I_s = I_s_e still holds to a few per cent.",
+    "I_s_vel, t <= t_0": "The velocity gradients of a cooling state grow above the equilibrium noise as the "
+                         "cube approaches the vortex critical length L_c (see the 'cube side / vortex critical "
+                         "length' row): with 8000 particles at eps_s = 0.15 the excess over t <= t_0 was +4 % at "
+                         "L/L_c = 0.70 (e = 0.98), +26 % at 1.10 (e = 0.95) and +42 % at 1.53 (e = 0.9), while "
+                         "every run matched the floor at t = 0. The 4-cell central differences see the longest "
+                         "shear modes, the first to grow. I_s = I_s_e still holds to a few per cent.",
 }
 
 _NOTES = """## What the scenes are and what they test
@@ -346,7 +355,12 @@ _NOTES = """## What the scenes are and what they test
   chi-square spread of theta with 3N degrees of freedom); the Enskog t_0 uses the measured theta_0 and the
   Carnahan-Starling g0. Before clustering (t <= t_0) I_s_T and I_s_vel are compared with the analytic noise
   floor of `neqdiag.noise` and with the same criteria measured on the synthetic equilibrium scene
-  (`neqdiag.synthetic.Uniform`, same cells, particles per cell, eps_s and theta_0).
+  (`neqdiag.synthetic.Uniform`, same cells, particles per cell, eps_s and theta_0). That comparison needs a
+  homogeneous cooling state: the cube must be narrower than the vortex critical length of linearised NS
+  theory (`neqdiag.scenes.vortex_critical_length`; seed 002 cites Mitrano et al. 2011 for NS predicting
+  this onset), about 20 d_p at eps_s = 0.15 and e = 0.9. The scenes use e = 0.95 (quick, 2000
+  particles) and e = 0.98 (full, 8000), which keep L / L_c at 0.69-0.70; at e = 0.9 the full cube was
+  1.5 L_c and its I_s_vel 42 % above the floor.
 - **shear** - simple shear with Lees-Edwards boundaries on LAMMPS (triclinic box, `fix deform xy erate
   remap v`); LIGGGHTS-PUBLIC 3.8.0 is not used for it because its granular insertion and walls are built
   for orthogonal boxes and the triclinic deform path is undocumented there. The runner rewrites the
