@@ -27,6 +27,7 @@ import pickle
 import shutil
 import tempfile
 import threading
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 
 try:
@@ -154,11 +155,8 @@ def _compressed(path):
         return os.path.basename(path).lower().endswith(COMPRESSED)
 
 
-def _chunk(n_frames, workers, compressed):
-    """Frames per task: small tasks balance the workers (and at most :data:`TASK_FRAMES` of a plain
-    file); compressed files, where every seek decompresses from the start, get a few long ones."""
-    if compressed:
-        return max(1, n_frames // (4 * max(1, workers)))
+def _chunk(n_frames, workers):
+    """Frames per task of a plain file: small tasks balance the workers, at most :data:`TASK_FRAMES`."""
     return max(1, min(TASK_FRAMES, n_frames // (32 * max(1, workers))))
 
 
@@ -168,15 +166,40 @@ def _chunk(n_frames, workers, compressed):
 # well under a millisecond.
 TASK_FRAMES = 4
 
+# A compressed file is one task: reaching a frame in it means decompressing it from the start, so the
+# tasks that cut one file (4 per worker until then) decompressed it again each, and 2 workers took 2.6x
+# the serial time on a 50-frame .gz. Up to this size on disk any worker may take it; a larger one the
+# parent reads itself, in one pass and a frame at a time (an :class:`_InParent` task), because a worker's
+# results would wait whole in memory.
+SMALL_COMPRESSED = 64 << 20
+
+
+class _InParent(tuple):
+    """A task (path, first frame number, entries or None, count) that the parent runs itself."""
+
+    __slots__ = ()
+
+
+def _compressed_task(path, start, entries=None):
+    """The one task of a compressed file (or of its selected ``entries``): see :data:`SMALL_COMPRESSED`."""
+    task = (path, start, entries, None)
+    try:
+        small = os.path.getsize(path) <= SMALL_COMPRESSED
+    except (OSError, TypeError, ValueError):  # e.g. the pieces of a per-rank dump: no one file to measure
+        small = False
+    return task if small else _InParent(task)
+
 
 def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
     """Tasks (path, first frame number, frame index entries or None, count) covering every frame in order.
 
-    A reader with a frame index (``index()`` and ``read(entries)``) is
-    indexed here and cut into chunks (about 32 per worker, 4 for a
-    compressed file), so that workers seek straight to their frames; other
-    files are one task each. The first ``head`` frames of the first file are
-    left out (a head task streams them, see :func:`parallel_results`).
+    A plain file whose reader has a frame index (``index()`` and
+    ``read(entries)``) is indexed here and cut into chunks (about 32 per
+    worker, at most :data:`TASK_FRAMES` frames), so that workers seek
+    straight to their frames; a compressed file is one task (streamed; see
+    :data:`SMALL_COMPRESSED`), other files are one task each. The first
+    ``head`` frames of the first file are left out (a head task streams
+    them, see :func:`parallel_results`).
 
     A generator: where the reader can index as it scans (``iter_index``) and
     the file is not compressed, each task is made as soon as the scan has
@@ -190,12 +213,14 @@ def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
             yield (path, 0, None, None)
             continue
         skip = head if j == 0 else 0
-        compressed = _compressed(path)
-        if hasattr(reader, "iter_index") and not compressed:
+        if _compressed(path):
+            yield _compressed_task(path, 0) if not skip else _compressed_task(path, skip, reader.index()[skip:])
+            continue
+        if hasattr(reader, "iter_index"):
             yield from _streamed_tasks(path, reader.iter_index(), skip, workers)
             continue
         index = reader.index()
-        chunk = _chunk(len(index) - skip, workers, compressed)
+        chunk = _chunk(len(index) - skip, workers)
         yield from ((path, k, index[k:k + chunk], None) for k in range(skip, len(index), chunk))
 
 
@@ -207,7 +232,7 @@ def _streamed_tasks(path, entries, skip, workers):
     second = next(entries, None)
     size = os.path.getsize(path)
     per_frame = (second.offset - first.offset) if second is not None else size
-    chunk = _chunk(max(1, size // max(1, per_frame)) - skip, workers, False)  # plain text only
+    chunk = _chunk(max(1, size // max(1, per_frame)) - skip, workers)  # plain text only
     pending = []
     for info in itertools.chain([first], [second] if second is not None else [], entries):
         if info.index < skip:
@@ -250,16 +275,20 @@ def _task_frames(task, *, format, reader_options, grid, opts):
 
 
 def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=1):
-    """Worker: analyse the frames of one task; returns [(frame Dataset, time, timestep)].
+    """Worker: analyse the frames of one task; returns ([(frame Dataset, time, timestep)], warnings), the
+    warnings raised meanwhile as (message, category) pairs.
 
     With ``shared`` (a directory in shared memory) the list comes back
     packed by :func:`_pack` where that directory has room. ``threads``: the
     reader's threads per frame in this worker (:mod:`neqdiag.threads`; one by
     default, the workers themselves share the cores).
     """
-    with limited(threads):
+    with limited(threads), warnings.catch_warnings(record=True) as caught:
         out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts))
-    return out if shared is None else _pack(out, shared)
+    # the warnings go back with the frames and are given again in the parent (a cut last frame, a
+    # repeated id, ...): a worker's own stderr is not where a library user or a test looks
+    told = [(str(w.message), w.category) for w in caught]
+    return (out if shared is None else _pack(out, shared)), told
 
 
 class _Own:
@@ -487,9 +516,11 @@ def _selection_tasks(flat, skip, workers):
     pairs, see :func:`neqdiag.io.selected`) from number ``skip`` on, cut as :func:`frame_tasks` cuts a file."""
     k = skip
     for reader, infos in grouped(flat[skip:]):
-        chunk = _chunk(len(infos), workers, _compressed(reader.path))
-        for i in range(0, len(infos), chunk):
-            yield (reader.path, k + i, infos[i:i + chunk], None)
+        if _compressed(reader.path):
+            yield _compressed_task(reader.path, k, infos)
+        else:
+            chunk = _chunk(len(infos), workers)
+            yield from ((reader.path, k + i, infos[i:i + chunk], None) for i in range(0, len(infos), chunk))
         k += len(infos)
 
 
@@ -534,7 +565,10 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         else:
             ordered = [r.path for r in readers]  # the serial order (per-step files by timestep)
             first = next(iter(iter_frames(ordered[:1], format=format, **reader_options)), None)
-            head = HEAD_FRAMES if scheduler is None and _indexable(readers[0]) else 0
+            # a head task streams the first frames while the parent indexes the rest (a compressed file
+            # is one task anyway)
+            plain = _indexable(readers[0]) and not _compressed(readers[0].path)
+            head = HEAD_FRAMES if scheduler is None and plain else 0
             tasks, start = functools.partial(_file_tasks, ordered, format, reader_options, many, head), 0
             repeats = Repeats()  # told once every frame is back, as a serial streamed run tells them
         if first is None:
@@ -554,6 +588,10 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         try:
             k = start
             for chunk in chunks:
+                if not isinstance(chunk, _Own):  # a worker's: its frames and the warnings they raised
+                    chunk, told = chunk
+                    for message, category in told:
+                        warnings.warn(message, category, stacklevel=2)
                 for ds, time, timestep in _unpack(chunk):
                     if repeats is not None:
                         repeats.add_source(ds.attrs.get("_source", ""), timestep)
@@ -622,12 +660,13 @@ def _map(func, tasks, workers, scheduler, own=None):
             if ex is not None and pooled < (1 if not queued else 2 * procs):
                 task = next(tasks, None)
                 if task is not None:
-                    queued.append(ex.submit(func, task))
+                    parents = own is not None and isinstance(task, _InParent)
+                    queued.append(_own(task, own) if parents else ex.submit(func, task))
                     continue
             elif ex is None and not queued:  # no worker process: the parent takes the tasks in turn
                 task = next(tasks, None)
                 if task is not None:
-                    queued.append(own(task))
+                    queued.append(_own(task, own))
                     continue
             if not queued:
                 return
@@ -642,6 +681,16 @@ def _map(func, tasks, workers, scheduler, own=None):
                 q.close()
         if ex is not None:
             ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _own(task, own):
+    """The parent's own run of ``task``; an :class:`_InParent` one (a large compressed file) is said."""
+    if not isinstance(task, _InParent):
+        return own(task)
+    warnings.warn(f"{task[0]}: compressed, so its frames are read in one pass by the main process, not spread "
+                  "over the workers (each would decompress the file from its start to reach its frames); "
+                  "decompress it (gunzip, xz -d, zstd -d) to spread them", UserWarning, stacklevel=2)
+    return own(task)
 
 
 # whether the parent is one of the local workers (see the module's docstring); False: ``workers``
@@ -666,5 +715,5 @@ def _help(queued, tasks, own):
     task = next(tasks, None)
     if task is None:
         return False
-    queued.append(own(task))
+    queued.append(_own(task, own))
     return True

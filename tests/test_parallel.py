@@ -255,7 +255,7 @@ def test_tasks_of_a_file_being_indexed_cover_every_frame_once(tmp_path, monkeypa
 
     import neqdiag.parallel as parallel
 
-    monkeypatch.setattr(parallel, "_chunk", lambda n, workers, compressed: chunk)  # real files need > 64 frames
+    monkeypatch.setattr(parallel, "_chunk", lambda n, workers: chunk)  # real files need > 64 frames
 
     snaps = []
     for k, n in enumerate([40, 40, 400, 5, 90, 2000, 40, 40, 60, 40, 40, 40]):
@@ -277,7 +277,10 @@ def test_tasks_of_a_file_being_indexed_cover_every_frame_once(tmp_path, monkeypa
     with pytest.warns(UserWarning, match="incomplete last frame"):
         tasks = list(parallel.frame_tasks([str(path)], format=None, reader_options={}, workers=2, head=1))
     assert [info.index for t in tasks for info in t[2]] == list(range(1, len(snaps)))
-    assert [len(t[2]) for t in tasks] == [chunk] * (11 // chunk) + ([11 % chunk] if 11 % chunk else [])
+    if gz:  # one task: each task of a compressed file would decompress it from the start
+        assert [len(t[2]) for t in tasks] == [11]
+    else:
+        assert [len(t[2]) for t in tasks] == [chunk] * (11 // chunk) + ([11 % chunk] if 11 % chunk else [])
     assert [t[1] for t in tasks] == [t[2][0].index for t in tasks]
     with pytest.warns(UserWarning, match="incomplete last frame"):
         par = analyze(str(path), workers=2, **KW)
@@ -338,8 +341,8 @@ def test_result_folders_of_killed_runs_are_removed(tmp_path, monkeypatch):
 
 
 def test_compression_is_told_by_content_not_name(tmp_path):
-    """A gzip dump without .gz in its name is cut into tasks as a compressed file (each seek decompresses
-    from the start), like the same file named .gz."""
+    """A gzip dump without .gz in its name is one task as a compressed file (each seek would decompress
+    from the start), like the same file named .gz; the plain file is cut by its index."""
     import gzip
 
     from neqdiag.parallel import _compressed, frame_tasks
@@ -357,10 +360,11 @@ def test_compression_is_told_by_content_not_name(tmp_path):
     assert _compressed(str(tmp_path / "unnamed.dump")) and not _compressed(str(tmp_path / "plain.dump"))
 
     def tasks(name):
-        return [(t[1], [i.index for i in t[2]]) for t in
+        return [(t[1], None if t[2] is None else [i.index for i in t[2]]) for t in
                 frame_tasks([str(tmp_path / name)], format=None, reader_options={}, workers=2)]
 
-    assert tasks("unnamed.dump") == tasks("named.dump.gz")
+    assert tasks("unnamed.dump") == tasks("named.dump.gz") == [(0, None)]
+    assert tasks("plain.dump") == [(k, [k]) for k in range(6)]
 
 
 @pytest.fixture(scope="module")
@@ -597,7 +601,55 @@ def test_an_error_in_a_task_comes_after_the_frames_before_it(monkeypatch):
 
 def test_tasks_of_a_long_plain_file_stay_small():
     """A task's results wait whole in shared memory: a plain file's tasks take at most TASK_FRAMES frames
-    however long the file (a compressed one, where each task decompresses from the start, a few long ones)."""
-    assert parallel._chunk(10_000, 2, False) == parallel.TASK_FRAMES
-    assert parallel._chunk(50, 2, False) == 1
-    assert parallel._chunk(10_000, 2, True) == 10_000 // 8
+    however long the file."""
+    assert parallel._chunk(10_000, 2) == parallel.TASK_FRAMES
+    assert parallel._chunk(50, 2) == 1
+
+
+@pytest.mark.parametrize("small", [True, False])
+def test_a_compressed_file_is_one_task_read_in_one_pass(tmp_path, monkeypatch, small):
+    """A compressed dump is one task, never cut into tasks that would each decompress it from the start:
+    a small one for any worker, a large one (here: any size, SMALL_COMPRESSED = 0) read by the parent
+    itself, a frame at a time, with a warning that says why. Results equal the serial run's, also with
+    selected frames."""
+    import gzip
+    import warnings
+
+    snaps = []
+    for k in range(6):
+        s = Hole((8, 8, 1), 25).sample(seed=k)
+        s.timestep = k
+        snaps.append(s)
+    plain = tmp_path / "run.dump"
+    write_lammps_dump(plain, snaps)
+    path = tmp_path / "run.dump.gz"
+    with open(plain, "rb") as src, gzip.open(path, "wb") as dst:
+        dst.write(src.read())
+    if not small:
+        monkeypatch.setattr(parallel, "SMALL_COMPRESSED", 0)
+    tasks = list(parallel.frame_tasks([str(path)], format=None, reader_options={}, workers=2))
+    assert tasks == [(str(path), 0, None, None)] and isinstance(tasks[0], parallel._InParent) is not small
+    picked = list(parallel._selection_tasks([(None, None)] * 0, 0, 2))  # nothing selected: no task
+    assert picked == []
+    for frames in (None, "1:6:2"):
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            par = analyze(str(path), workers=2, frames=frames, **KW)
+        said = [str(w.message) for w in seen if "compressed, so its frames" in str(w.message)]
+        assert len(said) == (0 if small else 1), said
+        _same(par, analyze(str(path), frames=frames, **KW))
+
+
+def test_a_workers_warnings_come_back_with_its_frames(monkeypatch):
+    """What a task warns about in a worker (a cut last frame, a repeated id) goes back with its frames and
+    is warned again in the parent, where the command line, a library user or a test sees it."""
+    import warnings
+
+    def frames(task, **kw):
+        warnings.warn(f"{task[0]}: frame 3 is cut short", UserWarning)
+        yield ("frame", task[1])
+
+    monkeypatch.setattr(parallel, "_task_frames", frames)
+    out, told = parallel._run_task(("run.dump", 3, None, None), format=None, reader_options={}, grid=None,
+                                   opts={})
+    assert out == [("frame", 3)] and told == [("run.dump: frame 3 is cut short", UserWarning)]
