@@ -111,6 +111,11 @@ def render(res, command):
                      + (f"; text with `--threads {threads}` {_fmt(r50['text_threads'])} s "
                         f"({_fmt(r50['text_threads'] / r50['h5md'])}x)" if "text_threads" in r50 else "")
                      + " |")
+    if "gz_50_frames_s" in res:
+        gz = res["gz_50_frames_s"]
+        lines.append(f"| the same {res['frames_in_multi_frame_case']} frames gzipped ({_fmt(gz['MB'])} MB), "
+                     f"1 process / `--workers 2` | {_fmt(gz['1_process'])} s / {_fmt(gz['2_workers'])} s "
+                     "(a compressed file is one task, read in one pass) |")
     lines.append("")
     lines += _targets(res) + ["", END]
     return "\n".join(lines) + "\n"

@@ -359,6 +359,18 @@ def main(argv=None):
         with limited(MULTI):
             res["read_50_frames_s"]["text_threads"] = best(lambda: drain(iter_frames(p50)), args.repeat)
         os.remove(p50 + ".h5")
+        # the same 50 frames gzipped (level 1): one process, and --workers 2 (a compressed file is read in
+        # one pass, by the parent where it is large; before, its tasks each decompressed it from the start)
+        with open(p50, "rb") as src, gzip.open(p50 + ".gz", "wb", compresslevel=1) as dst:
+            shutil.copyfileobj(src, dst)
+        gz_one, d5 = end_to_end_inprocess(p50 + ".gz", cells)
+        gz_two, d6 = end_to_end_inprocess(p50 + ".gz", cells, workers=2)
+        res["gz_50_frames_s"] = {"1_process": best(gz_one, args.repeat, after=gz_one.clean),
+                                 "2_workers": best(gz_two, args.repeat, after=gz_two.clean),
+                                 "MB": os.path.getsize(p50 + ".gz") / 1e6}
+        for d in (d5, d6):
+            shutil.rmtree(d)
+        os.remove(p50 + ".gz")
         res["frames_in_multi_frame_case"] = nframes50
         print(json.dumps({k: res[k] for k in ("memory", "workers", "ovito_50_frames_s")}, indent=1))
     finally:

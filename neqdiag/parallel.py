@@ -633,7 +633,7 @@ def _map(func, tasks, workers, scheduler, own=None):
     the parent is one of the ``workers``: ``workers - 1`` processes, and
     whenever the next result in order is not back yet the parent analyses
     frames of a later task itself (at most :data:`OWN_AHEAD` of them waiting),
-    instead of waiting. Results come in task order either way.
+    instead of waiting; a run of one task is the parent's alone. Results come in task order either way.
     """
     if scheduler is not None:
         client, own_client = _client(scheduler)
@@ -648,12 +648,19 @@ def _map(func, tasks, workers, scheduler, own=None):
     _warm_xarray()  # forked workers inherit it
     from . import _alloc
 
+    tasks = iter(tasks)
+    if own is not None:
+        first = list(itertools.islice(tasks, 2))
+        if len(first) < 2:  # one task (a single compressed file, one file of one frame): nothing to share
+            for task in first:
+                yield _own(task, own)
+            return
+        tasks = itertools.chain(first, tasks)
     # workers started afresh (spawn, forkserver) do not inherit the command line's allocator setting
     init = _alloc.fixed_mmap_threshold if _alloc.applied else None
     procs = int(workers) - (own is not None)
     ex = ProcessPoolExecutor(max_workers=procs, mp_context=MP_CONTEXT, initializer=init) if procs else None
     queued = collections.deque()  # Futures of the pool and _Own tasks of the parent, in task order
-    tasks = iter(tasks)
     try:
         while True:
             pooled = len(queued) - sum(isinstance(q, _Own) for q in queued)

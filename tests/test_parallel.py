@@ -653,3 +653,28 @@ def test_a_workers_warnings_come_back_with_its_frames(monkeypatch):
     out, told = parallel._run_task(("run.dump", 3, None, None), format=None, reader_options={}, grid=None,
                                    opts={})
     assert out == [("frame", 3)] and told == [("run.dump: frame 3 is cut short", UserWarning)]
+
+
+def test_warnings_raised_in_the_workers_reach_the_caller(per_step_files, monkeypatch):
+    """A warning of the analysis raised inside worker processes (2 cells on a periodic axis, warned by
+    every frame's criteria) reaches the caller of a --workers run, as in the serial run. The parent's own
+    share is switched off here, so that every frame is a worker's."""
+    import warnings
+
+    monkeypatch.setattr(parallel, "PARENT_HELPS", False)
+    for workers in (1, 2):
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            analyze(per_step_files, cells=(8, 2, 1), restitution=0.9, workers=workers)
+        assert any("2 cells along the periodic axis y" in str(w.message) for w in seen), workers
+
+
+def test_a_run_of_one_task_starts_no_worker(monkeypatch):
+    """One task (a single compressed file, a single one-frame file): the parent runs it, no pool is
+    started (a worker would only add the copy of every frame back to the parent)."""
+    def no_pool(*a, **kw):
+        raise AssertionError("a worker pool was started for one task")
+
+    monkeypatch.setattr(parallel, "ProcessPoolExecutor", no_pool)
+    out = parallel._map(None, iter([7]), 2, None, own=lambda t: parallel._Own(iter([t, t]), 1))
+    assert [x for chunk in out for x in chunk] == [7, 7]
