@@ -183,9 +183,9 @@ class _InParent(tuple):
 def _compressed_task(path, start, entries=None):
     """The one task of a compressed file (or of its selected ``entries``): see :data:`SMALL_COMPRESSED`."""
     task = (path, start, entries, None)
-    try:
-        small = os.path.getsize(path) <= SMALL_COMPRESSED
-    except (OSError, TypeError, ValueError):  # e.g. the pieces of a per-rank dump: no one file to measure
+    try:  # the pieces of a per-rank dump (a SeriesPath) together
+        small = sum(os.path.getsize(p) for p in getattr(path, "pieces", (path,))) <= SMALL_COMPRESSED
+    except (OSError, TypeError, ValueError):
         small = False
     return task if small else _InParent(task)
 

@@ -678,3 +678,31 @@ def test_a_run_of_one_task_starts_no_worker(monkeypatch):
     monkeypatch.setattr(parallel, "ProcessPoolExecutor", no_pool)
     out = parallel._map(None, iter([7]), 2, None, own=lambda t: parallel._Own(iter([t, t]), 1))
     assert [x for chunk in out for x in chunk] == [7, 7]
+
+
+def test_the_pieces_of_a_compressed_per_rank_dump_are_measured_together(tmp_path, monkeypatch):
+    """Gzipped per-rank pieces (one SeriesPath): their sizes added decide whether any worker may take the
+    one task or the parent reads it, and the run equals the serial one."""
+    import gzip
+    import shutil
+
+    from neqdiag.io.series import SeriesPath
+
+    src = os.path.join(os.path.dirname(__file__), "data", "lammps", "pieces")
+    pieces = []
+    for k in range(3):
+        out = tmp_path / f"dump.proc.{k}.lammps.gz"
+        with open(os.path.join(src, f"dump.proc.{k}.lammps"), "rb") as fh, gzip.open(out, "wb") as dst:
+            shutil.copyfileobj(fh, dst)
+        pieces.append(str(out))
+    series = SeriesPath(pieces, ["lammps"] * 3)
+    size = sum(os.path.getsize(p) for p in pieces)
+    assert not isinstance(parallel._compressed_task(series, 0), parallel._InParent)
+    monkeypatch.setattr(parallel, "SMALL_COMPRESSED", size - 1)
+    assert isinstance(parallel._compressed_task(series, 0), parallel._InParent)
+    kw = dict(cells=(4, 4, 1), restitution=0.9)
+    with pytest.warns(UserWarning):
+        par = analyze(pieces, workers=2, **kw)
+    with pytest.warns(UserWarning):
+        serial = analyze(pieces, **kw)
+    _same(par, serial)
