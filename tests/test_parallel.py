@@ -629,6 +629,10 @@ def test_a_compressed_file_is_one_task_read_in_one_pass(tmp_path, monkeypatch, s
         monkeypatch.setattr(parallel, "SMALL_COMPRESSED", 0)
     tasks = list(parallel.frame_tasks([str(path)], format=None, reader_options={}, workers=2))
     assert tasks == [(str(path), 0, None, None)] and isinstance(tasks[0], parallel._InParent) is not small
+    if not small:  # on a dask cluster the one task goes to a dask worker (pickled as it is)
+        with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                                      dashboard_address=None) as cluster:
+            _same(analyze(str(path), scheduler=cluster.scheduler_address, **KW), analyze(str(path), **KW))
     picked = list(parallel._selection_tasks([(None, None)] * 0, 0, 2))  # nothing selected: no task
     assert picked == []
     for frames in (None, "1:6:2"):
