@@ -25,6 +25,7 @@ import itertools
 import os
 import pickle
 import shutil
+import sys
 import tempfile
 import threading
 import warnings
@@ -148,7 +149,11 @@ def _indexable(reader):
 
 
 def _compressed(path):
-    """Whether ``path`` is compressed, from its magic bytes as the readers decide (any name)."""
+    """Whether ``path`` is compressed, from its magic bytes as the readers decide (any name); the pieces of a
+    per-rank dump (a SeriesPath, whose name is no file) when any of them is."""
+    pieces = getattr(path, "pieces", None)
+    if pieces is not None:
+        return any(_compressed(p) for p in pieces)
     try:
         return compression_of(path) is not None
     except OSError:
@@ -168,14 +173,21 @@ TASK_FRAMES = 4
 
 # A compressed file is one task: reaching a frame in it means decompressing it from the start, so the
 # tasks that cut one file (4 per worker until then) decompressed it again each, and 2 workers took 2.6x
-# the serial time on a 50-frame .gz. Up to this size on disk any worker may take it; a larger one the
-# parent reads itself, in one pass and a frame at a time (an :class:`_InParent` task), because a worker's
-# results would wait whole in memory.
-SMALL_COMPRESSED = 64 << 20
+# the serial time on a 50-frame .gz. Up to this size on disk a worker may take it (the parent takes such a
+# task first whenever it has none of its own, see :func:`_map`); a larger one the parent reads itself, in
+# one pass and a frame at a time (an :class:`_InParent` task): a worker's results wait whole in memory, and
+# they can be 2 to 20 times the compressed file (many cells, small frames).
+SMALL_COMPRESSED = 16 << 20
 
 
-class _InParent(tuple):
-    """A task (path, first frame number, entries or None, count) that the parent runs itself."""
+class _Whole(tuple):
+    """A task (path, first frame number, entries or None, count) of a whole compressed file."""
+
+    __slots__ = ()
+
+
+class _InParent(_Whole):
+    """A whole compressed file too large for a worker: the parent runs it itself."""
 
     __slots__ = ()
 
@@ -187,7 +199,7 @@ def _compressed_task(path, start, entries=None):
         small = sum(os.path.getsize(p) for p in getattr(path, "pieces", (path,))) <= SMALL_COMPRESSED
     except (OSError, TypeError, ValueError):
         small = False
-    return task if small else _InParent(task)
+    return _Whole(task) if small else _InParent(task)
 
 
 def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
@@ -283,12 +295,36 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=
     reader's threads per frame in this worker (:mod:`neqdiag.threads`; one by
     default, the workers themselves share the cores).
     """
+    # the warnings go back with the frames (or with the error that stopped the task) and are given again
+    # in the parent (a cut last frame, a repeated id, ...): a worker's own stderr is not where a library
+    # user or a test looks
     with limited(threads), warnings.catch_warnings(record=True) as caught:
-        out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts))
-    # the warnings go back with the frames and are given again in the parent (a cut last frame, a
-    # repeated id, ...): a worker's own stderr is not where a library user or a test looks
-    told = [(str(w.message), w.category) for w in caught]
-    return (out if shared is None else _pack(out, shared)), told
+        try:
+            out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts))
+        except Exception as exc:
+            exc._neqdiag_told = _told(caught)  # pickled with the exception (its __dict__)
+            raise
+    return (out if shared is None else _pack(out, shared)), _told(caught)
+
+
+def _told(caught):
+    """Recorded warnings as (message, category, filename, lineno, module name): what :func:`_tell` needs to
+    give each again from where it was raised."""
+    if not caught:
+        return []
+    by_file = {getattr(m, "__file__", None): name for name, m in list(sys.modules.items())}
+    return [(str(w.message), w.category, w.filename, w.lineno, by_file.get(w.filename)) for w in caught]
+
+
+def _tell(told):
+    """Warn again, in this process, what a worker recorded (:func:`_told`): from the same file, line and
+    module registry, so that the filters and the once-per-place rule treat it as here (a warning that this
+    process's own frames gave already is not shown twice)."""
+    for message, category, filename, lineno, module in told:
+        mod = sys.modules.get(module) if module else None
+        registry = mod.__dict__.setdefault("__warningregistry__", {}) if mod is not None else None
+        warnings.warn_explicit(message, category, filename, lineno, module=module, registry=registry,
+                               module_globals=mod.__dict__ if mod is not None else None)
 
 
 class _Own:
@@ -587,11 +623,10 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         chunks = _map(run, tasks(), workers, scheduler, own=own)
         try:
             k = start
-            for chunk in chunks:
+            for chunk in _told_errors(chunks):
                 if not isinstance(chunk, _Own):  # a worker's: its frames and the warnings they raised
                     chunk, told = chunk
-                    for message, category in told:
-                        warnings.warn(message, category, stacklevel=2)
+                    _tell(told)
                 for ds, time, timestep in _unpack(chunk):
                     if repeats is not None:
                         repeats.add_source(ds.attrs.get("_source", ""), timestep)
@@ -608,6 +643,15 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
                 _drop_shared(shared)
 
     return results
+
+
+def _told_errors(chunks):
+    """``chunks``, where a worker's error first gives again the warnings its task raised before it."""
+    try:
+        yield from chunks
+    except Exception as exc:
+        _tell(getattr(exc, "_neqdiag_told", ()))
+        raise
 
 
 def _warm_xarray():
@@ -633,7 +677,8 @@ def _map(func, tasks, workers, scheduler, own=None):
     the parent is one of the ``workers``: ``workers - 1`` processes, and
     whenever the next result in order is not back yet the parent analyses
     frames of a later task itself (at most :data:`OWN_AHEAD` of them waiting),
-    instead of waiting; a run of one task is the parent's alone. Results come in task order either way.
+    instead of waiting; whole compressed files it takes as they come (see :func:`_parents`). Results come in
+    task order either way.
     """
     if scheduler is not None:
         client, own_client = _client(scheduler)
@@ -649,13 +694,6 @@ def _map(func, tasks, workers, scheduler, own=None):
     from . import _alloc
 
     tasks = iter(tasks)
-    if own is not None:
-        first = list(itertools.islice(tasks, 2))
-        if len(first) < 2:  # one task (a single compressed file, one file of one frame): nothing to share
-            for task in first:
-                yield _own(task, own)
-            return
-        tasks = itertools.chain(first, tasks)
     # workers started afresh (spawn, forkserver) do not inherit the command line's allocator setting
     init = _alloc.fixed_mmap_threshold if _alloc.applied else None
     procs = int(workers) - (own is not None)
@@ -667,8 +705,7 @@ def _map(func, tasks, workers, scheduler, own=None):
             if ex is not None and pooled < (1 if not queued else 2 * procs):
                 task = next(tasks, None)
                 if task is not None:
-                    parents = own is not None and isinstance(task, _InParent)
-                    queued.append(_own(task, own) if parents else ex.submit(func, task))
+                    queued.append(_own(task, own) if _parents(task, own, queued) else ex.submit(func, task))
                     continue
             elif ex is None and not queued:  # no worker process: the parent takes the tasks in turn
                 task = next(tasks, None)
@@ -688,6 +725,15 @@ def _map(func, tasks, workers, scheduler, own=None):
                 q.close()
         if ex is not None:
             ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _parents(task, own, queued):
+    """Whether the parent takes ``task`` itself as it comes: a large compressed file always, a small one
+    when the parent has no unfinished task of its own (its frames then go straight to the output while a
+    worker reads the next file, instead of waiting behind a worker's whole file)."""
+    if own is None or not isinstance(task, _Whole):
+        return False
+    return isinstance(task, _InParent) or not any(isinstance(q, _Own) and not q.done for q in queued)
 
 
 def _own(task, own):

@@ -628,7 +628,8 @@ def test_a_compressed_file_is_one_task_read_in_one_pass(tmp_path, monkeypatch, s
     if not small:
         monkeypatch.setattr(parallel, "SMALL_COMPRESSED", 0)
     tasks = list(parallel.frame_tasks([str(path)], format=None, reader_options={}, workers=2))
-    assert tasks == [(str(path), 0, None, None)] and isinstance(tasks[0], parallel._InParent) is not small
+    assert tasks == [(str(path), 0, None, None)] and isinstance(tasks[0], parallel._Whole)
+    assert isinstance(tasks[0], parallel._InParent) is not small
     if not small:  # on a dask cluster the one task goes to a dask worker (pickled as it is)
         with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
                                       dashboard_address=None) as cluster:
@@ -656,7 +657,36 @@ def test_a_workers_warnings_come_back_with_its_frames(monkeypatch):
     monkeypatch.setattr(parallel, "_task_frames", frames)
     out, told = parallel._run_task(("run.dump", 3, None, None), format=None, reader_options={}, grid=None,
                                    opts={})
-    assert out == [("frame", 3)] and told == [("run.dump: frame 3 is cut short", UserWarning)]
+    assert out == [("frame", 3)] and [t[:2] for t in told] == [("run.dump: frame 3 is cut short", UserWarning)]
+    assert told[0][2] == __file__ and told[0][4] in (__name__, None)  # where it was raised
+
+
+def test_a_workers_warnings_before_its_error_are_given_too(monkeypatch):
+    """A warning and then an error in a worker's task: the warning reaches the caller before the error,
+    as in a serial run (it travels with the error)."""
+    import warnings
+
+    def boom(told):
+        exc = NeqdiagError("frame 3: bad atom line")
+        exc._neqdiag_told = told
+        raise exc
+        yield
+
+    def frames(task, **kw):
+        warnings.warn("frame 2: cut short", UserWarning)
+        raise NeqdiagError("frame 3: bad atom line")
+        yield
+
+    monkeypatch.setattr(parallel, "_task_frames", frames)
+    with pytest.raises(NeqdiagError) as info:
+        parallel._run_task(("run.dump", 0, None, None), format=None, reader_options={}, grid=None, opts={})
+    told = info.value._neqdiag_told
+    assert [t[:2] for t in told] == [("frame 2: cut short", UserWarning)]
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with pytest.raises(NeqdiagError, match="bad atom line"):
+            list(parallel._told_errors(boom(told)))
+    assert [str(w.message) for w in seen] == ["frame 2: cut short"]
 
 
 def test_warnings_raised_in_the_workers_reach_the_caller(per_step_files, monkeypatch):
@@ -673,15 +703,58 @@ def test_warnings_raised_in_the_workers_reach_the_caller(per_step_files, monkeyp
         assert any("2 cells along the periodic axis y" in str(w.message) for w in seen), workers
 
 
-def test_a_run_of_one_task_starts_no_worker(monkeypatch):
-    """One task (a single compressed file, a single one-frame file): the parent runs it, no pool is
-    started (a worker would only add the copy of every frame back to the parent)."""
-    def no_pool(*a, **kw):
-        raise AssertionError("a worker pool was started for one task")
+def test_the_parent_takes_a_whole_compressed_file_first(monkeypatch):
+    """Whole compressed files: the parent takes one whenever it has none of its own, so its frames go
+    straight out while the worker reads the next file (a single file starts no worker at all); a plain
+    task goes to the pool."""
+    submitted = []
 
-    monkeypatch.setattr(parallel, "ProcessPoolExecutor", no_pool)
-    out = parallel._map(None, iter([7]), 2, None, own=lambda t: parallel._Own(iter([t, t]), 1))
-    assert [x for chunk in out for x in chunk] == [7, 7]
+    class Pool:
+        def __init__(self, *a, **kw):
+            pass
+
+        def submit(self, func, task):
+            import concurrent.futures
+
+            submitted.append(task)
+            f = concurrent.futures.Future()
+            f.set_result(([("worker", task[0])], []))
+            return f
+
+        def shutdown(self, **kw):
+            pass
+
+    monkeypatch.setattr(parallel, "ProcessPoolExecutor", Pool)
+
+    def own(task):
+        return parallel._Own(iter([("parent", task[0])]), 1)
+
+    one = [parallel._Whole(("a.gz", 0, None, None))]
+    assert [x for c in parallel._map(None, one, 2, None, own=own) for x in c] == [("parent", "a.gz")]
+    assert submitted == []
+    tasks = [parallel._Whole((f"{k}.gz", 0, None, None)) for k in "ab"] + [("c.dump", 0, None, None)]
+    got = [x for c in parallel._map(None, tasks, 2, None, own=own) for x in (c if isinstance(c, parallel._Own)
+                                                                             else c[0])]
+    assert got == [("parent", "a.gz"), ("worker", "b.gz"), ("worker", "c.dump")]
+    assert [t[0] for t in submitted] == ["b.gz", "c.dump"]
+
+
+def test_a_warning_of_the_parents_and_a_workers_frames_is_shown_once(per_step_files):
+    """The same warning from frames the parent ran and from a worker's: shown once under the default filter,
+    as in the serial run (the worker's is given again from the place it was raised)."""
+    import warnings
+
+    def count(workers):
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.resetwarnings()  # the default filters: once per place and text
+            warnings.simplefilter("default")
+            from neqdiag import criteria
+
+            criteria.__dict__.pop("__warningregistry__", None)
+            analyze(per_step_files, cells=(8, 2, 1), restitution=0.9, workers=workers)
+        return sum("2 cells along the periodic axis y" in str(w.message) for w in seen)
+
+    assert count(1) == 1 and count(2) == 1
 
 
 def test_the_pieces_of_a_compressed_per_rank_dump_are_measured_together(tmp_path, monkeypatch):
@@ -701,6 +774,8 @@ def test_the_pieces_of_a_compressed_per_rank_dump_are_measured_together(tmp_path
         pieces.append(str(out))
     series = SeriesPath(pieces, ["lammps"] * 3)
     size = sum(os.path.getsize(p) for p in pieces)
+    assert parallel._compressed(series)  # by the pieces' content, whatever the series' name
+    assert parallel._compressed(SeriesPath([p for p in pieces] * 2, ["lammps"] * 6))  # "... (6 files)"
     assert not isinstance(parallel._compressed_task(series, 0), parallel._InParent)
     monkeypatch.setattr(parallel, "SMALL_COMPRESSED", size - 1)
     assert isinstance(parallel._compressed_task(series, 0), parallel._InParent)
