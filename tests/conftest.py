@@ -87,6 +87,25 @@ def killed_run():
     return _killed_run
 
 
+def _resumed_run(out, run, n):
+    """``run(writer, progress)`` killed after its ``n``-th frame, then resumed from ``out``.part (which
+    holds those n frames) and run to the end: the resumed run's summary."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    _killed_run(out, lambda w: run(w, _StopAfter(n)))
+    w = NetCDFFrameWriter(out, resume=True)
+    assert w.n_done == n
+    _, summary = run(w, None)
+    w.close(success=True)
+    return summary
+
+
+@pytest.fixture
+def resumed_run():
+    """:func:`_resumed_run`: kill a run after n frames, resume it, get the resumed run's summary."""
+    return _resumed_run
+
+
 class _StopAfter:
     """A progress display whose run is interrupted (Ctrl-C) once ``n`` frames are done (written)."""
 

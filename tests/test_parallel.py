@@ -459,34 +459,23 @@ def test_dask_with_selected_frames_equals_serial(timed_dump):
               analyze(timed_dump, frames="::2", **KW))
 
 
-def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump, tmp_path, killed_run, stop_after):
+def test_resumed_run_with_workers_and_bootstrap_equals_the_whole_run(timed_dump, tmp_path, resumed_run):
     """Workers send each frame's replicates with it; the writer stores them; the resumed run's intervals
     are the uninterrupted run's."""
-    from neqdiag.output import NetCDFFrameWriter
-
     kw = dict(KW, bootstrap=3)
-    out = tmp_path / "b.nc"
-    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(5), workers=2, **kw))
-    w = NetCDFFrameWriter(out, resume=True)
-    _, resumed = analyze(timed_dump, writer=w, workers=2, **kw)
-    w.close(success=True)
+    resumed = resumed_run(tmp_path / "b.nc", lambda w, p: analyze(timed_dump, writer=w, progress=p, workers=2,
+                                                                   **kw), 5)
     _, whole = analyze(timed_dump, **kw)
     assert resumed["confidence"] == whole["confidence"] and "note" not in whole["confidence"]
     assert resumed["criteria"] == whole["criteria"]
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path, workers, killed_run, stop_after):
+def test_resuming_a_file_that_holds_every_frame_finishes_it(timed_dump, tmp_path, workers, resumed_run):
     """A run killed after its last frame, before the rename: --resume has nothing left to analyse and
     finishes the file with the whole run's summary (not 'no complete frame')."""
-    from neqdiag.output import NetCDFFrameWriter
-
     out = tmp_path / "all.nc"
-    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(9), workers=workers, **KW))
-    w = NetCDFFrameWriter(out, resume=True)
-    assert w.n_done == 9
-    _, resumed = analyze(timed_dump, writer=w, workers=workers, **KW)
-    w.close(success=True)
+    resumed = resumed_run(out, lambda w, p: analyze(timed_dump, writer=w, progress=p, workers=workers, **KW), 9)
     _, whole = analyze(timed_dump, **KW)
     assert resumed["criteria"] == whole["criteria"] and resumed["frames"] == 9 and out.exists()
 

@@ -402,21 +402,16 @@ def test_fixed_box_that_particles_leave_is_still_refused(tmp_path):
         analyze(str(p), cells=(4, 4, 4), restitution=0.9)
 
 
-def test_resumed_run_with_every_frame_written_records_the_files_units(tmp_path, killed_run, stop_after):
+def test_resumed_run_with_every_frame_written_records_the_files_units(tmp_path, resumed_run):
     """Killed after its last frame was written, then resumed: no frame is analysed again, and the
     units recorded are still the file's (cgs), read from its header, not --units' default."""
     from neqdiag.io.lammps import write_lammps_dump
-    from neqdiag.output import NetCDFFrameWriter
 
     p = tmp_path / "cgs.dump"
     write_lammps_dump(p, list(_periodic_frames(2)), units="cgs")
     out = tmp_path / "o.nc"
-
-    killed_run(out, lambda w: analyze(str(p), cells=(3, 2, 2), restitution=0.9, writer=w, progress=stop_after(2)))
-    w = NetCDFFrameWriter(out, resume=True)
-    assert w.n_done == 2
-    _, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9, writer=w)
-    w.close(success=True)
+    summary = resumed_run(out, lambda w, prog: analyze(str(p), cells=(3, 2, 2), restitution=0.9, writer=w,
+                                                       progress=prog), 2)
     assert summary["input_units"] == "cgs"
     with xr.open_dataset(out) as ds:
         assert ds.attrs["input_units"] == "cgs"

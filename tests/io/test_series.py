@@ -193,16 +193,10 @@ def test_series_path_survives_pickling_and_reopens():
 
 
 @pytest.mark.parametrize("workers", [1, 2])
-def test_resumed_run_on_pieces_equals_the_whole_run(tmp_path, workers, killed_run, stop_after):
-    from neqdiag.output import NetCDFFrameWriter
-
-    out = tmp_path / "r.nc"
+def test_resumed_run_on_pieces_equals_the_whole_run(tmp_path, workers, resumed_run):
     paths = LAYOUTS["rank"]
-    killed_run(out, lambda w_: analyze(paths, writer=w_, progress=stop_after(2), workers=workers, **KW))
-    w = NetCDFFrameWriter(out, resume=True)
-    assert w.n_done == 2
-    _, resumed = analyze(paths, writer=w, workers=workers, **KW)
-    w.close(success=True)
+    resumed = resumed_run(tmp_path / "r.nc", lambda w, p: analyze(paths, writer=w, progress=p, workers=workers,
+                                                                   **KW), 2)
     _, whole = analyze(ALL, **KW)
     assert resumed["criteria"] == whole["criteria"] and resumed["frames"] == 4
 

@@ -178,11 +178,10 @@ def test_time_from_mfix_xml_comment(tmp_path):
     assert s.time == pytest.approx(0.03)
 
 
-def test_pvd_of_liggghts_files_has_their_steps_and_resumes(tmp_path, killed_run):
+def test_pvd_of_liggghts_files_has_their_steps_and_resumes(tmp_path, resumed_run):
     """A .pvd listing LIGGGHTS's insert_<step>.vtp: the index and the frames carry the steps of the names, and
     a run stopped after three frames resumes from the index (its timesteps agree with those written)."""
     from neqdiag.io.vtk import PvdReader
-    from neqdiag.output import NetCDFFrameWriter
 
     files = sorted(glob.glob(LIGGGHTS_VTP), key=lambda f: int(f.rsplit("_", 1)[1][:-4]))
     pvd = tmp_path / "insert.pvd"
@@ -192,20 +191,9 @@ def test_pvd_of_liggghts_files_has_their_steps_and_resumes(tmp_path, killed_run)
     assert [info.timestep for info in PvdReader(str(pvd)).index()] == steps
     assert [f.timestep for f in iter_frames(str(pvd))] == steps
 
-    class Stop:  # a progress display whose run is interrupted (Ctrl-C) after three frames
-        n = 3
-
-        def update(self):
-            self.n -= 1
-            if self.n == 0:
-                raise KeyboardInterrupt("killed")
-
     kw = dict(cells=(4, 2, 8), restitution=0.9)
-    out = killed_run(tmp_path / "r.nc", lambda w: analyze(str(pvd), writer=w, progress=Stop(), **kw))
-    w = NetCDFFrameWriter(out, resume=True)
-    assert w.n_done == 3
-    analyze(str(pvd), writer=w, **kw)
-    w.close(success=True)
+    out = tmp_path / "r.nc"
+    resumed_run(out, lambda w, p: analyze(str(pvd), writer=w, progress=p, **kw), 3)  # stopped after 3 frames
     ref, _ = analyze(str(pvd), **kw)
     with xr.open_dataset(out) as disk:
         assert disk["timestep"].values.tolist() == steps
