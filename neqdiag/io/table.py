@@ -5,7 +5,8 @@ vz`` plus ``radius`` or ``diameter``, optionally ``id type mass``; a leading
 ``#`` is allowed, and ``#`` lines above it), then one row per particle,
 separated by commas, semicolons (decimal commas then), tabs or blanks. A
 ``frame``, ``timestep`` or ``time`` column (any case) splits the rows into
-frames (consecutive equal values). ``--columns`` maps other names. A table is read whole, so keep multi-frame tables small (H5MD is the
+frames (consecutive equal values). ``--columns`` maps other names, or numbers
+the columns (from 1) of a table without a header line. A table is read whole, so keep multi-frame tables small (H5MD is the
 format for long runs).
 
 ``.npz``: arrays ``positions`` (N, 3) or (F, N, 3), ``velocities`` (same),
@@ -48,6 +49,25 @@ def _is_number(token):
     return True
 
 
+def _row_separator(row):
+    """The separator of a row of numbers: ';' (decimal commas may follow), ',', else blanks and tabs."""
+    return ";" if ";" in row else "," if "," in row else None
+
+
+def _fields(row):
+    """The fields of a row of numbers (a separator at its end makes no field)."""
+    sep = _row_separator(row)
+    if sep == ";":
+        row = row.replace(",", ".")  # decimal commas
+    out = [t.strip() for t in row.split(sep)] if sep else row.split()
+    return out[:-1] if sep and len(out) > 1 and not out[-1] else out
+
+
+def _numbered_example(n):
+    names = ["x", "y", "z", "vx", "vy", "vz", "radius"]
+    return ",".join(f"{name}={j + 1}" for j, name in enumerate(names[:max(n, 3)]))
+
+
 def _bounding_box(path, pos, d):
     r = 0.5 * float(np.max(d))
     box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
@@ -72,7 +92,7 @@ class TableReader(IndexedReader):
         self.periodic = tuple(periodic) if periodic is not None else (False, False, False)
         self.units = get_units(units, lj_scales=lj_scales)
         self.opts = dict(diameter=diameter, type_diameter=type_diameter, type_density=type_density)
-        self.columns = columns or {}
+        self.columns = {k: str(v) for k, v in (columns or {}).items()}  # a column number may come as an int
         self.need_velocity = need_velocity
         self._frames = None
 
@@ -99,6 +119,7 @@ class TableReader(IndexedReader):
                              line=line) from None
         if not head:
             raise InputError("empty file: no header line naming the columns", path=self.path)
+        head, body, line, unnamed = self._numbered(head, raw, body, line)
         # commas; semicolons (spreadsheets of locales with decimal commas); tabs (names may hold spaces); blanks
         sep = next((c for c in (",", ";", "\t") if c in head), None)
         if sep == "\t" and not any(len(c.split()) > 1 for c in head.split("\t")):
@@ -113,7 +134,9 @@ class TableReader(IndexedReader):
         try:
             names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
         except ValueError as exc:
-            raise InputError(str(exc), path=self.path, line=line) from None
+            hint = ("; a table without a header line: name its columns by number, e.g. --columns "
+                    f"{_numbered_example(unnamed)}" if unnamed else "")
+            raise InputError(f"{exc}{hint}", path=self.path, line=line) from None
         # frame / timestep / time in any case ('Time', as exports name it); with a step, the time gives times
         lower = [c.lower() for c in cols]
         found = {k: cols[lower.index(k)] for k in _FRAME_KEYS if k in lower}
@@ -180,7 +203,39 @@ class TableReader(IndexedReader):
                          None if ids is None else (ids[a:b], a)) for a, b in zip(starts, ends)]
         self._names, self._pos_set, self._key, self._fmts = names, pos_set, key, fmts
         self._header = " ".join(cols)
+        if getattr(self, "_numbered_names", False):
+            self._header += " (as --columns names them: the file holds no names)"
         return self._frames
+
+    def _numbered(self, head, raw, body, line):
+        """(header, body, its line, unnamed) where the file has no header line naming its columns.
+
+        A first line of numbers is a row: with ``--columns`` by number (``x=1,y=2,...``, as for old
+        binary dumps) the columns are named ``1`` to ``N`` and that line is read as data; without, the
+        error says how to name them. A comment line above rows of another width (Yade's ``#format
+        x_y_z_r``) is no header either where the columns are given by number. ``unnamed``: the width of the
+        rows where the header may be no header (the error on missing columns then gives the same hint), else 0.
+        """
+        rows = body.split(b"\n", 64)[:64]
+        first = next((r.split(b"#", 1)[0].strip() for r in rows if r.split(b"#", 1)[0].strip()), b"")
+        fields = _fields(first.decode("ascii", "replace"))
+        numeric = all(_is_number(t) for t in _fields(head)) and len(_fields(head)) > 1
+        comment = raw.lstrip().startswith(b"#")
+        by_number = bool(self.columns) and all(str(v).isdigit() for v in self.columns.values())
+        if numeric and not by_number:
+            raise InputError("no header line naming the columns: the first line holds numbers; name the columns "
+                             f"by number in their order, e.g. --columns {_numbered_example(len(_fields(head)))}",
+                             path=self.path, line=line)
+        other_width = comment and fields and len(fields) != len(_fields(head))
+        if by_number and (numeric or other_width):
+            width = _fields(head) if numeric else fields
+            sep = _row_separator(head if numeric else first.decode("ascii", "replace"))
+            names = (sep or " ").join(str(j + 1) for j in range(len(width)))
+            self._numbered_names = True
+            if numeric:  # that line is the first row
+                return names, raw + body, line - 1, False
+            return names, body, line, False
+        return head, body, line, len(fields) if other_width else 0
 
     @staticmethod
     def _header_after_comments(s, raw, line):

@@ -353,3 +353,49 @@ def test_layouts_that_read_before_still_read_as_one_frame(tmp_path, text):
         warnings.simplefilter("ignore")  # the per-particle 'Time' is said
         got = list(iter_frames(str(p), box=BOX))
     assert len(got) == 1 and got[0].n_particles == sum(line[:1].isdigit() for line in text.splitlines())
+
+
+@pytest.mark.parametrize("sep, decimal, top", [
+    (" ", ".", ""),                                   # np.savetxt without header=
+    (",", ".", ""),                                   # np.savetxt(..., delimiter=",")
+    (";", ",", ""),                                   # a spreadsheet of a decimal-comma locale
+    ("\t", ".", "#format x_y_z_r_attrs\n# t vx vy vz\n"),  # Yade's export.textExt: a format line, no names
+])
+def test_a_table_without_header_line_reads_with_columns_by_number(tmp_path, sep, decimal, top):
+    """Rows without a line naming the columns (np.savetxt without header=, Yade's text exports): without
+    --columns a clear error that says how to name them (it was 'no position columns; the file has:
+    0.0025 0.001 ...'); with --columns by number (as for old binary dumps) the two frames read as the named
+    CSV of the same numbers, on the files' own line numbers."""
+    from neqdiag.io.columns import parse_mapping
+
+    ref = _ref()
+    rows = _two_frames_rows(ref)
+    text = top + "".join(sep.join(repr(float(v)).replace(".", decimal) for v in r) + "\n" for r in rows)
+    path = tmp_path / "t.txt"
+    path.write_text(text)
+    with pytest.raises(NeqdiagError, match=r"t.txt, line \d: .*name (the|its) columns by number.*--columns x=1,y=2,z=3,"
+                                           r"vx=4,vy=5,vz=6,radius=7"):
+        list(iter_frames(str(path), box=BOX))
+    by_number = parse_mapping("time=1,x=2,y=3,z=4,vx=5,vy=6,vz=7,diameter=8")
+    got = list(iter_frames(str(path), box=BOX, columns=by_number))
+    assert [g.time for g in got] == [0.0, 0.5] and [g.n_particles for g in got] == [s.n_particles for s in ref]
+    for g, r in zip(got, ref):
+        np.testing.assert_array_equal(g.positions, r.positions)
+        np.testing.assert_array_equal(g.velocities, r.velocities)
+        np.testing.assert_array_equal(g.diameters, r.diameters)
+    # a bad value is named by its own line of the file (the first row is line 1 without a header)
+    lines = text.splitlines(keepends=True)
+    k = len(top.splitlines()) + 3
+    lines[k - 1] = lines[k - 1].replace(repr(float(rows[2][3])).replace(".", decimal), "abc", 1)
+    path.write_text("".join(lines))
+    with pytest.raises(NeqdiagError, match=rf"line {k}: column 4 \(z\) holds 'abc'"):
+        list(iter_frames(str(path), box=BOX, columns=by_number))
+    # a column number past the rows' width: the numbers it has
+    with pytest.raises(NeqdiagError, match="--columns diameter=9: the file has no column '9'; it has: 1 2 3 4 5 6 7 8"):
+        list(iter_frames(str(path), box=BOX, columns={**by_number, "diameter": 9}))
+
+
+def test_columns_by_number_on_a_table_with_names_is_refused_naming_them(tmp_path):
+    path = _write_table(tmp_path / "t.csv", "x,y,z,vx,vy,vz,diameter", [[0.001] * 6 + [1e-4]])
+    with pytest.raises(NeqdiagError, match="--columns x=1: the file has no column '1'; it has: x y z"):
+        list(iter_frames(path, box=BOX, columns={"x": 1, "y": 2, "z": 3}))
