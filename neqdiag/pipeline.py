@@ -574,10 +574,12 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
                 floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
     stream = (results(opts, skip) if results is not None
               else _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=read_ahead))
+    untimed = 0  # frames whose input gives no time (NaN in the output): said once at the end
     try:
         for grid, ds, time, timestep in stream:
             if ds is None:  # nothing left to analyse (a resumed run): the stream gives the grid only
                 continue
+            untimed += bool(np.isnan(time))
             if per_class is not None:
                 ds = ds.merge(per_class.add(ds), combine_attrs="override")
             rep = ds.attrs.get("_bootstrap")  # acc.add takes it out of the attrs
@@ -643,6 +645,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "g0_closure": closure or "gidaspow_1994",
         "criteria": {c: acc.stats[c].summary() for c in wanted},
         "flags": acc.flags,
+        "frames_without_time": untimed,  # of those analysed here: NaN 'time' (analyze_files says so)
         "neqdiag_version": __version__,
     }
     if acc.units:  # the frames analysed here (not those a resumed run read back) were in these styles
@@ -772,6 +775,10 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     if read != units and units != "si":
         warnings.warn(f"the inputs were read in {read} units (their ITEM: UNITS), not the {units} of --units",
                       stacklevel=2)
+    if summary["frames_without_time"]:
+        warnings.warn(f"{summary['frames_without_time']} frame(s) have no time (their input holds none: no ITEM: "
+                      "TIME in a LAMMPS dump, no time column in a table): 'time' is NaN in the output, 'timestep' "
+                      "is kept; --dt DT gives time = step x DT for LAMMPS dumps", stacklevel=2)
     provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": read}
     if ds is not None:
         ds.attrs.update(provenance)

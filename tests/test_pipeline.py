@@ -446,3 +446,22 @@ def test_a_file_named_twice_is_read_once(tmp_path, monkeypatch):
         assert expand_inputs(["a.dump", "./a.dump"]) == ["a.dump"]
     with pytest.warns(UserWarning, match=r"a.dump: given twice"):
         assert expand_inputs(["*.dump", "a.dump"]) == ["a.dump", "b.dump"]
+
+
+def test_frames_without_a_time_are_counted_and_said(tmp_path):
+    """A LAMMPS dump without ITEM: TIME (LAMMPS' default, every LIGGGHTS dump) gives NaN times: said once
+    and counted in the summary (they were NaN in the output silently); --dt gives step x dt and no note."""
+    import os
+    import warnings
+
+    path = os.path.join(os.path.dirname(__file__), "data", "lammps", "dump.shear.lammps")
+    with pytest.warns(UserWarning, match=r"(\d+) frame\(s\) have no time .*--dt DT gives time = step x DT") as rec:
+        ds, summary = analyze(path, **KW)
+    said = [str(w.message) for w in rec if "have no time" in str(w.message)]
+    assert len(said) == 1 and said[0].startswith(f"{ds.sizes['frame']} frame(s)")
+    assert summary["frames_without_time"] == ds.sizes["frame"] and np.isnan(ds["time"].values).all()
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*have no time")
+        ds, summary = analyze(path, reader_options={"dt": 1e-6}, **KW)
+    assert summary["frames_without_time"] == 0
+    np.testing.assert_allclose(ds["time"].values, ds["timestep"].values * 1e-6, rtol=1e-15)

@@ -136,7 +136,8 @@ def test_broken_file(name, tmp_path, capsys):
     path = os.path.abspath(os.path.join(BROKEN, name))
     rc = run_analyze(path, tmp_path)
     err = capsys.readouterr().err
-    lines = err.splitlines()
+    # the corpus' dumps hold no times (no ITEM: TIME): that note aside
+    lines = [line for line in err.splitlines() if "frame(s) have no time (their input holds none" not in line]
     assert rc == rc_want, err
     assert len(lines) == 1, err  # one line: no traceback, no second warning
     kind = "error" if rc == 2 else "warning"
