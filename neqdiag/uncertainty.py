@@ -3,8 +3,10 @@
 Two-stage bootstrap:
 
 1. within each frame, the particles of every cell (by centre) are resampled
-   with replacement, keeping each cell's count, and the frame is binned and
-   evaluated again (``n_boot`` replicates per frame);
+   with replacement, keeping each cell's count (a draw of a cell of two or
+   more that repeats one particle only is drawn again: its theta would be 0),
+   and the frame is binned and evaluated again (``n_boot`` replicates per
+   frame);
 2. with several frames, replicate b draws the frames with replacement and
    pools the replicate-b results of the drawn frames (the j-th copy of a
    frame drawn more than once uses replicate b + j), so frame-to-frame
@@ -45,12 +47,36 @@ def resample_within_cells(snapshot, grid, rng):
     counts = np.bincount(cell, minlength=grid.n_cells)
     start = np.concatenate([[0], np.cumsum(counts)[:-1]])
     c = cell[order]
-    pick = order[start[c] + np.floor(rng.random(c.size) * counts[c]).astype(np.int64)]
+    draw = np.floor(rng.random(c.size) * counts[c]).astype(np.int64)
+    _redraw_one_particle_cells(draw, counts, start, rng)
+    pick = order[start[c] + draw]
     return Snapshot(positions=snapshot.positions[pick], velocities=snapshot.velocities[pick],
                     diameters=snapshot.diameters[pick], box=snapshot.box, periodic=snapshot.periodic,
                     time=snapshot.time, timestep=snapshot.timestep,
                     masses=None if snapshot.masses is None else snapshot.masses[pick],
                     source=snapshot.source)
+
+
+def _redraw_one_particle_cells(draw, counts, start, rng):
+    """Draw again, in place, the cells of two or more particles whose draws all repeat one particle.
+
+    Such a draw (probability N^(1-N) for N particles: 1/2 for two, 1/9 for three) has theta = 0 and
+    every theta-based criterion +inf, which a cell of N >= 2 particles of a real sample never has:
+    kept, these draws pull the replicates' p below the estimate wherever cells hold few particles
+    (the interval's centre at 0.83 for E[p] = 0.93 at 4 particles per cell). ``draw`` holds each
+    particle's index within its cell, cell by cell (cells ``start``, ``counts``).
+    """
+    full = np.flatnonzero(counts)  # segments that tile ``draw``: reduceat needs strictly rising starts
+    if not full.size:
+        return
+    a = start[full]
+    cells = full[(np.minimum.reduceat(draw, a) == np.maximum.reduceat(draw, a)) & (counts[full] >= 2)]
+    while cells.size:
+        n = counts[cells]
+        seg = np.cumsum(n) - n  # each cell's segment in the new draws
+        d = np.floor(rng.random(int(n.sum())) * np.repeat(n, n)).astype(np.int64)
+        draw[np.repeat(start[cells] - seg, n) + np.arange(d.size)] = d
+        cells = cells[np.minimum.reduceat(d, seg) == np.maximum.reduceat(d, seg)]
 
 
 def bootstrap_frame(snapshot, grid, wanted, *, n_boot, rng, restitution, threshold, cap, edges,

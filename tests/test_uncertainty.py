@@ -133,3 +133,32 @@ def test_no_two_frames_of_a_run_share_their_draws():
     np.testing.assert_array_equal(a, replicates(-1, "run/post/particles_100.vtp, frame 0"))
     b = replicates(4000, "rep1/dump.liggghts, frame 1")
     assert not np.array_equal(b, replicates(4000, "rep2/dump.liggghts, frame 1"))
+
+
+def test_a_cell_is_never_resampled_into_one_particle():
+    """Cells of 2 to 4 particles: no draw repeats one particle only (probability N^(1-N) each, kept it gave
+    theta = 0 and +inf criteria that no real cell of N >= 2 has); with I_s_e, valid in every cell of two
+    or more particles here (no gradient, D > 0), every replicate's p equals the estimate, where before the
+    replicates' mean p sat ~0.1 below it (centre 0.83 for E[p] = 0.93 at 4 particles per cell)."""
+    from neqdiag.snapshot import Snapshot
+
+    rng = np.random.default_rng(5)
+    g = Grid(((0, 0.03), (0, 0.003), (0, 0.03)), (10, 1, 10))
+    n = rng.choice([1, 2, 3, 4], size=g.n_cells)  # particles per cell, one-particle cells among them
+    ix, iz = np.divmod(np.repeat(np.arange(g.n_cells), n), 10)
+    pos = np.column_stack([(ix + rng.random(n.sum())) * 3e-3, rng.random(n.sum()) * 3e-3,
+                           (iz + rng.random(n.sum())) * 3e-3])
+    s = Snapshot(positions=pos, velocities=rng.normal(0, 0.1, (n.sum(), 3)), diameters=np.full(n.sum(), 5e-4),
+                 box=np.array([[0, 0.03], [0, 0.003], [0, 0.03]]), periodic=(False, False, False))
+    for _ in range(50):
+        r = resample_within_cells(s, g, rng)
+        c = nd.bin_particles(r, g)
+        assert (c["count"].values == nd.bin_particles(s, g)["count"].values).all()
+        assert not ((c["count"].values >= 2) & (c["theta"].values == 0)).any()
+    m = nd.compute_criteria(nd.bin_particles(s, g), restitution=0.9, criteria=["I_s_e"])
+    st = CriterionStats()
+    st.add(m["I_s_e"].values, nd.bin_particles(s, g)["count"].values > 0)
+    assert st.counts["valid"] == np.count_nonzero(n >= 2)  # the premise: valid exactly where N >= 2
+    rep = bootstrap_frame(s, g, ["I_s_e"], n_boot=20, rng=rng, restitution=0.9, threshold=0.1, cap=10.0,
+                          edges={"I_s_e": st.edges}, bin_kw={}, crit_kw={})
+    np.testing.assert_array_equal(rep["I_s_e"][0], st.counts["valid"])
