@@ -434,6 +434,7 @@ def _component_variances(ds, kappa, positions="poisson", work=False):
             th_i = _values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta
             np.divide(th_i * true_factor, Nv, out=var_u[i])
         s_u = _masked(var_u, ok_u)
+    _one_particle_variances(s_u, ok_u, Nv, periodic)
     v_t = np.empty((3,) + shape)
     v_u = np.empty((3, 3) + shape)
     v_e = np.empty((3,) + shape)
@@ -452,6 +453,51 @@ def _component_variances(ds, kappa, positions="poisson", work=False):
     return v_t, v_u, v_e
 
 
+def _one_particle_variances(s_u, ok_u, Nv, periodic):
+    """The mean-velocity variances ``s_u`` (3, ...) of cells of one particle (n_eff = 1), in place.
+
+    A single velocity scatters about the local mean by theta itself: var(u_i) = theta_i / 1. Its own
+    theta is 0 by definition, which gave var = 0, as if the velocity of a one-particle neighbour were
+    known exactly (equilibrium noise beside such cells then exceeded its 95 % floor in over 90 % of
+    cells). theta_i is taken as the mean of the face neighbours that hold two or more (theta_true =
+    s_u * n_eff there), else of all such cells of the grid (of its frame, with a leading frame axis).
+    """
+    ok, nv_all = ok_u.reshape(-1), np.ravel(Nv)
+    at = np.flatnonzero(ok & (nv_all <= 1))
+    if not at.size:
+        return
+    shape, off = ok_u.shape, ok_u.ndim - 3
+    su = s_u.reshape(3, -1)  # a view: both callers pass contiguous arrays
+    total, n = np.zeros((3, at.size)), np.zeros(at.size)
+    for j in range(3):
+        a = off + j
+        if shape[a] == 1:
+            continue
+        stride = math.prod(shape[a + 1:])
+        coord = at // stride % shape[a]
+        for step in (-1, 1):  # gathered at the neighbours only: these cells are few
+            k = coord + step
+            inside = np.ones(k.size, bool) if periodic[j] else (k >= 0) & (k < shape[a])
+            nb = (at + (k % shape[a] - coord) * stride)[inside]
+            nv = nv_all[nb]
+            w = ok[nb] & (nv > 1)
+            total[:, inside] += su[:, nb] * (nv * w)  # theta_true = s_u * n_eff there
+            n[inside] += w
+    lone = n == 0
+    if lone.any():  # no neighbour of two or more: the grid's (frame's) mean
+        many = ok_u & (Nv > 1)
+        grid = tuple(range(off, 3 + off))
+        cells = many.sum(axis=grid, keepdims=True)
+        true = np.where(many, s_u * Nv, 0.0)
+        for i in range(3):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean = np.nan_to_num(true[i].sum(axis=grid, keepdims=True) / cells)
+            total[i, lone] = np.broadcast_to(mean, shape).reshape(-1)[at[lone]]
+    su[:, at] = total / np.maximum(n, 1) / nv_all[at]
+    if not np.shares_memory(su, s_u):
+        s_u[...] = su.reshape(s_u.shape)  # (not contiguous: written back)
+
+
 def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work=False):
     """:func:`_component_variances` in the C kernels: the same operations cell by cell.
 
@@ -468,6 +514,7 @@ def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbi
     s_t, s_u, var_eps = scratch("noise_s_t", shape), scratch("noise_s_u", (3,) + shape), scratch("noise_s_e", shape)
     _fastcrit.var_inputs(size, bool(unbiased), flat(N), flat(Nv), theta, *th, eps, ok_t.view(np.uint8),
                          ok_u.view(np.uint8), s_t, s_u, var_eps)
+    _one_particle_variances(s_u, ok_u, Nv, periodic)
     if positions == "hard_sphere":
         with np.errstate(invalid="ignore", over="ignore"):
             var_eps = var_eps * structure_factor(eps.reshape(shape))

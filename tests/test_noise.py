@@ -239,6 +239,24 @@ def _ref_quantile(mean, var, q):
     return np.where(np.isfinite(nu), out, mean)
 
 
+def _ref_one_particle(var_u, ok_u, Nv, periodic, off):
+    """var(u_i) of one-particle cells: theta_i of the face neighbours of two or more, else of the grid."""
+    one, many = ok_u & (Nv <= 1), ok_u & (Nv > 1)
+    true = np.where(many, var_u * Nv, 0.0)
+    total, n = np.zeros(var_u.shape), np.zeros(var_u.shape)
+    for j in range(3):
+        if var_u.shape[off + j] == 1:
+            continue
+        for k in (-1, 1):
+            t, valid = _ref_shifted(true, many, off + j, k, periodic[j])
+            total += np.where(valid, t, 0.0)
+            n += valid
+    grid = tuple(range(off, off + 3))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mean = np.nan_to_num(true.sum(axis=grid, keepdims=True) / many.sum(axis=grid, keepdims=True))
+        return np.where(one, np.where(n > 0, total / np.maximum(n, 1), mean) / Nv, var_u)
+
+
 def _ref_noise_floor(ds, g0, quantile, restitution, kappa, positions="poisson"):
     """noise_floor as first written: whole arrays, np.select stencils, np.interp, einsum."""
     from neqdiag.criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
@@ -267,6 +285,7 @@ def _ref_noise_floor(ds, g0, quantile, restitution, kappa, positions="poisson"):
     for i, a in enumerate("xyz"):
         with np.errstate(divide="ignore", invalid="ignore"):
             var_u = np.nan_to_num(ds[f"theta_{a}"].values * true_factor / Nv)
+        var_u = _ref_one_particle(var_u, N >= 1, Nv, periodic, off)
         for j in range(3):
             v_u[i, j] = kappa["u"] * sv(var_u, N >= 1, off + j, h[j], periodic[j])
     v_e = np.stack([kappa["eps_s"] * sv(var_eps, np.ones(N.shape, bool), off + j, h[j], periodic[j])
@@ -446,3 +465,31 @@ def test_floor_of_a_frame_stack_is_the_straightforward_floor():
     got = noise_floor(ds, ds["g0"].values, quantile=0.95, restitution=0.9, kappa=kappa)
     for c in got:
         np.testing.assert_array_equal(got[c], ref[c], err_msg=c)
+
+
+def test_a_one_particle_neighbour_carries_its_velocity_noise():
+    """Equilibrium with planes of 40 and of 1 particle per cell (alternating in x, periodic): the velocity
+    gradient of a 40-particle cell differences two single velocities, each scattered by theta itself. The
+    floor took their variance as 0 (theta = 0 in a one-particle cell), and 96 % (I_s_vel) and 98 %
+    (Kn_vel) of the cells exceeded their 95 % level; now ~5 %. Trials: 2 draws x 256 cells, sharing
+    neighbours in threes along x (~170 independent): sd 0.017, the module's band 0.05 +- 0.045 (2.6 sd)."""
+    from neqdiag.snapshot import Snapshot
+
+    h, n, theta = 4e-3, 8, 0.01
+    above = {"I_s_vel": [], "Kn_vel": []}
+    for seed in range(2):
+        rng = np.random.default_rng(seed)
+        per = np.where(np.arange(n) % 2 == 0, 40, 1)[:, None, None] * np.ones((n, n, n), int)
+        corner = np.repeat(np.indices((n, n, n)).reshape(3, -1).T, per.reshape(-1), axis=0)
+        pos = (corner + rng.uniform(0.05, 0.95, corner.shape)) * h
+        vel = np.array([0.3, -0.2, 0.1]) + rng.normal(0.0, np.sqrt(theta), pos.shape)
+        s = Snapshot(positions=pos, velocities=vel, diameters=np.full(len(pos), 5e-4),
+                     box=np.array([[0.0, n * h]] * 3), periodic=(True, True, True))
+        b = nd.bin_particles(s, Grid.from_box(s.box, (n, n, n), s.periodic))
+        m = nd.compute_criteria(b, restitution=0.9, criteria="I_s,Kn_vel")
+        q = noise_floor(b, m["g0"].values, quantile=0.95)
+        full = b["count"].values == 40
+        for k in above:
+            above[k].append(m[k].values[full] > q[k][full])
+    for k, a in above.items():
+        assert abs(np.mean(np.concatenate(a)) - 0.05) < 0.045, (k, np.mean(np.concatenate(a)))
