@@ -11,6 +11,7 @@ without parsing the frames it skips.
 
 import os
 import re
+import stat
 import warnings
 
 import numpy as np
@@ -40,6 +41,28 @@ def _strip_compression(path):
     return name
 
 
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe or FIFO"), (stat.S_ISSOCK, "a socket"),
+          (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"))
+
+
+def check_regular_file(path, what="a dump file"):
+    """Refuse a missing path and anything but a regular file (after links) with a one-line error.
+
+    The readers index a file before they read its frames, so they open it more than once and seek:
+    a FIFO (``<(zcat dump.gz)``) would block or lose its start, a device never ends.
+    """
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        raise NeqdiagError(f"{path}: no such file") from None
+    except OSError as exc:
+        raise NeqdiagError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    kind = next((name for test, name in _KINDS if test(mode)), None)
+    if kind is not None:
+        hint = ": write it to a file first (the readers index a file, then seek in it)" if "pipe" in kind else ""
+        raise NeqdiagError(f"{path}: is {kind}, expected {what}{hint}")
+
+
 def get_reader(path, format=None):
     """The reader class for ``path``: by explicit format, content, then name.
 
@@ -56,8 +79,11 @@ def get_reader(path, format=None):
                 f"unknown format {format!r}; known formats: {', '.join(sorted(READERS))}"
             ) from None
     for cls in READERS.values():
-        if cls.guess_can_open(path):
-            return cls
+        try:
+            if cls.guess_can_open(path):
+                return cls
+        except OSError as exc:  # EIO of /proc files, a file gone or unreadable since the check
+            raise NeqdiagError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     name = _strip_compression(path)
     for cls in READERS.values():
         if any(name.endswith(ext) for ext in cls.extensions):
@@ -74,10 +100,7 @@ def open_dump(path, *, format=None, **options):
     """Open a dump file with the matching reader; returns the reader object."""
     if isinstance(path, SeriesPath):  # pieces of one dump: each opened with its own reader
         return SeriesReader(path, **options)
-    if not os.path.exists(path):
-        raise NeqdiagError(f"{path}: no such file")
-    if os.path.isdir(path):
-        raise NeqdiagError(f"{path}: is a directory, expected a dump file")
+    check_regular_file(path)
     cls = get_reader(path, format)
     accepted = getattr(cls, "options", None)
     if accepted is not None:

@@ -111,6 +111,13 @@ def _open_stream(path):
     return open_binary(path)
 
 
+def is_decode_error(exc):
+    """What a read of a damaged file (compressed or not) raises; zstandard's ZstdError by name, so that
+    the package is imported only for .zst files."""
+    return (isinstance(exc, (OSError, EOFError, zlib.error, lzma.LZMAError, ValueError))
+            or type(exc).__name__ == "ZstdError")
+
+
 def open_binary(path):
     """Open a possibly compressed file as a readable binary stream (by magic bytes)."""
     kind = compression_of(path)
@@ -259,7 +266,9 @@ class ByteStream:
         except EOFError:
             self.cut_short = True
             return parts
-        except (OSError, zlib.error, lzma.LZMAError, ValueError) as exc:
+        except Exception as exc:
+            if not is_decode_error(exc):
+                raise
             if not self.compressed:
                 raise NeqdiagError(f"{self.path}: cannot read ({exc})") from None
             at = self._pos + (len(self._buf) - self._i) + sum(map(len, parts))

@@ -210,3 +210,44 @@ def test_cli_error_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err == f"neqdiag: error: {p}, frame 0, line 13: duplicated particle id 2 (also on line 11)\n"
     assert not (tmp_path / "a.nc").exists()
+
+
+def test_a_fifo_a_socket_or_a_device_is_refused_without_blocking(tmp_path):
+    """The readers open a file more than once and seek: a FIFO (`<(zcat dump.gz)`) blocked format detection
+    (a .csv or .h5 FIFO hung; a .dump one lost its start and failed on 'line 1'), a socket was a traceback."""
+    import os
+    import socket
+
+    fifo = tmp_path / "f.csv"
+    os.mkfifo(fifo)
+    _raises(str(fifo), f"{fifo}: is a pipe or FIFO, expected a dump file: write it to a file first (the readers "
+                       "index a file, then seek in it)")
+    sock = tmp_path / "s.dump"
+    with socket.socket(socket.AF_UNIX) as s:
+        s.bind(str(sock))
+        _raises(str(sock), f"{sock}: is a socket, expected a dump file")
+    _raises("/dev/null", "/dev/null: is a character device, expected a dump file")
+
+
+@pytest.mark.parametrize("kind", ["gz", "xz", "zst"])
+def test_corrupt_compressed_data_at_the_start_is_one_line(tmp_path, kind):
+    """Damage in the compressed data: format detection decompressed the start unguarded (zlib.error,
+    LZMAError tracebacks), zstd's errors were not caught at all (ZstdError after the last frame); now the
+    reader of the extension says where the data are corrupt."""
+    import gzip
+    import lzma
+
+    text = _frame(n=400).encode()
+    data = bytearray(gzip.compress(text) if kind == "gz" else lzma.compress(text) if kind == "xz" else b"")
+    if kind in ("gz", "xz"):
+        for k in range(len(data) // 3, len(data) // 3 + 40):  # a run of bytes in the compressed body
+            data[k] ^= 0x5A
+    else:  # zstd frames carry no checksum by default (damage decodes to other text): bytes after the frame
+        import zstandard  # the test extra io-test (pyproject)
+
+        data = bytearray(zstandard.ZstdCompressor().compress(text) + b"garbage!garbage!")
+    path = tmp_path / f"d.dump.{kind}"
+    path.write_bytes(bytes(data))
+    with pytest.raises(NeqdiagError, match=rf"^{path}: corrupt compressed data near byte \d+ of the decompressed "
+                                           r"stream \(.+\)$"):
+        list(iter_frames(str(path)))
