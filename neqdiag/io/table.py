@@ -21,6 +21,8 @@ particles' bounding box with a warning.
 
 import re
 import warnings
+import zipfile
+import zlib
 
 import numpy as np
 
@@ -153,6 +155,10 @@ class TableReader(IndexedReader):
         data_rows = []  # the rows that hold values (loadtxt skips blank lines and whole-line comments)
         try:
             text = body.decode("ascii")
+        except UnicodeDecodeError as exc:  # the rows hold numbers: a byte beyond ASCII is damage
+            raise InputError(f"byte 0x{body[exc.start]:02x} in a row of numbers (binary data or text that is "
+                             "not ASCII)", path=self.path, line=line + 1 + body.count(b"\n", 0, exc.start)) from None
+        try:
             if sep == ";":  # '0,25' there is 0.25 (a decimal comma); a comma cannot separate anything else
                 text = text.replace(",", ".")
             rows = text.splitlines()
@@ -274,18 +280,30 @@ class TableReader(IndexedReader):
                           line=line + 1 + data[int(m.group(2))])
 
     def _check_fields(self, rows, data, sep, n, line):
-        """Refuse a first row (of the ``data`` rows) with another number of fields than the header names:
-        blank-separated names with spaces in them ('Position X') would shift every column silently."""
+        """Refuse a row (of the ``data`` rows) with another number of fields than the header names.
+
+        On the first row: blank-separated names with spaces in them ('Position X') would shift every
+        column silently. On any later one: a field too many or too few (a value written twice, a
+        line cut and joined) shifts that row's columns, which loadtxt reads without a word where the
+        columns it takes are still there.
+        """
         if not data:
             return
-        j = data[0]
-        r = rows[j].split("#", 1)[0]
-        fields = r.split(sep) if sep else r.split()
-        if sep in (",", ";") and len(fields) > 1 and not fields[-1].strip():
-            fields = fields[:-1]  # a separator at the end of each row (spreadsheets write one)
-        if len(fields) != n:
-            hint = ": names with blanks in them? separate the columns by commas or tabs" if sep is None else ""
-            raise InputError(f"the header names {n} columns but this row has {len(fields)} fields{hint}",
+        # separators counted per row in C; the rows that differ are looked at closely (a separator
+        # at the end, '#' comments)
+        fields = np.fromiter(((rows[j].count(sep) + 1) if sep else len(rows[j].split()) for j in data),
+                             np.int64, len(data))
+        for k in np.flatnonzero(fields != n):
+            j = data[k]
+            r = rows[j].split("#", 1)[0]
+            got = r.split(sep) if sep else r.split()
+            if sep in (",", ";") and len(got) > 1 and not got[-1].strip():
+                got = got[:-1]  # a separator at the end of each row (spreadsheets write one)
+            if len(got) == n:
+                continue
+            hint = ": names with blanks in them? separate the columns by commas or tabs" \
+                if sep is None and k == 0 else ""
+            raise InputError(f"the header names {n} columns but this row has {len(got)} fields{hint}",
                              path=self.path, line=line + 1 + j)
 
     def _grouped(self, keys, key, starts):
@@ -396,8 +414,8 @@ class NpzReader(IndexedReader):
             raise InputError("not a NumPy .npz archive (not a zip file)", path=self.path)
         try:
             self._z = np.load(self.path, allow_pickle=False)
-        except (ValueError, OSError) as exc:
-            raise InputError(f"not a NumPy .npz archive ({exc})", path=self.path) from None
+        except (ValueError, OSError, zipfile.BadZipFile, EOFError) as exc:  # cut short, a damaged directory
+            raise InputError(f"not a NumPy .npz archive, or a damaged one ({exc})", path=self.path) from None
         if not isinstance(self._z, np.lib.npyio.NpzFile):
             raise InputError("a .npy file holds one array; save an .npz archive (np.savez) with positions, "
                              "velocities and diameters", path=self.path)
@@ -411,9 +429,12 @@ class NpzReader(IndexedReader):
         """The array ``name``: numbers (a clear error for pickled objects and text), ``units`` a string."""
         try:
             v = self._z[name]
-        except ValueError:  # allow_pickle=False: an object array
-            raise InputError(f"'{name}' holds Python objects (a pickled array); save numbers",
-                             path=self.path) from None
+        except ValueError as exc:  # allow_pickle=False: an object array; else a damaged .npy header
+            what = ("holds Python objects (a pickled array); save numbers" if "pickle" in str(exc)
+                    else f"cannot be read ({exc})")
+            raise InputError(f"'{name}' {what}", path=self.path) from None
+        except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as exc:  # a bad CRC, a member cut short
+            raise InputError(f"'{name}': damaged archive member ({exc})", path=self.path) from None
         kinds = "US" if name == "units" else "b" if name == "periodic" else "biuf"
         if v.dtype.kind not in kinds:
             want = "a string" if name == "units" else "numbers"
@@ -428,7 +449,11 @@ class NpzReader(IndexedReader):
             raise InputError(f"no '{missing[0]}' array; the archive has: {' '.join(z.files)}", path=self.path)
         self._arrays = {a: self._array(a) for a in z.files if a in _NPZ_ARRAYS}
         style = str(self._arrays["units"]) if "units" in self._arrays else units
-        self.units = get_units(style, lj_scales=lj_scales)
+        try:
+            self.units = get_units(style, lj_scales=lj_scales)
+        except NeqdiagError as exc:
+            where = "its 'units' array: " if "units" in self._arrays else ""
+            raise InputError(f"{where}{exc}", path=self.path) from None
         self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
         if box is not None and "box" in self._arrays:
             warnings.warn(f"{self.path}: the archive has its own 'box': --box is not used", stacklevel=4)
@@ -465,6 +490,14 @@ class NpzReader(IndexedReader):
     def guess_can_open(path):
         return False
 
+    def _unique(self, ids, k):
+        """The frame's ids, refused where one repeats (as in every other format)."""
+        if ids is not None and (dup := first_duplicate(ids)) is not None:
+            j, first = dup
+            raise InputError(f"duplicated particle id {int(ids[j])} (particles {first} and {j} of 'ids')",
+                             path=self.path, frame=k)
+        return ids
+
     def close(self):
         self._z.close()
 
@@ -494,10 +527,11 @@ class NpzReader(IndexedReader):
             box = (box * u.length if box is not None else self.box if self.box is not None
                    else _bounding_box(self.path, pos, d))
             m = self._get("masses", k, 2)
+            ids = self._unique(self._get("ids", k, 2), k)
             try:
                 yield Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
                                time=info.time, timestep=info.timestep, masses=None if m is None else m * u.mass,
-                               ids=self._get("ids", k, 2), units=u.name, source=f"{self.path}, frame {k}")
+                               ids=ids, units=u.name, source=f"{self.path}, frame {k}")
             except NeqdiagError as exc:
                 raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path,
                                  frame=k) from None

@@ -399,3 +399,61 @@ def test_columns_by_number_on_a_table_with_names_is_refused_naming_them(tmp_path
     path = _write_table(tmp_path / "t.csv", "x,y,z,vx,vy,vz,diameter", [[0.001] * 6 + [1e-4]])
     with pytest.raises(NeqdiagError, match="--columns x=1: the file has no column '1'; it has: x y z"):
         list(iter_frames(path, box=BOX, columns={"x": 1, "y": 2, "z": 3}))
+
+
+@pytest.mark.parametrize("edit, fields", [
+    (lambda r: r.replace(",", ",0.001,", 1), 8),  # a value written twice: every later column shifted
+    (lambda r: r + ",0.5", 8),                    # a field too many at the end: loadtxt dropped it
+    (lambda r: r.rsplit(",", 1)[0], 6),           # a field missing
+])
+def test_a_later_row_with_another_field_count_is_refused(tmp_path, edit, fields):
+    """Only the first row's fields were counted: a row further down with one field more was read with
+    its columns shifted (a velocity taken for the diameter: eps_s 266305), exit 0 without a word."""
+    rows = [[0.001 * (k % 7 + 1), 0.002, 0.003, 0.1, -0.1, 0.05, 1e-4] for k in range(12)]
+    path = tmp_path / "t.csv"
+    _write_table(path, "x,y,z,vx,vy,vz,diameter", rows)
+    lines = path.read_text().splitlines()
+    lines[8] = edit(lines[8])  # file line 9
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(NeqdiagError, match=rf"t.csv, line 9: the header names 7 columns but this row has "
+                                           rf"{fields} fields$"):
+        list(iter_frames(str(path), box=BOX))
+    lines[8] = lines[8] + " # a comment, with separators, is no field"
+    lines[7] = lines[7] + ","  # a separator at the end of a row makes no field
+    path.write_text("\n".join(lines[:8] + lines[9:]) + "\n")
+    assert len(next(iter_frames(str(path), box=BOX)).positions) == 11
+
+
+def test_a_byte_beyond_ascii_in_the_rows_is_named_by_its_line(tmp_path):
+    path = tmp_path / "t.txt"
+    path.write_bytes(b"x y z vx vy vz diameter\n" + b"0.001 0.002 0.003 0.1 -0.1 0.05 1e-4\n" * 3 +
+                     b"0.001 0.0\xff2 0.003 0.1 -0.1 0.05 1e-4\n")
+    with pytest.raises(NeqdiagError, match=r"t.txt, line 5: byte 0xff in a row of numbers"):
+        list(iter_frames(str(path), box=BOX))
+
+
+def test_damaged_npz_archives_and_their_content_are_one_line_errors(tmp_path):
+    """A cut archive or a bad CRC were BadZipFile tracebacks; a unit style the archive names was an error
+    without the file; repeated ids were accepted (every other format refuses them)."""
+    rng = np.random.default_rng(0)
+    arrays = dict(positions=rng.uniform(0, 0.01, (20, 3)), velocities=rng.normal(0, 0.1, (20, 3)),
+                  diameters=np.full(20, 1e-3), box=np.array(_BOX), ids=np.arange(20))
+    good = tmp_path / "good.npz"
+    np.savez(good, **arrays)
+    raw = good.read_bytes()
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(NeqdiagError, match=r"cut.npz: not a NumPy .npz archive, or a damaged one \("):
+        list(iter_frames(str(cut)))
+    crc = tmp_path / "crc.npz"
+    k = raw.index(b"positions.npy") + 200  # inside the stored member's data (np.savez does not compress)
+    crc.write_bytes(raw[:k] + bytes([raw[k] ^ 0xFF]) + raw[k + 1:])
+    with pytest.raises(NeqdiagError, match=r"crc.npz: 'positions': damaged archive member \(Bad CRC-32"):
+        list(iter_frames(str(crc)))
+    np.savez(tmp_path / "units.npz", units=np.array("foo"), **arrays)
+    with pytest.raises(NeqdiagError, match=r"units.npz: its 'units' array: unknown unit style 'foo'"):
+        list(iter_frames(str(tmp_path / "units.npz")))
+    np.savez(tmp_path / "dup.npz", **{**arrays, "ids": np.r_[np.arange(19), 3]})
+    with pytest.raises(NeqdiagError, match=r"dup.npz, frame 0: duplicated particle id 3 \(particles 3 and 19 "):
+        list(iter_frames(str(tmp_path / "dup.npz")))
+    assert len(next(iter_frames(str(good))).positions) == 20
