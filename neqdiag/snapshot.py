@@ -153,6 +153,10 @@ class Snapshot:
             self.ids = np.asarray(self.ids)
             if self.ids.shape != (n,):
                 raise NeqdiagError(f"ids must have shape ({n},), got {self.ids.shape}")
+        self.time = float(self.time)
+        if math.isinf(self.time):  # NaN is 'unknown'; an infinite time is a damaged one (ITEM: TIME inf)
+            where = f" in {self.source}" if self.source else ""
+            raise NeqdiagError(f"time {self.time} s{where} is not a finite number")
         self._validate()
 
     def _validate(self):

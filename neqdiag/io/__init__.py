@@ -9,6 +9,7 @@ descriptors with ``timestep`` and ``natoms``), ``time_of(info)`` [s] and
 without parsing the frames it skips.
 """
 
+import math
 import os
 import re
 import stat
@@ -226,6 +227,8 @@ def selected(readers, frames=None, time_range=None):
                        "table": "a time column"}.get(getattr(r, "format", None), "frame times in the file")
                 raise NeqdiagError(f"{r.path}: frame {info.index} has no time; --time-range needs {how}; or select "
                                    "frames by number: --frames START:STOP")
+            if math.isinf(t):  # a damaged time: not one of the frames after every other
+                raise NeqdiagError(f"{r.path}: frame {info.index} has time {t} s, not a finite number")
             if t0 - _slack(t0) <= t <= t1 + _slack(t1):
                 keep.append(k)
         chosen = keep

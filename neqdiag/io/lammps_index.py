@@ -10,6 +10,7 @@ whatever byte the cut fell on; the same line with more of the file after it is
 malformed, an error that names it.
 """
 
+import math
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -181,6 +182,8 @@ class _Parser:
             self.units_line = h["units_line"] = self.line
         elif item == "TIME":
             h["time"] = self._float(v, frame, "the time")
+            if not math.isfinite(h["time"]):  # NaN stands for 'no time' inside: a written one is damage
+                raise self.err(f"expected a finite number for the time, found {_quote(v)}", frame)
         else:
             h.setdefault("other", {})[item] = v
 

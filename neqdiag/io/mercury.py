@@ -94,7 +94,10 @@ class MercuryDataReader(IndexedReader):
             raise InputError("expected a MercuryDPM time-step header 'N time xmin ymin zmin xmax ymax zmax', found "
                              f"{b' '.join(head)[:80].decode('ascii', 'replace')!r}", path=self.path, frame=k,
                              line=line) from None
-        if n < 0 or not np.all(np.isfinite(box)) or not np.all(box[:, 1] > box[:, 0]):
+        if not np.isfinite(t):
+            raise InputError(f"header time {head[1].decode('ascii', 'replace')!r} is not a finite number",
+                             path=self.path, frame=k, line=line)
+        if n < 0 or n > 2**53 or not np.all(np.isfinite(box)) or not np.all(box[:, 1] > box[:, 0]):
             raise InputError(f"header with {n} particles and domain {box.tolist()}: not a count and a box",
                              path=self.path, frame=k, line=line)
         return n, t, box
@@ -124,8 +127,13 @@ class MercuryDataReader(IndexedReader):
         try:
             table, _ = parse_table(raw, n, ncols) if n else (np.zeros((0, 7)), 0)
         except TableError as exc:
-            raise InputError(f"particle line does not parse ({exc.reason}; {ncols} values per line, as the "
-                             "first)", path=self.path, frame=k, line=info.line + exc.row) from None
+            row, reason = exc.row, f"{exc.reason}; {ncols} values per line, as the first"
+            lines = raw.split(b"\n", 3)[:3]
+            if row > 0 and len(lines) == 3 and len(lines[1].split()) == len(lines[2].split()) != ncols:
+                # the first line is the odd one (a value lost there): the others are not at fault
+                row, reason = 0, f"{ncols} values, where the next lines hold {len(lines[1].split())}"
+            raise InputError(f"particle line does not parse ({reason})", path=self.path, frame=k,
+                             line=info.line + row) from None
         u = self.units
         if not np.all(np.isfinite(table[:, :7])):
             r = int(np.argmax(~np.all(np.isfinite(table[:, :7]), axis=1)))

@@ -251,3 +251,18 @@ def test_corrupt_compressed_data_at_the_start_is_one_line(tmp_path, kind):
     with pytest.raises(NeqdiagError, match=rf"^{path}: corrupt compressed data near byte \d+ of the decompressed "
                                            r"stream \(.+\)$"):
         list(iter_frames(str(path)))
+
+
+def test_an_infinite_time_is_refused_naming_its_line(tmp_path):
+    """ITEM: TIME inf (and a reader's infinite time, e.g. an npz 'time') was taken: time = [inf, 0] in the
+    output, and --time-range called the frame one without a time."""
+    from neqdiag.snapshot import Snapshot
+
+    text = _frame().replace("ITEM: NUMBER OF ATOMS", "ITEM: TIME\ninf\nITEM: NUMBER OF ATOMS", 1)
+    path = tmp_path / "t.dump"
+    path.write_text(text)
+    for kw in ({}, {"time_range": "0:1"}):
+        _raises(str(path), f"{path}, frame 0, line 4: expected a finite number for the time, found 'inf'", **kw)
+    with pytest.raises(NeqdiagError, match=r"time -inf s in here is not a finite number"):
+        Snapshot(positions=np.zeros((1, 3)), velocities=np.zeros((1, 3)), diameters=1e-3,
+                 box=[[-1, 1]] * 3, time=-np.inf, source="here")

@@ -65,6 +65,9 @@ def test_a_cut_last_frame_is_left_out_with_a_warning(tmp_path):
     ("300 0.1 0 0 0.01 0.01\n", r"a two-dimensional MercuryDPM run"),
     ("300 0.1 0 0 0\n", r"line 1: expected a MercuryDPM time-step header 'N time xmin ymin zmin xmax ymax zmax'"),
     ("300 0.1 0 0 0 0.01 0.01 -1\n", r"line 1: header with 300 particles and domain .*: not a count and a box"),
+    # a count beyond any file (an OverflowError traceback when the lines were skipped) and a damaged time
+    ("99999999999999999999 0.1 0 0 0 0.01 0.01 0.01\n", r"line 1: header with 99999999999999999999 particles"),
+    ("300 inf 0 0 0 0.01 0.01 0.01\n", r"line 1: header time 'inf' is not a finite number"),
 ])
 def test_bad_headers_are_clear_errors(tmp_path, head, message):
     p = tmp_path / "b.data"
@@ -105,3 +108,16 @@ def test_a_gzipped_data_file_reads_as_the_plain_one(tmp_path):
         dst.write(src.read())
     for a, b in zip(iter_frames(path + ".gz", periodic=(True,) * 3), iter_frames(path, periodic=(True,) * 3)):
         np.testing.assert_array_equal(a.positions, b.positions)
+
+
+def test_a_value_lost_in_the_first_particle_line_blames_that_line(tmp_path):
+    """The column count comes from the first line: a value missing there made the error point at the
+    next, valid line ('too many values')."""
+    path = _write_data(tmp_path / "f.data", _frames()[:1])
+    lines = open(path).read().splitlines()
+    lines[1] = lines[1].rsplit(" ", 1)[0]  # file line 2: the first particle line, one value short
+    with open(path, "w") as fh:
+        fh.write("\n".join(lines) + "\n")
+    with pytest.raises(NeqdiagError, match=r"f.data, frame 0, line 2: particle line does not parse \(13 values, "
+                                           r"where the next lines hold 14\)"):
+        list(iter_frames(path, periodic=(True,) * 3))
