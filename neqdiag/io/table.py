@@ -31,7 +31,7 @@ from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
-from ._parse import quiet
+from ._parse import HAVE_FAST_PARSER, TableError, parse_table, quiet
 from ._stream import ByteStream
 from .checks import first_duplicate
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
@@ -49,6 +49,21 @@ def _is_number(token):
     except ValueError:
         return False
     return True
+
+
+# separators as blanks for the C parser; with ';' a comma is a decimal comma
+_BLANKS = {",": bytes.maketrans(b",", b" "), ";": bytes.maketrans(b";,", b" ."), "\t": bytes.maketrans(b"\t", b" ")}
+
+
+def _head_lines(body, n):
+    """The first ``n`` lines of ``body`` (bytes.split with a maxsplit copies the whole rest as its last item)."""
+    out, at = [], 0
+    while len(out) < n and at < len(body):
+        end = body.find(b"\n", at)
+        end = len(body) if end < 0 else end
+        out.append(body[at:end])
+        at = end + 1
+    return out
 
 
 def _row_separator(row):
@@ -152,36 +167,22 @@ class TableReader(IndexedReader):
         times = found.get("time") if key in ("frame", "timestep") else None
         use = [cols.index(c) for c in names] + ([cols.index(found[key])] if key else []) + \
               ([cols.index(times)] if times else [])
-        data_rows = []  # the rows that hold values (loadtxt skips blank lines and whole-line comments)
-        try:
-            text = body.decode("ascii")
-        except UnicodeDecodeError as exc:  # the rows hold numbers: a byte beyond ASCII is damage
-            raise InputError(f"byte 0x{body[exc.start]:02x} in a row of numbers (binary data or text that is "
-                             "not ASCII)", path=self.path, line=line + 1 + body.count(b"\n", 0, exc.start)) from None
-        try:
-            if sep == ";":  # '0,25' there is 0.25 (a decimal comma); a comma cannot separate anything else
-                text = text.replace(",", ".")
-            rows = text.splitlines()
-            data_rows = [j for j, r in enumerate(rows) if r.split("#", 1)[0].strip()]
-            self._check_fields(rows, data_rows, sep, len(cols), line)
-            if not data_rows:
-                # said here, not by loadtxt's "input contained no data" warning (which a reader thread's
-                # quiet() could not silence)
-                raise InputError("no particle rows after the header", path=self.path)
-            with quiet():
-                data = np.loadtxt(rows, delimiter=sep, usecols=use, ndmin=2, comments="#")
-        except (ValueError, UnicodeDecodeError) as exc:
-            raise self._parse_error(exc, data_rows, cols, line) from None
+        int_at = {j: c for j, c in enumerate(names + ([key] if key else [])) if c in ("id", "frame", "timestep")}
+        fast = self._fast_rows(body, sep, len(cols), use, int_at)
+        if fast is not None:
+            data, ints_at, rows = fast
+            data_rows = range(len(data))
+        else:
+            data, ints_at, rows, data_rows = self._slow_rows(body, sep, cols, use, int_at, line)
         if not len(data):
             raise InputError("no particle rows after the header", path=self.path)
-        self._lines = line + 1 + np.array(data_rows)  # the file line of each parsed row
+        self._lines = line + 1 + np.asarray(data_rows)  # the file line of each parsed row
         bad = ~np.isfinite(data)
         if bad.any():
             r, c = np.argwhere(bad)[0]
             raise InputError(f"non-finite value in column {(names + [key] + ['time'])[c]}", path=self.path,
                              line=int(self._lines[r]))
-        ints = {c: self._integers(rows, sep, cols.index(found.get(c, c)), data[:, j], c)
-                for j, c in enumerate(names + ([key] if key else [])) if c in ("id", "frame", "timestep")}
+        ints = {int_at[j]: v for j, v in ints_at.items()}
         # the printed tokens of each velocity column, by field (an empty field elsewhere keeps its place)
         sample = [[t.strip() for t in r.split(sep)] if sep else r.split()
                   for r in (rows[j].split("#", 1)[0] for j in data_rows[:200])]
@@ -222,7 +223,7 @@ class TableReader(IndexedReader):
         x_y_z_r``) is no header either where the columns are given by number. ``unnamed``: the width of the
         rows where the header may be no header (the error on missing columns then gives the same hint), else 0.
         """
-        rows = body.split(b"\n", 64)[:64]
+        rows = _head_lines(body, 64)
         first = next((r.split(b"#", 1)[0].strip() for r in rows if r.split(b"#", 1)[0].strip()), b"")
         fields = _fields(first.decode("ascii", "replace"))
         numeric = all(_is_number(t) for t in _fields(head)) and len(_fields(head)) > 1
@@ -242,6 +243,60 @@ class TableReader(IndexedReader):
                 return names, raw + body, line - 1, False
             return names, body, line, False
         return head, body, line, len(fields) if other_width else 0
+
+    def _fast_rows(self, body, sep, ncols, use, int_at):
+        """(values of the ``use`` columns, {index in use: int64 values}, the first 200 rows as text) by the
+        C parser, the separators turned into blanks (decimal commas into points); None where the rows need
+        the line-by-line path: comments, blank or empty fields, a value that is not a number, an integer
+        column beyond 2^53, any row of another field count (that path says which line and why).
+
+        A million rows read in about a tenth of the time of the other path (np.loadtxt, the ints again).
+        """
+        if not HAVE_FAST_PARSER or not body or b"#" in body:
+            return None
+        buf = body.translate(_BLANKS[sep]) if sep in _BLANKS else body
+        n = buf.count(b"\n") + (not buf.endswith(b"\n"))
+        try:
+            table, _ = parse_table(buf, n, ncols)
+        except TableError:
+            return None
+        data = table[:, use]
+        ints = {}
+        for j in int_at:  # exact where integral below 2^53 (a float64 parse of such a token is exact)
+            v = data[:, j]
+            if not np.all((v == np.round(v)) & (np.abs(v) < 2.0**53)):
+                return None
+            ints[j] = v.astype(np.int64)
+        head = [r.decode("ascii", "replace") for r in _head_lines(body, 200)]  # as printed, for the sample
+        return data, ints, [r.replace(",", ".") for r in head] if sep == ";" else head
+
+    def _slow_rows(self, body, sep, cols, use, int_at, line):
+        """The rows line by line (np.loadtxt): comments, blank lines, and each fault named by its line.
+        Returns (values of the ``use`` columns, {index in use: int64}, the rows as text, the indices of
+        the rows that hold values)."""
+        data_rows = []  # the rows that hold values (loadtxt skips blank lines and whole-line comments)
+        try:
+            text = body.decode("ascii")
+        except UnicodeDecodeError as exc:  # the rows hold numbers: a byte beyond ASCII is damage
+            raise InputError(f"byte 0x{body[exc.start]:02x} in a row of numbers (binary data or text that is "
+                             "not ASCII)", path=self.path, line=line + 1 + body.count(b"\n", 0, exc.start)) from None
+        try:
+            if sep == ";":  # '0,25' there is 0.25 (a decimal comma); a comma cannot separate anything else
+                text = text.replace(",", ".")
+            rows = text.splitlines()
+            data_rows = [j for j, r in enumerate(rows) if r.split("#", 1)[0].strip()]
+            self._check_fields(rows, data_rows, sep, len(cols), line)
+            if not data_rows:
+                # said here, not by loadtxt's "input contained no data" warning (which a reader thread's
+                # quiet() could not silence)
+                raise InputError("no particle rows after the header", path=self.path)
+            with quiet():
+                data = np.loadtxt(rows, delimiter=sep, usecols=use, ndmin=2, comments="#")
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise self._parse_error(exc, data_rows, cols, line) from None
+        self._lines = line + 1 + np.array(data_rows)  # for the integer checks' lines
+        ints = {j: self._integers(rows, sep, use[j], data[:, j], c) for j, c in int_at.items()}
+        return data, ints, rows, data_rows
 
     @staticmethod
     def _header_after_comments(s, raw, line):
