@@ -31,6 +31,7 @@ floating-point operations in the same order as the numpy path here, so the
 results are bit-identical; without it the numpy path runs.
 """
 
+import math
 import warnings
 
 import numpy as np
@@ -38,7 +39,7 @@ import numpy as np
 from ._xr import grid_axes, on_axes
 from .errors import NeqdiagError
 from .grid import AXES, Grid
-from .kernel import gaussian_layers
+from .kernel import CUTOFF, gaussian_layers
 from .overlap import piece_fractions
 
 try:
@@ -169,10 +170,35 @@ def _gaussian(snapshot, grid, *, width=None):
     if not np.isfinite(w) or w <= 0:
         raise NeqdiagError(f"the Gaussian kernel width must be a positive length in metres, got {width}")
     cell_index(snapshot.positions, grid, source=snapshot.source)  # same coverage check as the others
+    _check_kernel(w, grid, snapshot.n_particles)
     layers, cutoff = gaussian_layers(snapshot.positions, grid, w)
     return layers, {"kernel_width_m": w, "kernel_cutoff_widths": cutoff,
                     "kernel": "separable Gaussian exp(-x^2/(2 w^2)) per axis, truncated at "
                               f"{cutoff:g} w, normalised over the grid per particle"}
+
+
+_KERNEL_BYTES = 2 * 2**30  # the layers of shares one frame may hold (16 bytes per particle and cell reached)
+
+
+def _check_kernel(w, grid, n):
+    """Refuse a kernel wider than the grid, or one whose shares would not fit in memory.
+
+    Each particle is shared among prod(floor(6 w / h) + 1) cells (axes of several cells), all held at
+    once: a width of a box length made one 2500-particle frame take 47 s and 1.4 GB, and a run of them
+    grow past 7 GB.
+    """
+    multi = [a for a in range(3) if grid.shape[a] > 1]
+    extent = max((grid.bounds[a][1] - grid.bounds[a][0] for a in multi), default=0.0)
+    if multi and w > extent:
+        raise NeqdiagError(f"the Gaussian kernel width {w:g} m exceeds the grid ({extent:g} m along its longest "
+                           "axis of several cells): every cell would average the whole box; give a --width below "
+                           "the structures to resolve (default: half a cell)")
+    shared = math.prod(int(np.floor(2 * CUTOFF * w / grid.spacing[a])) + 1 for a in multi)
+    need = 16.0 * shared * n
+    if need > _KERNEL_BYTES:
+        raise NeqdiagError(f"a Gaussian kernel of width {w:g} m shares each of the {n} particles among {shared} "
+                           f"cells ({need / 2**30:.1f} GiB of shares for one frame, above "
+                           f"{_KERNEL_BYTES / 2**30:.0f} GiB): give a smaller --width or fewer cells")
 
 
 def default_width(grid):

@@ -7,6 +7,7 @@ User errors (:class:`neqdiag.NeqdiagError`, bad options) print one line
 
 import argparse
 import errno
+import math
 import os
 import re
 import sys
@@ -27,7 +28,15 @@ __all__ = ["main"]
 _BOOT = 0
 
 
+# argparse takes '-1e-3' for an option (its own pattern knows '-1' and '-.5' only): numbers with exponents too
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
 class _Parser(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
+
     def error(self, message):
         raise NeqdiagError(message)
 
@@ -135,6 +144,25 @@ def _check_writable_folder(path):
         raise NeqdiagError(f"{path}: cannot write into {folder} ({why})") from None
 
 
+def _check_numbers(args):
+    """Options whose values cannot mean anything, refused before any input is read."""
+    if args.workers < 1:
+        raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
+    if args.threads is not None and args.threads < 0:
+        raise NeqdiagError(f"--threads must be at least 0 (the usable CPUs), got {args.threads}")
+    if args.bootstrap < 0:
+        raise NeqdiagError(f"--bootstrap must be 0 (no intervals) or a number of replicates, got {args.bootstrap}")
+    if not (0 < args.threshold < args.cap) or not math.isfinite(args.cap):
+        raise NeqdiagError(f"--threshold and --cap must satisfy 0 < threshold < cap < inf (the seed: 0.1 and 10), "
+                           f"got {args.threshold:g} and {args.cap:g}")
+    if args.dt is not None and not (args.dt > 0 and math.isfinite(args.dt)):
+        raise NeqdiagError(f"--dt must be a time step > 0 [s], got {args.dt:g}")
+    if args.diameter is not None and not (args.diameter > 0 and math.isfinite(args.diameter)):
+        raise NeqdiagError(f"--diameter must be > 0 (in the input's length unit), got {args.diameter:g}")
+    if args.width is not None and not (args.width > 0 and math.isfinite(args.width)):
+        raise NeqdiagError(f"--width must be a kernel width > 0 [m], got {args.width:g}")
+
+
 def _closure_kwargs(args):
     if args.eps_max is None:
         return None
@@ -153,12 +181,15 @@ def _run_analyze(args):
     from .progress import Progress
 
     inputs = expand_inputs(args.inputs)
-    if args.workers < 1:
-        raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
-    if args.threads is not None and args.threads < 0:
-        raise NeqdiagError(f"--threads must be at least 0 (the usable CPUs), got {args.threads}")
-    _check_outputs([args.output, args.summary], inputs, args.overwrite or args.resume)
+    _check_numbers(args)
+    # a resume without OUT.nc.part starts afresh: a finished OUT.nc is replaced only with --overwrite
+    resumable = args.resume and os.path.exists(args.output + ".part")
+    _check_outputs([args.output, args.summary], inputs, args.overwrite or resumable)
     if args.figures:
+        for own in (args.output, args.output + ".part", args.summary):
+            if os.path.realpath(args.figures) == os.path.realpath(own):
+                raise NeqdiagError(f"{args.figures}: --figures names the output {own}; give the figures their "
+                                   "own folder")
         if os.path.exists(args.figures) and not os.path.isdir(args.figures):
             raise NeqdiagError(f"{args.figures}: --figures names a folder, and this is a file")
         _check_writable_folder(os.path.join(args.figures, "figure.png"))
@@ -181,8 +212,8 @@ def _run_analyze(args):
                              unbiased=args.unbiased_theta, floor_positions=args.floor_positions,
                              bootstrap=args.bootstrap, seed=args.seed, read_ahead=args.read_ahead)
         ok = True
-    except NeqdiagError:
-        # bad input or options: leave no partial output, except a resumed run's earlier frames
+    except (NeqdiagError, MemoryError):
+        # bad input or options (a grid too large): leave no partial output, except a resumed run's earlier frames
         failed = not args.resume
         raise
     finally:
@@ -524,6 +555,12 @@ def main(argv=None):
         if debug:
             raise
         print(f"neqdiag: error: {exc}".replace("\n", " "), file=sys.stderr)
+        return 2
+    except MemoryError as exc:  # a grid or a file too large for this machine: one line, not numpy's traceback
+        if debug:
+            raise
+        print(f"neqdiag: error: out of memory ({exc or 'an allocation failed'}); use fewer cells or smaller "
+              "inputs", file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # Ctrl-C: no traceback; an analysis has kept its complete frames
         if debug:

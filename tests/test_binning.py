@@ -181,3 +181,16 @@ def test_mass_weighting_without_masses_says_it_weights_by_volume():
                                                    masses=rng.uniform(1, 2, 50), box=((0, 1),) * 3), g,
                                        weighting="mass")
     assert with_masses.attrs["weighting"] == "mass"
+
+
+def test_a_kernel_whose_shares_cannot_fit_in_memory_is_refused():
+    """Each particle is shared among prod(floor(6 w / h) + 1) cells, held at once: 16 bytes each. A width
+    below the grid's extent but many cells wide is refused before anything is allocated."""
+    from neqdiag.errors import NeqdiagError
+    from neqdiag.synthetic import Uniform
+
+    sc = Uniform((20, 20, 20), 15)
+    s = sc.sample(seed=0)
+    extent = sc.grid.bounds[0][1] - sc.grid.bounds[0][0]
+    with pytest.raises(NeqdiagError, match=rf"shares each of the {s.n_particles} particles among 1295029 cells \(\d+\.\d GiB"):
+        nd.bin_particles(s, sc.grid, method="gaussian", width=0.9 * extent)

@@ -339,3 +339,56 @@ def test_output_into_a_closed_pipe_stops_quietly():
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 141
     assert "Traceback" not in err and "BrokenPipe" not in err, err
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--bootstrap", "-5"], "--bootstrap must be 0 (no intervals) or a number of replicates, got -5"),
+    (["--cap", "0"], "--threshold and --cap must satisfy 0 < threshold < cap < inf"),
+    (["--cap", "0.01"], "--threshold and --cap must satisfy 0 < threshold < cap < inf"),
+    (["--threshold", "-1"], "--threshold and --cap must satisfy 0 < threshold < cap < inf"),
+    (["--dt", "-1e-5"], "--dt must be a time step > 0 [s], got -1e-05"),  # '-1e-5': a number, not an option
+    (["--dt", "0"], "--dt must be a time step > 0 [s], got 0"),
+    (["--diameter", "-1e-3"], "--diameter must be > 0 (in the input's length unit), got -0.001"),
+    (["--method", "gaussian", "--width", "1"], "the Gaussian kernel width 1 m exceeds the grid ("),
+])
+def test_options_that_cannot_mean_anything_are_refused(tmp_path, capsys, extra, message):
+    """They were tracebacks (--bootstrap -5), null PDF edges and numpy warnings with exit 0 (--cap 0),
+    negative or zero times (--dt), argparse's 'expected one argument' for '-1e-3', or a kernel wider than
+    the box that ran for minutes and grew past 7 GB; nothing is written."""
+    out = tmp_path / "o.nc"
+    rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "-o", str(out),
+               "--summary", str(tmp_path / "o.json"), "-q", *extra])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.startswith("neqdiag: error: ") and message in err, err
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_grid_beyond_any_memory_is_refused(tmp_path, capsys):
+    rc = main(["analyze", BED, "--cells", "100000", "100000", "100000", "--restitution", "0.9", "-o",
+               str(tmp_path / "o.nc"), "--summary", str(tmp_path / "o.json"), "-q"])
+    assert rc == 2 and "more than 1e+09 cells" in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
+
+
+def test_resume_without_a_part_file_does_not_replace_a_finished_run(tmp_path, capsys):
+    """--resume with no OUT.nc.part starts afresh: it replaced a finished OUT.nc (and its JSON), made with
+    other options, without --overwrite."""
+    args = ["analyze", BED, "--frames", "0:2", "--restitution", "0.9", "-o", str(tmp_path / "o.nc"),
+            "--summary", str(tmp_path / "o.json"), "-q"]
+    assert main([*args, "--cells", *CELLS]) == 0
+    before = (tmp_path / "o.nc").read_bytes()
+    capsys.readouterr()
+    assert main([*args, "--cells", "8", "1", "9", "--resume"]) == 2
+    assert "o.nc: exists; pass --overwrite to replace it" in capsys.readouterr().err
+    assert (tmp_path / "o.nc").read_bytes() == before
+
+
+@pytest.mark.parametrize("figures", ["o.nc", "o.json"])
+def test_figures_on_an_output_name_are_refused_before_anything_is_written(tmp_path, capsys, figures):
+    """--figures o.json made a folder o.json, finished o.nc, then failed on the summary (exit 2, o.nc left);
+    --figures o.nc made the folder first and then refused the run with a confusing 'exists'."""
+    rc = main(["analyze", BED, "--frames", "0:1", "--cells", *CELLS, "--restitution", "0.9", "-o",
+               str(tmp_path / "o.nc"), "--summary", str(tmp_path / "o.json"), "--figures",
+               str(tmp_path / figures), "-q"])
+    assert rc == 2 and "--figures names the output" in capsys.readouterr().err
+    assert os.listdir(tmp_path) == []
