@@ -544,6 +544,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     acc = _Accumulator(wanted, threshold, cap)
     per_class = _structure_stats(structures, wanted, threshold, cap, bubble_threshold, height_axis)
     skip = 0
+    untimed = 0  # frames whose input gives no time (NaN in the output), those read back included
     if writer is not None:
         options = _run_options(dict(
             cells=cells, bounds=bounds, restitution=restitution, criteria=wanted, threshold=threshold, cap=cap,
@@ -559,6 +560,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
                                f"--bootstrap {stored}, or start again without --resume")
         _check_resumed_options(writer, options)
         for frame in writer.iter_completed():  # one frame at a time: memory stays flat
+            untimed += "time" in frame.variables and bool(np.isnan(frame.variables["time"].values))
             acc.add(frame)
             if bootstrap:
                 rep = writer.stored_replicates(frame, wanted)
@@ -574,7 +576,6 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
                 floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
     stream = (results(opts, skip) if results is not None
               else _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=read_ahead))
-    untimed = 0  # frames whose input gives no time (NaN in the output): said once at the end
     try:
         for grid, ds, time, timestep in stream:
             if ds is None:  # nothing left to analyse (a resumed run): the stream gives the grid only
@@ -645,7 +646,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         "g0_closure": closure or "gidaspow_1994",
         "criteria": {c: acc.stats[c].summary() for c in wanted},
         "flags": acc.flags,
-        "frames_without_time": untimed,  # of those analysed here: NaN 'time' (analyze_files says so)
+        "frames_without_time": untimed,  # NaN 'time' in the output (analyze() says so)
         "neqdiag_version": __version__,
     }
     if acc.units:  # the frames analysed here (not those a resumed run read back) were in these styles

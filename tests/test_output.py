@@ -213,3 +213,21 @@ def test_resume_with_other_options_is_refused(tmp_path, killed_run, change, name
     _, summary = analyze_frames(_frames(6), writer=w, **KW)
     w.close(success=True)
     assert summary["frames"] == 6
+
+
+def test_a_resumed_run_counts_the_untimed_frames_it_read_back(tmp_path, killed_run):
+    """frames_without_time counted only the frames analysed after the resume (2 of 5 here): the summary of a
+    resumed run must be that of an uninterrupted one."""
+    def untimed(n, crash_after=None):
+        for s in _frames(n, crash_after):
+            s.time = float("nan")  # as a LAMMPS dump without ITEM: TIME gives
+            yield s
+
+    out = tmp_path / "t.nc"
+    killed_run(out, lambda w_: analyze_frames(untimed(5, crash_after=3), writer=w_, **KW))
+    w2 = NetCDFFrameWriter(out, resume=True)
+    _, resumed = analyze_frames(untimed(5), writer=w2, **KW)
+    w2.close(success=True)
+    _, whole = analyze_frames(untimed(5), **KW)
+    assert resumed["frames_without_time"] == whole["frames_without_time"] == 5
+    assert resumed == whole

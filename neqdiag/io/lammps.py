@@ -91,6 +91,8 @@ class LammpsDumpReader:
         self.type_diameter = type_diameter
         self.type_density = type_density
         self.columns = columns or {}
+        if dt is not None and not (dt > 0 and np.isfinite(dt)):
+            raise NeqdiagError(f"dt must be a time step > 0 [s], got {dt}")
         self.dt = dt
         self.need_velocity = need_velocity
         get_units(units, lj_scales=lj_scales)  # refuse a bad style before reading
