@@ -500,7 +500,7 @@ def find_pieces(readers, steps):
     """Sets of readers that are pieces of one dump: lists of positions in ``readers``, in name order.
 
     ``steps``: each reader's first timestep. Candidates begin at the same
-    (known) timestep; among them, those whose first frames have the same box
+    (known) timestep, in one format; among them, those whose first frames have the same box
     and no particle id in common are pieces (greedily, in name order, so that
     two replicate runs each written per rank give two sets). Files without ids
     are pieces where their particles lie in separate slabs of the box (MPI
@@ -510,7 +510,8 @@ def find_pieces(readers, steps):
     by_step = {}
     for k, (r, s) in enumerate(zip(readers, steps)):
         if s is not None and s >= 0 and hasattr(r, "index") and hasattr(r, "read"):
-            by_step.setdefault(int(s), []).append(k)
+            # pieces of one dump share its format: a text dump and its binary twin are two inputs
+            by_step.setdefault((int(s), getattr(r, "format", None)), []).append(k)
     prober = _Prober()
     found, unknown = [], []
     for members in by_step.values():

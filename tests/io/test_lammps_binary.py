@@ -374,3 +374,13 @@ def _one(frame):
     buf = _io.BytesIO()
     _write_to(buf, [frame])
     return buf.getvalue()
+
+
+def test_info_on_a_text_dump_and_its_binary_twin_describes_both(capsys):
+    """Both begin at the same step in the same box, so they were taken for per-rank pieces of one dump, and
+    the probe of the binary one (no column names) failed the whole command; pieces share one format."""
+    from neqdiag.cli import main
+
+    assert main(["info", LIGGGHTS_TXT, LIGGGHTS_BIN]) == 0
+    out = capsys.readouterr().out
+    assert f"{LIGGGHTS_TXT}: lammps," in out and f"{LIGGGHTS_BIN}: lammps-binary," in out
