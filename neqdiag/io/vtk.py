@@ -27,14 +27,16 @@ import re
 import warnings
 import xml.etree.ElementTree as ET
 import zlib
+from xml.parsers import expat
 
 import numpy as np
 
 from ..errors import InputError, NeqdiagError
 from ..snapshot import Snapshot
 from ..units import get_units
-from . import register
+from . import check_regular_file, register
 from ._base import IndexedReader
+from .checks import first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
 from .lammps_block import _NONZERO
@@ -64,8 +66,12 @@ class _VtkFile:
 
     def __init__(self, path):
         self.path = path
-        with open(path, "rb") as fh:
-            data = fh.read()
+        check_regular_file(path, "a VTK XML file")
+        try:
+            with open(path, "rb") as fh:
+                data = fh.read()
+        except OSError as exc:
+            raise InputError(f"cannot be read ({exc.strerror or exc})", path=path) from None
         if not data.strip():
             raise InputError("empty file: no VTK data", path=path)
         if data.startswith(b"# vtk DataFile Version"):
@@ -115,20 +121,24 @@ class _VtkFile:
         if t not in _TYPES:
             raise InputError(f"DataArray {name!r}: unsupported type {t!r}", path=self.path)
         dtype = np.dtype(self.order + _TYPES[t])
+        nc = _int_attribute(el, "NumberOfComponents", 1, self.path, least=1, most=_MAX_COMPONENTS)
         fmt = el.get("format", "ascii")
         if fmt == "ascii":
-            arr = np.array((el.text or "").split(), dtype=dtype.newbyteorder("="))
+            arr = _ascii_values(el.text or "", dtype.newbyteorder("="), name, t, self.path)
         elif fmt == "binary":
             arr = np.frombuffer(self._whole_items(self._inline(el.text or "", name), dtype, name), dtype=dtype)
         elif fmt == "appended":
             if self.appended is None:
                 raise InputError(f"DataArray {name!r} is appended but the file has no AppendedData", path=self.path)
-            off = int(el.get("offset", 0))
+            off = _int_attribute(el, "offset", 0, self.path)
+            if off > len(self.appended):  # (an offset past 64 bits would overflow numpy's)
+                unit = "characters" if self.encoded else "bytes"
+                raise InputError(f"DataArray {name!r}: data block at offset {off} is truncated or corrupt (the "
+                                 f"AppendedData holds {len(self.appended)} {unit})", path=self.path)
             block = self._encoded(off, name) if self.encoded else self._block(self.appended, off, name)
             arr = np.frombuffer(self._whole_items(block, dtype, name), dtype=dtype)
         else:
             raise InputError(f"DataArray {name!r}: unknown format {fmt!r}", path=self.path)
-        nc = int(el.get("NumberOfComponents", 1))
         if arr.size % nc:
             raise InputError(f"DataArray {name!r}: {arr.size} values are not a multiple of {nc} components",
                              path=self.path)
@@ -200,6 +210,78 @@ class _VtkFile:
             raise InputError(f"DataArray {name!r}: bad base64 data", path=self.path) from None
 
 
+# VTK keeps NumberOfComponents in an int
+_MAX_COMPONENTS = 2**31 - 1
+_DIGITS = re.compile(r"\+?[0-9]+")
+
+
+def _int_attribute(el, attr, default, path, *, least=0, most=None):
+    """The integer attribute ``attr`` of ``el`` (a count or an offset), ``default`` where absent; anything but
+    an integer in [least, most] is refused with one line naming the element and the attribute."""
+    raw = el.get(attr)
+    if raw is None:
+        return default
+    if _DIGITS.fullmatch(raw.strip()):
+        v = int(raw)
+        if v >= least and (most is None or v <= most):
+            return v
+    what = el.tag + (f" {el.get('Name')!r}" if el.get("Name") is not None else "")
+    want = f"an integer >= {least}" if most is None else f"an integer from {least} to {most}"
+    shown = ascii(raw if len(raw) <= 40 else raw[:40] + "...")
+    raise InputError(f"{what}: {attr}={shown}, expected {want}", path=path)
+
+
+def _first_failing(n, converts):
+    """Index of the first of ``n`` values that does not convert, where ``converts(lo, hi)`` says whether values
+    ``lo`` to ``hi - 1`` do and not all ``n`` do: bisection, a few vectorised conversions (only on an error)."""
+    lo, hi = 0, n  # values before lo convert; one in lo..hi-1 does not
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if converts(lo, mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def _converts(tokens, dtype):
+    try:
+        np.array(tokens, dtype=dtype)
+        return True
+    except (ValueError, OverflowError):
+        return False
+
+
+_BASE64 = re.compile(r"[A-Za-z0-9+/]{8,}={0,2}")
+
+
+def _ascii_values(text, dtype, name, type_name, path):
+    """The values of an ASCII DataArray; a token that is not one of ``type_name`` (a number for a float type,
+    an integer in the type's range for an integer type) is refused with one line naming it."""
+    tokens = text.split()
+    try:
+        return np.array(tokens, dtype=dtype)
+    except (ValueError, OverflowError):
+        pass
+    k = _first_failing(len(tokens), lambda lo, hi: _converts(tokens[lo:hi], dtype))
+    tok = tokens[k]
+    shown = ascii(tok if len(tok) <= 40 else tok[:40] + "...")
+    if dtype.kind == "f":
+        want = "a number"
+    else:
+        try:
+            int(tok)
+            info = np.iinfo(dtype)
+            want = f"an integer from {info.min} to {info.max} (the range of {type_name})"
+        except ValueError:
+            want = "an integer"
+    hint = ""
+    if _BASE64.fullmatch(tok) and not tok.isdigit():
+        hint = ' (base64 data? the DataArray says format="ascii")'
+    raise InputError(f"DataArray {name!r} ({type_name}, format=\"ascii\"): value {k + 1} of {len(tokens)} is "
+                     f"{shown}, expected {want}{hint}", path=path)
+
+
 def _printed_formats(raw, ncomp):
     """The printed format of each component (:func:`detect_digits`, from its first 100 nonzero values)."""
     cols = raw.reshape(-1, ncomp)
@@ -252,22 +334,28 @@ def read_vtp(path, tokens=None):
                          path=path)
     points, data, dtypes = [], {}, {}
     for piece in grid.findall("Piece"):
-        n = int(piece.get("NumberOfPoints", 0))
-        if n == 0:
-            continue
+        n = _int_attribute(piece, "NumberOfPoints", 0, path)
         pts = piece.find("Points/DataArray")
-        if pts is None:
+        if pts is None and n:
             raise InputError("Piece has no Points", path=path)
-        p = f.array(pts)
-        if p.shape != (n, 3):
-            raise InputError(f"Points have shape {p.shape}, expected ({n}, 3)", path=path)
-        points.append(p)
+        # a piece without points (NumberOfPoints="0", before the first insertion) is checked too: arrays
+        # that hold values there are a damaged count, not an empty frame
+        p = None if pts is None else f.array(pts)
+        if p is not None and p.shape != (n, 3) and (n or p.size):
+            raise InputError(f"Points have shape {p.shape}, expected ({n}, 3) (NumberOfPoints=\"{n}\")", path=path)
+        arrays = []
         for el in piece.findall("PointData/DataArray"):
             arr = f.array(el)
+            if len(arr) != n:
+                raise InputError(f"point data {el.get('Name')!r} has {len(arr)} values for {n} points "
+                                 f"(NumberOfPoints=\"{n}\")", path=path)
+            arrays.append((el, arr))
+        if n == 0:
+            continue
+        points.append(p)
+        for el, arr in arrays:
             if tokens is not None and el.get("format", "ascii") == "ascii" and el.get("Name") not in tokens:
                 tokens[el.get("Name")] = _token_sample(el.text or "", arr)
-            if len(arr) != n:
-                raise InputError(f"point data {el.get('Name')!r} has {len(arr)} values for {n} points", path=path)
             data.setdefault(el.get("Name"), []).append(arr)
             dtypes[el.get("Name")] = arr.dtype
     if not points:  # a snapshot before the first insertion
@@ -379,6 +467,7 @@ class VtpReader(IndexedReader):
         self.columns = dict(columns or {})
         self.time = time
         self.need_velocity = need_velocity
+        self._where = self.path  # what messages about the frame's particles name
         self._raw = {}  # printed tokens of ASCII point data, by name (filled by _load)
 
     @staticmethod
@@ -503,7 +592,7 @@ class VtpReader(IndexedReader):
         if "type" in col:
             attrs["types"] = col["type"].astype(np.int64)
         time = self.time if self.time is not None else t_comment * u.time
-        ids = col["id"].astype(np.int64) if "id" in col else None
+        ids = None if names["id"] is None else self._ids(pdata[names["id"]], names["id"])
         try:
             return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
                             time=time, timestep=self._step(), masses=None if m is None else m * u.mass,
@@ -512,6 +601,34 @@ class VtpReader(IndexedReader):
             raise InputError(str(exc).replace(f" in {self.path}, frame {frame}", ""), path=self.path,
                              frame=frame) from None
 
+
+    def _ids(self, raw, name):
+        """The particle ids (int64) of the point data ``name``: integers (an integer array read as is, not
+        through float64, which rounds those above 2**53), each once (as in the other readers)."""
+        if raw.dtype.kind in "iu":
+            if raw.dtype == np.uint64 and raw.size and raw.max() > np.iinfo(np.int64).max:
+                j = int(np.argmax(raw > np.iinfo(np.int64).max))
+                raise InputError(f"particle id {int(raw[j])} ({self._point(j)} of point data {name!r}) does not fit "
+                                 "a 64-bit signed integer", path=self._where)
+            ids = raw.astype(np.int64)
+        else:  # ids stored as floats (some writers store every array so)
+            v = raw.astype(np.float64)
+            ok = np.isfinite(v) & (np.abs(v) < 2.0**63)
+            ok[ok] = v[ok] == np.round(v[ok])
+            if not ok.all():
+                j = int(np.argmax(~ok))
+                raise InputError(f"particle id {float(v[j])!r} ({self._point(j)} of point data {name!r}) is not an "
+                                 "integer", path=self._where)
+            ids = v.astype(np.int64)
+        if len(ids) > 1 and (dup := first_duplicate(ids)) is not None:
+            j, first = dup
+            raise InputError(f"duplicated particle id {int(ids[j])} ({self._point(first)} and {self._point(j)} of "
+                             f"point data {name!r})", path=self._where)
+        return ids
+
+    def _point(self, j):
+        """Where point ``j`` of the frame is, for a message."""
+        return f"point {j}"
 
     def _empty(self, t_comment, frame):
         """A frame without particles: fine with a known box (insertion not started yet)."""
@@ -554,9 +671,107 @@ def _drifted_in(pos, box, periodic, d, path):
     return out
 
 
+def _pvd_elements(path):
+    """(tag, attributes, line, enclosing tags) of each element of a ``.pvd`` file, in order."""
+    parser = expat.ParserCreate()
+    found, stack = [], []
+
+    def start(tag, attrs):
+        found.append((tag, attrs, parser.CurrentLineNumber, tuple(stack)))
+        stack.append(tag)
+
+    parser.StartElementHandler = start
+    parser.EndElementHandler = lambda tag: stack.pop()
+    try:
+        with open(path, "rb") as fh:
+            parser.ParseFile(fh)
+    except expat.ExpatError as exc:  # the message ElementTree gives ('mismatched tag: line 5, column 2')
+        raise InputError(f"not a .pvd collection ({exc})", path=path) from None
+    except OSError as exc:
+        raise InputError(f"cannot be read ({exc.strerror or exc})", path=path) from None
+    return found
+
+
+class _Entry:
+    """One DataSet entry of a .pvd: its file (as written, and joined to the collection's folder), time [s],
+    part (the ``group`` and ``part`` attributes) and line."""
+
+    def __init__(self, k, file, full, time, part, line):
+        self.k, self.file, self.full, self.time, self.part, self.line = k, file, full, time, part, line
+        self.real = os.path.normpath(os.path.abspath(full))  # one file however written ('./a.vtp')
+
+    def part_name(self):
+        group, part = self.part
+        return " ".join(x for x in (f"group {group!r}" if group else "", f"part {part}" if part else "") if x) \
+            or "no part attribute"
+
+
+class _Parts(VtpReader):
+    """The parts of one time step of a ``.pvd`` (DataSet entries with one ``timestep`` and different ``part``
+    attributes) read as one frame: their particles together, as ParaView shows them (a block each)."""
+
+    def __init__(self, paths, where, **options):
+        super().__init__(paths[0], **options)
+        self.paths = [str(p) for p in paths]
+        self._where = where  # the collection, its frame and the entries
+        self._sizes = []
+
+    def _step(self):
+        steps = {_step_or_unknown(p) for p in self.paths}
+        return steps.pop() if len(steps) == 1 else -1
+
+    def _file_box(self):
+        boxes = [b for b in (liggghts_box(p) for p in self.paths) if b is not None]
+        if not boxes:
+            return None
+        b = np.array(boxes)
+        return np.column_stack([b[:, :, 0].min(axis=0), b[:, :, 1].max(axis=0)])
+
+    def _file_time(self):
+        return _VtkFile(self.paths[0]).time
+
+    def _load(self):
+        self._raw, parts = {}, []
+        for p in self.paths:
+            tokens = {}
+            parts.append((p, read_vtp(p, tokens), tokens))
+        self._sizes = [(p, len(r[0])) for p, r, _ in parts]
+        time = parts[0][1][2]
+        full = [(p, r, tok) for p, r, tok in parts if len(r[0])]
+        if not full:
+            return np.empty((0, 3)), {}, time, {}
+        p0, (_, d0, _, _), _ = full[0]
+        for p, (_, d, _, _), _ in full[1:]:
+            if set(d) != set(d0):
+                raise InputError(f"the parts of one timestep hold different point data: {p0} has {' '.join(d0)}, "
+                                 f"{p} has {' '.join(d) or 'none'}", path=self._where)
+            for k in d0:
+                if d[k].shape[1:] != d0[k].shape[1:]:
+                    raise InputError(f"the parts of one timestep hold point data {k!r} of different shapes: "
+                                     f"{d0[k].shape} in {p0}, {d[k].shape} in {p}", path=self._where)
+        pts = np.concatenate([r[0] for _, r, _ in full])
+        pdata = {k: np.concatenate([r[1][k] for _, r, _ in full]) for k in d0}
+        for _, _, tok in full:
+            for k, v in tok.items():
+                self._raw[k] = v if k not in self._raw else np.concatenate([self._raw[k], v])
+        return pts, pdata, time, {k: v.dtype for k, v in pdata.items()}
+
+    def _point(self, j):
+        for p, n in self._sizes:
+            if j < n:
+                return f"point {j} of {os.path.basename(p)}"
+            j -= n
+        return f"point {j}"
+
+
 @register
 class PvdReader(IndexedReader):
-    """A ``.pvd`` collection: its DataSet entries give the ``.vtp`` files and their times."""
+    """A ``.pvd`` collection: its DataSet entries give the ``.vtp`` files and their times.
+
+    Entries with one ``timestep`` and different ``part`` (or ``group``) attributes are the parts of one
+    time step, as ParaView reads them: one frame, their particles together. An entry that repeats an
+    earlier one (the same file, or the same timestep and part) is a frame of its own, with a warning.
+    """
 
     format = "pvd"
     extensions = (".pvd",)
@@ -565,24 +780,37 @@ class PvdReader(IndexedReader):
     def __init__(self, path, **options):
         self.path = str(path)
         self.options = options
-        try:
-            root = ET.parse(self.path).getroot()
-        except ET.ParseError as exc:
-            raise InputError(f"not a .pvd collection ({exc})", path=self.path) from None
-        sets = root.findall("Collection/DataSet")
-        if not sets:
-            raise InputError("no DataSet entries in the Collection", path=self.path)
+        entries = self._entries(get_units(options.get("units", "si"), lj_scales=options.get("lj_scales")))
+        self.frames = self._grouped(entries)
+        self._warn_repeats(entries)
+
+    def _entries(self, u):
         base = os.path.dirname(self.path)
-        u = get_units(options.get("units", "si"), lj_scales=options.get("lj_scales"))
-        self.entries = []
-        for k, ds in enumerate(sets):
-            f = ds.get("file")
+        entries = []
+        for tag, attrs, line, parents in _pvd_elements(self.path):
+            if not parents or (tag == "Collection" and len(parents) == 1):
+                continue  # the root (VTKFile), the Collection
+            if tag != "DataSet" or len(parents) != 2 or parents[1] != "Collection":
+                f = attrs.get("file")
+                if tag == "DataSet":
+                    raise InputError(f"a DataSet{'' if f is None else f' (file {f!r})'} outside the <Collection> "
+                                     f"(in <{'><'.join(parents)}>): ParaView reads only the Collection's DataSet "
+                                     "entries; move it into the Collection", path=self.path, line=line)
+                if f is not None:
+                    raise InputError(f"element <{tag}> (file {f!r}) is not a DataSet entry (expected <DataSet "
+                                     "timestep=... file=...> in the <Collection>): a misspelled <DataSet>? Its file "
+                                     "would be left out", path=self.path, line=line)
+                warnings.warn(f"{self.path}, line {line}: element <{tag}> is not part of a .pvd collection "
+                              "(VTKFile, Collection, DataSet): skipped", stacklevel=4)
+                continue
+            k = len(entries)
+            f = attrs.get("file")
             if not f:
                 raise InputError(f"DataSet {k} has no file attribute", path=self.path)
             try:
-                t = float(ds.get("timestep", "nan")) * u.time
+                t = float(attrs.get("timestep", "nan")) * u.time
             except ValueError:
-                raise InputError(f"DataSet {k}: timestep {ds.get('timestep')!r} is not a number",
+                raise InputError(f"DataSet {k}: timestep {attrs.get('timestep')!r} is not a number",
                                  path=self.path) from None
             full = os.path.join(base, f)
             if not os.path.exists(full):
@@ -590,7 +818,71 @@ class PvdReader(IndexedReader):
             if f.lower().endswith(".vtk"):  # ParaView's .pvd reader, too, opens only the XML formats
                 raise InputError(f"DataSet {k}: file {f} is legacy VTK, which a .pvd collection does not index "
                                  "(expected .vtp or .vtu files): give the .vtk files themselves", path=self.path)
-            self.entries.append((full, t))
+            try:
+                check_regular_file(full, "a .vtp or .vtu file")
+            except NeqdiagError as exc:
+                raise InputError(f"DataSet {k} (line {line}): file {exc}", path=self.path) from None
+            entries.append(_Entry(k, f, full, t, (attrs.get("group", ""), attrs.get("part", "")), line))
+        if not entries:
+            raise InputError("no DataSet entries in the Collection", path=self.path)
+        return entries
+
+    def _grouped(self, entries):
+        """The frames: lists of entries, the parts of one time step together (a repeated part starts a frame
+        of its own); in the order of their first entries."""
+        frames, latest = [], {}
+        for e in entries:
+            group = latest.get(e.time) if e.time == e.time else None  # no timestep: a frame of its own
+            if group is not None and all(o.part != e.part for o in group):
+                same = next((o for o in group if o.real == e.real), None)
+                if same is not None:
+                    raise InputError(f"file {e.file} is listed twice for timestep {e.time:g} (DataSet lines "
+                                     f"{same.line} and {e.line}, {same.part_name()} and {e.part_name()}): as parts "
+                                     "of one time step its particles would count twice", path=self.path)
+                group.append(e)
+                continue
+            frames.append([e])
+            if e.time == e.time:
+                latest[e.time] = frames[-1]
+        return frames
+
+    def _warn_repeats(self, entries):
+        """One warning for the entries that repeat an earlier one (the same file, or the same timestep and
+        part): each is analysed as a frame of its own. Not where both frames have one LIGGGHTS step: the
+        repeated timestep is told for the whole input then (:class:`~neqdiag.io.series.Repeats`)."""
+        frame_of, steps = None, {}
+        by_file, by_key, said = {}, {}, []
+        for e in entries:
+            first = by_file.get(e.real)
+            if first is None and e.time == e.time:
+                first = by_key.get((e.time, e.part))
+            by_file.setdefault(e.real, e)
+            if e.time == e.time:
+                by_key.setdefault((e.time, e.part), e)
+            if first is None:
+                continue
+            if frame_of is None:
+                frame_of = {id(o): k for k, parts in enumerate(self.frames) for o in parts}
+            for o in (first, e):
+                k = frame_of[id(o)]
+                if k not in steps:
+                    steps[k] = self._frame_step(self.frames[k])
+            a, b = steps[frame_of[id(first)]], steps[frame_of[id(e)]]
+            if a == b >= 0:
+                continue
+            what = f"file {e.file}" if first.real == e.real else f"timestep {e.time:g} s, {e.part_name()}"
+            said.append(f"line {e.line} repeats line {first.line} ({what})")
+        if said:
+            more = f"; and {len(said) - 3} more" if len(said) > 3 else ""
+            warnings.warn(f"{self.path}: DataSet entries repeat earlier ones ({'; '.join(said[:3])}{more}): each "
+                          "copy is analysed as a frame of its own; leave the copies out of the collection if they "
+                          "should not count twice (entries of one timestep with different 'part' attributes are "
+                          "read as the parts of one frame, as ParaView reads them)", stacklevel=3)
+
+    @staticmethod
+    def _frame_step(parts):
+        steps = {_step_or_unknown(e.full) for e in parts}
+        return steps.pop() if len(steps) == 1 else -1
 
     @staticmethod
     def guess_can_open(path):
@@ -600,14 +892,22 @@ class PvdReader(IndexedReader):
             return b"Collection" in fh.read(2048)
 
     def index(self):
-        return [FrameInfo(f, k, 0, 1, _step_or_unknown(f), -1, t) for k, (f, t) in enumerate(self.entries)]
+        return [FrameInfo(parts[0].full, k, 0, 1, self._frame_step(parts), -1, parts[0].time)
+                for k, parts in enumerate(self.frames)]
 
     def first_timestep(self):
-        return liggghts_step(self.entries[0][0])
+        step = self._frame_step(self.frames[0])
+        return None if step < 0 else step
 
     def read(self, frames=None):
         for info in self.index() if frames is None else frames:
-            yield VtpReader(info.path, time=info.time, **self.options).snapshot(info.index)
+            parts = self.frames[info.index]
+            if len(parts) == 1:
+                yield VtpReader(info.path, time=info.time, **self.options).snapshot(info.index)
+            else:
+                where = (f"{self.path}, frame {info.index} (the parts of timestep {parts[0].time:g} s, DataSet lines "
+                         f"{', '.join(str(e.line) for e in parts)})")
+                yield _Parts([e.full for e in parts], where, time=info.time, **self.options).snapshot(info.index)
 
 
 from . import vtk_legacy  # noqa: E402,F401  (registers the legacy .vtk reader, which builds on VtpReader)

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import InputError
 from . import register
-from .vtk import VtpReader
+from .vtk import VtpReader, _first_failing
 
 __all__ = ["read_legacy_vtk", "LegacyVtkReader"]
 
@@ -203,11 +203,17 @@ class _LegacyFile:
         if t == "bit":
             return None, None
         floating = _TYPES[t][0] == "f"
+        target = np.float64 if floating else np.uint64 if _TYPES[t] == "u8" else np.int64
         raw = np.array(tokens, dtype=bytes) if count else np.zeros(0, dtype="S1")
         try:
-            values = raw.astype(np.float64 if floating else np.int64)
+            values = raw.astype(target)
         except (ValueError, OverflowError):
-            k = next(k for k, tok in enumerate(tokens) if not _parses(tok, floating))
+            k = _first_failing(count, lambda lo, hi: _converts(raw[lo:hi], target))
+            if not floating and _parses(tokens[k], False):  # an integer, beyond 64 bits
+                info = np.iinfo(target)
+                kind = t if np.dtype(_TYPES[t]).itemsize == 8 else "a 64-bit integer"
+                raise self.err(f"{what}: {_show(tokens[k])} (value {k + 1} of {count}) is out of the range of "
+                               f"{kind} ({info.min} to {info.max})", int(starts[k])) from None
             raise self.err(f"{what}: expected {count} {'numbers' if floating else 'integers'}, found "
                            f"{_show(tokens[k])} after {k} of them", int(starts[k])) from None
         if _TYPES[t] == "f4":
@@ -401,6 +407,14 @@ class _LegacyFile:
             else:
                 raise self.err(f"expected a keyword ({_KEYWORDS}, ...) after {self.last}, found {_show(text)}", at)
         return points, point_data, raw_tokens, coords
+
+
+def _converts(raw, target):
+    try:
+        raw.astype(target)
+        return True
+    except (ValueError, OverflowError):
+        return False
 
 
 def _parses(token, floating):
