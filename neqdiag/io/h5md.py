@@ -29,6 +29,7 @@ a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
 import itertools
 import math
 import os
+import re
 import warnings
 import weakref
 
@@ -337,18 +338,27 @@ def _element(group, name, with_time=False, names=None):
     Its ``time`` dataset is opened only ``with_time``: the frame times are the position's.
     ``names``: the names in ``group``, listed once (a lookup per name costs as much as a listing).
     """
+    import h5py
+
     if name not in (group if names is None else names):
         return None
     obj = group[name]
-    if hasattr(obj, "shape"):  # a plain dataset: time-independent
+    if isinstance(obj, h5py.Dataset):  # a plain dataset: time-independent
         return _Element(obj, None, None)
+    if not isinstance(obj, h5py.Group):
+        raise InputError(f"{obj.name} is an HDF5 {type(obj).__name__}; expected an H5MD element (a group with "
+                         "value, step and time, or a dataset)", path=obj.file.filename)
     members = set(obj)
     if "value" not in members:
         return None
-    value = obj["value"]
-    step = _steps(obj["step"], value) if "step" in members else None
-    time = obj["time"] if with_time and "time" in members else None
-    return _Element(value, step, time)
+    parts = {n: obj[n] for n in ("value", "step", "time") if n in members and (n != "time" or with_time)}
+    for n, ds in parts.items():
+        if not isinstance(ds, h5py.Dataset):
+            raise InputError(f"{obj.name}/{n} is {'a group' if isinstance(ds, h5py.Group) else 'no dataset'}; "
+                             f"expected a dataset (an H5MD element's {n})", path=obj.file.filename)
+    value = parts["value"]
+    step = _steps(parts["step"], value) if "step" in parts else None
+    return _Element(value, step, parts.get("time"))
 
 
 def _steps(dataset, value):
@@ -437,18 +447,32 @@ class H5mdReader(IndexedReader):
         self.need_velocity = need_velocity
         try:
             self._f = h5py.File(self.path, "r")
-        except OSError as exc:
-            raise InputError(f"not an HDF5 file ({exc})", path=self.path) from None
+        except Exception as exc:  # OSError; others from a damaged superblock
+            if not _from_hdf5(exc):
+                raise
+            raise InputError(f"not an HDF5 file ({_one_line(exc)})", path=self.path) from None
+        try:
+            self._open(group)
+        except BaseException as exc:
+            said = None  # named while the file is open
+            if isinstance(exc, Exception) and not isinstance(exc, NeqdiagError) and _from_hdf5(exc):
+                said = self._damaged(exc)
+            try:
+                self._f.close()
+            except Exception:  # a damaged file may fail to close as well: the first error is the one to say
+                pass
+            if said is not None:
+                raise said from None
+            raise
+
+    def _open(self, group):
+        """Find the particle group and check the position element (from ``__init__``; HDF5 errors there
+        are said by it)."""
         if "h5md" not in self._f or "particles" not in self._f:
             missing = [repr(n) for n in ("h5md", "particles") if n not in self._f]
-            self._f.close()
             raise InputError(f"not an H5MD file: no {' and '.join(missing)} group{'s' * (len(missing) > 1)}",
                              path=self.path)
-        try:
-            self._g, self.group = self._particle_group(group)
-        except (InputError, KeyError, OSError):
-            self._f.close()
-            raise
+        self._g, self.group = self._particle_group(group)
         self._elements, self._scales, self._units_of, self._units_text = {}, {}, {}, None
         self._names = {}  # names in the particle group (True) and in the box group (False), listed once
         self._box_g = self._boundary = None
@@ -457,12 +481,8 @@ class H5mdReader(IndexedReader):
         self._id_fill = False  # not looked up yet (see _absent_id)
         self._box_has = {}
         self._regions = self._spare = None
-        self._prec = self._g.attrs.get("neqdiag_printed_precision")
-        try:
-            self._pos = self._check_position()
-        except InputError:
-            self._f.close()
-            raise
+        self._prec = False  # neqdiag_printed_precision not read yet (see _printed_precision)
+        self._pos = self._check_position()
         # HDF5's own descriptor of the file, for reading uncompressed frames with pread: with the
         # plain POSIX driver and no user block, HDF5's addresses are offsets in that file
         self._raw = None
@@ -595,7 +615,23 @@ class H5mdReader(IndexedReader):
             self._units_of[id(dataset)] = dataset, dataset.attrs.get("unit")
         return self._units_of[id(dataset)][1]
 
+    def _damaged(self, exc, frame=None):
+        """The one-line InputError for an error HDF5 (h5py) raised while reading: a damaged file."""
+        what = _hdf5_object(exc)
+        return InputError(f"HDF5 error reading {what or 'the file'}: {_one_line(exc)} ({type(exc).__name__}: a "
+                          "damaged file, or one not completely written)", path=self.path, frame=frame)
+
     def index(self):
+        try:
+            return self._index()
+        except NeqdiagError:
+            raise
+        except Exception as exc:
+            if not _from_hdf5(exc):
+                raise
+            raise self._damaged(exc) from None
+
+    def _index(self):
         step, time = self._pos.steps, self._pos.time
         back = np.flatnonzero(np.diff(np.asarray(step)) < 0) if len(step) > 1 else ()
         if len(back):  # H5MD requires increasing steps: a file written out of order, or appended to
@@ -674,20 +710,30 @@ class H5mdReader(IndexedReader):
             return v.take(present, axis=0)  # the same values as a boolean mask gives, faster
         return v[present]
 
-    def _present(self, ids):
-        """The slots holding a particle: id >= 0 and not the id dataset's own fill value (H5MD: "when the
-        identifier of a particle is equal to this user-defined value, the particle is considered
-        non-existing"; neqdiag writes -1, other writers any number).
+    def _present(self, ids, k=None):
+        """The slots holding a particle: those whose id is neither -1 (neqdiag's and the usual marker of
+        an empty slot) nor the id dataset's own fill value (H5MD: "when the identifier of a particle is
+        equal to this user-defined value, the particle is considered non-existing"; other writers any
+        number). Any other id must be a non-negative integer: another negative one, NaN or 2.5 is
+        refused, naming the slot (it emptied the slot without a word).
 
         A slice where they lead (H5MD pads a frame at the end), else their indices; the
         boolean mask itself where ``fast`` is off.
         """
         fill = self._absent_id()
-        if ids is None or (self.fast and ids.size and ids.min() >= 0 and (fill is None or not np.any(ids == fill))):
-            return slice(None)  # one pass (or two), no mask (NaN fails)
-        present = ids >= 0
-        if fill is not None:
-            present &= ids != fill
+        if ids is None:
+            return slice(None)
+        if ids.dtype.kind == "f":
+            present = self._present_float(ids, fill, k)
+        else:
+            lo = ids.min() if ids.size else 0
+            if self.fast and lo >= 0 and (fill is None or not np.any(ids == fill)):
+                return slice(None)  # one pass (or two), no mask
+            if lo < -1 and np.any(bad := (ids < -1) & (ids != fill if fill is not None else True)):
+                raise self._bad_id_error(ids, int(np.argmax(bad)), fill, k)
+            present = ids >= 0  # -1 and the fill value are the only negative ids left
+            if fill is not None:
+                present &= ids != fill
         if present.all():
             return slice(None)  # every slot filled: views, not copies
         if self.fast and present.ndim == 1:
@@ -695,14 +741,45 @@ class H5mdReader(IndexedReader):
             return slice(0, n) if present[:n].all() else np.flatnonzero(present)
         return present
 
+    def _present_float(self, ids, fill, k):
+        """The mask of the slots of float ids that hold a particle; any id but -1 and the fill value must be
+        an integer >= 0 (NaN is not, unless the fill value is NaN)."""
+        absent = ids == -1
+        if fill is not None:
+            absent |= np.isnan(ids) if fill != fill else ids == fill  # a NaN fill: NaN ids are empty slots
+        present = ~absent
+        with np.errstate(invalid="ignore"):
+            bad = present & ~((ids >= 0) & (ids < 2.0**63) & (ids == np.floor(ids)))
+        if bad.any():
+            raise self._bad_id_error(ids, int(np.argmax(bad)), fill, k)
+        return present
+
     def _absent_id(self):
-        """The id that marks an empty slot beside negative ones: the fill value the writer gave the id
-        dataset, if it is not negative (None otherwise; looked up once per file)."""
+        """The id that marks an empty slot beside -1: the fill value the writer gave the id dataset
+        (None where it gave none, or -1; looked up once per file)."""
         if self._id_fill is False:
             el = self._open_element("id")
-            fill = None if el is None else _user_fill(el.value)
-            self._id_fill = fill if fill is not None and fill >= 0 else None
+            fill = None if el is None or el.dtype.kind not in "biuf" else _user_fill(el.value)
+            self._id_fill = None if fill is None or fill == -1 else fill
         return self._id_fill
+
+    def _id_where(self):
+        el = self._open_element("id")
+        return f"particles/{self.group}/id" + ("/value" if el is not None and el.steps is not None else "")
+
+    def _bad_id_error(self, ids, i, fill, k):
+        marks = "-1" + (f" or the dataset's fill value {np.asarray(fill).item()!r}" if fill is not None else "")
+        return InputError(f"{self._id_where()}: slot {i} holds id {ids[i].item()!r}; expected a particle id (an "
+                          f"integer >= 0), or {marks} for an empty slot", path=self.path, frame=k)
+
+    def _id_shape_error(self, el, n_slots, k):
+        if el.steps is None:
+            return InputError(f"particles/{self.group}/id has shape {el.shape}; expected ({n_slots},), one id per "
+                              "particle slot", path=self.path, frame=k)
+        return InputError(f"particles/{self.group}/id/value has shape {el.shape}: one value per sample, not one "
+                          f"per particle; expected (samples, {n_slots}) (ids that never change may be a plain "
+                          f"dataset particles/{self.group}/id of shape ({n_slots},), time-independent)",
+                          path=self.path, frame=k)
 
     def _arena(self):
         """A fresh :class:`_Arena` for one frame (its regions laid out once per file), or None."""
@@ -742,7 +819,7 @@ class H5mdReader(IndexedReader):
         if self._box_g is None:
             self._box_g = self._g.get("box", False)
         if self._box_g is not False and self._boundary is None:
-            self._boundary = [b.decode() if isinstance(b, bytes) else str(b)
+            self._boundary = [b.decode(errors="replace") if isinstance(b, bytes) else str(b)
                               for b in self._box_g.attrs.get("boundary", [])]
         return self._boundary
 
@@ -802,7 +879,8 @@ class H5mdReader(IndexedReader):
         lower = None
         if self._in_box("neqdiag_lower"):
             lower, ds_l = self._at_group(box_g, "neqdiag_lower", step, k)
-            lower = np.asarray(lower, float) * self._scale(ds_l, "length")
+            lower = np.asarray(_box_vector(lower, f"particles/{self.group}/box/neqdiag_lower", "the lower corner",
+                                           self.path, k), float) * self._scale(ds_l, "length")
         return edges, tilt, lower, tuple(b == "periodic" for b in boundary)
 
     def _at_group(self, parent, name, step, k):
@@ -828,13 +906,25 @@ class H5mdReader(IndexedReader):
         return el.sample(j), value
 
     def _frame(self, info):
+        try:
+            return self._read_frame(info)
+        except NeqdiagError:
+            raise
+        except Exception as exc:  # costs nothing where nothing is raised
+            if not _from_hdf5(exc):
+                raise
+            raise self._damaged(exc, info.index) from None
+
+    def _read_frame(self, info):
         k, step = info.index, info.timestep
         value = self._pos.value
         n_slots = self._n_slots()
         arena = self._arena() if self.fast else None
         at = self._at("id", step, k)
         ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True, arena=arena)
-        present = self._present(ids)
+        if ids is not None and ids.ndim != 1:  # one id for all slots: no H5MD layout
+            raise self._id_shape_error(at[0], n_slots, k)
+        present = self._present(ids, k)
         pos = _si(self._slots("position", (self._pos, None if self._pos.static else k), n_slots, k, present, (3,),
                               arena=arena),
                   self._scale(value, "length"))
@@ -880,7 +970,7 @@ class H5mdReader(IndexedReader):
         edges, fixed = self._non_periodic(edges, tilt, periodic, pos, d, k)
         lower = self._lower(pos, edges, lower, periodic, k, d, fixed)
         box = np.column_stack([lower, lower + edges])
-        attrs = {"file_units": self._file_units()}
+        attrs, bad_q = {"file_units": self._file_units()}, False
         if np.any(tilt):
             pos, vel_si, _ = orthogonal_cell(pos, vel_si, box, tilt, periodic)
             attrs["tilt"] = tilt
@@ -888,13 +978,17 @@ class H5mdReader(IndexedReader):
             attrs["velocity_quantum"] = quantum
         at = self._at("neqdiag_velocity_quantum", step, k)
         if at is not None:
-            attrs["velocity_quantum"] = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,),
-                                                    arena=arena)
-            prec = self._prec
+            q = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,), arena=arena)
+            # said once the snapshot has checked the particles (NaN positions say more of a frame than its quanta)
+            bad_q = not _quanta_ok(q)
+            attrs["velocity_quantum"] = q
+            prec = self._printed_precision()
             if prec is not None:
-                attrs["printed_precision"] = dict(p.split("=", 1) for p in str(prec).split())
+                attrs["printed_precision"] = dict(prec)
         if self._in_box("neqdiag_tilt"):
-            attrs["tilt"] = np.asarray(self._at_group(self._box_g, "neqdiag_tilt", step, k)[0], float)
+            attrs["tilt"] = np.asarray(_box_vector(self._at_group(self._box_g, "neqdiag_tilt", step, k)[0],
+                                                   f"particles/{self.group}/box/neqdiag_tilt", "the tilt xy xz yz",
+                                                   self.path, k), float)
         if species is not None:
             attrs["types"] = _types(species, arena)
         at = self._at("neqdiag_angular_velocity", step, k)
@@ -906,12 +1000,44 @@ class H5mdReader(IndexedReader):
                 raise InputError(f"particles/{self.group}/id: particle id {int(ids[dup[0]])} twice (entries "
                                  f"{dup[1]} and {dup[0]})", path=self.path, frame=k)
         try:
-            return Snapshot(positions=pos, velocities=vel_si, diameters=d, box=box, periodic=periodic,
+            snap = Snapshot(positions=pos, velocities=vel_si, diameters=d, box=box, periodic=periodic,
                             time=info.time, timestep=step, masses=m,
                             ids=ids,
                             omegas=omegas, units=self.units.name, source=f"{self.path}, frame {k}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path, frame=k) from None
+        if bad_q:  # a NaN there gave theta_floor NaN in its cell
+            raise self._bad_quantum_error(attrs["velocity_quantum"], present, k)
+        return snap
+
+    def _bad_quantum_error(self, q, present, k):
+        with np.errstate(invalid="ignore"):
+            row, col = np.argwhere(~((q >= 0) & (q < np.inf)))[0]  # NaN fails
+        slot = int(np.arange(self._n_slots())[present][row])
+        return InputError(f"particles/{self.group}/neqdiag_velocity_quantum: slot {slot} holds "
+                          f"{q[row, col].item()!r} for v{'xyz'[col]}; expected the velocity's resolution, a finite "
+                          "number >= 0 (it sets theta_floor)", path=self.path, frame=k)
+
+    def _printed_precision(self):
+        """The particle group's ``neqdiag_printed_precision`` as {column: format}, or None (read once per file).
+
+        Only a label (``neqdiag info``, formats kept by ``convert``): one that is not text of the form
+        ``vx=%.6g vy=%.6g vz=%.6g`` is left out with a warning.
+        """
+        if self._prec is False:
+            prec = self._g.attrs.get("neqdiag_printed_precision")
+            if isinstance(prec, bytes):
+                prec = prec.decode(errors="replace")
+            elif isinstance(prec, np.generic):  # said as 3, not np.int64(3)
+                prec = prec.item()
+            parts = prec.split() if isinstance(prec, str) else None
+            if prec is not None and (not parts or not all(re.fullmatch(r"[^=]+=[^=]+", p) for p in parts)):
+                warnings.warn(f"{self.path}: particles/{self.group} attribute neqdiag_printed_precision is "
+                              f"{prec!r}; expected text such as 'vx=%.6g vy=%.6g vz=%.6g': not used",
+                              stacklevel=5)
+                parts = None
+            self._prec = dict(p.split("=", 1) for p in parts) if parts else None
+        return self._prec
 
     def _file_units(self):
         """The unit attributes found, e.g. 'position nm, velocity nm ps-1, time ps' (once per file)."""
@@ -921,6 +1047,7 @@ class H5mdReader(IndexedReader):
                 el = self._open_element(name)
                 if el is not None:
                     unit = self._unit(el.value)
+                    unit = unit.decode(errors="replace") if isinstance(unit, bytes) else unit
                     out.append(f"{name} {unit if unit is not None else '(none: --units ' + self.units.name + ')'}")
             t = self._pos.time
             if t is not None and self._unit(t) is not None:
@@ -1010,6 +1137,83 @@ class H5mdReader(IndexedReader):
             warnings.warn(f"{self.path}, frame {k}: the file gives no box origin and the particles do not "
                           f"fit [0, L] along {axis}; taking the box from their minimum", stacklevel=4)
         return lo
+
+
+def _quanta_ok(q):
+    """Whether every velocity quantum is a finite number >= 0 (NaN, inf or a negative one are not).
+
+    Float64 values in one pass over their bits: as unsigned integers the non-negative finite
+    doubles are exactly those below the bits of +inf (a sign bit makes them larger, and NaN's
+    exponent too); only -0.0, which is fine, fails that and is looked at again.
+    """
+    if not q.size:
+        return True
+    if q.dtype == np.float64 and q.flags.c_contiguous and q.view(np.uint64).max() < _INF_BITS:
+        return True
+    with np.errstate(invalid="ignore"):
+        return bool(q.min() >= 0 and q.max() < np.inf)  # NaN fails both
+
+
+_INF_BITS = np.uint64(0x7FF0000000000000)
+
+
+def _box_vector(v, where, what, path, k):
+    """A box sample that must be 3 numbers (lower corner, tilt), checked."""
+    v = np.asarray(v)
+    if v.dtype.kind not in "biuf" or v.shape != (3,):
+        raise InputError(f"{where} is {v.dtype} of shape {v.shape} in this frame; expected 3 numbers ({what})",
+                         path=path, frame=k)
+    return v
+
+
+_PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _from_hdf5(exc):
+    """Whether ``exc`` comes from reading the file: an OSError, or an error h5py (HDF5) raised below
+    this package's code (its first frame after the package's last one is h5py's)."""
+    if isinstance(exc, OSError):
+        return True
+    files, tb = [], exc.__traceback__
+    while tb is not None:
+        files.append(tb.tb_frame.f_code.co_filename)
+        tb = tb.tb_next
+    ours = [i for i, f in enumerate(files) if f.startswith(_PACKAGE + os.sep)]
+    below = files[ours[-1] + 1:] if ours else files
+    return bool(below) and "h5py" in below[0].replace("\\", "/").split("/")
+
+
+def _hdf5_object(exc):
+    """What h5py was reading when it raised ``exc`` ('/particles/all', "attribute 'unit' of ..."), or None."""
+    import h5py
+
+    frames, tb = [], exc.__traceback__
+    while tb is not None:
+        frames.append(tb.tb_frame)
+        tb = tb.tb_next
+    for fr in reversed(frames):  # the innermost object first
+        obj, name = fr.f_locals.get("self"), fr.f_locals.get("name")
+        name = name.decode(errors="replace") if isinstance(name, bytes) else name
+        try:
+            if isinstance(obj, h5py.AttributeManager):
+                owner = h5py.h5i.get_name(obj._id)
+                owner = owner.decode(errors="replace") if owner else "an object"
+                return f"attribute {name!r} of {owner}" if isinstance(name, str) else f"the attributes of {owner}"
+            if isinstance(obj, h5py.Group) and isinstance(name, str):
+                return name if name.startswith("/") else f"{obj.name.rstrip('/')}/{name}"
+            if isinstance(obj, h5py.HLObject):
+                return obj.name
+            if isinstance(obj, _Element):
+                return obj.value.name
+        except Exception:  # the damaged file cannot even name it: look further out
+            continue
+    return None
+
+
+def _one_line(exc):
+    """An exception's message on one line (a KeyError's without its quotes)."""
+    msg = exc.args[0] if len(exc.args) == 1 and isinstance(exc.args[0], str) else str(exc)
+    return " ".join(msg.split())
 
 
 def _dims_text(dims):

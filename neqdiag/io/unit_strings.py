@@ -86,7 +86,13 @@ def unit_of(unit):
     >>> unit_of("10+3 m"), unit_of("m s**-1")
     ((1000.0, (1, 0, 0)), (1.0, (1, 0, -1)))
     """
-    text = unit.decode() if isinstance(unit, bytes) else str(unit)
+    if isinstance(unit, bytes):
+        try:
+            text = unit.decode()
+        except UnicodeDecodeError:  # a damaged or mis-encoded attribute: no unit can be read from it
+            raise NeqdiagError(f"cannot read the unit {bytes(unit)!r}: its bytes are not UTF-8 text") from None
+    else:
+        text = str(unit)
     num, slash, den = text.partition("/")
     if "/" in den:
         raise NeqdiagError(f"cannot read the unit {text!r} (more than one '/')")
