@@ -262,7 +262,7 @@ def test_sizes_given_twice_or_over_a_size_column_are_said(tmp_path, capsys):
     assert rc == 2 and "give --diameter (one size for every particle) or --type-diameter" in capsys.readouterr().err
     rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "--diameter", "1e-3", *out])
     err = capsys.readouterr().err
-    assert rc == 0 and "the input's radius column gives the particle sizes: --diameter is not used" in err
+    assert rc == 0 and "an input's radius column gives its particle sizes: --diameter is not used for it" in err
 
 
 def test_ctrl_c_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):

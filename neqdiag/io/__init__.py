@@ -252,6 +252,25 @@ def _warn_repeats(flat, chosen):
     for r, info in chosen:
         repeats.add(r.path, info.index, info.timestep, first[id(r)])
     repeats.warn(stacklevel=4)
+    _warn_backwards(flat)
+
+
+def _warn_backwards(flat):
+    """Warn once where a file's timestep goes down from one frame to the next (two runs appended, a
+    restart from an earlier step): its frames are analysed in file order, not in time. H5MD says so itself."""
+    for r, infos in grouped(flat):
+        if getattr(r, "format", None) == "h5md":
+            continue
+        steps = [i.timestep for i in infos]
+        k = next((k for k in range(1, len(steps)) if 0 <= steps[k] < steps[k - 1]), None)
+        if k is not None:
+            _tell_backwards(r.path, steps[k - 1], infos[k].index, steps[k])
+            return
+
+
+def _tell_backwards(path, before, k, step):
+    warnings.warn(f"{path}: the timestep goes down from {before} (frame {k - 1}) to {step} (frame {k}): frames "
+                  "are analysed in file order, not in time order", stacklevel=5)
 
 
 def _slice_text(s):
@@ -291,15 +310,21 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
     readers = [open_dump(os.fspath(p), format=format, **options) for p in paths]
     readers, firsts = _arranged(readers)
     if frames is None and time_range is None:  # streamed: the repeated timesteps are told at the end
-        repeats = Repeats()
+        repeats, back = Repeats(), None
         for r, first in zip(readers, firsts):
             with r:
-                k = -1
+                k, prev = -1, -1
                 for held in _handed(r):
                     k += 1
-                    repeats.add(r.path, k, held[0].timestep, first)
+                    step = held[0].timestep
+                    repeats.add(r.path, k, step, first)
+                    if back is None and 0 <= step < prev and getattr(r, "format", None) != "h5md":
+                        back = (r.path, prev, k, step)
+                    prev = step
                     yield held.pop()
         repeats.warn(stacklevel=3)
+        if back is not None:
+            _tell_backwards(*back)
         return
     for r, infos in select(readers, frames, time_range):
         with r:

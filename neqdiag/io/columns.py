@@ -102,6 +102,16 @@ def diameters_and_masses(col, n, *, diameter=None, type_diameter=None, type_dens
         return _diameters_and_masses(col, n, diameter, type_diameter, type_density)
 
 
+def _agree(radius, diameter):
+    """Warn where a radius and a diameter column both given disagree (the radius is used)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = 2.0 * np.asarray(radius, float) / np.asarray(diameter, float)
+    if ratio.size and not np.all(np.abs(ratio - 1.0) <= 1e-6):  # printed digits agree far better
+        lo, hi = np.nanmin(ratio), np.nanmax(ratio)
+        warnings.warn(f"the radius and diameter columns disagree (2 radius / diameter from {lo:.4g} to {hi:.4g}): "
+                      "the radius is used (map another with --columns radius=...)", stacklevel=5)
+
+
 def _volume(d):
     """pi d^3 / 6 (only where a density needs it: the cube is the costly part of this module)."""
     return np.pi * d**3 / 6.0
@@ -110,8 +120,10 @@ def _volume(d):
 def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
     if ("radius" in col or "diameter" in col) and (diameter is not None or type_diameter):
         given = "--diameter" if diameter is not None else "--type-diameter"
-        warnings.warn(f"the input's {'radius' if 'radius' in col else 'diameter'} column gives the particle "
-                      f"sizes: {given} is not used", stacklevel=4)
+        warnings.warn(f"an input's {'radius' if 'radius' in col else 'diameter'} column gives its particle sizes: "
+                      f"{given} is not used for it (only for inputs without sizes)", stacklevel=4)
+    if "radius" in col and "diameter" in col:
+        _agree(col["radius"], col["diameter"])
     if "radius" in col:
         d = 2.0 * col["radius"]
     elif "diameter" in col:

@@ -266,3 +266,25 @@ def test_an_infinite_time_is_refused_naming_its_line(tmp_path):
     with pytest.raises(NeqdiagError, match=r"time -inf s in here is not a finite number"):
         Snapshot(positions=np.zeros((1, 3)), velocities=np.zeros((1, 3)), diameters=1e-3,
                  box=[[-1, 1]] * 3, time=-np.inf, source="here")
+
+
+def test_a_timestep_that_goes_down_is_said(tmp_path):
+    """Two runs appended to one file, or a restart from an earlier step: analysed in file order, silently."""
+    path = tmp_path / "back.dump"
+    path.write_text(_frame(step=200) + _frame(step=300, seed=1) + _frame(step=100, seed=2))
+    with pytest.warns(UserWarning, match=r"back.dump: the timestep goes down from 300 \(frame 1\) to 100 "
+                                         r"\(frame 2\): frames are analysed in file order"):
+        assert len(list(iter_frames(str(path)))) == 3
+
+
+def test_radius_and_diameter_columns_that_disagree_are_said(tmp_path):
+    text = _frame().replace("vz radius\n", "vz radius diameter\n")
+    lines = text.splitlines()
+    for k in range(9, len(lines)):
+        lines[k] += " 0.025"  # a diameter 50x twice the radius (2.5e-4 m)
+    path = tmp_path / "rd.dump"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.warns(UserWarning, match=r"the radius and diameter columns disagree \(2 radius / diameter from "
+                                         r"0.02 to 0.02\): the radius is used"):
+        (s,) = list(iter_frames(str(path)))
+    np.testing.assert_allclose(s.diameters, 5e-4)
