@@ -5,6 +5,8 @@ optional ``ax``, labels axes from ``long_name`` and ``units``, and returns
 the axes.
 """
 
+import textwrap
+
 import numpy as np
 
 __all__ = ["plot_map", "plot_pdfs", "plot_criterion_vs_eps", "entropy_shares", "plot_share_maps",
@@ -63,7 +65,7 @@ def plot_map(ds, name, *, frame=-1, ax=None, log=None, cap=10.0):
     dims = da.dims
     xs, ys = ds[dims[0]].values, ds[dims[1]].values
     m = ax.pcolormesh(xs, ys, da.values.T, norm=norm, shading="nearest", cmap="viridis")
-    cb = ax.figure.colorbar(m, ax=ax)
+    cb = ax.figure.colorbar(m, ax=ax, shrink=0.8)
     cb.set_label(f"{name} [{ds[name].attrs.get('units', '1')}]")
     ax.set_xlabel(f"{dims[0]} [m]")
     ax.set_ylabel(f"{dims[1]} [m]")
@@ -72,7 +74,7 @@ def plot_map(ds, name, *, frame=-1, ax=None, log=None, cap=10.0):
     if "frame" in ds[name].dims:  # which one is shown (the last, by default)
         n = ds.sizes["frame"]
         title += f" (frame {range(n)[frame]} of 0-{n - 1})"
-    ax.set_title(title, fontsize=8)
+    ax.set_title(textwrap.fill(title, 40), fontsize=8)  # wrapped: a long name ran into the next panel's bar
     return ax
 
 
