@@ -20,7 +20,7 @@ def describe(path, *, format=None, **options):
     Needs neither velocities nor diameters: a file without them is described, and says so.
     """
     options.setdefault("need_velocity", False)
-    sizes = "in the file"
+    sizes, used = "in the file", options
     try:
         first, r, infos = _first(path, format, options)
     except _NoFrame as none:
@@ -30,7 +30,8 @@ def describe(path, *, format=None, **options):
             return _unnamed(path, format, options)
         if "no 'radius' or 'diameter'" not in str(exc):
             raise
-        first, r, infos = _first(path, format, {**options, "diameter": 1.0})
+        used = {**options, "diameter": 1.0}
+        first, r, infos = _first(path, format, used)
         sizes = "not in the file (give --diameter or --type-diameter)"
     counts = np.array([i.natoms for i in infos])
     steps = [i.timestep for i in infos]
@@ -43,6 +44,10 @@ def describe(path, *, format=None, **options):
         "times_s": (times[0], times[-1]) if times and np.isfinite(times[0]) else None,
         "particles": (int(counts.min()), int(counts.max())) if counts.size and counts.min() >= 0
         else (first.n_particles, first.n_particles),
+        # H5MD's index counts slots (a frame's empty ones hold id -1 or the fill value): the first and last
+        # frames' particles say whether the count changes
+        "first_last_particles": (first.n_particles, _last_count(path, format, used, infos)
+                                 if r.format == "h5md" and len(infos) > 1 else first.n_particles),
         "columns": first.attrs.get("columns") or first.attrs.get("point_data"),
         "box_m": first.box.tolist(),
         "periodic": first.periodic,
@@ -57,6 +62,12 @@ def describe(path, *, format=None, **options):
     if q is not None and out["precision"] is None:
         out["precision"] = "float32 (stored)"
     return out
+
+
+def _last_count(path, format, options, infos):
+    """Particles in the last frame of an H5MD file (its index counts slots, not particles)."""
+    with open_dump(path, format=format, **options) as r:
+        return next(iter(r.read(infos[-1:]))).n_particles
 
 
 def _first(path, format, options):
@@ -98,8 +109,11 @@ def format_info(d):
         why = " (a LIGGGHTS bounding-box file: the box of its particle file)" if d["format"] == "vtk" else ""
         return f"{d['path']}: {d['format']}, no frame of particles{why}"
     lo, hi = d["particles"]
-    lines = [f"{d['path']}: {d['format']}, {d['frames']} frame(s), "
-             f"{lo if lo == hi else f'{lo} to {hi}'} particles"]
+    count = f"{lo if lo == hi else f'{lo} to {hi}'} particles"
+    a, b = d.get("first_last_particles", (hi, hi))
+    if d["format"] == "h5md" and (a, b) != (hi, hi):
+        count = f"{hi} particle slots per frame ({a} particles in the first frame, {b} in the last)"
+    lines = [f"{d['path']}: {d['format']}, {d['frames']} frame(s), {count}"]
     if d["timesteps"] and d["timesteps"][0] >= 0:
         lines.append(f"  timesteps {d['timesteps'][0]} to {d['timesteps'][1]}")
     if d["times_s"]:

@@ -127,3 +127,23 @@ def test_info_merges_per_rank_pieces_and_names_bounding_box_files(capsys):
     assert f"{os.path.join(post, 'insert_4000.vtk')}: vtk, 1 frame(s), 60 particles" in out
     assert (f"{os.path.join(post, 'insert_boundingBox_4000.vtk')}: vtk, no frame of particles (a LIGGGHTS "
             "bounding-box file: the box of its particle file)") in out
+
+
+def test_info_on_h5md_of_a_changing_count_says_slots_not_particles(tmp_path, capsys):
+    """H5MD's index counts slots (empty ones hold id -1): a hopper converted from 2500 down to 525 particles
+    was described as '2500 particles'."""
+    from neqdiag.io.h5md import write_h5md
+    from neqdiag.snapshot import Snapshot
+
+    rng = np.random.default_rng(0)
+
+    def snap(n, step):
+        return Snapshot(positions=rng.uniform(0, 0.01, (n, 3)), velocities=rng.normal(0, 0.1, (n, 3)),
+                        diameters=1e-3, box=[[0, 0.01]] * 3, ids=np.arange(1, n + 1), timestep=step)
+
+    path = tmp_path / "h.h5"
+    write_h5md(path, [snap(10, 0), snap(8, 100), snap(6, 200)])
+    assert [s.n_particles for s in iter_frames(str(path))] == [10, 8, 6]  # the premise: slots padded
+    assert main(["info", str(path)]) == 0
+    assert "3 frame(s), 10 particle slots per frame (10 particles in the first frame, 6 in the last)" in \
+        capsys.readouterr().out
