@@ -86,9 +86,10 @@ def get_reader(path, format=None):
         except OSError as exc:  # EIO of /proc files, a file gone or unreadable since the check
             raise NeqdiagError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     name = _strip_compression(path)
-    for cls in READERS.values():
-        if any(name.endswith(ext) for ext in cls.extensions):
-            return cls
+    # the longest extension that matches: '.pvtp' before '.vtp'
+    matches = [(len(ext), cls) for cls in READERS.values() for ext in cls.extensions if name.endswith(ext)]
+    if matches:
+        return max(matches, key=lambda m: m[0])[1]
     if os.path.getsize(path) == 0:
         raise NeqdiagError(f"{path}: empty file: no frame found")
     raise NeqdiagError(

@@ -366,10 +366,11 @@ def read_vtp(path, tokens=None):
 def _liggghts_vtr(path):
     """(the ``<name>_boundingBox_<step>.vtr`` LIGGGHTS writes beside ``<name>_<step>.vtp``, step), or None
     when there is no such file."""
-    m = re.match(r"^(.*)_(\d+)\.vtp$", os.path.basename(path))
+    m = re.match(r"^(.*)_(\d+)\.(p?)vt[pu]$", os.path.basename(path))
     if m is None:
         return None
-    vtr = os.path.join(os.path.dirname(path), f"{m.group(1)}_boundingBox_{m.group(2)}.vtr")
+    # a parallel file (.pvtp, .pvtu: LIGGGHTS on several ranks) has its box in a .pvtr
+    vtr = os.path.join(os.path.dirname(path), f"{m.group(1)}_boundingBox_{m.group(2)}.{m.group(3)}vtr")
     return (vtr, int(m.group(2))) if os.path.exists(vtr) else None
 
 
@@ -472,7 +473,8 @@ class VtpReader(IndexedReader):
 
     @staticmethod
     def guess_can_open(path):
-        if not str(path).lower().endswith((".vtp", ".vtu")):
+        name = str(path).lower()
+        if not name.endswith((".vtp", ".vtu")) or name.endswith((".pvtp", ".pvtu")):
             return False
         with open(path, "rb") as fh:
             return b"<VTKFile" in fh.read(1024)
@@ -762,6 +764,72 @@ class _Parts(VtpReader):
                 return f"point {j} of {os.path.basename(p)}"
             j -= n
         return f"point {j}"
+
+
+@register
+class PvtpReader(_Parts):
+    """A parallel VTK XML file (``.pvtp``, ``.pvtu``): the pieces it lists, one per MPI rank, as one frame.
+
+    LIGGGHTS's ``dump custom/vtk`` to a ``*.pvtp`` name on several ranks writes one (with the pieces
+    ``<name>_<step>_<rank>.vtp`` of the ranks that hold particles and the box in
+    ``<name>_boundingBox_<step>.pvtr``), as does ParaView's parallel writer; a frame without particles
+    lists no piece.
+    """
+
+    format = "pvtp"
+    extensions = (".pvtp", ".pvtu")
+    options = VtpReader.options
+
+    def __init__(self, path, **options):
+        VtpReader.__init__(self, path, **options)
+        self.paths = _parallel_pieces(self.path)
+        self._sizes = []
+
+    @staticmethod
+    def guess_can_open(path):
+        if not str(path).lower().endswith((".pvtp", ".pvtu")):
+            return False
+        with open(path, "rb") as fh:
+            head = fh.read(1024)
+        return b"PPolyData" in head or b"PUnstructuredGrid" in head
+
+    def _step(self):
+        return _step_or_unknown(self.path)
+
+    def _file_box(self):
+        return liggghts_box(self.path)
+
+    def _file_time(self):
+        return _VtkFile(self.path).time if not self.paths else _VtkFile(self.paths[0]).time
+
+    def _load(self):
+        if not self.paths:  # no rank held a particle
+            self._raw = {}
+            return np.empty((0, 3)), {}, _VtkFile(self.path).time, {}
+        return super()._load()
+
+
+def _parallel_pieces(path):
+    """The piece files a .pvtp / .pvtu lists (``<Piece Source=...>``, relative to it), checked."""
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise InputError(f"not a parallel VTK XML file ({exc})", path=path) from None
+    kind = root.get("type", "")
+    if root.tag != "VTKFile" or kind not in ("PPolyData", "PUnstructuredGrid"):
+        raise InputError(f"expected a VTKFile of type PPolyData or PUnstructuredGrid, found {root.tag} "
+                         f"type={kind!r}", path=path)
+    pieces = []
+    for k, piece in enumerate(root.iter("Piece")):
+        src = piece.get("Source")
+        if not src:
+            raise InputError(f"Piece {k} has no Source attribute", path=path)
+        full = os.path.join(os.path.dirname(path), src)
+        if not os.path.exists(full):
+            raise InputError(f"Piece {k}: file {src} not found", path=path)
+        check_regular_file(full, "a VTK XML piece")
+        pieces.append(full)
+    return pieces
 
 
 @register

@@ -11,7 +11,7 @@ import pytest
 
 from neqdiag.cli import main
 from neqdiag.errors import NeqdiagError
-from neqdiag.io import iter_frames
+from neqdiag.io import get_reader, iter_frames
 from neqdiag.io.vtk import read_vtp
 from neqdiag.pipeline import analyze
 
@@ -356,3 +356,42 @@ def test_a_time_given_with_an_equals_sign_comes_first():
     m = _TIME_COMMENTS[0].search(head) or _TIME_COMMENTS[1].search(head)
     assert float(m.group(1)) == 0.5
     assert not any(r.search(b"<!-- written by datetime 2024 -->") for r in _TIME_COMMENTS)
+
+
+PVTP = os.path.join(os.path.dirname(__file__), "..", "data", "liggghts", "pvtp")
+
+
+def test_parallel_pvtp_files_of_a_real_two_rank_liggghts_run_read_as_its_text_dump():
+    """LIGGGHTS on two ranks writes post/pvtp_<step>.pvtp listing the pieces of the ranks that hold particles
+    (none at step 0, one, then two) and the box in a .pvtr: each file is one frame of all its pieces, the
+    same particles as the text dump of the same run. Tolerance: the text prints 6 significant digits (half
+    a unit of the 6th: 5e-6 relative), the pieces store Float32 points (6e-8 relative) and Float64 v."""
+    import glob
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the text dump's clipped centres at the walls
+        text = list(iter_frames(os.path.join(PVTP, "dump.pvtp.liggghts")))
+    files = sorted(glob.glob(os.path.join(PVTP, "post", "pvtp_*.pvtp")))
+    assert get_reader(files[0]).format == "pvtp"
+    frames = list(iter_frames(files))  # ordered by the steps in their names
+    assert [s.timestep for s in frames] == [s.timestep for s in text] == [0, 4000, 8000, 12000, 16000, 20000]
+    assert [s.n_particles for s in frames] == [s.n_particles for s in text] == [0, 60, 120, 180, 240, 300]
+    for s, t in zip(frames, text):
+        assert s.box.tolist() == t.box.tolist() == [[0, 0.02], [0, 0.01], [0, 0.04]]  # from the .pvtr
+        if not s.n_particles:
+            continue
+        a, b = np.argsort(s.ids), np.argsort(t.ids)
+        np.testing.assert_array_equal(s.ids[a], t.ids[b])
+        np.testing.assert_allclose(s.positions[a], t.positions[b], rtol=5.1e-6, atol=0)
+        np.testing.assert_allclose(s.velocities[a], t.velocities[b], rtol=5.1e-6, atol=1e-12)
+        np.testing.assert_array_equal(s.diameters[a], t.diameters[b])
+
+
+def test_a_pvtp_piece_missing_is_named(tmp_path):
+    import shutil
+
+    shutil.copytree(os.path.join(PVTP, "post"), tmp_path / "post")
+    os.remove(tmp_path / "post" / "pvtp_12000_1.vtp")
+    with pytest.raises(NeqdiagError, match=r"pvtp_12000.pvtp: Piece 1: file pvtp_12000_1.vtp not found"):
+        list(iter_frames(str(tmp_path / "post" / "pvtp_12000.pvtp")))
