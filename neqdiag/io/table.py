@@ -37,10 +37,16 @@ from .checks import first_duplicate
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps import FrameInfo
 from .precision import detect_digits, printed_quanta
+from .unit_strings import DIMENSIONS, unit_of
 
 __all__ = ["TableReader", "NpzReader"]
 
 _FRAME_KEYS = ("frame", "timestep", "time")
+
+# a unit at the end of a column name, in brackets or parentheses, and the kind of quantity of the columns
+_UNIT_IN_NAME = re.compile(r"[\[(]\s*([^\[\]()]+?)\s*[\])]\s*$")
+_QUANTITY = {**{c: "length" for c in ("x", "y", "z", "xu", "yu", "zu", "radius", "diameter")},
+             **{c: "velocity" for c in ("vx", "vy", "vz")}, "mass": "mass", "time": "time"}
 
 
 def _is_number(token):
@@ -147,7 +153,9 @@ class TableReader(IndexedReader):
         twice = next((c for c in cols if c and cols.count(c) > 1), None)
         if twice is not None:
             raise InputError(f"the header names the column {twice!r} twice", path=self.path, line=line)
+        named = list(cols)
         cols = apply_mapping(cols, self.columns, self.path, None, line)
+        self._scales = self._name_units(named, cols, line)
         try:
             names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
         except ValueError as exc:
@@ -155,8 +163,10 @@ class TableReader(IndexedReader):
                     f"{_numbered_example(unnamed)}" if unnamed else "")
             raise InputError(f"{exc}{hint}", path=self.path, line=line) from None
         # frame / timestep / time in any case ('Time', as exports name it); with a step, the time gives times
-        lower = [c.lower() for c in cols]
+        lower = [_UNIT_IN_NAME.sub("", c).strip().lower() for c in cols]  # 'Time (s)' is a time too
         found = {k: cols[lower.index(k)] for k in _FRAME_KEYS if k in lower}
+        if found.get("time", "time") != "time":
+            self._scales.update(self._name_units([found["time"]], ["time"], line))
         key = next((k for k in _FRAME_KEYS if k in found), None)
         if key is None:
             like = next((c for c in cols if c.lower().startswith(_FRAME_KEYS)), None)
@@ -213,6 +223,33 @@ class TableReader(IndexedReader):
         if getattr(self, "_numbered_names", False):
             self._header += " (as --columns names them: the file holds no names)"
         return self._frames
+
+    def _name_units(self, named, cols, line):
+        """{canonical column: SI value of its unit} where the header name ends in a unit, as exports write
+        them ('Position X (mm)', 'Velocity X [m/s]', 'Diameter (µm)'); those columns are converted by it, the
+        others follow --units. A unit of the wrong kind (a position in 'm/s') is refused; one that does not
+        read ('x (local)') is said and left to --units."""
+        out = {}
+        for name, c in zip(named, cols):
+            kind = _QUANTITY.get(c)
+            m = _UNIT_IN_NAME.search(name) if kind else None
+            if m is None:
+                continue
+            try:
+                factor, dims = unit_of(m.group(1))
+            except NeqdiagError:
+                warnings.warn(f"{self.path}: the unit {m.group(1)!r} in the column name {name!r} is not read: "
+                              f"its values are taken in the --units style ({self.units.name})", stacklevel=5)
+                continue
+            if dims != DIMENSIONS[kind]:
+                raise InputError(f"the column {name!r} is read as {c}, a {kind}, but its name gives the unit "
+                                 f"{m.group(1)!r}, not one of {kind}", path=self.path, line=line)
+            out[c] = factor
+        return out
+
+    def _scale(self, names, base):
+        """The SI value of a unit of each column of ``names``: from its header name, else ``base``."""
+        return np.array([self._scales.get(c, base) for c in names])
 
     def _numbered(self, head, raw, body, line):
         """(header, body, its line, unnamed) where the file has no header line naming its columns.
@@ -416,7 +453,7 @@ class TableReader(IndexedReader):
         for k, (d, kv, ln, _) in enumerate(frames):
             step = int(kv) if self._key in ("frame", "timestep") else -1
             t = float(kv) if self._key == "time" else float(self._times[k]) if self._times is not None else np.nan
-            t *= self.units.time
+            t *= self._scales.get("time", self.units.time)
             out.append(FrameInfo(self.path, k, -1, ln, step, len(d), t))
         return out
 
@@ -429,20 +466,23 @@ class TableReader(IndexedReader):
             d, m = diameters_and_masses(col, n, **self.opts)
         except ValueError as exc:
             raise InputError(str(exc), path=self.path, frame=info.index, line=line - 1) from None
-        pos = np.column_stack([col[c] for c in self._pos_set]) * u.length
+        pos = np.column_stack([col[c] for c in self._pos_set]) * self._scale(self._pos_set, u.length)
+        v_scale = self._scale(VELOCITY, u.velocity)
         vel = (np.column_stack([col[c] for c in VELOCITY]) if all(c in col for c in VELOCITY)
-               else np.zeros((n, 3))) * u.velocity
-        d = d * u.length
+               else np.zeros((n, 3))) * v_scale
+        size = "radius" if "radius" in col else "diameter" if "diameter" in col else None
+        d = d * self._scales.get(size, u.length)
+        if m is not None:
+            m = m * self._scales.get("mass" if "mass" in col else None, u.mass)
         box = self.box if self.box is not None else _bounding_box(self.path, pos, d)
         attrs = {"columns": self._header}
         if len(self._fmts) == 3 and all(self._fmts.values()):
             q, attrs["printed_precision"] = printed_quanta(np.column_stack([col[c] for c in VELOCITY]),
                                                            [self._fmts[c] for c in VELOCITY])
-            attrs["velocity_quantum"] = q * u.velocity
+            attrs["velocity_quantum"] = q * v_scale
         try:
             return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
-                            time=info.time, timestep=info.timestep, masses=None if m is None else m * u.mass,
-                            ids=ids, units=u.name,
+                            time=info.time, timestep=info.timestep, masses=m, ids=ids, units=u.name,
                             source=f"{self.path}, frame {info.index}", attrs=attrs)
         except NeqdiagError as exc:
             raise InputError(str(exc).replace(f" in {self.path}, frame {info.index}", ""), path=self.path,

@@ -8,6 +8,7 @@ import pytest
 
 from neqdiag.errors import NeqdiagError
 from neqdiag.io import iter_frames
+from neqdiag.io.columns import parse_mapping
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 SORTED = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
@@ -235,9 +236,9 @@ def _two_frames_rows(ref):
     ("semicolon", "Time;x;y;z;vx;vy;vz;diameter", ";", ".", b"", None),
     # Excel's "CSV UTF-8": a byte-order mark; units in the names, with a non-ASCII one
     ("utf-8 with BOM, spaced names", "TIME,Position X (m),Position Y (m),Position Z (m),Velocity X (m/s),"
-     "Velocity Y (m/s),Velocity Z (m/s),Diameter (µm)", ",", ".", b"\xef\xbb\xbf",
+     "Velocity Y (m/s),Velocity Z (m/s),Durchmesser µ (m)", ",", ".", b"\xef\xbb\xbf",
      "x=Position X (m),y=Position Y (m),z=Position Z (m),vx=Velocity X (m/s),vy=Velocity Y (m/s),"
-     "vz=Velocity Z (m/s),diameter=Diameter (µm)"),
+     "vz=Velocity Z (m/s),diameter=Durchmesser µ (m)"),
     # ParaView's "Save Data" quotes its names
     ("quoted names", '"time","Points:0","Points:1","Points:2","Velocity:0","Velocity:1","Velocity:2","d"', ",", ".",
      b"", "x=Points:0,y=Points:1,z=Points:2,vx=Velocity:0,vy=Velocity:1,vz=Velocity:2,diameter=d"),
@@ -287,10 +288,36 @@ def test_a_step_and_a_time_column_give_steps_and_times(tmp_path):
 
 def test_a_time_like_column_that_is_not_used_is_said(tmp_path):
     p = tmp_path / "ts.csv"
-    p.write_text("Time (s),x,y,z,vx,vy,vz,diameter\n0.5,0.001,0.002,0.003,0.1,0.2,0.3,0.0005\n")
-    with pytest.warns(UserWarning, match=r"the column 'Time \(s\)' is not used to split the rows into frames \(read "
-                                         r"as one frame\); to split them: --columns time='Time \(s\)'"):
+    p.write_text("Time_s,x,y,z,vx,vy,vz,diameter\n0.5,0.001,0.002,0.003,0.1,0.2,0.3,0.0005\n")
+    with pytest.warns(UserWarning, match=r"the column 'Time_s' is not used to split the rows into frames \(read "
+                                         r"as one frame\); to split them: --columns time='Time_s'"):
         list(iter_frames(str(p), box=BOX))
+
+
+def test_units_in_the_column_names_are_read(tmp_path):
+    """Exports name their units ('Position X (mm)', 'Velocity X [mm/s]', 'Time (ms)'): those columns are
+    converted by them (they were taken in --units, SI: positions 1000x too large, velocities beside them in
+    another unit, silently); 'Time (s)' splits the frames (it was left unused); a unit of the wrong kind is
+    refused. The same numbers written in SI give the same snapshots to 2 ulp (rtol 4.5e-16): 1e3 v rounds
+    once when written, x 1e-3 once more when read, and 1e-3 itself is not exact (1e-17 relative)."""
+    ref = _ref()
+    rows = _two_frames_rows(ref)
+    si = _write_table(tmp_path / "si.csv", "time,x,y,z,vx,vy,vz,diameter", rows)
+    mm = [[1e3 * r[0], *(1e3 * v for v in r[1:])] for r in rows]  # ms, mm, mm/s, mm
+    named = "Time (ms),Position X (mm),Position Y (mm),Position Z (mm),Velocity X [mm/s],Velocity Y [mm/s]," \
+            "Velocity Z [mm/s],Diameter (mm)"
+    path = _write_table(tmp_path / "mm.csv", named, mm)
+    cols = parse_mapping("x=Position X (mm),y=Position Y (mm),z=Position Z (mm),vx=Velocity X [mm/s],"
+                         "vy=Velocity Y [mm/s],vz=Velocity Z [mm/s],diameter=Diameter (mm)")
+    got, want = list(iter_frames(path, box=BOX, columns=cols)), list(iter_frames(si, box=BOX))
+    assert [g.time for g in got] == pytest.approx([w.time for w in want], rel=1e-15) and len(got) == 2
+    for g, w in zip(got, want):
+        for a in ("positions", "velocities", "diameters"):
+            np.testing.assert_allclose(getattr(g, a), getattr(w, a), rtol=4.5e-16, atol=0, err_msg=a)
+    bad = _write_table(tmp_path / "bad.csv", "x (m/s),y,z,vx,vy,vz,diameter", [r[1:] for r in rows[:3]])
+    with pytest.raises(NeqdiagError, match=r"bad.csv, line 1: the column 'x \(m/s\)' is read as x, a length, but "
+                                           r"its name gives the unit 'm/s'"):
+        list(iter_frames(bad, box=BOX, columns={"x": "x (m/s)"}))
 
 
 @pytest.mark.parametrize("top", [
