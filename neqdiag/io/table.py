@@ -177,6 +177,8 @@ class TableReader(IndexedReader):
         times = found.get("time") if key in ("frame", "timestep") else None
         use = [cols.index(c) for c in names] + ([cols.index(found[key])] if key else []) + \
               ([cols.index(times)] if times else [])
+        if b'"' in body:  # every field quoted (csv.QUOTE_ALL, some exporters): the numbers inside
+            body = body.replace(b'"', b"")
         int_at = {j: c for j, c in enumerate(names + ([key] if key else [])) if c in ("id", "frame", "timestep")}
         fast = self._fast_rows(body, sep, len(cols), use, int_at)
         if fast is not None:

@@ -484,3 +484,20 @@ def test_damaged_npz_archives_and_their_content_are_one_line_errors(tmp_path):
     with pytest.raises(NeqdiagError, match=r"dup.npz, frame 0: duplicated particle id 3 \(particles 3 and 19 "):
         list(iter_frames(str(tmp_path / "dup.npz")))
     assert len(next(iter_frames(str(good))).positions) == 20
+
+
+def test_quoted_numbers_read_as_numbers(tmp_path):
+    """csv.writer(quoting=csv.QUOTE_ALL) quotes every field: 'column 1 (x) holds '"0.001"', not a number'."""
+    import csv
+
+    ref = _ref()
+    path = tmp_path / "q.csv"
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh, quoting=csv.QUOTE_ALL)
+        w.writerow(["time", "x", "y", "z", "vx", "vy", "vz", "diameter"])
+        w.writerows([[repr(float(v)) for v in r] for r in _two_frames_rows(ref)])
+    got = list(iter_frames(str(path), box=BOX))
+    assert [g.n_particles for g in got] == [s.n_particles for s in ref]
+    for g, r in zip(got, ref):
+        np.testing.assert_array_equal(g.positions, r.positions)
+        np.testing.assert_array_equal(g.velocities, r.velocities)
