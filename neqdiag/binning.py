@@ -32,6 +32,7 @@ results are bit-identical; without it the numpy path runs.
 """
 
 import math
+import os
 import warnings
 
 import numpy as np
@@ -177,15 +178,21 @@ def _gaussian(snapshot, grid, *, width=None):
                               f"{cutoff:g} w, normalised over the grid per particle"}
 
 
-_KERNEL_BYTES = 2 * 2**30  # the layers of shares one frame may hold (16 bytes per particle and cell reached)
+def _memory_bytes():
+    """This machine's memory [bytes] (8 GiB where the system does not say)."""
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
 
 
 def _check_kernel(w, grid, n):
     """Refuse a kernel wider than the grid, or one whose shares would not fit in memory.
 
     Each particle is shared among prod(floor(6 w / h) + 1) cells (axes of several cells), all held at
-    once: a width of a box length made one 2500-particle frame take 47 s and 1.4 GB, and a run of them
-    grow past 7 GB.
+    once (16 bytes each): a width of a box length made one 2500-particle frame take 47 s and 1.4 GB, and
+    a run of them grow past 7 GB. The bound is half the machine's memory, so the default width (64 cells a
+    particle in 3-D, ~1 kB) bins frames of millions of particles.
     """
     multi = [a for a in range(3) if grid.shape[a] > 1]
     extent = max((grid.bounds[a][1] - grid.bounds[a][0] for a in multi), default=0.0)
@@ -194,11 +201,11 @@ def _check_kernel(w, grid, n):
                            "axis of several cells): every cell would average the whole box; give a --width below "
                            "the structures to resolve (default: half a cell)")
     shared = math.prod(int(np.floor(2 * CUTOFF * w / grid.spacing[a])) + 1 for a in multi)
-    need = 16.0 * shared * n
-    if need > _KERNEL_BYTES:
+    need, have = 16.0 * shared * n, 0.5 * _memory_bytes()
+    if need > have:
         raise NeqdiagError(f"a Gaussian kernel of width {w:g} m shares each of the {n} particles among {shared} "
-                           f"cells ({need / 2**30:.1f} GiB of shares for one frame, above "
-                           f"{_KERNEL_BYTES / 2**30:.0f} GiB): give a smaller --width or fewer cells")
+                           f"cells ({need / 2**30:.1f} GiB of shares for one frame, above half this machine's "
+                           f"memory, {have / 2**30:.1f} GiB): give a smaller --width")
 
 
 def default_width(grid):

@@ -61,6 +61,33 @@ def _is_number(token):
 _BLANKS = {",": bytes.maketrans(b",", b" "), ";": bytes.maketrans(b";,", b" ."), "\t": bytes.maketrans(b"\t", b" ")}
 
 
+def _separators_fit(body, sep, ncols):
+    """Whether every line of ``body`` holds ncols - 1 separators ``sep`` (ncols with one at its end) and no
+    empty field: as blanks for the C parser, an empty field would vanish and a blank in place of a
+    separator would pass, both read with the row's columns shifted, where the line-by-line path refuses
+    them."""
+    if sep + sep in body or body.startswith(sep) or b"\n" + sep in body:
+        return False
+    if b" " not in body and (sep == b"\t" or b"\t" not in body):
+        return True  # no blank to stand for a separator: a lost one joins two numbers, which do not parse
+    a = np.frombuffer(body, np.uint8)
+    ends = np.flatnonzero(a == 10)
+    if not ends.size or ends[-1] != a.size - 1:
+        ends = np.append(ends, a.size)  # an unterminated last line
+    at = np.flatnonzero(a == sep[0])
+    count = np.diff(np.searchsorted(at, ends), prepend=0)
+    if np.all(count == ncols - 1):
+        return True
+    if not np.all((count == ncols - 1) | (count == ncols)):
+        return False
+    # a separator at the end of a line makes no field (spreadsheets write one): lines of ncols end in it
+    # (behind up to 3 blanks or a CR; more: the other path)
+    j = ends[count == ncols] - 1
+    for _ in range(3):
+        j = np.where((j > 0) & np.isin(a[np.maximum(j, 0)], (9, 13, 32)), j - 1, j)
+    return bool(np.all(a[np.maximum(j, 0)] == sep[0]))
+
+
 def _head_lines(body, n):
     """The first ``n`` lines of ``body`` (bytes.split with a maxsplit copies the whole rest as its last item)."""
     out, at = [], 0
@@ -289,9 +316,11 @@ class TableReader(IndexedReader):
         the line-by-line path: comments, blank or empty fields, a value that is not a number, an integer
         column beyond 2^53, any row of another field count (that path says which line and why).
 
-        A million rows read in about a tenth of the time of the other path (np.loadtxt, the ints again).
+        A million rows read in a half to a third of the time of the other path (np.loadtxt, the ints again).
         """
         if not HAVE_FAST_PARSER or not body or b"#" in body:
+            return None
+        if sep is not None and not _separators_fit(body, sep.encode(), ncols):
             return None
         buf = body.translate(_BLANKS[sep]) if sep in _BLANKS else body
         n = buf.count(b"\n") + (not buf.endswith(b"\n"))

@@ -501,3 +501,50 @@ def test_quoted_numbers_read_as_numbers(tmp_path):
     for g, r in zip(got, ref):
         np.testing.assert_array_equal(g.positions, r.positions)
         np.testing.assert_array_equal(g.velocities, r.velocities)
+
+
+_LAYOUTS = {  # name: (text, --columns); each read by the C parser's path and the line-by-line one
+    "comma": ("id,x,y,z,vx,vy,vz,diameter\n1,0.001,0.002,0.003,0.1,-0.2,3e-1,5e-4\n2,0.004,0.005,0.006,1,2,3,5e-4\n", None),
+    "trailing comma, CRLF": ("x,y,z,vx,vy,vz,diameter,\r\n0.001,0.002,0.003,0.1,0.2,0.3,5e-4,\r\n"
+                             "0.004,0.005,0.006,1,2,3,5e-4,\r\n", None),
+    "blanks after commas": ("x, y, z, vx, vy, vz, diameter\n0.001, 0.002, 0.003, 0.1, 0.2, 0.3, 5e-4\n", None),
+    "semicolon, decimal comma": ("x;y;z;vx;vy;vz;diameter\n0,001;0,002;0,003;0,1;0,2;0,3;0,0005\n", None),
+    "tabs": ("x\ty\tz\tvx\tvy\tvz\tdiameter\n0.001\t0.002\t0.003\t0.1\t0.2\t0.3\t5e-4\n", None),
+    "aligned blanks": ("x  y  z  vx  vy  vz  diameter\n 0.001  0.002  0.003  0.10  0.20  0.30  5e-4\n", None),
+    "frames and big ids": ("timestep,id,x,y,z,vx,vy,vz,diameter\n5,9007199254740993,0.001,0.002,0.003,0.1,0.2,0.3,"
+                           "5e-4\n6,9007199254740993,0.004,0.005,0.006,1,2,3,5e-4\n", None),
+    "headerless": ("0.001 0.002 0.003 0.1 0.2 0.3 5e-4\n0.004 0.005 0.006 1 2 3 5e-4\n",
+                   "x=1,y=2,z=3,vx=4,vy=5,vz=6,diameter=7"),
+    "no last newline": ("x,y,z,vx,vy,vz,diameter\n0.001,0.002,0.003,0.1,0.2,0.3,5e-4", None),
+    # damaged: an empty field, a blank for a separator, two separators at the end, a field too few
+    "empty field": ("x,y,z,vx,vy,vz,diameter\n0.1,,0.3,1.5,2.5,3.5,0.01,0.02\n", None),
+    "blank for a separator": ("x,y,z,vx,vy,vz,diameter\n0.1,0.2 0.3,1.5,2.5,3.5,0.01\n", None),
+    "two at the end": ("x,y,z,vx,vy,vz,diameter\n0.1,0.2,0.3,1.5,2.5,3.5,0.01,,\n", None),
+    "decimal commas joined": ("x;y;z;vx;vy;vz;diameter\n0,1;2,25 3,25;1;2;3;0,01\n", None),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_LAYOUTS))
+def test_the_c_parser_path_reads_every_table_as_the_line_by_line_path(tmp_path, monkeypatch, name):
+    """Rows of numbers go to the C parser with their separators as blanks; the line-by-line path
+    (np.loadtxt) is the reference: the same frames, values, ids, velocity formats, or the same error (an
+    empty field once vanished as a blank and the row was read with its columns shifted, exit 0)."""
+    from neqdiag.io import table
+
+    text, columns = _LAYOUTS[name]
+    path = tmp_path / "t.csv"
+    path.write_bytes(text.encode())
+
+    def read(fast):
+        monkeypatch.setattr(table, "HAVE_FAST_PARSER", fast and table.HAVE_FAST_PARSER)
+        try:
+            got = list(iter_frames(str(path), box=BOX, columns=parse_mapping(columns)))
+        except NeqdiagError as exc:
+            return str(exc)
+        return [(s.positions.tolist(), s.velocities.tolist(), s.diameters.tolist(), s.timestep,
+                 None if s.ids is None else s.ids.tolist(), s.attrs.get("printed_precision")) for s in got]
+
+    fast, slow = read(True), read(False)
+    assert fast == slow
+    assert isinstance(slow, str) == (name in ("empty field", "blank for a separator", "two at the end",
+                                              "decimal commas joined"))
