@@ -141,7 +141,9 @@ class NetCDFFrameWriter:
         except OSError as exc:
             raise NeqdiagError(f"{self.part}: cannot resume, the partial file is unreadable ({exc})") from None
         done = nc.variables["frame_complete"][:] if "frame_complete" in nc.variables else []
-        done = np.ma.filled(np.asarray(done), 0)
+        # a frame whose flag was never written (killed inside it) is masked: not complete (np.asarray
+        # dropped the mask, and its fill value counted as complete: every later --resume was refused)
+        done = np.ma.filled(np.ma.asarray(done), 0)
         # frames are written in order: the complete ones are a prefix
         self.n_done = int(np.argmin(done)) if np.any(done == 0) else int(len(done))
         for var in nc.variables.values():

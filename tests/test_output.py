@@ -231,3 +231,22 @@ def test_a_resumed_run_counts_the_untimed_frames_it_read_back(tmp_path, killed_r
     _, whole = analyze_frames(untimed(5), **KW)
     assert resumed["frames_without_time"] == whole["frames_without_time"] == 5
     assert resumed == whole
+
+
+def test_a_frame_killed_before_its_completion_flag_is_not_counted(tmp_path, killed_run):
+    """A SIGINT inside a frame's writes (most often with --workers 2) left its fields but not its
+    frame_complete flag: the unwritten flag (masked) counted as complete, timestep -1 followed, and every
+    later --resume was refused ('timesteps 0, 10, 20, -1 are not the first frames selected now')."""
+    import netCDF4
+
+    out = tmp_path / "k.nc"
+    killed_run(out, lambda w_: analyze_frames(_frames(6, crash_after=4), writer=w_, **KW))
+    with netCDF4.Dataset(part_path(out), "a") as nc:  # frame 3 as a kill inside it leaves it
+        nc.variables["frame_complete"][3] = np.ma.masked
+        nc.variables["timestep"][3] = np.ma.masked
+    w2 = NetCDFFrameWriter(out, resume=True)
+    assert w2.n_done == 3 and w2.written_timesteps() == [0, 10, 20]
+    _, summary = analyze_frames(_frames(6), writer=w2, **KW)
+    w2.close(success=True)
+    _, whole = analyze_frames(_frames(6), **KW)
+    assert summary == whole
