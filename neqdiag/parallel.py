@@ -28,6 +28,7 @@ import shutil
 import sys
 import tempfile
 import threading
+import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 
@@ -376,6 +377,28 @@ SHM = "/dev/shm"
 _LOCKS = {}  # run folder -> the descriptor holding its lock (see _shared_dir)
 
 
+def _worker_init(fixed_alloc):
+    """A worker's start: the parent's allocator setting, and a watch on the parent.
+
+    A parent killed hard (SIGKILL, or SIGTERM from ``timeout``/``scancel``, which Python does not turn
+    into an exception) left its workers running forever, blocked writing a result nobody reads, holding
+    the caller's output pipes (a ``$(neqdiag ...)`` never returned). A worker whose parent is gone (it is
+    adopted by another process) exits within half a second.
+    """
+    if fixed_alloc:
+        from . import _alloc
+
+        _alloc.fixed_mmap_threshold()
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="neqdiag-parent-watch", daemon=True).start()
+
+
 def _shared_dir():
     """A private directory in shared memory for the workers' results, or None where there is none.
 
@@ -694,10 +717,10 @@ def _map(func, tasks, workers, scheduler, own=None):
     from . import _alloc
 
     tasks = iter(tasks)
-    # workers started afresh (spawn, forkserver) do not inherit the command line's allocator setting
-    init = _alloc.fixed_mmap_threshold if _alloc.applied else None
     procs = int(workers) - (own is not None)
-    ex = ProcessPoolExecutor(max_workers=procs, mp_context=MP_CONTEXT, initializer=init) if procs else None
+    # workers started afresh (spawn, forkserver) do not inherit the command line's allocator setting
+    ex = ProcessPoolExecutor(max_workers=procs, mp_context=MP_CONTEXT, initializer=_worker_init,
+                             initargs=(_alloc.applied,)) if procs else None
     queued = collections.deque()  # Futures of the pool and _Own tasks of the parent, in task order
     try:
         while True:

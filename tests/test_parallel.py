@@ -1,5 +1,6 @@
 """Parallel and distributed runs give the serial result: same numbers, same order."""
 
+import contextlib
 import multiprocessing
 import os
 
@@ -789,3 +790,37 @@ def test_the_pieces_of_a_compressed_per_rank_dump_are_measured_together(tmp_path
     with pytest.warns(UserWarning):
         serial = analyze(pieces, **kw)
     _same(par, serial)
+
+
+def test_workers_of_a_parent_killed_hard_exit(tmp_path):
+    """SIGKILL (or SIGTERM from timeout/scancel) of a --workers 2 run left its worker blocked forever on a
+    result nobody reads, holding the caller's pipes; now it exits within a second of its parent."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    bed = os.path.join(os.path.dirname(__file__), "..", "data", "bed", "dump.bed.liggghts")
+    proc = subprocess.Popen([sys.executable, "-m", "neqdiag", "analyze", bed, "--cells", "20", "1", "27",
+                             "--restitution", "0.9", "--bootstrap", "400", "--workers", "2", "-q",
+                             "-o", str(tmp_path / "o.nc"), "--summary", str(tmp_path / "o.json")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    children = f"/proc/{proc.pid}/task/{proc.pid}/children"
+    kids, t0 = [], time.monotonic()
+    while not kids and time.monotonic() - t0 < 60 and proc.poll() is None:
+        time.sleep(0.1)
+        with contextlib.suppress(OSError):
+            kids = [int(k) for k in open(children).read().split()]
+    assert kids, "no worker started"
+    time.sleep(1.0)  # the worker at work
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    t0 = time.monotonic()
+    while any(os.path.exists(f"/proc/{k}") and "Z" not in open(f"/proc/{k}/stat").read().split()[2]
+              for k in kids if os.path.exists(f"/proc/{k}")) and time.monotonic() - t0 < 5:
+        time.sleep(0.1)
+    alive = [k for k in kids if os.path.exists(f"/proc/{k}") and open(f"/proc/{k}/stat").read().split()[2] != "Z"]
+    for k in alive:
+        os.kill(k, signal.SIGKILL)  # not left behind by the test either
+    parallel._remove_orphans()  # the killed run's result folder, as the next run would
+    assert not alive, alive
