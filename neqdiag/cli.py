@@ -360,18 +360,19 @@ def _add_info(sub):
 
 
 def _run_info(args):
-    from .io import open_dump, order_by_timestep
+    from .io import check_options, open_dump, order_by_timestep
     from .io.info import describe, format_info
     from .pipeline import expand_inputs
 
     opts = _io_options(args)
     paths = expand_inputs(args.inputs)
     # the per-rank pieces of one dump merged into one input, as analyze reads them; in the order given
-    readers = order_by_timestep([open_dump(p, format=args.format, **{"need_velocity": False, **opts})
-                                 for p in paths])
+    check_options(paths, args.format, opts)
+    readers = order_by_timestep([open_dump(p, format=args.format, strict=len(paths) == 1,
+                                           **{"need_velocity": False, **opts}) for p in paths])
     where = {p: k for k, p in enumerate(paths)}
     for r in sorted(readers, key=lambda r: where.get(getattr(r.path, "pieces", (r.path,))[0], 0)):
-        print(format_info(describe(r.path, format=args.format, **opts)))
+        print(format_info(describe(r.path, format=args.format, strict=len(paths) == 1, **opts)))
     return 0
 
 

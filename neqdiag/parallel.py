@@ -39,7 +39,7 @@ except ImportError:  # not POSIX: results come through the pipe
 
 from .errors import NeqdiagError
 from .io import _COMPRESSED as COMPRESSED
-from .io import (Repeats, check_resumed, get_reader, grouped, iter_frames, open_dump, order_by_timestep,
+from .io import (Repeats, check_options, check_resumed, grouped, iter_frames, open_dump, order_by_timestep,
                  parse_frames, parse_time_range, selected)
 from .io._stream import compression_of
 from .threads import get_threads, limited
@@ -221,7 +221,7 @@ def frame_tasks(paths, *, format, reader_options, workers=2, head=0):
     file's size and its first frame's.
     """
     for j, path in enumerate(paths):
-        reader = get_reader(path, format)(path, **reader_options)
+        reader = open_dump(path, format=format, strict=False, **reader_options)  # checked by the parent
         if not _indexable(reader):
             yield (path, 0, None, None)
             continue
@@ -268,7 +268,7 @@ def _task_frames(task, *, format, reader_options, grid, opts):
     from .stats import CAP, THRESHOLD
 
     path, start, entries, count = task
-    with get_reader(path, format)(path, **reader_options) as reader:
+    with open_dump(path, format=format, strict=False, **reader_options) as reader:  # checked by the parent
         frames = iter(reader) if entries is None else reader.read(entries)
         if count is not None:
             frames = itertools.islice(frames, count)
@@ -614,7 +614,9 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
     many = 64 if scheduler is not None else workers  # a cluster's workers: tasks to balance them
 
     def results(opts, skip):
-        readers = order_by_timestep([open_dump(p, format=format, **reader_options) for p in paths])
+        check_options(paths, format, reader_options)
+        readers = order_by_timestep([open_dump(p, format=format, strict=len(paths) == 1, **reader_options)
+                                     for p in paths])
         if frames is not None or time_range is not None or skip:
             flat = selected(readers, frames, time_range)
             check_resumed(flat, written if skip else None, part)

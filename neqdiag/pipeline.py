@@ -113,7 +113,7 @@ def _covering_bounds(paths, format, frames, time_range, opts):
     head = _first_header(paths, format, opts)
     if head is None or not _wrapped_axes(head):
         return None
-    readers = [open_dump(p, format=format, **opts) for p in paths]
+    readers = [open_dump(p, format=format, strict=len(paths) == 1, **opts) for p in paths]
     if not all(isinstance(r, (LammpsDumpReader, LammpsBinaryReader)) for r in readers):
         return None
     boxes = []
@@ -142,7 +142,7 @@ def _first_header(paths, format, opts):
     from .io.lammps_binary import LammpsBinaryReader
     from .io.lammps_index import scan_index
 
-    reader = open_dump(paths[0], format=format, **opts) if paths else None
+    reader = open_dump(paths[0], format=format, strict=len(paths) == 1, **opts) if paths else None
     if isinstance(reader, LammpsBinaryReader):
         return reader.first_header()
     if not isinstance(reader, LammpsDumpReader):
@@ -168,7 +168,7 @@ def _frames_expected(paths, format, opts):
     for path in paths:
         if not isinstance(path, (str, os.PathLike)) or compression_of(os.fspath(path)) is not None:
             return None, False
-        reader = open_dump(path, format=format, **opts)
+        reader = open_dump(path, format=format, strict=len(paths) == 1, **opts)
         try:
             if isinstance(reader, LammpsDumpReader):
                 first, _ = scan_index(path, limit=2)

@@ -465,3 +465,30 @@ def test_frames_without_a_time_are_counted_and_said(tmp_path):
         ds, summary = analyze(path, reader_options={"dt": 1e-6}, **KW)
     assert summary["frames_without_time"] == 0
     np.testing.assert_allclose(ds["time"].values, ds["timestep"].values * 1e-6, rtol=1e-15)
+
+
+def test_a_reading_option_for_some_inputs_of_a_batch_goes_to_those(tmp_path):
+    """--dt for the LAMMPS dump beside an H5MD file was refused ('do not apply to h5md files'), so such a
+    batch could have no times and no --time-range, though the warning and the error said to pass --dt. An
+    option that applies to none of the inputs is still refused. Serial and --workers 2 agree."""
+    import os
+
+    from neqdiag.io import iter_frames
+    from neqdiag.io.h5md import write_h5md
+
+    bed = os.path.join(os.path.dirname(__file__), "..", "data", "bed", "dump.bed.liggghts")
+    later = [s for s in iter_frames(bed, dt=2.5e-6)][5:]  # 1.8, 1.9, 2.0 s, with their times
+    write_h5md(tmp_path / "later.h5", later)
+    kw = dict(cells=(20, 1, 27), restitution=0.9, reader_options={"dt": 2.5e-6}, time_range="1.35:1.95",
+              criteria="I_s")
+    with pytest.warns(UserWarning, match="occur more than once"):  # the same steps in both inputs
+        serial, _ = analyze([bed, str(tmp_path / "later.h5")], **kw)
+        parallel, _ = analyze([bed, str(tmp_path / "later.h5")], workers=2, **kw)
+    assert serial["time"].values.tolist() == pytest.approx([1.4, 1.5, 1.6, 1.7, 1.8, 1.9, 1.8, 1.9], rel=1e-12)
+    xr.testing.assert_identical(serial, parallel)
+    import shutil
+
+    shutil.copy(bed, tmp_path / "copy.liggghts")
+    with pytest.raises(nd.NeqdiagError, match=r"option\(s\) group apply to none of the inputs \(lammps files\)"):
+        analyze([bed, str(tmp_path / "copy.liggghts")], cells=(20, 1, 27), restitution=0.9,
+                reader_options={"group": "all"})

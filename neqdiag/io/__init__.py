@@ -98,8 +98,13 @@ def get_reader(path, format=None):
     )
 
 
-def open_dump(path, *, format=None, **options):
-    """Open a dump file with the matching reader; returns the reader object."""
+def open_dump(path, *, format=None, strict=True, **options):
+    """Open a dump file with the matching reader; returns the reader object.
+
+    ``strict``: an option its reader does not take is an error (one input); False drops it, for an input
+    of a batch whose options :func:`check_options` found each to apply to some input (``--dt`` for the
+    LAMMPS dumps beside an H5MD file).
+    """
     if isinstance(path, SeriesPath):  # pieces of one dump: each opened with its own reader
         return SeriesReader(path, **options)
     check_regular_file(path)
@@ -107,10 +112,28 @@ def open_dump(path, *, format=None, **options):
     accepted = getattr(cls, "options", None)
     if accepted is not None:
         extra = sorted(k for k, v in options.items() if k not in accepted and v is not None)
-        if extra:
-            raise NeqdiagError(f"{path}: option(s) {', '.join(extra)} do not apply to {cls.format} files")
+        if extra and strict:
+            hint = ("; frames and time_range are arguments of analyze() and iter_frames(), not reader options"
+                    if {"frames", "time_range"} & set(extra) else "")
+            raise NeqdiagError(f"{path}: option(s) {', '.join(extra)} do not apply to {cls.format} files{hint}")
         options = {k: v for k, v in options.items() if k in accepted}
     return cls(path, **options)
+
+
+def check_options(paths, format=None, options=None):
+    """Refuse reading options that apply to none of ``paths`` (one input: to it), naming them and the
+    formats; an option that applies to some inputs of a batch goes to those only."""
+    paths = [p for p in paths if not isinstance(p, SeriesPath)]
+    given = {k for k, v in (options or {}).items() if v is not None}
+    if len(paths) < 2 or not given:
+        return
+    classes = {get_reader(os.fspath(p), format) for p in paths if os.path.exists(os.fspath(p))}
+    if any(getattr(c, "options", None) is None for c in classes):
+        return  # a reader that takes anything
+    extra = sorted(given - set().union(*(c.options for c in classes)))
+    if extra:
+        raise NeqdiagError(f"option(s) {', '.join(extra)} apply to none of the inputs "
+                           f"({', '.join(sorted(c.format for c in classes))} files)")
 
 
 def parse_frames(spec):
@@ -308,7 +331,8 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     frames, time_range = parse_frames(frames), parse_time_range(time_range)
-    readers = [open_dump(os.fspath(p), format=format, **options) for p in paths]
+    check_options(paths, format, options)
+    readers = [open_dump(os.fspath(p), format=format, strict=len(paths) == 1, **options) for p in paths]
     readers, firsts = _arranged(readers)
     if frames is None and time_range is None:  # streamed: the repeated timesteps are told at the end
         repeats, back = Repeats(), None
@@ -379,7 +403,9 @@ def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, writ
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
     frames, time_range = parse_frames(frames), parse_time_range(time_range)
-    readers = order_by_timestep([open_dump(os.fspath(p), format=format, **options) for p in paths])
+    check_options(paths, format, options)
+    readers = order_by_timestep([open_dump(os.fspath(p), format=format, strict=len(paths) == 1, **options)
+                                 for p in paths])
     flat = selected(readers, frames, time_range)
     check_resumed(flat, written, part)
     for r, infos in grouped(flat[:1] + flat[max(skip, 1):]):
