@@ -28,8 +28,9 @@ __all__ = ["main"]
 _BOOT = 0
 
 
-# argparse takes '-1e-3' for an option (its own pattern knows '-1' and '-.5' only): numbers with exponents too
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+# argparse takes '-1e-3' for an option (its own pattern knows '-1' and '-.5' only): numbers with exponents
+# too, and frame slices from the end ('--frames -2:', '-12::3')
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-\d+(:-?\d*){1,2}$")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -365,11 +366,17 @@ def _run_info(args):
     from .pipeline import expand_inputs
 
     opts = _io_options(args)
+    for name in ("frames", "time_range"):
+        if getattr(args, name, None) is not None:
+            raise NeqdiagError(f"--{name.replace('_', '-')}: info describes whole files (their frames, steps and "
+                               "times); the option selects frames for analyze and convert")
     paths = expand_inputs(args.inputs)
     # the per-rank pieces of one dump merged into one input, as analyze reads them; in the order given
     check_options(paths, args.format, opts)
-    readers = order_by_timestep([open_dump(p, format=args.format, strict=len(paths) == 1,
-                                           **{"need_velocity": False, **opts}) for p in paths])
+    with warnings.catch_warnings():  # info prints the inputs in the order given: no word on their order
+        warnings.filterwarnings("ignore", message=r".* inputs have no timestep")
+        readers = order_by_timestep([open_dump(p, format=args.format, strict=len(paths) == 1,
+                                               **{"need_velocity": False, **opts}) for p in paths])
     where = {p: k for k, p in enumerate(paths)}
     for r in sorted(readers, key=lambda r: where.get(getattr(r.path, "pieces", (r.path,))[0], 0)):
         print(format_info(describe(r.path, format=args.format, strict=len(paths) == 1, **opts)))
@@ -581,6 +588,9 @@ def _console():
     try:
         status = main()
         sys.stdout.flush()  # here, where a closed pipe can still be told from a failure
+    except KeyboardInterrupt:  # Ctrl-C outside main's own handler (its imports, the last flush)
+        print("neqdiag: interrupted", file=sys.stderr)
+        status = 130
     except BrokenPipeError:
         # the reader of the output went away (``neqdiag info dumps* | head``): stop quietly, as a tool
         # killed by SIGPIPE does; what Python would still flush at exit goes nowhere

@@ -609,6 +609,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
                       "cell(s) (flag theta_unresolved; see the theta_floor variable)", stacklevel=2)
     attrs = dict(
         title="neqdiag cell fields and continuum-validity criteria",
+        Conventions="CF-1.8",  # units, long_name, flag_masks / flag_meanings as CF defines them
         neqdiag_version=__version__,
         restitution=float(restitution),
         threshold=float(threshold),

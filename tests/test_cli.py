@@ -392,3 +392,18 @@ def test_figures_on_an_output_name_are_refused_before_anything_is_written(tmp_pa
                str(tmp_path / figures), "-q"])
     assert rc == 2 and "--figures names the output" in capsys.readouterr().err
     assert os.listdir(tmp_path) == []
+
+
+def test_frame_slices_from_the_end_and_info_without_selections(tmp_path, capsys):
+    """'--frames -2:' was argparse's 'expected one argument' (only '-1' parsed); info took --frames and
+    --time-range and ignored them (it describes whole files)."""
+    out = tmp_path / "c.h5"
+    assert main(["convert", BED, "--frames", "-2:", "-o", str(out)]) == 0
+    assert main(["convert", BED, "--frames", "-7::3", "-o", str(tmp_path / "d.h5")]) == 0
+    import h5py
+
+    with h5py.File(out) as f, h5py.File(tmp_path / "d.h5") as g:
+        assert f["particles/all/position/value"].shape[0] == 2 and g["particles/all/position/value"].shape[0] == 3
+    capsys.readouterr()
+    assert main(["info", BED, "--frames", "2:4"]) == 2
+    assert "--frames: info describes whole files" in capsys.readouterr().err
