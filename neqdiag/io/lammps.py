@@ -403,15 +403,20 @@ def _scaled(values, factor):
     return values.copy() if values.base is not None or not values.flags.c_contiguous else values
 
 
-def _velocity_formats(snapshot, fmt):
-    """The formats of vx, vy, vz: those they were read with where relative (``%.6g``: a change of unit
-    keeps their significant digits), else ``fmt``."""
+def _velocity_formats(snapshot, fmt, units):
+    """(the formats of vx, vy, vz, whether their resolution is lost): those they were read with where
+    relative (``%.6g``: a change of unit keeps their significant digits) or fixed (``%.2f``) in the unit
+    style they were read in, else ``fmt``; lost where the snapshot has a resolution (``velocity_quantum``:
+    printed digits, float32) that ``fmt`` does not keep."""
     printed = snapshot.attrs.get("printed_precision") or {}
     out = []
     for c in VELOCITY:
         f = printed.get(c) if isinstance(printed, dict) else None
-        out.append(f if isinstance(f, str) and re.fullmatch(r"%\.\d+g", f) else fmt)
-    return out
+        keep = isinstance(f, str) and (re.fullmatch(r"%\.\d+g", f) or
+                                       (re.fullmatch(r"%\.\d+f", f) and snapshot.units == units))
+        out.append(f if keep else fmt)
+    lost = "velocity_quantum" in snapshot.attrs and fmt in out
+    return out, lost
 
 
 def write_lammps_dump(path, snapshots, *, units="si", precision=9):
@@ -421,9 +426,10 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     snapshots have masses; values converted from SI to the unit style
     ``units`` and printed with ``precision`` significant digits (17
     round-trips float64 exactly), except velocities read from a dump printed
-    with ``%.<n>g``: they keep that format (``printed_precision``), which
-    loses nothing of them and keeps their precision floor for a later
-    analysis. ``snapshots`` may be any iterable (written as it streams). The
+    with ``%.<n>g`` (or ``%.<n>f`` in the same unit style): they keep that
+    format (``printed_precision``), which loses nothing of them and keeps
+    their precision floor for a later analysis; a resolution a text dump
+    cannot keep (float32) is said. ``snapshots`` may be any iterable (written as it streams). The
     file is written to a temporary name and renamed when complete, so a
     failed write leaves no partial dump. Returns the number of frames
     written.
@@ -434,7 +440,7 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     if isinstance(snapshots, Snapshot):
         snapshots = [snapshots]
     fmt = f"%.{int(precision)}g"
-    k = -1
+    k, said = -1, False
     with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii") as fh:
         for s in snapshots:  # not enumerate: its reused result tuple would keep the last snapshot
             k += 1  # alive while the next one is read
@@ -456,6 +462,12 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
                 s.velocities / u.velocity, 0.5 * s.diameters / u.length,
                 *([s.masses / u.mass] if mass else []),
             ])
-            np.savetxt(fh, table, fmt=["%d", "%d"] + [fmt] * 3 + _velocity_formats(s, fmt) + [fmt] * (1 + mass))
+            vfmt, lost = _velocity_formats(s, fmt, u.name)
+            if lost and not said:
+                said = True
+                warnings.warn(f"{s.source or 'the input'}: its velocities' resolution (float32, or fixed decimals in "
+                              f"another unit) is not kept in a text dump (written with {fmt}): their precision "
+                              "floor (theta_floor) is lost; convert to .h5 to keep it", stacklevel=2)
+            np.savetxt(fh, table, fmt=["%d", "%d"] + [fmt] * 3 + vfmt + [fmt] * (1 + mass))
             del s, ids, types, table  # this frame is done: not alive while the next one is read
     return len(snapshots) if isinstance(snapshots, list) else k + 1

@@ -147,3 +147,26 @@ def test_info_on_h5md_of_a_changing_count_says_slots_not_particles(tmp_path, cap
     assert main(["info", str(path)]) == 0
     assert "3 frame(s), 10 particle slots per frame (10 particles in the first frame, 6 in the last)" in \
         capsys.readouterr().out
+
+
+def test_convert_to_a_text_dump_keeps_fixed_decimals_and_says_what_it_cannot_keep(tmp_path, capsys):
+    """Velocities printed '%.2f' were rewritten at 9 digits, so their precision floor (a unit of the 2nd
+    decimal) shrank 1e7-fold in the converted dump; in the unit style they were read in, the format is kept.
+    float32 velocities (MDAnalysis' H5MD) cannot be kept by a text dump: said, with the way that keeps them."""
+    rng = np.random.default_rng(3)
+    head = ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n200\nITEM: BOX BOUNDS pp pp pp\n0 0.01\n0 0.01\n0 0.01\n"
+            "ITEM: ATOMS id x y z vx vy vz radius\n")
+    rows = "".join(f"{i + 1} {p[0]:.6g} {p[1]:.6g} {p[2]:.6g} {v[0]:.2f} {v[1]:.2f} {v[2]:.2f} 0.0002\n"
+                   for i, (p, v) in enumerate(zip(rng.uniform(0, 0.01, (200, 3)), rng.normal(0, 0.03, (200, 3)))))
+    src = tmp_path / "f.dump"
+    src.write_text(head + rows)
+    assert main(["convert", str(src), "-o", str(tmp_path / "c.dump")]) == 0
+    a, b = next(iter_frames(str(src))), next(iter_frames(str(tmp_path / "c.dump")))
+    assert b.attrs["printed_precision"] == {"vx": "%.2f", "vy": "%.2f", "vz": "%.2f"}
+    np.testing.assert_array_equal(a.attrs["velocity_quantum"], b.attrs["velocity_quantum"])
+    np.testing.assert_array_equal(a.velocities, b.velocities)
+    h5 = os.path.join(os.path.dirname(__file__), "..", "data", "h5md", "shear.mdanalysis.h5md")
+    capsys.readouterr()
+    assert main(["convert", h5, "--diameter", "5e5", "-o", str(tmp_path / "m.dump")]) == 0
+    assert "velocities' resolution (float32, or fixed decimals in another unit) is not kept in a text dump" \
+        in capsys.readouterr().err
