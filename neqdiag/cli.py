@@ -29,8 +29,8 @@ _BOOT = 0
 
 
 # argparse takes '-1e-3' for an option (its own pattern knows '-1' and '-.5' only): numbers with exponents
-# too, and frame slices from the end ('--frames -2:', '-12::3')
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-\d+(:-?\d*){1,2}$")
+# too, frame slices from the end ('--frames -2:', '-12::3') and time ranges ('--time-range -0.5:0.005')
+_NEGATIVE_NUMBER = re.compile(r"^-\.?\d")  # no option of neqdiag starts with '-' and a digit
 
 
 class _Parser(argparse.ArgumentParser):

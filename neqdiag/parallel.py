@@ -39,7 +39,7 @@ except ImportError:  # not POSIX: results come through the pipe
 
 from .errors import NeqdiagError
 from .io import _COMPRESSED as COMPRESSED
-from .io import (Repeats, check_options, check_resumed, grouped, iter_frames, open_dump, order_by_timestep,
+from .io import (Repeats, check_options, check_resumed, grouped, open_dump, order_by_timestep,
                  parse_frames, parse_time_range, selected)
 from .io._stream import compression_of
 from .threads import get_threads, limited
@@ -377,22 +377,31 @@ SHM = "/dev/shm"
 _LOCKS = {}  # run folder -> the descriptor holding its lock (see _shared_dir)
 
 
-def _worker_init(fixed_alloc):
+def _worker_init(fixed_alloc, parent):
     """A worker's start: the parent's allocator setting, and a watch on the parent.
 
     A parent killed hard (SIGKILL, or SIGTERM from ``timeout``/``scancel``, which Python does not turn
     into an exception) left its workers running forever, blocked writing a result nobody reads, holding
-    the caller's output pipes (a ``$(neqdiag ...)`` never returned). A worker whose parent is gone (it is
-    adopted by another process) exits within half a second.
+    the caller's output pipes (a ``$(neqdiag ...)`` never returned). A worker whose parent ``parent``
+    (the process that made the pool) is gone exits within half a second.
     """
     if fixed_alloc:
         from . import _alloc
 
         _alloc.fixed_mmap_threshold()
-    parent = os.getppid()
+    ppid = os.getppid()  # under forkserver (Python 3.14's default) the forkserver, which outlives the run
+
+    def alive():
+        try:
+            os.kill(parent, 0)
+        except ProcessLookupError:
+            return False
+        except OSError:  # another user's process now holds the number: not ours
+            return False
+        return os.getppid() == ppid
 
     def watch():
-        while os.getppid() == parent:
+        while alive():
             time.sleep(0.5)
         os._exit(1)
 
@@ -625,7 +634,8 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
             repeats = None  # selected() has told the repeated timesteps
         else:
             ordered = [r.path for r in readers]  # the serial order (per-step files by timestep)
-            first = next(iter(iter_frames(ordered[:1], format=format, **reader_options)), None)
+            with open_dump(ordered[0], format=format, strict=len(paths) == 1, **reader_options) as r0:
+                first = next(iter(r0), None)  # (its options checked against the batch above)
             # a head task streams the first frames while the parent indexes the rest (a compressed file
             # is one task anyway)
             plain = _indexable(readers[0]) and not _compressed(readers[0].path)
@@ -722,7 +732,7 @@ def _map(func, tasks, workers, scheduler, own=None):
     procs = int(workers) - (own is not None)
     # workers started afresh (spawn, forkserver) do not inherit the command line's allocator setting
     ex = ProcessPoolExecutor(max_workers=procs, mp_context=MP_CONTEXT, initializer=_worker_init,
-                             initargs=(_alloc.applied,)) if procs else None
+                             initargs=(_alloc.applied, os.getpid())) if procs else None
     queued = collections.deque()  # Futures of the pool and _Own tasks of the parent, in task order
     try:
         while True:

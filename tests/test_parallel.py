@@ -792,6 +792,53 @@ def test_the_pieces_of_a_compressed_per_rank_dump_are_measured_together(tmp_path
     _same(par, serial)
 
 
+@pytest.mark.parametrize("context", ["fork", "forkserver", "spawn"])
+def test_workers_of_any_start_method_exit_with_their_parent(tmp_path, context):
+    """Under forkserver (Python 3.14's default on Linux) a worker's parent process is the forkserver,
+    which outlives the run: a watch on getppid() never fired. The pool's maker is watched itself."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = (f"import multiprocessing, time, neqdiag.parallel as P\n"
+            f"if __name__ == '__main__':\n"
+            f"    P.MP_CONTEXT = multiprocessing.get_context({context!r})\n"
+            f"    for r in P._map(time.sleep, iter([60] * 4), 3, None):\n"
+            f"        pass\n")
+    script = tmp_path / "run.py"
+    script.write_text(code)
+
+    def workers():  # live processes of multiprocessing or of the script (fork copies its command line)
+        out = set()
+        for d in os.listdir("/proc"):
+            if d.isdigit():
+                with contextlib.suppress(OSError):
+                    cmd = open(f"/proc/{d}/cmdline", "rb").read()
+                    if (str(script).encode() in cmd or b"multiprocessing" in cmd) and \
+                            open(f"/proc/{d}/stat").read().split()[2] != "Z":
+                        out.add(int(d))
+        return out
+
+    before = workers()  # other tests' pools: not this run's
+    proc = subprocess.Popen([sys.executable, str(script)], cwd=tmp_path)
+    t0 = time.monotonic()
+    while len(workers() - before - {proc.pid}) < 2 and time.monotonic() - t0 < 30:
+        time.sleep(0.2)
+    kids = workers() - before - {proc.pid}
+    assert kids, "no worker started"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    t0 = time.monotonic()
+    while kids & workers() and time.monotonic() - t0 < 5:
+        time.sleep(0.1)
+    alive = sorted(kids & workers())
+    for k in alive:
+        with contextlib.suppress(OSError):
+            os.kill(k, signal.SIGKILL)
+    assert not alive, alive
+
+
 def test_workers_of_a_parent_killed_hard_exit(tmp_path):
     """SIGKILL (or SIGTERM from timeout/scancel) of a --workers 2 run left its worker blocked forever on a
     result nobody reads, holding the caller's pipes; now it exits within a second of its parent."""

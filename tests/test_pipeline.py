@@ -492,3 +492,35 @@ def test_a_reading_option_for_some_inputs_of_a_batch_goes_to_those(tmp_path):
     with pytest.raises(nd.NeqdiagError, match=r"option\(s\) group apply to none of the inputs \(lammps files\)"):
         analyze([bed, str(tmp_path / "copy.liggghts")], cells=(20, 1, 27), restitution=0.9,
                 reader_options={"group": "all"})
+
+
+def test_a_batch_whose_first_input_refuses_an_option_runs_with_workers(tmp_path):
+    """With --workers the parent read the first input (in time order) alone and strictly: an H5MD file
+    ahead of the dump refused --dt although the serial run took it; per-rank pieces in such a batch
+    opened their files strictly too."""
+    import glob
+    import os
+
+    from neqdiag.io import iter_frames
+    from neqdiag.io.h5md import write_h5md
+
+    data = os.path.join(os.path.dirname(__file__), "data")
+    bed = os.path.join(data, "..", "..", "data", "bed", "dump.bed.liggghts")
+    early = [s for s in iter_frames(bed, dt=2.5e-6)][:2]
+    for s in early:
+        s.timestep -= 520000  # before the dump's first step: the H5MD file comes first
+        s.time -= 1.3
+    write_h5md(tmp_path / "early.h5", early)
+    kw = dict(cells=(20, 1, 27), restitution=0.9, reader_options={"dt": 2.5e-6}, criteria="I_s")
+    serial, _ = analyze([str(tmp_path / "early.h5"), bed], **kw)
+    parallel, _ = analyze([str(tmp_path / "early.h5"), bed], workers=2, **kw)
+    xr.testing.assert_identical(serial, parallel)
+    assert serial.sizes["frame"] == 10
+    pieces = sorted(glob.glob(os.path.join(data, "lammps", "pieces", "dump.proc.*.lammps")))
+    table = tmp_path / "t.csv"
+    table.write_text("x,y,z,vx,vy,vz,diameter\n0.001,0.002,0.001,0.1,0.2,0.3,0.0005\n")
+    for workers in (1, 2):
+        with pytest.warns(UserWarning):
+            ds, _ = analyze([*pieces, str(table)], cells=(3, 3, 1), restitution=0.9, criteria="I_s", workers=workers,
+                            reader_options={"box": [[0, 0.012], [0, 0.01], [0, 0.005]]}, frames="0:2")
+        assert ds.sizes["frame"] == 2

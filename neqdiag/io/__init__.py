@@ -106,7 +106,7 @@ def open_dump(path, *, format=None, strict=True, **options):
     LAMMPS dumps beside an H5MD file).
     """
     if isinstance(path, SeriesPath):  # pieces of one dump: each opened with its own reader
-        return SeriesReader(path, **options)
+        return SeriesReader(path, strict=strict, **options)
     check_regular_file(path)
     cls = get_reader(path, format)
     accepted = getattr(cls, "options", None)

@@ -412,8 +412,8 @@ def _velocity_formats(snapshot, fmt, units):
     out = []
     for c in VELOCITY:
         f = printed.get(c) if isinstance(printed, dict) else None
-        keep = isinstance(f, str) and (re.fullmatch(r"%\.\d+g", f) or
-                                       (re.fullmatch(r"%\.\d+f", f) and snapshot.units == units))
+        same = snapshot.attrs.get("velocity_printed_in", snapshot.units) == units  # fixed decimals: same unit
+        keep = isinstance(f, str) and (re.fullmatch(r"%\.\d+g", f) or (re.fullmatch(r"%\.\d+f", f) and same))
         out.append(f if keep else fmt)
     lost = "velocity_quantum" in snapshot.attrs and fmt in out
     return out, lost

@@ -100,13 +100,13 @@ class SeriesReader:
     extensions = ()
     options = None  # every option goes on to the pieces' readers, which take what applies to them
 
-    def __init__(self, path, **options):
+    def __init__(self, path, strict=True, **options):
         from . import open_dump
 
         if not isinstance(path, SeriesPath):
             raise NeqdiagError(f"{path}: not a set of pieces of one dump")
         self.path = path
-        self.pieces = [open_dump(p, format=f, **options) for p, f in zip(path.pieces, path.formats)]
+        self.pieces = [open_dump(p, format=f, strict=strict, **options) for p, f in zip(path.pieces, path.formats)]
         self._index = None
 
     @classmethod

@@ -262,8 +262,8 @@ class TableReader(IndexedReader):
         for name, c in zip(named, cols):
             kind = _QUANTITY.get(c)
             m = _UNIT_IN_NAME.search(name) if kind else None
-            if m is None:
-                continue
+            if m is None or not re.search(r"[^\W\d_]", m.group(1)):
+                continue  # no unit, or an index ('c_vel[1]', 'v(2)' as LAMMPS-style names write them)
             try:
                 factor, dims = unit_of(m.group(1))
             except NeqdiagError:
@@ -502,15 +502,20 @@ class TableReader(IndexedReader):
         vel = (np.column_stack([col[c] for c in VELOCITY]) if all(c in col for c in VELOCITY)
                else np.zeros((n, 3))) * v_scale
         size = "radius" if "radius" in col else "diameter" if "diameter" in col else None
-        d = d * self._scales.get(size, u.length)
-        if m is not None:
-            m = m * self._scales.get("mass" if "mass" in col else None, u.mass)
+        d_scale = self._scales.get(size, u.length)
+        d = d * d_scale
+        if m is not None and "mass" in col:
+            m = m * self._scales.get("mass", u.mass)
+        elif m is not None:  # from a density (in --units) times the volume of a diameter in its own unit
+            m = m * (d_scale / u.length) ** 3 * u.mass
         box = self.box if self.box is not None else _bounding_box(self.path, pos, d)
         attrs = {"columns": self._header}
         if len(self._fmts) == 3 and all(self._fmts.values()):
             q, attrs["printed_precision"] = printed_quanta(np.column_stack([col[c] for c in VELOCITY]),
                                                            [self._fmts[c] for c in VELOCITY])
             attrs["velocity_quantum"] = q * v_scale
+            if any(c in self._scales for c in VELOCITY):  # printed in the names' unit, not in --units
+                attrs["velocity_printed_in"] = "the column names' units"
         try:
             return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
                             time=info.time, timestep=info.timestep, masses=m, ids=ids, units=u.name,

@@ -548,3 +548,32 @@ def test_the_c_parser_path_reads_every_table_as_the_line_by_line_path(tmp_path, 
     assert fast == slow
     assert isinstance(slow, str) == (name in ("empty field", "blank for a separator", "two at the end",
                                               "decimal commas joined"))
+
+
+def test_an_index_in_brackets_is_no_unit_and_a_density_mass_follows_the_named_diameter(tmp_path):
+    """'c_vel[1]' (LAMMPS-style names) was refused as a velocity 'in the unit 1'; a mass from a density
+    beside 'Diameter (mm)' took the diameter in mm (1e9 too large)."""
+    rows = [[0.001 * (k + 1), 0.002, 0.003, 0.1, 0.2, 0.3, 2.0, 2500.0] for k in range(4)]
+    path = _write_table(tmp_path / "c.csv", "x,y,z,c_vel[1],c_vel[2],c_vel[3],Diameter (mm),density", rows)
+    cols = parse_mapping("vx=c_vel[1],vy=c_vel[2],vz=c_vel[3],diameter=Diameter (mm)")
+    (s,) = list(iter_frames(path, box=BOX, columns=cols))
+    np.testing.assert_array_equal(s.velocities[0], [0.1, 0.2, 0.3])  # no unit: --units (SI)
+    np.testing.assert_allclose(s.diameters, 2e-3, rtol=1e-15)
+    np.testing.assert_allclose(s.masses, 2500.0 * np.pi * 2e-3**3 / 6, rtol=4e-16)  # kg: 1.05e-5
+
+
+def test_convert_of_velocities_printed_in_a_named_unit_keeps_their_digits(tmp_path, capsys):
+    """'vx (mm/s)' printed '%.3f' was written '%.3f' in m/s by convert (13.345 mm/s as 0.013): the fixed
+    decimals belong to the names' unit. The values are written whole now, and the lost resolution said."""
+    from neqdiag.cli import main
+
+    rows = [[0.001 * (k + 1), 0.002, 0.003, 13.345, -0.5, 2.0, 1e-3] for k in range(4)]
+    text = "x,y,z,vx (mm/s),vy (mm/s),vz (mm/s),diameter\n" + "".join(
+        ",".join(f"{v:.3f}" if 3 <= j <= 5 else repr(v) for j, v in enumerate(r)) + "\n" for r in rows)
+    (tmp_path / "v.csv").write_text(text)
+    cols = "vx=vx (mm/s),vy=vy (mm/s),vz=vz (mm/s)"
+    assert main(["convert", str(tmp_path / "v.csv"), "--columns", cols, "--box", "0", "0.01", "0", "0.01", "0",
+                 "0.01", "-o", str(tmp_path / "v.dump")]) == 0
+    assert "is not kept in a text dump" in capsys.readouterr().err
+    (got,) = list(iter_frames(str(tmp_path / "v.dump")))
+    np.testing.assert_allclose(got.velocities[0], [0.013345, -0.0005, 0.002], rtol=1e-9)
