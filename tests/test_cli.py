@@ -407,3 +407,7 @@ def test_frame_slices_from_the_end_and_info_without_selections(tmp_path, capsys)
     capsys.readouterr()
     assert main(["info", BED, "--frames", "2:4"]) == 2
     assert "--frames: info describes whole files" in capsys.readouterr().err
+    # a time range from a negative time (argparse took '-0.5:1.35' for an option)
+    assert main(["convert", BED, "--dt", "2.5e-6", "--time-range", "-0.5:1.35", "-o", str(tmp_path / "t.h5")]) == 0
+    with h5py.File(tmp_path / "t.h5") as f:
+        assert f["particles/all/position/value"].shape[0] == 1  # the frame at 1.3 s
