@@ -123,7 +123,7 @@ def open_dump(path, *, format=None, strict=True, **options):
 def check_options(paths, format=None, options=None):
     """Refuse reading options that apply to none of ``paths`` (one input: to it), naming them and the
     formats; an option that applies to some inputs of a batch goes to those only."""
-    paths = [p for p in paths if not isinstance(p, SeriesPath)]
+    paths = [p.pieces[0] if isinstance(p, SeriesPath) else p for p in paths]  # pieces share one format
     given = {k for k, v in (options or {}).items() if v is not None}
     if len(paths) < 2 or not given:
         return
