@@ -524,3 +524,15 @@ def test_a_batch_whose_first_input_refuses_an_option_runs_with_workers(tmp_path)
             ds, _ = analyze([*pieces, str(table)], cells=(3, 3, 1), restitution=0.9, criteria="I_s", workers=workers,
                             reader_options={"box": [[0, 0.012], [0, 0.01], [0, 0.005]]}, frames="0:2")
         assert ds.sizes["frame"] == 2
+
+
+def test_an_option_for_none_of_a_batch_of_pieces_and_a_table_is_refused(tmp_path):
+    import glob
+    import os
+
+    pieces = sorted(glob.glob(os.path.join(os.path.dirname(__file__), "data", "lammps", "pieces",
+                                           "dump.proc.*.lammps")))
+    table = tmp_path / "t.csv"
+    table.write_text("x,y,z,vx,vy,vz,diameter\n0.001,0.002,0.001,0.1,0.2,0.3,0.0005\n")
+    with pytest.raises(nd.NeqdiagError, match=r"option\(s\) group apply to none of the inputs \(lammps, table"):
+        analyze([*pieces, str(table)], cells=(3, 3, 1), restitution=0.9, reader_options={"group": "all"})
