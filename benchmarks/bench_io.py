@@ -4,13 +4,14 @@
 
 Generates (never commits) a LAMMPS `dump custom` text file of --frames frames with --particles
 particles each (columns id type x y z vx vy vz radius mass, %g as LAMMPS writes), its gzip copy,
-its H5MD conversion and the same frames as a LAMMPS binary dump, then times:
+its H5MD conversion, the same frames as a LAMMPS binary dump and as one CSV table, then times:
 
 - neqdiag text reader (headers, one numpy parse per atom block, SI Snapshot with all checks);
 - the bare parse of each atom block by the C block parser the reader uses, and by np.loadtxt
   (the reader's fallback where the C parser is not built);
 - pandas.read_csv(engine="c") on each atom block (pandas is a benchmark-only comparison);
 - neqdiag on the .gz copy, on the H5MD file and on the binary dump;
+- neqdiag's table reader and pandas.read_csv on the CSV;
 - peak memory (VmHWM of a fresh process) reading 1 frame vs 50 frames of the same size.
 
 Each timing is the best of --repeat runs. MB are 1e6 bytes of (uncompressed) file.
@@ -57,6 +58,16 @@ def write_binary(path, snapshots):
                                      s.masses])
             fh.write(head + units + struct.pack(f"=bi{len(cols)}sii", 0, len(cols), cols, 1, table.size))
             fh.write(np.ascontiguousarray(table, np.float64).tobytes())
+
+
+def write_csv(path, snapshots):
+    """The snapshots as one CSV table with a timestep column (`%.9g`, as an in-house code's export)."""
+    with open(path, "w") as fh:
+        fh.write("timestep,id,x,y,z,vx,vy,vz,radius\n")
+        for s in snapshots:
+            table = np.column_stack([np.full(s.n_particles, s.timestep), s.ids, s.positions, s.velocities,
+                                     0.5 * s.diameters])
+            np.savetxt(fh, table, delimiter=",", fmt=["%d", "%d"] + ["%.9g"] * 7)
 
 
 def atom_blocks(path):
@@ -123,6 +134,8 @@ def main():
         dst.write(src.read())
     write_h5md(h5, iter_frames(txt))
     write_binary(binary, iter_frames(txt))
+    csv = os.path.join(work, "bench.csv")
+    write_csv(csv, iter_frames(txt))
     mb = os.path.getsize(txt) / 1e6
     blocks = atom_blocks(txt)
     f, n = args.frames, args.particles
@@ -149,6 +162,15 @@ def main():
         with limited(2):
             read_all(p)
 
+    box = [[0.0, 1.0]] * 3  # the CSV carries no box
+
+    def read_table():
+        for s in iter_frames(csv, box=box):
+            assert s.n_particles == n
+
+    def pandas_table():
+        pd.read_csv(csv, engine="c").to_numpy()
+
     rows = []
     for name, fn, size in (("neqdiag text reader (full Snapshot)", lambda: read_all(txt), mb),
                            ("neqdiag text reader (full Snapshot), --threads 2", lambda: two_threads(txt), mb),
@@ -158,7 +180,9 @@ def main():
                            ("neqdiag text reader, .gz", lambda: read_all(gz), mb),
                            ("neqdiag H5MD reader", lambda: read_all(h5), os.path.getsize(h5) / 1e6),
                            ("neqdiag LAMMPS binary dump reader (.bin)", lambda: read_all(binary),
-                            os.path.getsize(binary) / 1e6)):
+                            os.path.getsize(binary) / 1e6),
+                           ("neqdiag table reader, the frames as one CSV", read_table, os.path.getsize(csv) / 1e6),
+                           ("pandas read_csv(engine='c') of that CSV", pandas_table, os.path.getsize(csv) / 1e6)):
         t = best(fn, args.repeat)
         rows.append({"what": name, "seconds": t, "MB": size, "MB_per_s": size / t, "frames_per_s": f / t})
 
