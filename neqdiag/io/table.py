@@ -66,15 +66,18 @@ def _separators_fit(body, sep, ncols):
     empty field: as blanks for the C parser, an empty field would vanish and a blank in place of a
     separator would pass, both read with the row's columns shifted, where the line-by-line path refuses
     them."""
-    if sep + sep in body or body.startswith(sep) or b"\n" + sep in body:
+    a = np.frombuffer(body, np.uint8)
+    at_sep = a == sep[0]
+    # an empty field: a separator first, after another or after a line end (numpy: bytes' two-byte searches
+    # ran at 0.8 GB/s here, on text where every tenth byte is the separator)
+    if at_sep[0] or np.any(at_sep[1:] & (at_sep[:-1] | (a[:-1] == 10))):
         return False
     if b" " not in body and (sep == b"\t" or b"\t" not in body):
         return True  # no blank to stand for a separator: a lost one joins two numbers, which do not parse
-    a = np.frombuffer(body, np.uint8)
     ends = np.flatnonzero(a == 10)
     if not ends.size or ends[-1] != a.size - 1:
         ends = np.append(ends, a.size)  # an unterminated last line
-    at = np.flatnonzero(a == sep[0])
+    at = np.flatnonzero(at_sep)
     count = np.diff(np.searchsorted(at, ends), prepend=0)
     if np.all(count == ncols - 1):
         return True
