@@ -57,6 +57,9 @@ def _is_number(token):
     return True
 
 
+# a digit and a Fortran double-precision exponent letter before the exponent's sign or digits
+_FORTRAN_EXPONENT = re.compile(rb"(\d\.?)[dD](?=[-+]?\d)")
+
 # separators as blanks for the C parser; with ';' a comma is a decimal comma
 _BLANKS = {",": bytes.maketrans(b",", b" "), ";": bytes.maketrans(b";,", b" ."), "\t": bytes.maketrans(b"\t", b" ")}
 
@@ -209,6 +212,9 @@ class TableReader(IndexedReader):
               ([cols.index(times)] if times else [])
         if b'"' in body:  # every field quoted (csv.QUOTE_ALL, some exporters): the numbers inside
             body = body.replace(b'"', b"")
+        if (b"D" in body or b"d" in body) and _FORTRAN_EXPONENT.search(body):
+            # Fortran's 'D' exponent (write(*,'(D24.16)')): 1.5D-03 is 1.5E-03
+            body = _FORTRAN_EXPONENT.sub(rb"\1E", body)
         int_at = {j: c for j, c in enumerate(names + ([key] if key else [])) if c in ("id", "frame", "timestep")}
         fast = self._fast_rows(body, sep, len(cols), use, int_at)
         if fast is not None:

@@ -577,3 +577,16 @@ def test_convert_of_velocities_printed_in_a_named_unit_keeps_their_digits(tmp_pa
     assert "is not kept in a text dump" in capsys.readouterr().err
     (got,) = list(iter_frames(str(tmp_path / "v.dump")))
     np.testing.assert_allclose(got.velocities[0], [0.013345, -0.0005, 0.002], rtol=1e-9)
+
+
+def test_fortran_double_precision_exponents_read(tmp_path):
+    """In-house Fortran codes write 'D' exponents (write(*,'(7D24.16)')): each value was 'not a number'."""
+    ref = _ref()[0]
+    rows = "".join(" ".join(f"{v:.16E}".replace("E", "D") for v in (*p, *v, d)) + "\n"
+                   for p, v, d in zip(ref.positions, ref.velocities, ref.diameters))
+    path = tmp_path / "f.dat"
+    path.write_text("x y z vx vy vz diameter\n" + rows)
+    (got,) = list(iter_frames(str(path), box=BOX))
+    np.testing.assert_array_equal(got.positions, np.array([float(f"{v:.16E}") for v in ref.positions.ravel()])
+                                  .reshape(-1, 3))  # 17 significant digits: float64 exactly
+    np.testing.assert_array_equal(got.positions, ref.positions)
