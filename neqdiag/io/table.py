@@ -110,13 +110,17 @@ def _row_separator(row):
     return ";" if ";" in row else "," if "," in row else None
 
 
-def _fields(row):
-    """The fields of a row of numbers (a separator at its end makes no field)."""
-    sep = _row_separator(row)
-    if sep == ";":
-        row = row.replace(",", ".")  # decimal commas
+def _split(row, sep):
+    """The fields of ``row`` at ``sep`` (None: blanks and tabs), stripped; a ',' or ';' at the end of the
+    row makes no field (spreadsheets write one)."""
     out = [t.strip() for t in row.split(sep)] if sep else row.split()
-    return out[:-1] if sep and len(out) > 1 and not out[-1] else out
+    return out[:-1] if sep in (",", ";") and len(out) > 1 and not out[-1] else out
+
+
+def _fields(row):
+    """The fields of a row of numbers, its separator found from the row (decimal commas as points)."""
+    sep = _row_separator(row)
+    return _split(row.replace(",", ".") if sep == ";" else row, sep)
 
 
 def _numbered_example(n):
@@ -300,17 +304,17 @@ class TableReader(IndexedReader):
         """
         rows = _head_lines(body, 64)
         first = next((r.split(b"#", 1)[0].strip() for r in rows if r.split(b"#", 1)[0].strip()), b"")
-        fields = _fields(first.decode("ascii", "replace"))
-        numeric = all(_is_number(t) for t in _fields(head)) and len(_fields(head)) > 1
+        fields, head_fields = _fields(first.decode("ascii", "replace")), _fields(head)
+        numeric = all(_is_number(t) for t in head_fields) and len(head_fields) > 1
         comment = raw.lstrip().startswith(b"#")
         by_number = bool(self.columns) and all(str(v).isdigit() for v in self.columns.values())
         if numeric and not by_number:
             raise InputError("no header line naming the columns: the first line holds numbers; name the columns "
-                             f"by number in their order, e.g. --columns {_numbered_example(len(_fields(head)))}",
+                             f"by number in their order, e.g. --columns {_numbered_example(len(head_fields))}",
                              path=self.path, line=line)
-        other_width = comment and fields and len(fields) != len(_fields(head))
+        other_width = comment and fields and len(fields) != len(head_fields)
         if by_number and (numeric or other_width):
-            width = _fields(head) if numeric else fields
+            width = head_fields if numeric else fields
             sep = _row_separator(head if numeric else first.decode("ascii", "replace"))
             names = (sep or " ").join(str(j + 1) for j in range(len(width)))
             self._numbered_names = True
@@ -427,10 +431,7 @@ class TableReader(IndexedReader):
                              np.int64, len(data))
         for k in np.flatnonzero(fields != n):
             j = data[k]
-            r = rows[j].split("#", 1)[0]
-            got = r.split(sep) if sep else r.split()
-            if sep in (",", ";") and len(got) > 1 and not got[-1].strip():
-                got = got[:-1]  # a separator at the end of each row (spreadsheets write one)
+            got = _split(rows[j].split("#", 1)[0], sep)
             if len(got) == n:
                 continue
             hint = ": names with blanks in them? separate the columns by commas or tabs" \
