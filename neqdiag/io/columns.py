@@ -6,6 +6,7 @@ particle diameters and masses come from columns or, when the file lacks
 them, from per-type or global values given by the user.
 """
 
+import re
 import warnings
 
 import numpy as np
@@ -13,12 +14,13 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["POSITION_SETS", "parse_mapping", "apply_mapping", "position_set", "needed_columns",
-           "diameters_and_masses"]
+           "recognise_columns", "diameters_and_masses"]
 
 POSITION_SETS = (("x", "y", "z"), ("xs", "ys", "zs"), ("xu", "yu", "zu"), ("xsu", "ysu", "zsu"))
 VELOCITY = ("vx", "vy", "vz")
 OMEGA = ("omegax", "omegay", "omegaz")
 OPTIONAL = ("id", "type", "radius", "diameter", "mass", "density", "ix", "iy", "iz") + OMEGA
+_OWN = frozenset(sum(POSITION_SETS, ()) + VELOCITY + OPTIONAL + ("frame", "timestep", "time"))
 
 
 def parse_mapping(text, what="--columns"):
@@ -50,6 +52,98 @@ def apply_mapping(cols, mapping, path=None, frame=None, line=None):
                              f"it has: {' '.join(cols)}", path=path, frame=frame, line=line)
         rename[name] = canon
     return [rename.get(c, c) for c in cols]
+
+
+# Names other codes give neqdiag's columns, compared as a *key*: lower case, blanks, '_', '-' and '.'
+# removed, a unit in brackets at the end dropped. Vectors: a base and a component, as exports write them:
+# 'Position X' (EDEM, Rocky), 'Points:0' / 'v:0' (ParaView's CSV export, components from 0), 'pos_x',
+# 'vel[1]' (from 1), 'X' and 'VX' (upper case). Bases that may name another vector in a CFD-DEM export
+# ('u', 'U': the fluid's velocity; 'r': a radial position) are not taken.
+_BASES = {
+    ("x", "y", "z"): {"", "points", "point", "position", "positions", "pos", "coordinates", "coordinate",
+                      "coords", "coord", "location", "centre", "center", "particleposition"},
+    VELOCITY: {"v", "vel", "velo", "velocity", "velocities", "linearvelocity", "translationalvelocity",
+               "particlevelocity"},
+    OMEGA: {"omega", "angularvelocity", "angvel", "rotationalvelocity", "particleangularvelocity"},
+}
+_SCALARS = {
+    "radius": {"radius", "rad", "radii", "particleradius"},
+    "diameter": {"diameter", "diam", "dia", "dp", "particlediameter"},
+    "id": {"id", "ids", "particleid", "pid", "particleidentifier", "identifier"},
+    "mass": {"mass", "particlemass"},
+    "density": {"density", "particledensity", "rho"},
+    "timestep": {"timestep", "step"},
+}
+# ('type' is not among them: exports often hold a type's name there, text the numeric columns cannot take)
+# a unit at the end of a name ('(mm)', '[m/s]'): brackets holding a letter (an index such as '[1]' stays)
+UNIT_IN_NAME = re.compile(r"[\[(]\s*([^\[\]()]+?)\s*[\])]\s*$")
+_COMPONENT = (  # (pattern on the key, style): the component's letter or number
+    (re.compile(r"^(.*):([0-2])$"), "0"),       # ParaView: from 0
+    (re.compile(r"^(.*)\[([0-3])\]$"), "n"),    # brackets, from 0 or from 1
+    (re.compile(r"^(.*)\(([0-3])\)$"), "n"),
+    (re.compile(r"^(.*?)([xyz])$"), "xyz"),
+    (re.compile(r"^(.*?)([0-3])$"), "n"),
+)
+
+
+def _key(name):
+    m = UNIT_IN_NAME.search(name)
+    if m is not None and re.search(r"[^\W\d_]", m.group(1)):
+        name = name[: m.start()]
+    return re.sub(r"[\s_.\-]+", "", name).lower()
+
+
+def _component(key):
+    """(base, style, component 0-2 or index as written) of a vector component's key, or None."""
+    for pattern, style in _COMPONENT:
+        m = pattern.match(key)
+        if m is not None:
+            c = m.group(2)
+            if style != "xyz" and not m.group(1):
+                return None  # a number alone ('1', '2', '3': a table's columns named by number) is no vector
+            return m.group(1), style, "xyz".index(c) if style == "xyz" else int(c)
+    return None
+
+
+def _vectors(cols):
+    """{(base, style): [the three names x, y, z]} of the complete vectors among ``cols``."""
+    found = {}
+    for c in cols:
+        got = _component(_key(c))
+        if got is not None:
+            found.setdefault(got[:2], {}).setdefault(got[2], []).append(c)
+    out = {}
+    for (base, style), parts in found.items():
+        if any(len(v) > 1 for v in parts.values()):
+            continue  # two columns for one component ('X' and 'x (m)'): not guessed
+        for first in (0, 1):  # numbered from 0 (ParaView) or from 1 (LAMMPS-style brackets, 'v1 v2 v3')
+            if set(parts) == {first, first + 1, first + 2}:
+                out[(base, style)] = [parts[first + i][0] for i in range(3)]
+    return out
+
+
+def recognise_columns(cols):
+    """{neqdiag name: file column} for columns named as other codes name them (see ``_BASES``), where the
+    file has no column of neqdiag's own name and exactly one column (or vector) matches.
+
+    >>> recognise_columns(["ID", "Position X (mm)", "Position Y (mm)", "Position Z (mm)", "Radius"])
+    {'x': 'Position X (mm)', 'y': 'Position Y (mm)', 'z': 'Position Z (mm)', 'id': 'ID', 'radius': 'Radius'}
+    """
+    cols = list(cols)
+    out = {}
+    vectors = _vectors(c for c in cols if c not in _OWN)
+    for names, bases in _BASES.items():
+        if any(all(n in cols for n in s) for s in (POSITION_SETS if names[0] == "x" else (names,))):
+            continue
+        hits = [v for (base, _), v in vectors.items() if base in bases]
+        if len(hits) == 1:
+            out.update(zip(names, hits[0]))
+    taken = set(out.values())
+    for canon, keys in _SCALARS.items():
+        hits = [c for c in cols if c not in _OWN and c not in taken and _key(c) in keys]
+        if canon not in cols and len(hits) == 1:
+            out[canon] = hits[0]
+    return out
 
 
 def position_set(cols):

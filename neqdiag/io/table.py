@@ -5,7 +5,9 @@ vz`` plus ``radius`` or ``diameter``, optionally ``id type mass``; a leading
 ``#`` is allowed, and ``#`` lines above it), then one row per particle,
 separated by commas, semicolons (decimal commas then), tabs or blanks. A
 ``frame``, ``timestep`` or ``time`` column (any case) splits the rows into
-frames (consecutive equal values). ``--columns`` maps other names, or numbers
+frames (consecutive equal values). Names as other codes export them ('Position X',
+'Points:0', 'VX') are recognised where unambiguous, with a warning
+(:func:`~neqdiag.io.columns.recognise_columns`). ``--columns`` maps other names, or numbers
 the columns (from 1) of a table without a header line. A table is read whole, so keep multi-frame tables small (H5MD is the
 format for long runs).
 
@@ -34,7 +36,7 @@ from ._base import IndexedReader
 from ._parse import HAVE_FAST_PARSER, TableError, parse_table, quiet
 from ._stream import ByteStream
 from .checks import first_duplicate
-from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
+from .columns import UNIT_IN_NAME, VELOCITY, apply_mapping, diameters_and_masses, needed_columns, recognise_columns
 from .lammps import FrameInfo
 from .precision import detect_digits, printed_quanta
 from .unit_strings import DIMENSIONS, unit_of
@@ -44,7 +46,7 @@ __all__ = ["TableReader", "NpzReader"]
 _FRAME_KEYS = ("frame", "timestep", "time")
 
 # a unit at the end of a column name, in brackets or parentheses, and the kind of quantity of the columns
-_UNIT_IN_NAME = re.compile(r"[\[(]\s*([^\[\]()]+?)\s*[\])]\s*$")
+_UNIT_IN_NAME = UNIT_IN_NAME
 _QUANTITY = {**{c: "length" for c in ("x", "y", "z", "xu", "yu", "zu", "radius", "diameter")},
              **{c: "velocity" for c in ("vx", "vy", "vz")}, "mass": "mass", "time": "time"}
 
@@ -191,14 +193,17 @@ class TableReader(IndexedReader):
         if twice is not None:
             raise InputError(f"the header names the column {twice!r} twice", path=self.path, line=line)
         named = list(cols)
-        cols = apply_mapping(cols, self.columns, self.path, None, line)
+        cols = apply_mapping(cols, self.columns, self.path, None, line or None)  # 0: no header line
+        if not getattr(self, "_numbered_names", False):
+            cols = self._recognised(cols, line)
         self._scales = self._name_units(named, cols, line)
         try:
             names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
         except ValueError as exc:
             hint = ("; a table without a header line: name its columns by number, e.g. --columns "
                     f"{_numbered_example(unnamed)}" if unnamed else "")
-            raise InputError(f"{exc}{hint}", path=self.path, line=line) from None
+            # a table without a header line has no line that names its columns (``line`` is 0 there)
+            raise InputError(f"{exc}{hint}", path=self.path, line=line or None) from None
         # frame / timestep / time in any case ('Time', as exports name it); with a step, the time gives times
         lower = [_UNIT_IN_NAME.sub("", c).strip().lower() for c in cols]  # 'Time (s)' is a time too
         found = {k: cols[lower.index(k)] for k in _FRAME_KEYS if k in lower}
@@ -265,6 +270,17 @@ class TableReader(IndexedReader):
         if getattr(self, "_numbered_names", False):
             self._header += " (as --columns names them: the file holds no names)"
         return self._frames
+
+    def _recognised(self, cols, line):
+        """``cols`` with the columns named as other codes name them ('Position X', 'Points:0', 'VX') read as
+        neqdiag's (:func:`~neqdiag.io.columns.recognise_columns`), said once: a guess the user may overrule."""
+        auto = recognise_columns(cols)
+        if not auto:
+            return cols
+        said = ", ".join(f"{name!r} as {canon}" for canon, name in sorted(auto.items(), key=lambda i: cols.index(i[1])))
+        warnings.warn(f"{self.path}: reading the column{'s' if len(auto) > 1 else ''} {said} (names as other codes "
+                      "write them; --columns NAME=COLUMN maps them otherwise)", stacklevel=5)
+        return apply_mapping(cols, auto, self.path, None, line)
 
     def _name_units(self, named, cols, line):
         """{canonical column: SI value of its unit} where the header name ends in a unit, as exports write

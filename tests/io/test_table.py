@@ -590,3 +590,103 @@ def test_fortran_double_precision_exponents_read(tmp_path):
     np.testing.assert_array_equal(got.positions, np.array([float(f"{v:.16E}") for v in ref.positions.ravel()])
                                   .reshape(-1, 3))  # 17 significant digits: float64 exactly
     np.testing.assert_array_equal(got.positions, ref.positions)
+
+
+# ---- columns named as other codes name them ------------------------------------------------------------
+
+@pytest.mark.parametrize("header, expected", [
+    # EDEM / Rocky exports: a base, a component letter, a unit
+    ("ID,Position X (mm),Position Y (mm),Position Z (mm),Velocity X [m/s],Velocity Y [m/s],Velocity Z [m/s],"
+     "Velocity Magnitude,Angular Velocity X,Angular Velocity Y,Angular Velocity Z,Diameter",
+     {"x": "Position X (mm)", "y": "Position Y (mm)", "z": "Position Z (mm)", "vx": "Velocity X [m/s]",
+      "vy": "Velocity Y [m/s]", "vz": "Velocity Z [m/s]", "omegax": "Angular Velocity X",
+      "omegay": "Angular Velocity Y", "omegaz": "Angular Velocity Z", "id": "ID", "diameter": "Diameter"}),
+    # ParaView's CSV export of a LIGGGHTS VTK file: components from 0
+    ("id,radius,v:0,v:1,v:2,Points:0,Points:1,Points:2",
+     {"x": "Points:0", "y": "Points:1", "z": "Points:2", "vx": "v:0", "vy": "v:1", "vz": "v:2"}),
+    ("ID,X,Y,Z,VX,VY,VZ,RADIUS",
+     {"x": "X", "y": "Y", "z": "Z", "vx": "VX", "vy": "VY", "vz": "VZ", "radius": "RADIUS", "id": "ID"}),
+    ("id,x,y,z,vel_x,vel_y,vel_z,radius", {"vx": "vel_x", "vy": "vel_y", "vz": "vel_z"}),
+    ("x,y,z,vel[1],vel[2],vel[3],Step,radius", {"vx": "vel[1]", "vy": "vel[2]", "vz": "vel[3]", "timestep": "Step"}),
+    ("x,y,z,v1,v2,v3,radius", {"vx": "v1", "vy": "v2", "vz": "v3"}),
+    # not guessed: u v w and 'd' (a fluid's velocity, a distance), the fluid's velocity beside the
+    # particles', two vectors that could both be the velocity, a component given twice, numbers for names,
+    # neqdiag's own names (never renamed), a type (often a name: text)
+    ("id,x,y,z,u,v,w,d", {}),
+    ("X,Y,Z,Vx,Vy,Vz,Fluid Velocity X,Fluid Velocity Y,Fluid Velocity Z,r",
+     {"x": "X", "y": "Y", "z": "Z", "vx": "Vx", "vy": "Vy", "vz": "Vz"}),
+    ("x,y,z,vel_x,vel_y,vel_z,Velocity X,Velocity Y,Velocity Z,radius", {}),
+    ("X,x (m),Y,Z,vx,vy,vz,radius", {}),
+    ("1,2,3,4,5,6,7", {}),
+    ("x,y,z,vx,vy,vz,c_vel[1],c_vel[2],c_vel[3],radius,Radius", {}),
+    ("x,y,z,vx,vy,vz,radius,Type,Species", {}),
+])
+def test_names_other_codes_write_are_recognised(header, expected):
+    from neqdiag.io.columns import recognise_columns
+
+    assert recognise_columns(header.split(",")) == expected
+
+
+def test_an_edem_style_export_reads_in_its_units_with_the_guess_said(tmp_path):
+    """'Position X (mm)', 'Velocity X [mm/s]', 'Diameter (mm)' as EDEM exports them: read as x, vx, diameter
+    converted from their units (they were refused: 'no position columns'), the mapping said once."""
+    (ref, _) = _ref()
+    rows = _rows(ref) * np.array([1.0] + [1e3] * 7)  # mm and mm/s
+    p = tmp_path / "edem.csv"
+    np.savetxt(p, rows, delimiter=",", fmt="%.17g", comments="",
+               header="ID,Position X (mm),Position Y (mm),Position Z (mm),Velocity X [mm/s],Velocity Y [mm/s],"
+                      "Velocity Z [mm/s],Diameter (mm)")
+    with pytest.warns(UserWarning, match=r"edem.csv: reading the columns 'ID' as id, 'Position X \(mm\)' as x, .*"
+                                         r"'Diameter \(mm\)' as diameter \(names as other codes write them; "
+                                         r"--columns NAME=COLUMN maps them otherwise\)"):
+        (got,) = list(iter_frames(str(p), box=BOX))
+    # %.17g of x * 1e3 and back / 1e3: two roundings, within 2 ulp of the value
+    np.testing.assert_allclose(got.positions, ref.positions, rtol=4.5e-16)
+    np.testing.assert_allclose(got.velocities, ref.velocities, rtol=4.5e-16)
+    np.testing.assert_allclose(got.diameters, ref.diameters, rtol=4.5e-16)
+    np.testing.assert_array_equal(got.ids, ref.ids)
+
+
+def test_paraview_csv_names_are_read_and_columns_given_win(tmp_path):
+    """ParaView's CSV export ("Points:0", "v:0", quoted); a --columns mapping of a quantity overrules the
+    guess for it (the velocity from 'U:*' here), the others are still guessed."""
+    (ref, _) = _ref()
+    r = _rows(ref)
+    p = tmp_path / "pv.csv"
+    with open(p, "w") as fh:
+        fh.write('"id","v:0","v:1","v:2","U:0","U:1","U:2","diameter","Points:0","Points:1","Points:2"\n')
+        for row in r:
+            vals = [row[0], *row[4:7], *(2 * row[4:7]), row[7], *row[1:4]]
+            fh.write(",".join(repr(float(v)) for v in vals) + "\n")
+    with pytest.warns(UserWarning, match=r"'v:0' as vx, 'v:1' as vy, 'v:2' as vz, 'Points:0' as x, 'Points:1' as y"):
+        (got,) = list(iter_frames(str(p), box=BOX))
+    np.testing.assert_array_equal(got.positions, ref.positions)
+    np.testing.assert_array_equal(got.velocities, ref.velocities)
+    with pytest.warns(UserWarning) as caught:
+        (got,) = list(iter_frames(str(p), box=BOX, columns={"vx": "U:0", "vy": "U:1", "vz": "U:2"}))
+    said = " ".join(str(w.message) for w in caught)
+    assert "'Points:0' as x" in said and "as vx" not in said
+    np.testing.assert_array_equal(got.velocities, 2 * ref.velocities)
+
+
+def test_a_headerless_table_numbered_by_columns_gets_no_guess(tmp_path):
+    """Columns named 1..N by --columns numbers: '1 2 3' is no vector to guess (here id, x, y: the positions
+    left unmapped are asked for, not taken from the first three columns)."""
+    (ref, _) = _ref()
+    p = tmp_path / "plain.txt"
+    np.savetxt(p, _rows(ref), fmt="%.17g")
+    with pytest.raises(NeqdiagError, match=r"plain.txt: no position columns .*the file has: 1 2 3 4 vx vy vz diameter"):
+        list(iter_frames(str(p), box=BOX, columns=parse_mapping("vx=5,vy=6,vz=7,diameter=8")))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing guessed, nothing said
+        got = list(iter_frames(str(p), box=BOX, columns=parse_mapping("id=1,x=2,y=3,z=4,vx=5,vy=6,vz=7,diameter=8")))
+    np.testing.assert_array_equal(got[0].positions, ref.positions)
+
+
+def test_a_headerless_table_s_column_errors_name_no_line_0(tmp_path):
+    """Errors about the columns of a table without a header line said 'line 0' (there is no such line)."""
+    p = tmp_path / "h.txt"
+    p.write_text("1 2 3 4 5 6 7\n1 2 3 4 5 6 7\n")
+    with pytest.raises(NeqdiagError) as err:
+        list(iter_frames(str(p), box=BOX, columns=parse_mapping("x=1,y=2,z=3,vx=4,vy=5,vz=9,diameter=7")))
+    assert str(err.value).endswith("h.txt: --columns vz=9: the file has no column '9'; it has: 1 2 3 4 5 6 7")
