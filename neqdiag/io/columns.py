@@ -127,7 +127,7 @@ def recognise_columns(cols):
     file has no column of neqdiag's own name and exactly one column (or vector) matches.
 
     >>> recognise_columns(["ID", "Position X (mm)", "Position Y (mm)", "Position Z (mm)", "Radius"])
-    {'x': 'Position X (mm)', 'y': 'Position Y (mm)', 'z': 'Position Z (mm)', 'id': 'ID', 'radius': 'Radius'}
+    {'x': 'Position X (mm)', 'y': 'Position Y (mm)', 'z': 'Position Z (mm)', 'radius': 'Radius', 'id': 'ID'}
     """
     cols = list(cols)
     out = {}
