@@ -49,11 +49,11 @@ _TYPES = {"Float32": "f4", "Float64": "f8", "Int8": "i1", "UInt8": "u1", "Int16"
 _NUMBER = rb"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][-+]?\d+)?)"
 # the time in an XML comment: 'Time = 0.03' (MFiX) first, else the word 'time' and a number ('time 0.5', MercuryDPM)
 _TIME_COMMENTS = (re.compile(rb"<!--[^>]*?[Tt]ime\s*=\s*" + _NUMBER), re.compile(rb"<!--[^>]*?\b[Tt]ime\s+" + _NUMBER))
-# point-data names that mean the same thing, lower case
+# point-data names that mean the same thing, lower case (Yade's VTKRecorder writes 'radii' and 'linVelVec')
 _ALIASES = {
-    "velocity": ("velocity", "v", "vel", "velocities"),
+    "velocity": ("velocity", "v", "vel", "velocities", "linvelvec"),
     "diameter": ("diameter", "diam", "d"),
-    "radius": ("radius", "r"),
+    "radius": ("radius", "r", "radii"),
     "id": ("particle_id", "id", "ids", "particleid"),
     "type": ("type", "particle_type"),
     "mass": ("mass",),

@@ -395,3 +395,38 @@ def test_a_pvtp_piece_missing_is_named(tmp_path):
     os.remove(tmp_path / "post" / "pvtp_12000_1.vtp")
     with pytest.raises(NeqdiagError, match=r"pvtp_12000.pvtp: Piece 1: file pvtp_12000_1.vtp not found"):
         list(iter_frames(str(tmp_path / "post" / "pvtp_12000.pvtp")))
+
+
+def test_yade_vtkrecorder_spheres_vtu(tmp_path):
+    """Yade's VTKRecorder writes spheres as an unstructured grid of vertices with point data 'radii',
+    'linVelVec', 'angVelVec', 'mass', 'id', 'clumpId' (its source names them so): the sizes and velocities
+    were not found ('particle diameters: not in the file', 'no velocity point data'). Written here by the
+    vtk library in that layout."""
+    import vtk
+    from vtk.util.numpy_support import numpy_to_vtk
+
+    rng = np.random.default_rng(8)
+    n = 60
+    pos, vel = rng.uniform(0.001, 0.009, (n, 3)), rng.normal(0, 0.05, (n, 3))
+    grid, pts = vtk.vtkUnstructuredGrid(), vtk.vtkPoints()
+    pts.SetData(numpy_to_vtk(pos, deep=True))
+    grid.SetPoints(pts)
+    for i in range(n):
+        grid.InsertNextCell(vtk.VTK_VERTEX, 1, [i])
+    for name, a in (("radii", np.full(n, 2.5e-4)), ("mass", np.full(n, 1.6e-7)), ("id", np.arange(n, dtype=float)),
+                    ("clumpId", np.full(n, -1.0)), ("linVelVec", vel), ("linVelLen", np.linalg.norm(vel, axis=1)),
+                    ("angVelVec", np.zeros((n, 3)))):
+        arr = numpy_to_vtk(np.ascontiguousarray(a), deep=True)
+        arr.SetName(name)
+        grid.GetPointData().AddArray(arr)
+    w = vtk.vtkXMLUnstructuredGridWriter()
+    w.SetFileName(str(tmp_path / "spheres.1000.vtu"))
+    w.SetInputData(grid)
+    w.SetDataModeToAppended()
+    assert w.Write() == 1
+    (s,) = iter_frames(str(tmp_path / "spheres.1000.vtu"), box=[(0, 0.01)] * 3)
+    np.testing.assert_array_equal(s.positions, pos)
+    np.testing.assert_array_equal(s.velocities, vel)
+    np.testing.assert_array_equal(s.diameters, np.full(n, 5e-4))
+    np.testing.assert_array_equal(s.masses, np.full(n, 1.6e-7))
+    np.testing.assert_array_equal(s.ids, np.arange(n))
