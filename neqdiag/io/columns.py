@@ -58,16 +58,17 @@ def apply_mapping(cols, mapping, path=None, frame=None, line=None):
 # removed, a unit in brackets at the end dropped. Vectors: a base and a component, as exports write them:
 # 'Position X' (EDEM, Rocky), 'Points:0' / 'v:0' (ParaView's CSV export, components from 0), 'pos_x',
 # 'vel[1]' (from 1), 'X' and 'VX' (upper case). Bases that may name another vector in a CFD-DEM export
-# ('u', 'U': the fluid's velocity; 'r': a radial position) are not taken.
+# ('u', 'U': the fluid's velocity) are not taken. Chrono's DEM-Engine writes 'x,y,z,r,v_x,v_y,v_z,w_x,w_y,w_z'
+# (r the radius, w the angular velocity).
 _BASES = {
     ("x", "y", "z"): {"", "points", "point", "position", "positions", "pos", "coordinates", "coordinate",
                       "coords", "coord", "location", "centre", "center", "particleposition"},
     VELOCITY: {"v", "vel", "velo", "velocity", "velocities", "linearvelocity", "translationalvelocity",
                "particlevelocity"},
-    OMEGA: {"omega", "angularvelocity", "angvel", "rotationalvelocity", "particleangularvelocity"},
+    OMEGA: {"omega", "w", "angularvelocity", "angvel", "rotationalvelocity", "particleangularvelocity"},
 }
 _SCALARS = {
-    "radius": {"radius", "rad", "radii", "particleradius"},
+    "radius": {"radius", "r", "rad", "radii", "particleradius"},
     "diameter": {"diameter", "diam", "dia", "dp", "particlediameter"},
     "id": {"id", "ids", "particleid", "pid", "particleidentifier", "identifier"},
     "mass": {"mass", "particlemass"},

@@ -614,7 +614,10 @@ def test_fortran_double_precision_exponents_read(tmp_path):
     # neqdiag's own names (never renamed), a type (often a name: text)
     ("id,x,y,z,u,v,w,d", {}),
     ("X,Y,Z,Vx,Vy,Vz,Fluid Velocity X,Fluid Velocity Y,Fluid Velocity Z,r",
-     {"x": "X", "y": "Y", "z": "Z", "vx": "Vx", "vy": "Vy", "vz": "Vz"}),
+     {"x": "X", "y": "Y", "z": "Z", "vx": "Vx", "vy": "Vy", "vz": "Vz", "radius": "r"}),
+    # Chrono DEM-Engine's sphere CSV (DEMDynamicThread::writeCsvAsSpheres)
+    ("x,y,z,r,|v|,v_x,v_y,v_z,w_x,w_y,w_z,F_x,F_y,F_z,family",
+     {"vx": "v_x", "vy": "v_y", "vz": "v_z", "omegax": "w_x", "omegay": "w_y", "omegaz": "w_z", "radius": "r"}),
     ("x,y,z,vel_x,vel_y,vel_z,Velocity X,Velocity Y,Velocity Z,radius", {}),
     ("X,x (m),Y,Z,vx,vy,vz,radius", {}),
     ("1,2,3,4,5,6,7", {}),
