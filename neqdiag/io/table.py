@@ -48,7 +48,7 @@ _FRAME_KEYS = ("frame", "timestep", "time")
 # a unit at the end of a column name, in brackets or parentheses, and the kind of quantity of the columns
 _UNIT_IN_NAME = UNIT_IN_NAME
 _QUANTITY = {**{c: "length" for c in ("x", "y", "z", "xu", "yu", "zu", "radius", "diameter")},
-             **{c: "velocity" for c in ("vx", "vy", "vz")}, "mass": "mass", "time": "time"}
+             **{c: "velocity" for c in ("vx", "vy", "vz")}, "mass": "mass", "time": "time", "density": "density"}
 
 
 def _is_number(token):
@@ -532,8 +532,9 @@ class TableReader(IndexedReader):
         d = d * d_scale
         if m is not None and "mass" in col:
             m = m * self._scales.get("mass", u.mass)
-        elif m is not None:  # from a density (in --units) times the volume of a diameter in its own unit
-            m = m * (d_scale / u.length) ** 3 * u.mass
+        elif m is not None:  # from a density (its name's unit, else --units) times the volume of a diameter
+            rho_scale = self._scales.get("density", u.mass / u.length**3) if "density" in col else u.mass / u.length**3
+            m = m * d_scale**3 * rho_scale
         box = self.box if self.box is not None else _bounding_box(self.path, pos, d)
         attrs = {"columns": self._header}
         if len(self._fmts) == 3 and all(self._fmts.values()):

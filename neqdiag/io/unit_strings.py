@@ -32,7 +32,8 @@ _PREFIXES = {"a": 1e-18, "f": 1e-15, "p": 1e-12, "n": 1e-9, "u": 1e-6, "µ": 1e-
 _PREFIXED = ("m", "s", "g")
 
 # what each kind of quantity must be, as (length, mass, time) exponents
-DIMENSIONS = {"length": (1, 0, 0), "velocity": (1, 0, -1), "mass": (0, 1, 0), "time": (0, 0, 1)}
+DIMENSIONS = {"length": (1, 0, 0), "velocity": (1, 0, -1), "mass": (0, 1, 0), "time": (0, 0, 1),
+              "density": (-3, 1, 0)}
 
 _POWER = r"(?:\^|\*\*)?(?P<{}>[-+]?\d+)"
 _TOKEN = re.compile(r"(?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)(?:(?:\^|\*\*)(?P<npow1>[-+]?\d+)|"

@@ -693,3 +693,22 @@ def test_a_headerless_table_s_column_errors_name_no_line_0(tmp_path):
     with pytest.raises(NeqdiagError) as err:
         list(iter_frames(str(p), box=BOX, columns=parse_mapping("x=1,y=2,z=3,vx=4,vy=5,vz=9,diameter=7")))
     assert str(err.value).endswith("h.txt: --columns vz=9: the file has no column '9'; it has: 1 2 3 4 5 6 7")
+
+
+def test_a_density_column_s_unit_in_its_name_gives_the_masses(tmp_path):
+    """'Density (g/cm3)' beside 'Diameter (mm)': the masses are rho pi d^3 / 6 with both converted (the
+    density's unit was ignored: masses 1000x too small, silently); a density given in a unit of another
+    kind is refused."""
+    (ref, _) = _ref()
+    rows = np.column_stack([_rows(ref)[:, :7], ref.diameters * 1e3, np.full(len(ref.ids), 2.5)])
+    p = tmp_path / "rho.csv"
+    np.savetxt(p, rows, delimiter=",", fmt="%.17g", comments="",
+               header="id,x,y,z,vx,vy,vz,Diameter (mm),Density (g/cm3)")
+    with pytest.warns(UserWarning, match="'Diameter \\(mm\\)' as diameter, 'Density \\(g/cm3\\)' as density"):
+        (got,) = list(iter_frames(str(p), box=BOX))
+    # 2500 kg/m^3 and d in m: a few roundings of float64 products (unit factors 1e-3, 1e3)
+    np.testing.assert_allclose(got.masses, 2500.0 * np.pi * ref.diameters**3 / 6.0, rtol=1e-14)
+    p.write_text(p.read_text().replace("Density (g/cm3)", "Density (m/s)", 1))
+    with pytest.raises(NeqdiagError, match=r"rho.csv, line 1: the column 'Density \(m/s\)' is read as density, a "
+                                           r"density, but its name gives the unit 'm/s'"):
+        list(iter_frames(str(p), box=BOX))
