@@ -134,8 +134,8 @@ def recognise_columns(cols):
     out = {}
     vectors = _vectors(c for c in cols if c not in _OWN)
     for names, bases in _BASES.items():
-        if any(all(n in cols for n in s) for s in (POSITION_SETS if names[0] == "x" else (names,))):
-            continue
+        if any(n in cols for n in names) or (names[0] == "x" and position_set(cols) is not None):
+            continue  # one of them named already: a guess would give it twice
         hits = [v for (base, _), v in vectors.items() if base in bases]
         if len(hits) == 1:
             out.update(zip(names, hits[0]))

@@ -623,6 +623,8 @@ def test_fortran_double_precision_exponents_read(tmp_path):
     ("1,2,3,4,5,6,7", {}),
     ("x,y,z,vx,vy,vz,c_vel[1],c_vel[2],c_vel[3],radius,Radius", {}),
     ("x,y,z,vx,vy,vz,radius,Type,Species", {}),
+    ("x,y,z,vx,Velocity X,Velocity Y,Velocity Z,radius", {}),  # vx named: the vector not guessed around it
+    ("xs,ys,zs,Position X,Position Y,Position Z,vx,vy,vz,radius", {}),
 ])
 def test_names_other_codes_write_are_recognised(header, expected):
     from neqdiag.io.columns import recognise_columns
