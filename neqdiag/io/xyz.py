@@ -1,0 +1,762 @@
+"""XYZ and extended XYZ trajectories: OVITO's and ASE's exporters, GPUMD, LAMMPS ``dump xyz``, in-house codes.
+
+The layout (the libAtoms extended XYZ specification, https://github.com/libAtoms/extxyz, its README's
+"Extended XYZ specification"; OVITO's manual, "XYZ file reader",
+https://ovito.org/manual/reference/file_formats/input/xyz.html): per frame a line holding the particle
+count N, a comment line, then N lines of fields separated by blanks or tabs. Frames follow each other.
+
+Extended XYZ writes ``key=value`` pairs in the comment line (values bare, ``"quoted"`` with backslash
+escapes, or arrays in ``{}`` / ``[]``; blanks allowed around ``=``; keys read in any case here):
+
+- ``Properties=name:T:m:...`` names the columns: triples of a name, a type (``S`` string, ``R`` real,
+  ``I`` integer, ``L`` logical) and a count of consecutive columns. Read here (names in any case):
+  ``pos``/``positions`` (x y z), ``velo``/``vel``/``velocity``/``velocities`` (vx vy vz), ``momenta``
+  (ASE's name for ``Atoms.get_momenta()``: velocities once divided by a ``mass``/``masses`` column),
+  ``radius``/``radii``, ``diameter``, ``mass``/``masses``, ``id``/``ids``/``Particle Identifier``,
+  ``species``/``type``/``Particle Type``/``Z`` and ``omega``/``angular_velocity`` (rad per --units
+  time). Other properties (forces, logical flags) are skipped.
+- ``Lattice="ax ay az bx by bz cx cy cz"`` (or ``[[ax, ay, az], ...]``): the cell vectors a, b, c as rows,
+  from ``Origin="x y z"`` (OVITO writes it; 0 0 0 otherwise). A diagonal lattice is the box Origin ..
+  Origin + diagonal; a lower-triangular one (a along x, b in the xy plane: LAMMPS's restricted
+  triclinic cell) is a sheared box, mapped into its orthogonal cell as for LAMMPS dumps
+  (:mod:`neqdiag.io.box`); any other orientation is refused (neqdiag bins in axis-aligned cells).
+- ``pbc="T T F"``: the periodic axes; without it ``--periodic``, else the specification's default
+  (periodic along every axis with a Lattice, along none without).
+- ``Time=`` (in the ``--units`` time unit) and ``Timestep=`` / ``step=``; without a time, ``--dt`` gives
+  step x dt, as for LAMMPS dumps.
+
+Without ``Properties`` the file is plain XYZ: ``species x y z`` per line, later fields not read (as the
+specification says), and a comment that is free text (LAMMPS's ``Atoms. Timestep: 100`` gives the step).
+Plain XYZ holds no velocities: reading it for an analysis that needs them is refused as for other
+readers; ``info`` and ``convert`` read it (``--diameter`` or ``--type-diameter`` give sizes). Without a
+Lattice the box is ``--box``, else the particles' bounding box with a warning (as for tables).
+
+Species given as names (``Fe``, ``glass``) become integer types 1, 2, ... in the order this reader first
+meets them (``attrs['species']`` maps names to types, ``attrs['types']`` holds them per particle; they are
+the TYPE of ``--type-diameter``); species that are integers (LAMMPS's ``dump xyz`` writes its types) are
+the types themselves. Velocities get the precision floor of their printed digits, as for text dumps.
+
+Frames stream: the index holds the byte offset of each frame's particle lines (counted, not parsed; the
+comment lines parsed for the times), through the readers' :class:`~neqdiag.io._stream.ByteStream` (a mapped
+plain file, or ``.gz``/``.bz2``/``.xz``/``.zst`` read on). The numeric columns are parsed by the C
+parser, which skips the string columns (species), straight into the arrays used.
+"""
+
+import math
+import re
+import warnings
+
+import numpy as np
+
+from ..errors import InputError, NeqdiagError
+from ..snapshot import Snapshot
+from ..units import get_units
+from . import register
+from ._base import IndexedReader
+from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, quiet
+from ._stream import ByteStream, is_decode_error, open_binary
+from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restricted_from_general
+from .checks import first_duplicate
+from .columns import diameters_and_masses
+from .lammps import FrameInfo
+from .lammps_block import _column_sample
+from .precision import detect_digits, printed_quanta
+
+__all__ = ["XyzReader", "parse_comment", "parse_properties"]
+
+# property names (lower case, blanks and underscores dropped) -> (role, columns, types allowed)
+_ROLES = {}
+for _names, _role, _m, _types in (
+        (("pos", "positions", "position"), "pos", 3, "RI"),
+        (("velo", "vel", "velocity", "velocities"), "vel", 3, "RI"),
+        (("momenta", "momentum"), "momenta", 3, "RI"),
+        (("omega", "angularvelocity", "angularvelocities"), "omega", 3, "RI"),
+        (("radius", "radii"), "radius", 1, "RI"),
+        (("diameter", "diameters"), "diameter", 1, "RI"),
+        (("mass", "masses"), "mass", 1, "RI"),
+        (("id", "ids", "particleidentifier"), "id", 1, "IR"),
+        (("species", "type", "types", "particletype", "z"), "type", 1, "SI")):
+    for _n in _names:
+        _ROLES[_n] = (_role, _m, _types)
+
+_COUNT = re.compile(rb"\s*(\d+)\s*$")
+_LAMMPS_STEP = re.compile(r"\bTimestep:\s*(\d+)")  # LAMMPS 'dump xyz': "Atoms. Timestep: 100"
+_TRUE, _FALSE = ("T", "True", "true", "TRUE"), ("F", "False", "false", "FALSE")
+_INTEGER = re.compile(r"[+-]?\d+$")
+_SAMPLE_BYTES = 1 << 16  # what guess_can_open looks at
+
+
+def _key_of(text, i):
+    """(key, index after it) of a bare or quoted key at ``text[i]``."""
+    if text[i] == '"':
+        return _quoted(text, i)
+    m = re.compile(r'[^\s="{}\[\],]+').match(text, i)
+    if m is None:
+        raise ValueError(f"expected a key at {text[i:i + 20]!r}")
+    return m.group(0), m.end()
+
+
+def _quoted(text, i):
+    """(the string of the quoted value at ``text[i]`` (a double quote), unescaped; the index after it)."""
+    out, j = [], i + 1
+    while j < len(text):
+        c = text[j]
+        if c == "\\" and j + 1 < len(text):
+            out.append("\n" if text[j + 1] == "n" else text[j + 1])
+            j += 2
+            continue
+        if c == '"':
+            return "".join(out), j + 1
+        out.append(c)
+        j += 1
+    raise ValueError(f"a quote that is not closed: {text[i:i + 40]!r}")
+
+
+def _bracketed(text, i):
+    """(the text inside the ``{...}`` or ``[...]`` (nested) at ``text[i]``, the index after it)."""
+    close = {"{": "}", "[": "]"}[text[i]]
+    depth, j = 0, i
+    while j < len(text):
+        if text[j] == text[i]:
+            depth += 1
+        elif text[j] == close:
+            depth -= 1
+            if depth == 0:
+                return text[i + 1:j], j + 1
+        j += 1
+    raise ValueError(f"a {text[i]!r} that is not closed: {text[i:i + 40]!r}")
+
+
+def parse_comment(text):
+    """The ``key=value`` pairs of an extended XYZ comment line, as {lower-case key: (key, value text)}.
+
+    Values come as text: quotes removed (escapes resolved), arrays without their brackets. A key
+    without ``=`` is a flag (value ``'T'``), as ASE reads it.
+
+    Raises
+    ------
+    ValueError
+        Where the line does not parse (an unclosed quote or bracket, a key missing).
+
+    Examples
+    --------
+    >>> d = parse_comment('Lattice="1 0 0 0 2 0 0 0 3" Properties=species:S:1:pos:R:3 pbc = [T, T, F] big')
+    >>> d["lattice"][1], d["pbc"][1], d["big"]
+    ('1 0 0 0 2 0 0 0 3', 'T, T, F', ('big', 'T'))
+    """
+    out, i, n = {}, 0, len(text)
+    while True:
+        while i < n and text[i] in " \t\r":
+            i += 1
+        if i >= n:
+            return out
+        key, i = _key_of(text, i)
+        j = i
+        while j < n and text[j] in " \t":
+            j += 1
+        if j >= n or text[j] != "=":
+            out[key.lower()] = (key, "T")
+            continue
+        j += 1
+        while j < n and text[j] in " \t":
+            j += 1
+        if j >= n:
+            raise ValueError(f"no value after {key}=")
+        if text[j] == '"':
+            value, i = _quoted(text, j)
+        elif text[j] in "{[":
+            value, i = _bracketed(text, j)
+        else:
+            m = re.compile(r"\S+").match(text, j)
+            value, i = m.group(0), m.end()
+        out[key.lower()] = (key, value)
+
+
+def parse_properties(value):
+    """The (name, type, count) triples of a ``Properties`` value.
+
+    >>> parse_properties("species:S:1:pos:R:3")
+    [('species', 'S', 1), ('pos', 'R', 3)]
+    """
+    parts = value.split(":")
+    if len(parts) % 3 or not value.strip():
+        raise ValueError(f"{len(parts)} fields separated by ':', not name:type:count triples")
+    out = []
+    for k in range(0, len(parts), 3):
+        name, kind, count = parts[k:k + 3]
+        if not name or kind.upper() not in ("S", "R", "I", "L") or not count.isdigit() or int(count) < 1:
+            raise ValueError(f"the triple {':'.join(parts[k:k + 3])!r} is not name:type:count (type S, R, I or L; "
+                             "count a positive integer)")
+        if any(name == p[0] for p in out):
+            raise ValueError(f"the property {name!r} is named twice")
+        out.append((name, kind.upper(), int(count)))
+    return out
+
+
+def _numbers(value, what):
+    """The numbers of an array value ('1 0 0', '1, 0, 0', '[1, 0], [0, 1]')."""
+    tokens = value.replace("[", " ").replace("]", " ").replace(",", " ").split()
+    try:
+        return [float(t) for t in tokens]
+    except ValueError:
+        raise ValueError(f"{what}={value!r}: not numbers") from None
+
+
+def _logicals(value, what):
+    tokens = value.replace("[", " ").replace("]", " ").replace(",", " ").split()
+    if len(tokens) != 3 or any(t not in _TRUE + _FALSE for t in tokens):
+        raise ValueError(f"{what}={value!r}: expected three logicals (T or F)")
+    return tuple(t in _TRUE for t in tokens)
+
+
+class _Plan:
+    """What a frame's columns are: ``ncols`` fields (None: from the first line, plain XYZ), the first
+    column of each role ({role: column}), the type of the species column, and the text that names them."""
+
+    def __init__(self, ncols, roles, species_type, text):
+        self.ncols, self.roles, self.species_type, self.text = ncols, roles, species_type, text
+
+
+_PLAIN = _Plan(None, {"type": 0, "pos": 1}, "S", "species x y z (plain XYZ: no Properties)")
+
+
+def _plan(props):
+    """The :class:`_Plan` of a ``Properties`` value (raises ValueError with what is wrong)."""
+    triples = parse_properties(props)
+    roles, species_type, col, seen = {}, None, 0, {}
+    for name, kind, m in triples:
+        found = _ROLES.get(re.sub(r"[\s_-]", "", name.lower()))
+        if found is not None:
+            role, want, kinds = found
+            if role == "type" and role in roles:
+                col += m
+                continue  # 'species' and 'Z' both (ASE can write both): the first names the types
+            if role in roles:
+                raise ValueError(f"the properties {seen[role]!r} and {name!r} both give the {role}")
+            if m != want or kind not in kinds:
+                raise ValueError(f"the property {name}:{kind}:{m}: expected {want} column(s) of type "
+                                 f"{' or '.join(kinds)}")
+            roles[role], seen[role] = col, name
+            if role == "type":
+                species_type = kind
+        col += m
+    if "pos" not in roles:
+        raise ValueError("no positions (a 'pos' property of 3 real columns)")
+    return _Plan(col, roles, species_type, props)
+
+
+def _header(comment, plans=None):
+    """(the :class:`_Plan`, {'lattice', 'origin', 'pbc', 'time', 'step'}) of a frame from its comment line
+    (text); raises ValueError naming what does not parse. ``plans``: {Properties text: plan} of the frames
+    before (the frames of a file usually name the same columns)."""
+    extended = re.search(r"(?i)\b(properties|lattice)\s*=", comment) is not None
+    try:
+        kv = parse_comment(comment)
+    except ValueError:
+        if extended:
+            raise
+        kv = {}  # a free comment (plain XYZ): its text is not key=value pairs
+    h = {"lattice": None, "origin": None, "pbc": None, "time": math.nan, "step": -1}
+    if "lattice" in kv:
+        v = _numbers(kv["lattice"][1], "Lattice")
+        if len(v) != 9:
+            raise ValueError(f"Lattice holds {len(v)} numbers; expected 9 (the cell vectors a, b, c: "
+                             "\"ax ay az bx by bz cx cy cz\")")
+        h["lattice"] = np.array(v).reshape(3, 3)
+    if "origin" in kv:
+        v = _numbers(kv["origin"][1], "Origin")
+        if len(v) != 3:
+            raise ValueError(f"Origin holds {len(v)} numbers; expected 3")
+        h["origin"] = np.array(v)
+    if "pbc" in kv:
+        h["pbc"] = _logicals(kv["pbc"][1], kv["pbc"][0])
+    if "time" in kv:
+        key, v = kv["time"]
+        try:
+            h["time"] = float(v)
+        except ValueError:
+            raise ValueError(f"{key}={v!r}: not a number") from None
+        if not math.isfinite(h["time"]):
+            raise ValueError(f"{key}={v!r}: not a finite time")
+    step = kv.get("timestep") or kv.get("step")
+    if step is not None:
+        if not _INTEGER.match(step[1]) or int(step[1]) < 0:
+            raise ValueError(f"{step[0]}={step[1]!r}: not a non-negative integer step")
+        h["step"] = int(step[1])
+    elif (m := _LAMMPS_STEP.search(comment)) is not None:
+        h["step"] = int(m.group(1))
+    if "properties" not in kv:
+        return _PLAIN, h
+    props = kv["properties"][1]
+    plan = plans.get(props) if plans is not None else None
+    if plan is None:
+        plan = _plan(props)
+        if plans is not None:
+            plans[props] = plan
+    return plan, h
+
+
+def _looks_like_xyz(head, complete):
+    """Whether the bytes ``head`` (the whole file if ``complete``) begin an XYZ frame: a count line, a
+    comment, then particle lines of one field count (4 or more; as many as Properties names), and after
+    the frame, where the sample reaches it, the end or another count line."""
+    lines = head.split(b"\n")
+    if not complete:
+        lines = lines[:-1]  # the last one may be cut by the sample
+    if len(lines) < 2 or _COUNT.match(lines[0]) is None:
+        return False
+    n = int(lines[0])
+    body = lines[2:2 + n]
+    if n and not body:
+        return False
+    try:
+        plan, _ = _header(lines[1].decode("ascii"))
+    except (ValueError, UnicodeDecodeError):
+        return False
+    widths = {len(ln.split()) for ln in body}
+    if len(widths) > 1 or (body and (min(widths) < 4 or (plan.ncols is not None and widths != {plan.ncols}))):
+        return False
+    if plan is _PLAIN and body:
+        try:
+            [float(t) for t in body[0].split()[1:4]]
+        except ValueError:
+            return False
+    after = lines[2 + n:]
+    if len(body) == n and after and after[0].strip() and _COUNT.match(after[0]) is None:
+        return False
+    return bool(body) or (len(lines) > 2 or complete)
+
+
+def _type_codes(tokens, known):
+    """Integer types of the species ``tokens`` (bytes): the integers they are, or codes 1, 2, ... in order
+    of first appearance (``known``, {name: code}, updated: the reader's, so that codes hold over its frames)."""
+    arr = np.array(tokens)
+    if arr.size and all(_INTEGER.match(t.decode("ascii", "replace")) for t in np.unique(arr)):
+        codes = arr.astype(np.int64)
+        if codes.min() >= 0:
+            return codes, False
+    uniq, first, inverse = np.unique(arr, return_index=True, return_inverse=True)
+    for u in uniq[np.argsort(first)]:
+        known.setdefault(u.decode("ascii", "replace"), len(known) + 1)
+    lut = np.array([known[u.decode("ascii", "replace")] for u in uniq], dtype=np.int64)
+    return lut[inverse.reshape(-1)], True
+
+
+@register
+class XyzReader(IndexedReader):
+    """Stream the frames of an XYZ or extended XYZ file as SI snapshots.
+
+    Parameters
+    ----------
+    path : str
+        The file, plain or compressed.
+    box : array_like (3, 2), optional
+        Box bounds [m] for frames without a Lattice; default the particles' bounding box (warning).
+    periodic : tuple of 3 bool, optional
+        Periodic axes for frames without ``pbc``.
+    units : str, default 'si'
+        Unit style of the values (``lj`` with ``lj_scales``).
+    diameter, type_diameter, type_density : optional
+        Particle sizes and densities (file units) for files without radius / diameter / mass columns.
+    dt : float, optional
+        Time step [s]: the time of frames with a Timestep and no Time.
+    need_velocity : bool, default True
+        Whether velocities are required.
+    """
+
+    format = "xyz"
+    extensions = (".xyz", ".extxyz")
+    options = ("box", "periodic", "units", "lj_scales", "diameter", "type_diameter", "type_density", "dt",
+               "need_velocity")
+
+    def __init__(self, path, *, box=None, periodic=None, units="si", lj_scales=None, diameter=None,
+                 type_diameter=None, type_density=None, dt=None, need_velocity=True):
+        self.path = str(path)
+        self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
+        self.periodic = None if periodic is None else tuple(bool(p) for p in periodic)
+        self.units = get_units(units, lj_scales=lj_scales)
+        self.opts = dict(diameter=diameter, type_diameter=type_diameter, type_density=type_density)
+        if dt is not None and not (dt > 0 and np.isfinite(dt)):
+            raise NeqdiagError(f"dt must be a time step > 0 [s], got {dt}")
+        self.dt = dt
+        self.need_velocity = need_velocity
+        self._species = {}  # species name -> type code, in order of first appearance
+        self._plans = {}  # Properties text -> _Plan (frames repeat it)
+        self._said = set()  # warnings given once per file
+        self._index = None
+
+    @staticmethod
+    def guess_can_open(path):
+        try:
+            with open_binary(path) as fh:
+                head = fh.read(_SAMPLE_BYTES + 1)
+        except Exception as exc:  # damaged compressed data: the reader named by the extension says where
+            if isinstance(exc, NeqdiagError) or is_decode_error(exc):
+                return False
+            raise
+        return _looks_like_xyz(head[:_SAMPLE_BYTES], len(head) <= _SAMPLE_BYTES)
+
+    # -- the frame index ------------------------------------------------------------------------------------
+
+    def index(self):
+        """Frame index: each count and comment line read, the particle lines counted (not parsed); warns
+        about a cut last frame."""
+        if self._index is not None:
+            return self._index
+        frames, line = [], 1
+        with ByteStream(self.path) as s:
+            while True:
+                raw = s.readline()
+                if not raw:
+                    break
+                if not raw.strip():  # blank lines after the last frame (the specification allows them)
+                    line += 1
+                    continue
+                k = len(frames)
+                n = self._count(raw, k, line, frames)
+                comment = s.readline()
+                start = s.tell()
+                found = s.skip_lines(n) if comment else 0
+                if not comment or found < n:
+                    self._cut(k, n, found, frames)
+                    break
+                plan, h = self._parsed_header(comment, k, line + 1)
+                frames.append(FrameInfo(self.path, k, start, line + 2, h["step"], n, self._time(h),
+                                        {"plan": plan, **h, "comment_line": line + 1}))
+                line += 2 + n
+        if not frames:
+            raise InputError("empty file: no frame found", path=self.path)
+        self._index = frames
+        return frames
+
+    def _count(self, raw, k, line, frames):
+        m = _COUNT.match(raw)
+        if m is None:
+            text = raw[:80].decode("ascii", "replace").strip()
+            hint = (f" (frame {k - 1} holds more than the {frames[-1].natoms} particle lines its count says?)"
+                    if frames else "")
+            raise InputError(f"expected the particle count of frame {k} (one integer on its line), found "
+                             f"{text!r}{hint}", path=self.path, frame=k, line=line)
+        n = int(m.group(1))
+        if n > 2**53:
+            raise InputError(f"particle count {n}: not a count", path=self.path, frame=k, line=line)
+        return n
+
+    def _cut(self, k, n, found, frames):
+        """A frame cut short by the end of the file: the end of a killed run (a warning), or an error
+        when it is the first."""
+        what = f"frame {k} is cut short ({found} of {n} particle lines)"
+        if not frames:
+            raise InputError(f"{what}: the file holds no complete frame", path=self.path)
+        warnings.warn(f"{self.path}: {what}; ignoring the incomplete last frame", stacklevel=4)
+
+    def _parsed_header(self, comment, k, line):
+        try:
+            text = comment.decode("ascii").rstrip("\r\n")
+        except UnicodeDecodeError:
+            raise InputError("the comment line is not ASCII text (a binary file?)", path=self.path, frame=k,
+                             line=line) from None
+        try:
+            return _header(text, self._plans)
+        except ValueError as exc:
+            raise InputError(f"the comment line does not parse as extended XYZ: {exc}", path=self.path, frame=k,
+                             line=line) from None
+
+    def _time(self, h):
+        """The frame's time [s]: its Time, else its step x dt, else NaN."""
+        if math.isfinite(h["time"]):
+            return h["time"] * self.units.time
+        return h["step"] * self.dt if self.dt is not None and h["step"] >= 0 else math.nan
+
+    # -- frames ---------------------------------------------------------------------------------------------
+
+    def read(self, frames=None):
+        with ByteStream(self.path) as s:
+            for info in self.index() if frames is None else frames:
+                held = [self._frame_in(s, info)]
+                yield held.pop()  # handed over, not kept here while the caller works on it
+
+    def _frame(self, info):
+        with ByteStream(self.path) as s:
+            return self._frame_in(s, info)
+
+    def _frame_in(self, s, info):
+        n, k, plan = info.natoms, info.index, info.header["plan"]
+        s.seek(info.offset)
+        raw, _ = s.read_lines(n)
+        ncols = plan.ncols if plan.ncols is not None else self._plain_width(raw, n, info)
+        self._check_velocities(plan, info)
+        numeric = self._numeric_columns(plan)
+        data, ints = self._parse(raw, n, ncols, numeric, plan, info)
+        col = {name: data[:, j] for j, (name, _, _) in enumerate(numeric)}
+        u = self.units
+        attrs = {"columns": plan.text}
+        types = ints.get("type")
+        if "type" in plan.roles and plan.species_type == "S":
+            types, named = _type_codes(self._tokens(raw, n, ncols, plan.roles["type"]), self._species)
+            if named:
+                attrs["species"] = dict(self._species)
+                attrs["columns"] += " (species as types: " + \
+                    " ".join(f"{a}={b}" for a, b in self._species.items()) + ")"
+        if types is not None:
+            attrs["types"] = types
+            col["type"] = types.astype(np.float64)
+        ids = ints.get("id")
+        if ids is not None and (dup := first_duplicate(ids)) is not None:
+            j, first = dup
+            raise InputError(f"duplicated particle id {int(ids[j])} (also on line {info.line + first})",
+                             path=self.path, frame=k, line=info.line + j)
+        for name in ("radius", "diameter", "mass"):
+            if name in col and not np.all(col[name] > 0):
+                j = int(np.argmax(~(col[name] > 0)))
+                raise InputError(f"{name} must be positive, found {float(col[name][j])!r}", path=self.path,
+                                 frame=k, line=info.line + j)
+        try:
+            d, m = diameters_and_masses(col, n, **self.opts)
+        except ValueError as exc:
+            raise InputError(f"{exc}; the file has: {plan.text}", path=self.path, frame=k,
+                             line=info.header["comment_line"]) from None
+        pos = np.column_stack([col[c] for c in ("x", "y", "z")])
+        vel, q = self._velocities(raw, n, plan, col, m, attrs)
+        return self._snapshot(info, pos, vel, q, d, m, ids, col, attrs)
+
+    def _plain_width(self, raw, n, info):
+        """Fields of a plain XYZ frame's lines: those of its first line, 4 or more (species x y z)."""
+        nl = raw.find(b"\n")
+        width = len(raw[:nl if nl >= 0 else len(raw)].split()) if n else 4
+        if width < 4:
+            raise InputError(f"a plain XYZ particle line of {width} field(s); expected species x y z",
+                             path=self.path, frame=info.index, line=info.line)
+        return width
+
+    def _check_velocities(self, plan, info):
+        if not self.need_velocity or "vel" in plan.roles or ("momenta" in plan.roles and "mass" in plan.roles):
+            return
+        if plan is _PLAIN:
+            why = "a plain XYZ file (no Properties in its comment line) holds species and positions only"
+        elif "momenta" in plan.roles:
+            why = "momenta without masses (a 'mass' or 'masses' property) do not give velocities"
+        else:
+            why = "no velocity property (velo, vel, velocity, velocities, or momenta with masses)"
+        raise InputError(f"missing velocities: {why}; the file has: {plan.text}", path=self.path,
+                         frame=info.index, line=info.header["comment_line"])
+
+    @staticmethod
+    def _numeric_columns(plan):
+        """(name, file column, integer check) of each numeric column to parse: 1 integers, 2 non-negative."""
+        out = []
+        for role, names in (("pos", ("x", "y", "z")), ("vel", ("vx", "vy", "vz")), ("momenta", ("px", "py", "pz")),
+                            ("omega", ("omegax", "omegay", "omegaz")), ("radius", ("radius",)),
+                            ("diameter", ("diameter",)), ("mass", ("mass",)), ("id", ("id",)), ("type", ("type",))):
+            if role not in plan.roles or (role == "type" and plan.species_type == "S"):
+                continue
+            check = {"id": 1, "type": 2}.get(role, 0)
+            out += [(name, plan.roles[role] + j, check) for j, name in enumerate(names)]
+        return out
+
+    def _parse(self, raw, n, ncols, numeric, plan, info):
+        """(the numeric columns as an (n, K) array, {'id'/'type': int64}) of the frame's lines ``raw``."""
+        data = np.empty((n, len(numeric)))
+        ints = {name: np.empty(n, dtype=np.int64) for name, _, check in numeric if check}
+        if n == 0:
+            return data, ints
+        if HAVE_FAST_PARSER:
+            targets = [None] * ncols
+            for j, (name, c, check) in enumerate(numeric):
+                targets[c] = (data, j, len(numeric), check, None, 0, 1, ints.get(name), False)
+            try:
+                _, nonfinite, bad, _, _ = parse_columns(raw, n, ncols, targets)
+            except TableError:
+                pass  # the slow path names the line and what is wrong with it
+            else:
+                self._checked(data, nonfinite, bad, numeric, info)
+                return data, ints
+        return self._parse_slow(raw, n, ncols, numeric, plan, info)
+
+    def _checked(self, data, nonfinite, bad, numeric, info):
+        """Refuse non-finite values and ids / types that are not integers, naming their lines."""
+        if nonfinite:
+            r, j = np.argwhere(~np.isfinite(data))[0]
+            raise InputError(f"non-finite value {data[r, j]!r} in column {numeric[j][1] + 1} ({numeric[j][0]})",
+                             path=self.path, frame=info.index, line=info.line + int(r))
+        for name, c, check in numeric:
+            r = bad[c] if check else -1
+            if r >= 0:
+                kind = "a non-negative integer" if check == 2 else "an integer"
+                raise InputError(f"{name} (column {c + 1}) must be {kind}, found {self._field(info, r, c)!r}",
+                                 path=self.path, frame=info.index, line=info.line + r)
+
+    def _field(self, info, r, c):
+        """The text of field ``c`` of the frame's line ``r`` (for a message)."""
+        with ByteStream(self.path) as s:
+            s.seek(info.offset)
+            s.skip_lines(r)
+            fields = s.readline(4096).split()
+        return fields[c].decode("ascii", "replace")[:40] if c < len(fields) else ""
+
+    def _parse_slow(self, raw, n, ncols, numeric, plan, info):
+        """The numpy path: every line's fields counted, then the columns converted; names the first line
+        at fault (the C parser's error, or its absence, brought the frame here)."""
+        lines = raw.split(b"\n")[:n]
+        for r, ln in enumerate(lines):
+            got = len(ln.split())
+            if got != ncols:
+                what = f"Properties {plan.text}" if plan.ncols is not None else "the frame's first line"
+                raise InputError(f"expected {ncols} fields (as {what} gives), found {got}: "
+                                 f"{ln[:80].decode('ascii', 'replace').strip()!r}", path=self.path,
+                                 frame=info.index, line=info.line + r)
+        tokens = np.array(raw.split()).reshape(n, ncols)
+        data = np.empty((n, len(numeric)))
+        ints = {}
+        for j, (name, c, check) in enumerate(numeric):
+            try:
+                with quiet():
+                    data[:, j] = tokens[:, c].astype(np.float64)
+            except ValueError:
+                r = next(r for r in range(n) if not _is_float(tokens[r, c]))
+                raise InputError(f"{name} (column {c + 1}) holds {tokens[r, c][:40].decode('ascii', 'replace')!r}, "
+                                 "not a number", path=self.path, frame=info.index, line=info.line + r) from None
+            if check:
+                ints[name] = self._integers(tokens[:, c], data[:, j], name, c, check, info)
+        bad = ~np.isfinite(data)
+        if bad.any():
+            self._checked(data, True, None, numeric, info)
+        return data, ints
+
+    def _integers(self, tokens, values, name, c, check, info):
+        try:
+            out = tokens.astype(np.int64)
+        except (ValueError, OverflowError):
+            out = None
+        ok = (np.isfinite(values) & (values == np.round(values)) & (np.abs(values) < 2.0**63)) if out is None \
+            else np.ones(len(values), bool)
+        if check == 2:
+            ok &= values >= 0
+        if not ok.all():
+            r = int(np.argmax(~ok))
+            kind = "a non-negative integer" if check == 2 else "an integer"
+            raise InputError(f"{name} (column {c + 1}) must be {kind}, found "
+                             f"{tokens[r][:40].decode('ascii', 'replace')!r}", path=self.path, frame=info.index,
+                             line=info.line + r)
+        return out if out is not None else values.astype(np.int64)
+
+    @staticmethod
+    def _tokens(raw, n, ncols, c):
+        """Field ``c`` of each of the ``n`` lines (each holds ``ncols`` fields: the parse checked it)."""
+        if c == 0:  # the usual place of the species: the first field of each line, found in C
+            return re.findall(rb"(?m)^[ \t]*([^\s]+)", raw)[:n]
+        return raw.split()[c::ncols][:n]
+
+    def _velocities(self, raw, n, plan, col, m, attrs):
+        """(velocities [file units] or zeros, their printed quanta [file units] or None)."""
+        if "vel" in plan.roles:
+            names, c0, mass = ("vx", "vy", "vz"), plan.roles["vel"], None
+        elif "momenta" in plan.roles and m is not None:
+            names, c0, mass = ("px", "py", "pz"), plan.roles["momenta"], m
+        else:
+            return np.zeros((n, 3)), None
+        vel = np.column_stack([col[c] for c in names])
+        if mass is not None:
+            vel = vel / mass[:, None]
+        if not n:
+            return vel, None
+        per = max(1, len(raw) // n)  # bytes a line: the sample reads about 400 lines, not the frame
+        sample = raw[:400 * per]
+        fmts = [detect_digits(_column_sample(sample, c0 + j)) for j in range(3)]
+        if any(f is None for f in fmts):
+            return vel, None
+        q, attrs["printed_precision"] = printed_quanta(np.column_stack([col[c] for c in names]), fmts)
+        if mass is not None:
+            q = q / mass[:, None]
+            attrs["velocity_printed_as"] = "momenta (quanta divided by the masses)"
+        return vel, q
+
+    def _snapshot(self, info, pos, vel, q, d, m, ids, col, attrs):
+        k, u, h = info.index, self.units, info.header
+        box, tilt = self._box(info, pos, d)
+        periodic = self._periodic(h)
+        if tilt is not None and np.any(tilt):
+            try:
+                pos, vel, shifted = orthogonal_cell(pos, vel, box, tilt, periodic, None)
+            except NeqdiagError as exc:
+                raise InputError(str(exc), path=self.path, frame=k, line=h["comment_line"]) from None
+            attrs["tilt"], attrs["remapped_particles"] = tilt * u.length, shifted
+            if shifted:
+                warnings.warn(f"{self.path}, frame {k}: {shifted} particle(s) lie outside the sheared cell and were "
+                              "shifted by a lattice vector without a velocity correction (the tilt rate is not "
+                              "known from an XYZ file)", stacklevel=4)
+        if q is not None:
+            attrs["velocity_quantum"] = q * u.velocity
+        omegas = None
+        if all(c in col for c in ("omegax", "omegay", "omegaz")):
+            omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
+        try:
+            return Snapshot(positions=pos * u.length, velocities=vel * u.velocity, diameters=d * u.length,
+                            box=box * u.length, periodic=periodic, time=info.time, timestep=info.timestep,
+                            masses=None if m is None else m * u.mass, ids=ids, omegas=omegas, units=u.name,
+                            source=f"{self.path}, frame {k}", attrs=attrs)
+        except NeqdiagError as exc:
+            raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path,
+                             frame=k) from None
+
+    def _periodic(self, h):
+        if h["pbc"] is not None:
+            if self.periodic is not None and self.periodic != h["pbc"]:
+                self._once("periodic", f"{self.path}: the file's pbc gives the periodic axes: --periodic is not "
+                                       "used")
+            return h["pbc"]
+        if self.periodic is not None:
+            return self.periodic
+        return (h["lattice"] is not None,) * 3  # the specification's default
+
+    def _box(self, info, pos, d):
+        """(box (3, 2), tilts (xy, xz, yz) or None) in file units (--box: in m, returned divided back)."""
+        h = info.header
+        if h["lattice"] is not None:
+            if self.box is not None:
+                self._once("box", f"{self.path}: the file's Lattice gives the box: --box is not used")
+            return self._lattice_box(h, info)
+        if self.box is not None:
+            return self.box / self.units.length, None
+        if not len(pos):
+            raise InputError("no particles and no box (no Lattice in the comment line: give --box)",
+                             path=self.path, frame=info.index, line=h["comment_line"])
+        r = 0.5 * float(np.max(d))
+        box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
+        self._once("bbox", f"{self.path}: the file carries no box (no Lattice); taking the particles' bounding "
+                           f"box {np.round(box * self.units.length, 6).tolist()} m (give --box XLO XHI YLO YHI "
+                           "ZLO ZHI)")
+        return box, None
+
+    def _lattice_box(self, h, info):
+        v = h["lattice"]
+        origin = h["origin"] if h["origin"] is not None else np.zeros(3)
+        off = v[~np.eye(3, dtype=bool)]
+        if np.all(np.abs(off) <= RESTRICTED_TOLERANCE * np.max(np.abs(v))):
+            diag = np.diag(v)
+            if not np.all(diag > 0) or not np.all(np.isfinite(v)) or not np.all(np.isfinite(origin)):
+                raise InputError(f"Lattice with the cell edges {diag.tolist()}: expected positive lengths",
+                                 path=self.path, frame=info.index, line=h["comment_line"])
+            return np.column_stack([origin, origin + diag]), None
+        try:
+            return restricted_from_general(v, origin)
+        except GeneralBoxError as exc:
+            row = exc.row
+        raise InputError(f"Lattice cell vector {'abc'[row]} = ({v[row, 0]:g}, {v[row, 1]:g}, {v[row, 2]:g}): the "
+                         "cell is neither orthogonal nor LAMMPS's restricted triclinic one (a along +x, b in the xy "
+                         "plane with b_y > 0, c_z > 0); neqdiag bins in axis-aligned cells and does not rotate "
+                         "particles: rotate the system into that orientation before exporting it",
+                         path=self.path, frame=info.index, line=h["comment_line"])
+
+    def _once(self, key, message):
+        if key not in self._said:
+            self._said.add(key)
+            warnings.warn(message, stacklevel=5)
+
+
+def _is_float(token):
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
