@@ -577,7 +577,7 @@ class XyzReader(IndexedReader):
         """Refuse non-finite values and ids / types that are not integers, naming their lines."""
         if nonfinite:
             r, j = np.argwhere(~np.isfinite(data))[0]
-            raise InputError(f"non-finite value {data[r, j]!r} in column {numeric[j][1] + 1} ({numeric[j][0]})",
+            raise InputError(f"non-finite value {float(data[r, j])!r} in column {numeric[j][1] + 1} ({numeric[j][0]})",
                              path=self.path, frame=info.index, line=info.line + int(r))
         for name, c, check in numeric:
             r = bad[c] if check else -1

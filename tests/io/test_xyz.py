@@ -1,0 +1,321 @@
+"""XYZ and extended XYZ files (OVITO's, ASE's and GPUMD's exporters, LAMMPS ``dump xyz``, in-house codes)."""
+
+import gzip
+import json
+import os
+import warnings
+
+import numpy as np
+import pytest
+
+from neqdiag.errors import NeqdiagError
+from neqdiag.io import get_reader, iter_frames, open_dump
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+SORTED = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
+
+EXT = 'Lattice="{lx} 0 0 0 {ly} 0 0 0 {lz}" Origin="{ox} {oy} {oz}" pbc="T T F" Properties={props} Time={t} Timestep={step}'
+
+
+def _write(path, frames, text=None):
+    """Write ``frames`` (a list of (comment, lines)) as an XYZ file; returns its name."""
+    with open(path, "w") as fh:
+        for comment, lines in frames:
+            fh.write(f"{len(lines)}\n{comment}\n" + "".join(ln + "\n" for ln in lines))
+    return str(path)
+
+
+def _small(tmp_path, name="s.xyz"):
+    """One frame of three particles with known values (cgs: the tests read it with --units cgs)."""
+    props = "species:S:1:id:I:1:pos:R:3:velo:R:3:radius:R:1:mass:R:1:omega:R:3:force:R:3:fixed:L:1"
+    comment = EXT.format(lx=10, ly=20, lz=30, ox=-1, oy=-2, oz=-3, props=props, t=0.5, step=120)
+    lines = ["glass 7 1 2 3 0.5 -0.25 1.5 0.5 2 1 2 3 9 9 9 T",
+             "Fe 3 4 5 6 1.5 0.25 -0.5 0.25 1 4 5 6 9 9 9 F",
+             "glass 9 7 8 9 2.5 0 0.125 0.5 2 7 8 9 9 9 9 T"]
+    return _write(tmp_path / name, [(comment, lines)])
+
+
+def test_extended_xyz_values_in_si_from_cgs(tmp_path):
+    path = _small(tmp_path)
+    assert get_reader(path).format == "xyz"
+    (s,) = list(iter_frames(path, units="cgs"))
+    # cgs to SI: cm -> m (0.01), g -> kg (0.001), s -> s; products of exact decimals: to rounding only
+    np.testing.assert_allclose(s.positions, 0.01 * np.array([[1, 2, 3], [4, 5, 6], [7, 8, 9]]), rtol=1e-15)
+    np.testing.assert_allclose(s.velocities, 0.01 * np.array([[0.5, -0.25, 1.5], [1.5, 0.25, -0.5],
+                                                              [2.5, 0, 0.125]]), rtol=1e-15)
+    np.testing.assert_allclose(s.diameters, 0.01 * np.array([1.0, 0.5, 1.0]), rtol=1e-15)
+    np.testing.assert_allclose(s.masses, 0.001 * np.array([2, 1, 2]), rtol=1e-15)
+    np.testing.assert_allclose(s.omegas, [[1, 2, 3], [4, 5, 6], [7, 8, 9]], rtol=1e-15)  # rad/s: the time is s
+    # the box: Origin .. Origin + the Lattice's diagonal, in m
+    np.testing.assert_allclose(s.box, 0.01 * np.array([[-1, 9], [-2, 18], [-3, 27]]), rtol=1e-15)
+    assert s.periodic == (True, True, False) and s.time == 0.5 and s.timestep == 120
+    assert s.ids.tolist() == [7, 3, 9] and s.ids.dtype == np.int64
+    assert s.attrs["types"].tolist() == [1, 2, 1] and s.attrs["species"] == {"glass": 1, "Fe": 2}
+
+
+def test_printed_velocities_get_their_precision_floor(tmp_path):
+    """Velocities printed with %.6g: each gets the unit of its 6th significant digit, in SI (--units cgs)."""
+    rng = np.random.default_rng(1)
+    vel = rng.normal(0, 1, (200, 3))
+    lines = [f"A {k} {k} {k} " + " ".join(f"{v:.6g}" for v in row) + " 0.1" for k, row in enumerate(vel)]
+    path = _write(tmp_path / "p.xyz", [('Lattice="500 0 0 0 500 0 0 0 500" Properties=species:S:1:pos:R:3:'
+                                        'velo:R:3:radius:R:1', lines)])
+    (s,) = list(iter_frames(path, units="cgs"))
+    assert s.attrs["printed_precision"] == {"vx": "%.6g", "vy": "%.6g", "vz": "%.6g"}
+    v, q = np.abs(s.velocities), s.attrs["velocity_quantum"]
+    # the quantum is 10^(floor(log10 |v|) - 5) in cm/s, times 0.01 m/s; a product of powers of ten: to rounding
+    np.testing.assert_allclose(q, 0.01 * 10.0 ** (np.floor(np.log10(v / 0.01)) - 5), rtol=1e-12)
+
+
+def test_ovito_export_reads_back(tmp_path):
+    """A file written by OVITO's own exporter (export_file(..., 'xyz', columns=...)), with its Origin and
+    named particle types."""
+    ovito_data = pytest.importorskip("ovito.data")
+    from ovito.io import export_file
+    from ovito.pipeline import Pipeline, StaticSource
+
+    rng = np.random.default_rng(3)
+    pos, vel = rng.uniform(0, 1, (50, 3)), rng.normal(0, 1, (50, 3))
+    data = ovito_data.DataCollection()
+    data.create_cell(np.array([[2.0, 0, 0, -0.5], [0, 3.0, 0, -1.0], [0, 0, 4.0, 0.25]]), pbc=(True, False, True))
+    p = data.create_particles(count=50)
+    p.create_property("Position", data=pos)
+    p.create_property("Velocity", data=vel)
+    p.create_property("Radius", data=np.full(50, 0.01))
+    p.create_property("Particle Identifier", data=np.arange(100, 150))
+    t = p.create_property("Particle Type", data=np.where(np.arange(50) % 3 == 0, 2, 1))
+    t.types.append(ovito_data.ParticleType(id=1, name="glass"))
+    t.types.append(ovito_data.ParticleType(id=2, name="steel"))
+    data.attributes["Timestep"] = 2000
+    path = str(tmp_path / "ovito.xyz")
+    export_file(Pipeline(source=StaticSource(data=data)), path, "xyz", attributes=["Timestep"],
+                columns=["Particle Identifier", "Particle Type", "Position", "Velocity", "Radius"])
+    (s,) = list(iter_frames(path))
+    # OVITO prints 10 significant digits, and no more than 10 decimals (0.0091747209): a value is off by at
+    # most half a unit of its 10th significant digit (5e-10 relative) or of the 10th decimal (5e-11)
+    np.testing.assert_allclose(s.positions, pos, rtol=5e-10, atol=5e-11)
+    np.testing.assert_allclose(s.velocities, vel, rtol=5e-10, atol=5e-11)
+    np.testing.assert_allclose(s.box, [[-0.5, 1.5], [-1.0, 2.0], [0.25, 4.25]], rtol=1e-15)
+    assert s.periodic == (True, False, True) and s.timestep == 2000
+    assert s.ids.tolist() == list(range(100, 150))
+    assert s.attrs["species"] == {"steel": 1, "glass": 2}  # the order of first appearance: particle 0 is steel
+    assert s.attrs["types"].tolist() == [1 if k % 3 == 0 else 2 for k in range(50)]
+
+
+def test_ase_momenta_and_masses_give_velocities(tmp_path):
+    """ASE's extxyz writer stores Atoms.get_momenta() as a 'momenta' property and explicit masses as
+    'masses' (ase.io.extxyz: arrays keep their names; only positions/numbers/symbols are renamed):
+    the velocities are momenta / masses, their printed quanta divided alike."""
+    comment = ('Lattice="4.0 0.0 0.0 0.0 4.0 0.0 0.0 0.0 4.0" Properties=species:S:1:pos:R:3:masses:R:1:'
+               'momenta:R:3 pbc="T T T"')
+    lines = ["Cu 0.00000000 0.00000000 0.00000000 2.00000000 1.00000000 -2.00000000 4.00000000",
+             "Cu 2.00000000 2.00000000 0.00000000 4.00000000 2.00000000 0.50000000 -1.00000000"]
+    path = _write(tmp_path / "ase.extxyz", [(comment, lines)])
+    (s,) = list(iter_frames(path, diameter=0.5))
+    np.testing.assert_array_equal(s.velocities, [[0.5, -1.0, 2.0], [0.5, 0.125, -0.25]])  # exact halvings
+    np.testing.assert_array_equal(s.masses, [2.0, 4.0])
+    np.testing.assert_array_equal(s.attrs["velocity_quantum"], [[0.5e-8] * 3, [0.25e-8] * 3])
+    no_mass = _write(tmp_path / "m.xyz", [(comment.replace("masses:R:1:", ""),
+                                           [" ".join(ln.split()[:4] + ln.split()[5:]) for ln in lines])])
+    with pytest.raises(NeqdiagError, match=r"m.xyz, frame 0, line 2: missing velocities: momenta without masses"):
+        list(iter_frames(no_mass, diameter=0.5))
+
+
+def test_plain_xyz_from_lammps_dump_xyz(tmp_path):
+    """LAMMPS 'dump xyz' writes 'type x y z' and the comment 'Atoms. Timestep: N': positions and types,
+    no velocities (refused where they are needed), no box (the bounding box, with a warning) and no sizes."""
+    frames = [(f"Atoms. Timestep: {step}", ["1 0.0 0.0 0.0", "2 1.0 1.0 1.0", "1 2.0 0.5 1.0"])
+              for step in (0, 100)]
+    path = _write(tmp_path / "dump.xyz", frames)
+    with pytest.raises(NeqdiagError, match=r"dump.xyz, frame 0, line 2: missing velocities: a plain XYZ file "
+                                           r"\(no Properties in its comment line\) holds species and positions only"):
+        list(iter_frames(path, diameter=0.1))
+    with pytest.warns(UserWarning, match=r"dump.xyz: the file carries no box"):
+        got = list(iter_frames(path, need_velocity=False, diameter=0.1, dt=1e-4))
+    assert [g.timestep for g in got] == [0, 100] and [g.time for g in got] == [0.0, 0.01]
+    assert got[0].attrs["types"].tolist() == [1, 2, 1] and "species" not in got[0].attrs
+    np.testing.assert_array_equal(got[0].velocities, 0.0)
+    np.testing.assert_array_equal(got[0].box, [[-0.05, 2.05], [-0.05, 1.05], [-0.05, 1.05]])
+    (s,) = list(iter_frames(path, need_velocity=False, type_diameter={1: 0.1, 2: 0.2}, frames="1",
+                            box=[[0, 3], [0, 3], [0, 3]], periodic=(True, True, True)))
+    np.testing.assert_array_equal(s.diameters, [0.1, 0.2, 0.1])
+    assert s.periodic == (True, True, True) and s.box.tolist() == [[0, 3], [0, 3], [0, 3]]
+
+
+def _lammps_frames(n=3):
+    return list(iter_frames(SORTED))[:n]
+
+
+def _as_xyz(path, snapshots, counts=None):
+    """Snapshots written as extended XYZ, values in repr (float64 exactly); frame k keeps its first counts[k]
+    particles."""
+    frames = []
+    for k, s in enumerate(snapshots):
+        m = s.n_particles if counts is None else counts[k]
+        (ox, hx), (oy, hy), (oz, hz) = s.box.tolist()
+        comment = (f'Lattice="{hx - ox!r} 0 0 0 {hy - oy!r} 0 0 0 {hz - oz!r}" Origin="{ox!r} {oy!r} {oz!r}" '
+                   f'pbc="T T T" Properties=id:I:1:type:I:1:pos:R:3:velo:R:3:radius:R:1 Time={float(s.time)!r} '
+                   f"Timestep={s.timestep}")
+        lines = [" ".join([str(i), str(t)] + [repr(float(v)) for v in (*p, *u, d / 2)])
+                 for i, t, p, u, d in zip(s.ids[:m], s.attrs["types"][:m], s.positions[:m], s.velocities[:m],
+                                          s.diameters[:m])]
+        frames.append((comment, lines))
+    return _write(path, frames)
+
+
+def test_frames_with_a_changing_count_and_frame_selection(tmp_path):
+    ref = _lammps_frames()
+    path = _as_xyz(tmp_path / "run.xyz", ref, counts=[300, 250, 280])
+    r = open_dump(path)
+    assert [i.natoms for i in r.index()] == [300, 250, 280]
+    got = list(iter_frames(path))
+    for g, s, m in zip(got, ref, (300, 250, 280)):
+        np.testing.assert_array_equal(g.positions, s.positions[:m])  # repr round-trips float64
+        np.testing.assert_array_equal(g.velocities, s.velocities[:m])
+        np.testing.assert_array_equal(g.diameters, s.diameters[:m])
+        np.testing.assert_array_equal(g.ids, s.ids[:m])
+        # box = origin + length: one rounding of the sum, which repr's edges need not undo
+        np.testing.assert_allclose(g.box, s.box, rtol=0, atol=1e-18)
+        assert g.time == s.time and g.timestep == s.timestep
+    sel = list(iter_frames(path, frames="1:3"))
+    assert [s.n_particles for s in sel] == [250, 280]
+    assert [s.timestep for s in iter_frames(path, time_range=f"{ref[1].time}:{ref[1].time}")] == [ref[1].timestep]
+    with open(path, "rb") as src, gzip.open(path + ".gz", "wb") as dst:
+        dst.write(src.read())
+    assert get_reader(path + ".gz").format == "xyz"
+    for a, b in zip(iter_frames(path + ".gz"), got):
+        np.testing.assert_array_equal(a.positions, b.positions)
+        assert a.time == b.time
+
+
+def test_species_codes_hold_over_frames(tmp_path):
+    props = 'Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1 Lattice="9 0 0 0 9 0 0 0 9"'
+    path = _write(tmp_path / "sp.xyz", [(props, ["A 1 1 1 0 0 0 0.5", "B 2 2 2 0 0 0 0.5"]),
+                                        (props, ["C 3 3 3 0 0 0 0.5", "B 2 2 2 0 0 0 0.5", "A 1 1 1 0 0 0 0.5"])])
+    a, b = list(iter_frames(path))
+    assert a.attrs["types"].tolist() == [1, 2] and b.attrs["types"].tolist() == [3, 2, 1]
+    assert b.attrs["species"] == {"A": 1, "B": 2, "C": 3}
+
+
+def test_a_lower_triangular_lattice_is_a_sheared_box(tmp_path):
+    """LAMMPS's restricted triclinic cell (a along x, b in the xy plane): the particles go into its
+    orthogonal cell, as for a sheared dump; a rotated cell is refused."""
+    props = 'Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1'
+    path = _write(tmp_path / "tri.xyz", [(f'Lattice="2 0 0 1 2 0 0 0 2" {props}',
+                                          ["A 2.5 1.5 1 0 0 0 0.1", "A 0.5 0.5 1 0 0 0 0.1"])])
+    (s,) = list(iter_frames(path))
+    np.testing.assert_array_equal(s.box, [[0, 2], [0, 2], [0, 2]])
+    assert s.attrs["tilt"].tolist() == [1.0, 0.0, 0.0]
+    np.testing.assert_array_equal(s.positions, [[0.5, 1.5, 1], [0.5, 0.5, 1]])  # 2.5 is x = 0.5 in the cell
+    rotated = _write(tmp_path / "rot.xyz", [(f'Lattice="0 2 0 2 0 0 0 0 2" {props}', ["A 1 1 1 0 0 0 0.1"])])
+    with pytest.raises(NeqdiagError, match=r"rot.xyz, frame 0, line 2: Lattice cell vector a = \(0, 2, 0\): the cell "
+                                           r"is neither orthogonal nor LAMMPS's restricted triclinic one"):
+        list(iter_frames(rotated))
+
+
+GOOD = 'Lattice="9 0 0 0 9 0 0 0 9" Properties=id:I:1:pos:R:3:velo:R:3:radius:R:1'
+LINE = "{} 1 2 3 0.1 0.2 0.3 0.5"
+
+
+@pytest.mark.parametrize("text, message", [
+    # the count line
+    (f"3.0\n{GOOD}\n" + "".join(LINE.format(k) + "\n" for k in range(3)),
+     r"bad.xyz, frame 0, line 1: expected the particle count of frame 0 \(one integer on its line\), found '3.0'"),
+    # a frame holding more lines than its count: the next count line is a particle line
+    (f"1\n{GOOD}\n" + LINE.format(1) + "\n" + LINE.format(2) + "\n",
+     r"frame 1, line 4: expected the particle count of frame 1 .*found '2 1 2 3 0.1 0.2 0.3 0.5' \(frame 0 holds "
+     r"more than the 1 particle lines its count says\?\)"),
+    # a line with a field lost
+    (f"2\n{GOOD}\n" + LINE.format(1) + "\n1 2 3 0.1 0.2 0.3 0.5\n",
+     r"frame 0, line 4: expected 8 fields \(as Properties id:I:1:pos:R:3:velo:R:3:radius:R:1 gives\), found 7: "
+     r"'1 2 3 0.1 0.2 0.3 0.5'"),
+    (f"1\n{GOOD.replace('radius:R:1', 'radius:X:1')}\n" + LINE.format(1) + "\n",
+     r"frame 0, line 2: the comment line does not parse as extended XYZ: the triple 'radius:X:1' is not "
+     r"name:type:count"),
+    (f"1\n{GOOD.replace(':radius:R:1', ':radius:R')}\n" + LINE.format(1) + "\n",
+     r"line 2: the comment line does not parse as extended XYZ: 11 fields separated by ':', not name:type:count"),
+    (f"1\n{GOOD.replace('velo:R:3', 'velo:R:2')}\n" + LINE.format(1) + "\n",
+     r"line 2: .*the property velo:R:2: expected 3 column\(s\) of type R or I"),
+    (f"1\n{GOOD.replace('9 0 0 0 9 0 0 0 9', '9 9 9')}\n" + LINE.format(1) + "\n",
+     r"line 2: .*Lattice holds 3 numbers; expected 9"),
+    (f'1\nLattice="9 0 0 0 9 0 0 0 9 Properties=pos:R:3\n1 2 3\n',
+     r"line 2: the comment line does not parse as extended XYZ: a quote that is not closed"),
+    (f"1\n{GOOD} Time=soon\n" + LINE.format(1) + "\n", r"line 2: .*Time='soon': not a number"),
+    (f"2\n{GOOD}\n" + LINE.format(1) + "\n2 1 2 3 nan 0.2 0.3 0.5\n",
+     r"frame 0, line 4: non-finite value nan in column 5 \(vx\)"),
+    (f"2\n{GOOD}\n" + LINE.format(1) + "\n2 1 2 3 0.1 0.2 zero 0.5\n",
+     r"frame 0, line 4: vz \(column 7\) holds 'zero', not a number"),
+    (f"3\n{GOOD}\n" + LINE.format(4) + "\n" + LINE.format(5) + "\n" + LINE.format(4) + "\n",
+     r"frame 0, line 5: duplicated particle id 4 \(also on line 3\)"),
+    (f"2\n{GOOD}\n" + LINE.format(1) + "\n2.5 1 2 3 0.1 0.2 0.3 0.5\n",
+     r"frame 0, line 4: id \(column 1\) must be an integer, found '2.5'"),
+    (f"1\n{GOOD}\n1 1 2 3 0.1 0.2 0.3 -0.5\n", r"frame 0, line 3: radius must be positive, found -0.5"),
+    (f"3\n{GOOD}\n" + LINE.format(1) + "\n",
+     r"bad.xyz: frame 0 is cut short \(1 of 3 particle lines\): the file holds no complete frame"),
+    (f"3\n", r"bad.xyz: frame 0 is cut short \(0 of 3 particle lines\)"),
+])
+@pytest.mark.parametrize("fast", [True, False])
+def test_damaged_files_are_one_line_errors(tmp_path, monkeypatch, text, message, fast):
+    """Each damage named with the file, frame and line, what was expected and what was found; the numpy
+    path (no C parser) says the same as the C one."""
+    if not fast:
+        monkeypatch.setattr("neqdiag.io.xyz.HAVE_FAST_PARSER", False)
+    path = tmp_path / "bad.xyz"
+    path.write_text(text)
+    with pytest.raises(NeqdiagError, match=message):
+        list(iter_frames(str(path)))
+
+
+def test_the_numpy_path_reads_what_the_c_parser_reads(tmp_path, monkeypatch):
+    path = _small(tmp_path)
+    (fast,) = list(iter_frames(path))
+    monkeypatch.setattr("neqdiag.io.xyz.HAVE_FAST_PARSER", False)
+    (slow,) = list(iter_frames(path))
+    for name in ("positions", "velocities", "diameters", "masses", "omegas", "ids", "box"):
+        np.testing.assert_array_equal(getattr(slow, name), getattr(fast, name), err_msg=name)
+    np.testing.assert_array_equal(slow.attrs["types"], fast.attrs["types"])
+
+
+def test_a_cut_last_frame_is_left_out_with_a_warning(tmp_path):
+    path = _as_xyz(tmp_path / "cut.xyz", _lammps_frames())
+    text = open(path).read()
+    open(path, "w").write(text[: len(text) - 200])
+    with pytest.warns(UserWarning, match=r"cut.xyz: frame 2 is cut short \(29\d of 300 particle lines\); ignoring"):
+        assert len(list(iter_frames(path))) == 2
+
+
+def test_other_formats_are_not_taken_for_xyz(tmp_path):
+    """Detection by content is conservative: a count line, then lines of one width that fits."""
+    from neqdiag.io.xyz import XyzReader
+
+    csv = tmp_path / "t.csv"
+    csv.write_text("3\nx,y,z\n1,2,3\n")
+    mercury = tmp_path / "m.data"
+    mercury.write_text("1 0.1 0 0 0 1 1 1\n0.5 0.5 0.5 0 0 0 0.1 0 0 0 0 0 0 0\n")
+    numbers = tmp_path / "n.txt"
+    numbers.write_text("2\n3\n4\n5\n")
+    for p in (csv, mercury, numbers, SORTED):
+        assert not XyzReader.guess_can_open(str(p)), p
+    named = tmp_path / "frames.txt"  # an XYZ file by any name is found by its content
+    named.write_text(f"1\n{GOOD}\n{LINE.format(1)}\n")
+    assert get_reader(str(named)).format == "xyz"
+
+
+def test_info_and_analyze_on_the_command_line(tmp_path, capsys):
+    from neqdiag.cli import main
+
+    path = _as_xyz(tmp_path / "run.xyz", _lammps_frames())
+    assert main(["info", path]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == f"{path}: xyz, 3 frame(s), 300 particles"
+    assert "  timesteps 4000 to 8000" in out and any(ln.startswith("  columns: id:I:1:type:I:1") for ln in out)
+    assert "  box [0, 0.01] x [0, 0.01] x [0, 0.005] m; periodic: xyz" in out
+    plain = _write(tmp_path / "plain.xyz", [("Atoms. Timestep: 5", ["1 0 0 0", "1 1 1 1"])])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the bounding box
+        assert main(["info", plain]) == 0
+    assert "particle diameters: not in the file" in capsys.readouterr().out
+    summary = tmp_path / "a.json"
+    assert main(["analyze", path, "--cells", "3", "3", "1", "--restitution", "0.9", "--frames", "0:2",
+                 "-o", str(tmp_path / "a.nc"), "--summary", str(summary), "--quiet"]) == 0
+    assert json.loads(summary.read_text())["frames"] == 2
