@@ -243,7 +243,7 @@ def _add_reader_options(p):
     """Options that say how to read the inputs (shared by analyze, convert, info)."""
     g = p.add_argument_group("reading the input")
     g.add_argument("--format", default=None,
-                   help="input format: lammps, lammps-binary, h5md, vtp, pvd, vtk, mercury, table, npz "
+                   help="input format: lammps, lammps-binary, h5md, vtp, pvd, vtk, mercury, xyz, table, npz "
                    "(default: from the content, then the name)")
     g.add_argument("--units", default="si", choices=sorted(UNIT_STYLES) + ["lj"],
                    help="LAMMPS unit style of the input (default si; ITEM: UNITS in a dump overrides it)")
@@ -263,11 +263,13 @@ def _add_reader_options(p):
     g.add_argument("--type-density", action="append", default=None, metavar="TYPE=RHO",
                    help="material density of particle type TYPE (input units), for masses; repeat per type")
     g.add_argument("--box", nargs=6, type=float, default=None, metavar=("XLO", "XHI", "YLO", "YHI", "ZLO", "ZHI"),
-                   help="simulation box [m] for inputs without one (VTK, tables, H5MD without box edges)")
+                   help="simulation box [m] for inputs without one (VTK, tables, XYZ without Lattice, H5MD without box "
+                   "edges)")
     g.add_argument("--group", default=None, metavar="NAME",
                    help="H5MD particle group under /particles (default 'all', or the only one)")
     g.add_argument("--periodic", default=None, metavar="AXES",
-                   help="periodic axes (e.g. xy) for inputs without boundary information (VTK, tables)")
+                   help="periodic axes (e.g. xy) for inputs without boundary information (VTK, tables, XYZ without "
+                   "pbc)")
 
 
 def _per_type(items, what):

@@ -248,7 +248,9 @@ def selected(readers, frames=None, time_range=None):
                 how = {"lammps": "ITEM: TIME in the dump (dump_modify time yes) or --dt",
                        "lammps-binary": "the time in the dump (dump_modify time yes; LAMMPS since 2019) or --dt",
                        "h5md": "a time dataset in the position element",
-                       "table": "a time column"}.get(getattr(r, "format", None), "frame times in the file")
+                       "table": "a time column",
+                       "xyz": "Time= in the comment lines, or Timestep= there and --dt",
+                       }.get(getattr(r, "format", None), "frame times in the file")
                 raise NeqdiagError(f"{r.path}: frame {info.index} has no time; --time-range needs {how}; or select "
                                    "frames by number: --frames START:STOP")
             if math.isinf(t):  # a damaged time: not one of the frames after every other

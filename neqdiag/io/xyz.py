@@ -84,13 +84,15 @@ _LAMMPS_STEP = re.compile(r"\bTimestep:\s*(\d+)")  # LAMMPS 'dump xyz': "Atoms. 
 _TRUE, _FALSE = ("T", "True", "true", "TRUE"), ("F", "False", "false", "FALSE")
 _INTEGER = re.compile(r"[+-]?\d+$")
 _SAMPLE_BYTES = 1 << 16  # what guess_can_open looks at
+_BARE_KEY = re.compile(r'[^\s="{}\[\],]+')  # the specification's bare string
+_BARE_VALUE = re.compile(r"\S+")
 
 
 def _key_of(text, i):
     """(key, index after it) of a bare or quoted key at ``text[i]``."""
     if text[i] == '"':
         return _quoted(text, i)
-    m = re.compile(r'[^\s="{}\[\],]+').match(text, i)
+    m = _BARE_KEY.match(text, i)
     if m is None:
         raise ValueError(f"expected a key at {text[i:i + 20]!r}")
     return m.group(0), m.end()
@@ -146,7 +148,7 @@ def parse_comment(text):
     """
     out, i, n = {}, 0, len(text)
     while True:
-        while i < n and text[i] in " \t\r":
+        while i < n and text[i] in " \t\r\n":
             i += 1
         if i >= n:
             return out
@@ -167,7 +169,7 @@ def parse_comment(text):
         elif text[j] in "{[":
             value, i = _bracketed(text, j)
         else:
-            m = re.compile(r"\S+").match(text, j)
+            m = _BARE_VALUE.match(text, j)
             value, i = m.group(0), m.end()
         out[key.lower()] = (key, value)
 
@@ -493,6 +495,8 @@ class XyzReader(IndexedReader):
         attrs = {"columns": plan.text}
         types = ints.get("type")
         if "type" in plan.roles and plan.species_type == "S":
+            if not self._species and k > 0:
+                self._seed_species()
             types, named = _type_codes(self._tokens(raw, n, ncols, plan.roles["type"]), self._species)
             if named:
                 attrs["species"] = dict(self._species)
@@ -519,6 +523,28 @@ class XyzReader(IndexedReader):
         pos = np.column_stack([col[c] for c in ("x", "y", "z")])
         vel, q = self._velocities(raw, n, plan, col, m, attrs)
         return self._snapshot(info, pos, vel, q, d, m, ids, col, attrs)
+
+    def _seed_species(self):
+        """Give the species of the file's first frame their types first, in their order there: a reader that
+        starts at a later frame (``--frames``, a worker process) then numbers them as one that reads the file
+        from its start (the frame's comment and species column only: nothing else is parsed)."""
+        with ByteStream(self.path) as s:
+            raw = s.readline()
+            while raw and not raw.strip():
+                raw = s.readline()
+            m, comment = _COUNT.match(raw), s.readline()
+            try:
+                plan, _ = _header(comment.decode("ascii").rstrip("\r\n"), self._plans)
+            except (ValueError, UnicodeDecodeError):
+                return  # frame 0's own reading says what is wrong with it
+            if m is None or "type" not in plan.roles or plan.species_type != "S":
+                return
+            n = int(m.group(1))
+            lines, found = s.read_lines(n)
+        if found == n and n:
+            nl = lines.find(b"\n")
+            ncols = plan.ncols or len(lines[:nl if nl >= 0 else len(lines)].split())
+            _type_codes(self._tokens(lines, n, ncols, plan.roles["type"]), self._species)
 
     def _plain_width(self, raw, n, info):
         """Fields of a plain XYZ frame's lines: those of its first line, 4 or more (species x y z)."""

@@ -14,7 +14,8 @@ from neqdiag.io import get_reader, iter_frames, open_dump
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 SORTED = os.path.join(DATA, "lammps", "dump.shear.sorted.lammps")
 
-EXT = 'Lattice="{lx} 0 0 0 {ly} 0 0 0 {lz}" Origin="{ox} {oy} {oz}" pbc="T T F" Properties={props} Time={t} Timestep={step}'
+EXT = ('Lattice="{lx} 0 0 0 {ly} 0 0 0 {lz}" Origin="{ox} {oy} {oz}" pbc="T T F" Properties={props} Time={t} '
+       'Timestep={step}')
 
 
 def _write(path, frames, text=None):
@@ -195,6 +196,21 @@ def test_species_codes_hold_over_frames(tmp_path):
     a, b = list(iter_frames(path))
     assert a.attrs["types"].tolist() == [1, 2] and b.attrs["types"].tolist() == [3, 2, 1]
     assert b.attrs["species"] == {"A": 1, "B": 2, "C": 3}
+    # read from frame 1 on (--frames, a worker process): frame 0's species are numbered first all the same
+    (c,) = list(iter_frames(path, frames="1"))
+    assert c.attrs["types"].tolist() == [3, 2, 1]
+
+
+def test_a_frame_without_particles_needs_a_box(tmp_path):
+    props = 'Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1'
+    path = _write(tmp_path / "e.xyz", [(f'Lattice="9 0 0 0 9 0 0 0 9" {props}', [])])
+    (s,) = list(iter_frames(path))
+    assert s.n_particles == 0 and s.box.tolist() == [[0, 9], [0, 9], [0, 9]]
+    path = _write(tmp_path / "f.xyz", [(props, [])])
+    with pytest.raises(NeqdiagError, match=r"f.xyz, frame 0, line 2: no particles and no box"):
+        list(iter_frames(path))
+    (s,) = list(iter_frames(path, box=[[0, 1], [0, 2], [0, 3]]))
+    assert s.n_particles == 0 and s.box.tolist() == [[0, 1], [0, 2], [0, 3]]
 
 
 def test_a_lower_triangular_lattice_is_a_sheared_box(tmp_path):
