@@ -199,9 +199,12 @@ def _numbers(value, what):
     """The numbers of an array value ('1 0 0', '1, 0, 0', '[1, 0], [0, 1]')."""
     tokens = value.replace("[", " ").replace("]", " ").replace(",", " ").split()
     try:
-        return [float(t) for t in tokens]
+        out = [float(t) for t in tokens]
     except ValueError:
         raise ValueError(f"{what}={value!r}: not numbers") from None
+    if not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{what}={value!r}: a value that is not finite")
+    return out
 
 
 def _logicals(value, what):
@@ -428,6 +431,7 @@ class XyzReader(IndexedReader):
                 line += 2 + n
         if not frames:
             raise InputError("empty file: no frame found", path=self.path)
+        frames[-1].header["last"] = True  # the file may end inside its last line (see _frame_in)
         self._index = frames
         return frames
 
@@ -476,6 +480,8 @@ class XyzReader(IndexedReader):
         with ByteStream(self.path) as s:
             for info in self.index() if frames is None else frames:
                 held = [self._frame_in(s, info)]
+                if held[0] is None:  # a last frame cut inside its last line
+                    return
                 yield held.pop()  # handed over, not kept here while the caller works on it
 
     def _frame(self, info):
@@ -483,9 +489,21 @@ class XyzReader(IndexedReader):
             return self._frame_in(s, info)
 
     def _frame_in(self, s, info):
-        n, k, plan = info.natoms, info.index, info.header["plan"]
+        """The frame's Snapshot; None where it is the file's last and ends inside its last line (a run
+        killed while writing it: a warning), which its lines' count could not tell."""
         s.seek(info.offset)
-        raw, _ = s.read_lines(n)
+        raw, _ = s.read_lines(info.natoms)
+        try:
+            return self._parsed(raw, info)
+        except InputError:
+            if not info.header.get("last") or raw.endswith(b"\n") or not info.natoms or info.index == 0:
+                raise
+        warnings.warn(f"{self.path}: frame {info.index} is cut short (its last particle line is incomplete); "
+                      "ignoring the incomplete last frame", stacklevel=3)
+        return None
+
+    def _parsed(self, raw, info):
+        n, k, plan = info.natoms, info.index, info.header["plan"]
         ncols = plan.ncols if plan.ncols is not None else self._plain_width(raw, n, info)
         self._check_velocities(plan, info)
         numeric = self._numeric_columns(plan)

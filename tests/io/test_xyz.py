@@ -257,6 +257,7 @@ LINE = "{} 1 2 3 0.1 0.2 0.3 0.5"
     (f'1\nLattice="9 0 0 0 9 0 0 0 9 Properties=pos:R:3\n1 2 3\n',
      r"line 2: the comment line does not parse as extended XYZ: a quote that is not closed"),
     (f"1\n{GOOD} Time=soon\n" + LINE.format(1) + "\n", r"line 2: .*Time='soon': not a number"),
+    (f"1\n{GOOD} Origin=\"0 nan 0\"\n" + LINE.format(1) + "\n", r"line 2: .*Origin='0 nan 0': a value that is not finite"),
     (f"2\n{GOOD}\n" + LINE.format(1) + "\n2 1 2 3 nan 0.2 0.3 0.5\n",
      r"frame 0, line 4: non-finite value nan in column 5 \(vx\)"),
     (f"2\n{GOOD}\n" + LINE.format(1) + "\n2 1 2 3 0.1 0.2 zero 0.5\n",
@@ -298,6 +299,17 @@ def test_a_cut_last_frame_is_left_out_with_a_warning(tmp_path):
     open(path, "w").write(text[: len(text) - 200])
     with pytest.warns(UserWarning, match=r"cut.xyz: frame 2 is cut short \(29\d of 300 particle lines\); ignoring"):
         assert len(list(iter_frames(path))) == 2
+
+
+def test_the_end_of_the_file_inside_or_after_the_last_line(tmp_path):
+    """A last line without its newline is complete; a last line cut inside (fewer fields) is a cut last frame."""
+    path = _as_xyz(tmp_path / "e.xyz", _lammps_frames(2))
+    text = open(path).read()
+    open(path, "w").write(text.rstrip("\n"))
+    assert len(list(iter_frames(path))) == 2
+    open(path, "w").write(text.rstrip("\n").rsplit(" ", 3)[0])
+    with pytest.warns(UserWarning, match=r"e.xyz: frame 1 is cut short \(its last particle line is incomplete\)"):
+        assert len(list(iter_frames(path))) == 1
 
 
 def test_other_formats_are_not_taken_for_xyz(tmp_path):
