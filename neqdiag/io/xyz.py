@@ -90,7 +90,7 @@ _BARE_VALUE = re.compile(r"\S+")
 
 def _key_of(text, i):
     """(key, index after it) of a bare or quoted key at ``text[i]``."""
-    if text[i] == '"':
+    if text[i] in "\"'":
         return _quoted(text, i)
     m = _BARE_KEY.match(text, i)
     if m is None:
@@ -99,15 +99,16 @@ def _key_of(text, i):
 
 
 def _quoted(text, i):
-    """(the string of the quoted value at ``text[i]`` (a double quote), unescaped; the index after it)."""
-    out, j = [], i + 1
+    """(the string of the quoted value at ``text[i]`` (a double quote, or a single one as ASE also reads),
+    unescaped; the index after it)."""
+    out, j, quote = [], i + 1, text[i]
     while j < len(text):
         c = text[j]
         if c == "\\" and j + 1 < len(text):
             out.append("\n" if text[j + 1] == "n" else text[j + 1])
             j += 2
             continue
-        if c == '"':
+        if c == quote:
             return "".join(out), j + 1
         out.append(c)
         j += 1
@@ -142,9 +143,10 @@ def parse_comment(text):
 
     Examples
     --------
-    >>> d = parse_comment('Lattice="1 0 0 0 2 0 0 0 3" Properties=species:S:1:pos:R:3 pbc = [T, T, F] big')
-    >>> d["lattice"][1], d["pbc"][1], d["big"]
-    ('1 0 0 0 2 0 0 0 3', 'T, T, F', ('big', 'T'))
+    >>> d = parse_comment('Lattice="1 0 0 0 2 0 0 0 3" Properties=species:S:1:pos:R:3 pbc = [T, T, F] big '
+    ...                   "t='a b'")
+    >>> d["lattice"][1], d["pbc"][1], d["big"], d["t"]
+    ('1 0 0 0 2 0 0 0 3', 'T, T, F', ('big', 'T'), ('t', 'a b'))
     """
     out, i, n = {}, 0, len(text)
     while True:
@@ -164,7 +166,7 @@ def parse_comment(text):
             j += 1
         if j >= n:
             raise ValueError(f"no value after {key}=")
-        if text[j] == '"':
+        if text[j] in "\"'":
             value, i = _quoted(text, j)
         elif text[j] in "{[":
             value, i = _bracketed(text, j)

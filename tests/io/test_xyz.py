@@ -104,13 +104,14 @@ def test_ovito_export_reads_back(tmp_path):
 
 
 def test_ase_momenta_and_masses_give_velocities(tmp_path):
-    """ASE's extxyz writer stores Atoms.get_momenta() as a 'momenta' property and explicit masses as
-    'masses' (ase.io.extxyz: arrays keep their names; only positions/numbers/symbols are renamed):
-    the velocities are momenta / masses, their printed quanta divided alike."""
+    """ASE's extxyz writer (ase.io.extxyz.write_xyz) stores Atoms.arrays under their own names, so
+    Atoms.set_momenta() gives a 'momenta' property and explicit masses 'masses' (only positions, numbers
+    and symbols are renamed), reals as '%16.8f', species as '%-2s': the velocities are momenta / masses,
+    their printed quanta (1e-8, fixed decimals) divided alike."""
     comment = ('Lattice="4.0 0.0 0.0 0.0 4.0 0.0 0.0 0.0 4.0" Properties=species:S:1:pos:R:3:masses:R:1:'
                'momenta:R:3 pbc="T T T"')
-    lines = ["Cu 0.00000000 0.00000000 0.00000000 2.00000000 1.00000000 -2.00000000 4.00000000",
-             "Cu 2.00000000 2.00000000 0.00000000 4.00000000 2.00000000 0.50000000 -1.00000000"]
+    rows = [(0, 0, 0, 2, 1, -2, 4), (2, 2, 0, 4, 2, 0.5, -1)]
+    lines = ["%-2s" % "Cu" + " " + " ".join("%16.8f" % v for v in row) for row in rows]
     path = _write(tmp_path / "ase.extxyz", [(comment, lines)])
     (s,) = list(iter_frames(path, diameter=0.5))
     np.testing.assert_array_equal(s.velocities, [[0.5, -1.0, 2.0], [0.5, 0.125, -0.25]])  # exact halvings
