@@ -210,10 +210,11 @@ def _numbers(value, what):
 
 
 def _logicals(value, what):
+    """Three logicals ('T T F', '[T, T, F]'); one stands for all three."""
     tokens = value.replace("[", " ").replace("]", " ").replace(",", " ").split()
-    if len(tokens) != 3 or any(t not in _TRUE + _FALSE for t in tokens):
+    if len(tokens) not in (1, 3) or any(t not in _TRUE + _FALSE for t in tokens):
         raise ValueError(f"{what}={value!r}: expected three logicals (T or F)")
-    return tuple(t in _TRUE for t in tokens)
+    return tuple(t in _TRUE for t in tokens) * (3 // len(tokens))
 
 
 class _Plan:
@@ -263,6 +264,25 @@ def _header(comment, plans=None):
         if extended:
             raise
         kv = {}  # a free comment (plain XYZ): its text is not key=value pairs
+    try:
+        h = _values(kv, comment)
+    except ValueError:
+        if extended:
+            raise
+        h = _values({}, comment)  # free text that only looks like 'time=...' in part
+    if "properties" not in kv:
+        return _PLAIN, h
+    props = kv["properties"][1]
+    plan = plans.get(props) if plans is not None else None
+    if plan is None:
+        plan = _plan(props)
+        if plans is not None:
+            plans[props] = plan
+    return plan, h
+
+
+def _values(kv, comment):
+    """{'lattice', 'origin', 'pbc', 'time', 'step'} from the comment's pairs ``kv`` (raises ValueError)."""
     h = {"lattice": None, "origin": None, "pbc": None, "time": math.nan, "step": -1}
     if "lattice" in kv:
         v = _numbers(kv["lattice"][1], "Lattice")
@@ -292,15 +312,7 @@ def _header(comment, plans=None):
         h["step"] = int(step[1])
     elif (m := _LAMMPS_STEP.search(comment)) is not None:
         h["step"] = int(m.group(1))
-    if "properties" not in kv:
-        return _PLAIN, h
-    props = kv["properties"][1]
-    plan = plans.get(props) if plans is not None else None
-    if plan is None:
-        plan = _plan(props)
-        if plans is not None:
-            plans[props] = plan
-    return plan, h
+    return h
 
 
 def _looks_like_xyz(head, complete):
@@ -339,8 +351,11 @@ def _type_codes(tokens, known):
     of first appearance (``known``, {name: code}, updated: the reader's, so that codes hold over its frames)."""
     arr = np.array(tokens)
     if arr.size and all(_INTEGER.match(t.decode("ascii", "replace")) for t in np.unique(arr)):
-        codes = arr.astype(np.int64)
-        if codes.min() >= 0:
+        try:
+            codes = arr.astype(np.int64)
+        except OverflowError:  # integers beyond 64 bits: names, then
+            codes = None
+        if codes is not None and codes.min() >= 0:
             return codes, False
     uniq, first, inverse = np.unique(arr, return_index=True, return_inverse=True)
     for u in uniq[np.argsort(first)]:

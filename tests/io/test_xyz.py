@@ -128,13 +128,15 @@ def test_plain_xyz_from_lammps_dump_xyz(tmp_path):
     no velocities (refused where they are needed), no box (the bounding box, with a warning) and no sizes."""
     frames = [(f"Atoms. Timestep: {step}", ["1 0.0 0.0 0.0", "2 1.0 1.0 1.0", "1 2.0 0.5 1.0"])
               for step in (0, 100)]
+    frames.append(("free text, time=unknown", ["1 0.0 0.0 0.0"]))  # a plain comment is not key=value pairs
     path = _write(tmp_path / "dump.xyz", frames)
     with pytest.raises(NeqdiagError, match=r"dump.xyz, frame 0, line 2: missing velocities: a plain XYZ file "
                                            r"\(no Properties in its comment line\) holds species and positions only"):
         list(iter_frames(path, diameter=0.1))
     with pytest.warns(UserWarning, match=r"dump.xyz: the file carries no box"):
         got = list(iter_frames(path, need_velocity=False, diameter=0.1, dt=1e-4))
-    assert [g.timestep for g in got] == [0, 100] and [g.time for g in got] == [0.0, 0.01]
+    assert [g.timestep for g in got] == [0, 100, -1] and [g.time for g in got][:2] == [0.0, 0.01]
+    assert np.isnan(got[2].time)
     assert got[0].attrs["types"].tolist() == [1, 2, 1] and "species" not in got[0].attrs
     np.testing.assert_array_equal(got[0].velocities, 0.0)
     np.testing.assert_array_equal(got[0].box, [[-0.05, 2.05], [-0.05, 1.05], [-0.05, 1.05]])
