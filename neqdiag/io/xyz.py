@@ -84,6 +84,8 @@ _LAMMPS_STEP = re.compile(r"\bTimestep:\s*(\d+)")  # LAMMPS 'dump xyz': "Atoms. 
 _TRUE, _FALSE = ("T", "True", "true", "TRUE"), ("F", "False", "false", "FALSE")
 _INTEGER = re.compile(r"[+-]?\d+$")
 _SAMPLE_BYTES = 1 << 16  # what guess_can_open looks at
+_BINARY = re.compile(rb"[^\x20-\x7e\t\r\n]")  # bytes no text line holds
+_LINE_LIMIT = 1 << 20  # the longest count or comment line read (a comment names the columns: far shorter)
 _BARE_KEY = re.compile(r'[^\s="{}\[\],]+')  # the specification's bare string
 _BARE_VALUE = re.compile(r"\S+")
 
@@ -428,7 +430,7 @@ class XyzReader(IndexedReader):
         frames, line = [], 1
         with ByteStream(self.path) as s:
             while True:
-                raw = s.readline()
+                raw = s.readline(_LINE_LIMIT)  # bounded: a binary file has no line ends to stop at
                 if not raw:
                     break
                 if not raw.strip():  # blank lines after the last frame (the specification allows them)
@@ -436,7 +438,10 @@ class XyzReader(IndexedReader):
                     continue
                 k = len(frames)
                 n = self._count(raw, k, line, frames)
-                comment = s.readline()
+                comment = s.readline(_LINE_LIMIT)
+                if len(comment) == _LINE_LIMIT and not comment.endswith(b"\n"):
+                    raise InputError(f"the comment line is longer than {_LINE_LIMIT >> 20} MiB: not an XYZ comment "
+                                     "line (a binary file?)", path=self.path, frame=k, line=line + 1)
                 start = s.tell()
                 found = s.skip_lines(n) if comment else 0
                 if not comment or found < n:
@@ -456,6 +461,9 @@ class XyzReader(IndexedReader):
         m = _COUNT.match(raw)
         if m is None:
             text = raw[:80].decode("ascii", "replace").strip()
+            if _BINARY.search(raw[:80]):
+                raise InputError(f"expected the particle count of frame {k} (one integer on its line), found "
+                                 "binary content: not a text XYZ file", path=self.path, frame=k, line=line)
             hint = (f" (frame {k - 1} holds more than the {frames[-1].natoms} particle lines its count says?)"
                     if frames else "")
             raise InputError(f"expected the particle count of frame {k} (one integer on its line), found "

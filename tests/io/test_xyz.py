@@ -273,6 +273,8 @@ LINE = "{} 1 2 3 0.1 0.2 0.3 0.5"
     (f"3\n{GOOD}\n" + LINE.format(1) + "\n",
      r"bad.xyz: frame 0 is cut short \(1 of 3 particle lines\): the file holds no complete frame"),
     (f"3\n", r"bad.xyz: frame 0 is cut short \(0 of 3 particle lines\)"),
+    ("\x00\x01\x02\x89PNG\n", r"bad.xyz, frame 0, line 1: .* found binary content: not a text XYZ file"),
+    ("5\n" + "a" * (1 << 20) + "\n", r"bad.xyz, frame 0, line 2: the comment line is longer than 1 MiB"),
 ])
 @pytest.mark.parametrize("fast", [True, False])
 def test_damaged_files_are_one_line_errors(tmp_path, monkeypatch, text, message, fast):
