@@ -174,6 +174,8 @@ def parse_comment(text):
             value, i = _bracketed(text, j)
         else:
             m = _BARE_VALUE.match(text, j)
+            if m is None:  # a blank other than a space or tab (a CR, a form feed) after '='
+                raise ValueError(f"no value after {key}=")
             value, i = m.group(0), m.end()
         out[key.lower()] = (key, value)
 
@@ -792,9 +794,10 @@ class XyzReader(IndexedReader):
                              path=self.path, frame=info.index, line=h["comment_line"])
         r = 0.5 * float(np.max(d))
         box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
+        with np.errstate(over="ignore"):  # a wild coordinate: the Snapshot's box check names it
+            shown = " x ".join(f"[{lo:.6g}, {hi:.6g}]" for lo, hi in box * self.units.length)
         self._once("bbox", f"{self.path}: the file carries no box (no Lattice); taking the particles' bounding "
-                           f"box {np.round(box * self.units.length, 6).tolist()} m (give --box XLO XHI YLO YHI "
-                           "ZLO ZHI)")
+                           f"box {shown} m (give --box XLO XHI YLO YHI ZLO ZHI)")
         return box, None
 
     def _lattice_box(self, h, info):

@@ -352,3 +352,52 @@ def test_info_and_analyze_on_the_command_line(tmp_path, capsys):
     assert main(["analyze", path, "--cells", "3", "3", "1", "--restitution", "0.9", "--frames", "0:2",
                  "-o", str(tmp_path / "a.nc"), "--summary", str(summary), "--quiet"]) == 0
     assert json.loads(summary.read_text())["frames"] == 2
+
+
+def _mutated(data, seed):
+    """``data`` with a few random damages: bytes changed, cut, inserted (tokens the parsers treat
+    specially), lines swapped, the end cut off."""
+    import random
+
+    r = random.Random(seed)
+    tokens = [b"nan", b"inf", b"-1", b"1e308", b"x", b"\n", b" ", b"\x00", b'"', b"=", b"[", b":", b"\r",
+              b"99999999999999999999", b'Lattice="1 2"', b"\t"]
+    data = bytearray(data)
+    for _ in range(r.randint(1, 4)):
+        op = r.randint(0, 4)
+        if op == 0 and data:
+            data[r.randrange(len(data))] = r.randrange(256)
+        elif op == 1 and data:
+            i = r.randrange(len(data))
+            del data[i:i + r.randint(1, 20)]
+        elif op == 2:
+            i = r.randrange(len(data) + 1)
+            data[i:i] = r.choice(tokens)
+        elif op == 3:
+            lines = bytes(data).split(b"\n")
+            i, j = r.randrange(len(lines)), r.randrange(len(lines))
+            lines[i], lines[j] = lines[j], lines[i]
+            data = bytearray(b"\n".join(lines))
+        else:
+            data = data[: r.randrange(len(data) + 1)]
+    return bytes(data)
+
+
+def test_damaged_files_give_snapshots_or_one_line_errors(tmp_path):
+    """Random damage to extended, plain and ASE-style files (local runs over 25000 found the crashers fixed
+    here: a CR after '=', a wild coordinate in the bounding-box warning): every one reads, or stops with a
+    NeqdiagError, or warns (a cut last frame, no box); never another exception."""
+    ext = open(_small(tmp_path), "rb").read()
+    plain = b"3\nAtoms. Timestep: 10\n1 0.001 0.002 0.003\n2 0.004 0.005 0.006\n1 0.007 0.008 0.009\n" * 2
+    ase = (b'2\nLattice="0.01 0 0 0.002 0.01 0 0 0 0.01" Properties=species:S:1:pos:R:3:masses:R:1:momenta:R:3:'
+           b'radius:R:1 pbc="T T T"\nCu 0.001 0.002 0.003 2.0 0.1 0.2 0.3 0.0005\n'
+           b"Fe 0.011 0.002 0.003 1.0 0.1 0.2 0.3 0.0005\n") * 2
+    path = tmp_path / "f.xyz"
+    for seed in range(300):
+        path.write_bytes(_mutated((ext, plain, ase)[seed % 3], seed))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                list(iter_frames(str(path), need_velocity=seed % 2 == 0, diameter=0.001))
+        except NeqdiagError:
+            pass
