@@ -59,7 +59,8 @@ from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restric
 from .checks import first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
-from .lammps_block import _column_sample
+from .lammps_index import _CUT
+from .lammps_block import _check_inside, _column_sample
 from .precision import detect_digits, printed_quanta
 
 __all__ = ["XyzReader", "parse_comment", "parse_properties"]
@@ -447,7 +448,7 @@ class XyzReader(IndexedReader):
                 start = s.tell()
                 found = s.skip_lines(n) if comment else 0
                 if not comment or found < n:
-                    self._cut(k, n, found, frames)
+                    self._cut(k, n, found, frames, s.cut_short)
                     break
                 plan, h = self._parsed_header(comment, k, line + 1)
                 frames.append(FrameInfo(self.path, k, start, line + 2, h["step"], n, self._time(h),
@@ -475,10 +476,10 @@ class XyzReader(IndexedReader):
             raise InputError(f"particle count {n}: not a count", path=self.path, frame=k, line=line)
         return n
 
-    def _cut(self, k, n, found, frames):
+    def _cut(self, k, n, found, frames, compressed_cut):
         """A frame cut short by the end of the file: the end of a killed run (a warning), or an error
-        when it is the first."""
-        what = f"frame {k} is cut short ({found} of {n} particle lines)"
+        when it is the first; ``compressed_cut``: a compressed stream that ended before its end marker."""
+        what = f"frame {k} is cut short ({found} of {n} particle lines){_CUT if compressed_cut else ''}"
         if not frames:
             raise InputError(f"{what}: the file holds no complete frame", path=self.path)
         warnings.warn(f"{self.path}: {what}; ignoring the incomplete last frame", stacklevel=4)
@@ -756,6 +757,10 @@ class XyzReader(IndexedReader):
                 warnings.warn(f"{self.path}, frame {k}: {shifted} particle(s) lie outside the sheared cell and were "
                               "shifted by a lattice vector without a velocity correction (the tilt rate is not "
                               "known from an XYZ file)", stacklevel=4)
+        if h["lattice"] is not None or self.box is not None:
+            # as in a text dump: centres up to a diameter outside a closed face (between neighbour-list
+            # rebuilds) are moved onto it, farther ones refused with their line
+            pos = _check_inside(_Where(self.path), pos, box, periodic, k, info.line, d)
         if q is not None:
             attrs["velocity_quantum"] = q * u.velocity
         omegas = None
@@ -824,6 +829,16 @@ class XyzReader(IndexedReader):
         if key not in self._said:
             self._said.add(key)
             warnings.warn(message, stacklevel=5)
+
+
+class _Where:
+    """What the text-dump checks (:mod:`neqdiag.io.lammps_block`) name a file's lines through."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def err(self, message, frame, line):
+        return InputError(message, path=self.path, frame=frame, line=line)
 
 
 def _is_float(token):

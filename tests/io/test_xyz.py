@@ -190,6 +190,11 @@ def test_frames_with_a_changing_count_and_frame_selection(tmp_path):
     for a, b in zip(iter_frames(path + ".gz"), got):
         np.testing.assert_array_equal(a.positions, b.positions)
         assert a.time == b.time
+    whole = open(path + ".gz", "rb").read()
+    open(path + ".gz", "wb").write(whole[: len(whole) * 3 // 4])  # a gzip stream cut short (a killed job)
+    with pytest.warns(UserWarning, match=r"frame 2 is cut short \(\d+ of 280 particle lines\) \(the compressed "
+                                         r"stream ends early: file cut short\); ignoring"):
+        assert len(list(iter_frames(path + ".gz"))) == 2
 
 
 def test_species_codes_hold_over_frames(tmp_path):
@@ -202,6 +207,18 @@ def test_species_codes_hold_over_frames(tmp_path):
     # read from frame 1 on (--frames, a worker process): frame 0's species are numbered first all the same
     (c,) = list(iter_frames(path, frames="1"))
     assert c.attrs["types"].tolist() == [3, 2, 1]
+
+
+def test_particles_outside_a_closed_face(tmp_path):
+    """As in a text dump: a centre less than a diameter outside a non-periodic face (between neighbour-list
+    rebuilds) is moved onto it; one farther out is refused with its line."""
+    head = 'Lattice="1 0 0 0 1 0 0 0 1" pbc="T T F" Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1'
+    path = _write(tmp_path / "o.xyz", [(head, ["A 0.5 0.5 0.5 0 0 0 0.05", "A 1.5 0.5 1.02 0 0 0 0.05"])])
+    (s,) = list(iter_frames(path))
+    assert s.positions[1, 2] == 1.0 and s.positions[1, 0] == 1.5  # x is periodic: left as it is
+    path = _write(tmp_path / "p.xyz", [(head, ["A 0.5 0.5 0.5 0 0 0 0.05", "A 0.5 0.5 3 0 0 0 0.05"])])
+    with pytest.raises(NeqdiagError, match=r"p.xyz, frame 0, line 4: particle outside the non-periodic box: z = 3"):
+        list(iter_frames(path))
 
 
 def test_a_frame_without_particles_needs_a_box(tmp_path):
