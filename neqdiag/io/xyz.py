@@ -760,7 +760,14 @@ class XyzReader(IndexedReader):
         if h["lattice"] is not None or self.box is not None:
             # as in a text dump: centres up to a diameter outside a closed face (between neighbour-list
             # rebuilds) are moved onto it, farther ones refused with their line
-            pos = _check_inside(_Where(self.path), pos, box, periodic, k, info.line, d)
+            try:
+                pos = _check_inside(_Where(self.path), pos, box, periodic, k, info.line, d)
+            except InputError as exc:
+                if h["lattice"] is None or h["origin"] is not None or self.box is not None:
+                    raise
+                # LAMMPS's dump extxyz writes a Lattice without an Origin: its box need not start at 0 0 0
+                raise InputError(f"{str(exc)}; the Lattice has no Origin, so the box was taken from 0 0 0 (LAMMPS's "
+                                 "dump extxyz writes none): give the box with --box XLO XHI YLO YHI ZLO ZHI [m]") from None
         if q is not None:
             attrs["velocity_quantum"] = q * u.velocity
         omegas = None
@@ -789,8 +796,17 @@ class XyzReader(IndexedReader):
         """(box (3, 2), tilts (xy, xz, yz) or None) in file units (--box: in m, returned divided back)."""
         h = info.header
         if h["lattice"] is not None:
+            if self.box is not None and h["origin"] is None and self._diagonal(h["lattice"]):
+                return self._given_with_lattice(h), None
             if self.box is not None:
                 self._once("box", f"{self.path}: the file's Lattice gives the box: --box is not used")
+            elif h["origin"] is None:
+                # the specification has no Origin (OVITO's addition) and ASE's cells start at 0 0 0, but LAMMPS's
+                # dump extxyz writes none even where its box starts elsewhere: the positions then lie against a
+                # box they do not belong to, which nothing in the file can tell
+                self._once("origin", f"{self.path}: the Lattice has no Origin: the box is taken from 0 0 0 (give "
+                                     "--box XLO XHI YLO YHI ZLO ZHI where it starts elsewhere, as LAMMPS's dump "
+                                     "extxyz of a box not at 0 0 0)")
             return self._lattice_box(h, info)
         if self.box is not None:
             return self.box / self.units.length, None
@@ -805,11 +821,24 @@ class XyzReader(IndexedReader):
                            f"box {shown} m (give --box XLO XHI YLO YHI ZLO ZHI)")
         return box, None
 
+    @staticmethod
+    def _diagonal(v):
+        return bool(np.all(np.abs(v[~np.eye(3, dtype=bool)]) <= RESTRICTED_TOLERANCE * np.max(np.abs(v))))
+
+    def _given_with_lattice(self, h):
+        """--box where the Lattice has no Origin (LAMMPS's ``dump extxyz`` writes none: its box need not start
+        at 0); edges that differ from the Lattice's are said."""
+        box = self.box / self.units.length
+        edges = np.diag(h["lattice"])
+        if not np.allclose(box[:, 1] - box[:, 0], edges, rtol=1e-6, atol=0):
+            self._once("box-edges", f"{self.path}: --box has the edges {(box[:, 1] - box[:, 0]).tolist()}, the "
+                                    f"file's Lattice {edges.tolist()}: --box is used")
+        return box
+
     def _lattice_box(self, h, info):
         v = h["lattice"]
         origin = h["origin"] if h["origin"] is not None else np.zeros(3)
-        off = v[~np.eye(3, dtype=bool)]
-        if np.all(np.abs(off) <= RESTRICTED_TOLERANCE * np.max(np.abs(v))):
+        if self._diagonal(v):
             diag = np.diag(v)
             if not np.all(diag > 0) or not np.all(np.isfinite(v)) or not np.all(np.isfinite(origin)):
                 raise InputError(f"Lattice with the cell edges {diag.tolist()}: expected positive lengths",

@@ -418,3 +418,43 @@ def test_damaged_files_give_snapshots_or_one_line_errors(tmp_path):
                 list(iter_frames(str(path), need_velocity=seed % 2 == 0, diameter=0.001))
         except NeqdiagError:
             pass
+
+
+EXTXYZ = os.path.join(DATA, "lammps_extxyz")
+
+
+def test_a_real_lammps_dump_extxyz_reads_as_its_text_dump_with_the_box_given(tmp_path):
+    """LAMMPS 22Jul2025 ``dump extxyz`` (in.extxyz: a box from x = -0.005, z = 0.01) writes a Lattice but no
+    Origin: nothing in the file says where the box starts, so taking it from 0 0 0 is said (the particles
+    here happen to fit [0, 0.02] along the closed z; one farther out is refused with the same hint). With
+    --box the frames are those of the run's ``dump custom`` twin, exactly (both print %g of the same
+    doubles)."""
+    path = os.path.join(EXTXYZ, "off.extxyz")
+    with pytest.warns(UserWarning, match=r"off.extxyz: the Lattice has no Origin: the box is taken from 0 0 0 "
+                                         r"\(give --box XLO XHI YLO YHI ZLO ZHI where it starts elsewhere"):
+        got = list(iter_frames(path, diameter=0.001))
+    assert got[0].box.tolist() == [[0, 0.01], [0, 0.01], [0, 0.02]]
+    lines = open(path).read().splitlines(keepends=True)
+    lines[2] = "Si -0.0045 0 0.025 0 0 0 0 0 0\n"  # a particle above 0.02, where the true box holds it
+    high = tmp_path / "high.extxyz"
+    high.write_text("".join(lines))
+    with pytest.warns(UserWarning, match="no Origin"), \
+            pytest.raises(NeqdiagError, match=r"high.extxyz, frame 0, line 3: particle outside the non-periodic box: "
+                                              r"z = 0.025 not in \[0, 0.02\].*; the Lattice has no Origin, so the box "
+                                              r"was taken from 0 0 0 .*give the box with --box"):
+        list(iter_frames(str(high), diameter=0.001))
+    box = [(-0.005, 0.005), (0, 0.01), (0.01, 0.03)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # --box given: nothing to say
+        got = list(iter_frames(path, diameter=0.001, box=box))
+    ref = list(iter_frames(os.path.join(EXTXYZ, "off.dump")))
+    assert [g.timestep for g in got] == [r.timestep for r in ref] == [0, 200, 400]
+    for g, r in zip(got, ref):
+        np.testing.assert_array_equal(g.positions, r.positions)
+        np.testing.assert_array_equal(g.velocities, r.velocities)
+        np.testing.assert_array_equal(g.box, r.box)
+        assert g.periodic == r.periodic == (True, True, False)
+        assert g.time == pytest.approx(r.time, abs=5e-7)  # extxyz prints Time with %f: 6 decimals
+    with pytest.warns(UserWarning, match=r"--box has the edges \[0.01, 0.01, 0.03\], the file's Lattice "
+                                         r"\[0.01, 0.01, 0.02\]: --box is used"):
+        list(iter_frames(path, diameter=0.001, box=[(-0.005, 0.005), (0, 0.01), (0.01, 0.04)], frames="0:1"))
