@@ -413,5 +413,5 @@ def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, writ
             yield from r.read(infos)
 
 
-from . import h5md, lammps, lammps_binary, mercury, table, vtk  # noqa: E402,F401  (register the readers)
+from . import h5md, lammps, lammps_binary, lammps_yaml, mercury, table, vtk  # noqa: E402,F401  (register the readers)
 from .series import Repeats, SeriesPath, SeriesReader, merge_pieces  # noqa: E402
