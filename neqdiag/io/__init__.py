@@ -247,6 +247,7 @@ def selected(readers, frames=None, time_range=None):
             if t != t:  # NaN
                 how = {"lammps": "ITEM: TIME in the dump (dump_modify time yes) or --dt",
                        "lammps-binary": "the time in the dump (dump_modify time yes; LAMMPS since 2019) or --dt",
+                       "lammps-yaml": "a 'time:' line in the dump (dump_modify time yes) or --dt",
                        "h5md": "a time dataset in the position element",
                        "table": "a time column"}.get(getattr(r, "format", None), "frame times in the file")
                 raise NeqdiagError(f"{r.path}: frame {info.index} has no time; --time-range needs {how}; or select "

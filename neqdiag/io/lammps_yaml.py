@@ -416,7 +416,7 @@ class _Scanner:
         on this error path are the lines read again."""
         self.s.seek(h["data_offset"])
         raw, _ = self.s.read_lines(h["natoms"])
-        for j, line in enumerate(raw.split(b"\n")):
+        for j, line in enumerate(raw.split(b"\n")[: h["natoms"]]):
             text = line.decode("ascii", "replace").strip()
             if not text.startswith("- ["):
                 return self.err(f"fewer data lines than 'natoms: {h['natoms']}' announced: found {_quote(text)} "
