@@ -108,13 +108,14 @@ def _covering_bounds(paths, format, frames, time_range, opts):
     from .io import open_dump, order_by_timestep, selected
     from .io.lammps import LammpsDumpReader
     from .io.lammps_binary import LammpsBinaryReader
+    from .io.lammps_yaml import LammpsYamlReader
     from .units import get_units
 
     head = _first_header(paths, format, opts)
     if head is None or not _wrapped_axes(head):
         return None
     readers = [open_dump(p, format=format, strict=len(paths) == 1, **opts) for p in paths]
-    if not all(isinstance(r, (LammpsDumpReader, LammpsBinaryReader)) for r in readers):
+    if not all(isinstance(r, (LammpsDumpReader, LammpsBinaryReader, LammpsYamlReader)) for r in readers):
         return None
     boxes = []
     with warnings.catch_warnings():  # the analysis itself says what reading these inputs warns about
@@ -136,14 +137,15 @@ def _covering_bounds(paths, format, frames, time_range, opts):
 
 
 def _first_header(paths, format, opts):
-    """The header of the first input's first frame when it is a LAMMPS dump (text or binary), else None."""
+    """The header of the first input's first frame when it is a LAMMPS dump (text, binary or yaml), else None."""
     from .io import open_dump
     from .io.lammps import LammpsDumpReader
     from .io.lammps_binary import LammpsBinaryReader
     from .io.lammps_index import scan_index
+    from .io.lammps_yaml import LammpsYamlReader
 
     reader = open_dump(paths[0], format=format, strict=len(paths) == 1, **opts) if paths else None
-    if isinstance(reader, LammpsBinaryReader):
+    if isinstance(reader, (LammpsBinaryReader, LammpsYamlReader)):
         return reader.first_header()
     if not isinstance(reader, LammpsDumpReader):
         return None

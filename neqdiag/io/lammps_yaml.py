@@ -107,6 +107,21 @@ class LammpsYamlReader(IndexedReader):
             self._index = _scan(self.path)
         return self._index
 
+    def first_header(self):
+        """The header of the first frame (that frame's data lines counted, the rest of the file unread)."""
+        if self._index is not None:
+            return self._index[0].header
+        with ByteStream(self.path) as s:
+            try:
+                info = _Scanner(self.path, s).frame(0)
+            except _Truncated:
+                info = None
+        return info.header if info is not None else self.index()[0].header  # index() says what is wrong
+
+    def first_timestep(self):
+        """Timestep of the first frame (for the order of several inputs), without indexing the file."""
+        return self.first_header()["timestep"]
+
     def time_of(self, info):
         """Time of an indexed frame [s]; NaN without a ``time:`` line and without ``dt``."""
         return self._frames.time_of(info)

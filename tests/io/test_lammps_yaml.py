@@ -242,3 +242,19 @@ def test_info_analyze_and_convert_on_the_command_line(tmp_path, capsys):
         np.testing.assert_array_equal(a.velocities, b.velocities)
         assert a.time == b.time
     assert main(["analyze", str(tmp_path / "nope.yaml"), "--cells", "1", "1", "1", "-o", str(tmp_path / "b.nc")]) == 2
+
+
+def test_a_shrink_wrapped_yaml_dump_gets_the_grid_of_its_text_twin():
+    """boundary p p fs: the grid spans the union of the frames' boxes along z, from the frame index, as for
+    the text dump (the first frame's box alone would leave later particles outside the grid)."""
+    from neqdiag.pipeline import analyze
+
+    kw = dict(cells=(3, 3, 4), restitution=0.9, reader_options={"dt": 1e-6})
+    a, _ = analyze(SHRINK, **kw)
+    b, _ = analyze(_text_twin(SHRINK), **kw)
+    top = max(f.box[2, 1] for f in iter_frames(SHRINK))  # the last frame's: 0.037 m, the first's 0.020 m
+    np.testing.assert_allclose(a["z"].values, (np.arange(4) + 0.5) * top / 4, rtol=1e-12)
+    for c in ("x", "y", "z"):
+        np.testing.assert_array_equal(a[c].values, b[c].values)
+    for name in ("eps_s", "theta", "I_s", "Kn_frac", "Kn_gran", "Kn_vel"):
+        np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
