@@ -258,3 +258,23 @@ def test_a_shrink_wrapped_yaml_dump_gets_the_grid_of_its_text_twin():
         np.testing.assert_array_equal(a[c].values, b[c].values)
     for name in ("eps_s", "theta", "I_s", "Kn_frac", "Kn_gran", "Kn_vel"):
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def test_crlf_line_ends_read_as_lf(tmp_path):
+    """LAMMPS built on Windows opens its dumps in text mode: every line ends with CR LF."""
+    path = tmp_path / "win.yaml"
+    path.write_bytes(_wall_text().replace("\n", "\r\n").encode())
+    for a, b in zip(iter_frames(str(path)), iter_frames(WALL)):
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.velocities, b.velocities)
+        np.testing.assert_array_equal(a.attrs["velocity_quantum"], b.attrs["velocity_quantum"])
+
+
+def test_columns_option_maps_renamed_keywords(tmp_path):
+    """Velocities dumped as compute columns (keywords 'c_v[1]' ...) are mapped as for a text dump."""
+    path = tmp_path / "renamed.yaml"
+    path.write_text(_wall_text().replace("vx, vy, vz,", "c_v[1], c_v[2], c_v[3],"))
+    with pytest.raises(NeqdiagError, match=r"renamed.yaml, frame 0, line 10: missing velocity column\(s\) vx vy vz"):
+        list(iter_frames(str(path)))
+    got = next(iter(iter_frames(str(path), columns={"vx": "c_v[1]", "vy": "c_v[2]", "vz": "c_v[3]"})))
+    np.testing.assert_array_equal(got.velocities, next(iter(iter_frames(WALL))).velocities)
