@@ -152,16 +152,17 @@ DATA_LINE = FIRST_DATA + 4  # a data line of frame 0 (particle id 16)
 
 
 @pytest.mark.parametrize("edit, message", [
-    (_replace(DATA_LINE, " , 0, ]", ", ]"), rf"frame 0, line {DATA_LINE}: expected 12 values \(keywords: id type x y z vx "
-                                            r"vy vz radius omegax omegay omegaz\), found 11 in '- \[ 16 , 1 "),
-    (_replace(DATA_LINE, " , 1 , ", " , 1 , abc"), rf"frame 0, line {DATA_LINE}: value 'abc0\.\d+' of column x is not a "
-                                                   "number"),
-    (_replace(DATA_LINE, " ]", ""), rf"frame 0, line {DATA_LINE}: expected a data line '- \[ value, value, \.\.\. \]', "
-                                    "found '- \\[ 16 "),
+    (_replace(DATA_LINE, " , 0, ]", ", ]"),
+     rf"frame 0, line {DATA_LINE}: expected 12 values \(keywords: id type x y z vx vy vz radius omegax omegay "
+     r"omegaz\), found 11 in '- \[ 16 , 1 "),
+    (_replace(DATA_LINE, " , 1 , ", " , 1 , abc"),
+     rf"frame 0, line {DATA_LINE}: value 'abc0\.\d+' of column x is not a number"),
+    (_replace(DATA_LINE, " ]", ""),
+     rf"frame 0, line {DATA_LINE}: expected a data line '- \[ value, value, \.\.\. \]', found '- \[ 16 "),
     (_replace(DATA_LINE, " , 1 , ", " , 1 , inf , "), rf"frame 0, line {DATA_LINE}: expected 12 values"),
     (_replace(DATA_LINE, "0.00761438", "-inf"), rf"frame 0, line {DATA_LINE}: non-finite value -inf in column x"),
-    (_replace(DATA_LINE, "- [ 16 ,", "- [ 173 ,"), rf"frame 0, line {DATA_LINE}: duplicated particle id 173 \(also on line "
-                                                    rf"{FIRST_DATA}\)"),
+    (_replace(DATA_LINE, "- [ 16 ,", "- [ 173 ,"),
+     rf"frame 0, line {DATA_LINE}: duplicated particle id 173 \(also on line {FIRST_DATA}\)"),
     (_replace(DATA_LINE, "- [ 16 ,", "- [ 16.5 ,"), rf"frame 0, line {DATA_LINE}: id must be an integer, found 16.5"),
     (_replace(10, "keywords", "kewords"), r"frame 0, line 11: the header of frame 0 \(from line 1\) lacks 'keywords:'"),
     (_set(4, "natoms: 2x0"), r"frame 0, line 4: expected an integer for 'natoms', found '2x0'"),
@@ -169,8 +170,8 @@ DATA_LINE = FIRST_DATA + 4  # a data line of frame 0 (particle id 16)
                              r"expected the '\.\.\.' that closes frame 0, found '- \["),
     (_set(4, "natoms: 201"), rf"frame 0, line {FIRST_DATA + 200}: fewer data lines than 'natoms: 201' announced: "
                              r"found '\.\.\.' after 200 data line\(s\)"),
-    (_set(FRAME_LINES, ""), rf"frame 0, line {FRAME_LINES}: expected the '\.\.\.' that closes frame 0 after its 200 data "
-                            "lines, found ''"),
+    (_set(FRAME_LINES, ""),
+     rf"frame 0, line {FRAME_LINES}: expected the '\.\.\.' that closes frame 0 after its 200 data lines, found ''"),
     (_set(5, "boundary: [ p, p, p, p, f, ]"), r"frame 0, line 5: expected six boundary flags such as "
                                               r"'\[ p, p, p, p, f, f, \]', found '\[ p, p, p, p, f, \]'"),
     (_set(9, "  - [ 0.02, 0 ]"), r"frame 0, line 9: the z bounds 0.02 0 do not give a finite, positive box length"),
