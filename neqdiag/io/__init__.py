@@ -247,6 +247,7 @@ def selected(readers, frames=None, time_range=None):
             if t != t:  # NaN
                 how = {"lammps": "ITEM: TIME in the dump (dump_modify time yes) or --dt",
                        "lammps-binary": "the time in the dump (dump_modify time yes; LAMMPS since 2019) or --dt",
+                       "lammps-yaml": "a 'time:' line in the dump (dump_modify time yes) or --dt",
                        "h5md": "a time dataset in the position element",
                        "table": "a time column",
                        "xyz": "Time= in the comment lines, or Timestep= there and --dt",
@@ -415,5 +416,5 @@ def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, writ
             yield from r.read(infos)
 
 
-from . import h5md, lammps, lammps_binary, mercury, table, vtk, xyz  # noqa: E402,F401  (register the readers)
+from . import h5md, lammps, lammps_binary, lammps_yaml, mercury, table, vtk, xyz  # noqa: E402,F401  (register the readers)
 from .series import Repeats, SeriesPath, SeriesReader, merge_pieces  # noqa: E402
