@@ -118,6 +118,21 @@ def is_decode_error(exc):
             or type(exc).__name__ == "ZstdError")
 
 
+def head_bytes(path, n):
+    """The first ``n`` bytes of a possibly compressed file (fewer at its end), or None where its data do not
+    decode (damaged compressed data: the reader its extension names then says where); for the readers'
+    content checks (``guess_can_open``)."""
+    from ..errors import NeqdiagError
+
+    try:
+        with open_binary(path) as fh:
+            return fh.read(n)
+    except Exception as exc:
+        if isinstance(exc, NeqdiagError) or is_decode_error(exc):
+            return None
+        raise
+
+
 def open_binary(path):
     """Open a possibly compressed file as a readable binary stream (by magic bytes)."""
     kind = compression_of(path)

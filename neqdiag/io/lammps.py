@@ -31,7 +31,7 @@ from ..errors import InputError, NeqdiagError
 from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
-from ._stream import ByteStream, is_decode_error, open_binary
+from ._stream import ByteStream, head_bytes, open_binary
 from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
@@ -101,13 +101,9 @@ class LammpsDumpReader:
 
     @staticmethod
     def guess_can_open(path):
-        try:
-            with open_binary(path) as fh:
-                head = fh.read(400)
-        except Exception as exc:  # damaged compressed data: the reader named by the extension says where
-            if isinstance(exc, NeqdiagError) or is_decode_error(exc):
-                return False
-            raise
+        head = head_bytes(path, 400)
+        if head is None:
+            return False
         if head.startswith(_BOM):  # a UTF-8 byte-order mark, as some Windows editors write
             head = head[len(_BOM):]
         return head.lstrip().startswith(b"ITEM:")

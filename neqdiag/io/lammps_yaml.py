@@ -40,12 +40,12 @@ import warnings
 
 import numpy as np
 
-from ..errors import InputError, NeqdiagError
+from ..errors import InputError
 from ..snapshot import MAX_LENGTH
 from . import register
 from ._base import IndexedReader
 from ._parse import TableError
-from ._stream import ByteStream, is_decode_error, open_binary
+from ._stream import ByteStream, head_bytes
 from .box import triclinic_from_bounds
 from .lammps import LammpsDumpReader
 from ..threads import get_threads
@@ -92,13 +92,9 @@ class LammpsYamlReader(IndexedReader):
     @staticmethod
     def guess_can_open(path):
         """Whether the file starts as LAMMPS starts each document: ``---`` then ``creator: LAMMPS``."""
-        try:
-            with open_binary(path) as fh:
-                head = fh.read(40)
-        except Exception as exc:  # damaged compressed data: the reader named by the extension says where
-            if isinstance(exc, NeqdiagError) or is_decode_error(exc):
-                return False
-            raise
+        head = head_bytes(path, 40)
+        if head is None:
+            return False
         return _SIGNATURE.match(head) is not None
 
     def index(self):

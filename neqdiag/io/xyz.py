@@ -54,7 +54,7 @@ from ..units import get_units
 from . import register
 from ._base import IndexedReader
 from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, quiet
-from ._stream import ByteStream, is_decode_error, open_binary
+from ._stream import ByteStream, head_bytes
 from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restricted_from_general
 from .checks import first_duplicate
 from .columns import diameters_and_masses
@@ -414,13 +414,9 @@ class XyzReader(IndexedReader):
 
     @staticmethod
     def guess_can_open(path):
-        try:
-            with open_binary(path) as fh:
-                head = fh.read(_SAMPLE_BYTES + 1)
-        except Exception as exc:  # damaged compressed data: the reader named by the extension says where
-            if isinstance(exc, NeqdiagError) or is_decode_error(exc):
-                return False
-            raise
+        head = head_bytes(path, _SAMPLE_BYTES + 1)
+        if head is None:
+            return False
         return _looks_like_xyz(head[:_SAMPLE_BYTES], len(head) <= _SAMPLE_BYTES)
 
     # -- the frame index ------------------------------------------------------------------------------------
@@ -537,7 +533,6 @@ class XyzReader(IndexedReader):
         numeric = self._numeric_columns(plan)
         data, ints = self._parse(raw, n, ncols, numeric, plan, info)
         col = {name: data[:, j] for j, (name, _, _) in enumerate(numeric)}
-        u = self.units
         attrs = {"columns": plan.text}
         types = ints.get("type")
         if "type" in plan.roles and plan.species_type == "S":
