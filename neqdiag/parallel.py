@@ -662,11 +662,11 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
                 if not isinstance(chunk, _Own):  # a worker's: its frames and the warnings they raised
                     chunk, told = chunk
                     _tell(told)
-                for ds, time, timestep in _unpack(chunk):
+                for ds, t, timestep in _unpack(chunk):  # (not 'time': the module's name)
                     if repeats is not None:
                         repeats.add_source(ds.attrs.get("_source", ""), timestep)
                     if k >= skip:
-                        yield grid, ds, time, timestep
+                        yield grid, ds, t, timestep
                     k += 1
             if repeats is not None:
                 repeats.warn()
