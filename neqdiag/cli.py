@@ -278,11 +278,15 @@ def _per_type(items, what):
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
+        key = key.strip()
+        # an integer type (LAMMPS, tables, H5MD species), or a species name (XYZ files: 'Fe=0.001')
+        key = int(key) if re.fullmatch(r"[+-]?\d+", key) else key
         try:
-            out[int(key)] = float(value)
+            out[key] = float(value)
         except ValueError:
-            raise NeqdiagError(f"--{what}: expected TYPE=VALUE with an integer type, found {item!r}") from None
-        if not sep or out[int(key)] <= 0:
+            raise NeqdiagError(f"--{what}: expected TYPE=VALUE (an integer type or a species name), found "
+                               f"{item!r}") from None
+        if not sep or key == "" or not out[key] > 0:
             raise NeqdiagError(f"--{what}: expected TYPE=VALUE with a positive value, found {item!r}")
     return out
 

@@ -169,6 +169,10 @@ def needed_columns(cols, *, need_velocity=True):
 
 
 def _per_type(values, types, what):
+    named = [k for k in values if not isinstance(k, (int, np.integer))]
+    if named:  # a species name ('Fe=0.001'): only XYZ files name their species (they pass codes here)
+        raise ValueError(f"{what} given for the species {' '.join(map(str, named))} by name, but this file's "
+                         "particle types are numbers: give TYPE=VALUE with an integer type")
     table = {int(k): float(v) for k, v in values.items()}
     if len(types) == 0:
         return np.zeros(0)

@@ -534,11 +534,12 @@ class XyzReader(IndexedReader):
         data, ints = self._parse(raw, n, ncols, numeric, plan, info)
         col = {name: data[:, j] for j, (name, _, _) in enumerate(numeric)}
         attrs = {"columns": plan.text}
-        types = ints.get("type")
+        types, named_species = ints.get("type"), False
         if "type" in plan.roles and plan.species_type == "S":
             if not self._species and k > 0:
                 self._seed_species()
             types, named = _type_codes(self._tokens(raw, n, ncols, plan.roles["type"]), self._species)
+            named_species = named
             if named:
                 attrs["species"] = dict(self._species)
                 attrs["columns"] += " (species as types: " + \
@@ -557,13 +558,38 @@ class XyzReader(IndexedReader):
                 raise InputError(f"{name} must be positive, found {float(col[name][j])!r}", path=self.path,
                                  frame=k, line=info.line + j)
         try:
-            d, m = diameters_and_masses(col, n, **self.opts)
+            opts = self._per_species(plan, types, info) if named_species else self.opts
+            d, m = diameters_and_masses(col, n, **opts)
         except ValueError as exc:
             raise InputError(f"{exc}; the file has: {plan.text}", path=self.path, frame=k,
                              line=info.header["comment_line"]) from None
         pos = np.column_stack([col[c] for c in ("x", "y", "z")])
         vel, q = self._velocities(raw, n, plan, col, m, attrs)
         return self._snapshot(info, pos, vel, q, d, m, ids, col, attrs)
+
+    def _per_species(self, plan, types, info):
+        """The reader's size options with per-type values given by species name ('Fe=0.001') as the codes
+        this reader gave the names: the codes depend on where reading starts (``--frames``, a worker, another
+        file of the run), the names do not. An integer TYPE beside named species is refused."""
+        opts = dict(self.opts)
+        code_of = self._species
+        for key in ("type_diameter", "type_density"):
+            given = opts.get(key)
+            if not given:
+                continue
+            what = "--" + key.replace("_", "-")
+            numbers = [k for k in given if isinstance(k, (int, np.integer))]
+            if numbers:
+                raise ValueError(f"{what} {numbers[0]}=...: the file names its species "
+                                 f"({' '.join(code_of)}), and their numbers depend on the order they appear in: "
+                                 f"give them by name, e.g. {what} {next(iter(code_of), 'Si')}=VALUE")
+            present = {name for name, c in code_of.items() if np.any(types == c)}
+            missing = sorted(present - set(given))
+            if missing:
+                raise ValueError(f"no {key.split('_')[1]} given for the species {' '.join(missing)} ({what} given "
+                                 f"for: {' '.join(map(str, given))})")
+            opts[key] = {code_of[name]: v for name, v in given.items() if name in code_of}
+        return opts
 
     def _seed_species(self):
         """Give the species of the file's first frame their types first, in their order there: a reader that

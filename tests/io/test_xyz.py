@@ -209,6 +209,32 @@ def test_species_codes_hold_over_frames(tmp_path):
     assert c.attrs["types"].tolist() == [3, 2, 1]
 
 
+
+def test_sizes_per_species_name_do_not_depend_on_where_reading_starts(tmp_path):
+    """Per-type sizes were given by the species' codes (1, 2, ... in order of first appearance), which depend
+    on where a reader starts (--frames, a --workers task, another file of the run): Fe appearing in frame 1
+    and Cu in frame 2 got each other's diameters when frame 2 was read alone. By name they cannot; a number
+    beside named species is refused, as is a species present without a value."""
+    props = 'Properties=species:S:1:pos:R:3:velo:R:3 Lattice="9 0 0 0 9 0 0 0 9" Origin="0 0 0"'
+    path = _write(tmp_path / "pour.xyz", [(props, ["Si 1 1 1 0 0 0"]),
+                                          (props, ["Si 1 1 1 0 0 0", "Fe 2 2 2 0 0 0"]),
+                                          (props, ["Cu 3 3 3 0 0 0", "Si 1 1 1 0 0 0", "Fe 2 2 2 0 0 0"])])
+    sizes = {"Si": 0.1, "Fe": 0.2, "Cu": 0.3}
+    whole = list(iter_frames(path, type_diameter=sizes))
+    (alone,) = list(iter_frames(path, type_diameter=sizes, frames="2:3"))
+    assert whole[2].diameters.tolist() == alone.diameters.tolist() == [0.3, 0.1, 0.2]
+    with pytest.raises(NeqdiagError, match=r"pour.xyz, frame 0, line 2: --type-diameter 1=\.\.\.: the file names "
+                                           r"its species \(Si\), .*give them by name, e.g. --type-diameter Si=VALUE"):
+        list(iter_frames(path, type_diameter={1: 0.1}))
+    with pytest.raises(NeqdiagError, match=r"frame 2, line 9: no diameter given for the species Cu "
+                                           r"\(--type-diameter given for: Si Fe\)"):
+        list(iter_frames(path, type_diameter={"Si": 0.1, "Fe": 0.2}))
+    numbered = _write(tmp_path / "num.xyz", [(props, ["1 1 1 1 0 0 0"])])  # integer species: types by number
+    assert list(iter_frames(numbered, type_diameter={1: 0.1}))[0].diameters.tolist() == [0.1]
+    with pytest.raises(NeqdiagError, match=r"diameter given for the species Si by name, but this file's particle "
+                                           r"types are numbers"):
+        list(iter_frames(numbered, type_diameter={"Si": 0.1}))
+
 def test_particles_outside_a_closed_face(tmp_path):
     """As in a text dump: a centre less than a diameter outside a non-periodic face (between neighbour-list
     rebuilds) is moved onto it; one farther out is refused with its line."""
