@@ -310,6 +310,9 @@ def _values(kv, comment):
             raise ValueError(f"{key}={v!r}: not a number") from None
         if not math.isfinite(h["time"]):
             raise ValueError(f"{key}={v!r}: not a finite time")
+        # the last printed digit (LAMMPS's dump extxyz prints Time with %f: 1e-6 in its time unit)
+        m = re.fullmatch(r"\s*[-+]?\d*\.(\d+)\s*", v)
+        h["time_digit"] = 10.0 ** -len(m.group(1)) if m else 0.0
     step = kv.get("timestep") or kv.get("step")
     if step is not None:
         if not _INTEGER.match(step[1]) or int(step[1]) < 0:
@@ -447,12 +450,13 @@ class XyzReader(IndexedReader):
                     self._cut(k, n, found, frames, s.cut_short)
                     break
                 plan, h = self._parsed_header(comment, k, line + 1)
-                frames.append(FrameInfo(self.path, k, start, line + 2, h["step"], n, self._time(h),
+                frames.append(FrameInfo(self.path, k, start, line + 2, h["step"], n, self._time(h, k),
                                         {"plan": plan, **h, "comment_line": line + 1}))
                 line += 2 + n
         if not frames:
             raise InputError("empty file: no frame found", path=self.path)
         frames[-1].header["last"] = True  # the file may end inside its last line (see _frame_in)
+        self._tell_coarse_times(frames)
         self._index = frames
         return frames
 
@@ -492,11 +496,29 @@ class XyzReader(IndexedReader):
             raise InputError(f"the comment line does not parse as extended XYZ: {exc}", path=self.path, frame=k,
                              line=line) from None
 
-    def _time(self, h):
-        """The frame's time [s]: its Time, else its step x dt, else NaN."""
-        if math.isfinite(h["time"]):
-            return h["time"] * self.units.time
-        return h["step"] * self.dt if self.dt is not None and h["step"] >= 0 else math.nan
+    def _time(self, h, k):
+        """The frame's time [s]: its step x --dt where both are known (the user's; LAMMPS prints Time with 6
+        decimals only: a frame every 3 steps of 2e-7 s read 0, 1e-6, 1e-6, 2e-6), else its Time, else NaN."""
+        by_step = h["step"] * self.dt if self.dt is not None and h["step"] >= 0 else math.nan
+        if not math.isfinite(h["time"]):
+            return by_step
+        if math.isfinite(by_step):
+            t = h["time"] * self.units.time
+            if abs(t - by_step) > (h.get("time_digit", 0.0) * self.units.time + 1e-12 * abs(by_step)):
+                self._once("dt", f"{self.path}, frame {k}: Time={h['time']:g} but Timestep x --dt = {by_step:g} s: "
+                                 "the times are step x --dt")
+            return by_step
+        return h["time"] * self.units.time
+
+    def _tell_coarse_times(self, frames):
+        """Frames of different steps printed with one Time: the times hold too few digits (LAMMPS's dump
+        extxyz prints 6 decimals) and --dt, which gives them as step x dt, was not given."""
+        for a, b in zip(frames, frames[1:]):
+            if a.timestep >= 0 and b.timestep > a.timestep and a.time == b.time and self.dt is None:
+                self._once("coarse", f"{self.path}: frames {a.index} and {b.index} (steps {a.timestep} and "
+                                     f"{b.timestep}) have one Time={a.header['time']:g}: it is printed with too few "
+                                     "digits (LAMMPS's dump extxyz prints 6 decimals); give --dt DT for time = step x DT")
+                return
 
     # -- frames ---------------------------------------------------------------------------------------------
 

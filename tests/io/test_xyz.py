@@ -472,7 +472,7 @@ def test_a_real_lammps_dump_extxyz_reads_as_its_text_dump_with_the_box_given(tmp
     box = [(-0.005, 0.005), (0, 0.01), (0.01, 0.03)]
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # --box given: nothing to say
-        got = list(iter_frames(path, diameter=0.001, box=box))
+        got = list(iter_frames(path, diameter=0.001, box=box, dt=1e-6))  # in.extxyz: timestep 1e-6
     ref = list(iter_frames(os.path.join(EXTXYZ, "off.dump")))
     assert [g.timestep for g in got] == [r.timestep for r in ref] == [0, 200, 400]
     for g, r in zip(got, ref):
@@ -480,7 +480,25 @@ def test_a_real_lammps_dump_extxyz_reads_as_its_text_dump_with_the_box_given(tmp
         np.testing.assert_array_equal(g.velocities, r.velocities)
         np.testing.assert_array_equal(g.box, r.box)
         assert g.periodic == r.periodic == (True, True, False)
-        assert g.time == pytest.approx(r.time, abs=5e-7)  # extxyz prints Time with %f: 6 decimals
+        assert g.time == pytest.approx(r.time, rel=2e-16)  # step x --dt, one rounding (Time= holds 6 decimals)
     with pytest.warns(UserWarning, match=r"--box has the edges \[0.01, 0.01, 0.03\], the file's Lattice "
                                          r"\[0.01, 0.01, 0.02\]: --box is used"):
         list(iter_frames(path, diameter=0.001, box=[(-0.005, 0.005), (0, 0.01), (0.01, 0.04)], frames="0:1"))
+
+
+def test_times_printed_with_too_few_digits_are_said_and_dt_gives_them(tmp_path):
+    """LAMMPS's dump extxyz prints Time with %f (6 decimals): a frame every 3 steps of 2e-7 s read as 0, 1e-6,
+    1e-6, 2e-6, written so to the output without a word, even with --dt. Frames of different steps with one
+    Time are said; --dt gives time = step x dt (a Time that disagrees beyond its last digit is said)."""
+    head = 'Timestep={} Time={} pbc="T T T" Lattice="9 0 0 0 9 0 0 0 9" Properties=species:S:1:pos:R:3:vel:R:3'
+    frames = [(head.format(3 * k, f"{3 * k * 2e-7:f}") + ' Origin="0 0 0"', ["Si 1 1 1 0 0 0"]) for k in range(4)]
+    path = _write(tmp_path / "t.extxyz", frames)
+    with pytest.warns(UserWarning, match=r"t.extxyz: frames 1 and 2 \(steps 3 and 6\) have one Time=1e-06: it is "
+                                         r"printed with too few digits .*give --dt DT"):
+        assert [s.time for s in iter_frames(path, diameter=0.1)] == [0.0, 1e-6, 1e-6, 2e-6]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # consistent within the printed digit: nothing to say
+        assert [s.time for s in iter_frames(path, diameter=0.1, dt=2e-7)] == [3 * k * 2e-7 for k in range(4)]
+    with pytest.warns(UserWarning, match=r"t.extxyz, frame 1: Time=1e-06 but Timestep x --dt = 3e-05 s: the times "
+                                         r"are step x --dt"):
+        assert [s.time for s in iter_frames(path, diameter=0.1, dt=1e-5)] == [3 * k * 1e-5 for k in range(4)]
