@@ -123,9 +123,10 @@ def _vectors(cols):
     return out
 
 
-def recognise_columns(cols):
+def recognise_columns(cols, sizes_given=False):
     """{neqdiag name: file column} for columns named as other codes name them (see ``_BASES``), where the
-    file has no column of neqdiag's own name and exactly one column (or vector) matches.
+    file has no column of neqdiag's own name and exactly one column (or vector) matches. Sizes are not
+    guessed where one is named or ``sizes_given`` (--diameter, --type-diameter).
 
     >>> recognise_columns(["ID", "Position X (mm)", "Position Y (mm)", "Position Z (mm)", "Radius"])
     {'x': 'Position X (mm)', 'y': 'Position Y (mm)', 'z': 'Position Z (mm)', 'radius': 'Radius', 'id': 'ID'}
@@ -140,8 +141,13 @@ def recognise_columns(cols):
         if len(hits) == 1:
             out.update(zip(names, hits[0]))
     taken = set(out.values())
+    keys_of = {c: _key(c) for c in cols}
     for canon, keys in _SCALARS.items():
-        hits = [c for c in cols if c not in _OWN and c not in taken and _key(c) in keys]
+        if canon in ("radius", "diameter") and (sizes_given or "radius" in cols or "diameter" in cols):
+            continue  # a size named (or given by --diameter) already: a guessed one would override it
+        if canon == "radius" and {"theta", "phi"} & set(keys_of.values()):
+            keys = keys - {"r"}  # r beside theta: a cylindrical or spherical coordinate (a drum), not a size
+        hits = [c for c in cols if c not in _OWN and c not in taken and keys_of[c] in keys]
         if canon not in cols and len(hits) == 1:
             out[canon] = hits[0]
     return out

@@ -274,12 +274,13 @@ class TableReader(IndexedReader):
     def _recognised(self, cols, line):
         """``cols`` with the columns named as other codes name them ('Position X', 'Points:0', 'VX') read as
         neqdiag's (:func:`~neqdiag.io.columns.recognise_columns`), said once: a guess the user may overrule."""
-        auto = recognise_columns(cols)
+        auto = recognise_columns(cols, sizes_given=self.opts["diameter"] is not None or bool(self.opts["type_diameter"]))
         if not auto:
             return cols
         said = ", ".join(f"{name!r} as {canon}" for canon, name in sorted(auto.items(), key=lambda i: cols.index(i[1])))
         warnings.warn(f"{self.path}: reading the column{'s' if len(auto) > 1 else ''} {said} (names as other codes "
-                      "write them; --columns NAME=COLUMN maps them otherwise)", stacklevel=5)
+                      "write them; --columns NAME=COLUMN maps them otherwise, and --columns other=COLUMN keeps a "
+                      "column from being read)", stacklevel=5)
         return apply_mapping(cols, auto, self.path, None, line)
 
     def _name_units(self, named, cols, line):

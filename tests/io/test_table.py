@@ -624,6 +624,10 @@ def test_fortran_double_precision_exponents_read(tmp_path):
     ("x,y,z,vx,vy,vz,c_vel[1],c_vel[2],c_vel[3],radius,Radius", {}),
     ("x,y,z,vx,vy,vz,radius,Type,Species", {}),
     ("x,y,z,vx,Velocity X,Velocity Y,Velocity Z,radius", {}),  # vx named: the vector not guessed around it
+    # a size named already is not overridden by a guessed one; r beside theta is a coordinate (a drum)
+    ("x,y,z,vx,vy,vz,diameter,r", {}),
+    ("x,y,z,vx,vy,vz,Radius,Diameter", {"radius": "Radius", "diameter": "Diameter"}),  # both: checked to agree
+    ("X,Y,Z,r,theta,vx,vy,vz", {"x": "X", "y": "Y", "z": "Z"}),
     ("xs,ys,zs,Position X,Position Y,Position Z,vx,vy,vz,radius", {}),
 ])
 def test_names_other_codes_write_are_recognised(header, expected):
@@ -643,7 +647,8 @@ def test_an_edem_style_export_reads_in_its_units_with_the_guess_said(tmp_path):
                       "Velocity Z [mm/s],Diameter (mm)")
     with pytest.warns(UserWarning, match=r"edem.csv: reading the columns 'ID' as id, 'Position X \(mm\)' as x, .*"
                                          r"'Diameter \(mm\)' as diameter \(names as other codes write them; "
-                                         r"--columns NAME=COLUMN maps them otherwise\)"):
+                                         r"--columns NAME=COLUMN maps them otherwise, and --columns other=COLUMN keeps a "
+                                         r"column from being read\)"):
         (got,) = list(iter_frames(str(p), box=BOX))
     # %.17g of x * 1e3 and back / 1e3: two roundings, within 2 ulp of the value
     np.testing.assert_allclose(got.positions, ref.positions, rtol=4.5e-16)
@@ -714,3 +719,21 @@ def test_a_density_column_s_unit_in_its_name_gives_the_masses(tmp_path):
     with pytest.raises(NeqdiagError, match=r"rho.csv, line 1: the column 'Density \(m/s\)' is read as density, a "
                                            r"density, but its name gives the unit 'm/s'"):
         list(iter_frames(str(p), box=BOX))
+
+
+def test_no_size_is_guessed_beside_a_given_diameter_and_a_guess_can_be_kept_out(tmp_path):
+    """'r' beside --diameter was read as the radius ('--diameter is not used'): a drum's radial coordinate
+    became the particles' sizes. A given diameter now stops the guess; --columns other=r keeps it out too."""
+    (ref, _) = _ref()
+    rows = np.column_stack([_rows(ref)[:, :7], np.full(len(ref.ids), 0.02)])
+    p = tmp_path / "drum.csv"
+    np.savetxt(p, rows, delimiter=",", fmt="%.17g", comments="", header="id,x,y,z,vx,vy,vz,r")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (got,) = list(iter_frames(str(p), box=BOX, diameter=0.001))
+    np.testing.assert_array_equal(got.diameters, 0.001)
+    with pytest.warns(UserWarning, match="'r' as radius"):
+        (got,) = list(iter_frames(str(p), box=BOX))
+    np.testing.assert_array_equal(got.diameters, 0.04)
+    with pytest.raises(NeqdiagError, match="no 'radius' or 'diameter' column"):
+        list(iter_frames(str(p), box=BOX, columns={"other": "r"}))
