@@ -791,15 +791,19 @@ class XyzReader(IndexedReader):
         box, tilt = self._box(info, pos, d)
         periodic = self._periodic(h)
         if tilt is not None and np.any(tilt):
+            rate = self._tilt_rate(info, tilt)
             try:
-                pos, vel, shifted = orthogonal_cell(pos, vel, box, tilt, periodic, None)
+                pos, vel, shifted = orthogonal_cell(pos, vel, box, tilt, periodic, rate)
             except NeqdiagError as exc:
                 raise InputError(str(exc), path=self.path, frame=k, line=h["comment_line"]) from None
             attrs["tilt"], attrs["remapped_particles"] = tilt * u.length, shifted
-            if shifted:
+            if rate is not None:
+                attrs["tilt_rate"] = np.asarray(rate) * u.velocity
+            elif shifted:
                 warnings.warn(f"{self.path}, frame {k}: {shifted} particle(s) lie outside the sheared cell and were "
-                              "shifted by a lattice vector without a velocity correction (the tilt rate is not "
-                              "known from an XYZ file)", stacklevel=4)
+                              "shifted by a lattice vector without the velocity change of LAMMPS's 'remap v': the "
+                              "tilt rate needs a neighbouring frame with a time (Time=, or Timestep= and --dt)",
+                              stacklevel=4)
         if h["lattice"] is not None or self.box is not None:
             # as in a text dump: centres up to a diameter outside a closed face (between neighbour-list
             # rebuilds) are moved onto it, farther ones refused with their line
@@ -825,6 +829,28 @@ class XyzReader(IndexedReader):
             raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path,
                              frame=k) from None
 
+    def _tilt_rate(self, info, tilt):
+        """d(xy, xz, yz)/dt [file length / file time] from this frame's Lattice and a neighbour's (the next,
+        else the previous, from the index: the same wherever reading starts), or None without times. A tilt
+        LAMMPS flipped between the two (by lx, or ly for yz) is unflipped, as for sheared text dumps."""
+        frames = self.index()
+        k = info.index
+        other = frames[k + 1] if k + 1 < len(frames) else frames[k - 1] if k > 0 else None
+        if (other is None or other.header["lattice"] is None or not math.isfinite(info.time)
+                or not math.isfinite(other.time) or other.time == info.time):
+            return None
+        try:
+            _, other_tilt = self._lattice_box(other.header, other)
+        except InputError:
+            return None  # that frame's own reading says what is wrong with it
+        if other_tilt is None:
+            return None
+        lengths = np.diag(info.header["lattice"])
+        d = np.asarray(tilt, float) - np.asarray(other_tilt, float)
+        period = np.array([lengths[0], lengths[0], lengths[1]])
+        d = d - period * np.round(d / period)
+        return d / ((info.time - other.time) / self.units.time)
+
     def _periodic(self, h):
         if h["pbc"] is not None:
             if self.periodic is not None and self.periodic != h["pbc"]:
@@ -841,6 +867,8 @@ class XyzReader(IndexedReader):
         if h["lattice"] is not None:
             if self.box is not None and h["origin"] is None and self._diagonal(h["lattice"]):
                 return self._given_with_lattice(h), None
+            if self.box is not None and h["origin"] is None:  # sheared: --box's lower corner is the Origin
+                return self._lattice_box(h, info, origin=self.box[:, 0] / self.units.length)
             if self.box is not None:
                 self._once("box", f"{self.path}: the file's Lattice gives the box: --box is not used")
             elif h["origin"] is None:
@@ -878,9 +906,10 @@ class XyzReader(IndexedReader):
                                     f"file's Lattice {edges.tolist()}: --box is used")
         return box
 
-    def _lattice_box(self, h, info):
+    def _lattice_box(self, h, info, origin=None):
         v = h["lattice"]
-        origin = h["origin"] if h["origin"] is not None else np.zeros(3)
+        if origin is None:
+            origin = h["origin"] if h["origin"] is not None else np.zeros(3)
         if self._diagonal(v):
             diag = np.diag(v)
             if not np.all(diag > 0) or not np.all(np.isfinite(v)) or not np.all(np.isfinite(origin)):

@@ -502,3 +502,28 @@ def test_times_printed_with_too_few_digits_are_said_and_dt_gives_them(tmp_path):
     with pytest.warns(UserWarning, match=r"t.extxyz, frame 1: Time=1e-06 but Timestep x --dt = 3e-05 s: the times "
                                          r"are step x --dt"):
         assert [s.time for s in iter_frames(path, diameter=0.1, dt=1e-5)] == [3 * k * 1e-5 for k in range(4)]
+
+
+def test_a_real_sheared_lammps_dump_extxyz_gets_the_tilt_rate_from_its_neighbour_frames():
+    """in.sheared: LAMMPS's 'fix deform xy erate 30 remap v' in a box from (-0.003, 0.002, 0.001), dumped as
+    extxyz (a sheared Lattice, no Origin) and as dump custom. The particles LAMMPS had not yet re-wrapped are
+    shifted into the orthogonal cell by a lattice vector: their velocities change by the tilt rate (0.3 m/s
+    here), which the XYZ reader did not apply (no rate: '--box is not used' besides), so 13-14 of 200
+    velocities per frame were 0.3 m/s off. The rate now comes from a neighbouring frame's Lattice and time,
+    and --box's lower corner is the Origin: the frames are the text dump's, within float64 rounding of the
+    shift (1e-15 m/s against velocities of order 1)."""
+    box = [(-0.003, 0.007), (0.002, 0.012), (0.001, 0.011)]
+    got = list(iter_frames(os.path.join(EXTXYZ, "sheared.extxyz"), diameter=0.001, box=box, dt=1e-6))
+    ref = list(iter_frames(os.path.join(EXTXYZ, "sheared.dump")))
+    assert [g.timestep for g in got] == [r.timestep for r in ref] == [0, 500, 1000, 1500]
+    assert sum(g.attrs["remapped_particles"] for g in got) > 0  # the case at stake occurs in this run
+    for g, r in zip(got, ref):  # dump extxyz writes the atoms in id order (no ids), dump custom as they are
+        o = np.argsort(r.ids)
+        np.testing.assert_allclose(g.positions, r.positions[o], rtol=0, atol=1e-17)
+        np.testing.assert_allclose(g.velocities, r.velocities[o], rtol=0, atol=1e-14)
+        np.testing.assert_allclose(g.attrs["tilt_rate"], r.attrs["tilt_rate"], rtol=1e-12)
+        np.testing.assert_allclose(g.box, r.box, rtol=0, atol=1e-17)
+    # one frame alone (--frames, a worker's task) takes the rate from the index just the same
+    (last,) = list(iter_frames(os.path.join(EXTXYZ, "sheared.extxyz"), diameter=0.001, box=box, dt=1e-6,
+                               frames="3:4"))
+    np.testing.assert_allclose(last.velocities, ref[3].velocities[np.argsort(ref[3].ids)], rtol=0, atol=1e-14)
