@@ -168,6 +168,7 @@ class ByteStream:
         self._i = 0  # first unread byte of _buf
         self._pos = 0  # offset of _buf[_i] in the decompressed stream
         self.cut_short = False  # a compressed stream that ended before its end marker
+        self.unterminated = False  # the last lines read or skipped ended at the end without a line end
         self._mapped = False  # _buf is an mmap of the whole plain file (then _i == _pos)
         self._released = 0  # mapped bytes before this were handed back to the OS
         if not self.compressed:
@@ -386,7 +387,8 @@ class ByteStream:
             part = self._take(cut, keep)
             if keep:
                 parts.append(part)
-        if found < n and partial:  # an unterminated last line still counts
+        self.unterminated = found < n and partial
+        if self.unterminated:  # an unterminated last line still counts (said by the flag)
             found += 1
         return (b"".join(parts) if keep else None), found
 
@@ -410,7 +412,8 @@ class ByteStream:
             else:
                 i += len(chunk)
                 found += have
-        if found < n and i > start and self._buf[i - 1: i] != b"\n":  # an unterminated last line still counts
+        self.unterminated = found < n and i > start and self._buf[i - 1: i] != b"\n"
+        if self.unterminated:  # an unterminated last line still counts (said by the flag)
             found += 1
         return self._take(i, keep), found
 
@@ -446,6 +449,15 @@ class ByteStream:
     def read_lines(self, n):
         """The next n lines as one bytes object, and the number of lines found (< n at EOF)."""
         return self._advance_lines(n, True)
+
+    def ends_unterminated(self):
+        """Whether a mapped (plain) file is read to its end and its last byte is not a line end (cut inside
+        its last line, or written without a final newline); False where that is not known here (a
+        compressed stream: the line-by-line path reads its last line and sees it)."""
+        self._check_map()
+        if not self._mapped or self._i == 0 or self._i < len(self._buf) or self._remap():
+            return False
+        return self._buf[self._i - 1: self._i] != b"\n"
 
     def skip_lines(self, n):
         """Skip n lines without keeping them; return how many were skipped."""

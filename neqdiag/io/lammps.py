@@ -187,6 +187,12 @@ class LammpsDumpReader:
                 yield held.pop()
                 k += 1
 
+    def _unterminated(self, k, line):
+        """A last atom line that reads but has no line end: LAMMPS ends every line, so the run may have
+        stopped inside its last number (1.23 of 1.2345): said, the frame read as it is."""
+        warnings.warn(f"{self.path}: frame {k}'s last atom line (line {line}) has no line end: the file may be cut "
+                      "inside its last value (a run killed while writing); read as it is", stacklevel=5)
+
     def _warn_cut(self, k):
         warnings.warn(f"{self.path}: the compressed stream ends early (file cut short) after frame {k - 1}; "
                       "analysing the frames before the cut", stacklevel=4)
@@ -220,16 +226,21 @@ class LammpsDumpReader:
         fast = _parse_in_place(p.s, n, len(h["columns"]), self._plan(p, h, k))
         if fast is not None:
             p.line += n
-            return self._snapshot(p, h, None, k, start, block=fast)
+            snap = self._snapshot(p, h, None, k, start, block=fast)
+            if p.s.ends_unterminated():
+                self._unterminated(k, start + n - 1)
+            return snap
         raw, found = p.s.read_lines(n)
         p.line += found
         if found < n:
             return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
         if n and not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
             try:
-                return self._snapshot(p, h, raw, k, start)
+                snap = self._snapshot(p, h, raw, k, start)
             except InputError:
                 return self._truncated(p, k, f"frame {k} is truncated (its last atom line is incomplete)")
+            self._unterminated(k, start + n - 1)
+            return snap
         return self._snapshot(p, h, raw, k, start)
 
     def _columns(self, p, h, k):

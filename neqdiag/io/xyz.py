@@ -540,7 +540,12 @@ class XyzReader(IndexedReader):
         s.seek(info.offset)
         raw, _ = s.read_lines(info.natoms)
         try:
-            return self._parsed(raw, info)
+            snap = self._parsed(raw, info)
+            if info.natoms and not raw.endswith(b"\n"):  # it reads, but its last number may be cut (1.23 of 1.2345)
+                warnings.warn(f"{self.path}: frame {info.index}'s last particle line (line "
+                              f"{info.line + info.natoms - 1}) has no line end: the file may be cut inside its last "
+                              "value (a run killed while writing); read as it is", stacklevel=3)
+            return snap
         except InputError:
             if not info.header.get("last") or raw.endswith(b"\n") or not info.natoms or info.index == 0:
                 raise

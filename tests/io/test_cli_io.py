@@ -96,7 +96,9 @@ def _analyze_ref(tmp_path):
 @pytest.mark.parametrize("args,message", [
     (["--frames", "a:b"], "--frames: expected START:STOP:STEP of integers, found 'a:b'"),
     (["--time-range", "5"], "--time-range: expected T0:T1 in seconds, found '5'"),
-    (["--type-diameter", "x=1"], "--type-diameter: expected TYPE=VALUE with an integer type, found 'x=1'"),
+    (["--type-diameter", "1=abc"], "--type-diameter: expected TYPE=VALUE (an integer type or a species name), "
+                                   "found '1=abc'"),
+    (["--type-diameter", "=1"], "--type-diameter: expected TYPE=VALUE with a positive value, found '=1'"),
     (["--columns", "vx"], "--columns: expected NAME=COLUMN pairs separated by commas, found 'vx'"),
     (["--units", "lj"], "reduced 'lj' units have no SI meaning: give the length, mass and time scales of one "
                         "reduced unit (lj_scales / --lj-scales L M T)"),

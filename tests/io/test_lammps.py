@@ -1,5 +1,6 @@
 import gzip
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -257,3 +258,21 @@ def test_box_bounds_without_flags_of_old_lammps_dumps(tmp_path):
     assert a.periodic == b.periodic == (False, False, False) and a.attrs["boundary"] == "ff ff ff"
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.box, b.box)
+
+
+def test_a_last_atom_line_without_a_line_end_that_reads_is_said(tmp_path):
+    """LAMMPS ends every line: a dump whose last atom line has none was cut inside it, possibly inside its
+    last number (-0.00015 of -0.000153). The frame still reads and was taken without a word; it is said now,
+    with the line, on the in-place parse path, the line-by-line one, and a --frames selection alike."""
+    src = os.path.join(os.path.dirname(__file__), "..", "data", "lammps_extxyz", "off.dump")
+    text = open(src, "rb").read()
+    path = tmp_path / "cut.dump"
+    path.write_bytes(text[:-1])  # the final newline gone
+    for frames in (None, "2:3"):
+        with pytest.warns(UserWarning, match=r"cut.dump: frame 2's last atom line \(line 915\) has no line end: "
+                                             r"the file may be cut inside its last value"):
+            got = list(iter_frames(str(path), frames=frames))
+        assert got[-1].timestep == 400
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the whole file: nothing to say
+        assert len(list(iter_frames(src))) == 3

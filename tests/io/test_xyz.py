@@ -527,3 +527,16 @@ def test_a_real_sheared_lammps_dump_extxyz_gets_the_tilt_rate_from_its_neighbour
     (last,) = list(iter_frames(os.path.join(EXTXYZ, "sheared.extxyz"), diameter=0.001, box=box, dt=1e-6,
                                frames="3:4"))
     np.testing.assert_allclose(last.velocities, ref[3].velocities[np.argsort(ref[3].ids)], rtol=0, atol=1e-14)
+
+
+def test_a_last_line_without_a_line_end_that_reads_is_said(tmp_path):
+    """A file cut inside the last number of its last line (a radius 0.345 of 0.345678) still parses: it was read
+    without a word. It is read with a warning naming the line (a writer that omits the final newline is
+    read the same way, and said)."""
+    head = 'Lattice="9 0 0 0 9 0 0 0 9" Origin="0 0 0" Properties=id:I:1:pos:R:3:velo:R:3:radius:R:1'
+    path = tmp_path / "cut.xyz"
+    path.write_text(f"2\n{head}\n1 1 2 3 0.1 0.2 0.3 0.5\n2 4 5 6 0.1 0.2 0.3 0.345")
+    with pytest.warns(UserWarning, match=r"cut.xyz: frame 0's last particle line \(line 4\) has no line end: the "
+                                         r"file may be cut inside its last value"):
+        (s,) = list(iter_frames(str(path)))
+    assert s.diameters[1] == 0.69
