@@ -358,10 +358,11 @@ class LammpsDumpReader:
         return pos2, vel2
 
     def _next_header(self, k):
-        """The header items of frame k + 1 (None if there is none), from the headers only."""
+        """The header items of frame k + 1, else of frame k - 1 (the file's last frame read alone: a --frames
+        selection, a worker's task), None if neither exists; from the headers only."""
         frames, _ = scan_index(self.path, limit=k + 2)
-        nxt = [f for f in frames if f.index == k + 1]
-        return nxt[0].header if nxt else None
+        near = [f for f in frames if f.index == k + 1] or [f for f in frames if f.index == k - 1]
+        return near[0].header if near else None
 
     def _tilt_rate(self, h, k):
         """d(xy, xz, yz)/dt from this frame and its neighbour (file units), or None."""
@@ -374,7 +375,7 @@ class LammpsDumpReader:
         cur = (t_of(h), h["tilt"], h["box"])
         other = self._prev_tilt
         self._prev_tilt = cur
-        if other is None:  # first frame read: use the next frame of the file
+        if other is None:  # first frame read: use the next frame of the file (the previous one at its end)
             hh = self._next_header(k)
             if hh is None:
                 return None

@@ -373,9 +373,11 @@ class LammpsBinaryReader(IndexedReader):
         return snap
 
     def _next_header(self, k):
-        """The header items of frame k + 1 from the index, for the text reader's tilt rate; None if none."""
-        nxt = [f for f in self.index() if f.index == k + 1]
-        return nxt[0].header if nxt else None
+        """The header items of frame k + 1 (of k - 1 for the last frame) from the index, for the text reader's
+        tilt rate; None if neither exists."""
+        frames = self.index()
+        near = [f for f in frames if f.index == k + 1] or [f for f in frames if f.index == k - 1]
+        return near[0].header if near else None
 
 
 def _frame_bytes(h):

@@ -175,8 +175,9 @@ class _Frames(LammpsDumpReader):
         self._owner = owner
 
     def _next_header(self, k):
+        """Frame k + 1's header (k - 1's for the last frame), for the tilt rate; None if neither exists."""
         frames = self._owner.index()
-        return frames[k + 1].header if k + 1 < len(frames) else None
+        return frames[k + 1].header if k + 1 < len(frames) else frames[k - 1].header if k > 0 else None
 
 
 def _bad_line(p, raw, cols, names, k, start, row=0):

@@ -276,3 +276,22 @@ def test_a_last_atom_line_without_a_line_end_that_reads_is_said(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # the whole file: nothing to say
         assert len(list(iter_frames(src))) == 3
+
+
+def test_the_last_frame_of_a_sheared_dump_read_alone_keeps_its_tilt_rate():
+    """A reader starting at the file's last frame (--frames, the last --workers task) found no next frame
+    for the tilt rate: the 16 particles LAMMPS had not re-wrapped there kept velocities 0.3 m/s off (u_x,
+    theta, I_s_T differed between --workers 1 and 2). The previous frame gives the rate then."""
+    path = os.path.join(os.path.dirname(__file__), "..", "data", "lammps_extxyz", "sheared.dump")
+    whole = list(iter_frames(path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no 'tilt rate is unknown'
+        (last,) = list(iter_frames(path, frames="3:4"))
+    assert last.attrs["remapped_particles"] == 16
+    np.testing.assert_array_equal(last.velocities, whole[3].velocities)
+    np.testing.assert_array_equal(last.attrs["tilt_rate"], whole[3].attrs["tilt_rate"])
+    # the same run's dump yaml (its reader keeps its own index of neighbour frames)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (yaml_last,) = list(iter_frames(path.replace(".dump", ".yaml"), frames="3:4"))
+    np.testing.assert_array_equal(yaml_last.velocities, whole[3].velocities)
