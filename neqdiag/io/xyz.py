@@ -278,6 +278,8 @@ def _header(comment, plans=None):
     if "properties" not in kv:
         return _PLAIN, h
     props = kv["properties"][1]
+    # LAMMPS's dump extxyz (DumpExtXYZ): 'Timestep=N Time=T pbc=... Lattice=...', species and pos first
+    h["lammps"] = comment.lstrip().startswith("Timestep=") and props.startswith("species:S:1:pos:R:3")
     plan = plans.get(props) if plans is not None else None
     if plan is None:
         plan = _plan(props)
@@ -815,7 +817,7 @@ class XyzReader(IndexedReader):
             try:
                 pos = _check_inside(_Where(self.path), pos, box, periodic, k, info.line, d)
             except InputError as exc:
-                if h["lattice"] is None or h["origin"] is not None or self.box is not None:
+                if h["lattice"] is None or h["origin"] is not None or self.box is not None or not h.get("lammps"):
                     raise
                 # LAMMPS's dump extxyz writes a Lattice without an Origin: its box need not start at 0 0 0
                 raise InputError(f"{str(exc)}; the Lattice has no Origin, so the box was taken from 0 0 0 (LAMMPS's "
@@ -876,13 +878,12 @@ class XyzReader(IndexedReader):
                 return self._lattice_box(h, info, origin=self.box[:, 0] / self.units.length)
             if self.box is not None:
                 self._once("box", f"{self.path}: the file's Lattice gives the box: --box is not used")
-            elif h["origin"] is None:
+            elif h["origin"] is None and h.get("lammps"):
                 # the specification has no Origin (OVITO's addition) and ASE's cells start at 0 0 0, but LAMMPS's
                 # dump extxyz writes none even where its box starts elsewhere: the positions then lie against a
                 # box they do not belong to, which nothing in the file can tell
-                self._once("origin", f"{self.path}: the Lattice has no Origin: the box is taken from 0 0 0 (give "
-                                     "--box XLO XHI YLO YHI ZLO ZHI where it starts elsewhere, as LAMMPS's dump "
-                                     "extxyz of a box not at 0 0 0)")
+                self._once("origin", f"{self.path}: LAMMPS's dump extxyz writes no Origin: the box is taken from "
+                                     "0 0 0 (give --box XLO XHI YLO YHI ZLO ZHI where the run's box starts elsewhere)")
             return self._lattice_box(h, info)
         if self.box is not None:
             return self.box / self.units.length, None

@@ -456,8 +456,9 @@ def test_a_real_lammps_dump_extxyz_reads_as_its_text_dump_with_the_box_given(tmp
     --box the frames are those of the run's ``dump custom`` twin, exactly (both print %g of the same
     doubles)."""
     path = os.path.join(EXTXYZ, "off.extxyz")
-    with pytest.warns(UserWarning, match=r"off.extxyz: the Lattice has no Origin: the box is taken from 0 0 0 "
-                                         r"\(give --box XLO XHI YLO YHI ZLO ZHI where it starts elsewhere"):
+    with pytest.warns(UserWarning, match=r"off.extxyz: LAMMPS's dump extxyz writes no Origin: the box is taken "
+                                         r"from 0 0 0 \(give --box XLO XHI YLO YHI ZLO ZHI where the run's box starts "
+                                         r"elsewhere\)"):
         got = list(iter_frames(path, diameter=0.001))
     assert got[0].box.tolist() == [[0, 0.01], [0, 0.01], [0, 0.02]]
     lines = open(path).read().splitlines(keepends=True)
