@@ -28,7 +28,8 @@ escapes, or arrays in ``{}`` / ``[]``; blanks allowed around ``=``; keys read in
 Without ``Properties`` the file is plain XYZ: ``species x y z`` per line, later fields not read (as the
 specification says), and a comment that is free text (LAMMPS's ``Atoms. Timestep: 100`` gives the step).
 Plain XYZ holds no velocities: reading it for an analysis that needs them is refused as for other
-readers; ``info`` and ``convert`` read it (``--diameter`` or ``--type-diameter`` give sizes). Without a
+readers (``convert`` too: its outputs hold velocities); ``info`` reads it (``--diameter`` or
+``--type-diameter`` give sizes). Without a
 Lattice the box is ``--box``, else the particles' bounding box with a warning (as for tables).
 
 Species given as names (``Fe``, ``glass``) become integer types 1, 2, ... in the order this reader first
