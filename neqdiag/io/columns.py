@@ -63,8 +63,8 @@ def apply_mapping(cols, mapping, path=None, frame=None, line=None):
 _BASES = {
     ("x", "y", "z"): {"", "points", "point", "position", "positions", "pos", "coordinates", "coordinate",
                       "coords", "coord", "location", "centre", "center", "particleposition"},
-    VELOCITY: {"v", "vel", "velo", "velocity", "velocities", "linearvelocity", "translationalvelocity",
-               "particlevelocity"},
+    VELOCITY: {"v", "vel", "velo", "velocity", "velocities", "linvel", "linearvel", "linearvelocity",
+               "translationalvelocity", "particlevelocity"},
     OMEGA: {"omega", "w", "angularvelocity", "angvel", "rotationalvelocity", "particleangularvelocity"},
 }
 _SCALARS = {
@@ -102,7 +102,7 @@ def _component(key):
             c = m.group(2)
             if style != "xyz" and not m.group(1):
                 return None  # a number alone ('1', '2', '3': a table's columns named by number) is no vector
-            return m.group(1), style, "xyz".index(c) if style == "xyz" else int(c)
+            return m.group(1).rstrip(":"), style, "xyz".index(c) if style == "xyz" else int(c)
     return None
 
 

@@ -79,6 +79,10 @@ def _side(side, text):
     return factor, dims
 
 
+_SUPERSCRIPTS = str.maketrans({"⁰": "0", "¹": "1", "²": "2", "³": "3", "⁴": "4", "⁵": "5", "⁶": "6", "⁷": "7",
+                               "⁸": "8", "⁹": "9", "⁻": "-", "⁺": "+", "·": " ", "⋅": " "})
+
+
 def unit_of(unit):
     """(SI factor, (length, mass, time) exponents) of a unit string.
 
@@ -94,6 +98,8 @@ def unit_of(unit):
             raise NeqdiagError(f"cannot read the unit {bytes(unit)!r}: its bytes are not UTF-8 text") from None
     else:
         text = str(unit)
+    # superscript powers, as spreadsheets and exports write them ('kg/m³', 'm·s⁻¹')
+    text = text.translate(_SUPERSCRIPTS)
     num, slash, den = text.partition("/")
     if "/" in den:
         raise NeqdiagError(f"cannot read the unit {text!r} (more than one '/')")

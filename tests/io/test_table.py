@@ -609,6 +609,11 @@ def test_fortran_double_precision_exponents_read(tmp_path):
     ("id,x,y,z,vel_x,vel_y,vel_z,radius", {"vx": "vel_x", "vy": "vel_y", "vz": "vel_z"}),
     ("x,y,z,vel[1],vel[2],vel[3],Step,radius", {"vx": "vel[1]", "vy": "vel[2]", "vz": "vel[3]", "timestep": "Step"}),
     ("x,y,z,v1,v2,v3,radius", {"vx": "v1", "vy": "v2", "vz": "v3"}),
+    ("x,y,z,lin_vel_x,lin_vel_y,lin_vel_z,radius", {"vx": "lin_vel_x", "vy": "lin_vel_y", "vz": "lin_vel_z"}),
+    ("Particle Position : X [m],Particle Position : Y [m],Particle Position : Z [m],Particle Velocity : X [m/s],"
+     "Particle Velocity : Y [m/s],Particle Velocity : Z [m/s],radius",
+     {"x": "Particle Position : X [m]", "y": "Particle Position : Y [m]", "z": "Particle Position : Z [m]",
+      "vx": "Particle Velocity : X [m/s]", "vy": "Particle Velocity : Y [m/s]", "vz": "Particle Velocity : Z [m/s]"}),
     # not guessed: u v w and 'd' (a fluid's velocity, a distance), the fluid's velocity beside the
     # particles', two vectors that could both be the velocity, a component given twice, numbers for names,
     # neqdiag's own names (never renamed), a type (often a name: text)
@@ -737,3 +742,12 @@ def test_no_size_is_guessed_beside_a_given_diameter_and_a_guess_can_be_kept_out(
     np.testing.assert_array_equal(got.diameters, 0.04)
     with pytest.raises(NeqdiagError, match="no 'radius' or 'diameter' column"):
         list(iter_frames(str(p), box=BOX, columns={"other": "r"}))
+
+
+@pytest.mark.parametrize("unit, factor", [("kg/m³", 1.0), ("g/cm³", 1000.0), ("kg m⁻³", 1.0), ("kg·m⁻³", 1.0)])
+def test_units_with_superscript_powers_are_read(unit, factor):
+    """'kg/m³' as spreadsheets write it was 'not read' (warned, then taken in --units)."""
+    from neqdiag.io.unit_strings import unit_of
+
+    got, dims = unit_of(unit)
+    assert dims == (-3, 1, 0) and got == pytest.approx(factor, rel=1e-15)  # one division by 1e-6 for cm³
