@@ -14,7 +14,7 @@ from ._atomic import atomic_path
 from ._xr import on_axes
 from .binning import bin_particles
 from .criteria import compute_criteria, expand_criteria
-from .errors import NeqdiagError
+from .errors import InputError, NeqdiagError
 from .flags import FLAGS, count_flags
 from .grid import AXES, Grid
 from .io import iter_frames, iter_resumed
@@ -125,8 +125,11 @@ def _covering_bounds(paths, format, frames, time_range, opts):
         h = info.header
         if np.any(h["tilt"]) or h["periodic"] != head["periodic"]:
             return None  # a sheared or changing box: left to the frames' own checks
-        boxes.append(np.asarray(h["box"], float) * get_units(h.get("units") or reader.units,
-                                                              lj_scales=reader.lj_scales).length)
+        try:
+            length = get_units(h.get("units") or reader.units, lj_scales=reader.lj_scales).length
+        except NeqdiagError as exc:  # 'units: lj' in the file without --lj-scales: where it says so
+            raise InputError(str(exc), path=reader.path, frame=info.index, line=h.get("units_line")) from None
+        boxes.append(np.asarray(h["box"], float) * length)
     if not boxes:
         return None
     boxes = np.array(boxes)

@@ -295,3 +295,15 @@ def test_the_last_frame_of_a_sheared_dump_read_alone_keeps_its_tilt_rate():
         warnings.simplefilter("error")
         (yaml_last,) = list(iter_frames(path.replace(".dump", ".yaml"), frames="3:4"))
     np.testing.assert_array_equal(yaml_last.velocities, whole[3].velocities)
+
+
+def test_lj_units_in_a_shrink_wrapped_dump_name_the_file_and_line(tmp_path):
+    """The grid over a shrink-wrapped dump's boxes converted them with the dump's 'lj' style before any
+    frame was read: the error had no file or line (the reader's own says both)."""
+    p = tmp_path / "lj.dump"
+    p.write_text("ITEM: UNITS\nlj\nITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp ss\n0 1\n"
+                 "0 1\n0 1\nITEM: ATOMS id x y z vx vy vz radius\n1 0.5 0.5 0.5 0 0 0 0.1\n")
+    from neqdiag.pipeline import analyze
+
+    with pytest.raises(nd.NeqdiagError, match=r"lj.dump, frame 0, line 2: reduced 'lj' units have no SI meaning"):
+        analyze(str(p), cells=(2, 2, 2), restitution=0.9)
