@@ -39,8 +39,8 @@ except ImportError:  # not POSIX: results come through the pipe
 
 from .errors import NeqdiagError
 from .io import _COMPRESSED as COMPRESSED
-from .io import (Repeats, check_options, check_resumed, grouped, open_dump, order_by_timestep,
-                 parse_frames, parse_time_range, selected)
+from .io import (Repeats, check_options, check_resumed, grouped, link_neighbours, neighbour_paths, open_dump,
+                 order_by_timestep, parse_frames, parse_time_range, selected)
 from .io._stream import compression_of
 from .threads import get_threads, limited
 
@@ -258,7 +258,7 @@ def _streamed_tasks(path, entries, skip, workers):
         yield (path, pending[0].index, pending, None)
 
 
-def _task_frames(task, *, format, reader_options, grid, opts):
+def _task_frames(task, *, format, reader_options, grid, opts, neighbours=None):
     """The frames of one task analysed one at a time: (frame Dataset, time, timestep) each.
 
     A generator over an open reader: the parent runs it a frame at a time
@@ -269,6 +269,7 @@ def _task_frames(task, *, format, reader_options, grid, opts):
 
     path, start, entries, count = task
     with open_dump(path, format=format, strict=False, **reader_options) as reader:  # checked by the parent
+        link_neighbours([reader], neighbours or {})  # the run's files around this one (a sheared edge frame)
         frames = iter(reader) if entries is None else reader.read(entries)
         if count is not None:
             frames = itertools.islice(frames, count)
@@ -287,7 +288,7 @@ def _task_frames(task, *, format, reader_options, grid, opts):
             del item
 
 
-def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=1):
+def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=1, neighbours=None):
     """Worker: analyse the frames of one task; returns ([(frame Dataset, time, timestep)], warnings), the
     warnings raised meanwhile as (message, category) pairs.
 
@@ -301,7 +302,8 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=
     # user or a test looks
     with limited(threads), warnings.catch_warnings(record=True) as caught:
         try:
-            out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts))
+            out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts,
+                                    neighbours=neighbours))
         except Exception as exc:
             exc._neqdiag_told = _told(caught)  # pickled with the exception (its __dict__)
             raise
@@ -645,14 +647,15 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         if first is None:
             raise NeqdiagError("no complete frame to analyse")
         grid = _grid_for(first, cells, bounds)
+        neighbours = neighbour_paths([r.path for r in readers])  # the serial order of the files
         del first, readers
 
         shared = _shared_dir() if scheduler is None else None
         per_frame = 1 if threads is None else threads
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
-                                opts=opts, shared=shared, threads=per_frame)
+                                opts=opts, shared=shared, threads=per_frame, neighbours=neighbours)
         frames_of = functools.partial(_task_frames, format=format, reader_options=reader_options, grid=grid,
-                                      opts=opts)
+                                      opts=opts, neighbours=neighbours)
         helps = scheduler is None and PARENT_HELPS
         own = (lambda task: _Own(frames_of(task), per_frame)) if helps else None
         chunks = _map(run, tasks(), workers, scheduler, own=own)

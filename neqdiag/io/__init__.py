@@ -216,6 +216,29 @@ def _arranged(readers):
     return [readers[k] for k in order], [steps[k] for k in order]
 
 
+def neighbour_paths(paths):
+    """{path: (the path before it, the path after it)} in the run's order (None at the ends): a sheared
+    frame at the edge of a file takes its tilt rate from the neighbouring file (one file per step)."""
+    out = {}
+    for j, p in enumerate(paths):
+        if isinstance(p, (str, os.PathLike)):
+            out[os.fspath(p)] = (paths[j - 1] if j > 0 else None, paths[j + 1] if j + 1 < len(paths) else None)
+    return out
+
+
+def link_neighbours(readers, neighbours=None):
+    """Give each reader that takes them (LAMMPS text dumps) its neighbouring files: from ``neighbours``
+    (:func:`neighbour_paths`, as a worker gets them) or from the order of ``readers``."""
+    if neighbours is None:
+        neighbours = neighbour_paths([r.path for r in readers])
+    for r in readers:
+        if hasattr(r, "neighbour_paths") and isinstance(r.path, (str, os.PathLike)):
+            got = neighbours.get(os.fspath(r.path))
+            if got is not None:
+                r.neighbour_paths = tuple(None if q is None or not isinstance(q, (str, os.PathLike))
+                                          else os.fspath(q) for q in got)
+
+
 def _slack(t):
     """Rounding room at a --time-range bound [s]: a frame at 0.0004 s is one whether its time is printed
     (16 digits: 0.0004) or stored (LAMMPS's double step * dt: 0.00039999999999999996); 1e-12 of the
@@ -337,6 +360,7 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
     check_options(paths, format, options)
     readers = [open_dump(os.fspath(p), format=format, strict=len(paths) == 1, **options) for p in paths]
     readers, firsts = _arranged(readers)
+    link_neighbours(readers)
     if frames is None and time_range is None:  # streamed: the repeated timesteps are told at the end
         repeats, back = Repeats(), None
         for r, first in zip(readers, firsts):
@@ -409,6 +433,7 @@ def iter_resumed(paths, skip, *, format=None, frames=None, time_range=None, writ
     check_options(paths, format, options)
     readers = order_by_timestep([open_dump(os.fspath(p), format=format, strict=len(paths) == 1, **options)
                                  for p in paths])
+    link_neighbours(readers)
     flat = selected(readers, frames, time_range)
     check_resumed(flat, written, part)
     for r, infos in grouped(flat[:1] + flat[max(skip, 1):]):

@@ -98,6 +98,10 @@ class LammpsDumpReader:
         get_units(units, lj_scales=lj_scales)  # refuse a bad style before reading
         self._prev_tilt = None
         self._index = None
+        # the files before and after this one in a run dumped one file per step (set by iter_frames and the
+        # parallel tasks): a sheared frame's tilt rate takes its neighbour frame from them
+        self.neighbour_paths = (None, None)
+        self._neighbours = {}
 
     @staticmethod
     def guess_can_open(path):
@@ -295,6 +299,7 @@ class LammpsDumpReader:
         if np.any(tilt):
             pos, vel = self._unshear(pos, vel, h, k, pos_set, attrs)
             extremes = None
+        self._prev_tilt = (k, h)  # for the next frame's tilt rate (also where this one has no tilt)
         _check_integers(p, col, k, start, None if block is None else block.bad)
         ints = block.ints if block is not None else {c: col[c].astype(np.int64) for c in ("id", "type") if c in col}
         ids = ints.get("id")
@@ -354,18 +359,40 @@ class LammpsDumpReader:
         if shifted and rate is None and not pos_set[0].endswith("u"):
             warnings.warn(f"{self.path}, frame {k}: {shifted} particle(s) lie outside the sheared cell and were "
                           "shifted by a lattice vector without the velocity change of 'remap v', because the "
-                          "tilt rate is unknown (dump with 'dump_modify time yes' or give dt)", stacklevel=5)
+                          "tilt rate is unknown (it needs a neighbouring frame, in this file or the run's files "
+                          "before and after it, with a time: 'dump_modify time yes', or --dt)", stacklevel=5)
         return pos2, vel2
 
-    def _next_header(self, k):
-        """The header items of frame k + 1, else of frame k - 1 (the file's last frame read alone: a --frames
-        selection, a worker's task), None if neither exists; from the headers only."""
-        frames, _ = scan_index(self.path, limit=k + 2)
-        near = [f for f in frames if f.index == k + 1] or [f for f in frames if f.index == k - 1]
-        return near[0].header if near else None
+    def _header_of(self, j):
+        """The header items of frame j (None if there is none), from the index where it is built, else from
+        the headers only (a scan that skips the atom lines); j = -1 and j past the last frame are the
+        previous file's last frame and the next file's first (:attr:`neighbour_paths`)."""
+        if j >= 0:
+            frames = self._index if self._index is not None else scan_index(self.path, limit=j + 1)[0]
+            if j < len(frames):
+                return frames[j].header
+        return self._neighbour_header(0 if j < 0 else 1)
+
+    def _neighbour_header(self, side):
+        """The previous file's last frame header (side 0) or the next file's first (side 1), or None."""
+        path = self.neighbour_paths[side]
+        if path is None:
+            return None
+        if side not in self._neighbours:
+            try:
+                with warnings.catch_warnings():  # that file's own reading says what is wrong with it
+                    warnings.simplefilter("ignore")
+                    frames, _ = scan_index(path, limit=None if side == 0 else 1)
+                self._neighbours[side] = frames[-1 if side == 0 else 0].header if frames else None
+            except (NeqdiagError, OSError):
+                self._neighbours[side] = None
+        return self._neighbours[side]
 
     def _tilt_rate(self, h, k):
-        """d(xy, xz, yz)/dt from this frame and its neighbour (file units), or None."""
+        """d(xy, xz, yz)/dt (file units) of frame k from it and frame k - 1 (frame 0: from frame 1), or None.
+
+        Always that pair, wherever reading starts (the previous frame read, a --frames selection, a worker's
+        task), so that serial and parallel runs give the same numbers to the last bit."""
         def t_of(hh):
             if "time" in hh:
                 return hh["time"]
@@ -373,13 +400,22 @@ class LammpsDumpReader:
                                                         lj_scales=self.lj_scales).time if self.dt else None
 
         cur = (t_of(h), h["tilt"], h["box"])
-        other = self._prev_tilt
-        self._prev_tilt = cur
-        if other is None:  # first frame read: use the next frame of the file (the previous one at its end)
-            hh = self._next_header(k)
-            if hh is None:
-                return None
-            other = (t_of(hh), hh["tilt"], hh["box"])
+        prev = self._prev_tilt
+        if prev is not None and prev[0] == k - 1:
+            hh = prev[1]
+        elif k > 0:
+            hh = self._header_of(k - 1)
+        else:  # frame 0: the previous file's last frame where the run is dumped a file per step, else frame 1
+            # (or the next file's first); a neighbour at a step not before (after) this one is another run
+            before, hh = self._header_of(-1), None
+            if before is not None and before["timestep"] < h["timestep"]:
+                hh = before
+            else:
+                after = self._header_of(1)
+                hh = after if after is not None and after["timestep"] > h["timestep"] else None
+        if hh is None:
+            return None
+        other = (t_of(hh), hh["tilt"], hh["box"])
         if cur[0] is None or other[0] is None or cur[0] == other[0]:
             return None
         lengths = (cur[2][:, 1] - cur[2][:, 0])

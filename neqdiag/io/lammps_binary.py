@@ -119,7 +119,7 @@ class LammpsBinaryReader(IndexedReader):
         self._text = LammpsDumpReader(path, units=units, lj_scales=lj_scales, diameter=diameter,
                                       type_diameter=type_diameter, type_density=type_density, columns=columns,
                                       dt=dt, need_velocity=need_velocity)
-        self._text._next_header = self._next_header  # its tilt rate takes the neighbour frame from our index
+        self._text._header_of = self._header_of  # its tilt rate takes the neighbour frame from our index
         self._index = None
 
     @staticmethod
@@ -372,12 +372,10 @@ class LammpsBinaryReader(IndexedReader):
             snap.attrs["columns"] = f"{' '.join(cols)} (as --columns names them: the file holds no names)"
         return snap
 
-    def _next_header(self, k):
-        """The header items of frame k + 1 (of k - 1 for the last frame) from the index, for the text reader's
-        tilt rate; None if neither exists."""
+    def _header_of(self, j):
+        """The header items of frame j from the index, for the text reader's tilt rate; None if none."""
         frames = self.index()
-        near = [f for f in frames if f.index == k + 1] or [f for f in frames if f.index == k - 1]
-        return near[0].header if near else None
+        return frames[j].header if 0 <= j < len(frames) else None
 
 
 def _frame_bytes(h):

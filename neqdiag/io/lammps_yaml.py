@@ -174,10 +174,10 @@ class _Frames(LammpsDumpReader):
         super().__init__(owner.path, **options)
         self._owner = owner
 
-    def _next_header(self, k):
-        """Frame k + 1's header (k - 1's for the last frame), for the tilt rate; None if neither exists."""
+    def _header_of(self, j):
+        """Frame j's header from the owner's index, for the tilt rate; None if none."""
         frames = self._owner.index()
-        return frames[k + 1].header if k + 1 < len(frames) else frames[k - 1].header if k > 0 else None
+        return frames[j].header if 0 <= j < len(frames) else None
 
 
 def _bad_line(p, raw, cols, names, k, start, row=0):

@@ -843,21 +843,33 @@ class XyzReader(IndexedReader):
         LAMMPS flipped between the two (by lx, or ly for yz) is unflipped, as for sheared text dumps."""
         frames = self.index()
         k = info.index
-        other = frames[k + 1] if k + 1 < len(frames) else frames[k - 1] if k > 0 else None
-        if (other is None or other.header["lattice"] is None or not math.isfinite(info.time)
-                or not math.isfinite(other.time) or other.time == info.time):
-            return None
-        try:
-            _, other_tilt = self._lattice_box(other.header, other)
-        except InputError:
-            return None  # that frame's own reading says what is wrong with it
-        if other_tilt is None:
+        for j in (k + 1, k - 1):  # the next frame, else the previous one (the last frame, a next one unusable)
+            other_tilt = self._neighbour_tilt(frames, j, info)
+            if other_tilt is not None:
+                other = frames[j]
+                break
+        else:
             return None
         lengths = np.diag(info.header["lattice"])
         d = np.asarray(tilt, float) - np.asarray(other_tilt, float)
         period = np.array([lengths[0], lengths[0], lengths[1]])
         d = d - period * np.round(d / period)
         return d / ((info.time - other.time) / self.units.time)
+
+    def _neighbour_tilt(self, frames, j, info):
+        """Frame j's tilts (0 0 0 for a diagonal Lattice: a shear passing through zero tilt) where it can give
+        a rate with ``info``'s frame (a Lattice, a time other than its own), else None."""
+        if not 0 <= j < len(frames):
+            return None
+        other = frames[j]
+        if (other.header["lattice"] is None or not math.isfinite(info.time) or not math.isfinite(other.time)
+                or other.time == info.time):
+            return None
+        try:
+            _, tilt = self._lattice_box(other.header, other)
+        except InputError:
+            return None  # that frame's own reading says what is wrong with it
+        return np.zeros(3) if tilt is None else tilt
 
     def _periodic(self, h):
         if h["pbc"] is not None:

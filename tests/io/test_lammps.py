@@ -307,3 +307,41 @@ def test_lj_units_in_a_shrink_wrapped_dump_name_the_file_and_line(tmp_path):
 
     with pytest.raises(nd.NeqdiagError, match=r"lj.dump, frame 0, line 2: reduced 'lj' units have no SI meaning"):
         analyze(str(p), cells=(2, 2, 2), restitution=0.9)
+
+
+def test_a_sheared_run_dumped_one_file_per_step_gets_its_tilt_rates_from_the_neighbouring_files(tmp_path):
+    """'dump ... step.*.dump' (one frame per file, LIGGGHTS's usual layout) of a sheared run: each file's
+    reader found no other frame for the tilt rate, so every re-wrapped particle kept a velocity 0.3 m/s off
+    (the warning blamed a missing time the files have). The files before and after it give the rate now,
+    serially and in --workers tasks alike, the same numbers as the one-file dump; a replicate run's files
+    (the same steps again) are no neighbours."""
+    from neqdiag.pipeline import analyze
+
+    src = os.path.join(os.path.dirname(__file__), "..", "data", "lammps_extxyz", "sheared.dump")
+    text = open(src).read()
+    parts = ["ITEM: TIME\n" + p for p in text.split("ITEM: TIME\n")[1:]]
+    for part in parts:
+        step = int(part.split("ITEM: TIMESTEP\n", 1)[1].split("\n", 1)[0])
+        (tmp_path / f"step.{step}.dump").write_text(part)
+    whole = list(iter_frames(src))
+    files = sorted(str(p) for p in tmp_path.glob("step.*.dump"))  # in name order: the reader orders by step
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no 'tilt rate is unknown'
+        split = list(iter_frames(files))
+        last = list(iter_frames(files, frames="-1:"))
+    for a, b in zip(whole, split):
+        np.testing.assert_array_equal(a.velocities, b.velocities)
+    np.testing.assert_array_equal(last[0].velocities, whole[-1].velocities)
+    serial, _ = analyze(files, cells=(3, 3, 3), restitution=0.9, criteria=["I_s"])
+    par, _ = analyze(files, cells=(3, 3, 3), restitution=0.9, criteria=["I_s"], workers=2)
+    one, _ = analyze(src, cells=(3, 3, 3), restitution=0.9, criteria=["I_s"])
+    for name in ("u_x", "theta", "I_s"):
+        np.testing.assert_array_equal(serial[name].values, one[name].values)
+        np.testing.assert_array_equal(par[name].values, one[name].values)
+    # a replicate of the run beside it: the same steps, so no frame of one is the other's neighbour
+    rep = tmp_path / "rep"
+    rep.mkdir()
+    (rep / "a.dump").write_text(parts[0])
+    (rep / "b.dump").write_text(parts[0])
+    with pytest.warns(UserWarning, match="tilt rate is unknown"):
+        list(iter_frames([str(rep / "a.dump"), str(rep / "b.dump")]))
