@@ -541,3 +541,17 @@ def test_a_last_line_without_a_line_end_that_reads_is_said(tmp_path):
                                          r"file may be cut inside its last value"):
         (s,) = list(iter_frames(str(path)))
     assert s.diameters[1] == 0.69
+
+
+def test_a_neighbour_frame_at_zero_tilt_gives_the_tilt_rate(tmp_path):
+    """A shear with flips passes through xy = 0, where the Lattice is diagonal: that neighbour gave no tilt,
+    so the next frame's re-wrapped particles kept velocities off by the tilt rate (with a warning that
+    blamed missing times). Zero tilt is a tilt: rate (0.5 - 0) / (1 - 0) = 0.5 per time unit."""
+    props = 'pbc="T T T" Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1'
+    frames = [(f'Time=0 Lattice="1 0 0 0 1 0 0 0 1" Origin="0 0 0" {props}', ["A 0.5 0.5 0.5 0 0 0 0.05"]),
+              (f'Time=1 Lattice="1 0 0 0.5 1 0 0 0 1" Origin="0 0 0" {props}', ["A 0.1 0.9 0.5 0 0 0 0.05"])]
+    path = _write(tmp_path / "flip.xyz", frames)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no 'without the velocity change'
+        got = list(iter_frames(path))
+    np.testing.assert_array_equal(got[1].attrs["tilt_rate"], [0.5, 0.0, 0.0])
