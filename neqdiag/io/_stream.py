@@ -451,13 +451,21 @@ class ByteStream:
         return self._advance_lines(n, True)
 
     def ends_unterminated(self):
-        """Whether a mapped (plain) file is read to its end and its last byte is not a line end (cut inside
-        its last line, or written without a final newline); False where that is not known here (a
-        compressed stream: the line-by-line path reads its last line and sees it)."""
+        """Whether the stream is read to its end and its last byte is not a line end (a file cut inside its
+        last line, or written without a final newline). A compressed stream is read on to tell its end."""
         self._check_map()
-        if not self._mapped or self._i == 0 or self._i < len(self._buf) or self._remap():
+        if self._i == 0 or self._i < len(self._buf):
             return False
-        return self._buf[self._i - 1: self._i] != b"\n"
+        last = self._buf[self._i - 1: self._i]
+        if self._mapped:
+            if self._remap():
+                return False
+        else:
+            data = self._read(_CHUNK)
+            if data:  # more to come: kept unread (the position is the same)
+                self._buf, self._i = self._buf[self._i - 1: self._i] + data, 1
+                return False
+        return last != b"\n"
 
     def skip_lines(self, n):
         """Skip n lines without keeping them; return how many were skipped."""

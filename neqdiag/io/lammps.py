@@ -230,9 +230,13 @@ class LammpsDumpReader:
         fast = _parse_in_place(p.s, n, len(h["columns"]), self._plan(p, h, k))
         if fast is not None:
             p.line += n
-            snap = self._snapshot(p, h, None, k, start, block=fast)
-            if p.s.ends_unterminated():
-                self._unterminated(k, start + n - 1)
+            if not p.s.ends_unterminated():
+                return self._snapshot(p, h, None, k, start, block=fast)
+            try:  # the file ends inside the last atom line: truncated (a radius 0.0 of 0.0004) or not?
+                snap = self._snapshot(p, h, None, k, start, block=fast)
+            except InputError:
+                return self._truncated(p, k, f"frame {k} is truncated (its last atom line is incomplete)")
+            self._unterminated(k, start + n - 1)
             return snap
         raw, found = p.s.read_lines(n)
         p.line += found

@@ -345,3 +345,24 @@ def test_a_sheared_run_dumped_one_file_per_step_gets_its_tilt_rates_from_the_nei
     (rep / "b.dump").write_text(parts[0])
     with pytest.warns(UserWarning, match="tilt rate is unknown"):
         list(iter_frames([str(rep / "a.dump"), str(rep / "b.dump")]))
+
+
+def test_a_dump_cut_inside_its_last_value_plain_or_compressed(tmp_path):
+    """Cut inside the last atom line's radius ('0.0' of '0.0005', the canonical column order's last value),
+    the in-place parse stopped the whole analysis ('radius must be positive, found 0.0'); the line-by-line
+    path leaves such a frame out with a warning, and so does it now. Cut inside a value that still reads,
+    a compressed dump was read without a word (a plain one warned): both warn."""
+    src = os.path.join(os.path.dirname(__file__), "..", "data", "lammps_extxyz", "off.dump")
+    text = open(src, "rb").read().rstrip(b"\n")
+    assert text.endswith(b" 0.0005")
+    for name, data, opener in (("r.dump", text[:-4], open), ("r.dump.gz", text[:-4], gzip.open)):
+        with opener(tmp_path / name, "wb") as fh:
+            fh.write(data)
+        with pytest.warns(UserWarning, match=r"frame 2 is truncated \(its last atom line is incomplete\); ignoring "
+                                             r"the incomplete last frame"):
+            assert len(list(iter_frames(str(tmp_path / name)))) == 2
+    cut = (text[:-len(b"0.0005")] + b"0.000512")[:-2]  # a last radius 0.000512 cut to 0.0005: it reads
+    with gzip.open(tmp_path / "v.dump.gz", "wb") as fh:
+        fh.write(cut)
+    with pytest.warns(UserWarning, match=r"v.dump.gz: frame 2's last atom line \(line 915\) has no line end"):
+        assert len(list(iter_frames(str(tmp_path / "v.dump.gz")))) == 3
