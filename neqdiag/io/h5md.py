@@ -584,6 +584,22 @@ class H5mdReader(IndexedReader):
         if self._f:
             self._f.close()
 
+    def _by_code(self, values):
+        """Per-type values with species names ('Fe') as the codes the file's ``neqdiag_species_names`` gives
+        them (a file neqdiag converted from named species); others as they are (numbers: the codes)."""
+        if not values or all(isinstance(k, (int, np.integer)) for k in values):
+            return values
+        el = self._g.get("species")
+        names = el.attrs.get("neqdiag_species_names") if el is not None else None
+        if names is None:
+            return values  # refused by name where the types are numbers (columns._per_type)
+        code = {(n.decode() if isinstance(n, bytes) else str(n)): j + 1 for j, n in enumerate(names)}
+        unknown = [k for k in values if not isinstance(k, (int, np.integer)) and k not in code]
+        if unknown:
+            raise ValueError(f"no species {' '.join(map(str, unknown))} in particles/{self.group}/species (it names: "
+                             f"{' '.join(code)})")
+        return {code.get(k, k): v for k, v in values.items()}
+
     def _scale(self, dataset, dim):
         """SI factor of a dataset: its unit attribute, else the unit style's (looked up once per file)."""
         key = (id(dataset), dim)
@@ -955,8 +971,9 @@ class H5mdReader(IndexedReader):
                 col[name] = v.astype(float, copy=False)
                 scales[name] = self._scale(at[0].value, "mass" if name == "mass" else "length")
         try:
-            d, m = diameters_and_masses(col, len(pos), diameter=self.diameter, type_diameter=self.type_diameter,
-                                        type_density=self.type_density)
+            d, m = diameters_and_masses(col, len(pos), diameter=self.diameter,
+                                        type_diameter=self._by_code(self.type_diameter),
+                                        type_density=self._by_code(self.type_density))
         except ValueError as exc:
             raise InputError(f"{exc}; particles/{self.group} has: {' '.join(self._g)}", path=self.path,
                              frame=k) from None
@@ -1362,7 +1379,7 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
         g = f.create_group("particles").create_group(group)
         box = g.create_group("box")
         box.attrs["dimension"] = np.int32(3)
-        made, k = {}, -1
+        made, k, names = {}, -1, {}
         for k, s in enumerate(snapshots):
             if k == 0:
                 box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in s.periodic], dtype="S8")
@@ -1375,7 +1392,7 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
             values = {"edges": s.box[:, 1] - s.box[:, 0], "lower": s.box[:, 0], "position": s.positions,
                       "velocity": s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
-                      "species": s.attrs.get("types"), "omega": s.omegas,
+                      "species": _global_species(s, names), "omega": s.omegas,
                       "quantum": s.attrs.get("velocity_quantum"), "tilt": s.attrs.get("tilt")}
             for name, v in values.items():
                 if v is None:
@@ -1388,4 +1405,21 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
                 _append(made[name], np.asarray(v), step, t)
         if not made:
             raise NeqdiagError("no frame to write")
+        if names and "species" in made:  # code i is names[i - 1]: the species' names survive (XYZ 'Fe', 'Si')
+            made["species"].attrs["neqdiag_species_names"] = np.array(
+                sorted(names, key=names.get), dtype=h5py.string_dtype())
         return k + 1
+
+
+def _global_species(s, names):
+    """A snapshot's species codes, renumbered by name where its reader named them (``attrs['species']``,
+    name -> code, as the XYZ reader's codes follow the order each file's species appear in): one code per
+    name over all frames and files written, ``names`` (name -> code) updated."""
+    types = s.attrs.get("types")
+    local = s.attrs.get("species")
+    if types is None or not local:
+        return types
+    lut = np.zeros(max(local.values()) + 1, dtype=np.int64)
+    for name, code in local.items():
+        lut[code] = names.setdefault(name, len(names) + 1)
+    return lut[np.asarray(types, dtype=np.int64)]

@@ -555,3 +555,29 @@ def test_a_neighbour_frame_at_zero_tilt_gives_the_tilt_rate(tmp_path):
         warnings.simplefilter("error")  # no 'without the velocity change'
         got = list(iter_frames(path))
     np.testing.assert_array_equal(got[1].attrs["tilt_rate"], [0.5, 0.0, 0.0])
+
+
+def test_named_species_converted_to_h5md_keep_one_code_per_name(tmp_path):
+    """Two XYZ files naming their species in other orders (Si, Fe / Fe, Si) converted to one H5MD file:
+    each file's codes went in as they were (Si 1 in one half, 2 in the other) and the names were lost. One
+    code per name over the files now, the names kept (``neqdiag_species_names``), and sizes by name read
+    back where the file has no diameters."""
+    import h5py
+
+    from neqdiag.io.h5md import write_h5md
+
+    props = 'Lattice="9 0 0 0 9 0 0 0 9" Origin="0 0 0" Properties=species:S:1:pos:R:3:velo:R:3'
+    a = _write(tmp_path / "a.xyz", [(f"Timestep=0 {props}", ["Si 1 1 1 0 0 0", "Fe 2 2 2 0 0 0"])])
+    b = _write(tmp_path / "b.xyz", [(f"Timestep=5 {props}", ["Fe 2 2 2 0 0 0", "Si 1 1 1 0 0 0"])])
+    sizes = {"Si": 0.1, "Fe": 0.2}
+    out = tmp_path / "ab.h5"
+    write_h5md(str(out), iter_frames([a, b], type_diameter=sizes))
+    with h5py.File(out, "r+") as f:
+        sp = f["particles/all/species"]
+        assert [n.decode() if isinstance(n, bytes) else n for n in sp.attrs["neqdiag_species_names"]] == ["Si", "Fe"]
+        assert sp["value"][:].tolist() == [[1, 2], [2, 1]]
+        del f["particles/all/diameter"]  # as a file from elsewhere with species but no sizes
+    got = list(iter_frames(str(out), type_diameter=sizes))
+    assert [g.diameters.tolist() for g in got] == [[0.1, 0.2], [0.2, 0.1]]
+    with pytest.raises(NeqdiagError, match=r"no species Cu in particles/all/species \(it names: Si Fe\)"):
+        list(iter_frames(str(out), type_diameter={"Cu": 0.1}))
