@@ -30,7 +30,9 @@ def describe(path, *, format=None, **options):
             return _unnamed(path, format, options)
         if "no 'radius' or 'diameter'" not in str(exc):
             raise
-        used = {**options, "diameter": 1.0}
+        # a stand-in size only to read the frame: negligible, so that a box from the particles' extent is
+        # not widened by half of it (a diameter of 1 gave +-0.5 m around particles within +-0.006 m)
+        used = {**options, "diameter": 1e-30}
         first, r, infos = _first(path, format, used)
         sizes = "not in the file (give --diameter or --type-diameter)"
     counts = np.array([i.natoms for i in infos])

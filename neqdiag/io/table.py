@@ -197,6 +197,7 @@ class TableReader(IndexedReader):
         if not getattr(self, "_numbered_names", False):
             cols = self._recognised(cols, line)
         self._scales = self._name_units(named, cols, line)
+        self._named = dict(zip(cols, named))  # neqdiag's name -> the file's, for messages
         try:
             names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
         except ValueError as exc:
@@ -429,7 +430,11 @@ class TableReader(IndexedReader):
             return InputError(f"rows do not parse as {len(cols)} numeric columns ({exc})", path=self.path)
         c = int(m.group(3))
         name = f" ({cols[c - 1]})" if 0 < c <= len(cols) else ""
-        return InputError(f"column {c}{name} holds {m.group(1)[:40]!r}, not a number", path=self.path,
+        hint = ""
+        if 0 < c <= len(cols) and cols[c - 1] == "type":  # a type's name ('glass'): tables take numbers
+            hint = (f"; a table's types are integers: write them so, or keep this column out (--columns "
+                    f"other={self._named.get('type', 'type')}); XYZ files may name their species")
+        return InputError(f"column {c}{name} holds {m.group(1)[:40]!r}, not a number{hint}", path=self.path,
                           line=line + 1 + data[int(m.group(2))])
 
     def _check_fields(self, rows, data, sep, n, line):

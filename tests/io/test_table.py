@@ -751,3 +751,30 @@ def test_units_with_superscript_powers_are_read(unit, factor):
 
     got, dims = unit_of(unit)
     assert dims == (-3, 1, 0) and got == pytest.approx(factor, rel=1e-15)  # one division by 1e-6 for cm³
+
+
+def test_info_on_a_table_without_sizes_gives_the_particles_extent(tmp_path):
+    """info read a file without sizes with a stand-in diameter of 1 (file units), so the box it took from
+    the particles was widened by 0.5 m on every side of particles within 0.01 m."""
+    from neqdiag.io.info import describe
+
+    (ref, _) = _ref()
+    p = tmp_path / "nosize.csv"
+    np.savetxt(p, _rows(ref)[:, :7], delimiter=",", fmt="%.17g", comments="", header="id,x,y,z,vx,vy,vz")
+    with pytest.warns(UserWarning, match="bounding box"):
+        d = describe(str(p))
+    assert d["diameters"].startswith("not in the file")
+    lo, hi = ref.positions.min(axis=0), ref.positions.max(axis=0)
+    # widened by half the stand-in size only: 5e-31 m
+    np.testing.assert_allclose(np.array(d["box_m"]), np.column_stack([lo, hi]), rtol=0, atol=1e-30)
+
+
+def test_a_type_column_of_names_says_what_to_do(tmp_path):
+    p = tmp_path / "tn.csv"
+    p.write_text("id,x,y,z,vx,vy,vz,type,radius\n1,0.001,0.001,0.001,0,0,0,glass,0.0001\n")
+    with pytest.raises(NeqdiagError, match=r"tn.csv, line 2: column 8 \(type\) holds 'glass', not a number; a "
+                                           r"table's types are integers: write them so, or keep this column out "
+                                           r"\(--columns other=type\)"):
+        list(iter_frames(str(p), box=BOX))
+    (s,) = list(iter_frames(str(p), box=BOX, columns={"other": "type"}))  # the advice works
+    assert s.n_particles == 1
