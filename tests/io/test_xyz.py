@@ -68,29 +68,13 @@ def test_printed_velocities_get_their_precision_floor(tmp_path):
     np.testing.assert_allclose(q, 0.01 * 10.0 ** (np.floor(np.log10(v / 0.01)) - 5), rtol=1e-12)
 
 
-def test_ovito_export_reads_back(tmp_path):
-    """A file written by OVITO's own exporter (export_file(..., 'xyz', columns=...)), with its Origin and
-    named particle types."""
-    ovito_data = pytest.importorskip("ovito.data")
-    from ovito.io import export_file
-    from ovito.pipeline import Pipeline, StaticSource
-
-    rng = np.random.default_rng(3)
+def test_ovito_export_reads_back():
+    """A file written by OVITO's own exporter (export_file(..., 'xyz', columns=...), by
+    tests/data/ovito/make_ovito_xyz.py), with its Origin and named particle types; its particles are numpy
+    draws the test makes again."""
+    rng = np.random.default_rng(3)  # as make_ovito_xyz.particles()
     pos, vel = rng.uniform(0, 1, (50, 3)), rng.normal(0, 1, (50, 3))
-    data = ovito_data.DataCollection()
-    data.create_cell(np.array([[2.0, 0, 0, -0.5], [0, 3.0, 0, -1.0], [0, 0, 4.0, 0.25]]), pbc=(True, False, True))
-    p = data.create_particles(count=50)
-    p.create_property("Position", data=pos)
-    p.create_property("Velocity", data=vel)
-    p.create_property("Radius", data=np.full(50, 0.01))
-    p.create_property("Particle Identifier", data=np.arange(100, 150))
-    t = p.create_property("Particle Type", data=np.where(np.arange(50) % 3 == 0, 2, 1))
-    t.types.append(ovito_data.ParticleType(id=1, name="glass"))
-    t.types.append(ovito_data.ParticleType(id=2, name="steel"))
-    data.attributes["Timestep"] = 2000
-    path = str(tmp_path / "ovito.xyz")
-    export_file(Pipeline(source=StaticSource(data=data)), path, "xyz", attributes=["Timestep"],
-                columns=["Particle Identifier", "Particle Type", "Position", "Velocity", "Radius"])
+    path = os.path.join(DATA, "ovito", "ovito.xyz")
     (s,) = list(iter_frames(path))
     # OVITO prints 10 significant digits, and no more than 10 decimals (0.0091747209): a value is off by at
     # most half a unit of its 10th significant digit (5e-10 relative) or of the 10th decimal (5e-11)
