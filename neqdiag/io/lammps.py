@@ -386,11 +386,16 @@ class LammpsDumpReader:
             try:
                 with warnings.catch_warnings():  # that file's own reading says what is wrong with it
                     warnings.simplefilter("ignore")
-                    frames, _ = scan_index(path, limit=None if side == 0 else 1)
-                self._neighbours[side] = frames[-1 if side == 0 else 0].header if frames else None
+                    self._neighbours[side] = self._edge_header(path, side)
             except (NeqdiagError, OSError):
                 self._neighbours[side] = None
         return self._neighbours[side]
+
+    @staticmethod
+    def _edge_header(path, side):
+        """The last (side 0) or first (side 1) frame header of another file of this format, or None."""
+        frames, _ = scan_index(path, limit=None if side == 0 else 1)
+        return frames[-1 if side == 0 else 0].header if frames else None
 
     def _tilt_rate(self, h, k):
         """d(xy, xz, yz)/dt (file units) of frame k from it and frame k - 1 (frame 0: from frame 1), or None.

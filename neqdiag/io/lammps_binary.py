@@ -120,7 +120,17 @@ class LammpsBinaryReader(IndexedReader):
                                       type_diameter=type_diameter, type_density=type_density, columns=columns,
                                       dt=dt, need_velocity=need_velocity)
         self._text._header_of = self._header_of  # its tilt rate takes the neighbour frame from our index
+        self._text._edge_header = _edge_header  # and a neighbouring file's from that file's binary index
         self._index = None
+
+    @property
+    def neighbour_paths(self):
+        """The run's files before and after this one (see :attr:`LammpsDumpReader.neighbour_paths`)."""
+        return self._text.neighbour_paths
+
+    @neighbour_paths.setter
+    def neighbour_paths(self, paths):
+        self._text.neighbour_paths = paths
 
     @staticmethod
     def guess_can_open(path):
@@ -373,9 +383,18 @@ class LammpsBinaryReader(IndexedReader):
         return snap
 
     def _header_of(self, j):
-        """The header items of frame j from the index, for the text reader's tilt rate; None if none."""
+        """The header items of frame j from the index, for the text reader's tilt rate; before and after
+        the file, the neighbouring files' (a run dumped one file per step); None if none."""
         frames = self.index()
-        return frames[j].header if 0 <= j < len(frames) else None
+        if 0 <= j < len(frames):
+            return frames[j].header
+        return self._text._neighbour_header(0 if j < 0 else 1)
+
+
+def _edge_header(path, side):
+    """The last (side 0) or first (side 1) frame header of another binary dump, or None."""
+    frames = LammpsBinaryReader(path).index()
+    return frames[-1 if side == 0 else 0].header if frames else None
 
 
 def _frame_bytes(h):

@@ -122,6 +122,15 @@ class LammpsYamlReader(IndexedReader):
         """Time of an indexed frame [s]; NaN without a ``time:`` line and without ``dt``."""
         return self._frames.time_of(info)
 
+    @property
+    def neighbour_paths(self):
+        """The run's files before and after this one (see :attr:`LammpsDumpReader.neighbour_paths`)."""
+        return self._frames.neighbour_paths
+
+    @neighbour_paths.setter
+    def neighbour_paths(self, paths):
+        self._frames.neighbour_paths = paths
+
     def read(self, frames=None):
         """Yield snapshots: every frame, or the indexed ``frames`` (in file order)."""
         self._frames._prev_tilt = None
@@ -175,9 +184,18 @@ class _Frames(LammpsDumpReader):
         self._owner = owner
 
     def _header_of(self, j):
-        """Frame j's header from the owner's index, for the tilt rate; None if none."""
+        """Frame j's header from the owner's index, for the tilt rate (before and after the file, the
+        neighbouring files': a run dumped one file per step); None if none."""
         frames = self._owner.index()
-        return frames[j].header if 0 <= j < len(frames) else None
+        if 0 <= j < len(frames):
+            return frames[j].header
+        return self._neighbour_header(0 if j < 0 else 1)
+
+    @staticmethod
+    def _edge_header(path, side):
+        """The last (side 0) or first (side 1) frame header of another yaml dump, or None."""
+        reader = LammpsYamlReader(path)
+        return reader.index()[-1].header if side == 0 else reader.first_header()
 
 
 def _bad_line(p, raw, cols, names, k, start, row=0):

@@ -1,3 +1,4 @@
+import glob
 import gzip
 import os
 import warnings
@@ -366,3 +367,29 @@ def test_a_dump_cut_inside_its_last_value_plain_or_compressed(tmp_path):
         fh.write(cut)
     with pytest.warns(UserWarning, match=r"v.dump.gz: frame 2's last atom line \(line 915\) has no line end"):
         assert len(list(iter_frames(str(tmp_path / "v.dump.gz")))) == 3
+
+
+def test_per_step_yaml_and_binary_dumps_of_a_sheared_run_take_the_tilt_rate_from_their_neighbours(tmp_path):
+    """The same for 'dump yaml' split one document per file, and LAMMPS's own per-step binary dumps
+    ('dump ... sheared.*.bin' in in.sheared): each file's frame takes its tilt rate from the file before (the
+    first from the one after), as the one-file text dump's frames do; serial and --frames alike."""
+    data = os.path.join(os.path.dirname(__file__), "..", "data", "lammps_extxyz")
+    whole = list(iter_frames(os.path.join(data, "sheared.dump")))
+    docs = open(os.path.join(data, "sheared.yaml")).read().split("---\n")[1:]
+    yaml_files = []
+    for k, doc in enumerate(docs):
+        yaml_files.append(str(tmp_path / f"step.{k}.yaml"))
+        open(yaml_files[-1], "w").write("---\n" + doc)
+    binary = sorted(glob.glob(os.path.join(data, "sheared.*.bin")))
+    # yaml prints %g as the text dump does: equal; the binary dump holds the doubles the text rounds to 6
+    # significant digits (5e-6 relative), and the tilt rate from unrounded boxes differs by about that much
+    # of the 0.3 m/s shift (2e-6 m/s); a missing shift would be 0.3 m/s off
+    for files, rtol, atol in ((yaml_files, 0, 0), (binary, 5e-6, 2e-6)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no 'tilt rate is unknown'
+            got = list(iter_frames(files))
+            (last,) = list(iter_frames(files, frames="-1:"))
+        assert [g.timestep for g in got] == [0, 500, 1000, 1500]
+        for g, w in zip(got + [last], whole + [whole[-1]]):
+            o, p = np.argsort(g.ids), np.argsort(w.ids)
+            np.testing.assert_allclose(g.velocities[o], w.velocities[p], rtol=rtol, atol=atol)
