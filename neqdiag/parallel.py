@@ -288,7 +288,7 @@ def _task_frames(task, *, format, reader_options, grid, opts, neighbours=None):
             del item
 
 
-def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=1, neighbours=None):
+def _run_task(task, pair=None, *, format, reader_options, grid, opts, shared=None, threads=1):
     """Worker: analyse the frames of one task; returns ([(frame Dataset, time, timestep)], warnings), the
     warnings raised meanwhile as (message, category) pairs.
 
@@ -303,11 +303,22 @@ def _run_task(task, *, format, reader_options, grid, opts, shared=None, threads=
     with limited(threads), warnings.catch_warnings(record=True) as caught:
         try:
             out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts,
-                                    neighbours=neighbours))
+                                    neighbours=_pair_map(task, pair)))
         except Exception as exc:
             exc._neqdiag_told = _told(caught)  # pickled with the exception (its __dict__)
             raise
     return (out if shared is None else _pack(out, shared)), _told(caught)
+
+
+def _pair_of(neighbours, task):
+    """The files before and after a task's file (see :func:`neqdiag.io.neighbour_paths`), or None."""
+    path = task[0]
+    return neighbours.get(os.fspath(path)) if isinstance(path, (str, os.PathLike)) else None
+
+
+def _pair_map(task, pair):
+    """{the task's file: pair}, as :func:`neqdiag.io.link_neighbours` takes it."""
+    return {os.fspath(task[0]): pair} if pair is not None else {}
 
 
 def _told(caught):
@@ -653,12 +664,12 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         shared = _shared_dir() if scheduler is None else None
         per_frame = 1 if threads is None else threads
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
-                                opts=opts, shared=shared, threads=per_frame, neighbours=neighbours)
+                                opts=opts, shared=shared, threads=per_frame)
         frames_of = functools.partial(_task_frames, format=format, reader_options=reader_options, grid=grid,
                                       opts=opts, neighbours=neighbours)
         helps = scheduler is None and PARENT_HELPS
         own = (lambda task: _Own(frames_of(task), per_frame)) if helps else None
-        chunks = _map(run, tasks(), workers, scheduler, own=own)
+        chunks = _map(run, tasks(), workers, scheduler, own=own, pair_of=functools.partial(_pair_of, neighbours))
         try:
             k = start
             for chunk in _told_errors(chunks):
@@ -705,7 +716,7 @@ def _warm_xarray():
     xr.Variable(("x",), np.zeros(1))
 
 
-def _map(func, tasks, workers, scheduler, own=None):
+def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
     """Ordered map over tasks, on processes or on a dask cluster.
 
     On processes at most two tasks per worker process are queued: tasks are
@@ -716,12 +727,19 @@ def _map(func, tasks, workers, scheduler, own=None):
     whenever the next result in order is not back yet the parent analyses
     frames of a later task itself (at most :data:`OWN_AHEAD` of them waiting),
     instead of waiting; whole compressed files it takes as they come (see :func:`_parents`). Results come in
-    task order either way.
+    task order either way. ``pair_of(task)``: a second argument for ``func`` (the task's neighbouring
+    files), sent with each task alone: the whole run's map in every task would grow with the square of the
+    number of files.
     """
+    def submit(ex, task):
+        return ex.submit(func, task) if pair_of is None else ex.submit(func, task, pair_of(task))
+
     if scheduler is not None:
         client, own_client = _client(scheduler)
         try:
-            futures = client.map(func, list(tasks), pure=False)
+            tasks = list(tasks)
+            futures = (client.map(func, tasks, pure=False) if pair_of is None else
+                       client.map(func, tasks, [pair_of(t) for t in tasks], pure=False))
             for f in futures:
                 yield f.result()
         finally:
@@ -743,7 +761,7 @@ def _map(func, tasks, workers, scheduler, own=None):
             if ex is not None and pooled < (1 if not queued else 2 * procs):
                 task = next(tasks, None)
                 if task is not None:
-                    queued.append(_own(task, own) if _parents(task, own, queued) else ex.submit(func, task))
+                    queued.append(_own(task, own) if _parents(task, own, queued) else submit(ex, task))
                     continue
             elif ex is None and not queued:  # no worker process: the parent takes the tasks in turn
                 task = next(tasks, None)
