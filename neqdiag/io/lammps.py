@@ -232,24 +232,27 @@ class LammpsDumpReader:
             p.line += n
             if not p.s.ends_unterminated():
                 return self._snapshot(p, h, None, k, start, block=fast)
-            try:  # the file ends inside the last atom line: truncated (a radius 0.0 of 0.0004) or not?
-                snap = self._snapshot(p, h, None, k, start, block=fast)
-            except InputError:
-                return self._truncated(p, k, f"frame {k} is truncated (its last atom line is incomplete)")
-            self._unterminated(k, start + n - 1)
-            return snap
+            return self._last_frame(p, h, None, k, start, n, fast)
         raw, found = p.s.read_lines(n)
         p.line += found
         if found < n:
             return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
         if n and not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
-            try:
-                snap = self._snapshot(p, h, raw, k, start)
-            except InputError:
-                return self._truncated(p, k, f"frame {k} is truncated (its last atom line is incomplete)")
-            self._unterminated(k, start + n - 1)
-            return snap
+            return self._last_frame(p, h, raw, k, start, n, None)
         return self._snapshot(p, h, raw, k, start)
+
+    def _last_frame(self, p, h, raw, k, start, n, block):
+        """A frame whose last atom line has no line end: LAMMPS ends every line, so the file was cut inside
+        it. An error on that line (a radius '0.0' of '0.0004') makes the frame the truncated one; an error
+        elsewhere in the frame is the file's own, raised as such; a frame that reads is said and kept."""
+        try:
+            snap = self._snapshot(p, h, raw, k, start, block=block)
+        except InputError as exc:
+            if exc.line not in (None, start + n - 1):
+                raise
+            return self._truncated(p, k, f"frame {k} is truncated (its last atom line is incomplete)")
+        self._unterminated(k, start + n - 1)
+        return snap
 
     def _columns(self, p, h, k):
         cols = h["columns"]

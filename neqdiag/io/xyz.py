@@ -549,9 +549,10 @@ class XyzReader(IndexedReader):
                               f"{info.line + info.natoms - 1}) has no line end: the file may be cut inside its last "
                               "value (a run killed while writing); read as it is", stacklevel=3)
             return snap
-        except InputError:
-            if not info.header.get("last") or raw.endswith(b"\n") or not info.natoms or info.index == 0:
-                raise
+        except InputError as exc:
+            if (not info.header.get("last") or raw.endswith(b"\n") or not info.natoms or info.index == 0
+                    or exc.line not in (None, info.line + info.natoms - 1)):
+                raise  # not the cut line's: the file's own error (a radius -0.5 on the frame's first line)
         warnings.warn(f"{self.path}: frame {info.index} is cut short (its last particle line is incomplete); "
                       "ignoring the incomplete last frame", stacklevel=3)
         return None

@@ -393,3 +393,16 @@ def test_per_step_yaml_and_binary_dumps_of_a_sheared_run_take_the_tilt_rate_from
         for g, w in zip(got + [last], whole + [whole[-1]]):
             o, p = np.argsort(g.ids), np.argsort(w.ids)
             np.testing.assert_allclose(g.velocities[o], w.velocities[p], rtol=rtol, atol=atol)
+
+
+def test_an_error_elsewhere_in_a_last_frame_without_a_line_end_is_not_taken_for_the_cut(tmp_path):
+    """A last frame without a final line end that fails to read was left out as 'truncated' whatever the
+    error: a radius -0.5 on its first line dropped the frame with a warning, where the same file with the
+    line end says 'line 21: radius must be positive'. Only an error on the cut (last) line is the cut's."""
+    d = ("ITEM: TIMESTEP\n{s}\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 9\n0 9\n0 9\n"
+         "ITEM: ATOMS id type x y z vx vy vz radius\n1 1 1 2 3 0 0 0 {r}\n2 1 4 5 6 0 0 0 0.5\n")
+    text = d.format(s=0, r=0.5) + d.format(s=1, r=-0.5)
+    for name, data in (("end.dump", text), ("cut.dump", text[:-1])):
+        (tmp_path / name).write_text(data)
+        with pytest.raises(nd.NeqdiagError, match=rf"{name}, frame 1, line 21: radius must be positive"):
+            list(iter_frames(str(tmp_path / name)))

@@ -565,3 +565,27 @@ def test_named_species_converted_to_h5md_keep_one_code_per_name(tmp_path):
     assert [g.diameters.tolist() for g in got] == [[0.1, 0.2], [0.2, 0.1]]
     with pytest.raises(NeqdiagError, match=r"no species Cu in particles/all/species \(it names: Si Fe\)"):
         list(iter_frames(str(out), type_diameter={"Cu": 0.1}))
+
+
+def test_an_error_elsewhere_in_a_last_frame_without_a_line_end_is_the_file_s(tmp_path):
+    """As for LAMMPS text dumps: only an error on the unterminated last line makes the frame a cut one."""
+    head = 'Lattice="9 0 0 0 9 0 0 0 9" Origin="0 0 0" Properties=id:I:1:pos:R:3:velo:R:3:radius:R:1'
+    path = tmp_path / "u.xyz"
+    path.write_text(f"2\n{head}\n1 1 2 3 0.1 0.2 0.3 0.5\n2 4 5 6 0.1 0.2 0.3 0.5\n"
+                    f"2\n{head}\n1 1 2 3 0.1 0.2 0.3 -0.5\n2 4 5 6 0.1 0.2 0.3 0.345")
+    with pytest.raises(NeqdiagError, match=r"u.xyz, frame 1, line 7: radius must be positive, found -0.5"):
+        list(iter_frames(str(path)))
+
+
+def test_a_lattice_without_origin_from_other_writers_is_not_warned_about(tmp_path):
+    """The missing-Origin warning is for LAMMPS's dump extxyz only (recognised by its header): ASE's and
+    others' cells start at 0 0 0, and their files were warned about too."""
+    props = 'Lattice="9 0 0 0 9 0 0 0 9" Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1 pbc="T T T"'
+    path = _write(tmp_path / "ase.xyz", [(props, ["Si 1 2 3 0 0 0 0.5"])])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        (s,) = list(iter_frames(path))
+    assert s.box.tolist() == [[0, 9], [0, 9], [0, 9]]
+    lammps = _write(tmp_path / "lmp.extxyz", [(f"Timestep=0 Time=0.000000 {props}", ["Si 1 2 3 0 0 0 0.5"])])
+    with pytest.warns(UserWarning, match="LAMMPS's dump extxyz writes no Origin"):
+        list(iter_frames(lammps))
