@@ -371,14 +371,12 @@ class LammpsDumpReader:
         return pos2, vel2
 
     def _header_of(self, j):
-        """The header items of frame j (None if there is none), from the index where it is built, else from
-        the headers only (a scan that skips the atom lines); j = -1 and j past the last frame are the
-        previous file's last frame and the next file's first (:attr:`neighbour_paths`)."""
-        if j >= 0:
-            frames = self._index if self._index is not None else scan_index(self.path, limit=j + 1)[0]
-            if j < len(frames):
-                return frames[j].header
-        return self._neighbour_header(0 if j < 0 else 1)
+        """The header items of frame j of this file (None if there is none), from the index where it is
+        built, else from the headers only (a scan that skips the atom lines)."""
+        if j < 0:
+            return None
+        frames = self._index if self._index is not None else scan_index(self.path, limit=j + 1)[0]
+        return frames[j].header if j < len(frames) else None
 
     def _neighbour_header(self, side):
         """The previous file's last frame header (side 0) or the next file's first (side 1), or None."""
@@ -401,7 +399,8 @@ class LammpsDumpReader:
         return frames[-1 if side == 0 else 0].header if frames else None
 
     def _tilt_rate(self, h, k):
-        """d(xy, xz, yz)/dt (file units) of frame k from it and frame k - 1 (frame 0: from frame 1), or None.
+        """d(xy, xz, yz)/dt (file units) of frame k from it and frame k - 1 (frame 0: with frame 1, or in a
+        file of one frame with the neighbouring files' frames, see :attr:`neighbour_paths`), or None.
 
         Always that pair, wherever reading starts (the previous frame read, a --frames selection, a worker's
         task), so that serial and parallel runs give the same numbers to the last bit."""
@@ -417,14 +416,17 @@ class LammpsDumpReader:
             hh = prev[1]
         elif k > 0:
             hh = self._header_of(k - 1)
-        else:  # frame 0: the previous file's last frame where the run is dumped a file per step, else frame 1
-            # (or the next file's first); a neighbour at a step not before (after) this one is another run
-            before, hh = self._header_of(-1), None
-            if before is not None and before["timestep"] < h["timestep"]:
-                hh = before
-            else:
-                after = self._header_of(1)
-                hh = after if after is not None and after["timestep"] > h["timestep"] else None
+        else:  # frame 0: with frame 1; a file of one frame (one file per step) with the previous file's last
+            # frame, else the next file's first (only then: another file may be large and compressed); a
+            # neighbour at a step not before (after) this one is another run's
+            hh = self._header_of(1)
+            if hh is None:
+                before = self._neighbour_header(0)
+                if before is not None and before["timestep"] < h["timestep"]:
+                    hh = before
+                else:
+                    after = self._neighbour_header(1)
+                    hh = after if after is not None and after["timestep"] > h["timestep"] else None
         if hh is None:
             return None
         other = (t_of(hh), hh["tilt"], hh["box"])

@@ -383,12 +383,9 @@ class LammpsBinaryReader(IndexedReader):
         return snap
 
     def _header_of(self, j):
-        """The header items of frame j from the index, for the text reader's tilt rate; before and after
-        the file, the neighbouring files' (a run dumped one file per step); None if none."""
+        """The header items of frame j from the index, for the text reader's tilt rate; None if none."""
         frames = self.index()
-        if 0 <= j < len(frames):
-            return frames[j].header
-        return self._text._neighbour_header(0 if j < 0 else 1)
+        return frames[j].header if 0 <= j < len(frames) else None
 
 
 def _edge_header(path, side):

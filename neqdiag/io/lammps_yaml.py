@@ -184,12 +184,9 @@ class _Frames(LammpsDumpReader):
         self._owner = owner
 
     def _header_of(self, j):
-        """Frame j's header from the owner's index, for the tilt rate (before and after the file, the
-        neighbouring files': a run dumped one file per step); None if none."""
+        """Frame j's header from the owner's index, for the tilt rate; None if none."""
         frames = self._owner.index()
-        if 0 <= j < len(frames):
-            return frames[j].header
-        return self._neighbour_header(0 if j < 0 else 1)
+        return frames[j].header if 0 <= j < len(frames) else None
 
     @staticmethod
     def _edge_header(path, side):
