@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["POSITION_SETS", "parse_mapping", "apply_mapping", "position_set", "needed_columns",
-           "recognise_columns", "diameters_and_masses"]
+           "recognise_columns", "diameters_and_masses", "global_species"]
 
 POSITION_SETS = (("x", "y", "z"), ("xs", "ys", "zs"), ("xu", "yu", "zu"), ("xsu", "ysu", "zsu"))
 VELOCITY = ("vx", "vy", "vz")
@@ -253,3 +253,17 @@ def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
     else:
         m = None
     return d, m
+
+
+def global_species(s, names):
+    """A snapshot's species codes, renumbered by name where its reader named them (``attrs['species']``,
+    name -> code, as the XYZ reader's codes follow the order each file's species appear in): one code per
+    name over all frames and files written, ``names`` (name -> code) updated."""
+    types = s.attrs.get("types")
+    local = s.attrs.get("species")
+    if types is None or not local:
+        return types
+    lut = np.zeros(max(local.values()) + 1, dtype=np.int64)
+    for name, code in local.items():
+        lut[code] = names.setdefault(name, len(names) + 1)
+    return lut[np.asarray(types, dtype=np.int64)]

@@ -43,7 +43,7 @@ from . import register
 from ._base import IndexedReader
 from .box import orthogonal_cell
 from .checks import first_duplicate
-from .columns import diameters_and_masses
+from .columns import diameters_and_masses, global_species
 from .lammps import FrameInfo
 from .precision import float_quantum
 from .unit_strings import DIMENSIONS, unit_factor, unit_of
@@ -1392,7 +1392,7 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
             values = {"edges": s.box[:, 1] - s.box[:, 0], "lower": s.box[:, 0], "position": s.positions,
                       "velocity": s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
-                      "species": _global_species(s, names), "omega": s.omegas,
+                      "species": global_species(s, names), "omega": s.omegas,
                       "quantum": s.attrs.get("velocity_quantum"), "tilt": s.attrs.get("tilt")}
             for name, v in values.items():
                 if v is None:
@@ -1409,17 +1409,3 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
             made["species"].attrs["neqdiag_species_names"] = np.array(
                 sorted(names, key=names.get), dtype=h5py.string_dtype())
         return k + 1
-
-
-def _global_species(s, names):
-    """A snapshot's species codes, renumbered by name where its reader named them (``attrs['species']``,
-    name -> code, as the XYZ reader's codes follow the order each file's species appear in): one code per
-    name over all frames and files written, ``names`` (name -> code) updated."""
-    types = s.attrs.get("types")
-    local = s.attrs.get("species")
-    if types is None or not local:
-        return types
-    lut = np.zeros(max(local.values()) + 1, dtype=np.int64)
-    for name, code in local.items():
-        lut[code] = names.setdefault(name, len(names) + 1)
-    return lut[np.asarray(types, dtype=np.int64)]

@@ -33,7 +33,7 @@ from ..units import get_units
 from . import register
 from ._stream import ByteStream, head_bytes, open_binary
 from .box import orthogonal_cell
-from .columns import VELOCITY, apply_mapping, diameters_and_masses, needed_columns
+from .columns import VELOCITY, apply_mapping, diameters_and_masses, global_species, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
                            _column_sample, _columns3, _parse_block, _parse_in_place)
 from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated, iter_index,
@@ -498,13 +498,14 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     if isinstance(snapshots, Snapshot):
         snapshots = [snapshots]
     fmt = f"%.{int(precision)}g"
-    k, said = -1, False
+    k, said, names = -1, False, {}
     with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii") as fh:
         for s in snapshots:  # not enumerate: its reused result tuple would keep the last snapshot
             k += 1  # alive while the next one is read
             flags = " ".join("pp" if p else "ff" for p in s.periodic)
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
-            types = s.attrs.get("types", np.ones(s.n_particles, dtype=np.int64))
+            types = global_species(s, names)  # named species (XYZ): one type per name over the snapshots
+            types = np.ones(s.n_particles, dtype=np.int64) if types is None else types
             if k == 0:
                 fh.write(f"ITEM: UNITS\n{u.name}\n")
             if np.isfinite(s.time):
@@ -528,4 +529,7 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
                               "floor (theta_floor) is lost; convert to .h5 to keep it", stacklevel=2)
             np.savetxt(fh, table, fmt=["%d", "%d"] + [fmt] * 3 + vfmt + [fmt] * (1 + mass))
             del s, ids, types, table  # this frame is done: not alive while the next one is read
+    if names:  # a text dump has numbers for types: what each stands for is said
+        warnings.warn(f"{path}: the species are written as types " + " ".join(f"{n}={c}" for n, c in names.items()),
+                      stacklevel=2)
     return len(snapshots) if isinstance(snapshots, list) else k + 1

@@ -623,9 +623,11 @@ class XyzReader(IndexedReader):
         return opts
 
     def _seed_species(self):
-        """Give the species of the file's first frame their types first, in their order there: a reader that
-        starts at a later frame (``--frames``, a worker process) then numbers them as one that reads the file
-        from its start (the frame's comment and species column only: nothing else is parsed)."""
+        """Give the species of the file's first frame their types first, in their order there (that frame's
+        comment and species column only: nothing else is parsed), so that a reader starting at a later frame
+        (``--frames``, a worker process) numbers those as one reading from the start does. Species that first
+        appear between frame 0 and that frame may get other numbers: the codes are labels only (sizes go by
+        name, :meth:`_per_species`; ``convert`` renumbers by name, :func:`~neqdiag.io.columns.global_species`)."""
         with ByteStream(self.path) as s:
             raw = s.readline()
             while raw and not raw.strip():
@@ -839,12 +841,12 @@ class XyzReader(IndexedReader):
                              frame=k) from None
 
     def _tilt_rate(self, info, tilt):
-        """d(xy, xz, yz)/dt [file length / file time] from this frame's Lattice and a neighbour's (the next,
-        else the previous, from the index: the same wherever reading starts), or None without times. A tilt
+        """d(xy, xz, yz)/dt [file length / file time] from this frame's Lattice and a neighbour's (the previous,
+        else the next, from the index: the same wherever reading starts), or None without times. A tilt
         LAMMPS flipped between the two (by lx, or ly for yz) is unflipped, as for sheared text dumps."""
         frames = self.index()
         k = info.index
-        for j in (k + 1, k - 1):  # the next frame, else the previous one (the last frame, a next one unusable)
+        for j in (k - 1, k + 1):  # frames k - 1 and k (frame 0: 0 and 1), as for LAMMPS text dumps
             other_tilt = self._neighbour_tilt(frames, j, info)
             if other_tilt is not None:
                 other = frames[j]

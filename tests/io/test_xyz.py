@@ -589,3 +589,18 @@ def test_a_lattice_without_origin_from_other_writers_is_not_warned_about(tmp_pat
     lammps = _write(tmp_path / "lmp.extxyz", [(f"Timestep=0 Time=0.000000 {props}", ["Si 1 2 3 0 0 0 0.5"])])
     with pytest.warns(UserWarning, match="LAMMPS's dump extxyz writes no Origin"):
         list(iter_frames(lammps))
+
+
+def test_named_species_converted_to_a_text_dump_get_one_type_per_name(tmp_path):
+    """convert a.xyz b.xyz -o ab.dump wrote each file's own codes (Si type 1 in one frame, 2 in the next):
+    one type per name now, and what each type stands for is said."""
+    from neqdiag.io.lammps import write_lammps_dump
+
+    props = 'Lattice="9 0 0 0 9 0 0 0 9" Origin="0 0 0" Properties=species:S:1:pos:R:3:velo:R:3:radius:R:1'
+    a = _write(tmp_path / "a.xyz", [(f"Timestep=0 {props}", ["Si 1 1 1 0 0 0 0.1", "Fe 2 2 2 0 0 0 0.1"])])
+    b = _write(tmp_path / "b.xyz", [(f"Timestep=5 {props}", ["Fe 2 2 2 0 0 0 0.1", "Si 1 1 1 0 0 0 0.1"])])
+    out = str(tmp_path / "ab.dump")
+    with pytest.warns(UserWarning, match=r"ab.dump: the species are written as types Si=1 Fe=2"):
+        write_lammps_dump(out, iter_frames([a, b]))
+    got = list(iter_frames(out))
+    assert [g.attrs["types"].tolist() for g in got] == [[1, 2], [2, 1]]
