@@ -79,6 +79,15 @@ def _line(buf, row):
     return text[:80].decode("ascii", "replace")
 
 
+def strict_float(token):
+    """``float(token)`` as the C parser reads numbers: Python's float also takes '1_0' (PEP 515: 10) and
+    strips a vertical tab or NBSP, which the C parser refuses; raises ValueError for those too."""
+    raw = token.encode("latin-1", "replace") if isinstance(token, str) else bytes(token)
+    if b"_" in raw or _ODD_BLANKS.search(raw.strip(b" \t\r\n")):
+        raise ValueError(f"not a number: {token!r}")
+    return float(token)
+
+
 def parse_table(buf, nrows, ncols, *, fast=None):
     """Parse ``nrows`` lines of ``ncols`` numbers from the start of ``buf``.
 

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
 from ..threads import get_threads
-from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table, quiet, skip_lines
+from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table, quiet, skip_lines, strict_float
 from .columns import VELOCITY
 from .checks import first_duplicate
 from .precision import fmt_from_stats
@@ -353,7 +353,7 @@ def _parse_block(p, raw, ncols, use, k, start, n=None):
             raise p.err(f"expected {ncols} columns, found {len(parts)}", k, start + j)
         for i in use:
             try:
-                float(parts[i])
+                strict_float(parts[i])
             except ValueError:
                 raise p.err(f"non-numeric value {parts[i][:30]!r} in column {i + 1}", k, start + j) from None
     raise p.err("atom lines do not parse", k, start)

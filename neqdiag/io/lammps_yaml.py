@@ -44,7 +44,7 @@ from ..errors import InputError
 from ..snapshot import MAX_LENGTH
 from . import register
 from ._base import IndexedReader
-from ._parse import TableError
+from ._parse import TableError, strict_float
 from ._stream import ByteStream, head_bytes
 from .box import triclinic_from_bounds
 from .lammps import LammpsDumpReader
@@ -214,7 +214,7 @@ def _bad_line(p, raw, cols, names, k, start, row=0):
                         f"{_quote(text)}", k, start + j)
         for i in use:
             try:
-                float(values[i])
+                strict_float(values[i])
             except ValueError:
                 raise p.err(f"value {_quote(values[i], 30)} of column {cols[i]} is not a number", k,
                             start + j) from None

@@ -54,7 +54,7 @@ from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
-from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, quiet
+from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, quiet, strict_float
 from ._stream import ByteStream, head_bytes
 from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restricted_from_general
 from .checks import first_duplicate
@@ -736,6 +736,8 @@ class XyzReader(IndexedReader):
         ints = {}
         for j, (name, c, check) in enumerate(numeric):
             try:
+                if any(b"_" in t for t in tokens[:, c]):  # numpy, as Python, reads '1_0' as 10; C does not
+                    raise ValueError
                 with quiet():
                     data[:, j] = tokens[:, c].astype(np.float64)
             except ValueError:
@@ -966,7 +968,7 @@ class _Where:
 
 def _is_float(token):
     try:
-        float(token)
+        strict_float(token)
     except ValueError:
         return False
     return True

@@ -5,6 +5,7 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from neqdiag.errors import NeqdiagError
 from neqdiag.io._parse import HAVE_FAST_PARSER, TableError, parse_table
 
 PATHS = [False, True] if HAVE_FAST_PARSER else [False]
@@ -107,3 +108,36 @@ def test_skip_lines_counts_as_bytes_find():
                 break
             at, found = k + 1, found + 1
         assert skip_lines(data, start, n) == (at, found)
+
+
+def test_strict_float_refuses_what_the_c_parser_refuses():
+    """Python's float reads '1_0' as 10 (PEP 515) and strips a NBSP; the C parser refuses both, so the
+    line-by-line paths that locate an error (or, for XYZ, read the block) must too."""
+    from neqdiag.io._parse import strict_float
+
+    assert strict_float("1.5e-3") == 1.5e-3 and strict_float(b" -2 ") == -2.0
+    for bad in ("1_0", b"1_0", "1\xa0", "nope"):
+        with pytest.raises(ValueError):
+            strict_float(bad)
+
+
+@pytest.mark.parametrize("name, text, message", [
+    ("u.dump", "ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 9\n0 9\n0 9\n"
+               "ITEM: ATOMS id type x y z vx vy vz radius\n1 1 1 2 3 0 0 0 0.5\n2 1 4 5 6 1_0 0 0 0.5\n",
+     r"u.dump, frame 0, line 11: non-numeric value '1_0' in column 6"),
+    ("u.xyz", '2\nLattice="9 0 0 0 9 0 0 0 9" Origin="0 0 0" Properties=id:I:1:pos:R:3:velo:R:3:radius:R:1\n'
+              "1 1 2 3 0 0 0 0.5\n2 4 5 6 1_0 0 0 0.5\n",
+     r"u.xyz, frame 0, line 4: vx \(column 5\) holds '1_0', not a number"),
+    ("u.yaml", "---\ncreator: LAMMPS\ntimestep: 0\nnatoms: 2\nboundary: [ p, p, p, p, p, p, ]\nbox:\n  - [ 0, 9 ]\n"
+               "  - [ 0, 9 ]\n  - [ 0, 9 ]\nkeywords: [ id, type, x, y, z, vx, vy, vz, radius, ]\ndata:\n"
+               "  - [ 1, 1, 1, 2, 3, 0, 0, 0, 0.5, ]\n  - [ 2, 1, 4, 5, 6, 1_0, 0, 0, 0.5, ]\n...\n",
+     r"u.yaml, frame 0, line 13: value '1_0' of column vx is not a number"),
+])
+def test_a_number_with_an_underscore_is_refused_on_its_line(tmp_path, name, text, message):
+    """'1_0' was read as 10 by the XYZ reader (silently), and the text and yaml readers blamed the block's
+    first line ('atom lines do not parse') without the value."""
+    from neqdiag.io import iter_frames
+
+    (tmp_path / name).write_text(text)
+    with pytest.raises(NeqdiagError, match=message):
+        list(iter_frames(str(tmp_path / name)))
