@@ -45,8 +45,7 @@ __all__ = ["TableReader", "NpzReader"]
 
 _FRAME_KEYS = ("frame", "timestep", "time")
 
-# a unit at the end of a column name, in brackets or parentheses, and the kind of quantity of the columns
-_UNIT_IN_NAME = UNIT_IN_NAME
+# the kind of quantity of the columns whose names may end in a unit (columns.UNIT_IN_NAME)
 _QUANTITY = {**{c: "length" for c in ("x", "y", "z", "xu", "yu", "zu", "radius", "diameter")},
              **{c: "velocity" for c in ("vx", "vy", "vz")}, "mass": "mass", "time": "time", "density": "density"}
 
@@ -206,7 +205,7 @@ class TableReader(IndexedReader):
             # a table without a header line has no line that names its columns (``line`` is 0 there)
             raise InputError(f"{exc}{hint}", path=self.path, line=line or None) from None
         # frame / timestep / time in any case ('Time', as exports name it); with a step, the time gives times
-        lower = [_UNIT_IN_NAME.sub("", c).strip().lower() for c in cols]  # 'Time (s)' is a time too
+        lower = [UNIT_IN_NAME.sub("", c).strip().lower() for c in cols]  # 'Time (s)' is a time too
         found = {k: cols[lower.index(k)] for k in _FRAME_KEYS if k in lower}
         if found.get("time", "time") != "time":
             self._scales.update(self._name_units([found["time"]], ["time"], line))
@@ -292,7 +291,7 @@ class TableReader(IndexedReader):
         out = {}
         for name, c in zip(named, cols):
             kind = _QUANTITY.get(c)
-            m = _UNIT_IN_NAME.search(name) if kind else None
+            m = UNIT_IN_NAME.search(name) if kind else None
             if m is None or not re.search(r"[^\W\d_]", m.group(1)):
                 continue  # no unit, or an index ('c_vel[1]', 'v(2)' as LAMMPS-style names write them)
             try:

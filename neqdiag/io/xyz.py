@@ -61,6 +61,7 @@ from .checks import first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
 from .lammps_index import _CUT
+from .lammps_index import _LINE_MAX as _LINE_LIMIT  # the longest count or comment line read
 from .lammps_block import _check_inside, _column_sample
 from .precision import detect_digits, printed_quanta
 
@@ -87,7 +88,6 @@ _TRUE, _FALSE = ("T", "True", "true", "TRUE"), ("F", "False", "false", "FALSE")
 _INTEGER = re.compile(r"[+-]?\d+$")
 _SAMPLE_BYTES = 1 << 16  # what guess_can_open looks at
 _BINARY = re.compile(rb"[^\x20-\x7e\t\r\n]")  # bytes no text line holds
-_LINE_LIMIT = 1 << 20  # the longest count or comment line read (a comment names the columns: far shorter)
 _BARE_KEY = re.compile(r'[^\s="{}\[\],]+')  # the specification's bare string
 _BARE_VALUE = re.compile(r"\S+")
 

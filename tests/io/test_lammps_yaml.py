@@ -87,19 +87,21 @@ def test_triclinic_box_and_its_shear_rate():
         # xhi = xhi_bound - xy: one rounding (0.009999999999999998 for frame 0's 0.011 - 0.001)
         np.testing.assert_allclose(f.box, [[0, 0.01], [0, 0.01], [0, 0.01]], rtol=0, atol=1e-17)
         assert np.all((f.positions >= f.box[:, 0]) & (f.positions < f.box[:, 1]))
-        np.testing.assert_allclose(f.attrs["tilt_rate"], [20 * 0.01, 0, 0], rtol=1e-9)
+        # erate 20 x ly 0.01 from tilts printed to 16 digits and times step x dt: a few roundings (1e-16 each)
+        np.testing.assert_allclose(f.attrs["tilt_rate"], [20 * 0.01, 0, 0], rtol=1e-14)
 
 
 def test_time_and_units_lines_present_and_absent():
     assert all(np.isnan(s.time) for s in iter_frames(WALL))  # no time: line
-    assert [s.time for s in iter_frames(WALL, dt=1e-6)] == pytest.approx([k * 1e-6 for k in STEPS])
+    # step x dt, one rounding each way (LAMMPS's %.16g of its own product): 1e-15 relative
+    assert [s.time for s in iter_frames(WALL, dt=1e-6)] == pytest.approx([k * 1e-6 for k in STEPS], rel=1e-15)
     timed = list(iter_frames(TIMED, dt=1.0))  # a 'time:' line wins over dt
-    assert [s.time for s in timed] == pytest.approx([k * 1e-6 for k in STEPS])
+    assert [s.time for s in timed] == pytest.approx([k * 1e-6 for k in STEPS], rel=1e-15)
     # units: the file says si, which wins over the caller's guess; without the line the guess is used
-    assert next(iter(iter_frames(TIMED, units="cgs"))).box[2, 1] == pytest.approx(0.02)
+    assert next(iter(iter_frames(TIMED, units="cgs"))).box[2, 1] == pytest.approx(0.02, rel=1e-15)
     cgs = next(iter(iter_frames(WALL, units="cgs")))
-    assert cgs.units == "cgs" and cgs.box[2, 1] == pytest.approx(0.02 * 0.01)  # cm to m
-    assert timed[1].attrs["thermo"] == {"Step": 5000.0, "Atoms": 200.0, "KinEng": pytest.approx(9.0567e-05, 1e-4)}
+    assert cgs.units == "cgs" and cgs.box[2, 1] == pytest.approx(0.02 * 0.01, rel=1e-15)  # cm to m: one product
+    assert timed[1].attrs["thermo"] == {"Step": 5000.0, "Atoms": 200.0, "KinEng": 9.056699609291314e-05}  # as printed
 
 
 def test_frames_and_time_range_select_from_the_index():
@@ -254,7 +256,8 @@ def test_a_shrink_wrapped_yaml_dump_gets_the_grid_of_its_text_twin():
     a, _ = analyze(SHRINK, **kw)
     b, _ = analyze(_text_twin(SHRINK), **kw)
     top = max(f.box[2, 1] for f in iter_frames(SHRINK))  # the last frame's: 0.037 m, the first's 0.020 m
-    np.testing.assert_allclose(a["z"].values, (np.arange(4) + 0.5) * top / 4, rtol=1e-12)
+    # cell centres lo + (k + 1/2) h: a sum and a product of the box bounds, two roundings each
+    np.testing.assert_allclose(a["z"].values, (np.arange(4) + 0.5) * top / 4, rtol=1e-15)
     for c in ("x", "y", "z"):
         np.testing.assert_array_equal(a[c].values, b[c].values)
     for name in ("eps_s", "theta", "I_s", "Kn_frac", "Kn_gran", "Kn_vel"):

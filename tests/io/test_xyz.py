@@ -64,8 +64,9 @@ def test_printed_velocities_get_their_precision_floor(tmp_path):
     (s,) = list(iter_frames(path, units="cgs"))
     assert s.attrs["printed_precision"] == {"vx": "%.6g", "vy": "%.6g", "vz": "%.6g"}
     v, q = np.abs(s.velocities), s.attrs["velocity_quantum"]
-    # the quantum is 10^(floor(log10 |v|) - 5) in cm/s, times 0.01 m/s; a product of powers of ten: to rounding
-    np.testing.assert_allclose(q, 0.01 * 10.0 ** (np.floor(np.log10(v / 0.01)) - 5), rtol=1e-12)
+    # the quantum is 10^(floor(log10 |v|) - 5) in cm/s, times 0.01 m/s: the nearest doubles of two powers of
+    # ten and their product against the test's own power: 2 ulp (4.4e-16)
+    np.testing.assert_allclose(q, 0.01 * 10.0 ** (np.floor(np.log10(v / 0.01)) - 5), rtol=4.5e-16)
 
 
 def test_ovito_export_reads_back():
@@ -193,7 +194,6 @@ def test_species_codes_hold_over_frames(tmp_path):
     assert c.attrs["types"].tolist() == [3, 2, 1]
 
 
-
 def test_sizes_per_species_name_do_not_depend_on_where_reading_starts(tmp_path):
     """Per-type sizes were given by the species' codes (1, 2, ... in order of first appearance), which depend
     on where a reader starts (--frames, a --workers task, another file of the run): Fe appearing in frame 1
@@ -218,6 +218,7 @@ def test_sizes_per_species_name_do_not_depend_on_where_reading_starts(tmp_path):
     with pytest.raises(NeqdiagError, match=r"diameter given for the species Si by name, but this file's particle "
                                            r"types are numbers"):
         list(iter_frames(numbered, type_diameter={"Si": 0.1}))
+
 
 def test_particles_outside_a_closed_face(tmp_path):
     """As in a text dump: a centre less than a diameter outside a non-periodic face (between neighbour-list
@@ -284,7 +285,7 @@ LINE = "{} 1 2 3 0.1 0.2 0.3 0.5"
      r"line 2: .*the property velo:R:2: expected 3 column\(s\) of type R or I"),
     (f"1\n{GOOD.replace('9 0 0 0 9 0 0 0 9', '9 9 9')}\n" + LINE.format(1) + "\n",
      r"line 2: .*Lattice holds 3 numbers; expected 9"),
-    (f'1\nLattice="9 0 0 0 9 0 0 0 9 Properties=pos:R:3\n1 2 3\n',
+    ('1\nLattice="9 0 0 0 9 0 0 0 9 Properties=pos:R:3\n1 2 3\n',
      r"line 2: the comment line does not parse as extended XYZ: a quote that is not closed"),
     (f"1\n{GOOD} Time=soon\n" + LINE.format(1) + "\n", r"line 2: .*Time='soon': not a number"),
     (f"1\n{GOOD} Origin=\"0 nan 0\"\n" + LINE.format(1) + "\n", r"line 2: .*Origin='0 nan 0': a value that is not finite"),
@@ -299,7 +300,7 @@ LINE = "{} 1 2 3 0.1 0.2 0.3 0.5"
     (f"1\n{GOOD}\n1 1 2 3 0.1 0.2 0.3 -0.5\n", r"frame 0, line 3: radius must be positive, found -0.5"),
     (f"3\n{GOOD}\n" + LINE.format(1) + "\n",
      r"bad.xyz: frame 0 is cut short \(1 of 3 particle lines\): the file holds no complete frame"),
-    (f"3\n", r"bad.xyz: frame 0 is cut short \(0 of 3 particle lines\)"),
+    ("3\n", r"bad.xyz: frame 0 is cut short \(0 of 3 particle lines\)"),
     ("\x00\x01\x02\x89PNG\n", r"bad.xyz, frame 0, line 1: .* found binary content: not a text XYZ file"),
     ("5\n" + "a" * (1 << 20) + "\n", r"bad.xyz, frame 0, line 2: the comment line is longer than 1 MiB"),
 ])
@@ -334,11 +335,13 @@ def test_a_cut_last_frame_is_left_out_with_a_warning(tmp_path):
 
 
 def test_the_end_of_the_file_inside_or_after_the_last_line(tmp_path):
-    """A last line without its newline is complete; a last line cut inside (fewer fields) is a cut last frame."""
+    """A last line without its newline that reads is kept (with the warning that its last value may be cut);
+    a last line cut inside (fewer fields) is a cut last frame."""
     path = _as_xyz(tmp_path / "e.xyz", _lammps_frames(2))
     text = open(path).read()
     open(path, "w").write(text.rstrip("\n"))
-    assert len(list(iter_frames(path))) == 2
+    with pytest.warns(UserWarning, match="has no line end"):
+        assert len(list(iter_frames(path))) == 2
     open(path, "w").write(text.rstrip("\n").rsplit(" ", 3)[0])
     with pytest.warns(UserWarning, match=r"e.xyz: frame 1 is cut short \(its last particle line is incomplete\)"):
         assert len(list(iter_frames(path))) == 1
@@ -496,7 +499,7 @@ def test_a_real_sheared_lammps_dump_extxyz_gets_the_tilt_rate_from_its_neighbour
     here), which the XYZ reader did not apply (no rate: '--box is not used' besides), so 13-14 of 200
     velocities per frame were 0.3 m/s off. The rate now comes from a neighbouring frame's Lattice and time,
     and --box's lower corner is the Origin: the frames are the text dump's, within float64 rounding of the
-    shift (1e-15 m/s against velocities of order 1)."""
+    shift (a few 1e-16 roundings of velocities of order 1, and of the 0.3 m/s shift: 1e-14 m/s)."""
     box = [(-0.003, 0.007), (0.002, 0.012), (0.001, 0.011)]
     got = list(iter_frames(os.path.join(EXTXYZ, "sheared.extxyz"), diameter=0.001, box=box, dt=1e-6))
     ref = list(iter_frames(os.path.join(EXTXYZ, "sheared.dump")))
@@ -506,7 +509,8 @@ def test_a_real_sheared_lammps_dump_extxyz_gets_the_tilt_rate_from_its_neighbour
         o = np.argsort(r.ids)
         np.testing.assert_allclose(g.positions, r.positions[o], rtol=0, atol=1e-17)
         np.testing.assert_allclose(g.velocities, r.velocities[o], rtol=0, atol=1e-14)
-        np.testing.assert_allclose(g.attrs["tilt_rate"], r.attrs["tilt_rate"], rtol=1e-12)
+        # the Lattice's and the bounds' tilts, both printed to full precision: a few roundings (measured 6e-15)
+        np.testing.assert_allclose(g.attrs["tilt_rate"], r.attrs["tilt_rate"], rtol=1e-14)
         np.testing.assert_allclose(g.box, r.box, rtol=0, atol=1e-17)
     # one frame alone (--frames, a worker's task) takes the rate from the index just the same
     (last,) = list(iter_frames(os.path.join(EXTXYZ, "sheared.extxyz"), diameter=0.001, box=box, dt=1e-6,
