@@ -104,11 +104,11 @@ def test_workers_use_one_thread_unless_asked(dumps, monkeypatch, asked, in_worke
     with no worker process: the parent takes every task)."""
     original = parallel._map
     if who == "worker":
-        monkeypatch.setattr(parallel, "_map", lambda func, tasks, workers, scheduler, own=None:
-                            (func(t) for t in tasks))
+        monkeypatch.setattr(parallel, "_map", lambda func, tasks, workers, scheduler, own=None, pair_of=None:
+                            (func(t, pair_of(t)) for t in tasks))
     else:
-        monkeypatch.setattr(parallel, "_map", lambda func, tasks, workers, scheduler, own=None:
-                            original(func, tasks, 1, scheduler, own=own))
+        monkeypatch.setattr(parallel, "_map", lambda func, tasks, workers, scheduler, own=None, pair_of=None:
+                            original(func, tasks, 1, scheduler, own=own, pair_of=pair_of))
     monkeypatch.setattr(parallel, "_shared_dir", lambda: None)
     seen = _parses(monkeypatch)
     threads.set_threads(2)
