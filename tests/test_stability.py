@@ -38,7 +38,8 @@ def field_sets(draw):
     count[rng.random(size) < 0.1] = 1
     lo_e, hi_e = sorted(draw(st.tuples(st.floats(-8, np.log10(0.7)), st.floats(-8, np.log10(0.7)))))
     eps = np.where(count > 0, 10 ** rng.uniform(lo_e, hi_e, size), 0.0)
-    lo_t, hi_t = sorted(draw(st.tuples(st.floats(-20, 4), st.floats(-20, 4))))
+    # + 0.0: hypothesis draws -0.0 too, and uniform(0.0, -0.0) is refused ('high - low < 0': its sign bit)
+    lo_t, hi_t = (v + 0.0 for v in sorted(draw(st.tuples(st.floats(-20, 4), st.floats(-20, 4)))))
     theta = np.where(count >= 2, 10 ** rng.uniform(lo_t, hi_t, size), np.where(count == 1, 0.0, np.nan))
     theta[(count >= 2) & (rng.random(size) < 0.05)] = 0.0
     mean_speed = 10 ** draw(st.floats(-6, 3))
