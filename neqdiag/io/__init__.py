@@ -227,8 +227,8 @@ def neighbour_paths(paths):
 
 
 def link_neighbours(readers, neighbours=None):
-    """Give each reader that takes them (LAMMPS text dumps) its neighbouring files: from ``neighbours``
-    (:func:`neighbour_paths`, as a worker gets them) or from the order of ``readers``."""
+    """Give each reader that takes them (LAMMPS text, binary and yaml dumps) its neighbouring files: from
+    ``neighbours`` (:func:`neighbour_paths`, as a worker gets them) or from the order of ``readers``."""
     if neighbours is None:
         neighbours = neighbour_paths([r.path for r in readers])
     for r in readers:
