@@ -52,6 +52,14 @@ def open_text(path):
                             errors="strict", newline=None)
 
 
+def neighbour_paths_of(inner):
+    """A ``neighbour_paths`` property that hands the files to a reader's inner :class:`LammpsDumpReader`
+    (attribute ``inner``), whose frame-to-Snapshot code the binary and yaml readers use."""
+    return property(lambda self: getattr(self, inner).neighbour_paths,
+                    lambda self, paths: setattr(getattr(self, inner), "neighbour_paths", paths),
+                    doc="The run's files before and after this one (see LammpsDumpReader.neighbour_paths).")
+
+
 @register
 class LammpsDumpReader:
     """Stream frames of a LAMMPS/LIGGGHTS text dump as SI snapshots.

@@ -41,7 +41,7 @@ from . import register
 from ._base import IndexedReader
 from ._stream import compression_of
 from .box import GeneralBoxError, restricted_from_general, triclinic_from_bounds
-from .lammps import LammpsDumpReader
+from .lammps import LammpsDumpReader, neighbour_paths_of
 from .lammps_block import _first_non_integer
 from .lammps_index import FrameInfo
 
@@ -123,14 +123,7 @@ class LammpsBinaryReader(IndexedReader):
         self._text._edge_header = _edge_header  # and a neighbouring file's from that file's binary index
         self._index = None
 
-    @property
-    def neighbour_paths(self):
-        """The run's files before and after this one (see :attr:`LammpsDumpReader.neighbour_paths`)."""
-        return self._text.neighbour_paths
-
-    @neighbour_paths.setter
-    def neighbour_paths(self, paths):
-        self._text.neighbour_paths = paths
+    neighbour_paths = neighbour_paths_of("_text")
 
     @staticmethod
     def guess_can_open(path):

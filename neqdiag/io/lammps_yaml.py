@@ -47,7 +47,7 @@ from ._base import IndexedReader
 from ._parse import TableError, strict_float
 from ._stream import ByteStream, head_bytes
 from .box import triclinic_from_bounds
-from .lammps import LammpsDumpReader
+from .lammps import LammpsDumpReader, neighbour_paths_of
 from ..threads import get_threads
 from .lammps_block import Block
 from .lammps_index import _BINARY, _CUT, _LINE_MAX, FrameInfo, _Parser, _quote
@@ -122,14 +122,7 @@ class LammpsYamlReader(IndexedReader):
         """Time of an indexed frame [s]; NaN without a ``time:`` line and without ``dt``."""
         return self._frames.time_of(info)
 
-    @property
-    def neighbour_paths(self):
-        """The run's files before and after this one (see :attr:`LammpsDumpReader.neighbour_paths`)."""
-        return self._frames.neighbour_paths
-
-    @neighbour_paths.setter
-    def neighbour_paths(self, paths):
-        self._frames.neighbour_paths = paths
+    neighbour_paths = neighbour_paths_of("_frames")
 
     def read(self, frames=None):
         """Yield snapshots: every frame, or the indexed ``frames`` (in file order)."""
