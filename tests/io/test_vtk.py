@@ -29,6 +29,24 @@ def _make_vtk():
     return mod
 
 
+def _write_points(data, writer, path, pos, arrays):
+    """Write ``pos`` and the point-data ``arrays`` ((name, values), ...) of a vtk dataset with the vtk
+    library's own ``writer``."""
+    import vtk
+    from vtk.util.numpy_support import numpy_to_vtk
+
+    pts = vtk.vtkPoints()
+    pts.SetData(numpy_to_vtk(pos, deep=True))
+    data.SetPoints(pts)
+    for name, a in arrays:
+        arr = numpy_to_vtk(np.ascontiguousarray(a), deep=True)
+        arr.SetName(name)
+        data.GetPointData().AddArray(arr)
+    writer.SetFileName(str(path))
+    writer.SetInputData(data)
+    assert writer.Write() == 1
+
+
 def _text_frames():
     return {f.timestep: f for f in iter_frames(INSERT)}
 
@@ -251,22 +269,12 @@ def test_velocity_as_three_scalar_arrays(tmp_path):
     arrays (written here by the vtk library itself): read as the velocity (it was 'no velocity point data',
     and a --columns name the VTK reader does not know was ignored without a word)."""
     import vtk
-    from vtk.util.numpy_support import numpy_to_vtk
 
     rng = np.random.default_rng(5)
     n = 50
     pos, vel, r = rng.uniform(0.001, 0.009, (n, 3)), rng.normal(0, 0.1, (n, 3)), np.full(n, 2e-4)
-    poly, pts = vtk.vtkPolyData(), vtk.vtkPoints()
-    pts.SetData(numpy_to_vtk(pos, deep=True))
-    poly.SetPoints(pts)
-    for name, a in (("vx", vel[:, 0]), ("vy", vel[:, 1]), ("vz", vel[:, 2]), ("radius", r)):
-        arr = numpy_to_vtk(np.ascontiguousarray(a), deep=True)
-        arr.SetName(name)
-        poly.GetPointData().AddArray(arr)
-    w = vtk.vtkXMLPolyDataWriter()
-    w.SetFileName(str(tmp_path / "p.vtp"))
-    w.SetInputData(poly)
-    assert w.Write() == 1
+    _write_points(vtk.vtkPolyData(), vtk.vtkXMLPolyDataWriter(), tmp_path / "p.vtp", pos,
+                  (("vx", vel[:, 0]), ("vy", vel[:, 1]), ("vz", vel[:, 2]), ("radius", r)))
     (s,) = iter_frames(str(tmp_path / "p.vtp"), box=[(0, 0.01)] * 3)
     np.testing.assert_array_equal(s.positions, pos)
     np.testing.assert_array_equal(s.velocities, vel)
@@ -403,27 +411,19 @@ def test_yade_vtkrecorder_spheres_vtu(tmp_path):
     were not found ('particle diameters: not in the file', 'no velocity point data'). Written here by the
     vtk library in that layout."""
     import vtk
-    from vtk.util.numpy_support import numpy_to_vtk
 
     rng = np.random.default_rng(8)
     n = 60
     pos, vel = rng.uniform(0.001, 0.009, (n, 3)), rng.normal(0, 0.05, (n, 3))
-    grid, pts = vtk.vtkUnstructuredGrid(), vtk.vtkPoints()
-    pts.SetData(numpy_to_vtk(pos, deep=True))
-    grid.SetPoints(pts)
+    grid = vtk.vtkUnstructuredGrid()
     for i in range(n):
         grid.InsertNextCell(vtk.VTK_VERTEX, 1, [i])
-    for name, a in (("radii", np.full(n, 2.5e-4)), ("mass", np.full(n, 1.6e-7)), ("id", np.arange(n, dtype=float)),
-                    ("clumpId", np.full(n, -1.0)), ("linVelVec", vel), ("linVelLen", np.linalg.norm(vel, axis=1)),
-                    ("angVelVec", np.zeros((n, 3)))):
-        arr = numpy_to_vtk(np.ascontiguousarray(a), deep=True)
-        arr.SetName(name)
-        grid.GetPointData().AddArray(arr)
-    w = vtk.vtkXMLUnstructuredGridWriter()
-    w.SetFileName(str(tmp_path / "spheres.1000.vtu"))
-    w.SetInputData(grid)
-    w.SetDataModeToAppended()
-    assert w.Write() == 1
+    writer = vtk.vtkXMLUnstructuredGridWriter()
+    writer.SetDataModeToAppended()
+    _write_points(grid, writer, tmp_path / "spheres.1000.vtu", pos,
+                  (("radii", np.full(n, 2.5e-4)), ("mass", np.full(n, 1.6e-7)), ("id", np.arange(n, dtype=float)),
+                   ("clumpId", np.full(n, -1.0)), ("linVelVec", vel), ("linVelLen", np.linalg.norm(vel, axis=1)),
+                   ("angVelVec", np.zeros((n, 3)))))
     (s,) = iter_frames(str(tmp_path / "spheres.1000.vtu"), box=[(0, 0.01)] * 3)
     np.testing.assert_array_equal(s.positions, pos)
     np.testing.assert_array_equal(s.velocities, vel)
