@@ -396,7 +396,8 @@ def _worker_init(fixed_alloc, parent):
     A parent killed hard (SIGKILL, or SIGTERM from ``timeout``/``scancel``, which Python does not turn
     into an exception) left its workers running forever, blocked writing a result nobody reads, holding
     the caller's output pipes (a ``$(neqdiag ...)`` never returned). A worker whose parent ``parent``
-    (the process that made the pool) is gone exits within half a second.
+    (the process that made the pool) is gone exits within half a second, removing the run's result
+    folder in shared memory (:func:`_sweep_after`).
     """
     if fixed_alloc:
         from . import _alloc
@@ -416,9 +417,26 @@ def _worker_init(fixed_alloc, parent):
     def watch():
         while alive():
             time.sleep(0.5)
+        _sweep_after()
         os._exit(1)
 
     threading.Thread(target=watch, name="neqdiag-parent-watch", daemon=True).start()
+
+
+def _sweep_after():
+    """A dead parent's result folder removed by its last worker to exit, not left in shared memory
+    until the next run's sweep (:func:`_remove_orphans`).
+
+    A forked worker holds the parent's lock descriptor too (the same open file, so the lock stays
+    held while any of them has it open): closed here first. Each worker then tries the sweep; the
+    one that closes last finds the lock free.
+    """
+    for fd in _LOCKS.values():
+        with contextlib.suppress(OSError):
+            os.close(fd)
+    _LOCKS.clear()
+    with contextlib.suppress(Exception):  # exiting anyway: a sweep that fails leaves it to the next run
+        _remove_orphans()
 
 
 def _shared_dir():

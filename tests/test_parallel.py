@@ -841,13 +841,15 @@ def test_workers_of_any_start_method_exit_with_their_parent(tmp_path, context):
 
 def test_workers_of_a_parent_killed_hard_exit(tmp_path):
     """SIGKILL (or SIGTERM from timeout/scancel) of a --workers 2 run left its worker blocked forever on a
-    result nobody reads, holding the caller's pipes; now it exits within a second of its parent."""
+    result nobody reads, holding the caller's pipes; now it exits within a second of its parent, and
+    takes the run's result folder in /dev/shm with it."""
     import signal
     import subprocess
     import sys
     import time
 
     bed = os.path.join(os.path.dirname(__file__), "..", "data", "bed", "dump.bed.liggghts")
+    shm_before = set(os.listdir(parallel.SHM))
     proc = subprocess.Popen([sys.executable, "-m", "neqdiag", "analyze", bed, "--cells", "20", "1", "27",
                              "--restitution", "0.9", "--bootstrap", "400", "--workers", "2", "-q",
                              "-o", str(tmp_path / "o.nc"), "--summary", str(tmp_path / "o.json")],
@@ -869,5 +871,26 @@ def test_workers_of_a_parent_killed_hard_exit(tmp_path):
     alive = [k for k in kids if os.path.exists(f"/proc/{k}") and open(f"/proc/{k}/stat").read().split()[2] != "Z"]
     for k in alive:
         os.kill(k, signal.SIGKILL)  # not left behind by the test either
-    parallel._remove_orphans()  # the killed run's result folder, as the next run would
     assert not alive, alive
+    # the exiting worker removed the run's folder in shared memory (it stayed until the next run's sweep);
+    # folders of other live runs on this machine are locked: only an unlocked one is a leftover
+    left = [d for d in set(os.listdir(parallel.SHM)) - shm_before if d.startswith("neqdiag-") and _unlocked(d)]
+    parallel._remove_orphans()  # not left behind by a failing test either
+    assert not left, left
+
+
+def _unlocked(name):
+    """Whether the result folder ``name`` in shared memory has no live run holding its lock."""
+    import fcntl
+
+    try:
+        fd = os.open(os.path.join(parallel.SHM, name, "lock"), os.O_RDONLY)
+    except OSError:
+        return False  # gone, or being set up
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
