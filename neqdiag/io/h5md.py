@@ -996,6 +996,8 @@ class H5mdReader(IndexedReader):
         at = self._at("neqdiag_velocity_quantum", step, k)
         if at is not None:
             q = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,), arena=arena)
+            # its unit attribute (neqdiag writes m s-1), else the unit style's, as for the velocities
+            q = _si(q, self._scale(at[0].value, "velocity"))
             # said once the snapshot has checked the particles (NaN positions say more of a frame than its quanta)
             bad_q = not _quanta_ok(q)
             attrs["velocity_quantum"] = q

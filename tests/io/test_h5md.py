@@ -556,6 +556,20 @@ def test_integral_float_steps_are_steps_and_others_are_refused(tmp_path):
         list(iter_frames(str(out)))
 
 
+def test_velocity_quantum_in_its_own_unit(tmp_path):
+    """neqdiag_velocity_quantum's unit attribute is applied, as the velocities' is (it was read as m/s
+    whatever it said): quanta stored in mm/s give the same floor as the same quanta in m/s."""
+    out = _two_frames(tmp_path)
+    ref = next(iter_frames(str(out))).attrs["velocity_quantum"]
+    assert np.all(ref > 0)  # the float32 velocities' quanta, so that the comparison below can fail
+    with h5py.File(out, "r+") as f:
+        el = f["particles/all/neqdiag_velocity_quantum"]
+        v = _replace(el, "value", el["value"][()] * 1024.0)  # a power of two: the product is exact
+        v.attrs["unit"] = "mm s-1"  # 1e-3 m/s: 1024 of them is 1.024 m/s (so ref * 1.024 expected)
+    got = next(iter_frames(str(out))).attrs["velocity_quantum"]
+    np.testing.assert_allclose(got, ref * 1.024, rtol=1e-15)  # one rounding of the product by 1e-3
+
+
 def test_integer_velocities_resolve_one_unit(tmp_path):
     """Velocities stored as integers (mm/s): their precision floor is one unit each (it was ~1e-17 m/s)."""
     out = _two_frames(tmp_path)
