@@ -257,6 +257,23 @@ def knudsen_gran(d_p, g0, eps_s, grad_theta_norm, theta):
     return d_p * grad_theta_norm / (_SQRT2_6 * g0 * eps_s * theta)
 
 
+def knudsen_gran_log(d_p, g0, eps_s, grad_ln_theta_norm):
+    r"""Kn_gran of seed 002 eq. 3.9 from |grad ln theta| = |grad theta| / theta [1/m] [-].
+
+    .. math:: Kn_{gran} = \frac{d_p\, |\nabla\theta / \theta|}{6\sqrt2\, g_0 \varepsilon_s}
+
+    The form :func:`compute_criteria` uses: the ratio is taken per component before the
+    norm, so a theta of 1e-170 m^2/s^2 gives the same Kn as one of 1 m^2/s^2 with the same
+    relative gradient (the norm of grad theta and theta both underflow there).
+
+    Examples
+    --------
+    >>> round(float(knudsen_gran_log(1e-3, 2.0, 0.3, 10.0)), 6)  # 1e-2 / (6 sqrt2 * 0.6)
+    0.001964
+    """
+    return d_p * grad_ln_theta_norm / (_SQRT2_6 * g0 * eps_s)
+
+
 def knudsen_vel(d_p, g0, eps_s, grad_u_norm, speed):
     r"""Kn with L = |u_s| / |grad u_s|, seed 002 eq. 3.10 [-].
 
@@ -392,9 +409,10 @@ def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None
             out["D"] = D
             D_ok = np.where(D > 0, D, np.nan)
         if "I_s_T" in wanted or "Kn_gran" in wanted:
-            grad_theta_sq = np.sum(grads["theta"] ** 2, axis=0)
+            # |grad theta / theta|^2, divided before squaring: |grad theta|^2 / theta^2 underflowed to
+            # 0 / 0 below theta ~ 1e-154 (NaN I_s_T, zero Kn_gran, no flag)
+            gl2 = np.sum((grads["theta"] / theta) ** 2, axis=0)
         if "I_s_T" in wanted:
-            gl2 = grad_theta_sq / theta**2
             out["I_s_T"] = entropy_thermal(d_p, eps_s, g0, gl2, D_ok)
         if "I_s_vel" in wanted:
             w1, w2 = shear_invariants(grads["u"])
@@ -406,7 +424,7 @@ def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None
         if "Kn_frac" in wanted:
             out["Kn_frac"] = knudsen_frac(d_p, g0, eps_s, np.sqrt(np.sum(grads["eps_s"] ** 2, axis=0)))
         if "Kn_gran" in wanted:
-            out["Kn_gran"] = knudsen_gran(d_p, g0, eps_s, np.sqrt(grad_theta_sq), theta)
+            out["Kn_gran"] = knudsen_gran_log(d_p, g0, eps_s, np.sqrt(gl2))
         if "Kn_vel" in wanted:
             gnorm = np.sqrt(np.sum(grads["u"] ** 2, axis=(0, 1)))
             kn = knudsen_vel(d_p, g0, eps_s, gnorm, speed)

@@ -4,7 +4,7 @@ import xarray as xr
 
 import neqdiag as nd
 from neqdiag.criteria import (entropy_denominator, entropy_inelastic, entropy_thermal, entropy_velocity,
-                              knudsen, knudsen_frac, knudsen_gran, knudsen_vel, shear_invariants)
+                              knudsen, knudsen_frac, knudsen_gran, knudsen_gran_log, knudsen_vel, shear_invariants)
 from neqdiag.flags import FLAGS
 from neqdiag.grid import Grid
 
@@ -193,16 +193,16 @@ def _reference_criteria(ds, restitution, criteria):
         speed = np.sqrt(ds["u_x"].values ** 2 + ds["u_y"].values ** 2 + ds["u_z"].values ** 2)
         D = entropy_denominator(n, theta)
         D_ok = np.where(D > 0, D, np.nan)
-        t2 = np.sum(grads["theta"] ** 2, axis=0)
+        t2 = np.sum((grads["theta"] / theta) ** 2, axis=0)  # |grad theta / theta|^2 (spec: divided first)
         w1, w2 = shear_invariants(grads["u"])
         gnorm = np.sqrt(np.sum(grads["u"] ** 2, axis=(0, 1)))
         out = {"g0": g0, "D": D,
-               "I_s_T": entropy_thermal(d_p, eps, g0, t2 / theta**2, D_ok),
+               "I_s_T": entropy_thermal(d_p, eps, g0, t2, D_ok),
                "I_s_vel": entropy_velocity(d_p, eps, g0, theta, 4.0 / 3.0 * w1 + w2, D_ok),
                "I_s_e": entropy_inelastic(restitution, D_ok)}
         out["I_s"] = out["I_s_T"] + out["I_s_vel"] + out["I_s_e"]
         out["Kn_frac"] = knudsen_frac(d_p, g0, eps, np.sqrt(np.sum(grads["eps_s"] ** 2, axis=0)))
-        out["Kn_gran"] = knudsen_gran(d_p, g0, eps, np.sqrt(t2), theta)
+        out["Kn_gran"] = knudsen_gran_log(d_p, g0, eps, np.sqrt(t2))
         out["Kn_vel"] = np.where((speed == 0) & np.isfinite(gnorm), np.inf, knudsen_vel(d_p, g0, eps, gnorm, speed))
         flags[solids & ~(D > 0) & ~single] |= bit["nonpositive_denominator"]
         flags[solids & (speed == 0)] |= bit["zero_velocity"]
@@ -260,6 +260,36 @@ def test_compute_criteria_matches_reference_bit_for_bit(block, monkeypatch):
                 nan = np.isnan(v)
                 assert np.array_equal(np.isnan(got), nan), (name, shape, periodic)
                 assert np.array_equal(got[~nan].view(np.uint64), v[~nan].view(np.uint64)), (name, shape, periodic)
+
+
+@pytest.mark.parametrize("theta0", [1e-2, 1e-160, 1e-170, 1e-250])
+def test_tiny_theta_keeps_the_criteria_of_its_relative_gradient(theta0):
+    """Spec section 3: I_s_T from |grad theta / theta|^2, so theta -> 0 neither overflows nor gives NaN.
+    |grad theta|^2 / theta^2 underflowed to 0 / 0 below theta ~ 1e-154: I_s_T NaN and Kn_gran 0 with no
+    flag (a zero Kn_gran counts as valid). theta = theta0 (1 + 10 x) along x: |grad ln theta| =
+    10 / (1 + 10 x) whatever theta0; the central difference of a linear field is exact up to rounding,
+    so the values agree with the analytic ones to ~1e-12 (a few roundings of O(1) numbers)."""
+    box = np.array([[0, 0.05], [0, 0.01], [0, 0.01]])
+    grid = Grid.from_box(box, (5, 1, 1), (False,) * 3)
+    ds = nd.bin_particles(nd.Snapshot(np.array([[1e-4, 1e-4, 1e-4]]), np.zeros((1, 3)), 1e-4, box, (False,) * 3), grid)
+    x = grid.centres(0)
+    theta = theta0 * (1 + 10.0 * x)
+    for name, value in (("count", 20), ("n_eff", 20), ("eps_s", 0.2), ("n", 2e7), ("d_p", 1e-3)):
+        ds[name].values[...] = value
+    for k in "xyz":
+        ds[f"u_{k}"].values[...] = 0.0
+        ds[f"theta_{k}"].values[:, 0, 0] = theta
+    ds["theta"].values[:, 0, 0] = theta
+    out = nd.compute_criteria(ds, restitution=0.9, criteria=["I_s_T", "Kn_gran"])
+    g0 = 1 / (1 - (0.2 / 0.63) ** (1 / 3))  # Gidaspow 1994, the default closure (eps_max 0.63)
+    D = 2 * np.log(2e7) - 3 * np.log(2 * np.pi * theta) - 3  # 2 ln(n / (2 pi theta)^1.5) - 3, in logs: > 0 here
+    gl = 10 / (1 + 10 * x)
+    i_t = (5e-3 / (64 * 0.2 * g0)) ** 2 * (1 + 2.4 * 0.2 * g0) ** 2 * 2.5 * np.pi * gl**2 / D  # eq. 4.1
+    kn = 1e-3 * gl / (6 * np.sqrt(2) * g0 * 0.2)  # eq. 3.9
+    inner = slice(1, 4)  # central differences (the two end cells take one-sided ones)
+    np.testing.assert_allclose(out["I_s_T"].values[inner, 0, 0], i_t[inner], rtol=1e-12)
+    np.testing.assert_allclose(out["Kn_gran"].values[inner, 0, 0], kn[inner], rtol=1e-12)
+    assert not np.any(out["flags"].values)
 
 
 def test_theta_zero_in_a_cell_of_several_gives_infinite_criteria_of_theta():

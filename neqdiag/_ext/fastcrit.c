@@ -488,7 +488,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
         const double fill = single ? INFINITY : NAN;
         const int still = several && th == 0;  /* theta = 0: the criteria of theta infinite (THETA_CRITERIA) */
         /* criteria.evaluate, operation for operation */
-        double Dv = 0, Dok = 0, gts = 0, pre = 0;
+        double Dv = 0, Dok = 0, gl2 = 0, pre = 0;
         if (any_is) {
             Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0;
             D[i] = Dv;
@@ -498,14 +498,16 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
             pre = r * r;
         }
         if (want & (W_IST | W_KNG)) {
+            /* |grad theta / theta|^2, divided before squaring (spec: theta -> 0 neither overflows nor
+             * underflows to NaN; |grad theta|^2 / theta^2 was 0 / 0 below theta ~ 1e-154) */
             const double *gt = gT + i;
-            gts = gt[0] * gt[0];
-            gts += gt[N] * gt[N];
-            gts += gt[2 * N] * gt[2 * N];
+            const double r0 = gt[0] / th, r1 = gt[N] / th, r2 = gt[2 * N] / th;
+            gl2 = r0 * r0;
+            gl2 += r1 * r1;
+            gl2 += r2 * r2;
         }
         double ist = 0, isv = 0, ise = 0;
         if (want & W_IST) {
-            const double gl2 = gts / (th * th);
             const double b = 1.0 + 2.4 * e * g;
             const double a = pre * (b * b);
             ist = a * 2.5 * M_PI * gl2 / Dok;
@@ -539,7 +541,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
             KnF[i] = several ? v : fill;
         }
         if (want & W_KNG) {
-            const double v = d * sqrt(gts) / (SQRT2_6 * g * e * th);
+            const double v = d * sqrt(gl2) / (SQRT2_6 * g * e);
             KnG[i] = still ? INFINITY : several ? v : fill;
         }
         if (want & W_KNV) {
