@@ -42,6 +42,7 @@ from .errors import NeqdiagError
 from .grid import AXES, Grid
 from .kernel import CUTOFF, gaussian_layers
 from .overlap import piece_fractions
+from .snapshot import NO_VELOCITIES
 
 try:
     from ._ext._fastbin import cell_index as _c_cell_index, centre_fields as _c_centre_fields
@@ -337,6 +338,14 @@ def _fields_fast(snapshot, grid, weight, volumes, *, unbiased):
     return None if status else dict(zip(_FIELDS, out))
 
 
+def _no_velocities(fields, meta):
+    """The velocity fields of an input without velocities: NaN (not defined), not the zeros its stand-in
+    velocities would give (u = 0, theta = 0 read as measured, and every occupied cell flagged zero_theta)."""
+    for name in ("u_x", "u_y", "u_z", "theta_x", "theta_y", "theta_z", "theta"):
+        fields[name] = np.full_like(fields[name], np.nan)
+        meta[name] = {**meta[name], "comment": "not defined: the input holds no velocities"}
+
+
 def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="number", unbiased=False):
     """Bin one snapshot to cell fields on ``grid``.
 
@@ -412,6 +421,8 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
     for name in AXES:
         meta[f"u_{name}"] = _attrs("m s-1", f"mean particle velocity, {name} component")
         meta[f"theta_{name}"] = _attrs("m2 s-2", f"velocity variance about the mean, {name}")
+    if snapshot.attrs.get(NO_VELOCITIES):
+        _no_velocities(fields, meta)
     data = {k: (AXES, v.reshape(grid.shape), meta[k]) for k, v in fields.items()}
     ds = on_axes(data, grid_axes(grid))
     ds.attrs.update(

@@ -7,7 +7,7 @@ import numpy as np
 
 from .errors import NeqdiagError
 
-__all__ = ["Snapshot", "MAX_PERIODIC_IMAGES", "MAX_LENGTH", "SPEED_OF_LIGHT"]
+__all__ = ["Snapshot", "MAX_PERIODIC_IMAGES", "MAX_LENGTH", "SPEED_OF_LIGHT", "NO_VELOCITIES"]
 
 # Periodic coordinates (unwrapped xu, or drifted x) farther than this many box lengths from
 # the box are refused: wrapping a coordinate |x| ~ 1e9 L keeps about 1e-7 L of its
@@ -19,6 +19,10 @@ MAX_LENGTH = 1e100
 # Velocities at or above the speed of light [m/s] are no particle velocities (and their squares,
 # summed in theta, could overflow): such values are a unit or column mistake.
 SPEED_OF_LIGHT = 299792458.0
+# A snapshot attribute (True) set by the readers where the input holds no velocities (``dump atom``,
+# a table without velocity columns, read for Kn_frac alone): its velocities are zeros standing in,
+# so the fields made of them (u, theta, theta_floor) are not defined and the analysis leaves them NaN.
+NO_VELOCITIES = "no_velocities"
 
 
 def _all_finite(arr):

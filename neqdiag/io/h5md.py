@@ -37,7 +37,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError, NeqdiagError
-from ..snapshot import Snapshot
+from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
@@ -944,7 +944,7 @@ class H5mdReader(IndexedReader):
         pos = _si(self._slots("position", (self._pos, None if self._pos.static else k), n_slots, k, present, (3,),
                               arena=arena),
                   self._scale(value, "length"))
-        at = self._at("velocity", step, k, required=self.need_velocity)
+        at = at_v = self._at("velocity", step, k, required=self.need_velocity)
         if at is None:
             if self.need_velocity:
                 raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
@@ -988,6 +988,8 @@ class H5mdReader(IndexedReader):
         lower = self._lower(pos, edges, lower, periodic, k, d, fixed)
         box = np.column_stack([lower, lower + edges])
         attrs, bad_q = {"file_units": self._file_units()}, False
+        if at_v is None:
+            attrs[NO_VELOCITIES] = True
         if np.any(tilt):
             pos, vel_si, _ = orthogonal_cell(pos, vel_si, box, tilt, periodic)
             attrs["tilt"] = tilt

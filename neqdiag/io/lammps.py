@@ -28,7 +28,7 @@ import warnings
 import numpy as np
 
 from ..errors import InputError, NeqdiagError
-from ..snapshot import Snapshot
+from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import register
 from ._stream import ByteStream, head_bytes, open_binary
@@ -308,9 +308,10 @@ class LammpsDumpReader:
                             [tilt[1], tilt[2], box[2, 1] - box[2, 0]]])
             pos = box[:, 0] + pos @ lat
             extremes = None
+        attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
         if vel is None:
             vel = np.zeros((n, 3))
-        attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
+            attrs[NO_VELOCITIES] = True
         if np.any(tilt):
             pos, vel = self._unshear(pos, vel, h, k, pos_set, attrs)
             extremes = None

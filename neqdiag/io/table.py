@@ -29,7 +29,7 @@ import zlib
 import numpy as np
 
 from ..errors import InputError, NeqdiagError
-from ..snapshot import Snapshot
+from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
@@ -542,6 +542,8 @@ class TableReader(IndexedReader):
             m = m * d_scale**3 * rho_scale
         box = self.box if self.box is not None else _bounding_box(self.path, pos, d)
         attrs = {"columns": self._header}
+        if not all(c in col for c in VELOCITY):
+            attrs[NO_VELOCITIES] = True
         if len(self._fmts) == 3 and all(self._fmts.values()):
             q, attrs["printed_precision"] = printed_quanta(np.column_stack([col[c] for c in VELOCITY]),
                                                            [self._fmts[c] for c in VELOCITY])
@@ -684,7 +686,8 @@ class NpzReader(IndexedReader):
             k = info.index
             pos = self._get("positions", k, 3) * u.length
             vel = self._get("velocities", k, 3)
-            vel = np.zeros_like(pos) if vel is None else vel * u.velocity
+            absent = vel is None
+            vel = np.zeros_like(pos) if absent else vel * u.velocity
             d = np.asarray(self._get("diameters", k, 2), float) * u.length
             box = self._get("box", k, 3)
             box = (box * u.length if box is not None else self.box if self.box is not None
@@ -694,7 +697,8 @@ class NpzReader(IndexedReader):
             try:
                 yield Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
                                time=info.time, timestep=info.timestep, masses=None if m is None else m * u.mass,
-                               ids=ids, units=u.name, source=f"{self.path}, frame {k}")
+                               ids=ids, units=u.name, source=f"{self.path}, frame {k}",
+                               attrs={NO_VELOCITIES: True} if absent else {})
             except NeqdiagError as exc:
                 raise InputError(str(exc).replace(f" in {self.path}, frame {k}", ""), path=self.path,
                                  frame=k) from None

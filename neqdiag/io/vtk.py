@@ -32,7 +32,7 @@ from xml.parsers import expat
 import numpy as np
 
 from ..errors import InputError, NeqdiagError
-from ..snapshot import Snapshot
+from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import check_regular_file, register
 from ._base import IndexedReader
@@ -587,6 +587,8 @@ class VtpReader(IndexedReader):
         else:
             pos = _drifted_in(pos, box, self.periodic, d, self.path)
         attrs = {"point_data": " ".join(pdata), "box_from": attrs_box}
+        if names["velocity"] is None and comps is None:
+            attrs[NO_VELOCITIES] = True
         if q is not None:
             attrs["velocity_quantum"] = q
         if names["velocity"] is not None and printed:

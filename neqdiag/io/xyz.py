@@ -50,7 +50,7 @@ import warnings
 import numpy as np
 
 from ..errors import InputError, NeqdiagError
-from ..snapshot import Snapshot
+from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
@@ -782,6 +782,7 @@ class XyzReader(IndexedReader):
         elif "momenta" in plan.roles and m is not None:
             names, c0, mass = ("px", "py", "pz"), plan.roles["momenta"], m
         else:
+            attrs[NO_VELOCITIES] = True
             return np.zeros((n, 3)), None
         vel = np.column_stack([col[c] for c in names])
         if mass is not None:
