@@ -15,7 +15,8 @@ from ..binning import cell_index
 from ..errors import InputError
 from .precision import theta_floor
 
-__all__ = ["cell_theta_floor", "check_solid_fraction", "geometric_eps_bound", "MAX_OVERFULL_FRACTION"]
+__all__ = ["cell_theta_floor", "check_solid_fraction", "check_three_dimensional", "geometric_eps_bound",
+           "MAX_OVERFULL_FRACTION"]
 
 # More than this fraction of the cells with particles at eps_s > 1 cannot be
 # soft-sphere overlap or cells smaller than the particles: the sizes are wrong.
@@ -61,6 +62,35 @@ def check_solid_fraction(fields, snapshot, grid):
         raise InputError(msg)
     warnings.warn(msg + " (the cells are not much larger than the particles, so this may be real)",
                   stacklevel=3)
+
+
+def check_three_dimensional(snapshot):
+    """Refuse a two-dimensional run: every particle at one coordinate along an axis, not moving along it.
+
+    LAMMPS's ``dimension 2`` (and other codes' 2-D modes) keep z = 0 and vz = 0 exactly; the dump
+    does not say it is 2-D. The criteria are three-dimensional (eps_s: sphere volume per cell
+    volume, theta over three velocity components, the 3-D kinetic theory), so such a run gave
+    numbers that depended on the box's arbitrary z extent (p(I_s) 0.998 in a box one diameter deep,
+    0.000 in LAMMPS's usual -0.5 0.5). The MercuryDPM reader refuses 2-D files on their header.
+    One particle, or none, says nothing of the dimension.
+    """
+    pos, vel = snapshot.positions, snapshot.velocities
+    if len(pos) < 2:
+        return
+    for a in range(3):
+        x = pos[:, a]
+        if x[0] != x[-1] or x[0] != x[len(x) // 2]:  # O(1): a 3-D frame almost always stops here
+            continue
+        if x.min() != x.max() or np.any(vel[:, a]):
+            continue
+        axis = "xyz"[a]
+        raise InputError(
+            f"{snapshot.source or 'input'}: all {len(pos)} particles lie at {axis} = {float(x[0]):g} m and none "
+            f"moves along {axis} (v{axis} = 0): a two-dimensional run (LAMMPS 'dimension 2'?); neqdiag's "
+            "criteria are three-dimensional (eps_s by sphere volume per cell volume, theta over three "
+            f"velocity components), so its results would depend on the box's {axis} extent: not analysed "
+            "(a 3-D run's frame that happens to be so, e.g. particles created in one layer at rest, can be "
+            "left out with --frames)")
 
 
 def geometric_eps_bound(diameters, grid, *, overlap_margin=1.1):

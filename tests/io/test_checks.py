@@ -1,3 +1,4 @@
+import os
 """neqdiag.io.checks: signs in the binned fields that the input's sizes are wrong."""
 
 import warnings
@@ -7,7 +8,7 @@ import pytest
 
 import neqdiag as nd
 from neqdiag.errors import InputError
-from neqdiag.io.checks import check_solid_fraction, geometric_eps_bound
+from neqdiag.io.checks import check_solid_fraction, check_three_dimensional, geometric_eps_bound
 
 
 def _fcc(d, reps, rng):
@@ -79,3 +80,36 @@ def test_first_duplicate(ids, want):
     from neqdiag.io.checks import first_duplicate
 
     assert first_duplicate(np.array(ids, dtype=np.int64)) == want
+
+
+DATA_2D = os.path.join(os.path.dirname(__file__), "..", "data", "lammps_2d")
+
+
+def test_a_real_two_dimensional_lammps_run_is_refused_by_analyze():
+    """LAMMPS 'dimension 2' (tests/data/lammps_2d/in.2d: z = 0, vz = 0 exactly, the usual -0.5 0.5 z box):
+    analysed as 3-D without a word, its p(I_s) was 0.000 there and 0.998 in a box one diameter deep."""
+    from neqdiag.pipeline import analyze
+
+    path = os.path.join(DATA_2D, "dump.2d.lammps")
+    with pytest.raises(InputError, match=r"dump.2d.lammps, frame 0: all 800 particles lie at z = 0 m and none "
+                                         r"moves along z \(vz = 0\): a two-dimensional run"):
+        analyze(path, cells=(10, 10, 1), restitution=0.9)
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_three_dimensional_frames_pass_the_two_dimensional_check(axis):
+    """Only one coordinate for all and no motion along it is 2-D: a layer that moves along the axis (a
+    lattice's first frame), or one particle off the layer, is a 3-D frame; one particle says nothing."""
+    rng = np.random.default_rng(axis)
+    pos, vel = rng.random((200, 3)), rng.normal(size=(200, 3))
+    pos[:, axis] = 0.5
+    layer = nd.Snapshot(pos, vel, 0.01, [(0, 1)] * 3)
+    check_three_dimensional(layer)  # moves along the axis: not refused
+    still = vel.copy()
+    still[:, axis] = 0.0
+    off = pos.copy()
+    off[7, axis] = 0.5000001  # not the first, middle or last particle: the full comparison finds it
+    check_three_dimensional(nd.Snapshot(off, still, 0.01, [(0, 1)] * 3))
+    check_three_dimensional(nd.Snapshot(pos[:1], still[:1], 0.01, [(0, 1)] * 3))
+    with pytest.raises(InputError, match=f"all 200 particles lie at {'xyz'[axis]} = 0.5 m"):
+        check_three_dimensional(nd.Snapshot(pos, still, 0.01, [(0, 1)] * 3, source="f.dump, frame 3"))
