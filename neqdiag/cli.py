@@ -239,8 +239,9 @@ def _run_analyze(args):
     return 0
 
 
-def _add_reader_options(p):
-    """Options that say how to read the inputs (shared by analyze, convert, info)."""
+def _add_reader_options(p, select=True):
+    """Options that say how to read the inputs (shared by analyze, convert, info; ``select=False``: the
+    frame selection is not offered, for info, which describes whole files, and is not in its help)."""
     g = p.add_argument_group("reading the input")
     g.add_argument("--format", default=None,
                    help="input format: lammps, lammps-binary, lammps-yaml, h5md, vtp, pvd, vtk, mercury, xyz, table, npz "
@@ -249,9 +250,12 @@ def _add_reader_options(p):
                    help="LAMMPS unit style of the input (default si; ITEM: UNITS in a dump overrides it)")
     g.add_argument("--lj-scales", nargs=3, type=float, default=None, metavar=("L", "M", "T"),
                    help="SI length [m], mass [kg] and time [s] of one reduced unit, for --units lj")
+    # kept out of info's help, but still parsed there, so that `info --frames` says why it is refused
     g.add_argument("--frames", default=None, metavar="START:STOP:STEP",
-                   help="frames to read, over all inputs together (e.g. 10:200:5, -1 for the last)")
-    g.add_argument("--time-range", default=None, metavar="T0:T1", help="frames with T0 <= time <= T1 [s]")
+                   help="frames to read, over all inputs together (e.g. 10:200:5, -1 for the last)" if select
+                   else argparse.SUPPRESS)
+    g.add_argument("--time-range", default=None, metavar="T0:T1",
+                   help="frames with T0 <= time <= T1 [s]" if select else argparse.SUPPRESS)
     g.add_argument("--dt", type=float, default=None, metavar="DT",
                    help="time step [s], for the times of dumps without ITEM: TIME (time = step x DT)")
     g.add_argument("--columns", default=None, metavar="NAME=COLUMN,...",
@@ -362,7 +366,7 @@ def _add_info(sub):
                        description="Print the format, frames, particle counts, columns, box, boundary, "
                                    "units and printed precision of each input.")
     p.add_argument("inputs", nargs="+", metavar="INPUT")
-    _add_reader_options(p)
+    _add_reader_options(p, select=False)
     p.set_defaults(func=_run_info)
 
 

@@ -407,6 +407,10 @@ def test_frame_slices_from_the_end_and_info_without_selections(tmp_path, capsys)
     capsys.readouterr()
     assert main(["info", BED, "--frames", "2:4"]) == 2
     assert "--frames: info describes whole files" in capsys.readouterr().err
+    with pytest.raises(SystemExit):  # nor does info's help offer them (it listed both)
+        main(["info", "--help"])
+    help_text = capsys.readouterr().out
+    assert "--frames" not in help_text and "--time-range" not in help_text and "--dt" in help_text
     # a time range from a negative time (argparse took '-0.5:1.35' for an option)
     assert main(["convert", BED, "--dt", "2.5e-6", "--time-range", "-0.5:1.35", "-o", str(tmp_path / "t.h5")]) == 0
     with h5py.File(tmp_path / "t.h5") as f:
