@@ -1,6 +1,7 @@
 """Measured errors of neqdiag on the analytic synthetic scenes; writes docs/verification.md.
 
-    python benchmarks/verify_scenes.py
+    python benchmarks/verify_scenes.py            # writes docs/verification.md
+    python benchmarks/verify_scenes.py --out FILE # elsewhere
 
 Field level: exact fields at the cell centres, finite-difference criteria
 against the analytic ones, at three resolutions of the same box (the rms
@@ -11,6 +12,7 @@ error per cell for criteria with a non-zero truth, and the noise floor
 predicted by neqdiag.noise.
 """
 
+import argparse
 import os
 import sys
 
@@ -72,7 +74,10 @@ def particle_level():
     return rows, scene_rows
 
 
-def main():
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default=OUT, help="the Markdown file to write (default: docs/verification.md)")
+    args = ap.parse_args(argv)
     fl = field_level()
     floor, scenes = particle_level()
     lines = ["# Verification on analytic scenes", "",
@@ -97,7 +102,7 @@ def main():
               "| scene | particles per cell | criterion | rms relative error |", "|---|---|---|---|"]
     for name, n, crit, e in scenes:
         lines.append(f"| {name} | {n} | {crit} | {e:.3g} |")
-    with open(OUT, "w") as fh:
+    with open(args.out, "w") as fh:
         fh.write("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
