@@ -161,8 +161,17 @@ class LammpsDumpReader:
         except NeqdiagError as exc:
             raise InputError(str(exc), path=self.path, frame=info.index, line=info.header.get("units_line")) from None
         if np.isfinite(info.time):
-            return info.time * u.time
+            return self._file_time(info.time * u.time, info.timestep, info.index)
         return info.timestep * self.dt if self.dt is not None else float("nan")
+
+    def _file_time(self, t, step, k):
+        """A frame's own time ``t`` [s]; a ``dt`` that contradicts it is said once (it was ignored silently)."""
+        if self.dt is not None and not getattr(self, "_dt_told", False) and step \
+                and not np.isclose(t, step * self.dt, rtol=1e-6, atol=0):
+            self._dt_told = True
+            warnings.warn(f"{self.path}, frame {k}: --dt {self.dt:g} s is not used for the times: the file gives "
+                          f"them (ITEM: TIME {t:g} s at step {step}, {t / step:g} s a step)", stacklevel=5)
+        return t
 
     def __iter__(self):
         return self.read()
@@ -346,7 +355,7 @@ class LammpsDumpReader:
                 attrs["printed_precision"] = {c: format_name(f) for c, f in zip(VELOCITY, fmts)}
         if "type" in col:
             attrs["types"] = ints["type"]
-        time = h["time"] * u.time if "time" in h else (
+        time = self._file_time(h["time"] * u.time, h["timestep"], k) if "time" in h else (
             h["timestep"] * self.dt if self.dt is not None else float("nan"))
         try:
             return Snapshot(

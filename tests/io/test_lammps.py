@@ -406,3 +406,19 @@ def test_an_error_elsewhere_in_a_last_frame_without_a_line_end_is_not_taken_for_
         (tmp_path / name).write_text(data)
         with pytest.raises(nd.NeqdiagError, match=rf"{name}, frame 1, line 21: radius must be positive"):
             list(iter_frames(str(tmp_path / name)))
+
+
+def test_a_dt_that_contradicts_the_files_times_is_said(tmp_path):
+    """--dt beside ITEM: TIME: the file's times hold (a variable step, fix dt/reset, makes step x dt wrong);
+    one that disagrees with them was ignored without a word, one that agrees is not worth a word."""
+    p = tmp_path / "t.dump"
+    p.write_text("".join(f"ITEM: TIME\n{s * 1e-5!r}\nITEM: TIMESTEP\n{s}\nITEM: NUMBER OF ATOMS\n1\n"
+                         "ITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\nITEM: ATOMS id x y z vx vy vz radius\n"
+                         "1 0.5 0.5 0.5 0 0 0 0.01\n" for s in (1000, 2000)))
+    with pytest.warns(UserWarning, match=r"frame 0: --dt 2e-05 s is not used for the times: the file gives them "
+                                         r"\(ITEM: TIME 0.01 s at step 1000, 1e-05 s a step\)") as caught:
+        frames = list(iter_frames(p, dt=2e-5))
+    assert [f.time for f in frames] == [0.01, 0.02] and len(caught) == 1  # said once per file
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert [f.time for f in iter_frames(p, dt=1e-5)] == [0.01, 0.02]
