@@ -449,24 +449,29 @@ class VtpReader(IndexedReader):
         Unit style of the values.
     columns : dict, optional
         Point-data names for ``velocity``, ``diameter``, ``radius``, ``id``, ``type``, ``mass``.
+    dt : float, optional
+        Time step [s]: time = step x dt for a file without a time whose name gives its step
+        (LIGGGHTS's ``<name>_<step>.vtp``).
     time : float, optional
-        Time of the snapshot [s] (from a ``.pvd``); else the XML comment.
+        Time of the snapshot [s] (from a ``.pvd``); else the XML comment, else step x ``dt``.
     """
 
     format = "vtp"
     extensions = (".vtp", ".vtu")
     options = ("box", "periodic", "units", "lj_scales", "diameter", "type_diameter", "type_density", "columns",
-               "time", "need_velocity")
+               "dt", "time", "need_velocity")
 
     def __init__(self, path, *, box=None, periodic=None, units="si", lj_scales=None, diameter=None,
-                 type_diameter=None, type_density=None, columns=None, time=None, need_velocity=True):
+                 type_diameter=None, type_density=None, columns=None, dt=None, time=None, need_velocity=True):
         self.path = str(path)
         self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
         self.periodic = tuple(periodic) if periodic is not None else (False, False, False)
         self.units = get_units(units, lj_scales=lj_scales)
         self.diameter, self.type_diameter, self.type_density = diameter, type_diameter, type_density
         self.columns = dict(columns or {})
-        self.time = time
+        if dt is not None and not (dt > 0 and np.isfinite(dt)):
+            raise NeqdiagError(f"dt must be a time step > 0 [s], got {dt}")
+        self.time, self.dt = time, dt
         self.need_velocity = need_velocity
         self._where = self.path  # what messages about the frame's particles name
         self._raw = {}  # printed tokens of ASCII point data, by name (filled by _load)
@@ -521,9 +526,16 @@ class VtpReader(IndexedReader):
         return None if step < 0 else step
 
     def time_of(self, info):
+        return self._time(self._file_time() if self.time is None else None)
+
+    def _time(self, t_file):
+        """The snapshot's time [s]: the collection's, else the file's (``t_file``, file units), else step x dt."""
         if self.time is not None:
             return self.time
-        return self._file_time() * self.units.time
+        t = t_file * self.units.time
+        if not np.isfinite(t) and self.dt is not None and self._step() >= 0:
+            return self._step() * self.dt  # a LIGGGHTS file: its step from its name, no time in it
+        return t
 
     def read(self, frames=None):
         yield self.snapshot()
@@ -595,7 +607,7 @@ class VtpReader(IndexedReader):
             attrs["printed_precision"] = printed
         if "type" in col:
             attrs["types"] = col["type"].astype(np.int64)
-        time = self.time if self.time is not None else t_comment * u.time
+        time = self._time(t_comment)
         ids = None if names["id"] is None else self._ids(pdata[names["id"]], names["id"])
         try:
             return Snapshot(positions=pos, velocities=vel, diameters=d, box=box, periodic=self.periodic,
@@ -642,7 +654,7 @@ class VtpReader(IndexedReader):
                              path=self.path)
         if self.box is None:
             box = box * self.units.length
-        time = self.time if self.time is not None else t_comment * self.units.time
+        time = self._time(t_comment)
         return Snapshot(positions=np.empty((0, 3)), velocities=np.empty((0, 3)), diameters=np.empty(0), box=box,
                         periodic=self.periodic, time=time, timestep=self._step(), units=self.units.name,
                         source=f"{self.path}, frame {frame}")
@@ -845,7 +857,7 @@ class PvdReader(IndexedReader):
 
     format = "pvd"
     extensions = (".pvd",)
-    options = VtpReader.options[:-2] + ("need_velocity",)
+    options = VtpReader.options[:-3] + ("need_velocity",)  # times from the collection: no dt, no time
 
     def __init__(self, path, **options):
         self.path = str(path)

@@ -4,6 +4,7 @@ import glob
 import importlib.util
 import os
 import shutil
+import warnings
 
 import numpy as np
 import xarray as xr
@@ -110,6 +111,20 @@ def test_liggghts_box_from_its_bounding_box_file(recwarn):
     # the step in each name (LIGGGHTS's, as the bounding-box file beside it shows) is the frame's timestep
     assert [f.timestep for f in frames] == [0, 4000, 8000, 12000, 16000, 20000]
     np.testing.assert_array_equal(ds["timestep"].values, text["timestep"].values)
+
+
+@pytest.mark.parametrize("pattern", ["insert_*.vtp", "insert_*.vtk"])
+def test_liggghts_vtk_times_from_their_steps_and_dt(pattern):
+    """LIGGGHTS's custom/vtk files hold no time but name their step: --dt gives time = step x dt, as for
+    the text dump of the same run (in.insert: timestep 2.5e-6 s); --dt was refused for them."""
+    files = sorted(glob.glob(os.path.join(DATA, "liggghts", "post", pattern)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the .vtk files' box from the bounding-box files, said
+        frames = list(iter_frames(files, dt=2.5e-6))
+        untimed = list(iter_frames(files))
+    text = {f.timestep: f.time for f in iter_frames(INSERT, dt=2.5e-6)}
+    assert len(frames) >= 3 and [f.time for f in frames] == [text[f.timestep] for f in frames]
+    assert all(np.isnan(f.time) for f in untimed)
 
 
 def test_a_number_in_a_name_without_the_bounding_box_is_no_timestep():
