@@ -224,8 +224,19 @@ def plot_shares_vs_I_s(ds, *, ax=None, bins_per_decade=4, cap=10.0):
     return ax
 
 
+def _last_frame_with_particles(ds):
+    """Index of the last frame with a particle in some cell (the maps' frame; a hopper that has emptied,
+    a bed before its first insertion, ends or starts with empty frames), else the last frame."""
+    if "frame" not in ds.dims or "count" not in ds:
+        return -1
+    count = ds["count"]
+    occupied = np.flatnonzero((count.fillna(0) > 0).any([d for d in count.dims if d != "frame"]).values)
+    return int(occupied[-1]) if occupied.size else -1
+
+
 def save_figures(ds, summary, directory):
-    """Write the standard figures of a run as PNG files; return their paths."""
+    """Write the standard figures of a run as PNG files; return their paths (the maps show the last frame
+    with particles)."""
     import os
 
     plt = _plt()
@@ -244,19 +255,20 @@ def save_figures(ds, summary, directory):
     save(fig, "pdfs.png")
     names = [n for n in ("eps_s", "I_s") if n in ds]
     fig, axes = plt.subplots(1, len(names), figsize=(4 * len(names), 5), squeeze=False)
+    shown = _last_frame_with_particles(ds)
     for ax, n in zip(axes[0], names):
-        plot_map(ds, n, ax=ax, cap=summary.get("cap", 10.0))
+        plot_map(ds, n, frame=shown, ax=ax, cap=summary.get("cap", 10.0))
     save(fig, "maps.png")
     if "I_s" in ds:
         fig, ax = plt.subplots(figsize=(4.5, 3.6))
         plot_criterion_vs_eps(ds, "I_s", ax=ax)
         save(fig, "I_s_vs_eps_s.png")
     if all(n in ds for n in ("I_s",) + _PARTS):
-        plane = _plane(ds["I_s"].isel(frame=-1) if "frame" in ds["I_s"].dims else ds["I_s"])
+        plane = _plane(ds["I_s"].isel(frame=shown) if "frame" in ds["I_s"].dims else ds["I_s"])
         wide = np.ptp(ds[plane.dims[0]].values) > 1.5 * np.ptp(ds[plane.dims[1]].values)
         # wide domains (a pseudo-2D bed's occupied part) stack the three maps; tall ones sit side by side
         fig, axes = plt.subplots(3, 1, figsize=(6.5, 7.5)) if wide else plt.subplots(1, 3, figsize=(10, 4.2))
-        plot_share_maps(ds, axes=axes)
+        plot_share_maps(ds, frame=shown, axes=axes)
         save(fig, "shares_maps.png")
         fig, ax = plt.subplots(figsize=(5.5, 3.8))
         plot_shares_vs_I_s(ds, ax=ax, cap=summary.get("cap", 10.0))

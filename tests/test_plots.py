@@ -83,6 +83,25 @@ def test_save_figures_writes_all(bed, tmp_path):
     assert all(os.path.getsize(p) > 10_000 for p in paths)
 
 
+def test_maps_show_the_last_frame_with_particles(bed, tmp_path, monkeypatch):
+    """A run that ends with empty frames (a hopper that has emptied): the maps drew an empty last frame."""
+    ds, summary = bed
+    empty = ds.isel(frame=[-1]).copy(deep=True)
+    for name in ds.data_vars:
+        if "frame" in ds[name].dims and ds[name].dtype.kind == "f":
+            empty[name].values[...] = 0.0 if name == "count" else np.nan
+    ended = xr.concat([ds, empty, empty], dim="frame")
+    n = ended.sizes["frame"]
+    shown = []
+    real = plots.plot_map
+    monkeypatch.setattr(plots, "plot_map", lambda d, name, frame=-1, **kw: (shown.append(frame),
+                                                                          real(d, name, frame=frame, **kw))[1])
+    plots.save_figures(ended, summary, str(tmp_path))
+    assert shown and set(shown) == {n - 3}  # the bed's own last frame
+    assert plots._last_frame_with_particles(ds) == ds.sizes["frame"] - 1
+    assert plots._last_frame_with_particles(empty) == -1  # nothing anywhere: the last frame, as before
+
+
 def test_map_log_scale_when_decades(bed):
     """plot_map picks a log colour scale for I_s (spans decades) and labels the colour bar with units."""
     from matplotlib.colors import LogNorm
