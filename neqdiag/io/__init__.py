@@ -92,10 +92,44 @@ def get_reader(path, format=None):
         return max(matches, key=lambda m: m[0])[1]
     if os.path.getsize(path) == 0:
         raise NeqdiagError(f"{path}: empty file: no frame found")
+    what = _known_other(path)
+    if what is not None:
+        raise NeqdiagError(f"{path}: {what}: not a format neqdiag reads; write the particles with LAMMPS/LIGGGHTS "
+                           "'dump custom' (id type x y z vx vy vz radius) or 'dump yaml', or in one of: "
+                           f"{', '.join(sorted(READERS))}")
     raise NeqdiagError(
         f"{path}: cannot tell the file format; known formats: {', '.join(sorted(READERS))} "
         "(pass format=... / --format)"
     )
+
+
+# Files DEM users have beside their dumps that no reader takes, told by their first bytes (after any
+# compression): said by name, not as a file of unknown format.
+_OTHER_FORMATS = (
+    (lambda h: h.startswith(b"Number of particles ="), "a LAMMPS 'dump cfg' file (AtomEye extended CFG)"),
+    (lambda h: h[4:8] == b"CORD", "a DCD trajectory (LAMMPS 'dump dcd': positions only)"),
+    (lambda h: h[:4] == b"\x00\x00\x07\xcb", "a GROMACS XTC trajectory (LAMMPS 'dump xtc': positions only)"),
+    (lambda h: h.lstrip().startswith(b"solid") and b"facet" in h, "an STL surface mesh (LIGGGHTS 'dump mesh/stl'), "
+                                                                    "not particles"),
+    (lambda h: h[:3] == b"CDF", "a netCDF-3 file (LAMMPS 'dump netcdf', or an analysis output)"),
+    (lambda h: h[:8] == b"\x89PNG\r\n\x1a\n" or h[:3] == b"\xff\xd8\xff" or h[:2] in (b"P6", b"P3"),
+     "an image (LAMMPS 'dump image'?)"),
+)
+
+
+def _known_other(path):
+    """What ``path`` is where it is a known format that no reader takes (see _OTHER_FORMATS), else None."""
+    from ._stream import head_bytes
+
+    try:
+        head = head_bytes(path, 512)
+    except OSError:
+        return None
+    if not head:
+        return None
+    if _strip_compression(path).endswith(".stl") and len(head) >= 84:  # binary STL: 80-byte header, a count
+        return "an STL surface mesh (LIGGGHTS 'dump mesh/stl'), not particles"
+    return next((what for test, what in _OTHER_FORMATS if test(head)), None)
 
 
 def open_dump(path, *, format=None, strict=True, **options):
