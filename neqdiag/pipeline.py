@@ -14,7 +14,7 @@ from ._atomic import atomic_path
 from ._xr import on_axes
 from .binning import bin_particles
 from .criteria import compute_criteria, expand_criteria
-from .errors import InputError, NeqdiagError
+from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
 from .grid import AXES, Grid
 from .io import iter_frames, iter_resumed
@@ -102,41 +102,80 @@ def _covering_bounds(paths, format, frames, time_range, opts):
     (boundary ``s`` or ``m``), the first frame's box along the others; None for other inputs.
 
     A shrink-wrapped box follows the particles from frame to frame: a grid on the first frame's
-    box would miss them later. The frame index (headers only, no atom line parsed) gives every
-    frame's box; it is built only where the first input's first header shows such an axis.
+    box would miss them later (a growing box), or bin them on another grid than a longer run (a
+    shrinking one). The readers' ``header_box`` (LAMMPS text, binary and yaml dumps: the frame index,
+    headers only, no atom line parsed; H5MD files neqdiag converted from such a dump: the box group
+    and its ``neqdiag_boundary``) gives every frame's box; the index is built only where the first
+    input's first frame shows such an axis.
     """
     from .io import open_dump, order_by_timestep, selected
-    from .io.lammps import LammpsDumpReader
-    from .io.lammps_binary import LammpsBinaryReader
-    from .io.lammps_yaml import LammpsYamlReader
-    from .units import get_units
+    from .io.box import shrink_wrapped
 
-    head = _first_header(paths, format, opts)
-    if head is None or not _wrapped_axes(head):
+    head = _first_box(paths, format, opts)
+    if head is None or not shrink_wrapped(head["boundary"], head["periodic"]):
         return None
     readers = [open_dump(p, format=format, strict=len(paths) == 1, **opts) for p in paths]
-    if not all(isinstance(r, (LammpsDumpReader, LammpsBinaryReader, LammpsYamlReader)) for r in readers):
-        return None
-    boxes = []
-    with warnings.catch_warnings():  # the analysis itself says what reading these inputs warns about
-        warnings.simplefilter("ignore")
-        flat = selected(order_by_timestep(readers), frames, time_range)
-    for reader, info in flat:
-        h = info.header
-        if np.any(h["tilt"]) or h["periodic"] != head["periodic"]:
-            return None  # a sheared or changing box: left to the frames' own checks
-        try:
-            length = get_units(h.get("units") or reader.units, lj_scales=reader.lj_scales).length
-        except NeqdiagError as exc:  # 'units: lj' in the file without --lj-scales: where it says so
-            raise InputError(str(exc), path=reader.path, frame=info.index, line=h.get("units_line")) from None
-        boxes.append(np.asarray(h["box"], float) * length)
+    try:
+        if not all(hasattr(r, "header_box") for r in readers):
+            return None
+        boxes = []
+        with warnings.catch_warnings():  # the analysis itself says what reading these inputs warns about
+            warnings.simplefilter("ignore")
+            flat = selected(order_by_timestep(readers), frames, time_range)
+            for reader, info in flat:
+                b = reader.header_box(info)
+                if b is None or np.any(b["tilt"]) or tuple(b["periodic"]) != tuple(head["periodic"]):
+                    return None  # a sheared or changing box, or one from the particles: left to the frames' checks
+                boxes.append(b["box"])
+    finally:
+        for r in readers:
+            _close_reader(r)
     if not boxes:
         return None
     boxes = np.array(boxes)
     out = boxes[0].copy()
-    for a in _wrapped_axes(head):
+    for a in shrink_wrapped(head["boundary"], head["periodic"]):
         out[a] = boxes[:, a, 0].min(), boxes[:, a, 1].max()
     return out
+
+
+def _close_reader(reader):
+    close = getattr(reader, "close", None)
+    if close is not None:
+        close()
+
+
+def _first_box(paths, format, opts):
+    """The first input's first frame's box from its header alone (the readers' ``header_box``: LAMMPS
+    dumps, H5MD), None for other inputs or where that box needs the particles."""
+    from .io import open_dump
+    from .io.h5md import H5mdReader
+    from .io.lammps import LammpsDumpReader
+    from .io.lammps_binary import LammpsBinaryReader
+    from .io.lammps_index import FrameInfo, scan_index
+    from .io.lammps_yaml import LammpsYamlReader
+
+    if not paths:
+        return None
+    reader = open_dump(paths[0], format=format, strict=len(paths) == 1, **opts)
+    try:
+        if isinstance(reader, (LammpsBinaryReader, LammpsYamlReader)):  # its first header, read alone
+            h = reader.first_header()
+            info = FrameInfo(reader.path, 0, -1, -1, h["timestep"], -1, header=h)
+        elif isinstance(reader, LammpsDumpReader):
+            first, _ = scan_index(paths[0], limit=1)
+            info = first[0] if first else None
+        elif isinstance(reader, H5mdReader):  # its index is cheap: the position element's steps
+            try:
+                infos = reader.index()
+                return reader.header_box(infos[0]) if infos else None
+            except NeqdiagError:  # a box group that cannot be read: the frames' own reading says so
+                return None
+        else:
+            return None
+        return None if info is None else reader.header_box(info)
+    finally:
+        _close_reader(reader)
 
 
 def _first_header(paths, format, opts):
@@ -192,12 +231,6 @@ def _frames_expected(paths, format, opts):
             if close is not None:
                 close()
     return total, estimated
-
-
-def _wrapped_axes(header):
-    """Axes of a LAMMPS dump header whose box is shrink-wrapped (``s`` or ``m`` at either end)."""
-    flags = header.get("boundary") or ()
-    return [a for a, f in enumerate(flags) if not header["periodic"][a] and any(c in "sm" for c in f)]
 
 
 def _check_box(snapshot, grid, frame):

@@ -25,13 +25,63 @@ orientation (a along +x, b in the xy plane with b_y > 0, c_z > 0) that is
 the restricted box above (:func:`restricted_from_general`); a box rotated out
 of it is refused rather than rotated, because the analysis grid would then
 be axis-aligned in another frame than the one the user knows.
+
+LAMMPS also names how each side of the box moves (``boundary``): ``p``
+periodic, ``f`` fixed, ``s`` shrink-wrapped, ``m`` shrink-wrapped with a
+minimum. A snapshot keeps them as its reader found them, in
+``attrs['boundary']`` ("pp pp fm": lower and upper side of x, y, z); a
+reader of another format may fill it too (H5MD: ``box/neqdiag_boundary``,
+which neqdiag writes). :func:`boundary_flags` reads it back, checked
+against the snapshot's periodic axes; :func:`shrink_wrapped` names the axes
+whose box follows the particles, which the analysis grid must then cover in
+every frame.
 """
 
 import numpy as np
 
 from ..errors import NeqdiagError
 
-__all__ = ["triclinic_from_bounds", "restricted_from_general", "GeneralBoxError", "orthogonal_cell"]
+__all__ = ["triclinic_from_bounds", "restricted_from_general", "GeneralBoxError", "orthogonal_cell", "parse_boundary",
+           "boundary_flags", "shrink_wrapped"]
+
+_LETTERS = frozenset("pfsm")  # LAMMPS's boundary styles: periodic, fixed, shrink-wrapped, shrink-wrapped with a minimum
+
+
+def parse_boundary(value, periodic=None):
+    """Three LAMMPS boundary flags (``("pp", "pp", "fm")``) from ``value``, or None where it is not that.
+
+    ``value``: text ("pp pp fm") or a sequence of three two-letter flags (str or bytes). A flag is a
+    letter of ``pfsm`` for each side; ``p`` goes on both sides or neither (LAMMPS allows nothing else).
+    With ``periodic`` (three bools) the flags must also agree with it: ``pp`` exactly on the periodic
+    axes.
+    """
+    if isinstance(value, bytes):
+        value = value.decode("ascii", errors="replace")
+    if isinstance(value, str):
+        value = value.split()
+    try:
+        flags = tuple(f.decode("ascii", errors="replace") if isinstance(f, bytes) else str(f) for f in value)
+    except TypeError:
+        return None
+    if len(flags) != 3 or any(len(f) != 2 or not set(f) <= _LETTERS or (f[0] == "p") != (f[1] == "p")
+                              for f in flags):
+        return None
+    if periodic is not None and tuple(f == "pp" for f in flags) != tuple(bool(p) for p in periodic):
+        return None
+    return flags
+
+
+def boundary_flags(snapshot):
+    """The LAMMPS boundary flags of a snapshot's box: those its reader found (``attrs['boundary']``) where
+    they agree with its periodic axes, else ``pp`` on the periodic axes and ``ff`` on the others."""
+    flags = parse_boundary(snapshot.attrs.get("boundary"), snapshot.periodic)
+    return flags or tuple("pp" if p else "ff" for p in snapshot.periodic)
+
+
+def shrink_wrapped(flags, periodic):
+    """Axes (0, 1, 2) whose box is shrink-wrapped (``s`` or ``m`` on either side) by the flags; [] without flags."""
+    flags = parse_boundary(flags, periodic) if flags is not None else None
+    return [a for a, f in enumerate(flags or ()) if not periodic[a] and any(c in "sm" for c in f)]
 
 
 def triclinic_from_bounds(bounds):

@@ -11,6 +11,7 @@ Layout read and written (``<g>`` is the particle group, default ``all``)::
     particles/<g>/diameter/{value, step, time}     (or radius/...), [frame][N]
     particles/<g>/mass, id, species                 optional, same layout
     particles/<g>/neqdiag_velocity_quantum, box/neqdiag_tilt   provenance (optional)
+    particles/<g>/box attribute neqdiag_boundary   LAMMPS boundary flags, e.g. ["pp", "pp", "fm"] (optional)
 
 Per-particle values are written in chunks of one frame and a few thousand to 65536
 particles (``_chunk_rows``); the reader takes a frame's slots that hold particles into one
@@ -24,6 +25,12 @@ applies. A variable particle count is stored H5MD-style: arrays sized for
 the largest frame, absent slots with ``id`` = -1 (and NaN values).
 Files from other writers (MDAnalysis, LAMMPS ``dump h5md``) need not carry
 a diameter: give ``diameter`` or ``type_diameter`` (with ``species``).
+
+H5MD's ``boundary`` says only "periodic" or "none". A file converted from a
+LAMMPS dump also keeps the dump's flags (``neqdiag_boundary``: ``f`` fixed,
+``s``/``m`` shrink-wrapped), in the snapshot's ``attrs['boundary']`` as the
+LAMMPS readers give them: a shrink-wrapped axis is binned on one grid that
+covers every frame's box (:meth:`H5mdReader.header_box`), as for the dump.
 """
 
 import itertools
@@ -41,7 +48,7 @@ from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
-from .box import orthogonal_cell
+from .box import orthogonal_cell, parse_boundary
 from .checks import first_duplicate
 from .columns import diameters_and_masses, global_species
 from .lammps import FrameInfo
@@ -476,6 +483,7 @@ class H5mdReader(IndexedReader):
         self._elements, self._scales, self._units_of, self._units_text = {}, {}, {}, None
         self._names = {}  # names in the particle group (True) and in the box group (False), listed once
         self._box_g = self._boundary = None
+        self._lammps_flags = False  # neqdiag_boundary not read yet (see _lammps_boundary)
         self._box_told = self._placeholder_told = False
         self._early_told = set()
         self._id_fill = False  # not looked up yet (see _absent_id)
@@ -850,6 +858,61 @@ class H5mdReader(IndexedReader):
                              path=self.path, frame=k)
         return self._box_g, boundary
 
+    def _lammps_boundary(self, periodic):
+        """The box group's ``neqdiag_boundary`` (the LAMMPS boundary flags of the dump the file was converted
+        from) as three flags, None without one (read once per file).
+
+        One that is not three flags of ``pfsm`` agreeing with the boundary attribute (``pp`` exactly where
+        it says "periodic") is left out with a warning: the box is then read as H5MD says it.
+        """
+        if self._lammps_flags is False:
+            self._boundary_flags()
+            raw = self._box_g.attrs.get("neqdiag_boundary") if self._box_g is not False else None
+            flags = None
+            if raw is not None:
+                vals = np.ravel(raw).tolist() if isinstance(raw, np.ndarray) else raw
+                flags = parse_boundary(vals[0] if isinstance(vals, list) and len(vals) == 1 else vals, periodic)
+                if flags is None:
+                    said = [v.decode(errors="replace") if isinstance(v, bytes) else v for v in
+                            (vals if isinstance(vals, list) else [vals])]
+                    warnings.warn(f"{self.path}: particles/{self.group}/box attribute neqdiag_boundary is {said}; "
+                                  "expected three LAMMPS boundary flags such as ['pp', 'pp', 'fm'] (pp exactly "
+                                  f"where the boundary attribute {self._boundary} says 'periodic'): not used",
+                                  stacklevel=5)
+            self._lammps_flags = flags
+        return self._lammps_flags
+
+    def header_box(self, info):
+        """The box of an indexed frame from the box group alone (no particle read), as the frame's snapshot
+        has it: {'box': (3, 2) [m], 'tilt': xy xz yz [m], 'periodic', 'boundary': the LAMMPS flags of
+        ``neqdiag_boundary``, or None}; None where the box needs the particles (no lower corner, placeholder
+        edges) or --box gives it.
+
+        As :meth:`LammpsDumpReader.header_box`: for the grid of a shrink-wrapped box, and ``neqdiag info``.
+        """
+        try:
+            return self._header_box(info)
+        except NeqdiagError:
+            raise
+        except Exception as exc:
+            if not _from_hdf5(exc):
+                raise
+            raise self._damaged(exc, info.index) from None
+
+    def _header_box(self, info):
+        if self.user_box is not None:
+            return None
+        k, step = info.index, info.timestep
+        edges, tilt, lower, periodic = self._box(step, k)
+        if lower is None or not all(periodic[a] or (np.isfinite(edges[a]) and edges[a] > 0) for a in range(3)):
+            return None
+        if self._in_box("neqdiag_tilt"):  # as _read_frame: the tilt of the dump the file was converted from
+            tilt = np.asarray(_box_vector(self._at_group(self._box_g, "neqdiag_tilt", step, k)[0],
+                                          f"particles/{self.group}/box/neqdiag_tilt", "the tilt xy xz yz",
+                                          self.path, k), float)
+        return {"box": np.column_stack([lower, lower + edges]), "tilt": np.asarray(tilt, float),
+                "periodic": periodic, "boundary": self._lammps_boundary(periodic)}
+
     def _given_box(self):
         """(edges, tilt, lower, periodic) from --box (SI) for a file without box edges; the periodic axes
         from its boundary attribute where it has one, else from --periodic (default none)."""
@@ -988,6 +1051,9 @@ class H5mdReader(IndexedReader):
         lower = self._lower(pos, edges, lower, periodic, k, d, fixed)
         box = np.column_stack([lower, lower + edges])
         attrs, bad_q = {"file_units": self._file_units()}, False
+        flags = self._lammps_boundary(periodic)
+        if flags is not None:  # as the LAMMPS readers give them (shrink-wrapped axes: see header_box)
+            attrs["boundary"] = " ".join(flags)
         if np.any(tilt):
             pos, vel_si, _ = orthogonal_cell(pos, vel_si, box, tilt, periodic)
             attrs["tilt"] = tilt
@@ -1364,7 +1430,12 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
 
     Positions, velocities, diameters, box (edges, boundary and the lower
     corner), ids, species, masses and angular velocities are stored, so that
-    reading the file back gives the same snapshots. Written atomically.
+    reading the file back gives the same snapshots. The LAMMPS boundary flags
+    a snapshot was read with (``attrs['boundary']``, e.g. ``pp pp fm``) go to
+    the box group's ``neqdiag_boundary`` (H5MD's own ``boundary`` says only
+    "periodic" or "none"): a shrink-wrapped axis stays one, and the file is
+    analysed on the same grid as the dump (one per group: the first frame's,
+    as the analysis of the dump takes them). Written atomically.
 
     Returns the number of frames written.
     """
@@ -1381,12 +1452,21 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
         g = f.create_group("particles").create_group(group)
         box = g.create_group("box")
         box.attrs["dimension"] = np.int32(3)
-        made, k, names = {}, -1, {}
+        made, k, names, lammps, said = {}, -1, {}, None, False
         for k, s in enumerate(snapshots):
+            flags = parse_boundary(s.attrs.get("boundary"), s.periodic)
             if k == 0:
                 box.attrs["boundary"] = np.array(["periodic" if p else "none" for p in s.periodic], dtype="S8")
+                lammps = flags
+                if flags is not None:
+                    box.attrs["neqdiag_boundary"] = np.array(flags, dtype="S2")
             elif tuple(s.periodic) != tuple(b == b"periodic" for b in box.attrs["boundary"]):
                 raise NeqdiagError(f"{s.source}: boundary changes between frames; H5MD stores one per group")
+            elif flags != lammps and not said:
+                said = True
+                warnings.warn(f"{s.source}: boundary flags {' '.join(flags or ('none',))} differ from the first "
+                              f"frame's {' '.join(lammps or ('none',))}: H5MD stores one set per group, "
+                              "box/neqdiag_boundary keeps the first frame's", stacklevel=2)
             if "printed_precision" in s.attrs:
                 g.attrs["neqdiag_printed_precision"] = " ".join(
                     f"{c}={f}" for c, f in s.attrs["printed_precision"].items())

@@ -2,16 +2,23 @@
 
 Frame count, timesteps, times and particle counts come from the reader's
 frame index (headers only); columns, box, boundary, units and printed
-precision from the first frame (the only one parsed).
+precision from the first frame (the only one parsed, unless it holds no
+particle: the printed precision then comes from the first frame that holds
+some). A shrink-wrapped axis (LAMMPS boundary ``s`` or ``m``) follows the
+particles: its extent over every frame comes from the frames' headers (the
+readers' ``header_box``), the extent analyze's grid covers.
 """
 
 import numpy as np
 
 from ..errors import InputError
 from . import open_dump
+from .box import shrink_wrapped
 from .lammps_binary import UnnamedColumns
 
 __all__ = ["describe", "format_info"]
+
+AXES = "xyz"
 
 
 def describe(path, *, format=None, **options):
@@ -57,13 +64,57 @@ def describe(path, *, format=None, **options):
         "tilt_m": None if "tilt" not in first.attrs else [float(t) for t in first.attrs["tilt"]],
         "tilted_stored": "tilt" in first.attrs,
         "units": first.attrs.get("file_units") or first.units,
-        "precision": first.attrs.get("printed_precision"),
         "diameters": sizes,
+        "shrink_wrapped": _shrink_wrapped(path, format, used, first, infos),
     }
-    q = first.attrs.get("velocity_quantum")
-    if q is not None and out["precision"] is None:
-        out["precision"] = "float32 (stored)"
+    out["precision"], out["precision_frame"] = _precision(path, format, used, first, infos)
     return out
+
+
+def _precision_of(snap):
+    """The printed precision of a snapshot's velocities, 'float32 (stored)' for a stored resolution, or None."""
+    prec = snap.attrs.get("printed_precision")
+    if prec is None and snap.attrs.get("velocity_quantum") is not None:
+        prec = "float32 (stored)"
+    return prec
+
+
+def _precision(path, format, options, first, infos):
+    """(the velocities' precision, the frame it comes from): the first frame's; where that frame holds no
+    particle (a run that inserts them, 'dump_modify thresh'), the first frame's that holds some (one
+    read); (None, None) where none does or the file holds no velocities; frame -1: no frame holds
+    particles."""
+    prec = _precision_of(first)
+    if prec is not None or first.n_particles:
+        return prec, 0 if prec is not None else None
+    # H5MD's index counts slots, not particles: there the frames are read until one holds particles
+    rest = [i for i in infos[1:] if i.natoms != 0]
+    if not rest:
+        return None, -1
+    with open_dump(path, format=format, **options) as r:
+        for k, snap in zip((i.index for i in rest), r.read(rest)):
+            if snap.n_particles:
+                prec = _precision_of(snap)
+                return prec, k if prec is not None else None
+    return None, -1
+
+
+def _shrink_wrapped(path, format, options, first, infos):
+    """{axis: [lo, hi] [m] over every frame} for the axes the first frame's boundary flags shrink-wrap
+    (``s`` or ``m``; the extent analyze's grid covers), {axis: None} where the frames' boxes are not known
+    without their particles; None without such an axis."""
+    axes = shrink_wrapped(first.attrs.get("boundary"), first.periodic)
+    if not axes:
+        return None
+    out = {AXES[a]: None for a in axes}
+    with open_dump(path, format=format, **options) as r:
+        if not hasattr(r, "header_box"):
+            return out
+        boxes = [r.header_box(i) for i in infos]
+    if any(b is None for b in boxes):
+        return out
+    boxes = np.array([b["box"] for b in boxes])
+    return {AXES[a]: [float(boxes[:, a, 0].min()), float(boxes[:, a, 1].max())] for a in axes}
 
 
 def _last_count(path, format, options, infos):
@@ -98,7 +149,17 @@ def _unnamed(path, format, options):
                 "boundary": " ".join(h["boundary"]),
                 "tilt_m": [float(t) * length for t in h["tilt"]] if np.any(h["tilt"]) else None, "tilted_stored": False,
                 "units": f"{h.get('units') or r.units} (none in the file: --units)", "precision": None,
-                "diameters": "not known without the column names"}
+                "precision_frame": None, "diameters": "not known without the column names",
+                "shrink_wrapped": _unnamed_extent(r, infos, h)}
+
+
+def _unnamed_extent(reader, infos, h):
+    """:func:`_shrink_wrapped` from the headers of a binary dump without column names."""
+    axes = shrink_wrapped(h["boundary"], h["periodic"])
+    if not axes:
+        return None
+    boxes = np.array([reader.header_box(i)["box"] for i in infos])
+    return {AXES[a]: [float(boxes[:, a, 0].min()), float(boxes[:, a, 1].max())] for a in axes}
 
 
 class _NoFrame(Exception):
@@ -124,7 +185,16 @@ def format_info(d):
         lines.append(f"  columns: {d['columns']}")
     box = " x ".join(f"[{a:.6g}, {b:.6g}]" for a, b in d["box_m"])
     per = "".join(a for a, p in zip("xyz", d["periodic"]) if p) or "none"
-    lines.append(f"  box {box} m; periodic: {per}" + (f"; boundary {d['boundary']}" if d["boundary"] else ""))
+    wrapped = d.get("shrink_wrapped")
+    lines.append(f"  box {box} m{' in the first frame' if wrapped else ''}; periodic: {per}"
+                 + (f"; boundary {d['boundary']}" if d["boundary"] else ""))
+    for axis, extent in (wrapped or {}).items():
+        if extent is None:
+            lines.append(f"  {axis} shrink-wrapped: the box follows the particles; the frames' boxes are not known "
+                         "without reading them (analyze grids on the first frame's box)")
+        else:
+            lines.append(f"  {axis} shrink-wrapped: [{extent[0]:.6g}, {extent[1]:.6g}] m over all {d['frames']} "
+                         "frame(s) (analyze's grid covers every frame's box)")
     if d["tilt_m"]:
         lines.append(f"  triclinic tilt xy xz yz = {' '.join(f'{t:.6g}' for t in d['tilt_m'])} m "
                      "(mapped to the orthogonal cell)")
@@ -134,5 +204,9 @@ def format_info(d):
     if d["precision"]:
         prec = d["precision"] if isinstance(d["precision"], str) else \
             ", ".join(f"{k} {v}" for k, v in d["precision"].items())
-        lines.append(f"  velocity precision: {prec}")
+        at = d.get("precision_frame") or 0
+        lines.append(f"  velocity precision: {prec}" + (f" (from frame {at}, the first that holds particles)"
+                                                         if at > 0 else ""))
+    elif d.get("precision_frame") == -1:
+        lines.append("  velocity precision: not known (no frame holds particles)")
     return "\n".join(lines)

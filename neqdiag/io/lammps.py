@@ -32,7 +32,7 @@ from ..snapshot import Snapshot
 from ..units import get_units
 from . import register
 from ._stream import ByteStream, head_bytes, open_binary
-from .box import orthogonal_cell
+from .box import boundary_flags, orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, global_species, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
                            _column_sample, _columns3, _parse_block, _parse_in_place)
@@ -378,6 +378,21 @@ class LammpsDumpReader:
                           "before and after it, with a time: 'dump_modify time yes', or --dt)", stacklevel=5)
         return pos2, vel2
 
+    def header_box(self, info):
+        """The box of an indexed frame from its header alone (no atom line read), as the frame's snapshot
+        has it: {'box': (3, 2) [m], 'tilt': xy xz yz [m], 'periodic', 'boundary': the three flags}.
+
+        For the analysis grid of a shrink-wrapped box (one grid covering every frame's box) and for
+        ``neqdiag info``. The binary and yaml readers share it (their index holds the same header items).
+        """
+        h = info.header
+        try:
+            length = get_units(h.get("units") or self.units, lj_scales=self.lj_scales).length
+        except NeqdiagError as exc:  # 'units: lj' in the file without --lj-scales: where it says so
+            raise InputError(str(exc), path=self.path, frame=info.index, line=h.get("units_line")) from None
+        return {"box": np.asarray(h["box"], dtype=float) * length, "tilt": np.asarray(h["tilt"], dtype=float) * length,
+                "periodic": tuple(h["periodic"]), "boundary": tuple(h["boundary"])}
+
     def _header_of(self, j):
         """The header items of frame j of this file (None if there is none), from the index where it is
         built, else from the headers only (a scan that skips the atom lines)."""
@@ -495,7 +510,11 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     with ``%.<n>g`` (or ``%.<n>f`` in the same unit style): they keep that
     format (``printed_precision``), which loses nothing of them and keeps
     their precision floor for a later analysis; a resolution a text dump
-    cannot keep (float32) is said. ``snapshots`` may be any iterable (written as it streams). The
+    cannot keep (float32) is said. The box's boundary flags are those the
+    snapshot was read with (``attrs['boundary']``, e.g. ``pp pp fm``: a
+    shrink-wrapped axis stays one, so a later analysis still bins every frame on
+    one grid covering all their boxes), else ``pp``/``ff`` from its periodic
+    axes. ``snapshots`` may be any iterable (written as it streams). The
     file is written to a temporary name and renamed when complete, so a
     failed write leaves no partial dump. Returns the number of frames
     written.
@@ -510,7 +529,7 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii") as fh:
         for s in snapshots:  # not enumerate: its reused result tuple would keep the last snapshot
             k += 1  # alive while the next one is read
-            flags = " ".join("pp" if p else "ff" for p in s.periodic)
+            flags = " ".join(boundary_flags(s))  # the reader's flags (a shrink-wrapped 'fm' stays 'fm')
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
             types = global_species(s, names)  # named species (XYZ): one type per name over the snapshots
             types = np.ones(s.n_particles, dtype=np.int64) if types is None else types

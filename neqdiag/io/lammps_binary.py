@@ -124,6 +124,7 @@ class LammpsBinaryReader(IndexedReader):
         self._index = None
 
     neighbour_paths = neighbour_paths_of("_text")
+    header_box = LammpsDumpReader.header_box  # from the header items of the index, as for text dumps
 
     @staticmethod
     def guess_can_open(path):

@@ -123,6 +123,7 @@ class LammpsYamlReader(IndexedReader):
         return self._frames.time_of(info)
 
     neighbour_paths = neighbour_paths_of("_frames")
+    header_box = LammpsDumpReader.header_box  # from the header items of the index, as for text dumps
 
     def read(self, frames=None):
         """Yield snapshots: every frame, or the indexed ``frames`` (in file order)."""

@@ -144,6 +144,12 @@ class SeriesReader:
         """Time of a merged frame [s] (that of its first piece: the pieces' headers are one header)."""
         return self.pieces[0].time_of(info.parts[0])
 
+    def header_box(self, info):
+        """A merged frame's box from its first piece's index entry (the pieces of a frame share one box; see
+        :meth:`LammpsDumpReader.header_box`), None where that piece's reader cannot tell it without the particles."""
+        first = self.pieces[0]
+        return first.header_box(info.parts[0]) if hasattr(first, "header_box") else None
+
     def index(self):
         """Merged frame index from the pieces' indexes (headers only); frame k has timestep k of every piece.
 

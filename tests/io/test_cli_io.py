@@ -172,3 +172,110 @@ def test_convert_to_a_text_dump_keeps_fixed_decimals_and_says_what_it_cannot_kee
     assert main(["convert", h5, "--diameter", "5e5", "-o", str(tmp_path / "m.dump")]) == 0
     assert "velocities' resolution (float32, or fixed decimals in another unit) is not kept in a text dump" \
         in capsys.readouterr().err
+
+
+# ---- shrink-wrapped boxes through convert and info ------------------------------------------------------------
+SHRINK = os.path.join(DATA, "lammps_yaml", "shrink.dump")  # real LAMMPS, boundary p p fs: the top follows the spheres
+
+
+def _reversed_frames(src, dst):
+    """The frames of ``src`` in reverse order, renumbered 0, 5000, ...: a box that shrinks (the real frames,
+    their shrink-wrapped top coming down from frame to frame)."""
+    text = open(src).read()
+    frames = ["ITEM: TIMESTEP\n" + f for f in text.split("ITEM: TIMESTEP\n")[1:]]
+    with open(dst, "w") as fh:
+        for k, f in enumerate(reversed(frames)):
+            lines = f.split("\n")
+            lines[1] = str(5000 * k)
+            fh.write("\n".join(lines))
+    return str(dst)
+
+
+def _analysed(tmp_path, src, name, *extra):
+    out = tmp_path / f"{name}.nc"
+    assert main(["analyze", src, "--cells", "3", "3", "5", "--restitution", "0.9", *extra, "-o", str(out),
+                 "--summary", str(tmp_path / f"{name}.json"), "--quiet"]) == 0
+    return xr.open_dataset(out), json.loads((tmp_path / f"{name}.json").read_text())
+
+
+@pytest.mark.parametrize("shape", ["growing", "shrinking"])
+def test_convert_keeps_a_shrink_wrapped_box(tmp_path, capsys, shape):
+    """A shrink-wrapped dump ('pp pp fs') converted to H5MD or to a text dump was analysed on its first frame's
+    box: the converted file said 'none' (H5MD) or 'ff' (text) for z, so the grid did not cover the later, taller
+    boxes ('1 particle(s) lie outside the non-periodic z range'). Both keep the flags now, and give the dump's
+    grid (the union of the frames' boxes) and numbers, for a box that grows and one that shrinks."""
+    src = SHRINK if shape == "growing" else _reversed_frames(SHRINK, tmp_path / "shrinking.dump")
+    tops = [s.box[2, 1] for s in iter_frames(src)]
+    assert tops == (sorted(tops) if shape == "growing" else sorted(tops, reverse=True)) and tops[0] != tops[-1]
+    ref, ref_summary = _analysed(tmp_path, src, "ref")
+    np.testing.assert_allclose(ref.z.values[[0, -1]], np.array([0.1, 0.9]) * max(tops), rtol=1e-12)
+    for ext in ("h5", "dump"):
+        conv = str(tmp_path / f"conv.{ext}")
+        assert main(["convert", src, "-o", conv]) == 0
+        got, summary = _analysed(tmp_path, conv, ext)
+        for c in ("x", "y", "z"):
+            np.testing.assert_array_equal(got[c].values, ref[c].values, err_msg=f"{ext}: grid {c}")
+        assert got.attrs["cell_size_m"].tolist() == ref.attrs["cell_size_m"].tolist()
+        assert set(got.data_vars) == set(ref.data_vars)
+        for v in ref.data_vars:
+            np.testing.assert_array_equal(got[v].values, ref[v].values, err_msg=f"{ext}: {v}")
+        assert summary["criteria"] == ref_summary["criteria"]
+        assert [s.attrs["boundary"] for s in iter_frames(conv)] == ["pp pp fs"] * 4
+    capsys.readouterr()
+
+
+def test_converted_files_carry_the_boundary_flags(tmp_path):
+    """The text dump writes the flags the frames were read with; H5MD keeps them in box/neqdiag_boundary
+    (its own 'boundary' says only periodic or none). A neqdiag_boundary that disagrees with 'boundary' is
+    not used, with a warning."""
+    import h5py
+
+    dump, h5 = tmp_path / "c.dump", tmp_path / "c.h5"
+    assert main(["convert", SHRINK, "--frames", "0:2", "-o", str(dump)]) == 0
+    assert [line for line in dump.read_text().splitlines() if line.startswith("ITEM: BOX")] == \
+        ["ITEM: BOX BOUNDS pp pp fs"] * 2
+    assert main(["convert", SHRINK, "--frames", "0:2", "-o", str(h5)]) == 0
+    with h5py.File(h5, "r+") as f:
+        box = f["particles/all/box"]
+        assert box.attrs["boundary"].tolist() == [b"periodic", b"periodic", b"none"]
+        assert box.attrs["neqdiag_boundary"].tolist() == [b"pp", b"pp", b"fs"]
+        box.attrs["neqdiag_boundary"] = np.array([b"pp", b"pp", b"pp"])
+    with pytest.warns(UserWarning, match=r"box attribute neqdiag_boundary is \['pp', 'pp', 'pp'\]; expected three "
+                      r"LAMMPS boundary flags such as \['pp', 'pp', 'fm'\] \(pp exactly where the boundary attribute "
+                      r"\['periodic', 'periodic', 'none'\] says 'periodic'\): not used"):
+        assert ["boundary" in s.attrs for s in iter_frames(str(h5))] == [False, False]
+
+
+def test_info_gives_the_extent_of_a_shrink_wrapped_axis_over_all_frames(tmp_path, capsys):
+    """info showed the first frame's box only, while analyze's grid spans every frame's box on a shrink-wrapped
+    axis (a chute with a few ejected spheres: 2.12 m shown, a 4.13 m grid): the box is labelled as the first
+    frame's and the extent over all frames given, for the dump, its yaml twin and its H5MD conversion."""
+    h5 = tmp_path / "s.h5"
+    assert main(["convert", SHRINK, "-o", str(h5)]) == 0
+    capsys.readouterr()
+    for path in (SHRINK, SHRINK.replace(".dump", ".yaml"), str(h5)):
+        assert main(["info", path]) == 0
+        out = capsys.readouterr().out.splitlines()
+        assert "  box [0, 0.01] x [0, 0.01] x [0, 0.0199538] m in the first frame; periodic: xy; boundary pp pp fs" \
+            in out, path
+        assert "  z shrink-wrapped: [0, 0.0372516] m over all 4 frame(s) (analyze's grid covers every frame's box)" \
+            in out, path
+    assert main(["info", INSERT]) == 0  # closed box: no such line, the box as before
+    out = capsys.readouterr().out
+    assert "shrink-wrapped" not in out and "  box [0, 0.02] x [0, 0.01] x [0, 0.04] m; periodic: none" in out
+
+
+def test_info_takes_the_velocity_precision_from_the_first_frame_with_particles(tmp_path, capsys):
+    """A run that inserts its particles (LIGGGHTS insertion, LAMMPS fix pour) or dumps with 'dump_modify
+    thresh' has an empty first frame: info printed no velocity precision at all."""
+    assert main(["info", INSERT]) == 0  # frame 0 of the LIGGGHTS insertion holds no particle
+    assert "  velocity precision: vx %.1g, vy %.1g, vz %.6f (from frame 1, the first that holds particles)" in \
+        capsys.readouterr().out.splitlines()
+    empty = tmp_path / "empty.dump"
+    empty.write_text("".join(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n0\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n"
+                             "0 1\nITEM: ATOMS id type x y z vx vy vz radius\n" for k in (0, 100)))
+    assert main(["info", str(empty)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "  velocity precision: not known (no frame holds particles)" in out
+    assert main(["info", SHRINK]) == 0  # a first frame with particles: as before
+    assert "  velocity precision: vx %.6g, vy %.6g, vz %.6g" in capsys.readouterr().out.splitlines()

@@ -673,3 +673,27 @@ def test_box_sampled_after_the_first_frame_is_said(tmp_path):
     with pytest.warns(UserWarning, match=rf"box/edges has no sample at or before step {first} \(its first is at "
                                          rf"step {first + 1}\): taking that first one"):
         assert len(list(iter_frames(str(out)))) == 2
+
+
+def test_writer_keeps_the_lammps_boundary_flags_and_says_when_they_change(tmp_path):
+    """box/neqdiag_boundary holds the flags the snapshots were read with (one set per group: the first frame's,
+    as the analysis of the dump takes them); flags that change later are said; snapshots without flags (VTK,
+    tables) write none, and read back without attrs['boundary']."""
+    from neqdiag.snapshot import Snapshot
+
+    def snap(flags, step):
+        attrs = {} if flags is None else {"boundary": flags}
+        return Snapshot(positions=[[0.5, 0.5, 0.5]], velocities=[[0, 0, 0]], diameters=0.1, box=[[0, 1]] * 3,
+                        periodic=(True, True, False), timestep=step, source=f"run.dump, frame {step}", attrs=attrs)
+
+    path = tmp_path / "b.h5"
+    with pytest.warns(UserWarning, match=r"run.dump, frame 1: boundary flags pp pp fm differ from the first frame's "
+                      r"pp pp ff: H5MD stores one set per group, box/neqdiag_boundary keeps the first frame's"):
+        write_h5md(path, [snap("pp pp ff", 0), snap("pp pp fm", 1)])
+    with h5py.File(path) as f:
+        assert f["particles/all/box"].attrs["neqdiag_boundary"].tolist() == [b"pp", b"pp", b"ff"]
+    assert [s.attrs["boundary"] for s in iter_frames(str(path))] == ["pp pp ff"] * 2
+    write_h5md(path, [snap(None, 0), snap("pp pp pp", 1)])  # no flags at first; later ones disagree with periodic
+    with h5py.File(path) as f:
+        assert "neqdiag_boundary" not in f["particles/all/box"].attrs
+    assert ["boundary" in s.attrs for s in iter_frames(str(path))] == [False, False]
