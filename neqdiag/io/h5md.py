@@ -1475,7 +1475,7 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
             step, t = (s.timestep if s.timestep >= 0 else k), s.time
             ids = s.ids if s.ids is not None else np.arange(1, s.n_particles + 1)
             values = {"edges": s.box[:, 1] - s.box[:, 0], "lower": s.box[:, 0], "position": s.positions,
-                      "velocity": s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
+                      "velocity": None if s.attrs.get(NO_VELOCITIES) else s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
                       "species": global_species(s, names), "omega": s.omegas,
                       "quantum": s.attrs.get("velocity_quantum"), "tilt": s.attrs.get("tilt")}
             for name, v in values.items():

@@ -513,7 +513,8 @@ def _velocity_formats(snapshot, fmt, units):
 def write_lammps_dump(path, snapshots, *, units="si", precision=9):
     """Write snapshots as a LAMMPS ``dump custom`` text file.
 
-    Columns ``id type x y z vx vy vz radius`` and ``mass`` where the
+    Columns ``id type x y z vx vy vz radius`` (no ``vx vy vz`` for snapshots read without velocities,
+    ``attrs[NO_VELOCITIES]``) and ``mass`` where the
     snapshots have masses; values converted from SI to the unit style
     ``units`` and printed with ``precision`` significant digits (17
     round-trips float64 exactly), except velocities read from a dump printed
@@ -551,14 +552,14 @@ def write_lammps_dump(path, snapshots, *, units="si", precision=9):
             fh.write(f"ITEM: NUMBER OF ATOMS\n{s.n_particles}\nITEM: BOX BOUNDS {flags}\n")
             for lo, hi in s.box / u.length:
                 fh.write(f"{float(lo):.17g} {float(hi):.17g}\n")
-            mass = s.masses is not None
-            fh.write("ITEM: ATOMS id type x y z vx vy vz radius" + " mass" * mass + "\n")
+            mass, vel = s.masses is not None, not s.attrs.get(NO_VELOCITIES)  # no zeros for velocities not there
+            fh.write("ITEM: ATOMS id type x y z" + " vx vy vz" * vel + " radius" + " mass" * mass + "\n")
             table = np.column_stack([
                 ids, types, s.positions / u.length,
-                s.velocities / u.velocity, 0.5 * s.diameters / u.length,
+                *([s.velocities / u.velocity] if vel else []), 0.5 * s.diameters / u.length,
                 *([s.masses / u.mass] if mass else []),
             ])
-            vfmt, lost = _velocity_formats(s, fmt, u.name)
+            vfmt, lost = _velocity_formats(s, fmt, u.name) if vel else ([], False)
             if lost and not said:
                 said = True
                 warnings.warn(f"{s.source or 'the input'}: its velocities' resolution (float32, or fixed decimals in "

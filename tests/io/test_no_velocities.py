@@ -106,3 +106,23 @@ def test_kn_frac_without_velocities_leaves_u_and_theta_undefined(tmp_path):
     np.testing.assert_array_equal(a["Kn_frac"].values, b["Kn_frac"].values)
     np.testing.assert_array_equal(a["eps_s"].values, b["eps_s"].values)
     assert sa["flags"]["zero_theta"] == 0 and sa["flags"] == sb["flags"]
+
+
+@pytest.mark.parametrize("suffix", [".h5", ".dump"])
+def test_written_without_velocities_they_stay_absent(tmp_path, suffix):
+    """write_h5md and write_lammps_dump leave velocities out where the snapshots have none (they wrote the
+    zeros standing in for them, which read back as measured velocities)."""
+    from neqdiag.errors import NeqdiagError
+    from neqdiag.io.lammps import write_lammps_dump
+
+    src, _ = _lammps(tmp_path / "a.dump", False)
+    snaps = list(iter_frames(str(src), need_velocity=False))
+    out = tmp_path / f"b{suffix}"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        (write_h5md if suffix == ".h5" else write_lammps_dump)(out, snaps)
+        (back,) = list(iter_frames(str(out), need_velocity=False))
+    assert back.attrs.get(NO_VELOCITIES) is True
+    np.testing.assert_array_equal(back.positions, snaps[0].positions)
+    with pytest.raises(NeqdiagError, match="velocit"):  # a reader asked for velocities finds none
+        list(iter_frames(str(out)))
