@@ -294,7 +294,10 @@ class LammpsDumpReader:
         index = {c: i for i, c in enumerate(cols)}
         if block is None:
             use = [index[c] for c in names]
-            data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
+            try:
+                data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
+            except InputError as exc:
+                raise _with_label_hint(exc, h["columns"]) from None
             col = {c: data[:, j] for j, c in zip(where, names)}
             finite = np.isfinite(data).all()
             n = len(data)
@@ -334,7 +337,8 @@ class LammpsDumpReader:
             diam, mass = diameters_and_masses(col, n, diameter=self.diameter, type_diameter=self.type_diameter,
                                               type_density=self.type_density)
         except ValueError as exc:
-            raise p.err(f"{exc}; the file has: {_listing(h['columns'])}", k, h["columns_line"]) from None
+            raise _with_label_hint(p.err(f"{exc}; the file has: {_listing(h['columns'])}", k, h["columns_line"]),
+                                   h["columns"]) from None
         _check_positive(p, col, k, start)
         pos = _check_inside(p, pos, box, periodic, k, start, diam, extremes)
         omegas = None
@@ -508,6 +512,23 @@ def _velocity_formats(snapshot, fmt, units):
         out.append(f if keep else fmt)
     lost = "velocity_quantum" in snapshot.attrs and fmt in out
     return out, lost
+
+
+# LAMMPS 'dump custom' columns of type names: typelabel (labelmap, 2022 on) and element (dump_modify element)
+_LABEL_COLUMNS = ("typelabel", "element")
+
+
+def _with_label_hint(exc, columns):
+    """``exc`` (an InputError about types, or about a value that is not a number) with what to do where the
+    file gives its types as names (a typelabel or element column): neqdiag reads numeric types only."""
+    labels = [c for c in _LABEL_COLUMNS if c in columns]
+    text = str(exc)
+    if not labels or not ("non-numeric value" in text or "'type' column" in text):
+        return exc
+    return InputError(f"{getattr(exc, 'message', text)} (the file gives the types as names in its "
+                      f"{labels[0]!r} column, which neqdiag does not read: add the numeric 'type' column to the "
+                      "dump custom line and give per-type values by number, as the labelmap numbers them)",
+                      path=exc.path, frame=exc.frame, line=exc.line)
 
 
 def write_lammps_dump(path, snapshots, *, units="si", precision=9):
