@@ -14,9 +14,15 @@
  * 1-D array), and skips the others (any printable token). On request it checks that a
  * column holds integers (and writes them as int64 too), tracks a column's smallest and
  * largest value, and writes the velocity quantum of each value: the unit of its last
- * printed digit, from the decade of its leading digit and the column's format, which
- * it reads, as precision.detect_digits does, from the column's first SAMPLE_ROWS tokens
- * that are not an exact zero (a printed 0 tells nothing of the format) and the zeros before.
+ * printed digit, from the decade of its leading digit and the column's format, which it
+ * reads, as precision.detect_digits does, from every token of the column (the most
+ * significant digits any shows; one number of decimals and no exponent: fixed point).
+ * The format is known only at the end of the column; to spare a second pass over the
+ * quanta, the column's first SAMPLE_ROWS nonzero tokens give a provisional one (a printed 0
+ * tells nothing of the format), from which the next quanta are written at once. A later token
+ * that changes the format (rare: a moving wall's 0.5 0.25 listed first) makes the column's
+ * quanta be written again at the end, from the values (requant_one). A caller that parses a
+ * column in pieces does the same with requantize for a piece whose format is not the column's.
  *
  * Numbers are converted exactly: a decimal mantissa m <= 2^53 times a power of ten of
  * at most 22 is one correctly rounded IEEE operation (Clinger's fast path); every
@@ -58,9 +64,12 @@ static int plain_token(const char *b, size_t len) {
     return 1;
 }
 
+/* The rare paths below stay out of the token loop (noinline): inlined there, they slowed it by ~3 %. */
+#define RARE __attribute__((noinline))
+
 /* Parse one number starting at p (no leading blanks), ending before end.
  * On success store it in *val and return the pointer past it; NULL if not a number. */
-static const char *parse_number(const char *p, const char *end, double *val) {
+RARE static const char *parse_number(const char *p, const char *end, double *val) {
     const char *start = p;
     int neg = 0;
     if (p < end && (*p == '-' || *p == '+')) { neg = (*p == '-'); p++; }
@@ -119,10 +128,10 @@ slow: {
 
 /* ---- parse_columns ---------------------------------------------------------------- */
 
-#define SAMPLE_ROWS 100   /* rows whose printed form is read (lammps_block._SAMPLE_LINES) */
 #define P10_OFFSET 340    /* precision._OFFSET: P10[k] is the double nearest 10^(k - 340) */
 #define P10_LEN 649
 #define FIXQ_LEN 401
+#define SAMPLE_ROWS 100   /* nonzero tokens that give a column's provisional format */
 static double P10[P10_LEN];
 static double FIXQ[FIXQ_LEN];  /* Python's 10.0 ** -d: the quantum of a '%.<d>f' column */
 static int have_p10 = 0;
@@ -171,11 +180,12 @@ typedef struct {
     long long *ints;        /* the value as an integer too (id, type), or NULL */
     int minmax;             /* track the smallest and largest value */
     double mn, mx;
-    int settled, qdigits;   /* the printed format is known (after SAMPLE_ROWS nonzero tokens) */
-    Py_ssize_t nsample;     /* nonzero tokens read into the format so far */
+    int settled, qdigits;   /* a format is set (after SAMPLE_ROWS nonzero tokens, or at the end) */
+    Py_ssize_t nsample;     /* nonzero tokens read so far, until settled */
     double qfixed;          /* >= 0: the quantum of a fixed-point column */
     Py_ssize_t bad;         /* first row failing the integer check, -1 if none */
-    int seen, sig, dmin, dmax, anyexp;  /* printed form over the sample */
+    int seen, sig, dmin, dmax, anyexp;  /* printed form over every token of the column (fold_forms) */
+    uint64_t forms;         /* the printed forms of the tokens read fast since the last fold (FORM) */
 } target_t;
 
 /* Decade index of a nonzero finite |v| exactly as precision.velocity_quantum finds it:
@@ -190,9 +200,22 @@ static double decade_of_value(double v) {
     return (double)d;
 }
 
+/* One token's printed form into its column's: significant digits, digits after the point, exponent. */
+static inline void add_form(target_t *t, int sig, int dec, int exp) {
+    if (!t->seen) {
+        t->dmin = t->dmax = dec;
+        t->seen = 1;
+    } else {
+        t->dmin = dec < t->dmin ? dec : t->dmin;
+        t->dmax = dec > t->dmax ? dec : t->dmax;
+    }
+    t->sig = sig > t->sig ? sig : t->sig;
+    t->anyexp |= exp;
+}
+
 /* The printed form of one token, as detect_digits' regular expression reads it:
  * [+-]? digits* (. digits*)? ([eE] [+-]? digits+)?, with at least one mantissa digit. */
-static int token_stats(const char *s, const char *e, target_t *t) {
+RARE static int token_stats(const char *s, const char *e, target_t *t) {
     const char *p = s;
     if (p < e && (*p == '+' || *p == '-')) p++;
     int sig = 0, dec = 0, nd = 0, exp = 0;
@@ -211,34 +234,56 @@ static int token_stats(const char *s, const char *e, target_t *t) {
         exp = 1;
     }
     if (p != e || nd == 0) return -1;
-    if (!t->seen || dec < t->dmin) t->dmin = dec;
-    if (!t->seen || dec > t->dmax) t->dmax = dec;
-    if (sig > t->sig) t->sig = sig;
-    t->anyexp |= exp;
-    t->seen = 1;
+    add_form(t, sig, dec, exp);
     return sig;
 }
 
-/* One number at p, which the caller knows is followed, at the latest, by a newline before
- * end. Returns the pointer past it (NULL: not a number); *dec gets its decade index. */
+/* The printed form of a token as the fast number parsers saw it, as bits that a column ORs together
+ * (one OR a token; fold_forms reads them): bit nf for its nf < 32 digits after the point, bit
+ * 32 + sig for its sig < 31 significant digits (those of its mantissa m, whose leading zeros do not
+ * count), bit 63 for an exponent. FORM_UNKNOWN (no bit) where they took the slow way: the caller then
+ * reads the token with token_stats. The fast paths take 19 digits at most. */
+#define FORM(sig, nf, exp) ((1ULL << (nf)) | (1ULL << (32 + (sig))) | ((uint64_t)(exp) << 63))
+#define FORM_UNKNOWN 0ULL
+#define FORM_NONZERO (0x7FFFFFFEULL << 32)  /* a significant digit: the token is not an exact zero */
+
+/* The forms ORed into t->forms since the last fold, into its statistics. */
+static void fold_forms(target_t *t) {
+    uint64_t f = t->forms;
+    uint32_t dm = (uint32_t)f, sm = (uint32_t)(f >> 32) & 0x7FFFFFFFu;
+    if (!dm) return;  /* no token read fast (every form has a decimals bit and a digits bit) */
+    add_form(t, 31 - __builtin_clz(sm), __builtin_ctz(dm), (int)(f >> 63));  /* the most digits, fewest decimals */
+    int dmax = 31 - __builtin_clz(dm);
+    t->dmax = dmax > t->dmax ? dmax : t->dmax;
+    t->forms = 0;
+}
+
 /* The value m 10^ex (m <= 2^53, |ex| <= 22: one correctly rounded operation) and, if asked, the
- * decade index of its leading digit; shared by the scalar and the SIMD token parsers. */
-static inline void fast_value(uint64_t m, int ex, int neg, double *val, double *dec, int want_dec) {
+ * decade index of its leading digit and the printed form (nf digits after the point, an exponent
+ * or not); shared by the scalar and the SIMD token parsers. */
+static inline void fast_value(uint64_t m, int ex, int neg, int nf, int has_exp, double *val, double *dec,
+                              uint64_t *form, int want_dec) {
     double d = (double)m;  /* exact: m <= 2^53 */
     d = ex < 0 ? d / POW10[-ex] : d * POW10[ex];
     *val = neg ? -d : d;
     if (!want_dec) return;
     if (m == 0) {
         *dec = NAN;
+        *form = FORM(0, nf, has_exp);
         return;
     }
     int k = ndigits(m);
+    *form = FORM(k, nf, has_exp);
     /* up to 15 digits the double lies in the decade of its text (the gap to the next power of ten,
      * >= 1e-15 relative, is wider than the rounding); else ask the value */
     *dec = k <= 15 ? (double)(k - 1 + ex + P10_OFFSET) : decade_of_value(*val);
 }
 
-static inline const char *number(const char *p, const char *end, double *val, double *dec, int want_dec) {
+/* One number at p, which the caller knows is followed, at the latest, by a newline before
+ * end. Returns the pointer past it (NULL: not a number); if asked, *dec gets its decade index and
+ * *form its printed form. */
+static inline const char *number(const char *p, const char *end, double *val, double *dec, uint64_t *form,
+                                 int want_dec) {
     const char *s = p;
     int neg = 0;
     if (*p == '-') { neg = 1; p++; }
@@ -254,9 +299,10 @@ static inline const char *number(const char *p, const char *end, double *val, do
         while (IS_DIGIT(*p)) { m = m * 10 + (unsigned)(*p - '0'); p++; }
         nfrac = (int)(p - f0);
     }
-    int nd = nint + nfrac, ex = 0;
+    int nd = nint + nfrac, ex = 0, has_exp = 0;
     if (nd == 0 || nd > 19) goto slow;  /* 19 digits always fit 64 bits */
     if (*p == 'e' || *p == 'E') {
+        has_exp = 1;
         const char *q = p + 1;
         int eneg = 0;
         if (*q == '-' || *q == '+') { eneg = (*q == '-'); q++; }
@@ -269,11 +315,14 @@ static inline const char *number(const char *p, const char *end, double *val, do
     if (!ENDS_TOKEN(*p)) goto slow;
     ex -= nfrac;
     if (m > (1ULL << 53) || ex < -22 || ex > 22) goto slow;
-    fast_value(m, ex, neg, val, dec, want_dec);
+    fast_value(m, ex, neg, nfrac, has_exp, val, dec, form, want_dec);
     return p;
 slow:
     p = parse_number(s, end, val);
-    if (p && want_dec) *dec = decade_of_value(*val);
+    if (p && want_dec) {
+        *dec = decade_of_value(*val);
+        *form = FORM_UNKNOWN;
+    }
     return p;
 }
 
@@ -298,7 +347,7 @@ static inline uint64_t digits16(const char *ptr, int k) {
 /* A token of at most 15 characters, classified 16 bytes at a time (the scalar loops' exits
  * on every digit, dot and blank were mispredicted branches). Needs p - 16 and p + 15 inside
  * the buffer. Returns NULL to let the scalar parser decide (long, odd or inexact tokens). */
-static inline const char *number_simd(const char *p, double *val, double *dec, int want_dec) {
+static inline const char *number_simd(const char *p, double *val, double *dec, uint64_t *form, int want_dec) {
     __m128i x = _mm_loadu_si128((const __m128i *)p);
     unsigned mend = (unsigned)_mm_movemask_epi8(_mm_cmpeq_epi8(_mm_min_epu8(x, _mm_set1_epi8(0x20)), x));
     if (!mend) return NULL;
@@ -338,7 +387,7 @@ static inline const char *number_simd(const char *p, double *val, double *dec, i
     if (nf) m = m * U10[nf] + digits16(p + dpos + 1, nf);
     ex -= nf;
     if (m > (1ULL << 53) || ex < -22 || ex > 22) return NULL;
-    fast_value(m, ex, neg, val, dec, want_dec);
+    fast_value(m, ex, neg, nf, me != 0, val, dec, form, want_dec);
     return p + len;
 }
 
@@ -370,36 +419,71 @@ static inline double quantum_of(const target_t *tg, double d) {
     return P10[idx < 0 ? 0 : idx > P10_LEN - 1 ? P10_LEN - 1 : idx];
 }
 
-/* The format of a quantum column from its sample (precision.fmt_from_stats' rule); the
- * decades stored in its first nrows rows become quanta, the next values are written as quanta. */
-static void settle_one(target_t *tg, Py_ssize_t nrows) {
-    {
-        if (!tg->dec || tg->settled) return;
-        if (tg->seen && !tg->anyexp && tg->dmin == tg->dmax && tg->dmin > 0) {
-            tg->qfixed = tg->dmin < FIXQ_LEN ? FIXQ[tg->dmin] : 0.0;
-            tg->qdigits = tg->dmin;
-        } else {
-            tg->qfixed = -1;
-            tg->qdigits = tg->sig > 1 ? tg->sig : 1;
-        }
-        for (Py_ssize_t i = 0; i < nrows; i++) tg->dec[i * tg->dstride] = quantum_of(tg, tg->dec[i * tg->dstride]);
-        tg->settled = 1;
+/* The format of a quantum column from the printed form of its tokens so far (precision.fmt_from_stats'
+ * rule); returns whether it differs from the one set before. */
+static int set_format(target_t *tg) {
+    fold_forms(tg);
+    double qfixed;
+    int qdigits;
+    if (tg->seen && !tg->anyexp && tg->dmin == tg->dmax && tg->dmin > 0) {
+        qfixed = tg->dmin < FIXQ_LEN ? FIXQ[tg->dmin] : 0.0;
+        qdigits = tg->dmin;
+    } else {
+        qfixed = -1;
+        qdigits = tg->sig > 1 ? tg->sig : 1;
+    }
+    int changed = !tg->settled || qfixed != tg->qfixed || qdigits != tg->qdigits;
+    tg->qfixed = qfixed;
+    tg->qdigits = qdigits;
+    tg->settled = 1;
+    return changed;
+}
+
+/* The decades stored in the first nrows rows become quanta of the format read so far; the next
+ * values are written as quanta. */
+RARE static void settle_one(target_t *tg, Py_ssize_t nrows) {
+    set_format(tg);
+    double *q = tg->dec;
+    Py_ssize_t st = tg->dstride;
+    for (Py_ssize_t i = 0; i < nrows; i++) q[i * st] = quantum_of(tg, q[i * st]);
+}
+
+/* The quanta of the first nrows rows written again in the format set, from the values: the decade
+ * of a value is that of its text (fast_value), so they are those the text would have given. */
+static void requant_one(target_t *tg, Py_ssize_t nrows) {
+    double *q = tg->dec;
+    const double *v = tg->out;
+    Py_ssize_t qs = tg->dstride, vs = tg->stride;
+    for (Py_ssize_t i = 0; i < nrows; i++) q[i * qs] = quantum_of(tg, decade_of_value(v[i * vs]));
+}
+
+/* The end of a block: every quantum column in the format of all its tokens. */
+static void settle(target_t *t, Py_ssize_t ncols, Py_ssize_t nrows) {
+    for (Py_ssize_t j = 0; j < ncols; j++) {
+        target_t *tg = &t[j];
+        if (!tg->dec) continue;
+        if (!tg->settled) settle_one(tg, nrows);  /* fewer nonzero tokens than SAMPLE_ROWS */
+        else if (set_format(tg)) requant_one(tg, nrows);  /* a later token changed the format */
     }
 }
 
-static void settle(target_t *t, Py_ssize_t ncols, Py_ssize_t nrows) {
-    for (Py_ssize_t j = 0; j < ncols; j++) settle_one(&t[j], nrows);
-}
-
-/* One parsed value (from the token [s, e)) into its target. */
-static inline void store(target_t *tg, result_t *r, Py_ssize_t row, double v, double d, const char *s, const char *e) {
+/* One parsed value (from the token [s, e), of printed form ``form``) into its target. */
+static inline void store(target_t *tg, result_t *r, Py_ssize_t row, double v, double d, uint64_t form, const char *s,
+                         const char *e) {
     if (!isfinite(v)) r->nonfinite = 1;
     tg->out[row * tg->stride] = v;
     if (tg->dec) {
+        int nonzero;
+        if (form != FORM_UNKNOWN) {
+            tg->forms |= form;
+            nonzero = (form & FORM_NONZERO) != 0;
+        } else {
+            nonzero = token_stats(s, e, tg) > 0;
+        }
         if (tg->settled) tg->dec[row * tg->dstride] = quantum_of(tg, d);
         else {
-            tg->dec[row * tg->dstride] = d;
-            if (token_stats(s, e, tg) > 0 && ++tg->nsample == SAMPLE_ROWS) settle_one(tg, row + 1);
+            tg->dec[row * tg->dstride] = d;  /* its decade, until the provisional format is set */
+            if (nonzero && ++tg->nsample == SAMPLE_ROWS) settle_one(tg, row + 1);
         }
     }
     if (tg->minmax) {
@@ -437,13 +521,14 @@ static const char *rows(const char *p, const char *lim, Py_ssize_t row0, Py_ssiz
                 continue;
             }
             double v, d = 0;
+            uint64_t form = FORM_UNKNOWN;
             const char *s = p, *q = NULL;
 #if HAVE_SIMD
-            if (p >= simd_lo && p <= simd_hi) q = number_simd(p, &v, &d, tg->dec != NULL);
+            if (p >= simd_lo && p <= simd_hi) q = number_simd(p, &v, &d, &form, tg->dec != NULL);
 #endif
-            p = q ? q : number(p, lim, &v, &d, tg->dec != NULL);
+            p = q ? q : number(p, lim, &v, &d, &form, tg->dec != NULL);
             if (!p) { r->status = 3; goto done; }
-            store(tg, r, row, v, d, s, p);
+            store(tg, r, row, v, d, form, s, p);
         }
         if (col < ncols) { r->status = 1; goto done; }
         p++;  /* the newline */
@@ -484,7 +569,7 @@ static void parse_all(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssi
 static void parse_settled(const char *base, Py_ssize_t len, Py_ssize_t nrows, Py_ssize_t ncols, target_t *t,
                           result_t *r) {
     parse_all(base, len, nrows, ncols, t, r);
-    if (!r->status) settle(t, ncols, nrows);  /* columns with fewer nonzero tokens than the sample */
+    if (!r->status) settle(t, ncols, nrows);  /* the quanta, in the whole column's format */
 }
 
 static PyObject *parse_block(PyObject *self, PyObject *args) {
@@ -582,6 +667,7 @@ static PyObject *parse_columns(PyObject *self, PyObject *args) {
     for (Py_ssize_t j = 0; j < ncols; j++) {
         PyTuple_SET_ITEM(bad, j, PyLong_FromSsize_t(t[j].bad));
         PyTuple_SET_ITEM(ext, j, t[j].minmax ? Py_BuildValue("(dd)", t[j].mn, t[j].mx) : Py_NewRef(Py_None));
+        if (t[j].dec) fold_forms(&t[j]);
         PyObject *st = t[j].dec ? Py_BuildValue("(iiiii)", t[j].seen, t[j].sig, t[j].dmin, t[j].dmax,
                                                 t[j].anyexp) : Py_NewRef(Py_None);
         PyTuple_SET_ITEM(stats, j, st);
@@ -594,6 +680,37 @@ out:
     Py_XDECREF(seq);
     PyBuffer_Release(&src);
     return res;
+}
+
+/* requantize(values, voffset, vstride, q, qoffset, qstride, nrows, stats): the quanta
+ * q.flat[qoffset + i * qstride], i < nrows, of the values values.flat[voffset + i * vstride] in the
+ * format that stats (seen, significant digits, fewest / most decimals, exponent) give, as
+ * parse_columns writes them for a column of those statistics: for the rows of a piece parsed
+ * alone whose format is not that of its whole column (the statistics of all its pieces, merged). */
+static PyObject *requantize(PyObject *self, PyObject *args) {
+    PyObject *varr, *qarr;
+    Py_ssize_t voff, vstride, qoff, qstride, nrows;
+    target_t t;
+    memset(&t, 0, sizeof t);
+    if (!PyArg_ParseTuple(args, "OnnOnnn(iiiii)", &varr, &voff, &vstride, &qarr, &qoff, &qstride, &nrows, &t.seen,
+                          &t.sig, &t.dmin, &t.dmax, &t.anyexp))
+        return NULL;
+    if (!have_p10) { PyErr_SetString(PyExc_RuntimeError, "set_pow10 not called"); return NULL; }
+    if (nrows < 0) { PyErr_SetString(PyExc_ValueError, "nrows < 0"); return NULL; }
+    Py_buffer vview, qview;
+    t.out = target_buffer(varr, voff, vstride, nrows, &vview);
+    if (!t.out) return NULL;
+    t.dec = target_buffer(qarr, qoff, qstride, nrows, &qview);
+    if (!t.dec) { PyBuffer_Release(&vview); return NULL; }
+    t.stride = vstride;
+    t.dstride = qstride;
+    Py_BEGIN_ALLOW_THREADS
+    set_format(&t);
+    requant_one(&t, nrows);
+    Py_END_ALLOW_THREADS
+    PyBuffer_Release(&qview);
+    PyBuffer_Release(&vview);
+    Py_RETURN_NONE;
 }
 
 /* set_pow10(table, fixed): the correctly rounded powers of ten of precision.py (10^-340 .. 10^308)
@@ -672,6 +789,8 @@ static PyMethodDef methods[] = {
     {"parse_block", parse_block, METH_VARARGS, "parse_block(src, out, nrows, ncols) -> (status, consumed, row, col)"},
     {"parse_columns", parse_columns, METH_VARARGS,
      "parse_columns(src, nrows, ncols, targets) -> (status, consumed, row, col, nonfinite, bad, stats, extremes)"},
+    {"requantize", requantize, METH_VARARGS,
+     "requantize(values, voffset, vstride, q, qoffset, qstride, nrows, stats): the quanta of values in a format"},
     {"set_pow10", set_pow10, METH_VARARGS, "set_pow10(table, fixed): powers of ten used for quanta"},
     {NULL, NULL, 0, NULL}};
 

@@ -29,7 +29,7 @@ else:
         # quanta come out exactly as velocity_quantum finds them: the same powers of ten
         _fastparse.set_pow10(_POW10.tobytes(), np.array([10.0 ** -d for d in range(401)]).tobytes())
 
-__all__ = ["parse_table", "parse_columns", "TableError", "HAVE_FAST_PARSER"]
+__all__ = ["parse_table", "parse_columns", "requantize", "TableError", "HAVE_FAST_PARSER"]
 
 HAVE_FAST_PARSER = _c_parse is not None
 
@@ -179,9 +179,11 @@ def parse_columns(buf, nrows, ncols, targets):
         column goes to ``array.flat[offset + row * stride]`` (C-contiguous float64 arrays);
         ``check`` 1 asks for integers, 2 for non-negative integers; ``quanta`` (or None)
         receives the velocity quantum of each value (file units; as
-        :func:`neqdiag.io.precision.velocity_quantum` with the format read from the first 100 nonzero
-        values); ``ints`` (or None) an int64 copy of an integer column; ``extremes`` (bool)
-        asks for the column's smallest and largest value.
+        :func:`neqdiag.io.precision.velocity_quantum` with the format :func:`~neqdiag.io.precision.detect_digits`
+        reads from all the column's tokens, except that a printed zero of a fixed-point column gets 0);
+        ``ints`` (or None) an int64 copy of an integer column; ``extremes`` (bool) asks for the column's
+        smallest and largest value. A column parsed in pieces gets each piece's own format:
+        :func:`requantize` gives a piece whose format is not the column's the column's quanta.
 
     Returns
     -------
@@ -193,7 +195,7 @@ def parse_columns(buf, nrows, ncols, targets):
         Per column, the first row failing its integer check (-1: none).
     stats : tuple
         Per column with quanta, (seen, significant digits, fewest / most decimals,
-        exponent) over its first 100 nonzero values (and the zeros before) (see :func:`neqdiag.io.precision.fmt_from_stats`).
+        exponent) over all its tokens (see :func:`neqdiag.io.precision.fmt_from_stats`).
     extremes : tuple
         Per column asked, (min, max); None for the others.
 
@@ -208,6 +210,16 @@ def parse_columns(buf, nrows, ncols, targets):
     if status:
         raise TableError(row, col, _REASONS[status])
     return consumed, bool(nonfinite), bad, stats, ext
+
+
+def requantize(values, offset, stride, quanta, q_offset, q_stride, nrows, stats):
+    """Write ``quanta.flat[q_offset + i * q_stride]`` (i < ``nrows``), the quanta of the parsed values
+    ``values.flat[offset + i * stride]`` in the format ``stats`` gives (the statistics of a whole column,
+    :func:`neqdiag.io.precision.merge_stats` of its pieces'), as :func:`parse_columns` writes them for
+    a column of that format: for a piece of the column parsed alone whose own format differs."""
+    if not HAVE_FAST_PARSER:
+        raise RuntimeError("the C parser is not built")
+    _fastparse.requantize(values, offset, stride, quanta, q_offset, q_stride, nrows, tuple(int(x) for x in stats))
 
 
 def skip_lines(buf, start, n):

@@ -35,7 +35,7 @@ from ._stream import ByteStream, head_bytes, open_binary
 from .box import orthogonal_cell
 from .columns import VELOCITY, apply_mapping, diameters_and_masses, global_species, needed_columns
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
-                           _column_sample, _columns3, _parse_block, _parse_in_place)
+                           _column_tokens, _columns3, _parse_block, _parse_in_place)
 from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated, iter_index,
                             scan_index)
 from .precision import detect_digits, fixed_quantum, format_name, velocity_quantum
@@ -332,7 +332,7 @@ class LammpsDumpReader:
             omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
         if all(c in col for c in VELOCITY):
             if block is None:
-                fmts = [detect_digits(_column_sample(raw, index[c])) for c in VELOCITY]
+                fmts = [detect_digits(_column_tokens(raw, index[c], len(cols))) for c in VELOCITY]
                 q = (np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
                      if all(f is not None for f in fmts) else None)
             else:

@@ -14,13 +14,14 @@ import numpy as np
 
 from ..snapshot import MAX_PERIODIC_IMAGES
 from ..threads import get_threads
-from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, parse_table, quiet, skip_lines, strict_float
+from ._parse import (HAVE_FAST_PARSER, TableError, parse_columns, parse_table, quiet, requantize, skip_lines,
+                     strict_float)
 from .columns import VELOCITY
 from .checks import first_duplicate
-from .precision import fmt_from_stats
+from .precision import fmt_from_stats, merge_stats
 from .lammps_index import _BINARY
 
-_SAMPLE_LINES = 100  # nonzero tokens per velocity column sampled to detect the printed precision
+_PIECE_MIN_ROWS = 100  # rows of a piece at least (a block of fewer than two such pieces is parsed in one call)
 _FIRST_PEEK = 1 << 26  # bytes first looked at for a block; grown by half while the block goes on
 _PIECE = 1 << 20  # bytes of a mapped block parsed at a time (their pages are then handed back)
 _SPLIT_ROWS = 20000  # rows per thread at least (~1.8 MB of a 10-column dump) before a block is split
@@ -37,10 +38,14 @@ def _columns3(table, idx):
 _NONZERO = re.compile(rb"^[^eE]*[1-9]")  # a mantissa digit other than 0: the token is not an exact zero
 
 
+_SAMPLE_LINES = 100  # nonzero tokens of a column that _column_sample gives
+
+
 def _column_sample(raw, j):
     """Printed tokens of column ``j`` to detect its precision from: the first _SAMPLE_LINES that are
     not an exact zero, and the zeros before them (a printed 0 tells nothing of the format, and
-    particles at rest, e.g. frozen wall particles, often come first). The C parser samples alike."""
+    particles at rest, e.g. frozen wall particles, often come first). The MercuryDPM and XYZ readers
+    sample so; a LAMMPS dump's format is read from every value (:func:`_column_tokens`)."""
     out, nonzero, start = [], 0, 0
     while nonzero < _SAMPLE_LINES and start < len(raw):
         stop = raw.find(b"\n", start)
@@ -51,6 +56,12 @@ def _column_sample(raw, j):
             out.append(fields[j])
             nonzero += _NONZERO.match(fields[j]) is not None
     return out
+
+
+def _column_tokens(raw, j, ncols):
+    """The printed tokens of column ``j`` of the atom lines ``raw``, every one of them (``ncols``
+    fields a line: the caller's parse checked it)."""
+    return raw.split()[j::ncols]
 
 
 def _merge_extremes(pairs):
@@ -66,7 +77,7 @@ class Block:
     those), ``ints`` id / type as int64. After :meth:`parse`: ``bad``, the first row
     failing the integer check of id / type (-1: none); ``nonfinite``, whether any stored
     value is inf or NaN; ``extremes``, the (min, max) of each position column; ``fmts``,
-    the printed format of vx vy vz (from the first 100 nonzero tokens of each, as
+    the printed format of vx vy vz (from every token of each, as
     :func:`~neqdiag.io.precision.detect_digits` reads it) and ``quanta`` the velocity
     quantum of each value (file units), or None when the format is unknown.
     """
@@ -112,50 +123,40 @@ class Block:
         got = None
         if threads > 1 and self.n >= threads * _SPLIT_ROWS:
             got = self._parse_split(view, release, threads)
-        elif release is not None and len(view) >= 2 * _PIECE and self.n >= 2 * _SAMPLE_LINES:
+        elif release is not None and len(view) >= 2 * _PIECE and self.n >= 2 * _PIECE_MIN_ROWS:
             got = self._parse_pieces(view, release)
         else:
             return self._store(*parse_columns(view, self.n, len(self.targets), self.targets))
-        if got is None:  # the pieces could differ from one pass (see _parse_pieces): one pass
+        if got is None:  # a range failed or ends early (see _parse_split): one pass, which names what is wrong
             got = parse_columns(view, self.n, len(self.targets), self.targets)
             if release is not None:
                 release(got[0], 0)  # its pages too, also those the pieces had handed back and it read again
         return self._store(*got)
 
     def _parse_split(self, view, release, threads):
-        """The block's first piece, then the rows after it in ``threads`` ranges parsed at once.
+        """The block's rows in ``threads`` ranges parsed at once.
 
-        The first piece (about _PIECE bytes) is parsed alone, in this thread: the velocity
-        format is read from it, and a block whose first piece cannot tell it (fewer than 100
-        nonzero values there: particles at rest listed first, a 2-D run's vz) goes to one pass
-        having cost that piece only, as without threads. The rows where the ranges start are
-        found by counting newlines (the C parser's ``skip_lines``, ~15 GB/s); the first range
-        is parsed in this thread, the others in threads of their own, all without the GIL,
-        each in pieces with ``release``. Ranges combine as pieces do; a block whose ranges
-        could differ from one pass (the velocity format read anew in a range) or that is broken
-        or ends early is left to one pass (None), which then names what is wrong.
+        The rows where the ranges start are found by counting newlines (the C parser's
+        ``skip_lines``, ~15 GB/s); the first range is parsed in this thread, the others in
+        threads of their own, all without the GIL, each in pieces with ``release``. Ranges
+        combine as pieces do (a piece whose velocity format is not that of all the ranges'
+        tokens gets its quanta again in the block's); a block that is broken or ends early is
+        left to one pass (None), which then names what is wrong.
         """
-        first = min(self.n, self._piece_rows(view))
-        try:
-            head = self._parse_pieces(view, release, 0, first, 0)
-        except TableError:
-            return None
-        if head is None or first == self.n:  # the piece could not tell the format, or was the block
-            return head
-        threads = min(threads, self.n - first)  # no empty range
-        starts = [first + (self.n - first) * j // threads for j in range(threads)] + [self.n]
-        offsets, at = [head[0]], head[0]
+        threads = min(threads, self.n)  # no empty range
+        starts = [self.n * j // threads for j in range(threads)] + [self.n]
+        offsets, at = [0], 0
         for j in range(1, threads):
             at, found = skip_lines(view, at, starts[j] - starts[j - 1])
             if found < starts[j] - starts[j - 1]:
                 return None
             offsets.append(at)
-        out = [None] * threads
+        out, pieces = [None] * threads, [[] for _ in range(threads)]
 
         def work(j):
             try:
                 out[j] = self._parse_pieces(view[offsets[j]:], release, starts[j], starts[j + 1] - starts[j],
-                                            offsets[j])
+                                            offsets[j], pieces=pieces[j])
             except TableError:
                 out[j] = None
             except BaseException as exc:  # noqa: BLE001 - re-raised in the calling thread
@@ -170,28 +171,44 @@ class Block:
         for got in out:
             if isinstance(got, BaseException):
                 raise got
-        return self._combine([head] + out, [0] + offsets)
+        got = self._combine(out, offsets)
+        if got is not None:
+            self._settle([p for ps in pieces for p in ps], got[3])
+        return got
 
     @staticmethod
     def _piece_rows(view):
-        """Rows of a first piece: about _PIECE bytes of lines as wide as the first (at least the sample)."""
+        """Rows of a first piece: about _PIECE bytes of lines as wide as the first (_PIECE_MIN_ROWS at least)."""
         head = bytes(view[:4096])  # the view runs on past the block (to the end of a mapped file)
-        return max(_SAMPLE_LINES, _PIECE // (head.find(b"\n") + 1 or len(head)))
+        return max(_PIECE_MIN_ROWS, _PIECE // (head.find(b"\n") + 1 or len(head)))
 
     def _combine(self, parts, offsets):
         """One pass's (used, nonfinite, bad, stats, extremes) from those of consecutive ranges; None if
-        a range failed, ends before the next starts, or read another velocity format than the first."""
+        a range failed or ends before the next starts."""
         if any(p is None for p in parts):
             return None
-        first = parts[0][3]
-        for j, p in enumerate(parts[1:], 1):
+        for j in range(1, len(parts)):
             if offsets[j - 1] + parts[j - 1][0] != offsets[j]:
-                return None
-            if any(fmt_from_stats(p[3][c]) != fmt_from_stats(first[c]) for c in self._vel_cols):
                 return None
         bad = [next((b[c] for _, _, b, _, _ in parts if b[c] >= 0), -1) for c in range(len(self.targets))]
         ext = [_merge_extremes([p[4][c] for p in parts]) for c in range(len(self.targets))]
-        return (offsets[-1] + parts[-1][0], any(p[1] for p in parts), tuple(bad), first, tuple(ext))
+        return (offsets[-1] + parts[-1][0], any(p[1] for p in parts), tuple(bad),
+                self._merge_stats([p[3] for p in parts]), tuple(ext))
+
+    def _merge_stats(self, stats):
+        """The printed-form statistics of each column over consecutive parts' ``stats`` (one pass's)."""
+        return tuple(None if stats[0][c] is None else merge_stats(st[c] for st in stats)
+                     for c in range(len(self.targets)))
+
+    def _settle(self, pieces, stats):
+        """The velocity quanta of each piece ``(first row, rows, its statistics)`` parsed in its own
+        format that is not the format of ``stats`` (those of the whole block) written again in it."""
+        for c in self._vel_cols:
+            fmt = fmt_from_stats(stats[c])
+            t = self.targets[c]
+            for row, k, st in pieces:
+                if fmt_from_stats(st[c]) != fmt:  # rare: a moving wall's 0.5 0.25 0.125 alone in a piece
+                    requantize(t[0], t[1] + row * t[2], t[2], t[4], t[5] + row * t[6], t[6], k, stats[c])
 
     def _store(self, used, nonfinite, bad, stats, ext):
         self.nonfinite = nonfinite
@@ -208,52 +225,46 @@ class Block:
                 (t[0], t[1] + row * t[2], t[2], t[3], t[4], t[5] + row * t[6] if t[4] is not None else t[5], t[6],
                  None if t[7] is None else t[7][row:], t[8]) for t in self.targets]
 
-    def _parse_pieces(self, view, release, row0=0, nrows=None, base=0):
+    def _parse_pieces(self, view, release, row0=0, nrows=None, base=0, pieces=None):
         """:func:`parse_columns` of rows ``row0 .. row0 + nrows`` (default: to the end) from ``view``
         (which starts with row ``row0``, at byte ``base`` of the block) in pieces of rows, combined as
         one pass gives them; one piece without ``release``. Rows and bytes returned count from the
         block's start and from ``view``'s.
 
         Positions, ids, the integer checks (first bad row), the non-finite flag and the
-        extremes combine exactly. The velocity quanta depend on the printed format the
-        parser reads from a column's first 100 nonzero values: the pieces give the quanta
-        of one pass when the block's first piece holds those 100 values (its format is the
-        block's) and every later piece reads the same format. Otherwise None: the caller
-        parses the block again in one pass.
+        extremes combine exactly. The velocity quanta depend on the printed format, which is
+        read from every token of a column: each piece is parsed in its own, and once the
+        statistics of all the pieces are merged (those of one pass) a piece whose format is
+        not the merged one gets its quanta again (:meth:`_settle`). With ``pieces`` (a list)
+        the pieces are appended to it for the caller to settle, with the other ranges' too.
         """
         ncols = len(self.targets)
         nrows = self.n - row0 if nrows is None else nrows
         rows = nrows if release is None else self._piece_rows(view)
         used = row = 0
-        nonfinite, bad, ext, stats = False, [-1] * ncols, [None] * ncols, None
+        nonfinite, bad, ext, parts = False, [-1] * ncols, [None] * ncols, []
         while row < nrows:
             k = min(rows, nrows - row)
             try:
                 c, nf, b, st, ex = parse_columns(view[used:], k, ncols, self._targets_from(row0 + row))
             except TableError as exc:
                 raise TableError(exc.row + row0 + row, exc.col, exc.reason) from None
-            if stats is None:
-                stats = st
-                if row0 == 0 and not self._sampled_in(k):
-                    return None
-            elif any(fmt_from_stats(st[j]) != fmt_from_stats(stats[j]) for j in self._vel_cols):
-                return None
+            parts.append((row0 + row, k, st))
             nonfinite |= nf
             bad = [b0 if b0 >= 0 else (b1 + row0 + row if b1 >= 0 else -1) for b0, b1 in zip(bad, b)]
             ext = [_merge_extremes([e0, e1]) for e0, e1 in zip(ext, ex)]
             if release is not None:
                 release(base + used + c, base + used)
             used, row = used + c, row + k
-            rows = max(_SAMPLE_LINES, int(_PIECE * row / used))  # rows of the mean width so far
+            rows = max(_PIECE_MIN_ROWS, int(_PIECE * row / used))  # rows of the mean width so far
+        if not parts:  # no rows (an empty range): the statistics of an empty column
+            parts.append((row0, 0, parse_columns(view, 0, ncols, self._targets_from(row0))[3]))
+        stats = self._merge_stats([p[2] for p in parts])
+        if pieces is None:
+            self._settle(parts, stats)
+        else:
+            pieces.extend(parts)
         return used, nonfinite, tuple(bad), stats, tuple(ext)
-
-    def _sampled_in(self, k):
-        """Whether each velocity column's first ``k`` rows hold the 100 nonzero values its format is read
-        from (a finite nonzero value is printed with a nonzero digit, so it is one of them)."""
-        if self.vel is None or not self._vel_cols:
-            return True
-        v = self.vel[:k]
-        return bool(np.all(np.count_nonzero(np.isfinite(v) & (v != 0), axis=0) >= _SAMPLE_LINES))
 
 
 def _parse_in_place(stream, n, ncols, plan):

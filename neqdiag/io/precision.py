@@ -23,8 +23,8 @@ try:
 except ImportError:  # no compiler at install time: numpy does it
     _c_theta_floor = None
 
-__all__ = ["detect_digits", "fmt_from_stats", "velocity_quantum", "fixed_quantum", "float_quantum", "theta_floor",
-           "UNRESOLVED_FRACTION"]
+__all__ = ["detect_digits", "token_stats", "fmt_from_stats", "merge_stats", "velocity_quantum", "fixed_quantum",
+           "float_quantum", "theta_floor", "UNRESOLVED_FRACTION"]
 
 # A cell is 'unresolved' when rounding supplies more than this fraction of
 # its measured theta (the bias theta_floor / theta exceeds 10 %).
@@ -36,7 +36,11 @@ _NUMBER = re.compile(rb"^[+-]?(\d*)(?:\.(\d*))?(?:[eE]([+-]?\d+))?$")
 
 
 def detect_digits(tokens):
-    """How a column of printed numbers was formatted.
+    """How a column of printed numbers was formatted, judged from all its tokens.
+
+    The most significant digits any token shows is the ``%g`` format's (``%g`` drops trailing
+    zeros, so the longest token tells); every token with the same number of decimals and none
+    with an exponent is ``%.Nf``. Tokens that are not numbers (``nan``) are passed over.
 
     Parameters
     ----------
@@ -56,8 +60,34 @@ def detect_digits(tokens):
     ('relative', 6)
     >>> detect_digits([b"0.100000", b"12.000000"])
     ('fixed', 6)
+    >>> detect_digits([b"0.5", b"0.25", b"0.0123457"])
+    ('relative', 6)
     """
-    stats = [False, 0, None, None, False]  # seen, significant digits, fewest / most decimals, exponent
+    return fmt_from_stats(token_stats(tokens))
+
+
+def token_stats(tokens):
+    """The summary of a column that :func:`fmt_from_stats` takes, over all its tokens: (any number seen,
+    most significant digits, fewest and most digits after the point, any exponent); (False, 0, 0, 0,
+    False) when no token is a number, as the C parser reports such a column.
+
+    The plain tokens (``[+-]digits[.digits][(e|E)[+-]digits]``, no other byte: what a dump holds) are
+    read at once with numpy; any other goes through the regular expression one at a time.
+    """
+    tokens = tokens if isinstance(tokens, list) else list(tokens)
+    parts, rest = [], tokens
+    if len(tokens) > 16:
+        got = _plain_stats(tokens)
+        if got is not None:
+            parts.append(got[0])
+            rest = [tokens[i] for i in got[1]]
+    parts.append(_regex_stats(rest))
+    return merge_stats(parts)
+
+
+def _regex_stats(tokens):
+    """:func:`token_stats` of ``tokens``, one regular-expression match each (the reference form)."""
+    stats = [False, 0, 0, 0, False]  # seen, significant digits, fewest / most decimals, exponent
     for tok in tokens:
         m = _NUMBER.match(tok.strip())
         if m is None or not (m.group(1) or m.group(2)):
@@ -65,9 +95,56 @@ def detect_digits(tokens):
         whole, frac, e = m.group(1) or b"", m.group(2), m.group(3)
         dec = len(frac) if frac is not None else 0
         digits = (whole + (frac or b"")).lstrip(b"0")
-        stats = [True, max(stats[1], len(digits)), dec if stats[2] is None else min(stats[2], dec),
-                 dec if stats[3] is None else max(stats[3], dec), stats[4] or e is not None]
-    return fmt_from_stats(stats)
+        stats = [True, max(stats[1], len(digits)), min(stats[2], dec) if stats[0] else dec,
+                 max(stats[3], dec) if stats[0] else dec, stats[4] or e is not None]
+    return tuple(stats)
+
+
+def _plain_stats(tokens):
+    """(stats of the plain tokens among ``tokens``, indices of the others); None where numpy cannot
+    hold them as one byte-string array (str tokens; a NUL byte, which numpy would drop at the end)."""
+    try:
+        if b"\0" in b"".join(tokens):
+            return None
+        a = np.array(tokens, dtype=np.bytes_)
+    except (TypeError, ValueError, UnicodeError):  # not all bytes
+        return None
+    if a.ndim != 1 or a.dtype.itemsize == 0:
+        return None
+    n, width = len(a), a.dtype.itemsize
+    # one byte position at a time over all the tokens (a row of the transposed array: long vectors),
+    # as the regular expression reads a token: a sign, mantissa digits with one point at most, then
+    # an exponent: e or E, a sign or not, one digit at least. A byte 0 is past the token's end.
+    cols = np.ascontiguousarray(a.view(np.uint8).reshape(n, width).T)
+    ok = np.ones(n, dtype=bool)
+    point, started, in_exp, after_e = (np.zeros(n, dtype=bool) for _ in range(4))
+    ndig, sig, dec, nexp = (np.zeros(n, dtype=np.int32) for _ in range(4))
+    for k in range(width):
+        c = cols[k]
+        digit = (c - np.uint8(48)) < 10
+        sign = (c == 43) | (c == 45)
+        mant = ~in_exp & (c != 0)
+        if k == 0:
+            mant &= ~sign  # a leading sign
+        md = mant & digit
+        started |= md & (c != 48)  # from the first nonzero digit on, every digit is significant
+        ndig += md
+        sig += md & started
+        dec += md & point
+        is_point = mant & (c == 46)
+        is_e = mant & ((c | np.uint8(32)) == 101)
+        ok &= ~(mant & ~(digit | is_point | is_e)) & ~(is_point & point)
+        point |= is_point
+        ex = in_exp & (c != 0)
+        ok &= ~(ex & ~digit & ~(sign & after_e))  # a sign right after the e only
+        nexp += ex & digit
+        after_e = is_e
+        in_exp |= is_e
+    ok &= (ndig > 0) & (~in_exp | (nexp > 0))
+    others = np.flatnonzero(~ok)
+    if not ok.any():
+        return (False, 0, 0, 0, False), others
+    return (True, int(sig[ok].max()), int(dec[ok].min()), int(dec[ok].max()), bool(np.any(in_exp & ok))), others
 
 
 def fmt_from_stats(stats):
@@ -87,6 +164,22 @@ def fmt_from_stats(stats):
     if not exp and dmin == dmax and dmin > 0:
         return ("fixed", dmin)
     return ("relative", max(sig, 1))
+
+
+def merge_stats(parts):
+    """The summary of a column (as :func:`fmt_from_stats` takes it) from those of consecutive pieces of it:
+    what the whole column gives, field for field (fewest / most decimals over the pieces that saw a
+    number; all zero where none did, as the C parser reports an empty column).
+
+    >>> merge_stats([(True, 6, 2, 6, False), (False, 0, 0, 0, False), (True, 9, 1, 9, True)])
+    (True, 9, 1, 9, True)
+    """
+    parts = list(parts)
+    seen = [p for p in parts if p[0]]
+    if not seen:
+        return (False, 0, 0, 0, False)
+    return (True, max(p[1] for p in parts), min(p[2] for p in seen), max(p[3] for p in seen),
+            any(p[4] for p in parts))
 
 
 def velocity_quantum(values, fmt):

@@ -84,27 +84,29 @@ def test_pieces_equal_one_pass(tmp_path, monkeypatch, fmt, same_snapshots):
 
 
 @pytest.mark.parametrize("rest", [N // 2, N])
-def test_first_piece_without_100_nonzero_velocities_is_parsed_in_one_pass(tmp_path, monkeypatch, rest,
-                                                                        same_snapshots):
-    """Particles at rest listed first: the format comes from values past the first piece, which the
-    first piece's parse cannot see, so the block is parsed again in one pass."""
+def test_particles_at_rest_first_in_pieces_as_one_pass(tmp_path, monkeypatch, rest, same_snapshots):
+    """Particles at rest listed first (the first pieces hold zeros only, or the whole block does): the
+    format is read from every piece's tokens, so the pieces stand and give one pass's quanta."""
     p = tmp_path / "rest.dump"
     _write(p, _rows(rest=rest))
     outcome = []
     pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
-    assert outcome == [False, False]
+    assert outcome == [True, True]
     same_snapshots(pieces, one)
+    assert pieces[0].attrs["velocity_quantum"].tobytes() == one[0].attrs["velocity_quantum"].tobytes()
 
 
-def test_a_later_piece_printed_otherwise_is_parsed_in_one_pass(tmp_path, monkeypatch, same_snapshots):
-    """The second half printed %.4f: that piece would read its own format; one pass reads the block's."""
+def test_a_later_piece_printed_otherwise_as_one_pass(tmp_path, monkeypatch, same_snapshots):
+    """The second half printed %.4f: alone its pieces would read %.4f; the column, and so every piece's
+    quanta, is %.9g (its most digits; not one number of decimals), as in one pass."""
     p = tmp_path / "mixed.dump"
     _write(p, _rows(fmt_from=N // 2))
     outcome = []
     pieces, one = _pieces_and_one_pass(p, monkeypatch, outcome)
-    assert outcome == [False, False]
+    assert outcome == [True, True]
     same_snapshots(pieces, one)
     assert pieces[0].attrs["printed_precision"]["vx"] == "%.9g"
+    assert pieces[0].attrs["velocity_quantum"].tobytes() == one[0].attrs["velocity_quantum"].tobytes()
 
 
 def _error(path):
@@ -168,7 +170,7 @@ def _mapped_rss_kib(path):
 def test_pieces_hand_back_their_pages_while_parsing(tmp_path, monkeypatch, rest):
     """At most about one piece of the mapped block is resident at any time during the parse (the
     pages of the parsed pieces are handed back), against the whole block in one pass; same values.
-    Particles at rest first (``rest``): the block is parsed again in one pass, whose pages go too.
+    Particles at rest first (``rest``) change nothing: the format is read from all the pieces.
     The file runs on past the block (a next frame), as a dump's map does."""
     piece = 1 << 16
     monkeypatch.setattr(lammps_block, "_PIECE", piece)
@@ -196,12 +198,10 @@ def test_pieces_hand_back_their_pages_while_parsing(tmp_path, monkeypatch, rest)
             after = _mapped_rss_kib(p)
             results.append((used, block.pos.copy(), block.vel.copy(), block._q.copy(), block.ints["id"].copy()))
             view.release()
-        if release and not rest:
+        if release:
             # the pieces: a piece, the kernel's fault-around (64 kB) and a page either side at a time
             assert len(seen) > 10 and max(seen) <= 2 * (piece + (64 << 10) + 2 * 4096) // 1024, seen
             assert after <= 2 * piece // 1024
-        elif release:  # the first piece cannot tell the format: one pass, then its pages go
-            assert len(seen) == 1 and seen[0] >= 0.9 * size / 1024 and after <= 2 * piece // 1024
         else:
             assert after >= 0.9 * size / 1024  # one pass: the whole block is resident
     (u1, *a1), (u2, *a2) = results
@@ -254,8 +254,8 @@ def test_pieces_combine_as_parse_columns_in_one_call(monkeypatch):
 
 @pytest.fixture
 def split(monkeypatch):
-    """``split(threads)``: blocks of this module's size are cut into ``threads`` ranges after a first
-    piece of 16 kB (the real minimum is 20000 rows per thread, the real piece 1 MiB); records per block
+    """``split(threads)``: blocks of this module's size are cut into ``threads`` ranges, each parsed in
+    pieces of 16 kB (the real minimum is 20000 rows per thread, the real piece 1 MiB); records per block
     whether the ranges stood (not None)."""
     from neqdiag import threads as th
 
@@ -302,49 +302,52 @@ def test_ranges_in_threads_equal_one_pass(tmp_path, monkeypatch, split, threads,
     assert got[0].attrs["velocity_quantum"].tobytes() == one[0].attrs["velocity_quantum"].tobytes()
 
 
-def test_block_as_one_piece_is_not_split(tmp_path, monkeypatch, split, same_snapshots):
-    """A block no larger than one piece: parsed in one call, no ranges; same values."""
+def test_block_under_the_rows_per_thread_is_not_split(tmp_path, monkeypatch, split, same_snapshots):
+    """A block of fewer rows than _SPLIT_ROWS a thread: parsed in pieces, no ranges; same values."""
     p = tmp_path / "a.dump"
     _write(p, _rows())
     outcome = split(2)
-    monkeypatch.setattr(lammps_block, "_PIECE", 1 << 40)
+    monkeypatch.setattr(lammps_block, "_SPLIT_ROWS", N // 2 + 1)
     got = _read(p)
     assert outcome == []
     same_snapshots(got, _one_pass(p, monkeypatch))
 
 
 @pytest.mark.parametrize("threads", [2, 4])
-def test_ranges_when_the_first_piece_lacks_100_nonzero_velocities(tmp_path, monkeypatch, split, threads,
-                                                                   same_snapshots):
-    """Particles at rest first: the first piece cannot tell the velocity format, so the block is parsed
-    again in one pass, before any range is started: the rows parsed are one piece more than the
-    block's (not the block twice, as when every range was parsed first); same values."""
+def test_ranges_with_particles_at_rest_first(tmp_path, monkeypatch, split, threads, same_snapshots):
+    """Particles at rest first (the first range holds zeros only): the format is read from all the
+    ranges' tokens, so the ranges stand; each row is parsed once (no pass over the whole block
+    again); same values and quanta as one pass."""
     p = tmp_path / "rest.dump"
     _write(p, _rows(rest=N // 2 + 10))
     outcome = split(threads)
     rows, real = [], lammps_block.parse_columns
 
-    def counted(view, nrows, ncols, targets):
+    def counted(view, nrows, ncols, targets, **kw):
         rows.append(nrows)
-        return real(view, nrows, ncols, targets)
+        return real(view, nrows, ncols, targets, **kw)
 
     monkeypatch.setattr(lammps_block, "parse_columns", counted)
     got = _read(p)
-    assert outcome == []  # no range was parsed, so none was combined
-    k = rows[0]  # the first piece: 16 kB of lines as wide as the first
-    assert rows == [k, N, k, N] and k < N / 5  # two frames: a first piece each, then one pass each
-    same_snapshots(got, _one_pass(p, monkeypatch))
+    assert outcome == [True, True]
+    assert sum(rows) == 2 * N and max(rows) < N / 5  # two frames, in pieces of 16 kB
+    one = _one_pass(p, monkeypatch)
+    same_snapshots(got, one)
+    assert got[0].attrs["velocity_quantum"].tobytes() == one[0].attrs["velocity_quantum"].tobytes()
 
 
-def test_a_later_range_printed_otherwise_is_parsed_in_one_pass(tmp_path, monkeypatch, split, same_snapshots):
-    """The second half printed %.4f: its range reads its own format, one pass the block's (%.9g)."""
+def test_a_later_range_printed_otherwise_as_one_pass(tmp_path, monkeypatch, split, same_snapshots):
+    """The second half printed %.4f: alone its range would read %.4f; the block's format (%.9g), read
+    from all the ranges, gives every range's quanta, as in one pass."""
     p = tmp_path / "mixed.dump"
     _write(p, _rows(fmt_from=N // 2))
     outcome = split(2)
     got = _read(p)
-    assert outcome == [False, False]
-    same_snapshots(got, _one_pass(p, monkeypatch))
+    assert outcome == [True, True]
+    one = _one_pass(p, monkeypatch)
+    same_snapshots(got, one)
     assert got[0].attrs["printed_precision"]["vx"] == "%.9g"
+    assert got[0].attrs["velocity_quantum"].tobytes() == one[0].attrs["velocity_quantum"].tobytes()
 
 
 @pytest.mark.parametrize("threads", [2, 3])
@@ -386,7 +389,7 @@ def test_ranges_combine_as_parse_columns_in_one_call(monkeypatch):
     (counted from the block's start), the non-finite flag, the extremes, the bytes used (the view runs
     on into a next frame) and every stored array."""
     buf, cols, plan, ref, want = _odd_block()
-    monkeypatch.setattr(lammps_block, "_PIECE", 4096)  # a first piece of ~60 rows, then the ranges
+    monkeypatch.setattr(lammps_block, "_PIECE", 4096)  # ranges in pieces of ~60 rows
     for threads in (2, 3, 5):
         blk = lammps_block.Block(N, *plan)
         got = blk._parse_split(memoryview(buf + NEXT_FRAME), None, threads)
@@ -401,10 +404,10 @@ def test_an_error_in_a_helper_thread_reaches_the_caller(monkeypatch):
     blk = lammps_block.Block(N, cols, *needed_columns(cols, need_velocity=True))
     real = lammps_block.parse_columns
 
-    def failing(view, nrows, ncols, targets):
-        if targets[2][1] > 3 * (N // 2):  # x's offset: the last range (a helper thread's)
+    def failing(view, nrows, ncols, targets, **kw):
+        if targets[2][1] >= 3 * (N // 2):  # x's offset: the last range (a helper thread's)
             raise MemoryError("no room")
-        return real(view, nrows, ncols, targets)
+        return real(view, nrows, ncols, targets, **kw)
 
     monkeypatch.setattr(lammps_block, "parse_columns", failing)
     monkeypatch.setattr(lammps_block, "_PIECE", 4096)

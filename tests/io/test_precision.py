@@ -1,6 +1,8 @@
 """The precision floor reaches compute_criteria as the theta_unresolved flag, and info reports it."""
 
 import os
+import warnings
+from decimal import Decimal
 
 import numpy as np
 import pytest
@@ -106,3 +108,100 @@ def test_printed_zeros_of_a_fixed_format_column_carry_its_quantum(tmp_path, monk
         floor = cell_theta_floor(s, grid)
         filled = np.isfinite(floor) & (floor > 0)
         np.testing.assert_allclose(floor[filled], components * 0.01**2 / 36, rtol=1e-12)
+
+
+def _printed_quanta(tokens):
+    """One unit in the last printed digit of each token, in the format of its column judged, by hand,
+    from all the column's tokens: where every token has the same number of decimals and none an
+    exponent, '%.Nf' (q = 10^-N for every value); else '%.Ng' with N the most significant digits any
+    token shows (%g drops trailing zeros, so the longest token tells), q = 10^(e - N + 1) for a token
+    whose leading digit is the 10^e one, 0 for a printed zero (exact). Returns (quanta, format)."""
+    digits = [Decimal(t) for t in tokens]
+    decimals = {len(t.split(".")[1]) if "." in t else 0 for t in tokens}
+    if not any("e" in t.lower() for t in tokens) and len(decimals) == 1 and decimals != {0}:
+        (n,) = decimals
+        return np.full(len(tokens), float(Decimal(1).scaleb(-n))), ("fixed", n)
+    n = max(len(d.as_tuple().digits) for d in digits if d != 0)  # Decimal keeps no leading zero
+    return np.array([float(Decimal(1).scaleb(d.adjusted() - n + 1)) if d != 0 else 0.0 for d in digits]), \
+        ("relative", n)
+
+
+def _wall_first_dump(path, wall, n_free=3000):
+    """Moving-wall particles (0.5, 0.25, 0.125 m/s exactly, printed '0.5 0.25 0.125' by %g) listed first,
+    in the cell x < 0.005, then free particles (sd 0.01 m/s: six printed digits) in the cell x > 0.005,
+    all printed with %g as LAMMPS does. ``wall``: 'constant' (each component keeps its value: the first
+    100 tokens of vx read as %.1f, of vy %.2f, of vz %.3f) or 'cycled' (each takes 0.5, 0.25 and 0.125 in
+    turn: the first 100 read as %.3g). Returns the printed velocity tokens, (N, 3)."""
+    rng = np.random.default_rng(11)
+    n_wall = 120
+    w = np.array([0.5, 0.25, 0.125])
+    vel = np.r_[np.tile(w, (n_wall, 1)) if wall == "constant" else np.array([np.roll(w, k) for k in range(n_wall)]),
+                rng.normal(0, 0.01, (n_free, 3))]
+    pos = np.r_[rng.uniform(0.0001, 0.0049, (n_wall, 3)), rng.uniform(0.0001, 0.0049, (n_free, 3)) + [0.005, 0, 0]]
+    toks = [["%g" % c for c in v] for v in vel]
+    n = n_wall + n_free
+    head = (f"ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff ff\n0 0.01\n0 0.005\n0 0.005\n"
+            "ITEM: ATOMS id type x y z vx vy vz radius\n")
+    rows = "".join(f"{i + 1} 1 {p[0]:g} {p[1]:g} {p[2]:g} {t[0]} {t[1]} {t[2]} 0.0001\n"
+                   for i, (p, t) in enumerate(zip(pos, toks)))
+    path.write_text(head + rows)
+    return np.array(toks), n_wall
+
+
+@pytest.mark.parametrize("wall", ["constant", "cycled"])
+def test_velocity_format_read_from_every_value_not_the_first_100(tmp_path, monkeypatch, same_snapshots, wall):
+    """Wall particles at exact short speeds first (LIGGGHTS/LAMMPS runs with prescribed-velocity walls or
+    conveyors at low ids): a column's format is judged from all its tokens (%g: six digits), so the
+    free particles' quanta are one unit in their own 6th digit (~1e-8 m/s), not in the 1st-3rd digit
+    the first 100 tokens alone suggest (0.1 / 0.01 / 0.001 m/s: a floor of 2.8e-4 m^2/s^2 against
+    theta ~1e-4, falsely flagged theta_unresolved). Exact equality: the parsers take the decade of a
+    printed value's leading digit as Decimal does, and correctly rounded powers of ten, as float() of
+    Decimal gives them. The same quanta from the C parser in one call, in pieces, in two threads'
+    ranges (in pieces) and from the Python reference (detect_digits, velocity_quantum)."""
+    from neqdiag import threads as th
+    from neqdiag.io import iter_frames, lammps_block
+    from neqdiag.io import lammps as lammps_mod
+
+    path = tmp_path / "wall.dump"
+    toks, n_wall = _wall_first_dump(path, wall)
+    want = [_printed_quanta(list(toks[:, j])) for j in range(3)]
+    assert [f for _, f in want] == [("relative", 6)] * 3
+    want = np.column_stack([q for q, _ in want])
+
+    def read():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return list(iter_frames(str(path)))
+
+    one = read()
+    (s,) = one
+    np.testing.assert_array_equal(s.attrs["velocity_quantum"], want)
+    assert s.attrs["printed_precision"] == {"vx": "%.6g", "vy": "%.6g", "vz": "%.6g"}
+    assert s.attrs["velocity_quantum"][:n_wall].max() == 1e-6  # 0.5 printed by %g: q = 1e-6 too
+
+    grid = Grid.from_box(s.box, (2, 1, 1), s.periodic)
+    floor = cell_theta_floor(s, grid)
+    free = want[n_wall:]
+    np.testing.assert_allclose(floor[1], np.sum(free**2) / 36 / len(free), rtol=1e-12)
+    assert floor[1] < 1e-15  # against 2.8e-4 from the first 100 tokens' %.1f %.2f %.3f
+
+    with monkeypatch.context() as m:  # pieces of 4 kB (~60 rows: the first two hold wall particles only)
+        m.setattr(lammps_block, "_PIECE", 4096)
+        same_snapshots(read(), one)
+    with monkeypatch.context() as m:  # two threads' ranges, each in pieces (the first starts with the walls)
+        combined = []
+        real = lammps_block.Block._combine
+        m.setattr(lammps_block.Block, "_combine", lambda self, *a: combined.append(real(self, *a)) or combined[-1])
+        m.setattr(lammps_block, "_SPLIT_ROWS", 500)
+        m.setattr(lammps_block, "_PIECE", 4096)
+        th.set_threads(2)
+        try:
+            same_snapshots(read(), one)
+        finally:
+            th.set_threads(None)
+        assert len(combined) == 1 and combined[0] is not None  # the ranges stood
+    with monkeypatch.context() as m:  # the Python reference, as without the C extension
+        m.setattr(lammps_mod, "_parse_in_place", lambda *args: None)
+        (ref,) = read()
+        np.testing.assert_array_equal(ref.attrs["velocity_quantum"], want)
+        assert ref.attrs["printed_precision"] == s.attrs["printed_precision"]

@@ -166,7 +166,8 @@ def test_gzip_stream_errors_name_the_byte(tmp_path):
 @pytest.mark.parametrize("rest", [0, 99, 100, 150, 300])
 def test_particles_at_rest_first_do_not_set_the_printed_precision(tmp_path, monkeypatch, fast, rest):
     """Frozen or settled particles listed first print their velocity as 0: a 0 says nothing of the
-    format, so the precision comes from the first 100 values that are not exact zeros.
+    format (%g prints 0 for any number of digits), so the precision comes from the values that are not
+    exact zeros.
 
     Expected by hand: the moving particles are printed %.9g, so each nonzero value v has the
     quantum 10^(floor(log10|v|) - 8) and every 0 has quantum 0; with every particle at rest the
