@@ -38,14 +38,18 @@ def _columns3(table, idx):
 _NONZERO = re.compile(rb"^[^eE]*[1-9]")  # a mantissa digit other than 0: the token is not an exact zero
 
 
-_SAMPLE_LINES = 100  # nonzero tokens of a column that _column_sample gives
+_SAMPLE_LINES = 100  # nonzero tokens of a column that _column_sample gives from the start
+SPREAD_LINES = 300  # and lines it takes spread evenly over the rest
 
 
-def _column_sample(raw, j):
-    """Printed tokens of column ``j`` to detect its precision from: the first _SAMPLE_LINES that are
-    not an exact zero, and the zeros before them (a printed 0 tells nothing of the format, and
-    particles at rest, e.g. frozen wall particles, often come first). The MercuryDPM and XYZ readers
-    sample so; a LAMMPS dump's format is read from every value (:func:`_column_tokens`)."""
+def _column_sample(raw, j, spread=SPREAD_LINES):
+    """Printed tokens of column ``j`` of the lines ``raw`` to detect its precision from (the MercuryDPM and
+    XYZ readers; a LAMMPS dump's format is read from every value, :func:`_column_tokens`): the first
+    _SAMPLE_LINES that are not an exact zero, the zeros before them (a printed 0 tells nothing of the
+    format, and particles at rest, e.g. frozen wall particles, often come first), and the column's token
+    on ``spread`` lines spread evenly over the rest. The first values alone misread a file whose first
+    particles move at exact speeds (moving-wall particles at 0.5 m/s: '0.5', read as '%.1f', gave the
+    others quanta 10^5 times too large); %g strips trailing zeros, so the most digits seen anywhere decide."""
     out, nonzero, start = [], 0, 0
     while nonzero < _SAMPLE_LINES and start < len(raw):
         stop = raw.find(b"\n", start)
@@ -55,6 +59,15 @@ def _column_sample(raw, j):
         if len(fields) > j:
             out.append(fields[j])
             nonzero += _NONZERO.match(fields[j]) is not None
+    rest = len(raw) - start
+    for i in range(spread if rest > 0 else 0):
+        at = raw.find(b"\n", start + rest * i // spread) + 1  # the line after that byte
+        if at <= 0 or at >= len(raw):
+            continue
+        stop = raw.find(b"\n", at)
+        fields = raw[at:len(raw) if stop < 0 else stop].split()
+        if len(fields) > j:
+            out.append(fields[j])
     return out
 
 

@@ -33,12 +33,13 @@ from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
-from ._parse import HAVE_FAST_PARSER, TableError, parse_table, quiet
+from ._parse import HAVE_FAST_PARSER, TableError, parse_table, quiet, skip_lines
 from ._stream import ByteStream
 from .checks import first_duplicate
 from .columns import UNIT_IN_NAME, VELOCITY, apply_mapping, diameters_and_masses, needed_columns, recognise_columns
 from .lammps import FrameInfo
 from .precision import detect_digits, printed_quanta
+from .lammps_block import SPREAD_LINES
 from .unit_strings import DIMENSIONS, unit_of
 
 __all__ = ["TableReader", "NpzReader"]
@@ -93,6 +94,28 @@ def _separators_fit(body, sep, ncols):
     for _ in range(3):
         j = np.where((j > 0) & np.isin(a[np.maximum(j, 0)], (9, 13, 32)), j - 1, j)
     return bool(np.all(a[np.maximum(j, 0)] == sep[0]))
+
+
+def _sampled(n):
+    """The rows (of ``n``) whose printed velocities give their format: the first 200 and SPREAD_LINES
+    spread evenly over all (exact speeds first, as moving-wall particles at 0.5 m/s, gave '%.1f' from
+    the first rows alone, and the others quanta 10^5 times too large)."""
+    spread = np.unique(np.linspace(0, n - 1, min(n, SPREAD_LINES)).astype(np.int64)).tolist() if n else []
+    return sorted(set(range(min(n, 200))) | set(spread))
+
+
+def _lines_at(body, rows):
+    """{row: its text} for the sorted line numbers ``rows`` of ``body`` (one pass up to the last)."""
+    out, at, j = {}, 0, 0
+    for r in rows:
+        if r > j:  # to line r: newlines counted by the C parser (this path runs only with it)
+            at, found = skip_lines(body, at, r - j)
+            if found < r - j or at >= len(body):
+                return out
+            j = r
+        end = body.find(b"\n", at)
+        out[r] = body[at:len(body) if end < 0 else end].decode("ascii", "replace")
+    return out
 
 
 def _head_lines(body, n):
@@ -241,8 +264,11 @@ class TableReader(IndexedReader):
                              line=int(self._lines[r]))
         ints = {int_at[j]: v for j, v in ints_at.items()}
         # the printed tokens of each velocity column, by field (an empty field elsewhere keeps its place)
+        # the first rows and rows spread evenly over the rest (exact speeds first, as moving-wall
+        # particles at 0.5 m/s, read '%.1f' from the first rows alone)
+        picked = [data_rows[i] for i in _sampled(len(data_rows))]
         sample = [[t.strip() for t in r.split(sep)] if sep else r.split()
-                  for r in (rows[j].split("#", 1)[0] for j in data_rows[:200])]
+                  for r in (rows[j].split("#", 1)[0] for j in picked)]
         fmts = {c: detect_digits([t[cols.index(c)].encode() for t in sample if len(t) > cols.index(c)])
                 for c in VELOCITY if c in cols}
         if key:
@@ -341,7 +367,7 @@ class TableReader(IndexedReader):
         return head, body, line, len(fields) if other_width else 0
 
     def _fast_rows(self, body, sep, ncols, use, int_at):
-        """(values of the ``use`` columns, {index in use: int64 values}, the first 200 rows as text) by the
+        """(values of the ``use`` columns, {index in use: int64 values}, the rows the precision sample reads as text, {row: text}) by the
         C parser, the separators turned into blanks (decimal commas into points); None where the rows need
         the line-by-line path: comments, blank or empty fields, a value that is not a number, an integer
         column beyond 2^53, any row of another field count (that path says which line and why).
@@ -365,8 +391,9 @@ class TableReader(IndexedReader):
             if not np.all((v == np.round(v)) & (np.abs(v) < 2.0**53)):
                 return None
             ints[j] = v.astype(np.int64)
-        head = [r.decode("ascii", "replace") for r in _head_lines(body, 200)]  # as printed, for the sample
-        return data, ints, [r.replace(",", ".") for r in head] if sep == ";" else head
+        # the rows the precision sample reads (_sampled), as printed: {row: text}
+        lines = _lines_at(body, _sampled(len(data)))
+        return data, ints, {j: r.replace(",", ".") if sep == ";" else r for j, r in lines.items()}
 
     def _slow_rows(self, body, sep, cols, use, int_at, line):
         """The rows line by line (np.loadtxt): comments, blank lines, and each fault named by its line.

@@ -39,7 +39,7 @@ from ._base import IndexedReader
 from .checks import first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
-from .lammps_block import _NONZERO
+from .lammps_block import _NONZERO, SPREAD_LINES
 from .precision import detect_digits, float_quantum, printed_quanta
 
 __all__ = ["read_vtp", "VtpReader", "PvdReader"]
@@ -283,8 +283,10 @@ def _ascii_values(text, dtype, name, type_name, path):
 
 
 def _printed_formats(raw, ncomp):
-    """The printed format of each component (:func:`detect_digits`, from its first 100 nonzero values)."""
+    """The printed format of each component (:func:`detect_digits`, from its first 100 nonzero values and
+    values spread evenly over the rest, as :func:`~neqdiag.io.lammps_block._column_sample` takes them)."""
     cols = raw.reshape(-1, ncomp)
+    spread = np.unique(np.linspace(0, len(cols) - 1, min(len(cols), SPREAD_LINES)).astype(np.int64))
     out = []
     for j in range(ncomp):
         sample = []
@@ -293,7 +295,7 @@ def _printed_formats(raw, ncomp):
                 sample.append(tok)
                 if len(sample) == 100:
                     break
-        out.append(detect_digits(sample))
+        out.append(detect_digits(sample + [tok for tok in cols[spread, j] if _NONZERO.match(tok)]))
     return out
 
 

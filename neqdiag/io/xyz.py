@@ -789,9 +789,7 @@ class XyzReader(IndexedReader):
             vel = vel / mass[:, None]
         if not n:
             return vel, None
-        per = max(1, len(raw) // n)  # bytes a line: the sample reads about 400 lines, not the frame
-        sample = raw[:400 * per]
-        fmts = [detect_digits(_column_sample(sample, c0 + j)) for j in range(3)]
+        fmts = [detect_digits(_column_sample(raw, c0 + j)) for j in range(3)]  # ~400 lines, not the frame
         if any(f is None for f in fmts):
             return vel, None
         q, attrs["printed_precision"] = printed_quanta(np.column_stack([col[c] for c in names]), fmts)

@@ -205,3 +205,43 @@ def test_velocity_format_read_from_every_value_not_the_first_100(tmp_path, monke
         (ref,) = read()
         np.testing.assert_array_equal(ref.attrs["velocity_quantum"], want)
         assert ref.attrs["printed_precision"] == s.attrs["printed_precision"]
+
+
+@pytest.mark.parametrize("fmt", ["xyz", "table", "mercury"])
+@pytest.mark.parametrize("wall", ["constant", "cycled"])
+def test_other_readers_sample_the_format_over_the_whole_frame(tmp_path, fmt, wall):
+    """The readers that sample a column's printed format (XYZ, tables, MercuryDPM) took the first values
+    only: wall particles at exact short speeds first gave the free particles quanta 10^5-10^12 too large.
+    They now also take values spread over the whole frame: the free particles' quanta are one unit in
+    their 6th printed digit (%g: six digits), exactly as computed from the strings (see the test above)."""
+    from neqdiag.io import iter_frames
+
+    src = tmp_path / "wall.dump"
+    toks, n_wall = _wall_first_dump(src, wall)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        (ref,) = list(iter_frames(str(src)))
+    pos, r = ref.positions.tolist(), (ref.diameters / 2).tolist()  # floats: repr prints them exactly
+    rows = [(p, t, rr) for p, t, rr in zip(pos, toks, r)]
+    if fmt == "xyz":
+        path = tmp_path / "wall.xyz"
+        path.write_text(f"{len(rows)}\nLattice=\"0.01 0 0 0 0.005 0 0 0 0.005\" pbc=\"F F F\" "
+                        "Properties=species:S:1:pos:R:3:vel:R:3:radius:R:1\n"
+                        + "".join(f"A {p[0]!r} {p[1]!r} {p[2]!r} {t[0]} {t[1]} {t[2]} {rr!r}\n" for p, t, rr in rows))
+        opts = {}
+    elif fmt == "table":
+        path = tmp_path / "wall.csv"
+        path.write_text("x,y,z,vx,vy,vz,radius\n"
+                        + "".join(f"{p[0]!r},{p[1]!r},{p[2]!r},{t[0]},{t[1]},{t[2]},{rr!r}\n" for p, t, rr in rows))
+        opts = {"box": ref.box}
+    else:
+        path = tmp_path / "wall.data"
+        path.write_text(f"{len(rows)} 0 0 0 0 0.01 0.005 0.005\n"
+                        + "".join(f"{p[0]!r} {p[1]!r} {p[2]!r} {t[0]} {t[1]} {t[2]} {rr!r} 0 0 0 0 0 0 0\n"
+                                  for p, t, rr in rows))
+        opts = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        (s,) = list(iter_frames(str(path), **opts))
+    want = np.column_stack([_printed_quanta(list(toks[:, j]))[0] for j in range(3)])
+    np.testing.assert_array_equal(s.attrs["velocity_quantum"][n_wall:], want[n_wall:])

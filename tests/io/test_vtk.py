@@ -445,3 +445,27 @@ def test_yade_vtkrecorder_spheres_vtu(tmp_path):
     np.testing.assert_array_equal(s.diameters, np.full(n, 5e-4))
     np.testing.assert_array_equal(s.masses, np.full(n, 1.6e-7))
     np.testing.assert_array_equal(s.ids, np.arange(n))
+
+
+def test_ascii_velocities_format_sampled_over_the_whole_file(tmp_path):
+    """An ASCII .vtp (the vtk writer prints doubles with up to 17 digits, 0.5 as '0.5') with moving-wall
+    particles at exact speeds first: the format was read from the first 100 values ('%.1f'), giving the
+    free particles quanta 0.1 m/s; with values spread over the file too, their quanta are one unit in
+    their last printed digit (17 significant digits), computed here from the printed strings."""
+    from decimal import Decimal
+
+    make = _make_vtk()
+    rng = np.random.default_rng(5)
+    n_wall, n = 120, 1000
+    vel = np.r_[np.tile([0.5, 0.25, 0.125], (n_wall, 1)), rng.normal(0, 0.01, (n - n_wall, 3))]
+    pos = rng.uniform(0, 0.01, (n, 3))
+    path = tmp_path / "wall.vtp"
+    make.write_vtp(path, pos, vel, np.full(n, 2e-4), np.arange(1, n + 1), dtype=np.float64, big_endian=False,
+                   header64=False, compress=False, mode="ascii")
+    text = path.read_text()
+    block = text.split('Name="Velocity"', 1)[1].split(">", 1)[1].split("</DataArray>", 1)[0]
+    toks = np.array(block.split("<", 1)[0].split()).reshape(n, 3)[n_wall:]  # the values, not the InformationKey
+    digits = max(len(Decimal(t).as_tuple().digits) for t in toks.ravel() if float(t) != 0)
+    want = np.vectorize(lambda t: float(Decimal(1).scaleb(Decimal(t).adjusted() - digits + 1)))(toks)
+    (s,) = list(iter_frames(str(path), box=[(0, 0.01)] * 3))
+    np.testing.assert_array_equal(s.attrs["velocity_quantum"][n_wall:], want)
