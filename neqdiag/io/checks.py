@@ -65,32 +65,30 @@ def check_solid_fraction(fields, snapshot, grid):
 
 
 def check_three_dimensional(snapshot):
-    """Refuse a two-dimensional run: every particle at one coordinate along an axis, not moving along it.
+    """Refuse a LAMMPS two-dimensional run: every particle at z = 0 exactly, none moving along z, z periodic.
 
-    LAMMPS's ``dimension 2`` (and other codes' 2-D modes) keep z = 0 and vz = 0 exactly; the dump
-    does not say it is 2-D. The criteria are three-dimensional (eps_s: sphere volume per cell
-    volume, theta over three velocity components, the 3-D kinetic theory), so such a run gave
-    numbers that depended on the box's arbitrary z extent (p(I_s) 0.998 in a box one diameter deep,
-    0.000 in LAMMPS's usual -0.5 0.5). The MercuryDPM reader refuses 2-D files on their header.
-    One particle, or none, says nothing of the dimension.
+    LAMMPS's ``dimension 2`` requires a periodic z and keeps z = 0 and vz = 0 exactly; the dump does
+    not say it is 2-D. The criteria are three-dimensional (eps_s: sphere volume per cell volume, theta
+    over three velocity components, the 3-D kinetic theory), so such a run gave numbers that depended
+    on the box's arbitrary z extent (p(I_s) 0.998 in a box one diameter deep, 0.000 in LAMMPS's usual
+    -0.5 0.5). Only that signature is refused: a 3-D run's frame whose particles happen to lie in one
+    plane at rest (a frozen floor before the insertion, a lattice created at rest, a hopper emptied
+    down to its floor) is analysed as what it is. One particle, or none, says nothing of the dimension.
+    The MercuryDPM reader refuses 2-D files on their header.
     """
     pos, vel = snapshot.positions, snapshot.velocities
-    if len(pos) < 2:
+    if len(pos) < 2 or not snapshot.periodic[2]:
         return
-    for a in range(3):
-        x = pos[:, a]
-        if x[0] != x[-1] or x[0] != x[len(x) // 2]:  # O(1): a 3-D frame almost always stops here
-            continue
-        if x.min() != x.max() or np.any(vel[:, a]):
-            continue
-        axis = "xyz"[a]
-        raise InputError(
-            f"{snapshot.source or 'input'}: all {len(pos)} particles lie at {axis} = {float(x[0]):g} m and none "
-            f"moves along {axis} (v{axis} = 0): a two-dimensional run (LAMMPS 'dimension 2'?); neqdiag's "
-            "criteria are three-dimensional (eps_s by sphere volume per cell volume, theta over three "
-            f"velocity components), so its results would depend on the box's {axis} extent: not analysed "
-            "(a 3-D run's frame that happens to be so, e.g. particles created in one layer at rest, can be "
-            "left out with --frames)")
+    z = pos[:, 2]
+    if z[0] != 0 or z[-1] != 0 or z[len(z) // 2] != 0:  # O(1): a 3-D frame almost always stops here
+        return
+    if np.any(z) or np.any(vel[:, 2]):
+        return
+    raise InputError(
+        f"{snapshot.source or 'input'}: all {len(pos)} particles lie at z = 0 in a z-periodic box and none "
+        "moves along z (vz = 0): a LAMMPS two-dimensional run ('dimension 2'); neqdiag's criteria are "
+        "three-dimensional (eps_s by sphere volume per cell volume, theta over three velocity components), "
+        "so its results would depend on the box's z extent: not analysed")
 
 
 def geometric_eps_bound(diameters, grid, *, overlap_margin=1.1):

@@ -2,9 +2,9 @@
 
 Frame count, timesteps, times and particle counts come from the reader's
 frame index (headers only); columns, box, boundary, units and printed
-precision from the first frame (the only one parsed, unless it holds no
-particle: the printed precision then comes from the first frame that holds
-some). A shrink-wrapped axis (LAMMPS boundary ``s`` or ``m``) follows the
+precision from the first frame (the only one parsed, unless none of its
+particles moves: the printed precision then comes from the first of the next
+frames whose particles move). A shrink-wrapped axis (LAMMPS boundary ``s`` or ``m``) follows the
 particles: its extent over every frame comes from the frames' headers (the
 readers' ``header_box``), the extent analyze's grid covers.
 """
@@ -79,23 +79,31 @@ def _precision_of(snap):
     return prec
 
 
+_PRECISION_FRAMES = 10  # frames read after the first at most, for one whose particles move
+
+
+def _tells(snap):
+    """Whether a snapshot's velocities show their printed format: particles, some of them moving (a
+    printed 0 says nothing of %g: a run at rest in its first frame gave '%.1g')."""
+    return bool(snap.n_particles) and bool(np.any(snap.velocities))
+
+
 def _precision(path, format, options, first, infos):
     """(the velocities' precision, the frame it comes from): the first frame's; where that frame holds no
-    particle (a run that inserts them, 'dump_modify thresh'), the first frame's that holds some (one
-    read); (None, None) where none does or the file holds no velocities; frame -1: no frame holds
-    particles."""
+    moving particle (a run that inserts them, 'dump_modify thresh', a run at rest at first), the first
+    frame's that does, of the next _PRECISION_FRAMES that hold particles; (None, None) where the file
+    holds no velocities; frame -1: none of those frames holds moving particles."""
     prec = _precision_of(first)
-    if prec is not None or first.n_particles:
+    if _tells(first) or (first.n_particles and prec is None):
         return prec, 0 if prec is not None else None
     # H5MD's index counts slots, not particles: there the frames are read until one holds particles
-    rest = [i for i in infos[1:] if i.natoms != 0]
-    if not rest:
-        return None, -1
-    with open_dump(path, format=format, **options) as r:
-        for k, snap in zip((i.index for i in rest), r.read(rest)):
-            if snap.n_particles:
-                prec = _precision_of(snap)
-                return prec, k if prec is not None else None
+    rest = [i for i in infos[1:] if i.natoms != 0][:_PRECISION_FRAMES]
+    if rest:
+        with open_dump(path, format=format, **options) as r:
+            for k, snap in zip((i.index for i in rest), r.read(rest)):
+                if _tells(snap):
+                    prec = _precision_of(snap)
+                    return prec, k if prec is not None else None
     return None, -1
 
 
@@ -205,8 +213,9 @@ def format_info(d):
         prec = d["precision"] if isinstance(d["precision"], str) else \
             ", ".join(f"{k} {v}" for k, v in d["precision"].items())
         at = d.get("precision_frame") or 0
-        lines.append(f"  velocity precision: {prec}" + (f" (from frame {at}, the first that holds particles)"
+        lines.append(f"  velocity precision: {prec}" + (f" (from frame {at}, the first whose particles move)"
                                                          if at > 0 else ""))
     elif d.get("precision_frame") == -1:
-        lines.append("  velocity precision: not known (no frame holds particles)")
+        lines.append(f"  velocity precision: not known (no moving particle in the first {_PRECISION_FRAMES + 1} "
+                     "frames that hold particles)")
     return "\n".join(lines)

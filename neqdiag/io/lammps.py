@@ -169,8 +169,9 @@ class LammpsDumpReader:
         if self.dt is not None and not getattr(self, "_dt_told", False) and step \
                 and not np.isclose(t, step * self.dt, rtol=1e-6, atol=0):
             self._dt_told = True
-            warnings.warn(f"{self.path}, frame {k}: --dt {self.dt:g} s is not used for the times: the file gives "
-                          f"them (ITEM: TIME {t:g} s at step {step}, {t / step:g} s a step)", stacklevel=5)
+            # no frame in the text: with --workers each task's reader says it, and the same text is shown once
+            warnings.warn(f"{self.path}: --dt {self.dt:g} s is not used for the times: the file gives them "
+                          f"(ITEM: TIME, {t / step:g} s a step)", stacklevel=5)
         return t
 
     def __iter__(self):

@@ -40,18 +40,22 @@ _NONZERO = re.compile(rb"^[^eE]*[1-9]")  # a mantissa digit other than 0: the to
 
 _SAMPLE_LINES = 100  # nonzero tokens of a column that _column_sample gives from the start
 SPREAD_LINES = 300  # and lines it takes spread evenly over the rest
+_FIRST_LINES = 400  # lines from the start it reads at most
 
 
 def _column_sample(raw, j, spread=SPREAD_LINES):
     """Printed tokens of column ``j`` of the lines ``raw`` to detect its precision from (the MercuryDPM and
     XYZ readers; a LAMMPS dump's format is read from every value, :func:`_column_tokens`): the first
-    _SAMPLE_LINES that are not an exact zero, the zeros before them (a printed 0 tells nothing of the
-    format, and particles at rest, e.g. frozen wall particles, often come first), and the column's token
-    on ``spread`` lines spread evenly over the rest. The first values alone misread a file whose first
+    _SAMPLE_LINES that are not an exact zero (within the first _FIRST_LINES lines), the zeros before
+    them (a printed 0 tells nothing of the format, and particles at rest, e.g. frozen wall particles,
+    often come first), and the column's token on ``spread`` lines spread evenly over the rest. The first values alone misread a file whose first
     particles move at exact speeds (moving-wall particles at 0.5 m/s: '0.5', read as '%.1f', gave the
     others quanta 10^5 times too large); %g strips trailing zeros, so the most digits seen anywhere decide."""
-    out, nonzero, start = [], 0, 0
-    while nonzero < _SAMPLE_LINES and start < len(raw):
+    out, nonzero, start, lines = [], 0, 0, 0
+    # at most _FIRST_LINES lines from the start: a frame at rest (every value printed 0) is not split
+    # line by line to its end in Python (3.8x the read of a 300k-particle MercuryDPM frame)
+    while nonzero < _SAMPLE_LINES and start < len(raw) and lines < _FIRST_LINES:
+        lines += 1
         stop = raw.find(b"\n", start)
         stop = len(raw) if stop < 0 else stop
         fields = raw[start:stop].split()

@@ -145,7 +145,7 @@ class MercuryDataReader(IndexedReader):
                              line=info.line + r)
         attrs = {"columns": f"x y z vx vy vz radius and {ncols - 7} more (MercuryDPM .data)"}
         if n:
-            fmts = [detect_digits(_column_sample(raw, j)) for j in (3, 4, 5)]  # ~400 lines, not the frame
+            fmts = [detect_digits(_column_sample(raw, j)) for j in (3, 4, 5)]  # ~700 lines, not the frame
             if all(f is not None for f in fmts):
                 q, attrs["printed_precision"] = printed_quanta(table[:, 3:6], fmts)
                 attrs["velocity_quantum"] = q * u.velocity

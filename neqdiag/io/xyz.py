@@ -789,7 +789,7 @@ class XyzReader(IndexedReader):
             vel = vel / mass[:, None]
         if not n:
             return vel, None
-        fmts = [detect_digits(_column_sample(raw, c0 + j)) for j in range(3)]  # ~400 lines, not the frame
+        fmts = [detect_digits(_column_sample(raw, c0 + j)) for j in range(3)]  # ~700 lines, not the frame
         if any(f is None for f in fmts):
             return vel, None
         q, attrs["printed_precision"] = printed_quanta(np.column_stack([col[c] for c in names]), fmts)

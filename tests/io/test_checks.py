@@ -91,25 +91,34 @@ def test_a_real_two_dimensional_lammps_run_is_refused_by_analyze():
     from neqdiag.pipeline import analyze
 
     path = os.path.join(DATA_2D, "dump.2d.lammps")
-    with pytest.raises(InputError, match=r"dump.2d.lammps, frame 0: all 800 particles lie at z = 0 m and none "
-                                         r"moves along z \(vz = 0\): a two-dimensional run"):
+    with pytest.raises(InputError, match=r"dump.2d.lammps, frame 0: all 800 particles lie at z = 0 in a z-periodic "
+                                         r"box and none moves along z \(vz = 0\): a LAMMPS two-dimensional run"):
         analyze(path, cells=(10, 10, 1), restitution=0.9)
 
 
-@pytest.mark.parametrize("axis", [0, 1, 2])
-def test_three_dimensional_frames_pass_the_two_dimensional_check(axis):
-    """Only one coordinate for all and no motion along it is 2-D: a layer that moves along the axis (a
-    lattice's first frame), or one particle off the layer, is a 3-D frame; one particle says nothing."""
-    rng = np.random.default_rng(axis)
+def test_three_dimensional_frames_pass_the_two_dimensional_check():
+    """Only LAMMPS's 2-D signature is refused (z = 0 for all, vz = 0, z periodic): a layer at rest at
+    another height or along another axis (a frozen floor before the insertion, a lattice created at
+    rest, a hopper emptied to its floor: the first check refused those 3-D runs as a whole), a layer
+    that moves along z, one particle off z = 0, a z that is not periodic, one particle: all analysed."""
+    rng = np.random.default_rng(4)
     pos, vel = rng.random((200, 3)), rng.normal(size=(200, 3))
-    pos[:, axis] = 0.5
-    layer = nd.Snapshot(pos, vel, 0.01, [(0, 1)] * 3)
-    check_three_dimensional(layer)  # moves along the axis: not refused
     still = vel.copy()
-    still[:, axis] = 0.0
-    off = pos.copy()
-    off[7, axis] = 0.5000001  # not the first, middle or last particle: the full comparison finds it
-    check_three_dimensional(nd.Snapshot(off, still, 0.01, [(0, 1)] * 3))
-    check_three_dimensional(nd.Snapshot(pos[:1], still[:1], 0.01, [(0, 1)] * 3))
-    with pytest.raises(InputError, match=f"all 200 particles lie at {'xyz'[axis]} = 0.5 m"):
-        check_three_dimensional(nd.Snapshot(pos, still, 0.01, [(0, 1)] * 3, source="f.dump, frame 3"))
+    still[:, 2] = 0.0
+    per = (True, True, True)
+    for axis, at in ((2, 0.5), (0, 0.0), (1, 0.0)):
+        layer = pos.copy()
+        layer[:, axis] = at
+        rest = vel.copy()
+        rest[:, axis] = 0.0
+        check_three_dimensional(nd.Snapshot(layer, rest, 0.01, [(0, 1)] * 3, per))
+    flat = pos.copy()
+    flat[:, 2] = 0.0
+    check_three_dimensional(nd.Snapshot(flat, vel, 0.01, [(0, 1)] * 3, per))  # moves along z
+    off = flat.copy()
+    off[7, 2] = 1e-9  # not the first, middle or last particle: the full comparison finds it
+    check_three_dimensional(nd.Snapshot(off, still, 0.01, [(0, 1)] * 3, per))
+    check_three_dimensional(nd.Snapshot(flat, still, 0.01, [(0, 1)] * 3, (True, True, False)))
+    check_three_dimensional(nd.Snapshot(flat[:1], still[:1], 0.01, [(0, 1)] * 3, per))
+    with pytest.raises(InputError, match="f.dump, frame 3: all 200 particles lie at z = 0 in a z-periodic box"):
+        check_three_dimensional(nd.Snapshot(flat, still, 0.01, [(-0.5, 0.5)] * 3, per, source="f.dump, frame 3"))

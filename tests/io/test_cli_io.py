@@ -269,13 +269,22 @@ def test_info_takes_the_velocity_precision_from_the_first_frame_with_particles(t
     """A run that inserts its particles (LIGGGHTS insertion, LAMMPS fix pour) or dumps with 'dump_modify
     thresh' has an empty first frame: info printed no velocity precision at all."""
     assert main(["info", INSERT]) == 0  # frame 0 of the LIGGGHTS insertion holds no particle
-    assert "  velocity precision: vx %.1g, vy %.1g, vz %.6f (from frame 1, the first that holds particles)" in \
+    assert "  velocity precision: vx %.1g, vy %.1g, vz %.6f (from frame 1, the first whose particles move)" in \
         capsys.readouterr().out.splitlines()
     empty = tmp_path / "empty.dump"
     empty.write_text("".join(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n0\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n"
                              "0 1\nITEM: ATOMS id type x y z vx vy vz radius\n" for k in (0, 100)))
     assert main(["info", str(empty)]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert "  velocity precision: not known (no frame holds particles)" in out
+    assert "  velocity precision: not known (no moving particle in the first 11 frames that hold particles)" in out
+    # a first frame at rest (all velocities printed 0: '%.1g' said nothing of the format): the next frame's
+    rest = tmp_path / "rest.dump"
+    rest.write_text("".join(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n"
+                            "0 1\nITEM: ATOMS id type x y z vx vy vz radius\n"
+                            f"1 1 0.2 0.2 0.2 {v} {v} {v} 0.01\n2 1 0.7 0.7 0.7 {w} {w} {w} 0.01\n"
+                            for k, v, w in ((0, "0", "0"), (100, "0.123457", "0.0123457"))))  # %g, 6 digits
+    assert main(["info", str(rest)]) == 0
+    assert "  velocity precision: vx %.6g, vy %.6g, vz %.6g (from frame 1, the first whose particles move)" in \
+        capsys.readouterr().out.splitlines()
     assert main(["info", SHRINK]) == 0  # a first frame with particles: as before
     assert "  velocity precision: vx %.6g, vy %.6g, vz %.6g" in capsys.readouterr().out.splitlines()

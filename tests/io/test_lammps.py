@@ -415,10 +415,14 @@ def test_a_dt_that_contradicts_the_files_times_is_said(tmp_path):
     p.write_text("".join(f"ITEM: TIME\n{s * 1e-5!r}\nITEM: TIMESTEP\n{s}\nITEM: NUMBER OF ATOMS\n1\n"
                          "ITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\nITEM: ATOMS id x y z vx vy vz radius\n"
                          "1 0.5 0.5 0.5 0 0 0 0.01\n" for s in (1000, 2000)))
-    with pytest.warns(UserWarning, match=r"frame 0: --dt 2e-05 s is not used for the times: the file gives them "
-                                         r"\(ITEM: TIME 0.01 s at step 1000, 1e-05 s a step\)") as caught:
+    with pytest.warns(UserWarning, match=r"t.dump: --dt 2e-05 s is not used for the times: the file gives them "
+                                         r"\(ITEM: TIME, 1e-05 s a step\)") as caught:
         frames = list(iter_frames(p, dt=2e-5))
     assert [f.time for f in frames] == [0.01, 0.02] and len(caught) == 1  # said once per file
+    # with --workers each task's reader says it: the same text (no frame in it), which the CLI shows once
+    with pytest.warns(UserWarning, match="--dt 2e-05 s is not used") as later:
+        list(iter_frames(p, dt=2e-5, frames="1"))  # a task that starts at frame 1
+    assert [str(w.message) for w in later] == [str(w.message) for w in caught]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert [f.time for f in iter_frames(p, dt=1e-5)] == [0.01, 0.02]
