@@ -92,19 +92,21 @@ def _precision(path, format, options, first, infos):
     """(the velocities' precision, the frame it comes from): the first frame's; where that frame holds no
     moving particle (a run that inserts them, 'dump_modify thresh', a run at rest at first), the first
     frame's that does, of the next _PRECISION_FRAMES that hold particles; (None, None) where the file
-    holds no velocities; frame -1: none of those frames holds moving particles."""
+    holds no velocities; frame -1: no frame holds particles, -2: none of those frames' particles moves."""
     prec = _precision_of(first)
     if _tells(first) or (first.n_particles and prec is None):
         return prec, 0 if prec is not None else None
     # H5MD's index counts slots, not particles: there the frames are read until one holds particles
     rest = [i for i in infos[1:] if i.natoms != 0][:_PRECISION_FRAMES]
+    held = bool(first.n_particles)
     if rest:
         with open_dump(path, format=format, **options) as r:
             for k, snap in zip((i.index for i in rest), r.read(rest)):
                 if _tells(snap):
                     prec = _precision_of(snap)
                     return prec, k if prec is not None else None
-    return None, -1
+                held = held or bool(snap.n_particles)
+    return None, -2 if held else -1
 
 
 def _shrink_wrapped(path, format, options, first, infos):
@@ -216,6 +218,8 @@ def format_info(d):
         lines.append(f"  velocity precision: {prec}" + (f" (from frame {at}, the first whose particles move)"
                                                          if at > 0 else ""))
     elif d.get("precision_frame") == -1:
-        lines.append(f"  velocity precision: not known (no moving particle in the first {_PRECISION_FRAMES + 1} "
-                     "frames that hold particles)")
+        lines.append("  velocity precision: not known (no frame holds particles)")
+    elif d.get("precision_frame") == -2:
+        lines.append(f"  velocity precision: not known (no particle moves in the first {_PRECISION_FRAMES + 1} "
+                     "frames that hold particles: a printed 0 tells no format)")
     return "\n".join(lines)

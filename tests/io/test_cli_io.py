@@ -276,7 +276,13 @@ def test_info_takes_the_velocity_precision_from_the_first_frame_with_particles(t
                              "0 1\nITEM: ATOMS id type x y z vx vy vz radius\n" for k in (0, 100)))
     assert main(["info", str(empty)]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert "  velocity precision: not known (no moving particle in the first 11 frames that hold particles)" in out
+    assert "  velocity precision: not known (no frame holds particles)" in out
+    still = tmp_path / "still.dump"  # particles, none moving in any frame
+    still.write_text(empty.read_text().replace("NUMBER OF ATOMS\n0", "NUMBER OF ATOMS\n1").replace(
+        "radius\n", "radius\n1 1 0.5 0.5 0.5 0 0 0 0.01\n"))
+    assert main(["info", str(still)]) == 0
+    assert "  velocity precision: not known (no particle moves in the first 11 frames that hold particles: a " \
+        "printed 0 tells no format)" in capsys.readouterr().out.splitlines()
     # a first frame at rest (all velocities printed 0: '%.1g' said nothing of the format): the next frame's
     rest = tmp_path / "rest.dump"
     rest.write_text("".join(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n"
