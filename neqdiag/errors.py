@@ -28,4 +28,3 @@ class InputError(NeqdiagError):
         prefix = ", ".join(where)
         super().__init__(f"{prefix}: {message}" if prefix else message)
         self.path, self.frame, self.line = path, frame, line
-        self.message = message  # without the file, frame and line

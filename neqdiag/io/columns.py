@@ -255,6 +255,54 @@ def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
     return d, m
 
 
+_INTEGER = re.compile(r"[+-]?\d+$")
+
+
+def species_codes(tokens, known):
+    """(integer types of the species ``tokens`` (bytes), whether they are names): the integers they are, or
+    codes 1, 2, ... in order of first appearance (``known``, {name: code}, updated: the reader's, so that
+    codes hold over its frames). For the species columns that print names (XYZ's species, LAMMPS's
+    ``typelabel`` and ``element``)."""
+    arr = np.array(tokens)
+    if arr.size and all(_INTEGER.match(t.decode("ascii", "replace")) for t in np.unique(arr)):
+        try:
+            codes = arr.astype(np.int64)
+        except OverflowError:  # integers beyond 64 bits: names, then
+            codes = None
+        if codes is not None and codes.min() >= 0:
+            return codes, False
+    uniq, first, inverse = np.unique(arr, return_index=True, return_inverse=True)
+    for u in uniq[np.argsort(first)]:
+        known.setdefault(u.decode("ascii", "replace"), len(known) + 1)
+    lut = np.array([known[u.decode("ascii", "replace")] for u in uniq], dtype=np.int64)
+    return lut[inverse.reshape(-1)], True
+
+
+def per_species(opts, code_of, types):
+    """Size options ``opts`` with per-type values given by species name ('Fe=0.001') as the codes a reader
+    gave the names (``code_of``, {name: code}): the codes depend on where reading starts (``--frames``, a
+    worker, another file of the run), the names do not. An integer TYPE beside named species is refused;
+    raises ValueError with the reason."""
+    opts = dict(opts)
+    for key in ("type_diameter", "type_density"):
+        given = opts.get(key)
+        if not given:
+            continue
+        what = "--" + key.replace("_", "-")
+        numbers = [k for k in given if isinstance(k, (int, np.integer))]
+        if numbers:
+            raise ValueError(f"{what} {numbers[0]}=...: the file names its species "
+                             f"({' '.join(code_of)}), and their numbers depend on the order they appear in: "
+                             f"give them by name, e.g. {what} {next(iter(code_of), 'Si')}=VALUE")
+        present = {name for name, c in code_of.items() if np.any(types == c)}
+        missing = sorted(present - set(given))
+        if missing:
+            raise ValueError(f"no {key.split('_')[1]} given for the species {' '.join(missing)} ({what} given "
+                             f"for: {' '.join(map(str, given))})")
+        opts[key] = {code_of[name]: v for name, v in given.items() if name in code_of}
+    return opts
+
+
 def global_species(s, names):
     """A snapshot's species codes, renumbered by name where its reader named them (``attrs['species']``,
     name -> code, as the XYZ reader's codes follow the order each file's species appear in): one code per

@@ -33,9 +33,10 @@ from ..units import get_units
 from . import register
 from ._stream import ByteStream, head_bytes, open_binary
 from .box import boundary_flags, orthogonal_cell
-from .columns import VELOCITY, apply_mapping, diameters_and_masses, global_species, needed_columns
+from .columns import (VELOCITY, apply_mapping, diameters_and_masses, global_species, needed_columns, per_species,
+                      species_codes)
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
-                           _column_tokens, _columns3, _parse_block, _parse_in_place)
+                           _column_tokens, _columns3, _parse_block, _parse_in_place, column_tokens)
 from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated, iter_index,
                             scan_index)
 from .precision import detect_digits, fixed_quantum, format_name, velocity_quantum
@@ -105,6 +106,7 @@ class LammpsDumpReader:
         self.need_velocity = need_velocity
         get_units(units, lj_scales=lj_scales)  # refuse a bad style before reading
         self._prev_tilt = None
+        self._species = {}  # type name (a typelabel or element column) -> code, in order of first appearance
         self._index = None
         # the files before and after this one in a run dumped one file per step (set by iter_frames and the
         # parallel tasks): a sheared frame's tilt rate takes its neighbour frame from them
@@ -245,7 +247,7 @@ class LammpsDumpReader:
         if room is not None and n > room:  # NUMBER OF ATOMS beyond what the rest of the file can hold
             found = p.s.skip_lines(n)
             return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
-        fast = _parse_in_place(p.s, n, len(h["columns"]), self._plan(p, h, k))
+        fast = _parse_in_place(p.s, n, len(h["columns"]), self._plan(p, h, k), labels=self._label(h))
         if fast is not None:
             p.line += n
             if not p.s.ends_unterminated():
@@ -274,12 +276,31 @@ class LammpsDumpReader:
 
     def _columns(self, p, h, k):
         cols = h["columns"]
+        mapping = self.columns
+        if mapping and mapping.get("type") in _LABEL_COLUMNS:  # names: read by _label, not as numbers
+            mapping = {c: f for c, f in mapping.items() if c != "type"}
         try:  # their messages list the file's columns (renamed or not): keep that list short
-            cols = apply_mapping(cols, self.columns)
+            cols = apply_mapping(cols, mapping)
             names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
         except (InputError, ValueError) as exc:
             raise p.err(_short_listing(str(exc), cols), k, h["columns_line"]) from None
         return cols, names, pos_set
+
+    def _label(self, h):
+        """The index of the column whose type names (LAMMPS's ``typelabel``, ``element``) give the particle
+        types, or None: that named by ``--columns type=...``, else one of them where the dump has no numeric
+        ``type`` column, or where per-type values are given by name."""
+        cols = h["columns"]
+        given = (self.columns or {}).get("type")
+        if given in _LABEL_COLUMNS and given in cols:
+            return cols.index(given)
+        if given is not None:
+            return None
+        by_name = any(not isinstance(t, (int, np.integer)) for opt in (self.type_diameter, self.type_density)
+                      for t in (opt or {}))
+        if "type" in cols and not by_name:
+            return None
+        return next((cols.index(c) for c in _LABEL_COLUMNS if c in cols), None)
 
     def _plan(self, p, h, k):
         """(file columns, names to parse, position set) for the in-place parse; None if the columns
@@ -295,10 +316,7 @@ class LammpsDumpReader:
         index = {c: i for i, c in enumerate(cols)}
         if block is None:
             use = [index[c] for c in names]
-            try:
-                data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
-            except InputError as exc:
-                raise _with_label_hint(exc, h["columns"]) from None
+            data, where = _parse_block(p, raw, len(cols), use, k, start, h["natoms"])
             col = {c: data[:, j] for j, c in zip(where, names)}
             finite = np.isfinite(data).all()
             n = len(data)
@@ -334,12 +352,21 @@ class LammpsDumpReader:
         ids = ints.get("id")
         if ids is not None:
             _check_unique(p, ids, k, start)
+        opts = {"diameter": self.diameter, "type_diameter": self.type_diameter, "type_density": self.type_density}
         try:
-            diam, mass = diameters_and_masses(col, n, diameter=self.diameter, type_diameter=self.type_diameter,
-                                              type_density=self.type_density)
+            j = self._label(h)
+            labels = None if j is None else block.labels if block is not None else \
+                column_tokens(raw, j, len(h["columns"]))
+            if labels is not None:  # types by name: codes in order of first appearance, sizes and densities by name
+                types, named = species_codes(labels, self._species)
+                ints = {**ints, "type": types}
+                col["type"] = types.astype(np.float64)
+                if named:
+                    attrs["species"] = dict(self._species)
+                    opts = per_species(opts, self._species, types)
+            diam, mass = diameters_and_masses(col, n, **opts)
         except ValueError as exc:
-            raise _with_label_hint(p.err(f"{exc}; the file has: {_listing(h['columns'])}", k, h["columns_line"]),
-                                   h["columns"]) from None
+            raise p.err(f"{exc}; the file has: {_listing(h['columns'])}", k, h["columns_line"]) from None
         _check_positive(p, col, k, start)
         pos = _check_inside(p, pos, box, periodic, k, start, diam, extremes)
         omegas = None
@@ -517,19 +544,6 @@ def _velocity_formats(snapshot, fmt, units):
 
 # LAMMPS 'dump custom' columns of type names: typelabel (labelmap, 2022 on) and element (dump_modify element)
 _LABEL_COLUMNS = ("typelabel", "element")
-
-
-def _with_label_hint(exc, columns):
-    """``exc`` (an InputError about types, or about a value that is not a number) with what to do where the
-    file gives its types as names (a typelabel or element column): neqdiag reads numeric types only."""
-    labels = [c for c in _LABEL_COLUMNS if c in columns]
-    text = str(exc)
-    if not labels or not ("non-numeric value" in text or "'type' column" in text):
-        return exc
-    return InputError(f"{getattr(exc, 'message', text)} (the file gives the types as names in its "
-                      f"{labels[0]!r} column, which neqdiag does not read: add the numeric 'type' column to the "
-                      "dump custom line and give per-type values by number, as the labelmap numbers them)",
-                      path=exc.path, frame=exc.frame, line=exc.line)
 
 
 def write_lammps_dump(path, snapshots, *, units="si", precision=9):

@@ -81,6 +81,20 @@ def _column_tokens(raw, j, ncols):
     return raw.split()[j::ncols]
 
 
+_TOKEN_AT = {}  # column index -> the pattern of that column's token on each line
+
+
+def column_tokens(raw, j, ncols):
+    """The tokens of column ``j`` of the atom lines ``raw`` (bytes), one a line: the type names of a
+    ``typelabel`` or ``element`` column, which no number parser reads. One pattern match a line, so
+    that a frame's other columns are not split into objects (a million lines would make ten million).
+    ``ncols``: the fields a line has (the caller's parse checked them)."""
+    pat = _TOKEN_AT.get(j)
+    if pat is None:
+        pat = _TOKEN_AT[j] = re.compile(rb"^[ \t]*(?:[^ \t\r\n]+[ \t]+){%d}([^ \t\r\n]+)" % j, re.M)
+    return pat.findall(raw)
+
+
 def _merge_extremes(pairs):
     """(min, max) over (min, max) pairs, None where a column has none."""
     pairs = [p for p in pairs if p is not None]
@@ -107,6 +121,7 @@ class Block:
         self.vel = np.empty((n, 3)) if has_vel else None
         self._q = np.empty((n, 3)) if has_vel else None
         self.col, self.ints, self.targets = {}, {}, [None] * len(cols)
+        self.labels = None  # the tokens of a column of type names, where asked (_parse_in_place)
         self._int_cols, self._vel_cols = {}, [index[c] for c in VELOCITY] if has_vel else []
         self._pos_cols = [index[c] for c in pos_set]
         for c in names:
@@ -284,10 +299,11 @@ class Block:
         return used, nonfinite, tuple(bad), stats, tuple(ext)
 
 
-def _parse_in_place(stream, n, ncols, plan):
+def _parse_in_place(stream, n, ncols, plan, labels=None):
     """Parse n atom lines straight from the stream's buffer with the C parser; None to fall back.
 
-    ``plan`` is (file columns, canonical names to keep, position set). The parser finds
+    ``plan`` is (file columns, canonical names to keep, position set); ``labels``: the index of a column
+    of type names, whose tokens go to the block's ``labels`` (:func:`column_tokens`). The parser finds
     the line ends itself, so the lines are neither counted nor copied out first (a plain
     file is parsed in its memory map). Only a complete, well-formed block is consumed;
     anything else (a truncated or malformed block, no C parser) leaves the stream
@@ -321,6 +337,8 @@ def _parse_in_place(stream, n, ncols, plan):
                 continue
             return None
         last = view[used - 1] if used else 10
+        if labels is not None and (last == 10 or at_end):
+            block.labels = column_tokens(bytes(view[:used]), labels, ncols)
         view.release()
         if last != 10 and not at_end:
             return None

@@ -49,7 +49,7 @@ from ._stream import ByteStream, head_bytes
 from .box import triclinic_from_bounds
 from .lammps import LammpsDumpReader, neighbour_paths_of
 from ..threads import get_threads
-from .lammps_block import Block
+from .lammps_block import Block, column_tokens
 from .lammps_index import _BINARY, _CUT, _LINE_MAX, FrameInfo, _Parser, _quote
 
 __all__ = ["LammpsYamlReader"]
@@ -60,6 +60,7 @@ _REQUIRED = ("timestep", "natoms", "boundary", "box", "keywords")
 # brackets and commas to blanks: a data line '  - [ 1 , 2.5, ]' becomes '  -   1   2.5   ', whose
 # first token '-' the parser skips as a column of its own
 _TO_BLANKS = bytes.maketrans(b"[],", b"   ")
+_EMPTY = re.compile(rb",[ \t]*(?=,)")  # a value left empty: ', ,' (LAMMPS 22Jul2025's typelabel in dump yaml)
 
 
 class _Truncated(Exception):
@@ -161,11 +162,23 @@ class LammpsYamlReader(IndexedReader):
         # one '- [' and one ']' a line, or some line is not a list of values (checked before it is parsed)
         if raw.count(b"- [") == n == raw.count(b"]"):
             block = Block(n, ["-"] + cols, names, pos_set)  # '-': the list item's dash, a column skipped
+            j = self._frames._label(h)
+            empty = _EMPTY.search(raw) is not None
+            if empty and j is not None and not (self._frames.type_diameter or self._frames.type_density):
+                j = None  # the names are not needed: the frame is read without them
+            if empty and j is not None:
+                raise p.err(f"the {cols[j]} column holds no values (LAMMPS 22Jul2025 writes type labels empty in "
+                            "'dump yaml'): the types cannot be read by name; write them with 'dump custom', or "
+                            "give per-type values by number with the numeric 'type' column", k, h["data_line"])
+            # an empty value in a column not used (that LAMMPS's typelabel): a placeholder keeps the fields
+            blanks = (_EMPTY.sub(b", ?", raw) if empty else raw).translate(_TO_BLANKS)
             try:
-                block.parse(memoryview(raw.translate(_TO_BLANKS)), threads=get_threads())
-                return block
+                block.parse(memoryview(blanks), threads=get_threads())
             except TableError as exc:
                 raise _bad_line(p, raw, cols, names, k, h["data_line"], exc.row) from None
+            if j is not None:  # type names (typelabel, element): their tokens, as the text reader takes them
+                block.labels = column_tokens(blanks, j + 1, len(cols) + 1)
+            return block
         raise _bad_line(p, raw, cols, names, k, h["data_line"])
 
 

@@ -58,7 +58,7 @@ from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, quiet, strict_f
 from ._stream import ByteStream, head_bytes
 from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restricted_from_general
 from .checks import first_duplicate
-from .columns import diameters_and_masses
+from .columns import diameters_and_masses, per_species, species_codes
 from .lammps import FrameInfo
 from .lammps_index import _CUT
 from .lammps_index import _LINE_MAX as _LINE_LIMIT  # the longest count or comment line read
@@ -357,24 +357,6 @@ def _looks_like_xyz(head, complete):
     return bool(body) or (len(lines) > 2 or complete)
 
 
-def _type_codes(tokens, known):
-    """Integer types of the species ``tokens`` (bytes): the integers they are, or codes 1, 2, ... in order
-    of first appearance (``known``, {name: code}, updated: the reader's, so that codes hold over its frames)."""
-    arr = np.array(tokens)
-    if arr.size and all(_INTEGER.match(t.decode("ascii", "replace")) for t in np.unique(arr)):
-        try:
-            codes = arr.astype(np.int64)
-        except OverflowError:  # integers beyond 64 bits: names, then
-            codes = None
-        if codes is not None and codes.min() >= 0:
-            return codes, False
-    uniq, first, inverse = np.unique(arr, return_index=True, return_inverse=True)
-    for u in uniq[np.argsort(first)]:
-        known.setdefault(u.decode("ascii", "replace"), len(known) + 1)
-    lut = np.array([known[u.decode("ascii", "replace")] for u in uniq], dtype=np.int64)
-    return lut[inverse.reshape(-1)], True
-
-
 @register
 class XyzReader(IndexedReader):
     """Stream the frames of an XYZ or extended XYZ file as SI snapshots.
@@ -569,7 +551,7 @@ class XyzReader(IndexedReader):
         if "type" in plan.roles and plan.species_type == "S":
             if not self._species and k > 0:
                 self._seed_species()
-            types, named = _type_codes(self._tokens(raw, n, ncols, plan.roles["type"]), self._species)
+            types, named = species_codes(self._tokens(raw, n, ncols, plan.roles["type"]), self._species)
             named_species = named
             if named:
                 attrs["species"] = dict(self._species)
@@ -599,28 +581,8 @@ class XyzReader(IndexedReader):
         return self._snapshot(info, pos, vel, q, d, m, ids, col, attrs)
 
     def _per_species(self, plan, types, info):
-        """The reader's size options with per-type values given by species name ('Fe=0.001') as the codes
-        this reader gave the names: the codes depend on where reading starts (``--frames``, a worker, another
-        file of the run), the names do not. An integer TYPE beside named species is refused."""
-        opts = dict(self.opts)
-        code_of = self._species
-        for key in ("type_diameter", "type_density"):
-            given = opts.get(key)
-            if not given:
-                continue
-            what = "--" + key.replace("_", "-")
-            numbers = [k for k in given if isinstance(k, (int, np.integer))]
-            if numbers:
-                raise ValueError(f"{what} {numbers[0]}=...: the file names its species "
-                                 f"({' '.join(code_of)}), and their numbers depend on the order they appear in: "
-                                 f"give them by name, e.g. {what} {next(iter(code_of), 'Si')}=VALUE")
-            present = {name for name, c in code_of.items() if np.any(types == c)}
-            missing = sorted(present - set(given))
-            if missing:
-                raise ValueError(f"no {key.split('_')[1]} given for the species {' '.join(missing)} ({what} given "
-                                 f"for: {' '.join(map(str, given))})")
-            opts[key] = {code_of[name]: v for name, v in given.items() if name in code_of}
-        return opts
+        """The reader's size options with per-type values by species name as its codes (:func:`per_species`)."""
+        return per_species(self.opts, self._species, types)
 
     def _seed_species(self):
         """Give the species of the file's first frame their types first, in their order there (that frame's
@@ -644,7 +606,7 @@ class XyzReader(IndexedReader):
         if found == n and n:
             nl = lines.find(b"\n")
             ncols = plan.ncols or len(lines[:nl if nl >= 0 else len(lines)].split())
-            _type_codes(self._tokens(lines, n, ncols, plan.roles["type"]), self._species)
+            species_codes(self._tokens(lines, n, ncols, plan.roles["type"]), self._species)
 
     def _plain_width(self, raw, n, info):
         """Fields of a plain XYZ frame's lines: those of its first line, 4 or more (species x y z)."""

@@ -182,19 +182,3 @@ def test_an_unknown_unit_style_names_the_units_line(tmp_path):
     assert _error(p, diameter=1.0) == want
     assert _error(p, diameter=1.0, frames="1:") == want.replace("frame 0", "frame 1")
     assert _error(p, diameter=1.0, time_range="0:1") == want
-
-
-@pytest.mark.parametrize("label", ["typelabel", "element"])
-def test_types_given_as_names_say_what_to_do(tmp_path, label):
-    """LAMMPS's typelabel column (labelmap) and element (dump_modify element) print type names: mapped as
-    the type column, or beside per-type values, the errors said only 'non-numeric value' or 'no type
-    column'; they now say that the numeric type column is needed and how the types are numbered."""
-    p = tmp_path / "labels.dump"
-    p.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp ff\n0 0.02\n0 0.02\n0 0.02\n"
-                 f"ITEM: ATOMS id {label} x y z vx vy vz radius\n1 steel 0.004 0.005 0.001 0 0 0 0.0004\n"
-                 "2 glass 0.009 0.001 0.004 0 0 0 0.0005\n")
-    hint = f"the file gives the types as names in its '{label}' column, which neqdiag does not read: add the numeric"
-    with pytest.raises(NeqdiagError, match=r"line 10: non-numeric value 'steel' in column 2 \(" + hint):
-        list(iter_frames(p, columns={"type": label}, type_density={1: 2500}))
-    with pytest.raises(NeqdiagError, match=r"line 9: per-type densities given but the file has no 'type' column.*" + hint):
-        list(iter_frames(p, type_density={1: 2500}))

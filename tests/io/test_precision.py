@@ -93,7 +93,7 @@ def test_printed_zeros_of_a_fixed_format_column_carry_its_quantum(tmp_path, monk
     from neqdiag.io import lammps as lammps_mod
 
     if not in_place:  # the numpy path (as without the C extension): detect_digits and velocity_quantum
-        monkeypatch.setattr(lammps_mod, "_parse_in_place", lambda *args: None)
+        monkeypatch.setattr(lammps_mod, "_parse_in_place", lambda *args, **kw: None)
     for vz_zero, components in ((False, 3), (True, 2)):
         path = tmp_path / f"f{vz_zero}.dump"
         vel = _fixed_dump(path, vz_zero)
@@ -201,7 +201,7 @@ def test_velocity_format_read_from_every_value_not_the_first_100(tmp_path, monke
             th.set_threads(None)
         assert len(combined) == 1 and combined[0] is not None  # the ranges stood
     with monkeypatch.context() as m:  # the Python reference, as without the C extension
-        m.setattr(lammps_mod, "_parse_in_place", lambda *args: None)
+        m.setattr(lammps_mod, "_parse_in_place", lambda *args, **kw: None)
         (ref,) = read()
         np.testing.assert_array_equal(ref.attrs["velocity_quantum"], want)
         assert ref.attrs["printed_precision"] == s.attrs["printed_precision"]
