@@ -17,7 +17,10 @@ Per-particle values are written in chunks of one frame and a few thousand to 655
 particles (``_chunk_rows``); the reader takes a frame's slots that hold particles into one
 buffer per frame (``_Arena``): uncompressed data with ``pread`` from where HDF5 placed them
 (a file that shrinks meanwhile is a clean error, not a signal), anything else (compressed,
-filtered, of another type, behind a link) as an HDF5 hyperslab.
+filtered, of another type, behind a link) as an HDF5 hyperslab. The elements themselves are opened
+with the HDF5 calls h5py's Group and Dataset objects make, less the objects (``_opened``): a file's
+first frame made some thirty of them, at 10 to 35 us each; steps that several elements link to
+(MDAnalysis, LAMMPS) are read once.
 
 Units come from each dataset's ``unit`` attribute (``m``, ``nm``,
 ``nm ps-1``, ...), converted to SI here; without one the ``units`` option
@@ -60,16 +63,43 @@ __all__ = ["H5mdReader", "write_h5md", "unit_factor"]
 class _Element:
     """An H5MD element opened once per file: its value dataset, and which samples hold a step.
 
-    ``steps`` is None for a time-independent element (a plain dataset).
+    ``steps`` is None for a time-independent element (a plain dataset). ``value`` and ``time`` are
+    given as h5py Datasets or as their low-level ids (``vid``, ``time_id``: all a frame's reads need);
+    the Datasets are made on first use (error messages, reads of unusual data): an h5py Dataset
+    costs about 15 us to make, which a file's first frame paid for each of its datasets.
     """
 
-    __slots__ = ("value", "steps", "time", "shape", "dtype", "_where", "_small", "_raw", "_fill", "_chunks", "static")
+    __slots__ = ("vid", "_value", "steps", "time_id", "_time", "shape", "dtype", "_where", "_small", "_raw",
+                 "_fill", "_chunks", "_dcpl", "static")
 
-    def __init__(self, value, steps, time, static=False):
-        self.value, self.steps, self.time = value, steps, time
+    def __init__(self, value, steps, time, static=False, layout=None):
+        self.vid, self._value = _ids_of(value)
+        self.time_id, self._time = _ids_of(time)
+        self.steps = steps
         self.static = static  # a time-independent position: one configuration, read as one frame at step 0
-        self.shape, self.dtype = value.shape, value.dtype  # fixed: the file is open read-only
-        self._where, self._small, self._raw, self._fill, self._chunks = None, None, None, None, None
+        # fixed: the file is open read-only (``layout``: both, where the caller looked them up)
+        self.shape, self.dtype = layout if layout is not None else (self.vid.shape, self.vid.dtype)
+        self._where, self._small, self._raw, self._fill, self._chunks, self._dcpl = None, None, None, None, None, None
+
+    @property
+    def value(self):
+        """The value dataset (h5py)."""
+        if self._value is None:
+            self._value = _dataset(self.vid)
+        return self._value
+
+    @property
+    def time(self):
+        """The time dataset (h5py), None where it was not opened."""
+        if self._time is None and self.time_id is not None:
+            self._time = _dataset(self.time_id)
+        return self._time
+
+    def plist(self):
+        """The value dataset's creation property list (looked up once)."""
+        if self._dcpl is None:
+            self._dcpl = self.vid.get_create_plist()
+        return self._dcpl
 
     def rows(self, j, rows, raw=None, out=None):
         """``value[j, :rows]`` of a per-particle dataset [frame][slot](...), into ``out`` or a fresh array.
@@ -85,7 +115,7 @@ class _Element:
         if out.size and not (raw is not None and self._read_raw(raw, j, out)):
             if self.unwritten(j, rows):  # HDF5 would give whatever its buffer held
                 raise _Unwritten
-            dsid = self.value.id
+            dsid = self.vid
             space = dsid.get_space()
             space.select_hyperslab((j,) + (0,) * (len(self.shape) - 1), (1, *out.shape))
             dsid.read(h5py.h5s.create_simple(out.shape), space, out)
@@ -103,7 +133,7 @@ class _Element:
         """
         fd, home = raw
         if self._raw is None:
-            self._raw = _raw_layout(self.value, home)
+            self._raw = _raw_layout(self, home)
         if not self._raw:
             return False
         runs = self._runs(j, out)
@@ -153,7 +183,7 @@ class _Element:
         if self._fill_value() is not None or len(self.shape) < 2:  # the usual case: a fill value (cached)
             return False
         chunks = self.value.chunks
-        if chunks is None or not hasattr(self.value.id, "get_chunk_info_by_coord"):
+        if chunks is None or not hasattr(self.vid, "get_chunk_info_by_coord"):
             return False
         rows = self.shape[1] if rows is None else min(int(rows), self.shape[1])
         nbytes = math.prod(chunks) * self.dtype.itemsize
@@ -173,8 +203,8 @@ class _Element:
 
             # only a fill value the writer chose marks "no value here" (NaN, id -1): HDF5's default 0 would
             # read as particles at the origin at rest
-            fill = _user_fill(self.value)
-            never = self.value.id.get_create_plist().get_fill_time() == h5py.h5d.FILL_TIME_NEVER
+            fill = _user_fill(self)
+            never = self.plist().get_fill_time() == h5py.h5d.FILL_TIME_NEVER
             self._fill = False if fill is None or never else fill
         return None if self._fill is False else self._fill
 
@@ -186,13 +216,14 @@ class _Element:
         up one by one (about 2 us each), so that the list never grows with a long file.
         """
         if self._chunks is None:
-            dsid, chunks = self.value.id, {}
+            dsid, listed = self.vid, []
             self._chunks = False
             if hasattr(dsid, "chunk_iter") and dsid.get_num_chunks() <= _LISTED_CHUNKS:  # HDF5 >= 1.14
-                dsid.chunk_iter(lambda c: chunks.__setitem__(tuple(c.chunk_offset), _stored_as_is(c, nbytes)))
-                self._chunks = chunks
+                dsid.chunk_iter(listed.append)  # then one pass over them here: no Python call per chunk there
+                self._chunks = {tuple(c.chunk_offset): None if c.byte_offset is None else
+                                c.byte_offset if c.size == nbytes and not c.filter_mask else False for c in listed}
         if self._chunks is False:
-            return _stored_as_is(self.value.id.get_chunk_info_by_coord(coord), nbytes)
+            return _stored_as_is(self.vid.get_chunk_info_by_coord(coord), nbytes)
         return self._chunks.get(coord)
 
     def hits(self, step):
@@ -209,11 +240,12 @@ class _Element:
 
     def sample(self, j):
         """``value[j]`` (a fresh array); a small dataset (box edges, corners) is read once per file."""
-        value = self.value
         if self._small is None:
-            self._small = value[()] if value.ndim and 0 < value.shape[0] and value.size <= _SMALL else False
+            shape = self.shape
+            small = shape and 0 < shape[0] and math.prod(shape) <= _SMALL
+            self._small = _whole(self.vid, lambda: self.value) if small else False
         if self._small is False or j >= len(self._small):  # out of range: h5py's own error
-            return value[j]
+            return self.value[j]
         return self._small[j].copy()
 
 
@@ -256,14 +288,14 @@ _KEPT = {"id": np.dtype(np.int64), "position": np.dtype(np.float64), "velocity":
          "neqdiag_angular_velocity": np.dtype(np.float64), "neqdiag_velocity_quantum": None}
 
 
-def _user_fill(dataset):
-    """The fill value the writer set on ``dataset`` (None where it set none: HDF5's default 0)."""
+def _user_fill(el):
+    """The fill value the writer set on the value dataset of ``el`` (None where it set none: HDF5's default 0)."""
     import h5py
 
-    dcpl = dataset.id.get_create_plist()
+    dcpl = el.plist()
     if dcpl.fill_value_defined() != h5py.h5d.FILL_VALUE_USER_DEFINED:
         return None
-    fill = np.zeros((1,), dataset.dtype)
+    fill = np.zeros((1,), el.dtype)
     dcpl.get_fill_value(fill)
     return fill[0]
 
@@ -311,27 +343,27 @@ _PREADV = hasattr(os, "preadv")
 _PREAD = _PREADV or hasattr(os, "pread")
 
 
-def _raw_layout(value, home):
+def _raw_layout(el, home):
     """('contiguous', byte offset) or ('chunked', chunk shape) where a frame's bytes can be copied, else False.
 
     Only for data stored as is: no filter (compression, shuffle, checksums), a type that is
     exactly the array's, the whole of the trailing axes in each chunk, and the dataset in the
-    file named ``home`` (not behind an external link).
+    file named ``home`` (not behind an external link). ``el``: the :class:`_Element`.
     """
     import h5py
 
-    dsid = value.id
-    if (value.ndim < 2 or value.dtype.kind not in "biuf" or h5py.h5f.get_name(dsid) != home
-            or not dsid.get_type().equal(h5py.h5t.py_create(value.dtype))):
+    dsid = el.vid
+    if (len(el.shape) < 2 or el.dtype.kind not in "biuf" or h5py.h5f.get_name(dsid) != home
+            or not dsid.get_type().equal(h5py.h5t.py_create(el.dtype))):
         return False
-    dcpl = dsid.get_create_plist()
+    dcpl = el.plist()
     layout = dcpl.get_layout()
     if layout == h5py.h5d.CONTIGUOUS:
         offset = dsid.get_offset()
         return ("contiguous", offset) if offset is not None else False
     if layout == h5py.h5d.CHUNKED and dcpl.get_nfilters() == 0:
         chunks = dcpl.get_chunk()
-        return ("chunked", chunks) if tuple(chunks[2:]) == tuple(value.shape[2:]) else False
+        return ("chunked", chunks) if tuple(chunks[2:]) == tuple(el.shape[2:]) else False
     return False
 
 
@@ -339,16 +371,23 @@ def _raw_layout(value, home):
 _SMALL = 1 << 16
 
 
-def _element(group, name, with_time=False, names=None):
+def _element(group, name, with_time=False, names=None, shared=None):
     """The H5MD element ``name`` of ``group`` as an :class:`_Element`, or None.
 
     Its ``time`` dataset is opened only ``with_time``: the frame times are the position's.
     ``names``: the names in ``group``, listed once (a lookup per name costs as much as a listing).
+    ``shared``: steps read before in this file (see :func:`_opened`).
+
+    A well-formed element is opened through HDF5's low-level calls (:func:`_opened`); another
+    layout, or an object of another kind, by the h5py objects below, which say what is wrong.
     """
     import h5py
 
     if name not in (group if names is None else names):
         return None
+    el = _opened(group, name, with_time, shared)
+    if el is not _OTHER:
+        return el
     obj = group[name]
     if isinstance(obj, h5py.Dataset):  # a plain dataset: time-independent
         return _Element(obj, None, None)
@@ -366,6 +405,128 @@ def _element(group, name, with_time=False, names=None):
     value = parts["value"]
     step = _steps(parts["step"], value) if "step" in parts else None
     return _Element(value, step, parts.get("time"))
+
+
+_OTHER = object()  # an element that _opened leaves to h5py's objects
+
+
+
+def _opened(group, name, with_time, shared=None):
+    """:func:`_element` through HDF5's low-level calls: the element ``name`` of ``group``, None where it has
+    no value, or ``_OTHER`` where h5py's objects are to say what it is (another layout: a fixed sampling
+    interval, float steps, a part that is no dataset).
+
+    The HDF5 calls are those h5py's ``group[name]``, ``set(element)``, ``element["value"]`` and the Datasets'
+    ``shape`` and ``dtype`` make, in the same order, less the objects h5py makes around them, so that a
+    damaged file fails where it did, with the same error; ``_reading`` says what h5py's object there
+    would name (see :func:`_hdf5_object`).
+
+    ``shared``: the steps read so far in this file, by the address of their dataset ([(the element's group,
+    its steps)]). A ``step`` that is a hard link to one of them (MDAnalysis and LAMMPS link every element's
+    ``step`` to one dataset) is opened but not read again: the same dataset holds the same steps.
+    """
+    from h5py import h5f, h5i, h5l, h5o, h5s
+
+    _reading = ("member", group.id, name)
+    oid = h5o.open(group.id, name.encode("utf8"))
+    kind = h5i.get_type(oid)
+    if kind == h5i.DATASET:  # a plain dataset: time-independent
+        _reading = ("object", oid)
+        return _Element(oid, None, None, layout=(oid.shape, oid.dtype))
+    if kind != h5i.GROUP:
+        return _OTHER
+    _reading = ("object", oid)
+    members = list(oid.__iter__())  # the calls of set(element): its GroupIter, less the decoding
+    if b"value" not in members:
+        return None
+    parts = {}
+    for n in (b"value", b"step", b"time") if with_time else (b"value", b"step"):
+        if n in members:
+            _reading = ("member", oid, n.decode())
+            part = h5o.open(oid, n)
+            parts[n] = part, h5i.get_type(part)
+    if any(part_kind != h5i.DATASET for _, part_kind in parts.values()):
+        return _OTHER
+    steps = address = None
+    if b"step" in parts and shared is not None:
+        _reading = ("member", oid, "step")
+        info = oid.links.get_info(b"step")  # the link just opened: where it leads
+        if info.type == h5l.TYPE_HARD:
+            address = info.u
+            # the same address in the same file (an element behind an external link is in another)
+            home = h5f.get_name(oid) if address in shared else None
+            steps = next((s for g, s in shared.get(address, ()) if h5f.get_name(g) == home), None)
+    if b"step" in parts and steps is None:
+        sid = parts[b"step"][0]
+        _reading = ("object", sid)
+        shape = sid.shape
+        if shape == ():
+            return _OTHER  # a fixed interval: _steps
+        dtype = sid.dtype
+        if shape is None or dtype.kind not in "iu" or dtype.metadata is not None or not math.prod(shape):
+            return _OTHER  # float steps, none, ...: _steps reads and checks them
+        steps = np.empty(shape, np.dtype(dtype.str))
+        _reading = None  # as _whole's read: no h5py object names it
+        sid.read(h5s.ALL, h5s.ALL, steps)
+        if address is not None:
+            shared.setdefault(address, []).append((oid, steps))
+    vid = parts[b"value"][0]
+    _reading = ("object", vid)
+    layout = vid.shape, vid.dtype
+    return _Element(vid, steps, parts[b"time"][0] if b"time" in parts else None, layout=layout)
+
+
+def _h5_name(oid):
+    """The name h5py's object of ``oid`` has (its ``.name``)."""
+    import h5py
+
+    return _decoded(h5py.h5i.get_name(oid))
+
+
+def _decoded(name):
+    """A name from HDF5 as h5py gives it: text where it is UTF-8, else the bytes (None as None)."""
+    if name is None:
+        return None
+    try:
+        return name.decode("utf8")
+    except UnicodeDecodeError:
+        return name
+
+
+def _contains(gid, name):
+    """h5py's ``name in group`` (Group.__contains__) on the low-level group id ``gid``."""
+    from h5py import h5g
+
+    if hasattr(h5g, "_path_valid"):
+        if not gid:
+            return False
+        return h5g._path_valid(gid, name, None)
+    return name in gid
+
+
+def _ids_of(obj):
+    """(low-level id, h5py object or None) of an h5py object or of its low-level id (or (None, None))."""
+    if obj is None:
+        return None, None
+    import h5py
+
+    return (obj.id, obj) if isinstance(obj, h5py.HLObject) else (obj, None)
+
+
+def _dataset(dsid):
+    """The h5py Dataset of the low-level ``dsid``, as ``group[name]`` makes it in a file open read-only."""
+    import h5py
+
+    return h5py.Dataset(dsid, readonly=True)
+
+
+class _Bind:
+    """An object h5py's AttributeManager can be made on from a low-level id (it takes ``parent.id``)."""
+
+    __slots__ = ("id",)
+
+    def __init__(self, oid):
+        self.id = oid
 
 
 def _steps(dataset, value):
@@ -406,15 +567,28 @@ def _fixed_interval(dataset, n):
     return float(offset) + np.arange(n, dtype=float) * float(increment)
 
 
-def _whole(dataset):
-    """All values of a dataset (numbers through the low-level read: a fraction of ``dataset[()]``'s cost)."""
+def _whole(dataset, h5=None):
+    """All values of a dataset (numbers through the low-level read: a fraction of ``dataset[()]``'s cost).
+
+    ``dataset``: an h5py Dataset, or its low-level id; for the latter anything but an array of numbers goes
+    through h5py's ``dataset[()]`` (the Dataset ``h5()`` gives, where given).
+    """
     import h5py
 
-    if dataset.dtype.kind not in "iuf" or not dataset.size or dataset.dtype.metadata is not None:
-        return dataset[()]
-    out = np.empty(dataset.shape, np.dtype(dataset.dtype.str))
-    dataset.id.read(h5py.h5s.ALL, h5py.h5s.ALL, out)
-    return out
+    if isinstance(dataset, h5py.Dataset):
+        if dataset.dtype.kind not in "iuf" or not dataset.size or dataset.dtype.metadata is not None:
+            return dataset[()]
+        out = np.empty(dataset.shape, np.dtype(dataset.dtype.str))
+        dataset.id.read(h5py.h5s.ALL, h5py.h5s.ALL, out)
+        return out
+    _reading = ("object", dataset)  # what h5py's dataset[()] names in an error (see _hdf5_object)
+    shape, dtype = dataset.shape, dataset.dtype
+    if shape and dtype.kind in "iuf" and dtype.metadata is None and math.prod(shape):
+        out = np.empty(shape, np.dtype(dtype.str))
+        dataset.read(h5py.h5s.ALL, h5py.h5s.ALL, out)
+        return out
+    _reading = None
+    return (h5() if h5 is not None else _dataset(dataset))[()]
 
 
 @register
@@ -482,6 +656,7 @@ class H5mdReader(IndexedReader):
         self._g, self.group = self._particle_group(group)
         self._elements, self._scales, self._units_of, self._units_text = {}, {}, {}, None
         self._names = {}  # names in the particle group (True) and in the box group (False), listed once
+        self._shared = {}  # steps read, by the address of their dataset (see _opened)
         self._box_g = self._boundary = None
         self._lammps_flags = False  # neqdiag_boundary not read yet (see _lammps_boundary)
         self._box_told = self._placeholder_told = False
@@ -500,16 +675,32 @@ class H5mdReader(IndexedReader):
     def _particle_group(self, group):
         """(the particle group, its name): ``group``, else ``all`` or the only one; the version said."""
         import h5py
+        from h5py import h5i, h5o
 
+        # the HDF5 calls of self._f.get(name), self._f[...].attrs, list(self._f["particles"]) and its [group],
+        # less the opening again and the objects h5py makes there (_reading: see _hdf5_object)
+        fid, ids = self._f.id, []
         for name in ("h5md", "particles"):
-            if not isinstance(self._f.get(name, getlink=False), h5py.Group):
+            _reading = ("member", fid, name)
+            try:
+                oid = h5o.open(fid, name.encode("utf8"))
+                kind = h5i.get_type(oid)
+            except KeyError:  # as File.get
+                oid = kind = None
+            if oid is not None and kind not in (h5i.GROUP, h5i.DATASET, h5i.DATATYPE):
+                self._f.get(name, getlink=False)  # h5py's own error
+            _reading = None
+            if kind != h5i.GROUP:
                 raise InputError(f"not an H5MD file: '{name}' is not a group", path=self.path)
-        version = self._f["h5md"].attrs.get("version")
+            ids.append(oid)
+        version = h5py.AttributeManager(_Bind(ids[0])).get("version")
         if version is not None and np.size(version) >= 1 and np.asarray(version).dtype.kind in "iu" \
                 and int(np.ravel(version)[0]) != 1:
             warnings.warn(f"{self.path}: H5MD version {'.'.join(str(int(v)) for v in np.ravel(version))}: read as "
                           "H5MD 1.x (a new major version may change what the file means)", stacklevel=5)
-        groups = list(self._f["particles"])
+        _reading = ("object", ids[1])
+        groups = [_decoded(x) for x in ids[1].__iter__()]
+        _reading = None
         if group is None and "all" not in groups and len(groups) > 1:
             raise InputError(f"the file has several particle groups ({' '.join(groups)}): pick one with --group",
                              path=self.path)
@@ -519,7 +710,7 @@ class H5mdReader(IndexedReader):
             raise InputError(f"particle group {group!r} not found; the file has: {' '.join(groups) or 'none'} "
                              "(--group)", path=self.path)
         try:
-            g = self._f["particles"][group]
+            g = h5py.Group(ids[1])[group]
         except (KeyError, OSError) as exc:
             raise InputError(f"particles/{group} cannot be opened ({exc}): a link to something that is not there?",
                              path=self.path) from None
@@ -530,8 +721,35 @@ class H5mdReader(IndexedReader):
 
     def _check_position(self):
         """The position element, its layout checked: value [frame][N][3], numeric, one step per frame."""
+        import h5py
+        from h5py import h5i, h5o
+
         where = f"particles/{self.group}/position"
-        obj = self._g.get("position")
+        # the HDF5 calls of self._g.get("position"), "value" in it, "step" in it, with no h5py object made
+        # where they find the usual time-dependent element (_reading: see _hdf5_object)
+        gid = self._g.id
+        _reading = ("member", gid, "position")
+        try:
+            oid = h5o.open(gid, b"position")
+            kind = h5i.get_type(oid)
+        except KeyError:  # as Group.get
+            oid = None
+        obj = _reading = None
+        if oid is not None:
+            if kind == h5i.GROUP:
+                _reading = ("member", oid, "value")
+                has = _contains(oid, b"value")
+                if has:
+                    _reading = ("member", oid, "step")
+                    has = _contains(oid, b"step")
+                _reading = None
+                if has:
+                    return self._position_element(where)
+                obj = h5py.Group(oid)
+                missing = " and ".join(repr(n) for n in ("value", "step") if n not in obj) + " missing"
+                raise InputError(f"{where} is not a time-dependent H5MD element ({missing})", path=self.path)
+            obj = (_dataset(oid) if kind == h5i.DATASET else h5py.Datatype(oid) if kind == h5i.DATATYPE
+                   else self._g.get("position"))  # the last: h5py's own error
         if obj is None:
             raise InputError(f"particles/{self.group} has no 'position' element; it has: {' '.join(self._g)}",
                              path=self.path)
@@ -544,17 +762,21 @@ class H5mdReader(IndexedReader):
         if "value" not in obj or "step" not in obj:
             missing = " and ".join(repr(n) for n in ("value", "step") if n not in obj) + " missing"
             raise InputError(f"{where} is not a time-dependent H5MD element ({missing})", path=self.path)
+        return self._position_element(where)
+
+    def _position_element(self, where):
+        """The time-dependent position element, its layout checked (from ``_check_position``)."""
         el = self._open_element("position")
-        value, step, time = el.value, el.steps, el.time
-        _check_numeric(value, f"{where}/value", self.path)
-        if value.ndim != 3 or value.shape[2] != 3:
-            raise InputError(f"{where}/value has shape {value.shape}; expected (frames, particles, 3)",
+        step, time, shape = el.steps, el.time_id, el.shape
+        _check_numeric(el, f"{where}/value", self.path)
+        if shape is None or len(shape) != 3 or shape[2] != 3:
+            raise InputError(f"{where}/value has shape {shape}; expected (frames, particles, 3)",
                              path=self.path)
-        if np.ndim(step) != 1 or len(step) != value.shape[0]:
-            raise InputError(f"{where}/step has shape {np.shape(step)}; expected ({value.shape[0]},), one step "
+        if np.ndim(step) != 1 or len(step) != shape[0]:
+            raise InputError(f"{where}/step has shape {np.shape(step)}; expected ({shape[0]},), one step "
                              "per frame of value", path=self.path)
-        if time is not None and time.shape not in ((value.shape[0],), ()):
-            raise InputError(f"{where}/time has shape {time.shape}; expected ({value.shape[0]},), or a scalar "
+        if time is not None and time.shape not in ((shape[0],), ()):
+            raise InputError(f"{where}/time has shape {time.shape}; expected ({shape[0]},), or a scalar "
                              "(a fixed interval)", path=self.path)
         return el
 
@@ -564,9 +786,11 @@ class H5mdReader(IndexedReader):
         if key not in self._elements:
             group, own = (self._g, True) if parent is None else (parent, False)
             if own not in self._names:
-                self._names[own] = set(group)
+                _reading = ("object", group.id)  # set(group), less its generator (see _hdf5_object)
+                self._names[own] = {_decoded(x) for x in group.id.__iter__()}
+                _reading = None
             try:
-                self._elements[key] = _element(group, name, name == "position", self._names[own])
+                self._elements[key] = _element(group, name, name == "position", self._names[own], self._shared)
             except (KeyError, OSError) as exc:  # a soft link to nothing, an external file that is not there
                 raise InputError(f"{group.name}/{name} cannot be opened ({exc}): a link to an object or a file that "
                                  "is not there?", path=self.path) from None
@@ -609,7 +833,8 @@ class H5mdReader(IndexedReader):
         return {code.get(k, k): v for k, v in values.items()}
 
     def _scale(self, dataset, dim):
-        """SI factor of a dataset: its unit attribute, else the unit style's (looked up once per file)."""
+        """SI factor of a dataset (its low-level id): its unit attribute, else the unit style's (looked up once
+        per file)."""
         key = (id(dataset), dim)
         if key not in self._scales:
             unit = self._unit(dataset)
@@ -619,11 +844,11 @@ class H5mdReader(IndexedReader):
                 try:
                     factor, dims = unit_of(unit)
                 except NeqdiagError as exc:
-                    raise InputError(f"{dataset.name}: its unit attribute: {exc}", path=self.path) from None
+                    raise InputError(f"{_dataset(dataset).name}: its unit attribute: {exc}", path=self.path) from None
                 if dims == (0, 0, 0) and factor == 1.0:  # '1': reduced units, as without a unit attribute
                     self._scales[key] = self._style_scale(dim)
                 elif dims != DIMENSIONS[dim]:
-                    raise InputError(f"{dataset.name}: its unit {unit!r} is not a unit of {dim} "
+                    raise InputError(f"{_dataset(dataset).name}: its unit {unit!r} is not a unit of {dim} "
                                      f"({'dimensionless' if not any(dims) else _dims_text(dims)})", path=self.path)
                 else:
                     self._scales[key] = factor
@@ -634,9 +859,12 @@ class H5mdReader(IndexedReader):
                 "time": self.units.time}[dim]
 
     def _unit(self, dataset):
-        """The ``unit`` attribute of a dataset, or None (read once per file)."""
+        """The ``unit`` attribute of a dataset (its low-level id), or None (read once per file, by h5py's
+        ``dataset.attrs``, less the Dataset)."""
+        import h5py
+
         if id(dataset) not in self._units_of:  # keeps the dataset alive, so that its id stays its own
-            self._units_of[id(dataset)] = dataset, dataset.attrs.get("unit")
+            self._units_of[id(dataset)] = dataset, h5py.AttributeManager(_Bind(dataset)).get("unit")
         return self._units_of[id(dataset)][1]
 
     def _damaged(self, exc, frame=None):
@@ -656,7 +884,7 @@ class H5mdReader(IndexedReader):
             raise self._damaged(exc) from None
 
     def _index(self):
-        step, time = self._pos.steps, self._pos.time
+        step, time = self._pos.steps, self._pos.time_id
         back = np.flatnonzero(np.diff(np.asarray(step)) < 0) if len(step) > 1 else ()
         if len(back):  # H5MD requires increasing steps: a file written out of order, or appended to
             j = int(back[0])
@@ -666,7 +894,8 @@ class H5mdReader(IndexedReader):
         if time is None:
             times = np.full(len(step), np.nan)
         else:
-            raw = _fixed_interval(time, len(step)) if time.shape == () else time[()]
+            raw = (_fixed_interval(self._pos.time, len(step)) if time.shape == ()
+                   else _whole(time, lambda: self._pos.time))
             times = np.asarray(raw, float) * self._scale(time, "time")
         return [FrameInfo(self.path, k, -1, -1, int(step[k]), self._n_slots(), float(times[k]))
                 for k in range(len(step))]
@@ -713,7 +942,6 @@ class H5mdReader(IndexedReader):
         selected. A single value (0-d) is returned as such if ``scalar``.
         """
         el, j = at
-        value = el.value
         if (self.fast and j is not None and isinstance(present, slice) and el.dtype.kind in "biuf"
                 and el.shape[1:] == (n_slots, *tail) and j < el.shape[0]):
             rows = _rows_needed(present, n_slots)
@@ -727,6 +955,7 @@ class H5mdReader(IndexedReader):
                 raise _unwritten_error(f"particles/{self.group}/{name}", j, self.path, k) from None
         if j is not None and el.unwritten(j, _rows_needed(present, n_slots)):
             raise _unwritten_error(f"particles/{self.group}/{name}", j, self.path, k)
+        value = el.value
         v = self._per_particle(name, value[()] if j is None else value[j], n_slots, k, tail)
         if scalar and not v.ndim:
             return v
@@ -783,7 +1012,7 @@ class H5mdReader(IndexedReader):
         (None where it gave none, or -1; looked up once per file)."""
         if self._id_fill is False:
             el = self._open_element("id")
-            fill = None if el is None or el.dtype.kind not in "biuf" else _user_fill(el.value)
+            fill = None if el is None or el.dtype.kind not in "biuf" else _user_fill(el)
             self._id_fill = None if fill is None or fill == -1 else fill
         return self._id_fill
 
@@ -841,7 +1070,7 @@ class H5mdReader(IndexedReader):
     def _boundary_flags(self):
         """The box group's boundary attribute as strings, None without a box group (both looked up once)."""
         if self._box_g is None:
-            self._box_g = self._g.get("box", False)
+            self._box_g = self._child("box", False)
         if self._box_g is not False and self._boundary is None:
             self._boundary = [b.decode(errors="replace") if isinstance(b, bytes) else str(b)
                               for b in self._box_g.attrs.get("boundary", [])]
@@ -924,11 +1153,40 @@ class H5mdReader(IndexedReader):
         lo, hi = self.user_box[:, 0], self.user_box[:, 1]
         return hi - lo, np.zeros(3), lo, periodic
 
+    def _child(self, name, default=None):
+        """``self._g.get(name, default)``: the HDF5 calls of h5py's Group.get, less its wrapping (see
+        :func:`_hdf5_object` for ``_reading``)."""
+        import h5py
+        from h5py import h5i, h5o
+
+        gid = self._g.id
+        _reading = ("member", gid, name)
+        try:
+            oid = h5o.open(gid, name.encode("utf8"))
+            kind = h5i.get_type(oid)
+        except KeyError:
+            return default
+        if kind == h5i.GROUP:
+            return h5py.Group(oid)
+        if kind == h5i.DATASET:
+            return _dataset(oid)
+        if kind == h5i.DATATYPE:
+            return h5py.Datatype(oid)
+        _reading = None
+        return self._g.get(name, default)  # h5py's own error
+
     def _in_box(self, name):
         """Whether the box group holds ``name`` (asked once per file)."""
+        import h5py
+
         if name not in self._box_has:
             self._boundary_flags()  # the box group looked up (not yet where --box gave the box)
-            self._box_has[name] = self._box_g is not False and name in self._box_g
+            box = self._box_g
+            if isinstance(box, h5py.Group):  # name in box, less h5py's wrapping (_reading: see _hdf5_object)
+                _reading = ("member", box.id, name)
+                self._box_has[name] = _contains(box.id, name.encode("utf8"))
+            else:
+                self._box_has[name] = box is not False and name in box
         return self._box_has[name]
 
     def _box(self, step, k):
@@ -968,9 +1226,9 @@ class H5mdReader(IndexedReader):
             raise InputError(f"particles/{self.group}/box has no '{name}'"
                              + (" (give the box: --box XLO XHI YLO YHI ZLO ZHI)" if name == "edges" else ""),
                              path=self.path, frame=k)
-        value, steps = el.value, el.steps
+        steps = el.steps
         if steps is None:
-            return value[()], value
+            return el.value[()], el.vid
         hit = el.hits(step)
         # no sample at this step: the latest before it holds (a box sampled less often than the particles)
         j = int(hit[0]) if len(hit) else int(np.searchsorted(steps, step, side="right") - 1)
@@ -982,7 +1240,7 @@ class H5mdReader(IndexedReader):
                               stacklevel=5)
             j = 0
         _check_sample(el, j, f"particles/{self.group}/box/{name}", self.path, k)
-        return el.sample(j), value
+        return el.sample(j), el.vid
 
     def _frame(self, info):
         try:
@@ -996,7 +1254,7 @@ class H5mdReader(IndexedReader):
 
     def _read_frame(self, info):
         k, step = info.index, info.timestep
-        value = self._pos.value
+        value = self._pos.vid
         n_slots = self._n_slots()
         arena = self._arena() if self.fast else None
         at = self._at("id", step, k)
@@ -1014,7 +1272,7 @@ class H5mdReader(IndexedReader):
             vel_si, quantum = np.zeros_like(pos), None
         else:
             raw_v = self._slots("velocity", at, n_slots, k, present, (3,), arena=arena)
-            scale = self._scale(at[0].value, "velocity")
+            scale = self._scale(at[0].vid, "velocity")
             if raw_v.dtype.kind in "iu":  # integers (a unit of mm/s, say): their resolution is one unit
                 quantum = np.full(raw_v.shape, scale)
             else:  # float32 (and float16): one ulp of each value; float64: none worth stating
@@ -1032,7 +1290,7 @@ class H5mdReader(IndexedReader):
                     col["type"] = v.astype(float) if self.type_diameter or self.type_density else v
                     continue
                 col[name] = v.astype(float, copy=False)
-                scales[name] = self._scale(at[0].value, "mass" if name == "mass" else "length")
+                scales[name] = self._scale(at[0].vid, "mass" if name == "mass" else "length")
         try:
             d, m = diameters_and_masses(col, len(pos), diameter=self.diameter,
                                         type_diameter=self._by_code(self.type_diameter),
@@ -1065,7 +1323,7 @@ class H5mdReader(IndexedReader):
         if at is not None:
             q = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,), arena=arena)
             # its unit attribute (neqdiag writes m s-1), else the unit style's, as for the velocities
-            q = _si(q, self._scale(at[0].value, "velocity"))
+            q = _si(q, self._scale(at[0].vid, "velocity"))
             # said once the snapshot has checked the particles (NaN positions say more of a frame than its quanta)
             bad_q = not _quanta_ok(q)
             attrs["velocity_quantum"] = q
@@ -1133,10 +1391,10 @@ class H5mdReader(IndexedReader):
             for name in ("position", "velocity", "diameter", "radius", "mass"):
                 el = self._open_element(name)
                 if el is not None:
-                    unit = self._unit(el.value)
+                    unit = self._unit(el.vid)
                     unit = unit.decode(errors="replace") if isinstance(unit, bytes) else unit
                     out.append(f"{name} {unit if unit is not None else '(none: --units ' + self.units.name + ')'}")
-            t = self._pos.time
+            t = self._pos.time_id
             if t is not None and self._unit(t) is not None:
                 out.append(f"time {self._unit(t)}")
             self._units_text = ", ".join(out)
@@ -1271,7 +1529,12 @@ def _from_hdf5(exc):
 
 
 def _hdf5_object(exc):
-    """What h5py was reading when it raised ``exc`` ('/particles/all', "attribute 'unit' of ..."), or None."""
+    """What h5py was reading when it raised ``exc`` ('/particles/all', "attribute 'unit' of ..."), or None.
+
+    Where this module makes h5py's HDF5 calls itself, a local ``_reading`` of the calling frame says what
+    h5py's object would have named: ("member", group id, name) as ``group[name]``, ("object", id) as the
+    object's own methods.
+    """
     import h5py
 
     frames, tb = [], exc.__traceback__
@@ -1281,7 +1544,13 @@ def _hdf5_object(exc):
     for fr in reversed(frames):  # the innermost object first
         obj, name = fr.f_locals.get("self"), fr.f_locals.get("name")
         name = name.decode(errors="replace") if isinstance(name, bytes) else name
+        reading = fr.f_locals.get("_reading")
         try:
+            if reading is not None:
+                owner = _h5_name(reading[1])
+                if reading[0] == "object":
+                    return owner
+                return reading[2] if reading[2].startswith("/") else f"{owner.rstrip('/')}/{reading[2]}"
             if isinstance(obj, h5py.AttributeManager):
                 owner = h5py.h5i.get_name(obj._id)
                 owner = owner.decode(errors="replace") if owner else "an object"
