@@ -103,7 +103,7 @@ def _add_analyze(sub):
                    help="threads parsing each large frame of a text dump (default 1, or NEQDIAG_THREADS; "
                         "0: the usable CPUs, at most 4; with --workers/--scheduler: per worker)")
     p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=False,
-                   help="serial runs: parse the next frame in a thread while this one's cells are analysed "
+                   help="serial runs: read and bin the next frame in a thread while this one's cells are analysed "
                         "(measured on two cores: 1.02-1.59x faster on many 100k-particle frames, 0.81-1.12x on "
                         "1M-particle ones; ~10 %% more peak memory; default: off)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",

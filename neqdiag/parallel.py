@@ -50,25 +50,22 @@ __all__ = ["parallel_results", "frame_tasks", "ReadAhead"]
 class ReadAhead:
     """Iterate ``iterable`` one item ahead: the next item is produced in a thread while this one is used.
 
-    For a reader this parses frame k+1 while frame k is analysed (the C
-    parser and numpy release the GIL). At most one item is pending. With
-    ``gated``, the next item is read only once the consumer calls
-    :meth:`go` (it has let go of the last one: a pipeline calls it when its
-    snapshot is binned), so that two frames of particles are never alive at
-    once; without a ``go`` the next ``next()`` reads it then. An exception
-    from the iterable, warnings turned into errors included, is raised
-    unchanged by the ``next()`` that asks for that item, as without
-    read-ahead. ``close()`` never waits: a pending read finishes in its
-    (daemon) thread, which then closes the iterable, so an interrupted run
-    stops at once.
+    The pipeline iterates :func:`neqdiag.pipeline._particle_parts` so: frame
+    k + 1 is parsed and binned while frame k's cells are analysed (the C
+    parser, the binning kernels and numpy release the GIL). At most one item
+    is pending; the iterable drops each snapshot before it reads the next, so
+    two frames of particles are never alive at once. An exception from the
+    iterable, warnings turned into errors included, is raised unchanged by
+    the ``next()`` that asks for that item, as without read-ahead.
+    ``close()`` never waits: a pending read finishes in its (daemon) thread,
+    which then closes the iterable, so an interrupted run stops at once.
     """
 
-    def __init__(self, iterable, gated=False):
+    def __init__(self, iterable):
         self._it = iter(iterable)
         self._lock = threading.Lock()
         self._closed = False
         self._ended = False
-        self._gated = gated
         self._pending = False
         self._thread = None
         self._box = {}
@@ -97,19 +94,12 @@ class ReadAhead:
         self._thread = threading.Thread(target=work, name="neqdiag-read-ahead", daemon=True)
         self._thread.start()
 
-    def go(self):
-        """Start reading the next item now (``gated``: the consumer is done with the particles of the last)."""
-        if self._thread is None and not (self._ended or self._closed):
-            self._fetch()
-
     def __iter__(self):
         return self
 
     def __next__(self):
         if self._thread is None:
-            if self._ended or self._closed:
-                raise StopIteration
-            self._fetch()  # gated, and go() was not called: read it now
+            raise StopIteration  # ended or closed
         self._thread.join()
         box, self._thread = self._box, None
         if "error" in box:
@@ -118,8 +108,7 @@ class ReadAhead:
             self._ended = True
             raise StopIteration
         item = box.pop("item")
-        if not self._gated:
-            self._fetch()
+        self._fetch()
         return item
 
     def _close_iterable(self):

@@ -458,44 +458,56 @@ class _Accumulator(_Numbers):
 def _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=True, skipped=0):
     """Yield (grid, frame Dataset, time, timestep) for each snapshot after the first ``skip``.
 
-    With ``read_ahead`` the next snapshot is read in a thread while this one's
-    cells are analysed (:class:`neqdiag.parallel.ReadAhead`, gated: the
-    read starts once this snapshot is binned and dropped, so that the
-    particles of two frames are never in memory at once). ``skipped`` frames
-    are already left out of ``snapshots`` after its first (see
-    :func:`neqdiag.io.iter_resumed`): the frames after the first are
-    numbered from ``skipped + 1``.
+    With ``read_ahead`` the next snapshot is read and binned in a thread while
+    this one's cells are analysed (:class:`neqdiag.parallel.ReadAhead` over
+    :func:`_particle_parts`: the thread reads frame k + 1 only once frame k
+    is binned and its particles are dropped, so that the particles of two
+    frames are never in memory at once). ``skipped`` frames are already left
+    out of ``snapshots`` after its first (see :func:`neqdiag.io.iter_resumed`):
+    the frames after the first are numbered from ``skipped + 1``.
     """
     from .parallel import ReadAhead
 
-    source = ReadAhead(snapshots, gated=True) if read_ahead else iter(snapshots)
-    go = source.go if read_ahead else (lambda: None)
+    parts = _particle_parts(snapshots, cells, bounds, opts, skip, skipped)
+    source = ReadAhead(parts) if read_ahead else parts
     try:
-        grid = None
-        k = -1
-        for snap in source:  # not enumerate: its reused result tuple keeps the previous snapshot
-            # alive while the next one is read (two frames of particles in memory at once)
-            k = skipped + 1 if k == 0 else k + 1  # after the first, the frames may start later
-            if grid is None:
-                grid = _grid_for(snap, cells, bounds)
-            else:
-                _check_box(snap, grid, k)
-            if k >= skip:
-                part, time, timestep = _particle_part(snap, grid, **opts), snap.time, snap.timestep
-                del snap  # this frame's particles are done with: the next frame is read from here on
-                go()
-                ds = _cell_part(part, grid, **opts)
-                del part
-                yield grid, ds, time, timestep
-                del ds
-            else:
-                del snap
-                go()
-        if grid is not None and k < skip:  # every frame was written already (a resumed run): the grid only
-            yield grid, None, None, None
+        for grid, part, time, timestep in source:
+            if part is None:  # every frame was written already (a resumed run): the grid only
+                yield grid, None, None, None
+                continue
+            ds = _cell_part(part, grid, **opts)
+            del part
+            yield grid, ds, time, timestep
+            del ds
     finally:
         if read_ahead:
             source.close()
+        else:
+            parts.close()
+
+
+def _particle_parts(snapshots, cells, bounds, opts, skip, skipped=0):
+    """(grid, :func:`_particle_part`'s result, time, timestep) of each snapshot after the first ``skip``,
+    each snapshot dropped before the next is read; (grid, None, None, None) at the end where every
+    frame was skipped (a resumed run whose frames are all written)."""
+    grid = None
+    k = -1
+    for snap in snapshots:  # not enumerate: its reused result tuple keeps the previous snapshot
+        # alive while the next one is read (two frames of particles in memory at once)
+        k = skipped + 1 if k == 0 else k + 1  # after the first, the frames may start later
+        if grid is None:
+            grid = _grid_for(snap, cells, bounds)
+        else:
+            _check_box(snap, grid, k)
+        if k >= skip:
+            item = grid, _particle_part(snap, grid, **opts), snap.time, snap.timestep
+            del snap  # this frame's particles are done with: the next frame is read from here on
+            yield item
+            del item
+        else:
+            del snap
+    if grid is not None and k < skip:
+        yield grid, None, None, None
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
@@ -561,12 +573,12 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     height_axis : {'x', 'y', 'z'}, optional
         Axis opposite gravity (default ``'z'``).
     read_ahead : bool
-        Read the next snapshot in a thread while this one's cells are
-        analysed: the read starts once this snapshot is binned and dropped,
-        so the particles of two frames are never in memory at once, but the
-        next frame's (being parsed) are there beside this frame's cells: about
-        10 % more peak memory at 100k particles on 30^3 cells, for 1.0-1.4x
-        the speed on two cores (docs/benchmarks.md). Off by default.
+        Read and bin the next snapshot in a thread while this one's cells are
+        analysed: the thread reads a snapshot once it has binned and dropped
+        the last, so the particles of two frames are never in memory at once,
+        but the next frame's (being parsed) are there beside this frame's
+        cells: about 10 % more peak memory at 100k particles on 30^3 cells,
+        for 1.4-1.7x the speed on two cores (docs/benchmarks.md). Off by default.
         ``snapshots`` is then iterated in that thread; for H5MD input, h5py
         there and netCDF4 in the writer share HDF5 where both use one
         libhdf5 (a conda environment), which may not be thread-safe.

@@ -161,8 +161,8 @@ def test_frame_floors_equal_those_of_the_public_steps(closure, kw):
 def test_previous_snapshot_freed_before_the_next_is_read(tmp_path, tracked_frames, read_ahead, monkeypatch):
     """One frame of particles in memory at a time (enumerate's reused tuple used to keep the last one
     alive while the next was read: two frames at once, the peak memory of a run), also when reading
-    ahead: the next read starts once the last snapshot is binned and dropped. (Binning is slowed down
-    here, so that a read started earlier would find the snapshot being binned still alive.)"""
+    ahead: the reader thread reads the next frame once it has binned and dropped the last. (Binning is
+    slowed down here, so that a read started earlier would find the snapshot being binned still alive.)"""
     import time
 
     from neqdiag import pipeline
@@ -206,32 +206,55 @@ def test_read_ahead_reads_the_next_frame_while_this_one_is_written(tmp_path):
     assert Waiting.waited == [True]
 
 
-def test_gated_read_ahead_reads_the_next_item_on_go_only():
-    """ReadAhead(gated=True): after an item is handed out the iterable is not advanced until go() (the
-    consumer has dropped that item); without go() the next next() reads it then."""
-    import time
+def test_read_ahead_bins_the_next_frame_while_this_ones_cells_are_analysed(tmp_path, monkeypatch):
+    """With read-ahead the reader thread reads and bins frame 1 while the main thread analyses frame 0's
+    cells (the analysis of frame 0's cells waits, at most 10 s, for frame 1 to be binned); without it
+    frame 1 is binned only after frame 0 is written, and the wait runs out."""
+    import threading
 
+    from neqdiag import pipeline
+
+    binned, waited = [], []
+    second = threading.Event()
+    binning, cells = pipeline.bin_particles, pipeline._cell_part
+
+    def bin_particles(*a, **k):
+        binned.append(threading.current_thread().name)
+        if len(binned) == 2:
+            second.set()
+        return binning(*a, **k)
+
+    def cell_part(*a, **k):
+        if not waited:
+            waited.append(second.wait(10))
+        return cells(*a, **k)
+
+    monkeypatch.setattr(pipeline, "bin_particles", bin_particles)
+    monkeypatch.setattr(pipeline, "_cell_part", cell_part)
+    on, _ = analyze_frames(_frames(3), read_ahead=True, **KW)
+    assert waited == [True] and binned == ["neqdiag-read-ahead"] * 3
+    off, _ = analyze_frames(_frames(3), read_ahead=False, **KW)
+    assert on.identical(off)
+
+
+def test_read_ahead_stops_after_an_error_and_at_the_end():
+    """ReadAhead raises the iterable's error at the item that failed, then ends; a finished one stays
+    finished."""
     from neqdiag.parallel import ReadAhead
 
-    produced = []
-
     def items():
-        for k in range(3):
-            produced.append(k)
-            yield k
+        yield 0
+        raise ValueError("bad item 1")
 
-    ra = ReadAhead(items(), gated=True)
+    ra = ReadAhead(items())
     assert next(ra) == 0
-    time.sleep(0.2)
-    assert produced == [0]  # an ungated ReadAhead would be reading item 1 by now
-    ra.go()
-    deadline = time.monotonic() + 10
-    while produced != [0, 1] and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert produced == [0, 1] and next(ra) == 1
-    assert next(ra) == 2 and produced == [0, 1, 2]  # no go(): read at next()
+    with pytest.raises(ValueError, match="bad item 1"):
+        next(ra)
     with pytest.raises(StopIteration):
         next(ra)
+    ra.close()
+    ra = ReadAhead(iter([5]))
+    assert list(ra) == [5] and list(ra) == []
     ra.close()
 
 
