@@ -468,6 +468,24 @@ def _one_particle_variances(s_u, ok_u, Nv, periodic):
         return
     shape, off = ok_u.shape, ok_u.ndim - 3
     su = s_u.reshape(3, -1)  # a view: both callers pass contiguous arrays
+    if _fastcrit is not None:  # the loops below in C, in their order (~2 ms a frame in numpy at 3000 such cells)
+        total, n = np.empty((3, at.size)), np.empty(at.size)
+        bad = _fastcrit.one_particle(at.astype(np.int64), np.ascontiguousarray(ok).view(np.uint8),
+                                     np.ascontiguousarray(nv_all, dtype=np.float64), np.ascontiguousarray(su),
+                                     shape, tuple(bool(p) for p in periodic), total, n)
+        if bad >= 0:
+            raise RuntimeError(f"one_particle: cell index {at[bad]} outside the grid {shape}")
+    else:
+        total, n = _one_particle_sums(at, ok, nv_all, su, shape, off, periodic)
+    _lone_cells(total, n, at, s_u, ok_u, Nv, shape, off)
+    su[:, at] = total / np.maximum(n, 1) / nv_all[at]
+    if not np.shares_memory(su, s_u):
+        s_u[...] = su.reshape(s_u.shape)  # (not contiguous: written back)
+
+
+def _one_particle_sums(at, ok, nv_all, su, shape, off, periodic):
+    """The sums over the face neighbours of two or more of :func:`_one_particle_variances`: (total (3, m),
+    n (m)) for the cells ``at`` (flat indices), the numpy path of ``_fastcrit.one_particle``."""
     total, n = np.zeros((3, at.size)), np.zeros(at.size)
     for j in range(3):
         a = off + j
@@ -483,19 +501,22 @@ def _one_particle_variances(s_u, ok_u, Nv, periodic):
             w = ok[nb] & (nv > 1)
             total[:, inside] += su[:, nb] * (nv * w)  # theta_true = s_u * n_eff there
             n[inside] += w
+    return total, n
+
+
+def _lone_cells(total, n, at, s_u, ok_u, Nv, shape, off):
+    """``total`` of the cells without a neighbour of two or more (n = 0): the grid's (frame's) mean, in place."""
     lone = n == 0
-    if lone.any():  # no neighbour of two or more: the grid's (frame's) mean
+    if lone.any():
         many = ok_u & (Nv > 1)
         grid = tuple(range(off, 3 + off))
         cells = many.sum(axis=grid, keepdims=True)
-        true = np.where(many, s_u * Nv, 0.0)
+        frame = at[lone] // math.prod(shape[off:])  # each lone cell's frame (0 without a frame axis)
         for i in range(3):
+            true = np.where(many, s_u[i] * Nv, 0.0)  # a component at a time: 2x faster than all three at once
             with np.errstate(invalid="ignore", divide="ignore"):
-                mean = np.nan_to_num(true[i].sum(axis=grid, keepdims=True) / cells)
-            total[i, lone] = np.broadcast_to(mean, shape).reshape(-1)[at[lone]]
-    su[:, at] = total / np.maximum(n, 1) / nv_all[at]
-    if not np.shares_memory(su, s_u):
-        s_u[...] = su.reshape(s_u.shape)  # (not contiguous: written back)
+                mean = np.nan_to_num(true.sum(axis=grid, keepdims=True) / cells)
+            total[i, lone] = mean.reshape(-1)[frame]  # one mean per frame: no grid-sized copy of it
 
 
 def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work=False):

@@ -26,6 +26,8 @@
  *     log and exp.
  * theta_floor(n, q, cell, n_cells, count, out) -> -1, or the first particle with a bad cell index
  *     io.precision.theta_floor: one pass over the particles.
+ * one_particle(at, ok, nv, su, shape, periodic, total, n) -> -1, or the first bad cell index
+ *     The face-neighbour sums of noise._one_particle_variances (noise._one_particle_sums).
  * stats_add(values, solids, threshold, cap, edges, hist, table, shift) -> counts
  *     stats.CriterionStats.add: counts and histogram in one pass over the cells.
  * flag_counts(flags, bits), below_count(values, floors, count)
@@ -1110,6 +1112,81 @@ static PyObject *py_below_count(PyObject *self, PyObject *args) {
     return PyLong_FromLongLong(below);
 }
 
+/* one_particle(at, ok, nv, su, shape, periodic, total, n): the neighbour sums of
+ * noise._one_particle_variances, in its order. For each cell at[i] (a flat index into `shape`, its
+ * last three axes the grid's) and each grid axis longer than one, its two face neighbours (wrapped
+ * where periodic, else only inside the grid): total[c][i] += su[c][nb] * (nv[nb] * w) for c = 0..2
+ * and n[i] += w, where w = 1 if ok[nb] and nv[nb] > 1, else 0 (a neighbour with w = 0 still adds
+ * su * 0, as numpy does: a NaN there stays NaN). Returns -1, or the i of an index outside `shape`. */
+static PyObject *py_one_particle(PyObject *self, PyObject *args) {
+    PyObject *at_o, *ok_o, *nv_o, *su_o, *shape_o, *per_o, *tot_o, *n_o;
+    if (!PyArg_ParseTuple(args, "OOOOOOOO", &at_o, &ok_o, &nv_o, &su_o, &shape_o, &per_o, &tot_o, &n_o)) return NULL;
+    Py_ssize_t shape[8], ndim, size = 1, m;
+    int per[3];
+    PyObject *sh = PySequence_Fast(shape_o, "shape: a sequence");
+    if (!sh) return NULL;
+    ndim = PySequence_Fast_GET_SIZE(sh);
+    if (ndim < 3 || ndim > 8) { Py_DECREF(sh); PyErr_SetString(PyExc_ValueError, "shape: 3 to 8 axes"); return NULL; }
+    for (Py_ssize_t a = 0; a < ndim; a++) {
+        shape[a] = PyLong_AsSsize_t(PySequence_Fast_GET_ITEM(sh, a));
+        if (shape[a] < 1) {
+            Py_DECREF(sh);
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "shape: positive lengths");
+            return NULL;
+        }
+        size *= shape[a];
+    }
+    Py_DECREF(sh);
+    PyObject *pe = PySequence_Fast(per_o, "periodic: a sequence");
+    if (!pe) return NULL;
+    if (PySequence_Fast_GET_SIZE(pe) != 3) { Py_DECREF(pe); PyErr_SetString(PyExc_ValueError, "periodic: 3 flags"); return NULL; }
+    for (int j = 0; j < 3; j++) per[j] = PyObject_IsTrue(PySequence_Fast_GET_ITEM(pe, j)) == 1;
+    Py_DECREF(pe);
+    Py_buffer ab;
+    if (PyObject_GetBuffer(at_o, &ab, PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    m = ab.len / 8;
+    PyBuffer_Release(&ab);
+    Bufs bs = {.n = 0};
+    const int64_t *at = get(&bs, at_o, m, 8, 0, 0, "at");
+    const uint8_t *ok = BAD(at) ? (void *)-1 : get(&bs, ok_o, size, 1, 0, 0, "ok");
+    const double *nv = BAD(ok) ? (void *)-1 : get(&bs, nv_o, size, 8, 0, 0, "nv");
+    const double *su = BAD(nv) ? (void *)-1 : get(&bs, su_o, 3 * size, 8, 0, 0, "su");
+    double *tot = BAD(su) ? (void *)-1 : get(&bs, tot_o, 3 * m, 8, 1, 0, "total");
+    double *n = BAD(tot) ? (void *)-1 : get(&bs, n_o, m, 8, 1, 0, "n");
+    if (BAD(n)) { release_all(&bs); return NULL; }
+    Py_ssize_t bad = -1;
+    const Py_ssize_t off = ndim - 3;
+    Py_BEGIN_ALLOW_THREADS
+    for (Py_ssize_t i = 0; i < m; i++) { tot[i] = tot[m + i] = tot[2 * m + i] = 0.0; n[i] = 0.0; }
+    for (Py_ssize_t i = 0; i < m && bad < 0; i++)
+        if (at[i] < 0 || at[i] >= size) bad = i;
+    for (int j = 0; j < 3 && bad < 0; j++) {
+        const Py_ssize_t a = off + j, len = shape[a];
+        if (len == 1) continue;
+        Py_ssize_t stride = 1;
+        for (Py_ssize_t b = a + 1; b < ndim; b++) stride *= shape[b];
+        for (int step = -1; step <= 1; step += 2)
+            for (Py_ssize_t i = 0; i < m; i++) {
+                const Py_ssize_t coord = at[i] / stride % len;
+                Py_ssize_t k = coord + step;
+                if (k < 0 || k >= len) {
+                    if (!per[j]) continue;
+                    k = k < 0 ? k + len : k - len;
+                }
+                const Py_ssize_t nb = at[i] + (k - coord) * stride;
+                const double w = (ok[nb] && nv[nb] > 1) ? 1.0 : 0.0;
+                const double f = nv[nb] * w;
+                tot[i] += su[nb] * f;
+                tot[m + i] += su[size + nb] * f;
+                tot[2 * m + i] += su[2 * size + nb] * f;
+                n[i] += w;
+            }
+    }
+    Py_END_ALLOW_THREADS
+    release_all(&bs);
+    return PyLong_FromSsize_t(bad);
+}
+
 static PyMethodDef methods[] = {
     {"grad", py_grad, METH_VARARGS, "Finite-difference gradients of fields sharing a validity mask."},
     {"stencil_var", py_stencil_var, METH_VARARGS, "Stencil variances of masked cell variances."},
@@ -1119,6 +1196,7 @@ static PyMethodDef methods[] = {
     {"interp", py_interp, METH_VARARGS, "Interpolation on uniform nodes (in place)."},
     {"floor_finish", py_floor_finish, METH_VARARGS, "Noise floors and below-floor masks."},
     {"theta_floor", py_theta_floor, METH_VARARGS, "Precision floor of theta per cell."},
+    {"one_particle", py_one_particle, METH_VARARGS, "Neighbour sums for the cells of one particle."},
     {"stats_add", py_stats_add, METH_VARARGS, "Counts and histogram of one criterion's cells."},
     {"flag_counts", py_flag_counts, METH_VARARGS, "Cells carrying each flag bit."},
     {"below_count", py_below_count, METH_VARARGS, "Cells below their noise floor."},
