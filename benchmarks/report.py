@@ -18,8 +18,9 @@ def render(res, command):
     threads = res.get("workers", {}).get("threads", 2)
     lines = [START, "## Pipeline: stages, end to end, baselines", "",
              f"Command: `{command}`. Machine: {m['cpus']} cores, {m['platform']}, Python {m['python']}, "
-             f"C parser built: {m['fast_parser']}. Times are the best of the repeats; ratios compare "
-             "runs made in the same invocation.", ""]
+             f"C parser built: {m['fast_parser']}. Times are the best of the repeats (of at least 7 for the reads "
+             "the text / pandas and H5MD / text ratios compare, both sides alike: single reads of 15-80 ms); "
+             "ratios compare runs made in the same invocation.", ""]
     stages = ("read", "bin", "precision floor", "gradients", "criteria", "noise floors", "statistics", "write")
     lines += ["| case | MB | " + " | ".join(stages) + " | s/frame total |", "|---" * (len(stages) + 3) + "|"]
     for c in res["cases"]:
@@ -149,6 +150,11 @@ def _targets(res):
     if ovito_t:
         out.append(row(f"end to end vs OVITO read + bin, one process, `--threads {threads}`", ">= 2", ovito_t,
                        lambda v: v >= 2))
+    ovito_ra = [c["ovito_read_bin_s"] / c["neqdiag_end_to_end_read_ahead_s"] for c in cases
+                if c.get("neqdiag_end_to_end_read_ahead_s")]
+    if ovito_ra:
+        out.append(row("end to end vs OVITO read + bin, one process, `--read-ahead`", ">= 2", ovito_ra,
+                       lambda v: v >= 2))
     if ovito2:
         out.append(row("end to end vs OVITO read + bin, 2 workers (5-frame files)", ">= 2", ovito2, lambda v: v >= 2))
     if "ovito_50_frames_s" in res:
@@ -158,6 +164,9 @@ def _targets(res):
         if "wall_1_process_threads" in wk:
             out.append(row(f"end to end vs OVITO read + bin, one process, `--threads {threads}` ({n}-frame file)",
                            ">= 2", [res["ovito_50_frames_s"] / wk["wall_1_process_threads"]], lambda v: v >= 2))
+        if "wall_1_process_read_ahead" in wk:
+            out.append(row(f"end to end vs OVITO read + bin, one process, `--read-ahead` ({n}-frame file)", ">= 2",
+                           [res["ovito_50_frames_s"] / wk["wall_1_process_read_ahead"]], lambda v: v >= 2))
         out.append(row(f"end to end vs OVITO read + bin, 2 workers ({n}-frame file)", ">= 2",
                        [res["ovito_50_frames_s"] / wk["wall_2_workers"]], lambda v: v >= 2))
     out += [row("text ingest vs pandas C parser, one core (time ratio)", ">= 1", pandas, lambda v: v >= 1),

@@ -88,10 +88,17 @@ def gradients_and_criteria(binned, repeat):
     return t_grad, t_crit
 
 
+# Samples for the reads that the H5MD / text and text / pandas ratios compare (both sides alike): a read of
+# a 5-frame file takes 15-80 ms, and on this VM the best of 3 such short runs still moved by 10-20 % from
+# one run of the benchmark to the next
+READ_REPEAT = 7
+
+
 def stage_times(path, grid, repeat):
     """Seconds per frame for each stage, measured on the frames of ``path``."""
     frames = list(iter_frames(path))
-    out = {"read": best(lambda: drain(iter_frames(path)), repeat) / len(frames)}  # the default: one thread
+    # the default: one thread
+    out = {"read": best(lambda: drain(iter_frames(path)), max(repeat, READ_REPEAT)) / len(frames)}
     out["bin"] = best(lambda: [nd.bin_particles(s, grid) for s in frames], repeat) / len(frames)
     binned = [nd.bin_particles(s, grid) for s in frames]
     out["gradients"], out["criteria"] = gradients_and_criteria(binned, repeat)
@@ -282,10 +289,10 @@ def main(argv=None):
             size = os.path.getsize(path)
             case = {"case": label, "particles": n, "frames": frames, "cells": list(cells), "MB": size / 1e6}
             case["stages_s_per_frame"] = stage_times(path, grid, args.repeat)
-            case["read_threads_s_per_frame"] = read_threads(path, frames, args.repeat)
+            case["read_threads_s_per_frame"] = read_threads(path, frames, max(args.repeat, READ_REPEAT))
             case["read_gz_s_per_frame"] = best(lambda: drain(iter_frames(path + ".gz")), args.repeat) / frames
             meta = frame_offsets(path)
-            case["pandas_read_s_per_frame"] = best(pandas_read(path, meta), args.repeat) / frames
+            case["pandas_read_s_per_frame"] = best(pandas_read(path, meta), max(args.repeat, READ_REPEAT)) / frames
             case["ovito_read_bin_s"] = best(ovito_read_bin(path, cells), args.repeat)
             run, d = end_to_end_inprocess(path, cells)
             run()  # warm: imports (xarray probes dask on first use), page cache
@@ -308,7 +315,7 @@ def main(argv=None):
             h5 = path + ".h5"
             write_h5md(h5, iter_frames(path))
             case["h5md_MB"] = os.path.getsize(h5) / 1e6
-            case["read_h5md_s_per_frame"] = best(lambda: drain(iter_frames(h5)), args.repeat) / frames
+            case["read_h5md_s_per_frame"] = best(lambda: drain(iter_frames(h5)), max(args.repeat, READ_REPEAT)) / frames
             run, d = end_to_end_inprocess(h5, cells)
             run()
             run.clean()
@@ -354,10 +361,11 @@ def main(argv=None):
         from neqdiag.io.h5md import write_h5md
 
         write_h5md(p50 + ".h5", iter_frames(p50))
-        res["read_50_frames_s"] = {"text": best(lambda: drain(iter_frames(p50)), args.repeat),
-                                   "h5md": best(lambda: drain(iter_frames(p50 + ".h5")), args.repeat)}
+        nr = max(args.repeat, READ_REPEAT)
+        res["read_50_frames_s"] = {"text": best(lambda: drain(iter_frames(p50)), nr),
+                                   "h5md": best(lambda: drain(iter_frames(p50 + ".h5")), nr)}
         with limited(MULTI):
-            res["read_50_frames_s"]["text_threads"] = best(lambda: drain(iter_frames(p50)), args.repeat)
+            res["read_50_frames_s"]["text_threads"] = best(lambda: drain(iter_frames(p50)), nr)
         os.remove(p50 + ".h5")
         # the same 50 frames gzipped (level 1): one process, and --workers 2 (a compressed file is read in
         # one pass, by the parent where it is large; before, its tasks each decompressed it from the start)
