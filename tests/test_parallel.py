@@ -7,6 +7,7 @@ import os
 import distributed
 import numpy as np
 import pytest
+import xarray as xr
 
 from neqdiag import parallel
 from neqdiag.errors import NeqdiagError
@@ -894,3 +895,16 @@ def _unlocked(name):
         return False
     finally:
         os.close(fd)
+
+
+@pytest.mark.parametrize("done", [4, 9])
+def test_resumed_run_with_read_ahead_equals_the_whole_run(timed_dump, tmp_path, resumed_run, done):
+    """Killed after ``done`` frames (9: all, before the rename) and resumed, both with read-ahead (the next
+    frame read and binned in a thread): the uninterrupted serial run's numbers and frames."""
+    out = tmp_path / f"ra{done}.nc"
+    resumed = resumed_run(out, lambda w, p: analyze(timed_dump, writer=w, progress=p, read_ahead=True, **KW), done)
+    whole_ds, whole = analyze(timed_dump, **KW)
+    assert resumed["criteria"] == whole["criteria"] and resumed["frames"] == whole["frames"] == 9
+    with xr.open_dataset(out) as got:
+        assert got.sizes["frame"] == 9
+        np.testing.assert_array_equal(got["I_s"].values, whole_ds["I_s"].values)
