@@ -492,22 +492,28 @@ def _particle_parts(snapshots, cells, bounds, opts, skip, skipped=0):
     frame was skipped (a resumed run whose frames are all written)."""
     grid = None
     k = -1
-    for snap in snapshots:  # not enumerate: its reused result tuple keeps the previous snapshot
-        # alive while the next one is read (two frames of particles in memory at once)
-        k = skipped + 1 if k == 0 else k + 1  # after the first, the frames may start later
-        if grid is None:
-            grid = _grid_for(snap, cells, bounds)
-        else:
-            _check_box(snap, grid, k)
-        if k >= skip:
-            item = grid, _particle_part(snap, grid, **opts), snap.time, snap.timestep
-            del snap  # this frame's particles are done with: the next frame is read from here on
-            yield item
-            del item
-        else:
-            del snap
-    if grid is not None and k < skip:
-        yield grid, None, None, None
+    source = iter(snapshots)
+    try:
+        for snap in source:  # not enumerate: its reused result tuple keeps the previous snapshot
+            # alive while the next one is read (two frames of particles in memory at once)
+            k = skipped + 1 if k == 0 else k + 1  # after the first, the frames may start later
+            if grid is None:
+                grid = _grid_for(snap, cells, bounds)
+            else:
+                _check_box(snap, grid, k)
+            if k >= skip:
+                item = grid, _particle_part(snap, grid, **opts), snap.time, snap.timestep
+                del snap  # this frame's particles are done with: the next frame is read from here on
+                yield item
+                del item
+            else:
+                del snap
+        if grid is not None and k < skip:
+            yield grid, None, None, None
+    finally:  # closed (an interrupted or failed run): close the input now, as ReadAhead did before
+        close = getattr(source, "close", None)
+        if close is not None:
+            close()
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,

@@ -237,6 +237,29 @@ def test_read_ahead_bins_the_next_frame_while_this_ones_cells_are_analysed(tmp_p
     assert on.identical(off)
 
 
+@pytest.mark.parametrize("read_ahead", [True, False])
+def test_an_interrupted_run_closes_its_input_at_once(read_ahead):
+    """An interrupted run closes the input it read (its file) before the exception reaches the caller,
+    also while the caller still holds that exception (a log, an interactive session's last traceback)."""
+    import threading
+
+    closed = threading.Event()
+
+    def source():
+        try:
+            yield from _frames(5)
+        finally:
+            closed.set()
+
+    class Interrupt:
+        def update(self):
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt) as held:
+        analyze_frames(source(), progress=Interrupt(), read_ahead=read_ahead, **KW)
+    assert held.value is not None and closed.wait(5)
+
+
 def test_read_ahead_stops_after_an_error_and_at_the_end():
     """ReadAhead raises the iterable's error at the item that failed, then ends; a finished one stays
     finished."""
