@@ -436,3 +436,56 @@ def test_summary_the_same_without_the_statistics_kernels(monkeypatch):
     _, ref = pipeline.analyze_frames(snaps, **kw)
     assert fast["criteria"] == ref["criteria"] and fast["flags"] == ref["flags"]
     assert fast == ref
+
+
+def _one_particle_case(rng):
+    """Random inputs of the one-particle neighbour sums: 1-, 2- and longer axes, periodic or not, a leading
+    frame axis or none, NaN/inf/-0 in s_u, non-integer and non-finite Nv."""
+    shape = tuple([int(rng.integers(1, 4))] * (rng.random() < 0.5) + [int(rng.choice([1, 2, 3, 7])) for _ in range(3)])
+    periodic = tuple(bool(rng.random() < 0.5) for _ in range(3))
+    Nv = rng.choice([0.0, 1.0, 1.0, 2.0, 3.5, np.nan, np.inf, -1.0], size=shape)
+    ok_u = rng.random(shape) < 0.8
+    s_u = rng.normal(size=(3,) + shape) * rng.choice([1e-300, 1.0, 1e300], size=(3,) + shape)
+    mask = rng.random(s_u.shape) < 0.1
+    s_u[mask] = rng.choice([np.nan, np.inf, -np.inf, -0.0], size=int(mask.sum()))
+    return shape, periodic, Nv, ok_u, s_u
+
+
+def test_one_particle_kernel_matches_numpy():
+    """fastcrit.one_particle against noise._one_particle_sums (its numpy path), bit for bit, on 400 random
+    grids (a reviewer's differential check of 25 000 such cases found no difference)."""
+    rng = np.random.default_rng(5)
+    checked = 0
+    for _ in range(400):
+        shape, periodic, Nv, ok_u, s_u = _one_particle_case(rng)
+        ok, nv = ok_u.reshape(-1), Nv.reshape(-1)
+        at = np.flatnonzero(ok & (nv <= 1))
+        su = s_u.reshape(3, -1)
+        with np.errstate(all="ignore"):
+            ref = noise._one_particle_sums(at, ok, nv, su, shape, len(shape) - 3, periodic)
+            total, n = np.empty((3, at.size)), np.empty(at.size)
+            assert noise._fastcrit.one_particle(at, ok.view(np.uint8), nv, su, shape, periodic, total, n) == -1
+        _same_bits(total, ref[0], f"total {shape} {periodic}")
+        _same_bits(n, ref[1], f"n {shape} {periodic}")
+        checked += at.size
+    assert checked > 5_000  # many cells, not a few (9078 with this seed)
+
+
+def test_one_particle_kernel_refuses_bad_arguments():
+    """Python errors, not a crash: a shape whose product overflows (it would pass the size checks), a
+    periodic flag whose truth value raises, a cell index outside the grid (returned)."""
+
+    class Bad:
+        def __bool__(self):
+            raise ValueError("no truth value")
+
+    at, ok, nv, su = np.array([0, 5]), np.ones(24, np.uint8), np.ones(24), np.ones(72)
+    total, n = np.empty((3, 2)), np.empty(2)
+    f = noise._fastcrit.one_particle
+    with pytest.raises(ValueError, match="product"):
+        f(at, ok, nv, su, (6399890262546598184, 1099511627783, 1), (True,) * 3, total, n)
+    with pytest.raises(ValueError, match="no truth value"):
+        f(at, ok, nv, su, (2, 3, 4), (True, Bad(), True), total, n)
+    with pytest.raises(ValueError):
+        f(at, ok, nv[:10], su, (2, 3, 4), (True,) * 3, total, n)  # too few values
+    assert f(np.array([0, 24]), ok, nv, su, (2, 3, 4), (True,) * 3, total, n) == 1

@@ -1129,9 +1129,9 @@ static PyObject *py_one_particle(PyObject *self, PyObject *args) {
     if (ndim < 3 || ndim > 8) { Py_DECREF(sh); PyErr_SetString(PyExc_ValueError, "shape: 3 to 8 axes"); return NULL; }
     for (Py_ssize_t a = 0; a < ndim; a++) {
         shape[a] = PyLong_AsSsize_t(PySequence_Fast_GET_ITEM(sh, a));
-        if (shape[a] < 1) {
+        if (shape[a] < 1 || shape[a] > PY_SSIZE_T_MAX / size) {
             Py_DECREF(sh);
-            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "shape: positive lengths");
+            if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "shape: positive lengths, a product that fits");
             return NULL;
         }
         size *= shape[a];
@@ -1140,7 +1140,11 @@ static PyObject *py_one_particle(PyObject *self, PyObject *args) {
     PyObject *pe = PySequence_Fast(per_o, "periodic: a sequence");
     if (!pe) return NULL;
     if (PySequence_Fast_GET_SIZE(pe) != 3) { Py_DECREF(pe); PyErr_SetString(PyExc_ValueError, "periodic: 3 flags"); return NULL; }
-    for (int j = 0; j < 3; j++) per[j] = PyObject_IsTrue(PySequence_Fast_GET_ITEM(pe, j)) == 1;
+    for (int j = 0; j < 3; j++) {
+        const int t = PyObject_IsTrue(PySequence_Fast_GET_ITEM(pe, j));
+        if (t < 0) { Py_DECREF(pe); return NULL; }
+        per[j] = t;
+    }
     Py_DECREF(pe);
     Py_buffer ab;
     if (PyObject_GetBuffer(at_o, &ab, PyBUF_C_CONTIGUOUS) < 0) return NULL;
