@@ -759,6 +759,9 @@ class H5mdReader(IndexedReader):
                 raise InputError(f"{where} is a dataset of shape {obj.shape}; expected (particles, 3) for one "
                                  "configuration (or a time-dependent group)", path=self.path)
             return _Element(obj, np.zeros(1, np.int64), None, static=True)
+        if not isinstance(obj, h5py.Group):  # a named datatype, ...: neither an element nor a dataset
+            raise InputError(f"{where} is a {type(obj).__name__}, not an H5MD element (a group with 'value' and "
+                             "'step', or a dataset)", path=self.path)
         if "value" not in obj or "step" not in obj:
             missing = " and ".join(repr(n) for n in ("value", "step") if n not in obj) + " missing"
             raise InputError(f"{where} is not a time-dependent H5MD element ({missing})", path=self.path)
@@ -778,6 +781,9 @@ class H5mdReader(IndexedReader):
         if time is not None and time.shape not in ((shape[0],), ()):
             raise InputError(f"{where}/time has shape {time.shape}; expected ({shape[0]},), or a scalar "
                              "(a fixed interval)", path=self.path)
+        if time is not None and time.dtype.kind not in "iuf":  # strings would reach float() in the index
+            raise InputError(f"{where}/time holds {time.dtype} values; expected numbers (the frames' times)",
+                             path=self.path)
         return el
 
     def _open_element(self, name, parent=None):

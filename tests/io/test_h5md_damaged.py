@@ -210,6 +210,26 @@ def test_a_group_where_an_elements_dataset_belongs_is_refused(tmp_path, part):
         _read(path)
 
 
+def test_a_position_that_is_a_named_datatype_is_refused(tmp_path):
+    """particles/all/position committed as a named datatype (neither an element group nor a dataset) was a
+    TypeError ('Datatype' is not iterable); a review's fuzzing found it."""
+    path = _file(tmp_path)
+    with h5py.File(path, "r+") as f:
+        del f[f"{G}/position"]
+        f[f"{G}/position"] = np.dtype("f8")
+    with pytest.raises(InputError, match=r"d.h5: particles/all/position is a Datatype, not an H5MD element"):
+        _read(path)
+
+
+def test_frame_times_that_are_not_numbers_are_refused(tmp_path):
+    """position/time holding strings was a ValueError from float() while indexing the frames."""
+    path = _file(tmp_path)
+    with h5py.File(path, "r+") as f:
+        _replace(f[f"{G}/position"], "time", np.array([b"a", b"b"]))
+    with pytest.raises(InputError, match=r"d.h5: particles/all/position/time holds \|S1 values; expected numbers"):
+        _read(path)
+
+
 def test_a_printed_precision_that_is_not_text_is_left_out_with_a_warning(tmp_path):
     """An integer neqdiag_printed_precision was a ValueError; it is a label only (the quanta are the data)."""
     path = _file(tmp_path)
