@@ -146,6 +146,11 @@ class NetCDFFrameWriter:
         done = np.ma.filled(np.ma.asarray(done), 0)
         # frames are written in order: the complete ones are a prefix
         self.n_done = int(np.argmin(done)) if np.any(done == 0) else int(len(done))
+        if not self.n_done:  # killed before its first frame was complete (even while the file was being
+            # laid out, its variables not all made): nothing to keep, begin a new file
+            nc.close()
+            os.remove(self.part)
+            return
         for var in nc.variables.values():
             _no_chunk_cache(var)
         self._nc = nc

@@ -53,6 +53,34 @@ def test_killed_run_then_resume(tmp_path, killed_run):
     assert not os.path.exists(part_path(out))
 
 
+@pytest.mark.parametrize("killed", ["laying out the file", "writing the first frame"])
+def test_a_run_killed_before_its_first_complete_frame_resumes_from_the_start(tmp_path, killed):
+    """OUT.nc.part without a complete frame (killed while the writer laid the file out, its coordinates made
+    and not its variables; or inside the first frame): --resume starts a new file, where it refused
+    ('variable count is not in the file being resumed') although the interrupted run had said --resume
+    would continue (a review found it with timeout -s INT)."""
+    import netCDF4
+
+    out = tmp_path / "k.nc"
+    nc = netCDF4.Dataset(part_path(out), "w", format="NETCDF4")
+    nc.createDimension("frame", None)
+    for a, n in zip("xyz", (8, 8, 1)):
+        nc.createDimension(a, n)
+        nc.createVariable(a, "f8", (a,))[:] = np.arange(n)
+    if killed == "writing the first frame":
+        nc.createVariable("count", "f8", ("frame", "x", "y", "z"))[0] = np.ones((8, 8, 1))
+        nc.createVariable("frame_complete", "i1", ("frame",))
+    nc.close()
+    w = NetCDFFrameWriter(out, resume=True)
+    assert w.n_done == 0 and not os.path.exists(part_path(out))
+    _, summary = analyze_frames(_frames(3), writer=w, **KW)
+    w.close(success=True)
+    _, ref = analyze_frames(_frames(3), **KW)
+    assert summary["criteria"] == ref["criteria"]
+    with xr.open_dataset(out) as disk:
+        assert disk["timestep"].values.tolist() == [0, 10, 20]
+
+
 def test_existing_output_needs_overwrite(tmp_path):
     (tmp_path / "x.nc").write_text("keep me")
     with pytest.raises(nd.NeqdiagError, match="exists; pass --overwrite"):
