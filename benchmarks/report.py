@@ -19,7 +19,8 @@ def render(res, command):
     lines = [START, "## Pipeline: stages, end to end, baselines", "",
              f"Command: `{command}`. Machine: {m['cpus']} cores, {m['platform']}, Python {m['python']}, "
              f"C parser built: {m['fast_parser']}. Times are the best of the repeats (of at least 7 for the reads "
-             "the text / pandas and H5MD / text ratios compare, both sides alike: single reads of 15-80 ms); "
+             "the text / pandas and H5MD / text ratios compare, both sides alike: single reads of 15-80 ms; the "
+             "H5MD / text ratios from the two reads alternated); "
              "ratios compare runs made in the same invocation.", ""]
     stages = ("read", "bin", "precision floor", "gradients", "criteria", "noise floors", "statistics", "write")
     lines += ["| case | MB | " + " | ".join(stages) + " | s/frame total |", "|---" * (len(stages) + 3) + "|"]
@@ -45,9 +46,10 @@ def render(res, command):
         auto = c.get("read_threads_s_per_frame", float("nan"))
         pandas = mb / c["pandas_read_s_per_frame"]
         h5 = c["read_h5md_s_per_frame"]
+        beside = c.get("read_text_beside_h5md_s_per_frame", one)  # text read alternated with the H5MD read
         lines.append(f"| {c['case']} | {_fmt(mb / one)} | {_fmt(pandas)} | {_fmt(mb / one / pandas)} | "
                      f"{_fmt(mb / auto)} | {_fmt(c['read_gz_s_per_frame'])} | {_fmt(h5)} | "
-                     f"{_fmt(one / h5)}, {_fmt(auto / h5)} |")
+                     f"{_fmt(beside / h5)}, {_fmt(auto / h5)} |")
     lines += ["", "End to end = dump -> I_s (three parts) and the three Kn -> PDFs -> netCDF + JSON, in one process "
               "through the public API (imports warmed), against OVITO's `import_file` + `SpatialBinningModifier` "
               "(mean Velocity and Radius on the same grid) over the same frames, also in-process:", "",
@@ -134,7 +136,7 @@ def _targets(res):
               if c.get("neqdiag_end_to_end_2_workers_s")]
     one = [c["stages_s_per_frame"]["read"] for c in cases]
     pandas = [c["pandas_read_s_per_frame"] / r for c, r in zip(cases, one)]
-    h5 = [r / c["read_h5md_s_per_frame"] for c, r in zip(cases, one)]
+    h5 = [c.get("read_text_beside_h5md_s_per_frame", r) / c["read_h5md_s_per_frame"] for c, r in zip(cases, one)]
     h5t = [c["read_threads_s_per_frame"] / c["read_h5md_s_per_frame"] for c in cases if "read_threads_s_per_frame" in c]
     m = res["memory"]
     mem = m["rss_MiB_50_frames"] / m["rss_MiB_1_frame"]

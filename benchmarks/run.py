@@ -94,6 +94,18 @@ def gradients_and_criteria(binned, repeat):
 READ_REPEAT = 7
 
 
+def interleaved(fns, repeat):
+    """Best wall time of each of ``fns`` over ``repeat`` rounds of one call each, alternated: this VM's speed
+    drifts over minutes, and a ratio of two timings taken minutes apart would carry that drift."""
+    times = [[] for _ in fns]
+    for _ in range(repeat):
+        for fn, t in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            t.append(time.perf_counter() - t0)
+    return [min(t) for t in times]
+
+
 def stage_times(path, grid, repeat):
     """Seconds per frame for each stage, measured on the frames of ``path``."""
     frames = list(iter_frames(path))
@@ -315,7 +327,10 @@ def main(argv=None):
             h5 = path + ".h5"
             write_h5md(h5, iter_frames(path))
             case["h5md_MB"] = os.path.getsize(h5) / 1e6
-            case["read_h5md_s_per_frame"] = best(lambda: drain(iter_frames(h5)), max(args.repeat, READ_REPEAT)) / frames
+            # the H5MD / text ratio from reads of the two files alternated (the stage table's read ran minutes before)
+            t_text, t_h5 = interleaved((lambda: drain(iter_frames(path)), lambda: drain(iter_frames(h5))),
+                                       max(args.repeat, READ_REPEAT))
+            case["read_h5md_s_per_frame"], case["read_text_beside_h5md_s_per_frame"] = t_h5 / frames, t_text / frames
             run, d = end_to_end_inprocess(h5, cells)
             run()
             run.clean()
@@ -362,8 +377,8 @@ def main(argv=None):
 
         write_h5md(p50 + ".h5", iter_frames(p50))
         nr = max(args.repeat, READ_REPEAT)
-        res["read_50_frames_s"] = {"text": best(lambda: drain(iter_frames(p50)), nr),
-                                   "h5md": best(lambda: drain(iter_frames(p50 + ".h5")), nr)}
+        t_text, t_h5 = interleaved((lambda: drain(iter_frames(p50)), lambda: drain(iter_frames(p50 + ".h5"))), nr)
+        res["read_50_frames_s"] = {"text": t_text, "h5md": t_h5}
         with limited(MULTI):
             res["read_50_frames_s"]["text_threads"] = best(lambda: drain(iter_frames(p50)), nr)
         os.remove(p50 + ".h5")
