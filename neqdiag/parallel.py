@@ -65,7 +65,6 @@ class ReadAhead:
         self._it = iter(iterable)
         self._lock = threading.Lock()
         self._closed = False
-        self._ended = False
         self._pending = False
         self._thread = None
         self._box = {}
@@ -104,8 +103,7 @@ class ReadAhead:
         box, self._thread = self._box, None
         if "error" in box:
             raise box.pop("error")
-        if "item" not in box:
-            self._ended = True
+        if "item" not in box:  # the iterable ended (no thread is left: the next call stops too)
             raise StopIteration
         item = box.pop("item")
         self._fetch()

@@ -150,49 +150,51 @@ def _first_box(paths, format, opts):
     dumps, H5MD), None for other inputs or where that box needs the particles."""
     from .io import open_dump
     from .io.h5md import H5mdReader
-    from .io.lammps import LammpsDumpReader
-    from .io.lammps_binary import LammpsBinaryReader
-    from .io.lammps_index import FrameInfo, scan_index
-    from .io.lammps_yaml import LammpsYamlReader
+    from .io.lammps_index import FrameInfo
 
     if not paths:
         return None
     reader = open_dump(paths[0], format=format, strict=len(paths) == 1, **opts)
     try:
-        if isinstance(reader, (LammpsBinaryReader, LammpsYamlReader)):  # its first header, read alone
-            h = reader.first_header()
-            info = FrameInfo(reader.path, 0, -1, -1, h["timestep"], -1, header=h)
-        elif isinstance(reader, LammpsDumpReader):
-            first, _ = scan_index(paths[0], limit=1)
-            info = first[0] if first else None
-        elif isinstance(reader, H5mdReader):  # its index is cheap: the position element's steps
+        if isinstance(reader, H5mdReader):  # its index is cheap: the position element's steps
             try:
                 infos = reader.index()
                 return reader.header_box(infos[0]) if infos else None
             except NeqdiagError:  # a box group that cannot be read: the frames' own reading says so
                 return None
-        else:
-            return None
-        return None if info is None else reader.header_box(info)
+        h = _lammps_first_header(reader, paths[0])
+        return None if h is None else reader.header_box(FrameInfo(reader.path, 0, -1, -1, h["timestep"], -1, header=h))
     finally:
         _close_reader(reader)
 
 
-def _first_header(paths, format, opts):
-    """The header of the first input's first frame when it is a LAMMPS dump (text, binary or yaml), else None."""
-    from .io import open_dump
+def _lammps_first_header(reader, path):
+    """The header of the first frame of ``reader`` (of ``path``) when it reads a LAMMPS dump (text, binary or
+    yaml), read alone, else None."""
     from .io.lammps import LammpsDumpReader
     from .io.lammps_binary import LammpsBinaryReader
     from .io.lammps_index import scan_index
     from .io.lammps_yaml import LammpsYamlReader
 
-    reader = open_dump(paths[0], format=format, strict=len(paths) == 1, **opts) if paths else None
     if isinstance(reader, (LammpsBinaryReader, LammpsYamlReader)):
         return reader.first_header()
     if not isinstance(reader, LammpsDumpReader):
         return None
-    first, _ = scan_index(paths[0], limit=1)
+    first, _ = scan_index(path, limit=1)
     return first[0].header if first else None
+
+
+def _first_header(paths, format, opts):
+    """The header of the first input's first frame when it is a LAMMPS dump (text, binary or yaml), else None."""
+    from .io import open_dump
+
+    if not paths:
+        return None
+    reader = open_dump(paths[0], format=format, strict=len(paths) == 1, **opts)
+    try:
+        return _lammps_first_header(reader, paths[0])
+    finally:
+        _close_reader(reader)
 
 
 def _frames_expected(paths, format, opts):
@@ -227,9 +229,7 @@ def _frames_expected(paths, format, opts):
             else:
                 return None, False
         finally:
-            close = getattr(reader, "close", None)
-            if close is not None:
-                close()
+            _close_reader(reader)
     return total, estimated
 
 
@@ -511,9 +511,7 @@ def _particle_parts(snapshots, cells, bounds, opts, skip, skipped=0):
         if grid is not None and k < skip:
             yield grid, None, None, None
     finally:  # closed (an interrupted or failed run): close the input now, as ReadAhead did before
-        close = getattr(source, "close", None)
-        if close is not None:
-            close()
+        _close_reader(source)
 
 
 def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=THRESHOLD, cap=CAP,
