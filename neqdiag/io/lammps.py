@@ -36,7 +36,7 @@ from .box import boundary_flags, orthogonal_cell
 from .columns import (VELOCITY, apply_mapping, diameters_and_masses, global_species, needed_columns, per_species,
                       species_codes)
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
-                           _column_tokens, _columns3, _parse_block, _parse_in_place, column_tokens)
+                           _columns3, _parse_block, _parse_in_place, column_tokens)
 from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated, iter_index,
                             scan_index)
 from .precision import detect_digits, fixed_quantum, format_name, velocity_quantum
@@ -356,7 +356,7 @@ class LammpsDumpReader:
         try:
             j = self._label(h)
             labels = None if j is None else block.labels if block is not None else \
-                column_tokens(raw, j, len(h["columns"]))
+                column_tokens(raw, j)
             if labels is not None:  # types by name: codes in order of first appearance, sizes and densities by name
                 types, named = species_codes(labels, self._species)
                 ints = {**ints, "type": types}
@@ -374,7 +374,7 @@ class LammpsDumpReader:
             omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time
         if all(c in col for c in VELOCITY):
             if block is None:
-                fmts = [detect_digits(_column_tokens(raw, index[c], len(cols))) for c in VELOCITY]
+                fmts = [detect_digits(column_tokens(raw, index[c])) for c in VELOCITY]
                 q = (np.column_stack([velocity_quantum(col[c], f) for c, f in zip(VELOCITY, fmts)])
                      if all(f is not None for f in fmts) else None)
             else:

@@ -45,7 +45,7 @@ _FIRST_LINES = 400  # lines from the start it reads at most
 
 def _column_sample(raw, j, spread=SPREAD_LINES):
     """Printed tokens of column ``j`` of the lines ``raw`` to detect its precision from (the MercuryDPM and
-    XYZ readers; a LAMMPS dump's format is read from every value, :func:`_column_tokens`): the first
+    XYZ readers; a LAMMPS dump's format is read from every value, :func:`column_tokens`): the first
     _SAMPLE_LINES that are not an exact zero (within the first _FIRST_LINES lines), the zeros before
     them (a printed 0 tells nothing of the format, and particles at rest, e.g. frozen wall particles,
     often come first), and the column's token on ``spread`` lines spread evenly over the rest. The first values alone misread a file whose first
@@ -75,23 +75,19 @@ def _column_sample(raw, j, spread=SPREAD_LINES):
     return out
 
 
-def _column_tokens(raw, j, ncols):
-    """The printed tokens of column ``j`` of the atom lines ``raw``, every one of them (``ncols``
-    fields a line: the caller's parse checked it)."""
-    return raw.split()[j::ncols]
-
-
 _TOKEN_AT = {}  # column index -> the pattern of that column's token on each line
 
 
-def column_tokens(raw, j, ncols):
+def column_tokens(raw, j):
     """The tokens of column ``j`` of the atom lines ``raw`` (bytes), one a line: the type names of a
-    ``typelabel`` or ``element`` column, which no number parser reads. One pattern match a line, so
+    ``typelabel`` or ``element`` column, which no number parser reads, or the printed velocities whose
+    format the reader without the C parser reads from every value. One pattern match a line, so
     that a frame's other columns are not split into objects (a million lines would make ten million).
-    ``ncols``: the fields a line has (the caller's parse checked them)."""
+    A line with fewer fields gives none (the callers' parse checked that every line has them)."""
     pat = _TOKEN_AT.get(j)
     if pat is None:
-        pat = _TOKEN_AT[j] = re.compile(rb"^[ \t]*(?:[^ \t\r\n]+[ \t]+){%d}([^ \t\r\n]+)" % j, re.M)
+        # a line's field j as its split() gives it (ASCII whitespace but the newline separates fields)
+        pat = _TOKEN_AT[j] = re.compile(rb"^[^\S\n]*(?:\S+[^\S\n]+){%d}(\S+)" % j, re.M)
     return pat.findall(raw)
 
 
@@ -338,7 +334,7 @@ def _parse_in_place(stream, n, ncols, plan, labels=None):
             return None
         last = view[used - 1] if used else 10
         if labels is not None and (last == 10 or at_end):
-            block.labels = column_tokens(bytes(view[:used]), labels, ncols)
+            block.labels = column_tokens(bytes(view[:used]), labels)
         view.release()
         if last != 10 and not at_end:
             return None

@@ -177,7 +177,7 @@ class LammpsYamlReader(IndexedReader):
             except TableError as exc:
                 raise _bad_line(p, raw, cols, names, k, h["data_line"], exc.row) from None
             if j is not None:  # type names (typelabel, element): their tokens, as the text reader takes them
-                block.labels = column_tokens(blanks, j + 1, len(cols) + 1)
+                block.labels = column_tokens(blanks, j + 1)
             return block
         raise _bad_line(p, raw, cols, names, k, h["data_line"])
 

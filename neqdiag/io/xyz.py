@@ -62,7 +62,7 @@ from .columns import diameters_and_masses, per_species, species_codes
 from .lammps import FrameInfo
 from .lammps_index import _CUT
 from .lammps_index import _LINE_MAX as _LINE_LIMIT  # the longest count or comment line read
-from .lammps_block import _check_inside, _column_sample
+from .lammps_block import _check_inside, _column_sample, column_tokens
 from .precision import detect_digits, printed_quanta
 
 __all__ = ["XyzReader", "parse_comment", "parse_properties"]
@@ -551,7 +551,7 @@ class XyzReader(IndexedReader):
         if "type" in plan.roles and plan.species_type == "S":
             if not self._species and k > 0:
                 self._seed_species()
-            types, named = species_codes(self._tokens(raw, n, ncols, plan.roles["type"]), self._species)
+            types, named = species_codes(column_tokens(raw, plan.roles["type"])[:n], self._species)
             named_species = named
             if named:
                 attrs["species"] = dict(self._species)
@@ -604,9 +604,7 @@ class XyzReader(IndexedReader):
             n = int(m.group(1))
             lines, found = s.read_lines(n)
         if found == n and n:
-            nl = lines.find(b"\n")
-            ncols = plan.ncols or len(lines[:nl if nl >= 0 else len(lines)].split())
-            species_codes(self._tokens(lines, n, ncols, plan.roles["type"]), self._species)
+            species_codes(column_tokens(lines, plan.roles["type"])[:n], self._species)
 
     def _plain_width(self, raw, n, info):
         """Fields of a plain XYZ frame's lines: those of its first line, 4 or more (species x y z)."""
@@ -729,13 +727,6 @@ class XyzReader(IndexedReader):
                              f"{tokens[r][:40].decode('ascii', 'replace')!r}", path=self.path, frame=info.index,
                              line=info.line + r)
         return out if out is not None else values.astype(np.int64)
-
-    @staticmethod
-    def _tokens(raw, n, ncols, c):
-        """Field ``c`` of each of the ``n`` lines (each holds ``ncols`` fields: the parse checked it)."""
-        if c == 0:  # the usual place of the species: the first field of each line, found in C
-            return re.findall(rb"(?m)^[ \t]*([^\s]+)", raw)[:n]
-        return raw.split()[c::ncols][:n]
 
     def _velocities(self, raw, n, plan, col, m, attrs):
         """(velocities [file units] or zeros, their printed quanta [file units] or None)."""
