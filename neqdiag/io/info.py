@@ -12,13 +12,12 @@ readers' ``header_box``), the extent analyze's grid covers.
 import numpy as np
 
 from ..errors import InputError
+from ..grid import AXES
 from . import open_dump
 from .box import shrink_wrapped
 from .lammps_binary import UnnamedColumns
 
 __all__ = ["describe", "format_info"]
-
-AXES = "xyz"
 
 
 def describe(path, *, format=None, **options):
@@ -123,6 +122,11 @@ def _shrink_wrapped(path, format, options, first, infos):
         boxes = [r.header_box(i) for i in infos]
     if any(b is None for b in boxes):
         return out
+    return _extent(boxes, axes)
+
+
+def _extent(boxes, axes):
+    """{axis: [lo, hi] [m]} of the ``axes`` over the frames' ``boxes`` (``header_box``'s dicts)."""
     boxes = np.array([b["box"] for b in boxes])
     return {AXES[a]: [float(boxes[:, a, 0].min()), float(boxes[:, a, 1].max())] for a in axes}
 
@@ -168,8 +172,7 @@ def _unnamed_extent(reader, infos, h):
     axes = shrink_wrapped(h["boundary"], h["periodic"])
     if not axes:
         return None
-    boxes = np.array([reader.header_box(i)["box"] for i in infos])
-    return {AXES[a]: [float(boxes[:, a, 0].min()), float(boxes[:, a, 1].max())] for a in axes}
+    return _extent([reader.header_box(i) for i in infos], axes)
 
 
 class _NoFrame(Exception):

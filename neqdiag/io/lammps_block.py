@@ -43,6 +43,12 @@ SPREAD_LINES = 300  # and lines it takes spread evenly over the rest
 _FIRST_LINES = 400  # lines from the start it reads at most
 
 
+def spread_rows(n):
+    """SPREAD_LINES row numbers spread evenly over ``n`` rows (all of them where fewer), sorted: the rows whose
+    printed velocities a sampled format also reads, as :func:`_column_sample` does over bytes."""
+    return np.unique(np.linspace(0, n - 1, min(n, SPREAD_LINES)).astype(np.int64)) if n else np.empty(0, np.int64)
+
+
 def _column_sample(raw, j, spread=SPREAD_LINES):
     """Printed tokens of column ``j`` of the lines ``raw`` to detect its precision from (the MercuryDPM and
     XYZ readers; a LAMMPS dump's format is read from every value, :func:`column_tokens`): the first

@@ -39,7 +39,7 @@ from .checks import first_duplicate
 from .columns import UNIT_IN_NAME, VELOCITY, apply_mapping, diameters_and_masses, needed_columns, recognise_columns
 from .lammps import FrameInfo
 from .precision import detect_digits, printed_quanta
-from .lammps_block import SPREAD_LINES
+from .lammps_block import spread_rows
 from .unit_strings import DIMENSIONS, unit_of
 
 __all__ = ["TableReader", "NpzReader"]
@@ -100,8 +100,7 @@ def _sampled(n):
     """The rows (of ``n``) whose printed velocities give their format: the first 200 and SPREAD_LINES
     spread evenly over all (exact speeds first, as moving-wall particles at 0.5 m/s, gave '%.1f' from
     the first rows alone, and the others quanta 10^5 times too large)."""
-    spread = np.unique(np.linspace(0, n - 1, min(n, SPREAD_LINES)).astype(np.int64)).tolist() if n else []
-    return sorted(set(range(min(n, 200))) | set(spread))
+    return sorted(set(range(min(n, 200))) | set(spread_rows(n).tolist()))
 
 
 def _lines_at(body, rows):

@@ -39,7 +39,7 @@ from ._base import IndexedReader
 from .checks import first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
-from .lammps_block import _NONZERO, SPREAD_LINES
+from .lammps_block import _NONZERO, spread_rows
 from .precision import detect_digits, float_quantum, printed_quanta
 
 __all__ = ["read_vtp", "VtpReader", "PvdReader"]
@@ -286,7 +286,7 @@ def _printed_formats(raw, ncomp):
     """The printed format of each component (:func:`detect_digits`, from its first 100 nonzero values and
     values spread evenly over the rest, as :func:`~neqdiag.io.lammps_block._column_sample` takes them)."""
     cols = raw.reshape(-1, ncomp)
-    spread = np.unique(np.linspace(0, len(cols) - 1, min(len(cols), SPREAD_LINES)).astype(np.int64))
+    spread = spread_rows(len(cols))
     out = []
     for j in range(ncomp):
         sample = []
