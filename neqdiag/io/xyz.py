@@ -571,7 +571,7 @@ class XyzReader(IndexedReader):
                 raise InputError(f"{name} must be positive, found {float(col[name][j])!r}", path=self.path,
                                  frame=k, line=info.line + j)
         try:
-            opts = self._per_species(plan, types, info) if named_species else self.opts
+            opts = per_species(self.opts, self._species, types) if named_species else self.opts
             d, m = diameters_and_masses(col, n, **opts)
         except ValueError as exc:
             raise InputError(f"{exc}; the file has: {plan.text}", path=self.path, frame=k,
@@ -580,16 +580,12 @@ class XyzReader(IndexedReader):
         vel, q = self._velocities(raw, n, plan, col, m, attrs)
         return self._snapshot(info, pos, vel, q, d, m, ids, col, attrs)
 
-    def _per_species(self, plan, types, info):
-        """The reader's size options with per-type values by species name as its codes (:func:`per_species`)."""
-        return per_species(self.opts, self._species, types)
-
     def _seed_species(self):
         """Give the species of the file's first frame their types first, in their order there (that frame's
         comment and species column only: nothing else is parsed), so that a reader starting at a later frame
         (``--frames``, a worker process) numbers those as one reading from the start does. Species that first
         appear between frame 0 and that frame may get other numbers: the codes are labels only (sizes go by
-        name, :meth:`_per_species`; ``convert`` renumbers by name, :func:`~neqdiag.io.columns.global_species`)."""
+        name, :func:`~neqdiag.io.columns.per_species`; ``convert`` renumbers by name, :func:`~neqdiag.io.columns.global_species`)."""
         with ByteStream(self.path) as s:
             raw = s.readline()
             while raw and not raw.strip():
