@@ -63,7 +63,7 @@ from .lammps import FrameInfo
 from .lammps_index import _CUT
 from .lammps_index import _LINE_MAX as _LINE_LIMIT  # the longest count or comment line read
 from .lammps_block import _check_inside, _column_sample, column_tokens
-from .precision import detect_digits, printed_quanta
+from .precision import detect_digits, format_name, printed_quanta, velocity_quantum
 
 __all__ = ["XyzReader", "parse_comment", "parse_properties"]
 
@@ -743,9 +743,27 @@ class XyzReader(IndexedReader):
             return vel, None
         q, attrs["printed_precision"] = printed_quanta(np.column_stack([col[c] for c in names]), fmts)
         if mass is not None:
-            q = q / mass[:, None]
-            attrs["velocity_printed_as"] = "momenta (quanta divided by the masses)"
+            q = self._momentum_quanta(raw, plan, vel, q, mass, attrs)
         return vel, q
+
+    @staticmethod
+    def _momentum_quanta(raw, plan, vel, q_p, mass, attrs):
+        """The quanta of v = p / m from those of the printed momenta ``q_p`` and masses.
+
+        Both roundings move v: dv = dp / m - v dm / m. They are independent, each uniform over its
+        quantum (variance q^2 / 12), so the quanta add in quadrature: q_v^2 = (q_p / m)^2 + (|v| q_m / m)^2.
+        The masses' term matters: ASE prints both as ``%16.8f``, which leaves a 1 mm grain's mass
+        (~5e-7 kg) two or three digits, and in a fast flow |v| q_m / m outweighs the momenta's own.
+        """
+        attrs["velocity_printed_as"] = "momenta over masses (quanta of both)"
+        q = q_p / mass[:, None]
+        fmt = detect_digits(_column_sample(raw, plan.roles["mass"]))
+        if fmt is None:  # a mass column whose digits cannot be read: the momenta's quanta alone
+            attrs["velocity_printed_as"] = "momenta (quanta divided by the masses)"
+            return q
+        attrs["printed_precision"]["mass"] = format_name(fmt)
+        rel = velocity_quantum(mass, fmt) / mass
+        return np.hypot(q, np.abs(vel) * rel[:, None])
 
     def _snapshot(self, info, pos, vel, q, d, m, ids, col, attrs):
         k, u, h = info.index, self.units, info.header

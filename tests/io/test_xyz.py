@@ -92,7 +92,8 @@ def test_ase_momenta_and_masses_give_velocities(tmp_path):
     """ASE's extxyz writer (ase.io.extxyz.write_xyz) stores Atoms.arrays under their own names, so
     Atoms.set_momenta() gives a 'momenta' property and explicit masses 'masses' (only positions, numbers
     and symbols are renamed), reals as '%16.8f', species as '%-2s': the velocities are momenta / masses,
-    their printed quanta (1e-8, fixed decimals) divided alike."""
+    their quanta those of v = p / m from the printed momenta's and masses' (1e-8 each, fixed decimals), in
+    quadrature: (q_p / m)^2 + (|v| q_m / m)^2."""
     comment = ('Lattice="4.0 0.0 0.0 0.0 4.0 0.0 0.0 0.0 4.0" Properties=species:S:1:pos:R:3:masses:R:1:'
                'momenta:R:3 pbc="T T T"')
     rows = [(0, 0, 0, 2, 1, -2, 4), (2, 2, 0, 4, 2, 0.5, -1)]
@@ -101,11 +102,46 @@ def test_ase_momenta_and_masses_give_velocities(tmp_path):
     (s,) = list(iter_frames(path, diameter=0.5))
     np.testing.assert_array_equal(s.velocities, [[0.5, -1.0, 2.0], [0.5, 0.125, -0.25]])  # exact halvings
     np.testing.assert_array_equal(s.masses, [2.0, 4.0])
-    np.testing.assert_array_equal(s.attrs["velocity_quantum"], [[0.5e-8] * 3, [0.25e-8] * 3])
+    # particle 0: m = 2, |v| = (0.5, 1, 2); particle 1: m = 4, |v| = (0.5, 0.125, 0.25)
+    expected = np.hypot([[0.5e-8] * 3, [0.25e-8] * 3],
+                        [[0.5 * 0.5e-8, 1 * 0.5e-8, 2 * 0.5e-8], [0.5 * 0.25e-8, 0.125 * 0.25e-8, 0.25 * 0.25e-8]])
+    np.testing.assert_allclose(s.attrs["velocity_quantum"], expected, rtol=1e-15)
+    assert s.attrs["printed_precision"] == {"vx": "%.8f", "vy": "%.8f", "vz": "%.8f", "mass": "%.8f"}
     no_mass = _write(tmp_path / "m.xyz", [(comment.replace("masses:R:1:", ""),
                                            [" ".join(ln.split()[:4] + ln.split()[5:]) for ln in lines])])
     with pytest.raises(NeqdiagError, match=r"m.xyz, frame 0, line 2: missing velocities: momenta without masses"):
         list(iter_frames(no_mass, diameter=0.5))
+
+
+def test_ase_masses_rounding_is_in_the_theta_floor(tmp_path):
+    """A plug flow (u = 3 m/s, sigma = 0.01 m/s) of 0.8-1.2 mm glass grains written as ASE writes momenta
+    and masses ('%16.8f'): a mass of ~1e-6 kg keeps 2-3 digits, and v = p / m inherits its rounding times
+    |v|, which here outweighs theta. The precision floor must account for that excess (before, it held the
+    momenta's rounding alone: ~5 % of theta against an excess of 25-50 %).
+
+    The excess theta_read - theta_true is the mean squared rounding error of the velocities (plus a cross
+    term of relative size ~2 / sqrt(N)); each rounding is uniform over its quantum (the values span
+    hundreds of quanta), so its mean square is the floor's sum of q^2 / 12 within the sampling error of a
+    mean of N = 4000 such squares (sqrt(0.8 / N) ~ 1.4 %): the ratio lies within 0.85-1.15."""
+    from neqdiag.io.precision import theta_floor
+
+    rng = np.random.default_rng(7)
+    n = 4000
+    d = rng.uniform(0.8e-3, 1.2e-3, n)
+    m = 2500.0 * np.pi * d**3 / 6
+    v = np.array([3.0, 0.0, 0.0]) + rng.normal(0.0, 0.01, (n, 3))
+    pos = rng.uniform(0.0, 0.05, (n, 3))
+    comment = ('Lattice="0.05 0.0 0.0 0.0 0.05 0.0 0.0 0.0 0.05" Properties=species:S:1:pos:R:3:masses:R:1:'
+               'momenta:R:3:radii:R:1 pbc="T T T"')
+    lines = ["%-2s" % "Si" + " " + " ".join("%16.8f" % x for x in (*pos[i], m[i], *(m[i] * v[i]), d[i] / 2))
+             for i in range(n)]
+    path = _write(tmp_path / "plug.extxyz", [(comment, lines)])
+    (s,) = list(iter_frames(path))
+    theta_true = np.mean(np.var(v, axis=0))
+    theta_read = np.mean(np.var(s.velocities, axis=0))
+    floor = float(theta_floor(s.attrs["velocity_quantum"], np.zeros(n, dtype=np.int64), 1)[0])
+    assert theta_read > 1.2 * theta_true  # the case is the one meant: rounding adds a fifth or more
+    assert 0.85 < floor / (theta_read - theta_true) < 1.15
 
 
 def test_plain_xyz_from_lammps_dump_xyz(tmp_path):
