@@ -683,7 +683,7 @@ def _drifted_in(pos, box, periodic, d, path):
             out = pos.copy()
         out[:, a] = np.clip(pos[:, a], lo, hi)
         axis = "xyz"[a]
-        warnings.warn(f"{os.path.dirname(path) or '.'}: particles less than a diameter outside the box along "
+        warnings.warn(f"{path}: particles less than a diameter outside the box along "
                       f"{axis} (between neighbour-list rebuilds) were moved onto its face; VTK files carry no "
                       f"boundary flags: if {axis} is periodic, pass --periodic {axis}", stacklevel=4)
     return out

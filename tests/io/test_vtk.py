@@ -265,7 +265,9 @@ def test_centres_drifted_less_than_a_diameter_outside_the_box_are_moved_onto_its
     make.write_vtp(path, pos, rng.normal(0, 0.1, (n, 3)), np.full(n, d), np.arange(1, n + 1),
                    dtype=np.float64, big_endian=False, header64=False, compress=False, mode="ascii")
     box = [(0, 0.01)] * 3
-    with pytest.warns(UserWarning, match="outside the box along y .* if y is periodic, pass --periodic y"):
+    # the warning names the file (it named its folder: '.' here)
+    with pytest.warns(UserWarning, match=r"p\.vtp: particles less than a diameter outside the box along y .* if y "
+                                         "is periodic, pass --periodic y"):
         (s,) = list(iter_frames(str(path), box=box))
     assert s.positions[7, 1] == 0.0 and np.array_equal(np.delete(s.positions, 7, 0), np.delete(pos, 7, 0))
     (s,) = list(iter_frames(str(path), box=box, periodic=(False, True, False)))
