@@ -835,9 +835,10 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
                       stacklevel=2)
     if summary["frames_without_time"]:
         warnings.warn(f"{summary['frames_without_time']} frame(s) have no time (their input holds none: no ITEM: "
-                      "TIME in a LAMMPS dump, no time column in a table, no Time= in an XYZ comment line): 'time' is "
-                      "NaN in the output, 'timestep' is kept; --dt DT gives time = step x DT for LAMMPS dumps and "
-                      "XYZ files with a Timestep", stacklevel=2)
+                      "TIME in a LAMMPS dump, no time column in a table, no Time= in an XYZ comment line, no .pvd "
+                      "timestep, time comment or TimeValue field for a VTK file): 'time' is NaN in the output, "
+                      "'timestep' is kept; --dt DT gives time = step x DT for LAMMPS dumps, XYZ files with a "
+                      "Timestep and VTK files with a LIGGGHTS boundingBox file", stacklevel=2)
     provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": read}
     if ds is not None:
         ds.attrs.update(provenance)
