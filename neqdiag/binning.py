@@ -98,7 +98,8 @@ def _cell_index_numpy(pos, grid, *, source=""):
                     f"{source + ': ' if source else ''}{int(out.sum())} particle(s) lie outside the "
                     f"non-periodic {AXES[a]} range [{lo[a]:.6g}, {hi[a]:.6g}] m of the grid "
                     f"(first: particle index {k} at {AXES[a]} = {pos[k, a]:.6g} m); "
-                    f"give grid bounds that cover them (--bounds), or --periodic {AXES[a]} if that axis is periodic "
+                    f"give grid bounds that cover them (--bounds; or, for an input that holds no box, a --box "
+                    f"that does), or --periodic {AXES[a]} if that axis is periodic "
                     "and the input cannot say so (VTK, tables)"
                 )
             i = np.clip(np.floor(rel).astype(np.int64), 0, n - 1)

@@ -15,12 +15,41 @@ from ..binning import cell_index
 from ..errors import InputError
 from .precision import theta_floor
 
-__all__ = ["cell_theta_floor", "check_solid_fraction", "check_three_dimensional", "geometric_eps_bound",
-           "MAX_OVERFULL_FRACTION"]
+__all__ = ["cell_theta_floor", "check_solid_fraction", "check_three_dimensional", "drifted_in",
+           "geometric_eps_bound", "MAX_OVERFULL_FRACTION"]
 
 # More than this fraction of the cells with particles at eps_s > 1 cannot be
 # soft-sphere overlap or cells smaller than the particles: the sizes are wrong.
 MAX_OVERFULL_FRACTION = 0.1
+
+
+def drifted_in(pos, box, periodic, d, path, kind):
+    """Clip centres at most one diameter outside a face of the box along an axis not declared periodic.
+
+    As for text dumps (``lammps_block._check_inside``): LIGGGHTS and LAMMPS re-wrap and re-shrink only
+    at neighbour-list rebuilds, so a centre may lie a fraction of the skin outside, and so do the
+    exports of other codes. ``kind`` (e.g. "VTK files", "tables"; None: an input that says which axes
+    are periodic) carry no boundary flags, so the axis may also be periodic and not declared: the
+    warning says so (the grid would otherwise refuse the
+    particle with advice to widen it, wrong for a periodic axis). If any centre lies farther out along
+    an axis, nothing moves along it: the grid's error names the first.
+    """
+    tol = float(np.max(d, initial=0.0))
+    out = pos
+    for a in range(3):
+        lo, hi = box[a]
+        if periodic[a] or not len(pos) or (pos[:, a].min() >= lo and pos[:, a].max() <= hi):
+            continue
+        if pos[:, a].min() < lo - tol or pos[:, a].max() > hi + tol:
+            continue
+        if out is pos:
+            out = pos.copy()
+        out[:, a] = np.clip(pos[:, a], lo, hi)
+        axis = "xyz"[a]
+        advice = f"; {kind} carry no boundary flags: if {axis} is periodic, pass --periodic {axis}" if kind else ""
+        warnings.warn(f"{path}: particles less than a diameter outside the box along {axis} (between "
+                      f"neighbour-list rebuilds) were moved onto its face{advice}", stacklevel=4)
+    return out
 
 
 def cell_theta_floor(snapshot, grid):

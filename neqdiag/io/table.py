@@ -35,7 +35,7 @@ from . import register
 from ._base import IndexedReader
 from ._parse import HAVE_FAST_PARSER, TableError, parse_table, quiet, skip_lines
 from ._stream import ByteStream
-from .checks import first_duplicate
+from .checks import drifted_in, first_duplicate
 from .columns import UNIT_IN_NAME, VELOCITY, apply_mapping, diameters_and_masses, needed_columns, recognise_columns
 from .lammps import FrameInfo
 from .precision import detect_digits, printed_quanta
@@ -566,7 +566,10 @@ class TableReader(IndexedReader):
         elif m is not None:  # from a density (its name's unit, else --units) times the volume of a diameter
             rho_scale = self._scales.get("density", u.mass / u.length**3) if "density" in col else u.mass / u.length**3
             m = m * d_scale**3 * rho_scale
-        box = self.box if self.box is not None else _bounding_box(self.path, pos, d)
+        if self.box is not None:
+            box, pos = self.box, drifted_in(pos, self.box, self.periodic, d, self.path, "tables")
+        else:
+            box = _bounding_box(self.path, pos, d)
         attrs = {"columns": self._header}
         if not all(c in col for c in VELOCITY):
             attrs[NO_VELOCITIES] = True
@@ -716,8 +719,12 @@ class NpzReader(IndexedReader):
             vel = np.zeros_like(pos) if absent else vel * u.velocity
             d = np.asarray(self._get("diameters", k, 2), float) * u.length
             box = self._get("box", k, 3)
-            box = (box * u.length if box is not None else self.box if self.box is not None
-                   else _bounding_box(self.path, pos, d))
+            box = box * u.length if box is not None else self.box
+            if box is None:
+                box = _bounding_box(self.path, pos, d)
+            else:
+                said = "periodic" in self._arrays  # the archive's own flags: no advice on --periodic
+                pos = drifted_in(pos, box, self.periodic, d, self.path, None if said else "archives without 'periodic'")
             m = self._get("masses", k, 2)
             ids = self._unique(self._get("ids", k, 2), k)
             try:

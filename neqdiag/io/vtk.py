@@ -36,7 +36,7 @@ from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import check_regular_file, register
 from ._base import IndexedReader
-from .checks import first_duplicate
+from .checks import drifted_in, first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
 from .lammps_block import _NONZERO, spread_rows
@@ -599,7 +599,7 @@ class VtpReader(IndexedReader):
             warnings.warn(f"{self.path}: VTK files carry no box; taking the particles' bounding box "
                           f"{np.round(box, 6).tolist()} m (give --box XLO XHI YLO YHI ZLO ZHI)", stacklevel=3)
         else:
-            pos = _drifted_in(pos, box, self.periodic, d, self.path)
+            pos = drifted_in(pos, box, self.periodic, d, self.path, "VTK files")
         attrs = {"point_data": " ".join(pdata), "box_from": attrs_box}
         if names["velocity"] is None and comps is None:
             attrs[NO_VELOCITIES] = True
@@ -660,33 +660,6 @@ class VtpReader(IndexedReader):
         return Snapshot(positions=np.empty((0, 3)), velocities=np.empty((0, 3)), diameters=np.empty(0), box=box,
                         periodic=self.periodic, time=time, timestep=self._step(), units=self.units.name,
                         source=f"{self.path}, frame {frame}")
-
-
-def _drifted_in(pos, box, periodic, d, path):
-    """Clip centres at most one diameter outside a face of the box along an axis not declared periodic.
-
-    As for text dumps (``lammps_block._check_inside``): LIGGGHTS and LAMMPS re-wrap and re-shrink only
-    at neighbour-list rebuilds, so a centre may lie a fraction of the skin outside. A VTK file carries
-    no boundary flags, so the axis may also be periodic and not declared: the warning says so (the
-    grid would otherwise refuse the particle with advice to widen it, wrong for a periodic axis).
-    Farther particles are left to the grid's error.
-    """
-    tol = float(np.max(d, initial=0.0))
-    out = pos
-    for a in range(3):
-        lo, hi = box[a]
-        if periodic[a] or not len(pos) or (pos[:, a].min() >= lo and pos[:, a].max() <= hi):
-            continue
-        if pos[:, a].min() < lo - tol or pos[:, a].max() > hi + tol:
-            continue
-        if out is pos:
-            out = pos.copy()
-        out[:, a] = np.clip(pos[:, a], lo, hi)
-        axis = "xyz"[a]
-        warnings.warn(f"{path}: particles less than a diameter outside the box along "
-                      f"{axis} (between neighbour-list rebuilds) were moved onto its face; VTK files carry no "
-                      f"boundary flags: if {axis} is periodic, pass --periodic {axis}", stacklevel=4)
-    return out
 
 
 def _pvd_elements(path):

@@ -778,3 +778,39 @@ def test_a_type_column_of_names_says_what_to_do(tmp_path):
         list(iter_frames(str(p), box=BOX))
     (s,) = list(iter_frames(str(p), box=BOX, columns={"other": "type"}))  # the advice works
     assert s.n_particles == 1
+
+
+def test_centres_less_than_a_diameter_outside_the_box_are_moved_onto_its_face(tmp_path):
+    """As for text dumps, VTK and XYZ (skin drift between neighbour-list rebuilds, in the export of any code):
+    a table's or an archive's centre less than a diameter outside a non-periodic face of --box (or of the
+    archive's box) is moved onto it, with a warning naming the file (a table was refused, its error naming
+    --bounds, not the --box given); two diameters out stays the grid's error, which now names --box too."""
+    from neqdiag.pipeline import analyze
+
+    rng = np.random.default_rng(3)
+    n, d = 100, 1e-3
+    pos = rng.uniform(0.002, 0.018, (n, 3))
+    pos[5, 0] = 0.02 + 0.3 * d  # past the x face of the box [0, 0.02]
+    vel = rng.normal(0, 0.1, (n, 3))
+    box = [(0, 0.02)] * 3
+    p = tmp_path / "chrono.csv"
+    np.savetxt(p, np.column_stack([pos, vel, np.full(n, d / 2)]), delimiter=",", header="x,y,z,vx,vy,vz,r",
+               comments="")
+    with pytest.warns(UserWarning, match=r"chrono\.csv: particles less than a diameter outside the box along x .* "
+                                         "tables carry no boundary flags: if x is periodic, pass --periodic x"):
+        (s,) = list(iter_frames(str(p), box=box))
+    assert s.positions[5, 0] == 0.02 and np.array_equal(np.delete(s.positions, 5, 0), np.delete(pos, 5, 0))
+    (s,) = list(iter_frames(str(p), box=box, periodic=(True, False, False)))
+    assert s.positions[5, 0] == pos[5, 0]  # periodic: the binning wraps it
+    a = tmp_path / "a.npz"
+    np.savez(a, positions=pos, velocities=vel, diameters=d, box=np.array(box), periodic=[False, False, False])
+    with pytest.warns(UserWarning, match=r"a\.npz: particles less than a diameter outside the box along x "
+                                         r"\(between neighbour-list rebuilds\) were moved onto its face$"):
+        (s,) = list(iter_frames(str(a)))
+    assert s.positions[5, 0] == 0.02
+    pos[5, 0] = 0.02 + 2 * d
+    np.savetxt(p, np.column_stack([pos, vel, np.full(n, d / 2)]), delimiter=",", header="x,y,z,vx,vy,vz,r",
+               comments="")
+    with pytest.raises(NeqdiagError, match=r"outside the non-periodic x range .* \(--bounds; or, for an input that "
+                                           r"holds no box, a --box that does\)"):
+        analyze(str(p), cells=(2, 2, 2), restitution=0.9, reader_options={"box": box})
