@@ -6,7 +6,7 @@ appended data, the time in an XML comment), by LIGGGHTS ``dump custom/vtk``
 (point data ``v``, ``radius``, ``id``, ``type``) and by the ``vtk`` package
 itself. The XML is parsed with the standard library; data arrays may be
 ``ascii``, inline ``binary`` (base64) or ``appended`` (raw or base64), little- or
-big-endian, with UInt32 or UInt64 headers, optionally zlib-compressed.
+big-endian, with UInt32 or UInt64 headers, optionally compressed (zlib, LZMA; LZ4 with the lz4 package).
 Only this small, documented subset of VTK is needed, so the 100+ MB ``vtk``
 package is not a dependency (it is used in the tests, to write files).
 
@@ -22,6 +22,7 @@ Legacy ``.vtk`` files (LIGGGHTS ``dump custom/vtk`` to ``*.vtk``) are read by
 """
 
 import base64
+import lzma
 import os
 import re
 import warnings
@@ -43,6 +44,29 @@ from .lammps_block import _NONZERO, spread_rows
 from .precision import detect_digits, float_quantum, printed_quanta
 
 __all__ = ["read_vtp", "VtpReader", "PvdReader"]
+
+
+def _lz4_block(data, size):
+    """One block of VTK's vtkLZ4DataCompressor (an LZ4 block of ``size`` bytes uncompressed); needs the
+    lz4 package (the standard library has no LZ4)."""
+    try:
+        import lz4.block
+    except ImportError:
+        raise _NoCodec("LZ4 needs the lz4 package (pip install lz4)") from None
+    try:
+        return lz4.block.decompress(data, uncompressed_size=size)
+    except lz4.block.LZ4BlockError as exc:  # as zlib.error and lzma.LZMAError: a damaged block
+        raise ValueError(str(exc)) from None
+
+
+class _NoCodec(Exception):
+    """A compressor whose decoder is not installed."""
+
+
+# the compressors of VTK's XML writers (vtkXMLWriter::SetCompressorType): decompress(block, its size)
+_CODECS = {"vtkZLibDataCompressor": lambda b, n: zlib.decompress(b),
+           "vtkLZMADataCompressor": lambda b, n: lzma.decompress(b),  # an .xz stream (lzma_easy_buffer_encode)
+           "vtkLZ4DataCompressor": _lz4_block}
 
 _TYPES = {"Float32": "f4", "Float64": "f8", "Int8": "i1", "UInt8": "u1", "Int16": "i2", "UInt16": "u2",
           "Int32": "i4", "UInt32": "u4", "Int64": "i8", "UInt64": "u8"}
@@ -105,9 +129,10 @@ class _VtkFile:
         self.order = "<" if a.get("byte_order", "LittleEndian") == "LittleEndian" else ">"
         self.header = np.dtype(self.order + ("u8" if a.get("header_type") == "UInt64" else "u4"))
         comp = a.get("compressor")
-        if comp not in (None, "vtkZLibDataCompressor"):
-            raise InputError(f"compressor {comp!r} is not supported (only vtkZLibDataCompressor)", path=path)
+        if comp is not None and comp not in _CODECS:
+            raise InputError(f"compressor {comp!r} is not supported (only {', '.join(_CODECS)})", path=path)
         self.compressed = comp is not None
+        self.codec = _CODECS.get(comp)
         if self.time != self.time:  # no time comment: the 'TimeValue' field data ParaView and VTK writers keep
             el = self.root.find(".//FieldData/DataArray[@Name='TimeValue']")
             if el is not None:
@@ -154,14 +179,18 @@ class _VtkFile:
                 if len(out) < n:
                     raise ValueError
                 return out
-            nblocks, _, _ = (int(v) for v in np.frombuffer(buf, self.header, 3, off))
+            # the header: number of blocks, their uncompressed size, that of the last (0: a full one), then
+            # each block's compressed size
+            nblocks, full, last = (int(v) for v in np.frombuffer(buf, self.header, 3, off))
             sizes = np.frombuffer(buf, self.header, nblocks, off + 3 * hs).astype(np.int64)
             pos, parts = off + (3 + nblocks) * hs, []
-            for s in sizes:
-                parts.append(zlib.decompress(buf[pos: pos + s]))
+            for k, s in enumerate(sizes):
+                parts.append(self.codec(buf[pos: pos + s], last if k == nblocks - 1 and last else full))
                 pos += s
             return b"".join(parts)
-        except (ValueError, zlib.error):
+        except _NoCodec as exc:
+            raise InputError(f"DataArray {name!r}: {exc}", path=self.path) from None
+        except (ValueError, zlib.error, lzma.LZMAError):  # a short header, a damaged block
             raise InputError(f"DataArray {name!r}: data block at offset {off} is truncated or corrupt",
                              path=self.path) from None
 

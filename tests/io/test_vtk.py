@@ -471,3 +471,68 @@ def test_ascii_velocities_format_sampled_over_the_whole_file(tmp_path):
     want = np.vectorize(lambda t: float(Decimal(1).scaleb(Decimal(t).adjusted() - digits + 1)))(toks)
     (s,) = list(iter_frames(str(path), box=[(0, 0.01)] * 3))
     np.testing.assert_array_equal(s.attrs["velocity_quantum"][n_wall:], want)
+
+
+@pytest.mark.parametrize("compressor", ["LZMA", "LZ4", "ZLib"])
+@pytest.mark.parametrize("mode", ["Appended", "Binary"])
+def test_every_compressor_of_vtk_s_xml_writers_reads(tmp_path, compressor, mode):
+    """vtkXMLWriter offers zlib, LZ4 and LZMA (SetCompressorTypeTo...; ParaView's writers too): LZ4 and LZMA
+    were refused. Blocks of 4 KiB make many blocks and a short last one (the header's last-block size),
+    in raw appended data and in inline base64; the values are those written, bit for bit."""
+    import vtk
+
+    rng = np.random.default_rng(8)
+    n = 3000
+    pos, vel, r = rng.uniform(0.001, 0.009, (n, 3)), rng.normal(0, 0.1, (n, 3)), rng.uniform(1e-4, 2e-4, n)
+    w = vtk.vtkXMLPolyDataWriter()
+    getattr(w, f"SetCompressorTypeTo{compressor}")()
+    getattr(w, f"SetDataModeTo{mode}")()
+    w.SetBlockSize(4096)
+    path = tmp_path / "p.vtp"
+    _write_points(vtk.vtkPolyData(), w, path, pos, (("v", vel), ("radius", r), ("id", np.arange(1, n + 1))))
+    assert f'compressor="vtk{compressor}DataCompressor"'.encode() in path.read_bytes()[:400]
+    (s,) = iter_frames(str(path), box=[(0, 0.01)] * 3)
+    np.testing.assert_array_equal(s.positions, pos)
+    np.testing.assert_array_equal(s.velocities, vel)
+    np.testing.assert_array_equal(s.diameters, 2 * r)
+    np.testing.assert_array_equal(s.ids, np.arange(1, n + 1))
+
+
+def test_a_damaged_lzma_or_lz4_block_is_named(tmp_path):
+    """A damaged block of either codec is one line naming the array, as a damaged zlib block is."""
+    import vtk
+
+    rng = np.random.default_rng(9)
+    n = 500
+    pos = rng.uniform(0.001, 0.009, (n, 3))
+    for comp in ("LZMA", "LZ4"):
+        w = vtk.vtkXMLPolyDataWriter()
+        getattr(w, f"SetCompressorTypeTo{comp}")()
+        w.SetDataModeToAppended()
+        w.EncodeAppendedDataOff()
+        path = tmp_path / f"{comp}.vtp"
+        _write_points(vtk.vtkPolyData(), w, path, pos, (("v", rng.normal(0, 0.1, (n, 3))), ("radius", np.full(n, 1e-4))))
+        raw = bytearray(path.read_bytes())
+        start = raw.index(b"<AppendedData encoding=\"raw\">\n   _") + 40
+        raw[start + 40: start + 60] = b"\x00" * 20  # inside the first array's compressed data
+        path.write_bytes(bytes(raw))
+        with pytest.raises(NeqdiagError, match=rf"{comp}\.vtp: DataArray .*: data block at offset 0 is truncated or "
+                                               "corrupt"):
+            list(iter_frames(str(path), box=[(0, 0.01)] * 3))
+
+
+def test_lz4_without_the_lz4_package_says_what_to_install(tmp_path, monkeypatch):
+    """The standard library has no LZ4: without the lz4 package such a file is one line saying so."""
+    import sys
+
+    import vtk
+
+    w = vtk.vtkXMLPolyDataWriter()
+    w.SetCompressorTypeToLZ4()
+    path = tmp_path / "p.vtp"
+    _write_points(vtk.vtkPolyData(), w, path, np.full((4, 3), 0.005), (("v", np.zeros((4, 3))),
+                                                                        ("radius", np.full(4, 1e-4))))
+    monkeypatch.setitem(sys.modules, "lz4", None)  # import lz4 then raises ImportError
+    monkeypatch.setitem(sys.modules, "lz4.block", None)
+    with pytest.raises(NeqdiagError, match=r"p\.vtp: DataArray .*: LZ4 needs the lz4 package \(pip install lz4\)"):
+        list(iter_frames(str(path), box=[(0, 0.01)] * 3))
