@@ -242,7 +242,8 @@ def _sums_numpy(layers, snapshot, weight, volumes, ncell, *, at_particles):
     """Per-cell sums of any mapping's layers, two passes (numpy).
 
     Returns count, sum of volumes, sum of diameters, w1 = sum w, w2 = sum w^2,
-    the means u_k = sum w v_k / w1 (NaN where w1 = 0) and t_k = sum w (v_k - u_k)^2.
+    the means u_k = sum w v_k / w1 (NaN where w1 = 0) and t_k = sum w (v_k - u_k)^2 (about each cell's
+    own mean: corrected for the mean's rounding, :func:`_corrected`).
     """
     count = _accumulate(layers, np.ones(snapshot.n_particles), ncell)
     vol_sum = _accumulate(layers, volumes, ncell)
@@ -267,13 +268,31 @@ def _sums_numpy(layers, snapshot, weight, volumes, ncell, *, at_particles):
                     u_p[pidx] += contrib  # indices are unique within a layer
             t_k = _accumulate(layers, weight * (v - u_p) ** 2, ncell)
         else:  # deviations about each cell's own mean
-            t_k = np.zeros(ncell)
+            t_k, s_k = np.zeros(ncell), np.zeros(ncell)
             for cell, share, pidx in layers:
                 dev = _take(v, pidx) - u_k[cell]
-                t_k += np.bincount(cell, share * _take(weight, pidx) * dev * dev, ncell)
+                wd = share * _take(weight, pidx) * dev
+                t_k += np.bincount(cell, wd * dev, ncell)
+                s_k += np.bincount(cell, wd, ncell)
+            t_k = _corrected(t_k, s_k, inv)
         u.append(u_k)
         t.append(t_k)
     return count, vol_sum, d_sum, w1, w2, u, t, *_identical(layers, snapshot.velocities, ncell)
+
+
+def _corrected(t, s, inv):
+    """sum w dev^2 - (sum w dev)^2 / w1: the corrected two-pass sum of squares (Chan, Golub & LeVeque 1983).
+
+    ``t`` = sum w dev^2 and ``s`` = sum w dev about the rounded cell mean, ``inv`` = 1 / w1. The mean's
+    rounding error delta biases t by w1 delta^2; s = -w1 delta takes it out. It matters in fast, cold
+    cells: at |u| / sqrt(theta) ~ 1e11 the plain sum was 1e-6 to 1e-2 high (a reviewer's exact
+    comparison); elsewhere it changes the last bits. Where rounding would take the difference below 0
+    (all deviations alike to rounding), the plain sum is kept: never negative. The C kernel
+    (``_ext/fastbin.c``) makes the same operations.
+    """
+    with np.errstate(invalid="ignore"):
+        c = t - s * s * inv
+        return np.where(c >= 0, c, t)
 
 
 def _identical(layers, vel, ncell):

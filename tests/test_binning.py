@@ -50,6 +50,32 @@ def test_theta_stable_under_fast_mean_flow():
         np.testing.assert_allclose(th, ref, rtol=tol)
 
 
+@pytest.mark.parametrize("fast", [True, False])
+@pytest.mark.parametrize("U, sigma, n", [(1e4, 1e-10, 1000), (1e3, 1e-12, 27), (1e3, 1e-11, 1000)])
+def test_theta_of_fast_cold_cells_is_the_exact_variance_of_the_inputs(monkeypatch, fast, U, sigma, n):
+    """|u| / sqrt(theta) = 1e13-1e15 (a reviewer's cases): the sum of squared deviations about the rounded
+    mean was 0.6-1.6 % high (the mean's rounding error squared, times N); the corrected two-pass sum takes
+    it out. Against the exact variance of the float64 inputs (Fractions): each deviation v - fl(mean) is
+    exact (Sterbenz: both lie within a factor 2), so what is left is the rounding of the sums of n terms,
+    n eps ~ 1e-13 relative; 1e-12 allows a factor 10. Both the C kernel and the numpy path."""
+    from fractions import Fraction
+
+    from neqdiag import binning
+
+    rng = np.random.default_rng(4)
+    vel = rng.normal(0, sigma, (n, 3)) + np.array([U, -U / 3, U / 7])
+    pos = rng.uniform(0, 1, (n, 3))
+    if not fast:
+        monkeypatch.setattr(binning, "_c_centre_fields", None)
+    ds = nd.bin_particles(_snap(pos, vel, d=1e-4), Grid(((0, 1), (0, 1), (0, 1)), (1, 1, 1)))
+    for k, a in enumerate("xyz"):
+        v = [Fraction(float(x)) for x in vel[:, k]]
+        mean = sum(v) / n
+        exact = float(sum((x - mean) ** 2 for x in v) / n)
+        # (not pytest.approx: its absolute tolerance, 1e-12 unless given, would pass any theta here)
+        assert abs(float(ds[f"theta_{a}"].values.ravel()[0]) / exact - 1) < 1e-12, a
+
+
 def test_periodic_wrap_and_edge_clip():
     """Periodic axes wrap; a particle exactly on a closed upper edge goes to the edge cell."""
     g = Grid(((0, 1), (0, 1), (0, 1)), (2, 1, 1), (True, False, False))

@@ -13,7 +13,8 @@
  *     count, n_eff, eps_s, n, d_p, u_x, theta_x, u_y, theta_y, u_z, theta_z, theta.
  *     weight None is the number average (w = 1). Sums per cell: count, volumes,
  *     diameters, w1 = sum w, w2 = sum w^2, u_k = sum w v_k * (1 / w1) (first pass) and
- *     t_k = sum w (v_k - u_k)^2 about the cell's own mean (second pass), which also notes
+ *     t_k = sum w (v_k - u_k)^2 - (sum w (v_k - u_k))^2 / w1 about the cell's own mean (second pass;
+ *     the corrected two-pass algorithm: the second term takes out the mean's rounding), which also notes
  *     the cells whose particles all have one velocity (theta 0, u that velocity); then the
  *     fields from them as binning._finish computes them.
  *
@@ -40,7 +41,9 @@
 enum { R_COUNT, R_VOL, R_DIAM, R_W1, R_W2, R_S0 };
 enum { R_U0, R_T0 = 3 };
 enum { R_LEN = 8, OUT_ROWS = 12 };
-enum { REF_STATE = 3, REF_LEN = 4 };  /* per cell: a particle's velocity, and whether all share it */
+/* per cell: a particle's velocity, whether all share it, and sum w (v_k - u_k) (the corrected two-pass
+ * variance's term); one 64-byte line */
+enum { REF_STATE = 3, REF_D0 = 4, REF_LEN = 8 };
 
 /* Work memory (the two accumulators and the cell of each particle) is kept between calls:
  * fresh megabytes cost a page fault per 4 kB on first touch, about as much as the binning
@@ -266,6 +269,7 @@ static int first_pass(const View *pos, const Geometry *g, const View *vel, const
 static void cell_means(double *acc, double *acc2, double *ref, Py_ssize_t ncell, int weighted) {
     for (Py_ssize_t c = 0; c < ncell; c++) {
         ref[c * REF_LEN + REF_STATE] = -1.0;
+        for (int k = 0; k < 3; k++) ref[c * REF_LEN + REF_D0 + k] = 0.0;
         double *r = acc + c * R_LEN;
         if (!weighted) r[R_W1] = r[R_W2] = r[R_COUNT];
         const double inv = r[R_W1] > 0 ? 1.0 / r[R_W1] : NAN;
@@ -298,6 +302,7 @@ static void second_pass(const View *vel, const View *wt, Py_ssize_t np_, double 
         for (int k = 0; k < 3; k++) {
             const double dev = AT2(*vel, i, k) - r[R_U0 + k];
             r[R_T0 + k] += w * dev * dev;  /* (1 w) dev dev as numpy's share * weight * dev * dev */
+            q[REF_D0 + k] += w * dev;
         }
     }
 }
@@ -348,7 +353,9 @@ static void finish(const double *acc, const double *acc2, const double *ref, Py_
         const int same = w1 > 0 && q[REF_STATE] == 0.0;  /* one velocity: u is it, theta 0, exactly */
         double th[3];
         for (int k = 0; k < 3; k++) {
-            th[k] = single || same ? 0.0 : r2[R_T0 + k] * inv_dof;
+            /* binning._corrected: sum w dev^2 - (sum w dev)^2 / w1, the first where rounding took it below 0 */
+            const double t = r2[R_T0 + k], s = q[REF_D0 + k], tc = t - s * s * inv;
+            th[k] = single || same ? 0.0 : (tc >= 0 ? tc : t) * inv_dof;
             out[(5 + 2 * k) * ncell + c] = same ? q[k] : r2[R_U0 + k];
             out[(6 + 2 * k) * ncell + c] = th[k];
         }
