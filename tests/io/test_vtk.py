@@ -474,7 +474,7 @@ def test_ascii_velocities_format_sampled_over_the_whole_file(tmp_path):
 
 
 @pytest.mark.parametrize("compressor", ["LZMA", "LZ4", "ZLib"])
-@pytest.mark.parametrize("mode", ["Appended", "Binary"])
+@pytest.mark.parametrize("mode", ["Appended", "AppendedRaw", "Binary"])
 def test_every_compressor_of_vtk_s_xml_writers_reads(tmp_path, compressor, mode):
     """vtkXMLWriter offers zlib, LZ4 and LZMA (SetCompressorTypeTo...; ParaView's writers too): LZ4 and LZMA
     were refused. Blocks of 4 KiB make many blocks and a short last one (the header's last-block size),
@@ -486,7 +486,9 @@ def test_every_compressor_of_vtk_s_xml_writers_reads(tmp_path, compressor, mode)
     pos, vel, r = rng.uniform(0.001, 0.009, (n, 3)), rng.normal(0, 0.1, (n, 3)), rng.uniform(1e-4, 2e-4, n)
     w = vtk.vtkXMLPolyDataWriter()
     getattr(w, f"SetCompressorTypeTo{compressor}")()
-    getattr(w, f"SetDataModeTo{mode}")()
+    getattr(w, f"SetDataModeTo{mode.replace('Raw', '')}")()
+    if mode == "AppendedRaw":
+        w.EncodeAppendedDataOff()
     w.SetBlockSize(4096)
     path = tmp_path / "p.vtp"
     _write_points(vtk.vtkPolyData(), w, path, pos, (("v", vel), ("radius", r), ("id", np.arange(1, n + 1))))
