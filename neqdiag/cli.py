@@ -195,6 +195,7 @@ def _run_analyze(args):
         if os.path.exists(args.figures) and not os.path.isdir(args.figures):
             raise NeqdiagError(f"{args.figures}: --figures names a folder, and this is a file")
         _check_writable_folder(os.path.join(args.figures, "figure.png"))
+        _check_figures(args.figures, args.overwrite or resumable)
     t0 = time.perf_counter()
     writer = NetCDFFrameWriter(args.output, overwrite=args.overwrite or args.resume, resume=args.resume,
                                compress=args.compress)
@@ -220,14 +221,17 @@ def _run_analyze(args):
         raise
     finally:
         progress.close()
-        writer.close(success=ok, discard=failed)
+        # renamed to OUT.nc only once the figures and the summary are written (below): stopped before,
+        # the run leaves OUT.nc.part, which --resume finishes, not an OUT.nc without its summary
+        writer.close(success=ok, discard=failed, rename=False)
     summary["wall_time_s"] = time.perf_counter() - t0
     if args.figures:
         from .plots import save_figures
 
-        with xr.open_dataset(args.output) as ds:
+        with xr.open_dataset(writer.part) as ds:
             summary["figures"] = save_figures(ds, summary, args.figures)
     write_summary(summary, args.summary, overwrite=True)
+    writer.commit()
     if not args.quiet:
         line = ", ".join(f"{k}: p = {v['p']:.3f}" if v["p"] is not None else f"{k}: no solids"
                          for k, v in summary["criteria"].items())
@@ -238,6 +242,16 @@ def _run_analyze(args):
             per = ", ".join(f"{k} {v['p']:.3f}" for k, v in by.items() if v["p"] is not None)
             print(f"{summary['structures']['bubbles']['count']} bubble(s); {first} p by class: {per}")
     return 0
+
+
+def _check_figures(folder, overwrite):
+    """Refuse to replace a previous run's figures without --overwrite (as for OUT.nc and the summary)."""
+    from .plots import FIGURE_NAMES
+
+    found = [n for n in FIGURE_NAMES if os.path.lexists(os.path.join(folder, n))]
+    if found and not overwrite:
+        raise NeqdiagError(f"{folder}: holds figures of an earlier run ({', '.join(found)}); pass --overwrite to "
+                           "replace them, or give another --figures folder")
 
 
 def _add_reader_options(p, select=True):
@@ -581,27 +595,61 @@ def main(argv=None):
         print(f"neqdiag: error: out of memory ({exc or 'an allocation failed'}); use fewer cells or smaller "
               "inputs", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:  # Ctrl-C: no traceback; an analysis has kept its complete frames
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: no traceback; an analysis has kept its complete frames
         if debug:
             raise
-        print("neqdiag: interrupted (analyze keeps the frames written so far in OUT.nc.part: the same command "
+        how = f"terminated ({exc.name})" if isinstance(exc, Terminated) else "interrupted"
+        print(f"neqdiag: {how} (analyze keeps the frames written so far in OUT.nc.part: the same command "
               "with --resume continues from there)", file=sys.stderr)
-        return 130
+        return 128 + exc.signum if isinstance(exc, Terminated) else 130
     finally:
         warnings.showwarning = old
         _tell_repeats(show)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (``timeout``, ``kill``, a batch scheduler's end of the job, a closed terminal), raised
+    in the main thread as Ctrl-C's KeyboardInterrupt is, so that the same clean-up runs.
+
+    Python's default for SIGTERM ends the process at once: the netCDF file was then never closed, and
+    HDF5's metadata of the frame being written could leave a frame already marked complete unreadable
+    (about one kill in 30, a reviewer found), so the run could not be resumed.
+    """
+
+    def __init__(self, signum):
+        import signal
+
+        super().__init__(signum)
+        self.signum = signum
+        self.name = signal.Signals(signum).name
+
+
+def _on_termination(signum, frame):
+    raise Terminated(signum)
+
+
+def _catch_termination():
+    """SIGTERM and SIGHUP raise :class:`Terminated` in this (the main) thread; worker processes put the
+    default back (:func:`neqdiag.parallel._worker_init`): they stop at once, their parent cleans up."""
+    import signal
+
+    for name in ("SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is not None and signal.getsignal(sig) == signal.SIG_DFL:  # (nohup's SIG_IGN is kept)
+            signal.signal(sig, _on_termination)
 
 
 def _console():
     from ._alloc import fixed_mmap_threshold
 
     fixed_mmap_threshold()  # a long run's peak memory stays that of one frame (see neqdiag._alloc)
+    _catch_termination()
     try:
         status = main()
         sys.stdout.flush()  # here, where a closed pipe can still be told from a failure
-    except KeyboardInterrupt:  # Ctrl-C outside main's own handler (its imports, the last flush)
+    except KeyboardInterrupt as exc:  # Ctrl-C outside main's own handler (its imports, the last flush)
         print("neqdiag: interrupted", file=sys.stderr)
-        status = 130
+        status = 128 + exc.signum if isinstance(exc, Terminated) else 130
     except BrokenPipeError:
         # the reader of the output went away (``neqdiag info dumps* | head``): stop quietly, as a tool
         # killed by SIGPIPE does; what Python would still flush at exit goes nowhere

@@ -163,7 +163,14 @@ class NetCDFFrameWriter:
         self._nc.sync()
         with xr.open_dataset(self.part, engine="netcdf4", cache=False) as ds:
             for k in range(self.n_done):
-                yield ds.isel(frame=k).load()
+                try:
+                    frame = ds.isel(frame=k).load()
+                except (RuntimeError, OSError, ValueError) as exc:  # netCDF/HDF5's errors on damaged data
+                    raise NeqdiagError(
+                        f"{self.part}: cannot resume: frame {k}, marked complete, cannot be read back ({exc}); a "
+                        "run killed outright (SIGKILL, a crash) can leave HDF5's records of the last frames "
+                        "damaged: rerun without --resume") from None
+                yield frame
 
     def stored_replicates(self, frame, criteria):
         """The bootstrap replicates written with a frame read back by :meth:`iter_completed`, as
@@ -287,11 +294,15 @@ class NetCDFFrameWriter:
         if self._nc is not None:
             self._nc.setncatts({k: _nc_attr(v) for k, v in attrs.items()})
 
-    def close(self, *, success, discard=False):
+    def close(self, *, success, discard=False, rename=True):
         """Close; on success rename the partial file to the final name.
 
         ``discard`` (a run stopped by bad input, not interrupted) removes the partial file,
         so that a failed run leaves no output behind; an interrupted run keeps it for --resume.
+        ``rename=False`` leaves the complete file under its partial name for :meth:`commit`: the
+        command line writes the summary and figures first (read from ``part``), so that a run
+        stopped before all its outputs exist leaves a ``.part`` that ``--resume`` finishes, not an
+        OUT.nc without its summary that only ``--overwrite`` (every frame again) could replace.
         """
         if self._nc is not None:
             nc, self._nc = self._nc, None
@@ -307,7 +318,12 @@ class NetCDFFrameWriter:
         if success:
             if not os.path.exists(self.part):
                 raise NeqdiagError("no frame was written")
-            try:
-                os.replace(self.part, self.path)
-            except OSError as exc:
-                raise NeqdiagError(f"{self.part}: cannot rename it to {self.path}: {exc.strerror or exc}") from None
+            if rename:
+                self.commit()
+
+    def commit(self):
+        """Rename the closed, complete partial file to the final name."""
+        try:
+            os.replace(self.part, self.path)
+        except OSError as exc:
+            raise NeqdiagError(f"{self.part}: cannot rename it to {self.path}: {exc.strerror or exc}") from None

@@ -386,6 +386,14 @@ def _worker_init(fixed_alloc, parent):
     (the process that made the pool) is gone exits within half a second, removing the run's result
     folder in shared memory (:func:`_sweep_after`).
     """
+    import signal
+
+    # a forked worker inherits the command line's SIGTERM/SIGHUP handler (neqdiag.cli.Terminated): here it
+    # would print a traceback; the default ends the worker, and its parent cleans up (an ignored signal stays so)
+    for name in ("SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is not None and callable(signal.getsignal(sig)):
+            signal.signal(sig, signal.SIG_DFL)
     if fixed_alloc:
         from . import _alloc
 

@@ -234,20 +234,37 @@ def _last_frame_with_particles(ds):
     return int(occupied[-1]) if occupied.size else -1
 
 
+# every file save_figures may write (those of the structure figures too): a run refuses to replace them
+# without --overwrite, as it refuses for its netCDF and JSON outputs
+FIGURE_NAMES = ("pdfs.png", "maps.png", "I_s_vs_eps_s.png", "shares_maps.png", "shares_vs_I_s.png",
+                "class_map.png", "pdfs_by_class.png", "bubbles_vs_height.png", "I_s_shares_by_class.png")
+
+
 def save_figures(ds, summary, directory):
     """Write the standard figures of a run as PNG files; return their paths (the maps show the last frame
-    with particles)."""
+    with particles).
+
+    Each figure is written to a temporary file beside its name and renamed onto it: an interrupted or
+    failed write (a full disk) leaves no half-written PNG, and a symbolic link of that name is replaced,
+    not followed (one pointing at an input would have had the input overwritten).
+    """
     import os
+
+    from ._atomic import atomic_path
 
     plt = _plt()
     os.makedirs(directory, exist_ok=True)
     paths = []
 
     def save(fig, name):
+        assert name in FIGURE_NAMES, name
         path = os.path.join(directory, name)
         fig.tight_layout()
-        fig.savefig(path, dpi=150)
-        plt.close(fig)
+        try:
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, dpi=150, format="png")
+        finally:
+            plt.close(fig)
         paths.append(path)
 
     fig, ax = plt.subplots(figsize=(5, 3.6))

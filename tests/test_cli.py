@@ -415,3 +415,149 @@ def test_frame_slices_from_the_end_and_info_without_selections(tmp_path, capsys)
     assert main(["convert", BED, "--dt", "2.5e-6", "--time-range", "-0.5:1.35", "-o", str(tmp_path / "t.h5")]) == 0
     with h5py.File(tmp_path / "t.h5") as f:
         assert f["particles/all/position/value"].shape[0] == 1  # the frame at 1.3 s
+
+
+def _same_outputs(a_nc, b_nc):
+    with xr.open_dataset(a_nc) as a, xr.open_dataset(b_nc) as b:
+        assert a.sizes["frame"] == b.sizes["frame"]
+        for name in a.data_vars:
+            np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
+
+
+def test_sigterm_stops_like_ctrl_c_and_the_run_resumes(tmp_path):
+    """SIGTERM (timeout, kill, a batch scheduler's end of job) ended the process at once: the netCDF file was
+    never closed, and about one kill in 30 left a frame marked complete unreadable, so --resume failed with a
+    traceback every time. Now it is raised in the main thread as Ctrl-C is: one line, exit 143 (128 + 15),
+    the partial file closed, and --resume gives the uninterrupted run's file. The signal is sent by the
+    process to itself when its fourth frame is written (a real signal through the real handler, at a
+    moment chosen, not raced)."""
+    import signal
+    import subprocess
+    import sys
+
+    out = ["--cells", *CELLS, "--restitution", "0.9", "--quiet", "--dt", "2.5e-6", "--summary", str(tmp_path / "t.json")]
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import os, signal, sys\n"
+        "import neqdiag.output as o\n"
+        "write = o.NetCDFFrameWriter.write\n"
+        "def kill_at_4(self, *a, **k):\n"
+        "    write(self, *a, **k)\n"
+        "    if self.n_done == 4:\n"
+        "        os.kill(os.getpid(), signal.SIGTERM)\n"
+        "o.NetCDFFrameWriter.write = kill_at_4\n"
+        "from neqdiag.cli import _console\n"
+        f"sys.argv = ['neqdiag', 'analyze', {BED!r}, '-o', {str(tmp_path / 't.nc')!r}, *{out!r}]\n"
+        "_console()\n")
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    err = p.stderr.strip().splitlines()
+    assert p.returncode == 128 + signal.SIGTERM, p.stderr
+    assert len(err) == 1 and err[0].startswith("neqdiag: terminated (SIGTERM)") and "--resume" in err[0]
+    assert not (tmp_path / "t.nc").exists() and (tmp_path / "t.nc.part").exists()
+    with xr.open_dataset(tmp_path / "t.nc.part") as part:  # closed properly: every field of frame 3 reads
+        assert part["frame_complete"].values[:4].tolist() == [1, 1, 1, 1]
+        assert np.isfinite(part["eps_s"].isel(frame=3).values).all()
+    assert main(["analyze", BED, "-o", str(tmp_path / "t.nc"), *out, "--resume"]) == 0
+    assert main(["analyze", BED, "-o", str(tmp_path / "ref.nc"), *out[:-1], str(tmp_path / "ref.json")]) == 0
+    _same_outputs(tmp_path / "t.nc", tmp_path / "ref.nc")
+
+
+def test_an_unreadable_frame_of_a_part_file_is_one_line(tmp_path, capsys, monkeypatch):
+    """A frame marked complete that HDF5 cannot read back (a run killed outright can leave its records
+    damaged; such a file cannot be made on purpose, so the read is made to fail as it did there, with
+    netCDF's RuntimeError): --resume gave a traceback (exit 1); now one line saying to rerun without it."""
+    out = ["--cells", *CELLS, "--restitution", "0.9", "--quiet", "-o", str(tmp_path / "u.nc"),
+           "--summary", str(tmp_path / "u.json")]
+
+    def stop_after_3(self, *a, **k):
+        write(self, *a, **k)
+        if self.n_done == 3:
+            raise KeyboardInterrupt
+
+    import neqdiag.output as o
+
+    write = o.NetCDFFrameWriter.write
+    monkeypatch.setattr(o.NetCDFFrameWriter, "write", stop_after_3)
+    assert main(["analyze", BED, *out]) == 130
+    monkeypatch.undo()
+    load = xr.Dataset.load
+
+    def damaged(self, *a, **k):
+        if int(self["timestep"]) == int(ts[2]):
+            raise RuntimeError("NetCDF: HDF error")
+        return load(self, *a, **k)
+
+    with xr.open_dataset(tmp_path / "u.nc.part") as part:
+        ts = part["timestep"].values
+    monkeypatch.setattr(xr.Dataset, "load", damaged)
+    capsys.readouterr()
+    assert main(["analyze", BED, *out, "--resume"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "u.nc.part: cannot resume: frame 2, marked complete, cannot be read back (NetCDF: " \
+                             "HDF error)" in err[0] and "rerun without --resume" in err[0]
+
+
+def test_outputs_are_renamed_last_so_a_run_stopped_while_writing_its_summary_resumes(tmp_path, monkeypatch):
+    """OUT.nc was renamed before the figures and the summary were written: a run stopped there (Ctrl-C, a
+    full disk for the JSON) left an OUT.nc without its summary, which --resume refused (only --overwrite,
+    every frame again). Now the .part is renamed last: such a run leaves it complete, and --resume ends
+    with the files of an uninterrupted run."""
+    import neqdiag.pipeline as pl
+
+    out = ["--cells", *CELLS, "--restitution", "0.9", "--quiet", "--summary", str(tmp_path / "s.json")]
+
+    def full_disk(*a, **k):
+        raise nd.errors.NeqdiagError("s.json: cannot write it: No space left on device")
+
+    monkeypatch.setattr(pl, "write_summary", full_disk)
+    assert main(["analyze", BED, "-o", str(tmp_path / "s.nc"), *out]) == 2
+    monkeypatch.undo()
+    assert not (tmp_path / "s.nc").exists() and (tmp_path / "s.nc.part").exists()
+    assert main(["analyze", BED, "-o", str(tmp_path / "s.nc"), *out, "--resume"]) == 0
+    assert (tmp_path / "s.json").exists() and not (tmp_path / "s.nc.part").exists()
+    assert main(["analyze", BED, "-o", str(tmp_path / "r.nc"), *out[:-1], str(tmp_path / "r.json")]) == 0
+    _same_outputs(tmp_path / "s.nc", tmp_path / "r.nc")
+
+
+def test_figures_are_not_replaced_without_overwrite_and_are_written_whole(tmp_path, capsys, monkeypatch):
+    """--figures replaced an earlier run's PNGs without --overwrite, followed a symbolic link (one pointing at
+    the input dump had the dump overwritten with a PNG), and a full disk gave PIL's traceback after OUT.nc
+    was final. Now: refused without --overwrite; a link is replaced, not followed; a failed write is one
+    line, leaves no half-written PNG and keeps the complete .part for --resume."""
+    import errno
+    import shutil
+
+    import matplotlib.figure
+
+    dump = tmp_path / "bed.dump"
+    shutil.copy(BED, dump)
+    fig = tmp_path / "fig"
+    fig.mkdir()
+    (fig / "maps.png").write_bytes(b"old")
+    out = ["--cells", *CELLS, "--restitution", "0.9", "--quiet", "--dt", "2.5e-6", "-o", str(tmp_path / "f.nc"),
+           "--summary", str(tmp_path / "f.json"), "--figures", str(fig)]
+    capsys.readouterr()
+    assert main(["analyze", str(dump), *out]) == 2
+    assert "fig: holds figures of an earlier run (maps.png); pass --overwrite" in capsys.readouterr().err
+    (fig / "maps.png").unlink()
+    (fig / "pdfs.png").symlink_to(dump)  # a link of a figure's name to the input, made after the check
+    monkeypatch.setattr("neqdiag.cli._check_figures", lambda folder, overwrite: None)
+    before = dump.read_bytes()
+    save = matplotlib.figure.Figure.savefig
+
+    def disk_full_at_maps(self, fname, *a, **k):
+        save(self, fname, *a, **k)
+        if "maps.png" in os.path.basename(str(fname)):
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", disk_full_at_maps)
+    assert main(["analyze", str(dump), *out]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "maps.png: cannot write it: No space left on device" in err[0]
+    assert dump.read_bytes() == before  # the link was replaced by the figure, the input untouched
+    assert not (fig / "pdfs.png").is_symlink() and (fig / "pdfs.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in fig.iterdir()) == ["pdfs.png"]  # no maps.png, no temporary file
+    assert (tmp_path / "f.nc.part").exists() and not (tmp_path / "f.nc").exists()
+    monkeypatch.undo()
+    assert main(["analyze", str(dump), *out, "--resume"]) == 0
+    assert {"pdfs.png", "maps.png"} <= {p.name for p in fig.iterdir()} and (tmp_path / "f.nc").exists()
