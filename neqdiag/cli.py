@@ -592,7 +592,7 @@ def main(argv=None):
     except MemoryError as exc:  # a grid or a file too large for this machine: one line, not numpy's traceback
         if debug:
             raise
-        print(f"neqdiag: error: out of memory ({exc or 'an allocation failed'}); use fewer cells or smaller "
+        print(f"neqdiag: error: out of memory ({str(exc) or 'an allocation failed'}); use fewer cells or smaller "
               "inputs", file=sys.stderr)
         return 2
     except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: no traceback; an analysis has kept its complete frames

@@ -1,6 +1,6 @@
 """The Eulerian grid of cells that particles are binned to."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,11 +26,15 @@ class Grid:
         Number of cells along x, y, z; 1 along an axis gives a pseudo-2D grid.
     periodic : tuple of 3 bool
         Whether each axis wraps around (for binning and for gradients).
+    source : str, optional
+        Where the grid was taken from (the file and frame of the first frame analysed), for messages;
+        not part of the grid's identity.
     """
 
     bounds: tuple
     shape: tuple
     periodic: tuple = (False, False, False)
+    source: str = field(default="", compare=False)
 
     def __post_init__(self):
         b = np.asarray(self.bounds, dtype=float)

@@ -670,7 +670,7 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
             repeats = Repeats()  # told once every frame is back, as a serial streamed run tells them
         if first is None:
             raise NeqdiagError("no complete frame to analyse")
-        grid = _grid_for(first, cells, bounds)
+        grid = _grid_for(first, cells, bounds, processes=workers if scheduler is None else 1)
         neighbours = neighbour_paths([r.path for r in readers])  # the serial order of the files
         del first, readers
 

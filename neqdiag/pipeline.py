@@ -82,7 +82,39 @@ def expand_inputs(inputs):
     return out
 
 
-def _grid_for(snapshot, cells, bounds):
+# bytes a cell of the grid takes in one process's analysis (fields, criteria, noise floors, statistics and
+# their work arrays; measured: ~450 at 120^3 cells, more on small grids): a lower bound, so that a grid
+# refused surely does not fit, where numpy would otherwise allocate until the system kills the process
+BYTES_PER_CELL = 400
+
+
+def check_grid_memory(grid, processes=1):
+    """Refuse a grid whose analysis cannot fit in this machine's memory (``processes`` each hold one).
+
+    Below :data:`~neqdiag.grid.MAX_CELLS` a grid may still need more than the machine has: 400^3 cells
+    take ~26 GB, which grew until the system killed the process on a 24 GB machine.
+    """
+    from .binning import _memory_bytes
+
+    total = _memory_bytes()
+    need = grid.n_cells * BYTES_PER_CELL * max(1, int(processes))
+    if need <= total:
+        return
+    nx, ny, nz = grid.shape
+    each = f" in each of {processes} processes" if processes > 1 else ""
+    fewer = "fewer cells or fewer --workers" if processes > 1 else "fewer cells"
+    raise NeqdiagError(f"cells {nx} x {ny} x {nz} ({grid.n_cells:.3g}): the analysis holds about "
+                       f"{BYTES_PER_CELL / 1000:.1f} kB a cell{each}, {need / 2**30:.1f} GiB, more than this "
+                       f"machine's {total / 2**30:.1f} GiB of memory; use {fewer}")
+
+
+def _grid_for(snapshot, cells, bounds, processes=1):
+    grid = _bounded_grid(snapshot, cells, bounds)
+    check_grid_memory(grid, processes)
+    return grid
+
+
+def _bounded_grid(snapshot, cells, bounds):
     if bounds is not None:
         b = np.asarray(bounds, dtype=float).reshape(3, 2)
         for a in range(3):
@@ -93,8 +125,9 @@ def _grid_for(snapshot, cells, bounds):
                     f"{snapshot.source}: --bounds along {AXES[a]} [{b[a][0]:.6g}, {b[a][1]:.6g}] m differ from "
                     f"the periodic box [{snapshot.box[a][0]:.6g}, {snapshot.box[a][1]:.6g}] m: along a periodic "
                     "axis the grid must span the box (bounds select no sub-region); give the box's bounds there")
-        return Grid(tuple(map(tuple, b.tolist())), cells, snapshot.periodic)
-    return Grid.from_box(snapshot.box, cells, snapshot.periodic)
+        return Grid(tuple(map(tuple, b.tolist())), cells, snapshot.periodic, source=snapshot.source)
+    return Grid(tuple(map(tuple, np.asarray(snapshot.box, float).tolist())), tuple(cells), snapshot.periodic,
+                source=snapshot.source)
 
 
 def _covering_bounds(paths, format, frames, time_range, opts):
@@ -239,7 +272,7 @@ def _check_box(snapshot, grid, frame):
         if grid.periodic[a] and not np.allclose(box[a], grid.bounds[a], rtol=1e-6, atol=0):
             raise NeqdiagError(
                 f"{snapshot.source}: the periodic box along {'xyz'[a]} is "
-                f"[{box[a][0]:.6g}, {box[a][1]:.6g}] m but the grid (from frame 0) spans "
+                f"[{box[a][0]:.6g}, {box[a][1]:.6g}] m but the grid (from {grid.source or 'the first frame'}) spans "
                 f"[{grid.bounds[a][0]:.6g}, {grid.bounds[a][1]:.6g}] m: one grid cannot follow a periodic box "
                 "that changes (fix deform, a box relaxation); analyse the frames of each box apart (--frames "
                 "START:STOP, or the files separately)"

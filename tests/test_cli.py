@@ -561,3 +561,17 @@ def test_figures_are_not_replaced_without_overwrite_and_are_written_whole(tmp_pa
     monkeypatch.undo()
     assert main(["analyze", str(dump), *out, "--resume"]) == 0
     assert {"pdfs.png", "maps.png"} <= {p.name for p in fig.iterdir()} and (tmp_path / "f.nc").exists()
+
+
+def test_an_allocation_failure_without_a_message_says_so(tmp_path, capsys, monkeypatch):
+    """A MemoryError with no text (under ``ulimit -v``) printed 'out of memory ()'."""
+    import neqdiag.pipeline
+
+    def no_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(neqdiag.pipeline, "analyze", no_memory)
+    rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "-o", str(tmp_path / "m.nc"),
+               "--summary", str(tmp_path / "m.json")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err == ["neqdiag: error: out of memory (an allocation failed); use fewer cells or smaller inputs"]

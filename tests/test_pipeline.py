@@ -475,10 +475,43 @@ def test_a_periodic_box_that_changes_within_a_file_is_refused_with_a_way_out(tmp
     dump = tmp_path / "deform.dump"
     write_lammps_dump(dump, snaps)
     with pytest.raises(nd.NeqdiagError, match=r"frame 1: the periodic box along x is \[0, 0.0096\] m but the "
-                                              r"grid \(from frame 0\) spans \[0, 0.01\] m: .*--frames START:STOP"):
+                                              r"grid \(from .*deform.dump, frame 0\) spans \[0, 0.01\] m: "
+                                              ".*--frames START:STOP"):
         analyze(str(dump), cells=(3, 3, 3), restitution=0.9)
     ds, _ = analyze(str(dump), cells=(3, 3, 3), restitution=0.9, frames="1:2")  # the way out
     assert ds.sizes["frame"] == 1
+    # two files: the grid's file is named (the inputs go in timestep order, not as given: 'from frame 0'
+    # blamed the other file)
+    write_lammps_dump(tmp_path / "a.dump", snaps[1:])
+    write_lammps_dump(tmp_path / "b.dump", [snaps[0]])
+    with pytest.raises(nd.NeqdiagError, match=r"a.dump, frame 0: the periodic box .* grid \(from .*b.dump, frame 0\)"):
+        analyze([str(tmp_path / "a.dump"), str(tmp_path / "b.dump")], cells=(3, 3, 3), restitution=0.9)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_grid_that_cannot_fit_in_memory_is_refused_before_it_is_allocated(monkeypatch, workers):
+    """Below the 1e9-cell limit a grid can still exceed the machine: 400^3 cells (~26 GB) grew until the
+    system killed the process on a 24 GB machine. The machine's memory is set to 1 GiB here: 150^3 cells
+    at 0.4 kB need 1.26 GiB, refused with the numbers before anything is allocated; 100^3 (0.37 GiB)
+    passes the check; with 2 processes (the parent and a worker, each with its grid) 120^3 (0.64 GiB each,
+    1.29 GiB) is refused, naming --workers."""
+    import neqdiag.binning
+    from neqdiag.grid import Grid
+    from neqdiag.pipeline import check_grid_memory
+
+    monkeypatch.setattr(neqdiag.binning, "_memory_bytes", lambda: 2**30)
+    box = ((0, 1), (0, 1), (0, 1))
+    with pytest.raises(nd.NeqdiagError, match=r"cells 150 x 150 x 150 \(3.38e\+06\): the analysis holds about 0.4 kB "
+                                              r"a cell, 1.3 GiB, more than this machine's 1.0 GiB of memory; use "
+                                              "fewer cells$"):
+        check_grid_memory(Grid(box, (150, 150, 150)))
+    check_grid_memory(Grid(box, (100, 100, 100)), processes=workers)
+    if workers == 2:
+        with pytest.raises(nd.NeqdiagError, match=r"in each of 2 processes, 1.3 GiB, .* fewer cells or fewer --workers"):
+            check_grid_memory(Grid(box, (120, 120, 120)), processes=2)
+    sc = Hole((4, 4, 4), 20.0, eps_s=0.3, depth=0.8)
+    with pytest.raises(nd.NeqdiagError, match=r"cells 150 x 150 x 150"):
+        analyze_frames([sc.sample(seed=0)], cells=(150, 150, 150), restitution=0.9)
 
 
 def test_a_file_named_twice_is_read_once(tmp_path, monkeypatch):
