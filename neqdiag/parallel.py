@@ -592,17 +592,56 @@ def _unpack(result):
     return frames
 
 
+NEEDS_DASK = "--scheduler needs dask.distributed: pip install 'neqdiag[dask]'"
+
+
 def _client(scheduler):
+    """(a dask Client for ``scheduler``, whether it is ours to close): a Client is used as it is, an address
+    is checked first (:func:`_scheduler_address`), anything else goes to ``Client()`` (a cluster object)."""
     try:
         from distributed import Client
     except ImportError:
-        raise NeqdiagError("--scheduler needs dask.distributed: pip install 'neqdiag[dask]'") from None
+        raise NeqdiagError(NEEDS_DASK) from None
     if isinstance(scheduler, Client):
         return scheduler, False
+    if isinstance(scheduler, str):
+        scheduler = _scheduler_address(scheduler)
     try:
         return Client(scheduler, timeout="10s"), True
     except (OSError, TimeoutError) as exc:
         raise NeqdiagError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
+
+
+def _scheduler_address(address):
+    """``address`` (a --scheduler string) if dask can connect to such an address, else a NeqdiagError.
+
+    dask's own checks raise a bare ValueError (a traceback on the command
+    line) from deep inside ``Client()``: "missing port number in address
+    'garbage'", "invalid address", or "not enough values to unpack" for an
+    ``inproc://`` address that is not one. An ``inproc://`` address is a
+    scheduler in this very process (a library caller's
+    ``LocalCluster(processes=False)``): it must name a live one.
+    """
+    try:
+        from distributed.comm.addressing import get_address_host_port, parse_address
+    except ImportError:
+        raise NeqdiagError(NEEDS_DASK) from None
+    bad = NeqdiagError(f"--scheduler: expected an address such as tcp://HOST:PORT, found {address!r}")
+    try:
+        scheme, location = parse_address(address)
+        if scheme == "inproc":
+            from distributed.comm.inproc import global_manager
+
+            if global_manager.get_listener_for(location) is None:
+                raise NeqdiagError(f"--scheduler {address}: no dask scheduler of this process has that address "
+                                   f"(an inproc:// address is only valid in the process of its cluster)")
+            return address
+        _, port = get_address_host_port(address)
+    except ValueError:
+        raise bad from None
+    if not 0 < port < 65536:
+        raise bad
+    return address
 
 
 def _selection_tasks(flat, skip, workers):
@@ -646,6 +685,8 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
     from .pipeline import _grid_for
 
     frames, time_range = parse_frames(frames), parse_time_range(time_range)
+    if isinstance(scheduler, str):
+        _scheduler_address(scheduler)  # a malformed address: refused before any input is read
     many = 64 if scheduler is not None else workers  # a cluster's workers: tasks to balance them
 
     def results(opts, skip):

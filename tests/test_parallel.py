@@ -3,6 +3,7 @@
 import contextlib
 import multiprocessing
 import os
+import re
 
 import distributed
 import numpy as np
@@ -72,6 +73,41 @@ def test_dask_local_cluster_equals_serial(per_step_files):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
         _same(analyze(per_step_files, scheduler=cluster.scheduler_address, **KW), analyze(per_step_files, **KW))
+
+
+def test_an_in_process_cluster_is_used_by_its_address(per_step_files):
+    """An inproc:// address (a library caller's LocalCluster(processes=False)) passes the address check."""
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        assert cluster.scheduler_address.startswith("inproc://")
+        _same(analyze(per_step_files, scheduler=cluster.scheduler_address, **KW), analyze(per_step_files, **KW))
+
+
+def test_an_in_process_address_without_its_cluster_is_a_one_line_error(per_step_files):
+    from distributed.comm.inproc import global_manager
+
+    address = f"inproc://{global_manager.ip}/{os.getpid()}/999999"
+    with pytest.raises(NeqdiagError, match=r"^--scheduler inproc://.*: no dask scheduler of this process has"):
+        analyze(per_step_files, scheduler=address, **KW)
+
+
+@pytest.mark.parametrize("address", ["garbage", "", "tcp://[::1", "inproc://x", "tcp://127.0.0.1:99999",
+                                     "tcp://127.0.0.1:port", "nosuch://127.0.0.1:8786"])
+def test_a_malformed_scheduler_address_is_a_one_line_error(per_step_files, address):
+    """dask's own checks raised a bare ValueError from inside Client() (a traceback, exit 1)."""
+    with pytest.raises(NeqdiagError, match=r"^--scheduler: expected an address such as tcp://HOST:PORT, "
+                                           r"found " + re.escape(repr(address)) + "$"):
+        analyze(per_step_files, scheduler=address, **KW)
+
+
+def test_a_malformed_scheduler_address_exits_2_on_the_command_line(per_step_files, tmp_path, capsys):
+    from neqdiag.cli import main
+
+    rc = main(["analyze", per_step_files[0], "--cells", "8", "8", "1", "--restitution", "0.9", "-q",
+               "-o", str(tmp_path / "o.nc"), "--summary", str(tmp_path / "o.json"), "--scheduler", "garbage"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == ("neqdiag: error: --scheduler: expected an address such as tcp://HOST:PORT, "
+                               "found 'garbage'\n")
 
 
 def test_single_file_frames_spread_over_workers(tmp_path):
