@@ -592,12 +592,26 @@ def _unpack(result):
     return frames
 
 
+# Seconds a --scheduler address has to accept the connection (dask's own connect timeout, with its
+# retries), and then, :data:`HANDSHAKE_GRACE` seconds more at most, to answer dask's handshake.
+CONNECT_TIMEOUT = 10
+HANDSHAKE_GRACE = 2
+
 NEEDS_DASK = "--scheduler needs dask.distributed: pip install 'neqdiag[dask]'"
 
 
 def _client(scheduler):
-    """(a dask Client for ``scheduler``, whether it is ours to close): a Client is used as it is, an address
-    is checked first (:func:`_scheduler_address`), anything else goes to ``Client()`` (a cluster object)."""
+    """(a dask Client for ``scheduler``, whether it is ours to close).
+
+    ``scheduler`` is a Client (used as it is), an address, or anything else
+    that ``Client()`` takes (a cluster object). An address is checked first
+    (:func:`_scheduler_address`) and then asked for dask's handshake in a
+    bounded wait (:func:`_check_answers`): ``Client(address, timeout=...)``
+    bounds the TCP connection only, and waits for ever on a service that
+    accepts and stays silent; a service that talks text has its first bytes
+    read as a frame length (an allocation of exabytes, which came out as
+    "out of memory ... use fewer cells").
+    """
     try:
         from distributed import Client
     except ImportError:
@@ -606,8 +620,9 @@ def _client(scheduler):
         return scheduler, False
     if isinstance(scheduler, str):
         scheduler = _scheduler_address(scheduler)
+        _check_answers(scheduler, CONNECT_TIMEOUT)
     try:
-        return Client(scheduler, timeout="10s"), True
+        return Client(scheduler, timeout=f"{CONNECT_TIMEOUT}s"), True
     except (OSError, TimeoutError) as exc:
         raise NeqdiagError(f"cannot reach the dask scheduler at {scheduler}: {exc}") from None
 
@@ -642,6 +657,62 @@ def _scheduler_address(address):
     if not 0 < port < 65536:
         raise bad
     return address
+
+
+def _check_answers(address, timeout):
+    """Raise a NeqdiagError unless a dask peer at ``address`` completes dask's handshake within ``timeout``
+    seconds of connecting (``timeout`` to connect, as ``Client()`` allows, and :data:`HANDSHAKE_GRACE` more).
+
+    Its own event loop in its own thread: the caller may be inside a
+    running loop (a notebook). One connection, closed at once; the Client
+    then makes its own.
+    """
+    if address.startswith("inproc://"):
+        return  # in this process (checked by _scheduler_address): nothing foreign can be there
+    import asyncio
+
+    from distributed.comm import connect
+    from distributed.comm.core import CommClosedError, FatalCommClosedError
+
+    args = {}
+    with contextlib.suppress(Exception):  # TLS settings as Client() takes them (dask's config, or its loader)
+        from distributed import client as dask_client
+        from distributed.security import Security
+
+        loader = getattr(dask_client, "_maybe_call_security_loader", lambda a: None)
+        args = (loader(address) or Security()).get_connection_args("client")
+
+    async def shake():
+        comm = await connect(address, timeout=timeout, **args)  # (connect reads the peer's handshake)
+        comm.abort()
+
+    limit = timeout + HANDSHAKE_GRACE
+    outcome = {}
+
+    def run():
+        try:
+            asyncio.run(asyncio.wait_for(shake(), limit))
+        except BaseException as exc:  # judged in the caller's thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=run, name="neqdiag-scheduler-check", daemon=True)
+    thread.start()
+    thread.join(limit + 5)  # asyncio's own limit has fired long before, unless the loop itself is stuck
+    exc = outcome.get("error")
+    if thread.is_alive() or isinstance(exc, TimeoutError):  # before OSError: TimeoutError is one
+        raise NeqdiagError(f"--scheduler {address}: accepts the connection but does not answer as a dask "
+                           f"scheduler (no dask handshake within {limit:g} s)")
+    if isinstance(exc, FatalCommClosedError) or (isinstance(exc, OSError) and
+                                                 not isinstance(exc, CommClosedError)):
+        # connect() retried until its timeout: nothing accepted the connection (or TLS refused it)
+        raise NeqdiagError(f"cannot reach the dask scheduler at {address}: {exc}")
+    if isinstance(exc, Exception):
+        # connected, and then the peer closed, or sent bytes that are no dask message (text read as a
+        # frame length: "Unable to allocate 2.82 EiB")
+        raise NeqdiagError(f"--scheduler {address}: something accepts connections there, but it does not "
+                           f"answer as a dask scheduler (its reply is not dask's handshake)")
+    if exc is not None:
+        raise exc  # an interrupt
 
 
 def _selection_tasks(flat, skip, workers):

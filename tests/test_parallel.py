@@ -110,6 +110,92 @@ def test_a_malformed_scheduler_address_exits_2_on_the_command_line(per_step_file
                                "found 'garbage'\n")
 
 
+@contextlib.contextmanager
+def _listener(reply):
+    """A local TCP service that accepts connections and then says ``reply`` (bytes) and stays open, says
+    nothing and stays open (None), or closes at once ("close"): its address."""
+    import socket
+    import threading
+
+    sock = socket.socket()
+    sock.bind(("127.0.0.1", 0))
+    sock.listen()
+    sock.settimeout(0.2)
+    conns, done = [], threading.Event()
+
+    def serve():
+        while not done.is_set():
+            try:
+                conn, _ = sock.accept()
+            except OSError:  # the timeout: look at done again
+                continue
+            if reply == "close":
+                conn.close()
+                continue
+            conns.append(conn)
+            if reply:
+                conn.sendall(reply)
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield "tcp://127.0.0.1:%d" % sock.getsockname()[1]
+    finally:
+        done.set()
+        thread.join()
+        for conn in conns:
+            conn.close()
+        sock.close()
+
+
+def _bounded(call, seconds):
+    """(the exception ``call()`` raised, seconds it took), run in a daemon thread: a call still running
+    after ``seconds`` fails the test instead of hanging the suite."""
+    import threading
+    import time
+
+    out = {}
+
+    def run():
+        try:
+            call()
+        except BaseException as exc:
+            out["error"] = exc
+
+    t0 = time.monotonic()
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    thread.join(seconds)
+    assert not thread.is_alive(), f"still waiting after {seconds} s"
+    return out.get("error"), time.monotonic() - t0
+
+
+def test_a_silent_service_at_the_scheduler_address_is_an_error_in_bounded_time(per_step_files, monkeypatch):
+    """A port that accepts the connection and never replies: Client(address, timeout=...) bounds the TCP
+    connection only, and waited for ever on dask's handshake (300+ s with no message). Now the handshake
+    gets the connect timeout and a grace of its own (1 + 2 s here)."""
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", 1, raising=False)
+    with _listener(None) as address:
+        exc, took = _bounded(lambda: analyze(per_step_files, scheduler=address, **KW), 12)
+    assert isinstance(exc, NeqdiagError), exc
+    assert str(exc) == (f"--scheduler {address}: accepts the connection but does not answer as a dask "
+                        f"scheduler (no dask handshake within 3 s)")
+    assert took < 8, took
+
+
+@pytest.mark.parametrize("reply", [b"SSH-2.0-OpenSSH_9.6\r\nHTTP/1.1 400 Bad Request\r\n\r\n" * 10,
+                                   b"HTTP/1.1 400 Bad Request\r\n", "close"])
+def test_a_service_that_is_no_dask_scheduler_is_named_so(per_step_files, monkeypatch, reply):
+    """Text at the address was read as a dask frame length (2.82 EiB): the command line said "out of
+    memory ...; use fewer cells". One that closes the connection at once was "cannot reach" it."""
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", 1, raising=False)
+    with _listener(reply) as address:
+        exc, took = _bounded(lambda: analyze(per_step_files, scheduler=address, **KW), 12)
+    assert isinstance(exc, NeqdiagError), repr(exc)
+    assert str(exc) == (f"--scheduler {address}: something accepts connections there, but it does not answer "
+                        f"as a dask scheduler (its reply is not dask's handshake)")
+
+
 def test_single_file_frames_spread_over_workers(tmp_path):
     """One multi-frame dump: workers seek to their frames through the frame index; same result."""
     sc = Hole((8, 8, 1), 25)
