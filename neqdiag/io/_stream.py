@@ -151,6 +151,16 @@ def open_binary(path):
     return open(path, "rb", buffering=0)
 
 
+def _fileno(raw):
+    """The descriptor of the file under a (possibly decompressing) stream, or None (zstandard's reader)."""
+    for obj in (raw, getattr(getattr(raw, "_fp", None), "file", None)):  # _GzipChunks: its _PaddedFile's
+        try:
+            return obj.fileno()
+        except (AttributeError, OSError, ValueError):
+            continue
+    return None
+
+
 class ByteStream:
     """Forward-only buffered reader that knows its byte offset.
 
@@ -171,8 +181,52 @@ class ByteStream:
         self.unterminated = False  # the last lines read or skipped ended at the end without a line end
         self._mapped = False  # _buf is an mmap of the whole plain file (then _i == _pos)
         self._released = 0  # mapped bytes before this were handed back to the OS
+        self._fd = _fileno(self._raw)
+        first = self._stat()
+        self.identity = None if first is None else (first.st_dev, first.st_ino)  # of the file opened
+        self._size = 0 if first is None else first.st_size  # the largest size seen of it
         if not self.compressed:
             self._remap()
+
+    def _stat(self):
+        """os.fstat of the open file (os.stat of the path where the stream has no descriptor), or None."""
+        try:
+            return os.fstat(self._fd) if self._fd is not None else os.stat(self.path)
+        except OSError:
+            return None
+
+    def changed(self):
+        """Why the file is no longer the one this stream opened, or None.
+
+        A dump replaced under its name (``mv new.dump d.dump``, a restarted job writing it anew)
+        or shrunk (truncated, rewritten in place) while it is read would otherwise end early, and
+        its frames would be analysed as those of a truncated file (exit 0 with part of a run); a
+        file that grows (a running simulation still appending) is not a change. The open file's
+        ``os.fstat`` is compared with ``os.stat`` of its path (another inode: replaced) and with
+        the largest size seen of it. A name that is gone (removed, moved away) is not a change:
+        the open file still holds the same bytes.
+        """
+        if self.identity is None:
+            return None
+        now = self._stat()
+        try:
+            named = os.stat(self.path)
+        except OSError:
+            named = None
+        if now is not None and (now.st_dev, now.st_ino) != self.identity:  # reopened (a backward seek)
+            return "another file has replaced it (its inode differs from the one opened)"
+        if named is not None and (named.st_dev, named.st_ino) != self.identity:
+            return "another file has replaced it under its name (a new inode: mv over it, or a job that writes it anew)"
+        if now is not None:
+            if now.st_size < self._size:
+                return f"it shrank from {self._size} to {now.st_size} bytes (truncated or rewritten)"
+            self._size = now.st_size
+        return None
+
+    def size(self):
+        """Bytes of the open file now (compressed: of the compressed file), or None where unknown."""
+        st = self._stat()
+        return None if st is None else st.st_size
 
     def _remap(self):
         """Map the plain file, or map it again if it grew; False when there is nothing new."""
@@ -180,6 +234,7 @@ class ByteStream:
             return False
         try:
             size = os.fstat(self._raw.fileno()).st_size
+            self._size = max(self._size, size)
             if size <= len(self._buf):
                 return False
             new = mmap.mmap(self._raw.fileno(), 0, access=mmap.ACCESS_READ)
@@ -309,9 +364,10 @@ class ByteStream:
         """
         if self.compressed:
             return None
-        import os
-
-        return max(os.path.getsize(self.path) - self._pos, 0) // (2 * max(ncols, 1))
+        # the open file's size, not the path's: another file moved onto the name is not this one
+        size = self.size()
+        size = os.path.getsize(self.path) if size is None else size
+        return max(size - self._pos, 0) // (2 * max(ncols, 1))
 
     def tell(self):
         """Byte offset of the next unread byte."""
@@ -485,7 +541,8 @@ class ByteStream:
             return
         if offset < self._pos:
             self._raw.close()
-            self._raw = _open_stream(self.path)
+            self._raw = _open_stream(self.path)  # changed() tells if the name now holds another file
+            self._fd = _fileno(self._raw)
             self._buf, self._i, self._pos, self.cut_short = b"", 0, 0, False
         ahead = offset - self._pos
         if ahead <= len(self._buf) - self._i:

@@ -37,8 +37,8 @@ from .columns import (VELOCITY, apply_mapping, diameters_and_masses, global_spec
                       species_codes)
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
                            _columns3, _parse_block, _parse_in_place, column_tokens)
-from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated, iter_index,
-                            scan_index)
+from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated,
+                            check_unchanged, iter_index, scan_index, short_block)
 from .precision import detect_digits, fixed_quantum, format_name, velocity_quantum
 
 __all__ = ["LammpsDumpReader", "FrameInfo", "scan_index", "write_lammps_dump", "open_text"]
@@ -180,12 +180,19 @@ class LammpsDumpReader:
         return self.read()
 
     def read(self, frames=None):
-        """Yield snapshots: every frame, or the indexed ``frames`` (FrameInfo, in file order)."""
+        """Yield snapshots: every frame, or the indexed ``frames`` (FrameInfo, in file order).
+
+        Before each frame the file is checked to be the one opened (and indexed), not replaced or
+        shrunk since (:func:`~neqdiag.io.lammps_index.check_unchanged`): such a file is an error
+        naming the frame, not a truncated dump analysed in part. A file that grows (a run still
+        appending) is read as far as its complete frames go.
+        """
         self._prev_tilt, self._cut_warned = None, False
         with ByteStream(self.path) as s:
             p = _Parser(self.path, s)
             if frames is not None:
                 for info in frames:
+                    check_unchanged(s, info.index, info=info)
                     s.seek(info.offset)
                     p.line = info.line - 1
                     p.units, p.units_line = info.header.get("units"), info.header.get("units_line")
@@ -197,12 +204,15 @@ class LammpsDumpReader:
                 return
             k = 0
             while True:
-                held = [self._frame(p, k, None)]
+                info = self._indexed(k)
+                check_unchanged(s, k, info=info)
+                held = [self._frame(p, k, info)]
                 if held[0] is None:
                     if k == 0:
                         raise InputError(_no_frame("file ends before its first frame", s) if s.cut_short else
                                          "empty file: no frame found", path=self.path)
                     if s.cut_short and not self._cut_warned:
+                        check_unchanged(s, k, "the compressed stream ends early", info)
                         self._warn_cut(k)
                     return
                 # handed over, not kept: a local name would hold the frame while this generator waits
@@ -210,6 +220,10 @@ class LammpsDumpReader:
                 # particles alive after the caller has dropped it, for as long as it analyses the cells)
                 yield held.pop()
                 k += 1
+
+    def _indexed(self, k):
+        """The index's entry of frame k where this reader has built its index, else None."""
+        return self._index[k] if self._index is not None and k < len(self._index) else None
 
     def _unterminated(self, k, line):
         """A last atom line that reads but has no line end: LAMMPS ends every line, so the run may have
@@ -221,8 +235,10 @@ class LammpsDumpReader:
         warnings.warn(f"{self.path}: the compressed stream ends early (file cut short) after frame {k - 1}; "
                       "analysing the frames before the cut", stacklevel=4)
 
-    def _truncated(self, p, k, why):
-        """A frame cut off by the end of the file: the end of the dump, or an error if it is the first."""
+    def _truncated(self, p, k, why, info=None):
+        """A frame cut off by the end of the file: the end of the dump, or an error if it is the first; an
+        error naming the frame where the file changed while read, or the index (``info``) found it complete."""
+        check_unchanged(p.s, k, why, info)
         if k == 0:
             raise InputError(_no_frame(why, p.s), path=self.path)
         self._cut_warned = True
@@ -234,8 +250,9 @@ class LammpsDumpReader:
         try:
             got = p.header(k)
         except _Truncated as exc:
-            return self._truncated(p, k, str(exc))
-        if got is None:
+            return self._truncated(p, k, str(exc), info)
+        if got is None:  # the end of the file, between frames: one the index found is not there now
+            check_unchanged(p.s, k, f"the file ends before frame {k}" if info is not None else None, info)
             return None
         h, offset, first = got
         _check_header(p, h, k, first)
@@ -245,23 +262,28 @@ class LammpsDumpReader:
         h.setdefault("units_line", p.units_line)
         room = p.s.max_lines(len(h["columns"]))
         if room is not None and n > room:  # NUMBER OF ATOMS beyond what the rest of the file can hold
+            at = p.s.tell()
             found = p.s.skip_lines(n)
-            return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
+            if found < n:
+                return self._truncated(p, k, short_block(k, found, n), info)
+            # the lines are there: the file grew meanwhile (a run still writing it), or its last line is cut
+            # short (then its own reading below says whether it is complete): read the block
+            p.s.seek(at)
         fast = _parse_in_place(p.s, n, len(h["columns"]), self._plan(p, h, k), labels=self._label(h))
         if fast is not None:
             p.line += n
             if not p.s.ends_unterminated():
                 return self._snapshot(p, h, None, k, start, block=fast)
-            return self._last_frame(p, h, None, k, start, n, fast)
+            return self._last_frame(p, h, None, k, start, n, fast, info)
         raw, found = p.s.read_lines(n)
         p.line += found
         if found < n:
-            return self._truncated(p, k, f"frame {k} is truncated ({found} of {n} atom lines)")
+            return self._truncated(p, k, short_block(k, found, n), info)
         if n and not raw.endswith(b"\n"):  # the file ends inside the last atom line: truncated or not?
-            return self._last_frame(p, h, raw, k, start, n, None)
+            return self._last_frame(p, h, raw, k, start, n, None, info)
         return self._snapshot(p, h, raw, k, start)
 
-    def _last_frame(self, p, h, raw, k, start, n, block):
+    def _last_frame(self, p, h, raw, k, start, n, block, info=None):
         """A frame whose last atom line has no line end: LAMMPS ends every line, so the file was cut inside
         it. An error on that line (a radius '0.0' of '0.0004') makes the frame the truncated one; an error
         elsewhere in the frame is the file's own, raised as such; a frame that reads is said and kept."""
@@ -270,7 +292,7 @@ class LammpsDumpReader:
         except InputError as exc:
             if exc.line not in (None, start + n - 1):
                 raise
-            return self._truncated(p, k, f"frame {k} is truncated (its last atom line is incomplete)")
+            return self._truncated(p, k, short_block(k, n, n), info)
         self._unterminated(k, start + n - 1)
         return snap
 

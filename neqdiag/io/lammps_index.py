@@ -22,7 +22,7 @@ from ..snapshot import MAX_LENGTH
 from ._stream import ByteStream
 from .box import GeneralBoxError, restricted_from_general, triclinic_from_bounds
 
-__all__ = ["FrameInfo", "scan_index", "iter_index"]
+__all__ = ["FrameInfo", "scan_index", "iter_index", "check_unchanged"]
 
 _BOUNDARY = {"p", "f", "s", "m"}
 _BINARY = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")  # bytes that never occur in a text dump
@@ -49,6 +49,13 @@ class FrameInfo:
     natoms: int
     time: float = float("nan")  # in the file's time unit; NaN without ITEM: TIME
     header: dict = field(default_factory=dict, repr=False)
+    # the inode of the file indexed (None: not known): a reader that finds another at the path was handed
+    # an index of a file since replaced; the inode alone, since a worker on another host of a cluster sees
+    # the same file (NFS) on another st_dev
+    inode: int = field(default=None, repr=False, compare=False)
+    # whether its last atom line had no line end when indexed (the file ended there): then the reading, not
+    # the index, says whether it is complete
+    unterminated: bool = field(default=False, repr=False, compare=False)
 
 
 class _Truncated(Exception):
@@ -331,6 +338,7 @@ def iter_index(path, *, limit=None, status=None):
             try:
                 got = p.header(k)
             except _Truncated as exc:
+                check_unchanged(s, k, str(exc))
                 status["truncated"] = _incomplete(path, k, str(exc), limit, s)
                 return
             if got is None:
@@ -340,23 +348,60 @@ def iter_index(path, *, limit=None, status=None):
             n = s.skip_lines(h["natoms"])
             p.line += n
             if n < h["natoms"]:
-                status["truncated"] = _incomplete(
-                    path, k, f"frame {k} is truncated ({n} of {h['natoms']} atom lines)", limit, s)
+                check_unchanged(s, k, short_block(k, n, h["natoms"]))
+                status["truncated"] = _incomplete(path, k, short_block(k, n, h["natoms"]), limit, s)
                 return
             h.setdefault("units", p.units)
             h.setdefault("units_line", p.units_line)
             yield FrameInfo(str(path), k, offset, first, h["timestep"], h["natoms"],
-                            h.get("time", float("nan")), h)
+                            h.get("time", float("nan")), h, inode=None if s.identity is None else s.identity[1],
+                            unterminated=bool(h["natoms"]) and s.unterminated)
             k += 1
         if limit is not None and k >= limit:
             return
         cut = s.cut_short
+        if cut:
+            check_unchanged(s, k, "the compressed stream ends early")
     if cut and k:  # the stream ended between two frames
         status["truncated"] = f"the compressed stream ends early (file cut short) after frame {k - 1}"
     elif cut:  # before any text came out of it (a gzip header cut short, a bz2 stream cut in its first block)
         status["truncated"] = _incomplete(path, k, "file ends before its first frame", limit, s)
     elif not k and limit is None:
         raise InputError("empty file: no frame found", path=path)
+
+
+def short_block(k, found, n):
+    """Why frame ``k``'s atom block is incomplete, ``found`` of its ``n`` lines being there (a last one cut
+    short counted): never 'n of n lines', which contradicts 'truncated'."""
+    if found < n:
+        return f"frame {k} is truncated ({found} of {n} atom lines)"
+    return f"frame {k} is truncated (its last atom line is incomplete)"
+
+
+def changed_error(path, frame, why):
+    """The error for a file that changed while it was read (see :meth:`ByteStream.changed`)."""
+    return InputError(f"changed while being read: {why}; the frames read so far may not be those of one file: "
+                      "analyse it again once nothing rewrites it (or a copy of it)", path=path, frame=frame)
+
+
+def check_unchanged(stream, frame, cut=None, info=None):
+    """Raise :func:`changed_error` where the file read by ``stream`` changed since it was opened or indexed.
+
+    ``info``: the :class:`FrameInfo` of the frame about to be read, where an index gave it; ``cut``: why the
+    frame is incomplete where it is (the end of the file was met inside it). A frame that the index
+    found complete and that is now cut short is a change however it came about (a file shrunk between
+    the index and this reading, by a job that restarted and truncated it); without an index, a cut that
+    the file's own state does not explain (see :meth:`ByteStream.changed`) is a truncated last frame:
+    a killed run, or one still appending.
+    """
+    why = stream.changed()
+    if why is None and info is not None and info.inode is not None and stream.identity is not None \
+            and stream.identity[1] != info.inode:
+        why = "another file has replaced it since it was indexed (a new inode)"
+    if why is None and cut is not None and info is not None and not info.unterminated:
+        why = f"frame {frame} was complete ({info.natoms} atom lines) when the file was indexed; now {cut}"
+    if why is not None:
+        raise changed_error(stream.path, frame, why)
 
 
 def _incomplete(path, n_frames, why, limit, stream):

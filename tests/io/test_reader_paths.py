@@ -192,31 +192,39 @@ def test_particles_at_rest_first_do_not_set_the_printed_precision(tmp_path, monk
         assert s.attrs["printed_precision"] == {"vx": "%.9g", "vy": "%.9g", "vz": "%.9g"}
 
 
-def test_dump_truncated_while_read_is_a_truncated_file_not_a_crash(tmp_path):
-    """A run restarted under the same dump name truncates the file while neqdiag reads it: the mapped
-    reader leaves the map (touching a page past the new end would kill the process with SIGBUS)
-    and meets the new end as a truncated file, as the plain reader does. In a child process, so
-    a crash fails this test instead of the whole run."""
+def test_dump_truncated_while_read_is_an_error_not_a_crash(tmp_path):
+    """A run restarted under the same dump name truncates the file while neqdiag reads it: the reader
+    stops with an error naming the frame (it was read as a truncated file, exit 0 with part of the
+    run), and the mapped stream leaves the map (touching a page past the new end would kill the process
+    with SIGBUS), meeting the new end as the plain reader does. In a child process, so a crash fails
+    this test instead of the whole run."""
     import subprocess
     import sys
 
     p = tmp_path / "shrink.dump"
     _dump(p, n=20000, frames=3)
     code = (
-        "import os, sys, warnings\n"
+        "import os, sys\n"
+        "from neqdiag.errors import InputError\n"
         "from neqdiag.io import iter_frames\n"
+        "from neqdiag.io._stream import ByteStream\n"
         "p = sys.argv[1]\n"
         "it = iter_frames(p)\n"
         "next(it)\n"
         "os.truncate(p, os.path.getsize(p) // 2)\n"
-        "with warnings.catch_warnings(record=True) as w:\n"
-        "    warnings.simplefilter('always')\n"
-        "    rest = list(it)\n"
-        "print(len(rest), '|'.join(str(x.message) for x in w))\n")
+        "try:\n"
+        "    list(it)\n"
+        "except InputError as exc:\n"
+        "    print(exc)\n"
+        "with ByteStream(p) as s:\n"
+        "    s.readline()\n"
+        "    os.truncate(p, os.path.getsize(p) // 2)\n"
+        "    print(s.skip_lines(10**9) < 10**5, s.changed())\n")
     out = subprocess.run([sys.executable, "-c", code, str(p)], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr[-2000:]
-    n, messages = out.stdout.strip().split(" ", 1)
-    assert int(n) <= 1 and "truncated" in messages
+    error, stream = out.stdout.strip().split("\n")
+    assert error.startswith(f"{p}, frame 1: changed while being read: it shrank from "), error
+    assert stream.startswith("True it shrank from "), stream
 
 
 def test_gzip_reader_of_newer_pythons_falls_back_to_gzip_open(tmp_path, monkeypatch, same_snapshots):
