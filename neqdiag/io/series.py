@@ -24,7 +24,9 @@ opened there with :func:`neqdiag.io.get_reader`) opens the same merged series.
 append yes`` dumps the restart step a second time (in the same file, or in
 the next file of a series). :class:`Repeats` collects the timesteps of the
 frames of an input and says once which ones occur more than once; frames of
-files that begin at the same timestep (replicate runs) may share timesteps.
+files that begin at the same timestep (replicate runs, or one run given twice under
+two names: a copy, a rerun beside the first) share timesteps, which is said once
+too, as a note that they are pooled.
 """
 
 import math
@@ -578,7 +580,10 @@ class Repeats:
     first timestep of its file (or series). Two frames with one timestep are a
     repeat when they are in the same file, or in files that begin at
     different timesteps (a run and its continuation); files that begin at the
-    same timestep are replicate runs, whose frames share timesteps.
+    same timestep are replicate runs, whose frames share timesteps: pooled, as
+    they should be, but said once (:meth:`replicated`), since two copies of one
+    run given together (a rerun beside the first, a file under two names) look
+    the same and would count every frame twice in p and the PDFs unseen.
     """
 
     def __init__(self):
@@ -610,6 +615,34 @@ class Repeats:
                 out[t] = [(n, f) for n, f, _ in occ]
         return out
 
+    def replicated(self):
+        """{(name, ...): [timestep, ...]} of the timesteps that files beginning at the same timestep share
+        (replicate runs), each file once: the files in input order, their shared timesteps in order."""
+        out = {}
+        for t, occ in self.seen.items():
+            names = [o[0] for o in occ]
+            if len(occ) > 1 and len(set(names)) == len(names) and len({o[2] for o in occ}) == 1:
+                out.setdefault(tuple(names), []).append(t)
+        return out
+
+    def replicates_message(self):
+        """The note that files share timesteps (see :meth:`replicated`), or None."""
+        groups = self.replicated()
+        if not groups:
+            return None
+        (names, steps), more = next(iter(groups.items())), len(groups) - 1
+        files = f"{', '.join(names[:-1])} and {names[-1]}"
+        held = (f"the same timestep ({steps[0]})" if len(steps) == 1 else
+                f"the same timesteps ({min(steps)} to {max(steps)}, {len(steps)} frames)")
+        also = f"; so do {more} more set{'s' if more > 1 else ''} of files" if more else ""
+        alone = "one run's files" if more else "one file"
+        return (f"{files} hold {held}{also}: analysed as separate frames (replicate runs?); give {alone} to "
+                "analyse it alone")
+
+    def messages(self):
+        """The warnings to give: repeated timesteps (:meth:`message`), timesteps shared by replicate runs."""
+        return [m for m in (self.message(), self.replicates_message()) if m is not None]
+
     def message(self):
         rep = self.repeated()
         if not rep:
@@ -636,6 +669,5 @@ class Repeats:
                 "'dump_modify append yes'); leave the copies out of the input if they should not count twice")
 
     def warn(self, stacklevel=3):
-        msg = self.message()
-        if msg is not None:
+        for msg in self.messages():
             warnings.warn(msg, stacklevel=stacklevel)

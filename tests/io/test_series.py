@@ -201,16 +201,21 @@ def test_resumed_run_on_pieces_equals_the_whole_run(tmp_path, workers, resumed_r
     assert resumed["criteria"] == whole["criteria"] and resumed["frames"] == 4
 
 
-def test_replicate_runs_are_pooled_not_merged_and_not_warned():
-    """Two replicate runs (the same steps, box and ids): frames analysed one after the other, no warning."""
+def test_replicate_runs_are_pooled_not_merged_and_said_once():
+    """Two replicate runs (the same steps, box and ids): frames analysed one after the other, not merged, and
+    one note that they share timesteps (two copies of one run given together look the same)."""
+    shared = (f"{REP[0]} and {REP[1]} hold the same timesteps (0 to 200, 3 frames): analysed as separate "
+              "frames (replicate runs?); give one file to analyse it alone")
     frames, caught = _caught(lambda: list(iter_frames(REP)))
-    assert caught == []
+    assert caught == [shared]
     _same_frames(frames, list(iter_frames(REP[0])) + list(iter_frames(REP[1])))
     assert [f.timestep for f in frames] == [0, 100, 200, 0, 100, 200]
     (_, summary), caught = _caught(lambda: analyze(REP, **KW))
-    assert summary["frames"] == 6 and not [c for c in caught if "pieces" in c or "occur" in c], caught
+    assert summary["frames"] == 6 and not [c for c in caught if "pieces of one" in c or "occur" in c], caught
+    assert caught.count(shared) == 1, caught
     (_, par), caught = _caught(lambda: analyze(REP, workers=2, frames="1:", **KW))
-    assert par["frames"] == 5 and not [c for c in caught if "pieces" in c or "occur" in c], caught
+    assert par["frames"] == 5 and not [c for c in caught if "pieces of one" in c or "occur" in c], caught
+    assert [c for c in caught if "hold the same" in c] == [shared.replace("0 to 200, 3", "100 to 200, 2")], caught
 
 
 def test_whole_folder_is_three_copies_of_the_run():
@@ -220,7 +225,10 @@ def test_whole_folder_is_three_copies_of_the_run():
     frames, caught = _caught(lambda: list(iter_frames(paths)))
     gathered = list(iter_frames(ALL))
     _same_frames(frames, gathered * 3)
-    assert len(caught) == 1 and "and 1 more sets of files are pieces of one dump each" in caught[0]
+    assert len(caught) == 2 and "and 1 more sets of files are pieces of one dump each" in caught[0]
+    assert caught[1].startswith(f"{ALL}, {os.path.join(D, 'dump.nfile.{0,1}.lammps')} and "
+                                f"{os.path.join(D, 'dump.proc.{0,1,2}.lammps')} hold the same timesteps (0 to 300, "
+                                "4 frames): analysed as separate frames"), caught
 
 
 def test_append_after_restart_warns_once_and_analyses_both_copies():
@@ -252,7 +260,7 @@ def test_repeats_told_from_frame_sources_as_from_the_stream():
         rep = Repeats()
         for f in frames:
             rep.add_source(f.source, f.timestep)
-        assert rep.message() == (caught[0] if caught else None)
+        assert rep.messages() == caught
 
 
 def test_restart_continued_in_another_file_warns_once():
@@ -383,4 +391,5 @@ def test_files_without_ids_that_fill_the_same_box_are_not_merged_and_say_why(tmp
     two.write_text(open(one).read())
     frames, caught = _caught(lambda: list(iter_frames([one, str(two)])))
     assert len(frames) == 8
-    assert len(caught) == 1 and "hold no particle ids" in caught[0] and "dump an id column" in caught[0]
+    assert len(caught) == 2 and "hold no particle ids" in caught[0] and "dump an id column" in caught[0]
+    assert caught[1].startswith(f"{one} and {two} hold the same timesteps (0 to 300, 4 frames)"), caught
