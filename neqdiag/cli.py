@@ -104,7 +104,7 @@ def _add_analyze(sub):
                         "0: the usable CPUs, at most 4; with --workers/--scheduler: per worker)")
     p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=False,
                    help="serial runs: read and bin the next frame in a thread while this one's cells are analysed "
-                        "(measured on two cores: 1.64-1.67x faster on 50 frames of 100k particles, 0.84-1.05x on two "
+                        "(measured on two cores: 1.53-1.67x faster on 50 frames of 100k particles, 0.84-1.24x on two "
                         "frames of 1M particles; ~10 %% more peak memory; default: off)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")

@@ -615,7 +615,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         the last, so the particles of two frames are never in memory at once,
         but the next frame's (being parsed) are there beside this frame's
         cells: about 10 % more peak memory at 100k particles on 30^3 cells,
-        for 1.64-1.67x the speed on 50 such frames on two cores (docs/benchmarks.md).
+        for 1.53-1.67x the speed on 50 such frames on two cores (docs/benchmarks.md).
         Off by default.
         ``snapshots`` is then iterated in that thread; for H5MD input, h5py
         there and netCDF4 in the writer share HDF5 where both use one
