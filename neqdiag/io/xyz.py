@@ -753,14 +753,25 @@ class XyzReader(IndexedReader):
         Both roundings move v: dv = dp / m - v dm / m. They are independent, each uniform over its
         quantum (variance q^2 / 12), so the quanta add in quadrature: q_v^2 = (q_p / m)^2 + (|v| q_m / m)^2.
         The masses' term matters: ASE prints both as ``%16.8f``, which leaves a 1 mm grain's mass
-        (~5e-7 kg) two or three digits, and in a fast flow |v| q_m / m outweighs the momenta's own.
+        (~5e-7 kg) two or three digits, and in a fast flow |v| q_m / m outweighs the momenta's own. It is
+        taken for fixed-point mass columns only, whose decimals show the format whatever the value: a
+        ``%g``-style column shows exact values short (masses of 1 in reduced units, printed ``1``, whose
+        one digit would make the quantum v itself) and rounded ones at full width (``%g``: 6 digits,
+        |v| q_m / m below 1e-5 |v|, nothing beside theta's floor). Likewise a fixed-point column whose
+        every value ends in a 0 (``1.0`` as Python prints an exact 1, ``1.00000000``) holds values exact
+        at fewer decimals, not rounded to its last one.
         """
-        attrs["velocity_printed_as"] = "momenta over masses (quanta of both)"
         q = q_p / mass[:, None]
-        fmt = detect_digits(_column_sample(raw, plan.roles["mass"]))
-        if fmt is None:  # a mass column whose digits cannot be read: the momenta's quanta alone
-            attrs["velocity_printed_as"] = "momenta (quanta divided by the masses)"
+        attrs["velocity_printed_as"] = "momenta (quanta divided by the masses)"
+        if "mass" not in plan.roles:  # masses from --type-density: computed, not printed
             return q
+        fmt = detect_digits(_column_sample(raw, plan.roles["mass"]))
+        if fmt is None or fmt[0] != "fixed":
+            return q
+        tenths = mass * 10.0 ** (fmt[1] - 1)  # whole numbers where the last decimal printed is a 0
+        if np.all(np.abs(tenths - np.round(tenths)) <= 1e-6 * np.maximum(1.0, np.abs(tenths))):
+            return q
+        attrs["velocity_printed_as"] = "momenta over masses (quanta of both)"
         attrs["printed_precision"]["mass"] = format_name(fmt)
         rel = velocity_quantum(mass, fmt) / mass
         return np.hypot(q, np.abs(vel) * rel[:, None])

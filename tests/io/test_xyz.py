@@ -92,8 +92,7 @@ def test_ase_momenta_and_masses_give_velocities(tmp_path):
     """ASE's extxyz writer (ase.io.extxyz.write_xyz) stores Atoms.arrays under their own names, so
     Atoms.set_momenta() gives a 'momenta' property and explicit masses 'masses' (only positions, numbers
     and symbols are renamed), reals as '%16.8f', species as '%-2s': the velocities are momenta / masses,
-    their quanta those of v = p / m from the printed momenta's and masses' (1e-8 each, fixed decimals), in
-    quadrature: (q_p / m)^2 + (|v| q_m / m)^2."""
+    their quanta those of the momenta divided alike (the masses here are exact: see the next tests)."""
     comment = ('Lattice="4.0 0.0 0.0 0.0 4.0 0.0 0.0 0.0 4.0" Properties=species:S:1:pos:R:3:masses:R:1:'
                'momenta:R:3 pbc="T T T"')
     rows = [(0, 0, 0, 2, 1, -2, 4), (2, 2, 0, 4, 2, 0.5, -1)]
@@ -102,11 +101,9 @@ def test_ase_momenta_and_masses_give_velocities(tmp_path):
     (s,) = list(iter_frames(path, diameter=0.5))
     np.testing.assert_array_equal(s.velocities, [[0.5, -1.0, 2.0], [0.5, 0.125, -0.25]])  # exact halvings
     np.testing.assert_array_equal(s.masses, [2.0, 4.0])
-    # particle 0: m = 2, |v| = (0.5, 1, 2); particle 1: m = 4, |v| = (0.5, 0.125, 0.25)
-    expected = np.hypot([[0.5e-8] * 3, [0.25e-8] * 3],
-                        [[0.5 * 0.5e-8, 1 * 0.5e-8, 2 * 0.5e-8], [0.5 * 0.25e-8, 0.125 * 0.25e-8, 0.25 * 0.25e-8]])
-    np.testing.assert_allclose(s.attrs["velocity_quantum"], expected, rtol=1e-15)
-    assert s.attrs["printed_precision"] == {"vx": "%.8f", "vy": "%.8f", "vz": "%.8f", "mass": "%.8f"}
+    # the masses 2.00000000 and 4.00000000 are exact (every one ends in a 0): the momenta's quanta alone
+    np.testing.assert_array_equal(s.attrs["velocity_quantum"], [[0.5e-8] * 3, [0.25e-8] * 3])
+    assert s.attrs["printed_precision"] == {"vx": "%.8f", "vy": "%.8f", "vz": "%.8f"}
     no_mass = _write(tmp_path / "m.xyz", [(comment.replace("masses:R:1:", ""),
                                            [" ".join(ln.split()[:4] + ln.split()[5:]) for ln in lines])])
     with pytest.raises(NeqdiagError, match=r"m.xyz, frame 0, line 2: missing velocities: momenta without masses"):
@@ -142,6 +139,36 @@ def test_ase_masses_rounding_is_in_the_theta_floor(tmp_path):
     floor = float(theta_floor(s.attrs["velocity_quantum"], np.zeros(n, dtype=np.int64), 1)[0])
     assert theta_read > 1.2 * theta_true  # the case is the one meant: rounding adds a fifth or more
     assert 0.85 < floor / (theta_read - theta_true) < 1.15
+
+
+@pytest.mark.parametrize("mass_fmt", ["%g", "%r", "%16.8f"])
+def test_exact_printed_masses_add_no_rounding_to_the_floor(tmp_path, mass_fmt):
+    """Masses of 1 (reduced units) printed '1' (%g, OVITO's %.10g), '1.0' (Python's repr) or '1.00000000'
+    (ASE) are exact: the masses' term must not enter the floor (with '1' read as one significant digit it
+    made the quantum |v| itself and flagged every cell theta_unresolved). The floor is then the momenta's
+    alone, q_p / m = 1e-8 (their '%16.8f')."""
+    rng = np.random.default_rng(5)
+    n = 50
+    comment = ('Lattice="1.0 0.0 0.0 0.0 1.0 0.0 0.0 0.0 1.0" Properties=species:S:1:pos:R:3:masses:R:1:'
+               'momenta:R:3 pbc="T T T"')
+    pos, p = rng.uniform(0, 1, (n, 3)), 3.0 + rng.normal(0, 0.1, (n, 3))
+    lines = ["%-2s" % "Ar" + " " + " ".join("%16.8f" % x for x in pos[i]) + " " + (mass_fmt % 1.0) + " "
+             + " ".join("%16.8f" % x for x in p[i]) for i in range(n)]
+    path = _write(tmp_path / "m.extxyz", [(comment, lines)])
+    (s,) = list(iter_frames(path, diameter=0.05))
+    np.testing.assert_array_equal(s.attrs["velocity_quantum"], np.full((n, 3), 1e-8))
+    assert "mass" not in s.attrs["printed_precision"]
+
+
+def test_momenta_with_masses_from_type_density_read_without_a_mass_column(tmp_path):
+    """Momenta whose masses come from --type-density (no mass column): the floor's masses' term has no
+    column to read (it raised KeyError: 'mass' where velocities were not required, as in neqdiag info)."""
+    comment = 'Lattice="1.0 0.0 0.0 0.0 1.0 0.0 0.0 0.0 1.0" Properties=species:S:1:pos:R:3:momenta:R:3 pbc="T T T"'
+    lines = ["Ar 0.1 0.2 0.3 1.0 2.0 3.0", "Ar 0.5 0.5 0.5 0.5 0.25 0.125"]
+    path = _write(tmp_path / "m.extxyz", [(comment, lines)])
+    (s,) = list(iter_frames(path, type_diameter={"Ar": 0.1}, type_density={"Ar": 1000.0}, need_velocity=False))
+    m = 1000.0 * np.pi * 0.1**3 / 6
+    np.testing.assert_allclose(s.velocities, [[1 / m, 2 / m, 3 / m], [0.5 / m, 0.25 / m, 0.125 / m]], rtol=1e-15)
 
 
 def test_plain_xyz_from_lammps_dump_xyz(tmp_path):
