@@ -83,8 +83,9 @@ def expand_inputs(inputs):
 
 
 # bytes a cell of the grid takes in one process's analysis (fields, criteria, noise floors, statistics and
-# their work arrays; measured: ~450 at 120^3 cells, more on small grids): a lower bound, so that a grid
-# refused surely does not fit, where numpy would otherwise allocate until the system kills the process
+# their work arrays): measured 380-450 on grids of 120^3 to 250^3 cells (more on small ones, where the
+# process's own ~130 MB dominate). A grid refused needs about that much more than the machine has, where
+# numpy would otherwise allocate until the system kills the process; one just below may still not fit
 BYTES_PER_CELL = 400
 
 

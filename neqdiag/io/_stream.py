@@ -172,8 +172,11 @@ class ByteStream:
 
     def __init__(self, path):
         self.path = str(path)
-        self.compressed = compression_of(self.path) is not None
-        self._raw = _open_stream(self.path)
+        # the file's name from where it was opened: the checks of changed() and a reopening (a backward
+        # seek) must not follow a later chdir to another file of the same relative name
+        self._named = os.path.abspath(self.path)
+        self.compressed = compression_of(self._named) is not None
+        self._raw = _open_stream(self._named)
         self._buf = b""
         self._i = 0  # first unread byte of _buf
         self._pos = 0  # offset of _buf[_i] in the decompressed stream
@@ -191,7 +194,7 @@ class ByteStream:
     def _stat(self):
         """os.fstat of the open file (os.stat of the path where the stream has no descriptor), or None."""
         try:
-            return os.fstat(self._fd) if self._fd is not None else os.stat(self.path)
+            return os.fstat(self._fd) if self._fd is not None else os.stat(self._named)
         except OSError:
             return None
 
@@ -210,7 +213,7 @@ class ByteStream:
             return None
         now = self._stat()
         try:
-            named = os.stat(self.path)
+            named = os.stat(self._named)
         except OSError:
             named = None
         if now is not None and (now.st_dev, now.st_ino) != self.identity:  # reopened (a backward seek)
@@ -366,7 +369,7 @@ class ByteStream:
             return None
         # the open file's size, not the path's: another file moved onto the name is not this one
         size = self.size()
-        size = os.path.getsize(self.path) if size is None else size
+        size = os.path.getsize(self._named) if size is None else size
         return max(size - self._pos, 0) // (2 * max(ncols, 1))
 
     def tell(self):
@@ -541,7 +544,7 @@ class ByteStream:
             return
         if offset < self._pos:
             self._raw.close()
-            self._raw = _open_stream(self.path)  # changed() tells if the name now holds another file
+            self._raw = _open_stream(self._named)  # changed() tells if the name now holds another file
             self._fd = _fileno(self._raw)
             self._buf, self._i, self._pos, self.cut_short = b"", 0, 0, False
         ahead = offset - self._pos

@@ -49,10 +49,10 @@ class FrameInfo:
     natoms: int
     time: float = float("nan")  # in the file's time unit; NaN without ITEM: TIME
     header: dict = field(default_factory=dict, repr=False)
-    # the inode of the file indexed (None: not known): a reader that finds another at the path was handed
-    # an index of a file since replaced; the inode alone, since a worker on another host of a cluster sees
-    # the same file (NFS) on another st_dev
-    inode: int = field(default=None, repr=False, compare=False)
+    # (st_dev, st_ino) of the file indexed (None: not known): a reader that finds another inode at the path
+    # on the same device was handed an index of a file since replaced. Another device tells nothing: a
+    # worker on another host of a cluster sees the same file (NFS), or its own staged copy, on another st_dev
+    inode: tuple = field(default=None, repr=False, compare=False)
     # whether its last atom line had no line end when indexed (the file ended there): then the reading, not
     # the index, says whether it is complete
     unterminated: bool = field(default=False, repr=False, compare=False)
@@ -354,7 +354,7 @@ def iter_index(path, *, limit=None, status=None):
             h.setdefault("units", p.units)
             h.setdefault("units_line", p.units_line)
             yield FrameInfo(str(path), k, offset, first, h["timestep"], h["natoms"],
-                            h.get("time", float("nan")), h, inode=None if s.identity is None else s.identity[1],
+                            h.get("time", float("nan")), h, inode=s.identity,
                             unterminated=bool(h["natoms"]) and s.unterminated)
             k += 1
         if limit is not None and k >= limit:
@@ -396,7 +396,7 @@ def check_unchanged(stream, frame, cut=None, info=None):
     """
     why = stream.changed()
     if why is None and info is not None and info.inode is not None and stream.identity is not None \
-            and stream.identity[1] != info.inode:
+            and stream.identity[0] == info.inode[0] and stream.identity[1] != info.inode[1]:
         why = "another file has replaced it since it was indexed (a new inode)"
     if why is None and cut is not None and info is not None and not info.unterminated:
         why = f"frame {frame} was complete ({info.natoms} atom lines) when the file was indexed; now {cut}"

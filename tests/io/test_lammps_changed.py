@@ -178,3 +178,37 @@ def test_room_measured_before_growth(tmp_path, monkeypatch):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert [s.timestep for s in iter_frames(path)] == [0, 10, 20]
+
+
+def test_a_chdir_while_read_is_no_change(tmp_path, monkeypatch):
+    """A relative path and the working directory changed between frames (a notebook's %cd, a library
+    caller): the open file is the same, but the check looked at the name in the new directory, where another
+    dump of that name was 'another file that has replaced it'. The name is kept from where it was opened."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    _dump(tmp_path / "a" / "d.dump", range(0, 40, 10))
+    _dump(tmp_path / "b" / "d.dump", [0])
+    monkeypatch.chdir(tmp_path / "a")
+    it = iter(LammpsDumpReader("d.dump"))
+    assert next(it).timestep == 0
+    monkeypatch.chdir(tmp_path / "b")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert [s.timestep for s in it] == [10, 20, 30]
+
+
+def test_an_index_of_another_device_is_not_a_replacement(tmp_path):
+    """A --scheduler worker on another host reads its own copy of the input (a staged copy, or the same
+    file over NFS): another st_dev, so its inode tells nothing and must not be taken for a replacement; on
+    the same device another inode is one."""
+    import dataclasses
+
+    path = _dump(tmp_path / "d.dump", range(0, 40, 10))
+    index = LammpsDumpReader(path).index()
+    dev, ino = index[0].inode
+    elsewhere = [dataclasses.replace(f, inode=(dev + 1, ino + 1)) for f in index]
+    assert [s.timestep for s in LammpsDumpReader(path).read(elsewhere[1:3])] == [10, 20]
+    replaced = [dataclasses.replace(f, inode=(dev, ino + 1)) for f in index]
+    with pytest.raises(InputError) as exc:
+        list(LammpsDumpReader(path).read(replaced[1:3]))
+    _changed(exc, 1)
