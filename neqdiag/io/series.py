@@ -617,7 +617,8 @@ class Repeats:
 
     def replicated(self):
         """{(name, ...): [timestep, ...]} of the timesteps that files beginning at the same timestep share
-        (replicate runs), each file once: the files in input order, their shared timesteps in order."""
+        (replicate runs), each file once: the files in the order they are analysed (by timestep, then name),
+        their shared timesteps in order."""
         out = {}
         for t, occ in self.seen.items():
             names = [o[0] for o in occ]
