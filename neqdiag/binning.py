@@ -285,8 +285,8 @@ def _corrected(t, s, inv):
 
     ``t`` = sum w dev^2 and ``s`` = sum w dev about the rounded cell mean, ``inv`` = 1 / w1. The mean's
     rounding error delta biases t by w1 delta^2; s = -w1 delta takes it out. It matters in fast, cold
-    cells: at |u| / sqrt(theta) ~ 1e11 the plain sum was 1e-6 to 1e-2 high (a reviewer's exact
-    comparison); elsewhere it changes the last bits. Where rounding would take the difference below 0
+    cells: the plain sum was ~3e-6 high at |u| / sqrt(theta) ~ 1e11 and 0.6-3.6 % high at 1e13-1e15
+    (against the exact variance of the inputs); elsewhere it changes the last bits. Where rounding would take the difference below 0
     (all deviations alike to rounding), the plain sum is kept: never negative. The C kernel
     (``_ext/fastbin.c``) makes the same operations.
     """
