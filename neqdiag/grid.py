@@ -51,9 +51,9 @@ class Grid:
         object.__setattr__(self, "periodic", tuple(bool(p) for p in self.periodic))
 
     @classmethod
-    def from_box(cls, box, shape, periodic):
+    def from_box(cls, box, shape, periodic, source=""):
         """Grid whose cells tile a simulation box exactly."""
-        return cls(tuple(map(tuple, np.asarray(box, float).tolist())), tuple(shape), tuple(periodic))
+        return cls(tuple(map(tuple, np.asarray(box, float).tolist())), tuple(shape), tuple(periodic), source=source)
 
     @property
     def lo(self):

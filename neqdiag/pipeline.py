@@ -127,8 +127,7 @@ def _bounded_grid(snapshot, cells, bounds):
                     f"the periodic box [{snapshot.box[a][0]:.6g}, {snapshot.box[a][1]:.6g}] m: along a periodic "
                     "axis the grid must span the box (bounds select no sub-region); give the box's bounds there")
         return Grid(tuple(map(tuple, b.tolist())), cells, snapshot.periodic, source=snapshot.source)
-    return Grid(tuple(map(tuple, np.asarray(snapshot.box, float).tolist())), tuple(cells), snapshot.periodic,
-                source=snapshot.source)
+    return Grid.from_box(snapshot.box, cells, snapshot.periodic, source=snapshot.source)
 
 
 def _covering_bounds(paths, format, frames, time_range, opts):

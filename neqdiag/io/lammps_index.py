@@ -348,8 +348,9 @@ def iter_index(path, *, limit=None, status=None):
             n = s.skip_lines(h["natoms"])
             p.line += n
             if n < h["natoms"]:
-                check_unchanged(s, k, short_block(k, n, h["natoms"]))
-                status["truncated"] = _incomplete(path, k, short_block(k, n, h["natoms"]), limit, s)
+                why = short_block(k, n, h["natoms"])
+                check_unchanged(s, k, why)
+                status["truncated"] = _incomplete(path, k, why, limit, s)
                 return
             h.setdefault("units", p.units)
             h.setdefault("units_line", p.units_line)
