@@ -6,24 +6,37 @@ a block it raises the threshold to that block's size (up to 32 MiB), so from the
 on a frame's arrays (a snapshot of 10^5 particles: several blocks of 0.8-2.4 MB) come from the
 heap, where freed memory stays in the resident set: a run of 50 frames then peaks about 4 MiB
 higher than a run of one (docs/benchmarks.md). A fixed threshold keeps every frame's large
-arrays mapped and returned when dropped; the speed measured the same.
+arrays mapped and returned when dropped.
+
+Fixing the mmap threshold also stops glibc's raise of its trim threshold (which follows the
+mmap threshold when that is dynamic), leaving it at 128 KiB: the heap's free top was then
+handed back to the system after nearly every frame and touched afresh by the next (page
+faults: 7.7 ms of system time a 100k-particle frame against 2.9 ms with the trim threshold
+set too; 50 frames 2.85-2.98 s against 3.07-3.17 s, the peak memory +0.6 %, fifteenth
+session). So the trim threshold is fixed as well, at ``TRIM``: the heap keeps up to that much
+free at its top. That raises no peak: the heap's high-water mark is the same, a frame's
+free space is only kept for the next frame instead of being returned and faulted in again.
 """
 
 import os
 import sys
 
-M_MMAP_THRESHOLD = -3  # glibc's malloc.h
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's malloc.h
 THRESHOLD = 1 << 20  # bytes: above the cell arrays of small grids, below a frame's particle arrays
+TRIM = 64 << 20  # bytes: what glibc's dynamic rule (twice the mmap threshold) reaches at its largest, 32 MiB
 applied = False  # set in this process (worker processes started afresh set it again: neqdiag.parallel)
 
 
 def fixed_mmap_threshold(nbytes=THRESHOLD):
-    """Fix glibc's mmap threshold at ``nbytes`` (no dynamic raise); True if set.
+    """Fix glibc's mmap threshold at ``nbytes`` (no dynamic raise) and its trim threshold at
+    ``TRIM``; True if the mmap threshold is set.
 
     Left alone where the user sets it (``MALLOC_MMAP_THRESHOLD_``, or
     ``glibc.malloc.mmap_threshold`` in ``GLIBC_TUNABLES``: glibc reads them
     at start-up), off Linux, and where the C library has no ``mallopt`` or
-    refuses the value (musl's returns 0), or Python has no ctypes.
+    refuses the value (musl's returns 0), or Python has no ctypes. The trim
+    threshold is likewise left to a user who sets it (``MALLOC_TRIM_THRESHOLD_``,
+    ``glibc.malloc.trim_threshold``).
     """
     global applied
     tunables = os.environ.get("GLIBC_TUNABLES", "")
@@ -38,4 +51,6 @@ def fixed_mmap_threshold(nbytes=THRESHOLD):
         return False
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     applied = bool(mallopt(M_MMAP_THRESHOLD, int(nbytes)))
+    if applied and "MALLOC_TRIM_THRESHOLD_" not in os.environ and "glibc.malloc.trim_threshold" not in tunables:
+        mallopt(M_TRIM_THRESHOLD, TRIM)
     return applied

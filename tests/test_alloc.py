@@ -44,6 +44,41 @@ def test_fixed_threshold_returns_a_frames_arrays():
     assert _stays("fixed") < 1000
 
 
+# In a fresh process: 16 heap blocks of 512 kB (below the fixed threshold) allocated, touched and freed
+# twice; print the minor page faults of the second round. Returned to the system after the first round
+# (trimmed), their 2048 pages fault in again; kept, they are reused as they are.
+FAULTS = """
+import resource, sys
+import numpy as np
+if sys.argv[1] == "fixed":
+    from neqdiag._alloc import fixed_mmap_threshold
+    assert fixed_mmap_threshold()
+def round_():
+    blocks = [np.ones(1 << 16) for _ in range(16)]
+    del blocks
+round_()
+before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+round_()
+print(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+"""
+
+
+def _faults(mode, **env_extra):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MALLOC_") and k != "GLIBC_TUNABLES"}
+    env.update(env_extra)
+    out = subprocess.run([sys.executable, "-c", FAULTS, mode], capture_output=True, text=True, env=env, check=True)
+    return int(out.stdout)
+
+
+@pytest.mark.skipif(not GLIBC, reason="glibc's allocator settings (elsewhere nothing is set: the test above)")
+def test_fixed_threshold_keeps_the_heaps_free_top_for_the_next_frame():
+    # mmap threshold fixed alone, the trim threshold stays at 128 kB: the 8 MB freed at the heap's top is
+    # handed back and its 2048 pages fault in again (nearly all of them); with the trim threshold set
+    # too, none of them does (a few dozen faults of other allocations)
+    assert _faults("fixed", MALLOC_TRIM_THRESHOLD_="131072") > 1500
+    assert _faults("fixed") < 300
+
+
 def test_user_setting_and_other_platforms_left_alone(monkeypatch):
     from neqdiag import _alloc
 
