@@ -16,6 +16,9 @@ set too; 50 frames 2.85-2.98 s against 3.07-3.17 s, the peak memory +0.6 %, fift
 session). So the trim threshold is fixed as well, at ``TRIM``: the heap keeps up to that much
 free at its top. That raises no peak: the heap's high-water mark is the same, a frame's
 free space is only kept for the next frame instead of being returned and faulted in again.
+Not so with ``--read-ahead``: the reader thread allocates in a malloc arena of its own, which
+keeps its free top too, besides the main arena's, and 50 frames peaked at 158-173 MiB against
+155 MiB with glibc's trim threshold (the CLI calls :func:`default_trim` for such runs).
 """
 
 import os
@@ -24,7 +27,23 @@ import sys
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # glibc's malloc.h
 THRESHOLD = 1 << 20  # bytes: above the cell arrays of small grids, below a frame's particle arrays
 TRIM = 64 << 20  # bytes: what glibc's dynamic rule (twice the mmap threshold) reaches at its largest, 32 MiB
+DEFAULT_TRIM = 128 << 10  # bytes: glibc's own trim threshold
 applied = False  # set in this process (worker processes started afresh set it again: neqdiag.parallel)
+trim_set = False  # the trim threshold set by fixed_mmap_threshold (and not given back by default_trim)
+
+
+def _mallopt():
+    """The C library's ``mallopt``, or None (not glibc on Linux, no ctypes)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt  # the process's own C library
+    except (ImportError, OSError, AttributeError):
+        return None
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return mallopt
 
 
 def fixed_mmap_threshold(nbytes=THRESHOLD):
@@ -38,19 +57,25 @@ def fixed_mmap_threshold(nbytes=THRESHOLD):
     threshold is likewise left to a user who sets it (``MALLOC_TRIM_THRESHOLD_``,
     ``glibc.malloc.trim_threshold``).
     """
-    global applied
+    global applied, trim_set
     tunables = os.environ.get("GLIBC_TUNABLES", "")
-    if (not sys.platform.startswith("linux") or "MALLOC_MMAP_THRESHOLD_" in os.environ
-            or "glibc.malloc.mmap_threshold" in tunables):
+    if "MALLOC_MMAP_THRESHOLD_" in os.environ or "glibc.malloc.mmap_threshold" in tunables:
         return False
-    try:
-        import ctypes
-
-        mallopt = ctypes.CDLL(None).mallopt  # the process's own C library
-    except (ImportError, OSError, AttributeError):
+    mallopt = _mallopt()
+    if mallopt is None:
         return False
-    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     applied = bool(mallopt(M_MMAP_THRESHOLD, int(nbytes)))
     if applied and "MALLOC_TRIM_THRESHOLD_" not in os.environ and "glibc.malloc.trim_threshold" not in tunables:
-        mallopt(M_TRIM_THRESHOLD, TRIM)
+        trim_set = bool(mallopt(M_TRIM_THRESHOLD, TRIM))
     return applied
+
+
+def default_trim():
+    """glibc's own trim threshold again where :func:`fixed_mmap_threshold` set it (a run with a second
+    thread that allocates: see the module's note); True if it was given back."""
+    global trim_set
+    mallopt = _mallopt() if trim_set else None
+    if mallopt is None:
+        return False
+    trim_set = not mallopt(M_TRIM_THRESHOLD, DEFAULT_TRIM)
+    return not trim_set

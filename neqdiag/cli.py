@@ -187,6 +187,10 @@ def _run_analyze(args):
     # a resume without OUT.nc.part starts afresh: a finished OUT.nc is replaced only with --overwrite
     resumable = args.resume and os.path.exists(args.output + ".part")
     _check_outputs([args.output, args.summary], inputs, args.overwrite or resumable)
+    if args.read_ahead:  # the reader thread's malloc arena would keep its own free top (neqdiag._alloc)
+        from ._alloc import default_trim
+
+        default_trim()
     if args.figures:
         for own in (args.output, args.output + ".part", args.summary):
             if os.path.realpath(args.figures) == os.path.realpath(own):

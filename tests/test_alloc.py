@@ -50,9 +50,11 @@ def test_fixed_threshold_returns_a_frames_arrays():
 FAULTS = """
 import resource, sys
 import numpy as np
-if sys.argv[1] == "fixed":
-    from neqdiag._alloc import fixed_mmap_threshold
-    assert fixed_mmap_threshold()
+if sys.argv[1] in ("fixed", "default_trim"):
+    from neqdiag import _alloc
+    assert _alloc.fixed_mmap_threshold()
+    if sys.argv[1] == "default_trim":
+        assert _alloc.default_trim()
 def round_():
     blocks = [np.ones(1 << 16) for _ in range(16)]
     del blocks
@@ -77,6 +79,26 @@ def test_fixed_threshold_keeps_the_heaps_free_top_for_the_next_frame():
     # too, none of them does (a few dozen faults of other allocations)
     assert _faults("fixed", MALLOC_TRIM_THRESHOLD_="131072") > 1500
     assert _faults("fixed") < 300
+    # given back (a run reading ahead): glibc's own threshold, the pages fault in again
+    assert _faults("default_trim") > 1500
+
+
+def test_read_ahead_gives_the_trim_threshold_back(tmp_path, monkeypatch):
+    """``analyze --read-ahead`` restores glibc's trim threshold (the reader thread's arena would keep its own
+    free top); a run without it keeps the fixed one."""
+    from neqdiag import _alloc, cli, pipeline
+
+    calls = []
+    monkeypatch.setattr(_alloc, "default_trim", lambda: calls.append(1) or True)
+    monkeypatch.setattr(pipeline, "analyze", lambda *a, **k: (_ for _ in ()).throw(KeyboardInterrupt))
+    dump = tmp_path / "a.dump"
+    dump.write_text("x")
+    for flag, expected in (("--no-read-ahead", []), ("--read-ahead", [1])):
+        calls.clear()
+        argv = ["analyze", str(dump), "--cells", "2", "2", "2", "--restitution", "0.9", "-o",
+                str(tmp_path / "o.nc"), "--summary", str(tmp_path / "o.json"), "--quiet", flag]
+        assert cli.main(argv) == 130  # stopped where analysis would begin (the stand-in's Ctrl-C)
+        assert calls == expected, flag
 
 
 def test_user_setting_and_other_platforms_left_alone(monkeypatch):
