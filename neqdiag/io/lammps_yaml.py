@@ -50,7 +50,7 @@ from .box import triclinic_from_bounds
 from .lammps import LammpsDumpReader, neighbour_paths_of
 from ..threads import get_threads
 from .lammps_block import Block, column_tokens
-from .lammps_index import _BINARY, _CUT, _LINE_MAX, FrameInfo, _Parser, _quote
+from .lammps_index import _BINARY, _CUT, _LINE_MAX, FrameInfo, _Parser, _quote, check_unchanged
 
 __all__ = ["LammpsYamlReader"]
 
@@ -127,10 +127,16 @@ class LammpsYamlReader(IndexedReader):
     header_box = LammpsDumpReader.header_box  # from the header items of the index, as for text dumps
 
     def read(self, frames=None):
-        """Yield snapshots: every frame, or the indexed ``frames`` (in file order)."""
+        """Yield snapshots: every frame, or the indexed ``frames`` (in file order).
+
+        Before each frame the file is checked to be the one indexed, not replaced or shrunk since
+        (as the text reader checks, :func:`~neqdiag.io.lammps_index.check_unchanged`): an error
+        naming the frame, not the new file's bytes read at the old file's offsets.
+        """
         self._frames._prev_tilt = None
         with ByteStream(self.path) as s:
             for info in self.index() if frames is None else frames:
+                check_unchanged(s, info.index, info=info)
                 held = [self._frame_in(s, info)]
                 yield held.pop()  # not held here while the caller works on it
 
@@ -143,6 +149,7 @@ class LammpsYamlReader(IndexedReader):
         s.seek(h["data_offset"])
         raw, found = s.read_lines(info.natoms)
         if found < info.natoms:  # indexed complete: the file changed since
+            check_unchanged(s, k, f"frame {k} has {found} of its {info.natoms} data lines", info)
             raise InputError(f"{found} of {info.natoms} data lines: the file is shorter than when it was indexed",
                              path=self.path, frame=k, line=h["data_line"])
         p = _Parser(self.path, s)
@@ -300,7 +307,8 @@ class _Scanner:
         h = self.header(k, start)
         h["data_offset"], h["data_line"] = self.s.tell(), self.line + 1
         self.data(h, k)
-        return FrameInfo(self.path, k, offset, start, h["timestep"], h["natoms"], h.get("time", float("nan")), h)
+        return FrameInfo(self.path, k, offset, start, h["timestep"], h["natoms"], h.get("time", float("nan")), h,
+                         inode=self.s.identity)
 
     def header(self, k, start):
         """The header's entries up to ``data:``, checked, as the text reader's header dict."""

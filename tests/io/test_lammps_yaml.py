@@ -282,3 +282,51 @@ def test_columns_option_maps_renamed_keywords(tmp_path):
         list(iter_frames(str(path)))
     got = next(iter(iter_frames(str(path), columns={"vx": "c_v[1]", "vy": "c_v[2]", "vz": "c_v[3]"})))
     np.testing.assert_array_equal(got.velocities, next(iter(iter_frames(WALL))).velocities)
+
+
+def _changed(exc, frame):
+    msg = str(exc.value)
+    assert "changed while being read" in msg, msg
+    assert msg.startswith(f"{exc.value.path}, frame {frame}: "), msg
+
+
+def test_a_file_replaced_while_read_is_an_error_naming_the_frame(tmp_path):
+    """mv of another yaml dump over the one read, between two frames: the new file's bytes are not read at
+    the old file's offsets (as the text reader, tests/io/test_lammps_changed.py)."""
+    path = str(tmp_path / "w.yaml")
+    shutil.copy(WALL, path)
+    it = iter(get_reader(path)(path))
+    assert next(it).timestep == STEPS[0]
+    shutil.copy(TIMED, tmp_path / "new.yaml")
+    os.replace(tmp_path / "new.yaml", path)
+    with pytest.raises(NeqdiagError) as exc:
+        next(it)
+    _changed(exc, 1)
+    assert "replaced" in str(exc.value)
+
+
+def test_a_file_shrunk_while_read_is_an_error_naming_the_frame(tmp_path):
+    """Truncated in place inside frame 2 while frame 0 is analysed: an error at frame 1 (the file shrank),
+    not frames 1 and 2 read from what is left; truncated before the reading (after the index), frame 2
+    was complete when indexed."""
+    path = str(tmp_path / "w.yaml")
+    shutil.copy(WALL, path)
+    with open(WALL, "rb") as fh:
+        lines = fh.readlines()
+    cut = sum(len(line) for line in lines[: 2 * FRAME_LINES + FIRST_DATA + 50])  # 50 data lines into frame 2
+    reader = get_reader(path)(path)
+    it = iter(reader)
+    assert next(it).timestep == STEPS[0]
+    os.truncate(path, cut)
+    with pytest.raises(NeqdiagError) as exc:
+        list(it)
+    _changed(exc, 1)
+    assert "shrank" in str(exc.value)
+    shutil.copy(WALL, path)
+    reader = get_reader(path)(path)
+    infos = reader.index()
+    os.truncate(path, cut)
+    with pytest.raises(NeqdiagError) as exc:
+        list(reader.read(infos[2:]))
+    _changed(exc, 2)
+    assert "frame 2 was complete" in str(exc.value)
