@@ -201,7 +201,10 @@ def test_pieces_hand_back_their_pages_while_parsing(tmp_path, monkeypatch, rest)
         if release:
             # the pieces: a piece, the kernel's fault-around (64 kB) and a page either side at a time
             assert len(seen) > 10 and max(seen) <= 2 * (piece + (64 << 10) + 2 * 4096) // 1024, seen
-            assert after <= 2 * piece // 1024
+            # after the last piece: what may be left of it, its fault-around and a page either side (the
+            # bound was 2 pieces, 128 kB, which the kernel's fault-around plus one page, 132 kB, passed
+            # under load)
+            assert after <= (piece + (64 << 10) + 2 * 4096) // 1024, after
         else:
             assert after >= 0.9 * size / 1024  # one pass: the whole block is resident
     (u1, *a1), (u2, *a2) = results
