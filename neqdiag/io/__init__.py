@@ -346,10 +346,50 @@ def _warn_backwards(flat):
         if getattr(r, "format", None) == "h5md":
             continue
         steps = [i.timestep for i in infos]
+        if all(step < 0 for step in steps):  # no timesteps (MercuryDPM, a table keyed by time): by the times
+            if _warn_times(r, infos):
+                return
+            continue
         k = next((k for k in range(1, len(steps)) if 0 <= steps[k] < steps[k - 1]), None)
         if k is not None:
             _tell_backwards(r.path, steps[k - 1], infos[k].index, steps[k])
             return
+
+
+class TimeOrder:
+    """Frames with times but no timesteps (MercuryDPM, a table keyed by its time column) whose time repeats
+    or goes down within a file (a file written twice, two runs appended): the first such frame, told once,
+    as repeated or falling timesteps are."""
+
+    def __init__(self):
+        self.found, self._path, self._seen, self._prev = None, None, {}, None
+
+    def add(self, path, k, t):
+        if self.found is not None or not math.isfinite(t):
+            return
+        if path != self._path:
+            self._path, self._seen, self._prev = path, {}, None
+        if t in self._seen:
+            self.found = (f"{path}: time {t:g} s occurs twice (frames {self._seen[t]} and {k}): the frames are "
+                          "analysed as they are, each once")
+        elif self._prev is not None and t < self._prev[1]:
+            self.found = (f"{path}: the time goes down from {self._prev[1]:g} s (frame {self._prev[0]}) to {t:g} s "
+                          f"(frame {k}): frames are analysed in file order, not in time order")
+        else:
+            self._seen[t], self._prev = k, (k, t)
+
+    def warn(self, stacklevel=2):
+        if self.found is not None:
+            warnings.warn(self.found, stacklevel=stacklevel + 1)
+        return self.found is not None
+
+
+def _warn_times(r, infos):
+    """:class:`TimeOrder` over the indexed frames of one file without timesteps; True if it warned."""
+    order = TimeOrder()
+    for info in infos:
+        order.add(r.path, info.index, r.time_of(info))
+    return order.warn(stacklevel=5)
 
 
 def _tell_backwards(path, before, k, step):
@@ -396,7 +436,7 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
     readers, firsts = _arranged(readers)
     link_neighbours(readers)
     if frames is None and time_range is None:  # streamed: the repeated timesteps are told at the end
-        repeats, back = Repeats(), None
+        repeats, back, times = Repeats(), None, TimeOrder()
         for r, first in zip(readers, firsts):
             with r:
                 k, prev = -1, -1
@@ -406,11 +446,15 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
                     repeats.add(r.path, k, step, first)
                     if back is None and 0 <= step < prev and getattr(r, "format", None) != "h5md":
                         back = (r.path, prev, k, step)
+                    if step < 0:  # no timesteps: the times say the order
+                        times.add(r.path, k, held[0].time)
                     prev = step
                     yield held.pop()
         repeats.warn(stacklevel=3)
         if back is not None:
             _tell_backwards(*back)
+        else:
+            times.warn(stacklevel=2)
         return
     for r, infos in select(readers, frames, time_range):
         with r:

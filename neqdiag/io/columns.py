@@ -49,7 +49,7 @@ def apply_mapping(cols, mapping, path=None, frame=None, line=None):
     for canon, name in mapping.items():
         if name not in cols:
             raise InputError(f"--columns {canon}={name}: the file has no column {name!r}; "
-                             f"it has: {' '.join(cols)}", path=path, frame=frame, line=line)
+                             f"it has: {listing(cols)}", path=path, frame=frame, line=line)
         rename[name] = canon
     return [rename.get(c, c) for c in cols]
 
@@ -158,12 +158,22 @@ def position_set(cols):
     return next((s for s in POSITION_SETS if all(c in cols for c in s)), None)
 
 
+LISTING = 200  # characters of the file's column names a message lists (a LIGGGHTS dump's are ~90)
+
+
+def listing(cols):
+    """The column names, space-separated, cut after about :data:`LISTING` characters (a header of thousands
+    of names, or a whole file read as one line, is not quoted whole)."""
+    text = " ".join(cols)
+    return text if len(text) <= LISTING else f"{text[:LISTING]}... ({len(cols)} columns)"
+
+
 def needed_columns(cols, *, need_velocity=True):
     """Canonical names to parse, checking the required ones; raises with the list the file has.
 
     Returns (names, position set).
     """
-    have = " ".join(cols)
+    have = listing(cols)
     pos = position_set(cols)
     if pos is None:
         raise ValueError(f"no position columns (x y z, xs ys zs, xu yu zu or xsu ysu zsu); the file has: {have}")

@@ -33,8 +33,8 @@ from ..units import get_units
 from . import register
 from ._stream import ByteStream, head_bytes, open_binary
 from .box import boundary_flags, orthogonal_cell
-from .columns import (VELOCITY, apply_mapping, diameters_and_masses, global_species, needed_columns, per_species,
-                      species_codes)
+from .columns import (VELOCITY, apply_mapping, diameters_and_masses, global_species, listing, needed_columns,
+                      per_species, species_codes)
 from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
                            _columns3, _parse_block, _parse_in_place, column_tokens)
 from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated,
@@ -301,11 +301,11 @@ class LammpsDumpReader:
         mapping = self.columns
         if mapping and mapping.get("type") in _LABEL_COLUMNS:  # names: read by _label, not as numbers
             mapping = {c: f for c, f in mapping.items() if c != "type"}
-        try:  # their messages list the file's columns (renamed or not): keep that list short
+        try:  # their messages list the file's columns (renamed or not), shortened (columns.listing)
             cols = apply_mapping(cols, mapping)
             names, pos_set = needed_columns(cols, need_velocity=self.need_velocity)
         except (InputError, ValueError) as exc:
-            raise p.err(_short_listing(str(exc), cols), k, h["columns_line"]) from None
+            raise p.err(str(exc), k, h["columns_line"]) from None
         return cols, names, pos_set
 
     def _label(self, h):
@@ -388,7 +388,7 @@ class LammpsDumpReader:
                     opts = per_species(opts, self._species, types)
             diam, mass = diameters_and_masses(col, n, **opts)
         except ValueError as exc:
-            raise p.err(f"{exc}; the file has: {_listing(h['columns'])}", k, h["columns_line"]) from None
+            raise p.err(f"{exc}; the file has: {listing(h['columns'])}", k, h["columns_line"]) from None
         _check_positive(p, col, k, start)
         pos = _check_inside(p, pos, box, periodic, k, start, diam, extremes)
         omegas = None
@@ -524,20 +524,6 @@ class LammpsDumpReader:
         period = np.array([lengths[0], lengths[0], lengths[1]])  # LAMMPS flips xy, xz by lx, yz by ly
         d = d - period * np.round(d / period)
         return d / (cur[0] - other[0])
-
-
-_LISTING = 200  # characters of the file's column names a message lists (a LIGGGHTS dump's are ~90)
-
-
-def _listing(cols):
-    """The column names, space-separated, cut after about _LISTING characters."""
-    text = " ".join(cols)
-    return text if len(text) <= _LISTING else f"{text[:_LISTING]}... ({len(cols)} columns)"
-
-
-def _short_listing(msg, cols):
-    """``msg`` with its list of the columns ``cols`` (as the file names them, or renamed) shortened."""
-    return msg.replace(" ".join(cols), _listing(cols)) if len(" ".join(cols)) > _LISTING else msg
 
 
 def _scaled(values, factor):

@@ -60,7 +60,7 @@ from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restric
 from .checks import first_duplicate
 from .columns import diameters_and_masses, per_species, species_codes
 from .lammps import FrameInfo
-from .lammps_index import _CUT
+from .lammps_index import _CUT, CR_ONLY
 from .lammps_index import _LINE_MAX as _LINE_LIMIT  # the longest count or comment line read
 from .lammps_block import _check_inside, _column_sample, column_tokens
 from .precision import detect_digits, format_name, printed_quanta, velocity_quantum
@@ -83,6 +83,7 @@ for _names, _role, _m, _types in (
         _ROLES[_n] = (_role, _m, _types)
 
 _COUNT = re.compile(rb"\s*(\d+)\s*$")
+_DIGITS_MAX = 18  # digits of a count or step int() is given (Python refuses strings over 4300 digits)
 _LAMMPS_STEP = re.compile(r"\bTimestep:\s*(\d+)")  # LAMMPS 'dump xyz': "Atoms. Timestep: 100"
 _TRUE, _FALSE = ("T", "True", "true", "TRUE"), ("F", "False", "false", "FALSE")
 _INTEGER = re.compile(r"[+-]?\d+$")
@@ -318,12 +319,23 @@ def _values(kv, comment):
         h["time_digit"] = 10.0 ** -len(m.group(1)) if m else 0.0
     step = kv.get("timestep") or kv.get("step")
     if step is not None:
-        if not _INTEGER.match(step[1]) or int(step[1]) < 0:
-            raise ValueError(f"{step[0]}={step[1]!r}: not a non-negative integer step")
-        h["step"] = int(step[1])
+        key, text = step
+        h["step"] = _step(text, key)
     elif (m := _LAMMPS_STEP.search(comment)) is not None:
-        h["step"] = int(m.group(1))
+        h["step"] = _step(m.group(1), "Timestep")
     return h
+
+
+def _step(text, key):
+    """A comment's step as an integer (raises ValueError): non-negative, below 2^63 as LAMMPS's bigint
+    (and the output's int64 ``timestep``) holds it."""
+    shown = text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)"
+    digits = text.lstrip("+-").lstrip("0") or "0"
+    if not _INTEGER.match(text) or (text.startswith("-") and digits != "0"):
+        raise ValueError(f"{key}={shown!r}: not a non-negative integer step")
+    if len(digits) > 19 or int(digits) >= 2**63:  # (int() refuses strings over 4300 digits)
+        raise ValueError(f"{key}={shown!r}: a step outside 64 bits")
+    return int(digits)
 
 
 def _looks_like_xyz(head, complete):
@@ -333,9 +345,10 @@ def _looks_like_xyz(head, complete):
     lines = head.split(b"\n")
     if not complete:
         lines = lines[:-1]  # the last one may be cut by the sample
-    if len(lines) < 2 or _COUNT.match(lines[0]) is None:
+    m = _COUNT.match(lines[0]) if len(lines) >= 2 else None
+    if m is None or len(m.group(1)) > _DIGITS_MAX:  # no count of particles a file can hold
         return False
-    n = int(lines[0])
+    n = int(m.group(1))
     body = lines[2:2 + n]
     if n and not body:
         return False
@@ -447,6 +460,8 @@ class XyzReader(IndexedReader):
 
     def _count(self, raw, k, line, frames):
         m = _COUNT.match(raw)
+        if m is None and b"\r" in raw.rstrip(b"\r\n"):
+            raise InputError(CR_ONLY, path=self.path, frame=k, line=line)
         if m is None:
             text = raw[:80].decode("ascii", "replace").strip()
             if _BINARY.search(raw[:80]):
@@ -456,10 +471,11 @@ class XyzReader(IndexedReader):
                     if frames else "")
             raise InputError(f"expected the particle count of frame {k} (one integer on its line), found "
                              f"{text!r}{hint}", path=self.path, frame=k, line=line)
-        n = int(m.group(1))
-        if n > 2**53:
-            raise InputError(f"particle count {n}: not a count", path=self.path, frame=k, line=line)
-        return n
+        digits = m.group(1)
+        if len(digits) > _DIGITS_MAX or int(digits) > 2**53:
+            shown = digits.decode() if len(digits) <= 40 else f"{digits[:20].decode()}... ({len(digits)} digits)"
+            raise InputError(f"particle count {shown}: not a count", path=self.path, frame=k, line=line)
+        return int(digits)
 
     def _cut(self, k, n, found, frames, compressed_cut):
         """A frame cut short by the end of the file: the end of a killed run (a warning), or an error
@@ -478,7 +494,8 @@ class XyzReader(IndexedReader):
         try:
             return _header(text, self._plans)
         except ValueError as exc:
-            raise InputError(f"the comment line does not parse as extended XYZ: {exc}", path=self.path, frame=k,
+            what = " as extended XYZ" if "=" in text else ""
+            raise InputError(f"the comment line does not parse{what}: {exc}", path=self.path, frame=k,
                              line=line) from None
 
     def _time(self, h, k):
@@ -595,7 +612,7 @@ class XyzReader(IndexedReader):
                 plan, _ = _header(comment.decode("ascii").rstrip("\r\n"), self._plans)
             except (ValueError, UnicodeDecodeError):
                 return  # frame 0's own reading says what is wrong with it
-            if m is None or "type" not in plan.roles or plan.species_type != "S":
+            if m is None or len(m.group(1)) > _DIGITS_MAX or "type" not in plan.roles or plan.species_type != "S":
                 return
             n = int(m.group(1))
             lines, found = s.read_lines(n)
@@ -687,7 +704,11 @@ class XyzReader(IndexedReader):
                 raise InputError(f"expected {ncols} fields (as {what} gives), found {got}: "
                                  f"{ln[:80].decode('ascii', 'replace').strip()!r}", path=self.path,
                                  frame=info.index, line=info.line + r)
-        tokens = np.array(raw.split()).reshape(n, ncols)
+        # bytes objects in an object array: a fixed-width one ('S<longest>') took particles x columns x the
+        # longest token (one 2 MB token in a 200-particle frame: 4 GB)
+        tokens = np.empty(n * ncols, dtype=object)
+        tokens[:] = raw.split()[:n * ncols]
+        tokens = tokens.reshape(n, ncols)
         data = np.empty((n, len(numeric)))
         ints = {}
         for j, (name, c, check) in enumerate(numeric):
@@ -705,6 +726,12 @@ class XyzReader(IndexedReader):
         bad = ~np.isfinite(data)
         if bad.any():
             self._checked(data, True, None, numeric, info)
+        # the C parser refuses other bytes in every field, numeric or skipped; here a string field (a species
+        # name) would keep a NUL: refused with its line, as the C path does
+        if (m := _BINARY.search(raw, 0, sum(len(ln) + 1 for ln in lines))) is not None:
+            r = raw.count(b"\n", 0, m.start())
+            raise InputError(f"not a text XYZ file: byte {raw[m.start():m.start() + 1]!r} in a particle line",
+                             path=self.path, frame=info.index, line=info.line + r)
         return data, ints
 
     def _integers(self, tokens, values, name, c, check, info):
