@@ -157,6 +157,12 @@ class Snapshot:
             self.ids = np.asarray(self.ids)
             if self.ids.shape != (n,):
                 raise NeqdiagError(f"ids must have shape ({n},), got {self.ids.shape}")
+        step = self.timestep
+        if isinstance(step, (bool, np.bool_)) or not isinstance(step, (int, np.integer)) \
+                or not -1 <= int(step) < 2**63:  # -1: unknown; the output holds it as int64, LAMMPS as bigint
+            where = f" in {self.source}" if self.source else ""
+            raise NeqdiagError(f"timestep {step!r}{where} is not a step within 64 bits (-1 for none)")
+        self.timestep = int(step)
         self.time = float(self.time)
         if math.isinf(self.time):  # NaN is 'unknown'; an infinite time is a damaged one (ITEM: TIME inf)
             where = f" in {self.source}" if self.source else ""

@@ -15,12 +15,22 @@ from ..binning import cell_index
 from ..errors import InputError
 from .precision import theta_floor
 
-__all__ = ["cell_theta_floor", "check_solid_fraction", "check_three_dimensional", "drifted_in",
+__all__ = ["cell_theta_floor", "check_solid_fraction", "check_three_dimensional", "checked_box", "drifted_in",
            "geometric_eps_bound", "MAX_OVERFULL_FRACTION"]
 
 # More than this fraction of the cells with particles at eps_s > 1 cannot be
 # soft-sphere overlap or cells smaller than the particles: the sizes are wrong.
 MAX_OVERFULL_FRACTION = 0.1
+
+
+def checked_box(box, path, what="box"):
+    """``box`` (3, 2) if its bounds are finite with each upper above its lower, else an error naming
+    ``path``, the file the box came from (a LIGGGHTS bounding-box file, an archive's ``box`` array): a NaN
+    bound would otherwise turn the positions clipped against it into NaN, said as "non-finite positions"."""
+    box = np.asarray(box, dtype=np.float64)
+    if box.shape != (3, 2) or not np.all(np.isfinite(box)) or not np.all(box[:, 1] > box[:, 0]):
+        raise InputError(f"{what} {box.tolist()}: expected finite bounds, each upper above its lower", path=path)
+    return box
 
 
 def drifted_in(pos, box, periodic, d, path, kind):
@@ -34,6 +44,7 @@ def drifted_in(pos, box, periodic, d, path, kind):
     particle with advice to widen it, wrong for a periodic axis). If any centre lies farther out along
     an axis, nothing moves along it: the grid's error names the first.
     """
+    checked_box(box, path)  # before any clipping against it
     tol = float(np.max(d, initial=0.0))
     out = pos
     for a in range(3):

@@ -1040,13 +1040,19 @@ class H5mdReader(IndexedReader):
                           f"dataset particles/{self.group}/id of shape ({n_slots},), time-independent)",
                           path=self.path, frame=k)
 
-    def _arena(self):
-        """A fresh :class:`_Arena` for one frame (its regions laid out once per file), or None."""
+    def _arena(self, k):
+        """A fresh :class:`_Arena` for frame ``k`` (its regions laid out once per file), or None."""
         if self._regions is None:
             n, regions, end = self._n_slots(), {}, 0
             sizes = []
             for name, kept in _KEPT.items():
                 el = self._open_element(name)
+                if (el is not None and el.steps is not None and not el.static and len(el.shape) >= 2
+                        and el.shape[1] != n and name != "position"):  # refused before n is allocated for
+                    tail = tuple(int(v) for v in el.shape[2:])  # (a count declared 2^34: 512 GiB asked for)
+                    raise InputError(f"particles/{self.group}/{name} has {tuple(el.shape[1:])} values in this frame; "
+                                     f"position has {n} particles, so expected {(n, *tail)}", path=self.path,
+                                     frame=k)
                 if (el is not None and el.steps is not None and not el.static and len(el.shape) >= 2
                         and el.shape[1] == n and el.dtype.kind in "biuf" and (kept is None or el.dtype == kept)):
                     sizes.append((name, n * el.dtype.itemsize * int(np.prod(el.shape[2:], dtype=np.int64))))
@@ -1069,7 +1075,11 @@ class H5mdReader(IndexedReader):
         if self._spare is not None:
             spare, top = self._spare
             buf = spare if top() is None else None
-        arena = _Arena(regions, end, buf)
+        try:
+            arena = _Arena(regions, end, buf)
+        except MemoryError:  # a count the file declares that no memory holds: said with the file's name
+            raise InputError(f"a frame of {self._n_slots()} particles ({end} bytes) does not fit in memory",
+                             path=self.path) from None
         self._spare = arena.buf, weakref.ref(arena.top)
         return arena
 
@@ -1262,7 +1272,7 @@ class H5mdReader(IndexedReader):
         k, step = info.index, info.timestep
         value = self._pos.vid
         n_slots = self._n_slots()
-        arena = self._arena() if self.fast else None
+        arena = self._arena(k) if self.fast else None
         at = self._at("id", step, k)
         ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True, arena=arena)
         if ids is not None and ids.ndim != 1:  # one id for all slots: no H5MD layout

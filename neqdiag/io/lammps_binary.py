@@ -227,6 +227,8 @@ class LammpsBinaryReader(IndexedReader):
                 raise self._err(f"time flag {flag}; expected 0 or 1 (a damaged header)", k, offset)
             if flag:
                 h["time"] = c.one(np.float64)
+                if not np.isfinite(h["time"]):  # written as NaN or inf: a damaged time, as ITEM: TIME nan is
+                    raise self._err(f"time {h['time']} is not a finite number", k, offset)
             names = self._string(c, k, offset, "column names", 64 * size_one + 64).decode("ascii").split()
             if len(names) != size_one:
                 raise self._err(f"{len(names)} column names ({' '.join(names)[:200]}) for {size_one} values per "

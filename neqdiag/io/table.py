@@ -152,7 +152,10 @@ def _numbered_example(n):
     return ",".join(f"{name}={j + 1}" for j, name in enumerate(names[:max(n, 3)]))
 
 
-def _bounding_box(path, pos, d):
+def _bounding_box(path, pos, d, frame=None):
+    if not len(pos):  # nothing to take a box from
+        raise InputError("a frame without particles needs a box, which the file does not give: pass --box XLO XHI "
+                         "YLO YHI ZLO ZHI", path=path, frame=frame)
     r = 0.5 * float(np.max(d))
     box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
     warnings.warn(f"{path}: the file carries no box; taking the particles' bounding box "
@@ -625,6 +628,7 @@ class NpzReader(IndexedReader):
     def _array(self, name):
         """The array ``name``: numbers (a clear error for pickled objects and text), ``units`` a string."""
         try:
+            self._check_declared(name)
             v = self._z[name]
         except ValueError as exc:  # allow_pickle=False: an object array; else a damaged .npy header
             what = ("holds Python objects (a pickled array); save numbers" if "pickle" in str(exc)
@@ -632,11 +636,29 @@ class NpzReader(IndexedReader):
             raise InputError(f"'{name}' {what}", path=self.path) from None
         except (zipfile.BadZipFile, OSError, EOFError, zlib.error) as exc:  # a bad CRC, a member cut short
             raise InputError(f"'{name}': damaged archive member ({exc})", path=self.path) from None
-        kinds = "US" if name == "units" else "b" if name == "periodic" else "biuf"
+        kinds = "US" if name == "units" else "b" if name == "periodic" else "iuf"  # (a boolean box is no box)
         if v.dtype.kind not in kinds:
             want = "a string" if name == "units" else "numbers"
             raise InputError(f"'{name}' holds {v.dtype} values; expected {want}", path=self.path)
         return v
+
+    def _check_declared(self, name):
+        """Refuse a member whose .npy header declares more values than the member holds (numpy would
+        allocate what it declares before reading: 24 TiB for a damaged 950-byte archive)."""
+        zf = self._z.zip
+        member = name + ".npy" if name + ".npy" in zf.namelist() else name
+        info = zf.getinfo(member)
+        fmt = np.lib.format
+        with zf.open(info) as fh:
+            read = {(1, 0): fmt.read_array_header_1_0, (2, 0): fmt.read_array_header_2_0}.get(fmt.read_magic(fh))
+            if read is None:  # a later .npy version: np.load says what it makes of it
+                return
+            shape, _, dtype = read(fh)
+            held = info.file_size - fh.tell()
+        count = int(np.prod(shape, dtype=object)) if shape else 1
+        if dtype.itemsize and count * dtype.itemsize > held:
+            raise InputError(f"'{name}' declares {count} values of {dtype} in shape {shape} but its member holds "
+                             f"{held} bytes (a damaged archive)", path=self.path)
 
     def _check(self, box, periodic, units, lj_scales, need_velocity):
         z = self._z
@@ -724,7 +746,7 @@ class NpzReader(IndexedReader):
             box = self._get("box", k, 3)
             box = box * u.length if box is not None else self.box
             if box is None:
-                box = _bounding_box(self.path, pos, d)
+                box = _bounding_box(self.path, pos, d, k)
             else:
                 said = "periodic" in self._arrays  # the archive's own flags: no advice on --periodic
                 pos = drifted_in(pos, box, self.periodic, d, self.path, None if said else "archives without 'periodic'")

@@ -23,6 +23,7 @@ Legacy ``.vtk`` files (LIGGGHTS ``dump custom/vtk`` to ``*.vtk``) are read by
 
 import base64
 import lzma
+import math
 import os
 import re
 import warnings
@@ -37,7 +38,7 @@ from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import check_regular_file, register
 from ._base import IndexedReader
-from .checks import drifted_in, first_duplicate
+from .checks import checked_box, drifted_in, first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
 from .lammps_block import _NONZERO, spread_rows
@@ -53,6 +54,8 @@ def _lz4_block(data, size):
         import lz4.block
     except ImportError:
         raise _NoCodec("LZ4 needs the lz4 package (pip install lz4)") from None
+    if not 0 <= size <= 255 * len(data) + 64:  # LZ4 expands a byte 255-fold at most: a damaged size header
+        raise ValueError(f"an LZ4 block of {len(data)} bytes cannot hold {size}")  # (lz4 would allocate it)
     try:
         return lz4.block.decompress(data, uncompressed_size=size)
     except lz4.block.LZ4BlockError as exc:  # as zlib.error and lzma.LZMAError: a damaged block
@@ -126,8 +129,13 @@ class _VtkFile:
         if self.root.tag != "VTKFile":
             raise InputError(f"not a VTK XML file (root element {self.root.tag!r})", path=path)
         a = self.root.attrib
-        self.order = "<" if a.get("byte_order", "LittleEndian") == "LittleEndian" else ">"
-        self.header = np.dtype(self.order + ("u8" if a.get("header_type") == "UInt64" else "u4"))
+        order, head = a.get("byte_order", "LittleEndian"), a.get("header_type", "UInt32")
+        if order not in ("LittleEndian", "BigEndian"):  # VTK's own parser refuses others too
+            raise InputError(f"byte_order={order!r} is not LittleEndian or BigEndian", path=path)
+        if head not in ("UInt32", "UInt64"):
+            raise InputError(f"header_type={head!r} is not UInt32 or UInt64", path=path)
+        self.order = "<" if order == "LittleEndian" else ">"
+        self.header = np.dtype(self.order + ("u8" if head == "UInt64" else "u4"))
         comp = a.get("compressor")
         if comp is not None and comp not in _CODECS:
             raise InputError(f"compressor {comp!r} is not supported (only {', '.join(_CODECS)})", path=path)
@@ -182,6 +190,8 @@ class _VtkFile:
             # the header: number of blocks, their uncompressed size, that of the last (0: a full one), then
             # each block's compressed size
             nblocks, full, last = (int(v) for v in np.frombuffer(buf, self.header, 3, off))
+            if nblocks > (len(buf) - off) // hs:  # more block sizes than bytes: a damaged header
+                raise ValueError
             sizes = np.frombuffer(buf, self.header, nblocks, off + 3 * hs).astype(np.int64)
             pos, parts = off + (3 + nblocks) * hs, []
             for k, s in enumerate(sizes):
@@ -190,7 +200,7 @@ class _VtkFile:
             return b"".join(parts)
         except _NoCodec as exc:
             raise InputError(f"DataArray {name!r}: {exc}", path=self.path) from None
-        except (ValueError, zlib.error, lzma.LZMAError):  # a short header, a damaged block
+        except (ValueError, OverflowError, zlib.error, lzma.LZMAError):  # a short header, a damaged block
             raise InputError(f"DataArray {name!r}: data block at offset {off} is truncated or corrupt",
                              path=self.path) from None
 
@@ -218,7 +228,7 @@ class _VtkFile:
             head = base64.b64decode(text[off: off + hlen])
             size = int(np.frombuffer(head, self.header, nblocks, 3 * hs).astype(np.int64).sum())
             return self._block(head + base64.b64decode(text[off + hlen: off + hlen + chars(size)]), 0, name)
-        except (ValueError, TypeError, base64.binascii.Error):
+        except (ValueError, TypeError, OverflowError, base64.binascii.Error):
             raise InputError(f"DataArray {name!r}: bad base64 data at offset {off}", path=self.path) from None
 
     def _inline(self, text, name):
@@ -235,7 +245,7 @@ class _VtkFile:
             head = base64.b64decode(text[:hlen])
             body = base64.b64decode(text[hlen:])
             return self._block(head + body, 0, name)
-        except (ValueError, TypeError, base64.binascii.Error):
+        except (ValueError, TypeError, OverflowError, base64.binascii.Error):
             raise InputError(f"DataArray {name!r}: bad base64 data", path=self.path) from None
 
 
@@ -364,7 +374,7 @@ def read_vtp(path, tokens=None):
         raise InputError(f"VTK file type {f.root.get('type')!r} is not particle data (PolyData expected)",
                          path=path)
     points, data, dtypes = [], {}, {}
-    for piece in grid.findall("Piece"):
+    for j, piece in enumerate(grid.findall("Piece")):
         n = _int_attribute(piece, "NumberOfPoints", 0, path)
         pts = piece.find("Points/DataArray")
         if pts is None and n:
@@ -374,8 +384,11 @@ def read_vtp(path, tokens=None):
         p = None if pts is None else f.array(pts)
         if p is not None and p.shape != (n, 3) and (n or p.size):
             raise InputError(f"Points have shape {p.shape}, expected ({n}, 3) (NumberOfPoints=\"{n}\")", path=path)
-        arrays = []
+        arrays, names = [], set()
         for el in piece.findall("PointData/DataArray"):
+            if el.get("Name") in names:  # which one would be the velocity? (they were joined end to end)
+                raise InputError(f"point data {el.get('Name')!r} appears twice in Piece {j}", path=path)
+            names.add(el.get("Name"))
             arr = f.array(el)
             if len(arr) != n:
                 raise InputError(f"point data {el.get('Name')!r} has {len(arr)} values for {n} points "
@@ -391,7 +404,19 @@ def read_vtp(path, tokens=None):
             dtypes[el.get("Name")] = arr.dtype
     if not points:  # a snapshot before the first insertion
         return np.empty((0, 3)), {}, f.time, {}
+    for name, parts in data.items():  # the pieces of one snapshot hold the same arrays, of one shape
+        if len(parts) != len(points):
+            raise InputError(f"point data {name!r} is in {len(parts)} of the {len(points)} Pieces with points",
+                             path=path)
+        if len({a.shape[1:] for a in parts}) > 1:
+            raise InputError(f"point data {name!r} has {' and '.join(sorted({str(_width(a)) for a in parts}))} "
+                             "components in different Pieces", path=path)
     return np.concatenate(points), {k: np.concatenate(v) for k, v in data.items()}, f.time, dtypes
+
+
+def _width(arr):
+    """Components of a point-data array (1 for a column)."""
+    return 1 if arr.ndim == 1 else arr.shape[1]
 
 
 def _liggghts_vtr(path):
@@ -435,8 +460,11 @@ def liggghts_box(path):
     arrays = f.root.findall("RectilinearGrid/Piece/Coordinates/DataArray")
     if len(arrays) != 3:
         raise InputError("expected three Coordinates arrays (x, y, z) in the LIGGGHTS bounding box", path=vtr)
-    box = np.array([[float(np.min(f.array(a))), float(np.max(f.array(a)))] for a in arrays])
-    return box
+    coords = [f.array(a) for a in arrays]
+    empty = next((k for k, c in enumerate(coords) if not c.size), None)
+    if empty is not None:
+        raise InputError(f"the {'xyz'[empty]} Coordinates array of the LIGGGHTS bounding box is empty", path=vtr)
+    return checked_box([[float(np.min(c)), float(np.max(c))] for c in coords], vtr, "LIGGGHTS bounding box")
 
 
 # velocity as three scalar arrays (pyevtk's pointsToVTK(data={"vx": ..., ...}), some in-house writers)
@@ -898,6 +926,9 @@ class PvdReader(IndexedReader):
             except ValueError:
                 raise InputError(f"DataSet {k}: timestep {attrs.get('timestep')!r} is not a number",
                                  path=self.path) from None
+            if "timestep" in attrs and not math.isfinite(t):  # written, but no time (a missing one is none)
+                raise InputError(f"DataSet {k}: timestep {attrs['timestep']!r} is not a finite time",
+                                 path=self.path)
             full = os.path.join(base, f)
             if not os.path.exists(full):
                 raise InputError(f"DataSet {k}: file {f} not found", path=self.path)

@@ -40,6 +40,7 @@ import warnings
 
 import numpy as np
 
+from .checks import checked_box
 from ..errors import InputError
 from . import register
 from .vtk import VtpReader, _first_failing
@@ -497,7 +498,8 @@ def read_liggghts_box(path):
     if missing:
         raise f.err(f"expected X_, Y_ and Z_COORDINATES in a LIGGGHTS bounding box, found no "
                     f"{', '.join(a + '_COORDINATES' for a in missing)}", len(f.data))
-    return np.array([[float(np.min(coords[k])), float(np.max(coords[k]))] for k in range(3)])
+    return checked_box([[float(np.min(coords[k])), float(np.max(coords[k]))] for k in range(3)], path,
+                       "LIGGGHTS bounding box")
 
 
 @register

@@ -10,9 +10,12 @@ import os
 import resource
 import signal
 
+import h5py
+import numpy as np
 import pytest
 
 from neqdiag.cli import main
+from neqdiag.io.h5md import write_h5md
 
 BROKEN = os.path.join(os.path.dirname(__file__), "..", "data", "broken")
 TIME_LIMIT_S = 20  # a case takes well under a second; only a hang comes near this
@@ -175,3 +178,113 @@ def test_bundled_data_through_the_cli_is_quiet(rel, extra, tmp_path, capsys):
     assert rc == 0, err
     assert all(line.startswith("neqdiag: warning: ") for line in err.splitlines()), err
     assert "RuntimeWarning" not in err
+
+
+FUZZED = os.path.join(os.path.dirname(__file__), "..", "data", "fuzzed")
+BOX = ["--box", "0", "0.01", "0", "0.01", "0", "0.01"]
+
+# The reduced inputs of the fifteenth session's fuzzing campaigns (tests/data/fuzzed/README.md): each is one
+# line naming the file the fault is in, with no traceback and no output left behind, under the same limits.
+# file (in tests/data/fuzzed) -> (options, the file named, text the message contains)
+FUZZED_CASES = {
+    "D01_vtp_lz4_size_overflow.vtp": (BOX, None, "DataArray 'Points': data block at offset 0 is truncated or corrupt"),
+    "D01_vtp_nblocks_2p63_appended.vtp": (BOX, None, "data block at offset 0 is truncated or corrupt"),
+    "D01_vtp_nblocks_2p63_inline.vtp": (BOX, None, "data block at offset 0 is truncated or corrupt"),
+    "D02_vtp_duplicate_array_name.vtp": (BOX, None, "point data 'v' appears twice in Piece 0"),
+    "D02_vtp_two_pieces_components.vtp": (BOX, None, "point data 'v' has 1 and 3 components in different Pieces"),
+    "D03_npz_uint64_timestep.npz": ([], None, "frame 0: timestep 9223372036854775813 is not a step within 64 bits"),
+    "D04_npz_zero_particles_nobox.npz": ([], None, "frame 0: a frame without particles needs a box"),
+    "D05_npz_huge_declared_shape.npz": ([], None, "'positions' declares 3298534883328 values of float64 in shape "
+                                                  "(1099511627776, 3) but its member holds 108 bytes"),
+    "D07_bin_nan_time.bin": ([], None, "frame 1: time nan is not a finite number"),
+    "D08_pvd_timestep/c.pvd": (BOX, None, "DataSet 1: timestep 'inf' is not a finite time"),
+    "D08_pvd_timestep/c_nan.pvd": (BOX, None, "DataSet 1: timestep 'nan' is not a finite time"),
+    "D09_vtr_bbox_empty/run_100.vtp": ([], "run_boundingBox_100.vtr", "the x Coordinates array of the LIGGGHTS "
+                                                                      "bounding box is empty"),
+    "D10_vtr_bbox_nan/run_100.vtp": ([], "run_boundingBox_100.vtr", "LIGGGHTS bounding box [[nan, nan], [0.0, 0.01], "
+                                                                    "[0.0, 0.01]]: expected finite bounds"),
+    "D10_vtr_bbox_degenerate/run_100.vtp": ([], "run_boundingBox_100.vtr", "[[0.0, 0.0], [0.0, 0.01], [0.0, 0.01]]: "
+                                                                           "expected finite bounds"),
+    "D10_npz_nan_box_z.npz": ([], None, "box [[0.0, 0.01], [0.0, 0.01], [0.0, nan]]: expected finite bounds"),
+    "D11_vtp_byte_order_unknown.vtp": (BOX, None, "byte_order='Little' is not LittleEndian or BigEndian"),
+    "D12_npz_bool_box.npz": ([], None, "'box' holds bool values; expected numbers"),
+    "table_cr_only_comma.txt": (BOX, None, "line 1: the lines of this file end with a carriage return (CR) only"),
+    "xyz_timestep_2p63.xyz": ([], None, "line 2: the comment line does not parse as extended XYZ: "
+                                        "Timestep='9223372036854775808': a step outside 64 bits"),
+}
+
+
+def _fuzzed_files():
+    out = []
+    for entry in sorted(os.listdir(FUZZED)):
+        full = os.path.join(FUZZED, entry)
+        if os.path.isdir(full):
+            out += [f"{entry}/{f}" for f in sorted(os.listdir(full)) if f.endswith((".pvd", ".vtp"))
+                    and not f.startswith("p")]  # a collection's or a box file's particle file, not the parts
+        elif not entry.endswith(".md"):
+            out.append(entry)
+    return out
+
+
+def test_every_fuzzed_file_has_an_expectation_and_a_readme_row():
+    assert sorted(FUZZED_CASES) == _fuzzed_files()
+    with open(os.path.join(FUZZED, "README.md")) as fh:
+        text = fh.read()
+    assert not [c for c in FUZZED_CASES if f"`{c.split('/')[0]}" not in text]
+
+
+def _check(capsys, argv, path, named, text, tmp_path):
+    with guarded():
+        rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    errors = [line for line in err if line.startswith("neqdiag: error:")]
+    assert rc == 2 and len(errors) == 1 and "Traceback" not in "\n".join(err), err
+    where = os.path.join(os.path.dirname(path), named) if named else path
+    assert errors[0].startswith(f"neqdiag: error: {where}") and text in errors[0], errors[0]
+    assert not [f for f in os.listdir(tmp_path) if f.startswith("o.")]  # no output left behind
+
+
+@pytest.mark.parametrize("case", sorted(FUZZED_CASES))
+def test_a_fuzzed_input_is_one_line_naming_its_file(case, tmp_path, capsys):
+    options, named, text = FUZZED_CASES[case]
+    path = os.path.join(FUZZED, case)
+    argv = ["analyze", path, "--cells", "3", "3", "3", "--restitution", "0.9", "-o", str(tmp_path / "o.nc"),
+            "--summary", str(tmp_path / "o.json"), "-q", *options]
+    _check(capsys, argv, path, named, text, tmp_path)
+    if options == BOX or not options:  # and the info command on it (its own reading of the header, the box)
+        with guarded():
+            main(["info", path, *options])
+        assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fault", ["uint64_step", "huge_declared_count"])
+def test_damaged_h5md_headers(tmp_path, capsys, fault):
+    """A uint64 step past int64 (read, then the netCDF writer raised OverflowError and left OUT.nc.part); a
+    position declaring 2^34 particles (unwritten chunks) beside 4-particle ids: 512 GiB were asked for before
+    the count check (now the check comes first)."""
+    from neqdiag.snapshot import Snapshot
+
+    rng = np.random.default_rng(1)
+    snaps = [Snapshot(positions=rng.uniform(0, 0.01, (4, 3)), velocities=rng.normal(0, 0.1, (4, 3)),
+                      diameters=np.full(4, 0.001), box=np.array([[0, 0.01]] * 3), periodic=(True, True, True),
+                      timestep=10 * k, time=1e-3 * k, ids=np.arange(1, 5)) for k in range(2)]
+    path = str(tmp_path / "d.h5")
+    write_h5md(path, snaps)
+    with h5py.File(path, "r+") as f:
+        pos = f["particles/all/position"]
+        if fault == "uint64_step":  # every element's steps (they are compared)
+            for el in f["particles/all"].values():
+                if isinstance(el, h5py.Group) and "step" in el and el["step"].shape == (2,):
+                    del el["step"]
+                    el["step"] = np.array([0, 2**63 + 5], dtype=np.uint64)
+            text, frame = "timestep 9223372036854775813 is not a step within 64 bits", 1
+        else:
+            del pos["value"]
+            pos.create_dataset("value", shape=(2, 2**34, 3), chunks=(1, 1024, 3), dtype="f8")
+            text, frame = "has (4,) values in this frame; position has 17179869184 particles", 0
+    argv = ["analyze", path, "--cells", "3", "3", "3", "--restitution", "0.9", "-o", str(tmp_path / "o.nc"),
+            "--summary", str(tmp_path / "o.json"), "-q"]
+    _check(capsys, argv, path, None, f"frame {frame}", tmp_path)
+    with guarded():
+        main(argv)
+    assert text in capsys.readouterr().err
