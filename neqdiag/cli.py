@@ -575,7 +575,9 @@ def _warning_printer():
 
 
 def _tell_repeats(show):
-    for first, n in show.repeats():
+    """One closing line for each warning held back; told once (before an error line, which ends the output)."""
+    held, show.repeats = show.repeats(), list
+    for first, n in held:
         head = first[len("neqdiag: warning: "):].split(": ", 1)[-1]  # without its file and frame
         head = head if len(head) <= 70 else head[:67] + "..."
         print(f"neqdiag: warning: the same warning ({head!r}) came {n} more time(s), for other frames or files",
@@ -597,11 +599,13 @@ def main(argv=None):
     except NeqdiagError as exc:
         if debug:
             raise
+        _tell_repeats(show)
         print(f"neqdiag: error: {exc}".replace("\n", " "), file=sys.stderr)
         return 2
     except MemoryError as exc:  # a grid or a file too large for this machine: one line, not numpy's traceback
         if debug:
             raise
+        _tell_repeats(show)
         print(f"neqdiag: error: out of memory ({str(exc) or 'an allocation failed'}); use fewer cells or smaller "
               "inputs", file=sys.stderr)
         return 2

@@ -208,6 +208,8 @@ FUZZED_CASES = {
     "D10_npz_nan_box_z.npz": ([], None, "box [[0.0, 0.01], [0.0, 0.01], [0.0, nan]]: expected finite bounds"),
     "D11_vtp_byte_order_unknown.vtp": (BOX, None, "byte_order='Little' is not LittleEndian or BigEndian"),
     "D12_npz_bool_box.npz": ([], None, "'box' holds bool values; expected numbers"),
+    # the repeated bounding-box warning's closing line came after the error line; now before it
+    "D13_npz_two_frames_nobox.npz": ([], None, "frame 1: 2 particle(s) lie outside the non-periodic y range"),
     "table_cr_only_comma.txt": (BOX, None, "line 1: the lines of this file end with a carriage return (CR) only"),
     "xyz_timestep_2p63.xyz": ([], None, "line 2: the comment line does not parse as extended XYZ: "
                                         "Timestep='9223372036854775808': a step outside 64 bits"),
@@ -239,6 +241,7 @@ def _check(capsys, argv, path, named, text, tmp_path):
     err = capsys.readouterr().err.strip().splitlines()
     errors = [line for line in err if line.startswith("neqdiag: error:")]
     assert rc == 2 and len(errors) == 1 and "Traceback" not in "\n".join(err), err
+    assert err[-1] == errors[0], err  # the error ends the output (no warning's summary after it)
     where = os.path.join(os.path.dirname(path), named) if named else path
     assert errors[0].startswith(f"neqdiag: error: {where}") and text in errors[0], errors[0]
     assert not [f for f in os.listdir(tmp_path) if f.startswith("o.")]  # no output left behind
