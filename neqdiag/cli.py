@@ -17,7 +17,7 @@ import warnings
 
 from . import __version__
 from .closures import G0_CLOSURES
-from .errors import NeqdiagError
+from .errors import NeqdiagError, WorkerDied
 from .stats import CAP, THRESHOLD
 from .units import UNIT_STYLES
 
@@ -225,9 +225,10 @@ def _run_analyze(args):
                              unbiased=args.unbiased_theta, floor_positions=args.floor_positions,
                              bootstrap=args.bootstrap, seed=args.seed, read_ahead=args.read_ahead)
         ok = True
-    except (NeqdiagError, MemoryError):
-        # bad input or options (a grid too large): leave no partial output, except a resumed run's earlier frames
-        failed = not args.resume
+    except (NeqdiagError, MemoryError) as exc:
+        # bad input or options (a grid too large): leave no partial output, except a resumed run's earlier
+        # frames; a worker that died (not the input's fault) leaves them for --resume, as an interrupt does
+        failed = not args.resume and not isinstance(exc, WorkerDied)
         raise
     finally:
         progress.close()

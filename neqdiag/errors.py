@@ -1,6 +1,6 @@
 """Exceptions for problems a user can fix (bad files, bad options)."""
 
-__all__ = ["NeqdiagError", "InputError"]
+__all__ = ["NeqdiagError", "InputError", "WorkerDied"]
 
 
 class NeqdiagError(Exception):
@@ -28,3 +28,9 @@ class InputError(NeqdiagError):
         prefix = ", ".join(where)
         super().__init__(f"{prefix}: {message}" if prefix else message)
         self.path, self.frame, self.line = path, frame, line
+
+
+class WorkerDied(NeqdiagError):
+    """A worker process of ``--workers`` (or a dask worker) ended without an answer: killed (the
+    out-of-memory killer, a ``kill`` of its pid) or crashed. Not the input's fault: the command line
+    keeps ``OUT.nc.part`` for ``--resume``, as after an interrupt."""

@@ -31,13 +31,14 @@ import threading
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 try:
     import fcntl
 except ImportError:  # not POSIX: results come through the pipe
     fcntl = None
 
-from .errors import NeqdiagError
+from .errors import NeqdiagError, WorkerDied
 from .io import _COMPRESSED as COMPRESSED
 from .io import (Repeats, check_options, check_resumed, grouped, link_neighbours, neighbour_paths, open_dump,
                  order_by_timestep, parse_frames, parse_time_range, selected)
@@ -857,7 +858,8 @@ def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
     number of files.
     """
     def submit(ex, task):
-        return ex.submit(func, task) if pair_of is None else ex.submit(func, task, pair_of(task))
+        with _dead_worker():
+            return ex.submit(func, task) if pair_of is None else ex.submit(func, task, pair_of(task))
 
     if scheduler is not None:
         client, own_client = _client(scheduler)
@@ -866,7 +868,9 @@ def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
             futures = (client.map(func, tasks, pure=False) if pair_of is None else
                        client.map(func, tasks, [pair_of(t) for t in tasks], pure=False))
             for f in futures:
-                yield f.result()
+                with _dead_worker():
+                    result = f.result()
+                yield result
         finally:
             if own_client:
                 client.close()
@@ -899,13 +903,33 @@ def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
             if own is not None and not isinstance(head, _Own) and not head.done() and _help(queued, tasks, own):
                 continue
             queued.popleft()
-            yield head if isinstance(head, _Own) else head.result()
+            if not isinstance(head, _Own):
+                with _dead_worker():
+                    head = head.result()
+            yield head
     finally:
         for q in queued:
             if isinstance(q, _Own):
                 q.close()
         if ex is not None:
             ex.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _dead_worker():
+    """A worker process that ended without an answer (the pool's BrokenProcessPool; dask's KilledWorker, a
+    task whose workers died too often) as one :class:`~neqdiag.errors.WorkerDied`, not a traceback."""
+    try:
+        yield
+    except BrokenProcessPool:
+        raise WorkerDied("a worker process ended abruptly (killed, e.g. by the out-of-memory killer, or "
+                         "crashed); the frames written so far are kept in OUT.nc.part: the same command with "
+                         "--resume continues from there") from None
+    except Exception as exc:
+        if type(exc).__name__ != "KilledWorker":  # distributed.scheduler.KilledWorker, without importing it
+            raise
+        raise WorkerDied(f"the dask workers running a task died ({exc}); the frames written so far are kept in "
+                         "OUT.nc.part: the same command with --resume continues from there") from None
 
 
 def _parents(task, own, queued):

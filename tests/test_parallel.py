@@ -1030,3 +1030,50 @@ def test_resumed_run_with_read_ahead_equals_the_whole_run(timed_dump, tmp_path, 
     with xr.open_dataset(out) as got:
         assert got.sizes["frame"] == 9
         np.testing.assert_array_equal(got["I_s"].values, whole_ds["I_s"].values)
+
+
+def _dies(task):
+    """A worker task that ends its process without an answer, as the out-of-memory killer would."""
+    if task == 2:
+        os.kill(os.getpid(), 9)
+    return task
+
+
+def test_a_worker_that_dies_is_one_error_that_keeps_the_frames(tmp_path, monkeypatch, capsys):
+    """A worker process killed mid-run (SIGKILL of its pid): the pool's BrokenProcessPool came out of the
+    command line as a traceback, exit 1; now one WorkerDied error (exit 2), and OUT.nc.part is kept for
+    --resume, as after an interrupt (a run stopped by bad input removes it)."""
+    from neqdiag import cli, pipeline
+    from neqdiag.errors import WorkerDied
+
+    with pytest.raises(WorkerDied, match="a worker process ended abruptly"):
+        list(parallel._map(_dies, range(6), 2, None))
+
+    def analyze_then_die(*args, writer=None, **kwargs):
+        open(writer.part, "w").close()  # a frame written before the worker died
+        writer._nc = None
+        raise WorkerDied("a worker process ended abruptly")
+
+    monkeypatch.setattr(pipeline, "analyze", analyze_then_die)
+    dump = tmp_path / "a.dump"
+    dump.write_text("x")
+    out = tmp_path / "o.nc"
+    rc = cli.main(["analyze", str(dump), "--cells", "2", "2", "2", "--restitution", "0.9", "-o", str(out),
+                   "--summary", str(tmp_path / "o.json"), "--quiet", "--workers", "2"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and err == ["neqdiag: error: a worker process ended abruptly"], err
+    assert os.path.exists(str(out) + ".part") and not out.exists()
+
+
+def test_dask_workers_that_die_are_one_error():
+    """--scheduler: a task whose dask worker dies (dask gives up after ``allowed-failures`` deaths,
+    KilledWorker) is the same WorkerDied error as a pool's dead worker."""
+    import dask
+
+    from neqdiag.errors import WorkerDied
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) \
+            as cluster, distributed.Client(cluster) as client:
+        with pytest.raises(WorkerDied, match="the dask workers running a task died"):
+            list(parallel._map(_dies, range(4), 2, client))
