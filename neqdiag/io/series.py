@@ -546,15 +546,51 @@ def find_pieces(readers, steps):
     return found
 
 
+def _shape(path):
+    """A file's name with its digit runs as '#': the pieces of a dump written per rank and step
+    (``dump.%.*``: ``rs.0.300.lammps``, ``rs.1.300.lammps``) share one shape."""
+    return re.sub(r"\d+", "#", os.path.basename(str(path)))
+
+
+def _short_steps(readers, steps, sets):
+    """Positions of the files shaped as the pieces of ``sets`` (:func:`_shape`) that are in no set as
+    large as the largest: the pieces of a step with one missing (a rank's file deleted, or not written
+    by a job killed while dumping) or with another timestep, which would give frames that lack the
+    missing pieces' particles. Says which, once."""
+    most = max(len(g) for g in sets)
+    whole = {k for g in sets if len(g) == most for k in g}
+    shapes = {_shape(readers[k].path) for k in whole}
+    short = [k for k, r in enumerate(readers) if k not in whole and _shape(r.path) in shapes
+             and steps[k] is not None and steps[k] >= 0]
+    if short:
+        named = ", ".join(os.path.basename(str(readers[k].path)) for k in short[:4])
+        more = f" and {len(short) - 4} more" if len(short) > 4 else ""
+        at = sorted({int(steps[k]) for k in short})
+        are = "are" if len(short) > 1 else "is"
+        warnings.warn(f"{named}{more} {are} named as the pieces of a dump written per rank and step, but their "
+                      f"timestep{'s' if len(at) > 1 else ''} {', '.join(map(str, at[:6]))}"
+                      f"{', ...' if len(at) > 6 else ''} {'have' if len(at) > 1 else 'has'} fewer than the {most} "
+                      "pieces the others have (a rank's file missing, or another timestep in it): left out, as "
+                      "their frames would lack the missing pieces' particles", stacklevel=5)
+    return short
+
+
 def merge_pieces(readers, steps):
     """``readers`` with each set of pieces of one dump (:func:`find_pieces`) replaced by one
     :class:`SeriesReader` (at the place of its first piece), and their first ``steps``; says which files
-    were merged, once."""
+    were merged, once. Files named as the pieces of a per-rank, per-step dump whose step lacks a piece
+    are left out (:func:`_short_steps`)."""
     sets = find_pieces(readers, steps)
     if not sets:
         return readers, steps
+    short = set(_short_steps(readers, steps, sets))
+    sets = [g for g in sets if not short.intersection(g)]
+    for k in short:
+        close = getattr(readers[k], "close", None)
+        if close is not None:
+            close()
     lead = {g[0]: g for g in sets}
-    gone = {k for g in sets for k in g[1:]}
+    gone = {k for g in sets for k in g[1:]} | short
     out, out_steps = [], []
     for k, (r, s) in enumerate(zip(readers, steps)):
         if k in gone:
@@ -562,6 +598,8 @@ def merge_pieces(readers, steps):
         out.append(SeriesReader.of([readers[j] for j in lead[k]]) if k in lead else r)
         out_steps.append(s)
     merged = [r for r in out if isinstance(r, SeriesReader)]
+    if not merged:
+        return out, out_steps
     what = (f"{merged[0].path} are pieces of one dump" if len(merged) == 1 else
             f"{merged[0].path} and {len(merged) - 1} more sets of files are pieces of one dump each")
     warnings.warn(f"{what} (one file per MPI rank, as 'dump ... %' writes them: the same first timestep and "

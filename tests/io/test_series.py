@@ -393,3 +393,26 @@ def test_files_without_ids_that_fill_the_same_box_are_not_merged_and_say_why(tmp
     assert len(frames) == 8
     assert len(caught) == 2 and "hold no particle ids" in caught[0] and "dump an id column" in caught[0]
     assert caught[1].startswith(f"{one} and {two} hold the same timesteps (0 to 300, 4 frames)"), caught
+
+
+@pytest.mark.parametrize("fault", ["missing", "other_step"])
+def test_a_step_of_a_per_rank_per_step_dump_that_lacks_a_piece_is_left_out(tmp_path, fault):
+    """dump.%.*: one rank's file of one step deleted (or holding another timestep): that step was analysed
+    with the other ranks' particles only (or split into two partial frames), silently; now it is left out
+    with one warning naming its files, and the other steps are the gathered dump's frames."""
+    for p in LAYOUTS["rank_and_step"]:
+        shutil.copy(p, tmp_path)
+    paths = sorted(glob.glob(str(tmp_path / "dump.*.lammps")))
+    whole = list(iter_frames(ALL))
+    step = whole[2].timestep
+    piece = next(p for p in paths if os.path.basename(p).endswith(f".{step}.lammps"))
+    if fault == "missing":
+        os.remove(piece)
+        paths.remove(piece)
+    else:
+        text = open(piece).read()
+        open(piece, "w").write(text.replace(f"ITEM: TIMESTEP\n{step}\n", f"ITEM: TIMESTEP\n{step + 1}\n", 1))
+    got, caught = _caught(lambda: list(iter_frames(paths)))
+    _same_frames(got, whole[:2] + whole[3:])
+    said = [c for c in caught if "named as the pieces of a dump written per rank and step" in c]
+    assert len(said) == 1 and re.search(rf"timesteps? {step}\b", said[0]) and "left out" in said[0], caught
