@@ -491,8 +491,13 @@ def check_resumed(flat, written, part):
     same = len(now) == len(written) and all(a is None or b is None or int(a) == int(b) for a, b in zip(now, written))
     if not same:
         show = lambda steps: ", ".join(str(t) for t in steps[:4]) + (", ..." if len(steps) > 4 else "")
+        k = next((k for k, (a, b) in enumerate(zip(now, written))
+                  if a is not None and b is not None and int(a) != int(b)), None)
+        # where they part: the lists' first four may be the same (a selection that is a prefix of those written)
+        where = (f"frame {k} is timestep {now[k]} now, {written[k]} there" if k is not None else
+                 f"{len(now)} frame(s) are selected now, {len(written)} were written")
         raise NeqdiagError(f"{part}: its {len(written)} frame(s) (timesteps {show(written)}) are not the first "
-                           f"frames selected now (timesteps {show(now) or 'none'}): resume with the inputs, "
+                           f"frames selected now (timesteps {show(now) or 'none'}; {where}): resume with the inputs, "
                            "--frames and --time-range of the run that wrote it, or start again without --resume")
 
 

@@ -241,3 +241,21 @@ def test_gzip_reader_of_newer_pythons_falls_back_to_gzip_open(tmp_path, monkeypa
     with ByteStream(str(p) + ".gz") as s:
         assert not isinstance(s._raw, _GzipChunks)
     same_snapshots(ref, _read(str(p) + ".gz"))
+
+
+def test_a_refused_resume_says_where_the_frames_part():
+    """A selection that is a prefix of the frames written showed two equal lists ('timesteps 0, 1, 2, 3, ...'
+    twice); the message now says where they differ, or how many are selected against how many written."""
+    from types import SimpleNamespace
+
+    from neqdiag.io import check_resumed
+
+    def flat(steps):
+        return [(None, SimpleNamespace(timestep=t)) for t in steps]
+
+    with pytest.raises(NeqdiagError, match=r"timesteps 0, 1, 2, 3, \.\.\.; 5 frame\(s\) are selected now, 10 were "
+                                           r"written\)"):
+        check_resumed(flat(range(5)), list(range(10)), "o.nc.part")
+    with pytest.raises(NeqdiagError, match=r"frame 6 is timestep 60 now, 6 there\)"):
+        check_resumed(flat([0, 1, 2, 3, 4, 5, 60, 7]), list(range(8)), "o.nc.part")
+    check_resumed(flat(range(12)), list(range(10)), "o.nc.part")  # more selected now: the rest is analysed
