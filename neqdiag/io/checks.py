@@ -13,6 +13,7 @@ import numpy as np
 
 from ..binning import cell_index
 from ..errors import InputError
+from ..snapshot import MAX_LENGTH
 from .precision import theta_floor
 
 __all__ = ["cell_theta_floor", "check_solid_fraction", "check_three_dimensional", "checked_box", "drifted_in",
@@ -30,6 +31,8 @@ def checked_box(box, path, what="box"):
     box = np.asarray(box, dtype=np.float64)
     if box.shape != (3, 2) or not np.all(np.isfinite(box)) or not np.all(box[:, 1] > box[:, 0]):
         raise InputError(f"{what} {box.tolist()}: expected finite bounds, each upper above its lower", path=path)
+    if np.any(np.abs(box) > MAX_LENGTH):  # as the Snapshot refuses it, but naming where the box came from
+        raise InputError(f"{what} {box.tolist()}: bounds beyond {MAX_LENGTH:.0e} m (wrong units?)", path=path)
     return box
 
 

@@ -83,6 +83,7 @@ for _names, _role, _m, _types in (
         _ROLES[_n] = (_role, _m, _types)
 
 _COUNT = re.compile(rb"\s*(\d+)\s*$")
+_CONTROL = re.compile(rb"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")  # control bytes no text line holds
 _DIGITS_MAX = 18  # digits of a count or step int() is given (Python refuses strings over 4300 digits)
 _LAMMPS_STEP = re.compile(r"\bTimestep:\s*(\d+)")  # LAMMPS 'dump xyz': "Atoms. Timestep: 100"
 _TRUE, _FALSE = ("T", "True", "true", "TRUE"), ("F", "False", "false", "FALSE")
@@ -726,9 +727,9 @@ class XyzReader(IndexedReader):
         bad = ~np.isfinite(data)
         if bad.any():
             self._checked(data, True, None, numeric, info)
-        # the C parser refuses other bytes in every field, numeric or skipped; here a string field (a species
-        # name) would keep a NUL: refused with its line, as the C path does
-        if (m := _BINARY.search(raw, 0, sum(len(ln) + 1 for ln in lines))) is not None:
+        # a string field (a species name) would keep a NUL or another control byte here: refused with its line
+        # (UTF-8 names, bytes from 0x80 on, are read as before)
+        if (m := _CONTROL.search(raw, 0, sum(len(ln) + 1 for ln in lines))) is not None:
             r = raw.count(b"\n", 0, m.start())
             raise InputError(f"not a text XYZ file: byte {raw[m.start():m.start() + 1]!r} in a particle line",
                              path=self.path, frame=info.index, line=info.line + r)

@@ -260,6 +260,31 @@ def test_a_fuzzed_input_is_one_line_naming_its_file(case, tmp_path, capsys):
         assert "Traceback" not in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("edit, named", [("nan nan", "run_boundingBox_100.vtr"), ("-1e300 1e300", "run_boundingBox_100.vtr"),
+                                         (None, None)])
+def test_a_box_beyond_1e100_m_names_where_it_came_from(tmp_path, capsys, edit, named):
+    """A LIGGGHTS box file (or --box) with bounds of +-1e300 passed the box check and was refused by the
+    Snapshot naming the particle file; the box check now holds the Snapshot's limit too."""
+    import shutil
+
+    folder = tmp_path / "b"
+    shutil.copytree(os.path.join(FUZZED, "D10_vtr_bbox_nan"), folder)
+    vtr = folder / "run_boundingBox_100.vtr"
+    vtr.write_text(vtr.read_text().replace("nan nan", edit or "0 0.01"))
+    path = str(folder / "run_100.vtp")
+    options = [] if edit else ["--box", "0", "0.01", "0", "0.01", "-1e300", "1e300"]
+    argv = ["analyze", path, "--cells", "3", "3", "3", "--restitution", "0.9", "-o", str(tmp_path / "o.nc"),
+            "--summary", str(tmp_path / "o.json"), "-q", *options]
+    with guarded():
+        rc = main(argv)
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1, err
+    if named:
+        assert err[0].startswith(f"neqdiag: error: {folder / named}: LIGGGHTS bounding box"), err
+    else:
+        assert err[0].startswith("neqdiag: error: --box must give finite") and "within 1e100 m" in err[0], err
+
+
 @pytest.mark.parametrize("fault", ["uint64_step", "huge_declared_count"])
 def test_damaged_h5md_headers(tmp_path, capsys, fault):
     """A uint64 step past int64 (read, then the netCDF writer raised OverflowError and left OUT.nc.part); a

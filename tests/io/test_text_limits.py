@@ -147,3 +147,16 @@ def test_frames_keyed_by_time_that_repeat_a_time_are_said(tmp_path, kind):
         if kind == "mercury":
             path.write_text("".join(frame.format(t=t) for t in (0, 0.25, 0.5)))
             assert len(list(iter_frames(str(path)))) == 3
+
+
+def test_a_utf8_species_name_still_reads(tmp_path):
+    """The numpy path's check refuses control bytes (a NUL) only: a UTF-8 name, which the C parser hands
+    to that path, reads as before the check."""
+    path = _xyz(tmp_path / "a.xyz", line=lambda i: f"{'Fé' if i == 1 else 'A'} 0.00{i + 1} 0.005 0.005 0.1 -0.2 "
+                                                   "0.05 0.0002")
+    with open(path, "rb") as fh:
+        assert "Fé".encode() in fh.read()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the printed velocities' floor
+        (snap,) = list(iter_frames(path))
+    assert snap.n_particles == 4 and len(snap.attrs["species"]) == 2  # (its name shown as ASCII, as before)
