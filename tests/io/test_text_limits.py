@@ -7,15 +7,13 @@ and frames keyed by their time alone that repeat a time.
 """
 
 import os
-import shutil
 import tracemalloc
 import warnings
 
 import pytest
 
-from neqdiag.cli import main
 from neqdiag.errors import NeqdiagError
-from neqdiag.io import iter_frames, open_dump
+from neqdiag.io import iter_frames
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 YAML = os.path.join(DATA, "lammps_yaml", "wall.yaml")
