@@ -1047,14 +1047,13 @@ class H5mdReader(IndexedReader):
             sizes = []
             for name, kept in _KEPT.items():
                 el = self._open_element(name)
-                if (el is not None and el.steps is not None and not el.static and len(el.shape) >= 2
-                        and el.shape[1] != n and name != "position"):  # refused before n is allocated for
+                per_frame = el is not None and el.steps is not None and not el.static and len(el.shape) >= 2
+                if per_frame and el.shape[1] != n and name != "position":  # refused before n is allocated for
                     tail = tuple(int(v) for v in el.shape[2:])  # (a count declared 2^34: 512 GiB asked for)
                     raise InputError(f"particles/{self.group}/{name} has {tuple(el.shape[1:])} values in this frame; "
                                      f"position has {n} particles, so expected {(n, *tail)}", path=self.path,
                                      frame=k)
-                if (el is not None and el.steps is not None and not el.static and len(el.shape) >= 2
-                        and el.shape[1] == n and el.dtype.kind in "biuf" and (kept is None or el.dtype == kept)):
+                if per_frame and el.shape[1] == n and el.dtype.kind in "biuf" and (kept is None or el.dtype == kept):
                     sizes.append((name, n * el.dtype.itemsize * int(np.prod(el.shape[2:], dtype=np.int64))))
             sp = self._open_element("species")
             if sp is not None and sp.dtype.kind in "biu" and sp.dtype.itemsize <= 4:
