@@ -29,6 +29,11 @@ _BINARY = re.compile(rb"[\x00-\x08\x0e-\x1f\x7f-\xff]")  # bytes that never occu
 # the message for a text file whose lines end with CR only (old Mac files): its first "line" is the whole file
 CR_ONLY = ("the lines of this file end with a carriage return (CR) only, not a line feed (LF or CR LF): convert "
            "its line ends first, e.g. tr '\\r' '\\n' < FILE > NEW")
+
+
+def cr_only(raw):
+    """Whether a line read up to LF holds a CR before its end: a file of CR-only lines (see CR_ONLY)."""
+    return b"\r" in raw.rstrip(b"\r\n")
 _BOM = b"\xef\xbb\xbf"  # a UTF-8 byte-order mark (editors on Windows put one at the start of a file)
 _LINE_MAX = 1 << 20  # bytes of a header line read at most: real ones are < 1 kB (an ATOMS line of 100
 # columns); past this the file is not a dump, or its lines are not ended by LF (CR only)
@@ -116,7 +121,7 @@ class _Parser:
         if _BINARY.search(raw):
             hint = "; a LAMMPS or LIGGGHTS binary dump is read with --format lammps-binary" if self.line == 1 else ""
             raise self.err(f"not a text dump (binary or non-ASCII content{hint})", frame)
-        if b"\r" in raw.rstrip(b"\r\n"):
+        if cr_only(raw):
             raise self.err(CR_ONLY, frame)
         if not self.at_end(raw) and not raw.endswith(b"\n"):
             raise self.err(f"expected a header line, found {len(raw)} bytes without a line end: not a text dump",

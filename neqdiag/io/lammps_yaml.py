@@ -50,7 +50,7 @@ from .box import triclinic_from_bounds
 from .lammps import LammpsDumpReader, neighbour_paths_of
 from ..threads import get_threads
 from .lammps_block import Block, column_tokens
-from .lammps_index import _BINARY, _CUT, _LINE_MAX, CR_ONLY, FrameInfo, _Parser, _quote, check_unchanged
+from .lammps_index import _BINARY, _CUT, _LINE_MAX, CR_ONLY, FrameInfo, cr_only, _Parser, _quote, check_unchanged
 
 __all__ = ["LammpsYamlReader"]
 
@@ -284,7 +284,7 @@ class _Scanner:
                 raise _Truncated(f"file ends inside the header of frame {frame}")
             return None
         self.line += 1
-        if b"\r" in raw.rstrip(b"\r\n"):
+        if cr_only(raw):
             raise self.err(CR_ONLY, frame)
         if not raw.endswith(b"\n"):
             if len(raw) < _LINE_MAX:

@@ -26,7 +26,7 @@ from ._base import IndexedReader
 from ._parse import TableError, parse_table
 from ._stream import ByteStream
 from .lammps import FrameInfo
-from .lammps_index import CR_ONLY
+from .lammps_index import CR_ONLY, cr_only
 from .lammps_block import _column_sample
 from .precision import detect_digits, printed_quanta
 
@@ -61,7 +61,7 @@ class MercuryDataReader(IndexedReader):
                 raw = s.readline()
                 if not raw:
                     break
-                if b"\r" in raw.rstrip(b"\r\n"):
+                if cr_only(raw):
                     raise InputError(CR_ONLY, path=self.path, line=line)
                 head = raw.split()
                 if not head:  # a blank line between frames (or at the end)

@@ -38,7 +38,7 @@ from ._stream import ByteStream
 from .checks import drifted_in, first_duplicate
 from .columns import UNIT_IN_NAME, VELOCITY, apply_mapping, diameters_and_masses, needed_columns, recognise_columns
 from .lammps import FrameInfo
-from .lammps_index import CR_ONLY
+from .lammps_index import CR_ONLY, cr_only
 from .precision import detect_digits, printed_quanta
 from .lammps_block import spread_rows
 from .unit_strings import DIMENSIONS, unit_of
@@ -196,7 +196,7 @@ class TableReader(IndexedReader):
             while raw and not raw.strip():
                 raw, line = s.readline(), line + 1
             raw, body = raw.removeprefix(b"\xef\xbb\xbf"), b""  # Excel's "CSV UTF-8" starts with a byte-order mark
-            if b"\r" in raw.rstrip(b"\r\n"):  # no LF: the whole file came as one "line"
+            if cr_only(raw):  # no LF: the whole file came as one "line"
                 raise InputError(CR_ONLY, path=self.path, line=line)
             if raw.lstrip().startswith(b"#"):
                 raw, line, body = self._header_after_comments(s, raw, line)

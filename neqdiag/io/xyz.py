@@ -60,7 +60,7 @@ from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restric
 from .checks import first_duplicate
 from .columns import diameters_and_masses, per_species, species_codes
 from .lammps import FrameInfo
-from .lammps_index import _CUT, CR_ONLY
+from .lammps_index import _CUT, CR_ONLY, cr_only
 from .lammps_index import _LINE_MAX as _LINE_LIMIT  # the longest count or comment line read
 from .lammps_block import _check_inside, _column_sample, column_tokens
 from .precision import detect_digits, format_name, printed_quanta, velocity_quantum
@@ -461,7 +461,7 @@ class XyzReader(IndexedReader):
 
     def _count(self, raw, k, line, frames):
         m = _COUNT.match(raw)
-        if m is None and b"\r" in raw.rstrip(b"\r\n"):
+        if m is None and cr_only(raw):
             raise InputError(CR_ONLY, path=self.path, frame=k, line=line)
         if m is None:
             text = raw[:80].decode("ascii", "replace").strip()
