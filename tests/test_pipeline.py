@@ -324,7 +324,9 @@ def test_a_dump_frame_is_freed_before_its_cells_are_analysed(tmp_path, monkeypat
 
     def cell_part(*a, **k):
         gc.collect()  # only references count
-        alive.append(refs[-1]() is not None)
+        # this is frame len(alive): its snapshot and those before it must be gone; the next one's may be
+        # alive already, being read ahead in the thread (refs[-1] is then the next frame's)
+        alive.append(any(r() is not None for r in refs[:len(alive) + 1]))
         return cells(*a, **k)
 
     monkeypatch.setattr(pipeline, "_particle_part", particle_part)
