@@ -85,6 +85,21 @@ def _shear_form():
 
 
 _A_SHEAR = _shear_form()
+_A_DIAG = np.diag(_A_SHEAR).copy()
+
+
+def _shear_mean(v):
+    """sum_k A_kk v_k over the 9 components ``v`` (9, ...): the shear form's mean under independent
+    gradients of variances v, added left to right.
+
+    Elementwise, not as BLAS's matrix-vector product: OpenBLAS runs that on a thread per core, whose
+    threads then spin for a while on the cores that the reader (or another worker) needs.
+    """
+    out = _A_DIAG[0] * v[0]
+    term = np.empty_like(out)
+    for k in range(1, 9):
+        out += np.multiply(_A_DIAG[k], v[k], out=term)
+    return out
 
 
 # The stencils of gradients.py in order of preference and their squared coefficients, as weights w0
@@ -683,7 +698,7 @@ def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=N
     v_u = v_u.reshape((9, size))
     cells = {
         "v_t": v_t.reshape((3, size)), "v_u": v_u, "v_e": v_e.reshape((3, size)),
-        "mW": np.tensordot(np.diag(_A_SHEAR), v_u, axes=1),  # BLAS, on the whole grid as always
+        "mW": _shear_mean(v_u),  # on the whole grid, as the C path takes it
         "eps": _values(ds, "eps_s"), "d_p": _values(ds, "d_p"), "theta": _values(ds, "theta"),
         "n": _values(ds, "n"), "g0": np.asarray(g0, dtype=float),
     }
@@ -764,7 +779,7 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
     size = math.prod(shape)
     flat = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), shape)).reshape(-1)
     v_u = v_u.reshape((9, size))
-    mW = np.tensordot(np.diag(_A_SHEAR), v_u, axes=1)  # BLAS, as _noise_floor takes it
+    mW = _shear_mean(v_u)  # as _noise_floor takes it
     eps, d_p, theta, n = (flat(_values(ds, k)) for k in ("eps_s", "d_p", "theta", "n"))
     with np.errstate(divide="ignore", invalid="ignore"):
         logn, logt = np.log(np.where(n > 0, n, np.nan)), np.log(2.0 * np.pi * theta)  # entropy_denominator's

@@ -296,7 +296,7 @@ def _ref_noise_floor(ds, g0, quantile, restitution, kappa, positions="poisson"):
         D = entropy_denominator(ds["n"].values, theta)
         D = np.where(D > 0, D, np.nan)
         mT, varT = np.sum(v_t, axis=0), 2.0 * np.sum(v_t**2, axis=0)
-        mW = np.tensordot(np.diag(_A_SHEAR), v9, axes=1)
+        mW = sum(np.diag(_A_SHEAR)[k] * v9[k] for k in range(9))  # A is diagonal in the mean: 9 terms
         varW = 2.0 * np.einsum("k...,kl,l...->...", v9, _A_SHEAR**2, v9)
         mE, varE = np.sum(v_e, axis=0), 2.0 * np.sum(v_e**2, axis=0)
         mF, varF = np.sum(v9, axis=0), 2.0 * np.sum(v9**2, axis=0)

@@ -357,9 +357,7 @@ class LammpsDumpReader:
             raise p.err(str(exc).replace(repr(style), _quote(style)), k, h.get("units_line") or start - 1) from None
         box, tilt, periodic = h["box"], h["tilt"], h["periodic"]
         if pos_set[0].startswith("xs"):
-            lat = np.array([[box[0, 1] - box[0, 0], 0, 0], [tilt[0], box[1, 1] - box[1, 0], 0],
-                            [tilt[1], tilt[2], box[2, 1] - box[2, 0]]])
-            pos = box[:, 0] + pos @ lat
+            pos = _unscaled(pos, box, tilt)
             extremes = None
         attrs = {"boundary": " ".join(h["boundary"]), "columns": " ".join(h["columns"])}
         if vel is None:
@@ -524,6 +522,21 @@ class LammpsDumpReader:
         period = np.array([lengths[0], lengths[0], lengths[1]])  # LAMMPS flips xy, xz by lx, yz by ly
         d = d - period * np.round(d / period)
         return d / (cur[0] - other[0])
+
+
+def _unscaled(s, box, tilt):
+    """Box coordinates of the scaled positions ``s`` (xs ys zs) of a box ``box`` (lower corner, upper) with
+    tilt factors xy xz yz, as LAMMPS's Domain::lamda2x adds them: x = lx xs + xy ys + xz zs + xlo,
+    y = ly ys + yz zs + ylo, z = lz zs + zlo. Elementwise, not as a matrix product: BLAS would run it on a
+    thread per core, threads that then spin on the cores the rest of the run needs."""
+    (xlo, xhi), (ylo, yhi), (zlo, zhi) = np.asarray(box, dtype=np.float64)
+    xy, xz, yz = (float(t) for t in tilt)
+    xs, ys, zs = s[:, 0], s[:, 1], s[:, 2]
+    out = np.empty((len(s), 3))
+    out[:, 0] = (xhi - xlo) * xs + xy * ys + xz * zs + xlo
+    out[:, 1] = (yhi - ylo) * ys + yz * zs + ylo
+    out[:, 2] = (zhi - zlo) * zs + zlo
+    return out
 
 
 def _scaled(values, factor):
