@@ -415,23 +415,51 @@ def _masked(var, valid):
     return s
 
 
-def _component_variances(ds, kappa, positions="poisson", work=False):
+def _square_exponent(theta):
+    """An even k per frame with max(theta) 2^-k in [0.25, 1): the noise floors handle velocities
+    times 2^(-k/2) and squares of velocities (theta, the variances of u) times 2^-k.
+
+    Squares of those variances (theta^2 in the relative variance of theta, v^2 in the quantile of a
+    sum of squared gradients) underflow below theta ~1e-154 m^2/s^2 and overflow above ~1e154: a
+    Kn_gran floor read NaN there, a Kn_vel floor lost its digits. Every floor is a ratio in which
+    the scale cancels (and the entropy denominator takes the true theta), and a power of two scales
+    each operation exactly: in range, the floors are the same to the bit. ``theta`` (x, y, z) or
+    (frame, x, y, z); 0 where no theta is positive.
+    """
+    t = np.asarray(theta, dtype=np.float64)
+    if not t.size:
+        return 0
+    axes = tuple(range(max(t.ndim - 3, 0), t.ndim))  # the spatial axes: each frame of a stack its own
+    with np.errstate(invalid="ignore"):
+        top = np.max(np.where(np.isfinite(t) & (t > 0), t, 0.0), axis=axes, keepdims=True)
+    e = np.frexp(top)[1]  # top = f 2^e, f in [0.5, 1); 0 where top is 0
+    k = e - e % 2
+    return k if np.any(k) else 0
+
+
+def _scaled(a, k):
+    """``a`` times 2^-k (exact); ``a`` itself where k is 0."""
+    return np.ldexp(a, -k) if np.any(k) else a
+
+
+def _component_variances(ds, kappa, positions="poisson", work=False, scale=0):
     """Per-component gradient variances of ln theta (3), u (9) and eps_s (3).
 
     ``work``: the C path may return work arrays (:func:`neqdiag._ext.scratch`)
     that the next call overwrites, for a caller that drops them before.
+    ``scale``: those of u come times 2^-scale (see :func:`_square_exponent`).
     """
     h = np.asarray(ds.attrs["cell_size_m"], dtype=float)
     periodic = [bool(p) for p in np.atleast_1d(ds.attrs.get("periodic", (0, 0, 0)))]
     N = _values(ds, "count")
-    theta = _values(ds, "theta")
+    theta = _scaled(_values(ds, "theta"), scale)
     unbiased = ds.attrs.get("theta_estimator", "biased") == "unbiased"
     # mass weights: the velocity averages have the Kish effective count n_eff (centre mapping;
     # the calibrated kappa of the other mappings assumes number weights)
     centre = ds.attrs.get("binning_method", "centre") in ("centre", "exact")
     Nv = _values(ds, "n_eff") if centre and ds.attrs.get("weighting") == "mass" and "n_eff" in ds else N
     if _fastcrit is not None:
-        return _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work)
+        return _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work, scale)
     ok_t, ok_u = N >= 2, N >= 1
     shape = N.shape
     off = N.ndim - 3  # spatial axes are the last three (a leading frame axis is allowed)
@@ -446,7 +474,7 @@ def _component_variances(ds, kappa, positions="poisson", work=False):
         s_t = _masked(var_lnt * theta**2, ok_t)
         var_u = np.empty((3,) + shape)
         for i, a in enumerate(AXES):
-            th_i = _values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta
+            th_i = _scaled(_values(ds, f"theta_{a}"), scale) if f"theta_{a}" in ds else theta
             np.divide(th_i * true_factor, Nv, out=var_u[i])
         s_u = _masked(var_u, ok_u)
     _one_particle_variances(s_u, ok_u, Nv, periodic)
@@ -534,7 +562,7 @@ def _lone_cells(total, n, at, s_u, ok_u, Nv, shape, off):
             total[i, lone] = mean.reshape(-1)[frame]  # one mean per frame: no grid-sized copy of it
 
 
-def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work=False):
+def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbiased, work=False, scale=0):
     """:func:`_component_variances` in the C kernels: the same operations cell by cell.
 
     One pass makes the masked cell variances and the masks, then one pass
@@ -544,7 +572,7 @@ def _component_variances_c(ds, kappa, positions, h, periodic, N, Nv, theta, unbi
     shape = N.shape
     flat = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=np.float64), shape)).reshape(-1)
     size = math.prod(shape)
-    th = [flat(_values(ds, f"theta_{a}") if f"theta_{a}" in ds else theta) for a in AXES]
+    th = [flat(_scaled(_values(ds, f"theta_{a}"), scale) if f"theta_{a}" in ds else theta) for a in AXES]
     theta, eps = flat(theta), flat(_values(ds, "eps_s"))
     ok_t, ok_u = scratch("noise_ok_t", shape, bool), scratch("noise_ok_u", shape, bool)
     s_t, s_u, var_eps = scratch("noise_s_t", shape), scratch("noise_s_u", (3,) + shape), scratch("noise_s_e", shape)
@@ -688,9 +716,10 @@ def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=N
     if kappa is None:
         kappa = method_kappa(ds)
     wanted = tuple(c for c in FLOOR_CRITERIA if c in wanted and (c != "I_s" or restitution is not None))
-    v_t, v_u, v_e = _component_variances(ds, kappa, positions, work=True)  # dropped before the next call
+    k = _square_exponent(_values(ds, "theta"))  # v_u comes times 2^-k; theta and u are scaled alike below
+    v_t, v_u, v_e = _component_variances(ds, kappa, positions, work=True, scale=k)  # dropped before the next call
     if _fastcrit is not None:
-        fast = _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit)
+        fast = _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit, k)
         if fast is not None:
             return fast
     shape = v_t.shape[1:]
@@ -700,10 +729,10 @@ def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=N
         "v_t": v_t.reshape((3, size)), "v_u": v_u, "v_e": v_e.reshape((3, size)),
         "mW": _shear_mean(v_u),  # on the whole grid, as the C path takes it
         "eps": _values(ds, "eps_s"), "d_p": _values(ds, "d_p"), "theta": _values(ds, "theta"),
-        "n": _values(ds, "n"), "g0": np.asarray(g0, dtype=float),
+        "theta_s": _scaled(_values(ds, "theta"), k), "n": _values(ds, "n"), "g0": np.asarray(g0, dtype=float),
     }
     if "u_x" in ds:
-        cells.update({f"u_{a}": _values(ds, f"u_{a}") for a in AXES})
+        cells.update({f"u_{a}": _scaled(_values(ds, f"u_{a}"), k // 2) for a in AXES})
     flat = ("v_t", "v_u", "v_e", "mW")  # already (components, cells) or (cells,)
     cells = {k: (v if k in flat else np.broadcast_to(v, shape).reshape(-1)) for k, v in cells.items()}
     out = {}
@@ -721,15 +750,16 @@ def _noise_floor(ds, g0, quantile, restitution, kappa, positions, wanted, crit=N
 
 
 def _floor_cells(c, quantile, restitution, wanted):
-    """noise_floor cell by cell, on flat blocks of cells ``c`` (a dict of arrays)."""
-    eps, d_p, theta, g0 = c["eps"], c["d_p"], c["theta"], c["g0"]
+    """noise_floor cell by cell, on flat blocks of cells ``c`` (a dict of arrays): ``theta_s``, ``v_u``,
+    ``mW`` and ``u_*`` scaled as :func:`_square_exponent` says, ``theta`` (for the denominator) not."""
+    eps, d_p, theta, g0 = c["eps"], c["d_p"], c["theta_s"], c["g0"]
 
     def pick(m, v):
         return m if quantile is None else _quantile(m, v, quantile)
 
     out = {}
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        D = entropy_denominator(c["n"], theta)
+        D = entropy_denominator(c["n"], c["theta"])
         D = np.where(D > 0, D, np.nan)
         mT, varT = _diag_form(c["v_t"])
         if {"I_s_T", "Kn_gran"} & set(wanted):
@@ -763,7 +793,7 @@ _FLOOR_ORDER = ("I_s_T", "I_s_vel", "Kn_frac", "Kn_gran", "Kn_vel", "I_s")
 _Q_OF = {"I_s_T": "T", "Kn_gran": "T", "I_s_vel": "W", "Kn_frac": "E", "Kn_vel": "U", "I_s": "I"}
 
 
-def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
+def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None, scale=0):
     """:func:`_floor_cells` on the whole grid in the C kernels (None: leave it to numpy).
 
     The kernels perform _floor_cells' operations cell by cell in the same
@@ -783,11 +813,12 @@ def _floor_c(ds, g0, quantile, restitution, wanted, v_t, v_u, v_e, crit=None):
     eps, d_p, theta, n = (flat(_values(ds, k)) for k in ("eps_s", "d_p", "theta", "n"))
     with np.errstate(divide="ignore", invalid="ignore"):
         logn, logt = np.log(np.where(n > 0, n, np.nan)), np.log(2.0 * np.pi * theta)  # entropy_denominator's
+    theta = flat(_scaled(_values(ds, "theta"), scale))  # after the denominator's: as v_u (_square_exponent)
     rows = sorted({_Q_ROWS.index(_Q_OF[c]) for c in wanted})
     k = len(rows)
     present = [c for c in FLOOR_CRITERIA if c in wanted]
     has_u = "u_x" in ds and "Kn_vel" in wanted
-    u = [flat(_values(ds, f"u_{a}")) for a in AXES] if has_u else None
+    u = [flat(_scaled(_values(ds, f"u_{a}"), scale // 2)) for a in AXES] if has_u else None
     floors = np.empty((len(present), size))
     below = np.empty((len(present), size), dtype=bool) if crit is not None else None
     values = [flat(_values(crit, c)) if crit is not None and c in wanted else None for c in FLOOR_CRITERIA]

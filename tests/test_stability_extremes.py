@@ -146,3 +146,25 @@ def test_floor_bootstrap_structures_quiet_on_extremes(seed, log_drift, log_sigma
     _, summary = analyze_frames([snap], cells=(3, 2, 4), restitution=0.9, bootstrap=4, seed=1,
                                    structures="bubbles")
     assert all(0 <= v <= 24 for v in summary["flags"].values())
+
+
+@pytest.mark.parametrize("scale", [1e-80, 1e-130, 1e80])
+def test_knudsen_floors_do_not_depend_on_the_velocity_scale(scale):
+    """theta of 1e-163 to 1e157 m^2/s^2: the Knudsen floors (ratios of velocity noise to velocities,
+    and Kn_frac) are those of the same particles at scale 1. theta^2 under- or overflowed there, and
+    every Kn_gran floor read NaN below theta ~1e-154.
+
+    rtol: the scaled velocities are one rounding (1.1e-16) off the exact multiples; theta's sums over the
+    cell's 20 particles and the ratios after them keep that below ~1e-14."""
+    from neqdiag.synthetic import Uniform
+
+    sc = Uniform((6, 5, 4), 20, drift=(0.05, 0.0, 0.0))
+    base, scaled = sc.sample(seed=3), sc.sample(seed=3)
+    scaled.velocities = scaled.velocities * scale
+    ref, _ = analyze_frames([base], cells=(6, 5, 4), restitution=0.9)
+    got, _ = analyze_frames([scaled], cells=(6, 5, 4), restitution=0.9)
+    for name in ("Kn_frac_floor", "Kn_gran_floor", "Kn_vel_floor"):
+        r, g = ref[name].values, got[name].values
+        assert np.isfinite(r).sum() > 100, name  # most of the 120 cells: a real comparison
+        np.testing.assert_array_equal(np.isnan(g), np.isnan(r), err_msg=name)
+        np.testing.assert_allclose(g, r, rtol=1e-12, err_msg=name)
