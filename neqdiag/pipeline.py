@@ -339,9 +339,11 @@ def _cell_part(part, grid, *, restitution, criteria, closure, closure_kwargs, fl
     fields, precision, replicates, source, units = part
     crit = compute_criteria(fields, restitution=restitution, criteria=criteria, theta_floor=precision,
                             closure=closure, closure_kwargs=closure_kwargs)
-    theta_floor = xr.Variable(AXES, np.full(grid.shape, np.nan) if precision is None else precision,
-                              {"units": "m2 s-2", "long_name": "bias of theta from the velocities' "
-                               "printed/stored precision (NaN: not known, e.g. float64 input)"})
+    floor_attrs = {"units": "m2 s-2", "long_name": "bias of theta from the velocities' printed/stored precision "
+                   "(NaN: not known, e.g. float64 input)"}
+    if "comment" in fields["theta"].attrs:  # no velocities in the input: NaN for that reason, said as for theta
+        floor_attrs["comment"] = fields["theta"].attrs["comment"]
+    theta_floor = xr.Variable(AXES, np.full(grid.shape, np.nan) if precision is None else precision, floor_attrs)
     kappa = method_kappa(fields)
     floors, low = floor_fields(fields, crit, criteria, restitution=float(restitution), quantile=floor_quantile,
                                positions=floor_positions, kappa=kappa)

@@ -103,6 +103,9 @@ def test_kn_frac_without_velocities_leaves_u_and_theta_undefined(tmp_path):
     for name in ("u_x", "u_y", "u_z", "theta_x", "theta_y", "theta_z", "theta"):
         assert np.all(np.isnan(a[name].values)) and np.all(np.isfinite(b[name].values)), name
         assert "no velocities" in a[name].attrs["comment"]
+    # theta_floor is NaN too (its long_name's "not known" would read as float64 velocities): said why
+    assert np.all(np.isnan(a["theta_floor"].values)) and "no velocities" in a["theta_floor"].attrs["comment"]
+    assert "comment" not in b["theta_floor"].attrs
     np.testing.assert_array_equal(a["Kn_frac"].values, b["Kn_frac"].values)
     np.testing.assert_array_equal(a["eps_s"].values, b["eps_s"].values)
     assert sa["flags"]["zero_theta"] == 0 and sa["flags"] == sb["flags"]
