@@ -13,7 +13,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..grid import AXES
-from . import open_dump
+from . import _warn_repeats, open_dump
 from .box import shrink_wrapped
 from .lammps_binary import UnnamedColumns
 
@@ -44,6 +44,8 @@ def describe(path, *, format=None, **options):
     counts = np.array([i.natoms for i in infos])
     steps = [i.timestep for i in infos]
     times = [r.time_of(i) for i in infos]
+    flat = [(r, i) for i in infos]
+    _warn_repeats(flat, flat)  # as analyze says them: a timestep or time that repeats or goes down
     out = {
         "path": str(path),
         "format": r.format,

@@ -140,6 +140,11 @@ def test_frames_keyed_by_time_that_repeat_a_time_are_said(tmp_path, kind):
         said = [str(w.message) for w in record if "time" in str(w.message) and "twice" in str(w.message)
                 or "goes down" in str(w.message)]
         assert len(snaps) == 3 and len(said) == 1, [str(w.message) for w in record]
+    from neqdiag.io.info import describe
+
+    with pytest.warns(UserWarning) as record:  # info says it too (it showed "times 0 to 0 s" silently)
+        describe(str(path), **options)
+    assert [str(w.message) for w in record if str(w.message) in said] == said, [str(w.message) for w in record]
     with warnings.catch_warnings():  # times that only rise: nothing said
         warnings.simplefilter("error")
         if kind == "mercury":
