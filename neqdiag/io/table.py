@@ -704,6 +704,14 @@ class NpzReader(IndexedReader):
             v = self._arrays.get(name)
             if v is not None and v.dtype.kind not in "iu":
                 raise InputError(f"'{name}' holds {v.dtype} values; expected integers", path=self.path)
+        steps = self._arrays.get("timestep")
+        if steps is not None and steps.size:  # the range every Snapshot takes, said here for the whole index
+            bad = np.flatnonzero((steps < -1) | (steps > np.iinfo(np.int64).max)) if steps.dtype.kind == "u" \
+                else np.flatnonzero(steps < -1)
+            if bad.size:
+                k = int(bad[0])
+                raise InputError(f"'timestep' of frame {k} is {int(np.ravel(steps)[k])}: not a step within 64 bits "
+                                 "(0 to 2^63 - 1; -1 for none)", path=self.path)
 
     @staticmethod
     def guess_can_open(path):

@@ -152,6 +152,22 @@ def test_npz_arrays_of_the_wrong_kind_or_shape_are_named(tmp_path, arrays, messa
         list(iter_frames(str(p)))
 
 
+@pytest.mark.parametrize("steps, shown", [(np.array([0, 2**64 - 5, 10], np.uint64), 2**64 - 5),
+                                           (np.array([0, -7, 10]), -7)])
+def test_npz_steps_out_of_range_are_refused_from_the_index(tmp_path, steps, shown):
+    """A step beyond 64 bits (or below -1, 'none') in the middle: refused before any frame is read, by info
+    too (which reads the first and last frames' steps only and showed '0 to 10')."""
+    from neqdiag.io.info import describe
+
+    p = tmp_path / "bad.npz"
+    np.savez(p, positions=np.stack([_POS] * 3), velocities=np.stack([_VEL] * 3), diameters=1e-4, box=_BOX,
+             timestep=steps)
+    message = f"bad.npz: 'timestep' of frame 1 is {shown}: not a step within 64 bits"
+    for read in (lambda: list(iter_frames(str(p))), lambda: describe(str(p))):
+        with pytest.raises(NeqdiagError, match=message):
+            read()
+
+
 def test_files_that_are_no_npz_archive(tmp_path):
     text = tmp_path / "t.npz"
     text.write_text("hello")
