@@ -710,8 +710,8 @@ class NpzReader(IndexedReader):
                 else np.flatnonzero(steps < -1)
             if bad.size:
                 k = int(bad[0])
-                raise InputError(f"'timestep' of frame {k} is {int(np.ravel(steps)[k])}: not a step within 64 bits "
-                                 "(0 to 2^63 - 1; -1 for none)", path=self.path)
+                raise InputError(f"timestep {int(np.ravel(steps)[k])} is not a step within 64 bits (-1 for none; "
+                                 "'timestep' of the archive)", path=self.path, frame=k)
 
     @staticmethod
     def guess_can_open(path):

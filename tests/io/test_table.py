@@ -162,7 +162,7 @@ def test_npz_steps_out_of_range_are_refused_from_the_index(tmp_path, steps, show
     p = tmp_path / "bad.npz"
     np.savez(p, positions=np.stack([_POS] * 3), velocities=np.stack([_VEL] * 3), diameters=1e-4, box=_BOX,
              timestep=steps)
-    message = f"bad.npz: 'timestep' of frame 1 is {shown}: not a step within 64 bits"
+    message = f"bad.npz, frame 1: timestep {shown} is not a step within 64 bits"
     for read in (lambda: list(iter_frames(str(p))), lambda: describe(str(p))):
         with pytest.raises(NeqdiagError, match=message):
             read()
