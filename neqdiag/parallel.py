@@ -31,6 +31,7 @@ import threading
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
 from concurrent.futures.process import BrokenProcessPool
 
 try:
@@ -905,14 +906,65 @@ def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
             queued.popleft()
             if not isinstance(head, _Own):
                 with _dead_worker():
-                    head = head.result()
+                    head = _result(ex, head)
             yield head
     finally:
         for q in queued:
             if isinstance(q, _Own):
                 q.close()
         if ex is not None:
-            ex.shutdown(wait=True, cancel_futures=True)
+            # a pool broken here (_result) may keep its reader thread until the interpreter ends: not waited for
+            ex.shutdown(wait=not getattr(ex, "_neqdiag_broken", False), cancel_futures=True)
+
+
+# While a result is awaited, the pool's workers are looked at every POLL_S seconds; one that has died without
+# the pool saying so within GRACE_S seconds breaks the pool (see _result)
+POLL_S = 0.5
+GRACE_S = 5.0
+
+
+def _result(ex, future):
+    """``future.result()``, or BrokenProcessPool where a worker process of the pool ``ex`` has died and the
+    pool does not notice.
+
+    A worker killed while it writes its result (the out-of-memory killer's SIGKILL, mid-message) leaves the
+    pool's reader thread waiting for the rest of that message for ever: the parent holds the pipe's write
+    end too, so no end of file comes, and the run hung. Such a pool is broken here: its workers killed and
+    the parent's write end closed, so that its reader meets the end of the pipe and fails the futures as
+    for any dead worker.
+    """
+    dead_at = None
+    while True:
+        try:
+            return future.result(timeout=POLL_S)
+        except FutureTimeout:
+            pass
+        now = time.monotonic()
+        if dead_at is None:
+            if any(p.exitcode is not None for p in list(getattr(ex, "_processes", {}).values())):
+                dead_at = now
+        elif now - dead_at > GRACE_S:
+            if getattr(ex, "_neqdiag_broken", False):  # broken already, and still no answer: say it here
+                raise BrokenProcessPool("a worker process died and the pool's reader did not end")
+            _break(ex)
+            dead_at = now
+
+
+def _break(ex):
+    """Kill the workers of the pool ``ex`` and close the parent's write end of its result pipe (private
+    attributes of CPython's ProcessPoolExecutor, 3.11 to 3.14; left alone where absent)."""
+    ex._neqdiag_broken = True
+    procs = list(getattr(ex, "_processes", {}).values())
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.kill()
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(1.0)
+    writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
+    if writer is not None:
+        with contextlib.suppress(Exception):
+            writer.close()
 
 
 @contextlib.contextmanager

@@ -4,6 +4,7 @@ import contextlib
 import multiprocessing
 import os
 import re
+import time
 
 import distributed
 import numpy as np
@@ -1063,6 +1064,36 @@ def test_a_worker_that_dies_is_one_error_that_keeps_the_frames(tmp_path, monkeyp
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and err == ["neqdiag: error: a worker process ended abruptly"], err
     assert os.path.exists(str(out) + ".part") and not out.exists()
+
+
+def _dies_mid_answer(task):
+    """A worker task killed while it writes its answer: the header of a 1 MiB message and 100 of its bytes in
+    the pool's result pipe, then SIGKILL (the out-of-memory killer's signal can land inside that write)."""
+    import gc
+    import struct
+    from multiprocessing.queues import SimpleQueue
+
+    if task == 1:
+        for q in [o for o in gc.get_objects() if isinstance(o, SimpleQueue)]:  # the pool's result queue
+            writer = getattr(q, "_writer", None)
+            if writer is not None and not writer.closed:
+                writer._send(struct.pack("!i", 1 << 20) + b"x" * 100)
+        os.kill(os.getpid(), 9)
+    return task
+
+
+@pytest.mark.parametrize("workers", [2, 3])
+def test_a_worker_killed_mid_answer_is_one_error_not_a_hang(monkeypatch, workers):
+    """The pool's reader waited for the rest of a dead worker's message for ever (the parent holds the
+    pipe's write end too, so no end of file comes): the run hung instead of ending. The dead worker is
+    now seen while its result is awaited, and after GRACE_S the pool is broken: the same WorkerDied."""
+    from neqdiag.errors import WorkerDied
+
+    monkeypatch.setattr(parallel, "GRACE_S", 0.5)
+    t0 = time.monotonic()
+    with pytest.raises(WorkerDied, match="a worker process ended abruptly"):
+        list(parallel._map(_dies_mid_answer, range(6), workers, None))
+    assert time.monotonic() - t0 < 30  # POLL_S + GRACE_S + killing the workers: seconds, not for ever
 
 
 def test_dask_workers_that_die_are_one_error():
