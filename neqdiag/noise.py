@@ -416,7 +416,7 @@ def _masked(var, valid):
 
 
 def _square_exponent(theta):
-    """An even k per frame with max(theta) 2^-k in [0.25, 1): the noise floors handle velocities
+    """An even k per frame with max(theta) 2^-k in [0.5, 2): the noise floors handle velocities
     times 2^(-k/2) and squares of velocities (theta, the variances of u) times 2^-k.
 
     Squares of those variances (theta^2 in the relative variance of theta, v^2 in the quantile of a

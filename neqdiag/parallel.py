@@ -941,7 +941,7 @@ def _result(ex, future):
             pass
         now = time.monotonic()
         if dead_at is None:
-            if any(p.exitcode is not None for p in list(getattr(ex, "_processes", {}).values())):
+            if any(p.exitcode is not None for p in _processes(ex)):
                 dead_at = now
         elif now - dead_at > GRACE_S:
             if getattr(ex, "_neqdiag_broken", False):  # broken already, and still no answer: say it here
@@ -950,11 +950,16 @@ def _result(ex, future):
             dead_at = now
 
 
+def _processes(ex):
+    """The worker processes of the pool ``ex`` (CPython's ``_processes``: None once it is shut down)."""
+    return list((getattr(ex, "_processes", None) or {}).values())
+
+
 def _break(ex):
     """Kill the workers of the pool ``ex`` and close the parent's write end of its result pipe (private
     attributes of CPython's ProcessPoolExecutor, 3.11 to 3.14; left alone where absent)."""
     ex._neqdiag_broken = True
-    procs = list(getattr(ex, "_processes", {}).values())
+    procs = _processes(ex)
     for p in procs:
         with contextlib.suppress(Exception):
             p.kill()
