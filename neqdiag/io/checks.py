@@ -117,21 +117,47 @@ def check_three_dimensional(snapshot):
     -0.5 0.5). Only that signature is refused: a 3-D run's frame whose particles happen to lie in one
     plane at rest (a frozen floor before the insertion, a lattice created at rest, a hopper emptied
     down to its floor) is analysed as what it is. One particle, or none, says nothing of the dimension.
-    The MercuryDPM reader refuses 2-D files on their header.
+    The MercuryDPM reader refuses 2-D files on their header. Particles that lie in one plane, none moving
+    across it, some moving in it, in any other file (another code's 2-D run written with z = 0, or a
+    monolayer) are analysed with a warning: the numbers depend on the box's depth across the plane.
     """
     pos, vel = snapshot.positions, snapshot.velocities
-    if len(pos) < 2 or not snapshot.periodic[2]:
+    if len(pos) < 2:
         return
-    z = pos[:, 2]
-    if z[0] != 0 or z[-1] != 0 or z[len(z) // 2] != 0:  # O(1): a 3-D frame almost always stops here
+    planar = [a for a in range(3) if _in_a_plane(pos[:, a], vel[:, a])]
+    if not planar:
         return
-    if np.any(z) or np.any(vel[:, 2]):
+    if planar != [2] or pos[0, 2] != 0 or not snapshot.periodic[2]:
+        _warn_planar(snapshot, planar[0])
         return
     raise InputError(
         f"{snapshot.source or 'input'}: all {len(pos)} particles lie at z = 0 in a z-periodic box and none "
         "moves along z (vz = 0): a LAMMPS two-dimensional run ('dimension 2'); neqdiag's criteria are "
         "three-dimensional (eps_s by sphere volume per cell volume, theta over three velocity components), "
         "so its results would depend on the box's z extent: not analysed")
+
+
+def _in_a_plane(x, v):
+    """Whether every particle has the same coordinate ``x`` and a zero velocity ``v`` along one axis (O(1)
+    for almost every 3-D frame: its first, middle and last particles differ)."""
+    x0 = x[0]
+    if x[-1] != x0 or x[len(x) // 2] != x0:
+        return False
+    return not np.any(x != x0) and not np.any(v)
+
+
+def _warn_planar(snapshot, axis):
+    """A frame whose particles all lie in one plane and none moves across it (another DEM code's 2-D run,
+    or a monolayer) whose particles move in the plane: analysed, with what its numbers depend on."""
+    name = "xyz"[axis]
+    if not np.any(snapshot.velocities):  # at rest: a frozen layer, a lattice created at rest, says nothing
+        return
+    lo, hi = snapshot.box[axis]
+    warnings.warn(f"{snapshot.source or 'input'}: all {len(snapshot.positions)} particles lie in the plane "
+                  f"{name} = {snapshot.positions[0, axis]:g} m and none moves along {name}: a two-dimensional run "
+                  f"(disks), or a monolayer? The criteria are three-dimensional: eps_s counts spheres in the "
+                  f"box's depth along {name} ({hi - lo:g} m) and theta averages three velocity components, so for "
+                  "a 2-D run the numbers depend on that depth", stacklevel=3)
 
 
 def geometric_eps_bound(diameters, grid, *, overlap_margin=1.1):

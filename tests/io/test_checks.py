@@ -111,14 +111,20 @@ def test_three_dimensional_frames_pass_the_two_dimensional_check():
         layer[:, axis] = at
         rest = vel.copy()
         rest[:, axis] = 0.0
-        check_three_dimensional(nd.Snapshot(layer, rest, 0.01, [(0, 1)] * 3, per))
+        with pytest.warns(UserWarning, match=f"all 200 particles lie in the plane {'xyz'[axis]} = {at:g} m and "
+                                             f"none moves along {'xyz'[axis]}: a two-dimensional run"):
+            check_three_dimensional(nd.Snapshot(layer, rest, 0.01, [(0, 1)] * 3, per))  # analysed, with a word
+        with warnings.catch_warnings():  # at rest altogether: a frozen layer, nothing to say
+            warnings.simplefilter("error")
+            check_three_dimensional(nd.Snapshot(layer, np.zeros_like(vel), 0.01, [(0, 1)] * 3, per))
     flat = pos.copy()
     flat[:, 2] = 0.0
     check_three_dimensional(nd.Snapshot(flat, vel, 0.01, [(0, 1)] * 3, per))  # moves along z
     off = flat.copy()
     off[7, 2] = 1e-9  # not the first, middle or last particle: the full comparison finds it
     check_three_dimensional(nd.Snapshot(off, still, 0.01, [(0, 1)] * 3, per))
-    check_three_dimensional(nd.Snapshot(flat, still, 0.01, [(0, 1)] * 3, (True, True, False)))
+    with pytest.warns(UserWarning, match=r"plane z = 0 m .* box's depth along z \(1 m\)"):  # z not periodic
+        check_three_dimensional(nd.Snapshot(flat, still, 0.01, [(0, 1)] * 3, (True, True, False)))
     check_three_dimensional(nd.Snapshot(flat[:1], still[:1], 0.01, [(0, 1)] * 3, per))
     with pytest.raises(InputError, match="f.dump, frame 3: all 200 particles lie at z = 0 in a z-periodic box"):
         check_three_dimensional(nd.Snapshot(flat, still, 0.01, [(-0.5, 0.5)] * 3, per, source="f.dump, frame 3"))
