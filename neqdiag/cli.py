@@ -150,6 +150,9 @@ def _check_numbers(args):
     """Options whose values cannot mean anything, refused before any input is read."""
     if args.workers < 1:
         raise NeqdiagError(f"--workers must be at least 1, got {args.workers}")
+    if args.workers != 1 and args.scheduler is not None:  # (it was ignored without a word)
+        raise NeqdiagError(f"--workers {args.workers} with --scheduler: the dask cluster's workers run the frames; "
+                           "give one of the two")
     if args.threads is not None and args.threads < 0:
         raise NeqdiagError(f"--threads must be at least 0 (the usable CPUs), got {args.threads}")
     if args.bootstrap < 0:
@@ -614,12 +617,22 @@ def main(argv=None):
         if debug:
             raise
         how = f"terminated ({exc.name})" if isinstance(exc, Terminated) else "interrupted"
-        print(f"neqdiag: {how} (analyze keeps the frames written so far in OUT.nc.part: the same command "
-              "with --resume continues from there)", file=sys.stderr)
+        print(f"neqdiag: {how}{_kept(locals().get('args'))}", file=sys.stderr)
         return 128 + exc.signum if isinstance(exc, Terminated) else 130
     finally:
         warnings.showwarning = old
         _tell_repeats(show)
+
+
+def _kept(args):
+    """What an interrupted command leaves: an analysis's frames written so far, named where there are some."""
+    out = getattr(args, "output", None)
+    if getattr(args, "command", None) != "analyze" or not isinstance(out, str):
+        return ""
+    if os.path.exists(out + ".part"):
+        return (f" (the frames written so far are kept in {out}.part: the same command with --resume continues "
+                "from there)")
+    return " (no frame was written yet)"
 
 
 class Terminated(KeyboardInterrupt):

@@ -31,6 +31,7 @@ import threading
 import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import CancelledError
 from concurrent.futures import TimeoutError as FutureTimeout
 from concurrent.futures.process import BrokenProcessPool
 
@@ -277,7 +278,7 @@ def _task_frames(task, *, format, reader_options, grid, opts, neighbours=None):
             del item
 
 
-def _run_task(task, pair=None, *, format, reader_options, grid, opts, shared=None, threads=1):
+def _run_task(task, pair=None, *, format, reader_options, grid, opts, shared=None, threads=1, cwd=None):
     """Worker: analyse the frames of one task; returns ([(frame Dataset, time, timestep)], warnings), the
     warnings raised meanwhile as (message, category) pairs.
 
@@ -294,9 +295,23 @@ def _run_task(task, pair=None, *, format, reader_options, grid, opts, shared=Non
             out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts,
                                     neighbours=_pair_map(task, pair)))
         except Exception as exc:
+            exc = _elsewhere(exc, task[0], cwd)
             exc._neqdiag_told = _told(caught)  # pickled with the exception (its __dict__)
-            raise
+            raise exc from None
     return (out if shared is None else _pack(out, shared)), _told(caught)
+
+
+def _elsewhere(exc, path, cwd):
+    """``exc``, or where a relative input path is not found by a dask worker that runs in another folder
+    than the parent (``cwd``), an error that says so (a worker started elsewhere: "a1.dump: no such file")."""
+    if cwd is None or not isinstance(exc, NeqdiagError) or "no such file" not in str(exc) \
+            or not isinstance(path, (str, os.PathLike)) or os.path.isabs(os.fspath(path)) or os.getcwd() == cwd:
+        return exc
+    import socket
+
+    return NeqdiagError(f"{exc} (a relative path, looked up by the dask worker on {socket.gethostname()} from its "
+                        f"folder {os.getcwd()}; this process runs in {cwd}: give the inputs' absolute paths, or start "
+                        "the workers in that folder)")
 
 
 def _pair_of(neighbours, task):
@@ -672,6 +687,15 @@ def _check_answers(address, timeout):
     if address.startswith("inproc://"):
         return  # in this process (checked by _scheduler_address): nothing foreign can be there
     import asyncio
+    import socket
+
+    from distributed.comm.addressing import get_address_host_port
+
+    host, port = get_address_host_port(address)
+    try:  # dask retries a name it cannot resolve until its timeout, then says "Timed out": said here at once
+        socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)
+    except socket.gaierror as exc:
+        raise NeqdiagError(f"--scheduler {address}: the host {host!r} is not known ({exc.strerror})") from None
 
     from distributed.comm import connect
     from distributed.comm.core import CommClosedError, FatalCommClosedError
@@ -708,6 +732,10 @@ def _check_answers(address, timeout):
                                                  not isinstance(exc, CommClosedError)):
         # connect() retried until its timeout: nothing accepted the connection (or TLS refused it)
         raise NeqdiagError(f"cannot reach the dask scheduler at {address}: {exc}")
+    if isinstance(exc, TypeError) and "ssl_context" in str(exc):  # tls:// without dask's TLS settings
+        raise NeqdiagError(f"--scheduler {address}: a tls:// address needs dask's TLS settings for the client "
+                           "(distributed.comm.tls: ca-file, client.cert, client.key in the dask configuration, e.g. "
+                           "DASK_DISTRIBUTED__COMM__TLS__CA_FILE=...); none are set here")
     if isinstance(exc, Exception):
         # connected, and then the peer closed, or sent bytes that are no dask message (text read as a
         # frame length: "Unable to allocate 2.82 EiB")
@@ -791,7 +819,8 @@ def parallel_results(paths, *, format, reader_options, cells, bounds, workers=1,
         shared = _shared_dir() if scheduler is None else None
         per_frame = 1 if threads is None else threads
         run = functools.partial(_run_task, format=format, reader_options=reader_options, grid=grid,
-                                opts=opts, shared=shared, threads=per_frame)
+                                opts=opts, shared=shared, threads=per_frame,
+                                cwd=os.getcwd() if scheduler is not None else None)
         frames_of = functools.partial(_task_frames, format=format, reader_options=reader_options, grid=grid,
                                       opts=opts, neighbours=neighbours)
         helps = scheduler is None and PARENT_HELPS
@@ -864,17 +893,23 @@ def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
 
     if scheduler is not None:
         client, own_client = _client(scheduler)
+        quiet = _quiet_dask_client()
         try:
+            _check_workers(client)
             tasks = list(tasks)
             futures = (client.map(func, tasks, pure=False) if pair_of is None else
                        client.map(func, tasks, [pair_of(t) for t in tasks], pure=False))
             for f in futures:
                 with _dead_worker():
-                    result = f.result()
+                    result = _dask_result(client, f)
                 yield result
         finally:
-            if own_client:
-                client.close()
+            try:
+                if own_client:
+                    with contextlib.suppress(Exception):  # a client whose scheduler is gone: its error was said
+                        client.close()
+            finally:
+                quiet()
         return
     _warm_xarray()  # forked workers inherit it
     from . import _alloc
@@ -972,6 +1007,101 @@ def _break(ex):
             writer.close()
 
 
+# While a dask result is awaited, the scheduler is asked for its workers every DASK_POLL_S seconds: a cluster
+# without workers is said after NO_WORKERS_WARN_S and given up after NO_WORKERS_S (workers may still be
+# starting: a batch queue's wait), a scheduler that does not answer after SILENT_SCHEDULER_S
+DASK_POLL_S = 2.0
+NO_WORKERS_WARN_S = 30.0
+NO_WORKERS_S = 600.0
+SILENT_SCHEDULER_S = 60.0
+
+KEPT = "the frames written so far are kept in OUT.nc.part: the same command with --resume continues from there"
+
+
+def _dask_result(client, future):
+    """``future.result()``, watching the cluster meanwhile: dask waits for ever for a worker to run a task
+    (all workers gone, none started yet, workers that cannot unpickle neqdiag's tasks) or for a scheduler
+    that does not answer (stopped, swapped out); such a run hung without a word."""
+    since_none = since_silent = None
+    warned = False
+    while True:
+        try:
+            return future.result(timeout=DASK_POLL_S)
+        except TimeoutError:  # (asyncio's and concurrent.futures' are this one from Python 3.11)
+            pass
+        now = time.monotonic()
+        where = getattr(getattr(client, "scheduler", None), "address", None) or "its address"
+        try:
+            workers = client.sync(client.scheduler.ncores, callback_timeout=5 * DASK_POLL_S)
+        except TimeoutError:
+            since_silent = since_silent or now
+            if now - since_silent > SILENT_SCHEDULER_S:
+                raise WorkerDied(f"the dask scheduler at {where} has not answered for {SILENT_SCHEDULER_S:g} s "
+                                 f"(stopped, or its machine overloaded); {KEPT}") from None
+            continue
+        except OSError as exc:  # the connection is gone (CommClosedError): the scheduler died
+            raise WorkerDied(f"lost the connection to the dask scheduler at {where} ({exc}); {KEPT}") from None
+        since_silent = None
+        if workers:
+            since_none, warned = None, False
+            continue
+        since_none = since_none or now
+        if now - since_none > NO_WORKERS_S:
+            raise WorkerDied(f"the dask scheduler at {where} has had no workers for {NO_WORKERS_S:g} s; {KEPT}")
+        if now - since_none > NO_WORKERS_WARN_S and not warned:
+            warned = True
+            warnings.warn(f"the dask scheduler at {where} has had no workers for {NO_WORKERS_WARN_S:g} s: waiting "
+                          f"for some (start them: dask worker {where}; the run gives up after {NO_WORKERS_S:g} s)",
+                          stacklevel=2)
+
+
+def _check_workers(client):
+    """Refuse a cluster whose workers cannot import neqdiag, or run another version of it: their tasks
+    would die unpickled (dask then waits for ever, the error only in the workers' logs) or give other
+    numbers. Only the workers there now are asked (a cluster may start its workers later)."""
+    import neqdiag
+
+    probe = "__import__('neqdiag').__version__"  # eval: a builtin, which a worker without neqdiag can unpickle
+    asked = {}
+
+    def ask():  # in a thread: client.run has no timeout, and a stopped scheduler never answers
+        try:
+            asked["found"] = client.run(eval, probe, on_error="return")
+        except Exception as exc:  # noqa: BLE001 (dask's own errors: said, not a traceback)
+            asked["error"] = exc
+
+    thread = threading.Thread(target=ask, name="neqdiag-worker-check", daemon=True)
+    thread.start()
+    thread.join(SILENT_SCHEDULER_S)
+    where = getattr(getattr(client, "scheduler", None), "address", None) or "its address"
+    if thread.is_alive():
+        raise NeqdiagError(f"the dask scheduler at {where} does not answer (asked for its workers' neqdiag, "
+                           f"{SILENT_SCHEDULER_S:g} s)")
+    if "error" in asked:
+        exc = asked["error"]
+        raise NeqdiagError(f"the dask workers at {where} cannot be asked for their neqdiag ({type(exc).__name__}: "
+                           f"{exc})")
+    found = asked["found"]
+    for worker, version in sorted(found.items()):
+        if isinstance(version, BaseException):
+            raise NeqdiagError(f"the dask worker {worker} cannot import neqdiag ({type(version).__name__}: "
+                               f"{version}): install neqdiag {neqdiag.__version__} in the workers' environment")
+        if version != neqdiag.__version__:
+            raise NeqdiagError(f"the dask worker {worker} runs neqdiag {version}, this process {neqdiag.__version__}: "
+                               "install the same version on both sides (other versions may give other numbers)")
+
+
+def _quiet_dask_client():
+    """Hold back the ERROR records of dask's client (its reconnection tracebacks when the scheduler goes
+    away) for the run, whose one-line error says what happened; returns the function that undoes it."""
+    import logging
+
+    log = logging.getLogger("distributed.client")
+    level = log.level
+    log.setLevel(logging.CRITICAL)
+    return lambda: log.setLevel(level)
+
+
 @contextlib.contextmanager
 def _dead_worker():
     """A worker process that ended without an answer (the pool's BrokenProcessPool; dask's KilledWorker, a
@@ -982,11 +1112,13 @@ def _dead_worker():
         raise WorkerDied("a worker process ended abruptly (killed, e.g. by the out-of-memory killer, or "
                          "crashed); the frames written so far are kept in OUT.nc.part: the same command with "
                          "--resume continues from there") from None
+    except CancelledError as exc:  # dask's FutureCancelledError: the client lost its scheduler
+        why = getattr(exc, "reason", None) or (str(exc).splitlines() or ["no reason given"])[0]
+        raise WorkerDied(f"the dask scheduler cancelled the run's tasks ({why}); {KEPT}") from None
     except Exception as exc:
         if type(exc).__name__ != "KilledWorker":  # distributed.scheduler.KilledWorker, without importing it
             raise
-        raise WorkerDied(f"the dask workers running a task died ({exc}); the frames written so far are kept in "
-                         "OUT.nc.part: the same command with --resume continues from there") from None
+        raise WorkerDied(f"the dask workers running a task died ({exc}); {KEPT}") from None
 
 
 def _parents(task, own, queued):

@@ -277,7 +277,8 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path, capsys, monkeypatch):
     rc = main(["analyze", BED, "--cells", *CELLS, "--restitution", "0.9", "-o", str(tmp_path / "i.nc"),
                "--summary", str(tmp_path / "i.json")])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 130 and len(err) == 1 and err[0].startswith("neqdiag: interrupted") and "--resume" in err[0]
+    # nothing written yet: said so (it spoke of the frames kept in OUT.nc.part, which did not exist)
+    assert rc == 130 and err == ["neqdiag: interrupted (no frame was written yet)"], err
 
 
 @pytest.mark.parametrize("outputs, message", [
@@ -452,7 +453,8 @@ def test_sigterm_stops_like_ctrl_c_and_the_run_resumes(tmp_path):
     p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
     err = p.stderr.strip().splitlines()
     assert p.returncode == 128 + signal.SIGTERM, p.stderr
-    assert len(err) == 1 and err[0].startswith("neqdiag: terminated (SIGTERM)") and "--resume" in err[0]
+    assert err == [f"neqdiag: terminated (SIGTERM) (the frames written so far are kept in {tmp_path / 't.nc'}.part: "
+                   "the same command with --resume continues from there)"], err
     assert not (tmp_path / "t.nc").exists() and (tmp_path / "t.nc.part").exists()
     with xr.open_dataset(tmp_path / "t.nc.part") as part:  # closed properly: every field of frame 3 reads
         assert part["frame_complete"].values[:4].tolist() == [1, 1, 1, 1]

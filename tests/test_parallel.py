@@ -111,6 +111,18 @@ def test_a_malformed_scheduler_address_exits_2_on_the_command_line(per_step_file
                                "found 'garbage'\n")
 
 
+def test_workers_with_a_scheduler_are_refused(per_step_files, tmp_path, capsys):
+    """--workers N beside --scheduler was ignored without a word: the cluster's workers run the frames."""
+    from neqdiag.cli import main
+
+    rc = main(["analyze", per_step_files[0], "--cells", "8", "8", "1", "--restitution", "0.9", "-q", "--workers", "2",
+               "-o", str(tmp_path / "o.nc"), "--summary", str(tmp_path / "o.json"), "--scheduler", "tcp://h:8786"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err == ("neqdiag: error: --workers 2 with --scheduler: the dask cluster's workers run the "
+                               "frames; give one of the two\n")
+    assert not (tmp_path / "o.nc.part").exists()
+
+
 @contextlib.contextmanager
 def _listener(reply):
     """A local TCP service that accepts connections and then says ``reply`` (bytes) and stays open, says
@@ -195,6 +207,19 @@ def test_a_service_that_is_no_dask_scheduler_is_named_so(per_step_files, monkeyp
     assert isinstance(exc, NeqdiagError), repr(exc)
     assert str(exc) == (f"--scheduler {address}: something accepts connections there, but it does not answer "
                         f"as a dask scheduler (its reply is not dask's handshake)")
+
+
+@pytest.mark.parametrize("address, said", [
+    ("tls://127.0.0.1:1", "a tls:// address needs dask's TLS settings for the client"),  # was "does not answer as
+    ("tcp://no-such-host.invalid:8786", "the host 'no-such-host.invalid' is not known"),  # dask", "Timed out"
+])
+def test_a_tls_address_without_settings_and_an_unknown_host_are_said_so(per_step_files, address, said):
+    """A tls:// address without dask's TLS settings read "something accepts connections there, but it does not
+    answer as a dask scheduler" (even for a closed port); a host name that does not resolve, "Timed out trying
+    to connect ... after 10 s" after 10 s. Both are now said as what they are, at once."""
+    exc, took = _bounded(lambda: analyze(per_step_files, scheduler=address, **KW), 30)
+    assert isinstance(exc, NeqdiagError) and str(exc).startswith(f"--scheduler {address}: {said}"), repr(exc)
+    assert took < 8, took  # (a name lookup may take a few seconds where a resolver is configured)
 
 
 def test_single_file_frames_spread_over_workers(tmp_path):
@@ -1108,3 +1133,123 @@ def test_dask_workers_that_die_are_one_error():
             as cluster, distributed.Client(cluster) as client:
         with pytest.raises(WorkerDied, match="the dask workers running a task died"):
             list(parallel._map(_dies, range(4), 2, client))
+
+
+def test_a_cluster_without_workers_is_said_then_given_up(monkeypatch):
+    """dask waits for ever for a worker to run a task (all workers gone, none started, workers that cannot
+    unpickle the tasks): the run hung without a word. It now says so after NO_WORKERS_WARN_S and gives up
+    after NO_WORKERS_S with the one-line WorkerDied (exit 2, OUT.nc.part kept)."""
+    from neqdiag.errors import WorkerDied
+
+    for name, value in (("DASK_POLL_S", 0.2), ("NO_WORKERS_WARN_S", 0.5), ("NO_WORKERS_S", 2.0)):
+        monkeypatch.setattr(parallel, name, value)
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        with pytest.warns(UserWarning, match=r"has had no workers for 0.5 s: waiting for some \(start them: dask "
+                                             r"worker inproc://"), \
+                pytest.raises(WorkerDied, match=r"has had no workers for 2 s; the frames written so far are kept"):
+            list(parallel._map(time.sleep, [0.1] * 2, 2, client))
+
+
+def test_dask_workers_of_another_neqdiag_are_refused(monkeypatch):
+    """A worker that runs another neqdiag version (or none: its tasks would die unpickled, the error only in
+    its log) is refused before any task is sent."""
+    import neqdiag
+
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) \
+            as cluster, distributed.Client(cluster) as client:
+        real = neqdiag.__version__
+        monkeypatch.setattr(neqdiag, "__version__", "0.0.0-other")  # this process only: the worker has its own
+        with pytest.raises(NeqdiagError, match=rf"the dask worker tcp://\S+ runs neqdiag {re.escape(real)}, this "
+                                               r"process 0.0.0-other: install the same version"):
+            list(parallel._map(time.sleep, [0.1], 2, client))
+
+
+def test_a_cancelled_dask_future_is_one_error():
+    """The client's FutureCancelledError (its scheduler gone: 'scheduler-connection-lost') came out of the
+    command line as a traceback, exit 1."""
+    from distributed.client import FutureCancelledError
+
+    from neqdiag.errors import WorkerDied
+
+    with pytest.raises(WorkerDied, match=r"the dask scheduler cancelled the run's tasks \(scheduler-connection-lost\); "
+                                         r"the frames written so far are kept"):
+        with parallel._dead_worker():
+            raise FutureCancelledError("k", "scheduler-connection-lost", "Client lost the connection.")
+
+
+@contextlib.contextmanager
+def _scheduler_and_worker(cwd=None):
+    """A dask scheduler and one worker (started in the folder ``cwd``), each a process of its own (to be
+    stopped or killed): its address."""
+    import signal
+    import socket
+    import subprocess
+    import sys
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = dict(stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sched = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                              "--port", str(port), "--no-dashboard"], **quiet)
+    worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+                               "--no-nanny", "--no-dashboard"], cwd=cwd, **quiet)
+    try:
+        with distributed.Client(address, timeout="30s") as c:
+            c.wait_for_workers(1, timeout=60)
+        yield address, sched
+    finally:
+        for p in (sched, worker):
+            with contextlib.suppress(OSError):
+                p.send_signal(signal.SIGCONT)
+                p.kill()
+            p.wait(10)
+
+
+@pytest.mark.parametrize("how", ["stop", "kill"])
+def test_a_scheduler_stopped_or_killed_mid_run_is_one_error_in_bounded_time(monkeypatch, how):
+    """SIGSTOP of the scheduler (a frozen or swapped-out machine) hung the run for ever; SIGKILL gave dask's
+    tracebacks and FutureCancelledError, exit 1. Both are now the one-line WorkerDied within seconds."""
+    import signal
+    import threading
+
+    from neqdiag.errors import WorkerDied
+
+    for name, value in (("DASK_POLL_S", 0.2), ("SILENT_SCHEDULER_S", 2.0)):
+        monkeypatch.setattr(parallel, name, value)
+    with _scheduler_and_worker() as (address, sched):
+        sig = signal.SIGSTOP if how == "stop" else signal.SIGKILL
+        timer = threading.Timer(1.0, sched.send_signal, (sig,))
+        timer.start()
+        t0 = time.monotonic()
+        try:
+            with pytest.raises(WorkerDied, match="dask scheduler"):
+                list(parallel._map(time.sleep, [0.5] * 20, 2, address))
+        finally:
+            timer.cancel()
+        assert time.monotonic() - t0 < 40  # dask's own reconnection tries last 10 s; it waited for ever
+
+
+def test_a_relative_path_a_dask_worker_in_another_folder_cannot_find_is_said_so(tmp_path, monkeypatch):
+    """A worker started in another folder looked a relative input up there: "a.dump: no such file", as if
+    the file were missing. The error now says where the worker looked and what to do."""
+    sc = Hole((4, 4, 1), 20)
+    snaps = []
+    for k in range(2):
+        s = sc.sample(seed=k)
+        s.timestep = k
+        snaps.append(s)
+    write_lammps_dump(tmp_path / "a.dump", snaps)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(tmp_path)
+    with _scheduler_and_worker(cwd=str(elsewhere)) as (address, _):
+        with pytest.raises(NeqdiagError, match=rf"a.dump: no such file \(a relative path, looked up by the dask "
+                                               rf"worker on \S+ from its folder {re.escape(str(elsewhere))}; this "
+                                               rf"process runs in {re.escape(str(tmp_path))}: give the inputs' "
+                                               r"absolute paths"):
+            analyze("a.dump", scheduler=address, **KW)
+        ds, _ = analyze(str(tmp_path / "a.dump"), scheduler=address, **KW)  # an absolute path: found there
+        assert ds.sizes["frame"] == 2
