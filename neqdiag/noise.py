@@ -416,23 +416,30 @@ def _masked(var, valid):
 
 
 def _square_exponent(theta):
-    """An even k per frame with max(theta) 2^-k in [0.5, 2): the noise floors handle velocities
+    """An even k per frame that centres the frame's positive thetas on 1 (the geometric middle of the
+    smallest and the largest, times 2^-k, within a factor 4 of 1): the noise floors handle velocities
     times 2^(-k/2) and squares of velocities (theta, the variances of u) times 2^-k.
 
     Squares of those variances (theta^2 in the relative variance of theta, v^2 in the quantile of a
     sum of squared gradients) underflow below theta ~1e-154 m^2/s^2 and overflow above ~1e154: a
     Kn_gran floor read NaN there, a Kn_vel floor lost its digits. Every floor is a ratio in which
     the scale cancels (and the entropy denominator takes the true theta), and a power of two scales
-    each operation exactly: in range, the floors are the same to the bit. ``theta`` (x, y, z) or
-    (frame, x, y, z); 0 where no theta is positive.
+    each operation exactly: the floors are the same to the bit wherever a frame's thetas span less
+    than ~1e300 (below the speed of light, which Snapshot enforces, theta stays under 1e17 m^2/s^2).
+    Centred, not scaled by the largest: one hot cell (a particle shot off) would push the others'
+    squares below the smallest double. ``theta`` (x, y, z) or (frame, x, y, z); 0 where no theta is
+    positive.
     """
     t = np.asarray(theta, dtype=np.float64)
     if not t.size:
         return 0
     axes = tuple(range(max(t.ndim - 3, 0), t.ndim))  # the spatial axes: each frame of a stack its own
     with np.errstate(invalid="ignore"):
-        top = np.max(np.where(np.isfinite(t) & (t > 0), t, 0.0), axis=axes, keepdims=True)
-    e = np.frexp(top)[1]  # top = f 2^e, f in [0.5, 1); 0 where top is 0
+        ok = np.isfinite(t) & (t > 0)
+        top = np.max(np.where(ok, t, 0.0), axis=axes, keepdims=True)
+        bottom = np.min(np.where(ok, t, np.inf), axis=axes, keepdims=True)
+    bottom = np.where(np.isfinite(bottom), bottom, 0.0)
+    e = (np.frexp(top)[1] + np.frexp(bottom)[1]) // 2  # frexp: x = f 2^e, f in [0.5, 1); e = 0 for x = 0
     k = e - e % 2
     return k if np.any(k) else 0
 

@@ -168,3 +168,26 @@ def test_knudsen_floors_do_not_depend_on_the_velocity_scale(scale):
         assert np.isfinite(r).sum() > 100, name  # most of the 120 cells: a real comparison
         np.testing.assert_array_equal(np.isnan(g), np.isnan(r), err_msg=name)
         np.testing.assert_allclose(g, r, rtol=1e-12, err_msg=name)
+
+
+def test_one_hot_cell_leaves_the_floors_of_cells_far_from_it_unchanged():
+    """The floors' scale is centred on a frame's thetas: scaled by the largest, one cell 1e200 times hotter
+    (a particle shot off) pushed every other cell's theta^2 below the smallest double (their Kn_gran and
+    I_s_T floors NaN). Cells whose stencils do not reach it keep their floors to the bit (exact scaling;
+    20 particles a cell: no one-particle cell takes a grid-wide mean)."""
+    from neqdiag.noise import noise_floor
+    from neqdiag.synthetic import Uniform
+
+    sc = Uniform((8, 6, 5), 20)
+    b = nd.bin_particles(sc.sample(seed=2), sc.grid)
+    g0 = nd.compute_criteria(b, restitution=0.9, criteria="I_s,Kn_frac,Kn_gran,Kn_vel")["g0"].values
+    ref = noise_floor(b, g0, quantile=0.95, restitution=0.9)
+    hot = b.copy(deep=True)
+    for v in ("theta", "theta_x", "theta_y", "theta_z"):
+        hot[v].values[0, 0, 0] *= 1e200
+    got = noise_floor(hot, g0, quantile=0.95, restitution=0.9)
+    far = np.zeros(b["theta"].shape, bool)
+    far[4:, 3:, 3:] = True  # no axis-aligned stencil (periodic) of these reaches cell (0, 0, 0)
+    for name in ref:
+        assert np.isfinite(ref[name][far]).all(), name
+        np.testing.assert_array_equal(got[name][far], ref[name][far], err_msg=name)
