@@ -127,8 +127,8 @@ def check_three_dimensional(snapshot):
     planar = [a for a in range(3) if _in_a_plane(pos[:, a], vel[:, a])]
     if not planar:
         return
-    if planar != [2] or pos[0, 2] != 0 or not snapshot.periodic[2]:
-        _warn_planar(snapshot, planar[0])
+    if planar[-1] != 2 or pos[0, 2] != 0 or not snapshot.periodic[2]:  # (z = 0: refused whatever x and y do)
+        _warn_planar(snapshot, planar[-1])
         return
     raise InputError(
         f"{snapshot.source or 'input'}: all {len(pos)} particles lie at z = 0 in a z-periodic box and none "
@@ -146,11 +146,18 @@ def _in_a_plane(x, v):
     return not np.any(x != x0) and not np.any(v)
 
 
+# particles a frame needs for the planar warning: two or three at one height say nothing of the dimension
+PLANAR_MIN = 10
+
+
 def _warn_planar(snapshot, axis):
     """A frame whose particles all lie in one plane and none moves across it (another DEM code's 2-D run,
-    or a monolayer) whose particles move in the plane: analysed, with what its numbers depend on."""
+    or a monolayer) whose particles move in the plane, not all alike: analysed, with what its numbers
+    depend on. At rest (a frozen layer, a lattice created at rest) or moving as one (a wall of particles
+    before the insertion) it says nothing."""
     name = "xyz"[axis]
-    if not np.any(snapshot.velocities):  # at rest: a frozen layer, a lattice created at rest, says nothing
+    v = snapshot.velocities
+    if len(v) < PLANAR_MIN or not np.any(v.max(axis=0) != v.min(axis=0)):
         return
     lo, hi = snapshot.box[axis]
     warnings.warn(f"{snapshot.source or 'input'}: all {len(snapshot.positions)} particles lie in the plane "

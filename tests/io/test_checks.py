@@ -114,9 +114,13 @@ def test_three_dimensional_frames_pass_the_two_dimensional_check():
         with pytest.warns(UserWarning, match=f"all 200 particles lie in the plane {'xyz'[axis]} = {at:g} m and "
                                              f"none moves along {'xyz'[axis]}: a two-dimensional run"):
             check_three_dimensional(nd.Snapshot(layer, rest, 0.01, [(0, 1)] * 3, per))  # analysed, with a word
-        with warnings.catch_warnings():  # at rest altogether: a frozen layer, nothing to say
+        with warnings.catch_warnings():  # at rest, or moving as one (a wall layer), or a few: nothing to say
             warnings.simplefilter("error")
             check_three_dimensional(nd.Snapshot(layer, np.zeros_like(vel), 0.01, [(0, 1)] * 3, per))
+            wall = np.zeros_like(vel)
+            wall[:, (axis + 1) % 3] = 0.5
+            check_three_dimensional(nd.Snapshot(layer, wall, 0.01, [(0, 1)] * 3, per))
+            check_three_dimensional(nd.Snapshot(layer[:9], rest[:9], 0.01, [(0, 1)] * 3, per))
     flat = pos.copy()
     flat[:, 2] = 0.0
     check_three_dimensional(nd.Snapshot(flat, vel, 0.01, [(0, 1)] * 3, per))  # moves along z
@@ -128,3 +132,11 @@ def test_three_dimensional_frames_pass_the_two_dimensional_check():
     check_three_dimensional(nd.Snapshot(flat[:1], still[:1], 0.01, [(0, 1)] * 3, per))
     with pytest.raises(InputError, match="f.dump, frame 3: all 200 particles lie at z = 0 in a z-periodic box"):
         check_three_dimensional(nd.Snapshot(flat, still, 0.01, [(-0.5, 0.5)] * 3, per, source="f.dump, frame 3"))
+    column = flat.copy()  # LAMMPS's signature with another axis in a plane too (one column; two particles
+    column[:, 0] = 0.25  # sharing x): refused as before, not warned about along x
+    column_v = still.copy()
+    column_v[:, 0] = 0.0
+    with pytest.raises(InputError, match="all 200 particles lie at z = 0 in a z-periodic box"):
+        check_three_dimensional(nd.Snapshot(column, column_v, 0.01, [(-0.5, 0.5)] * 3, per))
+    with pytest.raises(InputError, match="all 2 particles lie at z = 0 in a z-periodic box"):
+        check_three_dimensional(nd.Snapshot(column[:2], column_v[:2], 0.01, [(-0.5, 0.5)] * 3, per))
