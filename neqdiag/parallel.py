@@ -295,9 +295,11 @@ def _run_task(task, pair=None, *, format, reader_options, grid, opts, shared=Non
             out = list(_task_frames(task, format=format, reader_options=reader_options, grid=grid, opts=opts,
                                     neighbours=_pair_map(task, pair)))
         except Exception as exc:
-            exc = _elsewhere(exc, task[0], cwd)
-            exc._neqdiag_told = _told(caught)  # pickled with the exception (its __dict__)
-            raise exc from None
+            said = _elsewhere(exc, task[0], cwd)
+            said._neqdiag_told = _told(caught)  # pickled with the exception (its __dict__)
+            if said is exc:
+                raise
+            raise said from None
     return (out if shared is None else _pack(out, shared)), _told(caught)
 
 
@@ -992,7 +994,9 @@ def _processes(ex):
 
 def _break(ex):
     """Kill the workers of the pool ``ex`` and close the parent's write end of its result pipe (private
-    attributes of CPython's ProcessPoolExecutor, 3.11 to 3.14; left alone where absent)."""
+    attributes of CPython's ProcessPoolExecutor, 3.11 to 3.13 checked; left alone where absent). Where they
+    are absent the run still ends with WorkerDied, but the pool's reader thread stays blocked and the
+    interpreter, which joins it at exit, does not end."""
     ex._neqdiag_broken = True
     procs = _processes(ex)
     for p in procs:
@@ -1009,11 +1013,27 @@ def _break(ex):
 
 # While a dask result is awaited, the scheduler is asked for its workers every DASK_POLL_S seconds: a cluster
 # without workers is said after NO_WORKERS_WARN_S and given up after NO_WORKERS_S (workers may still be
-# starting: a batch queue's wait), a scheduler that does not answer after SILENT_SCHEDULER_S
+# starting: a batch queue's wait; NEQDIAG_NO_WORKERS_S sets it, inf for no limit), a scheduler that does not
+# answer after SILENT_SCHEDULER_S
 DASK_POLL_S = 2.0
 NO_WORKERS_WARN_S = 30.0
 NO_WORKERS_S = 600.0
 SILENT_SCHEDULER_S = 60.0
+
+
+def _no_workers_limit():
+    """Seconds a cluster may have no workers: NEQDIAG_NO_WORKERS_S if set (a number >= 0, or inf), else
+    :data:`NO_WORKERS_S`."""
+    text = os.environ.get("NEQDIAG_NO_WORKERS_S")
+    if text is None or not text.strip():
+        return NO_WORKERS_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0:
+        raise NeqdiagError(f"NEQDIAG_NO_WORKERS_S must be a number of seconds >= 0 (or inf), got {text!r}")
+    return value
 
 KEPT = "the frames written so far are kept in OUT.nc.part: the same command with --resume continues from there"
 
@@ -1024,6 +1044,7 @@ def _dask_result(client, future):
     that does not answer (stopped, swapped out); such a run hung without a word."""
     since_none = since_silent = None
     warned = False
+    limit = _no_workers_limit()
     while True:
         try:
             return future.result(timeout=DASK_POLL_S)
@@ -1046,13 +1067,14 @@ def _dask_result(client, future):
             since_none, warned = None, False
             continue
         since_none = since_none or now
-        if now - since_none > NO_WORKERS_S:
-            raise WorkerDied(f"the dask scheduler at {where} has had no workers for {NO_WORKERS_S:g} s; {KEPT}")
+        if now - since_none > limit:
+            raise WorkerDied(f"the dask scheduler at {where} has had no workers for {limit:g} s "
+                             f"(NEQDIAG_NO_WORKERS_S sets how long a run waits); {KEPT}")
         if now - since_none > NO_WORKERS_WARN_S and not warned:
             warned = True
             warnings.warn(f"the dask scheduler at {where} has had no workers for {NO_WORKERS_WARN_S:g} s: waiting "
-                          f"for some (start them: dask worker {where}; the run gives up after {NO_WORKERS_S:g} s)",
-                          stacklevel=2)
+                          f"for some (start them: dask worker {where}; the run gives up after {limit:g} s, "
+                          "NEQDIAG_NO_WORKERS_S)", stacklevel=2)
 
 
 def _check_workers(client):

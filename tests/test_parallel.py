@@ -1115,10 +1115,10 @@ def test_a_worker_killed_mid_answer_is_one_error_not_a_hang(monkeypatch, workers
     from neqdiag.errors import WorkerDied
 
     monkeypatch.setattr(parallel, "GRACE_S", 0.5)
-    t0 = time.monotonic()
-    with pytest.raises(WorkerDied, match="a worker process ended abruptly"):
-        list(parallel._map(_dies_mid_answer, range(6), workers, None))
-    assert time.monotonic() - t0 < 30  # POLL_S + GRACE_S + killing the workers: seconds, not for ever
+    # in a thread with a limit: a regression fails here instead of hanging the suite
+    exc, took = _bounded(lambda: list(parallel._map(_dies_mid_answer, range(6), workers, None)), 60)
+    assert isinstance(exc, WorkerDied) and "a worker process ended abruptly" in str(exc), repr(exc)
+    assert took < 30  # POLL_S + GRACE_S + killing the workers: seconds, not for ever
 
 
 def test_dask_workers_that_die_are_one_error():
@@ -1141,14 +1141,20 @@ def test_a_cluster_without_workers_is_said_then_given_up(monkeypatch):
     after NO_WORKERS_S with the one-line WorkerDied (exit 2, OUT.nc.part kept)."""
     from neqdiag.errors import WorkerDied
 
-    for name, value in (("DASK_POLL_S", 0.2), ("NO_WORKERS_WARN_S", 0.5), ("NO_WORKERS_S", 2.0)):
+    for name, value in (("DASK_POLL_S", 0.2), ("NO_WORKERS_WARN_S", 0.5)):
         monkeypatch.setattr(parallel, name, value)
+    monkeypatch.setenv("NEQDIAG_NO_WORKERS_S", "2")  # how long a run waits (600 s by default)
     with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         with pytest.warns(UserWarning, match=r"has had no workers for 0.5 s: waiting for some \(start them: dask "
                                              r"worker inproc://"), \
-                pytest.raises(WorkerDied, match=r"has had no workers for 2 s; the frames written so far are kept"):
+                pytest.raises(WorkerDied, match=r"has had no workers for 2 s \(NEQDIAG_NO_WORKERS_S sets how long a "
+                                                r"run waits\); the frames written so far are kept"):
             list(parallel._map(time.sleep, [0.1] * 2, 2, client))
+        monkeypatch.setenv("NEQDIAG_NO_WORKERS_S", "ten minutes")
+        with pytest.raises(NeqdiagError, match=r"NEQDIAG_NO_WORKERS_S must be a number of seconds >= 0 \(or inf\), "
+                                               r"got 'ten minutes'"):
+            list(parallel._map(time.sleep, [0.1], 2, client))
 
 
 def test_dask_workers_of_another_neqdiag_are_refused(monkeypatch):
@@ -1213,7 +1219,6 @@ def test_a_scheduler_stopped_or_killed_mid_run_is_one_error_in_bounded_time(monk
     """SIGSTOP of the scheduler (a frozen or swapped-out machine) hung the run for ever; SIGKILL gave dask's
     tracebacks and FutureCancelledError, exit 1. Both are now the one-line WorkerDied within seconds."""
     import signal
-    import threading
 
     from neqdiag.errors import WorkerDied
 
@@ -1221,14 +1226,12 @@ def test_a_scheduler_stopped_or_killed_mid_run_is_one_error_in_bounded_time(monk
         monkeypatch.setattr(parallel, name, value)
     with _scheduler_and_worker() as (address, sched):
         sig = signal.SIGSTOP if how == "stop" else signal.SIGKILL
-        timer = threading.Timer(1.0, sched.send_signal, (sig,))
-        timer.start()
+        results = parallel._map(time.sleep, [0.5] * 20, 2, address)
+        next(results)  # the run under way (connected, workers checked, a task done): now the scheduler goes
+        sched.send_signal(sig)
         t0 = time.monotonic()
-        try:
-            with pytest.raises(WorkerDied, match="dask scheduler"):
-                list(parallel._map(time.sleep, [0.5] * 20, 2, address))
-        finally:
-            timer.cancel()
+        with pytest.raises(WorkerDied, match="dask scheduler"):
+            list(results)
         assert time.monotonic() - t0 < 40  # dask's own reconnection tries last 10 s; it waited for ever
 
 
