@@ -1235,16 +1235,12 @@ def test_a_scheduler_stopped_or_killed_mid_run_is_one_error_in_bounded_time(monk
         assert time.monotonic() - t0 < 40  # dask's own reconnection tries last 10 s; it waited for ever
 
 
-def test_a_relative_path_a_dask_worker_in_another_folder_cannot_find_is_said_so(tmp_path, monkeypatch):
+def test_a_relative_path_a_dask_worker_in_another_folder_cannot_find_is_said_so(timed_dump, tmp_path, monkeypatch):
     """A worker started in another folder looked a relative input up there: "a.dump: no such file", as if
     the file were missing. The error now says where the worker looked and what to do."""
-    sc = Hole((4, 4, 1), 20)
-    snaps = []
-    for k in range(2):
-        s = sc.sample(seed=k)
-        s.timestep = k
-        snaps.append(s)
-    write_lammps_dump(tmp_path / "a.dump", snaps)
+    import shutil
+
+    shutil.copy(timed_dump, tmp_path / "a.dump")
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     monkeypatch.chdir(tmp_path)
@@ -1255,4 +1251,4 @@ def test_a_relative_path_a_dask_worker_in_another_folder_cannot_find_is_said_so(
                                                r"absolute paths"):
             analyze("a.dump", scheduler=address, **KW)
         ds, _ = analyze(str(tmp_path / "a.dump"), scheduler=address, **KW)  # an absolute path: found there
-        assert ds.sizes["frame"] == 2
+        assert ds.sizes["frame"] == 9
