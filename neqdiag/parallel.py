@@ -1035,6 +1035,7 @@ def _no_workers_limit():
         raise NeqdiagError(f"NEQDIAG_NO_WORKERS_S must be a number of seconds >= 0 (or inf), got {text!r}")
     return value
 
+
 KEPT = "the frames written so far are kept in OUT.nc.part: the same command with --resume continues from there"
 
 
