@@ -594,6 +594,7 @@ def main(argv=None):
     debug = argv is not None and "--debug" in argv or argv is None and "--debug" in sys.argv[1:]
     old = warnings.showwarning
     warnings.showwarning = show = _warning_printer()
+    args = None  # (an interrupt while the arguments are parsed)
     try:
         args = parser.parse_args(argv)
         if args.command is None:
@@ -617,7 +618,7 @@ def main(argv=None):
         if debug:
             raise
         how = f"terminated ({exc.name})" if isinstance(exc, Terminated) else "interrupted"
-        print(f"neqdiag: {how}{_kept(locals().get('args'))}", file=sys.stderr)
+        print(f"neqdiag: {how}{_kept(args)}", file=sys.stderr)
         return 128 + exc.signum if isinstance(exc, Terminated) else 130
     finally:
         warnings.showwarning = old
