@@ -1045,14 +1045,13 @@ def _dask_result(client, future):
     that does not answer (stopped, swapped out); such a run hung without a word."""
     since_none = since_silent = None
     warned = False
-    limit = _no_workers_limit()
+    limit, where = _no_workers_limit(), _address(client)
     while True:
         try:
             return future.result(timeout=DASK_POLL_S)
         except TimeoutError:  # (asyncio's and concurrent.futures' are this one from Python 3.11)
             pass
         now = time.monotonic()
-        where = getattr(getattr(client, "scheduler", None), "address", None) or "its address"
         try:
             workers = client.sync(client.scheduler.ncores, callback_timeout=5 * DASK_POLL_S)
         except TimeoutError:
@@ -1078,6 +1077,11 @@ def _dask_result(client, future):
                           "NEQDIAG_NO_WORKERS_S)", stacklevel=2)
 
 
+def _address(client):
+    """The address of the scheduler ``client`` talks to, for messages."""
+    return getattr(getattr(client, "scheduler", None), "address", None) or "its address"
+
+
 def _check_workers(client):
     """Refuse a cluster whose workers cannot import neqdiag, or run another version of it: their tasks
     would die unpickled (dask then waits for ever, the error only in the workers' logs) or give other
@@ -1096,7 +1100,7 @@ def _check_workers(client):
     thread = threading.Thread(target=ask, name="neqdiag-worker-check", daemon=True)
     thread.start()
     thread.join(SILENT_SCHEDULER_S)
-    where = getattr(getattr(client, "scheduler", None), "address", None) or "its address"
+    where = _address(client)
     if thread.is_alive():
         raise NeqdiagError(f"the dask scheduler at {where} does not answer (asked for its workers' neqdiag, "
                            f"{SILENT_SCHEDULER_S:g} s)")
