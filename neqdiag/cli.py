@@ -18,6 +18,7 @@ import warnings
 from . import __version__
 from .closures import G0_CLOSURES
 from .errors import NeqdiagError, WorkerDied
+from .snapshot import MAX_LENGTH
 from .stats import CAP, THRESHOLD
 from .units import UNIT_STYLES
 
@@ -168,9 +169,10 @@ def _check_numbers(args):
         raise NeqdiagError(f"--width must be a kernel width > 0 [m], got {args.width:g}")
     for flag in ("box", "bounds"):
         v = getattr(args, flag, None)
-        if v is not None and not all(math.isfinite(x) and abs(x) <= 1e100 for x in v) or v is not None and \
+        if v is not None and not all(math.isfinite(x) and abs(x) <= MAX_LENGTH for x in v) or v is not None and \
                 not all(hi > lo for lo, hi in zip(v[0::2], v[1::2])):
-            raise NeqdiagError(f"--{flag} must give finite XLO < XHI, YLO < YHI, ZLO < ZHI (within 1e100 m; the "
+            limit = f"{MAX_LENGTH:.0e}".replace("e+", "e")  # the Snapshot's bound, written 1e100
+            raise NeqdiagError(f"--{flag} must give finite XLO < XHI, YLO < YHI, ZLO < ZHI (within {limit} m; the "
                                f"input's length unit), got {' '.join(f'{x:g}' for x in v)}")
 
 

@@ -34,6 +34,8 @@ CR_ONLY = ("the lines of this file end with a carriage return (CR) only, not a l
 def cr_only(raw):
     """Whether a line read up to LF holds a CR before its end: a file of CR-only lines (see CR_ONLY)."""
     return b"\r" in raw.rstrip(b"\r\n")
+
+
 _BOM = b"\xef\xbb\xbf"  # a UTF-8 byte-order mark (editors on Windows put one at the start of a file)
 _LINE_MAX = 1 << 20  # bytes of a header line read at most: real ones are < 1 kB (an ATOMS line of 100
 # columns); past this the file is not a dump, or its lines are not ended by LF (CR only)
