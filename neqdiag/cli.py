@@ -686,6 +686,8 @@ def _console():
         # killed by SIGPIPE does; what Python would still flush at exit goes nowhere
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         status = 141
+    if "neqdiag.parallel" in sys.modules:  # a broken worker pool whose thread would block the exit
+        sys.modules["neqdiag.parallel"].leave_if_stuck(status)
     sys.exit(status)
 
 

@@ -992,11 +992,23 @@ def _processes(ex):
     return list((getattr(ex, "_processes", None) or {}).values())
 
 
+def _result_writer(ex):
+    """The parent's write end of the result pipe of the pool ``ex`` (CPython's private
+    ``_result_queue._writer``, 3.11 to 3.13 checked), or None where there is none."""
+    return getattr(getattr(ex, "_result_queue", None), "_writer", None)
+
+
+# whether a broken pool's reader thread may still be blocked (its pipe could not be closed): the
+# interpreter, which joins that thread at exit, would then never end (see leave_if_stuck)
+_STUCK = False
+
+
 def _break(ex):
-    """Kill the workers of the pool ``ex`` and close the parent's write end of its result pipe (private
-    attributes of CPython's ProcessPoolExecutor, 3.11 to 3.13 checked; left alone where absent). Where they
-    are absent the run still ends with WorkerDied, but the pool's reader thread stays blocked and the
-    interpreter, which joins it at exit, does not end."""
+    """Kill the workers of the pool ``ex`` and close the parent's write end of its result pipe, so that the
+    pool's reader thread meets the end of the pipe. Where the pipe cannot be reached (private attributes
+    of CPython's ProcessPoolExecutor, absent in another version) the run still ends with WorkerDied, but
+    that thread stays blocked: :func:`leave_if_stuck` then ends the command line's process."""
+    global _STUCK
     ex._neqdiag_broken = True
     procs = _processes(ex)
     for p in procs:
@@ -1005,10 +1017,26 @@ def _break(ex):
     for p in procs:
         with contextlib.suppress(Exception):
             p.join(1.0)
-    writer = getattr(getattr(ex, "_result_queue", None), "_writer", None)
+    writer = _result_writer(ex)
+    closed = False
     if writer is not None:
         with contextlib.suppress(Exception):
             writer.close()
+            closed = True
+    _STUCK = _STUCK or not closed
+
+
+def leave_if_stuck(status):
+    """End this process now with ``status`` where a broken pool's reader thread could not be released
+    (:func:`_break`): the interpreter's exit joins that thread and would wait for ever. Output is flushed
+    first; every file neqdiag writes is closed (or kept as ``.part``) before this is reached. Returns
+    otherwise."""
+    if not _STUCK:
+        return
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(status)
 
 
 # While a dask result is awaited, the scheduler is asked for its workers every DASK_POLL_S seconds: a cluster

@@ -1121,6 +1121,58 @@ def test_a_worker_killed_mid_answer_is_one_error_not_a_hang(monkeypatch, workers
     assert took < 30  # POLL_S + GRACE_S + killing the workers: seconds, not for ever
 
 
+_STUCK_SCRIPT = """
+import sys
+from neqdiag import cli, parallel
+from neqdiag.errors import WorkerDied
+sys.path.insert(0, {tests!r})
+from test_parallel import _dies_mid_answer
+
+kept = []
+plain_result = parallel._result
+
+
+def hiding(ex, future):
+    # the pool's write end of its result pipe out of reach, as where CPython's private attribute is gone
+    # (held here, so that the pipe stays open: the reader still waits)
+    q = getattr(ex, "_result_queue", None)
+    if q is not None and hasattr(q, "_writer"):
+        kept.append(q._writer)
+        del q._writer
+    return plain_result(ex, future)
+
+
+def main(argv=None):
+    try:
+        list(parallel._map(_dies_mid_answer, range(6), 2, None))
+    except WorkerDied:
+        print("WorkerDied", flush=True)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    parallel._result = hiding
+    parallel.GRACE_S = 0.5
+    cli.main = main
+    cli._console()
+"""
+
+
+def test_a_broken_pool_whose_pipe_is_out_of_reach_does_not_hang_the_exit(tmp_path):
+    """Where the pool's result pipe cannot be closed (CPython's private attribute absent), the reader thread
+    of a pool broken mid-answer stays blocked, and the interpreter, which joins it at exit, never ended
+    after the WorkerDied error: the command line now ends its process with the error's status."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "stuck.py"
+    script.write_text(_STUCK_SCRIPT.format(tests=os.path.dirname(os.path.abspath(__file__))))
+    # 60 s: POLL_S + GRACE_S + killing two workers take seconds; the old exit waited for ever
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and run.stdout.strip() == "WorkerDied", (run.returncode, run.stdout, run.stderr)
+
+
 def test_dask_workers_that_die_are_one_error():
     """--scheduler: a task whose dask worker dies (dask gives up after ``allowed-failures`` deaths,
     KilledWorker) is the same WorkerDied error as a pool's dead worker."""
