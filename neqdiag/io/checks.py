@@ -52,9 +52,10 @@ def drifted_in(pos, box, periodic, d, path, kind):
     out = pos
     for a in range(3):
         lo, hi = box[a]
-        if periodic[a] or not len(pos) or (pos[:, a].min() >= lo and pos[:, a].max() <= hi):
+        if periodic[a] or not len(pos):
             continue
-        if pos[:, a].min() < lo - tol or pos[:, a].max() > hi + tol:
+        mn, mx = pos[:, a].min(), pos[:, a].max()  # NaN where any is: the reader refuses those, nothing moves
+        if (mn >= lo and mx <= hi) or not (mn >= lo - tol and mx <= hi + tol):
             continue
         if out is pos:
             out = pos.copy()

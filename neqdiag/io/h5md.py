@@ -706,6 +706,10 @@ class H5mdReader(IndexedReader):
                              path=self.path)
         if group is None:
             group = "all" if "all" in groups else (groups[0] if groups else None)
+            if len(groups) > 1:  # H5MD's 'all' usually holds every particle, the others subsets of it: said
+                others = " ".join(x for x in groups if x != "all")
+                warnings.warn(f"{self.path}: particles/all is read; the file also has the particle groups {others}, "
+                              "not read (--group picks another)", stacklevel=5)
         if group not in groups:
             raise InputError(f"particle group {group!r} not found; the file has: {' '.join(groups) or 'none'} "
                              "(--group)", path=self.path)

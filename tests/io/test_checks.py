@@ -140,3 +140,30 @@ def test_three_dimensional_frames_pass_the_two_dimensional_check():
         check_three_dimensional(nd.Snapshot(column, column_v, 0.01, [(-0.5, 0.5)] * 3, per))
     with pytest.raises(InputError, match="all 2 particles lie at z = 0 in a z-periodic box"):
         check_three_dimensional(nd.Snapshot(column[:2], column_v[:2], 0.01, [(-0.5, 0.5)] * 3, per))
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_centre_moves_nothing_and_warns_nothing(bad):
+    """A NaN centre made every reader that clips drifted centres (VTK, tables, archives) warn that particles
+    less than a diameter outside the box were moved onto its face (advising --periodic) before the reader's
+    own non-finite-positions error: NaN failed both tests that leave an axis alone. Nothing is outside here
+    but that centre, which the reader then refuses: no warning, nothing moved."""
+    from neqdiag.io.checks import drifted_in
+
+    pos = np.array([[0.5, 0.5, 0.5], [0.2, 0.3, bad], [0.9, 0.1, 0.4]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = drifted_in(pos, np.array([[0.0, 1.0]] * 3), (False, False, False), np.full(3, 0.05), "f.vtp",
+                         "VTK files")
+    assert out is pos
+
+
+def test_a_centre_drifted_beside_finite_ones_is_still_moved():
+    """The same check still moves a centre less than a diameter out (the case it is for), with its warning."""
+    from neqdiag.io.checks import drifted_in
+
+    pos = np.array([[0.5, 0.5, 0.5], [0.2, 0.3, 1.01]])
+    with pytest.warns(UserWarning, match="moved onto its face; VTK files carry no boundary flags"):
+        out = drifted_in(pos, np.array([[0.0, 1.0]] * 3), (False, False, False), np.full(2, 0.05), "f.vtp",
+                         "VTK files")
+    assert out[1, 2] == 1.0 and pos[1, 2] == 1.01

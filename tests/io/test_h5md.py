@@ -396,6 +396,23 @@ def test_a_particle_group_is_chosen_by_name(tmp_path):
     assert len(list(iter_frames(str(out), group="walls"))) == 2
 
 
+def test_the_group_all_beside_others_is_read_with_a_warning(tmp_path):
+    """Groups 'all' and 'big' without --group: 'all' (H5MD's group of every particle) is read, as before, but
+    the group left out is named (it was dropped without a word: a file of two disjoint materials lost one)."""
+    out = _two_frames(tmp_path)
+    with h5py.File(out, "r+") as f:
+        name = next(iter(f["particles"]))
+        if name != "all":
+            f.move(f"particles/{name}", "particles/all")
+        f.copy("particles/all", "particles/big")
+    with pytest.warns(UserWarning, match=r"particles/all is read; the file also has the particle groups big, not read "
+                                         r"\(--group picks another\)"):
+        assert len(list(iter_frames(str(out)))) == 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # named: no warning
+        assert len(list(iter_frames(str(out), group="all"))) == 2
+
+
 def test_a_repeated_particle_id_is_refused(tmp_path):
     """As in text dumps (the docs list it among the errors): a file whose frame names one id twice."""
     out = _two_frames(tmp_path)
