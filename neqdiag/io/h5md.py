@@ -659,7 +659,7 @@ class H5mdReader(IndexedReader):
         self._shared = {}  # steps read, by the address of their dataset (see _opened)
         self._box_g = self._boundary = None
         self._lammps_flags = False  # neqdiag_boundary not read yet (see _lammps_boundary)
-        self._box_told = self._placeholder_told = False
+        self._box_told = self._placeholder_told = self._edges_unit_told = False
         self._early_told = set()
         self._id_fill = False  # not looked up yet (see _absent_id)
         self._box_has = {}
@@ -1223,7 +1223,7 @@ class H5mdReader(IndexedReader):
         if edges.dtype.kind not in "biuf" or edges.shape not in ((3,), (3, 3)):
             raise InputError(f"particles/{self.group}/box/edges is {edges.dtype} of shape {edges.shape} in this "
                              "frame; expected 3 numbers (or a 3 x 3 matrix)", path=self.path, frame=k)
-        scale = self._scale(ds, "length")
+        scale = self._edges_scale(ds)
         edges = edges.astype(float) * scale
         tilt = np.zeros(3)
         if edges.shape == (3, 3):
@@ -1236,8 +1236,23 @@ class H5mdReader(IndexedReader):
         if self._in_box("neqdiag_lower"):
             lower, ds_l = self._at_group(box_g, "neqdiag_lower", step, k)
             lower = np.asarray(_box_vector(lower, f"particles/{self.group}/box/neqdiag_lower", "the lower corner",
-                                           self.path, k), float) * self._scale(ds_l, "length")
+                                           self.path, k), float) * self._edges_scale(ds_l)
         return edges, tilt, lower, tuple(b == "periodic" for b in boundary)
+
+    def _edges_scale(self, ds):
+        """SI factor of a box dataset (its low-level id): its unit, else, where ``position`` has one, that
+        unit (a box without a unit beside positions in mm was taken in the unit style's metres: a box 1000
+        times too large, every particle in one cell, silently), with a warning once; else the unit style's."""
+        if self._unit(ds) is not None or self._unit(self._pos.vid) is None:
+            return self._scale(ds, "length")
+        scale = self._scale(self._pos.vid, "length")
+        if scale == self._style_scale("length"):  # the same either way: nothing to say
+            return scale
+        if not self._edges_unit_told:
+            self._edges_unit_told = True
+            warnings.warn(f"{self.path}: particles/{self.group}/box has no unit attribute: its edges are taken in "
+                          f"the unit of position ({self._unit(self._pos.vid)!r})", stacklevel=5)
+        return scale
 
     def _at_group(self, parent, name, step, k):
         el = self._open_element(name, parent)

@@ -228,6 +228,29 @@ def _two_frames(tmp_path):
     return out
 
 
+def test_box_edges_without_a_unit_take_the_unit_of_position(tmp_path):
+    """Positions labelled mm, box edges in the same numbers without a unit: the box was read in the unit
+    style's metres (1000 times too large, every particle in one cell of a 5 m grid, exit 0). It is now taken
+    in the position's unit, with a warning; the frames equal those of the SI file."""
+    ref = list(iter_frames(SORTED))[:2]
+    out = tmp_path / "mm.h5"
+    write_h5md(out, ref)  # SI, every dataset labelled (its lower corner stays in m)
+    with h5py.File(out, "r+") as f:
+        g = f["particles/all"]
+        for k in ("position/value", "box/edges/value"):
+            assert g[k].attrs["unit"] == "m"
+            g[k][...] = g[k][()] * 1e3
+            g[k].attrs["unit"] = "mm"
+        del g["box/edges/value"].attrs["unit"]
+    with pytest.warns(UserWarning, match=r"particles/all/box has no unit attribute: its edges are taken in the unit "
+                                         r"of position \('mm'\)"):
+        got = list(iter_frames(str(out)))
+    for a, b in zip(got, ref):
+        # m -> mm -> m: two roundings of each value (relative 2**-52 apart at most)
+        np.testing.assert_allclose(a.box, b.box, rtol=4.5e-16, atol=0)
+        np.testing.assert_allclose(a.positions, b.positions, rtol=4.5e-16, atol=0)
+
+
 def test_step_listing_more_samples_than_value_is_a_clear_error(tmp_path):
     """velocity/step names two samples, velocity/value holds one: an InputError naming both, not an IndexError."""
     out = _two_frames(tmp_path)
