@@ -76,9 +76,10 @@ _TYPES = {"Float32": "f4", "Float64": "f8", "Int8": "i1", "UInt8": "u1", "Int16"
 _NUMBER = rb"([-+]?(?:\d+\.?\d*|\.\d+)(?:[eEdD][-+]?\d+)?)"
 # the time in an XML comment: 'Time = 0.03' (MFiX) first, else the word 'time' and a number ('time 0.5', MercuryDPM)
 _TIME_COMMENTS = (re.compile(rb"<!--[^>]*?[Tt]ime\s*=\s*" + _NUMBER), re.compile(rb"<!--[^>]*?\b[Tt]ime\s+" + _NUMBER))
-# point-data names that mean the same thing, lower case (Yade's VTKRecorder writes 'radii' and 'linVelVec')
+# point-data names that mean the same thing, lower case (Yade's VTKRecorder writes 'radii' and 'linVelVec',
+# LIGGGHTS's dump atom/vtk 'radii' and 'velocity_lin')
 _ALIASES = {
-    "velocity": ("velocity", "v", "vel", "velocities", "linvelvec"),
+    "velocity": ("velocity", "v", "vel", "velocities", "linvelvec", "velocity_lin"),  # LIGGGHTS dump atom/vtk
     "diameter": ("diameter", "diam", "d"),
     "radius": ("radius", "r", "radii"),
     "id": ("particle_id", "id", "ids", "particleid"),
@@ -419,15 +420,54 @@ def _width(arr):
     return 1 if arr.ndim == 1 else arr.shape[1]
 
 
-def _liggghts_vtr(path):
-    """(the ``<name>_boundingBox_<step>.vtr`` LIGGGHTS writes beside ``<name>_<step>.vtp``, step), or None
-    when there is no such file."""
-    m = re.match(r"^(.*)_(\d+)\.(p?)vt[pu]$", os.path.basename(path))
+# LIGGGHTS's dump custom/vtk writes its box beside each particle file, named as it with 'boundingBox_' before
+# the step (where the dump's '*' was) and the extension of a rectilinear grid
+BOX_WORD = "boundingBox_"
+_BOX_EXTENSION = {".vtp": ".vtr", ".vtu": ".vtr", ".pvtp": ".pvtr", ".pvtu": ".pvtr", ".vtk": None}  # None: its own
+
+
+def liggghts_box_file(path):
+    """(the bounding-box file LIGGGHTS writes beside the particle file ``path``, the step in their names), or
+    None when there is no such file.
+
+    LIGGGHTS puts the step where the dump's ``*`` was and writes the box to the same name with
+    ``boundingBox_`` before the step: ``dump*.vtk`` gives ``dump1000.vtk`` and ``dumpboundingBox_1000.vtk``,
+    ``run_*.vtp`` gives ``run_1000.vtp`` and ``run_boundingBox_1000.vtr``, ``tmp.dump*.myforce.vtp``
+    ``tmp.dump1000.myforce.vtp`` and ``tmp.dumpboundingBox_1000.myforce.vtr``, on several ranks ``.pvtp``
+    and ``.pvtr``. The name's runs of digits are tried from the last; only an existing box file marks one as
+    the step (not a file counter such as MFiX's ``PART_00001.vtp``).
+    """
+    folder, base = os.path.split(str(path))
+    ext = next((e for e in sorted(_BOX_EXTENSION, key=len, reverse=True) if base.lower().endswith(e)), None)
+    if ext is None or BOX_WORD in base:
+        return None
+    stem, box_ext = base[:-len(ext)], _BOX_EXTENSION[ext] or base[-len(ext):]
+    for m in reversed(list(re.finditer(r"\d+", stem))):
+        box = os.path.join(folder, f"{stem[:m.start()]}{BOX_WORD}{m.group()}{stem[m.end():]}{box_ext}")
+        if os.path.exists(box):
+            return box, int(m.group())
+    return None
+
+
+def liggghts_particle_file(path):
+    """For a LIGGGHTS bounding-box file name (see :func:`liggghts_box_file`): (the name of its particle file
+    with the same extension, the step, the series' box files as a glob pattern, its particle files' as a
+    pattern with ``<step>``), or None for another name."""
+    folder, base = os.path.split(str(path))
+    m = re.match(r"^(.*)" + BOX_WORD + r"(\d+)(.*)$", base)
     if m is None:
         return None
-    # a parallel file (.pvtp, .pvtu: LIGGGHTS on several ranks) has its box in a .pvtr
-    vtr = os.path.join(os.path.dirname(path), f"{m.group(1)}_boundingBox_{m.group(2)}.{m.group(3)}vtr")
-    return (vtr, int(m.group(2))) if os.path.exists(vtr) else None
+    head, step, tail = m.groups()
+    return (os.path.join(folder, f"{head}{step}{tail}"), int(step), os.path.join(folder, f"{head}{BOX_WORD}*{tail}"),
+            f"{head}<step>{tail}")
+
+
+def _liggghts_vtr(path):
+    """(the ``.vtr`` or ``.pvtr`` box file LIGGGHTS writes beside a ``.vtp``, ``.vtu``, ``.pvtp`` or ``.pvtu``
+    particle file, step), or None when there is no such file (:func:`liggghts_box_file`)."""
+    if str(path).lower().endswith(".vtk"):
+        return None
+    return liggghts_box_file(path)
 
 
 def liggghts_step(path):
@@ -538,10 +578,13 @@ class VtpReader(IndexedReader):
     @staticmethod
     def guess_can_open(path):
         name = str(path).lower()
-        if not name.endswith((".vtp", ".vtu")) or name.endswith((".pvtp", ".pvtu")):
+        if not name.endswith((".vtp", ".vtu", ".vtk")) or name.endswith((".pvtp", ".pvtu")):
             return False
         with open(path, "rb") as fh:
-            return b"<VTKFile" in fh.read(1024)
+            head = fh.read(1024)
+        # LIGGGHTS's dump atom/vtk writes XML (an UnstructuredGrid) to files named .vtk
+        return b"<VTKFile" in head and (not name.endswith(".vtk") or re.search(rb'type="(PolyData|UnstructuredGrid)"',
+                                                                               head) is not None)
 
     # what the legacy reader (neqdiag.io.vtk_legacy) does its own way: the file's step, box, contents
     _no_points = "every Piece has NumberOfPoints = 0"

@@ -7,7 +7,8 @@ one file per snapshot, ``# vtk DataFile Version 5.1`` (VTK 9; older VTK writes
 vertex per particle (``VERTICES``), and ``POINT_DATA`` holding a ``FIELD`` with
 one array per dumped quantity (``id``, ``type``, ``mass``, ``v``, ``radius``,
 ...); ASCII by default, big-endian binary with ``dump_modify binary yes``. Beside
-each ``name_<step>.vtk`` it writes ``name_boundingBox_<step>.vtk``, the box as a
+each particle file it writes one named as it with ``boundingBox_`` before the step (``run_*.vtk``:
+``run_1000.vtk`` and ``run_boundingBox_1000.vtk``; ``dump*.vtk``: ``dumpboundingBox_1000.vtk``), the box as a
 ``DATASET RECTILINEAR_GRID`` (a hexahedron, ``UNSTRUCTURED_GRID``, for a
 triclinic box).
 
@@ -43,7 +44,7 @@ import numpy as np
 from .checks import checked_box
 from ..errors import InputError
 from . import register
-from .vtk import VtpReader, _first_failing
+from .vtk import VtpReader, _first_failing, liggghts_box_file, liggghts_particle_file
 
 __all__ = ["read_legacy_vtk", "LegacyVtkReader"]
 
@@ -449,10 +450,6 @@ def read_legacy_vtk(path):
     return points, point_data, raw_tokens
 
 
-_NAME = re.compile(r"^(.*)_(\d+)\.vtk$", re.IGNORECASE)
-_BBOX_NAME = re.compile(r"^(.*)_boundingBox_(\d+)\.vtk$", re.IGNORECASE)
-
-
 def _dataset(path):
     """The DATASET type in a legacy file's header, or None where the header does not parse."""
     try:
@@ -464,27 +461,23 @@ def _dataset(path):
 
 
 def liggghts_bbox(path):
-    """(``<name>_boundingBox_<step>.vtk``, step) for a LIGGGHTS ``<name>_<step>.vtk`` with that file beside
-    it, else None."""
-    base = os.path.basename(path)
-    m = _NAME.match(base)
-    if m is None or _BBOX_NAME.match(base):
-        return None
-    box = os.path.join(os.path.dirname(path), f"{m.group(1)}_boundingBox_{m.group(2)}{base[-4:]}")
-    return (box, int(m.group(2))) if os.path.exists(box) else None
+    """(the LIGGGHTS bounding-box file beside the particle file ``path``, step), else None
+    (:func:`neqdiag.io.vtk.liggghts_box_file`)."""
+    return liggghts_box_file(path) if str(path).lower().endswith(".vtk") else None
 
 
 def _particle_file_of(path):
-    """For a LIGGGHTS bounding-box file ``<name>_boundingBox_<step>.vtk`` (a dataset other than POLYDATA):
-    (``<name>_<step>.vtk``, step, dataset); else None."""
-    base = os.path.basename(path)
-    m = _BBOX_NAME.match(base)
-    if m is None:
+    """For a LIGGGHTS bounding-box file (``run_boundingBox_<step>.vtk``, a dataset other than POLYDATA):
+    (its particle file ``run_<step>.vtk``, step, dataset, the box files' glob pattern, the particle files'
+    name with ``<step>``); else None."""
+    found = liggghts_particle_file(path) if str(path).lower().endswith(".vtk") else None
+    if found is None:
         return None
     dataset = _dataset(path)
     if dataset is None or dataset in ("POLYDATA",):
         return None
-    return os.path.join(os.path.dirname(path), f"{m.group(1)}_{m.group(2)}{base[-4:]}"), int(m.group(2)), dataset
+    particles, step, pattern, named = found
+    return particles, step, dataset, pattern, named
 
 
 def read_liggghts_box(path):
@@ -521,15 +514,13 @@ class LegacyVtkReader(VtpReader):
         self._raw = {}
         self._box_of = _particle_file_of(self.path)
         if self._box_of is not None:
-            particles, _, dataset = self._box_of
+            particles, _, dataset, pattern, named = self._box_of
             if not os.path.exists(particles):
                 raise InputError(f"a LIGGGHTS bounding-box file (DATASET {dataset}), not particle data, and the "
                                  f"particle file {os.path.basename(particles)} is not beside it", path=self.path)
-            m = _BBOX_NAME.match(os.path.basename(self.path))
-            pattern = os.path.join(os.path.dirname(self.path), f"{m.group(1)}_boundingBox_*.vtk")
             # one message for the whole series (the same text, from this line: shown once)
             warnings.warn(f"{pattern}: LIGGGHTS bounding-box files hold no particles: left out of the inputs (each "
-                          f"one gives the box of its {m.group(1)}_<step>.vtk)", stacklevel=1)
+                          f"one gives the box of its {named})", stacklevel=1)
 
     @staticmethod
     def guess_can_open(path):

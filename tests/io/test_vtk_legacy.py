@@ -147,6 +147,54 @@ def test_cli_glob_with_bounding_boxes_serial_and_two_workers(tmp_path, capsys):
         assert a["timestep"].values.tolist() == b["timestep"].values.tolist() == STEPS
 
 
+NAMED = os.path.join(POST, "named")  # in.insert's dumps named as in the LIGGGHTS manual: 'dump*.vtk', 'tmp.dump*.vtp'
+
+
+@pytest.mark.parametrize("pattern, box_pattern", [("dump*.vtk", r"dumpboundingBox_\*\.vtk"),
+                                                  ("tmp.dump*.vtp", None)])
+def test_liggghts_files_named_as_in_its_manual_find_their_box_and_step(pattern, box_pattern, recwarn):
+    """LIGGGHTS writes the box of 'dump*.vtk' to 'dumpboundingBox_<step>.vtk' (of 'tmp.dump*.vtp' to
+    'tmp.dumpboundingBox_<step>.vtr'): the box word goes where the '*' was, with no '_' before it. Only
+    '<name>_boundingBox_<step>' was known: the glob stopped at the empty first frame ('no box'), with --box it
+    took the box files for particle files, and the steps were lost. Now the frames equal those of
+    insert_*.vtk / insert_*.vtp, which the same run wrote (real LIGGGHTS 3.8.0 files, in.insert)."""
+    files = sorted(glob.glob(os.path.join(NAMED, pattern)))
+    frames = list(iter_frames(files))
+    if box_pattern is not None:  # the legacy box files match the glob too: left out, said once
+        assert any(re.search(box_pattern + ": LIGGGHTS bounding-box files hold no particles: left out of the inputs "
+                             r"\(each one gives the box of its dump<step>\.vtk\)", str(w.message)) for w in recwarn)
+    assert not [w for w in recwarn if "carry no box" in str(w.message)]
+    assert [f.timestep for f in frames] == STEPS and [f.n_particles for f in frames] == COUNTS
+    ext = pattern[-4:]
+    for f, step in zip(frames, STEPS):
+        np.testing.assert_array_equal(f.box, BOX)
+        (ref,) = list(iter_frames(os.path.join(POST, f"insert_{step}{ext}")))
+        for a, b in zip(_by_id(f), _by_id(ref)) if f.n_particles else ():
+            np.testing.assert_array_equal(a, b)  # the same run, format and digits: the same values
+
+
+def test_liggghts_atom_vtk_xml_in_a_vtk_file_is_read():
+    """LIGGGHTS's 'dump atom/vtk' writes VTK XML (an UnstructuredGrid with radii, velocity_lin, ...) to files
+    named .vtk: they went to the legacy reader by their name ("expected '# vtk DataFile Version'"), and
+    velocity_lin was not taken as the velocity. Now read as XML, frame for frame as the text dump of the same
+    run (in.insert) at its %g digits (no box file: --box; no step in it: the steps from the names are not
+    known, -1)."""
+    files = sorted(glob.glob(os.path.join(POST, "atomvtk", "insert_*.vtk")), key=lambda p: int(re.findall(r"\d+", p)[-1]))
+    frames = list(iter_frames(files, box=BOX))
+    assert [f.n_particles for f in frames] == COUNTS and [f.timestep for f in frames] == [-1] * 3
+    text = _text_dump()
+    for f, step in zip(frames[1:], STEPS[1:]):
+        ids, pos, vel, d, m = _by_id(f)
+        t = text[step]
+        o = np.argsort(t["id"])
+        np.testing.assert_array_equal(ids, t["id"][o])
+        # both print %g (6 digits) of the same doubles: within half a unit of the 6th digit of each
+        np.testing.assert_allclose(pos, np.column_stack([t["x"], t["y"], t["z"]])[o], rtol=1e-5)
+        np.testing.assert_allclose(vel, np.column_stack([t["vx"], t["vy"], t["vz"]])[o], rtol=1e-5, atol=1e-12)
+        np.testing.assert_allclose(d, 2 * t["radius"][o], rtol=1e-5)
+        np.testing.assert_allclose(m, t["mass"][o], rtol=1e-5)
+
+
 def _printed_quantum(token, sig=11):
     """One unit in the ``sig``-th significant digit of a printed value (%.11g: VTK's format for doubles; %g drops
     trailing zeros, so the digits shown may be fewer), from its text alone; 0 for an exact zero."""
@@ -387,8 +435,6 @@ BAD = [
      r"line 3: expected ASCII or BINARY on line 3, found 'TEXT'"),
     ("not a legacy file", lambda: b"hello\n" + _ascii(),
      r"line 1: not a legacy VTK file: expected '# vtk DataFile Version x.x' on line 1, found 'hello'"),
-    ("an XML file named .vtk", lambda: open(os.path.join(POST, "insert_4000.vtp"), "rb").read(),
-     r"line 1: a VTK XML file: expected '# vtk DataFile Version x.x' on line 1, found '<\?xml"),
     ("a word for a number", lambda: _sub(_ascii(), b"\nradius 1 60 double\n0.0005 ", b"\nradius 1 60 double\nabc "),
      r"line 93: FIELD array 'radius' \(line 92\): expected 60 numbers, found 'abc' after 0 of them"),
     ("a float for an int", lambda: _sub(_ascii(), b"\nid 1 60 int\n30 ", b"\nid 1 60 int\n30.5 "),
