@@ -336,7 +336,7 @@ def _warn_repeats(flat, chosen):
     for r, info in chosen:
         repeats.add(r.path, info.index, info.timestep, first[id(r)])
     repeats.warn(stacklevel=4)
-    _warn_backwards(flat)
+    _warn_backwards(chosen)  # the frames analysed: a fall outside a --frames selection is not its concern
 
 
 def _warn_backwards(flat):
@@ -352,7 +352,7 @@ def _warn_backwards(flat):
             continue
         k = next((k for k in range(1, len(steps)) if 0 <= steps[k] < steps[k - 1]), None)
         if k is not None:
-            _tell_backwards(r.path, steps[k - 1], infos[k].index, steps[k])
+            _tell_backwards(r.path, steps[k - 1], infos[k].index, steps[k], infos[k - 1].index)
             return
 
 
@@ -392,8 +392,11 @@ def _warn_times(r, infos):
     return order.warn(stacklevel=5)
 
 
-def _tell_backwards(path, before, k, step):
-    warnings.warn(f"{path}: the timestep goes down from {before} (frame {k - 1}) to {step} (frame {k}): frames "
+def _tell_backwards(path, before, k, step, k_before=None):
+    """The warning for a timestep that goes down from ``before`` (frame ``k_before``, default the one before)
+    to ``step`` (frame ``k``)."""
+    k_before = k - 1 if k_before is None else k_before
+    warnings.warn(f"{path}: the timestep goes down from {before} (frame {k_before}) to {step} (frame {k}): frames "
                   "are analysed in file order, not in time order", stacklevel=5)
 
 

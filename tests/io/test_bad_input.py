@@ -4,6 +4,8 @@ Each test starts from a small valid dump (LAMMPS ``dump custom`` layout, 9 heade
 from line 10) and breaks one thing, then checks the whole message.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -275,6 +277,21 @@ def test_a_timestep_that_goes_down_is_said(tmp_path):
     with pytest.warns(UserWarning, match=r"back.dump: the timestep goes down from 300 \(frame 1\) to 100 "
                                          r"\(frame 2\): frames are analysed in file order"):
         assert len(list(iter_frames(str(path)))) == 3
+
+
+def test_a_timestep_that_goes_down_outside_a_selection_is_not_said(tmp_path):
+    """--frames 0:2 of that file analyses steps 200 and 300, in order: the fall to 100 in frame 2, not analysed,
+    was said all the same (the repeated-timestep warning already looked at the selection only); a selection
+    that holds the fall still says it, and one whose frames fall though they are not neighbours in the file."""
+    path = tmp_path / "back.dump"
+    path.write_text(_frame(step=200) + _frame(step=300, seed=1) + _frame(step=100, seed=2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert [s.timestep for s in iter_frames(str(path), frames="0:2")] == [200, 300]
+    for sel, before, k in (("1:3", 300, 1), ("0:3:2", 200, 0)):
+        with pytest.warns(UserWarning, match=rf"back.dump: the timestep goes down from {before} \(frame {k}\) to "
+                                             rf"100 \(frame 2\)"):
+            list(iter_frames(str(path), frames=sel))
 
 
 def test_radius_and_diameter_columns_that_disagree_are_said(tmp_path):

@@ -267,10 +267,12 @@ def test_info_gives_the_extent_of_a_shrink_wrapped_axis_over_all_frames(tmp_path
 
 def test_info_takes_the_velocity_precision_from_the_first_frame_with_particles(tmp_path, capsys):
     """A run that inserts its particles (LIGGGHTS insertion, LAMMPS fix pour) or dumps with 'dump_modify
-    thresh' has an empty first frame: info printed no velocity precision at all."""
+    thresh' has an empty first frame: info printed no velocity precision at all. Its particles are inserted
+    with vx = vy = 0, printed '0': those columns show no format (they were said as '%.1g', a format of one
+    significant digit, from the one digit of a 0)."""
     assert main(["info", INSERT]) == 0  # frame 0 of the LIGGGHTS insertion holds no particle
-    assert "  velocity precision: vx %.1g, vy %.1g, vz %.6f (from frame 1, the first whose particles move)" in \
-        capsys.readouterr().out.splitlines()
+    assert "  velocity precision: vx not known (every value 0), vy not known (every value 0), vz %.6f (from frame " \
+        "1, the first whose particles move)" in capsys.readouterr().out.splitlines()
     empty = tmp_path / "empty.dump"
     empty.write_text("".join(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n0\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n"
                              "0 1\nITEM: ATOMS id type x y z vx vy vz radius\n" for k in (0, 100)))
