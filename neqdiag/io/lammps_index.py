@@ -37,6 +37,8 @@ def cr_only(raw):
 
 
 _BOM = b"\xef\xbb\xbf"  # a UTF-8 byte-order mark (editors on Windows put one at the start of a file)
+# the columns of an old LAMMPS 'dump atom' (an ITEM: ATOMS line without names), by the number of values
+_OLD_DUMP_ATOM = {5: ["id", "type", "xs", "ys", "zs"], 8: ["id", "type", "xs", "ys", "zs", "ix", "iy", "iz"]}
 _LINE_MAX = 1 << 20  # bytes of a header line read at most: real ones are < 1 kB (an ATOMS line of 100
 # columns); past this the file is not a dump, or its lines are not ended by LF (CR only)
 _QUOTE = 80  # characters of an offending line quoted in a message at most
@@ -159,7 +161,7 @@ class _Parser:
             if item.startswith("ATOMS"):
                 if self.at_end(raw):  # LAMMPS ends every line: the column names may be cut short
                     raise self.cut(frame, s)
-                h["columns"] = item.split()[1:]
+                h["columns"] = item.split()[1:] or self._unnamed(h, frame)
                 h["columns_line"] = self.line
                 self.last_natoms = h.get("natoms")
                 return h, offset, first
@@ -184,6 +186,24 @@ class _Parser:
                 if self.at_end(raw):
                     raise self.cut(frame, v) from None
                 raise
+
+    def _unnamed(self, h, frame):
+        """The columns of an ``ITEM: ATOMS`` line that names none: LAMMPS's ``dump atom`` before the line
+        carried the names wrote ``id type xs ys zs`` (and ``ix iy iz`` with image flags), told by the number
+        of values on the first atom line, with a warning; a frame without atoms, which has no line to tell them
+        by, is given the first form (no values to read)."""
+        if not h.get("natoms"):
+            return list(_OLD_DUMP_ATOM[5])
+        view, _ = self.s.peek_lines(4096)
+        line = bytes(view[:4096]).split(b"\n", 1)[0]
+        cols = _OLD_DUMP_ATOM.get(len(line.split()))
+        if cols is None:
+            raise self.err(f"'ITEM: ATOMS' names no columns and the first atom line holds {len(line.split())} "
+                           "values: an old LAMMPS 'dump atom' (before the names were written) holds 5 (id type "
+                           "xs ys zs) or 8 (and ix iy iz); write the column names on the ITEM: ATOMS lines", frame)
+        warnings.warn(f"{self.path}: 'ITEM: ATOMS' names no columns (a LAMMPS dump from before the names were "
+                      f"written): read as 'dump atom', {' '.join(cols)}", stacklevel=2)
+        return cols
 
     def _value(self, h, item, v, frame):
         """Store the value line ``v`` of header item ``item``."""

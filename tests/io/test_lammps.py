@@ -426,3 +426,57 @@ def test_a_dt_that_contradicts_the_files_times_is_said(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert [f.time for f in iter_frames(p, dt=1e-5)] == [0.01, 0.02]
+
+
+def _unnamed_dump(path, images, steps=(0, 100), natoms=(4, 4), compress=False):
+    """A LAMMPS 'dump atom' as LAMMPS wrote it before its ITEM: ATOMS line named the columns: id type xs ys zs
+    (and ix iy iz with image flags), in a box [0, 2] x [0, 4] x [0, 8]."""
+    text = ""
+    for step, n in zip(steps, natoms):
+        text += (f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS pp pp pp\n0 2\n0 4\n0 8\n"
+                 "ITEM: ATOMS\n")
+        for i in range(n):
+            text += f"{i + 1} 1 {0.1 + 0.2 * i} 0.5 0.25" + (f" {i} 0 -1" if images else "") + "\n"
+    if compress:
+        with gzip.open(path, "wt") as fh:
+            fh.write(text)
+    else:
+        path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("images", [False, True])
+@pytest.mark.parametrize("compress", [False, True])
+def test_an_old_dump_atom_without_column_names_is_read_as_dump_atom(tmp_path, images, compress):
+    """'ITEM: ATOMS' with no names (LAMMPS's dump atom before the line named its columns) was refused with "no
+    position columns ...; the file has: " (an empty list): it is read as dump atom's id type xs ys zs (ix iy
+    iz), told by the values per line, with a warning; positions are the scaled ones times the box (the
+    image flags, periodic axes, leave them in it), to one rounding of the product."""
+    path = _unnamed_dump(tmp_path / ("old.dump.gz" if compress else "old.dump"), images)
+    with pytest.warns(UserWarning, match=r"'ITEM: ATOMS' names no columns \(a LAMMPS dump from before the names were "
+                                         r"written\): read as 'dump atom', id type xs ys zs" + (" ix iy iz" if images
+                                                                                               else "$")):
+        frames = list(iter_frames(str(path), diameter=0.1, need_velocity=False))
+    assert [f.timestep for f in frames] == [0, 100]
+    i = np.arange(4)
+    want = np.column_stack([(0.1 + 0.2 * i) * 2, np.full(4, 2.0), np.full(4, 2.0)])
+    got = frames[1].positions[np.argsort(frames[1].ids)]
+    np.testing.assert_allclose(got, want, rtol=2.3e-16, atol=0)  # scaled x box: one rounding
+
+
+def test_an_unnamed_atoms_line_of_another_width_is_one_clear_error(tmp_path):
+    path = tmp_path / "six.dump"
+    path.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n"
+                    "ITEM: ATOMS\n1 1 0.5 0.5 0.5 0.1\n")
+    with pytest.raises(nd.NeqdiagError, match=r"six.dump, frame 0, line 9: 'ITEM: ATOMS' names no columns and the "
+                                              r"first atom line holds 6 values: an old LAMMPS 'dump atom'"):
+        list(iter_frames(str(path), diameter=0.1, need_velocity=False))
+
+
+def test_an_unnamed_dump_atom_whose_first_frame_is_empty(tmp_path):
+    """No atom line to tell the columns by in an empty first frame: its frame reads as empty, the next as dump
+    atom."""
+    path = _unnamed_dump(tmp_path / "e.dump", False, natoms=(0, 4))
+    with pytest.warns(UserWarning, match="names no columns"):
+        frames = list(iter_frames(str(path), diameter=0.1, need_velocity=False))
+    assert [f.n_particles for f in frames] == [0, 4]
