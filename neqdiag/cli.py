@@ -686,6 +686,13 @@ def _console():
         # killed by SIGPIPE does; what Python would still flush at exit goes nowhere
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         status = 141
+    except BaseException:  # an error main lets through (--debug re-raises): where the exit would hang, said here
+        if getattr(sys.modules.get("neqdiag.parallel"), "_STUCK", False):
+            import traceback
+
+            traceback.print_exc()
+            sys.modules["neqdiag.parallel"].leave_if_stuck(1)
+        raise
     if "neqdiag.parallel" in sys.modules:  # a broken worker pool whose thread would block the exit
         sys.modules["neqdiag.parallel"].leave_if_stuck(status)
     sys.exit(status)

@@ -1147,6 +1147,8 @@ def main(argv=None):
         list(parallel._map(_dies_mid_answer, range(6), 2, None))
     except WorkerDied:
         print("WorkerDied", flush=True)
+        if "--debug" in sys.argv:  # main re-raises with --debug: the error leaves _console
+            raise
         return 2
     return 0
 
@@ -1159,18 +1161,25 @@ if __name__ == "__main__":
 """
 
 
-def test_a_broken_pool_whose_pipe_is_out_of_reach_does_not_hang_the_exit(tmp_path):
+@pytest.mark.parametrize("debug", [False, True])
+def test_a_broken_pool_whose_pipe_is_out_of_reach_does_not_hang_the_exit(tmp_path, debug):
     """Where the pool's result pipe cannot be closed (CPython's private attribute absent), the reader thread
     of a pool broken mid-answer stays blocked, and the interpreter, which joins it at exit, never ended
-    after the WorkerDied error: the command line now ends its process with the error's status."""
+    after the WorkerDied error: the command line now ends its process with the error's status, also where
+    the error leaves main (--debug re-raises it: its traceback, status 1)."""
     import subprocess
     import sys
 
     script = tmp_path / "stuck.py"
     script.write_text(_STUCK_SCRIPT.format(tests=os.path.dirname(os.path.abspath(__file__))))
     # 60 s: POLL_S + GRACE_S + killing two workers take seconds; the old exit waited for ever
-    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
-    assert run.returncode == 2 and run.stdout.strip() == "WorkerDied", (run.returncode, run.stdout, run.stderr)
+    run = subprocess.run([sys.executable, str(script)] + ["--debug"] * debug, capture_output=True, text=True,
+                         timeout=60)
+    assert run.stdout.strip() == "WorkerDied", (run.returncode, run.stdout, run.stderr)
+    if debug:
+        assert run.returncode == 1 and "neqdiag.errors.WorkerDied" in run.stderr, (run.returncode, run.stderr)
+    else:
+        assert run.returncode == 2, (run.returncode, run.stderr)
 
 
 def test_dask_workers_that_die_are_one_error():

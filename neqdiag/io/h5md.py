@@ -659,7 +659,8 @@ class H5mdReader(IndexedReader):
         self._shared = {}  # steps read, by the address of their dataset (see _opened)
         self._box_g = self._boundary = None
         self._lammps_flags = False  # neqdiag_boundary not read yet (see _lammps_boundary)
-        self._box_told = self._placeholder_told = self._edges_unit_told = False
+        self._box_told = self._placeholder_told = False
+        self._edges_unit_told = set()  # the box datasets without a unit said (see _edges_scale)
         self._early_told = set()
         self._id_fill = False  # not looked up yet (see _absent_id)
         self._box_has = {}
@@ -1155,9 +1156,7 @@ class H5mdReader(IndexedReader):
         if lower is None or not all(periodic[a] or (np.isfinite(edges[a]) and edges[a] > 0) for a in range(3)):
             return None
         if self._in_box("neqdiag_tilt"):  # as _read_frame: the tilt of the dump the file was converted from
-            tilt = np.asarray(_box_vector(self._at_group(self._box_g, "neqdiag_tilt", step, k)[0],
-                                          f"particles/{self.group}/box/neqdiag_tilt", "the tilt xy xz yz",
-                                          self.path, k), float)
+            tilt = self._box_length(self._box_g, "neqdiag_tilt", "the tilt xy xz yz", step, k)
         return {"box": np.column_stack([lower, lower + edges]), "tilt": np.asarray(tilt, float),
                 "periodic": periodic, "boundary": self._lammps_boundary(periodic)}
 
@@ -1223,7 +1222,7 @@ class H5mdReader(IndexedReader):
         if edges.dtype.kind not in "biuf" or edges.shape not in ((3,), (3, 3)):
             raise InputError(f"particles/{self.group}/box/edges is {edges.dtype} of shape {edges.shape} in this "
                              "frame; expected 3 numbers (or a 3 x 3 matrix)", path=self.path, frame=k)
-        scale = self._edges_scale(ds)
+        scale = self._edges_scale(ds, "edges")
         edges = edges.astype(float) * scale
         tilt = np.zeros(3)
         if edges.shape == (3, 3):
@@ -1234,24 +1233,29 @@ class H5mdReader(IndexedReader):
             edges = np.diag(edges).copy()
         lower = None
         if self._in_box("neqdiag_lower"):
-            lower, ds_l = self._at_group(box_g, "neqdiag_lower", step, k)
-            lower = np.asarray(_box_vector(lower, f"particles/{self.group}/box/neqdiag_lower", "the lower corner",
-                                           self.path, k), float) * self._edges_scale(ds_l)
+            lower = self._box_length(box_g, "neqdiag_lower", "the lower corner", step, k)
         return edges, tilt, lower, tuple(b == "periodic" for b in boundary)
 
-    def _edges_scale(self, ds):
-        """SI factor of a box dataset (its low-level id): its unit, else, where ``position`` has one, that
-        unit (a box without a unit beside positions in mm was taken in the unit style's metres: a box 1000
-        times too large, every particle in one cell, silently), with a warning once; else the unit style's."""
+    def _box_length(self, box_g, name, what, step, k):
+        """The three lengths of the box element ``name`` (neqdiag's lower corner, tilt) in frame ``k``, SI."""
+        v, ds = self._at_group(box_g, name, step, k)
+        return np.asarray(_box_vector(v, f"particles/{self.group}/box/{name}", what, self.path, k),
+                          float) * self._edges_scale(ds, name)
+
+    def _edges_scale(self, ds, name="edges"):
+        """SI factor of the box dataset ``name`` (its low-level id ``ds``): its unit, else, where ``position``
+        has one, that unit (a box without a unit beside positions in mm was taken in the unit style's metres:
+        a box 1000 times too large, every particle in one cell, silently), with a warning once; else the unit
+        style's."""
         if self._unit(ds) is not None or self._unit(self._pos.vid) is None:
             return self._scale(ds, "length")
         scale = self._scale(self._pos.vid, "length")
         if scale == self._style_scale("length"):  # the same either way: nothing to say
             return scale
-        if not self._edges_unit_told:
-            self._edges_unit_told = True
-            warnings.warn(f"{self.path}: particles/{self.group}/box has no unit attribute: its edges are taken in "
-                          f"the unit of position ({self._unit(self._pos.vid)!r})", stacklevel=5)
+        if name not in self._edges_unit_told:
+            self._edges_unit_told.add(name)
+            warnings.warn(f"{self.path}: particles/{self.group}/box/{name} has no unit attribute: taken in the unit "
+                          f"of position ({self._unit(self._pos.vid)!r})", stacklevel=5)
         return scale
 
     def _at_group(self, parent, name, step, k):
@@ -1365,9 +1369,7 @@ class H5mdReader(IndexedReader):
             if prec is not None:
                 attrs["printed_precision"] = dict(prec)
         if self._in_box("neqdiag_tilt"):
-            attrs["tilt"] = np.asarray(_box_vector(self._at_group(self._box_g, "neqdiag_tilt", step, k)[0],
-                                                   f"particles/{self.group}/box/neqdiag_tilt", "the tilt xy xz yz",
-                                                   self.path, k), float)
+            attrs["tilt"] = self._box_length(self._box_g, "neqdiag_tilt", "the tilt xy xz yz", step, k)
         if species is not None:
             attrs["types"] = _types(species, arena)
         at = self._at("neqdiag_angular_velocity", step, k)

@@ -74,13 +74,14 @@ def describe(path, *, format=None, **options):
 
 def _precision_of(snap):
     """The printed precision of a snapshot's velocities, 'float32 (stored)' for a stored resolution, or None.
-    A component whose printed values are all 0 shows no format ('%.1g' from its one digit): 'not known'."""
+    A component whose printed values are all a bare 0 shows no format ('%.1g' from its one digit): 'not
+    known' (a fixed-point '0.000000' does show its own)."""
     prec = snap.attrs.get("printed_precision")
     if prec is None and snap.attrs.get("velocity_quantum") is not None:
         prec = "float32 (stored)"
     if isinstance(prec, dict) and snap.n_particles:
         zero = {c: not np.any(snap.velocities[:, j]) for j, c in enumerate(("vx", "vy", "vz"))}
-        prec = {c: "not known (every value 0)" if zero.get(c) else f for c, f in prec.items()}
+        prec = {c: "not known (every value 0)" if zero.get(c) and f == "%.1g" else f for c, f in prec.items()}
     return prec
 
 

@@ -435,17 +435,20 @@ def liggghts_box_file(path):
     ``run_*.vtp`` gives ``run_1000.vtp`` and ``run_boundingBox_1000.vtr``, ``tmp.dump*.myforce.vtp``
     ``tmp.dump1000.myforce.vtp`` and ``tmp.dumpboundingBox_1000.myforce.vtr``, on several ranks ``.pvtp``
     and ``.pvtr``. The name's runs of digits are tried from the last; only an existing box file marks one as
-    the step (not a file counter such as MFiX's ``PART_00001.vtp``).
+    the step (not a file counter such as MFiX's ``PART_00001.vtp``). The step may follow digits of the name
+    (``run2*.vtk`` gives ``run24000.vtk`` and ``run2boundingBox_4000.vtk``): every place in a run of digits
+    is tried, the longest step first.
     """
     folder, base = os.path.split(str(path))
     ext = next((e for e in sorted(_BOX_EXTENSION, key=len, reverse=True) if base.lower().endswith(e)), None)
-    if ext is None or BOX_WORD in base:
+    if ext is None:
         return None
     stem, box_ext = base[:-len(ext)], _BOX_EXTENSION[ext] or base[-len(ext):]
     for m in reversed(list(re.finditer(r"\d+", stem))):
-        box = os.path.join(folder, f"{stem[:m.start()]}{BOX_WORD}{m.group()}{stem[m.end():]}{box_ext}")
-        if os.path.exists(box):
-            return box, int(m.group())
+        for at in range(m.start(), m.end()):
+            box = os.path.join(folder, f"{stem[:at]}{BOX_WORD}{stem[at:m.end()]}{stem[m.end():]}{box_ext}")
+            if os.path.exists(box):
+                return box, int(stem[at:m.end()])
     return None
 
 

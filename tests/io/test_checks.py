@@ -142,12 +142,13 @@ def test_three_dimensional_frames_pass_the_two_dimensional_check():
         check_three_dimensional(nd.Snapshot(column[:2], column_v[:2], 0.01, [(-0.5, 0.5)] * 3, per))
 
 
-@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
-def test_a_non_finite_centre_moves_nothing_and_warns_nothing(bad):
+def test_a_nan_centre_moves_nothing_and_warns_nothing():
     """A NaN centre made every reader that clips drifted centres (VTK, tables, archives) warn that particles
     less than a diameter outside the box were moved onto its face (advising --periodic) before the reader's
     own non-finite-positions error: NaN failed both tests that leave an axis alone. Nothing is outside here
-    but that centre, which the reader then refuses: no warning, nothing moved."""
+    but that centre, which the reader then refuses: no warning, nothing moved. (An infinite centre was left
+    alone before too: it is farther out than a diameter.)"""
+    bad = np.nan
     from neqdiag.io.checks import drifted_in
 
     pos = np.array([[0.5, 0.5, 0.5], [0.2, 0.3, bad], [0.9, 0.1, 0.4]])

@@ -273,6 +273,12 @@ def test_info_takes_the_velocity_precision_from_the_first_frame_with_particles(t
     assert main(["info", INSERT]) == 0  # frame 0 of the LIGGGHTS insertion holds no particle
     assert "  velocity precision: vx not known (every value 0), vy not known (every value 0), vz %.6f (from frame " \
         "1, the first whose particles move)" in capsys.readouterr().out.splitlines()
+    fixed = tmp_path / "fixed.dump"  # vx printed 0.000000 in every row: its own format, %.6f, is known
+    fixed.write_text("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ff ff ff\n0 1\n0 1\n0 1\n"
+                     "ITEM: ATOMS id type x y z vx vy vz radius\n1 1 0.1 0.2 0.3 0.000000 -0.123456 0.500000 0.005\n"
+                     "2 1 0.6 0.7 0.8 0.000000 0.654321 0.250000 0.005\n")
+    assert main(["info", str(fixed)]) == 0
+    assert "  velocity precision: vx %.6f, vy %.6f, vz %.6f" in capsys.readouterr().out.splitlines()
     empty = tmp_path / "empty.dump"
     empty.write_text("".join(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n0\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n"
                              "0 1\nITEM: ATOMS id type x y z vx vy vz radius\n" for k in (0, 100)))

@@ -242,13 +242,37 @@ def test_box_edges_without_a_unit_take_the_unit_of_position(tmp_path):
             g[k][...] = g[k][()] * 1e3
             g[k].attrs["unit"] = "mm"
         del g["box/edges/value"].attrs["unit"]
-    with pytest.warns(UserWarning, match=r"particles/all/box has no unit attribute: its edges are taken in the unit "
-                                         r"of position \('mm'\)"):
+    with pytest.warns(UserWarning, match=r"particles/all/box/edges has no unit attribute: taken in the unit of "
+                                         r"position \('mm'\)"):
         got = list(iter_frames(str(out)))
     for a, b in zip(got, ref):
         # m -> mm -> m: two roundings of each value (relative 2**-52 apart at most)
         np.testing.assert_allclose(a.box, b.box, rtol=4.5e-16, atol=0)
         np.testing.assert_allclose(a.positions, b.positions, rtol=4.5e-16, atol=0)
+
+
+def test_neqdiags_box_lengths_follow_their_unit(tmp_path):
+    """neqdiag's box/neqdiag_lower and box/neqdiag_tilt of a sheared box, every length in mm with its unit: the
+    tilt's unit was not read (a tilt 1000 times too large, refused as a box sheared past itself or shown
+    so by info); its lower corner without a unit is taken in the position's, said by name."""
+    ref = list(iter_frames(os.path.join(DATA, "lammps_extxyz", "sheared.dump")))[:2]
+    assert np.any(ref[0].attrs["tilt"])
+    out = tmp_path / "mm.h5"
+    write_h5md(out, ref)
+    with h5py.File(out, "r+") as f:
+        g = f["particles/all"]
+        for k in ("position/value", "box/edges/value", "box/neqdiag_lower/value", "box/neqdiag_tilt/value"):
+            assert g[k].attrs["unit"] == "m", k
+            g[k][...] = g[k][()] * 1e3
+            g[k].attrs["unit"] = "mm"
+        del g["box/neqdiag_lower/value"].attrs["unit"]
+    with pytest.warns(UserWarning, match=r"particles/all/box/neqdiag_lower has no unit attribute: taken in the unit "
+                                         r"of position"):
+        got = list(iter_frames(str(out)))
+    for a, b in zip(got, ref):
+        # m -> mm -> m: two roundings of each value (relative 2**-52 apart at most)
+        np.testing.assert_allclose(a.attrs["tilt"], b.attrs["tilt"], rtol=4.5e-16, atol=0)
+        np.testing.assert_allclose(a.box, b.box, rtol=4.5e-16, atol=0)
 
 
 def test_step_listing_more_samples_than_value_is_a_clear_error(tmp_path):

@@ -173,6 +173,24 @@ def test_liggghts_files_named_as_in_its_manual_find_their_box_and_step(pattern, 
             np.testing.assert_array_equal(a, b)  # the same run, format and digits: the same values
 
 
+@pytest.mark.parametrize("prefix", ["run2", "boundingBox_run"])
+def test_a_box_file_after_digits_or_the_box_word_in_the_dump_name(tmp_path, prefix):
+    """'run2*.vtk' gives run24000.vtk and run2boundingBox_4000.vtk (the step follows a digit of the name: the
+    whole run of digits was taken as the step, 'runboundingBox_24000.vtk' looked for, and the box and step lost);
+    a dump named 'boundingBox_run*.vtp' gives boundingBox_runboundingBox_4000.vtr (a name holding the box word
+    was taken for a box file). in.insert's files under those names read as under their own."""
+    for f in os.listdir(NAMED):
+        shutil.copy(os.path.join(NAMED, f), tmp_path / f.replace("dump", prefix, 1))
+    for ext in (".vtk", ".vtp"):
+        files = sorted(str(p) for p in tmp_path.glob(f"*{ext}") if "boundingBox_" not in p.name[len(prefix):])
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # no 'carry no box'
+            frames = list(iter_frames(files))
+        assert [f.timestep for f in frames] == STEPS and [f.n_particles for f in frames] == COUNTS, ext
+        for f in frames:
+            np.testing.assert_array_equal(f.box, BOX)
+
+
 def test_liggghts_atom_vtk_xml_in_a_vtk_file_is_read():
     """LIGGGHTS's 'dump atom/vtk' writes VTK XML (an UnstructuredGrid with radii, velocity_lin, ...) to files
     named .vtk: they went to the legacy reader by their name ("expected '# vtk DataFile Version'"), and
