@@ -424,12 +424,33 @@ def evaluate(wanted, *, eps_s, n, d_p, theta, g0, grads, restitution, speed=None
         if "Kn_frac" in wanted:
             out["Kn_frac"] = knudsen_frac(d_p, g0, eps_s, np.sqrt(np.sum(grads["eps_s"] ** 2, axis=0)))
         if "Kn_gran" in wanted:
-            out["Kn_gran"] = knudsen_gran_log(d_p, g0, eps_s, np.sqrt(gl2))
+            out["Kn_gran"] = knudsen_gran_log(d_p, g0, eps_s, _norm_of_squares(gl2, grads["theta"], theta))
         if "Kn_vel" in wanted:
             gnorm = np.sqrt(np.sum(grads["u"] ** 2, axis=(0, 1)))
             kn = knudsen_vel(d_p, g0, eps_s, gnorm, speed)
             out["Kn_vel"] = np.where((speed == 0) & np.isfinite(gnorm), np.inf, kn)
     return out
+
+
+def _norm_of_squares(q, grad, theta):
+    """sqrt(q), q the sum of the squares of grad / theta over axis 0; where the squares overflowed (theta 1e157
+    times below its neighbours' over a cell: a finite Kn_gran of 1e157 came out +inf, unflagged), the norm
+    from the components scaled by the largest (:func:`_scaled_norm`)."""
+    out = np.sqrt(q)
+    over = np.isinf(q)
+    if np.any(over):
+        out = np.array(out, copy=True)
+        out[over] = _scaled_norm(grad[:, over] / theta[over])
+    return out
+
+
+def _scaled_norm(r):
+    """Euclidean norm over axis 0 of ``r`` (3, cells) as m sqrt(sum (r / m)^2), m the largest magnitude (m
+    itself where it is infinite); the C kernel's scaled_norm3, operation for operation."""
+    m = np.max(np.abs(r), axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        x = r / m
+        return np.where(np.isinf(m), m, m * np.sqrt(x[0] * x[0] + x[1] * x[1] + x[2] * x[2]))
 
 
 _BLOCK = 1 << 15  # cells per block of the element-wise evaluation: its temporaries stay in cache

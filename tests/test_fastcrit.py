@@ -489,3 +489,34 @@ def test_one_particle_kernel_refuses_bad_arguments():
     with pytest.raises(ValueError):
         f(at, ok, nv[:10], su, (2, 3, 4), (True,) * 3, total, n)  # too few values
     assert f(np.array([0, 24]), ok, nv, su, (2, 3, 4), (True,) * 3, total, n) == 1
+
+
+def test_kn_gran_where_the_squares_of_the_relative_gradient_overflow(numpy_only):
+    """A cell whose theta is ~1e157 times below its neighbours' (two particles at +-1e-80 m/s beside a gas of
+    0.1 m/s): |grad theta / theta| ~ 1e160 1/m, whose square overflows; Kn_gran came out +inf, unflagged (the
+    README's +inf cells are one-particle and zero-theta ones), where eq. 3.9 gives a finite 1.4e157. It is now
+    that value, from the scaled norm, in the kernel and the numpy path bit for bit (away from the overflow
+    both are the plain sqrt of the sum of squares: the other tests here hold them bit for bit)."""
+    import math
+
+    shape = (5, 5, 1)
+    ds = _fields(3, shape, (False, False, True))
+    count = ds["count"].values
+    count[...] = 10.0
+    ds["eps_s"].values[...] = 0.2
+    theta = ds["theta"].values
+    theta[...] = 3e-3 * np.linspace(1.0, 2.0, theta.size).reshape(shape)
+    theta[2, 2, 0] = 3.3e-161
+    fast, ref = _both(numpy_only, lambda: nd.compute_criteria(ds, restitution=0.9, criteria=["Kn_gran"]))
+    _same_bits(fast["Kn_gran"].values, ref["Kn_gran"].values, "Kn_gran")
+    kn = float(fast["Kn_gran"].values[2, 2, 0])
+    assert np.isfinite(kn) and not fast["flags"].values[2, 2, 0] & (nd.flags.FLAGS["zero_theta"][0]
+                                                                     | nd.flags.FLAGS["single_particle"][0])
+    # eq. 3.9 with the same central differences (spacing h), the norm by math.hypot (no overflow)
+    h = ds.attrs["cell_size_m"]
+    gx = (theta[3, 2, 0] - theta[1, 2, 0]) / (2 * h[0]) / theta[2, 2, 0]
+    gy = (theta[2, 3, 0] - theta[2, 1, 0]) / (2 * h[1]) / theta[2, 2, 0]
+    want = float(ds["d_p"].values[2, 2, 0]) * math.hypot(gx, gy) / (
+        6 * math.sqrt(2) * float(fast["g0"].values[2, 2, 0]) * 0.2)
+    # a few roundings (the differences, the scaled squares, the quotient): rtol 1e-14
+    assert kn == pytest.approx(want, rel=1e-14, abs=0), (kn, want)

@@ -429,6 +429,18 @@ enum { F_EMPTY, F_SINGLE, F_ZERO_THETA, F_UNRESOLVED, F_DENSE, F_NO_STENCIL, F_L
 
 #define SQRT2_6 (6.0 * 1.4142135623730951)
 
+/* |(a, b, c)| where the sum of their squares overflowed: m sqrt((a/m)^2 + (b/m)^2 + (c/m)^2), m the largest
+ * magnitude (criteria._scaled_norm, operation for operation); m itself where it is infinite. */
+static double scaled_norm3(double a, double b, double c) {
+    const double m = fmax(fabs(a), fmax(fabs(b), fabs(c)));
+    if (isinf(m)) return m;
+    const double x = a / m, y = b / m, z = c / m;
+    double s = x * x;
+    s += y * y;
+    s += z * z;
+    return m * sqrt(s);
+}
+
 static PyObject *py_criteria(PyObject *self, PyObject *args) {
     /* inputs (N): count, eps, d_p, theta, g0, logn, logt, floor|None, bad_stencil, low_order;
      * grad_theta (3N)|None, grad_u (9N)|None, grad_eps (3N)|None, u (three arrays of N)|None;
@@ -490,7 +502,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
         const double fill = single ? INFINITY : NAN;
         const int still = several && th == 0;  /* theta = 0: the criteria of theta infinite (THETA_CRITERIA) */
         /* criteria.evaluate, operation for operation */
-        double Dv = 0, Dok = 0, gl2 = 0, pre = 0;
+        double Dv = 0, Dok = 0, gl2 = 0, pre = 0, r0 = 0, r1 = 0, r2 = 0;
         if (any_is) {
             Dv = 2.0 * logn[i] - 3.0 * logt[i] - 3.0;
             D[i] = Dv;
@@ -503,7 +515,7 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
             /* |grad theta / theta|^2, divided before squaring (spec: theta -> 0 neither overflows nor
              * underflows to NaN; |grad theta|^2 / theta^2 was 0 / 0 below theta ~ 1e-154) */
             const double *gt = gT + i;
-            const double r0 = gt[0] / th, r1 = gt[N] / th, r2 = gt[2 * N] / th;
+            r0 = gt[0] / th, r1 = gt[N] / th, r2 = gt[2 * N] / th;
             gl2 = r0 * r0;
             gl2 += r1 * r1;
             gl2 += r2 * r2;
@@ -543,7 +555,9 @@ static PyObject *py_criteria(PyObject *self, PyObject *args) {
             KnF[i] = several ? v : fill;
         }
         if (want & W_KNG) {
-            const double v = d * sqrt(gl2) / (SQRT2_6 * g * e);
+            /* the norm without the squares where they overflow (theta 1e157 times its neighbours' over a cell) */
+            const double gl = isinf(gl2) ? scaled_norm3(r0, r1, r2) : sqrt(gl2);
+            const double v = d * gl / (SQRT2_6 * g * e);
             KnG[i] = still ? INFINITY : several ? v : fill;
         }
         if (want & W_KNV) {
