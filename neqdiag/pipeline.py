@@ -18,7 +18,7 @@ from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
 from .grid import AXES, Grid
 from .io import iter_frames, iter_resumed
-from .io.checks import cell_theta_floor, check_solid_fraction, check_three_dimensional
+from .io.checks import cell_theta_floor, check_solid_fraction, check_span, check_three_dimensional
 from .noise import FLOOR_CRITERIA, FLOOR_QUANTILE, floor_fields, method_kappa
 from .stats import CAP, THRESHOLD, CriterionStats
 from .threads import limited
@@ -318,6 +318,7 @@ def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weig
     bootstrap replicates and the source; after it the snapshot can go (the next one may be read)."""
     bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
     check_three_dimensional(snapshot)  # a 2-D run's results would depend on the box's depth
+    check_span(snapshot, grid)  # a box in another unit than the positions shows here
     fields = bin_particles(snapshot, grid, **bin_kw)
     check_solid_fraction(fields, snapshot, grid)  # a radius in the wrong unit shows here
     precision = cell_theta_floor(snapshot, grid)  # from the printed/stored velocity precision

@@ -16,7 +16,7 @@ from ..errors import InputError
 from ..snapshot import MAX_LENGTH
 from .precision import theta_floor
 
-__all__ = ["cell_theta_floor", "check_solid_fraction", "check_three_dimensional", "checked_box", "drifted_in",
+__all__ = ["cell_theta_floor", "check_solid_fraction", "check_span", "check_three_dimensional", "checked_box", "drifted_in",
            "geometric_eps_bound", "MAX_OVERFULL_FRACTION"]
 
 # More than this fraction of the cells with particles at eps_s > 1 cannot be
@@ -106,6 +106,31 @@ def check_solid_fraction(fields, snapshot, grid):
         raise InputError(msg)
     warnings.warn(msg + " (the cells are not much larger than the particles, so this may be real)",
                   stacklevel=3)
+
+
+# particles that span less than this share of the grid along every axis: a box and positions in different
+# units (a box given in mm numbers, read as metres, puts every particle in one corner cell)
+MIN_SPAN = 1e-2
+MIN_SPAN_PARTICLES = 10
+
+
+def check_span(snapshot, grid):
+    """Warn where the particles (at least :data:`MIN_SPAN_PARTICLES`) span less than :data:`MIN_SPAN` of
+    the grid along every axis: the analysis of such a frame puts them in a cell or two, which is seldom what
+    was meant, and the likeliest cause is a box in another unit than the positions (``--box`` in mm numbers,
+    a box without a unit)."""
+    if snapshot.n_particles < MIN_SPAN_PARTICLES:
+        return
+    pos = snapshot.positions
+    span = pos.max(axis=0) - pos.min(axis=0)
+    lengths = grid.hi - grid.lo
+    share = span / lengths
+    if np.all(share < MIN_SPAN):
+        src = snapshot.source or "input"
+        warnings.warn(f"{src}: its {snapshot.n_particles} particles span at most {float(share.max()):.2g} of the grid "
+                      f"along every axis ({' x '.join(f'{v:.3g}' for v in span)} m in "
+                      f"{' x '.join(f'{v:.3g}' for v in lengths)} m): are the box (--box, or the file's) and the "
+                      "positions in the same unit?", stacklevel=3)
 
 
 def check_three_dimensional(snapshot):

@@ -168,3 +168,29 @@ def test_a_centre_drifted_beside_finite_ones_is_still_moved():
         out = drifted_in(pos, np.array([[0.0, 1.0]] * 3), (False, False, False), np.full(2, 0.05), "f.vtp",
                          "VTK files")
     assert out[1, 2] == 1.0 and pos[1, 2] == 1.01
+
+
+def test_particles_in_a_corner_of_a_box_in_another_unit_are_said(tmp_path):
+    """--box given in mm numbers (0 20 ...) for positions in metres: every particle in one corner cell of a
+    20 m grid, analysed silently (p = 0 for every gradient criterion). Particles that span under a hundredth
+    of the grid along every axis are now said; the same particles in their own box are not."""
+    from neqdiag.grid import Grid
+    from neqdiag.io.checks import check_span
+
+    rng = np.random.default_rng(5)
+    pos = rng.random((200, 3)) * [0.02, 0.01, 0.04]
+    s = nd.Snapshot(positions=pos, velocities=np.zeros_like(pos), diameters=1e-3, box=[[0, 20], [0, 10], [0, 40]],
+                    source="f.vtp, frame 0")
+    with pytest.warns(UserWarning, match=r"f.vtp, frame 0: its 200 particles span at most 0.001 of the grid along "
+                                         r"every axis \(.* m in 20 x 10 x 40 m\): are the box \(--box, or the file's\) "
+                                         r"and the positions in the same unit\?"):
+        check_span(s, Grid(bounds=s.box, shape=(4, 2, 8)))
+    s = nd.Snapshot(positions=pos, velocities=np.zeros_like(pos), diameters=1e-3,
+                    box=[[0, 0.02], [0, 0.01], [0, 0.04]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_span(s, Grid(bounds=s.box, shape=(4, 2, 8)))
+        # a thin bed spans its box along x and y though not along z: not said
+        flat = pos * [1, 1, 1e-3]
+        check_span(nd.Snapshot(positions=flat, velocities=np.zeros_like(pos), diameters=1e-3,
+                               box=[[0, 0.02], [0, 0.01], [0, 0.04]]), Grid(bounds=s.box, shape=(4, 2, 8)))
