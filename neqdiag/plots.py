@@ -33,14 +33,33 @@ def _plt():
 def _plane(da):
     """A 2-D view (horizontal, vertical) of a (x, y, z) field: drop single-cell
     axes, else average over the shortest axis."""
+    d = _averaged_axis(da)
+    if d is None:
+        flat = [a for a in ("x", "y", "z") if da.sizes[a] == 1]
+        return da.isel({flat[0]: 0})
+    return da.mean(d, skipna=True)
+
+
+def _averaged_axis(da):
+    """The axis :func:`_plane` averages over (the shortest, where no axis has one cell), else None."""
     sizes = {d: da.sizes[d] for d in ("x", "y", "z")}
-    flat = [d for d, n in sizes.items() if n == 1]
-    if flat:
-        da = da.isel({flat[0]: 0})
-    else:
-        d = min(sizes, key=sizes.get)
-        da = da.mean(d, skipna=True)
-    return da
+    if any(n == 1 for n in sizes.values()):
+        return None
+    return min(sizes, key=sizes.get)
+
+
+def _readable_ticks(ax):
+    """At most 4 ticks an axis: a map's coordinates in metres ('-0.010') ran into each other."""
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(4))
+    ax.yaxis.set_major_locator(MaxNLocator(4))
+
+
+def _no_values(ax, what):
+    """Say on the axes that there is nothing to draw (every value NaN: a criterion without a stencil, a run
+    whose cells hold no solids)."""
+    ax.text(0.5, 0.5, what, transform=ax.transAxes, ha="center", va="center", fontsize=8, color="0.3")
 
 
 def plot_map(ds, name, *, frame=-1, ax=None, log=None, cap=10.0):
@@ -49,7 +68,7 @@ def plot_map(ds, name, *, frame=-1, ax=None, log=None, cap=10.0):
     Log colour scale when the positive values span more than a decade
     (or when ``log=True``); criteria are capped at ``cap`` as in the seed.
     """
-    from matplotlib.colors import LogNorm
+    from matplotlib.colors import LogNorm, Normalize
 
     plt = _plt()
     if ax is None:
@@ -57,23 +76,30 @@ def plot_map(ds, name, *, frame=-1, ax=None, log=None, cap=10.0):
     da = ds[name].isel(frame=frame) if "frame" in ds[name].dims else ds[name]
     if name.startswith(("I_s", "Kn")):
         da = da.where(~np.isinf(da), cap).clip(max=cap)
+    mean_over = _averaged_axis(da)
     da = _plane(da)
     vals = da.values[np.isfinite(da.values) & (da.values > 0)]
     if log is None:
         log = vals.size > 0 and vals.max() / vals.min() > 10
     norm = LogNorm(vmin=vals.min(), vmax=vals.max()) if log and vals.size else None
+    if not np.isfinite(da.values).any():  # nothing to colour: a 0-1 bar, not matplotlib's -0.1 to 0.1
+        norm = Normalize(vmin=0.0, vmax=1.0)
+        _no_values(ax, "no finite value")
     dims = da.dims
     xs, ys = ds[dims[0]].values, ds[dims[1]].values
     m = ax.pcolormesh(xs, ys, da.values.T, norm=norm, shading="nearest", cmap="viridis")
-    cb = ax.figure.colorbar(m, ax=ax, shrink=0.8)
+    cb = ax.figure.colorbar(m, ax=ax, shrink=0.8, pad=0.1)  # clear of the last x tick label
     cb.set_label(f"{name} [{ds[name].attrs.get('units', '1')}]")
     ax.set_xlabel(f"{dims[0]} [m]")
     ax.set_ylabel(f"{dims[1]} [m]")
     ax.set_aspect("equal")
+    _readable_ticks(ax)
     title = ds[name].attrs.get("long_name", name)
     if "frame" in ds[name].dims:  # which one is shown (the last, by default)
         n = ds.sizes["frame"]
         title += f" (frame {range(n)[frame]} of 0-{n - 1})"
+    if mean_over is not None:  # a 3-D grid: the map is a mean, not a slice
+        title += f", mean over {mean_over}"
     ax.set_title(textwrap.fill(title, 40), fontsize=8)  # wrapped: a long name ran into the next panel's bar
     return ax
 
@@ -95,7 +121,10 @@ def plot_pdfs(summary, *, names=("I_s", "Kn_frac", "Kn_gran", "Kn_vel"), ax=None
         ax.step(centres, np.where(dens > 0, dens, np.nan), where="mid", color=_STYLE.get(name), label=label)
     ax.axvline(summary.get("threshold", 0.1), color="k", ls=":", lw=0.8)
     ax.set_xscale("log")
-    ax.set_yscale("log")
+    if any(np.any(np.asarray(c["pdf"]["density"]) > 0) for n in names if (c := summary["criteria"].get(n))):
+        ax.set_yscale("log")  # (a log axis without a positive value made matplotlib fail at layout)
+    else:
+        _no_values(ax, "no cell with solids")
     ax.set_xlabel("criterion value [-]")
     ax.set_ylabel("PDF [-]")
     ax.legend(fontsize=7)
@@ -151,6 +180,7 @@ def plot_share_maps(ds, *, frame=-1, axes=None):
     for ax, part in zip(axes, _PARTS):
         da = shares[part]
         da = da.isel(frame=frame) if "frame" in da.dims else da
+        mean_over = _averaged_axis(da)
         da = _plane(da)
         dims = da.dims
         # show the rows of cells that hold solids, not the empty freeboard
@@ -159,11 +189,14 @@ def plot_share_maps(ds, *, frame=-1, axes=None):
             da = da.isel({dims[1]: slice(max(rows[0] - 1, 0), rows[-1] + 2)})
         m = ax.pcolormesh(da[dims[0]].values, da[dims[1]].values, da.values.T, vmin=0.0, vmax=1.0,
                           shading="nearest", cmap="magma")
-        ax.figure.colorbar(m, ax=ax, shrink=0.8, pad=0.04).set_label(f"{labels[part]} [-]")
+        ax.figure.colorbar(m, ax=ax, shrink=0.8, pad=0.1).set_label(f"{labels[part]} [-]")
         ax.set_xlabel(f"{dims[0]} [m]")
         ax.set_ylabel(f"{dims[1]} [m]")
         ax.set_aspect("equal")
-        ax.set_title(f"share of {part}", fontsize=9)
+        _readable_ticks(ax)
+        if not np.isfinite(da.values).any():
+            _no_values(ax, "I_s undefined in every cell")
+        ax.set_title(f"share of {part}" + (f", mean over {mean_over}" if mean_over else ""), fontsize=9)
     return axes
 
 
@@ -220,7 +253,10 @@ def plot_shares_vs_I_s(ds, *, ax=None, bins_per_decade=4, cap=10.0):
     ax.set_xlabel("I_s [-]")
     ax.set_ylabel("mean share of I_s [-]")
     ax.set_title("cells per bin above the bars", fontsize=7, loc="right")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, frameon=False)
+    if counts.size:
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=3, frameon=False)
+    else:  # no bars: a legend of nothing made matplotlib warn
+        _no_values(ax, "no cell with a finite, positive I_s")
     return ax
 
 

@@ -112,3 +112,61 @@ def test_map_log_scale_when_decades(bed):
     n = ds.sizes["frame"]
     assert ax.get_title().endswith(f"(frame {n - 1} of 0-{n - 1})")  # the last, by default: said
     assert plots.plot_map(ds, "I_s", frame=0).get_title().endswith(f"(frame 0 of 0-{n - 1})")
+
+
+def _empty_run(tmp_path):
+    """A run whose frames hold no particle (a dump of 0 atoms): every p null, every density 0."""
+    text = "".join(f"ITEM: TIMESTEP\n{k}\nITEM: NUMBER OF ATOMS\n0\nITEM: BOX BOUNDS pp pp ff\n0 0.01\n0 0.01\n0 0.02\n"
+                   "ITEM: ATOMS id type x y z vx vy vz radius\n" for k in (0, 100))
+    path = tmp_path / "empty.dump"
+    path.write_text(text)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the empty frames and the missing times are said; not these tests' point
+        return analyze(str(path), cells=(3, 3, 6), restitution=0.9)
+
+
+def test_figures_of_a_run_without_particles(tmp_path):
+    """--figures on a run whose cells all lack solids failed with matplotlib's "Data cannot be log-scaled"
+    (a log PDF axis with no positive value): a traceback, exit 1, no summary. The figures are now drawn, saying
+    that there is nothing to show, and matplotlib warns nothing."""
+    import warnings
+
+    ds, summary = _empty_run(tmp_path)
+    assert all(c["p"] is None for c in summary["criteria"].values())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        paths = plots.save_figures(ds, summary, str(tmp_path / "figs"))
+    assert {os.path.basename(p) for p in paths} >= {"pdfs.png", "maps.png", "shares_vs_I_s.png"}
+    ax = plots.plot_pdfs(summary)
+    assert ax.get_yscale() == "linear" and any(t.get_text() == "no cell with solids" for t in ax.texts)
+
+
+def test_shares_vs_I_s_without_a_defined_I_s_warns_nothing():
+    """No cell with a finite, positive I_s (one occupied cell, no stencil): ax.legend() of no bars made
+    matplotlib warn "No artists with labels found to put in legend"; the axes now say there is nothing."""
+    import warnings
+
+    ds = _parts_dataset()
+    for name in ("I_s", "I_s_T", "I_s_vel", "I_s_e"):
+        ds[name].values[...] = np.nan
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ax = plots.plot_shares_vs_I_s(ds)
+        axm = plots.plot_map(ds, "I_s")
+    assert ax.get_legend() is None and any("no cell" in t.get_text() for t in ax.texts)
+    norm = axm.collections[0].norm  # no value: a 0-1 colour bar, not matplotlib's -0.1 to 0.1
+    assert (norm.vmin, norm.vmax) == (0.0, 1.0) and any(t.get_text() == "no finite value" for t in axm.texts)
+
+
+def test_a_map_of_a_3d_grid_says_it_is_a_mean():
+    """On a grid without a one-cell axis the maps average over the shortest axis: the title said nothing of it
+    and read as a slice."""
+    rng = np.random.default_rng(2)
+    v = rng.random((3, 4, 5))
+    ds = xr.Dataset({"eps_s": (("x", "y", "z"), v, {"long_name": "solid volume fraction"})},
+                    coords={"x": np.arange(3.0), "y": np.arange(4.0), "z": np.arange(5.0)})
+    ax = plots.plot_map(ds, "eps_s")
+    assert ax.get_title().endswith("mean over x")
+    np.testing.assert_allclose(ax.collections[0].get_array().reshape(5, 4), v.mean(0).T)
