@@ -88,10 +88,12 @@ def plot_class_pdfs(summary, name="I_s", *, ax=None, classes=None):
     if ax is None:
         _, ax = plt.subplots(figsize=(5, 3.6))
     by = summary["criteria"][name]["by_class"]
+    drawn = 0
     for cls in classes or [c for c in CLASSES if c != "empty"]:
         c = by.get(cls)
         if c is None or c["p"] is None:
             continue
+        drawn += 1
         edges = np.asarray(c["pdf"]["edges"])
         dens = np.asarray(c["pdf"]["density"])
         centres = np.sqrt(edges[1:] * edges[:-1])
@@ -101,10 +103,14 @@ def plot_class_pdfs(summary, name="I_s", *, ax=None, classes=None):
                 label=f"{cls} (p = {c['p']:.3f}, {n} cells)")
     ax.axvline(summary.get("threshold", 0.1), color="k", ls=":", lw=0.8)
     ax.set_xscale("log")
-    ax.set_yscale("log")
     ax.set_xlabel(f"{name} [-]")
     ax.set_ylabel("PDF within the class [-]")
-    ax.legend(fontsize=7)
+    if drawn:
+        ax.set_yscale("log")
+        ax.legend(fontsize=7)
+    else:  # no class with solids: no legend of nothing (matplotlib warned), no log axis without a value
+        ax.text(0.5, 0.5, "no class with solids", transform=ax.transAxes, ha="center", va="center", fontsize=8,
+                color="0.3")
     ax.set_title(f"{name} by structure, {summary['frames']} frame(s)", fontsize=8)
     return ax
 

@@ -143,6 +143,27 @@ def test_figures_of_a_run_without_particles(tmp_path):
     assert ax.get_yscale() == "linear" and any(t.get_text() == "no cell with solids" for t in ax.texts)
 
 
+def test_structure_figures_of_a_run_without_particles(tmp_path):
+    """The same with --structures bubbles: the per-class PDF figure called legend() of no lines (matplotlib
+    warned) on a log axis without a value."""
+    import warnings
+
+    from neqdiag import plots_structures
+
+    text = ("ITEM: TIMESTEP\n0\nITEM: NUMBER OF ATOMS\n0\nITEM: BOX BOUNDS pp pp ff\n0 0.01\n0 0.01\n0 0.02\n"
+            "ITEM: ATOMS id type x y z vx vy vz radius\n")
+    (tmp_path / "e.dump").write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds, summary = analyze(str(tmp_path / "e.dump"), cells=(3, 3, 6), restitution=0.9, structures="bubbles")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        paths = plots.save_figures(ds, summary, str(tmp_path / "figs"))
+        ax = plots_structures.plot_class_pdfs(summary)
+    assert "pdfs_by_class.png" in {os.path.basename(p) for p in paths}
+    assert ax.get_legend() is None and ax.get_yscale() == "linear"
+
+
 def test_shares_vs_I_s_without_a_defined_I_s_warns_nothing():
     """No cell with a finite, positive I_s (one occupied cell, no stencil): ax.legend() of no bars made
     matplotlib warn "No artists with labels found to put in legend"; the axes now say there is nothing."""
