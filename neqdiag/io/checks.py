@@ -205,8 +205,9 @@ def geometric_eps_bound(diameters, grid, *, overlap_margin=1.1):
     1.93
     """
     d = float(np.max(diameters)) if np.size(diameters) else 0.0
-    grow = np.prod(1.0 + d / np.asarray(grid.spacing, dtype=float))
-    return float(np.pi / np.sqrt(18.0) * grow * overlap_margin)
+    with np.errstate(over="ignore"):  # spheres 1e100 cells wide: no bound (inf), not a RuntimeWarning
+        grow = np.prod(1.0 + d / np.asarray(grid.spacing, dtype=float))
+        return float(np.pi / np.sqrt(18.0) * grow * overlap_margin)
 
 
 def first_duplicate(ids):

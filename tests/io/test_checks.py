@@ -194,3 +194,13 @@ def test_particles_in_a_corner_of_a_box_in_another_unit_are_said(tmp_path):
         flat = pos * [1, 1, 1e-3]
         check_span(nd.Snapshot(positions=flat, velocities=np.zeros_like(pos), diameters=1e-3,
                                box=[[0, 0.02], [0, 0.01], [0, 0.04]]), Grid(bounds=s.box, shape=(4, 2, 8)))
+
+
+def test_the_geometric_bound_of_absurd_sizes_is_infinite_without_a_warning():
+    """A radius of 2.2e100 m (a fuzzed dump; its frame is refused as a diameter wider than the box) made the
+    bound's product overflow with numpy's RuntimeWarning before that error: the bound is inf, silently."""
+    from neqdiag.grid import Grid
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert geometric_eps_bound([4.4e100], Grid(bounds=[[0, 0.01]] * 3, shape=(2, 2, 2))) == np.inf
