@@ -801,6 +801,13 @@ def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positio
                np.diff(acc.stats[c].edges)) for c in wanted}
     rng = np.random.default_rng([int(seed), 0x5EED])
     for c, ci in combine_replicates(acc.replicates, est, confidence=confidence, rng=rng).items():
+        if c == "Kn_frac" and acc.frames == 1 and ci["p_ci"] is not None and ci["p_ci"][0] == ci["p_ci"][1]:
+            # the resampling keeps each cell's count: one frame of one particle size gives every replicate the
+            # same eps_s, and [p, p] labelled with the confidence level would claim what it cannot know
+            ci = {"p_ci": None, "pdf_density_ci": None}
+            summary["criteria"][c]["p_ci_note"] = (
+                "no interval: with one frame the replicates keep every cell's count and so its eps_s (the "
+                "Poisson noise of eps_s is in the noise floor, Kn_frac_floor); analyse several frames")
         summary["criteria"][c]["p_ci"] = ci["p_ci"]
         summary["criteria"][c]["p_ci_method"] = CI_METHOD
         summary["criteria"][c]["pdf"]["density_ci"] = ci["pdf_density_ci"]

@@ -15,16 +15,24 @@ Two-stage bootstrap:
 What it covers: resampling particles reproduces the sampling noise of the
 velocities (theta, u) given the particle positions; it does not redraw
 the cell counts, so the Poisson noise of eps_s (Kn_frac) is not in it.
-The interval is the percentile interval of the replicates. It covers the
-expected value of the estimator, E[p]: the p that this grid, mapping and
-particle count give on average over samples. That is not the exact p of
-the continuous fields: noise pushes criteria up (see :mod:`neqdiag.noise`)
-and the stencils have an O(h^2) error, so E[p] differs from the exact p by
-the noise bias and the discretisation bias, which an interval from one
-sample cannot see. (The reflected "basic" interval, meant to remove the
-noise bias, covered E[p] in only 53-80 % of draws on the synthetic hole
-scene and the exact p no better; it is available as ``kind='basic'``.)
-tests/test_uncertainty.py measures the coverage on repeated synthetic draws.
+The interval is the replicates' spread about their median placed about the
+estimate, [p - (m - q_lo), p + (q_hi - m)] (m the replicates' median, q their
+quantiles). It covers the expected value of the estimator, E[p]: the p that this
+grid, mapping and particle count give on average over samples. That is not the
+exact p of the continuous fields: noise pushes criteria up (see
+:mod:`neqdiag.noise`) and the stencils have an O(h^2) error, so E[p] differs from
+the exact p by the noise bias and the discretisation bias, which an interval from
+one sample cannot see. The percentile interval itself (``kind='percentile'``,
+the default before 2026-12-15) sits where the replicates' p lies, and resampling
+adds a second dose of noise to criteria already noisy: it was centred 1-6
+standard deviations of p below p where many cells are near the threshold, and
+covered E[p] in 0-76 % of draws (an independent reviewer's 200-400 draws of
+the synthetic shear and hole scenes; the centred interval 92-97 % on those
+where it was 0-38 %, Kn_vel at p ~ 0.06 74-82 %: there the replicates' spread is
+~0.6 of p's). The reflected "basic" interval, meant to remove the noise bias
+too, covered E[p] in only 53-80 % of draws on the synthetic hole scene
+(``kind='basic'``). tests/test_uncertainty.py measures the coverage on repeated
+synthetic draws.
 """
 
 import numpy as np
@@ -36,8 +44,10 @@ from .stats import CriterionStats
 
 __all__ = ["resample_within_cells", "bootstrap_frame", "combine_replicates", "CI_METHOD"]
 
-CI_METHOD = ("percentile bootstrap: particles resampled with replacement within each cell (counts kept), "
-             "frames resampled with replacement when there are several")
+CI_METHOD = ("bootstrap, the replicates' central spread (at the confidence level) about their median, placed about p: "
+             "particles resampled "
+             "with replacement within each cell (counts kept), frames resampled with replacement when there are "
+             "several")
 
 
 def resample_within_cells(snapshot, grid, rng):
@@ -100,7 +110,7 @@ def bootstrap_frame(snapshot, grid, wanted, *, n_boot, rng, restitution, thresho
     return out
 
 
-def combine_replicates(per_frame, estimates, *, confidence=0.95, rng, kind="percentile"):
+def combine_replicates(per_frame, estimates, *, confidence=0.95, rng, kind="centred"):
     """Confidence intervals from the per-frame replicates.
 
     Parameters
@@ -145,6 +155,12 @@ def combine_replicates(per_frame, estimates, *, confidence=0.95, rng, kind="perc
             continue
         q_lo, q_hi = np.quantile(p_b, [alpha, 1.0 - alpha])
         d_lo, d_hi = np.quantile(dens_b, [alpha, 1.0 - alpha], axis=0)
+        if kind == "centred":  # the replicates' spread about their median, placed about the estimate
+            m, dm = np.median(p_b), np.median(dens_b, axis=0)
+            result[c] = {"p_ci": [float(np.clip(p - (m - q_lo), 0.0, 1.0)), float(np.clip(p + (q_hi - m), 0.0, 1.0))],
+                         "pdf_density_ci": [np.maximum(density - (dm - d_lo), 0.0).tolist(),
+                                            np.maximum(density + (d_hi - dm), 0.0).tolist()]}
+            continue
         if kind == "percentile":
             result[c] = {"p_ci": [float(q_lo), float(q_hi)], "pdf_density_ci": [d_lo.tolist(), d_hi.tolist()]}
             continue

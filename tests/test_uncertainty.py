@@ -48,7 +48,8 @@ def test_ci_coverage_on_repeated_synthetic_draws():
     sd/10, is a tenth of the interval's half-width). 40 bootstrap replicates per draw. If the
     coverage were exactly 0.95, the number of covering intervals would be Binomial(40, 0.95) and
     fewer than 35 would happen with probability 1.4 %; the draws are seeded, so the test is
-    deterministic (measured: 39 of 40, mean width 0.054 against sd(p) = 0.015).
+    deterministic (measured: 36 of 40 with the centred interval, 39 with the percentile one it replaced,
+    mean width 0.054 against sd(p) = 0.015).
     """
     sc = Hole((12, 12, 1), 100, depth=0.9, boost=3.0, width=0.12)
     crit = "Kn_gran"
@@ -67,6 +68,47 @@ def test_ci_coverage_on_repeated_synthetic_draws():
     assert covered >= 35, covered
 
 
+def test_ci_coverage_where_the_percentile_interval_missed():
+    """The same scene at 25 particles per cell, where the replicates' percentile interval sat 2.4 sd(p) below
+    p (resampling adds noise to criteria already noisy) and covered E[p] in 0.375 +- 0.024 of 400 draws (an
+    independent reviewer's measurement): the interval centred on p covers it in at least 34 of 40 draws.
+    Binomial(40, 0.95) gives fewer than 34 with probability 0.34 %, Binomial(40, 0.375) 34 or more with
+    probability 8e-10; target E[p] from 150 further draws (standard error sd/12, an eighth of the
+    interval's half-width); the draws are seeded, so the test is deterministic (measured: 37 of 40; the
+    percentile interval, kind="percentile": 13 of 40)."""
+    sc = Hole((12, 12, 1), 25, depth=0.9, boost=3.0, width=0.12)
+    crit = "Kn_gran"
+    thr = float(np.quantile(sc.truth([crit])[crit].values, 0.8))
+    target = []
+    for seed in range(5000, 5150):
+        ds = nd.bin_particles(sc.sample(seed=seed), sc.grid)
+        v = nd.compute_criteria(ds, restitution=0.9, criteria=[crit])[crit].values
+        target.append(np.count_nonzero(v <= thr) / v.size)
+    e_p = float(np.mean(target))
+    covered = 0
+    for seed in range(40):
+        p, (lo, hi) = _p_and_ci(sc, crit, thr, 3000 + seed, 40)
+        assert lo <= p <= hi
+        covered += lo <= e_p <= hi
+    assert covered >= 34, covered
+
+
+def test_kn_frac_of_one_frame_has_no_interval():
+    """One frame, one particle size: every replicate keeps each cell's count, so Kn_frac's replicates are all p
+    and [p, p] was reported under the 95 % level. Now null, with a note; with two frames there is an interval."""
+    sc = Hole((8, 8, 1), 30, depth=0.6)
+    _, one = analyze_frames([sc.sample(seed=1)], cells=(8, 8, 1), restitution=0.9, criteria="Kn_frac,Kn_gran",
+                            bootstrap=20, seed=1)
+    assert one["criteria"]["Kn_frac"]["p_ci"] is None and "one frame" in one["criteria"]["Kn_frac"]["p_ci_note"]
+    assert one["criteria"]["Kn_frac"]["pdf"]["density_ci"] is None
+    assert one["criteria"]["Kn_gran"]["p_ci"] is not None and "p_ci_note" not in one["criteria"]["Kn_gran"]
+    snaps = [sc.sample(seed=k) for k in range(2)]
+    for k, s in enumerate(snaps):
+        s.timestep = k
+    _, two = analyze_frames(snaps, cells=(8, 8, 1), restitution=0.9, criteria="Kn_frac", bootstrap=20, seed=1)
+    assert two["criteria"]["Kn_frac"]["p_ci"] is not None
+
+
 def test_summary_carries_p_ci_and_method_over_frames():
     """analyze_frames: p_ci = [lo, hi] around p for every criterion, the method stated, frames resampled."""
     sc = Hole((8, 8, 1), 30, depth=0.6)
@@ -78,7 +120,8 @@ def test_summary_carries_p_ci_and_method_over_frames():
     for c in ("I_s", "Kn_gran", "I_s_T", "I_s_vel", "I_s_e"):
         lo, hi = summary["criteria"][c]["p_ci"]
         assert 0.0 <= lo <= hi <= 1.0
-        assert summary["criteria"][c]["p_ci_method"].startswith("percentile bootstrap")
+        assert summary["criteria"][c]["p_ci_method"].startswith("bootstrap, the replicates' central spread")
+        assert lo <= summary["criteria"][c]["p"] <= hi  # placed about p
         dlo, dhi = summary["criteria"][c]["pdf"]["density_ci"]
         assert len(dlo) == len(summary["criteria"][c]["pdf"]["density"])
         assert np.all(np.asarray(dlo) <= np.asarray(dhi))
