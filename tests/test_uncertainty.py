@@ -1,7 +1,6 @@
 """Bootstrap confidence intervals of p (neqdiag.uncertainty) and the summary keys."""
 
 import numpy as np
-import pytest
 
 import neqdiag as nd
 from neqdiag.grid import Grid
