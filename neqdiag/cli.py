@@ -445,7 +445,9 @@ def _add_synth(sub):
     p.add_argument("--cells", nargs=3, type=int, required=True, metavar=("NX", "NY", "NZ"))
     p.add_argument("--per-cell", type=float, required=True, metavar="N")
     p.add_argument("--frames", type=int, default=1, help="independent samples, one per frame")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0,
+                   help="frame k is drawn with seed SEED + k: space the seeds of separate dumps by --frames or "
+                        "more, or they share frames")
     p.add_argument("--eps-s", type=float, default=0.2)
     p.add_argument("--theta", type=float, default=1e-2, help="reference granular temperature [m^2/s^2]")
     p.add_argument("--diameter", type=float, default=1e-3, help="particle diameter [m]")
