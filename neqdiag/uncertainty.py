@@ -119,6 +119,9 @@ def combine_replicates(per_frame, estimates, *, confidence=0.95, rng, kind="cent
         :func:`bootstrap_frame` results, one per frame.
     estimates : dict
         criterion -> (p, density, widths) of the real data.
+    kind : {"centred", "percentile", "basic"}
+        "centred" (the default): the replicates' central spread about their median, placed about p; the
+        replicates' own "percentile" interval; the reflected "basic" one (module notes: their coverage).
 
     Returns
     -------
