@@ -432,9 +432,10 @@ def liggghts_box_file(path):
 
     LIGGGHTS puts the step where the dump's ``*`` was and writes the box to the same name with
     ``boundingBox_`` before the step: ``dump*.vtk`` gives ``dump1000.vtk`` and ``dumpboundingBox_1000.vtk``,
-    ``run_*.vtp`` gives ``run_1000.vtp`` and ``run_boundingBox_1000.vtr``, ``tmp.dump*.myforce.vtp``
-    ``tmp.dump1000.myforce.vtp`` and ``tmp.dumpboundingBox_1000.myforce.vtr``, on several ranks ``.pvtp``
-    and ``.pvtr``. The name's runs of digits are tried from the last; only an existing box file marks one as
+    ``run_*.vtp`` gives ``run_1000.vtp`` and ``run_boundingBox_1000.vtr``, ``dump*.myforce.vtk``
+    ``dump1000.myforce.vtk`` and ``dumpboundingBox_1000.myforce.vtk``, ``tmp.dump*.vtp``
+    ``tmp.dump1000.vtp`` and ``tmp.dumpboundingBox_1000.vtr`` (LIGGGHTS 3.8.0's files), on several ranks
+    ``.pvtp`` and ``.pvtr``. The name's runs of digits are tried from the last; only an existing box file marks one as
     the step (not a file counter such as MFiX's ``PART_00001.vtp``). The step may follow digits of the name
     (``run2*.vtk`` gives ``run24000.vtk`` and ``run2boundingBox_4000.vtk``): every place in a run of digits
     is tried, the longest step first.
