@@ -50,21 +50,28 @@ def test_ci_coverage_on_repeated_synthetic_draws():
     deterministic (measured: 36 of 40 with the centred interval, 39 with the percentile one it replaced,
     mean width 0.054 against sd(p) = 0.015).
     """
-    sc = Hole((12, 12, 1), 100, depth=0.9, boost=3.0, width=0.12)
+    assert _covering(per_cell=100, targets=range(2000, 2100), draws=range(1000, 1040)) >= 35
+
+
+def _covering(*, per_cell, targets, draws):
+    """How many of the ``draws`` (seeds) give 95 % intervals (40 replicates) of Kn_gran's p that hold E[p],
+    the mean p over the ``targets`` draws: the hole scene (12 x 12 x 1 cells, ``per_cell`` particles a cell),
+    the threshold at the 80th percentile of Kn_gran's exact values. Each interval holds its own p too."""
+    sc = Hole((12, 12, 1), per_cell, depth=0.9, boost=3.0, width=0.12)
     crit = "Kn_gran"
     thr = float(np.quantile(sc.truth([crit])[crit].values, 0.8))
     target = []
-    for seed in range(2000, 2100):
+    for seed in targets:
         ds = nd.bin_particles(sc.sample(seed=seed), sc.grid)
         v = nd.compute_criteria(ds, restitution=0.9, criteria=[crit])[crit].values
         target.append(np.count_nonzero(v <= thr) / v.size)
     e_p = float(np.mean(target))
     covered = 0
-    for seed in range(40):
-        p, (lo, hi) = _p_and_ci(sc, crit, thr, 1000 + seed, 40)
-        assert lo <= hi
+    for seed in draws:
+        p, (lo, hi) = _p_and_ci(sc, crit, thr, seed, 40)
+        assert lo <= p <= hi
         covered += lo <= e_p <= hi
-    assert covered >= 35, covered
+    return covered
 
 
 def test_ci_coverage_where_the_percentile_interval_missed():
@@ -75,21 +82,7 @@ def test_ci_coverage_where_the_percentile_interval_missed():
     probability 8e-10; target E[p] from 150 further draws (standard error sd/12, an eighth of the
     interval's half-width); the draws are seeded, so the test is deterministic (measured: 37 of 40; the
     percentile interval, kind="percentile": 13 of 40)."""
-    sc = Hole((12, 12, 1), 25, depth=0.9, boost=3.0, width=0.12)
-    crit = "Kn_gran"
-    thr = float(np.quantile(sc.truth([crit])[crit].values, 0.8))
-    target = []
-    for seed in range(5000, 5150):
-        ds = nd.bin_particles(sc.sample(seed=seed), sc.grid)
-        v = nd.compute_criteria(ds, restitution=0.9, criteria=[crit])[crit].values
-        target.append(np.count_nonzero(v <= thr) / v.size)
-    e_p = float(np.mean(target))
-    covered = 0
-    for seed in range(40):
-        p, (lo, hi) = _p_and_ci(sc, crit, thr, 3000 + seed, 40)
-        assert lo <= p <= hi
-        covered += lo <= e_p <= hi
-    assert covered >= 34, covered
+    assert _covering(per_cell=25, targets=range(5000, 5150), draws=range(3000, 3040)) >= 34
 
 
 def test_kn_frac_of_one_frame_has_no_interval():
