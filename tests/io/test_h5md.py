@@ -228,20 +228,27 @@ def _two_frames(tmp_path):
     return out
 
 
+def _in_mm(out, ref, names, unitless):
+    """``ref`` written to ``out`` as H5MD (SI, every dataset labelled), the values of particles/all's
+    ``names`` rescaled to mm and labelled so, then the ``unitless`` one's unit attribute removed."""
+    write_h5md(out, ref)
+    with h5py.File(out, "r+") as f:
+        g = f["particles/all"]
+        for k in names:
+            assert g[k].attrs["unit"] == "m", k
+            g[k][...] = g[k][()] * 1e3
+            g[k].attrs["unit"] = "mm"
+        del g[unitless].attrs["unit"]
+    return out
+
+
 def test_box_edges_without_a_unit_take_the_unit_of_position(tmp_path):
     """Positions labelled mm, box edges in the same numbers without a unit: the box was read in the unit
     style's metres (1000 times too large, every particle in one cell of a 5 m grid, exit 0). It is now taken
     in the position's unit, with a warning; the frames equal those of the SI file."""
     ref = list(iter_frames(SORTED))[:2]
-    out = tmp_path / "mm.h5"
-    write_h5md(out, ref)  # SI, every dataset labelled (its lower corner stays in m)
-    with h5py.File(out, "r+") as f:
-        g = f["particles/all"]
-        for k in ("position/value", "box/edges/value"):
-            assert g[k].attrs["unit"] == "m"
-            g[k][...] = g[k][()] * 1e3
-            g[k].attrs["unit"] = "mm"
-        del g["box/edges/value"].attrs["unit"]
+    # (its lower corner stays in m)
+    out = _in_mm(tmp_path / "mm.h5", ref, ("position/value", "box/edges/value"), "box/edges/value")
     with pytest.warns(UserWarning, match=r"particles/all/box/edges has no unit attribute: taken in the unit of "
                                          r"position \('mm'\)"):
         got = list(iter_frames(str(out)))
@@ -257,15 +264,8 @@ def test_neqdiags_box_lengths_follow_their_unit(tmp_path):
     so by info); its lower corner without a unit is taken in the position's, said by name."""
     ref = list(iter_frames(os.path.join(DATA, "lammps_extxyz", "sheared.dump")))[:2]
     assert np.any(ref[0].attrs["tilt"])
-    out = tmp_path / "mm.h5"
-    write_h5md(out, ref)
-    with h5py.File(out, "r+") as f:
-        g = f["particles/all"]
-        for k in ("position/value", "box/edges/value", "box/neqdiag_lower/value", "box/neqdiag_tilt/value"):
-            assert g[k].attrs["unit"] == "m", k
-            g[k][...] = g[k][()] * 1e3
-            g[k].attrs["unit"] = "mm"
-        del g["box/neqdiag_lower/value"].attrs["unit"]
+    out = _in_mm(tmp_path / "mm.h5", ref, ("position/value", "box/edges/value", "box/neqdiag_lower/value",
+                                           "box/neqdiag_tilt/value"), "box/neqdiag_lower/value")
     with pytest.warns(UserWarning, match=r"particles/all/box/neqdiag_lower has no unit attribute: taken in the unit "
                                          r"of position"):
         got = list(iter_frames(str(out)))

@@ -81,14 +81,21 @@ def test_liggghts_vtk_series_equals_its_vtp_series_and_text_dump(kind, recwarn):
             np.testing.assert_allclose(d, vd, rtol=5e-11)
             np.testing.assert_allclose(m, vm, rtol=5e-11)
         t = text[step]
-        o = np.argsort(t["id"])
-        np.testing.assert_array_equal(ids, t["id"][o])
         # the text dump prints %g: 6 significant digits
-        np.testing.assert_allclose(pos, np.column_stack([t["x"], t["y"], t["z"]])[o], rtol=6e-6)
-        np.testing.assert_allclose(vel, np.column_stack([t["vx"], t["vy"], t["vz"]])[o], rtol=5e-6, atol=1e-12)
-        np.testing.assert_allclose(d, 2 * t["radius"][o], rtol=5e-6)
-        np.testing.assert_allclose(m, t["mass"][o], rtol=5e-6)
+        o = _assert_as_text(ids, pos, vel, d, m, t, rtol_pos=6e-6, rtol=5e-6)
         np.testing.assert_array_equal(f.attrs["types"][np.argsort(f.ids)], t["type"][o])
+
+
+def _assert_as_text(ids, pos, vel, d, m, t, *, rtol_pos, rtol):
+    """A frame's columns sorted by id (:func:`_by_id`) against the text dump's ``t`` of the same step, positions
+    within ``rtol_pos``, velocities, diameters and masses within ``rtol``; returns the text's id order."""
+    o = np.argsort(t["id"])
+    np.testing.assert_array_equal(ids, t["id"][o])
+    np.testing.assert_allclose(pos, np.column_stack([t["x"], t["y"], t["z"]])[o], rtol=rtol_pos)
+    np.testing.assert_allclose(vel, np.column_stack([t["vx"], t["vy"], t["vz"]])[o], rtol=rtol, atol=1e-12)
+    np.testing.assert_allclose(d, 2 * t["radius"][o], rtol=rtol)
+    np.testing.assert_allclose(m, t["mass"][o], rtol=rtol)
+    return o
 
 
 @pytest.mark.parametrize("kind", ["ascii", "binary"])
@@ -202,15 +209,8 @@ def test_liggghts_atom_vtk_xml_in_a_vtk_file_is_read():
     assert [f.n_particles for f in frames] == COUNTS and [f.timestep for f in frames] == [-1] * 3
     text = _text_dump()
     for f, step in zip(frames[1:], STEPS[1:]):
-        ids, pos, vel, d, m = _by_id(f)
-        t = text[step]
-        o = np.argsort(t["id"])
-        np.testing.assert_array_equal(ids, t["id"][o])
         # both print %g (6 digits) of the same doubles: within half a unit of the 6th digit of each
-        np.testing.assert_allclose(pos, np.column_stack([t["x"], t["y"], t["z"]])[o], rtol=1e-5)
-        np.testing.assert_allclose(vel, np.column_stack([t["vx"], t["vy"], t["vz"]])[o], rtol=1e-5, atol=1e-12)
-        np.testing.assert_allclose(d, 2 * t["radius"][o], rtol=1e-5)
-        np.testing.assert_allclose(m, t["mass"][o], rtol=1e-5)
+        _assert_as_text(*_by_id(f), text[step], rtol_pos=1e-5, rtol=1e-5)
 
 
 def _printed_quantum(token, sig=11):
