@@ -196,6 +196,27 @@ def test_particles_in_a_corner_of_a_box_in_another_unit_are_said(tmp_path):
                                box=[[0, 0.02], [0, 0.01], [0, 0.04]]), Grid(bounds=s.box, shape=(4, 2, 8)))
 
 
+def test_the_span_check_of_many_particles_decides_on_all_of_them():
+    """check_span looks at a sample of ~1000 particles first (its span bounds the whole's from below) and at
+    all of them only where the sample is clustered: one particle away from a cluster of 100 000, outside the
+    sample, still spans the grid (no warning); without it the cluster is said."""
+    from neqdiag.grid import Grid
+    from neqdiag.io.checks import check_span
+
+    rng = np.random.default_rng(6)
+    pos = rng.random((100_000, 3)) * 1e-4  # 1e-4 m of a 1 m grid
+    pos[12_345] = [0.5, 0.5, 0.5]  # not a multiple of the sample's stride (97)
+    grid = Grid(bounds=[[0, 1]] * 3, shape=(4, 4, 4))
+    s = nd.Snapshot(positions=pos, velocities=np.zeros_like(pos), diameters=1e-5, box=[[0, 1]] * 3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_span(s, grid)
+    pos[12_345] = pos[0]
+    s = nd.Snapshot(positions=pos, velocities=np.zeros_like(pos), diameters=1e-5, box=[[0, 1]] * 3)
+    with pytest.warns(UserWarning, match="its 100000 particles span at most 0.0001 of the grid"):
+        check_span(s, grid)
+
+
 def test_the_geometric_bound_of_absurd_sizes_is_infinite_without_a_warning():
     """A radius of 2.2e100 m (a fuzzed dump; its frame is refused as a diameter wider than the box) made the
     bound's product overflow with numpy's RuntimeWarning before that error: the bound is inf, silently."""
