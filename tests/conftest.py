@@ -4,6 +4,7 @@ import weakref
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 
@@ -11,6 +12,14 @@ DATA = os.path.join(os.path.dirname(__file__), "..", "data")
 @pytest.fixture
 def data_dir():
     return os.path.abspath(DATA)
+
+
+# Property tests draw the same examples on every run (seeded from each test's own code): a CI run cannot
+# turn red on a draw the previous one did not make. NEQDIAG_HYPOTHESIS=explore draws new ones (and keeps
+# failing examples in .hypothesis/), for a fuzzing session outside CI; see tests/io/test_fuzz_reader.py.
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("NEQDIAG_HYPOTHESIS", "deterministic"))
 
 
 # tests/data holds the scripts that made the data (LAMMPS runs, vtk and MDAnalysis writers):

@@ -9,7 +9,10 @@ regression files in tests/data/broken/ and as the explicit examples below.
 
 The CI budget is about 15 s (``max_examples`` below). A longer session outside CI::
 
-    NEQDIAG_FUZZ_EXAMPLES=20000 python -m pytest tests/io/test_fuzz_reader.py -p no:cacheprovider
+    NEQDIAG_HYPOTHESIS=explore NEQDIAG_FUZZ_EXAMPLES=20000 python -m pytest tests/io/test_fuzz_reader.py \
+        -p no:cacheprovider
+
+(without ``NEQDIAG_HYPOTHESIS=explore`` every run draws the same examples: tests/conftest.py).
 """
 
 import gzip
