@@ -353,7 +353,9 @@ def write_scene(name, path, *, cells, per_cell, frames=1, seed=0, overwrite=Fals
     snaps = []
     for k in range(frames):
         s = scene.sample(seed=seed + k)
-        s.timestep = k
+        # independent samples, not a run: frame k is step k, and no simulated time (no ITEM: TIME, which
+        # read 0 for every frame: a time that stands still)
+        s.timestep, s.time = k, float("nan")
         snaps.append(s)
     write_lammps_dump(path, snaps)
     truth = scene.truth()

@@ -105,6 +105,17 @@ def test_synth_writes_dump_and_truth(tmp_path):
     assert abs(rel.mean()) < 4 / np.sqrt(30 * rel.size) and rel.std() < 2 / np.sqrt(30)
 
 
+def test_synth_frames_are_steps_without_a_time(tmp_path):
+    """synth's frames are independent samples: steps 0, 1, 2 and no ITEM: TIME (it wrote 'TIME 0' in every
+    frame, a time standing still, shown by info as 'time 0 to 0 s')."""
+    dump = tmp_path / "u.dump"
+    assert main(["synth", "uniform", "--cells", "3", "3", "3", "--per-cell", "5", "--frames", "3",
+                 "-o", str(dump)]) == 0
+    assert "ITEM: TIME\n" not in dump.read_text()
+    snaps = list(nd.io.iter_frames(str(dump)))
+    assert [s.timestep for s in snaps] == [0, 1, 2] and all(np.isnan(s.time) for s in snaps)
+
+
 @pytest.mark.parametrize("name", ["x.h5", "x.vtp", "x.npz", "x.csv", "x.nc", "x.dump.gz"])
 def test_synth_refuses_a_name_of_another_format(tmp_path, capsys, name):
     """It writes a LAMMPS text dump: under x.h5 it was one, which no reader would then take for H5MD."""
