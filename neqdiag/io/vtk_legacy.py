@@ -123,7 +123,7 @@ class _LegacyFile:
         end = len(self.data) if end < 0 else end
         self.line_at = self.pos
         line = self.data[self.pos:end]
-        self.pos = end + 1
+        self.pos = min(end + 1, len(self.data))  # a last line without its newline: the cursor at the end, not past it
         return line.rstrip(b"\r")
 
     def _line(self):

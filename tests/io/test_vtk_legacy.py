@@ -505,7 +505,10 @@ def test_every_cut_of_a_file_is_refused_or_complete(tmp_path, kind):
     data = _ascii() if kind == "ascii" else _binary()
     (full,) = list(iter_frames(os.path.join(POST, "insert_4000.vtk" if kind == "ascii" else "bin/insert_4000.vtk"),
                                box=BOX))
-    cuts = sorted(set(range(1, len(data), 37)) | {len(data) - k for k in range(1, 12)}
+    # also every line cut at its end, just before its newline: an array's header line without its newline
+    # (`POINTS 60 double` as the file's last bytes) put the cursor past the end (a numpy ValueError traceback)
+    line_ends = {k for k in range(len(data)) if data[k] == 10}
+    cuts = sorted(set(range(1, len(data), 37)) | {len(data) - k for k in range(1, 12)} | line_ends
                   | {data.index(m) + k for m in (b"POINT_DATA", b"\nv 3", b"VERTICES", b"radius") for k in (-1, 0, 3)})
     refused = 0
     for cut in cuts:
@@ -516,6 +519,7 @@ def test_every_cut_of_a_file_is_refused_or_complete(tmp_path, kind):
         except NeqdiagError as exc:
             msg = str(exc)
             assert msg.startswith(str(path)) and "\n" not in msg, (cut, msg)
+            assert "found -" not in msg, (cut, msg)  # a byte count of what is there: never negative
             refused += 1
             continue
         assert data[cut:].strip() == b"", cut  # complete but for trailing whitespace
