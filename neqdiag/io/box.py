@@ -42,9 +42,29 @@ import numpy as np
 from ..errors import NeqdiagError
 
 __all__ = ["triclinic_from_bounds", "restricted_from_general", "GeneralBoxError", "orthogonal_cell", "parse_boundary",
-           "boundary_flags", "shrink_wrapped"]
+           "boundary_flags", "shrink_wrapped", "periodic_flags"]
 
 _LETTERS = frozenset("pfsm")  # LAMMPS's boundary styles: periodic, fixed, shrink-wrapped, shrink-wrapped with a minimum
+
+
+def periodic_flags(periodic, what="periodic"):
+    """(x, y, z) booleans from a readers' ``periodic`` option: three flags, or the letters of the periodic
+    axes as the command line's ``--periodic`` takes them (``"xy"``; ``""`` for none); None stays None.
+
+    >>> periodic_flags("xz"), periodic_flags([1, 0, 0])
+    ((True, False, True), (True, False, False))
+    """
+    if periodic is None:
+        return None
+    if isinstance(periodic, str):
+        if set(periodic.lower()) - set("xyz"):
+            raise NeqdiagError(f"{what}: expected some of the axes x, y, z (such as 'xy'), found {periodic!r}")
+        return tuple(a in periodic.lower() for a in "xyz")
+    flags = np.asarray(periodic, dtype=object).reshape(-1) if np.ndim(periodic) else None
+    if flags is None or len(flags) != 3 or not all(isinstance(f, (bool, np.bool_, int, np.integer)) for f in flags):
+        raise NeqdiagError(f"{what}: expected three flags (x, y, z) or the periodic axes' letters (such as 'xy'), "
+                           f"found {periodic!r}")
+    return tuple(bool(f) for f in flags)
 
 
 def parse_boundary(value, periodic=None):

@@ -35,6 +35,7 @@ from . import register
 from ._base import IndexedReader
 from ._parse import HAVE_FAST_PARSER, TableError, parse_table, quiet, skip_lines
 from ._stream import ByteStream
+from .box import periodic_flags
 from .checks import drifted_in, first_duplicate
 from .columns import UNIT_IN_NAME, VELOCITY, apply_mapping, diameters_and_masses, needed_columns, recognise_columns
 from .lammps import FrameInfo
@@ -176,7 +177,7 @@ class TableReader(IndexedReader):
                  type_diameter=None, type_density=None, columns=None, need_velocity=True):
         self.path = str(path)
         self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
-        self.periodic = tuple(periodic) if periodic is not None else (False, False, False)
+        self.periodic = periodic_flags(periodic) or (False, False, False)
         self.units = get_units(units, lj_scales=lj_scales)
         self.opts = dict(diameter=diameter, type_diameter=type_diameter, type_density=type_density)
         self.columns = {k: str(v) for k, v in (columns or {}).items()}  # a column number may come as an int
@@ -684,8 +685,11 @@ class NpzReader(IndexedReader):
         self._check_shapes(pos.shape)
         if periodic is not None and "periodic" in self._arrays:
             warnings.warn(f"{self.path}: the archive has its own 'periodic': --periodic is not used", stacklevel=4)
-        self.periodic = (tuple(bool(p) for p in self._arrays["periodic"]) if "periodic" in self._arrays
-                         else tuple(periodic) if periodic is not None else (False, False, False))
+        try:
+            own = periodic_flags(self._arrays["periodic"], "its 'periodic' array") if "periodic" in self._arrays else None
+        except NeqdiagError as exc:
+            raise InputError(str(exc), path=self.path) from None
+        self.periodic = own or periodic_flags(periodic) or (False, False, False)
 
     def _check_shapes(self, shape):
         """Every array against the positions' (frames, N): per particle, per frame, or one for all."""

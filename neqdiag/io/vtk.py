@@ -38,6 +38,7 @@ from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import check_regular_file, register
 from ._base import IndexedReader
+from .box import periodic_flags
 from .checks import checked_box, drifted_in, first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
@@ -568,7 +569,7 @@ class VtpReader(IndexedReader):
                  type_diameter=None, type_density=None, columns=None, dt=None, time=None, need_velocity=True):
         self.path = str(path)
         self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
-        self.periodic = tuple(periodic) if periodic is not None else (False, False, False)
+        self.periodic = periodic_flags(periodic) or (False, False, False)
         self.units = get_units(units, lj_scales=lj_scales)
         self.diameter, self.type_diameter, self.type_density = diameter, type_diameter, type_density
         self.columns = dict(columns or {})

@@ -56,7 +56,7 @@ from . import register
 from ._base import IndexedReader
 from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, quiet, strict_float
 from ._stream import ByteStream, head_bytes
-from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, restricted_from_general
+from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, periodic_flags, restricted_from_general
 from .checks import first_duplicate
 from .columns import diameters_and_masses, per_species, species_codes
 from .lammps import FrameInfo
@@ -402,7 +402,7 @@ class XyzReader(IndexedReader):
                  type_diameter=None, type_density=None, dt=None, need_velocity=True):
         self.path = str(path)
         self.box = None if box is None else np.asarray(box, float).reshape(3, 2)
-        self.periodic = None if periodic is None else tuple(bool(p) for p in periodic)
+        self.periodic = periodic_flags(periodic)
         self.units = get_units(units, lj_scales=lj_scales)
         self.opts = dict(diameter=diameter, type_diameter=type_diameter, type_density=type_density)
         if dt is not None and not (dt > 0 and np.isfinite(dt)):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import neqdiag as nd
-from neqdiag.errors import InputError
+from neqdiag.errors import InputError, NeqdiagError
 from neqdiag.io.checks import check_solid_fraction, check_three_dimensional, geometric_eps_bound
 
 
@@ -225,3 +225,30 @@ def test_the_geometric_bound_of_absurd_sizes_is_infinite_without_a_warning():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert geometric_eps_bound([4.4e100], Grid(bounds=[[0, 0.01]] * 3, shape=(2, 2, 2))) == np.inf
+
+
+@pytest.mark.parametrize("name", ["insert_4000.vtp", "insert_4000.vtk", "run.csv"])
+def test_periodic_axes_given_as_the_command_line_gives_them(tmp_path, name):
+    """``periodic="xy"`` (the letters of --periodic) for readers of files without a boundary: the table, VTK
+    XML and legacy VTK readers took the string's characters as its flags, so 'xy' (two) failed deep in the
+    drift check with an IndexError (and 'xyz' worked by accident); three flags still work, anything else is a
+    NeqdiagError that says what is expected."""
+    from neqdiag.io.box import periodic_flags
+
+    if name == "run.csv":
+        rng = np.random.default_rng(3)
+        path = tmp_path / name
+        np.savetxt(path, np.c_[rng.random((20, 3)) * [0.02, 0.01, 0.04], rng.normal(0, 0.1, (20, 3)),
+                               np.full(20, 2e-4)], header="x y z vx vy vz radius", comments="")
+    else:
+        path = os.path.join(os.path.dirname(__file__), "..", "data", "liggghts", "post", name)
+    box = [0, 0.02, 0, 0.01, 0, 0.04]
+    for given, flags in [("xy", (True, True, False)), ("Z", (False, False, True)), ("", (False,) * 3),
+                         ((1, 0, True), (True, False, True)), (np.array([False, True, False]), (False, True, False))]:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the VTK series' bounding-box note
+            (s,) = list(nd.io.iter_frames(str(path), box=box, periodic=given))
+        assert tuple(s.periodic) == flags == periodic_flags(given)
+    for bad in ["xw", (True, False), [True] * 4, 3, ("x", "y", "z")]:
+        with pytest.raises(NeqdiagError, match="periodic: expected"):
+            list(nd.io.iter_frames(str(path), box=box, periodic=bad))
