@@ -121,8 +121,24 @@ class _Parser:
         """The frame is cut off inside its header line ``s`` (the last line of the file)."""
         return _Truncated(f"file ends inside the header of frame {frame}, in line {self.line} ({_quote(s)})")
 
+    def _nul_tail(self, raw, i):
+        """Whether ``raw`` from byte ``i`` and the rest of the stream hold NUL bytes only: the blocks a crash of the
+        file system left unwritten (the file's length written, not its last blocks). Reads the stream to its end."""
+        if raw[i:].strip(b"\0"):
+            return False
+        while True:
+            more = self.s.readline(_LINE_MAX)  # a NUL run holds no line end: up to _LINE_MAX bytes a call
+            if not more:
+                return True
+            if more.strip(b"\0"):
+                return False
+
     def text(self, raw, frame):
-        if _BINARY.search(raw):
+        found = _BINARY.search(raw)
+        if found:
+            if raw[found.start()] == 0 and self._nul_tail(raw, found.start()):
+                raise _Truncated(f"the file ends in NUL bytes from line {self.line} on, in frame {frame} (blocks a "
+                                 "crash of the file system left unwritten?)")
             hint = "; a LAMMPS or LIGGGHTS binary dump is read with --format lammps-binary" if self.line == 1 else ""
             raise self.err(f"not a text dump (binary or non-ASCII content{hint})", frame)
         if cr_only(raw):

@@ -76,6 +76,29 @@ def test_every_cut_in_the_last_frames_header_keeps_the_frames_before(tmp_path, f
         same_snapshots(frames, ref)
 
 
+@pytest.mark.parametrize("form", ["plain", "gz"])
+@pytest.mark.parametrize("indexed", [False, True], ids=["frame_by_frame", "indexed"])
+def test_a_tail_of_nul_bytes_is_a_cut(tmp_path, form, indexed, same_snapshots):
+    """A crash of the file system can leave a file its full length with its last blocks never written: NUL
+    bytes from some point to the end. The frames before are read, the one the NULs start in (or the NULs after
+    the last frame) left out with a warning that says so (it was 'not a text dump (binary ...)', an error,
+    where the NULs began between lines). NULs followed by anything else stay that error."""
+    data, f1, _ = _source()
+    ref, _ = _read(_write(tmp_path / "ref.dump", data[:f1], "plain"), indexed)
+    name = "nul.dump" + (".gz" if form == "gz" else "")
+    atoms = _first_atom_line_end(data, f1) - 40  # inside the first atom line: the NULs are that line's rest
+    for j in [f1, f1 + 1, f1 + 11, atoms]:
+        path = _write(tmp_path / name, data[:j] + b"\0" * (len(data) - j), form)
+        frames, msgs = _read(path, indexed)
+        said = "frame 1 is truncated (1 of 300 atom lines)" if j == atoms else \
+            "the file ends in NUL bytes from line"
+        assert len(msgs) == 1 and said in msgs[0] and "frame 1" in msgs[0], (j, msgs)
+        same_snapshots(frames, ref)
+    path = _write(tmp_path / name, data[:f1] + b"\0" * 5000 + b"1\n", form)
+    with pytest.raises(InputError, match=r"frame 1, line \d+: not a text dump \(binary or non-ASCII content\)"):
+        _read(path, indexed)
+
+
 @pytest.mark.parametrize("form", ["plain", "gz_cut"])
 def test_every_cut_in_the_first_frame_is_an_error(tmp_path, form):
     data, _, _ = _source()
