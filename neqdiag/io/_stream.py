@@ -27,7 +27,7 @@ try:
 except ImportError:  # no compiler at install time: bytes.count below
     _skip_lines = None
 
-__all__ = ["open_binary", "compression_of", "ByteStream"]
+__all__ = ["open_binary", "compression_of", "ByteStream", "nul_tail"]
 
 _CHUNK = 1 << 22
 _MAX_READ = 1 << 30  # one read never asks for more (a wrong NUMBER OF ATOMS must not allocate it)
@@ -562,3 +562,18 @@ class ByteStream:
                 raise NeqdiagError(f"{self.path}: cannot seek to byte {offset}: the file is shorter")
             self._pos += len(data)
         self._buf, self._i = b"", 0
+
+
+def nul_tail(stream, raw, i, limit=1 << 20):
+    """Whether ``raw`` (the stream's last line read) from byte ``i`` and the rest of ``stream`` hold NUL bytes
+    only: the blocks a crash of the file system left unwritten (the file's length recorded, not its last
+    blocks), which text readers take for a cut. Reads the stream to its end (``limit`` bytes a line at most:
+    a NUL run holds no line end)."""
+    if raw[i:].strip(b"\0"):
+        return False
+    while True:
+        more = stream.readline(limit)
+        if not more:
+            return True
+        if more.strip(b"\0"):
+            return False

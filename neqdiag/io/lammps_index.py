@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..snapshot import MAX_LENGTH
-from ._stream import ByteStream
+from ._stream import ByteStream, nul_tail
 from .box import GeneralBoxError, restricted_from_general, triclinic_from_bounds
 
 __all__ = ["FrameInfo", "scan_index", "iter_index", "check_unchanged"]
@@ -121,22 +121,10 @@ class _Parser:
         """The frame is cut off inside its header line ``s`` (the last line of the file)."""
         return _Truncated(f"file ends inside the header of frame {frame}, in line {self.line} ({_quote(s)})")
 
-    def _nul_tail(self, raw, i):
-        """Whether ``raw`` from byte ``i`` and the rest of the stream hold NUL bytes only: the blocks a crash of the
-        file system left unwritten (the file's length written, not its last blocks). Reads the stream to its end."""
-        if raw[i:].strip(b"\0"):
-            return False
-        while True:
-            more = self.s.readline(_LINE_MAX)  # a NUL run holds no line end: up to _LINE_MAX bytes a call
-            if not more:
-                return True
-            if more.strip(b"\0"):
-                return False
-
     def text(self, raw, frame):
         found = _BINARY.search(raw)
         if found:
-            if raw[found.start()] == 0 and self._nul_tail(raw, found.start()):
+            if raw[found.start()] == 0 and nul_tail(self.s, raw, found.start(), _LINE_MAX):
                 raise _Truncated(f"the file ends in NUL bytes from line {self.line} on, in frame {frame} (blocks a "
                                  "crash of the file system left unwritten?)")
             hint = "; a LAMMPS or LIGGGHTS binary dump is read with --format lammps-binary" if self.line == 1 else ""

@@ -55,7 +55,7 @@ from ..units import get_units
 from . import register
 from ._base import IndexedReader
 from ._parse import HAVE_FAST_PARSER, TableError, parse_columns, quiet, strict_float
-from ._stream import ByteStream, head_bytes
+from ._stream import ByteStream, head_bytes, nul_tail
 from .box import RESTRICTED_TOLERANCE, GeneralBoxError, orthogonal_cell, periodic_flags, restricted_from_general
 from .checks import first_duplicate
 from .columns import diameters_and_masses, per_species, species_codes
@@ -438,6 +438,10 @@ class XyzReader(IndexedReader):
                     line += 1
                     continue
                 k = len(frames)
+                nul = raw.find(b"\0")
+                if nul >= 0 and nul_tail(s, raw, nul, _LINE_LIMIT):  # a crashed file system's unwritten blocks
+                    self._cut(k, None, 0, frames, s.cut_short, f"the file ends in NUL bytes from line {line} on")
+                    break
                 n = self._count(raw, k, line, frames)
                 comment = s.readline(_LINE_LIMIT)
                 if len(comment) == _LINE_LIMIT and not comment.endswith(b"\n"):
@@ -478,10 +482,12 @@ class XyzReader(IndexedReader):
             raise InputError(f"particle count {shown}: not a count", path=self.path, frame=k, line=line)
         return int(digits)
 
-    def _cut(self, k, n, found, frames, compressed_cut):
+    def _cut(self, k, n, found, frames, compressed_cut, why=None):
         """A frame cut short by the end of the file: the end of a killed run (a warning), or an error
-        when it is the first; ``compressed_cut``: a compressed stream that ended before its end marker."""
-        what = f"frame {k} is cut short ({found} of {n} particle lines){_CUT if compressed_cut else ''}"
+        when it is the first; ``compressed_cut``: a compressed stream that ended before its end marker;
+        ``why``: how it was cut, where not by missing lines."""
+        why = why or f"frame {k} is cut short ({found} of {n} particle lines)"
+        what = f"{why}{_CUT if compressed_cut else ''}"
         if not frames:
             raise InputError(f"{what}: the file holds no complete frame", path=self.path)
         warnings.warn(f"{self.path}: {what}; ignoring the incomplete last frame", stacklevel=4)

@@ -397,6 +397,26 @@ def test_a_cut_last_frame_is_left_out_with_a_warning(tmp_path):
         assert len(list(iter_frames(path))) == 2
 
 
+def test_a_tail_of_nul_bytes_is_a_cut(tmp_path):
+    """NUL bytes from a count line to the end (a crashed file system's unwritten blocks) cut the file there: the
+    frames before are read with a warning (it was 'found binary content: not a text XYZ file', an error); NULs
+    followed by anything else stay that error."""
+    path = _as_xyz(tmp_path / "a.xyz", _lammps_frames())
+    data = open(path, "rb").read()
+    start2 = data.rindex(b"\n300\n") + 1  # frame 2's count line
+    ref = list(iter_frames(path, frames="0:2"))
+    for j in (start2, start2 + 2, len(data)):
+        open(path, "wb").write(data[:j] + b"\0" * max(len(data) - j, 4096))
+        with pytest.warns(UserWarning, match=r"a.xyz: the file ends in NUL bytes from line \d+ on; ignoring"):
+            got = list(iter_frames(path))
+        assert len(got) == (3 if j == len(data) else 2)
+        for a, b in zip(got, ref):
+            np.testing.assert_array_equal(a.positions, b.positions)
+    open(path, "wb").write(data[:start2] + b"\0" * 100 + b"300\n")
+    with pytest.raises(NeqdiagError, match="found binary content: not a text XYZ file"):
+        list(iter_frames(path))
+
+
 def test_the_end_of_the_file_inside_or_after_the_last_line(tmp_path):
     """A last line without its newline that reads is kept (with the warning that its last value may be cut);
     a last line cut inside (fewer fields) is a cut last frame."""
