@@ -127,6 +127,9 @@ class _VtkFile:
         try:
             self.root = ET.fromstring(xml)
         except ET.ParseError as exc:
+            # an error on the last line of a file that began as VTK XML: the file stops inside it (a killed writer)
+            if b"<VTKFile" in xml[:4096] and exc.position[0] >= xml.rstrip().count(b"\n") + 1:
+                raise InputError(f"the file ends inside its XML ({exc}): cut short?", path=path) from None
             raise InputError(f"not a VTK XML file ({exc})", path=path) from None
         if self.root.tag != "VTKFile":
             raise InputError(f"not a VTK XML file (root element {self.root.tag!r})", path=path)

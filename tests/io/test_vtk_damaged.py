@@ -365,3 +365,19 @@ def test_a_repeated_liggghts_step_is_told_once(tmp_path):
     said = [str(w.message) for w in caught if "repeat" in str(w.message) or "occurs" in str(w.message)]
     assert [s.timestep for s in frames] == [4000, 4000]
     assert len(said) == 1 and said[0].startswith("timestep 4000 occurs twice in the input"), said
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary"])
+def test_a_vtp_cut_short_says_so(tmp_path, mode):
+    """A .vtp cut anywhere after its VTKFile tag (a writer killed) says the file ends inside its XML (it said
+    'not a VTK XML file', the answer for a file of another kind); one damaged inside stays 'not a VTK XML file'."""
+    path = _vtp(tmp_path / "a.vtp", _particles(40), mode=mode)
+    data = open(path, "rb").read()
+    start = data.index(b"<VTKFile")
+    for j in range(start + len(b"<VTKFile") + 1, len(data) - len(b"</VTKFile>\n"), 53):
+        open(path, "wb").write(data[:j])
+        with pytest.raises(NeqdiagError, match=r"a\.vtp: the file ends inside its XML \(.*\): cut short\?$"):
+            list(iter_frames(path, box=BOX))
+    open(path, "wb").write(data.replace(b"</PointData>", b"</PointDat>"))
+    with pytest.raises(NeqdiagError, match=r"a\.vtp: not a VTK XML file \(mismatched tag"):
+        list(iter_frames(path, box=BOX))
