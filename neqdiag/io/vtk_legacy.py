@@ -42,6 +42,7 @@ import warnings
 import numpy as np
 
 from .checks import checked_box
+from .lammps_index import CR_ONLY, cr_only
 from ..errors import InputError
 from . import register
 from .vtk import VtpReader, _first_failing, liggghts_box_file, liggghts_particle_file
@@ -88,6 +89,8 @@ class _LegacyFile:
         if not data.strip():
             raise InputError("empty file: no VTK data", path=self.path)
         first = self._raw_line()
+        if cr_only(first):  # lines ended by CR alone: the whole file is its first line
+            raise self.err(CR_ONLY, 0)
         if not first.startswith(SIGNATURE):
             what = "a VTK XML file" if first.lstrip().startswith(b"<") else "not a legacy VTK file"
             raise self.err(f"{what}: expected '# vtk DataFile Version x.x' on line 1, found {_show(first)}", 0)

@@ -466,6 +466,8 @@ BAD = [
     ("title only", lambda: b"# vtk DataFile Version 5.1\n",
      r"line 2: the file ends after line 1: expected a title, ASCII or BINARY and DATASET: truncated file\?"),
     ("empty", lambda: b"", r"empty file"),
+    ("lines ended by CR only", lambda: _ascii().replace(b"\n", b"\r"),  # was 'the file ends after line 1'
+     r"line 1: the lines of this file end with a carriage return \(CR\) only"),
 ]
 
 
