@@ -151,12 +151,24 @@ class LammpsBinaryReader(IndexedReader):
     def _scan(self):
         frames, units, size = [], None, os.path.getsize(self.path)
         with open(self.path, "rb") as fh:
-            offset = 0
+            offset, nul = 0, _nul_run(fh, size)
             while offset < size:
                 k, h = len(frames), None
                 try:
                     h = self._header(fh, offset, k)
                     end = self._chunks_end(fh, h, k, size)
+                    if nul < end and size - nul >= max(_NUL_MIN, 8 * h["size_one"]):
+                        raise _NulTail  # at least a whole atom row of zeros: no valid row (radius 0, id 0)
+                except (_NulTail, InputError):
+                    if not (nul >= offset and size - nul >= _NUL_MIN):
+                        raise
+                    # zeros from inside this frame to the end of the file: the blocks a crash left unwritten
+                    why = (f"the file ends in NUL bytes from byte {nul} on, in frame {k} (blocks a crash of the file "
+                           "system left unwritten?)")
+                    if not frames:
+                        raise InputError(f"{why}: the file holds no complete frame", path=self.path) from None
+                    warnings.warn(f"{self.path}: {why}; ignoring the incomplete last frame", stacklevel=4)
+                    break
                 except _End:
                     if not frames:
                         raise InputError(f"the file ends inside its first frame (byte {offset} of {size}): cut "
@@ -388,6 +400,26 @@ def _edge_header(path, side):
     """The last (side 0) or first (side 1) frame header of another binary dump, or None."""
     frames = LammpsBinaryReader(path).index()
     return frames[-1 if side == 0 else 0].header if frames else None
+
+
+class _NulTail(Exception):
+    """The frame runs into the NUL bytes that end the file."""
+
+
+_NUL_MIN = 64  # bytes: a shorter run of zeros at the end is a last row's zero values (vz = 0, omega = 0)
+
+
+def _nul_run(fh, size, block=1 << 16):
+    """Where the run of NUL bytes that ends the file begins (``size`` if it ends in another byte)."""
+    at = size
+    while at > 0:
+        start = max(0, at - block)
+        fh.seek(start)
+        chunk = fh.read(at - start).rstrip(b"\0")
+        if chunk:
+            return start + len(chunk)
+        at = start
+    return 0
 
 
 def _frame_bytes(h):

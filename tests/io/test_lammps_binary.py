@@ -219,6 +219,33 @@ def test_a_truncated_last_frame_is_left_out_with_a_warning(tmp_path):
         list(iter_frames(str(first)))
 
 
+def test_a_tail_of_nul_bytes_is_a_cut(tmp_path):
+    """A crash of the file system can leave the file its length with its last blocks never written (zeros).
+    Zeros from inside a frame to the end, a whole atom row or more (no real row is all zero: its radius, id
+    and mass are not), cut the file there with a warning; it read as values (frame 3: 'duplicated particle id
+    0'). In the first frame it is the error that no frame is complete; a few zero bytes are a last row's
+    values, read and checked as such."""
+    raw = open(SHEAR_BIN, "rb").read()
+    from neqdiag.io.lammps_binary import LammpsBinaryReader
+
+    offsets = [f.offset for f in LammpsBinaryReader(SHEAR_BIN).index()]
+    path = tmp_path / "z.bin"
+    for j, frames in [(offsets[3] + 5, 3), ((offsets[3] + len(raw)) // 2, 3), (offsets[2] - 1, 1),
+                      (len(raw) - 200, 3)]:
+        path.write_bytes(raw[:j] + bytes(len(raw) - j))
+        with pytest.warns(UserWarning, match=r"z.bin: the file ends in NUL bytes from byte \d+ on, in frame "
+                                             rf"{frames} \(blocks a crash .*\); ignoring the incomplete last frame"):
+            got = list(iter_frames(str(path)))
+        assert [s.timestep for s in got] == [2000, 3000, 4000][:frames]
+    path.write_bytes(raw[:500] + bytes(len(raw) - 500))
+    with pytest.raises(NeqdiagError, match=r"z.bin: the file ends in NUL bytes from byte \d+ on, in frame 0 .*: the "
+                                           "file holds no complete frame"):
+        list(iter_frames(str(path)))
+    path.write_bytes(raw[:-8] + bytes(8))  # the last row's last value (its mass) 0: that row's own error
+    with pytest.raises(NeqdiagError, match=r"frame 3: mass must be positive, found 0.0"):
+        list(iter_frames(str(path)))
+
+
 def test_damaged_headers_are_clear_errors(tmp_path):
     frames = _frames_of(SHEAR_BIN)[:2]
     bad = dict(frames[1], natoms=frames[1]["natoms"] + 5)  # the chunks hold 120 atoms, the header says 125
