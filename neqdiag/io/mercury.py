@@ -25,8 +25,9 @@ from . import register
 from ._base import IndexedReader
 from ._parse import TableError, parse_table
 from ._stream import ByteStream
+from .box import periodic_flags
 from .lammps import FrameInfo
-from .lammps_index import CR_ONLY, cr_only
+from .lammps_index import _LINE_MAX, CR_ONLY, cr_only
 from .lammps_block import _column_sample
 from .precision import detect_digits, printed_quanta
 
@@ -44,7 +45,7 @@ class MercuryDataReader(IndexedReader):
     def __init__(self, path, *, units="si", lj_scales=None, periodic=None, need_velocity=True):
         self.path = str(path)
         self.units = get_units(units, lj_scales=lj_scales)
-        self.periodic = tuple(bool(p) for p in periodic) if periodic is not None else (False, False, False)
+        self.periodic = periodic_flags(periodic) or (False, False, False)
         self._index = None
 
     @staticmethod
@@ -52,10 +53,11 @@ class MercuryDataReader(IndexedReader):
         return False  # by its name: a .data file has no signature
 
     def index(self):
-        """Frame index: each header line, its particles counted (not parsed); warns about a cut last frame."""
+        """Frame index: each header line, its particles counted (not parsed); warns about a cut last frame,
+        also one cut inside its last line (the file ends there without a line end: that line is read)."""
         if self._index is not None:
             return self._index
-        frames, line = [], 1
+        frames, line, ref = [], 1, None  # ref: the last particle line before (the previous frame's)
         with ByteStream(self.path) as s:
             while True:
                 raw = s.readline()
@@ -68,22 +70,91 @@ class MercuryDataReader(IndexedReader):
                     line += 1
                     continue
                 k = len(frames)
-                n, t, box = self._header(head, k, line)
-                start = s.tell()
-                found = s.skip_lines(n)  # an unterminated last line counts: the file may end without one
-                if found < n:
-                    if not frames:
-                        raise InputError(f"frame 0 is cut short ({found} of {n} particle lines): the file holds no "
-                                         "complete frame", path=self.path)
-                    warnings.warn(f"{self.path}: frame {k} is truncated ({found} of {n} particle lines); ignoring "
-                                  "the incomplete last frame", stacklevel=3)
+                try:
+                    n, t, box = self._header(head, k, line)
+                except InputError:
+                    if not frames or raw.endswith(b"\n"):
+                        raise
+                    # the file ends inside a later frame's header (a run killed while writing it)
+                    self._cut(k, f"the file ends inside its header line, line {line}", stacklevel=4)
                     break
-                frames.append(FrameInfo(self.path, k, start, line + 1, -1, n, t, {"box": box}))
+                start = s.tell()
+                found, tail = self._block(s, n)  # an unterminated last line counts: the file may end without one
+                if found < n:
+                    self._cut(k, f"{found} of {n} particle lines", stacklevel=4)
+                    break
+                before, last = (tail[0], tail[1]) if len(tail) == 2 else (ref, tail[0] if tail else None)
+                ref = last if n else ref
+                info = FrameInfo(self.path, k, start, line + 1, -1, n, t, {"box": box})
+                if n and last is not None and not last.endswith(b"\n"):  # the file ends inside the last line
+                    if self._cut_line(last, before):
+                        if self._cut_frame(s, info):
+                            self._cut(k, f"its last particle line, line {line + n}, is incomplete", stacklevel=4)
+                            break
+                    else:
+                        warnings.warn(f"{self.path}: frame {k}'s last particle line (line {line + n}) has no line "
+                                      "end: the file may be cut inside its last value (a run killed while "
+                                      "writing); read as it is", stacklevel=3)
+                frames.append(info)
                 line += 1 + n
         if not frames:
             raise InputError("empty file: no frame found", path=self.path)
         self._index = frames
         return frames
+
+    def _cut(self, k, why, stacklevel=3):
+        """Frame k, the file's last, is cut short (``why``): an error where it is the first, else a warning."""
+        if k == 0:
+            raise InputError(f"frame 0 is cut short ({why}): the file holds no complete frame", path=self.path)
+        warnings.warn(f"{self.path}: frame {k} is truncated ({why}); ignoring the incomplete last frame",
+                      stacklevel=stacklevel)
+
+    @staticmethod
+    def _block(s, n):
+        """Skip a frame's n particle lines: how many are there (an unterminated last one counted), and the
+        last two of them as read (one where n is 1; None for a line too long to keep), the rest not kept."""
+        found = s.skip_lines(n - 2) if n > 2 else 0
+        if found < n - 2:
+            return found, []
+        tail = []
+        for _ in range(min(n, 2)):
+            raw = s.readline(_LINE_MAX)  # bounded: a file that is no .data may have no line ends
+            if not raw:
+                break
+            if len(raw) == _LINE_MAX and not raw.endswith(b"\n"):  # not a particle line: its frame says so
+                s.skip_lines(1)
+                raw = None
+            tail.append(raw)
+            found += 1
+        return found, tail
+
+    @staticmethod
+    def _cut_line(last, before):
+        """Whether a last particle line without line end (the file ends there) is cut short: MercuryDPM ends
+        every line, so a run killed while writing stopped inside it. Cut where it does not read as a whole
+        line of the frame: fewer values than the line before (cut between two values), a value that is not
+        a number ('-', '1.5e'), or one that the frame's read refuses on that line (a radius '0.00' of
+        '0.0002'). A line that reads is kept (its last value may still be cut: 1.23 of 1.2345; said)."""
+        ncols = len(before.split()) if before is not None else len(last.split())
+        if ncols < 7:
+            return False  # the line before is wrong itself: the frame's read tells (the file's own error)
+        try:
+            row, _ = parse_table(last, 1, ncols)
+        except TableError:
+            return True
+        return not (np.all(np.isfinite(row[0, :7])) and row[0, 6] > 0)
+
+    def _cut_frame(self, s, info):
+        """Whether a last frame whose last line looks cut is the truncated one: not where its read fails on
+        another line first (a radius -0.5 on its first line: the file's own error, which its read raises,
+        as for a frame that ends with its line end). The stream is left at the end of the frame."""
+        s.seek(info.offset)
+        raw, _ = s.read_lines(info.natoms)
+        try:
+            self._parsed(raw, info)
+        except InputError as exc:
+            return exc.line in (None, info.line + info.natoms - 1)
+        return True  # it reads, with fewer values than the line before (the previous frame's: one line)
 
     def _header(self, head, k, line):
         if len(head) == 6:
@@ -112,6 +183,8 @@ class MercuryDataReader(IndexedReader):
         with ByteStream(self.path) as s:
             for info in self.index() if frames is None else frames:
                 held = [self._frame_in(s, info)]
+                if held[0] is None:  # the last frame, cut inside its last line (a warning)
+                    return
                 yield held.pop()
 
     def _frame(self, info):
@@ -119,9 +192,21 @@ class MercuryDataReader(IndexedReader):
             return self._frame_in(s, info)
 
     def _frame_in(self, s, info):
-        n, k = info.natoms, info.index
+        """The frame's Snapshot; None where the file ends inside its last line and the read refuses that
+        line (or the snapshot: a radius '2.5' of '2.5e-4'), which the index's look at the line let pass."""
         s.seek(info.offset)
-        raw, _ = s.read_lines(n)
+        raw, _ = s.read_lines(info.natoms)
+        try:
+            return self._parsed(raw, info)
+        except InputError as exc:
+            last = info.line + info.natoms - 1
+            if not info.natoms or raw.endswith(b"\n") or exc.line not in (None, last):
+                raise  # not the cut line's: the file's own error
+        self._cut(info.index, f"its last particle line, line {last}, is incomplete")
+        return None
+
+    def _parsed(self, raw, info):
+        n, k = info.natoms, info.index
         nl = raw.find(b"\n")
         ncols = len(raw[:nl if nl >= 0 else len(raw)].split()) if n else 7  # the first line may be the last
         if n and ncols < 7:
