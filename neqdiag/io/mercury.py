@@ -229,7 +229,7 @@ class MercuryDataReader(IndexedReader):
         rad = table[:, 6]
         if not np.all(rad > 0):
             r = int(np.argmax(~(rad > 0)))
-            raise InputError(f"radius must be positive, found {rad[r]!r}", path=self.path, frame=k,
+            raise InputError(f"radius must be positive, found {float(rad[r])!r}", path=self.path, frame=k,
                              line=info.line + r)
         attrs = {"columns": f"x y z vx vy vz radius and {ncols - 7} more (MercuryDPM .data)"}
         if n:

@@ -245,3 +245,12 @@ def test_a_file_that_ends_inside_a_later_frames_header_line(tmp_path):
     open(path, "w").write("300 0.4 0 0 0")
     with pytest.raises(NeqdiagError, match=r"line 1: expected a MercuryDPM time-step header"):
         open_dump(path).index()
+
+
+def test_a_radius_that_is_not_positive_is_named_as_a_number(tmp_path):
+    """The message gave numpy's repr of the value (np.float64(-0.0005)), not the number."""
+    frames = _frames()
+    frames[0].diameters[5] = -1e-3
+    path = _write_data(tmp_path / "r.data", frames[:1])
+    with pytest.raises(NeqdiagError, match=r"r.data, frame 0, line 7: radius must be positive, found -0.0005$"):
+        list(iter_frames(path, periodic=(True,) * 3))
