@@ -36,6 +36,7 @@ LAMMPS readers give them: a shrink-wrapped axis is binned on one grid that
 covers every frame's box (:meth:`H5mdReader.header_box`), as for the dump.
 """
 
+import errno
 import itertools
 import math
 import os
@@ -51,7 +52,7 @@ from ..snapshot import NO_VELOCITIES, Snapshot
 from ..units import get_units
 from . import register
 from ._base import IndexedReader
-from .box import orthogonal_cell, parse_boundary
+from .box import orthogonal_cell, parse_boundary, periodic_flags
 from .checks import first_duplicate
 from .columns import diameters_and_masses, global_species
 from .lammps import FrameInfo
@@ -371,10 +372,11 @@ def _raw_layout(el, home):
 _SMALL = 1 << 16
 
 
-def _element(group, name, with_time=False, names=None, shared=None):
+def _element(group, name, names=None, shared=None):
     """The H5MD element ``name`` of ``group`` as an :class:`_Element`, or None.
 
-    Its ``time`` dataset is opened only ``with_time``: the frame times are the position's.
+    Its ``time`` dataset is opened too (the frame times are the position's, but every element's
+    ``time`` must have one entry per sample: :func:`_check_lengths`).
     ``names``: the names in ``group``, listed once (a lookup per name costs as much as a listing).
     ``shared``: steps read before in this file (see :func:`_opened`).
 
@@ -385,7 +387,7 @@ def _element(group, name, with_time=False, names=None, shared=None):
 
     if name not in (group if names is None else names):
         return None
-    el = _opened(group, name, with_time, shared)
+    el = _opened(group, name, shared)
     if el is not _OTHER:
         return el
     obj = group[name]
@@ -397,7 +399,7 @@ def _element(group, name, with_time=False, names=None, shared=None):
     members = set(obj)
     if "value" not in members:
         return None
-    parts = {n: obj[n] for n in ("value", "step", "time") if n in members and (n != "time" or with_time)}
+    parts = {n: obj[n] for n in ("value", "step", "time") if n in members}
     for n, ds in parts.items():
         if not isinstance(ds, h5py.Dataset):
             raise InputError(f"{obj.name}/{n} is {'a group' if isinstance(ds, h5py.Group) else 'no dataset'}; "
@@ -411,7 +413,7 @@ _OTHER = object()  # an element that _opened leaves to h5py's objects
 
 
 
-def _opened(group, name, with_time, shared=None):
+def _opened(group, name, shared=None):
     """:func:`_element` through HDF5's low-level calls: the element ``name`` of ``group``, None where it has
     no value, or ``_OTHER`` where h5py's objects are to say what it is (another layout: a fixed sampling
     interval, float steps, a part that is no dataset).
@@ -440,7 +442,7 @@ def _opened(group, name, with_time, shared=None):
     if b"value" not in members:
         return None
     parts = {}
-    for n in (b"value", b"step", b"time") if with_time else (b"value", b"step"):
+    for n in (b"value", b"step", b"time"):
         if n in members:
             _reading = ("member", oid, n.decode())
             part = h5o.open(oid, n)
@@ -622,7 +624,7 @@ class H5mdReader(IndexedReader):
         # for a file that stores no box (MDAnalysis writes none for a system without one): [m], and the
         # periodic axes where the file says nothing of its boundary
         self.user_box = None if box is None else np.asarray(box, dtype=float).reshape(3, 2)
-        self.user_periodic = None if periodic is None else tuple(bool(p) for p in periodic)
+        self.user_periodic = periodic_flags(periodic)
         self.units = get_units(units, lj_scales=lj_scales)
         self.diameter, self.type_diameter, self.type_density = diameter, type_diameter, type_density
         self.need_velocity = need_velocity
@@ -631,6 +633,11 @@ class H5mdReader(IndexedReader):
         except Exception as exc:  # OSError; others from a damaged superblock
             if not _from_hdf5(exc):
                 raise
+            if _locked(exc):
+                raise InputError("locked by another process (a simulation or converter still writing it?): wait "
+                                 "until it closes the file, or set HDF5_USE_FILE_LOCKING=FALSE to read it anyway, "
+                                 f"at the risk of reading a frame half written ({_one_line(exc)})",
+                                 path=self.path) from None
             raise InputError(f"not an HDF5 file ({_one_line(exc)})", path=self.path) from None
         try:
             self._open(group)
@@ -775,17 +782,12 @@ class H5mdReader(IndexedReader):
     def _position_element(self, where):
         """The time-dependent position element, its layout checked (from ``_check_position``)."""
         el = self._open_element("position")
-        step, time, shape = el.steps, el.time_id, el.shape
+        time, shape = el.time_id, el.shape
         _check_numeric(el, f"{where}/value", self.path)
         if shape is None or len(shape) != 3 or shape[2] != 3:
             raise InputError(f"{where}/value has shape {shape}; expected (frames, particles, 3)",
                              path=self.path)
-        if np.ndim(step) != 1 or len(step) != shape[0]:
-            raise InputError(f"{where}/step has shape {np.shape(step)}; expected ({shape[0]},), one step "
-                             "per frame of value", path=self.path)
-        if time is not None and time.shape not in ((shape[0],), ()):
-            raise InputError(f"{where}/time has shape {time.shape}; expected ({shape[0]},), or a scalar "
-                             "(a fixed interval)", path=self.path)
+        _check_lengths(el, where, self.path, "frame")
         if time is not None and time.dtype.kind not in "iuf":  # strings would reach float() in the index
             raise InputError(f"{where}/time holds {time.dtype} values; expected numbers (the frames' times)",
                              path=self.path)
@@ -801,11 +803,20 @@ class H5mdReader(IndexedReader):
                 self._names[own] = {_decoded(x) for x in group.id.__iter__()}
                 _reading = None
             try:
-                self._elements[key] = _element(group, name, name == "position", self._names[own], self._shared)
+                el = _element(group, name, self._names[own], self._shared)
             except (KeyError, OSError) as exc:  # a soft link to nothing, an external file that is not there
                 raise InputError(f"{group.name}/{name} cannot be opened ({exc}): a link to an object or a file that "
                                  "is not there?", path=self.path) from None
+            if el is not None and el.steps is not None and name != "position" and not self._slot_ids(el, name):
+                _check_lengths(el, f"particles/{self.group}/{'' if own else 'box/'}{name}", self.path)
+            self._elements[key] = el
         return self._elements[key]
+
+    def _slot_ids(self, el, name):
+        """Whether ``el`` is an id element whose value is one frame's ids, without the frame axis (shape (slots,)
+        beside steps): refused at the first frame by ``_id_shape_error``, which says so, not by its length
+        (position's ``_check_position`` is done: its slots are known)."""
+        return name == "id" and len(el.shape) == 1 and el.shape[0] == self._n_slots() > 0
 
     def _per_particle(self, name, v, n_slots, k, tail=()):
         """A per-particle array read for frame k, its shape checked against the position's."""
@@ -918,10 +929,14 @@ class H5mdReader(IndexedReader):
         """Particle slots per frame: the position value's second axis (its first for one configuration)."""
         return int(self._pos.shape[0] if self._pos.static else self._pos.shape[1])
 
-    def _at(self, name, step, k_pos, required=False):
+    def _at(self, name, step, k_pos, required=True):
         """(element, sample index) of ``name`` at ``step``; index None if time-independent; None if absent.
 
-        Absent at ``step`` is an error if ``required``.
+        An element the file has but not at ``step`` is an error if ``required`` (the callers: where the frame
+        may hold particles, velocities where they are needed): H5MD lets each element have its own steps, but
+        a per-particle value is not carried over from another step (its slots may hold other particles
+        there), and a frame read without the ids, sizes or masses the others have was analysed differently,
+        without a word. A frame that holds no particle loses nothing (neqdiag writes no velocity quantum there).
         """
         el = self._open_element(name)
         if el is None:
@@ -931,8 +946,7 @@ class H5mdReader(IndexedReader):
         hit = el.hits(step)
         if not len(hit):
             if required:
-                raise InputError(f"particles/{self.group}/{name} has no value at step {step}", path=self.path,
-                                 frame=k_pos)
+                raise _no_sample_error(f"particles/{self.group}/{name}", el.steps, step, self.path, k_pos)
             return None
         j = int(hit[0])
         if len(hit) > 1:
@@ -941,7 +955,6 @@ class H5mdReader(IndexedReader):
             pos_steps = self._pos.steps
             rank = int(np.count_nonzero(np.asarray(pos_steps[:k_pos]) == step))
             j = int(hit[min(rank, len(hit) - 1)])
-        _check_sample(el, j, f"particles/{self.group}/{name}", self.path, k_pos)
         return el, j
 
     def _slots(self, name, at, n_slots, k, present, tail=(), scalar=False, arena=None):
@@ -1267,6 +1280,8 @@ class H5mdReader(IndexedReader):
         steps = el.steps
         if steps is None:
             return el.value[()], el.vid
+        if not len(steps):  # no sample to take the box from
+            raise _no_sample_error(f"particles/{self.group}/box/{name}", steps, step, self.path, k)
         hit = el.hits(step)
         # no sample at this step: the latest before it holds (a box sampled less often than the particles)
         j = int(hit[0]) if len(hit) else int(np.searchsorted(steps, step, side="right") - 1)
@@ -1277,7 +1292,6 @@ class H5mdReader(IndexedReader):
                               f"step {step} (its first is at step {int(steps[0])}): taking that first one",
                               stacklevel=5)
             j = 0
-        _check_sample(el, j, f"particles/{self.group}/box/{name}", self.path, k)
         return el.sample(j), el.vid
 
     def _frame(self, info):
@@ -1295,7 +1309,7 @@ class H5mdReader(IndexedReader):
         value = self._pos.vid
         n_slots = self._n_slots()
         arena = self._arena(k) if self.fast else None
-        at = self._at("id", step, k)
+        at = self._at("id", step, k, n_slots > 0)
         ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True, arena=arena)
         if ids is not None and ids.ndim != 1:  # one id for all slots: no H5MD layout
             raise self._id_shape_error(at[0], n_slots, k)
@@ -1303,7 +1317,7 @@ class H5mdReader(IndexedReader):
         pos = _si(self._slots("position", (self._pos, None if self._pos.static else k), n_slots, k, present, (3,),
                               arena=arena),
                   self._scale(value, "length"))
-        at = at_v = self._at("velocity", step, k, required=self.need_velocity)
+        at = at_v = self._at("velocity", step, k, self.need_velocity)
         if at is None:
             if self.need_velocity:
                 raise InputError(f"particles/{self.group} has no 'velocity' element", path=self.path, frame=k)
@@ -1317,8 +1331,12 @@ class H5mdReader(IndexedReader):
                 quantum = float_quantum(raw_v) * scale if raw_v.dtype.itemsize < 8 else None
             vel_si = _si(raw_v, scale)
         col, scales, species = {}, {}, None
+        held = len(pos) > 0  # else a sample missing here loses nothing
+        sized = self.diameter is not None or bool(self.type_diameter)  # sizes the user gives
         for name in ("diameter", "radius", "mass", "species"):
-            at = self._at(name, step, k)
+            # an empty frame needs no sample either, but its sizes need a source: without one given, it is said
+            # that the diameter has no value here, not "no 'diameter' column" beside a list that holds it
+            at = self._at(name, step, k, held or (name in ("diameter", "radius") and not sized))
             if at is not None:
                 v = self._slots(name, at, n_slots, k, present, scalar=True, arena=arena)
                 v = v if v.ndim else np.full(len(pos), v)
@@ -1357,7 +1375,9 @@ class H5mdReader(IndexedReader):
             attrs["tilt"] = tilt
         if quantum is not None:
             attrs["velocity_quantum"] = quantum
-        at = self._at("neqdiag_velocity_quantum", step, k)
+        # the printed resolution of the velocities: neqdiag's own metadata, not the particles' state; a frame without
+        # it (empty, or converted from a binary dump beside text ones) has its precision not known (theta_floor NaN)
+        at = self._at("neqdiag_velocity_quantum", step, k, False)
         if at is not None:
             q = self._slots("neqdiag_velocity_quantum", at, n_slots, k, present, (3,), arena=arena)
             # its unit attribute (neqdiag writes m s-1), else the unit style's, as for the velocities
@@ -1372,7 +1392,7 @@ class H5mdReader(IndexedReader):
             attrs["tilt"] = self._box_length(self._box_g, "neqdiag_tilt", "the tilt xy xz yz", step, k)
         if species is not None:
             attrs["types"] = _types(species, arena)
-        at = self._at("neqdiag_angular_velocity", step, k)
+        at = self._at("neqdiag_angular_velocity", step, k, held)
         omegas = None if at is None else self._slots("neqdiag_angular_velocity", at, n_slots, k, present,
                                                      (3,), arena=arena).astype(float, copy=False)
         ids = None if ids is None else _ids(ids, present)
@@ -1602,6 +1622,16 @@ def _hdf5_object(exc):
     return None
 
 
+def _locked(exc):
+    """Whether HDF5 refused to open the file because another process holds its lock (a writer has it open:
+    HDF5 locks a file while it is open for writing, and refuses readers meanwhile)."""
+    if not isinstance(exc, OSError):
+        return False
+    msg = str(exc).lower()
+    # h5py gives the errno of HDF5's flock() (EWOULDBLOCK), and HDF5's text says which call failed
+    return "unable to lock file" in msg or (exc.errno in (errno.EAGAIN, errno.EWOULDBLOCK) and "lock" in msg)
+
+
 def _one_line(exc):
     """An exception's message on one line (a KeyError's without its quotes)."""
     msg = exc.args[0] if len(exc.args) == 1 and isinstance(exc.args[0], str) else str(exc)
@@ -1639,12 +1669,30 @@ def _types(species, arena=None):
     return species.astype(float).astype(np.int64)
 
 
-def _check_sample(el, j, where, path, k):
-    """Refuse a step list longer than the values it indexes (sample ``j`` beyond ``value``)."""
-    n = el.shape[0] if el.shape else 0  # the shape read at open: h5py properties cost microseconds
-    if j >= n:
-        raise InputError(f"{where}/step lists sample {j + 1} for this frame but {where}/value holds {n} "
-                         "sample(s): the file is cut short or inconsistent", path=path, frame=k)
+def _check_lengths(el, where, path, per="sample"):
+    """Refuse a time-dependent element whose ``step`` or ``time`` has other than one entry per sample of its
+    ``value`` (H5MD: entry i of each is sample i's): a value longer than its steps lost its last samples
+    silently, steps longer than it named samples that are not there, a time list of another length gave
+    samples another's time. From the shapes read at open (no read), once per element and file."""
+    n = el.shape[0] if el.shape else 0
+    steps = el.steps
+    if np.ndim(steps) != 1 or len(steps) != n:
+        raise InputError(f"{where}/step has shape {np.shape(steps)}; expected ({n},), one step per {per} of value",
+                         path=path)
+    time = el.time_id
+    if time is not None and time.shape not in ((n,), ()):
+        raise InputError(f"{where}/time has shape {time.shape}; expected ({n},), or a scalar (a fixed interval)",
+                         path=path)
+
+
+def _no_sample_error(where, steps, step, path, k):
+    """The element ``where`` has no sample at ``step`` (frame ``k``); ``steps``: those it has."""
+    steps = np.asarray(steps)
+    n = len(steps)
+    held = ("it holds no sample" if not n else f"its one sample is at step {steps[0]}" if n == 1
+            else f"its {n} samples are at steps {steps.min()} to {steps.max()}")
+    return InputError(f"{where} has no value at step {step} ({held}): every frame of position needs one",
+                      path=path, frame=k)
 
 
 def _rows_needed(present, n_slots):

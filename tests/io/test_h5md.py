@@ -276,17 +276,17 @@ def test_neqdiags_box_lengths_follow_their_unit(tmp_path):
 
 
 def test_step_listing_more_samples_than_value_is_a_clear_error(tmp_path):
-    """velocity/step names two samples, velocity/value holds one: an InputError naming both, not an IndexError."""
+    """velocity/step names two samples, velocity/value holds one: an InputError naming both, not an IndexError
+    (said as the element is opened, from the shapes, as for position: the step and value lengths differ)."""
     out = _two_frames(tmp_path)
     with h5py.File(out, "r+") as f:
         el = f["particles/all/velocity"] if "all" in f["particles"] else next(iter(f["particles"].values()))["velocity"]
         first = el["value"][:1]
         del el["value"]
         el.create_dataset("value", data=first)
-    frames = iter_frames(str(out))
-    next(frames)
-    with pytest.raises(NeqdiagError, match=r"velocity/step lists sample 2 .* holds 1 sample"):
-        next(frames)
+    with pytest.raises(NeqdiagError, match=r"two.h5: particles/all/velocity/step has shape \(2,\); expected \(1,\), "
+                                           r"one step per sample of value$"):
+        list(iter_frames(str(out)))
 
 
 def test_frame_with_no_particle_and_no_stored_corner(tmp_path):
