@@ -1780,6 +1780,23 @@ _ELEMENTS = {
 }
 
 
+_KEPT = {"mass": "masses", "species": "species", "omega": "angular velocities"}
+
+
+def _check_kept(values, s, held):
+    """Refuse a frame with particles that has masses, species or angular velocities where the frames with
+    particles before it had none, or the reverse (inputs of different columns converted into one file): the
+    reader needs each element the file has at every frame with particles (``held``: which the first had)."""
+    if not s.n_particles:
+        return
+    for name, what in _KEPT.items():
+        have = values[name] is not None
+        if held.setdefault(name, have) != have:
+            raise NeqdiagError(f"{s.source}: {'has' if have else 'has no'} {what}, the frames before it "
+                               f"{'none' if have else 'had'}: an H5MD file holds each per-particle element at every "
+                               "frame; convert inputs of different columns into separate files")
+
+
 def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite=True):
     """Write snapshots to an H5MD 1.1 file, SI units, streaming (one frame in memory).
 
@@ -1807,7 +1824,7 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
         g = f.create_group("particles").create_group(group)
         box = g.create_group("box")
         box.attrs["dimension"] = np.int32(3)
-        made, k, names, lammps, said = {}, -1, {}, None, False
+        made, k, names, lammps, said, held = {}, -1, {}, None, False, {}
         for k, s in enumerate(snapshots):
             flags = parse_boundary(s.attrs.get("boundary"), s.periodic)
             if k == 0:
@@ -1831,6 +1848,7 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
                       "velocity": None if s.attrs.get(NO_VELOCITIES) else s.velocities, "diameter": s.diameters, "id": ids, "mass": s.masses,
                       "species": global_species(s, names), "omega": s.omegas,
                       "quantum": s.attrs.get("velocity_quantum"), "tilt": s.attrs.get("tilt")}
+            _check_kept(values, s, held)
             for name, v in values.items():
                 if v is None:
                     continue  # not sampled at this step

@@ -20,7 +20,7 @@ import pytest
 
 from neqdiag import Snapshot
 from neqdiag.cli import main
-from neqdiag.errors import InputError
+from neqdiag.errors import InputError, NeqdiagError
 from neqdiag.io import iter_frames
 from neqdiag.io.h5md import H5mdReader, write_h5md
 from neqdiag.snapshot import NO_VELOCITIES
@@ -272,3 +272,24 @@ def test_a_locked_file_through_the_cli_is_one_line(held_open, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"neqdiag: error: {held_open}: locked by another process")
     assert "not an HDF5 file" not in err[0]
+
+
+@pytest.mark.parametrize("element", ["masses", "omegas"])
+def test_the_writer_refuses_an_element_that_comes_and_goes(tmp_path, element):
+    """write_h5md left an element out of a frame whose snapshot lacked it, writing a file the reader refuses
+    (a frame with particles and no sample): inputs of different columns converted into one file are refused
+    when written, and no file is left."""
+    def frames():
+        rng = np.random.default_rng(0)
+        for k in range(3):
+            pos = rng.random((N, 3)) * 0.01
+            extra = {element: (np.full(N, 1e-6) if element == "masses" else rng.normal(0, 1, (N, 3)))} if k == 2 \
+                else {}
+            yield Snapshot(positions=pos, velocities=rng.normal(0, 0.1, (N, 3)), diameters=1e-3,
+                           box=[[0, 0.01]] * 3, timestep=k, source=f"in, frame {k}", **extra)
+    path = tmp_path / "w.h5"
+    what = "masses" if element == "masses" else "angular velocities"
+    with pytest.raises(NeqdiagError, match=rf"in, frame 2: has {what}, the frames before it none: an H5MD file "
+                                        "holds each per-particle element at every frame"):
+        write_h5md(str(path), frames())
+    assert not path.exists()
