@@ -1780,7 +1780,7 @@ _ELEMENTS = {
 }
 
 
-_KEPT = {"mass": "masses", "species": "species", "omega": "angular velocities"}
+_EVERY_FRAME = {"mass": "masses", "species": "species", "omega": "angular velocities"}  # values of write_h5md
 
 
 def _check_kept(values, s, held):
@@ -1789,7 +1789,7 @@ def _check_kept(values, s, held):
     reader needs each element the file has at every frame with particles (``held``: which the first had)."""
     if not s.n_particles:
         return
-    for name, what in _KEPT.items():
+    for name, what in _EVERY_FRAME.items():
         have = values[name] is not None
         if held.setdefault(name, have) != have:
             raise NeqdiagError(f"{s.source}: {'has' if have else 'has no'} {what}, the frames before it "
