@@ -155,13 +155,14 @@ class LammpsBinaryReader(IndexedReader):
             while offset < size:
                 k, h = len(frames), None
                 try:
-                    h = self._header(fh, offset, k)
-                    end = self._chunks_end(fh, h, k, size)
-                    if nul < end and size - nul >= max(_NUL_MIN, 8 * h["size_one"]):
-                        raise _NulTail  # at least a whole atom row of zeros: no valid row (radius 0, id 0)
-                except (_NulTail, InputError):
-                    if not (nul >= offset and size - nul >= _NUL_MIN):
-                        raise
+                    try:
+                        h = self._header(fh, offset, k)
+                    except InputError:
+                        if nul - offset > _HEADER_MAX or size - nul < _NUL_MIN:
+                            raise  # the zeros start after the header: its own damage
+                        raise _NulTail from None  # a header the zeros reach: what it holds is theirs
+                    end = self._chunks_end(fh, h, k, size, nul)
+                except _NulTail:
                     # zeros from inside this frame to the end of the file: the blocks a crash left unwritten
                     why = (f"the file ends in NUL bytes from byte {nul} on, in frame {k} (blocks a crash of the file "
                            "system left unwritten?)")
@@ -286,10 +287,18 @@ class LammpsBinaryReader(IndexedReader):
             raise self._err(f"the {what} hold bytes that are not text (a damaged header)", k, offset)
         return raw
 
-    def _chunks_end(self, fh, h, k, size):
-        """Byte offset after the frame's chunks, their counts checked against the header's."""
+    def _chunks_end(self, fh, h, k, size, nul=None):
+        """Byte offset after the frame's chunks, their counts checked against the header's.
+
+        ``nul``: where the zeros that end the file begin. They cut the frame (:class:`_NulTail`) where they cover
+        an atom row's values or more (no real row is all zero: its radius, mass or id is not), or where counts
+        read from them leave atoms missing while zeros go on past the frame's end; not where they are the last
+        rows' zero values (vz, omega) or the counts of empty chunks after the last atom (one per MPI rank
+        without atoms: LAMMPS writes them, and a DEM run's top ranks are often empty)."""
         at, total, want = h["data"], 0, h["natoms"] * h["size_one"]
+        values_end = at  # the end of the last chunk that holds values
         dt = np.dtype(np.int32).newbyteorder(h["order"])
+        nul = size if nul is None else nul
         for _ in range(h["nchunk"]):
             fh.seek(at)
             raw = fh.read(4)
@@ -297,12 +306,21 @@ class LammpsBinaryReader(IndexedReader):
                 raise _End
             n = int(np.frombuffer(raw, dt)[0])
             if n < 0 or n % h["size_one"] or total + n > want:
+                if at + 4 > nul and size - nul >= _NUL_MIN:
+                    raise _NulTail  # a count the zeros begin inside
                 raise self._err(f"a chunk of {n} values where {want - total} of this frame's {want} "
                                 f"({h['natoms']} atoms x {h['size_one']}) remain", k, at)
             total += n
             at += 4 + 8 * n
+            values_end = at if n else values_end
             if at > size:
                 raise _End
+        if size - nul >= _NUL_MIN and nul < values_end and (values_end - nul >= 8 * h["size_one"] or at < size):
+            raise _NulTail  # a whole row of atom values or more zeroed, or some and the zeros go on past the frame
+        if total != want and size - nul >= _NUL_MIN and nul < at < size:
+            # counts read as 0 from zeroed data, and zeros go on past the frame's end: where its atoms were
+            # (empty ranks' counts end the frame where the file ends; a header's wrong count is its own error)
+            raise _NulTail
         if total != want:
             raise self._err(f"its chunks hold {total // h['size_one']} atoms; the header says {h['natoms']}", k,
                             h["data"])
@@ -407,6 +425,7 @@ class _NulTail(Exception):
 
 
 _NUL_MIN = 64  # bytes: a shorter run of zeros at the end is a last row's zero values (vz = 0, omega = 0)
+_HEADER_MAX = 4096  # bytes: a frame header is shorter (its column names included), so zeros from nearer its start reach it
 
 
 def _nul_run(fh, size, block=1 << 16):

@@ -411,3 +411,24 @@ def test_info_on_a_text_dump_and_its_binary_twin_describes_both(capsys):
     assert main(["info", LIGGGHTS_TXT, LIGGGHTS_BIN]) == 0
     out = capsys.readouterr().out
     assert f"{LIGGGHTS_TXT}: lammps," in out and f"{LIGGGHTS_BIN}: lammps-binary," in out
+
+
+def test_empty_ranks_at_the_end_of_a_frame_are_no_nul_tail(tmp_path):
+    """LAMMPS writes one chunk per MPI rank, an empty rank's as a count of 0; a DEM run's top ranks are often
+    empty, so a valid file can end in hundreds of zero bytes (40 empty ranks: 160). Those are no crash tail: every
+    frame is read, without a warning (the first version of the NUL rule dropped the last frame, and refused a
+    one-frame file). A header whose atom count the chunks do not hold stays that error, zeros after it or not."""
+    frames = _frames_of(SHEAR_BIN)
+    for f in frames:
+        f["chunks"] = list(f["chunks"]) + [np.empty(0)] * 40
+    path = tmp_path / "ranks.bin"
+    _write(path, frames)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert [s.timestep for s in iter_frames(str(path))] == [2000, 3000, 4000, 5000]
+        _write(path, frames[:1])
+        assert [s.timestep for s in iter_frames(str(path))] == [2000]
+    frames[-1] = dict(frames[-1], natoms=frames[-1]["natoms"] + 5)
+    _write(path, frames)
+    with pytest.raises(NeqdiagError, match=r"frame 3: its chunks hold 120 atoms; the header says 125"):
+        list(iter_frames(str(path)))
