@@ -372,11 +372,11 @@ def _raw_layout(el, home):
 _SMALL = 1 << 16
 
 
-def _element(group, name, names=None, shared=None):
+def _element(group, name, with_time=False, names=None, shared=None):
     """The H5MD element ``name`` of ``group`` as an :class:`_Element`, or None.
 
-    Its ``time`` dataset is opened too (the frame times are the position's, but every element's
-    ``time`` must have one entry per sample: :func:`_check_lengths`).
+    Its ``time`` dataset is opened only ``with_time``: the frame times are the position's (another element's
+    ``time`` is never read, so neither opened nor checked: 0.05 ms an element, ~10 % of a small file's read).
     ``names``: the names in ``group``, listed once (a lookup per name costs as much as a listing).
     ``shared``: steps read before in this file (see :func:`_opened`).
 
@@ -387,7 +387,7 @@ def _element(group, name, names=None, shared=None):
 
     if name not in (group if names is None else names):
         return None
-    el = _opened(group, name, shared)
+    el = _opened(group, name, with_time, shared)
     if el is not _OTHER:
         return el
     obj = group[name]
@@ -399,7 +399,7 @@ def _element(group, name, names=None, shared=None):
     members = set(obj)
     if "value" not in members:
         return None
-    parts = {n: obj[n] for n in ("value", "step", "time") if n in members}
+    parts = {n: obj[n] for n in ("value", "step", "time") if n in members and (n != "time" or with_time)}
     for n, ds in parts.items():
         if not isinstance(ds, h5py.Dataset):
             raise InputError(f"{obj.name}/{n} is {'a group' if isinstance(ds, h5py.Group) else 'no dataset'}; "
@@ -413,7 +413,7 @@ _OTHER = object()  # an element that _opened leaves to h5py's objects
 
 
 
-def _opened(group, name, shared=None):
+def _opened(group, name, with_time, shared=None):
     """:func:`_element` through HDF5's low-level calls: the element ``name`` of ``group``, None where it has
     no value, or ``_OTHER`` where h5py's objects are to say what it is (another layout: a fixed sampling
     interval, float steps, a part that is no dataset).
@@ -442,7 +442,7 @@ def _opened(group, name, shared=None):
     if b"value" not in members:
         return None
     parts = {}
-    for n in (b"value", b"step", b"time"):
+    for n in (b"value", b"step", b"time") if with_time else (b"value", b"step"):
         if n in members:
             _reading = ("member", oid, n.decode())
             part = h5o.open(oid, n)
@@ -803,7 +803,7 @@ class H5mdReader(IndexedReader):
                 self._names[own] = {_decoded(x) for x in group.id.__iter__()}
                 _reading = None
             try:
-                el = _element(group, name, self._names[own], self._shared)
+                el = _element(group, name, name == "position", self._names[own], self._shared)
             except (KeyError, OSError) as exc:  # a soft link to nothing, an external file that is not there
                 raise InputError(f"{group.name}/{name} cannot be opened ({exc}): a link to an object or a file that "
                                  "is not there?", path=self.path) from None
@@ -1309,7 +1309,7 @@ class H5mdReader(IndexedReader):
         value = self._pos.vid
         n_slots = self._n_slots()
         arena = self._arena(k) if self.fast else None
-        at = self._at("id", step, k, n_slots > 0)
+        at = self._at("id", step, k, False)  # ids only check the frame (no repeat): sampled less often, left out
         ids = None if at is None else self._slots("id", at, n_slots, k, slice(None), scalar=True, arena=arena)
         if ids is not None and ids.ndim != 1:  # one id for all slots: no H5MD layout
             raise self._id_shape_error(at[0], n_slots, k)
@@ -1333,10 +1333,14 @@ class H5mdReader(IndexedReader):
         col, scales, species = {}, {}, None
         held = len(pos) > 0  # else a sample missing here loses nothing
         sized = self.diameter is not None or bool(self.type_diameter)  # sizes the user gives
+        typed = bool(self.type_diameter or self.type_density)  # the species give sizes or masses
         for name in ("diameter", "radius", "mass", "species"):
-            # an empty frame needs no sample either, but its sizes need a source: without one given, it is said
-            # that the diameter has no value here, not "no 'diameter' column" beside a list that holds it
-            at = self._at(name, step, k, held or (name in ("diameter", "radius") and not sized))
+            # sizes and masses change the analysis: a frame with particles needs them where the file has them (an
+            # empty frame needs none, but its sizes need a source: without one given, it is said that the diameter
+            # has no value here, not "no 'diameter' column" beside a list that holds it); the species only where
+            # they give sizes or masses (LAMMPS's dump h5md samples species every N frames where asked)
+            need = (held and typed) if name == "species" else held or (name in ("diameter", "radius") and not sized)
+            at = self._at(name, step, k, need)
             if at is not None:
                 v = self._slots(name, at, n_slots, k, present, scalar=True, arena=arena)
                 v = v if v.ndim else np.full(len(pos), v)
@@ -1392,7 +1396,7 @@ class H5mdReader(IndexedReader):
             attrs["tilt"] = self._box_length(self._box_g, "neqdiag_tilt", "the tilt xy xz yz", step, k)
         if species is not None:
             attrs["types"] = _types(species, arena)
-        at = self._at("neqdiag_angular_velocity", step, k, held)
+        at = self._at("neqdiag_angular_velocity", step, k, False)  # not in the criteria: sampled less often, left out
         omegas = None if at is None else self._slots("neqdiag_angular_velocity", at, n_slots, k, present,
                                                      (3,), arena=arena).astype(float, copy=False)
         ids = None if ids is None else _ids(ids, present)
@@ -1673,7 +1677,8 @@ def _check_lengths(el, where, path, per="sample"):
     """Refuse a time-dependent element whose ``step`` or ``time`` has other than one entry per sample of its
     ``value`` (H5MD: entry i of each is sample i's): a value longer than its steps lost its last samples
     silently, steps longer than it named samples that are not there, a time list of another length gave
-    samples another's time. From the shapes read at open (no read), once per element and file."""
+    samples another's time (checked where opened: position's; another element's time is never read). From the
+    shapes read at open (no read), once per element and file."""
     n = el.shape[0] if el.shape else 0
     steps = el.steps
     if np.ndim(steps) != 1 or len(steps) != n:

@@ -464,6 +464,9 @@ def test_frame_block_reused_only_once_nothing_holds_it(tmp_path):
                                                                           "masses", "ids")}))
             del s  # dropped before the next is read: one block for all of them
         assert len(addresses) == 1
+        # the block holds every array the frame's snapshot takes (a same address alone can be malloc's reuse: a
+        # writer's table once took the place of the reader's, and the block held the types alone)
+        assert {"id", "position", "velocity", "diameter", "mass"} <= set(r._regions[0])
     with H5mdReader(path) as r:  # one array kept across frames (a displacement from the previous frame)
         it, prev = iter(r), None
         for k in range(len(plain)):

@@ -68,13 +68,14 @@ def _resize(path, element, parts, n):
 
 # 1. an element the file has, with no sample at a frame's step
 
-PER_PARTICLE = ["id", "diameter", "velocity", "mass", "species", "neqdiag_angular_velocity"]
+PER_PARTICLE = ["diameter", "velocity", "mass"]  # what the analysis of a frame takes from them
 
 
 @pytest.mark.parametrize("element", PER_PARTICLE)
 def test_an_element_without_a_sample_at_a_frames_step_is_refused(tmp_path, fast, element):
-    """Its last sample cut off (value, step and time alike: a legal H5MD sampling): frame 3 was read without
-    its ids (no duplicate check), without its masses, species or quanta, or said to have no diameter."""
+    """Its last sample cut off (value, step and time alike: a legal H5MD sampling): frame 3 was read without its
+    masses (weighted by volume, unlike the others) or said to have no diameter; sizes, masses and velocities
+    are not carried over from another step (its slots may hold other particles there)."""
     path = _file(tmp_path)
     _resize(path, element, ("value", "step", "time"), F - 1)
     with pytest.raises(InputError, match=rf"d.h5, frame 3: particles/all/{element} has no value at step 30 \(its 3 "
@@ -103,13 +104,38 @@ def test_sizes_given_do_not_stand_in_for_a_missing_sample(tmp_path, fast):
 
 
 def test_an_element_sampled_at_other_steps_is_refused_at_the_first_frame_it_lacks(tmp_path, fast):
-    """Every id sampled one step after position's (a legal H5MD layout): no frame has its ids."""
+    """Every mass sampled one step after position's (a legal H5MD layout): no frame has its masses."""
     path = _file(tmp_path)
     with h5py.File(path, "r+") as f:
-        f[f"{G}/id/step"][...] = f[f"{G}/id/step"][()] + 1
-    with pytest.raises(InputError, match=r"d.h5, frame 0: particles/all/id has no value at step 0 \(its 4 samples "
+        f[f"{G}/mass/step"][...] = f[f"{G}/mass/step"][()] + 1
+    with pytest.raises(InputError, match=r"d.h5, frame 0: particles/all/mass has no value at step 0 \(its 4 samples "
                                          r"are at steps 1 to 31\)"):
         _read(path)
+
+
+@pytest.mark.parametrize("element", ["id", "species", "neqdiag_angular_velocity"])
+def test_what_the_analysis_does_not_take_may_be_sampled_less_often(tmp_path, fast, element):
+    """LAMMPS's dump h5md samples an element every N frames where asked (``species every 2``); ids (which only
+    check a frame), species (without per-type sizes or densities) and angular velocities do not enter the
+    analysis: a frame without its sample is read without them (the review of this session: species every 2
+    was refused). With per-type sizes the species give the diameters: then they are needed."""
+    path = _file(tmp_path)
+    with h5py.File(path, "r+") as f:  # sampled at steps 0 and 20 of 0, 10, 20, 30
+        el = f[f"{G}/{element}"]
+        for part in ("value", "step", "time"):
+            data = el[part][()][[0, 2]]
+            el[part].resize(2, axis=0)
+            el[part][...] = data
+    got = _read(path)
+    attr = {"id": "ids", "neqdiag_angular_velocity": "omegas"}.get(element)
+    if attr:
+        assert [getattr(s, attr) is None for s in got] == [False, True, False, True]
+    else:
+        assert ["types" in s.attrs for s in got] == [True, False, True, False]
+    assert [s.n_particles for s in got] == [N] * F
+    if element == "species":
+        with pytest.raises(InputError, match=r"frame 1: particles/all/species has no value at step 10"):
+            _read(path, type_density={1: 2500.0})
 
 
 def test_an_element_of_one_sample_names_it(tmp_path):
@@ -176,27 +202,25 @@ def test_an_empty_frame_without_its_diameter_sample_says_so(tmp_path):
     assert [s.n_particles for s in _read(path, diameter=1e-3)] == [N, 0, N, N]  # a size given: nothing lost
 
 
-# 2. step, time and value lengths of every element the reader uses
+# 2. step and value lengths of every element the reader uses (and position's time)
 
 @pytest.mark.parametrize("element, part, n, said", [
     ("velocity", "value", F + 1, r"velocity/step has shape \(4,\); expected \(5,\), one step per sample of value"),
     ("velocity", "step", F + 1, r"velocity/step has shape \(5,\); expected \(4,\), one step per sample of value"),
     ("velocity", "step", F + 2, r"velocity/step has shape \(6,\); expected \(4,\), one step per sample of value"),
-    ("velocity", "time", F + 1, r"velocity/time has shape \(5,\); expected \(4,\), or a scalar \(a fixed interval\)"),
-    ("velocity", "time", F - 1, r"velocity/time has shape \(3,\); expected \(4,\), or a scalar \(a fixed interval\)"),
     ("id", "value", F + 1, r"id/step has shape \(4,\); expected \(5,\), one step per sample of value"),
     ("diameter", "value", F + 1, r"diameter/step has shape \(4,\); expected \(5,\), one step per sample of value"),
     ("mass", "step", F - 1, r"mass/step has shape \(3,\); expected \(4,\), one step per sample of value"),
-    ("species", "time", F + 1, r"species/time has shape \(5,\); expected \(4,\)"),
     ("neqdiag_velocity_quantum", "value", F + 1, r"neqdiag_velocity_quantum/step has shape \(4,\); expected \(5,\)"),
     ("box/edges", "value", F + 1, r"box/edges/step has shape \(4,\); expected \(5,\), one step per sample of value"),
     ("box/neqdiag_lower", "step", F + 1, r"box/neqdiag_lower/step has shape \(5,\); expected \(4,\)"),
     ("position", "value", F + 1, r"position/step has shape \(4,\); expected \(5,\), one step per frame of value"),
+    ("position", "time", F + 1, r"position/time has shape \(5,\); expected \(4,\), or a scalar \(a fixed interval\)"),
 ])
 def test_step_and_time_lengths_that_differ_from_value_are_refused(tmp_path, fast, element, part, n, said):
     """As they were for position: a value longer than its steps lost its last samples silently, longer steps
     named samples that are not there (frames 4 and 5 of velocity/step gave frames no velocity of their
-    own), a time list of another length gave samples another's time."""
+    own). The frames' times are position's: another element's time is never read (nor checked)."""
     path = _file(tmp_path)
     _resize(path, element, (part,), n)
     with pytest.raises(InputError, match=rf"d.h5: particles/all/{said}"):
