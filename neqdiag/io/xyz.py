@@ -444,6 +444,10 @@ class XyzReader(IndexedReader):
                     break
                 n = self._count(raw, k, line, frames)
                 comment = s.readline(_LINE_LIMIT)
+                nul = comment.find(b"\0")
+                if nul >= 0 and nul_tail(s, comment, nul, _LINE_LIMIT):  # the NULs begin on the comment line
+                    self._cut(k, None, 0, frames, s.cut_short, f"the file ends in NUL bytes from line {line + 1} on")
+                    break
                 if len(comment) == _LINE_LIMIT and not comment.endswith(b"\n"):
                     raise InputError(f"the comment line is longer than {_LINE_LIMIT >> 20} MiB: not an XYZ comment "
                                      "line (a binary file?)", path=self.path, frame=k, line=line + 1)

@@ -405,8 +405,11 @@ def test_a_tail_of_nul_bytes_is_a_cut(tmp_path):
     data = open(path, "rb").read()
     start2 = data.rindex(b"\n300\n") + 1  # frame 2's count line
     ref = list(iter_frames(path, frames="0:2"))
-    for j in (start2, start2 + 2, len(data)):
-        open(path, "wb").write(data[:j] + b"\0" * max(len(data) - j, 4096))
+    comment2 = data.index(b"\n", start2) + 1
+    for j, nuls in [(start2, 4096), (start2 + 2, 4096), (len(data), 4096), (comment2, 4096), (comment2 + 3, 2 << 20)]:
+        # (the last: NULs from inside the comment line, over the 1 MiB a line is read at most: was 'the comment
+        # line is longer than 1 MiB', an error)
+        open(path, "wb").write(data[:j] + b"\0" * max(len(data) - j, nuls))
         with pytest.warns(UserWarning, match=r"a.xyz: the file ends in NUL bytes from line \d+ on; ignoring"):
             got = list(iter_frames(path))
         assert len(got) == (3 if j == len(data) else 2)
