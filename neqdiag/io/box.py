@@ -37,6 +37,8 @@ whose box follows the particles, which the analysis grid must then cover in
 every frame.
 """
 
+import numbers
+
 import numpy as np
 
 from ..errors import NeqdiagError
@@ -61,7 +63,8 @@ def periodic_flags(periodic, what="periodic"):
             raise NeqdiagError(f"{what}: expected some of the axes x, y, z (such as 'xy'), found {periodic!r}")
         return tuple(a in periodic.lower() for a in "xyz")
     flags = np.asarray(periodic, dtype=object).reshape(-1) if np.ndim(periodic) else None
-    if flags is None or len(flags) != 3 or not all(isinstance(f, (bool, np.bool_, int, np.integer)) for f in flags):
+    # flags as booleans or numbers (1, 0, 1.0: what bool() took before); not strings, whose bool() is their length's
+    if flags is None or len(flags) != 3 or not all(isinstance(f, (bool, np.bool_, numbers.Real)) for f in flags):
         raise NeqdiagError(f"{what}: expected three flags (x, y, z) or the periodic axes' letters (such as 'xy'), "
                            f"found {periodic!r}")
     return tuple(bool(f) for f in flags)

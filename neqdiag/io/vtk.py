@@ -30,6 +30,7 @@ import warnings
 import xml.etree.ElementTree as ET
 import zlib
 from xml.parsers import expat
+from xml.parsers.expat import errors as expat_errors
 
 import numpy as np
 
@@ -127,8 +128,10 @@ class _VtkFile:
         try:
             self.root = ET.fromstring(xml)
         except ET.ParseError as exc:
-            # an error on the last line of a file that began as VTK XML: the file stops inside it (a killed writer)
-            if b"<VTKFile" in xml[:4096] and exc.position[0] >= xml.rstrip().count(b"\n") + 1:
+            # the parser's 'no element found' or 'unclosed token' on the last line of a file that began as VTK XML:
+            # the file stops inside it (a killed writer); a mismatched tag there is the file's own error
+            if (exc.code in _XML_CUT and b"<VTKFile" in xml[:4096]
+                    and exc.position[0] >= xml.rstrip().count(b"\n") + 1):
                 raise InputError(f"the file ends inside its XML ({exc}): cut short?", path=path) from None
             raise InputError(f"not a VTK XML file ({exc})", path=path) from None
         if self.root.tag != "VTKFile":
@@ -273,6 +276,10 @@ def _int_attribute(el, attr, default, path, *, least=0, most=None):
     want = f"an integer >= {least}" if most is None else f"an integer from {least} to {most}"
     shown = ascii(raw if len(raw) <= 40 else raw[:40] + "...")
     raise InputError(f"{what}: {attr}={shown}, expected {want}", path=path)
+
+
+_XML_CUT = {expat_errors.codes[m] for m in (expat_errors.XML_ERROR_NO_ELEMENTS, expat_errors.XML_ERROR_UNCLOSED_TOKEN,
+                                           expat_errors.XML_ERROR_PARTIAL_CHAR, expat_errors.XML_ERROR_UNCLOSED_CDATA_SECTION)}
 
 
 def _first_failing(n, converts):

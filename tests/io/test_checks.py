@@ -244,7 +244,8 @@ def test_periodic_axes_given_as_the_command_line_gives_them(tmp_path, name):
         path = os.path.join(os.path.dirname(__file__), "..", "data", "liggghts", "post", name)
     box = [0, 0.02, 0, 0.01, 0, 0.04]
     for given, flags in [("xy", (True, True, False)), ("Z", (False, False, True)), ("", (False,) * 3),
-                         ((1, 0, True), (True, False, True)), (np.array([False, True, False]), (False, True, False))]:
+                         ((1, 0, True), (True, False, True)), (np.array([False, True, False]), (False, True, False)),
+                         ([1.0, 0.0, 0], (True, False, False))]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # the VTK series' bounding-box note
             (s,) = list(nd.io.iter_frames(str(path), box=box, periodic=given))

@@ -378,6 +378,8 @@ def test_a_vtp_cut_short_says_so(tmp_path, mode):
         open(path, "wb").write(data[:j])
         with pytest.raises(NeqdiagError, match=r"a\.vtp: the file ends inside its XML \(.*\): cut short\?$"):
             list(iter_frames(path, box=BOX))
-    open(path, "wb").write(data.replace(b"</PointData>", b"</PointDat>"))
-    with pytest.raises(NeqdiagError, match=r"a\.vtp: not a VTK XML file \(mismatched tag"):
-        list(iter_frames(path, box=BOX))
+    for damaged in (data.replace(b"</PointData>", b"</PointDat>"),  # inside, and on the last line of a file
+                    data.replace(b"\n", b" ").replace(b"</VTKFile>", b"</VTKFil>")):  # written on one line
+        open(path, "wb").write(damaged)
+        with pytest.raises(NeqdiagError, match=r"a\.vtp: not a VTK XML file \(mismatched tag"):
+            list(iter_frames(path, box=BOX))
