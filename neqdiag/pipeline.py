@@ -61,13 +61,16 @@ def _check_resumed_options(writer, options):
 
 def expand_inputs(inputs):
     """Expand globs; keep explicit names in the order given. A file named twice (``a.dump ./a.dump``, or
-    by a glob and by name) is read once, with a warning: its frames would count twice in p."""
+    by a glob and by name) is read once, with a warning: its frames would count twice in p. A name that is
+    an existing path is that path, though it holds ``*?[`` (``run[1].dump``, as a shell's expansion passes
+    it; as a pattern it matched nothing, or other files)."""
     if isinstance(inputs, (str, os.PathLike)):
         inputs = [inputs]
     out, seen = [], {}
     for item in inputs:
         item = os.fspath(item)
-        matches = sorted(glob.glob(item)) if any(ch in item for ch in "*?[") else [item]
+        pattern = any(ch in item for ch in "*?[") and not os.path.lexists(item)
+        matches = sorted(glob.glob(item)) if pattern else [item]
         if not matches:
             raise NeqdiagError(f"{item}: no file matches")
         for path in matches:

@@ -529,6 +529,19 @@ def test_a_file_named_twice_is_read_once(tmp_path, monkeypatch):
         assert expand_inputs(["*.dump", "a.dump"]) == ["a.dump", "b.dump"]
 
 
+def test_an_existing_name_with_glob_characters_is_that_file(tmp_path, monkeypatch):
+    """``run[1].dump`` (as a shell's expansion of ``odd/*`` passes it) was taken as a pattern, which matched
+    nothing: 'no file matches', and the whole batch failed; a name with '*' would have pulled in others."""
+    from neqdiag.pipeline import expand_inputs
+
+    for name in ("run[1].dump", "run1.dump", "a*.dump", "ab.dump"):
+        (tmp_path / name).write_text("x")
+    monkeypatch.chdir(tmp_path)
+    assert expand_inputs(["run[1].dump"]) == ["run[1].dump"]
+    assert expand_inputs(["a*.dump"]) == ["a*.dump"]
+    assert expand_inputs(["run[0-9].dump"]) == ["run1.dump"]  # no such file: a pattern
+
+
 def test_frames_without_a_time_are_counted_and_said(tmp_path):
     """A LAMMPS dump without ITEM: TIME (LAMMPS' default, every LIGGGHTS dump) gives NaN times: said once
     and counted in the summary (they were NaN in the output silently); --dt gives step x dt and no note."""
