@@ -188,6 +188,13 @@ class NetCDFFrameWriter:
             return []
         return [int(t) for t in np.ma.filled(self._nc.variables["timestep"][: self.n_done], -1)]
 
+    def written_counts(self, k):
+        """Frame k's particle count per cell as written (axes in the file's x, y, z order), or None: what a
+        resumed run compares its inputs' frame with (the same particles give the same counts, exactly)."""
+        if self._nc is None or k >= self.n_done or "count" not in self._nc.variables:
+            return None
+        return np.ma.filled(self._nc.variables["count"][k], np.nan).astype(np.float64)
+
     def stored_options(self):
         """The options the file's frames were analysed with (a dict), or None (a file written before they
         were kept, or none yet)."""

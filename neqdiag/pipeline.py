@@ -851,6 +851,8 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
             progress.total -= len(written)  # a resumed run analyses the rest
     if kwargs.get("bounds") is None:
         kwargs["bounds"] = _covering_bounds(paths, format, frames, time_range, opts)
+    if written:
+        _check_resumed_content(paths, format, frames, time_range, opts, cells, kwargs, writer, written)
     if workers > 1 or scheduler is not None:
         from .parallel import parallel_results
 
@@ -893,6 +895,50 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     summary["inputs"] = paths
     summary["input_units"] = read
     return ds, summary
+
+
+def _check_resumed_content(paths, format, frames, time_range, opts, cells, kwargs, writer, written):
+    """Refuse to resume ``writer``'s file from inputs whose first or last written frame holds other particles
+    than it was analysed from: the timesteps alone (checked by :func:`neqdiag.io.check_resumed`) are those of
+    any run dumped at the same interval (another seed, another restitution from the same start), and its
+    frames and the new run's would be mixed in one output without a word. The two frames are read again
+    through the index and binned as the run bins (their particle counts per cell, exact for the same input)."""
+    from .io import check_resumed, link_neighbours, open_dump, order_by_timestep, selected
+
+    readers = order_by_timestep([open_dump(os.fspath(p), format=format, strict=len(paths) == 1, **opts)
+                                 for p in paths])
+    try:
+        link_neighbours(readers)
+        flat = selected(readers, frames, time_range)
+        check_resumed(flat, written, writer.part)  # the timesteps first: another selection is said as such
+        n = len(written)
+        _compare_resumed(flat, [0, n - 1] if n > 1 else [0], cells, kwargs, writer)
+    finally:
+        for r in readers:
+            _close_reader(r)
+
+
+def _compare_resumed(flat, picks, cells, kwargs, writer):
+    """The frames ``picks`` of ``flat`` binned as the run bins, against the counts ``writer``'s file holds."""
+    from .io import grouped
+    from .output import _in_file_order
+
+    bin_kw = {key: kwargs[key] for key in ("method", "width", "weighting", "unbiased") if kwargs.get(key) is not None}
+    grid, k = None, 0
+    for r, infos in grouped([flat[j] for j in picks]):
+        with r:
+            for snap in r.read(infos):
+                if grid is None:  # the run's grid: the first frame's box, or the bounds over all frames
+                    grid = _grid_for(snap, cells, kwargs.get("bounds"))
+                stored = writer.written_counts(picks[k])
+                got = _in_file_order(bin_particles(snap, grid, **bin_kw)["count"].variable)
+                if stored is not None and (stored.shape != got.shape or not np.array_equal(stored, got, equal_nan=True)):
+                    differ = int(np.count_nonzero(stored != got)) if stored.shape == got.shape else got.size
+                    raise NeqdiagError(f"{writer.part}: its frame {picks[k]} (timestep {snap.timestep}) was analysed "
+                                       f"from other particles than {snap.source} holds (their counts differ in "
+                                       f"{differ} of {got.size} cells): not the run that was interrupted; resume with "
+                                       "its inputs, or start again without --resume")
+                k += 1
 
 
 def write_netcdf(ds, path, *, overwrite=False):

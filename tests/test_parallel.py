@@ -13,6 +13,7 @@ import xarray as xr
 
 from neqdiag import parallel
 from neqdiag.errors import NeqdiagError
+from neqdiag.io import iter_frames
 from neqdiag.io.lammps import write_lammps_dump
 from neqdiag.pipeline import analyze
 from neqdiag.synthetic import Hole
@@ -605,8 +606,9 @@ def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dum
     _, summary = analyze(timed_dump, writer=w, workers=workers, **select, **KW)
     w.close(success=True)
     first = 1 if select else 0
-    # the first frame again (the grid comes from it), then only the frames not yet written
-    assert sorted(int(k) for k in log.read_text().split()) == [first] + list(range(first + 4, 9))
+    # the first and the last frame written, compared with the file's (_check_resumed_content), the first again
+    # (the grid comes from it), then only the frames not yet written
+    assert sorted(int(k) for k in log.read_text().split()) == [first, first, first + 3] + list(range(first + 4, 9))
     monkeypatch.setattr(LammpsDumpReader, "_frame", frame)
     ref, ref_summary = analyze(timed_dump, **select, **KW)
     assert summary["frames"] == ref_summary["frames"] == 9 - first
@@ -615,6 +617,38 @@ def test_resumed_run_parses_only_what_is_left_and_equals_the_whole_run(timed_dum
         assert disk["timestep"].values.tolist() == list(range(first, 9))
         for name in ("eps_s", "theta", "I_s", "Kn_vel", "flags"):
             np.testing.assert_array_equal(disk[name].values, ref[name].values)
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+@pytest.mark.parametrize("changed", [range(9), range(3, 9)], ids=["every_frame", "from_the_last_written"])
+def test_resume_from_another_run_of_the_same_timesteps_is_refused(timed_dump, tmp_path, workers, changed, killed_run,
+                                                                   stop_after):
+    """Another run dumped at the same steps (another seed; or the same start, other later frames: a sweep from
+    one packing) has the timesteps the resume checked: its frames were appended to the interrupted run's in
+    one output, exit 0, without a word (helper-79's probe). The first and the last written frame are binned
+    again and their counts compared with the file's: named where they differ."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    out = tmp_path / "m.nc"
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(4), workers=workers, **KW))
+    sc = Hole((8, 8, 1), 25)
+    snaps = list(iter_frames(timed_dump))
+    for k in changed:
+        snaps[k] = sc.sample(seed=100 + k)
+        snaps[k].timestep, snaps[k].time = k, 0.5 * k
+    other = tmp_path / "other.dump"
+    write_lammps_dump(other, snaps)
+    w = NetCDFFrameWriter(out, resume=True)
+    first_changed = 0 if 0 in changed else 3
+    with pytest.raises(NeqdiagError, match=rf"m\.nc\.part: its frame {first_changed} \(timestep {first_changed}\) was "
+                                           rf"analysed from other particles than .*other\.dump, frame {first_changed} holds "
+                                           r"\(their counts differ in \d+ of 64 cells\): not the run that was interrupted"):
+        analyze(str(other), writer=w, workers=workers, **KW)
+    w.close(success=False)
+    w = NetCDFFrameWriter(out, resume=True)  # its own inputs: resumed as before
+    analyze(timed_dump, writer=w, workers=workers, **KW)
+    w.close(success=True)
+    assert out.exists()
 
 
 def test_dask_with_selected_frames_equals_serial(timed_dump):
