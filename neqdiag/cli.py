@@ -277,8 +277,9 @@ def _add_reader_options(p, select=True):
     g.add_argument("--format", default=None,
                    help="input format: lammps, lammps-binary, lammps-yaml, h5md, vtp, pvd, vtk, mercury, xyz, table, npz "
                    "(default: from the content, then the name)")
-    g.add_argument("--units", default="si", choices=sorted(UNIT_STYLES) + ["lj"],
-                   help="LAMMPS unit style of the input (default si; ITEM: UNITS in a dump overrides it)")
+    g.add_argument("--units", default=None, choices=sorted(UNIT_STYLES) + ["lj"],
+                   help="LAMMPS unit style of the input (default si; ITEM: UNITS in a dump overrides it, with a "
+                        "warning where it differs from --units given)")
     g.add_argument("--lj-scales", nargs=3, type=float, default=None, metavar=("L", "M", "T"),
                    help="SI length [m], mass [kg] and time [s] of one reduced unit, for --units lj")
     # kept out of info's help, but still parsed there, so that `info --frames` says why it is refused
@@ -353,7 +354,7 @@ def _reader_options(args):
 
 def _io_options(args):
     """All reading options for iter_frames / describe."""
-    opts = {"units": args.units, "diameter": args.diameter, **_reader_options(args)}
+    opts = {"units": args.units or "si", "diameter": args.diameter, **_reader_options(args)}
     return {k: v for k, v in opts.items() if v is not None}
 
 

@@ -816,12 +816,13 @@ def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positio
         summary["criteria"][c]["pdf"]["density_ci"] = ci["pdf_density_ci"]
 
 
-def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=None, frames=None,
+def analyze(inputs, *, cells, restitution, units=None, format=None, diameter=None, frames=None,
             time_range=None, reader_options=None, workers=1, scheduler=None, threads=None, **kwargs):
     """Analyse dump files: read, bin, evaluate criteria, pool statistics.
 
     ``inputs`` is a path, a glob or a list of them; frames are streamed in
-    order. Reader options: ``units`` (LAMMPS unit style of the files),
+    order. Reader options: ``units`` (LAMMPS unit style of the files, None: si; a file's ITEM: UNITS
+    overrides it, with a warning where it differs from one given),
     ``format``, ``diameter`` (for dumps without radius/diameter columns, in
     the file's length unit), ``frames`` ('START:STOP:STEP'), ``time_range``
     ('T0:T1' [s]) and ``reader_options`` (see :mod:`neqdiag.io`: box,
@@ -836,6 +837,7 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     (``read_ahead=True``: parse the next frame in a thread, see there).
     """
     paths = expand_inputs(inputs)
+    given, units = units is not None, units or "si"
     opts = {"units": units, **{k: v for k, v in (reader_options or {}).items() if v is not None}}
     if diameter is not None:
         opts["diameter"] = diameter
@@ -878,7 +880,11 @@ def analyze(inputs, *, cells, restitution, units="si", format=None, diameter=Non
     # the styles used: a file's ITEM: UNITS overrides --units (a resumed run that found every frame
     # written analysed none: the first input's header says)
     read = summary.get("input_units") or (_first_header(paths, format, opts) or {}).get("units") or units
-    if read != units and units != "si":
+    styles = read.split(", ")
+    if len(styles) > 1:  # a batch of files in several styles: each converted to SI, said (they may be a mistake)
+        warnings.warn(f"the inputs were read in more than one unit style ({read}: their ITEM: UNITS"
+                      f"{f', else the {units} of --units' if given else ''}); each is converted to SI", stacklevel=2)
+    elif given and read != units:
         warnings.warn(f"the inputs were read in {read} units (their ITEM: UNITS), not the {units} of --units",
                       stacklevel=2)
     if summary["frames_without_time"]:

@@ -1,5 +1,7 @@
 """Pipeline glue: the per-frame Dataset, read-ahead of the next frame."""
 
+import warnings
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -396,11 +398,27 @@ def test_input_units_are_those_the_frames_were_read_in(tmp_path):
 
     p = tmp_path / "cgs.dump"
     write_lammps_dump(p, list(_periodic_frames(1)), units="cgs")
-    ds, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ds, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9)
+    assert not [w for w in caught if "unit" in str(w.message)]  # no --units given: the file's style, silently
     assert summary["input_units"] == "cgs" and ds.attrs["input_units"] == "cgs"
     with pytest.warns(UserWarning, match="read in cgs units .* not the micro of --units"):
         _, summary = analyze(str(p), cells=(3, 2, 2), restitution=0.9, units="micro")
     assert summary["input_units"] == "cgs"
+    # si given (not the default): warned too (helper-79's probe: si was never warned about, given or not)
+    with pytest.warns(UserWarning, match="read in cgs units .* not the si of --units"):
+        analyze(str(p), cells=(3, 2, 2), restitution=0.9, units="si")
+    # a batch of files in two styles, no --units: each converted to SI, and said
+    q = tmp_path / "si.dump"
+    frames = list(_periodic_frames(2))
+    for k, f in enumerate(frames):
+        f.timestep = k + 10
+    write_lammps_dump(q, frames[1:], units="si")
+    with pytest.warns(UserWarning, match=r"read in more than one unit style \(cgs, si: their ITEM: UNITS\); each "
+                                         "is converted to SI"):
+        _, summary = analyze([str(p), str(q)], cells=(3, 2, 2), restitution=0.9)
+    assert summary["input_units"] == "cgs, si"
 
 
 def _wrapped_dump(path, flags="mm mm mm"):
