@@ -105,7 +105,7 @@ def _add_analyze(sub):
                         "0: the usable CPUs, at most 4; with --workers/--scheduler: per worker)")
     p.add_argument("--read-ahead", action=argparse.BooleanOptionalAction, default=False,
                    help="serial runs: read and bin the next frame in a thread while this one's cells are analysed "
-                        "(measured on two cores: 1.53-1.67x faster on 50 frames of 100k particles, 0.84-1.24x on two "
+                        "(measured on two cores: 1.49-1.67x faster on 50 frames of 100k particles, 0.84-1.24x on two "
                         "frames of 1M particles; ~10 %% more peak memory; default: off)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the frames on a dask.distributed scheduler (e.g. tcp://host:8786)")
@@ -388,7 +388,8 @@ def _run_convert(args):
 
         n = write_lammps_dump(args.output, frames, precision=17)
     else:
-        raise NeqdiagError(f"{args.output}: unknown output format; use .h5/.h5md (H5MD) or .dump (LAMMPS)")
+        raise NeqdiagError(f"{args.output}: unknown output format; use .h5, .h5md or .hdf5 (H5MD), or .dump, "
+                          ".lammpstrj, .lammps or .liggghts (a LAMMPS text dump)")
     print(f"wrote {n} frame(s) to {args.output}")
     return 0
 
@@ -535,7 +536,7 @@ def _run_accuracy(args):
         _check_outputs([args.report], [], True)
     _check_writable_folder(os.path.join(args.output, "accuracy.csv"))
     cmd = "neqdiag accuracy -o " + args.output + (f" --report {args.report}" if args.report else "") + (
-        " --quick" if args.quick else "")
+        " --quick" if args.quick else "") + (f" --seed {args.seed}" if args.seed else "")  # the report reruns it
     out = accuracy(args.output, quick=args.quick, report=args.report, seed=args.seed, command=cmd,
                    progress=lambda line: print(line, file=sys.stderr))
     print(f"{out['rows']} rows; wrote " + ", ".join(out[k] for k in ("csv", "netcdf", "figure", "report") if k in out))

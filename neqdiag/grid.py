@@ -11,7 +11,7 @@ __all__ = ["Grid", "AXES"]
 AXES = ("x", "y", "z")
 
 
-MAX_CELLS = 10**9  # beyond any machine's memory at ~0.5 kB a cell
+MAX_CELLS = 10**9  # beyond any machine's memory at ~0.4 kB a cell (pipeline.BYTES_PER_CELL)
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class Grid:
             raise NeqdiagError(f"cells must be three positive integers, got {self.shape}")
         if shape[0] * shape[1] * shape[2] > MAX_CELLS:  # each cell holds ~40 float64 fields and work arrays
             raise NeqdiagError(f"cells {shape[0]} x {shape[1]} x {shape[2]}: more than {MAX_CELLS:.0e} cells "
-                               "(about 0.5 kB of memory each); use fewer")
+                               "(about 0.4 kB of memory each); use fewer")
         object.__setattr__(self, "bounds", tuple(map(tuple, b.tolist())))
         object.__setattr__(self, "shape", shape)
         object.__setattr__(self, "periodic", tuple(bool(p) for p in self.periodic))

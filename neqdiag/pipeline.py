@@ -792,7 +792,7 @@ def _add_accuracy_summary(summary, acc, wanted, *, floor_quantile, floor_positio
         summary["criteria"][c]["noise_floor"] = {"below_floor": k, "below_floor_fraction": k / n if n else None}
     if not bootstrap:
         summary["confidence"] = {"replicates": 0, "note": "no intervals: pass bootstrap=B (--bootstrap B); "
-                                 "each replicate re-bins every frame, so B replicates cost about B times the analysis"}
+                                 "each replicate re-bins every frame, about a sixth of its analysis a replicate"}
         return
     summary["confidence"] = {"level": float(confidence), "replicates": int(bootstrap), "method": CI_METHOD,
                              "seed": int(seed)}
