@@ -929,14 +929,15 @@ class H5mdReader(IndexedReader):
         """Particle slots per frame: the position value's second axis (its first for one configuration)."""
         return int(self._pos.shape[0] if self._pos.static else self._pos.shape[1])
 
-    def _at(self, name, step, k_pos, required=True):
+    def _at(self, name, step, k_pos, required):
         """(element, sample index) of ``name`` at ``step``; index None if time-independent; None if absent.
 
-        An element the file has but not at ``step`` is an error if ``required`` (the callers: where the frame
-        may hold particles, velocities where they are needed): H5MD lets each element have its own steps, but
-        a per-particle value is not carried over from another step (its slots may hold other particles
-        there), and a frame read without the ids, sizes or masses the others have was analysed differently,
-        without a word. A frame that holds no particle loses nothing (neqdiag writes no velocity quantum there).
+        An element the file has but not at ``step`` is an error if ``required`` (the callers: sizes and masses
+        where the frame holds particles, velocities where they are needed, species where they give sizes or
+        masses): H5MD lets each element have its own steps, but a per-particle value is not carried over from
+        another step (its slots may hold other particles there), and a frame read without the sizes or masses
+        the others have was analysed differently, without a word. What the analysis does not take (ids,
+        angular velocities, the velocity quantum) is left out of a frame without its sample.
         """
         el = self._open_element(name)
         if el is None:
@@ -1791,7 +1792,9 @@ _EVERY_FRAME = {"mass": "masses", "species": "species", "omega": "angular veloci
 def _check_kept(values, s, held):
     """Refuse a frame with particles that has masses, species or angular velocities where the frames with
     particles before it had none, or the reverse (inputs of different columns converted into one file): the
-    reader needs each element the file has at every frame with particles (``held``: which the first had)."""
+    reader refuses a frame without the masses the file has (and without its species, with per-type sizes or
+    densities), and leaves the angular velocities out of such a frame; one file holds one kind of input
+    (``held``: which the first frame with particles had)."""
     if not s.n_particles:
         return
     for name, what in _EVERY_FRAME.items():

@@ -438,15 +438,11 @@ class XyzReader(IndexedReader):
                     line += 1
                     continue
                 k = len(frames)
-                nul = raw.find(b"\0")
-                if nul >= 0 and nul_tail(s, raw, nul, _LINE_LIMIT):  # a crashed file system's unwritten blocks
-                    self._cut(k, None, 0, frames, s.cut_short, f"the file ends in NUL bytes from line {line} on")
+                if self._nul_cut(s, raw, k, line, frames):
                     break
                 n = self._count(raw, k, line, frames)
                 comment = s.readline(_LINE_LIMIT)
-                nul = comment.find(b"\0")
-                if nul >= 0 and nul_tail(s, comment, nul, _LINE_LIMIT):  # the NULs begin on the comment line
-                    self._cut(k, None, 0, frames, s.cut_short, f"the file ends in NUL bytes from line {line + 1} on")
+                if self._nul_cut(s, comment, k, line + 1, frames):
                     break
                 if len(comment) == _LINE_LIMIT and not comment.endswith(b"\n"):
                     raise InputError(f"the comment line is longer than {_LINE_LIMIT >> 20} MiB: not an XYZ comment "
@@ -466,6 +462,15 @@ class XyzReader(IndexedReader):
         self._tell_coarse_times(frames)
         self._index = frames
         return frames
+
+    def _nul_cut(self, s, raw, k, line, frames):
+        """Whether the file ends in NUL bytes from ``raw`` (line ``line``, just read from ``s``) on: a crashed
+        file system's unwritten blocks, a cut (:meth:`_cut` warns, or refuses a file without a whole frame)."""
+        nul = raw.find(b"\0")
+        if nul < 0 or not nul_tail(s, raw, nul, _LINE_LIMIT):
+            return False
+        self._cut(k, None, 0, frames, s.cut_short, f"the file ends in NUL bytes from line {line} on")
+        return True
 
     def _count(self, raw, k, line, frames):
         m = _COUNT.match(raw)
