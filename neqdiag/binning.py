@@ -343,18 +343,19 @@ def _finish(count, vol_sum, d_sum, w1, w2, u, t, ref, same, cell_volume, *, unbi
     return fields
 
 
-def _fields_fast(snapshot, grid, weight, volumes, *, unbiased):
+def _fields_fast(snapshot, grid, weight, volumes, *, unbiased, cells=None):
     """The fields of :func:`_finish` for the centre mapping from the C kernel, in one call.
 
-    ``weight`` None is the number average (w = 1). Returns None where the
-    kernel declines (a particle outside the grid, a non-finite position):
-    the numpy path then reports it.
+    ``weight`` None is the number average (w = 1); ``cells`` (int64, one per
+    particle, or None) receives each particle's cell as :func:`cell_index` gives it.
+    Returns None where the kernel declines (a particle outside the grid, a
+    non-finite position): the numpy path then reports it.
     """
     out = np.empty((len(_FIELDS), grid.n_cells))
     f64 = lambda a: np.asarray(a, dtype=np.float64)  # noqa: E731 (Snapshot holds float64 already)
     status = _c_centre_fields(f64(snapshot.positions), f64(snapshot.velocities), f64(snapshot.diameters),
                               f64(volumes), None if weight is None else f64(weight), *_geometry(grid),
-                              grid.cell_volume, bool(unbiased), out.reshape(-1))[0]
+                              grid.cell_volume, bool(unbiased), out.reshape(-1), cells)[0]
     return None if status else dict(zip(_FIELDS, out))
 
 
@@ -404,6 +405,14 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
         one particle have theta = 0 (seed definition). Attrs record the
         method, weighting, estimator and kernel width.
     """
+    return bin_with_cells(snapshot, grid, method=method, width=width, weighting=weighting, unbiased=unbiased)[0]
+
+
+def bin_with_cells(snapshot, grid, *, method="centre", width=None, weighting="number", unbiased=False):
+    """:func:`bin_particles`, and the flat cell of each particle's centre (:func:`cell_index`'s int64
+    array) where the binning found it on the way (the centre mapping's C kernel), else None: the
+    pipeline's precision floor (:func:`neqdiag.io.checks.cell_theta_floor`) takes it instead of
+    finding every particle's cell once more."""
     if method not in METHODS:
         raise NeqdiagError(f"unknown binning method {method!r}; expected one of {', '.join(METHODS)}")
     if weighting not in WEIGHTINGS:
@@ -420,10 +429,12 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
             warnings.warn(f"{snapshot.source or 'input'}: mass weighting without particle masses in the input: "
                           "weighted by particle volume, right for one material density only; give masses "
                           "(a mass column, --type-density TYPE=RHO) for a mixture", stacklevel=2)
-    fields, extra = None, {}
+    fields, extra, cells = None, {}, None
     if method == "centre" and width is None and _c_centre_fields is not None:
-        fields = _fields_fast(snapshot, grid, weight, volumes, unbiased=unbiased)
+        cells = np.empty(snapshot.n_particles, dtype=np.int64)
+        fields = _fields_fast(snapshot, grid, weight, volumes, unbiased=unbiased, cells=cells)
     if fields is None:
+        cells = None
         layers, extra = METHODS[method](snapshot, grid, width=width)
         sums = _sums_numpy(layers, snapshot, np.ones(snapshot.n_particles) if weight is None else weight,
                            volumes, grid.n_cells, at_particles=method == "gaussian")
@@ -453,4 +464,4 @@ def bin_particles(snapshot, grid, *, method="centre", width=None, weighting="num
         periodic=np.array(grid.periodic, dtype=np.int8),
         **extra,
     )
-    return ds
+    return ds, cells

@@ -12,7 +12,7 @@ import xarray as xr
 from . import __version__
 from ._atomic import atomic_path
 from ._xr import on_axes
-from .binning import bin_particles
+from .binning import bin_particles, bin_with_cells
 from .criteria import compute_criteria, expand_criteria
 from .errors import NeqdiagError
 from .flags import FLAGS, count_flags
@@ -322,9 +322,10 @@ def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weig
     bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
     check_three_dimensional(snapshot)  # a 2-D run's results would depend on the box's depth
     check_span(snapshot, grid)  # a box in another unit than the positions shows here
-    fields = bin_particles(snapshot, grid, **bin_kw)
+    fields, cells = bin_with_cells(snapshot, grid, **bin_kw)
     check_solid_fraction(fields, snapshot, grid)  # a radius in the wrong unit shows here
-    precision = cell_theta_floor(snapshot, grid)  # from the printed/stored velocity precision
+    precision = cell_theta_floor(snapshot, grid, cells)  # from the printed/stored velocity precision
+    del cells
     replicates = None
     if bootstrap:  # its own generator, seeded by (seed, frame): independent of the rest of the frame
         from .stats import default_edges

@@ -139,6 +139,19 @@ def test_cell_index_identical_to_numpy(periodic):
     np.testing.assert_array_equal(fast, ref)
 
 
+@pytest.mark.parametrize("periodic", [(False, False, False), (True, False, True)])
+@pytest.mark.parametrize("n", [0, 1, 3000])
+def test_binning_gives_the_cells_of_cell_index(periodic, n):
+    """The cells the centre kernel hands on (for the precision floor) are numpy's ravel_multi_index, edges and
+    wrapped images included; the fields are bin_particles'; the other mappings give none."""
+    snap, grid = _scene(4, n, (7, 5, 3), periodic)
+    fields, cells = binning.bin_with_cells(snap, grid)
+    assert cells.dtype == np.int64
+    np.testing.assert_array_equal(cells, binning._cell_index_numpy(snap.positions, grid))
+    assert fields.identical(nd.bin_particles(snap, grid))
+    assert binning.bin_with_cells(snap, grid, method="volume")[1] is None
+
+
 def test_outside_grid_same_error(monkeypatch):
     """A particle beyond a non-periodic edge: the same error with or without the kernel."""
     snap, _ = _scene(5, 200, (4, 4, 4), (False, False, False))

@@ -170,8 +170,8 @@ def test_previous_snapshot_freed_before_the_next_is_read(tmp_path, tracked_frame
     from neqdiag import pipeline
     from neqdiag.output import NetCDFFrameWriter
 
-    binning = pipeline.bin_particles
-    monkeypatch.setattr(pipeline, "bin_particles", lambda *a, **k: (time.sleep(0.2), binning(*a, **k))[1])
+    binning = pipeline.bin_with_cells
+    monkeypatch.setattr(pipeline, "bin_with_cells", lambda *a, **k: (time.sleep(0.2), binning(*a, **k))[1])
     alive = []
     w = NetCDFFrameWriter(tmp_path / "o.nc")
     analyze_frames(tracked_frames(4, alive), cells=(4, 4, 1), restitution=0.9, writer=w, read_ahead=read_ahead)
@@ -218,9 +218,9 @@ def test_read_ahead_bins_the_next_frame_while_this_ones_cells_are_analysed(tmp_p
 
     binned, waited = [], []
     second = threading.Event()
-    binning, cells = pipeline.bin_particles, pipeline._cell_part
+    binning, cells = pipeline.bin_with_cells, pipeline._cell_part
 
-    def bin_particles(*a, **k):
+    def bin_with_cells(*a, **k):
         binned.append(threading.current_thread().name)
         if len(binned) == 2:
             second.set()
@@ -231,7 +231,7 @@ def test_read_ahead_bins_the_next_frame_while_this_ones_cells_are_analysed(tmp_p
             waited.append(second.wait(10))
         return cells(*a, **k)
 
-    monkeypatch.setattr(pipeline, "bin_particles", bin_particles)
+    monkeypatch.setattr(pipeline, "bin_with_cells", bin_with_cells)
     monkeypatch.setattr(pipeline, "_cell_part", cell_part)
     on, _ = analyze_frames(_frames(3), read_ahead=True, **KW)
     assert waited == [True] and binned == ["neqdiag-read-ahead"] * 3

@@ -6,7 +6,7 @@
  *     (x - lo) / h, floor, wrap on periodic axes (Python's %), clip on the others,
  *     where rel may lie edge_tol * n cells beyond the edges.
  *
- * centre_fields(pos, vel, diam, vol, weight, lo, h, shape, periodic, edge_tol, cell_volume, unbiased, out)
+ * centre_fields(pos, vel, diam, vol, weight, lo, h, shape, periodic, edge_tol, cell_volume, unbiased, out[, cells])
  *     -> (status, particle, axis)
  *     The cell fields of the centre mapping (binning.bin_particles) into the writable
  *     float64 buffer out, 12 rows of n_cells values in the order of _FIELDS in binning.py:
@@ -16,7 +16,9 @@
  *     t_k = sum w (v_k - u_k)^2 - (sum w (v_k - u_k))^2 / w1 about the cell's own mean (second pass;
  *     the corrected two-pass algorithm: the second term takes out the mean's rounding), which also notes
  *     the cells whose particles all have one velocity (theta 0, u that velocity); then the
- *     fields from them as binning._finish computes them.
+ *     fields from them as binning._finish computes them. With cells (a writable int64 buffer of
+ *     N values, or None) the cell of each particle goes there too, as cell_index gives it (the
+ *     same function finds it): the precision floor's pass then need not find it again.
  *
  * status 0: ok; 1: a particle outside a non-periodic axis beyond the tolerance (particle, axis:
  * the first); 2: a non-finite coordinate; 3: more than 2^31 - 1 cells. On status != 0 nothing
@@ -364,11 +366,11 @@ static void finish(const double *acc, const double *acc2, const double *ref, Py_
 }
 
 static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
-    PyObject *pos_o, *vel_o, *diam_o, *vol_o, *wt_o, *lo, *h, *shape, *periodic, *out_o;
+    PyObject *pos_o, *vel_o, *diam_o, *vol_o, *wt_o, *lo, *h, *shape, *periodic, *out_o, *cells_o = Py_None;
     double tol, cell_volume;
     int unbiased;
-    if (!PyArg_ParseTuple(args, "OOOOOOOOOddpO", &pos_o, &vel_o, &diam_o, &vol_o, &wt_o, &lo, &h, &shape,
-                          &periodic, &tol, &cell_volume, &unbiased, &out_o))
+    if (!PyArg_ParseTuple(args, "OOOOOOOOOddpO|O", &pos_o, &vel_o, &diam_o, &vol_o, &wt_o, &lo, &h, &shape,
+                          &periodic, &tol, &cell_volume, &unbiased, &out_o, &cells_o))
         return NULL;
     Geometry g;
     if (parse_geometry(lo, h, shape, periodic, tol, &g) < 0) return NULL;
@@ -378,28 +380,30 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
         PyErr_SetString(PyExc_OverflowError, "grid too large");  /* a wrapped product would pass the size check */
         return NULL;
     }
-    View v[6];
+    View v[7];
     memset(v, 0, sizeof v);
     if (get_view(pos_o, &v[0], 2, -1, 3, 0, 0, "pos") < 0) goto fail;
     const Py_ssize_t np_ = v[0].buf.shape[0];
     if (get_view(vel_o, &v[1], 2, np_, 3, 0, 0, "vel") < 0 || get_view(diam_o, &v[2], 1, np_, 0, 0, 0, "diam") < 0 ||
         get_view(vol_o, &v[3], 1, np_, 0, 0, 0, "vol") < 0 ||
         (wt_o != Py_None && get_view(wt_o, &v[4], 1, np_, 0, 0, 0, "weight") < 0) ||
-        get_view(out_o, &v[5], 1, nout, 0, 1, 0, "out") < 0)
+        get_view(out_o, &v[5], 1, nout, 0, 1, 0, "out") < 0 ||
+        (cells_o != Py_None && get_view(cells_o, &v[6], 1, np_, 0, 1, 1, "cells") < 0))
         goto fail;
-    if (!PyBuffer_IsContiguous(&v[5].buf, 'C')) {
-        PyErr_SetString(PyExc_ValueError, "out must be contiguous");
+    if (!PyBuffer_IsContiguous(&v[5].buf, 'C') || (cells_o != Py_None && !PyBuffer_IsContiguous(&v[6].buf, 'C'))) {
+        PyErr_SetString(PyExc_ValueError, "out and cells must be contiguous");
         goto fail;
     }
+    int64_t *cells_out = cells_o != Py_None ? (int64_t *)v[6].buf.buf : NULL;
     if (ncell > INT32_MAX) {  /* 2^31 cells would need 128 GB of accumulators: leave it to numpy */
-        release(v, 6);
+        release(v, 7);
         return status_tuple(3, 0, 0);
     }
     const size_t acc_bytes = (size_t)ncell * R_LEN * sizeof(double);
     const size_t ref_bytes = (size_t)ncell * REF_LEN * sizeof(double);
     int own;
     char *mem = work_take(2 * acc_bytes + ref_bytes + 64 + (size_t)np_ * sizeof(int32_t), &own);
-    if (!mem) { release(v, 6); return PyErr_NoMemory(); }
+    if (!mem) { release(v, 7); return PyErr_NoMemory(); }
     double *acc = align_line(mem), *acc2 = acc + (size_t)ncell * R_LEN;
     double *ref = acc2 + (size_t)ncell * R_LEN;
     int32_t *cell = (int32_t *)(ref + (size_t)ncell * REF_LEN);
@@ -410,16 +414,18 @@ static PyObject *py_centre_fields(PyObject *self, PyObject *args) {
     memset(acc, 0, acc_bytes);
     status = first_pass(&v[0], &g, &v[1], &v[2], &v[3], wt, np_, acc, cell, &bad, &axis);
     if (status == 0) {
+        if (cells_out)
+            for (Py_ssize_t i = 0; i < np_; i++) cells_out[i] = (int64_t)cell[i];
         cell_means(acc, acc2, ref, ncell, wt != NULL);
         second_pass(&v[1], wt, np_, acc2, ref, cell);
         finish(acc, acc2, ref, ncell, cell_volume, unbiased, (double *)v[5].buf.buf);
     }
     Py_END_ALLOW_THREADS
     work_give(mem, own);
-    release(v, 6);
+    release(v, 7);
     return status_tuple(status, bad, axis);
 fail:
-    release(v, 6);
+    release(v, 7);
     return NULL;
 }
 

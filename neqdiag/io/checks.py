@@ -67,15 +67,16 @@ def drifted_in(pos, box, periodic, d, path, kind):
     return out
 
 
-def cell_theta_floor(snapshot, grid):
+def cell_theta_floor(snapshot, grid, cells=None):
     """Per-cell theta floor [m^2/s^2] shaped like the grid, or None if the reader recorded no quanta.
 
-    Uses the centre mapping (the cell of each particle's centre).
+    Uses the centre mapping (the cell of each particle's centre); ``cells``: those cells if known
+    already (:func:`neqdiag.binning.cell_index`'s array, as the binning gives it on the way).
     """
     q = snapshot.attrs.get("velocity_quantum")
     if q is None or snapshot.n_particles == 0:
         return None
-    cell = cell_index(snapshot.positions, grid, source=snapshot.source)
+    cell = cell_index(snapshot.positions, grid, source=snapshot.source) if cells is None else cells
     return theta_floor(q, cell, grid.n_cells).reshape(grid.shape)
 
 
