@@ -150,6 +150,11 @@ def _covering_bounds(paths, format, frames, time_range, opts):
     head = _first_box(paths, format, opts)
     if head is None or not shrink_wrapped(head["boundary"], head["periodic"]):
         return None
+    wrapped = shrink_wrapped(head["boundary"], head["periodic"])
+    # the tilts that move a wrapped axis's coordinates (xy and xz move x, yz moves y; none moves z): the
+    # union of such boxes is no box of the frames' cells. A sheared layer with a free surface (xy tilt,
+    # z shrink-wrapped) keeps its z bounds as an orthogonal box does.
+    moving = [t for t, axis in enumerate((0, 0, 1)) if axis in wrapped]
     readers = [open_dump(p, format=format, strict=len(paths) == 1, **opts) for p in paths]
     try:
         if not all(hasattr(r, "header_box") for r in readers):
@@ -160,8 +165,10 @@ def _covering_bounds(paths, format, frames, time_range, opts):
             flat = selected(order_by_timestep(readers), frames, time_range)
             for reader, info in flat:
                 b = reader.header_box(info)
-                if b is None or np.any(b["tilt"]) or tuple(b["periodic"]) != tuple(head["periodic"]):
-                    return None  # a sheared or changing box, or one from the particles: left to the frames' checks
+                sheared = b is not None and np.any(np.asarray(b["tilt"])[moving])
+                if b is None or sheared or tuple(b["periodic"]) != tuple(head["periodic"]):
+                    return None  # a box sheared along a wrapped axis, a changing one, or one from the particles:
+                    # left to the frames' checks
                 boxes.append(b["box"])
     finally:
         for r in readers:
@@ -170,7 +177,7 @@ def _covering_bounds(paths, format, frames, time_range, opts):
         return None
     boxes = np.array(boxes)
     out = boxes[0].copy()
-    for a in shrink_wrapped(head["boundary"], head["periodic"]):
+    for a in wrapped:
         out[a] = boxes[:, a, 0].min(), boxes[:, a, 1].max()
     return out
 

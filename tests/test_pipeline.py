@@ -459,6 +459,40 @@ def test_shrink_wrapped_box_grid_covers_every_frame(tmp_path, flags):
     np.testing.assert_array_equal(ds2["count"].values, ds["count"].values)
 
 
+@pytest.mark.parametrize("tilt,union", [((0.002, 0, 0), True), ((0, 0, 0.002), False)])
+def test_sheared_layer_with_a_free_surface_gets_the_union_grid(tmp_path, tilt, union):
+    """``boundary p p fs`` with ``fix deform xy``: an xy tilt moves x, not z, so the grid still spans the union of
+    the frames' z ranges (the free surface rises in frame 1; the first frame's grid refused it: a probe of
+    LAMMPS runs). A yz tilt moves y, not z either; only a tilt of a wrapped axis's coordinate (xy, xz: x; yz: y)
+    leaves the frames to their own checks."""
+    p = tmp_path / "sheared.dump"
+    rng = np.random.default_rng(3)
+    tops = (0.006, 0.009)
+    flags = "pp pp fs" if union else "pp ss pp"
+    with open(p, "w") as fh:
+        for k, top in enumerate(tops):
+            pos = rng.random((200, 3)) * [0.01, 0.01, 0.0055]
+            if not union:
+                pos = pos[:, [0, 2, 1]]  # the wrapped axis is y
+            pos[0, 2 if union else 1] = top - 1e-4
+            xy, xz, yz = tilt
+            bounds = [(0, 0.01 + max(0, xy, xz, xy + xz)), (0, 0.01), (0, 0.01)]
+            bounds[2 if union else 1] = (0, top)
+            bounds[1] = (bounds[1][0], bounds[1][1] + max(0, yz))
+            fh.write(f"ITEM: TIMESTEP\n{100 * k}\nITEM: NUMBER OF ATOMS\n200\nITEM: BOX BOUNDS xy xz yz {flags}\n")
+            fh.writelines(f"{lo:.17g} {hi:.17g} {t:.17g}\n" for (lo, hi), t in zip(bounds, tilt))
+            fh.write("ITEM: ATOMS id type x y z vx vy vz radius\n")
+            fh.writelines(f"{i + 1} 1 " + " ".join(f"{c:.17g}" for c in (*q, *rng.normal(size=3))) + " 0.0002\n"
+                          for i, q in enumerate(pos))
+    if not union:
+        with pytest.raises(nd.NeqdiagError, match="outside the non-periodic y range"):
+            analyze(str(p), cells=(2, 3, 2), restitution=0.9)
+        return
+    ds, summary = analyze(str(p), cells=(2, 2, 3), restitution=0.9)
+    np.testing.assert_allclose(summary["grid"]["bounds_m"][2], [0, 0.009], rtol=1e-15)
+    assert summary["frames"] == 2 and ds["count"].values.sum(axis=(1, 2, 3)).tolist() == [200, 200]
+
+
 def test_fixed_box_that_particles_leave_is_still_refused(tmp_path):
     """Boundaries f (a fixed box): a later frame's particles outside the first frame's box are an
     error as before (the union is for shrink-wrapped axes only)."""

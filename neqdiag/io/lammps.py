@@ -35,7 +35,7 @@ from ._stream import ByteStream, head_bytes, open_binary
 from .box import boundary_flags, orthogonal_cell
 from .columns import (VELOCITY, apply_mapping, diameters_and_masses, global_species, listing, needed_columns,
                       per_species, species_codes)
-from .lammps_block import (_check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
+from .lammps_block import (DEFAULT_SKIN, _check_finite, _check_inside, _check_integers, _check_positive, _check_unique,
                            _columns3, _parse_block, _parse_in_place, column_tokens)
 from .lammps_index import (_BOM, _CUT, FrameInfo, _check_header, _no_frame, _Parser, _quote, _Truncated,
                             check_unchanged, iter_index, scan_index, short_block)
@@ -187,7 +187,7 @@ class LammpsDumpReader:
         naming the frame, not a truncated dump analysed in part. A file that grows (a run still
         appending) is read as far as its complete frames go.
         """
-        self._prev_tilt, self._cut_warned = None, False
+        self._prev_tilt, self._cut_warned, self._drift_said = None, False, False
         with ByteStream(self.path) as s:
             p = _Parser(self.path, s)
             if frames is not None:
@@ -308,6 +308,22 @@ class LammpsDumpReader:
             raise p.err(str(exc), k, h["columns_line"]) from None
         return cols, names, pos_set
 
+    def _drifted(self, k, h, axis, count, distance, diameter):
+        """Say once a read that centres farther than a diameter outside a non-periodic face were moved onto it
+        (:func:`~neqdiag.io.lammps_block._check_inside`)."""
+        if getattr(self, "_drift_said", False):
+            return
+        self._drift_said = True
+        flags = h["boundary"][axis] if len(h.get("boundary") or ()) == 3 else ""
+        why = ("LAMMPS deletes atoms past a fixed face only at its next neighbour-list rebuild" if "f" in flags and
+               not set(flags) & set("sm") else "LAMMPS re-shrinks a shrink-wrapped box only at neighbour-list "
+               "rebuilds" if set(flags) & set("sm") else "LAMMPS moves no atom back between neighbour-list rebuilds")
+        metres = distance * get_units(h.get("units") or self.units, lj_scales=self.lj_scales).length
+        warnings.warn(f"{self.path}, frame {k}: {count} particle(s) up to {metres:.3g} m ("
+                      f"{distance / diameter:.2g} diameters) outside the non-periodic {'xyz'[axis]} face"
+                      f"{' (' + flags + ')' if flags else ''} were moved onto it: {why}, and a centre drifts up to "
+                      "half the neighbour skin out before one (later frames are not reported)", stacklevel=5)
+
     def _label(self, h):
         """The index of the column whose type names (LAMMPS's ``typelabel``, ``element``) give the particle
         types, or None: that named by ``--columns type=...``, else one of them where the dump has no numeric
@@ -388,7 +404,8 @@ class LammpsDumpReader:
         except ValueError as exc:
             raise p.err(f"{exc}; the file has: {listing(h['columns'])}", k, h["columns_line"]) from None
         _check_positive(p, col, k, start)
-        pos = _check_inside(p, pos, box, periodic, k, start, diam, extremes)
+        pos = _check_inside(p, pos, box, periodic, k, start, diam, extremes, skin=DEFAULT_SKIN.get(style, 0.0),
+                            note=lambda *drift: self._drifted(k, h, *drift))
         omegas = None
         if all(c in col for c in ("omegax", "omegay", "omegaz")):
             omegas = np.column_stack([col[c] for c in ("omegax", "omegay", "omegaz")]) / u.time

@@ -452,13 +452,25 @@ def _check_unique(p, ids, k, start):
         raise p.err(f"duplicated particle id {int(ids[j])} (also on line {start + first})", k, start + j)
 
 
-def _check_inside(p, pos, box, periodic, k, start, d, extremes=None):
-    """Refuse particles outside a non-periodic box; clip those within one diameter (skin drift).
+# LAMMPS's default neighbour skin of each unit style, in that style's length unit (the `neighbor`
+# command's defaults; LAMMPS 22Jul2025's `run 0` logs "master list distance cutoff = 1 + skin"
+# for a pair cutoff of 1 in each): a dumped centre drifts up to half of it out of the box.
+DEFAULT_SKIN = {"si": 0.001, "cgs": 0.1, "micro": 0.1, "nano": 0.1, "lj": 0.3}
 
-    Between neighbour-list rebuilds LAMMPS does not re-wrap or re-shrink, so
-    a centre may lie up to about half the skin outside an 'ff'/'ss' box;
-    anything beyond one particle diameter is a broken file. ``extremes``: the (min, max)
-    of each coordinate when the parser has them.
+
+def _check_inside(p, pos, box, periodic, k, start, d, extremes=None, skin=0.0, note=None):
+    """Refuse particles far outside a non-periodic box; clip those that drifted out (between rebuilds).
+
+    Between neighbour-list rebuilds LAMMPS neither re-shrinks a shrink-wrapped
+    face nor deletes atoms past a fixed one, so a dumped centre may lie up to
+    half the skin outside the box (a rebuild comes once an atom has moved half
+    the skin). The skin is not in the dump: centres within one diameter or
+    ``skin`` (the unit style's default, :data:`DEFAULT_SKIN`, where the reader
+    knows the style) are moved onto the face; anything beyond both is a broken
+    file, or positions and box in different units. Those moved farther than a
+    diameter are passed to ``note(axis, count, distance, diameter)`` (the
+    reader says so once). ``extremes``: the (min, max) of each coordinate when
+    the parser has them.
     """
     if not len(pos):
         return pos
@@ -481,12 +493,19 @@ def _check_inside(p, pos, box, periodic, k, start, d, extremes=None):
             continue
         if lo <= low and high <= hi:
             continue  # inside: nothing to refuse or clip
-        tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), float(np.max(d, initial=0.0)))
-        out = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
+        dmax = float(np.max(d, initial=0.0))
+        tol = max(1e-6 * max(hi - lo, abs(lo), abs(hi)), dmax)
+        far = max(tol, float(skin))
+        out = (pos[:, a] < lo - far) | (pos[:, a] > hi + far)
         if np.any(out):
             j = int(np.argmax(out))
+            skin_note = f" or LAMMPS's default neighbour skin ({float(skin):.6g})" if skin > tol else ""
             raise p.err(f"particle outside the non-periodic box: {'xyz'[a]} = {pos[j, a]:.6g} not in "
-                        f"[{lo:.6g}, {hi:.6g}] ({int(out.sum())} such particle(s))", k, start + j)
+                        f"[{lo:.6g}, {hi:.6g}] ({int(out.sum())} such particle(s), more than a diameter"
+                        f"{skin_note} out: not drift between neighbour-list rebuilds)", k, start + j)
+        if note is not None and (low < lo - tol or high > hi + tol):
+            beyond = (pos[:, a] < lo - tol) | (pos[:, a] > hi + tol)
+            note(a, int(beyond.sum()), float(max(lo - low, high - hi)), dmax)
         if np.any((pos[:, a] < lo) | (pos[:, a] > hi)):
             pos = pos.copy()
             pos[:, a] = np.clip(pos[:, a], lo, hi)

@@ -144,15 +144,50 @@ def test_binary_file_without_item_header(tmp_path):
               "dump is read with --format lammps-binary)")
 
 
-def test_particle_outside_non_periodic_box(tmp_path):
-    p = tmp_path / "o.dump"
-    lines = _frame().splitlines(keepends=True)
+def _moved(tmp_path, z, name="o.dump", flags="ff", units=None):
+    """The frame with its second particle at height z (the 'ff' axis [0, 0.01]), the z flags and ITEM: UNITS."""
+    p = tmp_path / name
+    lines = _frame().replace("pp pp ff", f"pp pp {flags}").splitlines(keepends=True)
     parts = lines[10].split()
-    parts[4] = "0.0125"  # z, the 'ff' axis [0, 0.01]; more than one diameter (5e-4) outside
+    parts[4] = z
     lines[10] = " ".join(parts) + "\n"
-    p.write_text("".join(lines))
+    p.write_text((f"ITEM: UNITS\n{units}\n" if units else "") + "".join(lines))
+    return p
+
+
+def test_particle_outside_non_periodic_box(tmp_path):
+    """Beyond a diameter (5e-4) and LAMMPS's default si skin (1e-3) outside the box: no drift between rebuilds."""
+    p = _moved(tmp_path, "0.0125")
     _raises(p, f"{p}, frame 0, line 11: particle outside the non-periodic box: z = 0.0125 not in [0, 0.01] "
-               "(1 such particle(s))")
+               "(1 such particle(s), more than a diameter or LAMMPS's default neighbour skin (0.001) out: not drift "
+               "between neighbour-list rebuilds)")
+
+
+@pytest.mark.parametrize("flags,why", [("fs", "re-shrinks a shrink-wrapped box only at neighbour-list rebuilds"),
+                                       ("ff", "deletes atoms past a fixed face only at its next neighbour-list "
+                                              "rebuild")])
+def test_particle_drifted_beyond_a_diameter_within_the_skin(tmp_path, flags, why):
+    """LAMMPS re-shrinks a box (or deletes atoms past a fixed face) only at a rebuild, which comes once an atom
+    has moved half the skin (si default 1 mm): a 0.5 mm sphere 0.8 mm above the top is drift (probe of LAMMPS
+    runs with 0.2 mm grains: 1.5 and 1.06 diameters out). It is moved onto the face, said once a read."""
+    p = _moved(tmp_path, "0.0108", flags=flags)
+    with pytest.warns(UserWarning, match=rf"o.dump, frame 0: 1 particle\(s\) up to 0.0008 m \(1.6 "
+                                         rf"diameters\) outside the non-periodic z face \({flags}\) were moved onto "
+                                         rf"it: LAMMPS {why}") as got:
+        (s,) = list(iter_frames(p))
+    assert len([w for w in got if "moved onto it" in str(w.message)]) == 1
+    assert s.positions[1, 2] == 0.01
+    # in cgs (skin 0.1 cm) the same frame reads 0.08 cm out of a 1 cm box of 0.05 cm spheres: as in si
+    p = _moved(tmp_path, "0.0108", name="c.dump", flags=flags, units="cgs")
+    with pytest.warns(UserWarning, match=r"up to 8e-06 m \(1.6 diameters\).* moved onto it"):
+        (c,) = list(iter_frames(p))
+    assert c.positions[1, 2] == pytest.approx(0.01 * 0.01)
+    # beyond the default skin (1.2 mm > 1 mm) it is refused: more than any rebuild lets a centre drift
+    p = _moved(tmp_path, "0.0112", name="f.dump", flags=flags)
+    with pytest.raises(NeqdiagError, match=r"f.dump, frame 0, line 11: particle outside the non-periodic box: z = "
+                                           r"0.0112 not in \[0, 0.01\] \(1 such particle\(s\), more than a diameter "
+                                           r"or LAMMPS's default neighbour skin \(0.001\) out"):
+        list(iter_frames(p))
 
 
 def test_particle_within_skin_is_clipped_into_box(tmp_path):
