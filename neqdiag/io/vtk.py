@@ -335,7 +335,11 @@ def _ascii_values(text, dtype, name, type_name, path):
 
 def _printed_formats(raw, ncomp):
     """The printed format of each component (:func:`detect_digits`, from its first 100 nonzero values and
-    values spread evenly over the rest, as :func:`~neqdiag.io.lammps_block._column_sample` takes them)."""
+    values spread evenly over the rest, as :func:`~neqdiag.io.lammps_block._column_sample` takes them).
+
+    A component printed as zeros only (vx = vy = 0 of particles inserted falling straight down) has the
+    format of its zeros: each is exact (quantum 0), as the text readers have it; no format for it lost the
+    frame's velocity precision as a whole (theta_floor NaN in every cell)."""
     cols = raw.reshape(-1, ncomp)
     spread = spread_rows(len(cols))
     out = []
@@ -346,7 +350,8 @@ def _printed_formats(raw, ncomp):
                 sample.append(tok)
                 if len(sample) == 100:
                     break
-        out.append(detect_digits(sample + [tok for tok in cols[spread, j] if _NONZERO.match(tok)]))
+        sample += [tok for tok in cols[spread, j] if _NONZERO.match(tok)]
+        out.append(detect_digits(sample if sample else list(cols[spread, j])))
     return out
 
 

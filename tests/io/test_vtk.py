@@ -344,6 +344,31 @@ def test_ascii_float32_printed_with_few_digits_gets_their_precision(tmp_path):
     np.testing.assert_allclose(s.attrs["velocity_quantum"], 10.0 ** (np.floor(np.log10(v)) - 5), rtol=1e-6)
 
 
+def test_a_velocity_component_printed_as_zeros_keeps_the_frames_precision(tmp_path):
+    """LIGGGHTS's insert/pack with 'vel constant 0 0 -0.5': before the first collision every vx and vy is 0
+    (printed '0'). Those zeros are exact (quantum 0) and vz keeps its %g quantum, as a text dump of the run
+    gives them; the zero components had no format, which dropped the quanta of the whole frame (a probe:
+    theta_floor NaN in every cell, theta_unresolved never set)."""
+    rng = np.random.default_rng(5)
+    n = 50
+    pos = rng.uniform(0.001, 0.009, (n, 3))
+    vz = -0.5 - rng.uniform(0, 0.1, n)
+    rows = "\n".join(f"0 0 {v:g}" for v in vz)
+    doc = ('<?xml version="1.0"?>\n<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian"><PolyData>'
+           f'<Piece NumberOfPoints="{n}"><Points><DataArray type="Float64" NumberOfComponents="3" format="ascii">'
+           + " ".join(f"{x:.6g}" for x in pos.ravel()) + '</DataArray></Points><PointData>'
+           f'<DataArray type="Float64" Name="v" NumberOfComponents="3" format="ascii">\n{rows}\n</DataArray>'
+           f'<DataArray type="Float64" Name="radius" format="ascii">{" ".join(["0.0002"] * n)}</DataArray>'
+           '</PointData></Piece></PolyData></VTKFile>\n')
+    p = tmp_path / "pack_1000.vtp"
+    p.write_text(doc)
+    (s,) = list(iter_frames(str(p), box=[(0, 0.01)] * 3))
+    q = s.attrs["velocity_quantum"]
+    assert q.shape == (n, 3) and not np.any(q[:, :2])
+    printed = np.abs([float(f"{v:g}") for v in vz])
+    np.testing.assert_allclose(q[:, 2], 10.0 ** (np.floor(np.log10(printed)) - 5), rtol=1e-12)
+
+
 def test_damaged_or_unusual_ascii_and_base64_arrays(tmp_path):
     """A no-break space between ASCII values (numbers split it as a blank: the printed-format sample did not,
     and failed with a traceback); a base64 size header that is no whole number of values (a traceback)."""
