@@ -85,14 +85,15 @@ def get_reader(path, format=None):
                 return cls
         except OSError as exc:  # EIO of /proc files, a file gone or unreadable since the check
             raise NeqdiagError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    # a file that says what it is, before its name (a LAMMPS data file 'gran.data' is no MercuryDPM .data)
+    what = _known_other(path)
     name = _strip_compression(path)
     # the longest extension that matches: '.pvtp' before '.vtp'
     matches = [(len(ext), cls) for cls in READERS.values() for ext in cls.extensions if name.endswith(ext)]
-    if matches:
+    if matches and what is None:
         return max(matches, key=lambda m: m[0])[1]
-    if os.path.getsize(path) == 0:
+    if what is None and os.path.getsize(path) == 0:
         raise NeqdiagError(f"{path}: empty file: no frame found")
-    what = _known_other(path)
     if what is not None:
         raise NeqdiagError(f"{path}: {what}: not a format neqdiag reads; write the particles with LAMMPS/LIGGGHTS "
                            "'dump custom' (id type x y z vx vy vz radius) or 'dump yaml', or in one of: "
@@ -114,6 +115,11 @@ _OTHER_FORMATS = (
     (lambda h: h[:3] == b"CDF", "a netCDF-3 file (LAMMPS 'dump netcdf', or an analysis output)"),
     (lambda h: h[:8] == b"\x89PNG\r\n\x1a\n" or h[:3] == b"\xff\xd8\xff" or h[:2] in (b"P6", b"P3"),
      "an image (LAMMPS 'dump image'?)"),
+    # write_data's first line ("LAMMPS data file via write_data, version ..."; OVITO: "... written by OVITO"), or
+    # a data file's header: a count of atoms and the box's 'xlo xhi' line in its first lines
+    (lambda h: b"LAMMPS data file" in h.split(b"\n", 1)[0] or (re.search(rb"\n\s*\d+\s+atoms\s*\r?\n", h) is not None
+                                                             and re.search(rb"\sxlo\s+xhi\b", h) is not None),
+     "a LAMMPS data file (read_data's input, as write_data writes it), not a dump of frames"),
 )
 
 

@@ -16,6 +16,7 @@ OTHER = os.path.join(os.path.dirname(__file__), "..", "data", "other_formats")
     ("dump.other.dcd", "a DCD trajectory"),
     ("dump.other.xtc", "a GROMACS XTC trajectory"),
     ("mesh.liggghts.stl", "an STL surface mesh"),
+    ("gran.data", r"a LAMMPS data file \(read_data's"),  # .data is MercuryDPM's name too: by content
 ])
 def test_files_of_other_dump_styles_are_named(name, what):
     with pytest.raises(NeqdiagError, match=f"{name}: {what} .*not a format neqdiag reads; write the particles "
@@ -40,3 +41,15 @@ def test_netcdf3_and_images_are_named(tmp_path):
         list(iter_frames(str(nc)))
     with pytest.raises(NeqdiagError, match="an image"):
         list(iter_frames(str(png)))
+
+
+def test_a_lammps_data_file_without_its_write_data_line_is_named(tmp_path):
+    """A data file written by hand or another tool (its first line a free comment): told by its header's atom
+    count and 'xlo xhi' line, also under MercuryDPM's .data name or none of a reader's (probe: "expected a
+    MercuryDPM time-step header", or "cannot tell the file format")."""
+    text = open(os.path.join(OTHER, "gran.data")).read().split("\n", 1)[1]
+    for name in ("bed.data", "data.bed"):
+        p = tmp_path / name
+        p.write_text("made by a script\n" + text)
+        with pytest.raises(NeqdiagError, match=rf"{name}: a LAMMPS data file .*not a format neqdiag reads"):
+            list(iter_frames(str(p)))
