@@ -1857,6 +1857,8 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
                       "species": global_species(s, names), "omega": s.omegas,
                       "quantum": s.attrs.get("velocity_quantum"), "tilt": s.attrs.get("tilt")}
             _check_kept(values, s, held)
+            if values["tilt"] is None and "tilt" in made:
+                values["tilt"] = np.zeros(3)  # an orthogonal frame of a sheared run: 0, not the last frame's tilt
             for name, v in values.items():
                 if v is None:
                     continue  # not sampled at this step
@@ -1865,6 +1867,11 @@ def write_h5md(path, snapshots, *, group="all", author="neqdiag user", overwrite
                     v = np.asarray(v)
                     made[name] = _td(box if parent == "box" else g, h5name, tail, dtype, unit, fill,
                                      v.shape[0] if v.ndim else 0)
+                    if name == "tilt":  # the frames before the first tilted one were orthogonal: tilt 0 at
+                        # their steps (a shear started from rest: the reader took step 0's tilt as the first sample's)
+                        edges = made["edges"]  # sampled every frame, this one's included
+                        for st, tt in zip(edges["step"][:-1], edges["time"][:-1]):
+                            _append(made[name], np.zeros(3), st, tt)
                 _append(made[name], np.asarray(v), step, t)
         if not made:
             raise NeqdiagError("no frame to write")

@@ -275,6 +275,25 @@ def test_neqdiags_box_lengths_follow_their_unit(tmp_path):
         np.testing.assert_allclose(a.box, b.box, rtol=4.5e-16, atol=0)
 
 
+def test_orthogonal_frames_of_a_sheared_run_keep_a_zero_tilt(tmp_path):
+    """A shear started from rest (its step-0 box orthogonal: the dump reader gives it no tilt) and a tilt back at
+    exactly 0 later: every frame gets a tilt sample, 0 in those, so that the reader gives each frame its own
+    (probe: no sample at step 0, read back with the step-200 tilt and a warning; the later one would have
+    kept the previous frame's)."""
+    ref = list(iter_frames(os.path.join(DATA, "lammps_extxyz", "sheared.dump")))[:3]
+    assert all(np.any(s.attrs["tilt"]) for s in ref)
+    for s in (ref[0], ref[2]):
+        s.attrs.pop("tilt")
+        s.attrs.pop("tilt_rate", None)
+    out = tmp_path / "t.h5"
+    write_h5md(out, iter(ref))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = list(iter_frames(str(out)))
+    assert [g.attrs.get("tilt", np.zeros(3)).tolist() for g in got] == [[0, 0, 0], ref[1].attrs["tilt"].tolist(),
+                                                                         [0, 0, 0]]
+
+
 def test_step_listing_more_samples_than_value_is_a_clear_error(tmp_path):
     """velocity/step names two samples, velocity/value holds one: an InputError naming both, not an IndexError
     (said as the element is opened, from the shapes, as for position: the step and value lengths differ)."""
