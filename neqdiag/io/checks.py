@@ -36,8 +36,10 @@ def checked_box(box, path, what="box"):
     return box
 
 
-def drifted_in(pos, box, periodic, d, path, kind):
-    """Clip centres at most one diameter outside a face of the box along an axis not declared periodic.
+def drifted_in(pos, box, periodic, d, path, kind, skin=0.0):
+    """Clip centres at most one diameter (or ``skin``: LAMMPS's default neighbour skin where the box is
+    LIGGGHTS's, see ``lammps_block.DEFAULT_SKIN``) outside a face of the box along an axis not declared
+    periodic.
 
     As for text dumps (``lammps_block._check_inside``): LIGGGHTS and LAMMPS re-wrap and re-shrink only
     at neighbour-list rebuilds, so a centre may lie a fraction of the skin outside, and so do the
@@ -48,7 +50,8 @@ def drifted_in(pos, box, periodic, d, path, kind):
     an axis, nothing moves along it: the grid's error names the first.
     """
     checked_box(box, path)  # before any clipping against it
-    tol = float(np.max(d, initial=0.0))
+    dmax = float(np.max(d, initial=0.0))
+    tol = max(dmax, float(skin))
     out = pos
     for a in range(3):
         lo, hi = box[a]
@@ -62,7 +65,9 @@ def drifted_in(pos, box, periodic, d, path, kind):
         out[:, a] = np.clip(pos[:, a], lo, hi)
         axis = "xyz"[a]
         advice = f"; {kind} carry no boundary flags: if {axis} is periodic, pass --periodic {axis}" if kind else ""
-        warnings.warn(f"{path}: particles less than a diameter outside the box along {axis} (between "
+        how = "less than a diameter" if max(lo - mn, mx - hi) <= dmax else \
+            f"up to {max(lo - mn, mx - hi):.3g} m, less than the default neighbour skin,"
+        warnings.warn(f"{path}: particles {how} outside the box along {axis} (between "
                       f"neighbour-list rebuilds) were moved onto its face{advice}", stacklevel=4)
     return out
 

@@ -43,7 +43,7 @@ from .box import periodic_flags
 from .checks import checked_box, drifted_in, first_duplicate
 from .columns import diameters_and_masses
 from .lammps import FrameInfo
-from .lammps_block import _NONZERO, spread_rows
+from .lammps_block import _NONZERO, DEFAULT_SKIN, spread_rows
 from .precision import detect_digits, float_quantum, printed_quanta
 
 __all__ = ["read_vtp", "VtpReader", "PvdReader"]
@@ -718,8 +718,9 @@ class VtpReader(IndexedReader):
             box = np.column_stack([pos.min(axis=0) - r, pos.max(axis=0) + r])
             warnings.warn(f"{self.path}: VTK files carry no box; taking the particles' bounding box "
                           f"{np.round(box, 6).tolist()} m (give --box XLO XHI YLO YHI ZLO ZHI)", stacklevel=3)
-        else:
-            pos = drifted_in(pos, box, self.periodic, d, self.path, "VTK files")
+        else:  # LIGGGHTS's box moves no centre back between rebuilds either (its default skin, as in a text dump)
+            skin = DEFAULT_SKIN.get(self.units.name, 0.0) * u.length if attrs_box.startswith("LIGGGHTS") else 0.0
+            pos = drifted_in(pos, box, self.periodic, d, self.path, "VTK files", skin=skin)
         attrs = {"point_data": " ".join(pdata), "box_from": attrs_box}
         if names["velocity"] is None and comps is None:
             attrs[NO_VELOCITIES] = True

@@ -281,6 +281,31 @@ def test_centres_drifted_less_than_a_diameter_outside_the_box_are_moved_onto_its
         analyze(str(path), cells=(2, 2, 2), restitution=0.9, reader_options={"box": box})
 
 
+def test_liggghts_box_lets_centres_drift_its_default_skin_out(tmp_path):
+    """A LIGGGHTS boundingBox file's box is the run's, re-shrunk only at neighbour-list rebuilds: 0.2 mm grains
+    drift up to half the default si skin (1 mm) out of it, more than a diameter. Up to the skin they are
+    moved onto the face, as in a text dump of the run; a --box (not LIGGGHTS's) keeps the diameter's limit."""
+    make = _make_vtk()
+    rng = np.random.default_rng(6)
+    n, d = 100, 2e-4
+    pos = rng.uniform(0.001, 0.009, (n, 3))
+    pos[3, 2] = 0.01 + 3 * d  # 0.6 mm above the top, three diameters
+    path = tmp_path / "bed_1000.vtp"
+    make.write_vtp(path, pos, rng.normal(0, 0.1, (n, 3)), np.full(n, d), np.arange(1, n + 1),
+                   dtype=np.float64, big_endian=False, header64=False, compress=False, mode="ascii")
+    coords = "".join(f'<DataArray type="Float64" Name="Array {a}" format="ascii">0 0.01</DataArray>' for a in "xyz")
+    (tmp_path / "bed_boundingBox_1000.vtr").write_text(
+        '<?xml version="1.0"?>\n<VTKFile type="RectilinearGrid" version="0.1" byte_order="LittleEndian">'
+        '<RectilinearGrid WholeExtent="0 1 0 1 0 1"><Piece Extent="0 1 0 1 0 1"><PointData></PointData>'
+        f'<CellData></CellData><Coordinates>{coords}</Coordinates></Piece></RectilinearGrid></VTKFile>\n')
+    with pytest.warns(UserWarning, match=r"bed_1000\.vtp: particles up to 0.0006 m, less than the default neighbour "
+                                         r"skin, outside the box along z .* moved onto its face"):
+        (s,) = list(iter_frames(str(path)))
+    assert s.attrs["box_from"] == "LIGGGHTS boundingBox file" and s.positions[3, 2] == 0.01
+    (s,) = list(iter_frames(str(path), box=[(0, 0.01)] * 3))
+    assert s.positions[3, 2] == pos[3, 2]  # --box: left as it is, the grid refuses it (as before)
+
+
 def test_velocity_as_three_scalar_arrays(tmp_path):
     """pyevtk's pointsToVTK(data={'vx': ..., 'vy': ..., 'vz': ...}) stores the velocity as three scalar point
     arrays (written here by the vtk library itself): read as the velocity (it was 'no velocity point data',
