@@ -8,6 +8,24 @@ import tempfile
 from .errors import NeqdiagError
 
 
+_SPECIAL = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a pipe or FIFO"), (stat.S_ISSOCK, "a socket"),
+            (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"))
+
+
+def check_replaceable(path):
+    """Refuse an output path that exists and is no regular file (after links): an output is written under
+    a temporary name and renamed onto ``path``, which would put a file in place of a device (``/dev/null``,
+    as root), a pipe or a socket, and fails on a directory."""
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return  # absent (or unreadable: the write says why)
+    kind = next((name for test, name in _SPECIAL if test(mode)), None)
+    if kind is not None:
+        raise NeqdiagError(f"{path}: is {kind}, not a regular file: outputs are written under a temporary name and "
+                           "renamed onto their name, which would replace it; remove it or give another name")
+
+
 @contextlib.contextmanager
 def atomic_path(path, *, overwrite=True):
     """Yield a temporary path beside ``path``; rename it to ``path`` on success.
@@ -16,6 +34,7 @@ def atomic_path(path, *, overwrite=True):
     a failed or interrupted write never leaves a half-written output.
     """
     path = os.fspath(path)
+    check_replaceable(path)
     if not overwrite and os.path.exists(path):
         raise NeqdiagError(f"{path}: exists; pass --overwrite (overwrite=True) to replace it")
     directory = os.path.dirname(os.path.abspath(path))

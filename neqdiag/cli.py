@@ -16,6 +16,7 @@ import time
 import warnings
 
 from . import __version__
+from ._atomic import check_replaceable
 from .closures import G0_CLOSURES
 from .errors import NeqdiagError, WorkerDied
 from .snapshot import MAX_LENGTH
@@ -129,6 +130,9 @@ def _check_outputs(outputs, inputs, overwrite):
             raise NeqdiagError(f"{path}: is also an input file; inputs are never written to")
         if os.path.isdir(path):
             raise NeqdiagError(f"{path}: is a directory; give a file name")
+        check_replaceable(path)
+        if path.endswith(".nc"):
+            check_replaceable(path + ".part")  # the netCDF file is written there first
         if os.path.exists(path) and not overwrite:
             raise NeqdiagError(f"{path}: exists; pass --overwrite to replace it")
         _check_writable_folder(path)

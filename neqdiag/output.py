@@ -16,6 +16,7 @@ import netCDF4
 import numpy as np
 import xarray as xr
 
+from ._atomic import check_replaceable
 from .errors import NeqdiagError
 from .grid import AXES
 
@@ -121,6 +122,8 @@ class NetCDFFrameWriter:
         # (float fields compress poorly): off unless asked for.
         self.compress = bool(compress)
         self.part = part_path(self.path)
+        check_replaceable(self.path)
+        check_replaceable(self.part)
         if os.path.exists(self.path) and not overwrite:
             raise NeqdiagError(f"{self.path}: exists; pass --overwrite to replace it")
         directory = os.path.dirname(os.path.abspath(self.path))
