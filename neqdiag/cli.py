@@ -238,6 +238,8 @@ def _run_analyze(args):
         # bad input or options (a grid too large): leave no partial output, except a resumed run's earlier
         # frames; a worker that died (not the input's fault) leaves them for --resume, as an interrupt does
         failed = not args.resume and not isinstance(exc, WorkerDied)
+        if isinstance(exc, WorkerDied):  # its message holds the placeholder OUT.nc.part: the real name, or none
+            raise WorkerDied(_named_part(str(exc), writer)) from None
         raise
     finally:
         progress.close()
@@ -635,6 +637,16 @@ def main(argv=None):
         _tell_repeats(show)
 
 
+def _named_part(message, writer):
+    """A worker failure's message with the run's own partial file for its placeholder ``OUT.nc.part``, or, where
+    no frame was written, saying so instead of what it would keep."""
+    from .parallel import KEPT
+
+    if writer.n_done:
+        return message.replace("OUT.nc.part", writer.part)
+    return message.replace(KEPT, "no frame was written yet")
+
+
 def _kept(args):
     """What an interrupted command leaves: an analysis's frames written so far, named where there are some."""
     out = getattr(args, "output", None)
@@ -663,19 +675,37 @@ class Terminated(KeyboardInterrupt):
         self.name = signal.Signals(signum).name
 
 
-def _on_termination(signum, frame):
-    raise Terminated(signum)
+_signals = []  # the stop signals received (Ctrl-C, SIGTERM, SIGHUP), in order
+
+
+def _on_stop_signal(signum, frame):
+    """The first stop signal raises (KeyboardInterrupt for Ctrl-C, :class:`Terminated` for the others): the run
+    stops cleanly, its complete frames kept. A second one while it stops is let pass: pressing Ctrl-C again
+    broke that clean-up half way (a worker pool's shutdown: the run hung, waiting for a worker that waited
+    for a task; or tracebacks). A third ends the process at once."""
+    import signal
+
+    _signals.append(signum)
+    if len(_signals) == 1:
+        raise KeyboardInterrupt if signum == signal.SIGINT else Terminated(signum)
+    if len(_signals) >= 3:
+        os.write(2, b"neqdiag: stopped at once (a third stop signal): the frame being written may be damaged; "
+                    b"if --resume refuses the .part file, rerun without it\n")
+        os._exit(128 + signum)
 
 
 def _catch_termination():
-    """SIGTERM and SIGHUP raise :class:`Terminated` in this (the main) thread; worker processes put the
-    default back (:func:`neqdiag.parallel._worker_init`): they stop at once, their parent cleans up."""
+    """Ctrl-C, SIGTERM and SIGHUP go to :func:`_on_stop_signal` in this (the main) thread; worker processes
+    ignore Ctrl-C and put the default back for the others (:func:`neqdiag.parallel._worker_init`): they
+    stop at once or are stopped by their parent, which cleans up."""
     import signal
 
-    for name in ("SIGTERM", "SIGHUP"):
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
         sig = getattr(signal, name, None)
-        if sig is not None and signal.getsignal(sig) == signal.SIG_DFL:  # (nohup's SIG_IGN is kept)
-            signal.signal(sig, _on_termination)
+        if sig is None:
+            continue
+        if signal.getsignal(sig) in (signal.SIG_DFL, signal.default_int_handler):  # (nohup's SIG_IGN is kept)
+            signal.signal(sig, _on_stop_signal)
 
 
 def _console():

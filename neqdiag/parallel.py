@@ -413,6 +413,9 @@ def _worker_init(fixed_alloc, parent):
         sig = getattr(signal, name, None)
         if sig is not None and callable(signal.getsignal(sig)):
             signal.signal(sig, signal.SIG_DFL)
+    # Ctrl-C reaches the whole process group: a worker interrupted in its task, or while it waits for the next,
+    # died with a traceback or left the pool's shutdown waiting for it; the parent stops the workers itself
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if fixed_alloc:
         from . import _alloc
 
@@ -1165,8 +1168,7 @@ def _dead_worker():
         yield
     except BrokenProcessPool:
         raise WorkerDied("a worker process ended abruptly (killed, e.g. by the out-of-memory killer, or "
-                         "crashed); the frames written so far are kept in OUT.nc.part: the same command with "
-                         "--resume continues from there") from None
+                         f"crashed); {KEPT}") from None
     except CancelledError as exc:  # dask's FutureCancelledError: the client lost its scheduler
         why = getattr(exc, "reason", None) or (str(exc).splitlines() or ["no reason given"])[0]
         raise WorkerDied(f"the dask scheduler cancelled the run's tasks ({why}); {KEPT}") from None

@@ -497,6 +497,61 @@ def test_sigterm_stops_like_ctrl_c_and_the_run_resumes(tmp_path):
     _same_outputs(tmp_path / "t.nc", tmp_path / "ref.nc")
 
 
+@pytest.mark.parametrize("gap", [0.005, 0.05])
+def test_ctrl_c_twice_during_workers_is_one_line_not_a_hang(tmp_path, gap):
+    """Ctrl-C pressed twice (SIGINT to the process group, ``gap`` seconds apart) while a --workers 2 run writes
+    its frames: the second one broke the worker pool's shutdown half way, and the run hung (its exit waited
+    for a worker that waited for its next task) or ended with tracebacks (a probe: 2 runs in 6 hung). Now
+    workers ignore Ctrl-C (their parent stops them), a second stop signal while the run stops is let pass,
+    and the run ends with one line, exit 130, its complete frames kept for --resume."""
+    import subprocess
+    import sys
+
+    part = tmp_path / "w.nc.part"
+    script = tmp_path / "run.py"
+    script.write_text(
+        "import os, subprocess, sys\n"
+        "import neqdiag.output as o\n"
+        "write = o.NetCDFFrameWriter.write\n"
+        "def interrupt_at_3(self, *a, **k):\n"
+        "    write(self, *a, **k)\n"
+        "    if self.n_done == 3:  # two Ctrl-C, from another process as a terminal sends them\n"
+        f"        subprocess.Popen(['sh', '-c', 'kill -INT -{{0}}; sleep {gap}; kill -INT -{{0}}'.format(os.getpgid(0))])\n"
+        "o.NetCDFFrameWriter.write = interrupt_at_3\n"
+        "from neqdiag.cli import _console\n"
+        f"sys.argv = ['neqdiag', 'analyze', {BED!r}, '--cells', *{CELLS!r}, '--restitution', '0.9', '--workers', '2',"
+        f" '--quiet', '-o', {str(tmp_path / 'w.nc')!r}, '--summary', {str(tmp_path / 'w.json')!r}]\n"
+        "_console()\n")
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
+                       start_new_session=True)
+    assert p.returncode == 130, p.stderr
+    assert p.stderr.strip().splitlines() == [f"neqdiag: interrupted (the frames written so far are kept in {part}: "
+                                             "the same command with --resume continues from there)"], p.stderr
+    with xr.open_dataset(part) as ds:
+        assert ds["frame_complete"].values[:3].tolist() == [1, 1, 1]
+
+
+def test_a_third_stop_signal_ends_the_process_at_once(monkeypatch, capfd):
+    """While a run stops (its first Ctrl-C), a second stop signal is let pass; a third ends the process at once
+    (a clean-up that hangs can still be left), saying what that may cost."""
+    import signal
+
+    from neqdiag import cli
+
+    monkeypatch.setattr(cli, "_signals", [])
+    exits = []
+    monkeypatch.setattr(cli.os, "_exit", exits.append)
+    with pytest.raises(KeyboardInterrupt):
+        cli._on_stop_signal(signal.SIGINT, None)
+    cli._on_stop_signal(signal.SIGINT, None)
+    assert exits == []
+    cli._on_stop_signal(signal.SIGTERM, None)
+    assert exits == [128 + signal.SIGTERM] and "stopped at once (a third stop signal)" in capfd.readouterr().err
+    monkeypatch.setattr(cli, "_signals", [])
+    with pytest.raises(cli.Terminated):
+        cli._on_stop_signal(signal.SIGHUP, None)
+
+
 def test_an_unreadable_frame_of_a_part_file_is_one_line(tmp_path, capsys, monkeypatch):
     """A frame marked complete that HDF5 cannot read back (a run killed outright can leave its records
     damaged; such a file cannot be made on purpose, so the read is made to fail as it did there, with

@@ -1123,6 +1123,18 @@ def test_a_worker_that_dies_is_one_error_that_keeps_the_frames(tmp_path, monkeyp
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and err == ["neqdiag: error: a worker process ended abruptly"], err
     assert os.path.exists(str(out) + ".part") and not out.exists()
+    # the message names the run's own partial file (it said OUT.nc.part), or that none was written (a probe)
+    for done, said in ((3, f"the frames written so far are kept in {out}.part: the same command with --resume"),
+                       (0, "a worker process ended abruptly; no frame was written yet")):
+        def analyze_then_die(*args, writer=None, done=done, **kwargs):
+            writer.n_done = done
+            raise WorkerDied(f"a worker process ended abruptly; {parallel.KEPT}")
+
+        monkeypatch.setattr(pipeline, "analyze", analyze_then_die)
+        rc = cli.main(["analyze", str(dump), "--cells", "2", "2", "2", "--restitution", "0.9", "-o", str(out),
+                       "--summary", str(tmp_path / "o.json"), "--quiet", "--workers", "2", "--overwrite"])
+        err = capsys.readouterr().err
+        assert rc == 2 and said in err and "OUT.nc" not in err, err
 
 
 def _dies_mid_answer(task):
