@@ -9,6 +9,7 @@ descriptors with ``timestep`` and ``natoms``), ``time_of(info)`` [s] and
 without parsing the frames it skips.
 """
 
+import contextlib
 import math
 import os
 import re
@@ -467,7 +468,28 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
         return
     for r, infos in select(readers, frames, time_range):
         with r:
-            yield from r.read(infos)
+            it = r.read(infos)
+            try:
+                while True:
+                    with _gone(r.path):
+                        held = [next(it, None)]
+                    if held[0] is None:
+                        break
+                    yield held.pop()
+            finally:
+                it.close()  # as yield from closed it: its file now, not when it is collected
+
+
+@contextlib.contextmanager
+def _gone(path):
+    """A file of the run removed, moved or made unreadable since it was indexed (a later input of a batch is
+    opened only when the earlier ones are read) as one line naming it, not Python's traceback."""
+    try:
+        yield
+    except FileNotFoundError:
+        raise NeqdiagError(f"{path}: no such file (removed or moved since the run began?)") from None
+    except (PermissionError, IsADirectoryError, NotADirectoryError) as exc:
+        raise NeqdiagError(f"{path}: cannot be read ({exc.strerror or exc})") from None
 
 
 def _handed(reader):
@@ -476,7 +498,8 @@ def _handed(reader):
     it = iter(reader)
     try:
         while True:
-            held = [next(it, None)]
+            with _gone(reader.path):
+                held = [next(it, None)]
             if held[0] is None:
                 return
             yield held

@@ -416,3 +416,27 @@ def test_a_step_of_a_per_rank_per_step_dump_that_lacks_a_piece_is_left_out(tmp_p
     _same_frames(got, whole[:2] + whole[3:])
     said = [c for c in caught if "named as the pieces of a dump written per rank and step" in c]
     assert len(said) == 1 and re.search(rf"timesteps? {step}\b", said[0]) and "left out" in said[0], caught
+
+
+@pytest.mark.parametrize("frames", [None, "0:"])
+@pytest.mark.parametrize("kind", ["text", "gz"])
+def test_an_input_removed_while_earlier_ones_are_read_is_one_line(tmp_path, frames, kind):
+    """A batch's later file is opened only once the earlier ones are read: removed meanwhile, it gave
+    Python's FileNotFoundError traceback (serial and --read-ahead runs; --workers said it in one line)."""
+    import gzip
+
+    def frame(step, seed):
+        rows = np.random.default_rng(seed).uniform(0.001, 0.009, (50, 6))
+        return (f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n50\nITEM: BOX BOUNDS pp pp pp\n0 0.01\n0 0.01\n"
+                "0 0.01\nITEM: ATOMS id type x y z vx vy vz radius\n"
+                + "".join(f"{i + 1} 1 " + " ".join(f"{v:.6g}" for v in r) + " 0.0002\n" for i, r in enumerate(rows)))
+
+    first, second = tmp_path / "a.dump", tmp_path / ("b.dump.gz" if kind == "gz" else "b.dump")
+    first.write_text(frame(0, 1))
+    with gzip.open(second, "wt") if kind == "gz" else open(second, "w") as fh:
+        fh.write(frame(100, 2))
+    it = iter_frames([str(first), str(second)], frames=frames)
+    next(it)
+    os.remove(second)
+    with pytest.raises(NeqdiagError, match=rf"^{second}: no such file \(removed or moved since the run began\?\)$"):
+        next(it)
