@@ -1,5 +1,7 @@
 """Bootstrap confidence intervals of p (neqdiag.uncertainty) and the summary keys."""
 
+import os
+
 import numpy as np
 
 import neqdiag as nd
@@ -139,6 +141,42 @@ def test_parallel_bootstrap_equals_serial(tmp_path):
     for c in ("I_s", "Kn_gran"):
         assert serial["criteria"][c]["p_ci"] == par["criteria"][c]["p_ci"]
         assert serial["criteria"][c]["pdf"]["density_ci"] == par["criteria"][c]["pdf"]["density_ci"]
+
+
+def test_the_replicates_do_not_depend_on_how_the_inputs_are_named(tmp_path, monkeypatch):
+    """``../in/m0.dump``, its absolute path (as --scheduler wants it) and a copy of the folder elsewhere draw the
+    same replicates (seeded by the name as given they differed, and a run resumed under the other spelling mixed
+    the two: a probe); two files of one name in two folders of a batch still draw apart."""
+    import shutil
+
+    from neqdiag.io.lammps import write_lammps_dump
+    from neqdiag.pipeline import analyze
+
+    sc = Hole((6, 6, 1), 20)
+    for run in ("a", "b"):
+        (tmp_path / run).mkdir()
+        for k in range(2):
+            s = sc.sample(seed=k + (run == "b"))
+            s.timestep = 1000 * k
+            write_lammps_dump(tmp_path / run / f"dump.{k}.lammps", s)
+    shutil.copytree(tmp_path / "a", tmp_path / "copy")
+    kw = dict(cells=(6, 6, 1), restitution=0.9, criteria="I_s,Kn_gran", bootstrap=8, seed=3)
+    monkeypatch.chdir(tmp_path / "b")
+    got = [analyze([f"{d}/dump.{k}.lammps" for k in range(2)], **kw)[1]["criteria"]
+           for d in ("../a", str(tmp_path / "a"), str(tmp_path / "copy"))]
+    assert got[0] == got[1] == got[2]
+    # a batch of both folders: files of one name (and timestep) in two folders keep two names, two seeds
+    from neqdiag.pipeline import _bootstrap_seed, _source_keys
+
+    paths = [str(tmp_path / d / "dump.0.lammps") for d in ("a", "b")]
+    keys = _source_keys(paths)
+    assert keys == {paths[0]: os.path.join("a", "dump.0.lammps"), paths[1]: os.path.join("b", "dump.0.lammps")}
+    snap = sc.sample(seed=0)
+    seeds = []
+    for p in paths:
+        snap.source = f"{p}, frame 0"
+        seeds.append(_bootstrap_seed(3, snap, keys))
+    assert seeds[0] != seeds[1]
 
 
 def test_no_two_frames_of_a_run_share_their_draws():
