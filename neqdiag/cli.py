@@ -582,6 +582,9 @@ def _warning_printer():
         seen = shown.get(shape)
         if seen is None:
             shown[shape] = [text, set()]
+            from .progress import clear_line
+
+            clear_line()  # on a line of its own, not after a progress line's text
             print(text, file=sys.stderr)
         elif text != seen[0]:
             seen[1].add(text)
@@ -715,7 +718,8 @@ def _console():
     _catch_termination()
     try:
         status = main()
-        sys.stdout.flush()  # here, where a closed pipe can still be told from a failure
+        if sys.stdout is not None:  # None where the process started with its stdout closed (>&-)
+            sys.stdout.flush()  # here, where a closed pipe can still be told from a failure
     except KeyboardInterrupt as exc:  # Ctrl-C outside main's own handler (its imports, the last flush)
         print("neqdiag: interrupted", file=sys.stderr)
         status = 128 + exc.signum if isinstance(exc, Terminated) else 130

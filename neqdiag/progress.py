@@ -7,7 +7,16 @@ Silent unless stderr is a terminal, and always silent with ``enabled=False``
 import sys
 import time
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "clear_line"]
+
+_drawn = None  # the Progress whose line stands on the terminal, not ended by a newline
+
+
+def clear_line():
+    """Blank the progress line where one stands on the terminal: what is printed next (a warning) gets a line of
+    its own instead of running on after the progress text; the next update draws the line again."""
+    if _drawn is not None:
+        _drawn._clear()
 
 
 class Progress:
@@ -30,9 +39,12 @@ class Progress:
         now = time.perf_counter()
         if now - self._last < self.min_interval and self.done != self.total:
             return
+        global _drawn
         self._last = now
-        self.stream.write("\r" + self.line(now) + " ")
+        text = self.line(now) + " "
+        self.stream.write("\r" + text)
         self.stream.flush()
+        self._width, _drawn = len(text), self
 
     def line(self, now=None):
         elapsed = (now or time.perf_counter()) - self.t0
@@ -46,7 +58,16 @@ class Progress:
             text += f", {max(total - self.done, 0) / rate:.0f} s left"
         return text
 
+    def _clear(self):
+        global _drawn
+        self.stream.write("\r" + " " * getattr(self, "_width", 0) + "\r")
+        self.stream.flush()
+        self._last, _drawn = 0.0, None  # drawn again at the next update
+
     def close(self):
+        global _drawn
+        if _drawn is self:
+            _drawn = None
         if self.enabled and self.done:
             self.stream.write("\n")
             self.stream.flush()

@@ -665,3 +665,16 @@ def test_an_allocation_failure_without_a_message_says_so(tmp_path, capsys, monke
                "--summary", str(tmp_path / "m.json")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and err == ["neqdiag: error: out of memory (an allocation failed); use fewer cells or smaller inputs"]
+
+
+def test_a_run_with_its_stdout_closed_ends_well(tmp_path):
+    """Started with stdout closed (``>&-``; Python's sys.stdout is then None): the last flush raised
+    AttributeError, exit 1, though every output was written (a probe)."""
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", "neqdiag", "analyze", BED, "--cells", *CELLS, "--restitution", "0.9",
+                        "-q", "-o", str(tmp_path / "c.nc"), "--summary", str(tmp_path / "c.json")],
+                       stdout=None, stderr=subprocess.PIPE, text=True, timeout=300, preexec_fn=lambda: os.close(1))
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    assert (tmp_path / "c.nc").exists() and (tmp_path / "c.json").exists()

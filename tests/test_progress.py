@@ -53,3 +53,26 @@ def test_an_analysis_on_a_terminal_knows_how_many_frames_come(tmp_path):
     q = Progress(stream=_Terminal(), min_interval=0)
     analyze(str(h5), progress=q, **kw)
     assert (q.total, q.estimated, q.done) == (8, False, 8) and "8/8 frames" in q.stream.getvalue()
+
+
+def test_a_warning_gets_a_line_of_its_own(monkeypatch):
+    """A warning printed while the progress line stands ran on after its text ('... 2 s left neqdiag: warning:
+    ...', a probe under a terminal): the line is blanked first, and drawn again at the next update."""
+    import sys
+
+    from neqdiag import cli
+
+    tty = _Terminal()
+    monkeypatch.setattr(sys, "stderr", tty)
+    p = Progress(10, stream=tty, min_interval=0)
+    p.update(3)
+    show = cli._warning_printer()
+    show(UserWarning("frame 3 is truncated"), UserWarning, "f.py", 1)
+    p.update(1)
+    p.close()
+    out = tty.getvalue()
+    at = out.index("neqdiag: warning: frame 3 is truncated\n")
+    drawn = out[:at].split("\r")
+    # the line drawn, then blanked by as many spaces as it had characters, then the cursor back at its start
+    assert drawn[-3].startswith("neqdiag: 3/10 frames") and drawn[-2] == " " * len(drawn[-3]) and drawn[-1] == ""
+    assert out[at:].split("\n", 1)[1].startswith("\rneqdiag: 4/10 frames") and out.endswith("\n")
