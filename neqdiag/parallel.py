@@ -899,16 +899,31 @@ def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
     if scheduler is not None:
         client, own_client = _client(scheduler)
         quiet = _quiet_dask_client()
+        pending = collections.deque()  # futures in task order: a window over the tasks (_dask_window)
         try:
             _check_workers(client)
-            tasks = list(tasks)
-            futures = (client.map(func, tasks, pure=False) if pair_of is None else
-                       client.map(func, tasks, [pair_of(t) for t in tasks], pure=False))
-            for f in futures:
+            tasks = iter(list(tasks))
+            window, submitted = _dask_window(client), 0
+            while True:
+                while len(pending) < window:
+                    task = next(tasks, None)
+                    if task is None:
+                        break
+                    args = (task,) if pair_of is None else (task, pair_of(task))
+                    pending.append(client.submit(func, *args, pure=False))
+                    submitted += 1
+                    if submitted % 32 == 0:  # a cluster that grew (or shrank) meanwhile
+                        window = _dask_window(client)
+                if not pending:
+                    break
                 with _dead_worker():
-                    result = _dask_result(client, f)
+                    result = _dask_result(client, pending[0])
+                pending.popleft()
                 yield result
+                del result
         finally:
+            with contextlib.suppress(Exception):  # the tasks not yet gathered (an interrupted run): not left to run
+                client.cancel(list(pending))
             try:
                 if own_client:
                     with contextlib.suppress(Exception):  # a client whose scheduler is gone: its error was said
@@ -1068,6 +1083,17 @@ def _no_workers_limit():
 
 
 KEPT = "the frames written so far are kept in OUT.nc.part: the same command with --resume continues from there"
+
+
+def _dask_window(client):
+    """Tasks kept submitted to a dask cluster at once: twice its threads (every worker busy, its next task
+    waiting), at least 4. Submitting them all at once left every finished result in the cluster's memory
+    while the one writer fell behind (a slow disk, many workers): memory grew with the batch (a probe)."""
+    try:
+        threads = sum(client.nthreads().values())
+    except Exception:  # noqa: BLE001 - a scheduler that does not answer: _dask_result says so
+        threads = 0
+    return max(4, 2 * int(threads))
 
 
 def _dask_result(client, future):

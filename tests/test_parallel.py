@@ -1242,6 +1242,28 @@ def test_dask_workers_that_die_are_one_error():
             list(parallel._map(_dies, range(4), 2, client))
 
 
+def test_a_dask_run_keeps_a_window_of_tasks_submitted(monkeypatch):
+    """All tasks were submitted at once: with the one writer behind (a slow disk, many workers) every finished
+    result waited in the cluster's memory, which grew with the batch (a probe: 40 of 40 held). Now twice the
+    cluster's threads (at least 4) are out at a time; the results keep the task order; a run stopped early
+    cancels what it had submitted."""
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) \
+            as cluster, distributed.Client(cluster) as client:
+        submitted = []
+        real = client.submit
+        monkeypatch.setattr(client, "submit", lambda *a, **k: submitted.append(a[1]) or real(*a, **k))
+        it = parallel._map(abs, range(-40, 0), 2, client)
+        assert next(it) == 40 and len(submitted) == parallel._dask_window(client) == 4
+        assert list(it) == list(range(39, 0, -1)) and submitted == list(range(-40, 0))
+        submitted.clear()
+        it = parallel._map(time.sleep, [0.3] * 20, 2, client)
+        next(it)
+        assert len(client.futures) == 3  # the window less the one gathered
+        it.close()  # interrupted: its submitted tasks are cancelled, not left to run
+        time.sleep(0.5)
+        assert len(client.futures) == 0 and not any(client.processing().values())
+
+
 def test_a_cluster_without_workers_is_said_then_given_up(monkeypatch):
     """dask waits for ever for a worker to run a task (all workers gone, none started, workers that cannot
     unpickle the tasks): the run hung without a word. It now says so after NO_WORKERS_WARN_S and gives up
