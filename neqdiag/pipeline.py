@@ -46,13 +46,15 @@ def _run_options(options):
     return plain(options)
 
 
-def _check_resumed_options(writer, options):
+def _check_resumed_options(writer, options, keys=None):
     """Refuse to resume a file whose frames were analysed with other options (their frames and these
-    would be pooled as one run); a file written before the options were kept is not checked."""
+    would be pooled as one run); a file written before the options were kept is not checked. ``keys``: only
+    those options (the grid and the mapping, before the frames' contents are compared)."""
     stored = writer.stored_options()
     if stored is None:
         return
-    differ = [k for k in sorted(set(stored) | set(options)) if stored.get(k) != options.get(k)]
+    differ = [k for k in sorted(set(stored) | set(options)) if stored.get(k) != options.get(k)
+              and (keys is None or k in keys)]
     if differ:
         said = "; ".join(f"{k}: {stored.get(k)!r} there, {options.get(k)!r} now" for k in differ[:4])
         raise NeqdiagError(f"{writer.part}: its frames were analysed with other options ({said}); resume with "
@@ -951,6 +953,11 @@ def _check_resumed_content(paths, format, frames, time_range, opts, cells, kwarg
     through the index and binned as the run bins (their particle counts per cell, exact for the same input)."""
     from .io import check_resumed, link_neighbours, open_dump, order_by_timestep, selected
 
+    # another grid or mapping bins the same particles to other counts: said as such, not as other particles
+    binning = {"cells": cells, "bounds": kwargs.get("bounds"),
+               **{k: kwargs.get(k, d) for k, d in (("method", "centre"), ("width", None), ("weighting", "number"),
+                                                   ("unbiased", False))}}
+    _check_resumed_options(writer, _run_options(binning), keys=set(binning))
     readers = order_by_timestep([open_dump(os.fspath(p), format=format, strict=len(paths) == 1, **opts)
                                  for p in paths])
     try:

@@ -651,6 +651,23 @@ def test_resume_from_another_run_of_the_same_timesteps_is_refused(timed_dump, tm
     assert out.exists()
 
 
+@pytest.mark.parametrize("change,said", [({"cells": (4, 4, 1)}, r"cells: \[8, 8, 1\] there, \[4, 4, 1\] now"),
+                                         ({"method": "volume"}, r"method: 'centre' there, 'volume' now")])
+def test_resume_with_another_grid_or_mapping_says_so(timed_dump, tmp_path, killed_run, stop_after, change, said):
+    """Resumed with another --cells or --method, the same particles bin to other counts: that was said as a
+    frame "analysed from other particles ... not the run that was interrupted; resume with its inputs", the
+    inputs being the same (a probe). The grid and mapping options are compared first, as the others are."""
+    from neqdiag.output import NetCDFFrameWriter
+
+    out = tmp_path / "g.nc"
+    killed_run(out, lambda w_: analyze(timed_dump, writer=w_, progress=stop_after(4), **KW))
+    w = NetCDFFrameWriter(out, resume=True)
+    with pytest.raises(NeqdiagError, match=rf"g\.nc\.part: its frames were analysed with other options \({said}\); "
+                                           r"resume with the options of that run"):
+        analyze(timed_dump, writer=w, **{**KW, **change})
+    w.close(success=False)
+
+
 def test_dask_with_selected_frames_equals_serial(timed_dump):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
