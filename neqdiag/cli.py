@@ -18,7 +18,7 @@ import warnings
 from . import __version__
 from ._atomic import check_replaceable
 from .closures import G0_CLOSURES
-from .errors import NeqdiagError, WorkerDied
+from .errors import NeqdiagError, OutputError, WorkerDied
 from .snapshot import MAX_LENGTH
 from .stats import CAP, THRESHOLD
 from .units import UNIT_STYLES
@@ -237,7 +237,7 @@ def _run_analyze(args):
     except (NeqdiagError, MemoryError) as exc:
         # bad input or options (a grid too large): leave no partial output, except a resumed run's earlier
         # frames; a worker that died (not the input's fault) leaves them for --resume, as an interrupt does
-        failed = not args.resume and not isinstance(exc, WorkerDied)
+        failed = not args.resume and not isinstance(exc, (WorkerDied, OutputError))
         if isinstance(exc, WorkerDied):  # its message holds the placeholder OUT.nc.part: the real name, or none
             raise WorkerDied(_named_part(str(exc), writer)) from None
         raise

@@ -1,6 +1,6 @@
 """Exceptions for problems a user can fix (bad files, bad options)."""
 
-__all__ = ["NeqdiagError", "InputError", "WorkerDied"]
+__all__ = ["NeqdiagError", "InputError", "WorkerDied", "OutputError"]
 
 
 class NeqdiagError(Exception):
@@ -34,3 +34,9 @@ class WorkerDied(NeqdiagError):
     """A worker process of ``--workers`` (or a dask worker) ended without an answer: killed (the
     out-of-memory killer, a ``kill`` of its pid) or crashed. Not the input's fault: the command line
     keeps ``OUT.nc.part`` for ``--resume``, as after an interrupt."""
+
+
+class OutputError(NeqdiagError):
+    """Writing the output failed (a full disk, a file system gone): not the input's fault either, so the
+    command line keeps the frames already complete in ``OUT.nc.part`` for ``--resume`` once the cause is
+    mended, as after an interrupt."""

@@ -17,7 +17,7 @@ import numpy as np
 import xarray as xr
 
 from ._atomic import check_replaceable
-from .errors import NeqdiagError
+from .errors import NeqdiagError, OutputError
 from .grid import AXES
 
 __all__ = ["NetCDFFrameWriter", "part_path"]
@@ -262,7 +262,9 @@ class NetCDFFrameWriter:
         try:
             self._write(ds, time, timestep, replicates)
         except (RuntimeError, OSError) as exc:  # netCDF/HDF5's errors: a full disk, a file system gone
-            raise NeqdiagError(f"{self.part}: cannot write frame {self.n_done}: {exc} (is the disk full?)") from None
+            kept = (f"; the {self.n_done} frame(s) written before are kept there: the same command with --resume "
+                    "continues once there is room") if self.n_done else ""
+            raise OutputError(f"{self.part}: cannot write frame {self.n_done}: {exc} (is the disk full?){kept}") from None
 
     def _write(self, ds, time, timestep, replicates=None):
         if self._nc is None:

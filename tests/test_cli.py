@@ -210,9 +210,12 @@ def test_read_ahead_gives_the_same_file(bed_run, tmp_path, flag):
         xr.testing.assert_identical(a.drop_attrs(deep=False), b.drop_attrs(deep=False))
 
 
-def test_a_full_disk_while_writing_gives_one_line_and_no_output(tmp_path, monkeypatch, capsys):
+def test_a_full_disk_while_writing_gives_one_line_and_keeps_the_frames(tmp_path, monkeypatch, capsys):
     """netCDF/HDF5 report a failed write (ENOSPC) as RuntimeError('NetCDF: HDF error'): one line naming the
-    file and frame, exit 2, no output left; the same for the JSON summary (OSError from the file system)."""
+    file and frame, exit 2. The frames complete before stay in the .part (they were removed, the work lost,
+    though a full disk is no fault of the input: a probe), and --resume finishes the run once there is room,
+    as the uninterrupted run gives it. The JSON summary's failure (OSError from the file system) leaves no
+    half-written summary."""
     import errno
     import json
 
@@ -239,9 +242,19 @@ def test_a_full_disk_while_writing_gives_one_line_and_no_output(tmp_path, monkey
     monkeypatch.setattr(netCDF4.Variable, "_put", failing_put)
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "o.nc.part: cannot write frame 1: NetCDF: HDF error" in err[0], err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.dump"]
+    assert len(err) == 1 and "o.nc.part: cannot write frame 1: NetCDF: HDF error (is the disk full?); the 1 " \
+        "frame(s) written before are kept there: the same command with --resume continues once there is room" in err[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.dump", "o.nc.part"]
     monkeypatch.setattr(netCDF4.Variable, "_put", put)
+    assert main(argv + ["--resume"]) == 0
+    ref = ["-o", str(tmp_path / "ref.nc"), "--summary", str(tmp_path / "ref.json")]
+    assert main(argv[:8] + ref + ["--quiet"]) == 0
+    with xr.open_dataset(tmp_path / "o.nc") as a, xr.open_dataset(tmp_path / "ref.nc") as b:
+        for name in ("eps_s", "theta", "I_s", "flags"):
+            np.testing.assert_array_equal(a[name].values, b[name].values)
+    for name in ("o.nc", "o.json", "ref.nc", "ref.json"):
+        (tmp_path / name).unlink()
+    capsys.readouterr()
 
     def no_space(*a, **k):
         raise OSError(errno.ENOSPC, "No space left on device")
