@@ -934,7 +934,7 @@ def analyze(inputs, *, cells, restitution, units=None, format=None, diameter=Non
                       "TIME in a LAMMPS dump, no time column in a table, no Time= in an XYZ comment line, no .pvd "
                       "timestep, time comment or TimeValue field for a VTK file): 'time' is NaN in the output, "
                       "'timestep' is kept; --dt DT gives time = step x DT for LAMMPS dumps, XYZ files with a "
-                      "Timestep and VTK files with a LIGGGHTS boundingBox file", stacklevel=2)
+                      "Timestep, VTK files with a LIGGGHTS boundingBox file and H5MD files", stacklevel=2)
     provenance = {"source": " ".join(os.path.basename(p) for p in paths), "input_units": read}
     if ds is not None:
         ds.attrs.update(provenance)

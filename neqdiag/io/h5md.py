@@ -611,16 +611,19 @@ class H5mdReader(IndexedReader):
     format = "h5md"
     extensions = (".h5", ".h5md", ".hdf5")
     options = ("units", "lj_scales", "diameter", "type_diameter", "type_density", "group", "need_velocity", "box",
-               "periodic")
+               "periodic", "dt")
     # read per-particle samples as hyperslabs of the present slots only; False reads each sample whole
     # and selects the present slots in numpy (the plain reference the fast path is tested against)
     fast = True
 
     def __init__(self, path, *, group=None, units="si", lj_scales=None, diameter=None, type_diameter=None,
-                 type_density=None, need_velocity=True, box=None, periodic=None):
+                 type_density=None, need_velocity=True, box=None, periodic=None, dt=None):
         import h5py
 
         self.path = str(path)
+        # [s] a step: the time of frames whose time the file leaves NaN (converted from a LIGGGHTS dump, which
+        # holds steps only), as for the dump itself
+        self.dt = None if dt is None else float(dt)
         # for a file that stores no box (MDAnalysis writes none for a system without one): [m], and the
         # periodic axes where the file says nothing of its boundary
         self.user_box = None if box is None else np.asarray(box, dtype=float).reshape(3, 2)
@@ -919,8 +922,21 @@ class H5mdReader(IndexedReader):
             raw = (_fixed_interval(self._pos.time, len(step)) if time.shape == ()
                    else _whole(time, lambda: self._pos.time))
             times = np.asarray(raw, float) * self._scale(time, "time")
+        if self.dt is not None:
+            times = self._with_dt(times, np.asarray(step))
         return [FrameInfo(self.path, k, -1, -1, int(step[k]), self._n_slots(), float(times[k]))
                 for k in range(len(step))]
+
+    def _with_dt(self, times, steps):
+        """``times`` [s] with step x dt where the file gives none (NaN); a dt that contradicts the file's own
+        times is said once, as for a LAMMPS dump with ITEM: TIME."""
+        known = np.isfinite(times)
+        own = known & (steps != 0)
+        if np.any(own) and not np.allclose(times[own], steps[own] * self.dt, rtol=1e-6, atol=0):
+            j = int(np.argmax(own))
+            warnings.warn(f"{self.path}: --dt {self.dt:g} s is not used for the times the file gives "
+                          f"(particles/{self.group}/position/time, {times[j] / steps[j]:g} s a step)", stacklevel=4)
+        return np.where(known | (steps < 0), times, steps * self.dt)
 
     def first_timestep(self):
         return int(self._pos.steps[0])

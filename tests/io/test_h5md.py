@@ -780,3 +780,23 @@ def test_writer_keeps_the_lammps_boundary_flags_and_says_when_they_change(tmp_pa
     with h5py.File(path) as f:
         assert "neqdiag_boundary" not in f["particles/all/box"].attrs
     assert ["boundary" in s.attrs for s in iter_frames(str(path))] == [False, False]
+
+
+def test_dt_gives_times_to_frames_the_file_has_none_for(tmp_path):
+    """A file converted from a LIGGGHTS dump (steps, no times) has time NaN in every frame: --dt was refused for
+    it ('do not apply to h5md files'), and in a batch beside a dump it was dropped for it without a word (a
+    probe): its frames kept no time. As for the dump, time = step x dt; a dt against the file's own times is
+    said once and the file's are kept."""
+    bed = os.path.join(DATA, "..", "..", "data", "bed", "dump.bed.liggghts")
+    out = tmp_path / "bed.h5"
+    write_h5md(out, iter_frames(bed))
+    plain = list(iter_frames(str(out)))
+    assert all(np.isnan(s.time) for s in plain)
+    timed = list(iter_frames(str(out), dt=2.5e-6))
+    ref = list(iter_frames(bed, dt=2.5e-6))
+    assert [s.time for s in timed] == [s.time for s in ref] and [s.timestep for s in timed] == [s.timestep for s in ref]
+    write_h5md(tmp_path / "timed.h5", iter(ref))
+    with pytest.warns(UserWarning, match=r"timed.h5: --dt 1e-06 s is not used for the times the file gives "
+                                         r"\(particles/all/position/time, 2.5e-06 s a step\)"):
+        got = list(iter_frames(str(tmp_path / "timed.h5"), dt=1e-6))
+    assert [s.time for s in got] == [s.time for s in ref]
