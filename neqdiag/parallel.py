@@ -902,7 +902,7 @@ def _map(func, tasks, workers, scheduler, own=None, pair_of=None):
         pending = collections.deque()  # futures in task order: a window over the tasks (_dask_window)
         try:
             _check_workers(client)
-            tasks = iter(list(tasks))
+            tasks = iter(tasks)  # made as they go (a dump still being written grows), as for --workers
             window, submitted = _dask_window(client), 0
             while True:
                 while len(pending) < window:
