@@ -1272,6 +1272,12 @@ def test_a_dask_run_keeps_a_window_of_tasks_submitted(monkeypatch):
         it = parallel._map(abs, range(-40, 0), 2, client)
         assert next(it) == 40 and len(submitted) == parallel._dask_window(client) == 4
         assert list(it) == list(range(39, 0, -1)) and submitted == list(range(-40, 0))
+        # the tasks are made as they go (a dump still being written grows, as --workers reads it): they were all
+        # made from the frame index taken at the start, 20 frames of a growing dump against the others' 30
+        drawn = []
+        it = parallel._map(abs, (drawn.append(x) or x for x in range(-40, 0)), 2, client)
+        assert next(it) == 40 and len(drawn) == 4
+        it.close()
         submitted.clear()
         it = parallel._map(time.sleep, [0.3] * 20, 2, client)
         next(it)
