@@ -293,7 +293,7 @@ def _check_box(snapshot, grid, frame):
 
 def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", width=None, weighting="number",
                   unbiased=False, closure=None, closure_kwargs=None, floor_quantile=FLOOR_QUANTILE,
-                  floor_positions="poisson", bootstrap=0, seed=0, threshold=THRESHOLD, cap=CAP, source_keys=None):
+                  floor_positions="poisson", bootstrap=0, seed=0, threshold=THRESHOLD, cap=CAP, source_base=None):
     """Fields, criteria and noise floors of one snapshot on ``grid``, as one Dataset (dims x, y, z).
 
     Cells whose gradient criteria are not above their floor get the flag
@@ -301,36 +301,33 @@ def analyze_frame(snapshot, grid, *, restitution, criteria, method="centre", wid
     and histograms of :func:`neqdiag.uncertainty.bootstrap_frame` ride along
     in ``ds.attrs['_bootstrap']`` (removed by :func:`analyze_frames`); the
     replicates of a frame are seeded by (seed, its timestep and source: file and
-    frame number, see ``_bootstrap_seed``; ``source_keys``: the files' names for it), so
+    frame number, see ``_bootstrap_seed``; ``source_base``: the folder it names the files from), so
     serial, parallel and resumed runs draw the same ones.
     """
     opts = dict(restitution=restitution, criteria=criteria, method=method, width=width, weighting=weighting,
                 unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
                 floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap,
-                source_keys=source_keys)
+                source_base=source_base)
     return _cell_part(_particle_part(snapshot, grid, **opts), grid, **opts)
 
 
-def _source_keys(paths):
-    """Each input's name for the bootstrap's seeds (:func:`_bootstrap_seed`): its real path relative to the
-    folder holding all the inputs, so that ``../in/m0.dump``, its absolute path (as ``--scheduler`` wants
-    it) and a copy of the folder elsewhere seed the same replicates, and a run resumed with another
-    spelling of its inputs carries on with the same ones (with the name as given they differed: a probe);
-    files of one name in two folders of a batch stay apart."""
-    real = {os.fspath(p): os.path.realpath(os.fspath(p)) for p in paths}
-    if not real:
-        return {}
+def _source_base(paths):
+    """The folder holding all the inputs (their real paths), from which :func:`_bootstrap_seed` names each file:
+    ``../in/m0.dump``, its absolute path (as ``--scheduler`` wants it) and a copy of the folder elsewhere seed
+    the same replicates, and a run resumed with another spelling of its inputs carries on with the same ones
+    (with the name as given they differed: a probe); files of one name in two folders of a batch stay apart.
+    None where there is none (paths on different drives)."""
+    real = [os.path.dirname(os.path.realpath(os.fspath(p))) for p in paths]
     try:
-        base = os.path.commonpath([os.path.dirname(r) for r in real.values()])
-    except ValueError:  # paths on different drives (Windows): their real paths as they are
-        return real
-    return {p: os.path.relpath(r, base) for p, r in real.items()}
+        return os.path.commonpath(real) if real else None
+    except ValueError:  # paths on different drives (Windows)
+        return None
 
 
-def _bootstrap_seed(seed, snapshot, source_keys=None):
+def _bootstrap_seed(seed, snapshot, source_base=None):
     """Entropy for a frame's bootstrap generator: ``seed`` and a 128-bit BLAKE2 digest of the frame's
-    timestep and source (its file, by ``source_keys`` (:func:`_source_keys`) where it has the file, else
-    as given, and its frame number there).
+    timestep and source (its file, by its real path relative to ``source_base`` (:func:`_source_base`) where
+    given, else as given, and its frame number there).
 
     The same in serial, parallel and resumed runs of the same inputs. No two frames of a run share a
     generator: identical draws in two frames would correlate their replicates, and the intervals of
@@ -339,17 +336,17 @@ def _bootstrap_seed(seed, snapshot, source_keys=None):
     repeats where a collection lists one file twice.
     """
     source = snapshot.source or ""
-    path, sep, frame = source.rpartition(", frame ")
-    if sep and source_keys and path in source_keys:
-        source = f"{source_keys[path]}{sep}{frame}"
-    elif not sep and source_keys and source in source_keys:
-        source = source_keys[source]
+    if source_base is not None and source:
+        path, sep, frame = source.rpartition(", frame ")
+        path = path if sep else source
+        name = os.path.relpath(os.path.realpath(path), source_base)
+        source = f"{name}{sep}{frame}" if sep else name
     key = f"{int(snapshot.timestep)}\n{source}".encode("utf-8", "surrogateescape")
     return [int(seed), int.from_bytes(hashlib.blake2b(key, digest_size=16).digest(), "little")]
 
 
 def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weighting, unbiased, closure,
-                   closure_kwargs, bootstrap, seed, threshold, cap, source_keys=None, **_):
+                   closure_kwargs, bootstrap, seed, threshold, cap, source_base=None, **_):
     """What :func:`analyze_frame` needs of the particles: the binned fields, the precision floor, the
     bootstrap replicates and the source; after it the snapshot can go (the next one may be read)."""
     bin_kw = {"method": method, "width": width, "weighting": weighting, "unbiased": unbiased}
@@ -363,7 +360,7 @@ def _particle_part(snapshot, grid, *, restitution, criteria, method, width, weig
     if bootstrap:  # its own generator, seeded by (seed, frame): independent of the rest of the frame
         from .stats import default_edges
 
-        rng = np.random.default_rng(_bootstrap_seed(seed, snapshot, source_keys))
+        rng = np.random.default_rng(_bootstrap_seed(seed, snapshot, source_base))
         replicates = bootstrap_frame(
             snapshot, grid, criteria, n_boot=int(bootstrap), rng=rng, restitution=restitution,
             threshold=threshold, cap=cap, edges={c: default_edges(cap) for c in criteria},
@@ -592,7 +589,7 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
                    closure_kwargs=None, bounds=None, floor_quantile=FLOOR_QUANTILE, floor_positions="poisson",
                    bootstrap=0, confidence=0.95, seed=0, writer=None, progress=None, results=None,
                    structures=None, bubble_threshold=None, height_axis=None, read_ahead=False,
-                   input_options=None, source_keys=None):
+                   input_options=None, source_base=None):
     """Analyse an iterable of snapshots on one grid.
 
     Parameters
@@ -660,10 +657,10 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
         ``snapshots`` is then iterated in that thread; for H5MD input, h5py
         there and netCDF4 in the writer share HDF5 where both use one
         libhdf5 (a conda environment), which may not be thread-safe.
-    source_keys : dict, optional
-        The name of each input file for the bootstrap's seeds, by its path as the
-        readers name it (:func:`analyze` gives each file's real path relative to
-        the folder of all its inputs); default: the path as given.
+    source_base : str, optional
+        The folder the bootstrap's seeds name each input file from (its real path
+        relative to it; :func:`analyze` gives the folder of all its inputs);
+        default: the files' paths as given.
 
     Returns
     -------
@@ -707,8 +704,8 @@ def analyze_frames(snapshots, *, cells, restitution, criteria=None, threshold=TH
     opts = dict(restitution=restitution, criteria=wanted, method=method, width=width, weighting=weighting,
                 unbiased=unbiased, closure=closure, closure_kwargs=closure_kwargs, floor_quantile=floor_quantile,
                 floor_positions=floor_positions, bootstrap=bootstrap, seed=seed, threshold=threshold, cap=cap)
-    if bootstrap and source_keys:
-        opts["source_keys"] = dict(source_keys)
+    if bootstrap and source_base is not None:
+        opts["source_base"] = source_base
     stream = (results(opts, skip) if results is not None
               else _serial_results(snapshots, cells, bounds, opts, skip, read_ahead=read_ahead))
     try:
@@ -915,7 +912,7 @@ def analyze(inputs, *, cells, restitution, units=None, format=None, diameter=Non
         kwargs["results"] = resumed
     kwargs.setdefault("input_options", dict(opts, format=format))
     if kwargs.get("bootstrap"):
-        kwargs.setdefault("source_keys", _source_keys(paths))
+        kwargs.setdefault("source_base", _source_base(paths))
     with limited(threads):
         ds, summary = analyze_frames(iter_frames(paths, format=format, frames=frames, time_range=time_range,
                                                  **opts), cells=cells, restitution=restitution, **kwargs)

@@ -166,16 +166,16 @@ def test_the_replicates_do_not_depend_on_how_the_inputs_are_named(tmp_path, monk
            for d in ("../a", str(tmp_path / "a"), str(tmp_path / "copy"))]
     assert got[0] == got[1] == got[2]
     # a batch of both folders: files of one name (and timestep) in two folders keep two names, two seeds
-    from neqdiag.pipeline import _bootstrap_seed, _source_keys
+    from neqdiag.pipeline import _bootstrap_seed, _source_base
 
     paths = [str(tmp_path / d / "dump.0.lammps") for d in ("a", "b")]
-    keys = _source_keys(paths)
-    assert keys == {paths[0]: os.path.join("a", "dump.0.lammps"), paths[1]: os.path.join("b", "dump.0.lammps")}
+    base = _source_base(paths)
+    assert base == os.path.realpath(tmp_path)
     snap = sc.sample(seed=0)
     seeds = []
     for p in paths:
         snap.source = f"{p}, frame 0"
-        seeds.append(_bootstrap_seed(3, snap, keys))
+        seeds.append(_bootstrap_seed(3, snap, base))
     assert seeds[0] != seeds[1]
 
 
