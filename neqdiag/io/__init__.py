@@ -217,8 +217,17 @@ def parse_time_range(spec):
     return (t0, t1)
 
 
+# a number in a file name: digits, with a fraction ('0.0015') or an exponent ('1e-05') where they follow
+_NAME_NUMBER = re.compile(r"(\d+(?:\.\d+)?(?:[eE][+-]?\d+)?)")
+
+
 def _natural_key(path):
-    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", os.path.basename(path))]
+    """The order of a file name among others: its numbers by value (``PART_2`` before ``PART_10``, a time
+    ``out_0.0015`` between ``out_0.001`` and ``out_0.002``, ``1e-05`` before ``1e-04``), the rest as text.
+    Integers alone read 0.001 and 0.01 as a tie (the digits after the point) and put 0.0015 after 0.002:
+    files named by their time (exports without a timestep) were analysed out of order, without a word."""
+    parts = _NAME_NUMBER.split(os.path.basename(path))
+    return [(float(t) if any(c in t for c in ".eE") else int(t)) if k % 2 else t for k, t in enumerate(parts)]
 
 
 def order_by_timestep(readers):

@@ -440,3 +440,24 @@ def test_an_input_removed_while_earlier_ones_are_read_is_one_line(tmp_path, fram
     os.remove(second)
     with pytest.raises(NeqdiagError, match=rf"^{second}: no such file \(removed or moved since the run began\?\)$"):
         next(it)
+
+
+def test_files_named_by_their_time_are_read_in_time_order(tmp_path):
+    """Exports without timesteps (tables, VTK) follow the numbers in their names. Integers alone read out_0.001 and
+    out_0.01 as a tie and put out_0.0015 after out_0.002: the frames came out of time order (0, 3, 2, 1), and
+    --frames picked the wrong files, without a word (a probe). Numbers with a fraction or an exponent are
+    compared by value; counts keep their natural order (PART_2 before PART_10)."""
+    names = ["out_0.01.csv", "out_0.002.csv", "out_0.0015.csv", "out_0.001.csv"]
+    for k, name in enumerate(sorted(names, key=lambda n: float(n[4:-4]))):
+        rows = np.random.default_rng(k).uniform(0.001, 0.009, (5, 3))
+        (tmp_path / name).write_text("x,y,z,vx,vy,vz,radius\n" + "".join(
+            f"{x},{y},{z},{k},0,0,0.0002\n" for x, y, z in rows))
+    box = [(0, 0.01)] * 3
+    got = [s.velocities[0, 0] for s in iter_frames([str(tmp_path / n) for n in names], box=box)]
+    assert got == [0, 1, 2, 3]
+    picked = [s.velocities[0, 0] for s in iter_frames([str(tmp_path / n) for n in names], box=box, frames="0:2")]
+    assert picked == [0, 1]
+    from neqdiag.io import _natural_key
+
+    assert sorted(["PART_10.vtp", "PART_2.vtp", "t1e-04.csv", "t1e-05.csv"], key=_natural_key) == \
+        ["PART_2.vtp", "PART_10.vtp", "t1e-05.csv", "t1e-04.csv"]
