@@ -245,7 +245,8 @@ def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
         d = col["diameter"]
     elif type_diameter:
         if "type" not in col:
-            raise ValueError("per-type diameters given but the file has no 'type' column")
+            raise ValueError("per-type diameters given but the file has no 'type' column (name the file's type column "
+                             "with --columns type=NAME)")
         d = _per_type(type_diameter, col["type"], "diameter")
     elif diameter is not None:
         d = np.full(n, float(diameter))
@@ -258,7 +259,8 @@ def _diameters_and_masses(col, n, diameter, type_diameter, type_density):
         m = col["density"] * _volume(d)
     elif type_density:
         if "type" not in col:
-            raise ValueError("per-type densities given but the file has no 'type' column")
+            raise ValueError("per-type densities given but the file has no 'type' column (name the file's type column "
+                             "with --columns type=NAME)")
         m = _per_type(type_density, col["type"], "density") * _volume(d)
     else:
         m = None

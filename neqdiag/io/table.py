@@ -466,6 +466,9 @@ class TableReader(IndexedReader):
         if 0 < c <= len(cols) and cols[c - 1] == "type":  # a type's name ('glass'): tables take numbers
             hint = (f"; a table's types are integers: write them so, or keep this column out (--columns "
                     f"other={self._named.get('type', 'type')}); XYZ files may name their species")
+        elif re.fullmatch(r"[+-]?\d*,\d+(?:[eE][+-]?\d+)?", m.group(1)):  # '0,001': a decimal-comma locale's export
+            hint = ("; a decimal comma? it is read in ';'-separated tables only (as such locales export CSV): "
+                    "save the table with ';', or turn the commas into points (sed 's/,/./g')")
         return InputError(f"column {c}{name} holds {m.group(1)[:40]!r}, not a number{hint}", path=self.path,
                           line=line + 1 + data[int(m.group(2))])
 

@@ -685,8 +685,9 @@ class VtpReader(IndexedReader):
                                      path=self.path)
         if names["velocity"] is None and comps is None:
             if self.need_velocity:
-                raise InputError(f"no velocity point data (Velocity or v, or vx vy vz); the file has: {have}",
-                                 path=self.path)
+                raise InputError(f"no velocity point data (Velocity or v, or vx vy vz); the file has: {have} (name "
+                                 "the velocity array with --columns velocity=NAME; or --criteria Kn_frac, which "
+                                 "needs none)", path=self.path)
             vel, q, printed = np.zeros((n, 3)), None, None
         else:
             raw_v = pdata[names["velocity"]] if comps is None else np.column_stack([pdata[c] for c in comps])

@@ -830,3 +830,25 @@ def test_centres_less_than_a_diameter_outside_the_box_are_moved_onto_its_face(tm
     with pytest.raises(NeqdiagError, match=r"outside the non-periodic x range .* \(--bounds; or, for an input that "
                                            r"holds no box, a --box that does\)"):
         analyze(str(p), cells=(2, 2, 2), restitution=0.9, reader_options={"box": box})
+
+
+def test_refusals_of_other_codes_exports_say_what_to_do(tmp_path):
+    """Exports a probe wrote as other codes do, refused with no way out named: decimal commas in a tab-separated
+    table (a decimal-comma locale's "Text (tab-delimited)"), per-type densities beside a 'Type' column that is not
+    guessed as the types (--columns names it). Each message now says what to do, and that does it."""
+    rows = np.random.default_rng(2).uniform(0.001, 0.009, (6, 3))
+    p = tmp_path / "tab.txt"
+    p.write_text("x\ty\tz\tvx\tvy\tvz\tradius\n" + "".join(
+        "\t".join(f"{v:.4f}".replace(".", ",") for v in (*r, 0.1, 0, 0)) + "\t0,0002\n" for r in rows))
+    with pytest.raises(NeqdiagError, match=r"holds '0,\d+', not a number; a decimal comma\? it is read in "
+                                           r"';'-separated tables only"):
+        list(iter_frames(str(p), box=[(0, 0.01)] * 3))
+    q = tmp_path / "typed.csv"
+    q.write_text("x,y,z,vx,vy,vz,radius,Type\n" + "".join(
+        ",".join(f"{v:.6g}" for v in (*r, 0.1, 0, 0, 0.0002)) + f",{1 + k % 2}\n" for k, r in enumerate(rows)))
+    with pytest.raises(NeqdiagError, match=r"per-type densities given but the file has no 'type' column \(name the "
+                                           r"file's type column with --columns type=NAME\)"):
+        list(iter_frames(str(q), box=[(0, 0.01)] * 3, type_density={1: 2500, 2: 3000}))
+    (s,) = list(iter_frames(str(q), box=[(0, 0.01)] * 3, type_density={1: 2500, 2: 3000},
+                            columns=parse_mapping("type=Type")))
+    np.testing.assert_allclose(s.masses[:2], np.array([2500, 3000]) * (np.pi / 6 * 0.0004 ** 3), rtol=1e-12)

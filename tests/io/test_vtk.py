@@ -588,3 +588,27 @@ def test_lz4_without_the_lz4_package_says_what_to_install(tmp_path, monkeypatch)
     monkeypatch.setitem(sys.modules, "lz4.block", None)
     with pytest.raises(NeqdiagError, match=r"p\.vtp: DataArray .*: LZ4 needs the lz4 package \(pip install lz4\)"):
         list(iter_frames(str(path), box=[(0, 0.01)] * 3))
+
+
+def test_a_velocity_under_another_name_is_named_in_the_refusal(tmp_path):
+    """Yade's VTKExporter writes the velocity as it is asked to name it (its docs' 'particleVelocity'): refused
+    with the arrays listed and no way out; the message now names --columns velocity=NAME, which reads it."""
+    from neqdiag.io.columns import parse_mapping
+
+    rng = np.random.default_rng(7)
+    n = 10
+    arr = lambda name, values, k=1: (f'<DataArray type="Float64" Name="{name}" NumberOfComponents="{k}" '  # noqa: E731
+                                     f'format="ascii">' + " ".join(f"{v:.6g}" for v in values.ravel()) + "</DataArray>")
+    vel = rng.normal(0, 0.1, (n, 3))
+    doc = ('<?xml version="1.0"?>\n<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian"><PolyData>'
+           f'<Piece NumberOfPoints="{n}"><Points>{arr("Points", rng.uniform(0.001, 0.009, (n, 3)), 3)}</Points>'
+           f'<PointData>{arr("radius", np.full(n, 2e-4))}{arr("particleVelocity", vel, 3)}</PointData></Piece>'
+           '</PolyData></VTKFile>\n')
+    p = tmp_path / "yade-0000.vtp"
+    p.write_text(doc)
+    box = [(0, 0.01)] * 3
+    with pytest.raises(NeqdiagError, match=r"no velocity point data .*the file has: radius particleVelocity \(name "
+                                           r"the velocity array with --columns velocity=NAME"):
+        list(iter_frames(str(p), box=box))
+    (s,) = list(iter_frames(str(p), box=box, columns=parse_mapping("velocity=particleVelocity")))
+    np.testing.assert_allclose(s.velocities, vel, rtol=1e-5)
