@@ -148,6 +148,19 @@ def _fields(row):
     return _split(row.replace(",", ".") if sep == ";" else row, sep)
 
 
+def _unquoted(body, sep):
+    """The rows without their quotes. A quoted field may hold the separator (RFC 4180; pandas quotes a text
+    ``"glass, coarse"``, a decimal-comma locale's export with commas between fields quotes ``"0,0062"``): split
+    as it stands, it was two fields, and the row was refused. Inside quotes a comma becomes a point (a decimal
+    comma's number; in a text column, read as no number, nothing is lost) and another separator a blank."""
+    if sep:
+        s = sep.encode()
+        if re.search(rb'"[^"\n]*' + re.escape(s) + rb'[^"\n]*"', body):
+            inner = b"." if s == b"," else b" "
+            body = re.sub(rb'"([^"\n]*)"', lambda m: m.group(1).replace(s, inner), body)
+    return body.replace(b'"', b"")
+
+
 def _numbered_example(n):
     names = ["x", "y", "z", "vx", "vy", "vz", "radius"]
     return ",".join(f"{name}={j + 1}" for j, name in enumerate(names[:max(n, 3)]))
@@ -249,7 +262,7 @@ class TableReader(IndexedReader):
         use = [cols.index(c) for c in names] + ([cols.index(found[key])] if key else []) + \
               ([cols.index(times)] if times else [])
         if b'"' in body:  # every field quoted (csv.QUOTE_ALL, some exporters): the numbers inside
-            body = body.replace(b'"', b"")
+            body = _unquoted(body, sep)
         if (b"D" in body or b"d" in body) and _FORTRAN_EXPONENT.search(body):
             # Fortran's 'D' exponent (write(*,'(D24.16)')): 1.5D-03 is 1.5E-03
             body = _FORTRAN_EXPONENT.sub(rb"\1E", body)

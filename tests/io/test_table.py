@@ -852,3 +852,22 @@ def test_refusals_of_other_codes_exports_say_what_to_do(tmp_path):
     (s,) = list(iter_frames(str(q), box=[(0, 0.01)] * 3, type_density={1: 2500, 2: 3000},
                             columns=parse_mapping("type=Type")))
     np.testing.assert_allclose(s.masses[:2], np.array([2500, 3000]) * (np.pi / 6 * 0.0004 ** 3), rtol=1e-12)
+
+
+def test_quoted_fields_holding_the_separator(tmp_path):
+    """RFC 4180 quotes a field that holds the separator: pandas' text column "glass, coarse", a decimal-comma
+    locale's comma-separated export "0,0062". Quotes were stripped before the split, so such a field was two and
+    the row refused ("the header names 9 columns but this row has 10 fields": a probe). Both read now."""
+    rows = np.random.default_rng(3).uniform(0.001, 0.009, (5, 3))
+    p = tmp_path / "text.csv"
+    p.write_text('"ID","x","y","z","vx","vy","vz","radius","Type"\n' + "".join(
+        f'"{k + 1}",' + ",".join(f'"{v:.6g}"' for v in (*r, 0.1, 0, 0, 0.0005)) + ',"glass, coarse"\n'
+        for k, r in enumerate(rows)))
+    (s,) = list(iter_frames(str(p), box=[(0, 0.01)] * 3))
+    np.testing.assert_allclose(s.positions, np.array([[float(f"{v:.6g}") for v in r] for r in rows]), rtol=0)
+    q = tmp_path / "deccomma.csv"
+    q.write_text('"x","y","z","vx","vy","vz","radius"\n' + "".join(
+        ",".join(f'"{v:.6g}"'.replace(".", ",") for v in (*r, 0.25, 0, 0, 0.0005)) + "\n" for r in rows))
+    (t,) = list(iter_frames(str(q), box=[(0, 0.01)] * 3))
+    np.testing.assert_array_equal(t.positions, s.positions)
+    assert t.velocities[:, 0].tolist() == [0.25] * 5
