@@ -477,16 +477,8 @@ def iter_frames(paths, *, format=None, frames=None, time_range=None, **options):
         return
     for r, infos in select(readers, frames, time_range):
         with r:
-            it = r.read(infos)
-            try:
-                while True:
-                    with _gone(r.path):
-                        held = [next(it, None)]
-                    if held[0] is None:
-                        break
-                    yield held.pop()
-            finally:
-                it.close()  # as yield from closed it: its file now, not when it is collected
+            for held in _handed(r, infos):
+                yield held.pop()
 
 
 @contextlib.contextmanager
@@ -501,10 +493,11 @@ def _gone(path):
         raise NeqdiagError(f"{path}: cannot be read ({exc.strerror or exc})") from None
 
 
-def _handed(reader):
-    """Each frame of ``reader`` in a one-item list, to be popped: no name here keeps the frame alive
-    while the caller works on it and the next one is read."""
-    it = iter(reader)
+def _handed(reader, infos=None):
+    """Each frame of ``reader`` (its indexed ``infos`` only, where given) in a one-item list, to be popped: no
+    name here keeps the frame alive while the caller works on it and the next one is read. The reading is
+    closed when this is (its file now, not when it is collected)."""
+    it = iter(reader) if infos is None else reader.read(infos)
     try:
         while True:
             with _gone(reader.path):
